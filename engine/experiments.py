@@ -1,0 +1,333 @@
+"""The paper's figures as named experiments: their runs and parameters, defined once.
+
+The CLI (``vdr-tca experiment``), the GUI's presets and the figure renderer (``vdrgui figure``) all
+read this table (DESIGN section 4), so a figure is computed the same way everywhere.
+
+Must not import Qt, pyqtgraph or vdrgui.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .parameters import Measurement, ModelParameters, NoiseRamp
+from .run import Cancelled, run
+from .sweeps import Curve, SweepResult, SweepSpec, run_sweep
+
+
+@dataclass(frozen=True)
+class TimeSpaceRun:
+    """One time-space diagram: ``rows`` steps shown after ``transient`` steps."""
+
+    label: str
+    params: ModelParameters
+    rows: int = 580
+    transient: int = 0
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One figure of the paper.
+
+    Attributes
+    ----------
+    name : str
+        Shared by ``vdrgui figure NAME``, ``vdr-tca experiment NAME`` and the GUI's preset menu.
+    title : str
+        One line, as in the figure list.
+    kind : {'timespace', 'fundamental', 'distributions', 'order'}
+        What is drawn.
+    paper : str
+        Which figure(s) of the paper it reproduces, and what they show.
+    sweep : SweepSpec or None
+        The density sweep behind a fundamental diagram, distribution or order parameter plot.
+    timespace : tuple of TimeSpaceRun
+        The diagrams of a time-space figure.
+    plots : tuple of str
+        The panels: 'kq', 'kv' (fundamental diagrams), 'speed', 'space_gap', 'time_gap'
+        (distributions), 'm1', 'm2' (order parameters), 'tx' (time-space).
+    sections : tuple of float
+        Densities of the cross-section histograms of a distributions figure.
+    """
+
+    name: str
+    title: str
+    kind: str
+    paper: str
+    sweep: SweepSpec | None = None
+    timespace: tuple = ()
+    plots: tuple = ()
+    sections: tuple = ()
+
+    @property
+    def work(self) -> int:
+        """Vehicle-updates needed to compute this figure."""
+        total = 0
+        if self.sweep is not None:
+            total += sum(t.work for t in self.sweep.tasks())
+        for ts in self.timespace:
+            total += max(ts.params.vehicles, 1) * (ts.transient + ts.rows)
+        return total
+
+    def scaled(self, factor: float) -> Experiment:
+        """The same experiment with transient and measured steps multiplied by ``factor``
+        (at least 1 measured step), for quick previews and tests. Time-space figures are kept."""
+        if self.sweep is None or factor == 1:
+            return self
+        m = self.sweep.measurement
+        m2 = replace(m, transient=int(m.transient * factor), steps=max(1, int(m.steps * factor)))
+        return replace(self, sweep=replace(self.sweep, measurement=m2))
+
+
+def _params(cells, p0, p, *, vmax=5, init="random", vehicles=0, seed=0, ramp=None) -> ModelParameters:
+    return ModelParameters.create(
+        cells, vehicles=vehicles, vmax=vmax, p0=p0, p=p, init=init, seed=seed, ramp=ramp
+    )
+
+
+def _curves(name: str, values, label: Callable) -> tuple:
+    return tuple(Curve(label(v), ((name, v),)) for v in values)
+
+
+# Density grids: K = 1000 with k = 0.01 .. 1 (100 points); K = 300 with k = 1/150 .. 1 (150 points,
+# the paper's "150 steps"), which hits the transition densities 1/3, 0.4 and 2/3 exactly.
+_GRID_1000 = tuple(range(10, 1001, 10))
+_GRID_300 = tuple(range(2, 301, 2))
+_GRID_INITIAL = tuple(range(10, 331, 10)) + (333,)
+
+_FD = Measurement(transient=1000, steps=10_000)
+_HIST = Measurement(transient=500, steps=50_000)
+_ORDER = Measurement(transient=1000, steps=100_000)
+
+_P_FAMILY = (0.0, 0.25, 0.5, 0.75, 0.9, 1.0)
+_M2_FAMILY = (0.1, 0.25, 0.5, 0.75, 0.9, 1.0)
+
+_REGION_DENSITIES = (
+    ("k = 0.2 (FFT)", 60),
+    ("k = 1/3 (FFT, transition I-II)", 100),
+    ("k = 1/3 + 1/K (DCT)", 101),
+    ("k = 0.4 (DCT, transition II-III)", 120),
+    ("k = 0.4 + 1/K (DAT)", 121),
+    ("k = 2/3 (DAT, transition III-IV)", 200),
+    ("k = 2/3 + 1/K (HCT)", 201),
+    ("k = 0.85 (HCT)", 255),
+)
+
+EXPERIMENTS: dict[str, Experiment] = {
+    e.name: e
+    for e in (
+        Experiment(
+            "tx-normal",
+            "Time-space diagram under normal conditions: a compact jam forms",
+            "timespace",
+            "Fig. 2: p0 = 0.5, p = 0.01, K = 300 at the critical density; a homogeneous start "
+            "breaks down into a compact jam surrounded by free flow.",
+            timespace=(
+                TimeSpaceRun(
+                    "p0 = 0.5, p = 0.01, k = 1/6", _params(300, 0.5, 0.01, init="homogeneous", vehicles=50)
+                ),
+            ),  # fmt: skip
+            plots=("tx",),
+        ),
+        Experiment(
+            "fd-normal",
+            "(k,q) fundamental diagram with both hysteresis branches (normal conditions)",
+            "fundamental",
+            "Fig. 3: p0 = 0.5, p = 0.01, K = 1000; the free-flow branch from a homogeneous start, "
+            "the congested branch from a compact superjam; capacity drop and hysteresis.",
+            sweep=SweepSpec(
+                _params(1000, 0.5, 0.01),
+                _GRID_1000,
+                _FD,
+                curves=(
+                    Curve("Homogeneous state", (("init", "homogeneous"),)),
+                    Curve("Superjam", (("init", "jam"),)),
+                ),
+            ),
+            plots=("kq", "kv"),
+        ),
+        Experiment(
+            "hist-normal",
+            "Speed, space-gap and time-gap distributions over all densities (normal conditions)",
+            "distributions",
+            "Figs. 4-6: p0 = 0.5, p = 0.01, K = 300, 150 densities, T0 = 500, T = 5e4; "
+            "homogeneous start (the capacity drop at the critical density); sections at "
+            "k = 0.1325 and k = 0.4.",
+            sweep=SweepSpec(_params(300, 0.5, 0.01, init="homogeneous"), _GRID_300, _HIST),
+            plots=("speed", "space_gap", "time_gap"),
+            sections=(0.1325, 0.4),
+        ),
+        Experiment(
+            "tx-p-ramp",
+            "Time-space diagram while p rises from 0 to 1",
+            "timespace",
+            "Fig. 7: p0 = 0, K = 300, k = 0.1667, p ramped linearly from 0 to 1 over the 580 "
+            "steps shown; backward waves slow down, stand still near p = 0.5, then move forward.",
+            timespace=(
+                TimeSpaceRun(
+                    "p0 = 0, p: 0 -> 1, k = 0.1667",
+                    _params(
+                        300, 0.0, 0.0, init="homogeneous", vehicles=50, ramp=NoiseRamp(0.0, 1.0, duration=580)
+                    ),
+                ),
+            ),  # fmt: skip
+            plots=("tx",),
+        ),
+        Experiment(
+            "fd-initial",
+            "Light densities: homogeneous versus random start (p0 = 0, p = 1)",
+            "fundamental",
+            "Fig. 8: p0 = 0, p = 1, K = 1000, k in [0, 1/3]; vmax = 3, 4, 5 from a homogeneous "
+            "start (all at vmax - 1) and vmax = 5 from a random start (all at the slowest speed).",
+            sweep=SweepSpec(
+                _params(1000, 0.0, 1.0),
+                _GRID_INITIAL,
+                _FD,
+                curves=(
+                    Curve("vmax = 5 (homog.)", (("vmax", 5), ("init", "homogeneous"))),
+                    Curve("vmax = 4 (homog.)", (("vmax", 4), ("init", "homogeneous"))),
+                    Curve("vmax = 3 (homog.)", (("vmax", 3), ("init", "homogeneous"))),
+                    Curve("vmax = 5 (random)", (("vmax", 5), ("init", "random"))),
+                ),
+            ),
+            plots=("kq",),
+        ),
+        Experiment(
+            "fd-p-family",
+            "(k,q) and (k,v) for p = 0 .. 1 with regions I-IV (p0 = 0)",
+            "fundamental",
+            "Figs. 9-10: p0 = 0, vmax = 5, K = 1000, random start; at p = 1 four regions appear, "
+            "with transitions at k = 1/3, 0.4 and 2/3.",
+            sweep=SweepSpec(
+                _params(1000, 0.0, 1.0),
+                _GRID_1000,
+                _FD,
+                curves=_curves("p", _P_FAMILY, lambda p: f"p = {p:.2f}"),
+            ),  # fmt: skip
+            plots=("kq", "kv"),
+        ),
+        Experiment(
+            "hist-extreme",
+            "Speed, space-gap and time-gap distributions over all densities (p0 = 0, p = 1)",
+            "distributions",
+            "Figs. 11-13: p0 = 0, p = 1, K = 300, 150 densities, T0 = 500, T = 5e4, random start; "
+            "plateaus in regions I, III and IV.",
+            sweep=SweepSpec(_params(300, 0.0, 1.0), _GRID_300, _HIST),
+            plots=("speed", "space_gap", "time_gap"),
+            sections=(0.2, 0.5),
+        ),
+        Experiment(
+            "tx-regions",
+            "Time-space diagrams of the four regimes FFT, DCT, DAT, HCT and their transitions",
+            "timespace",
+            "Figs. 14-17: p0 = 0, p = 1, K = 300, random start, after a transient of 1000 steps.",
+            timespace=tuple(
+                TimeSpaceRun(label, _params(300, 0.0, 1.0, vehicles=n), transient=1000)
+                for label, n in _REGION_DENSITIES
+            ),
+            plots=("tx",),
+        ),
+        Experiment(
+            "fd-vmax-family",
+            "(k,q) and (k,v) for vmax = 1, 2, 5 (p0 = 0, p = 0.9)",
+            "fundamental",
+            "Figs. 18-19: p0 = 0, p = 0.9, K = 1000; with vmax = 1 the first transition moves "
+            "to k = 2/3 and the others vanish.",
+            sweep=SweepSpec(
+                _params(1000, 0.0, 0.9),
+                _GRID_1000,
+                _FD,
+                curves=_curves("vmax", (1, 2, 5), lambda v: f"vmax = {v}"),
+            ),  # fmt: skip
+            plots=("kq", "kv"),
+        ),
+        Experiment(
+            "m1",
+            "Order parameter M1 (nearest-neighbour correlation) against density",
+            "order",
+            "Fig. 20: (p0, p) = (0.5, 0.01) and (0, 1), K = 300, T0 = 1e3, T = 1e5, random start.",
+            sweep=SweepSpec(
+                _params(300, 0.0, 1.0),
+                _GRID_300,
+                _ORDER,
+                curves=(
+                    Curve("p0 = 0.5  p = 0.01", (("p0", 0.5), ("p", 0.01))),
+                    Curve("p0 = 0.0  p = 1.00", (("p0", 0.0), ("p", 1.0))),
+                ),
+            ),  # fmt: skip
+            plots=("m1",),
+        ),
+        Experiment(
+            "m2",
+            "Order parameter M2 (variance of local densities) against density",
+            "order",
+            "Fig. 21: p0 = 0, p = 0.1 .. 1, K = 300, L = 10 segments, T0 = 1e3, T = 1e5, random "
+            "start; at p = 1, M2 drops to zero at every transition.",
+            sweep=SweepSpec(
+                _params(300, 0.0, 1.0),
+                _GRID_300,
+                _ORDER,
+                curves=_curves("p", _M2_FAMILY, lambda p: f"p = {p:.2f}"),
+            ),  # fmt: skip
+            plots=("m2",),
+        ),
+    )
+}
+
+
+def get(name: str) -> Experiment:
+    """The experiment called ``name``; ``KeyError`` with the list of names otherwise."""
+    try:
+        return EXPERIMENTS[name]
+    except KeyError:
+        raise KeyError(f"unknown figure {name!r}; known: {', '.join(EXPERIMENTS)}") from None
+
+
+@dataclass
+class TimeSpaceResult:
+    run: TimeSpaceRun
+    diagram: np.ndarray  # uint8[rows, K]: 0 empty, 1 + v vehicle
+    first_step: int
+
+
+@dataclass
+class ExperimentResult:
+    experiment: Experiment
+    sweep: SweepResult | None = None
+    timespace: list = field(default_factory=list)
+
+    @property
+    def complete(self) -> bool:
+        done_ts = len(self.timespace) == len(self.experiment.timespace)
+        return done_ts and (self.sweep is None or self.sweep.complete)
+
+
+def time_space(ts: TimeSpaceRun, should_stop=None) -> TimeSpaceResult:
+    """Compute one time-space diagram."""
+    res = run(ts.params, Measurement(transient=ts.transient, steps=ts.rows, segments=1),
+              history_rows=ts.rows, should_stop=should_stop)  # fmt: skip
+    return TimeSpaceResult(ts, res.history, ts.transient + 1)
+
+
+def compute(
+    experiment: Experiment,
+    *,
+    threads: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    should_stop: Callable[[], bool] | None = None,
+    on_point=None,
+) -> ExperimentResult:
+    """Compute every run of an experiment (callbacks as in :func:`engine.sweeps.run_sweep`)."""
+    out = ExperimentResult(experiment)
+    for ts in experiment.timespace:
+        try:
+            out.timespace.append(time_space(ts, should_stop))
+        except Cancelled:
+            return out
+    if experiment.sweep is not None:
+        out.sweep = run_sweep(experiment.sweep, threads=threads, progress=progress,
+                              should_stop=should_stop, on_point=on_point)  # fmt: skip
+    return out

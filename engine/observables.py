@@ -1,0 +1,218 @@
+"""Measurements of a run: exact accumulators and the statistics derived from them.
+
+Owns the definitions of DESIGN section 2: flow, space-mean speed (mean and pooled standard
+deviation), stopped fraction, the order parameters M1 and M2, and the speed, space-gap and time-gap
+distributions with the exact pooled time-gap median. Everything is derived from integer counts
+(per-step sums and joint (speed, gap) counts), so results are exact and independent of how the run
+was chunked or threaded.
+
+Must not import Qt, pyqtgraph or vdrgui.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import kernels
+
+#: Space-gap classes: 0..9 cells and ">= 10".
+SPACE_GAP_CLASSES = tuple(str(g) for g in range(10)) + (">=10",)
+#: Time-gap classes: [c, c+1) s for c = 0..9, then ">= 10" s, then +inf (stopped vehicles).
+TIME_GAP_CLASSES = tuple(str(g) for g in range(10)) + (">=10", "inf")
+
+
+def speed_classes(vmax: int) -> tuple[str, ...]:
+    return tuple(str(v) for v in range(vmax + 1))
+
+
+class Tally:
+    """Exact accumulators of a measurement window.
+
+    Parameters
+    ----------
+    vmax, cells, vehicles, segments : int
+        The run's vmax, K, N and L.
+    post_pairing : bool
+        Also accumulate (v(t), g_s(t)) pairs (needed for post-move time gaps).
+    """
+
+    def __init__(self, vmax: int, cells: int, vehicles: int, segments: int, post_pairing: bool):
+        self.vmax, self.cells, self.vehicles, self.segments = vmax, cells, vehicles, segments
+        self.steps = 0
+        self.sums = [0, 0, 0, 0]  # Python ints: sum over steps of each SERIES_* column
+        self.joint_pre = np.zeros((vmax + 1, cells), np.int64)
+        self.joint_post = np.zeros((vmax + 1, cells), np.int64) if post_pairing else None
+
+    def add_series(self, series: np.ndarray) -> None:
+        """Add the per-step counts of a chunk (int64[n, 4]) measured with this tally's joints."""
+        self.steps += series.shape[0]
+        for c in range(kernels.SERIES_COLUMNS):
+            self.sums[c] += int(series[:, c].sum(dtype=np.int64))
+
+    def summary(self, time_gap: str = "pre") -> Summary:
+        """The statistics of everything added so far."""
+        joint = self.joint_pre
+        if time_gap == "post":
+            if self.joint_post is None:
+                raise ValueError("this tally did not accumulate post-move pairs")
+            joint_tg = self.joint_post
+        else:
+            joint_tg = joint
+        n, k_cells, t = self.vehicles, self.cells, self.steps
+        sum_v, stopped, zero_gap, m2_num = self.sums
+        speed_counts = joint.sum(axis=1)
+        gap_counts = joint.sum(axis=0)
+        speed_mean, speed_std = _mean_std(speed_counts)
+        gap_mean, gap_std = _mean_std(gap_counts)
+        return Summary(
+            cells=k_cells,
+            vehicles=n,
+            steps=t,
+            flow=sum_v / (k_cells * t) if t else float("nan"),
+            speed=speed_mean,
+            speed_std=speed_std,
+            stopped_fraction=stopped / (n * t) if n and t else float("nan"),
+            space_gap_mean=gap_mean,
+            space_gap_std=gap_std,
+            time_gap_median=time_gap_median(joint_tg),
+            m1=zero_gap / (k_cells * t) if t else float("nan"),
+            m2=m2_num / (self.segments * k_cells**2 * t) if t else float("nan"),
+            speed_counts=speed_counts,
+            space_gap_counts=space_gap_histogram(gap_counts),
+            time_gap_counts=time_gap_histogram(joint_tg),
+        )
+
+
+def _mean_std(counts: np.ndarray) -> tuple[float, float]:
+    """Mean and population standard deviation of a distribution given as counts of 0, 1, 2, ..."""
+    total = int(counts.sum())
+    if total == 0:
+        return float("nan"), float("nan")
+    values = np.arange(counts.size, dtype=object)
+    c = counts.astype(object)
+    s1 = int((c * values).sum())
+    s2 = int((c * values * values).sum())
+    var = (s2 * total - s1 * s1) / (total * total)  # exact integers, one rounding
+    return s1 / total, float(np.sqrt(var))
+
+
+def space_gap_histogram(gap_counts: np.ndarray) -> np.ndarray:
+    """int64[11]: counts of space gaps 0..9 and >= 10 from counts per gap value."""
+    out = np.zeros(len(SPACE_GAP_CLASSES), np.int64)
+    m = min(gap_counts.size, 10)
+    out[:m] = gap_counts[:m]
+    out[10] = gap_counts[10:].sum()
+    return out
+
+
+def time_gap_histogram(joint: np.ndarray) -> np.ndarray:
+    """int64[12]: counts of time gaps g_s / v in classes [0,1) .. [9,10), >= 10 and +inf.
+
+    ``joint[v, g]`` counts the vehicle-steps with speed v and space gap g; v = 0 gives +inf.
+    """
+    out = np.zeros(len(TIME_GAP_CLASSES), np.int64)
+    out[11] = joint[0].sum()
+    if joint.shape[0] > 1:
+        v = np.arange(1, joint.shape[0])[:, None]
+        g = np.arange(joint.shape[1])[None, :]
+        cls = np.minimum(g // v, 10)
+        np.add.at(out, cls.ravel(), joint[1:].ravel())
+    return out
+
+
+def time_gap_median(joint: np.ndarray) -> float:
+    """The exact median of the pooled time gaps g / v, with ``numpy.median`` semantics.
+
+    Every vehicle-step contributes one sample: g / v for v >= 1 and +inf for v = 0. For an even
+    number of samples the two middle values are averaged, so a pair including +inf gives +inf.
+    Returns NaN when there are no samples.
+    """
+    n_inf = int(joint[0].sum()) if joint.shape[0] else 0
+    if joint.shape[0] > 1:
+        v = np.arange(1, joint.shape[0], dtype=np.float64)[:, None]
+        g = np.arange(joint.shape[1], dtype=np.float64)[None, :]
+        counts = joint[1:]
+        mask = counts > 0
+        values = (g / v)[mask]
+        weights = counts[mask]
+        order = np.argsort(values, kind="stable")
+        values, cum = values[order], np.cumsum(weights[order])
+    else:
+        values, cum = np.zeros(0), np.zeros(0, np.int64)
+    n_finite = int(cum[-1]) if cum.size else 0
+    total = n_finite + n_inf
+    if total == 0:
+        return float("nan")
+
+    def kth(k: int) -> float:  # the k-th smallest sample, 0-based
+        if k >= n_finite:
+            return float("inf")
+        return float(values[np.searchsorted(cum, k, side="right")])
+
+    if total % 2:
+        return kth(total // 2)
+    return (kth(total // 2 - 1) + kth(total // 2)) / 2
+
+
+@dataclass(frozen=True)
+class Summary:
+    """The measured statistics of one run (one density point, one replica).
+
+    Scalars are time averages over the measurement window (DESIGN section 2); ``*_counts`` are the
+    pooled vehicle-step counts per class (see ``speed_classes``, ``SPACE_GAP_CLASSES``,
+    ``TIME_GAP_CLASSES``).
+    """
+
+    cells: int
+    vehicles: int
+    steps: int
+    flow: float
+    speed: float
+    speed_std: float
+    stopped_fraction: float
+    space_gap_mean: float
+    space_gap_std: float
+    time_gap_median: float
+    m1: float
+    m2: float
+    speed_counts: np.ndarray = field(repr=False)
+    space_gap_counts: np.ndarray = field(repr=False)
+    time_gap_counts: np.ndarray = field(repr=False)
+
+    @property
+    def density(self) -> float:
+        return self.vehicles / self.cells
+
+
+#: The scalar statistics of a Summary, in the order of the CSV columns.
+SCALARS = (
+    "flow",
+    "speed",
+    "speed_std",
+    "space_gap_mean",
+    "space_gap_std",
+    "time_gap_median",
+    "m1",
+    "m2",
+    "stopped_fraction",
+)
+
+
+def series_table(series: np.ndarray, vehicles: int, cells: int, segments: int) -> dict[str, np.ndarray]:
+    """Per-step observables from the kernel's per-step counts (int64[n, 4]).
+
+    Returns float64[n] arrays ``flow``, ``speed``, ``m1``, ``m2`` and ``stopped_fraction``
+    (speed and stopped fraction are NaN when there are no vehicles).
+    """
+    s = series.astype(np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        n = float(vehicles) if vehicles else np.nan
+        return {
+            "flow": s[:, kernels.SERIES_SUM_SPEED] / cells,
+            "speed": s[:, kernels.SERIES_SUM_SPEED] / n,
+            "m1": s[:, kernels.SERIES_ZERO_GAP] / cells,
+            "m2": s[:, kernels.SERIES_M2_NUMERATOR] / (segments * float(cells) ** 2),
+            "stopped_fraction": s[:, kernels.SERIES_STOPPED] / n,
+        }

@@ -1,0 +1,123 @@
+"""A measured run: transient, then a measurement window, in chunks that can be cancelled.
+
+Must not import Qt, pyqtgraph or vdrgui.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .observables import Summary, Tally, series_table
+from .parameters import Measurement, ModelParameters
+from .simulation import Simulation, chunk_steps
+
+
+class Cancelled(Exception):
+    """Raised inside a run when its ``should_stop`` callable returned True between chunks."""
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """The result of :func:`run`.
+
+    Attributes
+    ----------
+    params, measurement
+        What produced it.
+    summary : Summary
+        Time averages and distributions over the measurement window.
+    series : dict of str to float64[T], or None
+        Per-step ``flow``, ``speed``, ``m1``, ``m2``, ``stopped_fraction`` (``keep_series``).
+    steps : int64[T] or None
+        Step numbers of the series rows (T0 + 1 .. T0 + T).
+    history : uint8[H, K] or None
+        The first H rows of the measurement window's time-space diagram (``history_rows``).
+    """
+
+    params: ModelParameters
+    measurement: Measurement
+    summary: Summary
+    series: dict | None = field(default=None, repr=False)
+    steps: np.ndarray | None = field(default=None, repr=False)
+    history: np.ndarray | None = field(default=None, repr=False)
+
+
+def run(
+    params: ModelParameters,
+    measurement: Measurement,
+    *,
+    keep_series: bool = False,
+    history_rows: int = 0,
+    should_stop: Callable[[], bool] | None = None,
+    on_chunk: Callable[[int], None] | None = None,
+) -> RunResult:
+    """Simulate ``measurement.transient`` steps, then measure ``measurement.steps`` steps.
+
+    Parameters
+    ----------
+    keep_series : bool
+        Keep the per-step series of the window.
+    history_rows : int
+        Keep the first ``history_rows`` rows of the window's time-space diagram (0: none).
+    should_stop : callable, optional
+        Checked between chunks; when it returns True, :class:`Cancelled` is raised.
+    on_chunk : callable, optional
+        Called after each chunk with the number of vehicle-updates it performed.
+    """
+    measurement.check(params)
+    history_rows = min(history_rows, measurement.steps)
+    sim = Simulation(params)
+    n = params.vehicles
+    tally = Tally(params.vmax, params.cells, n, measurement.segments, measurement.time_gap == "post")
+    chunk = chunk_steps(n)
+
+    def check_stop():
+        if should_stop is not None and should_stop():
+            raise Cancelled
+
+    def report(m):
+        if on_chunk is not None:
+            on_chunk(m * max(n, 1))
+
+    while sim.time < measurement.transient:
+        check_stop()
+        m = min(chunk, measurement.transient - sim.time)
+        sim.advance(m, series=False)
+        report(m)
+
+    kept = []
+    history = None
+    end = measurement.transient + measurement.steps
+    history_end = measurement.transient + history_rows
+    sim.record_history(history_rows)
+    while sim.time < end:
+        check_stop()
+        m = min(chunk, end - sim.time)
+        if sim.time < history_end:
+            m = min(m, history_end - sim.time)  # stop at the last recorded row
+        series = sim.advance(m, joint_pre=tally.joint_pre, joint_post=tally.joint_post,
+                             segments=measurement.segments)  # fmt: skip
+        tally.add_series(series)
+        if keep_series:
+            kept.append(series)
+        if history_rows and sim.time == history_end:
+            history, _ = sim.history(history_rows)
+            sim.record_history(0)
+        report(m)
+
+    table = steps = None
+    if keep_series:
+        counts = np.concatenate(kept) if kept else np.zeros((0, 4), np.int64)
+        table = series_table(counts, n, params.cells, measurement.segments)
+        steps = np.arange(measurement.transient + 1, measurement.transient + 1 + counts.shape[0])
+    return RunResult(
+        params=params,
+        measurement=measurement,
+        summary=tally.summary(measurement.time_gap),
+        series=table,
+        steps=steps,
+        history=history,
+    )

@@ -1,0 +1,394 @@
+"""One VDR-TCA lattice evolving in time: state, chunked stepping, history, inspection, rewind.
+
+Owns the initial conditions, the derivation of the random streams from a seed, the noise table fed
+to the kernel (including a p schedule), the bounded time-space history, the per-vehicle record of a
+detailed step and exact step-back through checkpoints. It never loops over steps in Python: every
+call hands whole chunks to :func:`engine.kernels.advance`.
+
+Must not import Qt, pyqtgraph or vdrgui.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import kernels
+from .parameters import ModelParameters, ParameterError
+
+#: Vehicle-updates per kernel call, about 10-20 ms of work: the unit of progress and cancel.
+CHUNK_UPDATES = 2_000_000
+
+
+def chunk_steps(vehicles: int, limit: int | None = None) -> int:
+    """Steps per kernel call for ``vehicles`` vehicles (at least 1, at most ``limit``)."""
+    steps = max(1, CHUNK_UPDATES // max(vehicles, 1))
+    return steps if limit is None else max(1, min(steps, limit))
+
+
+def derive_streams(seed: int) -> tuple[np.random.Generator, np.uint64]:
+    """The placement generator and the noise key of a run with this seed.
+
+    Both come from ``numpy.random.SeedSequence(seed)``: its first child seeds the NumPy generator
+    that places the vehicles, its second child gives the 64-bit key of the kernel's noise stream.
+    """
+    placement, noise = np.random.SeedSequence(seed).spawn(2)
+    return np.random.default_rng(placement), np.uint64(noise.generate_state(1, np.uint64)[0])
+
+
+def initial_state(params: ModelParameters) -> tuple[np.ndarray, np.ndarray]:
+    """Positions (int32[N], ring order, ascending) and speeds (int32[N]) at t = 0."""
+    k_cells, n = params.cells, params.vehicles
+    rng, _ = derive_streams(params.seed)
+    if params.init == "homogeneous":
+        x = (np.arange(n, dtype=np.int64) * k_cells) // max(n, 1)
+    elif params.init == "jam":
+        x = np.arange(n, dtype=np.int64)
+    else:
+        x = np.sort(rng.choice(k_cells, size=n, replace=False))
+    v0 = params.vmax if params.v0 == "vmax" else 0
+    return x.astype(np.int32), np.full(n, v0, np.int32)
+
+
+def noise_table(params: ModelParameters, first_step: int, nsteps: int) -> np.ndarray:
+    """p' by previous speed for steps ``first_step .. first_step + nsteps - 1`` (1-based).
+
+    Returns float64[1, vmax + 1] when the noise is constant over those steps, otherwise
+    float64[nsteps, vmax + 1] (one row per step, the ramp applied to p_v for v >= 1).
+    """
+    base = np.array(params.p_by_speed, np.float64)
+    ramp = params.ramp
+    if ramp is None:
+        return base[None, :]
+    steps = np.arange(first_step, first_step + nsteps, dtype=np.float64)
+    frac = np.clip((steps - ramp.start_step) / ramp.duration, 0.0, 1.0)
+    p = ramp.p_start + (ramp.p_end - ramp.p_start) * frac
+    table = np.repeat(base[None, :], nsteps, axis=0)
+    table[:, 1:] = p[:, None]
+    return table
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """What every rule did to every vehicle in one step (for the lattice inspector).
+
+    All arrays have shape (N,) and are indexed by vehicle (ring order).
+
+    Attributes
+    ----------
+    step : int
+        The step this record describes (t); the state after it is the current state.
+    position_before, position_after : int32
+        x_i(t-1) and x_i(t).
+    speed_before : int32
+        v_i(t-1).
+    space_gap : int64
+        g_s(t-1), the gap R2 used.
+    p_prime : float64
+        The noise R1 chose (p_{v_i(t-1)}).
+    xi : float64
+        The uniform number R3 compared with p'.
+    speed_after_r2 : int64
+        min(v_i(t-1) + 1, g_s(t-1), vmax).
+    r3_fired : bool
+        xi < p' (R3 applied; it slows the vehicle when its R2 speed is positive).
+    speed_after : int32
+        v_i(t).
+    """
+
+    step: int
+    position_before: np.ndarray
+    position_after: np.ndarray
+    speed_before: np.ndarray
+    space_gap: np.ndarray
+    p_prime: np.ndarray
+    xi: np.ndarray
+    speed_after_r2: np.ndarray
+    r3_fired: np.ndarray
+    speed_after: np.ndarray
+
+    @property
+    def slowed_by_r3(self) -> np.ndarray:
+        """bool[N]: R3 lowered the speed (it fired and the R2 speed was positive)."""
+        return self.r3_fired & (self.speed_after_r2 > 0)
+
+    def case_labels(self) -> list[str]:
+        """The paper's case (section IV.B) of every vehicle: '1', '2', '3', '4a' or '4b'."""
+        return [case_label(int(v), int(g)) for v, g in zip(self.speed_before, self.space_gap, strict=True)]
+
+
+def case_label(speed_before: int, space_gap: int) -> str:
+    """The paper's case for a vehicle with v(t-1) = ``speed_before`` and g_s(t-1) = ``space_gap``."""
+    if speed_before == 0:
+        return "1" if space_gap == 0 else "2"
+    if space_gap == 0:
+        return "3"
+    return "4a" if speed_before < space_gap else "4b"
+
+
+@dataclass(frozen=True)
+class _Checkpoint:
+    time: int
+    x: np.ndarray
+    v: np.ndarray
+    params: ModelParameters
+
+
+class Simulation:
+    """A ring lattice that steps in chunks and remembers enough to show and rewind its past.
+
+    Parameters
+    ----------
+    params : ModelParameters
+        The model; the noise (``p_by_speed``, ``ramp``) can later be changed with
+        :meth:`set_noise`, everything else needs a new Simulation.
+    history_rows : int
+        Rows of time-space history kept (a ring buffer of uint8[history_rows, K]); 0 keeps none.
+    rewind_steps : int
+        How many past steps :meth:`step_back` can undo exactly; 0 disables it. Costs a checkpoint
+        of the state every ``checkpoint_interval`` steps.
+    """
+
+    def __init__(
+        self,
+        params: ModelParameters,
+        *,
+        history_rows: int = 0,
+        rewind_steps: int = 0,
+        checkpoint_interval: int = 256,
+    ):
+        if history_rows < 0 or rewind_steps < 0 or checkpoint_interval < 1:
+            raise ValueError("history_rows and rewind_steps must be >= 0, checkpoint_interval >= 1")
+        self._params = params
+        self._x, self._v = initial_state(params)
+        _, self._key = derive_streams(params.seed)
+        self._time = 0
+        self._history = kernels.empty_history()
+        self._history_first = 0  # earliest step whose row is still valid
+        self.record_history(history_rows)
+        self._rewind_steps = rewind_steps
+        self._checkpoint_interval = checkpoint_interval
+        self._checkpoints: deque[_Checkpoint] = deque()
+        if rewind_steps:
+            self._checkpoint()
+
+    # -- state -------------------------------------------------------------------------------
+    @property
+    def params(self) -> ModelParameters:
+        return self._params
+
+    @property
+    def time(self) -> int:
+        """Steps performed since the initial configuration."""
+        return self._time
+
+    @property
+    def positions(self) -> np.ndarray:
+        """int32[N], a copy: cells of the vehicles in ring order."""
+        return self._x.copy()
+
+    @property
+    def speeds(self) -> np.ndarray:
+        """int32[N], a copy: current speeds v_i(t)."""
+        return self._v.copy()
+
+    def configuration(self) -> np.ndarray:
+        """uint8[K]: 0 for an empty cell, 1 + v for a vehicle at speed v."""
+        row = np.empty(self._params.cells, np.uint8)
+        kernels.render_row(self._x, self._v, row)
+        return row
+
+    def space_gaps(self) -> np.ndarray:
+        """int64[N]: empty cells ahead of every vehicle in the current configuration."""
+        if self._x.size == 0:
+            return np.zeros(0, np.int64)
+        lead = np.roll(self._x, -1).astype(np.int64)
+        return (lead - self._x - 1) % self._params.cells
+
+    def set_noise(self, p_by_speed=None, *, p0=None, p=None, ramp="keep") -> None:
+        """Change the noise from the next step on (live); positions and speeds are kept."""
+        changes = {}
+        if p_by_speed is not None:
+            changes["p_by_speed"] = tuple(p_by_speed)
+        if p0 is not None:
+            changes["p0"] = p0
+        if p is not None:
+            changes["p"] = p
+        if ramp != "keep":
+            changes["ramp"] = ramp
+        new = self._params.with_changes(**changes)
+        if new != self._params:
+            self._params = new
+            if self._rewind_steps:
+                self._checkpoint()
+
+    # -- stepping ----------------------------------------------------------------------------
+    def advance(
+        self,
+        nsteps: int,
+        *,
+        series: bool = True,
+        joint_pre: np.ndarray | None = None,
+        joint_post: np.ndarray | None = None,
+        segments: int = 10,
+    ) -> np.ndarray:
+        """Perform ``nsteps`` steps in one kernel call (callers chunk; see :func:`chunk_steps`).
+
+        Parameters
+        ----------
+        series : bool
+            Return the per-step counts (int64[nsteps, 4], columns ``kernels.SERIES_*``).
+        joint_pre, joint_post : int64[vmax + 1, K], optional
+            Accumulators of (v(t), g_s(t-1)) and (v(t), g_s(t)) counts, updated in place.
+        segments : int
+            L for the M2 numerator; must divide K.
+
+        Returns
+        -------
+        numpy.ndarray
+            int64[nsteps, 4] if ``series`` else int64[0, 4].
+        """
+        if nsteps < 1:
+            raise ValueError("nsteps must be >= 1")
+        if self._params.cells % segments:
+            raise ParameterError("segments", f"must divide the number of cells ({self._params.cells})")
+        if self._rewind_steps:
+            return self._advance_with_checkpoints(nsteps, series, joint_pre, joint_post, segments)
+        return self._advance(nsteps, series, joint_pre, joint_post, segments)
+
+    def _advance(self, nsteps, series, joint_pre, joint_post, segments, detail=None):
+        p = self._params
+        out = np.zeros((nsteps, kernels.SERIES_COLUMNS), np.int64) if series else kernels.empty_series()
+        det, xi = detail if detail is not None else kernels.empty_detail()
+        kernels.advance(
+            self._x, self._v, p.cells, p.vmax, noise_table(p, self._time + 1, nsteps), self._key,
+            self._time, nsteps, out,
+            kernels.empty_joint() if joint_pre is None else joint_pre,
+            kernels.empty_joint() if joint_post is None else joint_post,
+            segments, self._history, det, xi,
+        )  # fmt: skip
+        self._time += nsteps
+        rows = self._history.shape[0]
+        if rows:
+            self._history_first = max(self._history_first, self._time - rows + 1)
+        return out
+
+    def _advance_with_checkpoints(self, nsteps, series, joint_pre, joint_post, segments):
+        parts = []
+        left = nsteps
+        while left:
+            to_next = self._checkpoint_interval - self._time % self._checkpoint_interval
+            n = min(left, to_next)
+            parts.append(self._advance(n, series, joint_pre, joint_post, segments))
+            left -= n
+            if self._time % self._checkpoint_interval == 0:
+                self._checkpoint()
+        return np.concatenate(parts) if len(parts) > 1 else parts[0]
+
+    def step_detailed(self, segments: int = 10) -> tuple[StepRecord, np.ndarray]:
+        """Perform one step and record what each rule did to each vehicle.
+
+        Returns the :class:`StepRecord` and the step's series row (int64[4]).
+        """
+        n = self._params.vehicles
+        x_before, v_before = self._x.copy(), self._v.copy()
+        det = np.zeros((n, kernels.DETAIL_COLUMNS), np.int64)
+        xi = np.zeros(n, np.float64)
+        p_now = np.asarray(noise_table(self._params, self._time + 1, 1)[0])
+        row = self._advance(1, True, None, None, segments, detail=(det, xi))
+        if self._rewind_steps and self._time % self._checkpoint_interval == 0:
+            self._checkpoint()
+        record = StepRecord(
+            step=self._time,
+            position_before=x_before,
+            position_after=self._x.copy(),
+            speed_before=v_before,
+            space_gap=det[:, kernels.DETAIL_GAP].copy(),
+            p_prime=p_now[v_before],
+            xi=xi,
+            speed_after_r2=det[:, kernels.DETAIL_V_R2].copy(),
+            r3_fired=det[:, kernels.DETAIL_R3_FIRED].astype(bool),
+            speed_after=self._v.copy(),
+        )
+        return record, row[0]
+
+    # -- rewind ------------------------------------------------------------------------------
+    def _checkpoint(self) -> None:
+        if self._checkpoints and self._checkpoints[-1].time == self._time:
+            self._checkpoints.pop()
+        self._checkpoints.append(_Checkpoint(self._time, self._x.copy(), self._v.copy(), self._params))
+        horizon = self._time - self._rewind_steps
+        while len(self._checkpoints) > 1 and self._checkpoints[1].time <= horizon:
+            self._checkpoints.popleft()
+
+    @property
+    def earliest_rewind_time(self) -> int:
+        """The earliest time :meth:`step_back` can return to."""
+        if not self._checkpoints:
+            return self._time
+        return max(self._checkpoints[0].time, self._time - self._rewind_steps)
+
+    def step_back(self, nsteps: int = 1) -> int:
+        """Return exactly to the state ``nsteps`` steps ago (as far as the rewind horizon allows).
+
+        The state is recomputed from the latest checkpoint at or before the target with the same
+        noise stream and the noise parameters then in effect, so it is bit for bit the earlier
+        state. Returns the number of steps actually undone.
+        """
+        if not self._rewind_steps:
+            raise RuntimeError("this Simulation was created with rewind_steps=0")
+        target = max(self._time - max(nsteps, 0), self.earliest_rewind_time)
+        undone = self._time - target
+        if undone == 0:
+            return 0
+        while len(self._checkpoints) > 1 and self._checkpoints[-1].time > target:
+            self._checkpoints.pop()
+        ckpt = self._checkpoints[-1]
+        self._x, self._v = ckpt.x.copy(), ckpt.v.copy()
+        self._params = ckpt.params
+        self._time = ckpt.time
+        # History rows of the undone steps are stale; rows up to the target are recomputed
+        # unchanged (same stream), so only the valid range shrinks.
+        history, self._history = self._history, kernels.empty_history()
+        if target > self._time:
+            self._advance(target - self._time, False, None, None, 1)
+        self._history = history
+        return undone
+
+    # -- history -----------------------------------------------------------------------------
+    @property
+    def history_capacity(self) -> int:
+        return self._history.shape[0]
+
+    def record_history(self, rows: int) -> None:
+        """Keep the last ``rows`` configurations from now on (0 stops recording and frees it)."""
+        if rows < 0:
+            raise ValueError("rows must be >= 0")
+        if rows == 0:
+            self._history = kernels.empty_history()
+            self._history_first = self._time
+            return
+        self._history = np.zeros((rows, self._params.cells), np.uint8)
+        self._history_first = self._time
+        kernels.render_row(self._x, self._v, self._history[self._time % rows])
+
+    def history(self, last: int | None = None) -> tuple[np.ndarray, int]:
+        """The most recent rows of the time-space diagram, oldest first.
+
+        Returns
+        -------
+        rows : uint8[n, K]
+            Row ``j`` is the configuration after step ``first + j`` (0 empty, 1 + v vehicle).
+        first : int
+            The step of the first row.
+        """
+        cap = self._history.shape[0]
+        if cap == 0:
+            return np.zeros((0, self._params.cells), np.uint8), self._time
+        available = self._time - self._history_first + 1
+        n = available if last is None else max(0, min(last, available))
+        first = self._time - n + 1
+        idx = np.arange(first, self._time + 1) % cap
+        return self._history[idx], first

@@ -1,0 +1,10 @@
+#!/usr/bin/env bash
+# One command: set up with the test tools and run the whole test suite (what CI runs).
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+"$here/scripts/setup.sh" --test >&2
+venv="${VDR_VENV:-$here/.venv}"
+cd "$here"
+export QT_QPA_PLATFORM="${QT_QPA_PLATFORM:-offscreen}"
+"$venv/bin/ruff" check engine vdrgui tests benchmarks
+exec "$venv/bin/python" -m pytest "$@"

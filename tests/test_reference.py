@@ -1,0 +1,97 @@
+"""The Numba kernel agrees bit for bit with the pure-Python reference step on the same stream."""
+
+import numpy as np
+import pytest
+
+from engine import kernels
+from engine.parameters import ModelParameters, NoiseRamp
+from engine.simulation import Simulation, derive_streams, initial_state, noise_table
+
+from . import naive
+
+CASES = [
+    dict(cells=60, density=0.3, vmax=5, p0=0.5, p=0.01),
+    dict(cells=50, density=0.5, vmax=5, p0=0.0, p=1.0),
+    dict(cells=40, density=0.25, vmax=3, p0=0.3, p=0.6),
+    dict(cells=30, density=0.9, vmax=2, p0=0.0, p=0.9),
+    dict(cells=20, density=0.05, vmax=1, p0=0.2, p=0.5),  # a single vehicle
+    dict(cells=40, density=1.0, vmax=5, p0=0.5, p=0.5),  # full ring
+    dict(cells=40, vehicles=12, vmax=4, p_by_speed=(0.7, 0.1, 0.3, 0.5, 0.9)),
+    dict(cells=40, vehicles=10, vmax=5, p0=0.0, p=0.0, ramp=NoiseRamp(0.0, 1.0, duration=30)),
+]
+
+
+def _params(case, init, v0, seed):
+    case = dict(case)
+    if "vehicles" not in case:
+        case["vehicles"] = round(case.pop("density") * case["cells"])
+    return ModelParameters.create(init=init, v0=v0, seed=seed, **case)
+
+
+@pytest.mark.parametrize("case", CASES)
+@pytest.mark.parametrize("init", ["random", "homogeneous", "jam"])
+@pytest.mark.parametrize("v0", ["vmax", "zero"])
+def test_kernel_matches_reference_bit_for_bit(case, init, v0):
+    params = _params(case, init, v0, seed=1234)
+    segments = 10 if params.cells % 10 == 0 else 1
+    sim = Simulation(params)
+    joint_pre = np.zeros((params.vmax + 1, params.cells), np.int64)
+    joint_post = np.zeros_like(joint_pre)
+    x, v = (list(map(int, a)) for a in initial_state(params))
+    _, key = derive_streams(params.seed)
+    ref_pre = np.zeros_like(joint_pre)
+    ref_post = np.zeros_like(joint_pre)
+    t = 0
+    for chunk in (1, 7, 1, 25, 3):  # uneven chunks: chunking must not change anything
+        series = sim.advance(chunk, joint_pre=joint_pre, joint_post=joint_post, segments=segments)
+        for s in range(chunk):
+            t += 1
+            pv = noise_table(params, t, 1)[0]
+            x, v, gaps = naive.step(x, v, params.cells, params.vmax, pv, int(key), t)
+            for i in range(len(x)):
+                ref_pre[v[i], gaps[i]] += 1
+                ref_post[v[i], (x[(i + 1) % len(x)] - x[i] - 1) % params.cells] += 1
+            m = naive.measure(x, v, params.cells, segments)
+            row = series[s]
+            assert row[kernels.SERIES_SUM_SPEED] == sum(v)
+            assert row[kernels.SERIES_STOPPED] == m["stopped"]
+            assert row[kernels.SERIES_ZERO_GAP] / params.cells == pytest.approx(m["m1"], abs=1e-15)
+            m2 = row[kernels.SERIES_M2_NUMERATOR] / (segments * params.cells**2)
+            assert m2 == pytest.approx(m["m2"], rel=1e-12, abs=1e-15)
+        assert sim.positions.tolist() == x
+        assert sim.speeds.tolist() == v
+    assert np.array_equal(joint_pre, ref_pre)
+    assert np.array_equal(joint_post, ref_post)
+
+
+def test_stream_is_the_documented_splitmix64():
+    key = np.uint64(0xDEADBEEF12345678)
+    for t, i in [(1, 0), (1, 1), (2, 0), (12345, 678), (2**31, 2**32 - 1)]:
+        assert kernels.uniform(key, t, i) == naive.uniform(int(key), t, i)
+
+
+def test_stream_is_uniform():
+    key = derive_streams(7)[1]
+    xs = np.array([naive.uniform(int(key), t, i) for t in range(1, 201) for i in range(50)])
+    # 10,000 draws: each decile holds 1,000 +- 4.5 sigma (sigma = 30).
+    counts = np.histogram(xs, bins=10, range=(0, 1))[0]
+    assert np.all(np.abs(counts - 1000) < 135), counts
+    assert 0.0 <= xs.min() and xs.max() < 1.0
+
+
+def test_initial_conditions():
+    k = 300
+    for n in (0, 1, 7, 100, 299, 300):
+        hom, v = initial_state(ModelParameters.create(k, vehicles=n, init="homogeneous"))
+        assert hom.tolist() == [i * k // n for i in range(n)] if n else hom.size == 0
+        assert np.all(v == 5)
+        jam, _ = initial_state(ModelParameters.create(k, vehicles=n, init="jam"))
+        assert jam.tolist() == list(range(n))
+        rnd, _ = initial_state(ModelParameters.create(k, vehicles=n, init="random", seed=3))
+        assert len(set(rnd.tolist())) == n and np.all(np.diff(rnd) > 0)
+        assert np.all((0 <= rnd) & (rnd < k))
+    _, v = initial_state(ModelParameters.create(k, vehicles=10, v0="zero"))
+    assert np.all(v == 0)
+    a, _ = initial_state(ModelParameters.create(k, vehicles=50, seed=1))
+    b, _ = initial_state(ModelParameters.create(k, vehicles=50, seed=2))
+    assert not np.array_equal(a, b)
