@@ -153,10 +153,11 @@ EXPERIMENTS: dict[str, Experiment] = {
             "hist-normal",
             "Speed, space-gap and time-gap distributions over all densities (normal conditions)",
             "distributions",
-            "Figs. 4-6: p0 = 0.5, p = 0.01, K = 300, 150 densities, T0 = 500, T = 5e4; "
-            "homogeneous start (the capacity drop at the critical density); sections at "
-            "k = 0.1325 and k = 0.4.",
-            sweep=SweepSpec(_params(300, 0.5, 0.01, init="homogeneous"), _GRID_300, _HIST),
+            "Figs. 4-6: p0 = 0.5, p = 0.01, K = 300, 150 densities, T0 = 500, T = 5e4, random "
+            "start; sections at k = 0.1325 and k = 0.4. (A random start puts the capacity drop "
+            "near k = 0.135 with a median time gap of 1.2 s there, as the paper reports; a "
+            "homogeneous start would stay metastable up to k = 1/6 with a median of 1.0 s.)",
+            sweep=SweepSpec(_params(300, 0.5, 0.01), _GRID_300, _HIST),
             plots=("speed", "space_gap", "time_gap"),
             sections=(0.1325, 0.4),
         ),

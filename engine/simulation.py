@@ -224,6 +224,29 @@ class Simulation:
             if self._rewind_steps:
                 self._checkpoint()
 
+    def set_state(self, positions, speeds) -> None:
+        """Replace the configuration (e.g. a hand-made one), keeping time and parameters.
+
+        ``positions`` must be N distinct cells in [0, K) in ring order (ascending after a
+        rotation), ``speeds`` N integers in [0, vmax]. Clears history and rewind checkpoints.
+        """
+        x = np.asarray(positions, np.int64)
+        v = np.asarray(speeds, np.int64)
+        n, k = self._params.vehicles, self._params.cells
+        if x.shape != (n,) or v.shape != (n,):
+            raise ParameterError("vehicles", f"need {n} positions and {n} speeds")
+        if n and (x.min() < 0 or x.max() >= k or np.unique(x).size != n):
+            raise ParameterError("vehicles", f"positions must be distinct cells in [0, {k})")
+        if n > 1 and int((np.diff(np.append(x, x[0])) < 0).sum()) != 1:
+            raise ParameterError("vehicles", "positions must be in ring order (ascending from one vehicle)")
+        if n and (v.min() < 0 or v.max() > self._params.vmax):
+            raise ParameterError("vehicles", f"speeds must be in [0, {self._params.vmax}]")
+        self._x, self._v = x.astype(np.int32), v.astype(np.int32)
+        self.record_history(self._history.shape[0])
+        if self._rewind_steps:
+            self._checkpoints.clear()
+            self._checkpoint()
+
     # -- stepping ----------------------------------------------------------------------------
     def advance(
         self,
