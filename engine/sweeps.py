@@ -358,6 +358,8 @@ def run_sweep(
             while pending:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for f in done:
+                    if f.cancelled():
+                        continue
                     exc = f.exception()
                     if exc is not None and not isinstance(exc, Cancelled):
                         stop_event.set()

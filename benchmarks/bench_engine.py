@@ -1,0 +1,101 @@
+"""Engine benchmarks: kernel vehicle-updates per second and a paper-scale sweep's wall time.
+
+Run:  .venv/bin/python benchmarks/bench_engine.py [--quick]
+Prints one line per figure with the median over repeats. Numbers depend on the machine; the
+README's performance table says which machine they came from.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from engine import kernels  # noqa: E402
+from engine.parameters import Measurement, ModelParameters  # noqa: E402
+from engine.simulation import Simulation, chunk_steps, derive_streams, initial_state  # noqa: E402
+from engine.sweeps import SweepSpec, run_sweep  # noqa: E402
+from tests import naive  # noqa: E402
+
+
+def _median_rate(fn, updates: int, repeats: int) -> float:
+    rates = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        rates.append(updates / (time.perf_counter() - t0))
+    return statistics.median(rates)
+
+
+def kernel_rate(cells, density, p0, p, measured: bool, steps: int, repeats: int) -> float:
+    params = ModelParameters.create(cells, density=density, p0=p0, p=p, seed=1)
+    sim = Simulation(params)
+    sim.advance(10, series=measured)
+    n = params.vehicles
+    joint = np.zeros((params.vmax + 1, cells), np.int64) if measured else None
+    chunk = chunk_steps(n, steps)
+
+    def go():
+        done = 0
+        while done < steps:
+            m = min(chunk, steps - done)
+            sim.advance(m, series=measured, joint_pre=joint)
+            done += m
+
+    return _median_rate(go, n * steps, repeats)
+
+
+def python_rate(cells, density, p0, p, steps: int) -> float:
+    params = ModelParameters.create(cells, density=density, p0=p0, p=p, seed=1)
+    x, v = (list(map(int, a)) for a in initial_state(params))
+    key = int(derive_streams(1)[1])
+    t0 = time.perf_counter()
+    for t in range(1, steps + 1):
+        x, v, _ = naive.step(x, v, cells, params.vmax, params.p_by_speed, key, t)
+    return len(x) * steps / (time.perf_counter() - t0)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true", help="fewer steps and repeats")
+    args = ap.parse_args()
+    repeats = 3 if args.quick else 5
+    scale = 0.2 if args.quick else 1.0
+    kernels.warm_up()
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+          f"Python {platform.python_version()}, numpy {np.__version__}")  # fmt: skip
+    print("kernel, one thread, M vehicle-updates/s (median of repeats)")
+    for cells in (1000, 100_000):
+        for density in (0.2, 0.5):
+            steps = int((20_000 if cells == 1000 else 200) * scale) or 1
+            noisy = kernel_rate(cells, density, 0.5, 0.5, False, steps, repeats)
+            det = kernel_rate(cells, density, 0.0, 1.0, False, steps, repeats)
+            meas = kernel_rate(cells, density, 0.5, 0.5, True, steps, repeats)
+            print(f"  K={cells:>6} k={density}: p0=p=0.5 {noisy / 1e6:7.1f} | p0=0,p=1 {det / 1e6:7.1f}"
+                  f" | p0=p=0.5 with every observable {meas / 1e6:7.1f}")  # fmt: skip
+    py = python_rate(1000, 0.2, 0.5, 0.5, 20)
+    print(f"  pure-Python reference step (tests/naive.py), K=1000 k=0.2: {py / 1e6:.2f} M/s")
+
+    print("paper-scale sweep: K=1000, 100 densities, T0=1000 + T=1e4, p0=0.5 p=0.01, random start")
+    base = ModelParameters.create(1000, vehicles=0, p0=0.5, p=0.01)
+    m = Measurement(int(1000 * scale), int(10_000 * scale))
+    spec = SweepSpec(base, tuple(range(10, 1001, 10)), m)
+    work = sum(t.work for t in spec.tasks())
+    for threads in (1, 2):
+        t0 = time.perf_counter()
+        run_sweep(spec, threads=threads)
+        wall = time.perf_counter() - t0
+        print(f"  {threads} thread(s): {wall:6.2f} s wall, {work / wall / 1e6:6.1f} M updates/s"
+              + ("  (quick: 1/5 of the steps)" if args.quick else ""))  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,209 @@
+"""The vdr-tca command line: outputs, sidecars, determinism and bad input (DESIGN section 3)."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from engine import io as vio
+from engine.cli import main
+
+
+def _run(args, capsys):
+    code = main(args)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_run_writes_series_history_and_sidecar(tmp_path, capsys):
+    out, tx = tmp_path / "series.csv", tmp_path / "tx.npz"
+    code, _, err = _run(["run", "--density", "0.4", "--transient", "1000", "--steps", "50",
+                         "--out", str(out), "--history", str(tx)], capsys)  # fmt: skip
+    assert code == 0, err
+    data = np.genfromtxt(out, names=True, delimiter=",")
+    assert data.dtype.names == ("step", "flow", "speed", "m1", "m2", "stopped_fraction")
+    assert data["step"].tolist() == list(range(1001, 1051))
+    assert np.allclose(data["flow"], 0.2, atol=1e-12)  # p0 = 0, p = 1 at k = 0.4, settled: exact
+    meta = json.loads((tmp_path / "series.json").read_text())
+    assert meta["parameters"]["vehicles"] == 120 and meta["version"]
+    with np.load(tx) as z:
+        diagram = z["diagram"]
+        assert diagram.shape == (50, 300) and diagram.dtype == np.uint8
+        assert int(z["first_step"]) == 1001
+        assert np.all(np.count_nonzero(diagram, axis=1) == 120)
+        assert diagram.max() <= 6
+
+
+def test_run_with_p_ramp(tmp_path, capsys):
+    out = tmp_path / "ramp.csv"
+    code, _, err = _run(["run", "--vehicles", "50", "--p0", "0", "--p-ramp", "0:1", "--init", "homogeneous",
+                         "--transient", "0", "--steps", "580", "--out", str(out)], capsys)  # fmt: skip
+    assert code == 0, err
+    speed = np.genfromtxt(out, names=True, delimiter=",")["speed"]
+    assert speed[:20].mean() > 4.9  # p close to 0: free flow at vmax
+    meta = json.loads((tmp_path / "ramp.json").read_text())
+    assert meta["parameters"]["ramp"] == {"p_start": 0.0, "p_end": 1.0, "duration": 580, "start_step": 0}
+
+
+def test_sweep_columns_and_sem(tmp_path, capsys):
+    out = tmp_path / "fd.csv"
+    code, _, err = _run(["sweep", "--densities", "0.1:0.9:5", "--replicas", "2", "--p0", "0.5",
+                         "--p", "0.3", "--steps", "200", "--transient", "50", "--out", str(out)], capsys)  # fmt: skip
+    assert code == 0, err
+    header = out.read_text().splitlines()[0].split(",")
+    assert header[:13] == ["density", "vehicles", "cells", "flow", "flow_vph", "speed", "speed_kmh",
+                           "speed_std", "space_gap_mean", "space_gap_std", "time_gap_median", "m1", "m2"]  # fmt: skip
+    assert "flow_sem" in header and "m2_sem" in header
+    data = np.genfromtxt(out, names=True, delimiter=",")
+    assert np.allclose(data["density"], [0.1, 0.3, 0.5, 0.7, 0.9])
+    assert np.allclose(data["flow_vph"], data["flow"] * 3600)
+    assert np.allclose(data["speed_kmh"], data["speed"] * 27)
+    assert np.allclose(data["flow"], data["density"] * data["speed"])
+    assert np.all(data["flow_sem"] > 0)
+    meta = json.loads((tmp_path / "fd.json").read_text())
+    assert len(meta["seeds"][0]) == 5 and len(meta["seeds"][0][0]) == 2
+
+
+def test_sweep_families(tmp_path, capsys):
+    out = tmp_path / "fam.csv"
+    code, _, err = _run(["sweep", "--vehicles", "30,60", "--family", "p=0.25,0.75", "--family", "vmax=2,5",
+                         "--steps", "100", "--transient", "0", "--out", str(out)], capsys)  # fmt: skip
+    assert code == 0, err
+    data = np.genfromtxt(out, names=True, delimiter=",")
+    assert data.size == 8
+    assert sorted(set(zip(data["p"].tolist(), data["vmax"].tolist(), strict=True))) == [
+        (0.25, 2),
+        (0.25, 5),
+        (0.75, 2),
+        (0.75, 5),
+    ]
+
+
+def test_histograms_long_format(tmp_path, capsys):
+    out = tmp_path / "hist.csv"
+    code, _, err = _run(["histograms", "--densities", "0.2,0.5", "--steps", "300", "--transient", "100",
+                         "--out", str(out)], capsys)  # fmt: skip
+    assert code == 0, err
+    lines = out.read_text().splitlines()
+    assert lines[0].startswith("density,quantity,class,probability")
+    rows = [line.split(",") for line in lines[1:]]
+    for k in ("0.2", "0.5"):
+        for q, n in (("speed", 6), ("space_gap", 11), ("time_gap", 12)):
+            sel = [r for r in rows if r[0] == k and r[1] == q]
+            assert len(sel) == n
+            assert sum(float(r[3]) for r in sel) == pytest.approx(1.0)
+    classes = [r[2] for r in rows if r[0] == "0.5" and r[1] == "time_gap"]
+    assert classes[-2:] == [">=10", "inf"]
+
+
+def test_same_seed_same_bytes_any_thread_count_other_seed_differs(tmp_path, capsys):
+    def sweep(name, threads, seed):
+        out = tmp_path / f"{name}.csv"
+        args = ["sweep", "--densities", "0.05:0.6:12", "--p0", "0.5", "--p", "0.1", "--steps", "500",
+                "--transient", "100", "--replicas", "2", "--seed", str(seed), "--threads", str(threads),
+                "--out", str(out)]  # fmt: skip
+        assert _run(args, capsys)[0] == 0
+        return out.read_bytes()
+
+    one, two, other = sweep("a", 1, 17), sweep("b", 2, 17), sweep("c", 2, 18)
+    assert one == two
+    assert one != other
+
+
+BAD = [
+    (["run", "--density", "1.5"], "--density", "[0, 1]"),
+    (["run", "--density", "x"], "--density", "[0, 1]"),
+    (["run", "--vehicles", "301"], "--vehicles", "[0, 300]"),
+    (["run", "--vehicles", "-1"], "--vehicles", "[0, 300]"),
+    (["run", "--density", "0.2", "--cells", "0"], "--cells", "[1, "),
+    (["run", "--density", "0.2", "--cells", "abc"], "--cells", "[1, "),
+    (["run", "--density", "0.2", "--cells", "305"], "--segments", "divisible"),
+    (["run", "--density", "0.2", "--vmax", "0"], "--vmax", "[1, 30]"),
+    (["run", "--density", "0.2", "--vmax", "2.5"], "--vmax", "[1, 30]"),
+    (["run", "--density", "0.2", "--p", "1.01"], "--p", "[0, 1]"),
+    (["run", "--density", "0.2", "--p0", "-0.1"], "--p0", "[0, 1]"),
+    (["run", "--density", "0.2", "--p0", "nan"], "--p0", "[0, 1]"),
+    (["run", "--density", "0.2", "--p-by-speed", "0,1"], "--p-by-speed", "vmax + 1"),
+    (["run", "--density", "0.2", "--p-by-speed", "0,a,1,1,1,1"], "--p-by-speed", "numbers"),
+    (["run", "--density", "0.2", "--init", "spiral"], "--init", "random, homogeneous, jam"),
+    (["run", "--density", "0.2", "--v0", "fast"], "--v0", "vmax, zero"),
+    (["run", "--density", "0.2", "--seed", "-3"], "--seed", "[0, 18446744073709551615]"),
+    (["run", "--density", "0.2", "--transient", "-1"], "--transient", "[0, "),
+    (["run", "--density", "0.2", "--steps", "0"], "--steps", "[1, "),
+    (["run", "--density", "0.2", "--segments", "0"], "--segments", "[1, "),
+    (["run", "--density", "0.2", "--segments", "7"], "--segments", "divisible"),
+    (["run", "--density", "0.2", "--time-gap", "mid"], "--time-gap", "pre, post"),
+    (["run", "--density", "0.2", "--p-ramp", "0:2"], "--p-ramp", "[0, 1]"),
+    (["run", "--density", "0.2", "--p-ramp", "0.5"], "--p-ramp", "P_START:P_END"),
+    (
+        ["run", "--density", "0.2", "--history-rows", "5"],
+        None,
+        None,
+    ),  # --history-rows without --history: ignored
+    (["sweep", "--densities", "0:1"], "--densities", "START:STOP:COUNT"),
+    (["sweep", "--densities", "0:1.5:3"], "--densities", "[0, 1]"),
+    (["sweep", "--densities", "0:1:0"], "--densities", ">= 1"),
+    (["sweep", "--vehicles", "10,400"], "--vehicles", "[0, 300]"),
+    (["sweep", "--vehicles", "10,20", "--replicas", "0"], "--replicas", "[1, 10000]"),
+    (["sweep", "--vehicles", "10,20", "--threads", "0"], "--threads", "[1, 1024]"),
+    (["sweep", "--vehicles", "10,20", "--family", "q=1,2"], "--family", "NAME=V1,V2"),
+    (["sweep", "--vehicles", "10,20", "--family", "p=0.5,7"], "--p", "[0, 1]"),
+    (["histograms", "--densities", "0.1,2"], "--densities", "[0, 1]"),
+]
+
+
+@pytest.mark.parametrize("args, option, allowed", BAD)
+def test_bad_input_is_one_line_exit_2_and_leaves_no_file(tmp_path, capsys, args, option, allowed):
+    out = tmp_path / "out.csv"
+    code, stdout, err = _run(args + ["--out", str(out)], capsys)
+    if option is None:
+        assert code == 0
+        return
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("vdr-tca: error: ")
+    assert option in lines[0] and allowed in lines[0], lines[0]
+    assert "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_missing_output_folder_and_missing_required_option(tmp_path, capsys):
+    code, _, err = _run(["run", "--density", "0.2", "--out", str(tmp_path / "no" / "x.csv")], capsys)
+    assert code == 2 and "--out" in err and "folder does not exist" in err
+    code, _, err = _run(["sweep", "--out", str(tmp_path / "x.csv")], capsys)
+    assert code == 2 and "--densities" in err and len(err.strip().splitlines()) == 1
+    code, _, err = _run(["run", "--density", "0.2", "--vehicles", "3", "--out", "x.csv"], capsys)
+    assert code == 2 and "not allowed with" in err
+
+
+def test_console_script_bad_input_subprocess(tmp_path):
+    out = tmp_path / "x.csv"
+    proc = subprocess.run([sys.executable, "-m", "engine.cli", "run", "--density", "2", "--out", str(out)],
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert proc.returncode == 2
+    assert proc.stderr == "vdr-tca: error: --density: must be a number in [0, 1], got 2\n"
+    assert not out.exists()
+
+
+def test_failure_while_writing_leaves_nothing(tmp_path):
+    target = tmp_path / "a.csv"
+    with pytest.raises(RuntimeError):
+        with vio.AtomicOutputs() as files:
+            files.write_text(target, "x\n")
+            files.write_text(tmp_path / "a.json", "{}")
+            raise RuntimeError("boom")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_experiment_list_and_quick_compute(tmp_path, capsys):
+    code, out, _ = _run(["experiment", "--list"], capsys)
+    assert code == 0 and len(out.strip().splitlines()) == 11
+    code, _, err = _run(["experiment", "m2", "--scale", "0.002", "--out", str(tmp_path)], capsys)
+    assert code == 0, err
+    data = np.genfromtxt(tmp_path / "m2.csv", names=True, delimiter=",")
+    assert data.size == 6 * 150
+    code, _, err = _run(["experiment", "nope", "--out", str(tmp_path)], capsys)
+    assert code == 2 and "unknown figure" in err

@@ -1,0 +1,25 @@
+"""The engine is importable without Qt: nothing in it pulls in PySide6, pyqtgraph or vdrgui."""
+
+import pathlib
+import re
+import subprocess
+import sys
+
+ENGINE = pathlib.Path(__file__).resolve().parents[1] / "engine"
+
+
+def test_engine_imports_without_qt():
+    code = (
+        "import sys, importlib, pkgutil, engine\n"
+        "for m in pkgutil.iter_modules(engine.__path__): importlib.import_module('engine.' + m.name)\n"
+        "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('PySide6', 'pyqtgraph', 'vdrgui', 'shiboken6'))\n"
+        "print(bad); sys.exit(1 if bad else 0)\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_no_engine_source_mentions_qt_imports():
+    pattern = re.compile(r"^\s*(import|from)\s+(PySide6|pyqtgraph|vdrgui|shiboken6)\b", re.M)
+    offenders = [p.name for p in ENGINE.glob("*.py") if pattern.search(p.read_text())]
+    assert offenders == []

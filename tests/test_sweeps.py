@@ -1,0 +1,107 @@
+"""Sweeps: seeds, parallel determinism, progress, cancel, partial results, save and re-open."""
+
+import pickle
+import threading
+
+import numpy as np
+import pytest
+
+from engine import io as vio
+from engine.parameters import Measurement, ModelParameters, ParameterError
+from engine.run import run
+from engine.sweeps import Curve, SweepSpec, parse_densities, point_seed, run_point, run_sweep
+
+
+def _spec(**kw):
+    base = ModelParameters.create(200, vehicles=0, p0=0.5, p=0.2, seed=99)
+    args = dict(vehicles=(20, 60, 100, 140), measurement=Measurement(100, 400),
+                curves=(Curve("a", (("p", 0.2),)), Curve("b", (("p", 0.6),))), replicas=2)  # fmt: skip
+    args.update(kw)
+    return SweepSpec(base, **args)
+
+
+def test_tasks_are_picklable_and_rerunnable_from_their_seed():
+    spec = _spec()
+    tasks = spec.tasks()
+    assert len(tasks) == 2 * 4 * 2
+    assert len({t.params.seed for t in tasks}) == len(tasks)
+    t = pickle.loads(pickle.dumps(tasks[5]))
+    assert t.params.seed == point_seed(99, t.curve, t.point, t.replica)
+    # A point re-run on its own (from its parameters and seed) gives the sweep's numbers.
+    res = run_sweep(spec, threads=2)
+    alone = run(t.params, t.measurement).summary
+    assert res.scalars["flow"][t.curve, t.point, t.replica] == alone.flow
+    assert run_point(t).summary.m2 == alone.m2
+
+
+def test_results_do_not_depend_on_thread_count():
+    a, b = run_sweep(_spec(), threads=1), run_sweep(_spec(), threads=2)
+    for name in a.scalars:
+        assert np.array_equal(a.scalars[name], b.scalars[name], equal_nan=True)
+    assert np.array_equal(a.time_gap_counts, b.time_gap_counts)
+    assert a.complete and b.complete
+
+
+def test_progress_and_on_point_in_order():
+    seen, progress = [], []
+    res = run_sweep(_spec(), threads=2, on_point=lambda r: seen.append((r.curve, r.point, r.replica)),
+                    progress=lambda d, t: progress.append((d, t)), progress_interval=0.0)  # fmt: skip
+    assert sorted(seen) == sorted({(c, p, r) for c in range(2) for p in range(4) for r in range(2)})
+    done = [d for d, _ in progress]
+    assert done == sorted(done) and progress[-1][0] == progress[-1][1]
+    assert res.completed.all()
+
+
+def test_cancel_stops_quickly_and_keeps_finished_points():
+    stop = threading.Event()
+    spec = _spec(measurement=Measurement(0, 200_000), vehicles=(20, 40, 60, 80, 100, 120))
+    finished = []
+
+    def on_point(r):
+        finished.append(r)
+        stop.set()
+
+    res = run_sweep(spec, threads=2, should_stop=stop.is_set, on_point=on_point)
+    assert not res.complete
+    assert res.completed.sum() == len(finished) >= 1
+    c, p, r = finished[0].curve, finished[0].point, finished[0].replica
+    assert res.completed[c, p, r] and np.isfinite(res.scalars["flow"][c, p, r])
+    assert np.all(np.isnan(res.scalars["flow"][~res.completed]))
+
+
+def test_save_and_reopen(tmp_path):
+    res = run_sweep(_spec(), threads=2)
+    path = tmp_path / "sweep.npz"
+    path.write_bytes(vio.save_sweep_bytes(res))
+    back = vio.load_sweep(path)
+    assert back.spec == res.spec
+    assert vio.sweep_csv(back) == vio.sweep_csv(res)
+    assert vio.histogram_csv(back) == vio.histogram_csv(res)
+    (tmp_path / "junk.npz").write_bytes(b"not a zip")
+    with pytest.raises(ValueError, match="not a saved VDR-TCA sweep"):
+        vio.load_sweep(tmp_path / "junk.npz")
+
+
+def test_spec_validation_and_density_specs():
+    assert parse_densities("0:1:3") == (0.0, 0.5, 1.0)
+    assert parse_densities("0.1, 0.2") == (0.1, 0.2)
+    for bad in ("", "a", "0:1", "0:1:0", "0:2:3", "-0.1"):
+        with pytest.raises(ParameterError):
+            parse_densities(bad)
+    with pytest.raises(ParameterError):
+        _spec(vehicles=(300,))
+    with pytest.raises(ParameterError):
+        _spec(replicas=0)
+    with pytest.raises(ParameterError):
+        _spec(measurement=Measurement(10, 10, segments=7))
+    with pytest.raises(ParameterError):
+        run_sweep(_spec(), threads=0)
+
+
+def test_sem_and_means_with_replicas():
+    res = run_sweep(_spec(), threads=2)
+    flow = res.scalars["flow"]
+    assert np.allclose(res.mean("flow"), flow.mean(axis=2))
+    assert np.allclose(res.sem("flow"), flow.std(axis=2, ddof=1) / np.sqrt(2))
+    probs = res.probabilities("speed")
+    assert np.allclose(probs.sum(axis=2), 1.0)
