@@ -124,12 +124,15 @@ EXPERIMENTS: dict[str, Experiment] = {
             "Time-space diagram under normal conditions: a compact jam forms",
             "timespace",
             "Fig. 2: p0 = 0.5, p = 0.01, K = 300 at the critical density; a homogeneous start "
-            "breaks down into a compact jam surrounded by free flow.",
+            "breaks down into a compact jam surrounded by free flow. The breakdown of this "
+            "metastable state is a rare event (for most seeds it comes after the 580 steps "
+            "shown); seed 32 is one where it comes early, at step 35.",
             timespace=(
                 TimeSpaceRun(
-                    "p0 = 0.5, p = 0.01, k = 1/6", _params(300, 0.5, 0.01, init="homogeneous", vehicles=50)
+                    "p0 = 0.5, p = 0.01, k = 1/6",
+                    _params(300, 0.5, 0.01, init="homogeneous", vehicles=50, seed=32),
                 ),
-            ),  # fmt: skip
+            ),
             plots=("tx",),
         ),
         Experiment(

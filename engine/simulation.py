@@ -114,9 +114,11 @@ class StepRecord:
         """bool[N]: R3 lowered the speed (it fired and the R2 speed was positive)."""
         return self.r3_fired & (self.speed_after_r2 > 0)
 
-    def case_labels(self) -> list[str]:
-        """The paper's case (section IV.B) of every vehicle: '1', '2', '3', '4a' or '4b'."""
-        return [case_label(int(v), int(g)) for v, g in zip(self.speed_before, self.space_gap, strict=True)]
+    def case_labels(self) -> np.ndarray:
+        """str[N]: the paper's case (section IV.B) of every vehicle, '1', '2', '3', '4a' or '4b'
+        (the same rule as :func:`case_label`, vectorised)."""
+        v, g = self.speed_before, self.space_gap
+        return np.select([(v == 0) & (g == 0), v == 0, g == 0, v < g], ["1", "2", "3", "4a"], "4b")
 
 
 def case_label(speed_before: int, space_gap: int) -> str:

@@ -1,0 +1,88 @@
+"""Reading time-space diagrams: the uint8 encoding (0 empty, 1 + v a vehicle at speed v).
+
+Owns what can be read back from a diagram alone: where a vehicle came from and goes to (its
+trajectory), which vehicle index it is, and a coarse view of a wide lattice for display. A vehicle
+at cell c with speed v in row t came from cell c - v in row t - 1 (R4); that origin is unique, so
+trajectories can be followed in both directions without storing positions.
+
+Must not import Qt, pyqtgraph or vdrgui.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def previous_cell(rows: np.ndarray, row: int, cell: int) -> int:
+    """The cell the vehicle at (``row``, ``cell``) occupied one row earlier."""
+    cells = rows.shape[1]
+    return (cell - (int(rows[row, cell]) - 1)) % cells
+
+
+def next_cell(rows: np.ndarray, row: int, cell: int, vmax: int) -> int | None:
+    """The cell the vehicle at (``row``, ``cell``) occupies one row later, or None if unknown."""
+    cells = rows.shape[1]
+    nxt = rows[row + 1]
+    for v in range(min(vmax, cells - 1) + 1):
+        c = (cell + v) % cells
+        if nxt[c] == v + 1:
+            return c
+    return None
+
+
+def trajectory(rows: np.ndarray, row: int, cell: int, vmax: int) -> np.ndarray:
+    """Cells of the vehicle seen at (``row``, ``cell``) in every row of ``rows``.
+
+    Parameters
+    ----------
+    rows : uint8[T, K]
+        Consecutive rows of a time-space diagram.
+    row, cell : int
+        A vehicle in it (``rows[row, cell] > 0``).
+
+    Returns
+    -------
+    int64[T]
+        Its cell in each row (-1 where it cannot be followed, e.g. before the first row).
+    """
+    if rows[row, cell] == 0:
+        raise ValueError(f"no vehicle at row {row}, cell {cell}")
+    out = np.full(rows.shape[0], -1, np.int64)
+    out[row] = cell
+    c = cell
+    for r in range(row, 0, -1):
+        c = previous_cell(rows, r, c)
+        if rows[r - 1, c] == 0:
+            break
+        out[r - 1] = c
+    c = cell
+    for r in range(row, rows.shape[0] - 1):
+        nc = next_cell(rows, r, c, vmax)
+        if nc is None:
+            break
+        out[r + 1] = c = nc
+    return out
+
+
+def vehicle_index(positions: np.ndarray, cell: int) -> int | None:
+    """The index (ring order) of the vehicle at ``cell`` in a configuration, or None."""
+    hits = np.flatnonzero(np.asarray(positions) == cell)
+    return int(hits[0]) if hits.size else None
+
+
+def coarse_rows(rows: np.ndarray, factor: int) -> np.ndarray:
+    """Rows shrunk ``factor`` times in space for display of a wide lattice.
+
+    A coarse pixel shows the slowest vehicle among its ``factor`` cells (1 + v), 0 if all are
+    empty: jams stay visible however far the view is zoomed out.
+    """
+    if factor <= 1:
+        return rows
+    t, k = rows.shape
+    width = -(-k // factor)
+    padded = np.zeros((t, width * factor), np.uint8)
+    padded[:, :k] = rows
+    codes = np.where(padded == 0, np.uint8(255), padded).reshape(t, width, factor)
+    out = codes.min(axis=2)
+    out[out == 255] = 0
+    return out

@@ -1,0 +1,208 @@
+"""The live window (pytest-qt, offscreen): lifecycle, stepping exactly as the engine, step back,
+invalid input, the inspector's case labels, exports and layout persistence."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from PySide6 import QtGui, QtWidgets
+
+from engine.parameters import ModelParameters
+from engine.simulation import Simulation
+from vdrgui import colors, live
+from vdrgui.live import LiveConfig
+from vdrgui.mainwindow import MainWindow
+
+PARAMS = ModelParameters.create(300, density=0.2, p0=0.5, p=0.3, seed=5)
+
+
+@pytest.fixture
+def window(qtbot):
+    win = MainWindow(autorun=False, initial=LiveConfig(PARAMS, 0))
+    qtbot.addWidget(win)
+    win.show()
+    with qtbot.waitSignal(win.controller.reset_done, timeout=60_000):
+        pass
+    yield win
+    win.close()
+
+
+def _wait_time(qtbot, win, t):
+    qtbot.waitUntil(lambda: win.controller.buffer.time == t, timeout=20_000)
+
+
+def test_opens_with_stable_names_and_closes_without_threads(qtbot, window):
+    assert window.windowTitle() == "VDR-TCA Explorer"
+    for name in ("parameterDock", "readoutDock", "inspectorDock"):
+        assert window.findChild(QtWidgets.QDockWidget, name) is not None
+    assert window.findChild(QtWidgets.QToolBar, "runToolbar") is not None
+    assert window.findChild(QtWidgets.QTabWidget, "centralTabs") is not None
+    window.close()
+    assert not any(t.isRunning() for t in live.THREADS)
+
+
+def test_steps_and_step_back_match_the_engine_exactly(qtbot, window):
+    ref = Simulation(PARAMS)
+    states = {0: (ref.positions, ref.speeds)}
+    for _ in range(60):
+        ref.advance(1)
+        states[ref.time] = (ref.positions, ref.speeds)
+    c = window.controller
+    c.step(1)
+    _wait_time(qtbot, window, 1)
+    c.step(49)
+    _wait_time(qtbot, window, 50)
+    t, x, v, record = c.buffer.state()
+    assert np.array_equal(x, states[50][0]) and np.array_equal(v, states[50][1])
+    assert record is not None and record.step == 50
+    c.step_back(7)
+    _wait_time(qtbot, window, 43)
+    qtbot.waitUntil(lambda: c.buffer.state()[3] is not None and c.buffer.state()[3].step == 43)
+    t, x, v, record = c.buffer.state()
+    assert np.array_equal(x, states[43][0]) and np.array_equal(v, states[43][1])
+    c.step(7)
+    _wait_time(qtbot, window, 50)
+    t, x, v, _ = c.buffer.state()
+    assert np.array_equal(x, states[50][0]) and np.array_equal(v, states[50][1])
+    # The diagram rows are the engine's configurations.
+    rows, first = c.buffer.rows(41, 50)
+    assert first == 41
+    sim = Simulation(PARAMS)
+    sim.advance(41)
+    for j in range(10):
+        assert np.array_equal(rows[j], sim.configuration())
+        sim.advance(1)
+
+
+def test_run_and_pause(qtbot, window):
+    c = window.controller
+    c.run()
+    qtbot.waitUntil(lambda: c.buffer.time > 20, timeout=20_000)
+    c.pause()
+    qtbot.waitUntil(lambda: not c.running)
+    t = c.buffer.time
+    qtbot.wait(100)
+    assert c.buffer.time == t
+    ref = Simulation(PARAMS)
+    ref.advance(t)
+    assert np.array_equal(c.buffer.state()[1], ref.positions)
+
+
+def test_invalid_parameter_is_refused_and_the_model_keeps_running(qtbot, window):
+    c = window.controller
+    c.set_rate(None)
+    c.run()
+    qtbot.waitUntil(lambda: c.buffer.time > 10, timeout=20_000)
+    dock = window.params_dock
+    field = dock.fields["p"]
+    field.setText("1.5")
+    field.editingFinished.emit()
+    err = dock.errors["p"]
+    assert not err.isHidden() and "[0, 1]" in err.text()
+    t = c.buffer.time
+    qtbot.waitUntil(lambda: c.buffer.time > t + 10, timeout=20_000)
+    assert c.params.p == 0.3  # the live model was not touched
+    dock.request_reset()  # a reset with the bad value is refused too
+    qtbot.wait(50)
+    assert c.buffer.time > t and c.running
+    field.setText("0.9")
+    field.editingFinished.emit()
+    assert err.isHidden()
+    qtbot.waitUntil(lambda: c.params.p == 0.9, timeout=20_000)  # noise applies live
+    c.pause()
+
+
+@pytest.mark.parametrize(
+    "speed, gap, case",
+    [(0, 0, "1"), (0, 3, "2"), (3, 0, "3"), (2, 4, "4a"), (4, 2, "4b")],
+)
+def test_inspector_case_labels_on_hand_made_configurations(qtbot, window, speed, gap, case):
+    c = window.controller
+    params = ModelParameters.create(40, vehicles=2, p0=0.0, p=1.0)
+    c.reset(LiveConfig(params, 0))
+    qtbot.waitUntil(lambda: c.buffer.params is not None and c.buffer.params.cells == 40)
+    c.set_state([10, 10 + gap + 1], [speed, 0])
+    qtbot.wait(50)
+    c.step(1)
+    qtbot.waitUntil(lambda: c.buffer.state()[3] is not None, timeout=20_000)
+    window.select_vehicle(0)
+    window.refresh()
+    text = window.inspector_dock.values["case"].text()
+    assert text.startswith(f"case {case}:"), text
+    rec = c.buffer.state()[3]
+    assert window.inspector_dock.values["gap"].text() == str(gap) == str(rec.space_gap[0])
+    assert window.inspector_dock.values["speed_after"].text() == str(rec.speed_after[0])
+
+
+def test_click_in_the_diagram_selects_the_vehicle_and_follows_it(qtbot, window):
+    c = window.controller
+    c.step(30)
+    _wait_time(qtbot, window, 30)
+    t, x, v, _ = c.buffer.state()
+    rows, first = c.buffer.rows(20, 20)
+    cell = int(np.flatnonzero(rows[0])[3])  # a vehicle at step 20
+    window._cell_clicked(20, cell)
+    assert window.selected is not None
+    # Going forward from step 20 with the engine finds the same vehicle.
+    sim = Simulation(PARAMS)
+    sim.advance(20)
+    idx = int(np.flatnonzero(sim.positions == cell)[0])
+    assert window.selected == idx
+    window.refresh()
+    xs, ys = window.canvas.trajectory.getData()
+    assert xs is not None and np.isfinite(xs).sum() > 20
+
+
+def test_diagram_export_reads_back(qtbot, window, tmp_path):
+    c = window.controller
+    c.step(100)
+    _wait_time(qtbot, window, 100)
+    window.refresh()
+    path = tmp_path / "tx.png"
+    assert window.export_png(path, whole=True)
+    img = QtGui.QImage(str(path))
+    rows, first = c.buffer.rows()
+    assert (img.width(), img.height()) == (300, rows.shape[0])
+    lut = colors.lookup_table(PARAMS.vmax)
+    for r, col in [(0, 0), (5, 17), (rows.shape[0] - 1, 299), (50, 150)]:
+        px = img.pixelColor(col, r)
+        assert (px.red(), px.green(), px.blue()) == tuple(int(c) for c in lut[rows[r, col], :3])
+    data = tmp_path / "tx.npz"
+    assert window.export_data(data)
+    with np.load(data) as z:
+        assert np.array_equal(z["diagram"], rows) and int(z["first_step"]) == first
+    series = tmp_path / "series.csv"
+    assert window.export_series(series)
+    s = np.genfromtxt(series, names=True, delimiter=",")
+    assert s.dtype.names == ("step", "flow", "speed", "m1", "m2") and s.size == 100
+    assert (tmp_path / "series.json").exists() and (tmp_path / "tx.json").exists()
+
+
+def test_layout_is_restored(qtbot, tmp_path):
+    win = MainWindow(autorun=False, initial=LiveConfig(PARAMS, 0))
+    qtbot.addWidget(win)
+    win.show()
+    qtbot.waitSignal(win.controller.reset_done, timeout=60_000).wait()
+    win.inspector_dock.hide()
+    win.close()
+    again = MainWindow(autorun=False, initial=LiveConfig(PARAMS, 0))
+    qtbot.addWidget(again)
+    again.show()
+    assert again.inspector_dock.isHidden()
+    again.close()
+
+
+def test_screenshot_command(tmp_path):
+    out = tmp_path / "shot.png"
+    proc = subprocess.run([sys.executable, "-m", "vdrgui", "--screenshot", str(out), "--run-steps", "100"],
+                          capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    img = QtGui.QImage(str(out))
+    assert (img.width(), img.height()) == (1280, 800)
+
+
+def test_bad_command_line(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "vdrgui", "--preset", "nope", "--screenshot", str(tmp_path / "a.png")],
+                          capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert proc.returncode == 2 and proc.stderr.startswith("vdrgui: error: --preset")

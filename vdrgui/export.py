@@ -1,0 +1,67 @@
+"""Exports of the live view: the diagram as PNG and as data (npz + JSON), the series as CSV.
+
+Data comes from the engine's encodings and writers (``engine.io``), always written atomically.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from PySide6 import QtCore, QtGui
+
+from engine import io as vio
+from engine.parameters import ModelParameters
+
+from .colors import rgb_image
+
+
+def diagram_qimage(rows: np.ndarray, vmax: int, scale: int = 1) -> QtGui.QImage:
+    """The diagram coloured by speed, one pixel per cell and step (times ``scale``)."""
+    rgb = rgb_image(rows, vmax)
+    if scale > 1:
+        rgb = np.repeat(np.repeat(rgb, scale, axis=0), scale, axis=1)
+    rgb = np.ascontiguousarray(rgb)
+    h, w, _ = rgb.shape
+    img = QtGui.QImage(rgb.data, w, h, 3 * w, QtGui.QImage.Format.Format_RGB888)
+    return img.copy()  # own the pixels
+
+
+def write_diagram_png(path, rows: np.ndarray, vmax: int, scale: int = 1) -> None:
+    with vio.AtomicOutputs() as files:
+        files.write_bytes(path, png_bytes(diagram_qimage(rows, vmax, scale)))
+
+
+def png_bytes(img: QtGui.QImage) -> bytes:
+    data = QtCore.QByteArray()
+    buffer = QtCore.QBuffer(data)
+    buffer.open(QtCore.QIODevice.OpenModeFlag.WriteOnly)
+    if not img.save(buffer, "PNG"):
+        raise OSError("could not encode PNG")
+    buffer.close()
+    return bytes(data.data())
+
+
+def write_diagram_data(path, rows: np.ndarray, params: ModelParameters, first_step: int) -> None:
+    """npz (``diagram``, ``first_step``, ``parameters``) and its JSON sidecar."""
+    path = Path(path)
+    doc = vio.provenance("timespace", None)
+    doc.update(parameters=vio.params_to_dict(params), first_step=first_step, rows=int(rows.shape[0]),
+               encoding="uint8 steps x cells: 0 empty, 1 + v a vehicle at speed v")  # fmt: skip
+    with vio.AtomicOutputs() as files:
+        files.write_bytes(path, vio.history_npz_bytes(rows, params, first_step))
+        files.write_text(vio.sidecar_path(path), vio.json_text(doc))
+
+
+LIVE_SERIES_COLUMNS = ("step", "flow", "speed", "m1", "m2")
+
+
+def write_series_csv(path, series: np.ndarray, params: ModelParameters, segments: int) -> None:
+    """The live series (float64[n, 5]: step, flow, speed, m1, m2) as CSV + JSON sidecar."""
+    path = Path(path)
+    rows = [[int(r[0]), r[1], r[2], r[3], r[4]] for r in series]
+    doc = vio.provenance("live-series", None)
+    doc.update(parameters=vio.params_to_dict(params), m2_segments=segments)
+    with vio.AtomicOutputs() as files:
+        files.write_text(path, vio.csv_text(LIVE_SERIES_COLUMNS, rows))
+        files.write_text(vio.sidecar_path(path), vio.json_text(doc))

@@ -1,0 +1,417 @@
+"""The live simulation: a worker thread that steps the engine, and the buffer the views read.
+
+The worker owns the engine :class:`~engine.simulation.Simulation` and is the only thread that
+touches it. The GUI sends it commands through a queue (run, pause, step, step back, reset, noise,
+rate) and reads what it produced from a :class:`LiveBuffer` on a display timer; the lock is held
+only to copy arrays. No widget lives here.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+import traceback
+import weakref
+from dataclasses import dataclass
+
+import numpy as np
+from PySide6 import QtCore
+
+from engine import kernels
+from engine.diagram import coarse_rows
+from engine.observables import series_table
+from engine.parameters import ModelParameters
+from engine.simulation import Simulation, chunk_steps
+
+#: Every QThread this package starts, so tests can check that none outlives its window.
+THREADS: weakref.WeakSet = weakref.WeakSet()
+
+#: Widest row the display keeps at full resolution; wider lattices are shown coarse-grained.
+MAX_DISPLAY_WIDTH = 4096
+#: Steps the live view can undo exactly.
+REWIND_STEPS = 1000
+
+
+def live_segments(cells: int) -> int:
+    """L for the live M2 readout: 10 as in the paper, else the largest divisor of K below 10."""
+    return max(d for d in range(1, 11) if cells % d == 0)
+
+
+def display_factor(cells: int) -> int:
+    return max(1, -(-cells // MAX_DISPLAY_WIDTH))
+
+
+def history_rows_for(cells: int, budget_bytes: int = 64 << 20, wanted: int = 20_000) -> int:
+    """Rows of time-space history the display keeps for a lattice of ``cells`` cells."""
+    width = -(-cells // display_factor(cells))
+    return int(max(1200, min(wanted, budget_bytes // max(width, 1))))
+
+
+@dataclass(frozen=True)
+class LiveConfig:
+    """What a reset builds: the model, the transient run before display, the history kept."""
+
+    params: ModelParameters
+    transient: int = 0
+    history_rows: int | None = None  # None: history_rows_for(cells)
+
+
+class LiveBuffer:
+    """What the worker has produced, for the views: history rows, series, state, last record.
+
+    Written by the worker, read by the GUI; every method takes the lock only to copy.
+    """
+
+    SERIES_CAPACITY = 20_000
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self.version = 0
+        self._setup(None, 1)
+
+    def _setup(self, params: ModelParameters | None, rows: int):
+        self.params = params
+        cells = params.cells if params else 1
+        self.factor = display_factor(cells)
+        width = -(-cells // self.factor)
+        self._rows = np.zeros((rows, width), np.uint8)
+        self._first = 0  # earliest step whose row is valid
+        self.time = 0
+        self.positions = np.zeros(0, np.int32)
+        self.speeds = np.zeros(0, np.int32)
+        self.record = None  # StepRecord of the step that led to `time`, when known
+        self._series = np.full((self.SERIES_CAPACITY, 5), np.nan)  # step, flow, speed, m1, m2
+        self._series_first = 1
+
+    # -- worker side -------------------------------------------------------------------------
+    def reset(self, params: ModelParameters, rows: int, time_now: int, row0: np.ndarray, x, v):
+        with self._lock:
+            self._setup(params, rows)
+            self.time = self._first = time_now
+            self._series_first = time_now + 1
+            self._rows[time_now % rows] = coarse_rows(row0[None, :], self.factor)[0]
+            self.positions, self.speeds = x, v
+            self.version += 1
+
+    def append(self, rows: np.ndarray, time_now: int, series: np.ndarray, x, v, record=None):
+        """Rows and series of steps time_now - len(rows) + 1 .. time_now."""
+        rows = coarse_rows(rows, self.factor)
+        n = rows.shape[0]
+        cap = self._rows.shape[0]
+        idx = np.arange(time_now - n + 1, time_now + 1)
+        with self._lock:
+            self._rows[idx % cap] = rows[-cap:] if n > cap else rows
+            self._first = max(self._first, time_now - cap + 1)
+            s_cap = self.SERIES_CAPACITY
+            self._series[idx[-s_cap:] % s_cap] = series[-s_cap:]
+            self.time = time_now
+            self.positions, self.speeds = x, v
+            self.record = record
+            self.version += 1
+
+    def truncate(self, time_now: int, x, v, record=None):
+        """Forget rows and series after ``time_now`` (after a step back)."""
+        with self._lock:
+            self.time = time_now
+            self._first = min(self._first, time_now)
+            self.positions, self.speeds = x, v
+            self.record = record
+            self.version += 1
+
+    def set_record(self, record):
+        with self._lock:
+            self.record = record
+            self.version += 1
+
+    # -- GUI side ----------------------------------------------------------------------------
+    def rows(self, first: int | None = None, last: int | None = None) -> tuple[np.ndarray, int]:
+        """Copy of the valid rows between steps ``first`` and ``last`` (inclusive), and its first step."""
+        with self._lock:
+            lo = self._first if first is None else max(first, self._first)
+            hi = self.time if last is None else min(last, self.time)
+            if hi < lo:
+                return np.zeros((0, self._rows.shape[1]), np.uint8), lo
+            idx = np.arange(lo, hi + 1) % self._rows.shape[0]
+            return self._rows[idx], lo
+
+    def history_span(self) -> tuple[int, int]:
+        with self._lock:
+            return self._first, self.time
+
+    def series(self, last: int | None = None) -> np.ndarray:
+        """float64[n, 5] columns step, flow, speed, m1, m2 of the most recent steps."""
+        with self._lock:
+            s_cap = self.SERIES_CAPACITY
+            first = max(self._series_first, self.time - s_cap + 1)
+            if last is not None:
+                first = max(first, self.time - last + 1)
+            if self.time < first:
+                return np.zeros((0, 5))
+            return self._series[np.arange(first, self.time + 1) % s_cap].copy()
+
+    def state(self):
+        with self._lock:
+            return self.time, self.positions.copy(), self.speeds.copy(), self.record
+
+
+class LiveWorker(QtCore.QObject):
+    """Runs in its own QThread; steps the simulation in chunks between commands."""
+
+    compiled = QtCore.Signal()
+    failed = QtCore.Signal(str)
+    running_changed = QtCore.Signal(bool)
+    reset_done = QtCore.Signal(object)  # the ModelParameters now live
+    stepped = QtCore.Signal(int)  # time after a step, step back or pause
+    noise_changed = QtCore.Signal(object)
+
+    def __init__(self, buffer: LiveBuffer):
+        super().__init__()
+        self.buffer = buffer
+        self.commands: queue.Queue = queue.Queue()
+        self._sim: Simulation | None = None
+        self._running = False
+        self._rate: float | None = None  # steps per second; None = as fast as possible
+        self._segments = 10
+        self.stats = {"steps": 0, "busy_s": 0.0}
+
+    # Commands are (name, args) tuples put by the controller.
+    @QtCore.Slot()
+    def loop(self):
+        try:
+            kernels.warm_up()
+        except Exception as exc:  # pragma: no cover - a broken install
+            self.failed.emit(f"could not compile the engine: {exc}")
+            return
+        self.compiled.emit()
+        budget, last = 0.0, time.perf_counter()
+        while True:
+            try:
+                cmd = self.commands.get(block=not self._running, timeout=None)
+            except queue.Empty:
+                cmd = None
+            try:
+                while cmd is not None:
+                    if cmd[0] == "stop":
+                        return
+                    self._handle(*cmd)
+                    cmd = self.commands.get_nowait() if not self.commands.empty() else None
+                if self._running and self._sim is not None:
+                    now = time.perf_counter()
+                    if self._rate is None:
+                        n = self._fast_chunk()
+                    else:
+                        budget = min(budget + self._rate * (now - last), self._rate * 0.1 + 1)
+                        n = int(budget)
+                    last = now
+                    if n >= 1:
+                        self._advance(n)
+                        budget -= n
+                    else:
+                        time.sleep(min(1.0 / max(self._rate or 1, 1), 1 / 120))
+                else:
+                    budget, last = 0.0, time.perf_counter()
+            except Exception as exc:
+                self._running = False
+                self.running_changed.emit(False)
+                self.failed.emit(f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}")
+
+    def _fast_chunk(self) -> int:
+        sim = self._sim
+        per_step = self.stats["busy_s"] / self.stats["steps"] if self.stats["steps"] else 0
+        target = 0.008  # about 8 ms of work per chunk keeps commands and redraws responsive
+        n = int(target / per_step) if per_step > 0 else 16
+        return max(1, min(n, chunk_steps(sim.params.vehicles), sim.history_capacity))
+
+    def _advance(self, n: int, *, detailed: bool = False):
+        sim = self._sim
+        t0 = time.perf_counter()
+        record = None
+        if detailed and n == 1:
+            record, row = sim.step_detailed(segments=self._segments)
+            series = row[None, :]
+        else:
+            series = sim.advance(n, segments=self._segments)
+        dt = time.perf_counter() - t0
+        self.stats["steps"] += n
+        self.stats["busy_s"] += dt
+        rows, _ = sim.history(last=n)
+        table = series_table(series, sim.params.vehicles, sim.params.cells, self._segments)
+        steps = np.arange(sim.time - n + 1, sim.time + 1, dtype=np.float64)
+        s = np.column_stack([steps, table["flow"], table["speed"], table["m1"], table["m2"]])
+        self.buffer.append(rows, sim.time, s, sim.positions, sim.speeds, record)
+
+    def _record_last_step(self):
+        """The detailed record of the step that produced the current state (recomputed exactly)."""
+        sim = self._sim
+        if sim.time == 0 or sim.earliest_rewind_time >= sim.time:
+            self.buffer.set_record(None)
+            return
+        sim.step_back(1)
+        record, _ = sim.step_detailed(segments=self._segments)
+        self.buffer.set_record(record)
+
+    def _handle(self, name, *args):
+        if name == "reset":
+            (config,) = args
+            self._reset(config)
+        elif self._sim is None:
+            return
+        elif name == "run":
+            self._running = True
+            self.running_changed.emit(True)
+        elif name == "pause":
+            if self._running:
+                self._running = False
+                self.running_changed.emit(False)
+                self._record_last_step()
+                self.stepped.emit(self._sim.time)
+        elif name == "step":
+            (n,) = args
+            if self._running:
+                self._running = False
+                self.running_changed.emit(False)
+            left = n
+            while left > 1:
+                m = min(left - 1, self._sim.history_capacity, chunk_steps(self._sim.params.vehicles))
+                self._advance(m)
+                left -= m
+            self._advance(1, detailed=True)
+            self.stepped.emit(self._sim.time)
+        elif name == "back":
+            (n,) = args
+            if self._running:
+                self._running = False
+                self.running_changed.emit(False)
+            self._sim.step_back(n)
+            self.buffer.truncate(self._sim.time, self._sim.positions, self._sim.speeds)
+            self._record_last_step()
+            self.stepped.emit(self._sim.time)
+        elif name == "noise":
+            (changes,) = args
+            self._sim.set_noise(**changes)
+            self.noise_changed.emit(self._sim.params)
+        elif name == "rate":
+            (self._rate,) = args
+        elif name == "state":
+            positions, speeds = args
+            self._sim.set_state(positions, speeds)
+            sim = self._sim
+            self.buffer.reset(sim.params, self.buffer._rows.shape[0], sim.time, sim.configuration(),
+                              sim.positions, sim.speeds)  # fmt: skip
+            self.stepped.emit(sim.time)
+
+    def _reset(self, config: LiveConfig):
+        self._running = False
+        self.running_changed.emit(False)
+        p = config.params
+        rows = config.history_rows or history_rows_for(p.cells)
+        # The simulation keeps just enough rows for one chunk; the buffer keeps the long history.
+        sim = Simulation(p, rewind_steps=REWIND_STEPS, history_rows=min(2048, rows))
+        done = 0
+        while done < config.transient:
+            m = min(chunk_steps(p.vehicles), config.transient - done)
+            sim.advance(m, series=False)
+            done += m
+        self._sim = sim
+        self._segments = live_segments(p.cells)
+        self.stats = {"steps": 0, "busy_s": 0.0}
+        self.buffer.reset(p, rows, sim.time, sim.configuration(), sim.positions, sim.speeds)
+        self.reset_done.emit(p)
+        self.stepped.emit(sim.time)
+
+
+class LiveController(QtCore.QObject):
+    """The GUI's handle on the live simulation: starts and stops the worker, forwards commands.
+
+    Owns the worker and its thread; no widgets. Signals are re-emitted in the GUI thread.
+    """
+
+    compiled = QtCore.Signal()
+    failed = QtCore.Signal(str)
+    running_changed = QtCore.Signal(bool)
+    reset_done = QtCore.Signal(object)
+    stepped = QtCore.Signal(int)
+    noise_changed = QtCore.Signal(object)
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.buffer = LiveBuffer()
+        self.is_compiled = False
+        self.running = False
+        self.params: ModelParameters | None = None
+        self._thread = QtCore.QThread()
+        self._thread.setObjectName("vdr-live")
+        THREADS.add(self._thread)
+        self._worker = LiveWorker(self.buffer)
+        self._worker.moveToThread(self._thread)
+        self._thread.started.connect(self._worker.loop)
+        self._worker.compiled.connect(self._on_compiled)
+        self._worker.failed.connect(self.failed)
+        self._worker.running_changed.connect(self._on_running)
+        self._worker.reset_done.connect(self._on_reset)
+        self._worker.stepped.connect(self.stepped)
+        self._worker.noise_changed.connect(self._on_noise)
+        self._thread.start()
+
+    # -- slots relaying the worker's signals -------------------------------------------------
+    def _on_compiled(self):
+        self.is_compiled = True
+        self.compiled.emit()
+
+    def _on_running(self, running: bool):
+        self.running = running
+        self.running_changed.emit(running)
+
+    def _on_reset(self, params):
+        self.params = params
+        self.reset_done.emit(params)
+
+    def _on_noise(self, params):
+        self.params = params
+        self.noise_changed.emit(params)
+
+    # -- commands ----------------------------------------------------------------------------
+    def _send(self, *cmd):
+        self._worker.commands.put(cmd)
+
+    def reset(self, config: LiveConfig):
+        self._send("reset", config)
+
+    def run(self):
+        self._send("run")
+
+    def pause(self):
+        self._send("pause")
+
+    def toggle(self):
+        self.pause() if self.running else self.run()
+
+    def step(self, n: int = 1):
+        self._send("step", int(n))
+
+    def step_back(self, n: int = 1):
+        self._send("back", int(n))
+
+    def set_noise(self, **changes):
+        self._send("noise", changes)
+
+    def set_rate(self, steps_per_second: float | None):
+        self._send("rate", steps_per_second)
+
+    def set_state(self, positions, speeds):
+        """Replace the configuration (a hand-made one, for teaching and tests); pauses first."""
+        self._send("pause")
+        self._send("state", np.asarray(positions), np.asarray(speeds))
+
+    @property
+    def stats(self) -> dict:
+        return dict(self._worker.stats)
+
+    def shutdown(self, timeout_ms: int = 10_000) -> bool:
+        """Stop the worker and wait for its thread. Returns True if it ended."""
+        if not self._thread.isRunning():
+            return True
+        self._send("stop")
+        self._thread.quit()
+        return self._thread.wait(timeout_ms)

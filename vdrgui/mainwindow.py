@@ -1,0 +1,456 @@
+"""The main window: the time-space canvas in the centre, parameter, readout and inspector docks,
+run controls, menus, exports; window layout persisted with QSettings.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+from PySide6 import QtCore, QtGui, QtWidgets
+
+from engine import experiments
+from engine.diagram import trajectory, vehicle_index
+from engine.parameters import ModelParameters
+
+from . import export
+from .canvas import SpeedLegend, TimeSpaceView
+from .inspector_dock import InspectorDock
+from .live import LiveConfig, LiveController, live_segments
+from .params_dock import ParameterDock
+from .readout_dock import ReadoutDock
+
+#: The first thing a new user sees: the paper's Fig. 2 (a compact jam forms from free flow).
+DEFAULT_RUN = experiments.get("tx-normal").timespace[0]
+
+RATES = (("1 step/s", 1), ("10 steps/s", 10), ("30 steps/s", 30), ("60 steps/s", 60), ("200 steps/s", 200),
+         ("1,000 steps/s", 1000), ("10,000 steps/s", 10_000), ("100,000 steps/s", 100_000),
+         ("as fast as possible", None))  # fmt: skip
+
+
+def open_settings() -> QtCore.QSettings:
+    """The app's settings; ``VDRGUI_SETTINGS`` names an ini file instead (tests, portable use)."""
+    path = os.environ.get("VDRGUI_SETTINGS")
+    if path:
+        return QtCore.QSettings(path, QtCore.QSettings.Format.IniFormat)
+    return QtCore.QSettings("VDR-TCA", "Explorer")
+
+
+class MainWindow(QtWidgets.QMainWindow):
+    def __init__(self, *, autorun: bool = True, initial: LiveConfig | None = None):
+        super().__init__()
+        self.setObjectName("mainWindow")
+        self.setWindowTitle("VDR-TCA Explorer")
+        self.settings = open_settings()
+        self.controller = LiveController(self)
+        self.autorun = autorun
+        self.selected: int | None = None
+        self._version = -1
+        self._frames: list[float] = []
+        self._segments = 10
+        self._closing = False
+        self._initial = initial or LiveConfig(DEFAULT_RUN.params, DEFAULT_RUN.transient)
+
+        # centre
+        self.tabs = QtWidgets.QTabWidget()
+        self.tabs.setObjectName("centralTabs")
+        tx_page = QtWidgets.QWidget()
+        tx_page.setObjectName("timeSpacePage")
+        lay = QtWidgets.QVBoxLayout(tx_page)
+        lay.setContentsMargins(2, 2, 2, 2)
+        self.canvas = TimeSpaceView()
+        self.legend = SpeedLegend()
+        lay.addWidget(self.canvas, 1)
+        lay.addWidget(self.legend)
+        self.tabs.addTab(tx_page, "Time-space diagram")
+        self.setCentralWidget(self.tabs)
+
+        # docks
+        self.params_dock = ParameterDock(self)
+        self.readout_dock = ReadoutDock(self)
+        self.inspector_dock = InspectorDock(self)
+        self.addDockWidget(QtCore.Qt.DockWidgetArea.LeftDockWidgetArea, self.params_dock)
+        self.addDockWidget(QtCore.Qt.DockWidgetArea.RightDockWidgetArea, self.readout_dock)
+        self.addDockWidget(QtCore.Qt.DockWidgetArea.RightDockWidgetArea, self.inspector_dock)
+
+        self._build_actions()
+        self._build_toolbar()
+        self._build_menus()
+        self._build_status()
+        self._connect()
+        self.params_dock.show_params(self._initial.params, self._initial.transient)
+        self.canvas.configure(self._initial.params.cells, self._initial.params.vmax, 1)
+        self.legend.set_vmax(self._initial.params.vmax)
+
+        self.timer = QtCore.QTimer(self)
+        self.timer.setObjectName("displayTimer")
+        self.timer.setInterval(16)
+        self.timer.timeout.connect(self.refresh)
+        self.timer.start()
+        self._restore_layout()
+
+    # -- construction ------------------------------------------------------------------------
+    def _action(self, name, text, slot, shortcut=None, checkable=False, tip=""):
+        a = QtGui.QAction(text, self)
+        a.setObjectName(name)
+        if shortcut:
+            a.setShortcut(QtGui.QKeySequence(shortcut))
+        a.setCheckable(checkable)
+        a.setToolTip(tip or text)
+        a.setStatusTip(tip or text)
+        (a.toggled if checkable else a.triggered).connect(slot)
+        self.addAction(a)
+        return a
+
+    def _build_actions(self):
+        c = self.controller
+        self.act_run = self._action(
+            "actionRun", "Run", lambda: c.toggle(), "Space", tip="Run / pause (Space)"
+        )
+        self.act_step = self._action("actionStep", "Step", lambda: c.step(1), "Right", tip="One step (→)")
+        self.act_back = self._action("actionBack", "Back", lambda: c.step_back(1), "Left",
+                                     tip="One step back, exactly (←); up to 1000 steps")  # fmt: skip
+        self.act_step_n = self._action("actionStepN", "Step N", lambda: c.step(self.step_n.value()),
+                                       tip="Run N steps, then pause")  # fmt: skip
+        self.act_back_n = self._action("actionBackN", "Back N", lambda: c.step_back(self.step_n.value()),
+                                       tip="Go N steps back, exactly")  # fmt: skip
+        self.act_reset = self._action("actionReset", "Reset", self.params_dock.request_reset, "R",
+                                      tip="Apply the parameters and restart from t = 0 (R)")  # fmt: skip
+        self.act_follow = self._action("actionFollow", "Follow", self.canvas.set_follow, checkable=True,
+                                       tip="Keep the newest step in view (panning switches it off)")  # fmt: skip
+        self.act_follow.setChecked(True)
+        self.act_units = self._action("actionRealUnits", "km / s", self._set_units, checkable=True,
+                                      tip="Axes in km and s instead of cells and steps")  # fmt: skip
+        self.act_png = self._action("actionExportPng", "Export diagram as PNG…", self.export_png_dialog)
+        self.act_npz = self._action("actionExportData", "Export diagram data (npz)…", self.export_data_dialog)
+        self.act_csv = self._action(
+            "actionExportSeries", "Export live series (CSV)…", self.export_series_dialog
+        )
+        self.act_quit = self._action("actionQuit", "Quit", self.close, QtGui.QKeySequence.StandardKey.Quit)
+
+    def _build_toolbar(self):
+        tb = QtWidgets.QToolBar("Run controls")
+        tb.setObjectName("runToolbar")
+        tb.setMovable(True)
+        for a in (self.act_run, self.act_step, self.act_back):
+            tb.addAction(a)
+        tb.addSeparator()
+        self.step_n = QtWidgets.QSpinBox()
+        self.step_n.setObjectName("stepNSpin")
+        self.step_n.setRange(1, 1_000_000)
+        self.step_n.setValue(100)
+        self.step_n.setToolTip("N for Step N / Back N")
+        tb.addWidget(self.step_n)
+        tb.addAction(self.act_step_n)
+        tb.addAction(self.act_back_n)
+        tb.addSeparator()
+        tb.addAction(self.act_reset)
+        tb.addSeparator()
+        tb.addWidget(QtWidgets.QLabel(" Speed "))
+        self.rate = QtWidgets.QComboBox()
+        self.rate.setObjectName("rateCombo")
+        for text, value in RATES:
+            self.rate.addItem(text, value)
+        self.rate.setCurrentIndex(3)
+        self.rate.currentIndexChanged.connect(lambda _i: self.controller.set_rate(self.rate.currentData()))
+        tb.addWidget(self.rate)
+        tb.addWidget(QtWidgets.QLabel(" Window "))
+        self.window_steps = QtWidgets.QSpinBox()
+        self.window_steps.setObjectName("windowSpin")
+        self.window_steps.setRange(50, 20_000)
+        self.window_steps.setValue(580)
+        self.window_steps.setSuffix(" steps")
+        self.window_steps.valueChanged.connect(self.canvas.set_visible_steps)
+        tb.addWidget(self.window_steps)
+        tb.addSeparator()
+        tb.addAction(self.act_follow)
+        tb.addAction(self.act_units)
+        self.addToolBar(tb)
+        self.toolbar = tb
+
+    def _build_menus(self):
+        mb = self.menuBar()
+        f = mb.addMenu("&File")
+        f.setObjectName("menuFile")
+        for a in (self.act_png, self.act_npz, self.act_csv):
+            f.addAction(a)
+        f.addSeparator()
+        f.addAction(self.act_quit)
+        r = mb.addMenu("&Run")
+        r.setObjectName("menuRun")
+        for a in (
+            self.act_run,
+            self.act_step,
+            self.act_back,
+            self.act_step_n,
+            self.act_back_n,
+            self.act_reset,
+        ):
+            r.addAction(a)
+        p = mb.addMenu("&Presets")
+        p.setObjectName("menuPresets")
+        for exp in experiments.EXPERIMENTS.values():
+            for i, ts in enumerate(exp.timespace):
+                a = QtGui.QAction(f"{exp.name}: {ts.label}", self)
+                a.setObjectName(f"preset_{exp.name}_{i}")
+                a.triggered.connect(lambda _c=False, t=ts: self.load_timespace_preset(t))
+                p.addAction(a)
+        v = mb.addMenu("&View")
+        v.setObjectName("menuView")
+        for dock in (self.params_dock, self.readout_dock, self.inspector_dock):
+            v.addAction(dock.toggleViewAction())
+        v.addAction(self.toolbar.toggleViewAction())
+        v.addSeparator()
+        v.addAction(self.act_follow)
+        v.addAction(self.act_units)
+        h = mb.addMenu("&Help")
+        h.setObjectName("menuHelp")
+        about = QtGui.QAction("About", self)
+        about.triggered.connect(self._about)
+        h.addAction(about)
+
+    def _build_status(self):
+        sb = self.statusBar()
+        sb.setObjectName("statusBar")
+        self.status_state = QtWidgets.QLabel("compiling the engine…")
+        self.status_state.setObjectName("statusState")
+        self.status_time = QtWidgets.QLabel("")
+        self.status_rate = QtWidgets.QLabel("")
+        for w in (self.status_state, self.status_time, self.status_rate):
+            sb.addPermanentWidget(w)
+
+    def _connect(self):
+        c = self.controller
+        c.compiled.connect(self._on_compiled)
+        c.failed.connect(self._on_failed)
+        c.running_changed.connect(self._on_running)
+        c.reset_done.connect(self._on_reset)
+        c.noise_changed.connect(lambda p: self.params_dock.show_params(p, self._initial.transient))
+        self.params_dock.reset_requested.connect(self.start_live)
+        self.params_dock.noise_edited.connect(lambda ch: self.controller.set_noise(**ch))
+        self.canvas.cell_clicked.connect(self._cell_clicked)
+        self.canvas.follow_changed.connect(self.act_follow.setChecked)
+        self.canvas.plot.getViewBox().sigRangeChanged.connect(self._view_moved)
+        self.inspector_dock.vehicle_selected.connect(self.select_vehicle)
+        self.inspector_dock.cell_selected.connect(lambda cell: self._cell_clicked(-1, cell))
+        for w in (
+            self.act_run,
+            self.act_step,
+            self.act_back,
+            self.act_step_n,
+            self.act_back_n,
+            self.act_reset,
+        ):
+            w.setEnabled(False)
+
+    # -- live control ------------------------------------------------------------------------
+    def start_live(self, config: LiveConfig):
+        """Restart the live view with ``config`` (from the dock's Reset or a preset)."""
+        self._initial = config
+        self.selected = None
+        self.canvas.clear_trajectory()
+        self.controller.reset(config)
+        if self.autorun:
+            self.controller.run()
+
+    def load_timespace_preset(self, ts: experiments.TimeSpaceRun):
+        if ts.params.ramp is not None:
+            self.window_steps.setValue(max(ts.rows, 50))
+        self.params_dock.show_params(ts.params, ts.transient)
+        self.start_live(LiveConfig(ts.params, ts.transient))
+
+    def _on_compiled(self):
+        for w in (
+            self.act_run,
+            self.act_step,
+            self.act_back,
+            self.act_step_n,
+            self.act_back_n,
+            self.act_reset,
+        ):
+            w.setEnabled(True)
+        self.controller.set_rate(self.rate.currentData())
+        self.start_live(self._initial)
+
+    def _on_failed(self, message: str):
+        self.status_state.setText("error")
+        QtWidgets.QMessageBox.warning(self, "VDR-TCA Explorer", message.splitlines()[0])
+
+    def _on_running(self, running: bool):
+        self.act_run.setText("Pause" if running else "Run")
+        self.status_state.setText("running" if running else "paused")
+
+    def _on_reset(self, params: ModelParameters):
+        self._segments = live_segments(params.cells)
+        self.selected = 0 if params.vehicles else None  # the inspector always shows somebody
+        self.canvas.configure(params.cells, params.vmax, self.controller.buffer.factor)
+        self.legend.set_vmax(params.vmax)
+        self.params_dock.show_params(params, self._initial.transient)
+        self._version = -1
+
+    def _set_units(self, on: bool):
+        self.canvas.set_real_units(on)
+        self._version = -1
+
+    def _view_moved(self, *_):
+        if not self.canvas.follow:
+            self._version = -1
+
+    # -- selection ---------------------------------------------------------------------------
+    def _cell_clicked(self, step: int, cell: int):
+        buf = self.controller.buffer
+        t, x, v, _ = buf.state()
+        if step < 0 or step >= t:
+            self.select_vehicle(vehicle_index(x, cell))
+            return
+        rows, first = buf.rows(step, t)
+        if rows.shape[0] == 0 or rows[0, min(cell // buf.factor, rows.shape[1] - 1)] == 0 or buf.factor > 1:
+            return
+        path = trajectory(rows, 0, cell, buf.params.vmax)
+        if path[-1] >= 0:
+            self.select_vehicle(vehicle_index(x, int(path[-1])))
+
+    def select_vehicle(self, index: int | None):
+        self.selected = index
+        self._version = -1
+
+    # -- display -----------------------------------------------------------------------------
+    def refresh(self):
+        buf = self.controller.buffer
+        if buf.params is None or buf.version == self._version:
+            return
+        self._version = buf.version
+        t, x, v, record = buf.state()
+        first_valid, _ = buf.history_span()
+        lo, hi = self.canvas.visible_range(t, first_valid)
+        rows, first = buf.rows(lo, hi)
+        self.canvas.show_rows(rows, first, t)
+        current, _ = buf.rows(t, t)
+        if current.shape[0]:
+            self.canvas.show_configuration(current[0])
+        if self.selected is not None and self.selected < len(x) and buf.factor == 1 and rows.shape[0]:
+            cell = int(x[self.selected])
+            if hi == t:
+                path = trajectory(rows, rows.shape[0] - 1, cell, buf.params.vmax)
+                self.canvas.show_trajectory(np.arange(first, first + rows.shape[0]), path, cell)
+            else:
+                self.canvas.show_trajectory(np.zeros(0, int), np.zeros(0, int), cell)
+        else:
+            self.canvas.clear_trajectory()
+        self.readout_dock.update_values(
+            buf.series(last=ReadoutDock.WINDOW), buf.params.density, self._segments
+        )
+        if self.inspector_dock.isVisible():
+            self.inspector_dock.show_state(buf.params.cells, x, v, buf.params.vmax, record, t, self.selected)
+        now = time.perf_counter()
+        self._frames = [f for f in self._frames if now - f < 1.0] + [now]
+        self.status_time.setText(f"t = {t}")
+        stats = self.controller.stats
+        rate = stats["steps"] / stats["busy_s"] if stats["busy_s"] > 0 else 0
+        self.status_rate.setText(f"{len(self._frames)} fps · engine {rate:,.0f} steps/s when busy")
+
+    @property
+    def frames_per_second(self) -> int:
+        now = time.perf_counter()
+        return sum(1 for f in self._frames if now - f < 1.0)
+
+    # -- export ------------------------------------------------------------------------------
+    def _save_path(self, title: str, filt: str, default_name: str) -> str | None:
+        folder = self.settings.value("export/folder", str(Path.home()))
+        path, _ = QtWidgets.QFileDialog.getSaveFileName(
+            self, title, str(Path(folder) / default_name), filt,
+            options=QtWidgets.QFileDialog.Option.DontUseNativeDialog,
+        )  # fmt: skip
+        if not path:
+            return None
+        self.settings.setValue("export/folder", str(Path(path).parent))
+        return path
+
+    def _export(self, fn, *args):
+        try:
+            fn(*args)
+        except OSError as exc:
+            QtWidgets.QMessageBox.warning(self, "Export failed", str(exc))
+            return False
+        self.statusBar().showMessage(f"saved {args[0]}", 5000)
+        return True
+
+    def diagram_rows(self, whole: bool = False) -> tuple[np.ndarray, int]:
+        """The rows on screen (or the whole kept history), and the first row's step."""
+        buf = self.controller.buffer
+        t = buf.time
+        if whole:
+            return buf.rows()
+        lo, hi = self.canvas.visible_range(t, buf.history_span()[0])
+        return buf.rows(lo, hi)
+
+    def export_png(self, path, scale: int = 1, whole: bool = False) -> bool:
+        rows, _ = self.diagram_rows(whole)
+        return self._export(export.write_diagram_png, path, rows, self.controller.buffer.params.vmax, scale)
+
+    def export_data(self, path, whole: bool = True) -> bool:
+        rows, first = self.diagram_rows(whole)
+        return self._export(export.write_diagram_data, path, rows, self.controller.buffer.params, first)
+
+    def export_series(self, path) -> bool:
+        buf = self.controller.buffer
+        return self._export(export.write_series_csv, path, buf.series(), buf.params, self._segments)
+
+    def export_png_dialog(self):
+        path = self._save_path("Export time-space diagram", "PNG image (*.png)", "timespace.png")
+        if path:
+            scale, ok = QtWidgets.QInputDialog.getInt(self, "Scale", "Pixels per cell and step:", 1, 1, 16)
+            if ok:
+                self.export_png(path, scale)
+
+    def export_data_dialog(self):
+        path = self._save_path("Export time-space data", "NumPy archive (*.npz)", "timespace.npz")
+        if path:
+            self.export_data(path)
+
+    def export_series_dialog(self):
+        path = self._save_path("Export live series", "CSV (*.csv)", "series.csv")
+        if path:
+            self.export_series(path)
+
+    # -- layout persistence, closing -----------------------------------------------------------
+    def _restore_layout(self):
+        geom = self.settings.value("window/geometry")
+        state = self.settings.value("window/state")
+        self._default_layout = state is None
+        if geom is not None:
+            self.restoreGeometry(geom)
+        else:
+            self.resize(1280, 800)
+        if state is not None:
+            self.restoreState(state)
+
+    def showEvent(self, event):
+        super().showEvent(event)
+        if self._default_layout:  # first launch: share the height and width sensibly
+            self._default_layout = False
+            h = self.height()
+            self.resizeDocks([self.params_dock], [250], QtCore.Qt.Orientation.Horizontal)
+            self.resizeDocks(
+                [self.readout_dock], [max(360, self.width() // 4)], QtCore.Qt.Orientation.Horizontal
+            )
+            self.resizeDocks([self.readout_dock, self.inspector_dock], [int(h * 0.42), int(h * 0.58)],
+                             QtCore.Qt.Orientation.Vertical)  # fmt: skip
+
+    def _about(self):
+        QtWidgets.QMessageBox.about(
+            self, "About VDR-TCA Explorer",
+            "VDR-TCA Explorer — the velocity dependent randomization traffic cellular automaton of "
+            "Maerivoet & De Moor, live and measured.",
+        )  # fmt: skip
+
+    def closeEvent(self, event):
+        self._closing = True
+        self.timer.stop()
+        self.settings.setValue("window/geometry", self.saveGeometry())
+        self.settings.setValue("window/state", self.saveState())
+        self.settings.sync()
+        self.controller.shutdown()
+        super().closeEvent(event)

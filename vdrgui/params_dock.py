@@ -1,0 +1,265 @@
+"""The parameter dock: every model parameter as a field, validated by the engine.
+
+Each field is a line edit; the engine's :class:`~engine.parameters.ParameterError` names the
+parameter, and its reason is shown under that field. Noise (p0, p, p_v) applies at once to the
+running model; everything else is collected and applies on Reset.
+"""
+
+from __future__ import annotations
+
+from PySide6 import QtCore, QtWidgets
+
+from engine.parameters import INITIAL_CONDITIONS, INITIAL_SPEEDS, ModelParameters, NoiseRamp, ParameterError
+
+from .live import LiveConfig
+
+
+def _num(text: str):
+    text = text.strip()
+    for conv in (int, float):
+        try:
+            return conv(text)
+        except ValueError:
+            pass
+    return text
+
+
+class ParameterDock(QtWidgets.QDockWidget):
+    """Signals: ``noise_edited(dict)`` for live changes, ``reset_requested(LiveConfig)``."""
+
+    noise_edited = QtCore.Signal(dict)
+    reset_requested = QtCore.Signal(object)
+    pending_changed = QtCore.Signal(bool)
+
+    LIVE = ("p0", "p", "p_by_speed")
+
+    def __init__(self, parent=None):
+        super().__init__("Parameters", parent)
+        self.setObjectName("parameterDock")
+        body = QtWidgets.QWidget()
+        self.form = QtWidgets.QFormLayout(body)
+        self.form.setFieldGrowthPolicy(QtWidgets.QFormLayout.FieldGrowthPolicy.AllNonFixedFieldsGrow)
+        self.fields: dict[str, QtWidgets.QWidget] = {}
+        self.errors: dict[str, QtWidgets.QLabel] = {}
+        self._add_line("cells", "Cells K", "300", "ring length in cells (7.5 m each)")
+        self._add_line("density", "Density k", "0.2", "k = N / K; edits N")
+        self._add_line("vehicles", "Vehicles N", "60", "edits k")
+        self._add_line("vmax", "vmax", "5", "maximum speed, cells/step")
+        self._add_line("p0", "p0 (slow-to-start)", "0", "noise of stopped vehicles; applies at once")
+        self._add_line("p", "p (slowdown)", "1", "noise of moving vehicles; applies at once")
+        self._add_line("p_by_speed", "p_v by speed", "", "optional p_0,...,p_vmax; overrides p0 and p")
+        self._add_combo("init", "Initial condition", INITIAL_CONDITIONS)
+        self._add_combo("v0", "Initial speed", INITIAL_SPEEDS)
+        self._add_line("seed", "Seed", "0", "0 <= seed < 2^64")
+        self._add_line("transient", "Transient T0", "0", "steps run before the display starts")
+        self._add_combo("schedule", "p schedule", ("constant", "ramp"))
+        self._add_line("p_start", "ramp p start", "0", "")
+        self._add_line("p_end", "ramp p end", "1", "")
+        self._add_line("duration", "ramp over T steps", "580", "")
+        self.pending = QtWidgets.QLabel("")
+        self.pending.setObjectName("pendingLabel")
+        self.pending.setStyleSheet("color: #a05a00;")
+        self.form.addRow(self.pending)
+        self.reset_button = QtWidgets.QPushButton("Apply && Reset")
+        self.reset_button.setObjectName("resetButton")
+        self.reset_button.clicked.connect(self.request_reset)
+        self.form.addRow(self.reset_button)
+        scroll = QtWidgets.QScrollArea()
+        scroll.setWidgetResizable(True)
+        scroll.setWidget(body)
+        self.setWidget(scroll)
+        self._live_params: ModelParameters | None = None
+        self._syncing = False
+        self.fields["density"].editingFinished.connect(lambda: self._link("density"))
+        self.fields["vehicles"].editingFinished.connect(lambda: self._link("vehicles"))
+        self.fields["cells"].editingFinished.connect(lambda: self._link("density"))
+        self.fields["schedule"].currentTextChanged.connect(self._schedule_shown)
+        self._schedule_shown()
+
+    # -- building ----------------------------------------------------------------------------
+    def _add_row(self, name, label, widget, tip):
+        widget.setObjectName(f"field_{name}")
+        widget.setToolTip(tip)
+        err = QtWidgets.QLabel("")
+        err.setObjectName(f"error_{name}")
+        err.setStyleSheet("color: #c00000;")
+        err.setWordWrap(True)
+        err.hide()
+        box = QtWidgets.QWidget()
+        lay = QtWidgets.QVBoxLayout(box)
+        lay.setContentsMargins(0, 0, 0, 0)
+        lay.setSpacing(1)
+        lay.addWidget(widget)
+        lay.addWidget(err)
+        self.form.addRow(label, box)
+        self.fields[name], self.errors[name] = widget, err
+
+    def _add_line(self, name, label, default, tip):
+        edit = QtWidgets.QLineEdit(default)
+        self._add_row(name, label, edit, tip)
+        edit.editingFinished.connect(lambda n=name: self._edited(n))
+
+    def _add_combo(self, name, label, choices):
+        combo = QtWidgets.QComboBox()
+        combo.addItems(list(choices))
+        self._add_row(name, label, combo, "")
+        combo.currentTextChanged.connect(lambda _t, n=name: self._edited(n))
+
+    def _schedule_shown(self):
+        ramp = self.value("schedule") == "ramp"
+        for name in ("p_start", "p_end", "duration"):
+            self.form.setRowVisible(self.fields[name].parentWidget(), ramp)
+
+    # -- values ------------------------------------------------------------------------------
+    def value(self, name):
+        w = self.fields[name]
+        return w.currentText() if isinstance(w, QtWidgets.QComboBox) else w.text().strip()
+
+    def set_value(self, name, value):
+        w = self.fields[name]
+        self._syncing = True
+        try:
+            if isinstance(w, QtWidgets.QComboBox):
+                w.setCurrentText(str(value))
+            else:
+                w.setText("" if value is None else f"{value:g}" if isinstance(value, float) else str(value))
+        finally:
+            self._syncing = False
+
+    def show_params(self, params: ModelParameters, transient: int = 0):
+        """Fill the fields from live parameters (after a reset or a preset)."""
+        self.set_value("cells", params.cells)
+        self.set_value("vehicles", params.vehicles)
+        self.set_value("density", round(params.density, 6))
+        self.set_value("vmax", params.vmax)
+        self.set_value("p0", params.p0)
+        if params.p is not None:
+            self.set_value("p", params.p)
+            self.set_value("p_by_speed", "")
+        else:
+            self.set_value("p_by_speed", ",".join(f"{x:g}" for x in params.p_by_speed))
+        self.set_value("init", params.init)
+        self.set_value("v0", params.v0)
+        self.set_value("seed", params.seed)
+        self.set_value("transient", transient)
+        if params.ramp is not None:
+            self.set_value("schedule", "ramp")
+            self.set_value("p_start", params.ramp.p_start)
+            self.set_value("p_end", params.ramp.p_end)
+            self.set_value("duration", params.ramp.duration)
+        else:
+            self.set_value("schedule", "constant")
+        self._live_params = params
+        self._clear_errors()
+        self._update_pending()
+
+    def _clear_errors(self):
+        for err in self.errors.values():
+            err.hide()
+
+    def _show_error(self, name: str, reason: str):
+        target = {"ramp": "p_start"}.get(name, name)
+        if target not in self.errors:
+            target = "cells"
+        err = self.errors[target]
+        err.setText(reason)
+        err.show()
+
+    def build(self) -> tuple[ModelParameters, int]:
+        """The parameters and transient in the fields; raises ParameterError naming the field."""
+        pv_text = self.value("p_by_speed")
+        if pv_text:
+            try:
+                pv = tuple(float(x) for x in pv_text.split(","))
+            except ValueError:
+                raise ParameterError(
+                    "p_by_speed", f"expected comma-separated numbers, got {pv_text!r}"
+                ) from None
+        else:
+            pv = None
+        ramp = None
+        if self.value("schedule") == "ramp":
+            try:
+                ramp = NoiseRamp(_num(self.value("p_start")), _num(self.value("p_end")),
+                                 duration=_num(self.value("duration")))  # fmt: skip
+            except ParameterError as exc:
+                raise ParameterError("ramp", exc.reason) from None
+            except TypeError:
+                raise ParameterError("ramp", "ramp values must be numbers") from None
+        params = ModelParameters.create(
+            _num(self.value("cells")),
+            vehicles=_num(self.value("vehicles")),
+            vmax=_num(self.value("vmax")),
+            p0=_num(self.value("p0")),
+            p=_num(self.value("p")),
+            p_by_speed=pv,
+            init=self.value("init"),
+            v0=self.value("v0"),
+            seed=_num(self.value("seed")),
+            ramp=ramp,
+        )
+        transient = _num(self.value("transient"))
+        if not isinstance(transient, int) or isinstance(transient, bool) or not 0 <= transient <= 10**9:
+            raise ParameterError(
+                "transient", f"must be an integer in [0, 1000000000], got {self.value('transient')!r}"
+            )
+        return params, transient
+
+    def validate(self) -> tuple[ModelParameters, int] | None:
+        """Build and show the reason next to the offending field; None if invalid."""
+        self._clear_errors()
+        try:
+            return self.build()
+        except ParameterError as exc:
+            self._show_error(exc.name, exc.reason)
+            return None
+
+    # -- reactions ---------------------------------------------------------------------------
+    def _link(self, source: str):
+        """Keep k and N consistent: the edited one wins."""
+        if self._syncing:
+            return
+        try:
+            cells = _num(self.value("cells"))
+            if source == "density":
+                p = ModelParameters.create(cells, density=_num(self.value("density")))
+                self.set_value("vehicles", p.vehicles)
+            else:
+                p = ModelParameters.create(cells, vehicles=_num(self.value("vehicles")))
+                self.set_value("density", round(p.density, 6))
+        except ParameterError as exc:
+            self._clear_errors()
+            self._show_error(exc.name, exc.reason)
+
+    def _edited(self, name: str):
+        if self._syncing:
+            return
+        if name == "schedule":
+            self._schedule_shown()
+        built = self.validate()
+        if built is None:
+            return
+        params, _ = built
+        if name in self.LIVE and self._live_params is not None:
+            live = self._live_params
+            if params.vmax == live.vmax and params.p_by_speed != live.p_by_speed:
+                self.noise_edited.emit({"p_by_speed": params.p_by_speed})
+                self._live_params = live.with_changes(p_by_speed=params.p_by_speed)
+        self._update_pending()
+
+    def _update_pending(self):
+        built = None
+        try:
+            built = self.build()
+        except ParameterError:
+            pass
+        pending = built is not None and self._live_params is not None and built[0] != self._live_params
+        self.pending.setText("Changes apply on Reset (R)." if pending else "")
+        self.pending_changed.emit(pending)
+
+    def request_reset(self):
+        built = self.validate()
+        if built is None:
+            return
+        params, transient = built
+        self.reset_requested.emit(LiveConfig(params, transient))
