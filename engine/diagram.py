@@ -82,7 +82,9 @@ def coarse_rows(rows: np.ndarray, factor: int) -> np.ndarray:
     width = -(-k // factor)
     padded = np.zeros((t, width * factor), np.uint8)
     padded[:, :k] = rows
-    codes = np.where(padded == 0, np.uint8(255), padded).reshape(t, width, factor)
-    out = codes.min(axis=2)
-    out[out == 255] = 0
+    codes = padded - np.uint8(1)  # uint8 wraps: empty 0 -> 255, a vehicle 1 + v -> v
+    out = codes[:, 0::factor].copy()
+    for j in range(1, factor):
+        np.minimum(out, codes[:, j::factor], out=out)
+    out += np.uint8(1)  # 255 (all empty) -> 0
     return out

@@ -49,6 +49,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.selected: int | None = None
         self._version = -1
         self._frames: list[float] = []
+        self._slow_refresh = 0.0
         self._segments = 10
         self._closing = False
         self._initial = initial or LiveConfig(DEFAULT_RUN.params, DEFAULT_RUN.transient)
@@ -339,13 +340,17 @@ class MainWindow(QtWidgets.QMainWindow):
                 self.canvas.show_trajectory(np.zeros(0, int), np.zeros(0, int), cell)
         else:
             self.canvas.clear_trajectory()
-        self.readout_dock.update_values(
-            buf.series(last=ReadoutDock.WINDOW), buf.params.density, self._segments
-        )
-        if self.inspector_dock.isVisible():
-            self.inspector_dock.show_state(buf.params.cells, x, v, buf.params.vmax, record, t, self.selected)
         now = time.perf_counter()
         self._frames = [f for f in self._frames if now - f < 1.0] + [now]
+        # The diagram follows at display rate; numbers, charts and the inspector at 10 Hz while
+        # running (nobody reads faster), at once when paused or stepping.
+        if self.controller.running and now - self._slow_refresh < 0.1:
+            return
+        self._slow_refresh = now
+        series = buf.series(last=ReadoutDock.WINDOW)
+        self.readout_dock.update_values(series, buf.params.density, self._segments)
+        if self.inspector_dock.isVisible():
+            self.inspector_dock.show_state(buf.params.cells, x, v, buf.params.vmax, record, t, self.selected)
         self.status_time.setText(f"t = {t}")
         stats = self.controller.stats
         rate = stats["steps"] / stats["busy_s"] if stats["busy_s"] > 0 else 0
@@ -434,7 +439,7 @@ class MainWindow(QtWidgets.QMainWindow):
             h = self.height()
             self.resizeDocks([self.params_dock], [250], QtCore.Qt.Orientation.Horizontal)
             self.resizeDocks(
-                [self.readout_dock], [max(360, self.width() // 4)], QtCore.Qt.Orientation.Horizontal
+                [self.readout_dock], [max(410, self.width() // 4)], QtCore.Qt.Orientation.Horizontal
             )
             self.resizeDocks([self.readout_dock, self.inspector_dock], [int(h * 0.42), int(h * 0.58)],
                              QtCore.Qt.Orientation.Vertical)  # fmt: skip

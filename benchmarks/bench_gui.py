@@ -1,0 +1,109 @@
+"""GUI benchmark (offscreen): live steps per second, display frames per second and the longest
+event-loop stall, measured with a 1 ms QTimer probe while the live run goes as fast as possible.
+
+Run:  QT_QPA_PLATFORM=offscreen .venv/bin/python benchmarks/bench_gui.py [--seconds S]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from PySide6 import QtCore, QtWidgets  # noqa: E402
+
+from engine.parameters import ModelParameters  # noqa: E402
+from vdrgui.live import LiveConfig  # noqa: E402
+from vdrgui.mainwindow import MainWindow  # noqa: E402
+
+
+class StallProbe(QtCore.QObject):
+    """Fires every millisecond; the longest gap between two firings is the worst stall."""
+
+    def __init__(self):
+        super().__init__()
+        self.timer = QtCore.QTimer(self)
+        self.timer.setTimerType(QtCore.Qt.TimerType.PreciseTimer)
+        self.timer.setInterval(1)
+        self.timer.timeout.connect(self._tick)
+        self.last = None
+        self.worst = 0.0
+
+    def start(self):
+        self.last = time.perf_counter()
+        self.worst = 0.0
+        self.timer.start()
+
+    def stop(self):
+        self.timer.stop()
+
+    def _tick(self):
+        now = time.perf_counter()
+        self.worst = max(self.worst, now - self.last)
+        self.last = now
+
+
+def wait(app, cond, timeout=60.0):
+    t0 = time.perf_counter()
+    while not cond():
+        app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents, 10)
+        if time.perf_counter() - t0 > timeout:
+            raise TimeoutError
+
+
+def measure(app, cells: int, density: float, seconds: float, rate=None) -> dict:
+    params = ModelParameters.create(cells, density=density, p0=0.5, p=0.5, seed=1)
+    win = MainWindow(autorun=False, initial=LiveConfig(params, 0))
+    win.resize(1280, 800)
+    win.show()
+    wait(app, lambda: win.controller.buffer.params is not None and win.controller.is_compiled)
+    frames = {"n": 0}
+    orig = win.refresh
+
+    def counting_refresh():
+        v = win._version
+        orig()
+        if win._version != v:
+            frames["n"] += 1
+
+    win.timer.timeout.disconnect()
+    win.timer.timeout.connect(counting_refresh)
+    win.controller.set_rate(rate)
+    win.controller.run()
+    wait(app, lambda: win.controller.buffer.time > 0)
+    probe = StallProbe()
+    probe.start()
+    t_start, s_start, f_start = time.perf_counter(), win.controller.buffer.time, frames["n"]
+    end = t_start + seconds
+    while time.perf_counter() < end:
+        app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents, 5)
+    wall = time.perf_counter() - t_start
+    steps = win.controller.buffer.time - s_start
+    probe.stop()
+    out = {"steps_per_s": steps / wall, "fps": (frames["n"] - f_start) / wall, "stall_ms": probe.worst * 1000}
+    win.close()
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seconds", type=float, default=4.0)
+    args = ap.parse_args()
+    app = QtWidgets.QApplication.instance() or QtWidgets.QApplication([])
+    print(f"offscreen Qt, {os.cpu_count()} cores; {args.seconds:g} s per case")
+    for cells, k in ((300, 1 / 6), (1000, 0.2), (10_000, 0.2)):
+        r = measure(app, cells, k, args.seconds)
+        print(f"  K={cells:>6} k={k:.3f}, as fast as possible: {r['steps_per_s']:>10,.0f} steps/s, "
+              f"{r['fps']:5.1f} frames/s, longest GUI stall {r['stall_ms']:6.1f} ms")  # fmt: skip
+    r = measure(app, 300, 1 / 6, args.seconds, rate=60)
+    print(f"  K=   300 at 60 steps/s: {r['steps_per_s']:.1f} steps/s, {r['fps']:.1f} frames/s, "
+          f"longest GUI stall {r['stall_ms']:.1f} ms")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
