@@ -75,24 +75,51 @@ def congested_wave_speed(k, q, k_min: float | None = None, k_max: float = 0.95) 
     return WaveSpeed(float(coef[0]), float(coef[1]), stderr, (float(kk.min()), float(kk.max())), kk.size)
 
 
-def m2_transitions(k, m2, rel_threshold: float = 0.02) -> np.ndarray:
+def m2_transitions(k, m2, segment_length: int | None = None, threshold: float = 0.02) -> np.ndarray:
     """Densities where the order parameter M2 drops to (near) zero: the regime transitions.
 
     A transition is an interior local minimum of M2 (k = 0 and k = 1 are trivially homogeneous and
-    excluded) whose value is at most ``rel_threshold`` times the largest M2 of the curve.
+    excluded) that is small on the curve's own scale:
+
+    - with ``segment_length`` (K / L cells), M2 is compared with k (1 - k) / segment_length, the
+      variance of a segment's density for vehicles placed at random; a minimum counts when it is
+      below ``threshold`` times that (``threshold`` 0.25 works on grids that miss the exact
+      transition densities, e.g. k = 0.33 for 1/3 on K = 1000);
+    - without it, a minimum counts when it is at most ``threshold`` times the curve's largest M2.
     """
     k, m2 = _finite(k, m2)
     order = np.argsort(k)
     k, m2 = k[order], m2[order]
     interior = (k > 0) & (k < 1)
-    top = float(m2[interior].max()) if interior.any() else 0.0
+    if segment_length is not None:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            scale = np.where(interior, m2 / np.where(interior, k * (1 - k) / segment_length, 1.0), np.inf)
+        small = scale <= threshold
+    else:
+        top = float(m2[interior].max()) if interior.any() else 0.0
+        small = m2 <= threshold * top
     out = []
     for i in range(1, k.size - 1):
-        if not interior[i]:
-            continue
-        if m2[i] <= m2[i - 1] and m2[i] <= m2[i + 1] and m2[i] <= rel_threshold * top:
+        if interior[i] and small[i] and m2[i] <= m2[i - 1] and m2[i] <= m2[i + 1]:
             out.append(k[i])
     return np.array(out)
+
+
+def regime_transitions(k, m2, segment_length: int) -> np.ndarray | None:
+    """The three transition densities of the p0 = 0, p = 1 case from its M2 curve, or None.
+
+    Takes the interior local minima of M2 that are small on the random-placement scale (see
+    :func:`m2_transitions`, threshold 0.25) and keeps the three deepest of them, in order of k.
+    On grids that contain the exact transition densities these are 1/3, 0.4 and 2/3 with M2 = 0;
+    on others they are the grid points nearest to them.
+    """
+    k, m2 = _finite(k, m2)
+    found = m2_transitions(k, m2, segment_length, threshold=0.25)
+    if found.size < 3:
+        return None
+    with np.errstate(divide="ignore", invalid="ignore"):
+        depth = np.array([m2[np.argmin(np.abs(k - x))] / (x * (1 - x) / segment_length) for x in found])
+    return np.sort(found[np.argsort(depth, kind="stable")[:3]])
 
 
 def regimes(transitions) -> list[tuple[str, float, float]]:

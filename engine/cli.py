@@ -349,35 +349,8 @@ def cmd_experiment(args, argv) -> None:
             res = experiments.compute(exp, threads=threads, progress=bar)
         finally:
             bar.close()
-        write_experiment(res, outdir, argv, threads)
+        vio.write_experiment(res, outdir, argv, threads)
         print(f"{name}: {outdir / name}.*")
-
-
-def write_experiment(res, outdir: Path, argv=None, threads=None) -> list[Path]:
-    """Write the data of a computed experiment into ``outdir``; returns the paths written."""
-    exp = res.experiment
-    written = []
-    with vio.AtomicOutputs() as files:
-        for i, ts in enumerate(res.timespace):
-            path = outdir / f"{exp.name}-{i + 1}.npz"
-            files.write_bytes(path, vio.history_npz_bytes(ts.diagram, ts.run.params, ts.first_step))
-            doc = vio.provenance("timespace", argv)
-            doc.update(figure=exp.name, label=ts.run.label, parameters=vio.params_to_dict(ts.run.params),
-                       transient=ts.run.transient, rows=ts.run.rows)  # fmt: skip
-            files.write_text(vio.sidecar_path(path), vio.json_text(doc))
-            written.append(path)
-        if res.sweep is not None:
-            path = outdir / f"{exp.name}.csv"
-            files.write_text(path, vio.sweep_csv(res.sweep))
-            doc = vio.sweep_sidecar(res.sweep, argv, threads, "experiment")
-            doc.update(figure=exp.name, title=exp.title, paper=exp.paper)
-            files.write_text(vio.sidecar_path(path), vio.json_text(doc))
-            written.append(path)
-            if exp.kind == "distributions":
-                hpath = outdir / f"{exp.name}-hist.csv"
-                files.write_text(hpath, vio.histogram_csv(res.sweep))
-                written.append(hpath)
-    return written
 
 
 COMMANDS = {

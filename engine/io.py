@@ -383,3 +383,60 @@ def load_sweep(path):
             )
     except (KeyError, ValueError, TypeError, OSError, zipfile.BadZipFile) as exc:
         raise ValueError(f"{path}: not a saved VDR-TCA sweep ({exc})") from None
+
+
+# -- experiments (the paper's figures) ----------------------------------------------------------
+TIMESPACE_COLUMNS = ("diagram", "step", "cell", "speed")
+
+
+def timespace_csv(timespace) -> str:
+    """Long format: one row per vehicle and step of every diagram (``diagram`` numbers from 1)."""
+    out = _io.StringIO()
+    out.write(",".join(TIMESPACE_COLUMNS) + "\n")
+    for i, ts in enumerate(timespace, start=1):
+        steps, cells = np.nonzero(ts.diagram)
+        speeds = ts.diagram[steps, cells].astype(np.int64) - 1
+        block = np.column_stack([np.full(steps.size, i), steps + ts.first_step, cells, speeds])
+        np.savetxt(out, block, fmt="%d", delimiter=",")
+    return out.getvalue()
+
+
+def write_experiment(res, outdir, argv=None, threads=None, extra: dict | None = None) -> list[Path]:
+    """Write the data of a computed experiment (``engine.experiments.ExperimentResult``).
+
+    ``NAME.csv`` (the sweep table, or the time-space diagrams in long format) with ``NAME.json``
+    (every parameter and seed, plus ``extra``, e.g. the derived values a figure shows);
+    distributions add ``NAME-hist.csv``; time-space figures add ``NAME-<i>.npz`` per diagram.
+    Returns the paths written.
+    """
+    exp = res.experiment
+    outdir = Path(outdir)
+    written = []
+    with AtomicOutputs() as files:
+        main_csv = outdir / f"{exp.name}.csv"
+        if res.sweep is not None:
+            files.write_text(main_csv, sweep_csv(res.sweep))
+            doc = sweep_sidecar(res.sweep, argv, threads, "experiment")
+        else:
+            files.write_text(main_csv, timespace_csv(res.timespace))
+            doc = provenance("experiment", argv)
+            doc["diagrams"] = []
+        doc.update(figure=exp.name, title=exp.title, paper=exp.paper)
+        written.append(main_csv)
+        for i, ts in enumerate(res.timespace, start=1):
+            path = outdir / f"{exp.name}-{i}.npz"
+            files.write_bytes(path, history_npz_bytes(ts.diagram, ts.run.params, ts.first_step))
+            doc.setdefault("diagrams", []).append({
+                "index": i, "file": path.name, "label": ts.run.label, "transient": ts.run.transient,
+                "rows": ts.run.rows, "first_step": ts.first_step, "parameters": params_to_dict(ts.run.params),
+            })  # fmt: skip
+            written.append(path)
+        if res.sweep is not None and exp.kind == "distributions":
+            hpath = outdir / f"{exp.name}-hist.csv"
+            files.write_text(hpath, histogram_csv(res.sweep))
+            written.append(hpath)
+        if extra:
+            doc.update(extra)
+        files.write_text(sidecar_path(main_csv), json_text(doc))
+        written.append(sidecar_path(main_csv))
+    return written

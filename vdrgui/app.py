@@ -38,6 +38,12 @@ def _has_display() -> bool:
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] == "figure":
+        if not _has_display():
+            os.environ["QT_QPA_PLATFORM"] = "offscreen"
+        from .figures import main as figure_main
+
+        return figure_main(argv[1:])
     args = build_parser().parse_args(argv)
     if args.run_steps < 0:
         return _fail("--run-steps: must be an integer >= 0")

@@ -65,3 +65,32 @@ def write_series_csv(path, series: np.ndarray, params: ModelParameters, segments
     with vio.AtomicOutputs() as files:
         files.write_text(path, vio.csv_text(LIVE_SERIES_COLUMNS, rows))
         files.write_text(vio.sidecar_path(path), vio.json_text(doc))
+
+
+def widget_svg_bytes(widget, title: str = "VDR-TCA Explorer") -> bytes:
+    """Render a widget (a plot or a whole figure) to SVG with Qt's SVG generator, at its size.
+
+    pyqtgraph's own SVGExporter fails on the paths current Qt versions write (pyqtgraph issue
+    #3485), so the widget is painted into a QSvgGenerator instead.
+    """
+    from PySide6 import QtSvg
+
+    data = QtCore.QByteArray()
+    buffer = QtCore.QBuffer(data)
+    buffer.open(QtCore.QIODevice.OpenModeFlag.WriteOnly)
+    gen = QtSvg.QSvgGenerator()
+    gen.setOutputDevice(buffer)
+    size = widget.size()
+    gen.setSize(size)
+    gen.setViewBox(QtCore.QRect(0, 0, size.width(), size.height()))
+    gen.setTitle(title)
+    painter = QtGui.QPainter(gen)
+    widget.render(painter)
+    painter.end()
+    buffer.close()
+    return bytes(data.data())
+
+
+def widget_png_bytes(widget) -> bytes:
+    """The widget as it is drawn, as PNG."""
+    return png_bytes(widget.grab().toImage())

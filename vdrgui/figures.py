@@ -1,0 +1,104 @@
+"""Headless figures: ``vdrgui figure NAME --out DIR`` draws a paper figure with the app's own plot
+code and writes PNG + SVG (the picture) and CSV + JSON (the data shown, from the result objects).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import pyqtgraph as pg
+from PySide6 import QtWidgets
+
+from engine import experiments
+from engine import io as vio
+
+from . import export
+from .plots import build_figure, figure_size
+
+
+def render(res, outdir: Path, argv=None, threads=None) -> list[Path]:
+    """Draw one computed experiment and write its files into ``outdir``; returns the paths."""
+    exp = res.experiment
+    widget = pg.GraphicsLayoutWidget()
+    widget.setBackground("w")
+    w, h = figure_size(exp)
+    widget.resize(w, h)
+    panels = build_figure(widget.ci, res)
+    lines = [line for p in panels for line in getattr(p, "derived_text", "").splitlines()]
+    derived = list(dict.fromkeys(lines))  # each derived value once, in order
+    if derived:
+        widget.ci.addLabel("<br>".join(derived), row=widget.ci.layout.rowCount(), col=0, colspan=4,
+                           size="9pt", color="#303030")  # fmt: skip
+    widget.show()
+    QtWidgets.QApplication.processEvents()
+    png, svg = outdir / f"{exp.name}.png", outdir / f"{exp.name}.svg"
+    try:
+        picture = export.widget_png_bytes(widget)
+        vector = export.widget_svg_bytes(widget, f"{exp.name}: {exp.title}")
+        extra = {"derived": derived, "picture": [png.name, svg.name]}
+        with vio.AtomicOutputs() as files:
+            files.write_bytes(png, picture)
+            files.write_bytes(svg, vector)
+        written = vio.write_experiment(res, outdir, argv, threads, extra)
+    finally:
+        widget.close()
+        widget.deleteLater()
+    return [png, svg, *written]
+
+
+def main(argv: list[str], prog: str = "vdrgui figure") -> int:
+    import argparse
+
+    class _P(argparse.ArgumentParser):
+        def error(self, message):
+            sys.stderr.write(f"{prog}: error: {message}\n")
+            sys.exit(2)
+
+    p = _P(prog=prog, allow_abbrev=False, description="Draw the paper's figures headless.")
+    p.add_argument("name", nargs="?", help="figure name (see --list)")
+    p.add_argument("--list", action="store_true", help="list the figures")
+    p.add_argument("--all", action="store_true", help="every figure")
+    p.add_argument("--out", metavar="DIR", help="output folder (created if missing)")
+    p.add_argument("--scale", type=float, default=1.0, help="multiply sweep steps by this (quick looks; 1.0)")
+    p.add_argument("--threads", type=int, default=None, help="worker threads (all cores)")
+    args = p.parse_args(argv)
+    if args.list:
+        for e in experiments.EXPERIMENTS.values():
+            print(f"{e.name:16s} {e.title}")
+        return 0
+    if args.all == (args.name is not None):
+        return _fail(prog, "give a figure name or --all (see --list)")
+    if args.name is not None and args.name not in experiments.EXPERIMENTS:
+        return _fail(prog, f"unknown figure {args.name!r}; known: {', '.join(experiments.EXPERIMENTS)}")
+    if not args.out:
+        return _fail(prog, "--out: required")
+    if not 0 < args.scale <= 1e6:
+        return _fail(prog, f"--scale: must be a number > 0, got {args.scale}")
+    if args.threads is not None and not 1 <= args.threads <= 1024:
+        return _fail(prog, f"--threads: must be an integer in [1, 1024], got {args.threads}")
+    outdir = Path(args.out)
+    if outdir.exists() and not outdir.is_dir():
+        return _fail(prog, f"--out: not a folder: {outdir}")
+    outdir.mkdir(parents=True, exist_ok=True)
+    app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(["vdrgui"])
+    del app
+    names = list(experiments.EXPERIMENTS) if args.all else [args.name]
+    total = time.perf_counter()
+    for name in names:
+        t0 = time.perf_counter()
+        exp = experiments.get(name).scaled(args.scale)
+        res = experiments.compute(exp, threads=args.threads)
+        t1 = time.perf_counter()
+        render(res, outdir, ["vdrgui", "figure", *argv], args.threads)
+        print(f"{name:16s} computed in {t1 - t0:6.2f} s, drawn in {time.perf_counter() - t1:5.2f} s -> "
+              f"{outdir / name}.png/.svg/.csv/.json")  # fmt: skip
+    if len(names) > 1:
+        print(f"all {len(names)} figures in {time.perf_counter() - total:.1f} s")
+    return 0
+
+
+def _fail(prog: str, message: str) -> int:
+    sys.stderr.write(f"{prog}: error: {message}\n")
+    return 2
