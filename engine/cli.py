@@ -17,7 +17,7 @@ from . import __version__, experiments
 from . import io as vio
 from .parameters import Measurement, ModelParameters, NoiseRamp, ParameterError
 from .run import run
-from .sweeps import Curve, SweepSpec, default_threads, parse_densities, run_sweep
+from .sweeps import SweepSpec, default_threads, parse_densities, parse_families, parse_vehicles, run_sweep
 
 PROG = "vdr-tca"
 
@@ -166,50 +166,15 @@ def _measurement(args) -> Measurement:
     return Measurement(args.transient, args.steps, args.segments, args.time_gap)
 
 
-def _vehicle_list(text: str, cells: int) -> tuple[int, ...]:
-    try:
-        values = tuple(int(x) for x in text.split(","))
-    except ValueError:
-        raise ParameterError("vehicles", f"expected comma-separated integers, got {text!r}") from None
-    for n in values:
-        if not 0 <= n <= cells:
-            raise ParameterError("vehicles", f"must be integers in [0, {cells}], got {n}")
-    return values
-
-
-_FAMILY_TYPES = {"p": float, "p0": float, "vmax": int, "init": str}
-
-
-def _curves(families: list[str]) -> tuple:
-    if not families:
-        return (Curve(""),)
-    axes = []
-    for item in families:
-        name, sep, values = item.partition("=")
-        name = name.strip()
-        if not sep or name not in _FAMILY_TYPES or not values:
-            raise ParameterError(
-                "curves", f"expected NAME=V1,V2,... with NAME in p, p0, vmax, init; got {item!r}"
-            )
-        try:
-            axes.append([(name, _FAMILY_TYPES[name](v.strip())) for v in values.split(",")])
-        except ValueError:
-            raise ParameterError("curves", f"bad value in {item!r}") from None
-    curves = [()]
-    for axis in axes:  # the product of all families
-        curves = [c + (kv,) for c in curves for kv in axis]
-    return tuple(Curve(", ".join(f"{k}={v}" for k, v in c), c) for c in curves)
-
-
 def _sweep_spec(args) -> SweepSpec:
     base = _model(args, vehicles=0)
     if args.densities is not None:
         vehicles = tuple(int(round(k * base.cells)) for k in parse_densities(args.densities))
     else:
-        vehicles = _vehicle_list(args.vehicles, base.cells)
+        vehicles = parse_vehicles(args.vehicles, base.cells)
     if not isinstance(args.replicas, int):
         raise ParameterError("replicas", f"must be an integer in [1, 10000], got {args.replicas!r}")
-    return SweepSpec(base, vehicles, _measurement(args), curves=_curves(args.family),
+    return SweepSpec(base, vehicles, _measurement(args), curves=parse_families(args.family),
                      replicas=args.replicas)  # fmt: skip
 
 

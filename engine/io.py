@@ -328,18 +328,33 @@ def sweep_sidecar(result, command=None, threads: int | None = None, kind: str = 
     return doc
 
 
-def save_sweep_bytes(result) -> bytes:
-    """A whole sweep result (arrays and spec) as npz bytes, to be re-opened by :func:`load_sweep`."""
-    spec = result.spec
-    meta = {
-        "version": __version__,
+def sweep_spec_to_dict(spec) -> dict:
+    return {
         "base": params_to_dict(spec.base),
         "vehicles": list(spec.vehicles),
         "measurement": measurement_to_dict(spec.measurement),
         "curves": [{"label": c.label, "changes": [list(kv) for kv in c.changes]} for c in spec.curves],
         "replicas": spec.replicas,
-        "elapsed": result.elapsed,
     }
+
+
+def sweep_spec_from_dict(d: dict):
+    """The inverse of :func:`sweep_spec_to_dict`; validates everything (ParameterError)."""
+    from .sweeps import Curve, SweepSpec
+
+    return SweepSpec(
+        base=params_from_dict(d["base"]),
+        vehicles=tuple(d["vehicles"]),
+        measurement=Measurement(**d["measurement"]),
+        curves=tuple(Curve(c["label"], tuple(tuple(kv) for kv in c["changes"])) for c in d["curves"]),
+        replicas=d["replicas"],
+    )
+
+
+def save_sweep_bytes(result, extra_meta: dict | None = None) -> bytes:
+    """A whole sweep result (arrays and spec) as npz bytes, to be re-opened by :func:`load_sweep`."""
+    meta = {"version": __version__, "elapsed": result.elapsed, **sweep_spec_to_dict(result.spec)}
+    meta.update(extra_meta or {})
     buf = _io.BytesIO()
     arrays = {f"scalar_{k}": v for k, v in result.scalars.items()}
     np.savez_compressed(
@@ -355,23 +370,18 @@ def save_sweep_bytes(result) -> bytes:
     return buf.getvalue()
 
 
-def load_sweep(path):
-    """Re-open a sweep saved with :func:`save_sweep_bytes`. Raises ``ValueError`` if it is not one."""
-    from .sweeps import Curve, SweepResult, SweepSpec
+def load_sweep(path, with_meta: bool = False):
+    """Re-open a sweep saved with :func:`save_sweep_bytes` (and its meta dict if ``with_meta``).
+
+    Raises ``ValueError`` if the file is not one.
+    """
+    from .sweeps import SweepResult
 
     try:
         with np.load(path, allow_pickle=False) as z:
             meta = json.loads(str(z["meta"]))
-            spec = SweepSpec(
-                base=params_from_dict(meta["base"]),
-                vehicles=tuple(meta["vehicles"]),
-                measurement=Measurement(**meta["measurement"]),
-                curves=tuple(
-                    Curve(c["label"], tuple(tuple(kv) for kv in c["changes"])) for c in meta["curves"]
-                ),
-                replicas=meta["replicas"],
-            )
-            return SweepResult(
+            spec = sweep_spec_from_dict(meta)
+            result = SweepResult(
                 spec=spec,
                 scalars={name: z[f"scalar_{name}"] for name in SCALARS},
                 seeds=z["seeds"],
@@ -383,6 +393,55 @@ def load_sweep(path):
             )
     except (KeyError, ValueError, TypeError, OSError, zipfile.BadZipFile) as exc:
         raise ValueError(f"{path}: not a saved VDR-TCA sweep ({exc})") from None
+    shapes_ok = result.completed.shape == (len(spec.curves), len(spec.vehicles), spec.replicas)
+    if not shapes_ok:
+        raise ValueError(f"{path}: not a saved VDR-TCA sweep (array shapes do not match its parameters)")
+    return (result, meta) if with_meta else result
+
+
+# -- presets ------------------------------------------------------------------------------------
+PRESET_FORMAT = "vdr-tca-preset"
+PRESET_KINDS = ("fundamental", "distributions", "order", "live")
+
+
+def preset_text(kind: str, *, spec=None, params=None, transient: int = 0, name: str = "") -> str:
+    """A user preset as JSON: a sweep (``spec`` with the plot kind) or a live run (``params``)."""
+    if kind not in PRESET_KINDS:
+        raise ValueError(f"unknown preset kind {kind!r}")
+    doc = {"format": PRESET_FORMAT, "version": 1, "tool_version": __version__, "name": name, "kind": kind}
+    if kind == "live":
+        doc.update(parameters=params_to_dict(params), transient=int(transient))
+    else:
+        doc["sweep"] = sweep_spec_to_dict(spec)
+    return json_text(doc)
+
+
+def read_preset(text: str) -> dict:
+    """Parse and validate a preset; returns {'kind', 'name', 'spec' or 'params' + 'transient'}.
+
+    Raises ``ValueError`` with a one-line reason for anything that is not a valid preset.
+    """
+    try:
+        doc = json.loads(text)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"not JSON ({exc.msg if hasattr(exc, 'msg') else exc})") from None
+    if not isinstance(doc, dict) or doc.get("format") != PRESET_FORMAT:
+        raise ValueError("not a VDR-TCA Explorer preset (no 'format': 'vdr-tca-preset')")
+    kind = doc.get("kind")
+    if kind not in PRESET_KINDS:
+        raise ValueError(f"unknown preset kind {kind!r}; expected one of {', '.join(PRESET_KINDS)}")
+    try:
+        if kind == "live":
+            t = doc.get("transient", 0)
+            if not isinstance(t, int) or t < 0:
+                raise ValueError(f"transient must be an integer >= 0, got {t!r}")
+            return {"kind": kind, "name": doc.get("name", ""), "params": params_from_dict(doc["parameters"]),
+                    "transient": t}  # fmt: skip
+        return {"kind": kind, "name": doc.get("name", ""), "spec": sweep_spec_from_dict(doc["sweep"])}
+    except KeyError as exc:
+        raise ValueError(f"missing field {exc}") from None
+    except (TypeError, AttributeError) as exc:
+        raise ValueError(f"malformed preset ({exc})") from None
 
 
 # -- experiments (the paper's figures) ----------------------------------------------------------

@@ -56,6 +56,44 @@ def parse_densities(spec: str) -> tuple[float, ...]:
     return values
 
 
+def parse_vehicles(text: str, cells: int) -> tuple[int, ...]:
+    """A comma list of vehicle counts, each in [0, cells]."""
+    try:
+        values = tuple(int(x) for x in text.split(","))
+    except ValueError:
+        raise ParameterError("vehicles", f"expected comma-separated integers, got {text!r}") from None
+    for n in values:
+        if not 0 <= n <= cells:
+            raise ParameterError("vehicles", f"must be integers in [0, {cells}], got {n}")
+    return values
+
+
+_FAMILY_TYPES = {"p": float, "p0": float, "vmax": int, "init": str}
+
+
+def parse_families(families: Sequence[str]) -> tuple[Curve, ...]:
+    """Curves from ``NAME=V1,V2,...`` items (NAME in p, p0, vmax, init); several items sweep
+    their product. No items: one curve with no changes."""
+    if not families:
+        return (Curve(""),)
+    axes = []
+    for item in families:
+        name, sep, values = item.partition("=")
+        name = name.strip()
+        if not sep or name not in _FAMILY_TYPES or not values.strip():
+            raise ParameterError(
+                "curves", f"expected NAME=V1,V2,... with NAME in p, p0, vmax, init; got {item!r}"
+            )
+        try:
+            axes.append([(name, _FAMILY_TYPES[name](v.strip())) for v in values.split(",")])
+        except ValueError:
+            raise ParameterError("curves", f"bad value in {item!r}") from None
+    curves = [()]
+    for axis in axes:  # the product of all families
+        curves = [c + (kv,) for c in curves for kv in axis]
+    return tuple(Curve(", ".join(f"{k}={v}" for k, v in c), c) for c in curves)
+
+
 @dataclass(frozen=True)
 class Curve:
     """One family member of a sweep: changes applied to the base parameters, and a legend label."""

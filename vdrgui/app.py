@@ -17,7 +17,7 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog=PROG, allow_abbrev=False, description="VDR-TCA Explorer desktop app.")
-    p.add_argument("--preset", metavar="NAME", help="open with a paper figure's preset (time-space figures)")
+    p.add_argument("--preset", metavar="NAME", help="open with a paper figure's preset and start its runs")
     p.add_argument(
         "--screenshot", metavar="PNG", help="save the whole window once the started work is done, then exit"
     )
@@ -63,20 +63,20 @@ def main(argv: list[str] | None = None) -> int:
     from engine import experiments
 
     initial = None
+    sweep_exp = None
     if args.preset:
         if args.preset not in experiments.EXPERIMENTS:
             return _fail(
                 f"--preset: unknown figure {args.preset!r}; known: {', '.join(experiments.EXPERIMENTS)}"
             )
         exp = experiments.get(args.preset)
-        if not exp.timespace:
-            return _fail(
-                f"--preset: {args.preset!r} is a sweep figure; only time-space presets open live so far"
-            )
-        from .live import LiveConfig
+        if exp.sweep is not None:
+            sweep_exp = exp
+        else:
+            from .live import LiveConfig
 
-        ts = exp.timespace[0]
-        initial = LiveConfig(ts.params, ts.transient)
+            ts = exp.timespace[0]
+            initial = LiveConfig(ts.params, ts.transient)
 
     from PySide6 import QtCore, QtWidgets
 
@@ -90,6 +90,8 @@ def main(argv: list[str] | None = None) -> int:
         win.window_steps.setValue(initial.params.ramp.duration)
     if not args.screenshot:
         win.show()
+        if sweep_exp is not None:
+            win.load_experiment(sweep_exp)
         return app.exec()
 
     win.resize(width, height)
@@ -98,6 +100,8 @@ def main(argv: list[str] | None = None) -> int:
     target = {"time": None}
 
     def on_reset(_params):
+        if sweep_exp is not None:
+            return
         t0 = win.controller.buffer.time
         target["time"] = t0 + args.run_steps
         if args.run_steps:
@@ -127,6 +131,9 @@ def main(argv: list[str] | None = None) -> int:
 
     win.controller.reset_done.connect(on_reset)
     win.controller.stepped.connect(on_stepped)
+    if sweep_exp is not None:  # the figure's sweep runs; the screenshot waits for all its points
+        win.load_experiment(sweep_exp)
+        win.job.done.connect(lambda *_: QtCore.QTimer.singleShot(300, grab))
     QtCore.QTimer.singleShot(600_000, give_up)
     app.exec()
     return result["code"]

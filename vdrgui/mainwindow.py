@@ -12,8 +12,10 @@ import numpy as np
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from engine import experiments
+from engine import io as vio
 from engine.diagram import trajectory, vehicle_index
 from engine.parameters import ModelParameters
+from engine.sweeps import SweepResult
 
 from . import export
 from .canvas import SpeedLegend, TimeSpaceView
@@ -21,6 +23,9 @@ from .inspector_dock import InspectorDock
 from .live import LiveConfig, LiveController, live_segments
 from .params_dock import ParameterDock
 from .readout_dock import ReadoutDock
+from .results_view import ResultsView
+from .sweep import SweepJob
+from .sweep_dock import SweepDock
 
 #: The first thing a new user sees: the paper's Fig. 2 (a compact jam forms from free flow).
 DEFAULT_RUN = experiments.get("tx-normal").timespace[0]
@@ -66,13 +71,31 @@ class MainWindow(QtWidgets.QMainWindow):
         lay.addWidget(self.canvas, 1)
         lay.addWidget(self.legend)
         self.tabs.addTab(tx_page, "Time-space diagram")
+        self.views: dict[str, ResultsView] = {}
+        for kind, title in (("fundamental", "Fundamental diagrams"), ("distributions", "Distributions"),
+                            ("order", "Order parameters")):  # fmt: skip
+            view = ResultsView(kind)
+            view.point_clicked.connect(lambda c, j, k=kind: self.open_point_live(k, c, j))
+            view.export_requested.connect(lambda what, k=kind: self._export_view(k, what))
+            self.views[kind] = view
+            self.tabs.addTab(view, title)
         self.setCentralWidget(self.tabs)
+        self.job: SweepJob | None = None
+        self._old_jobs: list[SweepJob] = []
+        self.sweep_result: SweepResult | None = None
+        self._sweep_dirty = False
+        #: Asked before a running sweep is cancelled for a new one; tests replace it.
+        self.confirm_replace = self._ask_replace
 
         # docks
         self.params_dock = ParameterDock(self)
         self.readout_dock = ReadoutDock(self)
         self.inspector_dock = InspectorDock(self)
+        self.sweep_dock = SweepDock(self)
         self.addDockWidget(QtCore.Qt.DockWidgetArea.LeftDockWidgetArea, self.params_dock)
+        self.addDockWidget(QtCore.Qt.DockWidgetArea.LeftDockWidgetArea, self.sweep_dock)
+        self.tabifyDockWidget(self.params_dock, self.sweep_dock)
+        self.params_dock.raise_()
         self.addDockWidget(QtCore.Qt.DockWidgetArea.RightDockWidgetArea, self.readout_dock)
         self.addDockWidget(QtCore.Qt.DockWidgetArea.RightDockWidgetArea, self.inspector_dock)
 
@@ -130,6 +153,10 @@ class MainWindow(QtWidgets.QMainWindow):
             "actionExportSeries", "Export live series (CSV)…", self.export_series_dialog
         )
         self.act_quit = self._action("actionQuit", "Quit", self.close, QtGui.QKeySequence.StandardKey.Quit)
+        self.act_open_sweep = self._action("actionOpenSweep", "Open saved sweep…", self.open_sweep_dialog)
+        self.act_save_preset = self._action("actionSavePreset", "Save preset…", self.save_preset_dialog,
+                                            tip="Save the sweep dock (or, on the live tab, the live parameters)")  # fmt: skip
+        self.act_load_preset = self._action("actionLoadPreset", "Load preset…", self.load_preset_dialog)
 
     def _build_toolbar(self):
         tb = QtWidgets.QToolBar("Run controls")
@@ -178,6 +205,9 @@ class MainWindow(QtWidgets.QMainWindow):
         for a in (self.act_png, self.act_npz, self.act_csv):
             f.addAction(a)
         f.addSeparator()
+        for a in (self.act_open_sweep, self.act_save_preset, self.act_load_preset):
+            f.addAction(a)
+        f.addSeparator()
         f.addAction(self.act_quit)
         r = mb.addMenu("&Run")
         r.setObjectName("menuRun")
@@ -193,6 +223,11 @@ class MainWindow(QtWidgets.QMainWindow):
         p = mb.addMenu("&Presets")
         p.setObjectName("menuPresets")
         for exp in experiments.EXPERIMENTS.values():
+            if exp.sweep is not None:
+                a = QtGui.QAction(f"{exp.name}: {exp.title}", self)
+                a.setObjectName(f"preset_{exp.name}")
+                a.triggered.connect(lambda _c=False, e=exp: self.load_experiment(e))
+                p.addAction(a)
             for i, ts in enumerate(exp.timespace):
                 a = QtGui.QAction(f"{exp.name}: {ts.label}", self)
                 a.setObjectName(f"preset_{exp.name}_{i}")
@@ -200,7 +235,7 @@ class MainWindow(QtWidgets.QMainWindow):
                 p.addAction(a)
         v = mb.addMenu("&View")
         v.setObjectName("menuView")
-        for dock in (self.params_dock, self.readout_dock, self.inspector_dock):
+        for dock in (self.params_dock, self.sweep_dock, self.readout_dock, self.inspector_dock):
             v.addAction(dock.toggleViewAction())
         v.addAction(self.toolbar.toggleViewAction())
         v.addSeparator()
@@ -236,6 +271,8 @@ class MainWindow(QtWidgets.QMainWindow):
         self.canvas.plot.getViewBox().sigRangeChanged.connect(self._view_moved)
         self.inspector_dock.vehicle_selected.connect(self.select_vehicle)
         self.inspector_dock.cell_selected.connect(lambda cell: self._cell_clicked(-1, cell))
+        self.sweep_dock.start_requested.connect(lambda spec, kind: self.start_sweep(spec, kind))
+        self.sweep_dock.cancel_requested.connect(self.cancel_sweep)
         for w in (
             self.act_run,
             self.act_step,
@@ -319,6 +356,11 @@ class MainWindow(QtWidgets.QMainWindow):
 
     # -- display -----------------------------------------------------------------------------
     def refresh(self):
+        now = time.perf_counter()
+        if self._sweep_dirty and now - getattr(self, "_sweep_drawn", 0.0) > 0.1:
+            self._sweep_dirty = False
+            self._sweep_drawn = now
+            self._show_sweep()
         buf = self.controller.buffer
         if buf.params is None or buf.version == self._version:
             return
@@ -420,6 +462,178 @@ class MainWindow(QtWidgets.QMainWindow):
         if path:
             self.export_series(path)
 
+    # -- sweeps --------------------------------------------------------------------------------
+    def _ask_replace(self) -> bool:
+        answer = QtWidgets.QMessageBox.question(
+            self, "A sweep is running", "A sweep is still running. Cancel it and start the new one?",
+        )  # fmt: skip
+        return answer == QtWidgets.QMessageBox.StandardButton.Yes
+
+    def start_sweep(self, spec, kind: str, name: str = "", sections=()) -> bool:
+        """Run a sweep in the background; its curves fill in as points finish."""
+        if self.job is not None and self.job.isRunning():
+            if not self.confirm_replace():
+                return False
+            self.cancel_sweep()
+        self.sweep_result = SweepResult.empty(spec)
+        self._sweep_kind, self._sweep_name, self._sweep_sections = kind, name, tuple(sections)
+        job = SweepJob(spec, kind, name, parent=self)
+        job.progressed.connect(self._sweep_progress)
+        job.point_done.connect(self._sweep_point)
+        job.done.connect(self._sweep_done)
+        job.failed.connect(self._sweep_failed)
+        self.job = job
+        self.tabs.setCurrentWidget(self.views[kind])
+        self.sweep_dock.running(True, f"running {name or 'sweep'}: {len(spec.tasks())} runs")
+        self.views[kind].set_result(self.sweep_result, name, sections)
+        job.start()
+        return True
+
+    def cancel_sweep(self):
+        """Stop the running sweep (it stops within one chunk); its finished points stay shown."""
+        job = self.job
+        if job is None:
+            return
+        job.cancel()
+        if job.isRunning():
+            self._old_jobs.append(job)
+        self._old_jobs = [j for j in self._old_jobs if j.isRunning()]
+
+    def _sweep_progress(self, job, done, total):
+        if job is self.job:
+            self.sweep_dock.show_progress(done, total)
+
+    def _sweep_point(self, job, point):
+        if job is self.job and self.sweep_result is not None:
+            self.sweep_result.add(point)
+            self._sweep_dirty = True
+
+    def _show_sweep(self):
+        if self.sweep_result is not None:
+            self.views[self._sweep_kind].set_result(self.sweep_result, self._sweep_name, self._sweep_sections)
+
+    def _sweep_done(self, job, result):
+        if job is not self.job:
+            return
+        self.sweep_result = result
+        self._sweep_dirty = False
+        self._show_sweep()
+        n, total = int(result.completed.sum()), result.completed.size
+        text = (f"done: {total} runs in {result.elapsed:.1f} s" if n == total
+                else f"cancelled: {n} of {total} runs kept")  # fmt: skip
+        self.sweep_dock.running(False, text)
+        self.sweep_dock.progress.setValue(1000 if n == total else self.sweep_dock.progress.value())
+
+    def _sweep_failed(self, job, message):
+        if job is self.job:
+            self.sweep_dock.running(False, "failed")
+            QtWidgets.QMessageBox.warning(self, "Sweep failed", message)
+
+    def load_experiment(self, exp):
+        """A paper figure from the Presets menu: fill the sweep dock and start its runs."""
+        self.sweep_dock.show_spec(exp.sweep, exp.kind)
+        self.sweep_dock.raise_()
+        return self.start_sweep(exp.sweep, exp.kind, exp.name, exp.sections)
+
+    def open_point_live(self, kind: str, curve: int, point: int):
+        """Open the exact run behind a sweep point (its parameters and seed) in the live view."""
+        view = self.views[kind]
+        r = view.result
+        if r is None:
+            return
+        spec = r.spec
+        params = spec.curve_params(curve).with_changes(vehicles=spec.vehicles[point],
+                                                       seed=int(r.seeds[curve, point, 0]))  # fmt: skip
+        self.tabs.setCurrentIndex(0)
+        self.params_dock.raise_()
+        self.params_dock.show_params(params, spec.measurement.transient)
+        self.start_live(LiveConfig(params, spec.measurement.transient))
+        self.statusBar().showMessage(
+            f"opened {spec.curves[curve].label or 'curve'} at k = {params.density:.4f} (seed {params.seed}) live",
+            8000,
+        )
+
+    def _export_view(self, kind: str, what: str):
+        view = self.views[kind]
+        if view.result is None:
+            self.statusBar().showMessage("nothing to export yet", 4000)
+            return
+        stem = view.name or kind
+        ext = {"png": ("PNG image (*.png)", ".png"), "svg": ("SVG image (*.svg)", ".svg"),
+               "csv": ("CSV (*.csv)", ".csv"), "sweep": ("Saved sweep (*.npz)", ".npz")}[what]  # fmt: skip
+        path = self._save_path(f"Export {kind}", ext[0], stem + ext[1])
+        if path:
+            fn = {
+                "png": view.write_png,
+                "svg": view.write_svg,
+                "csv": view.write_csv,
+                "sweep": view.write_sweep,
+            }[what]
+            self._export(fn, path)
+
+    def open_sweep(self, path) -> bool:
+        try:
+            result, meta = vio.load_sweep(path, with_meta=True)
+        except ValueError as exc:
+            QtWidgets.QMessageBox.warning(self, "Cannot open", str(exc))
+            return False
+        kind = meta.get("kind", "fundamental")
+        kind = kind if kind in self.views else "fundamental"
+        self.sweep_dock.show_spec(result.spec, kind)
+        self.tabs.setCurrentWidget(self.views[kind])
+        self.views[kind].set_result(result, meta.get("name", Path(path).stem))
+        return True
+
+    def open_sweep_dialog(self):
+        folder = self.settings.value("export/folder", str(Path.home()))
+        path, _ = QtWidgets.QFileDialog.getOpenFileName(self, "Open saved sweep", folder, "Saved sweep (*.npz)",
+                                                        options=QtWidgets.QFileDialog.Option.DontUseNativeDialog)  # fmt: skip
+        if path:
+            self.open_sweep(path)
+
+    def save_preset(self, path) -> bool:
+        """The sweep dock (on a results tab) or the live parameters (on the live tab) as JSON."""
+        if self.tabs.currentIndex() == 0:
+            built = self.params_dock.validate()
+            if built is None:
+                return False
+            text = vio.preset_text("live", params=built[0], transient=built[1], name=Path(path).stem)
+        else:
+            built = self.sweep_dock.validate()
+            if built is None:
+                return False
+            text = vio.preset_text(built[1], spec=built[0], name=Path(path).stem)
+        return self._export(lambda p, t: _write_text(p, t), path, text)
+
+    def load_preset(self, path) -> bool:
+        """Read a preset; a broken or foreign file is refused with a message and changes nothing."""
+        try:
+            preset = vio.read_preset(Path(path).read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            QtWidgets.QMessageBox.warning(self, "Cannot load preset", f"{path}: {exc}")
+            return False
+        if preset["kind"] == "live":
+            self.tabs.setCurrentIndex(0)
+            self.params_dock.show_params(preset["params"], preset["transient"])
+            self.start_live(LiveConfig(preset["params"], preset["transient"]))
+        else:
+            self.sweep_dock.show_spec(preset["spec"], preset["kind"])
+            self.sweep_dock.raise_()
+            self.start_sweep(preset["spec"], preset["kind"], preset["name"])
+        return True
+
+    def save_preset_dialog(self):
+        path = self._save_path("Save preset", "Preset (*.json)", "preset.json")
+        if path:
+            self.save_preset(path)
+
+    def load_preset_dialog(self):
+        folder = self.settings.value("export/folder", str(Path.home()))
+        path, _ = QtWidgets.QFileDialog.getOpenFileName(self, "Load preset", folder, "Preset (*.json)",
+                                                        options=QtWidgets.QFileDialog.Option.DontUseNativeDialog)  # fmt: skip
+        if path:
+            self.load_preset(path)
+
     # -- layout persistence, closing -----------------------------------------------------------
     def _restore_layout(self):
         geom = self.settings.value("window/geometry")
@@ -458,4 +672,13 @@ class MainWindow(QtWidgets.QMainWindow):
         self.settings.setValue("window/state", self.saveState())
         self.settings.sync()
         self.controller.shutdown()
+        for job in [self.job, *self._old_jobs]:
+            if job is not None:
+                job.cancel()
+                job.wait(10_000)
         super().closeEvent(event)
+
+
+def _write_text(path, text: str) -> None:
+    with vio.AtomicOutputs() as files:
+        files.write_text(path, text)

@@ -298,9 +298,13 @@ class DistributionPanel(Panel):
         top = float(img.max()) if img.size and img.max() > 0 else 1.0
         self.image.setImage(img, autoLevels=False, levels=(0, top), lut=_GREY_LUT)
         self.image.setRect(QtCore.QRectF(ks[0] - dk / 2, 0, dk * len(ks), len(classes)))
-        ticks = [
-            (i + 0.5, "+∞" if c == "inf" else "≥10" if c == ">=10" else c) for i, c in enumerate(classes)
-        ]
+        if self.quantity == "time_gap":
+            # Time gaps are continuous: class c holds [c, c + 1) s, so the axis is labelled at the
+            # class edges and a value is drawn where it is; +inf has the top row.
+            ticks = [(float(c), str(c)) for c in range(11)] + [(11.5, "+∞")]
+        else:
+            # Speeds and space gaps are integers: each class row is labelled at its centre.
+            ticks = [(i + 0.5, "≥10" if c == ">=10" else c) for i, c in enumerate(classes)]
         self.plot.getAxis("left").setTicks([ticks])
         self.plot.setYRange(0, len(classes), padding=0)
         self.plot.setXRange(0, 1, padding=0.01)

@@ -1,0 +1,210 @@
+"""The views of sweep results: fundamental diagrams, distributions, order parameters.
+
+Each view draws a :class:`~engine.sweeps.SweepResult` with the shared panels of
+:mod:`vdrgui.plots`, shows the derived values under the plots, and exports what it shows: the
+picture as PNG or SVG and the data behind it (CSV + JSON sidecar) from the same result object.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pyqtgraph as pg
+from PySide6 import QtCore, QtWidgets
+
+from engine import io as vio
+
+from . import export
+from .plots import DistributionPanel, FundamentalPanel, OrderPanel, SectionPanel
+
+
+class ResultsView(QtWidgets.QWidget):
+    """Signals: ``point_clicked(curve, point)`` (open that run live), ``export_requested(str)``."""
+
+    point_clicked = QtCore.Signal(int, int)
+    export_requested = QtCore.Signal(str)  # 'png', 'svg', 'csv', 'sweep'
+
+    def __init__(self, kind: str, parent=None):
+        super().__init__(parent)
+        self.kind = kind
+        self.setObjectName(f"results_{kind}")
+        lay = QtWidgets.QVBoxLayout(self)
+        lay.setContentsMargins(2, 2, 2, 2)
+        bar = QtWidgets.QHBoxLayout()
+        self.title = QtWidgets.QLabel("No results yet: start a sweep (Sweep dock) or pick a preset.")
+        self.title.setObjectName(f"resultsTitle_{kind}")
+        # A long title must not widen the window: it is cut, the docks keep their width.
+        self.title.setSizePolicy(QtWidgets.QSizePolicy.Policy.Ignored, QtWidgets.QSizePolicy.Policy.Preferred)
+        bar.addWidget(self.title, 1)
+        self.curve_combo = QtWidgets.QComboBox()
+        self.curve_combo.setObjectName(f"curveCombo_{kind}")
+        self.curve_combo.setToolTip("which curve of the family the maps show")
+        self.curve_combo.setVisible(kind == "distributions")
+        self.curve_combo.currentIndexChanged.connect(lambda _i: self.redraw())
+        bar.addWidget(self.curve_combo)
+        self.units = QtWidgets.QCheckBox("veh/h, km/h")
+        self.units.setObjectName(f"units_{kind}")
+        self.units.setVisible(kind == "fundamental")
+        self.units.toggled.connect(self._set_units)
+        bar.addWidget(self.units)
+        for what, text in (("png", "PNG…"), ("svg", "SVG…"), ("csv", "CSV…"), ("sweep", "Save results…")):
+            b = QtWidgets.QPushButton(text)
+            b.setObjectName(f"export_{kind}_{what}")
+            b.setToolTip({"png": "Export the plots as PNG", "svg": "Export the plots as SVG",
+                          "csv": "Export the data behind the plots (CSV + JSON)",
+                          "sweep": "Save the whole sweep to re-open later"}[what])  # fmt: skip
+            b.clicked.connect(lambda _c=False, w=what: self.export_requested.emit(w))
+            bar.addWidget(b)
+        lay.addLayout(bar)
+        self.graphics = pg.GraphicsLayoutWidget()
+        self.graphics.setObjectName(f"graphics_{kind}")
+        self.graphics.setBackground("w")
+        lay.addWidget(self.graphics, 1)
+        self.derived = QtWidgets.QLabel("")
+        self.derived.setObjectName(f"derived_{kind}")
+        self.derived.setTextInteractionFlags(QtCore.Qt.TextInteractionFlag.TextSelectableByMouse)
+        self.derived.setWordWrap(True)
+        lay.addWidget(self.derived)
+        self.result = None
+        self.name = ""
+        self.sections: list[float] = []
+        self.panels: list = []
+        self._build()
+        self.graphics.scene().sigMouseClicked.connect(self._clicked)
+
+    def _build(self):
+        ci = self.graphics.ci
+        if self.kind == "fundamental":
+            self.panels = [FundamentalPanel("flow", ci.addPlot(row=0, col=0)),
+                           FundamentalPanel("speed", ci.addPlot(row=0, col=1))]  # fmt: skip
+        elif self.kind == "order":
+            self.panels = [
+                OrderPanel("m1", ci.addPlot(row=0, col=0)),
+                OrderPanel("m2", ci.addPlot(row=0, col=1)),
+            ]
+        else:
+            self.maps = [DistributionPanel(q, ci.addPlot(row=0, col=i))
+                         for i, q in enumerate(("speed", "space_gap", "time_gap"))]  # fmt: skip
+            self.section_panels = [SectionPanel(q, ci.addPlot(row=1, col=i))
+                                   for i, q in enumerate(("speed", "space_gap", "time_gap"))]  # fmt: skip
+            ci.layout.setRowStretchFactor(0, 3)
+            ci.layout.setRowStretchFactor(1, 2)
+            self.panels = self.maps + self.section_panels
+
+    def _set_units(self, on: bool):
+        for p in self.panels:
+            if isinstance(p, FundamentalPanel) and p.quantity == "flow":
+                p.set_real_units(on)
+        self.redraw()
+
+    def set_result(self, result, name: str = "", sections=()):
+        """Show a (possibly partial) sweep result."""
+        first = self.result is None or self.result.spec != result.spec
+        self.result, self.name = result, name
+        if sections:
+            self.sections = list(sections)
+        elif first:
+            self.sections = []
+        if first and self.kind == "distributions":
+            self.curve_combo.blockSignals(True)
+            self.curve_combo.clear()
+            for i, c in enumerate(result.spec.curves):
+                self.curve_combo.addItem(c.label or f"curve {i}")
+            self.curve_combo.blockSignals(False)
+        self.redraw()
+
+    def redraw(self):
+        r = self.result
+        if r is None:
+            return
+        done, total = int(r.completed.sum()), r.completed.size
+        state = "" if done == total else f" — {done} of {total} runs"
+        spec, m = r.spec, r.spec.measurement
+        self.title.setText(f"<b>{self.name or 'sweep'}</b>: K = {spec.base.cells}, {len(spec.vehicles)} densities, "
+                           f"T0 = {m.transient}, T = {m.steps}, {spec.replicas} replica(s){state}")  # fmt: skip
+        if self.kind == "distributions":
+            curve = max(0, self.curve_combo.currentIndex())
+            for p in self.maps:
+                p.update(r, curve)
+            if not self.sections:
+                self.sections = [float(np.median(r.densities))]
+            self.show_sections(self.sections[0])
+            self.derived.setText("Click a map to choose the density of the histograms below.")
+        else:
+            for p in self.panels:
+                p.update(r)
+            texts = [line for p in self.panels for line in p.derived_text.splitlines()]
+            self.derived.setText("\n".join(dict.fromkeys(texts))
+                                 + ("\nClick a point to open that run live." if texts else ""))  # fmt: skip
+
+    def show_sections(self, k: float):
+        r = self.result
+        curve = max(0, self.curve_combo.currentIndex())
+        for m, s in zip(self.maps, self.section_panels, strict=True):
+            actual = s.update(r, k, curve)
+            m.show_section(actual)
+
+    # -- interaction -------------------------------------------------------------------------
+    def _clicked(self, event):
+        if self.result is None or event.button() != QtCore.Qt.MouseButton.LeftButton:
+            return
+        pos = event.scenePos()
+        if self.kind == "distributions":
+            for m in self.maps:
+                if m.plot.sceneBoundingRect().contains(pos):
+                    k = m.plot.getViewBox().mapSceneToView(pos).x()
+                    self.sections = [float(k)]
+                    self.show_sections(float(k))
+                    return
+            return
+        for p in self.panels:
+            if not p.plot.sceneBoundingRect().contains(pos):
+                continue
+            hit = self.nearest_point(p, p.plot.getViewBox().mapSceneToView(pos))
+            if hit is not None:
+                self.point_clicked.emit(*hit)
+            return
+
+    def nearest_point(self, panel, view_pos) -> tuple[int, int] | None:
+        """(curve, point) nearest to a position in the panel's view, within 3 % of the view."""
+        r = self.result
+        (x0, x1), (y0, y1) = panel.plot.getViewBox().viewRange()
+        quantity = getattr(panel, "quantity", None) or getattr(panel, "name", "flow")
+        y = r.mean(quantity)
+        if isinstance(panel, FundamentalPanel):
+            y = np.array([panel._scale(row) for row in y])
+        k = r.densities
+        done = r.completed.any(axis=2)
+        dx = (k[None, :] - view_pos.x()) / max(x1 - x0, 1e-12)
+        dy = (y - view_pos.y()) / max(y1 - y0, 1e-12)
+        d = np.where(done & np.isfinite(y), np.hypot(dx, dy), np.inf)
+        c, j = np.unravel_index(int(np.argmin(d)), d.shape)
+        return (int(c), int(j)) if d[c, j] < 0.03 else None
+
+    # -- export ------------------------------------------------------------------------------
+    def write_png(self, path):
+        with vio.AtomicOutputs() as files:
+            files.write_bytes(path, export.widget_png_bytes(self.graphics))
+
+    def write_svg(self, path):
+        with vio.AtomicOutputs() as files:
+            files.write_bytes(path, export.widget_svg_bytes(self.graphics, self.name or self.kind))
+
+    def write_csv(self, path):
+        """The data behind the view: the sweep table (and for distributions ``*-hist.csv``)."""
+        path = Path(path)
+        r = self.result
+        doc = vio.sweep_sidecar(r, None, None, self.kind)
+        doc.update(figure=self.name, view=self.kind, derived=self.derived.text().splitlines())
+        with vio.AtomicOutputs() as files:
+            if self.kind == "distributions":
+                files.write_text(path, vio.histogram_csv(r))
+                files.write_text(path.with_name(path.stem + "-table.csv"), vio.sweep_csv(r))
+            else:
+                files.write_text(path, vio.sweep_csv(r))
+            files.write_text(vio.sidecar_path(path), vio.json_text(doc))
+
+    def write_sweep(self, path):
+        with vio.AtomicOutputs() as files:
+            files.write_bytes(path, vio.save_sweep_bytes(self.result, {"kind": self.kind, "name": self.name}))

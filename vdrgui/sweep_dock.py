@@ -1,0 +1,217 @@
+"""The sweep dock: what to sweep (experiment, lattice, noise, densities, families, measurement)
+and the Start / Cancel controls with progress and remaining time. Values are validated by the
+engine; its reason appears under the field.
+"""
+
+from __future__ import annotations
+
+import time
+
+from PySide6 import QtCore, QtWidgets
+
+from engine.parameters import (
+    INITIAL_CONDITIONS,
+    INITIAL_SPEEDS,
+    TIME_GAP_PAIRINGS,
+    Measurement,
+    ModelParameters,
+    ParameterError,
+)
+from engine.sweeps import SweepSpec, parse_densities, parse_families, parse_vehicles
+
+from .params_dock import _num
+
+KINDS = (("fundamental", "Fundamental diagram"), ("distributions", "Distributions"),
+         ("order", "Order parameters M1, M2"))  # fmt: skip
+
+
+class SweepDock(QtWidgets.QDockWidget):
+    """Signals: ``start_requested(spec, kind)`` and ``cancel_requested()``."""
+
+    start_requested = QtCore.Signal(object, str)
+    cancel_requested = QtCore.Signal()
+
+    def __init__(self, parent=None):
+        super().__init__("Sweep", parent)
+        self.setObjectName("sweepDock")
+        body = QtWidgets.QWidget()
+        self.form = QtWidgets.QFormLayout(body)
+        self.fields: dict[str, QtWidgets.QWidget] = {}
+        self.errors: dict[str, QtWidgets.QLabel] = {}
+        kind = QtWidgets.QComboBox()
+        for key, text in KINDS:
+            kind.addItem(text, key)
+        self._row("kind", "Experiment", kind)
+        self._line("cells", "Cells K", "300")
+        self._line("vmax", "vmax", "5")
+        self._line("p0", "p0", "0")
+        self._line("p", "p", "1")
+        self._combo("init", "Initial condition", INITIAL_CONDITIONS)
+        self._combo("v0", "Initial speed", INITIAL_SPEEDS)
+        self._line("densities", "Densities", "0.01:1:100", "START:STOP:COUNT or k1,k2,... (N = round(k K))")
+        self._line("vehicles", "or vehicles N", "", "N1,N2,...; overrides the densities")
+        self._line(
+            "families", "Families", "", "one curve per value: p=0,0.5,1; several with ';' sweep the product"
+        )
+        self._line("transient", "Transient T0", "1000")
+        self._line("steps", "Measured steps T", "10000")
+        self._line("replicas", "Replicas", "1")
+        self._line("segments", "M2 segments L", "10")
+        self._combo("time_gap", "Time-gap pairing", TIME_GAP_PAIRINGS)
+        self._line("seed", "Root seed", "0")
+        buttons = QtWidgets.QHBoxLayout()
+        self.start_button = QtWidgets.QPushButton("Start")
+        self.start_button.setObjectName("sweepStart")
+        self.cancel_button = QtWidgets.QPushButton("Cancel")
+        self.cancel_button.setObjectName("sweepCancel")
+        self.cancel_button.setEnabled(False)
+        buttons.addWidget(self.start_button)
+        buttons.addWidget(self.cancel_button)
+        self.form.addRow(buttons)
+        self.progress = QtWidgets.QProgressBar()
+        self.progress.setObjectName("sweepProgress")
+        self.progress.setRange(0, 1000)
+        self.form.addRow(self.progress)
+        self.status = QtWidgets.QLabel("")
+        self.status.setObjectName("sweepStatus")
+        self.status.setWordWrap(True)
+        self.form.addRow(self.status)
+        scroll = QtWidgets.QScrollArea()
+        scroll.setWidgetResizable(True)
+        scroll.setWidget(body)
+        self.setWidget(scroll)
+        self.start_button.clicked.connect(self.request_start)
+        self.cancel_button.clicked.connect(self.cancel_requested)
+        self._t0 = 0.0
+
+    # -- fields ------------------------------------------------------------------------------
+    def _row(self, name, label, widget, tip=""):
+        widget.setObjectName(f"sweep_{name}")
+        widget.setToolTip(tip)
+        err = QtWidgets.QLabel("")
+        err.setObjectName(f"sweepError_{name}")
+        err.setStyleSheet("color: #c00000;")
+        err.setWordWrap(True)
+        err.hide()
+        box = QtWidgets.QWidget()
+        lay = QtWidgets.QVBoxLayout(box)
+        lay.setContentsMargins(0, 0, 0, 0)
+        lay.setSpacing(1)
+        lay.addWidget(widget)
+        lay.addWidget(err)
+        self.form.addRow(label, box)
+        self.fields[name], self.errors[name] = widget, err
+
+    def _line(self, name, label, default, tip=""):
+        self._row(name, label, QtWidgets.QLineEdit(default), tip)
+
+    def _combo(self, name, label, choices):
+        combo = QtWidgets.QComboBox()
+        combo.addItems(list(choices))
+        self._row(name, label, combo)
+
+    def value(self, name):
+        w = self.fields[name]
+        if name == "kind":
+            return w.currentData()
+        return w.currentText() if isinstance(w, QtWidgets.QComboBox) else w.text().strip()
+
+    def _set(self, name, value):
+        w = self.fields[name]
+        if name == "kind":
+            w.setCurrentIndex(max(0, w.findData(value)))
+        elif isinstance(w, QtWidgets.QComboBox):
+            w.setCurrentText(str(value))
+        else:
+            w.setText(f"{value:g}" if isinstance(value, float) else str(value))
+
+    def show_spec(self, spec: SweepSpec, kind: str):
+        """Fill the fields from a sweep (a preset or a re-opened result)."""
+        b = spec.base
+        self._set("kind", kind)
+        for name in ("cells", "vmax", "init", "v0", "seed"):
+            self._set(name, getattr(b, name))
+        self._set("p0", b.p0)
+        self._set("p", b.p if b.p is not None else b.p_by_speed[1])
+        self._set("densities", "")
+        self._set("vehicles", ",".join(str(n) for n in spec.vehicles))
+        axes: dict[str, list] = {}
+        for c in spec.curves:
+            for k, v in c.changes:
+                axes.setdefault(k, [])
+                if v not in axes[k]:
+                    axes[k].append(v)
+        product = 1
+        for vals in axes.values():
+            product *= len(vals)
+        if product == len(spec.curves):
+            self._set(
+                "families", "; ".join(f"{k}={','.join(str(v) for v in vals)}" for k, vals in axes.items())
+            )
+        else:  # curves that are not a product of families: keep them as they are
+            self._set("families", "; ".join(",".join(f"{k}={v}" for k, v in c.changes) for c in spec.curves))
+        m = spec.measurement
+        for name in ("transient", "steps", "segments", "time_gap"):
+            self._set(name, getattr(m, name))
+        self._set("replicas", spec.replicas)
+        self._preset_curves = spec.curves if product != len(spec.curves) else None
+        self._clear_errors()
+
+    def _clear_errors(self):
+        for e in self.errors.values():
+            e.hide()
+
+    def build(self) -> tuple[SweepSpec, str]:
+        base = ModelParameters.create(
+            _num(self.value("cells")), vehicles=0, vmax=_num(self.value("vmax")), p0=_num(self.value("p0")),
+            p=_num(self.value("p")), init=self.value("init"), v0=self.value("v0"), seed=_num(self.value("seed")),
+        )  # fmt: skip
+        if self.value("vehicles"):
+            vehicles = parse_vehicles(self.value("vehicles"), base.cells)
+        else:
+            vehicles = tuple(int(round(k * base.cells)) for k in parse_densities(self.value("densities")))
+        fam_text = self.value("families")
+        preset_curves = getattr(self, "_preset_curves", None)
+        if preset_curves is not None and fam_text == "; ".join(
+            ",".join(f"{k}={v}" for k, v in c.changes) for c in preset_curves
+        ):
+            curves = preset_curves
+        else:
+            curves = parse_families([f for f in (x.strip() for x in fam_text.split(";")) if f])
+        measurement = Measurement(_num(self.value("transient")), _num(self.value("steps")),
+                                  _num(self.value("segments")), self.value("time_gap"))  # fmt: skip
+        replicas = _num(self.value("replicas"))
+        return SweepSpec(base, vehicles, measurement, curves=curves, replicas=replicas), self.value("kind")
+
+    def validate(self) -> tuple[SweepSpec, str] | None:
+        self._clear_errors()
+        try:
+            return self.build()
+        except ParameterError as exc:
+            target = {"curves": "families", "density": "densities"}.get(exc.name, exc.name)
+            err = self.errors.get(target, self.errors["cells"])
+            err.setText(exc.reason)
+            err.show()
+            return None
+
+    def request_start(self):
+        built = self.validate()
+        if built is not None:
+            self.start_requested.emit(*built)
+
+    # -- progress ----------------------------------------------------------------------------
+    def running(self, on: bool, text: str = ""):
+        self.start_button.setEnabled(True)
+        self.cancel_button.setEnabled(on)
+        if on:
+            self._t0 = time.perf_counter()
+            self.progress.setValue(0)
+        self.status.setText(text)
+
+    def show_progress(self, done: int, total: int):
+        frac = done / total if total else 1.0
+        self.progress.setValue(int(1000 * frac))
+        elapsed = time.perf_counter() - self._t0
+        left = elapsed * (1 - frac) / frac if frac > 0.01 else float("nan")
+        self.status.setText(f"{100 * frac:.0f} % — {elapsed:.0f} s elapsed"
+                            + (f", about {left:.0f} s left" if left == left else ""))  # fmt: skip
