@@ -18,7 +18,10 @@ def _no_dangling_threads(request):
     yield
     if "qtbot" not in request.fixturenames:
         return
+    import shiboken6
+
     from vdrgui import live
 
-    running = [t.objectName() for t in list(live.THREADS) if t.isRunning()]
+    # A thread whose C++ object is gone was stopped and deleted with its parent window.
+    running = [t.objectName() for t in list(live.THREADS) if shiboken6.isValid(t) and t.isRunning()]
     assert not running, f"test left QThreads running: {running}"

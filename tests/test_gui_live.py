@@ -6,6 +6,7 @@ import sys
 
 import numpy as np
 import pytest
+import shiboken6
 from PySide6 import QtGui, QtWidgets
 
 from engine.parameters import ModelParameters
@@ -39,7 +40,7 @@ def test_opens_with_stable_names_and_closes_without_threads(qtbot, window):
     assert window.findChild(QtWidgets.QToolBar, "runToolbar") is not None
     assert window.findChild(QtWidgets.QTabWidget, "centralTabs") is not None
     window.close()
-    assert not any(t.isRunning() for t in live.THREADS)
+    assert not any(shiboken6.isValid(t) and t.isRunning() for t in live.THREADS)
 
 
 def test_steps_and_step_back_match_the_engine_exactly(qtbot, window):

@@ -145,16 +145,16 @@ class SweepDock(QtWidgets.QDockWidget):
         for vals in axes.values():
             product *= len(vals)
         if product == len(spec.curves):
-            self._set(
-                "families", "; ".join(f"{k}={','.join(str(v) for v in vals)}" for k, vals in axes.items())
-            )
-        else:  # curves that are not a product of families: keep them as they are
-            self._set("families", "; ".join(",".join(f"{k}={v}" for k, v in c.changes) for c in spec.curves))
+            text = "; ".join(f"{k}={','.join(str(v) for v in vals)}" for k, vals in axes.items())
+        else:  # curves that are not a product of families: one item per curve
+            text = "; ".join(",".join(f"{k}={v}" for k, v in c.changes) for c in spec.curves)
+        self._set("families", text)
+        # Unless the field is edited, the sweep keeps these curves as they are (with their labels).
+        self._shown_curves = (text, spec.curves)
         m = spec.measurement
         for name in ("transient", "steps", "segments", "time_gap"):
             self._set(name, getattr(m, name))
         self._set("replicas", spec.replicas)
-        self._preset_curves = spec.curves if product != len(spec.curves) else None
         self._clear_errors()
 
     def _clear_errors(self):
@@ -171,11 +171,9 @@ class SweepDock(QtWidgets.QDockWidget):
         else:
             vehicles = tuple(int(round(k * base.cells)) for k in parse_densities(self.value("densities")))
         fam_text = self.value("families")
-        preset_curves = getattr(self, "_preset_curves", None)
-        if preset_curves is not None and fam_text == "; ".join(
-            ",".join(f"{k}={v}" for k, v in c.changes) for c in preset_curves
-        ):
-            curves = preset_curves
+        shown = getattr(self, "_shown_curves", None)
+        if shown is not None and fam_text == shown[0]:
+            curves = shown[1]
         else:
             curves = parse_families([f for f in (x.strip() for x in fam_text.split(";")) if f])
         measurement = Measurement(_num(self.value("transient")), _num(self.value("steps")),

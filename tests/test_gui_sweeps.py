@@ -1,0 +1,246 @@
+"""Sweeps in the app (pytest-qt, offscreen): progress and results in order, cancel, no mixing,
+closing mid-sweep, exports read back, presets, opening a point live, headless figures."""
+
+import json
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import shiboken6
+from PySide6 import QtGui, QtWidgets
+
+from engine import experiments
+from engine import io as vio
+from engine.parameters import Measurement, ModelParameters
+from engine.run import run
+from engine.sweeps import Curve, SweepSpec
+from vdrgui import live
+from vdrgui.live import LiveConfig
+from vdrgui.mainwindow import MainWindow
+
+BASE = ModelParameters.create(100, vehicles=0, p0=0.5, p=0.2, seed=3)
+
+
+def small_spec(steps=300, vehicles=(10, 30, 50, 70, 90)):
+    curves = (Curve("p = 0.2", (("p", 0.2),)), Curve("p = 0.6", (("p", 0.6),)))
+    return SweepSpec(BASE, vehicles, Measurement(50, steps), curves=curves)
+
+
+@pytest.fixture
+def window(qtbot):
+    win = MainWindow(autorun=False, initial=LiveConfig(ModelParameters.create(100, vehicles=20), 0))
+    qtbot.addWidget(win)
+    win.show()
+    qtbot.waitSignal(win.controller.reset_done, timeout=60_000).wait()
+    yield win
+    win.close()
+
+
+def test_small_sweep_reports_progress_and_every_point(qtbot, window):
+    spec = small_spec()
+    progress, points = [], []
+    assert window.start_sweep(spec, "fundamental", "small")
+    job = window.job
+    job.progressed.connect(lambda j, d, t: progress.append((d, t)))
+    job.point_done.connect(lambda j, r: points.append((r.curve, r.point)))
+    with qtbot.waitSignal(job.done, timeout=60_000):
+        pass
+    qtbot.waitUntil(lambda: window.sweep_result.complete)
+    assert sorted(points) == [(c, j) for c in range(2) for j in range(5)]
+    done = [d for d, _ in progress]
+    assert done == sorted(done) and done[-1] == progress[-1][1]
+    view = window.views["fundamental"]
+    assert view.result.complete
+    # What is shown is what the engine computes for each point on its own.
+    t = spec.tasks()[3]
+    alone = run(t.params, t.measurement).summary
+    assert view.result.scalars["flow"][t.curve, t.point, 0] == alone.flow
+    assert "capacity" in view.derived.text()
+    assert window.sweep_dock.progress.value() == 1000
+
+
+def test_cancel_stops_and_the_app_stays_usable(qtbot, window):
+    long_spec = small_spec(steps=2_000_000, vehicles=tuple(range(10, 100, 10)))
+    window.start_sweep(long_spec, "fundamental", "long")
+    job = window.job
+    qtbot.wait(200)
+    window.cancel_sweep()
+    with qtbot.waitSignal(job.done, timeout=20_000):
+        pass
+    assert not window.sweep_result.complete
+    assert "cancelled" in window.sweep_dock.status.text()
+    window.start_sweep(small_spec(), "order", "after")
+    with qtbot.waitSignal(window.job.done, timeout=60_000):
+        pass
+    assert window.views["order"].result.complete
+
+
+def test_new_sweep_while_one_runs_does_not_mix_results(qtbot, window):
+    window.confirm_replace = lambda: True
+    a = small_spec(steps=2_000_000)
+    b = replace(small_spec(), base=BASE.with_changes(seed=77))
+    window.start_sweep(a, "fundamental", "a")
+    job_a = window.job
+    qtbot.wait(100)
+    window.start_sweep(b, "fundamental", "b")
+    with qtbot.waitSignal(window.job.done, timeout=60_000):
+        pass
+    job_a.wait(20_000)
+    qtbot.wait(50)  # let any late signal of job a arrive
+    res = window.views["fundamental"].result
+    assert res.spec == b and res.complete
+    for t in b.tasks():
+        assert res.scalars["flow"][t.curve, t.point, 0] == run(t.params, t.measurement).summary.flow
+    # Declining the question keeps the running sweep.
+    window.start_sweep(a, "fundamental", "a again")
+    running = window.job
+    window.confirm_replace = lambda: False
+    assert window.start_sweep(b, "fundamental", "declined") is False
+    assert window.job is running and window.views["fundamental"].result.spec == a
+    window.cancel_sweep()
+    qtbot.waitUntil(lambda: not running.isRunning(), timeout=20_000)
+
+
+def test_closing_during_a_sweep_stops_every_thread(qtbot):
+    win = MainWindow(autorun=False)
+    qtbot.addWidget(win)
+    win.show()
+    win.start_sweep(small_spec(steps=2_000_000), "fundamental", "long")
+    qtbot.wait(100)
+    win.close()
+    assert not any(shiboken6.isValid(t) and t.isRunning() for t in live.THREADS)
+
+
+def test_exports_read_back(qtbot, window, tmp_path):
+    window.start_sweep(small_spec(), "fundamental", "fd")
+    with qtbot.waitSignal(window.job.done, timeout=60_000):
+        pass
+    window.resize(1280, 800)
+    view = window.views["fundamental"]
+    view.redraw()
+    QtWidgets.QApplication.processEvents()
+    png, svg, csv = tmp_path / "fd.png", tmp_path / "fd.svg", tmp_path / "fd.csv"
+    view.write_png(png)
+    view.write_svg(svg)
+    view.write_csv(csv)
+    img = QtGui.QImage(str(png))
+    assert img.width() == view.graphics.width() and img.height() == view.graphics.height()
+    pixels = {img.pixel(x, y) for x in range(0, img.width(), 7) for y in range(0, img.height(), 7)}
+    assert len(pixels) > 20  # drawn, not blank
+    root = ET.parse(svg).getroot()
+    assert root.tag.endswith("svg") and len(list(root.iter())) > 50
+    data = np.genfromtxt(csv, names=True, delimiter=",")
+    r = view.result
+    for c in range(2):
+        rows = data[data["curve"] == c]
+        assert np.allclose(rows["flow"], r.mean("flow")[c]) and np.allclose(rows["m2"], r.mean("m2")[c])
+        assert np.allclose(rows["density"], r.densities)
+    meta = json.loads((tmp_path / "fd.json").read_text())
+    assert meta["vehicles"] == list(r.spec.vehicles)
+    saved = tmp_path / "fd.npz"
+    view.write_sweep(saved)
+    assert window.open_sweep(saved)
+    assert vio.sweep_csv(window.views["fundamental"].result) == vio.sweep_csv(r)
+
+
+def test_distribution_view_and_sections(qtbot, window, tmp_path):
+    window.start_sweep(small_spec(), "distributions", "hist", sections=(0.5,))
+    with qtbot.waitSignal(window.job.done, timeout=60_000):
+        pass
+    view = window.views["distributions"]
+    view.redraw()
+    probs = view.result.probabilities("speed")
+    assert np.allclose(probs.sum(axis=2), 1.0)
+    assert view.section_panels[0].plot.titleLabel.text.startswith("k = 0.5")
+    path = tmp_path / "hist.csv"
+    view.write_csv(path)
+    lines = path.read_text().splitlines()
+    assert lines[0].startswith("density,quantity,class,probability")
+    assert (tmp_path / "hist-table.csv").exists()
+
+
+def test_broken_or_foreign_preset_is_refused_and_changes_nothing(qtbot, window, tmp_path, monkeypatch):
+    messages = []
+    monkeypatch.setattr(QtWidgets.QMessageBox, "warning", lambda *a, **k: messages.append(a[2]))
+    before = {n: window.sweep_dock.value(n) for n in window.sweep_dock.fields}
+    for text in ("{not json", json.dumps({"hello": 1}), json.dumps({"format": "vdr-tca-preset", "kind": "order"}),
+                 json.dumps({"format": "vdr-tca-preset", "kind": "order", "sweep": {"base": {"cells": -1}}})):  # fmt: skip
+        path = tmp_path / "bad.json"
+        path.write_text(text)
+        assert window.load_preset(path) is False
+    assert len(messages) == 4 and all(m.startswith(str(tmp_path)) for m in messages)
+    assert {n: window.sweep_dock.value(n) for n in window.sweep_dock.fields} == before
+    assert window.job is None
+
+
+def test_user_preset_round_trip(qtbot, window, tmp_path):
+    spec = small_spec()
+    window.sweep_dock.show_spec(spec, "order")
+    window.tabs.setCurrentWidget(window.views["order"])
+    path = tmp_path / "mine.json"
+    assert window.save_preset(path)
+    assert vio.read_preset(path.read_text())["spec"] == spec
+    assert window.load_preset(path)
+    with qtbot.waitSignal(window.job.done, timeout=60_000):
+        pass
+    assert window.views["order"].result.spec == spec
+
+
+def test_clicking_a_point_opens_that_run_live(qtbot, window):
+    spec = small_spec()
+    window.start_sweep(spec, "fundamental", "fd")
+    with qtbot.waitSignal(window.job.done, timeout=60_000):
+        pass
+    with qtbot.waitSignal(window.controller.reset_done, timeout=20_000):
+        window.open_point_live("fundamental", 1, 2)
+    p = window.controller.params
+    t = [t for t in spec.tasks() if (t.curve, t.point, t.replica) == (1, 2, 0)][0]
+    assert p == t.params
+    assert window.tabs.currentIndex() == 0
+
+
+def test_paper_presets_are_in_the_menu(qtbot, window):
+    names = {a.objectName() for a in window.findChildren(QtGui.QAction)}
+    for e in experiments.EXPERIMENTS.values():
+        if e.sweep is not None:
+            assert f"preset_{e.name}" in names
+        for i in range(len(e.timespace)):
+            assert f"preset_{e.name}_{i}" in names
+
+
+def test_figure_command_writes_all_eleven(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "vdrgui", "figure", "--all", "--scale", "0.005", "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    for name in experiments.EXPERIMENTS:
+        for ext in ("png", "svg", "csv", "json"):
+            assert (tmp_path / f"{name}.{ext}").stat().st_size > 0, (name, ext)
+        img = QtGui.QImage(str(tmp_path / f"{name}.png"))
+        assert img.width() >= 800 and img.height() >= 600
+        ET.parse(tmp_path / f"{name}.svg")
+    proc = subprocess.run([sys.executable, "-m", "vdrgui", "figure", "nope", "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert proc.returncode == 2 and "unknown figure" in proc.stderr
+
+
+@pytest.mark.slow
+def test_figures_find_the_papers_transitions(qtbot, tmp_path):
+    from vdrgui.figures import render
+
+    # The paper's transient (1000 steps) with a shorter window: p0 = 0, p = 1 is deterministic
+    # once settled, so the transitions do not need the full 10^4 / 10^5 measured steps.
+    for name, expected in (("m2", "0.3333, 0.4000, 0.6667"), ("fd-p-family", "0.3300, 0.4000, 0.6700")):
+        exp = experiments.get(name)
+        sweep = replace(exp.sweep, curves=exp.sweep.curves[-1:], measurement=Measurement(1000, 1000))
+        res = experiments.compute(replace(exp, sweep=sweep))
+        render(res, tmp_path)
+        derived = json.loads((tmp_path / f"{name}.json").read_text())["derived"]
+        assert any(expected in line for line in derived), derived
+        q = res.sweep.mean("flow")[0]
+        k = res.sweep.densities
+        if name == "m2":
+            for kt, qt in ((1 / 3, 1 / 3), (0.4, 0.2), (2 / 3, 1 / 3)):
+                assert q[np.argmin(np.abs(k - kt))] == pytest.approx(qt, abs=1e-12)
