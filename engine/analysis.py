@@ -114,7 +114,10 @@ def regime_transitions(k, m2, segment_length: int) -> np.ndarray | None:
     on others they are the grid points nearest to them.
     """
     k, m2 = _finite(k, m2)
+    if k.size == 0 or k.min() > 0.25 or k.max() < 0.75:
+        return None  # the curve does not reach into all four regimes
     found = m2_transitions(k, m2, segment_length, threshold=0.25)
+    found = found[found >= 0.1]  # set aside region I's small drop at very low density, as the paper does
     if found.size < 3:
         return None
     with np.errstate(divide="ignore", invalid="ignore"):

@@ -163,3 +163,15 @@ def test_normal_case_median_time_gap_near_critical_density():
     # 1 s: 1.2 s (time gaps here take values g / v, i.e. steps of 0.2 s at v = 5).
     assert med[k == kc][0] == pytest.approx(1.2, abs=0.1)
     assert np.nanmin(med) > 1.0
+
+
+def test_regime_transitions_on_a_grid_that_misses_them():
+    # K = 1000 with k = 0.01 .. 1 never hits 1/3 or 2/3 exactly; the deepest M2 minima are the
+    # grid points next to the transitions.
+    base = ModelParameters.create(1000, vehicles=0, p0=0.0, p=1.0, seed=8)
+    res = run_sweep(SweepSpec(base, tuple(range(10, 1001, 10)), Measurement(1000, 1000)))
+    found = analysis.regime_transitions(res.densities, res.mean("m2")[0], segment_length=100)
+    assert np.allclose(found, [0.33, 0.40, 0.67])
+    # A curve that stays at light densities has no regimes to find.
+    light = res.densities <= 1 / 3
+    assert analysis.regime_transitions(res.densities[light], res.mean("m2")[0][light], 100) is None

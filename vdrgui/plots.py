@@ -14,7 +14,7 @@ from PySide6 import QtCore, QtGui
 
 from engine import analysis, units
 
-from .colors import lookup_table
+from .colors import lookup_table, speed_colors
 
 pg.setConfigOptions(imageAxisOrder="row-major", antialias=True)
 
@@ -397,6 +397,14 @@ def build_figure(layout: pg.GraphicsLayout, res, *, real_units: bool = True) -> 
             p = TimeSpacePanel(layout.addPlot(row=1 + i // ncol, col=i % ncol))
             p.update(ts.diagram, ts.run.params.vmax, ts.first_step, ts.run.label)
             panels.append(p)
+        vmax = res.timespace[0].run.params.vmax
+        swatches = " ".join(
+            f"<span style='background-color: rgb{tuple(int(c) for c in rgb)}; color: "
+            f"{'white' if v in (0, 1) else 'black'}'>&nbsp;{v}&nbsp;</span>"
+            for v, rgb in enumerate(speed_colors(vmax))
+        )
+        layout.addLabel(f"Speed [cells/s]: empty = white, {swatches}; time runs down, vehicles move right",
+                        row=2 + (len(res.timespace) - 1) // ncol, col=0, colspan=ncol, size="9pt", color="#303030")  # fmt: skip
     elif exp.kind == "fundamental":
         for i, quantity in enumerate(q for q in ("kq", "kv") if q in exp.plots):
             p = FundamentalPanel("flow" if quantity == "kq" else "speed", layout.addPlot(row=1, col=i),
