@@ -1,8 +1,9 @@
 """Engine benchmarks: kernel vehicle-updates per second and a paper-scale sweep's wall time.
 
 Run:  .venv/bin/python benchmarks/bench_engine.py [--quick]
-Prints one line per figure with the median over repeats. Numbers depend on the machine; the
-README's performance table says which machine they came from.
+Prints one line per figure with the median over repeats, next to the same figure for the first,
+straightforward kernel kept in tests/straightforward.py, measured in the same run, and their
+ratio. Numbers depend on the machine; the README's performance table says which machine.
 """
 
 from __future__ import annotations
@@ -21,9 +22,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from engine import kernels  # noqa: E402
 from engine.parameters import Measurement, ModelParameters  # noqa: E402
-from engine.simulation import Simulation, chunk_steps, derive_streams, initial_state  # noqa: E402
+from engine.simulation import chunk_steps, derive_streams, initial_state  # noqa: E402
 from engine.sweeps import SweepSpec, run_sweep  # noqa: E402
-from tests import naive  # noqa: E402
+from tests import naive, straightforward  # noqa: E402
 
 
 def _median_rate(fn, updates: int, repeats: int) -> float:
@@ -35,21 +36,31 @@ def _median_rate(fn, updates: int, repeats: int) -> float:
     return statistics.median(rates)
 
 
-def kernel_rate(cells, density, p0, p, measured: bool, steps: int, repeats: int) -> float:
+def kernel_rate(module, cells, density, p0, p, measured: bool, steps: int, repeats: int) -> float:
+    """Vehicle-updates per second of ``module.advance`` (the engine's kernels or the baseline)."""
     params = ModelParameters.create(cells, density=density, p0=p0, p=p, seed=1)
-    sim = Simulation(params)
-    sim.advance(10, series=measured)
+    x, v = initial_state(params)
+    _, key = derive_streams(params.seed)
     n = params.vehicles
-    joint = np.zeros((params.vmax + 1, cells), np.int64) if measured else None
+    ptable = np.array(params.p_by_speed, np.float64)[None, :]
     chunk = chunk_steps(n, steps)
+    series = np.zeros((chunk, kernels.SERIES_COLUMNS), np.int64) if measured else kernels.empty_series()
+    joint = np.zeros((params.vmax + 1, cells), np.int64) if measured else kernels.empty_joint()
+    none = kernels.empty_joint()
+    det = kernels.empty_detail()
+    state = {"t": 0}
 
     def go():
         done = 0
         while done < steps:
             m = min(chunk, steps - done)
-            sim.advance(m, series=measured, joint_pre=joint)
+            out = series[:m] if measured else series
+            module.advance(x, v, cells, params.vmax, ptable, key, state["t"], m, out, joint, none, 10,
+                           kernels.empty_history(), *det)  # fmt: skip
+            state["t"] += m
             done += m
 
+    go()  # compile / warm up
     return _median_rate(go, n * steps, repeats)
 
 
@@ -72,15 +83,17 @@ def main() -> None:
     kernels.warm_up()
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}, numpy {np.__version__}")  # fmt: skip
-    print("kernel, one thread, M vehicle-updates/s (median of repeats)")
+    print("kernel, one thread, M vehicle-updates/s (median of repeats): engine | straightforward | ratio")
     for cells in (1000, 100_000):
         for density in (0.2, 0.5):
             steps = int((20_000 if cells == 1000 else 200) * scale) or 1
-            noisy = kernel_rate(cells, density, 0.5, 0.5, False, steps, repeats)
-            det = kernel_rate(cells, density, 0.0, 1.0, False, steps, repeats)
-            meas = kernel_rate(cells, density, 0.5, 0.5, True, steps, repeats)
-            print(f"  K={cells:>6} k={density}: p0=p=0.5 {noisy / 1e6:7.1f} | p0=0,p=1 {det / 1e6:7.1f}"
-                  f" | p0=p=0.5 with every observable {meas / 1e6:7.1f}")  # fmt: skip
+            for label, p0, p, measured in (("noise on, p0 = p = 0.5", 0.5, 0.5, False),
+                                           ("p0 = 0, p = 1", 0.0, 1.0, False),
+                                           ("noise on + every observable", 0.5, 0.5, True)):  # fmt: skip
+                fast = kernel_rate(kernels, cells, density, p0, p, measured, steps, repeats)
+                base = kernel_rate(straightforward, cells, density, p0, p, measured, steps, repeats)
+                print(f"  K={cells:>6} k={density}  {label:28s} {fast / 1e6:7.1f} | {base / 1e6:7.1f} | "
+                      f"x{fast / base:4.2f}")  # fmt: skip
     py = python_rate(1000, 0.2, 0.5, 0.5, 20)
     print(f"  pure-Python reference step (tests/naive.py), K=1000 k=0.2: {py / 1e6:.2f} M/s")
 

@@ -95,3 +95,27 @@ def test_initial_conditions():
     a, _ = initial_state(ModelParameters.create(k, vehicles=50, seed=1))
     b, _ = initial_state(ModelParameters.create(k, vehicles=50, seed=2))
     assert not np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("case", CASES[:4] + CASES[6:])
+def test_engine_kernel_matches_the_straightforward_kernel(case):
+    # tests/straightforward.py is the first, one-pass kernel the benchmarks compare against: the
+    # multi-pass vectorised kernel must give the same trajectory and the same counts.
+    from . import straightforward
+
+    params = _params(case, "random", "vmax", seed=99)
+    segments = 10 if params.cells % 10 == 0 else 1
+    x1, v1 = initial_state(params)
+    x2, v2 = x1.copy(), v1.copy()
+    _, key = derive_streams(params.seed)
+    shape = (params.vmax + 1, params.cells)
+    out = []
+    for mod, x, v in ((kernels, x1, v1), (straightforward, x2, v2)):
+        series = np.zeros((40, kernels.SERIES_COLUMNS), np.int64)
+        pre, post = np.zeros(shape, np.int64), np.zeros(shape, np.int64)
+        hist = np.zeros((40, params.cells), np.uint8)
+        mod.advance(x, v, params.cells, params.vmax, noise_table(params, 1, 40), key, 0, 40, series, pre, post,
+                    segments, hist, *kernels.empty_detail())  # fmt: skip
+        out.append((x, v, series, pre, post, hist))
+    for a, b in zip(*out, strict=True):
+        assert np.array_equal(a, b)
