@@ -27,6 +27,7 @@ class StallProbe(QtCore.QObject):
 
     def __init__(self):
         super().__init__()
+        self.gaps: list[float] = []
         self.timer = QtCore.QTimer(self)
         self.timer.setTimerType(QtCore.Qt.TimerType.PreciseTimer)
         self.timer.setInterval(1)
@@ -44,6 +45,7 @@ class StallProbe(QtCore.QObject):
 
     def _tick(self):
         now = time.perf_counter()
+        self.gaps.append(now - self.last)
         self.worst = max(self.worst, now - self.last)
         self.last = now
 
@@ -76,6 +78,9 @@ def measure(app, cells: int, density: float, seconds: float, rate=None) -> dict:
     win.controller.set_rate(rate)
     win.controller.run()
     wait(app, lambda: win.controller.buffer.time > 0)
+    settle = time.perf_counter() + 0.5  # the first frames after a reset allocate; measure after
+    while time.perf_counter() < settle:
+        app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents, 5)
     probe = StallProbe()
     probe.start()
     t_start, s_start, f_start = time.perf_counter(), win.controller.buffer.time, frames["n"]
@@ -85,7 +90,10 @@ def measure(app, cells: int, density: float, seconds: float, rate=None) -> dict:
     wall = time.perf_counter() - t_start
     steps = win.controller.buffer.time - s_start
     probe.stop()
-    out = {"steps_per_s": steps / wall, "fps": (frames["n"] - f_start) / wall, "stall_ms": probe.worst * 1000}
+    gaps = sorted(probe.gaps)
+    p99 = gaps[int(0.99 * (len(gaps) - 1))] * 1000 if gaps else float("nan")
+    out = {"steps_per_s": steps / wall, "fps": (frames["n"] - f_start) / wall, "stall_ms": probe.worst * 1000,
+           "p99_ms": p99}  # fmt: skip
     win.close()
     return out
 
@@ -99,7 +107,8 @@ def main():
     for cells, k in ((300, 1 / 6), (1000, 0.2), (10_000, 0.2)):
         r = measure(app, cells, k, args.seconds)
         print(f"  K={cells:>6} k={k:.3f}, as fast as possible: {r['steps_per_s']:>10,.0f} steps/s, "
-              f"{r['fps']:5.1f} frames/s, longest GUI stall {r['stall_ms']:6.1f} ms")  # fmt: skip
+              f"{r['fps']:5.1f} frames/s, longest GUI stall {r['stall_ms']:6.1f} ms (99% of gaps "
+              f"< {r['p99_ms']:.1f} ms)")  # fmt: skip
     r = measure(app, 300, 1 / 6, args.seconds, rate=60)
     print(f"  K=   300 at 60 steps/s: {r['steps_per_s']:.1f} steps/s, {r['fps']:.1f} frames/s, "
           f"longest GUI stall {r['stall_ms']:.1f} ms")  # fmt: skip

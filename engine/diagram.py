@@ -73,8 +73,9 @@ def vehicle_index(positions: np.ndarray, cell: int) -> int | None:
 def coarse_rows(rows: np.ndarray, factor: int) -> np.ndarray:
     """Rows shrunk ``factor`` times in space for display of a wide lattice.
 
-    A coarse pixel shows the slowest vehicle among its ``factor`` cells (1 + v), 0 if all are
-    empty: jams stay visible however far the view is zoomed out.
+    A coarse pixel shows the mean speed of the vehicles among its ``factor`` cells, rounded
+    (1 + v̄), and 0 if they are all empty: jams (low mean speed) and free flow stay apart however
+    far the view is zoomed out.
     """
     if factor <= 1:
         return rows
@@ -82,9 +83,10 @@ def coarse_rows(rows: np.ndarray, factor: int) -> np.ndarray:
     width = -(-k // factor)
     padded = np.zeros((t, width * factor), np.uint8)
     padded[:, :k] = rows
-    codes = padded - np.uint8(1)  # uint8 wraps: empty 0 -> 255, a vehicle 1 + v -> v
-    out = codes[:, 0::factor].copy()
-    for j in range(1, factor):
-        np.minimum(out, codes[:, j::factor], out=out)
-    out += np.uint8(1)  # 255 (all empty) -> 0
+    bins = padded.reshape(t, width, factor)
+    count = np.count_nonzero(bins, axis=2)
+    speed_sum = bins.sum(axis=2, dtype=np.int64) - count  # codes are 1 + v
+    out = np.zeros((t, width), np.uint8)
+    occupied = count > 0
+    out[occupied] = 1 + np.floor(speed_sum[occupied] / count[occupied] + 0.5).astype(np.uint8)
     return out

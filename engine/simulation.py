@@ -244,7 +244,7 @@ class Simulation:
         if n and (v.min() < 0 or v.max() > self._params.vmax):
             raise ParameterError("vehicles", f"speeds must be in [0, {self._params.vmax}]")
         self._x, self._v = x.astype(np.int32), v.astype(np.int32)
-        self.record_history(self._history.shape[0])
+        self._restart_history()
         if self._rewind_steps:
             self._checkpoints.clear()
             self._checkpoint()
@@ -387,17 +387,30 @@ class Simulation:
     def history_capacity(self) -> int:
         return self._history.shape[0]
 
-    def record_history(self, rows: int) -> None:
-        """Keep the last ``rows`` configurations from now on (0 stops recording and frees it)."""
+    def record_history(self, rows: int, out: np.ndarray | None = None) -> None:
+        """Keep the last ``rows`` configurations from now on (0 stops recording and frees it).
+
+        ``out`` (uint8[rows, K], C-contiguous) is used as the ring buffer instead of a new array,
+        so a caller (the live view) can read rows without copying: after step t the kernel writes
+        row ``t % rows`` and no other.
+        """
         if rows < 0:
             raise ValueError("rows must be >= 0")
         if rows == 0:
             self._history = kernels.empty_history()
-            self._history_first = self._time
-            return
-        self._history = np.zeros((rows, self._params.cells), np.uint8)
+        elif out is not None:
+            if out.shape != (rows, self._params.cells) or out.dtype != np.uint8 or not out.flags.c_contiguous:
+                raise ValueError(f"out must be a C-contiguous uint8[{rows}, {self._params.cells}] array")
+            self._history = out
+        else:
+            self._history = np.zeros((rows, self._params.cells), np.uint8)
+        self._restart_history()
+
+    def _restart_history(self) -> None:
+        """The history starts again at the current configuration (same ring)."""
         self._history_first = self._time
-        kernels.render_row(self._x, self._v, self._history[self._time % rows])
+        if self._history.shape[0]:
+            kernels.render_row(self._x, self._v, self._history[self._time % self._history.shape[0]])
 
     def history(self, last: int | None = None) -> tuple[np.ndarray, int]:
         """The most recent rows of the time-space diagram, oldest first.

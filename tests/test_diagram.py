@@ -23,7 +23,7 @@ def test_trajectory_follows_the_engines_vehicle_both_ways():
         assert vehicle_index(truth[-1], int(path[-1])) == vehicle
 
 
-def test_coarse_rows_shows_the_slowest_vehicle_of_each_bin():
+def test_coarse_rows_shows_the_mean_speed_of_each_bin():
     rng = np.random.default_rng(0)
     rows = rng.integers(1, 7, (40, 1003)).astype(np.uint8)
     rows[rng.random(rows.shape) < 0.6] = 0
@@ -33,5 +33,5 @@ def test_coarse_rows_shows_the_slowest_vehicle_of_each_bin():
         for r in range(0, 40, 7):
             for c in range(out.shape[1]):
                 seg = rows[r, c * f : (c + 1) * f]
-                veh = seg[seg > 0]
-                assert out[r, c] == (veh.min() if veh.size else 0)
+                veh = seg[seg > 0].astype(int) - 1
+                assert out[r, c] == (1 + int(np.floor(veh.mean() + 0.5)) if veh.size else 0)

@@ -196,7 +196,7 @@ class SpeedLegend(QtWidgets.QWidget):
         self._layout.setSpacing(6)
         self.set_vmax(5)
 
-    def set_vmax(self, vmax: int):
+    def set_vmax(self, vmax: int, factor: int = 1):
         while self._layout.count():
             item = self._layout.takeAt(0)
             if item.widget():
@@ -217,4 +217,8 @@ class SpeedLegend(QtWidgets.QWidget):
             sw.setPixmap(pm)
             self._layout.addWidget(sw)
             self._layout.addWidget(QtWidgets.QLabel(text))
+        if factor > 1:
+            self._layout.addWidget(
+                QtWidgets.QLabel(f"  (one pixel = {factor} cells: their vehicles' mean speed)")
+            )
         self._layout.addStretch(1)

@@ -94,14 +94,28 @@ class LiveBuffer:
             self.positions, self.speeds = x, v
             self.version += 1
 
-    def append(self, rows: np.ndarray, time_now: int, series: np.ndarray, x, v, record=None):
-        """Rows and series of steps time_now - len(rows) + 1 .. time_now."""
-        rows = coarse_rows(rows, self.factor)
-        n = rows.shape[0]
+    @property
+    def ring(self) -> np.ndarray:
+        """The history rows themselves (uint8[H, W]), for a simulation to write into directly."""
+        return self._rows
+
+    def reserve(self, time_now: int, n: int):
+        """Steps time_now + 1 .. time_now + n are about to be written into the ring: the rows they
+        overwrite stop being readable before the writer starts."""
+        with self._lock:
+            self._first = max(self._first, time_now + n - self._rows.shape[0] + 1)
+
+    def append(self, rows: np.ndarray | None, time_now: int, series: np.ndarray, x, v, record=None):
+        """Series of steps time_now - len(series) + 1 .. time_now, and their rows (None: they were
+        already written into :attr:`ring` by the simulation)."""
+        n = series.shape[0]
         cap = self._rows.shape[0]
         idx = np.arange(time_now - n + 1, time_now + 1)
+        if rows is not None:
+            rows = coarse_rows(rows, self.factor)
         with self._lock:
-            self._rows[idx % cap] = rows[-cap:] if n > cap else rows
+            if rows is not None:
+                self._rows[idx[-cap:] % cap] = rows[-cap:]
             self._first = max(self._first, time_now - cap + 1)
             s_cap = self.SERIES_CAPACITY
             self._series[idx[-s_cap:] % s_cap] = series[-s_cap:]
@@ -217,14 +231,21 @@ class LiveWorker(QtCore.QObject):
                 self.failed.emit(f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}")
 
     def _fast_chunk(self) -> int:
-        sim = self._sim
         per_step = self.stats["busy_s"] / self.stats["steps"] if self.stats["steps"] else 0
         target = 0.008  # about 8 ms of work per chunk keeps commands and redraws responsive
         n = int(target / per_step) if per_step > 0 else 16
-        return max(1, min(n, chunk_steps(sim.params.vehicles), sim.history_capacity))
+        return max(1, min(n, self._max_chunk()))
+
+    def _max_chunk(self) -> int:
+        """Steps per call: a quarter of the ring at most, so most of the history stays readable."""
+        sim = self._sim
+        return max(1, min(chunk_steps(sim.params.vehicles), sim.history_capacity // 4))
 
     def _advance(self, n: int, *, detailed: bool = False):
         sim = self._sim
+        direct = self.buffer.factor == 1  # the simulation writes rows straight into the buffer
+        if direct:
+            self.buffer.reserve(sim.time, n)
         t0 = time.perf_counter()
         record = None
         if detailed and n == 1:
@@ -235,11 +256,20 @@ class LiveWorker(QtCore.QObject):
         dt = time.perf_counter() - t0
         self.stats["steps"] += n
         self.stats["busy_s"] += dt
-        rows, _ = sim.history(last=n)
+        rows = None if direct else sim.history(last=n)[0]
         table = series_table(series, sim.params.vehicles, sim.params.cells, self._segments)
         steps = np.arange(sim.time - n + 1, sim.time + 1, dtype=np.float64)
         s = np.column_stack([steps, table["flow"], table["speed"], table["m1"], table["m2"]])
         self.buffer.append(rows, sim.time, s, sim.positions, sim.speeds, record)
+
+    def _attach_history(self):
+        """Point the simulation's history at the buffer's ring (or a small ring of its own when
+        the display is coarse-grained and rows are converted on the way)."""
+        sim = self._sim
+        if self.buffer.factor == 1:
+            sim.record_history(self.buffer.ring.shape[0], out=self.buffer.ring)
+        else:  # rows pass through a small full-width ring: a few chunks' worth, at most 64 MB
+            sim.record_history(int(max(16, min(2048, (64 << 20) // sim.params.cells))))
 
     def _record_last_step(self):
         """The detailed record of the step that produced the current state (recomputed exactly)."""
@@ -273,7 +303,7 @@ class LiveWorker(QtCore.QObject):
                 self.running_changed.emit(False)
             left = n
             while left > 1:
-                m = min(left - 1, self._sim.history_capacity, chunk_steps(self._sim.params.vehicles))
+                m = min(left - 1, self._max_chunk())
                 self._advance(m)
                 left -= m
             self._advance(1, detailed=True)
@@ -297,8 +327,9 @@ class LiveWorker(QtCore.QObject):
             positions, speeds = args
             self._sim.set_state(positions, speeds)
             sim = self._sim
-            self.buffer.reset(sim.params, self.buffer._rows.shape[0], sim.time, sim.configuration(),
+            self.buffer.reset(sim.params, self.buffer.ring.shape[0], sim.time, sim.configuration(),
                               sim.positions, sim.speeds)  # fmt: skip
+            self._attach_history()
             self.stepped.emit(sim.time)
 
     def _reset(self, config: LiveConfig):
@@ -306,8 +337,7 @@ class LiveWorker(QtCore.QObject):
         self.running_changed.emit(False)
         p = config.params
         rows = config.history_rows or history_rows_for(p.cells)
-        # The simulation keeps just enough rows for one chunk; the buffer keeps the long history.
-        sim = Simulation(p, rewind_steps=REWIND_STEPS, history_rows=min(2048, rows))
+        sim = Simulation(p, rewind_steps=REWIND_STEPS)
         done = 0
         while done < config.transient:
             m = min(chunk_steps(p.vehicles), config.transient - done)
@@ -317,6 +347,7 @@ class LiveWorker(QtCore.QObject):
         self._segments = live_segments(p.cells)
         self.stats = {"steps": 0, "busy_s": 0.0}
         self.buffer.reset(p, rows, sim.time, sim.configuration(), sim.positions, sim.speeds)
+        self._attach_history()
         self.reset_done.emit(p)
         self.stepped.emit(sim.time)
 

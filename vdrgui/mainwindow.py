@@ -5,6 +5,7 @@ run controls, menus, exports; window layout persisted with QSettings.
 from __future__ import annotations
 
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -46,6 +47,9 @@ def open_settings() -> QtCore.QSettings:
 class MainWindow(QtWidgets.QMainWindow):
     def __init__(self, *, autorun: bool = True, initial: LiveConfig | None = None):
         super().__init__()
+        # Workers run Python between their (GIL-free) kernel calls; a short switch interval lets
+        # the GUI thread take the GIL back within a millisecond instead of the default five.
+        sys.setswitchinterval(min(sys.getswitchinterval(), 0.001))
         self.setObjectName("mainWindow")
         self.setWindowTitle("VDR-TCA Explorer")
         self.settings = open_settings()
@@ -324,7 +328,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self._segments = live_segments(params.cells)
         self.selected = 0 if params.vehicles else None  # the inspector always shows somebody
         self.canvas.configure(params.cells, params.vmax, self.controller.buffer.factor)
-        self.legend.set_vmax(params.vmax)
+        self.legend.set_vmax(params.vmax, self.controller.buffer.factor)
         self.params_dock.show_params(params, self._initial.transient)
         self._version = -1
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pyqtgraph as pg
-from PySide6 import QtWidgets
+from PySide6 import QtCore, QtWidgets
 
 from engine import units
 
@@ -32,6 +32,9 @@ class ReadoutDock(QtWidgets.QDockWidget):
             for c, col in enumerate(("now", "mean", "real"), start=1):
                 lab = QtWidgets.QLabel("–")
                 lab.setObjectName(f"readout_{key}_{col}")
+                # Fixed widths: a changing number must not re-layout the window 10 times a second.
+                lab.setTextFormat(QtCore.Qt.TextFormat.PlainText)
+                lab.setMinimumWidth(110 if col == "real" else 80)
                 self.labels[f"{key}_{col}"] = lab
                 grid.addWidget(lab, r, c)
         lay.addLayout(grid)
@@ -54,6 +57,9 @@ class ReadoutDock(QtWidgets.QDockWidget):
         self.speed_plot.setXLink(self.flow_plot)
         self.flow_curve = self.flow_plot.plot(pen=pg.mkPen((30, 90, 205), width=1))
         self.speed_curve = self.speed_plot.plot(pen=pg.mkPen((200, 60, 20), width=1))
+        for curve in (self.flow_curve, self.speed_curve):
+            curve.setDownsampling(auto=True, method="peak")
+            curve.setClipToView(True)
         lay.addStretch(1)
         scroll = QtWidgets.QScrollArea()
         scroll.setWidgetResizable(True)
