@@ -15,7 +15,7 @@ from pathlib import Path
 
 from . import __version__, experiments
 from . import io as vio
-from .parameters import Measurement, ModelParameters, NoiseRamp, ParameterError
+from .parameters import Measurement, ModelParameters, NoiseRamp, ParameterError, parse_number
 from .run import run
 from .sweeps import SweepSpec, default_threads, parse_densities, parse_families, parse_vehicles, run_sweep
 
@@ -59,31 +59,21 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
-def _number(text: str):
-    """An int or float if ``text`` is one, else the text itself (the engine then names the range)."""
-    for conv in (int, float):
-        try:
-            return conv(text)
-        except ValueError:
-            pass
-    return text
-
-
 def _add_model_options(p: argparse.ArgumentParser, measured: bool = True) -> None:
     g = p.add_argument_group("model")
-    g.add_argument("--cells", type=_number, default=300, metavar="K", help="cells of the ring (300)")
-    g.add_argument("--vmax", type=_number, default=5, help="maximum speed, cells/step (5)")
-    g.add_argument("--p0", type=_number, default=0.0, help="slow-to-start probability (0.0)")
-    g.add_argument("--p", type=_number, default=1.0, help="slowdown probability (1.0)")
+    g.add_argument("--cells", type=parse_number, default=300, metavar="K", help="cells of the ring (300)")
+    g.add_argument("--vmax", type=parse_number, default=5, help="maximum speed, cells/step (5)")
+    g.add_argument("--p0", type=parse_number, default=0.0, help="slow-to-start probability (0.0)")
+    g.add_argument("--p", type=parse_number, default=1.0, help="slowdown probability (1.0)")
     g.add_argument("--p-by-speed", metavar="P0,P1,...", help="p_0..p_vmax; overrides --p0/--p")
     g.add_argument("--init", default="random", help="random | homogeneous | jam (random)")
     g.add_argument("--v0", default="vmax", help="initial speed: vmax | zero (vmax)")
-    g.add_argument("--seed", type=_number, default=0, help="random seed, 0 <= S < 2^64 (0)")
+    g.add_argument("--seed", type=parse_number, default=0, help="random seed, 0 <= S < 2^64 (0)")
     if measured:
         m = p.add_argument_group("measurement")
-        m.add_argument("--transient", type=_number, default=1000, metavar="T0", help="(1000)")
-        m.add_argument("--steps", type=_number, default=10_000, metavar="T", help="(10000)")
-        m.add_argument("--segments", type=_number, default=10, metavar="L", help="M2 segments (10)")
+        m.add_argument("--transient", type=parse_number, default=1000, metavar="T0", help="(1000)")
+        m.add_argument("--steps", type=parse_number, default=10_000, metavar="T", help="(10000)")
+        m.add_argument("--segments", type=parse_number, default=10, metavar="L", help="M2 segments (10)")
         m.add_argument("--time-gap", default="pre", help="pairing: pre | post (pre)")
 
 
@@ -91,10 +81,10 @@ def _add_points_options(p: argparse.ArgumentParser) -> None:
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument("--densities", metavar="SPEC", help="START:STOP:COUNT or k1,k2,...")
     where.add_argument("--vehicles", metavar="N1,N2,...", help="vehicle counts")
-    p.add_argument("--replicas", type=_number, default=1, metavar="R", help="runs per point (1)")
+    p.add_argument("--replicas", type=parse_number, default=1, metavar="R", help="runs per point (1)")
     p.add_argument("--family", action="append", default=[], metavar="NAME=V1,V2,...",
                    help="one curve per value; NAME is p, p0, vmax or init (repeatable)")  # fmt: skip
-    p.add_argument("--threads", type=_number, default=None, help="worker threads (all cores)")
+    p.add_argument("--threads", type=parse_number, default=None, help="worker threads (all cores)")
     p.add_argument("--out", required=True, help="output CSV")
 
 
@@ -110,13 +100,13 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="one run; per-step series CSV (and time-space diagram)")
     _add_model_options(r)
     where = r.add_mutually_exclusive_group(required=True)
-    where.add_argument("--density", type=_number, metavar="k")
-    where.add_argument("--vehicles", type=_number, metavar="N")
+    where.add_argument("--density", type=parse_number, metavar="k")
+    where.add_argument("--vehicles", type=parse_number, metavar="N")
     r.add_argument("--p-ramp", metavar="P_START:P_END",
                    help="ramp p linearly over the measured steps (p0 fixed)")  # fmt: skip
     r.add_argument("--out", required=True, help="output CSV (step, flow, speed, m1, m2, stopped_fraction)")
     r.add_argument("--history", metavar="TX.npz", help="also save the time-space diagram")
-    r.add_argument("--history-rows", type=_number, default=None, metavar="H",
+    r.add_argument("--history-rows", type=parse_number, default=None, metavar="H",
                    help="rows of the diagram to save (default: every measured step)")  # fmt: skip
 
     s = sub.add_parser("sweep", help="density sweep; one row per density (fundamental diagram)")
@@ -132,9 +122,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--list", action="store_true", help="list the figures")
     e.add_argument("--all", action="store_true", help="every figure")
     e.add_argument("--out", metavar="DIR", help="output folder")
-    e.add_argument("--scale", type=_number, default=1.0,
+    e.add_argument("--scale", type=parse_number, default=1.0,
                    help="multiply sweep steps by this factor (quick previews; 1.0)")  # fmt: skip
-    e.add_argument("--threads", type=_number, default=None, help="worker threads (all cores)")
+    e.add_argument("--threads", type=parse_number, default=None, help="worker threads (all cores)")
     return parser
 
 

@@ -40,6 +40,18 @@ class ParameterError(ValueError):
         self.reason = message
 
 
+def parse_number(text: str):
+    """A typed-in value as an int or float if it is one, else the text itself, so that the
+    validation that follows names the parameter and its allowed range (CLI options, GUI fields)."""
+    text = text.strip()
+    for conv in (int, float):
+        try:
+            return conv(text)
+        except ValueError:
+            pass
+    return text
+
+
 def _int(name: str, value, lo: int, hi: int) -> int:
     if isinstance(value, numbers.Integral) and not isinstance(value, bool):
         ivalue = int(value)

@@ -277,15 +277,11 @@ class MainWindow(QtWidgets.QMainWindow):
         self.inspector_dock.cell_selected.connect(lambda cell: self._cell_clicked(-1, cell))
         self.sweep_dock.start_requested.connect(lambda spec, kind: self.start_sweep(spec, kind))
         self.sweep_dock.cancel_requested.connect(self.cancel_sweep)
-        for w in (
-            self.act_run,
-            self.act_step,
-            self.act_back,
-            self.act_step_n,
-            self.act_back_n,
-            self.act_reset,
-        ):
+        for w in self._run_actions():
             w.setEnabled(False)
+
+    def _run_actions(self):
+        return (self.act_run, self.act_step, self.act_back, self.act_step_n, self.act_back_n, self.act_reset)
 
     # -- live control ------------------------------------------------------------------------
     def start_live(self, config: LiveConfig):
@@ -304,14 +300,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.start_live(LiveConfig(ts.params, ts.transient))
 
     def _on_compiled(self):
-        for w in (
-            self.act_run,
-            self.act_step,
-            self.act_back,
-            self.act_step_n,
-            self.act_back_n,
-            self.act_reset,
-        ):
+        for w in self._run_actions():
             w.setEnabled(True)
         self.controller.set_rate(self.rate.currentData())
         self.start_live(self._initial)

@@ -9,19 +9,17 @@ from __future__ import annotations
 
 from PySide6 import QtCore, QtWidgets
 
-from engine.parameters import INITIAL_CONDITIONS, INITIAL_SPEEDS, ModelParameters, NoiseRamp, ParameterError
+from engine.parameters import (
+    INITIAL_CONDITIONS,
+    INITIAL_SPEEDS,
+    ModelParameters,
+    NoiseRamp,
+    ParameterError,
+    parse_number,
+)
 
+from .fields import FieldForm
 from .live import LiveConfig
-
-
-def _num(text: str):
-    text = text.strip()
-    for conv in (int, float):
-        try:
-            return conv(text)
-        except ValueError:
-            pass
-    return text
 
 
 class ParameterDock(QtWidgets.QDockWidget):
@@ -39,8 +37,8 @@ class ParameterDock(QtWidgets.QDockWidget):
         body = QtWidgets.QWidget()
         self.form = QtWidgets.QFormLayout(body)
         self.form.setFieldGrowthPolicy(QtWidgets.QFormLayout.FieldGrowthPolicy.AllNonFixedFieldsGrow)
-        self.fields: dict[str, QtWidgets.QWidget] = {}
-        self.errors: dict[str, QtWidgets.QLabel] = {}
+        self.inputs = FieldForm(self.form, "field_", "error_")
+        self.fields, self.errors = self.inputs.fields, self.inputs.errors
         self._add_line("cells", "Cells K", "300", "ring length in cells (7.5 m each)")
         self._add_line("density", "Density k", "0.2", "k = N / K; edits N")
         self._add_line("vehicles", "Vehicles N", "60", "edits k")
@@ -77,52 +75,27 @@ class ParameterDock(QtWidgets.QDockWidget):
         self._schedule_shown()
 
     # -- building ----------------------------------------------------------------------------
-    def _add_row(self, name, label, widget, tip):
-        widget.setObjectName(f"field_{name}")
-        widget.setToolTip(tip)
-        err = QtWidgets.QLabel("")
-        err.setObjectName(f"error_{name}")
-        err.setStyleSheet("color: #c00000;")
-        err.setWordWrap(True)
-        err.hide()
-        box = QtWidgets.QWidget()
-        lay = QtWidgets.QVBoxLayout(box)
-        lay.setContentsMargins(0, 0, 0, 0)
-        lay.setSpacing(1)
-        lay.addWidget(widget)
-        lay.addWidget(err)
-        self.form.addRow(label, box)
-        self.fields[name], self.errors[name] = widget, err
-
     def _add_line(self, name, label, default, tip):
-        edit = QtWidgets.QLineEdit(default)
-        self._add_row(name, label, edit, tip)
+        edit = self.inputs.line(name, label, default, tip)
         edit.editingFinished.connect(lambda n=name: self._edited(n))
 
     def _add_combo(self, name, label, choices):
-        combo = QtWidgets.QComboBox()
-        combo.addItems(list(choices))
-        self._add_row(name, label, combo, "")
+        combo = self.inputs.combo(name, label, choices)
         combo.currentTextChanged.connect(lambda _t, n=name: self._edited(n))
 
     def _schedule_shown(self):
         ramp = self.value("schedule") == "ramp"
         for name in ("p_start", "p_end", "duration"):
-            self.form.setRowVisible(self.fields[name].parentWidget(), ramp)
+            self.inputs.row_visible(name, ramp)
 
     # -- values ------------------------------------------------------------------------------
     def value(self, name):
-        w = self.fields[name]
-        return w.currentText() if isinstance(w, QtWidgets.QComboBox) else w.text().strip()
+        return self.inputs.value(name)
 
     def set_value(self, name, value):
-        w = self.fields[name]
         self._syncing = True
         try:
-            if isinstance(w, QtWidgets.QComboBox):
-                w.setCurrentText(str(value))
-            else:
-                w.setText("" if value is None else f"{value:g}" if isinstance(value, float) else str(value))
+            self.inputs.set(name, value)
         finally:
             self._syncing = False
 
@@ -154,16 +127,10 @@ class ParameterDock(QtWidgets.QDockWidget):
         self._update_pending()
 
     def _clear_errors(self):
-        for err in self.errors.values():
-            err.hide()
+        self.inputs.clear_errors()
 
     def _show_error(self, name: str, reason: str):
-        target = {"ramp": "p_start"}.get(name, name)
-        if target not in self.errors:
-            target = "cells"
-        err = self.errors[target]
-        err.setText(reason)
-        err.show()
+        self.inputs.show_error({"ramp": "p_start"}.get(name, name), reason, fallback="cells")
 
     def build(self) -> tuple[ModelParameters, int]:
         """The parameters and transient in the fields; raises ParameterError naming the field."""
@@ -180,25 +147,25 @@ class ParameterDock(QtWidgets.QDockWidget):
         ramp = None
         if self.value("schedule") == "ramp":
             try:
-                ramp = NoiseRamp(_num(self.value("p_start")), _num(self.value("p_end")),
-                                 duration=_num(self.value("duration")))  # fmt: skip
+                ramp = NoiseRamp(parse_number(self.value("p_start")), parse_number(self.value("p_end")),
+                                 duration=parse_number(self.value("duration")))  # fmt: skip
             except ParameterError as exc:
                 raise ParameterError("ramp", exc.reason) from None
             except TypeError:
                 raise ParameterError("ramp", "ramp values must be numbers") from None
         params = ModelParameters.create(
-            _num(self.value("cells")),
-            vehicles=_num(self.value("vehicles")),
-            vmax=_num(self.value("vmax")),
-            p0=_num(self.value("p0")),
-            p=_num(self.value("p")),
+            parse_number(self.value("cells")),
+            vehicles=parse_number(self.value("vehicles")),
+            vmax=parse_number(self.value("vmax")),
+            p0=parse_number(self.value("p0")),
+            p=parse_number(self.value("p")),
             p_by_speed=pv,
             init=self.value("init"),
             v0=self.value("v0"),
-            seed=_num(self.value("seed")),
+            seed=parse_number(self.value("seed")),
             ramp=ramp,
         )
-        transient = _num(self.value("transient"))
+        transient = parse_number(self.value("transient"))
         if not isinstance(transient, int) or isinstance(transient, bool) or not 0 <= transient <= 10**9:
             raise ParameterError(
                 "transient", f"must be an integer in [0, 1000000000], got {self.value('transient')!r}"
@@ -220,12 +187,12 @@ class ParameterDock(QtWidgets.QDockWidget):
         if self._syncing:
             return
         try:
-            cells = _num(self.value("cells"))
+            cells = parse_number(self.value("cells"))
             if source == "density":
-                p = ModelParameters.create(cells, density=_num(self.value("density")))
+                p = ModelParameters.create(cells, density=parse_number(self.value("density")))
                 self.set_value("vehicles", p.vehicles)
             else:
-                p = ModelParameters.create(cells, vehicles=_num(self.value("vehicles")))
+                p = ModelParameters.create(cells, vehicles=parse_number(self.value("vehicles")))
                 self.set_value("density", round(p.density, 6))
         except ParameterError as exc:
             self._clear_errors()

@@ -16,10 +16,11 @@ from engine.parameters import (
     Measurement,
     ModelParameters,
     ParameterError,
+    parse_number,
 )
 from engine.sweeps import SweepSpec, parse_densities, parse_families, parse_vehicles
 
-from .params_dock import _num
+from .fields import FieldForm
 
 KINDS = (("fundamental", "Fundamental diagram"), ("distributions", "Distributions"),
          ("order", "Order parameters M1, M2"))  # fmt: skip
@@ -36,12 +37,9 @@ class SweepDock(QtWidgets.QDockWidget):
         self.setObjectName("sweepDock")
         body = QtWidgets.QWidget()
         self.form = QtWidgets.QFormLayout(body)
-        self.fields: dict[str, QtWidgets.QWidget] = {}
-        self.errors: dict[str, QtWidgets.QLabel] = {}
-        kind = QtWidgets.QComboBox()
-        for key, text in KINDS:
-            kind.addItem(text, key)
-        self._row("kind", "Experiment", kind)
+        self.inputs = FieldForm(self.form, "sweep_", "sweepError_")
+        self.fields, self.errors = self.inputs.fields, self.inputs.errors
+        self.inputs.combo("kind", "Experiment", KINDS)
         self._line("cells", "Cells K", "300")
         self._line("vmax", "vmax", "5")
         self._line("p0", "p0", "0")
@@ -85,45 +83,17 @@ class SweepDock(QtWidgets.QDockWidget):
         self._t0 = 0.0
 
     # -- fields ------------------------------------------------------------------------------
-    def _row(self, name, label, widget, tip=""):
-        widget.setObjectName(f"sweep_{name}")
-        widget.setToolTip(tip)
-        err = QtWidgets.QLabel("")
-        err.setObjectName(f"sweepError_{name}")
-        err.setStyleSheet("color: #c00000;")
-        err.setWordWrap(True)
-        err.hide()
-        box = QtWidgets.QWidget()
-        lay = QtWidgets.QVBoxLayout(box)
-        lay.setContentsMargins(0, 0, 0, 0)
-        lay.setSpacing(1)
-        lay.addWidget(widget)
-        lay.addWidget(err)
-        self.form.addRow(label, box)
-        self.fields[name], self.errors[name] = widget, err
-
     def _line(self, name, label, default, tip=""):
-        self._row(name, label, QtWidgets.QLineEdit(default), tip)
+        self.inputs.line(name, label, default, tip)
 
     def _combo(self, name, label, choices):
-        combo = QtWidgets.QComboBox()
-        combo.addItems(list(choices))
-        self._row(name, label, combo)
+        self.inputs.combo(name, label, choices)
 
     def value(self, name):
-        w = self.fields[name]
-        if name == "kind":
-            return w.currentData()
-        return w.currentText() if isinstance(w, QtWidgets.QComboBox) else w.text().strip()
+        return self.inputs.value(name)
 
     def _set(self, name, value):
-        w = self.fields[name]
-        if name == "kind":
-            w.setCurrentIndex(max(0, w.findData(value)))
-        elif isinstance(w, QtWidgets.QComboBox):
-            w.setCurrentText(str(value))
-        else:
-            w.setText(f"{value:g}" if isinstance(value, float) else str(value))
+        self.inputs.set(name, value)
 
     def show_spec(self, spec: SweepSpec, kind: str):
         """Fill the fields from a sweep (a preset or a re-opened result)."""
@@ -158,13 +128,12 @@ class SweepDock(QtWidgets.QDockWidget):
         self._clear_errors()
 
     def _clear_errors(self):
-        for e in self.errors.values():
-            e.hide()
+        self.inputs.clear_errors()
 
     def build(self) -> tuple[SweepSpec, str]:
         base = ModelParameters.create(
-            _num(self.value("cells")), vehicles=0, vmax=_num(self.value("vmax")), p0=_num(self.value("p0")),
-            p=_num(self.value("p")), init=self.value("init"), v0=self.value("v0"), seed=_num(self.value("seed")),
+            parse_number(self.value("cells")), vehicles=0, vmax=parse_number(self.value("vmax")), p0=parse_number(self.value("p0")),
+            p=parse_number(self.value("p")), init=self.value("init"), v0=self.value("v0"), seed=parse_number(self.value("seed")),
         )  # fmt: skip
         if self.value("vehicles"):
             vehicles = parse_vehicles(self.value("vehicles"), base.cells)
@@ -176,9 +145,9 @@ class SweepDock(QtWidgets.QDockWidget):
             curves = shown[1]
         else:
             curves = parse_families([f for f in (x.strip() for x in fam_text.split(";")) if f])
-        measurement = Measurement(_num(self.value("transient")), _num(self.value("steps")),
-                                  _num(self.value("segments")), self.value("time_gap"))  # fmt: skip
-        replicas = _num(self.value("replicas"))
+        measurement = Measurement(parse_number(self.value("transient")), parse_number(self.value("steps")),
+                                  parse_number(self.value("segments")), self.value("time_gap"))  # fmt: skip
+        replicas = parse_number(self.value("replicas"))
         return SweepSpec(base, vehicles, measurement, curves=curves, replicas=replicas), self.value("kind")
 
     def validate(self) -> tuple[SweepSpec, str] | None:
@@ -187,9 +156,7 @@ class SweepDock(QtWidgets.QDockWidget):
             return self.build()
         except ParameterError as exc:
             target = {"curves": "families", "density": "densities"}.get(exc.name, exc.name)
-            err = self.errors.get(target, self.errors["cells"])
-            err.setText(exc.reason)
-            err.show()
+            self.inputs.show_error(target, exc.reason, fallback="cells")
             return None
 
     def request_start(self):
