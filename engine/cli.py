@@ -178,6 +178,8 @@ def _threads(value) -> int:
 
 def _check_out(path: str, option: str = "--out") -> Path:
     p = Path(path)
+    if p.suffix.lower() == ".json":
+        raise UsageError(f"{option}: a .json name is taken by the sidecar; choose another name than {p}")
     parent = p.parent if str(p.parent) else Path(".")
     if not parent.is_dir():
         raise UsageError(f"{option}: folder does not exist: {parent}")
@@ -235,7 +237,9 @@ def cmd_run(args, argv) -> None:
     out = _check_out(args.out)
     history_rows = 0
     if args.history is not None:
-        _check_out(args.history, "--history")
+        hist = _check_out(args.history, "--history")
+        if hist.resolve() in (out.resolve(), vio.sidecar_path(out).resolve()):
+            raise UsageError(f"--history: must differ from --out and its sidecar {vio.sidecar_path(out)}")
         if args.history_rows is None:
             history_rows = measurement.steps
             if history_rows * params.cells > MAX_HISTORY_BYTES:

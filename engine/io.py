@@ -148,8 +148,27 @@ def _json_default(obj):
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
+def _finite_json(obj):
+    """Strict JSON has no NaN or infinity: NaN becomes null, +-inf the strings "inf" / "-inf"."""
+    if isinstance(obj, float | np.floating):
+        f = float(obj)
+        if f != f:
+            return None
+        if f in (float("inf"), float("-inf")):
+            return "inf" if f > 0 else "-inf"
+        return f
+    if isinstance(obj, dict):
+        return {k: _finite_json(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_finite_json(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _finite_json(obj.tolist())
+    return obj
+
+
 def json_text(doc: dict) -> str:
-    return json.dumps(doc, indent=2, default=_json_default, allow_nan=True) + "\n"
+    """Sidecar JSON: strict (no NaN / Infinity tokens), indented."""
+    return json.dumps(_finite_json(doc), indent=2, default=_json_default, allow_nan=False) + "\n"
 
 
 def provenance(kind: str, command: list[str] | None = None) -> dict:

@@ -292,8 +292,9 @@ class Measurement:
     time_gap: str = "pre"
 
     def __post_init__(self):
-        object.__setattr__(self, "transient", _int("transient", self.transient, 0, 10**12))
-        object.__setattr__(self, "steps", _int("steps", self.steps, 1, 10**12))
+        # transient + steps stay below 2**32, the noise stream's step counter (engine.kernels).
+        object.__setattr__(self, "transient", _int("transient", self.transient, 0, 2**31))
+        object.__setattr__(self, "steps", _int("steps", self.steps, 1, 2**31))
         object.__setattr__(self, "segments", _int("segments", self.segments, 1, MAX_CELLS))
         object.__setattr__(self, "time_gap", _choice("time_gap", self.time_gap, TIME_GAP_PAIRINGS))
 

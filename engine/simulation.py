@@ -18,6 +18,9 @@ import numpy as np
 from . import kernels
 from .parameters import ModelParameters, ParameterError
 
+#: Steps a run can make: the noise counter holds the step in 32 bits (engine.kernels).
+MAX_STEPS = 2**32 - 1
+
 #: Vehicle-updates per kernel call, about 10-20 ms of work: the unit of progress and cancel.
 CHUNK_UPDATES = 2_000_000
 
@@ -277,6 +280,8 @@ class Simulation:
         """
         if nsteps < 1:
             raise ValueError("nsteps must be >= 1")
+        if self._time + nsteps > MAX_STEPS:
+            raise ValueError(f"a run is limited to {MAX_STEPS} steps (the noise stream's step counter)")
         if self._params.cells % segments:
             raise ParameterError("segments", f"must divide the number of cells ({self._params.cells})")
         if self._rewind_steps:
@@ -317,6 +322,8 @@ class Simulation:
 
         Returns the :class:`StepRecord` and the step's series row (int64[4]).
         """
+        if self._params.cells % segments:
+            raise ParameterError("segments", f"must divide the number of cells ({self._params.cells})")
         n = self._params.vehicles
         x_before, v_before = self._x.copy(), self._v.copy()
         det = np.zeros((n, kernels.DETAIL_COLUMNS), np.int64)
@@ -380,7 +387,24 @@ class Simulation:
         if target > self._time:
             self._advance(target - self._time, False, None, None, 1)
         self._history = history
+        if self._history_first > self._time:  # went back beyond the rows the ring still holds
+            self._restart_history()
         return undone
+
+    def last_step_record(self, segments: int = 10) -> StepRecord | None:
+        """The record of the step that produced the current state, recomputed exactly.
+
+        The state, time and noise parameters are unchanged afterwards (a noise change made at the
+        current time stays in effect). None at t = 0 or beyond the rewind horizon.
+        """
+        if not self._rewind_steps or self._time == 0 or self.earliest_rewind_time >= self._time:
+            return None
+        params_now = self._params
+        self.step_back(1)
+        record, _ = self.step_detailed(segments)
+        if self._params != params_now:
+            self.set_noise(p_by_speed=params_now.p_by_speed, ramp=params_now.ramp)
+        return record
 
     # -- history -----------------------------------------------------------------------------
     @property

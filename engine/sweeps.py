@@ -39,8 +39,8 @@ def parse_densities(spec: str) -> tuple[float, ...]:
             if len(parts) != 3:
                 raise ValueError
             start, stop, count = float(parts[0]), float(parts[1]), int(parts[2])
-            if count < 1:
-                raise ParameterError("densities", f"count must be >= 1, got {count}")
+            if not 1 <= count <= 1_000_000:
+                raise ParameterError("densities", f"count must be in [1, 1000000], got {count}")
             values = tuple(float(x) for x in np.linspace(start, stop, count))
         else:
             values = tuple(float(x) for x in text.split(","))
@@ -393,20 +393,25 @@ def run_sweep(
             # Largest tasks first keeps both cores busy to the end.
             order = sorted(tasks, key=lambda t: -t.work)
             pending = {pool.submit(job, t) for t in order}
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for f in done:
-                    if f.cancelled():
-                        continue
-                    exc = f.exception()
-                    if exc is not None and not isinstance(exc, Cancelled):
-                        stop_event.set()
+            try:
+                while pending:
+                    done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                    for f in done:
+                        if f.cancelled():
+                            continue
+                        exc = f.exception()
+                        if exc is not None and not isinstance(exc, Cancelled):
+                            raise exc
+                    if stop_event.is_set():
                         for p in pending:
                             p.cancel()
-                        raise exc
-                if stop_event.is_set():
-                    for p in pending:
-                        p.cancel()
+            except BaseException:
+                # An error, or Ctrl-C in the waiting thread: the running tasks stop within a
+                # chunk and the queued ones never start.
+                stop_event.set()
+                for p in pending:
+                    p.cancel()
+                raise
     if progress is not None:
         progress(min(state["done"], total_work), total_work)
     result.elapsed = time.perf_counter() - t_start

@@ -144,7 +144,7 @@ BAD = [
     ),  # --history-rows without --history: ignored
     (["sweep", "--densities", "0:1"], "--densities", "START:STOP:COUNT"),
     (["sweep", "--densities", "0:1.5:3"], "--densities", "[0, 1]"),
-    (["sweep", "--densities", "0:1:0"], "--densities", ">= 1"),
+    (["sweep", "--densities", "0:1:0"], "--densities", "[1, 1000000]"),
     (["sweep", "--vehicles", "10,400"], "--vehicles", "[0, 300]"),
     (["sweep", "--vehicles", "10,20", "--replicas", "0"], "--replicas", "[1, 10000]"),
     (["sweep", "--vehicles", "10,20", "--threads", "0"], "--threads", "[1, 1024]"),
@@ -207,3 +207,12 @@ def test_experiment_list_and_quick_compute(tmp_path, capsys):
     assert data.size == 6 * 150
     code, _, err = _run(["experiment", "nope", "--out", str(tmp_path)], capsys)
     assert code == 2 and "unknown figure" in err
+
+
+def test_output_names_that_would_collide_are_refused(tmp_path, capsys):
+    for args in (["--out", str(tmp_path / "a.json")],
+                 ["--out", str(tmp_path / "b.csv"), "--history", str(tmp_path / "b.csv")],
+                 ["--out", str(tmp_path / "c.csv"), "--history", str(tmp_path / "c.json")]):  # fmt: skip
+        code, _, err = _run(["run", "--density", "0.2", "--steps", "10", *args], capsys)
+        assert code == 2 and len(err.strip().splitlines()) == 1 and "vdr-tca: error: " in err
+    assert list(tmp_path.iterdir()) == []

@@ -207,3 +207,39 @@ def test_bad_command_line(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "vdrgui", "--preset", "nope", "--screenshot", str(tmp_path / "a.png")],
                           capture_output=True, text=True, timeout=300)  # fmt: skip
     assert proc.returncode == 2 and proc.stderr.startswith("vdrgui: error: --preset")
+
+
+def test_closing_during_a_long_transient_stops_the_worker(qtbot):
+    huge = LiveConfig(ModelParameters.create(1000, density=0.3, p0=0.5, p=0.5), transient=10**9)
+    win = MainWindow(autorun=False, initial=huge)
+    qtbot.addWidget(win)
+    win.show()
+    qtbot.waitUntil(lambda: win.controller.is_compiled, timeout=60_000)
+    qtbot.wait(100)  # the worker is inside the transient now
+    win.close()
+    assert not any(shiboken6.isValid(t) and t.isRunning() for t in live.THREADS)
+
+
+def test_wide_lattice_runs_fast_and_steps_back_far(qtbot, monkeypatch):
+    errors = []
+    monkeypatch.setattr(QtWidgets.QMessageBox, "warning", lambda *a, **k: errors.append(a[2]))
+    wide = ModelParameters.create(200_000, density=0.2, p0=0.5, p=0.5)
+    win = MainWindow(autorun=False, initial=LiveConfig(wide, 0))
+    qtbot.addWidget(win)
+    win.show()
+    qtbot.waitSignal(win.controller.reset_done, timeout=60_000).wait()
+    c = win.controller
+    assert c.buffer.factor > 1  # shown coarse-grained
+    c.set_rate(100_000)
+    c.run()
+    qtbot.waitUntil(lambda: c.buffer.time > 300, timeout=60_000)
+    c.pause()
+    qtbot.waitUntil(lambda: not c.running)
+    t = c.buffer.time
+    c.step_back(250)
+    qtbot.waitUntil(lambda: c.buffer.time == t - 250, timeout=60_000)
+    c.step(1)
+    qtbot.waitUntil(lambda: c.buffer.time == t - 249, timeout=60_000)
+    win.refresh()
+    assert errors == []
+    win.close()

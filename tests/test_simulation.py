@@ -132,3 +132,26 @@ def test_set_state_validates():
             sim.set_state(x, v)
     sim.set_state([15, 2, 9], [1, 2, 0])  # rotated ring order is fine
     assert sim.positions.tolist() == [15, 2, 9]
+
+
+def test_step_back_beyond_the_history_ring_restarts_it():
+    sim = Simulation(_params(), history_rows=16, rewind_steps=1000)
+    sim.advance(600)
+    sim.step_back(400)
+    rows, first = sim.history()
+    assert first == 200 and rows.shape == (1, 100)
+    assert np.array_equal(rows[0], sim.configuration())
+    sim.advance(1)
+    assert sim.history()[0].shape == (2, 100)
+
+
+def test_last_step_record_keeps_state_and_a_noise_change():
+    sim = Simulation(_params(), rewind_steps=1000)
+    sim.advance(500)
+    sim.set_noise(p=0.9)
+    x, v = sim.positions, sim.speeds
+    rec = sim.last_step_record()
+    assert rec.step == 500 and np.array_equal(rec.position_after, x)
+    assert sim.time == 500 and sim.params.p == 0.9
+    assert np.array_equal(sim.positions, x) and np.array_equal(sim.speeds, v)
+    assert np.allclose(rec.p_prime[rec.speed_before > 0], 0.3)  # step 500 ran with the old p

@@ -105,3 +105,32 @@ def test_sem_and_means_with_replicas():
     assert np.allclose(res.sem("flow"), flow.std(axis=2, ddof=1) / np.sqrt(2))
     probs = res.probabilities("speed")
     assert np.allclose(probs.sum(axis=2), 1.0)
+
+
+def test_an_error_stops_the_other_tasks():
+    # When a callback (or Ctrl-C in the waiting thread) raises, queued tasks never start and
+    # running ones stop within a chunk: no task finishes after the error.
+    calls = []
+
+    def on_point(r):
+        calls.append(r)
+        raise RuntimeError("stop here")
+
+    spec = _spec(measurement=Measurement(0, 300_000), vehicles=(20, 40, 60, 80, 100, 120))
+    with pytest.raises(RuntimeError, match="stop here"):
+        run_sweep(spec, threads=2, on_point=on_point)
+    assert len(calls) == 1
+
+
+def test_sidecars_are_strict_json(tmp_path):
+    import json
+
+    spec = _spec(vehicles=(0, 50))  # k = 0: speeds and medians are NaN
+    res = run_sweep(spec, threads=1)
+    text = vio.json_text(vio.sweep_sidecar(res))
+
+    def refuse(token):
+        raise ValueError(f"non-standard JSON token {token}")
+
+    doc = json.loads(text, parse_constant=refuse)
+    assert doc["vehicles"] == [0, 50]

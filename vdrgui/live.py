@@ -57,6 +57,21 @@ class LiveConfig:
     history_rows: int | None = None  # None: history_rows_for(cells)
 
 
+@dataclass(frozen=True)
+class Frame:
+    """What one redraw shows, copied from the buffer at one instant."""
+
+    params: ModelParameters
+    factor: int
+    time: int
+    positions: np.ndarray
+    speeds: np.ndarray
+    record: object
+    rows: np.ndarray  # uint8[n, W]: steps first_step .. first_step + n - 1
+    first_step: int
+    current: np.ndarray | None  # the row of `time`
+
+
 class LiveBuffer:
     """What the worker has produced, for the views: history rows, series, state, last record.
 
@@ -149,6 +164,26 @@ class LiveBuffer:
             idx = np.arange(lo, hi + 1) % self._rows.shape[0]
             return self._rows[idx], lo
 
+    def snapshot(self, visible_range):
+        """One consistent view for a redraw, taken under a single lock.
+
+        ``visible_range(time, first_valid) -> (lo, hi)`` chooses the steps to copy. Returns a
+        :class:`Frame`.
+        """
+        with self._lock:
+            t, first_valid = self.time, self._first
+            lo, hi = visible_range(t, first_valid)
+            lo, hi = max(lo, first_valid), min(hi, t)
+            cap = self._rows.shape[0]
+            rows = (
+                self._rows[np.arange(lo, hi + 1) % cap]
+                if hi >= lo
+                else np.zeros((0, self._rows.shape[1]), np.uint8)
+            )
+            current = self._rows[t % cap].copy() if t >= first_valid else None
+            return Frame(self.params, self.factor, t, self.positions.copy(), self.speeds.copy(), self.record,
+                         rows, lo, current)  # fmt: skip
+
     def history_span(self) -> tuple[int, int]:
         with self._lock:
             return self._first, self.time
@@ -183,6 +218,8 @@ class LiveWorker(QtCore.QObject):
         super().__init__()
         self.buffer = buffer
         self.commands: queue.Queue = queue.Queue()
+        #: Set by the controller before "stop": long work (a reset's transient) checks it.
+        self.stop_requested = threading.Event()
         self._sim: Simulation | None = None
         self._running = False
         self._rate: float | None = None  # steps per second; None = as fast as possible
@@ -199,7 +236,7 @@ class LiveWorker(QtCore.QObject):
             return
         self.compiled.emit()
         budget, last = 0.0, time.perf_counter()
-        while True:
+        while not self.stop_requested.is_set():
             try:
                 cmd = self.commands.get(block=not self._running, timeout=None)
             except queue.Empty:
@@ -216,7 +253,7 @@ class LiveWorker(QtCore.QObject):
                         n = self._fast_chunk()
                     else:
                         budget = min(budget + self._rate * (now - last), self._rate * 0.1 + 1)
-                        n = int(budget)
+                        n = min(int(budget), self._max_chunk())
                     last = now
                     if n >= 1:
                         self._advance(n)
@@ -272,16 +309,18 @@ class LiveWorker(QtCore.QObject):
             sim.record_history(int(max(16, min(2048, (64 << 20) // sim.params.cells))))
 
     def _record_last_step(self):
-        """The detailed record of the step that produced the current state (recomputed exactly)."""
-        sim = self._sim
-        if sim.time == 0 or sim.earliest_rewind_time >= sim.time:
-            self.buffer.set_record(None)
-            return
-        sim.step_back(1)
-        record, _ = sim.step_detailed(segments=self._segments)
-        self.buffer.set_record(record)
+        """The detailed record of the step that produced the current state (recomputed exactly,
+        the state and noise unchanged)."""
+        self.buffer.set_record(self._sim.last_step_record(segments=self._segments))
 
     def _handle(self, name, *args):
+        before = self._sim.params if self._sim is not None else None
+        self._dispatch(name, *args)
+        # Going back before a noise change brings the earlier noise back: the dock must show it.
+        if name != "reset" and self._sim is not None and self._sim.params != before:
+            self.noise_changed.emit(self._sim.params)
+
+    def _dispatch(self, name, *args):
         if name == "reset":
             (config,) = args
             self._reset(config)
@@ -320,7 +359,6 @@ class LiveWorker(QtCore.QObject):
         elif name == "noise":
             (changes,) = args
             self._sim.set_noise(**changes)
-            self.noise_changed.emit(self._sim.params)
         elif name == "rate":
             (self._rate,) = args
         elif name == "state":
@@ -340,6 +378,8 @@ class LiveWorker(QtCore.QObject):
         sim = Simulation(p, rewind_steps=REWIND_STEPS)
         done = 0
         while done < config.transient:
+            if self.stop_requested.is_set():
+                return
             m = min(chunk_steps(p.vehicles), config.transient - done)
             sim.advance(m, series=False)
             done += m
@@ -439,10 +479,12 @@ class LiveController(QtCore.QObject):
     def stats(self) -> dict:
         return dict(self._worker.stats)
 
-    def shutdown(self, timeout_ms: int = 10_000) -> bool:
-        """Stop the worker and wait for its thread. Returns True if it ended."""
+    def shutdown(self, timeout_ms: int | None = None) -> bool:
+        """Stop the worker and wait for its thread (by default as long as it takes: a first
+        compile cannot be interrupted). Returns True if it ended."""
         if not self._thread.isRunning():
             return True
+        self._worker.stop_requested.set()
         self._send("stop")
         self._thread.quit()
-        return self._thread.wait(timeout_ms)
+        return self._thread.wait() if timeout_ms is None else self._thread.wait(timeout_ms)

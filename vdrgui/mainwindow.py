@@ -358,21 +358,25 @@ class MainWindow(QtWidgets.QMainWindow):
         if buf.params is None or buf.version == self._version:
             return
         self._version = buf.version
-        t, x, v, record = buf.state()
-        first_valid, _ = buf.history_span()
-        lo, hi = self.canvas.visible_range(t, first_valid)
-        rows, first = buf.rows(lo, hi)
+        f = buf.snapshot(self.canvas.visible_range)
+        t, x, v, record, rows, first = f.time, f.positions, f.speeds, f.record, f.rows, f.first_step
+        if (f.params.cells, f.params.vmax, f.factor) != (
+            self.canvas.cells,
+            self.canvas.vmax,
+            self.canvas.factor,
+        ):
+            self.canvas.configure(f.params.cells, f.params.vmax, f.factor)  # a reset not yet announced
         self.canvas.show_rows(rows, first, t)
-        current, _ = buf.rows(t, t)
-        if current.shape[0]:
-            self.canvas.show_configuration(current[0])
-        if self.selected is not None and self.selected < len(x) and buf.factor == 1 and rows.shape[0]:
+        if f.current is not None:
+            self.canvas.show_configuration(f.current)
+        ends_now = rows.shape[0] > 0 and first + rows.shape[0] - 1 == t
+        if self.selected is not None and self.selected < len(x) and f.factor == 1 and ends_now:
             cell = int(x[self.selected])
-            if hi == t:
-                path = trajectory(rows, rows.shape[0] - 1, cell, buf.params.vmax)
+            if rows[-1, cell]:
+                path = trajectory(rows, rows.shape[0] - 1, cell, f.params.vmax)
                 self.canvas.show_trajectory(np.arange(first, first + rows.shape[0]), path, cell)
-            else:
-                self.canvas.show_trajectory(np.zeros(0, int), np.zeros(0, int), cell)
+        elif self.selected is not None and self.selected < len(x):
+            self.canvas.show_trajectory(np.zeros(0, int), np.zeros(0, int), int(x[self.selected]))
         else:
             self.canvas.clear_trajectory()
         now = time.perf_counter()
@@ -383,9 +387,9 @@ class MainWindow(QtWidgets.QMainWindow):
             return
         self._slow_refresh = now
         series = buf.series(last=ReadoutDock.WINDOW)
-        self.readout_dock.update_values(series, buf.params.density, self._segments)
+        self.readout_dock.update_values(series, f.params.density, self._segments)
         if self.inspector_dock.isVisible():
-            self.inspector_dock.show_state(buf.params.cells, x, v, buf.params.vmax, record, t, self.selected)
+            self.inspector_dock.show_state(f.params.cells, x, v, f.params.vmax, record, t, self.selected)
         self.status_time.setText(f"t = {t}")
         stats = self.controller.stats
         rate = stats["steps"] / stats["busy_s"] if stats["busy_s"] > 0 else 0
@@ -570,6 +574,9 @@ class MainWindow(QtWidgets.QMainWindow):
         except ValueError as exc:
             QtWidgets.QMessageBox.warning(self, "Cannot open", str(exc))
             return False
+        if self.job is not None:  # a running sweep must not draw over what was opened
+            self.cancel_sweep()
+            self.job = None
         kind = meta.get("kind", "fundamental")
         kind = kind if kind in self.views else "fundamental"
         self.sweep_dock.show_spec(result.spec, kind)
@@ -668,7 +675,7 @@ class MainWindow(QtWidgets.QMainWindow):
         for job in [self.job, *self._old_jobs]:
             if job is not None:
                 job.cancel()
-                job.wait(10_000)
+                job.wait()  # stops within a chunk (or after a first compile)
         super().closeEvent(event)
 
 
