@@ -14,6 +14,7 @@ import platform
 import statistics
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from engine import kernels  # noqa: E402
 from engine.parameters import Measurement, ModelParameters  # noqa: E402
 from engine.simulation import chunk_steps, derive_streams, initial_state  # noqa: E402
-from engine.sweeps import SweepSpec, run_sweep  # noqa: E402
+from engine.sweeps import SweepSpec, run_point, run_sweep  # noqa: E402
 from tests import naive, straightforward  # noqa: E402
 
 
@@ -74,6 +75,10 @@ def python_rate(cells, density, p0, p, steps: int) -> float:
     return len(x) * steps / (time.perf_counter() - t0)
 
 
+def _warm(_):
+    kernels.warm_up()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="fewer steps and repeats")
@@ -102,12 +107,22 @@ def main() -> None:
     m = Measurement(int(1000 * scale), int(10_000 * scale))
     spec = SweepSpec(base, tuple(range(10, 1001, 10)), m)
     work = sum(t.work for t in spec.tasks())
+    note = "  (quick: 1/5 of the steps)" if args.quick else ""
+    walls = {}
     for threads in (1, 2):
         t0 = time.perf_counter()
         run_sweep(spec, threads=threads)
+        walls[threads] = wall = time.perf_counter() - t0
+        print(f"  {threads} thread(s):   {wall:6.2f} s wall, {work / wall / 1e6:6.1f} M updates/s{note}")
+    # The same tasks on two worker processes (each compiles or loads the kernels once).
+    tasks = spec.tasks()
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        list(pool.map(_warm, range(2)))
+        t0 = time.perf_counter()
+        list(pool.map(run_point, sorted(tasks, key=lambda t: -t.work), chunksize=4))
         wall = time.perf_counter() - t0
-        print(f"  {threads} thread(s): {wall:6.2f} s wall, {work / wall / 1e6:6.1f} M updates/s"
-              + ("  (quick: 1/5 of the steps)" if args.quick else ""))  # fmt: skip
+    print(f"  2 processes:   {wall:6.2f} s wall, {work / wall / 1e6:6.1f} M updates/s{note}")
+    print(f"  scaling: 2 threads x{walls[1] / walls[2]:.2f}, 2 processes x{walls[1] / wall:.2f} over one thread")
 
 
 if __name__ == "__main__":

@@ -138,19 +138,6 @@ def _rules_by_speed(x, v, gap, ncells, vmax, thr, key, t, detail, xi_out):
 
 
 @njit(nogil=True, cache=True)
-def _count_below(x, start, stop, c):
-    """Number of entries < c in the ascending slice x[start:stop] (binary search)."""
-    lo, hi = start, stop
-    while lo < hi:
-        mid = (lo + hi) >> 1
-        if x[mid] < c:
-            lo = mid + 1
-        else:
-            hi = mid
-    return lo - start
-
-
-@njit(nogil=True, cache=True)
 def _rotation(x):
     """Index of the vehicle at the smallest cell (x is ascending from there, cyclically)."""
     n = x.shape[0]
@@ -167,16 +154,48 @@ def _rotation(x):
 
 
 @njit(nogil=True, cache=True)
-def _m2_numerator(x, ncells, nsegments):
-    """sum over the L segments of (L n_l - N)^2, with the n_l found by binary search."""
+def _index_below(x, start, stop, c, hint):
+    """Index of the first entry >= c in the ascending slice x[start:stop], searched outwards
+    from ``hint`` (last step's answer: vehicles move a few cells per step, so it is usually
+    right or next door), by binary search when the hint is far off."""
+    if start <= hint <= stop:
+        i = hint
+        for _ in range(8):
+            if i > start and x[i - 1] >= c:
+                i -= 1
+            elif i < stop and x[i] < c:
+                i += 1
+            else:
+                return i
+    lo, hi = start, stop
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if x[mid] < c:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@njit(nogil=True, cache=True)
+def _m2_numerator(x, ncells, nsegments, hints):
+    """sum over the L segments of (L n_l - N)^2, the n_l counted at the segment boundaries of
+    the sorted positions. ``hints`` (int64[2 L + 1]) keeps the boundary indices and the
+    rotation between calls."""
     n = x.shape[0]
     r = _rotation(x)
+    if hints[2 * nsegments] != r:  # another vehicle has the smallest cell: old hints are off
+        hints[:] = -1
+        hints[2 * nsegments] = r
     seglen = ncells // nsegments
     total = 0
     below_prev = 0
     for seg in range(1, nsegments + 1):
         c = seg * seglen
-        below = _count_below(x, r, n, c) + _count_below(x, 0, r, c)
+        a = _index_below(x, r, n, c, hints[2 * seg - 2])
+        b = _index_below(x, 0, r, c, hints[2 * seg - 1])
+        hints[2 * seg - 2], hints[2 * seg - 1] = a, b
+        below = (a - r) + b
         d = nsegments * (below - below_prev) - n
         total += d * d
         below_prev = below
@@ -258,6 +277,7 @@ def advance(
     vmax32 = np.int32(vmax)
     gap = np.empty(n, np.int32)
     thr = np.empty(vmax + 1, np.uint64)
+    m2_hints = np.full(2 * nsegments + 1, -1, np.int64)
     per_step_rows = ptable.shape[0] > 1
     want_series = series.shape[0] > 0
     want_pre = joint_pre.shape[0] > 0
@@ -285,7 +305,7 @@ def advance(
             series[s, 0] = sum_speed
             series[s, 1] = stopped
             series[s, 2] = _zero_gaps(x, k32)
-            series[s, 3] = _m2_numerator(x, ncells, nsegments)
+            series[s, 3] = _m2_numerator(x, ncells, nsegments, m2_hints)
         if want_history:
             row = t % history.shape[0]
             history[row, :] = 0
