@@ -98,6 +98,35 @@ def measure(app, cells: int, density: float, seconds: float, rate=None) -> dict:
     return out
 
 
+def measure_sweep(app, seconds: float) -> dict:
+    """The longest GUI stall while a sweep runs on both cores and its curves fill in."""
+    from dataclasses import replace
+
+    from engine import experiments
+    from engine.parameters import Measurement
+
+    win = MainWindow(autorun=False)
+    win.resize(1280, 800)
+    win.show()
+    wait(app, lambda: win.controller.is_compiled)
+    exp = experiments.get("fd-p-family")
+    spec = replace(exp.sweep, measurement=Measurement(1000, 100_000))  # long enough to outlast
+    win.start_sweep(spec, "fundamental", "bench")
+    settle = time.perf_counter() + 0.5
+    while time.perf_counter() < settle:
+        app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents, 5)
+    probe = StallProbe()
+    probe.start()
+    end = time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents, 5)
+    probe.stop()
+    points = int(win.sweep_result.completed.sum())
+    win.close()
+    gaps = sorted(probe.gaps)
+    return {"stall_ms": probe.worst * 1000, "p99_ms": gaps[int(0.99 * (len(gaps) - 1))] * 1000, "points": points}
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=4.0)
@@ -109,6 +138,9 @@ def main():
         print(f"  K={cells:>6} k={k:.3f}, as fast as possible: {r['steps_per_s']:>10,.0f} steps/s, "
               f"{r['fps']:5.1f} frames/s, longest GUI stall {r['stall_ms']:6.1f} ms (99% of gaps "
               f"< {r['p99_ms']:.1f} ms)")  # fmt: skip
+    r = measure_sweep(app, args.seconds)
+    print(f"  sweep running (fd-p-family, curves filling in): longest GUI stall {r['stall_ms']:.1f} ms "
+          f"(99% of gaps < {r['p99_ms']:.1f} ms), {r['points']} points drawn")  # fmt: skip
     r = measure(app, 300, 1 / 6, args.seconds, rate=60)
     print(f"  K=   300 at 60 steps/s: {r['steps_per_s']:.1f} steps/s, {r['fps']:.1f} frames/s, "
           f"longest GUI stall {r['stall_ms']:.1f} ms")  # fmt: skip
