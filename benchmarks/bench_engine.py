@@ -122,7 +122,9 @@ def main() -> None:
         list(pool.map(run_point, sorted(tasks, key=lambda t: -t.work), chunksize=4))
         wall = time.perf_counter() - t0
     print(f"  2 processes:   {wall:6.2f} s wall, {work / wall / 1e6:6.1f} M updates/s{note}")
-    print(f"  scaling: 2 threads x{walls[1] / walls[2]:.2f}, 2 processes x{walls[1] / wall:.2f} over one thread")
+    print(
+        f"  scaling: 2 threads x{walls[1] / walls[2]:.2f}, 2 processes x{walls[1] / wall:.2f} over one thread"
+    )
 
 
 if __name__ == "__main__":

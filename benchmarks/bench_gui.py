@@ -124,7 +124,11 @@ def measure_sweep(app, seconds: float) -> dict:
     points = int(win.sweep_result.completed.sum())
     win.close()
     gaps = sorted(probe.gaps)
-    return {"stall_ms": probe.worst * 1000, "p99_ms": gaps[int(0.99 * (len(gaps) - 1))] * 1000, "points": points}
+    return {
+        "stall_ms": probe.worst * 1000,
+        "p99_ms": gaps[int(0.99 * (len(gaps) - 1))] * 1000,
+        "points": points,
+    }
 
 
 def main():

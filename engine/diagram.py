@@ -11,6 +11,7 @@ Must not import Qt, pyqtgraph or vdrgui.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 
 def previous_cell(rows: np.ndarray, row: int, cell: int) -> int:
@@ -80,13 +81,22 @@ def coarse_rows(rows: np.ndarray, factor: int) -> np.ndarray:
     if factor <= 1:
         return rows
     t, k = rows.shape
-    width = -(-k // factor)
-    padded = np.zeros((t, width * factor), np.uint8)
-    padded[:, :k] = rows
-    bins = padded.reshape(t, width, factor)
-    count = np.count_nonzero(bins, axis=2)
-    speed_sum = bins.sum(axis=2, dtype=np.int64) - count  # codes are 1 + v
-    out = np.zeros((t, width), np.uint8)
-    occupied = count > 0
-    out[occupied] = 1 + np.floor(speed_sum[occupied] / count[occupied] + 0.5).astype(np.uint8)
+    out = np.zeros((t, -(-k // factor)), np.uint8)
+    _coarse(np.ascontiguousarray(rows), factor, out)
     return out
+
+
+@njit(nogil=True, cache=True)
+def _coarse(rows, factor, out):
+    t, k = rows.shape
+    for r in range(t):
+        for b in range(out.shape[1]):
+            count = 0
+            speed_sum = 0
+            for c in range(b * factor, min((b + 1) * factor, k)):
+                code = rows[r, c]
+                if code:
+                    count += 1
+                    speed_sum += code - 1
+            if count:
+                out[r, b] = 1 + int(np.floor(speed_sum / count + 0.5))

@@ -350,7 +350,7 @@ class MainWindow(QtWidgets.QMainWindow):
     # -- display -----------------------------------------------------------------------------
     def refresh(self):
         now = time.perf_counter()
-        if self._sweep_dirty and now - getattr(self, "_sweep_drawn", 0.0) > 0.1:
+        if self._sweep_dirty and now - getattr(self, "_sweep_drawn", 0.0) > 0.25:  # 4 Hz is plenty
             self._sweep_dirty = False
             self._sweep_drawn = now
             self._show_sweep()

@@ -47,12 +47,32 @@ def _style(plot: pg.PlotItem, x_label: str, y_label: str, title: str | None = No
 
 
 class Panel:
-    """A pyqtgraph PlotItem plus the items it owns; ``update`` redraws from a result."""
+    """A pyqtgraph PlotItem plus the items it owns; ``update`` redraws from a result.
+
+    Curves are kept and updated in place with ``setData`` while a sweep fills them in; the
+    derived items (markers, lines, shading) are re-made only when asked for.
+    """
 
     def __init__(self, plot: pg.PlotItem | None = None):
         self.plot = plot if plot is not None else pg.PlotItem()
         self.plot.setMenuEnabled(False)
         self._items: list = []
+        self._curves: list = []
+        self._curve_key = None
+
+    def _curve_items(self, key, n: int, make) -> list:
+        """``n`` curve items for ``key`` (what they depend on, e.g. the curves' labels): made
+        once with ``make(i)``, reused while the key stays the same."""
+        if key != self._curve_key:
+            for item in self._curves:
+                self.plot.removeItem(item)
+            if self.plot.legend is not None:
+                self.plot.legend.clear()
+            self._curves = [make(i) for i in range(n)]
+            for item in self._curves:
+                self.plot.addItem(item)
+            self._curve_key = key
+        return self._curves
 
     def _add(self, item):
         self.plot.addItem(item)
@@ -60,12 +80,10 @@ class Panel:
         return item
 
     def clear(self):
+        """Remove the derived items (the curves stay)."""
         for item in self._items:
             self.plot.removeItem(item)
         self._items.clear()
-        legend = self.plot.legend
-        if legend is not None:
-            legend.clear()
 
 
 class FundamentalPanel(Panel):
@@ -108,16 +126,16 @@ class FundamentalPanel(Panel):
         y_all = result.mean(self.quantity)
         done = result.completed.any(axis=2)
         texts = []
-        for c in range(len(spec.curves)):
-            cp = spec.curve_params(c)
-            mask = done[c]
-            thick = _is_extreme(cp) and len(spec.curves) > 1
-            label = spec.curves[c].label or cp.label()
-            self._add(pg.PlotDataItem(
-                k[mask], self._scale(y_all[c][mask]), pen=curve_pen(c, thick), symbol=SYMBOLS[c % len(SYMBOLS)],
-                symbolSize=4 if len(k) > 60 else 6, symbolPen=None, symbolBrush=PALETTE[c % len(PALETTE)],
-                name=label,
-            ))  # fmt: skip
+        labels = tuple(c.label or spec.curve_params(i).label() for i, c in enumerate(spec.curves))
+
+        def make(c):
+            thick = _is_extreme(spec.curve_params(c)) and len(spec.curves) > 1
+            return pg.PlotDataItem(pen=curve_pen(c, thick), symbol=SYMBOLS[c % len(SYMBOLS)],
+                                   symbolSize=4 if len(k) > 60 else 6, symbolPen=None,
+                                   symbolBrush=PALETTE[c % len(PALETTE)], name=labels[c])  # fmt: skip
+
+        for c, item in enumerate(self._curve_items((self.real_units, labels), len(labels), make)):
+            item.setData(k[done[c]], self._scale(y_all[c][done[c]]))
         if not with_derived or not done.any():
             self.derived_text = ""
             return
@@ -236,11 +254,16 @@ class OrderPanel(Panel):
         y = result.mean(self.name)
         done = result.completed.any(axis=2)
         texts = []
+        labels = tuple(c.label or spec.curve_params(i).label() for i, c in enumerate(spec.curves))
+
+        def make(c):
+            thick = _is_extreme(spec.curve_params(c)) and len(spec.curves) > 1
+            return pg.PlotDataItem(pen=curve_pen(c, thick), name=labels[c])
+
+        curves = self._curve_items(labels, len(labels), make)
         for c in range(len(spec.curves)):
             cp = spec.curve_params(c)
-            thick = _is_extreme(cp) and len(spec.curves) > 1
-            self._add(pg.PlotDataItem(k[done[c]], y[c][done[c]], pen=curve_pen(c, thick),
-                                      name=spec.curves[c].label or cp.label()))  # fmt: skip
+            curves[c].setData(k[done[c]], y[c][done[c]])
             if with_derived and _is_extreme(cp) and done[c].sum() >= 10:
                 seg = spec.base.cells // spec.measurement.segments
                 found = analysis.regime_transitions(k[done[c]], result.mean("m2")[c][done[c]], seg)

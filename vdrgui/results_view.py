@@ -132,11 +132,15 @@ class ResultsView(QtWidgets.QWidget):
             self.show_sections(self.sections[0])
             self.derived.setText("Click a map to choose the density of the histograms below.")
         else:
+            # Derived values (capacity, wave speed, regimes) are drawn once the sweep is done:
+            # on partial curves they would jump about, and redrawing them is the slow part.
+            finished = done == total
             for p in self.panels:
-                p.update(r)
+                p.update(r, with_derived=finished)
             texts = [line for p in self.panels for line in p.derived_text.splitlines()]
-            self.derived.setText("\n".join(dict.fromkeys(texts))
-                                 + ("\nClick a point to open that run live." if texts else ""))  # fmt: skip
+            if not finished:
+                texts = ["Derived values (capacity, wave speed, regimes) appear when the sweep is done."]
+            self.derived.setText("\n".join(dict.fromkeys(texts)) + "\nClick a point to open that run live.")
 
     def show_sections(self, k: float):
         r = self.result

@@ -20,7 +20,7 @@ from .live import THREADS
 class SweepJob(QtCore.QThread):
     """Runs one sweep. Signals are emitted from the job's thread and queued to the GUI."""
 
-    progressed = QtCore.Signal(object, int, int)  # job, done work, total work
+    progressed = QtCore.Signal(object, object, object)  # job, done work, total work (may exceed 2**31)
     point_done = QtCore.Signal(object, object)  # job, PointResult
     done = QtCore.Signal(object, object)  # job, SweepResult (complete or cancelled)
     failed = QtCore.Signal(object, str)  # job, message
