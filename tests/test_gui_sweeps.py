@@ -244,3 +244,17 @@ def test_figures_find_the_papers_transitions(qtbot, tmp_path):
         if name == "m2":
             for kt, qt in ((1 / 3, 1 / 3), (0.4, 0.2), (2 / 3, 1 / 3)):
                 assert q[np.argmin(np.abs(k - kt))] == pytest.approx(qt, abs=1e-12)
+
+
+def test_progress_of_a_sweep_larger_than_2_to_the_31_updates(qtbot, window):
+    # Qt's int is 32 bits: the work counts must travel as Python objects.
+    spec = SweepSpec(BASE, (100,), Measurement(0, 25_000_000))
+    assert spec.tasks()[0].work > 2**31
+    window.start_sweep(spec, "fundamental", "huge")
+    job = window.job
+    seen = []
+    job.progressed.connect(lambda j, d, t: seen.append(t))
+    qtbot.waitUntil(lambda: len(seen) > 0, timeout=20_000)
+    assert seen[0] == spec.tasks()[0].work
+    window.cancel_sweep()
+    qtbot.waitUntil(lambda: not job.isRunning(), timeout=20_000)

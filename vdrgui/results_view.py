@@ -130,7 +130,8 @@ class ResultsView(QtWidgets.QWidget):
             if not self.sections:
                 self.sections = [float(np.median(r.densities))]
             self.show_sections(self.sections[0])
-            self.derived.setText("Click a map to choose the density of the histograms below.")
+            self.derived.setText("Click a map to choose the density of the histograms below; double-click to "
+                                 "open that run live.")  # fmt: skip
         else:
             # Derived values (capacity, wave speed, regimes) are drawn once the sweep is done:
             # on partial curves they would jump about, and redrawing them is the slow part.
@@ -157,9 +158,14 @@ class ResultsView(QtWidgets.QWidget):
         if self.kind == "distributions":
             for m in self.maps:
                 if m.plot.sceneBoundingRect().contains(pos):
-                    k = m.plot.getViewBox().mapSceneToView(pos).x()
-                    self.sections = [float(k)]
-                    self.show_sections(float(k))
+                    k = float(m.plot.getViewBox().mapSceneToView(pos).x())
+                    if event.double():  # open the run at that density live
+                        j = int(np.argmin(np.abs(self.result.densities - k)))
+                        if self.result.completed[max(0, self.curve_combo.currentIndex()), j].any():
+                            self.point_clicked.emit(max(0, self.curve_combo.currentIndex()), j)
+                        return
+                    self.sections = [k]
+                    self.show_sections(k)
                     return
             return
         for p in self.panels:
