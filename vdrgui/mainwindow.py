@@ -395,11 +395,6 @@ class MainWindow(QtWidgets.QMainWindow):
         rate = stats["steps"] / stats["busy_s"] if stats["busy_s"] > 0 else 0
         self.status_rate.setText(f"{len(self._frames)} fps · engine {rate:,.0f} steps/s when busy")
 
-    @property
-    def frames_per_second(self) -> int:
-        now = time.perf_counter()
-        return sum(1 for f in self._frames if now - f < 1.0)
-
     # -- export ------------------------------------------------------------------------------
     def _save_path(self, title: str, filt: str, default_name: str) -> str | None:
         folder = self.settings.value("export/folder", str(Path.home()))

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pyqtgraph as pg
-from PySide6 import QtCore, QtGui
+from PySide6 import QtCore
 
 from engine import analysis, units
 
@@ -32,6 +32,10 @@ def curve_pen(i: int, thick: bool = False):
 def _is_extreme(params) -> bool:
     """The paper's limiting case p0 = 0, p = 1 (the one with four regimes)."""
     return params.p0 == 0.0 and params.p == 1.0
+
+
+def _curve_labels(spec) -> tuple[str, ...]:
+    return tuple(c.label or spec.curve_params(i).label() for i, c in enumerate(spec.curves))
 
 
 def _style(plot: pg.PlotItem, x_label: str, y_label: str, title: str | None = None):
@@ -126,7 +130,7 @@ class FundamentalPanel(Panel):
         y_all = result.mean(self.quantity)
         done = result.completed.any(axis=2)
         texts = []
-        labels = tuple(c.label or spec.curve_params(i).label() for i, c in enumerate(spec.curves))
+        labels = _curve_labels(spec)
 
         def make(c):
             thick = _is_extreme(spec.curve_params(c)) and len(spec.curves) > 1
@@ -254,7 +258,7 @@ class OrderPanel(Panel):
         y = result.mean(self.name)
         done = result.completed.any(axis=2)
         texts = []
-        labels = tuple(c.label or spec.curve_params(i).label() for i, c in enumerate(spec.curves))
+        labels = _curve_labels(spec)
 
         def make(c):
             thick = _is_extreme(spec.curve_params(c)) and len(spec.curves) > 1
@@ -460,7 +464,3 @@ def figure_size(exp) -> tuple[int, int]:
         return 1600, 1100
     n = max(1, len([p for p in exp.plots if p in ("kq", "kv", "m1", "m2")]))
     return 800 * n, 650
-
-
-def qcolor(rgb) -> QtGui.QColor:
-    return QtGui.QColor(*rgb)
