@@ -172,7 +172,7 @@ class FundamentalPanel(Panel):
                                    pen=pg.mkPen((20, 20, 20), width=2, style=QtCore.Qt.PenStyle.DashLine))  # fmt: skip
             line.setZValue(20)
             self._add(line)
-            t = pg.TextItem(f"backward waves: {w.kmh:.1f} km/h", color=(60, 60, 60), anchor=(0, 1))
+            t = pg.TextItem(f"backward waves: {w.kmh:.1f} km/h", color=(60, 60, 60), anchor=(1, 1))
             t.setPos(xs.mean(), self._scale(w.slope * xs.mean() + w.intercept))
             self._add(t)
             texts.append(f"backward wave speed (regression on '{spec.curves[c].label}', k in "
