@@ -94,6 +94,7 @@ def main(argv: list[str] | None = None) -> int:
             win.load_experiment(sweep_exp)
         return app.exec()
 
+    win.interactive = False
     win.resize(width, height)
     win.show()
     result = {"code": 1}

@@ -55,6 +55,8 @@ class MainWindow(QtWidgets.QMainWindow):
         self.settings = open_settings()
         self.controller = LiveController(self)
         self.autorun = autorun
+        #: False for unattended runs (--screenshot): errors go to stderr instead of a dialog.
+        self.interactive = True
         self.selected: int | None = None
         self._version = -1
         self._frames: list[float] = []
@@ -307,7 +309,10 @@ class MainWindow(QtWidgets.QMainWindow):
 
     def _on_failed(self, message: str):
         self.status_state.setText("error")
-        QtWidgets.QMessageBox.warning(self, "VDR-TCA Explorer", message.splitlines()[0])
+        if self.interactive:
+            QtWidgets.QMessageBox.warning(self, "VDR-TCA Explorer", message.splitlines()[0])
+        else:  # --screenshot and other unattended runs: nobody is there to click a message box
+            sys.stderr.write(f"vdrgui: error: {message.splitlines()[0]}\n")
 
     def _on_running(self, running: bool):
         self.act_run.setText("Pause" if running else "Run")
@@ -519,7 +524,7 @@ class MainWindow(QtWidgets.QMainWindow):
     def _sweep_failed(self, job, message):
         if job is self.job:
             self.sweep_dock.running(False, "failed")
-            QtWidgets.QMessageBox.warning(self, "Sweep failed", message)
+            self._on_failed(f"sweep failed: {message}")
 
     def load_experiment(self, exp):
         """A paper figure from the Presets menu: fill the sweep dock and start its runs."""
