@@ -37,6 +37,9 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
         self.setBackground("w")
         self.plot = self.addPlot(row=0, col=0)
         self.plot.invertY(True)
+        # A fixed axis width: the time labels grow (999 -> 1000) as the diagram scrolls, and a
+        # wider label would re-layout the whole plot in the middle of a frame.
+        self.plot.getAxis("left").setWidth(64)
         self.plot.setMenuEnabled(False)
         self.plot.showGrid(x=False, y=False)
         self.image = pg.ImageItem(axisOrder="row-major")

@@ -260,7 +260,9 @@ class MainWindow(QtWidgets.QMainWindow):
         self.status_state.setObjectName("statusState")
         self.status_time = QtWidgets.QLabel("")
         self.status_rate = QtWidgets.QLabel("")
-        for w in (self.status_state, self.status_time, self.status_rate):
+        # Fixed widths: changing numbers must not re-layout the window at every update.
+        for w, width in ((self.status_state, 150), (self.status_time, 110), (self.status_rate, 300)):
+            w.setMinimumWidth(width)
             sb.addPermanentWidget(w)
 
     def _connect(self):

@@ -139,6 +139,9 @@ class FundamentalPanel(Panel):
                                    symbolBrush=PALETTE[c % len(PALETTE)], name=labels[c])  # fmt: skip
 
         for c, item in enumerate(self._curve_items((self.real_units, labels), len(labels), make)):
+            # Point symbols cost most of a redraw: while a sweep fills the curves in (derived
+            # values not asked for yet) they are lines only, the symbols come with the result.
+            item.setSymbol(SYMBOLS[c % len(SYMBOLS)] if with_derived else None)
             item.setData(k[done[c]], self._scale(y_all[c][done[c]]))
         if not with_derived or not done.any():
             self.derived_text = ""
