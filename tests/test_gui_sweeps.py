@@ -258,3 +258,18 @@ def test_progress_of_a_sweep_larger_than_2_to_the_31_updates(qtbot, window):
     assert seen[0] == spec.tasks()[0].work
     window.cancel_sweep()
     qtbot.waitUntil(lambda: not job.isRunning(), timeout=20_000)
+
+
+def test_units_switch_converts_both_fundamental_diagrams(qtbot, window):
+    window.start_sweep(small_spec(), "fundamental", "units")
+    with qtbot.waitSignal(window.job.done, timeout=60_000):
+        pass
+    view = window.views["fundamental"]
+    view.redraw()
+    r = view.result
+    view.units.setChecked(True)
+    flow_item, speed_item = view.panels[0]._curves[0], view.panels[1]._curves[0]
+    assert np.allclose(flow_item.getData()[1], r.mean("flow")[0] * 3600)
+    assert np.allclose(speed_item.getData()[1], r.mean("speed")[0] * 27)
+    assert "vehicles/h" in view.panels[0].plot.getAxis("left").labelText
+    assert "km/h" in view.panels[1].plot.getAxis("left").labelText

@@ -94,7 +94,7 @@ class ResultsView(QtWidgets.QWidget):
 
     def _set_units(self, on: bool):
         for p in self.panels:
-            if isinstance(p, FundamentalPanel) and p.quantity == "flow":
+            if isinstance(p, FundamentalPanel):
                 p.set_real_units(on)
         self.redraw()
 
