@@ -117,9 +117,12 @@ def test_an_error_stops_the_other_tasks():
         raise RuntimeError("stop here")
 
     spec = _spec(measurement=Measurement(0, 300_000), vehicles=(20, 40, 60, 80, 100, 120))
+    assert len(spec.tasks()) == 24
     with pytest.raises(RuntimeError, match="stop here"):
         run_sweep(spec, threads=2, on_point=on_point)
-    assert len(calls) == 1
+    # At most one run per worker thread can finish around the error (the other thread's run may
+    # have just completed); without the stop all 24 would.
+    assert 1 <= len(calls) <= 2
 
 
 def test_sidecars_are_strict_json(tmp_path):

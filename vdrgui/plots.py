@@ -78,8 +78,10 @@ class Panel:
             self._curve_key = key
         return self._curves
 
-    def _add(self, item):
-        self.plot.addItem(item)
+    def _add(self, item, ignore_bounds: bool = False):
+        """Add a derived item; labels and shading pass ``ignore_bounds`` so the view's automatic
+        range follows the data only (a label kept at the top would otherwise push it up forever)."""
+        self.plot.addItem(item, ignoreBounds=ignore_bounds)
         self._items.append(item)
         return item
 
@@ -105,6 +107,8 @@ class FundamentalPanel(Panel):
         self.real_units = real_units
         self.plot.addLegend(offset=(-10, 10), labelTextSize="8pt", labelTextColor=(30, 30, 30))
         self.derived_text = ""
+        self._regime_labels: list = []  # kept at the top of the view as it moves
+        self.plot.getViewBox().sigRangeChanged.connect(self._place_regime_labels)
         self._labels()
 
     def _labels(self):
@@ -177,7 +181,7 @@ class FundamentalPanel(Panel):
             self._add(line)
             t = pg.TextItem(f"backward waves: {w.kmh:.1f} km/h", color=(60, 60, 60), anchor=(1, 1))
             t.setPos(xs.mean(), self._scale(w.slope * xs.mean() + w.intercept))
-            self._add(t)
+            self._add(t, ignore_bounds=True)
             texts.append(f"backward wave speed (regression on '{spec.curves[c].label}', k in "
                          f"[{xs[0]:.2f}, {xs[1]:.2f}]): {w.kmh:.2f} ± {units.speed_kmh(w.stderr):.2f} km/h")  # fmt: skip
 
@@ -211,6 +215,7 @@ class FundamentalPanel(Panel):
     def _regimes(self, result, k, done, texts):
         spec = result.spec
         m2 = result.mean("m2")
+        self._regime_labels = []
         for c in range(len(spec.curves)):
             if not _is_extreme(spec.curve_params(c)) or done[c].sum() < 10:
                 continue
@@ -223,24 +228,22 @@ class FundamentalPanel(Panel):
                     values=(a, b), movable=False, brush=REGIME_BRUSHES[i], pen=pg.mkPen(None)
                 )
                 region.setZValue(-10)
-                self._add(region)
+                self._add(region, ignore_bounds=True)
                 label = pg.TextItem(
                     f"({'I' * (i + 1) if i < 3 else 'IV'}) {name}", color=(40, 40, 40), anchor=(0.5, 0)
                 )
-                self._add(label)
+                self._add(label, ignore_bounds=True)
                 label.setPos((a + b) / 2, 0)
-                self._regime_labels = getattr(self, "_regime_labels", []) + [label]
+                self._regime_labels.append(label)
             texts.append("regime transitions (M2 minima of p0 = 0, p = 1): k = "
                          + ", ".join(f"{x:.4f}" for x in found))  # fmt: skip
-            self.plot.getViewBox().sigRangeChanged.connect(self._place_regime_labels)
             self._place_regime_labels()
             break
 
     def _place_regime_labels(self, *_):
         (_, _), (y0, y1) = self.plot.getViewBox().viewRange()
-        for label in getattr(self, "_regime_labels", []):
-            if label.scene() is not None:
-                label.setPos(label.pos().x(), y1)
+        for label in self._regime_labels:
+            label.setPos(label.pos().x(), y1)
 
 
 class OrderPanel(Panel):
