@@ -56,8 +56,22 @@ def kernel_rate(module, cells, density, p0, p, measured: bool, steps: int, repea
         while done < steps:
             m = min(chunk, steps - done)
             out = series[:m] if measured else series
-            module.advance(x, v, cells, params.vmax, ptable, key, state["t"], m, out, joint, none, 10,
-                           kernels.empty_history(), *det)  # fmt: skip
+            module.advance(
+                x,
+                v,
+                cells,
+                params.vmax,
+                ptable,
+                key,
+                state["t"],
+                m,
+                out,
+                joint,
+                none,
+                10,
+                kernels.empty_history(),
+                *det,
+            )
             state["t"] += m
             done += m
 
@@ -86,19 +100,25 @@ def main() -> None:
     repeats = 3 if args.quick else 5
     scale = 0.2 if args.quick else 1.0
     kernels.warm_up()
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-          f"Python {platform.python_version()}, numpy {np.__version__}")  # fmt: skip
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"Python {platform.python_version()}, numpy {np.__version__}"
+    )
     print("kernel, one thread, M vehicle-updates/s (median of repeats): engine | straightforward | ratio")
     for cells in (1000, 100_000):
         for density in (0.2, 0.5):
             steps = int((20_000 if cells == 1000 else 200) * scale) or 1
-            for label, p0, p, measured in (("noise on, p0 = p = 0.5", 0.5, 0.5, False),
-                                           ("p0 = 0, p = 1", 0.0, 1.0, False),
-                                           ("noise on + every observable", 0.5, 0.5, True)):  # fmt: skip
+            for label, p0, p, measured in (
+                ("noise on, p0 = p = 0.5", 0.5, 0.5, False),
+                ("p0 = 0, p = 1", 0.0, 1.0, False),
+                ("noise on + every observable", 0.5, 0.5, True),
+            ):
                 fast = kernel_rate(kernels, cells, density, p0, p, measured, steps, repeats)
                 base = kernel_rate(straightforward, cells, density, p0, p, measured, steps, repeats)
-                print(f"  K={cells:>6} k={density}  {label:28s} {fast / 1e6:7.1f} | {base / 1e6:7.1f} | "
-                      f"x{fast / base:4.2f}")  # fmt: skip
+                print(
+                    f"  K={cells:>6} k={density}  {label:28s} {fast / 1e6:7.1f} | {base / 1e6:7.1f} | "
+                    f"x{fast / base:4.2f}"
+                )
     py = python_rate(1000, 0.2, 0.5, 0.5, 20)
     print(f"  pure-Python reference step (tests/naive.py), K=1000 k=0.2: {py / 1e6:.2f} M/s")
 

@@ -92,8 +92,12 @@ def measure(app, cells: int, density: float, seconds: float, rate=None) -> dict:
     probe.stop()
     gaps = sorted(probe.gaps)
     p99 = gaps[int(0.99 * (len(gaps) - 1))] * 1000 if gaps else float("nan")
-    out = {"steps_per_s": steps / wall, "fps": (frames["n"] - f_start) / wall, "stall_ms": probe.worst * 1000,
-           "p99_ms": p99}  # fmt: skip
+    out = {
+        "steps_per_s": steps / wall,
+        "fps": (frames["n"] - f_start) / wall,
+        "stall_ms": probe.worst * 1000,
+        "p99_ms": p99,
+    }
     win.close()
     return out
 
@@ -139,15 +143,21 @@ def main():
     print(f"offscreen Qt, {os.cpu_count()} cores; {args.seconds:g} s per case")
     for cells, k in ((300, 1 / 6), (1000, 0.2), (10_000, 0.2)):
         r = measure(app, cells, k, args.seconds)
-        print(f"  K={cells:>6} k={k:.3f}, as fast as possible: {r['steps_per_s']:>10,.0f} steps/s, "
-              f"{r['fps']:5.1f} frames/s, longest GUI stall {r['stall_ms']:6.1f} ms (99% of gaps "
-              f"< {r['p99_ms']:.1f} ms)")  # fmt: skip
+        print(
+            f"  K={cells:>6} k={k:.3f}, as fast as possible: {r['steps_per_s']:>10,.0f} steps/s, "
+            f"{r['fps']:5.1f} frames/s, longest GUI stall {r['stall_ms']:6.1f} ms (99% of gaps "
+            f"< {r['p99_ms']:.1f} ms)"
+        )
     r = measure_sweep(app, args.seconds)
-    print(f"  sweep running (fd-p-family, curves filling in): longest GUI stall {r['stall_ms']:.1f} ms "
-          f"(99% of gaps < {r['p99_ms']:.1f} ms), {r['points']} points drawn")  # fmt: skip
+    print(
+        f"  sweep running (fd-p-family, curves filling in): longest GUI stall {r['stall_ms']:.1f} ms "
+        f"(99% of gaps < {r['p99_ms']:.1f} ms), {r['points']} points drawn"
+    )
     r = measure(app, 300, 1 / 6, args.seconds, rate=60)
-    print(f"  K=   300 at 60 steps/s: {r['steps_per_s']:.1f} steps/s, {r['fps']:.1f} frames/s, "
-          f"longest GUI stall {r['stall_ms']:.1f} ms")  # fmt: skip
+    print(
+        f"  K=   300 at 60 steps/s: {r['steps_per_s']:.1f} steps/s, {r['fps']:.1f} frames/s, "
+        f"longest GUI stall {r['stall_ms']:.1f} ms"
+    )
 
 
 if __name__ == "__main__":

@@ -82,8 +82,13 @@ def _add_points_options(p: argparse.ArgumentParser) -> None:
     where.add_argument("--densities", metavar="SPEC", help="START:STOP:COUNT or k1,k2,...")
     where.add_argument("--vehicles", metavar="N1,N2,...", help="vehicle counts")
     p.add_argument("--replicas", type=parse_number, default=1, metavar="R", help="runs per point (1)")
-    p.add_argument("--family", action="append", default=[], metavar="NAME=V1,V2,...",
-                   help="one curve per value; NAME is p, p0, vmax or init (repeatable)")  # fmt: skip
+    p.add_argument(
+        "--family",
+        action="append",
+        default=[],
+        metavar="NAME=V1,V2,...",
+        help="one curve per value; NAME is p, p0, vmax or init (repeatable)",
+    )
     p.add_argument("--threads", type=parse_number, default=None, help="worker threads (all cores)")
     p.add_argument("--out", required=True, help="output CSV")
 
@@ -102,12 +107,18 @@ def build_parser() -> argparse.ArgumentParser:
     where = r.add_mutually_exclusive_group(required=True)
     where.add_argument("--density", type=parse_number, metavar="k")
     where.add_argument("--vehicles", type=parse_number, metavar="N")
-    r.add_argument("--p-ramp", metavar="P_START:P_END",
-                   help="ramp p linearly over the measured steps (p0 fixed)")  # fmt: skip
+    r.add_argument(
+        "--p-ramp", metavar="P_START:P_END", help="ramp p linearly over the measured steps (p0 fixed)"
+    )
     r.add_argument("--out", required=True, help="output CSV (step, flow, speed, m1, m2, stopped_fraction)")
     r.add_argument("--history", metavar="TX.npz", help="also save the time-space diagram")
-    r.add_argument("--history-rows", type=parse_number, default=None, metavar="H",
-                   help="rows of the diagram to save (default: every measured step)")  # fmt: skip
+    r.add_argument(
+        "--history-rows",
+        type=parse_number,
+        default=None,
+        metavar="H",
+        help="rows of the diagram to save (default: every measured step)",
+    )
 
     s = sub.add_parser("sweep", help="density sweep; one row per density (fundamental diagram)")
     _add_model_options(s)
@@ -122,8 +133,12 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--list", action="store_true", help="list the figures")
     e.add_argument("--all", action="store_true", help="every figure")
     e.add_argument("--out", metavar="DIR", help="output folder")
-    e.add_argument("--scale", type=parse_number, default=1.0,
-                   help="multiply sweep steps by this factor (quick previews; 1.0)")  # fmt: skip
+    e.add_argument(
+        "--scale",
+        type=parse_number,
+        default=1.0,
+        help="multiply sweep steps by this factor (quick previews; 1.0)",
+    )
     e.add_argument("--threads", type=parse_number, default=None, help="worker threads (all cores)")
     return parser
 
@@ -164,8 +179,9 @@ def _sweep_spec(args) -> SweepSpec:
         vehicles = parse_vehicles(args.vehicles, base.cells)
     if not isinstance(args.replicas, int):
         raise ParameterError("replicas", f"must be an integer in [1, 10000], got {args.replicas!r}")
-    return SweepSpec(base, vehicles, _measurement(args), curves=parse_families(args.family),
-                     replicas=args.replicas)  # fmt: skip
+    return SweepSpec(
+        base, vehicles, _measurement(args), curves=parse_families(args.family), replicas=args.replicas
+    )
 
 
 def _threads(value) -> int:
@@ -224,8 +240,9 @@ def cmd_run(args, argv) -> None:
         try:
             if not sep:
                 raise ValueError
-            ramp = NoiseRamp(float(start), float(end), duration=measurement.steps,
-                             start_step=measurement.transient)  # fmt: skip
+            ramp = NoiseRamp(
+                float(start), float(end), duration=measurement.steps, start_step=measurement.transient
+            )
         except ValueError as exc:
             if isinstance(exc, ParameterError):
                 raise
@@ -260,8 +277,9 @@ def cmd_run(args, argv) -> None:
         extra = {"history": str(args.history)} if args.history else None
         files.write_text(vio.sidecar_path(out), vio.json_text(vio.run_sidecar(result, argv, extra)))
         if args.history:
-            files.write_bytes(args.history, vio.history_npz_bytes(result.history, params,
-                                                                  measurement.transient + 1))  # fmt: skip
+            files.write_bytes(
+                args.history, vio.history_npz_bytes(result.history, params, measurement.transient + 1)
+            )
 
 
 def _cmd_sweep_like(args, argv, kind: str) -> None:
@@ -276,8 +294,7 @@ def _cmd_sweep_like(args, argv, kind: str) -> None:
     text = vio.sweep_csv(result) if kind == "sweep" else vio.histogram_csv(result)
     with vio.AtomicOutputs() as files:
         files.write_text(out, text)
-        files.write_text(vio.sidecar_path(out),
-                         vio.json_text(vio.sweep_sidecar(result, argv, threads, kind)))  # fmt: skip
+        files.write_text(vio.sidecar_path(out), vio.json_text(vio.sweep_sidecar(result, argv, threads, kind)))
 
 
 def cmd_experiment(args, argv) -> None:

@@ -177,7 +177,7 @@ EXPERIMENTS: dict[str, Experiment] = {
                         300, 0.0, 0.0, init="homogeneous", vehicles=50, ramp=NoiseRamp(0.0, 1.0, duration=580)
                     ),
                 ),
-            ),  # fmt: skip
+            ),
             plots=("tx",),
         ),
         Experiment(
@@ -210,7 +210,7 @@ EXPERIMENTS: dict[str, Experiment] = {
                 _GRID_1000,
                 _FD,
                 curves=_curves("p", _P_FAMILY, lambda p: f"p = {p:.2f}"),
-            ),  # fmt: skip
+            ),
             plots=("kq", "kv"),
         ),
         Experiment(
@@ -245,7 +245,7 @@ EXPERIMENTS: dict[str, Experiment] = {
                 _GRID_1000,
                 _FD,
                 curves=_curves("vmax", (1, 2, 5), lambda v: f"vmax = {v}"),
-            ),  # fmt: skip
+            ),
             plots=("kq", "kv"),
         ),
         Experiment(
@@ -261,7 +261,7 @@ EXPERIMENTS: dict[str, Experiment] = {
                     Curve("p0 = 0.5  p = 0.01", (("p0", 0.5), ("p", 0.01))),
                     Curve("p0 = 0.0  p = 1.00", (("p0", 0.0), ("p", 1.0))),
                 ),
-            ),  # fmt: skip
+            ),
             plots=("m1",),
         ),
         Experiment(
@@ -275,7 +275,7 @@ EXPERIMENTS: dict[str, Experiment] = {
                 _GRID_300,
                 _ORDER,
                 curves=_curves("p", _M2_FAMILY, lambda p: f"p = {p:.2f}"),
-            ),  # fmt: skip
+            ),
             plots=("m2",),
         ),
     )
@@ -311,8 +311,12 @@ class ExperimentResult:
 
 def time_space(ts: TimeSpaceRun, should_stop=None) -> TimeSpaceResult:
     """Compute one time-space diagram."""
-    res = run(ts.params, Measurement(transient=ts.transient, steps=ts.rows, segments=1),
-              history_rows=ts.rows, should_stop=should_stop)  # fmt: skip
+    res = run(
+        ts.params,
+        Measurement(transient=ts.transient, steps=ts.rows, segments=1),
+        history_rows=ts.rows,
+        should_stop=should_stop,
+    )
     return TimeSpaceResult(ts, res.history, ts.transient + 1)
 
 
@@ -332,6 +336,7 @@ def compute(
         except Cancelled:
             return out
     if experiment.sweep is not None:
-        out.sweep = run_sweep(experiment.sweep, threads=threads, progress=progress,
-                              should_stop=should_stop, on_point=on_point)  # fmt: skip
+        out.sweep = run_sweep(
+            experiment.sweep, threads=threads, progress=progress, should_stop=should_stop, on_point=on_point
+        )
     return out

@@ -296,8 +296,11 @@ def histogram_rows(result) -> list[list]:
     spec = result.spec
     for quantity in ("speed", "space_gap", "time_gap"):
         probs = result.probabilities(quantity)
-        counts = {"speed": result.speed_counts, "space_gap": result.space_gap_counts,
-                  "time_gap": result.time_gap_counts}[quantity]  # fmt: skip
+        counts = {
+            "speed": result.speed_counts,
+            "space_gap": result.space_gap_counts,
+            "time_gap": result.time_gap_counts,
+        }[quantity]
         classes = result.classes(quantity)
         for c in range(len(spec.curves)):
             vmax_c = spec.curve_params(c).vmax
@@ -329,10 +332,14 @@ def sweep_sidecar(result, command=None, threads: int | None = None, kind: str = 
         "numpy.random.SeedSequence(root_seed, spawn_key=(c, j, r)).generate_state(1, uint64)[0]"
     )
     doc["curves"] = [
-        {"index": i, "label": cv.label, "changes": dict(cv.changes),
-         "parameters": params_to_dict(spec.curve_params(i))}
+        {
+            "index": i,
+            "label": cv.label,
+            "changes": dict(cv.changes),
+            "parameters": params_to_dict(spec.curve_params(i)),
+        }
         for i, cv in enumerate(spec.curves)
-    ]  # fmt: skip
+    ]
     doc["seeds"] = result.seeds.tolist()
     doc["completed"] = result.complete
     doc["threads"] = threads
@@ -454,8 +461,12 @@ def read_preset(text: str) -> dict:
             t = doc.get("transient", 0)
             if not isinstance(t, int) or t < 0:
                 raise ValueError(f"transient must be an integer >= 0, got {t!r}")
-            return {"kind": kind, "name": doc.get("name", ""), "params": params_from_dict(doc["parameters"]),
-                    "transient": t}  # fmt: skip
+            return {
+                "kind": kind,
+                "name": doc.get("name", ""),
+                "params": params_from_dict(doc["parameters"]),
+                "transient": t,
+            }
         return {"kind": kind, "name": doc.get("name", ""), "spec": sweep_spec_from_dict(doc["sweep"])}
     except KeyError as exc:
         raise ValueError(f"missing field {exc}") from None
@@ -504,10 +515,17 @@ def write_experiment(res, outdir, argv=None, threads=None, extra: dict | None = 
         for i, ts in enumerate(res.timespace, start=1):
             path = outdir / f"{exp.name}-{i}.npz"
             files.write_bytes(path, history_npz_bytes(ts.diagram, ts.run.params, ts.first_step))
-            doc.setdefault("diagrams", []).append({
-                "index": i, "file": path.name, "label": ts.run.label, "transient": ts.run.transient,
-                "rows": ts.run.rows, "first_step": ts.first_step, "parameters": params_to_dict(ts.run.params),
-            })  # fmt: skip
+            doc.setdefault("diagrams", []).append(
+                {
+                    "index": i,
+                    "file": path.name,
+                    "label": ts.run.label,
+                    "transient": ts.run.transient,
+                    "rows": ts.run.rows,
+                    "first_step": ts.first_step,
+                    "parameters": params_to_dict(ts.run.params),
+                }
+            )
             written.append(path)
         if res.sweep is not None and exp.kind == "distributions":
             hpath = outdir / f"{exp.name}-hist.csv"

@@ -343,8 +343,20 @@ def warm_up() -> None:
     v = np.array([1, 0], np.int32)
     for ptable in (np.zeros((1, 3), np.float64), np.array([[0.0, 0.5, 0.2]])):
         advance(
-            x, v, 6, 2, ptable, np.uint64(1), 0, 1, np.zeros((1, SERIES_COLUMNS), np.int64),
-            np.zeros((3, 6), np.int64), np.zeros((3, 6), np.int64), 2, np.zeros((2, 6), np.uint8),
-            np.zeros((2, DETAIL_COLUMNS), np.int64), np.zeros(2, np.float64),
-        )  # fmt: skip
+            x,
+            v,
+            6,
+            2,
+            ptable,
+            np.uint64(1),
+            0,
+            1,
+            np.zeros((1, SERIES_COLUMNS), np.int64),
+            np.zeros((3, 6), np.int64),
+            np.zeros((3, 6), np.int64),
+            2,
+            np.zeros((2, 6), np.uint8),
+            np.zeros((2, DETAIL_COLUMNS), np.int64),
+            np.zeros(2, np.float64),
+        )
     render_row(x, v, np.zeros(6, np.uint8))

@@ -98,8 +98,9 @@ def run(
         m = min(chunk, end - sim.time)
         if sim.time < history_end:
             m = min(m, history_end - sim.time)  # stop at the last recorded row
-        series = sim.advance(m, joint_pre=tally.joint_pre, joint_post=tally.joint_post,
-                             segments=measurement.segments)  # fmt: skip
+        series = sim.advance(
+            m, joint_pre=tally.joint_pre, joint_post=tally.joint_post, segments=measurement.segments
+        )
         tally.add_series(series)
         if keep_series:
             kept.append(series)

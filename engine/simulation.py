@@ -293,12 +293,22 @@ class Simulation:
         out = np.zeros((nsteps, kernels.SERIES_COLUMNS), np.int64) if series else kernels.empty_series()
         det, xi = detail if detail is not None else kernels.empty_detail()
         kernels.advance(
-            self._x, self._v, p.cells, p.vmax, noise_table(p, self._time + 1, nsteps), self._key,
-            self._time, nsteps, out,
+            self._x,
+            self._v,
+            p.cells,
+            p.vmax,
+            noise_table(p, self._time + 1, nsteps),
+            self._key,
+            self._time,
+            nsteps,
+            out,
             kernels.empty_joint() if joint_pre is None else joint_pre,
             kernels.empty_joint() if joint_post is None else joint_post,
-            segments, self._history, det, xi,
-        )  # fmt: skip
+            segments,
+            self._history,
+            det,
+            xi,
+        )
         self._time += nsteps
         rows = self._history.shape[0]
         if rows:

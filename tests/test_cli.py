@@ -19,8 +19,22 @@ def _run(args, capsys):
 
 def test_run_writes_series_history_and_sidecar(tmp_path, capsys):
     out, tx = tmp_path / "series.csv", tmp_path / "tx.npz"
-    code, _, err = _run(["run", "--density", "0.4", "--transient", "1000", "--steps", "50",
-                         "--out", str(out), "--history", str(tx)], capsys)  # fmt: skip
+    code, _, err = _run(
+        [
+            "run",
+            "--density",
+            "0.4",
+            "--transient",
+            "1000",
+            "--steps",
+            "50",
+            "--out",
+            str(out),
+            "--history",
+            str(tx),
+        ],
+        capsys,
+    )
     assert code == 0, err
     data = np.genfromtxt(out, names=True, delimiter=",")
     assert data.dtype.names == ("step", "flow", "speed", "m1", "m2", "stopped_fraction")
@@ -38,8 +52,26 @@ def test_run_writes_series_history_and_sidecar(tmp_path, capsys):
 
 def test_run_with_p_ramp(tmp_path, capsys):
     out = tmp_path / "ramp.csv"
-    code, _, err = _run(["run", "--vehicles", "50", "--p0", "0", "--p-ramp", "0:1", "--init", "homogeneous",
-                         "--transient", "0", "--steps", "580", "--out", str(out)], capsys)  # fmt: skip
+    code, _, err = _run(
+        [
+            "run",
+            "--vehicles",
+            "50",
+            "--p0",
+            "0",
+            "--p-ramp",
+            "0:1",
+            "--init",
+            "homogeneous",
+            "--transient",
+            "0",
+            "--steps",
+            "580",
+            "--out",
+            str(out),
+        ],
+        capsys,
+    )
     assert code == 0, err
     speed = np.genfromtxt(out, names=True, delimiter=",")["speed"]
     assert speed[:20].mean() > 4.9  # p close to 0: free flow at vmax
@@ -49,12 +81,43 @@ def test_run_with_p_ramp(tmp_path, capsys):
 
 def test_sweep_columns_and_sem(tmp_path, capsys):
     out = tmp_path / "fd.csv"
-    code, _, err = _run(["sweep", "--densities", "0.1:0.9:5", "--replicas", "2", "--p0", "0.5",
-                         "--p", "0.3", "--steps", "200", "--transient", "50", "--out", str(out)], capsys)  # fmt: skip
+    code, _, err = _run(
+        [
+            "sweep",
+            "--densities",
+            "0.1:0.9:5",
+            "--replicas",
+            "2",
+            "--p0",
+            "0.5",
+            "--p",
+            "0.3",
+            "--steps",
+            "200",
+            "--transient",
+            "50",
+            "--out",
+            str(out),
+        ],
+        capsys,
+    )
     assert code == 0, err
     header = out.read_text().splitlines()[0].split(",")
-    assert header[:13] == ["density", "vehicles", "cells", "flow", "flow_vph", "speed", "speed_kmh",
-                           "speed_std", "space_gap_mean", "space_gap_std", "time_gap_median", "m1", "m2"]  # fmt: skip
+    assert header[:13] == [
+        "density",
+        "vehicles",
+        "cells",
+        "flow",
+        "flow_vph",
+        "speed",
+        "speed_kmh",
+        "speed_std",
+        "space_gap_mean",
+        "space_gap_std",
+        "time_gap_median",
+        "m1",
+        "m2",
+    ]
     assert "flow_sem" in header and "m2_sem" in header
     data = np.genfromtxt(out, names=True, delimiter=",")
     assert np.allclose(data["density"], [0.1, 0.3, 0.5, 0.7, 0.9])
@@ -68,8 +131,24 @@ def test_sweep_columns_and_sem(tmp_path, capsys):
 
 def test_sweep_families(tmp_path, capsys):
     out = tmp_path / "fam.csv"
-    code, _, err = _run(["sweep", "--vehicles", "30,60", "--family", "p=0.25,0.75", "--family", "vmax=2,5",
-                         "--steps", "100", "--transient", "0", "--out", str(out)], capsys)  # fmt: skip
+    code, _, err = _run(
+        [
+            "sweep",
+            "--vehicles",
+            "30,60",
+            "--family",
+            "p=0.25,0.75",
+            "--family",
+            "vmax=2,5",
+            "--steps",
+            "100",
+            "--transient",
+            "0",
+            "--out",
+            str(out),
+        ],
+        capsys,
+    )
     assert code == 0, err
     data = np.genfromtxt(out, names=True, delimiter=",")
     assert data.size == 8
@@ -83,8 +162,10 @@ def test_sweep_families(tmp_path, capsys):
 
 def test_histograms_long_format(tmp_path, capsys):
     out = tmp_path / "hist.csv"
-    code, _, err = _run(["histograms", "--densities", "0.2,0.5", "--steps", "300", "--transient", "100",
-                         "--out", str(out)], capsys)  # fmt: skip
+    code, _, err = _run(
+        ["histograms", "--densities", "0.2,0.5", "--steps", "300", "--transient", "100", "--out", str(out)],
+        capsys,
+    )
     assert code == 0, err
     lines = out.read_text().splitlines()
     assert lines[0].startswith("density,quantity,class,probability")
@@ -101,9 +182,27 @@ def test_histograms_long_format(tmp_path, capsys):
 def test_same_seed_same_bytes_any_thread_count_other_seed_differs(tmp_path, capsys):
     def sweep(name, threads, seed):
         out = tmp_path / f"{name}.csv"
-        args = ["sweep", "--densities", "0.05:0.6:12", "--p0", "0.5", "--p", "0.1", "--steps", "500",
-                "--transient", "100", "--replicas", "2", "--seed", str(seed), "--threads", str(threads),
-                "--out", str(out)]  # fmt: skip
+        args = [
+            "sweep",
+            "--densities",
+            "0.05:0.6:12",
+            "--p0",
+            "0.5",
+            "--p",
+            "0.1",
+            "--steps",
+            "500",
+            "--transient",
+            "100",
+            "--replicas",
+            "2",
+            "--seed",
+            str(seed),
+            "--threads",
+            str(threads),
+            "--out",
+            str(out),
+        ]
         assert _run(args, capsys)[0] == 0
         return out.read_bytes()
 
@@ -181,8 +280,12 @@ def test_missing_output_folder_and_missing_required_option(tmp_path, capsys):
 
 def test_console_script_bad_input_subprocess(tmp_path):
     out = tmp_path / "x.csv"
-    proc = subprocess.run([sys.executable, "-m", "engine.cli", "run", "--density", "2", "--out", str(out)],
-                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-m", "engine.cli", "run", "--density", "2", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2
     assert proc.stderr == "vdr-tca: error: --density: must be a number in [0, 1], got 2\n"
     assert not out.exists()
@@ -210,9 +313,11 @@ def test_experiment_list_and_quick_compute(tmp_path, capsys):
 
 
 def test_output_names_that_would_collide_are_refused(tmp_path, capsys):
-    for args in (["--out", str(tmp_path / "a.json")],
-                 ["--out", str(tmp_path / "b.csv"), "--history", str(tmp_path / "b.csv")],
-                 ["--out", str(tmp_path / "c.csv"), "--history", str(tmp_path / "c.json")]):  # fmt: skip
+    for args in (
+        ["--out", str(tmp_path / "a.json")],
+        ["--out", str(tmp_path / "b.csv"), "--history", str(tmp_path / "b.csv")],
+        ["--out", str(tmp_path / "c.csv"), "--history", str(tmp_path / "c.json")],
+    ):
         code, _, err = _run(["run", "--density", "0.2", "--steps", "10", *args], capsys)
         assert code == 2 and len(err.strip().splitlines()) == 1 and "vdr-tca: error: " in err
     assert list(tmp_path.iterdir()) == []

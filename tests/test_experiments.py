@@ -5,8 +5,19 @@ import pytest
 
 from engine import experiments
 
-NAMES = ["tx-normal", "fd-normal", "hist-normal", "tx-p-ramp", "fd-initial", "fd-p-family",
-         "hist-extreme", "tx-regions", "fd-vmax-family", "m1", "m2"]  # fmt: skip
+NAMES = [
+    "tx-normal",
+    "fd-normal",
+    "hist-normal",
+    "tx-p-ramp",
+    "fd-initial",
+    "fd-p-family",
+    "hist-extreme",
+    "tx-regions",
+    "fd-vmax-family",
+    "m1",
+    "m2",
+]
 
 
 def test_the_eleven_figures():
@@ -34,7 +45,11 @@ def test_parameters_follow_the_design_table():
     assert all(e["fd-vmax-family"].sweep.curve_params(i).p == 0.9 for i in range(3))
     ini = e["fd-initial"].sweep
     assert [(ini.curve_params(i).vmax, ini.curve_params(i).init) for i in range(4)] == [
-        (5, "homogeneous"), (4, "homogeneous"), (3, "homogeneous"), (5, "random")]  # fmt: skip
+        (5, "homogeneous"),
+        (4, "homogeneous"),
+        (3, "homogeneous"),
+        (5, "random"),
+    ]
     assert max(ini.vehicles) / ini.base.cells == pytest.approx(1 / 3, abs=1e-3)
     regions = [r.params.vehicles for r in e["tx-regions"].timespace]
     assert regions == [60, 100, 101, 120, 121, 200, 201, 255]

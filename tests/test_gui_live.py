@@ -196,16 +196,24 @@ def test_layout_is_restored(qtbot, tmp_path):
 
 def test_screenshot_command(tmp_path):
     out = tmp_path / "shot.png"
-    proc = subprocess.run([sys.executable, "-m", "vdrgui", "--screenshot", str(out), "--run-steps", "100"],
-                          capture_output=True, text=True, timeout=300)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-m", "vdrgui", "--screenshot", str(out), "--run-steps", "100"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr
     img = QtGui.QImage(str(out))
     assert (img.width(), img.height()) == (1280, 800)
 
 
 def test_bad_command_line(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "vdrgui", "--preset", "nope", "--screenshot", str(tmp_path / "a.png")],
-                          capture_output=True, text=True, timeout=300)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-m", "vdrgui", "--preset", "nope", "--screenshot", str(tmp_path / "a.png")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 2 and proc.stderr.startswith("vdrgui: error: --preset")
 
 

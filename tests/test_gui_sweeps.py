@@ -166,8 +166,12 @@ def test_broken_or_foreign_preset_is_refused_and_changes_nothing(qtbot, window, 
     messages = []
     monkeypatch.setattr(QtWidgets.QMessageBox, "warning", lambda *a, **k: messages.append(a[2]))
     before = {n: window.sweep_dock.value(n) for n in window.sweep_dock.fields}
-    for text in ("{not json", json.dumps({"hello": 1}), json.dumps({"format": "vdr-tca-preset", "kind": "order"}),
-                 json.dumps({"format": "vdr-tca-preset", "kind": "order", "sweep": {"base": {"cells": -1}}})):  # fmt: skip
+    for text in (
+        "{not json",
+        json.dumps({"hello": 1}),
+        json.dumps({"format": "vdr-tca-preset", "kind": "order"}),
+        json.dumps({"format": "vdr-tca-preset", "kind": "order", "sweep": {"base": {"cells": -1}}}),
+    ):
         path = tmp_path / "bad.json"
         path.write_text(text)
         assert window.load_preset(path) is False
@@ -212,8 +216,12 @@ def test_paper_presets_are_in_the_menu(qtbot, window):
 
 
 def test_figure_command_writes_all_eleven(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "vdrgui", "figure", "--all", "--scale", "0.005", "--out", str(tmp_path)],
-                          capture_output=True, text=True, timeout=600)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-m", "vdrgui", "figure", "--all", "--scale", "0.005", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stderr
     for name in experiments.EXPERIMENTS:
         for ext in ("png", "svg", "csv", "json"):
@@ -221,8 +229,12 @@ def test_figure_command_writes_all_eleven(tmp_path):
         img = QtGui.QImage(str(tmp_path / f"{name}.png"))
         assert img.width() >= 800 and img.height() >= 600
         ET.parse(tmp_path / f"{name}.svg")
-    proc = subprocess.run([sys.executable, "-m", "vdrgui", "figure", "nope", "--out", str(tmp_path)],
-                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-m", "vdrgui", "figure", "nope", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2 and "unknown figure" in proc.stderr
 
 

@@ -31,8 +31,12 @@ def test_bad_model_parameters(kwargs, name):
 
 
 def test_bad_measurement_and_ramp():
-    for kwargs, name in [(dict(transient=-1), "transient"), (dict(steps=0), "steps"),
-                         (dict(segments=0), "segments"), (dict(time_gap="x"), "time_gap")]:  # fmt: skip
+    for kwargs, name in [
+        (dict(transient=-1), "transient"),
+        (dict(steps=0), "steps"),
+        (dict(segments=0), "segments"),
+        (dict(time_gap="x"), "time_gap"),
+    ]:
         with pytest.raises(ParameterError) as info:
             Measurement(**kwargs)
         assert info.value.name == name

@@ -114,8 +114,22 @@ def test_engine_kernel_matches_the_straightforward_kernel(case):
         series = np.zeros((40, kernels.SERIES_COLUMNS), np.int64)
         pre, post = np.zeros(shape, np.int64), np.zeros(shape, np.int64)
         hist = np.zeros((40, params.cells), np.uint8)
-        mod.advance(x, v, params.cells, params.vmax, noise_table(params, 1, 40), key, 0, 40, series, pre, post,
-                    segments, hist, *kernels.empty_detail())  # fmt: skip
+        mod.advance(
+            x,
+            v,
+            params.cells,
+            params.vmax,
+            noise_table(params, 1, 40),
+            key,
+            0,
+            40,
+            series,
+            pre,
+            post,
+            segments,
+            hist,
+            *kernels.empty_detail(),
+        )
         out.append((x, v, series, pre, post, hist))
     for a, b in zip(*out, strict=True):
         assert np.array_equal(a, b)

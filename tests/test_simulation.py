@@ -126,8 +126,13 @@ def test_detailed_step_records_each_rule_on_hand_made_configurations(speed, gap,
 
 def test_set_state_validates():
     sim = Simulation(ModelParameters.create(20, vehicles=3, vmax=2))
-    for x, v in [([1, 1, 2], [0, 0, 0]), ([1, 2], [0, 0]), ([1, 5, 3], [0, 0, 0]),
-                 ([1, 2, 30], [0, 0, 0]), ([1, 2, 3], [0, 3, 0])]:  # fmt: skip
+    for x, v in [
+        ([1, 1, 2], [0, 0, 0]),
+        ([1, 2], [0, 0]),
+        ([1, 5, 3], [0, 0, 0]),
+        ([1, 2, 30], [0, 0, 0]),
+        ([1, 2, 3], [0, 3, 0]),
+    ]:
         with pytest.raises(ParameterError):
             sim.set_state(x, v)
     sim.set_state([15, 2, 9], [1, 2, 0])  # rotated ring order is fine

@@ -14,8 +14,12 @@ from engine.sweeps import Curve, SweepSpec, parse_densities, point_seed, run_poi
 
 def _spec(**kw):
     base = ModelParameters.create(200, vehicles=0, p0=0.5, p=0.2, seed=99)
-    args = dict(vehicles=(20, 60, 100, 140), measurement=Measurement(100, 400),
-                curves=(Curve("a", (("p", 0.2),)), Curve("b", (("p", 0.6),))), replicas=2)  # fmt: skip
+    args = dict(
+        vehicles=(20, 60, 100, 140),
+        measurement=Measurement(100, 400),
+        curves=(Curve("a", (("p", 0.2),)), Curve("b", (("p", 0.6),))),
+        replicas=2,
+    )
     args.update(kw)
     return SweepSpec(base, **args)
 
@@ -44,8 +48,13 @@ def test_results_do_not_depend_on_thread_count():
 
 def test_progress_and_on_point_in_order():
     seen, progress = [], []
-    res = run_sweep(_spec(), threads=2, on_point=lambda r: seen.append((r.curve, r.point, r.replica)),
-                    progress=lambda d, t: progress.append((d, t)), progress_interval=0.0)  # fmt: skip
+    res = run_sweep(
+        _spec(),
+        threads=2,
+        on_point=lambda r: seen.append((r.curve, r.point, r.replica)),
+        progress=lambda d, t: progress.append((d, t)),
+        progress_interval=0.0,
+    )
     assert sorted(seen) == sorted({(c, p, r) for c in range(2) for p in range(4) for r in range(2)})
     done = [d for d, _ in progress]
     assert done == sorted(done) and progress[-1][0] == progress[-1][1]

@@ -134,8 +134,11 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
             lo = max(time_now - self.visible_steps + 1, first_step - 0)
             self._setting_range = True
             vb = self.plot.getViewBox()
-            vb.setRange(xRange=(0, self._sx(self.cells)), yRange=(self._st(lo), self._st(lo + self.visible_steps)),
-                        padding=0)  # fmt: skip
+            vb.setRange(
+                xRange=(0, self._sx(self.cells)),
+                yRange=(self._st(lo), self._st(lo + self.visible_steps)),
+                padding=0,
+            )
             self._setting_range = False
 
     def needs_redraw(self, time_now: int) -> bool:

@@ -46,8 +46,12 @@ def write_diagram_data(path, rows: np.ndarray, params: ModelParameters, first_st
     """npz (``diagram``, ``first_step``, ``parameters``) and its JSON sidecar."""
     path = Path(path)
     doc = vio.provenance("timespace", None)
-    doc.update(parameters=vio.params_to_dict(params), first_step=first_step, rows=int(rows.shape[0]),
-               encoding="uint8 steps x cells: 0 empty, 1 + v a vehicle at speed v")  # fmt: skip
+    doc.update(
+        parameters=vio.params_to_dict(params),
+        first_step=first_step,
+        rows=int(rows.shape[0]),
+        encoding="uint8 steps x cells: 0 empty, 1 + v a vehicle at speed v",
+    )
     with vio.AtomicOutputs() as files:
         files.write_bytes(path, vio.history_npz_bytes(rows, params, first_step))
         files.write_text(vio.sidecar_path(path), vio.json_text(doc))

@@ -29,8 +29,14 @@ def render(res, outdir: Path, argv=None, threads=None) -> list[Path]:
     lines = [line for p in panels for line in getattr(p, "derived_text", "").splitlines()]
     derived = list(dict.fromkeys(lines))  # each derived value once, in order
     if derived:
-        widget.ci.addLabel("<br>".join(derived), row=widget.ci.layout.rowCount(), col=0, colspan=4,
-                           size="9pt", color="#303030")  # fmt: skip
+        widget.ci.addLabel(
+            "<br>".join(derived),
+            row=widget.ci.layout.rowCount(),
+            col=0,
+            colspan=4,
+            size="9pt",
+            color="#303030",
+        )
     widget.show()
     QtWidgets.QApplication.processEvents()
     png, svg = outdir / f"{exp.name}.png", outdir / f"{exp.name}.svg"
@@ -92,8 +98,10 @@ def main(argv: list[str], prog: str = "vdrgui figure") -> int:
         res = experiments.compute(exp, threads=args.threads)
         t1 = time.perf_counter()
         render(res, outdir, ["vdrgui", "figure", *argv], args.threads)
-        print(f"{name:16s} computed in {t1 - t0:6.2f} s, drawn in {time.perf_counter() - t1:5.2f} s -> "
-              f"{outdir / name}.png/.svg/.csv/.json")  # fmt: skip
+        print(
+            f"{name:16s} computed in {t1 - t0:6.2f} s, drawn in {time.perf_counter() - t1:5.2f} s -> "
+            f"{outdir / name}.png/.svg/.csv/.json"
+        )
     if len(names) > 1:
         print(f"all {len(names)} figures in {time.perf_counter() - total:.1f} s")
     return 0

@@ -110,10 +110,19 @@ class VehicleTable(QtCore.QAbstractTableModel):
         else:
             n = record.speed_before.size
             cases = record.case_labels()
-            self._cols = [np.arange(n), record.position_before, record.position_after, record.speed_before,
-                          record.space_gap, record.p_prime, record.xi, record.speed_after_r2,
-                          np.where(record.slowed_by_r3, "slowed", np.where(record.r3_fired, "fired", "–")),
-                          record.speed_after, cases]  # fmt: skip
+            self._cols = [
+                np.arange(n),
+                record.position_before,
+                record.position_after,
+                record.speed_before,
+                record.space_gap,
+                record.p_prime,
+                record.xi,
+                record.speed_after_r2,
+                np.where(record.slowed_by_r3, "slowed", np.where(record.r3_fired, "fired", "–")),
+                record.speed_after,
+                cases,
+            ]
             self._order = np.arange(n)
         self.endResetModel()
 
@@ -159,10 +168,18 @@ class InspectorDock(QtWidgets.QDockWidget):
     vehicle_selected = QtCore.Signal(int)
     cell_selected = QtCore.Signal(int)
 
-    FIELDS = (("vehicle", "vehicle (ring index)"), ("position", "position x(t-1) → x(t)"),
-              ("speed_before", "v(t-1)"), ("gap", "space gap g_s(t-1)"), ("p_prime", "R1: noise p'"),
-              ("r2", "R2: min(v+1, g, vmax)"), ("xi", "R3: ξ"), ("r3", "R3: ξ < p' ?"),
-              ("speed_after", "v(t)"), ("case", "case (section IV.B)"))  # fmt: skip
+    FIELDS = (
+        ("vehicle", "vehicle (ring index)"),
+        ("position", "position x(t-1) → x(t)"),
+        ("speed_before", "v(t-1)"),
+        ("gap", "space gap g_s(t-1)"),
+        ("p_prime", "R1: noise p'"),
+        ("r2", "R2: min(v+1, g, vmax)"),
+        ("xi", "R3: ξ"),
+        ("r3", "R3: ξ < p' ?"),
+        ("speed_after", "v(t)"),
+        ("case", "case (section IV.B)"),
+    )
 
     def __init__(self, parent=None):
         super().__init__("Lattice inspector", parent)
@@ -217,8 +234,10 @@ class InspectorDock(QtWidgets.QDockWidget):
             self.heading.setText(f"Step {time_now}. Pause or step to see what each rule did.")
             self._fill(None)
             return
-        self.heading.setText(f"Step {record.step}: what R1–R4 did to each vehicle "
-                             "(click a vehicle in the strip, the table or the diagram).")  # fmt: skip
+        self.heading.setText(
+            f"Step {record.step}: what R1–R4 did to each vehicle "
+            "(click a vehicle in the strip, the table or the diagram)."
+        )
         self._fill(selected)
 
     def _fill(self, i):

@@ -181,8 +181,17 @@ class LiveBuffer:
                 else np.zeros((0, self._rows.shape[1]), np.uint8)
             )
             current = self._rows[t % cap].copy() if t >= first_valid else None
-            return Frame(self.params, self.factor, t, self.positions.copy(), self.speeds.copy(), self.record,
-                         rows, lo, current)  # fmt: skip
+            return Frame(
+                self.params,
+                self.factor,
+                t,
+                self.positions.copy(),
+                self.speeds.copy(),
+                self.record,
+                rows,
+                lo,
+                current,
+            )
 
     def history_span(self) -> tuple[int, int]:
         with self._lock:
@@ -365,8 +374,14 @@ class LiveWorker(QtCore.QObject):
             positions, speeds = args
             self._sim.set_state(positions, speeds)
             sim = self._sim
-            self.buffer.reset(sim.params, self.buffer.ring.shape[0], sim.time, sim.configuration(),
-                              sim.positions, sim.speeds)  # fmt: skip
+            self.buffer.reset(
+                sim.params,
+                self.buffer.ring.shape[0],
+                sim.time,
+                sim.configuration(),
+                sim.positions,
+                sim.speeds,
+            )
             self._attach_history()
             self.stepped.emit(sim.time)
 

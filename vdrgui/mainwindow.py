@@ -31,9 +31,17 @@ from .sweep_dock import SweepDock
 #: The first thing a new user sees: the paper's Fig. 2 (a compact jam forms from free flow).
 DEFAULT_RUN = experiments.get("tx-normal").timespace[0]
 
-RATES = (("1 step/s", 1), ("10 steps/s", 10), ("30 steps/s", 30), ("60 steps/s", 60), ("200 steps/s", 200),
-         ("1,000 steps/s", 1000), ("10,000 steps/s", 10_000), ("100,000 steps/s", 100_000),
-         ("as fast as possible", None))  # fmt: skip
+RATES = (
+    ("1 step/s", 1),
+    ("10 steps/s", 10),
+    ("30 steps/s", 30),
+    ("60 steps/s", 60),
+    ("200 steps/s", 200),
+    ("1,000 steps/s", 1000),
+    ("10,000 steps/s", 10_000),
+    ("100,000 steps/s", 100_000),
+    ("as fast as possible", None),
+)
 
 
 def open_settings() -> QtCore.QSettings:
@@ -78,8 +86,11 @@ class MainWindow(QtWidgets.QMainWindow):
         lay.addWidget(self.legend)
         self.tabs.addTab(tx_page, "Time-space diagram")
         self.views: dict[str, ResultsView] = {}
-        for kind, title in (("fundamental", "Fundamental diagrams"), ("distributions", "Distributions"),
-                            ("order", "Order parameters")):  # fmt: skip
+        for kind, title in (
+            ("fundamental", "Fundamental diagrams"),
+            ("distributions", "Distributions"),
+            ("order", "Order parameters"),
+        ):
             view = ResultsView(kind)
             view.point_clicked.connect(lambda c, j, k=kind: self.open_point_live(k, c, j))
             view.export_requested.connect(lambda what, k=kind: self._export_view(k, what))
@@ -140,19 +151,41 @@ class MainWindow(QtWidgets.QMainWindow):
             "actionRun", "Run", lambda: c.toggle(), "Space", tip="Run / pause (Space)"
         )
         self.act_step = self._action("actionStep", "Step", lambda: c.step(1), "Right", tip="One step (→)")
-        self.act_back = self._action("actionBack", "Back", lambda: c.step_back(1), "Left",
-                                     tip="One step back, exactly (←); up to 1000 steps")  # fmt: skip
-        self.act_step_n = self._action("actionStepN", "Step N", lambda: c.step(self.step_n.value()),
-                                       tip="Run N steps, then pause")  # fmt: skip
-        self.act_back_n = self._action("actionBackN", "Back N", lambda: c.step_back(self.step_n.value()),
-                                       tip="Go N steps back, exactly")  # fmt: skip
-        self.act_reset = self._action("actionReset", "Reset", self.params_dock.request_reset, "R",
-                                      tip="Apply the parameters and restart from t = 0 (R)")  # fmt: skip
-        self.act_follow = self._action("actionFollow", "Follow", self.canvas.set_follow, checkable=True,
-                                       tip="Keep the newest step in view (panning switches it off)")  # fmt: skip
+        self.act_back = self._action(
+            "actionBack",
+            "Back",
+            lambda: c.step_back(1),
+            "Left",
+            tip="One step back, exactly (←); up to 1000 steps",
+        )
+        self.act_step_n = self._action(
+            "actionStepN", "Step N", lambda: c.step(self.step_n.value()), tip="Run N steps, then pause"
+        )
+        self.act_back_n = self._action(
+            "actionBackN", "Back N", lambda: c.step_back(self.step_n.value()), tip="Go N steps back, exactly"
+        )
+        self.act_reset = self._action(
+            "actionReset",
+            "Reset",
+            self.params_dock.request_reset,
+            "R",
+            tip="Apply the parameters and restart from t = 0 (R)",
+        )
+        self.act_follow = self._action(
+            "actionFollow",
+            "Follow",
+            self.canvas.set_follow,
+            checkable=True,
+            tip="Keep the newest step in view (panning switches it off)",
+        )
         self.act_follow.setChecked(True)
-        self.act_units = self._action("actionRealUnits", "km / s", self._set_units, checkable=True,
-                                      tip="Axes in km and s instead of cells and steps")  # fmt: skip
+        self.act_units = self._action(
+            "actionRealUnits",
+            "km / s",
+            self._set_units,
+            checkable=True,
+            tip="Axes in km and s instead of cells and steps",
+        )
         self.act_png = self._action("actionExportPng", "Export diagram as PNG…", self.export_png_dialog)
         self.act_npz = self._action("actionExportData", "Export diagram data (npz)…", self.export_data_dialog)
         self.act_csv = self._action(
@@ -160,8 +193,12 @@ class MainWindow(QtWidgets.QMainWindow):
         )
         self.act_quit = self._action("actionQuit", "Quit", self.close, QtGui.QKeySequence.StandardKey.Quit)
         self.act_open_sweep = self._action("actionOpenSweep", "Open saved sweep…", self.open_sweep_dialog)
-        self.act_save_preset = self._action("actionSavePreset", "Save preset…", self.save_preset_dialog,
-                                            tip="Save the sweep dock (or, on the live tab, the live parameters)")  # fmt: skip
+        self.act_save_preset = self._action(
+            "actionSavePreset",
+            "Save preset…",
+            self.save_preset_dialog,
+            tip="Save the sweep dock (or, on the live tab, the live parameters)",
+        )
         self.act_load_preset = self._action("actionLoadPreset", "Load preset…", self.load_preset_dialog)
 
     def _build_toolbar(self):
@@ -406,9 +443,12 @@ class MainWindow(QtWidgets.QMainWindow):
     def _save_path(self, title: str, filt: str, default_name: str) -> str | None:
         folder = self.settings.value("export/folder", str(Path.home()))
         path, _ = QtWidgets.QFileDialog.getSaveFileName(
-            self, title, str(Path(folder) / default_name), filt,
+            self,
+            title,
+            str(Path(folder) / default_name),
+            filt,
             options=QtWidgets.QFileDialog.Option.DontUseNativeDialog,
-        )  # fmt: skip
+        )
         if not path:
             return None
         self.settings.setValue("export/folder", str(Path(path).parent))
@@ -464,8 +504,10 @@ class MainWindow(QtWidgets.QMainWindow):
     # -- sweeps --------------------------------------------------------------------------------
     def _ask_replace(self) -> bool:
         answer = QtWidgets.QMessageBox.question(
-            self, "A sweep is running", "A sweep is still running. Cancel it and start the new one?",
-        )  # fmt: skip
+            self,
+            "A sweep is running",
+            "A sweep is still running. Cancel it and start the new one?",
+        )
         return answer == QtWidgets.QMessageBox.StandardButton.Yes
 
     def start_sweep(self, spec, kind: str, name: str = "", sections=()) -> bool:
@@ -518,8 +560,11 @@ class MainWindow(QtWidgets.QMainWindow):
         self._sweep_dirty = False
         self._show_sweep()
         n, total = int(result.completed.sum()), result.completed.size
-        text = (f"done: {total} runs in {result.elapsed:.1f} s" if n == total
-                else f"cancelled: {n} of {total} runs kept")  # fmt: skip
+        text = (
+            f"done: {total} runs in {result.elapsed:.1f} s"
+            if n == total
+            else f"cancelled: {n} of {total} runs kept"
+        )
         self.sweep_dock.running(False, text)
         self.sweep_dock.progress.setValue(1000 if n == total else self.sweep_dock.progress.value())
 
@@ -541,8 +586,9 @@ class MainWindow(QtWidgets.QMainWindow):
         if r is None:
             return
         spec = r.spec
-        params = spec.curve_params(curve).with_changes(vehicles=spec.vehicles[point],
-                                                       seed=int(r.seeds[curve, point, 0]))  # fmt: skip
+        params = spec.curve_params(curve).with_changes(
+            vehicles=spec.vehicles[point], seed=int(r.seeds[curve, point, 0])
+        )
         self.tabs.setCurrentIndex(0)
         self.params_dock.raise_()
         self.params_dock.show_params(params, spec.measurement.transient)
@@ -558,8 +604,12 @@ class MainWindow(QtWidgets.QMainWindow):
             self.statusBar().showMessage("nothing to export yet", 4000)
             return
         stem = view.name or kind
-        ext = {"png": ("PNG image (*.png)", ".png"), "svg": ("SVG image (*.svg)", ".svg"),
-               "csv": ("CSV (*.csv)", ".csv"), "sweep": ("Saved sweep (*.npz)", ".npz")}[what]  # fmt: skip
+        ext = {
+            "png": ("PNG image (*.png)", ".png"),
+            "svg": ("SVG image (*.svg)", ".svg"),
+            "csv": ("CSV (*.csv)", ".csv"),
+            "sweep": ("Saved sweep (*.npz)", ".npz"),
+        }[what]
         path = self._save_path(f"Export {kind}", ext[0], stem + ext[1])
         if path:
             fn = {
@@ -588,8 +638,13 @@ class MainWindow(QtWidgets.QMainWindow):
 
     def open_sweep_dialog(self):
         folder = self.settings.value("export/folder", str(Path.home()))
-        path, _ = QtWidgets.QFileDialog.getOpenFileName(self, "Open saved sweep", folder, "Saved sweep (*.npz)",
-                                                        options=QtWidgets.QFileDialog.Option.DontUseNativeDialog)  # fmt: skip
+        path, _ = QtWidgets.QFileDialog.getOpenFileName(
+            self,
+            "Open saved sweep",
+            folder,
+            "Saved sweep (*.npz)",
+            options=QtWidgets.QFileDialog.Option.DontUseNativeDialog,
+        )
         if path:
             self.open_sweep(path)
 
@@ -631,8 +686,13 @@ class MainWindow(QtWidgets.QMainWindow):
 
     def load_preset_dialog(self):
         folder = self.settings.value("export/folder", str(Path.home()))
-        path, _ = QtWidgets.QFileDialog.getOpenFileName(self, "Load preset", folder, "Preset (*.json)",
-                                                        options=QtWidgets.QFileDialog.Option.DontUseNativeDialog)  # fmt: skip
+        path, _ = QtWidgets.QFileDialog.getOpenFileName(
+            self,
+            "Load preset",
+            folder,
+            "Preset (*.json)",
+            options=QtWidgets.QFileDialog.Option.DontUseNativeDialog,
+        )
         if path:
             self.load_preset(path)
 
@@ -657,15 +717,19 @@ class MainWindow(QtWidgets.QMainWindow):
             self.resizeDocks(
                 [self.readout_dock], [max(410, self.width() // 4)], QtCore.Qt.Orientation.Horizontal
             )
-            self.resizeDocks([self.readout_dock, self.inspector_dock], [int(h * 0.42), int(h * 0.58)],
-                             QtCore.Qt.Orientation.Vertical)  # fmt: skip
+            self.resizeDocks(
+                [self.readout_dock, self.inspector_dock],
+                [int(h * 0.42), int(h * 0.58)],
+                QtCore.Qt.Orientation.Vertical,
+            )
 
     def _about(self):
         QtWidgets.QMessageBox.about(
-            self, "About VDR-TCA Explorer",
+            self,
+            "About VDR-TCA Explorer",
             "VDR-TCA Explorer — the velocity dependent randomization traffic cellular automaton of "
             "Maerivoet & De Moor, live and measured.",
-        )  # fmt: skip
+        )
 
     def closeEvent(self, event):
         self._closing = True

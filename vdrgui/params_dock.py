@@ -147,8 +147,11 @@ class ParameterDock(QtWidgets.QDockWidget):
         ramp = None
         if self.value("schedule") == "ramp":
             try:
-                ramp = NoiseRamp(parse_number(self.value("p_start")), parse_number(self.value("p_end")),
-                                 duration=parse_number(self.value("duration")))  # fmt: skip
+                ramp = NoiseRamp(
+                    parse_number(self.value("p_start")),
+                    parse_number(self.value("p_end")),
+                    duration=parse_number(self.value("duration")),
+                )
             except ParameterError as exc:
                 raise ParameterError("ramp", exc.reason) from None
             except TypeError:

@@ -19,8 +19,16 @@ from .colors import lookup_table, speed_colors
 pg.setConfigOptions(imageAxisOrder="row-major", antialias=True)
 
 #: Curve colours, in order (colour-blind friendly, readable on white).
-PALETTE = [(0, 114, 178), (213, 94, 0), (0, 158, 115), (204, 121, 167), (230, 159, 0), (86, 180, 233),
-           (0, 0, 0), (120, 120, 120)]  # fmt: skip
+PALETTE = [
+    (0, 114, 178),
+    (213, 94, 0),
+    (0, 158, 115),
+    (204, 121, 167),
+    (230, 159, 0),
+    (86, 180, 233),
+    (0, 0, 0),
+    (120, 120, 120),
+]
 SYMBOLS = ["o", "s", "d", "x", "+", "star", "t", "p"]
 REGIME_BRUSHES = [(0, 158, 115, 28), (230, 159, 0, 28), (0, 114, 178, 28), (213, 94, 0, 28)]
 
@@ -138,9 +146,14 @@ class FundamentalPanel(Panel):
 
         def make(c):
             thick = _is_extreme(spec.curve_params(c)) and len(spec.curves) > 1
-            return pg.PlotDataItem(pen=curve_pen(c, thick), symbol=SYMBOLS[c % len(SYMBOLS)],
-                                   symbolSize=4 if len(k) > 60 else 6, symbolPen=None,
-                                   symbolBrush=PALETTE[c % len(PALETTE)], name=labels[c])  # fmt: skip
+            return pg.PlotDataItem(
+                pen=curve_pen(c, thick),
+                symbol=SYMBOLS[c % len(SYMBOLS)],
+                symbolSize=4 if len(k) > 60 else 6,
+                symbolPen=None,
+                symbolBrush=PALETTE[c % len(PALETTE)],
+                name=labels[c],
+            )
 
         for c, item in enumerate(self._curve_items((self.real_units, labels), len(labels), make)):
             # Point symbols cost most of a redraw: while a sweep fills the curves in (derived
@@ -156,10 +169,20 @@ class FundamentalPanel(Panel):
                 if done[c].sum() < 3:
                     continue
                 kc, qc = analysis.capacity(k[done[c]], flow[c][done[c]])
-                self._add(pg.ScatterPlotItem([kc], [self._scale(qc)], symbol="star", size=14,
-                                             brush=PALETTE[c % len(PALETTE)], pen=pg.mkPen("k")))  # fmt: skip
-                texts.append(f"capacity {spec.curves[c].label or c}: q = {qc:.3f} veh/step "
-                             f"({units.flow_vph(qc):.0f} veh/h) at k = {kc:.3f}")  # fmt: skip
+                self._add(
+                    pg.ScatterPlotItem(
+                        [kc],
+                        [self._scale(qc)],
+                        symbol="star",
+                        size=14,
+                        brush=PALETTE[c % len(PALETTE)],
+                        pen=pg.mkPen("k"),
+                    )
+                )
+                texts.append(
+                    f"capacity {spec.curves[c].label or c}: q = {qc:.3f} veh/step "
+                    f"({units.flow_vph(qc):.0f} veh/h) at k = {kc:.3f}"
+                )
             self._wave_speed(result, k, flow, done, texts)
             self._hysteresis(result, k, flow, done)
         self._regimes(result, k, done, texts)
@@ -175,15 +198,20 @@ class FundamentalPanel(Panel):
             except ValueError:
                 continue
             xs = np.array(w.k_range)
-            line = pg.PlotDataItem(xs, self._scale(w.slope * xs + w.intercept),
-                                   pen=pg.mkPen((20, 20, 20), width=2, style=QtCore.Qt.PenStyle.DashLine))  # fmt: skip
+            line = pg.PlotDataItem(
+                xs,
+                self._scale(w.slope * xs + w.intercept),
+                pen=pg.mkPen((20, 20, 20), width=2, style=QtCore.Qt.PenStyle.DashLine),
+            )
             line.setZValue(20)
             self._add(line)
             t = pg.TextItem(f"backward waves: {w.kmh:.1f} km/h", color=(60, 60, 60), anchor=(1, 1))
             t.setPos(xs.mean(), self._scale(w.slope * xs.mean() + w.intercept))
             self._add(t, ignore_bounds=True)
-            texts.append(f"backward wave speed (regression on '{spec.curves[c].label}', k in "
-                         f"[{xs[0]:.2f}, {xs[1]:.2f}]): {w.kmh:.2f} ± {units.speed_kmh(w.stderr):.2f} km/h")  # fmt: skip
+            texts.append(
+                f"backward wave speed (regression on '{spec.curves[c].label}', k in "
+                f"[{xs[0]:.2f}, {xs[1]:.2f}]): {w.kmh:.2f} ± {units.speed_kmh(w.stderr):.2f} km/h"
+            )
 
     def _hysteresis(self, result, k, flow, done):
         spec = result.spec
@@ -209,8 +237,16 @@ class FundamentalPanel(Panel):
             i = back[back.size // 2]
             spots.append((kj[i], qj[i], -20))
         for x, y, angle in spots:
-            self._add(pg.ArrowItem(pos=(x, self._scale(y)), angle=angle, headLen=16, tipAngle=35,
-                                   brush=(40, 40, 40), pen=None))  # fmt: skip
+            self._add(
+                pg.ArrowItem(
+                    pos=(x, self._scale(y)),
+                    angle=angle,
+                    headLen=16,
+                    tipAngle=35,
+                    brush=(40, 40, 40),
+                    pen=None,
+                )
+            )
 
     def _regimes(self, result, k, done, texts):
         spec = result.spec
@@ -235,8 +271,9 @@ class FundamentalPanel(Panel):
                 self._add(label, ignore_bounds=True)
                 label.setPos((a + b) / 2, 0)
                 self._regime_labels.append(label)
-            texts.append("regime transitions (M2 minima of p0 = 0, p = 1): k = "
-                         + ", ".join(f"{x:.4f}" for x in found))  # fmt: skip
+            texts.append(
+                "regime transitions (M2 minima of p0 = 0, p = 1): k = " + ", ".join(f"{x:.4f}" for x in found)
+            )
             self._place_regime_labels()
             break
 
@@ -279,11 +316,20 @@ class OrderPanel(Panel):
                 found = analysis.regime_transitions(k[done[c]], result.mean("m2")[c][done[c]], seg)
                 found = [] if found is None else found
                 for kt in found:
-                    self._add(pg.InfiniteLine(kt, angle=90, pen=pg.mkPen((120, 120, 120), style=QtCore.Qt.PenStyle.DashLine),
-                                              label=f"{kt:.3f}", labelOpts={"position": 0.92, "color": (60, 60, 60)}))  # fmt: skip
+                    self._add(
+                        pg.InfiniteLine(
+                            kt,
+                            angle=90,
+                            pen=pg.mkPen((120, 120, 120), style=QtCore.Qt.PenStyle.DashLine),
+                            label=f"{kt:.3f}",
+                            labelOpts={"position": 0.92, "color": (60, 60, 60)},
+                        )
+                    )
                 if len(found):
-                    texts.append("transitions where M2 drops to zero (p0 = 0, p = 1): k = "
-                                 + ", ".join(f"{x:.4f}" for x in found))  # fmt: skip
+                    texts.append(
+                        "transitions where M2 drops to zero (p0 = 0, p = 1): k = "
+                        + ", ".join(f"{x:.4f}" for x in found)
+                    )
         self.derived_text = "\n".join(texts)
 
 
@@ -310,8 +356,9 @@ class DistributionPanel(Panel):
         self.section_line.hide()
         self.plot.addItem(self.section_line)
         _style(self.plot, "Global density k", self.TITLES[quantity])
-        self.plot.addLegend(offset=(-10, 10), labelTextSize="8pt", labelTextColor=(30, 30, 30),
-                            brush=(255, 255, 255, 200))  # fmt: skip
+        self.plot.addLegend(
+            offset=(-10, 10), labelTextSize="8pt", labelTextColor=(30, 30, 30), brush=(255, 255, 255, 200)
+        )
 
     def update(self, result, curve: int = 0):
         self.clear()
@@ -403,8 +450,9 @@ class TimeSpacePanel(Panel):
     def update(self, diagram: np.ndarray, vmax: int, first_step: int, title: str):
         self.image.setImage(diagram, autoLevels=False, levels=(0, 255), lut=lookup_table(vmax))
         self.image.setRect(QtCore.QRectF(0, first_step, diagram.shape[1], diagram.shape[0]))
-        self.plot.setRange(xRange=(0, diagram.shape[1]), yRange=(first_step, first_step + diagram.shape[0]),
-                           padding=0)  # fmt: skip
+        self.plot.setRange(
+            xRange=(0, diagram.shape[1]), yRange=(first_step, first_step + diagram.shape[0]), padding=0
+        )
         _style(self.plot, f"Space ({diagram.shape[1]} cells)", f"Time ({diagram.shape[0]} s)", title)
 
 
@@ -436,12 +484,21 @@ def build_figure(layout: pg.GraphicsLayout, res, *, real_units: bool = True) -> 
             f"{'white' if v in (0, 1) else 'black'}'>&nbsp;{v}&nbsp;</span>"
             for v, rgb in enumerate(speed_colors(vmax))
         )
-        layout.addLabel(f"Speed [cells/s]: empty = white, {swatches}; time runs down, vehicles move right",
-                        row=2 + (len(res.timespace) - 1) // ncol, col=0, colspan=ncol, size="9pt", color="#303030")  # fmt: skip
+        layout.addLabel(
+            f"Speed [cells/s]: empty = white, {swatches}; time runs down, vehicles move right",
+            row=2 + (len(res.timespace) - 1) // ncol,
+            col=0,
+            colspan=ncol,
+            size="9pt",
+            color="#303030",
+        )
     elif exp.kind == "fundamental":
         for i, quantity in enumerate(q for q in ("kq", "kv") if q in exp.plots):
-            p = FundamentalPanel("flow" if quantity == "kq" else "speed", layout.addPlot(row=1, col=i),
-                                 real_units=real_units and quantity == "kq")  # fmt: skip
+            p = FundamentalPanel(
+                "flow" if quantity == "kq" else "speed",
+                layout.addPlot(row=1, col=i),
+                real_units=real_units and quantity == "kq",
+            )
             p.update(res.sweep)
             panels.append(p)
     elif exp.kind == "order":

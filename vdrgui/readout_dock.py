@@ -25,8 +25,14 @@ class ReadoutDock(QtWidgets.QDockWidget):
         for c, h in enumerate(heads):
             lab = QtWidgets.QLabel(f"<b>{h}</b>")
             grid.addWidget(lab, 0, c)
-        rows = [("step", "step t"), ("k", "density k"), ("speed", "mean speed v̄"), ("flow", "flow q"),
-                ("m1", "M1"), ("m2", "M2")]  # fmt: skip
+        rows = [
+            ("step", "step t"),
+            ("k", "density k"),
+            ("speed", "mean speed v̄"),
+            ("flow", "flow q"),
+            ("m1", "M1"),
+            ("m2", "M2"),
+        ]
         for r, (key, text) in enumerate(rows, start=1):
             grid.addWidget(QtWidgets.QLabel(text), r, 0)
             for c, col in enumerate(("now", "mean", "real"), start=1):

@@ -51,9 +51,14 @@ class ResultsView(QtWidgets.QWidget):
         for what, text in (("png", "PNG…"), ("svg", "SVG…"), ("csv", "CSV…"), ("sweep", "Save results…")):
             b = QtWidgets.QPushButton(text)
             b.setObjectName(f"export_{kind}_{what}")
-            b.setToolTip({"png": "Export the plots as PNG", "svg": "Export the plots as SVG",
-                          "csv": "Export the data behind the plots (CSV + JSON)",
-                          "sweep": "Save the whole sweep to re-open later"}[what])  # fmt: skip
+            b.setToolTip(
+                {
+                    "png": "Export the plots as PNG",
+                    "svg": "Export the plots as SVG",
+                    "csv": "Export the data behind the plots (CSV + JSON)",
+                    "sweep": "Save the whole sweep to re-open later",
+                }[what]
+            )
             b.clicked.connect(lambda _c=False, w=what: self.export_requested.emit(w))
             bar.addWidget(b)
         lay.addLayout(bar)
@@ -76,18 +81,24 @@ class ResultsView(QtWidgets.QWidget):
     def _build(self):
         ci = self.graphics.ci
         if self.kind == "fundamental":
-            self.panels = [FundamentalPanel("flow", ci.addPlot(row=0, col=0)),
-                           FundamentalPanel("speed", ci.addPlot(row=0, col=1))]  # fmt: skip
+            self.panels = [
+                FundamentalPanel("flow", ci.addPlot(row=0, col=0)),
+                FundamentalPanel("speed", ci.addPlot(row=0, col=1)),
+            ]
         elif self.kind == "order":
             self.panels = [
                 OrderPanel("m1", ci.addPlot(row=0, col=0)),
                 OrderPanel("m2", ci.addPlot(row=0, col=1)),
             ]
         else:
-            self.maps = [DistributionPanel(q, ci.addPlot(row=0, col=i))
-                         for i, q in enumerate(("speed", "space_gap", "time_gap"))]  # fmt: skip
-            self.section_panels = [SectionPanel(q, ci.addPlot(row=1, col=i))
-                                   for i, q in enumerate(("speed", "space_gap", "time_gap"))]  # fmt: skip
+            self.maps = [
+                DistributionPanel(q, ci.addPlot(row=0, col=i))
+                for i, q in enumerate(("speed", "space_gap", "time_gap"))
+            ]
+            self.section_panels = [
+                SectionPanel(q, ci.addPlot(row=1, col=i))
+                for i, q in enumerate(("speed", "space_gap", "time_gap"))
+            ]
             ci.layout.setRowStretchFactor(0, 3)
             ci.layout.setRowStretchFactor(1, 2)
             self.panels = self.maps + self.section_panels
@@ -121,8 +132,10 @@ class ResultsView(QtWidgets.QWidget):
         done, total = int(r.completed.sum()), r.completed.size
         state = "" if done == total else f" — {done} of {total} runs"
         spec, m = r.spec, r.spec.measurement
-        self.title.setText(f"<b>{self.name or 'sweep'}</b>: K = {spec.base.cells}, {len(spec.vehicles)} densities, "
-                           f"T0 = {m.transient}, T = {m.steps}, {spec.replicas} replica(s){state}")  # fmt: skip
+        self.title.setText(
+            f"<b>{self.name or 'sweep'}</b>: K = {spec.base.cells}, {len(spec.vehicles)} densities, "
+            f"T0 = {m.transient}, T = {m.steps}, {spec.replicas} replica(s){state}"
+        )
         if self.kind == "distributions":
             curve = max(0, self.curve_combo.currentIndex())
             for p in self.maps:
@@ -130,8 +143,10 @@ class ResultsView(QtWidgets.QWidget):
             if not self.sections:
                 self.sections = [float(np.median(r.densities))]
             self.show_sections(self.sections[0])
-            self.derived.setText("Click a map to choose the density of the histograms below; double-click to "
-                                 "open that run live.")  # fmt: skip
+            self.derived.setText(
+                "Click a map to choose the density of the histograms below; double-click to "
+                "open that run live."
+            )
         else:
             # Derived values (capacity, wave speed, regimes) are drawn once the sweep is done:
             # on partial curves they would jump about, and redrawing them is the slow part.

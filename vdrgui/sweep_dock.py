@@ -22,8 +22,11 @@ from engine.sweeps import SweepSpec, parse_densities, parse_families, parse_vehi
 
 from .fields import FieldForm
 
-KINDS = (("fundamental", "Fundamental diagram"), ("distributions", "Distributions"),
-         ("order", "Order parameters M1, M2"))  # fmt: skip
+KINDS = (
+    ("fundamental", "Fundamental diagram"),
+    ("distributions", "Distributions"),
+    ("order", "Order parameters M1, M2"),
+)
 
 
 class SweepDock(QtWidgets.QDockWidget):
@@ -132,9 +135,15 @@ class SweepDock(QtWidgets.QDockWidget):
 
     def build(self) -> tuple[SweepSpec, str]:
         base = ModelParameters.create(
-            parse_number(self.value("cells")), vehicles=0, vmax=parse_number(self.value("vmax")), p0=parse_number(self.value("p0")),
-            p=parse_number(self.value("p")), init=self.value("init"), v0=self.value("v0"), seed=parse_number(self.value("seed")),
-        )  # fmt: skip
+            parse_number(self.value("cells")),
+            vehicles=0,
+            vmax=parse_number(self.value("vmax")),
+            p0=parse_number(self.value("p0")),
+            p=parse_number(self.value("p")),
+            init=self.value("init"),
+            v0=self.value("v0"),
+            seed=parse_number(self.value("seed")),
+        )
         if self.value("vehicles"):
             vehicles = parse_vehicles(self.value("vehicles"), base.cells)
         else:
@@ -145,8 +154,12 @@ class SweepDock(QtWidgets.QDockWidget):
             curves = shown[1]
         else:
             curves = parse_families([f for f in (x.strip() for x in fam_text.split(";")) if f])
-        measurement = Measurement(parse_number(self.value("transient")), parse_number(self.value("steps")),
-                                  parse_number(self.value("segments")), self.value("time_gap"))  # fmt: skip
+        measurement = Measurement(
+            parse_number(self.value("transient")),
+            parse_number(self.value("steps")),
+            parse_number(self.value("segments")),
+            self.value("time_gap"),
+        )
         replicas = parse_number(self.value("replicas"))
         return SweepSpec(base, vehicles, measurement, curves=curves, replicas=replicas), self.value("kind")
 
@@ -178,5 +191,7 @@ class SweepDock(QtWidgets.QDockWidget):
         self.progress.setValue(int(1000 * frac))
         elapsed = time.perf_counter() - self._t0
         left = elapsed * (1 - frac) / frac if frac > 0.01 else float("nan")
-        self.status.setText(f"{100 * frac:.0f} % — {elapsed:.0f} s elapsed"
-                            + (f", about {left:.0f} s left" if left == left else ""))  # fmt: skip
+        self.status.setText(
+            f"{100 * frac:.0f} % — {elapsed:.0f} s elapsed"
+            + (f", about {left:.0f} s left" if left == left else "")
+        )
