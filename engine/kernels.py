@@ -138,11 +138,15 @@ def _rules_by_speed(x, v, gap, ncells, vmax, thr, key, t, detail, xi_out):
 
 
 @njit(nogil=True, cache=True)
-def _rotation(x):
-    """Index of the vehicle at the smallest cell (x is ascending from there, cyclically)."""
+def _rotation(x, hint):
+    """Index of the vehicle at the smallest cell (x is ascending from there, cyclically).
+
+    ``hint`` is last step's answer; it stays right until a vehicle wraps around the ring."""
     n = x.shape[0]
     if n == 0 or x[0] <= x[n - 1]:
         return 0
+    if 0 < hint < n and x[hint - 1] > x[hint]:
+        return hint
     lo, hi = 0, n - 1
     while lo < hi:
         mid = (lo + hi) >> 1
@@ -183,7 +187,7 @@ def _m2_numerator(x, ncells, nsegments, hints):
     the sorted positions. ``hints`` (int64[2 L + 1]) keeps the boundary indices and the
     rotation between calls."""
     n = x.shape[0]
-    r = _rotation(x)
+    r = _rotation(x, hints[2 * nsegments])
     if hints[2 * nsegments] != r:  # another vehicle has the smallest cell: old hints are off
         hints[:] = -1
         hints[2 * nsegments] = r
