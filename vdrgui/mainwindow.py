@@ -636,15 +636,16 @@ class MainWindow(QtWidgets.QMainWindow):
         self.views[kind].set_result(result, meta.get("name", Path(path).stem))
         return True
 
-    def open_sweep_dialog(self):
+    def _open_path(self, title: str, filt: str) -> str | None:
+        """Our own file dialog in the remembered folder; None if cancelled."""
         folder = self.settings.value("export/folder", str(Path.home()))
         path, _ = QtWidgets.QFileDialog.getOpenFileName(
-            self,
-            "Open saved sweep",
-            folder,
-            "Saved sweep (*.npz)",
-            options=QtWidgets.QFileDialog.Option.DontUseNativeDialog,
+            self, title, folder, filt, options=QtWidgets.QFileDialog.Option.DontUseNativeDialog
         )
+        return path or None
+
+    def open_sweep_dialog(self):
+        path = self._open_path("Open saved sweep", "Saved sweep (*.npz)")
         if path:
             self.open_sweep(path)
 
@@ -685,14 +686,7 @@ class MainWindow(QtWidgets.QMainWindow):
             self.save_preset(path)
 
     def load_preset_dialog(self):
-        folder = self.settings.value("export/folder", str(Path.home()))
-        path, _ = QtWidgets.QFileDialog.getOpenFileName(
-            self,
-            "Load preset",
-            folder,
-            "Preset (*.json)",
-            options=QtWidgets.QFileDialog.Option.DontUseNativeDialog,
-        )
+        path = self._open_path("Load preset", "Preset (*.json)")
         if path:
             self.load_preset(path)
 
