@@ -64,7 +64,6 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
         self.factor = 1
         self.vmax = 5
         self._lut = lookup_table(5)
-        self._shown = None  # (first_step, nrows, time) of the image on screen
         self._setting_range = False
         self.plot.getViewBox().sigRangeChangedManually.connect(self._manual_range)
         self.scene().sigMouseClicked.connect(self._clicked)
@@ -74,25 +73,21 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
     def configure(self, cells: int, vmax: int, factor: int):
         self.cells, self.vmax, self.factor = cells, vmax, factor
         self._lut = lookup_table(vmax)
-        self._shown = None
         self.trajectory.setData([], [])
         self.marker.setData([], [])
         self.set_follow(True)
 
     def set_real_units(self, on: bool):
         self.real_units = bool(on)
-        self._shown = None
         self._apply_labels()
 
     def set_visible_steps(self, n: int):
         self.visible_steps = max(10, int(n))
-        self._shown = None
 
     def set_follow(self, on: bool):
         if on != self.follow:
             self.follow = on
             self.follow_changed.emit(on)
-        self._shown = None
 
     def _apply_labels(self):
         if self.real_units:
@@ -129,7 +124,6 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
         self.image.setImage(rows, autoLevels=False, levels=(0, 255), lut=self._lut)
         width = rows.shape[1] * self.factor
         self.image.setRect(QtCore.QRectF(0, self._st(first_step), self._sx(width), self._st(rows.shape[0])))
-        self._shown = (first_step, rows.shape[0], time_now)
         if self.follow:
             lo = max(time_now - self.visible_steps + 1, first_step - 0)
             self._setting_range = True
@@ -140,9 +134,6 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
                 padding=0,
             )
             self._setting_range = False
-
-    def needs_redraw(self, time_now: int) -> bool:
-        return self._shown is None or self._shown[2] != time_now
 
     def show_configuration(self, row: np.ndarray):
         """The current lattice as a one-row image under the diagram."""

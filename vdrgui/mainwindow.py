@@ -234,6 +234,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.window_steps.setValue(580)
         self.window_steps.setSuffix(" steps")
         self.window_steps.valueChanged.connect(self.canvas.set_visible_steps)
+        self.window_steps.valueChanged.connect(self._redraw_soon)
         tb.addWidget(self.window_steps)
         tb.addSeparator()
         tb.addAction(self.act_follow)
@@ -313,6 +314,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.params_dock.noise_edited.connect(lambda ch: self.controller.set_noise(**ch))
         self.canvas.cell_clicked.connect(self._cell_clicked)
         self.canvas.follow_changed.connect(self.act_follow.setChecked)
+        self.canvas.follow_changed.connect(self._redraw_soon)
         self.canvas.plot.getViewBox().sigRangeChanged.connect(self._view_moved)
         self.inspector_dock.vehicle_selected.connect(self.select_vehicle)
         self.inspector_dock.cell_selected.connect(lambda cell: self._cell_clicked(-1, cell))
@@ -367,11 +369,15 @@ class MainWindow(QtWidgets.QMainWindow):
 
     def _set_units(self, on: bool):
         self.canvas.set_real_units(on)
+        self._redraw_soon()
+
+    def _redraw_soon(self, *_):
+        """Redraw at the next display tick even if the model has not moved (it may be paused)."""
         self._version = -1
 
     def _view_moved(self, *_):
         if not self.canvas.follow:
-            self._version = -1
+            self._redraw_soon()
 
     # -- selection ---------------------------------------------------------------------------
     def _cell_clicked(self, step: int, cell: int):
@@ -525,7 +531,7 @@ class MainWindow(QtWidgets.QMainWindow):
         job.failed.connect(self._sweep_failed)
         self.job = job
         self.tabs.setCurrentWidget(self.views[kind])
-        self.sweep_dock.running(True, f"running {name or 'sweep'}: {len(spec.tasks())} runs")
+        self.sweep_dock.running(True, f"running {name or 'sweep'}: {self.sweep_result.completed.size} runs")
         self.views[kind].set_result(self.sweep_result, name, sections)
         job.start()
         return True

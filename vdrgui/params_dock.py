@@ -27,7 +27,6 @@ class ParameterDock(QtWidgets.QDockWidget):
 
     noise_edited = QtCore.Signal(dict)
     reset_requested = QtCore.Signal(object)
-    pending_changed = QtCore.Signal(bool)
 
     LIVE = ("p0", "p", "p_by_speed")
 
@@ -225,7 +224,6 @@ class ParameterDock(QtWidgets.QDockWidget):
             pass
         pending = built is not None and self._live_params is not None and built[0] != self._live_params
         self.pending.setText("Changes apply on Reset (R)." if pending else "")
-        self.pending_changed.emit(pending)
 
     def request_reset(self):
         built = self.validate()
