@@ -33,6 +33,7 @@ OPTION_OF = {
     "init": "--init",
     "v0": "--v0",
     "seed": "--seed",
+    "rng": "--rng",
     "ramp": "--p-ramp",
     "transient": "--transient",
     "steps": "--steps",
@@ -69,6 +70,7 @@ def _add_model_options(p: argparse.ArgumentParser, measured: bool = True) -> Non
     g.add_argument("--init", default="random", help="random | homogeneous | jam (random)")
     g.add_argument("--v0", default="vmax", help="initial speed: vmax | zero (vmax)")
     g.add_argument("--seed", type=parse_number, default=0, help="random seed, 0 <= S < 2^64 (0)")
+    g.add_argument("--rng", default="fast", help="random stream of R3: fast | reference (fast)")
     if measured:
         m = p.add_argument_group("measurement")
         m.add_argument("--transient", type=parse_number, default=1000, metavar="T0", help="(1000)")
@@ -163,6 +165,7 @@ def _model(args, **where) -> ModelParameters:
         init=args.init,
         v0=args.v0,
         seed=args.seed,
+        rng=args.rng,
         **where,
     )
 

@@ -201,6 +201,7 @@ def params_from_dict(d: dict) -> ModelParameters:
         v0=d["v0"],
         seed=d["seed"],
         ramp=NoiseRamp(**ramp) if ramp else None,
+        rng=d.get("rng", "reference"),  # files written before the fast stream existed
     )
 
 

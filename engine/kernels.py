@@ -28,7 +28,8 @@ Must not import Qt, pyqtgraph or vdrgui; keep every helper the kernels call in t
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import intrinsic
 
 # Columns of the per-step series a kernel writes (int64 counts, exact).
 SERIES_SUM_SPEED = 0  # sum of v_i(t)
@@ -44,109 +45,287 @@ DETAIL_R3_FIRED = 2  # 1 if xi < p' (R3 applied), else 0
 DETAIL_COLUMNS = 3
 
 _TWO53 = 9007199254740992.0
+_TWO31 = 2147483648.0
+
+# Noise streams (the ``stream`` argument of the kernels; engine.parameters.NOISE_STREAMS).
+STREAM_FAST = 0
+STREAM_REFERENCE = 1
+
+
+# -- 32-bit integer arithmetic ------------------------------------------------------------------
+# Numba widens every integer operation to 64 bits, which halves the lanes LLVM can use when it
+# vectorises a vehicle loop. These intrinsics keep an operation in its own width (wrapping, as
+# machine integers do); the hot loop uses them so that it runs in 32-bit lanes.
+
+
+def _same_width(name):
+    @intrinsic
+    def op(typingctx, a, b):
+        if not (isinstance(a, types.Integer) and a == b):
+            return None
+        sig = a(a, b)
+
+        def codegen(context, builder, signature, args):
+            return getattr(builder, name)(args[0], args[1])
+
+        return sig, codegen
+
+    return op
+
+
+_add = _same_width("add")
+_sub = _same_width("sub")
+_mul = _same_width("mul")
+_xor = _same_width("xor")
+_shr = _same_width("lshr")
+
+
+@intrinsic
+def _as_int32(typingctx, flag):
+    """A boolean as int32 0 or 1."""
+    if not isinstance(flag, types.Boolean):
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.zext(args[0], context.get_value_type(types.int32))
+
+    return types.int32(flag), codegen
+
+
+@intrinsic
+def _as_uint32(typingctx, value):
+    """The low 32 bits of an integer, as uint32."""
+    if not isinstance(value, types.Integer):
+        return None
+
+    def codegen(context, builder, signature, args):
+        ty = context.get_value_type(types.uint32)
+        return builder.trunc(args[0], ty) if value.bitwidth > 32 else args[0]
+
+    return types.uint32(value), codegen
+
+
+_I0 = np.int32(0)
+_I1 = np.int32(1)
+
+
+# -- noise -------------------------------------------------------------------------------------
+
+
+@njit(nogil=True, cache=True, inline="always")
+def _splitmix64(key, counter):
+    """Output number ``counter`` of the SplitMix64 generator started at ``key`` (uint64)."""
+    z = key + (counter + np.uint64(1)) * np.uint64(0x9E3779B97F4A7C15)
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
 
 
 @njit(nogil=True, cache=True, inline="always")
 def uniform_bits(key, t, i):
-    """m in [0, 2**53): the noise of vehicle ``i`` in step ``t``; xi = m / 2**53."""
-    counter = (np.uint64(t) << np.uint64(32)) | np.uint64(i)
-    z = key + (counter + np.uint64(1)) * np.uint64(0x9E3779B97F4A7C15)
-    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-    z = z ^ (z >> np.uint64(31))
-    return z >> np.uint64(11)
+    """Reference stream: m in [0, 2**53), the noise of vehicle ``i`` in step ``t``; xi = m / 2**53."""
+    return _splitmix64(key, (np.uint64(t) << np.uint64(32)) | np.uint64(i)) >> np.uint64(11)
+
+
+@njit(nogil=True, cache=True, inline="always")
+def step_keys(key, t):
+    """Fast stream: the two 32-bit keys of step ``t`` (halves of SplitMix64 output number t)."""
+    z = _splitmix64(key, np.uint64(t))
+    return np.uint32(z & np.uint64(0xFFFFFFFF)), np.uint32(z >> np.uint64(32))
+
+
+@njit(nogil=True, cache=True, inline="always")
+def fast_bits(i, k1, k2):
+    """Fast stream: m in [0, 2**31) for vehicle ``i`` (uint32) and step keys (k1, k2); xi = m / 2**31.
+
+    A keyed 32-bit integer hash (two multiply-xorshift rounds, the constants of C. Wellons'
+    "lowbias32"), cheap enough to run in 8 or 16 lanes at once."""
+    z = _xor(i, k1)
+    z = _mul(_xor(z, _shr(z, np.uint32(16))), np.uint32(0x21F0AAAD))
+    z = _xor(_xor(z, _shr(z, np.uint32(15))), k2)
+    z = _mul(z, np.uint32(0x735A2D97))
+    z = _xor(z, _shr(z, np.uint32(15)))
+    return _shr(z, np.uint32(1))
+
+
+@njit(nogil=True, cache=True, inline="always")
+def noise_bits(stream, key, k1, k2, t, i):
+    """m of vehicle ``i`` in step ``t`` for either stream (uint64; see ``noise_scale``)."""
+    if stream == STREAM_FAST:
+        return np.uint64(fast_bits(np.uint32(i), k1, k2))
+    return uniform_bits(key, t, i)
+
+
+@njit(nogil=True, cache=True, inline="always")
+def noise_scale(stream):
+    """2**B: xi = m / 2**B, with B = 31 bits for the fast stream and 53 for the reference one."""
+    return _TWO31 if stream == STREAM_FAST else _TWO53
 
 
 @njit(nogil=True, cache=True, inline="always")
 def uniform(key, t, i):
-    """xi in [0, 1) for vehicle ``i`` in step ``t`` (see module docstring)."""
+    """xi in [0, 1) of the reference stream for vehicle ``i`` in step ``t``."""
     return np.float64(uniform_bits(key, t, i)) * (1.0 / _TWO53)
+
+
+@njit(nogil=True, cache=True)
+def fast_uniform(key, t, i):
+    """xi in [0, 1) of the fast stream for vehicle ``i`` in step ``t``."""
+    k1, k2 = step_keys(key, t)
+    return np.float64(fast_bits(np.uint32(i), k1, k2)) * (1.0 / _TWO31)
+
+
+@njit(nogil=True, cache=True)
+def _thresholds(prow, stream, out):
+    """ceil(p' * 2**B) for every previous speed: R3 fires when the noise bits are below it."""
+    scale = noise_scale(stream)
+    for v in range(prow.shape[0]):
+        out[v] = np.uint64(np.ceil(prow[v] * scale))
+
+
+# -- the rules -----------------------------------------------------------------------------------
 
 
 @njit(nogil=True, cache=True, inline="always")
 def _rule_r2(v_prev, gap, vmax):
     """R2: accelerate by one, but not beyond the gap nor vmax."""
-    return min(v_prev + 1, gap, vmax)
+    return min(_add(v_prev, _I1), gap, vmax)
 
 
 @njit(nogil=True, cache=True, inline="always")
 def _rule_r3(v_r2, fired):
     """R3: slow down by one when the noise fired, never below zero."""
-    return v_r2 - (fired & (v_r2 > 0))
+    return _sub(v_r2, _as_int32(fired and v_r2 > _I0))
 
 
-@njit(nogil=True, cache=True)
-def _thresholds(prow, out):
-    """ceil(p' * 2**53) for every previous speed: R3 fires when the noise bits are below it."""
-    for v in range(prow.shape[0]):
-        out[v] = np.uint64(np.ceil(prow[v] * _TWO53))
+@njit(nogil=True, cache=True, inline="always")
+def _gap(x_lead, x_self, ncells):
+    """Empty cells between a vehicle and its leader on the ring."""
+    g = _sub(_sub(x_lead, x_self), _I1)
+    return _add(g, ncells) if g < _I0 else g
+
+
+@njit(nogil=True, cache=True, inline="always")
+def _move(x, v, gap, i, x_lead, fired, ncells, vmax):
+    """R2-R4 for vehicle ``i`` whose R3 draw is ``fired``; stores its gap, speed and cell.
+
+    Returns (gap, speed after R2, new speed)."""
+    g = _gap(x_lead, x[i], ncells)
+    v_r2 = _rule_r2(v[i], g, vmax)
+    v_new = _rule_r3(v_r2, fired)
+    x_new = _add(x[i], v_new)
+    gap[i] = g
+    v[i] = v_new
+    x[i] = _sub(x_new, ncells) if x_new >= ncells else x_new  # R4
+    return g, v_r2, v_new
 
 
 @njit(nogil=True, cache=True)
 def _gaps(x, gap, ncells):
     n = x.shape[0]
     for i in range(n - 1):
-        g = x[i + 1] - x[i] - np.int32(1)
-        gap[i] = g + ncells * (g < 0)
+        gap[i] = _gap(x[i + 1], x[i], ncells)
     if n > 0:
-        g = x[0] - x[n - 1] - np.int32(1)
-        gap[n - 1] = g + ncells * (g < 0)
+        gap[n - 1] = _gap(x[0], x[n - 1], ncells)
+
+
+@njit(nogil=True, cache=True, inline="always")
+def _fast_vehicle(x, v, gap, i, x_lead, ncells, vmax, thr_stopped, thr_moving, k1, k2):
+    """R1-R4 for vehicle ``i`` on the fast stream with two-level noise (p0 for v = 0, p for v > 0).
+
+    Returns (new speed, 1 if stopped, 1 if its gap before the move was zero) as int32."""
+    bits = fast_bits(_as_uint32(i), k1, k2)
+    fired = bits < (thr_stopped if v[i] == _I0 else thr_moving)  # R1, R3
+    g, _, v_new = _move(x, v, gap, i, x_lead, fired, ncells, vmax)
+    return v_new, _as_int32(v_new == _I0), _as_int32(g == _I0)
 
 
 @njit(nogil=True, cache=True)
-def _rules_two_level(x, v, gap, ncells, vmax, thr_stopped, thr_moving, key, t):
-    """R1-R4 for every vehicle when p' takes two values (p0 for v = 0, p for v > 0): the hot loop.
+def _rules_fast_body(x, v, gap, ncells, vmax, thr_stopped, thr_moving, k1, k2):
+    """:func:`_fast_vehicle` for vehicles 0 .. N-2 (each leader read before it moves): the hot
+    loop, in 32-bit lanes. (Kept apart from the last vehicle: with it, LLVM stops vectorising.)"""
+    sum_speed = stopped = zeros = _I0
+    for i in range(x.shape[0] - 1):
+        dv, ds, dz = _fast_vehicle(x, v, gap, i, x[i + 1], ncells, vmax, thr_stopped, thr_moving, k1, k2)
+        sum_speed = _add(sum_speed, dv)
+        stopped = _add(stopped, ds)
+        zeros = _add(zeros, dz)
+    return np.int64(sum_speed), np.int64(stopped), np.int64(zeros)
 
-    Returns (sum of new speeds, number stopped)."""
-    sum_speed = 0
-    stopped = 0
-    for i in range(x.shape[0]):
-        v_prev = v[i]
-        thr = thr_stopped if v_prev == 0 else thr_moving  # R1
-        v_new = _rule_r3(_rule_r2(v_prev, gap[i], vmax), uniform_bits(key, t, i) < thr)
-        v[i] = v_new
-        x_new = x[i] + v_new  # R4
-        x[i] = x_new - ncells * (x_new >= ncells)
+
+@njit(nogil=True, cache=True)
+def _rules_fast_last(x, v, gap, x_first, ncells, vmax, thr_stopped, thr_moving, k1, k2):
+    """:func:`_fast_vehicle` for vehicle N-1, whose leader is vehicle 0 at its old cell."""
+    dv, ds, dz = _fast_vehicle(
+        x, v, gap, x.shape[0] - 1, x_first, ncells, vmax, thr_stopped, thr_moving, k1, k2
+    )
+    return np.int64(dv), np.int64(ds), np.int64(dz)
+
+
+@njit(nogil=True, cache=True)
+def _rules_fast(x, v, gap, ncells, vmax, thr_stopped, thr_moving, k1, k2):
+    """R1-R4 for every vehicle on the fast stream when p' takes two values (p0 for v = 0, p for
+    v > 0). Returns (sum of new speeds, number stopped, number of zero gaps before the move)."""
+    if x.shape[0] == 0:
+        return 0, 0, 0
+    x_first = x[0]
+    a = _rules_fast_body(x, v, gap, ncells, vmax, thr_stopped, thr_moving, k1, k2)
+    b = _rules_fast_last(x, v, gap, x_first, ncells, vmax, thr_stopped, thr_moving, k1, k2)
+    return a[0] + b[0], a[1] + b[1], a[2] + b[2]
+
+
+@njit(nogil=True, cache=True)
+def _rules_reference(x, v, gap, ncells, vmax, thr_stopped, thr_moving, key, t):
+    """As :func:`_rules_fast` on the reference (SplitMix64) stream."""
+    n = x.shape[0]
+    sum_speed = stopped = zeros = 0
+    if n == 0:
+        return 0, 0, 0
+    x_first = x[0]
+    for i in range(n):
+        x_lead = x[i + 1] if i < n - 1 else x_first
+        fired = uniform_bits(key, t, i) < (thr_stopped if v[i] == _I0 else thr_moving)  # R1, R3
+        g, _, v_new = _move(x, v, gap, i, x_lead, fired, ncells, vmax)
         sum_speed += v_new
-        stopped += v_new == 0
-    return sum_speed, stopped
+        stopped += v_new == _I0
+        zeros += g == _I0
+    return sum_speed, stopped, zeros
 
 
 @njit(nogil=True, cache=True)
-def _rules_by_speed(x, v, gap, ncells, vmax, thr, key, t, detail, xi_out):
-    """R1-R4 with one p' per previous speed (the general VDR), optionally recording each rule."""
+def _rules_by_speed(x, v, gap, ncells, vmax, thr, stream, key, t, detail, xi_out):
+    """R1-R4 with one p' per previous speed (the general VDR) on either stream, optionally
+    recording each rule. Returns what :func:`_rules_fast` returns."""
+    n = x.shape[0]
     want_detail = detail.shape[0] > 0
-    sum_speed = 0
-    stopped = 0
-    for i in range(x.shape[0]):
-        v_prev = v[i]
-        bits = uniform_bits(key, t, i)
-        fired = bits < thr[v_prev]  # R1 chooses the threshold
-        v_r2 = _rule_r2(v_prev, gap[i], vmax)
-        v_new = _rule_r3(v_r2, fired)
+    k1, k2 = step_keys(key, t)
+    scale = noise_scale(stream)
+    sum_speed = stopped = zeros = 0
+    if n == 0:
+        return 0, 0, 0
+    x_first = x[0]
+    for i in range(n):
+        x_lead = x[i + 1] if i < n - 1 else x_first
+        bits = noise_bits(stream, key, k1, k2, t, i)
+        fired = bits < thr[v[i]]  # R1 chooses the threshold
+        g, v_r2, v_new = _move(x, v, gap, i, x_lead, fired, ncells, vmax)
         if want_detail:
-            detail[i, 0] = gap[i]
+            detail[i, 0] = g
             detail[i, 1] = v_r2
             detail[i, 2] = 1 if fired else 0
-            xi_out[i] = np.float64(bits) * (1.0 / _TWO53)
-        v[i] = v_new
-        x_new = x[i] + v_new
-        x[i] = x_new - ncells * (x_new >= ncells)
+            xi_out[i] = np.float64(bits) / scale
         sum_speed += v_new
-        stopped += v_new == 0
-    return sum_speed, stopped
+        stopped += v_new == _I0
+        zeros += g == _I0
+    return sum_speed, stopped, zeros
 
 
 @njit(nogil=True, cache=True)
-def _rotation(x, hint):
-    """Index of the vehicle at the smallest cell (x is ascending from there, cyclically).
-
-    ``hint`` is last step's answer; it stays right until a vehicle wraps around the ring."""
+def _rotation(x):
+    """Index of the vehicle at the smallest cell (x is ascending from there, cyclically)."""
     n = x.shape[0]
     if n == 0 or x[0] <= x[n - 1]:
         return 0
-    if 0 < hint < n and x[hint - 1] > x[hint]:
-        return hint
     lo, hi = 0, n - 1
     while lo < hi:
         mid = (lo + hi) >> 1
@@ -158,19 +337,8 @@ def _rotation(x, hint):
 
 
 @njit(nogil=True, cache=True)
-def _index_below(x, start, stop, c, hint):
-    """Index of the first entry >= c in the ascending slice x[start:stop], searched outwards
-    from ``hint`` (last step's answer: vehicles move a few cells per step, so it is usually
-    right or next door), by binary search when the hint is far off."""
-    if start <= hint <= stop:
-        i = hint
-        for _ in range(8):
-            if i > start and x[i - 1] >= c:
-                i -= 1
-            elif i < stop and x[i] < c:
-                i += 1
-            else:
-                return i
+def _search(x, start, stop, c):
+    """Index of the first entry >= c in the ascending slice x[start:stop] (stop if none)."""
     lo, hi = start, stop
     while lo < hi:
         mid = (lo + hi) >> 1
@@ -181,43 +349,74 @@ def _index_below(x, start, stop, c, hint):
     return lo
 
 
+@njit(nogil=True, cache=True, inline="always")
+def _ahead(x_i, c, ncells):
+    """Cells from cell c forward to cell x_i on the ring (0 if x_i = c)."""
+    return x_i - c + ncells if x_i < c else x_i - c
+
+
 @njit(nogil=True, cache=True)
-def _m2_numerator(x, ncells, nsegments, hints):
-    """sum over the L segments of (L n_l - N)^2, the n_l counted at the segment boundaries of
-    the sorted positions. ``hints`` (int64[2 L + 1]) keeps the boundary indices and the
-    rotation between calls."""
+def _m2_numerator(x, ncells, nsegments, vmax, first):
+    """sum over the L segments of (L n_l - N)^2.
+
+    ``first`` (int64[L]) holds, for every segment start c_l = l K / L, the index of the first
+    vehicle at or after c_l; n_l is the index difference of consecutive entries. It is found by
+    binary search when ``first[0] < 0`` and otherwise carried from the previous step: in one step
+    only the (at most vmax) vehicles right behind the old first one can cross c_l, and they are
+    exactly those of them now closer ahead of c_l than it (usually none or one)."""
     n = x.shape[0]
-    r = _rotation(x, hints[2 * nsegments])
-    if hints[2 * nsegments] != r:  # another vehicle has the smallest cell: old hints are off
-        hints[:] = -1
-        hints[2 * nsegments] = r
+    if n == 0:
+        return 0
     seglen = ncells // nsegments
+    if first[0] < 0 or n <= 2 * vmax + 1:
+        r = _rotation(x)
+        for seg in range(nsegments):
+            c = seg * seglen
+            a = _search(x, r, n, c)
+            if a == n:
+                a = _search(x, 0, r, c)  # r when no vehicle is at or after c: wrap around
+            first[seg] = a
+    else:
+        for seg in range(nsegments):
+            c = seg * seglen
+            f = first[seg]
+            d_first = _ahead(x[f], c, ncells)
+            for _ in range(vmax):
+                j = f - 1 if f > 0 else n - 1
+                if _ahead(x[j], c, ncells) >= d_first:
+                    break
+                f = j
+            first[seg] = f
     total = 0
-    below_prev = 0
-    for seg in range(1, nsegments + 1):
-        c = seg * seglen
-        a = _index_below(x, r, n, c, hints[2 * seg - 2])
-        b = _index_below(x, 0, r, c, hints[2 * seg - 1])
-        hints[2 * seg - 2], hints[2 * seg - 1] = a, b
-        below = (a - r) + b
-        d = nsegments * (below - below_prev) - n
+    for seg in range(nsegments):
+        f = first[seg]
+        count = (first[seg + 1] if seg + 1 < nsegments else first[0]) - f
+        if count < 0:
+            count += n
+        elif count == 0 and _ahead(x[f], seg * seglen, ncells) < seglen:
+            count = n  # every vehicle is in this segment
+        d = nsegments * count - n
         total += d * d
-        below_prev = below
     return total
 
 
 @njit(nogil=True, cache=True)
 def _zero_gaps(x, ncells):
-    """Vehicles with an occupied cell right ahead (the pairs counted by M1), after the move."""
+    """Vehicles with an occupied cell right ahead (the pairs counted by M1)."""
     n = x.shape[0]
-    count = 0
+    count = _I0
     for i in range(n - 1):
-        g = x[i + 1] - x[i] - np.int32(1)
-        count += (g + ncells * (g < 0)) == 0
+        count = _add(count, _as_int32(_gap(x[i + 1], x[i], ncells) == _I0))
     if n > 0:
-        g = x[0] - x[n - 1] - np.int32(1)
-        count += (g + ncells * (g < 0)) == 0
-    return count
+        count = _add(count, _as_int32(_gap(x[0], x[n - 1], ncells) == _I0))
+    return np.int64(count)
+
+
+#: Copies of the joint (v, g) table the scatter rotates through, so that runs of vehicles in the
+#: same bin (a jam, a platoon) do not wait on each other's increments; used when the copies stay
+#: small (at most ``_COPIES_BYTES``).
+_COPIES = 8
+_COPIES_BYTES = 1 << 20
 
 
 @njit(nogil=True, cache=True)
@@ -228,12 +427,32 @@ def _count_pairs(joint, v, gap):
 
 
 @njit(nogil=True, cache=True)
+def _count_pairs_copies(copies, v, gap, ncells, rows):
+    """As :func:`_count_pairs` into ``copies`` (int64[_COPIES * rows * K], flat), vehicle i
+    counted in copy i % _COPIES."""
+    plane = rows * ncells
+    for i in range(v.shape[0]):
+        copies[(i % _COPIES) * plane + v[i] * ncells + gap[i]] += 1
+
+
+@njit(nogil=True, cache=True)
+def _add_copies(joint, copies):
+    """joint += the sum of the copies."""
+    flat = joint.reshape(-1)
+    plane = flat.shape[0]
+    for c in range(_COPIES):
+        for j in range(plane):
+            flat[j] += copies[c * plane + j]
+
+
+@njit(nogil=True, cache=True)
 def advance(
     x,
     v,
     ncells,
     vmax,
     ptable,
+    stream,
     key,
     t0,
     nsteps,
@@ -256,6 +475,8 @@ def advance(
     ptable : float64[R, vmax + 1]
         p' by previous speed; row ``s`` is used in the ``s``-th step of this call when R > 1,
         row 0 for every step when R == 1.
+    stream : int
+        ``STREAM_FAST`` or ``STREAM_REFERENCE`` (see the module docstring).
     key : uint64
         Noise stream key.
     t0 : int
@@ -281,40 +502,60 @@ def advance(
     vmax32 = np.int32(vmax)
     gap = np.empty(n, np.int32)
     thr = np.empty(vmax + 1, np.uint64)
-    m2_hints = np.full(2 * nsegments + 1, -1, np.int64)
+    m2_first = np.full(nsegments, -1, np.int64)
     per_step_rows = ptable.shape[0] > 1
     want_series = series.shape[0] > 0
     want_pre = joint_pre.shape[0] > 0
+    rows = joint_pre.shape[0]
+    copies = np.zeros(
+        _COPIES * rows * ncells if want_pre and _COPIES * joint_pre.size * 8 <= _COPIES_BYTES else 0, np.int64
+    )
     want_post = joint_post.shape[0] > 0
     want_history = history.shape[0] > 0
     want_detail = detail.shape[0] > 0
+    two_level = True
     for s in range(nsteps):
         t = t0 + s + 1
         if s == 0 or per_step_rows:
-            _thresholds(ptable[s if per_step_rows else 0], thr)
+            _thresholds(ptable[s if per_step_rows else 0], stream, thr)
             two_level = True
             for vv in range(2, vmax + 1):
                 two_level = two_level and thr[vv] == thr[1]
-        _gaps(x, gap, k32)
-        if two_level and not want_detail:
-            sum_speed, stopped = _rules_two_level(x, v, gap, k32, vmax32, thr[0], thr[1], key, t)
+        # Each rules pass also counts the zero gaps of the configuration it starts from: that is
+        # M1 of the previous step, filled in one step late (the last one after the loop).
+        if want_detail or not two_level:
+            sum_speed, stopped, zeros = _rules_by_speed(
+                x, v, gap, k32, vmax32, thr, stream, key, t, detail, xi_out
+            )
+        elif stream == STREAM_FAST:
+            k1, k2 = step_keys(key, t)
+            sum_speed, stopped, zeros = _rules_fast(
+                x, v, gap, k32, vmax32, np.uint32(thr[0]), np.uint32(thr[1]), k1, k2
+            )
         else:
-            sum_speed, stopped = _rules_by_speed(x, v, gap, k32, vmax32, thr, key, t, detail, xi_out)
-        if want_pre:
+            sum_speed, stopped, zeros = _rules_reference(x, v, gap, k32, vmax32, thr[0], thr[1], key, t)
+        if copies.shape[0] > 0:
+            _count_pairs_copies(copies, v, gap, ncells, rows)
+        elif want_pre:
             _count_pairs(joint_pre, v, gap)
         if want_post:
             _gaps(x, gap, k32)
             _count_pairs(joint_post, v, gap)
         if want_series:
-            series[s, 0] = sum_speed
-            series[s, 1] = stopped
-            series[s, 2] = _zero_gaps(x, k32)
-            series[s, 3] = _m2_numerator(x, ncells, nsegments, m2_hints)
+            series[s, SERIES_SUM_SPEED] = sum_speed
+            series[s, SERIES_STOPPED] = stopped
+            if s > 0:
+                series[s - 1, SERIES_ZERO_GAP] = zeros
+            series[s, SERIES_M2_NUMERATOR] = _m2_numerator(x, ncells, nsegments, vmax, m2_first)
         if want_history:
             row = t % history.shape[0]
             history[row, :] = 0
             for i in range(n):
                 history[row, x[i]] = 1 + v[i]
+    if want_series and nsteps > 0:
+        series[nsteps - 1, SERIES_ZERO_GAP] = _zero_gaps(x, k32)
+    if copies.shape[0] > 0:
+        _add_copies(joint_pre, copies)
 
 
 @njit(nogil=True, cache=True)
@@ -345,13 +586,18 @@ def warm_up() -> None:
     """Compile (or load from cache) every kernel on a tiny lattice. Safe to call from any thread."""
     x = np.array([0, 3], np.int32)
     v = np.array([1, 0], np.int32)
-    for ptable in (np.zeros((1, 3), np.float64), np.array([[0.0, 0.5, 0.2]])):
+    for ptable, stream in (
+        (np.zeros((1, 3), np.float64), STREAM_FAST),
+        (np.zeros((1, 3), np.float64), STREAM_REFERENCE),
+        (np.array([[0.0, 0.5, 0.2]]), STREAM_FAST),
+    ):
         advance(
             x,
             v,
             6,
             2,
             ptable,
+            stream,
             np.uint64(1),
             0,
             1,

@@ -17,6 +17,9 @@ from dataclasses import dataclass, field, replace
 INITIAL_CONDITIONS = ("random", "homogeneous", "jam")
 INITIAL_SPEEDS = ("vmax", "zero")
 TIME_GAP_PAIRINGS = ("pre", "post")
+#: Random streams R3 can draw from (engine.kernels): ``fast`` (a 32-bit counter-based hash, the
+#: default) and ``reference`` (SplitMix64, 53-bit uniforms, the one the first releases used).
+NOISE_STREAMS = ("fast", "reference")
 
 MAX_CELLS = 10_000_000
 MAX_VMAX = 30
@@ -31,7 +34,7 @@ class ParameterError(ValueError):
     name : str
         The parameter's name as in :class:`ModelParameters` / :class:`Measurement`
         (``cells``, ``vehicles``, ``density``, ``vmax``, ``p0``, ``p``, ``p_by_speed``, ``init``,
-        ``v0``, ``seed``, ``ramp``, ``transient``, ``steps``, ``segments``, ``time_gap``).
+        ``v0``, ``seed``, ``ramp``, ``rng``, ``transient``, ``steps``, ``segments``, ``time_gap``).
     """
 
     def __init__(self, name: str, message: str):
@@ -132,6 +135,10 @@ class ModelParameters:
         Seed of the initial placement and of the noise stream, 0 <= seed < 2**64.
     ramp : NoiseRamp or None
         Optional schedule of p (the p_v for v >= 1) over time; ``None`` keeps ``p_by_speed``.
+    rng : {'fast', 'reference'}
+        The random stream of R3 (see :mod:`engine.kernels`): both are counter based, so runs are
+        reproducible and independent of threads and chunks; they give statistically the same
+        results but different trajectories for the same seed.
     """
 
     cells: int
@@ -142,6 +149,7 @@ class ModelParameters:
     v0: str = "vmax"
     seed: int = 0
     ramp: NoiseRamp | None = field(default=None)
+    rng: str = "fast"
 
     def __post_init__(self):
         cells = _int("cells", self.cells, 1, MAX_CELLS)
@@ -163,6 +171,7 @@ class ModelParameters:
         object.__setattr__(self, "seed", _int("seed", self.seed, 0, MAX_SEED))
         if self.ramp is not None and not isinstance(self.ramp, NoiseRamp):
             raise ParameterError("ramp", "must be a NoiseRamp or None")
+        object.__setattr__(self, "rng", _choice("rng", self.rng, NOISE_STREAMS))
 
     @classmethod
     def create(
@@ -179,6 +188,7 @@ class ModelParameters:
         v0: str = "vmax",
         seed: int = 0,
         ramp: NoiseRamp | None = None,
+        rng: str = "fast",
     ) -> ModelParameters:
         """Build parameters the way a user states them.
 
@@ -201,7 +211,7 @@ class ModelParameters:
             pv = (_probability("p0", p0),) + (_probability("p", p),) * vmax
         else:
             pv = tuple(p_by_speed)
-        return cls(cells, vehicles, vmax, pv, init, v0, seed, ramp)
+        return cls(cells, vehicles, vmax, pv, init, v0, seed, ramp, rng)
 
     @property
     def density(self) -> float:

@@ -55,6 +55,11 @@ def initial_state(params: ModelParameters) -> tuple[np.ndarray, np.ndarray]:
     return x.astype(np.int32), np.full(n, v0, np.int32)
 
 
+def kernel_stream(params: ModelParameters) -> int:
+    """The kernel's code for the run's random stream (``params.rng``)."""
+    return kernels.STREAM_FAST if params.rng == "fast" else kernels.STREAM_REFERENCE
+
+
 def noise_table(params: ModelParameters, first_step: int, nsteps: int) -> np.ndarray:
     """p' by previous speed for steps ``first_step .. first_step + nsteps - 1`` (1-based).
 
@@ -298,6 +303,7 @@ class Simulation:
             p.cells,
             p.vmax,
             noise_table(p, self._time + 1, nsteps),
+            kernel_stream(p),
             self._key,
             self._time,
             nsteps,

@@ -1,24 +1,46 @@
 """A slow, obviously correct VDR-TCA step in pure Python, for comparison with the Numba kernel.
 
-It shares nothing with the engine but the definition of the random stream (SplitMix64 output
-number t * 2**32 + i from the run's key), re-implemented here with Python integers.
+It shares nothing with the engine but the definition of the two random streams, re-implemented
+here with Python integers: ``reference`` (SplitMix64 output number t * 2**32 + i from the run's
+key, top 53 bits) and ``fast`` (a keyed 32-bit hash of i with two step keys, the halves of
+SplitMix64 output number t, top 31 bits).
 """
 
 from __future__ import annotations
 
 MASK = (1 << 64) - 1
+MASK32 = (1 << 32) - 1
+
+
+def splitmix64(key: int, counter: int) -> int:
+    z = (key + (counter + 1) * 0x9E3779B97F4A7C15) & MASK
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & MASK
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & MASK
+    return z ^ (z >> 31)
 
 
 def uniform(key: int, t: int, i: int) -> float:
-    """xi for vehicle i in step t: SplitMix64 output number t * 2**32 + i, top 53 bits in [0, 1)."""
-    z = (key + ((t << 32 | i) + 1) * 0x9E3779B97F4A7C15) & MASK
-    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & MASK
-    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & MASK
-    z ^= z >> 31
-    return (z >> 11) / 2.0**53
+    """Reference stream: xi for vehicle i in step t, SplitMix64 output number t * 2**32 + i, top
+    53 bits, in [0, 1)."""
+    return (splitmix64(key, t << 32 | i) >> 11) / 2.0**53
 
 
-def step(x: list[int], v: list[int], cells: int, vmax: int, p_by_speed, key: int, t: int):
+def fast_uniform(key: int, t: int, i: int) -> float:
+    """Fast stream: xi for vehicle i in step t, in [0, 1) with 31 bits."""
+    s = splitmix64(key, t)
+    k1, k2 = s & MASK32, s >> 32
+    z = i ^ k1
+    z = ((z ^ (z >> 16)) * 0x21F0AAAD) & MASK32
+    z = (z ^ (z >> 15)) ^ k2
+    z = (z * 0x735A2D97) & MASK32
+    z ^= z >> 15
+    return (z >> 1) / 2.0**31
+
+
+STREAMS = {"reference": uniform, "fast": fast_uniform}
+
+
+def step(x: list[int], v: list[int], cells: int, vmax: int, p_by_speed, key: int, t: int, rng="fast"):
     """One synchronous R1-R4 update (step t, 1-based). Vehicle i's leader is vehicle (i + 1) % N.
 
     Returns new positions, new speeds and the gaps R2 used.
@@ -29,7 +51,7 @@ def step(x: list[int], v: list[int], cells: int, vmax: int, p_by_speed, key: int
     for i in range(n):
         p_prime = p_by_speed[v[i]]  # R1
         speed = min(v[i] + 1, gaps[i], vmax)  # R2
-        if uniform(key, t, i) < p_prime:  # R3
+        if STREAMS[rng](key, t, i) < p_prime:  # R3
             speed = max(0, speed - 1)
         new_v.append(speed)
     new_x = [(x[i] + new_v[i]) % cells for i in range(n)]  # R4

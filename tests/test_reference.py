@@ -21,18 +21,19 @@ CASES = [
 ]
 
 
-def _params(case, init, v0, seed):
+def _params(case, init, v0, seed, rng="fast"):
     case = dict(case)
     if "vehicles" not in case:
         case["vehicles"] = round(case.pop("density") * case["cells"])
-    return ModelParameters.create(init=init, v0=v0, seed=seed, **case)
+    return ModelParameters.create(init=init, v0=v0, seed=seed, rng=rng, **case)
 
 
 @pytest.mark.parametrize("case", CASES)
 @pytest.mark.parametrize("init", ["random", "homogeneous", "jam"])
 @pytest.mark.parametrize("v0", ["vmax", "zero"])
-def test_kernel_matches_reference_bit_for_bit(case, init, v0):
-    params = _params(case, init, v0, seed=1234)
+@pytest.mark.parametrize("rng", ["fast", "reference"])
+def test_kernel_matches_reference_bit_for_bit(case, init, v0, rng):
+    params = _params(case, init, v0, seed=1234, rng=rng)
     segments = 10 if params.cells % 10 == 0 else 1
     sim = Simulation(params)
     joint_pre = np.zeros((params.vmax + 1, params.cells), np.int64)
@@ -47,7 +48,7 @@ def test_kernel_matches_reference_bit_for_bit(case, init, v0):
         for s in range(chunk):
             t += 1
             pv = noise_table(params, t, 1)[0]
-            x, v, gaps = naive.step(x, v, params.cells, params.vmax, pv, int(key), t)
+            x, v, gaps = naive.step(x, v, params.cells, params.vmax, pv, int(key), t, rng)
             for i in range(len(x)):
                 ref_pre[v[i], gaps[i]] += 1
                 ref_post[v[i], (x[(i + 1) % len(x)] - x[i] - 1) % params.cells] += 1
@@ -100,21 +101,26 @@ def test_initial_conditions():
 @pytest.mark.parametrize("case", CASES[:4] + CASES[6:])
 def test_engine_kernel_matches_the_straightforward_kernel(case):
     # tests/straightforward.py is the first, one-pass kernel the benchmarks compare against: the
-    # multi-pass vectorised kernel must give the same trajectory and the same counts.
+    # multi-pass vectorised kernel must give the same trajectory and the same counts on the
+    # reference stream (the only one the straightforward kernel has).
     from . import straightforward
 
-    params = _params(case, "random", "vmax", seed=99)
+    params = _params(case, "random", "vmax", seed=99, rng="reference")
     segments = 10 if params.cells % 10 == 0 else 1
     x1, v1 = initial_state(params)
     x2, v2 = x1.copy(), v1.copy()
     _, key = derive_streams(params.seed)
     shape = (params.vmax + 1, params.cells)
     out = []
-    for mod, x, v in ((kernels, x1, v1), (straightforward, x2, v2)):
+
+    def engine_advance(x, v, cells, vmax, ptable, *rest):
+        kernels.advance(x, v, cells, vmax, ptable, kernels.STREAM_REFERENCE, *rest)
+
+    for advance, x, v in ((engine_advance, x1, v1), (straightforward.advance, x2, v2)):
         series = np.zeros((40, kernels.SERIES_COLUMNS), np.int64)
         pre, post = np.zeros(shape, np.int64), np.zeros(shape, np.int64)
         hist = np.zeros((40, params.cells), np.uint8)
-        mod.advance(
+        advance(
             x,
             v,
             params.cells,
