@@ -126,11 +126,11 @@ EXPERIMENTS: dict[str, Experiment] = {
             "Fig. 2: p0 = 0.5, p = 0.01, K = 300 at the critical density; a homogeneous start "
             "breaks down into a compact jam surrounded by free flow. The breakdown of this "
             "metastable state is a rare event (for most seeds it comes after the 580 steps "
-            "shown); seed 32 is one where it comes early, at step 35.",
+            "shown); seed 1208 is one where it comes early, at step 24.",
             timespace=(
                 TimeSpaceRun(
                     "p0 = 0.5, p = 0.01, k = 1/6",
-                    _params(300, 0.5, 0.01, init="homogeneous", vehicles=50, seed=32),
+                    _params(300, 0.5, 0.01, init="homogeneous", vehicles=50, seed=1208),
                 ),
             ),
             plots=("tx",),

@@ -12,6 +12,7 @@ from PySide6 import QtCore, QtWidgets
 from engine.parameters import (
     INITIAL_CONDITIONS,
     INITIAL_SPEEDS,
+    NOISE_STREAMS,
     ModelParameters,
     NoiseRamp,
     ParameterError,
@@ -48,6 +49,7 @@ class ParameterDock(QtWidgets.QDockWidget):
         self._add_combo("init", "Initial condition", INITIAL_CONDITIONS)
         self._add_combo("v0", "Initial speed", INITIAL_SPEEDS)
         self._add_line("seed", "Seed", "0", "0 <= seed < 2^64")
+        self._add_combo("rng", "Random stream", NOISE_STREAMS)
         self._add_line("transient", "Transient T0", "0", "steps run before the display starts")
         self._add_combo("schedule", "p schedule", ("constant", "ramp"))
         self._add_line("p_start", "ramp p start", "0", "")
@@ -113,6 +115,7 @@ class ParameterDock(QtWidgets.QDockWidget):
         self.set_value("init", params.init)
         self.set_value("v0", params.v0)
         self.set_value("seed", params.seed)
+        self.set_value("rng", params.rng)
         self.set_value("transient", transient)
         if params.ramp is not None:
             self.set_value("schedule", "ramp")
@@ -166,6 +169,7 @@ class ParameterDock(QtWidgets.QDockWidget):
             v0=self.value("v0"),
             seed=parse_number(self.value("seed")),
             ramp=ramp,
+            rng=self.value("rng"),
         )
         transient = parse_number(self.value("transient"))
         if not isinstance(transient, int) or isinstance(transient, bool) or not 0 <= transient <= 10**9:

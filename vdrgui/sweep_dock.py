@@ -12,6 +12,7 @@ from PySide6 import QtCore, QtWidgets
 from engine.parameters import (
     INITIAL_CONDITIONS,
     INITIAL_SPEEDS,
+    NOISE_STREAMS,
     TIME_GAP_PAIRINGS,
     Measurement,
     ModelParameters,
@@ -60,6 +61,7 @@ class SweepDock(QtWidgets.QDockWidget):
         self._line("segments", "M2 segments L", "10")
         self._combo("time_gap", "Time-gap pairing", TIME_GAP_PAIRINGS)
         self._line("seed", "Root seed", "0")
+        self._combo("rng", "Random stream", NOISE_STREAMS)
         buttons = QtWidgets.QHBoxLayout()
         self.start_button = QtWidgets.QPushButton("Start")
         self.start_button.setObjectName("sweepStart")
@@ -102,7 +104,7 @@ class SweepDock(QtWidgets.QDockWidget):
         """Fill the fields from a sweep (a preset or a re-opened result)."""
         b = spec.base
         self._set("kind", kind)
-        for name in ("cells", "vmax", "init", "v0", "seed"):
+        for name in ("cells", "vmax", "init", "v0", "seed", "rng"):
             self._set(name, getattr(b, name))
         self._set("p0", b.p0)
         self._set("p", b.p if b.p is not None else b.p_by_speed[1])
@@ -143,6 +145,7 @@ class SweepDock(QtWidgets.QDockWidget):
             init=self.value("init"),
             v0=self.value("v0"),
             seed=parse_number(self.value("seed")),
+            rng=self.value("rng"),
         )
         if self.value("vehicles"):
             vehicles = parse_vehicles(self.value("vehicles"), base.cells)
