@@ -53,7 +53,7 @@ def test_fast_stream_gives_the_reference_statistics(case):
     z = np.divide(np.abs(diff), se, out=np.where(diff == 0, 0.0, np.inf), where=se > 0)
     bad = [
         f"{n}: fast {f:.5g} ref {r:.5g} z={zz:.1f}"
-        for n, f, r, zz in zip(names, fast.mean(0), ref.mean(0), z)
+        for n, f, r, zz in zip(names, fast.mean(0), ref.mean(0), z, strict=True)
         if zz >= Z_MAX
     ]
     assert not bad, bad
