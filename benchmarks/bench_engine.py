@@ -1,9 +1,11 @@
 """Engine benchmarks: kernel vehicle-updates per second and a paper-scale sweep's wall time.
 
 Run:  .venv/bin/python benchmarks/bench_engine.py [--quick]
-Prints one line per figure with the median over repeats, next to the same figure for the first,
-straightforward kernel kept in tests/straightforward.py, measured in the same run, and their
-ratio. Numbers depend on the machine; the README's performance table says which machine.
+Prints one line per figure with the median over repeats: the engine's kernel on its default (fast)
+random stream and on the reference (SplitMix64) stream, next to the same figure for the first,
+straightforward kernel kept in tests/straightforward.py (reference stream only), measured in the
+same run, and the ratio fast / straightforward. Numbers depend on the machine; the README's
+performance table says which machine.
 """
 
 from __future__ import annotations
@@ -37,8 +39,8 @@ def _median_rate(fn, updates: int, repeats: int) -> float:
     return statistics.median(rates)
 
 
-def kernel_rate(module, cells, density, p0, p, measured: bool, steps: int, repeats: int) -> float:
-    """Vehicle-updates per second of ``module.advance`` (the engine's kernels or the baseline)."""
+def kernel_rate(kernel, cells, density, p0, p, measured: bool, steps: int, repeats: int) -> float:
+    """Vehicle-updates per second of ``kernel`` ("fast", "reference" or "straightforward")."""
     params = ModelParameters.create(cells, density=density, p0=p0, p=p, seed=1)
     x, v = initial_state(params)
     _, key = derive_streams(params.seed)
@@ -50,13 +52,21 @@ def kernel_rate(module, cells, density, p0, p, measured: bool, steps: int, repea
     none = kernels.empty_joint()
     det = kernels.empty_detail()
     state = {"t": 0}
+    if kernel == "straightforward":
+        advance = straightforward.advance
+    else:
+        stream = kernels.STREAM_FAST if kernel == "fast" else kernels.STREAM_REFERENCE
+
+        def advance(x, v, cells, vmax, ptable, *rest):
+            kernels.advance(x, v, cells, vmax, ptable, stream, *rest)
+
 
     def go():
         done = 0
         while done < steps:
             m = min(chunk, steps - done)
             out = series[:m] if measured else series
-            module.advance(
+            advance(
                 x,
                 v,
                 cells,
@@ -104,7 +114,10 @@ def main() -> None:
         f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
         f"Python {platform.python_version()}, numpy {np.__version__}"
     )
-    print("kernel, one thread, M vehicle-updates/s (median of repeats): engine | straightforward | ratio")
+    print(
+        "kernel, one thread, M vehicle-updates/s (median of repeats): "
+        "engine fast | engine reference | straightforward | fast / straightforward"
+    )
     for cells in (1000, 100_000):
         for density in (0.2, 0.5):
             steps = int((20_000 if cells == 1000 else 200) * scale) or 1
@@ -113,11 +126,13 @@ def main() -> None:
                 ("p0 = 0, p = 1", 0.0, 1.0, False),
                 ("noise on + every observable", 0.5, 0.5, True),
             ):
-                fast = kernel_rate(kernels, cells, density, p0, p, measured, steps, repeats)
-                base = kernel_rate(straightforward, cells, density, p0, p, measured, steps, repeats)
+                fast, ref, base = (
+                    kernel_rate(kernel, cells, density, p0, p, measured, steps, repeats)
+                    for kernel in ("fast", "reference", "straightforward")
+                )
                 print(
-                    f"  K={cells:>6} k={density}  {label:28s} {fast / 1e6:7.1f} | {base / 1e6:7.1f} | "
-                    f"x{fast / base:4.2f}"
+                    f"  K={cells:>6} k={density}  {label:28s} {fast / 1e6:7.1f} | {ref / 1e6:7.1f} | "
+                    f"{base / 1e6:7.1f} | x{fast / base:4.2f}"
                 )
     py = python_rate(1000, 0.2, 0.5, 0.5, 20)
     print(f"  pure-Python reference step (tests/naive.py), K=1000 k=0.2: {py / 1e6:.2f} M/s")
