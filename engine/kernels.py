@@ -220,7 +220,7 @@ def _move(x, v, gap, i, x_lead, fired, ncells, vmax):
     return g, v_r2, v_new
 
 
-@njit(nogil=True, cache=True)
+@njit(nogil=True, cache=True, _nrt=False)
 def _gaps(x, gap, ncells):
     n = x.shape[0]
     for i in range(n - 1):
@@ -262,7 +262,7 @@ def _rules_fast_last(x, v, gap, x_first, ncells, vmax, thr_stopped, thr_moving, 
     return np.int64(dv), np.int64(ds), np.int64(dz)
 
 
-@njit(nogil=True, cache=True)
+@njit(nogil=True, cache=True, _nrt=False)
 def _rules_fast(x, v, gap, ncells, vmax, thr_stopped, thr_moving, k1, k2):
     """R1-R4 for every vehicle on the fast stream when p' takes two values (p0 for v = 0, p for
     v > 0). Returns (sum of new speeds, number stopped, number of zero gaps before the move)."""
@@ -274,7 +274,7 @@ def _rules_fast(x, v, gap, ncells, vmax, thr_stopped, thr_moving, k1, k2):
     return a[0] + b[0], a[1] + b[1], a[2] + b[2]
 
 
-@njit(nogil=True, cache=True)
+@njit(nogil=True, cache=True, _nrt=False)
 def _rules_reference(x, v, gap, ncells, vmax, thr_stopped, thr_moving, key, t):
     """As :func:`_rules_fast` on the reference (SplitMix64) stream."""
     n = x.shape[0]
@@ -292,7 +292,7 @@ def _rules_reference(x, v, gap, ncells, vmax, thr_stopped, thr_moving, key, t):
     return sum_speed, stopped, zeros
 
 
-@njit(nogil=True, cache=True)
+@njit(nogil=True, cache=True, _nrt=False)
 def _rules_by_speed(x, v, gap, ncells, vmax, thr, stream, key, t, detail, xi_out):
     """R1-R4 with one p' per previous speed (the general VDR) on either stream, optionally
     recording each rule. Returns what :func:`_rules_fast` returns."""
@@ -355,7 +355,7 @@ def _ahead(x_i, c, ncells):
     return x_i - c + ncells if x_i < c else x_i - c
 
 
-@njit(nogil=True, cache=True)
+@njit(nogil=True, cache=True, _nrt=False)
 def _m2_numerator(x, ncells, nsegments, vmax, first):
     """sum over the L segments of (L n_l - N)^2.
 
@@ -400,7 +400,7 @@ def _m2_numerator(x, ncells, nsegments, vmax, first):
     return total
 
 
-@njit(nogil=True, cache=True)
+@njit(nogil=True, cache=True, _nrt=False)
 def _zero_gaps(x, ncells):
     """Vehicles with an occupied cell right ahead (the pairs counted by M1)."""
     n = x.shape[0]
@@ -419,14 +419,14 @@ _COPIES = 8
 _COPIES_BYTES = 1 << 20
 
 
-@njit(nogil=True, cache=True)
+@njit(nogil=True, cache=True, _nrt=False)
 def _count_pairs(joint, v, gap):
     """joint[v_i, gap_i] += 1 for every vehicle (a scatter: kept out of the vectorised loops)."""
     for i in range(v.shape[0]):
         joint[v[i], gap[i]] += 1
 
 
-@njit(nogil=True, cache=True)
+@njit(nogil=True, cache=True, _nrt=False)
 def _count_pairs_copies(copies, v, gap, ncells, rows):
     """As :func:`_count_pairs` into ``copies`` (int64[_COPIES * rows * K], flat), vehicle i
     counted in copy i % _COPIES."""
