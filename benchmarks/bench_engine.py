@@ -60,7 +60,6 @@ def kernel_rate(kernel, cells, density, p0, p, measured: bool, steps: int, repea
         def advance(x, v, cells, vmax, ptable, *rest):
             kernels.advance(x, v, cells, vmax, ptable, stream, *rest)
 
-
     def go():
         done = 0
         while done < steps:

@@ -39,6 +39,7 @@ OPTION_OF = {
     "steps": "--steps",
     "segments": "--segments",
     "time_gap": "--time-gap",
+    "distributions": "--no-distributions",
     "densities": "--densities",
     "replicas": "--replicas",
     "threads": "--threads",
@@ -77,6 +78,11 @@ def _add_model_options(p: argparse.ArgumentParser, measured: bool = True) -> Non
         m.add_argument("--steps", type=parse_number, default=10_000, metavar="T", help="(10000)")
         m.add_argument("--segments", type=parse_number, default=10, metavar="L", help="M2 segments (10)")
         m.add_argument("--time-gap", default="pre", help="pairing: pre | post (pre)")
+        m.add_argument(
+            "--no-distributions",
+            action="store_true",
+            help="measure only flow, speed, stopped fraction, M1, M2 (faster; gap columns empty)",
+        )
 
 
 def _add_points_options(p: argparse.ArgumentParser) -> None:
@@ -171,7 +177,9 @@ def _model(args, **where) -> ModelParameters:
 
 
 def _measurement(args) -> Measurement:
-    return Measurement(args.transient, args.steps, args.segments, args.time_gap)
+    return Measurement(
+        args.transient, args.steps, args.segments, args.time_gap, distributions=not args.no_distributions
+    )
 
 
 def _sweep_spec(args) -> SweepSpec:
@@ -286,6 +294,8 @@ def cmd_run(args, argv) -> None:
 
 
 def _cmd_sweep_like(args, argv, kind: str) -> None:
+    if kind == "histograms" and args.no_distributions:
+        raise UsageError("--no-distributions: the histograms are the distributions")
     spec = _sweep_spec(args)
     threads = _threads(args.threads)
     out = _check_out(args.out)

@@ -100,7 +100,8 @@ _GRID_INITIAL = tuple(range(10, 331, 10)) + (333,)
 
 _FD = Measurement(transient=1000, steps=10_000)
 _HIST = Measurement(transient=500, steps=50_000)
-_ORDER = Measurement(transient=1000, steps=100_000)
+# The order-parameter figures plot M1 and M2 only: their runs skip the distributions.
+_ORDER = Measurement(transient=1000, steps=100_000, distributions=False)
 
 _P_FAMILY = (0.0, 0.25, 0.5, 0.75, 0.9, 1.0)
 _M2_FAMILY = (0.1, 0.25, 0.5, 0.75, 0.9, 1.0)

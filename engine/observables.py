@@ -36,14 +36,26 @@ class Tally:
         The run's vmax, K, N and L.
     post_pairing : bool
         Also accumulate (v(t), g_s(t)) pairs (needed for post-move time gaps).
+    distributions : bool
+        Accumulate the joint (v(t), g_s(t-1)) counts at all; without them the speed spread and
+        every gap statistic are NaN and the distributions empty.
     """
 
-    def __init__(self, vmax: int, cells: int, vehicles: int, segments: int, post_pairing: bool):
+    def __init__(
+        self,
+        vmax: int,
+        cells: int,
+        vehicles: int,
+        segments: int,
+        post_pairing: bool,
+        distributions: bool = True,
+    ):
         self.vmax, self.cells, self.vehicles, self.segments = vmax, cells, vehicles, segments
         self.steps = 0
         self.sums = [0, 0, 0, 0]  # Python ints: sum over steps of each SERIES_* column
-        self.joint_pre = np.zeros((vmax + 1, cells), np.int64)
-        self.joint_post = np.zeros((vmax + 1, cells), np.int64) if post_pairing else None
+        shape = (vmax + 1, cells)
+        self.joint_pre = np.zeros(shape, np.int64) if distributions else None
+        self.joint_post = np.zeros(shape, np.int64) if post_pairing and distributions else None
 
     def add_series(self, series: np.ndarray) -> None:
         """Add the per-step counts of a chunk (int64[n, 4]) measured with this tally's joints."""
@@ -53,25 +65,26 @@ class Tally:
 
     def summary(self, time_gap: str = "pre") -> Summary:
         """The statistics of everything added so far."""
-        joint = self.joint_pre
-        if time_gap == "post":
+        n, k_cells, t = self.vehicles, self.cells, self.steps
+        sum_v, stopped, zero_gap, m2_num = self.sums
+        # Without the joint counts: empty ones, so that every statistic from them is NaN.
+        joint = self.joint_pre if self.joint_pre is not None else np.zeros((self.vmax + 1, 0), np.int64)
+        if time_gap == "post" and self.joint_pre is not None:
             if self.joint_post is None:
                 raise ValueError("this tally did not accumulate post-move pairs")
             joint_tg = self.joint_post
         else:
             joint_tg = joint
-        n, k_cells, t = self.vehicles, self.cells, self.steps
-        sum_v, stopped, zero_gap, m2_num = self.sums
         speed_counts = joint.sum(axis=1)
         gap_counts = joint.sum(axis=0)
-        speed_mean, speed_std = _mean_std(speed_counts)
+        _, speed_std = _mean_std(speed_counts)
         gap_mean, gap_std = _mean_std(gap_counts)
         return Summary(
             cells=k_cells,
             vehicles=n,
             steps=t,
             flow=sum_v / (k_cells * t) if t else float("nan"),
-            speed=speed_mean,
+            speed=sum_v / (n * t) if n and t else float("nan"),
             speed_std=speed_std,
             stopped_fraction=stopped / (n * t) if n and t else float("nan"),
             space_gap_mean=gap_mean,

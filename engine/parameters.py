@@ -34,7 +34,7 @@ class ParameterError(ValueError):
     name : str
         The parameter's name as in :class:`ModelParameters` / :class:`Measurement`
         (``cells``, ``vehicles``, ``density``, ``vmax``, ``p0``, ``p``, ``p_by_speed``, ``init``,
-        ``v0``, ``seed``, ``ramp``, ``rng``, ``transient``, ``steps``, ``segments``, ``time_gap``).
+        ``v0``, ``seed``, ``ramp``, ``rng``, ``transient``, ``steps``, ``segments``, ``time_gap``, ``distributions``).
     """
 
     def __init__(self, name: str, message: str):
@@ -294,12 +294,18 @@ class Measurement:
     time_gap : {'pre', 'post'}
         Pairing of the time gap: ``pre`` = gap before the move / new speed (default), ``post`` =
         gap after the move / new speed.
+    distributions : bool
+        Accumulate the joint (speed, gap) counts behind the speed spread, every space-gap and
+        time-gap statistic and the distributions (default). ``False`` measures only flow, mean
+        speed, stopped fraction, M1 and M2 -- about twice as fast on small rings, where the
+        counting costs as much as the rules -- and leaves the others NaN.
     """
 
     transient: int = 1000
     steps: int = 10_000
     segments: int = 10
     time_gap: str = "pre"
+    distributions: bool = True
 
     def __post_init__(self):
         # transient + steps stay below 2**32, the noise stream's step counter (engine.kernels).
@@ -307,6 +313,8 @@ class Measurement:
         object.__setattr__(self, "steps", _int("steps", self.steps, 1, 2**31))
         object.__setattr__(self, "segments", _int("segments", self.segments, 1, MAX_CELLS))
         object.__setattr__(self, "time_gap", _choice("time_gap", self.time_gap, TIME_GAP_PAIRINGS))
+        if not isinstance(self.distributions, bool):
+            raise ParameterError("distributions", f"must be True or False, got {self.distributions!r}")
 
     def check(self, params: ModelParameters) -> None:
         """Raise :class:`ParameterError` if this measurement does not fit ``params``."""

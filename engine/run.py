@@ -71,7 +71,14 @@ def run(
     history_rows = min(history_rows, measurement.steps)
     sim = Simulation(params)
     n = params.vehicles
-    tally = Tally(params.vmax, params.cells, n, measurement.segments, measurement.time_gap == "post")
+    tally = Tally(
+        params.vmax,
+        params.cells,
+        n,
+        measurement.segments,
+        measurement.time_gap == "post",
+        measurement.distributions,
+    )
     chunk = chunk_steps(n)
 
     def check_stop():

@@ -321,3 +321,16 @@ def test_output_names_that_would_collide_are_refused(tmp_path, capsys):
         code, _, err = _run(["run", "--density", "0.2", "--steps", "10", *args], capsys)
         assert code == 2 and len(err.strip().splitlines()) == 1 and "vdr-tca: error: " in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_no_distributions_sweep_and_histograms_refused(tmp_path, capsys):
+    out = tmp_path / "fd.csv"
+    args = ["sweep", "--vehicles", "30,60", "--transient", "10", "--steps", "200", "--out", str(out)]
+    assert main([*args, "--no-distributions"]) == 0
+    rows = np.genfromtxt(out, delimiter=",", names=True)
+    assert np.all(np.isfinite(rows["m2"])) and np.all(np.isnan(rows["time_gap_median"]))
+    bad = ["histograms", "--vehicles", "30", "--no-distributions", "--out", str(tmp_path / "h.csv")]
+    assert main(bad) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["vdr-tca: error: --no-distributions: the histograms are the distributions"]
+    assert not (tmp_path / "h.csv").exists()

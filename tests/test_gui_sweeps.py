@@ -285,3 +285,22 @@ def test_units_switch_converts_both_fundamental_diagrams(qtbot, window):
     assert np.allclose(speed_item.getData()[1], r.mean("speed")[0] * 27)
     assert "vehicles/h" in view.panels[0].plot.getAxis("left").labelText
     assert "km/h" in view.panels[1].plot.getAxis("left").labelText
+
+
+def test_order_sweeps_skip_the_distributions_and_a_distributions_sweep_refuses_to(qtbot, window):
+    dock = window.sweep_dock
+    dock.inputs.set("kind", "order")
+    assert dock.value("distributions") == "skip"
+    spec, kind = dock.validate()
+    assert kind == "order" and spec.measurement.distributions is False
+    dock.inputs.set("kind", "distributions")
+    assert dock.value("distributions") == "measure"
+    dock.inputs.set("distributions", "skip")
+    assert dock.validate() is None
+    error = dock.errors["distributions"]
+    assert error.isVisibleTo(window) and "needs them" in error.text()
+    # A paper preset keeps its own choice (m2: skip; hist-normal: measure).
+    dock.show_spec(experiments.get("m2").sweep, "order")
+    assert dock.value("distributions") == "skip"
+    dock.show_spec(experiments.get("hist-normal").sweep, "distributions")
+    assert dock.value("distributions") == "measure"

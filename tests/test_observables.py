@@ -104,3 +104,19 @@ def test_tally_refuses_post_summary_without_post_counts():
     t = Tally(5, 100, 10, 10, post_pairing=False)
     with pytest.raises(ValueError):
         t.summary("post")
+
+
+@pytest.mark.parametrize("rng", ["fast", "reference"])
+def test_without_distributions_the_order_parameters_are_unchanged(rng):
+    # Skipping the joint counts must not change anything else: same seed, same trajectory,
+    # identical flow, speed, stopped fraction, M1 and M2; the gap statistics are NaN.
+    params = ModelParameters.create(300, density=0.3, p0=0.5, p=0.2, seed=5, rng=rng)
+    full = run(params, Measurement(200, 3000)).summary
+    lean = run(params, Measurement(200, 3000, distributions=False)).summary
+    for name in ("flow", "speed", "stopped_fraction", "m1", "m2"):
+        assert getattr(lean, name) == getattr(full, name), name
+    for name in ("speed_std", "space_gap_mean", "space_gap_std", "time_gap_median"):
+        assert np.isnan(getattr(lean, name)), name
+    assert lean.speed_counts.sum() == lean.space_gap_counts.sum() == lean.time_gap_counts.sum() == 0
+    with pytest.raises(ValueError, match="distributions"):
+        Measurement(distributions="no")

@@ -23,6 +23,11 @@ from engine.sweeps import SweepSpec, parse_densities, parse_families, parse_vehi
 
 from .fields import FieldForm
 
+DISTRIBUTIONS = (
+    ("measure", "measure"),
+    ("skip", "skip: flow, speed, M1, M2 only (faster)"),
+)
+
 KINDS = (
     ("fundamental", "Fundamental diagram"),
     ("distributions", "Distributions"),
@@ -60,6 +65,11 @@ class SweepDock(QtWidgets.QDockWidget):
         self._line("replicas", "Replicas", "1")
         self._line("segments", "M2 segments L", "10")
         self._combo("time_gap", "Time-gap pairing", TIME_GAP_PAIRINGS)
+        self._combo("distributions", "Distributions", DISTRIBUTIONS)
+        # An order-parameter sweep shows M1 and M2 only: by default it skips the distributions.
+        self.fields["kind"].currentIndexChanged.connect(
+            lambda: self._set("distributions", "skip" if self.value("kind") == "order" else "measure")
+        )
         self._line("seed", "Root seed", "0")
         self._combo("rng", "Random stream", NOISE_STREAMS)
         buttons = QtWidgets.QHBoxLayout()
@@ -129,6 +139,7 @@ class SweepDock(QtWidgets.QDockWidget):
         m = spec.measurement
         for name in ("transient", "steps", "segments", "time_gap"):
             self._set(name, getattr(m, name))
+        self._set("distributions", "measure" if m.distributions else "skip")
         self._set("replicas", spec.replicas)
         self._clear_errors()
 
@@ -162,7 +173,10 @@ class SweepDock(QtWidgets.QDockWidget):
             parse_number(self.value("steps")),
             parse_number(self.value("segments")),
             self.value("time_gap"),
+            distributions=self.value("distributions") == "measure",
         )
+        if self.value("kind") == "distributions" and not measurement.distributions:
+            raise ParameterError("distributions", "a distributions sweep needs them measured")
         replicas = parse_number(self.value("replicas"))
         return SweepSpec(base, vehicles, measurement, curves=curves, replicas=replicas), self.value("kind")
 
