@@ -17,6 +17,12 @@ from .colors import EMPTY, lookup_table, speed_colors
 pg.setConfigOptions(imageAxisOrder="row-major", antialias=False)
 
 
+def settle_view(vb: pg.ViewBox) -> None:
+    """Apply a view box's pending auto-range and transform now, not when it is painted: done
+    during the paint, they schedule a second full repaint of the view right after it."""
+    vb.prepareForPaint()
+
+
 class TimeSpaceView(pg.GraphicsLayoutWidget):
     """Time-space diagram (top) and the current lattice (bottom strip), sharing the space axis.
 
@@ -133,6 +139,7 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
                 yRange=(self._st(lo), self._st(lo + self.visible_steps)),
                 padding=0,
             )
+            settle_view(vb)
             self._setting_range = False
 
     def show_configuration(self, row: np.ndarray):
@@ -140,6 +147,7 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
         self.strip.setImage(row[None, :], autoLevels=False, levels=(0, 255), lut=self._lut)
         self.strip.setRect(QtCore.QRectF(0, 0, self._sx(row.size * self.factor), 1))
         self.strip_plot.setYRange(0, 1, padding=0)
+        settle_view(self.strip_plot.getViewBox())
 
     def show_trajectory(self, steps: np.ndarray, cells: np.ndarray, current_cell: int | None):
         """Highlight one vehicle: its cells over steps (-1 = unknown), and its current cell."""

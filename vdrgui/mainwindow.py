@@ -437,7 +437,7 @@ class MainWindow(QtWidgets.QMainWindow):
             return
         self._slow_refresh = now
         series = buf.series(last=ReadoutDock.WINDOW)
-        self.readout_dock.update_values(series, f.params.density, self._segments)
+        self.readout_dock.update_values(series, f.params.density, self._segments, self.controller.running)
         if self.inspector_dock.isVisible():
             self.inspector_dock.show_state(f.params.cells, x, v, f.params.vmax, record, t, self.selected)
         self.status_time.setText(f"t = {t}")

@@ -8,6 +8,8 @@ from PySide6 import QtCore, QtWidgets
 
 from engine import units
 
+from .canvas import settle_view
+
 
 class ReadoutDock(QtWidgets.QDockWidget):
     """Shows the latest step's values and their mean over the charted window."""
@@ -60,7 +62,7 @@ class ReadoutDock(QtWidgets.QDockWidget):
         self.speed_plot.setLabel("bottom", "step")
         self.flow_plot.setTitle("flow q [veh/step]", size="8pt")
         self.speed_plot.setTitle("mean speed v̄ [cells/step]", size="8pt")
-        self.speed_plot.setXLink(self.flow_plot)
+        # Not x-linked: the two charts are redrawn in turn (see update_values).
         self.flow_curve = self.flow_plot.plot(pen=pg.mkPen((30, 90, 205), width=1))
         self.speed_curve = self.speed_plot.plot(pen=pg.mkPen((200, 60, 20), width=1))
         for curve in (self.flow_curve, self.speed_curve):
@@ -72,8 +74,11 @@ class ReadoutDock(QtWidgets.QDockWidget):
         scroll.setWidget(body)
         self.setWidget(scroll)
 
-    def update_values(self, series: np.ndarray, density: float, segments: int):
-        """``series``: float64[n, 5] (step, flow, speed, m1, m2) of the recent steps."""
+    def update_values(self, series: np.ndarray, density: float, segments: int, one_chart: bool = False):
+        """``series``: float64[n, 5] (step, flow, speed, m1, m2) of the recent steps.
+
+        With ``one_chart`` (while running), only one of the two charts is redrawn per call, in
+        turn: both in the same frame would hold the window for one long stretch."""
         if series.shape[0] == 0:
             for lab in self.labels.values():
                 lab.setText("–")
@@ -94,5 +99,10 @@ class ReadoutDock(QtWidgets.QDockWidget):
         self.labels["speed_real"].setText(f"{f(units.speed_kmh(mean[2]), 1)} km/h")
         self.labels["m1_real"].setText("")
         self.labels["m2_real"].setText(f"L = {segments} segments")
-        self.flow_curve.setData(series[:, 0], series[:, 1])
-        self.speed_curve.setData(series[:, 0], series[:, 2])
+        charts = ((self.flow_curve, self.flow_plot, 1), (self.speed_curve, self.speed_plot, 2))
+        if one_chart:
+            self._turn = 1 - getattr(self, "_turn", 1)
+            charts = charts[self._turn : self._turn + 1]
+        for curve, plot, col in charts:
+            curve.setData(series[:, 0], series[:, col])
+            settle_view(plot.getViewBox())
