@@ -16,6 +16,7 @@ from PySide6 import QtCore, QtWidgets
 from engine import io as vio
 
 from . import export
+from .canvas import settle_view
 from .plots import DistributionPanel, FundamentalPanel, OrderPanel, SectionPanel
 
 
@@ -151,12 +152,21 @@ class ResultsView(QtWidgets.QWidget):
             # Derived values (capacity, wave speed, regimes) are drawn once the sweep is done:
             # on partial curves they would jump about, and redrawing them is the slow part.
             finished = done == total
-            for p in self.panels:
+            panels = self.panels
+            if not finished and len(panels) > 1:
+                # While the curves fill in, one panel per redraw, in turn: all of them at once
+                # would hold the window for one long stretch.
+                self._turn = (getattr(self, "_turn", -1) + 1) % len(panels)
+                panels = panels[self._turn : self._turn + 1]
+            for p in panels:
                 p.update(r, with_derived=finished)
             texts = [line for p in self.panels for line in p.derived_text.splitlines()]
             if not finished:
                 texts = ["Derived values (capacity, wave speed, regimes) appear when the sweep is done."]
             self.derived.setText("\n".join(dict.fromkeys(texts)) + "\nClick a point to open that run live.")
+        for vb in self.graphics.scene().items():
+            if isinstance(vb, pg.ViewBox):
+                settle_view(vb)
 
     def show_sections(self, k: float):
         r = self.result
