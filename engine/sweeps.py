@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -329,6 +330,7 @@ def run_sweep(
     should_stop: Callable[[], bool] | None = None,
     on_point: Callable[[PointResult], None] | None = None,
     progress_interval: float = 0.1,
+    worker_nice: int = 0,
 ) -> SweepResult:
     """Run every task of ``spec`` on a pool of ``threads`` threads (default: all cores).
 
@@ -342,6 +344,11 @@ def run_sweep(
     should_stop : callable() -> bool, optional
         Checked between chunks; when it returns True the sweep stops within one chunk per thread
         and returns the partial result (``completed`` tells which runs finished).
+    worker_nice : int
+        Lower the scheduling priority of the threads that run the tasks by this nice increment
+        (Linux; ignored elsewhere), so that an interactive thread sharing the cores stays
+        responsive -- the app passes 10. With ``threads == 1`` the calling thread runs the tasks
+        and is the one lowered. Results do not change.
     on_point : callable(PointResult), optional
         Called as each run finishes.
 
@@ -382,14 +389,25 @@ def run_sweep(
                 on_point(res)
         return res
 
+    def lower_priority():
+        if worker_nice > 0 and sys.platform.startswith("linux"):
+            try:  # on Linux, PRIO_PROCESS with a thread id sets that thread's nice value
+                tid = threading.get_native_id()
+                os.setpriority(os.PRIO_PROCESS, tid, os.getpriority(os.PRIO_PROCESS, tid) + worker_nice)
+            except OSError:
+                pass
+
     if threads == 1:
+        lower_priority()
         for task in tasks:
             try:
                 job(task)
             except Cancelled:
                 break
     else:
-        with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="vdr-sweep") as pool:
+        with ThreadPoolExecutor(
+            max_workers=threads, thread_name_prefix="vdr-sweep", initializer=lower_priority
+        ) as pool:
             # Largest tasks first keeps both cores busy to the end.
             order = sorted(tasks, key=lambda t: -t.work)
             pending = {pool.submit(job, t) for t in order}

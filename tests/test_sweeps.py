@@ -1,6 +1,8 @@
 """Sweeps: seeds, parallel determinism, progress, cancel, partial results, save and re-open."""
 
+import os
 import pickle
+import sys
 import threading
 
 import numpy as np
@@ -146,3 +148,18 @@ def test_sidecars_are_strict_json(tmp_path):
 
     doc = json.loads(text, parse_constant=refuse)
     assert doc["vehicles"] == [0, 50]
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="thread nice values are Linux only")
+def test_worker_nice_lowers_the_workers_and_changes_no_result():
+    def nice():
+        return os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+
+    base = nice()
+    seen = set()
+    res = run_sweep(_spec(), threads=2, worker_nice=5, on_point=lambda r: seen.add(nice()))
+    assert seen == {min(base + 5, 19)}
+    assert nice() == base  # the calling thread is untouched
+    plain = run_sweep(_spec(), threads=2)
+    for name in res.scalars:
+        assert np.array_equal(res.scalars[name], plain.scalars[name], equal_nan=True)

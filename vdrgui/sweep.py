@@ -47,6 +47,7 @@ class SweepJob(QtCore.QThread):
             self.result = run_sweep(
                 self.spec,
                 threads=self.threads,
+                worker_nice=10,  # the window keeps priority over the sweep's threads
                 progress=lambda d, t: self.progressed.emit(self, d, t),
                 should_stop=self._stop.is_set,
                 on_point=lambda r: self.point_done.emit(self, r),
