@@ -30,17 +30,21 @@ from engine.sweeps import SweepSpec, run_point, run_sweep  # noqa: E402
 from tests import naive, straightforward  # noqa: E402
 
 
-def _median_rate(fn, updates: int, repeats: int) -> float:
-    rates = []
+def median_rates(runners: dict, repeats: int) -> dict:
+    """Median rate of each runner (a callable returning the updates it did), the runners taking
+    turns in every repeat, so that a slow spell of this shared machine hits all of them alike."""
+    rates = {name: [] for name in runners}
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        rates.append(updates / (time.perf_counter() - t0))
-    return statistics.median(rates)
+        for name, fn in runners.items():
+            t0 = time.perf_counter()
+            updates = fn()
+            rates[name].append(updates / (time.perf_counter() - t0))
+    return {name: statistics.median(r) for name, r in rates.items()}
 
 
-def kernel_rate(kernel, cells, density, p0, p, measured: bool, steps: int, repeats: int) -> float:
-    """Vehicle-updates per second of ``kernel`` ("fast", "reference" or "straightforward")."""
+def kernel_runner(kernel, cells, density, p0, p, measured: bool, steps: int):
+    """A warmed-up callable running ``steps`` steps of ``kernel`` ("fast", "reference" or
+    "straightforward") and returning the vehicle-updates done."""
     params = ModelParameters.create(cells, density=density, p0=p0, p=p, seed=1)
     x, v = initial_state(params)
     _, key = derive_streams(params.seed)
@@ -83,9 +87,10 @@ def kernel_rate(kernel, cells, density, p0, p, measured: bool, steps: int, repea
             )
             state["t"] += m
             done += m
+        return n * steps
 
     go()  # compile / warm up
-    return _median_rate(go, n * steps, repeats)
+    return go
 
 
 def python_rate(cells, density, p0, p, steps: int) -> float:
@@ -125,10 +130,14 @@ def main() -> None:
                 ("p0 = 0, p = 1", 0.0, 1.0, False),
                 ("noise on + every observable", 0.5, 0.5, True),
             ):
-                fast, ref, base = (
-                    kernel_rate(kernel, cells, density, p0, p, measured, steps, repeats)
-                    for kernel in ("fast", "reference", "straightforward")
+                rates = median_rates(
+                    {
+                        kernel: kernel_runner(kernel, cells, density, p0, p, measured, steps)
+                        for kernel in ("fast", "reference", "straightforward")
+                    },
+                    repeats,
                 )
+                fast, ref, base = rates["fast"], rates["reference"], rates["straightforward"]
                 print(
                     f"  K={cells:>6} k={density}  {label:28s} {fast / 1e6:7.1f} | {ref / 1e6:7.1f} | "
                     f"{base / 1e6:7.1f} | x{fast / base:4.2f}"
