@@ -412,37 +412,50 @@ def _zero_gaps(x, ncells):
     return np.int64(count)
 
 
-#: Copies of the joint (v, g) table the scatter rotates through, so that runs of vehicles in the
-#: same bin (a jam, a platoon) do not wait on each other's increments; used when the copies stay
-#: small (at most ``_COPIES_BYTES``).
-_COPIES = 8
+#: Copies of the joint (v, g) counts the scatter rotates through (vehicle i counts in copy
+#: i % 8), so that runs of vehicles in the same bin (a jam, a platoon) do not wait on each other's
+#: increments. The copies of a bin share one cache line: entry ((g << speed_bits | v) << 3) | c,
+#: found with shifts only. Used while they take at most ``_COPIES_BYTES``.
+_COPY_BITS = 3
 _COPIES_BYTES = 1 << 20
 
 
-@njit(nogil=True, cache=True, _nrt=False)
-def _count_pairs(joint, v, gap):
-    """joint[v_i, gap_i] += 1 for every vehicle (a scatter: kept out of the vectorised loops)."""
-    for i in range(v.shape[0]):
-        joint[v[i], gap[i]] += 1
+@njit(nogil=True, cache=True)
+def speed_bits_of(vmax):
+    """Bits that hold a speed 0..vmax."""
+    bits = 0
+    while (1 << bits) <= vmax:
+        bits += 1
+    return bits
 
 
 @njit(nogil=True, cache=True, _nrt=False)
-def _count_pairs_copies(copies, v, gap, ncells, rows):
-    """As :func:`_count_pairs` into ``copies`` (int64[_COPIES * rows * K], flat), vehicle i
-    counted in copy i % _COPIES."""
-    plane = rows * ncells
+def _count_pairs(flat, v, gap, ncells):
+    """joint[v_i, gap_i] += 1 for every vehicle, ``flat`` the joint counts raveled (a scatter:
+    kept out of the vectorised loops)."""
+    k = np.uint64(ncells)
     for i in range(v.shape[0]):
-        copies[(i % _COPIES) * plane + v[i] * ncells + gap[i]] += 1
+        flat[np.uint64(v[i]) * k + np.uint64(gap[i])] += 1  # unsigned: no wrap-around test
+
+
+@njit(nogil=True, cache=True, _nrt=False)
+def _count_pairs_copies(copies, v, gap, speed_bits):
+    """As :func:`_count_pairs` into the interleaved copies (see ``_COPY_BITS``)."""
+    for i in range(v.shape[0]):
+        b = (np.uint64(gap[i]) << speed_bits) | np.uint64(v[i])
+        copies[(b << np.uint64(_COPY_BITS)) | (np.uint64(i) & np.uint64((1 << _COPY_BITS) - 1))] += 1
 
 
 @njit(nogil=True, cache=True)
-def _add_copies(joint, copies):
+def _add_copies(joint, copies, speed_bits):
     """joint += the sum of the copies."""
-    flat = joint.reshape(-1)
-    plane = flat.shape[0]
-    for c in range(_COPIES):
-        for j in range(plane):
-            flat[j] += copies[c * plane + j]
+    for g in range(joint.shape[1]):
+        for s in range(joint.shape[0]):
+            base = ((g << speed_bits) | s) << _COPY_BITS
+            total = 0
+            for c in range(1 << _COPY_BITS):
+                total += copies[base + c]
+            joint[s, g] += total
 
 
 @njit(nogil=True, cache=True)
@@ -506,10 +519,10 @@ def advance(
     per_step_rows = ptable.shape[0] > 1
     want_series = series.shape[0] > 0
     want_pre = joint_pre.shape[0] > 0
-    rows = joint_pre.shape[0]
-    copies = np.zeros(
-        _COPIES * rows * ncells if want_pre and _COPIES * joint_pre.size * 8 <= _COPIES_BYTES else 0, np.int64
-    )
+    flat_pre, flat_post = joint_pre.reshape(-1), joint_post.reshape(-1)
+    speed_bits = np.uint64(speed_bits_of(vmax))
+    copies_size = ncells << (speed_bits_of(vmax) + _COPY_BITS)
+    copies = np.zeros(copies_size if want_pre and copies_size * 8 <= _COPIES_BYTES else 0, np.int64)
     want_post = joint_post.shape[0] > 0
     want_history = history.shape[0] > 0
     want_detail = detail.shape[0] > 0
@@ -535,12 +548,12 @@ def advance(
         else:
             sum_speed, stopped, zeros = _rules_reference(x, v, gap, k32, vmax32, thr[0], thr[1], key, t)
         if copies.shape[0] > 0:
-            _count_pairs_copies(copies, v, gap, ncells, rows)
+            _count_pairs_copies(copies, v, gap, speed_bits)
         elif want_pre:
-            _count_pairs(joint_pre, v, gap)
+            _count_pairs(flat_pre, v, gap, ncells)
         if want_post:
             _gaps(x, gap, k32)
-            _count_pairs(joint_post, v, gap)
+            _count_pairs(flat_post, v, gap, ncells)
         if want_series:
             series[s, SERIES_SUM_SPEED] = sum_speed
             series[s, SERIES_STOPPED] = stopped
@@ -555,7 +568,7 @@ def advance(
     if want_series and nsteps > 0:
         series[nsteps - 1, SERIES_ZERO_GAP] = _zero_gaps(x, k32)
     if copies.shape[0] > 0:
-        _add_copies(joint_pre, copies)
+        _add_copies(joint_pre, copies, speed_bits)
 
 
 @njit(nogil=True, cache=True)
