@@ -356,6 +356,36 @@ def _ahead(x_i, c, ncells):
 
 
 @njit(nogil=True, cache=True, _nrt=False)
+def _below(x, c):
+    """Number of vehicles at cells < c: a branch-free count (32-bit lanes)."""
+    count = _I0
+    for i in range(x.shape[0]):
+        count = _add(count, _as_int32(x[i] < c))
+    return np.int64(count)
+
+
+#: Up to this many (vehicle, segment) pairs M2 counts every segment outright; above it, it carries
+#: the segment boundaries from step to step (measured: the count wins below about 150 vehicles
+#: in 10 segments, where the boundary crossings are coin tosses that cost branch mispredictions).
+_M2_COUNT_PAIRS = 1500
+
+
+@njit(nogil=True, cache=True, _nrt=False)
+def _m2_counted(x, ncells, nsegments):
+    """sum over the L segments of (L n_l - N)^2, each n_l counted outright."""
+    n = x.shape[0]
+    seglen = ncells // nsegments
+    total = 0
+    below_prev = 0
+    for seg in range(1, nsegments + 1):
+        below = _below(x, np.int32(seg * seglen)) if seg < nsegments else n
+        d = nsegments * (below - below_prev) - n
+        total += d * d
+        below_prev = below
+    return total
+
+
+@njit(nogil=True, cache=True, _nrt=False)
 def _m2_numerator(x, ncells, nsegments, vmax, first):
     """sum over the L segments of (L n_l - N)^2.
 
@@ -559,7 +589,11 @@ def advance(
             series[s, SERIES_STOPPED] = stopped
             if s > 0:
                 series[s - 1, SERIES_ZERO_GAP] = zeros
-            series[s, SERIES_M2_NUMERATOR] = _m2_numerator(x, ncells, nsegments, vmax, m2_first)
+            series[s, SERIES_M2_NUMERATOR] = (
+                _m2_counted(x, ncells, nsegments)
+                if n * nsegments <= _M2_COUNT_PAIRS
+                else _m2_numerator(x, ncells, nsegments, vmax, m2_first)
+            )
         if want_history:
             row = t % history.shape[0]
             history[row, :] = 0

@@ -18,6 +18,9 @@ CASES = [
     dict(cells=40, density=1.0, vmax=5, p0=0.5, p=0.5),  # full ring
     dict(cells=40, vehicles=12, vmax=4, p_by_speed=(0.7, 0.1, 0.3, 0.5, 0.9)),
     dict(cells=40, vehicles=10, vmax=5, p0=0.0, p=0.0, ramp=NoiseRamp(0.0, 1.0, duration=30)),
+    # Enough vehicles that M2 carries its segment boundaries from step to step instead of
+    # counting (kernels._M2_COUNT_PAIRS).
+    dict(cells=400, density=0.45, vmax=5, p0=0.3, p=0.4),
 ]
 
 
