@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pyqtgraph as pg
@@ -92,16 +93,27 @@ def main(argv: list[str], prog: str = "vdrgui figure") -> int:
     del app
     names = list(experiments.EXPERIMENTS) if args.all else [args.name]
     total = time.perf_counter()
-    for name in names:
+
+    def compute(name):
         t0 = time.perf_counter()
-        exp = experiments.get(name).scaled(args.scale)
-        res = experiments.compute(exp, threads=args.threads)
-        t1 = time.perf_counter()
-        render(res, outdir, ["vdrgui", "figure", *argv], args.threads)
-        print(
-            f"{name:16s} computed in {t1 - t0:6.2f} s, drawn in {time.perf_counter() - t1:5.2f} s -> "
-            f"{outdir / name}.png/.svg/.csv/.json"
-        )
+        res = experiments.compute(experiments.get(name).scaled(args.scale), threads=args.threads)
+        return res, time.perf_counter() - t0
+
+    # The next figure computes (in the engine's threads, GIL released) while this one is drawn
+    # (Qt, on this thread): the drawing no longer adds to the wall time.
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="vdr-figure") as ahead:
+        pending = ahead.submit(compute, names[0])
+        for i, name in enumerate(names):
+            res, computed = pending.result()
+            if i + 1 < len(names):
+                pending = ahead.submit(compute, names[i + 1])
+            t1 = time.perf_counter()
+            render(res, outdir, ["vdrgui", "figure", *argv], args.threads)
+            print(
+                f"{name:16s} computed in {computed:6.2f} s, drawn in {time.perf_counter() - t1:5.2f} s -> "
+                f"{outdir / name}.png/.svg/.csv/.json",
+                flush=True,
+            )
     if len(names) > 1:
         print(f"all {len(names)} figures in {time.perf_counter() - total:.1f} s")
     return 0
