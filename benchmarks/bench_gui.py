@@ -1,5 +1,6 @@
-"""GUI benchmark (offscreen): live steps per second, display frames per second and the longest
-event-loop stall, measured with a 1 ms QTimer probe while the live run goes as fast as possible.
+"""GUI benchmark (offscreen): launch time (warm and cold Numba cache), live steps per second,
+display frames per second and the longest event-loop stall, measured with a 1 ms QTimer probe
+while the live run goes as fast as possible, and while a sweep runs.
 
 Run:  QT_QPA_PLATFORM=offscreen .venv/bin/python benchmarks/bench_gui.py [--seconds S]
 """
@@ -135,12 +136,63 @@ def measure_sweep(app, seconds: float) -> dict:
     }
 
 
+LAUNCH = """
+import sys, time
+from PySide6 import QtCore, QtWidgets
+from vdrgui.mainwindow import MainWindow
+app = QtWidgets.QApplication(["vdrgui"])
+win = MainWindow()
+win.resize(1280, 800)
+win.show()
+app.processEvents()
+print("shown", flush=True)
+t0 = time.perf_counter()
+while not win.controller.is_compiled and time.perf_counter() - t0 < 120:
+    app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents, 20)
+print("compiled", flush=True)
+win.close()
+"""
+
+
+def measure_launch(cold: bool) -> dict:
+    """Seconds from starting a fresh interpreter to the window shown, and to the engine ready;
+    ``cold`` uses an empty Numba cache (the first launch ever, kernels compile in the background)."""
+    import subprocess
+    import tempfile
+
+    env = dict(os.environ, QT_QPA_PLATFORM="offscreen")
+    with tempfile.TemporaryDirectory() as cache:
+        if cold:
+            env["NUMBA_CACHE_DIR"] = cache
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(
+            [sys.executable, "-c", LAUNCH],
+            cwd=str(Path(__file__).resolve().parents[1]),
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+        )
+        times = {}
+        for line in proc.stdout:
+            times[line.strip()] = time.perf_counter() - t0
+        proc.wait()
+    return times
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=4.0)
     args = ap.parse_args()
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication([])
     print(f"offscreen Qt, {os.cpu_count()} cores; {args.seconds:g} s per case")
+    measure_launch(cold=False)  # fills the Numba cache if this checkout has never run
+    for cold in (False, True):
+        r = measure_launch(cold)
+        print(
+            f"  launch, {'cold (empty) Numba cache' if cold else 'warm Numba cache'}: window shown after "
+            f"{r.get('shown', float('nan')):.2f} s, engine ready after {r.get('compiled', float('nan')):.2f} s"
+        )
     for cells, k in ((300, 1 / 6), (1000, 0.2), (10_000, 0.2)):
         r = measure(app, cells, k, args.seconds)
         print(

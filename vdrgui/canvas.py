@@ -41,7 +41,7 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
         super().__init__(parent)
         self.setObjectName("timeSpaceView")
         self.setBackground("w")
-        self.plot = self.addPlot(row=0, col=0)
+        self.plot = self.addPlot(row=0, col=0, enableMenu=False)
         self.plot.invertY(True)
         # A fixed axis width: the time labels grow (999 -> 1000) as the diagram scrolls, and a
         # wider label would re-layout the whole plot in the middle of a frame.
@@ -52,7 +52,7 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
         self.plot.addItem(self.image)
         self.trajectory = pg.PlotDataItem(pen=pg.mkPen((0, 170, 255), width=2), connect="finite")
         self.plot.addItem(self.trajectory)
-        self.strip_plot = self.addPlot(row=1, col=0)
+        self.strip_plot = self.addPlot(row=1, col=0, enableMenu=False)
         self.strip_plot.setMaximumHeight(70)
         self.strip_plot.setMouseEnabled(x=True, y=False)
         self.strip_plot.hideAxis("left")

@@ -438,7 +438,15 @@ class LiveController(QtCore.QObject):
         self._worker.reset_done.connect(self._on_reset)
         self._worker.stepped.connect(self.stepped)
         self._worker.noise_changed.connect(self._on_noise)
-        self._thread.start()
+        self._shut_down = False
+        # Started by start(): the window first, then the engine (loading or compiling the
+        # kernels holds the interpreter lock in bursts and would slow the first paint).
+        # Commands sent before wait in the queue.
+
+    def start(self):
+        """Start the worker thread (once; not after shutdown)."""
+        if not self._shut_down and not self._thread.isRunning():
+            self._thread.start()
 
     # -- slots relaying the worker's signals -------------------------------------------------
     def _on_compiled(self):
@@ -497,6 +505,7 @@ class LiveController(QtCore.QObject):
     def shutdown(self, timeout_ms: int | None = None) -> bool:
         """Stop the worker and wait for its thread (by default as long as it takes: a first
         compile cannot be interrupted). Returns True if it ended."""
+        self._shut_down = True
         if not self._thread.isRunning():
             return True
         self._worker.stop_requested.set()

@@ -62,6 +62,8 @@ class MainWindow(QtWidgets.QMainWindow):
         self.setWindowTitle("VDR-TCA Explorer")
         self.settings = open_settings()
         self.controller = LiveController(self)
+        # The engine's thread starts once the window has had its first paint.
+        QtCore.QTimer.singleShot(50, self.controller, self.controller.start)
         self.autorun = autorun
         #: False for unattended runs (--screenshot): errors go to stderr instead of a dialog.
         self.interactive = True

@@ -46,9 +46,9 @@ class ReadoutDock(QtWidgets.QDockWidget):
                 self.labels[f"{key}_{col}"] = lab
                 grid.addWidget(lab, r, c)
         lay.addLayout(grid)
-        self.flow_plot = pg.PlotWidget(background="w")
+        self.flow_plot = pg.PlotWidget(background="w", enableMenu=False)
         self.flow_plot.setObjectName("flowChart")
-        self.speed_plot = pg.PlotWidget(background="w")
+        self.speed_plot = pg.PlotWidget(background="w", enableMenu=False)
         self.speed_plot.setObjectName("speedChart")
         for plot, label in ((self.flow_plot, "q"), (self.speed_plot, "v̄")):
             plot.setMinimumHeight(80)

@@ -76,8 +76,21 @@ class ResultsView(QtWidgets.QWidget):
         self.name = ""
         self.sections: list[float] = []
         self.panels: list = []
-        self._build()
+        self.maps: list = []
+        self.section_panels: list = []
+        # The plots are built when first needed (shown or given a result): a dozen pyqtgraph
+        # plots cost half a second, which would delay the window at launch.
+        self._built = False
         self.graphics.scene().sigMouseClicked.connect(self._clicked)
+
+    def showEvent(self, event):
+        self.ensure_built()
+        super().showEvent(event)
+
+    def ensure_built(self):
+        if not self._built:
+            self._built = True
+            self._build()
 
     def _build(self):
         ci = self.graphics.ci
@@ -105,6 +118,7 @@ class ResultsView(QtWidgets.QWidget):
             self.panels = self.maps + self.section_panels
 
     def _set_units(self, on: bool):
+        self.ensure_built()
         for p in self.panels:
             if isinstance(p, FundamentalPanel):
                 p.set_real_units(on)
@@ -112,6 +126,7 @@ class ResultsView(QtWidgets.QWidget):
 
     def set_result(self, result, name: str = "", sections=()):
         """Show a (possibly partial) sweep result."""
+        self.ensure_built()
         first = self.result is None or self.result.spec != result.spec
         self.result, self.name = result, name
         if sections:
