@@ -46,6 +46,9 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
         # A fixed axis width: the time labels grow (999 -> 1000) as the diagram scrolls, and a
         # wider label would re-layout the whole plot in the middle of a frame.
         self.plot.getAxis("left").setWidth(64)
+        # The time axis is redrawn every frame while the diagram scrolls: major and minor ticks,
+        # labels on the major ones only (a third of the labels to lay out).
+        self.plot.getAxis("left").setStyle(maxTickLevel=1, maxTextLevel=0)
         self.plot.setMenuEnabled(False)
         self.plot.showGrid(x=False, y=False)
         self.image = pg.ImageItem(axisOrder="row-major")
