@@ -355,33 +355,35 @@ def _ahead(x_i, c, ncells):
     return x_i - c + ncells if x_i < c else x_i - c
 
 
-@njit(nogil=True, cache=True, _nrt=False)
-def _below(x, c):
-    """Number of vehicles at cells < c: a branch-free count (32-bit lanes)."""
-    count = _I0
-    for i in range(x.shape[0]):
-        count = _add(count, _as_int32(x[i] < c))
-    return np.int64(count)
-
-
-#: Up to this many (vehicle, segment) pairs M2 counts every segment outright; above it, it carries
-#: the segment boundaries from step to step (measured: the count wins below about 150 vehicles
-#: in 10 segments, where the boundary crossings are coin tosses that cost branch mispredictions).
-_M2_COUNT_PAIRS = 1500
+#: On rings of up to this many vehicles (and L <= 16 segments) M2 counts every segment outright,
+#: as 8-bit fields of two 64-bit accumulators (no segment can hold more than 255); above, it
+#: carries the segment boundaries from step to step (measured: the count wins up to about 200
+#: vehicles in 10 segments, where the boundary crossings are coin tosses that cost branch
+#: mispredictions).
+_M2_PACKED_MAX_VEHICLES = 200
+_M2_PACKED_MAX_SEGMENTS = 16
 
 
 @njit(nogil=True, cache=True, _nrt=False)
 def _m2_counted(x, ncells, nsegments):
-    """sum over the L segments of (L n_l - N)^2, each n_l counted outright."""
+    """sum over the L segments of (L n_l - N)^2, each n_l counted outright (N <= 255, L <= 16)."""
     n = x.shape[0]
-    seglen = ncells // nsegments
+    inv_seglen = 1.0 / (ncells // nsegments)
+    low = high = np.uint64(0)
+    for i in range(n):
+        # x + 1/2 is never a multiple of the segment length: the rounding cannot cross one.
+        seg = np.int64((np.float64(x[i]) + 0.5) * inv_seglen)
+        bit = np.uint64(1) << np.uint64((seg & 7) << 3)
+        if seg < 8:
+            low += bit
+        else:
+            high += bit
     total = 0
-    below_prev = 0
-    for seg in range(1, nsegments + 1):
-        below = _below(x, np.int32(seg * seglen)) if seg < nsegments else n
-        d = nsegments * (below - below_prev) - n
+    for seg in range(nsegments):
+        acc = low if seg < 8 else high
+        count = np.int64((acc >> np.uint64((seg & 7) << 3)) & np.uint64(255))
+        d = nsegments * count - n
         total += d * d
-        below_prev = below
     return total
 
 
@@ -591,7 +593,7 @@ def advance(
                 series[s - 1, SERIES_ZERO_GAP] = zeros
             series[s, SERIES_M2_NUMERATOR] = (
                 _m2_counted(x, ncells, nsegments)
-                if n * nsegments <= _M2_COUNT_PAIRS
+                if n <= _M2_PACKED_MAX_VEHICLES and nsegments <= _M2_PACKED_MAX_SEGMENTS
                 else _m2_numerator(x, ncells, nsegments, vmax, m2_first)
             )
         if want_history:

@@ -19,8 +19,8 @@ CASES = [
     dict(cells=40, vehicles=12, vmax=4, p_by_speed=(0.7, 0.1, 0.3, 0.5, 0.9)),
     dict(cells=40, vehicles=10, vmax=5, p0=0.0, p=0.0, ramp=NoiseRamp(0.0, 1.0, duration=30)),
     # Enough vehicles that M2 carries its segment boundaries from step to step instead of
-    # counting (kernels._M2_COUNT_PAIRS).
-    dict(cells=400, density=0.45, vmax=5, p0=0.3, p=0.4),
+    # counting them (kernels._M2_PACKED_MAX_VEHICLES).
+    dict(cells=400, density=0.6, vmax=5, p0=0.3, p=0.4),
 ]
 
 
@@ -142,3 +142,21 @@ def test_engine_kernel_matches_the_straightforward_kernel(case):
         out.append((x, v, series, pre, post, hist))
     for a, b in zip(*out, strict=True):
         assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_m2_methods_agree_with_the_definition(seed):
+    # The kernel counts M2's segments in two ways (outright on small rings, by carried
+    # boundaries on large ones): both must equal the definition on any ring configuration,
+    # vehicles on segment boundaries and rotated ring orders included.
+    rng = np.random.default_rng(seed)
+    for _ in range(40):
+        segments = int(rng.choice([1, 2, 5, 10, 16]))
+        cells = segments * int(rng.integers(1, 40))
+        n = int(rng.integers(1, min(cells, 255) + 1))
+        x = np.sort(rng.choice(cells, n, replace=False)).astype(np.int32)
+        x = np.roll(x, -int(rng.integers(0, n)))  # ring order from any vehicle
+        ref = naive.measure(x.tolist(), [0] * n, cells, segments)["m2"] * segments * cells**2
+        counted = kernels._m2_counted(x, cells, segments)
+        carried = kernels._m2_numerator(x, cells, segments, 5, np.full(segments, -1, np.int64))
+        assert counted == carried == pytest.approx(ref, abs=1e-6)
