@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# Every performance figure in one run (README, "Performance"): the engine's kernel and sweeps side
+# by side with the straightforward kernel, the app (launch, frame rate, stalls), and the wall time
+# of all eleven paper figures with the time of each.
+#   benchmarks/run.sh           (about 3 minutes; PYTHON=... to use another interpreter)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PY=${PYTHON:-.venv/bin/python}
+export QT_QPA_PLATFORM=${QT_QPA_PLATFORM:-offscreen}
+echo "== engine"
+"$PY" benchmarks/bench_engine.py
+echo "== app"
+"$PY" benchmarks/bench_gui.py 2> >(grep -v propagateSizeHints >&2)
+echo "== vdrgui figure --all (the paper's parameters, warm Numba cache)"
+out=$(mktemp -d)
+trap 'rm -rf "$out"' EXIT
+"$PY" -m vdrgui figure tx-normal --out "$out" > /dev/null 2>&1  # loads or compiles the kernels
+"$PY" -m vdrgui figure --all --out "$out" 2> >(grep -v propagateSizeHints >&2)
