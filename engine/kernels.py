@@ -1,25 +1,34 @@
 """The VDR-TCA rule set R1-R4 and the per-step measurements, as Numba kernels.
 
-This module is the only place where the rules live (:func:`_rule_r2`, :func:`_rule_r3` and the
-noise draw of :func:`uniform_bits`). Kernels are private to the engine: they assume clean,
-validated input (see :mod:`engine.parameters`) and write into preallocated arrays.
+This module is the only place where the rules live (:func:`_rule_r2`, :func:`_rule_r3`, the R4
+wrap in :func:`_move`) and the noise streams (:func:`uniform_bits`, :func:`fast_bits`). Kernels
+are private to the engine: they assume clean, validated input (see :mod:`engine.parameters`) and
+write into preallocated arrays.
 
 State layout: ``x`` (int32[N]) are the cells of the vehicles in ring order, i.e. the leader of
 vehicle ``i`` is vehicle ``(i + 1) % N``; ``v`` (int32[N]) their speeds. Vehicles never overtake, so
 the order is kept forever and index ``i`` labels a vehicle for the whole run. Read from any
-vehicle, the positions are sorted (one wrap-around), which M2 uses to count segments by binary
-search instead of a pass over all vehicles.
+vehicle, the positions are sorted (one wrap-around), which M2 uses on large rings to follow the
+segment boundaries instead of passing over all vehicles.
 
 Randomness is counter based: the uniform number xi drawn by R3 for vehicle ``i`` in step ``t``
-(1-based) is output number ``t * 2**32 + i`` of the SplitMix64 generator started at ``key``, with
-its upper 53 bits m giving xi = m / 2**53 in [0, 1). It depends on nothing else, so a run is
-reproducible from its seed, independent of thread count and chunking, any earlier state can be
-recomputed exactly, and every vehicle's draw is independent of the others' — the vehicle loop has
-no carried state and LLVM vectorises it. R3 fires when xi < p', which is tested exactly as
-m < ceil(p' * 2**53) on integers.
+(1-based) depends on (key, t, i) only, so a run is reproducible from its seed, independent of
+thread count and chunking, any earlier state can be recomputed exactly, and every vehicle's draw
+is independent of the others' -- the vehicle loop has no carried state and LLVM vectorises it.
+Two streams (``stream``; ``ModelParameters.rng``):
 
-Each step runs as a few branch-free passes over the vehicle arrays: the gaps, the rules (the
-vectorised hot loop), then only the measurements asked for.
+- fast (default): the step keys (k1, k2) are the two 32-bit halves of SplitMix64 output number
+  t from ``key``; m = hash32(i ^ k1, k2) >> 1 in [0, 2**31) (two multiply-xorshift rounds,
+  :func:`fast_bits`), xi = m / 2**31. 32-bit arithmetic, so the hot loop runs in 32-bit lanes.
+- reference: SplitMix64 output number ``t * 2**32 + i`` from ``key``, its upper 53 bits m,
+  xi = m / 2**53 (the stream of the first releases).
+
+R3 fires when xi < p', tested exactly on integers as m < ceil(p' * 2**B) (B = 31 or 53), so
+p' = 0 never fires and p' = 1 always does. tests/naive.py re-implements both streams.
+
+Each step is one fused pass for the gaps and R1-R4 (which also counts the zero gaps the step
+starts from: M1 of the step before), then only the measurements asked for: the joint (speed,
+gap) counts (a scatter), M2's segment counts, the history row.
 
 Must not import Qt, pyqtgraph or vdrgui; keep every helper the kernels call in this module
 (Numba's cache does not see changes across modules).
@@ -275,27 +284,10 @@ def _rules_fast(x, v, gap, ncells, vmax, thr_stopped, thr_moving, k1, k2):
 
 
 @njit(nogil=True, cache=True, _nrt=False)
-def _rules_reference(x, v, gap, ncells, vmax, thr_stopped, thr_moving, key, t):
-    """As :func:`_rules_fast` on the reference (SplitMix64) stream."""
-    n = x.shape[0]
-    sum_speed = stopped = zeros = 0
-    if n == 0:
-        return 0, 0, 0
-    x_first = x[0]
-    for i in range(n):
-        x_lead = x[i + 1] if i < n - 1 else x_first
-        fired = uniform_bits(key, t, i) < (thr_stopped if v[i] == _I0 else thr_moving)  # R1, R3
-        g, _, v_new = _move(x, v, gap, i, x_lead, fired, ncells, vmax)
-        sum_speed += v_new
-        stopped += v_new == _I0
-        zeros += g == _I0
-    return sum_speed, stopped, zeros
-
-
-@njit(nogil=True, cache=True, _nrt=False)
 def _rules_by_speed(x, v, gap, ncells, vmax, thr, stream, key, t, detail, xi_out):
     """R1-R4 with one p' per previous speed (the general VDR) on either stream, optionally
-    recording each rule. Returns what :func:`_rules_fast` returns."""
+    recording each rule: every case but the fast stream's two-level hot loop, the reference
+    stream included. Returns what :func:`_rules_fast` returns."""
     n = x.shape[0]
     want_detail = detail.shape[0] > 0
     k1, k2 = step_keys(key, t)
@@ -568,17 +560,15 @@ def advance(
                 two_level = two_level and thr[vv] == thr[1]
         # Each rules pass also counts the zero gaps of the configuration it starts from: that is
         # M1 of the previous step, filled in one step late (the last one after the loop).
-        if want_detail or not two_level:
-            sum_speed, stopped, zeros = _rules_by_speed(
-                x, v, gap, k32, vmax32, thr, stream, key, t, detail, xi_out
-            )
-        elif stream == STREAM_FAST:
+        if stream == STREAM_FAST and two_level and not want_detail:
             k1, k2 = step_keys(key, t)
             sum_speed, stopped, zeros = _rules_fast(
                 x, v, gap, k32, vmax32, np.uint32(thr[0]), np.uint32(thr[1]), k1, k2
             )
         else:
-            sum_speed, stopped, zeros = _rules_reference(x, v, gap, k32, vmax32, thr[0], thr[1], key, t)
+            sum_speed, stopped, zeros = _rules_by_speed(
+                x, v, gap, k32, vmax32, thr, stream, key, t, detail, xi_out
+            )
         if copies.shape[0] > 0:
             _count_pairs_copies(copies, v, gap, speed_bits)
         elif want_pre:
