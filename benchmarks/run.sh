@@ -2,7 +2,7 @@
 # Every performance figure in one run (README, "Performance"): the engine's kernel and sweeps side
 # by side with the straightforward kernel, the app (launch, frame rate, stalls), and the wall time
 # of all eleven paper figures with the time of each.
-#   benchmarks/run.sh           (about 3 minutes; PYTHON=... to use another interpreter)
+#   benchmarks/run.sh           (about 75 s; PYTHON=... to use another interpreter)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-.venv/bin/python}

@@ -347,8 +347,8 @@ def run_sweep(
     worker_nice : int
         Lower the scheduling priority of the threads that run the tasks by this nice increment
         (Linux; ignored elsewhere), so that an interactive thread sharing the cores stays
-        responsive -- the app passes 10. With ``threads == 1`` the calling thread runs the tasks
-        and is the one lowered. Results do not change.
+        responsive -- the app passes 10. The calling thread is never lowered (a thread cannot
+        raise its priority again). Results do not change.
     on_point : callable(PointResult), optional
         Called as each run finishes.
 
@@ -397,8 +397,7 @@ def run_sweep(
             except OSError:
                 pass
 
-    if threads == 1:
-        lower_priority()
+    if threads == 1 and worker_nice <= 0:
         for task in tasks:
             try:
                 job(task)

@@ -16,7 +16,7 @@ from engine import experiments
 from engine import io as vio
 from engine.parameters import Measurement, ModelParameters
 from engine.run import run
-from engine.sweeps import Curve, SweepSpec
+from engine.sweeps import Curve, SweepSpec, run_sweep
 from vdrgui import live
 from vdrgui.live import LiveConfig
 from vdrgui.mainwindow import MainWindow
@@ -304,3 +304,23 @@ def test_order_sweeps_skip_the_distributions_and_a_distributions_sweep_refuses_t
     assert dock.value("distributions") == "skip"
     dock.show_spec(experiments.get("hist-normal").sweep, "distributions")
     assert dock.value("distributions") == "measure"
+
+
+def test_a_partial_result_is_drawn_in_every_panel(qtbot, window):
+    # A cancelled sweep (or a saved partial one) is shown once, not filled in: every panel
+    # must show its points, not only the one whose turn it was.
+    spec = small_spec()
+    stop_after = {"n": 0}
+
+    def count(_point):
+        stop_after["n"] += 1
+
+    result = run_sweep(spec, threads=1, on_point=count, should_stop=lambda: stop_after["n"] >= 3)
+    assert 0 < result.completed.sum() < result.completed.size
+    view = window.views["fundamental"]
+    view.set_result(result, "partial")
+    drawn = [sum(len(item.xData) for item in p._curves if item.xData is not None) for p in view.panels]
+    assert drawn[0] == drawn[1] == int(result.completed.any(axis=2).sum())
+    view.units.setChecked(True)  # a redraw after a units switch redraws both too
+    flow = view.panels[0]._curves[0].yData
+    assert flow is not None and np.all(flow > 100)  # veh/h, not veh/step

@@ -160,3 +160,19 @@ def test_m2_methods_agree_with_the_definition(seed):
         counted = kernels._m2_counted(x, cells, segments)
         carried = kernels._m2_numerator(x, cells, segments, 5, np.full(segments, -1, np.int64))
         assert counted == carried == pytest.approx(ref, abs=1e-6)
+
+
+@pytest.mark.parametrize("vmax", [1, 3, 5, 9])
+def test_m2_carried_boundaries_follow_a_run(vmax):
+    # _m2_numerator carries its boundary indices from one step to the next: along real runs
+    # (vehicles crossing boundaries and wrapping around the ring) it must keep giving the
+    # definition's value, also where the kernel itself would count outright (small rings, L > 16).
+    for cells, density, segments in ((300, 0.3, 10), (400, 0.6, 20), (360, 0.1, 36), (200, 0.9, 4)):
+        params = ModelParameters.create(cells, density=density, vmax=vmax, p0=0.3, p=0.4, seed=vmax)
+        sim = Simulation(params)
+        first = np.full(segments, -1, np.int64)
+        for _ in range(60):
+            sim.advance(1, series=False)
+            x = sim.positions
+            ref = naive.measure(x.tolist(), [0] * len(x), cells, segments)["m2"] * segments * cells**2
+            assert kernels._m2_numerator(x, cells, segments, vmax, first) == pytest.approx(ref, abs=1e-6)

@@ -2,8 +2,10 @@
 
 The two streams give different trajectories for the same seed, so they are compared the way two
 independent experiments are: R replicas (different seeds) per stream, the replica means compared
-with a two-sample z score, |mean_fast - mean_ref| < 4.5 standard errors of the difference
-(about 1 in 150,000 per comparison by chance, so the test does not flake). Its power, measured:
+with a two-sample z score, |mean_fast - mean_ref| < 4.5 standard errors of the difference.
+With 16 + 16 replicas and estimated variances the score is about a t statistic with 30 degrees
+of freedom: about 1 in 10,000 per comparison by chance, about 0.5 % for the whole test (which is
+deterministic: fixed seeds, so a pass stays a pass until the kernels change). Its power, measured:
 running the reference stream with p = 0.51 instead of 0.5 gives z = 5.8-6.5 on flow and speed
 spread, so a bias as small as 2 % in the slowdown probability fails it. The stream itself is
 checked for uniformity and for correlations between neighbouring vehicles and consecutive steps.

@@ -156,10 +156,13 @@ def test_worker_nice_lowers_the_workers_and_changes_no_result():
         return os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
 
     base = nice()
-    seen = set()
-    res = run_sweep(_spec(), threads=2, worker_nice=5, on_point=lambda r: seen.add(nice()))
-    assert seen == {min(base + 5, 19)}
-    assert nice() == base  # the calling thread is untouched
+    for threads in (2, 1):
+        seen = set()
+        res = run_sweep(
+            _spec(), threads=threads, worker_nice=5, on_point=lambda r, seen=seen: seen.add(nice())
+        )
+        assert seen == {min(base + 5, 19)}
+        assert nice() == base  # the calling thread is untouched, one thread or several
     plain = run_sweep(_spec(), threads=2)
     for name in res.scalars:
         assert np.array_equal(res.scalars[name], plain.scalars[name], equal_nan=True)

@@ -5,6 +5,7 @@ code and writes PNG + SVG (the picture) and CSV + JSON (the data shown, from the
 from __future__ import annotations
 
 import sys
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -94,14 +95,19 @@ def main(argv: list[str], prog: str = "vdrgui figure") -> int:
     names = list(experiments.EXPERIMENTS) if args.all else [args.name]
     total = time.perf_counter()
 
+    stop = threading.Event()
+
     def compute(name):
         t0 = time.perf_counter()
-        res = experiments.compute(experiments.get(name).scaled(args.scale), threads=args.threads)
+        exp = experiments.get(name).scaled(args.scale)
+        res = experiments.compute(exp, threads=args.threads, should_stop=stop.is_set)
         return res, time.perf_counter() - t0
 
     # The next figure computes (in the engine's threads, GIL released) while this one is drawn
-    # (Qt, on this thread): the drawing no longer adds to the wall time.
-    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="vdr-figure") as ahead:
+    # (Qt, on this thread): the drawing no longer adds to the wall time. Ctrl-C or a failure
+    # stops the computing one within a chunk.
+    ahead = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vdr-figure")
+    try:
         pending = ahead.submit(compute, names[0])
         for i, name in enumerate(names):
             res, computed = pending.result()
@@ -114,6 +120,15 @@ def main(argv: list[str], prog: str = "vdrgui figure") -> int:
                 f"{outdir / name}.png/.svg/.csv/.json",
                 flush=True,
             )
+    except KeyboardInterrupt:
+        stop.set()
+        sys.stderr.write(f"{prog}: interrupted; the figures reported above are complete\n")
+        return 130
+    except BaseException:
+        stop.set()
+        raise
+    finally:
+        ahead.shutdown(wait=True, cancel_futures=True)
     if len(names) > 1:
         print(f"all {len(names)} figures in {time.perf_counter() - total:.1f} s")
     return 0

@@ -405,7 +405,7 @@ class MainWindow(QtWidgets.QMainWindow):
         if self._sweep_dirty and now - getattr(self, "_sweep_drawn", 0.0) > 0.25:  # 4 Hz is plenty
             self._sweep_dirty = False
             self._sweep_drawn = now
-            self._show_sweep()
+            self._show_sweep(filling_in=True)
         buf = self.controller.buffer
         if buf.params is None or buf.version == self._version:
             return
@@ -557,9 +557,11 @@ class MainWindow(QtWidgets.QMainWindow):
             self.sweep_result.add(point)
             self._sweep_dirty = True
 
-    def _show_sweep(self):
+    def _show_sweep(self, filling_in: bool = False):
         if self.sweep_result is not None:
-            self.views[self._sweep_kind].set_result(self.sweep_result, self._sweep_name, self._sweep_sections)
+            self.views[self._sweep_kind].set_result(
+                self.sweep_result, self._sweep_name, self._sweep_sections, filling_in=filling_in
+            )
 
     def _sweep_done(self, job, result):
         if job is not self.job:

@@ -124,8 +124,9 @@ class ResultsView(QtWidgets.QWidget):
                 p.set_real_units(on)
         self.redraw()
 
-    def set_result(self, result, name: str = "", sections=()):
-        """Show a (possibly partial) sweep result."""
+    def set_result(self, result, name: str = "", sections=(), filling_in: bool = False):
+        """Show a (possibly partial) sweep result. ``filling_in``: the sweep is still running
+        and will call again soon, so one panel per call is enough (they take turns)."""
         self.ensure_built()
         first = self.result is None or self.result.spec != result.spec
         self.result, self.name = result, name
@@ -139,9 +140,9 @@ class ResultsView(QtWidgets.QWidget):
             for i, c in enumerate(result.spec.curves):
                 self.curve_combo.addItem(c.label or f"curve {i}")
             self.curve_combo.blockSignals(False)
-        self.redraw()
+        self.redraw(one_panel=filling_in)
 
-    def redraw(self):
+    def redraw(self, one_panel: bool = False):
         r = self.result
         if r is None:
             return
@@ -168,7 +169,7 @@ class ResultsView(QtWidgets.QWidget):
             # on partial curves they would jump about, and redrawing them is the slow part.
             finished = done == total
             panels = self.panels
-            if not finished and len(panels) > 1:
+            if one_panel and len(panels) > 1:
                 # While the curves fill in, one panel per redraw, in turn: all of them at once
                 # would hold the window for one long stretch.
                 self._turn = (getattr(self, "_turn", -1) + 1) % len(panels)
