@@ -81,7 +81,7 @@ def _add_model_options(p: argparse.ArgumentParser, measured: bool = True) -> Non
         m.add_argument(
             "--no-distributions",
             action="store_true",
-            help="measure only flow, speed, stopped fraction, M1, M2 (faster; gap columns empty)",
+            help="measure only flow, speed, stopped fraction, M1, M2 (faster; the gap columns are nan)",
         )
 
 
