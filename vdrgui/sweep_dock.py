@@ -23,10 +23,7 @@ from engine.sweeps import SweepSpec, parse_densities, parse_families, parse_vehi
 
 from .fields import FieldForm
 
-DISTRIBUTIONS = (
-    ("measure", "measure"),
-    ("skip", "skip: flow, speed, M1, M2 only (faster)"),
-)
+DISTRIBUTIONS = (("measure", "measure"), ("skip", "skip (faster)"))
 
 KINDS = (
     ("fundamental", "Fundamental diagram"),
@@ -65,7 +62,13 @@ class SweepDock(QtWidgets.QDockWidget):
         self._line("replicas", "Replicas", "1")
         self._line("segments", "M2 segments L", "10")
         self._combo("time_gap", "Time-gap pairing", TIME_GAP_PAIRINGS)
-        self._combo("distributions", "Distributions", DISTRIBUTIONS)
+        self.inputs.combo(
+            "distributions",
+            "Distributions",
+            DISTRIBUTIONS,
+            "speed, space-gap and time-gap distributions; skipped, a sweep measures flow, speed, "
+            "stopped fraction, M1 and M2 only (about twice as fast on small rings)",
+        )
         # An order-parameter sweep shows M1 and M2 only: by default it skips the distributions.
         self.fields["kind"].currentIndexChanged.connect(
             lambda: self._set("distributions", "skip" if self.value("kind") == "order" else "measure")
