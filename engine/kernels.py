@@ -284,10 +284,28 @@ def _rules_fast(x, v, gap, ncells, vmax, thr_stopped, thr_moving, k1, k2):
 
 
 @njit(nogil=True, cache=True, _nrt=False)
+def _rules_reference(x, v, gap, ncells, vmax, thr_stopped, thr_moving, key, t):
+    """As :func:`_rules_fast` on the reference (SplitMix64) stream. (The general pass below
+    would do, at a third of the speed: its threshold is looked up per vehicle.)"""
+    n = x.shape[0]
+    sum_speed = stopped = zeros = 0
+    if n == 0:
+        return 0, 0, 0
+    x_first = x[0]
+    for i in range(n):
+        x_lead = x[i + 1] if i < n - 1 else x_first
+        fired = uniform_bits(key, t, i) < (thr_stopped if v[i] == _I0 else thr_moving)  # R1, R3
+        g, _, v_new = _move(x, v, gap, i, x_lead, fired, ncells, vmax)
+        sum_speed += v_new
+        stopped += v_new == _I0
+        zeros += g == _I0
+    return sum_speed, stopped, zeros
+
+
+@njit(nogil=True, cache=True, _nrt=False)
 def _rules_by_speed(x, v, gap, ncells, vmax, thr, stream, key, t, detail, xi_out):
     """R1-R4 with one p' per previous speed (the general VDR) on either stream, optionally
-    recording each rule: every case but the fast stream's two-level hot loop, the reference
-    stream included. Returns what :func:`_rules_fast` returns."""
+    recording each rule. Returns what :func:`_rules_fast` returns."""
     n = x.shape[0]
     want_detail = detail.shape[0] > 0
     k1, k2 = step_keys(key, t)
@@ -560,15 +578,17 @@ def advance(
                 two_level = two_level and thr[vv] == thr[1]
         # Each rules pass also counts the zero gaps of the configuration it starts from: that is
         # M1 of the previous step, filled in one step late (the last one after the loop).
-        if stream == STREAM_FAST and two_level and not want_detail:
+        if want_detail or not two_level:
+            sum_speed, stopped, zeros = _rules_by_speed(
+                x, v, gap, k32, vmax32, thr, stream, key, t, detail, xi_out
+            )
+        elif stream == STREAM_FAST:
             k1, k2 = step_keys(key, t)
             sum_speed, stopped, zeros = _rules_fast(
                 x, v, gap, k32, vmax32, np.uint32(thr[0]), np.uint32(thr[1]), k1, k2
             )
         else:
-            sum_speed, stopped, zeros = _rules_by_speed(
-                x, v, gap, k32, vmax32, thr, stream, key, t, detail, xi_out
-            )
+            sum_speed, stopped, zeros = _rules_reference(x, v, gap, k32, vmax32, thr[0], thr[1], key, t)
         if copies.shape[0] > 0:
             _count_pairs_copies(copies, v, gap, speed_bits)
         elif want_pre:
