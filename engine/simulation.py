@@ -289,6 +289,18 @@ class Simulation:
             raise ValueError(f"a run is limited to {MAX_STEPS} steps (the noise stream's step counter)")
         if self._params.cells % segments:
             raise ParameterError("segments", f"must divide the number of cells ({self._params.cells})")
+        shape = (self._params.vmax + 1, self._params.cells)
+        for joint in (joint_pre, joint_post):
+            if joint is not None and not (
+                isinstance(joint, np.ndarray)
+                and joint.shape == shape
+                and joint.dtype == np.int64
+                and joint.flags.c_contiguous
+                and joint.flags.writeable
+            ):
+                raise ValueError(
+                    f"joint counts must be a writeable C-contiguous int64 array of shape {shape}"
+                )
         if self._rewind_steps:
             return self._advance_with_checkpoints(nsteps, series, joint_pre, joint_post, segments)
         return self._advance(nsteps, series, joint_pre, joint_post, segments)

@@ -160,3 +160,13 @@ def test_last_step_record_keeps_state_and_a_noise_change():
     assert sim.time == 500 and sim.params.p == 0.9
     assert np.array_equal(sim.positions, x) and np.array_equal(sim.speeds, v)
     assert np.allclose(rec.p_prime[rec.speed_before > 0], 0.3)  # step 500 ran with the old p
+
+
+def test_advance_refuses_joint_counts_of_the_wrong_kind():
+    sim = Simulation(ModelParameters.create(50, vehicles=10, seed=1))
+    good = np.zeros((6, 50), np.int64)
+    sim.advance(3, joint_pre=good)
+    assert good.sum() == 30
+    for bad in (np.zeros((6, 49), np.int64), np.zeros((6, 50), np.int32), np.zeros((50, 6), np.int64).T):
+        with pytest.raises(ValueError, match="joint counts"):
+            sim.advance(1, joint_pre=bad)
