@@ -71,6 +71,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self._version = -1
         self._frames: list[float] = []
         self._slow_refresh = 0.0
+        self._chart_due = False  # a chart redraw waiting for the frame after the numbers
         self._segments = 10
         self._closing = False
         self._initial = initial or LiveConfig(DEFAULT_RUN.params, DEFAULT_RUN.transient)
@@ -434,12 +435,21 @@ class MainWindow(QtWidgets.QMainWindow):
         now = time.perf_counter()
         self._frames = [f for f in self._frames if now - f < 1.0] + [now]
         # The diagram follows at display rate; numbers, charts and the inspector at 10 Hz while
-        # running (nobody reads faster), at once when paused or stepping.
-        if self.controller.running and now - self._slow_refresh < 0.1:
+        # running (nobody reads faster; a chart in the frame after the numbers, the two charts in
+        # turn, so that no frame does it all), at once when paused or stepping.
+        running = self.controller.running
+        if running and now - self._slow_refresh < 0.1:
+            if self._chart_due:
+                self._chart_due = False
+                self.readout_dock.update_chart(buf.series(last=ReadoutDock.WINDOW), one=True)
             return
         self._slow_refresh = now
         series = buf.series(last=ReadoutDock.WINDOW)
-        self.readout_dock.update_values(series, f.params.density, self._segments, self.controller.running)
+        if running:
+            self.readout_dock.update_numbers(series, f.params.density, self._segments)
+            self._chart_due = True
+        else:
+            self.readout_dock.update_values(series, f.params.density, self._segments)
         if self.inspector_dock.isVisible():
             self.inspector_dock.show_state(f.params.cells, x, v, f.params.vmax, record, t, self.selected)
         self.status_time.setText(f"t = {t}")

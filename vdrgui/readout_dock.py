@@ -62,7 +62,7 @@ class ReadoutDock(QtWidgets.QDockWidget):
         self.speed_plot.setLabel("bottom", "step")
         self.flow_plot.setTitle("flow q [veh/step]", size="8pt")
         self.speed_plot.setTitle("mean speed v̄ [cells/step]", size="8pt")
-        # Not x-linked: the two charts are redrawn in turn (see update_values).
+        # Not x-linked: the two charts are redrawn in turn (see update_chart).
         self.flow_curve = self.flow_plot.plot(pen=pg.mkPen((30, 90, 205), width=1))
         self.speed_curve = self.speed_plot.plot(pen=pg.mkPen((200, 60, 20), width=1))
         for curve in (self.flow_curve, self.speed_curve):
@@ -74,11 +74,14 @@ class ReadoutDock(QtWidgets.QDockWidget):
         scroll.setWidget(body)
         self.setWidget(scroll)
 
-    def update_values(self, series: np.ndarray, density: float, segments: int, one_chart: bool = False):
-        """``series``: float64[n, 5] (step, flow, speed, m1, m2) of the recent steps.
+    def update_values(self, series: np.ndarray, density: float, segments: int):
+        """The numbers and both charts; ``series``: float64[n, 5] (step, flow, speed, m1, m2) of
+        the recent steps."""
+        self.update_numbers(series, density, segments)
+        self.update_chart(series)
 
-        With ``one_chart`` (while running), only one of the two charts is redrawn per call, in
-        turn: both in the same frame would hold the window for one long stretch."""
+    def update_numbers(self, series: np.ndarray, density: float, segments: int):
+        """The table of numbers only (``series`` as in :meth:`update_values`)."""
         if series.shape[0] == 0:
             for lab in self.labels.values():
                 lab.setText("–")
@@ -99,8 +102,12 @@ class ReadoutDock(QtWidgets.QDockWidget):
         self.labels["speed_real"].setText(f"{f(units.speed_kmh(mean[2]), 1)} km/h")
         self.labels["m1_real"].setText("")
         self.labels["m2_real"].setText(f"L = {segments} segments")
+
+    def update_chart(self, series: np.ndarray, one: bool = False):
+        """Both charts, or with ``one`` only the next one in turn (while running: each costs
+        several ms to repaint, and the window must not be held for long stretches)."""
         charts = ((self.flow_curve, self.flow_plot, 1), (self.speed_curve, self.speed_plot, 2))
-        if one_chart:
+        if one:
             self._turn = 1 - getattr(self, "_turn", 1)
             charts = charts[self._turn : self._turn + 1]
         for curve, plot, col in charts:
