@@ -103,8 +103,8 @@ def _as_int32(typingctx, flag):
 
 @intrinsic
 def _as_uint32(typingctx, value):
-    """The low 32 bits of an integer, as uint32."""
-    if not isinstance(value, types.Integer):
+    """The low 32 bits of an integer of at least 32 bits, as uint32."""
+    if not isinstance(value, types.Integer) or value.bitwidth < 32:
         return None
 
     def codegen(context, builder, signature, args):
@@ -562,8 +562,9 @@ def advance(
     want_series = series.shape[0] > 0
     want_pre = joint_pre.shape[0] > 0
     flat_pre, flat_post = joint_pre.reshape(-1), joint_post.reshape(-1)
-    speed_bits = np.uint64(speed_bits_of(vmax))
-    copies_size = ncells << (speed_bits_of(vmax) + _COPY_BITS)
+    bits = speed_bits_of(vmax)
+    speed_bits = np.uint64(bits)
+    copies_size = ncells << (bits + _COPY_BITS)
     copies = np.zeros(copies_size if want_pre and copies_size * 8 <= _COPIES_BYTES else 0, np.int64)
     want_post = joint_post.shape[0] > 0
     want_history = history.shape[0] > 0
