@@ -146,10 +146,20 @@ win.resize(1280, 800)
 win.show()
 app.processEvents()
 print("shown", flush=True)
+gaps, last = [0.0], [time.perf_counter()]
+def tick():
+    now = time.perf_counter()
+    gaps.append(now - last[0])
+    last[0] = now
+timer = QtCore.QTimer()
+timer.setTimerType(QtCore.Qt.TimerType.PreciseTimer)
+timer.timeout.connect(tick)
+timer.start(1)
 t0 = time.perf_counter()
 while not win.controller.is_compiled and time.perf_counter() - t0 < 120:
-    app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents, 20)
+    app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents, 5)
 print("compiled", flush=True)
+print(f"stall {max(gaps)}", flush=True)
 win.close()
 """
 
@@ -175,7 +185,8 @@ def measure_launch(cold: bool) -> dict:
         )
         times = {}
         for line in proc.stdout:
-            times[line.strip()] = time.perf_counter() - t0
+            key, _, value = line.strip().partition(" ")
+            times[key] = float(value) if value else time.perf_counter() - t0
         proc.wait()
     return times
 
@@ -191,7 +202,8 @@ def main():
         r = measure_launch(cold)
         print(
             f"  launch, {'cold (empty) Numba cache' if cold else 'warm Numba cache'}: window shown after "
-            f"{r.get('shown', float('nan')):.2f} s, engine ready after {r.get('compiled', float('nan')):.2f} s"
+            f"{r.get('shown', float('nan')):.2f} s, engine ready after {r.get('compiled', float('nan')):.2f} s, "
+            f"longest GUI stall meanwhile {1000 * r.get('stall', float('nan')):.0f} ms"
         )
     for cells, k in ((300, 1 / 6), (1000, 0.2), (10_000, 0.2)):
         r = measure(app, cells, k, args.seconds)
