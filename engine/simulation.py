@@ -21,13 +21,18 @@ from .parameters import ModelParameters, ParameterError
 #: Steps a run can make: the noise counter holds the step in 32 bits (engine.kernels).
 MAX_STEPS = 2**32 - 1
 
-#: Vehicle-updates per kernel call, about 10-20 ms of work: the unit of progress and cancel.
+#: Vehicle-updates per kernel call, about 1-5 ms of work: the unit of progress and cancel.
 CHUNK_UPDATES = 2_000_000
+
+#: At most this many steps per kernel call: the per-step series of a chunk (32 bytes a step)
+#: stays within 2 MB, in cache, instead of tens of MB of fresh pages on sparse rings (page faults
+#: that two sweep threads would queue for in the same process).
+CHUNK_MAX_STEPS = 1 << 16
 
 
 def chunk_steps(vehicles: int, limit: int | None = None) -> int:
     """Steps per kernel call for ``vehicles`` vehicles (at least 1, at most ``limit``)."""
-    steps = max(1, CHUNK_UPDATES // max(vehicles, 1))
+    steps = max(1, min(CHUNK_UPDATES // max(vehicles, 1), CHUNK_MAX_STEPS))
     return steps if limit is None else max(1, min(steps, limit))
 
 
