@@ -68,37 +68,8 @@ def advance(
     detail,
     xi_out,
 ):
-    """Advance the ring by ``nsteps`` synchronous R1-R4 updates, measuring each step.
-
-    Parameters
-    ----------
-    x, v : int32[N]
-        Positions (ring order) and speeds; updated in place.
-    ncells, vmax : int
-        K and the maximum speed.
-    ptable : float64[R, vmax + 1]
-        p' by previous speed; row ``s`` is used in the ``s``-th step of this call when R > 1,
-        row 0 for every step when R == 1.
-    key : uint64
-        Noise stream key.
-    t0 : int
-        Steps already done; this call performs steps ``t0 + 1 .. t0 + nsteps``.
-    series : int64[nsteps, SERIES_COLUMNS] or int64[0, SERIES_COLUMNS]
-        Per-step counts after R4 (see ``SERIES_*``); skipped when empty.
-    joint_pre : int64[vmax + 1, K] or int64[0, 0]
-        Accumulates counts of (v(t), g_s(t-1)) pairs; skipped when empty.
-    joint_post : int64[vmax + 1, K] or int64[0, 0]
-        Accumulates counts of (v(t), g_s(t)) pairs; skipped when empty.
-    nsegments : int
-        L, for the M2 numerator (must divide K).
-    history : uint8[H, K] or uint8[0, 1]
-        Ring buffer of configurations: after step t, row ``t % H`` holds 0 for an empty cell and
-        1 + v for a vehicle at speed v. Skipped when empty.
-    detail : int64[N, DETAIL_COLUMNS] or int64[0, DETAIL_COLUMNS]
-        Per-vehicle record of the last step performed (see ``DETAIL_*``); skipped when empty.
-    xi_out : float64[N] or float64[0]
-        The xi drawn for each vehicle in the last step performed; filled together with ``detail``.
-    """
+    """As :func:`engine.kernels.advance` (same arguments, same results) on the reference stream
+    only, so without its ``stream`` argument: one branchy pass per step."""
     n = x.shape[0]
     seglen = ncells // nsegments
     segment_counts = np.zeros(nsegments, np.int64)
