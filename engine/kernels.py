@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit, types
-from numba.extending import intrinsic
+from numba.extending import intrinsic, overload
 
 # Columns of the per-step series a kernel writes (int64 counts, exact).
 SERIES_SUM_SPEED = 0  # sum of v_i(t)
@@ -87,6 +87,7 @@ _sub = _same_width("sub")
 _mul = _same_width("mul")
 _xor = _same_width("xor")
 _shr = _same_width("lshr")
+_and = _same_width("and_")
 
 
 @intrinsic
@@ -101,17 +102,24 @@ def _as_int32(typingctx, flag):
     return types.int32(flag), codegen
 
 
-@intrinsic
-def _as_uint32(typingctx, value):
-    """The low 32 bits of an integer of at least 32 bits, as uint32."""
-    if not isinstance(value, types.Integer) or value.bitwidth < 32:
-        return None
+def _truncate(to):
+    @intrinsic
+    def op(typingctx, value):
+        """The low 32 bits of an integer of at least 32 bits."""
+        if not isinstance(value, types.Integer) or value.bitwidth < 32:
+            return None
 
-    def codegen(context, builder, signature, args):
-        ty = context.get_value_type(types.uint32)
-        return builder.trunc(args[0], ty) if value.bitwidth > 32 else args[0]
+        def codegen(context, builder, signature, args):
+            ty = context.get_value_type(to)
+            return builder.trunc(args[0], ty) if value.bitwidth > 32 else args[0]
 
-    return types.uint32(value), codegen
+        return to(value), codegen
+
+    return op
+
+
+_as_uint32 = _truncate(types.uint32)
+_low_int32 = _truncate(types.int32)
 
 
 _I0 = np.int32(0)
@@ -215,47 +223,72 @@ def _gap(x_lead, x_self, ncells):
 
 
 @njit(nogil=True, cache=True, inline="always")
-def _move(x, v, gap, i, x_lead, fired, ncells, vmax):
-    """R2-R4 for vehicle ``i`` whose R3 draw is ``fired``; stores its gap, speed and cell.
+def _pair_key(g, v_new, i, bins):
+    """Where vehicle ``i``'s pair (speed v, gap g) is counted: (g bins + v) 8 + i % 8, with
+    bins = vmax + 1 (see ``_COPIES``)."""
+    return _add(_mul(_add(_mul(g, bins), v_new), _I_COPIES), _and(_low_int32(i), _I_COPY_MASK))
+
+
+def _store_pair(pair, i, g, v_new, bins):
+    """pair[i] = the pair key; nothing when ``bins`` is None (the pairs are not counted)."""
+
+
+@overload(_store_pair, inline="always")
+def _store_pair_impl(pair, i, g, v_new, bins):
+    if isinstance(bins, types.NoneType):
+        return lambda pair, i, g, v_new, bins: None
+
+    def store(pair, i, g, v_new, bins):
+        pair[i] = _pair_key(g, v_new, i, bins)
+
+    return store
+
+
+@njit(nogil=True, cache=True, inline="always")
+def _move(x, v, pair, i, x_lead, fired, ncells, vmax, bins):
+    """R2-R4 for vehicle ``i`` whose R3 draw is ``fired``; stores its speed, cell and pair key
+    (when ``bins`` is not None).
 
     Returns (gap, speed after R2, new speed)."""
     g = _gap(x_lead, x[i], ncells)
     v_r2 = _rule_r2(v[i], g, vmax)
     v_new = _rule_r3(v_r2, fired)
     x_new = _add(x[i], v_new)
-    gap[i] = g
+    _store_pair(pair, i, g, v_new, bins)
     v[i] = v_new
     x[i] = _sub(x_new, ncells) if x_new >= ncells else x_new  # R4
     return g, v_r2, v_new
 
 
 @njit(nogil=True, cache=True, _nrt=False)
-def _gaps(x, gap, ncells):
+def _post_keys(x, v, pair, ncells):
+    """pair[i] = v_i K + g_s: the (speed, gap after the move) pair of every vehicle, raveled."""
     n = x.shape[0]
-    for i in range(n - 1):
-        gap[i] = _gap(x[i + 1], x[i], ncells)
-    if n > 0:
-        gap[n - 1] = _gap(x[0], x[n - 1], ncells)
+    for i in range(n):
+        g = _gap(x[i + 1] if i < n - 1 else x[0], x[i], ncells)
+        pair[i] = _add(_mul(v[i], ncells), g)
 
 
 @njit(nogil=True, cache=True, inline="always")
-def _fast_vehicle(x, v, gap, i, x_lead, ncells, vmax, thr_stopped, thr_moving, k1, k2):
+def _fast_vehicle(x, v, pair, i, x_lead, ncells, vmax, thr_stopped, thr_moving, k1, k2, bins):
     """R1-R4 for vehicle ``i`` on the fast stream with two-level noise (p0 for v = 0, p for v > 0).
 
     Returns (new speed, 1 if stopped, 1 if its gap before the move was zero) as int32."""
     bits = fast_bits(_as_uint32(i), k1, k2)
     fired = bits < (thr_stopped if v[i] == _I0 else thr_moving)  # R1, R3
-    g, _, v_new = _move(x, v, gap, i, x_lead, fired, ncells, vmax)
+    g, _, v_new = _move(x, v, pair, i, x_lead, fired, ncells, vmax, bins)
     return v_new, _as_int32(v_new == _I0), _as_int32(g == _I0)
 
 
 @njit(nogil=True, cache=True)
-def _rules_fast_body(x, v, gap, ncells, vmax, thr_stopped, thr_moving, k1, k2):
+def _rules_fast_body(x, v, pair, ncells, vmax, thr_stopped, thr_moving, k1, k2, bins):
     """:func:`_fast_vehicle` for vehicles 0 .. N-2 (each leader read before it moves): the hot
     loop, in 32-bit lanes. (Kept apart from the last vehicle: with it, LLVM stops vectorising.)"""
     sum_speed = stopped = zeros = _I0
     for i in range(x.shape[0] - 1):
-        dv, ds, dz = _fast_vehicle(x, v, gap, i, x[i + 1], ncells, vmax, thr_stopped, thr_moving, k1, k2)
+        dv, ds, dz = _fast_vehicle(
+            x, v, pair, i, x[i + 1], ncells, vmax, thr_stopped, thr_moving, k1, k2, bins
+        )
         sum_speed = _add(sum_speed, dv)
         stopped = _add(stopped, ds)
         zeros = _add(zeros, dz)
@@ -263,28 +296,29 @@ def _rules_fast_body(x, v, gap, ncells, vmax, thr_stopped, thr_moving, k1, k2):
 
 
 @njit(nogil=True, cache=True)
-def _rules_fast_last(x, v, gap, x_first, ncells, vmax, thr_stopped, thr_moving, k1, k2):
+def _rules_fast_last(x, v, pair, x_first, ncells, vmax, thr_stopped, thr_moving, k1, k2, bins):
     """:func:`_fast_vehicle` for vehicle N-1, whose leader is vehicle 0 at its old cell."""
     dv, ds, dz = _fast_vehicle(
-        x, v, gap, x.shape[0] - 1, x_first, ncells, vmax, thr_stopped, thr_moving, k1, k2
+        x, v, pair, x.shape[0] - 1, x_first, ncells, vmax, thr_stopped, thr_moving, k1, k2, bins
     )
     return np.int64(dv), np.int64(ds), np.int64(dz)
 
 
 @njit(nogil=True, cache=True, _nrt=False)
-def _rules_fast(x, v, gap, ncells, vmax, thr_stopped, thr_moving, k1, k2):
+def _rules_fast(x, v, pair, ncells, vmax, thr_stopped, thr_moving, k1, k2, bins):
     """R1-R4 for every vehicle on the fast stream when p' takes two values (p0 for v = 0, p for
-    v > 0). Returns (sum of new speeds, number stopped, number of zero gaps before the move)."""
+    v > 0); pair[i] receives vehicle i's pair key (:func:`_pair_key`) unless ``bins`` is None.
+    Returns (sum of new speeds, number stopped, number of zero gaps before the move)."""
     if x.shape[0] == 0:
         return 0, 0, 0
     x_first = x[0]
-    a = _rules_fast_body(x, v, gap, ncells, vmax, thr_stopped, thr_moving, k1, k2)
-    b = _rules_fast_last(x, v, gap, x_first, ncells, vmax, thr_stopped, thr_moving, k1, k2)
+    a = _rules_fast_body(x, v, pair, ncells, vmax, thr_stopped, thr_moving, k1, k2, bins)
+    b = _rules_fast_last(x, v, pair, x_first, ncells, vmax, thr_stopped, thr_moving, k1, k2, bins)
     return a[0] + b[0], a[1] + b[1], a[2] + b[2]
 
 
 @njit(nogil=True, cache=True, _nrt=False)
-def _rules_reference(x, v, gap, ncells, vmax, thr_stopped, thr_moving, key, t):
+def _rules_reference(x, v, pair, ncells, vmax, thr_stopped, thr_moving, key, t, bins):
     """As :func:`_rules_fast` on the reference (SplitMix64) stream. (The general pass below
     would do, at a third of the speed: its threshold is looked up per vehicle.)"""
     n = x.shape[0]
@@ -295,7 +329,7 @@ def _rules_reference(x, v, gap, ncells, vmax, thr_stopped, thr_moving, key, t):
     for i in range(n):
         x_lead = x[i + 1] if i < n - 1 else x_first
         fired = uniform_bits(key, t, i) < (thr_stopped if v[i] == _I0 else thr_moving)  # R1, R3
-        g, _, v_new = _move(x, v, gap, i, x_lead, fired, ncells, vmax)
+        g, _, v_new = _move(x, v, pair, i, x_lead, fired, ncells, vmax, bins)
         sum_speed += v_new
         stopped += v_new == _I0
         zeros += g == _I0
@@ -303,7 +337,7 @@ def _rules_reference(x, v, gap, ncells, vmax, thr_stopped, thr_moving, key, t):
 
 
 @njit(nogil=True, cache=True, _nrt=False)
-def _rules_by_speed(x, v, gap, ncells, vmax, thr, stream, key, t, detail, xi_out):
+def _rules_by_speed(x, v, pair, ncells, vmax, thr, stream, key, t, bins, detail, xi_out):
     """R1-R4 with one p' per previous speed (the general VDR) on either stream, optionally
     recording each rule. Returns what :func:`_rules_fast` returns."""
     n = x.shape[0]
@@ -318,7 +352,7 @@ def _rules_by_speed(x, v, gap, ncells, vmax, thr, stream, key, t, detail, xi_out
         x_lead = x[i + 1] if i < n - 1 else x_first
         bits = noise_bits(stream, key, k1, k2, t, i)
         fired = bits < thr[v[i]]  # R1 chooses the threshold
-        g, v_r2, v_new = _move(x, v, gap, i, x_lead, fired, ncells, vmax)
+        g, v_r2, v_new = _move(x, v, pair, i, x_lead, fired, ncells, vmax, bins)
         if want_detail:
             detail[i, 0] = g
             detail[i, 1] = v_r2
@@ -456,46 +490,48 @@ def _zero_gaps(x, ncells):
 
 #: Copies of the joint (v, g) counts the scatter rotates through (vehicle i counts in copy
 #: i % 8), so that runs of vehicles in the same bin (a jam, a platoon) do not wait on each other's
-#: increments. The copies of a bin share one cache line: entry ((g << speed_bits | v) << 3) | c,
-#: found with shifts only. Used while they take at most ``_COPIES_BYTES``.
-_COPY_BITS = 3
+#: increments. The copies of a bin share one cache line: entry (g (vmax + 1) + v) 8 + i % 8, the
+#: pair key (:func:`_pair_key`; below 2**32 for every K and vmax allowed: read as uint32). The
+#: copies cover the gaps below ``_COPIES_BYTES / (64 (vmax + 1))`` (2,730 cells for vmax = 5);
+#: longer gaps, rare and never in a jam, are counted straight into the joint counts.
+_COPIES = 8
 _COPIES_BYTES = 1 << 20
-
-
-@njit(nogil=True, cache=True)
-def speed_bits_of(vmax):
-    """Bits that hold a speed 0..vmax."""
-    bits = 0
-    while (1 << bits) <= vmax:
-        bits += 1
-    return bits
+_I_COPIES = np.int32(_COPIES)
+_I_COPY_MASK = np.int32(_COPIES - 1)
 
 
 @njit(nogil=True, cache=True, _nrt=False)
-def _count_pairs(flat, v, gap, ncells):
-    """joint[v_i, gap_i] += 1 for every vehicle, ``flat`` the joint counts raveled (a scatter:
-    kept out of the vectorised loops)."""
-    k = np.uint64(ncells)
-    for i in range(v.shape[0]):
-        flat[np.uint64(v[i]) * k + np.uint64(gap[i])] += 1  # unsigned: no wrap-around test
+def _count_keys(counts, pair):
+    """counts[pair[i]] += 1 for every vehicle (a scatter, kept out of the vectorised loops; the
+    keys are computed there)."""
+    for i in range(pair.shape[0]):
+        counts[np.uint32(pair[i])] += 1  # unsigned: no wrap-around test
 
 
 @njit(nogil=True, cache=True, _nrt=False)
-def _count_pairs_copies(copies, v, gap, speed_bits):
-    """As :func:`_count_pairs` into the interleaved copies (see ``_COPY_BITS``)."""
-    for i in range(v.shape[0]):
-        b = (np.uint64(gap[i]) << speed_bits) | np.uint64(v[i])
-        copies[(b << np.uint64(_COPY_BITS)) | (np.uint64(i) & np.uint64((1 << _COPY_BITS) - 1))] += 1
+def _count_keys_near(copies, joint, pair):
+    """As :func:`_count_keys` into the copies when they do not cover every gap: a pair beyond
+    them goes to the joint counts instead."""
+    near = np.uint32(copies.shape[0])
+    bins = np.uint32(joint.shape[0])
+    for i in range(pair.shape[0]):
+        k = np.uint32(pair[i])
+        if k < near:
+            copies[k] += 1
+        else:
+            b = k >> np.uint32(3)  # g (vmax + 1) + v
+            joint[b % bins, b // bins] += 1
 
 
 @njit(nogil=True, cache=True)
-def _add_copies(joint, copies, speed_bits):
+def _add_copies(joint, copies):
     """joint += the sum of the copies."""
-    for g in range(joint.shape[1]):
-        for s in range(joint.shape[0]):
-            base = ((g << speed_bits) | s) << _COPY_BITS
+    bins = joint.shape[0]
+    for g in range(copies.shape[0] // (bins * _COPIES)):
+        for s in range(bins):
+            base = (g * bins + s) * _COPIES
             total = 0
-            for c in range(1 << _COPY_BITS):
+            for c in range(_COPIES):
                 total += copies[base + c]
             joint[s, g] += total
 
@@ -555,20 +591,19 @@ def advance(
     n = x.shape[0]
     k32 = np.int32(ncells)
     vmax32 = np.int32(vmax)
-    gap = np.empty(n, np.int32)
+    pair = np.empty(n, np.int32)
     thr = np.empty(vmax + 1, np.uint64)
     m2_first = np.full(nsegments, -1, np.int64)
     per_step_rows = ptable.shape[0] > 1
     want_series = series.shape[0] > 0
     want_pre = joint_pre.shape[0] > 0
-    flat_pre, flat_post = joint_pre.reshape(-1), joint_post.reshape(-1)
-    bits = speed_bits_of(vmax)
-    speed_bits = np.uint64(bits)
-    copies_size = ncells << (bits + _COPY_BITS)
-    copies = np.zeros(copies_size if want_pre and copies_size * 8 <= _COPIES_BYTES else 0, np.int64)
     want_post = joint_post.shape[0] > 0
     want_history = history.shape[0] > 0
     want_detail = detail.shape[0] > 0
+    # Where the rules pass has each vehicle's (v, g) pair counted (see _pair_key, _COPIES).
+    near_gaps = min(ncells, _COPIES_BYTES // (8 * (vmax + 1) * _COPIES))
+    copies = np.zeros(near_gaps * (vmax + 1) * _COPIES if want_pre else 0, np.int64)
+    bins = np.int32(vmax + 1)
     two_level = True
     for s in range(nsteps):
         t = t0 + s + 1
@@ -581,22 +616,30 @@ def advance(
         # M1 of the previous step, filled in one step late (the last one after the loop).
         if want_detail or not two_level:
             sum_speed, stopped, zeros = _rules_by_speed(
-                x, v, gap, k32, vmax32, thr, stream, key, t, detail, xi_out
+                x, v, pair, k32, vmax32, thr, stream, key, t, bins, detail, xi_out
             )
         elif stream == STREAM_FAST:
             k1, k2 = step_keys(key, t)
-            sum_speed, stopped, zeros = _rules_fast(
-                x, v, gap, k32, vmax32, np.uint32(thr[0]), np.uint32(thr[1]), k1, k2
-            )
+            thr_stopped, thr_moving = np.uint32(thr[0]), np.uint32(thr[1])
+            if want_pre:
+                sum_speed, stopped, zeros = _rules_fast(
+                    x, v, pair, k32, vmax32, thr_stopped, thr_moving, k1, k2, bins
+                )
+            else:  # the hot loop without the pair keys
+                sum_speed, stopped, zeros = _rules_fast(
+                    x, v, pair, k32, vmax32, thr_stopped, thr_moving, k1, k2, None
+                )
         else:
-            sum_speed, stopped, zeros = _rules_reference(x, v, gap, k32, vmax32, thr[0], thr[1], key, t)
-        if copies.shape[0] > 0:
-            _count_pairs_copies(copies, v, gap, speed_bits)
+            sum_speed, stopped, zeros = _rules_reference(
+                x, v, pair, k32, vmax32, thr[0], thr[1], key, t, bins
+            )
+        if want_pre and near_gaps == ncells:
+            _count_keys(copies, pair)
         elif want_pre:
-            _count_pairs(flat_pre, v, gap, ncells)
+            _count_keys_near(copies, joint_pre, pair)
         if want_post:
-            _gaps(x, gap, k32)
-            _count_pairs(flat_post, v, gap, ncells)
+            _post_keys(x, v, pair, k32)
+            _count_keys(joint_post.reshape(-1), pair)
         if want_series:
             series[s, SERIES_SUM_SPEED] = sum_speed
             series[s, SERIES_STOPPED] = stopped
@@ -614,8 +657,8 @@ def advance(
                 history[row, x[i]] = 1 + v[i]
     if want_series and nsteps > 0:
         series[nsteps - 1, SERIES_ZERO_GAP] = _zero_gaps(x, k32)
-    if copies.shape[0] > 0:
-        _add_copies(joint_pre, copies, speed_bits)
+    if want_pre:
+        _add_copies(joint_pre, copies)
 
 
 @njit(nogil=True, cache=True)

@@ -21,6 +21,11 @@ CASES = [
     # Enough vehicles that M2 carries its segment boundaries from step to step instead of
     # counting them (kernels._M2_PACKED_MAX_VEHICLES).
     dict(cells=400, density=0.6, vmax=5, p0=0.3, p=0.4),
+    # Rings longer than the gaps the interleaved copies of the joint counts cover
+    # (kernels._COPIES_BYTES): 2,730 cells for vmax = 5, 528 for vmax = 30, whose longer gaps are
+    # counted straight into the joint counts.
+    dict(cells=3000, density=0.1, vmax=5, p0=0.5, p=0.5),
+    dict(cells=3000, vehicles=4, vmax=30, p0=0.5, p=0.5),
 ]
 
 
