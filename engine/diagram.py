@@ -14,21 +14,22 @@ import numpy as np
 from numba import njit
 
 
+@njit(nogil=True, cache=True)
 def previous_cell(rows: np.ndarray, row: int, cell: int) -> int:
     """The cell the vehicle at (``row``, ``cell``) occupied one row earlier."""
     cells = rows.shape[1]
     return (cell - (int(rows[row, cell]) - 1)) % cells
 
 
-def next_cell(rows: np.ndarray, row: int, cell: int, vmax: int) -> int | None:
-    """The cell the vehicle at (``row``, ``cell``) occupies one row later, or None if unknown."""
+@njit(nogil=True, cache=True)
+def next_cell(rows: np.ndarray, row: int, cell: int, vmax: int) -> int:
+    """The cell the vehicle at (``row``, ``cell``) occupies one row later, or -1 if unknown."""
     cells = rows.shape[1]
-    nxt = rows[row + 1]
     for v in range(min(vmax, cells - 1) + 1):
         c = (cell + v) % cells
-        if nxt[c] == v + 1:
+        if rows[row + 1, c] == v + 1:
             return c
-    return None
+    return -1
 
 
 def trajectory(rows: np.ndarray, row: int, cell: int, vmax: int) -> np.ndarray:
@@ -49,6 +50,12 @@ def trajectory(rows: np.ndarray, row: int, cell: int, vmax: int) -> np.ndarray:
     if rows[row, cell] == 0:
         raise ValueError(f"no vehicle at row {row}, cell {cell}")
     out = np.full(rows.shape[0], -1, np.int64)
+    _follow(np.ascontiguousarray(rows), row, cell, vmax, out)
+    return out
+
+
+@njit(nogil=True, cache=True)
+def _follow(rows, row, cell, vmax, out):
     out[row] = cell
     c = cell
     for r in range(row, 0, -1):
@@ -58,11 +65,10 @@ def trajectory(rows: np.ndarray, row: int, cell: int, vmax: int) -> np.ndarray:
         out[r - 1] = c
     c = cell
     for r in range(row, rows.shape[0] - 1):
-        nc = next_cell(rows, r, c, vmax)
-        if nc is None:
+        c = next_cell(rows, r, c, vmax)
+        if c < 0:
             break
-        out[r + 1] = c = nc
-    return out
+        out[r + 1] = c
 
 
 def vehicle_index(positions: np.ndarray, cell: int) -> int | None:
@@ -100,3 +106,10 @@ def _coarse(rows, factor, out):
                     speed_sum += code - 1
             if count:
                 out[r, b] = 1 + int(np.floor(speed_sum / count + 0.5))
+
+
+def warm_up() -> None:
+    """Compile (or load from cache) the jitted helpers on a tiny diagram. Safe from any thread."""
+    rows = np.array([[1, 0, 0], [0, 2, 0]], np.uint8)
+    trajectory(rows, 1, 1, 1)
+    coarse_rows(rows, 2)

@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 import shiboken6
-from PySide6 import QtGui, QtWidgets
+from PySide6 import QtCore, QtGui, QtWidgets
 
 from engine.parameters import ModelParameters
 from engine.simulation import Simulation
@@ -88,6 +88,30 @@ def test_run_and_pause(qtbot, window):
     ref = Simulation(PARAMS)
     ref.advance(t)
     assert np.array_equal(c.buffer.state()[1], ref.positions)
+
+
+@pytest.mark.parametrize("tab", [0, 1])
+def test_strip_charts_follow_a_run_with_the_diagram_shown_or_not(qtbot, window, tab):
+    # While running, a chart is redrawn after the diagram's frame is painted, or at once when
+    # another tab hides the diagram: either way both charts keep up with the run.
+    window.tabs.setCurrentIndex(tab)
+    assert window.canvas.isVisible() == (tab == 0)
+    c = window.controller
+    c.set_rate(None)
+    c.run()
+    dock = window.readout_dock
+
+    def charted(curve):
+        x, _ = curve.getData()
+        return -1 if x is None or len(x) == 0 else int(x[-1])
+
+    for curve in (dock.flow_curve, dock.speed_curve):
+        qtbot.waitUntil(lambda curve=curve: charted(curve) > 5000, timeout=20_000)
+    first = {curve: charted(curve) for curve in (dock.flow_curve, dock.speed_curve)}
+    for curve in first:
+        qtbot.waitUntil(lambda curve=curve: charted(curve) > first[curve], timeout=20_000)
+    c.pause()
+    qtbot.waitUntil(lambda: not c.running)
 
 
 def test_invalid_parameter_is_refused_and_the_model_keeps_running(qtbot, window):
@@ -251,3 +275,53 @@ def test_wide_lattice_runs_fast_and_steps_back_far(qtbot, monkeypatch):
     win.refresh()
     assert errors == []
     win.close()
+
+
+class _RecordingPainter:
+    """Stands in for a QPainter: records what the time axis draws."""
+
+    def __init__(self):
+        self.lines, self.texts = [], []
+
+    def drawLine(self, a, b):
+        self.lines.append((a.x(), a.y(), b.x(), b.y()))
+
+    def drawText(self, rect, flags, text):
+        self.texts.append((rect.center().y(), text))
+
+    def fontMetrics(self):
+        return QtGui.QFontMetrics(QtGui.QFont())
+
+    def setRenderHint(self, *_):
+        pass
+
+    def setPen(self, *_):
+        pass
+
+    def setFont(self, *_):
+        pass
+
+
+def test_time_axis_labels_the_steps_shown(qtbot, window):
+    from vdrgui.canvas import nice_ticks
+
+    assert nice_ticks(580, 8) == (100, 20)
+    assert nice_ticks(580, 2) == (500, 100)
+    assert nice_ticks(37, 8) == (5, 1)
+    assert nice_ticks(1.5e6, 8) == (2e5, 5e4)
+    # Steps 990 .. 1570 shown, time running down: labels 1000 .. 1500 from top to bottom.
+    vb = window.canvas.plot.getViewBox()
+    vb.setRange(yRange=(990, 1570), padding=0)
+    vb.prepareForPaint()
+    axis = window.canvas.plot.getAxis("left")
+    painter = _RecordingPainter()
+    axis.paint(painter, None, None)
+    ys = [y for y, _ in painter.texts]
+    texts = [text for _, text in painter.texts]
+    assert texts == [str(s) for s in range(1000, 1501, 100)]
+    assert ys == sorted(ys) and len(set(ys)) == len(ys)
+    # Each label sits where the view puts its step.
+    for y, text in painter.texts:
+        scene_y = vb.mapViewToScene(QtCore.QPointF(0, float(text))).y()
+        assert abs(axis.mapToScene(QtCore.QPointF(0, y)).y() - scene_y) < 1.0
+    assert len(painter.lines) == 1 + 29  # the axis line, a tick every 20 steps (1000 .. 1560)

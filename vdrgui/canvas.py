@@ -6,6 +6,8 @@ never compute physics. Time runs down and space to the right, as in the paper's 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtCore, QtGui, QtWidgets
@@ -23,6 +25,60 @@ def settle_view(vb: pg.ViewBox) -> None:
     vb.prepareForPaint()
 
 
+def nice_ticks(span: float, count: float) -> tuple[float, float]:
+    """Major and minor tick spacing for about ``count`` labels over ``span``: the major step is
+    the 1, 2 or 5 x 10^n closest above span / count, split in 5 (1, 5) or 4 (2) minor steps."""
+    raw = span / max(count, 1.0)
+    if not np.isfinite(raw) or raw <= 0:
+        return 1.0, 1.0
+    base = 10.0 ** np.floor(np.log10(raw))
+    for mantissa, parts in ((1, 5), (2, 4), (5, 5), (10, 5)):
+        if mantissa * base >= raw:
+            return mantissa * base, mantissa * base / parts
+    raise AssertionError("unreachable")
+
+
+class ScrollingAxis(pg.AxisItem):
+    """A vertical axis for a view that scrolls every frame: painted straight onto the view, labels
+    on the major ticks only, without pyqtgraph's per-frame layout of a cached picture (which
+    measures every label and costs a few ms a frame)."""
+
+    LABEL_SPACING_PX = 60  # about one label per this many pixels
+
+    def paint(self, p, opt, widget):
+        bounds = self.mapRectFromParent(self.geometry())
+        r0, r1 = self.range  # value at the bottom, value at the top
+        h = bounds.height()
+        if r1 == r0 or h <= 0 or not np.isfinite(r0 + r1):
+            return
+        scale = -h / (r1 - r0)
+        lo, hi = min(r0, r1), max(r0, r1)
+        major, minor = nice_ticks(hi - lo, h / self.LABEL_SPACING_PX)
+        right = bounds.right()
+        p.setRenderHint(QtGui.QPainter.RenderHint.Antialiasing, False)
+        p.setPen(self.pen())
+        p.drawLine(QtCore.QPointF(right, bounds.top()), QtCore.QPointF(right, bounds.bottom()))
+        labels = []
+        for j in range(math.ceil(lo / minor), math.floor(hi / minor) + 1):
+            value = j * minor
+            y = bounds.bottom() + (value - r0) * scale
+            is_major = abs(value / major - round(value / major)) < 1e-6
+            length = 5 if is_major else 2
+            p.drawLine(QtCore.QPointF(right - length, y), QtCore.QPointF(right, y))
+            if is_major:
+                labels.append((y, f"{round(value / major) * major:g}"))
+        font = self.style["tickFont"]
+        if font is not None:
+            p.setFont(font)
+        p.setPen(self.textPen())
+        height = p.fontMetrics().height()
+        flags = QtCore.Qt.AlignmentFlag.AlignRight | QtCore.Qt.AlignmentFlag.AlignVCenter
+        for y, text in labels:
+            if bounds.top() <= y - height / 2 and y + height / 2 <= bounds.bottom() + 1:
+                rect = QtCore.QRectF(bounds.left(), y - height / 2, bounds.width() - 8, height)
+                p.drawText(rect, int(flags.value), text)
+
+
 class TimeSpaceView(pg.GraphicsLayoutWidget):
     """Time-space diagram (top) and the current lattice (bottom strip), sharing the space axis.
 
@@ -32,23 +88,23 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
         A click on the diagram or the strip, in lattice coordinates.
     follow_changed(bool)
         Following the newest step was switched on or off (off when the user pans or zooms).
+    painted()
+        A repaint of the view has just finished.
     """
 
     cell_clicked = QtCore.Signal(int, int)
     follow_changed = QtCore.Signal(bool)
+    painted = QtCore.Signal()
 
     def __init__(self, parent=None):
         super().__init__(parent)
         self.setObjectName("timeSpaceView")
         self.setBackground("w")
-        self.plot = self.addPlot(row=0, col=0, enableMenu=False)
+        self.plot = self.addPlot(row=0, col=0, enableMenu=False, axisItems={"left": ScrollingAxis("left")})
         self.plot.invertY(True)
         # A fixed axis width: the time labels grow (999 -> 1000) as the diagram scrolls, and a
         # wider label would re-layout the whole plot in the middle of a frame.
         self.plot.getAxis("left").setWidth(64)
-        # The time axis is redrawn every frame while the diagram scrolls: major and minor ticks,
-        # labels on the major ones only (a third of the labels to lay out).
-        self.plot.getAxis("left").setStyle(maxTickLevel=1, maxTextLevel=0)
         self.plot.setMenuEnabled(False)
         self.plot.showGrid(x=False, y=False)
         self.image = pg.ImageItem(axisOrder="row-major")
@@ -170,6 +226,10 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
     def clear_trajectory(self):
         self.trajectory.setData([], [])
         self.marker.setData([], [])
+
+    def paintEvent(self, event):
+        super().paintEvent(event)
+        self.painted.emit()
 
     # -- interaction -------------------------------------------------------------------------
     def _manual_range(self, *_):

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from PySide6 import QtCore
 
-from engine import kernels
+from engine import diagram, kernels
 from engine.diagram import coarse_rows
 from engine.observables import series_table
 from engine.parameters import ModelParameters
@@ -240,6 +240,7 @@ class LiveWorker(QtCore.QObject):
     def loop(self):
         try:
             kernels.warm_up()
+            diagram.warm_up()  # the GUI follows trajectories with it: never compile there
         except Exception as exc:  # pragma: no cover - a broken install
             self.failed.emit(f"could not compile the engine: {exc}")
             return

@@ -72,6 +72,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self._frames: list[float] = []
         self._slow_refresh = 0.0
         self._chart_due = False  # a chart redraw waiting for the frame after the numbers
+        self._chart_after_paint = False  # ... and then for that frame to be painted
         self._segments = 10
         self._closing = False
         self._initial = initial or LiveConfig(DEFAULT_RUN.params, DEFAULT_RUN.transient)
@@ -128,9 +129,12 @@ class MainWindow(QtWidgets.QMainWindow):
         self.canvas.configure(self._initial.params.cells, self._initial.params.vmax, 1)
         self.legend.set_vmax(self._initial.params.vmax)
 
+        # The display follows the engine at up to 66 frames/s: a precise 15 ms timer (a coarse
+        # one may fire 5 % late, below 60 frames/s); a frame's work takes about half of it.
         self.timer = QtCore.QTimer(self)
         self.timer.setObjectName("displayTimer")
-        self.timer.setInterval(16)
+        self.timer.setTimerType(QtCore.Qt.TimerType.PreciseTimer)
+        self.timer.setInterval(15)
         self.timer.timeout.connect(self.refresh)
         self.timer.start()
         self._restore_layout()
@@ -316,6 +320,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.params_dock.reset_requested.connect(self.start_live)
         self.params_dock.noise_edited.connect(lambda ch: self.controller.set_noise(**ch))
         self.canvas.cell_clicked.connect(self._cell_clicked)
+        self.canvas.painted.connect(self._diagram_painted)
         self.canvas.follow_changed.connect(self.act_follow.setChecked)
         self.canvas.follow_changed.connect(self._redraw_soon)
         self.canvas.plot.getViewBox().sigRangeChanged.connect(self._view_moved)
@@ -441,7 +446,10 @@ class MainWindow(QtWidgets.QMainWindow):
         if running and now - self._slow_refresh < 0.1:
             if self._chart_due:
                 self._chart_due = False
-                self.readout_dock.update_chart(buf.series(last=ReadoutDock.WINDOW), one=True)
+                if self.canvas.isVisible():
+                    self._chart_after_paint = True
+                else:  # another tab is shown: no diagram paint to wait for
+                    self._next_chart()
             return
         self._slow_refresh = now
         series = buf.series(last=ReadoutDock.WINDOW)
@@ -456,6 +464,19 @@ class MainWindow(QtWidgets.QMainWindow):
         stats = self.controller.stats
         rate = stats["steps"] / stats["busy_s"] if stats["busy_s"] > 0 else 0
         self.status_rate.setText(f"{len(self._frames)} fps · engine {rate:,.0f} steps/s when busy")
+
+    def _diagram_painted(self):
+        # A strip chart due is redrawn once the diagram's frame has been painted, in a paint of
+        # its own: the two never add up in one stretch of the event loop.
+        if self._chart_after_paint:
+            self._chart_after_paint = False
+            # A real timer (1 ms), not a zero one: Qt runs those with the posted events, so the
+            # chart's repaint would follow the diagram's in the same stretch after all.
+            QtCore.QTimer.singleShot(1, self._next_chart)
+
+    def _next_chart(self):
+        if self.controller.buffer.params is not None:
+            self.readout_dock.update_chart(self.controller.buffer.series(last=ReadoutDock.WINDOW), one=True)
 
     # -- export ------------------------------------------------------------------------------
     def _save_path(self, title: str, filt: str, default_name: str) -> str | None:
