@@ -324,3 +324,27 @@ def test_a_partial_result_is_drawn_in_every_panel(qtbot, window):
     view.units.setChecked(True)  # a redraw after a units switch redraws both too
     flow = view.panels[0]._curves[0].yData
     assert flow is not None and np.all(flow > 100)  # veh/h, not veh/step
+
+
+def test_fundamental_view_holds_still_while_curves_fill_in(qtbot, window):
+    # While a sweep runs, the (k, q) and (k, v) views stay at bounds no curve can leave (q <=
+    # vmax / (vmax + 1), v <= vmax), so the axes are not laid out again at every point; the
+    # finished result gets the automatic range back.
+    spec = small_spec()
+    seen = []
+    result = run_sweep(spec, threads=1, on_point=seen.append, should_stop=lambda: len(seen) >= 6)
+    assert 0 < result.completed.sum() < result.completed.size
+    view = window.views["fundamental"]
+    view.set_result(result, "filling", filling_in=True)
+    view.set_result(result, "filling", filling_in=True)  # both panels took their turn
+    vmax = spec.base.vmax
+    for panel, top in zip(view.panels, (vmax / (vmax + 1), vmax), strict=True):
+        vb = panel.plot.getViewBox()
+        (x0, x1), (y0, y1) = vb.viewRange()
+        assert not any(vb.autoRangeEnabled())
+        assert y0 < 0 < top < y1 < 1.1 * top and x0 < 0 and x1 > max(result.densities)
+        for item in panel._curves:
+            assert np.all(item.yData <= top) and np.all(item.yData >= 0)
+    view.set_result(run_sweep(spec, threads=1), "done")
+    for panel in view.panels:
+        assert all(panel.plot.getViewBox().autoRangeEnabled())

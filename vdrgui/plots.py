@@ -160,6 +160,15 @@ class FundamentalPanel(Panel):
             # values not asked for yet) they are lines only, the symbols come with the result.
             item.setSymbol(SYMBOLS[c % len(SYMBOLS)] if with_derived else None)
             item.setData(k[done[c]], self._scale(y_all[c][done[c]]))
+        if with_derived:
+            self.plot.enableAutoRange()
+        else:
+            # While the curves fill in, the view holds still at the bounds every curve stays
+            # within (no re-layout of the axes at each new point): v <= vmax and q <= vmax / (vmax
+            # + 1), as q <= k vmax and q <= 1 - k (a speed never exceeds the gap).
+            vmax = max(spec.curve_params(c).vmax for c in range(len(spec.curves)))
+            top = vmax / (vmax + 1) if self.quantity == "flow" else vmax
+            self.plot.setRange(xRange=(0, float(k.max())), yRange=(0, self._scale(top)), padding=0.02)
         if not with_derived or not done.any():
             self.derived_text = ""
             return
