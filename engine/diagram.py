@@ -10,6 +10,8 @@ Must not import Qt, pyqtgraph or vdrgui.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from numba import njit
 
@@ -77,6 +79,11 @@ def vehicle_index(positions: np.ndarray, cell: int) -> int | None:
     return int(hits[0]) if hits.size else None
 
 
+#: Up to this factor a coarse pixel's value is looked up (one table per factor) rather than
+#: divided out: a division per pixel of a few cells costs more than the cells themselves.
+_LOOKUP_MAX_FACTOR = 16
+
+
 def coarse_rows(rows: np.ndarray, factor: int) -> np.ndarray:
     """Rows shrunk ``factor`` times in space for display of a wide lattice.
 
@@ -88,24 +95,40 @@ def coarse_rows(rows: np.ndarray, factor: int) -> np.ndarray:
         return rows
     t, k = rows.shape
     out = np.zeros((t, -(-k // factor)), np.uint8)
-    _coarse(np.ascontiguousarray(rows), factor, out)
+    table = _pixel_table(factor) if factor <= _LOOKUP_MAX_FACTOR else np.zeros(0, np.uint8)
+    _coarse(np.ascontiguousarray(rows), factor, table, out)
     return out
 
 
+@functools.cache
+def _pixel_table(factor: int) -> np.ndarray:
+    """The pixel of ``count`` vehicles whose codes sum to ``total``, at [count * stride + total]
+    (stride = 255 factor + 1): 0 for none, else 1 + round(mean speed), halves rounded up."""
+    stride = 255 * factor + 1
+    count = np.arange(factor + 1)[:, None]
+    total = np.arange(stride)[None, :]
+    speed_sum = total - count  # a vehicle at speed v has code 1 + v
+    value = 1 + (2 * speed_sum + count) // np.maximum(2 * count, 1)  # floor(mean + 1/2)
+    table = np.where((count > 0) & (speed_sum >= 0), value, 0)
+    return np.clip(table, 0, 255).astype(np.uint8).ravel()
+
+
 @njit(nogil=True, cache=True)
-def _coarse(rows, factor, out):
+def _coarse(rows, factor, table, out):
     t, k = rows.shape
+    stride = 255 * factor + 1
     for r in range(t):
         for b in range(out.shape[1]):
             count = 0
-            speed_sum = 0
+            total = 0  # of the codes, 1 + v per vehicle
             for c in range(b * factor, min((b + 1) * factor, k)):
-                code = rows[r, c]
-                if code:
-                    count += 1
-                    speed_sum += code - 1
-            if count:
-                out[r, b] = 1 + int(np.floor(speed_sum / count + 0.5))
+                code = np.int32(rows[r, c])
+                count += code != 0
+                total += code
+            if table.shape[0] > 0:
+                out[r, b] = table[count * stride + total]
+            elif count > 0:
+                out[r, b] = 1 + (2 * (total - count) + count) // (2 * count)
 
 
 def warm_up() -> None:

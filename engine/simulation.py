@@ -470,7 +470,7 @@ class Simulation:
             kernels.render_row(self._x, self._v, self._history[self._time % self._history.shape[0]])
 
     def history(self, last: int | None = None) -> tuple[np.ndarray, int]:
-        """The most recent rows of the time-space diagram, oldest first.
+        """The most recent rows of the time-space diagram, oldest first (a copy).
 
         Returns
         -------
@@ -479,11 +479,20 @@ class Simulation:
         first : int
             The step of the first row.
         """
+        blocks, first = self.history_blocks(last)
+        return np.concatenate(blocks), first
+
+    def history_blocks(self, last: int | None = None) -> tuple[tuple[np.ndarray, ...], int]:
+        """As :meth:`history` without copying: the rows as one or two views into the ring
+        (oldest first), valid until the next step. For readers of wide lattices, where a copy of
+        the rows costs more than the steps that made them."""
         cap = self._history.shape[0]
         if cap == 0:
-            return np.zeros((0, self._params.cells), np.uint8), self._time
+            return (np.zeros((0, self._params.cells), np.uint8),), self._time
         available = self._time - self._history_first + 1
         n = available if last is None else max(0, min(last, available))
         first = self._time - n + 1
-        idx = np.arange(first, self._time + 1) % cap
-        return self._history[idx], first
+        start = first % cap
+        if start + n <= cap:
+            return (self._history[start : start + n],), first
+        return (self._history[start:], self._history[: start + n - cap]), first

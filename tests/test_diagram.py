@@ -27,7 +27,7 @@ def test_coarse_rows_shows_the_mean_speed_of_each_bin():
     rng = np.random.default_rng(0)
     rows = rng.integers(1, 7, (40, 1003)).astype(np.uint8)
     rows[rng.random(rows.shape) < 0.6] = 0
-    for f in (1, 2, 3, 7):
+    for f in (1, 2, 3, 7, 16, 17, 40):  # looked up up to 16, divided out above
         out = coarse_rows(rows, f)
         assert out.shape == (40, -(-1003 // f))
         for r in range(0, 40, 7):

@@ -33,6 +33,13 @@ def test_history_ring_holds_the_last_rows_oldest_first():
         assert np.array_equal(rows[j], configs[first + j])
     last, first = sim.history(last=5)
     assert first == 116 and np.array_equal(last, rows[-5:])
+    # The same rows as views into the ring: one block, or two where the ring wraps (row of step
+    # t at t % 50: steps 71 .. 99 then 100 .. 120).
+    for n, sizes in ((50, [29, 21]), (21, [21]), (30, [9, 21]), (3, [3])):
+        blocks, first = sim.history_blocks(last=n)
+        assert first == 121 - n and [b.shape[0] for b in blocks] == sizes
+        assert all(b.base is not None for b in blocks)  # views, not copies
+        assert np.array_equal(np.concatenate(blocks), rows[-n:])
     # Colour code: 0 empty, 1 + v a vehicle at speed v.
     row = sim.configuration()
     assert np.count_nonzero(row) == 30

@@ -60,7 +60,9 @@ class LatticeStrip(QtWidgets.QWidget):
             return
         start, n = self._window()
         w = self.width() / n
-        occupied = dict(zip(self.positions.tolist(), self.speeds.tolist(), strict=True))
+        # Only the vehicles in the window (a dict of all of them costs ~0.1 us each per paint).
+        inside = (self.positions - start) % self.cells < n
+        occupied = dict(zip(self.positions[inside].tolist(), self.speeds[inside].tolist(), strict=True))
         font = p.font()
         font.setPointSizeF(max(6.0, min(10.0, w * 0.55)))
         p.setFont(font)

@@ -121,13 +121,12 @@ class LiveBuffer:
             self._first = max(self._first, time_now + n - self._rows.shape[0] + 1)
 
     def append(self, rows: np.ndarray | None, time_now: int, series: np.ndarray, x, v, record=None):
-        """Series of steps time_now - len(series) + 1 .. time_now, and their rows (None: they were
-        already written into :attr:`ring` by the simulation)."""
+        """Series of steps time_now - len(series) + 1 .. time_now, and their rows at display
+        width (see :func:`coarse_rows`; None: they were already written into :attr:`ring` by the
+        simulation)."""
         n = series.shape[0]
         cap = self._rows.shape[0]
         idx = np.arange(time_now - n + 1, time_now + 1)
-        if rows is not None:
-            rows = coarse_rows(rows, self.factor)
         with self._lock:
             if rows is not None:
                 self._rows[idx[-cap:] % cap] = rows[-cap:]
@@ -303,7 +302,10 @@ class LiveWorker(QtCore.QObject):
         dt = time.perf_counter() - t0
         self.stats["steps"] += n
         self.stats["busy_s"] += dt
-        rows = None if direct else sim.history(last=n)[0]
+        if direct:
+            rows = None
+        else:  # coarse-grained straight from the simulation's ring (a copy would cost more)
+            rows = np.concatenate([coarse_rows(b, self.buffer.factor) for b in sim.history_blocks(last=n)[0]])
         table = series_table(series, sim.params.vehicles, sim.params.cells, self._segments)
         steps = np.arange(sim.time - n + 1, sim.time + 1, dtype=np.float64)
         s = np.column_stack([steps, table["flow"], table["speed"], table["m1"], table["m2"]])
