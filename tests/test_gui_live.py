@@ -90,12 +90,15 @@ def test_run_and_pause(qtbot, window):
     assert np.array_equal(c.buffer.state()[1], ref.positions)
 
 
-@pytest.mark.parametrize("tab", [0, 1])
-def test_strip_charts_follow_a_run_with_the_diagram_shown_or_not(qtbot, window, tab):
-    # While running, a chart is redrawn after the diagram's frame is painted, or at once when
-    # another tab hides the diagram: either way both charts keep up with the run.
-    window.tabs.setCurrentIndex(tab)
-    assert window.canvas.isVisible() == (tab == 0)
+@pytest.mark.parametrize("case", ["diagram shown", "other tab", "diagram never painted"])
+def test_strip_charts_follow_a_run_with_the_diagram_shown_or_not(qtbot, window, case):
+    # While running, a chart is redrawn after the diagram's frame is painted, at once when
+    # another tab hides the diagram, and at the next tick when no paint came (a minimised
+    # window): in every case both charts keep up with the run.
+    window.tabs.setCurrentIndex(1 if case == "other tab" else 0)
+    assert window.canvas.isVisible() == (case != "other tab")
+    if case == "diagram never painted":
+        window.canvas.painted.disconnect()
     c = window.controller
     c.set_rate(None)
     c.run()
@@ -325,3 +328,17 @@ def test_time_axis_labels_the_steps_shown(qtbot, window):
         scene_y = vb.mapViewToScene(QtCore.QPointF(0, float(text))).y()
         assert abs(axis.mapToScene(QtCore.QPointF(0, y)).y() - scene_y) < 1.0
     assert len(painter.lines) == 1 + 29  # the axis line, a tick every 20 steps (1000 .. 1560)
+    # Long runs and deep zooms: whole steps as integers, every label distinct.
+    for lo, hi, first in (
+        (1_233_990, 1_234_570, "1234000"),
+        (1e8 - 10, 1e8 + 570, "100000000"),
+        (1e6, 1e6 + 2, None),
+    ):
+        vb.setRange(yRange=(lo, hi), padding=0)
+        vb.prepareForPaint()
+        painter = _RecordingPainter()
+        axis.paint(painter, None, None)
+        texts = [text for _, text in painter.texts]
+        assert len(texts) >= 3 and len(set(texts)) == len(texts) and "e" not in "".join(texts)
+        assert first is None or texts[0] == first
+        assert all(abs(float(t) - round(float(t), 1)) < 1e-9 for t in texts)

@@ -345,6 +345,28 @@ def test_fundamental_view_holds_still_while_curves_fill_in(qtbot, window):
         assert y0 < 0 < top < y1 < 1.1 * top and x0 < 0 and x1 > max(result.densities)
         for item in panel._curves:
             assert np.all(item.yData <= top) and np.all(item.yData >= 0)
+    view.set_result(result, "cancelled")  # a sweep that stops early gets it back too
+    for panel in view.panels:
+        assert all(panel.plot.getViewBox().autoRangeEnabled())
     view.set_result(run_sweep(spec, threads=1), "done")
     for panel in view.panels:
         assert all(panel.plot.getViewBox().autoRangeEnabled())
+
+
+def test_a_zoom_during_a_sweep_is_kept(qtbot, window):
+    spec = small_spec()
+    seen = []
+    partial = run_sweep(spec, threads=1, on_point=seen.append, should_stop=lambda: len(seen) >= 6)
+    view = window.views["fundamental"]
+    for _ in range(2):
+        view.set_result(partial, "filling", filling_in=True)
+    vb = view.panels[0].plot.getViewBox()
+    vb.setRange(xRange=(0.1, 0.2), yRange=(0.05, 0.1), padding=0)  # as a mouse zoom does
+    vb.sigRangeChangedManually.emit(vb.state["mouseEnabled"])
+    for result, filling in ((partial, True), (partial, True), (run_sweep(spec, threads=1), False)):
+        view.set_result(result, "sweep", filling_in=filling)
+        (x0, x1), (y0, y1) = vb.viewRange()
+        assert (x0, x1, y0, y1) == pytest.approx((0.1, 0.2, 0.05, 0.1))
+    # The next sweep's view is the app's again.
+    view.set_result(run_sweep(small_spec(steps=200), threads=1), "next")
+    assert all(vb.autoRangeEnabled())

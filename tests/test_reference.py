@@ -181,3 +181,22 @@ def test_m2_carried_boundaries_follow_a_run(vmax):
             x = sim.positions
             ref = naive.measure(x.tolist(), [0] * len(x), cells, segments)["m2"] * segments * cells**2
             assert kernels._m2_numerator(x, cells, segments, vmax, first) == pytest.approx(ref, abs=1e-6)
+
+
+def test_pair_keys_hold_the_longest_rings_allowed():
+    # The joint-count key (g (vmax + 1) + v) 8 + i % 8 passes 2**31 on the longest rings: it
+    # wraps in int32 and is read back as uint32, exact below 2**32 for every K and vmax allowed.
+    from engine.parameters import MAX_CELLS, MAX_VMAX
+
+    bins = MAX_VMAX + 1
+    assert ((MAX_CELLS - 1) * bins + MAX_VMAX) * 8 + 7 < 2**32
+    for g, v, i in (
+        (MAX_CELLS - 1, MAX_VMAX, 12345),
+        (70_000_000 // bins, 3, 7),
+        (0, 0, 0),
+        (5, 2, 2**40 + 3),
+    ):
+        key = kernels._pair_key(np.int32(g), np.int32(v), np.int64(i), np.int32(bins))
+        b = int(np.uint32(np.int32(key))) >> 3
+        assert int(np.uint32(np.int32(key))) == (g * bins + v) * 8 + i % 8
+        assert (b % bins, b // bins) == (v, g)

@@ -54,6 +54,7 @@ class ScrollingAxis(pg.AxisItem):
         scale = -h / (r1 - r0)
         lo, hi = min(r0, r1), max(r0, r1)
         major, minor = nice_ticks(hi - lo, h / self.LABEL_SPACING_PX)
+        decimals = max(0, -math.floor(math.log10(major)))  # whole steps as integers, never 1e+06
         right = bounds.right()
         p.setRenderHint(QtGui.QPainter.RenderHint.Antialiasing, False)
         p.setPen(self.pen())
@@ -66,7 +67,7 @@ class ScrollingAxis(pg.AxisItem):
             length = 5 if is_major else 2
             p.drawLine(QtCore.QPointF(right - length, y), QtCore.QPointF(right, y))
             if is_major:
-                labels.append((y, f"{round(value / major) * major:g}"))
+                labels.append((y, f"{round(value / major) * major:.{decimals}f}"))
         font = self.style["tickFont"]
         if font is not None:
             p.setFont(font)

@@ -452,6 +452,9 @@ class MainWindow(QtWidgets.QMainWindow):
                     self._next_chart()
             return
         self._slow_refresh = now
+        if self._chart_after_paint:  # the diagram was not painted (window minimised, say)
+            self._chart_after_paint = False
+            self._next_chart()
         series = buf.series(last=ReadoutDock.WINDOW)
         if running:
             self.readout_dock.update_numbers(series, f.params.density, self._segments)
@@ -551,7 +554,7 @@ class MainWindow(QtWidgets.QMainWindow):
 
     def start_sweep(self, spec, kind: str, name: str = "", sections=()) -> bool:
         """Run a sweep in the background; its curves fill in as points finish."""
-        if self.job is not None and self.job.isRunning():
+        if self.job is not None and self.job.isRunning() and not self.job.reported:
             if not self.confirm_replace():
                 return False
             self.cancel_sweep()

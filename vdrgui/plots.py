@@ -117,6 +117,9 @@ class FundamentalPanel(Panel):
         self.derived_text = ""
         self._regime_labels: list = []  # kept at the top of the view as it moves
         self.plot.getViewBox().sigRangeChanged.connect(self._place_regime_labels)
+        # The view is the user's once they pan or zoom, until the next sweep.
+        self._view_spec, self._user_view = None, False
+        self.plot.getViewBox().sigRangeChangedManually.connect(self._user_moved_view)
         self._labels()
 
     def _labels(self):
@@ -128,6 +131,7 @@ class FundamentalPanel(Panel):
 
     def set_real_units(self, on: bool):
         self.real_units = bool(on)
+        self._user_view = False  # a view in the other units means nothing now
         self._labels()
 
     def _scale(self, y):
@@ -135,7 +139,12 @@ class FundamentalPanel(Panel):
             return y
         return units.flow_vph(y) if self.quantity == "flow" else units.speed_kmh(y)
 
-    def update(self, result, with_derived: bool = True):
+    def _user_moved_view(self, *_):
+        self._user_view = True
+
+    def update(self, result, with_derived: bool = True, filling_in: bool = False):
+        """Redraw from ``result``; ``filling_in``: a running sweep's partial result (the view
+        then holds still at the model's bounds rather than following every new point)."""
         self.clear()
         spec = result.spec
         k = result.densities
@@ -160,15 +169,19 @@ class FundamentalPanel(Panel):
             # values not asked for yet) they are lines only, the symbols come with the result.
             item.setSymbol(SYMBOLS[c % len(SYMBOLS)] if with_derived else None)
             item.setData(k[done[c]], self._scale(y_all[c][done[c]]))
-        if with_derived:
-            self.plot.enableAutoRange()
-        else:
+        if spec is not self._view_spec:
+            self._view_spec, self._user_view = spec, False
+        if self._user_view:
+            pass
+        elif filling_in:
             # While the curves fill in, the view holds still at the bounds every curve stays
             # within (no re-layout of the axes at each new point): v <= vmax and q <= vmax / (vmax
             # + 1), as q <= k vmax and q <= 1 - k (a speed never exceeds the gap).
             vmax = max(spec.curve_params(c).vmax for c in range(len(spec.curves)))
             top = vmax / (vmax + 1) if self.quantity == "flow" else vmax
             self.plot.setRange(xRange=(0, float(k.max())), yRange=(0, self._scale(top)), padding=0.02)
+        else:
+            self.plot.enableAutoRange()
         if not with_derived or not done.any():
             self.derived_text = ""
             return
@@ -303,7 +316,8 @@ class OrderPanel(Panel):
         _style(self.plot, "Global density k", y)
         self.derived_text = ""
 
-    def update(self, result, with_derived: bool = True):
+    def update(self, result, with_derived: bool = True, filling_in: bool = False):
+        """Redraw from ``result`` (the view follows the points, also while they fill in)."""
         self.clear()
         spec = result.spec
         k = result.densities

@@ -175,7 +175,7 @@ class ResultsView(QtWidgets.QWidget):
                 self._turn = (getattr(self, "_turn", -1) + 1) % len(panels)
                 panels = panels[self._turn : self._turn + 1]
             for p in panels:
-                p.update(r, with_derived=finished)
+                p.update(r, with_derived=finished, filling_in=one_panel)
             texts = [line for p in self.panels for line in p.derived_text.splitlines()]
             if not finished:
                 texts = ["Derived values (capacity, wave speed, regimes) appear when the sweep is done."]

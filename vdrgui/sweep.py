@@ -33,6 +33,7 @@ class SweepJob(QtCore.QThread):
         self._stop = threading.Event()
         self.started_at = 0.0
         self.result: SweepResult | None = None
+        self.reported = False  # done or failed has been emitted (the thread may still be ending)
 
     def cancel(self):
         self._stop.set()
@@ -54,6 +55,8 @@ class SweepJob(QtCore.QThread):
                 progress_interval=0.05,
             )
         except Exception as exc:  # reported in the GUI, never a crash
+            self.reported = True
             self.failed.emit(self, f"{type(exc).__name__}: {exc}")
             return
+        self.reported = True
         self.done.emit(self, self.result)
