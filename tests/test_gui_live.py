@@ -117,6 +117,40 @@ def test_strip_charts_follow_a_run_with_the_diagram_shown_or_not(qtbot, window, 
     qtbot.waitUntil(lambda: not c.running)
 
 
+@pytest.mark.parametrize("case", ["readouts closed", "charts never painted"])
+def test_the_diagram_never_waits_long_for_a_chart(qtbot, window, case):
+    # The diagram's frame after a chart waits for that chart's paint: never for a hidden chart,
+    # and at most 0.1 s for one that is not painted.
+    if case == "readouts closed":
+        window.readout_dock.close()
+    else:
+        for chart in (window.readout_dock.flow_plot, window.readout_dock.speed_plot):
+            chart.painted.disconnect()
+    waiting = []  # after each chart redraw: is the diagram's next frame held back?
+    next_chart = window._next_chart
+
+    def chart():
+        next_chart()
+        waiting.append(window._chart_in_flight is not None)
+
+    window._next_chart = chart
+    c = window.controller
+    c.set_rate(None)
+    c.run()
+    qtbot.waitUntil(lambda: c.buffer.time > 1000, timeout=20_000)
+    frames = []
+    orig = window.canvas.show_rows
+    window.canvas.show_rows = lambda *a: (frames.append(1), orig(*a))
+    qtbot.waitUntil(lambda: len(waiting) >= 3, timeout=20_000)
+    qtbot.wait(1000)
+    c.pause()
+    qtbot.waitUntil(lambda: not c.running)
+    if case == "readouts closed":
+        assert not any(waiting)
+    else:
+        assert all(waiting) and len(frames) >= 8  # held back 0.1 s at most, 5 times a second
+
+
 def test_invalid_parameter_is_refused_and_the_model_keeps_running(qtbot, window):
     c = window.controller
     c.set_rate(None)

@@ -72,7 +72,9 @@ class MainWindow(QtWidgets.QMainWindow):
         self._frames: list[float] = []
         self._slow_refresh = 0.0
         self._chart_due = False  # a chart redraw waiting for the frame after the numbers
+        self._chart_tick = False  # charts on every other 10 Hz tick
         self._chart_after_paint = False  # ... and then for that frame to be painted
+        self._chart_in_flight: float | None = None  # a chart redrawn, its paint not yet done
         self._segments = 10
         self._closing = False
         self._initial = initial or LiveConfig(DEFAULT_RUN.params, DEFAULT_RUN.transient)
@@ -321,6 +323,8 @@ class MainWindow(QtWidgets.QMainWindow):
         self.params_dock.noise_edited.connect(lambda ch: self.controller.set_noise(**ch))
         self.canvas.cell_clicked.connect(self._cell_clicked)
         self.canvas.painted.connect(self._diagram_painted)
+        for chart in (self.readout_dock.flow_plot, self.readout_dock.speed_plot):
+            chart.painted.connect(self._chart_painted)
         self.canvas.follow_changed.connect(self.act_follow.setChecked)
         self.canvas.follow_changed.connect(self._redraw_soon)
         self.canvas.plot.getViewBox().sigRangeChanged.connect(self._view_moved)
@@ -412,6 +416,10 @@ class MainWindow(QtWidgets.QMainWindow):
             self._sweep_dirty = False
             self._sweep_drawn = now
             self._show_sweep(filling_in=True)
+        if self._chart_in_flight is not None:
+            if now - self._chart_in_flight < 0.1:
+                return  # the diagram's next frame waits for the chart's paint (see _chart_painted)
+            self._chart_in_flight = None
         buf = self.controller.buffer
         if buf.params is None or buf.version == self._version:
             return
@@ -439,9 +447,9 @@ class MainWindow(QtWidgets.QMainWindow):
             self.canvas.clear_trajectory()
         now = time.perf_counter()
         self._frames = [f for f in self._frames if now - f < 1.0] + [now]
-        # The diagram follows at display rate; numbers, charts and the inspector at 10 Hz while
-        # running (nobody reads faster; a chart in the frame after the numbers, the two charts in
-        # turn, so that no frame does it all), at once when paused or stepping.
+        # The diagram follows at display rate; numbers and the inspector at 10 Hz while running,
+        # the charts in turn at 5 Hz (nobody reads faster; a chart after the frame of the
+        # numbers, so that no frame does it all), at once when paused or stepping.
         running = self.controller.running
         if running and now - self._slow_refresh < 0.1:
             if self._chart_due:
@@ -458,7 +466,10 @@ class MainWindow(QtWidgets.QMainWindow):
         series = buf.series(last=ReadoutDock.WINDOW)
         if running:
             self.readout_dock.update_numbers(series, f.params.density, self._segments)
-            self._chart_due = True
+            # One chart every other tick (each chart 2.5 times a second): a chart's paint holds
+            # the diagram back by about 10 ms (see _diagram_painted).
+            self._chart_tick = not self._chart_tick
+            self._chart_due = self._chart_tick
         else:
             self.readout_dock.update_values(series, f.params.density, self._segments)
         if self.inspector_dock.isVisible():
@@ -469,17 +480,30 @@ class MainWindow(QtWidgets.QMainWindow):
         self.status_rate.setText(f"{len(self._frames)} fps · engine {rate:,.0f} steps/s when busy")
 
     def _diagram_painted(self):
-        # A strip chart due is redrawn once the diagram's frame has been painted, in a paint of
-        # its own: the two never add up in one stretch of the event loop.
+        # A strip chart due is redrawn once the diagram's frame has been painted, and the
+        # diagram's next frame once the chart has been painted: each in a paint of its own, so
+        # that the two never add up in one stretch of the event loop (Qt paints everything
+        # updated within a few ms of the first update together).
         if self._chart_after_paint:
             self._chart_after_paint = False
+            self._chart_in_flight = time.perf_counter()
             # A real timer (1 ms), not a zero one: Qt runs those with the posted events, so the
             # chart's repaint would follow the diagram's in the same stretch after all.
             QtCore.QTimer.singleShot(1, self._next_chart)
 
     def _next_chart(self):
+        charts = []
         if self.controller.buffer.params is not None:
-            self.readout_dock.update_chart(self.controller.buffer.series(last=ReadoutDock.WINDOW), one=True)
+            charts = self.readout_dock.update_chart(
+                self.controller.buffer.series(last=ReadoutDock.WINDOW), one=True
+            )
+        if not (self.canvas.isVisible() and any(c.isVisible() for c in charts)):
+            self._chart_in_flight = None  # no paint to wait for
+
+    def _chart_painted(self):
+        if self._chart_in_flight is not None:
+            self._chart_in_flight = None
+            QtCore.QTimer.singleShot(1, self.refresh)  # the frame held back for the chart
 
     # -- export ------------------------------------------------------------------------------
     def _save_path(self, title: str, filt: str, default_name: str) -> str | None:

@@ -11,6 +11,16 @@ from engine import units
 from .canvas import settle_view
 
 
+class ChartView(pg.PlotWidget):
+    """A strip chart that says when it has been repainted."""
+
+    painted = QtCore.Signal()
+
+    def paintEvent(self, event):
+        super().paintEvent(event)
+        self.painted.emit()
+
+
 class ReadoutDock(QtWidgets.QDockWidget):
     """Shows the latest step's values and their mean over the charted window."""
 
@@ -46,9 +56,9 @@ class ReadoutDock(QtWidgets.QDockWidget):
                 self.labels[f"{key}_{col}"] = lab
                 grid.addWidget(lab, r, c)
         lay.addLayout(grid)
-        self.flow_plot = pg.PlotWidget(background="w", enableMenu=False)
+        self.flow_plot = ChartView(background="w", enableMenu=False)
         self.flow_plot.setObjectName("flowChart")
-        self.speed_plot = pg.PlotWidget(background="w", enableMenu=False)
+        self.speed_plot = ChartView(background="w", enableMenu=False)
         self.speed_plot.setObjectName("speedChart")
         for plot, label in ((self.flow_plot, "q"), (self.speed_plot, "v̄")):
             plot.setMinimumHeight(80)
@@ -103,9 +113,10 @@ class ReadoutDock(QtWidgets.QDockWidget):
         self.labels["m1_real"].setText("")
         self.labels["m2_real"].setText(f"L = {segments} segments")
 
-    def update_chart(self, series: np.ndarray, one: bool = False):
+    def update_chart(self, series: np.ndarray, one: bool = False) -> list[ChartView]:
         """Both charts, or with ``one`` only the next one in turn (while running: each costs
-        several ms to repaint, and the window must not be held for long stretches)."""
+        several ms to repaint, and the window must not be held for long stretches). Returns the
+        charts redrawn."""
         charts = ((self.flow_curve, self.flow_plot, 1), (self.speed_curve, self.speed_plot, 2))
         if one:
             self._turn = 1 - getattr(self, "_turn", 1)
@@ -113,3 +124,4 @@ class ReadoutDock(QtWidgets.QDockWidget):
         for curve, plot, col in charts:
             curve.setData(series[:, 0], series[:, col])
             settle_view(plot.getViewBox())
+        return [plot for _, plot, _ in charts]
