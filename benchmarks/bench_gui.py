@@ -59,7 +59,19 @@ def wait(app, cond, timeout=60.0):
             raise TimeoutError
 
 
-def measure(app, cells: int, density: float, seconds: float, rate=None) -> dict:
+def _long_sweep():
+    """The fd-p-family sweep with steps enough to outlast a measurement."""
+    from dataclasses import replace
+
+    from engine import experiments
+    from engine.parameters import Measurement
+
+    return replace(experiments.get("fd-p-family").sweep, measurement=Measurement(1000, 100_000))
+
+
+def measure(app, cells: int, density: float, seconds: float, rate=None, with_sweep=False) -> dict:
+    """A live run (as fast as possible, or at ``rate`` steps/s), the diagram shown; with
+    ``with_sweep`` a sweep runs on both cores at the same time."""
     params = ModelParameters.create(cells, density=density, p0=0.5, p=0.5, seed=1)
     win = MainWindow(autorun=False, initial=LiveConfig(params, 0))
     win.resize(1280, 800)
@@ -79,6 +91,9 @@ def measure(app, cells: int, density: float, seconds: float, rate=None) -> dict:
     win.controller.set_rate(rate)
     win.controller.run()
     wait(app, lambda: win.controller.buffer.time > 0)
+    if with_sweep:
+        win.start_sweep(_long_sweep(), "fundamental", "bench")
+        win.tabs.setCurrentIndex(0)  # back to the live diagram while the sweep runs
     settle = time.perf_counter() + 0.5  # the first frames after a reset allocate; measure after
     while time.perf_counter() < settle:
         app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents, 5)
@@ -105,18 +120,11 @@ def measure(app, cells: int, density: float, seconds: float, rate=None) -> dict:
 
 def measure_sweep(app, seconds: float) -> dict:
     """The longest GUI stall while a sweep runs on both cores and its curves fill in."""
-    from dataclasses import replace
-
-    from engine import experiments
-    from engine.parameters import Measurement
-
     win = MainWindow(autorun=False)
     win.resize(1280, 800)
     win.show()
     wait(app, lambda: win.controller.is_compiled)
-    exp = experiments.get("fd-p-family")
-    spec = replace(exp.sweep, measurement=Measurement(1000, 100_000))  # long enough to outlast
-    win.start_sweep(spec, "fundamental", "bench")
+    win.start_sweep(_long_sweep(), "fundamental", "bench")
     settle = time.perf_counter() + 0.5
     while time.perf_counter() < settle:
         app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents, 5)
@@ -216,6 +224,12 @@ def main():
     print(
         f"  sweep running (fd-p-family, curves filling in): longest GUI stall {r['stall_ms']:.1f} ms "
         f"(99% of gaps < {r['p99_ms']:.1f} ms), {r['points']} points drawn"
+    )
+    r = measure(app, 1000, 0.2, args.seconds, with_sweep=True)
+    print(
+        f"  K=  1000 as fast as possible while the sweep runs: {r['steps_per_s']:>10,.0f} steps/s, "
+        f"{r['fps']:5.1f} frames/s, longest GUI stall {r['stall_ms']:6.1f} ms (99% of gaps "
+        f"< {r['p99_ms']:.1f} ms)"
     )
     r = measure(app, 300, 1 / 6, args.seconds, rate=60)
     print(
