@@ -213,7 +213,7 @@ def main():
             f"{r.get('shown', float('nan')):.2f} s, engine ready after {r.get('compiled', float('nan')):.2f} s, "
             f"longest GUI stall meanwhile {1000 * r.get('stall', float('nan')):.0f} ms"
         )
-    for cells, k in ((300, 1 / 6), (1000, 0.2), (10_000, 0.2)):
+    for cells, k in ((300, 1 / 6), (1000, 0.2), (10_000, 0.2), (100_000, 0.2), (1_000_000, 0.2)):
         r = measure(app, cells, k, args.seconds)
         print(
             f"  K={cells:>6} k={k:.3f}, as fast as possible: {r['steps_per_s']:>10,.0f} steps/s, "

@@ -214,6 +214,12 @@ def test_click_in_the_diagram_selects_the_vehicle_and_follows_it(qtbot, window):
     window.refresh()
     xs, ys = window.canvas.trajectory.getData()
     assert xs is not None and np.isfinite(xs).sum() > 20
+    # The strip's marker points at its current cell.
+    marker = window.canvas.marker
+    assert marker.isVisible() and marker.pos().x() + marker.getData()[0][0] == x[idx] + 0.5
+    window.select_vehicle(None)
+    window.refresh()
+    assert not marker.isVisible()
 
 
 def test_diagram_export_reads_back(qtbot, window, tmp_path):

@@ -120,7 +120,10 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
         self.strip_plot.setXLink(self.plot)
         self.strip = pg.ImageItem(axisOrder="row-major")
         self.strip_plot.addItem(self.strip)
-        self.marker = pg.ScatterPlotItem(size=12, symbol="t", brush=pg.mkBrush(0, 170, 255))
+        # One triangle at (0, 0.5), moved to the selected vehicle's cell (cheaper per frame than
+        # new data); hidden when nobody is selected.
+        self.marker = pg.ScatterPlotItem([0.0], [0.5], size=12, symbol="t", brush=pg.mkBrush(0, 170, 255))
+        self.marker.setVisible(False)
         self.strip_plot.addItem(self.marker)
         self.ci.layout.setRowStretchFactor(0, 8)
         self.visible_steps = 580
@@ -140,7 +143,7 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
         self.cells, self.vmax, self.factor = cells, vmax, factor
         self._lut = lookup_table(vmax)
         self.trajectory.setData([], [])
-        self.marker.setData([], [])
+        self.marker.setVisible(False)
         self.set_follow(True)
 
     def set_real_units(self, on: bool):
@@ -162,8 +165,11 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
         else:
             self.plot.setLabel("bottom", "Space [cells]")
             self.plot.setLabel("left", "Time [steps]")
-        for ax in ("bottom", "left"):
-            self.plot.getAxis(ax).enableAutoSIPrefix(False)
+        # No SI prefixes, also on the hidden axes: they follow the scrolling view too, and would
+        # re-lay out their labels' HTML every frame.
+        for plot in (self.plot, self.strip_plot):
+            for ax in ("bottom", "left", "top", "right"):
+                plot.getAxis(ax).enableAutoSIPrefix(False)
         self.strip_plot.setLabel("bottom", "Current configuration")
 
     def _sx(self, cells):
@@ -220,13 +226,14 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
         x[wrap] = np.nan
         self.trajectory.setData(x, y)
         if current_cell is None:
-            self.marker.setData([], [])
+            self.marker.setVisible(False)
         else:
-            self.marker.setData([self._sx(current_cell + 0.5)], [0.5])
+            self.marker.setPos(self._sx(current_cell + 0.5), 0)
+            self.marker.setVisible(True)
 
     def clear_trajectory(self):
         self.trajectory.setData([], [])
-        self.marker.setData([], [])
+        self.marker.setVisible(False)
 
     def paintEvent(self, event):
         super().paintEvent(event)

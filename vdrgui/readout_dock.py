@@ -66,7 +66,7 @@ class ReadoutDock(QtWidgets.QDockWidget):
             plot.setMenuEnabled(False)
             plot.setMouseEnabled(x=False, y=False)
             plot.getPlotItem().hideButtons()
-            for ax in ("left", "bottom"):
+            for ax in ("left", "bottom", "top", "right"):  # the hidden ones follow the view too
                 plot.getAxis(ax).enableAutoSIPrefix(False)
             lay.addWidget(plot)
         self.speed_plot.setLabel("bottom", "step")
