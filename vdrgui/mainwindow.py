@@ -71,9 +71,8 @@ class MainWindow(QtWidgets.QMainWindow):
         self._version = -1
         self._frames: list[float] = []
         self._slow_refresh = 0.0
-        self._chart_due = False  # a chart redraw waiting for the frame after the numbers
-        self._chart_tick = False  # charts on every other 10 Hz tick
-        self._chart_after_paint = False  # ... and then for that frame to be painted
+        self._chart_tick = False  # a strip chart on every other 10 Hz tick
+        self._chart_after_paint = False  # a chart to redraw once the diagram's frame is painted
         self._chart_in_flight: float | None = None  # a chart redrawn, its paint not yet done
         self._segments = 10
         self._closing = False
@@ -448,16 +447,10 @@ class MainWindow(QtWidgets.QMainWindow):
         now = time.perf_counter()
         self._frames = [f for f in self._frames if now - f < 1.0] + [now]
         # The diagram follows at display rate; numbers and the inspector at 10 Hz while running,
-        # the charts in turn at 5 Hz (nobody reads faster; a chart after the frame of the
-        # numbers, so that no frame does it all), at once when paused or stepping.
+        # the charts in turn at 5 Hz, each after a frame of the diagram (nobody reads faster, and
+        # no frame does it all), at once when paused or stepping.
         running = self.controller.running
         if running and now - self._slow_refresh < 0.1:
-            if self._chart_due:
-                self._chart_due = False
-                if self.canvas.isVisible():
-                    self._chart_after_paint = True
-                else:  # another tab is shown: no diagram paint to wait for
-                    self._next_chart()
             return
         self._slow_refresh = now
         if self._chart_after_paint:  # the diagram was not painted (window minimised, say)
@@ -466,10 +459,13 @@ class MainWindow(QtWidgets.QMainWindow):
         series = buf.series(last=ReadoutDock.WINDOW)
         if running:
             self.readout_dock.update_numbers(series, f.params.density, self._segments)
-            # One chart every other tick (each chart 2.5 times a second): a chart's paint holds
-            # the diagram back by about 10 ms (see _diagram_painted).
+            # One chart every other tick: a chart's paint holds the diagram back by about 10 ms
+            # (see _diagram_painted).
             self._chart_tick = not self._chart_tick
-            self._chart_due = self._chart_tick
+            if self._chart_tick and self.canvas.isVisible():
+                self._chart_after_paint = True
+            elif self._chart_tick:  # another tab is shown: no diagram paint to wait for
+                self._next_chart()
         else:
             self.readout_dock.update_values(series, f.params.density, self._segments)
         if self.inspector_dock.isVisible():
