@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import kernels
 from .observables import SCALARS, SPACE_GAP_CLASSES, TIME_GAP_CLASSES, Summary, speed_classes
 from .parameters import Measurement, ModelParameters, ParameterError, vehicles_for_density
 from .run import Cancelled, run
@@ -433,3 +434,38 @@ def run_sweep(
         progress(min(state["done"], total_work), total_work)
     result.elapsed = time.perf_counter() - t_start
     return result
+
+
+def serve_one_sweep(inbox, outbox, stop, nice: int = 0) -> None:
+    """The body of a worker process that runs one sweep for another process (the app's).
+
+    Lowers its own priority by ``nice`` (every thread of the process), loads the kernels, then
+    waits for ``(spec, threads)`` on ``inbox`` (None: exit at once) and runs it, putting
+    ``("progress", done, total)``, ``("point", PointResult)`` and finally ``("done",
+    SweepResult)`` or ``("failed", message)`` on ``outbox``; ``stop`` (an Event) cancels it between
+    chunks (the partial result is still sent). Arguments are multiprocessing queues and an event
+    made for this process.
+    """
+    if nice > 0 and hasattr(os, "nice"):
+        try:
+            os.nice(nice)
+        except OSError:
+            pass
+    kernels.warm_up()
+    order = inbox.get()
+    if order is None:
+        return
+    spec, threads = order
+    try:
+        result = run_sweep(
+            spec,
+            threads=threads,
+            progress=lambda d, t: outbox.put(("progress", d, t)),
+            should_stop=stop.is_set,
+            on_point=lambda r: outbox.put(("point", r)),
+            progress_interval=0.05,
+        )
+    except Exception as exc:  # reported by the other process, never a crash
+        outbox.put(("failed", f"{type(exc).__name__}: {exc}"))
+        return
+    outbox.put(("done", result))

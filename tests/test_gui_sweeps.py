@@ -2,6 +2,7 @@
 closing mid-sweep, exports read back, presets, opening a point live, headless figures."""
 
 import json
+import multiprocessing
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
@@ -109,9 +110,17 @@ def test_closing_during_a_sweep_stops_every_thread(qtbot):
     qtbot.addWidget(win)
     win.show()
     win.start_sweep(small_spec(steps=2_000_000), "fundamental", "long")
-    qtbot.wait(100)
+    job = win.job
+    seen = []
+    job.progressed.connect(lambda *a: seen.append(a))
+    qtbot.waitUntil(lambda: len(seen) > 0, timeout=20_000)
+    # The sweep runs in a worker process of its own (no GIL shared with the window).
+    workers = [p for p in multiprocessing.active_children() if p.name == "vdr-sweep"]
+    assert workers and all(p.is_alive() for p in workers)
     win.close()
     assert not any(shiboken6.isValid(t) and t.isRunning() for t in live.THREADS)
+    assert not any(p.is_alive() for p in workers)  # the worker stopped, the spare dismissed
+    assert not [p for p in multiprocessing.active_children() if p.name == "vdr-sweep"]
 
 
 def test_exports_read_back(qtbot, window, tmp_path):
@@ -335,6 +344,7 @@ def test_fundamental_view_holds_still_while_curves_fill_in(qtbot, window):
     result = run_sweep(spec, threads=1, on_point=seen.append, should_stop=lambda: len(seen) >= 6)
     assert 0 < result.completed.sum() < result.completed.size
     view = window.views["fundamental"]
+    window.tabs.setCurrentWidget(view)
     view.set_result(result, "filling", filling_in=True)
     view.set_result(result, "filling", filling_in=True)  # both panels took their turn
     vmax = spec.base.vmax
@@ -358,6 +368,7 @@ def test_a_zoom_during_a_sweep_is_kept(qtbot, window):
     seen = []
     partial = run_sweep(spec, threads=1, on_point=seen.append, should_stop=lambda: len(seen) >= 6)
     view = window.views["fundamental"]
+    window.tabs.setCurrentWidget(view)
     for _ in range(2):
         view.set_result(partial, "filling", filling_in=True)
     vb = view.panels[0].plot.getViewBox()
@@ -370,3 +381,21 @@ def test_a_zoom_during_a_sweep_is_kept(qtbot, window):
     # The next sweep's view is the app's again.
     view.set_result(run_sweep(small_spec(steps=200), threads=1), "next")
     assert all(vb.autoRangeEnabled())
+
+
+def test_a_hidden_view_is_drawn_when_shown(qtbot, window):
+    # A sweep filling in behind another tab costs the window nothing until its tab is shown.
+    spec = small_spec()
+    seen = []
+    partial = run_sweep(spec, threads=1, on_point=seen.append, should_stop=lambda: len(seen) >= 6)
+    view = window.views["fundamental"]
+    window.tabs.setCurrentIndex(0)
+    assert not view.isVisible()
+
+    def drawn():
+        return [sum(len(i.xData) for i in p._curves if i.xData is not None) for p in view.panels]
+
+    view.set_result(partial, "filling", filling_in=True)
+    assert drawn() == [0, 0]
+    window.tabs.setCurrentWidget(view)
+    assert drawn() == [int(partial.completed.any(axis=2).sum())] * 2

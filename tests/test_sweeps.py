@@ -166,3 +166,41 @@ def test_worker_nice_lowers_the_workers_and_changes_no_result():
     plain = run_sweep(_spec(), threads=2)
     for name in res.scalars:
         assert np.array_equal(res.scalars[name], plain.scalars[name], equal_nan=True)
+
+
+def _serve(order, stop_first=False):
+    """Run serve_one_sweep in this process with plain queues; returns its messages."""
+    import queue
+
+    from engine.sweeps import serve_one_sweep
+
+    inbox, outbox, stop = queue.Queue(), queue.Queue(), threading.Event()
+    if stop_first:
+        stop.set()
+    inbox.put(order)
+    serve_one_sweep(inbox, outbox, stop)
+    messages = []
+    while not outbox.empty():
+        messages.append(outbox.get())
+    return messages
+
+
+def test_a_sweep_served_for_another_process_reports_everything():
+    # The app runs its sweeps in a worker process (no GIL shared with the window): the worker
+    # sends every point as it finishes, progress, and the same result as run_sweep.
+    spec = _spec()
+    messages = _serve((spec, 2))
+    kinds = [m[0] for m in messages]
+    assert kinds[-1] == "done" and kinds.count("point") == len(spec.tasks()) and "progress" in kinds
+    result = pickle.loads(pickle.dumps(messages[-1][1]))  # it travels pickled
+    expected = run_sweep(spec, threads=1)
+    for name in ("flow", "speed", "m1", "m2"):
+        assert np.array_equal(result.scalars[name], expected.scalars[name])
+    assert np.array_equal(result.speed_counts, expected.speed_counts)
+    # Cancelled before it starts: a partial (empty) result, still reported.
+    messages = _serve((spec, 1), stop_first=True)
+    assert messages[-1][0] == "done" and not messages[-1][1].completed.any()
+    # A failure comes back as a message, not an exception.
+    messages = _serve((None, 1))
+    assert messages[-1][0] == "failed" and len(messages) == 1
+    assert _serve(None) == []  # dismissed

@@ -25,7 +25,7 @@ from .live import LiveConfig, LiveController, live_segments
 from .params_dock import ParameterDock
 from .readout_dock import ReadoutDock
 from .results_view import ResultsView
-from .sweep import SweepJob
+from .sweep import SweepJob, shutdown_spare
 from .sweep_dock import SweepDock
 
 #: The first thing a new user sees: the paper's Fig. 2 (a compact jam forms from free flow).
@@ -800,6 +800,7 @@ class MainWindow(QtWidgets.QMainWindow):
             if job is not None:
                 job.cancel()
                 job.wait()  # stops within a chunk (or after a first compile)
+        shutdown_spare()
         super().closeEvent(event)
 
 

@@ -81,10 +81,14 @@ class ResultsView(QtWidgets.QWidget):
         # The plots are built when first needed (shown or given a result): a dozen pyqtgraph
         # plots cost half a second, which would delay the window at launch.
         self._built = False
+        self._stale = False  # a redraw skipped while hidden
         self.graphics.scene().sigMouseClicked.connect(self._clicked)
 
     def showEvent(self, event):
         self.ensure_built()
+        if self._stale:
+            self._stale = False
+            self.redraw()
         super().showEvent(event)
 
     def ensure_built(self):
@@ -145,6 +149,9 @@ class ResultsView(QtWidgets.QWidget):
     def redraw(self, one_panel: bool = False):
         r = self.result
         if r is None:
+            return
+        if one_panel and not self.isVisible():
+            self._stale = True  # a sweep filling in behind another tab: drawn when shown
             return
         done, total = int(r.completed.sum()), r.completed.size
         state = "" if done == total else f" — {done} of {total} runs"

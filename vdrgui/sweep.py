@@ -1,20 +1,80 @@
 """Density sweeps in the background: one QThread per job, progress and partial results as signals.
 
-The job calls :func:`engine.sweeps.run_sweep` (which uses every core); the engine checks the job's
-stop flag between chunks, so Cancel takes effect within a fraction of a second. Every signal
-carries the job, so results of an old job can never be mixed into a new one.
+The sweep itself runs in a worker process (:func:`engine.sweeps.run_sweep` on every core there):
+its threads would otherwise compete with the window's thread for the GIL, and a low-priority
+thread that has been handed the GIL holds the window up until the scheduler runs it (a live run
+next to a sweep fell to 45 frames/s with 40 ms stalls). The job's thread relays the process's
+messages as Qt signals. Importing and loading the kernels takes a process about 0.7 s: once a
+sweep ends, a spare process is started for the next one. The engine checks the stop flag between
+chunks, so Cancel takes effect within a fraction of a second. Every signal carries the job, so
+results of an old job can never be mixed into a new one.
 """
 
 from __future__ import annotations
 
+import multiprocessing
+import queue
 import threading
 import time
 
 from PySide6 import QtCore
 
-from engine.sweeps import SweepResult, SweepSpec, run_sweep
+from engine.sweeps import SweepResult, SweepSpec, serve_one_sweep
 
 from .live import THREADS
+
+_CONTEXT = multiprocessing.get_context("spawn")  # never fork a process that runs Qt
+
+
+class _Worker:
+    """A started worker process and its queues."""
+
+    def __init__(self):
+        self.inbox, self.outbox, self.stop = _CONTEXT.Queue(), _CONTEXT.Queue(), _CONTEXT.Event()
+        self.process = _CONTEXT.Process(
+            target=serve_one_sweep,
+            args=(self.inbox, self.outbox, self.stop, 10),  # nice +10: the window keeps priority
+            name="vdr-sweep",
+            daemon=True,
+        )
+        self.process.start()
+
+    def dismiss(self) -> None:
+        self.inbox.put(None)
+
+
+_spare: _Worker | None = None
+_spare_lock = threading.Lock()
+
+
+def _take_worker() -> _Worker:
+    """The spare worker process if there is one, else a new one."""
+    global _spare
+    with _spare_lock:
+        worker = _spare if _spare is not None and _spare.process.is_alive() else _Worker()
+        _spare = None
+    return worker
+
+
+def _start_spare() -> None:
+    """Have a worker process ready for the next sweep (started once a sweep ends, so that its
+    start-up does not compete with the sweep)."""
+    global _spare
+    with _spare_lock:
+        if _spare is None or not _spare.process.is_alive():
+            _spare = _Worker()
+
+
+def shutdown_spare() -> None:
+    """Let the spare worker process go (the application is closing)."""
+    global _spare
+    with _spare_lock:
+        if _spare is not None:
+            _spare.dismiss()
+            _spare.process.join(timeout=2)
+            if _spare.process.is_alive():
+                _spare.process.terminate()
+            _spare = None
 
 
 class SweepJob(QtCore.QThread):
@@ -44,19 +104,36 @@ class SweepJob(QtCore.QThread):
 
     def run(self):
         self.started_at = time.perf_counter()
+        worker = _take_worker()
+        worker.inbox.put((self.spec, self.threads))
         try:
-            self.result = run_sweep(
-                self.spec,
-                threads=self.threads,
-                worker_nice=10,  # the window keeps priority over the sweep's threads
-                progress=lambda d, t: self.progressed.emit(self, d, t),
-                should_stop=self._stop.is_set,
-                on_point=lambda r: self.point_done.emit(self, r),
-                progress_interval=0.05,
-            )
-        except Exception as exc:  # reported in the GUI, never a crash
-            self.reported = True
-            self.failed.emit(self, f"{type(exc).__name__}: {exc}")
-            return
-        self.reported = True
-        self.done.emit(self, self.result)
+            while True:
+                if self._stop.is_set():
+                    worker.stop.set()
+                try:
+                    message = worker.outbox.get(timeout=0.05)
+                except queue.Empty:
+                    if not worker.process.is_alive():
+                        self.reported = True
+                        self.failed.emit(self, "the sweep's worker process ended unexpectedly")
+                        return
+                    continue
+                kind = message[0]
+                if kind == "progress":
+                    self.progressed.emit(self, message[1], message[2])
+                elif kind == "point":
+                    self.point_done.emit(self, message[1])
+                elif kind == "failed":
+                    self.reported = True
+                    self.failed.emit(self, message[1])
+                    return
+                else:
+                    self.result = message[1]
+                    self.reported = True
+                    self.done.emit(self, self.result)
+                    return
+        finally:
+            worker.process.join(timeout=5)
+            if worker.process.is_alive():
+                worker.process.terminate()
+            _start_spare()
