@@ -282,6 +282,27 @@ def test_bad_command_line(tmp_path):
         timeout=300,
     )
     assert proc.returncode == 2 and proc.stderr.startswith("vdrgui: error: --preset")
+    proc = subprocess.run(
+        [sys.executable, "-m", "vdrgui", "--history-mb", "0", "--screenshot", str(tmp_path / "a.png")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert (
+        proc.returncode == 2
+        and proc.stderr.strip() == "vdrgui: error: --history-mb: must be an integer from 1 to 65536"
+    )
+
+
+def test_the_live_history_takes_the_memory_it_is_given(qtbot):
+    # vdrgui --history-mb: the diagram keeps as many rows as fit (1 MB at K = 300: 3,495 rows).
+    win = MainWindow(autorun=False, initial=LiveConfig(PARAMS, 0), history_mb=1)
+    qtbot.addWidget(win)
+    win.show()
+    with qtbot.waitSignal(win.controller.reset_done, timeout=60_000):
+        pass
+    assert win.controller.buffer.ring.shape == ((1 << 20) // 300, 300)
+    win.close()
 
 
 def test_closing_during_a_long_transient_stops_the_worker(qtbot):

@@ -27,6 +27,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--size", default="1280x800", metavar="WxH", help="window size for --screenshot (1280x800)"
     )
+    p.add_argument(
+        "--history-mb",
+        type=int,
+        default=64,
+        metavar="MB",
+        help="memory for the live diagram's history, which you can pan back through (64)",
+    )
     return p
 
 
@@ -47,6 +54,8 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.run_steps < 0:
         return _fail("--run-steps: must be an integer >= 0")
+    if not 1 <= args.history_mb <= 65536:
+        return _fail("--history-mb: must be an integer from 1 to 65536")
     try:
         width, height = (int(v) for v in args.size.lower().split("x"))
     except ValueError:
@@ -85,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication([PROG])
     app.setApplicationName("VDR-TCA Explorer")
     app.setOrganizationName("VDR-TCA")
-    win = MainWindow(autorun=not args.screenshot, initial=initial)
+    win = MainWindow(autorun=not args.screenshot, initial=initial, history_mb=args.history_mb)
     if args.preset and initial is not None and initial.params.ramp is not None:
         win.window_steps.setValue(initial.params.ramp.duration)
     if not args.screenshot:

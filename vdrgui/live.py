@@ -42,7 +42,11 @@ def display_factor(cells: int) -> int:
     return max(1, -(-cells // MAX_DISPLAY_WIDTH))
 
 
-def history_rows_for(cells: int, budget_bytes: int = 64 << 20, wanted: int = 20_000) -> int:
+#: Memory the live display keeps for the diagram's history by default (``vdrgui --history-mb``).
+HISTORY_BUDGET_BYTES = 64 << 20
+
+
+def history_rows_for(cells: int, budget_bytes: int = HISTORY_BUDGET_BYTES, wanted: int = 20_000) -> int:
     """Rows of time-space history the display keeps for a lattice of ``cells`` cells."""
     width = -(-cells // display_factor(cells))
     return int(max(1200, min(wanted, budget_bytes // max(width, 1))))
@@ -222,9 +226,10 @@ class LiveWorker(QtCore.QObject):
     stepped = QtCore.Signal(int)  # time after a step, step back or pause
     noise_changed = QtCore.Signal(object)
 
-    def __init__(self, buffer: LiveBuffer):
+    def __init__(self, buffer: LiveBuffer, history_budget: int = HISTORY_BUDGET_BYTES):
         super().__init__()
         self.buffer = buffer
+        self.history_budget = history_budget  # bytes of display history (see history_rows_for)
         self.commands: queue.Queue = queue.Queue()
         #: Set by the controller before "stop": long work (a reset's transient) checks it.
         self.stop_requested = threading.Event()
@@ -392,7 +397,7 @@ class LiveWorker(QtCore.QObject):
         self._running = False
         self.running_changed.emit(False)
         p = config.params
-        rows = config.history_rows or history_rows_for(p.cells)
+        rows = config.history_rows or history_rows_for(p.cells, self.history_budget)
         sim = Simulation(p, rewind_steps=REWIND_STEPS)
         done = 0
         while done < config.transient:
@@ -423,7 +428,7 @@ class LiveController(QtCore.QObject):
     stepped = QtCore.Signal(int)
     noise_changed = QtCore.Signal(object)
 
-    def __init__(self, parent=None):
+    def __init__(self, parent=None, history_budget: int = HISTORY_BUDGET_BYTES):
         super().__init__(parent)
         self.buffer = LiveBuffer()
         self.is_compiled = False
@@ -432,7 +437,7 @@ class LiveController(QtCore.QObject):
         self._thread = QtCore.QThread()
         self._thread.setObjectName("vdr-live")
         THREADS.add(self._thread)
-        self._worker = LiveWorker(self.buffer)
+        self._worker = LiveWorker(self.buffer, history_budget)
         self._worker.moveToThread(self._thread)
         self._thread.started.connect(self._worker.loop)
         self._worker.compiled.connect(self._on_compiled)

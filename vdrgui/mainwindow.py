@@ -21,7 +21,7 @@ from engine.sweeps import SweepResult
 from . import export
 from .canvas import SpeedLegend, TimeSpaceView
 from .inspector_dock import InspectorDock
-from .live import LiveConfig, LiveController, live_segments
+from .live import HISTORY_BUDGET_BYTES, LiveConfig, LiveController, live_segments
 from .params_dock import ParameterDock
 from .readout_dock import ReadoutDock
 from .results_view import ResultsView
@@ -53,7 +53,9 @@ def open_settings() -> QtCore.QSettings:
 
 
 class MainWindow(QtWidgets.QMainWindow):
-    def __init__(self, *, autorun: bool = True, initial: LiveConfig | None = None):
+    def __init__(
+        self, *, autorun: bool = True, initial: LiveConfig | None = None, history_mb: int | None = None
+    ):
         super().__init__()
         # Workers run Python between their (GIL-free) kernel calls; a short switch interval lets
         # the GUI thread take the GIL back within a millisecond instead of the default five.
@@ -61,7 +63,9 @@ class MainWindow(QtWidgets.QMainWindow):
         self.setObjectName("mainWindow")
         self.setWindowTitle("VDR-TCA Explorer")
         self.settings = open_settings()
-        self.controller = LiveController(self)
+        self.controller = LiveController(
+            self, HISTORY_BUDGET_BYTES if history_mb is None else history_mb << 20
+        )
         # The engine's thread starts once the window has had its first paint.
         QtCore.QTimer.singleShot(50, self.controller, self.controller.start)
         self.autorun = autorun
