@@ -440,28 +440,43 @@ def serve_one_sweep(inbox, outbox, stop, nice: int = 0) -> None:
     """The body of a worker process that runs one sweep for another process (the app's).
 
     Lowers its own priority by ``nice`` (every thread of the process), loads the kernels, then
-    waits for ``(spec, threads)`` on ``inbox`` (None: exit at once) and runs it, putting
+    waits for ``pickle.dumps((spec, threads))`` on ``inbox`` (None: exit) and runs it, putting
     ``("progress", done, total)``, ``("point", PointResult)`` and finally ``("done",
-    SweepResult)`` or ``("failed", message)`` on ``outbox``; ``stop`` (an Event) cancels it between
-    chunks (the partial result is still sent). Arguments are multiprocessing queues and an event
-    made for this process.
+    SweepResult)`` or ``("failed", message)`` on ``outbox``. ``stop`` (an Event) cancels it between
+    chunks (the partial result is still sent), or the wait for a sweep; so does the end of the
+    process that started this one. Arguments are multiprocessing queues and an event made for
+    this process.
     """
+    import pickle
+    import queue
+
     if nice > 0 and hasattr(os, "nice"):
         try:
             os.nice(nice)
         except OSError:
             pass
+    parent = os.getppid()
+
+    def stopping() -> bool:
+        return stop.is_set() or os.getppid() != parent  # asked to, or orphaned
+
     kernels.warm_up()
-    order = inbox.get()
+    while True:
+        try:
+            order = inbox.get(timeout=0.2)
+            break
+        except queue.Empty:
+            if stopping():
+                return
     if order is None:
         return
-    spec, threads = order
     try:
+        spec, threads = pickle.loads(order)
         result = run_sweep(
             spec,
             threads=threads,
             progress=lambda d, t: outbox.put(("progress", d, t)),
-            should_stop=stop.is_set,
+            should_stop=stopping,
             on_point=lambda r: outbox.put(("point", r)),
             progress_interval=0.05,
         )

@@ -177,7 +177,7 @@ def _serve(order, stop_first=False):
     inbox, outbox, stop = queue.Queue(), queue.Queue(), threading.Event()
     if stop_first:
         stop.set()
-    inbox.put(order)
+    inbox.put(order if order is None else pickle.dumps(order))
     serve_one_sweep(inbox, outbox, stop)
     messages = []
     while not outbox.empty():
@@ -204,3 +204,17 @@ def test_a_sweep_served_for_another_process_reports_everything():
     messages = _serve((None, 1))
     assert messages[-1][0] == "failed" and len(messages) == 1
     assert _serve(None) == []  # dismissed
+
+
+def test_a_waiting_sweep_worker_leaves_when_stopped():
+    import queue
+
+    from engine.sweeps import serve_one_sweep
+
+    inbox, outbox, stop = queue.Queue(), queue.Queue(), threading.Event()
+    stop.set()  # nothing sent and asked to stop: it must not wait forever
+    serve_one_sweep(inbox, outbox, stop)
+    assert outbox.empty()
+    inbox.put(b"not a pickle")
+    serve_one_sweep(inbox, outbox, threading.Event())
+    assert outbox.get()[0] == "failed"

@@ -13,6 +13,7 @@ results of an old job can never be mixed into a new one.
 from __future__ import annotations
 
 import multiprocessing
+import pickle
 import queue
 import threading
 import time
@@ -104,8 +105,14 @@ class SweepJob(QtCore.QThread):
 
     def run(self):
         self.started_at = time.perf_counter()
+        try:
+            order = pickle.dumps((self.spec, self.threads))
+        except Exception as exc:  # a spec that cannot travel to the worker process
+            self.reported = True
+            self.failed.emit(self, f"the sweep cannot be sent to its worker process: {exc}")
+            return
         worker = _take_worker()
-        worker.inbox.put((self.spec, self.threads))
+        worker.inbox.put(order)
         try:
             while True:
                 if self._stop.is_set():
