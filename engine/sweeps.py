@@ -483,4 +483,7 @@ def serve_one_sweep(inbox, outbox, stop, nice: int = 0) -> None:
     except Exception as exc:  # reported by the other process, never a crash
         outbox.put(("failed", f"{type(exc).__name__}: {exc}"))
         return
+    if os.getppid() != parent:  # nobody left to read it: exit without flushing into the pipe
+        getattr(outbox, "cancel_join_thread", lambda: None)()
+        return
     outbox.put(("done", result))

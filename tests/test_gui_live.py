@@ -120,7 +120,7 @@ def test_strip_charts_follow_a_run_with_the_diagram_shown_or_not(qtbot, window, 
 @pytest.mark.parametrize("case", ["readouts closed", "charts never painted"])
 def test_the_diagram_never_waits_long_for_a_chart(qtbot, window, case):
     # The diagram's frame after a chart waits for that chart's paint: never for a hidden chart,
-    # and at most 0.1 s for one that is not painted.
+    # and for one that is not painted (scrolled out of the dock) once, 0.1 s, then no more.
     if case == "readouts closed":
         window.readout_dock.close()
     else:
@@ -148,7 +148,7 @@ def test_the_diagram_never_waits_long_for_a_chart(qtbot, window, case):
     if case == "readouts closed":
         assert not any(waiting)
     else:
-        assert all(waiting) and len(frames) >= 8  # held back 0.1 s at most, 5 times a second
+        assert waiting[:2] == [True, True] and not any(waiting[2:]) and len(frames) >= 20
 
 
 def test_invalid_parameter_is_refused_and_the_model_keeps_running(qtbot, window):

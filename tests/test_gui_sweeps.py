@@ -399,3 +399,5 @@ def test_a_hidden_view_is_drawn_when_shown(qtbot, window):
     assert drawn() == [0, 0]
     window.tabs.setCurrentWidget(view)
     assert drawn() == [int(partial.completed.any(axis=2).sum())] * 2
+    for p in view.panels:  # still filling in: the views hold still, as they will next time
+        assert not any(p.plot.getViewBox().autoRangeEnabled())

@@ -78,6 +78,8 @@ class MainWindow(QtWidgets.QMainWindow):
         self._chart_tick = False  # a strip chart on every other 10 Hz tick
         self._chart_after_paint = False  # a chart to redraw once the diagram's frame is painted
         self._chart_in_flight: float | None = None  # a chart redrawn, its paint not yet done
+        self._chart_waited = None  # ... that chart
+        self._charts_unpainted: set = set()  # charts whose last paint never came (scrolled away)
         self._segments = 10
         self._closing = False
         self._initial = initial or LiveConfig(DEFAULT_RUN.params, DEFAULT_RUN.transient)
@@ -327,7 +329,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.canvas.cell_clicked.connect(self._cell_clicked)
         self.canvas.painted.connect(self._diagram_painted)
         for chart in (self.readout_dock.flow_plot, self.readout_dock.speed_plot):
-            chart.painted.connect(self._chart_painted)
+            chart.painted.connect(lambda chart=chart: self._chart_painted(chart))
         self.canvas.follow_changed.connect(self.act_follow.setChecked)
         self.canvas.follow_changed.connect(self._redraw_soon)
         self.canvas.plot.getViewBox().sigRangeChanged.connect(self._view_moved)
@@ -422,7 +424,8 @@ class MainWindow(QtWidgets.QMainWindow):
         if self._chart_in_flight is not None:
             if now - self._chart_in_flight < 0.1:
                 return  # the diagram's next frame waits for the chart's paint (see _chart_painted)
-            self._chart_in_flight = None
+            self._chart_in_flight = None  # not painted (out of the dock's view): no more waiting
+            self._charts_unpainted.add(self._chart_waited)
         buf = self.controller.buffer
         if buf.params is None or buf.version == self._version:
             return
@@ -497,11 +500,15 @@ class MainWindow(QtWidgets.QMainWindow):
             charts = self.readout_dock.update_chart(
                 self.controller.buffer.series(last=ReadoutDock.WINDOW), one=True
             )
-        if not (self.canvas.isVisible() and any(c.isVisible() for c in charts)):
+        waited = [c for c in charts if c.isVisible() and c not in self._charts_unpainted]
+        if self.canvas.isVisible() and waited:
+            self._chart_waited = waited[0]
+        else:
             self._chart_in_flight = None  # no paint to wait for
 
-    def _chart_painted(self):
-        if self._chart_in_flight is not None:
+    def _chart_painted(self, chart):
+        self._charts_unpainted.discard(chart)
+        if self._chart_in_flight is not None and chart is self._chart_waited:
             self._chart_in_flight = None
             QtCore.QTimer.singleShot(1, self.refresh)  # the frame held back for the chart
 
@@ -582,6 +589,8 @@ class MainWindow(QtWidgets.QMainWindow):
             if not self.confirm_replace():
                 return False
             self.cancel_sweep()
+        elif self.job is not None and self.job.isRunning():  # reported, still ending: wait at close
+            self._old_jobs.append(self.job)
         self.sweep_result = SweepResult.empty(spec)
         self._sweep_kind, self._sweep_name, self._sweep_sections = kind, name, tuple(sections)
         job = SweepJob(spec, kind, name, parent=self)

@@ -86,9 +86,8 @@ class ResultsView(QtWidgets.QWidget):
 
     def showEvent(self, event):
         self.ensure_built()
-        if self._stale:
-            self._stale = False
-            self.redraw()
+        if self._stale:  # skipped while filling in (a finished sweep is drawn at once)
+            self.redraw(filling_in=True)
         super().showEvent(event)
 
     def ensure_built(self):
@@ -146,13 +145,17 @@ class ResultsView(QtWidgets.QWidget):
             self.curve_combo.blockSignals(False)
         self.redraw(one_panel=filling_in)
 
-    def redraw(self, one_panel: bool = False):
+    def redraw(self, one_panel: bool = False, filling_in: bool | None = None):
+        """Draw the result: with ``one_panel`` (a sweep filling in) only the next panel in turn,
+        and nothing while hidden; ``filling_in`` (default: ``one_panel``) holds the views still."""
         r = self.result
         if r is None:
             return
         if one_panel and not self.isVisible():
             self._stale = True  # a sweep filling in behind another tab: drawn when shown
             return
+        self._stale = False
+        filling_in = one_panel if filling_in is None else filling_in
         done, total = int(r.completed.sum()), r.completed.size
         state = "" if done == total else f" — {done} of {total} runs"
         spec, m = r.spec, r.spec.measurement
@@ -182,7 +185,7 @@ class ResultsView(QtWidgets.QWidget):
                 self._turn = (getattr(self, "_turn", -1) + 1) % len(panels)
                 panels = panels[self._turn : self._turn + 1]
             for p in panels:
-                p.update(r, with_derived=finished, filling_in=one_panel)
+                p.update(r, with_derived=finished, filling_in=filling_in)
             texts = [line for p in self.panels for line in p.derived_text.splitlines()]
             if not finished:
                 texts = ["Derived values (capacity, wave speed, regimes) appear when the sweep is done."]

@@ -40,9 +40,6 @@ class _Worker:
         )
         self.process.start()
 
-    def dismiss(self) -> None:
-        self.inbox.put(None)
-
 
 _spare: _Worker | None = None
 _spare_lock = threading.Lock()
@@ -71,10 +68,8 @@ def shutdown_spare() -> None:
     global _spare
     with _spare_lock:
         if _spare is not None:
-            _spare.dismiss()
+            _spare.process.terminate()  # idle or still loading: nothing to lose
             _spare.process.join(timeout=2)
-            if _spare.process.is_alive():
-                _spare.process.terminate()
             _spare = None
 
 
@@ -120,11 +115,14 @@ class SweepJob(QtCore.QThread):
                 try:
                     message = worker.outbox.get(timeout=0.05)
                 except queue.Empty:
-                    if not worker.process.is_alive():
+                    if worker.process.is_alive():
+                        continue
+                    try:  # its last words may have arrived just before it ended
+                        message = worker.outbox.get(timeout=0.5)
+                    except queue.Empty:
                         self.reported = True
                         self.failed.emit(self, "the sweep's worker process ended unexpectedly")
                         return
-                    continue
                 kind = message[0]
                 if kind == "progress":
                     self.progressed.emit(self, message[1], message[2])
@@ -143,4 +141,5 @@ class SweepJob(QtCore.QThread):
             worker.process.join(timeout=5)
             if worker.process.is_alive():
                 worker.process.terminate()
-            _start_spare()
+            if not self._stop.is_set():  # not after a cancel (or the window closing)
+                _start_spare()
