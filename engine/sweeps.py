@@ -436,6 +436,35 @@ def run_sweep(
     return result
 
 
+class PipeOutbox:
+    """``put`` for :func:`serve_one_sweep` over the sending end of a one-way multiprocessing Pipe.
+
+    Each message is sent whole (a lock: the sweep's threads report concurrently), and nothing is
+    sent once the reader is gone. Unlike a multiprocessing Queue, the reader holds no writing end:
+    when this process dies, even in the middle of a message, the reader gets EOFError at once.
+    """
+
+    def __init__(self, connection):
+        self.connection = connection
+        self._lock = threading.Lock()
+        self.closed = False
+
+    def __getstate__(self):
+        return {"connection": self.connection}
+
+    def __setstate__(self, state):
+        self.__init__(state["connection"])
+
+    def put(self, message) -> None:
+        with self._lock:
+            if self.closed:
+                return
+            try:
+                self.connection.send(message)
+            except OSError:  # the reader has gone (BrokenPipeError)
+                self.closed = True
+
+
 def serve_one_sweep(inbox, outbox, stop, nice: int = 0) -> None:
     """The body of a worker process that runs one sweep for another process (the app's).
 
@@ -483,7 +512,6 @@ def serve_one_sweep(inbox, outbox, stop, nice: int = 0) -> None:
     except Exception as exc:  # reported by the other process, never a crash
         outbox.put(("failed", f"{type(exc).__name__}: {exc}"))
         return
-    if os.getppid() != parent:  # nobody left to read it: exit without flushing into the pipe
-        getattr(outbox, "cancel_join_thread", lambda: None)()
+    if os.getppid() != parent:  # nobody left to read it
         return
     outbox.put(("done", result))

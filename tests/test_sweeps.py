@@ -218,3 +218,30 @@ def test_a_waiting_sweep_worker_leaves_when_stopped():
     inbox.put(b"not a pickle")
     serve_one_sweep(inbox, outbox, threading.Event())
     assert outbox.get()[0] == "failed"
+
+
+def test_pipe_outbox_sends_whole_messages_and_outlives_its_reader():
+    import multiprocessing
+
+    from engine.sweeps import PipeOutbox
+
+    reader, writer = multiprocessing.Pipe(duplex=False)
+    box = PipeOutbox(writer)
+    assert set(box.__getstate__()) == {"connection"}  # travels without its lock (not picklable)
+    big = np.arange(200_000)
+
+    def send(k):
+        for j in range(20):
+            box.put(("point", k, j, big))
+
+    threads = [threading.Thread(target=send, args=(k,)) for k in range(4)]
+    for t in threads:
+        t.start()
+    got = [reader.recv() for _ in range(80)]  # read while they write: the pipe holds 64 KB
+    for t in threads:
+        t.join()
+    assert sorted((m[1], m[2]) for m in got) == [(k, j) for k in range(4) for j in range(20)]
+    assert all(np.array_equal(m[3], big) for m in got)
+    reader.close()
+    box.put(("done", None))  # nobody reads any more: dropped, no exception
+    assert box.closed

@@ -14,13 +14,12 @@ from __future__ import annotations
 
 import multiprocessing
 import pickle
-import queue
 import threading
 import time
 
 from PySide6 import QtCore
 
-from engine.sweeps import SweepResult, SweepSpec, serve_one_sweep
+from engine.sweeps import PipeOutbox, SweepResult, SweepSpec, serve_one_sweep
 
 from .live import THREADS
 
@@ -28,17 +27,19 @@ _CONTEXT = multiprocessing.get_context("spawn")  # never fork a process that run
 
 
 class _Worker:
-    """A started worker process and its queues."""
+    """A started worker process: its order queue, its messages' pipe, its stop event."""
 
     def __init__(self):
-        self.inbox, self.outbox, self.stop = _CONTEXT.Queue(), _CONTEXT.Queue(), _CONTEXT.Event()
+        self.inbox, self.stop = _CONTEXT.Queue(), _CONTEXT.Event()
+        self.reader, writer = _CONTEXT.Pipe(duplex=False)
         self.process = _CONTEXT.Process(
             target=serve_one_sweep,
-            args=(self.inbox, self.outbox, self.stop, 10),  # nice +10: the window keeps priority
+            args=(self.inbox, PipeOutbox(writer), self.stop, 10),  # nice +10: the window first
             name="vdr-sweep",
             daemon=True,
         )
         self.process.start()
+        writer.close()  # the worker's alone: its end reads as EOF when it dies
 
 
 _spare: _Worker | None = None
@@ -113,16 +114,13 @@ class SweepJob(QtCore.QThread):
                 if self._stop.is_set():
                     worker.stop.set()
                 try:
-                    message = worker.outbox.get(timeout=0.05)
-                except queue.Empty:
-                    if worker.process.is_alive():
+                    if not worker.reader.poll(0.05):
                         continue
-                    try:  # its last words may have arrived just before it ended
-                        message = worker.outbox.get(timeout=0.5)
-                    except queue.Empty:
-                        self.reported = True
-                        self.failed.emit(self, "the sweep's worker process ended unexpectedly")
-                        return
+                    message = worker.reader.recv()
+                except (EOFError, OSError):  # it ended without its last message
+                    self.reported = True
+                    self.failed.emit(self, "the sweep's worker process ended unexpectedly")
+                    return
                 kind = message[0]
                 if kind == "progress":
                     self.progressed.emit(self, message[1], message[2])
@@ -141,5 +139,6 @@ class SweepJob(QtCore.QThread):
             worker.process.join(timeout=5)
             if worker.process.is_alive():
                 worker.process.terminate()
+            worker.reader.close()
             if not self._stop.is_set():  # not after a cancel (or the window closing)
                 _start_spare()
