@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import math
 import os
+import pickle
+import queue
 import sys
 import threading
 import time
@@ -473,12 +475,9 @@ def serve_one_sweep(inbox, outbox, stop, nice: int = 0) -> None:
     ``("progress", done, total)``, ``("point", PointResult)`` and finally ``("done",
     SweepResult)`` or ``("failed", message)`` on ``outbox``. ``stop`` (an Event) cancels it between
     chunks (the partial result is still sent), or the wait for a sweep; so does the end of the
-    process that started this one. Arguments are multiprocessing queues and an event made for
-    this process.
+    process that started this one. ``inbox``: a queue; ``outbox``: anything with ``put`` (the app
+    passes a :class:`PipeOutbox`).
     """
-    import pickle
-    import queue
-
     if nice > 0 and hasattr(os, "nice"):
         try:
             os.nice(nice)
