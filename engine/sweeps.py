@@ -393,12 +393,7 @@ def run_sweep(
         return res
 
     def lower_priority():
-        if worker_nice > 0 and sys.platform.startswith("linux"):
-            try:  # on Linux, PRIO_PROCESS with a thread id sets that thread's nice value
-                tid = threading.get_native_id()
-                os.setpriority(os.PRIO_PROCESS, tid, os.getpriority(os.PRIO_PROCESS, tid) + worker_nice)
-            except OSError:
-                pass
+        lower_thread_priority(worker_nice)
 
     if threads == 1 and worker_nice <= 0:
         for task in tasks:
@@ -467,10 +462,20 @@ class PipeOutbox:
                 self.closed = True
 
 
+def lower_thread_priority(by: int) -> None:
+    """Raise the calling thread's nice value by ``by`` (Linux; threads it starts inherit it)."""
+    if by > 0 and sys.platform.startswith("linux"):
+        try:  # on Linux, PRIO_PROCESS with a thread id sets that thread's nice value
+            tid = threading.get_native_id()
+            os.setpriority(os.PRIO_PROCESS, tid, os.getpriority(os.PRIO_PROCESS, tid) + by)
+        except OSError:
+            pass
+
+
 def serve_one_sweep(inbox, outbox, stop, nice: int = 0) -> None:
     """The body of a worker process that runs one sweep for another process (the app's).
 
-    Lowers its own priority by ``nice`` (every thread of the process), loads the kernels, then
+    Lowers its priority by ``nice`` (every thread it starts inherits it), loads the kernels, then
     waits for ``pickle.dumps((spec, threads))`` on ``inbox`` (None: exit) and runs it, putting
     ``("progress", done, total)``, ``("point", PointResult)`` and finally ``("done",
     SweepResult)`` or ``("failed", message)`` on ``outbox``. ``stop`` (an Event) cancels it between
@@ -478,11 +483,7 @@ def serve_one_sweep(inbox, outbox, stop, nice: int = 0) -> None:
     process that started this one. ``inbox``: a queue; ``outbox``: anything with ``put`` (the app
     passes a :class:`PipeOutbox`).
     """
-    if nice > 0 and hasattr(os, "nice"):
-        try:
-            os.nice(nice)
-        except OSError:
-            pass
+    lower_thread_priority(nice)  # before any thread starts: they all inherit it
     parent = os.getppid()
 
     def stopping() -> bool:
