@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import os
 import sys
 
@@ -16,7 +18,14 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog=PROG, allow_abbrev=False, description="VDR-TCA Explorer desktop app.")
+    p = _Parser(
+        prog=PROG,
+        allow_abbrev=False,
+        description="VDR-TCA Explorer desktop app: opens the main window, which starts the paper's "
+        "Fig. 2 run at 60 steps/s.",
+        epilog="vdrgui figure NAME|--all|--list --out DIR draws the paper's figures headless "
+        "(see vdrgui figure --help).",
+    )
     p.add_argument("--preset", metavar="NAME", help="open with a paper figure's preset and start its runs")
     p.add_argument(
         "--screenshot", metavar="PNG", help="save the whole window once the started work is done, then exit"
@@ -25,7 +34,28 @@ def build_parser() -> argparse.ArgumentParser:
         "--run-steps", type=int, default=0, metavar="N", help="with --screenshot: run N live steps first"
     )
     p.add_argument(
-        "--size", default="1280x800", metavar="WxH", help="window size for --screenshot (1280x800)"
+        "--run-seconds",
+        type=float,
+        default=None,
+        metavar="S",
+        help="with --screenshot or --report: run live for S seconds of wall time first",
+    )
+    p.add_argument(
+        "--rate",
+        default=None,
+        metavar="N|max",
+        help="steps per second of the live run (the Speed box; 60 unless given), or max",
+    )
+    p.add_argument(
+        "--report",
+        metavar="JSON",
+        help="write steps run, rate, screen and window geometry and every clipped widget, then exit",
+    )
+    p.add_argument(
+        "--size",
+        default=None,
+        metavar="WxH",
+        help="window size (default: 1280x800, or less to fit the screen)",
     )
     p.add_argument(
         "--history-mb",
@@ -43,6 +73,18 @@ def _has_display() -> bool:
     ) in ("offscreen", "minimal", "vnc")
 
 
+def _parse_rate(text: str | None) -> tuple[bool, float | None]:
+    """--rate: (given, steps per second or None for as fast as possible)."""
+    if text is None:
+        return False, None
+    if text.strip().lower() == "max":
+        return True, None
+    value = float(text)  # ValueError: reported by the caller
+    if not (math.isfinite(value) and 1 <= value <= 10_000_000):
+        raise ValueError(text)
+    return True, value
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] == "figure":
@@ -54,18 +96,34 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.run_steps < 0:
         return _fail("--run-steps: must be an integer >= 0")
+    if args.run_seconds is not None and not (0 < args.run_seconds <= 3600):
+        return _fail("--run-seconds: must be a number of seconds above 0 and at most 3600")
+    if args.run_seconds is not None and args.run_steps:
+        return _fail("--run-seconds: give either --run-steps or --run-seconds, not both")
+    try:
+        rate_given, rate = _parse_rate(args.rate)
+    except ValueError:
+        return _fail(f"--rate: expected a number of steps per second from 1 to 10000000, or max; got {args.rate!r}")
     if not 1 <= args.history_mb <= 65536:
         return _fail("--history-mb: must be an integer from 1 to 65536")
-    try:
-        width, height = (int(v) for v in args.size.lower().split("x"))
-    except ValueError:
-        return _fail(f"--size: expected WIDTHxHEIGHT, got {args.size!r}")
-    if args.screenshot:
-        folder = os.path.dirname(os.path.abspath(args.screenshot))
-        if not os.path.isdir(folder):
-            return _fail(f"--screenshot: folder does not exist: {folder}")
-        if not _has_display():
-            os.environ["QT_QPA_PLATFORM"] = "offscreen"
+    size = None
+    if args.size is not None:
+        try:
+            size = tuple(int(v) for v in args.size.lower().split("x"))
+            if len(size) != 2 or not all(200 <= v <= 16384 for v in size):
+                raise ValueError
+        except ValueError:
+            return _fail(f"--size: expected WIDTHxHEIGHT, each from 200 to 16384 pixels; got {args.size!r}")
+    unattended = bool(args.screenshot or args.report)
+    for option, path in (("--screenshot", args.screenshot), ("--report", args.report)):
+        if path:
+            folder = os.path.dirname(os.path.abspath(path))
+            if not os.path.isdir(folder):
+                return _fail(f"{option}: folder does not exist: {folder}")
+    if (args.run_steps or args.run_seconds is not None) and not unattended:
+        return _fail("--run-steps/--run-seconds: only with --screenshot or --report")
+    if unattended and not _has_display():
+        os.environ["QT_QPA_PLATFORM"] = "offscreen"
     elif not _has_display():
         return _fail("no display found; set DISPLAY, or use --screenshot (runs offscreen)")
 
@@ -87,50 +145,77 @@ def main(argv: list[str] | None = None) -> int:
             ts = exp.timespace[0]
             initial = LiveConfig(ts.params, ts.transient)
 
-    from PySide6 import QtCore, QtWidgets
+    from PySide6 import QtCore, QtGui, QtWidgets
 
     from .mainwindow import MainWindow
 
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication([PROG])
     app.setApplicationName("VDR-TCA Explorer")
     app.setOrganizationName("VDR-TCA")
-    win = MainWindow(autorun=not args.screenshot, initial=initial, history_mb=args.history_mb)
+    offscreen = QtGui.QGuiApplication.platformName() == "offscreen"
+    if size is None and offscreen:
+        size = (1280, 800)  # the offscreen screen is small; documentation shots use this size
+    autorun = not unattended or args.run_seconds is not None
+    win = MainWindow(autorun=autorun, initial=initial, history_mb=args.history_mb, size=size)
+    if rate_given:
+        win.set_rate(rate)
     if args.preset and initial is not None and initial.params.ramp is not None:
         win.window_steps.setValue(initial.params.ramp.duration)
-    if not args.screenshot:
+    if not unattended:
         win.show()
         if sweep_exp is not None:
             win.load_experiment(sweep_exp)
         return app.exec()
 
     win.interactive = False
-    win.resize(width, height)
     win.show()
     result = {"code": 1}
-    target = {"time": None}
+    started = {"time": None, "target": None}
 
     def on_reset(_params):
-        if sweep_exp is not None:
+        if sweep_exp is not None or started["time"] is not None:
             return
-        t0 = win.controller.buffer.time
-        target["time"] = t0 + args.run_steps
-        if args.run_steps:
+        started["time"] = t0 = win.controller.buffer.time
+        if args.run_seconds is not None:
+            QtCore.QTimer.singleShot(int(args.run_seconds * 1000), finish)
+        elif args.run_steps:
+            started["target"] = t0 + args.run_steps
             win.controller.step(args.run_steps)
         else:
-            QtCore.QTimer.singleShot(100, grab)
+            QtCore.QTimer.singleShot(100, finish)
 
     def on_stepped(t):
-        if target["time"] is not None and args.run_steps and t >= target["time"]:
-            target["time"] = None
-            QtCore.QTimer.singleShot(100, grab)
+        if started["target"] is not None and t >= started["target"]:
+            started["target"] = None
+            QtCore.QTimer.singleShot(100, finish)
 
-    def grab():
+    def finish():
+        steps = win.controller.buffer.time - (started["time"] or 0)
+        if args.run_seconds is not None:
+            win.controller.pause()
         win.refresh()
         app.processEvents()
-        ok = win.grab().save(args.screenshot)
-        result["code"] = 0 if ok else 1
-        if not ok:
+        ok = True
+        if args.screenshot and not win.grab().save(args.screenshot):
             sys.stderr.write(f"{PROG}: error: could not write {args.screenshot}\n")
+            ok = False
+        if args.report:
+            from .report import window_report
+
+            report = {
+                "steps": int(steps),
+                "time": int(win.controller.buffer.time),
+                "seconds": args.run_seconds,
+                "rate": "max" if win.rate.currentData() is None else win.rate.currentData(),
+                "rate_text": win.rate.currentText(),
+                **window_report(win),
+            }
+            try:
+                _write_json(args.report, report)
+            except OSError as exc:
+                sys.stderr.write(f"{PROG}: error: could not write {args.report}: {exc}\n")
+                ok = False
+        result["code"] = 0 if ok else 1
         win.close()
         app.quit()
 
@@ -143,10 +228,17 @@ def main(argv: list[str] | None = None) -> int:
     win.controller.stepped.connect(on_stepped)
     if sweep_exp is not None:  # the figure's sweep runs; the screenshot waits for all its points
         win.load_experiment(sweep_exp)
-        win.job.done.connect(lambda *_: QtCore.QTimer.singleShot(300, grab))
+        win.job.done.connect(lambda *_: QtCore.QTimer.singleShot(300, finish))
     QtCore.QTimer.singleShot(600_000, give_up)
     app.exec()
     return result["code"]
+
+
+def _write_json(path: str, data: dict) -> None:
+    from engine import io as vio
+
+    with vio.AtomicOutputs() as files:
+        files.write_text(path, json.dumps(data, indent=1) + "\n")
 
 
 def _fail(message: str) -> int:

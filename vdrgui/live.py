@@ -216,6 +216,46 @@ class LiveBuffer:
             return self.time, self.positions.copy(), self.speeds.copy(), self.record
 
 
+class Pacer:
+    """Steps due at a fixed rate: those that should have run since the pace started, less those
+    run. Keeps the rate exact over a long run; a backlog of more than 0.1 s (a slow chunk, a
+    busy machine) is dropped rather than made up in a burst. Restarted whenever the model stops
+    running or the rate changes, so no earlier run leaves a debt or a credit behind."""
+
+    def __init__(self, rate: float | None = None):
+        self.rate = rate
+        self.restart()
+
+    def set_rate(self, rate: float | None):
+        self.rate = rate
+        self.restart()
+
+    def restart(self):
+        self._start: float | None = None  # the time the first step is due
+        self._done = 0
+
+    def _owed(self, now: float) -> float:
+        if self._start is None:
+            self._start = now
+        return (now - self._start) * self.rate + 1 - self._done
+
+    def due(self, now: float) -> int:
+        """Steps to run now (the first one at once)."""
+        owed = self._owed(now)
+        cap = self.rate * 0.1 + 1
+        if owed > cap:  # behind by more than 0.1 s: forget the rest
+            self._start += (owed - cap) / self.rate
+            owed = cap
+        return int(owed)
+
+    def ran(self, n: int):
+        self._done += n
+
+    def wait(self, now: float) -> float:
+        """Seconds until the next step is due."""
+        return max(0.0, (1 - self._owed(now)) / self.rate)
+
+
 class LiveWorker(QtCore.QObject):
     """Runs in its own QThread; steps the simulation in chunks between commands."""
 
@@ -236,6 +276,7 @@ class LiveWorker(QtCore.QObject):
         self._sim: Simulation | None = None
         self._running = False
         self._rate: float | None = None  # steps per second; None = as fast as possible
+        self.pacer = Pacer()
         self._segments = 10
         self.stats = {"steps": 0, "busy_s": 0.0}
 
@@ -249,10 +290,11 @@ class LiveWorker(QtCore.QObject):
             self.failed.emit(f"could not compile the engine: {exc}")
             return
         self.compiled.emit()
-        budget, last = 0.0, time.perf_counter()
         while not self.stop_requested.is_set():
+            running = self._running and self._sim is not None
+            wait = None if not running else self._wait()  # None: until a command comes
             try:
-                cmd = self.commands.get(block=not self._running, timeout=None)
+                cmd = self.commands.get(block=wait != 0, timeout=wait)
             except queue.Empty:
                 cmd = None
             try:
@@ -261,25 +303,25 @@ class LiveWorker(QtCore.QObject):
                         return
                     self._handle(*cmd)
                     cmd = self.commands.get_nowait() if not self.commands.empty() else None
-                if self._running and self._sim is not None:
-                    now = time.perf_counter()
-                    if self._rate is None:
-                        n = self._fast_chunk()
-                    else:
-                        budget = min(budget + self._rate * (now - last), self._rate * 0.1 + 1)
-                        n = min(int(budget), self._max_chunk())
-                    last = now
+                if not (self._running and self._sim is not None):
+                    self.pacer.restart()
+                elif self._rate is None:
+                    self._advance(self._fast_chunk())
+                else:
+                    n = min(self.pacer.due(time.perf_counter()), self._max_chunk())
                     if n >= 1:
                         self._advance(n)
-                        budget -= n
-                    else:
-                        time.sleep(min(1.0 / max(self._rate or 1, 1), 1 / 120))
-                else:
-                    budget, last = 0.0, time.perf_counter()
+                        self.pacer.ran(n)
             except Exception as exc:
                 self._running = False
                 self.running_changed.emit(False)
                 self.failed.emit(f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}")
+
+    def _wait(self) -> float:
+        """Seconds until the next step is due (0: now)."""
+        if self._rate is None:
+            return 0.0
+        return self.pacer.wait(time.perf_counter())
 
     def _fast_chunk(self) -> int:
         per_step = self.stats["busy_s"] / self.stats["steps"] if self.stats["steps"] else 0
@@ -338,7 +380,10 @@ class LiveWorker(QtCore.QObject):
             self.noise_changed.emit(self._sim.params)
 
     def _dispatch(self, name, *args):
-        if name == "reset":
+        if name == "rate":  # also before the first reset: the rate shown is the rate run
+            (self._rate,) = args
+            self.pacer.set_rate(self._rate)
+        elif name == "reset":
             (config,) = args
             self._reset(config)
         elif self._sim is None:
@@ -376,8 +421,6 @@ class LiveWorker(QtCore.QObject):
         elif name == "noise":
             (changes,) = args
             self._sim.set_noise(**changes)
-        elif name == "rate":
-            (self._rate,) = args
         elif name == "state":
             positions, speeds = args
             self._sim.set_state(positions, speeds)

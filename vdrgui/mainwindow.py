@@ -54,9 +54,15 @@ def open_settings() -> QtCore.QSettings:
 
 class MainWindow(QtWidgets.QMainWindow):
     def __init__(
-        self, *, autorun: bool = True, initial: LiveConfig | None = None, history_mb: int | None = None
+        self,
+        *,
+        autorun: bool = True,
+        initial: LiveConfig | None = None,
+        history_mb: int | None = None,
+        size: tuple[int, int] | None = None,
     ):
         super().__init__()
+        self._size = size  # None: the default size, fitted to the screen
         # Workers run Python between their (GIL-free) kernel calls; a short switch interval lets
         # the GUI thread take the GIL back within a millisecond instead of the default five.
         sys.setswitchinterval(min(sys.getswitchinterval(), 0.001))
@@ -768,16 +774,41 @@ class MainWindow(QtWidgets.QMainWindow):
             self.load_preset(path)
 
     # -- layout persistence, closing -----------------------------------------------------------
+    def default_size(self) -> QtCore.QSize:
+        """1280 x 800, or less so that the window and its frame fit the screen's free area."""
+        area = self.screen().availableGeometry()
+        # The window manager's frame is not known before the first show: leave room for it.
+        return QtCore.QSize(min(1280, area.width() - 16), min(800, area.height() - 40))
+
+    def _fits_screen(self) -> bool:
+        area = self.screen().availableGeometry()
+        frame = self.frameGeometry()
+        return frame.width() <= area.width() and frame.height() <= area.height()
+
     def _restore_layout(self):
         geom = self.settings.value("window/geometry")
         state = self.settings.value("window/state")
         self._default_layout = state is None
-        if geom is not None:
-            self.restoreGeometry(geom)
-        else:
-            self.resize(1280, 800)
+        restored = geom is not None and self.restoreGeometry(geom)
+        if self._size is not None:
+            self.resize(*self._size)
+        elif not restored or not self._fits_screen():
+            # A layout saved on a larger screen is not restored as is: the docks' sizes would
+            # push the status bar and the dock tabs off this one.
+            self.setWindowState(QtCore.Qt.WindowState.WindowNoState)
+            self.resize(self.default_size())
+            self._default_layout = True
+            state = None
         if state is not None:
             self.restoreState(state)
+
+    def set_rate(self, steps_per_second: float | None):
+        """Select a speed in the Speed box (a value not in its list is added to it)."""
+        index = self.rate.findData(steps_per_second)
+        if index < 0:
+            self.rate.addItem(f"{steps_per_second:,g} steps/s", steps_per_second)
+            index = self.rate.count() - 1
+        self.rate.setCurrentIndex(index)
 
     def showEvent(self, event):
         super().showEvent(event)
