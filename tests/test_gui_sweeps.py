@@ -194,7 +194,7 @@ def test_user_preset_round_trip(qtbot, window, tmp_path):
     window.sweep_dock.show_spec(spec, "order")
     window.tabs.setCurrentWidget(window.views["order"])
     path = tmp_path / "mine.json"
-    assert window.save_preset(path)
+    assert window.save_preset(path, "sweep")
     assert vio.read_preset(path.read_text())["spec"] == spec
     assert window.load_preset(path)
     with qtbot.waitSignal(window.job.done, timeout=60_000):

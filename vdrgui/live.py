@@ -246,7 +246,7 @@ class Pacer:
         if owed > cap:  # behind by more than 0.1 s: forget the rest
             self._start += (owed - cap) / self.rate
             owed = cap
-        return int(owed)
+        return int(owed + 1e-9)  # a step due at this instant is due, whatever the rounding
 
     def ran(self, n: int):
         self._done += n
@@ -265,6 +265,7 @@ class LiveWorker(QtCore.QObject):
     reset_done = QtCore.Signal(object)  # the ModelParameters now live
     stepped = QtCore.Signal(int)  # time after a step, step back or pause
     noise_changed = QtCore.Signal(object)
+    notice = QtCore.Signal(str)  # something the user should be told (a ramp ended, a limit hit)
 
     def __init__(self, buffer: LiveBuffer, history_budget: int = HISTORY_BUDGET_BYTES):
         super().__init__()
@@ -278,6 +279,7 @@ class LiveWorker(QtCore.QObject):
         self._rate: float | None = None  # steps per second; None = as fast as possible
         self.pacer = Pacer()
         self._segments = 10
+        self._ramp_end: int | None = None  # the step at which a p ramp ends (the run pauses)
         self.stats = {"steps": 0, "busy_s": 0.0}
 
     # Commands are (name, args) tuples put by the controller.
@@ -306,12 +308,19 @@ class LiveWorker(QtCore.QObject):
                 if not (self._running and self._sim is not None):
                     self.pacer.restart()
                 elif self._rate is None:
-                    self._advance(self._fast_chunk())
+                    n = min(self._fast_chunk(), self._steps_to_ramp_end())
+                    if n >= 1:
+                        self._advance(n)
                 else:
-                    n = min(self.pacer.due(time.perf_counter()), self._max_chunk())
+                    n = min(self.pacer.due(time.perf_counter()), self._max_chunk(), self._steps_to_ramp_end())
                     if n >= 1:
                         self._advance(n)
                         self.pacer.ran(n)
+                if self._running and self._steps_to_ramp_end() == 0:
+                    self._ramp_end = None
+                    self._dispatch("pause")
+                    p = self._sim.params.ramp.slowdown_probability(self._sim.time)
+                    self.notice.emit(f"The p ramp ended at t = {self._sim.time} (p = {p:g}): paused. Run goes on at p = {p:g}.")
             except Exception as exc:
                 self._running = False
                 self.running_changed.emit(False)
@@ -322,6 +331,13 @@ class LiveWorker(QtCore.QObject):
         if self._rate is None:
             return 0.0
         return self.pacer.wait(time.perf_counter())
+
+    def _steps_to_ramp_end(self) -> int:
+        """Steps left until a p ramp reaches its end (a ramp run stops there, as its figure
+        does); a large number when there is none or it has been passed."""
+        if self._ramp_end is None or self._sim.time > self._ramp_end:
+            return 1 << 62
+        return self._ramp_end - self._sim.time
 
     def _fast_chunk(self) -> int:
         per_step = self.stats["busy_s"] / self.stats["steps"] if self.stats["steps"] else 0
@@ -389,6 +405,8 @@ class LiveWorker(QtCore.QObject):
         elif self._sim is None:
             return
         elif name == "run":
+            if self._ramp_end is not None and self._sim.time >= self._ramp_end:
+                self._ramp_end = None  # run on past a ramp's end when asked to
             self._running = True
             self.running_changed.emit(True)
         elif name == "pause":
@@ -414,6 +432,12 @@ class LiveWorker(QtCore.QObject):
             if self._running:
                 self._running = False
                 self.running_changed.emit(False)
+            possible = self._sim.time - self._sim.earliest_rewind_time
+            if n > possible:
+                self.notice.emit(
+                    f"Back {n}: only the last {possible} steps can be undone exactly "
+                    f"(at most {REWIND_STEPS}); went back {possible}."
+                )
             self._sim.step_back(n)
             self.buffer.truncate(self._sim.time, self._sim.positions, self._sim.speeds)
             self._record_last_step()
@@ -451,6 +475,7 @@ class LiveWorker(QtCore.QObject):
             done += m
         self._sim = sim
         self._segments = live_segments(p.cells)
+        self._ramp_end = None if p.ramp is None else p.ramp.start_step + p.ramp.duration
         self.stats = {"steps": 0, "busy_s": 0.0}
         self.buffer.reset(p, rows, sim.time, sim.configuration(), sim.positions, sim.speeds)
         self._attach_history()
@@ -470,6 +495,7 @@ class LiveController(QtCore.QObject):
     reset_done = QtCore.Signal(object)
     stepped = QtCore.Signal(int)
     noise_changed = QtCore.Signal(object)
+    notice = QtCore.Signal(str)
 
     def __init__(self, parent=None, history_budget: int = HISTORY_BUDGET_BYTES):
         super().__init__(parent)
@@ -489,6 +515,7 @@ class LiveController(QtCore.QObject):
         self._worker.reset_done.connect(self._on_reset)
         self._worker.stepped.connect(self.stepped)
         self._worker.noise_changed.connect(self._on_noise)
+        self._worker.notice.connect(self.notice)
         self._shut_down = False
         # Started by start(): the window first, then the engine (loading or compiling the
         # kernels holds the interpreter lock in bursts and would slow the first paint).

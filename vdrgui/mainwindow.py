@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from engine import experiments
+from engine import __version__, experiments
 from engine import io as vio
 from engine.diagram import trajectory, vehicle_index
 from engine.parameters import ModelParameters
@@ -213,11 +213,17 @@ class MainWindow(QtWidgets.QMainWindow):
         )
         self.act_quit = self._action("actionQuit", "Quit", self.close, QtGui.QKeySequence.StandardKey.Quit)
         self.act_open_sweep = self._action("actionOpenSweep", "Open saved sweep…", self.open_sweep_dialog)
-        self.act_save_preset = self._action(
-            "actionSavePreset",
-            "Save preset…",
-            self.save_preset_dialog,
-            tip="Save the sweep dock (or, on the live tab, the live parameters)",
+        self.act_save_live_preset = self._action(
+            "actionSaveLivePreset",
+            "Save live parameters as preset…",
+            lambda: self.save_preset_dialog("live"),
+            tip="Save the Parameters dock (the live run's model, seed and transient) as a preset file",
+        )
+        self.act_save_sweep_preset = self._action(
+            "actionSaveSweepPreset",
+            "Save sweep settings as preset…",
+            lambda: self.save_preset_dialog("sweep"),
+            tip="Save the Sweep dock (experiment, densities, families, measurement) as a preset file",
         )
         self.act_load_preset = self._action("actionLoadPreset", "Load preset…", self.load_preset_dialog)
 
@@ -269,7 +275,7 @@ class MainWindow(QtWidgets.QMainWindow):
         for a in (self.act_png, self.act_npz, self.act_csv):
             f.addAction(a)
         f.addSeparator()
-        for a in (self.act_open_sweep, self.act_save_preset, self.act_load_preset):
+        for a in (self.act_open_sweep, self.act_save_live_preset, self.act_save_sweep_preset, self.act_load_preset):
             f.addAction(a)
         f.addSeparator()
         f.addAction(self.act_quit)
@@ -307,7 +313,13 @@ class MainWindow(QtWidgets.QMainWindow):
         v.addAction(self.act_units)
         h = mb.addMenu("&Help")
         h.setObjectName("menuHelp")
-        about = QtGui.QAction("About", self)
+        shortcuts = QtGui.QAction("Keyboard shortcuts", self)
+        shortcuts.setObjectName("actionShortcuts")
+        shortcuts.setShortcut(QtGui.QKeySequence(QtGui.QKeySequence.StandardKey.HelpContents))
+        shortcuts.triggered.connect(self._show_shortcuts)
+        h.addAction(shortcuts)
+        about = QtGui.QAction("About VDR-TCA Explorer", self)
+        about.setObjectName("actionAbout")
         about.triggered.connect(self._about)
         h.addAction(about)
 
@@ -330,6 +342,7 @@ class MainWindow(QtWidgets.QMainWindow):
         c.running_changed.connect(self._on_running)
         c.reset_done.connect(self._on_reset)
         c.noise_changed.connect(lambda p: self.params_dock.show_params(p, self._initial.transient))
+        c.notice.connect(lambda text: self.statusBar().showMessage(text, 15000))
         self.params_dock.reset_requested.connect(self.start_live)
         self.params_dock.noise_edited.connect(lambda ch: self.controller.set_noise(**ch))
         self.canvas.cell_clicked.connect(self._cell_clicked)
@@ -350,26 +363,30 @@ class MainWindow(QtWidgets.QMainWindow):
         return (self.act_run, self.act_step, self.act_back, self.act_step_n, self.act_back_n, self.act_reset)
 
     # -- live control ------------------------------------------------------------------------
-    def start_live(self, config: LiveConfig):
-        """Restart the live view with ``config`` (from the dock's Reset or a preset)."""
+    def start_live(self, config: LiveConfig, run: bool | None = None):
+        """Restart the live view with ``config``. ``run``: start running after the reset (a
+        preset, a sweep point, the first run at launch when autorun); None keeps the model
+        running if it was and paused if it was (the dock's Reset)."""
         self._initial = config
         self.selected = None
         self.canvas.clear_trajectory()
+        if run is None:
+            run = self.controller.running
         self.controller.reset(config)
-        if self.autorun:
+        if run:
             self.controller.run()
 
     def load_timespace_preset(self, ts: experiments.TimeSpaceRun):
         if ts.params.ramp is not None:
             self.window_steps.setValue(max(ts.rows, 50))
         self.params_dock.show_params(ts.params, ts.transient)
-        self.start_live(LiveConfig(ts.params, ts.transient))
+        self.start_live(LiveConfig(ts.params, ts.transient), run=self.autorun)
 
     def _on_compiled(self):
         for w in self._run_actions():
             w.setEnabled(True)
         self.controller.set_rate(self.rate.currentData())
-        self.start_live(self._initial)
+        self.start_live(self._initial, run=self.autorun)
 
     def _on_failed(self, message: str):
         self.status_state.setText("error")
@@ -483,10 +500,16 @@ class MainWindow(QtWidgets.QMainWindow):
             self.readout_dock.update_values(series, f.params.density, self._segments)
         if self.inspector_dock.isVisible():
             self.inspector_dock.show_state(f.params.cells, x, v, f.params.vmax, record, t, self.selected)
-        self.status_time.setText(f"t = {t}")
-        stats = self.controller.stats
-        rate = stats["steps"] / stats["busy_s"] if stats["busy_s"] > 0 else 0
-        self.status_rate.setText(f"{len(self._frames)} fps · engine {rate:,.0f} steps/s when busy")
+        ramp = f.params.ramp
+        self.status_time.setText(
+            f"t = {t}" + (f" · p = {ramp.slowdown_probability(max(t, 1)):.3f}" if ramp is not None else "")
+        )
+        if running:
+            stats = self.controller.stats
+            rate = stats["steps"] / stats["busy_s"] if stats["busy_s"] > 0 else 0
+            self.status_rate.setText(f"{len(self._frames)} fps · engine {rate:,.0f} steps/s when busy")
+        else:
+            self.status_rate.setText("")
 
     def _diagram_painted(self):
         # A strip chart due is redrawn once the diagram's frame has been painted, and the
@@ -589,13 +612,25 @@ class MainWindow(QtWidgets.QMainWindow):
         )
         return answer == QtWidgets.QMessageBox.StandardButton.Yes
 
+    def sweep_running(self) -> bool:
+        """A sweep is computing (not one that has reported and is only ending its thread)."""
+        return self.job is not None and self.job.isRunning() and not self.job.reported
+
+    def _may_replace_sweep(self) -> bool:
+        """Ask before a running sweep is cancelled for something new; True: go ahead (the old
+        one is cancelled), False: the user said No and nothing may change."""
+        if not self.sweep_running():
+            return True
+        if not self.confirm_replace():
+            return False
+        self.cancel_sweep()
+        return True
+
     def start_sweep(self, spec, kind: str, name: str = "", sections=()) -> bool:
         """Run a sweep in the background; its curves fill in as points finish."""
-        if self.job is not None and self.job.isRunning() and not self.job.reported:
-            if not self.confirm_replace():
-                return False
-            self.cancel_sweep()
-        elif self.job is not None and self.job.isRunning():  # reported, still ending: wait at close
+        if not self._may_replace_sweep():
+            return False
+        if self.job is not None and self.job.isRunning():  # reported, still ending: wait at close
             self._old_jobs.append(self.job)
         self.sweep_result = SweepResult.empty(spec)
         self._sweep_kind, self._sweep_name, self._sweep_sections = kind, name, tuple(sections)
@@ -658,6 +693,8 @@ class MainWindow(QtWidgets.QMainWindow):
 
     def load_experiment(self, exp):
         """A paper figure from the Presets menu: fill the sweep dock and start its runs."""
+        if not self._may_replace_sweep():  # No: the dock and the views stay as they are
+            return False
         self.sweep_dock.show_spec(exp.sweep, exp.kind)
         self.sweep_dock.raise_()
         return self.start_sweep(exp.sweep, exp.kind, exp.name, exp.sections)
@@ -675,7 +712,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.tabs.setCurrentIndex(0)
         self.params_dock.raise_()
         self.params_dock.show_params(params, spec.measurement.transient)
-        self.start_live(LiveConfig(params, spec.measurement.transient))
+        self.start_live(LiveConfig(params, spec.measurement.transient), run=self.autorun)
         self.statusBar().showMessage(
             f"opened {spec.curves[curve].label or 'curve'} at k = {params.density:.4f} (seed {params.seed}) live",
             8000,
@@ -709,14 +746,17 @@ class MainWindow(QtWidgets.QMainWindow):
         except ValueError as exc:
             QtWidgets.QMessageBox.warning(self, "Cannot open", str(exc))
             return False
-        if self.job is not None:  # a running sweep must not draw over what was opened
-            self.cancel_sweep()
-            self.job = None
+        if not self._may_replace_sweep():
+            return False
+        self.cancel_sweep()
+        self.job = None  # a running sweep must not draw over what was opened
         kind = meta.get("kind", "fundamental")
         kind = kind if kind in self.views else "fundamental"
+        self.sweep_result, self._sweep_dirty = result, False
+        self._sweep_kind, self._sweep_name, self._sweep_sections = kind, meta.get("name", Path(path).stem), ()
         self.sweep_dock.show_spec(result.spec, kind)
         self.tabs.setCurrentWidget(self.views[kind])
-        self.views[kind].set_result(result, meta.get("name", Path(path).stem))
+        self._show_sweep()
         return True
 
     def _open_path(self, title: str, filt: str) -> str | None:
@@ -732,19 +772,33 @@ class MainWindow(QtWidgets.QMainWindow):
         if path:
             self.open_sweep(path)
 
-    def save_preset(self, path) -> bool:
-        """The sweep dock (on a results tab) or the live parameters (on the live tab) as JSON."""
-        if self.tabs.currentIndex() == 0:
+    def save_preset(self, path, what: str) -> bool:
+        """Save the Parameters dock (``what="live"``) or the Sweep dock (``"sweep"``) as a JSON
+        preset; the status bar says which, and what it holds. A bad field is shown in its dock."""
+        if what == "live":
             built = self.params_dock.validate()
             if built is None:
+                self.params_dock.raise_()
                 return False
-            text = vio.preset_text("live", params=built[0], transient=built[1], name=Path(path).stem)
-        else:
+            p, transient = built
+            text = vio.preset_text("live", params=p, transient=transient, name=Path(path).stem)
+            summary = f"the live parameters (K = {p.cells}, N = {p.vehicles}, seed {p.seed})"
+        elif what == "sweep":
             built = self.sweep_dock.validate()
             if built is None:
+                self.sweep_dock.raise_()
                 return False
-            text = vio.preset_text(built[1], spec=built[0], name=Path(path).stem)
-        return self._export(lambda p, t: _write_text(p, t), path, text)
+            spec, kind = built
+            text = vio.preset_text(kind, spec=spec, name=Path(path).stem)
+            summary = (
+                f"the sweep settings ({kind}: {len(spec.curves)} curve(s) × {len(spec.vehicles)} densities)"
+            )
+        else:
+            raise ValueError(f"what must be 'live' or 'sweep', not {what!r}")
+        if not self._export(lambda p, t: _write_text(p, t), path, text):
+            return False
+        self.statusBar().showMessage(f"saved {summary} to {path}", 8000)
+        return True
 
     def load_preset(self, path) -> bool:
         """Read a preset; a broken or foreign file is refused with a message and changes nothing."""
@@ -756,17 +810,20 @@ class MainWindow(QtWidgets.QMainWindow):
         if preset["kind"] == "live":
             self.tabs.setCurrentIndex(0)
             self.params_dock.show_params(preset["params"], preset["transient"])
-            self.start_live(LiveConfig(preset["params"], preset["transient"]))
+            self.start_live(LiveConfig(preset["params"], preset["transient"]), run=self.autorun)
         else:
+            if not self._may_replace_sweep():
+                return False
             self.sweep_dock.show_spec(preset["spec"], preset["kind"])
             self.sweep_dock.raise_()
             self.start_sweep(preset["spec"], preset["kind"], preset["name"])
         return True
 
-    def save_preset_dialog(self):
-        path = self._save_path("Save preset", "Preset (*.json)", "preset.json")
+    def save_preset_dialog(self, what: str):
+        title = "Save live parameters as preset" if what == "live" else "Save sweep settings as preset"
+        path = self._save_path(title, "Preset (*.json)", f"{what}-preset.json")
         if path:
-            self.save_preset(path)
+            self.save_preset(path, what)
 
     def load_preset_dialog(self):
         path = self._open_path("Load preset", "Preset (*.json)")
@@ -829,8 +886,34 @@ class MainWindow(QtWidgets.QMainWindow):
         QtWidgets.QMessageBox.about(
             self,
             "About VDR-TCA Explorer",
-            "VDR-TCA Explorer — the velocity dependent randomization traffic cellular automaton of "
-            "Maerivoet & De Moor, live and measured.",
+            f"<p><b>VDR-TCA Explorer {__version__}</b></p>"
+            "<p>A laboratory for the velocity dependent randomization traffic cellular automaton: "
+            "watch it live, step it forwards and back exactly, sweep densities and export every "
+            "figure and its data.</p>"
+            "<p>The model and the experiments are those of S. Maerivoet and B. De Moor, "
+            "<i>Advancing density waves and phase transitions in a velocity dependent "
+            "randomization traffic cellular automaton</i>, Physical Review E 70, 016101 (2004), "
+            "arXiv:cond-mat/0304126.</p>"
+            "<p>Keyboard shortcuts: Help → Keyboard shortcuts (F1).</p>",
+        )
+
+    def shortcut_rows(self) -> list[tuple[str, str]]:
+        """(keys, what they do) for every action that has a shortcut."""
+        rows = []
+        for a in self.findChildren(QtGui.QAction):
+            keys = a.shortcut().toString(QtGui.QKeySequence.SequenceFormat.NativeText)
+            if keys:
+                rows.append((keys, a.toolTip() or a.text().replace("&", "")))
+        return sorted(set(rows))
+
+    def _show_shortcuts(self):
+        rows = "".join(f"<tr><td><b>{k}</b></td><td>{t}</td></tr>" for k, t in self.shortcut_rows())
+        QtWidgets.QMessageBox.information(
+            self,
+            "Keyboard shortcuts",
+            f"<table cellspacing=6>{rows}</table>"
+            "<p>In the time-space diagram: click a vehicle to follow it; drag to pan, wheel to zoom; "
+            "Follow brings the newest step back.</p>",
         )
 
     def closeEvent(self, event):

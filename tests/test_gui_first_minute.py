@@ -1,0 +1,192 @@
+"""What a new user meets in the first minute (offscreen, pytest-qt): the speed box is the speed
+run, "No" changes nothing, a ramp run stops where its figure ends, Reset keeps a paused model
+paused, limits are said, presets say what they saved. Rates on a real display: test_display.py."""
+
+import json
+
+import pytest
+from PySide6 import QtWidgets
+
+from engine import __version__, experiments
+from engine import io as vio
+from engine.parameters import Measurement, ModelParameters
+from engine.sweeps import Curve, SweepSpec, run_sweep
+from vdrgui.live import REWIND_STEPS, LiveConfig, Pacer
+from vdrgui.mainwindow import MainWindow
+
+BASE = ModelParameters.create(100, vehicles=0, p0=0.5, p=0.2, seed=3)
+
+
+def small_spec(steps=300, vehicles=(10, 30, 50)):
+    return SweepSpec(BASE, vehicles, Measurement(50, steps), curves=(Curve("p = 0.2", (("p", 0.2),)),))
+
+
+@pytest.fixture
+def window(qtbot):
+    win = MainWindow(autorun=False, initial=LiveConfig(ModelParameters.create(100, vehicles=20), 0))
+    qtbot.addWidget(win)
+    win.show()
+    qtbot.waitSignal(win.controller.reset_done, timeout=60_000).wait()
+    yield win
+    win.close()
+
+
+# -- the pacer: exact arithmetic on a clock of our own ---------------------------------------------
+def test_pacer_runs_the_rate_and_leaves_no_debt_or_credit_behind():
+    pacer = Pacer(60.0)
+    run = 0
+    for i in range(600):  # 10 s on a 60 Hz clock of loop turns
+        n = pacer.due(i / 60)
+        pacer.ran(n)
+        run += n
+    assert run == 600  # the first step at once, then one per 1/60 s
+    # Fast chunks run while no rate is set must not leave a debt once one is (the old freeze).
+    pacer.set_rate(30.0)
+    assert pacer.due(100.0) == 1
+    pacer.ran(1)
+    assert pacer.due(100.0 + 0.5 / 30) == 0 and pacer.wait(100.0 + 0.5 / 30) == pytest.approx(0.5 / 30)
+    assert pacer.due(100.0 + 1 / 30) == 1
+    # A stall of 2 s is not made up in a burst: at most 0.1 s of steps (+ 1) are due.
+    pacer.ran(1)
+    assert pacer.due(102.0) == int(30 * 0.1 + 1)
+
+
+def test_the_speed_box_is_the_rate_from_launch_and_after_fast(qtbot):
+    win = MainWindow(autorun=True, initial=LiveConfig(ModelParameters.create(300, vehicles=50), 0))
+    qtbot.addWidget(win)
+    win.show()
+    c = win.controller
+    qtbot.waitUntil(lambda: c.running, timeout=60_000)
+    assert win.rate.currentData() == 60
+    # At 60 steps/s the model cannot pass 10^4 steps within 2 s (it ran at 10^6/s before).
+    qtbot.waitUntil(lambda: c.buffer.time >= 60, timeout=10_000)
+    qtbot.wait(1000)
+    assert c.buffer.time < 1000
+    win.set_rate(None)  # as fast as possible
+    qtbot.waitUntil(lambda: c.buffer.time > 20_000, timeout=20_000)
+    win.set_rate(30)
+    qtbot.wait(300)  # the chunk in flight when the rate changed
+    t0 = c.buffer.time
+    qtbot.waitUntil(lambda: c.buffer.time >= t0 + 30, timeout=10_000)  # froze at 0 steps/s before
+    assert c.running
+    win.close()
+
+
+def test_reset_keeps_a_paused_model_paused_and_a_running_one_running(qtbot, window):
+    c = window.controller
+    assert not c.running
+    with qtbot.waitSignal(c.reset_done, timeout=20_000):
+        window.params_dock.request_reset()
+    qtbot.wait(200)
+    assert not c.running and c.buffer.time == 0
+    c.run()
+    qtbot.waitUntil(lambda: c.running)
+    with qtbot.waitSignal(c.reset_done, timeout=20_000):
+        window.params_dock.request_reset()
+    qtbot.waitUntil(lambda: c.running and c.buffer.time > 0, timeout=10_000)
+
+
+def test_a_ramp_run_pauses_where_its_ramp_ends_and_shows_p(qtbot, window):
+    ts = experiments.get("tx-p-ramp").timespace[0]
+    ramp = ts.params.ramp
+    window.set_rate(None)
+    messages = []
+    window.controller.notice.connect(messages.append)
+    window.start_live(LiveConfig(ts.params, ts.transient), run=True)
+    end = ramp.start_step + ramp.duration
+    qtbot.waitUntil(lambda: not window.controller.running and window.controller.buffer.time == end, timeout=20_000)
+    qtbot.wait(300)
+    assert window.controller.buffer.time == end  # not one step past the figure
+    assert messages and f"t = {end}" in messages[-1]
+    assert "p = 1.000" in window.status_time.text()
+    window.controller.run()  # Run goes on past the end when asked
+    qtbot.waitUntil(lambda: window.controller.buffer.time > end + 100, timeout=20_000)
+
+
+def test_back_beyond_the_rewind_limit_says_so(qtbot, window):
+    c = window.controller
+    messages = []
+    c.notice.connect(messages.append)
+    c.step(REWIND_STEPS + 200)
+    qtbot.waitUntil(lambda: c.buffer.time == REWIND_STEPS + 200, timeout=20_000)
+    c.step_back(5000)
+    qtbot.waitUntil(lambda: c.buffer.time == 200, timeout=20_000)
+    assert messages and f"went back {REWIND_STEPS}" in messages[-1]
+
+
+def test_the_status_bar_shows_frames_per_second_only_while_running(qtbot, window):
+    c = window.controller
+    c.run()
+    qtbot.waitUntil(lambda: "fps" in window.status_rate.text(), timeout=10_000)
+    c.pause()
+    qtbot.waitUntil(lambda: window.status_rate.text() == "", timeout=10_000)
+
+
+def test_answering_no_changes_nothing_and_the_question_comes_only_while_a_sweep_runs(qtbot, window):
+    asked = []
+    window.confirm_replace = lambda: asked.append(1) or False
+    window.start_sweep(small_spec(steps=2_000_000), "fundamental", "long")
+    running = window.job
+    before = {n: window.sweep_dock.value(n) for n in window.sweep_dock.fields}
+    assert window.load_experiment(experiments.get("m2")) is False
+    assert len(asked) == 1
+    assert {n: window.sweep_dock.value(n) for n in window.sweep_dock.fields} == before
+    assert window.job is running and window.views["fundamental"].result.spec.measurement.steps == 2_000_000
+    window.cancel_sweep()
+    qtbot.waitUntil(lambda: not running.isRunning(), timeout=20_000)
+    # A finished sweep is not running: no question.
+    window.start_sweep(small_spec(), "fundamental", "short")
+    qtbot.waitSignal(window.job.done, timeout=60_000).wait()
+    assert window.start_sweep(small_spec(), "order", "again") is True
+    assert len(asked) == 1
+    qtbot.waitSignal(window.job.done, timeout=60_000).wait()
+
+
+def test_opening_a_saved_sweep_while_one_runs_shows_the_opened_one(qtbot, window, tmp_path):
+    saved = run_sweep(small_spec(vehicles=(20, 40)))
+    path = tmp_path / "saved.npz"
+    path.write_bytes(vio.save_sweep_bytes(saved, {"kind": "fundamental", "name": "saved"}))
+    window.confirm_replace = lambda: True
+    window.start_sweep(small_spec(steps=200_000, vehicles=tuple(range(5, 95, 5))), "fundamental", "long")
+    qtbot.waitUntil(lambda: window.sweep_result.completed.any(), timeout=30_000)
+    assert window.open_sweep(path)
+    qtbot.wait(600)  # the partial sweep was redrawn over the opened file within 250 ms
+    shown = window.views["fundamental"].result
+    assert shown.spec == saved.spec and shown.complete
+
+
+def test_save_preset_says_what_it_saved(qtbot, window, tmp_path):
+    window.sweep_dock.show_spec(small_spec(), "order")
+    window.tabs.setCurrentIndex(1)  # the tab shown does not decide any more
+    live_path, sweep_path = tmp_path / "live.json", tmp_path / "sweep.json"
+    assert window.save_preset(live_path, "live")
+    assert "live parameters" in window.statusBar().currentMessage()
+    assert window.save_preset(sweep_path, "sweep")
+    assert "sweep settings (order" in window.statusBar().currentMessage()
+    assert vio.read_preset(live_path.read_text())["kind"] == "live"
+    preset = vio.read_preset(sweep_path.read_text())
+    assert preset["kind"] == "order" and preset["spec"] == small_spec()
+    names = {a.objectName() for a in window.findChildren(type(window.act_run))}
+    assert {"actionSaveLivePreset", "actionSaveSweepPreset"} <= names
+
+
+def test_about_names_the_version_and_the_paper_and_the_shortcuts_are_listed(qtbot, window, monkeypatch):
+    seen = []
+    monkeypatch.setattr(QtWidgets.QMessageBox, "about", lambda _w, title, text: seen.append(text))
+    monkeypatch.setattr(QtWidgets.QMessageBox, "information", lambda _w, title, text: seen.append(text))
+    window.findChild(type(window.act_run), "actionAbout").trigger()
+    window.findChild(type(window.act_run), "actionShortcuts").trigger()
+    assert __version__ in seen[0] and "Maerivoet" in seen[0] and "Physical Review E" in seen[0]
+    keys = dict(window.shortcut_rows())
+    for key in ("Space", "R", "Right", "Left"):
+        assert key in keys, keys
+    assert "Space" in seen[1]
+
+
+def test_the_report_lists_geometry_and_is_json(qtbot, window):
+    from vdrgui.report import window_report
+
+    report = window_report(window)
+    json.dumps(report)
+    assert set(report) >= {"screen", "window", "clipped"}
+    assert all({"objectName", "text", "needed", "available"} <= set(c) for c in report["clipped"])
