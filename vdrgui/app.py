@@ -7,6 +7,7 @@ import json
 import math
 import os
 import sys
+import time
 
 PROG = "vdrgui"
 
@@ -176,8 +177,13 @@ def main(argv: list[str] | None = None) -> int:
         if sweep_exp is not None or started["time"] is not None:
             return
         started["time"] = t0 = win.controller.buffer.time
-        if args.run_seconds is not None:
-            QtCore.QTimer.singleShot(int(args.run_seconds * 1000), finish)
+        started["clock"] = time.perf_counter()
+        if args.run_seconds is not None:  # a precise timer: a coarse one may fire 5 % early
+            timer = QtCore.QTimer(win)
+            timer.setSingleShot(True)
+            timer.setTimerType(QtCore.Qt.TimerType.PreciseTimer)
+            timer.timeout.connect(finish)
+            timer.start(int(args.run_seconds * 1000))
         elif args.run_steps:
             started["target"] = t0 + args.run_steps
             win.controller.step(args.run_steps)
@@ -191,6 +197,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def finish():
         steps = win.controller.buffer.time - (started["time"] or 0)
+        elapsed = time.perf_counter() - started.get("clock", time.perf_counter())
         if args.run_seconds is not None:
             win.controller.pause()
         win.refresh()
@@ -205,7 +212,7 @@ def main(argv: list[str] | None = None) -> int:
             report = {
                 "steps": int(steps),
                 "time": int(win.controller.buffer.time),
-                "seconds": args.run_seconds,
+                "seconds": round(elapsed, 3),
                 "rate": "max" if win.rate.currentData() is None else win.rate.currentData(),
                 "rate_text": win.rate.currentText(),
                 **window_report(win),

@@ -1,0 +1,101 @@
+"""Drives the app on a real display for test_display.py: ``python tests/display_driver.py TASK``
+prints one JSON object. Run under Xvfb with QT_QPA_PLATFORM=xcb (the test starts both).
+
+Tasks: ``rates`` (the measured rate after each sequence of Speed changes) and ``views`` (the
+clipped widgets with each dock raised and each tab shown, after a small sweep).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+from PySide6 import QtWidgets
+
+from engine.parameters import Measurement, ModelParameters
+from engine.sweeps import Curve, SweepSpec
+from vdrgui.mainwindow import MainWindow
+from vdrgui.report import clipped_widgets, window_report
+
+app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(["vdrgui-test"])
+
+
+def wait(seconds: float, until=None):
+    end = time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        app.processEvents()
+        if until is not None and until():
+            return True
+        time.sleep(0.002)
+    return until is None
+
+
+def open_window(autorun=True) -> MainWindow:
+    win = MainWindow(autorun=autorun)
+    win.show()
+    if not wait(60, lambda: win.controller.params is not None and win.controller.is_compiled):
+        raise SystemExit("the engine did not start within 60 s")
+    return win
+
+
+def measure(win, seconds=3.0) -> float:
+    t0, c0 = win.controller.buffer.time, time.perf_counter()
+    wait(seconds)
+    return (win.controller.buffer.time - t0) / (time.perf_counter() - c0)
+
+
+def select(win, rate):
+    if rate == "paused":
+        win.controller.pause()
+    else:
+        if rate == "fast":
+            win.set_rate(None)
+        else:
+            win.set_rate(rate)
+        if not win.controller.running:
+            win.controller.run()
+
+
+def rates() -> dict:
+    sequences = [[30], [60], ["fast", 30], [30, "fast", 60], ["paused", 60]]
+    win = open_window()
+    out = []
+    for seq in sequences:
+        for rate in seq:
+            select(win, rate)
+            wait(1.0)
+        wait(0.5)  # the chunk in flight when the rate last changed
+        out.append({"sequence": seq, "selected": seq[-1], "measured": measure(win)})
+    win.close()
+    return {"rates": out}
+
+
+def views() -> dict:
+    win = open_window(autorun=True)
+    base = ModelParameters.create(200, vehicles=0, p0=0, p=1, seed=1)
+    spec = SweepSpec(
+        base,
+        tuple(range(10, 200, 10)),
+        Measurement(100, 400),
+        curves=(Curve("p = 1", (("p", 1.0),)), Curve("p = 0.5", (("p", 0.5),))),
+    )
+    win.start_sweep(spec, "fundamental", "check")
+    wait(120, lambda: win.job is not None and win.job.reported)
+    wait(0.5)
+    seen = {}
+    for dock in (win.params_dock, win.sweep_dock):
+        dock.raise_()
+        for i in range(win.tabs.count()):
+            win.tabs.setCurrentIndex(i)
+            wait(0.4)
+            key = f"{dock.objectName()} + {win.tabs.tabText(i)}"
+            seen[key] = clipped_widgets(win)
+    report = window_report(win)
+    win.close()
+    return {"window": report["window"], "available": report["available"], "clipped": seen}
+
+
+if __name__ == "__main__":
+    task = sys.argv[1]
+    print(json.dumps({"rates": rates, "views": views}[task]()))
