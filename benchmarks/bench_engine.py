@@ -4,7 +4,7 @@ Run:  .venv/bin/python benchmarks/bench_engine.py [--quick]
 Prints one line per figure with the median over repeats: the engine's kernel on its default (fast)
 random stream and on the reference (SplitMix64) stream, next to the same figure for the first,
 straightforward kernel kept in tests/straightforward.py (reference stream only), measured in the
-same run, and the ratio fast / straightforward. Numbers depend on the machine; the README's
+same run, and the ratio fast / straightforward. Numbers depend on the machine; docs/performance.md's
 performance table says which machine.
 """
 

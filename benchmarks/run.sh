@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Every performance figure in one run (README, "Performance"): the engine's kernel and sweeps side
+# Every performance figure in one run (docs/performance.md): the engine's kernel and sweeps side
 # by side with the straightforward kernel, the app (launch, frame rate, stalls), and the wall time
 # of all eleven paper figures with the time of each.
 #   benchmarks/run.sh           (about 75 s; PYTHON=... to use another interpreter)

@@ -1,4 +1,4 @@
-"""The ``vdr-tca`` command line: run, sweep, histograms, experiment (DESIGN section 3). No Qt.
+"""The ``vdr-tca`` command line: run, sweep, histograms, experiment (docs/conventions.md). No Qt.
 
 Exit codes: 0 done; 2 bad input (one line ``vdr-tca: error: ...`` on stderr, no output written);
 1 a failure while running; 130 interrupted. Outputs are written atomically with a JSON sidecar.

@@ -1,7 +1,7 @@
 """The paper's figures as named experiments: their runs and parameters, defined once.
 
 The CLI (``vdr-tca experiment``), the GUI's presets and the figure renderer (``vdrgui figure``) all
-read this table (DESIGN section 4), so a figure is computed the same way everywhere.
+read this table (docs/conventions.md, "The paper's figures"), so a figure is computed the same way everywhere.
 
 Must not import Qt, pyqtgraph or vdrgui.
 """

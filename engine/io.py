@@ -25,7 +25,7 @@ from . import __version__, units
 from .observables import SCALARS
 from .parameters import Measurement, ModelParameters, NoiseRamp
 
-#: The columns of a sweep CSV, in order (DESIGN section 3), before the optional ``*_sem`` columns.
+#: The columns of a sweep CSV, in order (docs/conventions.md), before the optional ``*_sem`` columns.
 SWEEP_COLUMNS = (
     "density",
     "vehicles",

@@ -1,6 +1,6 @@
 """Measurements of a run: exact accumulators and the statistics derived from them.
 
-Owns the definitions of DESIGN section 2: flow, space-mean speed (mean and pooled standard
+Owns the definitions of docs/conventions.md ("Measurements"): flow, space-mean speed (mean and pooled standard
 deviation), stopped fraction, the order parameters M1 and M2, and the speed, space-gap and time-gap
 distributions with the exact pooled time-gap median. Everything is derived from integer counts
 (per-step sums and joint (speed, gap) counts), so results are exact and independent of how the run
@@ -173,7 +173,7 @@ def time_gap_median(joint: np.ndarray) -> float:
 class Summary:
     """The measured statistics of one run (one density point, one replica).
 
-    Scalars are time averages over the measurement window (DESIGN section 2); ``*_counts`` are the
+    Scalars are time averages over the measurement window (docs/conventions.md); ``*_counts`` are the
     pooled vehicle-step counts per class (see ``speed_classes``, ``SPACE_GAP_CLASSES``,
     ``TIME_GAP_CLASSES``).
     """

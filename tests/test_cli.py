@@ -1,4 +1,4 @@
-"""The vdr-tca command line: outputs, sidecars, determinism and bad input (DESIGN section 3)."""
+"""The vdr-tca command line: outputs, sidecars, determinism and bad input (docs/conventions.md)."""
 
 import json
 import subprocess

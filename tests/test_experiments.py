@@ -1,4 +1,4 @@
-"""The experiments table: the eleven figures of DESIGN section 4, defined once and computable."""
+"""The experiments table: the eleven figures of docs/conventions.md, defined once and computable."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""``vdrgui``: open the main window; ``--screenshot`` for documentation and checks (DESIGN §5)."""
+"""``vdrgui``: open the main window; ``--screenshot`` for documentation and checks (docs/architecture.md, "GUI contract")."""
 
 from __future__ import annotations
 
