@@ -281,7 +281,8 @@ class Simulation:
         joint_pre, joint_post : int64[vmax + 1, K], optional
             Accumulators of (v(t), g_s(t-1)) and (v(t), g_s(t)) counts, updated in place.
         segments : int
-            L for the M2 numerator; must divide K.
+            L for the M2 numerator; must divide K when ``series`` is asked for (a transient
+            run without the series does not use it).
 
         Returns
         -------
@@ -292,7 +293,7 @@ class Simulation:
             raise ValueError("nsteps must be >= 1")
         if self._time + nsteps > MAX_STEPS:
             raise ValueError(f"a run is limited to {MAX_STEPS} steps (the noise stream's step counter)")
-        if self._params.cells % segments:
+        if series and self._params.cells % segments:  # L is used by M2, a column of the series
             raise ParameterError("segments", f"must divide the number of cells ({self._params.cells})")
         shape = (self._params.vmax + 1, self._params.cells)
         for joint in (joint_pre, joint_post):

@@ -334,3 +334,28 @@ def test_no_distributions_sweep_and_histograms_refused(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["vdr-tca: error: --no-distributions: the histograms are the distributions"]
     assert not (tmp_path / "h.csv").exists()
+
+
+@pytest.mark.parametrize(
+    "command, cells, segments",
+    [
+        ("run", 101, 101),
+        ("run", 101, 1),
+        ("sweep", 1001, 7),
+        ("sweep", 1001, 1),
+        ("histograms", 1001, 7),
+    ],
+)
+def test_any_ring_with_a_valid_segment_count_runs_after_a_transient(tmp_path, capsys, command, cells, segments):
+    # The transient was advanced with the default L = 10, which must divide K (it need not: the
+    # transient records no M2).
+    out = tmp_path / "out.csv"
+    density = ["--density", "0.2"] if command == "run" else ["--densities", "0.1:0.5:3"]
+    args = [command, "--cells", str(cells), "--segments", str(segments), *density]
+    code, _, err = _run([*args, "--transient", "5", "--steps", "20", "--out", str(out)], capsys)
+    assert code == 0, err
+    rows = out.read_text().splitlines()[1:]
+    assert len(rows) >= 3
+    if command == "run":  # M2 over the run's own L segments: 0 for L = 1 by definition
+        m2 = np.genfromtxt(out, names=True, delimiter=",")["m2"]
+        assert np.all(m2 == 0) if segments == 1 else np.all(m2 >= 0) and np.any(m2 > 0)

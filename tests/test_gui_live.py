@@ -403,3 +403,18 @@ def test_time_axis_labels_the_steps_shown(qtbot, window):
         assert len(texts) >= 3 and len(set(texts)) == len(texts) and "e" not in "".join(texts)
         assert first is None or texts[0] == first
         assert all(abs(float(t) - round(float(t), 1)) < 1e-9 for t in texts)
+
+
+def test_a_ring_not_divisible_by_ten_resets_live_after_a_transient(qtbot):
+    params = ModelParameters.create(101, vehicles=20, p0=0.5, p=0.3, seed=2)
+    win = MainWindow(autorun=False, initial=LiveConfig(params, 50))
+    qtbot.addWidget(win)
+    win.show()
+    failures = []
+    win.controller.failed.connect(failures.append)
+    with qtbot.waitSignal(win.controller.reset_done, timeout=60_000):
+        pass
+    assert win.controller.buffer.time == 50 and not failures
+    win.controller.step(10)
+    qtbot.waitUntil(lambda: win.controller.buffer.time == 60, timeout=20_000)
+    win.close()
