@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# One command: set up with the test tools and run the whole test suite (what CI runs).
+# One command: set up with the test tools (the [test] extra, and Xvfb for the tests that run the
+# app on a real X display) and run the whole test suite (what CI runs).
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 "$here/scripts/setup.sh" --test >&2
