@@ -8,8 +8,10 @@ import math
 import os
 import sys
 import time
+from pathlib import Path
 
 PROG = "vdrgui"
+ICONS = Path(__file__).resolve().parent.parent / "resources" / "icons"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -153,6 +155,8 @@ def main(argv: list[str] | None = None) -> int:
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication([PROG])
     app.setApplicationName("VDR-TCA Explorer")
     app.setOrganizationName("VDR-TCA")
+    app.setDesktopFileName("vdr-tca-explorer")  # resources/vdr-tca-explorer.desktop
+    app.setWindowIcon(application_icon())
     offscreen = QtGui.QGuiApplication.platformName() == "offscreen"
     if size is None and offscreen:
         size = (1280, 800)  # the offscreen screen is small; documentation shots use this size
@@ -246,6 +250,16 @@ def _write_json(path: str, data: dict) -> None:
 
     with vio.AtomicOutputs() as files:
         files.write_text(path, json.dumps(data, indent=1) + "\n")
+
+
+def application_icon():
+    """The window icon, from resources/icons (an empty icon if the folder is not there)."""
+    from PySide6 import QtGui
+
+    icon = QtGui.QIcon()
+    for path in sorted(ICONS.glob("vdr-tca-explorer*.*")):
+        icon.addFile(str(path))
+    return icon
 
 
 def _fail(message: str) -> int:
