@@ -190,3 +190,12 @@ def test_the_report_lists_geometry_and_is_json(qtbot, window):
     json.dumps(report)
     assert set(report) >= {"screen", "window", "clipped"}
     assert all({"objectName", "text", "needed", "available"} <= set(c) for c in report["clipped"])
+
+
+def test_an_export_name_gets_the_type_chosen_so_a_csv_never_becomes_its_own_sidecar():
+    from vdrgui.mainwindow import with_suffix_of
+
+    assert with_suffix_of("/d/data.json", "fd.csv") == "/d/data.json.csv"
+    assert with_suffix_of("/d/data", "fd.csv") == "/d/data.csv"
+    assert with_suffix_of("/d/Data.CSV", "fd.csv") == "/d/Data.CSV"
+    assert with_suffix_of("/d/x.png", "timespace.png") == "/d/x.png"

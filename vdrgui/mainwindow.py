@@ -554,7 +554,7 @@ class MainWindow(QtWidgets.QMainWindow):
         if not path:
             return None
         self.settings.setValue("export/folder", str(Path(path).parent))
-        return path
+        return with_suffix_of(path, default_name)
 
     def _export(self, fn, *args):
         try:
@@ -929,6 +929,13 @@ class MainWindow(QtWidgets.QMainWindow):
                 job.wait()  # stops within a chunk (or after a first compile)
         shutdown_spare()
         super().closeEvent(event)
+
+
+def with_suffix_of(path: str, example: str) -> str:
+    """``path`` ending in the file type of ``example`` (``.csv`` …), added when it does not: a
+    CSV typed as ``x.json`` would otherwise be overwritten by its own sidecar."""
+    suffix = Path(example).suffix
+    return path if Path(path).suffix.lower() == suffix.lower() else path + suffix
 
 
 def _write_text(path, text: str) -> None:
