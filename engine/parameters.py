@@ -55,15 +55,28 @@ def parse_number(text: str):
     return text
 
 
+def shown(value) -> str:
+    """``repr(value)`` for a message, kept to one short line (huge numbers, long or multi-line text)."""
+    if isinstance(value, numbers.Integral) and not isinstance(value, bool):
+        text = (
+            str(int(value))
+            if abs(int(value)) < 10**30
+            else f"an integer of {len(str(abs(int(value))))} digits"
+        )
+        return text
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
 def _int(name: str, value, lo: int, hi: int) -> int:
     if isinstance(value, numbers.Integral) and not isinstance(value, bool):
         ivalue = int(value)
     elif isinstance(value, float) and value.is_integer():
         ivalue = int(value)
     else:
-        raise ParameterError(name, f"must be an integer in [{lo}, {hi}], got {value!r}")
+        raise ParameterError(name, f"must be an integer in [{lo}, {hi}], got {shown(value)}")
     if not lo <= ivalue <= hi:
-        raise ParameterError(name, f"must be an integer in [{lo}, {hi}], got {ivalue}")
+        raise ParameterError(name, f"must be an integer in [{lo}, {hi}], got {shown(ivalue)}")
     return ivalue
 
 
@@ -71,15 +84,17 @@ def _probability(name: str, value) -> float:
     try:
         fvalue = float(value)
     except (TypeError, ValueError):
-        raise ParameterError(name, f"must be a number in [0, 1], got {value!r}") from None
+        raise ParameterError(name, f"must be a number in [0, 1], got {shown(value)}") from None
+    except OverflowError:  # an integer too large for a float
+        raise ParameterError(name, f"must be a number in [0, 1], got {shown(value)}") from None
     if isinstance(value, bool) or not math.isfinite(fvalue) or not 0.0 <= fvalue <= 1.0:
-        raise ParameterError(name, f"must be a number in [0, 1], got {value!r}")
+        raise ParameterError(name, f"must be a number in [0, 1], got {shown(value)}")
     return fvalue
 
 
 def _choice(name: str, value, choices: tuple[str, ...]) -> str:
-    if value not in choices:
-        raise ParameterError(name, f"must be one of {', '.join(choices)}, got {value!r}")
+    if not isinstance(value, str) or value not in choices:
+        raise ParameterError(name, f"must be one of {', '.join(choices)}, got {shown(value)}")
     return value
 
 
@@ -201,10 +216,10 @@ class ModelParameters:
         if density is not None:
             try:
                 k = float(density)
-            except (TypeError, ValueError):
-                raise ParameterError("density", f"must be a number in [0, 1], got {density!r}") from None
-            if not math.isfinite(k) or not 0.0 <= k <= 1.0:
-                raise ParameterError("density", f"must be a number in [0, 1], got {density!r}")
+            except (TypeError, ValueError, OverflowError):
+                raise ParameterError("density", f"must be a number in [0, 1], got {shown(density)}") from None
+            if isinstance(density, bool) or not math.isfinite(k) or not 0.0 <= k <= 1.0:
+                raise ParameterError("density", f"must be a number in [0, 1], got {shown(density)}")
             vehicles = vehicles_for_density(k, cells)
         vmax = _int("vmax", vmax, 1, MAX_VMAX)
         if p_by_speed is None:
@@ -272,10 +287,10 @@ def vehicles_for_density(density: float, cells: int) -> int:
     """N = round(k K) (round half to even, as Python's ``round``), validated."""
     try:
         k = float(density)
-    except (TypeError, ValueError):
-        raise ParameterError("density", f"must be a number in [0, 1], got {density!r}") from None
-    if not math.isfinite(k) or not 0.0 <= k <= 1.0:
-        raise ParameterError("density", f"must be a number in [0, 1], got {density!r}")
+    except (TypeError, ValueError, OverflowError):
+        raise ParameterError("density", f"must be a number in [0, 1], got {shown(density)}") from None
+    if isinstance(density, bool) or not math.isfinite(k) or not 0.0 <= k <= 1.0:
+        raise ParameterError("density", f"must be a number in [0, 1], got {shown(density)}")
     return int(round(k * cells))
 
 
@@ -314,7 +329,7 @@ class Measurement:
         object.__setattr__(self, "segments", _int("segments", self.segments, 1, MAX_CELLS))
         object.__setattr__(self, "time_gap", _choice("time_gap", self.time_gap, TIME_GAP_PAIRINGS))
         if not isinstance(self.distributions, bool):
-            raise ParameterError("distributions", f"must be True or False, got {self.distributions!r}")
+            raise ParameterError("distributions", f"must be True or False, got {shown(self.distributions)}")
 
     def check(self, params: ModelParameters) -> None:
         """Raise :class:`ParameterError` if this measurement does not fit ``params``."""

@@ -24,8 +24,25 @@ import numpy as np
 
 from . import kernels
 from .observables import SCALARS, SPACE_GAP_CLASSES, TIME_GAP_CLASSES, Summary, speed_classes
-from .parameters import Measurement, ModelParameters, ParameterError, vehicles_for_density
+from .parameters import (
+    MAX_VMAX,
+    Measurement,
+    ModelParameters,
+    ParameterError,
+    _choice,
+    _int,
+    _probability,
+    shown,
+    vehicles_for_density,
+)
 from .run import Cancelled, run
+
+#: At most this many densities (points) in a sweep.
+MAX_POINTS = 1_000_000
+#: At most this many runs (curves x points x replicas) in one sweep: every run costs about 3 kB of
+#: bookkeeping (its task, seed, future and result) and 1 ms of set-up before and besides its steps,
+#: so this bounds those to about 0.6 GB and a few minutes.
+MAX_RUNS = 200_000
 
 
 def point_seed(root_seed: int, curve: int, point: int, replica: int) -> int:
@@ -43,8 +60,11 @@ def parse_densities(spec: str) -> tuple[float, ...]:
             if len(parts) != 3:
                 raise ValueError
             start, stop, count = float(parts[0]), float(parts[1]), int(parts[2])
-            if not 1 <= count <= 1_000_000:
-                raise ParameterError("densities", f"count must be in [1, 1000000], got {count}")
+            if not 1 <= count <= MAX_POINTS:
+                raise ParameterError("densities", f"count must be in [1, {MAX_POINTS}], got {shown(count)}")
+            for k in (start, stop):
+                if not math.isfinite(k) or not 0.0 <= k <= 1.0:
+                    raise ParameterError("densities", f"densities must be in [0, 1], got {k:g}")
             values = tuple(float(x) for x in np.linspace(start, stop, count))
         else:
             values = tuple(float(x) for x in text.split(","))
@@ -65,14 +85,32 @@ def parse_vehicles(text: str, cells: int) -> tuple[int, ...]:
     try:
         values = tuple(int(x) for x in text.split(","))
     except ValueError:
-        raise ParameterError("vehicles", f"expected comma-separated integers, got {text!r}") from None
+        raise ParameterError("vehicles", f"expected comma-separated integers, got {shown(text)}") from None
+    if len(values) > MAX_POINTS:
+        raise ParameterError("vehicles", f"at most {MAX_POINTS} vehicle counts, got {len(values)}")
     for n in values:
         if not 0 <= n <= cells:
-            raise ParameterError("vehicles", f"must be integers in [0, {cells}], got {n}")
+            raise ParameterError("vehicles", f"must be integers in [0, {cells}], got {shown(n)}")
     return values
 
 
 _FAMILY_TYPES = {"p": float, "p0": float, "vmax": int, "init": str}
+#: The parameters a family of curves may vary (``--family NAME=...``, a curve's ``changes``).
+FAMILY_KEYS = tuple(_FAMILY_TYPES)
+
+
+def check_family_value(name: str, value):
+    """A family member's value, validated like the option that sets it (:class:`ParameterError`
+    named after that parameter): p and p0 in [0, 1], vmax an integer in [1, 30], init a start."""
+    if name in ("p", "p0"):
+        return _probability(name, value)
+    if name == "vmax":
+        return _int("vmax", value, 1, MAX_VMAX)
+    if name == "init":
+        from .parameters import INITIAL_CONDITIONS
+
+        return _choice("init", value, INITIAL_CONDITIONS)
+    raise ParameterError("curves", f"a family varies one of {', '.join(FAMILY_KEYS)}, not {shown(name)}")
 
 
 def parse_families(families: Sequence[str]) -> tuple[Curve, ...]:
@@ -86,12 +124,28 @@ def parse_families(families: Sequence[str]) -> tuple[Curve, ...]:
         name = name.strip()
         if not sep or name not in _FAMILY_TYPES or not values.strip():
             raise ParameterError(
-                "curves", f"expected NAME=V1,V2,... with NAME in p, p0, vmax, init; got {item!r}"
+                "curves", f"expected NAME=V1,V2,... with NAME in p, p0, vmax, init; got {shown(item)}"
             )
-        try:
-            axes.append([(name, _FAMILY_TYPES[name](v.strip())) for v in values.split(",")])
-        except ValueError:
-            raise ParameterError("curves", f"bad value in {item!r}") from None
+        if any(name == axis[0][0] for axis in axes):
+            raise ParameterError("curves", f"{name} is given twice; give all its values in one --family")
+        axis = []
+        for text in values.split(","):
+            try:
+                value = _FAMILY_TYPES[name](text.strip())
+            except ValueError:
+                raise ParameterError("curves", f"bad value in {shown(item)}") from None
+            try:
+                axis.append((name, check_family_value(name, value)))
+            except ParameterError as exc:
+                raise ParameterError(
+                    "curves", f"{name}={text.strip()}: {exc.reason} (as for --{name})"
+                ) from None
+        axes.append(axis)
+    count = math.prod(len(axis) for axis in axes)
+    if count > MAX_RUNS:
+        raise ParameterError(
+            "curves", f"{count} curves (the product of the families), over the limit of {MAX_RUNS}"
+        )
     curves = [()]
     for axis in axes:  # the product of all families
         curves = [c + (kv,) for c in curves for kv in axis]
@@ -134,13 +188,18 @@ class SweepSpec:
     replicas: int = 1
 
     def __post_init__(self):
-        object.__setattr__(self, "vehicles", tuple(int(n) for n in self.vehicles))
+        if not isinstance(self.base, ModelParameters):
+            raise ParameterError("cells", f"base must be ModelParameters, got {shown(self.base)}")
+        if not isinstance(self.measurement, Measurement):
+            raise ParameterError("steps", f"measurement must be a Measurement, got {shown(self.measurement)}")
+        object.__setattr__(self, "vehicles", tuple(self.vehicles))
         object.__setattr__(self, "curves", tuple(self.curves))
         if not self.vehicles:
             raise ParameterError("densities", "a sweep needs at least one density")
-        for n in self.vehicles:
-            if not 0 <= n <= self.base.cells:
-                raise ParameterError("vehicles", f"must be in [0, {self.base.cells}], got {n}")
+        if len(self.vehicles) > MAX_POINTS:
+            raise ParameterError("densities", f"at most {MAX_POINTS} densities, got {len(self.vehicles)}")
+        cells = self.base.cells
+        object.__setattr__(self, "vehicles", tuple(_int("vehicles", n, 0, cells) for n in self.vehicles))
         if not self.curves:
             raise ParameterError("curves", "a sweep needs at least one curve")
         if (
@@ -148,9 +207,24 @@ class SweepSpec:
             or isinstance(self.replicas, bool)
             or not (1 <= self.replicas <= 10_000)
         ):
-            raise ParameterError("replicas", f"must be an integer in [1, 10000], got {self.replicas!r}")
+            raise ParameterError("replicas", f"must be an integer in [1, 10000], got {shown(self.replicas)}")
+        runs = len(self.curves) * len(self.vehicles) * self.replicas
+        if runs > MAX_RUNS:
+            # name what made it large: the replicas, else the family, else the densities
+            name = "replicas" if self.replicas > 1 else "curves" if len(self.curves) > 1 else "densities"
+            raise ParameterError(
+                name,
+                f"{len(self.curves)} curve(s) x {len(self.vehicles)} densities x {self.replicas} replica(s)"
+                f" = {runs} runs, over the limit of {MAX_RUNS} runs per sweep",
+            )
         for c in self.curves:
-            self.measurement.check(c.apply(self.base))
+            if not isinstance(c, Curve):
+                raise ParameterError("curves", f"must be Curve objects, got {shown(c)}")
+            try:
+                params = c.apply(self.base)
+            except ParameterError as exc:
+                raise ParameterError("curves", f"{c.label or 'a curve'}: {exc}") from None
+            self.measurement.check(params)
 
     @classmethod
     def from_densities(cls, base: ModelParameters, densities: Sequence[float], **kwargs) -> SweepSpec:
