@@ -1,0 +1,26 @@
+"""Results bit for bit those of 0.2.1: CSVs of a run, a sweep (two curves, two replicas) and a
+histogram sweep on both random streams, made by 0.2.1 and kept in tests/golden/. A refactoring
+that changes one byte of them changes a result."""
+
+from pathlib import Path
+
+import pytest
+
+from engine.cli import main
+
+GOLDEN = Path(__file__).parent / "golden"
+
+COMMANDS = {
+    "run": "run --cells 200 --density 0.25 --p0 0.5 --p 0.1 --seed 11 --transient 100 --steps 300",
+    "sweep": "sweep --cells 200 --densities 0.05:0.95:10 --family p=0.1,0.9 --replicas 2 --p0 0.5"
+    " --seed 12 --transient 100 --steps 400",
+    "hist": "histograms --cells 200 --densities 0.1:0.7:4 --p0 0 --p 1 --seed 13 --transient 100 --steps 300",
+}
+
+
+@pytest.mark.parametrize("rng", ["fast", "reference"])
+@pytest.mark.parametrize("name", sorted(COMMANDS))
+def test_outputs_are_those_of_0_2_1(tmp_path, capsys, name, rng):
+    out = tmp_path / f"{name}-{rng}.csv"
+    assert main([*COMMANDS[name].split(), "--rng", rng, "--out", str(out)]) == 0, capsys.readouterr().err
+    assert out.read_bytes() == (GOLDEN / out.name).read_bytes()
