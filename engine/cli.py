@@ -1,25 +1,47 @@
 """The ``vdr-tca`` command line: run, sweep, histograms, experiment (docs/conventions.md). No Qt.
 
-Exit codes: 0 done; 2 bad input (one line ``vdr-tca: error: ...`` on stderr, no output written);
-1 a failure while running; 130 interrupted. Outputs are written atomically with a JSON sidecar.
+Exit codes: 0 done; 2 bad input (one line ``vdr-tca: error: --option: ...`` on stderr, checked
+before any work, no output written); 1 a failure while running; 130 interrupted. Every output path
+is checked before the computation; outputs are written atomically with a JSON sidecar that records
+their sizes and SHA-256 (``engine.io``).
+
+The heavy modules (numpy, numba) are imported inside :func:`main`, after Ctrl-C is handled: an
+interrupt while they load is one line and exit 130, like any other.
 """
 
 from __future__ import annotations
 
-import argparse
-import math
 import os
+import signal
 import sys
-import time
-from pathlib import Path
-
-from . import __version__, experiments
-from . import io as vio
-from .parameters import Measurement, ModelParameters, NoiseRamp, ParameterError, parse_number
-from .run import run
-from .sweeps import SweepSpec, default_threads, parse_densities, parse_families, parse_vehicles, run_sweep
 
 PROG = "vdr-tca"
+
+
+def _interrupted_early(signum, frame):  # Ctrl-C before main() runs: nothing to clean up
+    sys.stderr.write(f"{PROG}: error: interrupted; no output written\n")
+    sys.stderr.flush()
+    os._exit(130)
+
+
+def _is_program() -> bool:
+    """Whether this module is being loaded by the ``vdr-tca`` script or ``python -m engine.cli``."""
+    name = sys.argv[0].replace("\\", "/").rsplit("/", 1)[-1] if sys.argv and sys.argv[0] else ""
+    return name in (PROG, f"{PROG}.exe", "cli.py") or __name__ == "__main__"
+
+
+if _is_program() and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+    signal.signal(signal.SIGINT, _interrupted_early)
+
+import argparse  # noqa: E402
+import errno  # noqa: E402
+import math  # noqa: E402
+import re  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from . import __version__  # noqa: E402
+from .parameters import Measurement, ModelParameters, NoiseRamp, ParameterError, parse_number, shown  # noqa: E402
 
 #: Engine parameter names -> the option that sets them.
 OPTION_OF = {
@@ -48,8 +70,17 @@ OPTION_OF = {
     "scale": "--scale",
 }
 
-#: Largest time-space diagram `run --history` writes without --history-rows (bytes).
-MAX_HISTORY_BYTES = 1 << 30
+#: The memory one ``run`` may keep: its per-step series and its time-space diagram (``--history``).
+RUN_MEMORY_BUDGET = 1 << 30
+#: Bytes ``run`` keeps per measured step: the kernel's int64 counts (4 columns) and their
+#: concatenation, the float64 series table (5 columns) and the step number.
+SERIES_BYTES_PER_STEP = 8 * (4 + 4 + 5 + 1)
+#: Largest time-space diagram ``run --history`` keeps (bytes, one per cell and row): the budget.
+MAX_HISTORY_BYTES = RUN_MEMORY_BUDGET
+
+#: Positional arguments, as error messages name them.
+_POSITIONAL = {"command": "COMMAND", "name": "NAME"}
+_OPTION_NAME = re.compile(r"^--?[A-Za-z][A-Za-z0-9-]*$")
 
 
 class UsageError(Exception):
@@ -57,8 +88,77 @@ class UsageError(Exception):
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit 2, no usage dump
-        raise UsageError(message)
+    def error(self, message):  # one line ``--option: reason``, exit 2, no usage dump
+        raise UsageError(_usage_message(message))
+
+
+def _usage_message(message: str) -> str:
+    """argparse's error messages in the form ``--option: reason`` (``COMMAND``, ``NAME`` for the
+    positional arguments)."""
+    m = re.match(r"argument (\S+?)(?:/\S+)?: (.*)$", message)
+    if m:
+        name, reason = _POSITIONAL.get(m[1], m[1]), m[2]
+        if reason == "expected one argument":
+            reason = "expected a value"
+        reason = reason.replace("not allowed with argument ", "not allowed with ")
+        choice = re.match(r"invalid choice: (.*) \(choose from (.*)\)$", reason)
+        if choice:
+            reason = f"unknown {choice[1]}; choose from {choice[2].replace(chr(39), '')}"
+        explicit = re.match(r"ignored explicit argument (.*)$", reason)
+        if explicit:
+            reason = f"takes no value, got {explicit[1]}"
+        return f"{name}: {reason}"
+    m = re.match(r"the following arguments are required: ([^,\s]+)", message)
+    if m:
+        if m[1] == "command":
+            return f"COMMAND: required: run, sweep, histograms or experiment (see {PROG} --help)"
+        return f"{_POSITIONAL.get(m[1], m[1])}: required"
+    m = re.match(r"one of the arguments (.*) is required$", message)
+    if m:
+        first, *others = m[1].split()
+        return f"{first}: required (or {', '.join(others)})"
+    m = re.match(r"unrecognized arguments: (.*)$", message)
+    if m:
+        token = m[1].split()[0] if m[1].split() else m[1]
+        option = token.split("=", 1)[0]
+        if _OPTION_NAME.match(option):
+            return f"{option}: unknown option (see {PROG} COMMAND --help)"
+        return f"ARGUMENTS: unexpected argument {shown(token)}"
+    return f"ARGUMENTS: {message}"
+
+
+def _join_values(parser: argparse.ArgumentParser, argv: list[str]) -> list[str]:
+    """``--cells -1e400`` -> ``--cells=-1e400``: argparse takes a value that starts with '-' for an
+    option unless it is a plain negative number; here it is the option's value (its check names
+    the option and the allowed range)."""
+    valued, flags = set(), set()
+    stack = [parser]
+    while stack:
+        p = stack.pop()
+        for action in p._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                stack.extend(action.choices.values())
+            elif action.option_strings:
+                (valued if action.nargs is None else flags).update(action.option_strings)
+    out, i = [], 0
+    while i < len(argv):
+        token = argv[i]
+        if token == "--":
+            out += argv[i:]
+            break
+        if (
+            token in valued
+            and i + 1 < len(argv)
+            and argv[i + 1].startswith("-")
+            and argv[i + 1] != "--"
+            and argv[i + 1].split("=", 1)[0] not in valued | flags
+        ):
+            out.append(f"{token}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(token)
+        i += 1
+    return out
 
 
 def _add_model_options(p: argparse.ArgumentParser, measured: bool = True) -> None:
@@ -158,7 +258,7 @@ def _p_by_speed(text):
     try:
         return tuple(float(x) for x in text.split(","))
     except ValueError:
-        raise ParameterError("p_by_speed", f"expected comma-separated numbers, got {text!r}") from None
+        raise ParameterError("p_by_speed", f"expected comma-separated numbers, got {shown(text)}") from None
 
 
 def _model(args, **where) -> ModelParameters:
@@ -182,37 +282,79 @@ def _measurement(args) -> Measurement:
     )
 
 
-def _sweep_spec(args) -> SweepSpec:
+def _sweep_spec(args):
+    from .sweeps import SweepSpec, parse_densities, parse_families, parse_vehicles
+
+    points = "densities" if args.densities is not None else "vehicles"
     base = _model(args, vehicles=0)
-    if args.densities is not None:
-        vehicles = tuple(int(round(k * base.cells)) for k in parse_densities(args.densities))
-    else:
-        vehicles = parse_vehicles(args.vehicles, base.cells)
-    if not isinstance(args.replicas, int):
-        raise ParameterError("replicas", f"must be an integer in [1, 10000], got {args.replicas!r}")
-    return SweepSpec(
-        base, vehicles, _measurement(args), curves=parse_families(args.family), replicas=args.replicas
-    )
+    try:
+        if args.densities is not None:
+            vehicles = tuple(int(round(k * base.cells)) for k in parse_densities(args.densities))
+        else:
+            vehicles = parse_vehicles(args.vehicles, base.cells)
+        if not isinstance(args.replicas, int):
+            raise ParameterError("replicas", f"must be an integer in [1, 10000], got {shown(args.replicas)}")
+        return SweepSpec(
+            base, vehicles, _measurement(args), curves=parse_families(args.family), replicas=args.replicas
+        )
+    except ParameterError as exc:  # name the option that gave the points
+        if exc.name in ("densities", "vehicles"):
+            raise ParameterError(points, exc.reason) from None
+        raise
 
 
 def _threads(value) -> int:
+    from .sweeps import default_threads
+
     if value is None:
         return default_threads()
     if not isinstance(value, int) or isinstance(value, bool) or not 1 <= value <= 1024:
-        raise ParameterError("threads", f"must be an integer in [1, 1024], got {value!r}")
+        raise ParameterError("threads", f"must be an integer in [1, 1024], got {shown(value)}")
     return value
 
 
-def _check_out(path: str, option: str = "--out") -> Path:
-    p = Path(path)
-    if p.suffix.lower() == ".json":
-        raise UsageError(f"{option}: a .json name is taken by the sidecar; choose another name than {p}")
-    parent = p.parent if str(p.parent) else Path(".")
-    if not parent.is_dir():
-        raise UsageError(f"{option}: folder does not exist: {parent}")
-    if p.is_dir():
-        raise UsageError(f"{option}: is a folder, expected a file name: {p}")
-    return p
+def _check_outputs(outputs) -> None:
+    """Check every output before any work: ``(option, path, with_sidecar)`` items (path None: not
+    asked for). Each path, and its sidecar, must be writable, not a special file, and distinct."""
+    from . import io as vio
+
+    seen = {}
+    for option, path, with_sidecar in outputs:
+        if path is None:
+            continue
+        p = Path(path)
+        if with_sidecar and p.suffix.lower() == ".json":
+            raise UsageError(f"{option}: a .json name is taken by the sidecar; choose another name than {p}")
+        for what in ("", "its sidecar ") if with_sidecar else ("",):
+            q = vio.sidecar_path(p) if what else p
+            try:
+                target = vio.check_output_path(q)
+            except vio.OutputPathError as exc:
+                raise UsageError(f"{option}: {what}{exc}") from None
+            if target in seen:
+                raise UsageError(
+                    f"{option}: {what}{q} is also written by {seen[target]}; choose another name"
+                )
+            seen[target] = option if not what else f"the sidecar of {option}"
+
+
+def _check_run_memory(steps: int, rows: int, cells: int, rows_option: str) -> None:
+    series = steps * SERIES_BYTES_PER_STEP
+    diagram = rows * cells
+    if series + diagram <= RUN_MEMORY_BUDGET:
+        return
+    mib = RUN_MEMORY_BUDGET >> 20
+    if series > RUN_MEMORY_BUDGET or not rows:
+        raise UsageError(
+            f"--steps: run keeps the series of every measured step ({SERIES_BYTES_PER_STEP} bytes each), "
+            f"at most {RUN_MEMORY_BUDGET // SERIES_BYTES_PER_STEP} steps in its {mib} MiB memory budget; "
+            f"got {steps} (a sweep keeps no series)"
+        )
+    raise UsageError(
+        f"{rows_option}: {rows} rows x {cells} cells of diagram and the series of {steps} steps are over "
+        f"the {mib} MiB memory budget of a run; at most {(RUN_MEMORY_BUDGET - series) // cells} rows "
+        "(--history-rows)"
+    )
 
 
 # -- progress ----------------------------------------------------------------------------------
@@ -243,6 +385,9 @@ class _Progress:
 
 # -- commands ----------------------------------------------------------------------------------
 def cmd_run(args, argv) -> None:
+    from . import io as vio
+    from .run import run
+
     where = {"density": args.density} if args.density is not None else {"vehicles": args.vehicles}
     measurement = _measurement(args)
     params = _model(args, **where)
@@ -258,88 +403,148 @@ def cmd_run(args, argv) -> None:
             if isinstance(exc, ParameterError):
                 raise
             raise ParameterError(
-                "ramp", f"expected P_START:P_END with numbers in [0, 1], got {args.p_ramp!r}"
+                "ramp", f"expected P_START:P_END with numbers in [0, 1], got {shown(args.p_ramp)}"
             ) from None
         params = params.with_changes(ramp=ramp)
     measurement.check(params)
-    out = _check_out(args.out)
     history_rows = 0
     if args.history is not None:
-        hist = _check_out(args.history, "--history")
-        if hist.resolve() in (out.resolve(), vio.sidecar_path(out).resolve()):
-            raise UsageError(f"--history: must differ from --out and its sidecar {vio.sidecar_path(out)}")
-        if args.history_rows is None:
+        hr = args.history_rows
+        if hr is None:
             history_rows = measurement.steps
-            if history_rows * params.cells > MAX_HISTORY_BYTES:
-                raise UsageError(
-                    f"--history: {history_rows} x {params.cells} cells is over "
-                    f"{MAX_HISTORY_BYTES >> 20} MiB; choose fewer rows with --history-rows"
-                )
+        elif not isinstance(hr, int) or not 1 <= hr <= measurement.steps:
+            raise ParameterError(
+                "history_rows", f"must be an integer in [1, {measurement.steps}], got {shown(hr)}"
+            )
         else:
-            hr = args.history_rows
-            if not isinstance(hr, int) or not 1 <= hr <= measurement.steps:
-                raise ParameterError(
-                    "history_rows", f"must be an integer in [1, {measurement.steps}], got {hr!r}"
-                )
             history_rows = hr
+    rows_option = "--history-rows" if args.history_rows is not None else "--history"
+    _check_run_memory(measurement.steps, history_rows, params.cells, rows_option)
+    _check_outputs([("--out", args.out, True), ("--history", args.history, False)])
     result = run(params, measurement, keep_series=True, history_rows=history_rows)
     with vio.AtomicOutputs() as files:
-        files.write_text(out, vio.series_csv(result))
-        extra = {"history": str(args.history)} if args.history else None
-        files.write_text(vio.sidecar_path(out), vio.json_text(vio.run_sidecar(result, argv, extra)))
+        files.write_lines(args.out, vio.series_csv_lines(result))
         if args.history:
-            files.write_bytes(
-                args.history, vio.history_npz_bytes(result.history, params, measurement.transient + 1)
-            )
+            first = measurement.transient + 1
+            files.write_npz(args.history, **vio.history_npz_arrays(result.history, params, first))
+        extra = {"history": str(args.history)} if args.history else None
+        files.write_sidecar(vio.sidecar_path(args.out), vio.run_sidecar(result, argv, extra))
 
 
 def _cmd_sweep_like(args, argv, kind: str) -> None:
+    from . import io as vio
+    from .sweeps import run_sweep
+
     if kind == "histograms" and args.no_distributions:
         raise UsageError("--no-distributions: the histograms are the distributions")
     spec = _sweep_spec(args)
     threads = _threads(args.threads)
-    out = _check_out(args.out)
+    _check_outputs([("--out", args.out, True)])
     bar = _Progress(kind)
     try:
         result = run_sweep(spec, threads=threads, progress=bar)
     finally:
         bar.close()
-    text = vio.sweep_csv(result) if kind == "sweep" else vio.histogram_csv(result)
     with vio.AtomicOutputs() as files:
-        files.write_text(out, text)
-        files.write_text(vio.sidecar_path(out), vio.json_text(vio.sweep_sidecar(result, argv, threads, kind)))
+        files.write_text(args.out, vio.sweep_csv(result) if kind == "sweep" else vio.histogram_csv(result))
+        files.write_sidecar(vio.sidecar_path(args.out), vio.sweep_sidecar(result, argv, threads, kind))
+
+
+def _scaled(exp, scale: float):
+    """``exp`` with its sweep's steps multiplied by ``scale``, refused naming ``--scale``."""
+    if exp.sweep is not None:
+        m = exp.sweep.measurement
+        limit = min(2**31 / m.steps, 2**31 / m.transient if m.transient else math.inf)
+        if scale > limit:
+            raise ParameterError(
+                "scale",
+                f"must be a number in (0, {limit:.6g}] for {exp.name} (its {m.steps} measured steps "
+                f"may grow to at most 2^31), got {shown(scale)}",
+            )
+    try:
+        return exp.scaled(scale)
+    except ParameterError as exc:
+        raise ParameterError("scale", f"{exp.name}: {exc}") from None
+
+
+def _make_folder(outdir: Path) -> list[Path]:
+    """Create ``outdir`` (and missing parents) once everything else is valid; the folders created."""
+    if outdir.exists():
+        if not outdir.is_dir():
+            raise UsageError(f"--out: not a folder: {outdir}")
+        return []
+    missing, p = [], outdir
+    while not p.exists():
+        if p.is_symlink():
+            raise UsageError(f"--out: {p} is a link to nothing")
+        missing.append(p)
+        p = p.parent
+    if not p.is_dir():
+        raise UsageError(f"--out: not a folder: {p}")
+    created = []
+    for d in reversed(missing):
+        try:
+            d.mkdir()
+        except OSError as exc:
+            _remove_folders(created)
+            reason = "name too long" if exc.errno == errno.ENAMETOOLONG else exc.strerror
+            raise UsageError(f"--out: cannot create {d}: {reason}") from None
+        created.append(d)
+    return created
+
+
+def _remove_folders(created: list[Path]) -> None:
+    for d in reversed(created):
+        try:
+            d.rmdir()
+        except OSError:
+            pass
 
 
 def cmd_experiment(args, argv) -> None:
+    from . import experiments
+    from . import io as vio
+
     if args.list:
         for e in experiments.EXPERIMENTS.values():
             print(f"{e.name:16s} {e.title}")
         return
-    if args.all == (args.name is not None):
-        raise UsageError("give a figure name or --all (see --list)")
-    if args.out is None:
-        raise UsageError("--out: required (an existing or new folder)")
-    scale = args.scale
-    if not isinstance(scale, (int, float)) or not 0 < scale <= 1e6:
-        raise ParameterError("scale", f"must be a number > 0, got {scale!r}")
-    threads = _threads(args.threads)
+    if args.all and args.name is not None:
+        raise UsageError(f"--all: give a figure name or --all, not both (got {shown(args.name)})")
+    if not args.all and args.name is None:
+        raise UsageError("NAME: give a figure name or --all (see --list)")
     names = list(experiments.EXPERIMENTS) if args.all else [args.name]
     for name in names:
         if name not in experiments.EXPERIMENTS:
-            raise UsageError(f"unknown figure {name!r}; known: {', '.join(experiments.EXPERIMENTS)}")
+            raise UsageError(
+                f"NAME: unknown figure {shown(name)}; known: {', '.join(experiments.EXPERIMENTS)}"
+            )
+    if args.out is None:
+        raise UsageError("--out: required (an existing or new folder)")
+    scale = args.scale
+    if (
+        not isinstance(scale, int | float)
+        or isinstance(scale, bool)
+        or not (math.isfinite(scale) and scale > 0)
+    ):
+        raise ParameterError("scale", f"must be a number > 0, got {shown(scale)}")
+    exps = [_scaled(experiments.get(name), scale) for name in names]
+    threads = _threads(args.threads)
     outdir = Path(args.out)
-    if outdir.exists() and not outdir.is_dir():
-        raise UsageError(f"--out: not a folder: {outdir}")
-    outdir.mkdir(parents=True, exist_ok=True)
-    for name in names:
-        exp = experiments.get(name).scaled(scale)
-        bar = _Progress(name)
+    created = _make_folder(outdir)
+    try:
+        _check_outputs([("--out", f, False) for exp in exps for f in vio.experiment_files(exp, outdir)])
+    except UsageError:
+        _remove_folders(created)
+        raise
+    for exp in exps:
+        bar = _Progress(exp.name)
         try:
             res = experiments.compute(exp, threads=threads, progress=bar)
         finally:
             bar.close()
         vio.write_experiment(res, outdir, argv, threads)
-        print(f"{name}: {outdir / name}.*")
+        print(f"{exp.name}: {outdir / exp.name}.*")
 
 
 COMMANDS = {
@@ -351,22 +556,25 @@ COMMANDS = {
 
 
 def main(argv: list[str] | None = None) -> int:
+    if signal.getsignal(signal.SIGINT) is _interrupted_early:  # from now on Ctrl-C cleans up
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
-        args = build_parser().parse_args(argv)
+        parser = build_parser()
+        args = parser.parse_args(_join_values(parser, argv))
         COMMANDS[args.command](args, [PROG, *argv])
     except UsageError as exc:
         return _fail(str(exc), 2)
     except ParameterError as exc:
         return _fail(f"{OPTION_OF.get(exc.name, exc.name)}: {exc.reason}", 2)
-    except KeyboardInterrupt:
-        return _fail("interrupted; no output written", 130)
+    except KeyboardInterrupt as exc:
+        return _fail(str(exc) or "interrupted; no output written", 130)
     except SystemExit as exc:  # --help, --version
-        return int(exc.code or 0)
+        return exc.code if isinstance(exc.code, int) else 0 if exc.code is None else 2
     except Exception as exc:  # a failure while running: one line unless debugging
         if os.environ.get("VDR_TCA_DEBUG"):
             raise
-        return _fail(f"failed: {type(exc).__name__}: {exc}", 1)
+        return _fail(f"failed: {type(exc).__name__}: {shown(str(exc))}", 1)
     return 0
 
 

@@ -1,6 +1,7 @@
 """The vdr-tca command line: outputs, sidecars, determinism and bad input (docs/conventions.md)."""
 
 import json
+import re
 import subprocess
 import sys
 
@@ -359,3 +360,181 @@ def test_any_ring_with_a_valid_segment_count_runs_after_a_transient(tmp_path, ca
     if command == "run":  # M2 over the run's own L segments: 0 for L = 1 by definition
         m2 = np.genfromtxt(out, names=True, delimiter=",")["m2"]
         assert np.all(m2 == 0) if segments == 1 else np.all(m2 >= 0) and np.any(m2 > 0)
+
+
+# -- issue 11: bounded sizes (item 5) and the one-line contract (item 6) -------------------------
+ONE_LINE_ERROR = r"^vdr-tca: error: (-{1,2}[A-Za-z][A-Za-z0-9-]*|[A-Z]+): \S[^\n]*\n$"
+
+
+def _bounded(args, tmp_path):
+    """Run the console script with 1.5 GB of address space at most and a time limit: refusals must
+    come before any work, never as a MemoryError (or an exhausted machine) later."""
+    import resource
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_AS, (3 << 29, 3 << 29))
+
+    proc = subprocess.run(
+        [sys.executable, "-m", "engine.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        preexec_fn=limit,
+        cwd=tmp_path,
+    )
+    return proc.returncode, proc.stderr
+
+
+@pytest.mark.parametrize(
+    "args, option, words",
+    [
+        (["run", "--density", "0.2", "--steps", "2147483648"], "--steps", "budget"),
+        (["run", "--density", "0.2", "--steps", "10000000"], "--steps", "9586980"),
+        (
+            [
+                "run",
+                "--cells",
+                "10000000",
+                "--vehicles",
+                "10",
+                "--steps",
+                "200",
+                "--history",
+                "h.npz",
+                "--history-rows",
+                "200",
+            ],
+            "--history-rows",
+            "budget",
+        ),
+        (
+            ["run", "--cells", "2000000", "--vehicles", "10", "--steps", "1000", "--history", "h.npz"],
+            "--history",
+            "budget",
+        ),
+        (["sweep", "--densities", "0:1:1000000", "--replicas", "10000"], "--replicas", "200000 runs"),
+        (["sweep", "--densities", "0:1:300001"], "--densities", "runs"),
+        (
+            ["sweep", "--vehicles", ",".join(["5"] * 2000), "--family", "p=" + ",".join(["0.5"] * 101)],
+            "--family",
+            "runs",
+        ),
+        (["histograms", "--densities", "0:1:1000", "--replicas", "201"], "--replicas", "runs"),
+        (
+            [
+                "sweep",
+                "--vehicles",
+                "5",
+                "--family",
+                "p=" + ",".join(["0.5"] * 1000),
+                "--family",
+                "p0=" + ",".join(["0"] * 1000),
+            ],
+            "--family",
+            "curves",
+        ),
+    ],
+)
+def test_sizes_over_their_budget_are_refused_before_any_work(tmp_path, args, option, words):
+    code, err = _bounded([*args, "--out", "x.csv"], tmp_path)
+    assert code == 2, err
+    assert re.match(ONE_LINE_ERROR, err) and err.startswith(f"vdr-tca: error: {option}: "), err
+    assert words in err, err
+    assert list(tmp_path.iterdir()) == []
+
+
+CONTRACT = [
+    (["run", "--density", "0.2", "--cells", "-1e400"], "--cells", "[1, 10000000]"),
+    (["run", "--density", "0.2", "--p", "-0.5"], "--p", "[0, 1]"),
+    (["run", "--density", "0.2", "--p-by-speed", "-0.1,1,1,1,1,1"], "--p-by-speed", "[0, 1]"),
+    (["run", "--density", "0.2", "--frobnicate", "3"], "--frobnicate", "unknown option"),
+    (["run", "--density", "0.2", "extra"], "ARGUMENTS", "unexpected"),
+    (["run", "--density", "0.2", "--cells"], "--cells", "expected a value"),
+    (["run", "--density", "0.2", "--no-distributions=1"], "--no-distributions", "takes no value"),
+    (["run", "--density", "0.2"], "--out", "required"),
+    (["run"], "--density", "required"),
+    (["runn"], "COMMAND", "unknown"),
+    ([], "COMMAND", "required"),
+    (["experiment", "nope"], "NAME", "unknown figure"),
+    (["experiment"], "NAME", "--all"),
+    (["experiment", "m2", "--all"], "--all", "not both"),
+    (["sweep", "--densities", "0:inf:3"], "--densities", "[0, 1]"),
+    (["sweep", "--densities", "nan:1:3"], "--densities", "[0, 1]"),
+    (["sweep", "--vehicles", "10", "--family", "p=2"], "--family", "p=2"),
+    (["sweep", "--vehicles", "10", "--family", "vmax=1.5"], "--family", "vmax"),
+    (["sweep", "--vehicles", "10", "--family", "init=spiral"], "--family", "random, homogeneous, jam"),
+    (["sweep", "--vehicles", "10", "--family", "p=0.1", "--family", "p=0.2"], "--family", "twice"),
+    (["sweep", "--vehicles", "10", "--seed", "1" + "0" * 400], "--seed", "digits"),
+]
+
+
+@pytest.mark.parametrize("args, option, words", CONTRACT)
+def test_every_bad_input_is_one_line_naming_its_option(tmp_path, capsys, args, option, words):
+    # every case is refused with an --out that could be written (except where --out is the point)
+    needs_out = args[:1] in (["run"], ["sweep"], ["histograms"]) and option != "--out"
+    out = ["--out", str(tmp_path / "x.csv")] if needs_out else []
+    code, stdout, err = _run([*args, *out], capsys)
+    assert code == 2, err
+    assert re.match(ONE_LINE_ERROR, err), err
+    assert err.startswith(f"vdr-tca: error: {option}: ") and words in err, err
+    assert "Traceback" not in err and "usage:" not in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_densities_with_infinity_print_no_numpy_warning(tmp_path):
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-W",
+            "default",
+            "-m",
+            "engine.cli",
+            "sweep",
+            "--densities",
+            "0:inf:3",
+            "--out",
+            "x.csv",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr == "vdr-tca: error: --densities: densities must be in [0, 1], got inf\n"
+
+
+def test_experiment_scale_is_checked_before_the_folder_is_created(tmp_path, capsys):
+    out = tmp_path / "new" / "deeper"
+    code, _, err = _run(["experiment", "m2", "--scale", "1e6", "--out", str(out)], capsys)
+    assert code == 2
+    assert err.startswith("vdr-tca: error: --scale: ") and "21474.8" in err, err
+    assert list(tmp_path.iterdir()) == []
+    for scale in ("0", "-1", "nan", "inf", "x"):
+        code, _, err = _run(["experiment", "--all", "--scale", scale, "--out", str(out)], capsys)
+        assert code == 2 and err.startswith("vdr-tca: error: --scale: "), err
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("delay", [0.1, 0.15, 0.2, 0.3, 0.4])
+def test_ctrl_c_in_the_first_moments_is_one_line_and_exit_130(tmp_path, delay):
+    # While numpy and numba load (0.05 ... 0.6 s). Python itself needs about 25 ms to reach
+    # engine.cli; a Ctrl-C before that gets Python's own handling.
+    import os
+    import signal
+    import time
+
+    script = os.path.join(os.path.dirname(sys.executable), "vdr-tca")
+    proc = subprocess.Popen(
+        [script, "run", "--density", "0.2", "--out", "x.csv"],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(delay)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, (proc.returncode, err)
+    assert err == "vdr-tca: error: interrupted; no output written\n", err
+    assert list(tmp_path.iterdir()) == []
