@@ -1,0 +1,597 @@
+"""Fuzz (issue 11, item 7): generated argument sets for every ``vdr-tca`` command, and mutated preset
+and saved-sweep files.
+
+The command line runs in-process (``engine.cli.main``), a few cases as a real subprocess. Every
+case must exit 0 or 2 (1 is a failure while running, never an answer to input), say 2 in one line
+``vdr-tca: error: --option: ...`` without a traceback, change no file when it exits non-zero, and
+leave no ``.part`` file. Every mutated file must load as a valid object or be refused with
+``engine.io.FileFormatError`` -- no other exception. Hypothesis runs a fixed, derandomized profile
+sized for about 30 s on a shared 2-core machine; the counts are printed (``pytest -s``).
+"""
+
+import contextlib
+import hashlib
+import io
+import json
+import os
+import re
+import shutil
+import socket
+import stat
+import subprocess
+import sys
+import tempfile
+import warnings
+import zipfile
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from engine import io as vio
+from engine.cli import main
+from engine.parameters import Measurement, ModelParameters, NoiseRamp
+from engine.sweeps import Curve, SweepResult, SweepSpec, run_sweep
+
+
+def _profile(examples: int) -> settings:
+    """The fixed profile: derandomized (the same cases every run), no database, no deadline."""
+    return settings(
+        max_examples=examples,
+        derandomize=True,
+        database=None,
+        deadline=None,
+        print_blob=False,
+        suppress_health_check=list(HealthCheck),
+    )
+
+
+ONE_LINE = re.compile(r"^vdr-tca: error: (-{1,2}[A-Za-z][A-Za-z0-9-]*|[A-Z]+): \S[^\n]*\n$")
+ROOT = os.geteuid() == 0
+COUNTS: dict[str, Counter] = {}
+
+
+def _count(suite: str, key: str) -> None:
+    COUNTS.setdefault(suite, Counter())[key] += 1
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _report():
+    yield
+    for suite, c in COUNTS.items():
+        tracebacks = c.pop("tracebacks", 0)
+        print(f"\nfuzz {suite}: {sum(c.values())} cases: {dict(sorted(c.items()))}, tracebacks: {tracebacks}")
+
+
+# -- the command line ---------------------------------------------------------------------------
+BAD_NUMBERS = ["", "x", "nan", "inf", "-inf", "1e400", "-1e400", "1" + "0" * 400, "2.5", "-1", "0x10", " "]
+BAD_PROB = ["1.01", "-0.1", *BAD_NUMBERS]
+# option: (valid values, invalid values). Valid ones are cheap to run: the suite must stay fast.
+COMMON = {
+    "--cells": (["10", "100", "101", "20"], ["1", "0", "10000001", *BAD_NUMBERS]),
+    "--vmax": (["1", "5", "30"], ["0", "31", *BAD_NUMBERS]),
+    "--p0": (["0", "0.5", "1"], BAD_PROB),
+    "--p": (["0", "0.5", "1"], BAD_PROB),
+    "--p-by-speed": (
+        ["0,1,1,1,1,1", "0.5,0,0,0,0,0.1"],
+        ["0,1", "0,a,1,1,1,1", "-0.1,1,1,1,1,1", "0,1,1,1,1,2", ""],
+    ),
+    "--init": (["random", "homogeneous", "jam"], ["spiral", ""]),
+    "--v0": (["vmax", "zero"], ["fast"]),
+    "--seed": (["0", "7", "18446744073709551615"], ["18446744073709551616", *BAD_NUMBERS]),
+    "--rng": (["fast", "reference"], ["slow"]),
+    "--transient": (["0", "3"], ["2147483649", *BAD_NUMBERS]),
+    "--segments": (["1", "10"], ["7", "0", *BAD_NUMBERS]),
+    "--time-gap": (["pre", "post"], ["mid"]),
+}
+RUN_ONLY = {
+    "--steps": (["1", "20"], ["0", "2147483648", "2147483649", "10000000", *BAD_NUMBERS]),
+    "--density": (["0", "0.2", "1"], ["1.5", *BAD_NUMBERS]),
+    "--vehicles": (["0", "5"], ["1000000000", *BAD_NUMBERS]),
+    "--p-ramp": (["0:1", "1:0.5"], ["0:2", "0.5", "a:b", "", "-0.1:1", "0:nan"]),
+    "--history": (
+        ["@new.npz", "@link.csv", "@dangling.csv"],
+        ["@out.csv", "@fifo", "@dir", "@missing/h.npz", "@long", "@out.json"],
+    ),
+    "--history-rows": (["1", "5"], ["0", "100000", *BAD_NUMBERS]),
+}
+SWEEP_ONLY = {
+    "--steps": (["1", "20"], ["0", "2147483649", *BAD_NUMBERS]),
+    "--densities": (
+        ["0.1,0.5", "0:1:3", "0.5"],
+        [
+            "0:inf:3",
+            "0:1:0",
+            "0:1:1000001",
+            "nan:1:2",
+            "0:1",
+            "0.1,2",
+            "1e999:1:2",
+            "0:1:300001",
+            *BAD_NUMBERS,
+        ],
+    ),
+    "--vehicles": (["5,10", "0"], ["5,x", "1000", *BAD_NUMBERS]),
+    "--replicas": (["1", "2"], ["0", "10001", "200001", *BAD_NUMBERS]),
+    "--family": (
+        ["p=0,1", "vmax=1,2", "init=jam,random", "p0=0.5"],
+        ["p=2", "vmax=1.5", "init=x", "q=1", "p=", "=1", "p=0.1,nan", "p=" + ",".join(["0.5"] * 1000)],
+    ),
+    "--threads": (["1", "2"], ["0", "1025", *BAD_NUMBERS]),
+}
+OUTS = [  # the first four can be written
+    "@out.csv",
+    "@new.csv",
+    "@link.csv",
+    "@dangling.csv",
+    "@out.json",
+    "@dir",
+    "@side.csv",
+    "@fifo",
+    "@sock",
+    "@missing/x.csv",
+    "@long",
+    "@unwritable",
+    "@device",
+    "",
+]
+JUNK = ["--frob", "--frob=1", "-x", "extra", "--", "--cells=", "--no-distributions=1", "--out", "--steps"]
+EXPERIMENT_SCALES_BAD = ["0", "-1", "1e6", "nan", "inf", "x", ""]
+
+
+def _sandbox() -> Path:
+    """A folder with an existing output pair and every kind of awkward path."""
+    d = Path(tempfile.mkdtemp(prefix="vdr-fuzz-"))
+    (d / "out.csv").write_text("old csv\n")
+    (d / "out.json").write_text('{"old": true}\n')
+    (d / "dir").mkdir()
+    (d / "side.csv").write_text("old\n")
+    (d / "side.json").mkdir()
+    os.mkfifo(d / "fifo")
+    (d / "target.csv").write_text("target\n")
+    (d / "link.csv").symlink_to(d / "target.csv")
+    (d / "dangling.csv").symlink_to(d / "nowhere.csv")
+    return d
+
+
+def _path(token: str, d: Path, sock: Path) -> str:
+    if not token.startswith("@"):
+        return token
+    name = token[1:]
+    if name == "long":
+        return str(d / ("n" * 250 + ".csv"))
+    if name == "unwritable":
+        return "/sys/vdr-tca-fuzz.csv" if ROOT else str(d / "ro" / "x.csv")
+    if name == "device":
+        return str(d / "dev")
+    if name == "sock":
+        return str(sock)
+    return str(d / name)
+
+
+def _snapshot(d: Path) -> dict:
+    shot = {}
+    for root, dirs, files in os.walk(d):
+        for name in dirs + files:
+            p = Path(root) / name
+            st_ = os.lstat(p)
+            kind = stat.S_IFMT(st_.st_mode)
+            if stat.S_ISREG(st_.st_mode):
+                shot[p] = (kind, hashlib.sha256(p.read_bytes()).hexdigest(), stat.S_IMODE(st_.st_mode))
+            elif stat.S_ISLNK(st_.st_mode):
+                shot[p] = (kind, os.readlink(p))
+            else:
+                shot[p] = (kind,)
+    return shot
+
+
+@st.composite
+def _argv(draw):
+    command = draw(st.sampled_from(["run", "sweep", "histograms", "experiment", "run", "sweep", "runn", ""]))
+    if command == "experiment":
+        return ["experiment", *_experiment_tokens(draw)]
+    if command not in ("run", "sweep", "histograms"):
+        return [command] if command else []
+    options = {**COMMON, **(RUN_ONLY if command == "run" else SWEEP_ONLY)}
+    argv = [command, "--transient", "3", "--steps", "20", "--cells", "100"]
+    if draw(st.booleans()):
+        argv += ["--density", "0.2"] if command == "run" else ["--vehicles", "10,30"]
+    if draw(st.integers(0, 4)):
+        argv += ["--out", draw(st.sampled_from(OUTS[:4] if draw(st.booleans()) else OUTS))]
+    for _ in range(draw(st.integers(0, 5))):
+        roll = draw(st.integers(0, 9))
+        if roll == 0:
+            argv.append(draw(st.sampled_from(JUNK)))
+        elif roll == 1:
+            argv.append("--no-distributions")
+        else:
+            option = draw(st.sampled_from(sorted(options)))
+            good, bad = options[option]
+            argv += [option, draw(st.sampled_from(good if draw(st.integers(0, 9)) < 7 else bad))]
+    return argv
+
+
+def _experiment_tokens(draw) -> list[str]:
+    name = draw(st.sampled_from(["tx-normal", "tx-p-ramp", "m2", "--all", "nope", "--list", ""]))
+    tokens = [name] if name else []
+    if name in ("m2", "--all"):  # would compute for minutes: always with a bad scale
+        tokens += ["--scale", draw(st.sampled_from(EXPERIMENT_SCALES_BAD))]
+    elif draw(st.booleans()):
+        tokens += ["--scale", draw(st.sampled_from([*EXPERIMENT_SCALES_BAD, "0.5", "2"]))]
+    if draw(st.integers(0, 3)):
+        tokens += [
+            "--out",
+            draw(st.sampled_from(["@res", "@dir", "@out.csv", "@fifo", "@missing/deeper", "@long", ""])),
+        ]
+    if draw(st.booleans()):
+        tokens += draw(st.sampled_from([["--threads", "0"], ["--threads", "1"], ["--frob"], ["tx-normal"]]))
+    return tokens
+
+
+def _check_cli_case(argv: list[str], run) -> None:
+    d = _sandbox()
+    sock_path = Path(tempfile.mkdtemp(prefix="vdr-sock-")) / "s.csv"  # AF_UNIX paths are short
+    sock = socket.socket(socket.AF_UNIX)
+    sock.bind(str(sock_path))
+    try:
+        if ROOT:
+            os.mknod(d / "dev", stat.S_IFCHR | 0o666, os.makedev(1, 3))
+        else:
+            (d / "ro").mkdir(mode=0o555)
+        argv = [_path(a, d, sock_path) for a in argv]
+        before = _snapshot(d)
+        code, out, err = run(argv)
+        kind = {0: "exit 0", 2: "refused (exit 2)"}.get(code, f"exit {code}")
+        _count(run.__name__, kind)
+        if "Traceback" in err:
+            _count(run.__name__, "tracebacks")
+        assert "Traceback" not in err, (argv, err)
+        assert code in (0, 2), (argv, code, err)
+        if code == 2:
+            assert ONE_LINE.match(err), (argv, err)
+        if code != 0:
+            assert _snapshot(d) == before, (argv, err)
+        assert not list(d.rglob("*.part")), argv
+        if code == 0 and argv[:1] in (["run"], ["sweep"], ["histograms"]):
+            out_path = Path(argv[len(argv) - 1 - argv[::-1].index("--out") + 1])
+            assert vio.check_pair(out_path), (argv, vio.check_pair(out_path).reason)
+    finally:
+        sock.close()
+        shutil.rmtree(sock_path.parent, ignore_errors=True)
+        shutil.rmtree(d, ignore_errors=True)
+
+
+def in_process(argv):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(argv)
+    return code, out.getvalue(), err.getvalue()
+
+
+def subprocess_run(argv):
+    proc = subprocess.run(
+        [sys.executable, "-m", "engine.cli", *argv], capture_output=True, text=True, timeout=120
+    )
+    return proc.returncode, proc.stdout, proc.stderr
+
+
+@_profile(400)
+@given(_argv())
+def test_fuzz_command_line_in_process(argv):
+    _check_cli_case(argv, in_process)
+
+
+@_profile(6)
+@given(_argv())
+def test_fuzz_command_line_subprocess(argv):
+    _check_cli_case(argv, subprocess_run)
+
+
+# -- files --------------------------------------------------------------------------------------
+_BASE: dict = {}
+
+
+def _base_sweep() -> tuple[SweepResult, bytes]:
+    if "sweep" not in _BASE:
+        base = ModelParameters.create(100, vehicles=0, p0=0.5, p=0.2, seed=3)
+        spec = SweepSpec(
+            base,
+            (10, 30, 50),
+            Measurement(5, 40),
+            curves=(Curve("p=0.2", (("p", 0.2),)), Curve("vmax=3 jam", (("vmax", 3), ("init", "jam")))),
+            replicas=2,
+        )
+        result = run_sweep(spec, threads=1)
+        _BASE["sweep"] = (result, vio.save_sweep_bytes(result, {"kind": "fundamental", "name": "f"}))
+    return _BASE["sweep"]
+
+
+def _base_presets() -> list[dict]:
+    result, _ = _base_sweep()
+    live = ModelParameters.create(300, vehicles=50, seed=7, ramp=NoiseRamp(0, 1, 100, 10))
+    return [
+        json.loads(vio.preset_text("distributions", spec=result.spec, name="d")),
+        json.loads(vio.preset_text("live", params=live, transient=5, name="live")),
+    ]
+
+
+REPLACEMENTS = [
+    None,
+    True,
+    False,
+    0,
+    -1,
+    1,
+    1.7,
+    2**64,
+    10**40,
+    "12",
+    "",
+    "x" * 5000,
+    [],
+    [1, 2],
+    {},
+    {"a": 1},
+    "random",
+    0.5,
+    -0.0,
+    1e308,
+    [["p", 0.5]],
+    [["cells", 5]],
+    [0, 1, 1, 1, 1, 1],
+]
+
+
+def _paths(doc, prefix=()):
+    """Every path into a JSON tree (dict keys and list indices)."""
+    yield prefix
+    if isinstance(doc, dict):
+        for k, v in doc.items():
+            yield from _paths(v, (*prefix, k))
+    elif isinstance(doc, list):
+        for i, v in enumerate(doc):
+            yield from _paths(v, (*prefix, i))
+
+
+def _mutate_tree(draw, doc):
+    paths = list(_paths(doc))
+    path = draw(st.sampled_from(paths))
+    op = draw(st.sampled_from(["replace", "delete", "add", "wrap", "nest"]))
+    if not path:
+        return draw(st.sampled_from(REPLACEMENTS)) if op == "replace" else [doc]
+    parent = doc
+    for key in path[:-1]:
+        parent = parent[key]
+    key = path[-1]
+    if op == "replace":
+        parent[key] = draw(st.sampled_from(REPLACEMENTS))
+    elif op == "delete":
+        del parent[key]
+    elif op == "add":
+        if isinstance(parent, dict):
+            parent[draw(st.sampled_from(["extra", "cells", "seed", "density", "vehicles"]))] = 1
+        else:
+            parent.append(draw(st.sampled_from(REPLACEMENTS)))
+    elif op == "wrap":
+        parent[key] = [parent[key]]
+    else:
+        nested = parent[key]
+        for _ in range(draw(st.sampled_from([10, 300]))):  # deeper: the text mutations
+            nested = [nested]
+        parent[key] = nested
+    return doc
+
+
+def _mutate_text(draw, text: str) -> str:
+    op = draw(st.sampled_from(["truncate", "insert", "number", "deep", "bytes"]))
+    if op == "truncate":
+        return text[: draw(st.integers(0, len(text)))]
+    if op == "insert":
+        at = draw(st.integers(0, len(text)))
+        return (
+            text[:at] + draw(st.sampled_from(['"', "{", "]", ",", "\\", "\x00", "\ud800", "é"])) + text[at:]
+        )
+    if op == "number":
+        numbers = [m.span() for m in re.finditer(r"-?\d+(\.\d+)?(e-?\d+)?", text)]
+        if not numbers:
+            return text
+        a, b = draw(st.sampled_from(numbers))
+        return (
+            text[:a]
+            + draw(st.sampled_from(["1e999", "-1e999", "9" * 400, "NaN", "Infinity", "1.5", "-1"]))
+            + text[b:]
+        )
+    if op == "deep":
+        return "[" * 100_000 + text + "]" * 100_000
+    return text.encode("utf-8")[: draw(st.integers(0, 40))].decode("latin-1") + "\xff"
+
+
+@st.composite
+def _preset_text(draw):
+    doc = draw(st.sampled_from([0, 1]))
+    doc = json.loads(json.dumps(_base_presets()[doc]))
+    if draw(st.booleans()):
+        return json.dumps(_mutate_tree(draw, doc))
+    return _mutate_text(draw, json.dumps(doc))
+
+
+@_profile(300)
+@given(_preset_text())
+def test_fuzz_presets(text):
+    try:
+        preset = vio.read_preset(text)
+    except vio.FileFormatError as exc:
+        assert "\n" not in str(exc)
+        _count("presets", "refused")
+        return
+    except Exception as exc:  # the defect this suite guards against
+        _count("presets", f"escaped {type(exc).__name__}")
+        raise
+    _count("presets", "accepted")
+    if preset["kind"] == "live":
+        again = vio.preset_text(
+            "live", params=preset["params"], transient=preset["transient"], name=preset["name"]
+        )
+        assert vio.read_preset(again)["params"] == preset["params"]
+    else:
+        again = vio.preset_text(preset["kind"], spec=preset["spec"], name=preset["name"])
+        assert vio.read_preset(again)["spec"] == preset["spec"]
+
+
+def _members(data: bytes) -> dict:
+    with np.load(io.BytesIO(data), allow_pickle=False) as z:
+        return {name: z[name] for name in z.files}
+
+
+def _pack(members: dict, pickle_ok: bool = False) -> bytes:
+    buf = io.BytesIO()
+    if pickle_ok:
+        np.savez(buf, **members)
+    else:
+        np.savez_compressed(buf, **members)
+    return buf.getvalue()
+
+
+ARRAY_OPS = ["dtype", "shape", "drop", "negative", "nan", "huge", "empty", "object"]
+DTYPES = [np.float32, np.float64, np.int32, np.int64, np.uint64, np.bool_, np.uint8, "<U3", ">f8"]
+
+
+@st.composite
+def _sweep_bytes(draw):
+    _, data = _base_sweep()
+    level = draw(st.sampled_from(["meta-tree", "meta-text", "array", "zip", "member"]))
+    members = _members(data)
+    if level == "meta-tree":
+        meta = _mutate_tree(draw, json.loads(str(members["meta"])))
+        members["meta"] = np.array(json.dumps(meta))
+        return _pack(members)
+    if level == "meta-text":
+        text = _mutate_text(draw, str(members["meta"]))
+        members["meta"] = np.array(text)
+        return _pack(members)
+    if level == "array":
+        name = draw(st.sampled_from(sorted(k for k in members if k != "meta")))
+        a = members[name]
+        op = draw(st.sampled_from(ARRAY_OPS))
+        if op == "dtype":
+            members[name] = a.astype(draw(st.sampled_from(DTYPES)))
+        elif op == "shape":
+            members[name] = draw(st.sampled_from([a.T, a[None], a.reshape(-1), a[..., :1], a[:1]]))
+        elif op == "drop":
+            del members[name]
+        elif op == "negative":
+            members[name] = -np.ones_like(a) if a.dtype.kind in "if" else a
+        elif op == "nan" and a.dtype.kind == "f":
+            members[name] = np.full_like(a, np.nan)
+        elif op == "huge" and a.dtype.kind in "iu":
+            members[name] = np.full_like(a, np.iinfo(a.dtype).max)
+        elif op == "empty":
+            members[name] = np.zeros((0,) + a.shape[1:], a.dtype)
+        elif op == "object":
+            members[name] = np.array([{"x": 1}], dtype=object)
+            return _pack(members, pickle_ok=True)
+        return _pack(members)
+    if level == "member":
+        op = draw(st.sampled_from(["extra", "duplicate", "bomb"]))
+        if op == "extra":
+            members["evil"] = np.zeros(2)
+            return _pack(members)
+        if op == "bomb":
+            return _with_bomb(data)
+        buf = io.BytesIO(data)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # zipfile: "Duplicate name"
+            with zipfile.ZipFile(buf, "a") as zf:
+                zf.writestr("seeds.npy", b"\x93NUMPY junk")
+        return buf.getvalue()
+    op = draw(st.sampled_from(["truncate", "flip", "empty", "prefix"]))
+    if op == "truncate":
+        return data[: draw(st.integers(0, len(data) - 1))]
+    if op == "flip":
+        at = draw(st.integers(0, len(data) - 1))
+        return data[:at] + bytes([data[at] ^ draw(st.integers(1, 255))]) + data[at + 1 :]
+    if op == "empty":
+        return b""
+    return b"PK\x05\x06" + data
+
+
+def _with_bomb(data: bytes) -> bytes:
+    """``data`` plus a member of 300 MB of zeros (over the 256 MiB cap), built once per session."""
+    if "bomb" not in _BASE:
+        buf = io.BytesIO(data)
+        with zipfile.ZipFile(buf, "a", zipfile.ZIP_DEFLATED) as zf, zf.open("scalar_bomb.npy", "w") as f:
+            zeros = b"\0" * (1 << 20)
+            for _ in range(300):
+                f.write(zeros)
+        _BASE["bomb"] = buf.getvalue()
+    return _BASE["bomb"]
+
+
+@_profile(300)
+@given(_sweep_bytes())
+def test_fuzz_saved_sweeps(data):
+    with tempfile.TemporaryDirectory(prefix="vdr-fuzz-") as d:
+        path = Path(d) / "s.npz"
+        path.write_bytes(data)
+        try:
+            result = vio.load_sweep(path)
+        except vio.FileFormatError as exc:
+            assert "\n" not in str(exc) and str(exc).startswith(f"{path}: not a saved VDR-TCA sweep")
+            _count("saved sweeps", "refused")
+            return
+        except Exception as exc:  # the defect this suite guards against
+            _count("saved sweeps", f"escaped {type(exc).__name__}")
+            raise
+    _count("saved sweeps", "accepted")
+    c, p, r = len(result.spec.curves), len(result.spec.vehicles), result.spec.replicas
+    assert result.completed.shape == result.seeds.shape == (c, p, r)
+    assert all(a.shape == (c, p, r) and a.dtype == np.float64 for a in result.scalars.values())
+    vio.sweep_csv(result)  # what the app does with it next
+    vio.histogram_csv(result)
+
+
+# -- the engine's step counts (issue 11, item 6) ------------------------------------------------
+# Calls that should refuse a count below one, or a count that is not an integer, and instead advance
+# (or rewind) one step. They live in engine/simulation.py (and the app's Controller.step in
+# vdrgui/live.py), which this change does not touch: strict xfails until they are fixed there.
+def _sim(rewind: int = 0):
+    from engine.simulation import Simulation
+
+    sim = Simulation(ModelParameters.create(100, vehicles=10), rewind_steps=rewind)
+    sim.advance(5)
+    return sim
+
+
+@pytest.mark.xfail(strict=True, reason="engine/simulation.py: advance(True) performs one step")
+def test_advance_refuses_a_bool():
+    sim = _sim()
+    with pytest.raises(ValueError):
+        sim.advance(True)
+
+
+@pytest.mark.xfail(strict=True, reason="engine/simulation.py: advance(2.5) fails inside Numba")
+def test_advance_refuses_a_fraction_with_a_value_error():
+    with pytest.raises(ValueError):
+        _sim().advance(2.5)
+
+
+@pytest.mark.xfail(strict=True, reason="engine/simulation.py: chunk_steps(n, limit=0 or -3) returns 1")
+@pytest.mark.parametrize("limit", [0, -3])
+def test_chunk_steps_refuses_a_limit_below_one(limit):
+    from engine.simulation import chunk_steps
+
+    with pytest.raises(ValueError):
+        chunk_steps(10, limit)
+
+
+@pytest.mark.xfail(
+    strict=True, reason="engine/simulation.py: step_back(-3) is a silent no-op, step_back(True) one step"
+)
+@pytest.mark.parametrize("n", [-3, True])
+def test_step_back_refuses_negative_and_bool_counts(n):
+    sim = _sim(rewind=100)
+    with pytest.raises(ValueError):
+        sim.step_back(n)
