@@ -27,7 +27,7 @@ def _interrupted_early(signum, frame):  # Ctrl-C before main() runs: nothing to 
 def _is_program() -> bool:
     """Whether this module is being loaded by the ``vdr-tca`` script or ``python -m engine.cli``."""
     name = sys.argv[0].replace("\\", "/").rsplit("/", 1)[-1] if sys.argv and sys.argv[0] else ""
-    return name in (PROG, f"{PROG}.exe", "cli.py") or __name__ == "__main__"
+    return name in (PROG, f"{PROG}.exe") or __name__ == "__main__"
 
 
 if _is_program() and signal.getsignal(signal.SIGINT) is signal.default_int_handler:

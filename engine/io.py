@@ -102,16 +102,16 @@ def _pid_alive(pid: int) -> bool:
         return False
     try:
         os.kill(pid, 0)
-    except ProcessLookupError:
+    except PermissionError:  # someone else's live process
+        return True
+    except (ProcessLookupError, OverflowError):
         return False
-    except (PermissionError, OverflowError):
-        return pid < 2**31  # PermissionError: someone else's live process
     return True
 
 
 def stale_parts(target) -> list[Path]:
-    """The temporary parts of ``target`` left by writers that are gone: ours by name, written by a
-    process of this host that has ended, or untouched for :data:`STALE_PART_AGE_S`."""
+    """The temporary parts of ``target`` left by writers that are gone: named like ours and written
+    by a process of this host that has ended, or untouched for :data:`STALE_PART_AGE_S`."""
     target = Path(target)
     now = time.time()
     found = []
@@ -263,11 +263,12 @@ class _SigintDeferred:
         return False
 
     def deliver(self) -> None:
-        if not self.caught or self.old in (None, signal.SIG_IGN):
+        """The Ctrl-C that came while renaming, now (the handler of before is back in place)."""
+        if not self.caught:
             return
-        if self.old is signal.default_int_handler or self.old == signal.SIG_DFL:
+        if self.old is signal.default_int_handler:
             raise KeyboardInterrupt("interrupted after the outputs were written")
-        self.old(signal.SIGINT, None)
+        signal.raise_signal(signal.SIGINT)
 
 
 class AtomicOutputs:
