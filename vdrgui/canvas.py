@@ -41,33 +41,97 @@ def nice_ticks(span: float, count: float) -> tuple[float, float]:
 class ScrollingAxis(pg.AxisItem):
     """A vertical axis for a view that scrolls every frame: painted straight onto the view, labels
     on the major ticks only, without pyqtgraph's per-frame layout of a cached picture (which
-    measures every label and costs a few ms a frame)."""
+    measures every label and costs a few ms a frame).
+
+    Its width follows the widest label the range shows (it grows as the steps gain a digit, and
+    shrinks after a reset), so labels are never cut and never run into the axis title."""
 
     LABEL_SPACING_PX = 60  # about one label per this many pixels
+    TICK, GAP = 5, 3  # major tick length, and the space between a tick and its label
+    MIN_WIDTH = 64
 
-    def paint(self, p, opt, widget):
-        bounds = self.mapRectFromParent(self.geometry())
-        r0, r1 = self.range  # value at the bottom, value at the top
-        h = bounds.height()
-        if r1 == r0 or h <= 0 or not np.isfinite(r0 + r1):
-            return
-        scale = -h / (r1 - r0)
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._fm = QtGui.QFontMetricsF(self.font())
+
+    def _spacing(self, bounds: QtCore.QRectF):
+        """(lo, hi, major, minor, decimals) of the current range, or None if there is none."""
+        r0, r1 = self.range
+        if r1 == r0 or bounds.height() <= 0 or not np.isfinite(r0 + r1):
+            return None
         lo, hi = min(r0, r1), max(r0, r1)
-        major, minor = nice_ticks(hi - lo, h / self.LABEL_SPACING_PX)
+        major, minor = nice_ticks(hi - lo, bounds.height() / self.LABEL_SPACING_PX)
         decimals = max(0, -math.floor(math.log10(major)))  # whole steps as integers, never 1e+06
-        right = bounds.right()
-        p.setRenderHint(QtGui.QPainter.RenderHint.Antialiasing, False)
-        p.setPen(self.pen())
-        p.drawLine(QtCore.QPointF(right, bounds.top()), QtCore.QPointF(right, bounds.bottom()))
-        labels = []
+        return lo, hi, major, minor, decimals
+
+    def _ticks(self, bounds: QtCore.QRectF):
+        """(minor ticks as (y, is_major), labels as (y, text)) for the current range."""
+        spacing = self._spacing(bounds)
+        if spacing is None:
+            return [], []
+        lo, hi, major, minor, decimals = spacing
+        r0, r1 = self.range  # value at the bottom, value at the top
+        scale = -bounds.height() / (r1 - r0)
+        ticks, labels = [], []
         for j in range(math.ceil(lo / minor), math.floor(hi / minor) + 1):
             value = j * minor
             y = bounds.bottom() + (value - r0) * scale
             is_major = abs(value / major - round(value / major)) < 1e-6
-            length = 5 if is_major else 2
-            p.drawLine(QtCore.QPointF(right - length, y), QtCore.QPointF(right, y))
+            ticks.append((y, is_major))
             if is_major:
                 labels.append((y, f"{round(value / major) * major:.{decimals}f}"))
+        return ticks, labels
+
+    def _title_width(self) -> float:
+        """Across the axis, the room its (rotated) title takes at the left edge."""
+        if not self.label.isVisible():
+            return 0.0
+        return self.label.boundingRect().height() - 5  # pyqtgraph puts it 5 px left of the edge
+
+    def label_rects(self) -> list[tuple[QtCore.QRectF, str]]:
+        """The labels as painted: right-aligned at the tick, their own width (for the checks)."""
+        bounds = self.mapRectFromParent(self.geometry())
+        height = self._fm.height()
+        right = bounds.right() - self.TICK - self.GAP
+        out = []
+        for y, text in self._ticks(bounds)[1]:
+            if bounds.top() <= y - height / 2 and y + height / 2 <= bounds.bottom() + 1:
+                w = self._fm.horizontalAdvance(text)
+                out.append((QtCore.QRectF(right - w, y - height / 2, w, height), text))
+        return out
+
+    def setRange(self, mn, mx):
+        super().setRange(mn, mx)
+        self.fit_width()
+
+    def fit_width(self):
+        """As wide as the widest label of the range needs, beside the title: a few
+        microseconds per frame; the layout changes only when the labels gain or lose a digit
+        beyond what the minimum width holds (five digits)."""
+        spacing = self._spacing(self.mapRectFromParent(self.geometry()))
+        if spacing is None:
+            return
+        lo, hi, major, _minor, decimals = spacing
+        # The widest labels are at the ends of the range (the most digits, a minus sign).
+        ends = (math.ceil(lo / major) * major, math.floor(hi / major) * major)
+        text = max(self._fm.horizontalAdvance(f"{v:.{decimals}f}") for v in ends)
+        needed = max(self.MIN_WIDTH, math.ceil(text + self.TICK + self.GAP + self._title_width() + 4))
+        width = self.width()
+        if needed > width or needed < width - 16:
+            self.setWidth(needed)
+
+    def paint(self, p, opt, widget):
+        bounds = self.mapRectFromParent(self.geometry())
+        ticks, labels = self._ticks(bounds)
+        if not ticks and not labels:
+            return
+        right = bounds.right()
+        p.setRenderHint(QtGui.QPainter.RenderHint.Antialiasing, False)
+        p.setPen(self.pen())
+        p.drawLine(QtCore.QPointF(right, bounds.top()), QtCore.QPointF(right, bounds.bottom()))
+        for y, is_major in ticks:
+            length = self.TICK if is_major else 2
+            p.drawLine(QtCore.QPointF(right - length, y), QtCore.QPointF(right, y))
         font = self.style["tickFont"]
         if font is not None:
             p.setFont(font)
@@ -76,8 +140,26 @@ class ScrollingAxis(pg.AxisItem):
         flags = QtCore.Qt.AlignmentFlag.AlignRight | QtCore.Qt.AlignmentFlag.AlignVCenter
         for y, text in labels:
             if bounds.top() <= y - height / 2 and y + height / 2 <= bounds.bottom() + 1:
-                rect = QtCore.QRectF(bounds.left(), y - height / 2, bounds.width() - 8, height)
+                rect = QtCore.QRectF(
+                    bounds.left(), y - height / 2, bounds.width() - self.TICK - self.GAP, height
+                )
                 p.drawText(rect, int(flags.value), text)
+
+
+class _Cover(QtWidgets.QGraphicsRectItem):
+    """White over the whole view, taking the mouse: the plots before there is anything to show."""
+
+    def __init__(self):
+        super().__init__()
+        self.setBrush(QtGui.QBrush(QtGui.QColor(255, 255, 255)))
+        self.setPen(QtGui.QPen(QtCore.Qt.PenStyle.NoPen))
+        self.setZValue(1e6)
+
+    def mousePressEvent(self, event):
+        event.accept()  # no pan, zoom or click on the plots under it
+
+    def wheelEvent(self, event):
+        event.accept()
 
 
 class TimeSpaceView(pg.GraphicsLayoutWidget):
@@ -97,15 +179,21 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
     follow_changed = QtCore.Signal(bool)
     painted = QtCore.Signal()
 
+    #: Shown until the first rows are drawn.
+    WAITING = (
+        "Starting the simulation engine…\n\nThe time-space diagram appears here as soon as it is "
+        "ready. On the first launch the engine is compiled first, which takes a few seconds."
+    )
+
     def __init__(self, parent=None):
         super().__init__(parent)
         self.setObjectName("timeSpaceView")
         self.setBackground("w")
         self.plot = self.addPlot(row=0, col=0, enableMenu=False, axisItems={"left": ScrollingAxis("left")})
         self.plot.invertY(True)
-        # A fixed axis width: the time labels grow (999 -> 1000) as the diagram scrolls, and a
-        # wider label would re-layout the whole plot in the middle of a frame.
-        self.plot.getAxis("left").setWidth(64)
+        # A fixed axis width, changed only when the labels gain a digit (see ScrollingAxis): a
+        # width that followed every label would re-layout the whole plot in the middle of a frame.
+        self.plot.getAxis("left").setWidth(ScrollingAxis.MIN_WIDTH)
         self.plot.setMenuEnabled(False)
         self.plot.showGrid(x=False, y=False)
         self.image = pg.ImageItem(axisOrder="row-major")
@@ -126,6 +214,20 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
         self.marker.setVisible(False)
         self.strip_plot.addItem(self.marker)
         self.ci.layout.setRowStretchFactor(0, 8)
+        for plot in (self.plot, self.strip_plot):
+            plot.hideButtons()  # no "A" (auto-range) button: Follow brings the newest steps back
+        # Until the first rows arrive (the engine may still be compiling): a message, no axes.
+        # The plots are laid out and painted as ever, under a cover that also keeps the mouse
+        # off them (hidden plots would be laid out afresh when shown, in the middle of a frame).
+        self.cover = _Cover()
+        self.scene().addItem(self.cover)
+        self.message = QtWidgets.QGraphicsTextItem()
+        self.message.setDefaultTextColor(QtGui.QColor(60, 60, 60))
+        self.message.document().setDefaultTextOption(QtGui.QTextOption(QtCore.Qt.AlignmentFlag.AlignCenter))
+        self.message.setZValue(self.cover.zValue() + 1)
+        self.scene().addItem(self.message)
+        self.has_rows = False
+        self.set_message(self.WAITING)
         self.visible_steps = 580
         self.real_units = False
         self.follow = True
@@ -159,9 +261,11 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
             self.follow_changed.emit(on)
 
     def _apply_labels(self):
+        # Units in the label's text, not as pyqtgraph units: those get an SI prefix ("Time (Ms)")
+        # that the directly painted labels, in plain seconds, do not follow.
         if self.real_units:
-            self.plot.setLabel("bottom", "Space", units="km")
-            self.plot.setLabel("left", "Time", units="s")
+            self.plot.setLabel("bottom", "Space [km]")
+            self.plot.setLabel("left", "Time [s]")
         else:
             self.plot.setLabel("bottom", "Space [cells]")
             self.plot.setLabel("left", "Time [steps]")
@@ -171,6 +275,25 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
             for ax in ("bottom", "left", "top", "right"):
                 plot.getAxis(ax).enableAutoSIPrefix(False)
         self.strip_plot.setLabel("bottom", "Current configuration")
+
+    def set_message(self, text: str | None):
+        """Show ``text`` in place of the diagram (``None``: the diagram)."""
+        self.message.setPlainText(text or "")
+        self.message.setVisible(bool(text))
+        self.cover.setVisible(bool(text))
+        self._place_message()
+
+    def _place_message(self):
+        w, h = self.width(), self.height()
+        self.cover.setRect(0, 0, w, h)
+        self.message.setTextWidth(max(100.0, min(520.0, w - 40.0)))
+        r = self.message.boundingRect()
+        self.message.setPos(max(0.0, (w - r.width()) / 2), max(0.0, (h - r.height()) / 2))
+
+    def resizeEvent(self, event):
+        super().resizeEvent(event)
+        if hasattr(self, "message"):  # not during the base class's set-up
+            self._place_message()
 
     def _sx(self, cells):
         return units.cells_to_km(cells) if self.real_units else cells
@@ -193,6 +316,9 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
         if rows.shape[0] == 0:
             self.image.clear()
             return
+        if not self.has_rows:
+            self.has_rows = True
+            self.set_message(None)
         self.image.setImage(rows, autoLevels=False, levels=(0, 255), lut=self._lut)
         width = rows.shape[1] * self.factor
         self.image.setRect(QtCore.QRectF(0, self._st(first_step), self._sx(width), self._st(rows.shape[0])))
@@ -239,13 +365,36 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
         super().paintEvent(event)
         self.painted.emit()
 
+    # -- checks ------------------------------------------------------------------------------
+    def clipped_labels(self) -> list[dict]:
+        """Text the diagram draws itself (axis titles, time and space labels, the message) that
+        is cut or overlaps other text (vdrgui.report); axes with nothing on them count too."""
+        from .plots import text_problems  # here: plots sets pyqtgraph options when imported
+
+        out = text_problems(self, self.objectName())
+        if self.cover.isVisible():  # only the message shows, the plots are under the cover
+            message = self.message.toPlainText().strip()
+            return [e for e in out if e["text"] == message and e["what"].startswith("cut")]
+        if not self.has_rows:
+            out.append(
+                {
+                    "objectName": self.objectName(),
+                    "class": type(self).__name__,
+                    "text": "",
+                    "needed": 0,
+                    "available": 0,
+                    "what": "empty axes shown before there is a diagram",
+                }
+            )
+        return out
+
     # -- interaction -------------------------------------------------------------------------
     def _manual_range(self, *_):
         if not self._setting_range:
             self.set_follow(False)
 
     def _clicked(self, event):
-        if event.button() != QtCore.Qt.MouseButton.LeftButton or event.double():
+        if event.button() != QtCore.Qt.MouseButton.LeftButton or event.double() or not self.has_rows:
             return
         pos = event.scenePos()
         for plot, is_strip in ((self.plot, False), (self.strip_plot, True)):
@@ -262,39 +411,75 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
 
 
 class SpeedLegend(QtWidgets.QWidget):
-    """Swatches: empty, v = 0 (stopped), 1 .. vmax."""
+    """Swatches: empty, v = 0 (stopped), 1 .. vmax, the speed written in each swatch (compact
+    enough for the narrowest window); for a coarse diagram, what a pixel shows on a second line."""
 
     def __init__(self, parent=None):
         super().__init__(parent)
         self.setObjectName("speedLegend")
-        self._layout = QtWidgets.QHBoxLayout(self)
-        self._layout.setContentsMargins(4, 0, 4, 0)
-        self._layout.setSpacing(6)
+        outer = QtWidgets.QVBoxLayout(self)
+        outer.setContentsMargins(4, 0, 4, 0)
+        outer.setSpacing(0)
+        self._row = QtWidgets.QWidget()
+        self._layout = QtWidgets.QHBoxLayout(self._row)
+        self._layout.setContentsMargins(0, 0, 0, 0)
+        self._layout.setSpacing(4)
+        outer.addWidget(self._row)
+        self.note = QtWidgets.QLabel("")
+        self.note.setObjectName("speedLegendNote")
+        self.note.setWordWrap(True)
+        outer.addWidget(self.note)
         self.set_vmax(5)
+
+    @staticmethod
+    def _swatch(rgb, text: str = "") -> QtWidgets.QLabel:
+        width = 18
+        pm = QtGui.QPixmap(width, 16)
+        pm.fill(QtGui.QColor(*rgb))
+        painter = QtGui.QPainter(pm)
+        painter.setPen(QtGui.QColor(120, 120, 120))
+        painter.drawRect(0, 0, width - 1, 15)
+        if text:
+            light = sum(rgb) > 400  # dark text on light colours, white on dark ones
+            painter.setPen(QtGui.QColor(0, 0, 0) if light else QtGui.QColor(255, 255, 255))
+            painter.drawText(QtCore.QRect(0, 0, width, 16), int(QtCore.Qt.AlignmentFlag.AlignCenter), text)
+        painter.end()
+        sw = QtWidgets.QLabel()
+        sw.setPixmap(pm)
+        return sw
 
     def set_vmax(self, vmax: int, factor: int = 1):
         while self._layout.count():
             item = self._layout.takeAt(0)
             if item.widget():
+                item.widget().hide()  # gone now, not only once the event loop deletes it
                 item.widget().deleteLater()
-        entries = [("empty", EMPTY)] + [
-            ("v = 0 (stopped)" if v == 0 else f"{v}", tuple(int(c) for c in rgb))
-            for v, rgb in enumerate(speed_colors(vmax))
-        ]
-        self._layout.addWidget(QtWidgets.QLabel("Speed [cells/step]:"))
-        for text, rgb in entries:
-            sw = QtWidgets.QLabel()
-            pm = QtGui.QPixmap(14, 14)
-            pm.fill(QtGui.QColor(*rgb))
+        colors = [tuple(int(c) for c in rgb) for rgb in speed_colors(vmax)]
+        add = self._layout.addWidget
+        add(QtWidgets.QLabel("Speed [cells/step]:"))
+        add(self._swatch(EMPTY))
+        add(QtWidgets.QLabel("empty"))
+        self._layout.addSpacing(6)
+        add(self._swatch(colors[0], "0"))
+        add(QtWidgets.QLabel("stopped"))
+        self._layout.addSpacing(6)
+        if vmax <= 9:  # each speed its own numbered swatch
+            for v in range(1, vmax + 1):
+                add(self._swatch(colors[v], str(v)))
+        else:  # many speeds: one strip of their colours between its end values
+            add(QtWidgets.QLabel("1"))
+            step = max(2, 80 // vmax)
+            pm = QtGui.QPixmap(step * vmax, 16)
             painter = QtGui.QPainter(pm)
-            painter.setPen(QtGui.QColor(120, 120, 120))
-            painter.drawRect(0, 0, 13, 13)
+            for v in range(1, vmax + 1):
+                painter.fillRect((v - 1) * step, 0, step, 16, QtGui.QColor(*colors[v]))
             painter.end()
-            sw.setPixmap(pm)
-            self._layout.addWidget(sw)
-            self._layout.addWidget(QtWidgets.QLabel(text))
-        if factor > 1:
-            self._layout.addWidget(
-                QtWidgets.QLabel(f"  (one pixel = {factor} cells: their vehicles' mean speed)")
-            )
+            strip = QtWidgets.QLabel()
+            strip.setPixmap(pm)
+            add(strip)
+            add(QtWidgets.QLabel(str(vmax)))
         self._layout.addStretch(1)
+        self.note.setText(
+            f"One pixel = {factor} cells: it shows their vehicles' mean speed." if factor > 1 else ""
+        )
+        self.note.setVisible(factor > 1)

@@ -4,13 +4,19 @@ Every panel draws what an engine result object holds (``SweepResult``, time-spac
 values ``engine.analysis`` derives from it (capacity, wave speed, regime transitions); no physics
 is computed here. Panels are pyqtgraph PlotItems, so they can sit in any GraphicsLayout and be
 exported with pyqtgraph's exporters.
+
+Text is kept off the data and never drawn over other text: legends sit in a row of their own
+beside the plots (:class:`SharedLegend`), named spans (regimes, transitions) on a top axis
+(:class:`SpanAxis`), and tick labels that would touch are left out (:class:`TidyAxis`).
+:func:`text_problems` checks a drawn scene for text that is cut, overlaps, or lies on the data.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pyqtgraph as pg
-from PySide6 import QtCore
+from pyqtgraph.graphicsItems.LegendItem import ItemSample
+from PySide6 import QtCore, QtGui, QtWidgets
 
 from engine import analysis, units
 
@@ -31,6 +37,10 @@ PALETTE = [
 ]
 SYMBOLS = ["o", "s", "d", "x", "+", "star", "t", "p"]
 REGIME_BRUSHES = [(0, 158, 115, 28), (230, 159, 0, 28), (0, 114, 178, 28), (213, 94, 0, 28)]
+ROMAN = ("I", "II", "III", "IV")
+DENSITY = ("Global density k", "Density k", "k")  # an axis title, longest first
+#: Pixels of slack before text counts as cut or overlapping (as in vdrgui.report).
+SLACK = 1
 
 
 def curve_pen(i: int, thick: bool = False):
@@ -46,9 +56,15 @@ def _curve_labels(spec) -> tuple[str, ...]:
     return tuple(c.label or spec.curve_params(i).label() for i, c in enumerate(spec.curves))
 
 
-def _style(plot: pg.PlotItem, x_label: str, y_label: str, title: str | None = None):
-    plot.setLabel("bottom", x_label)
-    plot.setLabel("left", y_label)
+def _style(plot: pg.PlotItem, x_label, y_label, title: str | None = None):
+    """Axis titles (a text, or texts longest first: the first that fits its axis is shown)."""
+    for ax, label in (("bottom", x_label), ("left", y_label)):
+        labels = (label,) if isinstance(label, str) else tuple(label)
+        axis = plot.getAxis(ax)
+        if isinstance(axis, TidyAxis):
+            axis.set_titles(*labels)
+        else:
+            plot.setLabel(ax, labels[0])
     for ax in ("bottom", "left"):
         plot.getAxis(ax).enableAutoSIPrefix(False)
         plot.getAxis(ax).setPen(pg.mkPen(60, 60, 60))
@@ -58,16 +74,435 @@ def _style(plot: pg.PlotItem, x_label: str, y_label: str, title: str | None = No
         plot.setTitle(title, size="10pt", color="#202020")
 
 
+# -- axes and legends that keep their text readable ---------------------------------------------
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text.replace("−", "-"))
+    except ValueError:
+        return False
+    return True
+
+
+def tidy_labels(texts: list, gap: float = 3.0, stagger: bool = False) -> tuple[list, int]:
+    """Tick label specs ``(rect, flags, text)`` without those that would touch another: the
+    labels that are not plain numbers (≥10, +∞) are kept first, then the others in order, so a
+    crowded axis keeps every second (or third) number. With ``stagger``, a label that is not a
+    number and has no room goes on a second row instead (a number can be told from its
+    neighbours, "+∞" cannot). Returns the specs and the number of rows."""
+    order = sorted(range(len(texts)), key=lambda i: (_is_number(texts[i][2]), i))
+    kept: list[tuple] = []
+    rows = 1
+    for i in order:
+        rect, flags, text = texts[i]
+        for row in range(2 if stagger and not _is_number(text) else 1):
+            r = rect.translated(0, row * (rect.height() + gap))
+            grown = r.adjusted(-gap, -gap / 2, gap, gap / 2)
+            if not any(grown.intersects(k[0]) for k in kept):
+                kept.append((r, flags, text, i))
+                rows = max(rows, row + 1)
+                break
+    return [k[:3] for k in sorted(kept, key=lambda k: k[3])], rows
+
+
+class TidyAxis(pg.AxisItem):
+    """An axis whose tick labels never overlap (see :func:`tidy_labels`; the ticks stay): a
+    horizontal axis puts a label that is not a number on a second row rather than leave it out.
+    A label at either end may reach a little past the axis rather than be left out, and the
+    axis title is shortened rather than cut where the plot is small (:meth:`set_titles`)."""
+
+    _titles: tuple[str, ...] = ()
+    _rows = 1
+    OVERHANG = 12  # pixels a label at an end may reach past the axis
+
+    def boundingRect(self):
+        # pyqtgraph lets end labels overhang only without a grid; these axes have one.
+        r = super().boundingRect()
+        m = self.OVERHANG
+        return r.adjusted(0, -m, 0, m) if self.orientation in ("left", "right") else r.adjusted(-m, 0, m, 0)
+
+    def _updateMaxTextSize(self, x):
+        rows = self._rows if self.orientation in ("top", "bottom") else 1
+        super()._updateMaxTextSize(x * rows + 3 * (rows - 1))
+
+    def generateDrawSpecs(self, p):
+        specs = super().generateDrawSpecs(p)
+        if not specs:
+            return specs
+        axis, ticks, texts = specs
+        horizontal = self.orientation in ("top", "bottom")
+        tidy, rows = tidy_labels(self._inside_scene(texts), stagger=self.orientation == "bottom")
+        if rows != self._rows:  # one more row of labels (or one fewer): the axis grows (shrinks)
+            self._rows = rows
+            self._updateMaxTextSize(max((r.height() for r, _f, _t in texts), default=0) if horizontal else 0)
+        return axis, ticks, tidy
+
+    def _inside_scene(self, texts: list) -> list:
+        """The labels that an overhang would take past the edge of the picture: numbers left out,
+        other labels moved in."""
+        scene = self.scene()
+        if scene is None:
+            return texts
+        area = self.mapRectFromScene(scene.sceneRect())
+        out = []
+        for rect, flags, text in texts:
+            if not area.contains(rect):
+                if _is_number(text):
+                    continue
+                dx = max(0.0, area.left() - rect.left()) + min(0.0, area.right() - rect.right())
+                dy = max(0.0, area.top() - rect.top()) + min(0.0, area.bottom() - rect.bottom())
+                rect = rect.translated(dx, dy)
+            out.append((rect, flags, text))
+        return out
+
+    def set_titles(self, *titles: str):
+        """The axis title, in forms from the longest to the shortest: the first that fits along
+        the axis is shown (a short plot says "v̄ [cells/step]" rather than cut its title)."""
+        self._titles = titles
+        self._fit_title()
+
+    def resizeEvent(self, ev=None):
+        super().resizeEvent(ev)
+        self._fit_title()
+
+    def _fit_title(self):
+        if not self._titles:
+            return
+        vertical = self.orientation in ("left", "right")
+        length = self.height() if vertical else self.width()
+        fm = QtGui.QFontMetricsF(self.label.font())
+        margin = 2 * self.label.document().documentMargin() + 2
+        fits = [t for t in self._titles if fm.horizontalAdvance(t) + margin <= length]
+        title = fits[0] if fits else self._titles[-1]
+        if title != self.labelText or not self.label.isVisible():
+            self.setLabel(title)
+            super().resizeEvent(None)  # centre the new title along the axis
+
+
+class SpanAxis(pg.AxisItem):
+    """A top axis that names spans of the x axis instead of numbering it (the regimes, the
+    transitions): each label is centred over the visible part of its span, in full where it fits
+    the span and short where it does not, and put on a second row rather than over a neighbour.
+    Above the view, the labels never lie on the data and follow the view when it moves."""
+
+    GAP = 5  # pixels between two labels of a row
+
+    def __init__(self):
+        super().__init__("top")
+        self.spans: list[tuple[float, float, str, str]] = []
+        self.setTextPen(pg.mkPen(40, 40, 40))
+        self.setStyle(tickLength=0)
+
+    def set_spans(self, spans):
+        """``spans``: ``(a, b, full, short)``; a point (a == b) is labelled at it."""
+        self.spans = list(spans)
+        self.picture = None
+        self.update()
+
+    def generateDrawSpecs(self, p):
+        bounds = self.mapRectFromParent(self.geometry())
+        fm = p.fontMetrics()
+        h = fm.height()
+        lo, hi = self.range
+        rows: list[list[tuple[float, float]]] = []
+        texts = []
+        scale = bounds.width() / (hi - lo) if hi != lo else 0.0
+        for a, b, full, short in self.spans if scale > 0 else ():
+            xa = max(bounds.left() + (a - lo) * scale, bounds.left())
+            xb = min(bounds.left() + (b - lo) * scale, bounds.right())
+            if xb < xa:
+                continue  # scrolled out of view
+            # In full where it fits its span, else short; on the first row where it is clear of
+            # the labels placed before it (in full there, else short there), else on a new row.
+            forms = [full, short] if fm.horizontalAdvance(full) + 4 <= xb - xa else [short]
+            row = text = None
+            for r in range(len(rows) + 1):
+                for form in forms:
+                    w = fm.horizontalAdvance(form)
+                    c = min(max((xa + xb) / 2, bounds.left() + w / 2), bounds.right() - w / 2)
+                    x0, x1 = c - w / 2, c + w / 2
+                    taken = rows[r] if r < len(rows) else []
+                    if all(x1 + self.GAP <= u0 or x0 >= u1 + self.GAP for u0, u1 in taken):
+                        row, text = r, form
+                        break
+                if row is not None:
+                    break
+            if row == len(rows):
+                rows.append([])
+            rows[row].append((x0, x1))
+            rect = QtCore.QRectF(x0, bounds.bottom() - 2 - (row + 1) * h, w, h)
+            flags = QtCore.Qt.AlignmentFlag.AlignCenter | QtCore.Qt.TextFlag.TextDontClip
+            texts.append((rect, flags, text))
+        height = max(1, len(rows)) * h + 4
+        if abs(self.height() - height) > 0.5:
+            self.setHeight(height)  # one more row (a narrow view): laid out again once
+        axis = (QtGui.QPen(QtCore.Qt.PenStyle.NoPen), bounds.bottomLeft(), bounds.bottomRight())
+        return axis, [], texts
+
+
+class _Sample(ItemSample):
+    """A legend sample that does not hide its curve when clicked (a shared legend's sample
+    stands for the curves of several panels)."""
+
+    def mouseClickEvent(self, event):
+        event.ignore()
+
+
+class SharedLegend:
+    """One legend for panels that show the same curves, in a layout row of its own beside the
+    plots (never on the data), with as many columns as fit its width."""
+
+    SPACING = 6
+
+    def __init__(self, layout: pg.GraphicsLayout, row: int, colspan: int):
+        self.item = pg.LegendItem(
+            labelTextSize="8pt", labelTextColor=(30, 30, 30), horSpacing=self.SPACING, sampleType=_Sample
+        )
+        self.item.layout.setContentsMargins(0, 0, 0, 0)
+        policy = QtWidgets.QSizePolicy.Policy
+        self.item.setSizePolicy(policy.Maximum, policy.Maximum)  # as wide as its entries, centred
+        layout.addItem(self.item, row=row, col=0, colspan=colspan)
+        layout.layout.setAlignment(self.item, QtCore.Qt.AlignmentFlag.AlignHCenter)
+        self._key = None
+        self.width = 800.0
+
+    def set_entries(self, entries):
+        """``entries``: ``(item, name)``, the item giving the sample's pen and symbol."""
+        key = tuple((id(item), name) for item, name in entries)
+        if key == self._key:
+            return
+        self._key = key
+        self.item.clear()
+        for item, name in entries:
+            self.item.addItem(item, name)
+        self.fit(self.width)
+
+    def fit(self, width: float):
+        """As many columns as fit ``width`` pixels."""
+        self.width = width
+        entries = [20 + self.SPACING + label.item.boundingRect().width() for _, label in self.item.items]
+        cols = max(1, len(entries))
+        while cols > 1:
+            widths = [max(entries[j::cols]) for j in range(cols)]
+            if sum(widths) + self.SPACING * (cols - 1) <= width - 16:
+                break
+            cols -= 1
+        self.item.setColumnCount(cols)
+        self.item.updateGeometry()
+
+
+# -- checking drawn text ------------------------------------------------------------------------
+
+
+def _text_rect(item: QtWidgets.QGraphicsTextItem) -> QtCore.QRectF:
+    """The scene rectangle of a text item's text (without the document's margin)."""
+    m = item.document().documentMargin()
+    return item.mapRectToScene(item.boundingRect().adjusted(m, m, -m, -m))
+
+
+def _ancestor(item, cls):
+    while item is not None and not isinstance(item, cls):
+        item = item.parentItem()
+    return item
+
+
+def _owner_name(item, owner: str) -> str:
+    while item is not None:
+        if isinstance(item, QtWidgets.QGraphicsWidget) and item.objectName():
+            return f"{owner}/{item.objectName()}"
+        item = item.parentItem()
+    return owner
+
+
+def _tick_texts(axis: pg.AxisItem) -> list[tuple[QtCore.QRectF, str]]:
+    """The tick labels an axis draws, in scene coordinates."""
+    rects = getattr(axis, "label_rects", None)
+    if callable(rects):
+        return [(axis.mapRectToScene(r), t) for r, t in rects()]
+    if not axis.style["showValues"] or axis.linkedView() is None:
+        return []
+    image = QtGui.QImage(4, 4, QtGui.QImage.Format.Format_ARGB32)
+    p = QtGui.QPainter(image)
+    try:
+        if axis.style["tickFont"] is not None:
+            p.setFont(axis.style["tickFont"])
+        specs = axis.generateDrawSpecs(p)
+    finally:
+        p.end()
+    return [(axis.mapRectToScene(r), t) for r, _f, t in (specs[2] if specs else [])]
+
+
+def _data_shapes(vb: pg.ViewBox):
+    """What a view box shows as data, in scene coordinates: line segments (n x 4) and boxes
+    (symbols, bars, arrows, images). Shading, section lines and text are not data."""
+    t = vb.childGroup.sceneTransform()
+    segments, boxes = [], []
+
+    def scene_xy(x, y):
+        x, y = np.asarray(x, float), np.asarray(y, float)
+        return t.m11() * x + t.m21() * y + t.dx(), t.m12() * x + t.m22() * y + t.dy()
+
+    for item in vb.addedItems:
+        if not item.isVisible():
+            continue
+        if isinstance(item, pg.PlotDataItem):
+            x, y = item.getData()
+            if x is None or len(x) == 0:
+                continue
+            sx, sy = scene_xy(x, y)
+            if item.curve.isVisible() and item.opts["pen"] is not None and len(sx) > 1:
+                seg = np.stack([sx[:-1], sy[:-1], sx[1:], sy[1:]], axis=1)
+                segments.append(seg[np.isfinite(seg).all(axis=1)])
+            if item.opts["symbol"] is not None:
+                r = item.opts["symbolSize"] / 2
+                boxes += [QtCore.QRectF(a - r, b - r, 2 * r, 2 * r) for a, b in zip(sx, sy, strict=True)]
+        elif isinstance(item, pg.ScatterPlotItem):
+            pts = item.data
+            sx, sy = scene_xy(pts["x"], pts["y"])
+            for a, b, s in zip(sx, sy, pts["size"], strict=True):
+                r = (item.opts["size"] if s < 0 else s) / 2
+                boxes.append(QtCore.QRectF(a - r, b - r, 2 * r, 2 * r))
+        elif isinstance(item, pg.BarGraphItem):
+            o = item.opts
+            x0 = np.asarray(o["x"], float) - np.asarray(o["width"], float) / 2
+            for xl, xr, hgt in zip(x0, x0 + o["width"], np.broadcast_to(o["height"], x0.shape), strict=True):
+                if hgt > 0:
+                    (ax, ay), (bx, by) = scene_xy([xl, xr], [0, hgt])
+                    boxes.append(QtCore.QRectF(QtCore.QPointF(ax, ay), QtCore.QPointF(bx, by)).normalized())
+        elif isinstance(item, pg.ImageItem | pg.ArrowItem) and item.boundingRect().isValid():
+            if not isinstance(item, pg.ImageItem) or item.image is not None:
+                boxes.append(item.sceneBoundingRect())
+    seg = np.concatenate(segments) if segments else np.zeros((0, 4))
+    return seg, boxes
+
+
+def _hits_data(r: QtCore.QRectF, seg: np.ndarray, boxes) -> bool:
+    """Whether ``r`` (shrunk by the slack) meets a segment or a box."""
+    r = r.adjusted(SLACK, SLACK, -SLACK, -SLACK)
+    if any(r.intersects(b) for b in boxes):
+        return True
+    if not len(seg):
+        return False
+    x0, y0, x1, y1 = seg.T
+    near = (
+        (np.maximum(x0, x1) >= r.left())
+        & (np.minimum(x0, x1) <= r.right())
+        & (np.maximum(y0, y1) >= r.top())
+        & (np.minimum(y0, y1) <= r.bottom())
+    )
+    if not near.any():
+        return False
+    x0, y0, x1, y1 = x0[near], y0[near], x1[near], y1[near]
+    corners = ((r.left(), r.top()), (r.right(), r.top()), (r.left(), r.bottom()), (r.right(), r.bottom()))
+    side = np.stack([(x1 - x0) * (cy - y0) - (y1 - y0) * (cx - x0) for cx, cy in corners])
+    return bool(np.any((side.min(axis=0) <= 0) & (side.max(axis=0) >= 0)))
+
+
+def _entry(owner, cls, text, needed, available, what) -> dict:
+    return {
+        "objectName": owner,
+        "class": cls,
+        "text": text,
+        "needed": int(round(needed)),
+        "available": int(round(available)),
+        "what": what,
+    }
+
+
+def text_problems(view: pg.GraphicsView, owner: str) -> list[dict]:
+    """Text that a pyqtgraph widget draws itself and that a reader cannot read in full: cut by
+    its plot area (or the widget), overlapping other text, or lying on the data.
+
+    Covers every text item of the scene (titles, axis labels, legend entries, labels in the
+    plots) and the tick labels of every axis. Returns ``{objectName, class, text, needed,
+    available, what}`` entries (pixels), as :mod:`vdrgui.report` lists them.
+    """
+    scene = view.scene()
+    if scene is None or not view.isVisible():
+        return []
+    area = view.mapToScene(view.viewport().rect()).boundingRect()
+    texts = []  # (text, rect, class, container or None, view box or None, owner item)
+    for item in scene.items():
+        if not item.isVisible() or item.opacity() == 0:
+            continue
+        if isinstance(item, QtWidgets.QGraphicsTextItem):
+            text = item.toPlainText().strip()
+            if not text:
+                continue
+            rect = _text_rect(item)
+            vb = _ancestor(item, pg.ViewBox)
+            axis = _ancestor(item, pg.AxisItem)
+            container = None
+            if vb is not None:
+                container = vb.sceneBoundingRect()
+            elif axis is not None:  # an axis title must fit along its axis
+                a = axis.sceneBoundingRect()
+                big = 1e9
+                vertical = axis.orientation in ("left", "right")
+                container = a.adjusted(-big, 0, big, 0) if vertical else a.adjusted(0, -big, 0, big)
+            owner_item = _ancestor(item, pg.LegendItem) or _ancestor(item, pg.TextItem) or axis or item
+            texts.append((text, rect, type(owner_item).__name__, container, vb, item))
+        elif isinstance(item, pg.AxisItem):
+            container = item.mapRectToScene(item.boundingRect())
+            for rect, text in _tick_texts(item):
+                texts.append((text, rect, type(item).__name__ + " tick", container, None, item))
+    out = []
+    for text, rect, cls, container, _vb, item in texts:
+        name = _owner_name(item, owner)
+        for box, what in ((container, "cut by its plot area"), (area, "cut by the edge of the view")):
+            if box is None:
+                continue
+            seen = rect.intersected(box)
+            if seen.width() + SLACK < rect.width() or seen.height() + SLACK < rect.height():
+                horizontal = seen.width() + SLACK < rect.width()
+                needed = rect.width() if horizontal else rect.height()
+                shown = max(0.0, seen.width() if horizontal else seen.height())
+                out.append(_entry(name, cls, text, needed, shown, what))
+                break
+    for i, (text, rect, cls, _c, _vb, item) in enumerate(texts):
+        for other, orect, *_ in texts[i + 1 :]:
+            both = rect.intersected(orect)
+            if both.width() > SLACK and both.height() > SLACK:
+                out.append(
+                    _entry(
+                        _owner_name(item, owner),
+                        cls,
+                        text,
+                        rect.width(),
+                        rect.width() - both.width(),
+                        f"overlaps the text '{other}'",
+                    )
+                )
+    shapes = {}
+    for text, rect, cls, _c, vb, item in texts:
+        if vb is None:
+            continue
+        if vb not in shapes:
+            shapes[vb] = _data_shapes(vb)
+        if _hits_data(rect.intersected(vb.sceneBoundingRect()), *shapes[vb]):
+            out.append(_entry(_owner_name(item, owner), cls, text, rect.width(), 0, "lies on the data"))
+    return out
+
+
+# -- panels -------------------------------------------------------------------------------------
+
+
 class Panel:
     """A pyqtgraph PlotItem plus the items it owns; ``update`` redraws from a result.
 
     Curves are kept and updated in place with ``setData`` while a sweep fills them in; the
-    derived items (markers, lines, shading) are re-made only when asked for.
+    derived items (markers, lines, shading) are re-made only when asked for. ``legend_entries``
+    lists what a shared legend shows for the panel.
     """
 
-    def __init__(self, plot: pg.PlotItem | None = None):
+    def __init__(self, plot: pg.PlotItem | None = None, name: str = ""):
         self.plot = plot if plot is not None else pg.PlotItem()
+        self.plot.setObjectName(name)
         self.plot.setMenuEnabled(False)
+        # No "A" (auto-range) button: a double-click shows the whole plot again (see the views).
+        self.plot.hideButtons()
+        self.plot.setAxisItems({"left": TidyAxis("left"), "bottom": TidyAxis("bottom")})
         self._items: list = []
         self._curves: list = []
         self._curve_key = None
@@ -78,8 +513,6 @@ class Panel:
         if key != self._curve_key:
             for item in self._curves:
                 self.plot.removeItem(item)
-            if self.plot.legend is not None:
-                self.plot.legend.clear()
             self._curves = [make(i) for i in range(n)]
             for item in self._curves:
                 self.plot.addItem(item)
@@ -87,8 +520,8 @@ class Panel:
         return self._curves
 
     def _add(self, item, ignore_bounds: bool = False):
-        """Add a derived item; labels and shading pass ``ignore_bounds`` so the view's automatic
-        range follows the data only (a label kept at the top would otherwise push it up forever)."""
+        """Add a derived item; shading passes ``ignore_bounds`` so the view's automatic range
+        follows the data only."""
         self.plot.addItem(item, ignoreBounds=ignore_bounds)
         self._items.append(item)
         return item
@@ -99,6 +532,19 @@ class Panel:
             self.plot.removeItem(item)
         self._items.clear()
 
+    def legend_entries(self) -> list[tuple[object, str]]:
+        return [(c, c.name()) for c in self._curves if c.name()]
+
+    def reset_view(self):
+        """Show the whole plot again (after the user's zoom)."""
+        self.plot.enableAutoRange()
+
+
+def _show_spans(plot: pg.PlotItem, axis: SpanAxis, spans) -> None:
+    axis.set_spans(spans)
+    if axis.isVisible() != bool(spans):
+        plot.showAxis("top", bool(spans))
+
 
 class FundamentalPanel(Panel):
     """(k, q) or (k, v̄): one curve per family member, with the derived values of the paper.
@@ -106,28 +552,38 @@ class FundamentalPanel(Panel):
     Draws each curve's points as they arrive, the capacity (maximum flow) of each curve, the
     backward wave speed from a regression on a superjam (congested) branch, hysteresis arrows when
     both a homogeneous and a superjam branch are present, and the four regimes of the p0 = 0,
-    p = 1 curve shaded between the transitions its M2 minima give.
+    p = 1 curve shaded between the transitions its M2 minima give (named on the top axis).
     """
 
     def __init__(self, quantity: str = "flow", plot=None, real_units: bool = False):
-        super().__init__(plot)
+        super().__init__(plot, quantity)
         self.quantity = quantity  # 'flow' or 'speed'
         self.real_units = real_units
-        self.plot.addLegend(offset=(-10, 10), labelTextSize="8pt", labelTextColor=(30, 30, 30))
         self.derived_text = ""
-        self._regime_labels: list = []  # kept at the top of the view as it moves
-        self.plot.getViewBox().sigRangeChanged.connect(self._place_regime_labels)
+        self.spans = SpanAxis()
+        self.plot.setAxisItems({"top": self.spans})
+        self.plot.hideAxis("top")
+        self._capacity_sample = pg.ScatterPlotItem(
+            symbol="star", size=12, brush=(255, 255, 255), pen=pg.mkPen("k")
+        )
+        self._extra: list = []  # derived items the legend names
         # The view is the user's once they pan or zoom, until the next sweep.
         self._view_spec, self._user_view = None, False
         self.plot.getViewBox().sigRangeChangedManually.connect(self._user_moved_view)
         self._labels()
 
     def _labels(self):
+        unit = {
+            ("flow", True): "vehicles/h",
+            ("flow", False): "vehicles/step",
+            ("speed", True): "km/h",
+            ("speed", False): "cells/step",
+        }[self.quantity, self.real_units]
         if self.quantity == "flow":
-            y = "Flow q [vehicles/h]" if self.real_units else "Flow q [vehicles/step]"
+            y = (f"Flow q [{unit}]", f"q [{unit}]")
         else:
-            y = "Space mean speed v̄ [km/h]" if self.real_units else "Space mean speed v̄ [cells/step]"
-        _style(self.plot, "Global density k", y)
+            y = (f"Space mean speed v̄ [{unit}]", f"Mean speed v̄ [{unit}]", f"v̄ [{unit}]")
+        _style(self.plot, DENSITY, y)
 
     def set_real_units(self, on: bool):
         self.real_units = bool(on)
@@ -141,6 +597,17 @@ class FundamentalPanel(Panel):
 
     def _user_moved_view(self, *_):
         self._user_view = True
+
+    def reset_view(self):
+        self._user_view = False
+        super().reset_view()
+
+    def legend_entries(self):
+        return super().legend_entries() + self._extra
+
+    def clear(self):
+        super().clear()
+        self._extra = []
 
     def update(self, result, with_derived: bool = True, filling_in: bool = False):
         """Redraw from ``result``; ``filling_in``: a running sweep's partial result (the view
@@ -183,6 +650,7 @@ class FundamentalPanel(Panel):
         else:
             self.plot.enableAutoRange()
         if not with_derived or not done.any():
+            _show_spans(self.plot, self.spans, [])
             self.derived_text = ""
             return
         flow = result.mean("flow")
@@ -205,6 +673,8 @@ class FundamentalPanel(Panel):
                     f"capacity {spec.curves[c].label or c}: q = {qc:.3f} veh/step "
                     f"({units.flow_vph(qc):.0f} veh/h) at k = {kc:.3f}"
                 )
+            if texts:
+                self._extra.append((self._capacity_sample, "capacity"))
             self._wave_speed(result, k, flow, done, texts)
             self._hysteresis(result, k, flow, done)
         self._regimes(result, k, done, texts)
@@ -227,9 +697,8 @@ class FundamentalPanel(Panel):
             )
             line.setZValue(20)
             self._add(line)
-            t = pg.TextItem(f"backward waves: {w.kmh:.1f} km/h", color=(60, 60, 60), anchor=(1, 1))
-            t.setPos(xs.mean(), self._scale(w.slope * xs.mean() + w.intercept))
-            self._add(t, ignore_bounds=True)
+            # Named in the legend, not beside the line: a label there would lie on the curves.
+            self._extra.append((line, f"backward waves {w.kmh:.1f} km/h"))
             texts.append(
                 f"backward wave speed (regression on '{spec.curves[c].label}', k in "
                 f"[{xs[0]:.2f}, {xs[1]:.2f}]): {w.kmh:.2f} ± {units.speed_kmh(w.stderr):.2f} km/h"
@@ -273,7 +742,7 @@ class FundamentalPanel(Panel):
     def _regimes(self, result, k, done, texts):
         spec = result.spec
         m2 = result.mean("m2")
-        self._regime_labels = []
+        spans = []
         for c in range(len(spec.curves)):
             if not _is_extreme(spec.curve_params(c)) or done[c].sum() < 10:
                 continue
@@ -287,33 +756,29 @@ class FundamentalPanel(Panel):
                 )
                 region.setZValue(-10)
                 self._add(region, ignore_bounds=True)
-                label = pg.TextItem(
-                    f"({'I' * (i + 1) if i < 3 else 'IV'}) {name}", color=(40, 40, 40), anchor=(0.5, 0)
-                )
-                self._add(label, ignore_bounds=True)
-                label.setPos((a + b) / 2, 0)
-                self._regime_labels.append(label)
+                spans.append((a, b, f"({ROMAN[i]}) {name}", ROMAN[i]))
+            names = ", ".join(f"{ROMAN[i]} {n}" for i, (n, _a, _b) in enumerate(analysis.regimes(found)))
             texts.append(
-                "regime transitions (M2 minima of p0 = 0, p = 1): k = " + ", ".join(f"{x:.4f}" for x in found)
+                "regime transitions (M2 minima of p0 = 0, p = 1): k = "
+                + ", ".join(f"{x:.4f}" for x in found)
+                + f" ({names} between them)"
             )
-            self._place_regime_labels()
             break
-
-    def _place_regime_labels(self, *_):
-        (_, _), (y0, y1) = self.plot.getViewBox().viewRange()
-        for label in self._regime_labels:
-            label.setPos(label.pos().x(), y1)
+        _show_spans(self.plot, self.spans, spans)
 
 
 class OrderPanel(Panel):
-    """M1 or M2 against density, one curve per family member, with the transitions M2 finds."""
+    """M1 or M2 against density, one curve per family member, with the transitions M2 finds
+    (dashed lines, their densities on the top axis)."""
 
     def __init__(self, name: str = "m2", plot=None):
-        super().__init__(plot)
+        super().__init__(plot, name)
         self.name = name
-        self.plot.addLegend(offset=(-10, 10), labelTextSize="8pt", labelTextColor=(30, 30, 30))
-        y = "Order parameter M1" if name == "m1" else "Inhomogeneity measure M2"
-        _style(self.plot, "Global density k", y)
+        self.spans = SpanAxis()
+        self.plot.setAxisItems({"top": self.spans})
+        self.plot.hideAxis("top")
+        y = ("Order parameter M1", "M1") if name == "m1" else ("Inhomogeneity measure M2", "M2")
+        _style(self.plot, DENSITY, y)
         self.derived_text = ""
 
     def update(self, result, with_derived: bool = True, filling_in: bool = False):
@@ -324,6 +789,7 @@ class OrderPanel(Panel):
         y = result.mean(self.name)
         done = result.completed.any(axis=2)
         texts = []
+        spans = []
         labels = _curve_labels(spec)
 
         def make(c):
@@ -341,47 +807,55 @@ class OrderPanel(Panel):
                 for kt in found:
                     self._add(
                         pg.InfiniteLine(
-                            kt,
-                            angle=90,
-                            pen=pg.mkPen((120, 120, 120), style=QtCore.Qt.PenStyle.DashLine),
-                            label=f"{kt:.3f}",
-                            labelOpts={"position": 0.92, "color": (60, 60, 60)},
+                            kt, angle=90, pen=pg.mkPen((120, 120, 120), style=QtCore.Qt.PenStyle.DashLine)
                         )
                     )
+                    spans.append((kt, kt, f"{kt:.3f}", f"{kt:.3f}"))
                 if len(found):
                     texts.append(
                         "transitions where M2 drops to zero (p0 = 0, p = 1): k = "
                         + ", ".join(f"{x:.4f}" for x in found)
                     )
+        _show_spans(self.plot, self.spans, spans)
         self.derived_text = "\n".join(texts)
 
 
 _GREY_LUT = np.stack([np.linspace(255, 0, 256)] * 3 + [np.full(256, 255)], axis=1).astype(np.uint8)
+MEAN_PEN = pg.mkPen((220, 30, 30), width=3)
+STD_PEN = pg.mkPen((30, 90, 220), width=1.5)
+SECTION_PEN = pg.mkPen((0, 158, 115), width=2, style=QtCore.Qt.PenStyle.DashLine)
 
 
 class DistributionPanel(Panel):
     """Density-by-class heat map of speed, space gap or time gap, with its mean and standard
-    deviation (the median for time gaps) drawn on top, as in the paper's Figs. 4-6 and 11-13."""
+    deviation (the median for time gaps) drawn on top, as in the paper's Figs. 4-6 and 11-13.
+    The map fills the plot, so the legend (:meth:`map_legend_entries`) goes beside the maps."""
 
     TITLES = {
-        "speed": "Speed v [cells/s]",
-        "space_gap": "Space gap g_s [cells]",
-        "time_gap": "Time gap g_t [s]",
+        "speed": ("Speed v [cells/s]", "v [cells/s]"),
+        "space_gap": ("Space gap g_s [cells]", "g_s [cells]"),
+        "time_gap": ("Time gap g_t [s]", "g_t [s]"),
     }
 
     def __init__(self, quantity: str, plot=None):
-        super().__init__(plot)
+        super().__init__(plot, f"map_{quantity}")
         self.quantity = quantity
         self.curve = 0
         self.image = pg.ImageItem(axisOrder="row-major")
         self.plot.addItem(self.image)
-        self.section_line = pg.InfiniteLine(angle=90, movable=False, pen=pg.mkPen((0, 150, 255), width=1.5))
+        self.section_line = pg.InfiniteLine(angle=90, movable=False, pen=SECTION_PEN)
         self.section_line.hide()
         self.plot.addItem(self.section_line)
-        _style(self.plot, "Global density k", self.TITLES[quantity])
-        self.plot.addLegend(
-            offset=(-10, 10), labelTextSize="8pt", labelTextColor=(30, 30, 30), brush=(255, 255, 255, 200)
-        )
+        _style(self.plot, DENSITY[1:], self.TITLES[quantity])  # three maps side by side: short
+
+    @staticmethod
+    def map_legend_entries() -> list[tuple[object, str]]:
+        """What the red and blue lines of the maps are (one legend for the three maps)."""
+        return [
+            (pg.PlotDataItem(pen=MEAN_PEN), "mean (time gaps: median)"),
+            (pg.PlotDataItem(pen=STD_PEN), "standard deviation"),
+            (pg.PlotDataItem(pen=SECTION_PEN), "density of the histograms below"),
+        ]
 
     def update(self, result, curve: int = 0):
         self.clear()
@@ -415,17 +889,15 @@ class DistributionPanel(Panel):
         if self.quantity == "time_gap":
             med = result.mean("time_gap_median")[curve][done]
             y = np.where(np.isinf(med), 11.5, np.minimum(med, 10.5))
-            self._add(pg.PlotDataItem(kk, y, pen=pg.mkPen((220, 30, 30), width=3), name="median"))
+            self._add(pg.PlotDataItem(kk, y, pen=MEAN_PEN))
         else:
             name = "speed" if self.quantity == "speed" else "space_gap_mean"
             std = "speed_std" if self.quantity == "speed" else "space_gap_std"
             cap = len(classes) - 0.5
             mean = np.minimum(result.mean(name)[curve][done] + 0.5, cap)
             sd = np.minimum(result.mean(std)[curve][done] + 0.5, cap)
-            self._add(pg.PlotDataItem(kk, mean, pen=pg.mkPen((220, 30, 30), width=3), name="mean"))
-            self._add(
-                pg.PlotDataItem(kk, sd, pen=pg.mkPen((30, 90, 220), width=1.5), name="standard deviation")
-            )
+            self._add(pg.PlotDataItem(kk, mean, pen=MEAN_PEN))
+            self._add(pg.PlotDataItem(kk, sd, pen=STD_PEN))
 
     def show_section(self, k: float | None):
         if k is None:
@@ -439,9 +911,9 @@ class SectionPanel(Panel):
     """The histogram of one density: a cross-section of a distribution heat map."""
 
     def __init__(self, quantity: str, plot=None):
-        super().__init__(plot)
+        super().__init__(plot, f"section_{quantity}")
         self.quantity = quantity
-        _style(self.plot, DistributionPanel.TITLES[quantity], "Class probability")
+        _style(self.plot, DistributionPanel.TITLES[quantity], ("Class probability", "Probability", "P"))
 
     def update(self, result, k: float, curve: int = 0, title: str | None = None):
         self.clear()
@@ -465,7 +937,7 @@ class TimeSpacePanel(Panel):
     """One time-space diagram of a figure: time down, space to the right, coloured by speed."""
 
     def __init__(self, plot=None):
-        super().__init__(plot)
+        super().__init__(plot, "timespace")
         self.plot.invertY(True)
         self.image = pg.ImageItem(axisOrder="row-major")
         self.plot.addItem(self.image)
@@ -483,14 +955,29 @@ def section_densities(experiment, result) -> list[float]:
     return list(experiment.sections) if experiment.sections else [float(np.median(result.densities))]
 
 
-def build_figure(layout: pg.GraphicsLayout, res, *, real_units: bool = True) -> list[Panel]:
+def legend_entries(panels) -> list[tuple[object, str]]:
+    """The entries of one legend for ``panels`` that show the same curves: each name once."""
+    seen, out = set(), []
+    for p in panels:
+        for item, name in p.legend_entries():
+            if name not in seen:
+                seen.add(name)
+                out.append((item, name))
+    return out
+
+
+def build_figure(
+    layout: pg.GraphicsLayout, res, *, real_units: bool = True, width: float | None = None
+) -> list[Panel]:
     """Fill ``layout`` with the panels of one experiment's figure (``ExperimentResult``).
 
-    Returns the panels (their ``derived_text`` holds the derived values shown).
+    Returns the panels (their ``derived_text`` holds the derived values shown). ``width``: the
+    figure's width in pixels (default :func:`figure_size`), for the legend's columns.
     """
     exp = res.experiment
     layout.clear()
     panels: list[Panel] = []
+    width = width or figure_size(exp)[0]
     title = layout.addLabel(
         f"<b>{exp.name}</b> — {exp.title}", row=0, col=0, colspan=4, size="11pt", color="#202020"
     )
@@ -515,31 +1002,37 @@ def build_figure(layout: pg.GraphicsLayout, res, *, real_units: bool = True) -> 
             size="9pt",
             color="#303030",
         )
-    elif exp.kind == "fundamental":
+        return panels
+    legend = SharedLegend(layout, row=1, colspan=3 if exp.kind == "distributions" else 2)
+    if exp.kind == "fundamental":
         for i, quantity in enumerate(q for q in ("kq", "kv") if q in exp.plots):
             p = FundamentalPanel(
                 "flow" if quantity == "kq" else "speed",
-                layout.addPlot(row=1, col=i),
+                layout.addPlot(row=2, col=i),
                 real_units=real_units and quantity == "kq",
             )
             p.update(res.sweep)
             panels.append(p)
+        legend.set_entries(legend_entries(panels))
     elif exp.kind == "order":
         for i, name in enumerate(exp.plots):
-            p = OrderPanel(name, layout.addPlot(row=1, col=i))
+            p = OrderPanel(name, layout.addPlot(row=2, col=i))
             p.update(res.sweep)
             panels.append(p)
+        legend.set_entries(legend_entries(panels))
     elif exp.kind == "distributions":
+        legend.set_entries(DistributionPanel.map_legend_entries())
         sections = section_densities(exp, res.sweep)
         for i, quantity in enumerate(("speed", "space_gap", "time_gap")):
-            p = DistributionPanel(quantity, layout.addPlot(row=1, col=i))
+            p = DistributionPanel(quantity, layout.addPlot(row=2, col=i))
             p.update(res.sweep)
             panels.append(p)
             for s_i, ks in enumerate(sections):
-                sp = SectionPanel(quantity, layout.addPlot(row=2 + s_i, col=i))
+                sp = SectionPanel(quantity, layout.addPlot(row=3 + s_i, col=i))
                 actual = sp.update(res.sweep, ks, title=f"({'AB'[s_i] if s_i < 2 else s_i}) k = {ks:.4f}")
                 p.show_section(actual)
                 panels.append(sp)
+    legend.fit(width)
     return panels
 
 

@@ -17,7 +17,28 @@ from engine import io as vio
 
 from . import export
 from .canvas import settle_view
-from .plots import DistributionPanel, FundamentalPanel, OrderPanel, SectionPanel
+from .plots import (
+    DistributionPanel,
+    FundamentalPanel,
+    OrderPanel,
+    SectionPanel,
+    SharedLegend,
+    legend_entries,
+    text_problems,
+)
+
+
+class _Graphics(pg.GraphicsLayoutWidget):
+    """The views' plots; ``before_resize(width)`` runs before the layout takes the new size (the
+    legend's columns are fitted there: after it, a legend too wide for the new size would hold
+    the layout wider than the widget)."""
+
+    before_resize = None
+
+    def resizeEvent(self, ev):
+        if self.before_resize is not None:
+            self.before_resize(ev.size().width())
+        super().resizeEvent(ev)
 
 
 class ResultsView(QtWidgets.QWidget):
@@ -26,18 +47,39 @@ class ResultsView(QtWidgets.QWidget):
     point_clicked = QtCore.Signal(int, int)
     export_requested = QtCore.Signal(str)  # 'png', 'svg', 'csv', 'sweep'
 
+    #: What an empty view says (before any sweep).
+    EMPTY = (
+        "No results yet.\n\nStart a sweep in the Sweep dock (its tab is next to Parameters), or pick "
+        "one of the paper's figures from the Presets menu: the results appear here."
+    )
+
     def __init__(self, kind: str, parent=None):
         super().__init__(parent)
         self.kind = kind
         self.setObjectName(f"results_{kind}")
         lay = QtWidgets.QVBoxLayout(self)
         lay.setContentsMargins(2, 2, 2, 2)
-        bar = QtWidgets.QHBoxLayout()
-        self.title = QtWidgets.QLabel("No results yet: start a sweep (Sweep dock) or pick a preset.")
+        # Before any result: a message saying what to do, no empty axes.
+        self.empty = QtWidgets.QLabel(self.EMPTY)
+        self.empty.setObjectName(f"resultsEmpty_{kind}")
+        self.empty.setWordWrap(True)
+        self.empty.setAlignment(QtCore.Qt.AlignmentFlag.AlignCenter)
+        self.empty.setContentsMargins(24, 24, 24, 24)
+        lay.addWidget(self.empty, 1)
+        self.content = QtWidgets.QWidget()
+        self.content.setObjectName(f"resultsContent_{kind}")
+        self.content.hide()
+        lay.addWidget(self.content, 1)
+        inner = QtWidgets.QVBoxLayout(self.content)
+        inner.setContentsMargins(0, 0, 0, 0)
+        # The title on a line of its own (wrapped when narrow), the controls under it: side by
+        # side, the controls left the title a few letters on a narrow screen.
+        self.title = QtWidgets.QLabel("")
         self.title.setObjectName(f"resultsTitle_{kind}")
-        # A long title must not widen the window: it is cut, the docks keep their width.
+        self.title.setWordWrap(True)
         self.title.setSizePolicy(QtWidgets.QSizePolicy.Policy.Ignored, QtWidgets.QSizePolicy.Policy.Preferred)
-        bar.addWidget(self.title, 1)
+        inner.addWidget(self.title)
+        bar = QtWidgets.QHBoxLayout()
         self.curve_combo = QtWidgets.QComboBox()
         self.curve_combo.setObjectName(f"curveCombo_{kind}")
         self.curve_combo.setToolTip("which curve of the family the maps show")
@@ -46,9 +88,11 @@ class ResultsView(QtWidgets.QWidget):
         bar.addWidget(self.curve_combo)
         self.units = QtWidgets.QCheckBox("veh/h, km/h")
         self.units.setObjectName(f"units_{kind}")
+        self.units.setToolTip("flow in vehicles/h and speed in km/h (else per step and cells/step)")
         self.units.setVisible(kind == "fundamental")
         self.units.toggled.connect(self._set_units)
         bar.addWidget(self.units)
+        bar.addStretch(1)
         for what, text in (("png", "PNG…"), ("svg", "SVG…"), ("csv", "CSV…"), ("sweep", "Save results…")):
             b = QtWidgets.QPushButton(text)
             b.setObjectName(f"export_{kind}_{what}")
@@ -62,30 +106,33 @@ class ResultsView(QtWidgets.QWidget):
             )
             b.clicked.connect(lambda _c=False, w=what: self.export_requested.emit(w))
             bar.addWidget(b)
-        lay.addLayout(bar)
-        self.graphics = pg.GraphicsLayoutWidget()
+        inner.addLayout(bar)
+        self.graphics = _Graphics()
+        self.graphics.before_resize = self._fit_legend
         self.graphics.setObjectName(f"graphics_{kind}")
         self.graphics.setBackground("w")
-        lay.addWidget(self.graphics, 1)
+        inner.addWidget(self.graphics, 1)
         self.derived = QtWidgets.QLabel("")
         self.derived.setObjectName(f"derived_{kind}")
         self.derived.setTextInteractionFlags(QtCore.Qt.TextInteractionFlag.TextSelectableByMouse)
         self.derived.setWordWrap(True)
-        lay.addWidget(self.derived)
+        inner.addWidget(self.derived)
         self.result = None
         self.name = ""
         self.sections: list[float] = []
         self.panels: list = []
         self.maps: list = []
         self.section_panels: list = []
-        # The plots are built when first needed (shown or given a result): a dozen pyqtgraph
-        # plots cost half a second, which would delay the window at launch.
+        self.legend: SharedLegend | None = None
+        # The plots are built when first needed (given a result): a dozen pyqtgraph plots cost
+        # half a second, which would delay the window at launch.
         self._built = False
         self._stale = False  # a redraw skipped while hidden
         self.graphics.scene().sigMouseClicked.connect(self._clicked)
 
     def showEvent(self, event):
-        self.ensure_built()
+        if self.result is not None:
+            self.ensure_built()
         if self._stale:  # skipped while filling in (a finished sweep is drawn at once)
             self.redraw(filling_in=True)
         super().showEvent(event)
@@ -97,28 +144,37 @@ class ResultsView(QtWidgets.QWidget):
 
     def _build(self):
         ci = self.graphics.ci
+        # One legend for the panels (they show the same curves), in a row above them: inside a
+        # plot it would lie on the data.
+        self.legend = SharedLegend(ci, row=0, colspan=3 if self.kind == "distributions" else 2)
         if self.kind == "fundamental":
             self.panels = [
-                FundamentalPanel("flow", ci.addPlot(row=0, col=0)),
-                FundamentalPanel("speed", ci.addPlot(row=0, col=1)),
+                FundamentalPanel("flow", ci.addPlot(row=1, col=0)),
+                FundamentalPanel("speed", ci.addPlot(row=1, col=1)),
             ]
         elif self.kind == "order":
             self.panels = [
-                OrderPanel("m1", ci.addPlot(row=0, col=0)),
-                OrderPanel("m2", ci.addPlot(row=0, col=1)),
+                OrderPanel("m1", ci.addPlot(row=1, col=0)),
+                OrderPanel("m2", ci.addPlot(row=1, col=1)),
             ]
         else:
             self.maps = [
-                DistributionPanel(q, ci.addPlot(row=0, col=i))
+                DistributionPanel(q, ci.addPlot(row=1, col=i))
                 for i, q in enumerate(("speed", "space_gap", "time_gap"))
             ]
             self.section_panels = [
-                SectionPanel(q, ci.addPlot(row=1, col=i))
+                SectionPanel(q, ci.addPlot(row=2, col=i))
                 for i, q in enumerate(("speed", "space_gap", "time_gap"))
             ]
-            ci.layout.setRowStretchFactor(0, 3)
-            ci.layout.setRowStretchFactor(1, 2)
+            ci.layout.setRowStretchFactor(1, 3)
+            ci.layout.setRowStretchFactor(2, 2)
             self.panels = self.maps + self.section_panels
+            self.legend.set_entries(DistributionPanel.map_legend_entries())
+        self._fit_legend(self.graphics.width())
+
+    def _fit_legend(self, width: int):
+        if self.legend is not None:
+            self.legend.fit(width)
 
     def _set_units(self, on: bool):
         self.ensure_built()
@@ -130,9 +186,11 @@ class ResultsView(QtWidgets.QWidget):
     def set_result(self, result, name: str = "", sections=(), filling_in: bool = False):
         """Show a (possibly partial) sweep result. ``filling_in``: the sweep is still running
         and will call again soon, so one panel per call is enough (they take turns)."""
-        self.ensure_built()
         first = self.result is None or self.result.spec != result.spec
         self.result, self.name = result, name
+        self.empty.hide()
+        self.content.show()
+        self.ensure_built()
         if sections:
             self.sections = list(sections)
         elif first:
@@ -171,8 +229,8 @@ class ResultsView(QtWidgets.QWidget):
                 self.sections = [float(np.median(r.densities))]
             self.show_sections(self.sections[0])
             self.derived.setText(
-                "Click a map to choose the density of the histograms below; double-click to "
-                "open that run live."
+                "Click a map to choose the density of the histograms below (the dashed green line); "
+                "double-click to open that run live."
             )
         else:
             # Derived values (capacity, wave speed, regimes) are drawn once the sweep is done:
@@ -189,7 +247,11 @@ class ResultsView(QtWidgets.QWidget):
             texts = [line for p in self.panels for line in p.derived_text.splitlines()]
             if not finished:
                 texts = ["Derived values (capacity, wave speed, regimes) appear when the sweep is done."]
-            self.derived.setText("\n".join(dict.fromkeys(texts)) + "\nClick a point to open that run live.")
+            self.legend.set_entries(legend_entries(self.panels))
+            self.derived.setText(
+                "\n".join(dict.fromkeys(texts))
+                + "\nClick a point to open that run live; double-click to show the whole plot again."
+            )
         for vb in self.graphics.scene().items():
             if isinstance(vb, pg.ViewBox):
                 settle_view(vb)
@@ -206,6 +268,11 @@ class ResultsView(QtWidgets.QWidget):
         if self.result is None or event.button() != QtCore.Qt.MouseButton.LeftButton:
             return
         pos = event.scenePos()
+        if event.double() and self.kind != "distributions":
+            for p in self.panels:  # the "A" button is hidden: this brings the whole plot back
+                if p.plot.sceneBoundingRect().contains(pos):
+                    p.reset_view()
+            return
         if self.kind == "distributions":
             for m in self.maps:
                 if m.plot.sceneBoundingRect().contains(pos):
@@ -242,6 +309,27 @@ class ResultsView(QtWidgets.QWidget):
         d = np.where(done & np.isfinite(y), np.hypot(dx, dy), np.inf)
         c, j = np.unravel_index(int(np.argmin(d)), d.shape)
         return (int(c), int(j)) if d[c, j] < 0.03 else None
+
+    # -- checks ------------------------------------------------------------------------------
+    def clipped_labels(self) -> list[dict]:
+        """Text the plots draw themselves (titles, axis and tick labels, legend entries, labels
+        in the plots) that is cut, overlaps other text or lies on the data (vdrgui.report);
+        empty axes where a view has nothing to show count too."""
+        if not self.isVisible():
+            return []
+        out = text_problems(self.graphics, self.objectName())
+        if self.result is None and self.graphics.isVisible():
+            out.append(
+                {
+                    "objectName": self.graphics.objectName(),
+                    "class": type(self.graphics).__name__,
+                    "text": self.title.text(),
+                    "needed": 0,
+                    "available": 0,
+                    "what": "empty axes shown before there is a result",
+                }
+            )
+        return out
 
     # -- export ------------------------------------------------------------------------------
     def write_png(self, path):
