@@ -30,10 +30,17 @@ CHUNK_UPDATES = 2_000_000
 CHUNK_MAX_STEPS = 1 << 16
 
 
+def step_count(name: str, n, least: int = 1) -> int:
+    """``n`` as a step count of at least ``least``: an integer, not a bool (True is no count)."""
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < least:
+        raise ValueError(f"{name} must be an integer >= {least}, got {n!r}")
+    return int(n)
+
+
 def chunk_steps(vehicles: int, limit: int | None = None) -> int:
-    """Steps per kernel call for ``vehicles`` vehicles (at least 1, at most ``limit``)."""
+    """Steps per kernel call for ``vehicles`` vehicles (at least 1, at most ``limit`` >= 1)."""
     steps = max(1, min(CHUNK_UPDATES // max(vehicles, 1), CHUNK_MAX_STEPS))
-    return steps if limit is None else max(1, min(steps, limit))
+    return steps if limit is None else min(steps, step_count("limit", limit, 1))
 
 
 def derive_streams(seed: int) -> tuple[np.random.Generator, np.uint64]:
@@ -289,8 +296,7 @@ class Simulation:
         numpy.ndarray
             int64[nsteps, 4] if ``series`` else int64[0, 4].
         """
-        if nsteps < 1:
-            raise ValueError("nsteps must be >= 1")
+        nsteps = step_count("nsteps", nsteps, 1)
         if self._time + nsteps > MAX_STEPS:
             raise ValueError(f"a run is limited to {MAX_STEPS} steps (the noise stream's step counter)")
         if series and self._params.cells % segments:  # L is used by M2, a column of the series
@@ -405,7 +411,8 @@ class Simulation:
         """
         if not self._rewind_steps:
             raise RuntimeError("this Simulation was created with rewind_steps=0")
-        target = max(self._time - max(nsteps, 0), self.earliest_rewind_time)
+        nsteps = step_count("nsteps", nsteps, 0)
+        target = max(self._time - nsteps, self.earliest_rewind_time)
         undone = self._time - target
         if undone == 0:
             return 0

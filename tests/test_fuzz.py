@@ -554,9 +554,8 @@ def test_fuzz_saved_sweeps(data):
 
 
 # -- the engine's step counts (issue 11, item 6) ------------------------------------------------
-# Calls that should refuse a count below one, or a count that is not an integer, and instead advance
-# (or rewind) one step. They live in engine/simulation.py (and the app's Controller.step in
-# vdrgui/live.py), which this change does not touch: strict xfails until they are fixed there.
+# Calls that must refuse a count below one, or a count that is not an integer (they advanced or
+# rewound one step, or failed inside Numba).
 def _sim(rewind: int = 0):
     from engine.simulation import Simulation
 
@@ -565,20 +564,17 @@ def _sim(rewind: int = 0):
     return sim
 
 
-@pytest.mark.xfail(strict=True, reason="engine/simulation.py: advance(True) performs one step")
 def test_advance_refuses_a_bool():
     sim = _sim()
     with pytest.raises(ValueError):
         sim.advance(True)
 
 
-@pytest.mark.xfail(strict=True, reason="engine/simulation.py: advance(2.5) fails inside Numba")
 def test_advance_refuses_a_fraction_with_a_value_error():
     with pytest.raises(ValueError):
         _sim().advance(2.5)
 
 
-@pytest.mark.xfail(strict=True, reason="engine/simulation.py: chunk_steps(n, limit=0 or -3) returns 1")
 @pytest.mark.parametrize("limit", [0, -3])
 def test_chunk_steps_refuses_a_limit_below_one(limit):
     from engine.simulation import chunk_steps
@@ -587,9 +583,6 @@ def test_chunk_steps_refuses_a_limit_below_one(limit):
         chunk_steps(10, limit)
 
 
-@pytest.mark.xfail(
-    strict=True, reason="engine/simulation.py: step_back(-3) is a silent no-op, step_back(True) one step"
-)
 @pytest.mark.parametrize("n", [-3, True])
 def test_step_back_refuses_negative_and_bool_counts(n):
     sim = _sim(rewind=100)

@@ -199,3 +199,13 @@ def test_an_export_name_gets_the_type_chosen_so_a_csv_never_becomes_its_own_side
     assert with_suffix_of("/d/data", "fd.csv") == "/d/data.csv"
     assert with_suffix_of("/d/Data.CSV", "fd.csv") == "/d/Data.CSV"
     assert with_suffix_of("/d/x.png", "timespace.png") == "/d/x.png"
+
+
+@pytest.mark.parametrize("n", [0, -3, True, 2.5])
+def test_step_counts_below_one_are_refused_not_taken_as_one(qtbot, window, n):
+    with pytest.raises(ValueError):
+        window.controller.step(n)
+    with pytest.raises(ValueError):
+        window.controller.step_back(n)
+    qtbot.wait(100)
+    assert window.controller.buffer.time == 0

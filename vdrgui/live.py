@@ -22,7 +22,7 @@ from engine import diagram, kernels
 from engine.diagram import coarse_rows
 from engine.observables import series_table
 from engine.parameters import ModelParameters
-from engine.simulation import Simulation, chunk_steps
+from engine.simulation import Simulation, chunk_steps, step_count
 
 #: Every QThread this package starts, so tests can check that none outlives its window.
 THREADS: weakref.WeakSet = weakref.WeakSet()
@@ -560,10 +560,12 @@ class LiveController(QtCore.QObject):
         self.pause() if self.running else self.run()
 
     def step(self, n: int = 1):
-        self._send("step", int(n))
+        """Run ``n`` >= 1 steps, then pause."""
+        self._send("step", step_count("n", n))
 
     def step_back(self, n: int = 1):
-        self._send("back", int(n))
+        """Go ``n`` >= 1 steps back, exactly (as far as the rewind horizon allows)."""
+        self._send("back", step_count("n", n))
 
     def set_noise(self, **changes):
         self._send("noise", changes)
