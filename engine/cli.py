@@ -519,8 +519,8 @@ def cmd_experiment(args, argv) -> None:
             raise UsageError(
                 f"NAME: unknown figure {shown(name)}; known: {', '.join(experiments.EXPERIMENTS)}"
             )
-    if args.out is None:
-        raise UsageError("--out: required (an existing or new folder)")
+    if args.out is None or not args.out.strip():
+        raise UsageError("--out: required: a folder name (an existing or new folder; '.' for this one)")
     scale = args.scale
     if (
         not isinstance(scale, int | float)
