@@ -798,13 +798,6 @@ def history_npz_arrays(history: np.ndarray, params: ModelParameters, first_step:
     }
 
 
-def history_npz_bytes(history: np.ndarray, params: ModelParameters, first_step: int) -> bytes:
-    """An npz with ``diagram`` (uint8[steps, cells]: 0 empty, 1 + v vehicle) and its parameters."""
-    buf = _io.BytesIO()
-    np.savez_compressed(buf, **history_npz_arrays(history, params, first_step))
-    return buf.getvalue()
-
-
 # -- sweeps -------------------------------------------------------------------------------------
 def sweep_rows(result) -> tuple[list[str], list[list]]:
     """Columns and rows of the sweep CSV, one row per (curve, density point)."""

@@ -53,8 +53,8 @@ def write_diagram_data(path, rows: np.ndarray, params: ModelParameters, first_st
         encoding="uint8 steps x cells: 0 empty, 1 + v a vehicle at speed v",
     )
     with vio.AtomicOutputs() as files:
-        files.write_bytes(path, vio.history_npz_bytes(rows, params, first_step))
-        files.write_text(vio.sidecar_path(path), vio.json_text(doc))
+        files.write_npz(path, **vio.history_npz_arrays(rows, params, first_step))
+        files.write_sidecar(vio.sidecar_path(path), doc)
 
 
 LIVE_SERIES_COLUMNS = ("step", "flow", "speed", "m1", "m2")
@@ -68,7 +68,7 @@ def write_series_csv(path, series: np.ndarray, params: ModelParameters, segments
     doc.update(parameters=vio.params_to_dict(params), m2_segments=segments)
     with vio.AtomicOutputs() as files:
         files.write_text(path, vio.csv_text(LIVE_SERIES_COLUMNS, rows))
-        files.write_text(vio.sidecar_path(path), vio.json_text(doc))
+        files.write_sidecar(vio.sidecar_path(path), doc)
 
 
 def widget_svg_bytes(widget, title: str = "VDR-TCA Explorer") -> bytes:
