@@ -2,11 +2,108 @@
 
 Values are read as text and validated by the engine; a :class:`~engine.parameters.ParameterError`
 names the parameter, and :meth:`FieldForm.show_error` puts its reason under that field.
+
+:class:`DockScrollArea` holds a dock's contents: it scrolls down, never across, and keeps the dock
+at least as wide as what it holds; :func:`fit_text` sizes a field for the longest value it takes;
+:class:`Dock` is the docks' base.
 """
 
 from __future__ import annotations
 
-from PySide6 import QtWidgets
+from PySide6 import QtCore, QtWidgets
+
+#: The longest seed (2^64 - 1): a Seed field shows it whole.
+LONGEST_SEED = "18446744073709551615"
+
+
+#: What a text field shows whole at the least: ten digits (or its default value, if longer).
+SHORTEST_FIT = "0000000000"
+
+
+def fit_text(edit: QtWidgets.QLineEdit, *samples: str) -> None:
+    """Make ``edit`` at least wide enough to show each of ``samples`` whole (frame included)."""
+    frame = edit.style().pixelMetric(QtWidgets.QStyle.PixelMetric.PM_DefaultFrameWidth, None, edit)
+    m = edit.textMargins()
+    fm = edit.fontMetrics()
+    # QLineEdit keeps 2 pixels inside its frame on each side; one more for rounding.
+    width = max(fm.horizontalAdvance(s) for s in samples) + 2 * frame + m.left() + m.right() + 5
+    edit.setMinimumWidth(width)
+
+
+class Dock(QtWidgets.QDockWidget):
+    """A dock that notes its width before the main window's layout last changed it (the window
+    keeps each dock's share of its width as it is resized: see ``MainWindow.resizeEvent``)."""
+
+    #: (the window's width then, this dock's width before), from the first of this dock's
+    #: resizes at that window width; None before the first.
+    width_before_window: tuple[int, int] | None = None
+
+    def resizeEvent(self, event):
+        super().resizeEvent(event)
+        window = self.window().width()
+        if self.width_before_window is None or self.width_before_window[0] != window:
+            self.width_before_window = (window, event.oldSize().width())
+
+
+class DockScrollArea(QtWidgets.QScrollArea):
+    """A dock's contents: scrolled vertically when the dock is short, never across.
+
+    Its minimum width follows the contents' minimum width (and leaves room for the vertical
+    scroll bar), so a dock cannot be made narrower than what it shows: nothing is cut at the
+    right edge, and no focus change can scroll the contents sideways.
+    """
+
+    def __init__(self, body: QtWidgets.QWidget, parent=None):
+        super().__init__(parent)
+        self.setWidgetResizable(True)
+        self.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+        self.setWidget(body)
+        body.installEventFilter(self)
+        self._fit()
+
+    def eventFilter(self, obj, event):
+        if obj is self.widget() and event.type() == QtCore.QEvent.Type.LayoutRequest:
+            self._fit()  # the contents' layout has changed (a row shown, a font changed)
+        return super().eventFilter(obj, event)
+
+    @staticmethod
+    def steady_width(widget: QtWidgets.QWidget) -> int:
+        """The width a widget across the whole of a dock's contents has with the vertical scroll
+        bar shown, from the dock's width alone: what a layout that changes with the width (one
+        column or two) must go by. Going by its own width, it could take two columns, be short
+        enough to hide the bar, find itself wider, take one column, need the bar again, and so
+        on without end."""
+        area = widget.parentWidget()
+        while area is not None and not isinstance(area, DockScrollArea):
+            area = area.parentWidget()
+        if area is None or area.widget() is None or area.widget().layout() is None:
+            return widget.width()
+        m = area.widget().layout().contentsMargins()
+        bar = area.style().pixelMetric(QtWidgets.QStyle.PixelMetric.PM_ScrollBarExtent, None, area)
+        return area.width() - 2 * area.frameWidth() - bar - m.left() - m.right()
+
+    def _fit(self):
+        body = self.widget()
+        if body is None:
+            return
+        bar = self.style().pixelMetric(QtWidgets.QStyle.PixelMetric.PM_ScrollBarExtent, None, self)
+        width = body.minimumSizeHint().width() + bar + 2 * self.frameWidth()
+        if width != self.minimumWidth():
+            self.setMinimumWidth(width)
+
+
+class _FieldBox(QtWidgets.QWidget):
+    """A field and its reason label. It asks the form for the spacing beside it on top of its
+    least width (without insisting on it: QFormLayout forgets that spacing when it decides
+    whether the field still fits beside its label)."""
+
+    def __init__(self, form: QtWidgets.QFormLayout):
+        super().__init__()
+        self._form = form
+
+    def minimumSizeHint(self):
+        hint = super().minimumSizeHint()
+        return QtCore.QSize(hint.width() + max(self._form.horizontalSpacing(), 0), hint.height())
 
 
 class FieldForm:
@@ -17,6 +114,8 @@ class FieldForm:
         self.field_prefix, self.error_prefix = field_prefix, error_prefix
         self.fields: dict[str, QtWidgets.QWidget] = {}
         self.errors: dict[str, QtWidgets.QLabel] = {}
+        self.labels: dict[str, QtWidgets.QLabel] = {}
+        self._label_widths: dict[str, int] = {}  # each label's own width
 
     def add(self, name: str, label: str, widget: QtWidgets.QWidget, tip: str = "") -> QtWidgets.QWidget:
         widget.setObjectName(f"{self.field_prefix}{name}")
@@ -26,18 +125,32 @@ class FieldForm:
         err.setStyleSheet("color: #c00000;")
         err.setWordWrap(True)
         err.hide()
-        box = QtWidgets.QWidget()
+        box = _FieldBox(self.form)
         lay = QtWidgets.QVBoxLayout(box)
         lay.setContentsMargins(0, 0, 0, 0)
         lay.setSpacing(1)
         lay.addWidget(widget)
         lay.addWidget(err)
-        self.form.addRow(label, box)
-        self.fields[name], self.errors[name] = widget, err
+        caption = QtWidgets.QLabel(label)
+        self.form.addRow(caption, box)
+        self.fields[name], self.errors[name], self.labels[name] = widget, err, caption
+        # QFormLayout (WrapLongRows) keeps a field beside its label while the width holds the
+        # label and the field's least width; but it measures that row's label, not the widest
+        # one the fields are placed after, and leaves out the spacing between the two: a field
+        # would be squeezed by the difference. So every label is as wide as the widest, and
+        # each field asks for that spacing more (see _FieldBox).
+        self._label_widths[name] = caption.sizeHint().width()
+        widest = max(self._label_widths.values())
+        for c in self.labels.values():
+            c.setMinimumWidth(widest)
         return widget
 
-    def line(self, name: str, label: str, default: str, tip: str = "") -> QtWidgets.QLineEdit:
-        return self.add(name, label, QtWidgets.QLineEdit(default), tip)
+    def line(self, name: str, label: str, default: str, tip: str = "", fit: str = "") -> QtWidgets.QLineEdit:
+        """A text field; ``fit``: the longest value it must show whole (beside its default and
+        ten digits). A longer value scrolls inside the field."""
+        edit = QtWidgets.QLineEdit(default)
+        fit_text(edit, default, fit or SHORTEST_FIT, SHORTEST_FIT)
+        return self.add(name, label, edit, tip)
 
     def combo(self, name: str, label: str, choices, tip: str = "") -> QtWidgets.QComboBox:
         """A choice; ``choices`` are texts, or (data, text) pairs whose data :meth:`value` gives."""
@@ -60,6 +173,7 @@ class FieldForm:
             w.setCurrentIndex(i) if i >= 0 else w.setCurrentText(str(value))
         else:
             w.setText("" if value is None else f"{value:g}" if isinstance(value, float) else str(value))
+            w.setCursorPosition(0)  # a value longer than the field shows its beginning
 
     def row_visible(self, name: str, visible: bool) -> None:
         self.form.setRowVisible(self.fields[name].parentWidget(), visible)

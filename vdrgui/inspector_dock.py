@@ -11,6 +11,7 @@ from PySide6 import QtCore, QtGui, QtWidgets
 from engine.simulation import case_label
 
 from .colors import EMPTY, speed_colors
+from .fields import Dock, DockScrollArea
 
 CASE_TEXT = {
     "1": "case 1: stopped inside a jam (v = 0, g = 0): stays at 0",
@@ -82,9 +83,9 @@ class LatticeStrip(QtWidgets.QWidget):
             if c == self.selected_cell:
                 p.setPen(QtGui.QPen(QtGui.QColor(0, 170, 255), 3))
                 p.drawRect(rect.adjusted(-1, -1, 1, 1))
-            if c % 10 == 0:
-                p.setPen(QtGui.QColor(90, 90, 90))
-                p.drawText(QtCore.QRectF(j * w, 0, 40, 13), QtCore.Qt.AlignmentFlag.AlignLeft, str(c))
+            if c % 10 == 0 and j * w + p.fontMetrics().horizontalAdvance(str(c)) <= self.width():
+                p.setPen(QtGui.QColor(90, 90, 90))  # (a number that would be cut is left out)
+                p.drawText(QtCore.QRectF(j * w, 0, 60, 13), QtCore.Qt.AlignmentFlag.AlignLeft, str(c))
         p.end()
 
     def mousePressEvent(self, event):
@@ -99,6 +100,22 @@ class VehicleTable(QtCore.QAbstractTableModel):
     """Every vehicle's record of the last step; sorts with numpy, so large N stay fast."""
 
     COLUMNS = ("vehicle", "x(t-1)", "x(t)", "v(t-1)", "gap", "p'", "xi", "v after R2", "R3", "v(t)", "case")
+    TIPS = (
+        "vehicle (ring index)",
+        "position before the step",
+        "position after the step",
+        "speed before the step",
+        "space gap g_s(t-1): empty cells ahead",
+        "R1: the noise p' (p0 if v(t-1) = 0, else p)",
+        "R3: the random number ξ",
+        "R2: min(v(t-1) + 1, gap, vmax)",
+        "R3: slowed (ξ < p', by 1), fired (ξ < p', already 0) or – (ξ >= p')",
+        "speed after the step",
+        "the paper's case (section IV.B)",
+    )
+    #: Which columns the table shows first when the dock is too narrow for all: the ones that
+    #: tell the story of a step (where, how fast, how much room, what came of it).
+    PRIORITY = ("vehicle", "x(t)", "v(t-1)", "gap", "v(t)", "case", "R3", "p'", "xi", "x(t-1)", "v after R2")
 
     def __init__(self, parent=None):
         super().__init__(parent)
@@ -135,9 +152,31 @@ class VehicleTable(QtCore.QAbstractTableModel):
         return 0 if parent is not None and parent.isValid() else len(self.COLUMNS)
 
     def headerData(self, section, orientation, role=QtCore.Qt.ItemDataRole.DisplayRole):
-        if role == QtCore.Qt.ItemDataRole.DisplayRole and orientation == QtCore.Qt.Orientation.Horizontal:
+        if orientation != QtCore.Qt.Orientation.Horizontal:
+            return None
+        if role == QtCore.Qt.ItemDataRole.DisplayRole:
             return self.COLUMNS[section]
+        if role == QtCore.Qt.ItemDataRole.ToolTipRole:
+            return self.TIPS[section]
         return None
+
+    def samples(self, cells: int, vehicles: int) -> list[tuple[str, ...]]:
+        """Per column, the widest texts it can show for a ring of ``cells`` and ``vehicles``."""
+        n = "9" * len(str(max(vehicles - 1, 0)))
+        x = "9" * len(str(max(cells - 1, 0)))
+        return [
+            (n,),
+            (x,),
+            (x,),
+            ("99",),
+            (x,),
+            ("0.0000",),
+            ("0.0000",),
+            ("99",),
+            ("slowed", "fired"),
+            ("99",),
+            ("4b",),
+        ]
 
     def data(self, index, role=QtCore.Qt.ItemDataRole.DisplayRole):
         if role != QtCore.Qt.ItemDataRole.DisplayRole or not index.isValid():
@@ -164,17 +203,133 @@ class VehicleTable(QtCore.QAbstractTableModel):
         self.layoutChanged.emit()
 
 
-class InspectorDock(QtWidgets.QDockWidget):
+class RecordView(QtWidgets.QWidget):
+    """The selected vehicle's record, a label and a value per field: two fields a row when the
+    dock is wide enough for them, one otherwise (so that the vehicle table below keeps its rows
+    in a short dock); the case, whose text names itself, across the whole width below."""
+
+    #: Rows of the two-field arrangement (a row of one field spans the width); then the case.
+    PAIRS = (
+        ("vehicle", "position"),
+        ("speed_before", "gap"),
+        ("p_prime",),
+        ("r2",),
+        ("xi", "r3"),
+        ("speed_after",),
+    )
+
+    def __init__(self, fields, tips, parent=None):
+        super().__init__(parent)
+        self.setObjectName("inspectorRecord")
+        outer = QtWidgets.QVBoxLayout(self)
+        outer.setContentsMargins(0, 0, 0, 0)
+        outer.setSpacing(1)
+        self.grid = QtWidgets.QGridLayout()
+        self.grid.setContentsMargins(0, 0, 0, 0)
+        outer.addLayout(self.grid)
+        self.grid.setHorizontalSpacing(10)
+        self.grid.setVerticalSpacing(1)
+        self.keys = [key for key, _ in fields]
+        self.names: dict[str, QtWidgets.QLabel] = {}
+        self.values: dict[str, QtWidgets.QLabel] = {}
+        for key, text in fields:
+            name = QtWidgets.QLabel(text)
+            name.setObjectName(f"inspectName_{key}")
+            name.setToolTip(tips.get(key, ""))
+            lab = QtWidgets.QLabel("–")
+            lab.setObjectName(f"inspect_{key}")
+            lab.setTextInteractionFlags(QtCore.Qt.TextInteractionFlag.TextSelectableByMouse)
+            lab.setWordWrap(key in ("p_prime", "case"))  # the others are short: one line
+            self.names[key], self.values[key] = name, lab
+        # The case, below the others across the width (its text says "case 4a: ..."; a grid
+        # would not give a wrapped text across several columns the height it needs).
+        self.names["case"].hide()
+        outer.addWidget(self.values["case"])
+        self._two: bool | None = None
+        self._samples = {"vehicle": "999", "position": "999 → 999", "gap": "999"}
+        self._arrange(False)
+
+    def set_ring(self, cells: int, vehicles: int):
+        """The widest values for this ring (the arrangement must not flip as they change)."""
+        x = "9" * len(str(max(cells - 1, 0)))
+        self._samples = {"vehicle": "9" * len(str(max(vehicles - 1, 0))), "position": f"{x} → {x}", "gap": x}
+        self._two = None  # the columns' widths may have changed
+        self._arrange(DockScrollArea.steady_width(self) >= self.two_width())
+
+    def two_width(self) -> int:
+        """The width two fields a row need: the widest name and value of each column."""
+        return sum(self._two_columns()) + 3 * self.grid.horizontalSpacing()
+
+    def _two_columns(self) -> list[int]:
+        fm = self.fontMetrics()
+        r3 = max(("yes — slowed by 1", "yes — already 0"), key=fm.horizontalAdvance)
+        samples = {**self._samples, "speed_before": "99", "xi": "0.000000", "r3": r3}
+        widths = [0, 0, 0, 0]
+        for keys in self.PAIRS:
+            if len(keys) < 2:
+                continue
+            for j, key in enumerate(keys):
+                widths[2 * j] = max(widths[2 * j], self.names[key].sizeHint().width())
+                widths[2 * j + 1] = max(widths[2 * j + 1], fm.horizontalAdvance(samples[key]) + 2)
+        return widths
+
+    def _arrange(self, two: bool):
+        if two == self._two:
+            return
+        self._two = two
+        while self.grid.count():
+            item = self.grid.takeAt(0)
+            inner = item.layout()
+            while inner is not None and inner.count():
+                inner.takeAt(0)
+        top = QtCore.Qt.AlignmentFlag.AlignTop
+        rows = self.PAIRS if two else [(key,) for key in self.keys if key != "case"]
+        for r, keys in enumerate(rows):
+            if two and len(keys) == 1:  # name and value across the row, not in the columns
+                line = QtWidgets.QHBoxLayout()
+                line.setSpacing(self.grid.horizontalSpacing())
+                line.addWidget(self.names[keys[0]], 0, top)
+                line.addWidget(self.values[keys[0]], 1, top)
+                self.grid.addLayout(line, r, 0, 1, 4)
+            else:
+                for j, key in enumerate(keys):  # (no spans: a grid would not give a wrapped
+                    self.grid.addWidget(self.names[key], r, 2 * j, top)  # text the height it needs)
+                    self.grid.addWidget(self.values[key], r, 2 * j + 1, top)
+        # Columns as wide as their widest values: stepping must not shift the second column.
+        widths = self._two_columns() if two else [0, 0, 0, 0]
+        for c, stretch in enumerate((0, 0, 0, 1) if two else (0, 1, 0, 0)):
+            self.grid.setColumnStretch(c, stretch)
+            self.grid.setColumnMinimumWidth(c, widths[c])
+        self.grid.invalidate()
+        self.updateGeometry()  # the dock lays out this view's new height
+
+    def minimumSizeHint(self):
+        hint = super().minimumSizeHint()
+        if not self._two:
+            return hint
+        # Two fields a row only while there is room: the least width is that of one a row.
+        fm = self.fontMetrics()
+        names = max(self.names[k].sizeHint().width() for k in self.keys if k != "case")
+        values = [*self._samples.values(), "yes — slowed by 1"]  # (p' wraps)
+        one = names + self.grid.horizontalSpacing() + max(fm.horizontalAdvance(v) for v in values) + 2
+        return QtCore.QSize(min(hint.width(), one), hint.height())
+
+    def resizeEvent(self, event):
+        super().resizeEvent(event)
+        self._arrange(DockScrollArea.steady_width(self) >= self.two_width())
+
+
+class InspectorDock(Dock):
     """Signals: ``vehicle_selected(int)`` from the strip or the table."""
 
     vehicle_selected = QtCore.Signal(int)
     cell_selected = QtCore.Signal(int)
 
     FIELDS = (
-        ("vehicle", "vehicle (ring index)"),
-        ("position", "position x(t-1) → x(t)"),
+        ("vehicle", "vehicle"),
+        ("position", "x(t-1) → x(t)"),
         ("speed_before", "v(t-1)"),
-        ("gap", "space gap g_s(t-1)"),
+        ("gap", "gap g_s(t-1)"),
         ("p_prime", "R1: noise p'"),
         ("r2", "R2: min(v+1, g, vmax)"),
         ("xi", "R3: ξ"),
@@ -182,64 +337,176 @@ class InspectorDock(QtWidgets.QDockWidget):
         ("speed_after", "v(t)"),
         ("case", "case (section IV.B)"),
     )
+    TIPS = {
+        "vehicle": "the vehicle's index on the ring (0 is the first placed)",
+        "position": "its cell before and after the step",
+        "speed_before": "its speed before the step",
+        "gap": "space gap: empty cells ahead of it before the step",
+        "p_prime": "R1: the slowdown probability for this step (p0 if stopped, else p)",
+        "r2": "R2: accelerate by one, brake to the gap, at most vmax",
+        "xi": "R3: the random number drawn for it",
+        "r3": "R3: slowed by one when ξ < p'",
+        "speed_after": "its speed after the step (R4 moves it that far)",
+    }
+
+    CLICK = "Click a vehicle in the strip, the table or the diagram to select it."
+    #: Rows of the vehicle table always in view (the dock scrolls down to them when short).
+    TABLE_ROWS = 6
+    #: Columns of the table (the first of VehicleTable.PRIORITY) that the dock always has room for.
+    ALWAYS_SHOWN = 5
 
     def __init__(self, parent=None):
         super().__init__("Lattice inspector", parent)
         self.setObjectName("inspectorDock")
         body = QtWidgets.QWidget()
+        body.setObjectName("inspectorBody")
         lay = QtWidgets.QVBoxLayout(body)
+        lay.setContentsMargins(6, 6, 6, 6)
+        lay.setSpacing(4)
         self.heading = QtWidgets.QLabel("Pause or step to inspect the last step.")
         self.heading.setObjectName("inspectorHeading")
+        self.heading.setToolTip(self.CLICK)
         self.heading.setWordWrap(True)
+        # A fixed height, the longest heading's at this width: the step number changes 10 times
+        # a second while running, and the dock must not be laid out again each time.
+        self.heading.installEventFilter(self)
+        self._heading_height()
         lay.addWidget(self.heading)
         self.strip = LatticeStrip()
+        self.strip.setToolTip(self.CLICK)
         lay.addWidget(self.strip)
-        form = QtWidgets.QFormLayout()
-        self.values: dict[str, QtWidgets.QLabel] = {}
-        for key, text in self.FIELDS:
-            lab = QtWidgets.QLabel("–")
-            lab.setObjectName(f"inspect_{key}")
-            lab.setTextInteractionFlags(QtCore.Qt.TextInteractionFlag.TextSelectableByMouse)
-            lab.setWordWrap(True)
-            self.values[key] = lab
-            form.addRow(text, lab)
-        lay.addLayout(form)
+        self.record_view = RecordView(self.FIELDS, self.TIPS)
+        self.values: dict[str, QtWidgets.QLabel] = self.record_view.values
+        lay.addWidget(self.record_view)
         self.model = VehicleTable(self)
         self.table = QtWidgets.QTableView()
         self.table.setObjectName("vehicleTable")
+        self.table.setToolTip(self.CLICK + " Columns that do not fit show in a wider dock.")
         self.table.setModel(self.model)
         self.table.setSortingEnabled(True)
         self.table.setSelectionBehavior(QtWidgets.QAbstractItemView.SelectionBehavior.SelectRows)
         self.table.setSelectionMode(QtWidgets.QAbstractItemView.SelectionMode.SingleSelection)
-        self.table.verticalHeader().hide()
+        self.table.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+        self.table.setHorizontalScrollMode(QtWidgets.QAbstractItemView.ScrollMode.ScrollPerPixel)
+        self.table.setWordWrap(False)
+        vh = self.table.verticalHeader()
+        vh.hide()
+        vh.setSectionResizeMode(QtWidgets.QHeaderView.ResizeMode.Fixed)
+        vh.setDefaultSectionSize(self.table.fontMetrics().height() + 6)
+        header = self.table.horizontalHeader()
+        header.setSectionResizeMode(QtWidgets.QHeaderView.ResizeMode.Fixed)
+        header.setStretchLastSection(True)
+        header.setHighlightSections(False)
+        header.sortIndicatorChanged.connect(lambda *_: self._fit_columns())
         self.table.clicked.connect(
             lambda idx: self.vehicle_selected.emit(self.model.vehicle_at_row(idx.row()))
         )
-        self.table.setMinimumHeight(120)
+        self.table.viewport().installEventFilter(self)
+        self._ring = (-1, -1)  # (cells, vehicles) the column widths were measured for
+        self._widths: list[int] = []
+        self._measure_columns(300, 60)
         lay.addWidget(self.table, 1)
-        scroll = QtWidgets.QScrollArea()
-        scroll.setWidgetResizable(True)
-        scroll.setWidget(body)
-        self.setWidget(scroll)
+        self.setWidget(DockScrollArea(body))
         self.strip.vehicle_clicked.connect(self.cell_selected)
         self.record = None
         self.selected: int | None = None
+
+    # -- the vehicle table's columns -----------------------------------------------------------
+    def _measure_columns(self, cells: int, vehicles: int):
+        """Column widths for this ring: each column's header and its widest value. They change
+        with the ring's size only (at a reset), never with the numbers shown."""
+        if (cells, vehicles) == self._ring:
+            return
+        self._ring = (cells, vehicles)
+        self.record_view.set_ring(cells, vehicles)
+        header = self.table.horizontalHeader()
+        style = header.style()
+        margin = 2 * style.pixelMetric(QtWidgets.QStyle.PixelMetric.PM_HeaderMargin, None, header)
+        self._indicator = (
+            style.pixelMetric(QtWidgets.QStyle.PixelMetric.PM_HeaderMarkSize, None, header) + margin
+        )
+        hfm, cfm = header.fontMetrics(), self.table.fontMetrics()
+        cell_pad = (
+            2 * (style.pixelMetric(QtWidgets.QStyle.PixelMetric.PM_FocusFrameHMargin, None, self.table) + 1)
+            + 4
+        )
+        self._widths = [
+            max(
+                hfm.horizontalAdvance(title) + margin, max(cfm.horizontalAdvance(t) for t in texts) + cell_pad
+            )
+            + 2
+            for title, texts in zip(VehicleTable.COLUMNS, self.model.samples(cells, vehicles), strict=True)
+        ]
+        # The table never gets narrower than the columns it always shows.
+        first = [VehicleTable.COLUMNS.index(c) for c in VehicleTable.PRIORITY[: self.ALWAYS_SHOWN]]
+        frame = 2 * self.table.frameWidth()
+        bar = style.pixelMetric(QtWidgets.QStyle.PixelMetric.PM_ScrollBarExtent, None, self.table)
+        self.table.setMinimumWidth(sum(self._widths[i] for i in first) + self._indicator + frame + bar)
+        self.table.setMinimumHeight(
+            header.sizeHint().height()
+            + self.TABLE_ROWS * self.table.verticalHeader().defaultSectionSize()
+            + frame
+        )
+        self._fit_columns()
+
+    def _fit_columns(self):
+        """Show the most useful columns that fit across (all of them in a wide dock), in their
+        natural order; the sorted column has room for its arrow. Never a horizontal scroll."""
+        header = self.table.horizontalHeader()
+        available = self.table.viewport().width()
+        sorted_col = header.sortIndicatorSection() if self.table.isSortingEnabled() else -1
+        shown, used = set(), 0
+        for name in VehicleTable.PRIORITY:
+            i = VehicleTable.COLUMNS.index(name)
+            w = self._widths[i] + (self._indicator if i == sorted_col else 0)
+            if shown and used + w > available:
+                continue  # a narrower column further down the list may still fit
+            shown.add(i)
+            used += w
+        for i, w in enumerate(self._widths):
+            header.setSectionHidden(i, i not in shown)
+            header.resizeSection(i, w + (self._indicator if i == sorted_col else 0))
+
+    def eventFilter(self, obj, event):
+        if event.type() == QtCore.QEvent.Type.Resize:
+            if obj is self.heading:
+                self._heading_height()
+            elif hasattr(self, "table") and obj is self.table.viewport():
+                self._fit_columns()
+        return super().eventFilter(obj, event)
+
+    def _heading_height(self):
+        h = self.heading
+        width = max(DockScrollArea.steady_width(h) - (h.width() - h.contentsRect().width()), 50)
+        rect = QtCore.QRect(0, 0, width, 10_000)
+        flags = int((QtCore.Qt.AlignmentFlag.AlignLeft | QtCore.Qt.TextFlag.TextWordWrap).value)
+        fm = h.fontMetrics()
+        needed = max(fm.boundingRect(rect, flags, text).height() for text in self._headings(10**10 - 1))
+        needed += h.height() - h.contentsRect().height()
+        if needed != h.height() or h.minimumHeight() != h.maximumHeight():
+            h.setFixedHeight(needed)
+
+    @staticmethod
+    def _headings(step: int) -> tuple[str, str]:
+        """The heading while running and when the last step's record is shown."""
+        return (
+            f"Step {step}. Pause or step to see what each rule did.",
+            f"Step {step}: what R1–R4 did to each vehicle.",
+        )
 
     def show_state(self, cells, positions, speeds, vmax, record, time_now, selected: int | None):
         self.selected = selected
         cell = int(positions[selected]) if selected is not None and selected < len(positions) else None
         self.strip.set_configuration(cells, positions, speeds, vmax, cell)
+        self._measure_columns(cells, len(positions))
         if record is not self.record:
             self.record = record
             self.model.set_record(record)
         if record is None or record.step != time_now:
-            self.heading.setText(f"Step {time_now}. Pause or step to see what each rule did.")
+            self.heading.setText(self._headings(time_now)[0])
             self._fill(None)
             return
-        self.heading.setText(
-            f"Step {record.step}: what R1–R4 did to each vehicle "
-            "(click a vehicle in the strip, the table or the diagram)."
-        )
+        self.heading.setText(self._headings(record.step)[1])
         self._fill(selected)
 
     def _fill(self, i):

@@ -19,11 +19,11 @@ from engine.parameters import (
     parse_number,
 )
 
-from .fields import FieldForm
+from .fields import LONGEST_SEED, Dock, DockScrollArea, FieldForm
 from .live import LiveConfig
 
 
-class ParameterDock(QtWidgets.QDockWidget):
+class ParameterDock(Dock):
     """Signals: ``noise_edited(dict)`` for live changes, ``reset_requested(LiveConfig)``."""
 
     noise_edited = QtCore.Signal(dict)
@@ -37,6 +37,8 @@ class ParameterDock(QtWidgets.QDockWidget):
         body = QtWidgets.QWidget()
         self.form = QtWidgets.QFormLayout(body)
         self.form.setFieldGrowthPolicy(QtWidgets.QFormLayout.FieldGrowthPolicy.AllNonFixedFieldsGrow)
+        # A narrow dock puts a field that does not fit beside its label under it.
+        self.form.setRowWrapPolicy(QtWidgets.QFormLayout.RowWrapPolicy.WrapLongRows)
         self.inputs = FieldForm(self.form, "field_", "error_")
         self.fields, self.errors = self.inputs.fields, self.inputs.errors
         self._add_line("cells", "Cells K", "300", "ring length in cells (7.5 m each)")
@@ -48,7 +50,7 @@ class ParameterDock(QtWidgets.QDockWidget):
         self._add_line("p_by_speed", "p_v by speed", "", "optional p_0,...,p_vmax; overrides p0 and p")
         self._add_combo("init", "Initial condition", INITIAL_CONDITIONS)
         self._add_combo("v0", "Initial speed", INITIAL_SPEEDS)
-        self._add_line("seed", "Seed", "0", "0 <= seed < 2^64")
+        self._add_line("seed", "Seed", "0", "0 <= seed < 2^64", fit=LONGEST_SEED)
         self._add_combo("rng", "Random stream", NOISE_STREAMS)
         self._add_line("transient", "Transient T0", "0", "steps run before the display starts")
         self._add_combo("schedule", "p schedule", ("constant", "ramp"))
@@ -63,10 +65,7 @@ class ParameterDock(QtWidgets.QDockWidget):
         self.reset_button.setObjectName("resetButton")
         self.reset_button.clicked.connect(self.request_reset)
         self.form.addRow(self.reset_button)
-        scroll = QtWidgets.QScrollArea()
-        scroll.setWidgetResizable(True)
-        scroll.setWidget(body)
-        self.setWidget(scroll)
+        self.setWidget(DockScrollArea(body))
         self._live_params: ModelParameters | None = None
         self._syncing = False
         self.fields["density"].editingFinished.connect(lambda: self._link("density"))
@@ -76,8 +75,8 @@ class ParameterDock(QtWidgets.QDockWidget):
         self._schedule_shown()
 
     # -- building ----------------------------------------------------------------------------
-    def _add_line(self, name, label, default, tip):
-        edit = self.inputs.line(name, label, default, tip)
+    def _add_line(self, name, label, default, tip, fit=""):
+        edit = self.inputs.line(name, label, default, tip, fit)
         edit.editingFinished.connect(lambda n=name: self._edited(n))
 
     def _add_combo(self, name, label, choices):

@@ -21,18 +21,35 @@ from engine.parameters import (
 )
 from engine.sweeps import SweepSpec, parse_densities, parse_families, parse_vehicles
 
-from .fields import FieldForm
+from .fields import LONGEST_SEED, Dock, DockScrollArea, FieldForm
 
 DISTRIBUTIONS = (("measure", "measure"), ("skip", "skip (faster)"))
 
 KINDS = (
     ("fundamental", "Fundamental diagram"),
     ("distributions", "Distributions"),
-    ("order", "Order parameters M1, M2"),
+    ("order", "Order parameters"),
 )
 
 
-class SweepDock(QtWidgets.QDockWidget):
+def density_grid(vehicles, cells: int) -> str | None:
+    """``START:STOP:COUNT`` densities whose vehicle counts (N = round(k K)) are exactly
+    ``vehicles``, or None."""
+    n = len(vehicles)
+    if n < 3 or cells <= 0:
+        return None
+    for digits in (4, 6, 10, 17):
+        text = f"{vehicles[0] / cells:.{digits}g}:{vehicles[-1] / cells:.{digits}g}:{n}"
+        try:
+            counts = tuple(int(round(k * cells)) for k in parse_densities(text))
+        except ParameterError:
+            return None
+        if counts == tuple(vehicles):
+            return text
+    return None
+
+
+class SweepDock(Dock):
     """Signals: ``start_requested(spec, kind)`` and ``cancel_requested()``."""
 
     start_requested = QtCore.Signal(object, str)
@@ -43,9 +60,14 @@ class SweepDock(QtWidgets.QDockWidget):
         self.setObjectName("sweepDock")
         body = QtWidgets.QWidget()
         self.form = QtWidgets.QFormLayout(body)
+        self.form.setFieldGrowthPolicy(QtWidgets.QFormLayout.FieldGrowthPolicy.AllNonFixedFieldsGrow)
+        # A narrow dock puts a field that does not fit beside its label under it.
+        self.form.setRowWrapPolicy(QtWidgets.QFormLayout.RowWrapPolicy.WrapLongRows)
         self.inputs = FieldForm(self.form, "sweep_", "sweepError_")
         self.fields, self.errors = self.inputs.fields, self.inputs.errors
-        self.inputs.combo("kind", "Experiment", KINDS)
+        self.inputs.combo(
+            "kind", "Experiment", KINDS, "fundamental diagram, distributions, or order parameters M1 and M2"
+        )
         self._line("cells", "Cells K", "300")
         self._line("vmax", "vmax", "5")
         self._line("p0", "p0", "0")
@@ -73,7 +95,9 @@ class SweepDock(QtWidgets.QDockWidget):
         self.fields["kind"].currentIndexChanged.connect(
             lambda: self._set("distributions", "skip" if self.value("kind") == "order" else "measure")
         )
-        self._line("seed", "Root seed", "0")
+        self._line(
+            "seed", "Root seed", "0", "0 <= seed < 2^64; each run's seed is derived from it", fit=LONGEST_SEED
+        )
         self._combo("rng", "Random stream", NOISE_STREAMS)
         buttons = QtWidgets.QHBoxLayout()
         self.start_button = QtWidgets.QPushButton("Start")
@@ -91,18 +115,17 @@ class SweepDock(QtWidgets.QDockWidget):
         self.status = QtWidgets.QLabel("")
         self.status.setObjectName("sweepStatus")
         self.status.setWordWrap(True)
+        # Two lines kept: the progress text changes as a sweep runs, the dock should not jump.
+        self.status.setMinimumHeight(2 * self.status.fontMetrics().lineSpacing())
         self.form.addRow(self.status)
-        scroll = QtWidgets.QScrollArea()
-        scroll.setWidgetResizable(True)
-        scroll.setWidget(body)
-        self.setWidget(scroll)
+        self.setWidget(DockScrollArea(body))
         self.start_button.clicked.connect(self.request_start)
         self.cancel_button.clicked.connect(self.cancel_requested)
         self._t0 = 0.0
 
     # -- fields ------------------------------------------------------------------------------
-    def _line(self, name, label, default, tip=""):
-        self.inputs.line(name, label, default, tip)
+    def _line(self, name, label, default, tip="", fit=""):
+        self.inputs.line(name, label, default, tip, fit)
 
     def _combo(self, name, label, choices):
         self.inputs.combo(name, label, choices)
@@ -121,8 +144,11 @@ class SweepDock(QtWidgets.QDockWidget):
             self._set(name, getattr(b, name))
         self._set("p0", b.p0)
         self._set("p", b.p if b.p is not None else b.p_by_speed[1])
-        self._set("densities", "")
-        self._set("vehicles", ",".join(str(n) for n in spec.vehicles))
+        # Evenly spread counts as START:STOP:COUNT (when that gives exactly these counts back),
+        # which fits the field: a list of 100 counts does not.
+        grid = density_grid(spec.vehicles, b.cells)
+        self._set("densities", grid or "")
+        self._set("vehicles", "" if grid else ",".join(str(n) for n in spec.vehicles))
         axes: dict[str, list] = {}
         for c in spec.curves:
             for k, v in c.changes:
@@ -200,6 +226,10 @@ class SweepDock(QtWidgets.QDockWidget):
     # -- progress ----------------------------------------------------------------------------
     def running(self, on: bool, text: str = ""):
         self.start_button.setEnabled(True)
+        if not on and self.cancel_button.hasFocus():
+            # Focus goes to Start beside it: disabled with the focus, Cancel would hand it on to
+            # the next widget in the chain, and the scroll area would scroll to show it.
+            self.start_button.setFocus(QtCore.Qt.FocusReason.OtherFocusReason)
         self.cancel_button.setEnabled(on)
         if on:
             self._t0 = time.perf_counter()

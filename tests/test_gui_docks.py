@@ -1,0 +1,265 @@
+"""The docks as a user sees them (pytest-qt, offscreen): nothing cut at 1366x768 or 1024x700 with
+any dock raised, the sweep dock does not scroll away when Cancel is clicked, the two strip
+charts show the same steps with whole step numbers at t ~ 10^8, the readouts keep their size while
+the numbers change, and the docks grow with the window.
+
+Offscreen, fonts and layout differ a little from a real display (xcb): ``vdrgui --report`` and
+the screenshots check there."""
+
+import numpy as np
+import pytest
+from PySide6 import QtCore, QtGui, QtWidgets
+
+from engine.parameters import Measurement, ModelParameters
+from engine.sweeps import SweepSpec
+from vdrgui import report
+from vdrgui.live import LiveConfig
+from vdrgui.mainwindow import MainWindow
+from vdrgui.readout_dock import ReadoutDock
+
+PARAMS = ModelParameters.create(300, density=0.2, p0=0.5, p=0.3, seed=5)
+LONGEST_SEED = str(2**64 - 1)
+
+
+@pytest.fixture
+def window(qtbot):
+    win = MainWindow(autorun=False, initial=LiveConfig(PARAMS, 0))
+    qtbot.addWidget(win)
+    win.show()
+    qtbot.waitSignal(win.controller.reset_done, timeout=60_000).wait()
+    yield win
+    win.close()
+
+
+def _docks(win):
+    return (win.params_dock, win.sweep_dock, win.readout_dock, win.inspector_dock)
+
+
+def _dock_clips(win) -> list[dict]:
+    """What the report finds cut inside the docks: from the whole window's report (the entries
+    naming a widget in a dock) and from each dock's own (less the dock against the screen)."""
+    names = set()
+    for dock in _docks(win):
+        for w in [dock, *dock.findChildren(QtWidgets.QWidget)]:
+            names.add(w.objectName() or report._path(w))
+    found = [e for e in report.clipped_widgets(win) if e["objectName"] in names]
+    for dock in _docks(win):
+        found += [e for e in report.clipped_widgets(dock) if not e["what"].startswith("window larger")]
+    return found
+
+
+def _settle(qtbot, win):
+    """Let the layout follow a resize or a raised tab (events only, no fixed wait)."""
+    for _ in range(3):
+        QtWidgets.QApplication.processEvents()
+        QtWidgets.QApplication.sendPostedEvents(None, QtCore.QEvent.Type.LayoutRequest)
+
+
+def _step_once(qtbot, win):
+    """One step, paused: the inspector shows the step's record (its longest texts)."""
+    c = win.controller
+    t = c.buffer.time
+    c.step(1)
+    qtbot.waitUntil(
+        lambda: c.buffer.state()[3] is not None and c.buffer.state()[3].step == t + 1, timeout=20_000
+    )
+    win.select_vehicle(0)
+    win.refresh()
+
+
+@pytest.mark.parametrize("size", [(1366, 768), (1024, 700)])
+def test_nothing_is_cut_in_the_docks(qtbot, window, size):
+    window.resize(*size)
+    window.params_dock.inputs.set("seed", LONGEST_SEED)
+    window.sweep_dock.inputs.set("seed", LONGEST_SEED)
+    window.sweep_dock.inputs.set("kind", "fundamental")  # the longest choice
+    for running in (False, True):
+        if not running:
+            _step_once(qtbot, window)
+        else:
+            window.controller.run()
+            qtbot.waitUntil(lambda: window.controller.running, timeout=20_000)
+            qtbot.waitUntil(lambda: window.controller.buffer.time > 50, timeout=20_000)
+        for dock in (window.sweep_dock, window.params_dock):
+            dock.raise_()
+            _settle(qtbot, window)
+            qtbot.waitUntil(lambda d=dock: d.isVisible() and not d.visibleRegion().isEmpty(), timeout=2000)
+            clips = _dock_clips(window)
+            assert clips == [], (size, dock.objectName(), running, clips)
+        # Every dock scrolls down if it must, never across.
+        for dock in _docks(window):
+            if dock.isVisible() and not dock.visibleRegion().isEmpty():
+                assert not dock.widget().horizontalScrollBar().isVisible(), dock.objectName()
+    window.controller.pause()
+    qtbot.waitUntil(lambda: not window.controller.running, timeout=20_000)
+
+
+def test_the_vehicle_table_fits_its_dock_and_shows_rows(qtbot, window):
+    _step_once(qtbot, window)
+    for size in ((1024, 700), (1366, 768), (1920, 1080)):
+        window.resize(*size)
+        _settle(qtbot, window)
+        table = window.inspector_dock.table
+        header = table.horizontalHeader()
+        shown = [i for i in range(header.count()) if not header.isSectionHidden(i)]
+        assert len(shown) >= 5  # vehicle, x(t), v(t-1), gap, v(t) at least
+        right = max(header.sectionViewportPosition(i) + header.sectionSize(i) for i in shown)
+        assert right <= table.viewport().width() + 1, size
+        assert not table.horizontalScrollBar().isVisible()
+        rows = (table.viewport().height()) // table.verticalHeader().defaultSectionSize()
+        assert rows >= 6, (size, rows)
+    # A wide dock shows every column.
+    assert all(not header.isSectionHidden(i) for i in range(header.count()))
+
+
+@pytest.mark.parametrize("size", [(1366, 768), (1024, 700)])
+def test_cancel_keeps_the_sweep_dock_where_it_was_scrolled(qtbot, window, size):
+    window.resize(*size)
+    window.sweep_dock.raise_()
+    window.activateWindow()  # focus moves as on a desktop
+    qtbot.waitUntil(window.isActiveWindow, timeout=5000)
+    _settle(qtbot, window)
+    area = window.sweep_dock.widget()
+    bar, across = area.verticalScrollBar(), area.horizontalScrollBar()
+    spec = SweepSpec(
+        ModelParameters.create(100, vehicles=0, p0=0.5, p=0.2, seed=3),
+        (10, 30, 50, 70, 90),
+        Measurement(50, 2_000_000),
+    )
+    assert window.start_sweep(spec, "fundamental", "long")
+    job = window.job
+    cancel = window.sweep_dock.cancel_button
+
+    # Scrolled to the buttons as a user would, who clicks Cancel as soon as some of it shows
+    # (nothing should need a scroll across, though: where it does, half of Cancel shows).
+    def scrolled_to_cancel():
+        _settle(qtbot, window)  # (the results tab shown by the start may narrow the dock)
+        area.ensureWidgetVisible(cancel)
+        across.setValue(across.value() - cancel.width() // 2)
+        _settle(qtbot, window)
+        return not cancel.visibleRegion().isEmpty()
+
+    qtbot.waitUntil(scrolled_to_cancel, timeout=5000)
+    seen = cancel.visibleRegion().boundingRect()
+    before = (bar.value(), across.value())
+    with qtbot.waitSignal(job.done, timeout=60_000):
+        qtbot.mouseClick(cancel, QtCore.Qt.MouseButton.LeftButton, pos=seen.center())
+    qtbot.waitUntil(lambda: not cancel.isEnabled(), timeout=20_000)
+    _settle(qtbot, window)
+    assert "cancelled" in window.sweep_dock.status.text()
+    assert (bar.value(), across.value()) == before
+    assert cancel.visibleRegion().boundingRect().width() == cancel.width()  # Cancel was whole
+    # The focus stays beside the disabled Cancel, on Start, in view.
+    assert window.sweep_dock.start_button.hasFocus()
+    assert not window.sweep_dock.start_button.visibleRegion().isEmpty()
+
+
+def _series(last_step: int, n: int = ReadoutDock.WINDOW) -> np.ndarray:
+    rng = np.random.default_rng(last_step % 1000)
+    s = np.zeros((n, 5))
+    s[:, 0] = np.arange(last_step - n + 1, last_step + 1)
+    s[:, 2] = 1.5 + 0.5 * rng.random(n)
+    s[:, 1] = 0.2 * s[:, 2]
+    s[:, 3] = 0.1 + 0.01 * rng.random(n)
+    s[:, 4] = 0.03 + 0.01 * rng.random(n)
+    return s
+
+
+def _ranges(dock) -> list[tuple[float, float]]:
+    """The steps each strip chart shows: flow, speed."""
+    return [tuple(plot.getViewBox().viewRange()[0]) for plot in (dock.flow_plot, dock.speed_plot)]
+
+
+def _drawn_labels(axis) -> list[str]:
+    """The tick labels the axis draws (pyqtgraph's own layout of them)."""
+    image = QtGui.QImage(10, 10, QtGui.QImage.Format.Format_ARGB32)
+    painter = QtGui.QPainter(image)
+    try:
+        specs = axis.generateDrawSpecs(painter)
+    finally:
+        painter.end()
+    return [text for _rect, _flags, text in specs[2]] if specs is not None else []
+
+
+def test_strip_charts_show_the_same_steps_with_whole_step_labels(qtbot, window):
+    dock = window.readout_dock
+    dock.show()
+    t = 112_102_345
+    # Paused: both at once.
+    dock.update_values(_series(t), 0.2, 10)
+    assert _ranges(dock)[0] == _ranges(dock)[1] == (t - ReadoutDock.WINDOW + 1, t)
+    # Running: in turn, each with the newest rows when its turn comes; the second chart of a
+    # turn shows what the first did, so after each pair both show the same steps.
+    for k in range(1, 6):
+        newest = t + k * 200_000
+        for j in range(2):
+            drawn = dock.update_chart(_series(newest + j * 100_000), one=True)
+            assert len(drawn) == 1
+        flow, speed = _ranges(dock)
+        assert flow == speed == (newest - ReadoutDock.WINDOW + 1, newest), k
+    for plot in (dock.flow_plot, dock.speed_plot):
+        qtbot.waitUntil(lambda plot=plot: plot.getAxis("bottom").geometry().width() > 100, timeout=2000)
+    labels = _drawn_labels(dock.speed_plot.getAxis("bottom"))
+    assert len(labels) >= 2, labels
+    assert len(set(labels)) == len(labels), labels
+    lo, hi = _ranges(dock)[1]
+    for text in labels:
+        assert text.isdigit(), labels  # whole steps: no 1.12102e+08
+        assert lo - 1 <= int(text) <= hi + 1
+    # The flow chart above shows the same steps: its ticks unlabelled, its view aligned.
+    assert _drawn_labels(dock.flow_plot.getAxis("bottom")) == []
+    assert dock.flow_plot.getAxis("left").width() == dock.speed_plot.getAxis("left").width()
+    # The y labels do not crowd each other.
+    left = _drawn_labels(dock.speed_plot.getAxis("left"))
+    assert 2 <= len(left) <= max(2, dock.speed_plot.getViewBox().height() // 14)
+
+
+def test_numbers_changing_do_not_change_any_size(qtbot, window):
+    dock = window.readout_dock
+    body = dock.widget().widget()
+    dock.update_numbers(_series(1, 1), 0.2, 10)
+    _settle(qtbot, window)
+    geometry = {k: lab.geometry() for k, lab in dock.labels.items()}
+    hint = body.sizeHint()
+    for t, segments in ((9, 10), (2000, 10), (112_102_345, 10), (9_999_999_999, 6)):
+        s = _series(t, min(t, ReadoutDock.WINDOW))
+        s[-1, 1:] = (0.999999, 9.999999, 0.123456, 0.123456)
+        dock.update_numbers(s, 0.999999, segments)
+        _settle(qtbot, window)
+        assert {k: lab.geometry() for k, lab in dock.labels.items()} == geometry, t
+        assert body.sizeHint() == hint, t
+        for lab in dock.labels.values():  # and the text fits the label
+            assert lab.fontMetrics().horizontalAdvance(lab.text()) <= lab.contentsRect().width(), lab.text()
+    # The inspector's heading keeps its height from running to paused and back.
+    heading = window.inspector_dock.heading
+    height = heading.height()
+    _step_once(qtbot, window)
+    _settle(qtbot, window)
+    assert heading.height() == height and "R1–R4" in heading.text()
+
+
+def test_docks_grow_with_the_window(qtbot, window):
+    window.resize(1280, 800)
+    _settle(qtbot, window)
+    left, right = window.params_dock.width(), window.readout_dock.width()
+    share = (left / window.width(), right / window.width())
+    window.resize(1920, 1080)
+    _settle(qtbot, window)
+    qtbot.waitUntil(lambda: window.params_dock.width() > left, timeout=2000)
+    grown = (window.params_dock.width() / window.width(), window.readout_dock.width() / window.width())
+    assert grown == pytest.approx(share, abs=0.01)
+    assert window.params_dock.width() > 1.4 * left and window.readout_dock.width() > 1.4 * right
+    # ... and back, where they were.
+    window.resize(1280, 800)
+    _settle(qtbot, window)
+    qtbot.waitUntil(lambda: window.params_dock.width() < 1.2 * left, timeout=2000)
+    assert abs(window.params_dock.width() - left) <= 2 and abs(window.readout_dock.width() - right) <= 2
+    # A dock resized by hand keeps its new share.
+    window.resizeDocks([window.readout_dock], [right + 60], QtCore.Qt.Orientation.Horizontal)
+    _settle(qtbot, window)
+    qtbot.waitUntil(lambda: window.readout_dock.width() > right + 30, timeout=2000)
+    wider = window.readout_dock.width()
+    window.resize(1600, 800)
+    _settle(qtbot, window)
+    qtbot.waitUntil(lambda: window.readout_dock.width() > wider, timeout=2000)
+    assert window.readout_dock.width() == pytest.approx(wider * 1600 / 1280, abs=3)
