@@ -501,6 +501,43 @@ def _remove_folders(created: list[Path]) -> None:
             pass
 
 
+def prepare_experiments(names, scale, out, extra_suffixes=()) -> tuple[list, Path]:
+    """The experiments ``names`` scaled by ``scale``, and the folder ``out`` made ready: every
+    refusal (a bad scale for one figure, an output that cannot be written) comes before any work
+    and before the folder exists (``vdr-tca experiment``, ``vdrgui figure``). ``extra_suffixes``:
+    more files per figure, ``NAME<suffix>`` (the figure's ``.png`` and ``.svg``). Raises
+    :class:`UsageError` or ``ParameterError`` naming the option."""
+    from . import experiments
+    from . import io as vio
+
+    if out is None or not str(out).strip():
+        raise UsageError("--out: required: a folder name (an existing or new folder; '.' for this one)")
+    if (
+        not isinstance(scale, int | float)
+        or isinstance(scale, bool)
+        or not (math.isfinite(scale) and scale > 0)
+    ):
+        raise ParameterError("scale", f"must be a number > 0, got {shown(scale)}")
+    exps = [_scaled(experiments.get(name), scale) for name in names]
+    outdir = Path(out)
+    created = _make_folder(outdir)
+    files = [f for exp in exps for f in vio.experiment_files(exp, outdir)]
+    files += [outdir / f"{exp.name}{suffix}" for exp in exps for suffix in extra_suffixes]
+    try:
+        _check_outputs([("--out", f, False) for f in files])
+    except UsageError:
+        _remove_folders(created)
+        raise
+    return exps, outdir
+
+
+def error_line(exc: Exception) -> str:
+    """The one-line message of a refusal (:class:`UsageError` or ``ParameterError``), naming the option."""
+    if isinstance(exc, ParameterError):
+        return f"{OPTION_OF.get(exc.name, exc.name)}: {exc.reason}"
+    return str(exc)
+
+
 def cmd_experiment(args, argv) -> None:
     from . import experiments
     from . import io as vio
@@ -519,24 +556,8 @@ def cmd_experiment(args, argv) -> None:
             raise UsageError(
                 f"NAME: unknown figure {shown(name)}; known: {', '.join(experiments.EXPERIMENTS)}"
             )
-    if args.out is None or not args.out.strip():
-        raise UsageError("--out: required: a folder name (an existing or new folder; '.' for this one)")
-    scale = args.scale
-    if (
-        not isinstance(scale, int | float)
-        or isinstance(scale, bool)
-        or not (math.isfinite(scale) and scale > 0)
-    ):
-        raise ParameterError("scale", f"must be a number > 0, got {shown(scale)}")
-    exps = [_scaled(experiments.get(name), scale) for name in names]
     threads = _threads(args.threads)
-    outdir = Path(args.out)
-    created = _make_folder(outdir)
-    try:
-        _check_outputs([("--out", f, False) for exp in exps for f in vio.experiment_files(exp, outdir)])
-    except UsageError:
-        _remove_folders(created)
-        raise
+    exps, outdir = prepare_experiments(names, args.scale, args.out)
     for exp in exps:
         bar = _Progress(exp.name)
         try:
@@ -563,10 +584,8 @@ def main(argv: list[str] | None = None) -> int:
         parser = build_parser()
         args = parser.parse_args(_join_values(parser, argv))
         COMMANDS[args.command](args, [PROG, *argv])
-    except UsageError as exc:
-        return _fail(str(exc), 2)
-    except ParameterError as exc:
-        return _fail(f"{OPTION_OF.get(exc.name, exc.name)}: {exc.reason}", 2)
+    except (UsageError, ParameterError) as exc:
+        return _fail(error_line(exc), 2)
     except KeyboardInterrupt as exc:
         return _fail(str(exc) or "interrupted; no output written", 130)
     except SystemExit as exc:  # --help, --version

@@ -15,6 +15,8 @@ from PySide6 import QtWidgets
 
 from engine import experiments
 from engine import io as vio
+from engine.cli import UsageError, error_line, prepare_experiments
+from engine.parameters import ParameterError
 
 from . import export
 from .plots import build_figure, figure_size
@@ -80,26 +82,23 @@ def main(argv: list[str], prog: str = "vdrgui figure") -> int:
         return _fail(prog, "give a figure name or --all (see --list)")
     if args.name is not None and args.name not in experiments.EXPERIMENTS:
         return _fail(prog, f"unknown figure {args.name!r}; known: {', '.join(experiments.EXPERIMENTS)}")
-    if not args.out:
-        return _fail(prog, "--out: required")
-    if not 0 < args.scale <= 1e6:
-        return _fail(prog, f"--scale: must be a number > 0, got {args.scale}")
     if args.threads is not None and not 1 <= args.threads <= 1024:
         return _fail(prog, f"--threads: must be an integer in [1, 1024], got {args.threads}")
-    outdir = Path(args.out)
-    if outdir.exists() and not outdir.is_dir():
-        return _fail(prog, f"--out: not a folder: {outdir}")
-    outdir.mkdir(parents=True, exist_ok=True)
+    names = list(experiments.EXPERIMENTS) if args.all else [args.name]
+    try:  # every refusal before any work: a scale too large for a figure, an unwritable output
+        exps, outdir = prepare_experiments(names, args.scale, args.out, (".png", ".svg"))
+    except (UsageError, ParameterError) as exc:
+        return _fail(prog, error_line(exc))
+    scaled = {exp.name: exp for exp in exps}
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(["vdrgui"])
     del app
-    names = list(experiments.EXPERIMENTS) if args.all else [args.name]
     total = time.perf_counter()
 
     stop = threading.Event()
 
     def compute(name):
         t0 = time.perf_counter()
-        exp = experiments.get(name).scaled(args.scale)
+        exp = scaled[name]
         res = experiments.compute(exp, threads=args.threads, should_stop=stop.is_set)
         return res, time.perf_counter() - t0
 

@@ -743,7 +743,7 @@ class MainWindow(QtWidgets.QMainWindow):
     def open_sweep(self, path) -> bool:
         try:
             result, meta = vio.load_sweep(path, with_meta=True)
-        except ValueError as exc:
+        except vio.FileFormatError as exc:
             QtWidgets.QMessageBox.warning(self, "Cannot open", str(exc))
             return False
         if not self._may_replace_sweep():
@@ -803,9 +803,9 @@ class MainWindow(QtWidgets.QMainWindow):
     def load_preset(self, path) -> bool:
         """Read a preset; a broken or foreign file is refused with a message and changes nothing."""
         try:
-            preset = vio.read_preset(Path(path).read_text(encoding="utf-8"))
-        except (OSError, ValueError) as exc:
-            QtWidgets.QMessageBox.warning(self, "Cannot load preset", f"{path}: {exc}")
+            preset = vio.read_preset_file(path)  # a regular file, size-capped, strictly checked
+        except vio.FileFormatError as exc:  # its message starts with the path
+            QtWidgets.QMessageBox.warning(self, "Cannot load preset", str(exc))
             return False
         if preset["kind"] == "live":
             self.tabs.setCurrentIndex(0)
@@ -869,18 +869,72 @@ class MainWindow(QtWidgets.QMainWindow):
 
     def showEvent(self, event):
         super().showEvent(event)
+        if not hasattr(self, "_dock_shares"):  # the first show
+            self._dock_shares = {}  # dock area: (its share of the window's width, width set)
+            # A restored layout shown maximised: the window manager's first resize brings the
+            # window to the size whose dock widths were saved; nothing to scale then.
+            full = QtCore.Qt.WindowState.WindowMaximized | QtCore.Qt.WindowState.WindowFullScreen
+            self._dock_shares_wait = bool(self.windowState() & full) and not self._default_layout
         if self._default_layout:  # first launch: share the height and width sensibly
             self._default_layout = False
-            h = self.height()
-            self.resizeDocks([self.params_dock], [250], QtCore.Qt.Orientation.Horizontal)
+            w, h = self.width(), self.height()
+            # The parameters as wide as their fields want (none under its label) if that is at
+            # most a quarter of the width; the readouts and inspector about a third.
+            wanted = max(d.widget().sizeHint().width() for d in (self.params_dock, self.sweep_dock))
+            bar = self.style().pixelMetric(QtWidgets.QStyle.PixelMetric.PM_ScrollBarExtent)
             self.resizeDocks(
-                [self.readout_dock], [max(410, self.width() // 4)], QtCore.Qt.Orientation.Horizontal
+                [self.params_dock, self.readout_dock],
+                [min(wanted + bar, round(0.25 * w)), round(0.31 * w)],
+                QtCore.Qt.Orientation.Horizontal,
             )
+            # The readouts as tall as they need (numbers and both charts), the inspector the rest.
+            readouts = self.readout_dock.widget().widget().sizeHint().height()
+            column = self.readout_dock.height() + self.inspector_dock.height() or h
+            readouts = min(readouts + 4, column // 2)
             self.resizeDocks(
                 [self.readout_dock, self.inspector_dock],
-                [int(h * 0.42), int(h * 0.58)],
+                [readouts, column - readouts],
                 QtCore.Qt.Orientation.Vertical,
             )
+
+    def resizeEvent(self, event):
+        super().resizeEvent(event)
+        # Qt gives a change of the window's width to the centre alone: the docks would stay
+        # narrow in a maximised window (and be saved so). Each side keeps its share instead.
+        old, new = event.oldSize().width(), event.size().width()
+        if old <= 0 or new == old or not self.isVisible() or not hasattr(self, "_dock_shares"):
+            return
+        if self._dock_shares_wait:  # the first resize after a maximised show: see showEvent
+            self._dock_shares_wait = False
+            if new > old:
+                return
+        resized = []  # (area, dock, share)
+        areas = QtCore.Qt.DockWidgetArea.LeftDockWidgetArea, QtCore.Qt.DockWidgetArea.RightDockWidgetArea
+        for area in areas:
+            shown = [
+                d
+                for d in (self.params_dock, self.sweep_dock, self.readout_dock, self.inspector_dock)
+                if self.dockWidgetArea(d) == area and d.isVisible() and not d.isFloating()
+            ]
+            if not shown:
+                continue
+            dock = shown[0]
+            before = dock.width()  # Qt kept it as it was, or:
+            seen = dock.width_before_window
+            if seen is not None and seen[0] == new and seen[1] > 0:  # Qt changed it just now
+                before = seen[1]
+            share, width_set = self._dock_shares.get(area, (None, None))
+            if share is None or abs(before - width_set) > 1:  # resized by hand since
+                share = before / old
+            resized.append((area, dock, share))
+        if resized:
+            widths = [round(share * new) for *_, share in resized]
+            self.resizeDocks([dock for _, dock, _ in resized], widths, QtCore.Qt.Orientation.Horizontal)
+            # The widths the layout gives them (less than asked when the centre is at its least):
+            # kept, so that a dock squeezed so keeps its share, and one resized by hand is seen.
+            self.layout().activate()
+            for area, dock, share in resized:
+                self._dock_shares[area] = (share, dock.width())
 
     def _about(self):
         QtWidgets.QMessageBox.about(

@@ -352,7 +352,7 @@ class ResultsView(QtWidgets.QWidget):
                 files.write_text(path.with_name(path.stem + "-table.csv"), vio.sweep_csv(r))
             else:
                 files.write_text(path, vio.sweep_csv(r))
-            files.write_text(vio.sidecar_path(path), vio.json_text(doc))
+            files.write_sidecar(vio.sidecar_path(path), doc)
 
     def write_sweep(self, path):
         with vio.AtomicOutputs() as files:
