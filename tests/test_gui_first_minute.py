@@ -5,7 +5,7 @@ paused, limits are said, presets say what they saved. Rates on a real display: t
 import json
 
 import pytest
-from PySide6 import QtWidgets
+from PySide6 import QtCore, QtWidgets
 
 from engine import __version__, experiments
 from engine import io as vio
@@ -209,3 +209,27 @@ def test_step_counts_below_one_are_refused_not_taken_as_one(qtbot, window, n):
         window.controller.step_back(n)
     qtbot.wait(100)
     assert window.controller.buffer.time == 0
+
+
+@pytest.mark.parametrize("text", ["2", "abc"])
+def test_a_bad_density_is_refused_under_its_field_and_kept_for_correction(qtbot, window, text):
+    dock, c = window.params_dock, window.controller
+    field = dock.fields["density"]
+    field.setFocus()
+    field.selectAll()
+    qtbot.keyClicks(field, text)
+    resets = []
+    c.reset_done.connect(resets.append)
+    qtbot.mouseClick(dock.reset_button, QtCore.Qt.MouseButton.LeftButton)  # Apply & Reset
+    qtbot.wait(300)
+    assert resets == [] and c.params.vehicles == 20  # the model untouched
+    assert field.text() == text  # kept for correction, not reverted
+    assert "must be a number in [0, 1]" in dock.errors["density"].text()
+    # Typing N instead makes N the source of the count: that reset goes through.
+    vehicles = dock.fields["vehicles"]
+    vehicles.setFocus()
+    vehicles.selectAll()
+    qtbot.keyClicks(vehicles, "30")
+    with qtbot.waitSignal(c.reset_done, timeout=20_000):
+        qtbot.mouseClick(dock.reset_button, QtCore.Qt.MouseButton.LeftButton)
+    assert c.params.vehicles == 30 and field.text() == "0.3"

@@ -68,6 +68,11 @@ class ParameterDock(Dock):
         self.setWidget(DockScrollArea(body))
         self._live_params: ModelParameters | None = None
         self._syncing = False
+        #: Which of k and N the vehicle count comes from: the one edited last (K keeps k). A value
+        #: refused in it is never replaced by the other's old one.
+        self._count_from = "vehicles"
+        for name, source in (("density", "density"), ("vehicles", "vehicles"), ("cells", "density")):
+            self.fields[name].textEdited.connect(lambda _t, s=source: setattr(self, "_count_from", s))
         self.fields["density"].editingFinished.connect(lambda: self._link("density"))
         self.fields["vehicles"].editingFinished.connect(lambda: self._link("vehicles"))
         self.fields["cells"].editingFinished.connect(lambda: self._link("density"))
@@ -124,6 +129,7 @@ class ParameterDock(Dock):
         else:
             self.set_value("schedule", "constant")
         self._live_params = params
+        self._count_from = "vehicles"  # k and N agree again
         self._clear_errors()
         self._update_pending()
 
@@ -159,7 +165,7 @@ class ParameterDock(Dock):
                 raise ParameterError("ramp", "ramp values must be numbers") from None
         params = ModelParameters.create(
             parse_number(self.value("cells")),
-            vehicles=parse_number(self.value("vehicles")),
+            **{self._count_from: parse_number(self.value(self._count_from))},
             vmax=parse_number(self.value("vmax")),
             p0=parse_number(self.value("p0")),
             p=parse_number(self.value("p")),
