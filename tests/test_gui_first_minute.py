@@ -233,3 +233,21 @@ def test_a_bad_density_is_refused_under_its_field_and_kept_for_correction(qtbot,
     with qtbot.waitSignal(c.reset_done, timeout=20_000):
         qtbot.mouseClick(dock.reset_button, QtCore.Qt.MouseButton.LeftButton)
     assert c.params.vehicles == 30 and field.text() == "0.3"
+
+
+def test_progress_bar_and_text_agree_while_running_and_after_cancel(qtbot, window):
+    dock = window.sweep_dock
+    dock.running(True)
+    dock.show_progress(209, 1000)  # 20.9 %: the bar said 20 %, the text 21 %
+    bar = dock.progress
+    assert bar.text() == "20%" and dock.status.text().startswith("20 %")
+    window.confirm_replace = lambda: True
+    window.start_sweep(small_spec(steps=200_000, vehicles=tuple(range(5, 95, 5))), "fundamental", "long")
+    qtbot.waitUntil(lambda: window.sweep_result.completed.sum() >= 2, timeout=30_000)
+    window.cancel_sweep()
+    qtbot.waitUntil(lambda: "cancelled" in dock.status.text(), timeout=30_000)
+    kept, total = int(window.sweep_result.completed.sum()), window.sweep_result.completed.size
+    assert f"{kept} of {total} runs kept ({int(100 * kept / total)} %)" in dock.status.text()
+    assert bar.text() == f"{int(100 * kept / total)}%"
+    derived = window.views["fundamental"].derived.text()
+    assert "appear when the sweep is done" not in derived and f"Stopped with {kept} of {total}" in derived

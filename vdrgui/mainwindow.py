@@ -677,14 +677,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.sweep_result = result
         self._sweep_dirty = False
         self._show_sweep()
-        n, total = int(result.completed.sum()), result.completed.size
-        text = (
-            f"done: {total} runs in {result.elapsed:.1f} s"
-            if n == total
-            else f"cancelled: {n} of {total} runs kept"
-        )
-        self.sweep_dock.running(False, text)
-        self.sweep_dock.progress.setValue(1000 if n == total else self.sweep_dock.progress.value())
+        self.sweep_dock.show_finished(int(result.completed.sum()), result.completed.size, result.elapsed)
 
     def _sweep_failed(self, job, message):
         if job is self.job:

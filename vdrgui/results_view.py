@@ -245,8 +245,13 @@ class ResultsView(QtWidgets.QWidget):
             for p in panels:
                 p.update(r, with_derived=finished, filling_in=filling_in)
             texts = [line for p in self.panels for line in p.derived_text.splitlines()]
-            if not finished:
+            if not finished and filling_in:
                 texts = ["Derived values (capacity, wave speed, regimes) appear when the sweep is done."]
+            elif not finished:  # cancelled (or a saved partial sweep): it will not be done
+                texts = [
+                    f"Stopped with {done} of {total} runs: derived values (capacity, wave speed, "
+                    "regimes) need every point; start the sweep again to see them."
+                ]
             self.legend.set_entries(legend_entries(self.panels))
             self.derived.setText(
                 "\n".join(dict.fromkeys(texts))

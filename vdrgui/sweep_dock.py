@@ -237,11 +237,25 @@ class SweepDock(Dock):
         self.status.setText(text)
 
     def show_progress(self, done: int, total: int):
+        """``done`` of ``total`` units of work (vehicle-steps): bar and text show the same whole
+        per cent (rounded down, so 100 % only when everything is done)."""
         frac = done / total if total else 1.0
-        self.progress.setValue(int(1000 * frac))
+        percent = int(100 * frac)
+        self.progress.setValue(10 * percent)
         elapsed = time.perf_counter() - self._t0
         left = elapsed * (1 - frac) / frac if frac > 0.01 else float("nan")
         self.status.setText(
-            f"{100 * frac:.0f} % — {elapsed:.0f} s elapsed"
+            f"{percent} % of the work — {elapsed:.0f} s elapsed"
             + (f", about {left:.0f} s left" if left == left else "")
         )
+
+    def show_finished(self, kept: int, total: int, elapsed: float):
+        """The sweep has reported: complete, or cancelled with ``kept`` of ``total`` runs (the bar
+        then shows the runs kept, as the text says)."""
+        self.running(False)
+        if kept == total:
+            self.progress.setValue(1000)
+            self.status.setText(f"done: {total} runs in {elapsed:.1f} s")
+        else:
+            self.progress.setValue(int(1000 * kept / total) if total else 0)
+            self.status.setText(f"cancelled: {kept} of {total} runs kept ({int(100 * kept / total)} %)")
