@@ -317,8 +317,11 @@ class SweepResult:
         c, p, r = len(spec.curves), len(spec.vehicles), spec.replicas
         vmax = max(spec.curve_params(i).vmax for i in range(c))
         seeds = np.zeros((c, p, r), np.uint64)
-        for t in spec.tasks():
-            seeds[t.curve, t.point, t.replica] = t.params.seed
+        root = spec.base.seed
+        for i in range(c):  # the seeds of spec.tasks(), without building every task's parameters
+            for j in range(p):
+                for k in range(r):
+                    seeds[i, j, k] = point_seed(root, i, j, k)
         return cls(
             spec=spec,
             scalars={name: np.full((c, p, r), np.nan) for name in SCALARS},

@@ -127,6 +127,7 @@ def test_answering_no_changes_nothing_and_the_question_comes_only_while_a_sweep_
     window.confirm_replace = lambda: asked.append(1) or False
     window.start_sweep(small_spec(steps=2_000_000), "fundamental", "long")
     running = window.job
+    qtbot.waitUntil(lambda: window.views["fundamental"].result is not None, timeout=20_000)
     before = {n: window.sweep_dock.value(n) for n in window.sweep_dock.fields}
     assert window.load_experiment(experiments.get("m2")) is False
     assert len(asked) == 1
@@ -148,7 +149,7 @@ def test_opening_a_saved_sweep_while_one_runs_shows_the_opened_one(qtbot, window
     path.write_bytes(vio.save_sweep_bytes(saved, {"kind": "fundamental", "name": "saved"}))
     window.confirm_replace = lambda: True
     window.start_sweep(small_spec(steps=200_000, vehicles=tuple(range(5, 95, 5))), "fundamental", "long")
-    qtbot.waitUntil(lambda: window.sweep_result.completed.any(), timeout=30_000)
+    qtbot.waitUntil(lambda: window.sweep_result is not None and window.sweep_result.completed.any(), timeout=30_000)
     assert window.open_sweep(path)
     qtbot.wait(600)  # the partial sweep was redrawn over the opened file within 250 ms
     shown = window.views["fundamental"].result
@@ -243,7 +244,9 @@ def test_progress_bar_and_text_agree_while_running_and_after_cancel(qtbot, windo
     assert bar.text() == "20%" and dock.status.text().startswith("20 %")
     window.confirm_replace = lambda: True
     window.start_sweep(small_spec(steps=200_000, vehicles=tuple(range(5, 95, 5))), "fundamental", "long")
-    qtbot.waitUntil(lambda: window.sweep_result.completed.sum() >= 2, timeout=30_000)
+    qtbot.waitUntil(
+        lambda: window.sweep_result is not None and window.sweep_result.completed.sum() >= 2, timeout=30_000
+    )
     window.cancel_sweep()
     qtbot.waitUntil(lambda: "cancelled" in dock.status.text(), timeout=30_000)
     kept, total = int(window.sweep_result.completed.sum()), window.sweep_result.completed.size
@@ -251,3 +254,27 @@ def test_progress_bar_and_text_agree_while_running_and_after_cancel(qtbot, windo
     assert bar.text() == f"{int(100 * kept / total)}%"
     derived = window.views["fundamental"].derived.text()
     assert "appear when the sweep is done" not in derived and f"Stopped with {kept} of {total}" in derived
+
+
+def test_starting_the_largest_sweep_does_not_hold_the_window(qtbot, window, monkeypatch):
+    # The seeds of 200,000 runs (the engine's budget) take seconds to derive (it took ~5 s in
+    # the window's thread): the empty result is made in the job's thread (shown on 20,000).
+    import threading
+
+    from engine.sweeps import Curve as C
+    from engine.sweeps import SweepResult
+
+    made_in = []
+    empty = SweepResult.empty.__func__
+    monkeypatch.setattr(
+        SweepResult, "empty", classmethod(lambda cls, spec: made_in.append(threading.current_thread()) or empty(cls, spec))
+    )
+    curves = tuple(C(f"p = {i / 200:g}", (("p", i / 200),)) for i in range(200))
+    spec = SweepSpec(BASE, tuple(range(1, 101)), Measurement(10, 10), curves=curves)
+    window.start_sweep(spec, "fundamental", "huge")
+    job = window.job
+    qtbot.waitUntil(lambda: window.sweep_result is not None, timeout=60_000)
+    window.cancel_sweep()
+    qtbot.waitUntil(lambda: not job.isRunning(), timeout=60_000)
+    assert window.sweep_result.seeds.shape == (200, 100, 1)
+    assert made_in and threading.main_thread() not in made_in

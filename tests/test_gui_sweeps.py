@@ -98,6 +98,7 @@ def test_new_sweep_while_one_runs_does_not_mix_results(qtbot, window):
     # Declining the question keeps the running sweep.
     window.start_sweep(a, "fundamental", "a again")
     running = window.job
+    qtbot.waitUntil(lambda: window.views["fundamental"].result.spec == a, timeout=20_000)
     window.confirm_replace = lambda: False
     assert window.start_sweep(b, "fundamental", "declined") is False
     assert window.job is running and window.views["fundamental"].result.spec == a

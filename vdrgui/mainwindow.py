@@ -632,19 +632,27 @@ class MainWindow(QtWidgets.QMainWindow):
             return False
         if self.job is not None and self.job.isRunning():  # reported, still ending: wait at close
             self._old_jobs.append(self.job)
-        self.sweep_result = SweepResult.empty(spec)
+        # The empty result (every point's seed) is made in the job's thread: for the largest
+        # sweeps that takes seconds. Until it comes, the views show what they showed.
+        self.sweep_result = None
         self._sweep_kind, self._sweep_name, self._sweep_sections = kind, name, tuple(sections)
         job = SweepJob(spec, kind, name, parent=self)
+        job.prepared.connect(self._sweep_prepared)
         job.progressed.connect(self._sweep_progress)
         job.point_done.connect(self._sweep_point)
         job.done.connect(self._sweep_done)
         job.failed.connect(self._sweep_failed)
         self.job = job
         self.tabs.setCurrentWidget(self.views[kind])
-        self.sweep_dock.running(True, f"running {name or 'sweep'}: {self.sweep_result.completed.size} runs")
-        self.views[kind].set_result(self.sweep_result, name, sections)
+        runs = len(spec.curves) * len(spec.vehicles) * spec.replicas
+        self.sweep_dock.running(True, f"running {name or 'sweep'}: {runs:,} runs")
         job.start()
         return True
+
+    def _sweep_prepared(self, job, result):
+        if job is self.job:
+            self.sweep_result = result
+            self.views[self._sweep_kind].set_result(result, self._sweep_name, self._sweep_sections)
 
     def cancel_sweep(self):
         """Stop the running sweep (it stops within one chunk); its finished points stay shown."""

@@ -77,6 +77,7 @@ def shutdown_spare() -> None:
 class SweepJob(QtCore.QThread):
     """Runs one sweep. Signals are emitted from the job's thread and queued to the GUI."""
 
+    prepared = QtCore.Signal(object, object)  # job, the empty SweepResult (seeds; before any point)
     progressed = QtCore.Signal(object, object, object)  # job, done work, total work (may exceed 2**31)
     point_done = QtCore.Signal(object, object)  # job, PointResult
     done = QtCore.Signal(object, object)  # job, SweepResult (complete or cancelled)
@@ -101,6 +102,7 @@ class SweepJob(QtCore.QThread):
 
     def run(self):
         self.started_at = time.perf_counter()
+        self.prepared.emit(self, SweepResult.empty(self.spec))
         try:
             order = pickle.dumps((self.spec, self.threads))
         except Exception as exc:  # a spec that cannot travel to the worker process
