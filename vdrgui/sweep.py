@@ -109,7 +109,12 @@ class SweepJob(QtCore.QThread):
             self.reported = True
             self.failed.emit(self, f"the sweep cannot be sent to its worker process: {exc}")
             return
-        worker = _take_worker()
+        try:
+            worker = _take_worker()
+        except Exception as exc:  # no process could be started (e.g. a script without a main guard)
+            self.reported = True
+            self.failed.emit(self, f"the sweep's worker process could not start: {type(exc).__name__}: {exc}")
+            return
         worker.inbox.put(order)
         try:
             while True:
