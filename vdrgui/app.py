@@ -180,7 +180,8 @@ def main(argv: list[str] | None = None) -> int:
     def on_reset(_params):
         if sweep_exp is not None or started["time"] is not None:
             return
-        started["time"] = t0 = win.controller.buffer.time
+        # From the reset's own step: a fast run may be far on by the time this slot runs.
+        started["time"] = t0 = win.controller.buffer.reset_time
         started["clock"] = time.perf_counter()
         if args.run_seconds is not None:  # a precise timer: a coarse one may fire 5 % early
             timer = QtCore.QTimer(win)

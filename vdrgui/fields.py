@@ -10,7 +10,7 @@ at least as wide as what it holds; :func:`fit_text` sizes a field for the longes
 
 from __future__ import annotations
 
-from PySide6 import QtCore, QtWidgets
+from PySide6 import QtCore, QtGui, QtWidgets
 
 #: The longest seed (2^64 - 1): a Seed field shows it whole.
 LONGEST_SEED = "18446744073709551615"
@@ -20,14 +20,84 @@ LONGEST_SEED = "18446744073709551615"
 SHORTEST_FIT = "0000000000"
 
 
-def fit_text(edit: QtWidgets.QLineEdit, *samples: str) -> None:
+def fit_text(edit: QtWidgets.QWidget, *samples: str) -> None:
     """Make ``edit`` at least wide enough to show each of ``samples`` whole (frame included)."""
     frame = edit.style().pixelMetric(QtWidgets.QStyle.PixelMetric.PM_DefaultFrameWidth, None, edit)
-    m = edit.textMargins()
+    m = edit.textMargins() if isinstance(edit, QtWidgets.QLineEdit) else QtCore.QMargins(2, 0, 2, 0)
     fm = edit.fontMetrics()
     # QLineEdit keeps 2 pixels inside its frame on each side; one more for rounding.
     width = max(fm.horizontalAdvance(s) for s in samples) + 2 * frame + m.left() + m.right() + 5
     edit.setMinimumWidth(width)
+
+
+class WrappingField(QtWidgets.QPlainTextEdit):
+    """A one-line value that wraps instead of scrolling, so a long list (densities, vehicle
+    counts, families) is shown whole: as tall as its text, no scroll bars. It reads like a
+    QLineEdit (``text``, ``setText``, ``editingFinished`` on Enter or leaving the field)."""
+
+    editingFinished = QtCore.Signal()
+    textEdited = QtCore.Signal(str)
+
+    def __init__(self, text: str = ""):
+        super().__init__()
+        self.setTabChangesFocus(True)
+        self.setLineWrapMode(QtWidgets.QPlainTextEdit.LineWrapMode.WidgetWidth)
+        self.setWordWrapMode(QtGui.QTextOption.WrapMode.WrapAtWordBoundaryOrAnywhere)
+        self.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+        self.setVerticalScrollBarPolicy(QtCore.Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+        self.setSizePolicy(QtWidgets.QSizePolicy.Policy.Expanding, QtWidgets.QSizePolicy.Policy.Fixed)
+        self.document().setDocumentMargin(2)
+        self.document().documentLayout().documentSizeChanged.connect(self._fit_height)
+        self.setPlainText(text)
+        self.textChanged.connect(self._typed)
+        self._setting = False
+        self._fit_height()
+
+    def text(self) -> str:
+        return self.toPlainText()
+
+    def setText(self, text: str) -> None:
+        self._setting = True
+        try:
+            self.setPlainText(text)
+        finally:
+            self._setting = False
+
+    def setCursorPosition(self, position: int) -> None:
+        cursor = self.textCursor()
+        cursor.setPosition(min(position, len(self.toPlainText())))
+        self.setTextCursor(cursor)
+
+    def _typed(self):
+        if not self._setting:
+            self.textEdited.emit(self.toPlainText())
+
+    def _fit_height(self, *_):
+        lines = max(1, round(self.document().size().height()))  # in lines, for plain text
+        margin = 2 * (self.frameWidth() + self.document().documentMargin())
+        height = int(lines * self.fontMetrics().lineSpacing() + margin + 2)
+        if height != self.height() or height != self.minimumHeight():
+            self.setFixedHeight(height)
+
+    def resizeEvent(self, event):
+        super().resizeEvent(event)
+        self._fit_height()
+
+    def sizeHint(self):
+        return QtCore.QSize(self.minimumWidth(), self.height())
+
+    def keyPressEvent(self, event):
+        if event.key() in (QtCore.Qt.Key.Key_Return, QtCore.Qt.Key.Key_Enter):
+            self.editingFinished.emit()  # one value: Enter ends the edit, as in a line edit
+            return
+        super().keyPressEvent(event)
+
+    def insertFromMimeData(self, source):
+        self.insertPlainText(" ".join(source.text().split()))  # pasted lines become one value
+
+    def focusOutEvent(self, event):
+        super().focusOutEvent(event)
+        self.editingFinished.emit()
 
 
 class Dock(QtWidgets.QDockWidget):
@@ -145,10 +215,13 @@ class FieldForm:
             c.setMinimumWidth(widest)
         return widget
 
-    def line(self, name: str, label: str, default: str, tip: str = "", fit: str = "") -> QtWidgets.QLineEdit:
+    def line(
+        self, name: str, label: str, default: str, tip: str = "", fit: str = "", wrap: bool = False
+    ) -> QtWidgets.QWidget:
         """A text field; ``fit``: the longest value it must show whole (beside its default and
-        ten digits). A longer value scrolls inside the field."""
-        edit = QtWidgets.QLineEdit(default)
+        ten digits). A longer value scrolls inside the field, or with ``wrap`` (lists) the field
+        grows a line (:class:`WrappingField`)."""
+        edit = WrappingField(default) if wrap else QtWidgets.QLineEdit(default)
         fit_text(edit, default, fit or SHORTEST_FIT, SHORTEST_FIT)
         return self.add(name, label, edit, tip)
 

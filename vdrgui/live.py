@@ -97,6 +97,7 @@ class LiveBuffer:
         self._rows = np.zeros((rows, width), np.uint8)
         self._first = 0  # earliest step whose row is valid
         self.time = 0
+        self.reset_time = 0  # the step the last reset started from (its transient)
         self.positions = np.zeros(0, np.int32)
         self.speeds = np.zeros(0, np.int32)
         self.record = None  # StepRecord of the step that led to `time`, when known
@@ -107,7 +108,7 @@ class LiveBuffer:
     def reset(self, params: ModelParameters, rows: int, time_now: int, row0: np.ndarray, x, v):
         with self._lock:
             self._setup(params, rows)
-            self.time = self._first = time_now
+            self.time = self._first = self.reset_time = time_now
             self._series_first = time_now + 1
             self._rows[time_now % rows] = coarse_rows(row0[None, :], self.factor)[0]
             self.positions, self.speeds = x, v

@@ -91,7 +91,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self._initial = initial or LiveConfig(DEFAULT_RUN.params, DEFAULT_RUN.transient)
 
         # centre
-        self.tabs = QtWidgets.QTabWidget()
+        self.tabs = FittingTabs()
         self.tabs.setObjectName("centralTabs")
         tx_page = QtWidgets.QWidget()
         tx_page.setObjectName("timeSpacePage")
@@ -101,18 +101,18 @@ class MainWindow(QtWidgets.QMainWindow):
         self.legend = SpeedLegend()
         lay.addWidget(self.canvas, 1)
         lay.addWidget(self.legend)
-        self.tabs.addTab(tx_page, "Time-space diagram")
+        self.tabs.add(tx_page, "Time-space diagram", "Time-space")
         self.views: dict[str, ResultsView] = {}
-        for kind, title in (
-            ("fundamental", "Fundamental diagrams"),
-            ("distributions", "Distributions"),
-            ("order", "Order parameters"),
+        for kind, title, short in (
+            ("fundamental", "Fundamental diagrams", "Fundamental"),
+            ("distributions", "Distributions", "Distributions"),
+            ("order", "Order parameters", "M1, M2"),
         ):
             view = ResultsView(kind)
             view.point_clicked.connect(lambda c, j, k=kind: self.open_point_live(k, c, j))
             view.export_requested.connect(lambda what, k=kind: self._export_view(k, what))
             self.views[kind] = view
-            self.tabs.addTab(view, title)
+            self.tabs.add(view, title, short)
         self.setCentralWidget(self.tabs)
         self.job: SweepJob | None = None
         self._old_jobs: list[SweepJob] = []
@@ -398,6 +398,9 @@ class MainWindow(QtWidgets.QMainWindow):
     def _on_running(self, running: bool):
         self.act_run.setText("Pause" if running else "Run")
         self.status_state.setText("running" if running else "paused")
+        if not running:
+            self.status_rate.setText("")  # no frames/s while paused
+        self._redraw_soon()  # the readouts' paused/running form, even if no step comes
 
     def _on_reset(self, params: ModelParameters):
         self._segments = live_segments(params.cells)
@@ -984,6 +987,39 @@ class MainWindow(QtWidgets.QMainWindow):
                 job.wait()  # stops within a chunk (or after a first compile)
         shutdown_spare()
         super().closeEvent(event)
+
+
+class FittingTabs(QtWidgets.QTabWidget):
+    """Tabs with a full and a short title: the short ones (the full one in the tooltip) when the
+    full ones do not fit the width, so that no tab is hidden behind scroll arrows."""
+
+    def __init__(self):
+        super().__init__()
+        self._titles: list[tuple[str, str]] = []
+        self._short = False
+
+    def add(self, page: QtWidgets.QWidget, title: str, short: str) -> None:
+        self._titles.append((title, short))
+        self.setTabToolTip(self.addTab(page, title), title)
+        self._fit()
+
+    def _width_of(self, short: bool) -> int:
+        bar, fm = self.tabBar(), self.tabBar().fontMetrics()
+        pad = max(bar.tabSizeHint(i).width() - fm.horizontalAdvance(self.tabText(i)) for i in range(self.count()))
+        return sum(fm.horizontalAdvance(t[short]) + pad for t in self._titles)
+
+    def _fit(self):
+        if not self._titles:
+            return
+        short = self._width_of(False) > self.width()
+        if short != self._short or self.tabText(0) != self._titles[0][short]:
+            self._short = short
+            for i, titles in enumerate(self._titles):
+                self.setTabText(i, titles[short])
+
+    def resizeEvent(self, event):
+        super().resizeEvent(event)
+        self._fit()
 
 
 def with_suffix_of(path: str, example: str) -> str:

@@ -122,6 +122,10 @@ def _line_edit(w: QtWidgets.QLineEdit) -> list[dict]:
 def _tab_bar(w: QtWidgets.QTabBar) -> list[dict]:
     out = []
     bar = w.rect()
+    # Scroll buttons (shown when the tabs do not fit) cover the bar's right end.
+    buttons = [b for b in w.findChildren(QtWidgets.QToolButton) if b.isVisible()]
+    if buttons:
+        bar.setRight(min(b.geometry().left() for b in buttons) - 1)
     for i in range(w.count()):
         r = w.tabRect(i)
         hint = w.tabSizeHint(i)
@@ -240,13 +244,15 @@ def clipped_widgets(window: QtWidgets.QWidget) -> list[dict]:
     """
     out: list[dict] = []
     for w in [window, *window.findChildren(QtWidgets.QWidget)]:
-        if not _shown(w) or _INTERNAL.match(w.objectName() or ""):
+        if not _shown(w):
             continue
         for cls, check in _CHECKS:
             if isinstance(w, cls):
                 out.extend(check(w))
                 break
-        if w is not window and not isinstance(w, QtWidgets.QMenu):
+        # Qt's own parts (qt_scrollarea_viewport, …) are cut by design; their text is not.
+        internal = _INTERNAL.match(w.objectName() or "")
+        if w is not window and not internal and not isinstance(w, QtWidgets.QMenu):
             out.extend(_cut_by_container(w))
         for fn in getattr(w, "report_clipped", None), getattr(w, "clipped_labels", None):
             if callable(fn):  # views that draw their own text (plots) check it themselves

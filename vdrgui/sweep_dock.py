@@ -74,10 +74,17 @@ class SweepDock(Dock):
         self._line("p", "p", "1")
         self._combo("init", "Initial condition", INITIAL_CONDITIONS)
         self._combo("v0", "Initial speed", INITIAL_SPEEDS)
-        self._line("densities", "Densities", "0.01:1:100", "START:STOP:COUNT or k1,k2,... (N = round(k K))")
-        self._line("vehicles", "or vehicles N", "", "N1,N2,...; overrides the densities")
+        # Lists wrap: a preset's families or vehicle counts are shown whole.
         self._line(
-            "families", "Families", "", "one curve per value: p=0,0.5,1; several with ';' sweep the product"
+            "densities", "Densities", "0.01:1:100", "START:STOP:COUNT or k1,k2,... (N = round(k K))", wrap=True
+        )
+        self._line("vehicles", "or vehicles N", "", "N1,N2,...; overrides the densities", wrap=True)
+        self._line(
+            "families",
+            "Families",
+            "",
+            "one curve per value: p=0,0.5,1; several with ';' sweep the product",
+            wrap=True,
         )
         self._line("transient", "Transient T0", "1000")
         self._line("steps", "Measured steps T", "10000")
@@ -124,8 +131,8 @@ class SweepDock(Dock):
         self._t0 = 0.0
 
     # -- fields ------------------------------------------------------------------------------
-    def _line(self, name, label, default, tip="", fit=""):
-        self.inputs.line(name, label, default, tip, fit)
+    def _line(self, name, label, default, tip="", fit="", wrap=False):
+        self.inputs.line(name, label, default, tip, fit, wrap)
 
     def _combo(self, name, label, choices):
         self.inputs.combo(name, label, choices)
