@@ -295,6 +295,16 @@ def test_units_switch_converts_both_fundamental_diagrams(qtbot, window):
     assert np.allclose(speed_item.getData()[1], r.mean("speed")[0] * 27)
     assert "vehicles/h" in view.panels[0].plot.getAxis("left").labelText
     assert "km/h" in view.panels[1].plot.getAxis("left").labelText
+    # The tick labels are the values themselves: the flow axis switched from 0..0.8 veh/step to
+    # veh/h kept pyqtgraph's x1000 rescale and read 3e+06 vehicles/h.
+    qtbot.wait(50)
+    for panel, top in ((view.panels[0], r.mean("flow").max() * 3600), (view.panels[1], r.mean("speed").max() * 27)):
+        axis = panel.plot.getAxis("left")
+        assert axis.autoSIPrefixScale == 1.0
+        lo, hi = panel.plot.getViewBox().viewRange()[1]
+        assert hi < 2 * top
+        ticks = [v for level in axis.tickValues(lo, hi, axis.height()) for v in level[1]]
+        assert max(float(t) for t in axis.tickStrings(ticks, axis.autoSIPrefixScale, 1)) < 2 * top
 
 
 def test_order_sweeps_skip_the_distributions_and_a_distributions_sweep_refuses_to(qtbot, window):

@@ -19,6 +19,15 @@ from .colors import EMPTY, lookup_table, speed_colors
 pg.setConfigOptions(imageAxisOrder="row-major", antialias=False)
 
 
+def plain_axis(axis: pg.AxisItem) -> None:
+    """Values as they are on ``axis``: no SI prefix and no rescaling. ``enableAutoSIPrefix(False)``
+    alone does not stop pyqtgraph 0.14 from rescaling an axis whose range lies in [0, 1]: a
+    flow axis switched to veh/h kept the x1000 of its earlier 0..0.8 range (3e+06 veh/h)."""
+    axis.enableAutoSIPrefix(False)
+    axis.setSIPrefixEnableRanges(())
+    axis.updateAutoSIPrefix()
+
+
 def settle_view(vb: pg.ViewBox) -> None:
     """Apply a view box's pending auto-range and transform now, not when it is painted: done
     during the paint, they schedule a second full repaint of the view right after it."""
@@ -273,7 +282,7 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
         # re-lay out their labels' HTML every frame.
         for plot in (self.plot, self.strip_plot):
             for ax in ("bottom", "left", "top", "right"):
-                plot.getAxis(ax).enableAutoSIPrefix(False)
+                plain_axis(plot.getAxis(ax))
         self.strip_plot.setLabel("bottom", "Current configuration")
 
     def set_message(self, text: str | None):

@@ -20,6 +20,7 @@ from PySide6 import QtCore, QtGui, QtWidgets
 
 from engine import analysis, units
 
+from .canvas import plain_axis
 from .colors import lookup_table, speed_colors
 
 pg.setConfigOptions(imageAxisOrder="row-major", antialias=True)
@@ -66,7 +67,7 @@ def _style(plot: pg.PlotItem, x_label, y_label, title: str | None = None):
         else:
             plot.setLabel(ax, labels[0])
     for ax in ("bottom", "left"):
-        plot.getAxis(ax).enableAutoSIPrefix(False)
+        plain_axis(plot.getAxis(ax))
         plot.getAxis(ax).setPen(pg.mkPen(60, 60, 60))
         plot.getAxis(ax).setTextPen(pg.mkPen(30, 30, 30))
     plot.showGrid(x=True, y=True, alpha=0.15)

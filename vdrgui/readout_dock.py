@@ -10,7 +10,7 @@ from PySide6 import QtCore, QtGui, QtWidgets
 
 from engine import units
 
-from .canvas import nice_ticks, settle_view
+from .canvas import nice_ticks, plain_axis, settle_view
 from .fields import Dock, DockScrollArea
 
 
@@ -22,7 +22,6 @@ class ChartAxis(pg.AxisItem):
     def __init__(self, orientation, spacing_px: float = 20.0, steps: bool = False, **kw):
         super().__init__(orientation, **kw)
         self.spacing_px, self.steps = spacing_px, steps
-        self.enableAutoSIPrefix(False)
 
     def tickSpacing(self, minVal, maxVal, size):
         span = maxVal - minVal
@@ -192,7 +191,7 @@ class ReadoutDock(Dock):
         item = plot.getPlotItem()
         item.hideButtons()
         for ax in ("left", "bottom", "top", "right"):  # the hidden ones follow the view too
-            plot.getAxis(ax).enableAutoSIPrefix(False)
+            plain_axis(plot.getAxis(ax))
         # Both charts' views start at the same x: a fixed axis width (no re-layout either when
         # the labels change from 0.8 to 0.25).
         left = plot.getAxis("left")
