@@ -278,3 +278,27 @@ def test_starting_the_largest_sweep_does_not_hold_the_window(qtbot, window, monk
     qtbot.waitUntil(lambda: not job.isRunning(), timeout=60_000)
     assert window.sweep_result.seeds.shape == (200, 100, 1)
     assert made_in and threading.main_thread() not in made_in
+
+
+def test_yes_to_replacing_a_sweep_asks_once_and_starts_the_new_one(qtbot, window):
+    asked = []
+    window.confirm_replace = lambda: asked.append(1) or True
+    window.start_sweep(small_spec(steps=2_000_000), "fundamental", "long")
+    old = window.job
+    qtbot.waitUntil(lambda: window.views["fundamental"].result is not None, timeout=20_000)
+    exp = experiments.get("fd-normal")
+    assert window.load_experiment(experiments.get("fd-normal")) is True
+    assert asked == [1]  # it asked a second time, and a second No lost both sweeps
+    assert window.job is not old and window.job.spec == exp.sweep
+    window.cancel_sweep()
+    qtbot.waitUntil(lambda: not window.job.isRunning() and not old.isRunning(), timeout=30_000)
+
+
+def test_a_time_space_preset_shows_the_diagram(qtbot, window):
+    window.tabs.setCurrentIndex(1)
+    window.sweep_dock.raise_()
+    ts = experiments.get("tx-regions").timespace[3]
+    with qtbot.waitSignal(window.controller.reset_done, timeout=20_000):
+        window.load_timespace_preset(ts)
+    assert window.tabs.currentIndex() == 0 and window.params_dock.isVisible()
+    assert window.controller.params == ts.params

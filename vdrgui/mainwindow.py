@@ -379,6 +379,9 @@ class MainWindow(QtWidgets.QMainWindow):
     def load_timespace_preset(self, ts: experiments.TimeSpaceRun):
         if ts.params.ramp is not None:
             self.window_steps.setValue(max(ts.rows, 50))
+        self.tabs.setCurrentIndex(0)  # a time-space figure is seen on the diagram
+        self.params_dock.raise_()
+        self.statusBar().showMessage(f"opened {ts.label} live", 8000)
         self.params_dock.show_params(ts.params, ts.transient)
         self.start_live(LiveConfig(ts.params, ts.transient), run=self.autorun)
 
@@ -616,8 +619,10 @@ class MainWindow(QtWidgets.QMainWindow):
         return answer == QtWidgets.QMessageBox.StandardButton.Yes
 
     def sweep_running(self) -> bool:
-        """A sweep is computing (not one that has reported and is only ending its thread)."""
-        return self.job is not None and self.job.isRunning() and not self.job.reported
+        """A sweep is computing (not one that has reported and is only ending its thread, nor
+        one cancelled and stopping within its chunk)."""
+        job = self.job
+        return job is not None and job.isRunning() and not job.reported and not job.cancelled
 
     def _may_replace_sweep(self) -> bool:
         """Ask before a running sweep is cancelled for something new; True: go ahead (the old
@@ -759,6 +764,8 @@ class MainWindow(QtWidgets.QMainWindow):
         self.sweep_result, self._sweep_dirty = result, False
         self._sweep_kind, self._sweep_name, self._sweep_sections = kind, meta.get("name", Path(path).stem), ()
         self.sweep_dock.show_spec(result.spec, kind)
+        done, total = int(result.completed.sum()), result.completed.size
+        self.sweep_dock.show_opened(Path(path).name, done, total)
         self.tabs.setCurrentWidget(self.views[kind])
         self._show_sweep()
         return True

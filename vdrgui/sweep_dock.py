@@ -256,6 +256,12 @@ class SweepDock(Dock):
             + (f", about {left:.0f} s left" if left == left else "")
         )
 
+    def show_opened(self, name: str, done: int, total: int):
+        """A saved sweep was opened: the dock shows its settings and says so."""
+        self.running(False)
+        self.progress.setValue(int(1000 * done / total) if total else 0)
+        self.status.setText(f"opened {name}: {done} of {total} runs")
+
     def show_finished(self, kept: int, total: int, elapsed: float):
         """The sweep has reported: complete, or cancelled with ``kept`` of ``total`` runs (the bar
         then shows the runs kept, as the text says)."""
