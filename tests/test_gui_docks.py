@@ -13,6 +13,7 @@ from PySide6 import QtCore, QtGui, QtWidgets
 from engine.parameters import Measurement, ModelParameters
 from engine.sweeps import SweepSpec
 from vdrgui import report
+from vdrgui.fields import DockScrollArea
 from vdrgui.live import LiveConfig
 from vdrgui.mainwindow import MainWindow
 from vdrgui.readout_dock import ReadoutDock
@@ -119,7 +120,7 @@ def test_cancel_keeps_the_sweep_dock_where_it_was_scrolled(qtbot, window, size):
     window.activateWindow()  # focus moves as on a desktop
     qtbot.waitUntil(window.isActiveWindow, timeout=5000)
     _settle(qtbot, window)
-    area = window.sweep_dock.widget()
+    area = window.sweep_dock.findChild(DockScrollArea)
     bar, across = area.verticalScrollBar(), area.horizontalScrollBar()
     spec = SweepSpec(
         ModelParameters.create(100, vehicles=0, p0=0.5, p=0.2, seed=3),
@@ -129,26 +130,19 @@ def test_cancel_keeps_the_sweep_dock_where_it_was_scrolled(qtbot, window, size):
     assert window.start_sweep(spec, "fundamental", "long")
     job = window.job
     cancel = window.sweep_dock.cancel_button
-
-    # Scrolled to the buttons as a user would, who clicks Cancel as soon as some of it shows
-    # (nothing should need a scroll across, though: where it does, half of Cancel shows).
-    def scrolled_to_cancel():
-        _settle(qtbot, window)  # (the results tab shown by the start may narrow the dock)
-        area.ensureWidgetVisible(cancel)
-        across.setValue(across.value() - cancel.width() // 2)
-        _settle(qtbot, window)
-        return not cancel.visibleRegion().isEmpty()
-
-    qtbot.waitUntil(scrolled_to_cancel, timeout=5000)
-    seen = cancel.visibleRegion().boundingRect()
+    # Start, Cancel and the progress are pinned under the scrolling fields: whole and in view
+    # whatever the fields' scroll position (they were below the fold at 1024 x 700).
+    bar.setValue(bar.maximum() // 2)
+    _settle(qtbot, window)
+    assert cancel.visibleRegion().boundingRect().width() == cancel.width()
+    assert not window.sweep_dock.progress.visibleRegion().isEmpty()
     before = (bar.value(), across.value())
     with qtbot.waitSignal(job.done, timeout=60_000):
-        qtbot.mouseClick(cancel, QtCore.Qt.MouseButton.LeftButton, pos=seen.center())
+        qtbot.mouseClick(cancel, QtCore.Qt.MouseButton.LeftButton)
     qtbot.waitUntil(lambda: not cancel.isEnabled(), timeout=20_000)
     _settle(qtbot, window)
     assert "cancelled" in window.sweep_dock.status.text()
-    assert (bar.value(), across.value()) == before
-    assert cancel.visibleRegion().boundingRect().width() == cancel.width()  # Cancel was whole
+    assert (bar.value(), across.value()) == before  # the fields did not jump
     # The focus stays beside the disabled Cancel, on Start, in view.
     assert window.sweep_dock.start_button.hasFocus()
     assert not window.sweep_dock.start_button.visibleRegion().isEmpty()

@@ -99,7 +99,7 @@ class LatticeStrip(QtWidgets.QWidget):
 class VehicleTable(QtCore.QAbstractTableModel):
     """Every vehicle's record of the last step; sorts with numpy, so large N stay fast."""
 
-    COLUMNS = ("vehicle", "x(t-1)", "x(t)", "v(t-1)", "gap", "p'", "xi", "v after R2", "R3", "v(t)", "case")
+    COLUMNS = ("vehicle", "x(t-1)", "x(t)", "v(t-1)", "gap", "p'", "ξ", "v after R2", "R3", "v(t)", "case")
     TIPS = (
         "vehicle (ring index)",
         "position before the step",
@@ -115,7 +115,7 @@ class VehicleTable(QtCore.QAbstractTableModel):
     )
     #: Which columns the table shows first when the dock is too narrow for all: the ones that
     #: tell the story of a step (where, how fast, how much room, what came of it).
-    PRIORITY = ("vehicle", "x(t)", "v(t-1)", "gap", "v(t)", "case", "R3", "p'", "xi", "x(t-1)", "v after R2")
+    PRIORITY = ("vehicle", "x(t)", "v(t-1)", "gap", "v(t)", "case", "R3", "p'", "ξ", "x(t-1)", "v after R2")
 
     def __init__(self, parent=None):
         super().__init__(parent)

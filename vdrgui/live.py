@@ -436,8 +436,9 @@ class LiveWorker(QtCore.QObject):
             possible = self._sim.time - self._sim.earliest_rewind_time
             if n > possible:
                 self.notice.emit(
-                    f"Back {n}: only the last {possible} steps can be undone exactly "
-                    f"(at most {REWIND_STEPS}); went back {possible}."
+                    f"Back {n}: the model can go back exactly as far as t = "
+                    f"{self._sim.earliest_rewind_time} (it keeps at most the last {REWIND_STEPS} steps); "
+                    f"went back {possible}."
                 )
             self._sim.step_back(n)
             self.buffer.truncate(self._sim.time, self._sim.positions, self._sim.speeds)

@@ -739,7 +739,13 @@ class MainWindow(QtWidgets.QMainWindow):
             "csv": ("CSV (*.csv)", ".csv"),
             "sweep": ("Saved sweep (*.npz)", ".npz"),
         }[what]
-        path = self._save_path(f"Export {kind}", ext[0], stem + ext[1])
+        title = {
+            "png": "Save the view as PNG",
+            "svg": "Save the view as SVG",
+            "csv": "Save the data (CSV + JSON)",
+            "sweep": "Save the whole sweep (re-opens without computing)",
+        }[what]
+        path = self._save_path(title, ext[0], stem + ext[1])
         if path:
             fn = {
                 "png": view.write_png,
