@@ -14,6 +14,18 @@ def _isolated_settings(tmp_path, monkeypatch):
 
 
 @pytest.fixture(autouse=True)
+def _no_unexpected_questions(monkeypatch):
+    """A question nobody answers would hang an offscreen test: a test that expects one sets the
+    window's confirm_* hook; any other fails the test (pytest-qt reports it)."""
+    from PySide6 import QtWidgets
+
+    def unexpected(_parent, title, text, *args, **kwargs):
+        raise AssertionError(f"unexpected question: {title}: {text}")
+
+    monkeypatch.setattr(QtWidgets.QMessageBox, "question", unexpected)
+
+
+@pytest.fixture(autouse=True)
 def _no_dangling_threads(request):
     yield
     if "qtbot" not in request.fixturenames:

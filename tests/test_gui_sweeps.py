@@ -112,6 +112,11 @@ def test_closing_during_a_sweep_stops_every_thread(qtbot):
     win.show()
     win.start_sweep(small_spec(steps=2_000_000), "fundamental", "long")
     job = win.job
+    asked = []
+    win.confirm_close = lambda: asked.append(1) or False
+    win.close()  # No: nothing is lost
+    assert asked and win.isVisible() and win.sweep_running()
+    win.confirm_close = lambda: True
     seen = []
     job.progressed.connect(lambda *a: seen.append(a))
     qtbot.waitUntil(lambda: len(seen) > 0, timeout=20_000)

@@ -87,7 +87,6 @@ class MainWindow(QtWidgets.QMainWindow):
         self._chart_waited = None  # ... that chart
         self._charts_unpainted: set = set()  # charts whose last paint never came (scrolled away)
         self._segments = 10
-        self._closing = False
         self._initial = initial or LiveConfig(DEFAULT_RUN.params, DEFAULT_RUN.transient)
 
         # centre
@@ -120,6 +119,8 @@ class MainWindow(QtWidgets.QMainWindow):
         self._sweep_dirty = False
         #: Asked before a running sweep is cancelled for a new one; tests replace it.
         self.confirm_replace = self._ask_replace
+        #: Asked before the window closes while a sweep computes (its runs would be lost).
+        self.confirm_close = self._ask_close
 
         # docks
         self.params_dock = ParameterDock(self)
@@ -987,8 +988,18 @@ class MainWindow(QtWidgets.QMainWindow):
             "Follow brings the newest step back.</p>",
         )
 
+    def _ask_close(self) -> bool:
+        answer = QtWidgets.QMessageBox.question(
+            self,
+            "A sweep is running",
+            "A sweep is still running; its results so far would be lost. Quit anyway?",
+        )
+        return answer == QtWidgets.QMessageBox.StandardButton.Yes
+
     def closeEvent(self, event):
-        self._closing = True
+        if self.interactive and self.sweep_running() and not self.confirm_close():
+            event.ignore()  # No: the window, the sweep and its results stay
+            return
         self.timer.stop()
         self.settings.setValue("window/geometry", self.saveGeometry())
         self.settings.setValue("window/state", self.saveState())
