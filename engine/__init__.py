@@ -1,3 +1,3 @@
 """VDR-TCA engine: the velocity dependent randomization traffic cellular automaton, headless."""
 
-__version__ = "0.2.1"
+__version__ = "0.3.0"
