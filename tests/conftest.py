@@ -37,3 +37,19 @@ def _no_dangling_threads(request):
     # A thread whose C++ object is gone was stopped and deleted with its parent window.
     running = [t.objectName() for t in list(live.THREADS) if shiboken6.isValid(t) and t.isRunning()]
     assert not running, f"test left QThreads running: {running}"
+
+
+@pytest.fixture
+def window(qtbot):
+    """A main window on a small ring (K = 100, N = 20), reset and paused; closed afterwards.
+    (test_gui_live.py has its own, on the paper's ring.)"""
+    from engine.parameters import ModelParameters
+    from vdrgui.live import LiveConfig
+    from vdrgui.mainwindow import MainWindow
+
+    win = MainWindow(autorun=False, initial=LiveConfig(ModelParameters.create(100, vehicles=20), 0))
+    qtbot.addWidget(win)
+    win.show()
+    qtbot.waitSignal(win.controller.reset_done, timeout=60_000).wait()
+    yield win
+    win.close()

@@ -21,16 +21,6 @@ def small_spec(steps=300, vehicles=(10, 30, 50)):
     return SweepSpec(BASE, vehicles, Measurement(50, steps), curves=(Curve("p = 0.2", (("p", 0.2),)),))
 
 
-@pytest.fixture
-def window(qtbot):
-    win = MainWindow(autorun=False, initial=LiveConfig(ModelParameters.create(100, vehicles=20), 0))
-    qtbot.addWidget(win)
-    win.show()
-    qtbot.waitSignal(win.controller.reset_done, timeout=60_000).wait()
-    yield win
-    win.close()
-
-
 # -- the pacer: exact arithmetic on a clock of our own ---------------------------------------------
 def test_pacer_runs_the_rate_and_leaves_no_debt_or_credit_behind():
     pacer = Pacer(60.0)

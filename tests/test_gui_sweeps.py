@@ -19,7 +19,6 @@ from engine.parameters import Measurement, ModelParameters
 from engine.run import run
 from engine.sweeps import Curve, SweepSpec, run_sweep
 from vdrgui import live
-from vdrgui.live import LiveConfig
 from vdrgui.mainwindow import MainWindow
 
 BASE = ModelParameters.create(100, vehicles=0, p0=0.5, p=0.2, seed=3)
@@ -28,16 +27,6 @@ BASE = ModelParameters.create(100, vehicles=0, p0=0.5, p=0.2, seed=3)
 def small_spec(steps=300, vehicles=(10, 30, 50, 70, 90)):
     curves = (Curve("p = 0.2", (("p", 0.2),)), Curve("p = 0.6", (("p", 0.6),)))
     return SweepSpec(BASE, vehicles, Measurement(50, steps), curves=curves)
-
-
-@pytest.fixture
-def window(qtbot):
-    win = MainWindow(autorun=False, initial=LiveConfig(ModelParameters.create(100, vehicles=20), 0))
-    qtbot.addWidget(win)
-    win.show()
-    qtbot.waitSignal(win.controller.reset_done, timeout=60_000).wait()
-    yield win
-    win.close()
 
 
 def test_small_sweep_reports_progress_and_every_point(qtbot, window):

@@ -12,8 +12,6 @@ from engine.parameters import Measurement, ModelParameters
 from engine.sweeps import Curve, SweepSpec
 from vdrgui import report
 from vdrgui.canvas import TimeSpaceView
-from vdrgui.live import LiveConfig
-from vdrgui.mainwindow import MainWindow
 from vdrgui.results_view import ResultsView
 
 SIZES = ((1366, 768), (1024, 700))
@@ -29,16 +27,6 @@ def fd_p_family_like():
 
 def hist_like():
     return SweepSpec(EXTREME.with_changes(p0=0.5, p=0.01), DENSITIES, Measurement(100, 300))
-
-
-@pytest.fixture
-def window(qtbot):
-    win = MainWindow(autorun=False, initial=LiveConfig(ModelParameters.create(100, vehicles=20), 0))
-    qtbot.addWidget(win)
-    win.show()
-    qtbot.waitSignal(win.controller.reset_done, timeout=60_000).wait()
-    yield win
-    win.close()
 
 
 def _sweep(qtbot, window, spec, kind, name="test"):
