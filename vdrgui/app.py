@@ -152,6 +152,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from .mainwindow import MainWindow
 
+    _quiet_offscreen_notes()
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication([PROG])
     app.setApplicationName("VDR-TCA Explorer")
     app.setOrganizationName("VDR-TCA")
@@ -251,6 +252,28 @@ def _write_json(path: str, data: dict) -> None:
 
     with vio.AtomicOutputs() as files:
         files.write_text(path, json.dumps(data, indent=1) + "\n")
+
+
+#: What Qt's offscreen platform says whenever a dock is laid out: true and of no use to a user.
+_OFFSCREEN_NOTE = "This plugin does not support propagateSizeHints()"
+
+
+def _quiet_offscreen_notes():
+    """Leave the offscreen platform's layout note out of stderr; every other message passes."""
+    if os.environ.get("QT_QPA_PLATFORM") != "offscreen":
+        return
+    from PySide6 import QtCore
+
+    previous = None
+
+    def handler(mode, context, message):
+        if message != _OFFSCREEN_NOTE:
+            if previous is not None:
+                previous(mode, context, message)
+            else:
+                sys.stderr.write(message + "\n")
+
+    previous = QtCore.qInstallMessageHandler(handler)
 
 
 def application_icon():
