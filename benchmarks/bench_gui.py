@@ -74,6 +74,7 @@ def measure(app, cells: int, density: float, seconds: float, rate=None, with_swe
     ``with_sweep`` a sweep runs on both cores at the same time."""
     params = ModelParameters.create(cells, density=density, p0=0.5, p=0.5, seed=1)
     win = MainWindow(autorun=False, initial=LiveConfig(params, 0))
+    win.interactive = False  # unattended: no questions, errors on stderr
     win.resize(1280, 800)
     win.show()
     wait(app, lambda: win.controller.buffer.params is not None and win.controller.is_compiled)
@@ -121,6 +122,7 @@ def measure(app, cells: int, density: float, seconds: float, rate=None, with_swe
 def measure_sweep(app, seconds: float) -> dict:
     """The longest GUI stall while a sweep runs on both cores and its curves fill in."""
     win = MainWindow(autorun=False)
+    win.interactive = False  # unattended: no questions, errors on stderr
     win.resize(1280, 800)
     win.show()
     wait(app, lambda: win.controller.is_compiled)

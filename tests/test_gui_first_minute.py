@@ -292,3 +292,19 @@ def test_a_time_space_preset_shows_the_diagram(qtbot, window):
         window.load_timespace_preset(ts)
     assert window.tabs.currentIndex() == 0 and window.params_dock.isVisible()
     assert window.controller.params == ts.params
+
+
+def test_the_table_highlights_the_inspected_vehicle_in_any_sort_order(qtbot, window):
+    c, dock = window.controller, window.inspector_dock
+    c.step(5)
+    qtbot.waitUntil(lambda: c.buffer.time == 5 and dock.record is not None and dock.record.step == 5, timeout=20_000)
+
+    def highlighted():
+        rows = dock.table.selectionModel().selectedRows()
+        return [dock.model.vehicle_at_row(i.row()) for i in rows]
+
+    for column in (0, 4):  # vehicle, then another column
+        dock.table.sortByColumn(column, QtCore.Qt.SortOrder.DescendingOrder)
+        for vehicle in (3, 11):
+            window.select_vehicle(vehicle)
+            qtbot.waitUntil(lambda v=vehicle: highlighted() == [v], timeout=5000)

@@ -189,6 +189,11 @@ class VehicleTable(QtCore.QAbstractTableModel):
     def vehicle_at_row(self, row: int) -> int:
         return int(self._order[row])
 
+    def row_of_vehicle(self, vehicle: int) -> int | None:
+        """The row that shows ``vehicle`` in the current sort order (None: not in the table)."""
+        rows = np.flatnonzero(self._order == vehicle)
+        return int(rows[0]) if rows.size else None
+
     def sort(self, column, order=QtCore.Qt.SortOrder.AscendingOrder):
         if not self._cols:
             return
@@ -508,6 +513,17 @@ class InspectorDock(Dock):
             return
         self.heading.setText(self._headings(record.step)[1])
         self._fill(selected)
+        self._select_row(selected)
+
+    def _select_row(self, vehicle: int | None):
+        """The table's highlighted row is the inspected vehicle's, however it was chosen (in the
+        strip, the diagram or the table) and however the table is sorted."""
+        row = None if vehicle is None else self.model.row_of_vehicle(vehicle)
+        current = self.table.selectionModel().selectedRows()
+        if row is None:
+            self.table.clearSelection()
+        elif [i.row() for i in current] != [row]:
+            self.table.selectRow(row)
 
     def _fill(self, i):
         r = self.record
