@@ -308,3 +308,17 @@ def test_the_table_highlights_the_inspected_vehicle_in_any_sort_order(qtbot, win
         for vehicle in (3, 11):
             window.select_vehicle(vehicle)
             qtbot.waitUntil(lambda v=vehicle: highlighted() == [v], timeout=5000)
+
+
+def test_run_and_pause_take_the_same_room_in_the_toolbar(qtbot, window):
+    button = window.toolbar.widgetForAction(window.act_run)
+    step = window.toolbar.widgetForAction(window.act_step)
+    x = step.x()
+    window.controller.run()
+    qtbot.waitUntil(lambda: button.text() == "Pause", timeout=10_000)
+    qtbot.wait(50)
+    assert step.x() == x  # the buttons after it no longer shift by 13 px
+    window.controller.pause()
+    qtbot.waitUntil(lambda: button.text() == "Run", timeout=10_000)
+    qtbot.wait(50)
+    assert step.x() == x

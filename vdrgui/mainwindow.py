@@ -234,6 +234,13 @@ class MainWindow(QtWidgets.QMainWindow):
         tb.setMovable(True)
         for a in (self.act_run, self.act_step, self.act_back):
             tb.addAction(a)
+        # Run and Pause take the same room: the buttons after it do not shift when it changes.
+        run_button = tb.widgetForAction(self.act_run)
+        widths = []
+        for text in ("Pause", "Run"):
+            run_button.setText(text)
+            widths.append(run_button.sizeHint().width())
+        run_button.setMinimumWidth(max(widths))
         tb.addSeparator()
         self.step_n = QtWidgets.QSpinBox()
         self.step_n.setObjectName("stepNSpin")
