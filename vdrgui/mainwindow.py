@@ -118,9 +118,13 @@ class MainWindow(QtWidgets.QMainWindow):
         self.sweep_result: SweepResult | None = None
         self._sweep_dirty = False
         #: Asked before a running sweep is cancelled for a new one; tests replace it.
-        self.confirm_replace = self._ask_replace
+        self.confirm_replace = lambda: self._ask_about_sweep(
+            "A sweep is still running. Cancel it and start the new one?"
+        )
         #: Asked before the window closes while a sweep computes (its runs would be lost).
-        self.confirm_close = self._ask_close
+        self.confirm_close = lambda: self._ask_about_sweep(
+            "A sweep is still running; its results so far would be lost. Quit anyway?"
+        )
 
         # docks
         self.params_dock = ParameterDock(self)
@@ -618,12 +622,9 @@ class MainWindow(QtWidgets.QMainWindow):
             self.export_series(path)
 
     # -- sweeps --------------------------------------------------------------------------------
-    def _ask_replace(self) -> bool:
-        answer = QtWidgets.QMessageBox.question(
-            self,
-            "A sweep is running",
-            "A sweep is still running. Cancel it and start the new one?",
-        )
+    def _ask_about_sweep(self, question: str) -> bool:
+        """Yes or No to ``question`` about the running sweep."""
+        answer = QtWidgets.QMessageBox.question(self, "A sweep is running", question)
         return answer == QtWidgets.QMessageBox.StandardButton.Yes
 
     def sweep_running(self) -> bool:
@@ -994,14 +995,6 @@ class MainWindow(QtWidgets.QMainWindow):
             "<p>In the time-space diagram: click a vehicle to follow it; drag to pan, wheel to zoom; "
             "Follow brings the newest step back.</p>",
         )
-
-    def _ask_close(self) -> bool:
-        answer = QtWidgets.QMessageBox.question(
-            self,
-            "A sweep is running",
-            "A sweep is still running; its results so far would be lost. Quit anyway?",
-        )
-        return answer == QtWidgets.QMessageBox.StandardButton.Yes
 
     def closeEvent(self, event):
         if self.interactive and self.sweep_running() and not self.confirm_close():
