@@ -277,8 +277,7 @@ class LiveWorker(QtCore.QObject):
         self.stop_requested = threading.Event()
         self._sim: Simulation | None = None
         self._running = False
-        self._rate: float | None = None  # steps per second; None = as fast as possible
-        self.pacer = Pacer()
+        self.pacer = Pacer()  # its rate: steps per second; None = as fast as possible
         self._segments = 10
         self._ramp_end: int | None = None  # the step at which a p ramp ends (the run pauses)
         self.stats = {"steps": 0, "busy_s": 0.0}
@@ -308,7 +307,7 @@ class LiveWorker(QtCore.QObject):
                     cmd = self.commands.get_nowait() if not self.commands.empty() else None
                 if not (self._running and self._sim is not None):
                     self.pacer.restart()
-                elif self._rate is None:
+                elif self.pacer.rate is None:
                     n = min(self._fast_chunk(), self._steps_to_ramp_end())
                     if n >= 1:
                         self._advance(n)
@@ -329,7 +328,7 @@ class LiveWorker(QtCore.QObject):
 
     def _wait(self) -> float:
         """Seconds until the next step is due (0: now)."""
-        if self._rate is None:
+        if self.pacer.rate is None:
             return 0.0
         return self.pacer.wait(time.perf_counter())
 
@@ -398,8 +397,7 @@ class LiveWorker(QtCore.QObject):
 
     def _dispatch(self, name, *args):
         if name == "rate":  # also before the first reset: the rate shown is the rate run
-            (self._rate,) = args
-            self.pacer.set_rate(self._rate)
+            self.pacer.set_rate(args[0])
         elif name == "reset":
             (config,) = args
             self._reset(config)
