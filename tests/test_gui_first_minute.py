@@ -4,11 +4,13 @@ paused, limits are said, presets say what they saved. Rates on a real display: t
 
 import json
 
+import numpy as np
 import pytest
 from PySide6 import QtCore, QtWidgets
 
 from engine import __version__, experiments
 from engine import io as vio
+from engine.diagram import trajectory
 from engine.parameters import Measurement, ModelParameters
 from engine.sweeps import Curve, SweepSpec, run_sweep
 from vdrgui.live import REWIND_STEPS, LiveConfig, Pacer
@@ -322,3 +324,23 @@ def test_run_and_pause_take_the_same_room_in_the_toolbar(qtbot, window):
     qtbot.waitUntil(lambda: button.text() == "Run", timeout=10_000)
     qtbot.wait(50)
     assert step.x() == x
+
+
+def test_looking_back_while_paused_shows_the_selected_vehicles_trajectory(qtbot, window):
+    c, canvas = window.controller, window.canvas
+    c.step(400)
+    qtbot.waitUntil(lambda: c.buffer.time == 400, timeout=20_000)
+    canvas.set_follow(False)
+    canvas.plot.getViewBox().setYRange(50, 150, padding=0)  # steps 50..150, long before now
+    window.select_vehicle(7)
+    window.refresh()
+    xs, ys = canvas.trajectory.getData()
+    assert xs is not None and np.isfinite(xs).sum() > 50  # it drew nothing when not at now
+    # The line is vehicle 7's path: followed forward from its first drawn point with the
+    # diagram itself, it ends where vehicle 7 is now.
+    steps = np.round(np.asarray(ys)[np.isfinite(xs)] - 0.5).astype(int)
+    cells = np.round(np.asarray(xs)[np.isfinite(xs)] - 0.5).astype(int)
+    rows, first = c.buffer.rows(int(steps[0]), 400)
+    assert first == steps[0] and np.all(rows[steps - first, cells] > 0)
+    forward = trajectory(rows, 0, int(cells[0]), 5)
+    assert forward[-1] == c.buffer.state()[1][7]

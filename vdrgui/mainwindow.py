@@ -483,11 +483,19 @@ class MainWindow(QtWidgets.QMainWindow):
         if f.current is not None:
             self.canvas.show_configuration(f.current)
         ends_now = rows.shape[0] > 0 and first + rows.shape[0] - 1 == t
-        if self.selected is not None and self.selected < len(x) and f.factor == 1 and ends_now:
-            cell = int(x[self.selected])
-            if rows[-1, cell]:
-                path = trajectory(rows, rows.shape[0] - 1, cell, f.params.vmax)
-                self.canvas.show_trajectory(np.arange(first, first + rows.shape[0]), path, cell)
+        # The selected vehicle is followed back from where it is now: through the rows shown when
+        # they end now, and through every row since the first one shown when the view looks back
+        # while paused (a copy of up to the whole history: not at display rate while running).
+        trace = None
+        if self.selected is not None and self.selected < len(x) and f.factor == 1 and rows.shape[0]:
+            if ends_now:
+                trace = rows
+            elif not self.controller.running:
+                trace = self.controller.buffer.rows(first, t)[0]
+        cell = int(x[self.selected]) if self.selected is not None and self.selected < len(x) else None
+        if trace is not None and trace.shape[0] and trace[-1, cell]:
+            path = trajectory(trace, trace.shape[0] - 1, cell, f.params.vmax)[: rows.shape[0]]
+            self.canvas.show_trajectory(np.arange(first, first + rows.shape[0]), path, cell)
         elif self.selected is not None and self.selected < len(x):
             self.canvas.show_trajectory(np.zeros(0, int), np.zeros(0, int), int(x[self.selected]))
         else:
