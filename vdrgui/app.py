@@ -203,7 +203,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def finish():
         steps = win.controller.buffer.time - (started["time"] or 0)
-        elapsed = time.perf_counter() - started.get("clock", time.perf_counter())
+        elapsed = time.perf_counter() - started["clock"] if "clock" in started else None  # a live run
         if args.run_seconds is not None:
             win.controller.pause()
         win.refresh()
@@ -218,7 +218,7 @@ def main(argv: list[str] | None = None) -> int:
             report = {
                 "steps": int(steps),
                 "time": int(win.controller.buffer.time),
-                "seconds": round(elapsed, 3),
+                "seconds": None if elapsed is None else round(elapsed, 3),
                 "rate": "max" if win.rate.currentData() is None else win.rate.currentData(),
                 "rate_text": win.rate.currentText(),
                 **window_report(win),
