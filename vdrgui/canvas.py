@@ -212,9 +212,16 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
         self.strip_plot = self.addPlot(row=1, col=0, enableMenu=False)
         self.strip_plot.setMaximumHeight(70)
         self.strip_plot.setMouseEnabled(x=True, y=False)
-        self.strip_plot.hideAxis("left")
         self.strip_plot.setMenuEnabled(False)
         self.strip_plot.setXLink(self.plot)
+        # An empty left axis as wide as the diagram's: x-linked views align by their position on
+        # screen, so a strip without one showed cells left of 0 (-50 ...).
+        spacer = self.strip_plot.getAxis("left")
+        spacer.setStyle(showValues=False, tickLength=0)
+        spacer.setPen(None)
+        main_axis = self.plot.getAxis("left")
+        spacer.setWidth(main_axis.width())
+        main_axis.geometryChanged.connect(lambda: spacer.setWidth(main_axis.width()))
         self.strip = pg.ImageItem(axisOrder="row-major")
         self.strip_plot.addItem(self.strip)
         # One triangle at (0, 0.5), moved to the selected vehicle's cell (cheaper per frame than
