@@ -256,3 +256,15 @@ def test_nothing_clipped_after_an_fd_p_family_like_sweep(qtbot, window, size):
     assert view.title.text().startswith("<b>fd-p-family</b>")
     # Every view of the window is checked by vdrgui --report through clipped_labels().
     assert not [e for e in report.clipped_widgets(window) if str(e["objectName"]).startswith("results_")]
+
+
+def test_the_configuration_strip_shows_the_cells_the_diagram_shows(qtbot, window):
+    canvas = window.canvas
+    window.controller.step(20)
+    qtbot.waitUntil(lambda: window.controller.buffer.time == 20, timeout=20_000)
+    window.refresh()
+    qtbot.wait(100)
+    (x0, x1), _ = canvas.plot.getViewBox().viewRange()
+    (s0, s1), _ = canvas.strip_plot.getViewBox().viewRange()
+    assert (s0, s1) == pytest.approx((x0, x1), abs=0.5)  # it showed cells left of 0 (-50 ...)
+    assert canvas.strip_plot.getAxis("left").width() == canvas.plot.getAxis("left").width()
