@@ -344,3 +344,23 @@ def test_looking_back_while_paused_shows_the_selected_vehicles_trajectory(qtbot,
     assert first == steps[0] and np.all(rows[steps - first, cells] > 0)
     forward = trajectory(rows, 0, int(cells[0]), 5)
     assert forward[-1] == c.buffer.state()[1][7]
+
+
+def test_every_bad_field_is_flagged_at_once(qtbot, window):
+    dock, c = window.params_dock, window.controller
+    for name, text in (("density", "abc"), ("seed", "1" * 30), ("vmax", "0")):
+        field = dock.fields[name]
+        field.setFocus()
+        field.selectAll()
+        qtbot.keyClicks(field, text)
+    resets = []
+    c.reset_done.connect(resets.append)
+    qtbot.mouseClick(dock.reset_button, QtCore.Qt.MouseButton.LeftButton)
+    qtbot.wait(200)
+    shown = {n for n, e in dock.errors.items() if not e.isHidden()}
+    assert shown == {"density", "seed", "vmax"}  # one at a time, three presses, before
+    assert resets == [] and dock.fields["seed"].text() == "1" * 30
+    # Mended one by one, the others stay flagged until they are mended too.
+    dock.fields["vmax"].setText("5")
+    dock.validate()
+    assert {n for n, e in dock.errors.items() if not e.isHidden()} == {"density", "seed"}

@@ -139,9 +139,15 @@ class ParameterDock(Dock):
     def _show_error(self, name: str, reason: str):
         self.inputs.show_error({"ramp": "p_start"}.get(name, name), reason, fallback="cells")
 
-    def build(self) -> tuple[ModelParameters, int]:
-        """The parameters and transient in the fields; raises ParameterError naming the field."""
-        pv_text = self.value("p_by_speed")
+    def build(self, instead: dict[str, str] | None = None) -> tuple[ModelParameters, int]:
+        """The parameters and transient in the fields (or, for the fields named in ``instead``,
+        those texts); raises ParameterError naming the field."""
+        instead = instead or {}
+
+        def value(name):
+            return instead[name] if name in instead else self.value(name)
+
+        pv_text = value("p_by_speed")
         if pv_text:
             try:
                 pv = tuple(float(x) for x in pv_text.split(","))
@@ -152,45 +158,89 @@ class ParameterDock(Dock):
         else:
             pv = None
         ramp = None
-        if self.value("schedule") == "ramp":
+        if value("schedule") == "ramp":
             try:
                 ramp = NoiseRamp(
-                    parse_number(self.value("p_start")),
-                    parse_number(self.value("p_end")),
-                    duration=parse_number(self.value("duration")),
+                    parse_number(value("p_start")),
+                    parse_number(value("p_end")),
+                    duration=parse_number(value("duration")),
                 )
             except ParameterError as exc:
                 raise ParameterError("ramp", exc.reason) from None
             except TypeError:
                 raise ParameterError("ramp", "ramp values must be numbers") from None
         params = ModelParameters.create(
-            parse_number(self.value("cells")),
-            **{self._count_from: parse_number(self.value(self._count_from))},
-            vmax=parse_number(self.value("vmax")),
-            p0=parse_number(self.value("p0")),
-            p=parse_number(self.value("p")),
+            parse_number(value("cells")),
+            **{self._count_from: parse_number(value(self._count_from))},
+            vmax=parse_number(value("vmax")),
+            p0=parse_number(value("p0")),
+            p=parse_number(value("p")),
             p_by_speed=pv,
-            init=self.value("init"),
-            v0=self.value("v0"),
-            seed=parse_number(self.value("seed")),
+            init=value("init"),
+            v0=value("v0"),
+            seed=parse_number(value("seed")),
             ramp=ramp,
-            rng=self.value("rng"),
+            rng=value("rng"),
         )
-        transient = parse_number(self.value("transient"))
+        transient = parse_number(value("transient"))
         if not isinstance(transient, int) or isinstance(transient, bool) or not 0 <= transient <= 10**9:
             raise ParameterError(
-                "transient", f"must be an integer in [0, 1000000000], got {self.value('transient')!r}"
+                "transient", f"must be an integer in [0, 1000000000], got {value('transient')!r}"
             )
         return params, transient
 
     def validate(self) -> tuple[ModelParameters, int] | None:
-        """Build and show the reason next to the offending field; None if invalid."""
+        """Build and show the reason next to every offending field; None if one is invalid.
+
+        The engine names one field per refusal: that field is then read as the running model
+        has it, and the rest is built again, until no new field is refused."""
         self._clear_errors()
-        try:
-            return self.build()
-        except ParameterError as exc:
-            self._show_error(exc.name, exc.reason)
-            return None
+        refused: dict[str, str] = {}
+        instead: dict[str, str] = {}
+        while True:
+            try:
+                built = self.build(instead)
+            except ParameterError as exc:
+                fields = self._fields_of(exc.name)
+                if exc.name in refused or self._live_params is None:
+                    refused.setdefault(exc.name, exc.reason)
+                    break
+                refused[exc.name] = exc.reason
+                instead.update(self._live_texts(fields))
+                continue
+            break
+        for name, reason in refused.items():
+            self._show_error(name, reason)
+        return None if refused else built
+
+    @staticmethod
+    def _fields_of(name: str) -> tuple[str, ...]:
+        """The fields an error of the engine's ``name`` is about."""
+        return {
+            "ramp": ("p_start", "p_end", "duration"),
+            "density": ("density", "vehicles"),
+            "vehicles": ("density", "vehicles"),
+        }.get(name, (name,))
+
+    def _live_texts(self, fields) -> dict[str, str]:
+        """The running model's values of ``fields``, as the fields would show them."""
+        p = self._live_params
+        ramp = p.ramp
+        texts = {
+            "cells": p.cells,
+            "density": p.density,
+            "vehicles": p.vehicles,
+            "vmax": p.vmax,
+            "p0": p.p0,
+            "p": p.p if p.p is not None else p.p_by_speed[-1],
+            "p_by_speed": "" if p.p is not None else ",".join(f"{x:g}" for x in p.p_by_speed),
+            "seed": p.seed,
+            "transient": 0,
+            "p_start": ramp.p_start if ramp else 0,
+            "p_end": ramp.p_end if ramp else 1,
+            "duration": ramp.duration if ramp else 580,
+        }
+        return {f: str(texts[f]) for f in fields if f in texts}
 
     # -- reactions ---------------------------------------------------------------------------
     def _link(self, source: str):
