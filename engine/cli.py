@@ -368,6 +368,7 @@ class _Progress:
         self.shown = False
 
     def __call__(self, done: int, total: int) -> None:
+        _stop_if_interrupted()
         if not self.enabled or total <= 0:
             return
         frac = done / total
@@ -422,6 +423,7 @@ def cmd_run(args, argv) -> None:
     _check_run_memory(measurement.steps, history_rows, params.cells, rows_option)
     _check_outputs([("--out", args.out, True), ("--history", args.history, False)])
     result = run(params, measurement, keep_series=True, history_rows=history_rows)
+    _stop_if_interrupted()
     with vio.AtomicOutputs() as files:
         files.write_lines(args.out, vio.series_csv_lines(result))
         if args.history:
@@ -445,6 +447,7 @@ def _cmd_sweep_like(args, argv, kind: str) -> None:
         result = run_sweep(spec, threads=threads, progress=bar)
     finally:
         bar.close()
+    _stop_if_interrupted()
     with vio.AtomicOutputs() as files:
         files.write_text(args.out, vio.sweep_csv(result) if kind == "sweep" else vio.histogram_csv(result))
         files.write_sidecar(vio.sidecar_path(args.out), vio.sweep_sidecar(result, argv, threads, kind))
@@ -564,6 +567,7 @@ def cmd_experiment(args, argv) -> None:
             res = experiments.compute(exp, threads=threads, progress=bar)
         finally:
             bar.close()
+        _stop_if_interrupted()
         vio.write_experiment(res, outdir, argv, threads)
         print(f"{exp.name}: {outdir / exp.name}.*")
 
@@ -576,9 +580,34 @@ COMMANDS = {
 }
 
 
+_SIGINT = {"seen": False}
+
+
+def _on_sigint(signum, frame):
+    """Ctrl-C: KeyboardInterrupt, and a note of it. An interrupt that lands in a callback from
+    C (Numba loading its cached kernels calls back into Python) is swallowed there; the note
+    makes the command stop at its next check (:func:`_stop_if_interrupted`) all the same."""
+    _SIGINT["seen"] = True
+    raise KeyboardInterrupt
+
+
+def _stop_if_interrupted() -> None:
+    """Before outputs are published, and between chunks: a Ctrl-C seen but swallowed stops here."""
+    if _SIGINT["seen"]:
+        raise KeyboardInterrupt
+
+
+def _quiet_swallowed_interrupt(unraisable, previous=sys.unraisablehook) -> None:
+    """A KeyboardInterrupt swallowed in a callback from C is noted by :func:`_on_sigint` and acted
+    on: no traceback for it ("Exception ignored on calling ctypes callback function")."""
+    if not isinstance(unraisable.exc_value, KeyboardInterrupt):
+        previous(unraisable)
+
+
 def main(argv: list[str] | None = None) -> int:
     if signal.getsignal(signal.SIGINT) is _interrupted_early:  # from now on Ctrl-C cleans up
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGINT, _on_sigint)
+        sys.unraisablehook = _quiet_swallowed_interrupt
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         parser = build_parser()

@@ -525,8 +525,8 @@ def test_ctrl_c_in_the_first_moments_is_one_line_and_exit_130(tmp_path, delay):
     import time
 
     script = os.path.join(os.path.dirname(sys.executable), "vdr-tca")
-    proc = subprocess.Popen(
-        [script, "run", "--density", "0.2", "--out", "x.csv"],
+    proc = subprocess.Popen(  # a run of a few seconds: it cannot finish before the signal
+        [script, "run", "--cells", "100000", "--density", "0.2", "--steps", "200000", "--out", "x.csv"],
         cwd=tmp_path,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
