@@ -235,7 +235,7 @@ def test_progress_bar_and_text_agree_while_running_and_after_cancel(qtbot, windo
     bar = dock.progress
     assert bar.text() == "20%" and dock.status.text().startswith("20 %")
     window.confirm_replace = lambda: True
-    window.start_sweep(small_spec(steps=200_000, vehicles=tuple(range(5, 95, 5))), "fundamental", "long")
+    window.start_sweep(small_spec(steps=2_000_000, vehicles=tuple(range(5, 95, 5))), "fundamental", "long")
     qtbot.waitUntil(
         lambda: window.sweep_result is not None and window.sweep_result.completed.sum() >= 2, timeout=30_000
     )
