@@ -8,7 +8,7 @@ the screenshots check there."""
 
 import numpy as np
 import pytest
-from PySide6 import QtCore, QtGui, QtWidgets
+from PySide6 import QtCore, QtWidgets
 
 from engine.parameters import Measurement, ModelParameters
 from engine.sweeps import SweepSpec
@@ -16,6 +16,7 @@ from vdrgui import report
 from vdrgui.fields import DockScrollArea
 from vdrgui.live import LiveConfig
 from vdrgui.mainwindow import MainWindow
+from vdrgui.plots import tick_texts
 from vdrgui.readout_dock import ReadoutDock
 
 PARAMS = ModelParameters.create(300, density=0.2, p0=0.5, p=0.3, seed=5)
@@ -166,13 +167,7 @@ def _ranges(dock) -> list[tuple[float, float]]:
 
 def _drawn_labels(axis) -> list[str]:
     """The tick labels the axis draws (pyqtgraph's own layout of them)."""
-    image = QtGui.QImage(10, 10, QtGui.QImage.Format.Format_ARGB32)
-    painter = QtGui.QPainter(image)
-    try:
-        specs = axis.generateDrawSpecs(painter)
-    finally:
-        painter.end()
-    return [text for _rect, _flags, text in specs[2]] if specs is not None else []
+    return [text for _rect, text in tick_texts(axis)]
 
 
 def test_strip_charts_show_the_same_steps_with_whole_step_labels(qtbot, window):

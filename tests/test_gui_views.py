@@ -5,13 +5,14 @@ sizes after a sweep like the fd-p-family figure's."""
 
 import numpy as np
 import pytest
-from PySide6 import QtCore, QtGui, QtWidgets
+from PySide6 import QtCore, QtWidgets
 
 from engine import analysis
 from engine.parameters import Measurement, ModelParameters
 from engine.sweeps import Curve, SweepSpec
 from vdrgui import report
 from vdrgui.canvas import TimeSpaceView
+from vdrgui.plots import tick_texts
 from vdrgui.results_view import ResultsView
 
 SIZES = ((1366, 768), (1024, 700))
@@ -51,17 +52,6 @@ def _no_clipped(qtbot, view):
         qtbot.waitUntil(lambda: view.clipped_labels() == [], timeout=5000)
     except qtbot.TimeoutError:
         pytest.fail(f"{view.objectName()}: {view.clipped_labels()}")
-
-
-def _tick_texts(axis):
-    """The tick labels an axis draws: (scene rectangle, text)."""
-    image = QtGui.QImage(4, 4, QtGui.QImage.Format.Format_ARGB32)
-    painter = QtGui.QPainter(image)
-    try:
-        specs = axis.generateDrawSpecs(painter)
-    finally:
-        painter.end()
-    return [(axis.mapRectToScene(r), t) for r, _f, t in (specs[2] if specs else [])]
 
 
 def _overlapping(texts):
@@ -188,7 +178,7 @@ def test_regime_labels_of_p0_0_p_1_do_not_overlap(qtbot, window, size):
     regimes = [name for name, *_ in analysis.REGIMES]
     roman = ("I", "II", "III", "IV")
     for panel in view.panels:
-        texts = _tick_texts(panel.spans)
+        texts = tick_texts(panel.spans)
         assert len(texts) == 4, texts  # every regime named (in full where it fits)
         for (_r, text), name, numeral in zip(texts, regimes, roman, strict=True):
             assert text in (f"({numeral}) {name}", numeral)
@@ -204,10 +194,10 @@ def test_histogram_class_labels_do_not_overlap(qtbot, window, size):
     _no_clipped(qtbot, view)
     for panel in view.section_panels + view.maps:
         axis = panel.plot.getAxis("bottom" if panel in view.section_panels else "left")
-        texts = _tick_texts(axis)
+        texts = tick_texts(axis)
         assert _overlapping(texts) == [], (panel.quantity, texts)
         assert "0" in [t for _r, t in texts] or panel.quantity == "time_gap"
-    ends = {p.quantity: [t for _r, t in _tick_texts(p.plot.getAxis("bottom"))] for p in view.section_panels}
+    ends = {p.quantity: [t for _r, t in tick_texts(p.plot.getAxis("bottom"))] for p in view.section_panels}
     assert "≥10" in ends["space_gap"]
     assert "≥10" in ends["time_gap"] and "+∞" in ends["time_gap"]  # the classes numbers cannot tell
 

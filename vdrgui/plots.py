@@ -316,7 +316,7 @@ def _owner_name(item, owner: str) -> str:
     return owner
 
 
-def _tick_texts(axis: pg.AxisItem) -> list[tuple[QtCore.QRectF, str]]:
+def tick_texts(axis: pg.AxisItem) -> list[tuple[QtCore.QRectF, str]]:
     """The tick labels an axis draws, in scene coordinates."""
     rects = getattr(axis, "label_rects", None)
     if callable(rects):
@@ -446,7 +446,7 @@ def text_problems(view: pg.GraphicsView, owner: str) -> list[dict]:
             texts.append((text, rect, type(owner_item).__name__, container, vb, item))
         elif isinstance(item, pg.AxisItem):
             container = item.mapRectToScene(item.boundingRect())
-            for rect, text in _tick_texts(item):
+            for rect, text in tick_texts(item):
                 texts.append((text, rect, type(item).__name__ + " tick", container, None, item))
     out = []
     for text, rect, cls, container, _vb, item in texts:
