@@ -252,3 +252,31 @@ def test_docks_grow_with_the_window(qtbot, window):
     _settle(qtbot, window)
     qtbot.waitUntil(lambda: window.readout_dock.width() > wider, timeout=2000)
     assert window.readout_dock.width() == pytest.approx(wider * 1600 / 1280, abs=3)
+
+
+@pytest.mark.parametrize("between", [False, True])
+def test_every_case_text_fits_the_inspector_at_once(qtbot, window, between):
+    """The case changes with the selected vehicle and with every step while running: each case's
+    text fits its label the moment it is set, before any layout pass. The display test at
+    1366x768 once caught case 4b a line short: at a width where the shortest case takes one
+    line and the longest two (``between``)."""
+    from vdrgui.inspector_dock import CASE_TEXT
+
+    _step_once(qtbot, window)
+    label = window.inspector_dock.values["case"]
+    texts = sorted(CASE_TEXT.values(), key=label.fontMetrics().horizontalAdvance)
+    if between:  # the label as wide as the shortest text, and a little more
+        window.resize(1366, 740)
+        _settle(qtbot, window)
+        wanted = label.fontMetrics().horizontalAdvance(texts[0]) + 8
+        dock = window.inspector_dock
+        window.resizeDocks([dock], [dock.width() + wanted - label.width()], QtCore.Qt.Orientation.Horizontal)
+    label.setText(texts[0])  # laid out for the shortest case
+    _settle(qtbot, window)
+    height = label.height()
+    if between:  # one line for the shortest, two for the longest
+        fm, room = label.fontMetrics(), label.contentsRect().width()
+        assert fm.horizontalAdvance(texts[0]) <= room < fm.horizontalAdvance(texts[-1]), room
+    for text in texts:
+        label.setText(text)  # no events processed in between
+        assert label.heightForWidth(label.width()) <= label.height() == height, (text, label.width())

@@ -162,6 +162,21 @@ class DockScrollArea(QtWidgets.QScrollArea):
             self.setMinimumWidth(width)
 
 
+def hold_wrapped_height(label: QtWidgets.QLabel, texts) -> None:
+    """Fix a word-wrapped label's height at that of the tallest of ``texts`` at its steady width
+    (:meth:`DockScrollArea.steady_width`). A label whose text changes while a run goes on (a
+    step number, a vehicle's case) then never asks its dock to be laid out again, and is never
+    caught by a paint with the height of its previous text. Call again when it is resized."""
+    width = max(DockScrollArea.steady_width(label) - (label.width() - label.contentsRect().width()), 50)
+    rect = QtCore.QRect(0, 0, width, 10_000)
+    flags = int((QtCore.Qt.AlignmentFlag.AlignLeft | QtCore.Qt.TextFlag.TextWordWrap).value)
+    fm = label.fontMetrics()
+    needed = max(fm.boundingRect(rect, flags, text).height() for text in texts)
+    needed += label.height() - label.contentsRect().height()
+    if needed != label.height() or label.minimumHeight() != label.maximumHeight():
+        label.setFixedHeight(needed)
+
+
 class _FieldBox(QtWidgets.QWidget):
     """A field and its reason label. It asks the form for the spacing beside it on top of its
     least width (without insisting on it: QFormLayout forgets that spacing when it decides

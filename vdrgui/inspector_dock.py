@@ -11,7 +11,7 @@ from PySide6 import QtCore, QtGui, QtWidgets
 from engine.simulation import case_label
 
 from .colors import EMPTY, speed_colors
-from .fields import Dock, DockScrollArea
+from .fields import Dock, DockScrollArea, hold_wrapped_height
 
 CASE_TEXT = {
     "1": "case 1: stopped inside a jam (v = 0, g = 0): stays at 0",
@@ -250,6 +250,10 @@ class RecordView(QtWidgets.QWidget):
         # would not give a wrapped text across several columns the height it needs).
         self.names["case"].hide()
         outer.addWidget(self.values["case"])
+        # The case changes with every step while running: its height is that of the longest
+        # case's text, so that the view is never laid out again (nor caught a line short).
+        self.values["case"].installEventFilter(self)
+        hold_wrapped_height(self.values["case"], CASE_TEXT.values())
         self._two: bool | None = None
         self._samples = {"vehicle": "999", "position": "999 → 999", "gap": "999"}
         self._arrange(False)
@@ -322,6 +326,11 @@ class RecordView(QtWidgets.QWidget):
     def resizeEvent(self, event):
         super().resizeEvent(event)
         self._arrange(DockScrollArea.steady_width(self) >= self.two_width())
+
+    def eventFilter(self, obj, event):
+        if obj is self.values.get("case") and event.type() == QtCore.QEvent.Type.Resize:
+            hold_wrapped_height(obj, CASE_TEXT.values())
+        return super().eventFilter(obj, event)
 
 
 class InspectorDock(Dock):
@@ -481,15 +490,7 @@ class InspectorDock(Dock):
         return super().eventFilter(obj, event)
 
     def _heading_height(self):
-        h = self.heading
-        width = max(DockScrollArea.steady_width(h) - (h.width() - h.contentsRect().width()), 50)
-        rect = QtCore.QRect(0, 0, width, 10_000)
-        flags = int((QtCore.Qt.AlignmentFlag.AlignLeft | QtCore.Qt.TextFlag.TextWordWrap).value)
-        fm = h.fontMetrics()
-        needed = max(fm.boundingRect(rect, flags, text).height() for text in self._headings(10**10 - 1))
-        needed += h.height() - h.contentsRect().height()
-        if needed != h.height() or h.minimumHeight() != h.maximumHeight():
-            h.setFixedHeight(needed)
+        hold_wrapped_height(self.heading, self._headings(10**10 - 1))
 
     @staticmethod
     def _headings(step: int) -> tuple[str, str]:
