@@ -1,0 +1,561 @@
+"""File formats: the text of every CSV table and JSON document the engine writes, and strict
+reading of the files it reads back.
+
+Every CSV has one plain header row and loads with ``pandas.read_csv`` or
+``numpy.genfromtxt(names=True)`` without options. Beside ``name.csv`` lies the sidecar ``name.json``
+with every parameter, the seeds and the package version (:mod:`engine.outputs` adds the size and
+SHA-256 of every file written with it).
+
+Owns: the column lists and rows of the series, sweep, histogram and time-space CSVs; the sidecar
+documents (:func:`provenance`, :func:`run_sidecar`, :func:`sweep_sidecar`); the members of a
+time-space npz; parameters, measurement and sweep spec to and from dicts; strict JSON
+(:func:`parse_json`, :func:`json_text`), bounded reading of regular files, the field checks of
+every loader and :class:`FileFormatError` (a ``ValueError``), the one error a loader raises, one
+line saying why.
+
+Writes no file (that is :mod:`engine.outputs`). Must not import Qt, pyqtgraph or vdrgui.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import io
+import json
+import math
+import os
+import stat
+from dataclasses import asdict
+
+import numpy as np
+
+from . import __version__, units
+from .observables import SCALARS
+from .parameters import MAX_VMAX, Measurement, ModelParameters, NoiseRamp, ParameterError, shown
+from .sweep.spec import FAMILY_KEYS, MAX_POINTS, MAX_RUNS, Curve, SweepSpec, check_family_value
+
+#: The columns of a sweep CSV, in order (docs/conventions.md), before the optional ``*_sem`` columns.
+SWEEP_COLUMNS = (
+    "density",
+    "vehicles",
+    "cells",
+    "flow",
+    "flow_vph",
+    "speed",
+    "speed_kmh",
+    "speed_std",
+    "space_gap_mean",
+    "space_gap_std",
+    "time_gap_median",
+    "m1",
+    "m2",
+    "stopped_fraction",
+)
+#: Columns after the statistics: which curve of the family a row belongs to.
+CURVE_COLUMNS = ("curve", "p0", "p", "vmax", "init", "seed")
+SERIES_COLUMNS = ("step", "flow", "speed", "m1", "m2", "stopped_fraction")
+HISTOGRAM_COLUMNS = ("density", "quantity", "class", "probability", "count", "vehicles", "curve")
+
+
+class FileFormatError(ValueError):
+    """A file that is not what it claims to be (a preset, a saved sweep, a sidecar), or that cannot be
+    read: the one error the loaders raise, with a one-line message saying why. A ``ValueError``, so
+    callers that catch ``ValueError`` keep working."""
+
+
+# -- reading: bounded, strict -------------------------------------------------------------------
+#: The largest JSON document (a preset, a sidecar, a saved sweep's parameters) that is read.
+MAX_JSON_BYTES = 64 << 20
+
+
+def open_regular(path):
+    """``path`` opened for reading if it is a regular file (a FIFO is refused, not waited on)."""
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except (OSError, ValueError) as exc:
+        raise FileFormatError(f"cannot read: {getattr(exc, 'strerror', None) or exc}") from None
+    mode = os.fstat(fd).st_mode
+    if not stat.S_ISREG(mode):
+        os.close(fd)
+        kind = "a folder" if stat.S_ISDIR(mode) else "a device, FIFO or socket"
+        raise FileFormatError(f"is {kind}, not a regular file")
+    return os.fdopen(fd, "rb")
+
+
+def read_regular(path, limit: int) -> bytes:
+    """The bytes of a regular file of at most ``limit`` bytes."""
+    with open_regular(path) as f:
+        data = f.read(limit + 1)
+    if len(data) > limit:
+        raise FileFormatError(f"over {limit >> 20} MiB")
+    return data
+
+
+def _json_int(text: str) -> int:
+    digits = len(text.lstrip("-"))
+    if digits > 40:
+        raise FileFormatError(f"a number of {digits} digits")
+    return int(text)
+
+
+def _json_float(text: str) -> float:
+    if len(text) > 100:
+        raise FileFormatError(f"a number of {len(text)} characters")
+    value = float(text)
+    if not math.isfinite(value):
+        raise FileFormatError(f"the number {text} is not finite")
+    return value
+
+
+def _json_constant(name: str):
+    raise FileFormatError(f"{name} is not a number")
+
+
+def parse_json(text) -> object:
+    """Strict JSON (``str`` or UTF-8 ``bytes``): no NaN or infinity, numbers of at most 40 digits, at
+    most :data:`MAX_JSON_BYTES`; anything else is a :class:`FileFormatError`."""
+    if isinstance(text, bytes | bytearray):
+        try:
+            text = bytes(text).decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise FileFormatError(f"not UTF-8 text (byte {exc.start})") from None
+    if not isinstance(text, str):
+        raise FileFormatError(f"expected JSON text, got {type(text).__name__}")
+    if len(text) > MAX_JSON_BYTES:
+        raise FileFormatError(f"over {MAX_JSON_BYTES >> 20} MiB of JSON")
+    try:
+        return json.loads(text, parse_int=_json_int, parse_float=_json_float, parse_constant=_json_constant)
+    except FileFormatError:
+        raise
+    except RecursionError:
+        raise FileFormatError("nested too deeply") from None
+    except json.JSONDecodeError as exc:
+        raise FileFormatError(f"not JSON ({exc.msg}, line {exc.lineno} column {exc.colno})") from None
+    except (ValueError, TypeError, OverflowError) as exc:
+        raise FileFormatError(f"not JSON ({shown(str(exc))})") from None
+
+
+def describe(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if value is None:
+        return "null"
+    if isinstance(value, dict):
+        return "an object"
+    if isinstance(value, list | tuple):
+        return "a list"
+    if isinstance(value, str):
+        return f"the text {shown(value)}"
+    return shown(value)
+
+
+def refuse(where: str, what: str, value):
+    raise FileFormatError(f"{where}: expected {what}, got {describe(value)}")
+
+
+def checked_fields(doc, where: str, required, optional=()) -> dict:
+    if not isinstance(doc, dict):
+        refuse(where, "an object", doc)
+    for key in required:
+        if key not in doc:
+            raise FileFormatError(f"{where}: missing field {key!r}")
+    for key in doc:
+        if key not in required and key not in optional:
+            raise FileFormatError(f"{where}: unknown field {shown(key)}")
+    return doc
+
+
+def checked_int(value, where: str) -> int:
+    if not isinstance(value, int) or isinstance(value, bool):
+        refuse(where, "an integer", value)
+    return value
+
+
+def checked_number(value, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        refuse(where, "a number", value)
+    try:
+        f = float(value)
+    except OverflowError:
+        f = math.inf
+    if not math.isfinite(f):
+        refuse(where, "a finite number", value)
+    return f
+
+
+def checked_text(value, where: str, limit: int = 10_000) -> str:
+    if not isinstance(value, str):
+        refuse(where, "a string", value)
+    if len(value) > limit:
+        raise FileFormatError(f"{where}: longer than {limit} characters")
+    return value
+
+
+def checked_list(value, where: str, limit: int) -> list:
+    if not isinstance(value, list | tuple):
+        refuse(where, "a list", value)
+    if len(value) > limit:
+        raise FileFormatError(f"{where}: more than {limit} items")
+    return list(value)
+
+
+# -- formatting ---------------------------------------------------------------------------------
+def _fmt(value) -> str:
+    if isinstance(value, (bool, np.bool_)):
+        return "1" if value else "0"
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, (float, np.floating)):
+        return repr(float(value))
+    if value is None:
+        return ""
+    text = str(value)
+    if any(c in text for c in ',"\n'):
+        raise ValueError(f"CSV field would need quoting: {text!r}")
+    return text
+
+
+def csv_text(columns, rows) -> str:
+    """A CSV document: header row, then one line per row (no quoting, shortest float repr)."""
+    out = io.StringIO()
+    out.write(",".join(columns) + "\n")
+    for row in rows:
+        out.write(",".join(_fmt(v) for v in row) + "\n")
+    return out.getvalue()
+
+
+def _json_default(obj):
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.floating):
+        return float(obj)
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def _finite_json(obj):
+    """Strict JSON has no NaN or infinity: NaN becomes null, +-inf the strings "inf" / "-inf"."""
+    if isinstance(obj, float | np.floating):
+        f = float(obj)
+        if f != f:
+            return None
+        if f in (float("inf"), float("-inf")):
+            return "inf" if f > 0 else "-inf"
+        return f
+    if isinstance(obj, dict):
+        return {k: _finite_json(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_finite_json(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _finite_json(obj.tolist())
+    return obj
+
+
+def json_text(doc: dict) -> str:
+    """Sidecar JSON: strict (no NaN / Infinity tokens), indented."""
+    return json.dumps(_finite_json(doc), indent=2, default=_json_default, allow_nan=False) + "\n"
+
+
+def provenance(kind: str, command: list[str] | None = None) -> dict:
+    return {
+        "tool": "vdr-tca",
+        "version": __version__,
+        "kind": kind,
+        "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+        "command": command,
+        "units": {"cell_length_m": units.CELL_LENGTH_M, "time_step_s": units.TIME_STEP_S},
+    }
+
+
+# -- parameters <-> dict --------------------------------------------------------------------------
+def params_to_dict(p: ModelParameters) -> dict:
+    d = asdict(p)
+    d["p_by_speed"] = list(p.p_by_speed)
+    d["density"] = p.density
+    return d
+
+
+_PARAMS_REQUIRED = ("cells", "vehicles", "vmax", "p_by_speed", "init", "v0", "seed")
+_PARAMS_OPTIONAL = ("ramp", "rng", "density")
+
+
+def params_from_dict(d: dict, where: str = "parameters") -> ModelParameters:
+    """The inverse of :func:`params_to_dict`, strict: every field of its type and range, no unknown
+    field (:class:`FileFormatError` naming the field). Files without ``rng`` (written before the fast
+    stream existed) load as ``reference``."""
+    checked_fields(d, where, _PARAMS_REQUIRED, _PARAMS_OPTIONAL)
+    ints = {k: checked_int(d[k], f"{where}.{k}") for k in ("cells", "vehicles", "vmax", "seed")}
+    pv = tuple(
+        checked_number(x, f"{where}.p_by_speed")
+        for x in checked_list(d["p_by_speed"], f"{where}.p_by_speed", MAX_VMAX + 1)
+    )
+    texts = {k: checked_text(d[k], f"{where}.{k}", 100) for k in ("init", "v0")}
+    rng = checked_text(d.get("rng", "reference"), f"{where}.rng", 100)
+    ramp = d.get("ramp")
+    try:
+        if ramp is not None:
+            at = f"{where}.ramp"
+            checked_fields(ramp, at, ("p_start", "p_end", "duration"), ("start_step",))
+            ramp = NoiseRamp(
+                checked_number(ramp["p_start"], f"{at}.p_start"),
+                checked_number(ramp["p_end"], f"{at}.p_end"),
+                checked_int(ramp["duration"], f"{at}.duration"),
+                checked_int(ramp.get("start_step", 0), f"{at}.start_step"),
+            )
+        params = ModelParameters(p_by_speed=pv, ramp=ramp, rng=rng, **ints, **texts)
+    except ParameterError as exc:
+        raise FileFormatError(f"{where}.{exc.name}: {exc.reason}") from None
+    if "density" in d:
+        k = checked_number(d["density"], f"{where}.density")
+        if abs(k - params.density) > 1e-9:
+            raise FileFormatError(
+                f"{where}.density: {k:g} does not match vehicles / cells = {params.density:g}"
+            )
+    return params
+
+
+def measurement_to_dict(m: Measurement) -> dict:
+    return asdict(m)
+
+
+def measurement_from_dict(d: dict, where: str = "measurement") -> Measurement:
+    """The inverse of :func:`measurement_to_dict`, strict (``distributions`` may be missing: true)."""
+    checked_fields(d, where, ("transient", "steps", "segments", "time_gap"), ("distributions",))
+    distributions = d.get("distributions", True)
+    if not isinstance(distributions, bool):
+        refuse(f"{where}.distributions", "true or false", distributions)
+    try:
+        return Measurement(
+            checked_int(d["transient"], f"{where}.transient"),
+            checked_int(d["steps"], f"{where}.steps"),
+            checked_int(d["segments"], f"{where}.segments"),
+            checked_text(d["time_gap"], f"{where}.time_gap", 100),
+            distributions,
+        )
+    except ParameterError as exc:
+        raise FileFormatError(f"{where}.{exc.name}: {exc.reason}") from None
+
+
+# -- run series ---------------------------------------------------------------------------------
+def series_csv_lines(result, rows: int = 1 << 16):
+    """The per-step series of a :class:`engine.run.RunResult` as CSV text, in pieces of ``rows``
+    rows (the header first)."""
+    s = result.series
+    yield ",".join(SERIES_COLUMNS) + "\n"
+    n = len(result.steps)
+    for a in range(0, n, rows):
+        b = min(n, a + rows)
+        cols = [result.steps[a:b].tolist()] + [s[c][a:b].tolist() for c in SERIES_COLUMNS[1:]]
+        yield "".join(",".join(map(_fmt, row)) + "\n" for row in zip(*cols, strict=True))
+
+
+def series_csv(result) -> str:
+    """The per-step series of a :class:`engine.run.RunResult` as CSV text."""
+    return "".join(series_csv_lines(result))
+
+
+def run_sidecar(result, command=None, extra: dict | None = None) -> dict:
+    doc = provenance("run", command)
+    doc["parameters"] = params_to_dict(result.params)
+    doc["measurement"] = measurement_to_dict(result.measurement)
+    doc["summary"] = {name: getattr(result.summary, name) for name in SCALARS}
+    doc["columns"] = {
+        "step": "step number t (1-based; the transient is steps 1..T0)",
+        "flow": "q(t) = k * mean speed [vehicles/step]",
+        "speed": "space-mean speed [cells/step]",
+        "m1": "(1/K) sum_i eta_i eta_(i+1) after the move",
+        "m2": "(1/L) sum_l (k_l - k)^2 after the move",
+        "stopped_fraction": "fraction of vehicles with v = 0",
+    }
+    if extra:
+        doc.update(extra)
+    return doc
+
+
+def history_npz_arrays(history: np.ndarray, params: ModelParameters, first_step: int) -> dict:
+    """The members of a time-space npz: ``diagram`` (uint8[steps, cells]: 0 empty, 1 + v vehicle),
+    ``first_step`` and ``parameters`` (JSON)."""
+    return {
+        "diagram": np.ascontiguousarray(history, np.uint8),
+        "first_step": np.int64(first_step),
+        "parameters": np.array(json.dumps(params_to_dict(params))),
+    }
+
+
+# -- sweeps -------------------------------------------------------------------------------------
+def sweep_rows(result) -> tuple[list[str], list[list]]:
+    """Columns and rows of the sweep CSV, one row per (curve, density point)."""
+    spec = result.spec
+    with_sem = spec.replicas > 1
+    columns = list(SWEEP_COLUMNS)
+    if with_sem:
+        columns += [f"{name}_sem" for name in SCALARS]
+    columns += list(CURVE_COLUMNS)
+    means = {name: result.mean(name) for name in SCALARS}
+    sems = {name: result.sem(name) for name in SCALARS} if with_sem else {}
+    rows = []
+    for c in range(len(spec.curves)):
+        cp = spec.curve_params(c)
+        for j, n in enumerate(spec.vehicles):
+            if not result.completed[c, j].any():
+                continue
+            m = {name: means[name][c, j] for name in SCALARS}
+            row = [
+                n / spec.base.cells,
+                n,
+                spec.base.cells,
+                m["flow"],
+                units.flow_vph(m["flow"]),
+                m["speed"],
+                units.speed_kmh(m["speed"]),
+                m["speed_std"],
+                m["space_gap_mean"],
+                m["space_gap_std"],
+                m["time_gap_median"],
+                m["m1"],
+                m["m2"],
+                m["stopped_fraction"],
+            ]
+            if with_sem:
+                row += [sems[name][c, j] for name in SCALARS]
+            row += [c, cp.p0, cp.p, cp.vmax, cp.init, int(result.seeds[c, j, 0])]
+            rows.append(row)
+    return columns, rows
+
+
+def sweep_csv(result) -> str:
+    return csv_text(*sweep_rows(result))
+
+
+def histogram_rows(result) -> list[list]:
+    rows = []
+    spec = result.spec
+    for quantity in ("speed", "space_gap", "time_gap"):
+        probs = result.probabilities(quantity)
+        counts = {
+            "speed": result.speed_counts,
+            "space_gap": result.space_gap_counts,
+            "time_gap": result.time_gap_counts,
+        }[quantity]
+        classes = result.classes(quantity)
+        for c in range(len(spec.curves)):
+            vmax_c = spec.curve_params(c).vmax
+            for j, n in enumerate(spec.vehicles):
+                if not result.completed[c, j].any():
+                    continue
+                for i, cls in enumerate(classes):
+                    if quantity == "speed" and i > vmax_c:
+                        break
+                    rows.append([n / spec.base.cells, quantity, cls, probs[c, j, i], counts[c, j, i], n, c])
+    return rows
+
+
+def histogram_csv(result) -> str:
+    return csv_text(HISTOGRAM_COLUMNS, histogram_rows(result))
+
+
+def sweep_sidecar(result, command=None, threads: int | None = None, kind: str = "sweep") -> dict:
+    spec = result.spec
+    doc = provenance(kind, command)
+    doc["parameters"] = params_to_dict(spec.base)
+    doc["measurement"] = measurement_to_dict(spec.measurement)
+    doc["vehicles"] = list(spec.vehicles)
+    doc["densities"] = [n / spec.base.cells for n in spec.vehicles]
+    doc["replicas"] = spec.replicas
+    doc["root_seed"] = spec.base.seed
+    doc["seed_rule"] = (
+        "seed of (curve c, point j, replica r) = "
+        "numpy.random.SeedSequence(root_seed, spawn_key=(c, j, r)).generate_state(1, uint64)[0]"
+    )
+    doc["curves"] = [
+        {
+            "index": i,
+            "label": cv.label,
+            "changes": dict(cv.changes),
+            "parameters": params_to_dict(spec.curve_params(i)),
+        }
+        for i, cv in enumerate(spec.curves)
+    ]
+    doc["seeds"] = result.seeds.tolist()
+    doc["completed"] = result.complete
+    doc["threads"] = threads
+    doc["elapsed_s"] = round(result.elapsed, 3)
+    doc["conventions"] = {
+        "space_gap": "empty cells ahead before the move (the gap R2 used)",
+        "time_gap": f"g_s / v with the '{spec.measurement.time_gap}' pairing; +inf when v = 0",
+        "time_gap_median": "pooled over all vehicle-steps, numpy.median semantics",
+        "speed_std": "standard deviation of all vehicles' speeds over the window (pooled)",
+        "m2_segments": spec.measurement.segments,
+    }
+    return doc
+
+
+def sweep_spec_to_dict(spec) -> dict:
+    return {
+        "base": params_to_dict(spec.base),
+        "vehicles": list(spec.vehicles),
+        "measurement": measurement_to_dict(spec.measurement),
+        "curves": [{"label": c.label, "changes": [list(kv) for kv in c.changes]} for c in spec.curves],
+        "replicas": spec.replicas,
+    }
+
+
+def sweep_spec_from_dict(d: dict, where: str = "sweep"):
+    """The inverse of :func:`sweep_spec_to_dict`, strict: every field of its type and range, no
+    unknown field, curves that change only family parameters (``engine.sweeps.FAMILY_KEYS``), at
+    most ``engine.sweeps.MAX_RUNS`` runs (:class:`FileFormatError` naming the field)."""
+    checked_fields(d, where, ("base", "vehicles", "measurement", "curves", "replicas"))
+    base = params_from_dict(d["base"], f"{where}.base")
+    vehicles = tuple(
+        checked_int(n, f"{where}.vehicles")
+        for n in checked_list(d["vehicles"], f"{where}.vehicles", MAX_POINTS)
+    )
+    measurement = measurement_from_dict(d["measurement"], f"{where}.measurement")
+    curves = []
+    for i, c in enumerate(checked_list(d["curves"], f"{where}.curves", MAX_RUNS)):
+        at = f"{where}.curves[{i}]"
+        checked_fields(c, at, ("label", "changes"))
+        label = checked_text(c["label"], f"{at}.label", 1000)
+        changes = {}
+        for kv in checked_list(c["changes"], f"{at}.changes", len(FAMILY_KEYS)):
+            if not isinstance(kv, list | tuple) or len(kv) != 2:
+                refuse(f"{at}.changes", "[name, value] pairs", kv)
+            key, value = kv
+            if not isinstance(key, str) or key not in FAMILY_KEYS:
+                raise FileFormatError(
+                    f"{at}.changes: {shown(key)} is not a family parameter ({', '.join(FAMILY_KEYS)})"
+                )
+            if key in changes:
+                raise FileFormatError(f"{at}.changes: {key} is changed twice")
+            if key == "vmax":
+                checked_int(value, f"{at}.changes.vmax")
+            elif key == "init":
+                checked_text(value, f"{at}.changes.init", 100)
+            else:
+                checked_number(value, f"{at}.changes.{key}")
+            try:
+                changes[key] = check_family_value(key, value)
+            except ParameterError as exc:
+                raise FileFormatError(f"{at}.changes.{key}: {exc.reason}") from None
+        curves.append(Curve(label, tuple(changes.items())))
+    replicas = checked_int(d["replicas"], f"{where}.replicas")
+    try:
+        return SweepSpec(base, vehicles, measurement, curves=tuple(curves), replicas=replicas)
+    except ParameterError as exc:
+        raise FileFormatError(f"{where}.{exc.name}: {exc.reason}") from None
+
+
+TIMESPACE_COLUMNS = ("diagram", "step", "cell", "speed")
+
+
+def timespace_csv(timespace) -> str:
+    """Long format: one row per vehicle and step of every diagram (``diagram`` numbers from 1)."""
+    out = io.StringIO()
+    out.write(",".join(TIMESPACE_COLUMNS) + "\n")
+    for i, ts in enumerate(timespace, start=1):
+        steps, cells = np.nonzero(ts.diagram)
+        speeds = ts.diagram[steps, cells].astype(np.int64) - 1
+        columns = (np.full(steps.size, i), steps + ts.first_step, cells, speeds)
+        # Python ints through str.format: about 4x faster than numpy.savetxt, the same text.
+        out.write("".join(map("{},{},{},{}\n".format, *(c.tolist() for c in columns))))
+    return out.getvalue()

@@ -1,0 +1,140 @@
+"""What a density sweep measured: one run's :class:`PointResult`, and the :class:`SweepResult`
+arrays of a whole sweep (every statistic per run, the class counts pooled over replicas, which runs
+finished) with their replica means, standard errors and class probabilities.
+
+Must not import Qt, pyqtgraph or vdrgui.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..observables import SCALARS, SPACE_GAP_CLASSES, TIME_GAP_CLASSES, Summary, speed_classes
+from ..parameters import ModelParameters
+from .spec import SweepSpec, point_seed
+
+
+@dataclass(frozen=True)
+class PointResult:
+    curve: int
+    point: int
+    replica: int
+    params: ModelParameters
+    summary: Summary
+
+
+@dataclass
+class SweepResult:
+    """Everything a sweep measured, as plain arrays (C curves, P points, R replicas).
+
+    Attributes
+    ----------
+    spec : SweepSpec
+    scalars : dict of str to float64[C, P, R]
+        Every statistic of ``engine.observables.SCALARS`` per run (NaN where not run).
+    seeds : uint64[C, P, R]
+        The seed of every run.
+    speed_counts : int64[C, P, vmax_max + 1]
+        Speed-class counts pooled over replicas.
+    space_gap_counts : int64[C, P, 11], time_gap_counts : int64[C, P, 12]
+        Space-gap and time-gap class counts pooled over replicas.
+    completed : bool[C, P, R]
+        Which runs finished (all True unless the sweep was cancelled).
+    elapsed : float
+        Wall time in seconds.
+    """
+
+    spec: SweepSpec
+    scalars: dict
+    seeds: np.ndarray
+    speed_counts: np.ndarray
+    space_gap_counts: np.ndarray
+    time_gap_counts: np.ndarray
+    completed: np.ndarray
+    elapsed: float = 0.0
+
+    @classmethod
+    def empty(cls, spec: SweepSpec) -> SweepResult:
+        c, p, r = len(spec.curves), len(spec.vehicles), spec.replicas
+        vmax = max(spec.curve_params(i).vmax for i in range(c))
+        seeds = np.zeros((c, p, r), np.uint64)
+        root = spec.base.seed
+        for i in range(c):  # the seeds of spec.tasks(), without building every task's parameters
+            for j in range(p):
+                for k in range(r):
+                    seeds[i, j, k] = point_seed(root, i, j, k)
+        return cls(
+            spec=spec,
+            scalars={name: np.full((c, p, r), np.nan) for name in SCALARS},
+            seeds=seeds,
+            speed_counts=np.zeros((c, p, vmax + 1), np.int64),
+            space_gap_counts=np.zeros((c, p, len(SPACE_GAP_CLASSES)), np.int64),
+            time_gap_counts=np.zeros((c, p, len(TIME_GAP_CLASSES)), np.int64),
+            completed=np.zeros((c, p, r), bool),
+        )
+
+    def add(self, res: PointResult) -> None:
+        c, j, r = res.curve, res.point, res.replica
+        s = res.summary
+        for name in SCALARS:
+            self.scalars[name][c, j, r] = getattr(s, name)
+        self.speed_counts[c, j, : s.speed_counts.size] += s.speed_counts
+        self.space_gap_counts[c, j] += s.space_gap_counts
+        self.time_gap_counts[c, j] += s.time_gap_counts
+        self.completed[c, j, r] = True
+
+    @property
+    def complete(self) -> bool:
+        return bool(self.completed.all())
+
+    @property
+    def densities(self) -> np.ndarray:
+        return self.spec.densities
+
+    def mean(self, name: str) -> np.ndarray:
+        """float64[C, P]: the replica mean of a statistic (NaN for points with no finished run)."""
+        a = self.scalars[name]
+        done = self.completed
+        with np.errstate(invalid="ignore"):
+            total = np.where(done, a, 0.0).sum(axis=2)
+            count = done.sum(axis=2)
+            return np.where(count > 0, total / np.maximum(count, 1), np.nan)
+
+    def sem(self, name: str) -> np.ndarray:
+        """float64[C, P]: standard error of the replica mean (NaN with fewer than 2 replicas)."""
+        a = np.where(self.completed, self.scalars[name], np.nan)
+        count = self.completed.sum(axis=2)
+        with np.errstate(invalid="ignore"), _quiet():
+            sd = np.nanstd(a, axis=2, ddof=1)
+        return np.where(count > 1, sd / np.sqrt(np.maximum(count, 1)), np.nan)
+
+    def probabilities(self, quantity: str) -> np.ndarray:
+        """float64[C, P, classes]: class probabilities of 'speed', 'space_gap' or 'time_gap'."""
+        counts = {
+            "speed": self.speed_counts,
+            "space_gap": self.space_gap_counts,
+            "time_gap": self.time_gap_counts,
+        }[quantity]
+        total = counts.sum(axis=2, keepdims=True)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(total > 0, counts / np.maximum(total, 1), np.nan)
+
+    def classes(self, quantity: str) -> tuple[str, ...]:
+        if quantity == "speed":
+            return speed_classes(self.speed_counts.shape[2] - 1)
+        return SPACE_GAP_CLASSES if quantity == "space_gap" else TIME_GAP_CLASSES
+
+
+class _quiet:
+    """Silence numpy's 'degrees of freedom' RuntimeWarning for all-NaN slices."""
+
+    def __enter__(self):
+        self._ctx = warnings.catch_warnings()
+        self._ctx.__enter__()
+        warnings.simplefilter("ignore", RuntimeWarning)
+
+    def __exit__(self, *exc):
+        return self._ctx.__exit__(*exc)

@@ -1,0 +1,148 @@
+"""Running a density sweep: one task (:func:`run_point`), or every task of a spec on a pool of
+threads (:func:`run_sweep`) with the ``progress``, ``should_stop`` and ``on_point`` callbacks shared
+by the command line, the app's worker process and the tests.
+
+Must not import Qt, pyqtgraph or vdrgui.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import threading
+import time
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+
+from ..parameters import ParameterError
+from ..run import Cancelled, run
+from .result import PointResult, SweepResult
+from .spec import PointTask, SweepSpec
+
+
+def run_point(task: PointTask, should_stop=None, on_chunk=None) -> PointResult:
+    """Run one task (``should_stop`` / ``on_chunk`` as in :func:`engine.run.run`)."""
+    result = run(task.params, task.measurement, should_stop=should_stop, on_chunk=on_chunk)
+    return PointResult(task.curve, task.point, task.replica, task.params, result.summary)
+
+
+def default_threads() -> int:
+    return os.cpu_count() or 1
+
+
+def run_sweep(
+    spec: SweepSpec,
+    *,
+    threads: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    should_stop: Callable[[], bool] | None = None,
+    on_point: Callable[[PointResult], None] | None = None,
+    progress_interval: float = 0.1,
+    worker_nice: int = 0,
+) -> SweepResult:
+    """Run every task of ``spec`` on a pool of ``threads`` threads (default: all cores).
+
+    The kernels release the GIL, so threads run in parallel. Results do not depend on ``threads``.
+
+    Parameters
+    ----------
+    progress : callable(done_work, total_work), optional
+        Called at most every ``progress_interval`` seconds and once at the end, with the
+        vehicle-updates done so far and in total.
+    should_stop : callable() -> bool, optional
+        Checked between chunks; when it returns True the sweep stops within one chunk per thread
+        and returns the partial result (``completed`` tells which runs finished).
+    worker_nice : int
+        Lower the scheduling priority of the threads that run the tasks by this nice increment
+        (Linux; ignored elsewhere), so that an interactive thread sharing the cores stays
+        responsive -- the app passes 10. The calling thread is never lowered (a thread cannot
+        raise its priority again). Results do not change.
+    on_point : callable(PointResult), optional
+        Called as each run finishes.
+
+    Callbacks are called from the pool's threads, never two at a time.
+    """
+    threads = default_threads() if threads is None else int(threads)
+    if threads < 1:
+        raise ParameterError("threads", f"must be >= 1, got {threads}")
+    t_start = time.perf_counter()
+    tasks = spec.tasks()
+    result = SweepResult.empty(spec)
+    total_work = sum(t.work for t in tasks)
+    lock = threading.Lock()
+    stop_event = threading.Event()
+    state = {"done": 0, "last": 0.0}
+
+    def stopping() -> bool:
+        if stop_event.is_set():
+            return True
+        if should_stop is not None and should_stop():
+            stop_event.set()
+            return True
+        return False
+
+    def on_chunk(work: int) -> None:
+        with lock:
+            state["done"] += work
+            now = time.perf_counter()
+            if progress is not None and now - state["last"] >= progress_interval:
+                state["last"] = now
+                progress(min(state["done"], total_work), total_work)
+
+    def job(task: PointTask) -> PointResult:
+        res = run_point(task, should_stop=stopping, on_chunk=on_chunk)
+        with lock:
+            result.add(res)
+            if on_point is not None:
+                on_point(res)
+        return res
+
+    def lower_priority():
+        lower_thread_priority(worker_nice)
+
+    if threads == 1 and worker_nice <= 0:
+        for task in tasks:
+            try:
+                job(task)
+            except Cancelled:
+                break
+    else:
+        with ThreadPoolExecutor(
+            max_workers=threads, thread_name_prefix="vdr-sweep", initializer=lower_priority
+        ) as pool:
+            # Largest tasks first keeps both cores busy to the end.
+            order = sorted(tasks, key=lambda t: -t.work)
+            pending = {pool.submit(job, t) for t in order}
+            try:
+                while pending:
+                    done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                    for f in done:
+                        if f.cancelled():
+                            continue
+                        exc = f.exception()
+                        if exc is not None and not isinstance(exc, Cancelled):
+                            raise exc
+                    if stop_event.is_set():
+                        for p in pending:
+                            p.cancel()
+            except BaseException:
+                # An error, or Ctrl-C in the waiting thread: the running tasks stop within a
+                # chunk and the queued ones never start.
+                stop_event.set()
+                for p in pending:
+                    p.cancel()
+                raise
+    if progress is not None:
+        progress(min(state["done"], total_work), total_work)
+    result.elapsed = time.perf_counter() - t_start
+    return result
+
+
+def lower_thread_priority(by: int) -> None:
+    """Raise the calling thread's nice value by ``by`` (Linux; threads it starts inherit it)."""
+    if by > 0 and sys.platform.startswith("linux"):
+        try:  # on Linux, PRIO_PROCESS with a thread id sets that thread's nice value
+            tid = threading.get_native_id()
+            os.setpriority(os.PRIO_PROCESS, tid, os.getpriority(os.PRIO_PROCESS, tid) + by)
+        except OSError:
+            pass

@@ -1,0 +1,255 @@
+"""What a density sweep is: its spec (base parameters, vehicle counts, measurement, a family of
+curves, replicas), the parsing of densities, vehicle counts and families, and its independent
+tasks, each with its own seed.
+
+A sweep is a list of independent, picklable :class:`PointTask` s (curve, point, replica), each with
+its own seed derived from the root seed (:func:`point_seed`), so the same sweep gives the same
+numbers on any number of threads, in any order, on a process pool or a cluster, and any point can be
+re-run on its own.
+
+Runs nothing (that is :mod:`engine.sweep.runner`). Must not import Qt, pyqtgraph or vdrgui.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..parameters import (
+    MAX_VMAX,
+    Measurement,
+    ModelParameters,
+    ParameterError,
+    _choice,
+    _int,
+    _probability,
+    shown,
+)
+
+#: At most this many densities (points) in a sweep.
+MAX_POINTS = 1_000_000
+#: At most this many runs (curves x points x replicas) in one sweep: every run costs about 3 kB of
+#: bookkeeping (its task, seed, future and result) and 1 ms of set-up before and besides its steps,
+#: so this bounds those to about 0.6 GB and a few minutes.
+MAX_RUNS = 200_000
+
+
+def point_seed(root_seed: int, curve: int, point: int, replica: int) -> int:
+    """The seed of one sweep point: ``SeedSequence(root_seed, spawn_key=(curve, point, replica))``."""
+    ss = np.random.SeedSequence(root_seed, spawn_key=(curve, point, replica))
+    return int(ss.generate_state(1, np.uint64)[0])
+
+
+def parse_densities(spec: str) -> tuple[float, ...]:
+    """``start:stop:count`` (inclusive, like ``numpy.linspace``) or a comma list of densities."""
+    text = spec.strip()
+    try:
+        if ":" in text:
+            parts = text.split(":")
+            if len(parts) != 3:
+                raise ValueError
+            start, stop, count = float(parts[0]), float(parts[1]), int(parts[2])
+            if not 1 <= count <= MAX_POINTS:
+                raise ParameterError("densities", f"count must be in [1, {MAX_POINTS}], got {shown(count)}")
+            for k in (start, stop):
+                if not math.isfinite(k) or not 0.0 <= k <= 1.0:
+                    raise ParameterError("densities", f"densities must be in [0, 1], got {k:g}")
+            values = tuple(float(x) for x in np.linspace(start, stop, count))
+        else:
+            values = tuple(float(x) for x in text.split(","))
+    except ParameterError:
+        raise
+    except ValueError:
+        raise ParameterError(
+            "densities", f"expected START:STOP:COUNT or a comma list of numbers, got {spec!r}"
+        ) from None
+    for k in values:
+        if not math.isfinite(k) or not 0.0 <= k <= 1.0:
+            raise ParameterError("densities", f"densities must be in [0, 1], got {k:g}")
+    return values
+
+
+def parse_vehicles(text: str, cells: int) -> tuple[int, ...]:
+    """A comma list of vehicle counts, each in [0, cells]."""
+    try:
+        values = tuple(int(x) for x in text.split(","))
+    except ValueError:
+        raise ParameterError("vehicles", f"expected comma-separated integers, got {shown(text)}") from None
+    if len(values) > MAX_POINTS:
+        raise ParameterError("vehicles", f"at most {MAX_POINTS} vehicle counts, got {len(values)}")
+    for n in values:
+        if not 0 <= n <= cells:
+            raise ParameterError("vehicles", f"must be integers in [0, {cells}], got {shown(n)}")
+    return values
+
+
+_FAMILY_TYPES = {"p": float, "p0": float, "vmax": int, "init": str}
+#: The parameters a family of curves may vary (``--family NAME=...``, a curve's ``changes``).
+FAMILY_KEYS = tuple(_FAMILY_TYPES)
+
+
+def check_family_value(name: str, value):
+    """A family member's value, validated like the option that sets it (:class:`ParameterError`
+    named after that parameter): p and p0 in [0, 1], vmax an integer in [1, 30], init a start."""
+    if name in ("p", "p0"):
+        return _probability(name, value)
+    if name == "vmax":
+        return _int("vmax", value, 1, MAX_VMAX)
+    if name == "init":
+        from ..parameters import INITIAL_CONDITIONS
+
+        return _choice("init", value, INITIAL_CONDITIONS)
+    raise ParameterError("curves", f"a family varies one of {', '.join(FAMILY_KEYS)}, not {shown(name)}")
+
+
+def parse_families(families: Sequence[str]) -> tuple[Curve, ...]:
+    """Curves from ``NAME=V1,V2,...`` items (NAME in p, p0, vmax, init); several items sweep
+    their product. No items: one curve with no changes."""
+    if not families:
+        return (Curve(""),)
+    axes = []
+    for item in families:
+        name, sep, values = item.partition("=")
+        name = name.strip()
+        if not sep or name not in _FAMILY_TYPES or not values.strip():
+            raise ParameterError(
+                "curves", f"expected NAME=V1,V2,... with NAME in p, p0, vmax, init; got {shown(item)}"
+            )
+        if any(name == axis[0][0] for axis in axes):
+            raise ParameterError("curves", f"{name} is given twice; give all its values in one --family")
+        axis = []
+        for text in values.split(","):
+            try:
+                value = _FAMILY_TYPES[name](text.strip())
+            except ValueError:
+                raise ParameterError("curves", f"bad value in {shown(item)}") from None
+            try:
+                axis.append((name, check_family_value(name, value)))
+            except ParameterError as exc:
+                raise ParameterError(
+                    "curves", f"{name}={text.strip()}: {exc.reason} (as for --{name})"
+                ) from None
+        axes.append(axis)
+    count = math.prod(len(axis) for axis in axes)
+    if count > MAX_RUNS:
+        raise ParameterError(
+            "curves", f"{count} curves (the product of the families), over the limit of {MAX_RUNS}"
+        )
+    curves = [()]
+    for axis in axes:  # the product of all families
+        curves = [c + (kv,) for c in curves for kv in axis]
+    return tuple(Curve(", ".join(f"{k}={v}" for k, v in c), c) for c in curves)
+
+
+@dataclass(frozen=True)
+class Curve:
+    """One family member of a sweep: changes applied to the base parameters, and a legend label."""
+
+    label: str
+    changes: tuple = ()  # ((name, value), ...) accepted by ModelParameters.with_changes
+
+    def apply(self, base: ModelParameters) -> ModelParameters:
+        return base.with_changes(**dict(self.changes)) if self.changes else base
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A density sweep.
+
+    Attributes
+    ----------
+    base : ModelParameters
+        Lattice, noise, initial condition; ``base.seed`` is the root seed, ``base.vehicles`` is
+        ignored.
+    vehicles : tuple of int
+        N of every point (density k = N / K).
+    measurement : Measurement
+    curves : tuple of Curve
+        The family; one curve without changes by default.
+    replicas : int
+        Independent runs per point.
+    """
+
+    base: ModelParameters
+    vehicles: tuple
+    measurement: Measurement = field(default_factory=Measurement)
+    curves: tuple = (Curve(""),)
+    replicas: int = 1
+
+    def __post_init__(self):
+        if not isinstance(self.base, ModelParameters):
+            raise ParameterError("cells", f"base must be ModelParameters, got {shown(self.base)}")
+        if not isinstance(self.measurement, Measurement):
+            raise ParameterError("steps", f"measurement must be a Measurement, got {shown(self.measurement)}")
+        object.__setattr__(self, "vehicles", tuple(self.vehicles))
+        object.__setattr__(self, "curves", tuple(self.curves))
+        if not self.vehicles:
+            raise ParameterError("densities", "a sweep needs at least one density")
+        if len(self.vehicles) > MAX_POINTS:
+            raise ParameterError("densities", f"at most {MAX_POINTS} densities, got {len(self.vehicles)}")
+        cells = self.base.cells
+        object.__setattr__(self, "vehicles", tuple(_int("vehicles", n, 0, cells) for n in self.vehicles))
+        if not self.curves:
+            raise ParameterError("curves", "a sweep needs at least one curve")
+        if (
+            not isinstance(self.replicas, int)
+            or isinstance(self.replicas, bool)
+            or not (1 <= self.replicas <= 10_000)
+        ):
+            raise ParameterError("replicas", f"must be an integer in [1, 10000], got {shown(self.replicas)}")
+        runs = len(self.curves) * len(self.vehicles) * self.replicas
+        if runs > MAX_RUNS:
+            # name what made it large: the replicas, else the family, else the densities
+            name = "replicas" if self.replicas > 1 else "curves" if len(self.curves) > 1 else "densities"
+            raise ParameterError(
+                name,
+                f"{len(self.curves)} curve(s) x {len(self.vehicles)} densities x {self.replicas} replica(s)"
+                f" = {runs} runs, over the limit of {MAX_RUNS} runs per sweep",
+            )
+        for c in self.curves:
+            if not isinstance(c, Curve):
+                raise ParameterError("curves", f"must be Curve objects, got {shown(c)}")
+            try:
+                params = c.apply(self.base)
+            except ParameterError as exc:
+                raise ParameterError("curves", f"{c.label or 'a curve'}: {exc}") from None
+            self.measurement.check(params)
+
+    @property
+    def densities(self) -> np.ndarray:
+        return np.array(self.vehicles, np.float64) / self.base.cells
+
+    def curve_params(self, curve: int) -> ModelParameters:
+        return self.curves[curve].apply(self.base)
+
+    def tasks(self) -> list[PointTask]:
+        """Every (curve, point, replica) as an independent task, in a fixed order."""
+        out = []
+        for c in range(len(self.curves)):
+            cp = self.curve_params(c)
+            for j, n in enumerate(self.vehicles):
+                for r in range(self.replicas):
+                    seed = point_seed(self.base.seed, c, j, r)
+                    params = cp.with_changes(vehicles=n, seed=seed)
+                    out.append(PointTask(c, j, r, params, self.measurement))
+        return out
+
+
+@dataclass(frozen=True)
+class PointTask:
+    """One run of a sweep; picklable, self-contained."""
+
+    curve: int
+    point: int
+    replica: int
+    params: ModelParameters
+    measurement: Measurement
+
+    @property
+    def work(self) -> int:
+        """Vehicle-updates this task performs (for progress and remaining-time estimates)."""
+        m = self.measurement
+        return max(self.params.vehicles, 1) * (m.transient + m.steps)
