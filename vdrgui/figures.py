@@ -14,8 +14,9 @@ import pyqtgraph as pg
 from PySide6 import QtWidgets
 
 from engine import experiments
-from engine import io as vio
 from engine.cli import UsageError, error_line, prepare_experiments
+from engine.experiment_files import write_experiment
+from engine.outputs import AtomicOutputs
 from engine.parameters import ParameterError
 
 from . import export
@@ -48,10 +49,10 @@ def render(res, outdir: Path, argv=None, threads=None) -> list[Path]:
         picture = export.widget_png_bytes(widget)
         vector = export.widget_svg_bytes(widget, f"{exp.name}: {exp.title}")
         extra = {"derived": derived, "picture": [png.name, svg.name]}
-        with vio.AtomicOutputs() as files:
+        with AtomicOutputs() as files:
             files.write_bytes(png, picture)
             files.write_bytes(svg, vector)
-        written = vio.write_experiment(res, outdir, argv, threads, extra)
+        written = write_experiment(res, outdir, argv, threads, extra)
     finally:
         widget.close()
         widget.deleteLater()

@@ -13,10 +13,13 @@ import numpy as np
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from engine import __version__, experiments
-from engine import io as vio
 from engine.diagram import trajectory, vehicle_index
+from engine.formats import FileFormatError
+from engine.outputs import AtomicOutputs
 from engine.parameters import ModelParameters
-from engine.sweeps import SweepResult
+from engine.presets import preset_text, read_preset_file
+from engine.saved_sweeps import load_sweep
+from engine.sweep.result import SweepResult
 
 from . import export
 from .canvas import SpeedLegend, TimeSpaceView
@@ -774,8 +777,8 @@ class MainWindow(QtWidgets.QMainWindow):
 
     def open_sweep(self, path) -> bool:
         try:
-            result, meta = vio.load_sweep(path, with_meta=True)
-        except vio.FileFormatError as exc:
+            result, meta = load_sweep(path, with_meta=True)
+        except FileFormatError as exc:
             QtWidgets.QMessageBox.warning(self, "Cannot open", str(exc))
             return False
         if not self._may_replace_sweep():
@@ -815,7 +818,7 @@ class MainWindow(QtWidgets.QMainWindow):
                 self.params_dock.raise_()
                 return False
             p, transient = built
-            text = vio.preset_text("live", params=p, transient=transient, name=Path(path).stem)
+            text = preset_text("live", params=p, transient=transient, name=Path(path).stem)
             summary = f"the live parameters (K = {p.cells}, N = {p.vehicles}, seed {p.seed})"
         elif what == "sweep":
             built = self.sweep_dock.validate()
@@ -823,7 +826,7 @@ class MainWindow(QtWidgets.QMainWindow):
                 self.sweep_dock.raise_()
                 return False
             spec, kind = built
-            text = vio.preset_text(kind, spec=spec, name=Path(path).stem)
+            text = preset_text(kind, spec=spec, name=Path(path).stem)
             summary = (
                 f"the sweep settings ({kind}: {len(spec.curves)} curve(s) × {len(spec.vehicles)} densities)"
             )
@@ -837,8 +840,8 @@ class MainWindow(QtWidgets.QMainWindow):
     def load_preset(self, path) -> bool:
         """Read a preset; a broken or foreign file is refused with a message and changes nothing."""
         try:
-            preset = vio.read_preset_file(path)  # a regular file, size-capped, strictly checked
-        except vio.FileFormatError as exc:  # its message starts with the path
+            preset = read_preset_file(path)  # a regular file, size-capped, strictly checked
+        except FileFormatError as exc:  # its message starts with the path
             QtWidgets.QMessageBox.warning(self, "Cannot load preset", str(exc))
             return False
         if preset["kind"] == "live":
@@ -1062,5 +1065,5 @@ def with_suffix_of(path: str, example: str) -> str:
 
 
 def _write_text(path, text: str) -> None:
-    with vio.AtomicOutputs() as files:
+    with AtomicOutputs() as files:
         files.write_text(path, text)

@@ -1,6 +1,6 @@
 """Density sweeps in the background: one QThread per job, progress and partial results as signals.
 
-The sweep itself runs in a worker process (:func:`engine.sweeps.run_sweep` on every core there):
+The sweep itself runs in a worker process (:func:`engine.sweep.runner.run_sweep` on every core there):
 its threads would otherwise compete with the window's thread for the GIL, and a low-priority
 thread that has been handed the GIL holds the window up until the scheduler runs it (a live run
 next to a sweep fell to 45 frames/s with 40 ms stalls). The job's thread relays the process's
@@ -19,7 +19,9 @@ import time
 
 from PySide6 import QtCore
 
-from engine.sweeps import PipeOutbox, SweepResult, SweepSpec, serve_one_sweep
+from engine.sweep.process import PipeOutbox, serve_one_sweep
+from engine.sweep.result import SweepResult
+from engine.sweep.spec import SweepSpec
 
 from .live import THREADS
 

@@ -19,7 +19,7 @@ from engine.parameters import (
     ParameterError,
     parse_number,
 )
-from engine.sweeps import SweepSpec, parse_densities, parse_families, parse_vehicles
+from engine.sweep.spec import SweepSpec, parse_densities, parse_families, parse_vehicles
 
 from .fields import LONGEST_SEED, Dock, DockScrollArea, FieldForm
 
