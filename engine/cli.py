@@ -3,7 +3,7 @@
 Exit codes: 0 done; 2 bad input (one line ``vdr-tca: error: --option: ...`` on stderr, checked
 before any work, no output written); 1 a failure while running; 130 interrupted. Every output path
 is checked before the computation; outputs are written atomically with a JSON sidecar that records
-their sizes and SHA-256 (``engine.io``).
+their sizes and SHA-256 (``engine.outputs``).
 
 The heavy modules (numpy, numba) are imported inside :func:`main`, after Ctrl-C is handled: an
 interrupt while they load is one line and exit 130, like any other.
@@ -283,7 +283,7 @@ def _measurement(args) -> Measurement:
 
 
 def _sweep_spec(args):
-    from .sweeps import SweepSpec, parse_densities, parse_families, parse_vehicles
+    from .sweep.spec import SweepSpec, parse_densities, parse_families, parse_vehicles
 
     points = "densities" if args.densities is not None else "vehicles"
     base = _model(args, vehicles=0)
@@ -304,7 +304,7 @@ def _sweep_spec(args):
 
 
 def _threads(value) -> int:
-    from .sweeps import default_threads
+    from .sweep.runner import default_threads
 
     if value is None:
         return default_threads()
@@ -316,7 +316,7 @@ def _threads(value) -> int:
 def _check_outputs(outputs) -> None:
     """Check every output before any work: ``(option, path, with_sidecar)`` items (path None: not
     asked for). Each path, and its sidecar, must be writable, not a special file, and distinct."""
-    from . import io as vio
+    from .outputs import OutputPathError, check_output_path, sidecar_path
 
     seen = {}
     for option, path, with_sidecar in outputs:
@@ -326,10 +326,10 @@ def _check_outputs(outputs) -> None:
         if with_sidecar and p.suffix.lower() == ".json":
             raise UsageError(f"{option}: a .json name is taken by the sidecar; choose another name than {p}")
         for what in ("", "its sidecar ") if with_sidecar else ("",):
-            q = vio.sidecar_path(p) if what else p
+            q = sidecar_path(p) if what else p
             try:
-                target = vio.check_output_path(q)
-            except vio.OutputPathError as exc:
+                target = check_output_path(q)
+            except OutputPathError as exc:
                 raise UsageError(f"{option}: {what}{exc}") from None
             if target in seen:
                 raise UsageError(
@@ -386,7 +386,8 @@ class _Progress:
 
 # -- commands ----------------------------------------------------------------------------------
 def cmd_run(args, argv) -> None:
-    from . import io as vio
+    from .formats import history_npz_arrays, run_sidecar, series_csv_lines
+    from .outputs import AtomicOutputs, sidecar_path
     from .run import run
 
     where = {"density": args.density} if args.density is not None else {"vehicles": args.vehicles}
@@ -424,18 +425,19 @@ def cmd_run(args, argv) -> None:
     _check_outputs([("--out", args.out, True), ("--history", args.history, False)])
     result = run(params, measurement, keep_series=True, history_rows=history_rows)
     _stop_if_interrupted()
-    with vio.AtomicOutputs() as files:
-        files.write_lines(args.out, vio.series_csv_lines(result))
+    with AtomicOutputs() as files:
+        files.write_lines(args.out, series_csv_lines(result))
         if args.history:
             first = measurement.transient + 1
-            files.write_npz(args.history, **vio.history_npz_arrays(result.history, params, first))
+            files.write_npz(args.history, **history_npz_arrays(result.history, params, first))
         extra = {"history": str(args.history)} if args.history else None
-        files.write_sidecar(vio.sidecar_path(args.out), vio.run_sidecar(result, argv, extra))
+        files.write_sidecar(sidecar_path(args.out), run_sidecar(result, argv, extra))
 
 
 def _cmd_sweep_like(args, argv, kind: str) -> None:
-    from . import io as vio
-    from .sweeps import run_sweep
+    from .formats import histogram_csv, sweep_csv, sweep_sidecar
+    from .outputs import AtomicOutputs, sidecar_path
+    from .sweep.runner import run_sweep
 
     if kind == "histograms" and args.no_distributions:
         raise UsageError("--no-distributions: the histograms are the distributions")
@@ -448,9 +450,9 @@ def _cmd_sweep_like(args, argv, kind: str) -> None:
     finally:
         bar.close()
     _stop_if_interrupted()
-    with vio.AtomicOutputs() as files:
-        files.write_text(args.out, vio.sweep_csv(result) if kind == "sweep" else vio.histogram_csv(result))
-        files.write_sidecar(vio.sidecar_path(args.out), vio.sweep_sidecar(result, argv, threads, kind))
+    with AtomicOutputs() as files:
+        files.write_text(args.out, sweep_csv(result) if kind == "sweep" else histogram_csv(result))
+        files.write_sidecar(sidecar_path(args.out), sweep_sidecar(result, argv, threads, kind))
 
 
 def _scaled(exp, scale: float):
@@ -511,7 +513,7 @@ def prepare_experiments(names, scale, out, extra_suffixes=()) -> tuple[list, Pat
     more files per figure, ``NAME<suffix>`` (the figure's ``.png`` and ``.svg``). Raises
     :class:`UsageError` or ``ParameterError`` naming the option."""
     from . import experiments
-    from . import io as vio
+    from .experiment_files import experiment_files
 
     if out is None or not str(out).strip():
         raise UsageError("--out: required: a folder name (an existing or new folder; '.' for this one)")
@@ -524,7 +526,7 @@ def prepare_experiments(names, scale, out, extra_suffixes=()) -> tuple[list, Pat
     exps = [_scaled(experiments.get(name), scale) for name in names]
     outdir = Path(out)
     created = _make_folder(outdir)
-    files = [f for exp in exps for f in vio.experiment_files(exp, outdir)]
+    files = [f for exp in exps for f in experiment_files(exp, outdir)]
     files += [outdir / f"{exp.name}{suffix}" for exp in exps for suffix in extra_suffixes]
     try:
         _check_outputs([("--out", f, False) for f in files])
@@ -543,7 +545,7 @@ def error_line(exc: Exception) -> str:
 
 def cmd_experiment(args, argv) -> None:
     from . import experiments
-    from . import io as vio
+    from .experiment_files import write_experiment
 
     if args.list:
         for e in experiments.EXPERIMENTS.values():
@@ -568,7 +570,7 @@ def cmd_experiment(args, argv) -> None:
         finally:
             bar.close()
         _stop_if_interrupted()
-        vio.write_experiment(res, outdir, argv, threads)
+        write_experiment(res, outdir, argv, threads)
         print(f"{exp.name}: {outdir / exp.name}.*")
 
 
