@@ -15,7 +15,9 @@ import numpy as np
 
 from .parameters import Measurement, ModelParameters, NoiseRamp
 from .run import Cancelled, run
-from .sweeps import Curve, SweepResult, SweepSpec, run_sweep
+from .sweep.result import SweepResult
+from .sweep.runner import run_sweep
+from .sweep.spec import Curve, SweepSpec
 
 
 @dataclass(frozen=True)
@@ -329,7 +331,7 @@ def compute(
     should_stop: Callable[[], bool] | None = None,
     on_point=None,
 ) -> ExperimentResult:
-    """Compute every run of an experiment (callbacks as in :func:`engine.sweeps.run_sweep`)."""
+    """Compute every run of an experiment (callbacks as in :func:`engine.sweep.runner.run_sweep`)."""
     out = ExperimentResult(experiment)
     for ts in experiment.timespace:
         try:

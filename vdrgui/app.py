@@ -248,9 +248,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _write_json(path: str, data: dict) -> None:
-    from engine import io as vio
+    from engine.outputs import AtomicOutputs
 
-    with vio.AtomicOutputs() as files:
+    with AtomicOutputs() as files:
         files.write_text(path, json.dumps(data, indent=1) + "\n")
 
 

@@ -1,6 +1,6 @@
 """Exports of the live view: the diagram as PNG and as data (npz + JSON), the series as CSV.
 
-Data comes from the engine's encodings and writers (``engine.io``), always written atomically.
+Data comes from the engine's encodings and writers (``engine.formats``, ``engine.outputs``), always written atomically.
 """
 
 from __future__ import annotations
@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 from PySide6 import QtCore, QtGui
 
-from engine import io as vio
+from engine.formats import csv_text, history_npz_arrays, params_to_dict, provenance
+from engine.outputs import AtomicOutputs, sidecar_path
 from engine.parameters import ModelParameters
 
 from .colors import rgb_image
@@ -28,7 +29,7 @@ def diagram_qimage(rows: np.ndarray, vmax: int, scale: int = 1) -> QtGui.QImage:
 
 
 def write_diagram_png(path, rows: np.ndarray, vmax: int, scale: int = 1) -> None:
-    with vio.AtomicOutputs() as files:
+    with AtomicOutputs() as files:
         files.write_bytes(path, png_bytes(diagram_qimage(rows, vmax, scale)))
 
 
@@ -45,16 +46,16 @@ def png_bytes(img: QtGui.QImage) -> bytes:
 def write_diagram_data(path, rows: np.ndarray, params: ModelParameters, first_step: int) -> None:
     """npz (``diagram``, ``first_step``, ``parameters``) and its JSON sidecar."""
     path = Path(path)
-    doc = vio.provenance("timespace", None)
+    doc = provenance("timespace", None)
     doc.update(
-        parameters=vio.params_to_dict(params),
+        parameters=params_to_dict(params),
         first_step=first_step,
         rows=int(rows.shape[0]),
         encoding="uint8 steps x cells: 0 empty, 1 + v a vehicle at speed v",
     )
-    with vio.AtomicOutputs() as files:
-        files.write_npz(path, **vio.history_npz_arrays(rows, params, first_step))
-        files.write_sidecar(vio.sidecar_path(path), doc)
+    with AtomicOutputs() as files:
+        files.write_npz(path, **history_npz_arrays(rows, params, first_step))
+        files.write_sidecar(sidecar_path(path), doc)
 
 
 LIVE_SERIES_COLUMNS = ("step", "flow", "speed", "m1", "m2")
@@ -64,11 +65,11 @@ def write_series_csv(path, series: np.ndarray, params: ModelParameters, segments
     """The live series (float64[n, 5]: step, flow, speed, m1, m2) as CSV + JSON sidecar."""
     path = Path(path)
     rows = [[int(r[0]), r[1], r[2], r[3], r[4]] for r in series]
-    doc = vio.provenance("live-series", None)
-    doc.update(parameters=vio.params_to_dict(params), m2_segments=segments)
-    with vio.AtomicOutputs() as files:
-        files.write_text(path, vio.csv_text(LIVE_SERIES_COLUMNS, rows))
-        files.write_sidecar(vio.sidecar_path(path), doc)
+    doc = provenance("live-series", None)
+    doc.update(parameters=params_to_dict(params), m2_segments=segments)
+    with AtomicOutputs() as files:
+        files.write_text(path, csv_text(LIVE_SERIES_COLUMNS, rows))
+        files.write_sidecar(sidecar_path(path), doc)
 
 
 def widget_svg_bytes(widget, title: str = "VDR-TCA Explorer") -> bytes:

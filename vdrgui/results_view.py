@@ -1,6 +1,6 @@
 """The views of sweep results: fundamental diagrams, distributions, order parameters.
 
-Each view draws a :class:`~engine.sweeps.SweepResult` with the shared panels of
+Each view draws a :class:`~engine.sweep.result.SweepResult` with the shared panels of
 :mod:`vdrgui.plots`, shows the derived values under the plots, and exports what it shows: the
 picture as PNG or SVG and the data behind it (CSV + JSON sidecar) from the same result object.
 """
@@ -13,7 +13,9 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtCore, QtWidgets
 
-from engine import io as vio
+from engine.formats import histogram_csv, sweep_csv, sweep_sidecar
+from engine.outputs import AtomicOutputs, sidecar_path
+from engine.saved_sweeps import save_sweep_bytes
 
 from . import export
 from .canvas import settle_view
@@ -338,27 +340,27 @@ class ResultsView(QtWidgets.QWidget):
 
     # -- export ------------------------------------------------------------------------------
     def write_png(self, path):
-        with vio.AtomicOutputs() as files:
+        with AtomicOutputs() as files:
             files.write_bytes(path, export.widget_png_bytes(self.graphics))
 
     def write_svg(self, path):
-        with vio.AtomicOutputs() as files:
+        with AtomicOutputs() as files:
             files.write_bytes(path, export.widget_svg_bytes(self.graphics, self.name or self.kind))
 
     def write_csv(self, path):
         """The data behind the view: the sweep table (and for distributions ``*-hist.csv``)."""
         path = Path(path)
         r = self.result
-        doc = vio.sweep_sidecar(r, None, None, self.kind)
+        doc = sweep_sidecar(r, None, None, self.kind)
         doc.update(figure=self.name, view=self.kind, derived=self.derived.text().splitlines())
-        with vio.AtomicOutputs() as files:
+        with AtomicOutputs() as files:
             if self.kind == "distributions":
-                files.write_text(path, vio.histogram_csv(r))
-                files.write_text(path.with_name(path.stem + "-table.csv"), vio.sweep_csv(r))
+                files.write_text(path, histogram_csv(r))
+                files.write_text(path.with_name(path.stem + "-table.csv"), sweep_csv(r))
             else:
-                files.write_text(path, vio.sweep_csv(r))
-            files.write_sidecar(vio.sidecar_path(path), doc)
+                files.write_text(path, sweep_csv(r))
+            files.write_sidecar(sidecar_path(path), doc)
 
     def write_sweep(self, path):
-        with vio.AtomicOutputs() as files:
-            files.write_bytes(path, vio.save_sweep_bytes(self.result, {"kind": self.kind, "name": self.name}))
+        with AtomicOutputs() as files:
+            files.write_bytes(path, save_sweep_bytes(self.result, {"kind": self.kind, "name": self.name}))
