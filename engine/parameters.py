@@ -10,92 +10,86 @@ Must not import Qt, pyqtgraph or vdrgui.
 
 from __future__ import annotations
 
-import math
-import numbers
 from dataclasses import dataclass, field, replace
+
+# TEMPORARY (session 5): names that moved to engine.schema, kept here until every importer is
+# switched after the module split; removed before the issue closes.
+from .schema import (  # noqa: E402, F401
+    MAX_CELLS,
+    MEASUREMENT,
+    TIME_GAP_PAIRINGS,
+    Field,
+    ParameterError,
+    Schema,
+    check_int,
+    check_probability,
+    parse_number,
+    shown,
+)
+from .schema import check_choice as _choice  # noqa: E402, F401
+from .schema import check_int as _int  # noqa: E402, F401
+from .schema import check_probability as _probability  # noqa: E402, F401
 
 INITIAL_CONDITIONS = ("random", "homogeneous", "jam")
 INITIAL_SPEEDS = ("vmax", "zero")
-TIME_GAP_PAIRINGS = ("pre", "post")
 #: Random streams R3 can draw from (engine.kernels): ``fast`` (a 32-bit counter-based hash, the
 #: default) and ``reference`` (SplitMix64, 53-bit uniforms, the one the first releases used).
 NOISE_STREAMS = ("fast", "reference")
 
-MAX_CELLS = 10_000_000
 MAX_VMAX = 30
 MAX_SEED = 2**64 - 1
 
-
-class ParameterError(ValueError):
-    """An invalid parameter value.
-
-    Attributes
-    ----------
-    name : str
-        The parameter's name as in :class:`ModelParameters` / :class:`Measurement`
-        (``cells``, ``vehicles``, ``density``, ``vmax``, ``p0``, ``p``, ``p_by_speed``, ``init``,
-        ``v0``, ``seed``, ``ramp``, ``rng``, ``transient``, ``steps``, ``segments``, ``time_gap``, ``distributions``).
-    """
-
-    def __init__(self, name: str, message: str):
-        super().__init__(f"{name}: {message}")
-        self.name = name
-        self.reason = message
-
-
-def parse_number(text: str):
-    """A typed-in value as an int or float if it is one, else the text itself, so that the
-    validation that follows names the parameter and its allowed range (CLI options, GUI fields)."""
-    text = text.strip()
-    for conv in (int, float):
-        try:
-            return conv(text)
-        except ValueError:
-            pass
-    return text
-
-
-def shown(value) -> str:
-    """``repr(value)`` for a message, kept to one short line (huge numbers, long or multi-line text)."""
-    if isinstance(value, numbers.Integral) and not isinstance(value, bool):
-        text = (
-            str(int(value))
-            if abs(int(value)) < 10**30
-            else f"an integer of {len(str(abs(int(value))))} digits"
-        )
-        return text
-    text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
-
-
-def _int(name: str, value, lo: int, hi: int) -> int:
-    if isinstance(value, numbers.Integral) and not isinstance(value, bool):
-        ivalue = int(value)
-    elif isinstance(value, float) and value.is_integer():
-        ivalue = int(value)
-    else:
-        raise ParameterError(name, f"must be an integer in [{lo}, {hi}], got {shown(value)}")
-    if not lo <= ivalue <= hi:
-        raise ParameterError(name, f"must be an integer in [{lo}, {hi}], got {shown(ivalue)}")
-    return ivalue
-
-
-def _probability(name: str, value) -> float:
-    try:
-        fvalue = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(name, f"must be a number in [0, 1], got {shown(value)}") from None
-    except OverflowError:  # an integer too large for a float
-        raise ParameterError(name, f"must be a number in [0, 1], got {shown(value)}") from None
-    if isinstance(value, bool) or not math.isfinite(fvalue) or not 0.0 <= fvalue <= 1.0:
-        raise ParameterError(name, f"must be a number in [0, 1], got {shown(value)}")
-    return fvalue
-
-
-def _choice(name: str, value, choices: tuple[str, ...]) -> str:
-    if not isinstance(value, str) or value not in choices:
-        raise ParameterError(name, f"must be one of {', '.join(choices)}, got {shown(value)}")
-    return value
+#: The VDR-TCA's parameters (the model's schema, see engine.schema and engine.models).
+MODEL_FIELDS = Schema(
+    [
+        Field(
+            "cells", "Cells K", "int", 300, 1, MAX_CELLS, unit="cells", option="--cells", metavar="K",
+            tip="ring length in cells (7.5 m each)",
+        ),
+        Field(
+            "density", "Density k", "probability", 0.2, option="--density", metavar="k", required=True,
+            tip="global density k = N / K",
+        ),
+        Field(
+            "vehicles", "Vehicles N", "int", 60, 0, MAX_CELLS, option="--vehicles", metavar="N",
+            required=True, tip="vehicles on the ring, at most K",
+        ),
+        Field(
+            "vmax", "vmax", "int", 5, 1, MAX_VMAX, unit="cells/step", option="--vmax",
+            tip="maximum speed, cells/step",
+        ),
+        Field(
+            "p0", "p0 (slow-to-start)", "probability", 0.0, live=True, option="--p0",
+            tip="slow-to-start probability: the noise of stopped vehicles",
+        ),
+        Field(
+            "p", "p (slowdown)", "probability", 1.0, live=True, option="--p",
+            tip="slowdown probability: the noise of moving vehicles",
+        ),
+        Field(
+            "p_by_speed", "p_v by speed", "numbers", None, live=True, option="--p-by-speed",
+            metavar="P0,P1,...", tip="optional p_0,...,p_vmax by previous speed; overrides p0 and p",
+        ),
+        Field(
+            "init", "Initial condition", "choice", "random", choices=INITIAL_CONDITIONS, option="--init",
+            tip="random places, homogeneous (evenly spaced) or one compact jam",
+        ),
+        Field(
+            "v0", "Initial speed", "choice", "vmax", choices=INITIAL_SPEEDS, option="--v0",
+            tip="every vehicle's speed at t = 0 (R2 clamps it to the gap)",
+        ),
+        Field(
+            "seed", "Seed", "int", 0, 0, MAX_SEED, option="--seed",
+            tip="seed of the initial placement and the noise, 0 <= seed < 2^64",
+        ),
+        Field(
+            "rng", "Random stream", "choice", "fast", choices=NOISE_STREAMS, option="--rng",
+            tip="the random stream of R3: fast, or reference (the first releases')",
+        ),
+    ]
+)
+_F = MODEL_FIELDS
+_M = MEASUREMENT
 
 
 @dataclass(frozen=True)
@@ -114,10 +108,10 @@ class NoiseRamp:
     start_step: int = 0
 
     def __post_init__(self):
-        object.__setattr__(self, "p_start", _probability("ramp", self.p_start))
-        object.__setattr__(self, "p_end", _probability("ramp", self.p_end))
-        object.__setattr__(self, "duration", _int("ramp", self.duration, 1, 10**12))
-        object.__setattr__(self, "start_step", _int("ramp", self.start_step, 0, 10**12))
+        object.__setattr__(self, "p_start", check_probability("ramp", self.p_start))
+        object.__setattr__(self, "p_end", check_probability("ramp", self.p_end))
+        object.__setattr__(self, "duration", check_int("ramp", self.duration, 1, 10**12))
+        object.__setattr__(self, "start_step", check_int("ramp", self.start_step, 0, 10**12))
 
     def slowdown_probability(self, step: int) -> float:
         """The slowdown probability used in step ``step`` (1-based)."""
@@ -158,19 +152,19 @@ class ModelParameters:
 
     cells: int
     vehicles: int
-    vmax: int = 5
-    p_by_speed: tuple = (0.0, 1.0, 1.0, 1.0, 1.0, 1.0)
-    init: str = "random"
-    v0: str = "vmax"
-    seed: int = 0
+    vmax: int = _F["vmax"].default
+    p_by_speed: tuple = (_F["p0"].default,) + (_F["p"].default,) * _F["vmax"].default
+    init: str = _F["init"].default
+    v0: str = _F["v0"].default
+    seed: int = _F["seed"].default
     ramp: NoiseRamp | None = field(default=None)
-    rng: str = "fast"
+    rng: str = _F["rng"].default
 
     def __post_init__(self):
-        cells = _int("cells", self.cells, 1, MAX_CELLS)
+        cells = _F["cells"].check(self.cells)
         object.__setattr__(self, "cells", cells)
-        object.__setattr__(self, "vehicles", _int("vehicles", self.vehicles, 0, cells))
-        vmax = _int("vmax", self.vmax, 1, MAX_VMAX)
+        object.__setattr__(self, "vehicles", check_int("vehicles", self.vehicles, 0, cells))
+        vmax = _F["vmax"].check(self.vmax)
         object.__setattr__(self, "vmax", vmax)
         try:
             pv = tuple(self.p_by_speed)
@@ -180,50 +174,43 @@ class ModelParameters:
             raise ParameterError(
                 "p_by_speed", f"needs vmax + 1 = {vmax + 1} values (p_0..p_vmax), got {len(pv)}"
             )
-        object.__setattr__(self, "p_by_speed", tuple(_probability("p_by_speed", p) for p in pv))
-        object.__setattr__(self, "init", _choice("init", self.init, INITIAL_CONDITIONS))
-        object.__setattr__(self, "v0", _choice("v0", self.v0, INITIAL_SPEEDS))
-        object.__setattr__(self, "seed", _int("seed", self.seed, 0, MAX_SEED))
+        object.__setattr__(self, "p_by_speed", tuple(check_probability("p_by_speed", p) for p in pv))
+        for name in ("init", "v0", "seed"):
+            object.__setattr__(self, name, _F[name].check(getattr(self, name)))
         if self.ramp is not None and not isinstance(self.ramp, NoiseRamp):
             raise ParameterError("ramp", "must be a NoiseRamp or None")
-        object.__setattr__(self, "rng", _choice("rng", self.rng, NOISE_STREAMS))
+        object.__setattr__(self, "rng", _F["rng"].check(self.rng))
 
     @classmethod
     def create(
         cls,
-        cells: int = 300,
+        cells: int = _F["cells"].default,
         *,
         density: float | None = None,
         vehicles: int | None = None,
-        vmax: int = 5,
-        p0: float = 0.0,
-        p: float = 1.0,
+        vmax: int = _F["vmax"].default,
+        p0: float = _F["p0"].default,
+        p: float = _F["p"].default,
         p_by_speed=None,
-        init: str = "random",
-        v0: str = "vmax",
-        seed: int = 0,
+        init: str = _F["init"].default,
+        v0: str = _F["v0"].default,
+        seed: int = _F["seed"].default,
         ramp: NoiseRamp | None = None,
-        rng: str = "fast",
+        rng: str = _F["rng"].default,
     ) -> ModelParameters:
         """Build parameters the way a user states them.
 
         Exactly one of ``density`` (k, N = round(k K)) and ``vehicles`` (N) is given. ``p_by_speed``
         (p_0..p_vmax) overrides ``p0`` and ``p``; otherwise p_0 = p0 and p_v = p for v >= 1.
         """
-        cells = _int("cells", cells, 1, MAX_CELLS)
+        cells = _F["cells"].check(cells)
         if (density is None) == (vehicles is None):
             raise ParameterError("density", "give exactly one of density and vehicles")
         if density is not None:
-            try:
-                k = float(density)
-            except (TypeError, ValueError, OverflowError):
-                raise ParameterError("density", f"must be a number in [0, 1], got {shown(density)}") from None
-            if isinstance(density, bool) or not math.isfinite(k) or not 0.0 <= k <= 1.0:
-                raise ParameterError("density", f"must be a number in [0, 1], got {shown(density)}")
-            vehicles = vehicles_for_density(k, cells)
-        vmax = _int("vmax", vmax, 1, MAX_VMAX)
+            vehicles = vehicles_for_density(density, cells)
+        vmax = _F["vmax"].check(vmax)
         if p_by_speed is None:
-            pv = (_probability("p0", p0),) + (_probability("p", p),) * vmax
+            pv = (_F["p0"].check(p0),) + (_F["p"].check(p),) * vmax
         else:
             pv = tuple(p_by_speed)
         return cls(cells, vehicles, vmax, pv, init, v0, seed, ramp, rng)
@@ -252,12 +239,12 @@ class ModelParameters:
         and p when the current vector has a common p.
         """
         changes = dict(changes)
-        cells = _int("cells", changes.get("cells", self.cells), 1, MAX_CELLS)
+        cells = _F["cells"].check(changes.get("cells", self.cells))
         if "density" in changes:
             changes["vehicles"] = vehicles_for_density(changes.pop("density"), cells)
         elif "cells" in changes and "vehicles" not in changes:
             changes["vehicles"] = vehicles_for_density(self.density, cells)
-        vmax = _int("vmax", changes.get("vmax", self.vmax), 1, MAX_VMAX)
+        vmax = _F["vmax"].check(changes.get("vmax", self.vmax))
         if "p_by_speed" not in changes:
             p0 = changes.pop("p0", self.p0)
             p = changes.pop("p", self.p)
@@ -284,14 +271,9 @@ class ModelParameters:
 
 
 def vehicles_for_density(density: float, cells: int) -> int:
-    """N = round(k K) (round half to even, as Python's ``round``), validated."""
-    try:
-        k = float(density)
-    except (TypeError, ValueError, OverflowError):
-        raise ParameterError("density", f"must be a number in [0, 1], got {shown(density)}") from None
-    if isinstance(density, bool) or not math.isfinite(k) or not 0.0 <= k <= 1.0:
-        raise ParameterError("density", f"must be a number in [0, 1], got {shown(density)}")
-    return int(round(k * cells))
+    """N = round(k K) (round half to even, as Python's ``round``), validated: the one place a
+    vehicle count comes from a density (docks, command line, sweeps)."""
+    return int(round(_F["density"].check(density) * cells))
 
 
 @dataclass(frozen=True)
@@ -316,20 +298,15 @@ class Measurement:
         counting costs as much as the rules -- and leaves the others NaN.
     """
 
-    transient: int = 1000
-    steps: int = 10_000
-    segments: int = 10
-    time_gap: str = "pre"
-    distributions: bool = True
+    transient: int = _M["transient"].default
+    steps: int = _M["steps"].default
+    segments: int = _M["segments"].default
+    time_gap: str = _M["time_gap"].default
+    distributions: bool = _M["distributions"].default
 
     def __post_init__(self):
-        # transient + steps stay below 2**32, the noise stream's step counter (engine.kernels).
-        object.__setattr__(self, "transient", _int("transient", self.transient, 0, 2**31))
-        object.__setattr__(self, "steps", _int("steps", self.steps, 1, 2**31))
-        object.__setattr__(self, "segments", _int("segments", self.segments, 1, MAX_CELLS))
-        object.__setattr__(self, "time_gap", _choice("time_gap", self.time_gap, TIME_GAP_PAIRINGS))
-        if not isinstance(self.distributions, bool):
-            raise ParameterError("distributions", f"must be True or False, got {shown(self.distributions)}")
+        for name in ("transient", "steps", "segments", "time_gap", "distributions"):
+            object.__setattr__(self, name, _M[name].check(getattr(self, name)))
 
     def check(self, params: ModelParameters) -> None:
         """Raise :class:`ParameterError` if this measurement does not fit ``params``."""

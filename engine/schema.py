@@ -1,0 +1,389 @@
+"""The parameter schema: every value a person can set, declared once.
+
+A :class:`Field` says what a value is (its name, as the engine's classes and
+:class:`ParameterError` name it; its type, range or choices, default and unit), how a person sets
+it (label, tooltip, whether it applies to a running model at once or on Reset) and the
+command-line option that sets it. The Parameters and Sweep docks, the ``vdr-tca`` options and
+every map from a refusal to a field or an option are generated from these tables, and the
+validation of :mod:`engine.parameters` and :mod:`engine.sweep` takes its ranges from them: a new
+parameter is one new :class:`Field` and the line of code that uses its value.
+
+Groups (:data:`GROUPS`): ``model`` — the model's own parameters, which each model declares (the
+VDR-TCA's are :data:`engine.parameters.MODEL_FIELDS`, found through :mod:`engine.models`);
+``measurement`` — how a run is measured; ``sweep`` — what a density sweep covers; ``live`` — what
+the live view adds (the transient before display, the p schedule); ``run`` — what only
+``vdr-tca run`` takes. :data:`FORMS` says which fields each dock shows, in order.
+
+Also owns the validation primitives every entry point shares (:class:`ParameterError`,
+:func:`parse_number`, :func:`shown`).
+
+Must not import Qt, pyqtgraph, vdrgui, numpy or numba (the command line reads this before the
+heavy modules load).
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass
+from typing import Any
+
+TYPES = ("int", "probability", "number", "choice", "numbers", "text", "flag")
+
+
+class ParameterError(ValueError):
+    """An invalid parameter value.
+
+    Attributes
+    ----------
+    name : str
+        The parameter's name, as its :class:`Field` has it (``cells``, ``vehicles``, ``density``,
+        ``vmax``, ``p0``, ``p``, ``p_by_speed``, ``init``, ``v0``, ``seed``, ``ramp``, ``rng``,
+        ``transient``, ``steps``, ``segments``, ``time_gap``, ``distributions``, ``densities``,
+        ``curves``, ``replicas`` ...). A field answers for the names in its ``errors`` too.
+    reason : str
+        The message without the name.
+    """
+
+    def __init__(self, name: str, message: str):
+        super().__init__(f"{name}: {message}")
+        self.name = name
+        self.reason = message
+
+
+def parse_number(text: str):
+    """A typed-in value as an int or float if it is one, else the text itself, so that the
+    validation that follows names the parameter and its allowed range (CLI options, GUI fields)."""
+    text = text.strip()
+    for conv in (int, float):
+        try:
+            return conv(text)
+        except ValueError:
+            pass
+    return text
+
+
+def shown(value) -> str:
+    """``repr(value)`` for a message, kept to one short line (huge numbers, long or multi-line text)."""
+    if isinstance(value, numbers.Integral) and not isinstance(value, bool):
+        text = (
+            str(int(value))
+            if abs(int(value)) < 10**30
+            else f"an integer of {len(str(abs(int(value))))} digits"
+        )
+        return text
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def check_int(name: str, value, lo: int, hi: int) -> int:
+    """``value`` as an int in [lo, hi] (an integral float counts), else ParameterError(name)."""
+    if isinstance(value, numbers.Integral) and not isinstance(value, bool):
+        ivalue = int(value)
+    elif isinstance(value, float) and value.is_integer():
+        ivalue = int(value)
+    else:
+        raise ParameterError(name, f"must be an integer in [{lo}, {hi}], got {shown(value)}")
+    if not lo <= ivalue <= hi:
+        raise ParameterError(name, f"must be an integer in [{lo}, {hi}], got {shown(ivalue)}")
+    return ivalue
+
+
+def check_probability(name: str, value) -> float:
+    """``value`` as a float in [0, 1], else ParameterError(name)."""
+    try:
+        fvalue = float(value)
+    except (TypeError, ValueError, OverflowError):  # (an integer too large for a float)
+        raise ParameterError(name, f"must be a number in [0, 1], got {shown(value)}") from None
+    if isinstance(value, bool) or not math.isfinite(fvalue) or not 0.0 <= fvalue <= 1.0:
+        raise ParameterError(name, f"must be a number in [0, 1], got {shown(value)}")
+    return fvalue
+
+
+def check_choice(name: str, value, choices: tuple[str, ...]) -> str:
+    """``value`` if it is one of ``choices``, else ParameterError(name)."""
+    if not isinstance(value, str) or value not in choices:
+        raise ParameterError(name, f"must be one of {', '.join(choices)}, got {shown(value)}")
+    return value
+
+
+@dataclass(frozen=True)
+class Field:
+    """One value a person can set.
+
+    Attributes
+    ----------
+    name : str
+        The engine's name for it (the keyword of the class that takes it, and the ``name`` of
+        the :class:`ParameterError` that refuses it).
+    label : str
+        The dock's label.
+    type : {'int', 'probability', 'number', 'choice', 'numbers', 'text', 'flag'}
+        ``numbers``: a comma-separated list of numbers (empty: none); ``text``: a specification
+        the engine parses (a density grid, a list of families); ``flag``: on or off.
+    default
+        The value a new dock or an omitted option has (None: nothing, or required on the command
+        line when ``required``).
+    lo, hi
+        The range of an ``int`` or ``number`` (inclusive; a ``number`` with ``lo`` = 0 and
+        ``open_lo`` must be above it). A range that depends on other values (N <= K) is the
+        widest one; the engine's class checks the rest.
+    choices, choice_labels
+        The values of a ``choice`` and, if different, the texts a dock shows for them.
+    unit, tip
+        What the value is measured in, and one line about it (the tooltip and the option's help).
+    live
+        Applies to the running model at once; otherwise on Reset.
+    option, metavar, required
+        The command-line option (None: none), its value's name, and whether it must be given
+        (alone, or in a group where one of several must).
+    errors
+        Other :class:`ParameterError` names this field answers for (``ramp`` for the ramp's three
+        fields, ``curves`` for the families).
+    flag_option_off
+        For a ``flag`` whose option turns it off (``--no-distributions``).
+    """
+
+    name: str
+    label: str
+    type: str
+    default: Any = None
+    lo: float | None = None
+    hi: float | None = None
+    open_lo: bool = False
+    choices: tuple = ()
+    choice_labels: tuple = ()
+    unit: str = ""
+    tip: str = ""
+    live: bool = False
+    option: str | None = None
+    metavar: str | None = None
+    required: bool = False
+    errors: tuple[str, ...] = ()
+    flag_option_off: bool = False
+
+    def __post_init__(self):
+        if self.type not in TYPES:
+            raise ValueError(f"{self.name}: type must be one of {TYPES}, got {self.type!r}")
+        if self.type == "choice" and not self.choices:
+            raise ValueError(f"{self.name}: a choice needs choices")
+        if self.choice_labels and len(self.choice_labels) != len(self.choices):
+            raise ValueError(f"{self.name}: one label per choice")
+
+    # -- what it accepts -------------------------------------------------------------------------
+    def range_text(self) -> str:
+        """The values it takes, as a message says them: ``an integer in [1, 10000000]``."""
+        if self.type == "int":
+            return f"an integer in [{self.lo}, {self.hi}]"
+        if self.type == "probability":
+            return "a number in [0, 1]"
+        if self.type == "number":
+            low = "(" if self.open_lo else "["
+            high = "inf)" if self.hi is None else f"{self.hi:g}]"
+            return f"a number in {low}{self.lo:g}, {high}"
+        if self.type == "choice":
+            return "one of " + ", ".join(self.choices)
+        if self.type == "numbers":
+            return "comma-separated numbers"
+        if self.type == "flag":
+            return "on or off"
+        return "text"
+
+    def check(self, value):
+        """``value`` validated against the type and range (ParameterError naming the field)."""
+        if self.type == "int":
+            return check_int(self.name, value, int(self.lo), int(self.hi))
+        if self.type == "probability":
+            return check_probability(self.name, value)
+        if self.type == "number":
+            return self._check_number(value)
+        if self.type == "choice":
+            return check_choice(self.name, value, self.choices)
+        if self.type == "flag":
+            if not isinstance(value, bool):
+                raise ParameterError(self.name, f"must be True or False, got {shown(value)}")
+            return value
+        return value
+
+    def _check_number(self, value) -> float:
+        bad = ParameterError(self.name, f"must be {self.range_text()}, got {shown(value)}")
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
+            raise bad
+        fvalue = float(value)
+        above = fvalue > self.lo if self.open_lo else fvalue >= self.lo
+        if not (math.isfinite(fvalue) and above and (self.hi is None or fvalue <= self.hi)):
+            raise bad
+        return fvalue
+
+    def parse(self, text: str):
+        """A typed-in text (a dock's field, an option's value) as the value the engine's class
+        takes, unchecked (its validation names the field): numbers as numbers, a ``numbers`` list
+        as a tuple of floats (None if empty), anything else as the text."""
+        text = text.strip()
+        if self.type in ("int", "probability", "number"):
+            return parse_number(text)
+        if self.type == "numbers":
+            if not text:
+                return None
+            try:
+                return tuple(float(x) for x in text.split(","))
+            except ValueError:
+                raise ParameterError(self.name, f"expected comma-separated numbers, got {shown(text)}") from None
+        return text
+
+    def text(self, value) -> str:
+        """How a dock shows ``value``."""
+        if value is None:
+            return ""
+        if isinstance(value, bool):
+            return str(value)
+        if isinstance(value, float):
+            return f"{value:g}"
+        if isinstance(value, tuple):
+            return ",".join(f"{x:g}" for x in value)
+        return str(value)
+
+    def answers(self, error_name: str) -> bool:
+        """Whether a refusal named ``error_name`` is about this field."""
+        return error_name == self.name or error_name in self.errors
+
+    @property
+    def choice_items(self) -> tuple[tuple[str, str], ...]:
+        """(value, text shown) of every choice."""
+        return tuple(zip(self.choices, self.choice_labels or self.choices, strict=True))
+
+    def help(self) -> str:
+        """The option's help: the tip, and the default."""
+        if self.type == "flag" or self.default is None or self.required:
+            return self.tip
+        return f"{self.tip} ({self.text(self.default)})" if self.tip else f"({self.text(self.default)})"
+
+
+class Schema:
+    """Fields by name, in order."""
+
+    def __init__(self, fields):
+        self.fields: tuple[Field, ...] = tuple(fields)
+        self._by_name = {f.name: f for f in self.fields}
+        if len(self._by_name) != len(self.fields):
+            raise ValueError("field names must be unique")
+
+    def __getitem__(self, name: str) -> Field:
+        return self._by_name[name]
+
+    def __contains__(self, name: str) -> bool:
+        return name in self._by_name
+
+    def __iter__(self):
+        return iter(self.fields)
+
+    def __len__(self) -> int:
+        return len(self.fields)
+
+    def answering(self, error_name: str) -> tuple[Field, ...]:
+        """The fields a refusal named ``error_name`` is about (the one of that name first)."""
+        found = [f for f in self.fields if f.answers(error_name)]
+        return tuple(sorted(found, key=lambda f: f.name != error_name))
+
+
+# -- model-independent groups -----------------------------------------------------------------------
+#: The largest ring, and the largest transient and measurement (transient + steps stay below
+#: 2**32, the noise stream's step counter: engine.kernels).
+MAX_CELLS = 10_000_000
+MAX_STEPS = 2**31
+
+TIME_GAP_PAIRINGS = ("pre", "post")
+
+MEASUREMENT = Schema(
+    [
+        Field(
+            "transient", "Transient T0", "int", 1000, 0, MAX_STEPS, unit="steps", option="--transient",
+            metavar="T0", tip="steps run and discarded before measuring",
+        ),
+        Field(
+            "steps", "Measured steps T", "int", 10_000, 1, MAX_STEPS, unit="steps", option="--steps",
+            metavar="T", tip="steps measured",
+        ),
+        Field(
+            "segments", "M2 segments L", "int", 10, 1, MAX_CELLS, option="--segments", metavar="L",
+            tip="equal segments of the ring for M2; must divide K",
+        ),
+        Field(
+            "time_gap", "Time-gap pairing", "choice", "pre", choices=TIME_GAP_PAIRINGS, option="--time-gap",
+            tip="pre: gap before the move with the new speed; post: gap after the move",
+        ),
+        Field(
+            "distributions", "Distributions", "flag", True, choices=("measure", "skip"),
+            choice_labels=("measure", "skip (faster)"), option="--no-distributions", flag_option_off=True,
+            tip="speed, space-gap and time-gap distributions; skipped, a run measures flow, speed, "
+            "stopped fraction, M1 and M2 only (about twice as fast on small rings)",
+        ),
+    ]
+)
+
+#: The experiments a sweep can be (the result tab it fills and the file kind it writes).
+SWEEP = Schema(
+    [
+        Field(
+            "kind", "Experiment", "choice", "fundamental", choices=("fundamental", "distributions", "order"),
+            choice_labels=("Fundamental diagram", "Distributions", "Order parameters"),
+            tip="fundamental diagram, distributions, or order parameters M1 and M2",
+        ),
+        Field(
+            "densities", "Densities", "text", "0.01:1:100", option="--densities", metavar="SPEC",
+            required=True, errors=("density",), tip="START:STOP:COUNT or k1,k2,... (N = round(k K))",
+        ),
+        Field(
+            "vehicles", "or vehicles N", "text", "", option="--vehicles", metavar="N1,N2,...",
+            required=True, tip="N1,N2,...; overrides the densities",
+        ),
+        Field(
+            "families", "Families", "text", "", option="--family", metavar="NAME=V1,V2,...", errors=("curves",),
+            tip="one curve per value: p=0,0.5,1; several with ';' sweep the product (NAME: p, p0, vmax, init)",
+        ),
+        Field(
+            "replicas", "Replicas", "int", 1, 1, 10_000, option="--replicas", metavar="R",
+            tip="independent runs per point",
+        ),
+    ]
+)
+
+#: The live view: the transient run before the display starts, and the p schedule.
+LIVE = Schema(
+    [
+        Field(
+            "transient", "Transient T0", "int", 0, 0, 10**9, unit="steps",
+            tip="steps run before the display starts",
+        ),
+        Field(
+            "schedule", "p schedule", "choice", "constant", choices=("constant", "ramp"),
+            tip="constant p, or p ramped linearly from its start to its end value",
+        ),
+        Field("p_start", "ramp p start", "probability", 0.0, errors=("ramp",), tip="p at t = 0"),
+        Field("p_end", "ramp p end", "probability", 1.0, errors=("ramp",), tip="p from the ramp's end on"),
+        Field(
+            "duration", "ramp over T steps", "int", 580, 1, 10**12, unit="steps", errors=("ramp",),
+            tip="steps over which p goes from its start to its end value",
+        ),
+    ]
+)
+
+GROUPS = ("model", "measurement", "sweep", "live")
+
+#: The fields each dock shows, in order, as (group, name): the model's fields are those of the
+#: model chosen (engine.models).
+FORMS = {
+    "live": (
+        ("model", "cells"), ("model", "density"), ("model", "vehicles"), ("model", "vmax"),
+        ("model", "p0"), ("model", "p"), ("model", "p_by_speed"), ("model", "init"), ("model", "v0"),
+        ("model", "seed"), ("model", "rng"), ("live", "transient"), ("live", "schedule"),
+        ("live", "p_start"), ("live", "p_end"), ("live", "duration"),
+    ),
+    "sweep": (
+        ("sweep", "kind"), ("model", "cells"), ("model", "vmax"), ("model", "p0"), ("model", "p"),
+        ("model", "p_by_speed"), ("model", "init"), ("model", "v0"), ("sweep", "densities"),
+        ("sweep", "vehicles"), ("sweep", "families"), ("measurement", "transient"),
+        ("measurement", "steps"), ("sweep", "replicas"), ("measurement", "segments"),
+        ("measurement", "time_gap"), ("measurement", "distributions"), ("model", "seed"), ("model", "rng"),
+    ),
+}
