@@ -368,22 +368,51 @@ LIVE = Schema(
     ]
 )
 
-GROUPS = ("model", "measurement", "sweep", "live")
+GROUPS = ("registry", "model", "measurement", "sweep", "live")
 
-#: The fields each dock shows, in order, as (group, name): the model's fields are those of the
-#: model chosen (engine.models).
+#: The fields each dock shows, in order, as (group, name) or (group, name, changes): the model's
+#: fields are those of the model chosen, ``registry`` is the choice of model (engine.models:
+#: ``form_fields``); ``changes`` replace the field's label or tip in that dock alone.
 FORMS = {
     "live": (
-        ("model", "cells"), ("model", "density"), ("model", "vehicles"), ("model", "vmax"),
-        ("model", "p0"), ("model", "p"), ("model", "p_by_speed"), ("model", "init"), ("model", "v0"),
-        ("model", "seed"), ("model", "rng"), ("live", "transient"), ("live", "schedule"),
-        ("live", "p_start"), ("live", "p_end"), ("live", "duration"),
+        ("registry", "model"),
+        ("model", "cells"),
+        ("model", "density", {"tip": "k = N / K; edits N"}),
+        ("model", "vehicles", {"tip": "N <= K; edits k"}),
+        ("model", "vmax"),
+        ("model", "p0"),
+        ("model", "p"),
+        ("model", "p_by_speed"),
+        ("model", "init"),
+        ("model", "v0"),
+        ("model", "seed"),
+        ("model", "rng"),
+        ("live", "transient"),
+        ("live", "schedule"),
+        ("live", "p_start"),
+        ("live", "p_end"),
+        ("live", "duration"),
     ),
     "sweep": (
-        ("sweep", "kind"), ("model", "cells"), ("model", "vmax"), ("model", "p0"), ("model", "p"),
-        ("model", "p_by_speed"), ("model", "init"), ("model", "v0"), ("sweep", "densities"),
-        ("sweep", "vehicles"), ("sweep", "families"), ("measurement", "transient"),
-        ("measurement", "steps"), ("sweep", "replicas"), ("measurement", "segments"),
-        ("measurement", "time_gap"), ("measurement", "distributions"), ("model", "seed"), ("model", "rng"),
+        ("sweep", "kind"),
+        ("registry", "model"),
+        ("model", "cells"),
+        ("model", "vmax"),
+        ("model", "p0"),
+        ("model", "p"),
+        ("model", "p_by_speed"),
+        ("model", "init"),
+        ("model", "v0"),
+        ("sweep", "densities"),
+        ("sweep", "vehicles"),
+        ("sweep", "families"),
+        ("measurement", "transient"),
+        ("measurement", "steps"),
+        ("sweep", "replicas"),
+        ("measurement", "segments"),
+        ("measurement", "time_gap"),
+        ("measurement", "distributions"),
+        ("model", "seed", {"label": "Root seed", "tip": "0 <= seed < 2^64; each run's seed is derived from it"}),
+        ("model", "rng"),
     ),
 }
