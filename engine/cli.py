@@ -40,35 +40,27 @@ import re  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from . import __version__  # noqa: E402
-from .parameters import Measurement, ModelParameters, NoiseRamp, ParameterError, parse_number, shown  # noqa: E402
+from . import __version__, models  # noqa: E402
+from .parameters import Measurement, NoiseRamp  # noqa: E402
+from .schema import COMMAND, MEASUREMENT, SWEEP, Field, ParameterError, parse_number, shown  # noqa: E402
+
+
+def _option_of() -> dict[str, str]:
+    """Engine parameter names (and the other names each field answers for) -> the option that
+    sets them, from the schema."""
+    out: dict[str, str] = {}
+    for schema in models.groups().values():
+        for f in schema:
+            if f.option:
+                for name in (f.name, *f.errors):
+                    out.setdefault(name, f.option)
+    return out
+
 
 #: Engine parameter names -> the option that sets them.
-OPTION_OF = {
-    "cells": "--cells",
-    "vehicles": "--vehicles",
-    "density": "--density",
-    "vmax": "--vmax",
-    "p0": "--p0",
-    "p": "--p",
-    "p_by_speed": "--p-by-speed",
-    "init": "--init",
-    "v0": "--v0",
-    "seed": "--seed",
-    "rng": "--rng",
-    "ramp": "--p-ramp",
-    "transient": "--transient",
-    "steps": "--steps",
-    "segments": "--segments",
-    "time_gap": "--time-gap",
-    "distributions": "--no-distributions",
-    "densities": "--densities",
-    "replicas": "--replicas",
-    "threads": "--threads",
-    "curves": "--family",
-    "history_rows": "--history-rows",
-    "scale": "--scale",
-}
+OPTION_OF = _option_of()
+#: The model fields that give the count of vehicles (an option each in ``run``, a list in sweeps).
+COUNTS = ("density", "vehicles")
 
 #: The memory one ``run`` may keep: its per-step series and its time-space diagram (``--history``).
 RUN_MEMORY_BUDGET = 1 << 30
@@ -89,10 +81,10 @@ class UsageError(Exception):
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line ``--option: reason``, exit 2, no usage dump
-        raise UsageError(_usage_message(message))
+        raise UsageError(_usage_message(message, self.prog))
 
 
-def _usage_message(message: str) -> str:
+def _usage_message(message: str, prog: str = PROG) -> str:
     """argparse's error messages in the form ``--option: reason`` (``COMMAND``, ``NAME`` for the
     positional arguments)."""
     m = re.match(r"argument (\S+?)(?:/\S+)?: (.*)$", message)
@@ -122,7 +114,8 @@ def _usage_message(message: str) -> str:
         token = m[1].split()[0] if m[1].split() else m[1]
         option = token.split("=", 1)[0]
         if _OPTION_NAME.match(option):
-            return f"{option}: unknown option (see {PROG} COMMAND --help)"
+            where = f"{PROG} COMMAND" if prog.split()[0] == PROG else prog
+            return f"{option}: unknown option (see {where} --help)"
         return f"ARGUMENTS: unexpected argument {shown(token)}"
     return f"ARGUMENTS: {message}"
 
@@ -161,44 +154,85 @@ def _join_values(parser: argparse.ArgumentParser, argv: list[str]) -> list[str]:
     return out
 
 
+def _add_field(group, field: Field, **changes) -> None:
+    """The option of a schema field: its value lands in ``args.<field name>``; its help gives the
+    default. A number is read by parse_number and checked by the engine, which names the option."""
+    opts = {"dest": field.name, "help": field.help()}
+    if field.metavar or field.type == "choice":
+        opts["metavar"] = field.metavar or "|".join(field.choices)
+    if field.type == "flag":
+        opts["action"] = "store_false" if field.flag_option_off else "store_true"
+    else:
+        if field.type in ("int", "number", "probability"):
+            opts["type"] = parse_number
+        opts["default"] = None if field.required else field.default
+    opts.update(changes)
+    group.add_argument(field.option, **opts)
+
+
 def _add_model_options(p: argparse.ArgumentParser, measured: bool = True) -> None:
     g = p.add_argument_group("model")
-    g.add_argument("--cells", type=parse_number, default=300, metavar="K", help="cells of the ring (300)")
-    g.add_argument("--vmax", type=parse_number, default=5, help="maximum speed, cells/step (5)")
-    g.add_argument("--p0", type=parse_number, default=0.0, help="slow-to-start probability (0.0)")
-    g.add_argument("--p", type=parse_number, default=1.0, help="slowdown probability (1.0)")
-    g.add_argument("--p-by-speed", metavar="P0,P1,...", help="p_0..p_vmax; overrides --p0/--p")
-    g.add_argument("--init", default="random", help="random | homogeneous | jam (random)")
-    g.add_argument("--v0", default="vmax", help="initial speed: vmax | zero (vmax)")
-    g.add_argument("--seed", type=parse_number, default=0, help="random seed, 0 <= S < 2^64 (0)")
-    g.add_argument("--rng", default="fast", help="random stream of R3: fast | reference (fast)")
+    _add_field(g, models.MODEL_FIELD)
+    for f in models.get(models.DEFAULT_MODEL).fields:
+        if f.name not in COUNTS:
+            _add_field(g, f)
     if measured:
         m = p.add_argument_group("measurement")
-        m.add_argument("--transient", type=parse_number, default=1000, metavar="T0", help="(1000)")
-        m.add_argument("--steps", type=parse_number, default=10_000, metavar="T", help="(10000)")
-        m.add_argument("--segments", type=parse_number, default=10, metavar="L", help="M2 segments (10)")
-        m.add_argument("--time-gap", default="pre", help="pairing: pre | post (pre)")
-        m.add_argument(
-            "--no-distributions",
-            action="store_true",
-            help="measure only flow, speed, stopped fraction, M1, M2 (faster; the gap columns are nan)",
-        )
+        for f in MEASUREMENT:
+            _add_field(m, f)
 
 
 def _add_points_options(p: argparse.ArgumentParser) -> None:
     where = p.add_mutually_exclusive_group(required=True)
-    where.add_argument("--densities", metavar="SPEC", help="START:STOP:COUNT or k1,k2,...")
-    where.add_argument("--vehicles", metavar="N1,N2,...", help="vehicle counts")
-    p.add_argument("--replicas", type=parse_number, default=1, metavar="R", help="runs per point (1)")
-    p.add_argument(
-        "--family",
-        action="append",
-        default=[],
-        metavar="NAME=V1,V2,...",
-        help="one curve per value; NAME is p, p0, vmax or init (repeatable)",
-    )
-    p.add_argument("--threads", type=parse_number, default=None, help="worker threads (all cores)")
+    _add_field(where, SWEEP["densities"])
+    _add_field(where, SWEEP["vehicles"])
+    _add_field(p, SWEEP["replicas"])
+    _add_field(p, SWEEP["families"], action="append", default=[])
+    _add_field(p, COMMAND["threads"])
     p.add_argument("--out", required=True, help="output CSV")
+
+
+def _add_experiment_options(p: argparse.ArgumentParser) -> None:
+    """The options of ``vdr-tca experiment``, which ``vdrgui figure`` takes too."""
+    p.add_argument("name", nargs="?", help="figure name (see --list)")
+    p.add_argument("--list", action="store_true", help="list the figures")
+    p.add_argument("--all", action="store_true", help="every figure")
+    p.add_argument("--out", metavar="DIR", help="output folder (created if missing)")
+    _add_field(p, COMMAND["scale"])
+    _add_field(p, COMMAND["threads"])
+
+
+def experiment_parser(prog: str, description: str) -> argparse.ArgumentParser:
+    """A parser of the experiment options alone (``vdrgui figure``): bad input raises UsageError."""
+    p = _Parser(prog=prog, allow_abbrev=False, description=description)
+    _add_experiment_options(p)
+    return p
+
+
+def experiment_names(args) -> list[str]:
+    """The figures the experiment options ask for (--all or a name), checked: UsageError naming
+    what is wrong."""
+    from . import experiments
+
+    if args.all and args.name is not None:
+        raise UsageError(f"--all: give a figure name or --all, not both (got {shown(args.name)})")
+    if not args.all and args.name is None:
+        raise UsageError("NAME: give a figure name or --all (see --list)")
+    names = list(experiments.EXPERIMENTS) if args.all else [args.name]
+    for name in names:
+        if name not in experiments.EXPERIMENTS:
+            raise UsageError(
+                f"NAME: unknown figure {shown(name)}; known: {', '.join(experiments.EXPERIMENTS)}"
+            )
+    return names
+
+
+def list_experiments() -> None:
+    """Print every figure's name and title (``--list``)."""
+    from . import experiments
+
+    for e in experiments.EXPERIMENTS.values():
+        print(f"{e.name:16s} {e.title}")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -213,20 +247,13 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="one run; per-step series CSV (and time-space diagram)")
     _add_model_options(r)
     where = r.add_mutually_exclusive_group(required=True)
-    where.add_argument("--density", type=parse_number, metavar="k")
-    where.add_argument("--vehicles", type=parse_number, metavar="N")
-    r.add_argument(
-        "--p-ramp", metavar="P_START:P_END", help="ramp p linearly over the measured steps (p0 fixed)"
-    )
+    fields = models.get(models.DEFAULT_MODEL).fields
+    for name in COUNTS:
+        _add_field(where, fields[name])
+    _add_field(r, COMMAND["p_ramp"])
     r.add_argument("--out", required=True, help="output CSV (step, flow, speed, m1, m2, stopped_fraction)")
     r.add_argument("--history", metavar="TX.npz", help="also save the time-space diagram")
-    r.add_argument(
-        "--history-rows",
-        type=parse_number,
-        default=None,
-        metavar="H",
-        help="rows of the diagram to save (default: every measured step)",
-    )
+    _add_field(r, COMMAND["history_rows"])
 
     s = sub.add_parser("sweep", help="density sweep; one row per density (fundamental diagram)")
     _add_model_options(s)
@@ -237,68 +264,43 @@ def build_parser() -> argparse.ArgumentParser:
     _add_points_options(h)
 
     e = sub.add_parser("experiment", help="compute the data of one of the paper's figures")
-    e.add_argument("name", nargs="?", help="figure name (see --list)")
-    e.add_argument("--list", action="store_true", help="list the figures")
-    e.add_argument("--all", action="store_true", help="every figure")
-    e.add_argument("--out", metavar="DIR", help="output folder")
-    e.add_argument(
-        "--scale",
-        type=parse_number,
-        default=1.0,
-        help="multiply sweep steps by this factor (quick previews; 1.0)",
-    )
-    e.add_argument("--threads", type=parse_number, default=None, help="worker threads (all cores)")
+    _add_experiment_options(e)
     return parser
 
 
 # -- building engine objects from options ------------------------------------------------------
-def _p_by_speed(text):
-    if text is None:
-        return None
-    try:
-        return tuple(float(x) for x in text.split(","))
-    except ValueError:
-        raise ParameterError("p_by_speed", f"expected comma-separated numbers, got {shown(text)}") from None
-
-
-def _model(args, **where) -> ModelParameters:
-    return ModelParameters.create(
-        args.cells,
-        vmax=args.vmax,
-        p0=args.p0,
-        p=args.p,
-        p_by_speed=_p_by_speed(args.p_by_speed),
-        init=args.init,
-        v0=args.v0,
-        seed=args.seed,
-        rng=args.rng,
-        **where,
-    )
+def _model(args, **where):
+    """The model's parameters from its options (and the count of vehicles ``where``)."""
+    model = models.get(args.model)
+    given = {}
+    for f in model.fields:
+        if f.name not in COUNTS:
+            value = getattr(args, f.name)
+            given[f.name] = f.parse(value) if f.type == "numbers" and value is not None else value
+    return model.parameters.create(**given, **where)
 
 
 def _measurement(args) -> Measurement:
-    return Measurement(
-        args.transient, args.steps, args.segments, args.time_gap, distributions=not args.no_distributions
-    )
+    return Measurement(**{f.name: getattr(args, f.name) for f in MEASUREMENT})
 
 
 def _sweep_spec(args):
+    from .parameters import vehicles_for_density
     from .sweep.spec import SweepSpec, parse_densities, parse_families, parse_vehicles
 
     points = "densities" if args.densities is not None else "vehicles"
     base = _model(args, vehicles=0)
     try:
         if args.densities is not None:
-            vehicles = tuple(int(round(k * base.cells)) for k in parse_densities(args.densities))
+            vehicles = tuple(vehicles_for_density(k, base.cells) for k in parse_densities(args.densities))
         else:
             vehicles = parse_vehicles(args.vehicles, base.cells)
-        if not isinstance(args.replicas, int):
-            raise ParameterError("replicas", f"must be an integer in [1, 10000], got {shown(args.replicas)}")
+        replicas = SWEEP["replicas"].check(args.replicas)
         return SweepSpec(
-            base, vehicles, _measurement(args), curves=parse_families(args.family), replicas=args.replicas
+            base, vehicles, _measurement(args), curves=parse_families(args.families), replicas=replicas
         )
     except ParameterError as exc:  # name the option that gave the points
-        if exc.name in ("densities", "vehicles"):
+        if exc.name in ("densities", "density", "vehicles"):
             raise ParameterError(points, exc.reason) from None
         raise
 
@@ -306,11 +308,7 @@ def _sweep_spec(args):
 def _threads(value) -> int:
     from .sweep.runner import default_threads
 
-    if value is None:
-        return default_threads()
-    if not isinstance(value, int) or isinstance(value, bool) or not 1 <= value <= 1024:
-        raise ParameterError("threads", f"must be an integer in [1, 1024], got {shown(value)}")
-    return value
+    return default_threads() if value is None else COMMAND["threads"].check(value)
 
 
 def _check_outputs(outputs) -> None:
@@ -439,7 +437,7 @@ def _cmd_sweep_like(args, argv, kind: str) -> None:
     from .outputs import AtomicOutputs, sidecar_path
     from .sweep.runner import run_sweep
 
-    if kind == "histograms" and args.no_distributions:
+    if kind == "histograms" and not args.distributions:
         raise UsageError("--no-distributions: the histograms are the distributions")
     spec = _sweep_spec(args)
     threads = _threads(args.threads)
@@ -517,12 +515,7 @@ def prepare_experiments(names, scale, out, extra_suffixes=()) -> tuple[list, Pat
 
     if out is None or not str(out).strip():
         raise UsageError("--out: required: a folder name (an existing or new folder; '.' for this one)")
-    if (
-        not isinstance(scale, int | float)
-        or isinstance(scale, bool)
-        or not (math.isfinite(scale) and scale > 0)
-    ):
-        raise ParameterError("scale", f"must be a number > 0, got {shown(scale)}")
+    scale = COMMAND["scale"].check(scale)
     exps = [_scaled(experiments.get(name), scale) for name in names]
     outdir = Path(out)
     created = _make_folder(outdir)
@@ -548,19 +541,9 @@ def cmd_experiment(args, argv) -> None:
     from .experiment_files import write_experiment
 
     if args.list:
-        for e in experiments.EXPERIMENTS.values():
-            print(f"{e.name:16s} {e.title}")
+        list_experiments()
         return
-    if args.all and args.name is not None:
-        raise UsageError(f"--all: give a figure name or --all, not both (got {shown(args.name)})")
-    if not args.all and args.name is None:
-        raise UsageError("NAME: give a figure name or --all (see --list)")
-    names = list(experiments.EXPERIMENTS) if args.all else [args.name]
-    for name in names:
-        if name not in experiments.EXPERIMENTS:
-            raise UsageError(
-                f"NAME: unknown figure {shown(name)}; known: {', '.join(experiments.EXPERIMENTS)}"
-            )
+    names = experiment_names(args)
     threads = _threads(args.threads)
     exps, outdir = prepare_experiments(names, args.scale, args.out)
     for exp in exps:

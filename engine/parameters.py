@@ -80,7 +80,7 @@ MODEL_FIELDS = Schema(
         ),
         Field(
             "seed", "Seed", "int", 0, 0, MAX_SEED, option="--seed",
-            tip="seed of the initial placement and the noise, 0 <= seed < 2^64",
+            tip="seed of the initial placement and the noise",
         ),
         Field(
             "rng", "Random stream", "choice", "fast", choices=NOISE_STREAMS, option="--rng",
@@ -230,6 +230,24 @@ class ModelParameters:
         """The common slowdown probability of moving vehicles, or None if the p_v differ."""
         rest = set(self.p_by_speed[1:])
         return self.p_by_speed[1] if len(rest) == 1 else None
+
+    def field_values(self) -> dict:
+        """The value of each of :data:`MODEL_FIELDS` that gives these parameters back: ``p_by_speed``
+        is None when the moving vehicles' p_v are one p (else ``p`` is the fastest's, ignored)."""
+        common = self.p is not None
+        return {
+            "cells": self.cells,
+            "density": self.density,
+            "vehicles": self.vehicles,
+            "vmax": self.vmax,
+            "p0": self.p0,
+            "p": self.p if common else self.p_by_speed[-1],
+            "p_by_speed": None if common else self.p_by_speed,
+            "init": self.init,
+            "v0": self.v0,
+            "seed": self.seed,
+            "rng": self.rng,
+        }
 
     def with_changes(self, **changes) -> ModelParameters:
         """A copy with some fields replaced (validated again).

@@ -142,6 +142,8 @@ class Field:
         fields, ``curves`` for the families).
     flag_option_off
         For a ``flag`` whose option turns it off (``--no-distributions``).
+    option_help
+        The option's help, where it says more or other than the tip.
     """
 
     name: str
@@ -161,6 +163,7 @@ class Field:
     required: bool = False
     errors: tuple[str, ...] = ()
     flag_option_off: bool = False
+    option_help: str = ""
 
     def __post_init__(self):
         if self.type not in TYPES:
@@ -253,10 +256,15 @@ class Field:
         return tuple(zip(self.choices, self.choice_labels or self.choices, strict=True))
 
     def help(self) -> str:
-        """The option's help: the tip, and the default."""
-        if self.type == "flag" or self.default is None or self.required:
-            return self.tip
-        return f"{self.tip} ({self.text(self.default)})" if self.tip else f"({self.text(self.default)})"
+        """The option's help: what it is, the values it takes and its default."""
+        if self.type == "flag":
+            return self.option_help or self.tip
+        text = self.option_help or self.tip
+        if self.type in ("int", "number", "probability"):
+            text += f"; {self.range_text()}"
+        if self.text(self.default) and not self.required:
+            text += f" (default {self.text(self.default)})"
+        return text
 
 
 class Schema:
@@ -315,6 +323,8 @@ MEASUREMENT = Schema(
         Field(
             "distributions", "Distributions", "flag", True, choices=("measure", "skip"),
             choice_labels=("measure", "skip (faster)"), option="--no-distributions", flag_option_off=True,
+            option_help="measure only flow, speed, stopped fraction, M1 and M2 (faster; the gap and "
+            "distribution columns are nan)",
             tip="speed, space-gap and time-gap distributions; skipped, a run measures flow, speed, "
             "stopped fraction, M1 and M2 only (about twice as fast on small rings)",
         ),
@@ -335,11 +345,12 @@ SWEEP = Schema(
         ),
         Field(
             "vehicles", "or vehicles N", "text", "", option="--vehicles", metavar="N1,N2,...",
-            required=True, tip="N1,N2,...; overrides the densities",
+            required=True, tip="N1,N2,...; overrides the densities", option_help="vehicle counts",
         ),
         Field(
             "families", "Families", "text", "", option="--family", metavar="NAME=V1,V2,...", errors=("curves",),
             tip="one curve per value: p=0,0.5,1; several with ';' sweep the product (NAME: p, p0, vmax, init)",
+            option_help="one curve per value; NAME is p, p0, vmax or init; repeated, the product is swept",
         ),
         Field(
             "replicas", "Replicas", "int", 1, 1, 10_000, option="--replicas", metavar="R",
@@ -368,7 +379,29 @@ LIVE = Schema(
     ]
 )
 
-GROUPS = ("registry", "model", "measurement", "sweep", "live")
+#: What only the command line takes: how a run is computed and saved.
+COMMAND = Schema(
+    [
+        Field(
+            "p_ramp", "p ramp", "text", None, option="--p-ramp", metavar="P_START:P_END", errors=("ramp",),
+            tip="ramp p linearly over the measured steps (p0 fixed)",
+        ),
+        Field(
+            "history_rows", "Diagram rows", "int", None, 1, MAX_STEPS, option="--history-rows", metavar="H",
+            tip="rows of the diagram to save (default: every measured step)",
+        ),
+        Field(
+            "threads", "Threads", "int", None, 1, 1024, option="--threads",
+            tip="worker threads (default: all cores)",
+        ),
+        Field(
+            "scale", "Scale", "number", 1.0, 0, None, open_lo=True, option="--scale",
+            tip="multiply sweep steps by this factor (quick previews)",
+        ),
+    ]
+)
+
+GROUPS = ("registry", "model", "measurement", "sweep", "live", "command")
 
 #: The fields each dock shows, in order, as (group, name) or (group, name, changes): the model's
 #: fields are those of the model chosen, ``registry`` is the choice of model (engine.models:

@@ -1,7 +1,10 @@
 """Named input fields with a reason label under each: the docks' forms.
 
-Values are read as text and validated by the engine; a :class:`~engine.parameters.ParameterError`
-names the parameter, and :meth:`FieldForm.show_error` puts its reason under that field.
+A form is built from the engine's parameter schema (:class:`engine.schema.Field`:
+:meth:`FieldForm.add_field`): the widget, its label, tooltip, default and choices all come from
+the field. Values are read as text and validated by the engine; a
+:class:`~engine.schema.ParameterError` names the parameter, and :meth:`FieldForm.show_error` puts
+its reason under the field that answers for that name.
 
 :class:`DockScrollArea` holds a dock's contents: it scrolls down, never across, and keeps the dock
 at least as wide as what it holds; :func:`fit_text` sizes a field for the longest value it takes;
@@ -12,9 +15,7 @@ from __future__ import annotations
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
-#: The longest seed (2^64 - 1): a Seed field shows it whole.
-LONGEST_SEED = "18446744073709551615"
-
+from engine.schema import Field, Schema
 
 #: What a text field shows whole at the least: ten digits (or its default value, if longer).
 SHORTEST_FIT = "0000000000"
@@ -200,6 +201,7 @@ class FieldForm:
         self.fields: dict[str, QtWidgets.QWidget] = {}
         self.errors: dict[str, QtWidgets.QLabel] = {}
         self.labels: dict[str, QtWidgets.QLabel] = {}
+        self.schema_fields: dict[str, Field] = {}  # the fields added with add_field
         self._label_widths: dict[str, int] = {}  # each label's own width
 
     def add(self, name: str, label: str, widget: QtWidgets.QWidget, tip: str = "") -> QtWidgets.QWidget:
@@ -229,6 +231,46 @@ class FieldForm:
         for c in self.labels.values():
             c.setMinimumWidth(widest)
         return widget
+
+    def add_field(self, field: Field) -> QtWidgets.QWidget:
+        """The input for a schema field: a choice (or an on/off flag) as a combo box, a list or
+        a specification as a field that wraps, anything else as a line; its tooltip says what it
+        is, the values it takes and, for a field that applies to the running model, that it does
+        so at once."""
+        self.schema_fields[field.name] = field
+        tip = field.tip
+        if field.type in ("int", "number"):
+            tip += f" ({field.range_text()})"
+        if field.live:
+            tip += "; applies at once"
+        if field.type in ("choice", "flag"):
+            return self.combo(field.name, field.label, field.choice_items, tip)
+        fit = str(int(field.hi)) if field.type == "int" else ""
+        return self.line(field.name, field.label, field.text(field.default), tip, fit, wrap=field.type == "text")
+
+    def read(self, name: str):
+        """The value of a schema field as the engine takes it (see :meth:`engine.schema.Field.parse`)."""
+        field = self.schema_fields[name]
+        if field.type == "flag":
+            return self.value(name) == field.choices[0]
+        return field.parse(self.value(name))
+
+    def show(self, name: str, value) -> None:
+        """Show the value of a schema field."""
+        field = self.schema_fields[name]
+        if field.type == "flag":
+            value = field.choices[0 if value else 1]
+        self.set(name, value if field.type in ("choice", "flag") else field.text(value))
+
+    def show_refusal(self, error_name: str, reason: str, fallback: str) -> None:
+        """Show a refusal under the field that answers for ``error_name`` (the one of that name,
+        else the first whose ``errors`` list it), else under ``fallback``."""
+        fields = Schema(self.schema_fields.values()).answering(error_name)
+        self.show_error(fields[0].name if fields else fallback, reason, fallback)
+
+    def answering(self, error_name: str) -> tuple[str, ...]:
+        """The names of the fields a refusal named ``error_name`` is about."""
+        return tuple(f.name for f in Schema(self.schema_fields.values()).answering(error_name))
 
     def line(
         self, name: str, label: str, default: str, tip: str = "", fit: str = "", wrap: bool = False

@@ -1,6 +1,7 @@
-"""The sweep dock: what to sweep (experiment, lattice, noise, densities, families, measurement)
-and the Start / Cancel controls with progress and remaining time. Values are validated by the
-engine; its reason appears under the field.
+"""The sweep dock: what to sweep (experiment, model, lattice, noise, densities, families,
+measurement) and the Start / Cancel controls with progress and remaining time. The fields are the
+engine's schema (``engine.models.form_fields("sweep")``); values are validated by the engine and
+its reason appears under the field that answers for it.
 """
 
 from __future__ import annotations
@@ -9,27 +10,12 @@ import time
 
 from PySide6 import QtCore, QtWidgets
 
-from engine.parameters import (
-    INITIAL_CONDITIONS,
-    INITIAL_SPEEDS,
-    NOISE_STREAMS,
-    TIME_GAP_PAIRINGS,
-    Measurement,
-    ModelParameters,
-    ParameterError,
-    parse_number,
-)
+from engine import models
+from engine.parameters import Measurement, vehicles_for_density
+from engine.schema import MEASUREMENT, ParameterError
 from engine.sweep.spec import SweepSpec, parse_densities, parse_families, parse_vehicles
 
-from .fields import LONGEST_SEED, Dock, DockScrollArea, FieldForm
-
-DISTRIBUTIONS = (("measure", "measure"), ("skip", "skip (faster)"))
-
-KINDS = (
-    ("fundamental", "Fundamental diagram"),
-    ("distributions", "Distributions"),
-    ("order", "Order parameters"),
-)
+from .fields import Dock, DockScrollArea, FieldForm
 
 
 def density_grid(vehicles, cells: int) -> str | None:
@@ -65,47 +51,14 @@ class SweepDock(Dock):
         self.form.setRowWrapPolicy(QtWidgets.QFormLayout.RowWrapPolicy.WrapLongRows)
         self.inputs = FieldForm(self.form, "sweep_", "sweepError_")
         self.fields, self.errors = self.inputs.fields, self.inputs.errors
-        self.inputs.combo(
-            "kind", "Experiment", KINDS, "fundamental diagram, distributions, or order parameters M1 and M2"
-        )
-        self._line("cells", "Cells K", "300")
-        self._line("vmax", "vmax", "5")
-        self._line("p0", "p0", "0")
-        self._line("p", "p", "1")
-        self._combo("init", "Initial condition", INITIAL_CONDITIONS)
-        self._combo("v0", "Initial speed", INITIAL_SPEEDS)
-        # Lists wrap: a preset's families or vehicle counts are shown whole.
-        self._line(
-            "densities", "Densities", "0.01:1:100", "START:STOP:COUNT or k1,k2,... (N = round(k K))", wrap=True
-        )
-        self._line("vehicles", "or vehicles N", "", "N1,N2,...; overrides the densities", wrap=True)
-        self._line(
-            "families",
-            "Families",
-            "",
-            "one curve per value: p=0,0.5,1; several with ';' sweep the product",
-            wrap=True,
-        )
-        self._line("transient", "Transient T0", "1000")
-        self._line("steps", "Measured steps T", "10000")
-        self._line("replicas", "Replicas", "1")
-        self._line("segments", "M2 segments L", "10")
-        self._combo("time_gap", "Time-gap pairing", TIME_GAP_PAIRINGS)
-        self.inputs.combo(
-            "distributions",
-            "Distributions",
-            DISTRIBUTIONS,
-            "speed, space-gap and time-gap distributions; skipped, a sweep measures flow, speed, "
-            "stopped fraction, M1 and M2 only (about twice as fast on small rings)",
-        )
+        schema = models.form_fields("sweep")
+        self._model_fields = tuple(f.name for group, f in schema if group == "model")
+        for _, field in schema:
+            self.inputs.add_field(field)
         # An order-parameter sweep shows M1 and M2 only: by default it skips the distributions.
         self.fields["kind"].currentIndexChanged.connect(
-            lambda: self._set("distributions", "skip" if self.value("kind") == "order" else "measure")
+            lambda: self.inputs.show("distributions", self.value("kind") != "order")
         )
-        self._line(
-            "seed", "Root seed", "0", "0 <= seed < 2^64; each run's seed is derived from it", fit=LONGEST_SEED
-        )
-        self._combo("rng", "Random stream", NOISE_STREAMS)
         buttons = QtWidgets.QHBoxLayout()
         self.start_button = QtWidgets.QPushButton("Start")
         self.start_button.setObjectName("sweepStart")
@@ -143,26 +96,20 @@ class SweepDock(Dock):
         self._t0 = 0.0
 
     # -- fields ------------------------------------------------------------------------------
-    def _line(self, name, label, default, tip="", fit="", wrap=False):
-        self.inputs.line(name, label, default, tip, fit, wrap)
-
-    def _combo(self, name, label, choices):
-        self.inputs.combo(name, label, choices)
-
     def value(self, name):
         return self.inputs.value(name)
 
     def _set(self, name, value):
-        self.inputs.set(name, value)
+        self.inputs.show(name, value)
 
     def show_spec(self, spec: SweepSpec, kind: str):
         """Fill the fields from a sweep (a preset or a re-opened result)."""
         b = spec.base
         self._set("kind", kind)
-        for name in ("cells", "vmax", "init", "v0", "seed", "rng"):
-            self._set(name, getattr(b, name))
-        self._set("p0", b.p0)
-        self._set("p", b.p if b.p is not None else b.p_by_speed[1])
+        self._set("model", models.of(b).id)
+        values = b.field_values()
+        for name in self._model_fields:
+            self._set(name, values[name])
         # Evenly spread counts as START:STOP:COUNT (when that gives exactly these counts back),
         # which fits the field: a list of 100 counts does not.
         grid = density_grid(spec.vehicles, b.cells)
@@ -184,10 +131,8 @@ class SweepDock(Dock):
         self._set("families", text)
         # Unless the field is edited, the sweep keeps these curves as they are (with their labels).
         self._shown_curves = (text, spec.curves)
-        m = spec.measurement
-        for name in ("transient", "steps", "segments", "time_gap"):
-            self._set(name, getattr(m, name))
-        self._set("distributions", "measure" if m.distributions else "skip")
+        for field in MEASUREMENT:
+            self._set(field.name, getattr(spec.measurement, field.name))
         self._set("replicas", spec.replicas)
         self._clear_errors()
 
@@ -195,46 +140,31 @@ class SweepDock(Dock):
         self.inputs.clear_errors()
 
     def build(self) -> tuple[SweepSpec, str]:
-        base = ModelParameters.create(
-            parse_number(self.value("cells")),
-            vehicles=0,
-            vmax=parse_number(self.value("vmax")),
-            p0=parse_number(self.value("p0")),
-            p=parse_number(self.value("p")),
-            init=self.value("init"),
-            v0=self.value("v0"),
-            seed=parse_number(self.value("seed")),
-            rng=self.value("rng"),
-        )
-        if self.value("vehicles"):
-            vehicles = parse_vehicles(self.value("vehicles"), base.cells)
+        read = self.inputs.read
+        model = models.get(read("model"))
+        base = model.parameters.create(**{n: read(n) for n in self._model_fields}, vehicles=0)
+        if read("vehicles"):
+            vehicles = parse_vehicles(read("vehicles"), base.cells)
         else:
-            vehicles = tuple(int(round(k * base.cells)) for k in parse_densities(self.value("densities")))
-        fam_text = self.value("families")
+            vehicles = tuple(vehicles_for_density(k, base.cells) for k in parse_densities(read("densities")))
+        fam_text = read("families")
         shown = getattr(self, "_shown_curves", None)
         if shown is not None and fam_text == shown[0]:
             curves = shown[1]
         else:
             curves = parse_families([f for f in (x.strip() for x in fam_text.split(";")) if f])
-        measurement = Measurement(
-            parse_number(self.value("transient")),
-            parse_number(self.value("steps")),
-            parse_number(self.value("segments")),
-            self.value("time_gap"),
-            distributions=self.value("distributions") == "measure",
-        )
-        if self.value("kind") == "distributions" and not measurement.distributions:
+        measurement = Measurement(**{f.name: read(f.name) for f in MEASUREMENT})
+        if read("kind") == "distributions" and not measurement.distributions:
             raise ParameterError("distributions", "a distributions sweep needs them measured")
-        replicas = parse_number(self.value("replicas"))
-        return SweepSpec(base, vehicles, measurement, curves=curves, replicas=replicas), self.value("kind")
+        spec = SweepSpec(base, vehicles, measurement, curves=curves, replicas=read("replicas"))
+        return spec, read("kind")
 
     def validate(self) -> tuple[SweepSpec, str] | None:
         self._clear_errors()
         try:
             return self.build()
         except ParameterError as exc:
-            target = {"curves": "families", "density": "densities"}.get(exc.name, exc.name)
-            self.inputs.show_error(target, exc.reason, fallback="cells")
+            self.inputs.show_refusal(exc.name, exc.reason, fallback="cells")
             return None
 
     def request_start(self):
