@@ -21,7 +21,7 @@ from types import ModuleType
 
 from . import units
 from .parameters import MODEL_FIELDS, ModelParameters
-from .schema import FORMS, LIVE, MEASUREMENT, SWEEP, Field, ParameterError, Schema, shown
+from .schema import COMMAND, FORMS, LIVE, MEASUREMENT, SWEEP, Field, ParameterError, Schema, shown
 
 
 @dataclass(frozen=True)
@@ -138,17 +138,18 @@ def groups(model_id: str = DEFAULT_MODEL) -> dict[str, Schema]:
         "measurement": MEASUREMENT,
         "sweep": SWEEP,
         "live": LIVE,
+        "command": COMMAND,
     }
 
 
-def form_fields(form: str, model_id: str = DEFAULT_MODEL) -> tuple[Field, ...]:
-    """The fields the dock ``form`` (``live`` or ``sweep``) shows for ``model_id``, in order, with
-    that dock's labels and tips (engine.schema.FORMS)."""
+def form_fields(form: str, model_id: str = DEFAULT_MODEL) -> tuple[tuple[str, Field], ...]:
+    """The fields the dock ``form`` (``live`` or ``sweep``) shows for ``model_id``, in order, as
+    (group, field), with that dock's labels and tips (engine.schema.FORMS)."""
     by_group = groups(model_id)
     out = []
     for entry in FORMS[form]:
         group, name, *changes = entry
         schema = by_group[group]
         if name in schema:  # a field another model lacks is not shown for this one
-            out.append(replace(schema[name], **changes[0]) if changes else schema[name])
+            out.append((group, replace(schema[name], **changes[0]) if changes else schema[name]))
     return tuple(out)
