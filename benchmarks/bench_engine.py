@@ -26,7 +26,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from engine import kernels  # noqa: E402
 from engine.parameters import Measurement, ModelParameters  # noqa: E402
 from engine.simulation import chunk_steps, derive_streams, initial_state  # noqa: E402
-from engine.sweeps import SweepSpec, run_point, run_sweep  # noqa: E402
+from engine.sweep.runner import run_point, run_sweep  # noqa: E402
+from engine.sweep.spec import SweepSpec  # noqa: E402
 from tests import naive, straightforward  # noqa: E402
 
 

@@ -502,8 +502,8 @@ def sweep_spec_to_dict(spec) -> dict:
 
 def sweep_spec_from_dict(d: dict, where: str = "sweep"):
     """The inverse of :func:`sweep_spec_to_dict`, strict: every field of its type and range, no
-    unknown field, curves that change only family parameters (``engine.sweeps.FAMILY_KEYS``), at
-    most ``engine.sweeps.MAX_RUNS`` runs (:class:`FileFormatError` naming the field)."""
+    unknown field, curves that change only family parameters (``engine.sweep.spec.FAMILY_KEYS``), at
+    most ``engine.sweep.spec.MAX_RUNS`` runs (:class:`FileFormatError` naming the field)."""
     checked_fields(d, where, ("base", "vehicles", "measurement", "curves", "replicas"))
     base = params_from_dict(d["base"], f"{where}.base")
     vehicles = tuple(

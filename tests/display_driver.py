@@ -14,7 +14,7 @@ import time
 from PySide6 import QtWidgets
 
 from engine.parameters import Measurement, ModelParameters
-from engine.sweeps import Curve, SweepSpec
+from engine.sweep.spec import Curve, SweepSpec
 from vdrgui.mainwindow import MainWindow
 from vdrgui.report import clipped_widgets, window_report
 

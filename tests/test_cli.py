@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from engine import io as vio
+from engine import outputs
 from engine.cli import main
 
 
@@ -295,7 +295,7 @@ def test_console_script_bad_input_subprocess(tmp_path):
 def test_failure_while_writing_leaves_nothing(tmp_path):
     target = tmp_path / "a.csv"
     with pytest.raises(RuntimeError):
-        with vio.AtomicOutputs() as files:
+        with outputs.AtomicOutputs() as files:
             files.write_text(target, "x\n")
             files.write_text(tmp_path / "a.json", "{}")
             raise RuntimeError("boom")

@@ -11,7 +11,9 @@ ENGINE = pathlib.Path(__file__).resolve().parents[1] / "engine"
 def test_engine_imports_without_qt():
     code = (
         "import sys, importlib, pkgutil, engine\n"
-        "for m in pkgutil.iter_modules(engine.__path__): importlib.import_module('engine.' + m.name)\n"
+        "names = [m.name for m in pkgutil.walk_packages(engine.__path__, 'engine.')]\n"
+        "assert 'engine.sweep.process' in names, names\n"
+        "for name in names: importlib.import_module(name)\n"
         "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('PySide6', 'pyqtgraph', 'vdrgui', 'shiboken6'))\n"
         "print(bad); sys.exit(1 if bad else 0)\n"
     )
@@ -21,5 +23,7 @@ def test_engine_imports_without_qt():
 
 def test_no_engine_source_mentions_qt_imports():
     pattern = re.compile(r"^\s*(import|from)\s+(PySide6|pyqtgraph|vdrgui|shiboken6)\b", re.M)
-    offenders = [p.name for p in ENGINE.glob("*.py") if pattern.search(p.read_text())]
+    sources = sorted(ENGINE.rglob("*.py"))
+    assert ENGINE / "sweep" / "process.py" in sources
+    offenders = [str(p.relative_to(ENGINE)) for p in sources if pattern.search(p.read_text())]
     assert offenders == []

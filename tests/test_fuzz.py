@@ -5,7 +5,7 @@ The command line runs in-process (``engine.cli.main``), a few cases as a real su
 case must exit 0 or 2 (1 is a failure while running, never an answer to input), say 2 in one line
 ``vdr-tca: error: --option: ...`` without a traceback, change no file when it exits non-zero, and
 leave no ``.part`` file. Every mutated file must load as a valid object or be refused with
-``engine.io.FileFormatError`` -- no other exception. Hypothesis runs a fixed, derandomized profile
+``engine.formats.FileFormatError`` -- no other exception. Hypothesis runs a fixed, derandomized profile
 sized for about 30 s on a shared 2-core machine; the counts are printed (``pytest -s``).
 """
 
@@ -31,10 +31,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from engine import io as vio
+from engine import formats, outputs, presets, saved_sweeps
 from engine.cli import main
 from engine.parameters import Measurement, ModelParameters, NoiseRamp
-from engine.sweeps import Curve, SweepResult, SweepSpec, run_sweep
+from engine.sweep.result import SweepResult
+from engine.sweep.runner import run_sweep
+from engine.sweep.spec import Curve, SweepSpec
 
 
 def _profile(examples: int) -> settings:
@@ -257,7 +259,7 @@ def _check_cli_case(argv: list[str], run) -> None:
         assert not list(d.rglob("*.part")), argv
         if code == 0 and argv[:1] in (["run"], ["sweep"], ["histograms"]):
             out_path = Path(argv[len(argv) - 1 - argv[::-1].index("--out") + 1])
-            assert vio.check_pair(out_path), (argv, vio.check_pair(out_path).reason)
+            assert outputs.check_pair(out_path), (argv, outputs.check_pair(out_path).reason)
     finally:
         sock.close()
         shutil.rmtree(sock_path.parent, ignore_errors=True)
@@ -305,7 +307,7 @@ def _base_sweep() -> tuple[SweepResult, bytes]:
             replicas=2,
         )
         result = run_sweep(spec, threads=1)
-        _BASE["sweep"] = (result, vio.save_sweep_bytes(result, {"kind": "fundamental", "name": "f"}))
+        _BASE["sweep"] = (result, saved_sweeps.save_sweep_bytes(result, {"kind": "fundamental", "name": "f"}))
     return _BASE["sweep"]
 
 
@@ -313,8 +315,8 @@ def _base_presets() -> list[dict]:
     result, _ = _base_sweep()
     live = ModelParameters.create(300, vehicles=50, seed=7, ramp=NoiseRamp(0, 1, 100, 10))
     return [
-        json.loads(vio.preset_text("distributions", spec=result.spec, name="d")),
-        json.loads(vio.preset_text("live", params=live, transient=5, name="live")),
+        json.loads(presets.preset_text("distributions", spec=result.spec, name="d")),
+        json.loads(presets.preset_text("live", params=live, transient=5, name="live")),
     ]
 
 
@@ -422,8 +424,8 @@ def _preset_text(draw):
 @given(_preset_text())
 def test_fuzz_presets(text):
     try:
-        preset = vio.read_preset(text)
-    except vio.FileFormatError as exc:
+        preset = presets.read_preset(text)
+    except formats.FileFormatError as exc:
         assert "\n" not in str(exc)
         _count("presets", "refused")
         return
@@ -432,13 +434,13 @@ def test_fuzz_presets(text):
         raise
     _count("presets", "accepted")
     if preset["kind"] == "live":
-        again = vio.preset_text(
+        again = presets.preset_text(
             "live", params=preset["params"], transient=preset["transient"], name=preset["name"]
         )
-        assert vio.read_preset(again)["params"] == preset["params"]
+        assert presets.read_preset(again)["params"] == preset["params"]
     else:
-        again = vio.preset_text(preset["kind"], spec=preset["spec"], name=preset["name"])
-        assert vio.read_preset(again)["spec"] == preset["spec"]
+        again = presets.preset_text(preset["kind"], spec=preset["spec"], name=preset["name"])
+        assert presets.read_preset(again)["spec"] == preset["spec"]
 
 
 def _members(data: bytes) -> dict:
@@ -537,8 +539,8 @@ def test_fuzz_saved_sweeps(data):
         path = Path(d) / "s.npz"
         path.write_bytes(data)
         try:
-            result = vio.load_sweep(path)
-        except vio.FileFormatError as exc:
+            result = saved_sweeps.load_sweep(path)
+        except formats.FileFormatError as exc:
             assert "\n" not in str(exc) and str(exc).startswith(f"{path}: not a saved VDR-TCA sweep")
             _count("saved sweeps", "refused")
             return
@@ -549,8 +551,8 @@ def test_fuzz_saved_sweeps(data):
     c, p, r = len(result.spec.curves), len(result.spec.vehicles), result.spec.replicas
     assert result.completed.shape == result.seeds.shape == (c, p, r)
     assert all(a.shape == (c, p, r) and a.dtype == np.float64 for a in result.scalars.values())
-    vio.sweep_csv(result)  # what the app does with it next
-    vio.histogram_csv(result)
+    formats.sweep_csv(result)  # what the app does with it next
+    formats.histogram_csv(result)
 
 
 # -- the engine's step counts (issue 11, item 6) ------------------------------------------------

@@ -11,7 +11,7 @@ import pytest
 from PySide6 import QtCore, QtWidgets
 
 from engine.parameters import Measurement, ModelParameters
-from engine.sweeps import SweepSpec
+from engine.sweep.spec import SweepSpec
 from vdrgui import report
 from vdrgui.fields import DockScrollArea
 from vdrgui.live import LiveConfig

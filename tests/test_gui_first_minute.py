@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from PySide6 import QtCore, QtWidgets
 
-from engine import __version__, experiments
-from engine import io as vio
+from engine import __version__, experiments, presets, saved_sweeps
 from engine.diagram import trajectory
 from engine.parameters import Measurement, ModelParameters
-from engine.sweeps import Curve, SweepSpec, run_sweep
+from engine.sweep.runner import run_sweep
+from engine.sweep.spec import Curve, SweepSpec
 from vdrgui.live import REWIND_STEPS, LiveConfig, Pacer
 from vdrgui.mainwindow import MainWindow
 
@@ -138,7 +138,7 @@ def test_answering_no_changes_nothing_and_the_question_comes_only_while_a_sweep_
 def test_opening_a_saved_sweep_while_one_runs_shows_the_opened_one(qtbot, window, tmp_path):
     saved = run_sweep(small_spec(vehicles=(20, 40)))
     path = tmp_path / "saved.npz"
-    path.write_bytes(vio.save_sweep_bytes(saved, {"kind": "fundamental", "name": "saved"}))
+    path.write_bytes(saved_sweeps.save_sweep_bytes(saved, {"kind": "fundamental", "name": "saved"}))
     window.confirm_replace = lambda: True
     window.start_sweep(small_spec(steps=200_000, vehicles=tuple(range(5, 95, 5))), "fundamental", "long")
     qtbot.waitUntil(lambda: window.sweep_result is not None and window.sweep_result.completed.any(), timeout=30_000)
@@ -156,8 +156,8 @@ def test_save_preset_says_what_it_saved(qtbot, window, tmp_path):
     assert "live parameters" in window.statusBar().currentMessage()
     assert window.save_preset(sweep_path, "sweep")
     assert "sweep settings (order" in window.statusBar().currentMessage()
-    assert vio.read_preset(live_path.read_text())["kind"] == "live"
-    preset = vio.read_preset(sweep_path.read_text())
+    assert presets.read_preset(live_path.read_text())["kind"] == "live"
+    preset = presets.read_preset(sweep_path.read_text())
     assert preset["kind"] == "order" and preset["spec"] == small_spec()
     names = {a.objectName() for a in window.findChildren(type(window.act_run))}
     assert {"actionSaveLivePreset", "actionSaveSweepPreset"} <= names
@@ -253,8 +253,8 @@ def test_starting_the_largest_sweep_does_not_hold_the_window(qtbot, window, monk
     # the window's thread): the empty result is made in the job's thread (shown on 20,000).
     import threading
 
-    from engine.sweeps import Curve as C
-    from engine.sweeps import SweepResult
+    from engine.sweep.result import SweepResult
+    from engine.sweep.spec import Curve as C
 
     made_in = []
     empty = SweepResult.empty.__func__

@@ -245,10 +245,10 @@ def test_diagram_export_reads_back(qtbot, window, tmp_path):
     s = np.genfromtxt(series, names=True, delimiter=",")
     assert s.dtype.names == ("step", "flow", "speed", "m1", "m2") and s.size == 100
     assert (tmp_path / "series.json").exists() and (tmp_path / "tx.json").exists()
-    from engine import io as vio
+    from engine import outputs
 
     for name in ("series.csv", "tx.npz"):  # the sidecars vouch for their files (size, SHA-256)
-        assert vio.check_pair(tmp_path / name).ok, vio.check_pair(tmp_path / name)
+        assert outputs.check_pair(tmp_path / name).ok, outputs.check_pair(tmp_path / name)
 
 
 def test_layout_is_restored(qtbot, tmp_path):

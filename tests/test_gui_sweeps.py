@@ -13,11 +13,11 @@ import pytest
 import shiboken6
 from PySide6 import QtGui, QtWidgets
 
-from engine import experiments
-from engine import io as vio
+from engine import experiments, formats, presets
 from engine.parameters import Measurement, ModelParameters
 from engine.run import run
-from engine.sweeps import Curve, SweepSpec, run_sweep
+from engine.sweep.runner import run_sweep
+from engine.sweep.spec import Curve, SweepSpec
 from vdrgui import live
 from vdrgui.mainwindow import MainWindow
 
@@ -147,7 +147,7 @@ def test_exports_read_back(qtbot, window, tmp_path):
     saved = tmp_path / "fd.npz"
     view.write_sweep(saved)
     assert window.open_sweep(saved)
-    assert vio.sweep_csv(window.views["fundamental"].result) == vio.sweep_csv(r)
+    assert formats.sweep_csv(window.views["fundamental"].result) == formats.sweep_csv(r)
 
 
 def test_distribution_view_and_sections(qtbot, window, tmp_path):
@@ -190,7 +190,7 @@ def test_user_preset_round_trip(qtbot, window, tmp_path):
     window.tabs.setCurrentWidget(window.views["order"])
     path = tmp_path / "mine.json"
     assert window.save_preset(path, "sweep")
-    assert vio.read_preset(path.read_text())["spec"] == spec
+    assert presets.read_preset(path.read_text())["spec"] == spec
     assert window.load_preset(path)
     with qtbot.waitSignal(window.job.done, timeout=60_000):
         pass

@@ -9,7 +9,7 @@ from PySide6 import QtCore, QtWidgets
 
 from engine import analysis
 from engine.parameters import Measurement, ModelParameters
-from engine.sweeps import Curve, SweepSpec
+from engine.sweep.spec import Curve, SweepSpec
 from vdrgui import report
 from vdrgui.canvas import TimeSpaceView
 from vdrgui.plots import tick_texts

@@ -1,4 +1,4 @@
-"""The file loaders (presets, saved sweeps) refuse every malformed file with engine.io.FileFormatError.
+"""The file loaders (presets, saved sweeps) refuse every malformed file with engine.formats.FileFormatError.
 
 Each test here is a defect of issue 11 (items 1 and 2): before the fix the file was accepted and failed
 later, or an exception other than the project's own escaped the loader (EOFError, AttributeError,
@@ -15,9 +15,10 @@ import zlib
 import numpy as np
 import pytest
 
-from engine import io as vio
+from engine import formats, presets, saved_sweeps
 from engine.parameters import Measurement, ModelParameters
-from engine.sweeps import Curve, SweepSpec, run_sweep
+from engine.sweep.runner import run_sweep
+from engine.sweep.spec import Curve, SweepSpec
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +33,7 @@ def saved():
         replicas=2,
     )
     result = run_sweep(spec, threads=1)
-    return result, vio.save_sweep_bytes(result, {"kind": "fundamental", "name": "small"})
+    return result, saved_sweeps.save_sweep_bytes(result, {"kind": "fundamental", "name": "small"})
 
 
 def _members(data: bytes) -> dict:
@@ -63,25 +64,25 @@ def _with_meta_text(data: bytes, text: str) -> bytes:
 def _refused(tmp_path, data: bytes, match: str | None = None):
     path = tmp_path / "bad.npz"
     path.write_bytes(data)
-    with pytest.raises(vio.FileFormatError, match=match) as info:
-        vio.load_sweep(path)
+    with pytest.raises(formats.FileFormatError, match=match) as info:
+        saved_sweeps.load_sweep(path)
     message = str(info.value)
     assert "\n" not in message and message.startswith(f"{path}: not a saved VDR-TCA sweep")
     return message
 
 
 def test_file_format_error_is_a_value_error():
-    assert issubclass(vio.FileFormatError, ValueError)
+    assert issubclass(formats.FileFormatError, ValueError)
 
 
 def test_valid_sweep_round_trips(tmp_path, saved):
     result, data = saved
     path = tmp_path / "ok.npz"
     path.write_bytes(data)
-    back, meta = vio.load_sweep(path, with_meta=True)
+    back, meta = saved_sweeps.load_sweep(path, with_meta=True)
     assert back.spec == result.spec and meta["kind"] == "fundamental" and meta["name"] == "small"
-    assert vio.sweep_csv(back) == vio.sweep_csv(result)
-    assert vio.histogram_csv(back) == vio.histogram_csv(result)
+    assert formats.sweep_csv(back) == formats.sweep_csv(result)
+    assert formats.histogram_csv(back) == formats.histogram_csv(result)
     for name in ("seeds", "speed_counts", "completed"):
         assert np.array_equal(getattr(back, name), getattr(result, name))
         assert getattr(back, name).flags.writeable
@@ -93,10 +94,10 @@ def test_empty_npz_is_refused_not_eoferror(tmp_path):
 
 
 def test_missing_or_unreadable_file_is_refused(tmp_path):
-    with pytest.raises(vio.FileFormatError):
-        vio.load_sweep(tmp_path / "nope.npz")
-    with pytest.raises(vio.FileFormatError, match="not a regular file|folder"):
-        vio.load_sweep(tmp_path)
+    with pytest.raises(formats.FileFormatError):
+        saved_sweeps.load_sweep(tmp_path / "nope.npz")
+    with pytest.raises(formats.FileFormatError, match="not a regular file|folder"):
+        saved_sweeps.load_sweep(tmp_path)
 
 
 @pytest.mark.parametrize("base", [[1, 2], "K=300", 7, None])
@@ -258,8 +259,8 @@ def test_zip_bomb_is_refused_before_it_is_decompressed(tmp_path, saved):
         assert zf.getinfo("scalar_flow.npy").file_size > 1 << 30
     tracemalloc.start()
     try:
-        with pytest.raises(vio.FileFormatError, match="scalar_flow"):
-            vio.load_sweep(path)
+        with pytest.raises(formats.FileFormatError, match="scalar_flow"):
+            saved_sweeps.load_sweep(path)
         _, peak = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()
@@ -330,16 +331,16 @@ def _preset_docs():
     spec = SweepSpec(base, (10, 20), Measurement(10, 50), curves=(Curve("p=0.1", (("p", 0.1),)),))
     live = ModelParameters.create(300, vehicles=50, seed=7)
     return (
-        json.loads(vio.preset_text("fundamental", spec=spec, name="fd")),
-        json.loads(vio.preset_text("live", params=live, transient=5, name="live")),
+        json.loads(presets.preset_text("fundamental", spec=spec, name="fd")),
+        json.loads(presets.preset_text("live", params=live, transient=5, name="live")),
     )
 
 
 def test_valid_presets_round_trip():
     sweep_doc, live_doc = _preset_docs()
-    back = vio.read_preset(json.dumps(sweep_doc))
+    back = presets.read_preset(json.dumps(sweep_doc))
     assert back["kind"] == "fundamental" and back["name"] == "fd" and len(back["spec"].vehicles) == 2
-    back = vio.read_preset(json.dumps(live_doc))
+    back = presets.read_preset(json.dumps(live_doc))
     assert back["kind"] == "live" and back["params"].vehicles == 50 and back["transient"] == 5
 
 
@@ -358,8 +359,8 @@ def test_valid_presets_round_trip():
     ],
 )
 def test_preset_text_that_is_not_a_preset_is_refused(text, match):
-    with pytest.raises(vio.FileFormatError, match=match):
-        vio.read_preset(text)
+    with pytest.raises(formats.FileFormatError, match=match):
+        presets.read_preset(text)
 
 
 @pytest.mark.parametrize(
@@ -391,26 +392,26 @@ def test_preset_text_that_is_not_a_preset_is_refused(text, match):
 def test_preset_fields_of_the_wrong_type_are_refused(which, change, match):
     doc = _preset_docs()[which]
     change(doc)
-    with pytest.raises(vio.FileFormatError, match=match):
-        vio.read_preset(json.dumps(doc))
+    with pytest.raises(formats.FileFormatError, match=match):
+        presets.read_preset(json.dumps(doc))
 
 
 def test_preset_with_infinite_vehicles_is_refused_not_overflowerror():
     doc = _preset_docs()[0]
     text = json.dumps(doc).replace('"vehicles": [10, 20]', '"vehicles": [1e999, 20]')
     assert "1e999" in text
-    with pytest.raises(vio.FileFormatError):
-        vio.read_preset(text)
+    with pytest.raises(formats.FileFormatError):
+        presets.read_preset(text)
 
 
 def test_read_preset_file(tmp_path):
     path = tmp_path / "p.json"
     path.write_text(json.dumps(_preset_docs()[1]))
-    assert vio.read_preset_file(path)["kind"] == "live"
+    assert presets.read_preset_file(path)["kind"] == "live"
     path.write_bytes(b"\xff\xfe\x00")
-    with pytest.raises(vio.FileFormatError, match="UTF-8"):
-        vio.read_preset_file(path)
-    with pytest.raises(vio.FileFormatError):
-        vio.read_preset_file(tmp_path / "missing.json")
-    with pytest.raises(vio.FileFormatError):
-        vio.read_preset_file(tmp_path)
+    with pytest.raises(formats.FileFormatError, match="UTF-8"):
+        presets.read_preset_file(path)
+    with pytest.raises(formats.FileFormatError):
+        presets.read_preset_file(tmp_path / "missing.json")
+    with pytest.raises(formats.FileFormatError):
+        presets.read_preset_file(tmp_path)

@@ -10,7 +10,8 @@ import pytest
 
 from engine import analysis
 from engine.parameters import Measurement, ModelParameters
-from engine.sweeps import Curve, SweepSpec, run_sweep
+from engine.sweep.runner import run_sweep
+from engine.sweep.spec import Curve, SweepSpec
 
 EXACT = 1e-12
 

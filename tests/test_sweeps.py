@@ -8,10 +8,11 @@ import threading
 import numpy as np
 import pytest
 
-from engine import io as vio
+from engine import formats, saved_sweeps
 from engine.parameters import Measurement, ModelParameters, ParameterError
 from engine.run import run
-from engine.sweeps import Curve, SweepSpec, parse_densities, point_seed, run_point, run_sweep
+from engine.sweep.runner import run_point, run_sweep
+from engine.sweep.spec import Curve, SweepSpec, parse_densities, point_seed
 
 
 def _spec(**kw):
@@ -83,14 +84,14 @@ def test_cancel_stops_quickly_and_keeps_finished_points():
 def test_save_and_reopen(tmp_path):
     res = run_sweep(_spec(), threads=2)
     path = tmp_path / "sweep.npz"
-    path.write_bytes(vio.save_sweep_bytes(res))
-    back = vio.load_sweep(path)
+    path.write_bytes(saved_sweeps.save_sweep_bytes(res))
+    back = saved_sweeps.load_sweep(path)
     assert back.spec == res.spec
-    assert vio.sweep_csv(back) == vio.sweep_csv(res)
-    assert vio.histogram_csv(back) == vio.histogram_csv(res)
+    assert formats.sweep_csv(back) == formats.sweep_csv(res)
+    assert formats.histogram_csv(back) == formats.histogram_csv(res)
     (tmp_path / "junk.npz").write_bytes(b"not a zip")
     with pytest.raises(ValueError, match="not a saved VDR-TCA sweep"):
-        vio.load_sweep(tmp_path / "junk.npz")
+        saved_sweeps.load_sweep(tmp_path / "junk.npz")
 
 
 def test_spec_validation_and_density_specs():
@@ -141,7 +142,7 @@ def test_sidecars_are_strict_json(tmp_path):
 
     spec = _spec(vehicles=(0, 50))  # k = 0: speeds and medians are NaN
     res = run_sweep(spec, threads=1)
-    text = vio.json_text(vio.sweep_sidecar(res))
+    text = formats.json_text(formats.sweep_sidecar(res))
 
     def refuse(token):
         raise ValueError(f"non-standard JSON token {token}")
@@ -172,7 +173,7 @@ def _serve(order, stop_first=False):
     """Run serve_one_sweep in this process with plain queues; returns its messages."""
     import queue
 
-    from engine.sweeps import serve_one_sweep
+    from engine.sweep.process import serve_one_sweep
 
     inbox, outbox, stop = queue.Queue(), queue.Queue(), threading.Event()
     if stop_first:
@@ -209,7 +210,7 @@ def test_a_sweep_served_for_another_process_reports_everything():
 def test_a_waiting_sweep_worker_leaves_when_stopped():
     import queue
 
-    from engine.sweeps import serve_one_sweep
+    from engine.sweep.process import serve_one_sweep
 
     inbox, outbox, stop = queue.Queue(), queue.Queue(), threading.Event()
     stop.set()  # nothing sent and asked to stop: it must not wait forever
@@ -223,7 +224,7 @@ def test_a_waiting_sweep_worker_leaves_when_stopped():
 def test_pipe_outbox_sends_whole_messages_and_outlives_its_reader():
     import multiprocessing
 
-    from engine.sweeps import PipeOutbox
+    from engine.sweep.process import PipeOutbox
 
     reader, writer = multiprocessing.Pipe(duplex=False)
     box = PipeOutbox(writer)
