@@ -8,4 +8,5 @@ venv="${VDR_VENV:-$here/.venv}"
 cd "$here"
 export QT_QPA_PLATFORM="${QT_QPA_PLATFORM:-offscreen}"
 "$venv/bin/ruff" check engine vdrgui tests benchmarks
+"$venv/bin/lint-imports" --no-cache  # the import contracts of pyproject.toml
 exec "$venv/bin/python" -m pytest "$@"
