@@ -132,11 +132,9 @@ class ParameterDock(Dock):
             return field.parse(instead[name]) if name in instead else self.inputs.read(name)
 
         ramp = None
-        if read("schedule") == "ramp":
-            try:
-                ramp = NoiseRamp(read("p_start"), read("p_end"), duration=read("duration"))
-            except ParameterError as exc:
-                raise ParameterError("ramp", exc.reason) from None
+        if read("schedule") == "ramp":  # each value checked by its field, so refused under it
+            p_start, p_end, duration = (LIVE[n].check(read(n)) for n in RAMP)
+            ramp = NoiseRamp(p_start, p_end, duration=duration)
         model = models.get(read("model"))
         given = {n: read(n) for n in self._model_fields if n not in COUNTS}
         params = model.parameters.create(**given, **{self._count_from: read(self._count_from)}, ramp=ramp)
