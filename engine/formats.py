@@ -30,7 +30,8 @@ import numpy as np
 
 from . import __version__, units
 from .observables import SCALARS
-from .parameters import MAX_VMAX, Measurement, ModelParameters, NoiseRamp, ParameterError, shown
+from .parameters import MAX_VMAX, Measurement, ModelParameters, NoiseRamp
+from .schema import ParameterError, shown
 from .sweep.spec import FAMILY_KEYS, MAX_POINTS, MAX_RUNS, Curve, SweepSpec, check_family_value
 
 #: The columns of a sweep CSV, in order (docs/conventions.md), before the optional ``*_sem`` columns.
@@ -134,7 +135,9 @@ def parse_json(text) -> object:
         raise FileFormatError(f"not JSON ({shown(str(exc))})") from None
 
 
+# -- the loaders' field checks: each returns the value or raises FileFormatError naming ``where`` --
 def describe(value) -> str:
+    """A JSON value as a refusal names it (``the text 'x'``, ``an object``, ``null`` ...)."""
     if isinstance(value, bool):
         return "true" if value else "false"
     if value is None:
@@ -149,10 +152,12 @@ def describe(value) -> str:
 
 
 def refuse(where: str, what: str, value):
+    """Raise ``where: expected what, got <value>``."""
     raise FileFormatError(f"{where}: expected {what}, got {describe(value)}")
 
 
 def checked_fields(doc, where: str, required, optional=()) -> dict:
+    """``doc``, an object with every ``required`` field and no field but those and ``optional``."""
     if not isinstance(doc, dict):
         refuse(where, "an object", doc)
     for key in required:
@@ -165,12 +170,14 @@ def checked_fields(doc, where: str, required, optional=()) -> dict:
 
 
 def checked_int(value, where: str) -> int:
+    """A JSON integer (not a boolean)."""
     if not isinstance(value, int) or isinstance(value, bool):
         refuse(where, "an integer", value)
     return value
 
 
 def checked_number(value, where: str) -> float:
+    """A finite JSON number, as a float."""
     if isinstance(value, bool) or not isinstance(value, int | float):
         refuse(where, "a number", value)
     try:
@@ -183,6 +190,7 @@ def checked_number(value, where: str) -> float:
 
 
 def checked_text(value, where: str, limit: int = 10_000) -> str:
+    """A string of at most ``limit`` characters."""
     if not isinstance(value, str):
         refuse(where, "a string", value)
     if len(value) > limit:
@@ -191,6 +199,7 @@ def checked_text(value, where: str, limit: int = 10_000) -> str:
 
 
 def checked_list(value, where: str, limit: int) -> list:
+    """A list of at most ``limit`` items."""
     if not isinstance(value, list | tuple):
         refuse(where, "a list", value)
     if len(value) > limit:

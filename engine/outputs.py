@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from .formats import MAX_JSON_BYTES, FileFormatError, json_text, parse_json, read_regular
-from .parameters import shown
+from .schema import shown
 
 
 class OutputPathError(OSError):

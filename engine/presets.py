@@ -24,7 +24,7 @@ from .formats import (
     sweep_spec_from_dict,
     sweep_spec_to_dict,
 )
-from .parameters import shown
+from .schema import shown
 
 PRESET_FORMAT = "vdr-tca-preset"
 PRESET_VERSION = 1

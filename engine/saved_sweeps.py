@@ -32,7 +32,7 @@ from .formats import (
     sweep_spec_to_dict,
 )
 from .observables import SCALARS, SPACE_GAP_CLASSES, TIME_GAP_CLASSES
-from .parameters import shown
+from .schema import shown
 from .sweep.result import SweepResult
 
 #: The plot kinds a saved sweep may name (the app's result views).

@@ -14,8 +14,8 @@ import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 
-from ..parameters import ParameterError
 from ..run import Cancelled, run
+from ..schema import ParameterError
 from .result import PointResult, SweepResult
 from .spec import PointTask, SweepSpec
 
