@@ -23,12 +23,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from engine import kernels  # noqa: E402
+from engine import kernels, naive  # noqa: E402
 from engine.parameters import Measurement, ModelParameters  # noqa: E402
 from engine.simulation import chunk_steps, derive_streams, initial_state  # noqa: E402
 from engine.sweep.runner import run_point, run_sweep  # noqa: E402
 from engine.sweep.spec import SweepSpec  # noqa: E402
-from tests import naive, straightforward  # noqa: E402
+from tests import straightforward  # noqa: E402
 
 
 def median_rates(runners: dict, repeats: int) -> dict:
@@ -144,7 +144,7 @@ def main() -> None:
                     f"{base / 1e6:7.1f} | x{fast / base:4.2f}"
                 )
     py = python_rate(1000, 0.2, 0.5, 0.5, 20)
-    print(f"  pure-Python reference step (tests/naive.py), K=1000 k=0.2: {py / 1e6:.2f} M/s")
+    print(f"  pure-Python reference step (engine/naive.py), K=1000 k=0.2: {py / 1e6:.2f} M/s")
 
     print("paper-scale sweep: K=1000, 100 densities, T0=1000 + T=1e4, p0=0.5 p=0.01, random start")
     base = ModelParameters.create(1000, vehicles=0, p0=0.5, p=0.01)

@@ -24,7 +24,7 @@ Two streams (``stream``; ``ModelParameters.rng``):
   xi = m / 2**53 (the stream of the first releases).
 
 R3 fires when xi < p', tested exactly on integers as m < ceil(p' * 2**B) (B = 31 or 53), so
-p' = 0 never fires and p' = 1 always does. tests/naive.py re-implements both streams.
+p' = 0 never fires and p' = 1 always does. engine/naive.py re-implements both streams.
 
 Each step is one fused pass for the gaps and R1-R4 (which also counts the zero gaps the step
 starts from: M1 of the step before), then only the measurements asked for: the joint (speed,

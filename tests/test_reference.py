@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from engine import kernels
+from engine import kernels, models
 from engine.parameters import ModelParameters, NoiseRamp
 from engine.simulation import Simulation, derive_streams, initial_state, noise_table
 
-from . import naive
+naive = models.get("vdr-tca").naive_module()  # the model's pure-Python twin
 
 CASES = [
     dict(cells=60, density=0.3, vmax=5, p0=0.5, p=0.01),

@@ -14,12 +14,12 @@ checked for uniformity and for correlations between neighbouring vehicles and co
 import numpy as np
 import pytest
 
-from engine import kernels
+from engine import kernels, models
 from engine.parameters import Measurement, ModelParameters
 from engine.run import run
 from engine.simulation import derive_streams
 
-from . import naive
+naive = models.get("vdr-tca").naive_module()  # the model's pure-Python twin
 
 REPLICAS = 16
 Z_MAX = 4.5

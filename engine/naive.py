@@ -1,9 +1,13 @@
-"""A slow, obviously correct VDR-TCA step in pure Python, for comparison with the Numba kernel.
+"""The VDR-TCA's pure-Python twin: a slow, obviously correct step, for comparison with the Numba
+kernel (``engine.models``: each model names its twin; the tests check the kernels against it bit
+for bit, and anyone can).
 
 It shares nothing with the engine but the definition of the two random streams, re-implemented
 here with Python integers: ``reference`` (SplitMix64 output number t * 2**32 + i from the run's
 key, top 53 bits) and ``fast`` (a keyed 32-bit hash of i with two step keys, the halves of
 SplitMix64 output number t, top 31 bits).
+
+Imports nothing but the standard library.
 """
 
 from __future__ import annotations
