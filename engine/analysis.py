@@ -1,4 +1,5 @@
-"""Values derived from measured curves: capacity, critical density, backward wave speed, regimes.
+"""Values derived from measured curves: capacity, critical density, backward wave speed, regimes,
+the hysteresis loop, and the bounds every curve of a model stays within.
 
 The GUI draws these on its plots and the tests check them against the paper; both call this
 module, so a derived value is computed one way only. Must not import Qt, pyqtgraph or vdrgui.
@@ -27,13 +28,75 @@ def _finite(k, y):
     return k[mask], y[mask]
 
 
+def is_extreme_case(params) -> bool:
+    """Whether ``params`` (a ``ModelParameters``) is the paper's extreme case p0 = 0, p = 1: the
+    one with the four regimes of :data:`REGIMES`."""
+    return params.p0 == 0.0 and params.p == 1.0
+
+
+def flow_bound(vmax: int) -> float:
+    """The largest flow (vehicles/step) at any density with maximum speed ``vmax``: no vehicle is
+    faster than vmax (q <= k vmax) nor than its gap (the speeds sum to at most the K - N empty
+    cells: q <= 1 - k), so q <= vmax / (vmax + 1), reached at k = 1 / (vmax + 1)."""
+    return vmax / (vmax + 1)
+
+
+def speed_bound(vmax: int) -> float:
+    """The largest space-mean speed (cells/step) at any density: vmax."""
+    return float(vmax)
+
+
+def capacity_index(k, q) -> int:
+    """The index into ``k`` and ``q`` of the point of maximum flow (the first of equal maxima;
+    points where k or q is not finite are ignored), or -1 when there is no finite point."""
+    k, q = np.asarray(k, np.float64), np.asarray(q, np.float64)
+    ok = np.isfinite(k) & np.isfinite(q)
+    if not ok.any():
+        return -1
+    return int(np.argmax(np.where(ok, q, -np.inf)))
+
+
 def capacity(k, q) -> tuple[float, float]:
     """(critical density, capacity flow): the point of maximum flow of a (k, q) curve."""
-    k, q = _finite(k, q)
-    if k.size == 0:
+    i = capacity_index(k, q)
+    if i < 0:
         return float("nan"), float("nan")
-    i = int(np.argmax(q))
-    return float(k[i]), float(q[i])
+    return float(np.asarray(k)[i]), float(np.asarray(q)[i])
+
+
+def nearest_point(densities, k: float) -> int:
+    """The index of the density nearest to ``k`` (the first of two as near)."""
+    return int(np.argmin(np.abs(np.asarray(densities, np.float64) - k)))
+
+
+def hysteresis_arrows(k_free, q_free, k_jam, q_jam) -> list[tuple[str, float, float]]:
+    """Where the paper's Fig. 3 marks the way round the hysteresis loop of a homogeneous (free)
+    branch and a superjam branch, as ``(direction, k, q)``:
+
+    - ``"rise"``: the point halfway (in points) up the homogeneous branch to its capacity;
+    - ``"drop"``: at the capacity density, halfway down from the capacity to the superjam branch's
+      first point beyond it (the capacity drop), when that branch goes beyond it;
+    - ``"recovery"``: the middle one of the superjam branch's points between half the capacity
+      density and the capacity density (back along the congested branch), when it has any.
+
+    Empty when the homogeneous branch has no finite point. The points of a branch are taken in
+    the order given (a sweep's order of densities).
+    """
+    i_cap = capacity_index(k_free, q_free)
+    if i_cap < 0:
+        return []
+    k_free, q_free = np.asarray(k_free, np.float64), np.asarray(q_free, np.float64)
+    k_jam, q_jam = np.asarray(k_jam, np.float64), np.asarray(q_jam, np.float64)
+    kc = k_free[i_cap]
+    out = [("rise", float(k_free[i_cap // 2]), float(q_free[i_cap // 2]))]
+    after = np.flatnonzero(k_jam > kc)
+    if after.size:
+        out.append(("drop", float(kc), float((q_free[i_cap] + q_jam[after[0]]) / 2)))
+    back = np.flatnonzero((k_jam < kc) & (k_jam > kc / 2))
+    if back.size:
+        i = back[back.size // 2]
+        out.append(("recovery", float(k_jam[i]), float(q_jam[i])))
+    return out
 
 
 @dataclass(frozen=True)
@@ -121,7 +184,7 @@ def regime_transitions(k, m2, segment_length: int) -> np.ndarray | None:
     if found.size < 3:
         return None
     with np.errstate(divide="ignore", invalid="ignore"):
-        depth = np.array([m2[np.argmin(np.abs(k - x))] / (x * (1 - x) / segment_length) for x in found])
+        depth = np.array([m2[nearest_point(k, x)] / (x * (1 - x) / segment_length) for x in found])
     return np.sort(found[np.argsort(depth, kind="stable")[:3]])
 
 
@@ -132,3 +195,20 @@ def regimes(transitions) -> list[tuple[str, float, float]]:
         raise ValueError(f"need the three transition densities, got {len(t)}")
     edges = [0.0, *t, 1.0]
     return [(REGIMES[i][0], edges[i], edges[i + 1]) for i in range(4)]
+
+
+#: Points a curve needs measured before its regime transitions are looked for.
+TRANSITION_MIN_POINTS = 10
+
+
+def curve_regime_transitions(result, curve: int) -> np.ndarray | None:
+    """The regime transitions of one curve of a ``SweepResult`` (:func:`regime_transitions` on
+    its measured points, segments of K / L cells), or None: the curve is not the extreme case
+    (:func:`is_extreme_case`), has fewer than :data:`TRANSITION_MIN_POINTS` points measured, or
+    does not show the transitions."""
+    spec = result.spec
+    done = result.completed[curve].any(axis=1)
+    if not is_extreme_case(spec.curve_params(curve)) or done.sum() < TRANSITION_MIN_POINTS:
+        return None
+    segment_length = spec.base.cells // spec.measurement.segments
+    return regime_transitions(result.densities[done], result.mean("m2")[curve][done], segment_length)

@@ -27,6 +27,22 @@ def speed_classes(vmax: int) -> tuple[str, ...]:
     return tuple(str(v) for v in range(vmax + 1))
 
 
+def class_position(values, classes: int) -> np.ndarray:
+    """Where speeds or space gaps (``values``, whole or mean) lie on an axis of ``classes``
+    classes with class c spanning [c, c + 1): a whole value in the middle of its class, a value
+    in the last class (space gaps >= 10) in the middle of that class."""
+    return np.minimum(np.asarray(values, np.float64) + 0.5, classes - 0.5)
+
+
+def time_gap_position(values) -> np.ndarray:
+    """Where time gaps (s) lie on an axis of the :data:`TIME_GAP_CLASSES` with class c spanning
+    [c, c + 1): a gap below 10 s at its value, a longer one in the middle of the ``>=10`` class,
+    +inf in the middle of the ``inf`` class (NaN stays NaN)."""
+    t = np.asarray(values, np.float64)
+    longer = TIME_GAP_CLASSES.index(">=10") + 0.5
+    return np.where(np.isinf(t), TIME_GAP_CLASSES.index("inf") + 0.5, np.minimum(t, longer))
+
+
 class Tally:
     """Exact accumulators of a measurement window.
 
@@ -211,6 +227,12 @@ SCALARS = (
     "m2",
     "stopped_fraction",
 )
+
+
+def m2_segments(cells: int) -> int:
+    """L, the number of M2 segments for a ring of ``cells`` cells when none is given (the live
+    readout): the paper's 10 when it divides K, else the largest divisor of K below 10."""
+    return max(d for d in range(1, 11) if cells % d == 0)
 
 
 def series_table(series: np.ndarray, vehicles: int, cells: int, segments: int) -> dict[str, np.ndarray]:

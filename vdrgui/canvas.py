@@ -15,17 +15,8 @@ from PySide6 import QtCore, QtGui, QtWidgets
 from engine import units
 
 from .colors import EMPTY, lookup_table, speed_colors
-
-pg.setConfigOptions(imageAxisOrder="row-major", antialias=False)
-
-
-def plain_axis(axis: pg.AxisItem) -> None:
-    """Values as they are on ``axis``: no SI prefix and no rescaling. ``enableAutoSIPrefix(False)``
-    alone does not stop pyqtgraph 0.14 from rescaling an axis whose range lies in [0, 1]: a
-    flow axis switched to veh/h kept the x1000 of its earlier 0..0.8 range (3e+06 veh/h)."""
-    axis.enableAutoSIPrefix(False)
-    axis.setSIPrefixEnableRanges(())
-    axis.updateAutoSIPrefix()
+from .plots import text_problems
+from .style import plain_axis
 
 
 def settle_view(vb: pg.ViewBox) -> None:
@@ -207,7 +198,10 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
         self.plot.showGrid(x=False, y=False)
         self.image = pg.ImageItem(axisOrder="row-major")
         self.plot.addItem(self.image)
-        self.trajectory = pg.PlotDataItem(pen=pg.mkPen((0, 170, 255), width=2), connect="finite")
+        # Not smoothed (antialias), as nothing on this view: it is drawn every frame.
+        self.trajectory = pg.PlotDataItem(
+            pen=pg.mkPen((0, 170, 255), width=2), connect="finite", antialias=False
+        )
         self.plot.addItem(self.trajectory)
         self.strip_plot = self.addPlot(row=1, col=0, enableMenu=False)
         self.strip_plot.setMaximumHeight(70)
@@ -226,7 +220,9 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
         self.strip_plot.addItem(self.strip)
         # One triangle at (0, 0.5), moved to the selected vehicle's cell (cheaper per frame than
         # new data); hidden when nobody is selected.
-        self.marker = pg.ScatterPlotItem([0.0], [0.5], size=12, symbol="t", brush=pg.mkBrush(0, 170, 255))
+        self.marker = pg.ScatterPlotItem(
+            [0.0], [0.5], size=12, symbol="t", brush=pg.mkBrush(0, 170, 255), antialias=False
+        )
         self.marker.setVisible(False)
         self.strip_plot.addItem(self.marker)
         self.ci.layout.setRowStretchFactor(0, 8)
@@ -385,8 +381,6 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
     def clipped_labels(self) -> list[dict]:
         """Text the diagram draws itself (axis titles, time and space labels, the message) that
         is cut or overlaps other text (vdrgui.report); axes with nothing on them count too."""
-        from .plots import text_problems  # here: plots sets pyqtgraph options when imported
-
         out = text_problems(self, self.objectName())
         if self.cover.isVisible():  # only the message shows, the plots are under the cover
             message = self.message.toPlainText().strip()

@@ -1,9 +1,11 @@
 """Plot panels for sweep results and figures, shared by the app's views and ``vdrgui figure``.
 
 Every panel draws what an engine result object holds (``SweepResult``, time-space diagrams) and the
-values ``engine.analysis`` derives from it (capacity, wave speed, regime transitions); no physics
-is computed here. Panels are pyqtgraph PlotItems, so they can sit in any GraphicsLayout and be
-exported with pyqtgraph's exporters.
+values ``engine.analysis`` derives from it (capacity, wave speed, regime transitions, the
+hysteresis loop, the model's bounds); no physics is computed here. Panels are pyqtgraph PlotItems,
+so they can sit in any GraphicsLayout and be exported with pyqtgraph's exporters. Their curves
+and symbols are smoothed (``antialias``, set on each item: :func:`curve_item`,
+:func:`scatter_item`).
 
 Text is kept off the data and never drawn over other text: legends sit in a row of their own
 beside the plots (:class:`SharedLegend`), named spans (regimes, transitions) on a top axis
@@ -18,12 +20,10 @@ import pyqtgraph as pg
 from pyqtgraph.graphicsItems.LegendItem import ItemSample
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from engine import analysis, units
+from engine import analysis, observables, units
 
-from .canvas import plain_axis
 from .colors import lookup_table, speed_colors
-
-pg.setConfigOptions(imageAxisOrder="row-major", antialias=True)
+from .style import plain_axis
 
 #: Curve colours, in order (colour-blind friendly, readable on white).
 PALETTE = [
@@ -48,9 +48,14 @@ def curve_pen(i: int, thick: bool = False):
     return pg.mkPen(PALETTE[i % len(PALETTE)], width=3 if thick else 1.5)
 
 
-def _is_extreme(params) -> bool:
-    """The paper's limiting case p0 = 0, p = 1 (the one with four regimes)."""
-    return params.p0 == 0.0 and params.p == 1.0
+def curve_item(*args, **kwargs) -> pg.PlotDataItem:
+    """A curve of a plot panel (``pg.PlotDataItem`` arguments), smoothed."""
+    return pg.PlotDataItem(*args, antialias=True, **kwargs)
+
+
+def scatter_item(*args, **kwargs) -> pg.ScatterPlotItem:
+    """Symbols of a plot panel (``pg.ScatterPlotItem`` arguments), smoothed."""
+    return pg.ScatterPlotItem(*args, antialias=True, **kwargs)
 
 
 def _curve_labels(spec) -> tuple[str, ...]:
@@ -556,6 +561,10 @@ class FundamentalPanel(Panel):
     p = 1 curve shaded between the transitions its M2 minima give (named on the top axis).
     """
 
+    #: The hysteresis arrows (``analysis.hysteresis_arrows``) in the directions of the paper's
+    #: Fig. 3: an ArrowItem of angle a points in the screen direction 180 - a degrees.
+    ARROW_ANGLES = {"rise": 150, "drop": -90, "recovery": -20}  # up-right, down, down-left
+
     def __init__(self, quantity: str = "flow", plot=None, real_units: bool = False):
         super().__init__(plot, quantity)
         self.quantity = quantity  # 'flow' or 'speed'
@@ -564,9 +573,7 @@ class FundamentalPanel(Panel):
         self.spans = SpanAxis()
         self.plot.setAxisItems({"top": self.spans})
         self.plot.hideAxis("top")
-        self._capacity_sample = pg.ScatterPlotItem(
-            symbol="star", size=12, brush=(255, 255, 255), pen=pg.mkPen("k")
-        )
+        self._capacity_sample = scatter_item(symbol="star", size=12, brush=(255, 255, 255), pen=pg.mkPen("k"))
         self._extra: list = []  # derived items the legend names
         # The view is the user's once they pan or zoom, until the next sweep.
         self._view_spec, self._user_view = None, False
@@ -622,8 +629,8 @@ class FundamentalPanel(Panel):
         labels = _curve_labels(spec)
 
         def make(c):
-            thick = _is_extreme(spec.curve_params(c)) and len(spec.curves) > 1
-            return pg.PlotDataItem(
+            thick = analysis.is_extreme_case(spec.curve_params(c)) and len(spec.curves) > 1
+            return curve_item(
                 pen=curve_pen(c, thick),
                 symbol=SYMBOLS[c % len(SYMBOLS)],
                 symbolSize=4 if len(k) > 60 else 6,
@@ -643,10 +650,9 @@ class FundamentalPanel(Panel):
             pass
         elif filling_in:
             # While the curves fill in, the view holds still at the bounds every curve stays
-            # within (no re-layout of the axes at each new point): v <= vmax and q <= vmax / (vmax
-            # + 1), as q <= k vmax and q <= 1 - k (a speed never exceeds the gap).
+            # within (no re-layout of the axes at each new point).
             vmax = max(spec.curve_params(c).vmax for c in range(len(spec.curves)))
-            top = vmax / (vmax + 1) if self.quantity == "flow" else vmax
+            top = analysis.flow_bound(vmax) if self.quantity == "flow" else analysis.speed_bound(vmax)
             self.plot.setRange(xRange=(0, float(k.max())), yRange=(0, self._scale(top)), padding=0.02)
         else:
             self.plot.enableAutoRange()
@@ -661,7 +667,7 @@ class FundamentalPanel(Panel):
                     continue
                 kc, qc = analysis.capacity(k[done[c]], flow[c][done[c]])
                 self._add(
-                    pg.ScatterPlotItem(
+                    scatter_item(
                         [kc],
                         [self._scale(qc)],
                         symbol="star",
@@ -678,7 +684,7 @@ class FundamentalPanel(Panel):
                 self._extra.append((self._capacity_sample, "capacity"))
             self._wave_speed(result, k, flow, done, texts)
             self._hysteresis(result, k, flow, done)
-        self._regimes(result, k, done, texts)
+        self._regimes(result, texts)
         self.derived_text = "\n".join(texts)
 
     def _wave_speed(self, result, k, flow, done, texts):
@@ -691,7 +697,7 @@ class FundamentalPanel(Panel):
             except ValueError:
                 continue
             xs = np.array(w.k_range)
-            line = pg.PlotDataItem(
+            line = curve_item(
                 xs,
                 self._scale(w.slope * xs + w.intercept),
                 pen=pg.mkPen((20, 20, 20), width=2, style=QtCore.Qt.PenStyle.DashLine),
@@ -713,26 +719,12 @@ class FundamentalPanel(Panel):
         h, j = inits.index("homogeneous"), inits.index("jam")
         if done[h].sum() < 5 or done[j].sum() < 5:
             return
-        kh, qh = k[done[h]], flow[h][done[h]]
-        i_cap = int(np.argmax(qh))
-        kc = kh[i_cap]
-        # Up the free branch to the capacity, down at the capacity drop, back along the congested
-        # branch (recovery): the directions of the paper's Fig. 3. ArrowItem angle a points in
-        # the screen direction 180 - a degrees: 150 up-right, -90 down, -20 down-left.
-        spots = [(kh[i_cap // 2], qh[i_cap // 2], 150)]
-        kj, qj = k[done[j]], flow[j][done[j]]
-        after = np.flatnonzero(kj > kc)
-        if after.size:
-            spots.append((kc, (qh[i_cap] + qj[after[0]]) / 2, -90))
-        back = np.flatnonzero((kj < kc) & (kj > kc / 2))
-        if back.size:
-            i = back[back.size // 2]
-            spots.append((kj[i], qj[i], -20))
-        for x, y, angle in spots:
+        arrows = analysis.hysteresis_arrows(k[done[h]], flow[h][done[h]], k[done[j]], flow[j][done[j]])
+        for direction, x, y in arrows:
             self._add(
                 pg.ArrowItem(
                     pos=(x, self._scale(y)),
-                    angle=angle,
+                    angle=self.ARROW_ANGLES[direction],
                     headLen=16,
                     tipAngle=35,
                     brush=(40, 40, 40),
@@ -740,15 +732,10 @@ class FundamentalPanel(Panel):
                 )
             )
 
-    def _regimes(self, result, k, done, texts):
-        spec = result.spec
-        m2 = result.mean("m2")
+    def _regimes(self, result, texts):
         spans = []
-        for c in range(len(spec.curves)):
-            if not _is_extreme(spec.curve_params(c)) or done[c].sum() < 10:
-                continue
-            seg = spec.base.cells // spec.measurement.segments
-            found = analysis.regime_transitions(k[done[c]], m2[c][done[c]], seg)
+        for c in range(len(result.spec.curves)):
+            found = analysis.curve_regime_transitions(result, c)
             if found is None:
                 continue
             for i, (name, a, b) in enumerate(analysis.regimes(found)):
@@ -794,29 +781,26 @@ class OrderPanel(Panel):
         labels = _curve_labels(spec)
 
         def make(c):
-            thick = _is_extreme(spec.curve_params(c)) and len(spec.curves) > 1
-            return pg.PlotDataItem(pen=curve_pen(c, thick), name=labels[c])
+            thick = analysis.is_extreme_case(spec.curve_params(c)) and len(spec.curves) > 1
+            return curve_item(pen=curve_pen(c, thick), name=labels[c])
 
         curves = self._curve_items(labels, len(labels), make)
         for c in range(len(spec.curves)):
-            cp = spec.curve_params(c)
             curves[c].setData(k[done[c]], y[c][done[c]])
-            if with_derived and _is_extreme(cp) and done[c].sum() >= 10:
-                seg = spec.base.cells // spec.measurement.segments
-                found = analysis.regime_transitions(k[done[c]], result.mean("m2")[c][done[c]], seg)
-                found = [] if found is None else found
-                for kt in found:
-                    self._add(
-                        pg.InfiniteLine(
-                            kt, angle=90, pen=pg.mkPen((120, 120, 120), style=QtCore.Qt.PenStyle.DashLine)
-                        )
+            found = analysis.curve_regime_transitions(result, c) if with_derived else None
+            if found is None:
+                continue
+            for kt in found:
+                self._add(
+                    pg.InfiniteLine(
+                        kt, angle=90, pen=pg.mkPen((120, 120, 120), style=QtCore.Qt.PenStyle.DashLine)
                     )
-                    spans.append((kt, kt, f"{kt:.3f}", f"{kt:.3f}"))
-                if len(found):
-                    texts.append(
-                        "transitions where M2 drops to zero (p0 = 0, p = 1): k = "
-                        + ", ".join(f"{x:.4f}" for x in found)
-                    )
+                )
+                spans.append((kt, kt, f"{kt:.3f}", f"{kt:.3f}"))
+            texts.append(
+                "transitions where M2 drops to zero (p0 = 0, p = 1): k = "
+                + ", ".join(f"{x:.4f}" for x in found)
+            )
         _show_spans(self.plot, self.spans, spans)
         self.derived_text = "\n".join(texts)
 
@@ -853,9 +837,9 @@ class DistributionPanel(Panel):
     def map_legend_entries() -> list[tuple[object, str]]:
         """What the red and blue lines of the maps are (one legend for the three maps)."""
         return [
-            (pg.PlotDataItem(pen=MEAN_PEN), "mean (time gaps: median)"),
-            (pg.PlotDataItem(pen=STD_PEN), "standard deviation"),
-            (pg.PlotDataItem(pen=SECTION_PEN), "density of the histograms below"),
+            (curve_item(pen=MEAN_PEN), "mean (time gaps: median)"),
+            (curve_item(pen=STD_PEN), "standard deviation"),
+            (curve_item(pen=SECTION_PEN), "density of the histograms below"),
         ]
 
     def update(self, result, curve: int = 0):
@@ -865,8 +849,8 @@ class DistributionPanel(Panel):
         probs = result.probabilities(self.quantity)[curve]  # [P, classes]
         k = result.densities
         done = result.completed[curve].any(axis=1)
-        if self.quantity == "speed":
-            classes = classes[: result.spec.curve_params(curve).vmax + 1]
+        if self.quantity == "speed":  # the classes of this curve's speeds
+            classes = observables.speed_classes(result.spec.curve_params(curve).vmax)
             probs = probs[:, : len(classes)]
         img = np.where(np.isfinite(probs), probs, 0.0).T  # [classes, P]
         order = np.argsort(k)
@@ -876,29 +860,30 @@ class DistributionPanel(Panel):
         top = float(img.max()) if img.size and img.max() > 0 else 1.0
         self.image.setImage(img, autoLevels=False, levels=(0, top), lut=_GREY_LUT)
         self.image.setRect(QtCore.QRectF(ks[0] - dk / 2, 0, dk * len(ks), len(classes)))
+        # Class c is the row [c, c + 1); values are drawn where observables puts them.
         if self.quantity == "time_gap":
-            # Time gaps are continuous: class c holds [c, c + 1) s, so the axis is labelled at the
-            # class edges and a value is drawn where it is; +inf has the top row.
-            ticks = [(float(c), str(c)) for c in range(11)] + [(11.5, "+∞")]
+            # Time gaps are continuous: the axis is labelled at the class edges 0 ... 10 s, and
+            # +inf at its row.
+            at = observables.time_gap_position([*range(11), np.inf])
+            ticks = list(zip(at.tolist(), [*(str(c) for c in range(11)), "+∞"], strict=True))
         else:
             # Speeds and space gaps are integers: each class row is labelled at its centre.
-            ticks = [(i + 0.5, "≥10" if c == ">=10" else c) for i, c in enumerate(classes)]
+            at = observables.class_position(np.arange(len(classes)), len(classes))
+            ticks = [(float(y), "≥10" if c == ">=10" else c) for y, c in zip(at, classes, strict=True)]
         self.plot.getAxis("left").setTicks([ticks])
         self.plot.setYRange(0, len(classes), padding=0)
         self.plot.setXRange(0, 1, padding=0.01)
         kk = k[done]
         if self.quantity == "time_gap":
-            med = result.mean("time_gap_median")[curve][done]
-            y = np.where(np.isinf(med), 11.5, np.minimum(med, 10.5))
-            self._add(pg.PlotDataItem(kk, y, pen=MEAN_PEN))
+            med = observables.time_gap_position(result.mean("time_gap_median")[curve][done])
+            self._add(curve_item(kk, med, pen=MEAN_PEN))
         else:
             name = "speed" if self.quantity == "speed" else "space_gap_mean"
             std = "speed_std" if self.quantity == "speed" else "space_gap_std"
-            cap = len(classes) - 0.5
-            mean = np.minimum(result.mean(name)[curve][done] + 0.5, cap)
-            sd = np.minimum(result.mean(std)[curve][done] + 0.5, cap)
-            self._add(pg.PlotDataItem(kk, mean, pen=MEAN_PEN))
-            self._add(pg.PlotDataItem(kk, sd, pen=STD_PEN))
+            mean = observables.class_position(result.mean(name)[curve][done], len(classes))
+            sd = observables.class_position(result.mean(std)[curve][done], len(classes))
+            self._add(curve_item(kk, mean, pen=MEAN_PEN))
+            self._add(curve_item(kk, sd, pen=STD_PEN))
 
     def show_section(self, k: float | None):
         if k is None:
@@ -918,11 +903,11 @@ class SectionPanel(Panel):
 
     def update(self, result, k: float, curve: int = 0, title: str | None = None):
         self.clear()
-        j = int(np.argmin(np.abs(result.densities - k)))
+        j = analysis.nearest_point(result.densities, k)
         classes = result.classes(self.quantity)
         probs = result.probabilities(self.quantity)[curve, j]
-        if self.quantity == "speed":
-            classes = classes[: result.spec.curve_params(curve).vmax + 1]
+        if self.quantity == "speed":  # the classes of this curve's speeds
+            classes = observables.speed_classes(result.spec.curve_params(curve).vmax)
             probs = probs[: len(classes)]
         probs = np.where(np.isfinite(probs), probs, 0.0)
         x = np.arange(len(classes))
@@ -952,8 +937,14 @@ class TimeSpacePanel(Panel):
         _style(self.plot, f"Space ({diagram.shape[1]} cells)", f"Time ({diagram.shape[0]} s)", title)
 
 
+def default_section(result) -> float:
+    """The density whose histograms a distributions view shows until another is chosen: the
+    median of the sweep's densities."""
+    return float(np.median(result.densities))
+
+
 def section_densities(experiment, result) -> list[float]:
-    return list(experiment.sections) if experiment.sections else [float(np.median(result.densities))]
+    return list(experiment.sections) if experiment.sections else [default_section(result)]
 
 
 def legend_entries(panels) -> list[tuple[object, str]]:

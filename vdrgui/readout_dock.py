@@ -10,8 +10,9 @@ from PySide6 import QtCore, QtGui, QtWidgets
 
 from engine import units
 
-from .canvas import nice_ticks, plain_axis, settle_view
+from .canvas import nice_ticks, settle_view
 from .fields import Dock, DockScrollArea
+from .style import plain_axis
 
 
 class ChartAxis(pg.AxisItem):
@@ -167,8 +168,8 @@ class ReadoutDock(Dock):
         lay.addWidget(self.speed_plot, 1)
         # Not x-linked: the two charts are redrawn in turn (see update_chart); each is given the
         # same x range explicitly instead.
-        self.flow_curve = self.flow_plot.plot(pen=pg.mkPen((30, 90, 205), width=1))
-        self.speed_curve = self.speed_plot.plot(pen=pg.mkPen((200, 60, 20), width=1))
+        self.flow_curve = self.flow_plot.plot(pen=pg.mkPen((30, 90, 205), width=1), antialias=True)
+        self.speed_curve = self.speed_plot.plot(pen=pg.mkPen((200, 60, 20), width=1), antialias=True)
         for curve in (self.flow_curve, self.speed_curve):
             curve.setDownsampling(auto=True, method="peak")
             curve.setClipToView(True)

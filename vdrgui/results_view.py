@@ -13,6 +13,7 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtCore, QtWidgets
 
+from engine import analysis
 from engine.formats import histogram_csv, sweep_csv, sweep_sidecar
 from engine.outputs import AtomicOutputs, sidecar_path
 from engine.saved_sweeps import save_sweep_bytes
@@ -25,6 +26,7 @@ from .plots import (
     OrderPanel,
     SectionPanel,
     SharedLegend,
+    default_section,
     legend_entries,
     text_problems,
 )
@@ -228,7 +230,7 @@ class ResultsView(QtWidgets.QWidget):
             for p in self.maps:
                 p.update(r, curve)
             if not self.sections:
-                self.sections = [float(np.median(r.densities))]
+                self.sections = [default_section(r)]
             self.show_sections(self.sections[0])
             self.derived.setText(
                 "Click a map to choose the density of the histograms below (the dashed green line); "
@@ -285,7 +287,7 @@ class ResultsView(QtWidgets.QWidget):
                 if m.plot.sceneBoundingRect().contains(pos):
                     k = float(m.plot.getViewBox().mapSceneToView(pos).x())
                     if event.double():  # open the run at that density live
-                        j = int(np.argmin(np.abs(self.result.densities - k)))
+                        j = analysis.nearest_point(self.result.densities, k)
                         if self.result.completed[max(0, self.curve_combo.currentIndex()), j].any():
                             self.point_clicked.emit(max(0, self.curve_combo.currentIndex()), j)
                         return

@@ -144,6 +144,33 @@ def parse_families(families: Sequence[str]) -> tuple[Curve, ...]:
     return tuple(Curve(", ".join(f"{k}={v}" for k, v in c), c) for c in curves)
 
 
+def parse_families_text(text: str) -> tuple[Curve, ...]:
+    """Curves from one line of ``NAME=V1,V2,...`` items separated by ``;`` (the Sweep dock's
+    field), as :func:`parse_families` reads the items; an empty line: one curve, no changes."""
+    return parse_families([item for item in (x.strip() for x in text.split(";")) if item])
+
+
+def families_text(curves: Sequence[Curve]) -> str:
+    """The line :func:`parse_families_text` reads, for ``curves``: when they are the product of
+    families (as :func:`parse_families` makes them), those families (``p=0.1,0.5; vmax=3,5``),
+    which read back as the same curves (with labels of that form); other curves (the paper's
+    hand-made families) are shown one ``NAME=V,...`` group per curve, which does not read back as
+    them."""
+    changes = [tuple(tuple(kv) for kv in c.changes) for c in curves]
+    axes: dict[str, list] = {}
+    for change in changes:
+        for name, value in change:
+            values = axes.setdefault(name, [])
+            if value not in values:
+                values.append(value)
+    product = [()]
+    for name, values in axes.items():
+        product = [c + ((name, v),) for c in product for v in values]
+    if changes == product:
+        return "; ".join(f"{name}={','.join(str(v) for v in values)}" for name, values in axes.items())
+    return "; ".join(",".join(f"{name}={v}" for name, v in change) for change in changes)
+
+
 @dataclass(frozen=True)
 class Curve:
     """One family member of a sweep: changes applied to the base parameters, and a legend label."""
