@@ -198,7 +198,7 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
         self.plot.showGrid(x=False, y=False)
         self.image = pg.ImageItem(axisOrder="row-major")
         self.plot.addItem(self.image)
-        # Not smoothed (antialias), as nothing on this view: it is drawn every frame.
+        # Not smoothed (antialias=False, as the marker below): the view is redrawn every frame.
         self.trajectory = pg.PlotDataItem(
             pen=pg.mkPen((0, 170, 255), width=2), connect="finite", antialias=False
         )
@@ -410,8 +410,8 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
         for plot, is_strip in ((self.plot, False), (self.strip_plot, True)):
             if plot.sceneBoundingRect().contains(pos):
                 p = plot.getViewBox().mapSceneToView(pos)
-                xs = units.CELL_LENGTH_M / 1000 if self.real_units else 1
-                ts = units.TIME_STEP_S if self.real_units else 1
+                xs = units.cells_to_km(1) if self.real_units else 1  # one cell, one step on the axes
+                ts = units.steps_to_seconds(1) if self.real_units else 1
                 cell = int(np.floor(p.x() / xs))
                 if not 0 <= cell < self.cells:
                     return
