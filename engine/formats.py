@@ -28,7 +28,7 @@ from dataclasses import asdict
 
 import numpy as np
 
-from . import __version__, units
+from . import __version__, models, units
 from .observables import SCALARS
 from .parameters import MAX_VMAX, Measurement, ModelParameters, NoiseRamp
 from .schema import ParameterError, shown
@@ -278,21 +278,28 @@ def provenance(kind: str, command: list[str] | None = None) -> dict:
 
 # -- parameters <-> dict --------------------------------------------------------------------------
 def params_to_dict(p: ModelParameters) -> dict:
-    d = asdict(p)
+    """The parameters as a JSON object, led by the id of their model (engine.models)."""
+    d = {"model": models.of(p).id, **asdict(p)}
     d["p_by_speed"] = list(p.p_by_speed)
     d["density"] = p.density
     return d
 
 
 _PARAMS_REQUIRED = ("cells", "vehicles", "vmax", "p_by_speed", "init", "v0", "seed")
-_PARAMS_OPTIONAL = ("ramp", "rng", "density")
+_PARAMS_OPTIONAL = ("model", "ramp", "rng", "density")
 
 
 def params_from_dict(d: dict, where: str = "parameters") -> ModelParameters:
     """The inverse of :func:`params_to_dict`, strict: every field of its type and range, no unknown
-    field (:class:`FileFormatError` naming the field). Files without ``rng`` (written before the fast
-    stream existed) load as ``reference``."""
+    field (:class:`FileFormatError` naming the field). Files without ``model`` (written before
+    the registry) are the VDR-TCA's; files without ``rng`` (written before the fast stream
+    existed) load as ``reference``."""
     checked_fields(d, where, _PARAMS_REQUIRED, _PARAMS_OPTIONAL)
+    model_id = checked_text(d.get("model", models.DEFAULT_MODEL), f"{where}.model", 100)
+    if model_id not in models.MODELS:
+        raise FileFormatError(
+            f"{where}.model: unknown model {shown(model_id)}; this version knows {', '.join(models.MODELS)}"
+        )
     ints = {k: checked_int(d[k], f"{where}.{k}") for k in ("cells", "vehicles", "vmax", "seed")}
     pv = tuple(
         checked_number(x, f"{where}.p_by_speed")
@@ -311,7 +318,7 @@ def params_from_dict(d: dict, where: str = "parameters") -> ModelParameters:
                 checked_int(ramp["duration"], f"{at}.duration"),
                 checked_int(ramp.get("start_step", 0), f"{at}.start_step"),
             )
-        params = ModelParameters(p_by_speed=pv, ramp=ramp, rng=rng, **ints, **texts)
+        params = models.get(model_id).parameters(p_by_speed=pv, ramp=ramp, rng=rng, **ints, **texts)
     except ParameterError as exc:
         raise FileFormatError(f"{where}.{exc.name}: {exc.reason}") from None
     if "density" in d:

@@ -399,5 +399,4 @@ def test_sigkill_and_sigint_at_random_moments_of_a_write(tmp_path):
         f"\nkill test: 50 trials in {elapsed:.1f} s, writes of {window:.2f} s: {dict(sorted(outcomes.items()))}"
     )
     assert _parts(folder) == []
-    assert sum(outcomes.values()) == 50
-    assert elapsed < 60
+    assert sum(outcomes.values()) == 50  # (its time is printed, not asserted: a loaded machine is slow)
