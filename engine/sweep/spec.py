@@ -18,16 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..parameters import (
-    MAX_VMAX,
-    Measurement,
-    ModelParameters,
-    ParameterError,
-    _choice,
-    _int,
-    _probability,
-    shown,
-)
+from ..parameters import INITIAL_CONDITIONS, MAX_VMAX, Measurement, ModelParameters
+from ..schema import ParameterError, check_choice, check_int, check_probability, shown
 
 #: At most this many densities (points) in a sweep.
 MAX_POINTS = 1_000_000
@@ -95,13 +87,11 @@ def check_family_value(name: str, value):
     """A family member's value, validated like the option that sets it (:class:`ParameterError`
     named after that parameter): p and p0 in [0, 1], vmax an integer in [1, 30], init a start."""
     if name in ("p", "p0"):
-        return _probability(name, value)
+        return check_probability(name, value)
     if name == "vmax":
-        return _int("vmax", value, 1, MAX_VMAX)
+        return check_int("vmax", value, 1, MAX_VMAX)
     if name == "init":
-        from ..parameters import INITIAL_CONDITIONS
-
-        return _choice("init", value, INITIAL_CONDITIONS)
+        return check_choice("init", value, INITIAL_CONDITIONS)
     raise ParameterError("curves", f"a family varies one of {', '.join(FAMILY_KEYS)}, not {shown(name)}")
 
 
@@ -218,7 +208,7 @@ class SweepSpec:
         if len(self.vehicles) > MAX_POINTS:
             raise ParameterError("densities", f"at most {MAX_POINTS} densities, got {len(self.vehicles)}")
         cells = self.base.cells
-        object.__setattr__(self, "vehicles", tuple(_int("vehicles", n, 0, cells) for n in self.vehicles))
+        object.__setattr__(self, "vehicles", tuple(check_int("vehicles", n, 0, cells) for n in self.vehicles))
         if not self.curves:
             raise ParameterError("curves", "a sweep needs at least one curve")
         if (
