@@ -16,6 +16,7 @@ from .formats import (
     sweep_sidecar,
     timespace_csv,
 )
+from .kinds import Kind
 from .outputs import AtomicOutputs, sidecar_path
 
 
@@ -26,7 +27,7 @@ def experiment_files(exp, outdir) -> list[Path]:
     outdir = Path(outdir)
     files = [outdir / f"{exp.name}.csv"]
     files += [outdir / f"{exp.name}-{i}.npz" for i in range(1, len(exp.timespace) + 1)]
-    if exp.sweep is not None and exp.kind == "distributions":
+    if exp.sweep is not None and exp.kind == Kind.DISTRIBUTIONS:
         files.append(outdir / f"{exp.name}-hist.csv")
     return [*files, sidecar_path(files[0])]
 
@@ -65,7 +66,7 @@ def write_experiment(res, outdir, argv=None, threads=None, extra: dict | None = 
                     "parameters": params_to_dict(ts.run.params),
                 }
             )
-        if res.sweep is not None and exp.kind == "distributions":
+        if res.sweep is not None and exp.kind == Kind.DISTRIBUTIONS:
             files.write_text(outdir / f"{exp.name}-hist.csv", histogram_csv(res.sweep))
         if extra:
             doc.update(extra)

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from .kinds import Kind
 from .parameters import Measurement, ModelParameters, NoiseRamp
 from .run import Cancelled, run
 from .sweep.result import SweepResult
@@ -40,8 +41,8 @@ class Experiment:
         Shared by ``vdrgui figure NAME``, ``vdr-tca experiment NAME`` and the GUI's preset menu.
     title : str
         One line, as in the figure list.
-    kind : {'timespace', 'fundamental', 'distributions', 'order'}
-        What is drawn.
+    kind : Kind
+        What is drawn (engine.kinds).
     paper : str
         Which figure(s) of the paper it reproduces, and what they show.
     sweep : SweepSpec or None
@@ -57,7 +58,7 @@ class Experiment:
 
     name: str
     title: str
-    kind: str
+    kind: Kind
     paper: str
     sweep: SweepSpec | None = None
     timespace: tuple = ()
@@ -125,7 +126,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         Experiment(
             "tx-normal",
             "Time-space diagram under normal conditions: a compact jam forms",
-            "timespace",
+            Kind.TIMESPACE,
             "Fig. 2: p0 = 0.5, p = 0.01, K = 300 at the critical density; a homogeneous start "
             "breaks down into a compact jam surrounded by free flow. The breakdown of this "
             "metastable state is a rare event (for most seeds it comes after the 580 steps "
@@ -141,7 +142,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         Experiment(
             "fd-normal",
             "(k,q) fundamental diagram with both hysteresis branches (normal conditions)",
-            "fundamental",
+            Kind.FUNDAMENTAL,
             "Fig. 3: p0 = 0.5, p = 0.01, K = 1000; the free-flow branch from a homogeneous start, "
             "the congested branch from a compact superjam; capacity drop and hysteresis.",
             sweep=SweepSpec(
@@ -158,7 +159,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         Experiment(
             "hist-normal",
             "Speed, space-gap and time-gap distributions over all densities (normal conditions)",
-            "distributions",
+            Kind.DISTRIBUTIONS,
             "Figs. 4-6: p0 = 0.5, p = 0.01, K = 300, 150 densities, T0 = 500, T = 5e4, random "
             "start; sections at k = 0.1325 and k = 0.4. (A random start puts the capacity drop "
             "near k = 0.135 with a median time gap of 1.2 s there, as the paper reports; a "
@@ -170,7 +171,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         Experiment(
             "tx-p-ramp",
             "Time-space diagram while p rises from 0 to 1",
-            "timespace",
+            Kind.TIMESPACE,
             "Fig. 7: p0 = 0, K = 300, k = 0.1667, p ramped linearly from 0 to 1 over the 580 "
             "steps shown; backward waves slow down, stand still near p = 0.5, then move forward.",
             timespace=(
@@ -186,7 +187,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         Experiment(
             "fd-initial",
             "Light densities: homogeneous versus random start (p0 = 0, p = 1)",
-            "fundamental",
+            Kind.FUNDAMENTAL,
             "Fig. 8: p0 = 0, p = 1, K = 1000, k in [0, 1/3]; vmax = 3, 4, 5 from a homogeneous "
             "start (all at vmax - 1) and vmax = 5 from a random start (all at the slowest speed).",
             sweep=SweepSpec(
@@ -205,7 +206,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         Experiment(
             "fd-p-family",
             "(k,q) and (k,v) for p = 0 .. 1 with regions I-IV (p0 = 0)",
-            "fundamental",
+            Kind.FUNDAMENTAL,
             "Figs. 9-10: p0 = 0, vmax = 5, K = 1000, random start; at p = 1 four regions appear, "
             "with transitions at k = 1/3, 0.4 and 2/3.",
             sweep=SweepSpec(
@@ -219,7 +220,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         Experiment(
             "hist-extreme",
             "Speed, space-gap and time-gap distributions over all densities (p0 = 0, p = 1)",
-            "distributions",
+            Kind.DISTRIBUTIONS,
             "Figs. 11-13: p0 = 0, p = 1, K = 300, 150 densities, T0 = 500, T = 5e4, random start; "
             "plateaus in regions I, III and IV.",
             sweep=SweepSpec(_params(300, 0.0, 1.0), _GRID_300, _HIST),
@@ -229,7 +230,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         Experiment(
             "tx-regions",
             "Time-space diagrams of the four regimes FFT, DCT, DAT, HCT and their transitions",
-            "timespace",
+            Kind.TIMESPACE,
             "Figs. 14-17: p0 = 0, p = 1, K = 300, random start, after a transient of 1000 steps.",
             timespace=tuple(
                 TimeSpaceRun(label, _params(300, 0.0, 1.0, vehicles=n), transient=1000)
@@ -240,7 +241,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         Experiment(
             "fd-vmax-family",
             "(k,q) and (k,v) for vmax = 1, 2, 5 (p0 = 0, p = 0.9)",
-            "fundamental",
+            Kind.FUNDAMENTAL,
             "Figs. 18-19: p0 = 0, p = 0.9, K = 1000; with vmax = 1 the first transition moves "
             "to k = 2/3 and the others vanish.",
             sweep=SweepSpec(
@@ -254,7 +255,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         Experiment(
             "m1",
             "Order parameter M1 (nearest-neighbour correlation) against density",
-            "order",
+            Kind.ORDER,
             "Fig. 20: (p0, p) = (0.5, 0.01) and (0, 1), K = 300, T0 = 1e3, T = 1e5, random start.",
             sweep=SweepSpec(
                 _params(300, 0.0, 1.0),
@@ -270,7 +271,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         Experiment(
             "m2",
             "Order parameter M2 (variance of local densities) against density",
-            "order",
+            Kind.ORDER,
             "Fig. 21: p0 = 0, p = 0.1 .. 1, K = 300, L = 10 segments, T0 = 1e3, T = 1e5, random "
             "start; at p = 1, M2 drops to zero at every transition.",
             sweep=SweepSpec(

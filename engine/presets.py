@@ -24,11 +24,12 @@ from .formats import (
     sweep_spec_from_dict,
     sweep_spec_to_dict,
 )
+from .kinds import SWEEP_KINDS
 from .schema import shown
 
 PRESET_FORMAT = "vdr-tca-preset"
 PRESET_VERSION = 1
-PRESET_KINDS = ("fundamental", "distributions", "order", "live")
+PRESET_KINDS = (*SWEEP_KINDS, "live")
 
 
 def preset_text(kind: str, *, spec=None, params=None, transient: int = 0, name: str = "") -> str:

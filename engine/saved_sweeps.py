@@ -31,12 +31,11 @@ from .formats import (
     sweep_spec_from_dict,
     sweep_spec_to_dict,
 )
+from .kinds import SWEEP_KINDS
 from .observables import SCALARS, SPACE_GAP_CLASSES, TIME_GAP_CLASSES
 from .schema import shown
 from .sweep.result import SweepResult
 
-#: The plot kinds a saved sweep may name (the app's result views).
-SWEEP_KINDS = ("fundamental", "distributions", "order")
 _SWEEP_META = ("version", "elapsed", "base", "vehicles", "measurement", "curves", "replicas")
 #: Largest uncompressed member of a saved sweep, and all members together; the parameters (meta).
 MAX_SWEEP_MEMBER_BYTES = 256 << 20

@@ -28,6 +28,8 @@ import numbers
 from dataclasses import dataclass
 from typing import Any
 
+from .kinds import SWEEP_KINDS, TITLES, Kind
+
 TYPES = ("int", "probability", "number", "choice", "numbers", "text", "flag")
 
 
@@ -335,8 +337,8 @@ MEASUREMENT = Schema(
 SWEEP = Schema(
     [
         Field(
-            "kind", "Experiment", "choice", "fundamental", choices=("fundamental", "distributions", "order"),
-            choice_labels=("Fundamental diagram", "Distributions", "Order parameters"),
+            "kind", "Experiment", "choice", Kind.FUNDAMENTAL, choices=SWEEP_KINDS,
+            choice_labels=tuple(TITLES[k].choice for k in SWEEP_KINDS),
             tip="fundamental diagram, distributions, or order parameters M1 and M2",
         ),
         Field(
