@@ -424,7 +424,7 @@ def cmd_run(args, argv) -> None:
     result = run(params, measurement, keep_series=True, history_rows=history_rows)
     _stop_if_interrupted()
     with AtomicOutputs() as files:
-        files.write_lines(args.out, series_csv_lines(result))
+        files.write_lines(args.out, series_csv_lines(result.steps, result.series))
         if args.history:
             first = measurement.transient + 1
             files.write_npz(args.history, **history_npz_arrays(result.history, params, first))

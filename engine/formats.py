@@ -29,31 +29,29 @@ from dataclasses import asdict
 import numpy as np
 
 from . import __version__, models, units
-from .observables import SCALARS
+from .observables import SCALARS, SERIES
 from .parameters import MAX_VMAX, Measurement, ModelParameters, NoiseRamp
 from .schema import ParameterError, shown
 from .sweep.spec import FAMILY_KEYS, MAX_POINTS, MAX_RUNS, Curve, SweepSpec, check_family_value
 
 #: The columns of a sweep CSV, in order (docs/conventions.md), before the optional ``*_sem`` columns.
-SWEEP_COLUMNS = (
-    "density",
-    "vehicles",
-    "cells",
-    "flow",
-    "flow_vph",
-    "speed",
-    "speed_kmh",
-    "speed_std",
-    "space_gap_mean",
-    "space_gap_std",
-    "time_gap_median",
-    "m1",
-    "m2",
-    "stopped_fraction",
-)
+#: A sweep point's columns: where it is, then each statistic (observables.SCALARS), followed by
+#: its value in real units where it has one (units.REAL_UNITS).
+POINT_COLUMNS = ("density", "vehicles", "cells")
+
+
+def _with_real_units(names):
+    for name in names:
+        yield name
+        if name in units.REAL_UNITS:
+            yield units.REAL_UNITS[name][0]
+
+
+SWEEP_COLUMNS = POINT_COLUMNS + tuple(_with_real_units(SCALARS))
 #: Columns after the statistics: which curve of the family a row belongs to.
 CURVE_COLUMNS = ("curve", "p0", "p", "vmax", "init", "seed")
-SERIES_COLUMNS = ("step", "flow", "speed", "m1", "m2", "stopped_fraction")
+#: A per-step series (``vdr-tca run``, the live view's export): the step, then each observable.
+SERIES_COLUMNS = ("step", *SERIES)
 HISTOGRAM_COLUMNS = ("density", "quantity", "class", "probability", "count", "vehicles", "curve")
 
 
@@ -353,36 +351,42 @@ def measurement_from_dict(d: dict, where: str = "measurement") -> Measurement:
 
 
 # -- run series ---------------------------------------------------------------------------------
-def series_csv_lines(result, rows: int = 1 << 16):
-    """The per-step series of a :class:`engine.run.RunResult` as CSV text, in pieces of ``rows``
-    rows (the header first)."""
-    s = result.series
+def series_csv_lines(steps, series: dict, rows: int = 1 << 16):
+    """A per-step series as CSV text, in pieces of ``rows`` rows (the header first): ``steps``
+    (ints) and ``series`` (observable name -> array, at least every one of
+    :data:`SERIES_COLUMNS`) -- a :class:`engine.run.RunResult`'s ``steps`` and ``series``, or the
+    live view's."""
     yield ",".join(SERIES_COLUMNS) + "\n"
-    n = len(result.steps)
+    n = len(steps)
     for a in range(0, n, rows):
         b = min(n, a + rows)
-        cols = [result.steps[a:b].tolist()] + [s[c][a:b].tolist() for c in SERIES_COLUMNS[1:]]
+        cols = [np.asarray(steps[a:b]).tolist()] + [np.asarray(series[c][a:b]).tolist() for c in SERIES]
         yield "".join(",".join(map(_fmt, row)) + "\n" for row in zip(*cols, strict=True))
 
 
 def series_csv(result) -> str:
     """The per-step series of a :class:`engine.run.RunResult` as CSV text."""
-    return "".join(series_csv_lines(result))
+    return "".join(series_csv_lines(result.steps, result.series))
+
+
+def series_sidecar(kind: str, params: ModelParameters, command=None, **fields) -> dict:
+    """The sidecar of a series CSV: provenance, the parameters, what each column holds, and
+    ``fields`` (the measurement and summary of a run; the M2 segments of a live series)."""
+    doc = provenance(kind, command)
+    doc["parameters"] = params_to_dict(params)
+    doc.update(fields)
+    doc["columns"] = {"step": "step number t (1-based; the transient is steps 1..T0)", **SERIES}
+    return doc
 
 
 def run_sidecar(result, command=None, extra: dict | None = None) -> dict:
-    doc = provenance("run", command)
-    doc["parameters"] = params_to_dict(result.params)
-    doc["measurement"] = measurement_to_dict(result.measurement)
-    doc["summary"] = {name: getattr(result.summary, name) for name in SCALARS}
-    doc["columns"] = {
-        "step": "step number t (1-based; the transient is steps 1..T0)",
-        "flow": "q(t) = k * mean speed [vehicles/step]",
-        "speed": "space-mean speed [cells/step]",
-        "m1": "(1/K) sum_i eta_i eta_(i+1) after the move",
-        "m2": "(1/L) sum_l (k_l - k)^2 after the move",
-        "stopped_fraction": "fraction of vehicles with v = 0",
-    }
+    doc = series_sidecar(
+        "run",
+        result.params,
+        command,
+        measurement=measurement_to_dict(result.measurement),
+        summary={name: getattr(result.summary, name) for name in SCALARS},
+    )
     if extra:
         doc.update(extra)
     return doc
@@ -415,23 +419,12 @@ def sweep_rows(result) -> tuple[list[str], list[list]]:
         for j, n in enumerate(spec.vehicles):
             if not result.completed[c, j].any():
                 continue
-            m = {name: means[name][c, j] for name in SCALARS}
-            row = [
-                n / spec.base.cells,
-                n,
-                spec.base.cells,
-                m["flow"],
-                units.flow_vph(m["flow"]),
-                m["speed"],
-                units.speed_kmh(m["speed"]),
-                m["speed_std"],
-                m["space_gap_mean"],
-                m["space_gap_std"],
-                m["time_gap_median"],
-                m["m1"],
-                m["m2"],
-                m["stopped_fraction"],
-            ]
+            row = [n / spec.base.cells, n, spec.base.cells]
+            for name in SCALARS:
+                value = means[name][c, j]
+                row.append(value)
+                if name in units.REAL_UNITS:
+                    row.append(units.REAL_UNITS[name][1](value))
             if with_sem:
                 row += [sems[name][c, j] for name in SCALARS]
             row += [c, cp.p0, cp.p, cp.vmax, cp.init, int(result.seeds[c, j, 0])]

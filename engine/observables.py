@@ -235,6 +235,17 @@ def m2_segments(cells: int) -> int:
     return max(d for d in range(1, 11) if cells % d == 0)
 
 
+#: The per-step observables (:func:`series_table`), in the order their CSV columns have, with what
+#: each column holds.
+SERIES = {
+    "flow": "q(t) = k * mean speed [vehicles/step]",
+    "speed": "space-mean speed [cells/step]",
+    "m1": "(1/K) sum_i eta_i eta_(i+1) after the move",
+    "m2": "(1/L) sum_l (k_l - k)^2 after the move",
+    "stopped_fraction": "fraction of vehicles with v = 0",
+}
+
+
 def series_table(series: np.ndarray, vehicles: int, cells: int, segments: int) -> dict[str, np.ndarray]:
     """Per-step observables from the kernel's per-step counts (int64[n, 4]).
 

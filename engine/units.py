@@ -34,3 +34,10 @@ def cells_to_km(cells):
 
 def steps_to_seconds(steps):
     return steps * TIME_STEP_S
+
+
+#: The statistics also given in real units, and how: name -> (column, conversion).
+REAL_UNITS = {
+    "flow": ("flow_vph", flow_vph),
+    "speed": ("speed_kmh", speed_kmh),
+}

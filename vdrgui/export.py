@@ -10,7 +10,14 @@ from pathlib import Path
 import numpy as np
 from PySide6 import QtCore, QtGui
 
-from engine.formats import csv_text, history_npz_arrays, params_to_dict, provenance
+from engine.formats import (
+    history_npz_arrays,
+    params_to_dict,
+    provenance,
+    series_csv_lines,
+    series_sidecar,
+)
+from engine.observables import SERIES
 from engine.outputs import AtomicOutputs, sidecar_path
 from engine.parameters import ModelParameters
 
@@ -58,18 +65,14 @@ def write_diagram_data(path, rows: np.ndarray, params: ModelParameters, first_st
         files.write_sidecar(sidecar_path(path), doc)
 
 
-LIVE_SERIES_COLUMNS = ("step", "flow", "speed", "m1", "m2")
-
-
 def write_series_csv(path, series: np.ndarray, params: ModelParameters, segments: int) -> None:
-    """The live series (float64[n, 5]: step, flow, speed, m1, m2) as CSV + JSON sidecar."""
+    """The live series (float64[n, 6]: step, then the observables of engine.observables.SERIES)
+    as CSV + JSON sidecar, written as ``vdr-tca run`` writes its series."""
     path = Path(path)
-    rows = [[int(r[0]), r[1], r[2], r[3], r[4]] for r in series]
-    doc = provenance("live-series", None)
-    doc.update(parameters=params_to_dict(params), m2_segments=segments)
+    table = {name: series[:, 1 + i] for i, name in enumerate(SERIES)}
     with AtomicOutputs() as files:
-        files.write_text(path, csv_text(LIVE_SERIES_COLUMNS, rows))
-        files.write_sidecar(sidecar_path(path), doc)
+        files.write_lines(path, series_csv_lines(series[:, 0].astype(np.int64), table))
+        files.write_sidecar(sidecar_path(path), series_sidecar("live-series", params, m2_segments=segments))
 
 
 def widget_svg_bytes(widget, title: str = "VDR-TCA Explorer") -> bytes:
