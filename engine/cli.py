@@ -285,14 +285,13 @@ def _measurement(args) -> Measurement:
 
 
 def _sweep_spec(args):
-    from .parameters import vehicles_for_density
-    from .sweep.spec import SweepSpec, parse_densities, parse_families, parse_vehicles
+    from .sweep.spec import SweepSpec, parse_families, parse_vehicles, vehicles_for_densities
 
     points = "densities" if args.densities is not None else "vehicles"
     base = _model(args, vehicles=0)
     try:
         if args.densities is not None:
-            vehicles = tuple(vehicles_for_density(k, base.cells) for k in parse_densities(args.densities))
+            vehicles = vehicles_for_densities(args.densities, base.cells)
         else:
             vehicles = parse_vehicles(args.vehicles, base.cells)
         replicas = SWEEP["replicas"].check(args.replicas)

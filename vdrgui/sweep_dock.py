@@ -11,28 +11,18 @@ import time
 from PySide6 import QtCore, QtWidgets
 
 from engine import models
-from engine.parameters import Measurement, vehicles_for_density
+from engine.parameters import Measurement
 from engine.schema import MEASUREMENT, ParameterError
-from engine.sweep.spec import SweepSpec, parse_densities, parse_families, parse_vehicles
+from engine.sweep.spec import (
+    SweepSpec,
+    density_grid,
+    families_text,
+    parse_families_text,
+    parse_vehicles,
+    vehicles_for_densities,
+)
 
 from .fields import Dock, DockScrollArea, FieldForm
-
-
-def density_grid(vehicles, cells: int) -> str | None:
-    """``START:STOP:COUNT`` densities whose vehicle counts (N = round(k K)) are exactly
-    ``vehicles``, or None."""
-    n = len(vehicles)
-    if n < 3 or cells <= 0:
-        return None
-    for digits in (4, 6, 10, 17):
-        text = f"{vehicles[0] / cells:.{digits}g}:{vehicles[-1] / cells:.{digits}g}:{n}"
-        try:
-            counts = tuple(int(round(k * cells)) for k in parse_densities(text))
-        except ParameterError:
-            return None
-        if counts == tuple(vehicles):
-            return text
-    return None
 
 
 class SweepDock(Dock):
@@ -115,19 +105,7 @@ class SweepDock(Dock):
         grid = density_grid(spec.vehicles, b.cells)
         self._set("densities", grid or "")
         self._set("vehicles", "" if grid else ",".join(str(n) for n in spec.vehicles))
-        axes: dict[str, list] = {}
-        for c in spec.curves:
-            for k, v in c.changes:
-                axes.setdefault(k, [])
-                if v not in axes[k]:
-                    axes[k].append(v)
-        product = 1
-        for vals in axes.values():
-            product *= len(vals)
-        if product == len(spec.curves):
-            text = "; ".join(f"{k}={','.join(str(v) for v in vals)}" for k, vals in axes.items())
-        else:  # curves that are not a product of families: one item per curve
-            text = "; ".join(",".join(f"{k}={v}" for k, v in c.changes) for c in spec.curves)
+        text = families_text(spec.curves)
         self._set("families", text)
         # Unless the field is edited, the sweep keeps these curves as they are (with their labels).
         self._shown_curves = (text, spec.curves)
@@ -146,13 +124,13 @@ class SweepDock(Dock):
         if read("vehicles"):
             vehicles = parse_vehicles(read("vehicles"), base.cells)
         else:
-            vehicles = tuple(vehicles_for_density(k, base.cells) for k in parse_densities(read("densities")))
+            vehicles = vehicles_for_densities(read("densities"), base.cells)
         fam_text = read("families")
         shown = getattr(self, "_shown_curves", None)
         if shown is not None and fam_text == shown[0]:
             curves = shown[1]
         else:
-            curves = parse_families([f for f in (x.strip() for x in fam_text.split(";")) if f])
+            curves = parse_families_text(fam_text)
         measurement = Measurement(**{f.name: read(f.name) for f in MEASUREMENT})
         if read("kind") == "distributions" and not measurement.distributions:
             raise ParameterError("distributions", "a distributions sweep needs them measured")

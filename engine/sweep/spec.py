@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..parameters import INITIAL_CONDITIONS, MAX_VMAX, Measurement, ModelParameters
+from ..parameters import INITIAL_CONDITIONS, MAX_VMAX, Measurement, ModelParameters, vehicles_for_density
 from ..schema import ParameterError, check_choice, check_int, check_probability, shown
 
 #: At most this many densities (points) in a sweep.
@@ -62,6 +62,30 @@ def parse_densities(spec: str) -> tuple[float, ...]:
         if not math.isfinite(k) or not 0.0 <= k <= 1.0:
             raise ParameterError("densities", f"densities must be in [0, 1], got {k:g}")
     return values
+
+
+def vehicles_for_densities(text: str, cells: int) -> tuple[int, ...]:
+    """The vehicle counts of a density specification (:func:`parse_densities`) on a ring of
+    ``cells`` cells, N = round(k K) each (:func:`engine.parameters.vehicles_for_density`)."""
+    return tuple(vehicles_for_density(k, cells) for k in parse_densities(text))
+
+
+def density_grid(vehicles, cells: int) -> str | None:
+    """The inverse of :func:`parse_densities` for the counts it gives: ``START:STOP:COUNT``
+    densities whose vehicle counts (N = round(k K)) are exactly ``vehicles``, or None (the Sweep
+    dock shows a preset's 100 evenly spread counts so)."""
+    n = len(vehicles)
+    if n < 3 or cells <= 0:
+        return None
+    for digits in (4, 6, 10, 17):
+        text = f"{vehicles[0] / cells:.{digits}g}:{vehicles[-1] / cells:.{digits}g}:{n}"
+        try:
+            counts = vehicles_for_densities(text, cells)
+        except ParameterError:
+            return None
+        if counts == tuple(vehicles):
+            return text
+    return None
 
 
 def parse_vehicles(text: str, cells: int) -> tuple[int, ...]:
