@@ -78,17 +78,6 @@ def measure(app, cells: int, density: float, seconds: float, rate=None, with_swe
     win.resize(1280, 800)
     win.show()
     wait(app, lambda: win.controller.buffer.params is not None and win.controller.is_compiled)
-    frames = {"n": 0}
-    orig = win.refresh
-
-    def counting_refresh():
-        v = win._version
-        orig()
-        if win._version != v:
-            frames["n"] += 1
-
-    win.timer.timeout.disconnect()
-    win.timer.timeout.connect(counting_refresh)
     win.controller.set_rate(rate)
     win.controller.run()
     wait(app, lambda: win.controller.buffer.time > 0)
@@ -100,7 +89,7 @@ def measure(app, cells: int, density: float, seconds: float, rate=None, with_swe
         app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents, 5)
     probe = StallProbe()
     probe.start()
-    t_start, s_start, f_start = time.perf_counter(), win.controller.buffer.time, frames["n"]
+    t_start, s_start, f_start = time.perf_counter(), win.controller.buffer.time, win.frames.drawn
     end = t_start + seconds
     while time.perf_counter() < end:
         app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents, 5)
@@ -111,7 +100,7 @@ def measure(app, cells: int, density: float, seconds: float, rate=None, with_swe
     p99 = gaps[int(0.99 * (len(gaps) - 1))] * 1000 if gaps else float("nan")
     out = {
         "steps_per_s": steps / wall,
-        "fps": (frames["n"] - f_start) / wall,
+        "fps": (win.frames.drawn - f_start) / wall,
         "stall_ms": probe.worst * 1000,
         "p99_ms": p99,
     }
@@ -136,7 +125,7 @@ def measure_sweep(app, seconds: float) -> dict:
     while time.perf_counter() < end:
         app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents, 5)
     probe.stop()
-    points = int(win.sweep_result.completed.sum())
+    points = int(win.sweep_controller.result.completed.sum())
     win.close()
     gaps = sorted(probe.gaps)
     return {

@@ -8,6 +8,14 @@ os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 import pytest  # noqa: E402
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _pyqtgraph_configured():
+    """pyqtgraph configured as the app's and the figure command's main do (vdrgui.style)."""
+    from vdrgui.style import configure
+
+    configure()
+
+
 @pytest.fixture(autouse=True)
 def _isolated_settings(tmp_path, monkeypatch):
     monkeypatch.setenv("VDRGUI_SETTINGS", str(tmp_path / "settings.ini"))
@@ -25,17 +33,37 @@ def _no_unexpected_questions(monkeypatch):
     monkeypatch.setattr(QtWidgets.QMessageBox, "question", unexpected)
 
 
+class StartedThreads:
+    """The QThreads started during a test (``QtCore.QThread.start`` is watched)."""
+
+    def __init__(self):
+        self.threads = []
+
+    def running(self) -> list[str]:
+        """The names of those still running. A thread whose C++ object is gone was stopped and
+        deleted with its parent."""
+        import shiboken6
+
+        return [t.objectName() for t in self.threads if shiboken6.isValid(t) and t.isRunning()]
+
+
 @pytest.fixture(autouse=True)
-def _no_dangling_threads(request):
-    yield
+def qthreads(request, monkeypatch):
+    """Every QThread a GUI test starts; the test fails if one is still running at its end."""
     if "qtbot" not in request.fixturenames:
+        yield None
         return
-    import shiboken6
+    from PySide6 import QtCore
 
-    from vdrgui import live
+    started, start = StartedThreads(), QtCore.QThread.start
 
-    # A thread whose C++ object is gone was stopped and deleted with its parent window.
-    running = [t.objectName() for t in list(live.THREADS) if shiboken6.isValid(t) and t.isRunning()]
+    def watched_start(thread, *args, **kwargs):
+        started.threads.append(thread)
+        return start(thread, *args, **kwargs)
+
+    monkeypatch.setattr(QtCore.QThread, "start", watched_start)
+    yield started
+    running = started.running()
     assert not running, f"test left QThreads running: {running}"
 
 

@@ -81,7 +81,7 @@ def views() -> dict:
         curves=(Curve("p = 1", (("p", 1.0),)), Curve("p = 0.5", (("p", 0.5),))),
     )
     win.start_sweep(spec, "fundamental", "check")
-    wait(120, lambda: win.job is not None and win.job.reported)
+    wait(120, lambda: not win.sweep_controller.computing)
     wait(0.5)
     seen = {}
     for dock in (win.params_dock, win.sweep_dock):

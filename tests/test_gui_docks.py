@@ -65,8 +65,8 @@ def _step_once(qtbot, win):
     qtbot.waitUntil(
         lambda: c.buffer.state()[3] is not None and c.buffer.state()[3].step == t + 1, timeout=20_000
     )
-    win.select_vehicle(0)
-    win.refresh()
+    win.frames.select_vehicle(0)
+    win.frames.refresh()
 
 
 @pytest.mark.parametrize("size", [(1366, 768), (1024, 700)])
@@ -129,7 +129,7 @@ def test_cancel_keeps_the_sweep_dock_where_it_was_scrolled(qtbot, window, size):
         Measurement(50, 2_000_000),
     )
     assert window.start_sweep(spec, "fundamental", "long")
-    job = window.job
+    job = window.sweep_controller.job
     cancel = window.sweep_dock.cancel_button
     # Start, Cancel and the progress are pinned under the scrolling fields: whole and in view
     # whatever the fields' scroll position (they were below the fold at 1024 x 700).
@@ -138,7 +138,7 @@ def test_cancel_keeps_the_sweep_dock_where_it_was_scrolled(qtbot, window, size):
     assert cancel.visibleRegion().boundingRect().width() == cancel.width()
     assert not window.sweep_dock.progress.visibleRegion().isEmpty()
     before = (bar.value(), across.value())
-    with qtbot.waitSignal(job.done, timeout=60_000):
+    with qtbot.waitSignal(job.returned, timeout=60_000):
         qtbot.mouseClick(cancel, QtCore.Qt.MouseButton.LeftButton)
     qtbot.waitUntil(lambda: not cancel.isEnabled(), timeout=20_000)
     _settle(qtbot, window)

@@ -6,13 +6,15 @@ import json
 
 import numpy as np
 import pytest
-from PySide6 import QtCore, QtWidgets
+from PySide6 import QtCore, QtGui, QtWidgets
 
 from engine import __version__, experiments, presets, saved_sweeps
 from engine.diagram import trajectory
 from engine.parameters import Measurement, ModelParameters
 from engine.sweep.runner import run_sweep
 from engine.sweep.spec import Curve, SweepSpec
+from vdrgui import menus
+from vdrgui.files import with_suffix_of
 from vdrgui.live import REWIND_STEPS, LiveConfig, Pacer
 from vdrgui.mainwindow import MainWindow
 
@@ -21,6 +23,16 @@ BASE = ModelParameters.create(100, vehicles=0, p0=0.5, p=0.2, seed=3)
 
 def small_spec(steps=300, vehicles=(10, 30, 50)):
     return SweepSpec(BASE, vehicles, Measurement(50, steps), curves=(Curve("p = 0.2", (("p", 0.2),)),))
+
+
+def round_trip(qtbot, controller) -> int:
+    """One step through the live worker, and the time it lands on. The worker handles commands
+    in order and its signals arrive in order: when the step's comes back, every command sent
+    before has been handled and what it said has arrived."""
+    before = controller.buffer.time
+    with qtbot.waitSignal(controller.stepped, timeout=20_000, check_params_cb=lambda t: t > before) as blocker:
+        controller.step(1)
+    return blocker.args[0]
 
 
 # -- the pacer: exact arithmetic on a clock of our own ---------------------------------------------
@@ -50,16 +62,21 @@ def test_the_speed_box_is_the_rate_from_launch_and_after_fast(qtbot):
     c = win.controller
     qtbot.waitUntil(lambda: c.running, timeout=60_000)
     assert win.rate.currentData() == 60
-    # At 60 steps/s the model cannot pass 10^4 steps within 2 s (it ran at 10^6/s before).
+    # At 60 steps/s the model takes a second for 60 more steps, and is not thousands ahead
+    # when it has run them (it ran at 10^6/s before).
     qtbot.waitUntil(lambda: c.buffer.time >= 60, timeout=10_000)
-    qtbot.wait(1000)
-    assert c.buffer.time < 1000
+    t0 = c.buffer.time
+    qtbot.waitUntil(lambda: c.buffer.time >= t0 + 60, timeout=10_000)
+    assert c.buffer.time < t0 + 1000
     win.set_rate(None)  # as fast as possible
     qtbot.waitUntil(lambda: c.buffer.time > 20_000, timeout=20_000)
     win.set_rate(30)
-    qtbot.wait(300)  # the chunk in flight when the rate changed
+    # The first advance after the change may be the chunk in flight when the rate changed; the
+    # rate is set before the next one, so 30 more steps after that run at 30 steps/s.
     t0 = c.buffer.time
-    qtbot.waitUntil(lambda: c.buffer.time >= t0 + 30, timeout=10_000)  # froze at 0 steps/s before
+    qtbot.waitUntil(lambda: c.buffer.time > t0, timeout=10_000)
+    t1 = c.buffer.time
+    qtbot.waitUntil(lambda: c.buffer.time >= t1 + 30, timeout=10_000)  # froze at 0 steps/s before
     assert c.running
     win.close()
 
@@ -67,10 +84,12 @@ def test_the_speed_box_is_the_rate_from_launch_and_after_fast(qtbot):
 def test_reset_keeps_a_paused_model_paused_and_a_running_one_running(qtbot, window):
     c = window.controller
     assert not c.running
+    running = []
+    c.running_changed.connect(running.append)
     with qtbot.waitSignal(c.reset_done, timeout=20_000):
         window.params_dock.request_reset()
-    qtbot.wait(200)
-    assert not c.running and c.buffer.time == 0
+    assert round_trip(qtbot, c) == 1  # the step after the reset: it never ran in between
+    assert True not in running and not c.running
     c.run()
     qtbot.waitUntil(lambda: c.running)
     with qtbot.waitSignal(c.reset_done, timeout=20_000):
@@ -87,9 +106,9 @@ def test_a_ramp_run_pauses_where_its_ramp_ends_and_shows_p(qtbot, window):
     window.start_live(LiveConfig(ts.params, ts.transient), run=True)
     end = ramp.start_step + ramp.duration
     qtbot.waitUntil(lambda: not window.controller.running and window.controller.buffer.time == end, timeout=20_000)
-    qtbot.wait(300)
+    qtbot.waitUntil(lambda: len(messages) == 1, timeout=20_000)  # the worker's last word at the end
     assert window.controller.buffer.time == end  # not one step past the figure
-    assert messages and f"t = {end}" in messages[-1]
+    assert f"t = {end}" in messages[-1]
     assert "p = 1.000" in window.status_time.text()
     window.controller.run()  # Run goes on past the end when asked
     qtbot.waitUntil(lambda: window.controller.buffer.time > end + 100, timeout=20_000)
@@ -118,21 +137,22 @@ def test_answering_no_changes_nothing_and_the_question_comes_only_while_a_sweep_
     asked = []
     window.confirm_replace = lambda: asked.append(1) or False
     window.start_sweep(small_spec(steps=2_000_000), "fundamental", "long")
-    running = window.job
+    running = window.sweep_controller.job
     qtbot.waitUntil(lambda: window.views["fundamental"].result is not None, timeout=20_000)
     before = {n: window.sweep_dock.value(n) for n in window.sweep_dock.fields}
     assert window.load_experiment(experiments.get("m2")) is False
     assert len(asked) == 1
     assert {n: window.sweep_dock.value(n) for n in window.sweep_dock.fields} == before
-    assert window.job is running and window.views["fundamental"].result.spec.measurement.steps == 2_000_000
-    window.cancel_sweep()
-    qtbot.waitUntil(lambda: not running.isRunning(), timeout=20_000)
+    shown = window.views["fundamental"].result
+    assert window.sweep_controller.job is running and shown.spec.measurement.steps == 2_000_000
+    window.sweep_controller.cancel()
+    qtbot.waitUntil(lambda: not running.is_running(), timeout=20_000)
     # A finished sweep is not running: no question.
-    window.start_sweep(small_spec(), "fundamental", "short")
-    qtbot.waitSignal(window.job.done, timeout=60_000).wait()
+    with qtbot.waitSignal(window.sweep_controller.finished, timeout=60_000):
+        window.start_sweep(small_spec(), "fundamental", "short")
     assert window.start_sweep(small_spec(), "order", "again") is True
     assert len(asked) == 1
-    qtbot.waitSignal(window.job.done, timeout=60_000).wait()
+    qtbot.waitSignal(window.sweep_controller.finished, timeout=60_000).wait()
 
 
 def test_opening_a_saved_sweep_while_one_runs_shows_the_opened_one(qtbot, window, tmp_path):
@@ -140,26 +160,31 @@ def test_opening_a_saved_sweep_while_one_runs_shows_the_opened_one(qtbot, window
     path = tmp_path / "saved.npz"
     path.write_bytes(saved_sweeps.save_sweep_bytes(saved, {"kind": "fundamental", "name": "saved"}))
     window.confirm_replace = lambda: True
+    sweeps = window.sweep_controller
     window.start_sweep(small_spec(steps=200_000, vehicles=tuple(range(5, 95, 5))), "fundamental", "long")
-    qtbot.waitUntil(lambda: window.sweep_result is not None and window.sweep_result.completed.any(), timeout=30_000)
-    assert window.open_sweep(path)
-    qtbot.wait(600)  # the partial sweep was redrawn over the opened file within 250 ms
+    qtbot.waitUntil(lambda: sweeps.result is not None and sweeps.result.completed.any(), timeout=30_000)
+    running = sweeps.job
+    # The running sweep's last signal comes after everything it still sends (points, its
+    # cancelled result): none of it may be drawn over the opened file (a partial sweep was).
+    with qtbot.waitSignal(running.finished, timeout=30_000):
+        assert window.files.open_sweep(path)
+    qtbot.waitUntil(lambda: not sweeps.redraw_pending)
     shown = window.views["fundamental"].result
-    assert shown.spec == saved.spec and shown.complete
+    assert shown.spec == saved.spec and shown.complete and sweeps.result is shown
 
 
 def test_save_preset_says_what_it_saved(qtbot, window, tmp_path):
     window.sweep_dock.show_spec(small_spec(), "order")
     window.tabs.setCurrentIndex(1)  # the tab shown does not decide any more
     live_path, sweep_path = tmp_path / "live.json", tmp_path / "sweep.json"
-    assert window.save_preset(live_path, "live")
+    assert window.files.save_preset(live_path, "live")
     assert "live parameters" in window.statusBar().currentMessage()
-    assert window.save_preset(sweep_path, "sweep")
+    assert window.files.save_preset(sweep_path, "sweep")
     assert "sweep settings (order" in window.statusBar().currentMessage()
     assert presets.read_preset(live_path.read_text())["kind"] == "live"
     preset = presets.read_preset(sweep_path.read_text())
     assert preset["kind"] == "order" and preset["spec"] == small_spec()
-    names = {a.objectName() for a in window.findChildren(type(window.act_run))}
+    names = {a.objectName() for a in window.findChildren(QtGui.QAction)}
     assert {"actionSaveLivePreset", "actionSaveSweepPreset"} <= names
 
 
@@ -167,10 +192,10 @@ def test_about_names_the_version_and_the_paper_and_the_shortcuts_are_listed(qtbo
     seen = []
     monkeypatch.setattr(QtWidgets.QMessageBox, "about", lambda _w, title, text: seen.append(text))
     monkeypatch.setattr(QtWidgets.QMessageBox, "information", lambda _w, title, text: seen.append(text))
-    window.findChild(type(window.act_run), "actionAbout").trigger()
-    window.findChild(type(window.act_run), "actionShortcuts").trigger()
+    window.findChild(QtGui.QAction, "actionAbout").trigger()
+    window.findChild(QtGui.QAction, "actionShortcuts").trigger()
     assert __version__ in seen[0] and "Maerivoet" in seen[0] and "Physical Review E" in seen[0]
-    keys = dict(window.shortcut_rows())
+    keys = dict(menus.shortcut_rows(window))
     for key in ("Space", "R", "Right", "Left"):
         assert key in keys, keys
     assert "Space" in seen[1]
@@ -186,8 +211,6 @@ def test_the_report_lists_geometry_and_is_json(qtbot, window):
 
 
 def test_an_export_name_gets_the_type_chosen_so_a_csv_never_becomes_its_own_sidecar():
-    from vdrgui.mainwindow import with_suffix_of
-
     assert with_suffix_of("/d/data.json", "fd.csv") == "/d/data.json.csv"
     assert with_suffix_of("/d/data", "fd.csv") == "/d/data.csv"
     assert with_suffix_of("/d/Data.CSV", "fd.csv") == "/d/Data.CSV"
@@ -200,8 +223,7 @@ def test_step_counts_below_one_are_refused_not_taken_as_one(qtbot, window, n):
         window.controller.step(n)
     with pytest.raises(ValueError):
         window.controller.step_back(n)
-    qtbot.wait(100)
-    assert window.controller.buffer.time == 0
+    assert round_trip(qtbot, window.controller) == 1  # nothing was sent before
 
 
 @pytest.mark.parametrize("text", ["2", "abc"])
@@ -214,7 +236,7 @@ def test_a_bad_density_is_refused_under_its_field_and_kept_for_correction(qtbot,
     resets = []
     c.reset_done.connect(resets.append)
     qtbot.mouseClick(dock.reset_button, QtCore.Qt.MouseButton.LeftButton)  # Apply & Reset
-    qtbot.wait(300)
+    round_trip(qtbot, c)  # a reset sent by the click would have been handled before it
     assert resets == [] and c.params.vehicles == 20  # the model untouched
     assert field.text() == text  # kept for correction, not reverted
     assert "must be a number in [0, 1]" in dock.errors["density"].text()
@@ -235,13 +257,12 @@ def test_progress_bar_and_text_agree_while_running_and_after_cancel(qtbot, windo
     bar = dock.progress
     assert bar.text() == "20%" and dock.status.text().startswith("20 %")
     window.confirm_replace = lambda: True
+    sweeps = window.sweep_controller
     window.start_sweep(small_spec(steps=2_000_000, vehicles=tuple(range(5, 95, 5))), "fundamental", "long")
-    qtbot.waitUntil(
-        lambda: window.sweep_result is not None and window.sweep_result.completed.sum() >= 2, timeout=30_000
-    )
-    window.cancel_sweep()
+    qtbot.waitUntil(lambda: sweeps.result is not None and sweeps.result.completed.sum() >= 2, timeout=30_000)
+    sweeps.cancel()
     qtbot.waitUntil(lambda: "cancelled" in dock.status.text(), timeout=30_000)
-    kept, total = int(window.sweep_result.completed.sum()), window.sweep_result.completed.size
+    kept, total = int(sweeps.result.completed.sum()), sweeps.result.completed.size
     assert f"{kept} of {total} runs kept ({int(100 * kept / total)} %)" in dock.status.text()
     assert bar.text() == f"{int(100 * kept / total)}%"
     derived = window.views["fundamental"].derived.text()
@@ -264,11 +285,12 @@ def test_starting_the_largest_sweep_does_not_hold_the_window(qtbot, window, monk
     curves = tuple(C(f"p = {i / 200:g}", (("p", i / 200),)) for i in range(200))
     spec = SweepSpec(BASE, tuple(range(1, 101)), Measurement(10, 10), curves=curves)
     window.start_sweep(spec, "fundamental", "huge")
-    job = window.job
-    qtbot.waitUntil(lambda: window.sweep_result is not None, timeout=60_000)
-    window.cancel_sweep()
-    qtbot.waitUntil(lambda: not job.isRunning(), timeout=60_000)
-    assert window.sweep_result.seeds.shape == (200, 100, 1)
+    sweeps = window.sweep_controller
+    job = sweeps.job
+    qtbot.waitUntil(lambda: sweeps.result is not None, timeout=60_000)
+    sweeps.cancel()
+    qtbot.waitUntil(lambda: not job.is_running(), timeout=60_000)
+    assert sweeps.result.seeds.shape == (200, 100, 1)
     assert made_in and threading.main_thread() not in made_in
 
 
@@ -276,14 +298,15 @@ def test_yes_to_replacing_a_sweep_asks_once_and_starts_the_new_one(qtbot, window
     asked = []
     window.confirm_replace = lambda: asked.append(1) or True
     window.start_sweep(small_spec(steps=2_000_000), "fundamental", "long")
-    old = window.job
+    sweeps = window.sweep_controller
+    old = sweeps.job
     qtbot.waitUntil(lambda: window.views["fundamental"].result is not None, timeout=20_000)
     exp = experiments.get("fd-normal")
     assert window.load_experiment(experiments.get("fd-normal")) is True
     assert asked == [1]  # it asked a second time, and a second No lost both sweeps
-    assert window.job is not old and window.job.spec == exp.sweep
-    window.cancel_sweep()
-    qtbot.waitUntil(lambda: not window.job.isRunning() and not old.isRunning(), timeout=30_000)
+    assert sweeps.job is not old and sweeps.job.spec == exp.sweep
+    sweeps.cancel()
+    qtbot.waitUntil(lambda: not sweeps.job.is_running() and not old.is_running(), timeout=30_000)
 
 
 def test_a_time_space_preset_shows_the_diagram(qtbot, window):
@@ -308,21 +331,21 @@ def test_the_table_highlights_the_inspected_vehicle_in_any_sort_order(qtbot, win
     for column in (0, 4):  # vehicle, then another column
         dock.table.sortByColumn(column, QtCore.Qt.SortOrder.DescendingOrder)
         for vehicle in (3, 11):
-            window.select_vehicle(vehicle)
+            window.frames.select_vehicle(vehicle)
             qtbot.waitUntil(lambda v=vehicle: highlighted() == [v], timeout=5000)
 
 
 def test_run_and_pause_take_the_same_room_in_the_toolbar(qtbot, window):
-    button = window.toolbar.widgetForAction(window.act_run)
-    step = window.toolbar.widgetForAction(window.act_step)
+    button = window.toolbar.widgetForAction(window.acts["actionRun"])
+    step = window.toolbar.widgetForAction(window.acts["actionStep"])
     x = step.x()
     window.controller.run()
     qtbot.waitUntil(lambda: button.text() == "Pause", timeout=10_000)
-    qtbot.wait(50)
+    window.toolbar.layout().activate()  # laid out for the new text
     assert step.x() == x  # the buttons after it no longer shift by 13 px
     window.controller.pause()
     qtbot.waitUntil(lambda: button.text() == "Run", timeout=10_000)
-    qtbot.wait(50)
+    window.toolbar.layout().activate()
     assert step.x() == x
 
 
@@ -332,8 +355,8 @@ def test_looking_back_while_paused_shows_the_selected_vehicles_trajectory(qtbot,
     qtbot.waitUntil(lambda: c.buffer.time == 400, timeout=20_000)
     canvas.set_follow(False)
     canvas.plot.getViewBox().setYRange(50, 150, padding=0)  # steps 50..150, long before now
-    window.select_vehicle(7)
-    window.refresh()
+    window.frames.select_vehicle(7)
+    window.frames.refresh()
     xs, ys = canvas.trajectory.getData()
     assert xs is not None and np.isfinite(xs).sum() > 50  # it drew nothing when not at now
     # The line is vehicle 7's path: followed forward from its first drawn point with the
@@ -356,7 +379,7 @@ def test_every_bad_field_is_flagged_at_once(qtbot, window):
     resets = []
     c.reset_done.connect(resets.append)
     qtbot.mouseClick(dock.reset_button, QtCore.Qt.MouseButton.LeftButton)
-    qtbot.wait(200)
+    round_trip(qtbot, c)  # a reset sent by the click would have been handled before it
     shown = {n for n, e in dock.errors.items() if not e.isHidden()}
     assert shown == {"density", "seed", "vmax"}  # one at a time, three presses, before
     assert resets == [] and dock.fields["seed"].text() == "1" * 30

@@ -6,12 +6,11 @@ import sys
 
 import numpy as np
 import pytest
-import shiboken6
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from engine.parameters import ModelParameters
 from engine.simulation import Simulation
-from vdrgui import colors, live
+from vdrgui import colors
 from vdrgui.live import LiveConfig
 from vdrgui.mainwindow import MainWindow
 
@@ -33,14 +32,14 @@ def _wait_time(qtbot, win, t):
     qtbot.waitUntil(lambda: win.controller.buffer.time == t, timeout=20_000)
 
 
-def test_opens_with_stable_names_and_closes_without_threads(qtbot, window):
+def test_opens_with_stable_names_and_closes_without_threads(qtbot, window, qthreads):
     assert window.windowTitle() == "VDR-TCA Explorer"
     for name in ("parameterDock", "readoutDock", "inspectorDock"):
         assert window.findChild(QtWidgets.QDockWidget, name) is not None
     assert window.findChild(QtWidgets.QToolBar, "runToolbar") is not None
     assert window.findChild(QtWidgets.QTabWidget, "centralTabs") is not None
     window.close()
-    assert not any(shiboken6.isValid(t) and t.isRunning() for t in live.THREADS)
+    assert qthreads.running() == []
 
 
 def test_steps_and_step_back_match_the_engine_exactly(qtbot, window):
@@ -80,14 +79,17 @@ def test_run_and_pause(qtbot, window):
     c = window.controller
     c.run()
     qtbot.waitUntil(lambda: c.buffer.time > 20, timeout=20_000)
-    c.pause()
-    qtbot.waitUntil(lambda: not c.running)
-    t = c.buffer.time
-    qtbot.wait(100)
-    assert c.buffer.time == t
+    with qtbot.waitSignal(c.stepped, timeout=20_000) as paused:  # the pause says where it stopped
+        c.pause()
+    t = paused.args[0]
+    assert not c.running and c.buffer.time == t
     ref = Simulation(PARAMS)
     ref.advance(t)
     assert np.array_equal(c.buffer.state()[1], ref.positions)
+    # It stays there: one step more lands on t + 1 exactly.
+    with qtbot.waitSignal(c.stepped, timeout=20_000) as stepped:
+        c.step(1)
+    assert stepped.args[0] == t + 1
 
 
 @pytest.mark.parametrize("case", ["diagram shown", "other tab", "diagram never painted"])
@@ -127,28 +129,22 @@ def test_the_diagram_never_waits_long_for_a_chart(qtbot, window, case):
         for chart in (window.readout_dock.flow_plot, window.readout_dock.speed_plot):
             chart.painted.disconnect()
     waiting = []  # after each chart redraw: is the diagram's next frame held back?
-    next_chart = window._next_chart
-
-    def chart():
-        next_chart()
-        waiting.append(window._chart_in_flight is not None)
-
-    window._next_chart = chart
+    window.frames.chart_redrawn.connect(waiting.append)
     c = window.controller
     c.set_rate(None)
     c.run()
     qtbot.waitUntil(lambda: c.buffer.time > 1000, timeout=20_000)
-    frames = []
-    orig = window.canvas.show_rows
-    window.canvas.show_rows = lambda *a: (frames.append(1), orig(*a))
-    qtbot.waitUntil(lambda: len(waiting) >= 3, timeout=20_000)
-    qtbot.wait(1000)
+    first = window.frames.drawn
+    # Charts are redrawn at 5 Hz, in turn: 6 redraws take more than a second, and the diagram
+    # goes on meanwhile.
+    qtbot.waitUntil(lambda: len(waiting) >= 6, timeout=20_000)
+    frames = window.frames.drawn - first
     c.pause()
     qtbot.waitUntil(lambda: not c.running)
     if case == "readouts closed":
         assert not any(waiting)
     else:
-        assert waiting[:2] == [True, True] and not any(waiting[2:]) and len(frames) >= 20
+        assert waiting[:2] == [True, True] and not any(waiting[2:]) and frames >= 20
 
 
 def test_invalid_parameter_is_refused_and_the_model_keeps_running(qtbot, window):
@@ -165,13 +161,15 @@ def test_invalid_parameter_is_refused_and_the_model_keeps_running(qtbot, window)
     t = c.buffer.time
     qtbot.waitUntil(lambda: c.buffer.time > t + 10, timeout=20_000)
     assert c.params.p == 0.3  # the live model was not touched
+    resets = []
+    c.reset_done.connect(resets.append)
     dock.request_reset()  # a reset with the bad value is refused too
-    qtbot.wait(50)
-    assert c.buffer.time > t and c.running
     field.setText("0.9")
     field.editingFinished.emit()
     assert err.isHidden()
-    qtbot.waitUntil(lambda: c.params.p == 0.9, timeout=20_000)  # noise applies live
+    # Noise applies live: the worker says so after handling every command sent before.
+    qtbot.waitUntil(lambda: c.params.p == 0.9, timeout=20_000)
+    assert resets == [] and c.buffer.time > t and c.running
     c.pause()
 
 
@@ -185,11 +183,11 @@ def test_inspector_case_labels_on_hand_made_configurations(qtbot, window, speed,
     c.reset(LiveConfig(params, 0))
     qtbot.waitUntil(lambda: c.buffer.params is not None and c.buffer.params.cells == 40)
     c.set_state([10, 10 + gap + 1], [speed, 0])
-    qtbot.wait(50)
-    c.step(1)
+    with qtbot.waitSignal(c.stepped, timeout=20_000, check_params_cb=lambda t: t == 1):
+        c.step(1)
     qtbot.waitUntil(lambda: c.buffer.state()[3] is not None, timeout=20_000)
-    window.select_vehicle(0)
-    window.refresh()
+    window.frames.select_vehicle(0)
+    window.frames.refresh()
     text = window.inspector_dock.values["case"].text()
     assert text.startswith(f"case {case}:"), text
     rec = c.buffer.state()[3]
@@ -204,21 +202,21 @@ def test_click_in_the_diagram_selects_the_vehicle_and_follows_it(qtbot, window):
     t, x, v, _ = c.buffer.state()
     rows, first = c.buffer.rows(20, 20)
     cell = int(np.flatnonzero(rows[0])[3])  # a vehicle at step 20
-    window._cell_clicked(20, cell)
-    assert window.selected is not None
+    window.frames.select_at(20, cell)  # as a click on the diagram does
+    assert window.frames.selected is not None
     # Going forward from step 20 with the engine finds the same vehicle.
     sim = Simulation(PARAMS)
     sim.advance(20)
     idx = int(np.flatnonzero(sim.positions == cell)[0])
-    assert window.selected == idx
-    window.refresh()
+    assert window.frames.selected == idx
+    window.frames.refresh()
     xs, ys = window.canvas.trajectory.getData()
     assert xs is not None and np.isfinite(xs).sum() > 20
     # The strip's marker points at its current cell.
     marker = window.canvas.marker
     assert marker.isVisible() and marker.pos().x() + marker.getData()[0][0] == x[idx] + 0.5
-    window.select_vehicle(None)
-    window.refresh()
+    window.frames.select_vehicle(None)
+    window.frames.refresh()
     assert not marker.isVisible()
 
 
@@ -226,9 +224,9 @@ def test_diagram_export_reads_back(qtbot, window, tmp_path):
     c = window.controller
     c.step(100)
     _wait_time(qtbot, window, 100)
-    window.refresh()
+    window.frames.refresh()
     path = tmp_path / "tx.png"
-    assert window.export_png(path, whole=True)
+    assert window.files.export_png(path, whole=True)
     img = QtGui.QImage(str(path))
     rows, first = c.buffer.rows()
     assert (img.width(), img.height()) == (300, rows.shape[0])
@@ -237,13 +235,21 @@ def test_diagram_export_reads_back(qtbot, window, tmp_path):
         px = img.pixelColor(col, r)
         assert (px.red(), px.green(), px.blue()) == tuple(int(c) for c in lut[rows[r, col], :3])
     data = tmp_path / "tx.npz"
-    assert window.export_data(data)
+    assert window.files.export_data(data)
     with np.load(data) as z:
         assert np.array_equal(z["diagram"], rows) and int(z["first_step"]) == first
     series = tmp_path / "series.csv"
-    assert window.export_series(series)
+    assert window.files.export_series(series)
+    # Written as `vdr-tca run` writes its series, and the same numbers: byte for byte the CSV
+    # of the same run from the command line.
+    from engine.cli import main
+
+    cli = tmp_path / "cli.csv"
+    argv = ["run", "--cells", "300", "--density", "0.2", "--p0", "0.5", "--p", "0.3", "--seed", "5"]
+    assert main([*argv, "--transient", "0", "--steps", "100", "--out", str(cli)]) == 0
+    assert series.read_bytes() == cli.read_bytes()
     s = np.genfromtxt(series, names=True, delimiter=",")
-    assert s.dtype.names == ("step", "flow", "speed", "m1", "m2") and s.size == 100
+    assert s.dtype.names == ("step", "flow", "speed", "m1", "m2", "stopped_fraction") and s.size == 100
     assert (tmp_path / "series.json").exists() and (tmp_path / "tx.json").exists()
     from engine import outputs
 
@@ -309,15 +315,16 @@ def test_the_live_history_takes_the_memory_it_is_given(qtbot):
     win.close()
 
 
-def test_closing_during_a_long_transient_stops_the_worker(qtbot):
+def test_closing_during_a_long_transient_stops_the_worker(qtbot, qthreads):
     huge = LiveConfig(ModelParameters.create(1000, density=0.3, p0=0.5, p=0.5), transient=10**9)
     win = MainWindow(autorun=False, initial=huge)
     qtbot.addWidget(win)
     win.show()
+    # Once compiled, the window sends the reset: the worker takes it before the close's stop
+    # and starts its transient of 10^9 steps, which only the stop flag can end.
     qtbot.waitUntil(lambda: win.controller.is_compiled, timeout=60_000)
-    qtbot.wait(100)  # the worker is inside the transient now
     win.close()
-    assert not any(shiboken6.isValid(t) and t.isRunning() for t in live.THREADS)
+    assert qthreads.running() == []
 
 
 def test_wide_lattice_runs_fast_and_steps_back_far(qtbot, monkeypatch):
@@ -340,7 +347,7 @@ def test_wide_lattice_runs_fast_and_steps_back_far(qtbot, monkeypatch):
     qtbot.waitUntil(lambda: c.buffer.time == t - 250, timeout=60_000)
     c.step(1)
     qtbot.waitUntil(lambda: c.buffer.time == t - 249, timeout=60_000)
-    win.refresh()
+    win.frames.refresh()
     assert errors == []
     win.close()
 

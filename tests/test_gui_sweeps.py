@@ -10,15 +10,13 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-import shiboken6
 from PySide6 import QtGui, QtWidgets
 
 from engine import experiments, formats, presets
 from engine.parameters import Measurement, ModelParameters
-from engine.run import run
+from engine.runs import run
 from engine.sweep.runner import run_sweep
 from engine.sweep.spec import Curve, SweepSpec
-from vdrgui import live
 from vdrgui.mainwindow import MainWindow
 
 BASE = ModelParameters.create(100, vehicles=0, p0=0.5, p=0.2, seed=3)
@@ -33,12 +31,12 @@ def test_small_sweep_reports_progress_and_every_point(qtbot, window):
     spec = small_spec()
     progress, points = [], []
     assert window.start_sweep(spec, "fundamental", "small")
-    job = window.job
-    job.progressed.connect(lambda j, d, t: progress.append((d, t)))
-    job.point_done.connect(lambda j, r: points.append((r.curve, r.point)))
-    with qtbot.waitSignal(job.done, timeout=60_000):
+    job = window.sweep_controller.job
+    job.progress.connect(lambda j, d, t: progress.append((d, t)))
+    job.partial.connect(lambda j, r: points.append((r.curve, r.point)))
+    with qtbot.waitSignal(job.returned, timeout=60_000):
         pass
-    qtbot.waitUntil(lambda: window.sweep_result.complete)
+    qtbot.waitUntil(lambda: window.sweep_controller.result.complete)
     assert sorted(points) == [(c, j) for c in range(2) for j in range(5)]
     done = [d for d, _ in progress]
     assert done == sorted(done) and done[-1] == progress[-1][1]
@@ -55,15 +53,15 @@ def test_small_sweep_reports_progress_and_every_point(qtbot, window):
 def test_cancel_stops_and_the_app_stays_usable(qtbot, window):
     long_spec = small_spec(steps=2_000_000, vehicles=tuple(range(10, 100, 10)))
     window.start_sweep(long_spec, "fundamental", "long")
-    job = window.job
-    qtbot.wait(200)
-    window.cancel_sweep()
-    with qtbot.waitSignal(job.done, timeout=20_000):
+    job = window.sweep_controller.job
+    qtbot.waitUntil(lambda: window.sweep_controller.result is not None, timeout=20_000)  # it has begun
+    window.sweep_controller.cancel()
+    with qtbot.waitSignal(job.returned, timeout=20_000):
         pass
-    assert not window.sweep_result.complete
+    assert not window.sweep_controller.result.complete
     assert "cancelled" in window.sweep_dock.status.text()
     window.start_sweep(small_spec(), "order", "after")
-    with qtbot.waitSignal(window.job.done, timeout=60_000):
+    with qtbot.waitSignal(window.sweep_controller.finished, timeout=60_000):
         pass
     assert window.views["order"].result.complete
 
@@ -73,54 +71,55 @@ def test_new_sweep_while_one_runs_does_not_mix_results(qtbot, window):
     a = small_spec(steps=2_000_000)
     b = replace(small_spec(), base=BASE.with_changes(seed=77))
     window.start_sweep(a, "fundamental", "a")
-    job_a = window.job
-    qtbot.wait(100)
+    job_a = window.sweep_controller.job
+    a_finished = []
+    job_a.finished.connect(a_finished.append)
+    qtbot.waitUntil(lambda: window.sweep_controller.result is not None, timeout=20_000)  # a has begun
     window.start_sweep(b, "fundamental", "b")
-    with qtbot.waitSignal(window.job.done, timeout=60_000):
+    with qtbot.waitSignal(window.sweep_controller.finished, timeout=60_000):
         pass
-    job_a.wait(20_000)
-    qtbot.wait(50)  # let any late signal of job a arrive
+    qtbot.waitUntil(lambda: len(a_finished) == 1, timeout=20_000)  # a's last signal: every late one has come
     res = window.views["fundamental"].result
     assert res.spec == b and res.complete
     for t in b.tasks():
         assert res.scalars["flow"][t.curve, t.point, 0] == run(t.params, t.measurement).summary.flow
     # Declining the question keeps the running sweep.
     window.start_sweep(a, "fundamental", "a again")
-    running = window.job
+    running = window.sweep_controller.job
     qtbot.waitUntil(lambda: window.views["fundamental"].result.spec == a, timeout=20_000)
     window.confirm_replace = lambda: False
     assert window.start_sweep(b, "fundamental", "declined") is False
-    assert window.job is running and window.views["fundamental"].result.spec == a
-    window.cancel_sweep()
-    qtbot.waitUntil(lambda: not running.isRunning(), timeout=20_000)
+    assert window.sweep_controller.job is running and window.views["fundamental"].result.spec == a
+    window.sweep_controller.cancel()
+    qtbot.waitUntil(lambda: not running.is_running(), timeout=20_000)
 
 
-def test_closing_during_a_sweep_stops_every_thread(qtbot):
+def test_closing_during_a_sweep_stops_every_thread(qtbot, qthreads):
     win = MainWindow(autorun=False)
     qtbot.addWidget(win)
     win.show()
     win.start_sweep(small_spec(steps=2_000_000), "fundamental", "long")
-    job = win.job
+    job = win.sweep_controller.job
     asked = []
     win.confirm_close = lambda: asked.append(1) or False
     win.close()  # No: nothing is lost
-    assert asked and win.isVisible() and win.sweep_running()
+    assert asked and win.isVisible() and win.sweep_controller.computing
     win.confirm_close = lambda: True
     seen = []
-    job.progressed.connect(lambda *a: seen.append(a))
+    job.progress.connect(lambda *a: seen.append(a))
     qtbot.waitUntil(lambda: len(seen) > 0, timeout=20_000)
     # The sweep runs in a worker process of its own (no GIL shared with the window).
     workers = [p for p in multiprocessing.active_children() if p.name == "vdr-sweep"]
     assert workers and all(p.is_alive() for p in workers)
     win.close()
-    assert not any(shiboken6.isValid(t) and t.isRunning() for t in live.THREADS)
+    assert qthreads.running() == []
     assert not any(p.is_alive() for p in workers)  # the worker stopped, the spare dismissed
     assert not [p for p in multiprocessing.active_children() if p.name == "vdr-sweep"]
 
 
 def test_exports_read_back(qtbot, window, tmp_path):
     window.start_sweep(small_spec(), "fundamental", "fd")
-    with qtbot.waitSignal(window.job.done, timeout=60_000):
+    with qtbot.waitSignal(window.sweep_controller.finished, timeout=60_000):
         pass
     window.resize(1280, 800)
     view = window.views["fundamental"]
@@ -146,13 +145,13 @@ def test_exports_read_back(qtbot, window, tmp_path):
     assert meta["vehicles"] == list(r.spec.vehicles)
     saved = tmp_path / "fd.npz"
     view.write_sweep(saved)
-    assert window.open_sweep(saved)
+    assert window.files.open_sweep(saved)
     assert formats.sweep_csv(window.views["fundamental"].result) == formats.sweep_csv(r)
 
 
 def test_distribution_view_and_sections(qtbot, window, tmp_path):
     window.start_sweep(small_spec(), "distributions", "hist", sections=(0.5,))
-    with qtbot.waitSignal(window.job.done, timeout=60_000):
+    with qtbot.waitSignal(window.sweep_controller.finished, timeout=60_000):
         pass
     view = window.views["distributions"]
     view.redraw()
@@ -178,10 +177,10 @@ def test_broken_or_foreign_preset_is_refused_and_changes_nothing(qtbot, window, 
     ):
         path = tmp_path / "bad.json"
         path.write_text(text)
-        assert window.load_preset(path) is False
+        assert window.files.load_preset(path) is False
     assert len(messages) == 4 and all(m.startswith(str(tmp_path)) for m in messages)
     assert {n: window.sweep_dock.value(n) for n in window.sweep_dock.fields} == before
-    assert window.job is None
+    assert window.sweep_controller.job is None
 
 
 def test_user_preset_round_trip(qtbot, window, tmp_path):
@@ -189,10 +188,10 @@ def test_user_preset_round_trip(qtbot, window, tmp_path):
     window.sweep_dock.show_spec(spec, "order")
     window.tabs.setCurrentWidget(window.views["order"])
     path = tmp_path / "mine.json"
-    assert window.save_preset(path, "sweep")
+    assert window.files.save_preset(path, "sweep")
     assert presets.read_preset(path.read_text())["spec"] == spec
-    assert window.load_preset(path)
-    with qtbot.waitSignal(window.job.done, timeout=60_000):
+    assert window.files.load_preset(path)
+    with qtbot.waitSignal(window.sweep_controller.finished, timeout=60_000):
         pass
     assert window.views["order"].result.spec == spec
 
@@ -200,7 +199,7 @@ def test_user_preset_round_trip(qtbot, window, tmp_path):
 def test_clicking_a_point_opens_that_run_live(qtbot, window):
     spec = small_spec()
     window.start_sweep(spec, "fundamental", "fd")
-    with qtbot.waitSignal(window.job.done, timeout=60_000):
+    with qtbot.waitSignal(window.sweep_controller.finished, timeout=60_000):
         pass
     with qtbot.waitSignal(window.controller.reset_done, timeout=20_000):
         window.open_point_live("fundamental", 1, 2)
@@ -267,18 +266,18 @@ def test_progress_of_a_sweep_larger_than_2_to_the_31_updates(qtbot, window):
     spec = SweepSpec(BASE, (100,), Measurement(0, 25_000_000))
     assert spec.tasks()[0].work > 2**31
     window.start_sweep(spec, "fundamental", "huge")
-    job = window.job
+    job = window.sweep_controller.job
     seen = []
-    job.progressed.connect(lambda j, d, t: seen.append(t))
+    job.progress.connect(lambda j, d, t: seen.append(t))
     qtbot.waitUntil(lambda: len(seen) > 0, timeout=20_000)
     assert seen[0] == spec.tasks()[0].work
-    window.cancel_sweep()
-    qtbot.waitUntil(lambda: not job.isRunning(), timeout=20_000)
+    window.sweep_controller.cancel()
+    qtbot.waitUntil(lambda: not job.is_running(), timeout=20_000)
 
 
 def test_units_switch_converts_both_fundamental_diagrams(qtbot, window):
     window.start_sweep(small_spec(), "fundamental", "units")
-    with qtbot.waitSignal(window.job.done, timeout=60_000):
+    with qtbot.waitSignal(window.sweep_controller.finished, timeout=60_000):
         pass
     view = window.views["fundamental"]
     view.redraw()
@@ -291,8 +290,10 @@ def test_units_switch_converts_both_fundamental_diagrams(qtbot, window):
     assert "km/h" in view.panels[1].plot.getAxis("left").labelText
     # The tick labels are the values themselves: the flow axis switched from 0..0.8 veh/step to
     # veh/h kept pyqtgraph's x1000 rescale and read 3e+06 vehicles/h.
-    qtbot.wait(50)
-    for panel, top in ((view.panels[0], r.mean("flow").max() * 3600), (view.panels[1], r.mean("speed").max() * 27)):
+    tops = ((view.panels[0], r.mean("flow").max() * 3600), (view.panels[1], r.mean("speed").max() * 27))
+    # Once the views have taken the new range, it holds the curves in the new units.
+    qtbot.waitUntil(lambda: all(p.plot.getViewBox().viewRange()[1][1] >= top for p, top in tops))
+    for panel, top in tops:
         axis = panel.plot.getAxis("left")
         assert axis.autoSIPrefixScale == 1.0
         lo, hi = panel.plot.getViewBox().viewRange()[1]

@@ -32,7 +32,7 @@ def hist_like():
 
 def _sweep(qtbot, window, spec, kind, name="test"):
     assert window.start_sweep(spec, kind, name)
-    with qtbot.waitSignal(window.job.done, timeout=120_000):
+    with qtbot.waitSignal(window.sweep_controller.finished, timeout=120_000):
         pass
     view = window.views[kind]
     window.tabs.setCurrentWidget(view)
@@ -85,14 +85,14 @@ def test_km_s_time_axis_has_no_si_prefix(qtbot, window):
     canvas = window.canvas
     rows = np.ones((580, 100), np.uint8)
     canvas.show_rows(rows, 10**7, 10**7 + 579)  # a long run: ten million steps
-    window.act_units.setChecked(True)
+    window.acts["actionRealUnits"].setChecked(True)
     qtbot.waitUntil(lambda: "Time" in canvas.plot.getAxis("left").label.toPlainText())
     for name, want in (("left", "Time [s]"), ("bottom", "Space [km]")):
         text = canvas.plot.getAxis(name).label.toPlainText().strip()
         assert text == want, text  # plain seconds are labelled in seconds, not "Time (Ms)"
     canvas.show_rows(rows, 10**4, 10**4 + 579)
     assert canvas.plot.getAxis("left").label.toPlainText().strip() == "Time [s]"
-    window.act_units.setChecked(False)
+    window.acts["actionRealUnits"].setChecked(False)
     assert canvas.plot.getAxis("left").label.toPlainText().strip() == "Time [steps]"
 
 
@@ -252,9 +252,12 @@ def test_the_configuration_strip_shows_the_cells_the_diagram_shows(qtbot, window
     canvas = window.canvas
     window.controller.step(20)
     qtbot.waitUntil(lambda: window.controller.buffer.time == 20, timeout=20_000)
-    window.refresh()
-    qtbot.wait(100)
-    (x0, x1), _ = canvas.plot.getViewBox().viewRange()
-    (s0, s1), _ = canvas.strip_plot.getViewBox().viewRange()
-    assert (s0, s1) == pytest.approx((x0, x1), abs=0.5)  # it showed cells left of 0 (-50 ...)
-    assert canvas.strip_plot.getAxis("left").width() == canvas.plot.getAxis("left").width()
+    window.frames.refresh()
+
+    def aligned():  # once both are laid out
+        (x0, x1), _ = canvas.plot.getViewBox().viewRange()
+        (s0, s1), _ = canvas.strip_plot.getViewBox().viewRange()
+        same_axis = canvas.strip_plot.getAxis("left").width() == canvas.plot.getAxis("left").width()
+        return abs(s0 - x0) <= 0.5 and abs(s1 - x1) <= 0.5 and same_axis
+
+    qtbot.waitUntil(aligned)  # it showed cells left of 0 (-50 ...)

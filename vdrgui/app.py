@@ -151,7 +151,10 @@ def main(argv: list[str] | None = None) -> int:
     from PySide6 import QtCore, QtGui, QtWidgets
 
     from .mainwindow import MainWindow
+    from .style import configure
 
+    configure()
+    share_the_interpreter()
     _quiet_offscreen_notes()
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication([PROG])
     app.setApplicationName("VDR-TCA Explorer")
@@ -206,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
         elapsed = time.perf_counter() - started["clock"] if "clock" in started else None  # a live run
         if args.run_seconds is not None:
             win.controller.pause()
-        win.refresh()
+        win.frames.refresh()
         app.processEvents()
         ok = True
         if args.screenshot and not win.grab().save(args.screenshot):
@@ -241,10 +244,16 @@ def main(argv: list[str] | None = None) -> int:
     win.controller.stepped.connect(on_stepped)
     if sweep_exp is not None:  # the figure's sweep runs; the screenshot waits for all its points
         win.load_experiment(sweep_exp)
-        win.job.done.connect(lambda *_: QtCore.QTimer.singleShot(300, finish))
+        win.sweep_controller.finished.connect(lambda _result: QtCore.QTimer.singleShot(300, finish))
     QtCore.QTimer.singleShot(600_000, give_up)
     app.exec()
     return result["code"]
+
+
+def share_the_interpreter() -> None:
+    """Workers run Python between their (GIL-free) kernel calls; a short switch interval lets the
+    GUI thread take the GIL back within a millisecond instead of the default five."""
+    sys.setswitchinterval(min(sys.getswitchinterval(), 0.001))
 
 
 def _write_json(path: str, data: dict) -> None:

@@ -137,3 +137,9 @@ def main(argv: list[str], prog: str = "vdrgui figure") -> int:
 def _fail(prog: str, message: str) -> int:
     sys.stderr.write(f"{prog}: error: {message}\n")
     return 2
+
+The next figure is computed ahead in one plain thread (a future of a ThreadPoolExecutor), not in a
+:class:`~vdrgui.jobs.Job`: the command has no event loop to deliver a job's signals and no window
+to keep responsive, and its main thread waits on the future, which Ctrl-C interrupts (a
+``QThread.wait`` would hold the interrupt until the figure is computed). The future gives what the
+contract would: its result, its exception, and a stop event that cancels it between chunks.

@@ -3,7 +3,8 @@
 The worker owns the engine :class:`~engine.simulation.Simulation` and is the only thread that
 touches it. The GUI sends it commands through a queue (run, pause, step, step back, reset, noise,
 rate) and reads what it produced from a :class:`LiveBuffer` on a display timer; the lock is held
-only to copy arrays. No widget lives here.
+only to copy arrays. The worker is a :class:`~vdrgui.jobs.Job` (``started``, ``failed``,
+``finished`` as every worker has them; the rest is its own, interactive). No widget lives here.
 """
 
 from __future__ import annotations
@@ -12,7 +13,6 @@ import queue
 import threading
 import time
 import traceback
-import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,22 +20,16 @@ from PySide6 import QtCore
 
 from engine import diagram, kernels
 from engine.diagram import coarse_rows
-from engine.observables import series_table
+from engine.observables import SERIES, m2_segments, series_table
 from engine.parameters import ModelParameters
 from engine.simulation import Simulation, chunk_steps, step_count
 
-#: Every QThread this package starts, so tests can check that none outlives its window.
-THREADS: weakref.WeakSet = weakref.WeakSet()
+from .jobs import Job, JobFailed
 
 #: Widest row the display keeps at full resolution; wider lattices are shown coarse-grained.
 MAX_DISPLAY_WIDTH = 4096
 #: Steps the live view can undo exactly.
 REWIND_STEPS = 1000
-
-
-def live_segments(cells: int) -> int:
-    """L for the live M2 readout: 10 as in the paper, else the largest divisor of K below 10."""
-    return max(d for d in range(1, 11) if cells % d == 0)
 
 
 def display_factor(cells: int) -> int:
@@ -101,7 +95,7 @@ class LiveBuffer:
         self.positions = np.zeros(0, np.int32)
         self.speeds = np.zeros(0, np.int32)
         self.record = None  # StepRecord of the step that led to `time`, when known
-        self._series = np.full((self.SERIES_CAPACITY, 5), np.nan)  # step, flow, speed, m1, m2
+        self._series = np.full((self.SERIES_CAPACITY, 1 + len(SERIES)), np.nan)  # step, then SERIES
         self._series_first = 1
 
     # -- worker side -------------------------------------------------------------------------
@@ -202,14 +196,15 @@ class LiveBuffer:
             return self._first, self.time
 
     def series(self, last: int | None = None) -> np.ndarray:
-        """float64[n, 5] columns step, flow, speed, m1, m2 of the most recent steps."""
+        """float64[n, 6]: columns step, then the observables of engine.observables.SERIES (flow,
+        speed, m1, m2, stopped fraction), of the most recent steps."""
         with self._lock:
             s_cap = self.SERIES_CAPACITY
             first = max(self._series_first, self.time - s_cap + 1)
             if last is not None:
                 first = max(first, self.time - last + 1)
             if self.time < first:
-                return np.zeros((0, 5))
+                return np.zeros((0, 1 + len(SERIES)))
             return self._series[np.arange(first, self.time + 1) % s_cap].copy()
 
     def state(self):
@@ -257,24 +252,22 @@ class Pacer:
         return max(0.0, (1 - self._owed(now)) / self.rate)
 
 
-class LiveWorker(QtCore.QObject):
-    """Runs in its own QThread; steps the simulation in chunks between commands."""
+class LiveWorker(Job):
+    """Steps the simulation in chunks between commands, in its thread ``vdr-live``. ``started``
+    once the kernels are loaded; ``failed`` when a command fails (the worker goes on); the work
+    returns (None) when :meth:`cancel` stops it."""
 
-    compiled = QtCore.Signal()
-    failed = QtCore.Signal(str)
     running_changed = QtCore.Signal(bool)
     reset_done = QtCore.Signal(object)  # the ModelParameters now live
     stepped = QtCore.Signal(int)  # time after a step, step back or pause
     noise_changed = QtCore.Signal(object)
     notice = QtCore.Signal(str)  # something the user should be told (a ramp ended, a limit hit)
 
-    def __init__(self, buffer: LiveBuffer, history_budget: int = HISTORY_BUDGET_BYTES):
-        super().__init__()
+    def __init__(self, buffer: LiveBuffer, history_budget: int = HISTORY_BUDGET_BYTES, parent=None):
+        super().__init__("vdr-live", parent)
         self.buffer = buffer
         self.history_budget = history_budget  # bytes of display history (see history_rows_for)
         self.commands: queue.Queue = queue.Queue()
-        #: Set by the controller before "stop": long work (a reset's transient) checks it.
-        self.stop_requested = threading.Event()
         self._sim: Simulation | None = None
         self._running = False
         self.pacer = Pacer()  # its rate: steps per second; None = as fast as possible
@@ -282,16 +275,19 @@ class LiveWorker(QtCore.QObject):
         self._ramp_end: int | None = None  # the step at which a p ramp ends (the run pauses)
         self.stats = {"steps": 0, "busy_s": 0.0}
 
+    def cancel(self):
+        """Stop: long work (a reset's transient) checks the flag, the loop wakes for "stop"."""
+        super().cancel()
+        self.commands.put(("stop",))
+
     # Commands are (name, args) tuples put by the controller.
-    @QtCore.Slot()
-    def loop(self):
+    def work(self):
         try:
             kernels.warm_up()
             diagram.warm_up()  # the GUI follows trajectories with it: never compile there
         except Exception as exc:  # pragma: no cover - a broken install
-            self.failed.emit(f"could not compile the engine: {exc}")
-            return
-        self.compiled.emit()
+            raise JobFailed(f"could not compile the engine: {exc}") from exc
+        self.started.emit(self, None)
         while not self.stop_requested.is_set():
             running = self._running and self._sim is not None
             wait = None if not running else self._wait()  # None: until a command comes
@@ -324,7 +320,7 @@ class LiveWorker(QtCore.QObject):
             except Exception as exc:
                 self._running = False
                 self.running_changed.emit(False)
-                self.failed.emit(f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}")
+                self.failed.emit(self, f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}")
 
     def _wait(self) -> float:
         """Seconds until the next step is due (0: now)."""
@@ -371,7 +367,7 @@ class LiveWorker(QtCore.QObject):
             rows = np.concatenate([coarse_rows(b, self.buffer.factor) for b in sim.history_blocks(last=n)[0]])
         table = series_table(series, sim.params.vehicles, sim.params.cells, self._segments)
         steps = np.arange(sim.time - n + 1, sim.time + 1, dtype=np.float64)
-        s = np.column_stack([steps, table["flow"], table["speed"], table["m1"], table["m2"]])
+        s = np.column_stack([steps, *(table[name] for name in SERIES)])
         self.buffer.append(rows, sim.time, s, sim.positions, sim.speeds, record)
 
     def _attach_history(self):
@@ -474,7 +470,7 @@ class LiveWorker(QtCore.QObject):
             sim.advance(m, series=False)
             done += m
         self._sim = sim
-        self._segments = live_segments(p.cells)
+        self._segments = m2_segments(p.cells)
         self._ramp_end = None if p.ramp is None else p.ramp.start_step + p.ramp.duration
         self.stats = {"steps": 0, "busy_s": 0.0}
         self.buffer.reset(p, rows, sim.time, sim.configuration(), sim.positions, sim.speeds)
@@ -486,10 +482,10 @@ class LiveWorker(QtCore.QObject):
 class LiveController(QtCore.QObject):
     """The GUI's handle on the live simulation: starts and stops the worker, forwards commands.
 
-    Owns the worker and its thread; no widgets. Signals are re-emitted in the GUI thread.
+    Owns the worker (and so its thread); no widgets. Signals are re-emitted in the GUI thread.
     """
 
-    compiled = QtCore.Signal()
+    started = QtCore.Signal()  # the kernels are loaded: commands run
     failed = QtCore.Signal(str)
     running_changed = QtCore.Signal(bool)
     reset_done = QtCore.Signal(object)
@@ -503,14 +499,9 @@ class LiveController(QtCore.QObject):
         self.is_compiled = False
         self.running = False
         self.params: ModelParameters | None = None
-        self._thread = QtCore.QThread()
-        self._thread.setObjectName("vdr-live")
-        THREADS.add(self._thread)
-        self._worker = LiveWorker(self.buffer, history_budget)
-        self._worker.moveToThread(self._thread)
-        self._thread.started.connect(self._worker.loop)
-        self._worker.compiled.connect(self._on_compiled)
-        self._worker.failed.connect(self.failed)
+        self._worker = LiveWorker(self.buffer, history_budget, parent=self)
+        self._worker.started.connect(self._on_started)
+        self._worker.failed.connect(self._on_failed)
         self._worker.running_changed.connect(self._on_running)
         self._worker.reset_done.connect(self._on_reset)
         self._worker.stepped.connect(self.stepped)
@@ -523,13 +514,16 @@ class LiveController(QtCore.QObject):
 
     def start(self):
         """Start the worker thread (once; not after shutdown)."""
-        if not self._shut_down and not self._thread.isRunning():
-            self._thread.start()
+        if not self._shut_down and not self._worker.is_running():
+            self._worker.start()
 
     # -- slots relaying the worker's signals -------------------------------------------------
-    def _on_compiled(self):
+    def _on_started(self, _worker, _initial):
         self.is_compiled = True
-        self.compiled.emit()
+        self.started.emit()
+
+    def _on_failed(self, _worker, message: str):
+        self.failed.emit(message)
 
     def _on_running(self, running: bool):
         self.running = running
@@ -586,9 +580,7 @@ class LiveController(QtCore.QObject):
         """Stop the worker and wait for its thread (by default as long as it takes: a first
         compile cannot be interrupted). Returns True if it ended."""
         self._shut_down = True
-        if not self._thread.isRunning():
+        if not self._worker.is_running():
             return True
-        self._worker.stop_requested.set()
-        self._send("stop")
-        self._thread.quit()
-        return self._thread.wait() if timeout_ms is None else self._thread.wait(timeout_ms)
+        self._worker.cancel()
+        return self._worker.wait(timeout_ms)

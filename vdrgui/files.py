@@ -1,0 +1,230 @@
+"""What the window reads and writes: the file dialogs (in the folder last used, kept in
+QSettings), the live view's exports, a result view's exports, presets and saved sweeps.
+
+:class:`Files` works through the window's public parts (its docks, views, controllers and
+``start_live`` / ``start_sweep``); the formats and the atomic writes are the engine's.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from PySide6 import QtWidgets
+
+from engine.formats import FileFormatError
+from engine.observables import m2_segments
+from engine.outputs import AtomicOutputs
+from engine.presets import preset_text, read_preset_file
+from engine.saved_sweeps import load_sweep
+
+from . import export
+from .live import LiveConfig
+
+#: A result view's exports: what -> (file dialog's title, filter, suffix).
+VIEW_EXPORTS = {
+    "png": ("Save the view as PNG", "PNG image (*.png)", ".png"),
+    "svg": ("Save the view as SVG", "SVG image (*.svg)", ".svg"),
+    "csv": ("Save the data (CSV + JSON)", "CSV (*.csv)", ".csv"),
+    "sweep": ("Save the whole sweep (re-opens without computing)", "Saved sweep (*.npz)", ".npz"),
+}
+
+
+def with_suffix_of(path: str, example: str) -> str:
+    """``path`` ending in the file type of ``example`` (``.csv`` …), added when it does not: a
+    CSV typed as ``x.json`` would otherwise be overwritten by its own sidecar."""
+    suffix = Path(example).suffix
+    return path if Path(path).suffix.lower() == suffix.lower() else path + suffix
+
+
+def _write_text(path, text: str) -> None:
+    with AtomicOutputs() as files:
+        files.write_text(path, text)
+
+
+class Files:
+    """The window's file operations; each says what it did in the status bar, or why not in a
+    message box, and returns whether it did it."""
+
+    def __init__(self, window):
+        self.window = window
+
+    # -- dialogs -------------------------------------------------------------------------------
+    def save_path(self, title: str, filt: str, default_name: str) -> str | None:
+        """Our own save dialog in the remembered folder; None if cancelled."""
+        w = self.window
+        folder = w.settings.value("export/folder", str(Path.home()))
+        path, _ = QtWidgets.QFileDialog.getSaveFileName(
+            w,
+            title,
+            str(Path(folder) / default_name),
+            filt,
+            options=QtWidgets.QFileDialog.Option.DontUseNativeDialog,
+        )
+        if not path:
+            return None
+        w.settings.setValue("export/folder", str(Path(path).parent))
+        return with_suffix_of(path, default_name)
+
+    def open_path(self, title: str, filt: str) -> str | None:
+        """Our own open dialog in the remembered folder; None if cancelled."""
+        w = self.window
+        folder = w.settings.value("export/folder", str(Path.home()))
+        path, _ = QtWidgets.QFileDialog.getOpenFileName(
+            w, title, folder, filt, options=QtWidgets.QFileDialog.Option.DontUseNativeDialog
+        )
+        return path or None
+
+    def _write(self, fn, *args) -> bool:
+        try:
+            fn(*args)
+        except OSError as exc:
+            QtWidgets.QMessageBox.warning(self.window, "Export failed", str(exc))
+            return False
+        self.window.statusBar().showMessage(f"saved {args[0]}", 5000)
+        return True
+
+    # -- the live view -------------------------------------------------------------------------
+    def diagram_rows(self, whole: bool = False) -> tuple[np.ndarray, int]:
+        """The rows on screen (or the whole kept history), and the first row's step."""
+        buf = self.window.controller.buffer
+        if whole:
+            return buf.rows()
+        lo, hi = self.window.canvas.visible_range(buf.time, buf.history_span()[0])
+        return buf.rows(lo, hi)
+
+    def export_png(self, path, scale: int = 1, whole: bool = False) -> bool:
+        rows, _ = self.diagram_rows(whole)
+        return self._write(
+            export.write_diagram_png, path, rows, self.window.controller.buffer.params.vmax, scale
+        )
+
+    def export_data(self, path, whole: bool = True) -> bool:
+        rows, first = self.diagram_rows(whole)
+        return self._write(export.write_diagram_data, path, rows, self.window.controller.buffer.params, first)
+
+    def export_series(self, path) -> bool:
+        buf = self.window.controller.buffer
+        return self._write(
+            export.write_series_csv, path, buf.series(), buf.params, m2_segments(buf.params.cells)
+        )
+
+    def export_png_dialog(self):
+        path = self.save_path("Export time-space diagram", "PNG image (*.png)", "timespace.png")
+        if path:
+            scale, ok = QtWidgets.QInputDialog.getInt(
+                self.window, "Scale", "Pixels per cell and step:", 1, 1, 16
+            )
+            if ok:
+                self.export_png(path, scale)
+
+    def export_data_dialog(self):
+        path = self.save_path("Export time-space data", "NumPy archive (*.npz)", "timespace.npz")
+        if path:
+            self.export_data(path)
+
+    def export_series_dialog(self):
+        path = self.save_path("Export live series", "CSV (*.csv)", "series.csv")
+        if path:
+            self.export_series(path)
+
+    # -- a result view -------------------------------------------------------------------------
+    def export_view(self, kind: str, what: str):
+        """``what`` of :data:`VIEW_EXPORTS` of the result view ``kind``, through a dialog."""
+        view = self.window.views[kind]
+        if view.result is None:
+            self.window.statusBar().showMessage("nothing to export yet", 4000)
+            return
+        title, filt, suffix = VIEW_EXPORTS[what]
+        path = self.save_path(title, filt, (view.name or kind) + suffix)
+        if path:
+            fn = {
+                "png": view.write_png,
+                "svg": view.write_svg,
+                "csv": view.write_csv,
+                "sweep": view.write_sweep,
+            }
+            self._write(fn[what], path)
+
+    # -- saved sweeps and presets --------------------------------------------------------------
+    def open_sweep(self, path) -> bool:
+        """Show a saved sweep (asks first if one is computing); a broken file is refused."""
+        w = self.window
+        try:
+            result, meta = load_sweep(path, with_meta=True)
+        except FileFormatError as exc:
+            QtWidgets.QMessageBox.warning(w, "Cannot open", str(exc))
+            return False
+        if not w.may_replace_sweep():
+            return False
+        kind = meta.get("kind", "fundamental")
+        kind = kind if kind in w.views else "fundamental"
+        w.sweep_dock.show_spec(result.spec, kind)
+        w.sweep_dock.show_opened(Path(path).name, int(result.completed.sum()), result.completed.size)
+        w.tabs.setCurrentWidget(w.views[kind])
+        w.sweep_controller.open(result, kind, meta.get("name", Path(path).stem))
+        return True
+
+    def open_sweep_dialog(self):
+        path = self.open_path("Open saved sweep", "Saved sweep (*.npz)")
+        if path:
+            self.open_sweep(path)
+
+    def save_preset(self, path, what: str) -> bool:
+        """Save the Parameters dock (``what="live"``) or the Sweep dock (``"sweep"``) as a JSON
+        preset; the status bar says which, and what it holds. A bad field is shown in its dock."""
+        w = self.window
+        if what == "live":
+            built = w.params_dock.validate()
+            if built is None:
+                w.params_dock.raise_()
+                return False
+            p, transient = built
+            text = preset_text("live", params=p, transient=transient, name=Path(path).stem)
+            summary = f"the live parameters (K = {p.cells}, N = {p.vehicles}, seed {p.seed})"
+        elif what == "sweep":
+            built = w.sweep_dock.validate()
+            if built is None:
+                w.sweep_dock.raise_()
+                return False
+            spec, kind = built
+            text = preset_text(kind, spec=spec, name=Path(path).stem)
+            summary = (
+                f"the sweep settings ({kind}: {len(spec.curves)} curve(s) × {len(spec.vehicles)} densities)"
+            )
+        else:
+            raise ValueError(f"what must be 'live' or 'sweep', not {what!r}")
+        if not self._write(_write_text, path, text):
+            return False
+        w.statusBar().showMessage(f"saved {summary} to {path}", 8000)
+        return True
+
+    def load_preset(self, path) -> bool:
+        """Read a preset; a broken or foreign file is refused with a message and changes nothing."""
+        w = self.window
+        try:
+            preset = read_preset_file(path)  # a regular file, size-capped, strictly checked
+        except FileFormatError as exc:  # its message starts with the path
+            QtWidgets.QMessageBox.warning(w, "Cannot load preset", str(exc))
+            return False
+        if preset["kind"] == "live":
+            w.tabs.setCurrentIndex(0)
+            w.params_dock.show_params(preset["params"], preset["transient"])
+            w.start_live(LiveConfig(preset["params"], preset["transient"]), run=w.autorun)
+            return True
+        if not w.may_replace_sweep():
+            return False
+        w.sweep_dock.show_spec(preset["spec"], preset["kind"])
+        w.sweep_dock.raise_()
+        return w.start_sweep(preset["spec"], preset["kind"], preset["name"])
+
+    def save_preset_dialog(self, what: str):
+        title = "Save live parameters as preset" if what == "live" else "Save sweep settings as preset"
+        path = self.save_path(title, "Preset (*.json)", f"{what}-preset.json")
+        if path:
+            self.save_preset(path, what)
+
+    def load_preset_dialog(self):
+        path = self.open_path("Load preset", "Preset (*.json)")
+        if path:
+            self.load_preset(path)

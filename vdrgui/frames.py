@@ -1,0 +1,221 @@
+"""The live view's frames: what the window draws from the live buffer, and when.
+
+:class:`Frames` owns the display timer, the selected vehicle (its trajectory in the diagram, its
+record in the inspector) and the schedule: the diagram at display rate; the numbers and the
+inspector at 10 Hz while running; one strip chart in turn at 5 Hz, each in a paint of its own
+after the diagram's; everything at once when paused or stepping. It reads the
+:class:`~vdrgui.live.LiveBuffer` (copies under its lock) and draws into the views it is given.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from PySide6 import QtCore
+
+from engine.diagram import trajectory, vehicle_index
+from engine.observables import m2_segments
+
+from .readout_dock import ReadoutDock
+
+
+class Frames(QtCore.QObject):
+    """Redraws the canvas, the readouts, the inspector and the status texts from the live buffer.
+
+    ``chart_redrawn(waiting)``: a strip chart was redrawn; ``waiting``: the diagram's next frame
+    waits for that chart's paint (never for a hidden chart, nor for one whose paint never came).
+    """
+
+    chart_redrawn = QtCore.Signal(bool)
+
+    def __init__(
+        self, controller, canvas, legend, readouts, inspector, status_time, status_rate, parent=None
+    ):
+        super().__init__(parent)
+        self.controller, self.canvas, self.legend = controller, canvas, legend
+        self.readouts, self.inspector = readouts, inspector
+        self.status_time, self.status_rate = status_time, status_rate
+        self.selected: int | None = None  # the vehicle followed
+        self.segments = 10  # L of the live M2 readout
+        self.drawn = 0  # frames drawn so far (benchmarks count them)
+        self._version = -1  # the buffer's version drawn last (-1: draw at the next tick)
+        self._frames: list[float] = []  # when the frames of the last second were drawn
+        self._slow_refresh = 0.0
+        self._chart_tick = False  # a strip chart on every other 10 Hz tick
+        self._chart_after_paint = False  # a chart to redraw once the diagram's frame is painted
+        self._chart_in_flight: float | None = None  # a chart redrawn, its paint not yet done
+        self._chart_waited = None  # ... that chart
+        self._charts_unpainted: set = set()  # charts whose last paint never came (scrolled away)
+        canvas.painted.connect(self._diagram_painted)
+        for chart in (readouts.flow_plot, readouts.speed_plot):
+            chart.painted.connect(lambda chart=chart: self._chart_painted(chart))
+        canvas.cell_clicked.connect(self.select_at)
+        canvas.follow_changed.connect(self.redraw_soon)
+        canvas.plot.getViewBox().sigRangeChanged.connect(self._view_moved)
+        controller.running_changed.connect(self._running_changed)
+        controller.reset_done.connect(self._reset_done)
+        # The display follows the engine at up to 66 frames/s: a precise 15 ms timer (a coarse
+        # one may fire 5 % late, below 60 frames/s); a frame's work takes about half of it.
+        self.timer = QtCore.QTimer(self)
+        self.timer.setObjectName("displayTimer")
+        self.timer.setTimerType(QtCore.Qt.TimerType.PreciseTimer)
+        self.timer.setInterval(15)
+        self.timer.timeout.connect(self.refresh)
+        self.timer.start()
+
+    def redraw_soon(self, *_):
+        """Redraw at the next display tick even if the model has not moved (it may be paused)."""
+        self._version = -1
+
+    def set_real_units(self, on: bool):
+        self.canvas.set_real_units(on)
+        self.redraw_soon()
+
+    def select_vehicle(self, index: int | None):
+        self.selected = index
+        self.redraw_soon()
+
+    def select_at(self, step: int, cell: int):
+        """Select the vehicle at ``cell`` in ``step`` (-1: now), found by following the diagram
+        forward from there."""
+        buf = self.controller.buffer
+        t, x, v, _ = buf.state()
+        if step < 0 or step >= t:
+            self.select_vehicle(vehicle_index(x, cell))
+            return
+        rows, first = buf.rows(step, t)
+        if rows.shape[0] == 0 or rows[0, min(cell // buf.factor, rows.shape[1] - 1)] == 0 or buf.factor > 1:
+            return
+        path = trajectory(rows, 0, cell, buf.params.vmax)
+        if path[-1] >= 0:
+            self.select_vehicle(vehicle_index(x, int(path[-1])))
+
+    def _view_moved(self, *_):
+        if not self.canvas.follow:
+            self.redraw_soon()
+
+    def _running_changed(self, running: bool):
+        if not running:
+            self.status_rate.setText("")  # no frames/s while paused
+        self.redraw_soon()  # the readouts' paused/running form, even if no step comes
+
+    def _reset_done(self, params):
+        self.segments = m2_segments(params.cells)
+        self.selected = 0 if params.vehicles else None  # the inspector always shows somebody
+        factor = self.controller.buffer.factor
+        self.canvas.configure(params.cells, params.vmax, factor)
+        self.legend.set_vmax(params.vmax, factor)
+        self.redraw_soon()
+
+    def refresh(self):
+        """One display tick: draw what is new in the buffer, each part at its own rate."""
+        now = time.perf_counter()
+        if self._chart_in_flight is not None:
+            if now - self._chart_in_flight < 0.1:
+                return  # the diagram's next frame waits for the chart's paint (see _chart_painted)
+            self._chart_in_flight = None  # not painted (out of the dock's view): no more waiting
+            self._charts_unpainted.add(self._chart_waited)
+        buf = self.controller.buffer
+        if buf.params is None or buf.version == self._version:
+            return
+        self._version = buf.version
+        f = buf.snapshot(self.canvas.visible_range)
+        t, x, v, record, rows, first = f.time, f.positions, f.speeds, f.record, f.rows, f.first_step
+        canvas = self.canvas
+        if (f.params.cells, f.params.vmax, f.factor) != (canvas.cells, canvas.vmax, canvas.factor):
+            canvas.configure(f.params.cells, f.params.vmax, f.factor)  # a reset not yet announced
+        canvas.show_rows(rows, first, t)
+        if f.current is not None:
+            canvas.show_configuration(f.current)
+        self._show_trajectory(f)
+        self.drawn += 1
+        now = time.perf_counter()
+        self._frames = [s for s in self._frames if now - s < 1.0] + [now]
+        # The diagram follows at display rate; numbers and the inspector at 10 Hz while running,
+        # the charts in turn at 5 Hz, each after a frame of the diagram (nobody reads faster, and
+        # no frame does it all), at once when paused or stepping.
+        running = self.controller.running
+        if running and now - self._slow_refresh < 0.1:
+            return
+        self._slow_refresh = now
+        if self._chart_after_paint:  # the diagram was not painted (window minimised, say)
+            self._chart_after_paint = False
+            self._next_chart()
+        series = buf.series(last=ReadoutDock.WINDOW)
+        if running:
+            self.readouts.update_numbers(series, f.params.density, self.segments)
+            # One chart every other tick: a chart's paint holds the diagram back by about 10 ms
+            # (see _diagram_painted).
+            self._chart_tick = not self._chart_tick
+            if self._chart_tick and canvas.isVisible():
+                self._chart_after_paint = True
+            elif self._chart_tick:  # another tab is shown: no diagram paint to wait for
+                self._next_chart()
+        else:
+            self.readouts.update_values(series, f.params.density, self.segments)
+        if self.inspector.isVisible():
+            self.inspector.show_state(f.params.cells, x, v, f.params.vmax, record, t, self.selected)
+        ramp = f.params.ramp
+        self.status_time.setText(
+            f"t = {t}" + (f" · p = {ramp.slowdown_probability(max(t, 1)):.3f}" if ramp is not None else "")
+        )
+        if running:
+            stats = self.controller.stats
+            rate = stats["steps"] / stats["busy_s"] if stats["busy_s"] > 0 else 0
+            self.status_rate.setText(f"{len(self._frames)} fps · engine {rate:,.0f} steps/s when busy")
+        else:
+            self.status_rate.setText("")
+
+    def _show_trajectory(self, f):
+        """The selected vehicle followed back from where it is now: through the rows shown when
+        they end now, and through every row since the first one shown when the view looks back
+        while paused (a copy of up to the whole history: not at display rate while running)."""
+        rows, first, x = f.rows, f.first_step, f.positions
+        selected = self.selected if self.selected is not None and self.selected < len(x) else None
+        if selected is None:
+            self.canvas.clear_trajectory()
+            return
+        trace = None
+        if f.factor == 1 and rows.shape[0]:
+            if first + rows.shape[0] - 1 == f.time:
+                trace = rows
+            elif not self.controller.running:
+                trace = self.controller.buffer.rows(first, f.time)[0]
+        cell = int(x[selected])
+        if trace is not None and trace.shape[0] and trace[-1, cell]:
+            path = trajectory(trace, trace.shape[0] - 1, cell, f.params.vmax)[: rows.shape[0]]
+            self.canvas.show_trajectory(np.arange(first, first + rows.shape[0]), path, cell)
+        else:
+            self.canvas.show_trajectory(np.zeros(0, int), np.zeros(0, int), cell)
+
+    def _diagram_painted(self):
+        # A strip chart due is redrawn once the diagram's frame has been painted, and the
+        # diagram's next frame once the chart has been painted: each in a paint of its own, so
+        # that the two never add up in one stretch of the event loop (Qt paints everything
+        # updated within a few ms of the first update together).
+        if self._chart_after_paint:
+            self._chart_after_paint = False
+            self._chart_in_flight = time.perf_counter()
+            # A real timer (1 ms), not a zero one: Qt runs those with the posted events, so the
+            # chart's repaint would follow the diagram's in the same stretch after all.
+            QtCore.QTimer.singleShot(1, self._next_chart)
+
+    def _next_chart(self):
+        charts = []
+        if self.controller.buffer.params is not None:
+            charts = self.readouts.update_chart(
+                self.controller.buffer.series(last=ReadoutDock.WINDOW), one=True
+            )
+        waited = [c for c in charts if c.isVisible() and c not in self._charts_unpainted]
+        if self.canvas.isVisible() and waited:
+            self._chart_waited = waited[0]
+        else:
+            self._chart_in_flight = None  # no paint to wait for
+        self.chart_redrawn.emit(self._chart_in_flight is not None)
+
+    def _chart_painted(self, chart):
+        self._charts_unpainted.discard(chart)
+        if self._chart_in_flight is not None and chart is self._chart_waited:
+            self._chart_in_flight = None
+            QtCore.QTimer.singleShot(1, self.refresh)  # the frame held back for the chart

@@ -1,0 +1,252 @@
+"""The app's density sweeps, without widgets: :class:`SweepController` owns the sweep shown (its
+job, its partial or whole result, what it is called), the jobs of earlier sweeps still ending, the
+spare worker process, and the 4 Hz redraw throttle; the window connects its signals to the views.
+
+A sweep runs in a worker process of its own (:func:`engine.sweep.process.serve_one_sweep`, on
+every core there): its threads would otherwise compete with the window's thread for the GIL, and a
+low-priority thread that has been handed the GIL holds the window up until the scheduler runs it
+(a live run next to a sweep fell to 45 frames/s with 40 ms stalls). A :class:`SweepJob` (the
+worker contract of :mod:`vdrgui.jobs`) relays the process's messages. Importing and loading the
+kernels takes a process about 0.7 s: once a sweep ends, a spare process is started for the next
+one. The engine checks the stop flag between chunks, so Cancel takes effect within a fraction of
+a second. Every signal of a job carries the job: the controller drops what an old job sends.
+
+Imports no widgets.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import pickle
+import threading
+import time
+
+from PySide6 import QtCore
+
+from engine.sweep.process import PipeOutbox, serve_one_sweep
+from engine.sweep.result import SweepResult
+from engine.sweep.spec import SweepSpec
+
+from .jobs import Job, JobFailed
+
+_CONTEXT = multiprocessing.get_context("spawn")  # never fork a process that runs Qt
+
+
+class _WorkerProcess:
+    """A started worker process: its order queue, its messages' pipe, its stop event."""
+
+    def __init__(self):
+        self.inbox, self.stop = _CONTEXT.Queue(), _CONTEXT.Event()
+        self.reader, writer = _CONTEXT.Pipe(duplex=False)
+        self.process = _CONTEXT.Process(
+            target=serve_one_sweep,
+            args=(self.inbox, PipeOutbox(writer), self.stop, 10),  # nice +10: the window first
+            name="vdr-sweep",
+            daemon=True,
+        )
+        self.process.start()
+        writer.close()  # the worker's alone: its end reads as EOF when it dies
+
+
+class WorkerProcesses:
+    """Where a sweep job gets its worker process: the spare one if there is one, else a new one.
+    Used from the jobs' threads."""
+
+    def __init__(self):
+        self._spare: _WorkerProcess | None = None
+        self._lock = threading.Lock()
+        self._closed = False
+
+    def take(self) -> _WorkerProcess:
+        with self._lock:
+            spare, self._spare = self._spare, None
+        return spare if spare is not None and spare.process.is_alive() else _WorkerProcess()
+
+    def prepare_spare(self) -> None:
+        """Have a process ready for the next sweep (started once a sweep ends, so that its
+        start-up does not compete with the sweep); none once closed."""
+        with self._lock:
+            if not self._closed and (self._spare is None or not self._spare.process.is_alive()):
+                self._spare = _WorkerProcess()
+
+    def close(self) -> None:
+        """Let the spare process go (the window is closing)."""
+        with self._lock:
+            self._closed = True
+            spare, self._spare = self._spare, None
+        if spare is not None:
+            spare.process.terminate()  # idle or still loading: nothing to lose
+            spare.process.join(timeout=2)
+
+
+class SweepJob(Job):
+    """One sweep, relayed from its worker process: ``started`` with the empty result (every
+    point's seed; made in the job's thread, it takes seconds for the largest sweeps), ``progress``,
+    ``partial`` per point (a :class:`~engine.sweep.result.PointResult`), ``returned`` with the
+    :class:`~engine.sweep.result.SweepResult` (complete, or what ran before a cancel)."""
+
+    def __init__(self, spec: SweepSpec, name: str, processes: WorkerProcesses, threads=None, parent=None):
+        super().__init__(f"vdr-sweep-{name}", parent)
+        self.spec, self.threads = spec, threads
+        self._processes = processes
+        self._worker: _WorkerProcess | None = None
+
+    def work(self) -> SweepResult:
+        self.started.emit(self, SweepResult.empty(self.spec))
+        try:
+            order = pickle.dumps((self.spec, self.threads))
+        except Exception as exc:
+            raise JobFailed(f"the sweep cannot be sent to its worker process: {exc}") from exc
+        try:
+            self._worker = worker = self._processes.take()
+        except Exception as exc:  # no process could start (e.g. a script without a main guard)
+            raise JobFailed(
+                f"the sweep's worker process could not start: {type(exc).__name__}: {exc}"
+            ) from exc
+        worker.inbox.put(order)
+        while True:
+            if self.stop_requested.is_set():
+                worker.stop.set()
+            try:
+                if not worker.reader.poll(0.05):
+                    continue
+                message = worker.reader.recv()
+            except (EOFError, OSError) as exc:  # it ended without its last message
+                raise JobFailed("the sweep's worker process ended unexpectedly") from exc
+            if message[0] == "progress":
+                self.progress.emit(self, message[1], message[2])
+            elif message[0] == "point":
+                self.partial.emit(self, message[1])
+            elif message[0] == "failed":
+                raise JobFailed(message[1])
+            else:
+                return message[1]
+
+    def release(self) -> None:
+        worker, self._worker = self._worker, None
+        if worker is not None:
+            worker.process.join(timeout=5)
+            if worker.process.is_alive():
+                worker.process.terminate()
+            worker.reader.close()
+        if not self.stop_requested.is_set():  # not after a cancel (or the window closing)
+            self._processes.prepare_spare()
+
+
+class SweepController(QtCore.QObject):
+    """The sweep shown: started, opened from a file, cancelled; its result as it fills in.
+
+    ``result_changed(filling_in)``: :attr:`result` is new or has new points; ``filling_in`` while
+    points still come (at most 4 per second, however fast they arrive), False for a whole result
+    (a started sweep's empty one, a finished or an opened one). ``progress(done, total)``,
+    ``finished(result)`` (complete, or cancelled with the points that ran), ``failed(message)``:
+    of the sweep shown only.
+    """
+
+    result_changed = QtCore.Signal(bool)
+    progress = QtCore.Signal(object, object)  # done, total (Python ints: may exceed 2**31)
+    finished = QtCore.Signal(object)  # SweepResult
+    failed = QtCore.Signal(str)
+
+    REDRAW_INTERVAL_S = 0.25  # a curve filling in is redrawn at most this often
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        #: The job of the sweep shown (None: none, or one opened from a file).
+        self.job: SweepJob | None = None
+        self.result: SweepResult | None = None
+        self.kind, self.name, self.sections = "fundamental", "", ()
+        self._reported = False  # the job shown has returned or failed
+        self._jobs: list[SweepJob] = []  # every job whose thread may still run
+        self._processes = WorkerProcesses()
+        self._redraw = QtCore.QTimer(self)
+        self._redraw.setSingleShot(True)
+        self._redraw.timeout.connect(self._redraw_now)
+        self._drawn_at = float("-inf")
+
+    @property
+    def computing(self) -> bool:
+        """A sweep is computing: not one that has reported and is only ending its thread, nor one
+        cancelled and stopping within its chunk."""
+        job = self.job
+        return job is not None and not self._reported and not job.stop_requested.is_set()
+
+    @property
+    def redraw_pending(self) -> bool:
+        return self._redraw.isActive()
+
+    def start(self, spec: SweepSpec, kind: str, name: str = "", sections=()) -> SweepJob:
+        """Run a sweep in the background (a running one is cancelled: ask before). Until its
+        empty result comes, :attr:`result` is None and the views show what they showed."""
+        self._show(None, kind, name, sections)
+        job = SweepJob(spec, name or kind, self._processes, parent=self)
+        job.started.connect(self._job_started)
+        job.progress.connect(self._job_progress)
+        job.partial.connect(self._job_partial)
+        job.returned.connect(self._job_returned)
+        job.failed.connect(self._job_failed)
+        self.job, self._reported = job, False
+        self._jobs = [j for j in self._jobs if j.is_running()] + [job]
+        job.start()
+        return job
+
+    def open(self, result: SweepResult, kind: str, name: str) -> None:
+        """Show a saved sweep; a running one is cancelled and never draws over it."""
+        self._show(result, kind, name, ())
+        self.result_changed.emit(False)
+
+    def cancel(self) -> None:
+        """Stop the sweep shown within one chunk; it still returns the points that ran."""
+        if self.job is not None:
+            self.job.cancel()
+
+    def shutdown(self) -> None:
+        """Cancel every job and wait for it (each stops within a chunk), let the spare go."""
+        for job in self._jobs:
+            job.cancel()
+        for job in self._jobs:
+            job.wait()
+        self._jobs = []
+        self._processes.close()
+
+    def _show(self, result, kind, name, sections):
+        self.cancel()
+        self.job = None
+        self._redraw.stop()
+        self.result, self.kind, self.name, self.sections = result, kind, name, tuple(sections)
+
+    # -- the job's signals (an old job's are dropped) ---------------------------------------------
+    def _job_started(self, job, empty):
+        if job is self.job:
+            self.result = empty
+            self.result_changed.emit(False)
+
+    def _job_progress(self, job, done, total):
+        if job is self.job:
+            self.progress.emit(done, total)
+
+    def _job_partial(self, job, point):
+        if job is not self.job or self.result is None:
+            return
+        self.result.add(point)
+        if not self._redraw.isActive():
+            wait = self._drawn_at + self.REDRAW_INTERVAL_S - time.perf_counter()
+            self._redraw.start(round(1000 * max(0.0, wait)))
+
+    def _redraw_now(self):
+        self._drawn_at = time.perf_counter()
+        self.result_changed.emit(True)
+
+    def _job_returned(self, job, result):
+        if job is self.job:
+            self._reported = True
+            self._redraw.stop()
+            self.result = result
+            self.result_changed.emit(False)
+            self.finished.emit(result)
+
+    def _job_failed(self, job, message):
+        if job is self.job:
+            self._reported = True
+            self._redraw.stop()
+            self.failed.emit(message)
