@@ -1,3 +1,66 @@
-"""VDR-TCA engine: the velocity dependent randomization traffic cellular automaton, headless."""
+"""VDR-TCA engine: the velocity dependent randomization traffic cellular automaton, headless.
+
+The public API, for scripts, notebooks and the app (``from engine import run, ModelParameters``)::
+
+    ModelParameters, Measurement, NoiseRamp    the parameters (engine.parameters)
+    ParameterError                             a refused value, naming its parameter (engine.schema)
+    models                                     the model registry: models.get("vdr-tca"), MODELS
+    Kind                                       what an experiment produces (engine.kinds)
+    run, RunResult, Cancelled                  one run (engine.runs)
+    Simulation                                 a lattice in time, step by step (engine.simulation)
+    SweepSpec, SweepResult, run_sweep          density sweeps (engine.sweep)
+    experiments                                the paper's figures (engine.experiments)
+    warm_up()                                  compile (or load) every kernel ahead of use
+
+The modules behind them are public too (their docstrings say what each owns), except
+``engine.kernels``: the Numba kernels assume validated input and are reached through
+:class:`Simulation`, :func:`run` and :func:`run_sweep` (an import-linter contract keeps the app
+off them). Names are loaded on first use, so ``import engine`` stays cheap (the command line
+handles Ctrl-C before numpy and numba load).
+"""
+
+from __future__ import annotations
+
+import importlib
 
 __version__ = "0.3.0"
+
+#: Public name -> the module that defines it.
+_API = {
+    "ModelParameters": "engine.parameters",
+    "Measurement": "engine.parameters",
+    "NoiseRamp": "engine.parameters",
+    "ParameterError": "engine.schema",
+    "Kind": "engine.kinds",
+    "run": "engine.runs",
+    "RunResult": "engine.runs",
+    "Cancelled": "engine.runs",
+    "Simulation": "engine.simulation",
+    "SweepSpec": "engine.sweep.spec",
+    "SweepResult": "engine.sweep.result",
+    "run_sweep": "engine.sweep.runner",
+}
+_MODULES = ("models", "experiments")
+
+__all__ = ["__version__", "warm_up", *_API, *_MODULES]
+
+
+def warm_up() -> None:
+    """Compile (or load from Numba's cache) every kernel the engine runs, on tiny inputs, so that
+    no later call waits for a compile. Safe from any thread; takes seconds the first time."""
+    from . import diagram, kernels
+
+    kernels.warm_up()
+    diagram.warm_up()
+
+
+def __getattr__(name: str):
+    if name in _API:
+        return getattr(importlib.import_module(_API[name]), name)
+    if name in _MODULES:
+        return importlib.import_module(f"engine.{name}")
+    raise AttributeError(f"module 'engine' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

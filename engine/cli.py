@@ -385,7 +385,7 @@ class _Progress:
 def cmd_run(args, argv) -> None:
     from .formats import history_npz_arrays, run_sidecar, series_csv_lines
     from .outputs import AtomicOutputs, sidecar_path
-    from .run import run
+    from .runs import run
 
     where = {"density": args.density} if args.density is not None else {"vehicles": args.vehicles}
     measurement = _measurement(args)

@@ -15,7 +15,7 @@ import numpy as np
 
 from .kinds import Kind
 from .parameters import Measurement, ModelParameters, NoiseRamp
-from .run import Cancelled, run
+from .runs import Cancelled, run
 from .sweep.result import SweepResult
 from .sweep.runner import run_sweep
 from .sweep.spec import Curve, SweepSpec

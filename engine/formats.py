@@ -354,7 +354,7 @@ def measurement_from_dict(d: dict, where: str = "measurement") -> Measurement:
 def series_csv_lines(steps, series: dict, rows: int = 1 << 16):
     """A per-step series as CSV text, in pieces of ``rows`` rows (the header first): ``steps``
     (ints) and ``series`` (observable name -> array, at least every one of
-    :data:`SERIES_COLUMNS`) -- a :class:`engine.run.RunResult`'s ``steps`` and ``series``, or the
+    :data:`SERIES_COLUMNS`) -- a :class:`engine.runs.RunResult`'s ``steps`` and ``series``, or the
     live view's."""
     yield ",".join(SERIES_COLUMNS) + "\n"
     n = len(steps)
@@ -365,7 +365,7 @@ def series_csv_lines(steps, series: dict, rows: int = 1 << 16):
 
 
 def series_csv(result) -> str:
-    """The per-step series of a :class:`engine.run.RunResult` as CSV text."""
+    """The per-step series of a :class:`engine.runs.RunResult` as CSV text."""
     return "".join(series_csv_lines(result.steps, result.series))
 
 

@@ -17,7 +17,7 @@ from engine.observables import (
     time_gap_position,
 )
 from engine.parameters import Measurement, ModelParameters
-from engine.run import run
+from engine.runs import run
 from engine.sweep.result import SweepResult
 from engine.sweep.runner import run_sweep
 from engine.sweep.spec import SweepSpec, families_text, parse_families, parse_families_text

@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 
 from engine.observables import Tally, time_gap_histogram, time_gap_median
 from engine.parameters import Measurement, ModelParameters
-from engine.run import run
+from engine.runs import run
 from engine.simulation import Simulation
 
 

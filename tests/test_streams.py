@@ -16,7 +16,7 @@ import pytest
 
 from engine import kernels, models
 from engine.parameters import Measurement, ModelParameters
-from engine.run import run
+from engine.runs import run
 from engine.simulation import derive_streams
 
 naive = models.get("vdr-tca").naive_module()  # the model's pure-Python twin

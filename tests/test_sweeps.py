@@ -10,7 +10,7 @@ import pytest
 
 from engine import formats, saved_sweeps
 from engine.parameters import Measurement, ModelParameters, ParameterError
-from engine.run import run
+from engine.runs import run
 from engine.sweep.runner import run_point, run_sweep
 from engine.sweep.spec import Curve, SweepSpec, parse_densities, point_seed
 

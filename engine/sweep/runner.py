@@ -14,14 +14,14 @@ import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 
-from ..run import Cancelled, run
+from ..runs import Cancelled, run
 from ..schema import ParameterError
 from .result import PointResult, SweepResult
 from .spec import PointTask, SweepSpec
 
 
 def run_point(task: PointTask, should_stop=None, on_chunk=None) -> PointResult:
-    """Run one task (``should_stop`` / ``on_chunk`` as in :func:`engine.run.run`)."""
+    """Run one task (``should_stop`` / ``on_chunk`` as in :func:`engine.runs.run`)."""
     result = run(task.params, task.measurement, should_stop=should_stop, on_chunk=on_chunk)
     return PointResult(task.curve, task.point, task.replica, task.params, result.summary)
 
