@@ -1,5 +1,11 @@
 """Headless figures: ``vdrgui figure NAME --out DIR`` draws a paper figure with the app's own plot
 code and writes PNG + SVG (the picture) and CSV + JSON (the data shown, from the result objects).
+
+The next figure is computed ahead in one plain thread (a future of a ThreadPoolExecutor), not in a
+:class:`~vdrgui.jobs.Job`: the command has no event loop to deliver a job's signals and no window
+to keep responsive, and its main thread waits on the future, which Ctrl-C interrupts (a
+``QThread.wait`` would hold the interrupt until the figure is computed). The future gives what the
+contract would: its result, its exception, and a stop event that cancels it between chunks.
 """
 
 from __future__ import annotations
@@ -137,9 +143,3 @@ def main(argv: list[str], prog: str = "vdrgui figure") -> int:
 def _fail(prog: str, message: str) -> int:
     sys.stderr.write(f"{prog}: error: {message}\n")
     return 2
-
-The next figure is computed ahead in one plain thread (a future of a ThreadPoolExecutor), not in a
-:class:`~vdrgui.jobs.Job`: the command has no event loop to deliver a job's signals and no window
-to keep responsive, and its main thread waits on the future, which Ctrl-C interrupts (a
-``QThread.wait`` would hold the interrupt until the figure is computed). The future gives what the
-contract would: its result, its exception, and a stop event that cancels it between chunks.
