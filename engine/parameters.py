@@ -12,23 +12,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
-# TEMPORARY (session 5): names that moved to engine.schema, kept here until every importer is
-# switched after the module split; removed before the issue closes.
-from .schema import (  # noqa: E402, F401
+from .schema import (
     MAX_CELLS,
     MEASUREMENT,
-    TIME_GAP_PAIRINGS,
     Field,
     ParameterError,
     Schema,
     check_int,
     check_probability,
-    parse_number,
-    shown,
 )
-from .schema import check_choice as _choice  # noqa: E402, F401
-from .schema import check_int as _int  # noqa: E402, F401
-from .schema import check_probability as _probability  # noqa: E402, F401
 
 INITIAL_CONDITIONS = ("random", "homogeneous", "jam")
 INITIAL_SPEEDS = ("vmax", "zero")

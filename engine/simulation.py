@@ -16,7 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import kernels
-from .parameters import ModelParameters, ParameterError
+from .parameters import ModelParameters
+from .schema import ParameterError
 
 #: Steps a run can make: the noise counter holds the step in 32 bits (engine.kernels).
 MAX_STEPS = 2**32 - 1

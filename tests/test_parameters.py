@@ -2,7 +2,8 @@
 
 import pytest
 
-from engine.parameters import Measurement, ModelParameters, NoiseRamp, ParameterError
+from engine.parameters import Measurement, ModelParameters, NoiseRamp
+from engine.schema import ParameterError
 
 BAD = [
     (dict(cells=0, density=0.1), "cells"),

@@ -186,7 +186,8 @@ def test_m2_carried_boundaries_follow_a_run(vmax):
 def test_pair_keys_hold_the_longest_rings_allowed():
     # The joint-count key (g (vmax + 1) + v) 8 + i % 8 passes 2**31 on the longest rings: it
     # wraps in int32 and is read back as uint32, exact below 2**32 for every K and vmax allowed.
-    from engine.parameters import MAX_CELLS, MAX_VMAX
+    from engine.parameters import MAX_VMAX
+    from engine.schema import MAX_CELLS
 
     bins = MAX_VMAX + 1
     assert ((MAX_CELLS - 1) * bins + MAX_VMAX) * 8 + 7 < 2**32

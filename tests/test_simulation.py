@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from engine.parameters import ModelParameters, NoiseRamp, ParameterError
+from engine.parameters import ModelParameters, NoiseRamp
+from engine.schema import ParameterError
 from engine.simulation import Simulation, case_label, noise_table
 
 

@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from engine import formats, saved_sweeps
-from engine.parameters import Measurement, ModelParameters, ParameterError
+from engine.parameters import Measurement, ModelParameters
 from engine.runs import run
+from engine.schema import ParameterError
 from engine.sweep.runner import run_point, run_sweep
 from engine.sweep.spec import Curve, SweepSpec, parse_densities, point_seed
 
