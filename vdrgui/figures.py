@@ -20,13 +20,21 @@ import pyqtgraph as pg
 from PySide6 import QtWidgets
 
 from engine import experiments
-from engine.cli import UsageError, error_line, prepare_experiments
+from engine.cli import (
+    UsageError,
+    error_line,
+    experiment_names,
+    experiment_parser,
+    list_experiments,
+    prepare_experiments,
+)
 from engine.experiment_files import write_experiment
 from engine.outputs import AtomicOutputs
-from engine.parameters import ParameterError
+from engine.schema import COMMAND, ParameterError
 
 from . import export
 from .plots import build_figure, figure_size
+from .style import configure
 
 
 def render(res, outdir: Path, argv=None, threads=None) -> list[Path]:
@@ -66,39 +74,23 @@ def render(res, outdir: Path, argv=None, threads=None) -> list[Path]:
 
 
 def main(argv: list[str], prog: str = "vdrgui figure") -> int:
-    import argparse
-
-    class _P(argparse.ArgumentParser):
-        def error(self, message):
-            sys.stderr.write(f"{prog}: error: {message}\n")
-            sys.exit(2)
-
-    p = _P(prog=prog, allow_abbrev=False, description="Draw the paper's figures headless.")
-    p.add_argument("name", nargs="?", help="figure name (see --list)")
-    p.add_argument("--list", action="store_true", help="list the figures")
-    p.add_argument("--all", action="store_true", help="every figure")
-    p.add_argument("--out", metavar="DIR", help="output folder (created if missing)")
-    p.add_argument("--scale", type=float, default=1.0, help="multiply sweep steps by this (quick looks; 1.0)")
-    p.add_argument("--threads", type=int, default=None, help="worker threads (all cores)")
-    args = p.parse_args(argv)
-    if args.list:
-        for e in experiments.EXPERIMENTS.values():
-            print(f"{e.name:16s} {e.title}")
-        return 0
-    if args.all == (args.name is not None):
-        return _fail(prog, "give a figure name or --all (see --list)")
-    if args.name is not None and args.name not in experiments.EXPERIMENTS:
-        return _fail(prog, f"unknown figure {args.name!r}; known: {', '.join(experiments.EXPERIMENTS)}")
-    if args.threads is not None and not 1 <= args.threads <= 1024:
-        return _fail(prog, f"--threads: must be an integer in [1, 1024], got {args.threads}")
-    names = list(experiments.EXPERIMENTS) if args.all else [args.name]
-    try:  # every refusal before any work: a scale too large for a figure, an unwritable output
+    # The options of ``vdr-tca experiment``, read and checked as it does: every refusal before
+    # any work (a scale too large for a figure, an unwritable output).
+    try:
+        args = experiment_parser(prog, "Draw the paper's figures headless.").parse_args(argv)
+        if args.list:
+            list_experiments()
+            return 0
+        names = experiment_names(args)
+        if args.threads is not None:
+            COMMAND["threads"].check(args.threads)
         exps, outdir = prepare_experiments(names, args.scale, args.out, (".png", ".svg"))
     except (UsageError, ParameterError) as exc:
         return _fail(prog, error_line(exc))
     scaled = {exp.name: exp for exp in exps}
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(["vdrgui"])
     del app
+    configure()
     total = time.perf_counter()
 
     stop = threading.Event()
