@@ -6,7 +6,7 @@
 #
 # A second run on a complete machine does nothing and takes a few tens of milliseconds: the
 # package is installed editable (source edits need no reinstall) and pip runs again only when
-# $venv/.vdr-setup-stamp does not match (pyproject.toml, this checkout's path, the venv's Python,
+# $venv/.vdr-setup-stamp does not match (pyproject.toml and engine/__init__.py, this checkout's path, the venv's Python,
 # the extras asked for) or a file the last install left in the venv is gone. Delete the stamp to
 # force a reinstall.
 set -euo pipefail
@@ -120,7 +120,8 @@ if ! pyver="$("$venv/bin/python" -I -S -c 'import sys; print(sys.version.replace
   pyver="$("$venv/bin/python" -I -S -c 'import sys; print(sys.version.replace("\n", " "))')"
 fi
 
-key="$({ cat "$here/pyproject.toml"; printf '\n%s\n%s\n' "$here" "$pyver"; } | sha256sum)"
+# engine/__init__.py holds the version that pyproject.toml reads (the installed metadata has it).
+key="$({ cat "$here/pyproject.toml" "$here/engine/__init__.py"; printf '\n%s\n%s\n' "$here" "$pyver"; } | sha256sum)"
 key="${key%% *}"
 want_extras=()
 if ((test_tools)); then want_extras=(test); fi
