@@ -19,6 +19,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from PySide6 import QtCore, QtWidgets  # noqa: E402
 
 from engine.parameters import ModelParameters  # noqa: E402
+from vdrgui.app import share_the_interpreter  # noqa: E402
 from vdrgui.live import LiveConfig  # noqa: E402
 from vdrgui.mainwindow import MainWindow  # noqa: E402
 
@@ -138,7 +139,9 @@ def measure_sweep(app, seconds: float) -> dict:
 LAUNCH = """
 import sys, time
 from PySide6 import QtCore, QtWidgets
+from vdrgui.app import share_the_interpreter
 from vdrgui.mainwindow import MainWindow
+share_the_interpreter()  # as vdrgui's main does
 app = QtWidgets.QApplication(["vdrgui"])
 win = MainWindow()
 win.resize(1280, 800)
@@ -194,6 +197,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=4.0)
     args = ap.parse_args()
+    share_the_interpreter()  # as vdrgui's main does
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication([])
     print(f"offscreen Qt, {os.cpu_count()} cores; {args.seconds:g} s per case")
     measure_launch(cold=False)  # fills the Numba cache if this checkout has never run
