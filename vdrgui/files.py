@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 from PySide6 import QtWidgets
 
+from engine import Kind
 from engine.formats import FileFormatError
 from engine.observables import m2_segments
 from engine.outputs import AtomicOutputs
@@ -157,8 +158,8 @@ class Files:
             return False
         if not w.may_replace_sweep():
             return False
-        kind = meta.get("kind", "fundamental")
-        kind = kind if kind in w.views else "fundamental"
+        kind = meta.get("kind", Kind.FUNDAMENTAL)
+        kind = kind if kind in w.views else Kind.FUNDAMENTAL
         w.sweep_dock.show_spec(result.spec, kind)
         w.sweep_dock.show_opened(Path(path).name, int(result.completed.sum()), result.completed.size)
         w.tabs.setCurrentWidget(w.views[kind])

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from PySide6 import QtCore
 
-from engine import diagram, kernels
+from engine import warm_up
 from engine.diagram import coarse_rows
 from engine.observables import SERIES, m2_segments, series_table
 from engine.parameters import ModelParameters
@@ -283,8 +283,7 @@ class LiveWorker(Job):
     # Commands are (name, args) tuples put by the controller.
     def work(self):
         try:
-            kernels.warm_up()
-            diagram.warm_up()  # the GUI follows trajectories with it: never compile there
+            warm_up()  # the kernels, and the diagram's (the GUI follows trajectories: never compile there)
         except Exception as exc:  # pragma: no cover - a broken install
             raise JobFailed(f"could not compile the engine: {exc}") from exc
         self.started.emit(self, None)

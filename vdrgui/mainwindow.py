@@ -18,6 +18,7 @@ import sys
 from PySide6 import QtCore, QtWidgets
 
 from engine import experiments
+from engine.kinds import SWEEP_KINDS, TITLES
 
 from . import menus
 from .canvas import SpeedLegend, TimeSpaceView
@@ -34,13 +35,6 @@ from .window_layout import WindowLayout, open_settings
 
 #: The first thing a new user sees: the paper's Fig. 2 (a compact jam forms from free flow).
 DEFAULT_RUN = experiments.get("tx-normal").timespace[0]
-
-#: The result tabs: (kind, title, short title).
-RESULT_TABS = (
-    ("fundamental", "Fundamental diagrams", "Fundamental"),
-    ("distributions", "Distributions", "Distributions"),
-    ("order", "Order parameters", "M1, M2"),
-)
 
 
 class MainWindow(QtWidgets.QMainWindow):
@@ -110,12 +104,12 @@ class MainWindow(QtWidgets.QMainWindow):
         lay.addWidget(self.legend)
         self.tabs.add(page, "Time-space diagram", "Time-space")
         self.views: dict[str, ResultsView] = {}
-        for kind, title, short in RESULT_TABS:
+        for kind in SWEEP_KINDS:  # a result tab per kind of sweep
             view = ResultsView(kind)
             view.point_clicked.connect(lambda c, j, k=kind: self.open_point_live(k, c, j))
             view.export_requested.connect(lambda what, k=kind: self.files.export_view(k, what))
             self.views[kind] = view
-            self.tabs.add(view, title, short)
+            self.tabs.add(view, TITLES[kind].tab, TITLES[kind].short)
         self.setCentralWidget(self.tabs)
 
     def _build_docks(self):

@@ -20,7 +20,7 @@ import pyqtgraph as pg
 from pyqtgraph.graphicsItems.LegendItem import ItemSample
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from engine import analysis, observables, units
+from engine import Kind, analysis, observables, units
 
 from .colors import lookup_table, speed_colors
 from .style import plain_axis
@@ -646,16 +646,15 @@ class FundamentalPanel(Panel):
             item.setData(k[done[c]], self._scale(y_all[c][done[c]]))
         if spec is not self._view_spec:
             self._view_spec, self._user_view = spec, False
-        if self._user_view:
-            pass
-        elif filling_in:
-            # While the curves fill in, the view holds still at the bounds every curve stays
-            # within (no re-layout of the axes at each new point).
-            vmax = max(spec.curve_params(c).vmax for c in range(len(spec.curves)))
-            top = analysis.flow_bound(vmax) if self.quantity == "flow" else analysis.speed_bound(vmax)
-            self.plot.setRange(xRange=(0, float(k.max())), yRange=(0, self._scale(top)), padding=0.02)
-        else:
-            self.plot.enableAutoRange()
+        if not self._user_view:  # (a view panned or zoomed by hand stays where it was put)
+            if filling_in:
+                # While the curves fill in, the view holds still at the bounds every curve stays
+                # within (no re-layout of the axes at each new point).
+                vmax = max(spec.curve_params(c).vmax for c in range(len(spec.curves)))
+                top = analysis.flow_bound(vmax) if self.quantity == "flow" else analysis.speed_bound(vmax)
+                self.plot.setRange(xRange=(0, float(k.max())), yRange=(0, self._scale(top)), padding=0.02)
+            else:
+                self.plot.enableAutoRange()
         if not with_derived or not done.any():
             _show_spans(self.plot, self.spans, [])
             self.derived_text = ""
@@ -974,7 +973,7 @@ def build_figure(
         f"<b>{exp.name}</b> — {exp.title}", row=0, col=0, colspan=4, size="11pt", color="#202020"
     )
     del title
-    if exp.kind == "timespace":
+    if exp.kind == Kind.TIMESPACE:
         ncol = 4 if len(res.timespace) > 4 else len(res.timespace)
         for i, ts in enumerate(res.timespace):
             p = TimeSpacePanel(layout.addPlot(row=1 + i // ncol, col=i % ncol))
@@ -995,8 +994,8 @@ def build_figure(
             color="#303030",
         )
         return panels
-    legend = SharedLegend(layout, row=1, colspan=3 if exp.kind == "distributions" else 2)
-    if exp.kind == "fundamental":
+    legend = SharedLegend(layout, row=1, colspan=3 if exp.kind == Kind.DISTRIBUTIONS else 2)
+    if exp.kind == Kind.FUNDAMENTAL:
         for i, quantity in enumerate(q for q in ("kq", "kv") if q in exp.plots):
             p = FundamentalPanel(
                 "flow" if quantity == "kq" else "speed",
@@ -1006,13 +1005,13 @@ def build_figure(
             p.update(res.sweep)
             panels.append(p)
         legend.set_entries(legend_entries(panels))
-    elif exp.kind == "order":
+    elif exp.kind == Kind.ORDER:
         for i, name in enumerate(exp.plots):
             p = OrderPanel(name, layout.addPlot(row=2, col=i))
             p.update(res.sweep)
             panels.append(p)
         legend.set_entries(legend_entries(panels))
-    elif exp.kind == "distributions":
+    elif exp.kind == Kind.DISTRIBUTIONS:
         legend.set_entries(DistributionPanel.map_legend_entries())
         sections = section_densities(exp, res.sweep)
         for i, quantity in enumerate(("speed", "space_gap", "time_gap")):
@@ -1029,9 +1028,9 @@ def build_figure(
 
 
 def figure_size(exp) -> tuple[int, int]:
-    if exp.kind == "timespace":
+    if exp.kind == Kind.TIMESPACE:
         return (1600, 900) if len(exp.timespace) > 1 else (900, 900)
-    if exp.kind == "distributions":
+    if exp.kind == Kind.DISTRIBUTIONS:
         return 1600, 1100
     n = max(1, len([p for p in exp.plots if p in ("kq", "kv", "m1", "m2")]))
     return 800 * n, 650

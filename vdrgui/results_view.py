@@ -13,7 +13,7 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtCore, QtWidgets
 
-from engine import analysis
+from engine import Kind, analysis
 from engine.formats import histogram_csv, sweep_csv, sweep_sidecar
 from engine.outputs import AtomicOutputs, sidecar_path
 from engine.saved_sweeps import save_sweep_bytes
@@ -87,13 +87,13 @@ class ResultsView(QtWidgets.QWidget):
         self.curve_combo = QtWidgets.QComboBox()
         self.curve_combo.setObjectName(f"curveCombo_{kind}")
         self.curve_combo.setToolTip("which curve of the family the maps show")
-        self.curve_combo.setVisible(kind == "distributions")
+        self.curve_combo.setVisible(kind == Kind.DISTRIBUTIONS)
         self.curve_combo.currentIndexChanged.connect(lambda _i: self.redraw())
         bar.addWidget(self.curve_combo)
         self.units = QtWidgets.QCheckBox("veh/h, km/h")
         self.units.setObjectName(f"units_{kind}")
         self.units.setToolTip("flow in vehicles/h and speed in km/h (else per step and cells/step)")
-        self.units.setVisible(kind == "fundamental")
+        self.units.setVisible(kind == Kind.FUNDAMENTAL)
         self.units.toggled.connect(self._set_units)
         bar.addWidget(self.units)
         bar.addStretch(1)
@@ -150,13 +150,13 @@ class ResultsView(QtWidgets.QWidget):
         ci = self.graphics.ci
         # One legend for the panels (they show the same curves), in a row above them: inside a
         # plot it would lie on the data.
-        self.legend = SharedLegend(ci, row=0, colspan=3 if self.kind == "distributions" else 2)
-        if self.kind == "fundamental":
+        self.legend = SharedLegend(ci, row=0, colspan=3 if self.kind == Kind.DISTRIBUTIONS else 2)
+        if self.kind == Kind.FUNDAMENTAL:
             self.panels = [
                 FundamentalPanel("flow", ci.addPlot(row=1, col=0)),
                 FundamentalPanel("speed", ci.addPlot(row=1, col=1)),
             ]
-        elif self.kind == "order":
+        elif self.kind == Kind.ORDER:
             self.panels = [
                 OrderPanel("m1", ci.addPlot(row=1, col=0)),
                 OrderPanel("m2", ci.addPlot(row=1, col=1)),
@@ -199,7 +199,7 @@ class ResultsView(QtWidgets.QWidget):
             self.sections = list(sections)
         elif first:
             self.sections = []
-        if first and self.kind == "distributions":
+        if first and self.kind == Kind.DISTRIBUTIONS:
             self.curve_combo.blockSignals(True)
             self.curve_combo.clear()
             for i, c in enumerate(result.spec.curves):
@@ -225,7 +225,7 @@ class ResultsView(QtWidgets.QWidget):
             f"<b>{self.name or 'sweep'}</b>: K = {spec.base.cells}, {len(spec.vehicles)} densities, "
             f"T0 = {m.transient}, T = {m.steps}, {spec.replicas} replica(s){state}"
         )
-        if self.kind == "distributions":
+        if self.kind == Kind.DISTRIBUTIONS:
             curve = max(0, self.curve_combo.currentIndex())
             for p in self.maps:
                 p.update(r, curve)
@@ -277,12 +277,12 @@ class ResultsView(QtWidgets.QWidget):
         if self.result is None or event.button() != QtCore.Qt.MouseButton.LeftButton:
             return
         pos = event.scenePos()
-        if event.double() and self.kind != "distributions":
+        if event.double() and self.kind != Kind.DISTRIBUTIONS:
             for p in self.panels:  # the "A" button is hidden: this brings the whole plot back
                 if p.plot.sceneBoundingRect().contains(pos):
                     p.reset_view()
             return
-        if self.kind == "distributions":
+        if self.kind == Kind.DISTRIBUTIONS:
             for m in self.maps:
                 if m.plot.sceneBoundingRect().contains(pos):
                     k = float(m.plot.getViewBox().mapSceneToView(pos).x())
@@ -356,7 +356,7 @@ class ResultsView(QtWidgets.QWidget):
         doc = sweep_sidecar(r, None, None, self.kind)
         doc.update(figure=self.name, view=self.kind, derived=self.derived.text().splitlines())
         with AtomicOutputs() as files:
-            if self.kind == "distributions":
+            if self.kind == Kind.DISTRIBUTIONS:
                 files.write_text(path, histogram_csv(r))
                 files.write_text(path.with_name(path.stem + "-table.csv"), sweep_csv(r))
             else:

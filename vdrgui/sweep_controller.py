@@ -23,6 +23,7 @@ import time
 
 from PySide6 import QtCore
 
+from engine import Kind
 from engine.sweep.process import PipeOutbox, serve_one_sweep
 from engine.sweep.result import SweepResult
 from engine.sweep.spec import SweepSpec
@@ -155,7 +156,7 @@ class SweepController(QtCore.QObject):
         #: The job of the sweep shown (None: none, or one opened from a file).
         self.job: SweepJob | None = None
         self.result: SweepResult | None = None
-        self.kind, self.name, self.sections = "fundamental", "", ()
+        self.kind, self.name, self.sections = Kind.FUNDAMENTAL, "", ()
         self._reported = False  # the job shown has returned or failed
         self._jobs: list[SweepJob] = []  # every job whose thread may still run
         self._processes = WorkerProcesses()

@@ -10,7 +10,7 @@ import time
 
 from PySide6 import QtCore, QtWidgets
 
-from engine import models
+from engine import Kind, models
 from engine.parameters import Measurement
 from engine.schema import MEASUREMENT, ParameterError
 from engine.sweep.spec import (
@@ -47,7 +47,7 @@ class SweepDock(Dock):
             self.inputs.add_field(field)
         # An order-parameter sweep shows M1 and M2 only: by default it skips the distributions.
         self.fields["kind"].currentIndexChanged.connect(
-            lambda: self.inputs.show("distributions", self.value("kind") != "order")
+            lambda: self.inputs.show("distributions", self.value("kind") != Kind.ORDER)
         )
         buttons = QtWidgets.QHBoxLayout()
         self.start_button = QtWidgets.QPushButton("Start")
@@ -132,7 +132,7 @@ class SweepDock(Dock):
         else:
             curves = parse_families_text(fam_text)
         measurement = Measurement(**{f.name: read(f.name) for f in MEASUREMENT})
-        if read("kind") == "distributions" and not measurement.distributions:
+        if read("kind") == Kind.DISTRIBUTIONS and not measurement.distributions:
             raise ParameterError("distributions", "a distributions sweep needs them measured")
         spec = SweepSpec(base, vehicles, measurement, curves=curves, replicas=read("replicas"))
         return spec, read("kind")
