@@ -280,3 +280,20 @@ def test_every_case_text_fits_the_inspector_at_once(qtbot, window, between):
     for text in texts:
         label.setText(text)  # no events processed in between
         assert label.heightForWidth(label.width()) <= label.height() == height, (text, label.width())
+
+
+def test_the_pending_note_compares_the_fields_with_the_one_live_copy(qtbot, window):
+    """Noise applies at once: the model answers with its new parameters, the dock shows them and
+    notes nothing pending. Anything else waits for Reset, and the dock says so until then."""
+    dock, c = window.params_dock, window.controller
+    dock.fields["p"].setText("0.25")
+    with qtbot.waitSignal(c.noise_changed, timeout=10_000):
+        dock.fields["p"].editingFinished.emit()
+    assert c.params.p == 0.25 and dock.pending.text() == ""
+    cells = c.params.cells + 100
+    dock.fields["cells"].setText(str(cells))
+    dock.fields["cells"].editingFinished.emit()
+    assert dock.pending.text() == "Changes apply on Reset (R)." and c.params.cells == cells - 100
+    with qtbot.waitSignal(c.reset_done, timeout=10_000):
+        dock.request_reset()
+    assert c.params.cells == cells and c.params.p == 0.25 and dock.pending.text() == ""

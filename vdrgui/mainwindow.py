@@ -113,7 +113,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.setCentralWidget(self.tabs)
 
     def _build_docks(self):
-        self.params_dock = ParameterDock(self)
+        self.params_dock = ParameterDock(self, live_params=lambda: self.controller.params)
         self.readout_dock = ReadoutDock(self)
         self.inspector_dock = InspectorDock(self)
         self.sweep_dock = SweepDock(self)

@@ -28,7 +28,9 @@ class ParameterDock(Dock):
     noise_edited = QtCore.Signal(dict)
     reset_requested = QtCore.Signal(object)
 
-    def __init__(self, parent=None):
+    def __init__(self, parent=None, live_params=lambda: None):
+        """``live_params()``: the parameters the live model runs with now (the live controller's,
+        the one copy of them), or None before the first reset."""
         super().__init__("Parameters", parent)
         self.setObjectName("parameterDock")
         body = QtWidgets.QWidget()
@@ -58,7 +60,7 @@ class ParameterDock(Dock):
         self.reset_button.clicked.connect(self.request_reset)
         self.form.addRow(self.reset_button)
         self.setWidget(DockScrollArea(body))
-        self._live_params: ModelParameters | None = None
+        self._live_params = live_params
         self._syncing = False
         #: Which of k and N the vehicle count comes from: the one edited last (K keeps k). A value
         #: refused in it is never replaced by the other's old one.
@@ -111,7 +113,6 @@ class ParameterDock(Dock):
             if name in RAMP and params.ramp is None:
                 continue  # no ramp: its fields keep what was typed
             self.set_value(name, values[name])
-        self._live_params = params
         self._count_from = "vehicles"  # k and N agree again
         self._clear_errors()
         self._update_pending()
@@ -153,7 +154,7 @@ class ParameterDock(Dock):
             try:
                 built = self.build(instead)
             except ParameterError as exc:
-                if exc.name in refused or self._live_params is None:
+                if exc.name in refused or self._live_params() is None:
                     refused.setdefault(exc.name, exc.reason)
                     break
                 refused[exc.name] = exc.reason
@@ -171,9 +172,10 @@ class ParameterDock(Dock):
 
     def _live_texts(self, fields) -> dict[str, str]:
         """The running model's values of ``fields``, as the fields would show them."""
-        values = self.values_of(self._live_params)
+        live = self._live_params()
+        values = self.values_of(live)
         values["transient"] = LIVE["transient"].default
-        values["density"] = self._live_params.density  # whole, not as shown: N follows from it
+        values["density"] = live.density  # whole, not as shown: N follows from it
         schema = self.inputs.schema_fields
         return {f: repr(values[f]) if f == "density" else schema[f].text(values[f]) for f in fields if f in values}
 
@@ -200,11 +202,12 @@ class ParameterDock(Dock):
         if built is None:
             return
         params, _ = built
-        if name in self.LIVE and self._live_params is not None:
-            live = self._live_params
+        live = self._live_params()
+        if name in self.LIVE and live is not None:
             if params.vmax == live.vmax and params.p_by_speed != live.p_by_speed:
+                # The model answers with its new parameters (noise_changed), shown here.
                 self.noise_edited.emit({"p_by_speed": params.p_by_speed})
-                self._live_params = live.with_changes(p_by_speed=params.p_by_speed)
+                return
         self._update_pending()
 
     def _update_pending(self):
@@ -213,7 +216,8 @@ class ParameterDock(Dock):
             built = self.build()
         except ParameterError:
             pass
-        pending = built is not None and self._live_params is not None and built[0] != self._live_params
+        live = self._live_params()
+        pending = built is not None and live is not None and built[0] != live
         self.pending.setText("Changes apply on Reset (R)." if pending else "")
 
     def request_reset(self):
