@@ -78,7 +78,7 @@ def measure(app, cells: int, density: float, seconds: float, rate=None, with_swe
     win.interactive = False  # unattended: no questions, errors on stderr
     win.resize(1280, 800)
     win.show()
-    wait(app, lambda: win.controller.buffer.params is not None and win.controller.is_compiled)
+    wait(app, lambda: win.controller.buffer.params is not None and win.controller.is_ready)
     win.controller.set_rate(rate)
     win.controller.run()
     wait(app, lambda: win.controller.buffer.time > 0)
@@ -115,7 +115,7 @@ def measure_sweep(app, seconds: float) -> dict:
     win.interactive = False  # unattended: no questions, errors on stderr
     win.resize(1280, 800)
     win.show()
-    wait(app, lambda: win.controller.is_compiled)
+    wait(app, lambda: win.controller.is_ready)
     win.start_sweep(_long_sweep(), "fundamental", "bench")
     settle = time.perf_counter() + 0.5
     while time.perf_counter() < settle:
@@ -158,7 +158,7 @@ timer.setTimerType(QtCore.Qt.TimerType.PreciseTimer)
 timer.timeout.connect(tick)
 timer.start(1)
 t0 = time.perf_counter()
-while not win.controller.is_compiled and time.perf_counter() - t0 < 120:
+while not win.controller.is_ready and time.perf_counter() - t0 < 120:
     app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents, 5)
 print("compiled", flush=True)
 print(f"stall {max(gaps)}", flush=True)

@@ -14,8 +14,9 @@ The public API, for scripts, notebooks and the app (``from engine import run, Mo
 
 The modules behind them are public too (their docstrings say what each owns), except
 ``engine.kernels``: the Numba kernels assume validated input and are reached through
-:class:`Simulation`, :func:`run` and :func:`run_sweep` (an import-linter contract keeps the app
-off them). Names are loaded on first use, so ``import engine`` stays cheap (the command line
+:class:`Simulation`, :func:`run` and :func:`run_sweep`; and ``engine.naive``, the slow twin the
+tests check the kernels against, is for checking, not for use (an import-linter contract keeps
+the app off both). Names are loaded on first use, so ``import engine`` stays cheap (the command line
 handles Ctrl-C before numpy and numba load).
 """
 

@@ -276,7 +276,11 @@ def _model(args, **where):
     for f in model.fields:
         if f.name not in COUNTS:
             value = getattr(args, f.name)
-            given[f.name] = f.parse(value) if f.type == "numbers" and value is not None else value
+            if f.type == "numbers" and value is not None:  # given, so not empty (a dock's may be)
+                if not value.strip():
+                    raise ParameterError(f.name, f"expected comma-separated numbers, got {shown(value)}")
+                value = f.parse(value)
+            given[f.name] = value
     return model.parameters.create(**given, **where)
 
 

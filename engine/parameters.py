@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 from .schema import (
+    LIVE,
     MAX_CELLS,
     MEASUREMENT,
     Field,
@@ -102,8 +103,9 @@ class NoiseRamp:
     def __post_init__(self):
         object.__setattr__(self, "p_start", check_probability("ramp", self.p_start))
         object.__setattr__(self, "p_end", check_probability("ramp", self.p_end))
-        object.__setattr__(self, "duration", check_int("ramp", self.duration, 1, 10**12))
-        object.__setattr__(self, "start_step", check_int("ramp", self.start_step, 0, 10**12))
+        steps = LIVE["duration"]  # the live view's ramp field has the same range
+        object.__setattr__(self, "duration", check_int("ramp", self.duration, int(steps.lo), int(steps.hi)))
+        object.__setattr__(self, "start_step", check_int("ramp", self.start_step, 0, int(steps.hi)))
 
     def slowdown_probability(self, step: int) -> float:
         """The slowdown probability used in step ``step`` (1-based)."""

@@ -25,7 +25,7 @@ from .formats import (
     sweep_spec_to_dict,
 )
 from .kinds import SWEEP_KINDS
-from .schema import shown
+from .schema import LIVE, ParameterError, shown
 
 PRESET_FORMAT = "vdr-tca-preset"
 PRESET_VERSION = 1
@@ -94,8 +94,10 @@ def _read_preset(text) -> dict:
     name = checked_text(doc.get("name", ""), "preset.name", 1000)
     if kind == "live":
         t = checked_int(doc.get("transient", 0), "preset.transient")
-        if not 0 <= t <= 2**31:
-            raise FileFormatError(f"preset.transient: must be an integer in [0, {2**31}], got {shown(t)}")
+        try:  # the live view's transient, as its field takes it
+            LIVE["transient"].check(t)
+        except ParameterError as exc:
+            raise FileFormatError(f"preset.transient: {exc.reason}") from None
         return {
             "kind": kind,
             "name": name,

@@ -5,14 +5,17 @@ A :class:`Field` says what a value is (its name, as the engine's classes and
 it (label, tooltip, whether it applies to a running model at once or on Reset) and the
 command-line option that sets it. The Parameters and Sweep docks, the ``vdr-tca`` options and
 every map from a refusal to a field or an option are generated from these tables, and the
-validation of :mod:`engine.parameters` and :mod:`engine.sweep` takes its ranges from them: a new
-parameter is one new :class:`Field` and the line of code that uses its value.
+validation of :mod:`engine.parameters` and :mod:`engine.sweep` takes its ranges and defaults from
+them: a parameter's label, range, default, tooltip and option are declared here once (the class
+that takes it, its file codec and the code that uses it are the rest: docs/architecture.md, "How
+to add a parameter").
 
-Groups (:data:`GROUPS`): ``model`` — the model's own parameters, which each model declares (the
-VDR-TCA's are :data:`engine.parameters.MODEL_FIELDS`, found through :mod:`engine.models`);
-``measurement`` — how a run is measured; ``sweep`` — what a density sweep covers; ``live`` — what
-the live view adds (the transient before display, the p schedule); ``run`` — what only
-``vdr-tca run`` takes. :data:`FORMS` says which fields each dock shows, in order.
+Groups (:data:`GROUPS`): ``registry`` -- the choice of model (engine.models); ``model`` -- the
+model's own parameters, which each model declares (the VDR-TCA's are
+:data:`engine.parameters.MODEL_FIELDS`); ``measurement`` -- how a run is measured; ``sweep`` --
+what a density sweep covers; ``live`` -- what the live view adds (the transient before display,
+the p schedule); ``command`` -- what only the command line takes. :data:`FORMS` says which
+fields each dock shows, in order.
 
 Also owns the validation primitives every entry point shares (:class:`ParameterError`,
 :func:`parse_number`, :func:`shown`).

@@ -9,11 +9,14 @@ import pytest  # noqa: E402
 
 
 @pytest.fixture(autouse=True, scope="session")
-def _pyqtgraph_configured():
-    """pyqtgraph configured as the app's and the figure command's main do (vdrgui.style)."""
+def _configured_as_the_app():
+    """pyqtgraph and the interpreter configured as the app's main does (vdrgui.style, the switch
+    interval), so that the window is tested as it runs."""
+    from vdrgui.app import share_the_interpreter
     from vdrgui.style import configure
 
     configure()
+    share_the_interpreter()
 
 
 @pytest.fixture(autouse=True)

@@ -34,7 +34,7 @@ def wait(seconds: float, until=None):
 def open_window(autorun=True) -> MainWindow:
     win = MainWindow(autorun=autorun)
     win.show()
-    if not wait(60, lambda: win.controller.params is not None and win.controller.is_compiled):
+    if not wait(60, lambda: win.controller.params is not None and win.controller.is_ready):
         raise SystemExit("the engine did not start within 60 s")
     return win
 

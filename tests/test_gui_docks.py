@@ -297,3 +297,31 @@ def test_the_pending_note_compares_the_fields_with_the_one_live_copy(qtbot, wind
     with qtbot.waitSignal(c.reset_done, timeout=10_000):
         dock.request_reset()
     assert c.params.cells == cells and c.params.p == 0.25 and dock.pending.text() == ""
+
+
+def test_a_second_noise_edit_before_the_models_answer_is_not_lost(qtbot, window):
+    """p = 0.5 then p = 1 again before the model has answered the first (it is busy, say): the
+    second is sent too, and the model ends at p = 1 with the field showing 1."""
+    dock, c = window.params_dock, window.controller
+    p0 = c.params.p
+    dock.fields["p"].setText("0.5")
+    dock.fields["p"].editingFinished.emit()
+    dock.fields["p"].setText(f"{p0:g}")  # no events in between: the answer has not come
+    dock.fields["p"].editingFinished.emit()
+    qtbot.waitUntil(lambda: c.params.p == p0 and dock._noise_sent is None, timeout=10_000)
+    c.step(1)  # a round trip: every command before it has been handled and answered
+    qtbot.waitSignal(c.stepped, timeout=10_000).wait()
+    assert c.params.p == p0 and dock.value("p") == f"{p0:g}" and dock.pending.text() == ""
+
+
+def test_an_export_after_a_live_noise_change_records_the_new_noise(qtbot, window, tmp_path):
+    import json
+
+    c = window.controller
+    with qtbot.waitSignal(c.noise_changed, timeout=10_000):
+        c.set_noise(p_by_speed=(0.5,) + (0.125,) * c.params.vmax)
+    c.step(3)
+    qtbot.waitUntil(lambda: c.buffer.time >= 3, timeout=10_000)
+    assert window.files.export_series(tmp_path / "s.csv")
+    recorded = json.loads((tmp_path / "s.json").read_text())["parameters"]["p_by_speed"]
+    assert recorded == [0.5] + [0.125] * c.params.vmax

@@ -320,9 +320,11 @@ def test_closing_during_a_long_transient_stops_the_worker(qtbot, qthreads):
     win = MainWindow(autorun=False, initial=huge)
     qtbot.addWidget(win)
     win.show()
-    # Once compiled, the window sends the reset: the worker takes it before the close's stop
-    # and starts its transient of 10^9 steps, which only the stop flag can end.
-    qtbot.waitUntil(lambda: win.controller.is_compiled, timeout=60_000)
+    # Once compiled, the window sends the reset; once the worker has taken it, it is in its
+    # transient of 10^9 steps, which only the stop flag can end.
+    qtbot.waitUntil(lambda: win.controller.is_ready, timeout=60_000)
+    qtbot.waitUntil(lambda: win.controller.commands_waiting == 0, timeout=10_000)
+    assert win.controller.buffer.params is None  # (the reset has not finished: it is running)
     win.close()
     assert qthreads.running() == []
 

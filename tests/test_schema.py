@@ -1,6 +1,6 @@
 """The parameter schema is the one declaration of every parameter: each field appears in the docks
 and on the command line that show it, with its label, range, default and choices, and nothing
-appears there that the schema does not declare (so a new parameter is one new field)."""
+appears there that the schema does not declare (so each of those is declared once)."""
 
 from __future__ import annotations
 

@@ -151,6 +151,12 @@ class LiveBuffer:
             self.record = record
             self.version += 1
 
+    def set_params(self, params: ModelParameters):
+        """The model's parameters after a live change (the noise; the lattice is the same)."""
+        with self._lock:
+            self.params = params
+            self.version += 1
+
     # -- GUI side ----------------------------------------------------------------------------
     def rows(self, first: int | None = None, last: int | None = None) -> tuple[np.ndarray, int]:
         """Copy of the valid rows between steps ``first`` and ``last`` (inclusive), and its first step."""
@@ -388,6 +394,7 @@ class LiveWorker(Job):
         self._dispatch(name, *args)
         # Going back before a noise change brings the earlier noise back: the dock must show it.
         if name != "reset" and self._sim is not None and self._sim.params != before:
+            self.buffer.set_params(self._sim.params)  # what the exports record
             self.noise_changed.emit(self._sim.params)
 
     def _dispatch(self, name, *args):
@@ -495,7 +502,7 @@ class LiveController(QtCore.QObject):
     def __init__(self, parent=None, history_budget: int = HISTORY_BUDGET_BYTES):
         super().__init__(parent)
         self.buffer = LiveBuffer()
-        self.is_compiled = False
+        self.is_ready = False
         self.running = False
         self.params: ModelParameters | None = None
         self._worker = LiveWorker(self.buffer, history_budget, parent=self)
@@ -518,7 +525,7 @@ class LiveController(QtCore.QObject):
 
     # -- slots relaying the worker's signals -------------------------------------------------
     def _on_started(self, _worker, _initial):
-        self.is_compiled = True
+        self.is_ready = True
         self.started.emit()
 
     def _on_failed(self, _worker, message: str):
@@ -574,6 +581,12 @@ class LiveController(QtCore.QObject):
     @property
     def stats(self) -> dict:
         return dict(self._worker.stats)
+
+    @property
+    def commands_waiting(self) -> int:
+        """Commands sent and not yet taken by the worker (0: it has taken every one; it may
+        still be carrying out the last, a reset's transient say)."""
+        return self._worker.commands.qsize()
 
     def shutdown(self, timeout_ms: int | None = None) -> bool:
         """Stop the worker and wait for its thread (by default as long as it takes: a first

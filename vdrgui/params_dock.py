@@ -40,8 +40,8 @@ class ParameterDock(Dock):
         self.form.setRowWrapPolicy(QtWidgets.QFormLayout.RowWrapPolicy.WrapLongRows)
         self.inputs = FieldForm(self.form, "field_", "error_")
         self.fields, self.errors = self.inputs.fields, self.inputs.errors
-        self.model_id = models.DEFAULT_MODEL
-        schema = models.form_fields("live", self.model_id)
+        # The fields of the one model there is; with a second, the Model choice rebuilds them.
+        schema = models.form_fields("live", models.DEFAULT_MODEL)
         #: The fields that apply at once to the running model (the noise).
         self.LIVE = tuple(f.name for _, f in schema if f.live)
         self._model_fields = tuple(f.name for group, f in schema if group == "model")
@@ -61,6 +61,9 @@ class ParameterDock(Dock):
         self.form.addRow(self.reset_button)
         self.setWidget(DockScrollArea(body))
         self._live_params = live_params
+        #: The noise sent to the running model and not yet answered (its p_v), or None: the model
+        #: runs it from its next command on, so the dock compares with it meanwhile.
+        self._noise_sent: tuple | None = None
         self._syncing = False
         #: Which of k and N the vehicle count comes from: the one edited last (K keeps k). A value
         #: refused in it is never replaced by the other's old one.
@@ -105,9 +108,17 @@ class ParameterDock(Dock):
         }
 
     def show_params(self, params: ModelParameters, transient: int = 0):
-        """Fill the fields from live parameters (after a reset or a preset)."""
+        """Fill the fields from live parameters (after a reset or a preset, or the model's answer
+        to a noise edit)."""
         values = self.values_of(params, transient)
+        # An answer to an earlier noise edit while a later one is on its way: the noise fields keep
+        # the later one, as typed.
+        in_flight = self._noise_sent is not None and params.p_by_speed != self._noise_sent
+        if not in_flight:
+            self._noise_sent = None
         for name in self.fields:
+            if in_flight and name in self.LIVE:
+                continue
             if name == "p" and values["p_by_speed"] is not None:
                 continue  # p_v differ: the p field keeps what it had
             if name in RAMP and params.ramp is None:
@@ -202,13 +213,20 @@ class ParameterDock(Dock):
         if built is None:
             return
         params, _ = built
-        live = self._live_params()
+        live = self._model_params()
         if name in self.LIVE and live is not None:
             if params.vmax == live.vmax and params.p_by_speed != live.p_by_speed:
                 # The model answers with its new parameters (noise_changed), shown here.
+                self._noise_sent = params.p_by_speed
                 self.noise_edited.emit({"p_by_speed": params.p_by_speed})
-                return
         self._update_pending()
+
+    def _model_params(self) -> ModelParameters | None:
+        """The parameters the live model runs with once it has taken the noise sent to it."""
+        live = self._live_params()
+        if live is None or self._noise_sent is None or len(self._noise_sent) != live.vmax + 1:
+            return live
+        return live.with_changes(p_by_speed=self._noise_sent)
 
     def _update_pending(self):
         built = None
@@ -216,7 +234,7 @@ class ParameterDock(Dock):
             built = self.build()
         except ParameterError:
             pass
-        live = self._live_params()
+        live = self._model_params()
         pending = built is not None and live is not None and built[0] != live
         self.pending.setText("Changes apply on Reset (R)." if pending else "")
 
@@ -225,4 +243,5 @@ class ParameterDock(Dock):
         if built is None:
             return
         params, transient = built
+        self._noise_sent = None  # the reset brings the fields' noise, the answer shows it
         self.reset_requested.emit(LiveConfig(params, transient))

@@ -208,10 +208,12 @@ class SweepController(QtCore.QObject):
         for job in self._jobs:
             job.wait()
         self._jobs = []
+        self._redraw.stop()
         self._processes.close()
 
     def _show(self, result, kind, name, sections):
-        self.cancel()
+        if not self._reported:  # a sweep still computing stops; one that has returned is let be
+            self.cancel()  # (it is releasing its process and readies the spare for the next)
         self.job = None
         self._redraw.stop()
         self.result, self.kind, self.name, self.sections = result, kind, name, tuple(sections)

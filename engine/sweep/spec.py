@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..parameters import INITIAL_CONDITIONS, MAX_VMAX, Measurement, ModelParameters, vehicles_for_density
-from ..schema import ParameterError, check_choice, check_int, check_probability, shown
+from ..schema import SWEEP, ParameterError, check_choice, check_int, check_probability, shown
 
 #: At most this many densities (points) in a sweep.
 MAX_POINTS = 1_000_000
@@ -218,7 +218,7 @@ class SweepSpec:
     vehicles: tuple
     measurement: Measurement = field(default_factory=Measurement)
     curves: tuple = (Curve(""),)
-    replicas: int = 1
+    replicas: int = SWEEP["replicas"].default
 
     def __post_init__(self):
         if not isinstance(self.base, ModelParameters):
@@ -235,12 +235,10 @@ class SweepSpec:
         object.__setattr__(self, "vehicles", tuple(check_int("vehicles", n, 0, cells) for n in self.vehicles))
         if not self.curves:
             raise ParameterError("curves", "a sweep needs at least one curve")
-        if (
-            not isinstance(self.replicas, int)
-            or isinstance(self.replicas, bool)
-            or not (1 <= self.replicas <= 10_000)
-        ):
-            raise ParameterError("replicas", f"must be an integer in [1, 10000], got {shown(self.replicas)}")
+        field = SWEEP["replicas"]  # an int, not an integral float: a count of runs
+        if not isinstance(self.replicas, int) or isinstance(self.replicas, bool):
+            raise ParameterError("replicas", f"must be {field.range_text()}, got {shown(self.replicas)}")
+        field.check(self.replicas)
         runs = len(self.curves) * len(self.vehicles) * self.replicas
         if runs > MAX_RUNS:
             # name what made it large: the replicas, else the family, else the densities
