@@ -103,7 +103,7 @@ def _usage_message(message: str, prog: str = PROG) -> str:
     m = re.match(r"the following arguments are required: ([^,\s]+)", message)
     if m:
         if m[1] == "command":
-            return f"COMMAND: required: run, sweep, histograms or experiment (see {PROG} --help)"
+            return f"COMMAND: required: run, sweep, histograms, experiment or models (see {PROG} --help)"
         return f"{_POSITIONAL.get(m[1], m[1])}: required"
     m = re.match(r"one of the arguments (.*) is required$", message)
     if m:
@@ -265,6 +265,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     e = sub.add_parser("experiment", help="compute the data of one of the paper's figures")
     _add_experiment_options(e)
+
+    sub.add_parser("models", help="list the models: each one's parameters, defaults, ranges and citation")
     return parser
 
 
@@ -560,11 +562,32 @@ def cmd_experiment(args, argv) -> None:
         print(f"{exp.name}: {outdir / exp.name}.*")
 
 
+def cmd_models(args, argv) -> None:
+    """Every model of the registry: what it is, where it comes from, and its parameters as
+    ``--model ID`` takes them (each option with its range and default)."""
+    import textwrap
+
+    def para(text: str, indent: str) -> None:
+        print(textwrap.fill(text, 100, initial_indent=indent, subsequent_indent=indent))
+
+    for m in models.MODELS.values():
+        print(f"{m.id}: {m.name}, the {m.title}")
+        para(m.citation, "  ")
+        para(f"update: {m.update}", "  ")
+        print(f"  a cell is {m.cell_length_m:g} m, a step {m.time_step_s:g} s")
+        print("  parameters:")
+        for f in m.fields:
+            print(f"    {f.option} {f.metavar or '|'.join(f.choices)}".rstrip())
+            count = "; run takes this or the other count, sweeps a list of counts" if f.required else ""
+            para(f.help() + count, "        ")
+
+
 COMMANDS = {
     "run": cmd_run,
     "sweep": lambda a, v: _cmd_sweep_like(a, v, "sweep"),
     "histograms": lambda a, v: _cmd_sweep_like(a, v, "histograms"),
     "experiment": cmd_experiment,
+    "models": cmd_models,
 }
 
 

@@ -47,3 +47,14 @@ def test_the_command_line_takes_a_model(tmp_path, capsys):
     assert json.loads(out.with_suffix(".json").read_text())["parameters"]["model"] == "vdr-tca"
     assert cli.main(["run", "--model", "x", "--density", "0.2", "--out", str(tmp_path / "y.csv")]) == 2
     assert capsys.readouterr().err.startswith("vdr-tca: error: --model: unknown model 'x'; known: vdr-tca")
+
+
+def test_vdr_tca_models_lists_each_model_with_its_parameters(capsys):
+    assert cli.main(["models"]) == 0
+    out = capsys.readouterr().out
+    flat = " ".join(out.split())  # (lines are wrapped)
+    for m in models.MODELS.values():
+        assert out.startswith(f"{m.id}: {m.name}") or f"\n{m.id}: {m.name}" in out
+        assert " ".join(m.citation.split()) in flat
+        for f in m.fields:
+            assert f"    {f.option}" in out and " ".join(f.help().split()) in flat, f.name
