@@ -28,6 +28,22 @@ def _spec(**kw):
     return SweepSpec(base, **args)
 
 
+def test_the_seeds_are_computed_once_and_travel_with_the_spec():
+    from engine.sweep.result import SweepResult
+
+    spec = _spec()
+    seeds = spec.seeds
+    assert seeds.shape == (2, 4, 2) and not seeds.flags.writeable
+    for c, j, r in np.ndindex(seeds.shape):
+        assert int(seeds[c, j, r]) == point_seed(99, c, j, r)
+    assert {(t.curve, t.point, t.replica): t.params.seed for t in spec.tasks()} == {
+        idx: int(seeds[idx]) for idx in np.ndindex(seeds.shape)
+    }
+    assert np.array_equal(SweepResult.empty(spec).seeds, seeds)
+    sent = pickle.loads(pickle.dumps(spec))  # to the app's worker process: not computed again
+    assert "seeds" in vars(sent) and np.array_equal(sent.seeds, seeds) and sent == spec
+
+
 def test_tasks_are_picklable_and_rerunnable_from_their_seed():
     spec = _spec()
     tasks = spec.tasks()

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..observables import SCALARS, SPACE_GAP_CLASSES, TIME_GAP_CLASSES, Summary, speed_classes
 from ..parameters import ModelParameters
-from .spec import SweepSpec, point_seed
+from .spec import SweepSpec
 
 
 @dataclass(frozen=True)
@@ -60,16 +60,10 @@ class SweepResult:
     def empty(cls, spec: SweepSpec) -> SweepResult:
         c, p, r = len(spec.curves), len(spec.vehicles), spec.replicas
         vmax = max(spec.curve_params(i).vmax for i in range(c))
-        seeds = np.zeros((c, p, r), np.uint64)
-        root = spec.base.seed
-        for i in range(c):  # the seeds of spec.tasks(), without building every task's parameters
-            for j in range(p):
-                for k in range(r):
-                    seeds[i, j, k] = point_seed(root, i, j, k)
         return cls(
             spec=spec,
             scalars={name: np.full((c, p, r), np.nan) for name in SCALARS},
-            seeds=seeds,
+            seeds=spec.seeds.copy(),  # the seeds of spec.tasks()
             speed_counts=np.zeros((c, p, vmax + 1), np.int64),
             space_gap_counts=np.zeros((c, p, len(SPACE_GAP_CLASSES)), np.int64),
             time_gap_counts=np.zeros((c, p, len(TIME_GAP_CLASSES)), np.int64),

@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -264,15 +265,27 @@ class SweepSpec:
     def curve_params(self, curve: int) -> ModelParameters:
         return self.curves[curve].apply(self.base)
 
+    @cached_property
+    def seeds(self) -> np.ndarray:
+        """uint64[curve, point, replica]: every run's seed (:func:`point_seed`). Computed once
+        (35 us a seed: seconds for the largest sweeps) and kept, also when the spec is pickled to
+        a worker process; read-only."""
+        seeds = np.zeros((len(self.curves), len(self.vehicles), self.replicas), np.uint64)
+        root = self.base.seed
+        for index in np.ndindex(seeds.shape):
+            seeds[index] = point_seed(root, *index)
+        seeds.flags.writeable = False
+        return seeds
+
     def tasks(self) -> list[PointTask]:
         """Every (curve, point, replica) as an independent task, in a fixed order."""
         out = []
+        seeds = self.seeds
         for c in range(len(self.curves)):
             cp = self.curve_params(c)
             for j, n in enumerate(self.vehicles):
                 for r in range(self.replicas):
-                    seed = point_seed(self.base.seed, c, j, r)
-                    params = cp.with_changes(vehicles=n, seed=seed)
+                    params = cp.with_changes(vehicles=n, seed=int(seeds[c, j, r]))
                     out.append(PointTask(c, j, r, params, self.measurement))
         return out
 
