@@ -175,26 +175,24 @@ class Files:
         """Save the Parameters dock (``what="live"``) or the Sweep dock (``"sweep"``) as a JSON
         preset; the status bar says which, and what it holds. A bad field is shown in its dock."""
         w = self.window
+        docks = {"live": w.params_dock, "sweep": w.sweep_dock}
+        if what not in docks:
+            raise ValueError(f"what must be 'live' or 'sweep', not {what!r}")
+        built = docks[what].validate()
+        if built is None:
+            docks[what].raise_()
+            return False
+        name = Path(path).stem
         if what == "live":
-            built = w.params_dock.validate()
-            if built is None:
-                w.params_dock.raise_()
-                return False
             p, transient = built
-            text = preset_text("live", params=p, transient=transient, name=Path(path).stem)
+            text = preset_text("live", params=p, transient=transient, name=name)
             summary = f"the live parameters (K = {p.cells}, N = {p.vehicles}, seed {p.seed})"
-        elif what == "sweep":
-            built = w.sweep_dock.validate()
-            if built is None:
-                w.sweep_dock.raise_()
-                return False
+        else:
             spec, kind = built
-            text = preset_text(kind, spec=spec, name=Path(path).stem)
+            text = preset_text(kind, spec=spec, name=name)
             summary = (
                 f"the sweep settings ({kind}: {len(spec.curves)} curve(s) × {len(spec.vehicles)} densities)"
             )
-        else:
-            raise ValueError(f"what must be 'live' or 'sweep', not {what!r}")
         if not self._write(_write_text, path, text):
             return False
         w.statusBar().showMessage(f"saved {summary} to {path}", 8000)
