@@ -83,7 +83,7 @@ def main(argv: list[str], prog: str = "vdrgui figure") -> int:
             return 0
         names = experiment_names(args)
         if args.threads is not None:
-            COMMAND["threads"].check(args.threads)
+            args.threads = COMMAND["threads"].check(args.threads)  # (2.0 is 2)
         exps, outdir = prepare_experiments(names, args.scale, args.out, (".png", ".svg"))
     except (UsageError, ParameterError) as exc:
         return _fail(prog, error_line(exc))
