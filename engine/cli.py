@@ -577,7 +577,7 @@ def cmd_models(args, argv) -> None:
         print(f"  a cell is {m.cell_length_m:g} m, a step {m.time_step_s:g} s")
         print("  parameters:")
         for f in m.fields:
-            print(f"    {f.option} {f.metavar or '|'.join(f.choices)}".rstrip())
+            print(f"    {f.option} {f.metavar or '|'.join(f.choices) or f.name.upper()}")
             count = "; run takes this or the other count, sweeps a list of counts" if f.required else ""
             para(f.help() + count, "        ")
 

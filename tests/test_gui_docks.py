@@ -325,3 +325,19 @@ def test_an_export_after_a_live_noise_change_records_the_new_noise(qtbot, window
     assert window.files.export_series(tmp_path / "s.csv")
     recorded = json.loads((tmp_path / "s.json").read_text())["parameters"]["p_by_speed"]
     assert recorded == [0.5] + [0.125] * c.params.vmax
+
+
+def test_a_refused_density_is_kept_when_the_focus_passes_through_n(qtbot, window):
+    """"abc" typed in k, then Tab into N and a click on Apply & Reset (N loses the focus): k is
+    not taken from N behind the user's back; the reset is refused under k."""
+    dock = window.params_dock
+    t = window.controller.buffer.time
+    dock.fields["density"].setText("abc")
+    dock.fields["density"].textEdited.emit("abc")
+    dock.fields["density"].editingFinished.emit()
+    dock.fields["vehicles"].editingFinished.emit()  # focus passes through N, not edited
+    assert dock.value("density") == "abc"
+    with qtbot.assertNotEmitted(dock.reset_requested):
+        dock.request_reset()
+    assert not dock.errors["density"].isHidden() and "got 'abc'" in dock.errors["density"].text()
+    assert window.controller.buffer.time == t

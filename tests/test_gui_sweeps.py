@@ -407,3 +407,14 @@ def test_a_hidden_view_is_drawn_when_shown(qtbot, window):
     assert drawn() == [int(partial.completed.any(axis=2).sum())] * 2
     for p in view.panels:  # still filling in: the views hold still, as they will next time
         assert not any(p.plot.getViewBox().autoRangeEnabled())
+
+
+def test_a_sweep_just_started_says_it_is_running_not_stopped(qtbot, window):
+    """Before its first point, a started sweep's tab says its derived values come when it is
+    done (it said "Stopped with 0 of N runs" while the dock said running)."""
+    window.start_sweep(small_spec(steps=2_000_000), "fundamental", "long")
+    sweeps, view = window.sweep_controller, window.views["fundamental"]
+    qtbot.waitUntil(lambda: sweeps.result is not None and view.result is sweeps.result, timeout=30_000)
+    assert "appear when the sweep is done" in view.derived.text() and "Stopped" not in view.derived.text()
+    with qtbot.waitSignal(sweeps.finished, timeout=60_000):
+        sweeps.cancel()

@@ -192,8 +192,9 @@ class ParameterDock(Dock):
 
     # -- reactions ---------------------------------------------------------------------------
     def _link(self, source: str):
-        """Keep k and N consistent: the edited one wins."""
-        if self._syncing:
+        """Keep k and N consistent: the edited one wins. Leaving a field that was not edited
+        last (focus passing through N after k was typed) changes nothing: a refused k stays."""
+        if self._syncing or source != self._count_from:
             return
         try:
             model = models.get(self.inputs.read("model"))

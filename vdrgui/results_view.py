@@ -205,7 +205,9 @@ class ResultsView(QtWidgets.QWidget):
             for i, c in enumerate(result.spec.curves):
                 self.curve_combo.addItem(c.label or f"curve {i}")
             self.curve_combo.blockSignals(False)
-        self.redraw(one_panel=filling_in)
+        # A new sweep is drawn in every panel at once (none keeps the last sweep's curves); its
+        # points as they come, one panel per call.
+        self.redraw(one_panel=filling_in and not first, filling_in=filling_in)
 
     def redraw(self, one_panel: bool = False, filling_in: bool | None = None):
         """Draw the result: with ``one_panel`` (a sweep filling in) only the next panel in turn,
@@ -213,11 +215,11 @@ class ResultsView(QtWidgets.QWidget):
         r = self.result
         if r is None:
             return
-        if one_panel and not self.isVisible():
+        filling_in = one_panel if filling_in is None else filling_in
+        if filling_in and not self.isVisible():
             self._stale = True  # a sweep filling in behind another tab: drawn when shown
             return
         self._stale = False
-        filling_in = one_panel if filling_in is None else filling_in
         done, total = int(r.completed.sum()), r.completed.size
         state = "" if done == total else f" — {done} of {total} runs"
         spec, m = r.spec, r.spec.measurement

@@ -138,8 +138,8 @@ class SweepController(QtCore.QObject):
     """The sweep shown: started, opened from a file, cancelled; its result as it fills in.
 
     ``result_changed(filling_in)``: :attr:`result` is new or has new points; ``filling_in`` while
-    points still come (at most 4 per second, however fast they arrive), False for a whole result
-    (a started sweep's empty one, a finished or an opened one). ``progress(done, total)``,
+    points still come (a started sweep's empty result, then at most 4 times a second however fast
+    they arrive), False for a whole result (a finished, cancelled or opened one). ``progress(done, total)``,
     ``finished(result)`` (complete, or cancelled with the points that ran), ``failed(message)``:
     of the sweep shown only.
     """
@@ -222,7 +222,7 @@ class SweepController(QtCore.QObject):
     def _job_started(self, job, empty):
         if job is self.job:
             self.result = empty
-            self.result_changed.emit(False)
+            self.result_changed.emit(True)  # its points are on their way
 
     def _job_progress(self, job, done, total):
         if job is self.job:
