@@ -411,18 +411,14 @@ GROUPS = ("registry", "model", "measurement", "sweep", "live", "command")
 #: The fields each dock shows, in order, as (group, name) or (group, name, changes): the model's
 #: fields are those of the model chosen, ``registry`` is the choice of model (engine.models:
 #: ``form_fields``); ``changes`` replace the field's label or tip in that dock alone.
+_BOTH = tuple(("model", name) for name in ("vmax", "p0", "p", "p_by_speed", "init", "v0"))  # in both docks
 FORMS = {
     "live": (
         ("registry", "model"),
         ("model", "cells"),
         ("model", "density", {"tip": "k = N / K; edits N"}),
         ("model", "vehicles", {"tip": "N <= K; edits k"}),
-        ("model", "vmax"),
-        ("model", "p0"),
-        ("model", "p"),
-        ("model", "p_by_speed"),
-        ("model", "init"),
-        ("model", "v0"),
+        *_BOTH,
         ("model", "seed"),
         ("model", "rng"),
         ("live", "transient"),
@@ -435,12 +431,7 @@ FORMS = {
         ("sweep", "kind"),
         ("registry", "model"),
         ("model", "cells"),
-        ("model", "vmax"),
-        ("model", "p0"),
-        ("model", "p"),
-        ("model", "p_by_speed"),
-        ("model", "init"),
-        ("model", "v0"),
+        *_BOTH,
         ("sweep", "densities"),
         ("sweep", "vehicles"),
         ("sweep", "families"),

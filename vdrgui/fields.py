@@ -265,8 +265,8 @@ class FieldForm:
     def show_refusal(self, error_name: str, reason: str, fallback: str) -> None:
         """Show a refusal under the field that answers for ``error_name`` (the one of that name,
         else the first whose ``errors`` list it), else under ``fallback``."""
-        fields = Schema(self.schema_fields.values()).answering(error_name)
-        self.show_error(fields[0].name if fields else fallback, reason, fallback)
+        names = self.answering(error_name)
+        self.show_error(names[0] if names else fallback, reason, fallback)
 
     def answering(self, error_name: str) -> tuple[str, ...]:
         """The names of the fields a refusal named ``error_name`` is about."""
