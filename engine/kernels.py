@@ -556,6 +556,7 @@ def advance(
     history,
     detail,
     xi_out,
+    trace,
 ):
     """Advance the ring by ``nsteps`` synchronous R1-R4 updates, measuring each step.
 
@@ -589,6 +590,9 @@ def advance(
         Per-vehicle record of the last step performed (see ``DETAIL_*``); skipped when empty.
     xi_out : float64[N] or float64[0]
         The xi drawn for each vehicle in the last step performed; filled together with ``detail``.
+    trace : int32[nsteps, N] or int32[0, 1]
+        Row ``s`` gets the positions after the ``s``-th step of this call (engine.detectors reads
+        them); skipped when empty.
     """
     n = x.shape[0]
     k32 = np.int32(ncells)
@@ -602,6 +606,7 @@ def advance(
     want_post = joint_post.shape[0] > 0
     want_history = history.shape[0] > 0
     want_detail = detail.shape[0] > 0
+    want_trace = trace.shape[0] > 0
     # Where the rules pass has each vehicle's (v, g) pair counted (see _pair_key, _COPIES).
     near_gaps = min(ncells, _COPIES_BYTES // (8 * (vmax + 1) * _COPIES))
     copies = np.zeros(near_gaps * (vmax + 1) * _COPIES if want_pre else 0, np.int64)
@@ -657,6 +662,8 @@ def advance(
             history[row, :] = 0
             for i in range(n):
                 history[row, x[i]] = 1 + v[i]
+        if want_trace:
+            trace[s, :] = x
     if want_series and nsteps > 0:
         series[nsteps - 1, SERIES_ZERO_GAP] = _zero_gaps(x, k32)
     if want_pre:
@@ -687,6 +694,10 @@ def empty_detail() -> tuple[np.ndarray, np.ndarray]:
     return np.zeros((0, DETAIL_COLUMNS), np.int64), np.zeros(0, np.float64)
 
 
+def empty_trace() -> np.ndarray:
+    return np.zeros((0, 1), np.int32)
+
+
 def warm_up() -> None:
     """Compile (or load from cache) every kernel on a tiny lattice. Safe to call from any thread."""
     x = np.array([0, 3], np.int32)
@@ -713,5 +724,6 @@ def warm_up() -> None:
             np.zeros((2, 6), np.uint8),
             np.zeros((2, DETAIL_COLUMNS), np.int64),
             np.zeros(2, np.float64),
+            np.zeros((1, 2), np.int32),
         )
     render_row(x, v, np.zeros(6, np.uint8))

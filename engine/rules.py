@@ -679,6 +679,7 @@ def advance(
     history,
     detail,
     xi_out,
+    trace,
 ):
     """Advance the ring by ``nsteps`` steps of ``rule`` (``RULE_*``), measuring each step.
 
@@ -696,6 +697,7 @@ def advance(
     want_pre = joint_pre.shape[0] > 0
     want_post = joint_post.shape[0] > 0
     want_history = history.shape[0] > 0
+    want_trace = trace.shape[0] > 0
     # How far a vehicle can move in a step (M2 carries its segment boundaries that far): one may
     # hop up to N times in the random-sequential update.
     reach = n if rule == RULE_TASEP and prm[1] == UPDATE_RANDOM_SEQUENTIAL else max(vmax, 1)
@@ -733,6 +735,8 @@ def advance(
                 series[s, SERIES_ZERO_GAP] = zeros
         if want_history:
             render_row(x, v, length, history[t % history.shape[0]])
+        if want_trace:
+            trace[s, :] = x
 
 
 def warm_up() -> None:
@@ -761,4 +765,5 @@ def warm_up() -> None:
             np.zeros((2, 6), np.uint8),
             np.zeros((2, DETAIL_COLUMNS), np.int64),
             np.zeros(2, np.float64),
+            np.zeros((1, 2), np.int32),
         )

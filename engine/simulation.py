@@ -31,6 +31,10 @@ CHUNK_UPDATES = 2_000_000
 #: that two sweep threads would queue for in the same process).
 CHUNK_MAX_STEPS = 1 << 16
 
+#: With detectors attached, a kernel call covers at most this many bytes of positions (the trace
+#: the detectors read back while it is still in cache).
+TRACE_BYTES = 1 << 18
+
 
 def step_count(name: str, n, least: int = 1) -> int:
     """``n`` as a step count of at least ``least``: an integer, not a bool (True is no count)."""
@@ -254,6 +258,7 @@ class Simulation:
         self._checkpoints: deque[_Checkpoint] = deque()
         if rewind_steps:
             self._checkpoint()
+        self._detectors = None
 
     # -- state -------------------------------------------------------------------------------
     @property
@@ -304,6 +309,26 @@ class Simulation:
             return np.zeros(0, np.int64)
         lead = np.roll(self._x, -1).astype(np.int64)
         return (lead - self._x - self._params.length) % self._params.cells
+
+    # -- local measurements ------------------------------------------------------------------
+    @property
+    def detectors(self):
+        """The attached :class:`engine.detectors.Detectors`, or None."""
+        return self._detectors
+
+    def attach_detectors(self, spec):
+        """Measure with the detectors, tiles and records of ``spec`` (an
+        :class:`engine.detectors.DetectorSpec`) from now on; returns the new
+        :class:`engine.detectors.Detectors` (its windows start at the current time). None detaches.
+        A step back or a new state restarts them at the new time (what they measured is undone)."""
+        from .detectors import Detectors
+
+        if spec is None:
+            self._detectors = None
+            return None
+        p = self._params
+        self._detectors = Detectors(spec, p.cells, p.length, self._time, self._x)
+        return self._detectors
 
     def set_noise(self, p_by_speed=None, *, p0=None, p=None, ramp="keep", **own) -> None:
         """Change the noise from the next step on (live); positions and speeds are kept.
@@ -359,6 +384,8 @@ class Simulation:
         if self._rewind_steps:
             self._checkpoints.clear()
             self._checkpoint()
+        if self._detectors is not None:
+            self._detectors.restart(self._time, self._x)
 
     # -- stepping ----------------------------------------------------------------------------
     def advance(
@@ -409,8 +436,26 @@ class Simulation:
         return self._advance(nsteps, series, joint_pre, joint_post, segments)
 
     def _advance(self, nsteps, series, joint_pre, joint_post, segments, detail=None):
-        p = self._params
         out = np.zeros((nsteps, kernels.SERIES_COLUMNS), np.int64) if series else kernels.empty_series()
+        observer = self._detectors
+        if observer is None:
+            self._call_kernel(nsteps, out, joint_pre, joint_post, segments, detail, kernels.empty_trace())
+            return out
+        # The detectors read the positions after every step: in parts whose trace stays in cache.
+        n = max(self._params.vehicles, 1)
+        part = max(1, TRACE_BYTES // (4 * n))
+        done = 0
+        while done < nsteps:
+            m = min(part, nsteps - done)
+            trace = np.empty((m, self._params.vehicles), np.int32)
+            rows = out[done : done + m] if series else out
+            self._call_kernel(m, rows, joint_pre, joint_post, segments, detail, trace)
+            observer.observe(trace)
+            done += m
+        return out
+
+    def _call_kernel(self, nsteps, out, joint_pre, joint_post, segments, detail, trace):
+        p = self._params
         det, xi = detail if detail is not None else kernels.empty_detail()
         measured = (
             out,
@@ -420,6 +465,7 @@ class Simulation:
             self._history,
             det,
             xi,
+            trace,
         )
         if self._model.rule is None:  # the VDR-TCA
             kernels.advance(
@@ -454,7 +500,6 @@ class Simulation:
         rows = self._history.shape[0]
         if rows:
             self._history_first = max(self._history_first, self._time - rows + 1)
-        return out
 
     def _advance_with_checkpoints(self, nsteps, series, joint_pre, joint_post, segments):
         parts = []
@@ -549,11 +594,15 @@ class Simulation:
         # History rows of the undone steps are stale; rows up to the target are recomputed
         # unchanged (same stream), so only the valid range shrinks.
         history, self._history = self._history, kernels.empty_history()
+        observer, self._detectors = self._detectors, None
         if target > self._time:
             self._advance(target - self._time, False, None, None, 1)
         self._history = history
+        self._detectors = observer
         if self._history_first > self._time:  # went back beyond the rows the ring still holds
             self._restart_history()
+        if observer is not None:
+            observer.restart(self._time, self._x)
         return undone
 
     def last_step_record(self, segments: int = 10) -> StepRecord | None:
@@ -565,8 +614,12 @@ class Simulation:
         if not self._rewind_steps or self._time == 0 or self.earliest_rewind_time >= self._time:
             return None
         params_now = self._params
-        self.step_back(1)
-        record, _ = self.step_detailed(segments)
+        observer, self._detectors = self._detectors, None  # the same step again: not measured twice
+        try:
+            self.step_back(1)
+            record, _ = self.step_detailed(segments)
+        finally:
+            self._detectors = observer
         if self._params != params_now:
             self._params = params_now
             if self._rewind_steps:

@@ -1,0 +1,481 @@
+"""Local measurements as traffic engineers take them: point (loop) detectors at cell boundaries,
+Edie's generalised definitions over space-time tiles, per-vehicle crossing records.
+
+Every quantity is computed from the positions after each step (the *trace* the kernels write when
+a :class:`Detectors` is attached to a Simulation), so the same code measures every model, single-
+and multi-cell alike. Conventions (docs/conventions.md, "Local measurements"):
+
+- A vehicle's reference point is its **front** cell f = x + length - 1 (x is its rear cell); its
+  **displacement** in the step t-1 -> t is d = (x(t) - x(t-1)) mod K (the distance travelled:
+  the new speed for every parallel rule; several hops for the random-sequential TASEP).
+- Time is continuous between steps: during step t (from state t-1 to state t) the front moves
+  linearly from f(t-1) to f(t-1) + d, unwrapped.
+- **Point detector** at boundary b, between cells b-1 and b (b in 0 .. K-1; boundary 0 lies between
+  cells K-1 and 0). A vehicle crosses it in step t iff f(t-1) < b <= f(t-1) + d (unwrapped, as the
+  distance ahead of the front: 1 <= (b - 1 - f) mod K + 1 <= d), at time t - 1 + that distance / d.
+  Per window: count n, flow q = n / T, time-mean speed (arithmetic mean of the crossers' d),
+  space-mean speed n / sum(1 / d) (harmonic), their speed variance, density estimate q / v_s, and
+  occupancy: the fraction of the window's states t in which some vehicle's body covers cell b.
+- **Windows** are fixed: window j holds the steps origin + jT + 1 .. origin + (j + 1)T, exactly T
+  of them (a run's last window may be shorter; ``window_steps`` says how long).
+- **Edie** over a tile A = [c, c + L) x (steps of one window), |A| = L T: k = TTS / |A|, q = TTD / |A|,
+  v = TTD / TTS. *Exact* (the default) integrates the continuous trajectories: a moving vehicle
+  spends in A the fraction of its step's path that lies in A and travels that path's part in A; a
+  stopped one spends the whole step where it stands. *Sampled* (TCA+'s, and most CA codes') counts
+  each state t of the window once: the vehicles whose front is in A, and their displacements d(t).
+  Both give the global k = N / K and q = (sum of displacements) / (K T) over the whole ring.
+
+Must not import Qt, pyqtgraph or vdrgui.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from .schema import MAX_STEPS, ParameterError, shown
+
+# Per detector and window: the sums a window's readings come from (float64, exact integers).
+ACC_COUNT, ACC_SPEED, ACC_INVERSE_SPEED, ACC_SPEED_SQUARED, ACC_OCCUPIED, ACC_SAMPLES = range(6)
+ACC_COLUMNS = 6
+
+# Per crossing: a row of the per-vehicle record.
+REC_DETECTOR, REC_TIME, REC_STEP, REC_VEHICLE, REC_SPEED, REC_GAP, REC_HEADWAY, REC_TIME_GAP = range(8)
+REC_COLUMNS = 8
+
+#: The point detectors' columns (CSV order) and what each holds.
+POINT_COLUMNS = {
+    "detector": "the detector's number (0 ..)",
+    "position": "its cell boundary b (between cells b-1 and b)",
+    "window_start": "the window holds steps window_start + 1 .. window_start + window_steps",
+    "window_steps": "steps in the window (T; the run's last window may be shorter)",
+    "count": "vehicles that crossed the boundary",
+    "flow": "count / window_steps [veh/step]",
+    "time_mean_speed": "arithmetic mean of the crossers' displacements [cells/step]",
+    "space_mean_speed": "harmonic mean of the crossers' displacements [cells/step]",
+    "speed_variance": "variance of the crossers' displacements (population) [cells^2/step^2]",
+    "density": "flow / space_mean_speed [veh/cell]",
+    "occupancy": "fraction of the window's states with the cell after the boundary covered",
+    "flow_vph": "flow in veh/h (the model's time step)",
+    "time_mean_speed_kmh": "time_mean_speed in km/h (the model's cell length)",
+    "space_mean_speed_kmh": "space_mean_speed in km/h",
+}
+
+#: The per-vehicle record's columns.
+RECORD_COLUMNS = {
+    "detector": "the detector crossed",
+    "position": "its cell boundary",
+    "time": "crossing time (continuous: step - 1 + fraction of the step's path)",
+    "step": "the step t in which the front crossed",
+    "vehicle": "the vehicle's index (ring order at t = 0)",
+    "speed": "its displacement in that step [cells/step]",
+    "length": "its length [cells]",
+    "gap": "empty cells ahead of its front after the step",
+    "headway": "time since the previous crossing at this detector [steps] (empty for the first)",
+    "time_gap": "headway minus the time the previous vehicle's body took to clear the boundary",
+}
+
+#: The tile maps' columns.
+TILE_COLUMNS = {
+    "window_start": "the tile holds steps window_start + 1 .. window_start + window_steps",
+    "window_steps": "steps in the tile",
+    "cell_start": "its first cell",
+    "tile_cells": "its cells (the last column may be narrower)",
+    "density": "total time spent / area [veh/cell]",
+    "flow": "total distance travelled / area [veh/step]",
+    "speed": "distance travelled / time spent [cells/step] (empty where no vehicle was)",
+}
+
+EDIE_MODES = ("exact", "sampled")
+
+
+@dataclass(frozen=True)
+class DetectorSpec:
+    """What to measure locally.
+
+    Attributes
+    ----------
+    positions : tuple of int
+        Cell boundaries of the point detectors (each in [0, K)), in the order given.
+    window : int
+        Steps per aggregation window T.
+    tiles : (int, int) or None
+        Edie tiles of L cells by T steps for the k, q, v maps; None: no maps.
+    records : bool
+        Keep the per-vehicle crossing records.
+    edie : {'exact', 'sampled'}
+        How the tiles integrate (module docstring).
+    """
+
+    positions: tuple[int, ...] = ()
+    window: int = 60
+    tiles: tuple[int, int] | None = None
+    records: bool = False
+    edie: str = "exact"
+
+    def check(self, cells: int) -> None:
+        """Raise ParameterError naming the field that does not fit a ring of ``cells`` cells."""
+        if not isinstance(self.window, int) or not 1 <= self.window <= MAX_STEPS:
+            raise ParameterError("detector_window", f"must be an integer >= 1, got {shown(self.window)}")
+        for b in self.positions:
+            if not isinstance(b, int | np.integer) or not 0 <= b < cells:
+                raise ParameterError("detectors", f"a position must be a cell boundary in [0, {cells}), got {shown(b)}")
+        if len(set(self.positions)) != len(self.positions):
+            raise ParameterError("detectors", "two detectors at the same position")
+        if self.tiles is not None:
+            width, period = self.tiles
+            if not 1 <= width <= cells:
+                raise ParameterError("tiles", f"a tile's cells must be in [1, {cells}], got {width}")
+            if not 1 <= period <= MAX_STEPS:
+                raise ParameterError("tiles", f"a tile's steps must be >= 1, got {period}")
+        if self.edie not in EDIE_MODES:
+            raise ParameterError("edie", f"must be exact or sampled, got {shown(self.edie)}")
+
+    @property
+    def empty(self) -> bool:
+        return not self.positions and self.tiles is None
+
+
+def parse_positions(text: str, cells: int) -> tuple[int, ...]:
+    """Detector positions from ``X[,X...]`` (cell boundaries) or ``evenly:N`` (N detectors at
+    floor(d K / N) + floor(K / 2N), d = 0 .. N-1: the middles of N equal stretches, as TCA+ places its
+    14). Raises ParameterError('detectors')."""
+    text = str(text).strip()
+    m = re.fullmatch(r"evenly:\s*(\d+)", text)
+    if m:
+        n = int(m.group(1))
+        if not 1 <= n <= cells:
+            raise ParameterError("detectors", f"evenly:N needs 1 <= N <= {cells}, got {n}")
+        return tuple(d * cells // n + cells // (2 * n) for d in range(n))
+    try:
+        out = tuple(int(part) for part in text.split(",") if part.strip())
+    except ValueError:
+        raise ParameterError(
+            "detectors", f"expected cell boundaries X,X,... or evenly:N, got {shown(text)}"
+        ) from None
+    if not out:
+        raise ParameterError("detectors", "expected at least one cell boundary (X,X,... or evenly:N)")
+    DetectorSpec(out).check(cells)
+    return out
+
+
+def parse_tiles(text: str) -> tuple[int, int]:
+    """``L×T`` (or ``LxT``): tiles of L cells by T steps. Raises ParameterError('tiles')."""
+    m = re.fullmatch(r"\s*(\d+)\s*[x×X*]\s*(\d+)\s*", str(text))
+    if not m:
+        raise ParameterError("tiles", f"expected CELLSxSTEPS (e.g. 50x60), got {shown(text)}")
+    width, period = int(m.group(1)), int(m.group(2))
+    if width < 1 or period < 1:
+        raise ParameterError("tiles", f"a tile needs at least 1 cell and 1 step, got {shown(text)}")
+    return width, period
+
+
+# -- kernels -----------------------------------------------------------------------------------
+
+
+@njit(nogil=True, cache=True)
+def _nearest_upstream(x, length, cells, boundary):
+    """The vehicle whose front is the nearest upstream of the boundary (-1 without vehicles)."""
+    best, best_distance = -1, cells + 1
+    for i in range(x.shape[0]):
+        distance = (boundary - 1 - (x[i] + length - 1)) % cells
+        if distance < best_distance:
+            best, best_distance = i, distance
+    return best
+
+
+@njit(nogil=True, cache=True)
+def _points(trace, x_prev, first_step, origin, window, bounds, up, last, clear, acc, length, cells, rec, nrec):
+    """Point detectors over the steps ``first_step ..`` whose positions are the rows of ``trace``.
+
+    ``up[d]`` is the vehicle nearest upstream of detector d (kept between calls); ``last[d]`` the
+    time of its latest crossing and ``clear[d]`` that vehicle's length / speed. Writes per-vehicle
+    records into ``rec`` from row ``nrec`` while it has room for a whole step; returns the rows of
+    ``trace`` done and the records' new count (fewer rows done: grow ``rec`` and call again)."""
+    m, n = trace.shape
+    ndet = bounds.shape[0]
+    cap = rec.shape[0]
+    for s in range(m):
+        if cap > 0 and nrec + ndet * n > cap:
+            return s, nrec
+        t = first_step + s
+        w = (t - origin - 1) // window
+        prev = x_prev if s == 0 else trace[s - 1]
+        cur = trace[s]
+        for d in range(ndet):
+            acc[w, d, ACC_SAMPLES] += 1
+            if n == 0:
+                continue
+            b = bounds[d]
+            i = up[d]
+            crossed = 0
+            while crossed < n:
+                moved = (cur[i] - prev[i]) % cells
+                ahead = (b - 1 - (prev[i] + length - 1)) % cells + 1
+                if moved < ahead:
+                    break
+                crossed += 1
+                time = t - 1 + ahead / moved
+                acc[w, d, ACC_COUNT] += 1
+                acc[w, d, ACC_SPEED] += moved
+                acc[w, d, ACC_INVERSE_SPEED] += 1.0 / moved
+                acc[w, d, ACC_SPEED_SQUARED] += moved * moved
+                if cap > 0:
+                    lead = i + 1 if i + 1 < n else 0
+                    r = rec[nrec]
+                    r[REC_DETECTOR] = d
+                    r[REC_TIME] = time
+                    r[REC_STEP] = t
+                    r[REC_VEHICLE] = i
+                    r[REC_SPEED] = moved
+                    r[REC_GAP] = (cur[lead] - cur[i] - length) % cells if n > 1 else cells - length
+                    r[REC_HEADWAY] = time - last[d]
+                    r[REC_TIME_GAP] = time - last[d] - clear[d]
+                    nrec += 1
+                last[d] = time
+                clear[d] = length / moved
+                i = i - 1 if i > 0 else n - 1
+            up[d] = i
+            j = i + 1 if i + 1 < n else 0
+            if (b - cur[j]) % cells < length:
+                acc[w, d, ACC_OCCUPIED] += 1
+    return m, nrec
+
+
+@njit(nogil=True, cache=True)
+def _tiles(trace, x_prev, first_step, origin, period, width, cells, length, exact, tts, ttd):
+    """Edie's total time spent and distance travelled per tile (module docstring)."""
+    m, n = trace.shape
+    for s in range(m):
+        w = (first_step + s - origin - 1) // period
+        prev = x_prev if s == 0 else trace[s - 1]
+        cur = trace[s]
+        for i in range(n):
+            moved = (cur[i] - prev[i]) % cells
+            if not exact:
+                col = ((cur[i] + length - 1) % cells) // width
+                tts[w, col] += 1.0
+                ttd[w, col] += moved
+            elif moved == 0:
+                tts[w, ((prev[i] + length - 1) % cells) // width] += 1.0
+            else:
+                f = (prev[i] + length - 1) % cells
+                left = moved
+                while left > 0:
+                    col = f // width
+                    seg = min(left, min((col + 1) * width, cells) - f)
+                    ttd[w, col] += seg
+                    tts[w, col] += seg / moved
+                    left -= seg
+                    f += seg
+                    if f == cells:
+                        f = 0
+
+
+# -- the accumulator ---------------------------------------------------------------------------
+
+
+def _grown(a: np.ndarray, rows: int) -> np.ndarray:
+    """``a`` with at least ``rows`` rows (zeros added; doubling)."""
+    if a.shape[0] >= rows:
+        return a
+    out = np.zeros((max(rows, 2 * a.shape[0]),) + a.shape[1:], a.dtype)
+    out[: a.shape[0]] = a
+    return out
+
+
+class Detectors:
+    """Point detectors, tiles and records of a :class:`DetectorSpec` on one ring, fed with the
+    positions after each step (:meth:`observe`; a Simulation does it once attached). Windows count
+    from ``time``, the step at which they start."""
+
+    def __init__(self, spec: DetectorSpec, cells: int, length: int, time: int, positions):
+        spec.check(cells)
+        if length < 1 or length > cells:
+            raise ValueError(f"a vehicle length must be in [1, {cells}], got {length}")
+        self.spec = spec
+        self.cells = int(cells)
+        self.length = int(length)
+        self._bounds = np.asarray(spec.positions, np.int64)
+        self.restart(time, positions)
+
+    def restart(self, time: int, positions) -> None:
+        """Forget everything measured; windows start again at ``time`` from ``positions``."""
+        x = np.ascontiguousarray(positions, np.int32)
+        self.origin = self.time = int(time)
+        self._x = x.copy()
+        self._up = np.array(
+            [_nearest_upstream(x, self.length, self.cells, b) for b in self._bounds], np.int64
+        )
+        ndet = len(self._bounds)
+        self._last = np.full(ndet, np.nan)
+        self._clear = np.zeros(ndet)
+        self._acc = np.zeros((0, ndet, ACC_COLUMNS))
+        self._rec = np.zeros((0, REC_COLUMNS))
+        self._nrec = 0
+        self._tts = self._ttd = None
+        if self.spec.tiles is not None:
+            columns = -(-self.cells // self.spec.tiles[0])
+            self._tts = np.zeros((0, columns))
+            self._ttd = np.zeros((0, columns))
+
+    @property
+    def vehicles(self) -> int:
+        return self._x.shape[0]
+
+    def observe(self, trace: np.ndarray) -> None:
+        """Measure the steps ``time + 1 .. time + m`` from their positions (int32[m, N], row s
+        after step time + 1 + s)."""
+        trace = np.ascontiguousarray(trace, np.int32)
+        m = trace.shape[0]
+        if m == 0:
+            return
+        if trace.shape[1] != self.vehicles:
+            raise ValueError(f"a trace of {self.vehicles} vehicles was expected, got {trace.shape[1]}")
+        first, last = self.time + 1, self.time + m
+        spec = self.spec
+        if len(self._bounds):
+            self._acc = _grown(self._acc, (last - self.origin - 1) // spec.window + 1)
+            done = 0
+            while done < m:
+                if spec.records:
+                    self._rec = _grown(self._rec, self._nrec + 2 * len(self._bounds) * max(self.vehicles, 1) + 1024)
+                prev = self._x if done == 0 else trace[done - 1]
+                rows, self._nrec = _points(
+                    trace[done:], prev, first + done, self.origin, spec.window, self._bounds,
+                    self._up, self._last, self._clear, self._acc, self.length, self.cells,
+                    self._rec if spec.records else self._rec[:0], self._nrec,
+                )  # fmt: skip
+                done += rows
+        if spec.tiles is not None:
+            width, period = spec.tiles
+            rows = (last - self.origin - 1) // period + 1
+            self._tts, self._ttd = _grown(self._tts, rows), _grown(self._ttd, rows)
+            _tiles(
+                trace, self._x, first, self.origin, period, width, self.cells, self.length,
+                spec.edie == "exact", self._tts, self._ttd,
+            )  # fmt: skip
+        self._x = trace[-1].copy()
+        self.time = last
+
+    # -- readings ------------------------------------------------------------------------------
+    def _window_steps(self, windows: int, period: int) -> np.ndarray:
+        starts = self.origin + period * np.arange(windows)
+        return starts, np.minimum(period, self.time - starts)
+
+    def points(self, complete_only: bool = False) -> dict[str, np.ndarray]:
+        """The point detectors' readings (:data:`POINT_COLUMNS` but the real-unit ones), one row
+        per window and detector, window by window. ``complete_only`` drops a last window that is
+        still filling."""
+        ndet = len(self._bounds)
+        windows = -(-(self.time - self.origin) // self.spec.window)
+        starts, steps = self._window_steps(windows, self.spec.window)
+        if complete_only and windows and steps[-1] < self.spec.window:
+            windows -= 1
+        acc = self._acc[:windows]
+        return point_readings(
+            np.tile(np.arange(ndet), windows),
+            np.tile(self._bounds, windows),
+            np.repeat(starts[:windows], ndet),
+            np.repeat(steps[:windows], ndet),
+            acc.reshape(-1, ACC_COLUMNS),
+        )
+
+    def tiles(self) -> dict[str, np.ndarray] | None:
+        """The Edie tiles (:data:`TILE_COLUMNS`) as 2-D arrays [time tile, cell tile], or None."""
+        if self.spec.tiles is None:
+            return None
+        width, period = self.spec.tiles
+        rows = -(-(self.time - self.origin) // period)
+        starts, steps = self._window_steps(rows, period)
+        columns = self._tts.shape[1]
+        cell_start = width * np.arange(columns)
+        tile_cells = np.minimum(width, self.cells - cell_start)
+        area = steps[:, None] * tile_cells[None, :]
+        tts, ttd = self._tts[:rows], self._ttd[:rows]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            speed = np.where(tts > 0, ttd / tts, np.nan)
+        return {
+            "window_start": np.broadcast_to(starts[:, None], area.shape),
+            "window_steps": np.broadcast_to(steps[:, None], area.shape),
+            "cell_start": np.broadcast_to(cell_start[None, :], area.shape),
+            "tile_cells": np.broadcast_to(tile_cells[None, :], area.shape),
+            "density": tts / area,
+            "flow": ttd / area,
+            "speed": speed,
+            "time_spent": tts,
+            "distance": ttd,
+        }
+
+    def records(self) -> dict[str, np.ndarray]:
+        """The per-vehicle crossing records (:data:`RECORD_COLUMNS`) in crossing order."""
+        r = self._rec[: self._nrec]
+        det = r[:, REC_DETECTOR].astype(np.int64)
+        return {
+            "detector": det,
+            "position": self._bounds[det] if len(self._bounds) else det,
+            "time": r[:, REC_TIME].copy(),
+            "step": r[:, REC_STEP].astype(np.int64),
+            "vehicle": r[:, REC_VEHICLE].astype(np.int64),
+            "speed": r[:, REC_SPEED].astype(np.int64),
+            "length": np.full(len(r), self.length, np.int64),
+            "gap": r[:, REC_GAP].astype(np.int64),
+            "headway": r[:, REC_HEADWAY].copy(),
+            "time_gap": r[:, REC_TIME_GAP].copy(),
+        }
+
+
+def point_readings(detector, position, window_start, window_steps, acc) -> dict[str, np.ndarray]:
+    """The point-detector columns from the window sums ``acc`` (float64[rows, ACC_COLUMNS])."""
+    count = acc[:, ACC_COUNT]
+    steps = np.asarray(window_steps, np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        flow = np.where(steps > 0, count / steps, np.nan)
+        tms = np.where(count > 0, acc[:, ACC_SPEED] / count, np.nan)
+        sms = np.where(count > 0, count / acc[:, ACC_INVERSE_SPEED], np.nan)
+        var = np.where(count > 0, acc[:, ACC_SPEED_SQUARED] / count - tms**2, np.nan)
+        occupancy = np.where(steps > 0, acc[:, ACC_OCCUPIED] / steps, np.nan)
+    return {
+        "detector": np.asarray(detector, np.int64),
+        "position": np.asarray(position, np.int64),
+        "window_start": np.asarray(window_start, np.int64),
+        "window_steps": np.asarray(window_steps, np.int64),
+        "count": count.astype(np.int64),
+        "flow": flow,
+        "time_mean_speed": tms,
+        "space_mean_speed": sms,
+        "speed_variance": np.maximum(var, 0.0),
+        "density": flow / sms,
+        "occupancy": occupancy,
+        "sums": acc.copy(),
+    }
+
+
+def merge_windows(readings: dict[str, np.ndarray], every: int) -> dict[str, np.ndarray]:
+    """Readings of ``every`` consecutive windows of each detector merged into one (the last
+    group may hold fewer): counts and occupied states add up, the time-mean speed is the
+    flow-weighted mean of the windows' (sum of speeds / count), the space-mean speed the
+    flow-weighted harmonic mean (count / sum of 1/v): exactly what one longer window measures."""
+    if not isinstance(every, int) or every < 1:
+        raise ValueError(f"every must be an integer >= 1, got {every!r}")
+    det = readings["detector"]
+    ndet = int(det.max()) + 1 if det.size else 0
+    windows = det.size // max(ndet, 1)
+    acc = readings["sums"].reshape(windows, ndet, ACC_COLUMNS)
+    groups = np.arange(windows) // every
+    merged = np.zeros((groups[-1] + 1 if windows else 0, ndet, ACC_COLUMNS))
+    np.add.at(merged, groups, acc)
+    steps = np.asarray(readings["window_steps"]).reshape(windows, ndet)[:, 0]
+    msteps = np.bincount(groups, weights=steps).astype(np.int64) if windows else steps
+    starts = np.asarray(readings["window_start"]).reshape(windows, ndet)[::every, 0]
+    nm = merged.shape[0]
+    return point_readings(
+        np.tile(np.arange(ndet), nm),
+        np.tile(readings["position"][:ndet], nm),
+        np.repeat(starts, ndet),
+        np.repeat(msteps, ndet),
+        merged.reshape(-1, ACC_COLUMNS),
+    )
