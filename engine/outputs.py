@@ -282,6 +282,13 @@ class AtomicOutputs:
             np.savez_compressed(f, **arrays)
             _sync(f)
 
+    def part_path(self, path) -> Path:
+        """The temporary part of ``path`` (an empty file), for a writer that takes a file name
+        (ffmpeg, for a video): it fills the part by name, published with the block's other files
+        or removed with them. Its name ends in ``.part``: the writer must be told the type."""
+        self._open(path).close()
+        return self._parts[-1].tmp
+
     def write_sidecar(self, path, doc: dict) -> None:
         """The JSON sidecar ``doc`` plus ``files``: the size and SHA-256 of every other file of this
         block, filled in when the block ends. Published before them."""

@@ -1,0 +1,522 @@
+"""Videos of a run: the ring road as a circle, the time-space diagram as it grows, MP4 and GIF.
+
+Owns the ring's geometry (:class:`RingRaster`: which pixel shows which cell, where a cell
+boundary or a cell's centre lies on screen, which cell a point is on), the frames of a run (coded
+images: the uint8 time-space codes 0 empty and 1 + v, plus the codes :data:`BACKGROUND`,
+:data:`SEPARATOR` and :data:`MARK`, coloured by :func:`frame_palette`, the engine's one palette,
+engine.palette) and the writing of a video file (:func:`write_video`). The app's ring view draws
+with the same raster and palette (vdrgui.ring_view).
+
+The ring: cell 0 at the top, cells in clockwise order, so vehicles (which move to higher cells)
+drive clockwise. A frame is one gather, ``palette[codes[cellmap]]``: the ring's pixels hold the
+index of their cell (-1 for the background), so a ring of 10^4 cells redraws at display rate. A
+vehicle of several cells has every cell of its body coded 1 + v (engine.simulation), so it shows
+as one arc of its length; a thin separator at the leading edge of each vehicle's front cell
+(:data:`SEPARATOR`) tells the vehicles of a jam apart where a cell is at least
+:data:`SEPARATOR_MIN_PX` pixels long. A ring with more cells than its circumference has pixels is
+drawn coarse (``factor`` cells a slot, engine.diagram.coarse_rows: the mean speed of the
+vehicles in it).
+
+The command line's entry (``vdr-tca run ... --video out.mp4`` calls it)::
+
+    record_run(source, steps, path, *, kind="timespace", fps=30, every=1, size=None,
+               transient=0, detectors=(), progress=None, should_stop=None) -> Recording
+
+``source`` is the parameters of a run (``ModelParameters`` / ``RuleParameters``: a new
+Simulation from t = 0, ``transient`` steps run first and not shown) or a ``Simulation`` (recorded
+from its current state on; it is advanced). ``steps`` steps are recorded, a frame every ``every``
+steps and one of the state before the first step: ``kind="ring"`` the ring road, ``"timespace"``
+the time-space diagram of the recorded steps growing row by row (rows after the frame's step in
+:data:`BACKGROUND`). ``path`` ends in ``.mp4`` (H.264, yuv420p, even dimensions, ffmpeg from
+imageio-ffmpeg) or ``.gif`` (imageio's pillow plugin; it holds every frame, a byte a pixel,
+until it is written, and merges identical consecutive frames into one longer frame); another
+suffix, or a folder that cannot be written, is a ``ValueError`` with a one-line message, raised
+before anything runs. ``progress(done, total)`` is called after every frame, ``should_stop()``
+before every frame: True stops the recording with :class:`engine.runs.Cancelled` and leaves no
+file (the video is written to a temporary part beside the target and renamed at the end,
+engine.outputs). Returns a :class:`Recording` (path, frames, width, height, fps).
+
+Numpy only (and imageio when writing): must not import Qt, pyqtgraph or vdrgui.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .diagram import coarse_rows
+from .outputs import AtomicOutputs, OutputPathError, check_output_path
+from .palette import lookup_table
+from .runs import Cancelled
+from .simulation import Simulation, chunk_steps, step_count
+
+#: Codes of a frame beyond the time-space codes (0, 1 + v for v <= 30): the ring's surroundings
+#: and rows not yet reached, the line between two vehicles, a detector's mark.
+BACKGROUND, SEPARATOR, MARK = 253, 254, 255
+BACKGROUND_RGB, SEPARATOR_RGB, MARK_RGB = (236, 236, 236), (150, 150, 150), (20, 20, 20)
+#: Separators are drawn where a cell is at least this many pixels long (along the ring's middle).
+SEPARATOR_MIN_PX = 4.0
+#: The ring's width, as a fraction of its outer radius; its outer radius, of half the image.
+RING_WIDTH, RING_OUTER = 0.14, 0.86
+#: Video file types by suffix.
+SUFFIXES = (".mp4", ".gif")
+KINDS = ("timespace", "ring")
+
+
+def frame_palette(vmax: int) -> np.ndarray:
+    """uint8[256, 3]: the colour of every code of a frame (engine.palette's, and the three above)."""
+    pal = lookup_table(vmax)[:, :3].copy()
+    pal[BACKGROUND], pal[SEPARATOR], pal[MARK] = BACKGROUND_RGB, SEPARATOR_RGB, MARK_RGB
+    return pal
+
+
+def ring_factor(cells: int, width: int, height: int) -> int:
+    """Cells per slot of a ring of ``cells`` drawn in ``width`` x ``height`` pixels: 1 while its
+    middle circle has a pixel per cell, else as many as make it so."""
+    circumference = 2 * math.pi * _radii(width, height)[2]
+    return max(1, math.ceil(cells / max(circumference, 1.0)))
+
+
+def _radii(width: int, height: int) -> tuple[float, float, float]:
+    outer = RING_OUTER * min(width, height) / 2
+    inner = outer * (1 - RING_WIDTH)
+    return inner, outer, (inner + outer) / 2
+
+
+class RingRaster:
+    """The ring road of ``cells`` cells drawn as an annulus in a ``width`` x ``height`` image.
+
+    Cell 0 is at the top and the cells follow clockwise (vehicles drive clockwise). ``factor``
+    cells share a slot (a pixel shows its slot; by default :func:`ring_factor`, which gives every
+    slot pixels of its own); ``cellmap`` (int32[H, W])
+    holds every pixel's slot, -1 for the background. Coordinates are pixels: x to the right, y
+    down, pixel (row i, column j) covering [j, j + 1] x [i, i + 1].
+    """
+
+    def __init__(self, cells: int, width: int, height: int | None = None, *, factor: int | None = None):
+        self.cells = step_count("cells", cells, 1)
+        self.width = step_count("width", width, 8)
+        self.height = step_count("height", width if height is None else height, 8)
+        if factor is None:
+            factor = ring_factor(self.cells, self.width, self.height)
+        self.factor = step_count("factor", factor, 1)
+        self.slots = -(-self.cells // self.factor)
+        self.cx, self.cy = self.width / 2, self.height / 2
+        self.inner, self.outer, self.middle = _radii(self.width, self.height)
+        y, x = np.mgrid[0 : self.height, 0 : self.width] + 0.5
+        dx, dy = x - self.cx, y - self.cy
+        r = np.hypot(dx, dy)
+        u = self._fraction(dx, dy)  # of the ring, clockwise from the top
+        on = (r >= self.inner) & (r < self.outer)
+        cell = np.minimum((u * self.cells).astype(np.int64), self.cells - 1)
+        self.cellmap = np.where(on, cell // self.factor, -1).astype(np.int32)
+        # Pixels on the leading edge of a cell (the boundary with the next cell), by that cell:
+        # a vehicle's front cell's edge is its separator from the cell ahead.
+        self.cell_px = 2 * math.pi * self.middle / self.cells
+        self._edge_pixels = np.zeros(0, np.int64)
+        self._edge_cells = np.zeros(0, np.int64)
+        if self.factor == 1 and self.cell_px >= SEPARATOR_MIN_PX:
+            nearest = np.rint(u * self.cells).astype(np.int64)  # the boundary nearest each pixel
+            distance = np.abs(u * self.cells - nearest) * 2 * math.pi * r / self.cells  # pixels
+            edge = on & (distance < 0.5)
+            self._edge_pixels = np.flatnonzero(edge)
+            self._edge_cells = (nearest[edge] - 1) % self.cells
+        self._codes = np.empty(self.slots + 1, np.uint8)
+        self._codes[-1] = BACKGROUND  # cellmap's -1 gathers the last entry
+
+    @staticmethod
+    def _fraction(dx, dy):
+        """Where (dx, dy) from the centre lies on the ring, in [0, 1): 0 at the top, clockwise."""
+        return (np.arctan2(dx, -dy) / (2 * np.pi)) % 1.0
+
+    # -- geometry ----------------------------------------------------------------------------
+    def point(self, position: float, radius: float | None = None) -> tuple[float, float]:
+        """(x, y) at ``position`` cells round the ring (a cell's centre is ``cell + 0.5``, the
+        boundary before cell b is ``b``), ``radius`` pixels from the centre (default: the
+        ring's middle)."""
+        angle = 2 * math.pi * (position % self.cells) / self.cells
+        radius = self.middle if radius is None else radius
+        return self.cx + radius * math.sin(angle), self.cy - radius * math.cos(angle)
+
+    def boundary_segment(self, boundary: int, overhang: float = 0.35) -> tuple[float, float, float, float]:
+        """(x0, y0, x1, y1): a radial line across the ring at the boundary before cell
+        ``boundary`` (between cells boundary - 1 and boundary), reaching ``overhang`` ring widths
+        beyond either edge."""
+        extra = overhang * (self.outer - self.inner)
+        x0, y0 = self.point(boundary, self.inner - extra)
+        x1, y1 = self.point(boundary, self.outer + extra)
+        return x0, y0, x1, y1
+
+    def cell_at(self, x: float, y: float, slack: float = 0.0) -> int | None:
+        """The cell under the point (x, y), or None off the ring (``slack`` pixels of margin on
+        either side of it)."""
+        dx, dy = x - self.cx, y - self.cy
+        r = math.hypot(dx, dy)
+        if not self.inner - slack <= r < self.outer + slack:
+            return None
+        return min(int(float(self._fraction(dx, dy)) * self.cells), self.cells - 1)
+
+    # -- frames ------------------------------------------------------------------------------
+    def slot_row(self, row: np.ndarray) -> np.ndarray:
+        """A configuration (uint8[K] codes) as this ring's slots (coarse when factor > 1); a row
+        of as many entries as slots is taken as it is."""
+        row = np.asarray(row, np.uint8)
+        if row.shape == (self.slots,):
+            return row
+        if row.shape != (self.cells,):
+            raise ValueError(f"expected {self.cells} cells or {self.slots} slots, got {row.shape}")
+        return coarse_rows(row[None, :], self.factor)[0]
+
+    def render(
+        self,
+        row: np.ndarray,
+        fronts: np.ndarray | None = None,
+        marks: Iterable[int] = (),
+        out: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """uint8[H, W] codes: ``row`` (the configuration, see :meth:`slot_row`) on the ring,
+        :data:`BACKGROUND` around it, :data:`SEPARATOR` at the leading edge of the cells
+        ``fronts`` (the vehicles' front cells; where cells are long enough, see the module's
+        docstring) and :data:`MARK` across the ring at the cell boundaries ``marks``."""
+        self._codes[:-1] = self.slot_row(row)
+        out = np.take(self._codes, self.cellmap, out=out)
+        if fronts is not None and self._edge_pixels.size:
+            front = np.zeros(self.cells, bool)
+            front[np.asarray(fronts, np.int64) % self.cells] = True
+            out.reshape(-1)[self._edge_pixels[front[self._edge_cells]]] = SEPARATOR
+        for b in marks:
+            draw_line(out, *self.boundary_segment(b), MARK, width=2.0)
+        return out
+
+
+def draw_line(image: np.ndarray, x0, y0, x1, y1, code: int, width: float = 1.0) -> None:
+    """Set the pixels of ``image`` within ``width`` / 2 of the segment (x0, y0)-(x1, y1) to ``code``."""
+    lo_x, hi_x = int(max(0, math.floor(min(x0, x1) - width))), int(min(image.shape[1], math.ceil(max(x0, x1) + width)))
+    lo_y, hi_y = int(max(0, math.floor(min(y0, y1) - width))), int(min(image.shape[0], math.ceil(max(y0, y1) + width)))
+    if lo_x >= hi_x or lo_y >= hi_y:
+        return
+    y, x = np.mgrid[lo_y:hi_y, lo_x:hi_x] + 0.5
+    dx, dy = x1 - x0, y1 - y0
+    t = np.clip(((x - x0) * dx + (y - y0) * dy) / max(dx * dx + dy * dy, 1e-12), 0, 1)
+    near = np.hypot(x - (x0 + t * dx), y - (y0 + t * dy)) <= width / 2
+    image[lo_y:hi_y, lo_x:hi_x][near] = code
+
+
+# -- frames of a run ---------------------------------------------------------------------------
+def frame_steps(steps: int, every: int = 1) -> list[int]:
+    """The steps (after the start) a recording of ``steps`` steps shows: 0, every, 2 every, ...,
+    and ``steps`` itself."""
+    steps, every = step_count("steps", steps, 1), step_count("every", every, 1)
+    shown = list(range(0, steps + 1, every))
+    return shown if shown[-1] == steps else [*shown, steps]
+
+
+def _advance(sim: Simulation, n: int) -> None:
+    while n > 0:
+        m = min(n, chunk_steps(sim.params.vehicles))
+        sim.advance(m, series=False)
+        n -= m
+
+
+def _fronts(sim: Simulation) -> np.ndarray:
+    return (sim.positions.astype(np.int64) + sim.params.length - 1) % sim.params.cells
+
+
+def ring_frames(
+    sim: Simulation, steps: int, *, every: int = 1, size: int = 480, detectors: Iterable[int] = ()
+) -> Iterator[np.ndarray]:
+    """Coded frames (uint8[size, size], :func:`frame_palette`) of the ring road, at the steps of
+    :func:`frame_steps` from the simulation's current state on (``sim`` is advanced); the cell
+    boundaries ``detectors`` marked. Each frame is a new array."""
+    size = size + size % 2
+    p = sim.params
+    raster = RingRaster(p.cells, size, size)
+    marks = tuple(detectors)
+    done = 0
+    for t in frame_steps(steps, every):
+        _advance(sim, t - done)
+        done = t
+        yield raster.render(sim.configuration(), _fronts(sim), marks)
+
+
+def timespace_shape(cells: int, steps: int, *, max_width: int = 1024, max_height: int = 1080) -> dict:
+    """How :func:`timespace_frames` lays out ``steps`` + 1 rows of ``cells`` cells: ``factor``
+    cells a column (engine.diagram.coarse_rows), ``every_row`` steps a row, ``scale_x`` /
+    ``scale_y`` pixels a column / row, and the (even) ``width`` and ``height``."""
+    factor = max(1, -(-cells // max_width))
+    columns = -(-cells // factor)
+    every_row = max(1, -(-(steps + 1) // max_height))
+    rows = steps // every_row + 1
+    scale_x = max(1, min(4, 640 // columns))
+    scale_y = max(1, min(scale_x, max_height // rows))
+    width, height = columns * scale_x, rows * scale_y
+    return {
+        "factor": factor,
+        "every_row": every_row,
+        "scale_x": scale_x,
+        "scale_y": scale_y,
+        "width": width + width % 2,
+        "height": height + height % 2,
+    }
+
+
+def timespace_frames(
+    sim: Simulation, steps: int, *, every: int = 1, max_width: int = 1024, max_height: int = 1080
+) -> Iterator[np.ndarray]:
+    """Coded frames of the time-space diagram growing: row j is step ``j * every_row`` after the
+    simulation's current state (time runs down), the rows after the frame's step in
+    :data:`BACKGROUND`; wide lattices coarse (see :func:`timespace_shape`). Frames at the steps
+    of :func:`frame_steps` (``sim`` is advanced); each is a new array."""
+    p = sim.params
+    shape = timespace_shape(p.cells, steps, max_width=max_width, max_height=max_height)
+    factor, every_row, sx, sy = shape["factor"], shape["every_row"], shape["scale_x"], shape["scale_y"]
+    image = np.full((shape["height"], shape["width"]), BACKGROUND, np.uint8)
+    columns = -(-p.cells // factor)
+
+    def paint(rows: np.ndarray, first: int) -> None:
+        """Rows of steps first, first + 1, ... (relative to the start) into the image."""
+        steps_of = np.arange(first, first + rows.shape[0])
+        keep = steps_of % every_row == 0
+        if not keep.any():
+            return
+        shown = coarse_rows(np.ascontiguousarray(rows[keep]), factor)
+        block = np.repeat(np.repeat(shown, sy, axis=0), sx, axis=1)
+        top = int(steps_of[keep][0] // every_row) * sy
+        image[top : top + block.shape[0], : columns * sx] = block
+
+    paint(sim.configuration()[None, :], 0)
+    start = sim.time
+    chunk = min(steps, chunk_steps(p.vehicles))
+    sim.record_history(chunk)
+    done = 0
+    for t in frame_steps(steps, every):
+        left = t - done
+        while left > 0:
+            m = min(left, chunk)
+            sim.advance(m, series=False)
+            rows, first = sim.history(last=m)
+            paint(rows, first - start)
+            left -= m
+        done = t
+        yield image.copy()
+    sim.record_history(0)
+
+
+# -- writing -----------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Recording:
+    """What :func:`write_video` / :func:`record_run` wrote."""
+
+    path: Path
+    frames: int
+    width: int
+    height: int
+    fps: float
+
+
+def video_suffix(path) -> str:
+    """``.mp4`` or ``.gif`` from ``path``'s name; a ValueError names the others."""
+    suffix = Path(path).suffix.lower()
+    if suffix not in SUFFIXES:
+        raise ValueError(
+            f"{Path(path).name}: unknown video type {suffix or '(no suffix)'!r}; use .mp4 or .gif"
+        )
+    return suffix
+
+
+def check_video_path(path) -> Path:
+    """Check before any work that ``path`` can take a video (its suffix, its folder): a
+    ValueError with a one-line message if not. Returns where it lands."""
+    video_suffix(path)
+    try:
+        return check_output_path(path)
+    except OutputPathError as exc:
+        raise ValueError(str(exc).splitlines()[0]) from None
+
+
+def _rgb(frame: np.ndarray, palette: np.ndarray | None) -> np.ndarray:
+    if frame.ndim == 3:
+        return np.ascontiguousarray(frame[..., :3], np.uint8)
+    if palette is None:
+        raise ValueError("coded frames (uint8[H, W]) need their palette")
+    return palette[frame]
+
+
+def write_video(
+    path,
+    frames: Iterable[np.ndarray],
+    fps: float = 30,
+    *,
+    palette: np.ndarray | None = None,
+    total: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    should_stop: Callable[[], bool] | None = None,
+) -> Recording:
+    """Write ``frames`` as a video: MP4 (H.264, yuv420p) or GIF, by ``path``'s suffix.
+
+    ``frames`` are RGB (uint8[H, W, 3]) or coded (uint8[H, W], coloured by ``palette``,
+    uint8[256, 3], e.g. :func:`frame_palette`), all of one size; an odd width or height is padded
+    by one pixel of the last column / row for MP4. ``progress(done, total)`` after each frame
+    (``total``: the frame count if known, else 0); ``should_stop()`` before each: True raises
+    :class:`engine.runs.Cancelled` and no file is left. A bad suffix or folder is a ValueError.
+    """
+    suffix = video_suffix(path)
+    if not (0 < fps <= 1000):
+        raise ValueError(f"fps must be in (0, 1000], got {fps!r}")
+    check_video_path(path)
+    total = int(total or 0)
+    count, size = 0, None
+    with AtomicOutputs() as outputs:
+        part = outputs.part_path(path)
+        writer = (_GifWriter if suffix == ".gif" else _Mp4Writer)(part, fps, palette)
+        try:
+            for frame in frames:
+                if should_stop is not None and should_stop():
+                    raise Cancelled
+                frame = np.asarray(frame)
+                if size is None:
+                    size = frame.shape[:2]
+                elif frame.shape[:2] != size:
+                    raise ValueError(f"frame {count} is {frame.shape[:2]}, the first was {size}")
+                writer.add(frame)
+                count += 1
+                if progress is not None:
+                    progress(count, max(total, count))
+            if count == 0:
+                raise ValueError("no frames to write")
+            writer.finish()
+        finally:
+            writer.close()
+        _fsync(part)
+    height, width = size
+    if suffix == ".mp4":
+        height, width = height + height % 2, width + width % 2
+    return Recording(Path(path), count, int(width), int(height), float(fps))
+
+
+def _fsync(path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+class _Mp4Writer:
+    """Frames piped to imageio-ffmpeg's ffmpeg: H.264, yuv420p, even dimensions."""
+
+    def __init__(self, path, fps, palette):
+        self.path, self.fps, self.palette, self._gen = str(path), fps, palette, None
+
+    def add(self, frame):
+        rgb = _rgb(frame, self.palette)
+        h, w = rgb.shape[:2]
+        if h % 2 or w % 2:  # H.264 in yuv420p needs even dimensions
+            rgb = np.pad(rgb, ((0, h % 2), (0, w % 2), (0, 0)), mode="edge")
+        if self._gen is None:
+            import imageio_ffmpeg
+
+            self._gen = imageio_ffmpeg.write_frames(
+                self.path,
+                (rgb.shape[1], rgb.shape[0]),
+                fps=self.fps,
+                codec="libx264",
+                pix_fmt_out="yuv420p",
+                macro_block_size=2,
+                quality=None,
+                # The part's name says no type; veryfast at CRF 18: sharp flat colours, about
+                # 300 frames of 480 x 480 a second on one core (the default preset takes 10 times as long).
+                output_params=["-preset", "veryfast", "-crf", "18", "-f", "mp4", "-movflags", "+faststart"],
+            )
+            self._gen.send(None)
+        self._gen.send(np.ascontiguousarray(rgb))
+
+    def finish(self):
+        self.close()
+
+    def close(self):
+        if self._gen is not None:
+            self._gen.close()  # ffmpeg finishes the file and exits
+            self._gen = None
+
+
+class _GifWriter:
+    """Frames through imageio's pillow plugin, written together at the end (a GIF is written
+    whole); coded frames go in as palette images, a byte a pixel."""
+
+    def __init__(self, path, fps, palette):
+        self.path, self.fps = path, fps
+        self.palette = None if palette is None else np.asarray(palette, np.uint8)[:256, :3]
+        self._frames: list[np.ndarray] = []
+
+    def add(self, frame):
+        self._frames.append(frame.copy() if frame.ndim == 2 and self.palette is not None else _rgb(frame, None))
+
+    def finish(self):
+        import imageio.v3 as iio
+
+        frames = np.stack(self._frames)
+        self._frames = []
+        options = {"duration": 1000.0 / self.fps, "loop": 0}  # ms (GIF keeps hundredths)
+        if frames.ndim == 3:
+            options.update(mode="P", palette=self.palette.tobytes())
+        iio.imwrite(self.path, frames, extension=".gif", plugin="pillow", is_batch=True, **options)
+
+    def close(self):
+        self._frames = []
+
+
+def _simulation(source, transient: int) -> Simulation:
+    if isinstance(source, Simulation):
+        sim = source
+    else:
+        sim = Simulation(source)
+    if transient:
+        _advance(sim, step_count("transient", transient, 0))
+    return sim
+
+
+def record_run(
+    source,
+    steps: int,
+    path,
+    *,
+    kind: str = "timespace",
+    fps: float = 30,
+    every: int = 1,
+    size: int | None = None,
+    transient: int = 0,
+    detectors: Iterable[int] = (),
+    progress: Callable[[int, int], None] | None = None,
+    should_stop: Callable[[], bool] | None = None,
+) -> Recording:
+    """Record ``steps`` steps of a run as a video at ``path`` (see the module's docstring).
+
+    ``kind`` ``"ring"`` (``size`` x ``size`` pixels, default 480) or ``"timespace"`` (``size``:
+    the widest image, default 1024; see :func:`timespace_shape`); ``detectors``: cell
+    boundaries marked on the ring. Raises ValueError (bad kind, suffix or folder, before any
+    step), :class:`engine.runs.Cancelled` (``should_stop``; no file left).
+    """
+    if kind not in KINDS:
+        raise ValueError(f"kind must be one of {', '.join(KINDS)}, not {kind!r}")
+    steps, every = step_count("steps", steps, 1), step_count("every", every, 1)
+    check_video_path(path)
+    sim = _simulation(source, transient)
+    if kind == "ring":
+        frames = ring_frames(sim, steps, every=every, size=size or 480, detectors=detectors)
+    else:
+        frames = timespace_frames(sim, steps, every=every, max_width=size or 1024)
+    return write_video(
+        path,
+        frames,
+        fps,
+        palette=frame_palette(sim.params.vmax),
+        total=len(frame_steps(steps, every)),
+        progress=progress,
+        should_stop=should_stop,
+    )

@@ -1,0 +1,244 @@
+"""engine.video: the ring raster, the frames of a run, and the MP4 / GIF files (no Qt)."""
+
+from __future__ import annotations
+
+import gc
+import math
+import os
+import warnings
+
+import numpy as np
+import pytest
+
+from engine import video
+from engine.palette import EMPTY, speed_colors
+from engine.parameters import ModelParameters
+from engine.runs import Cancelled
+from engine.simulation import Simulation
+
+PARAMS = ModelParameters.create(120, vehicles=24, p0=0.5, p=0.2, seed=3)
+
+
+def read_back(path) -> np.ndarray:
+    """uint8[frames, H, W, 3] of a video, read with imageio (its ffmpeg reader leaves pipes for
+    the garbage collector: collected here, their warnings ignored)."""
+    import imageio.v3 as iio
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ResourceWarning)
+        plugin = "FFMPEG" if str(path).endswith(".mp4") else "pillow"
+        frames = iio.imread(path, plugin=plugin, index=None)
+        gc.collect()
+    return frames
+
+
+def pixel(raster: video.RingRaster, position: float, radius: float | None = None) -> tuple[int, int]:
+    """(row, column) of the pixel at ``position`` cells round the ring."""
+    x, y = raster.point(position, radius)
+    return int(y), int(x)
+
+
+# -- the ring raster -----------------------------------------------------------------------------
+@pytest.mark.parametrize("cells,size", [(7, 64), (120, 240), (1000, 480), (4000, 900)])
+def test_every_cell_has_pixels_and_the_background_is_minus_one(cells, size):
+    r = video.RingRaster(cells, size, size)
+    assert r.factor == (1 if cells < 2000 else 2)  # 4000 cells: more than the ring's pixels round
+    assert r.cellmap.shape == (size, size) and r.cellmap.dtype == np.int32
+    assert set(np.unique(r.cellmap)) == {-1, *range(r.slots)}
+    y, x = np.mgrid[0:size, 0:size] + 0.5
+    radius = np.hypot(x - size / 2, y - size / 2)
+    assert (r.cellmap[(radius < r.inner - 1) | (radius > r.outer + 1)] == -1).all()
+    assert (r.cellmap[(radius > r.inner + 1) & (radius < r.outer - 1)] >= 0).all()
+    for corner in ((0, 0), (0, -1), (-1, 0), (-1, -1), (size // 2, size // 2)):
+        assert r.cellmap[corner] == -1
+
+
+def test_cell_zero_is_at_the_top_and_the_cells_go_clockwise():
+    cells, size = 120, 300
+    r = video.RingRaster(cells, size, size)
+    assert r.cellmap[pixel(r, 0.5)] == 0
+    top, right, bottom, left = (pixel(r, q * cells / 4 + 0.5) for q in range(4))
+    assert top[0] < size / 2 - r.inner and abs(top[1] - size / 2) < 5  # 12 o'clock
+    assert right[1] > size / 2 + r.inner and abs(right[0] - size / 2) < 5  # 3 o'clock
+    assert bottom[0] > size / 2 + r.inner  # 6 o'clock
+    assert left[1] < size / 2 - r.inner  # 9 o'clock
+    # Walking clockwise round the middle of the ring meets every cell once, in order.
+    angles = np.linspace(0, 2 * np.pi, 20 * cells, endpoint=False)
+    seen = [r.cellmap[int(size / 2 - r.middle * math.cos(a)), int(size / 2 + r.middle * math.sin(a))] for a in angles]
+    runs = [c for i, c in enumerate(seen) if i == 0 or c != seen[i - 1]]
+    assert runs == list(range(cells))
+
+
+def test_cell_at_is_the_cell_under_a_point():
+    r = video.RingRaster(50, 200)
+    for cell in (0, 1, 13, 25, 49):
+        assert r.cell_at(*r.point(cell + 0.5)) == cell
+        assert r.cellmap[pixel(r, cell + 0.5)] == cell
+    assert r.cell_at(100, 100) is None  # the centre
+    assert r.cell_at(1, 1) is None  # a corner
+    assert r.cell_at(*r.point(10.5, r.outer + 3)) is None
+    assert r.cell_at(*r.point(10.5, r.outer + 3), slack=5) == 10
+
+
+def test_a_wide_ring_is_drawn_in_slots_of_several_cells():
+    cells, size = 100_000, 400
+    factor = video.ring_factor(cells, size, size)
+    assert factor > 1 and 2 * math.pi * video.RingRaster(cells, size).middle * factor >= cells
+    r = video.RingRaster(cells, size, size)
+    assert r.factor == factor and r.slots == -(-cells // factor)
+    assert set(np.unique(r.cellmap)) == {-1, *range(r.slots)}
+    assert r.cell_at(*r.point(77_777.5)) == 77_777  # clicks still find their cell
+    row = np.zeros(cells, np.uint8)
+    row[50_000 : 50_000 + 2 * factor] = 1  # a jam of 2 slots
+    image = r.render(row)
+    assert image[pixel(r, 50_000 + factor)] == 1 and image[pixel(r, 10.5)] == 0
+    assert (r.render(r.slot_row(row)) == image).all()  # slots taken as they are
+    with pytest.raises(ValueError, match="cells or"):
+        r.slot_row(np.zeros(5, np.uint8))
+
+
+# -- rendering -----------------------------------------------------------------------------------
+def test_a_known_state_gives_known_colours_at_known_pixels():
+    cells, size, vmax = 60, 360, 5
+    r = video.RingRaster(cells, size, size)
+    row = np.zeros(cells, np.uint8)
+    row[0] = 1 + 2  # a vehicle at speed 2 in cell 0
+    row[30] = 1  # a stopped one opposite
+    row[10:13] = 1 + 5  # one of three cells at vmax
+    image = r.render(row, fronts=[0, 30, 12], marks=[45])
+    rgb = video.frame_palette(vmax)[image]
+    colours = speed_colors(vmax)
+    assert tuple(rgb[pixel(r, 0.5)]) == tuple(colours[2])
+    assert tuple(rgb[pixel(r, 30.5)]) == tuple(colours[0])
+    assert tuple(rgb[pixel(r, 20.5)]) == EMPTY
+    assert tuple(rgb[0, 0]) == video.BACKGROUND_RGB
+    assert tuple(rgb[size // 2, size // 2]) == video.BACKGROUND_RGB
+    # The three-cell vehicle is one arc: no separator inside, one at its front's leading edge.
+    for inside in (10.5, 11.0, 11.5, 12.0, 12.5):
+        assert tuple(rgb[pixel(r, inside)]) == tuple(colours[5]), inside
+    assert image[pixel(r, 13.0)] == video.SEPARATOR
+    assert image[pixel(r, 1.0)] == video.SEPARATOR
+    assert image[pixel(r, 45.0)] == video.MARK  # the detector at the boundary before cell 45
+    assert image[pixel(r, 45.0, r.outer + 2)] == video.MARK  # ... reaching beyond the ring
+    assert (r.render(row) != video.SEPARATOR).all()  # no fronts, no separators
+
+
+def test_separators_only_where_cells_are_long_enough():
+    r = video.RingRaster(2000, 300)
+    assert r.cell_px < video.SEPARATOR_MIN_PX
+    row = np.ones(2000, np.uint8)
+    assert (r.render(row, fronts=np.arange(2000)) != video.SEPARATOR).all()
+
+
+def test_ring_frames_are_the_configurations_at_the_frame_steps():
+    steps, every = 10, 3
+    assert video.frame_steps(steps, every) == [0, 3, 6, 9, 10]
+    frames = list(video.ring_frames(Simulation(PARAMS), steps, every=every, size=201))
+    assert len(frames) == 5 and frames[0].shape == (202, 202)  # made even
+    twin = Simulation(PARAMS)
+    r = video.RingRaster(PARAMS.cells, 202)
+    done = 0
+    for frame, t in zip(frames, video.frame_steps(steps, every), strict=True):
+        twin.advance(t - done, series=False) if t > done else None
+        done = t
+        fronts = twin.positions + PARAMS.length - 1
+        assert (frame == r.render(twin.configuration(), fronts)).all(), t
+
+
+def test_timespace_frames_grow_row_by_row_into_the_diagram():
+    steps = 40
+    sim = Simulation(PARAMS, history_rows=steps + 1)
+    sim.advance(steps, series=False)
+    diagram, first = sim.history()
+    assert first == 0 and diagram.shape == (steps + 1, PARAMS.cells)
+    shape = video.timespace_shape(PARAMS.cells, steps)
+    sx, sy = shape["scale_x"], shape["scale_y"]
+    frames = list(video.timespace_frames(Simulation(PARAMS), steps, every=10))
+    assert len(frames) == 5
+    assert frames[0].shape == (shape["height"], shape["width"])
+    for frame, t in zip(frames, (0, 10, 20, 30, 40), strict=True):
+        shown = frame[: (steps + 1) * sy : sy, : PARAMS.cells * sx : sx]
+        assert (shown[: t + 1] == diagram[: t + 1]).all(), t
+        assert (shown[t + 1 :] == video.BACKGROUND).all(), t
+
+
+def test_a_wide_diagram_is_coarse_and_a_long_one_keeps_every_nth_step():
+    shape = video.timespace_shape(10_000, 5000, max_width=1000, max_height=1000)
+    assert shape["factor"] == 10 and shape["every_row"] == 6
+    assert shape["width"] % 2 == 0 and shape["height"] % 2 == 0
+    params = ModelParameters.create(3000, vehicles=600, seed=1)
+    frames = list(video.timespace_frames(Simulation(params), 30, every=30, max_width=1000))
+    assert frames[-1].shape[1] == 1000 and (frames[-1][:31] != video.BACKGROUND).all()
+
+
+# -- files ---------------------------------------------------------------------------------------
+@pytest.mark.parametrize("suffix", [".mp4", ".gif"])
+def test_a_video_is_written_and_reads_back(tmp_path, suffix):
+    path = tmp_path / f"ring{suffix}"
+    seen = []
+    rec = video.record_run(
+        PARAMS, 12, path, kind="ring", size=96, progress=lambda d, t: seen.append((d, t))
+    )
+    assert rec.frames == 13 and (rec.width, rec.height) == (96, 96)
+    assert seen[-1] == (13, 13) and len(seen) == 13
+    frames = read_back(path)
+    assert frames.shape == (13, 96, 96, 3)
+    expected = video.frame_palette(PARAMS.vmax)[video.RingRaster(PARAMS.cells, 96).render(Simulation(PARAMS).configuration())]
+    error = np.abs(frames[0].astype(int) - expected).mean()
+    assert error < (12 if suffix == ".mp4" else 1e-9)  # H.264 is lossy, GIF exact here
+    assert os.listdir(tmp_path) == [path.name]  # no temporary part left
+
+
+def test_odd_rgb_frames_are_padded_to_even_for_mp4(tmp_path):
+    frames = [np.full((33, 51, 3), 40 * i, np.uint8) for i in range(4)]
+    rec = video.write_video(tmp_path / "odd.mp4", frames, fps=10)
+    assert (rec.width, rec.height, rec.frames) == (52, 34, 4)
+    assert read_back(tmp_path / "odd.mp4").shape == (4, 34, 52, 3)
+
+
+def test_timespace_video_of_the_whole_run(tmp_path):
+    rec = video.record_run(PARAMS, 30, tmp_path / "tx.mp4", every=3)
+    shape = video.timespace_shape(PARAMS.cells, 30)
+    assert rec.frames == 11 and (rec.width, rec.height) == (shape["width"], shape["height"])
+    assert read_back(tmp_path / "tx.mp4").shape == (11, shape["height"], shape["width"], 3)
+
+
+@pytest.mark.parametrize("suffix", [".mp4", ".gif"])
+def test_cancel_leaves_no_file_and_an_old_one_untouched(tmp_path, suffix):
+    path = tmp_path / f"out{suffix}"
+    calls = []
+
+    def stop():
+        calls.append(1)
+        return len(calls) > 3
+
+    with pytest.raises(Cancelled):
+        video.record_run(PARAMS, 50, path, kind="ring", size=64, should_stop=stop)
+    assert os.listdir(tmp_path) == []
+    path.write_bytes(b"old video")
+    calls.clear()
+    with pytest.raises(Cancelled):
+        video.record_run(PARAMS, 50, path, kind="ring", size=64, should_stop=stop)
+    assert path.read_bytes() == b"old video" and os.listdir(tmp_path) == [path.name]
+
+
+def test_bad_suffix_folder_or_kind_is_a_one_line_value_error(tmp_path):
+    for name in ("out.avi", "out", "out.mp4.txt"):
+        with pytest.raises(ValueError, match="use .mp4 or .gif") as info:
+            video.record_run(PARAMS, 5, tmp_path / name)
+        assert "\n" not in str(info.value)
+    with pytest.raises(ValueError, match="folder does not exist") as info:
+        video.record_run(PARAMS, 5, tmp_path / "missing" / "out.mp4")
+    assert "\n" not in str(info.value)
+    with pytest.raises(ValueError, match="kind"):
+        video.record_run(PARAMS, 5, tmp_path / "out.mp4", kind="movie")
+    with pytest.raises(ValueError, match="steps"):
+        video.record_run(PARAMS, 0, tmp_path / "out.mp4")
+    assert os.listdir(tmp_path) == []
+
+
+def test_record_run_continues_a_simulation_from_its_state(tmp_path):
+    sim = Simulation(PARAMS)
+    sim.advance(100, series=False)
+    rec = video.record_run(sim, 10, tmp_path / "on.gif", kind="ring", size=80, every=5)
+    assert rec.frames == 3 and sim.time == 110
