@@ -43,7 +43,17 @@ from pathlib import Path  # noqa: E402
 
 from . import __version__, models  # noqa: E402
 from .parameters import Measurement, NoiseRamp  # noqa: E402
-from .schema import COMMAND, MEASUREMENT, SWEEP, Field, ParameterError, parse_number, shown  # noqa: E402
+from .schema import (  # noqa: E402
+    COMMAND,
+    DETECTORS,
+    MEASUREMENT,
+    SWEEP,
+    Field,
+    ParameterError,
+    check_int,
+    parse_number,
+    shown,
+)
 
 
 def _option_of() -> dict[str, str]:
@@ -283,6 +293,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", required=True, help="output CSV (step, flow, speed, m1, m2, stopped_fraction)")
     r.add_argument("--history", metavar="TX.npz", help="also save the time-space diagram")
     _add_field(r, COMMAND["history_rows"])
+    d = r.add_argument_group(
+        "local measurements (beside --out NAME.csv: NAME.detectors.csv, NAME.tiles.csv, NAME.vehicles.csv)"
+    )
+    for f in DETECTORS:
+        _add_field(d, f)
 
     s = sub.add_parser("sweep", help="density sweep; one row per density (fundamental diagram)")
     _add_model_options(s)
@@ -462,16 +477,80 @@ def cmd_run(args, argv) -> None:
             history_rows = hr
     rows_option = "--history-rows" if args.history_rows is not None else "--history"
     _check_run_memory(measurement.steps, history_rows, params.cells, rows_option)
-    _check_outputs([("--out", args.out, True), ("--history", args.history, False)])
-    result = run(params, measurement, keep_series=True, history_rows=history_rows)
+    spec = _detector_spec(args, params)
+    local = _local_outputs(args.out, spec)
+    _check_outputs(
+        [("--out", args.out, True), ("--history", args.history, False)]
+        + [(option, path, False) for option, (path, _) in local.items()]
+    )
+    result = run(params, measurement, keep_series=True, history_rows=history_rows, detectors=spec)
     _stop_if_interrupted()
     with AtomicOutputs() as files:
         files.write_lines(args.out, series_csv_lines(result.steps, result.series))
+        extra = {}
         if args.history:
             first = measurement.transient + 1
             files.write_npz(args.history, **history_npz_arrays(result.history, params, first))
-        extra = {"history": str(args.history)} if args.history else None
-        files.write_sidecar(sidecar_path(args.out), run_sidecar(result, argv, extra))
+            extra["history"] = str(args.history)
+        if spec is not None:
+            extra.update(_write_local(files, local, result.detectors, params))
+        files.write_sidecar(sidecar_path(args.out), run_sidecar(result, argv, extra or None))
+
+
+def _detector_spec(args, params):
+    """The local measurements the options ask for (None: none); ParameterError names the option."""
+    from .detectors import DetectorSpec, parse_positions, parse_tiles
+
+    window = check_int("detector_window", args.detector_window, 1, DETECTORS["detector_window"].hi)
+    positions = parse_positions(args.detectors, params.cells) if args.detectors else ()
+    tiles = parse_tiles(args.tiles) if args.tiles else None
+    if not positions:
+        for name, given in (("detector_window", window != DETECTORS["detector_window"].default),
+                            ("vehicle_records", args.vehicle_records)):  # fmt: skip
+            if given:
+                raise UsageError(f"{OPTION_OF[name]}: needs --detector (where to measure)")
+    if tiles is None and args.edie != DETECTORS["edie"].default:
+        raise UsageError("--edie: needs --tiles (what to integrate over)")
+    if not positions and tiles is None:
+        return None
+    spec = DetectorSpec(positions, window, tiles, args.vehicle_records, args.edie)
+    spec.check(params.cells)
+    return spec
+
+
+def _local_outputs(out: str, spec) -> dict[str, tuple[Path, str]]:
+    """The files of the local measurements, beside ``out`` (NAME.csv -> NAME.detectors.csv ...),
+    by the option that asks for each, with the kind of table."""
+    if spec is None:
+        return {}
+    base = Path(out)
+    beside = lambda what: base.with_name(f"{base.stem}.{what}.csv")  # noqa: E731
+    files = {}
+    if spec.positions:
+        files["--detector"] = (beside("detectors"), "detectors")
+    if spec.tiles is not None:
+        files["--tiles"] = (beside("tiles"), "tiles")
+    if spec.records:
+        files["--vehicle-records"] = (beside("vehicles"), "vehicles")
+    return files
+
+
+def _write_local(files, local, detectors, params) -> dict:
+    """Write the local measurements; the sidecar's entries about them."""
+    from .detectors import POINT_COLUMNS, RECORD_COLUMNS, TILE_COLUMNS
+    from .formats import detector_spec_to_dict, detector_table, table_csv_lines, tile_table
+
+    doc = {"detectors": detector_spec_to_dict(detectors.spec), "local_files": {}}
+    for path, kind in local.values():
+        if kind == "detectors":
+            table, columns = detector_table(detectors.points(), params), POINT_COLUMNS
+        elif kind == "tiles":
+            table, columns = tile_table(detectors.tiles()), TILE_COLUMNS
+        else:
+            table, columns = detectors.records(), RECORD_COLUMNS
+        files.write_lines(path, table_csv_lines(table, list(columns)))
+        doc["local_files"][kind] = {"file": str(path), "columns": columns}
+    return doc
 
 
 def _cmd_sweep_like(args, argv, kind: str) -> None:

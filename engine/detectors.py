@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from .schema import MAX_STEPS, ParameterError, shown
+from .schema import MAX_STEPS, ParameterError, check_int, shown
 
 # Per detector and window: the sums a window's readings come from (float64, exact integers).
 ACC_COUNT, ACC_SPEED, ACC_INVERSE_SPEED, ACC_SPEED_SQUARED, ACC_OCCUPIED, ACC_SAMPLES = range(6)
@@ -119,7 +119,8 @@ class DetectorSpec:
     def check(self, cells: int) -> None:
         """Raise ParameterError naming the field that does not fit a ring of ``cells`` cells."""
         if not isinstance(self.window, int) or not 1 <= self.window <= MAX_STEPS:
-            raise ParameterError("detector_window", f"must be an integer >= 1, got {shown(self.window)}")
+            check_int("detector_window", self.window, 1, MAX_STEPS)
+            raise ParameterError("detector_window", f"must be an integer in [1, {MAX_STEPS}], got {shown(self.window)}")
         for b in self.positions:
             if not isinstance(b, int | np.integer) or not 0 <= b < cells:
                 raise ParameterError("detectors", f"a position must be a cell boundary in [0, {cells}), got {shown(b)}")

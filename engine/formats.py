@@ -444,6 +444,46 @@ def history_npz_arrays(history: np.ndarray, params: ModelParameters, first_step:
     }
 
 
+# -- local measurements (engine.detectors) ---------------------------------------------------------
+def table_csv_lines(table: dict, columns, rows: int = 1 << 16):
+    """A table of equal-length columns (name -> array) as CSV text in pieces (the header first)."""
+    yield ",".join(columns) + "\n"
+    n = len(table[columns[0]]) if columns else 0
+    for a in range(0, n, rows):
+        b = min(n, a + rows)
+        cols = [np.asarray(table[c][a:b]).ravel().tolist() for c in columns]
+        yield "".join(",".join(map(_fmt, row)) + "\n" for row in zip(*cols, strict=True))
+
+
+def detector_table(readings: dict, params) -> dict:
+    """The point detectors' readings with the real-unit columns (engine.detectors.POINT_COLUMNS)."""
+    from .detectors import POINT_COLUMNS
+
+    cell_m = models.of(params).cell_length_m
+    out = {name: readings[name] for name in POINT_COLUMNS if name in readings}
+    out["flow_vph"] = units.flow_vph(readings["flow"])
+    out["time_mean_speed_kmh"] = units.speed_kmh(readings["time_mean_speed"], cell_m)
+    out["space_mean_speed_kmh"] = units.speed_kmh(readings["space_mean_speed"], cell_m)
+    return out
+
+
+def tile_table(tiles: dict) -> dict:
+    """The Edie tiles as a long table, one row per tile, time tile by time tile."""
+    from .detectors import TILE_COLUMNS
+
+    return {name: np.asarray(tiles[name]).ravel() for name in TILE_COLUMNS}
+
+
+def detector_spec_to_dict(spec) -> dict:
+    return {
+        "positions": list(spec.positions),
+        "window": spec.window,
+        "tiles": None if spec.tiles is None else {"cells": spec.tiles[0], "steps": spec.tiles[1]},
+        "vehicle_records": spec.records,
+        "edie": spec.edie,
+    }
+
+
 # -- sweeps -------------------------------------------------------------------------------------
 def sweep_rows(result) -> tuple[list[str], list[list]]:
     """Columns and rows of the sweep CSV, one row per (curve, density point)."""

@@ -22,7 +22,7 @@ from types import ModuleType
 
 from . import units
 from .parameters import COMMON_FIELDS, MAX_VMAX, MODEL_FIELDS, ModelParameters, RuleParameters
-from .schema import COMMAND, FORMS, LIVE, MEASUREMENT, SWEEP, Field, ParameterError, Schema, shown
+from .schema import COMMAND, DETECTORS, FORMS, LIVE, MEASUREMENT, SWEEP, Field, ParameterError, Schema, shown
 
 
 @dataclass(frozen=True, eq=False)
@@ -771,6 +771,7 @@ def groups(model_id: str = DEFAULT_MODEL) -> dict[str, Schema]:
         "sweep": SWEEP,
         "live": LIVE,
         "command": COMMAND,
+        "detectors": DETECTORS,
     }
 
 

@@ -35,6 +35,8 @@ class RunResult:
         Step numbers of the series rows (T0 + 1 .. T0 + T).
     history : uint8[H, K] or None
         The first H rows of the measurement window's time-space diagram (``history_rows``).
+    detectors : engine.detectors.Detectors or None
+        The local measurements over the window (``detectors``): its windows count from T0.
     """
 
     params: ModelParameters
@@ -43,6 +45,7 @@ class RunResult:
     series: dict | None = field(default=None, repr=False)
     steps: np.ndarray | None = field(default=None, repr=False)
     history: np.ndarray | None = field(default=None, repr=False)
+    detectors: object = field(default=None, repr=False)
 
 
 def run(
@@ -53,6 +56,7 @@ def run(
     history_rows: int = 0,
     should_stop: Callable[[], bool] | None = None,
     on_chunk: Callable[[int], None] | None = None,
+    detectors=None,
 ) -> RunResult:
     """Simulate ``measurement.transient`` steps, then measure ``measurement.steps`` steps.
 
@@ -66,8 +70,12 @@ def run(
         Checked between chunks; when it returns True, :class:`Cancelled` is raised.
     on_chunk : callable, optional
         Called after each chunk with the number of vehicle-updates it performed.
+    detectors : engine.detectors.DetectorSpec, optional
+        Local measurements over the measurement window (point detectors, tiles, records).
     """
     measurement.check(params)
+    if detectors is not None:
+        detectors.check(params.cells)
     history_rows = min(history_rows, measurement.steps)
     sim = Simulation(params)
     n = params.vehicles
@@ -100,6 +108,7 @@ def run(
     end = measurement.transient + measurement.steps
     history_end = measurement.transient + history_rows
     sim.record_history(history_rows)
+    local = None if detectors is None else sim.attach_detectors(detectors)
     while sim.time < end:
         check_stop()
         m = min(chunk, end - sim.time)
@@ -128,4 +137,5 @@ def run(
         series=table,
         steps=steps,
         history=history,
+        detectors=local,
     )

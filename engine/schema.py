@@ -14,7 +14,8 @@ Groups (:data:`GROUPS`): ``registry`` -- the choice of model (engine.models); ``
 model's own parameters, which each model declares (the VDR-TCA's are
 :data:`engine.parameters.MODEL_FIELDS`); ``measurement`` -- how a run is measured; ``sweep`` --
 what a density sweep covers; ``live`` -- what the live view adds (the transient before display,
-the p schedule); ``command`` -- what only the command line takes. :data:`FORMS` says which
+the p schedule); ``command`` -- what only the command line takes; ``detectors`` -- the local
+measurements (engine.detectors). :data:`FORMS` says which
 fields each dock shows, in order.
 
 Also owns the validation primitives every entry point shares (:class:`ParameterError`,
@@ -408,7 +409,36 @@ COMMAND = Schema(
     ]
 )
 
-GROUPS = ("registry", "model", "measurement", "sweep", "live", "command")
+#: Local measurements (engine.detectors): point detectors, their windows, Edie's tiles.
+DETECTORS = Schema(
+    [
+        Field(
+            "detectors", "Detectors", "text", "", option="--detector", metavar="X[,X...]|evenly:N",
+            tip="point detectors at cell boundaries X (between cells X-1 and X), or N spread evenly "
+            "(evenly:14 is TCA+'s set)",
+        ),
+        Field(
+            "detector_window", "Window T", "int", 60, 1, MAX_STEPS, unit="steps", option="--detector-window",
+            metavar="T", tip="steps per detector reading (fixed windows of exactly T steps)",
+        ),
+        Field(
+            "tiles", "Tiles L x T", "text", "", option="--tiles", metavar="CELLSxSTEPS",
+            tip="Edie's k, q, v maps over tiles of L cells by T steps (e.g. 50x60)",
+        ),
+        Field(
+            "vehicle_records", "Vehicle records", "flag", False, option="--vehicle-records",
+            tip="one row per vehicle crossing a detector: time, speed, gap, headway",
+        ),
+        Field(
+            "edie", "Edie", "choice", "exact", choices=("exact", "sampled"), option="--edie",
+            choice_labels=("exact (trajectories)", "sampled (TCA+)"),
+            tip="exact: the time spent and distance travelled of the trajectories in each tile; "
+            "sampled: the vehicles in the tile once per step and their speeds, as TCA+ counts",
+        ),
+    ]
+)
+
+GROUPS = ("registry", "model", "measurement", "sweep", "live", "command", "detectors")
 
 #: The fields each dock shows, in order, as (group, name) or (group, name, changes): the model's
 #: fields are those of the model chosen, ``registry`` is the choice of model (engine.models:

@@ -251,6 +251,17 @@ BAD = [
     (["sweep", "--vehicles", "10,20", "--family", "q=1,2"], "--family", "NAME=V1,V2"),
     (["sweep", "--vehicles", "10,20", "--family", "p=0.5,7"], "--p", "[0, 1]"),
     (["histograms", "--densities", "0.1,2"], "--densities", "[0, 1]"),
+    (["run", "--density", "0.2", "--detector", "5,5"], "--detector", "same position"),
+    (["run", "--density", "0.2", "--detector", "300"], "--detector", "[0, 300)"),
+    (["run", "--density", "0.2", "--detector", "x"], "--detector", "evenly:N"),
+    (["run", "--density", "0.2", "--detector", "evenly:0"], "--detector", "1 <= N <= 300"),
+    (["run", "--density", "0.2", "--detector", "1", "--detector-window", "0"], "--detector-window", "[1, "),
+    (["run", "--density", "0.2", "--detector-window", "9"], "--detector-window", "needs --detector"),
+    (["run", "--density", "0.2", "--vehicle-records"], "--vehicle-records", "needs --detector"),
+    (["run", "--density", "0.2", "--tiles", "50"], "--tiles", "CELLSxSTEPS"),
+    (["run", "--density", "0.2", "--tiles", "301x5"], "--tiles", "[1, 300]"),
+    (["run", "--density", "0.2", "--edie", "sampled"], "--edie", "needs --tiles"),
+    (["run", "--density", "0.2", "--tiles", "5x5", "--edie", "both"], "--edie", "exact or sampled"),
 ]
 
 
@@ -541,3 +552,33 @@ def test_ctrl_c_in_the_first_moments_is_one_line_and_exit_130(tmp_path, delay):
     assert proc.returncode == 130, (proc.returncode, err)
     assert err == "vdr-tca: error: interrupted; no output written\n", err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_run_with_detectors_tiles_and_records(tmp_path, capsys):
+    out = tmp_path / "local.csv"
+    args = ["run", "--model", "stca", "--p", "0.2", "--density", "0.15", "--transient", "200", "--steps", "130"]
+    args += ["--out", str(out), "--detector", "evenly:14", "--detector-window", "60"]
+    args += ["--tiles", "300x130", "--vehicle-records"]
+    code, _, err = _run(args, capsys)
+    assert code == 0, err
+    series = np.genfromtxt(out, names=True, delimiter=",")
+    det = np.genfromtxt(tmp_path / "local.detectors.csv", names=True, delimiter=",")
+    assert det.dtype.names[:9] == (
+        "detector", "position", "window_start", "window_steps", "count", "flow",
+        "time_mean_speed", "space_mean_speed", "speed_variance",
+    )  # fmt: skip
+    assert "occupancy" in det.dtype.names and "flow_vph" in det.dtype.names
+    assert det.size == 14 * 3  # windows of 60, 60 and 10 steps
+    assert sorted(set(det["window_steps"].tolist())) == [10, 60]
+    assert det["window_start"].tolist() == [200] * 14 + [260] * 14 + [320] * 14
+    assert det["position"][:14].tolist() == [d * 300 // 14 + 10 for d in range(14)]
+    veh = np.genfromtxt(tmp_path / "local.vehicles.csv", names=True, delimiter=",")
+    assert veh.size == det["count"].sum()
+    tiles = np.genfromtxt(tmp_path / "local.tiles.csv", names=True, delimiter=",")
+    # one tile over the whole ring and window: the run's own k and mean flow
+    assert float(tiles["density"]) == pytest.approx(45 / 300, rel=1e-12)
+    assert float(tiles["flow"]) == pytest.approx(series["flow"].mean(), rel=1e-12)
+    meta = json.loads((tmp_path / "local.json").read_text())
+    assert meta["detectors"]["window"] == 60 and meta["detectors"]["tiles"] == {"cells": 300, "steps": 130}
+    assert set(meta["files"]) == {"local.csv", "local.detectors.csv", "local.tiles.csv", "local.vehicles.csv"}
+    assert set(meta["local_files"]["detectors"]["columns"]) >= {"count", "occupancy", "space_mean_speed"}
