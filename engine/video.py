@@ -152,14 +152,24 @@ class RingRaster:
         x1, y1 = self.point(boundary, self.outer + extra)
         return x0, y0, x1, y1
 
-    def cell_at(self, x: float, y: float, slack: float = 0.0) -> int | None:
-        """The cell under the point (x, y), or None off the ring (``slack`` pixels of margin on
-        either side of it)."""
+    def position_at(self, x: float, y: float, slack: float = 0.0) -> float | None:
+        """Where the point (x, y) lies round the ring, in cells (cell c covers [c, c + 1)), or
+        None off the ring (``slack`` pixels of margin on either side of it)."""
         dx, dy = x - self.cx, y - self.cy
         r = math.hypot(dx, dy)
         if not self.inner - slack <= r < self.outer + slack:
             return None
-        return min(int(float(self._fraction(dx, dy)) * self.cells), self.cells - 1)
+        return float(self._fraction(dx, dy)) * self.cells
+
+    def cell_at(self, x: float, y: float, slack: float = 0.0) -> int | None:
+        """The cell under the point (x, y), or None off the ring (see :meth:`position_at`)."""
+        position = self.position_at(x, y, slack)
+        return None if position is None else min(int(position), self.cells - 1)
+
+    def boundary_at(self, x: float, y: float, slack: float = 0.0) -> int | None:
+        """The cell boundary nearest the point (x, y) (b: between cells b - 1 and b), or None."""
+        position = self.position_at(x, y, slack)
+        return None if position is None else round(position) % self.cells
 
     # -- frames ------------------------------------------------------------------------------
     def slot_row(self, row: np.ndarray) -> np.ndarray:

@@ -78,6 +78,8 @@ def test_cell_at_is_the_cell_under_a_point():
     assert r.cell_at(1, 1) is None  # a corner
     assert r.cell_at(*r.point(10.5, r.outer + 3)) is None
     assert r.cell_at(*r.point(10.5, r.outer + 3), slack=5) == 10
+    assert r.boundary_at(*r.point(10.3)) == 10 and r.boundary_at(*r.point(10.7)) == 11
+    assert r.boundary_at(*r.point(49.8)) == 0 and r.boundary_at(100, 100) is None
 
 
 def test_a_wide_ring_is_drawn_in_slots_of_several_cells():

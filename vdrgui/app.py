@@ -61,6 +61,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="window size (default: 1280x800, or less to fit the screen)",
     )
     p.add_argument(
+        "--view",
+        choices=("inspector", "ring"),
+        default=None,
+        help="bring a dock to the front: the lattice inspector (the default) or the ring road",
+    )
+    p.add_argument(
         "--history-mb",
         type=int,
         default=64,
@@ -168,6 +174,8 @@ def main(argv: list[str] | None = None) -> int:
     win = MainWindow(autorun=autorun, initial=initial, history_mb=args.history_mb, size=size)
     if rate_given:
         win.set_rate(rate)
+    if args.view == "ring":
+        win.ring_dock.raise_()
     if args.preset and initial is not None and initial.params.ramp is not None:
         win.window_steps.setValue(initial.params.ramp.duration)
     if not unattended:

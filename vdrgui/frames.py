@@ -1,7 +1,8 @@
 """The live view's frames: what the window draws from the live buffer, and when.
 
 :class:`Frames` owns the display timer, the selected vehicle (its trajectory in the diagram, its
-record in the inspector) and the schedule: the diagram at display rate; the numbers and the
+record in the inspector, its pointer on the ring) and the schedule: the diagram, and the ring
+road while it is visible, at display rate; the numbers and the
 inspector at 10 Hz while running; one strip chart in turn at 5 Hz, each in a paint of its own
 after the diagram's; everything at once when paused or stepping. It reads the
 :class:`~vdrgui.live.LiveBuffer` (copies under its lock) and draws into the views it is given.
@@ -31,10 +32,11 @@ class Frames(QtCore.QObject):
     chart_redrawn = QtCore.Signal(bool)
 
     def __init__(
-        self, controller, canvas, legend, readouts, inspector, status_time, status_rate, parent=None
+        self, controller, canvas, legend, readouts, inspector, status_time, status_rate, parent=None, ring=None
     ):
         super().__init__(parent)
         self.controller, self.canvas, self.legend = controller, canvas, legend
+        self.ring = ring  # the ring road view (vdrgui.ring_view), drawn while it is visible
         self.readouts, self.inspector = readouts, inspector
         self.status_time, self.status_rate = status_time, status_rate
         self.selected: int | None = None  # the vehicle followed
@@ -52,6 +54,8 @@ class Frames(QtCore.QObject):
         for chart in (readouts.flow_plot, readouts.speed_plot):
             chart.painted.connect(lambda chart=chart: self._chart_painted(chart))
         canvas.cell_clicked.connect(self.select_at)
+        if ring is not None:
+            ring.cell_clicked.connect(lambda cell: self.select_near(cell, ring.click_tolerance))
         canvas.follow_changed.connect(self.redraw_soon)
         canvas.plot.getViewBox().sigRangeChanged.connect(self._view_moved)
         controller.running_changed.connect(self._running_changed)
@@ -95,6 +99,25 @@ class Frames(QtCore.QObject):
         if path[-1] >= 0:
             self.select_vehicle(vehicle_index(x, int(path[-1]), length, cells))
 
+    def select_near(self, cell: int, tolerance: int = 0):
+        """Select the vehicle at ``cell`` now, or the nearest one within ``tolerance`` cells (a
+        click on a ring of more cells than pixels); nothing changes if there is none."""
+        buf = self.controller.buffer
+        _t, x, _v, _ = buf.state()
+        if buf.params is None or x.size == 0:
+            return
+        length, cells = buf.params.length, buf.params.cells
+        index = vehicle_index(x, cell, length, cells)
+        if index is None and tolerance > 0:
+            rear = np.asarray(x, np.int64)
+            ahead = (rear - cell) % cells  # cells from the click to a vehicle's rear
+            behind = (cell - (rear + length - 1)) % cells  # ... back to its front
+            distance = np.minimum(ahead, behind)
+            nearest = int(np.argmin(distance))
+            index = nearest if distance[nearest] <= tolerance else None
+        if index is not None:
+            self.select_vehicle(index)
+
     def _view_moved(self, *_):
         if not self.canvas.follow:
             self.redraw_soon()
@@ -110,6 +133,8 @@ class Frames(QtCore.QObject):
         factor = self.controller.buffer.factor
         model = models.of(params)
         self.canvas.configure(params.cells, params.vmax, factor, model.cell_length_m)
+        if self.ring is not None:
+            self.ring.configure(params.cells, params.vmax, factor, params.length)
         self.legend.set_vmax(params.vmax, factor, model)
         self.readouts.set_model(model.cell_length_m)
         self.inspector.set_model(model)
@@ -136,6 +161,10 @@ class Frames(QtCore.QObject):
         canvas.show_rows(rows, first, t)
         if f.current is not None:
             canvas.show_configuration(f.current)
+            if self.ring is not None and self.ring.isVisible():
+                self.ring.configure(f.params.cells, f.params.vmax, f.factor, f.params.length)
+                selected = self.selected if self.selected is not None and self.selected < len(x) else None
+                self.ring.show_state(f.current, x, selected)
         self._show_trajectory(f)
         self.drawn += 1
         now = time.perf_counter()

@@ -3,7 +3,8 @@ the docks, and beside them the objects that do the work, connected here:
 
 - the live simulation (:class:`~vdrgui.live.LiveController`) and the sweeps
   (:class:`~vdrgui.sweep_controller.SweepController`), both without widgets;
-- the frames drawn from the live buffer (:class:`~vdrgui.frames.Frames`);
+- the frames drawn from the live buffer (:class:`~vdrgui.frames.Frames`), into the canvas, the
+  docks and the ring road (:class:`~vdrgui.ring_view.RingDock`, tabbed with the inspector);
 - the actions, menus and toolbar from their tables (:mod:`vdrgui.menus`);
 - the file dialogs, exports, presets and saved sweeps (:class:`~vdrgui.files.Files`);
 - the layout in QSettings and the docks' shares (:class:`~vdrgui.window_layout.WindowLayout`).
@@ -29,6 +30,7 @@ from .live import HISTORY_BUDGET_BYTES, LiveConfig, LiveController
 from .params_dock import ParameterDock
 from .readout_dock import ReadoutDock
 from .results_view import ResultsView
+from .ring_view import RingDock
 from .sweep_controller import SweepController
 from .sweep_dock import SweepDock
 from .window_layout import WindowLayout, open_settings
@@ -81,6 +83,7 @@ class MainWindow(QtWidgets.QMainWindow):
             self.status_time,
             self.status_rate,
             self,
+            ring=self.ring_dock.view,
         )
         self.acts = menus.build_actions(self)  # by objectName
         self.toolbar = menus.build_toolbar(self, self.acts)
@@ -121,6 +124,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.readout_dock = ReadoutDock(self)
         self.inspector_dock = InspectorDock(self)
         self.sweep_dock = SweepDock(self)
+        self.ring_dock = RingDock(self)
         left, right = (
             QtCore.Qt.DockWidgetArea.LeftDockWidgetArea,
             QtCore.Qt.DockWidgetArea.RightDockWidgetArea,
@@ -131,6 +135,9 @@ class MainWindow(QtWidgets.QMainWindow):
         self.params_dock.raise_()
         self.addDockWidget(right, self.readout_dock)
         self.addDockWidget(right, self.inspector_dock)
+        self.addDockWidget(right, self.ring_dock)
+        self.tabifyDockWidget(self.inspector_dock, self.ring_dock)  # beside it, behind it
+        self.inspector_dock.raise_()
 
     def _build_status(self):
         sb = self.statusBar()
@@ -159,6 +166,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.params_dock.noise_edited.connect(lambda changes: c.set_noise(**changes))
         self.canvas.follow_changed.connect(self.acts["actionFollow"].setChecked)
         self.inspector_dock.vehicle_selected.connect(self.frames.select_vehicle)
+        self.ring_dock.visibilityChanged.connect(self.frames.redraw_soon)  # shown while paused
         self.inspector_dock.cell_selected.connect(lambda cell: self.frames.select_at(-1, cell))
         self.sweep_dock.start_requested.connect(lambda spec, kind: self.start_sweep(spec, kind))
         self.sweep_dock.cancel_requested.connect(s.cancel)

@@ -138,7 +138,7 @@ MENUS = (
     (
         "&View",
         "menuView",
-        ("parameterDock", "sweepDock", "readoutDock", "inspectorDock", "runToolbar", None)
+        ("parameterDock", "sweepDock", "readoutDock", "inspectorDock", "ringDock", "runToolbar", None)
         + ("actionFollow", "actionRealUnits"),
     ),
     ("&Help", "menuHelp", ("actionShortcuts", "actionAbout")),

@@ -107,7 +107,7 @@ class WindowLayout:
             if new > old:
                 return
         resized = []  # (area, dock, share)
-        docks = (w.params_dock, w.sweep_dock, w.readout_dock, w.inspector_dock)
+        docks = (w.params_dock, w.sweep_dock, w.readout_dock, w.inspector_dock, w.ring_dock)
         for area in (Area.LeftDockWidgetArea, Area.RightDockWidgetArea):
             shown = [d for d in docks if w.dockWidgetArea(d) == area and d.isVisible() and not d.isFloating()]
             if not shown:

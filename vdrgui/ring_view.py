@@ -1,0 +1,223 @@
+"""The ring road view: the live lattice drawn as a circle, vehicles coloured by speed.
+
+The geometry and the frame are the engine's (engine.video.RingRaster: cell 0 at the top, cells
+clockwise, so vehicles drive clockwise; the palette of the time-space canvas, engine.palette): a
+redraw is one gather of the current configuration through the raster's pixel map. Overlays mark
+the selected vehicle and the detectors' cell boundaries. Nothing here computes physics.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pyqtgraph as pg
+from PySide6 import QtCore, QtWidgets
+
+from engine.diagram import coarse_rows
+from engine.video import BACKGROUND_RGB, RingRaster, frame_palette, ring_factor
+
+from .fields import Dock
+
+#: The selected vehicle's pointer, the colour of its trajectory in the diagram.
+SELECTED_RGB = (0, 170, 255)
+DETECTOR_RGB = (20, 20, 20)
+#: The raster's side in device pixels, at least and at most.
+MIN_SIDE, MAX_SIDE = 96, 1400
+
+
+class RingView(pg.GraphicsLayoutWidget):
+    """The ring road, redrawn by :meth:`show_state` (vdrgui.frames does, while it is visible).
+
+    Signals
+    -------
+    cell_clicked(cell)
+        A click on (or just beside) the ring: the cell under it.
+    boundary_clicked(boundary)
+        The same click: the cell boundary nearest it (b: between cells b - 1 and b), where a
+        detector would go (:meth:`set_detectors`).
+    """
+
+    cell_clicked = QtCore.Signal(int)
+    boundary_clicked = QtCore.Signal(int)
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.setObjectName("ringView")
+        self.setBackground(BACKGROUND_RGB)
+        self.setMinimumSize(160, 160)
+        self.view = self.addViewBox(lockAspect=True, enableMouse=False, invertY=True, enableMenu=False)
+        self.view.setDefaultPadding(0)
+        self.image = pg.ImageItem(axisOrder="row-major")
+        self.view.addItem(self.image)
+        self.detector_marks = pg.PlotDataItem(
+            pen=pg.mkPen(DETECTOR_RGB, width=2), connect="pairs", antialias=False
+        )
+        self.view.addItem(self.detector_marks)
+        self.pointer = pg.PlotDataItem(pen=pg.mkPen(SELECTED_RGB, width=4), antialias=False)
+        self.pointer_tip = pg.ScatterPlotItem(size=9, brush=pg.mkBrush(SELECTED_RGB), pen=None, antialias=False)
+        for item in (self.pointer, self.pointer_tip):
+            item.setVisible(False)
+            self.view.addItem(item)
+        self.cells, self.vmax, self.factor, self.length = 1, 5, 1, 1
+        self.raster: RingRaster | None = None
+        self.detectors: list[int] = []
+        self.drawn = 0  # redraws so far
+        self._lut = self._palette(5)
+        self._last: tuple | None = None  # what show_state drew last, to redraw on a new raster
+        self._rebuild_timer = QtCore.QTimer(self, singleShot=True, interval=120)
+        self._rebuild_timer.timeout.connect(self._rebuild)
+        self.scene().sigMouseClicked.connect(self._clicked)
+
+    @staticmethod
+    def _palette(vmax: int) -> np.ndarray:
+        lut = np.full((256, 4), 255, np.uint8)
+        lut[:, :3] = frame_palette(vmax)
+        return lut
+
+    # -- configuration -----------------------------------------------------------------------
+    def configure(self, cells: int, vmax: int, factor: int = 1, length: int = 1) -> None:
+        """A new lattice: ``cells`` cells, speeds up to ``vmax``, its rows ``factor`` cells an
+        entry (the live buffer's display factor), vehicles of ``length`` cells."""
+        if (cells, vmax, factor, length) == (self.cells, self.vmax, self.factor, self.length):
+            return
+        self.cells, self.vmax, self.factor, self.length = cells, vmax, factor, length
+        self._lut = self._palette(vmax)
+        self._last = None
+        self.image.clear()
+        self._rebuild()
+
+    def _side(self) -> int:
+        ratio = self.devicePixelRatioF()
+        side = int(min(self.width(), self.height()) * ratio)
+        side = max(MIN_SIDE, min(MAX_SIDE, side))
+        return side - side % 2
+
+    def _rebuild(self) -> None:
+        """The raster for the view's size now (and the overlays drawn on it)."""
+        side = self._side()
+        # A slot of the ring is a whole number of the buffer's entries (factor cells each).
+        entries = -(-self.cells // self.factor)
+        factor = self.factor * ring_factor(entries, side, side)
+        r = self.raster
+        if r is None or (r.cells, r.width, r.factor) != (self.cells, side, factor):
+            self.raster = RingRaster(self.cells, side, side, factor=factor)
+            self.view.setRange(xRange=(0, side), yRange=(0, side), padding=0)
+        self._draw_detectors()
+        if self._last is not None:
+            self.show_state(*self._last)
+
+    def resizeEvent(self, event):
+        super().resizeEvent(event)
+        r = getattr(self, "raster", None)  # (None during the base class's set-up)
+        if r is not None and abs(self._side() - r.width) > 2:
+            self._rebuild_timer.start()  # once the size has settled (a raster costs ~30 ms)
+
+    # -- drawing -----------------------------------------------------------------------------
+    def show_state(self, row: np.ndarray, positions=None, selected: int | None = None) -> None:
+        """Draw the configuration ``row`` (uint8 codes, at the configured factor); ``positions``
+        (the vehicles' rear cells, ring order) give the separators between vehicles and the
+        ``selected`` vehicle's pointer."""
+        self._last = (row, positions, selected)
+        r = self.raster
+        if r is None:
+            return
+        slots = row
+        if r.factor > self.factor:  # the buffer's entries grouped further
+            slots = coarse_rows(np.ascontiguousarray(row)[None, :], r.factor // self.factor)[0]
+        fronts = None
+        if positions is not None and r.factor == 1:
+            fronts = (np.asarray(positions, np.int64) + self.length - 1) % self.cells
+        codes = r.render(slots, fronts)
+        self.image.setImage(codes, autoLevels=False, levels=(0, 255), lut=self._lut)
+        self.image.setRect(QtCore.QRectF(0, 0, r.width, r.height))
+        self._point_at(None if selected is None or positions is None or selected >= len(positions) else int(positions[selected]))
+        self.drawn += 1
+
+    def _point_at(self, rear: int | None) -> None:
+        """The pointer beside the vehicle whose rear cell is ``rear`` (None: hidden)."""
+        r = self.raster
+        shown = rear is not None and r is not None
+        self.pointer.setVisible(shown)
+        self.pointer_tip.setVisible(shown)
+        if not shown:
+            return
+        centre = rear + self.length / 2
+        margin = min(r.width, r.height) / 2 - r.outer
+        x0, y0 = r.point(centre, r.outer + 2)
+        x1, y1 = r.point(centre, r.outer + max(6.0, 0.7 * margin))
+        self.pointer.setData([x0, x1], [y0, y1])
+        self.pointer_tip.setData([x1], [y1])
+
+    def set_detectors(self, boundaries) -> None:
+        """Marks across the ring at the cell boundaries ``boundaries`` (b: between cells b - 1
+        and b), where detectors count; an empty list removes them."""
+        self.detectors = sorted({int(b) % self.cells for b in boundaries})
+        self._draw_detectors()
+
+    def _draw_detectors(self) -> None:
+        r = self.raster
+        if r is None or not self.detectors:
+            self.detector_marks.setData([], [])
+            return
+        xs, ys = [], []
+        for b in self.detectors:
+            x0, y0, x1, y1 = r.boundary_segment(b)
+            xs += [x0, x1]
+            ys += [y0, y1]
+        self.detector_marks.setData(xs, ys)
+
+    def detector_points(self) -> list[tuple[float, float, float, float]]:
+        """The detectors' marks as drawn: (x0, y0, x1, y1) in the raster's pixels (for tests)."""
+        x, y = self.detector_marks.getData()
+        if x is None:
+            return []
+        return [(x[i], y[i], x[i + 1], y[i + 1]) for i in range(0, len(x), 2)]
+
+    def scene_point(self, position: float, radius: float | None = None) -> QtCore.QPointF:
+        """Where ``position`` cells round the ring is, in this widget's coordinates (to click)."""
+        x, y = self.raster.point(position, radius)
+        scene = self.view.mapViewToScene(QtCore.QPointF(x, y))
+        return self.mapFromScene(scene)
+
+    # -- interaction -------------------------------------------------------------------------
+    def _clicked(self, event):
+        if event.button() != QtCore.Qt.MouseButton.LeftButton or event.double() or self.raster is None:
+            return
+        p = self.view.mapSceneToView(event.scenePos())
+        r = self.raster
+        slack = 0.5 * (r.outer - r.inner)
+        cell = r.cell_at(p.x(), p.y(), slack)
+        if cell is None:
+            return
+        self.cell_clicked.emit(cell)
+        self.boundary_clicked.emit(r.boundary_at(p.x(), p.y(), slack))
+
+    @property
+    def click_tolerance(self) -> int:
+        """Cells either side of a click where a vehicle counts as clicked: about 3 pixels."""
+        r = self.raster
+        if r is None:
+            return 0
+        return max(0, math.ceil(3 / max(r.cell_px / self.devicePixelRatioF(), 1e-9)))
+
+
+class RingDock(Dock):
+    """The ring road view in a dock, with a line on how to read it."""
+
+    def __init__(self, parent=None):
+        super().__init__("Ring road", parent)
+        self.setObjectName("ringDock")
+        body = QtWidgets.QWidget()
+        lay = QtWidgets.QVBoxLayout(body)
+        lay.setContentsMargins(2, 2, 2, 2)
+        self.view = RingView()
+        lay.addWidget(self.view, 1)
+        self.note = QtWidgets.QLabel(
+            "Cell 0 at the top; vehicles drive clockwise, coloured by speed as in the diagram. "
+            "Click a vehicle to follow it."
+        )
+        self.note.setObjectName("ringNote")
+        self.note.setWordWrap(True)
+        lay.addWidget(self.note)
+        self.setWidget(body)
