@@ -47,7 +47,9 @@ from .schema import (  # noqa: E402
     COMMAND,
     DETECTORS,
     MEASUREMENT,
+    ROAD,
     SWEEP,
+    VIDEO,
     Field,
     ParameterError,
     check_int,
@@ -298,6 +300,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     for f in DETECTORS:
         _add_field(d, f)
+    b = r.add_argument_group("bottlenecks (models of the Nagel-Schreckenberg family: vdr-tca models)")
+    for f in ROAD:
+        _add_field(b, f)
+    v = r.add_argument_group("video")
+    for f in VIDEO:
+        _add_field(v, f)
 
     s = sub.add_parser("sweep", help="density sweep; one row per density (fundamental diagram)")
     _add_model_options(s)
@@ -479,12 +487,18 @@ def cmd_run(args, argv) -> None:
     _check_run_memory(measurement.steps, history_rows, params.cells, rows_option)
     spec = _detector_spec(args, params)
     local = _local_outputs(args.out, spec)
+    road = _road(args, params)
     _check_outputs(
-        [("--out", args.out, True), ("--history", args.history, False)]
+        [("--out", args.out, True), ("--history", args.history, False), ("--video", args.video or None, False)]
         + [(option, path, False) for option, (path, _) in local.items()]
     )
-    result = run(params, measurement, keep_series=True, history_rows=history_rows, detectors=spec)
+    video = _video_options(args)
+    result = run(
+        params, measurement, keep_series=True, history_rows=history_rows, detectors=spec, road=road
+    )
     _stop_if_interrupted()
+    if video is not None:
+        _record_video(args, params, measurement, road, spec)
     with AtomicOutputs() as files:
         files.write_lines(args.out, series_csv_lines(result.steps, result.series))
         extra = {}
@@ -494,6 +508,10 @@ def cmd_run(args, argv) -> None:
             extra["history"] = str(args.history)
         if spec is not None:
             extra.update(_write_local(files, local, result.detectors, params))
+        if road is not None:
+            extra["road"] = road.to_dict()
+        if video is not None:
+            extra["video"] = {"file": str(args.video), **video}
         files.write_sidecar(sidecar_path(args.out), run_sidecar(result, argv, extra or None))
 
 
@@ -516,6 +534,61 @@ def _detector_spec(args, params):
     spec = DetectorSpec(positions, window, tiles, args.vehicle_records, args.edie)
     spec.check(params.cells)
     return spec
+
+
+def _road(args, params):
+    """The bottlenecks the options ask for (None: none); ParameterError names the option."""
+    from .road import Road, parse_light, parse_zone
+
+    if not args.light and not args.slow_zone:
+        return None
+    road = Road(
+        light=parse_light(args.light) if args.light else None,
+        zone=parse_zone(args.slow_zone) if args.slow_zone else None,
+    )
+    road.check(params)
+    return road
+
+
+def _video_options(args) -> dict | None:
+    from .video import check_video_path
+
+    fps = check_int("video_fps", args.video_fps, 1, VIDEO["video_fps"].hi)
+    every = check_int("video_every", args.video_every, 1, VIDEO["video_every"].hi)
+    if args.video_kind not in VIDEO["video_kind"].choices:
+        raise ParameterError("video_kind", f"must be timespace or ring, got {shown(args.video_kind)}")
+    given = [f.option for f in VIDEO if f.name != "video" and getattr(args, f.name) != f.default]
+    if not args.video:
+        if given:
+            raise UsageError(f"{given[0]}: needs --video (the file to record)")
+        return None
+    try:
+        check_video_path(args.video)
+    except ValueError as exc:
+        raise UsageError(f"--video: {exc}") from None
+    return {"kind": args.video_kind, "fps": fps, "every": every}
+
+
+def _record_video(args, params, measurement, road, spec) -> None:
+    """The measured steps again (the same seed: the same run) as a video."""
+    from .simulation import Simulation
+    from .video import record_run
+
+    sim = Simulation(params, road=road)
+    left = measurement.transient
+    while left:
+        n = min(left, 1 << 16)
+        sim.advance(n, series=False)
+        left -= n
+    progress = _Progress("video")
+    try:
+        record_run(
+            sim, measurement.steps, args.video, kind=args.video_kind, fps=args.video_fps,
+            every=args.video_every, detectors=spec.positions if spec is not None else (),
+            progress=progress,
+        )  # fmt: skip
+    finally:
+        progress.close()
 
 
 def _local_outputs(out: str, spec) -> dict[str, tuple[Path, str]]:

@@ -22,7 +22,20 @@ from types import ModuleType
 
 from . import units
 from .parameters import COMMON_FIELDS, MAX_VMAX, MODEL_FIELDS, ModelParameters, RuleParameters
-from .schema import COMMAND, DETECTORS, FORMS, LIVE, MEASUREMENT, SWEEP, Field, ParameterError, Schema, shown
+from .schema import (
+    COMMAND,
+    DETECTORS,
+    FORMS,
+    LIVE,
+    MEASUREMENT,
+    ROAD,
+    SWEEP,
+    VIDEO,
+    Field,
+    ParameterError,
+    Schema,
+    shown,
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -64,6 +77,9 @@ class Model:
     sequential : bool
         Its vehicles move one after another within a step (Emmerich-Rank, TASEP's sequential
         schemes), not all from state t.
+    bottlenecks : bool
+        It takes a traffic light and a slow zone (engine.road): its rule uses the gap only as a
+        bound on the new speed, so a bottleneck acting on the gap is exact.
     """
 
     id: str
@@ -85,6 +101,7 @@ class Model:
     vector: Callable | None = None
     provenance: str = ""
     sequential: bool = False
+    bottlenecks: bool = False
 
     def kernel_module(self) -> ModuleType:
         """The module of its rules kernels (imports numba)."""
@@ -130,6 +147,7 @@ VDR_TCA = Model(
     parameters=ModelParameters,
     kernels="engine.kernels",
     naive="engine.naive",
+    bottlenecks=True,  # through engine.rules' copy of its rule (RULE_VDR)
 )
 
 
@@ -248,8 +266,13 @@ def _zoo(
         vector=vector,
         provenance=provenance,
         sequential=sequential,
+        bottlenecks=rule in _GAP_BOUND_RULES,
     )
 
+
+#: The rules (engine.rules: RULE_STCA, RULE_STCA_CC, RULE_VDR_CC, RULE_TASEP) whose only use of
+#: the gap is as a bound on the new speed: a bottleneck acting on the gap is exact for them.
+_GAP_BOUND_RULES = (0, 1, 2, 8)
 
 _NASCH = (
     "K. Nagel and M. Schreckenberg, A cellular automaton model for freeway traffic, J. Phys. I France 2, "
@@ -772,6 +795,8 @@ def groups(model_id: str = DEFAULT_MODEL) -> dict[str, Schema]:
         "live": LIVE,
         "command": COMMAND,
         "detectors": DETECTORS,
+        "road": ROAD,
+        "video": VIDEO,
     }
 
 

@@ -55,6 +55,16 @@ from .kernels import (
     noise_scale,
     step_keys,
 )
+from .road import (
+    ROAD_COLUMNS,
+    ROAD_GREEN,
+    ROAD_LIGHT,
+    ROAD_OFFSET,
+    ROAD_RED,
+    ROAD_ZONE_END,
+    ROAD_ZONE_START,
+    ROAD_ZONE_VMAX,
+)
 
 # Rule codes (engine.models: Model.rule).
 RULE_STCA = 0  # Nagel-Schreckenberg; with p = 0 the deterministic NaSch and rule 184
@@ -72,6 +82,7 @@ RULE_VE = 11  # velocity-effect model (Li, Wu, Jiang 2001)
 RULE_HS = 12  # Helbing-Schreckenberg (multi-cell)
 RULE_BL = 13  # brake-light model (Knospe et al. 2000, multi-cell)
 RULE_KKW = 14  # Kerner-Klenov-Wolf (multi-cell)
+RULE_VDR = 15  # the VDR-TCA (engine.kernels is its fast kernel; this one runs it on a road)
 
 # TASEP update schemes (prm[1]).
 UPDATE_PARALLEL = 0
@@ -193,6 +204,21 @@ def _stca(x, v, g, ncells, vmax, prm, stream, key, k1, k2, t, detail, xi_out):
     for i in range(x.shape[0]):
         bits = _bits(stream, key, k1, k2, t, i)
         fired = bits < thr
+        vd = min(v[i] + 1, g[i], vmax)
+        case = 0 if vd < v[i] else (1 if vd > v[i] else 2)
+        _record(detail, xi_out, i, g[i], vd, case, fired, bits, stream)
+        v[i] = vd - 1 if fired and vd > 0 else vd
+    _move_all(x, v, ncells)
+
+
+@njit(nogil=True, cache=True)
+def _vdr(x, v, g, ncells, vmax, prm, stream, key, k1, k2, t, detail, xi_out):
+    """The VDR-TCA's R1-R4: p' = prm[v] by the previous speed (p0 when stopped, p otherwise), R2
+    v = min(v + 1, g, vmax), R3 with prob p': v = max(v - 1, 0), R4 move; the same draws as
+    engine.kernels, so bit for bit its result. Cases as the STCA's."""
+    for i in range(x.shape[0]):
+        bits = _bits(stream, key, k1, k2, t, i)
+        fired = bits < _threshold(prm[v[i]], stream)
         vd = min(v[i] + 1, g[i], vmax)
         case = 0 if vd < v[i] else (1 if vd > v[i] else 2)
         _record(detail, xi_out, i, g[i], vd, case, fired, bits, stream)
@@ -622,6 +648,8 @@ def _rule_step(rule, x, v, aux, g, dist, ncells, length, vmax, prm, stream, key,
         return
     if rule == RULE_STCA:
         _stca(x, v, g, ncells, vmax, prm, stream, key, k1, k2, t, detail, xi_out)
+    elif rule == RULE_VDR:
+        _vdr(x, v, g, ncells, vmax, prm, stream, key, k1, k2, t, detail, xi_out)
     elif rule == RULE_STCA_CC or rule == RULE_VDR_CC:
         _cruise(x, v, g, ncells, vmax, prm, stream, key, k1, k2, t, detail, xi_out)
     elif rule == RULE_FI:
@@ -646,6 +674,28 @@ def _rule_step(rule, x, v, aux, g, dist, ncells, length, vmax, prm, stream, key,
         _kkw(x, v, g, ncells, vmax, prm, stream, key, k1, k2, t, detail, xi_out)
     for i in range(x.shape[0]):
         dist[i] = v[i]
+
+
+@njit(nogil=True, cache=True)
+def _road_gaps(x, g, road, t, ncells, length):
+    """The gaps the rule sees on a road (engine.road): on red the stop line is a standing vehicle
+    for the vehicle nearest upstream of it; in the slow zone a gap is at most the zone's vmax."""
+    n = x.shape[0]
+    light = road[ROAD_LIGHT]
+    if light >= 0 and n > 0 and (t - 1 + road[ROAD_OFFSET]) % (road[ROAD_RED] + road[ROAD_GREEN]) < road[ROAD_RED]:
+        best, ahead = 0, ncells
+        for i in range(n):
+            a = (light - 1 - (x[i] + length - 1)) % ncells  # empty cells up to the stop line
+            if a < ahead:
+                best, ahead = i, a
+        g[best] = min(g[best], ahead)
+    start = road[ROAD_ZONE_START]
+    if start >= 0:
+        span = (road[ROAD_ZONE_END] - start) % ncells
+        cap = road[ROAD_ZONE_VMAX]
+        for i in range(n):
+            if (x[i] + length - 1 - start) % ncells < span and g[i] > cap:
+                g[i] = cap
 
 
 @njit(nogil=True, cache=True)
@@ -680,6 +730,7 @@ def advance(
     detail,
     xi_out,
     trace,
+    road,
 ):
     """Advance the ring by ``nsteps`` steps of ``rule`` (``RULE_*``), measuring each step.
 
@@ -687,10 +738,13 @@ def advance(
     ``rule``, ``aux`` (int32[N], the rule's per-vehicle state), ``length`` (cells per vehicle)
     and ``prm`` (float64[:], the rule's parameters in the order its function documents). The
     series columns are those of engine.kernels, the first being the distance travelled; the
-    detail columns are ``DETAIL_*`` of this module.
+    detail columns are ``DETAIL_*`` of this module. ``road`` (int64[ROAD_COLUMNS], engine.road)
+    holds the bottlenecks: the rule sees the gaps they leave, the measurements the vehicles' own.
     """
     n = x.shape[0]
     g = np.empty(n, np.int32)
+    on_road = road[ROAD_LIGHT] >= 0 or road[ROAD_ZONE_START] >= 0
+    g_rule = np.empty(n if on_road else 0, np.int32)
     dist = np.empty(n, np.int32)
     m2_first = np.full(nsegments, -1, np.int64)
     want_series = series.shape[0] > 0
@@ -704,7 +758,12 @@ def advance(
     for s in range(nsteps):
         t = t0 + s + 1
         _gaps(x, ncells, length, g)
-        _step(rule, x, v, aux, g, dist, ncells, length, vmax, prm, stream, key, t, detail, xi_out)
+        if on_road:
+            g_rule[:] = g
+            _road_gaps(x, g_rule, road, t, ncells, length)
+            _step(rule, x, v, aux, g_rule, dist, ncells, length, vmax, prm, stream, key, t, detail, xi_out)
+        else:
+            _step(rule, x, v, aux, g, dist, ncells, length, vmax, prm, stream, key, t, detail, xi_out)
         if want_pre:
             for i in range(n):
                 joint_pre[v[i], g[i]] += 1
@@ -766,4 +825,5 @@ def warm_up() -> None:
             np.zeros((2, DETAIL_COLUMNS), np.int64),
             np.zeros(2, np.float64),
             np.zeros((1, 2), np.int32),
+            np.full(ROAD_COLUMNS, -1, np.int64),
         )

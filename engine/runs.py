@@ -57,6 +57,7 @@ def run(
     should_stop: Callable[[], bool] | None = None,
     on_chunk: Callable[[int], None] | None = None,
     detectors=None,
+    road=None,
 ) -> RunResult:
     """Simulate ``measurement.transient`` steps, then measure ``measurement.steps`` steps.
 
@@ -72,12 +73,14 @@ def run(
         Called after each chunk with the number of vehicle-updates it performed.
     detectors : engine.detectors.DetectorSpec, optional
         Local measurements over the measurement window (point detectors, tiles, records).
+    road : engine.road.Road, optional
+        Bottlenecks (a traffic light, a slow zone).
     """
     measurement.check(params)
     if detectors is not None:
         detectors.check(params.cells)
     history_rows = min(history_rows, measurement.steps)
-    sim = Simulation(params)
+    sim = Simulation(params, road=road)
     n = params.vehicles
     tally = Tally(
         params.vmax,

@@ -438,7 +438,41 @@ DETECTORS = Schema(
     ]
 )
 
-GROUPS = ("registry", "model", "measurement", "sweep", "live", "command", "detectors")
+#: Bottlenecks (engine.road): a traffic light and a slow zone.
+ROAD = Schema(
+    [
+        Field(
+            "light", "Traffic light", "text", "", option="--light", metavar="CELL[:RED:GREEN[:OFFSET]]",
+            tip="a traffic light at the cell boundary CELL, red RED steps then green GREEN steps (default "
+            "30:60), the cycle shifted by OFFSET; on red its stop line is an obstacle",
+        ),
+        Field(
+            "slow_zone", "Slow zone", "text", "", option="--slow-zone", metavar="START:END:VMAX",
+            tip="cells START .. END-1 where no vehicle moves more than VMAX cells a step",
+        ),
+    ]
+)
+
+#: What ``run --video`` records.
+VIDEO = Schema(
+    [
+        Field(
+            "video", "Video", "text", "", option="--video", metavar="FILE.mp4|FILE.gif",
+            tip="also record the measured steps as a video (MP4 or GIF, by the suffix)",
+        ),
+        Field(
+            "video_kind", "Video of", "choice", "timespace", choices=("timespace", "ring"), option="--video-kind",
+            tip="the time-space diagram as it grows, or the ring road",
+        ),
+        Field("video_fps", "Frames/s", "int", 30, 1, 120, option="--video-fps", tip="frames per second of the video"),
+        Field(
+            "video_every", "Steps/frame", "int", 1, 1, MAX_STEPS, option="--video-every",
+            tip="one frame every this many steps",
+        ),
+    ]
+)
+
+GROUPS = ("registry", "model", "measurement", "sweep", "live", "command", "detectors", "road", "video")
 
 #: The fields each dock shows, in order, as (group, name) or (group, name, changes): the model's
 #: fields are those of the model chosen, ``registry`` is the choice of model (engine.models:

@@ -18,6 +18,7 @@ import numpy as np
 
 from . import kernels, models
 from .parameters import ModelParameters, RuleParameters
+from .road import NO_ROAD, Road
 from .schema import ParameterError
 
 #: Steps a run can make: the noise counter holds the step in 32 bits (engine.kernels).
@@ -232,6 +233,9 @@ class Simulation:
     rewind_steps : int
         How many past steps :meth:`step_back` can undo exactly; 0 disables it. Costs a checkpoint
         of the state every ``checkpoint_interval`` steps.
+    road : engine.road.Road, optional
+        Bottlenecks (a traffic light, a slow zone) for the models that take them
+        (``Model.bottlenecks``); refused with a ParameterError otherwise.
     """
 
     def __init__(
@@ -241,11 +245,15 @@ class Simulation:
         history_rows: int = 0,
         rewind_steps: int = 0,
         checkpoint_interval: int = 256,
+        road: Road | None = None,
     ):
         if history_rows < 0 or rewind_steps < 0 or checkpoint_interval < 1:
             raise ValueError("history_rows and rewind_steps must be >= 0, checkpoint_interval >= 1")
         self._params = params
         self._model = models.of(params)
+        self._road = NO_ROAD if road is None else road
+        self._road.check(params)
+        self._road_vector = self._road.vector()
         self._x, self._v = initial_state(params)
         self._aux = np.zeros_like(self._v)  # the rule's per-vehicle state (engine.rules)
         _, self._key = derive_streams(params.seed)
@@ -268,6 +276,21 @@ class Simulation:
     @property
     def model(self) -> models.Model:
         return self._model
+
+    @property
+    def road(self) -> Road:
+        """The bottlenecks (engine.road; an empty Road without any)."""
+        return self._road
+
+    def _rule(self):
+        """The code of the rule that steps this lattice (engine.rules), None for the VDR-TCA's
+        own kernel (engine.kernels), which has no bottlenecks: on a road it runs engine.rules'
+        copy of its rule, bit for bit the same."""
+        if self._model.rule is None and not self._road.empty:
+            from . import rules
+
+            return rules.RULE_VDR
+        return self._model.rule
 
     @property
     def time(self) -> int:
@@ -350,6 +373,8 @@ class Simulation:
                 raise ParameterError(name, f"is not a parameter of {self._model.name}")
             if not fields[name].live:
                 raise ParameterError(name, "applies on Reset, not to a running model")
+        if ramp not in ("keep", None) and not self._road.empty:
+            raise ParameterError("ramp", "a p schedule and a bottleneck do not go together")
         if ramp != "keep":
             changes["ramp"] = ramp
         new = self._params.with_changes(**changes)
@@ -467,7 +492,8 @@ class Simulation:
             xi,
             trace,
         )
-        if self._model.rule is None:  # the VDR-TCA
+        rule = self._rule()
+        if rule is None:  # the VDR-TCA
             kernels.advance(
                 self._x,
                 self._v,
@@ -481,20 +507,23 @@ class Simulation:
                 *measured,
             )
         else:
-            self._model.kernel_module().advance(
-                self._model.rule,
+            from . import rules
+
+            rules.advance(
+                rule,
                 self._x,
                 self._v,
                 self._aux,
                 p.cells,
                 p.length,
                 p.vmax,
-                rule_vector(p),
+                np.asarray(p.p_by_speed, np.float64) if self._model.rule is None else rule_vector(p),
                 kernel_stream(p),
                 self._key,
                 self._time,
                 nsteps,
                 *measured,
+                self._road_vector,
             )
         self._time += nsteps
         rows = self._history.shape[0]
@@ -529,8 +558,13 @@ class Simulation:
         row = self._advance(1, True, None, None, segments, detail=(det, xi))
         if self._rewind_steps and self._time % self._checkpoint_interval == 0:
             self._checkpoint()
-        if vdr:
+        if self._rule() is None:
             fired = det[:, kernels.DETAIL_R3_FIRED].astype(bool)
+            case = None
+        elif vdr:  # its rule in engine.rules (on a road): the same record, another layout
+            from . import rules
+
+            fired = det[:, rules.DETAIL_CASE] >= rules.CASE_FIRED
             case = None
         else:
             from . import rules

@@ -262,6 +262,16 @@ BAD = [
     (["run", "--density", "0.2", "--tiles", "301x5"], "--tiles", "[1, 300]"),
     (["run", "--density", "0.2", "--edie", "sampled"], "--edie", "needs --tiles"),
     (["run", "--density", "0.2", "--tiles", "5x5", "--edie", "both"], "--edie", "exact or sampled"),
+    (["run", "--density", "0.2", "--light", "300"], "--light", "[0, 300)"),
+    (["run", "--density", "0.2", "--light", "3:x"], "--light", "CELL[:RED:GREEN[:OFFSET]]"),
+    (["run", "--density", "0.2", "--light", "3:0:0"], "--light", "cycle"),
+    (["run", "--density", "0.2", "--slow-zone", "5:5:2"], "--slow-zone", "empty"),
+    (["run", "--density", "0.2", "--slow-zone", "5:9:5"], "--slow-zone", "[1, 4]"),
+    (["run", "--density", "0.02", "--model", "kkw", "--light", "3"], "--light", "kkw takes no bottleneck"),
+    (["run", "--density", "0.2", "--model", "tasep", "--light", "3"], "--light", "parallel update"),
+    (["run", "--density", "0.2", "--video", "v.avi"], "--video", ".mp4 or .gif"),
+    (["run", "--density", "0.2", "--video-fps", "10"], "--video-fps", "needs --video"),
+    (["run", "--density", "0.2", "--video-kind", "ring"], "--video-kind", "needs --video"),
 ]
 
 
@@ -582,3 +592,21 @@ def test_run_with_detectors_tiles_and_records(tmp_path, capsys):
     assert meta["detectors"]["window"] == 60 and meta["detectors"]["tiles"] == {"cells": 300, "steps": 130}
     assert set(meta["files"]) == {"local.csv", "local.detectors.csv", "local.tiles.csv", "local.vehicles.csv"}
     assert set(meta["local_files"]["detectors"]["columns"]) >= {"count", "occupancy", "space_mean_speed"}
+
+
+def test_run_behind_a_light_with_a_video(tmp_path, capsys):
+    import imageio.v3 as iio
+
+    out, video = tmp_path / "light.csv", tmp_path / "light.gif"
+    args = ["run", "--model", "nasch-det", "--density", "0.25", "--cells", "200", "--transient", "0"]
+    args += ["--steps", "80", "--out", str(out), "--light", "100:40:40", "--detector", "100"]
+    args += ["--detector-window", "40", "--video", str(video), "--video-kind", "ring", "--video-every", "4"]
+    code, _, err = _run(args, capsys)
+    assert code == 0, err
+    det = np.genfromtxt(tmp_path / "light.detectors.csv", names=True, delimiter=",")
+    assert det["count"].tolist()[0] == 0 and det["count"].tolist()[1] > 10  # red, then green
+    meta = json.loads((tmp_path / "light.json").read_text())
+    assert meta["road"] == {"light": {"position": 100, "red": 40, "green": 40, "offset": 0}, "slow_zone": None}
+    assert meta["video"] == {"file": str(video), "kind": "ring", "fps": 30, "every": 4}
+    frames = iio.imread(video)
+    assert 10 < frames.shape[0] <= 80 // 4 + 1 and frames.shape[-1] == 3  # identical frames merge
