@@ -5,8 +5,10 @@ Run:  .venv/bin/python benchmarks/bench_detectors.py [--quick]
 Each case is Simulation.advance in chunks on the hot path (series off: the detectors' own cost
 shows alone; issue 14's target: 14 detectors cost at most 20 % of the kernel's time), the cases
 taking turns in every repeat so that a slow spell of this shared machine hits all alike. Rings:
-TCA+'s (K = 300, N = 50), the paper's scale (K = 10,000 at k = 0.15) and a multi-cell model (KKW,
-K = 45,000 cells, 20 % of the road covered).
+TCA+'s (K = 300, N = 50), K = 10,000 and 100,000 at k = 0.15, and a multi-cell model (KKW,
+K = 45,000 cells, 20 % of the road covered). The detectors' cost is per detector and step (about
+15 ns), not per vehicle: it is a small part of the kernel's time on a ring of thousands of
+vehicles and several times the kernel's on TCA+'s 50.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from engine.simulation import Simulation, chunk_steps  # noqa: E402
 RINGS = [
     ("TCA+ ring K=300, N=50", "vdr-tca", 300, {"vehicles": 50, "p0": 0.5, "p": 0.1}),
     ("VDR K=10^4, k=0.15", "vdr-tca", 10_000, {"density": 0.15, "p0": 0.5, "p": 0.1}),
+    ("VDR K=10^5, k=0.15", "vdr-tca", 100_000, {"density": 0.15, "p0": 0.5, "p": 0.1}),
     ("KKW K=45,000 (20 % covered)", "kkw", 45_000, {"density": 0.2 / 15}),
 ]
 
@@ -55,8 +58,6 @@ def runner(model_id: str, cells: int, kw: dict, spec, updates: int):
             n = min(chunk, left)
             sim.advance(n, series=False)
             left -= n
-        if spec is not None:  # keep memory flat over the repeats
-            sim.detectors.restart(sim.time, sim.positions)
         return steps * params.vehicles
 
     return go
@@ -75,10 +76,14 @@ def main() -> None:
             fn()
         rates = median_rates(runners, repeats)
         base = rates["kernel"]
-        print(f"{label}:")
+        n = models.get(mid).create(cells, seed=1, **kw).vehicles
+        print(f"{label} (N = {n}):")
         for name, rate in rates.items():
-            extra = "" if name == "kernel" else f"  (+{100 * (base / rate - 1):.0f} % of the kernel's time)"
-            print(f"  {name:<24} {rate / 1e6:8.1f} M updates/s{extra}")
+            step_ns = n / rate * 1e9
+            extra = ""
+            if name != "kernel":
+                extra = f"  +{100 * (base / rate - 1):.0f} % of the kernel's time, +{step_ns - n / base * 1e9:.0f} ns a step"
+            print(f"  {name:<24} {rate / 1e6:8.1f} M updates/s, {step_ns:8.0f} ns a step{extra}")
 
 
 if __name__ == "__main__":

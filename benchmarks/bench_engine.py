@@ -63,7 +63,7 @@ def kernel_runner(kernel, cells, density, p0, p, measured: bool, steps: int):
         stream = kernels.STREAM_FAST if kernel == "fast" else kernels.STREAM_REFERENCE
 
         def advance(x, v, cells, vmax, ptable, *rest):
-            kernels.advance(x, v, cells, vmax, ptable, stream, *rest, kernels.empty_trace())
+            kernels.advance(x, v, cells, vmax, ptable, stream, *rest, kernels.empty_local())
 
     def go():
         done = 0

@@ -1,9 +1,11 @@
 """Local measurements as traffic engineers take them: point (loop) detectors at cell boundaries,
 Edie's generalised definitions over space-time tiles, per-vehicle crossing records.
 
-Every quantity is computed from the positions after each step (the *trace* the kernels write when
-a :class:`Detectors` is attached to a Simulation), so the same code measures every model, single-
-and multi-cell alike. Conventions (docs/conventions.md, "Local measurements"):
+The kernels measure while the vehicles move (engine.kernels ``local_after``, called after every
+step by every model's driver when a :class:`Detectors` is attached to a Simulation): from each
+detector's nearest upstream vehicle back, the vehicles whose path (their front's position and
+displacement) crossed it, the occupancy, and each vehicle's path through Edie's tiles. So the same code measures
+every model, single- and multi-cell alike, at a cost per detector and step, not per vehicle. Conventions (docs/conventions.md, "Local measurements"):
 
 - A vehicle's reference point is its **front** cell f = x + length - 1 (x is its rear cell); its
   **displacement** in the step t-1 -> t is d = (x(t) - x(t-1)) mod K (the distance travelled:
@@ -34,13 +36,12 @@ import re
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from .schema import MAX_STEPS, ParameterError, check_int, shown
 
 # Per detector and window: the sums a window's readings come from (float64, exact integers).
-ACC_COUNT, ACC_SPEED, ACC_INVERSE_SPEED, ACC_SPEED_SQUARED, ACC_OCCUPIED, ACC_SAMPLES = range(6)
-ACC_COLUMNS = 6
+ACC_COUNT, ACC_SPEED, ACC_INVERSE_SPEED, ACC_SPEED_SQUARED, ACC_OCCUPIED = range(5)
+ACC_COLUMNS = 5
 
 # Per crossing: a row of the per-vehicle record.
 REC_DETECTOR, REC_TIME, REC_STEP, REC_VEHICLE, REC_SPEED, REC_GAP, REC_HEADWAY, REC_TIME_GAP = range(8)
@@ -174,108 +175,6 @@ def parse_tiles(text: str) -> tuple[int, int]:
     return width, period
 
 
-# -- kernels -----------------------------------------------------------------------------------
-
-
-@njit(nogil=True, cache=True)
-def _nearest_upstream(x, length, cells, boundary):
-    """The vehicle whose front is the nearest upstream of the boundary (-1 without vehicles)."""
-    best, best_distance = -1, cells + 1
-    for i in range(x.shape[0]):
-        distance = (boundary - 1 - (x[i] + length - 1)) % cells
-        if distance < best_distance:
-            best, best_distance = i, distance
-    return best
-
-
-@njit(nogil=True, cache=True)
-def _points(trace, x_prev, first_step, origin, window, bounds, up, last, clear, acc, length, cells, rec, nrec):
-    """Point detectors over the steps ``first_step ..`` whose positions are the rows of ``trace``.
-
-    ``up[d]`` is the vehicle nearest upstream of detector d (kept between calls); ``last[d]`` the
-    time of its latest crossing and ``clear[d]`` that vehicle's length / speed. Writes per-vehicle
-    records into ``rec`` from row ``nrec`` while it has room for a whole step; returns the rows of
-    ``trace`` done and the records' new count (fewer rows done: grow ``rec`` and call again)."""
-    m, n = trace.shape
-    ndet = bounds.shape[0]
-    cap = rec.shape[0]
-    for s in range(m):
-        if cap > 0 and nrec + ndet * n > cap:
-            return s, nrec
-        t = first_step + s
-        w = (t - origin - 1) // window
-        prev = x_prev if s == 0 else trace[s - 1]
-        cur = trace[s]
-        for d in range(ndet):
-            acc[w, d, ACC_SAMPLES] += 1
-            if n == 0:
-                continue
-            b = bounds[d]
-            i = up[d]
-            crossed = 0
-            while crossed < n:
-                moved = (cur[i] - prev[i]) % cells
-                ahead = (b - 1 - (prev[i] + length - 1)) % cells + 1
-                if moved < ahead:
-                    break
-                crossed += 1
-                time = t - 1 + ahead / moved
-                acc[w, d, ACC_COUNT] += 1
-                acc[w, d, ACC_SPEED] += moved
-                acc[w, d, ACC_INVERSE_SPEED] += 1.0 / moved
-                acc[w, d, ACC_SPEED_SQUARED] += moved * moved
-                if cap > 0:
-                    lead = i + 1 if i + 1 < n else 0
-                    r = rec[nrec]
-                    r[REC_DETECTOR] = d
-                    r[REC_TIME] = time
-                    r[REC_STEP] = t
-                    r[REC_VEHICLE] = i
-                    r[REC_SPEED] = moved
-                    r[REC_GAP] = (cur[lead] - cur[i] - length) % cells if n > 1 else cells - length
-                    r[REC_HEADWAY] = time - last[d]
-                    r[REC_TIME_GAP] = time - last[d] - clear[d]
-                    nrec += 1
-                last[d] = time
-                clear[d] = length / moved
-                i = i - 1 if i > 0 else n - 1
-            up[d] = i
-            j = i + 1 if i + 1 < n else 0
-            if (b - cur[j]) % cells < length:
-                acc[w, d, ACC_OCCUPIED] += 1
-    return m, nrec
-
-
-@njit(nogil=True, cache=True)
-def _tiles(trace, x_prev, first_step, origin, period, width, cells, length, exact, tts, ttd):
-    """Edie's total time spent and distance travelled per tile (module docstring)."""
-    m, n = trace.shape
-    for s in range(m):
-        w = (first_step + s - origin - 1) // period
-        prev = x_prev if s == 0 else trace[s - 1]
-        cur = trace[s]
-        for i in range(n):
-            moved = (cur[i] - prev[i]) % cells
-            if not exact:
-                col = ((cur[i] + length - 1) % cells) // width
-                tts[w, col] += 1.0
-                ttd[w, col] += moved
-            elif moved == 0:
-                tts[w, ((prev[i] + length - 1) % cells) // width] += 1.0
-            else:
-                f = (prev[i] + length - 1) % cells
-                left = moved
-                while left > 0:
-                    col = f // width
-                    seg = min(left, min((col + 1) * width, cells) - f)
-                    ttd[w, col] += seg
-                    tts[w, col] += seg / moved
-                    left -= seg
-                    f += seg
-                    if f == cells:
-                        f = 0
-
-
 # -- the accumulator ---------------------------------------------------------------------------
 
 
@@ -288,105 +187,125 @@ def _grown(a: np.ndarray, rows: int) -> np.ndarray:
     return out
 
 
-class Detectors:
-    """Point detectors, tiles and records of a :class:`DetectorSpec` on one ring, fed with the
-    positions after each step (:meth:`observe`; a Simulation does it once attached). Windows count
-    from ``time``, the step at which they start."""
+#: Free rows of per-vehicle records kept ahead of a kernel call.
+RECORD_ROOM = 1 << 16
 
-    def __init__(self, spec: DetectorSpec, cells: int, length: int, time: int, positions):
+
+class Detectors:
+    """Point detectors, tiles and records of a :class:`DetectorSpec` on one ring: their state,
+    which the kernels fill in while the vehicles move (engine.kernels ``local_after``), and their
+    readings. A Simulation attaches one
+    (:meth:`engine.simulation.Simulation.attach_detectors`); windows count from ``time``, the
+    step at which they start."""
+
+    def __init__(self, spec: DetectorSpec, cells: int, length: int, time: int, positions, reach: int):
         spec.check(cells)
         if length < 1 or length > cells:
             raise ValueError(f"a vehicle length must be in [1, {cells}], got {length}")
         self.spec = spec
         self.cells = int(cells)
         self.length = int(length)
+        self.reach = int(reach)
         self._bounds = np.asarray(spec.positions, np.int64)
+        with np.errstate(divide="ignore"):
+            self._inverse = 1.0 / np.arange(self.reach + 1, dtype=np.float64)
         self.restart(time, positions)
 
     def restart(self, time: int, positions) -> None:
         """Forget everything measured; windows start again at ``time`` from ``positions``."""
-        x = np.ascontiguousarray(positions, np.int32)
+        from . import kernels
+
+        x = np.asarray(positions, np.int64)
+        n = x.size
         self.origin = self.time = int(time)
-        self._x = x.copy()
-        self._up = np.array(
-            [_nearest_upstream(x, self.length, self.cells, b) for b in self._bounds], np.int64
-        )
+        self.vehicles = n
         ndet = len(self._bounds)
-        self._last = np.full(ndet, np.nan)
-        self._clear = np.zeros(ndet)
+        self._points = np.zeros((ndet, 2), np.int64)
+        self._points[:, kernels.PT_BOUNDARY] = self._bounds
+        if n:
+            fronts = x + self.length - 1
+            for d, b in enumerate(self._bounds):
+                self._points[d, kernels.PT_UP] = int(np.argmin((b - 1 - fronts) % self.cells))
+        self._times = np.zeros((ndet, 2))
+        self._times[:, 0] = np.nan
+        self._meta = np.zeros(kernels.LOCAL_META, np.int64)
+        self._meta[kernels.LM_WINDOW] = self._meta[kernels.LM_W_LEFT] = self.spec.window
+        self._meta[kernels.LM_ORIGIN] = self.origin
         self._acc = np.zeros((0, ndet, ACC_COLUMNS))
         self._rec = np.zeros((0, REC_COLUMNS))
-        self._nrec = 0
-        self._tts = self._ttd = None
+        columns = 1
+        self._column = np.zeros(1, np.int32)
         if self.spec.tiles is not None:
-            columns = -(-self.cells // self.spec.tiles[0])
-            self._tts = np.zeros((0, columns))
-            self._ttd = np.zeros((0, columns))
+            width, period = self.spec.tiles
+            columns = -(-self.cells // width)
+            self._column = (np.arange(self.cells) // width).astype(np.int32)
+            self._meta[kernels.LM_TILE_CELLS] = width
+            self._meta[kernels.LM_TILE_STEPS] = self._meta[kernels.LM_ROW_LEFT] = period
+            self._meta[kernels.LM_TILE_EXACT] = self.spec.edie == "exact"
+        self._tts = np.zeros((0, columns))
+        self._ttd = np.zeros((0, columns))
 
     @property
-    def vehicles(self) -> int:
-        return self._x.shape[0]
+    def _nrec(self) -> int:
+        from . import kernels
 
-    def observe(self, trace: np.ndarray) -> None:
-        """Measure the steps ``time + 1 .. time + m`` from their positions (int32[m, N], row s
-        after step time + 1 + s)."""
-        trace = np.ascontiguousarray(trace, np.int32)
-        m = trace.shape[0]
-        if m == 0:
-            return
-        if trace.shape[1] != self.vehicles:
-            raise ValueError(f"a trace of {self.vehicles} vehicles was expected, got {trace.shape[1]}")
-        first, last = self.time + 1, self.time + m
-        spec = self.spec
+        return int(self._meta[kernels.LM_RECORDS])
+
+    def max_steps(self) -> int:
+        """How many steps one kernel call may make (the records' room for the worst case)."""
+        if not self.spec.records or not len(self._bounds):
+            return 1 << 62
+        return max(1, RECORD_ROOM // (len(self._bounds) * max(1, min(self.vehicles, self.reach))))
+
+    def kernel_state(self, nsteps: int) -> tuple:
+        """The ``local`` argument of the kernels for the next ``nsteps`` steps (room made)."""
+        last = self.time + nsteps
         if len(self._bounds):
-            self._acc = _grown(self._acc, (last - self.origin - 1) // spec.window + 1)
-            done = 0
-            while done < m:
-                if spec.records:
-                    self._rec = _grown(self._rec, self._nrec + 2 * len(self._bounds) * max(self.vehicles, 1) + 1024)
-                prev = self._x if done == 0 else trace[done - 1]
-                rows, self._nrec = _points(
-                    trace[done:], prev, first + done, self.origin, spec.window, self._bounds,
-                    self._up, self._last, self._clear, self._acc, self.length, self.cells,
-                    self._rec if spec.records else self._rec[:0], self._nrec,
-                )  # fmt: skip
-                done += rows
-        if spec.tiles is not None:
-            width, period = spec.tiles
-            rows = (last - self.origin - 1) // period + 1
+            self._acc = _grown(self._acc, (last - self.origin - 1) // self.spec.window + 1)
+            if self.spec.records:
+                self._rec = _grown(self._rec, self._nrec + RECORD_ROOM)
+        if self.spec.tiles is not None:
+            rows = (last - self.origin - 1) // self.spec.tiles[1] + 1
             self._tts, self._ttd = _grown(self._tts, rows), _grown(self._ttd, rows)
-            _tiles(
-                trace, self._x, first, self.origin, period, width, self.cells, self.length,
-                spec.edie == "exact", self._tts, self._ttd,
-            )  # fmt: skip
-        self._x = trace[-1].copy()
-        self.time = last
+        points = self._points if len(self._bounds) else self._points[:0]
+        tts = self._tts if self.spec.tiles is not None else self._tts[:0]
+        ttd = self._ttd if self.spec.tiles is not None else self._ttd[:0]
+        rec = self._rec if self.spec.records else self._rec[:0]
+        return (self._meta, points, self._times, self._acc, rec, tts, ttd, self._inverse, self._column)
+
+    def advanced(self, nsteps: int) -> None:
+        """The kernel made ``nsteps`` steps with :meth:`kernel_state`'s arrays."""
+        from . import kernels
+
+        if self._meta[kernels.LM_OVERFLOW]:
+            raise RuntimeError("the per-vehicle records overflowed their room (a bug: max_steps)")
+        self.time += nsteps
 
     # -- readings ------------------------------------------------------------------------------
-    def _window_steps(self, windows: int, period: int) -> np.ndarray:
+    def _window_steps(self, windows: int, period: int):
         starts = self.origin + period * np.arange(windows)
         return starts, np.minimum(period, self.time - starts)
 
     def points(self, complete_only: bool = False) -> dict[str, np.ndarray]:
-        """The point detectors' readings (:data:`POINT_COLUMNS` but the real-unit ones), one row
-        per window and detector, window by window. ``complete_only`` drops a last window that is
-        still filling."""
+        """The point detectors' readings (:data:`POINT_COLUMNS` but the real-unit ones, and
+        ``sums``, the window sums), one row per window and detector, window by window.
+        ``complete_only`` drops a last window that is still filling."""
         ndet = len(self._bounds)
-        windows = -(-(self.time - self.origin) // self.spec.window)
+        windows = -(-(self.time - self.origin) // self.spec.window) if ndet else 0
         starts, steps = self._window_steps(windows, self.spec.window)
         if complete_only and windows and steps[-1] < self.spec.window:
             windows -= 1
-        acc = self._acc[:windows]
         return point_readings(
             np.tile(np.arange(ndet), windows),
             np.tile(self._bounds, windows),
             np.repeat(starts[:windows], ndet),
             np.repeat(steps[:windows], ndet),
-            acc.reshape(-1, ACC_COLUMNS),
+            self._acc[:windows].reshape(-1, ACC_COLUMNS),
         )
 
     def tiles(self) -> dict[str, np.ndarray] | None:
-        """The Edie tiles (:data:`TILE_COLUMNS`) as 2-D arrays [time tile, cell tile], or None."""
+        """The Edie tiles (:data:`TILE_COLUMNS`, and ``time_spent`` and ``distance``, their sums)
+        as 2-D arrays [time tile, cell tile], or None without tiles."""
         if self.spec.tiles is None:
             return None
         width, period = self.spec.tiles
@@ -396,7 +315,7 @@ class Detectors:
         cell_start = width * np.arange(columns)
         tile_cells = np.minimum(width, self.cells - cell_start)
         area = steps[:, None] * tile_cells[None, :]
-        tts, ttd = self._tts[:rows], self._ttd[:rows]
+        tts, ttd = self._tts[:rows].copy(), self._ttd[:rows].copy()
         with np.errstate(invalid="ignore", divide="ignore"):
             speed = np.where(tts > 0, ttd / tts, np.nan)
         return {

@@ -538,6 +538,161 @@ def _add_copies(joint, copies):
             joint[s, g] += total
 
 
+
+# -- local measurements: the per-step hooks of engine.detectors (which defines what they measure
+# and owns their state; these fill it in while the vehicles move) ------------------------------
+# ``local`` = (meta int64[LOCAL_META], points int64[D, 2] (each detector's boundary and nearest
+# upstream vehicle), times float64[D, 2] (its last crossing's time and clearing time),
+# windows float64[W, D, engine.detectors.ACC_COLUMNS], records float64[R, REC_COLUMNS],
+# time_spent float64[WT, X], distance float64[WT, X], inverse float64[reach + 1]: 1 / d for a
+# displacement d, column int32[K]: the tile column of each cell, divisions saved); no rows: not
+# measured.
+LM_WINDOW, LM_ORIGIN, LM_RECORDS, LM_OVERFLOW, LM_TILE_CELLS, LM_TILE_STEPS, LM_TILE_EXACT = range(7)
+# the window and tile row the next step falls in, and the steps left in each (counted down: no
+# division per step)
+LM_W, LM_W_LEFT, LM_ROW, LM_ROW_LEFT = range(7, 11)
+LOCAL_META = 11
+PT_BOUNDARY, PT_UP = range(2)
+# window sums and record columns (engine.detectors names them)
+_A_COUNT, _A_SPEED, _A_INVERSE, _A_SQUARED, _A_OCCUPIED = range(5)
+_R_DETECTOR, _R_TIME, _R_STEP, _R_VEHICLE, _R_SPEED, _R_GAP, _R_HEADWAY, _R_TIME_GAP = range(8)
+
+
+@njit(nogil=True, cache=True, inline="always")
+def _upstream_distance(boundary, front, ncells):
+    """Cells from a front (any integer: it is taken mod K) to a boundary ahead of it, 1 .. K (1:
+    the front is in cell b - 1)."""
+    a = boundary - 1 - front
+    while a < 0:
+        a += ncells
+    while a >= ncells:
+        a -= ncells
+    return a + 1
+
+
+@njit(nogil=True, cache=True, inline="always")
+def _keep_record(records, meta, d, time, t, i, step, x, length, ncells, times):
+    """The per-vehicle record of vehicle i crossing detector d at ``time`` in step t (the
+    previous crossing's time and clearing time in ``times[d]``)."""
+    r = meta[LM_RECORDS]
+    if r >= records.shape[0]:
+        meta[LM_OVERFLOW] = 1
+        return
+    n = x.shape[0]
+    lead = i + 1 if i + 1 < n else 0
+    gap = x[lead] - x[i] - length
+    if gap < 0 or n == 1:
+        gap += ncells
+    records[r, _R_DETECTOR] = d
+    records[r, _R_TIME] = time
+    records[r, _R_STEP] = t
+    records[r, _R_VEHICLE] = i
+    records[r, _R_SPEED] = step
+    records[r, _R_GAP] = gap
+    records[r, _R_HEADWAY] = time - times[d, 0]
+    records[r, _R_TIME_GAP] = time - times[d, 0] - times[d, 1]
+    meta[LM_RECORDS] = r + 1
+
+
+@njit(nogil=True, cache=True, inline="always")
+def local_after(
+    x, moved, t, length, ncells, meta, points, times, windows, records, spent, travelled, inverse, column
+):
+    """After step t (the vehicles at ``x``, each having travelled ``moved``): the crossings,
+    occupancy and records of the point detectors, and Edie's sums of the tiles (the arrays of
+    ``local``, unpacked once by the driver)."""
+    n = x.shape[0]
+    w = meta[LM_W]
+    meta[LM_W_LEFT] -= 1
+    if meta[LM_W_LEFT] == 0:
+        meta[LM_W] += 1
+        meta[LM_W_LEFT] = meta[LM_WINDOW]
+    if points.shape[0] > 0 and n > 0:
+        keep = records.shape[0] > 0
+        for d in range(points.shape[0]):
+            b = points[d, PT_BOUNDARY]
+            i = points[d, PT_UP]
+            for _ in range(n):  # the vehicles that crossed are consecutive, from the nearest back
+                step = moved[i]
+                a = b - 1 - (x[i] + length - 1 - step)  # cells from the old front to the line - 1
+                a += ncells if a < 0 else 0
+                a -= ncells if a >= ncells else 0
+                a += ncells if a < 0 else 0
+                if step <= a:
+                    break
+                inv = inverse[step]
+                windows[w, d, _A_COUNT] += 1
+                windows[w, d, _A_SPEED] += step
+                windows[w, d, _A_INVERSE] += inv
+                windows[w, d, _A_SQUARED] += step * step
+                if keep:
+                    time = t - 1 + (a + 1) * inv
+                    _keep_record(records, meta, d, time, t, i, step, x, length, ncells, times)
+                    times[d, 0] = time
+                    times[d, 1] = length * inv
+                i = i - 1 if i > 0 else n - 1
+            points[d, PT_UP] = i
+            j = i + 1 if i + 1 < n else 0
+            cover = b - x[j]
+            cover += ncells if cover < 0 else 0
+            windows[w, d, _A_OCCUPIED] += cover < length
+    if spent.shape[0] > 0:
+        width = meta[LM_TILE_CELLS]
+        row_t = meta[LM_ROW]
+        meta[LM_ROW_LEFT] -= 1
+        if meta[LM_ROW_LEFT] == 0:
+            meta[LM_ROW] += 1
+            meta[LM_ROW_LEFT] = meta[LM_TILE_STEPS]
+        exact = meta[LM_TILE_EXACT] != 0
+        # Vehicles in ring order stay in one column for long runs: sums kept in registers until
+        # the column changes (an add to memory per vehicle would wait for the one before).
+        run_col, run_spent, run_travelled = 0, 0.0, 0.0
+        for i in range(n):
+            m = moved[i]
+            f = x[i] + length - 1 - m  # the front before the step
+            f += ncells if f < 0 else 0
+            f -= ncells if f >= ncells else 0
+            if not exact:
+                f += m
+                f -= ncells if f >= ncells else 0
+            col = column[f]
+            if not exact or f + m <= min((col + 1) * width, ncells):  # one tile: most moves
+                if col != run_col:
+                    spent[row_t, run_col] += run_spent
+                    travelled[row_t, run_col] += run_travelled
+                    run_col, run_spent, run_travelled = col, 0.0, 0.0
+                run_spent += 1.0
+                run_travelled += m
+                continue
+            left = m
+            while left > 0:
+                col = column[f]
+                seg = min(left, min((col + 1) * width, ncells) - f)
+                travelled[row_t, col] += seg
+                spent[row_t, col] += seg * inverse[m]
+                left -= seg
+                f += seg
+                if f == ncells:
+                    f = 0
+        spent[row_t, run_col] += run_spent
+        travelled[row_t, run_col] += run_travelled
+
+
+def empty_local() -> tuple:
+    """The ``local`` argument of the drivers when nothing is measured locally."""
+    return (
+        np.zeros(LOCAL_META, np.int64),
+        np.zeros((0, 2), np.int64),
+        np.zeros((0, 2), np.float64),
+        np.zeros((0, 0, 5), np.float64),
+        np.zeros((0, 8), np.float64),
+        np.zeros((0, 1), np.float64),
+        np.zeros((0, 1), np.float64),
+        np.zeros(1, np.float64),
+        np.zeros(1, np.int32),
+    )
+
+
 @njit(nogil=True, cache=True)
 def advance(
     x,
@@ -556,7 +711,7 @@ def advance(
     history,
     detail,
     xi_out,
-    trace,
+    local,
 ):
     """Advance the ring by ``nsteps`` synchronous R1-R4 updates, measuring each step.
 
@@ -590,9 +745,9 @@ def advance(
         Per-vehicle record of the last step performed (see ``DETAIL_*``); skipped when empty.
     xi_out : float64[N] or float64[0]
         The xi drawn for each vehicle in the last step performed; filled together with ``detail``.
-    trace : int32[nsteps, N] or int32[0, 1]
-        Row ``s`` gets the positions after the ``s``-th step of this call (engine.detectors reads
-        them); skipped when empty.
+    local : tuple
+        The local measurements' state (engine.detectors; see :func:`local_after`), filled in
+        every step; :func:`empty_local` for none.
     """
     n = x.shape[0]
     k32 = np.int32(ncells)
@@ -606,7 +761,8 @@ def advance(
     want_post = joint_post.shape[0] > 0
     want_history = history.shape[0] > 0
     want_detail = detail.shape[0] > 0
-    want_trace = trace.shape[0] > 0
+    lmeta, lpoints, ltimes, lwindows, lrecords, lspent, ltravelled, linverse, lcolumn = local
+    want_local = lpoints.shape[0] > 0 or lspent.shape[0] > 0
     # Where the rules pass has each vehicle's (v, g) pair counted (see _pair_key, _COPIES).
     near_gaps = min(ncells, _COPIES_BYTES // (8 * (vmax + 1) * _COPIES))
     copies = np.zeros(near_gaps * (vmax + 1) * _COPIES if want_pre else 0, np.int64)
@@ -662,8 +818,10 @@ def advance(
             history[row, :] = 0
             for i in range(n):
                 history[row, x[i]] = 1 + v[i]
-        if want_trace:
-            trace[s, :] = x
+        if want_local:
+            local_after(
+                x, v, t, 1, ncells, lmeta, lpoints, ltimes, lwindows, lrecords, lspent, ltravelled, linverse, lcolumn
+            )
     if want_series and nsteps > 0:
         series[nsteps - 1, SERIES_ZERO_GAP] = _zero_gaps(x, k32)
     if want_pre:
@@ -694,8 +852,6 @@ def empty_detail() -> tuple[np.ndarray, np.ndarray]:
     return np.zeros((0, DETAIL_COLUMNS), np.int64), np.zeros(0, np.float64)
 
 
-def empty_trace() -> np.ndarray:
-    return np.zeros((0, 1), np.int32)
 
 
 def warm_up() -> None:
@@ -724,6 +880,6 @@ def warm_up() -> None:
             np.zeros((2, 6), np.uint8),
             np.zeros((2, DETAIL_COLUMNS), np.int64),
             np.zeros(2, np.float64),
-            np.zeros((1, 2), np.int32),
+            empty_local(),
         )
     render_row(x, v, np.zeros(6, np.uint8))

@@ -50,7 +50,9 @@ from .kernels import (
     STREAM_FAST,
     _m2_counted,
     _m2_numerator,
+    empty_local,
     fast_bits,
+    local_after,
     noise_bits,
     noise_scale,
     step_keys,
@@ -729,7 +731,7 @@ def advance(
     history,
     detail,
     xi_out,
-    trace,
+    local,
     road,
 ):
     """Advance the ring by ``nsteps`` steps of ``rule`` (``RULE_*``), measuring each step.
@@ -751,7 +753,8 @@ def advance(
     want_pre = joint_pre.shape[0] > 0
     want_post = joint_post.shape[0] > 0
     want_history = history.shape[0] > 0
-    want_trace = trace.shape[0] > 0
+    lmeta, lpoints, ltimes, lwindows, lrecords, lspent, ltravelled, linverse, lcolumn = local
+    want_local = lpoints.shape[0] > 0 or lspent.shape[0] > 0
     # How far a vehicle can move in a step (M2 carries its segment boundaries that far): one may
     # hop up to N times in the random-sequential update.
     reach = n if rule == RULE_TASEP and prm[1] == UPDATE_RANDOM_SEQUENTIAL else max(vmax, 1)
@@ -794,8 +797,11 @@ def advance(
                 series[s, SERIES_ZERO_GAP] = zeros
         if want_history:
             render_row(x, v, length, history[t % history.shape[0]])
-        if want_trace:
-            trace[s, :] = x
+        if want_local:
+            local_after(
+                x, dist, t, length, ncells, lmeta, lpoints, ltimes, lwindows, lrecords, lspent, ltravelled, linverse,
+                lcolumn,
+            )
 
 
 def warm_up() -> None:
@@ -824,6 +830,6 @@ def warm_up() -> None:
             np.zeros((2, 6), np.uint8),
             np.zeros((2, DETAIL_COLUMNS), np.int64),
             np.zeros(2, np.float64),
-            np.zeros((1, 2), np.int32),
+            empty_local(),
             np.full(ROAD_COLUMNS, -1, np.int64),
         )

@@ -32,10 +32,6 @@ CHUNK_UPDATES = 2_000_000
 #: that two sweep threads would queue for in the same process).
 CHUNK_MAX_STEPS = 1 << 16
 
-#: With detectors attached, a kernel call covers at most this many bytes of positions (the trace
-#: the detectors read back while it is still in cache).
-TRACE_BYTES = 1 << 18
-
 
 def step_count(name: str, n, least: int = 1) -> int:
     """``n`` as a step count of at least ``least``: an integer, not a bool (True is no count)."""
@@ -350,7 +346,9 @@ class Simulation:
             self._detectors = None
             return None
         p = self._params
-        self._detectors = Detectors(spec, p.cells, p.length, self._time, self._x)
+        # the farthest a vehicle moves in a step: the random-sequential TASEP's may hop N times
+        reach = p.vehicles if getattr(p, "update", None) == "random-sequential" else max(p.vmax, 1)
+        self._detectors = Detectors(spec, p.cells, p.length, self._time, self._x, reach)
         return self._detectors
 
     def set_noise(self, p_by_speed=None, *, p0=None, p=None, ramp="keep", **own) -> None:
@@ -464,22 +462,19 @@ class Simulation:
         out = np.zeros((nsteps, kernels.SERIES_COLUMNS), np.int64) if series else kernels.empty_series()
         observer = self._detectors
         if observer is None:
-            self._call_kernel(nsteps, out, joint_pre, joint_post, segments, detail, kernels.empty_trace())
+            self._call_kernel(nsteps, out, joint_pre, joint_post, segments, detail, kernels.empty_local())
             return out
-        # The detectors read the positions after every step: in parts whose trace stays in cache.
-        n = max(self._params.vehicles, 1)
-        part = max(1, TRACE_BYTES // (4 * n))
+        part = observer.max_steps()  # the per-vehicle records' room
         done = 0
         while done < nsteps:
             m = min(part, nsteps - done)
-            trace = np.empty((m, self._params.vehicles), np.int32)
             rows = out[done : done + m] if series else out
-            self._call_kernel(m, rows, joint_pre, joint_post, segments, detail, trace)
-            observer.observe(trace)
+            self._call_kernel(m, rows, joint_pre, joint_post, segments, detail, observer.kernel_state(m))
+            observer.advanced(m)
             done += m
         return out
 
-    def _call_kernel(self, nsteps, out, joint_pre, joint_post, segments, detail, trace):
+    def _call_kernel(self, nsteps, out, joint_pre, joint_post, segments, detail, local):
         p = self._params
         det, xi = detail if detail is not None else kernels.empty_detail()
         measured = (
@@ -490,7 +485,7 @@ class Simulation:
             self._history,
             det,
             xi,
-            trace,
+            local,
         )
         rule = self._rule()
         if rule is None:  # the VDR-TCA

@@ -12,7 +12,6 @@ import pytest
 
 from engine import models
 from engine.detectors import (
-    Detectors,
     DetectorSpec,
     merge_windows,
     parse_positions,
@@ -57,15 +56,18 @@ def trace_crossings(x0, trace, length, cells, boundary):
     return out
 
 
-class _Recorder:
-    """An observer that keeps the trace a Simulation hands its detectors."""
-
-    def __init__(self, inner):
-        self.inner, self.rows = inner, []
-
-    def observe(self, trace):
-        self.rows.append(trace.copy())
-        self.inner.observe(trace)
+def _trajectory(sim, steps):
+    """The positions after each of the next ``steps`` steps of a twin of ``sim`` (same model, seed
+    and time: the same run), stepped one by one."""
+    twin = Simulation(sim.params)
+    if sim.time:
+        twin.advance(sim.time, series=False)
+    assert np.array_equal(twin.positions, sim.positions)
+    rows = []
+    for _ in range(steps):
+        twin.advance(1, series=False)
+        rows.append(twin.positions)
+    return np.array(rows)
 
 
 @pytest.mark.parametrize("mid,density,own", CASES)
@@ -99,11 +101,9 @@ def test_counts_equal_the_crossings_in_the_recorded_trajectory(mid, density, own
     p = sim.params
     bounds = (0, 1, 7, p.cells // 2, p.cells - 1)
     x0, t0 = sim.positions, sim.time
-    det = Detectors(DetectorSpec(bounds, window=13, records=True), p.cells, p.length, t0, x0)
-    rec = _Recorder(det)
-    sim._detectors = rec  # see what the detectors see
+    trace = _trajectory(sim, 60)
+    det = sim.attach_detectors(DetectorSpec(bounds, window=13, records=True))
     sim.advance(60, series=False)
-    trace = np.concatenate(rec.rows)
     pts = det.points()
     records = det.records()
     for d, b in enumerate(bounds):
@@ -151,14 +151,12 @@ def test_tiles_add_up_to_the_whole(mid, density, own, edie):
 
 def test_exact_and_sampled_edie_differ_locally_but_agree_on_long_windows():
     sim = _sim("stca", 0.1, {"p": 0.2}, cells=400)
+    twin = _sim("stca", 0.1, {"p": 0.2}, cells=400)
     p = sim.params
-    exact = Detectors(DetectorSpec(tiles=(20, 10)), p.cells, 1, sim.time, sim.positions)
-    sampled = Detectors(DetectorSpec(tiles=(20, 10), edie="sampled"), p.cells, 1, sim.time, sim.positions)
-    rec = _Recorder(exact)
-    sim._detectors = rec
+    exact = sim.attach_detectors(DetectorSpec(tiles=(20, 10)))
+    sampled = twin.attach_detectors(DetectorSpec(tiles=(20, 10), edie="sampled"))
     sim.advance(2000, series=False)
-    for trace in rec.rows:
-        sampled.observe(trace)
+    twin.advance(2000, series=False)
     a, b = exact.tiles(), sampled.tiles()
     assert not np.allclose(a["flow"], b["flow"])  # a tile is crossed in part: they differ
     # summed over each column's 2000 steps, both count the same vehicles up to the edges
@@ -230,12 +228,10 @@ def test_space_mean_speed_at_the_detectors_is_the_speed_of_the_moving_vehicles()
     # E[d^2] / E[d] over the moving vehicles (Wardrop's relation, exactly, for this pooling).
     sim = _sim("vdr-tca", 0.25, {"p0": 0.5, "p": 0.2})  # congested: many stopped vehicles
     cells, n = sim.params.cells, sim.params.vehicles
-    det = sim.attach_detectors(DetectorSpec(tuple(range(cells)), window=400))
     x0 = sim.positions
-    rec = _Recorder(det)
-    sim._detectors = rec
+    trace = _trajectory(sim, 400)
+    det = sim.attach_detectors(DetectorSpec(tuple(range(cells)), window=400))
     series = sim.advance(400)
-    trace = np.concatenate(rec.rows)
     moved = (np.diff(np.vstack([x0, trace]).astype(np.int64), axis=0) % cells).ravel()
     movers = moved[moved > 0]
     sums = det.points()["sums"].sum(axis=0)
@@ -279,20 +275,11 @@ def test_wardrop_relation_at_one_detector():
     # trajectory, the time-mean speed from one detector; tolerance from the windows' spread.
     sim = _sim("vdr-tca", 0.2, {"p0": 0.5, "p": 0.3}, cells=600, warm=2000)
     cells = sim.params.cells
-    det = Detectors(DetectorSpec((300,), window=2000), cells, 1, sim.time, sim.positions)
-    x_prev = sim.positions.astype(np.int64)
-    counts = np.zeros(sim.params.vmax + 1)
-
-    class Both:
-        def observe(self, trace):
-            nonlocal x_prev
-            both = np.vstack([x_prev, trace.astype(np.int64)])
-            moved = np.diff(both, axis=0) % cells
-            counts[:] += np.bincount(moved.ravel(), minlength=counts.size)
-            x_prev = both[-1]
-            det.observe(trace)
-
-    sim._detectors = Both()
+    x0 = sim.positions.astype(np.int64)
+    trace = _trajectory(sim, 40_000).astype(np.int64)
+    moved = np.diff(np.vstack([x0, trace]), axis=0) % cells
+    counts = np.bincount(moved.ravel(), minlength=sim.params.vmax + 1).astype(float)
+    det = sim.attach_detectors(DetectorSpec((300,), window=2000))
     sim.advance(40_000, series=False)
     d = np.arange(counts.size)
     p = counts[1:] / counts[1:].sum()

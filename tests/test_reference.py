@@ -122,7 +122,7 @@ def test_engine_kernel_matches_the_straightforward_kernel(case):
     out = []
 
     def engine_advance(x, v, cells, vmax, ptable, *rest):
-        kernels.advance(x, v, cells, vmax, ptable, kernels.STREAM_REFERENCE, *rest, kernels.empty_trace())
+        kernels.advance(x, v, cells, vmax, ptable, kernels.STREAM_REFERENCE, *rest, kernels.empty_local())
 
     for advance, x, v in ((engine_advance, x1, v1), (straightforward.advance, x2, v2)):
         series = np.zeros((40, kernels.SERIES_COLUMNS), np.int64)
