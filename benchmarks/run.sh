@@ -11,6 +11,8 @@ echo "== engine"
 "$PY" benchmarks/bench_engine.py
 echo "== the model zoo's kernels beside the VDR-TCA's"
 "$PY" benchmarks/bench_models.py --quick
+echo "== local measurements: detectors, tiles, records beside the kernel"
+"$PY" benchmarks/bench_detectors.py --quick
 echo "== app"
 "$PY" benchmarks/bench_gui.py 2> >(grep -v propagateSizeHints >&2)
 echo "== vdrgui figure --all (the paper's parameters, warm Numba cache)"
