@@ -1,4 +1,5 @@
-"""Exports of the live view: the diagram as PNG and as data (npz + JSON), the series as CSV.
+"""Exports of the live view: the diagram as PNG and as data (npz + JSON), the series as CSV, a
+video of the run from its current state (:class:`VideoJob`, engine.video).
 
 Data comes from the engine's encodings and writers (``engine.formats``, ``engine.outputs``), always written atomically.
 """
@@ -20,8 +21,12 @@ from engine.formats import (
 from engine.observables import SERIES
 from engine.outputs import AtomicOutputs, sidecar_path
 from engine.parameters import ModelParameters
+from engine.runs import Cancelled
+from engine.simulation import Simulation
+from engine.video import record_run
 
 from .colors import rgb_image
+from .jobs import Job, JobFailed
 
 
 def diagram_qimage(rows: np.ndarray, vmax: int, scale: int = 1) -> QtGui.QImage:
@@ -102,3 +107,37 @@ def widget_svg_bytes(widget, title: str = "VDR-TCA Explorer") -> bytes:
 def widget_png_bytes(widget) -> bytes:
     """The widget as it is drawn, as PNG."""
     return png_bytes(widget.grab().toImage())
+
+
+class VideoJob(Job):
+    """A video of the live run from its current state on (engine.video.record_run), in a thread of
+    its own (``vdr-video``): a new Simulation of ``params`` put in the state (``positions``,
+    ``speeds``), never the live worker's. ``progress(job, frames done, frames)``; ``returned(job,
+    Recording)``, or ``returned(job, None)`` after a cancel (no file is left); ``failed(job,
+    message)`` with one line (a bad file name or folder, a full disk)."""
+
+    def __init__(self, params, positions, speeds, path, *, kind: str, steps: int, every: int, fps: float, parent=None):
+        super().__init__("vdr-video", parent)
+        self.params, self.path = params, path
+        self.positions, self.speeds = np.asarray(positions).copy(), np.asarray(speeds).copy()
+        self.kind, self.steps, self.every, self.fps = kind, steps, every, fps
+
+    def work(self):
+        self.started.emit(self, None)
+        sim = Simulation(self.params)
+        sim.set_state(self.positions, self.speeds)
+        try:
+            return record_run(
+                sim,
+                self.steps,
+                self.path,
+                kind=self.kind,
+                fps=self.fps,
+                every=self.every,
+                progress=lambda done, total: self.progress.emit(self, done, total),
+                should_stop=self.stop_requested.is_set,
+            )
+        except Cancelled:
+            return None
+        except (ValueError, OSError) as exc:
+            raise JobFailed(str(exc).splitlines()[0] if str(exc) else type(exc).__name__) from None

@@ -101,6 +101,16 @@ class WrappingField(QtWidgets.QPlainTextEdit):
         self.editingFinished.emit()
 
 
+def shown(widget: QtWidgets.QWidget) -> bool:
+    """Whether ``widget`` is on screen: visible, and not in a dock whose tab is not the current
+    one (Qt moves those out of the window and leaves them visible)."""
+    if not widget.isVisible():
+        return False
+    window = widget.window()
+    where = QtCore.QRect(widget.mapTo(window, QtCore.QPoint(0, 0)), widget.size())
+    return window.rect().intersects(where)
+
+
 class Dock(QtWidgets.QDockWidget):
     """A dock that notes its width before the main window's layout last changed it (the window
     keeps each dock's share of its width as it is resized: see ``MainWindow.resizeEvent``)."""

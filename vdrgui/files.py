@@ -1,5 +1,6 @@
 """What the window reads and writes: the file dialogs (in the folder last used, kept in
-QSettings), the live view's exports, a result view's exports, presets and saved sweeps.
+QSettings), the live view's exports (a video in the background, with its progress dialog), a
+result view's exports, presets and saved sweeps.
 
 :class:`Files` works through the window's public parts (its docks, views, controllers and
 ``start_live`` / ``start_sweep``); the formats and the atomic writes are the engine's.
@@ -7,10 +8,11 @@ QSettings), the live view's exports, a result view's exports, presets and saved 
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
-from PySide6 import QtWidgets
+from PySide6 import QtCore, QtWidgets
 
 from engine import Kind
 from engine.formats import FileFormatError
@@ -18,8 +20,10 @@ from engine.observables import m2_segments
 from engine.outputs import AtomicOutputs
 from engine.presets import preset_text, read_preset_file
 from engine.saved_sweeps import load_sweep
+from engine.video import SUFFIXES
 
 from . import export
+from .fields import shown
 from .live import LiveConfig
 
 #: A result view's exports: what -> (file dialog's title, filter, suffix).
@@ -43,12 +47,68 @@ def _write_text(path, text: str) -> None:
         files.write_text(path, text)
 
 
+#: The video dialog's choices: (text, engine.video kind).
+VIDEO_KINDS = (("Time-space diagram, growing", "timespace"), ("Ring road", "ring"))
+VIDEO_FILTERS = {".mp4": "MP4 video (*.mp4)", ".gif": "GIF animation (*.gif)"}
+
+
+class VideoOptions(QtWidgets.QDialog):
+    """What a video shows: the time-space diagram growing or the ring road, how many steps, a
+    frame every how many steps, frames per second."""
+
+    def __init__(self, parent, time_now: int, kind: str = "timespace"):
+        super().__init__(parent)
+        self.setObjectName("videoOptions")
+        self.setWindowTitle("Export video")
+        form = QtWidgets.QFormLayout(self)
+        self.kind = QtWidgets.QComboBox(objectName="videoKind")
+        for text, value in VIDEO_KINDS:
+            self.kind.addItem(text, value)
+        self.kind.setCurrentIndex(max(0, self.kind.findData(kind)))
+        self.steps = QtWidgets.QSpinBox(objectName="videoSteps", suffix=" steps")
+        self.steps.setRange(1, 1_000_000)
+        self.steps.setValue(1000)
+        self.every = QtWidgets.QSpinBox(objectName="videoEvery", suffix=" step(s)")
+        self.every.setRange(1, 100_000)
+        self.fps = QtWidgets.QSpinBox(objectName="videoFps", suffix=" frames/s")
+        self.fps.setRange(1, 100)
+        self.fps.setValue(30)
+        form.addRow("Show", self.kind)
+        form.addRow("Record", self.steps)
+        form.addRow("A frame every", self.every)
+        form.addRow("Play at", self.fps)
+        note = QtWidgets.QLabel(
+            f"From the live run's state now (t = {time_now}) with its parameters, run on in a copy: "
+            "the live view goes on untouched. MP4 or GIF by the file name's ending."
+        )
+        note.setWordWrap(True)
+        form.addRow(note)
+        buttons = QtWidgets.QDialogButtonBox(
+            QtWidgets.QDialogButtonBox.StandardButton.Ok | QtWidgets.QDialogButtonBox.StandardButton.Cancel
+        )
+        buttons.accepted.connect(self.accept)
+        buttons.rejected.connect(self.reject)
+        form.addRow(buttons)
+
+    def values(self) -> dict:
+        return {
+            "kind": self.kind.currentData(),
+            "steps": self.steps.value(),
+            "every": self.every.value(),
+            "fps": self.fps.value(),
+        }
+
+
 class Files:
     """The window's file operations; each says what it did in the status bar, or why not in a
     message box, and returns whether it did it."""
 
     def __init__(self, window):
         self.window = window
+        self.video_job: export.VideoJob | None = None  # the video being written
+        self.video_progress: QtWidgets.QProgressDialog | None = None
+        #: The video dialog's answers, or None if cancelled; tests replace it.
+        self.ask_video_options = self._ask_video_options
 
     # -- dialogs -------------------------------------------------------------------------------
     def save_path(self, title: str, filt: str, default_name: str) -> str | None:
@@ -128,6 +188,109 @@ class Files:
         path = self.save_path("Export live series", "CSV (*.csv)", "series.csv")
         if path:
             self.export_series(path)
+
+    # -- video -------------------------------------------------------------------------------
+    def _ask_video_options(self) -> dict | None:
+        w = self.window
+        kind = "ring" if shown(w.ring_dock) else "timespace"
+        dialog = VideoOptions(w, w.controller.buffer.time, kind)
+        if dialog.exec() != QtWidgets.QDialog.DialogCode.Accepted:
+            return None
+        return dialog.values()
+
+    def video_path(self, kind: str) -> str | None:
+        """A save dialog for a video in the remembered folder: MP4 or GIF by the name's ending
+        (the chosen filter's when the name has neither); None if cancelled."""
+        w = self.window
+        folder = w.settings.value("export/folder", str(Path.home()))
+        path, chosen = QtWidgets.QFileDialog.getSaveFileName(
+            w,
+            "Export video",
+            str(Path(folder) / f"{kind}.mp4"),
+            ";;".join(VIDEO_FILTERS.values()),
+            options=QtWidgets.QFileDialog.Option.DontUseNativeDialog,
+        )
+        if not path:
+            return None
+        w.settings.setValue("export/folder", str(Path(path).parent))
+        if Path(path).suffix.lower() not in SUFFIXES:
+            path += next((s for s, f in VIDEO_FILTERS.items() if f == chosen), ".mp4")
+        return path
+
+    def export_video_dialog(self):
+        if self.video_job is not None:
+            self.window.statusBar().showMessage("a video is being written; wait for it or cancel it", 5000)
+            return
+        if self.window.controller.params is None:
+            self.window.statusBar().showMessage("nothing to record yet: the engine is starting", 5000)
+            return
+        options = self.ask_video_options()
+        if options is None:
+            return
+        path = self.video_path(options["kind"])
+        if path:
+            self.export_video(path, **options)
+
+    def export_video(self, path, kind: str = "timespace", steps: int = 1000, every: int = 1, fps: float = 30):
+        """Record a video of the live run from its state now (a copy: the live run is not
+        touched) in the background, with a progress dialog and Cancel; returns the job (None if
+        nothing was started)."""
+        w = self.window
+        params = w.controller.params
+        if params is None or self.video_job is not None:
+            return None
+        t, x, v, _ = w.controller.buffer.state()
+        job = export.VideoJob(params, x, v, path, kind=kind, steps=steps, every=every, fps=fps, parent=w)
+        frames = len(range(0, steps + 1, every)) + (steps % every != 0)
+        dialog = QtWidgets.QProgressDialog(
+            f"Writing {Path(path).name}: {steps:,} steps from t = {t:,}…", "Cancel", 0, frames, w
+        )
+        dialog.setObjectName("videoProgress")
+        dialog.setWindowTitle("Export video")
+        dialog.setWindowModality(QtCore.Qt.WindowModality.WindowModal)
+        dialog.setAutoClose(False)
+        dialog.setAutoReset(False)
+        dialog.setMinimumDuration(0)
+        dialog.canceled.connect(job.cancel)
+        job.progress.connect(lambda _job, done, _total: dialog.setValue(done))
+        job.returned.connect(self._video_returned)
+        job.failed.connect(self._video_failed)
+        job.finished.connect(self._video_finished)
+        self.video_job, self.video_progress = job, dialog
+        dialog.show()
+        job.start()
+        return job
+
+    def _video_returned(self, _job, recording):
+        if recording is None:
+            self.window.statusBar().showMessage("video cancelled: no file written", 8000)
+        else:
+            self.window.statusBar().showMessage(
+                f"saved {recording.path} ({recording.frames:,} frames, {recording.width} × "
+                f"{recording.height}, {recording.fps:g} frames/s)",
+                10000,
+            )
+
+    def _video_failed(self, _job, message: str):
+        first = message.splitlines()[0] if message else "unknown error"
+        if self.window.interactive:
+            QtWidgets.QMessageBox.warning(self.window, "Video export failed", first)
+        else:
+            sys.stderr.write(f"vdrgui: error: video export failed: {first}\n")
+
+    def _video_finished(self, job):
+        if self.video_progress is not None:
+            self.video_progress.close()
+            self.video_progress.deleteLater()
+        self.video_job = self.video_progress = None
+        job.wait()  # its thread ends right after this last signal
+        job.deleteLater()
+
+    def shutdown(self):
+        """Cancel a video being written and wait for it (the window closes): no file is left."""
+        if self.video_job is not None:
+            self.video_job.cancel()
+            self.video_job.wait()
 
     # -- a result view -------------------------------------------------------------------------
     def export_view(self, kind: str, what: str):

@@ -19,6 +19,7 @@ from engine import models
 from engine.diagram import trajectory, vehicle_index
 from engine.observables import m2_segments
 
+from .fields import shown
 from .readout_dock import ReadoutDock
 
 
@@ -161,7 +162,7 @@ class Frames(QtCore.QObject):
         canvas.show_rows(rows, first, t)
         if f.current is not None:
             canvas.show_configuration(f.current)
-            if self.ring is not None and self.ring.isVisible():
+            if self.ring is not None and shown(self.ring):
                 self.ring.configure(f.params.cells, f.params.vmax, f.factor, f.params.length)
                 selected = self.selected if self.selected is not None and self.selected < len(x) else None
                 self.ring.show_state(f.current, x, selected)
@@ -191,7 +192,7 @@ class Frames(QtCore.QObject):
                 self._next_chart()
         else:
             self.readouts.update_values(series, f.params.density, self.segments)
-        if self.inspector.isVisible():
+        if shown(self.inspector):
             self.inspector.show_state(
                 f.params.cells, x, v, f.params.vmax, record, t, self.selected, f.params.length
             )

@@ -98,6 +98,12 @@ class MainWindow(QtWidgets.QMainWindow):
         self.inspector_dock.set_model(model)
         self._model_shown(self._initial.params)
         self.window_layout = WindowLayout(self, self.settings, size)
+        if self.window_layout.is_default:
+            # The ring road in a tab beside the inspector, behind it. After the layout's restore:
+            # a tab group made before it has the window's minimum size applied to the restored
+            # geometry, which then no longer fits a small screen and is not restored.
+            self.tabifyDockWidget(self.inspector_dock, self.ring_dock)
+            self.inspector_dock.raise_()
 
     # -- construction ------------------------------------------------------------------------
     def _build_centre(self):
@@ -135,9 +141,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.params_dock.raise_()
         self.addDockWidget(right, self.readout_dock)
         self.addDockWidget(right, self.inspector_dock)
-        self.addDockWidget(right, self.ring_dock)
-        self.tabifyDockWidget(self.inspector_dock, self.ring_dock)  # beside it, behind it
-        self.inspector_dock.raise_()
+        self.addDockWidget(right, self.ring_dock)  # tabbed with the inspector: see __init__
 
     def _build_status(self):
         sb = self.statusBar()
@@ -308,6 +312,7 @@ class MainWindow(QtWidgets.QMainWindow):
             return
         self.frames.timer.stop()
         self.window_layout.save()
+        self.files.shutdown()  # a video being written is cancelled (no file left)
         self.controller.shutdown()  # waits: a first compile cannot be interrupted
         self.sweep_controller.shutdown()  # each job stops within a chunk
         super().closeEvent(event)

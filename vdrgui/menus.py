@@ -82,6 +82,12 @@ ACTIONS = (
     Action("actionExportPng", "Export diagram as PNG…", lambda w: w.files.export_png_dialog()),
     Action("actionExportData", "Export diagram data (npz)…", lambda w: w.files.export_data_dialog()),
     Action("actionExportSeries", "Export live series (CSV)…", lambda w: w.files.export_series_dialog()),
+    Action(
+        "actionExportVideo",
+        "Export video…",
+        lambda w: w.files.export_video_dialog(),
+        tip="Record the run from its state now as MP4 or GIF: the time-space diagram growing, or the ring road",
+    ),
     Action("actionQuit", "Quit", lambda w: w.close(), StandardKey.Quit),
     Action("actionOpenSweep", "Open saved sweep…", lambda w: w.files.open_sweep_dialog()),
     Action(
@@ -120,6 +126,7 @@ MENUS = (
             "actionExportPng",
             "actionExportData",
             "actionExportSeries",
+            "actionExportVideo",
             None,
             "actionOpenSweep",
             "actionSaveLivePreset",

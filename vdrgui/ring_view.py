@@ -174,11 +174,14 @@ class RingView(pg.GraphicsLayoutWidget):
             return []
         return [(x[i], y[i], x[i + 1], y[i + 1]) for i in range(0, len(x), 2)]
 
-    def scene_point(self, position: float, radius: float | None = None) -> QtCore.QPointF:
-        """Where ``position`` cells round the ring is, in this widget's coordinates (to click)."""
-        x, y = self.raster.point(position, radius)
-        scene = self.view.mapViewToScene(QtCore.QPointF(x, y))
-        return self.mapFromScene(scene)
+    def widget_point(self, position: float, radius: float | None = None) -> QtCore.QPointF:
+        """Where ``position`` cells round the ring is (``radius`` raster pixels from its centre),
+        in the coordinates of this view's viewport (to click, to read a grab)."""
+        return self.to_widget(*self.raster.point(position, radius))
+
+    def to_widget(self, x: float, y: float) -> QtCore.QPointF:
+        """The raster's point (x, y) in the viewport's coordinates."""
+        return self.viewportTransform().map(self.view.mapViewToScene(QtCore.QPointF(x, y)))
 
     # -- interaction -------------------------------------------------------------------------
     def _clicked(self, event):

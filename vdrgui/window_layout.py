@@ -48,6 +48,8 @@ class WindowLayout:
             state = None
         if state is not None:
             window.restoreState(state)
+        #: No saved layout was restored: the window's own arrangement of its docks applies.
+        self.is_default = self._default
 
     def default_size(self) -> QtCore.QSize:
         """1280 x 800, or less so that the window and its frame fit the screen's free area."""
