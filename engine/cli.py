@@ -231,6 +231,10 @@ def _add_points_options(p: argparse.ArgumentParser) -> None:
     _add_field(p, SWEEP["families"], action="append", default=[])
     _add_field(p, COMMAND["threads"])
     p.add_argument("--out", required=True, help="output CSV")
+    b = p.add_argument_group("bottlenecks and local points (beside --out NAME.csv: NAME.local.csv)")
+    for f in ROAD:
+        _add_field(b, f)
+    _add_field(b, DETECTORS["local_tiles"])
 
 
 def _add_experiment_options(p: argparse.ArgumentParser) -> None:
@@ -299,7 +303,8 @@ def build_parser() -> argparse.ArgumentParser:
         "local measurements (beside --out NAME.csv: NAME.detectors.csv, NAME.tiles.csv, NAME.vehicles.csv)"
     )
     for f in DETECTORS:
-        _add_field(d, f)
+        if f.name != "local_tiles":
+            _add_field(d, f)
     b = r.add_argument_group("bottlenecks (models of the Nagel-Schreckenberg family: vdr-tca models)")
     for f in ROAD:
         _add_field(b, f)
@@ -361,8 +366,24 @@ def _sweep_spec(args):
         else:
             vehicles = parse_vehicles(args.vehicles, base.cells)
         replicas = SWEEP["replicas"].check(args.replicas)
+        curves = parse_families(args.families)
+    except ParameterError as exc:  # name the option that gave the points
+        if exc.name in ("densities", "density", "vehicles"):
+            raise ParameterError(points, exc.reason) from None
+        raise
+    from .detectors import parse_tiles
+    from .road import Road, parse_light, parse_zone
+
+    road = None
+    if args.light or args.slow_zone:
+        road = Road(
+            light=parse_light(args.light) if args.light else None,
+            zone=parse_zone(args.slow_zone) if args.slow_zone else None,
+        )
+    tiles = parse_tiles(args.local_tiles, "local_tiles") if args.local_tiles else None
+    try:
         return SweepSpec(
-            base, vehicles, _measurement(args), curves=parse_families(args.families), replicas=replicas
+            base, vehicles, _measurement(args), curves=curves, replicas=replicas, road=road, local_tiles=tiles
         )
     except ParameterError as exc:  # name the option that gave the points
         if exc.name in ("densities", "density", "vehicles"):
@@ -635,7 +656,11 @@ def _cmd_sweep_like(args, argv, kind: str) -> None:
         raise UsageError("--no-distributions: the histograms are the distributions")
     spec = _sweep_spec(args)
     threads = _threads(args.threads)
-    _check_outputs([("--out", args.out, True)])
+    local = None
+    if spec.local_tiles is not None:
+        base = Path(args.out)
+        local = base.with_name(f"{base.stem}.local.csv")
+    _check_outputs([("--out", args.out, True), ("--local-tiles", local, False)])
     bar = _Progress(kind)
     try:
         result = run_sweep(spec, threads=threads, progress=bar)
@@ -644,7 +669,13 @@ def _cmd_sweep_like(args, argv, kind: str) -> None:
     _stop_if_interrupted()
     with AtomicOutputs() as files:
         files.write_text(args.out, sweep_csv(result) if kind == "sweep" else histogram_csv(result))
-        files.write_sidecar(sidecar_path(args.out), sweep_sidecar(result, argv, threads, kind))
+        doc = sweep_sidecar(result, argv, threads, kind)
+        if local is not None:
+            from .formats import LOCAL_POINT_COLUMNS, local_points_table, table_csv_lines
+
+            files.write_lines(local, table_csv_lines(local_points_table(result), list(LOCAL_POINT_COLUMNS)))
+            doc["local_files"] = {"local": {"file": str(local), "columns": LOCAL_POINT_COLUMNS}}
+        files.write_sidecar(sidecar_path(args.out), doc)
 
 
 def _scaled(exp, scale: float):

@@ -164,14 +164,14 @@ def parse_positions(text: str, cells: int) -> tuple[int, ...]:
     return out
 
 
-def parse_tiles(text: str) -> tuple[int, int]:
-    """``L×T`` (or ``LxT``): tiles of L cells by T steps. Raises ParameterError('tiles')."""
+def parse_tiles(text: str, name: str = "tiles") -> tuple[int, int]:
+    """``L×T`` (or ``LxT``): tiles of L cells by T steps. Raises ParameterError(``name``)."""
     m = re.fullmatch(r"\s*(\d+)\s*[x×X*]\s*(\d+)\s*", str(text))
     if not m:
-        raise ParameterError("tiles", f"expected CELLSxSTEPS (e.g. 50x60), got {shown(text)}")
+        raise ParameterError(name, f"expected CELLSxSTEPS (e.g. 50x60), got {shown(text)}")
     width, period = int(m.group(1)), int(m.group(2))
     if width < 1 or period < 1:
-        raise ParameterError("tiles", f"a tile needs at least 1 cell and 1 step, got {shown(text)}")
+        raise ParameterError(name, f"a tile needs at least 1 cell and 1 step (CELLSxSTEPS), got {shown(text)}")
     return width, period
 
 

@@ -474,6 +474,34 @@ def tile_table(tiles: dict) -> dict:
     return {name: np.asarray(tiles[name]).ravel() for name in TILE_COLUMNS}
 
 
+LOCAL_POINT_COLUMNS = {
+    "curve": "the curve (as in the sweep CSV)",
+    "density": "the run's global density N / K",
+    "replica": "the replica",
+    "window_start": "the tile holds steps window_start + 1 .. window_start + T",
+    "cell_start": "its first cell",
+    "local_density": "Edie's density of the tile [veh/cell]",
+    "local_flow": "Edie's flow of the tile [veh/step]",
+}
+
+
+def local_points_table(result) -> dict:
+    """A sweep's local (k, q) points (SweepSpec.local_tiles): one row per finished run and tile."""
+    spec = result.spec
+    width, period = spec.local_tiles
+    cols = {name: [] for name in LOCAL_POINT_COLUMNS}
+    for (c, j, r), (k, q) in sorted(result.local.items()):
+        rows, columns = k.shape
+        cols["curve"].append(np.full(k.size, c))
+        cols["density"].append(np.full(k.size, spec.densities[j]))
+        cols["replica"].append(np.full(k.size, r))
+        cols["window_start"].append(np.repeat(spec.measurement.transient + period * np.arange(rows), columns))
+        cols["cell_start"].append(np.tile(width * np.arange(columns), rows))
+        cols["local_density"].append(k.ravel())
+        cols["local_flow"].append(q.ravel())
+    return {name: np.concatenate(v) if v else np.zeros(0) for name, v in cols.items()}
+
+
 def detector_spec_to_dict(spec) -> dict:
     return {
         "positions": list(spec.positions),
@@ -555,6 +583,10 @@ def sweep_sidecar(result, command=None, threads: int | None = None, kind: str = 
     doc["vehicles"] = list(spec.vehicles)
     doc["densities"] = [n / spec.base.cells for n in spec.vehicles]
     doc["replicas"] = spec.replicas
+    if spec.road is not None:
+        doc["road"] = spec.road.to_dict()
+    if spec.local_tiles is not None:
+        doc["local_tiles"] = {"cells": spec.local_tiles[0], "steps": spec.local_tiles[1]}
     doc["root_seed"] = spec.base.seed
     doc["seed_rule"] = (
         "seed of (curve c, point j, replica r) = "
@@ -590,14 +622,33 @@ def sweep_spec_to_dict(spec) -> dict:
         "measurement": measurement_to_dict(spec.measurement),
         "curves": [{"label": c.label, "changes": [list(kv) for kv in c.changes]} for c in spec.curves],
         "replicas": spec.replicas,
+        **({} if spec.road is None else {"road": spec.road.to_dict()}),
+        **({} if spec.local_tiles is None else {"local_tiles": list(spec.local_tiles)}),
     }
+
+
+def road_from_dict(d, where: str = "road"):
+    """The inverse of ``Road.to_dict``, strict (:class:`FileFormatError` naming the field)."""
+    from .road import Road, SlowZone, TrafficLight
+
+    checked_fields(d, where, ("light", "slow_zone"))
+    light = zone = None
+    if d["light"] is not None:
+        at = f"{where}.light"
+        checked_fields(d["light"], at, ("position", "red", "green", "offset"))
+        light = TrafficLight(**{k: checked_int(v, f"{at}.{k}") for k, v in d["light"].items()})
+    if d["slow_zone"] is not None:
+        at = f"{where}.slow_zone"
+        checked_fields(d["slow_zone"], at, ("start", "end", "vmax"))
+        zone = SlowZone(**{k: checked_int(v, f"{at}.{k}") for k, v in d["slow_zone"].items()})
+    return Road(light, zone)
 
 
 def sweep_spec_from_dict(d: dict, where: str = "sweep"):
     """The inverse of :func:`sweep_spec_to_dict`, strict: every field of its type and range, no
     unknown field, curves that change only family parameters (``engine.sweep.spec.FAMILY_KEYS``), at
     most ``engine.sweep.spec.MAX_RUNS`` runs (:class:`FileFormatError` naming the field)."""
-    checked_fields(d, where, ("base", "vehicles", "measurement", "curves", "replicas"))
+    checked_fields(d, where, ("base", "vehicles", "measurement", "curves", "replicas"), ("road", "local_tiles"))
     base = params_from_dict(d["base"], f"{where}.base")
     vehicles = tuple(
         checked_int(n, f"{where}.vehicles")
@@ -632,8 +683,16 @@ def sweep_spec_from_dict(d: dict, where: str = "sweep"):
                 raise FileFormatError(f"{at}.changes.{key}: {exc.reason}") from None
         curves.append(Curve(label, tuple(changes.items())))
     replicas = checked_int(d["replicas"], f"{where}.replicas")
+    road = road_from_dict(d["road"], f"{where}.road") if d.get("road") is not None else None
+    tiles = None
+    if d.get("local_tiles") is not None:
+        tiles = tuple(checked_int(v, f"{where}.local_tiles") for v in checked_list(d["local_tiles"], f"{where}.local_tiles", 2))
+        if len(tiles) != 2:
+            refuse(f"{where}.local_tiles", "[cells, steps]", d["local_tiles"])
     try:
-        return SweepSpec(base, vehicles, measurement, curves=tuple(curves), replicas=replicas)
+        return SweepSpec(
+            base, vehicles, measurement, curves=tuple(curves), replicas=replicas, road=road, local_tiles=tiles
+        )
     except ParameterError as exc:
         raise FileFormatError(f"{where}.{exc.name}: {exc.reason}") from None
 

@@ -430,6 +430,11 @@ DETECTORS = Schema(
             tip="one row per vehicle crossing a detector: time, speed, gap, headway",
         ),
         Field(
+            "local_tiles", "Local points L x T", "text", "", option="--local-tiles", metavar="CELLSxSTEPS",
+            tip="also measure Edie's tiles of L cells by T steps in every run of a sweep: the local (k, q) "
+            "points beside the global ones (NAME.local.csv)",
+        ),
+        Field(
             "edie", "Edie", "choice", "exact", choices=("exact", "sampled"), option="--edie",
             choice_labels=("exact (trajectories)", "sampled (TCA+)"),
             tip="exact: the time spent and distance travelled of the trajectories in each tile; "

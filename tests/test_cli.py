@@ -272,6 +272,11 @@ BAD = [
     (["run", "--density", "0.2", "--video", "v.avi"], "--video", ".mp4 or .gif"),
     (["run", "--density", "0.2", "--video-fps", "10"], "--video-fps", "needs --video"),
     (["run", "--density", "0.2", "--video-kind", "ring"], "--video-kind", "needs --video"),
+    (["sweep", "--vehicles", "10,20", "--light", "x"], "--light", "CELL[:RED:GREEN[:OFFSET]]"),
+    (["sweep", "--vehicles", "10,20", "--local-tiles", "0x3"], "--local-tiles", "CELLSxSTEPS"),
+    (["sweep", "--vehicles", "10,20", "--local-tiles", "400x3"], "--local-tiles", "[1, 300]"),
+    (["sweep", "--vehicles", "10,20", "--model", "bjh", "--slow-zone", "1:9:2"], "--slow-zone", "bjh takes no"),
+    (["run", "--density", "0.2", "--local-tiles", "5x5"], "--local-tiles", "unknown option"),
 ]
 
 
@@ -610,3 +615,25 @@ def test_run_behind_a_light_with_a_video(tmp_path, capsys):
     assert meta["video"] == {"file": str(video), "kind": "ring", "fps": 30, "every": 4}
     frames = iio.imread(video)
     assert 10 < frames.shape[0] <= 80 // 4 + 1 and frames.shape[-1] == 3  # identical frames merge
+
+
+def test_sweep_with_a_slow_zone_and_local_points(tmp_path, capsys):
+    out = tmp_path / "zone.csv"
+    args = ["sweep", "--model", "stca", "--p", "0.1", "--vehicles", "30,60", "--transient", "100", "--steps", "300"]
+    args += ["--slow-zone", "100:160:2", "--local-tiles", "100x100", "--out", str(out)]
+    code, _, err = _run(args, capsys)
+    assert code == 0, err
+    table = np.genfromtxt(tmp_path / "zone.local.csv", names=True, delimiter=",")
+    assert table.dtype.names == (
+        "curve", "density", "replica", "window_start", "cell_start", "local_density", "local_flow"
+    )  # fmt: skip
+    assert table.size == 2 * 3 * 3  # 2 densities x 3 time tiles x 3 cell tiles
+    assert sorted(set(table["window_start"].tolist())) == [100, 200, 300]
+    sweep = np.genfromtxt(out, names=True, delimiter=",")
+    for density, flow in zip(sweep["density"], sweep["flow"], strict=True):
+        mine = table[table["density"] == density]
+        assert mine["local_density"].mean() == pytest.approx(density, rel=1e-12)
+        assert mine["local_flow"].mean() == pytest.approx(flow, rel=1e-9)
+    meta = json.loads((tmp_path / "zone.json").read_text())
+    assert meta["road"]["slow_zone"] == {"start": 100, "end": 160, "vmax": 2}
+    assert set(meta["files"]) == {"zone.csv", "zone.local.csv"}

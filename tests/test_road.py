@@ -162,3 +162,34 @@ def test_parsing_and_refusals():
 
         sim.set_noise(ramp=NoiseRamp(0.0, 1.0, duration=10))
     assert e.value.name == "ramp"
+
+
+def test_a_sweep_behind_a_light_with_local_points_beside_the_global_ones():
+    from engine.formats import local_points_table, sweep_spec_from_dict, sweep_spec_to_dict
+    from engine.parameters import Measurement
+    from engine.sweep.runner import run_sweep
+    from engine.sweep.spec import Curve, SweepSpec
+
+    base = models.get("stca").create(200, vehicles=0, p=0.2, seed=3)
+    spec = SweepSpec(
+        base, (10, 40, 80), Measurement(transient=200, steps=400), replicas=2,
+        road=Road(light=TrafficLight(100, 30, 50)), local_tiles=(40, 100),
+    )  # fmt: skip
+    assert sweep_spec_from_dict(sweep_spec_to_dict(spec)) == spec
+    one, two = run_sweep(spec, threads=1), run_sweep(spec, threads=2)
+    assert one.local.keys() == two.local.keys() and len(one.local) == 6
+    for key, (k, q) in one.local.items():
+        assert np.array_equal(k, two.local[key][0]) and np.array_equal(q, two.local[key][1])
+        c, j, r = key
+        assert k.shape == (4, 5)  # 400 steps / 100, 200 cells / 40
+        # the tiles tile the ring and the window: their means are the run's global k and q
+        assert k.mean() == pytest.approx(spec.vehicles[j] / 200, rel=1e-12)
+        assert q.mean() == pytest.approx(one.scalars["flow"][c, j, r], rel=1e-9)
+    table = local_points_table(one)
+    assert len(table["local_flow"]) == 6 * 20
+    # the light lowers the flow: compare with the same sweep on an open ring
+    free = run_sweep(SweepSpec(base, (40,), Measurement(transient=200, steps=400)), threads=1)
+    assert one.mean("flow")[0, 1] < free.mean("flow")[0, 0] - 0.05
+    with pytest.raises(ParameterError) as e:
+        SweepSpec(base, (10,), road=Road(light=TrafficLight(100)), curves=(Curve("stca"), Curve("bjh", (("model", "bjh"),))))
+    assert e.value.name == "light" and "bjh" in str(e.value)

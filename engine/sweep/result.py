@@ -8,7 +8,7 @@ Must not import Qt, pyqtgraph or vdrgui.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -24,6 +24,7 @@ class PointResult:
     replica: int
     params: ModelParameters
     summary: Summary
+    local: tuple | None = None  # (density, flow) float64[time tile, cell tile]: SweepSpec.local_tiles
 
 
 @dataclass
@@ -45,6 +46,9 @@ class SweepResult:
         Which runs finished (all True unless the sweep was cancelled).
     elapsed : float
         Wall time in seconds.
+    local : dict of (c, p, r) to (density, flow)
+        Each finished run's Edie tiles (float64[time tile, cell tile] each), when the spec asks
+        for ``local_tiles``: the local (k, q) points beside the global ones.
     """
 
     spec: SweepSpec
@@ -55,6 +59,7 @@ class SweepResult:
     time_gap_counts: np.ndarray
     completed: np.ndarray
     elapsed: float = 0.0
+    local: dict = field(default_factory=dict)
 
     @classmethod
     def empty(cls, spec: SweepSpec) -> SweepResult:
@@ -79,6 +84,8 @@ class SweepResult:
         self.space_gap_counts[c, j] += s.space_gap_counts
         self.time_gap_counts[c, j] += s.time_gap_counts
         self.completed[c, j, r] = True
+        if res.local is not None:
+            self.local[c, j, r] = res.local
 
     @property
     def complete(self) -> bool:

@@ -14,6 +14,7 @@ import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 
+from ..detectors import DetectorSpec
 from ..runs import Cancelled, run
 from ..schema import ParameterError
 from .result import PointResult, SweepResult
@@ -22,8 +23,15 @@ from .spec import PointTask, SweepSpec
 
 def run_point(task: PointTask, should_stop=None, on_chunk=None) -> PointResult:
     """Run one task (``should_stop`` / ``on_chunk`` as in :func:`engine.runs.run`)."""
-    result = run(task.params, task.measurement, should_stop=should_stop, on_chunk=on_chunk)
-    return PointResult(task.curve, task.point, task.replica, task.params, result.summary)
+    local = None if task.local_tiles is None else DetectorSpec(tiles=task.local_tiles)
+    result = run(
+        task.params, task.measurement, should_stop=should_stop, on_chunk=on_chunk, detectors=local, road=task.road
+    )
+    tiles = None
+    if local is not None:
+        t = result.detectors.tiles()
+        tiles = (t["density"], t["flow"])
+    return PointResult(task.curve, task.point, task.replica, task.params, result.summary, tiles)
 
 
 def default_threads() -> int:

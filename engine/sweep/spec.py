@@ -20,6 +20,7 @@ from functools import cached_property
 import numpy as np
 
 from .. import models
+from ..detectors import DetectorSpec
 from ..parameters import (
     INITIAL_CONDITIONS,
     MAX_VMAX,
@@ -28,6 +29,7 @@ from ..parameters import (
     RuleParameters,
     vehicles_for_density,
 )
+from ..road import Road
 from ..schema import SWEEP, ParameterError, check_choice, check_int, check_probability, shown
 
 #: At most this many densities (points) in a sweep.
@@ -258,6 +260,10 @@ class SweepSpec:
         The family; one curve without changes by default.
     replicas : int
         Independent runs per point.
+    road : engine.road.Road or None
+        Bottlenecks on every run's ring (a traffic light, a slow zone).
+    local_tiles : (int, int) or None
+        Measure Edie's tiles of L cells by T steps in every run (the local (k, q) points).
     """
 
     base: ModelParameters | RuleParameters
@@ -265,6 +271,8 @@ class SweepSpec:
     measurement: Measurement = field(default_factory=Measurement)
     curves: tuple = (Curve(""),)
     replicas: int = SWEEP["replicas"].default
+    road: Road | None = None
+    local_tiles: tuple | None = None
 
     def __post_init__(self):
         if not isinstance(self.base, ModelParameters | RuleParameters):
@@ -310,6 +318,13 @@ class SweepSpec:
                     f"{model.length}) and {base_model.name}'s ({base_model.cell_length_m:g} m, vehicles of "
                     f"{base_model.length}) cannot share one ring and density axis; sweep them separately",
                 )
+            if self.road is not None:
+                try:
+                    self.road.check(params)
+                except ParameterError as exc:
+                    if len(self.curves) == 1:
+                        raise
+                    raise ParameterError(exc.name, f"{c.label or model.id}: {exc.reason}") from None
             most = cells // params.length
             if max(self.vehicles) > most:
                 where = f" ({c.label})" if c.label else ""
@@ -318,6 +333,13 @@ class SweepSpec:
                     f"at most K / {params.length} = {most} vehicles of {params.length} cells fit on "
                     f"{cells} cells{where}: densities up to {most / cells:g}, got {max(self.vehicles) / cells:g}",
                 )
+
+        if self.local_tiles is not None:
+            object.__setattr__(self, "local_tiles", tuple(self.local_tiles))
+            try:
+                DetectorSpec(tiles=self.local_tiles).check(cells)
+            except ParameterError as exc:
+                raise ParameterError("local_tiles", exc.reason) from None
 
     @property
     def densities(self) -> np.ndarray:
@@ -347,7 +369,7 @@ class SweepSpec:
             for j, n in enumerate(self.vehicles):
                 for r in range(self.replicas):
                     params = cp.with_changes(vehicles=n, seed=int(seeds[c, j, r]))
-                    out.append(PointTask(c, j, r, params, self.measurement))
+                    out.append(PointTask(c, j, r, params, self.measurement, self.road, self.local_tiles))
         return out
 
 
@@ -360,6 +382,8 @@ class PointTask:
     replica: int
     params: ModelParameters | RuleParameters
     measurement: Measurement
+    road: Road | None = None
+    local_tiles: tuple | None = None
 
     @property
     def work(self) -> int:
