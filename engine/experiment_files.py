@@ -64,6 +64,7 @@ def write_experiment(res, outdir, argv=None, threads=None, extra: dict | None = 
                     "rows": ts.run.rows,
                     "first_step": ts.first_step,
                     "parameters": params_to_dict(ts.run.params),
+                    **({} if ts.run.road is None else {"road": ts.run.road.to_dict()}),
                 }
             )
         if res.sweep is not None and exp.kind == Kind.DISTRIBUTIONS:

@@ -17,6 +17,7 @@ import numpy as np
 from . import models
 from .kinds import Kind
 from .parameters import Measurement, ModelParameters, NoiseRamp
+from .road import Road, SlowZone, TrafficLight
 from .runs import Cancelled, run
 from .sweep.result import SweepResult
 from .sweep.runner import run_sweep
@@ -25,12 +26,14 @@ from .sweep.spec import Curve, SweepSpec
 
 @dataclass(frozen=True)
 class TimeSpaceRun:
-    """One time-space diagram: ``rows`` steps shown after ``transient`` steps."""
+    """One time-space diagram: ``rows`` steps shown after ``transient`` steps, on a ring with
+    ``road``'s bottlenecks (engine.road) if any."""
 
     label: str
     params: ModelParameters
     rows: int = 580
     transient: int = 0
+    road: Road | None = None
 
 
 @dataclass(frozen=True)
@@ -253,6 +256,38 @@ _MODEL_FIGURES = (
     ),
 )
 
+# -- bottlenecks (engine.road) ---------------------------------------------------------------------
+_LIGHT = TrafficLight(150, red=60, green=90)
+_BOTTLENECK_FIGURES = (
+    Experiment(
+        "light-tx",
+        "A queue behind a traffic light: it forms on red and dissolves on green",
+        Kind.TIMESPACE,
+        "A traffic light at cell 150 (red 60 s, green 90 s) on a ring of K = 300 at k = 0.15, from a random "
+        "start after 300 s: the STCA (p = 0.2) and the VDR-TCA (p0 = 0.5, p = 0.2), whose slow-to-start "
+        "rule discharges the queue more slowly, so that it is still there when the light turns red again.",
+        timespace=(
+            TimeSpaceRun("STCA, p = 0.2", _zoo("stca", 300, p=0.2).with_changes(vehicles=45, seed=2),
+                         rows=580, transient=300, road=Road(light=_LIGHT)),  # fmt: skip
+            TimeSpaceRun("VDR-TCA, p0 = 0.5, p = 0.2", _params(300, 0.5, 0.2, vehicles=45, seed=2),
+                         rows=580, transient=300, road=Road(light=_LIGHT)),  # fmt: skip
+        ),
+        plots=("tx",),
+    ),
+    Experiment(
+        "zone-tx",
+        "A jam at a slow zone: vehicles queue where the speed limit starts",
+        Kind.TIMESPACE,
+        "The STCA (p = 0.1) on K = 300 at k = 0.2 with a slow zone at cells 150-199 (vmax 2): upstream of it "
+        "a dense queue, inside it slow flow at the zone's capacity, downstream free flow.",
+        timespace=(
+            TimeSpaceRun("STCA, p = 0.1, zone 150-199 at vmax 2", _zoo("stca", 300, p=0.1).with_changes(vehicles=60, seed=4),
+                         rows=580, transient=300, road=Road(zone=SlowZone(150, 200, 2))),  # fmt: skip
+        ),
+        plots=("tx",),
+    ),
+)
+
 EXPERIMENTS: dict[str, Experiment] = {
     e.name: e
     for e in (
@@ -416,6 +451,7 @@ EXPERIMENTS: dict[str, Experiment] = {
             plots=("m2",),
         ),
         *_MODEL_FIGURES,
+        *_BOTTLENECK_FIGURES,
     )
 }
 
@@ -454,6 +490,7 @@ def time_space(ts: TimeSpaceRun, should_stop=None) -> TimeSpaceResult:
         Measurement(transient=ts.transient, steps=ts.rows, segments=1),
         history_rows=ts.rows,
         should_stop=should_stop,
+        road=ts.road,
     )
     return TimeSpaceResult(ts, res.history, ts.transient + 1)
 

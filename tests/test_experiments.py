@@ -20,10 +20,12 @@ NAMES = [
 ]
 #: The model zoo's classic figures, after the paper's.
 MODEL_FIGURES = ["nasch-fd", "exact-fd", "models-fd", "hs-fd", "bl-fd", "kkw-fd", "kkw-tx"]
+#: The bottlenecks' figures (engine.road), last.
+BOTTLENECK_FIGURES = ["light-tx", "zone-tx"]
 
 
 def test_the_eleven_figures():
-    assert list(experiments.EXPERIMENTS) == NAMES + MODEL_FIGURES
+    assert list(experiments.EXPERIMENTS) == NAMES + MODEL_FIGURES + BOTTLENECK_FIGURES
     with pytest.raises(KeyError, match="known"):
         experiments.get("fd-nope")
 
@@ -78,3 +80,26 @@ def test_p_ramp_diagram_shows_backward_then_forward_waves():
     speed = np.array([(row[row > 0] - 1).mean() for row in d])
     assert speed[:30].mean() > 4.8
     assert speed[-30:].mean() < 1.5
+
+
+def test_the_bottleneck_figures_show_a_queue_at_the_light_and_the_zone():
+    light = experiments.compute(experiments.get("light-tx"))
+    for ts in light.timespace:
+        road = ts.run.road
+        b = road.light.position
+        rows = ts.diagram
+        # on red, once the queue had time to form, the cell before the line holds a stopped vehicle
+        # (that none jumps the light is tests/test_road.py's)
+        red = [j for j in range(rows.shape[0]) if road.light.is_red(ts.first_step + j)]
+        late_red = [j for j in red if road.light.is_red(ts.first_step + j - 20)]
+        assert late_red and all(rows[j, b - 1] == 1 for j in late_red)  # 1: a vehicle at speed 0
+    zone = experiments.compute(experiments.get("zone-tx")).timespace[0]
+    z = zone.run.road.zone
+    t, c = np.nonzero(zone.diagram[:, z.start : z.end])
+    v = zone.diagram[t, z.start + c].astype(int) - 1
+    came_from_inside = c - v >= 0  # the vehicle's front was in the zone before the step
+    assert came_from_inside.sum() > 1000 and (v[came_from_inside] <= z.vmax).all()
+    assert v.max() > z.vmax  # one entering from outside moves at its own speed for that step
+    upstream = np.count_nonzero(zone.diagram[:, z.start - 50 : z.start]) / zone.diagram[:, : z.start - 50].shape[0] / 50
+    downstream = np.count_nonzero(zone.diagram[:, z.end + 20 : z.end + 70]) / zone.diagram.shape[0] / 50
+    assert upstream > 2 * downstream  # denser before the zone than after it
