@@ -10,10 +10,15 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+# The user's own settings are left alone; every window starts from the default layout (the ring
+# road behind the inspector; see measure).
+_SETTINGS = tempfile.mkdtemp(prefix="vdr-bench-")
+os.environ["VDRGUI_SETTINGS"] = os.path.join(_SETTINGS, "settings.ini")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from PySide6 import QtCore, QtWidgets  # noqa: E402
@@ -70,14 +75,21 @@ def _long_sweep():
     return replace(experiments.get("fd-p-family").sweep, measurement=Measurement(1000, 100_000))
 
 
-def measure(app, cells: int, density: float, seconds: float, rate=None, with_sweep=False) -> dict:
+def measure(
+    app, cells: int, density: float, seconds: float, rate=None, with_sweep=False, ring=False
+) -> dict:
     """A live run (as fast as possible, or at ``rate`` steps/s), the diagram shown; with
-    ``with_sweep`` a sweep runs on both cores at the same time."""
+    ``with_sweep`` a sweep runs on both cores at the same time; with ``ring`` the ring road's
+    dock is in front of the inspector (both drawn at display rate: the diagram and the ring)."""
     params = ModelParameters.create(cells, density=density, p0=0.5, p=0.5, seed=1)
+    if os.path.exists(os.environ["VDRGUI_SETTINGS"]):
+        os.remove(os.environ["VDRGUI_SETTINGS"])  # the default layout, not the last window's
     win = MainWindow(autorun=False, initial=LiveConfig(params, 0))
     win.interactive = False  # unattended: no questions, errors on stderr
     win.resize(1280, 800)
     win.show()
+    if ring:
+        win.ring_dock.raise_()
     wait(app, lambda: win.controller.buffer.params is not None and win.controller.is_ready)
     win.controller.set_rate(rate)
     win.controller.run()
@@ -91,6 +103,7 @@ def measure(app, cells: int, density: float, seconds: float, rate=None, with_swe
     probe = StallProbe()
     probe.start()
     t_start, s_start, f_start = time.perf_counter(), win.controller.buffer.time, win.frames.drawn
+    r_start = win.ring_dock.view.drawn
     end = t_start + seconds
     while time.perf_counter() < end:
         app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents, 5)
@@ -102,6 +115,7 @@ def measure(app, cells: int, density: float, seconds: float, rate=None, with_swe
     out = {
         "steps_per_s": steps / wall,
         "fps": (win.frames.drawn - f_start) / wall,
+        "ring_fps": (win.ring_dock.view.drawn - r_start) / wall,
         "stall_ms": probe.worst * 1000,
         "p99_ms": p99,
     }
@@ -215,6 +229,15 @@ def main():
             f"{r['fps']:5.1f} frames/s, longest GUI stall {r['stall_ms']:6.1f} ms (99% of gaps "
             f"< {r['p99_ms']:.1f} ms)"
         )
+    for cells, k in ((300, 1 / 6), (10_000, 0.2), (1_000_000, 0.2)):
+        for ring in (False, True):
+            r = measure(app, cells, k, args.seconds, rate=60 if cells == 300 else None, ring=ring)
+            print(
+                f"  K={cells:>7} {'at 60 steps/s' if cells == 300 else 'as fast as possible'}, ring road "
+                f"{'shown' if ring else 'hidden'}: {r['steps_per_s']:>10,.0f} steps/s, diagram "
+                f"{r['fps']:5.1f} frames/s, ring {r['ring_fps']:5.1f} frames/s, longest GUI stall "
+                f"{r['stall_ms']:6.1f} ms (99% of gaps < {r['p99_ms']:.1f} ms)"
+            )
     r = measure_sweep(app, args.seconds)
     print(
         f"  sweep running (fd-p-family, curves filling in): longest GUI stall {r['stall_ms']:.1f} ms "

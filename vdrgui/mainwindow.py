@@ -98,7 +98,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.inspector_dock.set_model(model)
         self._model_shown(self._initial.params)
         self.window_layout = WindowLayout(self, self.settings, size)
-        if self.window_layout.is_default:
+        if self.window_layout.is_default or not self.window_layout.placed("ringDock"):
             # The ring road in a tab beside the inspector, behind it. After the layout's restore:
             # a tab group made before it has the window's minimum size applied to the restored
             # geometry, which then no longer fits a small screen and is not restored.

@@ -50,6 +50,12 @@ class WindowLayout:
             window.restoreState(state)
         #: No saved layout was restored: the window's own arrangement of its docks applies.
         self.is_default = self._default
+        self._state = b"" if state is None else bytes(state)
+
+    def placed(self, name: str) -> bool:
+        """Whether the restored layout placed the dock ``name`` (a layout saved before that
+        dock existed did not: the window arranges it as on a first launch)."""
+        return name.encode("utf-16-be") in self._state  # Qt saves objectNames as UTF-16
 
     def default_size(self) -> QtCore.QSize:
         """1280 x 800, or less so that the window and its frame fit the screen's free area."""
