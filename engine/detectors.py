@@ -307,6 +307,9 @@ class Detectors:
         """Forget everything measured; windows start again at ``time`` from ``positions``."""
         x = np.ascontiguousarray(positions, np.int32)
         self.origin = self.time = int(time)
+        # Where the first window (and tile row) kept starts: the origin, later once the complete
+        # ones have been forgotten (forget_complete).
+        self._points_origin = self._tiles_origin = self.origin
         self._x = x.copy()
         self._up = np.array(
             [_nearest_upstream(x, self.length, self.cells, b) for b in self._bounds], np.int64
@@ -339,32 +342,50 @@ class Detectors:
         first, last = self.time + 1, self.time + m
         spec = self.spec
         if len(self._bounds):
-            self._acc = _grown(self._acc, (last - self.origin - 1) // spec.window + 1)
+            self._acc = _grown(self._acc, (last - self._points_origin - 1) // spec.window + 1)
             done = 0
             while done < m:
                 if spec.records:
                     self._rec = _grown(self._rec, self._nrec + 2 * len(self._bounds) * max(self.vehicles, 1) + 1024)
                 prev = self._x if done == 0 else trace[done - 1]
                 rows, self._nrec = _points(
-                    trace[done:], prev, first + done, self.origin, spec.window, self._bounds,
+                    trace[done:], prev, first + done, self._points_origin, spec.window, self._bounds,
                     self._up, self._last, self._clear, self._acc, self.length, self.cells,
                     self._rec if spec.records else self._rec[:0], self._nrec,
                 )  # fmt: skip
                 done += rows
         if spec.tiles is not None:
             width, period = spec.tiles
-            rows = (last - self.origin - 1) // period + 1
+            rows = (last - self._tiles_origin - 1) // period + 1
             self._tts, self._ttd = _grown(self._tts, rows), _grown(self._ttd, rows)
             _tiles(
-                trace, self._x, first, self.origin, period, width, self.cells, self.length,
+                trace, self._x, first, self._tiles_origin, period, width, self.cells, self.length,
                 spec.edie == "exact", self._tts, self._ttd,
             )  # fmt: skip
         self._x = trace[-1].copy()
         self.time = last
 
+    def forget_complete(self) -> None:
+        """Forget the complete windows, the complete tile rows and the records measured so far
+        (for a reader that keeps them itself, a live view say, after reading them): the window
+        and tile row still filling go on, their starts unchanged, so memory stays that of one
+        window however long the run. Readings read before and after add up to those of a
+        Detectors that forgets nothing."""
+        done = (self.time - self._points_origin) // self.spec.window
+        if done and len(self._bounds):
+            self._acc = self._acc[done:].copy()
+        self._points_origin += done * self.spec.window
+        if self.spec.tiles is not None:
+            period = self.spec.tiles[1]
+            done = (self.time - self._tiles_origin) // period
+            if done:
+                self._tts, self._ttd = self._tts[done:].copy(), self._ttd[done:].copy()
+            self._tiles_origin += done * period
+        self._nrec = 0
+
     # -- readings ------------------------------------------------------------------------------
-    def _window_steps(self, windows: int, period: int) -> np.ndarray:
-        starts = self.origin + period * np.arange(windows)
+    def _window_steps(self, windows: int, period: int, origin: int) -> np.ndarray:
+        starts = origin + period * np.arange(windows)
         return starts, np.minimum(period, self.time - starts)
 
     def points(self, complete_only: bool = False) -> dict[str, np.ndarray]:
@@ -372,8 +393,8 @@ class Detectors:
         per window and detector, window by window. ``complete_only`` drops a last window that is
         still filling."""
         ndet = len(self._bounds)
-        windows = -(-(self.time - self.origin) // self.spec.window)
-        starts, steps = self._window_steps(windows, self.spec.window)
+        windows = -(-(self.time - self._points_origin) // self.spec.window)
+        starts, steps = self._window_steps(windows, self.spec.window, self._points_origin)
         if complete_only and windows and steps[-1] < self.spec.window:
             windows -= 1
         acc = self._acc[:windows]
@@ -390,8 +411,8 @@ class Detectors:
         if self.spec.tiles is None:
             return None
         width, period = self.spec.tiles
-        rows = -(-(self.time - self.origin) // period)
-        starts, steps = self._window_steps(rows, period)
+        rows = -(-(self.time - self._tiles_origin) // period)
+        starts, steps = self._window_steps(rows, period, self._tiles_origin)
         columns = self._tts.shape[1]
         cell_start = width * np.arange(columns)
         tile_cells = np.minimum(width, self.cells - cell_start)

@@ -224,6 +224,33 @@ def test_readings_follow_the_simulation_through_chunks_and_step_back():
     assert d.time == d.origin == 50 and d.points()["count"].size == 0  # restarted there
 
 
+def test_readings_read_and_forgotten_chunk_by_chunk_add_up_to_the_whole():
+    # A live view reads the complete windows after each chunk and has them forgotten: what it
+    # collects equals what a Detectors that forgets nothing measures, and memory stays bounded.
+    spec = DetectorSpec((3, 77, 200), window=25, tiles=(40, 30), records=True)
+    sim, twin = _sim("vdr-tca", 0.2, {"p0": 0.5, "p": 0.1}), _sim("vdr-tca", 0.2, {"p0": 0.5, "p": 0.1})
+    live, whole = sim.attach_detectors(spec), twin.attach_detectors(spec)
+    points, tiles, records = [], [], []
+    for n in (7, 25, 1, 60, 13, 200, 95):
+        sim.advance(n, series=False)
+        p, t = live.points(complete_only=True), live.tiles()
+        points.append(p)
+        done = t["window_steps"][:, 0] == spec.tiles[1]
+        tiles.append(t["distance"][done])
+        records.append(live.records())
+        live.forget_complete()
+        assert live._acc.shape[0] <= 2 and live._tts.shape[0] <= 2
+    twin.advance(401, series=False)
+    full = whole.points(complete_only=True)
+    for name in ("count", "window_start", "position", "occupancy", "space_mean_speed"):
+        got = np.concatenate([p[name] for p in points])
+        assert np.array_equal(got, full[name], equal_nan=True), name
+    assert np.array_equal(np.concatenate(tiles), whole.tiles()["distance"][:13])  # 401 // 30 rows
+    assert np.array_equal(np.concatenate([r["time"] for r in records]), whole.records()["time"], equal_nan=True)
+    last = live.points()  # the window still filling, as the whole one has it
+    assert np.array_equal(last["count"], whole.points()["count"][-3:])
+
+
 def test_space_mean_speed_at_the_detectors_is_the_speed_of_the_moving_vehicles():
     # Exact: over every boundary each vehicle-step with displacement d gives d crossings of speed d,
     # so the pooled harmonic mean is sum(d) / (moving vehicle-steps), and the time-mean speed is
