@@ -501,3 +501,10 @@ def merge_windows(readings: dict[str, np.ndarray], every: int) -> dict[str, np.n
         np.repeat(msteps, ndet),
         merged.reshape(-1, ACC_COLUMNS),
     )
+
+
+def density_from_occupancy(occupancy, length: int = 1):
+    """The density a point detector's occupancy estimates [veh/cell]: the cell after the boundary
+    is covered by some cell of a vehicle of ``length`` cells a fraction k * length of the time,
+    so k = occupancy / length (exact over the whole ring; locally an estimate, like q / v_s)."""
+    return np.asarray(occupancy, np.float64) / length

@@ -14,6 +14,7 @@ from engine import models
 from engine.detectors import (
     Detectors,
     DetectorSpec,
+    density_from_occupancy,
     merge_windows,
     parse_positions,
     parse_tiles,
@@ -367,3 +368,13 @@ def test_a_lone_vehicle():
     r = det.records()
     assert (r["gap"] == 49).all() and (r["speed"] == p.vmax).all()
     assert np.allclose(r["headway"][2:], 10.0)  # a lap of 50 cells at 5 cells/step
+
+
+@pytest.mark.parametrize("mid, density, own", CASES[:4])
+def test_the_occupancy_estimate_of_the_density_over_every_cell_is_the_global_density(mid, density, own):
+    sim = _sim(mid, density, own)
+    p = sim.params
+    det = sim.attach_detectors(DetectorSpec(tuple(range(p.cells)), window=50))
+    sim.advance(50, series=False)
+    k = density_from_occupancy(det.points()["occupancy"], p.length)
+    assert k.mean() == pytest.approx(p.vehicles / p.cells, rel=1e-12)
