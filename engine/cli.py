@@ -523,31 +523,25 @@ def _local_outputs(out: str, spec) -> dict[str, tuple[Path, str]]:
     by the option that asks for each, with the kind of table."""
     if spec is None:
         return {}
-    base = Path(out)
-    beside = lambda what: base.with_name(f"{base.stem}.{what}.csv")  # noqa: E731
+    from .formats import local_path
+
     files = {}
     if spec.positions:
-        files["--detector"] = (beside("detectors"), "detectors")
+        files["--detector"] = (local_path(out, "detectors"), "detectors")
     if spec.tiles is not None:
-        files["--tiles"] = (beside("tiles"), "tiles")
+        files["--tiles"] = (local_path(out, "tiles"), "tiles")
     if spec.records:
-        files["--vehicle-records"] = (beside("vehicles"), "vehicles")
+        files["--vehicle-records"] = (local_path(out, "vehicles"), "vehicles")
     return files
 
 
 def _write_local(files, local, detectors, params) -> dict:
     """Write the local measurements; the sidecar's entries about them."""
-    from .detectors import POINT_COLUMNS, RECORD_COLUMNS, TILE_COLUMNS
-    from .formats import detector_spec_to_dict, detector_table, table_csv_lines, tile_table
+    from .formats import detector_spec_to_dict, local_table, table_csv_lines
 
     doc = {"detectors": detector_spec_to_dict(detectors.spec), "local_files": {}}
     for path, kind in local.values():
-        if kind == "detectors":
-            table, columns = detector_table(detectors.points(), params), POINT_COLUMNS
-        elif kind == "tiles":
-            table, columns = tile_table(detectors.tiles()), TILE_COLUMNS
-        else:
-            table, columns = detectors.records(), RECORD_COLUMNS
+        table, columns = local_table(kind, params, detectors.points(), detectors.tiles(), detectors.records())
         files.write_lines(path, table_csv_lines(table, list(columns)))
         doc["local_files"][kind] = {"file": str(path), "columns": columns}
     return doc

@@ -25,6 +25,7 @@ import math
 import os
 import stat
 from dataclasses import asdict
+from pathlib import Path
 
 import numpy as np
 
@@ -472,6 +473,31 @@ def tile_table(tiles: dict) -> dict:
     from .detectors import TILE_COLUMNS
 
     return {name: np.asarray(tiles[name]).ravel() for name in TILE_COLUMNS}
+
+
+#: The local measurements' tables, by the name of their file (NAME.detectors.csv ...).
+LOCAL_KINDS = ("detectors", "tiles", "vehicles")
+
+
+def local_path(out, kind: str) -> Path:
+    """The file of a local table beside ``out``: NAME.csv -> NAME.detectors.csv, NAME.tiles.csv,
+    NAME.vehicles.csv."""
+    base = Path(out)
+    return base.with_name(f"{base.stem}.{kind}.csv")
+
+
+def local_table(kind: str, params, points=None, tiles=None, records=None) -> tuple[dict, dict]:
+    """The table of one kind of local measurement (``Detectors.points()``, ``tiles()`` or
+    ``records()``; None: nothing measured, no rows) and what each of its columns holds."""
+    from .detectors import POINT_COLUMNS, RECORD_COLUMNS, TILE_COLUMNS
+
+    if kind == "detectors":
+        table, columns = (None if points is None else detector_table(points, params)), POINT_COLUMNS
+    elif kind == "tiles":
+        table, columns = (None if tiles is None else tile_table(tiles)), TILE_COLUMNS
+    else:
+        table, columns = records, RECORD_COLUMNS
+    return (table if table is not None else {c: np.zeros(0) for c in columns}), columns
 
 
 def detector_spec_to_dict(spec) -> dict:

@@ -426,7 +426,7 @@ DETECTORS = Schema(
             tip="Edie's k, q, v maps over tiles of L cells by T steps (e.g. 50x60)",
         ),
         Field(
-            "vehicle_records", "Vehicle records", "flag", False, option="--vehicle-records",
+            "vehicle_records", "Vehicle records", "flag", False, choices=("record", "off"), option="--vehicle-records",
             tip="one row per vehicle crossing a detector: time, speed, gap, headway",
         ),
         Field(

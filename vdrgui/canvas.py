@@ -169,6 +169,8 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
     -------
     cell_clicked(step, cell)
         A click on the diagram or the strip, in lattice coordinates.
+    boundary_clicked(boundary)
+        A Ctrl+click there: the cell boundary nearest to it (b, between cells b - 1 and b).
     follow_changed(bool)
         Following the newest step was switched on or off (off when the user pans or zooms).
     painted()
@@ -176,6 +178,7 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
     """
 
     cell_clicked = QtCore.Signal(int, int)
+    boundary_clicked = QtCore.Signal(int)
     follow_changed = QtCore.Signal(bool)
     painted = QtCore.Signal()
 
@@ -249,6 +252,8 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
         self.cell_m = units.CELL_LENGTH_M  # metres per cell of the model shown
         self._lut = lookup_table(5)
         self._setting_range = False
+        self.detectors: list[int] = []  # cell boundaries marked (set_detectors)
+        self._detector_lines: list[pg.InfiniteLine] = []
         self.plot.getViewBox().sigRangeChangedManually.connect(self._manual_range)
         self.scene().sigMouseClicked.connect(self._clicked)
         self._apply_labels()
@@ -290,6 +295,33 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
             for ax in ("bottom", "left", "top", "right"):
                 plain_axis(plot.getAxis(ax))
         self.strip_plot.setLabel("bottom", "Current configuration")
+        self._place_detector_lines()
+
+    #: The detectors' lines: thin, dashed, in a colour no speed has.
+    DETECTOR_PEN = (190, 0, 190)
+
+    def set_detectors(self, boundaries) -> None:
+        """Mark the point detectors: a thin vertical line at each cell boundary (on the diagram
+        and the strip)."""
+        self.detectors = [int(b) for b in boundaries]
+        while len(self._detector_lines) < 2 * len(self.detectors):
+            for plot in (self.plot, self.strip_plot):
+                line = pg.InfiniteLine(
+                    angle=90, movable=False, pen=pg.mkPen(self.DETECTOR_PEN, width=1, style=QtCore.Qt.PenStyle.DashLine)
+                )
+                line.setZValue(5)
+                plot.addItem(line, ignoreBounds=True)
+                self._detector_lines.append(line)
+        self._place_detector_lines()
+
+    def _place_detector_lines(self):
+        if not hasattr(self, "_detector_lines"):
+            return
+        for i, line in enumerate(self._detector_lines):
+            shown = i // 2 < len(self.detectors)
+            line.setVisible(shown)
+            if shown:
+                line.setValue(self._sx(self.detectors[i // 2]))
 
     def set_message(self, text: str | None):
         """Show ``text`` in place of the diagram (``None``: the diagram)."""
@@ -417,6 +449,9 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
                 ts = units.steps_to_seconds(1) if self.real_units else 1
                 cell = int(np.floor(p.x() / xs))
                 if not 0 <= cell < self.cells:
+                    return
+                if event.modifiers() & QtCore.Qt.KeyboardModifier.ControlModifier:
+                    self.boundary_clicked.emit(int(np.round(p.x() / xs)) % self.cells)
                     return
                 step = -1 if is_strip else int(np.floor(p.y() / ts))
                 self.cell_clicked.emit(step, cell)

@@ -1,4 +1,5 @@
-"""Exports of the live view: the diagram as PNG and as data (npz + JSON), the series as CSV.
+"""Exports of the live view: the diagram as PNG and as data (npz + JSON), the series as CSV, the
+detectors' readings, tiles and records as CSV beside it (the files of ``vdr-tca run --detector``).
 
 Data comes from the engine's encodings and writers (``engine.formats``, ``engine.outputs``), always written atomically.
 """
@@ -11,11 +12,15 @@ import numpy as np
 from PySide6 import QtCore, QtGui
 
 from engine.formats import (
+    detector_spec_to_dict,
     history_npz_arrays,
+    local_path,
+    local_table,
     params_to_dict,
     provenance,
     series_csv_lines,
     series_sidecar,
+    table_csv_lines,
 )
 from engine.observables import SERIES
 from engine.outputs import AtomicOutputs, sidecar_path
@@ -73,6 +78,49 @@ def write_series_csv(path, series: np.ndarray, params: ModelParameters, segments
     with AtomicOutputs() as files:
         files.write_lines(path, series_csv_lines(series[:, 0].astype(np.int64), table))
         files.write_sidecar(sidecar_path(path), series_sidecar("live-series", params, m2_segments=segments))
+
+
+def local_files(path, spec) -> dict[str, Path]:
+    """The files an export of the local measurements of ``spec`` to ``path`` (NAME.csv) writes
+    beside the series and its sidecar, named as ``vdr-tca run`` names them, by kind."""
+    kinds = [k for k, on in (("detectors", bool(spec.positions)), ("tiles", spec.tiles is not None),
+                             ("vehicles", spec.records)) if on]  # fmt: skip
+    return {kind: local_path(path, kind) for kind in kinds}
+
+
+def write_local(path, series, params, segments: int, local) -> dict[str, Path]:
+    """The live series to ``path`` (NAME.csv) and the detectors' readings kept by ``local``
+    (a :class:`vdrgui.detector_data.DetectorReadings`) beside it: NAME.detectors.csv (every
+    window kept, the one still filling last), NAME.tiles.csv, NAME.vehicles.csv, with one sidecar
+    NAME.json describing them all, as ``vdr-tca run --detector ... --out NAME.csv`` writes them.
+    Returns the local files written, by kind."""
+    path = Path(path)
+    spec, _params, origin, time = local.state()
+    if spec is None:
+        raise ValueError("no detectors to export")
+    files_of = local_files(path, spec)
+    tables = {"points": local.points(partial=True), "tiles": local.tiles(), "records": local.records()}
+    done, kept = local.windows_kept()
+    doc = series_sidecar("live-local", params, m2_segments=segments)
+    doc["detectors"] = detector_spec_to_dict(spec)
+    doc["local_window"] = {
+        "origin": origin,
+        "time": time,
+        "complete_windows": done,
+        "windows_kept": kept,
+        "note": "the live view keeps the latest windows, tile rows and records only; "
+        "the detectors' windows start at origin (a reset, a step back or a change of detectors)",
+    }
+    doc["local_files"] = {}
+    table = {name: series[:, 1 + i] for i, name in enumerate(SERIES)}
+    with AtomicOutputs() as files:
+        files.write_lines(path, series_csv_lines(series[:, 0].astype(np.int64), table))
+        for kind, file in files_of.items():
+            data, columns = local_table(kind, params, tables["points"], tables["tiles"], tables["records"])
+            files.write_lines(file, table_csv_lines(data, list(columns)))
+            doc["local_files"][kind] = {"file": str(file), "columns": columns}
+        files.write_sidecar(sidecar_path(path), doc)
+    return files_of
 
 
 def widget_svg_bytes(widget, title: str = "VDR-TCA Explorer") -> bytes:

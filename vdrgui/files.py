@@ -110,6 +110,23 @@ class Files:
             export.write_series_csv, path, buf.series(), buf.params, m2_segments(buf.params.cells)
         )
 
+    def export_local(self, path) -> bool:
+        """The live series to ``path`` and the detectors' readings beside it (vdrgui.export.write_local)."""
+        c = self.window.controller
+        if c.local.spec is None:
+            self.window.statusBar().showMessage("No detectors to export: apply some in the Detectors dock.", 8000)
+            return False
+        buf = c.buffer
+        return self._write(export.write_local, path, buf.series(), buf.params, m2_segments(buf.params.cells), c.local)
+
+    def export_local_dialog(self):
+        if self.window.controller.local.spec is None:
+            self.export_local(None)
+            return
+        path = self.save_path("Export detectors (series + NAME.detectors.csv …)", "CSV (*.csv)", "local.csv")
+        if path:
+            self.export_local(path)
+
     def export_png_dialog(self):
         path = self.save_path("Export time-space diagram", "PNG image (*.png)", "timespace.png")
         if path:

@@ -2,8 +2,9 @@
 
 The worker owns the engine :class:`~engine.simulation.Simulation` and is the only thread that
 touches it. The GUI sends it commands through a queue (run, pause, step, step back, reset, noise,
-rate) and reads what it produced from a :class:`LiveBuffer` on a display timer; the lock is held
-only to copy arrays. The worker is a :class:`~vdrgui.jobs.Job` (``started``, ``failed``,
+rate, detectors) and reads what it produced from a :class:`LiveBuffer` (and the detectors' readings
+from a :class:`~vdrgui.detector_data.DetectorReadings`) on a display timer; the lock is held only
+to copy arrays. The worker is a :class:`~vdrgui.jobs.Job` (``started``, ``failed``,
 ``finished`` as every worker has them; the rest is its own, interactive). No widget lives here.
 """
 
@@ -19,11 +20,13 @@ import numpy as np
 from PySide6 import QtCore
 
 from engine import warm_up
+from engine.detectors import DetectorSpec
 from engine.diagram import coarse_rows
 from engine.observables import SERIES, m2_segments, series_table
 from engine.parameters import ModelParameters
 from engine.simulation import Simulation, chunk_steps, step_count
 
+from .detector_data import DetectorReadings
 from .jobs import Job, JobFailed
 
 #: Widest row the display keeps at full resolution; wider lattices are shown coarse-grained.
@@ -53,6 +56,27 @@ class LiveConfig:
     params: ModelParameters
     transient: int = 0
     history_rows: int | None = None  # None: history_rows_for(cells)
+
+
+def fit_detectors(spec: DetectorSpec | None, cells: int) -> tuple[DetectorSpec | None, str]:
+    """``spec`` on a ring of ``cells`` cells: the detectors beyond it dropped, tiles wider than it
+    dropped; and what was dropped, said in words ("" when everything fits). None stays None, and
+    a spec left with nothing to measure becomes None."""
+    if spec is None:
+        return None, ""
+    kept = tuple(b for b in spec.positions if b < cells)
+    dropped = [b for b in spec.positions if b >= cells]
+    tiles = spec.tiles if spec.tiles is None or spec.tiles[0] <= cells else None
+    notes = []
+    if dropped:
+        notes.append(
+            f"detector{'s' if len(dropped) > 1 else ''} at {', '.join(map(str, dropped))} "
+            f"removed: the ring has {cells} cells"
+        )
+    if tiles != spec.tiles:
+        notes.append(f"tiles of {spec.tiles[0]} cells removed: wider than the ring of {cells}")
+    fitted = DetectorSpec(kept, spec.window, tiles, spec.records and bool(kept), spec.edie)
+    return (None if fitted.empty else fitted), "; ".join(notes)
 
 
 @dataclass(frozen=True)
@@ -268,10 +292,17 @@ class LiveWorker(Job):
     stepped = QtCore.Signal(int)  # time after a step, step back or pause
     noise_changed = QtCore.Signal(object)
     notice = QtCore.Signal(str)  # something the user should be told (a ramp ended, a limit hit)
+    # The DetectorSpec measured now (None: none), and what had to be dropped to fit the ring ("").
+    detectors_changed = QtCore.Signal(object, str)
 
-    def __init__(self, buffer: LiveBuffer, history_budget: int = HISTORY_BUDGET_BYTES, parent=None):
+    def __init__(
+        self, buffer: LiveBuffer, history_budget: int = HISTORY_BUDGET_BYTES, parent=None,
+        local: DetectorReadings | None = None,
+    ):  # fmt: skip
         super().__init__("vdr-live", parent)
         self.buffer = buffer
+        self.local = local if local is not None else DetectorReadings()
+        self._spec: DetectorSpec | None = None  # what the detectors measure (kept across resets)
         self.history_budget = history_budget  # bytes of display history (see history_rows_for)
         self.commands: queue.Queue = queue.Queue()
         self._sim: Simulation | None = None
@@ -377,6 +408,37 @@ class LiveWorker(Job):
         steps = np.arange(sim.time - n + 1, sim.time + 1, dtype=np.float64)
         s = np.column_stack([steps, *(table[name] for name in SERIES)])
         self.buffer.append(rows, sim.time, s, sim.positions, sim.speeds, record)
+        self._publish_local()
+
+    def _publish_local(self):
+        """The detectors' new complete windows and the window still filling to the readings
+        buffer; the engine forgets the complete ones (its memory stays that of one window)."""
+        det = self._sim.detectors
+        if det is None:
+            return
+        spec = det.spec
+        self.local.publish(
+            det.points() if spec.positions else None,
+            det.tiles(),
+            det.records() if spec.records else None,
+            det.time,
+        )
+        det.forget_complete()
+
+    def _attach_detectors(self, spec: DetectorSpec | None, note: str = ""):
+        """Measure ``spec`` from now on (None: nothing), fitted to the ring; say so."""
+        sim = self._sim
+        spec, dropped = fit_detectors(spec, sim.params.cells)
+        self._spec = spec
+        sim.attach_detectors(spec)
+        self.local.restart(spec, sim.params, sim.time)
+        self.detectors_changed.emit(spec, "; ".join(t for t in (note, dropped) if t))
+
+    def _restart_local(self):
+        """The simulation restarted its detectors (a step back, a new state): so do the views'."""
+        det = self._sim.detectors
+        if det is not None:
+            self.local.restart(det.spec, self._sim.params, det.time)
 
     def _attach_history(self):
         """Point the simulation's history at the buffer's ring (or a small ring of its own when
@@ -403,6 +465,12 @@ class LiveWorker(Job):
     def _dispatch(self, name, *args):
         if name == "rate":  # also before the first reset: the rate shown is the rate run
             self.pacer.set_rate(args[0])
+        elif name == "detectors":
+            (spec,) = args
+            if self._sim is None:
+                self._spec = spec  # attached at the first reset
+            else:
+                self._attach_detectors(spec)
         elif name == "reset":
             (config,) = args
             self._reset(config)
@@ -444,6 +512,7 @@ class LiveWorker(Job):
                     f"went back {possible}."
                 )
             self._sim.step_back(n)
+            self._restart_local()
             self.buffer.truncate(self._sim.time, self._sim.positions, self._sim.speeds)
             self._record_last_step()
             self.stepped.emit(self._sim.time)
@@ -453,6 +522,7 @@ class LiveWorker(Job):
         elif name == "state":
             positions, speeds = args
             self._sim.set_state(positions, speeds)
+            self._restart_local()
             sim = self._sim
             self.buffer.reset(
                 sim.params,
@@ -484,6 +554,8 @@ class LiveWorker(Job):
         self.stats = {"steps": 0, "busy_s": 0.0}
         self.buffer.reset(p, rows, sim.time, sim.configuration(), sim.positions, sim.speeds)
         self._attach_history()
+        if self._spec is not None or self.local.spec is not None:
+            self._attach_detectors(self._spec)  # kept across the reset where they fit the new ring
         self.reset_done.emit(p)
         self.stepped.emit(sim.time)
 
@@ -514,14 +586,16 @@ class LiveController(QtCore.QObject):
     stepped = QtCore.Signal(int)
     noise_changed = QtCore.Signal(object)
     notice = QtCore.Signal(str)
+    detectors_changed = QtCore.Signal(object, str)  # the DetectorSpec measured now, what was dropped
 
     def __init__(self, parent=None, history_budget: int = HISTORY_BUDGET_BYTES):
         super().__init__(parent)
         self.buffer = LiveBuffer()
+        self.local = DetectorReadings()  # the detectors' readings (vdrgui.detector_data)
         self.is_ready = False
         self.running = False
         self.params: ModelParameters | None = None
-        self._worker = LiveWorker(self.buffer, history_budget, parent=self)
+        self._worker = LiveWorker(self.buffer, history_budget, parent=self, local=self.local)
         self._worker.started.connect(self._on_started)
         self._worker.failed.connect(self._on_failed)
         self._worker.running_changed.connect(self._on_running)
@@ -529,6 +603,7 @@ class LiveController(QtCore.QObject):
         self._worker.stepped.connect(self.stepped)
         self._worker.noise_changed.connect(self._on_noise)
         self._worker.notice.connect(self.notice)
+        self._worker.detectors_changed.connect(self.detectors_changed)
         self._zoo = ZooWarmUp(parent=self)
         self._shut_down = False
         # Started by start(): the window first, then the engine (loading or compiling the
@@ -591,6 +666,12 @@ class LiveController(QtCore.QObject):
 
     def set_rate(self, steps_per_second: float | None):
         self._send("rate", steps_per_second)
+
+    def set_detectors(self, spec: DetectorSpec | None):
+        """Measure with ``spec`` (an engine.detectors.DetectorSpec; None: no detectors) from the
+        current step on, and after every reset where it fits the ring (``detectors_changed``
+        answers with what is measured)."""
+        self._send("detectors", spec)
 
     def set_state(self, positions, speeds):
         """Replace the configuration (a hand-made one, for teaching and tests); pauses first."""

@@ -15,13 +15,18 @@ from __future__ import annotations
 
 import sys
 
+import numpy as np
 from PySide6 import QtCore, QtWidgets
 
-from engine import experiments, models
+from engine import Kind, experiments, models
 from engine.kinds import SWEEP_KINDS, TITLES
+from engine.observables import SERIES
 
 from . import menus
 from .canvas import SpeedLegend, TimeSpaceView
+from .detector_controller import DetectorController
+from .detector_dock import DetectorDock
+from .detector_views import LocalView
 from .files import Files
 from .frames import Frames
 from .inspector_dock import InspectorDock
@@ -68,6 +73,9 @@ class MainWindow(QtWidgets.QMainWindow):
         # The engine's thread starts once the window has had its first paint.
         QtCore.QTimer.singleShot(50, self.controller, self.controller.start)
         self.sweep_controller = SweepController(self)
+        #: The live run's detectors (place, move, remove; detectors_changed): the dock, the
+        #: diagram and the ring view go through it.
+        self.detectors = DetectorController(self.controller, self)
         self.files = Files(self)
         self._build_centre()
         self._build_docks()
@@ -114,6 +122,8 @@ class MainWindow(QtWidgets.QMainWindow):
             view.export_requested.connect(lambda what, k=kind: self.files.export_view(k, what))
             self.views[kind] = view
             self.tabs.add(view, TITLES[kind].tab, TITLES[kind].short)
+        self.local_view = LocalView()
+        self.tabs.add(self.local_view, "Local measurements", "Local")
         self.setCentralWidget(self.tabs)
 
     def _build_docks(self):
@@ -121,6 +131,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.readout_dock = ReadoutDock(self)
         self.inspector_dock = InspectorDock(self)
         self.sweep_dock = SweepDock(self)
+        self.detector_dock = DetectorDock(self.detectors, self)
         left, right = (
             QtCore.Qt.DockWidgetArea.LeftDockWidgetArea,
             QtCore.Qt.DockWidgetArea.RightDockWidgetArea,
@@ -128,6 +139,8 @@ class MainWindow(QtWidgets.QMainWindow):
         self.addDockWidget(left, self.params_dock)
         self.addDockWidget(left, self.sweep_dock)
         self.tabifyDockWidget(self.params_dock, self.sweep_dock)
+        self.addDockWidget(left, self.detector_dock)
+        self.tabifyDockWidget(self.sweep_dock, self.detector_dock)
         self.params_dock.raise_()
         self.addDockWidget(right, self.readout_dock)
         self.addDockWidget(right, self.inspector_dock)
@@ -170,6 +183,33 @@ class MainWindow(QtWidgets.QMainWindow):
             lambda r: self.sweep_dock.show_finished(int(r.completed.sum()), r.completed.size, r.elapsed)
         )
         s.failed.connect(self._sweep_failed)
+        s.result_changed.connect(
+            lambda _filling: self.local_view.set_sweep(s.result) if s.kind == Kind.FUNDAMENTAL else None
+        )
+        d = self.detectors
+        self.canvas.boundary_clicked.connect(d.place)
+        d.detectors_changed.connect(self.canvas.set_detectors)
+        d.notice.connect(lambda text: self.statusBar().showMessage(text, 10000))
+        d.readings_changed.connect(self._show_local)
+        self.detector_dock.show_local_requested.connect(lambda: self.tabs.setCurrentWidget(self.local_view))
+        self.local_view.export_requested.connect(self.files.export_local_dialog)
+        self.tabs.currentChanged.connect(lambda _i: self._show_local())
+        units_action = self.acts["actionRealUnits"]
+        units_action.toggled.connect(self.local_view.set_real_units)
+        units_action.toggled.connect(self.detector_dock.set_real_units)
+
+    def _show_local(self):
+        """The local maps and points from the detectors' readings (when their tab is shown)."""
+        if not self.local_view.isVisible():
+            return
+        local = self.controller.local
+        spec, params, _origin, _time = local.state()
+        here = None
+        series = self.controller.buffer.series(last=ReadoutDock.WINDOW)
+        if params is not None and series.shape[0]:
+            flow, speed = (np.nanmean(series[:, 1 + list(SERIES).index(n)]) for n in ("flow", "speed"))
+            here = (params.density, flow, speed)
+        self.local_view.show_readings(spec, params, local.points(), local.tiles(), here)
 
     # -- live --------------------------------------------------------------------------------
     def start_live(self, config: LiveConfig, run: bool | None = None):

@@ -82,6 +82,12 @@ ACTIONS = (
     Action("actionExportPng", "Export diagram as PNG…", lambda w: w.files.export_png_dialog()),
     Action("actionExportData", "Export diagram data (npz)…", lambda w: w.files.export_data_dialog()),
     Action("actionExportSeries", "Export live series (CSV)…", lambda w: w.files.export_series_dialog()),
+    Action(
+        "actionExportLocal",
+        "Export detectors (CSV)…",
+        lambda w: w.files.export_local_dialog(),
+        tip="The live series with the detectors' readings, tiles and records beside it (NAME.detectors.csv …) + JSON",
+    ),
     Action("actionQuit", "Quit", lambda w: w.close(), StandardKey.Quit),
     Action("actionOpenSweep", "Open saved sweep…", lambda w: w.files.open_sweep_dialog()),
     Action(
@@ -120,6 +126,7 @@ MENUS = (
             "actionExportPng",
             "actionExportData",
             "actionExportSeries",
+            "actionExportLocal",
             None,
             "actionOpenSweep",
             "actionSaveLivePreset",
@@ -138,7 +145,7 @@ MENUS = (
     (
         "&View",
         "menuView",
-        ("parameterDock", "sweepDock", "readoutDock", "inspectorDock", "runToolbar", None)
+        ("parameterDock", "sweepDock", "detectorDock", "readoutDock", "inspectorDock", "runToolbar", None)
         + ("actionFollow", "actionRealUnits"),
     ),
     ("&Help", "menuHelp", ("actionShortcuts", "actionAbout")),

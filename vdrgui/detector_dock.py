@@ -1,0 +1,300 @@
+"""The Detectors dock: where the live run measures locally, and what its detectors read.
+
+The form is the engine's schema group ``DETECTORS`` (positions, window T, tiles L×T, vehicle
+records, Edie's mode), each refusal shown under its field; Apply (or TCA+'s 14) sends the spec
+through the :class:`~vdrgui.detector_controller.DetectorController`. The table lists the
+detectors measured, with their latest complete window's readings (the engine's numbers; units
+from ``engine.units``); a detector's boundary is edited in place, selected ones are removed, and
+Ctrl+click on the time-space diagram adds one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from PySide6 import QtCore, QtWidgets
+
+from engine import models, units
+from engine.detectors import DetectorSpec, parse_positions, parse_tiles
+from engine.schema import DETECTORS, ParameterError
+
+from .fields import Dock, DockScrollArea, FieldForm
+
+#: The table's columns: (key, header, tooltip).
+COLUMNS = (
+    ("detector", "#", "the detector's number"),
+    ("position", "at", "its cell boundary b (between cells b-1 and b); double-click to move it"),
+    ("count", "n", "vehicles that crossed it in the latest complete window"),
+    ("flow", "q\nveh/step", "flow: count / window steps"),
+    ("flow_vph", "q\nveh/h", "flow in vehicles per hour"),
+    ("time_mean_speed", "v̄t", "time-mean speed: the arithmetic mean of the crossers' speeds"),
+    ("space_mean_speed", "v̄s", "space-mean speed: the harmonic mean of the crossers' speeds"),
+    ("occupancy", "occ", "occupancy: the fraction of the window's steps its cell was covered"),
+    ("density", "k", "density estimate: q / v̄s"),
+)
+
+
+def _number(value, digits: int) -> str:
+    return "–" if value is None or not np.isfinite(value) else f"{value:.{digits}f}"
+
+
+class DetectorDock(Dock):
+    """Signals: ``show_local_requested()`` (the maps and points tab)."""
+
+    show_local_requested = QtCore.Signal()
+
+    def __init__(self, controller, parent=None):
+        """``controller``: the :class:`~vdrgui.detector_controller.DetectorController`."""
+        super().__init__("Detectors", parent)
+        self.setObjectName("detectorDock")
+        self.controller = controller
+        self.real_units = False
+        body = QtWidgets.QWidget(objectName="detectorBody")
+        lay = QtWidgets.QVBoxLayout(body)
+        lay.setContentsMargins(4, 4, 4, 4)
+        self.form = QtWidgets.QFormLayout()
+        self.form.setFieldGrowthPolicy(QtWidgets.QFormLayout.FieldGrowthPolicy.AllNonFixedFieldsGrow)
+        self.form.setRowWrapPolicy(QtWidgets.QFormLayout.RowWrapPolicy.WrapLongRows)
+        self.inputs = FieldForm(self.form, "detector_", "detectorError_")
+        self.fields, self.errors = self.inputs.fields, self.inputs.errors
+        for field in DETECTORS.fields:
+            widget = self.inputs.add_field(field)
+            self.inputs.show(field.name, field.default)
+            if isinstance(widget, QtWidgets.QComboBox):
+                widget.currentIndexChanged.connect(lambda _i: self.validate())
+            else:
+                widget.editingFinished.connect(self.validate)
+        lay.addLayout(self.form)
+        buttons = QtWidgets.QHBoxLayout()
+        self.apply_button = QtWidgets.QPushButton("Apply", objectName="detectorApply")
+        self.apply_button.setToolTip("measure with these detectors and tiles from now on")
+        self.apply_button.clicked.connect(self.request_apply)
+        self.tcaplus_button = QtWidgets.QPushButton("TCA+'s 14", objectName="detectorTcaPlus")
+        self.tcaplus_button.setToolTip("14 detectors spread evenly over the ring, as TCA+ places them (evenly:14)")
+        self.tcaplus_button.clicked.connect(self.apply_tcaplus)
+        buttons.addWidget(self.apply_button)
+        buttons.addWidget(self.tcaplus_button)
+        buttons.addStretch(1)
+        lay.addLayout(buttons)
+        self.hint = QtWidgets.QLabel(
+            "Ctrl+click the time-space diagram to add a detector at the cell boundary there. "
+            "Any change starts the detectors' windows again.",
+            objectName="detectorHint",
+        )
+        self.hint.setWordWrap(True)
+        self.hint.setStyleSheet("color: #505050;")
+        lay.addWidget(self.hint)
+        self.status = QtWidgets.QLabel("No detectors.", objectName="detectorStatus")
+        self.status.setWordWrap(True)
+        lay.addWidget(self.status)
+        self.table = QtWidgets.QTableWidget(0, len(COLUMNS), objectName="detectorTable")
+        self.table.setSelectionBehavior(QtWidgets.QAbstractItemView.SelectionBehavior.SelectRows)
+        self.table.verticalHeader().hide()
+        self.table.setEditTriggers(QtWidgets.QAbstractItemView.EditTrigger.DoubleClicked)
+        header = self.table.horizontalHeader()
+        header.setSectionResizeMode(QtWidgets.QHeaderView.ResizeMode.ResizeToContents)
+        header.setStretchLastSection(True)
+        self.table.setMinimumHeight(160)
+        self.table.itemChanged.connect(self._item_changed)
+        lay.addWidget(self.table, 1)
+        self.table_error = QtWidgets.QLabel("", objectName="detectorTableError")
+        self.table_error.setStyleSheet("color: #c00000;")
+        self.table_error.setWordWrap(True)
+        self.table_error.hide()
+        lay.addWidget(self.table_error)
+        below = QtWidgets.QHBoxLayout()
+        self.remove_button = QtWidgets.QPushButton("Remove selected", objectName="detectorRemove")
+        self.remove_button.clicked.connect(self.remove_selected)
+        self.local_button = QtWidgets.QPushButton("Maps and points", objectName="detectorShowLocal")
+        self.local_button.setToolTip("the k, q, v maps of the tiles and the local fundamental diagram")
+        self.local_button.clicked.connect(self.show_local_requested)
+        below.addWidget(self.remove_button)
+        below.addWidget(self.local_button)
+        below.addStretch(1)
+        lay.addLayout(below)
+        self.setWidget(DockScrollArea(body))
+        self._headers()
+        controller.spec_changed.connect(self.show_spec)
+        controller.readings_changed.connect(self.show_readings)
+        self._filling = False
+
+    # -- the form ----------------------------------------------------------------------------
+    def _cells(self) -> int:
+        return self.controller.cells or 1
+
+    def build(self) -> DetectorSpec:
+        """The spec in the fields; raises ParameterError naming the field."""
+        text = self.inputs.value("detectors")
+        positions = parse_positions(text, self._cells()) if text else ()
+        window = DETECTORS["detector_window"].check(self.inputs.read("detector_window"))
+        tiles_text = self.inputs.value("tiles")
+        tiles = parse_tiles(tiles_text) if tiles_text else None
+        spec = DetectorSpec(positions, window, tiles, self.inputs.read("vehicle_records"), self.inputs.read("edie"))
+        spec.check(self._cells())
+        return spec
+
+    def validate(self) -> DetectorSpec | None:
+        """The spec, or None with every refusal shown under its field."""
+        self.inputs.clear_errors()
+        refused = {}
+        checks = (
+            ("detectors", lambda: parse_positions(self.inputs.value("detectors"), self._cells())
+             if self.inputs.value("detectors") else ()),
+            ("detector_window", lambda: DETECTORS["detector_window"].check(self.inputs.read("detector_window"))),
+            ("tiles", lambda: DetectorSpec(tiles=parse_tiles(self.inputs.value("tiles"))).check(self._cells())
+             if self.inputs.value("tiles") else None),
+        )  # fmt: skip
+        for _name, check in checks:
+            try:
+                check()
+            except ParameterError as exc:
+                refused.setdefault(exc.name, exc.reason)
+        spec = None
+        if not refused:
+            try:
+                spec = self.build()
+            except ParameterError as exc:
+                refused[exc.name] = exc.reason
+        for name, reason in refused.items():
+            self.inputs.show_refusal(name, reason, fallback="detectors")
+        return spec
+
+    def request_apply(self) -> bool:
+        spec = self.validate()
+        if spec is None:
+            return False
+        try:
+            self.controller.apply(spec)
+        except ParameterError as exc:
+            self.inputs.show_refusal(exc.name, exc.reason, fallback="detectors")
+            return False
+        return True
+
+    def apply_tcaplus(self):
+        self.inputs.set("detectors", "evenly:14")
+        self.request_apply()
+
+    def show_spec(self, spec):
+        """The spec measured now, in the form and the table (after the worker's answer)."""
+        if spec is not None:
+            try:
+                same = parse_positions(self.inputs.value("detectors"), self._cells()) == spec.positions
+            except ParameterError:
+                same = False
+            if not same:
+                self.inputs.set("detectors", ",".join(map(str, spec.positions)))
+            self.inputs.show("detector_window", spec.window)
+            self.inputs.set("tiles", "" if spec.tiles is None else f"{spec.tiles[0]}x{spec.tiles[1]}")
+            self.inputs.show("vehicle_records", spec.records)
+            self.inputs.show("edie", spec.edie)
+        else:
+            self.inputs.set("detectors", "")
+        self.inputs.clear_errors()
+        self._fill_rows(spec)
+        self.show_readings()
+
+    # -- the table ---------------------------------------------------------------------------
+    def set_real_units(self, on: bool):
+        self.real_units = bool(on)
+        self._headers()
+        self.show_readings()
+
+    def _headers(self):
+        speed, density = ("km/h", "veh/km") if self.real_units else ("cells/step", "veh/cell")
+        for i, (key, text, tip) in enumerate(COLUMNS):
+            if key.endswith("speed"):
+                text = f"{text}\n{speed}"
+            elif key == "density":
+                text = f"{text}\n{density}"
+            item = QtWidgets.QTableWidgetItem(text)
+            item.setToolTip(tip)
+            self.table.setHorizontalHeaderItem(i, item)
+
+    def _fill_rows(self, spec):
+        positions = spec.positions if spec is not None else ()
+        self._filling = True
+        try:
+            self.table.setRowCount(len(positions))
+            for row, b in enumerate(positions):
+                for col, (key, _text, _tip) in enumerate(COLUMNS):
+                    item = QtWidgets.QTableWidgetItem(str(row) if key == "detector" else str(b) if key == "position" else "")
+                    flags = QtCore.Qt.ItemFlag.ItemIsSelectable | QtCore.Qt.ItemFlag.ItemIsEnabled
+                    if key == "position":
+                        flags |= QtCore.Qt.ItemFlag.ItemIsEditable
+                    item.setFlags(flags)
+                    item.setTextAlignment(QtCore.Qt.AlignmentFlag.AlignRight | QtCore.Qt.AlignmentFlag.AlignVCenter)
+                    self.table.setItem(row, col, item)
+        finally:
+            self._filling = False
+
+    def show_readings(self):
+        """The latest complete window of every detector in the table, and the status line."""
+        local = self.controller.local
+        spec, params, origin, time = local.state()
+        if spec is None:
+            self.status.setText("No detectors: type positions above, press TCA+'s 14, or Ctrl+click the diagram.")
+            return
+        done, kept = local.windows_kept()
+        parts = []
+        if spec.positions:
+            parts.append(f"{len(spec.positions)} detector{'s' if len(spec.positions) > 1 else ''}, windows of {spec.window} steps")
+        if spec.tiles is not None:
+            parts.append(f"tiles {spec.tiles[0]}×{spec.tiles[1]} ({spec.edie})")
+        since = f"since t = {origin:,}"
+        if spec.positions:
+            since += f": {done:,} complete window{'s' if done != 1 else ''}"
+            if kept < done:
+                since += f" (the last {kept:,} kept)"
+        self.status.setText("; ".join([*parts, since]) + ".")
+        latest = local.latest()
+        if latest is None or self.table.rowCount() != len(spec.positions):
+            return
+        cell_m = models.of(params).cell_length_m if params is not None else units.CELL_LENGTH_M
+        values = {
+            "count": (latest["count"], 0),
+            "flow": (latest["flow"], 3),
+            "flow_vph": (units.flow_vph(latest["flow"]), 0),
+            "occupancy": (latest["occupancy"], 3),
+        }
+        for key in ("time_mean_speed", "space_mean_speed"):
+            v = latest[key]
+            values[key] = (units.speed_kmh(v, cell_m), 1) if self.real_units else (v, 2)
+        k = latest["density"]
+        values["density"] = (units.density_per_km(k, cell_m), 1) if self.real_units else (k, 3)
+        self._filling = True
+        try:
+            for col, (key, _t, _tip) in enumerate(COLUMNS):
+                if key not in values:
+                    continue
+                column, digits = values[key]
+                for row in range(len(spec.positions)):
+                    item = self.table.item(row, col)
+                    if item is not None:
+                        item.setText(_number(float(column[row]), digits))
+        finally:
+            self._filling = False
+
+    def _item_changed(self, item):
+        if self._filling or COLUMNS[item.column()][0] != "position":
+            return
+        self.table_error.hide()
+        text = item.text().strip()
+        try:
+            b = int(text)
+            cells = self._cells()
+            if not 0 <= b < cells:
+                raise ParameterError("detectors", f"a position must be a cell boundary in [0, {cells}), got {text}")
+            positions = self.controller.positions()
+            if b in positions and positions.index(b) != item.row():
+                raise ParameterError("detectors", f"there is a detector at {b} already")
+            self.controller.move(item.row(), b)
+        except (ValueError, ParameterError) as exc:
+            reason = exc.reason if isinstance(exc, ParameterError) else f"a boundary is a whole number, got {text!r}"
+            self.table_error.setText(reason)
+            self.table_error.show()
+            self._fill_rows(self.controller.spec)  # back to what is measured
+            self.show_readings()
+
+    def remove_selected(self):
+        rows = sorted({i.row() for i in self.table.selectedIndexes()})
+        if rows:
+            self.controller.remove(rows)
