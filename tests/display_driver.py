@@ -2,7 +2,7 @@
 prints one JSON object. Run under Xvfb with QT_QPA_PLATFORM=xcb (the test starts both).
 
 Tasks: ``rates`` (the measured rate after each sequence of Speed changes) and ``views`` (the
-clipped widgets with each dock raised and each tab shown, after a small sweep).
+clipped widgets with each dock raised and each tab shown, after a small sweep, with detectors).
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ import time
 
 from PySide6 import QtWidgets
 
+from engine.detectors import DetectorSpec, parse_positions
 from engine.parameters import Measurement, ModelParameters
 from engine.sweep.spec import Curve, SweepSpec
 from vdrgui.mainwindow import MainWindow
@@ -82,9 +83,12 @@ def views() -> dict:
     )
     win.start_sweep(spec, "fundamental", "check")
     wait(120, lambda: not win.sweep_controller.computing)
-    wait(0.5)
+    # Detectors and tiles, so that the Detectors dock's table and the Local tab have readings.
+    cells = win.controller.params.cells
+    win.detectors.apply(DetectorSpec(parse_positions("evenly:14", cells), 30, (30, 30)))
+    wait(3)
     seen = {}
-    for dock in (win.params_dock, win.sweep_dock):
+    for dock in (win.params_dock, win.sweep_dock, win.detector_dock):
         dock.raise_()
         for i in range(win.tabs.count()):
             win.tabs.setCurrentIndex(i)

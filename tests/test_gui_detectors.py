@@ -67,9 +67,9 @@ def test_readings_while_running_are_the_engines(qtbot, window):
     latest = local.latest()
     dock = window.detector_dock
     shown = lambda col: [dock.table.item(r, col).text() for r in range(3)]  # noqa: E731
-    qtbot.waitUntil(lambda: shown(2) == [str(n) for n in latest["count"]], timeout=5000)
-    assert shown(1) == ["3", "50", "120"]
-    assert shown(4) == [f"{q * 3600:.0f}" for q in latest["flow"]]
+    qtbot.waitUntil(lambda: shown(1) == [str(n) for n in latest["count"]], timeout=5000)
+    assert shown(0) == ["3", "50", "120"]
+    assert shown(3) == [f"{q * 3600:.0f}" for q in latest["flow"]]
     assert latest["window_steps"].tolist() == [25, 25, 25]
     assert window.canvas.detectors == [3, 50, 120]  # marked on the diagram
 
@@ -125,11 +125,11 @@ def test_ctrl_click_places_a_detector_at_the_boundary_and_the_tcaplus_button(qtb
     # Moving one in the table, removing one.
     dock = window.detector_dock
     with qtbot.waitSignal(window.detectors.detectors_changed, timeout=20_000) as moved:
-        dock.table.item(1, 1).setText("46")
+        dock.table.item(1, 0).setText("46")
     assert moved.args[0] == [120, 46]
-    dock.table.item(0, 1).setText("46")  # onto the other: refused under the table, nothing sent
+    dock.table.item(0, 0).setText("46")  # onto the other: refused under the table, nothing sent
     assert not dock.table_error.isHidden() and "already" in dock.table_error.text()
-    assert dock.table.item(0, 1).text() == "120"
+    assert dock.table.item(0, 0).text() == "120"
     dock.table.selectRow(0)
     with qtbot.waitSignal(window.detectors.detectors_changed, timeout=20_000) as removed:
         dock.remove_selected()
@@ -206,7 +206,8 @@ def test_tile_maps_and_local_points_show_data(qtbot, window):
     assert shown == np.isfinite(tiles["speed"]).sum()
     window.acts["actionRealUnits"].setChecked(True)
     assert "veh/km" in view.maps[0].titleLabel.text
-    assert "veh/km" in window.detector_dock.table.horizontalHeaderItem(8).text()
+    assert "veh/km" in window.detector_dock.table.horizontalHeaderItem(7).toolTip()
+    assert "veh/km" in window.detector_dock.units.text()
 
 
 def test_export_writes_the_files_of_the_command_line(qtbot, window, tmp_path):

@@ -19,17 +19,17 @@ from engine.schema import DETECTORS, ParameterError
 
 from .fields import Dock, DockScrollArea, FieldForm
 
-#: The table's columns: (key, header, tooltip).
+#: The table's columns: (key, header, tooltip, the widest value shown); the rows are numbered by
+#: detector (as in the CSV).
 COLUMNS = (
-    ("detector", "#", "the detector's number"),
-    ("position", "at", "its cell boundary b (between cells b-1 and b); double-click to move it"),
-    ("count", "n", "vehicles that crossed it in the latest complete window"),
-    ("flow", "q\nveh/step", "flow: count / window steps"),
-    ("flow_vph", "q\nveh/h", "flow in vehicles per hour"),
-    ("time_mean_speed", "v̄t", "time-mean speed: the arithmetic mean of the crossers' speeds"),
-    ("space_mean_speed", "v̄s", "space-mean speed: the harmonic mean of the crossers' speeds"),
-    ("occupancy", "occ", "occupancy: the fraction of the window's steps its cell was covered"),
-    ("density", "k", "density estimate: q / v̄s"),
+    ("position", "at", "its cell boundary b (between cells b-1 and b); double-click to move it", "0000"),
+    ("count", "n", "vehicles that crossed it in the latest complete window", "000"),
+    ("flow", "q", "flow: count / window steps [veh/step]", "0.000"),
+    ("flow_vph", "veh/h", "flow in vehicles per hour", "0000"),
+    ("time_mean_speed", "v̄t", "time-mean speed: the arithmetic mean of the crossers' speeds", "00.0"),
+    ("space_mean_speed", "v̄s", "space-mean speed: the harmonic mean of the crossers' speeds", "00.0"),
+    ("occupancy", "occ", "occupancy: the fraction of the window's steps its cell was covered", "0.00"),
+    ("density", "k", "density estimate: q / v̄s", "0.000"),
 )
 
 
@@ -88,14 +88,32 @@ class DetectorDock(Dock):
         lay.addWidget(self.status)
         self.table = QtWidgets.QTableWidget(0, len(COLUMNS), objectName="detectorTable")
         self.table.setSelectionBehavior(QtWidgets.QAbstractItemView.SelectionBehavior.SelectRows)
-        self.table.verticalHeader().hide()
+        self.table.verticalHeader().setToolTip("the detector's number (as in the exported CSV)")
         self.table.setEditTriggers(QtWidgets.QAbstractItemView.EditTrigger.DoubleClicked)
+        # Fixed column widths for the widest value each shows: changing numbers never re-lay out
+        # the dock, and the table is as wide as its columns (nothing cut, no scrolling across).
+        self.table.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+        self.table.setStyleSheet("QTableView::item { padding: 0px; } QHeaderView::section { padding: 1px 2px; }")
         header = self.table.horizontalHeader()
-        header.setSectionResizeMode(QtWidgets.QHeaderView.ResizeMode.ResizeToContents)
-        header.setStretchLastSection(True)
+        header.setSectionResizeMode(QtWidgets.QHeaderView.ResizeMode.Fixed)
+        header.setStretchLastSection(False)
+        fm = self.table.fontMetrics()
+        widths = [max(fm.horizontalAdvance(sample), fm.horizontalAdvance(text)) + 10 for _k, text, _t, sample in COLUMNS]
+        for i, w in enumerate(widths):
+            header.resizeSection(i, w)
+        rows = self.table.verticalHeader()
+        rows.setDefaultSectionSize(fm.height() + 4)
+        rows.setSectionResizeMode(QtWidgets.QHeaderView.ResizeMode.Fixed)
+        rows.setMinimumWidth(fm.horizontalAdvance("000") + 8)
+        bar = self.table.style().pixelMetric(QtWidgets.QStyle.PixelMetric.PM_ScrollBarExtent)
+        self.table.setMinimumWidth(sum(widths) + rows.minimumWidth() + 2 * self.table.frameWidth() + bar + 2)
         self.table.setMinimumHeight(160)
         self.table.itemChanged.connect(self._item_changed)
         lay.addWidget(self.table, 1)
+        self.units = QtWidgets.QLabel("", objectName="detectorUnits")
+        self.units.setWordWrap(True)
+        self.units.setStyleSheet("color: #505050;")
+        lay.addWidget(self.units)
         self.table_error = QtWidgets.QLabel("", objectName="detectorTableError")
         self.table_error.setStyleSheet("color: #c00000;")
         self.table_error.setWordWrap(True)
@@ -200,23 +218,25 @@ class DetectorDock(Dock):
 
     def _headers(self):
         speed, density = ("km/h", "veh/km") if self.real_units else ("cells/step", "veh/cell")
-        for i, (key, text, tip) in enumerate(COLUMNS):
-            if key.endswith("speed"):
-                text = f"{text}\n{speed}"
-            elif key == "density":
-                text = f"{text}\n{density}"
+        for i, (key, text, tip, _sample) in enumerate(COLUMNS):
             item = QtWidgets.QTableWidgetItem(text)
-            item.setToolTip(tip)
+            unit = speed if key.endswith("speed") else density if key == "density" else ""
+            item.setToolTip(f"{tip} [{unit}]" if unit else tip)
             self.table.setHorizontalHeaderItem(i, item)
+        self.units.setText(
+            f"The latest complete window. q in veh/step, v̄t and v̄s in {speed}, occupancy as a fraction, "
+            f"k = q / v̄s in {density} (in a jam few vehicles cross, and k underestimates; the occupancy does not)."
+        )
 
     def _fill_rows(self, spec):
         positions = spec.positions if spec is not None else ()
         self._filling = True
         try:
             self.table.setRowCount(len(positions))
+            self.table.setVerticalHeaderLabels([str(d) for d in range(len(positions))])
             for row, b in enumerate(positions):
-                for col, (key, _text, _tip) in enumerate(COLUMNS):
-                    item = QtWidgets.QTableWidgetItem(str(row) if key == "detector" else str(b) if key == "position" else "")
+                for col, (key, _text, _tip, _sample) in enumerate(COLUMNS):
+                    item = QtWidgets.QTableWidgetItem(str(b) if key == "position" else "")
                     flags = QtCore.Qt.ItemFlag.ItemIsSelectable | QtCore.Qt.ItemFlag.ItemIsEnabled
                     if key == "position":
                         flags |= QtCore.Qt.ItemFlag.ItemIsEditable
@@ -253,16 +273,16 @@ class DetectorDock(Dock):
             "count": (latest["count"], 0),
             "flow": (latest["flow"], 3),
             "flow_vph": (units.flow_vph(latest["flow"]), 0),
-            "occupancy": (latest["occupancy"], 3),
+            "occupancy": (latest["occupancy"], 2),
         }
         for key in ("time_mean_speed", "space_mean_speed"):
             v = latest[key]
-            values[key] = (units.speed_kmh(v, cell_m), 1) if self.real_units else (v, 2)
+            values[key] = (units.speed_kmh(v, cell_m), 0) if self.real_units else (v, 2)
         k = latest["density"]
         values["density"] = (units.density_per_km(k, cell_m), 1) if self.real_units else (k, 3)
         self._filling = True
         try:
-            for col, (key, _t, _tip) in enumerate(COLUMNS):
+            for col, (key, _t, _tip, _sample) in enumerate(COLUMNS):
                 if key not in values:
                     continue
                 column, digits = values[key]

@@ -128,7 +128,24 @@ class LocalView(QtWidgets.QWidget):
             self._points_items.append(items)
             self._sweep_items.append(sweep)
             self._global_items.append(here)
+        self._wide = True  # maps in the top row, points under them; narrow: maps left, points right
         self._labels()
+
+    #: Below this width the maps go in a column at the left and the points in one at the right.
+    WIDE_PX = 860
+
+    def resizeEvent(self, event):
+        super().resizeEvent(event)
+        wide = event.size().width() >= self.WIDE_PX
+        if wide != self._wide:
+            self._wide = wide
+            ci = self.graphics.ci
+            plots = self.maps + self.scatters
+            for plot in plots:
+                ci.removeItem(plot)
+            for i, plot in enumerate(plots):
+                row, col = (i // 3, i % 3) if wide else (i % 3, i // 3)
+                ci.addItem(plot, row=row, col=col)
 
     def _units(self):
         cell_m = models.of(self.params).cell_length_m if self.params is not None else units.CELL_LENGTH_M
