@@ -2,7 +2,8 @@
 display frames per second and the longest event-loop stall, measured with a 1 ms QTimer probe
 while the live run goes as fast as possible, and while a sweep runs.
 
-Run:  QT_QPA_PLATFORM=offscreen .venv/bin/python benchmarks/bench_gui.py [--seconds S]
+Run:  QT_QPA_PLATFORM=offscreen .venv/bin/python benchmarks/bench_gui.py [--seconds S] [--detectors]
+(--detectors: only the live runs with TCA+'s 14 detectors and tiles, beside the same runs without)
 """
 
 from __future__ import annotations
@@ -70,15 +71,21 @@ def _long_sweep():
     return replace(experiments.get("fd-p-family").sweep, measurement=Measurement(1000, 100_000))
 
 
-def measure(app, cells: int, density: float, seconds: float, rate=None, with_sweep=False) -> dict:
+def measure(app, cells: int, density: float, seconds: float, rate=None, with_sweep=False, detectors=False) -> dict:
     """A live run (as fast as possible, or at ``rate`` steps/s), the diagram shown; with
-    ``with_sweep`` a sweep runs on both cores at the same time."""
+    ``with_sweep`` a sweep runs on both cores at the same time; with ``detectors`` TCA+'s 14
+    detectors (windows of 60 steps) and tiles of K/10 cells by 60 steps measure it."""
     params = ModelParameters.create(cells, density=density, p0=0.5, p=0.5, seed=1)
     win = MainWindow(autorun=False, initial=LiveConfig(params, 0))
     win.interactive = False  # unattended: no questions, errors on stderr
     win.resize(1280, 800)
     win.show()
     wait(app, lambda: win.controller.buffer.params is not None and win.controller.is_ready)
+    if detectors:
+        from engine.detectors import DetectorSpec, parse_positions
+
+        win.detectors.apply(DetectorSpec(parse_positions("evenly:14", cells), 60, (max(1, cells // 10), 60)))
+        wait(app, lambda: win.detectors.spec is not None)
     win.controller.set_rate(rate)
     win.controller.run()
     wait(app, lambda: win.controller.buffer.time > 0)
@@ -196,10 +203,22 @@ def measure_launch(cold: bool) -> dict:
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=4.0)
+    ap.add_argument("--detectors", action="store_true", help="only the live runs with and without detectors")
     args = ap.parse_args()
     share_the_interpreter()  # as vdrgui's main does
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication([])
     print(f"offscreen Qt, {os.cpu_count()} cores; {args.seconds:g} s per case")
+    if args.detectors:
+        for cells, k, rate in ((300, 1 / 6, 60), (300, 1 / 6, None), (1000, 0.2, None), (100_000, 0.2, None)):
+            for det in (False, True):
+                r = measure(app, cells, k, args.seconds, rate=rate, detectors=det)
+                print(
+                    f"  K={cells:>6} k={k:.3f}, {'as fast as possible' if rate is None else f'{rate} steps/s'}, "
+                    f"{'14 detectors + tiles' if det else 'no detectors'}: {r['steps_per_s']:>10,.0f} steps/s, "
+                    f"{r['fps']:5.1f} frames/s, longest GUI stall {r['stall_ms']:6.1f} ms (99% of gaps "
+                    f"< {r['p99_ms']:.1f} ms)"
+                )
+        return
     measure_launch(cold=False)  # fills the Numba cache if this checkout has never run
     for cold in (False, True):
         r = measure_launch(cold)
