@@ -197,13 +197,16 @@ def test_tile_maps_and_local_points_show_data(qtbot, window):
     assert np.array_equal(image, tiles["density"])  # k(t, x) is the engine's
     assert image.shape == (20, 10)
     kq = view._points_items[0]
-    shown = sum(len(item.getData()[0]) for item in kq)
     points = c.local.points()
-    assert shown == np.isfinite(points["density"]).sum() > 0
-    assert "points" in view.note.text()
-    view.source.setCurrentIndex(2)  # from the tiles
-    shown = sum(len(item.getData()[0]) for item in kq)
-    assert shown == np.isfinite(tiles["speed"]).sum()
+    k, q = kq.getData()
+    ok = np.isfinite(points["density"])
+    assert np.array_equal(k, points["density"][ok]) and np.array_equal(q, points["flow"][ok]) and k.size
+    assert kq._c.min() == 0 and kq._c.max() == 7  # coloured from the oldest window to the newest
+    assert f"{k.size:,} points" in view.note.text()
+    view.grab()  # painted without error
+    view.source.setCurrentIndex(2)  # from the tiles (the complete rows)
+    full = tiles["window_steps"][:, 0] == 20
+    assert len(kq.getData()[0]) == np.isfinite(tiles["speed"][full]).sum()
     window.acts["actionRealUnits"].setChecked(True)
     assert "veh/km" in view.maps[0].titleLabel.text
     assert "veh/km" in window.detector_dock.table.horizontalHeaderItem(7).toolTip()

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pyqtgraph as pg
-from PySide6 import QtCore, QtWidgets
+from PySide6 import QtCore, QtGui, QtWidgets
 
 from engine import analysis, models, units
 from engine.detectors import density_from_occupancy
@@ -33,6 +33,73 @@ def _time_brushes():
     return [cmap.map(x, mode="qcolor") for x in np.linspace(0.0, 0.92, TIME_COLOURS)]
 
 
+class Dots(pg.GraphicsObject):
+    """Many points, each a round dot of one of a few colours, rasterised with numpy into one
+    image per paint: a ScatterPlotItem takes about 3 µs a point to take new data (a quarter of a
+    second for the 56,000 points of 4000 windows of 14 detectors) and QPainter's wide points 2 µs
+    a point to paint; this takes a few ms whatever the count."""
+
+    #: The dot's pixels around its centre (a disc of radius 2).
+    OFFSETS = [(dx, dy) for dx in range(-2, 3) for dy in range(-2, 3) if dx * dx + dy * dy <= 5]
+
+    def __init__(self, colours):
+        super().__init__()
+        # ARGB32 pixels (0xAARRGGBB), as QImage.Format_ARGB32 holds them.
+        self._lut = np.array([QtGui.QColor(c).rgba() for c in colours], np.uint32)
+        self._x = self._y = np.zeros(0)
+        self._c = np.zeros(0, np.intp)
+        self._rect = QtCore.QRectF()
+
+    def setData(self, x, y, colour=None):
+        """Points (x, y) of colours ``colour`` (indices into the colours; None: the first)."""
+        x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
+        self.prepareGeometryChange()
+        self._x, self._y = x, y
+        self._c = np.zeros(len(x), np.intp) if colour is None else np.asarray(colour, np.intp)
+        self._rect = QtCore.QRectF(x.min(), y.min(), np.ptp(x), np.ptp(y)) if len(x) else QtCore.QRectF()
+        self.informViewBoundsChanged()
+        self.update()
+
+    def getData(self):
+        return self._x, self._y
+
+    def dataBounds(self, ax, frac=1.0, orthoRange=None):
+        v = self._x if ax == 0 else self._y
+        return (float(v.min()), float(v.max())) if v.size else (None, None)
+
+    def pixelPadding(self):
+        return 3
+
+    def boundingRect(self):
+        return self._rect
+
+    def paint(self, p, *_args):
+        if not self._x.size:
+            return
+        vb = self.getViewBox()
+        if vb is None:
+            return
+        t = p.transform()  # item -> device pixels (no rotation here)
+        clip = t.mapRect(self.mapRectFromView(vb.viewRect())).toAlignedRect()
+        w, h = clip.width(), clip.height()
+        if w <= 0 or h <= 0:
+            return
+        px = np.rint(t.m11() * self._x + t.m21() * self._y + t.dx() - clip.left()).astype(np.intp)
+        py = np.rint(t.m12() * self._x + t.m22() * self._y + t.dy() - clip.top()).astype(np.intp)
+        seen = (px >= -2) & (px < w + 2) & (py >= -2) & (py < h + 2)
+        px, py, colours = px[seen], py[seen], self._lut[self._c[seen]]
+        img = np.zeros(h * w, np.uint32)
+        for dx, dy in self.OFFSETS:
+            xx, yy = px + dx, py + dy
+            ok = (xx >= 0) & (xx < w) & (yy >= 0) & (yy < h)
+            img[(yy * w + xx)[ok]] = colours[ok]
+        image = QtGui.QImage(img.data, w, h, 4 * w, QtGui.QImage.Format.Format_ARGB32)
+        p.save()
+        p.resetTransform()
+        p.drawImage(clip.topLeft(), image)
+        p.restore()
+
+
 class LocalView(QtWidgets.QWidget):
     """The tab of local measurements. ``export_requested()``: the user asks to export them."""
 
@@ -44,6 +111,10 @@ class LocalView(QtWidgets.QWidget):
         "their readings appear here while the model runs."
     )
     MAPS = (("density", "k(t, x)"), ("flow", "q(t, x)"), ("speed", "v(t, x)"))  # (tiles' key, title)
+
+    #: The latest windows whose points are drawn (of every detector): enough to see the
+    #: branches, few enough to draw in a few ms.
+    POINT_WINDOWS = 1000
 
     def __init__(self, parent=None):
         super().__init__(parent)
@@ -114,11 +185,8 @@ class LocalView(QtWidgets.QWidget):
             plot.setObjectName(f"localScatter_{name}")
             plot.setMenuEnabled(False)
             plot.hideButtons()
-            items = []
-            for b in brushes:
-                item = scatter_item(size=4, pen=None, brush=b)
-                plot.addItem(item)
-                items.append(item)
+            items = Dots(brushes)
+            plot.addItem(items)
             sweep = pg.PlotDataItem(pen=pg.mkPen((150, 150, 150), width=2), antialias=True)
             plot.addItem(sweep)
             here = scatter_item(symbol="star", size=16, brush=(255, 255, 255), pen=pg.mkPen("k", width=1.5))
@@ -271,18 +339,16 @@ class LocalView(QtWidgets.QWidget):
         got = self.local_points(points, tiles)
         n = 0
         if got is None:
-            for items in self._points_items:
-                for item in items:
-                    item.setData([], [])
+            for item in self._points_items:
+                item.setData([], [])
         else:
             k, q, v, t = (np.asarray(a, np.float64) for a in got)
             k, q, v = fk(k), fq(q), fv(v)
             lo, hi = (float(t.min()), float(t.max())) if t.size else (0.0, 0.0)
             group = np.minimum(((t - lo) / max(hi - lo, 1) * TIME_COLOURS).astype(int), TIME_COLOURS - 1)
-            for items, (x, y) in zip(self._points_items, ((k, q), (k, v), (q, v)), strict=True):
-                for g, item in enumerate(items):
-                    sel = (group == g) & np.isfinite(x) & np.isfinite(y)
-                    item.setData(x[sel], y[sel])
+            for item, (x, y) in zip(self._points_items, ((k, q), (k, v), (q, v)), strict=True):
+                sel = np.isfinite(x) & np.isfinite(y)
+                item.setData(x[sel], y[sel], group[sel])
             n = int((np.isfinite(k) & np.isfinite(q)).sum())
         self._draw_global(here)
         text = [f"{n:,} points" + (f", t = {lo:,.0f} … {hi:,.0f}: dark purple (old) to yellow (new)" if n else "")]

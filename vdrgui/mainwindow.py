@@ -14,6 +14,7 @@ The window itself asks the questions (replace or close while a sweep computes) a
 from __future__ import annotations
 
 import sys
+import time
 
 import numpy as np
 from PySide6 import QtCore, QtWidgets
@@ -76,6 +77,7 @@ class MainWindow(QtWidgets.QMainWindow):
         #: The live run's detectors (place, move, remove; detectors_changed): the dock, the
         #: diagram and the ring view go through it.
         self.detectors = DetectorController(self.controller, self)
+        self._local_drawn = 0.0  # when the local tab was drawn last
         self.files = Files(self)
         self._build_centre()
         self._build_docks()
@@ -193,15 +195,24 @@ class MainWindow(QtWidgets.QMainWindow):
         d.readings_changed.connect(self._show_local)
         self.detector_dock.show_local_requested.connect(lambda: self.tabs.setCurrentWidget(self.local_view))
         self.local_view.export_requested.connect(self.files.export_local_dialog)
-        self.tabs.currentChanged.connect(lambda _i: self._show_local())
+        self.tabs.currentChanged.connect(self._show_local_now)
         units_action = self.acts["actionRealUnits"]
         units_action.toggled.connect(self.local_view.set_real_units)
         units_action.toggled.connect(self.detector_dock.set_real_units)
 
-    def _show_local(self):
-        """The local maps and points from the detectors' readings (when their tab is shown)."""
+    def _show_local_now(self, *_):
+        self._local_drawn = 0.0
+        self._show_local()
+
+    def _show_local(self, *_):
+        """The local maps and points from the detectors' readings (when their tab is shown; at
+        most twice a second while running: a redraw of the six plots takes some 40 ms)."""
         if not self.local_view.isVisible():
             return
+        now = time.perf_counter()
+        if self.controller.running and now - self._local_drawn < 0.5:
+            return
+        self._local_drawn = now
         local = self.controller.local
         spec, params, _origin, _time = local.state()
         here = None
@@ -209,7 +220,8 @@ class MainWindow(QtWidgets.QMainWindow):
         if params is not None and series.shape[0]:
             flow, speed = (np.nanmean(series[:, 1 + list(SERIES).index(n)]) for n in ("flow", "speed"))
             here = (params.density, flow, speed)
-        self.local_view.show_readings(spec, params, local.points(), local.tiles(), here)
+        points = local.points(last=self.local_view.POINT_WINDOWS)
+        self.local_view.show_readings(spec, params, points, local.tiles(), here)
 
     # -- live --------------------------------------------------------------------------------
     def start_live(self, config: LiveConfig, run: bool | None = None):
