@@ -236,3 +236,35 @@ def test_export_writes_the_files_of_the_command_line(qtbot, window, tmp_path):
     assert tiles["flow"].tolist() == pytest.approx(ref.tiles()["flow"].ravel().tolist())
     records = np.genfromtxt(tmp_path / "run.vehicles.csv", delimiter=",", names=True)
     assert records["vehicle"].tolist() == ref.records()["vehicle"].tolist()
+
+
+def test_a_step_back_restarts_the_readings_there(qtbot, window):
+    c = window.controller
+    _apply(qtbot, window, detectors="3,77", detector_window="10")
+    c.step(50)
+    qtbot.waitUntil(lambda: c.local.windows_kept()[0] == 5, timeout=20_000)
+    c.step_back(20)
+    qtbot.waitUntil(lambda: c.buffer.time == 30, timeout=20_000)
+    assert c.local.state()[2] == 30 and c.local.windows_kept() == (0, 0)  # nothing measured is undone twice
+    c.step(25)
+    qtbot.waitUntil(lambda: c.local.state()[3] == 55, timeout=20_000)
+    ref = _reference(30, 55, DetectorSpec((3, 77), 10))
+    assert c.local.points(partial=True)["count"].tolist() == ref.points()["count"].tolist()
+
+
+def test_the_points_lie_over_the_sweeps_fundamental_diagram(qtbot, window):
+    from engine.parameters import Measurement
+    from engine.sweep.spec import SweepSpec
+
+    spec = SweepSpec(PARAMS.with_changes(vehicles=0), (30, 60, 90), Measurement(50, 200, distributions=False))
+    with qtbot.waitSignal(window.sweep_controller.finished, timeout=120_000):
+        window.start_sweep(spec, "fundamental", "small")
+    _apply(qtbot, window, detectors="evenly:4", detector_window="10")
+    window.controller.step(60)
+    window.tabs.setCurrentWidget(window.local_view)
+    view = window.local_view
+    qtbot.waitUntil(lambda: view._sweep_items[0].getData()[0] is not None and len(view._sweep_items[0].getData()[0]) == 3, timeout=10_000)
+    k, q = view._sweep_items[0].getData()
+    r = window.sweep_controller.result
+    assert np.allclose(k, r.densities) and np.allclose(q, r.mean("flow")[0])
+    assert "grey" in view.note.text()
