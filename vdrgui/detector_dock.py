@@ -33,6 +33,11 @@ COLUMNS = (
 )
 
 
+#: Which columns a narrow dock keeps (the first ALWAYS_SHOWN always; the rest as they fit).
+PRIORITY = ("position", "count", "flow_vph", "space_mean_speed", "occupancy", "density", "flow", "time_mean_speed")
+ALWAYS_SHOWN = 3
+
+
 def _number(value, digits: int) -> str:
     return "–" if value is None or not np.isfinite(value) else f"{value:.{digits}f}"
 
@@ -98,15 +103,20 @@ class DetectorDock(Dock):
         header.setSectionResizeMode(QtWidgets.QHeaderView.ResizeMode.Fixed)
         header.setStretchLastSection(False)
         fm = self.table.fontMetrics()
-        widths = [max(fm.horizontalAdvance(sample), fm.horizontalAdvance(text)) + 10 for _k, text, _t, sample in COLUMNS]
-        for i, w in enumerate(widths):
+        self._widths = [max(fm.horizontalAdvance(sample), fm.horizontalAdvance(text)) + 10 for _k, text, _t, sample in COLUMNS]
+        for i, w in enumerate(self._widths):
             header.resizeSection(i, w)
         rows = self.table.verticalHeader()
         rows.setDefaultSectionSize(fm.height() + 4)
         rows.setSectionResizeMode(QtWidgets.QHeaderView.ResizeMode.Fixed)
         rows.setMinimumWidth(fm.horizontalAdvance("000") + 8)
+        # As wide as the columns always shown; the others are shown as the dock's width allows
+        # (_fit_columns), never a scroll across.
         bar = self.table.style().pixelMetric(QtWidgets.QStyle.PixelMetric.PM_ScrollBarExtent)
-        self.table.setMinimumWidth(sum(widths) + rows.minimumWidth() + 2 * self.table.frameWidth() + bar + 2)
+        keys = [c[0] for c in COLUMNS]
+        first = sum(self._widths[keys.index(k)] for k in PRIORITY[:ALWAYS_SHOWN])
+        self.table.setMinimumWidth(first + rows.minimumWidth() + 2 * self.table.frameWidth() + bar + 2)
+        self.table.installEventFilter(self)
         self.table.setMinimumHeight(160)
         self.table.itemChanged.connect(self._item_changed)
         lay.addWidget(self.table, 1)
@@ -120,7 +130,8 @@ class DetectorDock(Dock):
         self.table_error.hide()
         lay.addWidget(self.table_error)
         below = QtWidgets.QHBoxLayout()
-        self.remove_button = QtWidgets.QPushButton("Remove selected", objectName="detectorRemove")
+        self.remove_button = QtWidgets.QPushButton("Remove", objectName="detectorRemove")
+        self.remove_button.setToolTip("remove the detectors selected in the table")
         self.remove_button.clicked.connect(self.remove_selected)
         self.local_button = QtWidgets.QPushButton("Maps and points", objectName="detectorShowLocal")
         self.local_button.setToolTip("the k, q, v maps of the tiles and the local fundamental diagram")
@@ -134,6 +145,33 @@ class DetectorDock(Dock):
         controller.spec_changed.connect(self.show_spec)
         controller.readings_changed.connect(self.show_readings)
         self._filling = False
+
+    def eventFilter(self, obj, event):
+        if obj is self.table and event.type() == QtCore.QEvent.Type.Resize:
+            self._fit_columns()
+        return super().eventFilter(obj, event)
+
+    def _fit_columns(self):
+        """The most useful columns that fit across (all of them in a wide dock), in their order."""
+        # From the table's own width (its viewport is resized after it): less the row numbers,
+        # the frame and the vertical scroll bar.
+        bar = self.table.style().pixelMetric(QtWidgets.QStyle.PixelMetric.PM_ScrollBarExtent)
+        available = self.table.width() - self.table.verticalHeader().width() - 2 * self.table.frameWidth() - bar
+        keys = [c[0] for c in COLUMNS]
+        shown, used = set(), 0
+        for key in PRIORITY:
+            i = keys.index(key)
+            if shown and used + self._widths[i] > available and len(shown) >= ALWAYS_SHOWN:
+                continue
+            shown.add(i)
+            used += self._widths[i]
+        header = self.table.horizontalHeader()
+        for i in range(len(COLUMNS)):
+            header.setSectionHidden(i, i not in shown)
+        self.hidden_columns = [COLUMNS[i][1] for i in range(len(COLUMNS)) if i not in shown]
+        self._units_text()
+
+    hidden_columns: list = []
 
     # -- the form ----------------------------------------------------------------------------
     def _cells(self) -> int:
@@ -223,9 +261,17 @@ class DetectorDock(Dock):
             unit = speed if key.endswith("speed") else density if key == "density" else ""
             item.setToolTip(f"{tip} [{unit}]" if unit else tip)
             self.table.setHorizontalHeaderItem(i, item)
+        self._units_text()
+
+    def _units_text(self):
+        if not hasattr(self, "units"):
+            return
+        speed, density = ("km/h", "veh/km") if self.real_units else ("cells/step", "veh/cell")
+        hidden = f" Widen the dock for {', '.join(self.hidden_columns)}." if self.hidden_columns else ""
         self.units.setText(
             f"The latest complete window. q in veh/step, v̄t and v̄s in {speed}, occupancy as a fraction, "
             f"k = q / v̄s in {density} (in a jam few vehicles cross, and k underestimates; the occupancy does not)."
+            + hidden
         )
 
     def _fill_rows(self, spec):
