@@ -218,6 +218,9 @@ class Detectors:
         x = np.asarray(positions, np.int64)
         n = x.size
         self.origin = self.time = int(time)
+        # Where the first window (and tile row) kept starts: the origin, later once the complete
+        # ones have been forgotten (forget_complete).
+        self._points_origin = self._tiles_origin = self.origin
         self.vehicles = n
         ndet = len(self._bounds)
         self._points = np.zeros((ndet, 2), np.int64)
@@ -261,11 +264,11 @@ class Detectors:
         """The ``local`` argument of the kernels for the next ``nsteps`` steps (room made)."""
         last = self.time + nsteps
         if len(self._bounds):
-            self._acc = _grown(self._acc, (last - self.origin - 1) // self.spec.window + 1)
+            self._acc = _grown(self._acc, (last - self._points_origin - 1) // self.spec.window + 1)
             if self.spec.records:
                 self._rec = _grown(self._rec, self._nrec + RECORD_ROOM)
         if self.spec.tiles is not None:
-            rows = (last - self.origin - 1) // self.spec.tiles[1] + 1
+            rows = (last - self._tiles_origin - 1) // self.spec.tiles[1] + 1
             self._tts, self._ttd = _grown(self._tts, rows), _grown(self._ttd, rows)
         points = self._points if len(self._bounds) else self._points[:0]
         tts = self._tts if self.spec.tiles is not None else self._tts[:0]
@@ -281,9 +284,31 @@ class Detectors:
             raise RuntimeError("the per-vehicle records overflowed their room (a bug: max_steps)")
         self.time += nsteps
 
+    def forget_complete(self) -> None:
+        """Forget the complete windows, the complete tile rows and the records measured so far
+        (for a reader that keeps them itself, a live view say, after reading them): the window
+        and tile row still filling go on, their starts unchanged, so memory stays that of one
+        window however long the run. Readings read before and after add up to those of a
+        Detectors that forgets nothing."""
+        from . import kernels
+
+        done = (self.time - self._points_origin) // self.spec.window
+        if done and len(self._bounds):
+            self._acc = self._acc[done:].copy()
+        self._points_origin += done * self.spec.window
+        self._meta[kernels.LM_W] -= done  # the kernels' index of the window filling
+        if self.spec.tiles is not None:
+            period = self.spec.tiles[1]
+            done = (self.time - self._tiles_origin) // period
+            if done:
+                self._tts, self._ttd = self._tts[done:].copy(), self._ttd[done:].copy()
+            self._tiles_origin += done * period
+            self._meta[kernels.LM_ROW] -= done
+        self._meta[kernels.LM_RECORDS] = 0
+
     # -- readings ------------------------------------------------------------------------------
-    def _window_steps(self, windows: int, period: int):
-        starts = self.origin + period * np.arange(windows)
+    def _window_steps(self, windows: int, period: int, origin: int):
+        starts = origin + period * np.arange(windows)
         return starts, np.minimum(period, self.time - starts)
 
     def points(self, complete_only: bool = False) -> dict[str, np.ndarray]:
@@ -291,8 +316,8 @@ class Detectors:
         ``sums``, the window sums), one row per window and detector, window by window.
         ``complete_only`` drops a last window that is still filling."""
         ndet = len(self._bounds)
-        windows = -(-(self.time - self.origin) // self.spec.window) if ndet else 0
-        starts, steps = self._window_steps(windows, self.spec.window)
+        windows = -(-(self.time - self._points_origin) // self.spec.window) if ndet else 0
+        starts, steps = self._window_steps(windows, self.spec.window, self._points_origin)
         if complete_only and windows and steps[-1] < self.spec.window:
             windows -= 1
         return point_readings(
@@ -309,8 +334,8 @@ class Detectors:
         if self.spec.tiles is None:
             return None
         width, period = self.spec.tiles
-        rows = -(-(self.time - self.origin) // period)
-        starts, steps = self._window_steps(rows, period)
+        rows = -(-(self.time - self._tiles_origin) // period)
+        starts, steps = self._window_steps(rows, period, self._tiles_origin)
         columns = self._tts.shape[1]
         cell_start = width * np.arange(columns)
         tile_cells = np.minimum(width, self.cells - cell_start)
@@ -399,3 +424,10 @@ def merge_windows(readings: dict[str, np.ndarray], every: int) -> dict[str, np.n
         np.repeat(msteps, ndet),
         merged.reshape(-1, ACC_COLUMNS),
     )
+
+
+def density_from_occupancy(occupancy, length: int = 1):
+    """The density a point detector's occupancy estimates [veh/cell]: the cell after the boundary
+    is covered by some cell of a vehicle of ``length`` cells a fraction k * length of the time,
+    so k = occupancy / length (exact over the whole ring; locally an estimate, like q / v_s)."""
+    return np.asarray(occupancy, np.float64) / length

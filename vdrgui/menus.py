@@ -88,6 +88,12 @@ ACTIONS = (
         lambda w: w.files.export_video_dialog(),
         tip="Record the run from its state now as MP4 or GIF: the time-space diagram growing, or the ring road",
     ),
+    Action(
+        "actionExportLocal",
+        "Export detectors (CSV)…",
+        lambda w: w.files.export_local_dialog(),
+        tip="The live series with the detectors' readings, tiles and records beside it (NAME.detectors.csv …) + JSON",
+    ),
     Action("actionQuit", "Quit", lambda w: w.close(), StandardKey.Quit),
     Action("actionOpenSweep", "Open saved sweep…", lambda w: w.files.open_sweep_dialog()),
     Action(
@@ -127,6 +133,7 @@ MENUS = (
             "actionExportData",
             "actionExportSeries",
             "actionExportVideo",
+            "actionExportLocal",
             None,
             "actionOpenSweep",
             "actionSaveLivePreset",
@@ -145,7 +152,7 @@ MENUS = (
     (
         "&View",
         "menuView",
-        ("parameterDock", "sweepDock", "readoutDock", "inspectorDock", "ringDock", "runToolbar", None)
+        ("parameterDock", "sweepDock", "detectorDock", "readoutDock", "inspectorDock", "ringDock", "runToolbar", None)
         + ("actionFollow", "actionRealUnits"),
     ),
     ("&Help", "menuHelp", ("actionShortcuts", "actionAbout")),
