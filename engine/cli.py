@@ -374,12 +374,9 @@ def _sweep_spec(args):
     from .detectors import parse_tiles
     from .road import Road, parse_light, parse_zone
 
-    road = None
+    road = None  # checked against every curve's model by SweepSpec
     if args.light or args.slow_zone:
-        road = Road(
-            light=parse_light(args.light) if args.light else None,
-            zone=parse_zone(args.slow_zone) if args.slow_zone else None,
-        )
+        road = Road(parse_light(args.light) if args.light else None, parse_zone(args.slow_zone) if args.slow_zone else None)
     tiles = parse_tiles(args.local_tiles, "local_tiles") if args.local_tiles else None
     try:
         return SweepSpec(
@@ -559,16 +556,9 @@ def _detector_spec(args, params):
 
 def _road(args, params):
     """The bottlenecks the options ask for (None: none); ParameterError names the option."""
-    from .road import Road, parse_light, parse_zone
+    from .road import road_from_texts
 
-    if not args.light and not args.slow_zone:
-        return None
-    road = Road(
-        light=parse_light(args.light) if args.light else None,
-        zone=parse_zone(args.slow_zone) if args.slow_zone else None,
-    )
-    road.check(params)
-    return road
+    return road_from_texts(args.light, args.slow_zone, params)
 
 
 def _video_options(args) -> dict | None:

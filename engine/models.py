@@ -811,6 +811,8 @@ def form_fields(form: str, model_id: str = DEFAULT_MODEL) -> tuple[tuple[str, Fi
         schema = by_group[group]
         if name == "*":  # the model's own fields that no entry names
             out += [(group, f) for f in schema if f.name not in named and f.name not in COMMON_FIELDS]
+        elif group == "road" and not get(model_id).bottlenecks:
+            continue  # a model that takes no bottleneck shows none
         elif name in schema and name not in get(model_id).fixed:  # a field another model lacks is not shown
             out.append((group, replace(schema[name], **changes[0]) if changes else schema[name]))
     return tuple(out)

@@ -21,6 +21,7 @@ from .formats import (
     params_to_dict,
     parse_json,
     read_regular,
+    road_from_dict,
     sweep_spec_from_dict,
     sweep_spec_to_dict,
 )
@@ -32,8 +33,9 @@ PRESET_VERSION = 1
 PRESET_KINDS = (*SWEEP_KINDS, "live")
 
 
-def preset_text(kind: str, *, spec=None, params=None, transient: int = 0, name: str = "") -> str:
-    """A user preset as JSON: a sweep (``spec`` with the plot kind) or a live run (``params``)."""
+def preset_text(kind: str, *, spec=None, params=None, transient: int = 0, name: str = "", road=None) -> str:
+    """A user preset as JSON: a sweep (``spec`` with the plot kind) or a live run (``params``, on
+    ``road``'s bottlenecks if any)."""
     if kind not in PRESET_KINDS:
         raise ValueError(f"unknown preset kind {kind!r}")
     doc = {
@@ -45,6 +47,8 @@ def preset_text(kind: str, *, spec=None, params=None, transient: int = 0, name: 
     }
     if kind == "live":
         doc.update(parameters=params_to_dict(params), transient=int(transient))
+        if road is not None:
+            doc["road"] = road.to_dict()
     else:
         doc["sweep"] = sweep_spec_to_dict(spec)
     return json_text(doc)
@@ -83,7 +87,7 @@ def _read_preset(text) -> dict:
         raise FileFormatError(
             f"unknown preset kind {describe(kind)}; expected one of {', '.join(PRESET_KINDS)}"
         )
-    body, extra = (("parameters",), ("transient",)) if kind == "live" else (("sweep",), ())
+    body, extra = (("parameters",), ("transient", "road")) if kind == "live" else (("sweep",), ())
     checked_fields(doc, "preset", ("format", "kind", *body), ("version", "tool_version", "name", *extra))
     if "version" in doc and checked_int(doc["version"], "preset.version") != PRESET_VERSION:
         raise FileFormatError(
@@ -98,10 +102,13 @@ def _read_preset(text) -> dict:
             LIVE["transient"].check(t)
         except ParameterError as exc:
             raise FileFormatError(f"preset.transient: {exc.reason}") from None
-        return {
-            "kind": kind,
-            "name": name,
-            "params": params_from_dict(doc["parameters"], "preset.parameters"),
-            "transient": t,
-        }
+        params = params_from_dict(doc["parameters"], "preset.parameters")
+        road = None
+        if doc.get("road") is not None:
+            road = road_from_dict(doc["road"], "preset.road")
+            try:
+                road.check(params)
+            except ParameterError as exc:
+                raise FileFormatError(f"preset.road: {exc.reason}") from None
+        return {"kind": kind, "name": name, "params": params, "transient": t, "road": road}
     return {"kind": kind, "name": name, "spec": sweep_spec_from_dict(doc["sweep"], "preset.sweep")}

@@ -121,6 +121,17 @@ class Road:
             out[[ROAD_ZONE_START, ROAD_ZONE_END, ROAD_ZONE_VMAX]] = (z.start, z.end, z.vmax)
         return out
 
+    def label(self) -> str:
+        """A short description ("" without bottlenecks), e.g. for a status bar."""
+        parts = []
+        if self.light is not None:
+            lt = self.light
+            parts.append(f"light at {lt.position} (red {lt.red}, green {lt.green})")
+        if self.zone is not None:
+            z = self.zone
+            parts.append(f"slow zone {z.start}-{z.end - 1} at vmax {z.vmax}")
+        return ", ".join(parts)
+
     def to_dict(self) -> dict:
         return {
             "light": None if self.light is None else vars(self.light).copy(),
@@ -129,6 +140,27 @@ class Road:
 
 
 NO_ROAD = Road()
+
+
+def light_text(light: TrafficLight | None) -> str:
+    """The text :func:`parse_light` reads back ("" for none)."""
+    return "" if light is None else f"{light.position}:{light.red}:{light.green}:{light.offset}"
+
+
+def zone_text(zone: SlowZone | None) -> str:
+    """The text :func:`parse_zone` reads back ("" for none)."""
+    return "" if zone is None else f"{zone.start}:{zone.end}:{zone.vmax}"
+
+
+def road_from_texts(light: str, zone: str, params) -> Road | None:
+    """The road the texts of ``--light`` and ``--slow-zone`` (or the dock's fields) give, checked
+    against ``params``; None when both are empty. Raises ParameterError ('light', 'slow_zone')."""
+    light, zone = (str(light or "").strip(), str(zone or "").strip())
+    if not light and not zone:
+        return None
+    road = Road(parse_light(light) if light else None, parse_zone(zone) if zone else None)
+    road.check(params)
+    return road
 
 
 def parse_light(text: str) -> TrafficLight:

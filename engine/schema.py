@@ -503,6 +503,8 @@ FORMS = {
         ("live", "p_start"),
         ("live", "p_end"),
         ("live", "duration"),
+        ("road", "light"),
+        ("road", "slow_zone"),
     ),
     "sweep": (
         ("sweep", "kind"),

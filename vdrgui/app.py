@@ -152,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
             from .live import LiveConfig
 
             ts = exp.timespace[0]
-            initial = LiveConfig(ts.params, ts.transient)
+            initial = LiveConfig(ts.params, ts.transient, road=ts.road)
 
     from PySide6 import QtCore, QtGui, QtWidgets
 

@@ -323,6 +323,66 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
             if shown:
                 line.setValue(self._sx(self.detectors[i // 2]))
 
+    #: The road's marks: the slow zone's band, the stop line, and the light's red phases on it.
+    ZONE_BRUSH = (255, 170, 0, 45)
+    LIGHT_PEN = (90, 90, 90)
+    RED_PEN = (220, 0, 0)
+    GREEN_PEN = (0, 160, 0)
+
+    def _road_items(self):
+        if not hasattr(self, "_zone_bands"):
+            self._zone_bands = []
+            for plot in (self.plot, self.plot, self.strip_plot, self.strip_plot):  # two: a zone may wrap
+                band = pg.LinearRegionItem(movable=False, brush=pg.mkBrush(self.ZONE_BRUSH), pen=pg.mkPen(None))
+                band.setZValue(-5 if plot is self.plot else 5)
+                plot.addItem(band, ignoreBounds=True)
+                self._zone_bands.append(band)
+            self._stop_line = pg.InfiniteLine(angle=90, movable=False, pen=pg.mkPen(self.LIGHT_PEN, width=1))
+            self._stop_line.setZValue(6)
+            self.plot.addItem(self._stop_line, ignoreBounds=True)
+            self._red = pg.PlotDataItem(pen=pg.mkPen(self.RED_PEN, width=3), connect="pairs", antialias=False)
+            self._red.setZValue(7)
+            self.plot.addItem(self._red, ignoreBounds=True)
+            self._lamp = pg.ScatterPlotItem([0.0], [0.5], size=11, symbol="s", antialias=False)
+            self._lamp.setZValue(7)
+            self.strip_plot.addItem(self._lamp, ignoreBounds=True)
+        return self._zone_bands
+
+    def show_road(self, road, first_step: int, rows: int, time_now: int) -> None:
+        """Mark the bottlenecks (engine.road) on the diagram whose rows are steps ``first_step`` ..
+        ``first_step + rows - 1``: the slow zone as a band, the traffic light as its stop line,
+        red where the light was red during the step, and a lamp on the strip in its colour now."""
+        if road is None or (road.light is None and road.zone is None):
+            if hasattr(self, "_zone_bands"):
+                for item in (*self._zone_bands, self._stop_line, self._red, self._lamp):
+                    item.setVisible(False)
+            return
+        bands = self._road_items()
+        z = road.zone
+        spans = []
+        if z is not None:
+            spans = [(z.start, z.end)] if z.end > z.start else [(z.start, self.cells), (0, z.end)]
+        for i, band in enumerate(bands):
+            span = spans[i % 2] if i % 2 < len(spans) else None
+            band.setVisible(span is not None)
+            if span is not None:
+                band.setRegion((self._sx(span[0]), self._sx(span[1])))
+        lt = road.light
+        for item in (self._stop_line, self._red, self._lamp):
+            item.setVisible(lt is not None)
+        if lt is None:
+            return
+        x = self._sx(lt.position)
+        self._stop_line.setValue(x)
+        # row j (step first_step + j) spans y in [first_step + j, first_step + j + 1)
+        steps = np.arange(first_step, first_step + rows)
+        red = (steps - 1 + lt.offset) % (lt.red + lt.green) < lt.red  # TrafficLight.is_red, per row
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], red.astype(np.int8), [0]])))
+        ys = (first_step + edges).astype(float)  # start, end, start, end ... of the red runs
+        self._red.setData(np.full(ys.size, x), self._st(ys))
+        now_red = lt.is_red(time_now + 1)  # the light for the next step
+        self._lamp.setData([x], [0.5], brush=pg.mkBrush(self.RED_PEN if now_red else self.GREEN_PEN))
+
     def set_message(self, text: str | None):
         """Show ``text`` in place of the diagram (``None``: the diagram)."""
         self.message.setPlainText(text or "")

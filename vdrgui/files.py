@@ -364,8 +364,8 @@ class Files:
             return False
         name = Path(path).stem
         if what == "live":
-            p, transient = built
-            text = preset_text("live", params=p, transient=transient, name=name)
+            p, transient, road = built
+            text = preset_text("live", params=p, transient=transient, name=name, road=road)
             summary = f"the live parameters (K = {p.cells}, N = {p.vehicles}, seed {p.seed})"
         else:
             spec, kind = built
@@ -388,8 +388,8 @@ class Files:
             return False
         if preset["kind"] == "live":
             w.tabs.setCurrentIndex(0)
-            w.params_dock.show_params(preset["params"], preset["transient"])
-            w.start_live(LiveConfig(preset["params"], preset["transient"]), run=w.autorun)
+            w.params_dock.show_params(preset["params"], preset["transient"], preset["road"])
+            w.start_live(LiveConfig(preset["params"], preset["transient"], road=preset["road"]), run=w.autorun)
             return True
         if not w.may_replace_sweep():
             return False

@@ -160,6 +160,7 @@ class Frames(QtCore.QObject):
             # a reset not yet announced
             canvas.configure(f.params.cells, f.params.vmax, f.factor, models.of(f.params).cell_length_m)
         canvas.show_rows(rows, first, t)
+        canvas.show_road(buf.road, first, rows.shape[0], t)
         if f.current is not None:
             canvas.show_configuration(f.current)
             if self.ring is not None and shown(self.ring):

@@ -24,6 +24,7 @@ from engine.detectors import DetectorSpec
 from engine.diagram import coarse_rows
 from engine.observables import SERIES, m2_segments, series_table
 from engine.parameters import ModelParameters
+from engine.road import NO_ROAD, Road
 from engine.simulation import Simulation, chunk_steps, step_count
 
 from .detector_data import DetectorReadings
@@ -56,6 +57,7 @@ class LiveConfig:
     params: ModelParameters
     transient: int = 0
     history_rows: int | None = None  # None: history_rows_for(cells)
+    road: Road | None = None  # bottlenecks (engine.road)
 
 
 def fit_detectors(spec: DetectorSpec | None, cells: int) -> tuple[DetectorSpec | None, str]:
@@ -119,13 +121,15 @@ class LiveBuffer:
         self.positions = np.zeros(0, np.int32)
         self.speeds = np.zeros(0, np.int32)
         self.record = None  # StepRecord of the step that led to `time`, when known
+        self.road = NO_ROAD  # the bottlenecks of the run shown (engine.road)
         self._series = np.full((self.SERIES_CAPACITY, 1 + len(SERIES)), np.nan)  # step, then SERIES
         self._series_first = 1
 
     # -- worker side -------------------------------------------------------------------------
-    def reset(self, params: ModelParameters, rows: int, time_now: int, row0: np.ndarray, x, v):
+    def reset(self, params: ModelParameters, rows: int, time_now: int, row0: np.ndarray, x, v, road=None):
         with self._lock:
             self._setup(params, rows)
+            self.road = road if road is not None else NO_ROAD
             self.time = self._first = self.reset_time = time_now
             self._series_first = time_now + 1
             self._rows[time_now % rows] = coarse_rows(row0[None, :], self.factor)[0]
@@ -540,7 +544,7 @@ class LiveWorker(Job):
         self.running_changed.emit(False)
         p = config.params
         rows = config.history_rows or history_rows_for(p.cells, self.history_budget)
-        sim = Simulation(p, rewind_steps=REWIND_STEPS)
+        sim = Simulation(p, rewind_steps=REWIND_STEPS, road=config.road)
         done = 0
         while done < config.transient:
             if self.stop_requested.is_set():
@@ -552,7 +556,7 @@ class LiveWorker(Job):
         self._segments = m2_segments(p.cells)
         self._ramp_end = None if p.ramp is None else p.ramp.start_step + p.ramp.duration
         self.stats = {"steps": 0, "busy_s": 0.0}
-        self.buffer.reset(p, rows, sim.time, sim.configuration(), sim.positions, sim.speeds)
+        self.buffer.reset(p, rows, sim.time, sim.configuration(), sim.positions, sim.speeds, sim.road)
         self._attach_history()
         if self._spec is not None or self.local.spec is not None:
             self._attach_detectors(self._spec)  # kept across the reset where they fit the new ring

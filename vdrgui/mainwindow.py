@@ -100,7 +100,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.addToolBar(self.toolbar)
         menus.build_menus(self, self.acts)
         self._connect()
-        self.params_dock.show_params(self._initial.params, self._initial.transient)
+        self.params_dock.show_params(self._initial.params, self._initial.transient, self._initial.road)
         model = models.of(self._initial.params)
         self.canvas.configure(self._initial.params.cells, self._initial.params.vmax, 1, model.cell_length_m)
         self.legend.set_vmax(self._initial.params.vmax, 1, model)
@@ -249,18 +249,19 @@ class MainWindow(QtWidgets.QMainWindow):
         if run:
             self.controller.run()
 
-    def _show_live(self, params, transient: int, message: str):
-        """Open a run live on the diagram, the Parameters dock in front, and say so."""
+    def _show_live(self, params, transient: int, message: str, road=None):
+        """Open a run live on the diagram (on ``road``: its bottlenecks), the Parameters dock in
+        front, and say so."""
         self.tabs.setCurrentIndex(0)
         self.params_dock.raise_()
-        self.params_dock.show_params(params, transient)
-        self.start_live(LiveConfig(params, transient), run=self.autorun)
+        self.params_dock.show_params(params, transient, road)
+        self.start_live(LiveConfig(params, transient, road=road), run=self.autorun)
         self.statusBar().showMessage(message, 8000)
 
     def load_timespace_preset(self, ts: experiments.TimeSpaceRun):
         if ts.params.ramp is not None:
             self.window_steps.setValue(max(ts.rows, 50))
-        self._show_live(ts.params, ts.transient, f"opened {ts.label} live")
+        self._show_live(ts.params, ts.transient, f"opened {ts.label} live", ts.road)
 
     def open_point_live(self, kind: str, curve: int, point: int):
         """Open the exact run behind a sweep point (its parameters and seed) in the live view."""
@@ -281,6 +282,9 @@ class MainWindow(QtWidgets.QMainWindow):
         self.setWindowTitle(f"VDR-TCA Explorer — {model.name}")
         label = params.label()
         text = label if label.startswith(model.name) else f"{model.name}: {label}"
+        road = self.controller.buffer.road.label()
+        if road:
+            text += f"; {road}"
         self.status_model.set_full_text(text)
         self.status_model.setToolTip(f"{model.name}, {model.title}: {text}")
 

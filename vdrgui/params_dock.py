@@ -12,6 +12,7 @@ from PySide6 import QtCore, QtWidgets
 
 from engine import models
 from engine.parameters import ModelParameters, NoiseRamp
+from engine.road import light_text, road_from_texts, zone_text
 from engine.schema import LIVE, ParameterError
 
 from .fields import Dock, DockScrollArea, FieldForm
@@ -127,10 +128,12 @@ class ParameterDock(Dock):
             self._syncing = False
 
     @staticmethod
-    def values_of(params, transient: int = 0) -> dict:
-        """Every field's value for running ``params`` after ``transient`` steps."""
+    def values_of(params, transient: int = 0, road=None) -> dict:
+        """Every field's value for running ``params`` after ``transient`` steps on ``road``."""
         ramp = params.ramp
         return {
+            "light": light_text(road.light if road else None),
+            "slow_zone": zone_text(road.zone if road else None),
             "model": models.of(params).id,
             **params.field_values(),
             "density": round(params.density, 6),
@@ -141,11 +144,14 @@ class ParameterDock(Dock):
             "duration": ramp.duration if ramp else LIVE["duration"].default,
         }
 
-    def show_params(self, params, transient: int = 0):
+    def show_params(self, params, transient: int = 0, road="keep"):
         """Fill the fields from live parameters (after a reset or a preset, or the model's answer
-        to a noise edit); the rows become those of their model."""
+        to a noise edit) and, unless ``"keep"``, the road's bottlenecks (None: none); the rows
+        become those of their model."""
         self.show_model(models.of(params).id)
-        values = self.values_of(params, transient)
+        values = self.values_of(params, transient, None if road == "keep" else road)
+        if road == "keep":
+            values.pop("light"), values.pop("slow_zone")
         # An answer to an earlier noise edit while a later one is on its way: the noise fields keep
         # the later one, as typed.
         in_flight = self._noise_sent is not None and any(
@@ -154,6 +160,8 @@ class ParameterDock(Dock):
         if not in_flight:
             self._noise_sent = None
         for name in self.fields:
+            if name not in values:
+                continue
             if in_flight and name in self.LIVE:
                 continue
             if name == "p" and values.get("p_by_speed") is not None:
@@ -175,8 +183,8 @@ class ParameterDock(Dock):
         self.inputs.show_refusal(name, reason, fallback="cells")
 
     def build(self, instead: dict[str, str] | None = None) -> tuple:
-        """The parameters and transient in the fields (or, for the fields named in ``instead``,
-        those texts); raises ParameterError naming the field."""
+        """The parameters, transient and road (its bottlenecks, or None) in the fields (or, for
+        the fields named in ``instead``, those texts); raises ParameterError naming the field."""
         instead = instead or {}
 
         def read(name):
@@ -191,7 +199,10 @@ class ParameterDock(Dock):
         given = {n: read(n) for n in self._model_fields if n not in COUNTS}
         params = model.create(**given, **{self._count_from: read(self._count_from)}, ramp=ramp)
         transient = LIVE["transient"].check(read("transient"))
-        return params, transient
+        road = None
+        if model.bottlenecks:
+            road = road_from_texts(read("light"), read("slow_zone"), params)
+        return params, transient, road
 
     def validate(self) -> tuple | None:
         """Build and show the reason next to every offending field; None if one is invalid.
@@ -261,7 +272,7 @@ class ParameterDock(Dock):
         built = self.validate()
         if built is None:
             return
-        params, _ = built
+        params = built[0]
         live = self._model_params()
         if name in self.LIVE and live is not None and models.of(params) is models.of(live):
             changes = self._noise_changes(params, live)
@@ -310,6 +321,6 @@ class ParameterDock(Dock):
         built = self.validate()
         if built is None:
             return
-        params, transient = built
+        params, transient, road = built
         self._noise_sent = None  # the reset brings the fields' noise, the answer shows it
-        self.reset_requested.emit(LiveConfig(params, transient))
+        self.reset_requested.emit(LiveConfig(params, transient, road=road))
