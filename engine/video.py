@@ -20,14 +20,16 @@ vehicles in it).
 The command line's entry (``vdr-tca run ... --video out.mp4`` calls it)::
 
     record_run(source, steps, path, *, kind="timespace", fps=30, every=1, size=None,
-               transient=0, detectors=(), progress=None, should_stop=None) -> Recording
+               transient=0, detectors=(), first_step=None, progress=None,
+               should_stop=None) -> Recording
 
 ``source`` is the parameters of a run (``ModelParameters`` / ``RuleParameters``: a new
 Simulation from t = 0, ``transient`` steps run first and not shown) or a ``Simulation`` (recorded
 from its current state on; it is advanced). ``steps`` steps are recorded, a frame every ``every``
 steps and one of the state before the first step: ``kind="ring"`` the ring road, ``"timespace"``
 the time-space diagram of the recorded steps growing row by row (rows after the frame's step in
-:data:`BACKGROUND`). ``path`` ends in ``.mp4`` (H.264, yuv420p, even dimensions, ffmpeg from
+:data:`BACKGROUND`); each frame says its step ("t = ...", counted from ``first_step``, by
+default the simulation's time). ``path`` ends in ``.mp4`` (H.264, yuv420p, even dimensions, ffmpeg from
 imageio-ffmpeg) or ``.gif`` (imageio's pillow plugin; it holds every frame, a byte a pixel,
 until it is written, and merges identical consecutive frames into one longer frame); another
 suffix, or a folder that cannot be written, is a ``ValueError`` with a one-line message, raised
@@ -60,7 +62,7 @@ from .simulation import Simulation, chunk_steps, step_count
 BACKGROUND, SEPARATOR, MARK = 253, 254, 255
 BACKGROUND_RGB, SEPARATOR_RGB, MARK_RGB = (236, 236, 236), (150, 150, 150), (20, 20, 20)
 #: Separators are drawn where a cell is at least this many pixels long (along the ring's middle).
-SEPARATOR_MIN_PX = 4.0
+SEPARATOR_MIN_PX = 3.0
 #: The ring's width, as a fraction of its outer radius; its outer radius, of half the image.
 RING_WIDTH, RING_OUTER = 0.14, 0.86
 #: Video file types by suffix.
@@ -217,6 +219,16 @@ def draw_line(image: np.ndarray, x0, y0, x1, y1, code: int, width: float = 1.0) 
     image[lo_y:hi_y, lo_x:hi_x][near] = code
 
 
+def draw_text(image: np.ndarray, text: str, x: float, y: float, code: int, size: int = 16, anchor: str = "mm") -> None:
+    """Write ``text`` into ``image`` in ``code`` (not smoothed: a frame holds codes, not shades),
+    placed at (x, y) by Pillow's ``anchor`` ("mm": its middle)."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    mask = Image.new("1", (image.shape[1], image.shape[0]), 0)
+    ImageDraw.Draw(mask).text((x, y), text, fill=1, font=ImageFont.load_default(size=size), anchor=anchor)
+    image[np.asarray(mask)] = code
+
+
 # -- frames of a run ---------------------------------------------------------------------------
 def frame_steps(steps: int, every: int = 1) -> list[int]:
     """The steps (after the start) a recording of ``steps`` steps shows: 0, every, 2 every, ...,
@@ -238,20 +250,30 @@ def _fronts(sim: Simulation) -> np.ndarray:
 
 
 def ring_frames(
-    sim: Simulation, steps: int, *, every: int = 1, size: int = 480, detectors: Iterable[int] = ()
+    sim: Simulation,
+    steps: int,
+    *,
+    every: int = 1,
+    size: int = 480,
+    detectors: Iterable[int] = (),
+    first_step: int | None = None,
 ) -> Iterator[np.ndarray]:
     """Coded frames (uint8[size, size], :func:`frame_palette`) of the ring road, at the steps of
     :func:`frame_steps` from the simulation's current state on (``sim`` is advanced); the cell
-    boundaries ``detectors`` marked. Each frame is a new array."""
+    boundaries ``detectors`` marked, the step written in the middle (``first_step`` + the steps
+    recorded; by default the simulation's time). Each frame is a new array."""
     size = size + size % 2
     p = sim.params
     raster = RingRaster(p.cells, size, size)
     marks = tuple(detectors)
+    start = sim.time if first_step is None else first_step
     done = 0
     for t in frame_steps(steps, every):
         _advance(sim, t - done)
         done = t
-        yield raster.render(sim.configuration(), _fronts(sim), marks)
+        frame = raster.render(sim.configuration(), _fronts(sim), marks)
+        draw_text(frame, f"t = {start + t}", raster.cx, raster.cy, MARK, size=max(10, size // 24))
+        yield frame
 
 
 def timespace_shape(cells: int, steps: int, *, max_width: int = 1024, max_height: int = 1080) -> dict:
@@ -276,12 +298,19 @@ def timespace_shape(cells: int, steps: int, *, max_width: int = 1024, max_height
 
 
 def timespace_frames(
-    sim: Simulation, steps: int, *, every: int = 1, max_width: int = 1024, max_height: int = 1080
+    sim: Simulation,
+    steps: int,
+    *,
+    every: int = 1,
+    max_width: int = 1024,
+    max_height: int = 1080,
+    first_step: int | None = None,
 ) -> Iterator[np.ndarray]:
     """Coded frames of the time-space diagram growing: row j is step ``j * every_row`` after the
     simulation's current state (time runs down), the rows after the frame's step in
-    :data:`BACKGROUND`; wide lattices coarse (see :func:`timespace_shape`). Frames at the steps
-    of :func:`frame_steps` (``sim`` is advanced); each is a new array."""
+    :data:`BACKGROUND`, the step written below the last row while there is room (as in
+    :func:`ring_frames`); wide lattices coarse (see :func:`timespace_shape`). Frames at the steps
+    of :func:`frame_steps` (``sim`` is advanced, and keeps no history after); each is a new array."""
     p = sim.params
     shape = timespace_shape(p.cells, steps, max_width=max_width, max_height=max_height)
     factor, every_row, sx, sy = shape["factor"], shape["every_row"], shape["scale_x"], shape["scale_y"]
@@ -301,6 +330,8 @@ def timespace_frames(
 
     paint(sim.configuration()[None, :], 0)
     start = sim.time
+    label = start if first_step is None else first_step
+    text_size = max(10, shape["width"] // 40)
     chunk = min(steps, chunk_steps(p.vehicles))
     sim.record_history(chunk)
     done = 0
@@ -313,7 +344,11 @@ def timespace_frames(
             paint(rows, first - start)
             left -= m
         done = t
-        yield image.copy()
+        frame = image.copy()
+        below = (t // every_row + 1) * sy + 4  # the first row not yet drawn, and a margin
+        if below + 2 * text_size < frame.shape[0]:
+            draw_text(frame, f"t = {label + t}", 4, below, MARK, size=text_size, anchor="lt")
+        yield frame
     sim.record_history(0)
 
 
@@ -502,6 +537,7 @@ def record_run(
     size: int | None = None,
     transient: int = 0,
     detectors: Iterable[int] = (),
+    first_step: int | None = None,
     progress: Callable[[int, int], None] | None = None,
     should_stop: Callable[[], bool] | None = None,
 ) -> Recording:
@@ -509,7 +545,8 @@ def record_run(
 
     ``kind`` ``"ring"`` (``size`` x ``size`` pixels, default 480) or ``"timespace"`` (``size``:
     the widest image, default 1024; see :func:`timespace_shape`); ``detectors``: cell
-    boundaries marked on the ring. Raises ValueError (bad kind, suffix or folder, before any
+    boundaries marked on the ring; ``first_step``: the step the frames count from (default: the
+    simulation's time; the app passes the live run's). Raises ValueError (bad kind, suffix or folder, before any
     step), :class:`engine.runs.Cancelled` (``should_stop``; no file left).
     """
     if kind not in KINDS:
@@ -518,9 +555,11 @@ def record_run(
     check_video_path(path)
     sim = _simulation(source, transient)
     if kind == "ring":
-        frames = ring_frames(sim, steps, every=every, size=size or 480, detectors=detectors)
+        frames = ring_frames(
+            sim, steps, every=every, size=size or 480, detectors=detectors, first_step=first_step
+        )
     else:
-        frames = timespace_frames(sim, steps, every=every, max_width=size or 1024)
+        frames = timespace_frames(sim, steps, every=every, max_width=size or 1024, first_step=first_step)
     return write_video(
         path,
         frames,

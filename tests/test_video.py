@@ -144,7 +144,13 @@ def test_ring_frames_are_the_configurations_at_the_frame_steps():
         twin.advance(t - done, series=False) if t > done else None
         done = t
         fronts = twin.positions + PARAMS.length - 1
-        assert (frame == r.render(twin.configuration(), fronts)).all(), t
+        ring = r.cellmap >= 0
+        assert (frame[ring] == r.render(twin.configuration(), fronts)[ring]).all(), t
+        # The step in the middle: text in MARK, nothing else inside the ring.
+        inside = np.hypot(*(np.mgrid[0:202, 0:202] + 0.5 - 101)) < r.inner - 1
+        assert (frame[inside] == video.MARK).sum() > 20, t
+        assert set(np.unique(frame[inside])) == {video.MARK, video.BACKGROUND}
+    assert not (frames[0] == frames[1])[inside].all()  # "t = 0" and "t = 3" differ
 
 
 def test_timespace_frames_grow_row_by_row_into_the_diagram():
@@ -161,7 +167,10 @@ def test_timespace_frames_grow_row_by_row_into_the_diagram():
     for frame, t in zip(frames, (0, 10, 20, 30, 40), strict=True):
         shown = frame[: (steps + 1) * sy : sy, : PARAMS.cells * sx : sx]
         assert (shown[: t + 1] == diagram[: t + 1]).all(), t
-        assert (shown[t + 1 :] == video.BACKGROUND).all(), t
+        below = frame[(t + 1) * sy :]  # not yet drawn: the background, and the step written
+        assert set(np.unique(below)) <= {video.BACKGROUND, video.MARK}, t
+    assert (frames[0] == video.MARK).any()  # "t = 0" under the first row
+    assert not (frames[-1] == video.MARK).any()  # the whole diagram: no room left for it
 
 
 def test_a_wide_diagram_is_coarse_and_a_long_one_keeps_every_nth_step():
@@ -185,7 +194,7 @@ def test_a_video_is_written_and_reads_back(tmp_path, suffix):
     assert seen[-1] == (13, 13) and len(seen) == 13
     frames = read_back(path)
     assert frames.shape == (13, 96, 96, 3)
-    expected = video.frame_palette(PARAMS.vmax)[video.RingRaster(PARAMS.cells, 96).render(Simulation(PARAMS).configuration())]
+    expected = video.frame_palette(PARAMS.vmax)[next(video.ring_frames(Simulation(PARAMS), 1, size=96))]
     error = np.abs(frames[0].astype(int) - expected).mean()
     assert error < (12 if suffix == ".mp4" else 1e-9)  # H.264 is lossy, GIF exact here
     assert os.listdir(tmp_path) == [path.name]  # no temporary part left

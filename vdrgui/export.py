@@ -116,8 +116,11 @@ class VideoJob(Job):
     Recording)``, or ``returned(job, None)`` after a cancel (no file is left); ``failed(job,
     message)`` with one line (a bad file name or folder, a full disk)."""
 
-    def __init__(self, params, positions, speeds, path, *, kind: str, steps: int, every: int, fps: float, parent=None):
+    def __init__(
+        self, params, positions, speeds, path, *, kind: str, steps: int, every: int, fps: float, time: int = 0, parent=None
+    ):
         super().__init__("vdr-video", parent)
+        self.time = time  # the live run's step of that state: the frames count from it
         self.params, self.path = params, path
         self.positions, self.speeds = np.asarray(positions).copy(), np.asarray(speeds).copy()
         self.kind, self.steps, self.every, self.fps = kind, steps, every, fps
@@ -134,6 +137,7 @@ class VideoJob(Job):
                 kind=self.kind,
                 fps=self.fps,
                 every=self.every,
+                first_step=self.time,
                 progress=lambda done, total: self.progress.emit(self, done, total),
                 should_stop=self.stop_requested.is_set,
             )

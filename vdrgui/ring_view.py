@@ -22,6 +22,7 @@ from .fields import Dock
 #: The selected vehicle's pointer, the colour of its trajectory in the diagram.
 SELECTED_RGB = (0, 170, 255)
 DETECTOR_RGB = (20, 20, 20)
+ORIGIN_RGB = (110, 110, 110)
 #: The raster's side in device pixels, at least and at most.
 MIN_SIDE, MAX_SIDE = 96, 1400
 
@@ -59,6 +60,11 @@ class RingView(pg.GraphicsLayoutWidget):
         for item in (self.pointer, self.pointer_tip):
             item.setVisible(False)
             self.view.addItem(item)
+        # Where the ring starts: a tick across it at cell 0 and "0" inside (placed on a new raster).
+        self.origin = pg.PlotDataItem(pen=pg.mkPen(ORIGIN_RGB, width=1), antialias=False)
+        self.origin_label = pg.TextItem("0", color=ORIGIN_RGB, anchor=(0.5, 0.0))
+        self.view.addItem(self.origin)
+        self.view.addItem(self.origin_label)
         self.cells, self.vmax, self.factor, self.length = 1, 5, 1, 1
         self.raster: RingRaster | None = None
         self.detectors: list[int] = []
@@ -103,6 +109,10 @@ class RingView(pg.GraphicsLayoutWidget):
         if r is None or (r.cells, r.width, r.factor) != (self.cells, side, factor):
             self.raster = RingRaster(self.cells, side, side, factor=factor)
             self.view.setRange(xRange=(0, side), yRange=(0, side), padding=0)
+            r = self.raster
+            x0, y0, x1, y1 = r.boundary_segment(0, overhang=0.15)
+            self.origin.setData([x0, x1], [y0, y1])
+            self.origin_label.setPos(x0, y0)
         self._draw_detectors()
         if self._last is not None:
             self.show_state(*self._last)
