@@ -30,8 +30,9 @@ steps and one of the state before the first step: ``kind="ring"`` the ring road,
 the time-space diagram of the recorded steps growing row by row (rows after the frame's step in
 :data:`BACKGROUND`); each frame says its step ("t = ...", counted from ``first_step``, by
 default the simulation's time). ``path`` ends in ``.mp4`` (H.264, yuv420p, even dimensions, ffmpeg from
-imageio-ffmpeg) or ``.gif`` (imageio's pillow plugin; it holds every frame, a byte a pixel,
-until it is written, and merges identical consecutive frames into one longer frame); another
+imageio-ffmpeg) or ``.gif`` (Pillow, which imageio's pillow plugin wraps and reads back; it holds
+every frame, a byte a pixel, until it is written, and merges identical consecutive frames into
+one longer frame); another
 suffix, or a folder that cannot be written, is a ``ValueError`` with a one-line message, raised
 before anything runs. ``progress(done, total)`` is called after every frame, ``should_stop()``
 before every frame: True stops the recording with :class:`engine.runs.Cancelled` and leaves no
@@ -43,6 +44,7 @@ Numpy only (and imageio when writing): must not import Qt, pyqtgraph or vdrgui.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from collections.abc import Callable, Iterable, Iterator
@@ -222,11 +224,18 @@ def draw_line(image: np.ndarray, x0, y0, x1, y1, code: int, width: float = 1.0) 
 def draw_text(image: np.ndarray, text: str, x: float, y: float, code: int, size: int = 16, anchor: str = "mm") -> None:
     """Write ``text`` into ``image`` in ``code`` (not smoothed: a frame holds codes, not shades),
     placed at (x, y) by Pillow's ``anchor`` ("mm": its middle)."""
-    from PIL import Image, ImageDraw, ImageFont
+    from PIL import Image, ImageDraw
 
     mask = Image.new("1", (image.shape[1], image.shape[0]), 0)
-    ImageDraw.Draw(mask).text((x, y), text, fill=1, font=ImageFont.load_default(size=size), anchor=anchor)
+    ImageDraw.Draw(mask).text((x, y), text, fill=1, font=_font(size), anchor=anchor)
     image[np.asarray(mask)] = code
+
+
+@functools.cache
+def _font(size: int):
+    from PIL import ImageFont
+
+    return ImageFont.load_default(size=size)
 
 
 # -- frames of a run ---------------------------------------------------------------------------
@@ -260,8 +269,9 @@ def ring_frames(
 ) -> Iterator[np.ndarray]:
     """Coded frames (uint8[size, size], :func:`frame_palette`) of the ring road, at the steps of
     :func:`frame_steps` from the simulation's current state on (``sim`` is advanced); the cell
-    boundaries ``detectors`` marked, the step written in the middle (``first_step`` + the steps
-    recorded; by default the simulation's time). Each frame is a new array."""
+    boundaries ``detectors`` marked, cell 0 marked (a tick, "0"), the step written in the middle
+    (``first_step`` + the steps recorded; by default the simulation's time). Each frame is a new
+    array."""
     size = size + size % 2
     p = sim.params
     raster = RingRaster(p.cells, size, size)
@@ -272,6 +282,10 @@ def ring_frames(
         _advance(sim, t - done)
         done = t
         frame = raster.render(sim.configuration(), _fronts(sim), marks)
+        # Where the ring starts, as the app shows it: a tick across the ring at cell 0, "0" inside.
+        x0, y0, x1, y1 = raster.boundary_segment(0, overhang=0.15)
+        draw_line(frame, x0, y0, x1, y1, SEPARATOR)
+        draw_text(frame, "0", x0, y0 + 2, SEPARATOR, size=max(10, size // 28), anchor="mt")
         draw_text(frame, f"t = {start + t}", raster.cx, raster.cy, MARK, size=max(10, size // 24))
         yield frame
 
@@ -491,26 +505,41 @@ class _Mp4Writer:
 
 
 class _GifWriter:
-    """Frames through imageio's pillow plugin, written together at the end (a GIF is written
-    whole); coded frames go in as palette images, a byte a pixel."""
+    """Frames as palette images through Pillow (what imageio's pillow plugin wraps), written
+    together at the end (a GIF is written whole). A coded frame's codes become indices of the
+    palette's distinct colours (a dozen for vmax 5: 4 bits a pixel), so nothing is quantized
+    or remapped by Pillow: a thousand frames of 480 x 480 in about 1.5 s (imageio's RGB or
+    palette path took 10 s, holding the interpreter lock)."""
 
     def __init__(self, path, fps, palette):
         self.path, self.fps = path, fps
-        self.palette = None if palette is None else np.asarray(palette, np.uint8)[:256, :3]
-        self._frames: list[np.ndarray] = []
+        self.index = self.colours = None
+        if palette is not None:
+            colours, index = np.unique(np.asarray(palette, np.uint8)[:256, :3], axis=0, return_inverse=True)
+            self.index = index.reshape(-1).astype(np.uint8)  # code -> its colour's index
+            size = 1 << max(1, math.ceil(math.log2(len(colours))))
+            self.colours = np.zeros((size, 3), np.uint8)
+            self.colours[: len(colours)] = colours
+        self._frames: list = []
 
     def add(self, frame):
-        self._frames.append(frame.copy() if frame.ndim == 2 and self.palette is not None else _rgb(frame, None))
+        from PIL import Image
+
+        if frame.ndim == 2 and self.index is not None:
+            indices = np.take(self.index, frame)
+            image = Image.frombytes("P", (frame.shape[1], frame.shape[0]), indices.tobytes())
+            image.putpalette(self.colours.tobytes())
+        else:
+            rgb = _rgb(frame, None)
+            image = Image.frombytes("RGB", (rgb.shape[1], rgb.shape[0]), rgb.tobytes()).quantize(256)
+        self._frames.append(image)
 
     def finish(self):
-        import imageio.v3 as iio
-
-        frames = np.stack(self._frames)
+        first, *rest = self._frames
         self._frames = []
-        options = {"duration": 1000.0 / self.fps, "loop": 0}  # ms (GIF keeps hundredths)
-        if frames.ndim == 3:
-            options.update(mode="P", palette=self.palette.tobytes())
-        iio.imwrite(self.path, frames, extension=".gif", plugin="pillow", is_batch=True, **options)
+        options = {"save_all": True, "append_images": rest, "duration": 1000.0 / self.fps, "loop": 0}
+        with open(self.path, "wb") as f:  # the part's name says no type
+            first.save(f, format="GIF", optimize=self.index is None, **options)
 
     def close(self):
         self._frames = []

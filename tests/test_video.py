@@ -145,11 +145,14 @@ def test_ring_frames_are_the_configurations_at_the_frame_steps():
         done = t
         fronts = twin.positions + PARAMS.length - 1
         ring = r.cellmap >= 0
-        assert (frame[ring] == r.render(twin.configuration(), fronts)[ring]).all(), t
+        rendered = r.render(twin.configuration(), fronts)
+        origin = frame == video.SEPARATOR  # the tick at cell 0 (and any vehicle's separator)
+        assert (frame[ring & ~origin] == rendered[ring & ~origin]).all(), t
+        assert origin[pixel(r, 0.0, r.inner + 1)] and origin[pixel(r, 0.0, r.outer - 1)]
         # The step in the middle: text in MARK, nothing else inside the ring.
         inside = np.hypot(*(np.mgrid[0:202, 0:202] + 0.5 - 101)) < r.inner - 1
         assert (frame[inside] == video.MARK).sum() > 20, t
-        assert set(np.unique(frame[inside])) == {video.MARK, video.BACKGROUND}
+        assert set(np.unique(frame[inside])) == {video.MARK, video.SEPARATOR, video.BACKGROUND}  # and "0"
     assert not (frames[0] == frames[1])[inside].all()  # "t = 0" and "t = 3" differ
 
 

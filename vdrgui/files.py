@@ -78,7 +78,7 @@ class VideoOptions(QtWidgets.QDialog):
         form.addRow("A frame every", self.every)
         form.addRow("Play at", self.fps)
         note = QtWidgets.QLabel(
-            f"From the live run's state now (t = {time_now}) with its parameters, run on in a copy: "
+            f"From the live run's state at t = {time_now} with its parameters, run on in a copy: "
             "the live view goes on untouched. MP4 or GIF by the file name's ending."
         )
         note.setWordWrap(True)
@@ -107,6 +107,7 @@ class Files:
         self.window = window
         self.video_job: export.VideoJob | None = None  # the video being written
         self.video_progress: QtWidgets.QProgressDialog | None = None
+        self._video_state = None  # the live state a video dialog is open for
         #: The video dialog's answers, or None if cancelled; tests replace it.
         self.ask_video_options = self._ask_video_options
 
@@ -193,7 +194,8 @@ class Files:
     def _ask_video_options(self) -> dict | None:
         w = self.window
         kind = "ring" if shown(w.ring_dock) else "timespace"
-        dialog = VideoOptions(w, w.controller.buffer.time, kind)
+        time_now = self._video_state[0] if self._video_state is not None else w.controller.buffer.time
+        dialog = VideoOptions(w, time_now, kind)
         if dialog.exec() != QtWidgets.QDialog.DialogCode.Accepted:
             return None
         return dialog.values()
@@ -224,26 +226,32 @@ class Files:
         if self.window.controller.params is None:
             self.window.statusBar().showMessage("nothing to record yet: the engine is starting", 5000)
             return
+        # The state the dialog names is the one recorded, however long the dialogs stay open.
+        state = self._video_state = self.window.controller.buffer.state()
         options = self.ask_video_options()
+        self._video_state = None
         if options is None:
             return
         path = self.video_path(options["kind"])
         if path:
-            self.export_video(path, **options)
+            self.export_video(path, **options, state=state)
 
-    def export_video(self, path, kind: str = "timespace", steps: int = 1000, every: int = 1, fps: float = 30):
-        """Record a video of the live run from its state now (a copy: the live run is not
+    def export_video(
+        self, path, kind: str = "timespace", steps: int = 1000, every: int = 1, fps: float = 30, state=None
+    ):
+        """Record a video of the live run from its state now (or ``state``, the live buffer's
+        ``(time, positions, speeds, record)`` taken earlier; a copy: the live run is not
         touched) in the background, with a progress dialog and Cancel; returns the job (None if
         nothing was started)."""
         w = self.window
         params = w.controller.params
         if params is None or self.video_job is not None:
             return None
-        t, x, v, _ = w.controller.buffer.state()
+        t, x, v, _ = w.controller.buffer.state() if state is None else state
         job = export.VideoJob(params, x, v, path, kind=kind, steps=steps, every=every, fps=fps, time=t, parent=w)
         frames = len(range(0, steps + 1, every)) + (steps % every != 0)
         dialog = QtWidgets.QProgressDialog(
-            f"Writing {Path(path).name}: {steps:,} steps from t = {t:,}…", "Cancel", 0, frames, w
+            f"Writing {Path(path).name}: {steps:,} steps from t = {t}", "Cancel", 0, frames, w
         )
         dialog.setObjectName("videoProgress")
         dialog.setWindowTitle("Export video")
@@ -252,7 +260,12 @@ class Files:
         dialog.setAutoReset(False)
         dialog.setMinimumDuration(0)
         dialog.canceled.connect(job.cancel)
-        job.progress.connect(lambda _job, done, _total: dialog.setValue(done))
+        def progress(_job, done, total):
+            dialog.setValue(done)
+            if done == total and Path(path).suffix.lower() == ".gif":
+                dialog.setLabelText(f"Writing {Path(path).name}: every frame made, now the GIF itself")
+
+        job.progress.connect(progress)
         job.returned.connect(self._video_returned)
         job.failed.connect(self._video_failed)
         job.finished.connect(self._video_finished)
