@@ -39,7 +39,7 @@ before every frame: True stops the recording with :class:`engine.runs.Cancelled`
 file (the video is written to a temporary part beside the target and renamed at the end,
 engine.outputs). Returns a :class:`Recording` (path, frames, width, height, fps).
 
-Numpy only (and imageio when writing): must not import Qt, pyqtgraph or vdrgui.
+Numpy (Pillow to write text and GIFs, imageio-ffmpeg for MP4): must not import Qt, pyqtgraph or vdrgui.
 """
 
 from __future__ import annotations
