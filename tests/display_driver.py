@@ -91,6 +91,10 @@ def views() -> dict:
             wait(0.4)
             key = f"{dock.objectName()} + {win.tabs.tabText(i)}"
             seen[key] = clipped_widgets(win)
+    for dock in (win.ring_dock, win.inspector_dock):  # the right side's tabs
+        dock.raise_()
+        wait(0.4)
+        seen[dock.objectName()] = clipped_widgets(win)
     report = window_report(win)
     win.close()
     return {"window": report["window"], "available": report["available"], "clipped": seen}
