@@ -71,6 +71,18 @@ def test_the_ring_is_tabbed_with_the_inspector_and_drawn_only_while_shown(qtbot,
     assert ring.drawn == drawn
 
 
+def test_the_inspector_behind_the_ring_is_brought_up_to_date_when_shown(qtbot, window):
+    c = window.controller
+    _show_ring(qtbot, window)
+    c.step(7)
+    _wait_time(qtbot, window, 7)
+    qtbot.wait(200)
+    heading = window.inspector_dock.heading
+    assert "7" not in heading.text()  # not drawn behind the ring's tab
+    window.inspector_dock.raise_()  # paused: nothing else would redraw it
+    qtbot.waitUntil(lambda: "7" in heading.text(), timeout=5000)
+
+
 def test_a_click_on_the_ring_selects_the_vehicle_there(qtbot, window):
     c = window.controller
     c.step(30)

@@ -170,7 +170,9 @@ class MainWindow(QtWidgets.QMainWindow):
         self.params_dock.noise_edited.connect(lambda changes: c.set_noise(**changes))
         self.canvas.follow_changed.connect(self.acts["actionFollow"].setChecked)
         self.inspector_dock.vehicle_selected.connect(self.frames.select_vehicle)
-        self.ring_dock.visibilityChanged.connect(self.frames.redraw_soon)  # shown while paused
+        # The two tabs on the right are drawn only while shown: the one brought to the front is
+        # drawn at once, also while paused (the ring's visibility changes either way).
+        self.ring_dock.visibilityChanged.connect(self.frames.redraw_soon)
         self.inspector_dock.cell_selected.connect(lambda cell: self.frames.select_at(-1, cell))
         self.sweep_dock.start_requested.connect(lambda spec, kind: self.start_sweep(spec, kind))
         self.sweep_dock.cancel_requested.connect(s.cancel)
