@@ -20,27 +20,31 @@ vehicles in it).
 The command line's entry (``vdr-tca run ... --video out.mp4`` calls it)::
 
     record_run(source, steps, path, *, kind="timespace", fps=30, every=1, size=None,
-               transient=0, detectors=(), progress=None, should_stop=None) -> Recording
+               transient=0, detectors=(), first_step=None, progress=None,
+               should_stop=None) -> Recording
 
 ``source`` is the parameters of a run (``ModelParameters`` / ``RuleParameters``: a new
 Simulation from t = 0, ``transient`` steps run first and not shown) or a ``Simulation`` (recorded
 from its current state on; it is advanced). ``steps`` steps are recorded, a frame every ``every``
 steps and one of the state before the first step: ``kind="ring"`` the ring road, ``"timespace"``
 the time-space diagram of the recorded steps growing row by row (rows after the frame's step in
-:data:`BACKGROUND`). ``path`` ends in ``.mp4`` (H.264, yuv420p, even dimensions, ffmpeg from
-imageio-ffmpeg) or ``.gif`` (imageio's pillow plugin; it holds every frame, a byte a pixel,
-until it is written, and merges identical consecutive frames into one longer frame); another
+:data:`BACKGROUND`); each frame says its step ("t = ...", counted from ``first_step``, by
+default the simulation's time). ``path`` ends in ``.mp4`` (H.264, yuv420p, even dimensions, ffmpeg from
+imageio-ffmpeg) or ``.gif`` (Pillow, which imageio's pillow plugin wraps and reads back; it holds
+every frame, a byte a pixel, until it is written, and merges identical consecutive frames into
+one longer frame); another
 suffix, or a folder that cannot be written, is a ``ValueError`` with a one-line message, raised
 before anything runs. ``progress(done, total)`` is called after every frame, ``should_stop()``
 before every frame: True stops the recording with :class:`engine.runs.Cancelled` and leaves no
 file (the video is written to a temporary part beside the target and renamed at the end,
 engine.outputs). Returns a :class:`Recording` (path, frames, width, height, fps).
 
-Numpy only (and imageio when writing): must not import Qt, pyqtgraph or vdrgui.
+Numpy (Pillow to write text and GIFs, imageio-ffmpeg for MP4): must not import Qt, pyqtgraph or vdrgui.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from collections.abc import Callable, Iterable, Iterator
@@ -60,7 +64,7 @@ from .simulation import Simulation, chunk_steps, step_count
 BACKGROUND, SEPARATOR, MARK = 253, 254, 255
 BACKGROUND_RGB, SEPARATOR_RGB, MARK_RGB = (236, 236, 236), (150, 150, 150), (20, 20, 20)
 #: Separators are drawn where a cell is at least this many pixels long (along the ring's middle).
-SEPARATOR_MIN_PX = 4.0
+SEPARATOR_MIN_PX = 3.0
 #: The ring's width, as a fraction of its outer radius; its outer radius, of half the image.
 RING_WIDTH, RING_OUTER = 0.14, 0.86
 #: Video file types by suffix.
@@ -217,6 +221,23 @@ def draw_line(image: np.ndarray, x0, y0, x1, y1, code: int, width: float = 1.0) 
     image[lo_y:hi_y, lo_x:hi_x][near] = code
 
 
+def draw_text(image: np.ndarray, text: str, x: float, y: float, code: int, size: int = 16, anchor: str = "mm") -> None:
+    """Write ``text`` into ``image`` in ``code`` (not smoothed: a frame holds codes, not shades),
+    placed at (x, y) by Pillow's ``anchor`` ("mm": its middle)."""
+    from PIL import Image, ImageDraw
+
+    mask = Image.new("1", (image.shape[1], image.shape[0]), 0)
+    ImageDraw.Draw(mask).text((x, y), text, fill=1, font=_font(size), anchor=anchor)
+    image[np.asarray(mask)] = code
+
+
+@functools.cache
+def _font(size: int):
+    from PIL import ImageFont
+
+    return ImageFont.load_default(size=size)
+
+
 # -- frames of a run ---------------------------------------------------------------------------
 def frame_steps(steps: int, every: int = 1) -> list[int]:
     """The steps (after the start) a recording of ``steps`` steps shows: 0, every, 2 every, ...,
@@ -238,20 +259,35 @@ def _fronts(sim: Simulation) -> np.ndarray:
 
 
 def ring_frames(
-    sim: Simulation, steps: int, *, every: int = 1, size: int = 480, detectors: Iterable[int] = ()
+    sim: Simulation,
+    steps: int,
+    *,
+    every: int = 1,
+    size: int = 480,
+    detectors: Iterable[int] = (),
+    first_step: int | None = None,
 ) -> Iterator[np.ndarray]:
     """Coded frames (uint8[size, size], :func:`frame_palette`) of the ring road, at the steps of
     :func:`frame_steps` from the simulation's current state on (``sim`` is advanced); the cell
-    boundaries ``detectors`` marked. Each frame is a new array."""
+    boundaries ``detectors`` marked, cell 0 marked (a tick, "0"), the step written in the middle
+    (``first_step`` + the steps recorded; by default the simulation's time). Each frame is a new
+    array."""
     size = size + size % 2
     p = sim.params
     raster = RingRaster(p.cells, size, size)
     marks = tuple(detectors)
+    start = sim.time if first_step is None else first_step
     done = 0
     for t in frame_steps(steps, every):
         _advance(sim, t - done)
         done = t
-        yield raster.render(sim.configuration(), _fronts(sim), marks)
+        frame = raster.render(sim.configuration(), _fronts(sim), marks)
+        # Where the ring starts, as the app shows it: a tick across the ring at cell 0, "0" inside.
+        x0, y0, x1, y1 = raster.boundary_segment(0, overhang=0.15)
+        draw_line(frame, x0, y0, x1, y1, SEPARATOR)
+        draw_text(frame, "0", x0, y0 + 2, SEPARATOR, size=max(10, size // 28), anchor="mt")
+        draw_text(frame, f"t = {start + t}", raster.cx, raster.cy, MARK, size=max(10, size // 24))
+        yield frame
 
 
 def timespace_shape(cells: int, steps: int, *, max_width: int = 1024, max_height: int = 1080) -> dict:
@@ -276,12 +312,19 @@ def timespace_shape(cells: int, steps: int, *, max_width: int = 1024, max_height
 
 
 def timespace_frames(
-    sim: Simulation, steps: int, *, every: int = 1, max_width: int = 1024, max_height: int = 1080
+    sim: Simulation,
+    steps: int,
+    *,
+    every: int = 1,
+    max_width: int = 1024,
+    max_height: int = 1080,
+    first_step: int | None = None,
 ) -> Iterator[np.ndarray]:
     """Coded frames of the time-space diagram growing: row j is step ``j * every_row`` after the
     simulation's current state (time runs down), the rows after the frame's step in
-    :data:`BACKGROUND`; wide lattices coarse (see :func:`timespace_shape`). Frames at the steps
-    of :func:`frame_steps` (``sim`` is advanced); each is a new array."""
+    :data:`BACKGROUND`, the step written below the last row while there is room (as in
+    :func:`ring_frames`); wide lattices coarse (see :func:`timespace_shape`). Frames at the steps
+    of :func:`frame_steps` (``sim`` is advanced, and keeps no history after); each is a new array."""
     p = sim.params
     shape = timespace_shape(p.cells, steps, max_width=max_width, max_height=max_height)
     factor, every_row, sx, sy = shape["factor"], shape["every_row"], shape["scale_x"], shape["scale_y"]
@@ -301,6 +344,8 @@ def timespace_frames(
 
     paint(sim.configuration()[None, :], 0)
     start = sim.time
+    label = start if first_step is None else first_step
+    text_size = max(10, shape["width"] // 40)
     chunk = min(steps, chunk_steps(p.vehicles))
     sim.record_history(chunk)
     done = 0
@@ -313,7 +358,11 @@ def timespace_frames(
             paint(rows, first - start)
             left -= m
         done = t
-        yield image.copy()
+        frame = image.copy()
+        below = (t // every_row + 1) * sy + 4  # the first row not yet drawn, and a margin
+        if below + 2 * text_size < frame.shape[0]:
+            draw_text(frame, f"t = {label + t}", 4, below, MARK, size=text_size, anchor="lt")
+        yield frame
     sim.record_history(0)
 
 
@@ -456,26 +505,41 @@ class _Mp4Writer:
 
 
 class _GifWriter:
-    """Frames through imageio's pillow plugin, written together at the end (a GIF is written
-    whole); coded frames go in as palette images, a byte a pixel."""
+    """Frames as palette images through Pillow (what imageio's pillow plugin wraps), written
+    together at the end (a GIF is written whole). A coded frame's codes become indices of the
+    palette's distinct colours (a dozen for vmax 5: 4 bits a pixel), so nothing is quantized
+    or remapped by Pillow: a thousand frames of 480 x 480 in about 1.5 s (imageio's RGB or
+    palette path took 10 s, holding the interpreter lock)."""
 
     def __init__(self, path, fps, palette):
         self.path, self.fps = path, fps
-        self.palette = None if palette is None else np.asarray(palette, np.uint8)[:256, :3]
-        self._frames: list[np.ndarray] = []
+        self.index = self.colours = None
+        if palette is not None:
+            colours, index = np.unique(np.asarray(palette, np.uint8)[:256, :3], axis=0, return_inverse=True)
+            self.index = index.reshape(-1).astype(np.uint8)  # code -> its colour's index
+            size = 1 << max(1, math.ceil(math.log2(len(colours))))
+            self.colours = np.zeros((size, 3), np.uint8)
+            self.colours[: len(colours)] = colours
+        self._frames: list = []
 
     def add(self, frame):
-        self._frames.append(frame.copy() if frame.ndim == 2 and self.palette is not None else _rgb(frame, None))
+        from PIL import Image
+
+        if frame.ndim == 2 and self.index is not None:
+            indices = np.take(self.index, frame)
+            image = Image.frombytes("P", (frame.shape[1], frame.shape[0]), indices.tobytes())
+            image.putpalette(self.colours.tobytes())
+        else:
+            rgb = _rgb(frame, None)
+            image = Image.frombytes("RGB", (rgb.shape[1], rgb.shape[0]), rgb.tobytes()).quantize(256)
+        self._frames.append(image)
 
     def finish(self):
-        import imageio.v3 as iio
-
-        frames = np.stack(self._frames)
+        first, *rest = self._frames
         self._frames = []
-        options = {"duration": 1000.0 / self.fps, "loop": 0}  # ms (GIF keeps hundredths)
-        if frames.ndim == 3:
-            options.update(mode="P", palette=self.palette.tobytes())
-        iio.imwrite(self.path, frames, extension=".gif", plugin="pillow", is_batch=True, **options)
+        options = {"save_all": True, "append_images": rest, "duration": 1000.0 / self.fps, "loop": 0}
+        with open(self.path, "wb") as f:  # the part's name says no type
+            first.save(f, format="GIF", optimize=self.index is None, **options)
 
     def close(self):
         self._frames = []
@@ -502,6 +566,7 @@ def record_run(
     size: int | None = None,
     transient: int = 0,
     detectors: Iterable[int] = (),
+    first_step: int | None = None,
     progress: Callable[[int, int], None] | None = None,
     should_stop: Callable[[], bool] | None = None,
 ) -> Recording:
@@ -509,7 +574,8 @@ def record_run(
 
     ``kind`` ``"ring"`` (``size`` x ``size`` pixels, default 480) or ``"timespace"`` (``size``:
     the widest image, default 1024; see :func:`timespace_shape`); ``detectors``: cell
-    boundaries marked on the ring. Raises ValueError (bad kind, suffix or folder, before any
+    boundaries marked on the ring; ``first_step``: the step the frames count from (default: the
+    simulation's time; the app passes the live run's). Raises ValueError (bad kind, suffix or folder, before any
     step), :class:`engine.runs.Cancelled` (``should_stop``; no file left).
     """
     if kind not in KINDS:
@@ -518,9 +584,11 @@ def record_run(
     check_video_path(path)
     sim = _simulation(source, transient)
     if kind == "ring":
-        frames = ring_frames(sim, steps, every=every, size=size or 480, detectors=detectors)
+        frames = ring_frames(
+            sim, steps, every=every, size=size or 480, detectors=detectors, first_step=first_step
+        )
     else:
-        frames = timespace_frames(sim, steps, every=every, max_width=size or 1024)
+        frames = timespace_frames(sim, steps, every=every, max_width=size or 1024, first_step=first_step)
     return write_video(
         path,
         frames,
