@@ -96,8 +96,7 @@ def test_a_click_on_the_ring_selects_the_vehicle_there(qtbot, window):
     for index in (7, 2):
         where = ring.widget_point(int(x[index]) + 0.5).toPoint()
         qtbot.mouseClick(ring.viewport(), QtCore.Qt.MouseButton.LeftButton, pos=where)
-        assert cells[-1] == int(x[index])
-        assert boundaries[-1] in (int(x[index]), int(x[index]) + 1)
+        assert cells[-1] == int(x[index]) and not boundaries
         assert window.frames.selected == index
         _redraw(qtbot, window)
         assert ring.pointer.isVisible()
@@ -109,6 +108,13 @@ def test_a_click_on_the_ring_selects_the_vehicle_there(qtbot, window):
     centre = ring.to_widget(ring.raster.cx, ring.raster.cy)
     qtbot.mouseClick(ring.viewport(), QtCore.Qt.MouseButton.LeftButton, pos=centre.toPoint())
     assert len(cells) == count and window.frames.selected == 2
+    # A Ctrl+click places a detector at the boundary there, marked on the ring and the diagram.
+    where = ring.widget_point(int(x[5]) + 0.1).toPoint()
+    qtbot.mouseClick(ring.viewport(), QtCore.Qt.MouseButton.LeftButton, QtCore.Qt.KeyboardModifier.ControlModifier, where)
+    assert boundaries == [int(x[5])] and len(cells) == count and window.frames.selected == 2
+    qtbot.waitUntil(lambda: window.detectors.spec is not None, timeout=10_000)
+    assert window.detectors.spec.positions == (int(x[5]),)
+    assert ring.detectors == [int(x[5])] and window.canvas.detectors == [int(x[5])]
 
 
 def test_a_click_just_beside_a_vehicle_of_a_crowded_ring_finds_it(qtbot, open_window):

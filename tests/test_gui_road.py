@@ -91,3 +91,20 @@ def test_a_live_preset_keeps_the_road(qtbot, window, tmp_path):
     assert window.controller.buffer.road == Road(light=TrafficLight(120, 20, 30, 5))
     assert window.params_dock.value("light") == "120:20:30:5"
     assert np.array_equal(window.controller.buffer.positions.shape, (45,))
+
+
+def test_the_ring_marks_the_light_and_the_zone(qtbot, window):
+    _reset_with(qtbot, window, light="150:60:90:0", slow_zone="200:250:2")
+    ring = window.ring_dock.view
+    window.ring_dock.raise_()
+    window.controller.step(10)
+    qtbot.waitUntil(lambda: window.controller.buffer.time >= 10, timeout=30_000)
+    qtbot.waitUntil(lambda: ring.light_mark.isVisible() and ring.zone_arc.isVisible(), timeout=10_000)
+    pen = ring.light_mark.opts["pen"]
+    light = window.controller.buffer.road.light
+    now_red = light.is_red(window.controller.buffer.time + 1)
+    assert pen.color().red() == (220 if now_red else 0) and pen.color().green() == (0 if now_red else 160)
+    xs, ys = ring.zone_arc.getData()
+    r = ring.raster
+    cells = {r.cell_at(x, y, slack=10) for x, y in zip(xs, ys, strict=True)}
+    assert min(cells) >= 199 and max(cells) <= 250  # the arc runs along the zone's cells

@@ -167,6 +167,7 @@ class Frames(QtCore.QObject):
                 self.ring.configure(f.params.cells, f.params.vmax, f.factor, f.params.length)
                 selected = self.selected if self.selected is not None and self.selected < len(x) else None
                 self.ring.show_state(f.current, x, selected)
+                self.ring.show_road(buf.road, t)
         self._show_trajectory(f)
         self.drawn += 1
         now = time.perf_counter()

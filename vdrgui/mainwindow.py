@@ -204,6 +204,8 @@ class MainWindow(QtWidgets.QMainWindow):
         )
         d = self.detectors
         self.canvas.boundary_clicked.connect(d.place)
+        self.ring_dock.view.boundary_clicked.connect(d.place)  # Ctrl+click on the ring, too
+        d.detectors_changed.connect(self.ring_dock.view.set_detectors)
         d.detectors_changed.connect(self.canvas.set_detectors)
         d.notice.connect(lambda text: self.statusBar().showMessage(text, 10000))
         d.readings_changed.connect(self._show_local)

@@ -23,6 +23,10 @@ from .fields import Dock
 SELECTED_RGB = (0, 170, 255)
 DETECTOR_RGB = (20, 20, 20)
 ORIGIN_RGB = (110, 110, 110)
+#: The bottlenecks' colours: the slow zone's arc, the traffic light on red and on green.
+ZONE_RGB = (255, 150, 0)
+RED_LIGHT_RGB, GREEN_LIGHT_RGB = (220, 0, 0), (0, 160, 0)
+
 #: The raster's side in device pixels, at least and at most.
 MIN_SIDE, MAX_SIDE = 96, 1400
 
@@ -33,10 +37,10 @@ class RingView(pg.GraphicsLayoutWidget):
     Signals
     -------
     cell_clicked(cell)
-        A click on (or just beside) the ring: the cell under it.
+        A click on (or just beside) the ring: the cell under it (Frames selects the vehicle).
     boundary_clicked(boundary)
-        The same click: the cell boundary nearest it (b: between cells b - 1 and b), where a
-        detector would go (:meth:`set_detectors`).
+        A Ctrl+click there, as on the diagram: the cell boundary nearest it (b: between cells
+        b - 1 and b), where a detector goes (:meth:`set_detectors`).
     """
 
     cell_clicked = QtCore.Signal(int)
@@ -65,6 +69,14 @@ class RingView(pg.GraphicsLayoutWidget):
         self.origin_label = pg.TextItem("0", color=ORIGIN_RGB, anchor=(0.5, 0.0))
         self.view.addItem(self.origin)
         self.view.addItem(self.origin_label)
+        # The road's bottlenecks (show_road): the slow zone as an arc outside the ring, the
+        # traffic light as a thick mark across it in its colour now.
+        self.zone_arc = pg.PlotDataItem(pen=pg.mkPen(ZONE_RGB, width=5), antialias=False)
+        self.light_mark = pg.PlotDataItem(antialias=False)
+        for item in (self.zone_arc, self.light_mark):
+            item.setVisible(False)
+            self.view.addItem(item)
+        self.road = None
         self.cells, self.vmax, self.factor, self.length = 1, 5, 1, 1
         self.raster: RingRaster | None = None
         self.detectors: list[int] = []
@@ -114,6 +126,7 @@ class RingView(pg.GraphicsLayoutWidget):
             self.origin.setData([x0, x1], [y0, y1])
             self.origin_label.setPos(x0, y0)
         self._draw_detectors()
+        self._draw_zone()
         if self._last is not None:
             self.show_state(*self._last)
 
@@ -159,6 +172,32 @@ class RingView(pg.GraphicsLayoutWidget):
         self.pointer.setData([x0, x1], [y0, y1])
         self.pointer_tip.setData([x1], [y1])
 
+    def show_road(self, road, time_now: int) -> None:
+        """The bottlenecks (engine.road; None or an empty Road: none): the slow zone's arc and
+        the traffic light, red or green for the next step."""
+        if road != self.road:
+            self.road = road
+            self._draw_zone()
+        lt = None if road is None else road.light
+        r = self.raster
+        self.light_mark.setVisible(lt is not None and r is not None)
+        if lt is None or r is None:
+            return
+        x0, y0, x1, y1 = r.boundary_segment(lt.position, overhang=0.5)
+        colour = RED_LIGHT_RGB if lt.is_red(time_now + 1) else GREEN_LIGHT_RGB
+        self.light_mark.setData([x0, x1], [y0, y1], pen=pg.mkPen(colour, width=4))
+
+    def _draw_zone(self) -> None:
+        z = None if self.road is None else self.road.zone
+        r = self.raster
+        self.zone_arc.setVisible(z is not None and r is not None)
+        if z is None or r is None:
+            return
+        span = z.length(self.cells)
+        ts = z.start + np.linspace(0.0, span, max(8, int(span * 720 / max(self.cells, 1))))
+        xs, ys = zip(*(r.point(t, r.outer + 5) for t in ts), strict=True)
+        self.zone_arc.setData(list(xs), list(ys))
+
     def set_detectors(self, boundaries) -> None:
         """Marks across the ring at the cell boundaries ``boundaries`` (b: between cells b - 1
         and b), where detectors count; an empty list removes them."""
@@ -203,8 +242,10 @@ class RingView(pg.GraphicsLayoutWidget):
         cell = r.cell_at(p.x(), p.y(), slack)
         if cell is None:
             return
-        self.cell_clicked.emit(cell)
-        self.boundary_clicked.emit(r.boundary_at(p.x(), p.y(), slack))
+        if event.modifiers() & QtCore.Qt.KeyboardModifier.ControlModifier:
+            self.boundary_clicked.emit(r.boundary_at(p.x(), p.y(), slack))
+        else:
+            self.cell_clicked.emit(cell)
 
     @property
     def click_tolerance(self) -> int:
@@ -228,7 +269,7 @@ class RingDock(Dock):
         lay.addWidget(self.view, 1)
         self.note = QtWidgets.QLabel(
             "Cell 0 at the top; vehicles drive clockwise, coloured by speed as in the diagram. "
-            "Click a vehicle to follow it."
+            "Click a vehicle to follow it; Ctrl+click to place a detector."
         )
         self.note.setObjectName("ringNote")
         self.note.setWordWrap(True)
