@@ -234,7 +234,7 @@ def _add_points_options(p: argparse.ArgumentParser) -> None:
     b = p.add_argument_group("bottlenecks and local points (beside --out NAME.csv: NAME.local.csv)")
     for f in ROAD:
         _add_field(b, f)
-    _add_field(b, DETECTORS["local_tiles"])
+    _add_field(b, SWEEP["local_tiles"])
 
 
 def _add_experiment_options(p: argparse.ArgumentParser) -> None:
@@ -303,8 +303,7 @@ def build_parser() -> argparse.ArgumentParser:
         "local measurements (beside --out NAME.csv: NAME.detectors.csv, NAME.tiles.csv, NAME.vehicles.csv)"
     )
     for f in DETECTORS:
-        if f.name != "local_tiles":
-            _add_field(d, f)
+        _add_field(d, f)
     b = r.add_argument_group("bottlenecks (models of the Nagel-Schreckenberg family: vdr-tca models)")
     for f in ROAD:
         _add_field(b, f)

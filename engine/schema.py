@@ -364,6 +364,11 @@ SWEEP = Schema(
             "replicas", "Replicas", "int", 1, 1, 10_000, option="--replicas", metavar="R",
             tip="independent runs per point",
         ),
+        Field(
+            "local_tiles", "Local points L x T", "text", "", option="--local-tiles", metavar="CELLSxSTEPS",
+            tip="also measure Edie's tiles of L cells by T steps in every run of a sweep: the local (k, q) "
+            "points beside the global ones (NAME.local.csv)",
+        ),
     ]
 )
 
@@ -428,11 +433,6 @@ DETECTORS = Schema(
         Field(
             "vehicle_records", "Vehicle records", "flag", False, choices=("record", "off"), option="--vehicle-records",
             tip="one row per vehicle crossing a detector: time, speed, gap, headway",
-        ),
-        Field(
-            "local_tiles", "Local points L x T", "text", "", option="--local-tiles", metavar="CELLSxSTEPS",
-            tip="also measure Edie's tiles of L cells by T steps in every run of a sweep: the local (k, q) "
-            "points beside the global ones (NAME.local.csv)",
         ),
         Field(
             "edie", "Edie", "choice", "exact", choices=("exact", "sampled"), option="--edie",
