@@ -33,7 +33,8 @@ default the simulation's time). ``path`` ends in ``.mp4`` (H.264, yuv420p, even 
 imageio-ffmpeg) or ``.gif`` (Pillow, which imageio's pillow plugin wraps and reads back; it holds
 every frame, a byte a pixel, until it is written, and merges identical consecutive frames into
 one longer frame); another
-suffix, or a folder that cannot be written, is a ``ValueError`` with a one-line message, raised
+suffix, a folder that cannot be written, or a GIF whose frames would hold over 1 GiB
+(:data:`GIF_MAX_BYTES`) is a ``ValueError`` with a one-line message, raised
 before anything runs. ``progress(done, total)`` is called after every frame, ``should_stop()``
 before every frame: True stops the recording with :class:`engine.runs.Cancelled` and leaves no
 file (the video is written to a temporary part beside the target and renamed at the end,
@@ -67,6 +68,8 @@ BACKGROUND_RGB, SEPARATOR_RGB, MARK_RGB = (236, 236, 236), (150, 150, 150), (20,
 SEPARATOR_MIN_PX = 3.0
 #: The ring's width, as a fraction of its outer radius; its outer radius, of half the image.
 RING_WIDTH, RING_OUTER = 0.14, 0.86
+#: A GIF is written whole at the end: its frames are held until then, a byte a pixel, at most this.
+GIF_MAX_BYTES = 1 << 30
 #: Video file types by suffix.
 SUFFIXES = (".mp4", ".gif")
 KINDS = ("timespace", "ring")
@@ -575,12 +578,28 @@ def record_run(
     ``kind`` ``"ring"`` (``size`` x ``size`` pixels, default 480) or ``"timespace"`` (``size``:
     the widest image, default 1024; see :func:`timespace_shape`); ``detectors``: cell
     boundaries marked on the ring; ``first_step``: the step the frames count from (default: the
-    simulation's time; the app passes the live run's). Raises ValueError (bad kind, suffix or folder, before any
-    step), :class:`engine.runs.Cancelled` (``should_stop``; no file left).
+    simulation's time; the app passes the live run's). Raises ValueError (bad kind, suffix or folder,
+    a GIF whose frames would hold more than :data:`GIF_MAX_BYTES`, before any step),
+    :class:`engine.runs.Cancelled` (``should_stop``; no file left).
     """
     if kind not in KINDS:
         raise ValueError(f"kind must be one of {', '.join(KINDS)}, not {kind!r}")
     steps, every = step_count("steps", steps, 1), step_count("every", every, 1)
+    if video_suffix(path) == ".gif":
+        cells = source.cells if not isinstance(source, Simulation) else source.params.cells
+        if kind == "ring":
+            side = (size or 480) + (size or 480) % 2
+            width = height = side
+        else:
+            shape = timespace_shape(cells, steps, max_width=size or 1024)
+            width, height = shape["width"], shape["height"]
+        held = len(frame_steps(steps, every)) * width * height
+        if held > GIF_MAX_BYTES:
+            raise ValueError(
+                f"a GIF of {len(frame_steps(steps, every)):,} frames of {width} x {height} would hold "
+                f"{held / 2**30:.1f} GiB until it is written (at most {GIF_MAX_BYTES / 2**30:g}): "
+                "a frame every more steps, fewer steps, or .mp4"
+            )
     check_video_path(path)
     sim = _simulation(source, transient)
     if kind == "ring":

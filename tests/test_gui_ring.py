@@ -225,7 +225,7 @@ def test_a_failed_export_says_why_in_one_line(qtbot, window, out, monkeypatch):
 
 
 def test_closing_the_window_cancels_a_video_being_written(qtbot, window, out, qthreads):
-    path = out / "long.gif"
+    path = out / "long.mp4"
     assert window.files.export_video(str(path), kind="ring", steps=200_000) is not None
     qtbot.waitUntil(lambda: window.files.video_progress.value() >= 2, timeout=60_000)
     window.close()

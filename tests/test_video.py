@@ -248,6 +248,9 @@ def test_bad_suffix_folder_or_kind_is_a_one_line_value_error(tmp_path):
         video.record_run(PARAMS, 5, tmp_path / "out.mp4", kind="movie")
     with pytest.raises(ValueError, match="steps"):
         video.record_run(PARAMS, 0, tmp_path / "out.mp4")
+    with pytest.raises(ValueError, match=r"a GIF of 100,001 frames of 480 x 480 would hold 21.5 GiB.*\.mp4") as info:
+        video.record_run(PARAMS, 100_000, tmp_path / "out.gif", kind="ring")
+    assert "\n" not in str(info.value)
     assert os.listdir(tmp_path) == []
 
 
