@@ -231,3 +231,24 @@ def test_closing_the_window_cancels_a_video_being_written(qtbot, window, out, qt
     window.close()
     assert qthreads.running() == []  # the video's thread too
     assert os.listdir(out) == []
+
+
+def test_the_video_runs_on_the_live_road(qtbot, window, out):
+    import imageio.v3 as iio
+
+    from engine.palette import speed_colors
+    from engine.road import Road, SlowZone
+    from engine.video import timespace_shape
+    from vdrgui.live import LiveConfig
+
+    with qtbot.waitSignal(window.controller.reset_done, timeout=20_000):
+        window.start_live(LiveConfig(PARAMS, 0, road=Road(zone=SlowZone(40, 80, 1))), run=False)
+    job = window.files.export_video(str(out / "zone.gif"), kind="timespace", steps=60, every=60)
+    _wait_job(qtbot, window, job)
+    frame = iio.imread(out / "zone.gif", index=None)[-1]
+    shape = timespace_shape(PARAMS.cells, 60)
+    shown = frame[: 61 * shape["scale_y"] : shape["scale_y"], : PARAMS.cells * shape["scale_x"] : shape["scale_x"]]
+    fast = {tuple(int(c) for c in rgb) for rgb in speed_colors(PARAMS.vmax)[2:]}
+    seen = {tuple(int(c) for c in rgb) for rgb in shown[2:, 46:80].reshape(-1, 3)}
+    assert not seen & fast  # beyond its first cells the zone holds no vehicle faster than 1
+    assert {tuple(int(c) for c in rgb) for rgb in shown[2:, 90:].reshape(-1, 3)} & fast  # outside it, some

@@ -159,15 +159,28 @@ def widget_png_bytes(widget) -> bytes:
 
 class VideoJob(Job):
     """A video of the live run from its current state on (engine.video.record_run), in a thread of
-    its own (``vdr-video``): a new Simulation of ``params`` put in the state (``positions``,
-    ``speeds``), never the live worker's. ``progress(job, frames done, frames)``; ``returned(job,
+    its own (``vdr-video``): a new Simulation of ``params`` (on ``road``) put in the state
+    (``positions``, ``speeds``), never the live worker's. ``progress(job, frames done, frames)``; ``returned(job,
     Recording)``, or ``returned(job, None)`` after a cancel (no file is left); ``failed(job,
     message)`` with one line (a bad file name or folder, a full disk)."""
 
     def __init__(
-        self, params, positions, speeds, path, *, kind: str, steps: int, every: int, fps: float, time: int = 0, parent=None
+        self,
+        params,
+        positions,
+        speeds,
+        path,
+        *,
+        kind: str,
+        steps: int,
+        every: int,
+        fps: float,
+        time: int = 0,
+        road=None,
+        parent=None,
     ):
         super().__init__("vdr-video", parent)
+        self.road = road  # the live run's bottlenecks (engine.road), None: none
         self.time = time  # the live run's step of that state: the frames count from it
         self.params, self.path = params, path
         self.positions, self.speeds = np.asarray(positions).copy(), np.asarray(speeds).copy()
@@ -175,7 +188,7 @@ class VideoJob(Job):
 
     def work(self):
         self.started.emit(self, None)
-        sim = Simulation(self.params)
+        sim = Simulation(self.params, road=self.road)
         sim.set_state(self.positions, self.speeds)
         try:
             return record_run(

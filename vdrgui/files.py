@@ -265,7 +265,9 @@ class Files:
         if params is None or self.video_job is not None:
             return None
         t, x, v, _ = w.controller.buffer.state() if state is None else state
-        job = export.VideoJob(params, x, v, path, kind=kind, steps=steps, every=every, fps=fps, time=t, parent=w)
+        job = export.VideoJob(
+            params, x, v, path, kind=kind, steps=steps, every=every, fps=fps, time=t, road=w.controller.buffer.road, parent=w
+        )
         frames = len(range(0, steps + 1, every)) + (steps % every != 0)
         dialog = QtWidgets.QProgressDialog(
             f"Writing {Path(path).name}: {steps:,} steps from t = {t}", "Cancel", 0, frames, w
