@@ -252,3 +252,21 @@ def test_the_video_runs_on_the_live_road(qtbot, window, out):
     seen = {tuple(int(c) for c in rgb) for rgb in shown[2:, 46:80].reshape(-1, 3)}
     assert not seen & fast  # beyond its first cells the zone holds no vehicle faster than 1
     assert {tuple(int(c) for c in rgb) for rgb in shown[2:, 90:].reshape(-1, 3)} & fast  # outside it, some
+
+
+def test_the_ring_video_marks_the_live_detectors(qtbot, window, out):
+    import imageio.v3 as iio
+
+    from engine.video import MARK_RGB
+
+    assert window.detectors.place(30)
+    qtbot.waitUntil(lambda: window.detectors.spec is not None, timeout=10_000)
+    job = window.files.export_video(str(out / "marks.gif"), kind="ring", steps=4)
+    _wait_job(qtbot, window, job)
+    frame = iio.imread(out / "marks.gif", index=None)[0]
+    r = RingRaster(PARAMS.cells, 480)
+    beside = r.outer + 0.2 * (r.outer - r.inner)
+    x, y = r.point(30, beside)
+    assert tuple(int(c) for c in frame[int(y), int(x)]) == MARK_RGB
+    x, y = r.point(60, beside)
+    assert tuple(int(c) for c in frame[int(y), int(x)]) == BACKGROUND_RGB

@@ -177,10 +177,12 @@ class VideoJob(Job):
         fps: float,
         time: int = 0,
         road=None,
+        detectors=(),
         parent=None,
     ):
         super().__init__("vdr-video", parent)
         self.road = road  # the live run's bottlenecks (engine.road), None: none
+        self.detectors = tuple(detectors)  # cell boundaries marked on the ring
         self.time = time  # the live run's step of that state: the frames count from it
         self.params, self.path = params, path
         self.positions, self.speeds = np.asarray(positions).copy(), np.asarray(speeds).copy()
@@ -199,6 +201,7 @@ class VideoJob(Job):
                 fps=self.fps,
                 every=self.every,
                 first_step=self.time,
+                detectors=self.detectors,
                 progress=lambda done, total: self.progress.emit(self, done, total),
                 should_stop=self.stop_requested.is_set,
             )

@@ -265,8 +265,20 @@ class Files:
         if params is None or self.video_job is not None:
             return None
         t, x, v, _ = w.controller.buffer.state() if state is None else state
+        spec = w.detectors.spec  # the live detectors, marked on the ring
         job = export.VideoJob(
-            params, x, v, path, kind=kind, steps=steps, every=every, fps=fps, time=t, road=w.controller.buffer.road, parent=w
+            params,
+            x,
+            v,
+            path,
+            kind=kind,
+            steps=steps,
+            every=every,
+            fps=fps,
+            time=t,
+            road=w.controller.buffer.road,
+            detectors=spec.positions if spec is not None else (),
+            parent=w,
         )
         frames = len(range(0, steps + 1, every)) + (steps % every != 0)
         dialog = QtWidgets.QProgressDialog(
