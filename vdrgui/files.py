@@ -286,12 +286,17 @@ class Files:
         )
         dialog.setObjectName("videoProgress")
         dialog.setWindowTitle("Export video")
-        dialog.setWindowModality(QtCore.Qt.WindowModality.WindowModal)
+        # Not modal: the window stays usable while the video is written in the background, and
+        # a modal dialog's setValue runs the event loop, where the job's finished() would delete
+        # the dialog under it.
+        dialog.setWindowModality(QtCore.Qt.WindowModality.NonModal)
         dialog.setAutoClose(False)
         dialog.setAutoReset(False)
         dialog.setMinimumDuration(0)
         dialog.canceled.connect(job.cancel)
         def progress(_job, done, total):
+            if self.video_progress is not dialog:  # finished already
+                return
             dialog.setValue(done)
             if done == total and Path(path).suffix.lower() == ".gif":
                 dialog.setLabelText(f"Writing {Path(path).name}: every frame made, now the GIF itself")
