@@ -114,6 +114,9 @@ class MainWindow(QtWidgets.QMainWindow):
             # geometry, which then no longer fits a small screen and is not restored.
             self.tabifyDockWidget(self.inspector_dock, self.ring_dock)
             self.inspector_dock.raise_()
+        # The docks' tabs (Parameters | Sweep | Detectors) a little tighter than the style's, so
+        # that three fit the left side of a 1024-pixel screen.
+        self.setStyleSheet("QMainWindow > QTabBar::tab { padding: 4px 7px; }")
 
     # -- construction ------------------------------------------------------------------------
     def _build_centre(self):
