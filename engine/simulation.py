@@ -381,11 +381,16 @@ class Simulation:
             if self._rewind_steps:
                 self._checkpoint()
 
-    def set_state(self, positions, speeds) -> None:
-        """Replace the configuration (e.g. a hand-made one), keeping time and parameters.
+    def set_state(self, positions, speeds, *, time: int | None = None) -> None:
+        """Replace the configuration (e.g. a hand-made one), keeping the parameters and, unless
+        ``time`` is given, the time.
 
         ``positions`` must be N distinct cells in [0, K) in ring order (ascending after a
-        rotation), ``speeds`` N integers in [0, vmax]. Clears history and rewind checkpoints.
+        rotation), ``speeds`` N integers in [0, vmax]. ``time``: the step this state is at, so
+        that the noise streams (counted by step), a p schedule and a traffic light's phase go on
+        from there: another Simulation's state at its time continues that run exactly (for the
+        models whose rule keeps no per-vehicle state, ``aux``, which starts at 0 here). Clears
+        history and rewind checkpoints.
         """
         x = np.asarray(positions, np.int64)
         v = np.asarray(speeds, np.int64)
@@ -401,6 +406,10 @@ class Simulation:
             raise ParameterError("vehicles", f"vehicles of {length} cells must not overlap")
         if n and (v.min() < 0 or v.max() > self._params.vmax):
             raise ParameterError("vehicles", f"speeds must be in [0, {self._params.vmax}]")
+        if time is not None:
+            self._time = step_count("time", time, 0)
+            if self._time > MAX_STEPS:
+                raise ValueError(f"time must be at most {MAX_STEPS}")
         self._x, self._v = x.astype(np.int32), v.astype(np.int32)
         self._aux = np.zeros_like(self._v)
         self._restart_history()

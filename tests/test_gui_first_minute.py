@@ -109,7 +109,7 @@ def test_a_ramp_run_pauses_where_its_ramp_ends_and_shows_p(qtbot, window):
     qtbot.waitUntil(lambda: len(messages) == 1, timeout=20_000)  # the worker's last word at the end
     assert window.controller.buffer.time == end  # not one step past the figure
     assert f"t = {end}" in messages[-1]
-    assert "p = 1.000" in window.status_time.text()
+    qtbot.waitUntil(lambda: "p = 1.000" in window.status_time.text(), timeout=5000)  # at the next frame
     window.controller.run()  # Run goes on past the end when asked
     qtbot.waitUntil(lambda: window.controller.buffer.time > end + 100, timeout=20_000)
 

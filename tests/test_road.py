@@ -193,3 +193,17 @@ def test_a_sweep_behind_a_light_with_local_points_beside_the_global_ones():
     with pytest.raises(ParameterError) as e:
         SweepSpec(base, (10,), road=Road(light=TrafficLight(100)), curves=(Curve("stca"), Curve("bjh", (("model", "bjh"),))))
     assert e.value.name == "light" and "bjh" in str(e.value)
+
+
+@pytest.mark.parametrize("mid", ["vdr-tca", "stca"])
+def test_a_state_set_at_its_time_continues_the_run_exactly(mid):
+    # what a video of the live run records: a new Simulation put in the live state at its time
+    p = models.get(mid).create(200, density=0.2, seed=6, **_own(mid))
+    road = Road(light=TrafficLight(80, red=25, green=40, offset=3))
+    live = Simulation(p, road=road)
+    live.advance(333, series=False)
+    copy = Simulation(p, road=road)
+    copy.set_state(live.positions, live.speeds, time=live.time)
+    assert copy.time == 333
+    a, b = live.advance(200), copy.advance(200)
+    assert np.array_equal(a, b) and np.array_equal(live.positions, copy.positions)

@@ -191,7 +191,7 @@ class VideoJob(Job):
     def work(self):
         self.started.emit(self, None)
         sim = Simulation(self.params, road=self.road)
-        sim.set_state(self.positions, self.speeds)
+        sim.set_state(self.positions, self.speeds, time=self.time)  # the live run goes on
         try:
             return record_run(
                 sim,
