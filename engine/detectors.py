@@ -37,15 +37,24 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .kernels import (  # the layout of the arrays the kernels fill in
+    ACC_COLUMNS,
+    ACC_COUNT,
+    ACC_INVERSE_SPEED,
+    ACC_OCCUPIED,
+    ACC_SPEED,
+    ACC_SPEED_SQUARED,
+    REC_COLUMNS,
+    REC_DETECTOR,
+    REC_GAP,
+    REC_HEADWAY,
+    REC_SPEED,
+    REC_STEP,
+    REC_TIME,
+    REC_TIME_GAP,
+    REC_VEHICLE,
+)
 from .schema import MAX_STEPS, ParameterError, check_int, shown
-
-# Per detector and window: the sums a window's readings come from (float64, exact integers).
-ACC_COUNT, ACC_SPEED, ACC_INVERSE_SPEED, ACC_SPEED_SQUARED, ACC_OCCUPIED = range(5)
-ACC_COLUMNS = 5
-
-# Per crossing: a row of the per-vehicle record.
-REC_DETECTOR, REC_TIME, REC_STEP, REC_VEHICLE, REC_SPEED, REC_GAP, REC_HEADWAY, REC_TIME_GAP = range(8)
-REC_COLUMNS = 8
 
 #: The point detectors' columns (CSV order) and what each holds.
 POINT_COLUMNS = {

@@ -553,9 +553,11 @@ LM_WINDOW, LM_ORIGIN, LM_RECORDS, LM_OVERFLOW, LM_TILE_CELLS, LM_TILE_STEPS, LM_
 LM_W, LM_W_LEFT, LM_ROW, LM_ROW_LEFT = range(7, 11)
 LOCAL_META = 11
 PT_BOUNDARY, PT_UP = range(2)
-# window sums and record columns (engine.detectors names them)
-_A_COUNT, _A_SPEED, _A_INVERSE, _A_SQUARED, _A_OCCUPIED = range(5)
-_R_DETECTOR, _R_TIME, _R_STEP, _R_VEHICLE, _R_SPEED, _R_GAP, _R_HEADWAY, _R_TIME_GAP = range(8)
+# The columns of a detector's window sums and of a per-vehicle record (engine.detectors reads them).
+ACC_COUNT, ACC_SPEED, ACC_INVERSE_SPEED, ACC_SPEED_SQUARED, ACC_OCCUPIED = range(5)
+ACC_COLUMNS = 5
+REC_DETECTOR, REC_TIME, REC_STEP, REC_VEHICLE, REC_SPEED, REC_GAP, REC_HEADWAY, REC_TIME_GAP = range(8)
+REC_COLUMNS = 8
 
 
 @njit(nogil=True, cache=True, inline="always")
@@ -583,14 +585,14 @@ def _keep_record(records, meta, d, time, t, i, step, x, length, ncells, times):
     gap = x[lead] - x[i] - length
     if gap < 0 or n == 1:
         gap += ncells
-    records[r, _R_DETECTOR] = d
-    records[r, _R_TIME] = time
-    records[r, _R_STEP] = t
-    records[r, _R_VEHICLE] = i
-    records[r, _R_SPEED] = step
-    records[r, _R_GAP] = gap
-    records[r, _R_HEADWAY] = time - times[d, 0]
-    records[r, _R_TIME_GAP] = time - times[d, 0] - times[d, 1]
+    records[r, REC_DETECTOR] = d
+    records[r, REC_TIME] = time
+    records[r, REC_STEP] = t
+    records[r, REC_VEHICLE] = i
+    records[r, REC_SPEED] = step
+    records[r, REC_GAP] = gap
+    records[r, REC_HEADWAY] = time - times[d, 0]
+    records[r, REC_TIME_GAP] = time - times[d, 0] - times[d, 1]
     meta[LM_RECORDS] = r + 1
 
 
@@ -621,10 +623,10 @@ def local_after(
                 if step <= a:
                     break
                 inv = inverse[step]
-                windows[w, d, _A_COUNT] += 1
-                windows[w, d, _A_SPEED] += step
-                windows[w, d, _A_INVERSE] += inv
-                windows[w, d, _A_SQUARED] += step * step
+                windows[w, d, ACC_COUNT] += 1
+                windows[w, d, ACC_SPEED] += step
+                windows[w, d, ACC_INVERSE_SPEED] += inv
+                windows[w, d, ACC_SPEED_SQUARED] += step * step
                 if keep:
                     time = t - 1 + (a + 1) * inv
                     _keep_record(records, meta, d, time, t, i, step, x, length, ncells, times)
@@ -635,7 +637,7 @@ def local_after(
             j = i + 1 if i + 1 < n else 0
             cover = b - x[j]
             cover += ncells if cover < 0 else 0
-            windows[w, d, _A_OCCUPIED] += cover < length
+            windows[w, d, ACC_OCCUPIED] += cover < length
     if spent.shape[0] > 0:
         width = meta[LM_TILE_CELLS]
         row_t = meta[LM_ROW]
@@ -684,8 +686,8 @@ def empty_local() -> tuple:
         np.zeros(LOCAL_META, np.int64),
         np.zeros((0, 2), np.int64),
         np.zeros((0, 2), np.float64),
-        np.zeros((0, 0, 5), np.float64),
-        np.zeros((0, 8), np.float64),
+        np.zeros((0, 0, ACC_COLUMNS), np.float64),
+        np.zeros((0, REC_COLUMNS), np.float64),
         np.zeros((0, 1), np.float64),
         np.zeros((0, 1), np.float64),
         np.zeros(1, np.float64),
