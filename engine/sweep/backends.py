@@ -1,0 +1,394 @@
+"""Where a density sweep's tasks run: one interface, :class:`Backend`, over the local thread pool
+of :func:`engine.sweep.runner.run_sweep` (:class:`ThreadBackend`, the default, no dependency) and
+Dask distributed (:class:`DaskBackend`: an embedded ``LocalCluster`` from :func:`local_cluster`,
+or a running scheduler from :func:`connect`).
+
+Every backend runs the same independent :class:`~engine.sweep.spec.PointTask`\\ s, each with its
+own seed (``point_seed``), and adds each (curve, point, replica) to the result once: the
+:class:`~engine.sweep.result.SweepResult` is the same, bit for bit, whatever the backend, the
+number of workers, the order the tasks finish in and the retries after a lost worker. The
+callbacks are those of ``run_sweep``: ``progress(done_work, total_work)``, ``should_stop()``,
+``on_point(PointResult)``, never two at a time.
+
+Dask is an optional extra (``pip install 'vdr-tca-explorer[dask]'``), imported only when a Dask
+backend is made: this module imports without it.
+
+Must not import Qt, pyqtgraph or vdrgui.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+import uuid
+from collections.abc import Callable, Sequence
+
+from ..runs import Cancelled
+from ..schema import ParameterError
+from .result import PointResult, SweepResult
+from .runner import default_threads, run_point, run_sweep
+from .spec import PointTask, SweepSpec
+
+#: Vehicle-updates one worker does per second, every observable measured (docs/performance.md,
+#: a conservative figure): only for sizing the bundles, never for a result.
+UPDATES_PER_SECOND = 3e8
+#: Seconds of work one Dask task (a bundle of points) aims at: Dask's overhead per task is of the
+#: order of a millisecond, so bundles of about a second keep it under a percent.
+BUNDLE_SECONDS = 1.0
+#: At least this many bundles per worker when the sweep is small, so that the workers share it.
+BUNDLES_PER_WORKER = 4
+#: How often a running bundle asks whether the sweep was cancelled (seconds; one round trip to
+#: the scheduler each time), and how often the client looks for finished bundles.
+STOP_CHECK_INTERVAL = 0.25
+POLL_INTERVAL = 0.05
+#: The environment of an embedded cluster's worker processes: one thread each.
+WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+#: Largest worker count of an embedded cluster.
+MAX_LOCAL_WORKERS = 1024
+
+DASK_EXTRA = "pip install 'vdr-tca-explorer[dask]'"
+
+
+class BackendError(RuntimeError):
+    """A backend cannot be made: Dask is missing, a scheduler cannot be reached."""
+
+
+class Backend:
+    """Runs the tasks of a sweep somewhere; a context manager (``close`` at the end).
+
+    Attributes
+    ----------
+    name : str
+        What the sidecar records as ``backend``: ``threads``, ``dask-local`` or ``dask-scheduler``.
+    """
+
+    name = "backend"
+
+    @property
+    def workers(self) -> int:
+        """How many tasks run at once (threads, or Dask workers)."""
+        raise NotImplementedError
+
+    @property
+    def threads(self) -> int:
+        """Threads over all workers (the sidecar's ``threads``)."""
+        return self.workers
+
+    def run(
+        self,
+        spec: SweepSpec,
+        *,
+        progress: Callable[[int, int], None] | None = None,
+        should_stop: Callable[[], bool] | None = None,
+        on_point: Callable[[PointResult], None] | None = None,
+        progress_interval: float = 0.1,
+    ) -> SweepResult:
+        raise NotImplementedError
+
+    def describe(self) -> dict:
+        """The sidecar's fields about where the sweep ran."""
+        return {"backend": self.name, "workers": self.workers}
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class ThreadBackend(Backend):
+    """The local thread pool of :func:`~engine.sweep.runner.run_sweep` (the default)."""
+
+    name = "threads"
+
+    def __init__(self, threads: int | None = None, worker_nice: int = 0):
+        self._threads = default_threads() if threads is None else int(threads)
+        if self._threads < 1:
+            raise ParameterError("threads", f"must be >= 1, got {self._threads}")
+        self.worker_nice = worker_nice
+
+    @property
+    def workers(self) -> int:
+        return self._threads
+
+    def run(self, spec, *, progress=None, should_stop=None, on_point=None, progress_interval=0.1):
+        return run_sweep(
+            spec, threads=self._threads, progress=progress, should_stop=should_stop, on_point=on_point,
+            progress_interval=progress_interval, worker_nice=self.worker_nice,
+        )  # fmt: skip
+
+
+def run_sweep_on(backend: Backend | None, spec: SweepSpec, **callbacks) -> SweepResult:
+    """``backend.run(spec, **callbacks)``; ``None``: the local thread pool on every core."""
+    if backend is None:
+        return run_sweep(spec, **callbacks)
+    return backend.run(spec, **callbacks)
+
+
+# -- bundles -----------------------------------------------------------------------------------
+def bundles(tasks: Sequence[PointTask], target_work: float) -> list[list[PointTask]]:
+    """The tasks, largest first, in consecutive bundles of about ``target_work`` vehicle-updates
+    each (a task larger than that is a bundle of its own). Every task is in exactly one bundle."""
+    order = sorted(tasks, key=lambda t: -t.work)  # stable: ties keep the spec's order
+    out: list[list[PointTask]] = []
+    current: list[PointTask] = []
+    work = 0
+    for t in order:
+        if current and work + t.work > target_work:
+            out.append(current)
+            current, work = [], 0
+        current.append(t)
+        work += t.work
+    if current:
+        out.append(current)
+    return out
+
+
+def bundle_target(tasks: Sequence[PointTask], workers: int, seconds: float = BUNDLE_SECONDS,
+                  rate: float = UPDATES_PER_SECOND) -> float:  # fmt: skip
+    """Vehicle-updates per bundle: about ``seconds`` of work, but small enough that every worker
+    gets ``BUNDLES_PER_WORKER`` bundles of a small sweep."""
+    total = sum(t.work for t in tasks)
+    return max(1.0, min(seconds * rate, total / (BUNDLES_PER_WORKER * max(workers, 1))))
+
+
+def run_bundle(tasks: Sequence[PointTask], stop_name: str | None = None) -> list[PointResult]:
+    """The Dask task: run each task of a bundle in turn (on a worker). ``stop_name``: the name of
+    the sweep's ``distributed.Event``, asked every ``STOP_CHECK_INTERVAL`` s between chunks; once
+    set, the bundle stops within a chunk and returns the runs it finished."""
+    should_stop = None
+    if stop_name is not None:
+        should_stop = _StopFlag(stop_name)
+    out = []
+    for task in tasks:
+        try:
+            out.append(run_point(task, should_stop=should_stop))
+        except Cancelled:
+            break
+    return out
+
+
+class _StopFlag:
+    """``should_stop`` on a worker: whether the sweep's Event is set, asked at most every
+    ``STOP_CHECK_INTERVAL`` seconds."""
+
+    def __init__(self, name: str):
+        self.name = name
+        self.event = None
+        self.last = time.monotonic()
+        self.stopped = False
+
+    def __call__(self) -> bool:
+        if self.stopped:
+            return True
+        now = time.monotonic()
+        if now - self.last < STOP_CHECK_INTERVAL:
+            return False
+        self.last = now
+        try:
+            if self.event is None:
+                from distributed import Event
+
+                self.event = Event(self.name)
+            self.stopped = bool(self.event.is_set())
+        except Exception:  # no scheduler to ask (a test's plain call): go on
+            self.stopped = False
+        return self.stopped
+
+
+def _warm_worker(zoo: bool) -> int:
+    """On a worker: load (or compile) the kernels once, so no task waits for them."""
+    from .. import warm_up
+
+    warm_up(zoo=zoo)
+    return os.getpid()
+
+
+# -- Dask ----------------------------------------------------------------------------------------
+def _import_distributed(option: str = "dask"):
+    try:
+        import distributed
+    except ImportError as exc:
+        raise BackendError(f"{option}: needs Dask, an optional extra: {DASK_EXTRA} ({exc})") from None
+    return distributed
+
+
+class DaskBackend(Backend):
+    """Sweeps on a Dask ``Client``: each bundle of tasks (about ``bundle_seconds`` of work) is one
+    Dask task, submitted with an explicit key, ``pure=False`` and ``retries``; results are added
+    as the bundles complete. A cancel sets the sweep's ``distributed.Event`` (running bundles stop
+    within a chunk) and cancels every future not done (queued bundles never start).
+
+    Made by :func:`local_cluster` or :func:`connect`, or around a client of your own
+    (``DaskBackend(client)``: ``close`` then leaves the client and its cluster open unless
+    ``owned`` lists them).
+    """
+
+    def __init__(
+        self,
+        client,
+        *,
+        name: str = "dask-scheduler",
+        owned: Sequence = (),
+        bundle_seconds: float = BUNDLE_SECONDS,
+        updates_per_second: float = UPDATES_PER_SECOND,
+        retries: int = 1,
+        warm: bool = True,
+    ):
+        self.client = client
+        self.name = name
+        self._owned = list(owned)
+        self.bundle_seconds = bundle_seconds
+        self.updates_per_second = updates_per_second
+        self.retries = retries
+        self._warmed: set[bool] = set()
+        self._warm = warm
+        if warm:
+            self.warm(zoo=False)
+
+    @property
+    def workers(self) -> int:
+        return len(self.client.nthreads())
+
+    @property
+    def threads(self) -> int:
+        return int(sum(self.client.nthreads().values()))
+
+    def warm(self, zoo: bool) -> None:
+        """Load the kernels on every worker (``zoo``: the other models' too)."""
+        if zoo not in self._warmed:
+            self.client.run(_warm_worker, zoo)
+            self._warmed.add(zoo)
+
+    def run(self, spec, *, progress=None, should_stop=None, on_point=None, progress_interval=0.1):
+        from distributed import Event, as_completed
+
+        t_start = time.perf_counter()
+        client = self.client
+        tasks = spec.tasks()
+        result = SweepResult.empty(spec)
+        total_work = sum(t.work for t in tasks)
+        if self._warm and any(t.params.model != "vdr-tca" for t in tasks):
+            self.warm(zoo=True)
+        groups = bundles(tasks, bundle_target(tasks, self.workers, self.bundle_seconds, self.updates_per_second))
+        token = uuid.uuid4().hex[:12]
+        stop_name = f"vdr-sweep-stop-{token}"
+        stop = Event(stop_name, client=client)
+        futures = []
+        work_of = {}
+        for i, group in enumerate(groups):
+            f = client.submit(
+                run_bundle, group, stop_name, key=f"vdr-sweep-{token}-{i:06d}", pure=False,
+                retries=self.retries, priority=len(groups) - i,
+            )  # fmt: skip
+            futures.append(f)
+            work_of[f.key] = sum(t.work for t in group)
+        done_work = 0
+        last = 0.0
+        seen: set[tuple[int, int, int]] = set()
+        ac = as_completed(futures, loop=client.loop, with_results=True)
+        try:
+            while not ac.is_empty():
+                if should_stop is not None and should_stop():
+                    break
+                batch = ac.next_batch(block=False)
+                if not batch:
+                    time.sleep(POLL_INTERVAL)
+                    continue
+                for fut, res in batch:
+                    if fut.status == "error":
+                        raise fut.exception()
+                    if fut.status != "finished":  # cancelled by someone else
+                        raise BackendError(f"the sweep's task {fut.key} was {fut.status}")
+                    for point in res:
+                        key = (point.curve, point.point, point.replica)
+                        if key in seen:  # never counted twice
+                            continue
+                        seen.add(key)
+                        result.add(point)
+                        if on_point is not None:
+                            on_point(point)
+                    done_work += work_of[fut.key]
+                now = time.perf_counter()
+                if progress is not None and now - last >= progress_interval:
+                    last = now
+                    progress(min(done_work, total_work), total_work)
+        finally:
+            # Done, cancelled, or an error (Ctrl-C in a callback): nothing more runs.
+            pending = [f for f in futures if not f.done()]
+            if pending:
+                try:
+                    stop.set()
+                    client.cancel(pending)
+                except Exception:  # the scheduler is gone: nothing left to stop
+                    pass
+            ac.clear()
+            try:
+                client.cancel(futures)  # release every key
+            except Exception:
+                pass
+        if progress is not None:
+            progress(min(done_work, total_work), total_work)
+        result.elapsed = time.perf_counter() - t_start
+        return result
+
+    def close(self) -> None:
+        for thing in reversed(self._owned):
+            try:
+                thing.close()
+            except Exception:
+                pass
+        self._owned = []
+
+
+def local_cluster(n_workers: int, *, processes: bool = True, **kwargs) -> DaskBackend:
+    """A Dask backend on an embedded ``LocalCluster`` of ``n_workers`` workers, one thread each
+    (``processes``: worker processes with ``WORKER_ENV``; False: threads of this process), no
+    dashboard. ``kwargs`` go to :class:`DaskBackend`. ``close`` shuts the cluster down."""
+    if isinstance(n_workers, bool) or not isinstance(n_workers, int) or not 1 <= n_workers <= MAX_LOCAL_WORKERS:
+        raise ParameterError("local_cluster", f"must be an integer in [1, {MAX_LOCAL_WORKERS}], got {n_workers!r}")
+    distributed = _import_distributed("--local-cluster")
+    extra = {"env": dict(WORKER_ENV)} if processes else {}
+    cluster = distributed.LocalCluster(
+        n_workers=n_workers, threads_per_worker=1, processes=processes, dashboard_address=None,
+        silence_logs=logging.ERROR, **extra,
+    )  # fmt: skip
+    try:
+        client = distributed.Client(cluster, set_as_default=False)
+    except BaseException:
+        cluster.close()
+        raise
+    try:
+        return DaskBackend(client, name="dask-local", owned=(cluster, client), **kwargs)
+    except BaseException:
+        client.close()
+        cluster.close()
+        raise
+
+
+def connect(address: str, *, timeout: float = 5.0, **kwargs) -> DaskBackend:
+    """A Dask backend on the scheduler at ``address`` (``tcp://HOST:PORT``). Raises
+    :class:`BackendError` when it cannot be reached within ``timeout`` seconds or has no worker.
+    ``close`` closes the client, never the scheduler."""
+    distributed = _import_distributed("--scheduler")
+    try:
+        client = distributed.Client(address, timeout=timeout, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as exc:
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise BackendError(f"--scheduler: cannot reach {address}: {reason}") from None
+    try:
+        if not client.nthreads():
+            client.wait_for_workers(1, timeout=timeout)
+    except (OSError, TimeoutError) as exc:
+        client.close()
+        raise BackendError(f"--scheduler: {address} has no worker ({type(exc).__name__})") from None
+    try:
+        return DaskBackend(client, name="dask-scheduler", owned=(client,), **kwargs)
+    except BaseException:
+        client.close()
+        raise
+
