@@ -229,7 +229,7 @@ def _add_points_options(p: argparse.ArgumentParser) -> None:
     _add_field(where, SWEEP["vehicles"])
     _add_field(p, SWEEP["replicas"])
     _add_field(p, SWEEP["families"], action="append", default=[])
-    _add_field(p, COMMAND["threads"])
+    _add_compute_options(p)
     p.add_argument("--out", required=True, help="output CSV")
     b = p.add_argument_group("bottlenecks and local points (beside --out NAME.csv: NAME.local.csv)")
     for f in ROAD:
@@ -237,14 +237,26 @@ def _add_points_options(p: argparse.ArgumentParser) -> None:
     _add_field(b, SWEEP["local_tiles"])
 
 
-def _add_experiment_options(p: argparse.ArgumentParser) -> None:
+def _add_compute_options(p: argparse.ArgumentParser) -> None:
+    """Where the runs go: --threads here, or Dask (--local-cluster N | --scheduler ADDR)."""
+    g = p.add_argument_group("compute backend (docs/conventions.md, Compute backends)")
+    _add_field(g, COMMAND["threads"])
+    dask = g.add_mutually_exclusive_group()
+    _add_field(dask, COMMAND["local_cluster"])
+    _add_field(dask, COMMAND["scheduler"])
+
+
+def _add_experiment_options(p: argparse.ArgumentParser, backends: bool = False) -> None:
     """The options of ``vdr-tca experiment``, which ``vdrgui figure`` takes too."""
     p.add_argument("name", nargs="?", help="figure name (see --list)")
     p.add_argument("--list", action="store_true", help="list the figures")
     p.add_argument("--all", action="store_true", help="every figure")
     p.add_argument("--out", metavar="DIR", help="output folder (created if missing)")
     _add_field(p, COMMAND["scale"])
-    _add_field(p, COMMAND["threads"])
+    if backends:
+        _add_compute_options(p)
+    else:
+        _add_field(p, COMMAND["threads"])
 
 
 def experiment_parser(prog: str, description: str) -> argparse.ArgumentParser:
@@ -320,7 +332,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_points_options(h)
 
     e = sub.add_parser("experiment", help="compute the data of one of the paper's figures")
-    _add_experiment_options(e)
+    _add_experiment_options(e, backends=True)
 
     sub.add_parser("models", help="list the models: each one's parameters, defaults, ranges and citation")
     return parser
@@ -391,6 +403,55 @@ def _threads(value) -> int:
     from .sweep.runner import default_threads
 
     return default_threads() if value is None else COMMAND["threads"].check(value)
+
+
+_ADDRESS = re.compile(r"^(tcp|tls)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._-]+):([0-9]{1,5})$")
+
+
+def _backend_options(args) -> tuple[str, object]:
+    """The compute backend the options ask for, checked (no cluster started yet): ``("threads",
+    N)``, ``("dask-local", N)`` or ``("dask-scheduler", address)``; UsageError naming the option."""
+    if args.local_cluster is None and args.scheduler is None:
+        return "threads", _threads(args.threads)
+    given = "--local-cluster" if args.local_cluster is not None else "--scheduler"
+    if args.threads is not None:
+        raise UsageError(f"--threads: not with {given} (a Dask worker runs one thread)")
+    if args.local_cluster is not None:
+        n = COMMAND["local_cluster"].check(args.local_cluster)
+        chosen = ("dask-local", n)
+    else:
+        address = args.scheduler.strip()
+        m = _ADDRESS.match(address)
+        if not m or not 1 <= int(m[3]) <= 65535:
+            raise UsageError(f"--scheduler: expected tcp://HOST:PORT (port 1 ... 65535), got {shown(args.scheduler)}")
+        chosen = ("dask-scheduler", address)
+    from .sweep.backends import DASK_EXTRA
+
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        raise UsageError(f"{given}: needs Dask, an optional extra: {DASK_EXTRA}") from None
+    return chosen
+
+
+#: Seconds ``--scheduler`` waits for the scheduler to answer.
+SCHEDULER_TIMEOUT = 5.0
+
+
+def _make_backend(chosen):
+    """Start the backend :func:`_backend_options` chose: a scheduler that cannot be reached is
+    a UsageError (``--scheduler: cannot reach ADDR: reason``)."""
+    from .sweep import backends
+
+    kind, value = chosen
+    if kind == "threads":
+        return backends.ThreadBackend(value)
+    try:
+        if kind == "dask-local":
+            return backends.local_cluster(value)
+        return backends.connect(value, timeout=SCHEDULER_TIMEOUT)
+    except backends.BackendError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def _check_outputs(outputs) -> None:
@@ -633,27 +694,28 @@ def _write_local(files, local, detectors, params) -> dict:
 def _cmd_sweep_like(args, argv, kind: str) -> None:
     from .formats import histogram_csv, sweep_csv, sweep_sidecar
     from .outputs import AtomicOutputs, sidecar_path
-    from .sweep.runner import run_sweep
 
     if kind == "histograms" and not args.distributions:
         raise UsageError("--no-distributions: the histograms are the distributions")
     spec = _sweep_spec(args)
-    threads = _threads(args.threads)
+    chosen = _backend_options(args)
     local = None
     if spec.local_tiles is not None:
         from .formats import local_path
 
         local = local_path(args.out, "local")
     _check_outputs([("--out", args.out, True), ("--local-tiles", local, False)])
-    bar = _Progress(kind)
-    try:
-        result = run_sweep(spec, threads=threads, progress=bar)
-    finally:
-        bar.close()
+    with _make_backend(chosen) as backend:
+        bar = _Progress(kind)
+        try:
+            result = backend.run(spec, progress=bar)
+        finally:
+            bar.close()
+        threads, where = backend.threads, backend.describe()
     _stop_if_interrupted()
     with AtomicOutputs() as files:
         files.write_text(args.out, sweep_csv(result) if kind == "sweep" else histogram_csv(result))
-        doc = sweep_sidecar(result, argv, threads, kind)
+        doc = sweep_sidecar(result, argv, threads, kind, backend=where)
         if local is not None:
             from .formats import LOCAL_POINT_COLUMNS, local_points_table, table_csv_lines
 
@@ -753,17 +815,18 @@ def cmd_experiment(args, argv) -> None:
         list_experiments()
         return
     names = experiment_names(args)
-    threads = _threads(args.threads)
+    chosen = _backend_options(args)
     exps, outdir = prepare_experiments(names, args.scale, args.out)
-    for exp in exps:
-        bar = _Progress(exp.name)
-        try:
-            res = experiments.compute(exp, threads=threads, progress=bar)
-        finally:
-            bar.close()
-        _stop_if_interrupted()
-        write_experiment(res, outdir, argv, threads)
-        print(f"{exp.name}: {outdir / exp.name}.*")
+    with _make_backend(chosen) as backend:
+        for exp in exps:
+            bar = _Progress(exp.name)
+            try:
+                res = experiments.compute(exp, backend=backend, progress=bar)
+            finally:
+                bar.close()
+            _stop_if_interrupted()
+            write_experiment(res, outdir, argv, backend.threads, backend=backend.describe())
+            print(f"{exp.name}: {outdir / exp.name}.*")
 
 
 def cmd_models(args, argv) -> None:

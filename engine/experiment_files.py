@@ -32,11 +32,14 @@ def experiment_files(exp, outdir) -> list[Path]:
     return [*files, sidecar_path(files[0])]
 
 
-def write_experiment(res, outdir, argv=None, threads=None, extra: dict | None = None) -> list[Path]:
+def write_experiment(
+    res, outdir, argv=None, threads=None, extra: dict | None = None, backend: dict | None = None
+) -> list[Path]:
     """Write the data of a computed experiment (``engine.experiments.ExperimentResult``).
 
     ``NAME.csv`` (the sweep table, or the time-space diagrams in long format) with ``NAME.json``
-    (every parameter and seed, plus ``extra``, e.g. the derived values a figure shows);
+    (every parameter and seed, plus ``extra``, e.g. the derived values a figure shows; ``backend``:
+    where the sweep ran, as ``Backend.describe()`` gives it);
     distributions add ``NAME-hist.csv``; time-space figures add ``NAME-<i>.npz`` per diagram.
     Returns the paths written (:func:`experiment_files`).
     """
@@ -46,7 +49,7 @@ def write_experiment(res, outdir, argv=None, threads=None, extra: dict | None = 
         main_csv = outdir / f"{exp.name}.csv"
         if res.sweep is not None:
             files.write_text(main_csv, sweep_csv(res.sweep))
-            doc = sweep_sidecar(res.sweep, argv, threads, "experiment")
+            doc = sweep_sidecar(res.sweep, argv, threads, "experiment", backend=backend)
         else:
             files.write_text(main_csv, timespace_csv(res.timespace))
             doc = provenance("experiment", argv)

@@ -502,8 +502,12 @@ def compute(
     progress: Callable[[int, int], None] | None = None,
     should_stop: Callable[[], bool] | None = None,
     on_point=None,
+    backend=None,
 ) -> ExperimentResult:
-    """Compute every run of an experiment (callbacks as in :func:`engine.sweep.runner.run_sweep`)."""
+    """Compute every run of an experiment (callbacks as in :func:`engine.sweep.runner.run_sweep`).
+
+    ``backend``: an :class:`engine.sweep.backends.Backend` the sweep runs on (then ``threads`` is
+    not used); by default the local thread pool. The time-space runs stay in this process."""
     out = ExperimentResult(experiment)
     for ts in experiment.timespace:
         try:
@@ -511,7 +515,9 @@ def compute(
         except Cancelled:
             return out
     if experiment.sweep is not None:
-        out.sweep = run_sweep(
-            experiment.sweep, threads=threads, progress=progress, should_stop=should_stop, on_point=on_point
-        )
+        callbacks = {"progress": progress, "should_stop": should_stop, "on_point": on_point}
+        if backend is not None:
+            out.sweep = backend.run(experiment.sweep, **callbacks)
+        else:
+            out.sweep = run_sweep(experiment.sweep, threads=threads, **callbacks)
     return out

@@ -599,7 +599,11 @@ def histogram_csv(result) -> str:
     return csv_text(HISTOGRAM_COLUMNS, histogram_rows(result))
 
 
-def sweep_sidecar(result, command=None, threads: int | None = None, kind: str = "sweep") -> dict:
+def sweep_sidecar(
+    result, command=None, threads: int | None = None, kind: str = "sweep", backend: dict | None = None
+) -> dict:
+    """The sidecar of a sweep. ``backend``: where it ran (``{"backend": "threads" | "dask-local" |
+    "dask-scheduler", "workers": N}``, ``Backend.describe()``); default the local threads."""
     spec = result.spec
     doc = provenance(kind, command, spec.base)
     doc["parameters"] = params_to_dict(spec.base)
@@ -628,6 +632,9 @@ def sweep_sidecar(result, command=None, threads: int | None = None, kind: str = 
     doc["seeds"] = result.seeds.tolist()
     doc["completed"] = result.complete
     doc["threads"] = threads
+    where = backend or {"backend": "threads", "workers": threads}
+    doc["backend"] = where["backend"]
+    doc["workers"] = where["workers"]
     doc["elapsed_s"] = round(result.elapsed, 3)
     doc["conventions"] = {
         "space_gap": "empty cells ahead before the move (the gap R2 used)",

@@ -408,6 +408,16 @@ COMMAND = Schema(
             tip="worker threads (default: all cores)",
         ),
         Field(
+            "local_cluster", "Local cluster", "int", None, 1, 1024, option="--local-cluster", metavar="N",
+            tip="run the sweep on an embedded Dask cluster of N worker processes, one thread each "
+            "(needs the dask extra; the numbers do not change)",
+        ),
+        Field(
+            "scheduler", "Scheduler", "text", None, option="--scheduler", metavar="tcp://HOST:PORT",
+            tip="run the sweep on the workers of a running Dask scheduler (needs the dask extra; the "
+            "numbers do not change)",
+        ),
+        Field(
             "scale", "Scale", "number", 1.0, 0, None, open_lo=True, option="--scale",
             tip="multiply sweep steps by this factor (quick previews)",
         ),

@@ -152,7 +152,7 @@ def test_an_option_out_of_range_is_refused_naming_the_option_and_range(field, tm
         argv = ["experiment", "m2", *bad, *out]
     elif field.name in ("density", "vehicles"):  # the model's count: run alone takes it
         argv = ["run", *bad, *out]
-    elif field in SWEEP.fields or field is COMMAND["threads"]:
+    elif field in SWEEP.fields or field in (COMMAND["threads"], COMMAND["local_cluster"]):
         argv = ["sweep", "--vehicles", "2", "--steps", "10", "--transient", "0", *bad, *out]
     else:
         # a model field: the first model that has it (a zoo model's own); a measurement: the default
