@@ -44,6 +44,9 @@ STOP_CHECK_INTERVAL = 0.25
 POLL_INTERVAL = 0.05
 #: The environment of an embedded cluster's worker processes: one thread each.
 WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+#: An embedded scheduler without a dashboard still serves its health and metrics pages, by default
+#: on port 8787 (a warning, then another port, when that is taken): on a free port of loopback.
+QUIET_SCHEDULER = {"dashboard_address": "127.0.0.1:0"}
 #: Largest worker count of an embedded cluster.
 MAX_LOCAL_WORKERS = 1024
 
@@ -355,7 +358,7 @@ def local_cluster(n_workers: int, *, processes: bool = True, **kwargs) -> DaskBa
     extra = {"env": dict(WORKER_ENV)} if processes else {}
     cluster = distributed.LocalCluster(
         n_workers=n_workers, threads_per_worker=1, processes=processes, dashboard_address=None,
-        silence_logs=logging.ERROR, **extra,
+        scheduler_kwargs=QUIET_SCHEDULER, silence_logs=logging.ERROR, **extra,
     )  # fmt: skip
     try:
         client = distributed.Client(cluster, set_as_default=False)
