@@ -305,8 +305,11 @@ class DaskBackend(Backend):
                 for fut, res in batch:
                     if fut.status == "error":
                         raise fut.exception()
-                    if fut.status != "finished":  # cancelled by someone else
-                        raise BackendError(f"the sweep's task {fut.key} was {fut.status}")
+                    if not isinstance(res, list):  # no result came
+                        if fut.status == "lost":  # its worker died before the result reached us:
+                            ac.add(fut)  # the scheduler computes it again
+                            continue
+                        raise BackendError(f"the sweep's task {fut.key} was {fut.status}")  # cancelled elsewhere
                     for point in res:
                         key = (point.curve, point.point, point.replica)
                         if key in seen:  # never counted twice
