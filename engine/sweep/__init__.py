@@ -1,7 +1,8 @@
 """Density sweeps: a family of curves over a range of densities, with replicas.
 
 ``spec`` says what a sweep is (and parses it), ``result`` holds what it measured, ``runner`` runs it
-on a pool of threads, ``process`` is the body of the app's worker process that runs one. This
+on a pool of threads, ``backends`` runs it there or on Dask distributed (one interface),
+``process`` is the body of the app's worker process that runs one. This
 package re-exports nothing: import from the module that owns a name.
 
 Must not import Qt, pyqtgraph or vdrgui.
