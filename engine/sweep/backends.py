@@ -37,11 +37,11 @@ UPDATES_PER_SECOND = 3e8
 #: order of a millisecond, so bundles of about a second keep it under a percent.
 BUNDLE_SECONDS = 1.0
 #: At least this many bundles per worker when the sweep is small, so that the workers share it.
-BUNDLES_PER_WORKER = 4
+BUNDLES_PER_WORKER = 8
 #: How often a running bundle asks whether the sweep was cancelled (seconds; one round trip to
 #: the scheduler each time), and how often the client looks for finished bundles.
 STOP_CHECK_INTERVAL = 0.25
-POLL_INTERVAL = 0.05
+POLL_INTERVAL = 0.01
 #: The environment of an embedded cluster's worker processes: one thread each.
 WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
 #: An embedded scheduler without a dashboard still serves its health and metrics pages, by default
