@@ -383,11 +383,9 @@ def _sweep_spec(args):
             raise ParameterError(points, exc.reason) from None
         raise
     from .detectors import parse_tiles
-    from .road import Road, parse_light, parse_zone
+    from .road import parse_road
 
-    road = None  # checked against every curve's model by SweepSpec
-    if args.light or args.slow_zone:
-        road = Road(parse_light(args.light) if args.light else None, parse_zone(args.slow_zone) if args.slow_zone else None)
+    road = parse_road(args.light, args.slow_zone)  # checked against every curve's model by SweepSpec
     tiles = parse_tiles(args.local_tiles, "local_tiles") if args.local_tiles else None
     try:
         return SweepSpec(
@@ -565,7 +563,9 @@ def cmd_run(args, argv) -> None:
     _check_run_memory(measurement.steps, history_rows, params.cells, rows_option)
     spec = _detector_spec(args, params)
     local = _local_outputs(args.out, spec)
-    road = _road(args, params)
+    from .road import road_from_texts
+
+    road = road_from_texts(args.light, args.slow_zone, params)
     _check_outputs(
         [("--out", args.out, True), ("--history", args.history, False), ("--video", args.video or None, False)]
         + [(option, path, False) for option, (path, _) in local.items()]
@@ -612,13 +612,6 @@ def _detector_spec(args, params):
     spec = DetectorSpec(positions, window, tiles, args.vehicle_records, args.edie)
     spec.check(params.cells)
     return spec
-
-
-def _road(args, params):
-    """The bottlenecks the options ask for (None: none); ParameterError names the option."""
-    from .road import road_from_texts
-
-    return road_from_texts(args.light, args.slow_zone, params)
 
 
 def _video_options(args) -> dict | None:

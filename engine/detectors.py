@@ -37,6 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import kernels
 from .kernels import (  # the layout of the arrays the kernels fill in
     ACC_COLUMNS,
     ACC_COUNT,
@@ -222,8 +223,6 @@ class Detectors:
 
     def restart(self, time: int, positions) -> None:
         """Forget everything measured; windows start again at ``time`` from ``positions``."""
-        from . import kernels
-
         x = np.asarray(positions, np.int64)
         n = x.size
         self.origin = self.time = int(time)
@@ -242,7 +241,6 @@ class Detectors:
         self._times[:, 0] = np.nan
         self._meta = np.zeros(kernels.LOCAL_META, np.int64)
         self._meta[kernels.LM_WINDOW] = self._meta[kernels.LM_W_LEFT] = self.spec.window
-        self._meta[kernels.LM_ORIGIN] = self.origin
         self._acc = np.zeros((0, ndet, ACC_COLUMNS))
         self._rec = np.zeros((0, REC_COLUMNS))
         columns = 1
@@ -259,8 +257,6 @@ class Detectors:
 
     @property
     def _nrec(self) -> int:
-        from . import kernels
-
         return int(self._meta[kernels.LM_RECORDS])
 
     def max_steps(self) -> int:
@@ -287,8 +283,6 @@ class Detectors:
 
     def advanced(self, nsteps: int) -> None:
         """The kernel made ``nsteps`` steps with :meth:`kernel_state`'s arrays."""
-        from . import kernels
-
         if self._meta[kernels.LM_OVERFLOW]:
             raise RuntimeError("the per-vehicle records overflowed their room (a bug: max_steps)")
         self.time += nsteps
@@ -299,8 +293,6 @@ class Detectors:
         and tile row still filling go on, their starts unchanged, so memory stays that of one
         window however long the run. Readings read before and after add up to those of a
         Detectors that forgets nothing."""
-        from . import kernels
-
         done = (self.time - self._points_origin) // self.spec.window
         if done and len(self._bounds):
             self._acc = self._acc[done:].copy()

@@ -547,11 +547,11 @@ def _add_copies(joint, copies):
 # time_spent float64[WT, X], distance float64[WT, X], inverse float64[reach + 1]: 1 / d for a
 # displacement d, column int32[K]: the tile column of each cell, divisions saved); no rows: not
 # measured.
-LM_WINDOW, LM_ORIGIN, LM_RECORDS, LM_OVERFLOW, LM_TILE_CELLS, LM_TILE_STEPS, LM_TILE_EXACT = range(7)
+LM_WINDOW, LM_RECORDS, LM_OVERFLOW, LM_TILE_CELLS, LM_TILE_STEPS, LM_TILE_EXACT = range(6)
 # the window and tile row the next step falls in, and the steps left in each (counted down: no
 # division per step)
-LM_W, LM_W_LEFT, LM_ROW, LM_ROW_LEFT = range(7, 11)
-LOCAL_META = 11
+LM_W, LM_W_LEFT, LM_ROW, LM_ROW_LEFT = range(6, 10)
+LOCAL_META = 10
 PT_BOUNDARY, PT_UP = range(2)
 # The columns of a detector's window sums and of a per-vehicle record (engine.detectors reads them).
 ACC_COUNT, ACC_SPEED, ACC_INVERSE_SPEED, ACC_SPEED_SQUARED, ACC_OCCUPIED = range(5)

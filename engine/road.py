@@ -152,14 +152,21 @@ def zone_text(zone: SlowZone | None) -> str:
     return "" if zone is None else f"{zone.start}:{zone.end}:{zone.vmax}"
 
 
-def road_from_texts(light: str, zone: str, params) -> Road | None:
-    """The road the texts of ``--light`` and ``--slow-zone`` (or the dock's fields) give, checked
-    against ``params``; None when both are empty. Raises ParameterError ('light', 'slow_zone')."""
+def parse_road(light: str, zone: str) -> Road | None:
+    """The road the texts of ``--light`` and ``--slow-zone`` (or the dock's fields) give, not yet
+    checked against a model; None when both are empty. Raises ParameterError ('light',
+    'slow_zone')."""
     light, zone = (str(light or "").strip(), str(zone or "").strip())
     if not light and not zone:
         return None
-    road = Road(parse_light(light) if light else None, parse_zone(zone) if zone else None)
-    road.check(params)
+    return Road(parse_light(light) if light else None, parse_zone(zone) if zone else None)
+
+
+def road_from_texts(light: str, zone: str, params) -> Road | None:
+    """:func:`parse_road`, checked against ``params``."""
+    road = parse_road(light, zone)
+    if road is not None:
+        road.check(params)
     return road
 
 
