@@ -334,7 +334,7 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
             self._zone_bands = []
             for plot in (self.plot, self.plot, self.strip_plot, self.strip_plot):  # two: a zone may wrap
                 band = pg.LinearRegionItem(movable=False, brush=pg.mkBrush(self.ZONE_BRUSH), pen=pg.mkPen(None))
-                band.setZValue(-5 if plot is self.plot else 5)
+                band.setZValue(1)  # over the diagram, translucent: it tints the zone's cells
                 plot.addItem(band, ignoreBounds=True)
                 self._zone_bands.append(band)
             self._stop_line = pg.InfiniteLine(angle=90, movable=False, pen=pg.mkPen(self.LIGHT_PEN, width=1))
