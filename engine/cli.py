@@ -47,6 +47,7 @@ from .schema import (  # noqa: E402
     COMMAND,
     DETECTORS,
     MEASUREMENT,
+    PHASE,
     ROAD,
     SWEEP,
     VIDEO,
@@ -237,6 +238,22 @@ def _add_points_options(p: argparse.ArgumentParser) -> None:
     _add_field(b, SWEEP["local_tiles"])
 
 
+def _add_phase_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("phase diagram (docs/conventions.md, Phase diagrams)")
+    for f in PHASE:
+        _add_field(g, f)
+    where = p.add_mutually_exclusive_group(required=True)
+    _add_field(where, SWEEP["densities"])
+    _add_field(where, SWEEP["vehicles"])
+    _add_field(p, SWEEP["replicas"])
+    _add_compute_options(p)
+    p.add_argument("--out", required=True, help="output CSV (long: X, Y, quantity, value, unit; beside it "
+                   "NAME.points.csv, every cell's sweep)")
+    b = p.add_argument_group("bottlenecks")
+    for f in ROAD:
+        _add_field(b, f)
+
+
 def _add_compute_options(p: argparse.ArgumentParser) -> None:
     """Where the runs go: --threads here, or Dask (--local-cluster N | --scheduler ADDR)."""
     g = p.add_argument_group("compute backend (docs/conventions.md, Compute backends)")
@@ -331,6 +348,13 @@ def build_parser() -> argparse.ArgumentParser:
     _add_model_options(h)
     _add_points_options(h)
 
+    ph = sub.add_parser(
+        "phase", help="phase diagram: a density sweep per cell of a grid over two parameters, reduced to "
+        "capacity, capacity drop, hysteresis, wave speed and transitions (long CSV)",
+    )  # fmt: skip
+    _add_model_options(ph)
+    _add_phase_options(ph)
+
     e = sub.add_parser("experiment", help="compute the data of one of the paper's figures")
     _add_experiment_options(e, backends=True)
 
@@ -367,15 +391,12 @@ def _measurement(args) -> Measurement:
 
 
 def _sweep_spec(args):
-    from .sweep.spec import SweepSpec, parse_families, parse_vehicles, vehicles_for_densities
+    from .sweep.spec import SweepSpec, parse_families
 
     points = "densities" if args.densities is not None else "vehicles"
     base = _model(args, vehicles=0)
     try:
-        if args.densities is not None:
-            vehicles = vehicles_for_densities(args.densities, base.cells)
-        else:
-            vehicles = parse_vehicles(args.vehicles, base.cells)
+        vehicles = _vehicles(args, base.cells)
         replicas = SWEEP["replicas"].check(args.replicas)
         curves = parse_families(args.families)
     except ParameterError as exc:  # name the option that gave the points
@@ -395,6 +416,35 @@ def _sweep_spec(args):
         if exc.name in ("densities", "density", "vehicles"):
             raise ParameterError(points, exc.reason) from None
         raise
+
+
+def _phase_spec(args):
+    from .phase import PhaseSpec, parse_axis, parse_branches
+    from .road import parse_road
+
+    base = _model(args, vehicles=0)
+    points = "densities" if args.densities is not None else "vehicles"
+    x, y = parse_axis(args.x_axis, "x_axis"), parse_axis(args.y_axis, "y_axis")
+    branches = parse_branches(args.branches)
+    try:
+        vehicles = _vehicles(args, base.cells)
+        return PhaseSpec(
+            base, vehicles, x, y, _measurement(args), branches=branches,
+            replicas=SWEEP["replicas"].check(args.replicas), road=parse_road(args.light, args.slow_zone),
+            tolerance=PHASE["tolerance"].check(args.tolerance),
+        )  # fmt: skip
+    except ParameterError as exc:  # name the option that gave the points
+        if exc.name in ("densities", "density", "vehicles"):
+            raise ParameterError(points, exc.reason) from None
+        raise
+
+
+def _vehicles(args, cells: int) -> tuple[int, ...]:
+    from .sweep.spec import parse_vehicles, vehicles_for_densities
+
+    if args.densities is not None:
+        return vehicles_for_densities(args.densities, cells)
+    return parse_vehicles(args.vehicles, cells)
 
 
 def _threads(value) -> int:
@@ -717,6 +767,32 @@ def _cmd_sweep_like(args, argv, kind: str) -> None:
         files.write_sidecar(sidecar_path(args.out), doc)
 
 
+def cmd_phase(args, argv) -> None:
+    from .formats import local_path, sweep_csv
+    from .outputs import AtomicOutputs, sidecar_path
+    from .phase import PhaseMaps, phase_csv, phase_sidecar
+
+    spec = _phase_spec(args)
+    chosen = _backend_options(args)
+    points = local_path(args.out, "points")
+    _check_outputs([("--out", args.out, True), ("--out", points, False)])
+    with _make_backend(chosen) as backend:
+        bar = _Progress("phase")
+        try:
+            result = backend.run(spec.sweep, progress=bar)
+        finally:
+            bar.close()
+        threads, where = backend.threads, backend.describe()
+    _stop_if_interrupted()
+    maps = PhaseMaps(spec, result)
+    with AtomicOutputs() as files:
+        files.write_text(args.out, phase_csv(spec, maps))
+        files.write_text(points, sweep_csv(result))
+        doc = phase_sidecar(spec, maps, argv, threads, backend=where)
+        doc["files"] = {"derived": str(args.out), "points": str(points)}
+        files.write_sidecar(sidecar_path(args.out), doc)
+
+
 def _scaled(exp, scale: float):
     """``exp`` with its sweep's steps multiplied by ``scale``, refused naming ``--scale``."""
     if exp.sweep is not None:
@@ -849,6 +925,7 @@ COMMANDS = {
     "run": cmd_run,
     "sweep": lambda a, v: _cmd_sweep_like(a, v, "sweep"),
     "histograms": lambda a, v: _cmd_sweep_like(a, v, "histograms"),
+    "phase": cmd_phase,
     "experiment": cmd_experiment,
     "models": cmd_models,
 }

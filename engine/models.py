@@ -28,6 +28,7 @@ from .schema import (
     FORMS,
     LIVE,
     MEASUREMENT,
+    PHASE,
     ROAD,
     SWEEP,
     VIDEO,
@@ -797,6 +798,7 @@ def groups(model_id: str = DEFAULT_MODEL) -> dict[str, Schema]:
         "detectors": DETECTORS,
         "road": ROAD,
         "video": VIDEO,
+        "phase": PHASE,
     }
 
 

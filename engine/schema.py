@@ -487,7 +487,34 @@ VIDEO = Schema(
     ]
 )
 
-GROUPS = ("registry", "model", "measurement", "sweep", "live", "command", "detectors", "road", "video")
+#: A phase diagram (engine.phase): its two axes, its branches (starts) and the hysteresis tolerance.
+PHASE = Schema(
+    [
+        Field(
+            "x_axis", "x axis", "text", "p0=0:1:21", option="--x", metavar="NAME=START:STOP:COUNT",
+            required=True, errors=("x", "axes"),
+            tip="the parameter across: NAME=START:STOP:COUNT (inclusive) or NAME=V1,V2,... (NAME: p, p0, "
+            "vmax or a model's own parameter)",
+        ),
+        Field(
+            "y_axis", "y axis", "text", "p=0:1:21", option="--y", metavar="NAME=START:STOP:COUNT",
+            required=True, errors=("y",), tip="the parameter up, as the x axis",
+        ),
+        Field(
+            "branches", "Starts", "text", "homogeneous,jam", option="--branches", metavar="INIT[,INIT...]",
+            tip="one density sweep per cell from each start: the first is the free branch (its capacity), "
+            "the last the congested one (its wave speed); two give the capacity drop and the hysteresis",
+        ),
+        Field(
+            "tolerance", "Hysteresis tolerance", "number", 0.05, 0, 1, open_lo=True,
+            option="--tolerance",
+            tip="the branches differ (hysteresis) where their flows differ by more than this fraction of the "
+            "capacity",
+        ),
+    ]
+)
+
+GROUPS = ("registry", "model", "measurement", "sweep", "live", "command", "detectors", "road", "video", "phase")
 
 #: The fields each dock shows, in order, as (group, name) or (group, name, changes): the model's
 #: fields are those of the model chosen, ``registry`` is the choice of model (engine.models:
@@ -530,6 +557,23 @@ FORMS = {
         ("measurement", "segments"),
         ("measurement", "time_gap"),
         ("measurement", "distributions"),
+        ("model", "seed", {"label": "Root seed", "tip": "0 <= seed < 2^64; each run's seed is derived from it"}),
+        ("model", "rng"),
+    ),
+    "phase": (
+        ("registry", "model", _MODEL_TIP),
+        ("model", "cells"),
+        *_BOTH[:-2],  # the starts are the branches
+        ("model", "v0"),
+        ("phase", "x_axis"),
+        ("phase", "y_axis"),
+        ("phase", "branches"),
+        ("sweep", "densities"),
+        ("measurement", "transient"),
+        ("measurement", "steps"),
+        ("sweep", "replicas"),
+        ("measurement", "segments"),
+        ("phase", "tolerance"),
         ("model", "seed", {"label": "Root seed", "tip": "0 <= seed < 2^64; each run's seed is derived from it"}),
         ("model", "rng"),
     ),

@@ -11,7 +11,7 @@ from PySide6 import QtWidgets
 
 from engine import cli, models
 from engine.parameters import MODEL_FIELDS, Measurement, ModelParameters
-from engine.schema import COMMAND, MEASUREMENT, SWEEP, Field, ParameterError, Schema
+from engine.schema import COMMAND, MEASUREMENT, PHASE, SWEEP, Field, ParameterError, Schema
 from vdrgui.params_dock import ParameterDock
 from vdrgui.sweep_dock import SweepDock
 
@@ -152,6 +152,8 @@ def test_an_option_out_of_range_is_refused_naming_the_option_and_range(field, tm
         argv = ["experiment", "m2", *bad, *out]
     elif field.name in ("density", "vehicles"):  # the model's count: run alone takes it
         argv = ["run", *bad, *out]
+    elif field in PHASE.fields:
+        argv = ["phase", "--x", "p0=0,1", "--y", "p=0,1", "--vehicles", "2", "--steps", "10", *bad, *out]
     elif field in SWEEP.fields or field in (COMMAND["threads"], COMMAND["local_cluster"]):
         argv = ["sweep", "--vehicles", "2", "--steps", "10", "--transient", "0", *bad, *out]
     else:

@@ -1,0 +1,430 @@
+"""Phase diagrams: a 2-D grid over two model parameters (e.g. p0 x p), each cell a whole density
+sweep from every initial condition asked for (by default a homogeneous start and a compact jam:
+the two branches of the hysteresis loop), reduced to the values that tell the phases apart.
+
+A :class:`PhaseSpec` is one :class:`~engine.sweep.spec.SweepSpec` whose curves are the product
+x value x y value x branch (:meth:`PhaseSpec.curve`), so it runs on every compute backend with the
+seeds of any sweep (``point_seed(root, curve, point, replica)``): a phase diagram is the same bit
+for bit on threads, on one or many Dask workers, and any of its cells or points can be re-run on
+its own. :func:`cell_values` reduces one cell's curves (engine.analysis does the fitting), and
+:class:`PhaseMaps` holds every cell's values as maps that fill in as cells finish.
+
+Must not import Qt, pyqtgraph or vdrgui.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from . import analysis, models, units
+from .parameters import INITIAL_CONDITIONS, Measurement, ModelParameters, RuleParameters
+from .road import Road
+from .schema import PHASE, ParameterError, shown
+from .sweep.spec import FAMILY_KEYS, MAX_POINTS, Curve, SweepSpec, check_family_value
+
+#: Parameters a phase diagram's axes may vary: the family parameters but the model and the start
+#: (the branches are the starts).
+AXIS_KEYS = tuple(k for k in FAMILY_KEYS if k not in ("model", "init"))
+#: Values one axis may have.
+MAX_AXIS_VALUES = 1000
+#: Two branches differ (hysteresis) where their flows differ by more than this fraction of the
+#: capacity (engine.schema PHASE "tolerance"): well above the run-to-run spread of a measured flow
+#: (docs/conventions.md, Phase diagrams), well below the capacity drop of the paper's metastable
+#: case (about 40 % at p0 = 0.5, p = 0.01).
+HYSTERESIS_TOLERANCE = PHASE["tolerance"].default
+#: The branches of a phase diagram by default: the free (homogeneous) and the congested (jam) one.
+DEFAULT_BRANCHES = ("homogeneous", "jam")
+
+
+@dataclass(frozen=True)
+class Quantity:
+    """One derived value of a phase-diagram cell: its name (a CSV ``quantity``), unit and meaning."""
+
+    name: str
+    label: str
+    unit: str
+    meaning: str
+
+
+#: Every value :func:`cell_values` gives, in the order of the CSV.
+QUANTITIES = (
+    Quantity("capacity", "Capacity", "veh/step", "the largest flow of the free branch (the first start)"),
+    Quantity("capacity_vph", "Capacity", "veh/h", "the capacity in vehicles per hour"),
+    Quantity("critical_density", "Critical density", "veh/cell", "the density of the capacity"),
+    Quantity(
+        "capacity_drop", "Capacity drop", "veh/step",
+        "the free branch's flow minus the congested branch's (the last start) at the critical density",
+    ),
+    Quantity("capacity_drop_vph", "Capacity drop", "veh/h", "the capacity drop in vehicles per hour"),
+    Quantity(
+        "hysteresis_low", "Hysteresis from", "veh/cell",
+        "the lowest density where the branches' flows differ by more than the tolerance",
+    ),
+    Quantity(
+        "hysteresis_high", "Hysteresis to", "veh/cell",
+        "the highest density where the branches' flows differ by more than the tolerance",
+    ),
+    Quantity(
+        "hysteresis_width", "Hysteresis width", "veh/cell",
+        "hysteresis_high - hysteresis_low; 0 when the branches agree everywhere",
+    ),
+    Quantity(
+        "wave_speed", "Backward wave speed", "cells/step",
+        "the slope of the congested branch q(k) beyond the capacity (engine.analysis.congested_wave_speed)",
+    ),
+    Quantity("wave_speed_kmh", "Backward wave speed", "km/h", "the wave speed in km/h (the model's cells)"),
+    Quantity(
+        "transitions", "Regime transitions", "count",
+        "interior densities of the congested branch where M2 drops to about 0 (analysis.m2_transitions)",
+    ),
+    Quantity("first_transition", "First transition", "veh/cell", "the lowest of those densities"),
+)
+QUANTITY_NAMES = tuple(q.name for q in QUANTITIES)
+_QUANTITY = {q.name: q for q in QUANTITIES}
+
+
+def quantity(name: str) -> Quantity:
+    try:
+        return _QUANTITY[name]
+    except KeyError:
+        raise ParameterError("quantity", f"unknown {shown(name)}; known: {', '.join(QUANTITY_NAMES)}") from None
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One axis of a phase diagram: a parameter and its values (in order)."""
+
+    name: str
+    values: tuple
+
+    def __post_init__(self):
+        if self.name not in AXIS_KEYS:
+            raise ParameterError("axis", f"an axis varies one of {', '.join(AXIS_KEYS)}, not {shown(self.name)}")
+        values = tuple(self.values)
+        if not 1 <= len(values) <= MAX_AXIS_VALUES:
+            raise ParameterError(self.name, f"an axis has 1 ... {MAX_AXIS_VALUES} values, got {len(values)}")
+        values = tuple(check_family_value(self.name, v) for v in values)
+        if len(set(values)) != len(values):
+            raise ParameterError(self.name, f"the axis has a value twice: {', '.join(str(v) for v in values)}")
+        object.__setattr__(self, "values", values)
+
+    @property
+    def text(self) -> str:
+        """The ``NAME=V1,V2,...`` text :func:`parse_axis` reads back as this axis."""
+        return f"{self.name}={','.join(f'{v:g}' if isinstance(v, float) else str(v) for v in self.values)}"
+
+
+def parse_axis(text: str, option: str = "axis") -> Axis:
+    """``NAME=START:STOP:COUNT`` (inclusive, like numpy.linspace) or ``NAME=V1,V2,...``; an
+    integer parameter (vmax) takes integers only. ParameterError named ``option``."""
+    name, sep, values = text.partition("=")
+    name = name.strip()
+    if not sep or not values.strip():
+        raise ParameterError(option, f"expected NAME=START:STOP:COUNT or NAME=V1,V2,...; got {shown(text)}")
+    if name not in AXIS_KEYS:
+        raise ParameterError(option, f"an axis varies one of {', '.join(AXIS_KEYS)}, not {shown(name)}")
+    integer = name == "vmax" or _is_int_parameter(name)
+    try:
+        if ":" in values:
+            parts = values.split(":")
+            if len(parts) != 3:
+                raise ValueError
+            start, stop, count = float(parts[0]), float(parts[1]), int(parts[2])
+            if not 1 <= count <= MAX_AXIS_VALUES:
+                raise ParameterError(option, f"COUNT must be in [1, {MAX_AXIS_VALUES}], got {count}")
+            if not (math.isfinite(start) and math.isfinite(stop)):
+                raise ValueError
+            grid = np.linspace(start, stop, count)
+            if integer:
+                if not np.allclose(grid, np.round(grid)):
+                    raise ParameterError(option, f"{name} takes integers: {shown(values)} gives {grid.tolist()}")
+                parsed = [int(round(v)) for v in grid]
+            else:
+                parsed = [round(float(v), 12) for v in grid]  # 0.1 * 3 prints as 0.3
+        else:
+            parsed = [int(v) if integer else float(v) for v in values.split(",")]
+    except ParameterError:
+        raise
+    except ValueError:
+        kind = "integers" if integer else "numbers"
+        raise ParameterError(
+            option, f"expected {name}=START:STOP:COUNT or {name}=V1,V2,... of {kind}; got {shown(text)}"
+        ) from None
+    try:
+        return Axis(name, tuple(parsed))
+    except ParameterError as exc:
+        raise ParameterError(option, exc.reason) from None
+
+
+def _is_int_parameter(name: str) -> bool:
+    return any(name in m.fields and m.fields[name].type == "int" for m in models.MODELS.values())
+
+
+def parse_branches(text: str) -> tuple[str, ...]:
+    """A comma list of starts (the branches), e.g. ``homogeneous,jam``."""
+    out = tuple(s.strip() for s in text.split(",") if s.strip())
+    if not out:
+        raise ParameterError("branches", f"give at least one start ({', '.join(INITIAL_CONDITIONS)})")
+    for s in out:
+        if s not in INITIAL_CONDITIONS:
+            raise ParameterError("branches", f"unknown start {shown(s)}; known: {', '.join(INITIAL_CONDITIONS)}")
+    if len(set(out)) != len(out):
+        raise ParameterError("branches", f"a start is given twice: {text}")
+    return out
+
+
+@dataclass(frozen=True)
+class PhaseSpec:
+    """A phase diagram: every (x, y) cell is a density sweep (``vehicles``) of ``base`` with
+    x.name = x value and y.name = y value, from each start of ``branches``.
+
+    ``tolerance``: the fraction of the capacity by which two branches' flows must differ to count
+    as hysteresis (:data:`HYSTERESIS_TOLERANCE`).
+    """
+
+    base: ModelParameters | RuleParameters
+    vehicles: tuple
+    x: Axis
+    y: Axis
+    measurement: Measurement = field(default_factory=Measurement)
+    branches: tuple = DEFAULT_BRANCHES
+    replicas: int = 1
+    road: Road | None = None
+    tolerance: float = HYSTERESIS_TOLERANCE
+
+    def __post_init__(self):
+        object.__setattr__(self, "vehicles", tuple(self.vehicles))
+        object.__setattr__(self, "branches", tuple(self.branches))
+        if self.x.name == self.y.name:
+            raise ParameterError("y", f"the two axes vary the same parameter ({self.x.name})")
+        if not self.branches:
+            raise ParameterError("branches", "give at least one start")
+        for b in self.branches:
+            if b not in INITIAL_CONDITIONS:
+                raise ParameterError("branches", f"unknown start {shown(b)}; known: {', '.join(INITIAL_CONDITIONS)}")
+        if len(set(self.branches)) != len(self.branches):
+            raise ParameterError("branches", "a start is given twice")
+        object.__setattr__(self, "tolerance", float(PHASE["tolerance"].check(self.tolerance)))
+        if len(self.vehicles) > MAX_POINTS:
+            raise ParameterError("densities", f"at most {MAX_POINTS} densities")
+        self.sweep  # noqa: B018  (checks every cell's parameters now)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return len(self.x.values), len(self.y.values)
+
+    def curve(self, ix: int, iy: int, branch: int) -> int:
+        """The index of a cell's branch among the sweep's curves."""
+        return (ix * len(self.y.values) + iy) * len(self.branches) + branch
+
+    def cell_of(self, curve: int) -> tuple[int, int, int]:
+        """(ix, iy, branch) of a curve of the sweep."""
+        cell, branch = divmod(curve, len(self.branches))
+        ix, iy = divmod(cell, len(self.y.values))
+        return ix, iy, branch
+
+    @cached_property
+    def sweep(self) -> SweepSpec:
+        """The density sweep behind the whole diagram: one curve per cell and branch."""
+        curves = []
+        for xv in self.x.values:
+            for yv in self.y.values:
+                for b in self.branches:
+                    changes = ((self.x.name, xv), (self.y.name, yv), ("init", b))
+                    curves.append(Curve(", ".join(f"{k}={v}" for k, v in changes), changes))
+        try:
+            return SweepSpec(
+                self.base.with_changes(vehicles=0), self.vehicles, self.measurement,
+                curves=tuple(curves), replicas=self.replicas, road=self.road,
+            )  # fmt: skip
+        except ParameterError as exc:
+            if exc.name == "curves":  # a cell's parameters: name the axes
+                raise ParameterError("axes", exc.reason) from None
+            raise
+
+    def cell_params(self, ix: int, iy: int, branch: int = 0):
+        return self.sweep.curve_params(self.curve(ix, iy, branch))
+
+
+def cell_done(result, spec: PhaseSpec, ix: int, iy: int) -> bool:
+    """Whether every run of a cell (all its branches, points and replicas) has finished."""
+    first = spec.curve(ix, iy, 0)
+    return bool(result.completed[first : first + len(spec.branches)].all())
+
+
+def cell_values(result, spec: PhaseSpec, ix: int, iy: int) -> dict[str, float]:
+    """The derived values (:data:`QUANTITIES`) of one cell from its finished runs (replica means);
+    NaN where a value is not defined: the capacity drop and hysteresis with one branch, the wave
+    speed with fewer than 3 congested points, the first transition with none."""
+    nb = len(spec.branches)
+    first = spec.curve(ix, iy, 0)
+    k = result.densities
+    flow = result.mean("flow")[first : first + nb]
+    m2 = result.mean("m2")[first : first + nb]
+    params = spec.cell_params(ix, iy)
+    model = models.of(params)
+    cell_m = model.cell_length_m
+    out = dict.fromkeys(QUANTITY_NAMES, math.nan)
+    free, jam = flow[0], flow[-1]
+    i_cap = analysis.capacity_index(k, free)
+    if i_cap >= 0:
+        kc, qc = float(k[i_cap]), float(free[i_cap])
+        out.update(capacity=qc, capacity_vph=float(units.flow_vph(qc)), critical_density=kc)
+    if nb > 1 and i_cap >= 0 and np.isfinite(jam[i_cap]):
+        drop = float(free[i_cap] - jam[i_cap])
+        out.update(capacity_drop=drop, capacity_drop_vph=float(units.flow_vph(drop)))
+        both = np.isfinite(free) & np.isfinite(jam)
+        differ = both & (np.abs(free - jam) > spec.tolerance * out["capacity"])
+        if differ.any():
+            lo, hi = float(k[differ].min()), float(k[differ].max())
+            out.update(hysteresis_low=lo, hysteresis_high=hi, hysteresis_width=hi - lo)
+        else:
+            out["hysteresis_width"] = 0.0
+    try:
+        ws = analysis.congested_wave_speed(k, jam, cell_m=cell_m, packing=1.0 / params.length)
+        out.update(wave_speed=ws.slope, wave_speed_kmh=ws.kmh)
+    except ValueError:
+        pass
+    segment_length = spec.base.cells // spec.measurement.segments
+    found = analysis.m2_transitions(k, m2[-1], segment_length, threshold=0.25)
+    if np.isfinite(m2[-1]).sum() >= analysis.TRANSITION_MIN_POINTS:
+        out["transitions"] = float(found.size)
+        if found.size:
+            out["first_transition"] = float(found.min())
+    return out
+
+
+class PhaseMaps:
+    """Every cell's derived values as float64[nx, ny] maps (NaN until the cell's runs are all
+    done), filled in as points arrive: :meth:`add` a point result, and the cell it completes is
+    reduced at once."""
+
+    def __init__(self, spec: PhaseSpec, result=None):
+        from .sweep.result import SweepResult
+
+        self.spec = spec
+        self.result = SweepResult.empty(spec.sweep) if result is None else result
+        self.maps = {name: np.full(spec.shape, np.nan) for name in QUANTITY_NAMES}
+        self.done = np.zeros(spec.shape, bool)
+        for ix, iy in np.ndindex(spec.shape):
+            self._reduce(ix, iy)
+
+    def _reduce(self, ix: int, iy: int) -> bool:
+        if self.done[ix, iy] or not cell_done(self.result, self.spec, ix, iy):
+            return False
+        for name, value in cell_values(self.result, self.spec, ix, iy).items():
+            self.maps[name][ix, iy] = value
+        self.done[ix, iy] = True
+        return True
+
+    def add(self, point) -> tuple[int, int] | None:
+        """Add a point result (a ``PointResult`` of the sweep): the (ix, iy) of the cell it
+        completed, or None."""
+        self.result.add(point)
+        ix, iy, _ = self.spec.cell_of(point.curve)
+        return (ix, iy) if self._reduce(ix, iy) else None
+
+    @property
+    def complete(self) -> bool:
+        return bool(self.done.all())
+
+
+def phase_rows(spec: PhaseSpec, maps: PhaseMaps) -> tuple[list[str], list[list]]:
+    """The long-format table of a phase diagram: one row per finished cell and quantity, columns
+    ``<x name>, <y name>, quantity, value, unit`` (x-major, then y, then QUANTITIES' order)."""
+    columns = [spec.x.name, spec.y.name, "quantity", "value", "unit"]
+    rows = []
+    for ix, xv in enumerate(spec.x.values):
+        for iy, yv in enumerate(spec.y.values):
+            if not maps.done[ix, iy]:
+                continue
+            for q in QUANTITIES:
+                rows.append([xv, yv, q.name, maps.maps[q.name][ix, iy], q.unit])
+    return columns, rows
+
+
+def phase_csv(spec: PhaseSpec, maps: PhaseMaps) -> str:
+    from .formats import csv_text
+
+    return csv_text(*phase_rows(spec, maps))
+
+
+def phase_sidecar(spec: PhaseSpec, maps: PhaseMaps, command=None, threads=None, backend=None) -> dict:
+    """The sidecar of a phase diagram: the sweep's (engine.formats.sweep_sidecar: every curve's
+    parameters and seeds, the backend) with the phase's own spec, its quantities and which cells
+    finished."""
+    from .formats import sweep_sidecar
+
+    doc = sweep_sidecar(maps.result, command, threads, "phase", backend=backend)
+    doc["phase"] = phase_spec_to_dict(spec)
+    doc["curve_rule"] = (
+        "curve of cell (ix, iy) and branch b = (ix * len(y.values) + iy) * len(branches) + b; "
+        "its rows in NAME.points.csv have that curve"
+    )
+    doc["quantities"] = {q.name: {"label": q.label, "unit": q.unit, "meaning": q.meaning} for q in QUANTITIES}
+    doc["cells_done"] = int(maps.done.sum())
+    doc["cells"] = int(maps.done.size)
+    return doc
+
+
+def phase_spec_to_dict(spec: PhaseSpec) -> dict:
+    from .formats import measurement_to_dict, params_to_dict
+
+    return {
+        "base": params_to_dict(spec.base),
+        "vehicles": list(spec.vehicles),
+        "x": {"name": spec.x.name, "values": list(spec.x.values)},
+        "y": {"name": spec.y.name, "values": list(spec.y.values)},
+        "measurement": measurement_to_dict(spec.measurement),
+        "branches": list(spec.branches),
+        "replicas": spec.replicas,
+        "tolerance": spec.tolerance,
+        **({} if spec.road is None else {"road": spec.road.to_dict()}),
+    }
+
+
+def phase_spec_from_dict(d: dict, where: str = "phase") -> PhaseSpec:
+    """The inverse of :func:`phase_spec_to_dict`, strict (FileFormatError naming the field)."""
+    from .formats import (
+        FileFormatError,
+        checked_fields,
+        checked_int,
+        checked_list,
+        checked_number,
+        checked_text,
+        measurement_from_dict,
+        params_from_dict,
+        road_from_dict,
+    )
+
+    checked_fields(
+        d, where, ("base", "vehicles", "x", "y", "measurement", "branches", "replicas", "tolerance"), ("road",)
+    )
+    try:
+        base = params_from_dict(d["base"], f"{where}.base")
+        vehicles = tuple(
+            checked_int(n, f"{where}.vehicles") for n in checked_list(d["vehicles"], f"{where}.vehicles", MAX_POINTS)
+        )
+        axes = []
+        for name in ("x", "y"):
+            at = f"{where}.{name}"
+            checked_fields(d[name], at, ("name", "values"))
+            key = checked_text(d[name]["name"], f"{at}.name", 100)
+            values = checked_list(d[name]["values"], f"{at}.values", MAX_AXIS_VALUES)
+            conv = checked_int if key == "vmax" or _is_int_parameter(key) else checked_number
+            axes.append(Axis(key, tuple(conv(v, f"{at}.values") for v in values)))
+        branches = tuple(
+            checked_text(b, f"{where}.branches", 100) for b in checked_list(d["branches"], f"{where}.branches", 10)
+        )
+        road = road_from_dict(d["road"], f"{where}.road") if d.get("road") is not None else None
+        return PhaseSpec(
+            base, vehicles, axes[0], axes[1], measurement_from_dict(d["measurement"], f"{where}.measurement"),
+            branches=branches, replicas=checked_int(d["replicas"], f"{where}.replicas"), road=road,
+            tolerance=checked_number(d["tolerance"], f"{where}.tolerance"),
+        )  # fmt: skip
+    except ParameterError as exc:
+        raise FileFormatError(f"{where}.{exc.name}: {exc.reason}") from None
