@@ -157,7 +157,8 @@ def parse_axis(text: str, option: str = "axis") -> Axis:
     try:
         return Axis(name, tuple(parsed))
     except ParameterError as exc:
-        raise ParameterError(option, exc.reason) from None
+        reason = exc.reason if exc.name == name else f"{name}: {exc.reason}"
+        raise ParameterError(option, f"{name} {reason}" if reason.startswith("must") else reason) from None
 
 
 def _is_int_parameter(name: str) -> bool:
