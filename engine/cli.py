@@ -1,4 +1,5 @@
-"""The ``vdr-tca`` command line: run, sweep, histograms, experiment (docs/conventions.md). No Qt.
+"""The ``vdr-tca`` command line: run, sweep, histograms, experiment, models, cluster
+(docs/conventions.md). No Qt.
 
 Exit codes: 0 done; 2 bad input (one line ``vdr-tca: error: --option: ...`` on stderr, checked
 before any work, no output written); 1 a failure while running; 130 interrupted. Every output path
@@ -44,6 +45,7 @@ from pathlib import Path  # noqa: E402
 from . import __version__, models  # noqa: E402
 from .parameters import Measurement, NoiseRamp  # noqa: E402
 from .schema import (  # noqa: E402
+    CLUSTER,
     COMMAND,
     DETECTORS,
     MEASUREMENT,
@@ -85,12 +87,17 @@ SERIES_BYTES_PER_STEP = 8 * (4 + 4 + 5 + 1)
 MAX_HISTORY_BYTES = RUN_MEMORY_BUDGET
 
 #: Positional arguments, as error messages name them.
-_POSITIONAL = {"command": "COMMAND", "name": "NAME"}
+_POSITIONAL = {"command": "COMMAND", "name": "NAME", "system": "SYSTEM"}
 _OPTION_NAME = re.compile(r"^--?[A-Za-z][A-Za-z0-9_-]*$")
 
 
 class UsageError(Exception):
     """Bad input: reported as one line and exit code 2."""
+
+
+class RunFailure(Exception):
+    """A failure while running that its message explains in one line: exit code 1, the message
+    as it is (``vdr-tca: error: failed: MESSAGE``)."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -117,7 +124,7 @@ def _usage_message(message: str, prog: str = PROG) -> str:
     m = re.match(r"the following arguments are required: ([^,\s]+)", message)
     if m:
         if m[1] == "command":
-            return f"COMMAND: required: run, sweep, histograms, experiment or models (see {PROG} --help)"
+            return f"COMMAND: required: run, sweep, histograms, experiment, models or cluster (see {PROG} --help)"
         return f"{_POSITIONAL.get(m[1], m[1])}: required"
     m = re.match(r"one of the arguments (.*) is required$", message)
     if m:
@@ -335,6 +342,21 @@ def build_parser() -> argparse.ArgumentParser:
     _add_experiment_options(e, backends=True)
 
     sub.add_parser("models", help="list the models: each one's parameters, defaults, ranges and citation")
+
+    c = sub.add_parser(
+        "cluster",
+        help="a Dask scheduler here and its workers in batch jobs (SLURM, PBS, SGE, LSF) for --scheduler",
+        description="Start a Dask scheduler here and --jobs batch jobs of Dask workers (dask-jobqueue, the "
+        "cluster extra), print the scheduler's address and run until Ctrl-C, which cancels the jobs. Options "
+        "not given come from the Dask config (~/.config/dask/jobqueue.yaml, --config; docs/conventions.md, "
+        "Compute backends).",
+    )
+    c.add_argument("system", choices=CLUSTER["system"].choices, metavar="SYSTEM", help="|".join(CLUSTER["system"].choices))
+    for f in CLUSTER:
+        if f.option == "--job-extra":
+            _add_field(c, f, action="append", default=[])
+        elif f.option:
+            _add_field(c, f)
     return parser
 
 
@@ -845,12 +867,104 @@ def cmd_models(args, argv) -> None:
             para(f.help() + count, "        ")
 
 
+def cmd_cluster(args, argv) -> None:
+    """``vdr-tca cluster SYSTEM``: a jobqueue cluster (engine.cluster). ``--dry-run`` prints the
+    job script; otherwise the jobs are submitted, the scheduler's address printed on stdout, and
+    the command runs until Ctrl-C (or SIGTERM), which cancels the jobs (exit 0)."""
+    from . import cluster as jq
+    from .sweep.backends import BackendError
+
+    try:
+        jq.import_jobqueue()
+    except BackendError as exc:
+        raise UsageError(str(exc)) from None
+    with jq.config_file(args.config):
+        options = jq.cluster_options(
+            args.system, cores=args.cores, memory=args.memory, processes=args.processes, walltime=args.walltime,
+            account=args.account, queue=args.queue, job_extra=args.job_extra, interface=args.interface,
+            port=args.port,
+        )  # fmt: skip
+        jobs = CLUSTER["jobs"].check(args.jobs)
+        if not args.dry_run and jq.submit_command(args.system) is None:
+            raise UsageError(
+                f"SYSTEM: {jq.SUBMIT[args.system]} is not on PATH: run {PROG} cluster {args.system} on a login "
+                f"node of the {args.system} cluster (--dry-run prints the job script)"
+            )
+        try:
+            cluster = jq.make_cluster(args.system, options)
+        except BackendError as exc:
+            raise UsageError(str(exc)) from None
+        try:
+            if args.dry_run:
+                sys.stdout.write(cluster.job_script())
+                sys.stdout.flush()
+                sys.stderr.write(
+                    f"{PROG}: cluster: dry run: the script of each of {jobs} job(s), with this run's scheduler "
+                    "address; nothing submitted\n"
+                )
+                return
+            _serve_cluster(cluster, args.system, jobs, options["processes"])
+        finally:
+            cluster.close()
+    sys.stderr.write(f"{PROG}: cluster: stopped; its jobs are cancelled\n")
+
+
+#: How often ``vdr-tca cluster`` looks at its workers (seconds).
+CLUSTER_POLL = 1.0
+
+
+def _serve_cluster(cluster, system: str, jobs: int, processes: int) -> None:
+    """Submit the jobs, print the scheduler's address, report the workers as they come and go,
+    until Ctrl-C or SIGTERM (then return; the caller closes the cluster, which cancels the jobs)."""
+    from distributed import Client
+
+    from .cluster import submit_jobs
+    from .sweep.backends import BackendError
+    from .sweep.dask_plugins import register_warm_up
+
+    previous = signal.getsignal(signal.SIGTERM)
+
+    def on_term(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, on_term)
+    client = Client(cluster, set_as_default=False)
+    try:
+        register_warm_up(client, zoo=False)  # every worker loads the kernels as it joins
+        try:
+            submit_jobs(cluster, jobs)
+        except BackendError as exc:
+            raise RunFailure(str(exc)) from None
+        address = cluster.scheduler_address
+        print(address, flush=True)
+        sys.stderr.write(
+            f"{PROG}: cluster: {jobs} {system} job(s) of {processes} worker(s) submitted; sweeps run on them with "
+            f"--scheduler {address}; Ctrl-C cancels the jobs\n"
+        )
+        sys.stderr.flush()
+        workers = None
+        try:
+            while True:
+                n = len(client.nthreads())
+                if n != workers:
+                    sys.stderr.write(f"{PROG}: cluster: {n} worker(s) connected\n")
+                    sys.stderr.flush()
+                    workers = n
+                time.sleep(CLUSTER_POLL)
+        except KeyboardInterrupt:
+            pass
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        client.close()
+
+
 COMMANDS = {
     "run": cmd_run,
     "sweep": lambda a, v: _cmd_sweep_like(a, v, "sweep"),
     "histograms": lambda a, v: _cmd_sweep_like(a, v, "histograms"),
     "experiment": cmd_experiment,
     "models": cmd_models,
+    "cluster": cmd_cluster,
 }
 
 
@@ -891,6 +1005,8 @@ def main(argv: list[str] | None = None) -> int:
         return _fail(error_line(exc), 2)
     except KeyboardInterrupt as exc:
         return _fail(str(exc) or "interrupted; no output written", 130)
+    except RunFailure as exc:
+        return _fail(f"failed: {exc}", 1)
     except BrokenPipeError:  # the reader of a listing left (``vdr-tca models | head``): no more to say
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())  # (Python's flush at exit would fail again)

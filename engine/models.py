@@ -23,6 +23,7 @@ from types import ModuleType
 from . import units
 from .parameters import COMMON_FIELDS, MAX_VMAX, MODEL_FIELDS, ModelParameters, RuleParameters
 from .schema import (
+    CLUSTER,
     COMMAND,
     DETECTORS,
     FORMS,
@@ -797,6 +798,7 @@ def groups(model_id: str = DEFAULT_MODEL) -> dict[str, Schema]:
         "detectors": DETECTORS,
         "road": ROAD,
         "video": VIDEO,
+        "cluster": CLUSTER,
     }
 
 

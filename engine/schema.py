@@ -15,8 +15,9 @@ model's own parameters, which each model declares (the VDR-TCA's are
 :data:`engine.parameters.MODEL_FIELDS`); ``measurement`` -- how a run is measured; ``sweep`` --
 what a density sweep covers; ``live`` -- what the live view adds (the transient before display,
 the p schedule); ``command`` -- what only the command line takes; ``detectors`` -- the local
-measurements (engine.detectors). :data:`FORMS` says which
-fields each dock shows, in order.
+measurements (engine.detectors); ``road`` -- the bottlenecks; ``video`` -- what ``run --video``
+records; ``cluster`` -- the batch jobs of ``vdr-tca cluster`` (engine.cluster). :data:`FORMS` says
+which fields each dock shows, in order.
 
 Also owns the validation primitives every entry point shares (:class:`ParameterError`,
 :func:`parse_number`, :func:`shown`).
@@ -424,6 +425,68 @@ COMMAND = Schema(
     ]
 )
 
+#: The batch systems ``vdr-tca cluster`` starts Dask workers on (engine.cluster, dask-jobqueue).
+BATCH_SYSTEMS = ("slurm", "pbs", "sge", "lsf")
+
+#: ``vdr-tca cluster SYSTEM``: a Dask scheduler here and its workers in batch jobs (engine.cluster).
+#: An option not given leaves the value to the Dask config (~/.config/dask/jobqueue.yaml, --config).
+CLUSTER = Schema(
+    [
+        Field(
+            "system", "Batch system", "choice", None, choices=BATCH_SYSTEMS,
+            tip="the batch system the workers' jobs are submitted to",
+        ),
+        Field(
+            "cores", "Cores per job", "int", None, 1, 4096, option="--cores", metavar="N",
+            tip="cores each job asks for (default: jobqueue.SYSTEM.cores of the Dask config)",
+        ),
+        Field(
+            "memory", "Memory per job", "text", None, option="--memory", metavar="SIZE",
+            tip="memory each job asks for, with a unit: 16GB, 4GiB, 500MB (default: the Dask config's)",
+        ),
+        Field(
+            "processes", "Workers per job", "int", None, 1, 4096, option="--processes", metavar="N",
+            tip="Dask worker processes per job, a divisor of --cores: each runs cores / N threads "
+            "(default: the Dask config's, else --cores: one thread each)",
+        ),
+        Field(
+            "walltime", "Walltime", "text", None, option="--walltime", metavar="HH:MM:SS",
+            tip="time limit of each job: HH:MM:SS (slurm also D-HH:MM:SS, lsf HH:MM; default: the Dask config's)",
+        ),
+        Field(
+            "account", "Account", "text", None, option="--account", metavar="NAME",
+            tip="the account (slurm, pbs) or project (sge, lsf) the jobs are charged to",
+        ),
+        Field("queue", "Queue", "text", None, option="--queue", metavar="NAME", tip="the queue or partition of the jobs"),
+        Field(
+            "jobs", "Jobs", "int", 1, 1, 10_000, option="--jobs", metavar="N",
+            tip="jobs submitted (workers: N x --processes)",
+        ),
+        Field(
+            "job_extra", "Job directives", "text", None, option="--job-extra", metavar="DIRECTIVE",
+            tip="one more directive of the job script's header, e.g. --gres=gpu:1 (repeatable; added to "
+            "the Dask config's)",
+        ),
+        Field(
+            "interface", "Interface", "text", None, option="--interface", metavar="NAME",
+            tip="the network interface the scheduler and workers use, e.g. ib0 (default: the Dask config's, "
+            "else the host's address)",
+        ),
+        Field(
+            "port", "Scheduler port", "int", 0, 0, 65535, option="--port", metavar="PORT",
+            tip="the scheduler's port (0: a free one)",
+        ),
+        Field(
+            "config", "Config file", "text", None, option="--config", metavar="FILE.yaml|FILE.toml",
+            tip="a Dask config file with a jobqueue: section, read over ~/.config/dask/jobqueue.yaml",
+        ),
+        Field(
+            "dry_run", "Dry run", "flag", False, option="--dry-run",
+            tip="print the job script and exit: nothing is submitted",
+        ),
+    ]
+)
+
 #: Local measurements (engine.detectors): point detectors, their windows, Edie's tiles.
 DETECTORS = Schema(
     [
@@ -487,7 +550,7 @@ VIDEO = Schema(
     ]
 )
 
-GROUPS = ("registry", "model", "measurement", "sweep", "live", "command", "detectors", "road", "video")
+GROUPS = ("registry", "model", "measurement", "sweep", "live", "command", "detectors", "road", "video", "cluster")
 
 #: The fields each dock shows, in order, as (group, name) or (group, name, changes): the model's
 #: fields are those of the model chosen, ``registry`` is the choice of model (engine.models:

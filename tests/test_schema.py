@@ -11,7 +11,7 @@ from PySide6 import QtWidgets
 
 from engine import cli, models
 from engine.parameters import MODEL_FIELDS, Measurement, ModelParameters
-from engine.schema import COMMAND, MEASUREMENT, SWEEP, Field, ParameterError, Schema
+from engine.schema import CLUSTER, COMMAND, MEASUREMENT, SWEEP, Field, ParameterError, Schema
 from vdrgui.params_dock import ParameterDock
 from vdrgui.sweep_dock import SweepDock
 
@@ -150,6 +150,8 @@ def test_an_option_out_of_range_is_refused_naming_the_option_and_range(field, tm
     out = ["--out", str(tmp_path / "x")]
     if field is COMMAND["scale"]:
         argv = ["experiment", "m2", *bad, *out]
+    elif field in CLUSTER.fields:  # vdr-tca cluster: its dry run submits nothing, writes nothing
+        argv = ["cluster", "slurm", "--dry-run", "--cores", "2", "--memory", "1GB", *bad]
     elif field.name in ("density", "vehicles"):  # the model's count: run alone takes it
         argv = ["run", *bad, *out]
     elif field in SWEEP.fields or field in (COMMAND["threads"], COMMAND["local_cluster"]):

@@ -22,6 +22,7 @@ import logging
 import os
 import time
 import uuid
+import warnings
 from collections.abc import Callable, Sequence
 
 from ..runs import Cancelled
@@ -211,6 +212,56 @@ def _warm_worker(zoo: bool) -> int:
     return os.getpid()
 
 
+def _engine_version() -> str:
+    """On a worker: the version of the engine it runs (:func:`check_versions`)."""
+    from .. import __version__
+
+    return __version__
+
+
+#: The packages whose versions must be the same on the client, the scheduler and the workers.
+VERSIONED_PACKAGES = ("dask", "distributed")
+
+
+def check_versions(client, option: str = "--scheduler") -> None:
+    """Refuse a cluster that runs other versions than this process: ``dask`` and ``distributed``
+    on the scheduler and every worker (``client.get_versions``), and the engine's ``__version__``
+    on every worker (``client.run``). Raises :class:`BackendError`, one line naming both versions
+    and where the other one runs; workers that join later are not checked."""
+    from .. import __version__
+
+    try:
+        versions = client.get_versions(check=False)
+    except Exception as exc:
+        raise BackendError(f"{option}: cannot ask the cluster its versions: {_first_line(exc)}") from None
+    ours = versions.get("client", {}).get("packages", {})
+    places = [("the scheduler", versions.get("scheduler") or {})]
+    places += [(f"the worker {addr}", info or {}) for addr, info in sorted((versions.get("workers") or {}).items())]
+    for package in VERSIONED_PACKAGES:
+        for where, info in places:
+            theirs = (info.get("packages") or {}).get(package)
+            if theirs != ours.get(package):
+                raise BackendError(
+                    f"{option}: {where} runs {package} {theirs}, this process {package} {ours.get(package)}; "
+                    "install the same versions on both"
+                )
+    try:
+        engines = client.run(_engine_version)
+    except Exception as exc:
+        raise BackendError(f"{option}: the workers cannot run the engine: {_first_line(exc)}") from None
+    for addr, theirs in sorted(engines.items()):
+        if theirs != __version__:
+            raise BackendError(
+                f"{option}: the worker {addr} runs vdr-tca-explorer {theirs}, this process {__version__}; "
+                "install the same version on the workers"
+            )
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return f"{type(exc).__name__}: {text.splitlines()[0]}" if text else type(exc).__name__
+
+
 # -- Dask ----------------------------------------------------------------------------------------
 def _import_distributed(option: str = "dask"):
     try:
@@ -262,9 +313,14 @@ class DaskBackend(Backend):
         return int(sum(self.client.nthreads().values()))
 
     def warm(self, zoo: bool) -> None:
-        """Load the kernels on every worker (``zoo``: the other models' too)."""
+        """Load the kernels on every worker (``zoo``: the other models' too): the
+        :class:`~engine.sweep.dask_plugins.WarmUp` plugin, so that the workers that join later
+        are warmed too, or, if the scheduler refuses it, ``client.run`` on the workers of now."""
         if zoo not in self._warmed:
-            self.client.run(_warm_worker, zoo)
+            from .dask_plugins import register_warm_up
+
+            if not register_warm_up(self.client, zoo):
+                self.client.run(_warm_worker, zoo)
             self._warmed.add(zoo)
 
     def run(self, spec, *, progress=None, should_stop=None, on_point=None, progress_interval=0.1):
@@ -378,11 +434,14 @@ def local_cluster(n_workers: int, *, processes: bool = True, **kwargs) -> DaskBa
 
 def connect(address: str, *, timeout: float = 5.0, **kwargs) -> DaskBackend:
     """A Dask backend on the scheduler at ``address`` (``tcp://HOST:PORT``). Raises
-    :class:`BackendError` when it cannot be reached within ``timeout`` seconds or has no worker.
-    ``close`` closes the client, never the scheduler."""
+    :class:`BackendError` when it cannot be reached within ``timeout`` seconds, has no worker, or
+    runs other versions of dask, distributed or the engine (:func:`check_versions`). ``close``
+    closes the client, never the scheduler."""
     distributed = _import_distributed("--scheduler")
     try:
-        client = distributed.Client(address, timeout=timeout, set_as_default=False)
+        with warnings.catch_warnings():  # its table of versions: check_versions says it in one line
+            warnings.simplefilter("ignore", distributed.versions.VersionMismatchWarning)
+            client = distributed.Client(address, timeout=timeout, set_as_default=False)
     except (OSError, TimeoutError, ValueError) as exc:
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise BackendError(f"--scheduler: cannot reach {address}: {reason}") from None
@@ -393,6 +452,7 @@ def connect(address: str, *, timeout: float = 5.0, **kwargs) -> DaskBackend:
         client.close()
         raise BackendError(f"--scheduler: {address} has no worker ({type(exc).__name__})") from None
     try:
+        check_versions(client, "--scheduler")
         return DaskBackend(client, name="dask-scheduler", owned=(client,), **kwargs)
     except BaseException:
         client.close()
