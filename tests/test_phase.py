@@ -16,7 +16,6 @@ from engine.formats import FileFormatError, parse_json
 from engine.parameters import Measurement, ModelParameters
 from engine.phase import (
     QUANTITY_NAMES,
-    Axis,
     PhaseMaps,
     PhaseSpec,
     cell_values,
