@@ -768,9 +768,9 @@ def _cmd_sweep_like(args, argv, kind: str) -> None:
 
 
 def cmd_phase(args, argv) -> None:
-    from .formats import local_path, sweep_csv
-    from .outputs import AtomicOutputs, sidecar_path
-    from .phase import PhaseMaps, phase_csv, phase_sidecar
+    from .formats import local_path
+    from .outputs import AtomicOutputs
+    from .phase import PhaseMaps, write_phase
 
     spec = _phase_spec(args)
     chosen = _backend_options(args)
@@ -786,11 +786,7 @@ def cmd_phase(args, argv) -> None:
     _stop_if_interrupted()
     maps = PhaseMaps(spec, result)
     with AtomicOutputs() as files:
-        files.write_text(args.out, phase_csv(spec, maps))
-        files.write_text(points, sweep_csv(result))
-        doc = phase_sidecar(spec, maps, argv, threads, backend=where)
-        doc["files"] = {"derived": str(args.out), "points": str(points)}
-        files.write_sidecar(sidecar_path(args.out), doc)
+        write_phase(files, args.out, spec, maps, argv, threads, backend=where)
 
 
 def _scaled(exp, scale: float):

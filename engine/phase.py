@@ -256,6 +256,26 @@ def cell_done(result, spec: PhaseSpec, ix: int, iy: int) -> bool:
     return bool(result.completed[first : first + len(spec.branches)].all())
 
 
+def cell_sweep(result, spec: PhaseSpec, ix: int, iy: int):
+    """One cell's branches as a sweep result of their own (a ``SweepResult`` of
+    ``len(spec.branches)`` curves, labelled by their starts; the runs, seeds and completion of
+    ``result``'s curves ``spec.curve(ix, iy, b)``), to draw as any fundamental diagram. Curve
+    ``b`` of it is curve ``spec.curve(ix, iy, b)`` of ``result``."""
+    from .sweep.result import SweepResult
+
+    first = spec.curve(ix, iy, 0)
+    cells = slice(first, first + len(spec.branches))
+    curves = tuple(Curve(b, c.changes) for b, c in zip(spec.branches, spec.sweep.curves[cells], strict=True))
+    sub = SweepSpec(
+        spec.sweep.base, spec.vehicles, spec.measurement, curves=curves, replicas=spec.replicas, road=spec.road
+    )
+    return SweepResult(
+        spec=sub, scalars={name: a[cells] for name, a in result.scalars.items()}, seeds=result.seeds[cells],
+        speed_counts=result.speed_counts[cells], space_gap_counts=result.space_gap_counts[cells],
+        time_gap_counts=result.time_gap_counts[cells], completed=result.completed[cells], elapsed=result.elapsed,
+    )  # fmt: skip
+
+
 def cell_values(result, spec: PhaseSpec, ix: int, iy: int) -> dict[str, float]:
     """The derived values (:data:`QUANTITIES`) of one cell from its finished runs (replica means);
     NaN where a value is not defined: the capacity drop and hysteresis with one branch, the wave
@@ -369,6 +389,21 @@ def phase_sidecar(spec: PhaseSpec, maps: PhaseMaps, command=None, threads=None, 
     doc["cells_done"] = int(maps.done.sum())
     doc["cells"] = int(maps.done.size)
     return doc
+
+
+def write_phase(files, path, spec: PhaseSpec, maps: PhaseMaps, command=None, threads=None, backend=None):
+    """Write a phase diagram's files into ``files`` (an open ``engine.outputs.AtomicOutputs``):
+    the long table at ``path`` (:func:`phase_csv`), every cell's sweep beside it as
+    ``NAME.points.csv`` (``engine.formats.sweep_csv``) and the sidecar (:func:`phase_sidecar`):
+    what ``vdr-tca phase --out PATH`` writes and the app exports. Returns the points' path."""
+    from .formats import local_path, sweep_csv
+    from .outputs import sidecar_path
+
+    points = local_path(path, "points")
+    files.write_text(path, phase_csv(spec, maps))
+    files.write_text(points, sweep_csv(maps.result))
+    files.write_sidecar(sidecar_path(path), phase_sidecar(spec, maps, command, threads, backend=backend))
+    return points
 
 
 def phase_spec_to_dict(spec: PhaseSpec) -> dict:

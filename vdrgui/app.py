@@ -29,7 +29,11 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="vdrgui figure NAME|--all|--list --out DIR draws the paper's figures headless "
         "(see vdrgui figure --help).",
     )
-    p.add_argument("--preset", metavar="NAME", help="open with a paper figure's preset and start its runs")
+    p.add_argument(
+        "--preset",
+        metavar="NAME",
+        help="open with a paper figure's preset and start its runs (phase-p0-p: the Presets menu's phase diagram)",
+    )
     p.add_argument(
         "--screenshot", metavar="PNG", help="save the whole window once the started work is done, then exit"
     )
@@ -138,12 +142,16 @@ def main(argv: list[str] | None = None) -> int:
 
     from engine import experiments
 
+    from .phase_dock import PRESET_NAME
+
     initial = None
     sweep_exp = None
-    if args.preset:
+    phase = args.preset == PRESET_NAME
+    if args.preset and not phase:
         if args.preset not in experiments.EXPERIMENTS:
             return _fail(
-                f"--preset: unknown figure {args.preset!r}; known: {', '.join(experiments.EXPERIMENTS)}"
+                f"--preset: unknown figure {args.preset!r}; known: {', '.join(experiments.EXPERIMENTS)}, "
+                f"{PRESET_NAME}"
             )
         exp = experiments.get(args.preset)
         if exp.sweep is not None:
@@ -182,6 +190,8 @@ def main(argv: list[str] | None = None) -> int:
         win.show()
         if sweep_exp is not None:
             win.load_experiment(sweep_exp)
+        elif phase:
+            win.load_phase_preset()
         return app.exec()
 
     win.interactive = False
@@ -190,7 +200,7 @@ def main(argv: list[str] | None = None) -> int:
     started = {"time": None, "target": None}
 
     def on_reset(_params):
-        if sweep_exp is not None or started["time"] is not None:
+        if sweep_exp is not None or phase or started["time"] is not None:
             return
         # From the reset's own step: a fast run may be far on by the time this slot runs.
         started["time"] = t0 = win.controller.buffer.reset_time
@@ -252,6 +262,9 @@ def main(argv: list[str] | None = None) -> int:
     win.controller.stepped.connect(on_stepped)
     if sweep_exp is not None:  # the figure's sweep runs; the screenshot waits for all its points
         win.load_experiment(sweep_exp)
+        win.sweep_controller.finished.connect(lambda _result: QtCore.QTimer.singleShot(300, finish))
+    elif phase:  # the phase diagram's cells fill in; the screenshot waits for all of them
+        win.load_phase_preset()
         win.sweep_controller.finished.connect(lambda _result: QtCore.QTimer.singleShot(300, finish))
     QtCore.QTimer.singleShot(600_000, give_up)
     app.exec()

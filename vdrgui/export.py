@@ -10,7 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from PySide6 import QtCore, QtGui
+from PySide6 import QtCore, QtGui, QtWidgets
 
 from engine.formats import (
     detector_spec_to_dict,
@@ -146,7 +146,10 @@ def widget_svg_bytes(widget, title: str = "VDR-TCA Explorer") -> bytes:
     gen.setViewBox(QtCore.QRect(0, 0, size.width(), size.height()))
     gen.setTitle(title)
     painter = QtGui.QPainter(gen)
-    widget.render(painter)
+    if isinstance(widget, QtWidgets.QGraphicsView):
+        widget.render(painter)  # the scene, at the view's size
+    else:  # a widget of several plots: each child painted in place
+        QtWidgets.QWidget.render(widget, painter, QtCore.QPoint())
     painter.end()
     buffer.close()
     return bytes(data.data())

@@ -343,21 +343,18 @@ class Files:
 
     # -- a result view -------------------------------------------------------------------------
     def export_view(self, kind: str, what: str):
-        """``what`` of :data:`VIEW_EXPORTS` of the result view ``kind``, through a dialog."""
-        view = self.window.views[kind]
+        """``what`` of :data:`VIEW_EXPORTS` of the result view ``kind`` (a sweep's kind, or
+        ``"phase"``: the phase diagram's tab), through a dialog."""
+        view = self.window.result_view(kind)
         if view.result is None:
             self.window.statusBar().showMessage("nothing to export yet", 4000)
             return
         title, filt, suffix = VIEW_EXPORTS[what]
+        if kind == "phase" and what == "csv":
+            title = "Save the phase diagram (CSV, NAME.points.csv + JSON)"
         path = self.save_path(title, filt, (view.name or kind) + suffix)
         if path:
-            fn = {
-                "png": view.write_png,
-                "svg": view.write_svg,
-                "csv": view.write_csv,
-                "sweep": view.write_sweep,
-            }
-            self._write(fn[what], path)
+            self._write(getattr(view, f"write_{what}"), path)
 
     # -- saved sweeps and presets --------------------------------------------------------------
     def open_sweep(self, path) -> bool:

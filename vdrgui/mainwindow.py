@@ -34,6 +34,8 @@ from .frames import Frames
 from .inspector_dock import InspectorDock
 from .live import HISTORY_BUDGET_BYTES, LiveConfig, LiveController
 from .params_dock import ParameterDock
+from .phase_dock import PRESET_NAME, PhaseDock, preset_spec
+from .phase_view import PHASE, PhaseView
 from .readout_dock import ReadoutDock
 from .results_view import ResultsView
 from .ring_view import RingDock
@@ -138,6 +140,11 @@ class MainWindow(QtWidgets.QMainWindow):
             self.tabs.add(view, TITLES[kind].tab, TITLES[kind].short)
         self.local_view = LocalView()
         self.tabs.add(self.local_view, "Local measurements", "Local")
+        # A phase diagram's sweep runs through the same SweepController (kind PHASE).
+        self.phase_view = PhaseView()
+        self.phase_view.point_clicked.connect(lambda c, j: self.open_point_live(PHASE, c, j))
+        self.phase_view.export_requested.connect(lambda what: self.files.export_view(PHASE, what))
+        self.tabs.add(self.phase_view, "Phase diagram", "Phase")
         self.setCentralWidget(self.tabs)
 
     def _build_docks(self):
@@ -145,6 +152,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.readout_dock = ReadoutDock(self)
         self.inspector_dock = InspectorDock(self)
         self.sweep_dock = SweepDock(self)
+        self.phase_dock = PhaseDock(self)
         self.ring_dock = RingDock(self)
         self.detector_dock = DetectorDock(self.detectors, self)
         left, right = (
@@ -154,8 +162,10 @@ class MainWindow(QtWidgets.QMainWindow):
         self.addDockWidget(left, self.params_dock)
         self.addDockWidget(left, self.sweep_dock)
         self.tabifyDockWidget(self.params_dock, self.sweep_dock)
+        self.addDockWidget(left, self.phase_dock)
+        self.tabifyDockWidget(self.sweep_dock, self.phase_dock)
         self.addDockWidget(left, self.detector_dock)
-        self.tabifyDockWidget(self.sweep_dock, self.detector_dock)
+        self.tabifyDockWidget(self.phase_dock, self.detector_dock)
         self.params_dock.raise_()
         self.addDockWidget(right, self.readout_dock)
         self.addDockWidget(right, self.inspector_dock)
@@ -194,13 +204,13 @@ class MainWindow(QtWidgets.QMainWindow):
         self.inspector_dock.cell_selected.connect(lambda cell: self.frames.select_at(-1, cell))
         self.sweep_dock.start_requested.connect(lambda spec, kind: self.start_sweep(spec, kind))
         self.sweep_dock.cancel_requested.connect(s.cancel)
+        self.phase_dock.start_requested.connect(lambda spec: self.start_phase(spec))
+        self.phase_dock.cancel_requested.connect(s.cancel)
         s.result_changed.connect(
-            lambda filling: self.views[s.kind].set_result(s.result, s.name, s.sections, filling_in=filling)
+            lambda filling: self.result_view(s.kind).set_result(s.result, s.name, s.sections, filling_in=filling)
         )
-        s.progress.connect(self.sweep_dock.show_progress)
-        s.finished.connect(
-            lambda r: self.sweep_dock.show_finished(int(r.completed.sum()), r.completed.size, r.elapsed)
-        )
+        s.progress.connect(lambda done, total: self._run_dock(s.kind).show_progress(done, total))
+        s.finished.connect(self._sweep_finished)
         s.failed.connect(self._sweep_failed)
         s.result_changed.connect(
             lambda _filling: self.local_view.set_sweep(s.result) if s.kind == Kind.FUNDAMENTAL else None
@@ -271,8 +281,9 @@ class MainWindow(QtWidgets.QMainWindow):
         self._show_live(ts.params, ts.transient, f"opened {ts.label} live", ts.road)
 
     def open_point_live(self, kind: str, curve: int, point: int):
-        """Open the exact run behind a sweep point (its parameters and seed) in the live view."""
-        r = self.views[kind].result
+        """Open the exact run behind a sweep point (its parameters and seed) in the live view:
+        ``kind`` names the view whose result it is (a sweep's kind, or PHASE)."""
+        r = self.result_view(kind).result
         if r is None:
             return
         spec = r.spec
@@ -338,15 +349,54 @@ class MainWindow(QtWidgets.QMainWindow):
         self.sweep_controller.cancel()
         return True
 
+    def result_view(self, kind: str):
+        """The tab that shows results of ``kind``: a sweep's view, or the phase diagram's."""
+        return self.phase_view if kind == PHASE else self.views[kind]
+
+    def _run_dock(self, kind: str):
+        """The dock that started runs of ``kind``."""
+        return self.phase_dock if kind == PHASE else self.sweep_dock
+
+    def _replacing(self, kind: str) -> None:
+        """The other dock's run (if it was running) gives way to a new one of ``kind``."""
+        other = self.sweep_dock if kind == PHASE else self.phase_dock
+        if other.is_running:
+            other.running(False, f"cancelled for the {'phase diagram' if kind == PHASE else 'sweep'}")
+
     def start_sweep(self, spec, kind: str, name: str = "", sections=()) -> bool:
         """Run a sweep in the background (asks first if one computes); its curves fill in."""
         if not self.may_replace_sweep():
             return False
+        self._replacing(kind)
         self.sweep_controller.start(spec, kind, name, sections)
         self.tabs.setCurrentWidget(self.views[kind])
         runs = len(spec.curves) * len(spec.vehicles) * spec.replicas
         self.sweep_dock.running(True, f"running {name or 'sweep'}: {runs:,} runs")
         return True
+
+    def start_phase(self, spec, name: str = "") -> bool:
+        """Run a phase diagram (an engine.phase.PhaseSpec) in the background: its sweep through
+        the sweep controller (asks first if one computes); the map fills in as cells finish."""
+        if not self.may_replace_sweep():
+            return False
+        self._replacing(PHASE)
+        job = self.sweep_controller.start(spec.sweep, PHASE, name)
+        self.phase_view.watch(spec, job, name)
+        self.tabs.setCurrentWidget(self.phase_view)
+        sweep = spec.sweep
+        runs = len(sweep.curves) * len(sweep.vehicles) * sweep.replicas
+        nx, ny = spec.shape
+        self.phase_dock.running(True, f"running {name or 'phase diagram'}: {nx} × {ny} cells, {runs:,} runs")
+        return True
+
+    def load_phase_preset(self) -> bool:
+        """Presets → Phase diagram (p0 × p): fill the Phase dock and start it."""
+        if not self.may_replace_sweep():
+            return False
+        spec = preset_spec()
+        self.phase_dock.show_spec(spec)
+        self.phase_dock.raise_()
+        return self.start_phase(spec, PRESET_NAME)
 
     def load_experiment(self, exp):
         """A paper figure from the Presets menu: fill the sweep dock and start its runs."""
@@ -356,8 +406,16 @@ class MainWindow(QtWidgets.QMainWindow):
         self.sweep_dock.raise_()
         return self.start_sweep(exp.sweep, exp.kind, exp.name, exp.sections)
 
+    def _sweep_finished(self, r):
+        kept, total = int(r.completed.sum()), r.completed.size
+        if self.sweep_controller.kind == PHASE:
+            maps = self.phase_view.maps
+            self.phase_dock.show_finished(kept, total, r.elapsed, (int(maps.done.sum()), maps.done.size))
+        else:
+            self.sweep_dock.show_finished(kept, total, r.elapsed)
+
     def _sweep_failed(self, message: str):
-        self.sweep_dock.running(False, "failed")
+        self._run_dock(self.sweep_controller.kind).running(False, "failed")
         self.show_failure(f"sweep failed: {message}")
 
     # -- events --------------------------------------------------------------------------------

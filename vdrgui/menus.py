@@ -94,6 +94,20 @@ ACTIONS = (
         lambda w: w.files.export_local_dialog(),
         tip="The live series with the detectors' readings, tiles and records beside it (NAME.detectors.csv …) + JSON",
     ),
+    Action(
+        "actionExportPhase",
+        "Export phase diagram (CSV)…",
+        lambda w: w.files.export_view("phase", "csv"),
+        tip="The phase diagram's long CSV, NAME.points.csv (every cell's sweep) and the JSON sidecar: the files "
+        "of vdr-tca phase",
+    ),
+    Action(
+        "preset_phase",
+        "Phase diagram (p0 × p)",
+        lambda w: w.load_phase_preset(),
+        tip="6 × 6 cells of p0 and p, each a sweep of 30 densities from a free and a jammed start (K = 300): "
+        "about 10 s",
+    ),
     Action("actionQuit", "Quit", lambda w: w.close(), StandardKey.Quit),
     Action("actionOpenSweep", "Open saved sweep…", lambda w: w.files.open_sweep_dialog()),
     Action(
@@ -134,6 +148,7 @@ MENUS = (
             "actionExportSeries",
             "actionExportVideo",
             "actionExportLocal",
+            "actionExportPhase",
             None,
             "actionOpenSweep",
             "actionSaveLivePreset",
@@ -148,11 +163,11 @@ MENUS = (
         "menuRun",
         ("actionRun", "actionStep", "actionBack", "actionStepN", "actionBackN", "actionReset"),
     ),
-    ("&Presets", "menuPresets", _preset_names()),
+    ("&Presets", "menuPresets", ("preset_phase", None, *_preset_names())),
     (
         "&View",
         "menuView",
-        ("parameterDock", "sweepDock", "detectorDock", "readoutDock", "inspectorDock", "ringDock", "runToolbar", None)
+        ("parameterDock", "sweepDock", "phaseDock", "detectorDock", "readoutDock", "inspectorDock", "ringDock", "runToolbar", None)
         + ("actionFollow", "actionRealUnits"),
     ),
     ("&Help", "menuHelp", ("actionShortcuts", "actionAbout")),

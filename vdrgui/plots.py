@@ -845,6 +845,130 @@ class OrderPanel(Panel):
         self.derived_text = "\n".join(texts)
 
 
+def nearest_curve_point(panel, result, view_pos, within: float = 0.03) -> tuple[int, int] | None:
+    """(curve, point) of ``result`` drawn in ``panel`` (a FundamentalPanel or an OrderPanel)
+    nearest to a position in the panel's view, within ``within`` of the view's size."""
+    (x0, x1), (y0, y1) = panel.plot.getViewBox().viewRange()
+    quantity = getattr(panel, "quantity", None) or getattr(panel, "name", "flow")
+    y = result.mean(quantity)
+    if isinstance(panel, FundamentalPanel):
+        y = np.array([panel._scale(row) for row in y])
+    k = result.densities
+    done = result.completed.any(axis=2)
+    dx = (k[None, :] - view_pos.x()) / max(x1 - x0, 1e-12)
+    dy = (y - view_pos.y()) / max(y1 - y0, 1e-12)
+    d = np.where(done & np.isfinite(y), np.hypot(dx, dy), np.inf)
+    c, j = np.unravel_index(int(np.argmin(d)), d.shape)
+    return (int(c), int(j)) if d[c, j] < within else None
+
+
+class CellPanel(FundamentalPanel):
+    """The fundamental diagram (k, q) of one phase-diagram cell: its branches (an
+    ``engine.phase.cell_sweep`` result) with everything a FundamentalPanel marks, and the
+    cell's capacity drop (``engine.phase.cell_values``) as a red bar from the free branch's
+    capacity down to the congested branch at the critical density."""
+
+    DROP_PEN = pg.mkPen((200, 0, 0), width=3)
+
+    _values: dict | None = None
+
+    def update(self, result, values: dict | None = None, filling_in: bool = False):
+        """``values``: the cell's derived values once it is done (None: still running)."""
+        self._values = values
+        super().update(result, with_derived=values is not None, filling_in=filling_in)
+        if values is None or not np.isfinite(values.get("capacity_drop", np.nan)):
+            return
+        kc, qc, drop = values["critical_density"], values["capacity"], values["capacity_drop"]
+        bar = curve_item([kc, kc], self._scale(np.array([qc, qc - drop])), pen=self.DROP_PEN)
+        bar.setZValue(25)
+        self._add(bar)
+        self._extra.append((bar, f"capacity drop {drop:.3f} veh/step"))
+
+    def _hysteresis(self, result, k, flow, done):
+        """The hysteresis arrows only where the cell has hysteresis (its branches' flows differ
+        by more than the phase's tolerance somewhere: ``hysteresis_low`` is defined)."""
+        if np.isfinite((self._values or {}).get("hysteresis_low", np.nan)):
+            super()._hysteresis(result, k, flow, done)
+
+
+class PhaseMapPanel(Panel):
+    """A phase diagram's map of one quantity: cell (ix, iy) is the unit square around (ix, iy),
+    coloured by its value (viridis; the colour bar beside the map gives the scale), light grey
+    while it is not computed yet, white where the value is not defined for it (engine.phase:
+    NaN). The axes are the two parameters, ticked with their values; :meth:`cell_at` finds the
+    cell under a point of the scene."""
+
+    PENDING = (205, 205, 205, 255)
+    UNDEFINED = (255, 255, 255, 255)
+    SELECTED_PEN = pg.mkPen((220, 20, 60), width=3)
+
+    def __init__(self, plot=None):
+        super().__init__(plot, "phaseMap")
+        self.image = pg.ImageItem(axisOrder="row-major")
+        self.plot.addItem(self.image)
+        self.cmap = pg.colormap.get("viridis")
+        self.bar = pg.ColorBarItem(values=(0, 1), colorMap=self.cmap, interactive=False, width=14)
+        plain_axis(self.bar.axis)
+        self.bar.axis.setTextPen(pg.mkPen(30, 30, 30))
+        # Beside the map as ColorBarItem.setImageItem(insert_in=) puts it; the image is coloured
+        # here (its not-yet and undefined cells are not on the scale), so the bar is not linked.
+        self.plot.layout.addItem(self.bar, 2, 5)
+        self.plot.layout.setColumnFixedWidth(4, 5)
+        self.selected = QtWidgets.QGraphicsRectItem(0, 0, 1, 1)
+        self.selected.setPen(self.SELECTED_PEN)
+        self.selected.setZValue(10)
+        self.selected.hide()
+        self.plot.addItem(self.selected, ignoreBounds=True)
+        self.plot.setMouseEnabled(False, False)  # a few cells: nothing to pan or zoom
+        self.shape = (0, 0)
+
+    def set_axes(self, spec, label_of):
+        """Ticks at every value of ``spec``'s axes (the tidy axis leaves out those that would
+        touch), titled ``label_of(name)``."""
+        nx, ny = spec.shape
+        self.shape = (nx, ny)
+        for ax, axis in (("bottom", spec.x), ("left", spec.y)):
+            self.plot.getAxis(ax).setTicks([[(i, f"{v:g}") for i, v in enumerate(axis.values)]])
+        _style(self.plot, label_of(spec.x.name), label_of(spec.y.name))
+        self.plot.showGrid(x=False, y=False)
+        self.plot.setRange(xRange=(-0.5, nx - 0.5), yRange=(-0.5, ny - 0.5), padding=0)
+
+    def update(self, values: np.ndarray, done: np.ndarray, title: str):
+        """Colour the cells by ``values`` (float64[nx, ny]) where ``done``; the colour bar's range
+        is that of the finite values shown."""
+        nx, ny = values.shape
+        finite = done & np.isfinite(values)
+        lo, hi = (float(values[finite].min()), float(values[finite].max())) if finite.any() else (0.0, 1.0)
+        if hi <= lo:  # one value everywhere: a range around it
+            pad = 0.05 * max(abs(lo), 1.0)
+            lo, hi = lo - pad, hi + pad
+        scaled = np.clip((np.where(finite, values, lo) - lo) / (hi - lo), 0.0, 1.0)
+        rgba = self.cmap.map(scaled.ravel(), mode="byte").reshape(nx, ny, 4)
+        rgba[~done] = self.PENDING
+        rgba[done & ~np.isfinite(values)] = self.UNDEFINED
+        # Row-major: row = y (drawn upwards from 0), column = x.
+        self.image.setImage(np.ascontiguousarray(rgba.transpose(1, 0, 2)), autoLevels=False, levels=(0, 255))
+        self.image.setRect(QtCore.QRectF(-0.5, -0.5, nx, ny))
+        self.bar.setLevels((lo, hi))
+        self.plot.setTitle(title, size="10pt", color="#202020")
+
+    def select(self, cell: tuple[int, int] | None):
+        if cell is None:
+            self.selected.hide()
+            return
+        self.selected.setRect(QtCore.QRectF(cell[0] - 0.5, cell[1] - 0.5, 1, 1))
+        self.selected.show()
+
+    def cell_at(self, scene_pos) -> tuple[int, int] | None:
+        """The (ix, iy) of the cell under ``scene_pos``, or None outside the map."""
+        if not self.plot.getViewBox().sceneBoundingRect().contains(scene_pos):
+            return None
+        at = self.plot.getViewBox().mapSceneToView(scene_pos)
+        ix, iy = int(np.floor(at.x() + 0.5)), int(np.floor(at.y() + 0.5))
+        nx, ny = self.shape
+        return (ix, iy) if 0 <= ix < nx and 0 <= iy < ny else None
+
+
 _GREY_LUT = np.stack([np.linspace(255, 0, 256)] * 3 + [np.full(256, 255)], axis=1).astype(np.uint8)
 MEAN_PEN = pg.mkPen((220, 30, 30), width=3)
 STD_PEN = pg.mkPen((30, 90, 220), width=1.5)

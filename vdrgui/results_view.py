@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtCore, QtWidgets
 
@@ -28,6 +27,7 @@ from .plots import (
     SharedLegend,
     default_section,
     legend_entries,
+    nearest_curve_point,
     text_problems,
 )
 
@@ -308,19 +308,7 @@ class ResultsView(QtWidgets.QWidget):
 
     def nearest_point(self, panel, view_pos) -> tuple[int, int] | None:
         """(curve, point) nearest to a position in the panel's view, within 3 % of the view."""
-        r = self.result
-        (x0, x1), (y0, y1) = panel.plot.getViewBox().viewRange()
-        quantity = getattr(panel, "quantity", None) or getattr(panel, "name", "flow")
-        y = r.mean(quantity)
-        if isinstance(panel, FundamentalPanel):
-            y = np.array([panel._scale(row) for row in y])
-        k = r.densities
-        done = r.completed.any(axis=2)
-        dx = (k[None, :] - view_pos.x()) / max(x1 - x0, 1e-12)
-        dy = (y - view_pos.y()) / max(y1 - y0, 1e-12)
-        d = np.where(done & np.isfinite(y), np.hypot(dx, dy), np.inf)
-        c, j = np.unravel_index(int(np.argmin(d)), d.shape)
-        return (int(c), int(j)) if d[c, j] < 0.03 else None
+        return nearest_curve_point(panel, self.result, view_pos)
 
     # -- checks ------------------------------------------------------------------------------
     def clipped_labels(self) -> list[dict]:

@@ -88,7 +88,7 @@ class WindowLayout:
         # The parameters as wide as their fields want (none under its label) if that is at most
         # a quarter of the width; the readouts and inspector about a third.
         left, right = w.params_dock, w.readout_dock
-        wanted = max(d.widget().sizeHint().width() for d in (w.params_dock, w.sweep_dock, w.detector_dock))
+        wanted = max(d.widget().sizeHint().width() for d in (w.params_dock, w.sweep_dock, w.phase_dock, w.detector_dock))
         bar = w.style().pixelMetric(QtWidgets.QStyle.PixelMetric.PM_ScrollBarExtent)
         w.resizeDocks(
             [left, right],
@@ -115,7 +115,7 @@ class WindowLayout:
             if new > old:
                 return
         resized = []  # (area, dock, share)
-        docks = (w.params_dock, w.sweep_dock, w.detector_dock, w.readout_dock, w.inspector_dock, w.ring_dock)
+        docks = (w.params_dock, w.sweep_dock, w.phase_dock, w.detector_dock, w.readout_dock, w.inspector_dock, w.ring_dock)
         for area in (Area.LeftDockWidgetArea, Area.RightDockWidgetArea):
             shown = [d for d in docks if w.dockWidgetArea(d) == area and d.isVisible() and not d.isFloating()]
             if not shown:

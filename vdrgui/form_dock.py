@@ -1,0 +1,185 @@
+"""A dock that runs something described by a schema form: the Sweep and Phase diagram docks.
+
+:class:`FormDock` makes its fields from ``engine.models.form_fields(form, model)`` (the engine's
+schema: labels, tips, defaults, choices), changes the model's rows when another model is chosen,
+puts a refusal (an engine :class:`~engine.schema.ParameterError`) under the field that answers
+for it, and pins Start / Cancel, the progress bar and the time left under the fields, which
+scroll. A subclass says what its fields build (:meth:`FormDock.build`).
+"""
+
+from __future__ import annotations
+
+import time
+
+from PySide6 import QtCore, QtWidgets
+
+from engine import models
+from engine.schema import SWEEP, ParameterError
+
+from .fields import Dock, DockScrollArea, FieldForm
+
+
+class FormDock(Dock):
+    """A dock of the schema form ``form``; its widgets are named from ``prefix`` (``<prefix>_<field>``,
+    ``<prefix>Error_<field>``, ``<prefix>Start``, ``<prefix>Cancel``, ``<prefix>Progress``,
+    ``<prefix>Status``). Signals: ``cancel_requested()``; a subclass adds its start signal and
+    emits it from :meth:`request_start` with what :meth:`build` returns."""
+
+    cancel_requested = QtCore.Signal()
+
+    #: The field a refusal that no field answers for is shown under.
+    FALLBACK = "cells"
+
+    def __init__(self, title: str, form: str, prefix: str, parent=None):
+        super().__init__(title, parent)
+        self.setObjectName(f"{prefix}Dock")
+        self._form_name = form
+        body = QtWidgets.QWidget()
+        self.form = QtWidgets.QFormLayout(body)
+        self.form.setFieldGrowthPolicy(QtWidgets.QFormLayout.FieldGrowthPolicy.AllNonFixedFieldsGrow)
+        # A narrow dock puts a field that does not fit beside its label under it.
+        self.form.setRowWrapPolicy(QtWidgets.QFormLayout.RowWrapPolicy.WrapLongRows)
+        self.inputs = FieldForm(self.form, f"{prefix}_", f"{prefix}Error_")
+        self.fields, self.errors = self.inputs.fields, self.inputs.errors
+        self._model = models.DEFAULT_MODEL
+        schema = models.form_fields(form, self._model)
+        self._model_fields = tuple(f.name for group, f in schema if group == "model")
+        for _, field in schema:
+            self.inputs.add_field(field)
+        self.fields["model"].currentIndexChanged.connect(lambda: self.show_model(self.value("model")))
+        buttons = QtWidgets.QHBoxLayout()
+        self.start_button = QtWidgets.QPushButton("Start")
+        self.start_button.setObjectName(f"{prefix}Start")
+        self.cancel_button = QtWidgets.QPushButton("Cancel")
+        self.cancel_button.setObjectName(f"{prefix}Cancel")
+        self.cancel_button.setEnabled(False)
+        buttons.addWidget(self.start_button)
+        buttons.addWidget(self.cancel_button)
+        # Start, Cancel and the progress stay in view under the fields, which scroll: on a
+        # small screen a running sweep's progress was below the fold.
+        controls = QtWidgets.QWidget()
+        controls.setObjectName(f"{prefix}Controls")
+        pinned = QtWidgets.QVBoxLayout(controls)
+        pinned.setContentsMargins(6, 4, 6, 4)
+        pinned.addLayout(buttons)
+        self.progress = QtWidgets.QProgressBar()
+        self.progress.setObjectName(f"{prefix}Progress")
+        self.progress.setRange(0, 1000)
+        pinned.addWidget(self.progress)
+        self.status = QtWidgets.QLabel("")
+        self.status.setObjectName(f"{prefix}Status")
+        self.status.setWordWrap(True)
+        # Two lines kept: the progress text changes as a sweep runs, the dock should not jump.
+        self.status.setMinimumHeight(2 * self.status.fontMetrics().lineSpacing())
+        pinned.addWidget(self.status)
+        outer = QtWidgets.QWidget()
+        column = QtWidgets.QVBoxLayout(outer)
+        column.setContentsMargins(0, 0, 0, 0)
+        column.setSpacing(0)
+        column.addWidget(DockScrollArea(body), 1)
+        column.addWidget(controls)
+        self.setWidget(outer)
+        self.start_button.clicked.connect(self.request_start)
+        self.cancel_button.clicked.connect(self.cancel_requested)
+        self._t0 = 0.0
+
+    # -- fields ------------------------------------------------------------------------------
+    def value(self, name):
+        return self.inputs.value(name)
+
+    def _set(self, name, value):
+        self.inputs.show(name, value)
+
+    def show_model(self, model_id: str):
+        """The rows of ``model_id``'s parameters (engine.models.form_fields): a field both models
+        have keeps a value typed in it that the new model takes, one at the old model's default
+        takes the new one's (FieldForm.set_fields)."""
+        models.get(model_id)
+        if self.value("model") != model_id:
+            self._set("model", model_id)  # (which calls this again)
+            return
+        if model_id == self._model:
+            return
+        if self.value("densities") == self.default_densities(self._model):
+            self._set("densities", self.default_densities(model_id))
+        self._model = model_id
+        schema = models.form_fields(self._form_name, model_id)
+        self._model_fields = tuple(f.name for group, f in schema if group == "model")
+        self.inputs.set_fields([f for _, f in schema])
+
+    @staticmethod
+    def default_densities(model_id: str) -> str:
+        """The densities a new dock sweeps for ``model_id``: the schema's grid, up to the
+        densest packing of a multi-cell model's vehicles (1 / length)."""
+        length = models.get(model_id).length
+        if length == 1:
+            return SWEEP["densities"].default
+        return f"{0.01 / length:.6g}:{1 / length:.6g}:100"
+
+    def show_base(self, base) -> None:
+        """Fill the model's rows from parameters (a preset or a re-opened result)."""
+        self.show_model(models.of(base).id)
+        values = base.field_values()
+        for name in self._model_fields:
+            self._set(name, values[name])
+
+    def _clear_errors(self):
+        self.inputs.clear_errors()
+
+    def build(self):
+        """What the fields describe (validated by the engine); raises ParameterError."""
+        raise NotImplementedError
+
+    def validate(self):
+        """:meth:`build`, or None with the refusal shown under its field."""
+        self._clear_errors()
+        try:
+            return self.build()
+        except ParameterError as exc:
+            self.inputs.show_refusal(exc.name, exc.reason, fallback=self.FALLBACK)
+            return None
+
+    def request_start(self):
+        raise NotImplementedError
+
+    # -- progress ----------------------------------------------------------------------------
+    def running(self, on: bool, text: str = ""):
+        self.start_button.setEnabled(True)
+        if not on and self.cancel_button.hasFocus():
+            # Focus goes to Start beside it: disabled with the focus, Cancel would hand it on to
+            # the next widget in the chain, and the scroll area would scroll to show it.
+            self.start_button.setFocus(QtCore.Qt.FocusReason.OtherFocusReason)
+        self.cancel_button.setEnabled(on)
+        if on:
+            self._t0 = time.perf_counter()
+            self.progress.setValue(0)
+        self.status.setText(text)
+
+    @property
+    def is_running(self) -> bool:
+        """Between :meth:`running` (True) and its end (Cancel is enabled while it runs)."""
+        return self.cancel_button.isEnabled()
+
+    def show_progress(self, done: int, total: int):
+        """``done`` of ``total`` units of work (vehicle-steps): bar and text show the same whole
+        per cent (rounded down, so 100 % only when everything is done)."""
+        frac = done / total if total else 1.0
+        percent = int(100 * frac)
+        self.progress.setValue(10 * percent)
+        elapsed = time.perf_counter() - self._t0
+        left = elapsed * (1 - frac) / frac if frac > 0.01 else float("nan")
+        self.status.setText(
+            f"{percent} % of the work — {elapsed:.0f} s elapsed"
+            + (f", about {left:.0f} s left" if left == left else "")
+        )
+
+    def show_finished(self, kept: int, total: int, elapsed: float):
+        """The run has reported: complete, or cancelled with ``kept`` of ``total`` runs (the bar
+        then shows the runs kept, as the text says)."""
+        self.running(False)
+        if kept == total:
+            self.progress.setValue(1000)
+            self.status.setText(f"done: {total} runs in {elapsed:.1f} s")
+        else:
+            self.progress.setValue(int(1000 * kept / total) if total else 0)
+            self.status.setText(f"cancelled: {kept} of {total} runs kept ({int(100 * kept / total)} %)")

@@ -1,0 +1,100 @@
+"""The Phase diagram dock: a grid over two parameters, each cell a density sweep from each start
+(engine.phase), and the Start / Cancel controls with progress and remaining time. The fields are
+the engine's schema (``engine.models.form_fields("phase")``, through
+:class:`~vdrgui.form_dock.FormDock`, as in the Sweep dock); a refusal appears under its field.
+"""
+
+from __future__ import annotations
+
+from PySide6 import QtCore
+
+from engine import models
+from engine.parameters import Measurement, ModelParameters
+from engine.phase import Axis, PhaseSpec, parse_axis, parse_branches
+from engine.schema import MEASUREMENT
+from engine.sweep.spec import density_grid, vehicles_for_densities
+
+from .form_dock import FormDock
+
+#: The Presets menu's phase diagram (``vdrgui --preset phase-p0-p``).
+PRESET_NAME = "phase-p0-p"
+
+
+def preset_spec() -> PhaseSpec:
+    """Presets → Phase diagram (p0 × p): 6 × 6 cells of the VDR-TCA on K = 300, each a sweep of
+    30 densities (k = 1/30 … 1) from a homogeneous start and from a jam, T0 = 500, T = 2000: about
+    10 s on two cores."""
+    base = ModelParameters.create(300, vehicles=0, seed=0)
+    return PhaseSpec(
+        base,
+        vehicles_for_densities("0.03333:1:30", 300),
+        parse_axis("p0=0:1:6"),
+        parse_axis("p=0:1:6"),
+        Measurement(transient=500, steps=2000),
+    )
+
+
+def axis_text(axis: Axis) -> str:
+    """The axis as its field shows it: ``NAME=START:STOP:COUNT`` when that gives these values
+    back (engine.phase.parse_axis), else ``NAME=V1,V2,...``."""
+    v = axis.values
+    if len(v) >= 3:
+        text = f"{axis.name}={v[0]:g}:{v[-1]:g}:{len(v)}"
+        try:
+            if parse_axis(text).values == v:
+                return text
+        except ValueError:
+            pass
+    return axis.text
+
+
+class PhaseDock(FormDock):
+    """Signals: ``start_requested(spec)`` (an engine.phase.PhaseSpec) and ``cancel_requested()``."""
+
+    start_requested = QtCore.Signal(object)
+
+    def __init__(self, parent=None):
+        # "Phase", not "Phase diagram": the four docks' tabs fit the left side of a small screen.
+        super().__init__("Phase", "phase", "phase", parent)
+
+    def build(self) -> PhaseSpec:
+        read = self.inputs.read
+        model = models.get(read("model"))
+        base = model.create(**{n: read(n) for n in self._model_fields}, vehicles=0)
+        x, y = parse_axis(read("x_axis"), "x_axis"), parse_axis(read("y_axis"), "y_axis")
+        branches = parse_branches(read("branches"))
+        vehicles = vehicles_for_densities(read("densities"), base.cells)
+        measurement = Measurement(**{f.name: read(f.name) for f in MEASUREMENT if f.name in self.fields})
+        return PhaseSpec(
+            base, vehicles, x, y, measurement, branches=branches, replicas=read("replicas"),
+            tolerance=read("tolerance"),
+        )  # fmt: skip
+
+    def show_spec(self, spec: PhaseSpec) -> None:
+        """Fill the fields from a phase diagram (the preset)."""
+        self.show_base(spec.base)
+        self._set("x_axis", axis_text(spec.x))
+        self._set("y_axis", axis_text(spec.y))
+        self._set("branches", ",".join(spec.branches))
+        cells = spec.base.cells
+        grid = density_grid(spec.vehicles, cells)
+        self._set("densities", grid or ",".join(f"{n / cells:.17g}" for n in spec.vehicles))
+        for field in MEASUREMENT:
+            if field.name in self.fields:
+                self._set(field.name, getattr(spec.measurement, field.name))
+        self._set("replicas", spec.replicas)
+        self._set("tolerance", spec.tolerance)
+        self._clear_errors()
+
+    def request_start(self):
+        built = self.validate()
+        if built is not None:
+            self.start_requested.emit(built)
+
+    def show_finished(self, kept: int, total: int, elapsed: float, cells: tuple[int, int] | None = None):
+        """As the Sweep dock, and how many of the cells are done (``cells``: done, all)."""
+        super().show_finished(kept, total, elapsed)
+        if cells is not None:
+            self.status.setText(f"{self.status.text()}; {cells[0]} of {cells[1]} cells")
+
+
