@@ -88,7 +88,7 @@ def views() -> dict:
     win.detectors.apply(DetectorSpec(parse_positions("evenly:14", cells), 30, (30, 30)))
     wait(3)
     seen = {}
-    for dock in (win.params_dock, win.sweep_dock, win.detector_dock):
+    for dock in (win.params_dock, win.sweep_dock, win.phase_dock, win.detector_dock):
         dock.raise_()
         for i in range(win.tabs.count()):
             win.tabs.setCurrentIndex(i)

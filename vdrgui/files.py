@@ -369,6 +369,7 @@ class Files:
             return False
         kind = meta.get("kind", Kind.FUNDAMENTAL)
         kind = kind if kind in w.views else Kind.FUNDAMENTAL
+        w.give_way(kind)  # a phase diagram computing was cancelled: its dock says so
         w.sweep_dock.show_spec(result.spec, kind)
         w.sweep_dock.show_opened(Path(path).name, int(result.completed.sum()), result.completed.size)
         w.tabs.setCurrentWidget(w.views[kind])

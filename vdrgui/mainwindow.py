@@ -116,9 +116,9 @@ class MainWindow(QtWidgets.QMainWindow):
             # geometry, which then no longer fits a small screen and is not restored.
             self.tabifyDockWidget(self.inspector_dock, self.ring_dock)
             self.inspector_dock.raise_()
-        # The docks' tabs (Parameters | Sweep | Detectors) a little tighter than the style's, so
-        # that three fit the left side of a 1024-pixel screen.
-        self.setStyleSheet("QMainWindow > QTabBar::tab { padding: 4px 7px; }")
+        # The docks' tabs (Parameters | Sweep | Phase | Detectors) tighter than the style's, so
+        # that the four fit the left side of a 1024-pixel screen.
+        self.setStyleSheet("QMainWindow > QTabBar::tab { padding: 4px 2px; }")
 
     # -- construction ------------------------------------------------------------------------
     def _build_centre(self):
@@ -145,6 +145,8 @@ class MainWindow(QtWidgets.QMainWindow):
         self.phase_view.point_clicked.connect(lambda c, j: self.open_point_live(PHASE, c, j))
         self.phase_view.export_requested.connect(lambda what: self.files.export_view(PHASE, what))
         self.tabs.add(self.phase_view, "Phase diagram", "Phase")
+        # Shown once a phase diagram is started: six tabs do not fit the centre of a small screen.
+        self.tabs.set_shown(self.phase_view, False)
         self.setCentralWidget(self.tabs)
 
     def _build_docks(self):
@@ -357,7 +359,7 @@ class MainWindow(QtWidgets.QMainWindow):
         """The dock that started runs of ``kind``."""
         return self.phase_dock if kind == PHASE else self.sweep_dock
 
-    def _replacing(self, kind: str) -> None:
+    def give_way(self, kind: str) -> None:
         """The other dock's run (if it was running) gives way to a new one of ``kind``."""
         other = self.sweep_dock if kind == PHASE else self.phase_dock
         if other.is_running:
@@ -367,7 +369,7 @@ class MainWindow(QtWidgets.QMainWindow):
         """Run a sweep in the background (asks first if one computes); its curves fill in."""
         if not self.may_replace_sweep():
             return False
-        self._replacing(kind)
+        self.give_way(kind)
         self.sweep_controller.start(spec, kind, name, sections)
         self.tabs.setCurrentWidget(self.views[kind])
         runs = len(spec.curves) * len(spec.vehicles) * spec.replicas
@@ -379,9 +381,10 @@ class MainWindow(QtWidgets.QMainWindow):
         the sweep controller (asks first if one computes); the map fills in as cells finish."""
         if not self.may_replace_sweep():
             return False
-        self._replacing(PHASE)
+        self.give_way(PHASE)
         job = self.sweep_controller.start(spec.sweep, PHASE, name)
         self.phase_view.watch(spec, job, name)
+        self.tabs.set_shown(self.phase_view, True)
         self.tabs.setCurrentWidget(self.phase_view)
         sweep = spec.sweep
         runs = len(sweep.curves) * len(sweep.vehicles) * sweep.replicas
@@ -479,12 +482,19 @@ class FittingTabs(QtWidgets.QTabWidget):
         self.setTabToolTip(self.addTab(page, title), title)
         self._fit()
 
+    def set_shown(self, page: QtWidgets.QWidget, shown: bool) -> None:
+        """Show or hide the tab of ``page`` (a hidden tab's title takes no room)."""
+        self.setTabVisible(self.indexOf(page), shown)
+        self._fit()
+
     def _width_of(self, short: bool) -> int:
         bar, fm = self.tabBar(), self.tabBar().fontMetrics()
         pad = max(
             bar.tabSizeHint(i).width() - fm.horizontalAdvance(self.tabText(i)) for i in range(self.count())
         )
-        return sum(fm.horizontalAdvance(t[short]) + pad for t in self._titles)
+        return sum(
+            fm.horizontalAdvance(t[short]) + pad for i, t in enumerate(self._titles) if self.isTabVisible(i)
+        )
 
     def _fit(self):
         if not self._titles:

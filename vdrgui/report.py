@@ -127,6 +127,8 @@ def _tab_bar(w: QtWidgets.QTabBar) -> list[dict]:
     if buttons:
         bar.setRight(min(b.geometry().left() for b in buttons) - 1)
     for i in range(w.count()):
+        if not w.isTabVisible(i):  # a hidden tab takes no room
+            continue
         r = w.tabRect(i)
         hint = w.tabSizeHint(i)
         text = _plain(w.tabText(i))
