@@ -240,7 +240,7 @@ class PhaseSpec:
         try:
             return SweepSpec(
                 self.base.with_changes(vehicles=0), self.vehicles, self.measurement,
-                curves=tuple(curves), replicas=self.replicas, road=self.road,
+                curves=tuple(curves), replicas=self.replicas, road=self.road, group=len(self.branches),
             )  # fmt: skip
         except ParameterError as exc:
             if exc.name == "curves":  # a cell's parameters: name the axes

@@ -29,7 +29,7 @@ from ..runs import Cancelled
 from ..schema import ParameterError
 from .result import PointResult, SweepResult
 from .runner import default_threads, run_point, run_sweep
-from .spec import PointTask, SweepSpec
+from .spec import PointTask, SweepSpec, run_order
 
 #: Vehicle-updates one worker does per second, every observable measured (docs/performance.md,
 #: a conservative figure): only for sizing the bundles, never for a result.
@@ -134,10 +134,11 @@ def run_sweep_on(backend: Backend | None, spec: SweepSpec, **callbacks) -> Sweep
 
 
 # -- bundles -----------------------------------------------------------------------------------
-def bundles(tasks: Sequence[PointTask], target_work: float) -> list[list[PointTask]]:
-    """The tasks, largest first, in consecutive bundles of about ``target_work`` vehicle-updates
-    each (a task larger than that is a bundle of its own). Every task is in exactly one bundle."""
-    order = sorted(tasks, key=lambda t: -t.work)  # stable: ties keep the spec's order
+def bundles(tasks: Sequence[PointTask], target_work: float, group: int = 0) -> list[list[PointTask]]:
+    """The tasks in their run order (``run_order``: largest first, by ``group`` of curves), in
+    consecutive bundles of about ``target_work`` vehicle-updates each (a task larger than that is
+    a bundle of its own). Every task is in exactly one bundle."""
+    order = run_order(tasks, group)
     out: list[list[PointTask]] = []
     current: list[PointTask] = []
     work = 0
@@ -333,7 +334,8 @@ class DaskBackend(Backend):
         total_work = sum(t.work for t in tasks)
         if self._warm and any(t.params.model != "vdr-tca" for t in tasks):
             self.warm(zoo=True)
-        groups = bundles(tasks, bundle_target(tasks, self.workers, self.bundle_seconds, self.updates_per_second))
+        target = bundle_target(tasks, self.workers, self.bundle_seconds, self.updates_per_second)
+        groups = bundles(tasks, target, spec.group)
         token = uuid.uuid4().hex[:12]
         stop_name = f"vdr-sweep-stop-{token}"
         stop = Event(stop_name, client=client)

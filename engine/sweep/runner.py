@@ -18,7 +18,7 @@ from ..detectors import DetectorSpec
 from ..runs import Cancelled, run
 from ..schema import ParameterError
 from .result import PointResult, SweepResult
-from .spec import PointTask, SweepSpec
+from .spec import PointTask, SweepSpec, run_order
 
 
 def run_point(task: PointTask, should_stop=None, on_chunk=None) -> PointResult:
@@ -109,7 +109,7 @@ def run_sweep(
         lower_thread_priority(worker_nice)
 
     if threads == 1 and worker_nice <= 0:
-        for task in tasks:
+        for task in run_order(tasks, spec.group):
             try:
                 job(task)
             except Cancelled:
@@ -118,8 +118,7 @@ def run_sweep(
         with ThreadPoolExecutor(
             max_workers=threads, thread_name_prefix="vdr-sweep", initializer=lower_priority
         ) as pool:
-            # Largest tasks first keeps both cores busy to the end.
-            order = sorted(tasks, key=lambda t: -t.work)
+            order = run_order(tasks, spec.group)
             pending = {pool.submit(job, t) for t in order}
             try:
                 while pending:

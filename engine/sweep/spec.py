@@ -264,6 +264,10 @@ class SweepSpec:
         Bottlenecks on every run's ring (a traffic light, a slow zone).
     local_tiles : (int, int) or None
         Measure Edie's tiles of L cells by T steps in every run (the local (k, q) points).
+    group : int
+        The order the runs start in (:func:`run_order`), never their numbers: 0, largest first;
+        G > 0, G consecutive curves at a time (a phase diagram's cell, its starts), so that
+        groups finish one after another. Not kept in files.
     """
 
     base: ModelParameters | RuleParameters
@@ -273,6 +277,7 @@ class SweepSpec:
     replicas: int = SWEEP["replicas"].default
     road: Road | None = None
     local_tiles: tuple | None = None
+    group: int = 0
 
     def __post_init__(self):
         if not isinstance(self.base, ModelParameters | RuleParameters):
@@ -334,6 +339,8 @@ class SweepSpec:
                     f"{cells} cells{where}: densities up to {most / cells:g}, got {max(self.vehicles) / cells:g}",
                 )
 
+        if isinstance(self.group, bool) or not isinstance(self.group, int) or self.group < 0:
+            raise ParameterError("curves", f"group must be an integer >= 0, got {shown(self.group)}")
         if self.local_tiles is not None:
             object.__setattr__(self, "local_tiles", tuple(self.local_tiles))
             try:
@@ -371,6 +378,17 @@ class SweepSpec:
                     params = cp.with_changes(vehicles=n, seed=int(seeds[c, j, r]))
                     out.append(PointTask(c, j, r, params, self.measurement, self.road, self.local_tiles))
         return out
+
+
+def run_order(tasks: Sequence[PointTask], group: int = 0) -> list[PointTask]:
+    """The order runs start in (every backend): largest first, which keeps every core busy to
+    the end; with ``group`` (SweepSpec.group), a group of that many consecutive curves at a time,
+    largest first within it, so that a phase diagram's cells finish one after another (and fill
+    in its map) while only the last group's tail leaves cores idle. Stable: ties keep the order
+    given. Never changes a number: every run has its own seed."""
+    if group:
+        return sorted(tasks, key=lambda t: (t.curve // group, -t.work))
+    return sorted(tasks, key=lambda t: -t.work)
 
 
 @dataclass(frozen=True)
