@@ -792,12 +792,15 @@ def _cmd_sweep_like(args, argv, kind: str) -> None:
 def cmd_phase(args, argv) -> None:
     from .formats import local_path
     from .outputs import AtomicOutputs
-    from .phase import PhaseMaps, write_phase
+    from .phase import PhaseMaps, save_phase_bytes, write_phase
 
     spec = _phase_spec(args)
     chosen = _backend_options(args)
     points = local_path(args.out, "points")
-    _check_outputs([("--out", args.out, True), ("--out", points, False)])
+    save = args.save or None
+    if save is not None and Path(save).suffix.lower() != ".npz":
+        raise UsageError(f"--save: a saved result is an .npz file, got {shown(save)}")
+    _check_outputs([("--out", args.out, True), ("--out", points, False), ("--save", save, False)])
     with _make_backend(chosen) as backend:
         bar = _Progress("phase")
         try:
@@ -809,6 +812,8 @@ def cmd_phase(args, argv) -> None:
     maps = PhaseMaps(spec, result)
     with AtomicOutputs() as files:
         write_phase(files, args.out, spec, maps, argv, threads, backend=where)
+        if save is not None:
+            files.write_bytes(save, save_phase_bytes(spec, result, Path(args.out).stem))
 
 
 def _scaled(exp, scale: float):

@@ -407,6 +407,33 @@ def write_phase(files, path, spec: PhaseSpec, maps: PhaseMaps, command=None, thr
     return points
 
 
+def save_phase_bytes(spec: PhaseSpec, result, name: str = "") -> bytes:
+    """A whole phase diagram (its sweep's arrays and both specs) as npz bytes: a saved sweep
+    (engine.saved_sweeps) whose meta holds ``phase``; :func:`load_phase` and the app re-open it."""
+    from .saved_sweeps import save_sweep_bytes
+
+    return save_sweep_bytes(result, {"phase": phase_spec_to_dict(spec), **({"name": name} if name else {})})
+
+
+def phase_of_meta(meta: dict) -> PhaseSpec | None:
+    """The phase diagram a saved sweep's meta holds (``engine.saved_sweeps.load_sweep(...,
+    with_meta=True)``, which has checked it against the sweep), or None for a plain sweep."""
+    return None if meta.get("phase") is None else phase_spec_from_dict(meta["phase"], "meta.phase")
+
+
+def load_phase(path) -> tuple[PhaseSpec, PhaseMaps]:
+    """Re-open a phase diagram saved by :func:`save_phase_bytes` (``vdr-tca phase --save``):
+    FileFormatError, one line, for anything else (a plain saved sweep included)."""
+    from .formats import FileFormatError
+    from .saved_sweeps import load_sweep
+
+    result, meta = load_sweep(path, with_meta=True)
+    spec = phase_of_meta(meta)
+    if spec is None:
+        raise FileFormatError(f"{path}: a saved sweep, not a phase diagram")
+    return spec, PhaseMaps(spec, result)
+
+
 def phase_spec_to_dict(spec: PhaseSpec) -> dict:
     from .formats import measurement_to_dict, params_to_dict
 

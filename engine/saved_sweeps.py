@@ -9,6 +9,7 @@ Must not import Qt, pyqtgraph or vdrgui.
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 import math
@@ -45,7 +46,7 @@ MAX_SWEEP_META_BYTES = 4 * MAX_JSON_BYTES  # numpy keeps text as UTF-32
 
 def _sweep_meta(meta) -> tuple:
     """Validate a saved sweep's ``meta`` dict: (spec, elapsed)."""
-    checked_fields(meta, "meta", _SWEEP_META, ("kind", "name"))
+    checked_fields(meta, "meta", _SWEEP_META, ("kind", "name", "phase"))
     checked_text(meta["version"], "meta.version", 100)
     elapsed = checked_number(meta["elapsed"], "meta.elapsed")
     if elapsed < 0:
@@ -55,6 +56,13 @@ def _sweep_meta(meta) -> tuple:
     if meta.get("name") is not None:
         checked_text(meta["name"], "meta.name", 1000)
     spec = sweep_spec_from_dict({k: meta[k] for k in _SWEEP_META[2:]}, "meta")
+    if meta.get("phase") is not None:  # a phase diagram (engine.phase): its spec makes this sweep
+        from .phase import phase_spec_from_dict
+
+        phase = phase_spec_from_dict(meta["phase"], "meta.phase")
+        if dataclasses.replace(phase.sweep, group=0) != spec:
+            raise FileFormatError("meta.phase: the phase diagram's cells are not the sweep's curves")
+        spec = phase.sweep  # the same runs, in the phase's order
     return spec, elapsed
 
 
@@ -76,7 +84,8 @@ def _sweep_arrays(spec) -> dict:
 def save_sweep_bytes(result, extra_meta: dict | None = None) -> bytes:
     """A whole sweep result (arrays and spec) as npz bytes, to be re-opened by :func:`load_sweep`.
 
-    ``extra_meta`` may give ``kind`` (one of :data:`SWEEP_KINDS`) and ``name`` (a string)."""
+    ``extra_meta`` may give ``kind`` (one of :data:`SWEEP_KINDS`), ``name`` (a string) and
+    ``phase`` (``engine.phase.phase_spec_to_dict`` of the phase diagram whose sweep this is)."""
     meta = {"version": __version__, "elapsed": result.elapsed, **sweep_spec_to_dict(result.spec)}
     meta.update(extra_meta or {})
     _sweep_meta(json.loads(json.dumps(meta)))  # what load_sweep will check (ValueError if not)

@@ -574,6 +574,11 @@ PHASE = Schema(
             tip="the branches differ (hysteresis) where their flows differ by more than this fraction of the "
             "capacity",
         ),
+        Field(
+            "save", "Save", "text", "", option="--save", metavar="FILE.npz",
+            tip="also save the whole result (every run's statistics and class counts), which the app opens "
+            "without computing (File → Open saved sweep)",
+        ),
     ]
 )
 

@@ -184,3 +184,51 @@ def test_the_preset_is_in_the_menu_and_shows_in_the_dock(qtbot, window):
     assert window.phase_dock.validate() == spec  # the dock shows what runs
     assert spec.shape == (6, 6) and len(spec.vehicles) == 30 and name == "phase-p0-p"
     assert window.result_view(PHASE) is window.phase_view
+
+
+def test_a_phase_diagram_saved_by_the_command_line_opens_without_computing(qtbot, window, tmp_path):
+    """vdr-tca phase --save writes a saved sweep holding the phase: File → Open shows the same
+    maps (as PhaseMaps of the same runs), the dock its settings, a click its cells; the tab's
+    Save writes a file that opens again the same."""
+    saved = tmp_path / "cli.npz"
+    subprocess.run(
+        [sys.executable, "-m", "engine.cli", "phase", *CLI, "--out", str(tmp_path / "cli.csv"), "--save", str(saved)],
+        check=True, timeout=300,
+    )  # fmt: skip
+    assert window.files.open_sweep(saved)
+    assert not window.sweep_controller.computing
+    view = window.phase_view
+    assert window.tabs.currentWidget() is view and view.spec == small_spec()
+    same_maps(view.maps, PhaseMaps(small_spec(), run_sweep(small_spec().sweep, threads=2)))
+    assert window.phase_dock.validate() == small_spec()
+    assert "opened cli.npz" in window.phase_dock.status.text()
+    again = tmp_path / "app.npz"
+    view.write_sweep(again)
+    window.files.open_sweep(again)
+    same_maps(window.phase_view.maps, PhaseMaps(small_spec(), run_sweep(small_spec().sweep, threads=2)))
+
+
+def test_a_saved_plain_sweep_is_no_phase_diagram(tmp_path):
+    from engine.formats import FileFormatError
+    from engine.phase import load_phase
+    from engine.saved_sweeps import save_sweep_bytes
+
+    spec = small_spec(steps=20)
+    path = tmp_path / "plain.npz"
+    path.write_bytes(save_sweep_bytes(run_sweep(spec.sweep, threads=1)))
+    with pytest.raises(FileFormatError, match="not a phase diagram"):
+        load_phase(path)
+    # a phase whose cells are not the sweep's curves is refused, not shown wrong
+    import dataclasses
+
+    from engine.phase import phase_spec_to_dict
+
+    other = phase_spec_to_dict(dataclasses.replace(spec, y=parse_axis("p=0.2,0.5")))
+    with pytest.raises(FileFormatError, match="not the sweep's curves"):  # never written
+        save_sweep_bytes(run_sweep(spec.sweep, threads=1), {"phase": other})
+    with np.load(path) as npz:  # nor read, when a file says so
+        members = {k: npz[k] for k in npz.files}
+    members["meta"] = np.array(json.dumps({**json.loads(str(members["meta"][()])), "phase": other}))
+    np.savez_compressed(path, **members)
+    with pytest.raises(FileFormatError, match="not the sweep's curves"):
+        load_phase(path)

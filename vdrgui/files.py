@@ -18,6 +18,7 @@ from engine import Kind
 from engine.formats import FileFormatError
 from engine.observables import m2_segments
 from engine.outputs import AtomicOutputs
+from engine.phase import PhaseMaps, phase_of_meta
 from engine.presets import preset_text, read_preset_file
 from engine.saved_sweeps import load_sweep
 from engine.video import SUFFIXES
@@ -25,6 +26,7 @@ from engine.video import SUFFIXES
 from . import export
 from .fields import shown
 from .live import LiveConfig
+from .phase_view import PHASE
 
 #: A result view's exports: what -> (file dialog's title, filter, suffix).
 VIEW_EXPORTS = {
@@ -352,6 +354,8 @@ class Files:
         title, filt, suffix = VIEW_EXPORTS[what]
         if kind == "phase" and what == "csv":
             title = "Save the phase diagram (CSV, NAME.points.csv + JSON)"
+        elif kind == "phase" and what == "sweep":
+            title = "Save the whole phase diagram (re-opens without computing)"
         path = self.save_path(title, filt, (view.name or kind) + suffix)
         if path:
             self._write(getattr(view, f"write_{what}"), path)
@@ -367,6 +371,17 @@ class Files:
             return False
         if not w.may_replace_sweep():
             return False
+        phase = phase_of_meta(meta)  # checked against the sweep by load_sweep
+        if phase is not None:  # a phase diagram (vdr-tca phase --save, or the tab's Save)
+            name = meta.get("name", Path(path).stem)
+            w.give_way(PHASE)
+            w.phase_view.show_maps(PhaseMaps(phase, result), name)  # first: the controller redraws it
+            w.sweep_controller.open(result, PHASE, name)
+            w.phase_dock.show_spec(phase)
+            w.phase_dock.show_opened(Path(path).name, int(result.completed.sum()), result.completed.size)
+            w.tabs.set_shown(w.phase_view, True)
+            w.tabs.setCurrentWidget(w.phase_view)
+            return True
         kind = meta.get("kind", Kind.FUNDAMENTAL)
         kind = kind if kind in w.views else Kind.FUNDAMENTAL
         w.give_way(kind)  # a phase diagram computing was cancelled: its dock says so

@@ -160,6 +160,12 @@ class FormDock(Dock):
         """Between :meth:`running` (True) and its end (Cancel is enabled while it runs)."""
         return self.cancel_button.isEnabled()
 
+    def show_opened(self, name: str, done: int, total: int):
+        """A saved sweep (or phase diagram) was opened: the dock shows its settings and says so."""
+        self.running(False)
+        self.progress.setValue(int(1000 * done / total) if total else 0)
+        self.status.setText(f"opened {name}: {done} of {total} runs")
+
     def show_progress(self, done: int, total: int):
         """``done`` of ``total`` units of work (vehicle-steps): bar and text show the same whole
         per cent (rounded down, so 100 % only when everything is done)."""

@@ -19,7 +19,7 @@ from PySide6 import QtCore, QtWidgets
 
 from engine import models
 from engine.outputs import AtomicOutputs
-from engine.phase import QUANTITIES, PhaseMaps, cell_sweep, quantity, write_phase
+from engine.phase import QUANTITIES, PhaseMaps, cell_sweep, quantity, save_phase_bytes, write_phase
 
 from . import export
 from .plots import CellPanel, PhaseMapPanel, SharedLegend, nearest_curve_point, text_problems
@@ -103,6 +103,7 @@ class PhaseView(QtWidgets.QWidget):
             ("png", "PNG…", "Export the map and the cell's diagram as PNG"),
             ("svg", "SVG…", "Export the map and the cell's diagram as SVG"),
             ("csv", "CSV…", "Export the phase diagram's data: the long CSV, NAME.points.csv and the JSON sidecar"),
+            ("sweep", "Save…", "Save the whole phase diagram (.npz): File → Open saved sweep shows it again"),
         ):
             b = QtWidgets.QPushButton(text, objectName=f"export_phase_{what}", toolTip=tip)
             b.clicked.connect(lambda _c=False, w=what: self.export_requested.emit(w))
@@ -330,6 +331,11 @@ class PhaseView(QtWidgets.QWidget):
     def write_svg(self, path):
         with AtomicOutputs() as files:
             files.write_bytes(path, export.widget_svg_bytes(self.plots, self.name or "phase diagram"))
+
+    def write_sweep(self, path):
+        """The whole phase diagram as a saved sweep (``vdr-tca phase --save``)."""
+        with AtomicOutputs() as files:
+            files.write_bytes(path, save_phase_bytes(self.spec, self.maps.result, self.name))
 
     def write_csv(self, path):
         """The files of ``vdr-tca phase --out PATH``: the long table, NAME.points.csv, the sidecar."""

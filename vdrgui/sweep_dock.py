@@ -79,8 +79,3 @@ class SweepDock(FormDock):
         if built is not None:
             self.start_requested.emit(*built)
 
-    def show_opened(self, name: str, done: int, total: int):
-        """A saved sweep was opened: the dock shows its settings and says so."""
-        self.running(False)
-        self.progress.setValue(int(1000 * done / total) if total else 0)
-        self.status.setText(f"opened {name}: {done} of {total} runs")
