@@ -232,3 +232,29 @@ def test_a_saved_plain_sweep_is_no_phase_diagram(tmp_path):
     np.savez_compressed(path, **members)
     with pytest.raises(FileFormatError, match="not the sweep's curves"):
         load_phase(path)
+
+
+def test_phase_figure_draws_a_saved_phase_diagram_headless(qtbot, tmp_path, capsys):
+    from vdrgui.figures import phase_main
+
+    saved = tmp_path / "ph.npz"
+    subprocess.run(
+        [sys.executable, "-m", "engine.cli", "phase", *CLI, "--out", str(tmp_path / "ph.csv"), "--save", str(saved)],
+        check=True, timeout=300,
+    )  # fmt: skip
+    png = tmp_path / "fig.png"
+    assert phase_main([str(saved), "--out", str(png), "--cell", "0.5,0.5", "--size", "900x400"]) == 0
+    image = QtGui.QImage(str(png))
+    assert image.width() > 800 and image.height() > 200  # the plots: no toolbar, title or notes
+    assert (tmp_path / "fig.svg").read_text().lstrip().startswith("<?xml")
+    assert "p0 = 0.5, p = 0.5: capacity" in capsys.readouterr().out
+    for bad, says in (
+        (["--cell", "0.3,0.5"], "--cell: expected X,Y with X one of the p0 values"),
+        (["--quantity", "speed"], "--quantity: unknown 'speed'"),
+        (["--size", "10x10"], "--size: expected WxH"),
+    ):
+        assert phase_main([str(saved), "--out", str(tmp_path / "bad.png"), *bad]) == 2
+        assert capsys.readouterr().err.startswith(f"vdrgui phase-figure: error: {says}")
+    assert phase_main([str(tmp_path / "ph.csv"), "--out", str(tmp_path / "bad.png")]) == 2
+    assert "not a saved VDR-TCA sweep" in capsys.readouterr().err
+    assert not (tmp_path / "bad.png").exists()

@@ -27,7 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="VDR-TCA Explorer desktop app: opens the main window, which starts the paper's "
         "Fig. 2 run at 60 steps/s.",
         epilog="vdrgui figure NAME|--all|--list --out DIR draws the paper's figures headless "
-        "(see vdrgui figure --help).",
+        "(see vdrgui figure --help); vdrgui phase-figure SAVED.npz --out FILE.png a saved phase diagram.",
     )
     p.add_argument(
         "--preset",
@@ -106,6 +106,12 @@ def main(argv: list[str] | None = None) -> int:
         from .figures import main as figure_main
 
         return figure_main(argv[1:])
+    if argv and argv[0] == "phase-figure":
+        if not _has_display():
+            os.environ["QT_QPA_PLATFORM"] = "offscreen"
+        from .figures import phase_main
+
+        return phase_main(argv[1:])
     args = build_parser().parse_args(argv)
     if args.run_steps < 0:
         return _fail("--run-steps: must be an integer >= 0")

@@ -132,6 +132,72 @@ def main(argv: list[str], prog: str = "vdrgui figure") -> int:
     return 0
 
 
+def phase_main(argv: list[str], prog: str = "vdrgui phase-figure") -> int:
+    """Draw a saved phase diagram (``vdr-tca phase --save``) headless, as its tab shows it: the
+    map of one quantity and, with ``--cell X,Y``, that cell's fundamental diagram; PNG and SVG."""
+    import argparse
+
+    from engine.formats import FileFormatError
+    from engine.phase import QUANTITY_NAMES, load_phase
+
+    from .phase_view import PhaseView
+
+    class Parser(argparse.ArgumentParser):
+        def error(self, message):
+            raise UsageError(message)
+
+    p = Parser(prog=prog, description=phase_main.__doc__.splitlines()[0], allow_abbrev=False)
+    p.add_argument("saved", metavar="SAVED.npz", help="a phase diagram saved by vdr-tca phase --save")
+    p.add_argument("--out", required=True, metavar="FILE.png", help="the PNG (the SVG beside it)")
+    p.add_argument("--quantity", default="capacity_drop", help=f"one of {', '.join(QUANTITY_NAMES)}")
+    p.add_argument("--cell", metavar="X,Y", help="the cell whose fundamental diagram is drawn beside the map")
+    p.add_argument("--size", default="1400x620", metavar="WxH", help="pixels (default 1400x620)")
+    try:
+        args = p.parse_args(argv)
+        if args.quantity not in QUANTITY_NAMES:
+            raise UsageError(f"--quantity: unknown {args.quantity!r}; known: {', '.join(QUANTITY_NAMES)}")
+        try:
+            width, height = (int(v) for v in args.size.lower().split("x"))
+            if not (200 <= width <= 8000 and 200 <= height <= 8000):
+                raise ValueError
+        except ValueError:
+            raise UsageError(f"--size: expected WxH, 200 ... 8000 pixels each, got {args.size!r}") from None
+        out = Path(args.out)
+        if out.suffix.lower() != ".png":
+            raise UsageError(f"--out: a .png name (the .svg goes beside it), got {args.out!r}")
+        try:
+            spec, maps = load_phase(args.saved)
+        except FileFormatError as exc:
+            raise UsageError(f"SAVED.npz: {exc}") from None
+        cell = None
+        if args.cell is not None:
+            try:
+                x, y = (float(v) for v in args.cell.split(","))
+                cell = (spec.x.values.index(x), spec.y.values.index(y))
+            except ValueError:
+                raise UsageError(
+                    f"--cell: expected X,Y with X one of the {spec.x.name} values and Y one of the "
+                    f"{spec.y.name} values, got {args.cell!r}"
+                ) from None
+    except UsageError as exc:
+        return _fail(prog, str(exc))
+    app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(["vdrgui"])
+    configure()
+    view = PhaseView()
+    view.resize(width, height)
+    view.show_maps(maps, Path(args.saved).stem)
+    view.quantity.setCurrentIndex(view.quantity.findData(args.quantity))
+    view.show()
+    app.processEvents()
+    if cell is not None:
+        view.select_cell(cell)
+    app.processEvents()
+    view.write_png(out)
+    view.write_svg(out.with_suffix(".svg"))
+    print(f"{out} and {out.with_suffix('.svg')}: {view.derived.text().splitlines()[0] if cell else args.quantity}")
+    return 0
+
+
 def _fail(prog: str, message: str) -> int:
     sys.stderr.write(f"{prog}: error: {message}\n")
     return 2
