@@ -48,6 +48,7 @@ from .schema import (  # noqa: E402
     DETECTORS,
     MEASUREMENT,
     ROAD,
+    SCHEDULER_ADDRESS,
     SWEEP,
     VIDEO,
     Field,
@@ -403,7 +404,7 @@ def _threads(value) -> int:
     return default_threads() if value is None else COMMAND["threads"].check(value)
 
 
-_ADDRESS = re.compile(r"^(tcp|tls)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._-]+):([0-9]{1,5})$")
+_ADDRESS = SCHEDULER_ADDRESS
 
 
 def _backend_options(args) -> tuple[str, object]:
@@ -442,14 +443,10 @@ def _make_backend(chosen):
     from .sweep import backends
 
     kind, value = chosen
-    if kind == "threads":
-        return backends.ThreadBackend(value)
     try:
-        if kind == "dask-local":
-            return backends.local_cluster(value)
-        return backends.connect(value, timeout=SCHEDULER_TIMEOUT)
+        return backends.open_backend(kind, value, timeout=SCHEDULER_TIMEOUT)
     except backends.BackendError as exc:
-        raise UsageError(str(exc)) from None
+        raise UsageError(f"{backends.BACKEND_OPTIONS[kind]}: {exc}") from None
 
 
 def _check_outputs(outputs) -> None:

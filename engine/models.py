@@ -24,6 +24,7 @@ from . import units
 from .parameters import COMMON_FIELDS, MAX_VMAX, MODEL_FIELDS, ModelParameters, RuleParameters
 from .schema import (
     COMMAND,
+    COMPUTE,
     DETECTORS,
     FORMS,
     LIVE,
@@ -797,6 +798,7 @@ def groups(model_id: str = DEFAULT_MODEL) -> dict[str, Schema]:
         "detectors": DETECTORS,
         "road": ROAD,
         "video": VIDEO,
+        "compute": COMPUTE,
     }
 
 

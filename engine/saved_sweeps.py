@@ -23,6 +23,7 @@ from .formats import (
     MAX_JSON_BYTES,
     FileFormatError,
     checked_fields,
+    checked_int,
     checked_number,
     checked_text,
     open_regular,
@@ -34,6 +35,7 @@ from .formats import (
 from .kinds import SWEEP_KINDS
 from .observables import SCALARS, SPACE_GAP_CLASSES, TIME_GAP_CLASSES
 from .schema import shown
+from .sweep.backends import BACKEND_OPTIONS
 from .sweep.result import SweepResult
 
 _SWEEP_META = ("version", "elapsed", "base", "vehicles", "measurement", "curves", "replicas")
@@ -44,8 +46,8 @@ MAX_SWEEP_META_BYTES = 4 * MAX_JSON_BYTES  # numpy keeps text as UTF-32
 
 
 def _sweep_meta(meta) -> tuple:
-    """Validate a saved sweep's ``meta`` dict: (spec, elapsed)."""
-    checked_fields(meta, "meta", _SWEEP_META, ("kind", "name"))
+    """Validate a saved sweep's ``meta`` dict: (spec, elapsed, backend or None)."""
+    checked_fields(meta, "meta", _SWEEP_META, ("kind", "name", "backend"))
     checked_text(meta["version"], "meta.version", 100)
     elapsed = checked_number(meta["elapsed"], "meta.elapsed")
     if elapsed < 0:
@@ -55,7 +57,21 @@ def _sweep_meta(meta) -> tuple:
     if meta.get("name") is not None:
         checked_text(meta["name"], "meta.name", 1000)
     spec = sweep_spec_from_dict({k: meta[k] for k in _SWEEP_META[2:]}, "meta")
-    return spec, elapsed
+    return spec, elapsed, _backend_meta(meta["backend"]) if "backend" in meta else None
+
+
+def _backend_meta(doc) -> dict:
+    """Where a saved sweep ran (``SweepResult.backend``), checked."""
+    checked_fields(doc, "meta.backend", ("backend", "workers"), ("threads", "address", "dashboard"))
+    if doc["backend"] not in BACKEND_OPTIONS:
+        refuse("meta.backend.backend", f"one of {', '.join(BACKEND_OPTIONS)}", doc["backend"])
+    for key in ("workers", "threads"):
+        if doc.get(key) is not None:
+            checked_int(doc[key], f"meta.backend.{key}")
+    for key in ("address", "dashboard"):
+        if key in doc:
+            checked_text(doc[key], f"meta.backend.{key}", 1000)
+    return dict(doc)
 
 
 def _sweep_arrays(spec) -> dict:
@@ -76,8 +92,11 @@ def _sweep_arrays(spec) -> dict:
 def save_sweep_bytes(result, extra_meta: dict | None = None) -> bytes:
     """A whole sweep result (arrays and spec) as npz bytes, to be re-opened by :func:`load_sweep`.
 
-    ``extra_meta`` may give ``kind`` (one of :data:`SWEEP_KINDS`) and ``name`` (a string)."""
+    ``extra_meta`` may give ``kind`` (one of :data:`SWEEP_KINDS`) and ``name`` (a string); where
+    the sweep ran (``result.backend``) is kept when it is known."""
     meta = {"version": __version__, "elapsed": result.elapsed, **sweep_spec_to_dict(result.spec)}
+    if result.backend is not None:
+        meta["backend"] = result.backend
     meta.update(extra_meta or {})
     _sweep_meta(json.loads(json.dumps(meta)))  # what load_sweep will check (ValueError if not)
     expected = _sweep_arrays(result.spec)
@@ -146,7 +165,7 @@ def _load_sweep(path):
             text = _read_npy(zf, infos["meta.npy"], None, ())
             meta = parse_json(str(text[()]))
             try:
-                spec, elapsed = _sweep_meta(meta)
+                spec, elapsed, backend = _sweep_meta(meta)
             except FileFormatError as exc:
                 raise FileFormatError(f"parameters: {exc}") from None
             arrays = {
@@ -165,6 +184,7 @@ def _load_sweep(path):
         time_gap_counts=arrays["time_gap_counts"],
         completed=arrays["completed"],
         elapsed=elapsed,
+        backend=backend,
     )
     return result, meta
 

@@ -15,8 +15,8 @@ model's own parameters, which each model declares (the VDR-TCA's are
 :data:`engine.parameters.MODEL_FIELDS`); ``measurement`` -- how a run is measured; ``sweep`` --
 what a density sweep covers; ``live`` -- what the live view adds (the transient before display,
 the p schedule); ``command`` -- what only the command line takes; ``detectors`` -- the local
-measurements (engine.detectors). :data:`FORMS` says which
-fields each dock shows, in order.
+measurements (engine.detectors); ``compute`` -- where the app's sweeps run (a machine setting).
+:data:`FORMS` says which fields each dock shows, in order.
 
 Also owns the validation primitives every entry point shares (:class:`ParameterError`,
 :func:`parse_number`, :func:`shown`).
@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import re
 from dataclasses import dataclass
 from typing import Any
 
@@ -487,7 +488,42 @@ VIDEO = Schema(
     ]
 )
 
-GROUPS = ("registry", "model", "measurement", "sweep", "live", "command", "detectors", "road", "video")
+#: Where the app's sweeps run (the Sweep dock's Compute section; engine.sweep.backends): a setting of
+#: the machine, kept in the app's settings, never in a preset or a file's parameters (the numbers
+#: do not depend on it). The command line's are ``--threads``, ``--local-cluster``, ``--scheduler``.
+COMPUTE = Schema(
+    [
+        Field(
+            "compute", "Compute on", "choice", "threads", choices=("threads", "dask-local", "dask-scheduler"),
+            choice_labels=("This computer (threads)", "Dask local cluster", "Dask scheduler"),
+            tip="where the sweep's runs go; the numbers do not depend on it (Dask needs the dask extra)",
+        ),
+        Field(
+            "local_workers", "Workers", "int", 2, 1, 1024, unit="processes",
+            tip="worker processes of the embedded Dask cluster, one thread each",
+        ),
+        Field(
+            "scheduler_address", "Scheduler", "text", "tcp://127.0.0.1:8786",
+            tip="the address of a running Dask scheduler (dask scheduler; dask worker ADDRESS on each machine)",
+        ),
+    ]
+)
+
+#: A Dask scheduler's address as ``--scheduler`` and the Compute section take it.
+SCHEDULER_ADDRESS = re.compile(r"^(tcp|tls)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._-]+):([0-9]{1,5})$")
+
+
+def check_address(name: str, text) -> str:
+    """``text`` (stripped) if it is a scheduler address ``tcp://HOST:PORT`` (or ``tls://``, port
+    1 ... 65535), else ParameterError(name)."""
+    address = text.strip() if isinstance(text, str) else ""
+    m = SCHEDULER_ADDRESS.match(address)
+    if not m or not 1 <= int(m[3]) <= 65535:
+        raise ParameterError(name, f"expected tcp://HOST:PORT (port 1 ... 65535), got {shown(text)}")
+    return address
+
+
+GROUPS = ("registry", "model", "measurement", "sweep", "live", "command", "detectors", "road", "video", "compute")
 
 #: The fields each dock shows, in order, as (group, name) or (group, name, changes): the model's
 #: fields are those of the model chosen, ``registry`` is the choice of model (engine.models:

@@ -207,20 +207,23 @@ def test_a_sweep_served_for_another_process_reports_everything():
     # The app runs its sweeps in a worker process (no GIL shared with the window): the worker
     # sends every point as it finishes, progress, and the same result as run_sweep.
     spec = _spec()
-    messages = _serve((spec, 2))
+    messages = _serve((spec, ("threads", 2)))  # the sweep and where to run it (open_backend)
     kinds = [m[0] for m in messages]
     assert kinds[-1] == "done" and kinds.count("point") == len(spec.tasks()) and "progress" in kinds
+    assert messages[0] == ("backend", {"backend": "threads", "workers": 2, "threads": 2})
+    assert messages[-1][1].backend == messages[0][1]
     result = pickle.loads(pickle.dumps(messages[-1][1]))  # it travels pickled
     expected = run_sweep(spec, threads=1)
     for name in ("flow", "speed", "m1", "m2"):
         assert np.array_equal(result.scalars[name], expected.scalars[name])
     assert np.array_equal(result.speed_counts, expected.speed_counts)
     # Cancelled before it starts: a partial (empty) result, still reported.
-    messages = _serve((spec, 1), stop_first=True)
+    messages = _serve((spec, ("threads", 1)), stop_first=True)
     assert messages[-1][0] == "done" and not messages[-1][1].completed.any()
     # A failure comes back as a message, not an exception.
-    messages = _serve((None, 1))
-    assert messages[-1][0] == "failed" and len(messages) == 1
+    messages = _serve((None, ("threads", 1)))
+    assert [m[0] for m in messages] == ["backend", "failed"]
+    assert _serve((spec, 1)) == [("failed", "TypeError: cannot unpack non-iterable int object")]
     assert _serve(None) == []  # dismissed
 
 

@@ -144,7 +144,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.params_dock = ParameterDock(self, live_params=lambda: self.controller.params)
         self.readout_dock = ReadoutDock(self)
         self.inspector_dock = InspectorDock(self)
-        self.sweep_dock = SweepDock(self)
+        self.sweep_dock = SweepDock(self, settings=self.settings)
         self.ring_dock = RingDock(self)
         self.detector_dock = DetectorDock(self.detectors, self)
         left, right = (
@@ -202,6 +202,8 @@ class MainWindow(QtWidgets.QMainWindow):
             lambda r: self.sweep_dock.show_finished(int(r.completed.sum()), r.completed.size, r.elapsed)
         )
         s.failed.connect(self._sweep_failed)
+        s.opened.connect(self.sweep_dock.show_backend)
+        s.notice.connect(self._sweep_notice)
         s.result_changed.connect(
             lambda _filling: self.local_view.set_sweep(s.result) if s.kind == Kind.FUNDAMENTAL else None
         )
@@ -339,13 +341,20 @@ class MainWindow(QtWidgets.QMainWindow):
         return True
 
     def start_sweep(self, spec, kind: str, name: str = "", sections=()) -> bool:
-        """Run a sweep in the background (asks first if one computes); its curves fill in."""
+        """Run a sweep in the background (asks first if one computes) where the Sweep dock's
+        Compute setting says; its curves fill in. False: not started (declined, or a Compute
+        setting refused under its field)."""
+        backend = self.sweep_dock.compute_backend()
+        if backend is None:
+            self.sweep_dock.sweep_not_started()
+            return False
         if not self.may_replace_sweep():
             return False
-        self.sweep_controller.start(spec, kind, name, sections)
+        self.sweep_controller.start(spec, kind, name, sections, backend)
         self.tabs.setCurrentWidget(self.views[kind])
         runs = len(spec.curves) * len(spec.vehicles) * spec.replicas
         self.sweep_dock.running(True, f"running {name or 'sweep'}: {runs:,} runs")
+        self.sweep_dock.show_backend(backend)
         return True
 
     def load_experiment(self, exp):
@@ -357,8 +366,13 @@ class MainWindow(QtWidgets.QMainWindow):
         return self.start_sweep(exp.sweep, exp.kind, exp.name, exp.sections)
 
     def _sweep_failed(self, message: str):
-        self.sweep_dock.running(False, "failed")
+        self.sweep_dock.running(False, f"failed: {message.splitlines()[0]}")
         self.show_failure(f"sweep failed: {message}")
+
+    def _sweep_notice(self, text: str):
+        """Something that happened to the sweep's workers (a Dask worker lost): said, not failed."""
+        self.sweep_dock.show_notice(text)
+        self.statusBar().showMessage(f"sweep: {text}", 15000)
 
     # -- events --------------------------------------------------------------------------------
     def showEvent(self, event):
@@ -378,6 +392,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.files.shutdown()  # a video being written is cancelled (no file left)
         self.controller.shutdown()  # waits: a first compile cannot be interrupted
         self.sweep_controller.shutdown()  # each job stops within a chunk
+        self.sweep_dock.shutdown()  # a connection check waits a few seconds at most
         super().closeEvent(event)
 
 

@@ -356,7 +356,8 @@ class ResultsView(QtWidgets.QWidget):
         """The data behind the view: the sweep table (and for distributions ``*-hist.csv``)."""
         path = Path(path)
         r = self.result
-        doc = sweep_sidecar(r, None, None, self.kind)
+        where = r.backend  # where the app ran it (None: a sweep saved before that was recorded)
+        doc = sweep_sidecar(r, None, where and where.get("threads"), self.kind, backend=where)
         doc.update(figure=self.name, view=self.kind, derived=self.derived.text().splitlines())
         with AtomicOutputs() as files:
             if self.kind == Kind.DISTRIBUTIONS:

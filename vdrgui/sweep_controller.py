@@ -3,13 +3,14 @@ job, its partial or whole result, what it is called), the jobs of earlier sweeps
 spare worker process, and the 4 Hz redraw throttle; the window connects its signals to the views.
 
 A sweep runs in a worker process of its own (:func:`engine.sweep.process.serve_one_sweep`, on
-every core there): its threads would otherwise compete with the window's thread for the GIL, and a
+every core there, or on Dask from there: the Sweep dock's Compute setting): its threads would otherwise compete with the window's thread for the GIL, and a
 low-priority thread that has been handed the GIL holds the window up until the scheduler runs it
 (a live run next to a sweep fell to 45 frames/s with 40 ms stalls). A :class:`SweepJob` (the
 worker contract of :mod:`vdrgui.jobs`) relays the process's messages. Importing and loading the
 kernels takes a process about 0.7 s: once a sweep ends, a spare process is started for the next
 one. The engine checks the stop flag between chunks, so Cancel takes effect within a fraction of
 a second. Every signal of a job carries the job: the controller drops what an old job sends.
+:class:`CheckJob` is the Compute setting's connection check, off the GUI thread.
 
 Imports no widgets.
 """
@@ -24,6 +25,7 @@ import time
 from PySide6 import QtCore
 
 from engine import Kind
+from engine.sweep import backends
 from engine.sweep.process import PipeOutbox, serve_one_sweep
 from engine.sweep.result import SweepResult
 from engine.sweep.spec import SweepSpec
@@ -82,20 +84,29 @@ class WorkerProcesses:
 
 class SweepJob(Job):
     """One sweep, relayed from its worker process: ``started`` with the empty result (every
-    point's seed; made in the job's thread, it takes seconds for the largest sweeps), ``progress``,
-    ``partial`` per point (a :class:`~engine.sweep.result.PointResult`), ``returned`` with the
-    :class:`~engine.sweep.result.SweepResult` (complete, or what ran before a cancel)."""
+    point's seed; made in the job's thread, it takes seconds for the largest sweeps), ``opened``
+    with where it runs (``Backend.describe()`` with ``threads``, a scheduler's ``address``),
+    ``progress``, ``partial`` per point (a :class:`~engine.sweep.result.PointResult`), ``notice``
+    (a Dask worker lost: its runs are done again elsewhere, nothing failed), ``returned`` with the
+    :class:`~engine.sweep.result.SweepResult` (complete, or what ran before a cancel).
 
-    def __init__(self, spec: SweepSpec, name: str, processes: WorkerProcesses, threads=None, parent=None):
+    ``backend``: where the worker process runs it, as ``engine.sweep.backends.open_backend``
+    takes it: ``("threads", None)`` (every core), ``("dask-local", N)``, ``("dask-scheduler",
+    ADDRESS)``."""
+
+    opened = QtCore.Signal(object, object)  # job, where (a dict)
+    notice = QtCore.Signal(object, str)  # job, text
+
+    def __init__(self, spec: SweepSpec, name: str, processes: WorkerProcesses, backend=("threads", None), parent=None):
         super().__init__(f"vdr-sweep-{name}", parent)
-        self.spec, self.threads = spec, threads
+        self.spec, self.backend = spec, tuple(backend)
         self._processes = processes
         self._worker: _WorkerProcess | None = None
 
     def work(self) -> SweepResult:
         self.started.emit(self, SweepResult.empty(self.spec))
         try:
-            order = pickle.dumps((self.spec, self.threads))
+            order = pickle.dumps((self.spec, self.backend))
         except Exception as exc:
             raise JobFailed(f"the sweep cannot be sent to its worker process: {exc}") from exc
         try:
@@ -118,6 +129,10 @@ class SweepJob(Job):
                 self.progress.emit(self, message[1], message[2])
             elif message[0] == "point":
                 self.partial.emit(self, message[1])
+            elif message[0] == "backend":
+                self.opened.emit(self, message[1])
+            elif message[0] == "event":
+                self.notice.emit(self, message[1])
             elif message[0] == "failed":
                 raise JobFailed(message[1])
             else:
@@ -140,14 +155,17 @@ class SweepController(QtCore.QObject):
     ``result_changed(filling_in)``: :attr:`result` is new or has new points; ``filling_in`` while
     points still come (a started sweep's empty result, then at most 4 times a second however fast
     they arrive), False for a whole result (a finished, cancelled or opened one). ``progress(done, total)``,
-    ``finished(result)`` (complete, or cancelled with the points that ran), ``failed(message)``:
-    of the sweep shown only.
+    ``finished(result)`` (complete, or cancelled with the points that ran), ``failed(message)``,
+    ``opened(where)`` (the backend it runs on: :attr:`where`), ``notice(text)`` (a Dask worker
+    lost): of the sweep shown only.
     """
 
     result_changed = QtCore.Signal(bool)
     progress = QtCore.Signal(object, object)  # done, total (Python ints: may exceed 2**31)
     finished = QtCore.Signal(object)  # SweepResult
     failed = QtCore.Signal(str)
+    opened = QtCore.Signal(object)  # where (a dict)
+    notice = QtCore.Signal(str)
 
     REDRAW_INTERVAL_S = 0.25  # a curve filling in is redrawn at most this often
 
@@ -176,12 +194,15 @@ class SweepController(QtCore.QObject):
     def redraw_pending(self) -> bool:
         return self._redraw.isActive()
 
-    def start(self, spec: SweepSpec, kind: str, name: str = "", sections=()) -> SweepJob:
-        """Run a sweep in the background (a running one is cancelled: ask before). Until its
-        empty result comes, :attr:`result` is None and the views show what they showed."""
+    def start(self, spec: SweepSpec, kind: str, name: str = "", sections=(), backend=("threads", None)) -> SweepJob:
+        """Run a sweep in the background (a running one is cancelled: ask before) on ``backend``
+        (see :class:`SweepJob`). Until its empty result comes, :attr:`result` is None and the
+        views show what they showed."""
         self._show(None, kind, name, sections)
-        job = SweepJob(spec, name or kind, self._processes, parent=self)
+        job = SweepJob(spec, name or kind, self._processes, backend, parent=self)
         job.started.connect(self._job_started)
+        job.opened.connect(self._job_opened)
+        job.notice.connect(lambda j, text: self.notice.emit(text) if j is self.job else None)
         job.progress.connect(self._job_progress)
         job.partial.connect(self._job_partial)
         job.returned.connect(self._job_returned)
@@ -224,6 +245,12 @@ class SweepController(QtCore.QObject):
             self.result = empty
             self.result_changed.emit(True)  # its points are on their way
 
+    def _job_opened(self, job, where):
+        if job is self.job:
+            if self.result is not None:
+                self.result.backend = where  # the partial result's exports name it too
+            self.opened.emit(where)
+
     def _job_progress(self, job, done, total):
         if job is self.job:
             self.progress.emit(done, total)
@@ -253,3 +280,23 @@ class SweepController(QtCore.QObject):
             self._reported = True
             self._redraw.stop()
             self.failed.emit(message)
+
+
+class CheckJob(Job):
+    """The Compute setting's connection check: ``returned`` with
+    :func:`engine.sweep.backends.check_scheduler`'s answer for ``address`` (workers, threads, the
+    dashboard's link, the versions), or ``failed`` with its one-line reason. It waits at most
+    ``timeout`` seconds (default ``engine.sweep.backends.SCHEDULER_TIMEOUT``) for the scheduler,
+    in its own thread."""
+
+    def __init__(self, address: str, timeout: float | None = None, parent=None):
+        super().__init__("vdr-check-scheduler", parent)
+        self.address = address
+        self.timeout = backends.SCHEDULER_TIMEOUT if timeout is None else timeout
+
+    def work(self) -> dict:
+        self.started.emit(self, None)
+        try:
+            return backends.check_scheduler(self.address, self.timeout)
+        except backends.BackendError as exc:
+            raise JobFailed(str(exc)) from None

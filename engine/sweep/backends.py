@@ -8,7 +8,9 @@ own seed (``point_seed``), and adds each (curve, point, replica) to the result o
 :class:`~engine.sweep.result.SweepResult` is the same, bit for bit, whatever the backend, the
 number of workers, the order the tasks finish in and the retries after a lost worker. The
 callbacks are those of ``run_sweep``: ``progress(done_work, total_work)``, ``should_stop()``,
-``on_point(PointResult)``, never two at a time.
+``on_point(PointResult)``, and ``on_event(text)`` (something a person may want to know that changes no
+number: a Dask worker lost), never two at a time. :func:`open_backend` makes any of them from its
+kind and value, as the command line's options and the app's Compute setting name them.
 
 Dask is an optional extra (``pip install 'vdr-tca-explorer[dask]'``), imported only when a Dask
 backend is made: this module imports without it.
@@ -25,7 +27,7 @@ import uuid
 from collections.abc import Callable, Sequence
 
 from ..runs import Cancelled
-from ..schema import ParameterError
+from ..schema import ParameterError, check_address, shown
 from .result import PointResult, SweepResult
 from .runner import default_threads, run_point, run_sweep
 from .spec import PointTask, SweepSpec
@@ -86,6 +88,7 @@ class Backend:
         should_stop: Callable[[], bool] | None = None,
         on_point: Callable[[PointResult], None] | None = None,
         progress_interval: float = 0.1,
+        on_event: Callable[[str], None] | None = None,
     ) -> SweepResult:
         raise NotImplementedError
 
@@ -118,7 +121,7 @@ class ThreadBackend(Backend):
     def workers(self) -> int:
         return self._threads
 
-    def run(self, spec, *, progress=None, should_stop=None, on_point=None, progress_interval=0.1):
+    def run(self, spec, *, progress=None, should_stop=None, on_point=None, progress_interval=0.1, on_event=None):
         return run_sweep(
             spec, threads=self._threads, progress=progress, should_stop=should_stop, on_point=on_point,
             progress_interval=progress_interval, worker_nice=self.worker_nice,
@@ -267,7 +270,18 @@ class DaskBackend(Backend):
             self.client.run(_warm_worker, zoo)
             self._warmed.add(zoo)
 
-    def run(self, spec, *, progress=None, should_stop=None, on_point=None, progress_interval=0.1):
+    def describe(self) -> dict:
+        """The sidecar's fields, and a scheduler's ``dashboard`` link when it serves one."""
+        out = super().describe()
+        if self.name == "dask-scheduler":  # (an embedded cluster has none: QUIET_SCHEDULER)
+            if not hasattr(self, "_dashboard"):
+                self._dashboard = _dashboard_link(self.client)
+            if self._dashboard:
+                out["dashboard"] = self._dashboard
+        return out
+
+    def run(self, spec, *, progress=None, should_stop=None, on_point=None, progress_interval=0.1, on_event=None):
+        """``on_event(text)``: a worker was lost (its tasks run again on the others)."""
         from distributed import Event, as_completed
 
         t_start = time.perf_counter()
@@ -294,10 +308,13 @@ class DaskBackend(Backend):
         last = 0.0
         seen: set[tuple[int, int, int]] = set()
         ac = as_completed(futures, loop=client.loop, with_results=True)
+        watch = _WorkerWatch(client, on_event) if on_event is not None else None
         try:
             while not ac.is_empty():
                 if should_stop is not None and should_stop():
                     break
+                if watch is not None:
+                    watch.check()
                 batch = ac.next_batch(block=False)
                 if not batch:
                     time.sleep(POLL_INTERVAL)
@@ -323,6 +340,9 @@ class DaskBackend(Backend):
                 if progress is not None and now - last >= progress_interval:
                     last = now
                     progress(min(done_work, total_work), total_work)
+            else:
+                if watch is not None:  # a worker lost since the last look
+                    watch.check(now=True)
         finally:
             # Done, cancelled, or an error (Ctrl-C in a callback): nothing more runs.
             pending = [f for f in futures if not f.done()]
@@ -398,3 +418,142 @@ def connect(address: str, *, timeout: float = 5.0, **kwargs) -> DaskBackend:
         client.close()
         raise
 
+
+# -- one factory, and the app's connection check ---------------------------------------------------
+#: The backends :func:`open_backend` makes, and the option of ``vdr-tca`` that asks for each.
+BACKEND_OPTIONS = {"threads": "--threads", "dask-local": "--local-cluster", "dask-scheduler": "--scheduler"}
+#: Seconds a scheduler has to answer (``--scheduler``, the app's Compute setting and its Check).
+SCHEDULER_TIMEOUT = 5.0
+#: What ``on_event`` says when a worker has gone mid-sweep.
+LOST_WORKER = "a worker was lost; its tasks run again elsewhere"
+#: How often a sweep with ``on_event`` asks the scheduler which workers it has (seconds).
+WATCH_INTERVAL = 0.5
+#: The packages whose versions the scheduler must share with this process (as Dask checks them);
+#: the workers must share every one, the engine's and Numba's too (they run the kernels).
+_SCHEDULER_PACKAGES = ("python", "dask", "distributed", "cloudpickle", "tornado", "toolz", "lz4")
+_ENGINE_PACKAGES = ("vdr-tca-explorer", "numba")
+
+
+def dask_installed() -> bool:
+    """Whether the optional Dask extra is there (without importing it)."""
+    import importlib.util
+
+    try:
+        return importlib.util.find_spec("distributed") is not None
+    except (ImportError, ValueError):
+        return False
+
+
+def open_backend(kind: str, value=None, *, timeout: float = SCHEDULER_TIMEOUT, **kwargs) -> Backend:
+    """The backend ``kind`` with ``value``: ``("threads", N | None)`` (None: every core),
+    ``("dask-local", N)`` (an embedded cluster of N worker processes), ``("dask-scheduler",
+    "tcp://HOST:PORT")`` (a running scheduler, which has ``timeout`` seconds to answer).
+    ``kwargs`` go to the backend. Raises :class:`BackendError`, one line, the reason alone (the
+    command line puts the option before it: ``BACKEND_OPTIONS``)."""
+    if kind not in BACKEND_OPTIONS:
+        raise BackendError(f"unknown compute backend {shown(kind)} (one of {', '.join(BACKEND_OPTIONS)})")
+    try:
+        if kind == "threads":
+            return ThreadBackend(value, **kwargs)
+        if kind == "dask-local":
+            return local_cluster(value, **kwargs)
+        return connect(check_address("scheduler", value), timeout=timeout, **kwargs)
+    except ParameterError as exc:
+        subject = {"threads": "threads: ", "local_cluster": "workers: "}.get(exc.name, "")
+        raise BackendError(subject + exc.reason) from None
+    except BackendError as exc:
+        raise BackendError(_reason(exc)) from None
+
+
+def check_scheduler(address: str, timeout: float = SCHEDULER_TIMEOUT) -> dict:
+    """What the Dask scheduler at ``address`` offers a sweep (the app's Check): ``{"address",
+    "workers", "threads", "dashboard": its link or None, "versions": "ok" or which packages differ
+    from this process's}``. Raises :class:`BackendError`, one line: a malformed address, Dask
+    missing, no answer or no worker within ``timeout`` seconds."""
+    backend = open_backend("dask-scheduler", address, timeout=timeout, warm=False)
+    try:
+        client = backend.client
+        nthreads = client.nthreads()
+        versions = client.get_versions(packages=[*_ENGINE_PACKAGES, "bokeh"])
+        return {
+            "address": address.strip(),
+            "workers": len(nthreads),
+            "threads": int(sum(nthreads.values())),
+            "dashboard": _dashboard_link(client, versions),
+            "versions": _version_differences(versions),
+        }
+    except (OSError, TimeoutError) as exc:
+        raise BackendError(f"{address.strip()} stopped answering: {_first_line(exc)}") from None
+    finally:
+        backend.close()
+
+
+class _WorkerWatch:
+    """``on_event(LOST_WORKER)`` when a worker the scheduler had is gone (a worker restarted by its
+    nanny comes back under another address), asked at most every ``WATCH_INTERVAL`` seconds."""
+
+    def __init__(self, client, on_event: Callable[[str], None]):
+        self.client, self.on_event = client, on_event
+        self.known = set(client.nthreads())
+        self.last = time.monotonic()
+
+    def check(self, now: bool = False) -> None:
+        t = time.monotonic()
+        if not now and t - self.last < WATCH_INTERVAL:
+            return
+        self.last = t
+        try:
+            current = set(self.client.nthreads())
+        except Exception:  # the scheduler is busy or gone: the sweep's own wait says so
+            return
+        gone = len(self.known - current)
+        self.known = current
+        if gone == 1:
+            self.on_event(LOST_WORKER)
+        elif gone:
+            self.on_event(f"{gone} workers were lost; their tasks run again elsewhere")
+
+
+def _dashboard_link(client, versions=None) -> str | None:
+    """The scheduler's dashboard, or None when it serves none (without bokeh where the scheduler
+    runs, Dask still names a port whose pages are missing)."""
+    try:
+        if versions is None:
+            versions = client.get_versions(packages=["bokeh"])
+        if not (versions.get("scheduler") or {}).get("packages", {}).get("bokeh"):
+            return None
+        return client.dashboard_link or None
+    except Exception:
+        return None
+
+
+def _version_differences(versions: dict) -> str:
+    """``"ok"``, or one line naming each package whose version differs between this process and
+    the scheduler or a worker (a worker running another engine could give other numbers)."""
+    here = versions["client"]["packages"]
+    scheduler = (versions.get("scheduler") or {}).get("packages") or {}
+    workers = [(w or {}).get("packages") or {} for w in (versions.get("workers") or {}).values()]
+    out = []
+    for pkg, mine in here.items():
+        if pkg == "bokeh":
+            continue
+        theirs = {w.get(pkg) for w in workers}
+        if pkg in _SCHEDULER_PACKAGES:
+            theirs.add(scheduler.get(pkg))
+        other = sorted(str(v) if v else "missing" for v in theirs if v != mine)
+        if other:
+            out.append(f"{pkg} {mine or 'missing'} here, {' / '.join(other)} there")
+    return "ok" if not out else "versions differ: " + "; ".join(out)
+
+
+def _reason(exc: BackendError) -> str:
+    """A backend's refusal without the command line's option before it."""
+    text = str(exc)
+    for option in (*BACKEND_OPTIONS.values(), "dask"):
+        if text.startswith(option + ": "):
+            return text[len(option) + 2 :]
+    return text
+
+
+def _first_line(exc: BaseException) -> str:
+    return str(exc).splitlines()[0] if str(exc) else type(exc).__name__

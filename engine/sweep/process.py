@@ -6,13 +6,16 @@ Must not import Qt, pyqtgraph or vdrgui.
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 import pickle
 import queue
 import threading
 
 from .. import kernels
-from .runner import lower_thread_priority, run_sweep
+from . import backends
+from .backends import BackendError, open_backend
+from .runner import lower_thread_priority
 
 
 class PipeOutbox:
@@ -48,12 +51,16 @@ def serve_one_sweep(inbox, outbox, stop, nice: int = 0) -> None:
     """The body of a worker process that runs one sweep for another process (the app's).
 
     Lowers its priority by ``nice`` (every thread it starts inherits it), loads the kernels, then
-    waits for ``pickle.dumps((spec, threads))`` on ``inbox`` (None: exit) and runs it, putting
-    ``("progress", done, total)``, ``("point", PointResult)`` and finally ``("done",
-    SweepResult)`` or ``("failed", message)`` on ``outbox``. ``stop`` (an Event) cancels it between
-    chunks (the partial result is still sent), or the wait for a sweep; so does the end of the
-    process that started this one. ``inbox``: a queue; ``outbox``: anything with ``put`` (the app
-    passes a :class:`PipeOutbox`).
+    waits for ``pickle.dumps((spec, (kind, value)))`` on ``inbox`` (None: exit): the sweep and
+    where to run it, as :func:`~engine.sweep.backends.open_backend` takes it (``("threads",
+    None)``: every core here). It opens that backend, puts ``("backend", where)`` (its
+    ``describe()`` with ``threads``, and a scheduler's ``address``), then ``("progress", done, total)``, ``("point",
+    PointResult)``, ``("event", text)`` (a Dask worker lost: not a failure) and finally ``("done",
+    SweepResult)`` (its ``backend`` is ``where``) or ``("failed", message)`` (one line: a backend
+    that cannot be opened says why) on ``outbox``, and closes the backend. ``stop`` (an Event)
+    cancels it between chunks (the partial result is still sent), or the wait for a sweep; so
+    does the end of the process that started this one. ``inbox``: a queue; ``outbox``: anything
+    with ``put`` (the app passes a :class:`PipeOutbox`).
     """
     lower_thread_priority(nice)  # before any thread starts: they all inherit it
     parent = os.getppid()
@@ -71,19 +78,46 @@ def serve_one_sweep(inbox, outbox, stop, nice: int = 0) -> None:
                 return
     if order is None:
         return
+    backend = None
     try:
-        spec, threads = pickle.loads(order)
-        result = run_sweep(
+        spec, (kind, value) = pickle.loads(order)
+        if kind == "dask-local":
+            # The app starts this process as a daemon (it dies with the app), and a daemon may not
+            # start processes: the cluster's workers are this process's to shut down (and they
+            # exit when it dies, by Dask's own pipe to their parent).
+            multiprocessing.current_process().daemon = False
+        backend = open_backend(kind, value, timeout=backends.SCHEDULER_TIMEOUT)
+        where = {**backend.describe(), "threads": backend.threads}
+        if kind == "dask-scheduler":
+            where["address"] = value.strip()
+        outbox.put(("backend", where))
+        result = backend.run(
             spec,
-            threads=threads,
             progress=lambda d, t: outbox.put(("progress", d, t)),
             should_stop=stopping,
             on_point=lambda r: outbox.put(("point", r)),
             progress_interval=0.05,
+            on_event=lambda text: outbox.put(("event", text)),
         )
+        result.backend = where
+    except BackendError as exc:  # one line that says why (a scheduler that does not answer)
+        outbox.put(("failed", str(exc)))
+        _close(backend)
+        return
     except Exception as exc:  # reported by the other process, never a crash
         outbox.put(("failed", f"{type(exc).__name__}: {exc}"))
+        _close(backend)
         return
     if os.getppid() != parent:  # nobody left to read it
+        _close(backend)
         return
     outbox.put(("done", result))
+    _close(backend)  # after the result: an embedded cluster takes a second to shut down
+
+
+def _close(backend) -> None:
+    if backend is not None:
+        try:
+            backend.close()
+        except Exception:  # (a scheduler gone): nothing left to release
+            pass

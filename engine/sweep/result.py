@@ -49,6 +49,9 @@ class SweepResult:
     local : dict of (c, p, r) to (density, flow)
         Each finished run's Edie tiles (float64[time tile, cell tile] each), when the spec asks
         for ``local_tiles``: the local (k, q) points beside the global ones.
+    backend : dict or None
+        Where it ran, when that was recorded (the app's sweeps): ``Backend.describe()`` with
+        ``threads`` (what a sweep sidecar's ``backend``, ``workers`` and ``threads`` say).
     """
 
     spec: SweepSpec
@@ -60,6 +63,7 @@ class SweepResult:
     completed: np.ndarray
     elapsed: float = 0.0
     local: dict = field(default_factory=dict)
+    backend: dict | None = None
 
     @classmethod
     def empty(cls, spec: SweepSpec) -> SweepResult:

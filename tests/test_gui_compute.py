@@ -1,0 +1,226 @@
+"""The Sweep dock's Compute setting (pytest-qt, offscreen): the app's sweeps on a Dask local
+cluster or a scheduler give the threads' result and name where they ran; Check asks the scheduler
+off the GUI thread and answers beside the field; a bad address is refused there; a lost worker is
+said, not failed; the setting is kept in the settings; without Dask its choices are disabled."""
+
+import json
+import logging
+import os
+import signal
+import socket
+
+import numpy as np
+import pytest
+from distributed import Client, LocalCluster
+from PySide6 import QtCore, QtWidgets
+
+from engine.observables import SCALARS
+from engine.parameters import Measurement, ModelParameters
+from engine.saved_sweeps import load_sweep
+from engine.sweep import backends
+from engine.sweep.runner import run_sweep
+from engine.sweep.spec import Curve, SweepSpec
+from vdrgui import sweep_dock
+from vdrgui.sweep_dock import SweepDock
+from vdrgui.window_layout import open_settings
+
+BASE = ModelParameters.create(100, vehicles=0, p0=0.5, p=0.2, seed=3)
+
+
+def small_spec(steps=300, vehicles=(10, 30, 50, 70, 90)):
+    curves = (Curve("p = 0.2", (("p", 0.2),)), Curve("p = 0.6", (("p", 0.6),)))
+    return SweepSpec(BASE, vehicles, Measurement(50, steps), curves=curves)
+
+
+def _assert_same(a, b) -> None:
+    for name in SCALARS:
+        assert np.array_equal(a.scalars[name], b.scalars[name], equal_nan=True), name
+    for name in ("seeds", "speed_counts", "space_gap_counts", "time_gap_counts", "completed"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _choose(dock: SweepDock, kind: str, **fields) -> None:
+    """Pick ``kind`` in the Compute choice and type the fields, as a person does."""
+    dock.compute.set("compute", kind)
+    for name, text in fields.items():
+        widget = dock.compute.fields[name]
+        widget.setText(str(text))
+        widget.editingFinished.emit()
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    with LocalCluster(
+        processes=False, n_workers=2, threads_per_worker=1, dashboard_address=None,
+        scheduler_kwargs=backends.QUIET_SCHEDULER, protocol="tcp", silence_logs=logging.ERROR,
+    ) as c:  # fmt: skip
+        yield c
+
+
+def _sweep(qtbot, window, spec):
+    assert window.start_sweep(spec, "fundamental", "small")
+    with qtbot.waitSignal(window.sweep_controller.finished, timeout=120_000) as got:
+        pass
+    return got.args[0]
+
+
+def test_a_sweep_on_a_local_cluster_gives_the_threads_result_and_names_it(qtbot, window, tmp_path):
+    dock = window.sweep_dock
+    _choose(dock, "dask-local", local_workers=2)
+    assert dock.compute_backend() == ("dask-local", 2)
+    spec = small_spec()
+    result = _sweep(qtbot, window, spec)
+    _assert_same(run_sweep(spec, threads=2), result)
+    assert result.backend == {"backend": "dask-local", "workers": 2, "threads": 2}
+    assert "on a Dask local cluster, 2 workers" in dock.status.text()
+    assert dock.status.text().startswith("done: 10 runs")
+    # Its exports say where it ran: the CSV's sidecar, and a saved sweep re-opened.
+    view = window.views["fundamental"]
+    view.write_csv(tmp_path / "fd.csv")
+    doc = json.loads((tmp_path / "fd.json").read_text())
+    assert (doc["backend"], doc["workers"], doc["threads"]) == ("dask-local", 2, 2)
+    view.write_sweep(tmp_path / "fd.npz")
+    assert load_sweep(tmp_path / "fd.npz").backend == result.backend
+    # And back on this computer's threads: the same numbers.
+    _choose(dock, "threads")
+    again = _sweep(qtbot, window, spec)
+    _assert_same(result, again)
+    assert again.backend["backend"] == "threads"
+    assert f"on this computer, {again.backend['threads']} thread" in dock.status.text()
+
+
+def test_check_shows_the_schedulers_workers_and_its_sweeps_give_the_same(qtbot, window, cluster):
+    dock = window.sweep_dock
+    _choose(dock, "dask-scheduler", scheduler_address=cluster.scheduler_address)
+    assert dock.check_row.isVisible() and not dock.compute.fields["local_workers"].isVisible()
+    job = dock.check_scheduler()
+    assert job is not None and not dock.check_button.isEnabled()  # the window goes on meanwhile
+    qtbot.waitUntil(lambda: dock.check_job is None, timeout=20_000)
+    assert dock.check_status.text() == "connected: 2 workers, 2 threads"
+    assert dock.compute.errors["scheduler_address"].isHidden()
+    assert dock.dashboard.isHidden()  # no bokeh where it runs: no dashboard to link to
+    assert dock.check_button.isEnabled()
+    spec = small_spec()
+    result = _sweep(qtbot, window, spec)
+    _assert_same(run_sweep(spec, threads=2), result)
+    assert f"on Dask {cluster.scheduler_address}, 2 workers" in dock.status.text()
+    with Client(cluster.scheduler_address, set_as_default=False) as c:  # left running
+        assert len(c.nthreads()) == 2
+
+
+def test_a_dashboard_is_a_link_beside_the_check(qtbot, monkeypatch):
+    link = "http://127.0.0.1:8787/status"
+    monkeypatch.setattr(
+        backends, "check_scheduler",
+        lambda address, timeout: {"address": address, "workers": 3, "threads": 6, "dashboard": link,
+                                  "versions": "versions differ: numba 0.60 here, 0.59 there"},
+    )  # fmt: skip
+    dock = SweepDock()
+    qtbot.addWidget(dock)
+    dock.show()
+    _choose(dock, "dask-scheduler", scheduler_address="tcp://10.0.0.5:8786")
+    dock.check_scheduler()
+    qtbot.waitUntil(lambda: dock.check_job is None, timeout=10_000)
+    assert dock.check_status.text() == "connected: 3 workers, 6 threads; versions differ: numba 0.60 here, 0.59 there"
+    assert "c00000" in dock.check_status.styleSheet()  # a mismatch is shown as a problem
+    assert dock.dashboard.isVisible() and f'href="{link}"' in dock.dashboard.text()
+    assert dock.dashboard.openExternalLinks()
+
+
+def test_a_bad_address_is_refused_beside_the_field(qtbot, window, monkeypatch):
+    monkeypatch.setattr(backends, "SCHEDULER_TIMEOUT", 0.5)
+    dock = window.sweep_dock
+    error = dock.compute.errors["scheduler_address"]
+    _choose(dock, "dask-scheduler", scheduler_address="localhost:8786")
+    assert dock.check_scheduler() is None  # refused at once, nothing asked
+    assert error.isVisible()
+    assert error.text() == "expected tcp://HOST:PORT (port 1 ... 65535), got 'localhost:8786'"
+    # A sweep is not started either, and says why.
+    assert window.start_sweep(small_spec(), "fundamental", "refused") is False
+    assert window.sweep_controller.job is None
+    assert error.isVisible() and dock.status.text().startswith("not started")
+    # A well-formed address nobody answers at: the reason, in red, once the check gives up.
+    free = _free_port()
+    _choose(dock, "dask-scheduler", scheduler_address=f"tcp://127.0.0.1:{free}")
+    assert error.isHidden()
+    dock.check_scheduler()
+    qtbot.waitUntil(lambda: dock.check_job is None, timeout=10_000)
+    assert error.isVisible() and "c00000" in error.styleSheet()
+    assert error.text().startswith(f"cannot reach tcp://127.0.0.1:{free}: "), error.text()
+    assert dock.check_status.text() == ""
+
+
+def test_a_sweep_on_a_scheduler_that_does_not_answer_fails_in_one_line(qtbot, window, monkeypatch):
+    said = []
+    monkeypatch.setattr(QtWidgets.QMessageBox, "warning", lambda _w, title, text: said.append(text))
+    free = _free_port()
+    _choose(window.sweep_dock, "dask-scheduler", scheduler_address=f"tcp://127.0.0.1:{free}")
+    failed = []
+    window.sweep_controller.failed.connect(failed.append)
+    assert window.start_sweep(small_spec(), "fundamental", "nowhere")
+    assert "connecting to tcp://127.0.0.1:" in window.sweep_dock.status.text()
+    qtbot.waitUntil(lambda: bool(failed), timeout=30_000)  # the worker process waits 5 s for it
+    assert failed[0].startswith(f"cannot reach tcp://127.0.0.1:{free}: ") and "\n" not in failed[0]
+    assert window.sweep_dock.status.text().startswith(f"failed: cannot reach tcp://127.0.0.1:{free}")
+    assert said == [f"sweep failed: {failed[0]}"]
+
+
+def test_a_lost_worker_is_said_and_the_sweep_completes_the_same(qtbot, window):
+    spec = small_spec(steps=60_000, vehicles=(30, 40, 50, 60, 70, 80))
+    with LocalCluster(
+        processes=True, n_workers=2, threads_per_worker=1, dashboard_address=None, env=backends.WORKER_ENV,
+        scheduler_kwargs=backends.QUIET_SCHEDULER, silence_logs=logging.ERROR,
+    ) as cluster, Client(cluster, set_as_default=False) as client:  # fmt: skip
+        pids = sorted(client.run(os.getpid).values())
+        _choose(window.sweep_dock, "dask-scheduler", scheduler_address=cluster.scheduler_address)
+        notices, killed = [], []
+        window.sweep_controller.notice.connect(notices.append)
+        assert window.start_sweep(spec, "fundamental", "lossy")
+        job = window.sweep_controller.job
+
+        def kill_one(_job, _point):
+            if not killed:  # the other bundles run or wait on both workers
+                os.kill(pids[0], signal.SIGKILL)
+                killed.append(1)
+
+        job.partial.connect(kill_one, QtCore.Qt.ConnectionType.DirectConnection)  # in the job's thread
+        with qtbot.waitSignal(window.sweep_controller.finished, timeout=120_000) as got:
+            pass
+    assert killed and notices == [backends.LOST_WORKER]
+    _assert_same(run_sweep(spec, threads=2), got.args[0])
+    assert backends.LOST_WORKER in window.sweep_dock.status.text()
+    assert window.statusBar().currentMessage() == f"sweep: {backends.LOST_WORKER}"
+
+
+def test_the_setting_is_kept_in_the_settings_not_in_presets(qtbot):
+    settings = open_settings()
+    dock = SweepDock(settings=settings)
+    qtbot.addWidget(dock)
+    _choose(dock, "dask-scheduler", scheduler_address="tcp://10.1.2.3:8786")
+    _choose(dock, "dask-scheduler", local_workers=5)
+    settings.sync()
+    again = SweepDock(settings=open_settings())
+    qtbot.addWidget(again)
+    assert again.compute_backend() == ("dask-scheduler", "tcp://10.1.2.3:8786")
+    assert again.compute.value("local_workers") == "5"
+    assert open_settings().value("compute/backend") == "dask-scheduler"
+
+
+def test_without_dask_its_choices_are_disabled_with_the_install_hint(qtbot, monkeypatch):
+    settings = open_settings()
+    settings.setValue("compute/backend", "dask-local")  # kept from a machine that had it
+    monkeypatch.setattr(sweep_dock, "dask_installed", lambda: False)
+    dock = SweepDock(settings=settings)
+    qtbot.addWidget(dock)
+    dock.show()
+    choice = dock.compute.fields["compute"]
+    enabled = {choice.itemData(i): choice.model().item(i).isEnabled() for i in range(choice.count())}
+    assert enabled == {"threads": True, "dask-local": False, "dask-scheduler": False}
+    assert dock.compute_hint.isVisible() and backends.DASK_EXTRA in dock.compute_hint.text()
+    assert dock.compute_backend() == ("threads", None)
