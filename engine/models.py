@@ -25,6 +25,7 @@ from .parameters import COMMON_FIELDS, MAX_VMAX, MODEL_FIELDS, ModelParameters, 
 from .schema import (
     CLUSTER,
     COMMAND,
+    COMPUTE,
     DETECTORS,
     FORMS,
     LIVE,
@@ -801,6 +802,7 @@ def groups(model_id: str = DEFAULT_MODEL) -> dict[str, Schema]:
         "video": VIDEO,
         "phase": PHASE,
         "cluster": CLUSTER,
+        "compute": COMPUTE,
     }
 
 

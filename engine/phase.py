@@ -15,7 +15,7 @@ Must not import Qt, pyqtgraph or vdrgui.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
@@ -415,10 +415,20 @@ def save_phase_bytes(spec: PhaseSpec, result, name: str = "") -> bytes:
     return save_sweep_bytes(result, {"phase": phase_spec_to_dict(spec), **({"name": name} if name else {})})
 
 
-def phase_of_meta(meta: dict) -> PhaseSpec | None:
-    """The phase diagram a saved sweep's meta holds (``engine.saved_sweeps.load_sweep(...,
-    with_meta=True)``, which has checked it against the sweep), or None for a plain sweep."""
-    return None if meta.get("phase") is None else phase_spec_from_dict(meta["phase"], "meta.phase")
+def phase_of_meta(meta: dict, result) -> PhaseSpec | None:
+    """The phase diagram a saved sweep holds (``engine.saved_sweeps.load_sweep(...,
+    with_meta=True)``: its meta's ``phase``), or None for a plain sweep; FileFormatError when the
+    phase's cells are not the sweep's curves. ``result.spec`` becomes the phase's sweep (the same
+    runs, in the phase's order)."""
+    from .formats import FileFormatError
+
+    if meta.get("phase") is None:
+        return None
+    spec = phase_spec_from_dict(meta["phase"], "meta.phase")
+    if replace(spec.sweep, group=0) != replace(result.spec, group=0):
+        raise FileFormatError("meta.phase: the phase diagram's cells are not the sweep's curves")
+    result.spec = spec.sweep
+    return spec
 
 
 def load_phase(path) -> tuple[PhaseSpec, PhaseMaps]:
@@ -428,7 +438,10 @@ def load_phase(path) -> tuple[PhaseSpec, PhaseMaps]:
     from .saved_sweeps import load_sweep
 
     result, meta = load_sweep(path, with_meta=True)
-    spec = phase_of_meta(meta)
+    try:
+        spec = phase_of_meta(meta, result)
+    except FileFormatError as exc:
+        raise FileFormatError(f"{path}: not a saved phase diagram: {exc}") from None
     if spec is None:
         raise FileFormatError(f"{path}: a saved sweep, not a phase diagram")
     return spec, PhaseMaps(spec, result)

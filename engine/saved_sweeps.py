@@ -9,7 +9,6 @@ Must not import Qt, pyqtgraph or vdrgui.
 
 from __future__ import annotations
 
-import dataclasses
 import io
 import json
 import math
@@ -24,6 +23,7 @@ from .formats import (
     MAX_JSON_BYTES,
     FileFormatError,
     checked_fields,
+    checked_int,
     checked_number,
     checked_text,
     open_regular,
@@ -35,6 +35,7 @@ from .formats import (
 from .kinds import SWEEP_KINDS
 from .observables import SCALARS, SPACE_GAP_CLASSES, TIME_GAP_CLASSES
 from .schema import shown
+from .sweep.backends import BACKEND_OPTIONS
 from .sweep.result import SweepResult
 
 _SWEEP_META = ("version", "elapsed", "base", "vehicles", "measurement", "curves", "replicas")
@@ -45,8 +46,8 @@ MAX_SWEEP_META_BYTES = 4 * MAX_JSON_BYTES  # numpy keeps text as UTF-32
 
 
 def _sweep_meta(meta) -> tuple:
-    """Validate a saved sweep's ``meta`` dict: (spec, elapsed)."""
-    checked_fields(meta, "meta", _SWEEP_META, ("kind", "name", "phase"))
+    """Validate a saved sweep's ``meta`` dict: (spec, elapsed, backend or None)."""
+    checked_fields(meta, "meta", _SWEEP_META, ("kind", "name", "phase", "backend"))
     checked_text(meta["version"], "meta.version", 100)
     elapsed = checked_number(meta["elapsed"], "meta.elapsed")
     if elapsed < 0:
@@ -56,14 +57,23 @@ def _sweep_meta(meta) -> tuple:
     if meta.get("name") is not None:
         checked_text(meta["name"], "meta.name", 1000)
     spec = sweep_spec_from_dict({k: meta[k] for k in _SWEEP_META[2:]}, "meta")
-    if meta.get("phase") is not None:  # a phase diagram (engine.phase): its spec makes this sweep
-        from .phase import phase_spec_from_dict
+    if meta.get("phase") is not None and not isinstance(meta["phase"], dict):
+        refuse("meta.phase", "a phase diagram's spec (engine.phase.phase_of_meta reads it)", meta["phase"])
+    return spec, elapsed, _backend_meta(meta["backend"]) if "backend" in meta else None
 
-        phase = phase_spec_from_dict(meta["phase"], "meta.phase")
-        if dataclasses.replace(phase.sweep, group=0) != spec:
-            raise FileFormatError("meta.phase: the phase diagram's cells are not the sweep's curves")
-        spec = phase.sweep  # the same runs, in the phase's order
-    return spec, elapsed
+
+def _backend_meta(doc) -> dict:
+    """Where a saved sweep ran (``SweepResult.backend``), checked."""
+    checked_fields(doc, "meta.backend", ("backend", "workers"), ("threads", "address", "dashboard"))
+    if doc["backend"] not in BACKEND_OPTIONS:
+        refuse("meta.backend.backend", f"one of {', '.join(BACKEND_OPTIONS)}", doc["backend"])
+    for key in ("workers", "threads"):
+        if doc.get(key) is not None:
+            checked_int(doc[key], f"meta.backend.{key}")
+    for key in ("address", "dashboard"):
+        if key in doc:
+            checked_text(doc[key], f"meta.backend.{key}", 1000)
+    return dict(doc)
 
 
 def _sweep_arrays(spec) -> dict:
@@ -85,8 +95,11 @@ def save_sweep_bytes(result, extra_meta: dict | None = None) -> bytes:
     """A whole sweep result (arrays and spec) as npz bytes, to be re-opened by :func:`load_sweep`.
 
     ``extra_meta`` may give ``kind`` (one of :data:`SWEEP_KINDS`), ``name`` (a string) and
-    ``phase`` (``engine.phase.phase_spec_to_dict`` of the phase diagram whose sweep this is)."""
+    ``phase`` (``engine.phase.phase_spec_to_dict`` of the phase diagram whose sweep this is); where
+    the sweep ran (``result.backend``) is kept when it is known."""
     meta = {"version": __version__, "elapsed": result.elapsed, **sweep_spec_to_dict(result.spec)}
+    if result.backend is not None:
+        meta["backend"] = result.backend
     meta.update(extra_meta or {})
     _sweep_meta(json.loads(json.dumps(meta)))  # what load_sweep will check (ValueError if not)
     expected = _sweep_arrays(result.spec)
@@ -155,7 +168,7 @@ def _load_sweep(path):
             text = _read_npy(zf, infos["meta.npy"], None, ())
             meta = parse_json(str(text[()]))
             try:
-                spec, elapsed = _sweep_meta(meta)
+                spec, elapsed, backend = _sweep_meta(meta)
             except FileFormatError as exc:
                 raise FileFormatError(f"parameters: {exc}") from None
             arrays = {
@@ -174,6 +187,7 @@ def _load_sweep(path):
         time_gap_counts=arrays["time_gap_counts"],
         completed=arrays["completed"],
         elapsed=elapsed,
+        backend=backend,
     )
     return result, meta
 

@@ -224,9 +224,7 @@ def test_a_saved_plain_sweep_is_no_phase_diagram(tmp_path):
     from engine.phase import phase_spec_to_dict
 
     other = phase_spec_to_dict(dataclasses.replace(spec, y=parse_axis("p=0.2,0.5")))
-    with pytest.raises(FileFormatError, match="not the sweep's curves"):  # never written
-        save_sweep_bytes(run_sweep(spec.sweep, threads=1), {"phase": other})
-    with np.load(path) as npz:  # nor read, when a file says so
+    with np.load(path) as npz:  # a file that says so is refused
         members = {k: npz[k] for k in npz.files}
     members["meta"] = np.array(json.dumps({**json.loads(str(members["meta"][()])), "phase": other}))
     np.savez_compressed(path, **members)

@@ -369,9 +369,13 @@ class Files:
         except FileFormatError as exc:
             QtWidgets.QMessageBox.warning(w, "Cannot open", str(exc))
             return False
+        try:
+            phase = phase_of_meta(meta, result)
+        except FileFormatError as exc:
+            QtWidgets.QMessageBox.warning(w, "Cannot open", f"{path}: {exc}")
+            return False
         if not w.may_replace_sweep():
             return False
-        phase = phase_of_meta(meta)  # checked against the sweep by load_sweep
         if phase is not None:  # a phase diagram (vdr-tca phase --save, or the tab's Save)
             name = meta.get("name", Path(path).stem)
             w.give_way(PHASE)

@@ -19,6 +19,21 @@ from engine.schema import SWEEP, ParameterError
 from .fields import Dock, DockScrollArea, FieldForm
 
 
+def count_text(n, what: str) -> str:
+    return f"{n} {what}" + ("" if n == 1 else "s")
+
+
+def where_text(where: dict) -> str:
+    """Where runs go, for a person (``where``: what the sweep's worker process reports)."""
+    kind, workers, threads = where.get("backend"), where.get("workers"), where.get("threads")
+    if kind == "threads":
+        return f"on this computer, {count_text(threads, 'thread')}"
+    counts = count_text(workers, "worker") + ("" if threads == workers else f", {count_text(threads, 'thread')}")
+    if kind == "dask-local":
+        return f"on a Dask local cluster, {counts}"
+    return f"on Dask {where.get('address', '')}, {counts}"
+
+
 class FormDock(Dock):
     """A dock of the schema form ``form``; its widgets are named from ``prefix`` (``<prefix>_<field>``,
     ``<prefix>Error_<field>``, ``<prefix>Start``, ``<prefix>Cancel``, ``<prefix>Progress``,
@@ -35,7 +50,9 @@ class FormDock(Dock):
         self.setObjectName(f"{prefix}Dock")
         self._form_name = form
         body = QtWidgets.QWidget()
-        self.form = QtWidgets.QFormLayout(body)
+        self._rows = QtWidgets.QVBoxLayout(body)
+        self.form = QtWidgets.QFormLayout()
+        self._rows.addLayout(self.form)
         self.form.setFieldGrowthPolicy(QtWidgets.QFormLayout.FieldGrowthPolicy.AllNonFixedFieldsGrow)
         # A narrow dock puts a field that does not fit beside its label under it.
         self.form.setRowWrapPolicy(QtWidgets.QFormLayout.RowWrapPolicy.WrapLongRows)
@@ -76,12 +93,19 @@ class FormDock(Dock):
         column = QtWidgets.QVBoxLayout(outer)
         column.setContentsMargins(0, 0, 0, 0)
         column.setSpacing(0)
-        column.addWidget(DockScrollArea(body), 1)
+        self._rows.addStretch(1)
+        self.scroll = DockScrollArea(body)
+        column.addWidget(self.scroll, 1)
         column.addWidget(controls)
         self.setWidget(outer)
         self.start_button.clicked.connect(self.request_start)
         self.cancel_button.clicked.connect(self.cancel_requested)
         self._t0 = 0.0
+        self._main_text, self._where, self._notice = "", "", ""
+
+    def add_section(self, widget: QtWidgets.QWidget) -> None:
+        """A section under the fields, scrolling with them (the Sweep dock's Compute)."""
+        self._rows.insertWidget(self._rows.count() - 1, widget)
 
     # -- fields ------------------------------------------------------------------------------
     def value(self, name):
@@ -153,7 +177,32 @@ class FormDock(Dock):
         if on:
             self._t0 = time.perf_counter()
             self.progress.setValue(0)
-        self.status.setText(text)
+            self._where, self._notice = "", ""
+        self._status(text)
+
+    def _status(self, text: str) -> None:
+        """The status line: ``text``, where the runs go, and what happened to their workers."""
+        self._main_text = text
+        self.status.setText("\n".join(t for t in (text, self._where, self._notice) if t))
+
+    def show_backend(self, where) -> None:
+        """Where the runs go: the chosen backend (an ``open_backend`` tuple) while the worker
+        process opens it, then what the process reports (a dict: workers, threads)."""
+        if isinstance(where, dict):
+            self._where = where_text(where)
+        else:
+            kind, value = where
+            self._where = {
+                "threads": "",
+                "dask-local": f"starting a Dask local cluster of {count_text(value, 'worker')}…",
+                "dask-scheduler": f"connecting to {value}…",
+            }[kind]
+        self._status(self._main_text)
+
+    def show_notice(self, text: str) -> None:
+        """Something that happened to the workers (a Dask worker lost): not a failure."""
+        self._notice = text
+        self._status(self._main_text)
 
     @property
     def is_running(self) -> bool:
@@ -164,7 +213,7 @@ class FormDock(Dock):
         """A saved sweep (or phase diagram) was opened: the dock shows its settings and says so."""
         self.running(False)
         self.progress.setValue(int(1000 * done / total) if total else 0)
-        self.status.setText(f"opened {name}: {done} of {total} runs")
+        self._status(f"opened {name}: {done} of {total} runs")
 
     def show_progress(self, done: int, total: int):
         """``done`` of ``total`` units of work (vehicle-steps): bar and text show the same whole
@@ -174,7 +223,7 @@ class FormDock(Dock):
         self.progress.setValue(10 * percent)
         elapsed = time.perf_counter() - self._t0
         left = elapsed * (1 - frac) / frac if frac > 0.01 else float("nan")
-        self.status.setText(
+        self._status(
             f"{percent} % of the work — {elapsed:.0f} s elapsed"
             + (f", about {left:.0f} s left" if left == left else "")
         )
@@ -185,7 +234,7 @@ class FormDock(Dock):
         self.running(False)
         if kept == total:
             self.progress.setValue(1000)
-            self.status.setText(f"done: {total} runs in {elapsed:.1f} s")
+            self._status(f"done: {total} runs in {elapsed:.1f} s")
         else:
             self.progress.setValue(int(1000 * kept / total) if total else 0)
-            self.status.setText(f"cancelled: {kept} of {total} runs kept ({int(100 * kept / total)} %)")
+            self._status(f"cancelled: {kept} of {total} runs kept ({int(100 * kept / total)} %)")

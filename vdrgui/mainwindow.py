@@ -153,7 +153,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.params_dock = ParameterDock(self, live_params=lambda: self.controller.params)
         self.readout_dock = ReadoutDock(self)
         self.inspector_dock = InspectorDock(self)
-        self.sweep_dock = SweepDock(self)
+        self.sweep_dock = SweepDock(self, settings=self.settings)
         self.phase_dock = PhaseDock(self)
         self.ring_dock = RingDock(self)
         self.detector_dock = DetectorDock(self.detectors, self)
@@ -214,6 +214,8 @@ class MainWindow(QtWidgets.QMainWindow):
         s.progress.connect(lambda done, total: self._run_dock(s.kind).show_progress(done, total))
         s.finished.connect(self._sweep_finished)
         s.failed.connect(self._sweep_failed)
+        s.opened.connect(lambda where: self._run_dock(self.sweep_controller.kind).show_backend(where))
+        s.notice.connect(self._sweep_notice)
         s.result_changed.connect(
             lambda _filling: self.local_view.set_sweep(s.result) if s.kind == Kind.FUNDAMENTAL else None
         )
@@ -366,23 +368,34 @@ class MainWindow(QtWidgets.QMainWindow):
             other.running(False, f"cancelled for the {'phase diagram' if kind == PHASE else 'sweep'}")
 
     def start_sweep(self, spec, kind: str, name: str = "", sections=()) -> bool:
-        """Run a sweep in the background (asks first if one computes); its curves fill in."""
+        """Run a sweep in the background (asks first if one computes) where the Sweep dock's
+        Compute setting says; its curves fill in. False: not started (declined, or a Compute
+        setting refused under its field)."""
+        backend = self.sweep_dock.compute_backend()
+        if backend is None:
+            self.sweep_dock.sweep_not_started()
+            return False
         if not self.may_replace_sweep():
             return False
         self.give_way(kind)
-        self.sweep_controller.start(spec, kind, name, sections)
+        self.sweep_controller.start(spec, kind, name, sections, backend)
         self.tabs.setCurrentWidget(self.views[kind])
         runs = len(spec.curves) * len(spec.vehicles) * spec.replicas
         self.sweep_dock.running(True, f"running {name or 'sweep'}: {runs:,} runs")
+        self.sweep_dock.show_backend(backend)
         return True
 
     def start_phase(self, spec, name: str = "") -> bool:
         """Run a phase diagram (an engine.phase.PhaseSpec) in the background: its sweep through
         the sweep controller (asks first if one computes); the map fills in as cells finish."""
+        backend = self.sweep_dock.compute_backend()
+        if backend is None:
+            self.sweep_dock.sweep_not_started()
+            return False
         if not self.may_replace_sweep():
             return False
         self.give_way(PHASE)
-        job = self.sweep_controller.start(spec.sweep, PHASE, name)
+        job = self.sweep_controller.start(spec.sweep, PHASE, name, (), backend)
         self.phase_view.watch(spec, job, name)
         self.tabs.set_shown(self.phase_view, True)
         self.tabs.setCurrentWidget(self.phase_view)
@@ -390,6 +403,7 @@ class MainWindow(QtWidgets.QMainWindow):
         runs = len(sweep.curves) * len(sweep.vehicles) * sweep.replicas
         nx, ny = spec.shape
         self.phase_dock.running(True, f"running {name or 'phase diagram'}: {nx} × {ny} cells, {runs:,} runs")
+        self.phase_dock.show_backend(backend)
         return True
 
     def load_phase_preset(self) -> bool:
@@ -418,8 +432,13 @@ class MainWindow(QtWidgets.QMainWindow):
             self.sweep_dock.show_finished(kept, total, r.elapsed)
 
     def _sweep_failed(self, message: str):
-        self._run_dock(self.sweep_controller.kind).running(False, "failed")
+        self._run_dock(self.sweep_controller.kind).running(False, f"failed: {message.splitlines()[0]}")
         self.show_failure(f"sweep failed: {message}")
+
+    def _sweep_notice(self, text: str):
+        """Something that happened to the sweep's workers (a Dask worker lost): said, not failed."""
+        self._run_dock(self.sweep_controller.kind).show_notice(text)
+        self.statusBar().showMessage(f"sweep: {text}", 15000)
 
     # -- events --------------------------------------------------------------------------------
     def showEvent(self, event):
@@ -439,6 +458,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.files.shutdown()  # a video being written is cancelled (no file left)
         self.controller.shutdown()  # waits: a first compile cannot be interrupted
         self.sweep_controller.shutdown()  # each job stops within a chunk
+        self.sweep_dock.shutdown()  # a connection check waits a few seconds at most
         super().closeEvent(event)
 
 

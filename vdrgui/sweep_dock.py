@@ -1,16 +1,24 @@
 """The sweep dock: what to sweep (experiment, model, lattice, noise, densities, families,
-measurement) and the Start / Cancel controls with progress and remaining time. The fields are the
-engine's schema (``engine.models.form_fields("sweep")``, through :class:`~vdrgui.form_dock.FormDock`);
-values are validated by the engine and its reason appears under the field that answers for it.
+measurement), where the runs go (its Compute section), and the Start / Cancel controls with
+progress and remaining time. The fields are the engine's schema (``engine.models.form_fields(
+"sweep")``, through :class:`~vdrgui.form_dock.FormDock`, and the ``COMPUTE`` group); values are
+validated by the engine and its reason appears under the field that answers for it.
+
+The Compute setting (this computer's threads, a Dask local cluster, a Dask scheduler) belongs to
+the machine, not to a sweep: it is kept in the app's settings (``compute/...``), never in a preset,
+and the numbers do not depend on it. The phase diagrams the Phase dock starts run there too. Check
+asks the scheduler in a job of its own (:class:`~vdrgui.sweep_controller.CheckJob`), never on the
+GUI thread.
 """
 
 from __future__ import annotations
 
-from PySide6 import QtCore
+from PySide6 import QtCore, QtWidgets
 
 from engine import Kind, models
 from engine.parameters import Measurement
-from engine.schema import MEASUREMENT, ParameterError
+from engine.schema import COMPUTE, MEASUREMENT, ParameterError, check_address
+from engine.sweep.backends import DASK_EXTRA, dask_installed
 from engine.sweep.spec import (
     SweepSpec,
     density_grid,
@@ -20,21 +28,181 @@ from engine.sweep.spec import (
     vehicles_for_densities,
 )
 
-from .form_dock import FormDock
+from .fields import FieldForm
+from .form_dock import FormDock, count_text
+from .sweep_controller import CheckJob
+
+#: The settings' keys of the Compute section's fields.
+COMPUTE_KEYS = {"compute": "compute/backend", "local_workers": "compute/workers", "scheduler_address": "compute/scheduler"}
 
 
 class SweepDock(FormDock):
-    """Signals: ``start_requested(spec, kind)`` and ``cancel_requested()``."""
+    """Signals: ``start_requested(spec, kind)`` and ``cancel_requested()``.
+
+    ``settings``: the app's QSettings, where the Compute setting is read from and kept (None: the
+    defaults, kept nowhere)."""
 
     start_requested = QtCore.Signal(object, str)
 
-    def __init__(self, parent=None):
+    def __init__(self, parent=None, settings=None):
         super().__init__("Sweep", "sweep", "sweep", parent)
         # An order-parameter sweep shows M1 and M2 only: by default it skips the distributions.
         self.fields["kind"].currentIndexChanged.connect(
             lambda: self.inputs.show("distributions", self.value("kind") != Kind.ORDER)
         )
+        self.add_section(self._compute_section(settings))
 
+    # -- compute ---------------------------------------------------------------------------------
+    def _compute_section(self, settings) -> QtWidgets.QWidget:
+        """The Compute section: where the runs go, from the schema's ``COMPUTE`` group, and Check."""
+        box = QtWidgets.QGroupBox("Compute")
+        box.setObjectName("sweepCompute")
+        form = QtWidgets.QFormLayout(box)
+        form.setFieldGrowthPolicy(QtWidgets.QFormLayout.FieldGrowthPolicy.AllNonFixedFieldsGrow)
+        form.setRowWrapPolicy(QtWidgets.QFormLayout.RowWrapPolicy.WrapLongRows)
+        self.compute = FieldForm(form, "compute_", "computeError_")
+        for field in COMPUTE:
+            self.compute.add_field(field)
+            self.compute.show(field.name, field.default)
+        choice = self.compute.fields["compute"]
+        # No wider than the dock's other fields: the longest choice is elided rather than
+        # widening the dock (and a small screen's window).
+        choice.setSizeAdjustPolicy(QtWidgets.QComboBox.SizeAdjustPolicy.AdjustToMinimumContentsLengthWithIcon)
+        choice.setMinimumContentsLength(10)
+        self.dask_missing = not dask_installed()
+        self.compute_hint = QtWidgets.QLabel(f"Dask is not installed: {DASK_EXTRA}", objectName="computeHint")
+        self.compute_hint.setWordWrap(True)
+        self.compute_hint.setTextInteractionFlags(QtCore.Qt.TextInteractionFlag.TextSelectableByMouse)
+        self.compute_hint.setStyleSheet("color: #505050;")
+        form.insertRow(1, self.compute_hint)
+        self.compute_hint.setVisible(self.dask_missing)
+        if self.dask_missing:
+            for i in range(choice.count()):
+                if choice.itemData(i) != "threads":
+                    choice.model().item(i).setEnabled(False)
+                    choice.setItemData(i, f"needs Dask: {DASK_EXTRA}", QtCore.Qt.ItemDataRole.ToolTipRole)
+        self.check_button = QtWidgets.QPushButton("Check", objectName="computeCheck")
+        self.check_button.setToolTip("ask the scheduler for its workers (waits a few seconds at most)")
+        self.check_status = QtWidgets.QLabel("", objectName="computeStatus")
+        self.check_status.setWordWrap(True)
+        self.dashboard = QtWidgets.QLabel("", objectName="computeDashboard")
+        self.dashboard.setOpenExternalLinks(True)
+        self.dashboard.setTextInteractionFlags(QtCore.Qt.TextInteractionFlag.LinksAccessibleByMouse)
+        self.dashboard.hide()
+        self.check_row = QtWidgets.QWidget(objectName="computeCheckRow")
+        row = QtWidgets.QGridLayout(self.check_row)
+        row.setContentsMargins(0, 0, 0, 0)
+        row.addWidget(self.check_button, 0, 0, QtCore.Qt.AlignmentFlag.AlignTop)
+        row.addWidget(self.check_status, 0, 1)
+        row.addWidget(self.dashboard, 1, 1)
+        row.setColumnStretch(1, 1)
+        form.addRow(self.check_row)
+        self.check_job: CheckJob | None = None
+        self.settings = None
+        if settings is not None:
+            self._restore_compute(settings)
+        self.settings = settings
+        choice.currentIndexChanged.connect(self._compute_changed)
+        for name in ("local_workers", "scheduler_address"):
+            self.compute.fields[name].editingFinished.connect(self._compute_changed)
+        self.compute.fields["scheduler_address"].textEdited.connect(lambda _t: self._show_check(""))
+        self.check_button.clicked.connect(self.check_scheduler)
+        self._compute_rows()
+        return box
+
+    def _restore_compute(self, settings) -> None:
+        for name, key in COMPUTE_KEYS.items():
+            value = settings.value(key)
+            if value is None:
+                continue
+            if name == "compute":
+                if value not in COMPUTE["compute"].choices or (self.dask_missing and value != "threads"):
+                    continue
+            self.compute.set(name, str(value))
+
+    def _compute_changed(self, *_):
+        self._compute_rows()
+        self.compute.clear_errors()
+        if self.settings is not None:
+            for name, key in COMPUTE_KEYS.items():
+                self.settings.setValue(key, self.compute.value(name))
+
+    def _compute_rows(self):
+        kind = self.compute.value("compute")
+        self.compute.row_visible("local_workers", kind == "dask-local")
+        self.compute.row_visible("scheduler_address", kind == "dask-scheduler")
+        self.compute.form.setRowVisible(self.check_row, kind == "dask-scheduler")
+
+    def compute_backend(self) -> tuple[str, object] | None:
+        """Where the next sweep runs, as ``engine.sweep.backends.open_backend`` takes it
+        (``("threads", None)``: every core), or None with the refusal under its field."""
+        self.compute.clear_errors()
+        kind = self.compute.value("compute")
+        try:
+            if kind == "dask-local":
+                return kind, COMPUTE["local_workers"].check(self.compute.read("local_workers"))
+            if kind == "dask-scheduler":
+                return kind, check_address("scheduler_address", self.compute.value("scheduler_address"))
+        except ParameterError as exc:
+            self.compute.show_refusal(exc.name, exc.reason, fallback="compute")
+            self.scroll.ensureWidgetVisible(self.compute.fields[exc.name])
+            return None
+        return "threads", None
+
+    def check_scheduler(self) -> CheckJob | None:
+        """Ask the scheduler in the address field what it offers, in a job of its own; the
+        answer (or why there is none) appears beside the field."""
+        if self.check_job is not None:  # one at a time
+            return None
+        self._show_check("")
+        try:
+            address = check_address("scheduler_address", self.compute.value("scheduler_address"))
+        except ParameterError as exc:
+            self.compute.show_refusal(exc.name, exc.reason, fallback="compute")
+            return None
+        self.compute.clear_errors()
+        self.check_job = job = CheckJob(address, parent=self)
+        job.returned.connect(self._checked)
+        job.failed.connect(self._check_failed)
+        job.finished.connect(self._check_ended)
+        self.check_button.setEnabled(False)
+        self._show_check(f"asking {address}…")
+        job.start()
+        return job
+
+    def _checked(self, job, info):
+        text = f"connected: {count_text(info['workers'], 'worker')}, {count_text(info['threads'], 'thread')}"
+        ok = info["versions"] == "ok"
+        self._show_check(text if ok else f"{text}; {info['versions']}", error=not ok, dashboard=info["dashboard"])
+
+    def _check_failed(self, job, message):
+        self._show_check("")
+        self.compute.show_error("scheduler_address", message.splitlines()[0], "compute")
+
+    def _check_ended(self, job):
+        if job is self.check_job:
+            self.check_job = None
+            self.check_button.setEnabled(True)
+
+    def _show_check(self, text: str, error: bool = False, dashboard: str | None = None):
+        self.check_status.setText(text)
+        self.check_status.setStyleSheet("color: #c00000;" if error else "")
+        self.dashboard.setText(f'dashboard: <a href="{dashboard}">{dashboard}</a>' if dashboard else "")
+        self.dashboard.setVisible(bool(dashboard))
+
+    def sweep_not_started(self) -> None:
+        """A sweep asked for while the Compute setting is refused (the reason is under its field)."""
+        self.raise_()
+        if not self.cancel_button.isEnabled():  # (a sweep running goes on, its progress shown)
+            self._where, self._notice = "", ""
+            self._status("not started: the Compute setting is refused (the reason is under its field)")
+
+    def shutdown(self) -> None:
+        """Wait for a connection check still asking (the window is closing)."""
+        if self.check_job is not None:
+            self.check_job.wait()
+
+    # -- fields ------------------------------------------------------------------------------
     def show_spec(self, spec: SweepSpec, kind: str):
         """Fill the fields from a sweep (a preset or a re-opened result)."""
         b = spec.base
