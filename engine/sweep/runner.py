@@ -12,7 +12,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+from concurrent.futures import ThreadPoolExecutor, as_completed
 
 from ..detectors import DetectorSpec
 from ..runs import Cancelled, run
@@ -118,25 +118,25 @@ def run_sweep(
         with ThreadPoolExecutor(
             max_workers=threads, thread_name_prefix="vdr-sweep", initializer=lower_priority
         ) as pool:
-            order = run_order(tasks, spec.group)
-            pending = {pool.submit(job, t) for t in order}
+            futures = [pool.submit(job, t) for t in run_order(tasks, spec.group)]
+            # as_completed waits on every future once (concurrent.futures.wait in a loop waits on
+            # all pending ones each time: quadratic, and a phase diagram's 10^4-10^5 runs spent
+            # more time there, holding the GIL, than in the kernels).
             try:
-                while pending:
-                    done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                    for f in done:
-                        if f.cancelled():
-                            continue
+                for f in as_completed(futures):
+                    if not f.cancelled():
                         exc = f.exception()
                         if exc is not None and not isinstance(exc, Cancelled):
                             raise exc
                     if stop_event.is_set():
-                        for p in pending:
+                        for p in futures:
                             p.cancel()
+                        break
             except BaseException:
                 # An error, or Ctrl-C in the waiting thread: the running tasks stop within a
                 # chunk and the queued ones never start.
                 stop_event.set()
-                for p in pending:
+                for p in futures:
                     p.cancel()
                 raise
     if progress is not None:
