@@ -51,11 +51,11 @@ from .schema import (  # noqa: E402
     MEASUREMENT,
     PHASE,
     ROAD,
-    SCHEDULER_ADDRESS,
     SWEEP,
     VIDEO,
     Field,
     ParameterError,
+    check_address,
     check_int,
     parse_number,
     shown,
@@ -476,9 +476,6 @@ def _threads(value) -> int:
     return default_threads() if value is None else COMMAND["threads"].check(value)
 
 
-_ADDRESS = SCHEDULER_ADDRESS
-
-
 def _backend_options(args) -> tuple[str, object]:
     """The compute backend the options ask for, checked (no cluster started yet): ``("threads",
     N)``, ``("dask-local", N)`` or ``("dask-scheduler", address)``; UsageError naming the option."""
@@ -491,11 +488,7 @@ def _backend_options(args) -> tuple[str, object]:
         n = COMMAND["local_cluster"].check(args.local_cluster)
         chosen = ("dask-local", n)
     else:
-        address = args.scheduler.strip()
-        m = _ADDRESS.match(address)
-        if not m or not 1 <= int(m[3]) <= 65535:
-            raise UsageError(f"--scheduler: expected tcp://HOST:PORT (port 1 ... 65535), got {shown(args.scheduler)}")
-        chosen = ("dask-scheduler", address)
+        chosen = ("dask-scheduler", check_address("scheduler", args.scheduler))  # (--scheduler: ...)
     from .sweep.backends import DASK_EXTRA
 
     try:
@@ -505,10 +498,6 @@ def _backend_options(args) -> tuple[str, object]:
     return chosen
 
 
-#: Seconds ``--scheduler`` waits for the scheduler to answer.
-SCHEDULER_TIMEOUT = 5.0
-
-
 def _make_backend(chosen):
     """Start the backend :func:`_backend_options` chose: a scheduler that cannot be reached is
     a UsageError (``--scheduler: cannot reach ADDR: reason``)."""
@@ -516,7 +505,7 @@ def _make_backend(chosen):
 
     kind, value = chosen
     try:
-        return backends.open_backend(kind, value, timeout=SCHEDULER_TIMEOUT)
+        return backends.open_backend(kind, value, timeout=backends.SCHEDULER_TIMEOUT)
     except backends.BackendError as exc:
         raise UsageError(f"{backends.BACKEND_OPTIONS[kind]}: {exc}") from None
 

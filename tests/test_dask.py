@@ -203,7 +203,7 @@ def _free_port() -> int:
     ],
 )
 def test_bad_backend_options_are_one_line_exit_2_nothing_written(extra, message, tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(cli, "SCHEDULER_TIMEOUT", 0.5)
+    monkeypatch.setattr(backends, "SCHEDULER_TIMEOUT", 0.5)
     free = _free_port()
     extra = [x.format(free=free) for x in extra]
     code, err = _cli([*SWEEP, *extra, "--out", str(tmp_path / "x.csv")], capsys)
