@@ -795,6 +795,7 @@ def cmd_phase(args, argv) -> None:
             bar.close()
         threads, where = backend.threads, backend.describe()
     _stop_if_interrupted()
+    result.backend = {**where, "threads": threads}  # (kept in --save's file, as the app keeps it)
     maps = PhaseMaps(spec, result)
     with AtomicOutputs() as files:
         write_phase(files, args.out, spec, maps, argv, threads, backend=where)

@@ -166,16 +166,22 @@ def _is_int_parameter(name: str) -> bool:
 
 
 def parse_branches(text: str) -> tuple[str, ...]:
-    """A comma list of starts (the branches), e.g. ``homogeneous,jam``."""
-    out = tuple(s.strip() for s in text.split(",") if s.strip())
-    if not out:
+    """A comma list of starts (the branches), e.g. ``homogeneous,jam``, checked
+    (:func:`check_branches`)."""
+    return check_branches(tuple(s.strip() for s in text.split(",") if s.strip()))
+
+
+def check_branches(branches) -> tuple[str, ...]:
+    """The starts of a phase diagram: at least one, each an initial condition, none twice."""
+    branches = tuple(branches)
+    if not branches:
         raise ParameterError("branches", f"give at least one start ({', '.join(INITIAL_CONDITIONS)})")
-    for s in out:
-        if s not in INITIAL_CONDITIONS:
-            raise ParameterError("branches", f"unknown start {shown(s)}; known: {', '.join(INITIAL_CONDITIONS)}")
-    if len(set(out)) != len(out):
-        raise ParameterError("branches", f"a start is given twice: {text}")
-    return out
+    for b in branches:
+        if b not in INITIAL_CONDITIONS:
+            raise ParameterError("branches", f"unknown start {shown(b)}; known: {', '.join(INITIAL_CONDITIONS)}")
+    if len(set(branches)) != len(branches):
+        raise ParameterError("branches", f"a start is given twice: {', '.join(branches)}")
+    return branches
 
 
 @dataclass(frozen=True)
@@ -199,16 +205,9 @@ class PhaseSpec:
 
     def __post_init__(self):
         object.__setattr__(self, "vehicles", tuple(self.vehicles))
-        object.__setattr__(self, "branches", tuple(self.branches))
+        object.__setattr__(self, "branches", check_branches(self.branches))
         if self.x.name == self.y.name:
             raise ParameterError("y", f"the two axes vary the same parameter ({self.x.name})")
-        if not self.branches:
-            raise ParameterError("branches", "give at least one start")
-        for b in self.branches:
-            if b not in INITIAL_CONDITIONS:
-                raise ParameterError("branches", f"unknown start {shown(b)}; known: {', '.join(INITIAL_CONDITIONS)}")
-        if len(set(self.branches)) != len(self.branches):
-            raise ParameterError("branches", "a start is given twice")
         object.__setattr__(self, "tolerance", float(PHASE["tolerance"].check(self.tolerance)))
         if len(self.vehicles) > MAX_POINTS:
             raise ParameterError("densities", f"at most {MAX_POINTS} densities")

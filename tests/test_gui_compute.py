@@ -8,6 +8,7 @@ import logging
 import os
 import signal
 import socket
+import time
 
 import numpy as np
 import pytest
@@ -169,6 +170,30 @@ def test_a_sweep_on_a_scheduler_that_does_not_answer_fails_in_one_line(qtbot, wi
     assert failed[0].startswith(f"cannot reach tcp://127.0.0.1:{free}: ") and "\n" not in failed[0]
     assert window.sweep_dock.status.text().startswith(f"failed: cannot reach tcp://127.0.0.1:{free}")
     assert said == [f"sweep failed: {failed[0]}"]
+
+
+def test_cancel_while_a_scheduler_is_being_reached_ends_at_once(qtbot, window):
+    """A scheduler that takes the connection and never answers: reaching it cannot be
+    interrupted (5 s), so Cancel ends the worker process after OPEN_CANCEL_WAIT instead of holding
+    the window (and its close) up; nothing ran, nothing is lost."""
+    silent = socket.socket()
+    silent.bind(("127.0.0.1", 0))
+    silent.listen(4)  # accepts connections (the kernel's backlog), never speaks
+    try:
+        address = f"tcp://127.0.0.1:{silent.getsockname()[1]}"
+        _choose(window.sweep_dock, "dask-scheduler", scheduler_address=address)
+        returned = []
+        window.sweep_controller.finished.connect(returned.append)
+        assert window.start_sweep(small_spec(), "fundamental", "silent")
+        qtbot.wait(300)  # the worker process is reaching it
+        t0 = time.monotonic()
+        qtbot.mouseClick(window.sweep_dock.cancel_button, QtCore.Qt.MouseButton.LeftButton)
+        qtbot.waitUntil(lambda: bool(returned), timeout=4_000)
+        assert time.monotonic() - t0 < 3.0  # OPEN_CANCEL_WAIT (1 s) and the process's end
+        assert not returned[0].completed.any()
+        assert window.sweep_dock.status.text() == "cancelled: 0 of 10 runs kept (0 %)"  # not "connecting"
+    finally:
+        silent.close()
 
 
 def test_a_lost_worker_is_said_and_the_sweep_completes_the_same(qtbot, window):

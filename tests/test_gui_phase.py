@@ -256,3 +256,23 @@ def test_phase_figure_draws_a_saved_phase_diagram_headless(qtbot, tmp_path, caps
     assert phase_main([str(tmp_path / "ph.csv"), "--out", str(tmp_path / "bad.png")]) == 2
     assert "not a saved VDR-TCA sweep" in capsys.readouterr().err
     assert not (tmp_path / "bad.png").exists()
+
+
+def test_a_phase_diagram_run_on_dask_names_it_in_its_files(qtbot, window, tmp_path):
+    """The Compute setting applies to phase diagrams: on a Dask local cluster the maps are the
+    threads' and the exported sidecar and the saved file say where it ran."""
+    pytest.importorskip("distributed")
+    from engine.saved_sweeps import load_sweep
+
+    dock = window.sweep_dock
+    dock.compute.set("compute", "dask-local")
+    dock.compute.fields["local_workers"].setText("1")
+    dock.compute.fields["local_workers"].editingFinished.emit()
+    view = run_phase(qtbot, window, small_spec(steps=50))
+    assert "on a Dask local cluster, 1 worker" in window.phase_dock.status.text()
+    same_maps(view.maps, PhaseMaps(small_spec(steps=50), run_sweep(small_spec(steps=50).sweep, threads=2)))
+    view.write_csv(tmp_path / "p.csv")
+    doc = json.loads((tmp_path / "p.json").read_text())
+    assert (doc["backend"], doc["workers"]) == ("dask-local", 1)
+    view.write_sweep(tmp_path / "p.npz")
+    assert load_sweep(tmp_path / "p.npz", with_meta=True)[1]["backend"]["backend"] == "dask-local"

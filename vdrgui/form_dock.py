@@ -102,6 +102,7 @@ class FormDock(Dock):
         self.cancel_button.clicked.connect(self.cancel_requested)
         self._t0 = 0.0
         self._main_text, self._where, self._notice = "", "", ""
+        self._opening = False  # the backend is still being opened (its "starting …" shown)
 
     def add_section(self, widget: QtWidgets.QWidget) -> None:
         """A section under the fields, scrolling with them (the Sweep dock's Compute)."""
@@ -188,6 +189,7 @@ class FormDock(Dock):
     def show_backend(self, where) -> None:
         """Where the runs go: the chosen backend (an ``open_backend`` tuple) while the worker
         process opens it, then what the process reports (a dict: workers, threads)."""
+        self._opening = not isinstance(where, dict)
         if isinstance(where, dict):
             self._where = where_text(where)
         else:
@@ -212,6 +214,7 @@ class FormDock(Dock):
     def show_opened(self, name: str, done: int, total: int):
         """A saved sweep (or phase diagram) was opened: the dock shows its settings and says so."""
         self.running(False)
+        self._where, self._notice = "", ""  # (the last run's, not this file's)
         self.progress.setValue(int(1000 * done / total) if total else 0)
         self._status(f"opened {name}: {done} of {total} runs")
 
@@ -232,6 +235,8 @@ class FormDock(Dock):
         """The run has reported: complete, or cancelled with ``kept`` of ``total`` runs (the bar
         then shows the runs kept, as the text says)."""
         self.running(False)
+        if self._opening:  # cancelled before its backend opened: it never ran anywhere
+            self._where, self._opening = "", False
         if kept == total:
             self.progress.setValue(1000)
             self._status(f"done: {total} runs in {elapsed:.1f} s")

@@ -214,7 +214,7 @@ class MainWindow(QtWidgets.QMainWindow):
         s.progress.connect(lambda done, total: self._run_dock(s.kind).show_progress(done, total))
         s.finished.connect(self._sweep_finished)
         s.failed.connect(self._sweep_failed)
-        s.opened.connect(lambda where: self._run_dock(self.sweep_controller.kind).show_backend(where))
+        s.opened.connect(self._sweep_opened)
         s.notice.connect(self._sweep_notice)
         s.result_changed.connect(
             lambda _filling: self.local_view.set_sweep(s.result) if s.kind == Kind.FUNDAMENTAL else None
@@ -406,9 +406,17 @@ class MainWindow(QtWidgets.QMainWindow):
         self.phase_dock.show_backend(backend)
         return True
 
+    def _compute_ready(self) -> bool:
+        """Whether the Compute setting is accepted (else its refusal is under its field and the
+        Sweep dock says nothing started): asked before a running sweep is cancelled for a new one."""
+        if self.sweep_dock.compute_backend() is None:
+            self.sweep_dock.sweep_not_started()
+            return False
+        return True
+
     def load_phase_preset(self) -> bool:
         """Presets → Phase diagram (p0 × p): fill the Phase dock and start it."""
-        if not self.may_replace_sweep():
+        if not self._compute_ready() or not self.may_replace_sweep():
             return False
         spec = preset_spec()
         self.phase_dock.show_spec(spec)
@@ -417,7 +425,7 @@ class MainWindow(QtWidgets.QMainWindow):
 
     def load_experiment(self, exp):
         """A paper figure from the Presets menu: fill the sweep dock and start its runs."""
-        if not self.may_replace_sweep():  # No: the dock and the views stay as they are
+        if not self._compute_ready() or not self.may_replace_sweep():  # No: all stays as it is
             return False
         self.sweep_dock.show_spec(exp.sweep, exp.kind)
         self.sweep_dock.raise_()
@@ -434,6 +442,14 @@ class MainWindow(QtWidgets.QMainWindow):
     def _sweep_failed(self, message: str):
         self._run_dock(self.sweep_controller.kind).running(False, f"failed: {message.splitlines()[0]}")
         self.show_failure(f"sweep failed: {message}")
+
+    def _sweep_opened(self, where: dict):
+        """The sweep's worker process has opened its backend: the dock says where it runs, and a
+        phase diagram's result (the map's own, filled point by point) records it for its exports."""
+        kind = self.sweep_controller.kind
+        self._run_dock(kind).show_backend(where)
+        if kind == PHASE and self.phase_view.maps is not None:
+            self.phase_view.maps.result.backend = where
 
     def _sweep_notice(self, text: str):
         """Something that happened to the sweep's workers (a Dask worker lost): said, not failed."""

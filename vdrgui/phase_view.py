@@ -339,6 +339,7 @@ class PhaseView(QtWidgets.QWidget):
 
     def write_csv(self, path):
         """The files of ``vdr-tca phase --out PATH``: the long table, NAME.points.csv, the sidecar."""
+        where = self.maps.result.backend  # where the app ran it (None: not recorded)
         with AtomicOutputs() as files:
-            write_phase(files, path, self.spec, self.maps)
+            write_phase(files, path, self.spec, self.maps, None, where and where.get("threads"), backend=where)
 

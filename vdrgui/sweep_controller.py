@@ -33,6 +33,9 @@ from engine.sweep.spec import SweepSpec
 from .jobs import Job, JobFailed
 
 _CONTEXT = multiprocessing.get_context("spawn")  # never fork a process that runs Qt
+#: Seconds a cancel waits for a Dask backend still opening in the worker process before it ends
+#: the process (nothing has run yet).
+OPEN_CANCEL_WAIT = 1.0
 
 
 class _WorkerProcess:
@@ -116,9 +119,17 @@ class SweepJob(Job):
                 f"the sweep's worker process could not start: {type(exc).__name__}: {exc}"
             ) from exc
         worker.inbox.put(order)
+        opened, stop_since = self.backend[0] == "threads", None
         while True:
             if self.stop_requested.is_set():
                 worker.stop.set()
+                stop_since = stop_since or time.monotonic()
+                if not opened and time.monotonic() - stop_since > OPEN_CANCEL_WAIT:
+                    # Still starting a cluster or reaching a scheduler, which cannot be
+                    # interrupted: nothing has run, so end the process (its Dask workers exit
+                    # with it) rather than hold the window up for it.
+                    worker.process.terminate()
+                    return SweepResult.empty(self.spec)
             try:
                 if not worker.reader.poll(0.05):
                     continue
@@ -130,6 +141,7 @@ class SweepJob(Job):
             elif message[0] == "point":
                 self.partial.emit(self, message[1])
             elif message[0] == "backend":
+                opened = True
                 self.opened.emit(self, message[1])
             elif message[0] == "event":
                 self.notice.emit(self, message[1])

@@ -21,7 +21,6 @@ Must not import Qt, pyqtgraph or vdrgui.
 from __future__ import annotations
 
 import logging
-import os
 import time
 import uuid
 import warnings
@@ -208,14 +207,6 @@ class _StopFlag:
         return self.stopped
 
 
-def _warm_worker(zoo: bool) -> int:
-    """On a worker: load (or compile) the kernels once, so no task waits for them."""
-    from .. import warm_up
-
-    warm_up(zoo=zoo)
-    return os.getpid()
-
-
 def _engine_version() -> str:
     """On a worker: the version of the engine it runs (:func:`check_versions`)."""
     from .. import __version__
@@ -321,10 +312,10 @@ class DaskBackend(Backend):
         :class:`~engine.sweep.dask_plugins.WarmUp` plugin, so that the workers that join later
         are warmed too, or, if the scheduler refuses it, ``client.run`` on the workers of now."""
         if zoo not in self._warmed:
-            from .dask_plugins import register_warm_up
+            from .dask_plugins import register_warm_up, warm_kernels
 
             if not register_warm_up(self.client, zoo):
-                self.client.run(_warm_worker, zoo)
+                self.client.run(warm_kernels, zoo)
             self._warmed.add(zoo)
 
     def describe(self) -> dict:
@@ -506,10 +497,11 @@ def dask_installed() -> bool:
         return False
 
 
-def open_backend(kind: str, value=None, *, timeout: float = SCHEDULER_TIMEOUT, **kwargs) -> Backend:
+def open_backend(kind: str, value=None, *, timeout: float | None = None, **kwargs) -> Backend:
     """The backend ``kind`` with ``value``: ``("threads", N | None)`` (None: every core),
     ``("dask-local", N)`` (an embedded cluster of N worker processes), ``("dask-scheduler",
-    "tcp://HOST:PORT")`` (a running scheduler, which has ``timeout`` seconds to answer).
+    "tcp://HOST:PORT")`` (a running scheduler, which has ``timeout`` seconds to answer, by default
+    ``SCHEDULER_TIMEOUT``).
     ``kwargs`` go to the backend. Raises :class:`BackendError`, one line, the reason alone (the
     command line puts the option before it: ``BACKEND_OPTIONS``)."""
     if kind not in BACKEND_OPTIONS:
@@ -519,7 +511,8 @@ def open_backend(kind: str, value=None, *, timeout: float = SCHEDULER_TIMEOUT, *
             return ThreadBackend(value, **kwargs)
         if kind == "dask-local":
             return local_cluster(value, **kwargs)
-        return connect(check_address("scheduler", value), timeout=timeout, **kwargs)
+        wait = SCHEDULER_TIMEOUT if timeout is None else timeout
+        return connect(check_address("scheduler", value), timeout=wait, **kwargs)
     except ParameterError as exc:
         subject = {"threads": "threads: ", "local_cluster": "workers: "}.get(exc.name, "")
         raise BackendError(subject + exc.reason) from None
@@ -527,11 +520,12 @@ def open_backend(kind: str, value=None, *, timeout: float = SCHEDULER_TIMEOUT, *
         raise BackendError(_reason(exc)) from None
 
 
-def check_scheduler(address: str, timeout: float = SCHEDULER_TIMEOUT) -> dict:
+def check_scheduler(address: str, timeout: float | None = None) -> dict:
     """What the Dask scheduler at ``address`` offers a sweep (the app's Check): ``{"address",
     "workers", "threads", "dashboard": its link or None, "versions": "ok" or which packages differ
     from this process's}``. Raises :class:`BackendError`, one line: a malformed address, Dask
-    missing, no answer or no worker within ``timeout`` seconds."""
+    missing, no answer or no worker within ``timeout`` seconds (by default ``SCHEDULER_TIMEOUT``)
+    each: connecting, then waiting for a worker, so up to about twice that."""
     backend = open_backend("dask-scheduler", address, timeout=timeout, warm=False)
     try:
         client = backend.client
@@ -616,6 +610,3 @@ def _reason(exc: BackendError) -> str:
             return text[len(option) + 2 :]
     return text
 
-
-def _first_line(exc: BaseException) -> str:
-    return str(exc).splitlines()[0] if str(exc) else type(exc).__name__

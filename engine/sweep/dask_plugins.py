@@ -42,13 +42,14 @@ class WarmUp(WorkerPlugin):
 
     async def setup(self, worker):
         t0 = time.perf_counter()
-        await asyncio.to_thread(_warm, self.zoo)
+        await asyncio.to_thread(warm_kernels, self.zoo)
         self.seconds = time.perf_counter() - t0
         self.pid = os.getpid()
         self.warmed = True
 
 
-def _warm(zoo: bool) -> None:
+def warm_kernels(zoo: bool) -> None:
+    """On a worker: load (or compile) the kernels once, so no task waits for them."""
     from .. import warm_up
 
     warm_up(zoo=zoo)
