@@ -395,8 +395,9 @@ class MainWindow(QtWidgets.QMainWindow):
         if not self.may_replace_sweep():
             return False
         self.give_way(PHASE)
-        job = self.sweep_controller.start(spec.sweep, PHASE, name, (), backend)
-        self.phase_view.watch(spec, job, name)
+        self.sweep_controller.start(
+            spec.sweep, PHASE, name, (), backend, watch=lambda job: self.phase_view.watch(spec, job, name)
+        )
         self.tabs.set_shown(self.phase_view, True)
         self.tabs.setCurrentWidget(self.phase_view)
         sweep = spec.sweep

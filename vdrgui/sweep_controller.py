@@ -206,15 +206,20 @@ class SweepController(QtCore.QObject):
     def redraw_pending(self) -> bool:
         return self._redraw.isActive()
 
-    def start(self, spec: SweepSpec, kind: str, name: str = "", sections=(), backend=("threads", None)) -> SweepJob:
+    def start(
+        self, spec: SweepSpec, kind: str, name: str = "", sections=(), backend=("threads", None), watch=None
+    ) -> SweepJob:
         """Run a sweep in the background (a running one is cancelled: ask before) on ``backend``
         (see :class:`SweepJob`). Until its empty result comes, :attr:`result` is None and the
-        views show what they showed."""
+        views show what they showed. ``watch(job)`` is called before the job starts (a view
+        connecting to its points misses none)."""
         self._show(None, kind, name, sections)
         job = SweepJob(spec, name or kind, self._processes, backend, parent=self)
+        if watch is not None:
+            watch(job)
         job.started.connect(self._job_started)
         job.opened.connect(self._job_opened)
-        job.notice.connect(lambda j, text: self.notice.emit(text) if j is self.job else None)
+        job.notice.connect(self._job_notice)
         job.progress.connect(self._job_progress)
         job.partial.connect(self._job_partial)
         job.returned.connect(self._job_returned)
@@ -266,6 +271,10 @@ class SweepController(QtCore.QObject):
     def _job_progress(self, job, done, total):
         if job is self.job:
             self.progress.emit(done, total)
+
+    def _job_notice(self, job, text: str):
+        if job is self.job:
+            self.notice.emit(text)
 
     def _job_partial(self, job, point):
         if job is not self.job or self.result is None:
