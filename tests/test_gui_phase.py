@@ -276,3 +276,4 @@ def test_a_phase_diagram_run_on_dask_names_it_in_its_files(qtbot, window, tmp_pa
     assert (doc["backend"], doc["workers"]) == ("dask-local", 1)
     view.write_sweep(tmp_path / "p.npz")
     assert load_sweep(tmp_path / "p.npz", with_meta=True)[1]["backend"]["backend"] == "dask-local"
+

@@ -371,11 +371,8 @@ class MainWindow(QtWidgets.QMainWindow):
         """Run a sweep in the background (asks first if one computes) where the Sweep dock's
         Compute setting says; its curves fill in. False: not started (declined, or a Compute
         setting refused under its field)."""
-        backend = self.sweep_dock.compute_backend()
-        if backend is None:
-            self.sweep_dock.sweep_not_started()
-            return False
-        if not self.may_replace_sweep():
+        backend = self._compute_backend()
+        if backend is None or not self.may_replace_sweep():
             return False
         self.give_way(kind)
         self.sweep_controller.start(spec, kind, name, sections, backend)
@@ -388,11 +385,8 @@ class MainWindow(QtWidgets.QMainWindow):
     def start_phase(self, spec, name: str = "") -> bool:
         """Run a phase diagram (an engine.phase.PhaseSpec) in the background: its sweep through
         the sweep controller (asks first if one computes); the map fills in as cells finish."""
-        backend = self.sweep_dock.compute_backend()
-        if backend is None:
-            self.sweep_dock.sweep_not_started()
-            return False
-        if not self.may_replace_sweep():
+        backend = self._compute_backend()
+        if backend is None or not self.may_replace_sweep():
             return False
         self.give_way(PHASE)
         self.sweep_controller.start(
@@ -407,13 +401,17 @@ class MainWindow(QtWidgets.QMainWindow):
         self.phase_dock.show_backend(backend)
         return True
 
-    def _compute_ready(self) -> bool:
-        """Whether the Compute setting is accepted (else its refusal is under its field and the
-        Sweep dock says nothing started): asked before a running sweep is cancelled for a new one."""
-        if self.sweep_dock.compute_backend() is None:
+    def _compute_backend(self):
+        """The Compute setting's backend (``open_backend``'s arguments), or None: refused, the
+        reason under its field and the Sweep dock saying nothing started. Asked before a running
+        sweep is cancelled for a new one."""
+        backend = self.sweep_dock.compute_backend()
+        if backend is None:
             self.sweep_dock.sweep_not_started()
-            return False
-        return True
+        return backend
+
+    def _compute_ready(self) -> bool:
+        return self._compute_backend() is not None
 
     def load_phase_preset(self) -> bool:
         """Presets → Phase diagram (p0 × p): fill the Phase dock and start it."""
