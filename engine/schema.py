@@ -37,6 +37,8 @@ from typing import Any
 from .kinds import SWEEP_KINDS, TITLES, Kind
 
 TYPES = ("int", "probability", "number", "choice", "numbers", "text", "flag")
+#: Largest worker count of an embedded Dask cluster (--local-cluster, the Compute setting).
+MAX_LOCAL_WORKERS = 1024
 
 
 class ParameterError(ValueError):
@@ -410,7 +412,7 @@ COMMAND = Schema(
             tip="worker threads (default: all cores)",
         ),
         Field(
-            "local_cluster", "Local cluster", "int", None, 1, 1024, option="--local-cluster", metavar="N",
+            "local_cluster", "Local cluster", "int", None, 1, MAX_LOCAL_WORKERS, option="--local-cluster", metavar="N",
             tip="run the sweep on an embedded Dask cluster of N worker processes, one thread each "
             "(needs the dask extra; the numbers do not change)",
         ),
@@ -594,7 +596,7 @@ COMPUTE = Schema(
             tip="where the sweep's runs go; the numbers do not depend on it (Dask needs the dask extra)",
         ),
         Field(
-            "local_workers", "Workers", "int", 2, 1, 1024, unit="processes",
+            "local_workers", "Workers", "int", 2, 1, MAX_LOCAL_WORKERS, unit="processes",
             tip="worker processes of the embedded Dask cluster, one thread each",
         ),
         Field(

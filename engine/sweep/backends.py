@@ -27,7 +27,7 @@ import warnings
 from collections.abc import Callable, Sequence
 
 from ..runs import Cancelled
-from ..schema import ParameterError, check_address, shown
+from ..schema import MAX_LOCAL_WORKERS, ParameterError, check_address, shown
 from .result import PointResult, SweepResult
 from .runner import default_threads, run_point, run_sweep
 from .spec import PointTask, SweepSpec, run_order
@@ -49,8 +49,6 @@ WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS
 #: An embedded scheduler without a dashboard still serves its health and metrics pages, by default
 #: on port 8787 (a warning, then another port, when that is taken): on a free port of loopback.
 QUIET_SCHEDULER = {"dashboard_address": "127.0.0.1:0"}
-#: Largest worker count of an embedded cluster.
-MAX_LOCAL_WORKERS = 1024
 
 DASK_EXTRA = "pip install 'vdr-tca-explorer[dask]'"
 
