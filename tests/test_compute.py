@@ -7,19 +7,19 @@ import os
 import pickle
 import queue
 import signal
-import socket
 import threading
 
-import numpy as np
 import pytest
 from distributed import Client, LocalCluster
 
-from engine.observables import SCALARS
 from engine.parameters import Measurement, ModelParameters
 from engine.sweep import backends
 from engine.sweep.process import serve_one_sweep
 from engine.sweep.runner import run_sweep
 from engine.sweep.spec import SweepSpec, parse_families
+
+from .sweep_checks import assert_same as _assert_same
+from .sweep_checks import free_port as _free_port
 
 
 def _spec(vehicles=(5, 20, 40), steps=500, replicas=1, cells=100):
@@ -30,17 +30,8 @@ def _spec(vehicles=(5, 20, 40), steps=500, replicas=1, cells=100):
     )  # fmt: skip
 
 
-def _assert_same(a, b) -> None:
-    for name in SCALARS:
-        assert np.array_equal(a.scalars[name], b.scalars[name], equal_nan=True), name
-    for name in ("seeds", "speed_counts", "space_gap_counts", "time_gap_counts", "completed"):
-        assert np.array_equal(getattr(a, name), getattr(b, name)), name
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture(scope="module")

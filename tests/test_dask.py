@@ -7,7 +7,6 @@ import json
 import os
 import re
 import signal
-import socket
 import subprocess
 import sys
 import textwrap
@@ -25,6 +24,9 @@ from engine.sweep.result import SweepResult
 from engine.sweep.runner import run_sweep
 from engine.sweep.spec import SweepSpec, parse_families
 
+from .sweep_checks import assert_same as _assert_same
+from .sweep_checks import free_port as _free_port
+
 
 def _spec(vehicles=(5, 20, 40, 60, 80), steps=1500, replicas=2, cells=100):
     base = ModelParameters.create(cells, vehicles=0, p0=0.5, p=0.1, seed=11)
@@ -34,12 +36,6 @@ def _spec(vehicles=(5, 20, 40, 60, 80), steps=1500, replicas=2, cells=100):
     )  # fmt: skip
 
 
-def _assert_same(a: SweepResult, b: SweepResult) -> None:
-    for name in SCALARS:
-        assert np.array_equal(a.scalars[name], b.scalars[name], equal_nan=True), name
-    for name in ("seeds", "speed_counts", "space_gap_counts", "time_gap_counts", "completed"):
-        x, y = getattr(a, name), getattr(b, name)
-        assert x.dtype == y.dtype and np.array_equal(x, y), name
 
 
 @pytest.fixture(scope="module")
@@ -185,10 +181,6 @@ def test_local_cluster_and_scheduler_csv_byte_identical_to_threads(tmp_path, cap
     assert doc["threads"]["seeds"] == doc["local"]["seeds"]
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.mark.parametrize(

@@ -10,12 +10,10 @@ import signal
 import socket
 import time
 
-import numpy as np
 import pytest
 from distributed import Client, LocalCluster
 from PySide6 import QtCore, QtWidgets
 
-from engine.observables import SCALARS
 from engine.parameters import Measurement, ModelParameters
 from engine.saved_sweeps import load_sweep
 from engine.sweep import backends
@@ -25,6 +23,9 @@ from vdrgui import sweep_dock
 from vdrgui.sweep_dock import SweepDock
 from vdrgui.window_layout import open_settings
 
+from .sweep_checks import assert_same as _assert_same
+from .sweep_checks import free_port as _free_port
+
 BASE = ModelParameters.create(100, vehicles=0, p0=0.5, p=0.2, seed=3)
 
 
@@ -33,17 +34,8 @@ def small_spec(steps=300, vehicles=(10, 30, 50, 70, 90)):
     return SweepSpec(BASE, vehicles, Measurement(50, steps), curves=curves)
 
 
-def _assert_same(a, b) -> None:
-    for name in SCALARS:
-        assert np.array_equal(a.scalars[name], b.scalars[name], equal_nan=True), name
-    for name in ("seeds", "speed_counts", "space_gap_counts", "time_gap_counts", "completed"):
-        assert np.array_equal(getattr(a, name), getattr(b, name)), name
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _choose(dock: SweepDock, kind: str, **fields) -> None:
