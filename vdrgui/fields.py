@@ -8,11 +8,13 @@ its reason under the field that answers for that name.
 
 :class:`DockScrollArea` holds a dock's contents: it scrolls down, never across, and keeps the dock
 at least as wide as what it holds; :func:`fit_text` sizes a field for the longest value it takes;
-:class:`Dock` is the docks' base.
+:class:`Dock` is the docks' base. :func:`guard_the_wheel` keeps the mouse wheel from changing
+any drop-down, spin box or slider the user has not focused (the wheel scrolls the dock instead).
 """
 
 from __future__ import annotations
 
+import shiboken6
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from engine.schema import Field, ParameterError, Schema
@@ -29,6 +31,46 @@ def fit_text(edit: QtWidgets.QWidget, *samples: str) -> None:
     # QLineEdit keeps 2 pixels inside its frame on each side; one more for rounding.
     width = max(fm.horizontalAdvance(s) for s in samples) + 2 * frame + m.left() + m.right() + 5
     edit.setMinimumWidth(width)
+
+
+#: The inputs a mouse wheel would change: drop-downs, spin boxes and sliders (not scroll bars).
+WHEEL_INPUTS = (QtWidgets.QComboBox, QtWidgets.QAbstractSpinBox, QtWidgets.QAbstractSlider)
+
+
+def wheel_input(widget) -> bool:
+    """Whether a wheel over ``widget`` would change a value (see :data:`WHEEL_INPUTS`)."""
+    return isinstance(widget, WHEEL_INPUTS) and not isinstance(widget, QtWidgets.QScrollBar)
+
+
+class _WheelGuard(QtCore.QObject):
+    """The application's event filter of :func:`guard_the_wheel`."""
+
+    def eventFilter(self, obj, event):
+        kind = event.type()
+        if kind == QtCore.QEvent.Type.Wheel:
+            if wheel_input(obj) and not obj.hasFocus():
+                event.ignore()  # not for this input: Qt passes it on to its parent (the scroll area)
+                return True
+        elif kind == QtCore.QEvent.Type.Polish and wheel_input(obj):
+            if obj.focusPolicy() == QtCore.Qt.FocusPolicy.WheelFocus:
+                # A wheel must not focus it either (the focus would let the next notch change it).
+                obj.setFocusPolicy(QtCore.Qt.FocusPolicy.StrongFocus)
+        return False
+
+
+def guard_the_wheel(app: QtWidgets.QApplication) -> None:
+    """From now on, in the whole application, a mouse wheel changes a drop-down, spin box or
+    slider only once the user has focused it (clicked it, or tabbed to it); over one that is not
+    focused it scrolls what holds it (a dock's scroll area). Scrolling a dock past a drop-down
+    changed its value, and the next sweep ran with it. Every such widget made later has it too
+    (it is the application's event filter). Called by the main window; once is enough."""
+    global _wheel_guard
+    if _wheel_guard is None or not shiboken6.isValid(_wheel_guard) or _wheel_guard.parent() is not app:
+        _wheel_guard = _WheelGuard(app)
+        app.installEventFilter(_wheel_guard)
+
+
+_wheel_guard: _WheelGuard | None = None
 
 
 class WrappingField(QtWidgets.QPlainTextEdit):

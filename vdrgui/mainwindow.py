@@ -29,6 +29,7 @@ from .canvas import SpeedLegend, TimeSpaceView
 from .detector_controller import DetectorController
 from .detector_dock import DetectorDock
 from .detector_views import LocalView
+from .fields import guard_the_wheel
 from .files import Files
 from .frames import Frames
 from .inspector_dock import InspectorDock
@@ -57,6 +58,7 @@ class MainWindow(QtWidgets.QMainWindow):
         size: tuple[int, int] | None = None,
     ):
         super().__init__()
+        guard_the_wheel(QtWidgets.QApplication.instance())  # before any drop-down is polished
         self.setObjectName("mainWindow")
         self.setWindowTitle("VDR-TCA Explorer")
         self.settings = open_settings()
