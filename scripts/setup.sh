@@ -36,9 +36,9 @@ declare -A libs=(
   [libxcb.so.1]=libxcb1 [libxcb-render.so.0]=libxcb-render0 [libxcb-shm.so.0]=libxcb-shm0
   [libxcb-sync.so.1]=libxcb-sync1 [libxcb-xfixes.so.0]=libxcb-xfixes0 [libxcb-util.so.1]=libxcb-util1
 )
-# Programs the test set-up needs (only with --test), and their Debian packages. Xvfb alone: the
-# tests start it themselves (no xvfb-run, so no xauth).
-declare -A test_programs=([Xvfb]=xvfb)
+# Programs the test set-up needs (only with --test), and their Debian packages. Xvfb: the
+# tests start it themselves (no xvfb-run, so no xauth); xdotool: they move the mouse and turn its wheel.
+declare -A test_programs=([Xvfb]=xvfb [xdotool]=xdotool)
 
 # The names in the dynamic linker's cache, read once (a `ldconfig -p | grep -q` pipeline fails
 # under pipefail whenever grep exits first and ldconfig gets SIGPIPE: a false "missing").

@@ -1,13 +1,16 @@
 """Drives the app on a real display for test_display.py: ``python tests/display_driver.py TASK``
 prints one JSON object. Run under Xvfb with QT_QPA_PLATFORM=xcb (the test starts both).
 
-Tasks: ``rates`` (the measured rate after each sequence of Speed changes) and ``views`` (the
-clipped widgets with each dock raised and each tab shown, after a small sweep, with detectors).
+Tasks: ``rates`` (the measured rate after each sequence of Speed changes), ``views`` (the
+clipped widgets with each dock raised and each tab shown, after a small sweep, with detectors) and
+``wheel`` (the Sweep dock scrolled with the X server's mouse wheel, through xdotool, with the
+pointer over its drop-downs: what scrolled and what changed).
 """
 
 from __future__ import annotations
 
 import json
+import subprocess
 import sys
 import time
 
@@ -104,6 +107,50 @@ def views() -> dict:
     return {"window": report["window"], "available": report["available"], "clipped": seen}
 
 
+def wheel() -> dict:
+    from vdrgui.fields import DockScrollArea, wheel_input
+
+    win = open_window(autorun=False)
+    dock = win.sweep_dock
+    dock.raise_()
+    win.canvas.setFocus()  # no input of the dock focused, as after a click elsewhere
+    wait(0.5)
+    area = dock.findChild(DockScrollArea)
+    bar = area.verticalScrollBar()
+    inputs = [w for w in dock.findChildren(QtWidgets.QWidget) if wheel_input(w)]
+
+    def values():
+        return {w.objectName(): w.currentText() if isinstance(w, QtWidgets.QComboBox) else w.text() for w in inputs}
+
+    before, passes = values(), []
+    # The pointer on a drop-down (Initial condition, then Time-gap pairing) with the dock at its
+    # top, then the wheel down to the end (the dock's other drop-downs pass under the pointer)
+    # and back up.
+    for name in ("init", "time_gap"):
+        bar.setValue(0)
+        wait(0.3)
+        combo = dock.fields[name]
+        centre = combo.mapToGlobal(combo.rect().center())
+        subprocess.run(["xdotool", "mousemove", str(centre.x()), str(centre.y())], check=True)
+        wait(0.3)
+        seen = {"start": name, "top": bar.value(), "under": [QtWidgets.QApplication.widgetAt(centre).objectName()]}
+        for button in ("5", "4"):  # X's wheel down, then up
+            for _ in range(12):
+                subprocess.run(["xdotool", "click", button], check=True)
+                wait(0.15)
+                seen["under"].append(QtWidgets.QApplication.widgetAt(centre).objectName())
+            seen["bottom" if button == "5" else "end"] = bar.value()
+        passes.append(seen)
+    after = values()
+    win.close()
+    return {
+        "passes": passes,
+        "maximum": bar.maximum(),
+        "changed": {k: (before[k], after[k]) for k in before if before[k] != after[k]},
+        "values": after,
+    }
+
+
 if __name__ == "__main__":
     task = sys.argv[1]
-    print(json.dumps({"rates": rates, "views": views}[task]()))
+    print(json.dumps({"rates": rates, "views": views, "wheel": wheel}[task]()))

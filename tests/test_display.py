@@ -145,3 +145,20 @@ def test_a_saved_layout_larger_than_the_screen_is_not_restored_as_is(small_scree
     assert "window" in (tmp_path / "s.ini").read_text()  # the large layout was saved
     r = _report(small_screen, tmp_path)
     assert _fits(r["window"], r["available"]), r
+
+
+def test_the_wheel_scrolls_the_sweep_dock_and_changes_none_of_its_inputs(screen, tmp_path):
+    """Item 1 of issue 21: the X server's wheel (xdotool) over the Sweep dock's drop-downs at the
+    screen's size scrolls the dock and leaves every value as it was (Initial condition random,
+    Time-gap pairing pre)."""
+    if screen["size"] != (1366, 768):
+        pytest.skip("the dock must scroll: checked at 1366x768, where it does")
+    if shutil.which("xdotool") is None:
+        pytest.fail("xdotool is missing: ./test.sh installs it (Debian package xdotool)")
+    seen = _drive(screen, tmp_path, "wheel")
+    assert seen["maximum"] > 0, "the Sweep dock does not scroll at 1366x768: nothing was checked"
+    for one in seen["passes"]:
+        assert one["under"][0] == f"sweep_{one['start']}", one  # the wheel began over the drop-down
+        assert one["bottom"] > one["top"] and one["end"] < one["bottom"], one  # the dock scrolled
+    assert seen["changed"] == {}
+    assert seen["values"]["sweep_init"] == "random" and seen["values"]["sweep_time_gap"] == "pre"
