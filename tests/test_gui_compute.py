@@ -12,7 +12,7 @@ import time
 
 import pytest
 from distributed import Client, LocalCluster
-from PySide6 import QtCore, QtWidgets
+from PySide6 import QtCore
 
 from engine.parameters import Measurement, ModelParameters
 from engine.saved_sweeps import load_sweep
@@ -149,9 +149,9 @@ def test_a_bad_address_is_refused_beside_the_field(qtbot, window, monkeypatch):
     assert dock.check_status.text() == ""
 
 
-def test_a_sweep_on_a_scheduler_that_does_not_answer_fails_in_one_line(qtbot, window, monkeypatch):
-    said = []
-    monkeypatch.setattr(QtWidgets.QMessageBox, "warning", lambda _w, title, text: said.append(text))
+def test_a_sweep_on_a_scheduler_that_does_not_answer_fails_in_one_line(qtbot, window):
+    offered = []
+    window.offer_this_computer = lambda text: offered.append(text) or True
     free = _free_port()
     _choose(window.sweep_dock, "dask-scheduler", scheduler_address=f"tcp://127.0.0.1:{free}")
     failed = []
@@ -161,7 +161,74 @@ def test_a_sweep_on_a_scheduler_that_does_not_answer_fails_in_one_line(qtbot, wi
     qtbot.waitUntil(lambda: bool(failed), timeout=30_000)  # the worker process waits 5 s for it
     assert failed[0].startswith(f"cannot reach tcp://127.0.0.1:{free}: ") and "\n" not in failed[0]
     assert window.sweep_dock.status.text().startswith(f"failed: cannot reach tcp://127.0.0.1:{free}")
-    assert said == [f"sweep failed: {failed[0]}"]
+    # The failure names the setting that made it, and offers this computer instead: taken, the
+    # setting is this computer's threads (kept so), and the next sweep runs here.
+    assert len(offered) == 1 and offered[0].startswith(f"The sweep failed: {failed[0]}.")
+    assert f"Sweeps are set to run on the Dask scheduler at tcp://127.0.0.1:{free}" in offered[0]
+    assert window.sweep_dock.compute.value("compute") == "threads"
+    assert open_settings().value("compute/backend") == "threads"
+    assert window.sweep_dock.compute_backend() == ("threads", None)
+
+
+def test_a_scheduler_set_at_launch_that_cannot_be_reached_is_said_at_once(qtbot):
+    """The setting is the machine's: a scheduler gone since the last session is found at launch,
+    before any sweep fails, and this computer offered; declined, the setting stays."""
+    from vdrgui.mainwindow import MainWindow
+
+    free = _free_port()
+    settings = open_settings()
+    settings.setValue("compute/backend", "dask-scheduler")
+    settings.setValue("compute/scheduler", f"tcp://127.0.0.1:{free}")
+    settings.sync()
+    win = MainWindow(autorun=False)
+    qtbot.addWidget(win)
+    offered = []
+    win.offer_this_computer = lambda text: offered.append(text) or False
+    win.show()
+    win.announce_compute()
+    assert f"the Dask scheduler at tcp://127.0.0.1:{free}" in win.statusBar().currentMessage()
+    qtbot.waitUntil(lambda: bool(offered), timeout=15_000)
+    assert offered[0].startswith(f"The scheduler cannot be reached: cannot reach tcp://127.0.0.1:{free}")
+    assert "Run sweeps on this computer instead?" in offered[0]
+    assert win.sweep_dock.compute.value("compute") == "dask-scheduler"  # declined: kept
+    qtbot.waitUntil(lambda: win.sweep_dock.check_job is None, timeout=15_000)
+    win.close()
+
+
+@pytest.mark.parametrize(
+    "setting, args",
+    [
+        ({"backend": "dask-scheduler", "scheduler": "tcp://127.0.0.1:{free}"}, ["--preset", "fd-p-family"]),
+        ({"backend": "dask-scheduler", "scheduler": "tcp://127.0.0.1:{free}"}, ["--preset", "phase-p0-p"]),
+        ({"backend": "dask-local", "workers": "100000"}, ["--preset", "fd-p-family"]),
+    ],
+)
+@pytest.mark.parametrize("mode", ["--screenshot", "--report"])
+def test_an_unattended_run_whose_sweep_fails_exits_at_once(tmp_path, setting, args, mode):
+    """Issue 21, item 19: the Compute setting on a scheduler nobody answers (or refused) made
+    ``vdrgui --preset ... --screenshot`` print the error and never exit."""
+    import subprocess
+    import sys
+
+    free = _free_port()
+    ini = tmp_path / "settings.ini"
+    ini.write_text("[compute]\n" + "".join(f"{k}={v.format(free=free)}\n" for k, v in setting.items()))
+    env = {**os.environ, "VDRGUI_SETTINGS": str(ini), "QT_QPA_PLATFORM": "offscreen"}
+    out = tmp_path / ("x.png" if mode == "--screenshot" else "r.json")
+    t0 = time.perf_counter()
+    proc = subprocess.run(
+        [sys.executable, "-m", "vdrgui", *args, mode, str(out)], env=env, capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 1, proc.stderr
+    assert time.perf_counter() - t0 < 60  # the 5 s connection timeout and the start-up, not 600 s
+    lines = [line for line in proc.stderr.splitlines() if line.startswith("vdrgui: ")]
+    assert len(lines) == 1 and lines[0].startswith("vdrgui: error: "), proc.stderr
+    if setting["backend"] == "dask-scheduler":
+        assert f"the Dask scheduler at tcp://127.0.0.1:{free}" in lines[0]
+        assert '"This computer"' in lines[0]
+    else:
+        assert "the Compute setting (a Dask local cluster of 100000 workers) is refused" in lines[0]
+    assert not out.exists()
 
 
 def test_cancel_while_a_scheduler_is_being_reached_ends_at_once(qtbot, window):

@@ -194,6 +194,7 @@ def main(argv: list[str] | None = None) -> int:
         win.window_steps.setValue(initial.params.ramp.duration)
     if not unattended:
         win.show()
+        win.announce_compute()
         if sweep_exp is not None:
             win.load_experiment(sweep_exp)
         elif phase:
@@ -264,14 +265,28 @@ def main(argv: list[str] | None = None) -> int:
         win.close()
         app.quit()
 
+    def failed(_message=""):
+        """The work failed (the window has written why to stderr): no screenshot, no report,
+        exit 1 at once. Nobody is there to wait for."""
+        if result.get("failed"):
+            return
+        result["failed"] = True
+        result["code"] = 1
+        win.close()
+        app.quit()
+
     win.controller.reset_done.connect(on_reset)
     win.controller.stepped.connect(on_stepped)
-    if sweep_exp is not None:  # the figure's sweep runs; the screenshot waits for all its points
-        win.load_experiment(sweep_exp)
+    # After the window's own slots (show_failure writes the reason to stderr).
+    win.controller.failed.connect(failed)
+    win.sweep_controller.failed.connect(failed)
+    if sweep_exp is not None or phase:  # the screenshot waits for all the sweep's points (cells)
         win.sweep_controller.finished.connect(lambda _result: QtCore.QTimer.singleShot(300, finish))
-    elif phase:  # the phase diagram's cells fill in; the screenshot waits for all of them
-        win.load_phase_preset()
-        win.sweep_controller.finished.connect(lambda _result: QtCore.QTimer.singleShot(300, finish))
+        started_work = win.load_experiment(sweep_exp) if sweep_exp is not None else win.load_phase_preset()
+        if not started_work:  # the Compute setting refused: the reason is under its field
+            sys.stderr.write(f"{PROG}: error: {win.sweep_dock.compute_refusal()}\n")
+            win.close()
+            return 1
     QtCore.QTimer.singleShot(600_000, give_up)
     app.exec()
     return result["code"]

@@ -73,6 +73,9 @@ class MainWindow(QtWidgets.QMainWindow):
         self.confirm_close = lambda: self._ask_about_sweep(
             "A sweep is still running; its results so far would be lost. Quit anyway?"
         )
+        #: Asked when the Compute setting (a Dask backend) cannot be used: ``text`` says why and
+        #: where sweeps are set to run; True: switch Compute to this computer. Tests replace it.
+        self.offer_this_computer = self._offer_this_computer
         self._initial = initial or LiveConfig(DEFAULT_RUN.params, DEFAULT_RUN.transient)
         self.controller = LiveController(
             self, HISTORY_BUDGET_BYTES if history_mb is None else history_mb << 20
@@ -442,7 +445,56 @@ class MainWindow(QtWidgets.QMainWindow):
 
     def _sweep_failed(self, message: str):
         self._run_dock(self.sweep_controller.kind).running(False, f"failed: {message.splitlines()[0]}")
-        self.show_failure(f"sweep failed: {message}")
+        if self.sweep_dock.compute.value("compute") == "threads":
+            self.show_failure(f"sweep failed: {message}")
+            return
+        # A machine setting that may make every sweep fail: say it is set, and offer the way out.
+        self._compute_failed(f"The sweep failed: {message.splitlines()[0]}.")
+
+    def _compute_failed(self, what: str) -> None:
+        """The Compute setting (a Dask backend) failed: ``what`` happened. Say where sweeps are
+        set to run and offer this computer instead (unattended: stderr says how)."""
+        text = (
+            f"{what} Sweeps are set to run on {self.sweep_dock.compute_text()} (the Sweep dock's "
+            "Compute setting, kept in this computer's settings)."
+        )
+        if not self.interactive:
+            self.status_state.setText("error")
+            sys.stderr.write(f'vdrgui: error: {text} Choose "This computer" there to run here.\n')
+            return
+        self.statusBar().showMessage(text, 15000)
+        if self.offer_this_computer(text + " Run sweeps on this computer instead?"):
+            self.sweep_dock.use_this_computer()
+            self.statusBar().showMessage("Compute: sweeps now run on this computer (threads)", 15000)
+
+    def _offer_this_computer(self, text: str) -> bool:
+        box = QtWidgets.QMessageBox(QtWidgets.QMessageBox.Icon.Warning, "VDR-TCA Explorer", text, parent=self)
+        here = box.addButton("Run on this computer", QtWidgets.QMessageBox.ButtonRole.AcceptRole)
+        box.addButton("Keep the setting", QtWidgets.QMessageBox.ButtonRole.RejectRole)
+        box.setDefaultButton(here)
+        box.exec()
+        return box.clickedButton() is here
+
+    def announce_compute(self) -> None:
+        """At launch: if sweeps are set to run elsewhere than on this computer, say so; for a
+        scheduler, ask it at once (in the background) and, if it cannot be reached, offer this
+        computer instead, before a sweep is started and fails."""
+        kind = self.sweep_dock.compute.value("compute")
+        if kind == "threads":
+            return
+        self.statusBar().showMessage(
+            f"Sweeps run on {self.sweep_dock.compute_text()} (the Sweep dock's Compute setting)", 15000
+        )
+        if kind == "dask-scheduler":
+            job = self.sweep_dock.check_scheduler()
+            if job is None:  # the address is refused: the reason is under its field
+                self._compute_failed("The Compute setting's scheduler address is refused.")
+            else:
+                job.failed.connect(
+                    lambda _job, message: self._compute_failed(
+                        f"The scheduler cannot be reached: {message.splitlines()[0]}."
+                    )
+                )
 
     def _sweep_opened(self, where: dict):
         """The sweep's worker process has opened its backend: the dock says where it runs, and a

@@ -149,6 +149,25 @@ class SweepDock(FormDock):
             return None
         return "threads", None
 
+    def compute_text(self) -> str:
+        """Where the Compute setting sends the runs, in words (whether or not it is valid)."""
+        kind = self.compute.value("compute")
+        if kind == "dask-local":
+            return f"a Dask local cluster of {self.compute.value('local_workers')} workers"
+        if kind == "dask-scheduler":
+            return f"the Dask scheduler at {self.compute.value('scheduler_address') or '(no address)'}"
+        return "this computer (threads)"
+
+    def compute_refusal(self) -> str:
+        """Why the Compute setting was refused (what is under its fields), for stderr."""
+        reasons = [e.text() for e in self.compute.errors.values() if not e.isHidden() and e.text()]
+        return f"the Compute setting ({self.compute_text()}) is refused: {'; '.join(reasons) or 'see the Sweep dock'}"
+
+    def use_this_computer(self) -> None:
+        """Set Compute to this computer's threads (kept in the settings, as a choice of the user)."""
+        self.compute.set("compute", "threads")
+        self._compute_changed()
+
     def check_scheduler(self) -> CheckJob | None:
         """Ask the scheduler in the address field what it offers, in a job of its own; the
         answer (or why there is none) appears beside the field."""
