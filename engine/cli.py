@@ -414,14 +414,16 @@ def _measurement(args) -> Measurement:
 
 
 def _sweep_spec(args):
-    from .sweep.spec import SweepSpec, parse_families
+    from .sweep.spec import SweepSpec, parse_families, with_model_defaults
 
     points = "densities" if args.densities is not None else "vehicles"
     base = _model(args, vehicles=0)
     try:
         vehicles = _vehicles(args, base.cells)
         replicas = SWEEP["replicas"].check(args.replicas)
-        curves = parse_families(args.families)
+        # A family over models: each model at its own defaults for the options not given.
+        given = {f.name for f in _model_fields().values() if getattr(args, f.name, None) is not None}
+        curves = with_model_defaults(parse_families(args.families), base, given)
     except ParameterError as exc:  # name the option that gave the points
         if exc.name in ("densities", "density", "vehicles"):
             raise ParameterError(points, exc.reason) from None

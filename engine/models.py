@@ -769,10 +769,38 @@ def convert(params, model_id: str):
             kw["vmax"] = fields["vmax"].check(params.vmax)
         except ParameterError:
             pass
-    for name in target.own if target.parameters is RuleParameters else ("p0", "p"):
+    for name in _carried(target)[1:]:
         if name in values and values[name] is not None and name in fields:
             kw[name] = values[name]
     return target.create(params.cells, vehicles=params.vehicles, **kw)
+
+
+def _carried(target) -> tuple[str, ...]:
+    """The parameters :func:`convert` carries over to ``target`` from another model's values
+    (vmax first), where both have them."""
+    return ("vmax", *(target.own if target.parameters is RuleParameters else ("p0", "p")))
+
+
+def own_defaults(params, model_id: str, given=()) -> dict:
+    """What ``model_id`` runs with instead of ``params``' values, when ``params`` (another
+    model's) are converted to it and only the parameters named in ``given`` are the user's: the
+    target's default for each parameter :func:`convert` would carry over that is not in
+    ``given`` (a family over models, ``model=stca,bjh``, runs each model at its own p, not at
+    the base model's default or a preset's). Nothing when ``model_id`` is ``params``' own model
+    (its values are the ones shown)."""
+    target = get(model_id)
+    if of(params) is target:
+        return {}
+    values = params.field_values()
+    return {
+        name: target.fields[name].default
+        for name in _carried(target)
+        if name in target.fields
+        and name not in target.fixed
+        and name in values
+        and name not in given
+        and values[name] != target.fields[name].default  # (the same either way: no change)
+    }
 
 
 #: The choice of model: a field of its own in the docks and on the command line.

@@ -62,6 +62,14 @@ def test_the_model_choice_rebuilds_the_model_rows(qtbot, window, which, model_id
             assert "only the VDR-TCA" in dock.fields["schedule"].toolTip()
 
 
+def _type(dock, name: str, text: str) -> None:
+    """Type ``text`` into a field as a person does (textEdited: the user's)."""
+    widget = dock.fields[name]
+    widget.setText(text)
+    widget.textEdited.emit(text)
+    widget.editingFinished.emit()
+
+
 @pytest.mark.parametrize("which", ["params_dock", "sweep_dock"])
 def test_switching_keeps_typed_values_and_follows_defaults(qtbot, window, which):
     dock = getattr(window, which)
@@ -69,13 +77,13 @@ def test_switching_keeps_typed_values_and_follows_defaults(qtbot, window, which)
         if name in dock.fields:
             dock.inputs.set(name, default)
             dock.fields[name].editingFinished.emit()
-    dock.inputs.set("p", "0.3")  # typed (the VDR-TCA's default is 1)
-    dock.inputs.set("seed", "77")
+    _type(dock, "p", "0.3")  # typed (the VDR-TCA's default is 1)
+    _type(dock, "seed", "77")
     _choose(dock, "kkw")
     assert dock.value("cells") == "4500" and dock.value("vmax") == "60"  # defaults follow
     assert dock.value("p") == "0.3" and dock.value("seed") == "77"  # typed, valid: kept
     assert dock.value("p_a1") == "0.2" and "p_by_speed" not in dock.fields
-    dock.inputs.set("vmax", "200")  # typed, valid for KKW (vmax <= 1000) but not for BJH
+    _type(dock, "vmax", "200")  # typed, valid for KKW (vmax <= 1000) but not for BJH
     _choose(dock, "bjh")
     assert dock.value("cells") == "300"  # KKW's default -> BJH's
     assert dock.value("vmax") == "5"  # not valid for BJH: its default
@@ -84,6 +92,46 @@ def test_switching_keeps_typed_values_and_follows_defaults(qtbot, window, which)
     assert dock.value("p") == "0.3" and dock.value("p0") == "0" and "p_s" not in dock.fields
     if which == "params_dock":
         assert dock.value("vehicles") == "60" and dock.value("density") == "0.2"
+
+
+@pytest.mark.parametrize("which", ["params_dock", "sweep_dock"])
+def test_a_presets_values_are_not_typed_a_new_model_gets_its_own_defaults(qtbot, open_window, which):
+    """Issue 21, item 2: after the launch preset (Fig. 2: p = 0.01, p0 = 0.75), KKW got p = 0.01
+    instead of its 0.04, and TASEP "p (no hop) 0.01": the preset's values counted as typed."""
+    from vdrgui.mainwindow import DEFAULT_RUN
+
+    win = open_window(DEFAULT_RUN.params)
+    dock = getattr(win, which)
+    if which == "sweep_dock":
+        dock.show_base(DEFAULT_RUN.params)  # a preset's values shown in the Sweep dock
+    assert dock.value("p") == f"{DEFAULT_RUN.params.p:g}" != "1"
+    kkw = models.get("kkw").fields
+    for start in ("vdr-tca", "vdr-cc"):  # KKW's p0 no longer depends on the model one came from
+        _choose(dock, start)
+        _choose(dock, "kkw")
+        assert (dock.value("p"), dock.value("p0")) == (f"{kkw['p'].default:g}", f"{kkw['p0'].default:g}")
+    _choose(dock, "tasep")
+    assert dock.value("p") == f"{models.get('tasep').fields['p'].default:g}" == "0"
+    _type(dock, "p", "0.2")  # typed, and every model takes it: kept
+    _choose(dock, "bjh")
+    assert dock.value("p") == "0.2"
+
+
+def test_a_family_over_models_on_the_sweep_docks_defaults_runs_each_at_its_own_p(qtbot, window):
+    dock = window.sweep_dock
+    _choose(dock, "vdr-tca")
+    for name, f in models.form_fields("sweep", "vdr-tca"):
+        if name == "model":
+            dock.inputs.show(f.name, f.default)  # the Sweep dock's defaults: VDR-TCA, p = 1
+    _type(dock, "families", "model=stca,vdr-tca,bjh")
+    spec, _kind = dock.build()
+    assert [spec.curve_params(c).p for c in range(3)] == [0.1, 1.0, 0.1]
+    note = dock.families_note
+    assert not note.isHidden() and "STCA p = 0.1" in note.text() and "BJH p = 0.1" in note.text()
+    _type(dock, "p", "0.5")  # typed: every model runs at it, and the note says it is kept
+    spec, _kind = dock.build()
+    assert [spec.curve_params(c).p for c in range(3)] == [0.5, 0.5, 0.5]
+    assert "typed, so kept: p" in note.text()
 
 
 def test_a_zoo_model_runs_live_and_the_inspector_speaks_its_rule(qtbot, window):

@@ -108,6 +108,40 @@ def test_a_family_cannot_mix_models_of_other_cells():
     assert [models.of(spec.curve_params(c)).id for c in range(3)] == ["stca", "bjh", "vdr-tca"]
 
 
+def test_a_family_over_models_runs_each_at_its_own_defaults_for_what_was_not_given():
+    """Issue 21, item 2: from the VDR-TCA's defaults (p = 1), ``model=stca,vdr-tca,bjh`` ran STCA
+    and BJH at p = 1 too (flat at q = 0). Each other model now runs at its own p unless p was
+    given; the base's own model keeps the base's values; a curve's own p stays."""
+    from engine.parameters import Measurement
+    from engine.sweep.spec import SweepSpec, parse_families, with_model_defaults
+
+    base = models.get("vdr-tca").create(300, vehicles=0)
+    spec = SweepSpec(base, (30,), Measurement(), curves=with_model_defaults(parse_families(["model=stca,vdr-tca,bjh"]), base, ()))
+    p = {models.of(spec.curve_params(c)).id: spec.curve_params(c).p for c in range(3)}
+    assert p == {"stca": models.get("stca").fields["p"].default, "vdr-tca": 1.0, "bjh": models.get("bjh").fields["p"].default}
+    assert p["stca"] == 0.1 and [c.label for c in spec.curves] == ["model=stca", "model=vdr-tca", "model=bjh"]
+    typed = base.with_changes(p=0.3)  # p given: every model takes it
+    curves = with_model_defaults(parse_families(["model=stca,bjh"]), typed, {"p"})
+    assert [SweepSpec(typed, (30,), Measurement(), curves=curves).curve_params(c).p for c in range(2)] == [0.3, 0.3]
+    curves = with_model_defaults(parse_families(["model=stca,bjh", "p=0.2,0.4"]), base, ())
+    assert [dict(c.changes)["p"] for c in curves] == [0.2, 0.4, 0.2, 0.4]  # the family's own p
+    kkw = models.get("kkw")  # a model of the zoo: its own p and p0 (not a VDR-CC's p0 = 0.5)
+    own = models.own_defaults(models.get("vdr-cc").create(300, vehicles=0), "kkw")
+    assert own["p"] == kkw.fields["p"].default == 0.04 and own["p0"] == kkw.fields["p0"].default == 0.425
+    assert models.own_defaults(base, "vdr-tca") == {}
+
+
+def test_the_cli_family_over_models_uses_each_models_defaults(tmp_path):
+    import numpy as np
+
+    out = tmp_path / "f.csv"
+    args = ["sweep", "--vehicles", "30", "--steps", "50", "--transient", "0", "--family", "model=stca,bjh", "--out", str(out)]
+    assert cli.main(args) == 0
+    assert np.genfromtxt(out, names=True, delimiter=",", dtype=None, encoding=None)["p"].tolist() == [0.1, 0.1]
+    assert cli.main([*args, "--p", "0.7"]) == 0  # given: the user's
+    assert np.genfromtxt(out, names=True, delimiter=",", dtype=None, encoding=None)["p"].tolist() == [0.7, 0.7]
+
+
 def test_an_option_written_with_underscores_is_pointed_to_its_name(tmp_path, capsys):
     out = str(tmp_path / "x.csv")
     assert cli.main(["run", "--model", "bjh", "--p_s", "0.3", "--density", "0.2", "--out", out]) == 2

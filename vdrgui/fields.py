@@ -255,6 +255,10 @@ class FieldForm:
         self.labels: dict[str, QtWidgets.QLabel] = {}
         self.schema_fields: dict[str, Field] = {}  # the fields added with add_field
         self.boxes: dict[str, QtWidgets.QWidget] = {}  # each field's row: the widget and its reason
+        #: The fields whose value the user typed (or chose) since the program last showed another
+        #: value in them: only those are the user's, kept when the model changes (a preset's
+        #: values are not) and kept by a family over models (see :meth:`typed_names`).
+        self.typed: set[str] = set()
         self._label_widths: dict[str, int] = {}  # each label's own width
 
     def add(
@@ -276,6 +280,11 @@ class FieldForm:
         caption = QtWidgets.QLabel(label)
         self.form.insertRow(row, caption, box)
         self.fields[name], self.errors[name], self.labels[name] = widget, err, caption
+        self.typed.discard(name)
+        if isinstance(widget, QtWidgets.QComboBox):  # (activated and textEdited: the user's alone)
+            widget.activated.connect(lambda _i, n=name: self.typed.add(n))
+        elif hasattr(widget, "textEdited"):
+            widget.textEdited.connect(lambda _t, n=name: self.typed.add(n))
         self.boxes[name] = box
         # QFormLayout (WrapLongRows) keeps a field beside its label while the width holds the
         # label and the field's least width; but it measures that row's label, not the widest
@@ -319,9 +328,10 @@ class FieldForm:
         """Make the form's schema rows ``fields`` (engine.schema Fields, in order; they are the
         form's first rows, as every dock has them): a row another model's form lacks goes, a new
         one is made; a row both have keeps its widget (and what is connected to it) and takes
-        the new field's label, tip and range. Its value stays if it was typed and the new field
-        takes it, else (still the old field's default, or not valid now) it becomes the new
-        field's default. Returns the names of the new rows (to connect)."""
+        the new field's label, tip and range. Its value stays if the user typed it (:attr:`typed`)
+        and the new field takes it, else (shown by the program: a default, a preset's value; or
+        not valid now) it becomes the new field's default. Returns the names of the new rows (to
+        connect)."""
         wanted = {f.name: f for f in fields}
         for name in [n for n in self.schema_fields if n not in wanted]:
             self.form.takeRow(self.boxes[name])  # (removeRow deletes at once: PySide6 crashes)
@@ -330,6 +340,7 @@ class FieldForm:
                 widget.deleteLater()
             for table in (self.fields, self.errors, self.labels, self.schema_fields, self.boxes, self._label_widths):
                 del table[name]
+            self.typed.discard(name)
         kept = {}
         for name in self.schema_fields:
             taken = self.form.takeRow(self.boxes[name])
@@ -353,7 +364,7 @@ class FieldForm:
         name = new.name
         widget = self.fields[name]
         value = self.value(name)
-        at_default = value == (old.default if old.type in ("choice", "flag") else old.text(old.default))
+        typed = name in self.typed
         try:
             new.check(new.parse(value) if new.type not in ("choice", "flag") else value)
             valid = True
@@ -374,10 +385,15 @@ class FieldForm:
         else:
             fit = str(int(new.hi)) if new.type == "int" else ""
             fit_text(widget, new.text(new.default), fit or SHORTEST_FIT, SHORTEST_FIT)
-        if at_default or not valid:
+        if not typed or not valid:
             self.show(name, new.default)
         elif isinstance(widget, QtWidgets.QComboBox):
             self.set(name, value)
+            self.typed.add(name)  # still the user's
+
+    def typed_names(self, names) -> frozenset[str]:
+        """Which of ``names`` hold a value the user typed (see :attr:`typed`)."""
+        return frozenset(n for n in names if n in self.typed)
 
     def read(self, name: str):
         """The value of a schema field as the engine takes it (see :meth:`engine.schema.Field.parse`)."""
@@ -435,13 +451,18 @@ class FieldForm:
         return w.text().strip()
 
     def set(self, name: str, value) -> None:
+        """Show ``value`` in a field (the program's doing: a value other than the one shown is
+        no longer the user's, see :attr:`typed`)."""
         w = self.fields[name]
+        before = self.value(name)
         if isinstance(w, QtWidgets.QComboBox):
             i = w.findData(value)
             w.setCurrentIndex(i) if i >= 0 else w.setCurrentText(str(value))
         else:
             w.setText("" if value is None else f"{value:g}" if isinstance(value, float) else str(value))
             w.setCursorPosition(0)  # a value longer than the field shows its beginning
+        if self.value(name) != before:
+            self.typed.discard(name)
 
     def row_visible(self, name: str, visible: bool) -> None:
         self.form.setRowVisible(self.fields[name].parentWidget(), visible)

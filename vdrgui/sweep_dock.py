@@ -26,6 +26,7 @@ from engine.sweep.spec import (
     parse_families_text,
     parse_vehicles,
     vehicles_for_densities,
+    with_model_defaults,
 )
 
 from .fields import FieldForm
@@ -51,6 +52,18 @@ class SweepDock(FormDock):
             lambda: self.inputs.show("distributions", self.value("kind") != Kind.ORDER)
         )
         self.add_section(self._compute_section(settings))
+        # Beside the families: what a family over models runs each model with.
+        self.families_note = QtWidgets.QLabel("", objectName="sweepFamiliesNote")
+        self.families_note.setWordWrap(True)
+        self.families_note.setStyleSheet("color: #505050;")
+        self.families_note.hide()
+        self.inputs.boxes["families"].layout().addWidget(self.families_note)
+        self.fields["families"].textEdited.connect(lambda _t: self.note_families())
+        self.fields["model"].currentIndexChanged.connect(lambda _i: self.note_families())
+        for name in self._model_fields:
+            if hasattr(self.fields[name], "textEdited"):
+                self.fields[name].textEdited.connect(lambda _t: self.note_families())
+        self.note_families()
 
     # -- compute ---------------------------------------------------------------------------------
     def _compute_section(self, settings) -> QtWidgets.QWidget:
@@ -241,6 +254,33 @@ class SweepDock(FormDock):
         self._set("replicas", spec.replicas)
         self._clear_errors()
 
+    def _typed_model_fields(self) -> frozenset[str]:
+        return self.inputs.typed_names(self._model_fields)
+
+    def note_families(self) -> None:
+        """Say beside the families field what a family over models runs each model with (each
+        model's own defaults for the parameters not typed: engine.sweep.spec.with_model_defaults)."""
+        text = ""
+        try:
+            curves = parse_families_text(self.value("families"))
+            base = models.get(self.value("model")).create(vehicles=0)
+        except ParameterError:
+            curves, base = (), None
+        if any("model" in dict(c.changes) for c in curves):
+            typed = sorted(self._typed_model_fields())
+            parts = []
+            for model in dict.fromkeys(dict(c.changes).get("model") for c in curves):
+                defaults = models.own_defaults(base, model, typed) if model else {}
+                if defaults:
+                    own = ", ".join(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}" for k, v in defaults.items())
+                    parts.append(f"{models.get(model).name} {own}")
+            text = "Each model runs at its own defaults for what you did not type"
+            if typed:
+                text += f" (typed, so kept: {', '.join(typed)})"
+            text += (": " + "; ".join(parts)) if parts else "."
+        self.families_note.setText(text)
+        self.families_note.setVisible(bool(text))
+
     def build(self) -> tuple[SweepSpec, str]:
         read = self.inputs.read
         model = models.get(read("model"))
@@ -253,8 +293,8 @@ class SweepDock(FormDock):
         shown = getattr(self, "_shown_curves", None)
         if shown is not None and fam_text == shown[0]:
             curves = shown[1]
-        else:
-            curves = parse_families_text(fam_text)
+        else:  # a family over models: each model's defaults for what was not typed
+            curves = with_model_defaults(parse_families_text(fam_text), base, self._typed_model_fields())
         measurement = Measurement(**{f.name: read(f.name) for f in MEASUREMENT})
         if read("kind") == Kind.DISTRIBUTIONS and not measurement.distributions:
             raise ParameterError("distributions", "a distributions sweep needs them measured")

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
@@ -196,6 +196,25 @@ def parse_families(families: Sequence[str]) -> tuple[Curve, ...]:
     for axis in axes:  # the product of all families
         curves = [c + (kv,) for c in curves for kv in axis]
     return tuple(Curve(", ".join(f"{k}={v}" for k, v in c), c) for c in curves)
+
+
+def with_model_defaults(curves: Sequence[Curve], base, given) -> tuple[Curve, ...]:
+    """``curves`` with each curve that changes the model to another than ``base``'s running
+    that model at its own defaults for the parameters the user did not give (``given``: the
+    names of ``base``'s parameters the user set, typed in a dock or given as options), as
+    explicit changes after the model's (engine.models.own_defaults): the default base of a dock
+    is the VDR-TCA's p = 1, at which STCA and BJH never move. A value the curve itself sets (a
+    family ``p=...`` beside the models) stays; the labels stay."""
+    out = []
+    for c in curves:
+        changes = dict(c.changes)
+        if "model" not in changes:
+            out.append(c)
+            continue
+        defaults = models.own_defaults(base, changes["model"], given)
+        added = tuple((k, v) for k, v in defaults.items() if k not in changes)
+        out.append(replace(c, changes=tuple(c.changes) + added) if added else c)
+    return tuple(out)
 
 
 def parse_families_text(text: str) -> tuple[Curve, ...]:
