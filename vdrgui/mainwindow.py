@@ -179,7 +179,8 @@ class MainWindow(QtWidgets.QMainWindow):
         self.addDockWidget(right, self.ring_dock)  # tabbed with the inspector: see __init__
 
     def _build_status(self):
-        sb = self.statusBar()
+        sb = MessageBar()
+        self.setStatusBar(sb)
         sb.setObjectName("statusBar")
         self.status_state = QtWidgets.QLabel("compiling the engine…", objectName="statusState")
         self.status_time, self.status_rate = QtWidgets.QLabel(""), QtWidgets.QLabel("")
@@ -529,6 +530,68 @@ class MainWindow(QtWidgets.QMainWindow):
         self.sweep_controller.shutdown()  # each job stops within a chunk
         self.sweep_dock.shutdown()  # a connection check waits a few seconds at most
         super().closeEvent(event)
+
+
+class MessageBar(QtWidgets.QStatusBar):
+    """The window's status bar, through which every message goes (``showMessage``, from the
+    program or a menu's status tip): a message longer than the bar has room for beside its
+    permanent readouts is never cut; it ends in "…" and is whole in the bar's tooltip (and in
+    :meth:`full_message`) while it is shown, and is elided again when the window is resized."""
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self._full = ""
+        self._shown = ""  # the text this bar last gave QStatusBar (the full one, or elided)
+        self._permanent: list[QtWidgets.QWidget] = []
+        self._timer = QtCore.QTimer(self, singleShot=True)  # a timed message's end (kept across re-elisions)
+        self._timer.timeout.connect(self.clearMessage)
+        self.messageChanged.connect(self._changed)
+
+    def full_message(self) -> str:
+        """The message shown now, whole ("" if none)."""
+        return self._full if self.currentMessage() else ""
+
+    def message_room(self) -> int:
+        """The width a message has: left of the permanent readouts (QStatusBar draws it from
+        6 pixels in, and keeps as much on its right)."""
+        lefts = [w.x() for w in self._permanent if w.isVisible()]
+        return max(min(lefts, default=self.width()) - 12, 20)
+
+    def addPermanentWidget(self, widget, stretch=0):
+        self._permanent.append(widget)
+        super().addPermanentWidget(widget, stretch)
+
+    def showMessage(self, text: str, timeout: int = 0) -> None:
+        self._full = " ".join(text.split())  # one line: a second would be drawn over the first
+        self._timer.stop()
+        if timeout > 0:
+            self._timer.start(timeout)
+        self._fit()
+
+    def _fit(self) -> None:
+        shown = self.fontMetrics().elidedText(self._full, QtCore.Qt.TextElideMode.ElideRight, self.message_room())
+        self.setToolTip(self._full if shown != self._full else "")
+        self._shown = shown
+        super().showMessage(shown)
+
+    def _changed(self, text: str) -> None:
+        if not text:
+            self._full = self._shown = ""
+            self.setToolTip("")
+            self._timer.stop()
+        elif text != self._shown:  # shown by Qt itself (a menu's status tip): made to fit too
+            self._full = " ".join(text.split())
+            self._timer.stop()
+            self._fit()
+
+    def resizeEvent(self, event):
+        super().resizeEvent(event)
+        # The room changed: elide the whole text again, once the readouts are laid out.
+        QtCore.QTimer.singleShot(0, self, self._refit)
+
+    def _refit(self):
+        if self._full and self.currentMessage():
+            self._fit()
 
 
 class ElidedLabel(QtWidgets.QLabel):

@@ -202,6 +202,22 @@ def _scroll_bar(w: QtWidgets.QScrollArea) -> list[dict]:
     return [_entry(w, "", needed, w.viewport().width(), "horizontal scroll bar")]
 
 
+def _status_bar(w: QtWidgets.QStatusBar) -> list[dict]:
+    """The status bar's message: cut if wider than its room (left of the permanent readouts,
+    ``message_room`` where the bar says it; else its width less QStatusBar's margins), or
+    shortened ("…") with the whole text nowhere (its tooltip)."""
+    text = w.currentMessage()
+    if not text:
+        return []
+    room = w.message_room() if callable(getattr(w, "message_room", None)) else w.width() - 12
+    needed = _advance(w.fontMetrics(), text)
+    if needed > room + SLACK:
+        return [_entry(w, text, needed, room, "status message cut")]
+    if text.endswith("…") and len(w.toolTip()) <= len(text):
+        return [_entry(w, text, needed, room, "status message shortened, whole nowhere")]
+    return []
+
+
 def _text_of(w: QtWidgets.QWidget) -> str:
     for attr in ("text", "currentText", "windowTitle"):
         fn = getattr(w, attr, None)
@@ -224,6 +240,7 @@ _CHECKS = (
     (QtWidgets.QHeaderView, _header),
     (QtWidgets.QDockWidget, _dock_title),
     (QtWidgets.QScrollArea, _scroll_bar),
+    (QtWidgets.QStatusBar, _status_bar),
 )
 
 _INTERNAL = re.compile(r"^qt_")
