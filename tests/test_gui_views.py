@@ -166,6 +166,40 @@ def test_empty_result_views_say_what_to_do_in_full(qtbot, window, size):
         assert cut == []
 
 
+@pytest.mark.parametrize("distributions", [False, True])
+def test_after_a_sweep_the_other_empty_tabs_say_what_they_need(qtbot, window, distributions):
+    """Issue 21, item 4: after a fundamental-diagram sweep, Distributions and M1, M2 said "No
+    results yet. Start a sweep…" as if nothing had run."""
+    spec = SweepSpec(EXTREME, (20, 40), Measurement(20, 50, distributions=distributions))
+    _sweep(qtbot, window, spec, "fundamental", "fd-check")
+    dist, order = window.views["distributions"], window.views["order"]
+    for view in (dist, order):
+        window.tabs.setCurrentWidget(view)
+        qtbot.waitUntil(view.isVisible)
+        assert view.empty.isVisible() and "No results yet" not in view.empty.text()
+        assert "The last sweep (fd-check) was a fundamental diagram sweep" in view.empty.text()
+        assert view.empty.heightForWidth(view.empty.width()) <= view.empty.height()  # in full
+    assert ("measured no distributions" in dist.empty.text()) != distributions
+    assert 'turn Distributions on' in dist.empty.text() or distributions
+    assert 'Experiment "Distributions"' in dist.empty.text() and '"hist-normal"' in dist.empty.text()
+    assert "M1 and M2 are drawn for an order-parameter sweep" in order.empty.text()
+    assert 'Experiment "Order parameters"' in order.empty.text()
+
+
+@pytest.mark.parametrize("view_kind", ["fundamental", "distributions", "order"])
+@pytest.mark.parametrize("run_kind", ["fundamental", "distributions", "order", "phase"])
+def test_every_empty_tab_says_what_it_needs_after_any_other_run(qtbot, window, view_kind, run_kind):
+    view = window.views[view_kind]
+    view.note_other_run(run_kind, "last")
+    text = view.empty.text()
+    if run_kind == view_kind:  # its own kind: it shows the result, the text is not touched
+        assert text == ResultsView.EMPTY
+        return
+    assert "No results yet" not in text and "The last sweep (last) was a" in text
+    assert "Sweep dock" in text and "Presets menu" in text
+    assert ("phase diagram" in text) == (run_kind == "phase")
+
+
 # -- the result views ---------------------------------------------------------------------------
 
 

@@ -437,6 +437,10 @@ class MainWindow(QtWidgets.QMainWindow):
         return self.start_sweep(exp.sweep, exp.kind, exp.name, exp.sections)
 
     def _sweep_finished(self, r):
+        # The other tabs, still empty, say what this sweep did not give them.
+        kind, name = self.sweep_controller.kind, self.sweep_controller.name
+        for view in self.views.values():
+            view.note_other_run(kind, name, r.spec.measurement.distributions)
         kept, total = int(r.completed.sum()), r.completed.size
         if self.sweep_controller.kind == PHASE:
             maps = self.phase_view.maps

@@ -14,6 +14,7 @@ from PySide6 import QtCore, QtWidgets
 
 from engine import Kind, analysis, models
 from engine.formats import histogram_csv, sweep_csv, sweep_sidecar
+from engine.kinds import TITLES
 from engine.outputs import AtomicOutputs, sidecar_path
 from engine.saved_sweeps import save_sweep_bytes
 
@@ -56,6 +57,42 @@ class ResultsView(QtWidgets.QWidget):
         "No results yet.\n\nStart a sweep in the Sweep dock (its tab is next to Parameters), or pick "
         "one of the paper's figures from the Presets menu: the results appear here."
     )
+
+    #: The presets that are an experiment of each kind (the Presets menu's name of one).
+    PRESET_OF = {Kind.FUNDAMENTAL: "fd-normal", Kind.DISTRIBUTIONS: "hist-normal", Kind.ORDER: "m1"}
+
+    def empty_text(self, other_kind: str, name: str = "", measured_distributions: bool = False) -> str:
+        """What this view says when it has no result of its own and the last run was a sweep of
+        ``other_kind`` (or ``"phase"``, a phase diagram) named ``name``: what that run did not
+        give this view, and how to get it (for every pair of kinds)."""
+        last = f"The last sweep{f' ({name})' if name else ''}"
+        if other_kind == "phase":
+            did = f"{last} was a phase diagram (its tab: Phase)"
+        else:
+            did = f"{last} was a {TITLES[other_kind].choice.lower()} sweep"
+        how = (
+            f'choose Experiment "{TITLES[self.kind].choice}" in the Sweep dock and Start, or pick '
+            f'"{self.PRESET_OF[self.kind]}" from the Presets menu.'
+        )
+        if self.kind == Kind.DISTRIBUTIONS:
+            if measured_distributions:
+                return (
+                    f"No distributions sweep yet.\n\n{did}: its distributions are drawn here only "
+                    f"for a distributions sweep. To see them, {how}"
+                )
+            return (
+                f"No distributions yet.\n\n{did} and measured no distributions. To see them, turn "
+                f"Distributions on (measure) and {how}"
+            )
+        if self.kind == Kind.ORDER:
+            return f"No order parameters yet.\n\n{did}: M1 and M2 are drawn for an order-parameter sweep. To see them, {how}"
+        return f"No fundamental diagram yet.\n\n{did}: the fundamental diagram is drawn for a fundamental-diagram sweep. To see it, {how}"
+
+    def note_other_run(self, other_kind: str, name: str = "", measured_distributions: bool = False) -> None:
+        """A run of another kind ended (or started): a view still without a result of its own
+        says why it is empty and what it needs, instead of "No results yet"."""
+        if self.result is None and other_kind != self.kind:
+            self.empty.setText(self.empty_text(other_kind, name, measured_distributions))
 
     def __init__(self, kind: str, parent=None):
         super().__init__(parent)
