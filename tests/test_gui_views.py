@@ -177,7 +177,7 @@ def test_after_a_sweep_the_other_empty_tabs_say_what_they_need(qtbot, window, di
         window.tabs.setCurrentWidget(view)
         qtbot.waitUntil(view.isVisible)
         assert view.empty.isVisible() and "No results yet" not in view.empty.text()
-        assert "The last sweep (fd-check) was a fundamental diagram sweep" in view.empty.text()
+        assert "The last sweep (fd-check) was a fundamental-diagram sweep" in view.empty.text()
         assert view.empty.heightForWidth(view.empty.width()) <= view.empty.height()  # in full
     assert ("measured no distributions" in dist.empty.text()) != distributions
     assert 'turn Distributions on' in dist.empty.text() or distributions

@@ -58,6 +58,12 @@ class ResultsView(QtWidgets.QWidget):
         "one of the paper's figures from the Presets menu: the results appear here."
     )
 
+    #: A sweep of each kind, in words.
+    SWEEP_OF = {
+        Kind.FUNDAMENTAL: "a fundamental-diagram sweep",
+        Kind.DISTRIBUTIONS: "a distributions sweep",
+        Kind.ORDER: "an order-parameter sweep",
+    }
     #: The presets that are an experiment of each kind (the Presets menu's name of one).
     PRESET_OF = {Kind.FUNDAMENTAL: "fd-normal", Kind.DISTRIBUTIONS: "hist-normal", Kind.ORDER: "m1"}
 
@@ -69,7 +75,7 @@ class ResultsView(QtWidgets.QWidget):
         if other_kind == "phase":
             did = f"{last} was a phase diagram (its tab: Phase)"
         else:
-            did = f"{last} was a {TITLES[other_kind].choice.lower()} sweep"
+            did = f"{last} was {self.SWEEP_OF[other_kind]}"
         how = (
             f'choose Experiment "{TITLES[self.kind].choice}" in the Sweep dock and Start, or pick '
             f'"{self.PRESET_OF[self.kind]}" from the Presets menu.'
@@ -85,8 +91,8 @@ class ResultsView(QtWidgets.QWidget):
                 f"Distributions on (measure) and {how}"
             )
         if self.kind == Kind.ORDER:
-            return f"No order parameters yet.\n\n{did}: M1 and M2 are drawn for an order-parameter sweep. To see them, {how}"
-        return f"No fundamental diagram yet.\n\n{did}: the fundamental diagram is drawn for a fundamental-diagram sweep. To see it, {how}"
+            return f"No order parameters yet.\n\n{did}: M1 and M2 are drawn for {self.SWEEP_OF[Kind.ORDER]}. To see them, {how}"
+        return f"No fundamental diagram yet.\n\n{did}: it is drawn for {self.SWEEP_OF[Kind.FUNDAMENTAL]}. To see it, {how}"
 
     def note_other_run(self, other_kind: str, name: str = "", measured_distributions: bool = False) -> None:
         """A run of another kind ended (or started): a view still without a result of its own
