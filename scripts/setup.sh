@@ -2,7 +2,11 @@
 # Set up everything VDR-TCA Explorer needs on a Debian/Ubuntu machine with Python >= 3.11:
 # the system libraries Qt needs (installed with apt-get when missing), a virtual environment in
 # .venv (or $VDR_VENV) and the package with its dependencies from pyproject.toml.
-# Usage: scripts/setup.sh [--test]   (--test also installs the test tools and Xvfb)
+# Usage: scripts/setup.sh [--test] [--extras LIST]
+#   --test           also installs the test tools, Xvfb and xdotool
+#   --extras LIST    also installs the package's optional extras, comma-separated (dask: sweeps on
+#                    Dask; cluster: vdr-tca cluster); the same from $VDR_EXTRAS, so that
+#                    VDR_EXTRAS=dask ./run.sh sets up with Dask and launches the app
 #
 # A second run on a complete machine does nothing and takes a few tens of milliseconds: the
 # package is installed editable (source edits need no reinstall) and pip runs again only when
@@ -15,12 +19,34 @@ venv="${VDR_VENV:-$here/.venv}"
 python="${PYTHON:-python3}"
 stamp="$venv/.vdr-setup-stamp"
 
+usage="usage: scripts/setup.sh [--test] [--extras LIST]"
 test_tools=0
-case "${1:-}" in
-  "") ;;
-  --test) test_tools=1 ;;
-  *) echo "usage: scripts/setup.sh [--test]" >&2; exit 2 ;;
-esac
+extras_asked="${VDR_EXTRAS:-}"
+while (($#)); do
+  case "$1" in
+    --test) test_tools=1 ;;
+    --extras)
+      (($# >= 2)) || { echo "$usage" >&2; exit 2; }
+      extras_asked="${extras_asked:+$extras_asked,}$2"; shift ;;
+    --extras=*) extras_asked="${extras_asked:+$extras_asked,}${1#--extras=}" ;;
+    *) echo "$usage" >&2; exit 2 ;;
+  esac
+  shift
+done
+# The extras pyproject.toml names (an unknown one is refused here, not by pip after a minute).
+known_extras=" $(sed -n '/^\[project.optional-dependencies\]/,/^\[/s/^\([a-z][a-z0-9_-]*\) *= *\[.*/\1/p' \
+  "$here/pyproject.toml" | tr '\n' ' ')"
+asked_extras=()
+IFS=, read -r -a split_extras <<<"$extras_asked"
+for extra in "${split_extras[@]}"; do
+  extra="${extra// /}"
+  if [ -z "$extra" ]; then continue; fi
+  if [[ "$known_extras" != *" $extra "* ]]; then
+    echo "setup: unknown extra '$extra'; the package has:$known_extras" >&2
+    exit 2
+  fi
+  asked_extras+=("$extra")
+done
 
 # --- System packages --------------------------------------------------------------------------
 # Shared libraries the Qt wheels load (core, widgets, the xcb and offscreen platforms), and the
@@ -123,8 +149,8 @@ fi
 # engine/__init__.py holds the version that pyproject.toml reads (the installed metadata has it).
 key="$({ cat "$here/pyproject.toml" "$here/engine/__init__.py"; printf '\n%s\n%s\n' "$here" "$pyver"; } | sha256sum)"
 key="${key%% *}"
-want_extras=()
-if ((test_tools)); then want_extras=(test); fi
+want_extras=("${asked_extras[@]}")
+if ((test_tools)); then want_extras+=(test); fi
 
 # Is the stamp current? Its format: "key HASH", "extras NAME...", then "file PATH" for every
 # file or directory the install left that must still be there.

@@ -9,6 +9,7 @@ import os
 import signal
 import socket
 import time
+from pathlib import Path
 
 import pytest
 from distributed import Client, LocalCluster
@@ -26,6 +27,7 @@ from vdrgui.window_layout import open_settings
 from .sweep_checks import assert_same as _assert_same
 from .sweep_checks import free_port as _free_port
 
+ROOT = Path(__file__).resolve().parents[1]
 BASE = ModelParameters.create(100, vehicles=0, p0=0.5, p=0.2, seed=3)
 
 
@@ -307,4 +309,17 @@ def test_without_dask_its_choices_are_disabled_with_the_install_hint(qtbot, monk
     enabled = {choice.itemData(i): choice.model().item(i).isEnabled() for i in range(choice.count())}
     assert enabled == {"threads": True, "dask-local": False, "dask-scheduler": False}
     assert dock.compute_hint.isVisible() and backends.DASK_EXTRA in dock.compute_hint.text()
+    # Issue 21, item 5: the command that works here (a bare pip may be another Python's, and the
+    # package is not on the index under its name), and that a restart is needed.
+    assert backends.DASK_EXTRA == f"{ROOT / 'scripts' / 'setup.sh'} --extras dask"
+    assert "restart the app" in dock.compute_hint.text()
+    tip = choice.itemData(choice.findData("dask-local"), QtCore.Qt.ItemDataRole.ToolTipRole)
+    assert backends.DASK_EXTRA in tip and "restart" in tip
     assert dock.compute_backend() == ("threads", None)
+
+
+def test_the_install_command_outside_a_checkout_is_this_pythons_pip(tmp_path, monkeypatch):
+    import sys
+
+    monkeypatch.setattr(backends, "__file__", str(tmp_path / "site-packages" / "engine" / "sweep" / "backends.py"))
+    assert backends.install_extra_command("dask") == f"{sys.executable} -m pip install 'vdr-tca-explorer[dask]'"

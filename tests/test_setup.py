@@ -266,6 +266,27 @@ def test_stamp_reinstalls_only_when_needed(fake_venv):
     assert run("--test")[1] == []
 
 
+def test_extras_are_installed_when_asked_and_kept(fake_venv):
+    """``--extras dask`` (or VDR_EXTRAS=dask ./run.sh): the command the app's Compute hint names
+    for this installation."""
+    venv, run = fake_venv
+    plain = f"pip install -q --disable-pip-version-check -e {ROOT}"
+    assert run()[1] == [plain]
+    proc, pip = run("--extras", "dask")
+    assert pip == [f"{plain}[dask]"] and "[dask] extra is not installed yet" in proc.stderr
+    assert "\nextras dask\n" in (venv / STAMP_NAME).read_text()
+    assert run()[1] == [] and run("--extras", "dask")[1] == []  # kept; asked again: nothing to do
+    assert run(VDR_EXTRAS="dask")[1] == []
+    assert run("--test")[1] == [f"{plain}[dask,test]"]  # the test tools beside it
+    assert run("--extras=cluster", VDR_EXTRAS="dask")[1] == [f"{plain}[cluster,dask,test]"]
+    for args, extra in ((("--extras", "dsak"), {}), ((), {"VDR_EXTRAS": "nope"})):
+        proc, pip = run(*args, check=False, **extra)
+        assert proc.returncode == 2 and pip == [] and "setup: unknown extra" in proc.stderr
+        assert "dask" in proc.stderr and "cluster" in proc.stderr  # the known ones named
+    proc, _pip = run("--extras", check=False)
+    assert proc.returncode == 2 and "usage: scripts/setup.sh [--test] [--extras LIST]" in proc.stderr
+
+
 def test_failed_install_is_retried(fake_venv):
     venv, run = fake_venv
     proc, pip = run(check=False, FAKE_PIP_FAIL="1")

@@ -83,7 +83,10 @@ class SweepDock(FormDock):
         choice.setSizeAdjustPolicy(QtWidgets.QComboBox.SizeAdjustPolicy.AdjustToMinimumContentsLengthWithIcon)
         choice.setMinimumContentsLength(10)
         self.dask_missing = not dask_installed()
-        self.compute_hint = QtWidgets.QLabel(f"Dask is not installed: {DASK_EXTRA}", objectName="computeHint")
+        self.compute_hint = QtWidgets.QLabel(
+            f"Dask is not installed. To install it, run  {DASK_EXTRA}  in a terminal, then restart the app.",
+            objectName="computeHint",
+        )
         self.compute_hint.setWordWrap(True)
         self.compute_hint.setTextInteractionFlags(QtCore.Qt.TextInteractionFlag.TextSelectableByMouse)
         self.compute_hint.setStyleSheet("color: #505050;")
@@ -93,7 +96,9 @@ class SweepDock(FormDock):
             for i in range(choice.count()):
                 if choice.itemData(i) != "threads":
                     choice.model().item(i).setEnabled(False)
-                    choice.setItemData(i, f"needs Dask: {DASK_EXTRA}", QtCore.Qt.ItemDataRole.ToolTipRole)
+                    choice.setItemData(
+                        i, f"needs Dask: run  {DASK_EXTRA}  then restart the app", QtCore.Qt.ItemDataRole.ToolTipRole
+                    )
         self.check_button = QtWidgets.QPushButton("Check", objectName="computeCheck")
         self.check_button.setToolTip("ask the scheduler for its workers (waits a few seconds at most)")
         self.check_status = QtWidgets.QLabel("", objectName="computeStatus")

@@ -50,7 +50,26 @@ WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS
 #: on port 8787 (a warning, then another port, when that is taken): on a free port of loopback.
 QUIET_SCHEDULER = {"dashboard_address": "127.0.0.1:0"}
 
-DASK_EXTRA = "pip install 'vdr-tca-explorer[dask]'"
+
+
+def install_extra_command(extra: str) -> str:
+    """The command that installs the package's optional ``extra`` into this very installation:
+    from a checkout set up by scripts/setup.sh, that script with the extra (it keeps the venv
+    and its stamp right); else this interpreter's own pip (a bare ``pip`` may be another
+    Python's, and the package may not be on the package index under its name)."""
+    import shlex
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    setup = root / "scripts" / "setup.sh"
+    if setup.is_file() and (root / "pyproject.toml").is_file():
+        return f"{shlex.quote(str(setup))} --extras {extra}"
+    return f"{shlex.quote(sys.executable)} -m pip install 'vdr-tca-explorer[{extra}]'"
+
+
+#: How to install Dask for this installation (see :func:`install_extra_command`).
+DASK_EXTRA = install_extra_command("dask")
 
 
 class BackendError(RuntimeError):
