@@ -192,6 +192,7 @@ def main(argv: list[str] | None = None) -> int:
         win.ring_dock.raise_()
     if args.preset and initial is not None and initial.params.ramp is not None:
         win.window_steps.setValue(initial.params.ramp.duration)
+    interrupted = close_on_interrupt(app, win)
     if not unattended:
         win.show()
         win.announce_compute()
@@ -199,7 +200,8 @@ def main(argv: list[str] | None = None) -> int:
             win.load_experiment(sweep_exp)
         elif phase:
             win.load_phase_preset()
-        return app.exec()
+        code = app.exec()
+        return 130 if interrupted() else code
 
     win.interactive = False
     win.show()
@@ -289,7 +291,41 @@ def main(argv: list[str] | None = None) -> int:
             return 1
     QtCore.QTimer.singleShot(600_000, give_up)
     app.exec()
-    return result["code"]
+    return 130 if interrupted() else result["code"]
+
+
+def close_on_interrupt(app, win):
+    """Ctrl-C in the terminal (SIGINT) closes the window as its close button does: workers
+    stopped and waited for, the layout saved (a sweep computing asks first, as a close does).
+    Qt's event loop runs no Python between events, so the signal also writes to a socket whose
+    notifier wakes the loop (no polling). Returns a function: whether SIGINT came."""
+    import signal
+    import socket
+
+    from PySide6 import QtCore
+
+    came = []
+    reader, writer = socket.socketpair()
+    for s in (reader, writer):
+        s.setblocking(False)
+    signal.set_wakeup_fd(writer.fileno(), warn_on_full_buffer=False)
+    notifier = QtCore.QSocketNotifier(reader.fileno(), QtCore.QSocketNotifier.Type.Read, app)
+
+    def drain():
+        try:
+            reader.recv(64)
+        except OSError:
+            pass
+
+    def interrupted(_signum, _frame):
+        came.append(True)
+        sys.stderr.write(f"{PROG}: interrupted: closing the window\n")
+        QtCore.QTimer.singleShot(0, win.close)
+
+    notifier.activated.connect(drain)
+    signal.signal(signal.SIGINT, interrupted)
+    app._vdr_interrupt = (reader, writer, notifier)  # kept alive as long as the application
+    return lambda: bool(came)
 
 
 def share_the_interpreter() -> None:

@@ -76,6 +76,7 @@ class MainWindow(QtWidgets.QMainWindow):
         #: Asked when the Compute setting (a Dask backend) cannot be used: ``text`` says why and
         #: where sweeps are set to run; True: switch Compute to this computer. Tests replace it.
         self.offer_this_computer = self._offer_this_computer
+        self._closing = False  # the window is stopping its workers (closeEvent)
         self._initial = initial or LiveConfig(DEFAULT_RUN.params, DEFAULT_RUN.transient)
         self.controller = LiveController(
             self, HISTORY_BUDGET_BYTES if history_mb is None else history_mb << 20
@@ -524,15 +525,29 @@ class MainWindow(QtWidgets.QMainWindow):
         self.window_layout.resized(event)
 
     def closeEvent(self, event):
-        if self.interactive and self.sweep_controller.computing and not self.confirm_close():
+        if self._closing:  # (a second close, by Ctrl-C, while the first waits for the workers)
+            event.ignore()
+            return
+        computing = self.sweep_controller.computing
+        if self.interactive and computing and not self.confirm_close():
             event.ignore()  # No: the window, the sweep and its results stay
             return
-        self.frames.timer.stop()
-        self.window_layout.save()
-        self.files.shutdown()  # a video being written is cancelled (no file left)
-        self.controller.shutdown()  # waits: a first compile cannot be interrupted
-        self.sweep_controller.shutdown()  # each job stops within a chunk
-        self.sweep_dock.shutdown()  # a connection check waits a few seconds at most
+        self._closing = True
+        # Stopping the workers takes seconds: say so, with a busy cursor, and let the question
+        # (if one was asked) leave the screen before the window waits for them.
+        self.statusBar().showMessage("Stopping the sweep and closing…" if computing else "Closing…")
+        QtWidgets.QApplication.setOverrideCursor(QtCore.Qt.CursorShape.WaitCursor)
+        try:
+            self.frames.timer.stop()
+            self.repaint()
+            QtWidgets.QApplication.processEvents(QtCore.QEventLoop.ProcessEventsFlag.ExcludeUserInputEvents)
+            self.window_layout.save()
+            self.files.shutdown()  # a video being written is cancelled (no file left)
+            self.controller.shutdown()  # waits: a first compile cannot be interrupted
+            self.sweep_controller.shutdown()  # each job stops within a chunk
+            self.sweep_dock.shutdown()  # a connection check waits a few seconds at most
+        finally:
+            QtWidgets.QApplication.restoreOverrideCursor()
         super().closeEvent(event)
 
 
