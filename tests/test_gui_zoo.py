@@ -12,6 +12,7 @@ from engine.parameters import Measurement, ModelParameters
 from engine.sweep.result import SweepResult
 from engine.sweep.runner import run_point
 from engine.sweep.spec import SweepSpec, parse_families_text
+from vdrgui import report
 from vdrgui.live import LiveConfig
 from vdrgui.plots import FundamentalPanel, _curve_labels
 
@@ -128,6 +129,11 @@ def test_a_family_over_models_on_the_sweep_docks_defaults_runs_each_at_its_own_p
     assert [spec.curve_params(c).p for c in range(3)] == [0.1, 1.0, 0.1]
     note = dock.families_note
     assert not note.isHidden() and "STCA p = 0.1" in note.text() and "BJH p = 0.1" in note.text()
+    dock.raise_()
+    dock.scroll.ensureWidgetVisible(note)
+    qtbot.waitUntil(note.isVisible)
+    qtbot.wait(50)  # laid out: the whole note shown (a wrapped label in a dock was squeezed)
+    assert [c for c in report.clipped_widgets(window) if c["objectName"] == "sweepFamiliesNote"] == []
     _type(dock, "p", "0.5")  # typed: every model runs at it, and the note says it is kept
     spec, _kind = dock.build()
     assert [spec.curve_params(c).p for c in range(3)] == [0.5, 0.5, 0.5]

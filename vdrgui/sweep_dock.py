@@ -37,6 +37,29 @@ from .sweep_controller import CheckJob
 COMPUTE_KEYS = {"compute": "compute/backend", "local_workers": "compute/workers", "scheduler_address": "compute/scheduler"}
 
 
+class WrappedNote(QtWidgets.QLabel):
+    """A word-wrapped note in a form's field column, as tall as its text at its width (a dock's
+    scroll area lays its contents out by their least size, not by height for width: a plain
+    wrapped label there was squeezed to fewer lines than its text takes)."""
+
+    def __init__(self, text: str = "", **kwargs):
+        super().__init__(text, **kwargs)
+        self.setWordWrap(True)
+
+    def setText(self, text: str) -> None:
+        super().setText(text)
+        self._hold()
+
+    def resizeEvent(self, event):
+        super().resizeEvent(event)
+        self._hold()
+
+    def _hold(self):
+        needed = self.heightForWidth(self.width()) if self.text() else 0
+        if needed > 0 and needed != self.minimumHeight():
+            self.setMinimumHeight(needed)
+
+
 class SweepDock(FormDock):
     """Signals: ``start_requested(spec, kind)`` and ``cancel_requested()``.
 
@@ -53,8 +76,7 @@ class SweepDock(FormDock):
         )
         self.add_section(self._compute_section(settings))
         # Beside the families: what a family over models runs each model with.
-        self.families_note = QtWidgets.QLabel("", objectName="sweepFamiliesNote")
-        self.families_note.setWordWrap(True)
+        self.families_note = WrappedNote("", objectName="sweepFamiliesNote")
         self.families_note.setStyleSheet("color: #505050;")
         self.families_note.hide()
         self.inputs.boxes["families"].layout().addWidget(self.families_note)
