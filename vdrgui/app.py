@@ -288,6 +288,7 @@ def main(argv: list[str] | None = None) -> int:
         if not started_work:  # the Compute setting refused: the reason is under its field
             sys.stderr.write(f"{PROG}: error: {win.sweep_dock.compute_refusal()}\n")
             win.close()
+            interrupted()  # (the handler given back)
             return 1
     QtCore.QTimer.singleShot(600_000, give_up)
     app.exec()
@@ -298,7 +299,8 @@ def close_on_interrupt(app, win):
     """Ctrl-C in the terminal (SIGINT) closes the window as its close button does: workers
     stopped and waited for, the layout saved (a sweep computing asks first, as a close does).
     Qt's event loop runs no Python between events, so the signal also writes to a socket whose
-    notifier wakes the loop (no polling). Returns a function: whether SIGINT came."""
+    notifier wakes the loop (no polling). Returns a function to call once the loop has ended:
+    whether SIGINT came (the previous handler is put back)."""
     import signal
     import socket
 
@@ -323,9 +325,18 @@ def close_on_interrupt(app, win):
         QtCore.QTimer.singleShot(0, win.close)
 
     notifier.activated.connect(drain)
-    signal.signal(signal.SIGINT, interrupted)
-    app._vdr_interrupt = (reader, writer, notifier)  # kept alive as long as the application
-    return lambda: bool(came)
+    previous = signal.signal(signal.SIGINT, interrupted)
+
+    def came_and_undo() -> bool:
+        """Whether SIGINT came; the handler and the socket are given back (the loop is over)."""
+        signal.signal(signal.SIGINT, previous)
+        signal.set_wakeup_fd(-1)
+        notifier.setEnabled(False)
+        reader.close()
+        writer.close()
+        return bool(came)
+
+    return came_and_undo
 
 
 def share_the_interpreter() -> None:
