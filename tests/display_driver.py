@@ -4,7 +4,8 @@ prints one JSON object. Run under Xvfb with QT_QPA_PLATFORM=xcb (the test starts
 Tasks: ``rates`` (the measured rate after each sequence of Speed changes), ``views`` (the
 clipped widgets with each dock raised and each tab shown, after a small sweep, with detectors) and
 ``wheel`` (the Sweep dock scrolled with the X server's mouse wheel, through xdotool, with the
-pointer over its drop-downs: what scrolled and what changed).
+pointer over its drop-downs: what scrolled and what changed) and ``notes`` (the Sweep dock's note
+under a family over models: cut or whole).
 """
 
 from __future__ import annotations
@@ -151,6 +152,29 @@ def wheel() -> dict:
     }
 
 
+def notes() -> dict:
+    """The Sweep dock's note under Families for a family over models, scrolled into view: what
+    the report finds cut in the dock, and the note's height against its text's."""
+    win = open_window(autorun=False)
+    dock = win.sweep_dock
+    dock.raise_()
+    field = dock.fields["families"]
+    field.setText("model=stca,vdr-tca,bjh")
+    field.textEdited.emit(field.text())
+    wait(0.5)
+    note = dock.families_note
+    dock.scroll.ensureWidgetVisible(note)
+    wait(0.5)
+    out = {
+        "text": note.text(),
+        "height": note.height(),
+        "needed": note.heightForWidth(note.width()),
+        "clipped": [c for c in clipped_widgets(win) if c["objectName"].startswith("sweep")],
+    }
+    win.close()
+    return out
+
+
 if __name__ == "__main__":
     task = sys.argv[1]
-    print(json.dumps({"rates": rates, "views": views, "wheel": wheel}[task]()))
+    print(json.dumps({"rates": rates, "views": views, "wheel": wheel, "notes": notes}[task]()))

@@ -162,3 +162,10 @@ def test_the_wheel_scrolls_the_sweep_dock_and_changes_none_of_its_inputs(screen,
         assert one["bottom"] > one["top"] and one["end"] < one["bottom"], one  # the dock scrolled
     assert seen["changed"] == {}
     assert seen["values"]["sweep_init"] == "random" and seen["values"]["sweep_time_gap"] == "pre"
+
+
+def test_the_note_under_a_family_over_models_is_shown_whole(screen, tmp_path):
+    seen = _drive(screen, tmp_path, "notes")
+    assert "STCA p = 0.1" in seen["text"]
+    assert seen["height"] >= seen["needed"], seen  # a wrapped label in a dock was squeezed
+    assert seen["clipped"] == []
