@@ -87,3 +87,18 @@ def test_a_dialog_made_later_has_the_guard_too(qtbot, window):
     inputs = _inputs(dialog)
     assert len(inputs) >= 4
     assert [w.objectName() for w in inputs if _changes_under_the_wheel(w)] == []
+
+
+def test_rows_made_later_for_another_model_have_the_guard_too(qtbot, window):
+    """KKW's own rows (its variant drop-down among them) are made when the Model changes."""
+    dock = window.params_dock
+    dock.raise_()
+    box = dock.fields["model"]
+    box.setCurrentIndex(box.findData("kkw"))
+    assert "variant" in dock.fields
+    qtbot.waitUntil(dock.fields["variant"].isVisible)
+    inputs = _inputs(dock)
+    assert dock.fields["variant"] in inputs
+    for w in inputs:
+        w.clearFocus()
+    assert [w.objectName() for w in inputs if w.isEnabled() and _changes_under_the_wheel(w)] == []
