@@ -466,7 +466,8 @@ class MainWindow(QtWidgets.QMainWindow):
         )
         if not self.interactive:
             self.status_state.setText("error")
-            sys.stderr.write(f'vdrgui: error: {text} Choose "This computer" there to run here.\n')
+            line = text[0].lower() + text[1:]  # (after "error:", as every other error line)
+            sys.stderr.write(f'vdrgui: error: {line} Choose "This computer" there to run here.\n')
             return
         self.statusBar().showMessage(text, 15000)
         if self.offer_this_computer(text + " Run sweeps on this computer instead?"):
