@@ -360,9 +360,11 @@ SWEEP = Schema(
         Field(
             "families", "Families", "text", "", option="--family", metavar="NAME=V1,V2,...", errors=("curves",),
             tip="one curve per value: p=0,0.5,1 or model=stca,bjh; several with ';' sweep the product "
-            "(NAME: model, p, p0, vmax, init or a model's own parameter)",
+            "(NAME: model, p, p0, vmax, init or a model's own parameter); each model of a family runs "
+            "at its own defaults for what was not typed",
             option_help="one curve per value; NAME is model, p, p0, vmax, init or a model's own parameter "
-            "(vdr-tca models); repeated, the product is swept",
+            "(vdr-tca models); repeated, the product is swept; each model of a family runs at its own "
+            "defaults for the options not given",
         ),
         Field(
             "replicas", "Replicas", "int", 1, 1, 10_000, option="--replicas", metavar="R",
