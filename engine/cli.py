@@ -192,8 +192,15 @@ def _add_field(group, field: Field, **changes) -> None:
         if field.type in ("int", "number", "probability"):
             opts["type"] = parse_number
         opts["default"] = None if field.required else field.default
+    if field.required and not isinstance(group, argparse._MutuallyExclusiveGroup):
+        opts["required"] = True  # (one of a group: the group is required)
     opts.update(changes)
     group.add_argument(field.option, **opts)
+
+
+#: File options whose field's default is "" (none): not given is None, so that a given '' is
+#: refused as a name, never taken for "no file".
+_PATH_DEFAULT = {"save": {"default": None}, "video": {"default": None}}
 
 
 def _model_fields() -> dict[str, Field]:
@@ -249,7 +256,7 @@ def _add_points_options(p: argparse.ArgumentParser) -> None:
 def _add_phase_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("phase diagram (docs/conventions.md, Phase diagrams)")
     for f in PHASE:
-        _add_field(g, f)
+        _add_field(g, f, **_PATH_DEFAULT.get(f.name, {}))
     where = p.add_mutually_exclusive_group(required=True)
     _add_field(where, SWEEP["densities"])
     _add_field(where, SWEEP["vehicles"])
@@ -346,7 +353,7 @@ def build_parser() -> argparse.ArgumentParser:
         _add_field(b, f)
     v = r.add_argument_group("video")
     for f in VIDEO:
-        _add_field(v, f)
+        _add_field(v, f, **_PATH_DEFAULT.get(f.name, {}))
 
     s = sub.add_parser("sweep", help="density sweep; one row per density (fundamental diagram)")
     _add_model_options(s)
@@ -519,11 +526,13 @@ def _check_outputs(outputs) -> None:
     for option, path, with_sidecar in outputs:
         if path is None:
             continue
+        if not str(path).strip():  # (Path('') is '.')
+            raise UsageError(f"{option}: expected a file name, got {shown(str(path))}")
         p = Path(path)
         if with_sidecar and p.suffix.lower() == ".json":
             raise UsageError(f"{option}: a .json name is taken by the sidecar; choose another name than {p}")
         for what in ("", "its sidecar ") if with_sidecar else ("",):
-            q = sidecar_path(p) if what else p
+            q = sidecar_path(p) if what else path  # (the name as given: Path drops a trailing '/')
             try:
                 target = check_output_path(q)
             except OutputPathError as exc:
@@ -533,6 +542,11 @@ def _check_outputs(outputs) -> None:
                     f"{option}: {what}{q} is also written by {seen[target]}; choose another name"
                 )
             seen[target] = option if not what else f"the sidecar of {option}"
+
+
+def check_outputs(outputs) -> None:
+    """:func:`_check_outputs` for the app's headless commands (``vdrgui phase-figure --out``)."""
+    _check_outputs(outputs)
 
 
 def _check_run_memory(steps: int, rows: int, cells: int, rows_option: str) -> None:
@@ -625,7 +639,7 @@ def cmd_run(args, argv) -> None:
 
     road = road_from_texts(args.light, args.slow_zone, params)
     _check_outputs(
-        [("--out", args.out, True), ("--history", args.history, False), ("--video", args.video or None, False)]
+        [("--out", args.out, True), ("--history", args.history, False), ("--video", args.video, False)]
         + [(option, path, False) for option, (path, _) in local.items()]
     )
     video = _video_options(args)
@@ -680,7 +694,7 @@ def _video_options(args) -> dict | None:
     if args.video_kind not in VIDEO["video_kind"].choices:
         raise ParameterError("video_kind", f"must be timespace or ring, got {shown(args.video_kind)}")
     given = [f.option for f in VIDEO if f.name != "video" and getattr(args, f.name) != f.default]
-    if not args.video:
+    if args.video is None:
         if given:
             raise UsageError(f"{given[0]}: needs --video (the file to record)")
         return None
@@ -778,15 +792,20 @@ def _cmd_sweep_like(args, argv, kind: str) -> None:
 def cmd_phase(args, argv) -> None:
     from .formats import local_path
     from .outputs import AtomicOutputs
-    from .phase import PhaseMaps, save_phase_bytes, write_phase
+    from .phase import PhaseMaps, check_saveable, save_phase_bytes, write_phase
 
     spec = _phase_spec(args)
     chosen = _backend_options(args)
     points = local_path(args.out, "points")
-    save = args.save or None
+    save = args.save
     if save is not None and Path(save).suffix.lower() != ".npz":
         raise UsageError(f"--save: a saved result is an .npz file, got {shown(save)}")
     _check_outputs([("--out", args.out, True), ("--out", points, False), ("--save", save, False)])
+    if save is not None:
+        try:  # the saved file can hold everything this run has (and re-opens): before any work
+            check_saveable(spec)
+        except ValueError as exc:
+            raise UsageError(f"--save: {shown(str(exc)).strip(chr(39))}") from None
     with _make_backend(chosen) as backend:
         bar = _Progress("phase")
         try:
@@ -797,10 +816,18 @@ def cmd_phase(args, argv) -> None:
     _stop_if_interrupted()
     result.backend = {**where, "threads": threads}  # (kept in --save's file, as the app keeps it)
     maps = PhaseMaps(spec, result)
+    saved, lost = None, None
+    if save is not None:
+        try:
+            saved = save_phase_bytes(spec, result, Path(args.out).stem)
+        except Exception as exc:  # (checked upfront: a defect) the tables are still written
+            lost = f"--save: {save} not written ({type(exc).__name__}: {shown(str(exc))})"
     with AtomicOutputs() as files:
         write_phase(files, args.out, spec, maps, argv, threads, backend=where)
-        if save is not None:
-            files.write_bytes(save, save_phase_bytes(spec, result, Path(args.out).stem))
+        if saved is not None:
+            files.write_bytes(save, saved)
+    if lost is not None:
+        raise RunFailure(f"{lost}; the computed tables were written: {args.out}, {points}")
 
 
 def _scaled(exp, scale: float):

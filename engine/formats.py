@@ -667,12 +667,20 @@ def road_from_dict(d, where: str = "road"):
     if d["light"] is not None:
         at = f"{where}.light"
         checked_fields(d["light"], at, ("position", "red", "green", "offset"))
-        light = TrafficLight(**{k: checked_int(v, f"{at}.{k}") for k, v in d["light"].items()})
+        light = _road_part(TrafficLight, d["light"], at)
     if d["slow_zone"] is not None:
         at = f"{where}.slow_zone"
         checked_fields(d["slow_zone"], at, ("start", "end", "vmax"))
-        zone = SlowZone(**{k: checked_int(v, f"{at}.{k}") for k, v in d["slow_zone"].items()})
+        zone = _road_part(SlowZone, d["slow_zone"], at)
     return Road(light, zone)
+
+
+def _road_part(cls, d: dict, where: str):
+    """A light or a slow zone from its checked fields; its own range checks as FileFormatError."""
+    try:
+        return cls(**{k: checked_int(v, f"{where}.{k}") for k, v in d.items()})
+    except ParameterError as exc:
+        raise FileFormatError(f"{where}: {exc.reason}") from None
 
 
 def sweep_spec_from_dict(d: dict, where: str = "sweep"):

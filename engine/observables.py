@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import kernels
+from .parameters import m2_segments  # noqa: F401  (the live readout's L; decided there)
 
 #: Space-gap classes: 0..9 cells and ">= 10".
 SPACE_GAP_CLASSES = tuple(str(g) for g in range(10)) + (">=10",)
@@ -227,12 +228,6 @@ SCALARS = (
     "m2",
     "stopped_fraction",
 )
-
-
-def m2_segments(cells: int) -> int:
-    """L, the number of M2 segments for a ring of ``cells`` cells when none is given (the live
-    readout): the paper's 10 when it divides K, else the largest divisor of K below 10."""
-    return max(d for d in range(1, 11) if cells % d == 0)
 
 
 #: The per-step observables (:func:`series_table`), in the order their CSV columns have, with what

@@ -138,7 +138,7 @@ def _special(path: Path) -> str | None:
 def _target(path) -> Path:
     """Where writing ``path`` lands: the path with every symlink followed (the link is kept)."""
     given = Path(path)
-    if given.name in ("", ".", ".."):
+    if given.name in ("", ".", "..") or str(path).endswith(("/", os.sep)):  # (Path drops a trailing /)
         raise OutputPathError(f"expected a file name, got {shown(str(path))}")
     try:
         target = Path(os.path.realpath(given))

@@ -551,6 +551,13 @@ def vehicles_for_density(density: float, cells: int) -> int:
     return int(round(_F["density"].check(density) * cells))
 
 
+def m2_segments(cells: int) -> int:
+    """L, the number of M2 segments for a ring of ``cells`` cells when none is given (the live
+    readout, a sweep or run without ``--segments``): the paper's 10 when it divides K, else the
+    largest divisor of K below 10. The one place this default is decided."""
+    return max(d for d in range(1, 11) if cells % d == 0)
+
+
 @dataclass(frozen=True)
 class Measurement:
     """How a run is measured: discard ``transient`` steps, then measure ``steps`` steps.
@@ -561,8 +568,9 @@ class Measurement:
         T0, steps discarded before measuring.
     steps : int
         T_sim, measured steps (every observable is taken after R4 of each of them).
-    segments : int
-        L, the number of equal segments for M2; must divide K.
+    segments : int or None
+        L, the number of equal segments for M2; must divide K. None (not given): the ring's,
+        :func:`m2_segments` (:meth:`for_ring`; a sweep, a phase diagram and a run decide it so).
     time_gap : {'pre', 'post'}
         Pairing of the time gap: ``pre`` = gap before the move / new speed (default), ``post`` =
         gap after the move / new speed.
@@ -581,11 +589,19 @@ class Measurement:
 
     def __post_init__(self):
         for name in ("transient", "steps", "segments", "time_gap", "distributions"):
+            if name == "segments" and self.segments is None:
+                continue
             object.__setattr__(self, name, _M[name].check(getattr(self, name)))
 
+    def for_ring(self, cells: int) -> Measurement:
+        """This measurement with its M2 segments decided for a ring of ``cells`` cells: the L
+        given, else :func:`m2_segments` (which fits every ring)."""
+        return self if self.segments is not None else replace(self, segments=m2_segments(cells))
+
     def check(self, params: ModelParameters) -> None:
-        """Raise :class:`ParameterError` if this measurement does not fit ``params``."""
-        if params.cells % self.segments:
+        """Raise :class:`ParameterError` if this measurement does not fit ``params`` (an L that
+        was given and does not divide K; an L not given fits every ring)."""
+        if self.segments is not None and params.cells % self.segments:
             raise ParameterError(
                 "segments",
                 f"the number of cells ({params.cells}) must be divisible by the number of "

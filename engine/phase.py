@@ -205,6 +205,8 @@ class PhaseSpec:
 
     def __post_init__(self):
         object.__setattr__(self, "vehicles", tuple(self.vehicles))
+        if isinstance(self.measurement, Measurement) and hasattr(self.base, "cells"):
+            object.__setattr__(self, "measurement", self.measurement.for_ring(self.base.cells))
         object.__setattr__(self, "branches", check_branches(self.branches))
         if self.x.name == self.y.name:
             raise ParameterError("y", f"the two axes vary the same parameter ({self.x.name})")
@@ -404,6 +406,15 @@ def write_phase(files, path, spec: PhaseSpec, maps: PhaseMaps, command=None, thr
     files.write_text(points, sweep_csv(maps.result))
     files.write_sidecar(sidecar_path(path), phase_sidecar(spec, maps, command, threads, backend=backend))
     return points
+
+
+def check_saveable(spec: PhaseSpec) -> None:
+    """Whether :func:`save_phase_bytes` can save (and :func:`load_phase` re-open) a phase
+    diagram of ``spec``: a ValueError saying why not, before any run."""
+    from .saved_sweeps import check_saveable as check_sweep
+
+    check_sweep(spec.sweep, {"phase": phase_spec_to_dict(spec)})
+    phase_spec_from_dict(phase_spec_to_dict(spec), "meta.phase")
 
 
 def save_phase_bytes(spec: PhaseSpec, result, name: str = "") -> bytes:

@@ -25,11 +25,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .schema import ParameterError, shown
+from .schema import MAX_CELLS, MAX_STEPS, ParameterError, check_int, shown
 
 # The road as the kernel reads it (int64): -1 where a feature is absent.
 ROAD_LIGHT, ROAD_RED, ROAD_GREEN, ROAD_OFFSET, ROAD_ZONE_START, ROAD_ZONE_END, ROAD_ZONE_VMAX = range(7)
 ROAD_COLUMNS = 7
+
+
+def _bounded(obj, name: str, highest: dict) -> None:
+    """Each of ``obj``'s ``highest`` fields an integer in [0, highest] (ParameterError ``name``
+    naming the part): the road's numbers fit the kernel's int64 before anything uses them."""
+    for part, hi in highest.items():
+        try:
+            value = check_int(name, getattr(obj, part), 0, hi)
+        except ParameterError as exc:
+            raise ParameterError(name, f"its {part} {exc.reason}") from None
+        object.__setattr__(obj, part, value)
 
 
 @dataclass(frozen=True)
@@ -40,6 +51,9 @@ class TrafficLight:
     red: int = 30
     green: int = 60
     offset: int = 0
+
+    def __post_init__(self):  # every int in range before it meets the kernel's int64
+        _bounded(self, "light", {"position": MAX_CELLS - 1, "red": MAX_STEPS, "green": MAX_STEPS, "offset": MAX_STEPS})
 
     def is_red(self, step: int) -> bool:
         """Whether the light is red during step ``step`` (the move to state ``step``)."""
@@ -53,6 +67,9 @@ class SlowZone:
     start: int
     end: int
     vmax: int
+
+    def __post_init__(self):
+        _bounded(self, "slow_zone", {"start": MAX_CELLS - 1, "end": MAX_CELLS - 1, "vmax": MAX_STEPS})
 
     def length(self, cells: int) -> int:
         return (self.end - self.start) % cells or cells

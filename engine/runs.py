@@ -76,6 +76,7 @@ def run(
     road : engine.road.Road, optional
         Bottlenecks (a traffic light, a slow zone).
     """
+    measurement = measurement.for_ring(params.cells)
     measurement.check(params)
     if detectors is not None:
         detectors.check(params.cells)

@@ -39,6 +39,9 @@ from .sweep.backends import BACKEND_OPTIONS
 from .sweep.result import SweepResult
 
 _SWEEP_META = ("version", "elapsed", "base", "vehicles", "measurement", "curves", "replicas")
+#: The spec's parts a sweep has only when it uses them (engine.formats.sweep_spec_to_dict): its
+#: bottlenecks. (Local points, ``local_tiles``, are not kept: :func:`check_saveable` refuses them.)
+_SWEEP_OPTIONAL = ("road",)
 #: Largest uncompressed member of a saved sweep, and all members together; the parameters (meta).
 MAX_SWEEP_MEMBER_BYTES = 256 << 20
 MAX_SWEEP_BYTES = 1 << 30
@@ -47,7 +50,7 @@ MAX_SWEEP_META_BYTES = 4 * MAX_JSON_BYTES  # numpy keeps text as UTF-32
 
 def _sweep_meta(meta) -> tuple:
     """Validate a saved sweep's ``meta`` dict: (spec, elapsed, backend or None)."""
-    checked_fields(meta, "meta", _SWEEP_META, ("kind", "name", "phase", "backend"))
+    checked_fields(meta, "meta", _SWEEP_META, ("kind", "name", "phase", "backend", *_SWEEP_OPTIONAL))
     checked_text(meta["version"], "meta.version", 100)
     elapsed = checked_number(meta["elapsed"], "meta.elapsed")
     if elapsed < 0:
@@ -56,7 +59,7 @@ def _sweep_meta(meta) -> tuple:
         refuse("meta.kind", f"one of {', '.join(SWEEP_KINDS)}", meta["kind"])
     if meta.get("name") is not None:
         checked_text(meta["name"], "meta.name", 1000)
-    spec = sweep_spec_from_dict({k: meta[k] for k in _SWEEP_META[2:]}, "meta")
+    spec = sweep_spec_from_dict({k: meta[k] for k in (*_SWEEP_META[2:], *_SWEEP_OPTIONAL) if k in meta}, "meta")
     if meta.get("phase") is not None and not isinstance(meta["phase"], dict):
         refuse("meta.phase", "a phase diagram's spec (engine.phase.phase_of_meta reads it)", meta["phase"])
     return spec, elapsed, _backend_meta(meta["backend"]) if "backend" in meta else None
@@ -91,6 +94,15 @@ def _sweep_arrays(spec) -> dict:
     return arrays
 
 
+def check_saveable(spec, extra_meta: dict | None = None) -> None:
+    """Whether a sweep of ``spec`` can be saved (and re-opened) with ``extra_meta``: a ValueError
+    saying why not, before any run (``vdr-tca phase --save`` checks it upfront)."""
+    if spec.local_tiles is not None:
+        raise ValueError("a saved sweep does not keep local points (local_tiles); export them as CSV")
+    meta = {"version": __version__, "elapsed": 0.0, **sweep_spec_to_dict(spec), **(extra_meta or {})}
+    _sweep_meta(json.loads(json.dumps(meta)))
+
+
 def save_sweep_bytes(result, extra_meta: dict | None = None) -> bytes:
     """A whole sweep result (arrays and spec) as npz bytes, to be re-opened by :func:`load_sweep`.
 
@@ -101,6 +113,7 @@ def save_sweep_bytes(result, extra_meta: dict | None = None) -> bytes:
     if result.backend is not None:
         meta["backend"] = result.backend
     meta.update(extra_meta or {})
+    check_saveable(result.spec)
     _sweep_meta(json.loads(json.dumps(meta)))  # what load_sweep will check (ValueError if not)
     expected = _sweep_arrays(result.spec)
     arrays = {

@@ -222,7 +222,10 @@ class Field:
         bad = ParameterError(self.name, f"must be {self.range_text()}, got {shown(value)}")
         if isinstance(value, bool) or not isinstance(value, numbers.Real):
             raise bad
-        fvalue = float(value)
+        try:
+            fvalue = float(value)
+        except OverflowError:  # an integer too large for a float (a 400-digit --lambda)
+            raise bad from None
         above = fvalue > self.lo if self.open_lo else fvalue >= self.lo
         if not (math.isfinite(fvalue) and above and (self.hi is None or fvalue <= self.hi)):
             raise bad
@@ -234,7 +237,7 @@ class Field:
         as a tuple of floats (None if empty), anything else as the text."""
         text = text.strip()
         if self.type in ("int", "probability", "number"):
-            return parse_number(text)
+            return None if not text and self.default is None else parse_number(text)  # (empty: not given)
         if self.type == "numbers":
             if not text:
                 return None
@@ -323,8 +326,11 @@ MEASUREMENT = Schema(
             metavar="T", tip="steps measured",
         ),
         Field(
-            "segments", "M2 segments L", "int", 10, 1, MAX_CELLS, option="--segments", metavar="L",
-            tip="equal segments of the ring for M2; must divide K",
+            "segments", "M2 segments L", "int", None, 1, MAX_CELLS, option="--segments", metavar="L",
+            tip="equal segments of the ring for M2; must divide K (empty: 10, or the largest divisor of K "
+            "below 10)",
+            option_help="equal segments of the ring for M2; must divide K (default: 10, or the largest "
+            "divisor of K below 10)",
         ),
         Field(
             "time_gap", "Time-gap pairing", "choice", "pre", choices=TIME_GAP_PAIRINGS, option="--time-gap",

@@ -22,6 +22,7 @@ from PySide6 import QtWidgets
 from engine import experiments
 from engine.cli import (
     UsageError,
+    check_outputs,
     error_line,
     experiment_names,
     experiment_parser,
@@ -165,6 +166,7 @@ def phase_main(argv: list[str], prog: str = "vdrgui phase-figure") -> int:
         out = Path(args.out)
         if out.suffix.lower() != ".png":
             raise UsageError(f"--out: a .png name (the .svg goes beside it), got {args.out!r}")
+        check_outputs([("--out", out, False), ("--out", out.with_suffix(".svg"), False)])  # before any work
         try:
             spec, maps = load_phase(args.saved)
         except FileFormatError as exc:
@@ -192,8 +194,12 @@ def phase_main(argv: list[str], prog: str = "vdrgui phase-figure") -> int:
     if cell is not None:
         view.select_cell(cell)
     app.processEvents()
-    view.write_png(out)
-    view.write_svg(out.with_suffix(".svg"))
+    try:
+        view.write_png(out)
+        view.write_svg(out.with_suffix(".svg"))
+    except OSError as exc:  # (checked upfront; a disk that fills or a folder removed meanwhile)
+        sys.stderr.write(f"{prog}: error: failed: --out: {exc.strerror or exc}\n")
+        return 1
     print(f"{out} and {out.with_suffix('.svg')}: {view.derived.text().splitlines()[0] if cell else args.quantity}")
     return 0
 

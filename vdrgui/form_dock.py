@@ -14,6 +14,7 @@ import time
 from PySide6 import QtCore, QtWidgets
 
 from engine import models
+from engine.parameters import m2_segments
 from engine.schema import SWEEP, ParameterError
 
 from .fields import Dock, DockScrollArea, FieldForm
@@ -243,3 +244,10 @@ class FormDock(Dock):
         else:
             self.progress.setValue(int(1000 * kept / total) if total else 0)
             self._status(f"cancelled: {kept} of {total} runs kept ({int(100 * kept / total)} %)")
+
+
+def shown_measurement(measurement, name: str, cells: int):
+    """A measurement's value as a dock shows it: M2 segments that the ring gets when none are
+    given (engine.parameters.m2_segments) stay empty, so that they follow the ring."""
+    value = getattr(measurement, name)
+    return None if name == "segments" and value == m2_segments(cells) else value

@@ -14,7 +14,7 @@ from engine.phase import Axis, PhaseSpec, parse_axis, parse_branches
 from engine.schema import MEASUREMENT
 from engine.sweep.spec import density_grid, vehicles_for_densities
 
-from .form_dock import FormDock
+from .form_dock import FormDock, shown_measurement
 
 #: The Presets menu's phase diagram (``vdrgui --preset phase-p0-p``).
 PRESET_NAME = "phase-p0-p"
@@ -81,7 +81,7 @@ class PhaseDock(FormDock):
         self._set("densities", grid or ",".join(f"{n / cells:.17g}" for n in spec.vehicles))
         for field in MEASUREMENT:
             if field.name in self.fields:
-                self._set(field.name, getattr(spec.measurement, field.name))
+                self._set(field.name, shown_measurement(spec.measurement, field.name, cells))
         self._set("replicas", spec.replicas)
         self._set("tolerance", spec.tolerance)
         self._clear_errors()

@@ -29,7 +29,7 @@ from engine.sweep.spec import (
 )
 
 from .fields import FieldForm
-from .form_dock import FormDock, count_text
+from .form_dock import FormDock, count_text, shown_measurement
 from .sweep_controller import CheckJob
 
 #: The settings' keys of the Compute section's fields.
@@ -218,7 +218,7 @@ class SweepDock(FormDock):
         # Unless the field is edited, the sweep keeps these curves as they are (with their labels).
         self._shown_curves = (text, spec.curves)
         for field in MEASUREMENT:
-            self._set(field.name, getattr(spec.measurement, field.name))
+            self._set(field.name, shown_measurement(spec.measurement, field.name, b.cells))
         self._set("replicas", spec.replicas)
         self._clear_errors()
 

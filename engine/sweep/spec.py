@@ -291,6 +291,7 @@ class SweepSpec:
         if len(self.vehicles) > MAX_POINTS:
             raise ParameterError("densities", f"at most {MAX_POINTS} densities, got {len(self.vehicles)}")
         cells = self.base.cells
+        object.__setattr__(self, "measurement", self.measurement.for_ring(cells))  # (L not given: the ring's)
         object.__setattr__(self, "vehicles", tuple(check_int("vehicles", n, 0, cells) for n in self.vehicles))
         if not self.curves:
             raise ParameterError("curves", "a sweep needs at least one curve")
