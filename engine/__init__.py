@@ -23,7 +23,31 @@ handles Ctrl-C before numpy and numba load).
 
 from __future__ import annotations
 
-import importlib
+import os as _os
+import signal as _signal
+import sys as _sys
+
+
+def _interrupted_early(signum, frame):
+    """Ctrl-C while ``vdr-tca`` loads, before its ``main()`` runs: one line and exit 130 (nothing
+    to clean up yet). Installed here, the first of the program's code that runs."""
+    _os.write(2, b"vdr-tca: error: interrupted; no output written\n")
+    _os._exit(130)
+
+
+def _is_vdr_tca() -> bool:
+    """Whether this process is the ``vdr-tca`` program (its script, or ``python -m engine.cli``)."""
+    name = _os.path.basename(_sys.argv[0]) if _sys.argv and _sys.argv[0] else ""
+    argv = getattr(_sys, "orig_argv", None) or _sys.argv
+    return name in ("vdr-tca", "vdr-tca.exe") or any(
+        a == "-m" and b == "engine.cli" for a, b in zip(argv, argv[1:], strict=False)
+    )
+
+
+if _is_vdr_tca() and _signal.getsignal(_signal.SIGINT) is _signal.default_int_handler:
+    _signal.signal(_signal.SIGINT, _interrupted_early)
+
+import importlib  # noqa: E402
 
 __version__ = "0.7.0"
 

@@ -12,39 +12,20 @@ interrupt while they load is one line and exit 130, like any other.
 
 from __future__ import annotations
 
+import argparse
+import errno
+import math
 import os
+import re
 import signal
 import sys
+import time
+from dataclasses import replace
+from pathlib import Path
 
-PROG = "vdr-tca"
-
-
-def _interrupted_early(signum, frame):  # Ctrl-C before main() runs: nothing to clean up
-    sys.stderr.write(f"{PROG}: error: interrupted; no output written\n")
-    sys.stderr.flush()
-    os._exit(130)
-
-
-def _is_program() -> bool:
-    """Whether this module is being loaded by the ``vdr-tca`` script or ``python -m engine.cli``."""
-    name = sys.argv[0].replace("\\", "/").rsplit("/", 1)[-1] if sys.argv and sys.argv[0] else ""
-    return name in (PROG, f"{PROG}.exe") or __name__ == "__main__"
-
-
-if _is_program() and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
-    signal.signal(signal.SIGINT, _interrupted_early)
-
-import argparse  # noqa: E402
-import errno  # noqa: E402
-import math  # noqa: E402
-import re  # noqa: E402
-import time  # noqa: E402
-from dataclasses import replace  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-from . import __version__, models  # noqa: E402
-from .parameters import Measurement, NoiseRamp  # noqa: E402
-from .schema import (  # noqa: E402
+from . import __version__, _interrupted_early, models  # (engine/__init__ handles an early Ctrl-C)
+from .parameters import Measurement, NoiseRamp
+from .schema import (
     CLUSTER,
     COMMAND,
     DETECTORS,
@@ -61,6 +42,7 @@ from .schema import (  # noqa: E402
     shown,
 )
 
+PROG = "vdr-tca"
 
 def _option_of() -> dict[str, str]:
     """Engine parameter names (and the other names each field answers for) -> the option that
@@ -180,6 +162,32 @@ def _join_values(parser: argparse.ArgumentParser, argv: list[str]) -> list[str]:
     return out
 
 
+class _Once(argparse.Action):
+    """An option that names one thing (a file, the traffic light, the slow zone): given twice is
+    refused, never the last taken silently."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        given = namespace.__dict__.setdefault("_given_once", {})
+        if self.dest in given:
+            what = _ONCE.get(self.dest, "one output")
+            raise UsageError(
+                f"{option_string}: given twice ({shown(given[self.dest])}, then {shown(values)}); {what}, give it once"
+            )
+        given[self.dest] = values
+        setattr(namespace, self.dest, values)
+
+
+#: The options taken once, with what they name (besides the outputs: --out, --history, --save, --video).
+_ONCE = {
+    "light": "one traffic light per ring",
+    "slow_zone": "one slow zone per ring",
+    "detectors": "one list of detectors (X,X,... or evenly:N)",
+    "tiles": "one tiling",
+    "local_tiles": "one tiling",
+}
+_ONCE_FILES = ("out", "history", "save", "video")
+
+
 def _add_field(group, field: Field, **changes) -> None:
     """The option of a schema field: its value lands in ``args.<field name>``; its help gives the
     default. A number is read by parse_number and checked by the engine, which names the option."""
@@ -194,6 +202,8 @@ def _add_field(group, field: Field, **changes) -> None:
         opts["default"] = None if field.required else field.default
     if field.required and not isinstance(group, argparse._MutuallyExclusiveGroup):
         opts["required"] = True  # (one of a group: the group is required)
+    if field.name in _ONCE or field.name in _ONCE_FILES:
+        opts["action"] = _Once
     opts.update(changes)
     group.add_argument(field.option, **opts)
 
@@ -246,7 +256,7 @@ def _add_points_options(p: argparse.ArgumentParser) -> None:
     _add_field(p, SWEEP["replicas"])
     _add_field(p, SWEEP["families"], action="append", default=[])
     _add_compute_options(p)
-    p.add_argument("--out", required=True, help="output CSV")
+    p.add_argument("--out", required=True, action=_Once, help="output CSV")
     b = p.add_argument_group("bottlenecks and local points (beside --out NAME.csv: NAME.local.csv)")
     for f in ROAD:
         _add_field(b, f)
@@ -262,7 +272,7 @@ def _add_phase_options(p: argparse.ArgumentParser) -> None:
     _add_field(where, SWEEP["vehicles"])
     _add_field(p, SWEEP["replicas"])
     _add_compute_options(p)
-    p.add_argument("--out", required=True, help="output CSV (long: X, Y, quantity, value, unit; beside it "
+    p.add_argument("--out", required=True, action=_Once, help="output CSV (long: X, Y, quantity, value, unit; beside it "
                    "NAME.points.csv, every cell's sweep)")
     b = p.add_argument_group("bottlenecks")
     for f in ROAD:
@@ -283,7 +293,7 @@ def _add_experiment_options(p: argparse.ArgumentParser, backends: bool = False) 
     p.add_argument("name", nargs="?", help="figure name (see --list)")
     p.add_argument("--list", action="store_true", help="list the figures")
     p.add_argument("--all", action="store_true", help="every figure")
-    p.add_argument("--out", metavar="DIR", help="output folder (created if missing)")
+    p.add_argument("--out", metavar="DIR", action=_Once, help="output folder (created if missing)")
     _add_field(p, COMMAND["scale"])
     if backends:
         _add_compute_options(p)
@@ -340,8 +350,8 @@ def build_parser() -> argparse.ArgumentParser:
     for name in COUNTS:
         _add_field(where, fields[name])
     _add_field(r, COMMAND["p_ramp"])
-    r.add_argument("--out", required=True, help="output CSV (step, flow, speed, m1, m2, stopped_fraction)")
-    r.add_argument("--history", metavar="TX.npz", help="also save the time-space diagram")
+    r.add_argument("--out", required=True, action=_Once, help="output CSV (step, flow, speed, m1, m2, stopped_fraction)")
+    r.add_argument("--history", metavar="TX.npz", action=_Once, help="also save the time-space diagram")
     _add_field(r, COMMAND["history_rows"])
     d = r.add_argument_group(
         "local measurements (beside --out NAME.csv: NAME.detectors.csv, NAME.tiles.csv, NAME.vehicles.csv)"
@@ -404,10 +414,8 @@ def _model(args, **where):
         value = getattr(args, f.name)
         if value is None:
             continue
-        if f.name not in model.fields or f.name in model.fixed:
-            own = ", ".join(g.option for g in model.fields if g.option and g.name not in COUNTS)
-            fixed = f" ({f.name} is {model.fixed[f.name]} in {model.name})" if f.name in model.fixed else ""
-            raise ParameterError(f.name, f"not a parameter of {model.id}{fixed}; it takes {own}")
+        if not model.takes(f.name):
+            raise model.not_a_parameter(f.name)
         if f.type == "numbers":  # given, so not empty (a dock's may be)
             if not value.strip():
                 raise ParameterError(f.name, f"expected comma-separated numbers, got {shown(value)}")

@@ -33,7 +33,7 @@ from . import __version__, models, units
 from .observables import SCALARS, SERIES
 from .parameters import MAX_VMAX, Measurement, ModelParameters, NoiseRamp, RuleParameters
 from .schema import ParameterError, shown
-from .sweep.spec import FAMILY_KEYS, MAX_POINTS, MAX_RUNS, Curve, SweepSpec, check_family_value
+from .sweep.spec import FAMILY_KEYS, MAX_POINTS, MAX_RUNS, Curve, SweepSpec, check_family_value, family_type
 
 #: The columns of a sweep CSV, in order (docs/conventions.md), before the optional ``*_sem`` columns.
 #: A sweep point's columns: where it is, then each statistic (observables.SCALARS), followed by
@@ -704,6 +704,7 @@ def sweep_spec_from_dict(d: dict, where: str = "sweep"):
             if not isinstance(kv, list | tuple) or len(kv) != 2:
                 refuse(f"{at}.changes", "[name, value] pairs", kv)
             key, value = kv
+            key = models.parameter_name(key)  # (the option's spelling too: p-t, lambda)
             if not isinstance(key, str) or key not in FAMILY_KEYS:
                 raise FileFormatError(
                     f"{at}.changes: {shown(key)} is not a family parameter ({', '.join(FAMILY_KEYS)})"
@@ -712,8 +713,8 @@ def sweep_spec_from_dict(d: dict, where: str = "sweep"):
                 raise FileFormatError(f"{at}.changes: {key} is changed twice")
             if key == "vmax":
                 checked_int(value, f"{at}.changes.vmax")
-            elif key == "init":
-                checked_text(value, f"{at}.changes.init", 100)
+            elif family_type(key) is str:  # init, update, variant
+                checked_text(value, f"{at}.changes.{key}", 100)
             else:
                 checked_number(value, f"{at}.changes.{key}")
             try:

@@ -129,6 +129,16 @@ class Model:
     def check(self, params) -> None:
         """Checks across its parameters beyond each field's own range (none so far)."""
 
+    def takes(self, name: str) -> bool:
+        """Whether ``name`` is one of its parameters a person may set (not one it fixes)."""
+        return name in self.fields and name not in self.fixed
+
+    def not_a_parameter(self, name: str) -> ParameterError:
+        """The refusal of ``name`` for this model (ParameterError ``name``), naming its own options."""
+        own = ", ".join(f.option for f in self.fields if f.option and f.name not in ("density", "vehicles"))
+        fixed = f" ({name} is {self.fixed[name]} in {self.name})" if name in self.fixed else ""
+        return ParameterError(name, f"not a parameter of {self.id}{fixed}; it takes {own}")
+
 
 VDR_TCA = Model(
     id="vdr-tca",
@@ -736,6 +746,30 @@ MODELS: dict[str, Model] = {m.id: m for m in (VDR_TCA, *ZOO)}
 DEFAULT_MODEL = VDR_TCA.id
 
 
+def _parameter_names() -> dict[str, str]:
+    """Every spelling of a parameter -> its name: the name (``lam``, ``p_t``), the option
+    (``--lambda``, ``--p-t``) with or without its dashes, and the option's words joined by ``_``
+    (``p_t``), from every model's schema."""
+    out: dict[str, str] = {"model": "model"}
+    for m in MODELS.values():
+        for f in m.fields:
+            out.setdefault(f.name, f.name)
+        for f in m.fields:
+            if f.option:
+                word = f.option.lstrip("-")
+                for spelling in (f.option, word, word.replace("-", "_")):
+                    out.setdefault(spelling, f.name)
+    return out
+
+
+def parameter_name(text: str) -> str:
+    """The parameter ``text`` names in any spelling :func:`_parameter_names` knows (``lambda``,
+    ``--lambda`` -> ``lam``; ``p-t`` -> ``p_t``), else ``text`` stripped: a family's, an axis's and
+    a preset's names, one table from the schema."""
+    text = text.strip() if isinstance(text, str) else text
+    return PARAMETER_NAMES.get(text, text) if isinstance(text, str) else text
+
+
 def get(model_id: str) -> Model:
     """The model ``model_id`` (ParameterError naming ``model`` if there is none)."""
     try:
@@ -822,3 +856,7 @@ def form_fields(form: str, model_id: str = DEFAULT_MODEL) -> tuple[tuple[str, Fi
         elif name in schema and name not in get(model_id).fixed:  # a field another model lacks is not shown
             out.append((group, replace(schema[name], **changes[0]) if changes else schema[name]))
     return tuple(out)
+
+
+#: Every spelling of a parameter -> its name (:func:`parameter_name`).
+PARAMETER_NAMES = _parameter_names()

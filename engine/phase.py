@@ -122,7 +122,7 @@ def parse_axis(text: str, option: str = "axis") -> Axis:
     """``NAME=START:STOP:COUNT`` (inclusive, like numpy.linspace) or ``NAME=V1,V2,...``; an
     integer parameter (vmax) takes integers only. ParameterError named ``option``."""
     name, sep, values = text.partition("=")
-    name = name.strip()
+    name = models.parameter_name(name)  # (the option's spelling too: p-t, lambda)
     if not sep or not values.strip():
         raise ParameterError(option, f"expected NAME=START:STOP:COUNT or NAME=V1,V2,...; got {shown(text)}")
     if name not in AXIS_KEYS:
@@ -210,6 +210,11 @@ class PhaseSpec:
         object.__setattr__(self, "branches", check_branches(self.branches))
         if self.x.name == self.y.name:
             raise ParameterError("y", f"the two axes vary the same parameter ({self.x.name})")
+        if isinstance(self.base, ModelParameters | RuleParameters):
+            model = models.of(self.base)
+            for which, axis in (("x", self.x), ("y", self.y)):
+                if not model.takes(axis.name):
+                    raise ParameterError(which, f"{axis.name}: {model.not_a_parameter(axis.name).reason}")
         object.__setattr__(self, "tolerance", float(PHASE["tolerance"].check(self.tolerance)))
         if len(self.vehicles) > MAX_POINTS:
             raise ParameterError("densities", f"at most {MAX_POINTS} densities")
@@ -499,7 +504,7 @@ def phase_spec_from_dict(d: dict, where: str = "phase") -> PhaseSpec:
         for name in ("x", "y"):
             at = f"{where}.{name}"
             checked_fields(d[name], at, ("name", "values"))
-            key = checked_text(d[name]["name"], f"{at}.name", 100)
+            key = models.parameter_name(checked_text(d[name]["name"], f"{at}.name", 100))
             values = checked_list(d[name]["values"], f"{at}.values", MAX_AXIS_VALUES)
             conv = checked_int if key == "vmax" or _is_int_parameter(key) else checked_number
             axes.append(Axis(key, tuple(conv(v, f"{at}.values") for v in values)))

@@ -135,6 +135,16 @@ FAMILY_KEYS = tuple(_FAMILY_TYPES)
 _FAMILY_HINT = "p, p0, vmax, init, model or a model's own parameter"
 
 
+def _own_fields(name: str):
+    """The fields of that name in the models (their options name them)."""
+    return [m.fields[name] for m in models.MODELS.values() if name in m.fields]
+
+
+def family_type(name: str):
+    """How a family member's value of ``name`` is read from text (int, float or str)."""
+    return _FAMILY_TYPES[name]
+
+
 def check_family_value(name: str, value):
     """A family member's value, validated like the option that sets it (:class:`ParameterError`
     named after that parameter): p and p0 in [0, 1], vmax an integer in [1, 30] (a model's own
@@ -166,7 +176,7 @@ def parse_families(families: Sequence[str]) -> tuple[Curve, ...]:
     axes = []
     for item in families:
         name, sep, values = item.partition("=")
-        name = name.strip()
+        name = models.parameter_name(name)  # (the option's spelling too: p-t, lambda)
         if not sep or name not in _FAMILY_TYPES or not values.strip():
             raise ParameterError(
                 "curves", f"expected NAME=V1,V2,... with NAME {_FAMILY_HINT}; got {shown(item)}"
@@ -182,9 +192,8 @@ def parse_families(families: Sequence[str]) -> tuple[Curve, ...]:
             try:
                 axis.append((name, check_family_value(name, value)))
             except ParameterError as exc:
-                raise ParameterError(
-                    "curves", f"{name}={text.strip()}: {exc.reason} (as for --{name})"
-                ) from None
+                option = next((f.option for f in _own_fields(name)), "--" + name)
+                raise ParameterError("curves", f"{name}={text.strip()}: {exc.reason} (as for {option})") from None
         axes.append(axis)
     count = math.prod(len(axis) for axis in axes)
     if count > MAX_RUNS:
@@ -241,6 +250,10 @@ class Curve:
         changes = dict(self.changes)
         if "model" in changes:
             base = models.convert(base, changes.pop("model"))
+        model = models.of(base)
+        for name in changes:
+            if not model.takes(name):
+                raise model.not_a_parameter(name)
         return base.with_changes(**changes) if changes else base
 
 
