@@ -219,7 +219,7 @@ BAD = [
     (["run", "--vehicles", "-1"], "--vehicles", "[0, 300]"),
     (["run", "--density", "0.2", "--cells", "0"], "--cells", "[1, "),
     (["run", "--density", "0.2", "--cells", "abc"], "--cells", "[1, "),
-    (["run", "--density", "0.2", "--cells", "305"], "--segments", "divisible"),
+    (["run", "--density", "0.2", "--cells", "305", "--segments", "10"], "--segments", "divisible"),
     (["run", "--density", "0.2", "--vmax", "0"], "--vmax", "[1, 30]"),
     (["run", "--density", "0.2", "--vmax", "2.5"], "--vmax", "[1, 30]"),
     (["run", "--density", "0.2", "--p", "1.01"], "--p", "[0, 1]"),

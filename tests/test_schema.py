@@ -126,6 +126,8 @@ def test_options_are_made_from_their_fields(command):
             assert action.default == []
         elif field.name in cli._model_fields():  # the model's default, unless given
             assert action.default is None, field.option
+        elif field.name in cli._PATH_DEFAULT:  # a file: not given is None, a given '' is refused
+            assert action.default is None and field.default == "", field.option
         else:
             assert action.default == (None if field.required else field.default), field.option
         if field.type in ("int", "number", "probability"):

@@ -166,7 +166,7 @@ def phase_main(argv: list[str], prog: str = "vdrgui phase-figure") -> int:
         out = Path(args.out)
         if out.suffix.lower() != ".png":
             raise UsageError(f"--out: a .png name (the .svg goes beside it), got {args.out!r}")
-        check_outputs([("--out", out, False), ("--out", out.with_suffix(".svg"), False)])  # before any work
+        check_outputs([("--out", args.out, False), ("--out", out.with_suffix(".svg"), False)])  # before any work
         try:
             spec, maps = load_phase(args.saved)
         except FileFormatError as exc:
