@@ -507,9 +507,10 @@ LOCAL_KINDS = ("detectors", "tiles", "vehicles")
 
 def local_path(out, kind: str) -> Path:
     """The file of a local table beside ``out``: NAME.csv -> NAME.detectors.csv, NAME.tiles.csv,
-    NAME.vehicles.csv."""
+    NAME.vehicles.csv. (An ``out`` with no file name -- '', '.' -- gives itself: the check of
+    ``out``, which comes first, refuses it.)"""
     base = Path(out)
-    return base.with_name(f"{base.stem}.{kind}.csv")
+    return base.with_name(f"{base.stem}.{kind}.csv") if base.name not in ("", ".", "..") else base
 
 
 def local_table(kind: str, params, points=None, tiles=None, records=None) -> tuple[dict, dict]:

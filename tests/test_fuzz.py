@@ -33,6 +33,7 @@ from hypothesis import strategies as st
 
 from engine import formats, outputs, presets, saved_sweeps
 from engine.cli import main
+from engine.phase import load_phase
 from engine.parameters import Measurement, ModelParameters, NoiseRamp
 from engine.sweep.result import SweepResult
 from engine.sweep.runner import run_sweep
@@ -171,7 +172,7 @@ def _path(token: str, d: Path, sock: Path) -> str:
         return str(d / "dev")
     if name == "sock":
         return str(sock)
-    return str(d / name)
+    return str(d / name) + "/" * name.endswith("/")  # (a trailing '/' names a folder: kept)
 
 
 def _snapshot(d: Path) -> dict:
@@ -233,7 +234,7 @@ def _experiment_tokens(draw) -> list[str]:
     return tokens
 
 
-def _check_cli_case(argv: list[str], run) -> None:
+def _check_cli_case(argv: list[str], run, suite: str | None = None) -> None:
     d = _sandbox()
     sock_path = Path(tempfile.mkdtemp(prefix="vdr-sock-")) / "s.csv"  # AF_UNIX paths are short
     sock = socket.socket(socket.AF_UNIX)
@@ -247,9 +248,10 @@ def _check_cli_case(argv: list[str], run) -> None:
         before = _snapshot(d)
         code, out, err = run(argv)
         kind = {0: "exit 0", 2: "refused (exit 2)"}.get(code, f"exit {code}")
-        _count(run.__name__, kind)
+        suite = suite or run.__name__
+        _count(suite, kind)
         if "Traceback" in err:
-            _count(run.__name__, "tracebacks")
+            _count(suite, "tracebacks")
         assert "Traceback" not in err, (argv, err)
         assert code in (0, 2), (argv, code, err)
         if code == 2:
@@ -257,9 +259,15 @@ def _check_cli_case(argv: list[str], run) -> None:
         if code != 0:
             assert _snapshot(d) == before, (argv, err)
         assert not list(d.rglob("*.part")), argv
-        if code == 0 and argv[:1] in (["run"], ["sweep"], ["histograms"]):
+        if code == 0 and argv[:1] in (["run"], ["sweep"], ["histograms"], ["phase"]):
             out_path = Path(argv[len(argv) - 1 - argv[::-1].index("--out") + 1])
             assert outputs.check_pair(out_path), (argv, outputs.check_pair(out_path).reason)
+            doc = json.loads(out_path.with_suffix(".json").read_text())
+            for name in doc["files"]:  # every file the sidecar lists is there, whole
+                assert (out_path.parent / name).stat().st_size > 0, (argv, name)
+            for option, value in zip(argv, argv[1:]):
+                if option.startswith("--save"):
+                    load_phase(value if option == "--save" else option.split("=", 1)[1])
     finally:
         sock.close()
         shutil.rmtree(sock_path.parent, ignore_errors=True)
@@ -312,16 +320,36 @@ def _base_sweep() -> tuple[SweepResult, bytes]:
 
 
 def _base_presets() -> list[dict]:
+    from engine import models
+    from engine.road import Road, SlowZone, TrafficLight
+
     result, _ = _base_sweep()
     live = ModelParameters.create(300, vehicles=50, seed=7, ramp=NoiseRamp(0, 1, 100, 10))
+    road = Road(TrafficLight(10, 3, 4, 1), SlowZone(20, 40, 2))
+    stca = models.get("stca").create(300, vehicles=30, seed=7)
+    zoo = SweepSpec(  # the new kinds: a model's own parameters in the curves, a road, local points
+        models.get("bl").create(200, vehicles=0, seed=3), (5, 10), Measurement(5, 40),
+        curves=(Curve("a", (("variant", "tcaplus"), ("cutoff", 3.0))), Curve("b", (("p_b", 0.5), ("gap_security", 2)))),
+    )  # fmt: skip
+    with_road = SweepSpec(
+        models.get("stca").create(200, vehicles=0), (5, 10), Measurement(5, 40), road=road, local_tiles=(20, 10)
+    )
     return [
         json.loads(presets.preset_text("distributions", spec=result.spec, name="d")),
         json.loads(presets.preset_text("live", params=live, transient=5, name="live")),
+        json.loads(presets.preset_text("live", params=stca, transient=5, name="road", road=road)),
+        json.loads(presets.preset_text("fundamental", spec=zoo, name="zoo")),
+        json.loads(presets.preset_text("fundamental", spec=with_road, name="road")),
     ]
 
 
 REPLACEMENTS = [
     None,
+    10**400,
+    -(2**63) - 1,
+    2**31,
+    "p-t",
+    "lambda",
     True,
     False,
     0,
@@ -413,7 +441,7 @@ def _mutate_text(draw, text: str) -> str:
 
 @st.composite
 def _preset_text(draw):
-    doc = draw(st.sampled_from([0, 1]))
+    doc = draw(st.sampled_from(range(len(_base_presets()))))
     doc = json.loads(json.dumps(_base_presets()[doc]))
     if draw(st.booleans()):
         return json.dumps(_mutate_tree(draw, doc))
@@ -435,9 +463,12 @@ def test_fuzz_presets(text):
     _count("presets", "accepted")
     if preset["kind"] == "live":
         again = presets.preset_text(
-            "live", params=preset["params"], transient=preset["transient"], name=preset["name"]
+            "live", params=preset["params"], transient=preset["transient"], name=preset["name"], road=preset["road"]
         )
         assert presets.read_preset(again)["params"] == preset["params"]
+        assert presets.read_preset(again)["road"] == preset["road"]
+        if preset["road"] is not None:
+            preset["road"].vector()  # what the kernel reads: every number fits its int64
     else:
         again = presets.preset_text(preset["kind"], spec=preset["spec"], name=preset["name"])
         assert presets.read_preset(again)["spec"] == preset["spec"]
@@ -461,9 +492,24 @@ ARRAY_OPS = ["dtype", "shape", "drop", "negative", "nan", "huge", "empty", "obje
 DTYPES = [np.float32, np.float64, np.int32, np.int64, np.uint64, np.bool_, np.uint8, "<U3", ">f8"]
 
 
+def _base_phase() -> bytes:
+    """A small phase diagram on a road (the kind ``vdr-tca phase --slow-zone --save`` writes)."""
+    if "phase" not in _BASE:
+        from engine import models
+        from engine.phase import Axis, PhaseSpec, save_phase_bytes
+        from engine.road import Road, SlowZone, TrafficLight
+
+        spec = PhaseSpec(
+            models.get("stca").create(100, vehicles=0, seed=5), (10, 30), Axis("p", (0.1, 0.5)), Axis("vmax", (3, 4)),
+            Measurement(5, 20), road=Road(TrafficLight(50, 3, 4), SlowZone(10, 20, 2)),
+        )  # fmt: skip
+        _BASE["phase"] = save_phase_bytes(spec, run_sweep(spec.sweep, threads=1), "ph")
+    return _BASE["phase"]
+
+
 @st.composite
-def _sweep_bytes(draw):
-    _, data = _base_sweep()
+def _sweep_bytes(draw, phase: bool = False):
+    data = _base_phase() if phase else _base_sweep()[1]
     level = draw(st.sampled_from(["meta-tree", "meta-text", "array", "zip", "member"]))
     members = _members(data)
     if level == "meta-tree":
@@ -479,7 +525,9 @@ def _sweep_bytes(draw):
         a = members[name]
         op = draw(st.sampled_from(ARRAY_OPS))
         if op == "dtype":
-            members[name] = a.astype(draw(st.sampled_from(DTYPES)))
+            with warnings.catch_warnings(), np.errstate(invalid="ignore"):  # (NaN to an integer: junk, on purpose)
+                warnings.simplefilter("ignore")
+                members[name] = a.astype(draw(st.sampled_from(DTYPES)))
         elif op == "shape":
             members[name] = draw(st.sampled_from([a.T, a[None], a.reshape(-1), a[..., :1], a[:1]]))
         elif op == "drop":
@@ -555,6 +603,29 @@ def test_fuzz_saved_sweeps(data):
     formats.histogram_csv(result)
 
 
+@_profile(150)
+@given(_sweep_bytes(phase=True))
+def test_fuzz_saved_phase_diagrams(data):
+    """Mutations of a saved phase diagram with a road: it re-opens whole or is refused in one line."""
+    from engine.phase import PhaseMaps, phase_csv
+
+    with tempfile.TemporaryDirectory(prefix="vdr-fuzz-") as d:
+        path = Path(d) / "s.npz"
+        path.write_bytes(data)
+        try:
+            spec, maps = load_phase(path)
+        except formats.FileFormatError as exc:
+            assert "\n" not in str(exc) and str(exc).startswith(f"{path}: "), exc
+            _count("saved phase diagrams", "refused")
+            return
+        except Exception as exc:  # the defect this suite guards against
+            _count("saved phase diagrams", f"escaped {type(exc).__name__}")
+            raise
+    _count("saved phase diagrams", "accepted")
+    assert isinstance(maps, PhaseMaps) and spec.road is not None
+    phase_csv(spec, maps)  # what the app and phase-figure do with it next
+
+
 # -- the engine's step counts (issue 11, item 6) ------------------------------------------------
 # Calls that must refuse a count below one, or a count that is not an integer (they advanced or
 # rewound one step, or failed inside Numba).
@@ -590,3 +661,177 @@ def test_step_back_refuses_negative_and_bool_counts(n):
     sim = _sim(rewind=100)
     with pytest.raises(ValueError):
         sim.step_back(n)
+
+
+# -- the new surfaces (issue 21): generated from the schema and the model registry ----------------
+# Every value of a field comes from its type and range (engine.schema.Field): valid ones near the
+# bottom of the range or at the default (cheap to run), invalid ones below, above, fractional,
+# NaN, infinite, overflowing (400 digits, 2^64) and junk. A text field's valid and invalid forms
+# come from its format (TEXT_VALUES).
+from engine import models as _models  # noqa: E402
+from engine.schema import DETECTORS, MEASUREMENT, PHASE, ROAD, SWEEP, VIDEO  # noqa: E402
+
+HUGE = "1" + "0" * 400
+OVERFLOWING = [HUGE, "-" + HUGE, "18446744073709551616", "-9223372036854775809", "1e400", "-1e400"]
+JUNK_VALUES = ["", " ", "x", "nan", "-nan", "inf", "-inf", "0x10", "1,2", "1e-400", *OVERFLOWING]
+#: A text field's forms: (valid, invalid); '@name' is a path in the sandbox (_path).
+TEXT_VALUES = {
+    "detectors": (["5", "5,25", "evenly:3", "0", "99"],
+                  ["", "x", "-1", "100", "evenly:0", f"evenly:{HUGE}", HUGE, "5,x", "evenly:101", "5;6"]),
+    "tiles": (["10x5", "100x5", "1x1", "7X2"], ["", "x", "0x5", "10x0", "10x", f"{HUGE}x5", f"10x{HUGE}", "-1x5", "10x5x1"]),
+    "local_tiles": (["10x5", "1x1"], ["", "x", "0x5", f"10x{HUGE}", "101x5"]),
+    "light": (["10", "10:3:4", "0:0:5:2", "99:1:0"],
+              ["", "x", "100", "-1", "10:0:0", "10:18446744073709551616:1", f"10:3:4:{HUGE}", HUGE, "10:3", "10:3:4:5:6", "1e3"]),
+    "slow_zone": (["10:20:2", "90:5:1"], ["", "10:10:2", "10:20:0", "10:20:30", f"10:{HUGE}:1", "10:20:18446744073709551616", "x", "10:20"]),
+    "video": (["@v.gif"], ["", "@v.gif/", "@v.txt", "@dir", "@missing/v.gif", "@fifo", "@out.csv"]),
+    "save": (["@s.npz"], ["", "@s.npz/", "@s.csv", "@dir", "@missing/s.npz", "@fifo", "@out.csv"]),
+    "branches": (["homogeneous,jam", "jam", "random"], ["", "x", "jam,jam", ",", "homogeneous," * 20]),
+    "p_by_speed": (["0,1,1,1,1,1", "0.5,0,0,0,0,0.1"], ["0,1", "0,a,1,1,1,1", "-0.1,1,1,1,1,1", f"0,{HUGE},1,1,1,1"]),
+}
+
+
+def _field_values(field) -> tuple[list[str], list[str]]:
+    """(valid, invalid) option values of ``field`` from its type and range."""
+    if field.type == "int":
+        lo, hi = int(field.lo), int(field.hi)
+        good = sorted({lo, min(lo + 1, hi), min(lo + 2, hi)} | ({field.default} if field.default is not None else set()))
+        good = [str(v) for v in good if v <= 20_000] + ([str(hi)] if hi <= 1000 else [])
+        return good, [str(lo - 1), str(hi + 1), "2.5", *JUNK_VALUES]
+    if field.type == "probability":
+        return ["0", "0.5", "1", repr(field.default)], ["-0.1", "1.01", "-1e-300", *JUNK_VALUES]
+    if field.type == "number":
+        good = [repr(field.default)] + ([] if field.open_lo else [repr(field.lo)]) + ([repr(field.hi)] if field.hi else [])
+        low = repr(field.lo) if field.open_lo else repr(field.lo - 1)
+        return good, [low, *([repr(field.hi * 2)] if field.hi else []), *JUNK_VALUES]
+    if field.type == "choice":
+        return list(field.choices), ["", "x", field.choices[0].upper(), field.choices[0] + " "]
+    return TEXT_VALUES.get(field.name, ([], ["", "x"]))
+
+
+def _pick(draw, field, bad_share: int = 3):
+    good, bad = _field_values(field)
+    if good and draw(st.integers(0, 9)) >= bad_share:
+        return draw(st.sampled_from(good))
+    return draw(st.sampled_from(bad or good))
+
+
+MODEL_IDS = sorted(_models.MODELS)
+OTHER_OPTIONS = sorted({f.option for m in _models.MODELS.values() for f in m.fields if f.option} - {"--density", "--vehicles"})
+
+
+def _base(command: str) -> list[str]:
+    """A tiny valid run of ``command``: 100 cells (a vehicle of 15 cells fits 6 times), 2 + 5 steps."""
+    argv = [command, "--transient", "2", "--steps", "5"]
+    if command == "run":
+        return argv + ["--density", "0.02"]
+    return argv + ["--densities", "0.01,0.02"]
+
+
+def _axis(draw, model) -> str:
+    """An axis over one of ``model``'s numeric parameters (or another's, or junk), from its field."""
+    fields = [f for f in model.fields if f.name in model.own or f.name == "vmax"]
+    numeric = [f for f in fields if f.type in ("int", "probability", "number")]
+    roll = draw(st.integers(0, 9))
+    if roll == 0 or not numeric:
+        return draw(st.sampled_from(["", "=", "p", "p=", "nope=1,2", "p=0:1:0", f"p=0:1:{HUGE}", "p=nan,1", "vmax=1.5,2",
+                                     "headway=1,2", "lam=0.1", "update=parallel", "p=0:1", f"p={HUGE}"]))
+    f = draw(st.sampled_from(numeric))
+    good, bad = _field_values(f)
+    a, b = draw(st.sampled_from(good)), draw(st.sampled_from(good + bad[:4] if roll < 3 else good))
+    name = draw(st.sampled_from([f.name, f.option.lstrip("-")])) if f.option else f.name  # both spellings
+    return f"{name}={a},{b}" if a != b else f"{name}={a}"
+
+
+@st.composite
+def _model_argv(draw):
+    """Every model x its own options (and another model's) x generated values, in every command."""
+    model = _models.get(draw(st.sampled_from(MODEL_IDS)))
+    command = draw(st.sampled_from(["run", "run", "sweep", "histograms", "phase"]))
+    argv = [*_base(command), "--model", model.id, "--cells", "100", "--threads", "1"]
+    if command == "phase":
+        x = _axis(draw, model)
+        argv += ["--x", x, "--y", draw(st.sampled_from(["vmax=2,3", "p=0,1", "p0=0,0.5", "seed=1"]))]
+    options = [f for f in model.fields if f.option and f.name not in ("density", "vehicles", "cells")]
+    for _ in range(draw(st.integers(1, 3))):
+        if draw(st.integers(0, 9)) == 0:  # another model's option: refused naming this model's
+            argv += [draw(st.sampled_from(OTHER_OPTIONS)), "1"]
+            continue
+        f = draw(st.sampled_from(options))
+        argv += [f"{f.option}={_pick(draw, f)}"]
+    if command in ("sweep", "histograms") and draw(st.booleans()):
+        f = draw(st.sampled_from([f for f in model.fields if f.name in model.own] or list(model.fields)))
+        good, bad = _field_values(f)
+        name = draw(st.sampled_from([f.name, (f.option or f.name).lstrip("-")]))
+        values = ",".join(draw(st.lists(st.sampled_from(good[:3] + bad[:3] if good else bad[:3]), min_size=1, max_size=2)))
+        argv += [f"--family={name}={values}"]
+    return argv + ["--out", "@new.csv"]
+
+
+@_profile(250)
+@given(_model_argv())
+def test_fuzz_models_own_options(argv):
+    _check_cli_case(argv, in_process, "models")
+
+
+LOCAL = [DETECTORS, ROAD, VIDEO]
+
+
+@st.composite
+def _local_argv(draw):
+    """Local measurements, bottlenecks and video (their options and their files), alone and
+    together, repeated sometimes, on a model of the NaSch family or another."""
+    command = draw(st.sampled_from(["run", "run", "run", "sweep", "phase"]))
+    model = draw(st.sampled_from(["stca", "stca", "stca", "vdr-tca", "bjh", "tasep", "kkw"]))
+    argv = [*_base(command), "--model", model, "--cells", "100", "--threads", "1"]
+    if command == "phase":
+        argv += ["--x", "vmax=2,3", "--y", "seed=1"]
+    if command == "run":
+        fields = [f for schema in LOCAL for f in schema]
+    else:
+        fields = [*ROAD, SWEEP["local_tiles"]] if command == "sweep" else [*ROAD, PHASE["save"], PHASE["branches"], PHASE["tolerance"]]
+    for _ in range(draw(st.integers(1, 4))):
+        f = draw(st.sampled_from(fields))
+        if f.type == "flag":
+            argv.append(f.option)
+            continue
+        value = _pick(draw, f, bad_share=1)
+        argv += [f.option, value] if value and not value.startswith("-") else [f"{f.option}={value}"]
+    if draw(st.integers(0, 9)) == 0:  # the same option twice
+        f = draw(st.sampled_from([f for f in fields if f.type != "flag"]))
+        good, _ = _field_values(f)
+        argv += [f"{f.option}={good[0]}", f"{f.option}={good[-1]}"]
+    out = ["@new.csv"] * 6 + ["@out.csv", "@x.csv/", "@dir", ""]
+    return argv + ["--out", draw(st.sampled_from(out))]
+
+
+@_profile(250)
+@given(_local_argv())
+def test_fuzz_local_measurements_road_and_video(argv):
+    _check_cli_case(argv, in_process, "local, road, video")
+
+
+@st.composite
+def _phase_argv(draw):
+    """The phase command's own options: its axes, starts, tolerance, points and saved file."""
+    model = _models.get(draw(st.sampled_from(["vdr-tca", "stca", "tasep", "hs", "toca"])))
+    argv = ["phase", "--transient", "2", "--steps", "5", "--model", model.id, "--cells", "100", "--threads", "1"]
+    for f in [*PHASE, SWEEP["densities"], SWEEP["replicas"], MEASUREMENT["segments"]]:
+        roll = draw(st.integers(0, 5))
+        if f.name in ("x_axis", "y_axis"):
+            if roll:
+                argv += [f"{f.option}={_axis(draw, model)}"]
+        elif f.name == "densities":
+            argv += [f.option, draw(st.sampled_from(["0.01,0.02", "0:0.02:2", "0.02", "0:1:0", "nan", HUGE, "0:1:" + HUGE]))]
+        elif roll == 0:
+            good, bad = _field_values(f) if f.name not in ("save",) else TEXT_VALUES["save"]
+            if f.name == "replicas":
+                good = ["1", "2"]
+            value = draw(st.sampled_from(good + bad))
+            argv += [f"{f.option}={value}"]
+    return argv + ["--out", "@new.csv"]
+
+
+@_profile(120)
+@given(_phase_argv())
+def test_fuzz_phase_command_line(argv):
+    _check_cli_case(argv, in_process, "phase")
