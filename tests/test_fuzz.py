@@ -7,6 +7,13 @@ case must exit 0 or 2 (1 is a failure while running, never an answer to input), 
 leave no ``.part`` file. Every mutated file must load as a valid object or be refused with
 ``engine.formats.FileFormatError`` -- no other exception. Hypothesis runs a fixed, derandomized profile
 sized for about 30 s on a shared 2-core machine; the counts are printed (``pytest -s``).
+
+Issue 21 added the new surfaces, generated from the schema and the model registry (not listed):
+every model x its own options x the values its field's type and range give (valid ones, and
+below, above, fractional, NaN, infinite, overflowing, 400-digit and junk ones), the local
+measurements, bottlenecks and video options, the phase command, saved phase diagrams and presets
+of the new kinds (a road, a model's own parameters in the curves, local points). The whole file
+takes about 45 s of CPU (a minute or two of wall time when the machine is shared).
 """
 
 import contextlib
@@ -767,7 +774,7 @@ def _model_argv(draw):
     return argv + ["--out", "@new.csv"]
 
 
-@_profile(250)
+@_profile(200)
 @given(_model_argv())
 def test_fuzz_models_own_options(argv):
     _check_cli_case(argv, in_process, "models")
@@ -804,7 +811,7 @@ def _local_argv(draw):
     return argv + ["--out", draw(st.sampled_from(out))]
 
 
-@_profile(250)
+@_profile(200)
 @given(_local_argv())
 def test_fuzz_local_measurements_road_and_video(argv):
     _check_cli_case(argv, in_process, "local, road, video")
@@ -835,3 +842,70 @@ def _phase_argv(draw):
 @given(_phase_argv())
 def test_fuzz_phase_command_line(argv):
     _check_cli_case(argv, in_process, "phase")
+
+
+# Every model x every one of its options x every invalid value its field's type and range give,
+# one at a time (hypothesis above draws their combinations): in-process, before any work.
+def _one_option_cases(fields, with_good: bool = True):
+    for f in fields:
+        good, bad = _field_values(f)
+        for value in dict.fromkeys(bad + (good[:3] if with_good else [])):
+            yield f, value
+
+
+def _run_one(tmp_path, argv) -> tuple[int, str]:
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main([*argv, "--out", str(tmp_path / "o.csv")])
+    return code, err.getvalue()
+
+
+def _assert_answer(tmp_path, argv, f, value, code, err, suite):
+    _count(suite, {0: "exit 0", 2: "refused (exit 2)"}.get(code, f"exit {code}"))
+    assert code in (0, 2), (argv, err)
+    if code == 2:
+        assert ONE_LINE.match(err) and "Traceback" not in err, (argv, err)
+        assert not [p for p in tmp_path.iterdir() if p.name != "keep"], argv
+    if value in OVERFLOWING or value in ("nan", "inf", "-inf", "x", " "):
+        assert code == 2 and f"{f.option}: " in err, (argv, err)  # never a number too large for its type
+    for p in tmp_path.iterdir():
+        if p.name != "keep":
+            p.unlink()
+
+
+@pytest.mark.parametrize("model_id", MODEL_IDS)
+def test_every_model_option_answers_every_generated_value(tmp_path, model_id):
+    """Its own options (and, for the first model, the common ones: the same fields in every model)
+    with every invalid value and (own options) every valid one."""
+    model = _models.get(model_id)
+    common = model_id == MODEL_IDS[0]
+    fields = [f for f in model.fields if f.option and f.name not in ("density", "vehicles") and (common or f.name in model.own)]
+    for f, value in _one_option_cases(fields, with_good=not common):
+        if f.name == "cells" and value not in _field_values(f)[1]:
+            value = "100" if value != "1" else value  # (a valid ring: a small one)
+        argv = [*_base("run"), "--model", model_id, f"{f.option}={value}"]
+        if f.name != "cells":
+            argv += ["--cells", "100"]
+        code, err = _run_one(tmp_path, argv)
+        _assert_answer(tmp_path, argv, f, value, code, err, "every model option")
+
+
+@pytest.mark.parametrize("schema", ["detectors", "road", "video", "measurement"])
+def test_every_local_road_video_option_answers_every_generated_value(tmp_path, schema):
+    fields = {"detectors": DETECTORS, "road": ROAD, "video": VIDEO, "measurement": MEASUREMENT}[schema]
+    d = _sandbox()
+    try:
+        for f in fields:
+            if f.type == "flag":
+                continue
+            good, bad = _field_values(f)
+            for value in dict.fromkeys(bad + good[:2]):
+                value = _path(value, d, d / "sock")
+                needs = {"detector_window": ["--detector=5"], "video_kind": ["--video", str(tmp_path / "v.gif")],
+                         "video_fps": ["--video", str(tmp_path / "v.gif")],
+                         "video_every": ["--video", str(tmp_path / "v.gif")], "edie": ["--tiles=10x5"]}.get(f.name, [])  # fmt: skip
+                argv = [*_base("run"), "--model", "stca", "--cells", "100", *needs, f"{f.option}={value}"]
+                code, err = _run_one(tmp_path, argv)
+                _assert_answer(tmp_path, argv, f, value, code, err, "every local, road, video option")
+    finally:
+        shutil.rmtree(d, ignore_errors=True)
