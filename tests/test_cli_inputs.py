@@ -338,3 +338,23 @@ def test_ctrl_c_as_vdr_tca_loads_is_one_line_and_130(tmp_path):
     print({d: c for d, (c, _) in seen.items()})
     assert seen[loaded * 1.5][0] == 130, seen
     assert not list(tmp_path.glob("o.*"))
+
+
+# -- item 7 in the app: the Sweep and Phase docks fill in no M2 segments the ring cannot take --------
+@pytest.mark.parametrize("dock_name", ["sweep_dock", "phase_dock"])
+def test_the_docks_segments_follow_the_ring(qtbot, window, dock_name):
+    from engine import experiments
+
+    dock = getattr(window, dock_name)
+    assert dock.value("segments") == ""  # not given: the ring's
+    dock.inputs.set("cells", "8")
+    dock.inputs.set("densities", "0.25,0.5")
+    built = dock.validate()
+    assert built is not None, {n: e.text() for n, e in dock.errors.items() if e.text()}
+    spec = built[0] if isinstance(built, tuple) else built
+    assert spec.measurement.segments == 8
+    if dock_name == "sweep_dock":  # a preset's L that the ring would get anyway stays empty
+        dock.show_spec(experiments.get("m2").sweep, "order")
+        assert dock.value("segments") == ""
+        dock.inputs.set("segments", "7")
+        assert dock.validate() is None and "divisible" in dock.errors["segments"].text()

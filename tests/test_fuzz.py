@@ -40,8 +40,8 @@ from hypothesis import strategies as st
 
 from engine import formats, outputs, presets, saved_sweeps
 from engine.cli import main
-from engine.phase import load_phase
 from engine.parameters import Measurement, ModelParameters, NoiseRamp
+from engine.phase import load_phase
 from engine.sweep.result import SweepResult
 from engine.sweep.runner import run_sweep
 from engine.sweep.spec import Curve, SweepSpec
@@ -272,7 +272,7 @@ def _check_cli_case(argv: list[str], run, suite: str | None = None) -> None:
             doc = json.loads(out_path.with_suffix(".json").read_text())
             for name in doc["files"]:  # every file the sidecar lists is there, whole
                 assert (out_path.parent / name).stat().st_size > 0, (argv, name)
-            for option, value in zip(argv, argv[1:]):
+            for option, value in zip(argv, argv[1:], strict=False):
                 if option.startswith("--save"):
                     load_phase(value if option == "--save" else option.split("=", 1)[1])
     finally:
