@@ -786,8 +786,9 @@ def _cmd_sweep_like(args, argv, kind: str) -> None:
             bar.close()
         threads, where = backend.threads, backend.describe()
     _stop_if_interrupted()
-    with AtomicOutputs() as files:
-        files.write_text(args.out, sweep_csv(result) if kind == "sweep" else histogram_csv(result))
+    table = sweep_csv(result) if kind == "sweep" else histogram_csv(result)
+    with _or_rescue(args.out, table), AtomicOutputs() as files:
+        files.write_text(args.out, table)
         doc = sweep_sidecar(result, argv, threads, kind, backend=where)
         if local is not None:
             from .formats import LOCAL_POINT_COLUMNS, local_points_table, table_csv_lines
@@ -830,12 +831,41 @@ def cmd_phase(args, argv) -> None:
             saved = save_phase_bytes(spec, result, Path(args.out).stem)
         except Exception as exc:  # (checked upfront: a defect) the tables are still written
             lost = f"--save: {save} not written ({type(exc).__name__}: {shown(str(exc))})"
-    with AtomicOutputs() as files:
+    from .phase import phase_csv
+
+    with _or_rescue(args.out, phase_csv(spec, maps)), AtomicOutputs() as files:
         write_phase(files, args.out, spec, maps, argv, threads, backend=where)
         if saved is not None:
             files.write_bytes(save, saved)
     if lost is not None:
         raise RunFailure(f"{lost}; the computed tables were written: {args.out}, {points}")
+
+
+class _or_rescue:
+    """Around the publishing of a computed result: an OSError there (a disk that filled, a folder
+    removed during the run) keeps the main table ``text`` of ``out`` in a file of the temporary
+    folder and says where (RunFailure, exit 1): computed work is never lost silently."""
+
+    def __init__(self, out, text: str):
+        self.out, self.text = out, text
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None or not issubclass(exc_type, OSError):
+            return False
+        import tempfile
+
+        reason = exc.strerror or str(exc)
+        try:
+            fd, kept = tempfile.mkstemp(prefix=f"vdr-tca-{Path(self.out).stem[:40]}-", suffix=".csv")
+            with os.fdopen(fd, "w", encoding="utf-8") as f:
+                f.write(self.text)
+        except OSError as again:
+            raise RunFailure(f"--out: cannot write {self.out}: {reason}; the result could not be kept "
+                             f"elsewhere either ({again.strerror or again})") from None  # fmt: skip
+        raise RunFailure(f"--out: cannot write {self.out}: {reason}; the computed table is kept in {kept}") from None
 
 
 def _scaled(exp, scale: float):

@@ -358,3 +358,30 @@ def test_the_docks_segments_follow_the_ring(qtbot, window, dock_name):
         assert dock.value("segments") == ""
         dock.inputs.set("segments", "7")
         assert dock.validate() is None and "divisible" in dock.errors["segments"].text()
+
+
+@pytest.mark.parametrize("command", ["sweep", "histograms", "phase"])
+def test_a_publish_that_fails_after_the_work_keeps_the_table_elsewhere(tmp_path, capsys, monkeypatch, command):
+    """A disk that fills (or a folder removed) while the results are published: the computed table
+    is kept in the temporary folder and the one line says where (exit 1), as it would have been."""
+    import errno
+    import tempfile
+
+    import engine.outputs
+
+    axes = ["--x", "p=0,1", "--y", "vmax=2,3"] if command == "phase" else []
+    argv = [command, "--cells", 50, "--densities", "0.2,0.4", *axes, *TINY]
+    assert _run([*argv, "--out", tmp_path / "good.csv"], capsys)[0] == 0
+    rescue = tmp_path / "tmp"
+    rescue.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(rescue))
+
+    def full(*a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(engine.outputs.os, "replace", full)
+    code, _, err = _run([*argv, "--out", tmp_path / "o.csv"], capsys)
+    assert code == 1 and err.count("\n") == 1 and "No space left on device" in err, err
+    (kept,) = rescue.iterdir()
+    assert str(kept) in err and kept.read_text() == (tmp_path / "good.csv").read_text()
+    assert not (tmp_path / "o.csv").exists() and not list(tmp_path.glob(".*.part"))
