@@ -385,3 +385,15 @@ def test_a_publish_that_fails_after_the_work_keeps_the_table_elsewhere(tmp_path,
     (kept,) = rescue.iterdir()
     assert str(kept) in err and kept.read_text() == (tmp_path / "good.csv").read_text()
     assert not (tmp_path / "o.csv").exists() and not list(tmp_path.glob(".*.part"))
+
+
+@pytest.mark.parametrize("option", ["--screenshot", "--report"])
+@pytest.mark.parametrize("name", ["", "@x.png/", "@nope/x.png", "@folder.png", "/proc/x.png"])
+def test_the_apps_unattended_outputs_are_checked_first(tmp_path, option, name):
+    (tmp_path / "folder.png").mkdir()
+    name = str(tmp_path / name[1:]) + "/" * name.endswith("/") if name.startswith("@") else name
+    env = {**os.environ, "QT_QPA_PLATFORM": "offscreen", "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    proc = subprocess.run([sys.executable, "-m", "vdrgui", option, name, "--run-seconds", "0.1"], env=env,
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert proc.returncode == 2 and proc.stderr.startswith(f"vdrgui: error: {option}: "), proc.stderr
+    assert proc.stderr.count("\n") == 1 and sorted(p.name for p in tmp_path.iterdir()) == ["folder.png"]

@@ -135,10 +135,13 @@ def main(argv: list[str] | None = None) -> int:
             return _fail(f"--size: expected WIDTHxHEIGHT, each from 200 to 16384 pixels; got {args.size!r}")
     unattended = bool(args.screenshot or args.report)
     for option, path in (("--screenshot", args.screenshot), ("--report", args.report)):
-        if path:
-            folder = os.path.dirname(os.path.abspath(path))
-            if not os.path.isdir(folder):
-                return _fail(f"{option}: folder does not exist: {folder}")
+        if path is not None:  # writable, a file name (not '', not a folder): before any work
+            from engine.cli import UsageError, check_outputs
+
+            try:
+                check_outputs([(option, path, False)])
+            except UsageError as exc:
+                return _fail(str(exc))
     if (args.run_steps or args.run_seconds is not None) and not unattended:
         return _fail("--run-steps/--run-seconds: only with --screenshot or --report")
     if unattended and not _has_display():
