@@ -109,7 +109,8 @@ def _usage_message(message: str, prog: str = PROG) -> str:
     if m:
         if m[1] == "command":
             return f"COMMAND: required: run, sweep, histograms, experiment, models or cluster (see {PROG} --help)"
-        return f"{_POSITIONAL.get(m[1], m[1])}: required"
+        metavar = {f.option: f.metavar for f in PHASE if f.required}.get(m[1])  # (--x, --y)
+        return f"{_POSITIONAL.get(m[1], m[1])}: required" + (f": {metavar} or NAME=V1,V2,..." if metavar else "")
     m = re.match(r"one of the arguments (.*) is required$", message)
     if m:
         first, *others = m[1].split()

@@ -376,8 +376,9 @@ def measurement_to_dict(m: Measurement) -> dict:
 
 
 def measurement_from_dict(d: dict, where: str = "measurement") -> Measurement:
-    """The inverse of :func:`measurement_to_dict`, strict (``distributions`` may be missing: true)."""
-    checked_fields(d, where, ("transient", "steps", "segments", "time_gap"), ("distributions",))
+    """The inverse of :func:`measurement_to_dict`, strict (``distributions`` may be missing: true;
+    ``segments`` missing: the ring's, as when not given)."""
+    checked_fields(d, where, ("transient", "steps", "time_gap"), ("segments", "distributions"))
     distributions = d.get("distributions", True)
     if not isinstance(distributions, bool):
         refuse(f"{where}.distributions", "true or false", distributions)
@@ -385,7 +386,7 @@ def measurement_from_dict(d: dict, where: str = "measurement") -> Measurement:
         return Measurement(
             checked_int(d["transient"], f"{where}.transient"),
             checked_int(d["steps"], f"{where}.steps"),
-            checked_int(d["segments"], f"{where}.segments"),
+            None if "segments" not in d else checked_int(d["segments"], f"{where}.segments"),
             checked_text(d["time_gap"], f"{where}.time_gap", 100),
             distributions,
         )

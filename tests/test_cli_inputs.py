@@ -18,6 +18,7 @@ from engine import formats, outputs, presets
 from engine.cli import main
 from engine.phase import load_phase
 from engine.saved_sweeps import load_sweep
+from engine.sweep.spec import Curve
 
 ONE_LINE = re.compile(r"^vdr-tca: error: (-{1,2}[A-Za-z][A-Za-z0-9-]*|[A-Z]+): \S[^\n]*\n$")
 TINY = ["--transient", "2", "--steps", "5"]
@@ -397,3 +398,14 @@ def test_the_apps_unattended_outputs_are_checked_first(tmp_path, option, name):
                           capture_output=True, text=True, timeout=120)  # fmt: skip
     assert proc.returncode == 2 and proc.stderr.startswith(f"vdrgui: error: {option}: "), proc.stderr
     assert proc.stderr.count("\n") == 1 and sorted(p.name for p in tmp_path.iterdir()) == ["folder.png"]
+
+
+def test_a_preset_without_segments_takes_the_rings():
+    from engine.parameters import Measurement
+
+    doc = json.loads(presets.preset_text("fundamental", spec=_sweep("stca", (Curve(""),))))
+    del doc["sweep"]["measurement"]["segments"]
+    doc["sweep"]["base"]["cells"] = 8
+    doc["sweep"]["vehicles"] = [2]
+    spec = presets.read_preset(json.dumps(doc))["spec"]
+    assert spec.measurement == Measurement(2, 5, segments=8)
