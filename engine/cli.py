@@ -44,6 +44,7 @@ from .schema import (
 
 PROG = "vdr-tca"
 
+
 def _option_of() -> dict[str, str]:
     """Engine parameter names (and the other names each field answers for) -> the option that
     sets them, from the schema."""

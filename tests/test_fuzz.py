@@ -731,7 +731,7 @@ def _base(command: str) -> list[str]:
     argv = [command, "--transient", "2", "--steps", "5"]
     if command == "run":
         return argv + ["--density", "0.02"]
-    return argv + ["--densities", "0.01,0.02"]
+    return argv + ["--densities", "0.01,0.02", "--threads", "1"]
 
 
 def _axis(draw, model) -> str:
@@ -754,7 +754,7 @@ def _model_argv(draw):
     """Every model x its own options (and another model's) x generated values, in every command."""
     model = _models.get(draw(st.sampled_from(MODEL_IDS)))
     command = draw(st.sampled_from(["run", "run", "sweep", "histograms", "phase"]))
-    argv = [*_base(command), "--model", model.id, "--cells", "100", "--threads", "1"]
+    argv = [*_base(command), "--model", model.id, "--cells", "100"]
     if command == "phase":
         x = _axis(draw, model)
         argv += ["--x", x, "--y", draw(st.sampled_from(["vmax=2,3", "p=0,1", "p0=0,0.5", "seed=1"]))]
@@ -789,9 +789,9 @@ def _local_argv(draw):
     together, repeated sometimes, on a model of the NaSch family or another."""
     command = draw(st.sampled_from(["run", "run", "run", "sweep", "phase"]))
     model = draw(st.sampled_from(["stca", "stca", "stca", "vdr-tca", "bjh", "tasep", "kkw"]))
-    argv = [*_base(command), "--model", model, "--cells", "100", "--threads", "1"]
+    argv = [*_base(command), "--model", model, "--cells", "100"]
     if command == "phase":
-        argv += ["--x", "vmax=2,3", "--y", "seed=1"]
+        argv += ["--x", "vmax=2,3", "--y", "p=0.1,0.2"]
     if command == "run":
         fields = [f for schema in LOCAL for f in schema]
     else:
