@@ -766,7 +766,8 @@ def _model_argv(draw):
         f = draw(st.sampled_from(options))
         argv += [f"{f.option}={_pick(draw, f)}"]
     if command in ("sweep", "histograms") and draw(st.booleans()):
-        f = draw(st.sampled_from([f for f in model.fields if f.name in model.own] or list(model.fields)))
+        owner = model if draw(st.integers(0, 2)) else _models.get(draw(st.sampled_from(MODEL_IDS)))  # (or another's)
+        f = draw(st.sampled_from([f for f in owner.fields if f.name in owner.own] or list(owner.fields)))
         good, bad = _field_values(f)
         name = draw(st.sampled_from([f.name, (f.option or f.name).lstrip("-")]))
         values = ",".join(draw(st.lists(st.sampled_from(good[:3] + bad[:3] if good else bad[:3]), min_size=1, max_size=2)))
