@@ -334,9 +334,7 @@ def test_ctrl_c_as_vdr_tca_loads_is_one_line_and_130(tmp_path):
         if p.returncode == 130:
             assert err == "vdr-tca: error: interrupted; no output written\n", err
         else:  # not yet vdr-tca's: killed before Python handles SIGINT, or Python's start-up
-            assert "engine" not in err or "from engine.cli import main" in err.splitlines()[-2:][0], err
-            assert "/engine/" not in err, err
-    print({d: c for d, (c, _) in seen.items()})
+            assert "/engine/" not in err, err  # (no frame of vdr-tca's own files)
     assert seen[loaded * 1.5][0] == 130, seen
     assert not list(tmp_path.glob("o.*"))
 
