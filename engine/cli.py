@@ -12,39 +12,20 @@ interrupt while they load is one line and exit 130, like any other.
 
 from __future__ import annotations
 
+import argparse
+import errno
+import math
 import os
+import re
 import signal
 import sys
+import time
+from dataclasses import replace
+from pathlib import Path
 
-PROG = "vdr-tca"
-
-
-def _interrupted_early(signum, frame):  # Ctrl-C before main() runs: nothing to clean up
-    sys.stderr.write(f"{PROG}: error: interrupted; no output written\n")
-    sys.stderr.flush()
-    os._exit(130)
-
-
-def _is_program() -> bool:
-    """Whether this module is being loaded by the ``vdr-tca`` script or ``python -m engine.cli``."""
-    name = sys.argv[0].replace("\\", "/").rsplit("/", 1)[-1] if sys.argv and sys.argv[0] else ""
-    return name in (PROG, f"{PROG}.exe") or __name__ == "__main__"
-
-
-if _is_program() and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
-    signal.signal(signal.SIGINT, _interrupted_early)
-
-import argparse  # noqa: E402
-import errno  # noqa: E402
-import math  # noqa: E402
-import re  # noqa: E402
-import time  # noqa: E402
-from dataclasses import replace  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-from . import __version__, models  # noqa: E402
-from .parameters import Measurement, NoiseRamp  # noqa: E402
-from .schema import (  # noqa: E402
+from . import __version__, _interrupted_early, models  # (engine/__init__ handles an early Ctrl-C)
+from .parameters import Measurement, NoiseRamp
+from .schema import (
     CLUSTER,
     COMMAND,
     DETECTORS,
@@ -60,6 +41,8 @@ from .schema import (  # noqa: E402
     parse_number,
     shown,
 )
+
+PROG = "vdr-tca"
 
 
 def _option_of() -> dict[str, str]:
@@ -127,7 +110,8 @@ def _usage_message(message: str, prog: str = PROG) -> str:
     if m:
         if m[1] == "command":
             return f"COMMAND: required: run, sweep, histograms, experiment, models or cluster (see {PROG} --help)"
-        return f"{_POSITIONAL.get(m[1], m[1])}: required"
+        metavar = {f.option: f.metavar for f in PHASE if f.required}.get(m[1])  # (--x, --y)
+        return f"{_POSITIONAL.get(m[1], m[1])}: required" + (f": {metavar} or NAME=V1,V2,..." if metavar else "")
     m = re.match(r"one of the arguments (.*) is required$", message)
     if m:
         first, *others = m[1].split()
@@ -180,6 +164,32 @@ def _join_values(parser: argparse.ArgumentParser, argv: list[str]) -> list[str]:
     return out
 
 
+class _Once(argparse.Action):
+    """An option that names one thing (a file, the traffic light, the slow zone): given twice is
+    refused, never the last taken silently."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        given = namespace.__dict__.setdefault("_given_once", {})
+        if self.dest in given:
+            what = _ONCE.get(self.dest, "one output")
+            raise UsageError(
+                f"{option_string}: given twice ({shown(given[self.dest])}, then {shown(values)}); {what}, give it once"
+            )
+        given[self.dest] = values
+        setattr(namespace, self.dest, values)
+
+
+#: The options taken once, with what they name (besides the outputs: --out, --history, --save, --video).
+_ONCE = {
+    "light": "one traffic light per ring",
+    "slow_zone": "one slow zone per ring",
+    "detectors": "one list of detectors (X,X,... or evenly:N)",
+    "tiles": "one tiling",
+    "local_tiles": "one tiling",
+}
+_ONCE_FILES = ("out", "history", "save", "video")
+
+
 def _add_field(group, field: Field, **changes) -> None:
     """The option of a schema field: its value lands in ``args.<field name>``; its help gives the
     default. A number is read by parse_number and checked by the engine, which names the option."""
@@ -192,8 +202,17 @@ def _add_field(group, field: Field, **changes) -> None:
         if field.type in ("int", "number", "probability"):
             opts["type"] = parse_number
         opts["default"] = None if field.required else field.default
+    if field.required and not isinstance(group, argparse._MutuallyExclusiveGroup):
+        opts["required"] = True  # (one of a group: the group is required)
+    if field.name in _ONCE or field.name in _ONCE_FILES:
+        opts["action"] = _Once
     opts.update(changes)
     group.add_argument(field.option, **opts)
+
+
+#: File options whose field's default is "" (none): not given is None, so that a given '' is
+#: refused as a name, never taken for "no file".
+_PATH_DEFAULT = {"save": {"default": None}, "video": {"default": None}}
 
 
 def _model_fields() -> dict[str, Field]:
@@ -239,7 +258,7 @@ def _add_points_options(p: argparse.ArgumentParser) -> None:
     _add_field(p, SWEEP["replicas"])
     _add_field(p, SWEEP["families"], action="append", default=[])
     _add_compute_options(p)
-    p.add_argument("--out", required=True, help="output CSV")
+    p.add_argument("--out", required=True, action=_Once, help="output CSV")
     b = p.add_argument_group("bottlenecks and local points (beside --out NAME.csv: NAME.local.csv)")
     for f in ROAD:
         _add_field(b, f)
@@ -249,13 +268,13 @@ def _add_points_options(p: argparse.ArgumentParser) -> None:
 def _add_phase_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("phase diagram (docs/conventions.md, Phase diagrams)")
     for f in PHASE:
-        _add_field(g, f)
+        _add_field(g, f, **_PATH_DEFAULT.get(f.name, {}))
     where = p.add_mutually_exclusive_group(required=True)
     _add_field(where, SWEEP["densities"])
     _add_field(where, SWEEP["vehicles"])
     _add_field(p, SWEEP["replicas"])
     _add_compute_options(p)
-    p.add_argument("--out", required=True, help="output CSV (long: X, Y, quantity, value, unit; beside it "
+    p.add_argument("--out", required=True, action=_Once, help="output CSV (long: X, Y, quantity, value, unit; beside it "
                    "NAME.points.csv, every cell's sweep)")
     b = p.add_argument_group("bottlenecks")
     for f in ROAD:
@@ -276,7 +295,7 @@ def _add_experiment_options(p: argparse.ArgumentParser, backends: bool = False) 
     p.add_argument("name", nargs="?", help="figure name (see --list)")
     p.add_argument("--list", action="store_true", help="list the figures")
     p.add_argument("--all", action="store_true", help="every figure")
-    p.add_argument("--out", metavar="DIR", help="output folder (created if missing)")
+    p.add_argument("--out", metavar="DIR", action=_Once, help="output folder (created if missing)")
     _add_field(p, COMMAND["scale"])
     if backends:
         _add_compute_options(p)
@@ -333,8 +352,8 @@ def build_parser() -> argparse.ArgumentParser:
     for name in COUNTS:
         _add_field(where, fields[name])
     _add_field(r, COMMAND["p_ramp"])
-    r.add_argument("--out", required=True, help="output CSV (step, flow, speed, m1, m2, stopped_fraction)")
-    r.add_argument("--history", metavar="TX.npz", help="also save the time-space diagram")
+    r.add_argument("--out", required=True, action=_Once, help="output CSV (step, flow, speed, m1, m2, stopped_fraction)")
+    r.add_argument("--history", metavar="TX.npz", action=_Once, help="also save the time-space diagram")
     _add_field(r, COMMAND["history_rows"])
     d = r.add_argument_group(
         "local measurements (beside --out NAME.csv: NAME.detectors.csv, NAME.tiles.csv, NAME.vehicles.csv)"
@@ -346,7 +365,7 @@ def build_parser() -> argparse.ArgumentParser:
         _add_field(b, f)
     v = r.add_argument_group("video")
     for f in VIDEO:
-        _add_field(v, f)
+        _add_field(v, f, **_PATH_DEFAULT.get(f.name, {}))
 
     s = sub.add_parser("sweep", help="density sweep; one row per density (fundamental diagram)")
     _add_model_options(s)
@@ -397,10 +416,8 @@ def _model(args, **where):
         value = getattr(args, f.name)
         if value is None:
             continue
-        if f.name not in model.fields or f.name in model.fixed:
-            own = ", ".join(g.option for g in model.fields if g.option and g.name not in COUNTS)
-            fixed = f" ({f.name} is {model.fixed[f.name]} in {model.name})" if f.name in model.fixed else ""
-            raise ParameterError(f.name, f"not a parameter of {model.id}{fixed}; it takes {own}")
+        if not model.takes(f.name):
+            raise model.not_a_parameter(f.name)
         if f.type == "numbers":  # given, so not empty (a dock's may be)
             if not value.strip():
                 raise ParameterError(f.name, f"expected comma-separated numbers, got {shown(value)}")
@@ -521,11 +538,13 @@ def _check_outputs(outputs) -> None:
     for option, path, with_sidecar in outputs:
         if path is None:
             continue
+        if not str(path).strip():  # (Path('') is '.')
+            raise UsageError(f"{option}: expected a file name, got {shown(str(path))}")
         p = Path(path)
         if with_sidecar and p.suffix.lower() == ".json":
             raise UsageError(f"{option}: a .json name is taken by the sidecar; choose another name than {p}")
         for what in ("", "its sidecar ") if with_sidecar else ("",):
-            q = sidecar_path(p) if what else p
+            q = sidecar_path(p) if what else path  # (the name as given: Path drops a trailing '/')
             try:
                 target = check_output_path(q)
             except OutputPathError as exc:
@@ -535,6 +554,11 @@ def _check_outputs(outputs) -> None:
                     f"{option}: {what}{q} is also written by {seen[target]}; choose another name"
                 )
             seen[target] = option if not what else f"the sidecar of {option}"
+
+
+def check_outputs(outputs) -> None:
+    """:func:`_check_outputs` for the app's headless commands (``vdrgui phase-figure --out``)."""
+    _check_outputs(outputs)
 
 
 def _check_run_memory(steps: int, rows: int, cells: int, rows_option: str) -> None:
@@ -627,7 +651,7 @@ def cmd_run(args, argv) -> None:
 
     road = road_from_texts(args.light, args.slow_zone, params)
     _check_outputs(
-        [("--out", args.out, True), ("--history", args.history, False), ("--video", args.video or None, False)]
+        [("--out", args.out, True), ("--history", args.history, False), ("--video", args.video, False)]
         + [(option, path, False) for option, (path, _) in local.items()]
     )
     video = _video_options(args)
@@ -682,7 +706,7 @@ def _video_options(args) -> dict | None:
     if args.video_kind not in VIDEO["video_kind"].choices:
         raise ParameterError("video_kind", f"must be timespace or ring, got {shown(args.video_kind)}")
     given = [f.option for f in VIDEO if f.name != "video" and getattr(args, f.name) != f.default]
-    if not args.video:
+    if args.video is None:
         if given:
             raise UsageError(f"{given[0]}: needs --video (the file to record)")
         return None
@@ -766,8 +790,9 @@ def _cmd_sweep_like(args, argv, kind: str) -> None:
             bar.close()
         threads, where = backend.threads, backend.describe()
     _stop_if_interrupted()
-    with AtomicOutputs() as files:
-        files.write_text(args.out, sweep_csv(result) if kind == "sweep" else histogram_csv(result))
+    table = sweep_csv(result) if kind == "sweep" else histogram_csv(result)
+    with _or_rescue(args.out, table), AtomicOutputs() as files:
+        files.write_text(args.out, table)
         doc = sweep_sidecar(result, argv, threads, kind, backend=where)
         if local is not None:
             from .formats import LOCAL_POINT_COLUMNS, local_points_table, table_csv_lines
@@ -780,15 +805,20 @@ def _cmd_sweep_like(args, argv, kind: str) -> None:
 def cmd_phase(args, argv) -> None:
     from .formats import local_path
     from .outputs import AtomicOutputs
-    from .phase import PhaseMaps, save_phase_bytes, write_phase
+    from .phase import PhaseMaps, check_saveable, save_phase_bytes, write_phase
 
     spec = _phase_spec(args)
     chosen = _backend_options(args)
     points = local_path(args.out, "points")
-    save = args.save or None
+    save = args.save
     if save is not None and Path(save).suffix.lower() != ".npz":
         raise UsageError(f"--save: a saved result is an .npz file, got {shown(save)}")
     _check_outputs([("--out", args.out, True), ("--out", points, False), ("--save", save, False)])
+    if save is not None:
+        try:  # the saved file can hold everything this run has (and re-opens): before any work
+            check_saveable(spec)
+        except ValueError as exc:
+            raise UsageError(f"--save: {shown(str(exc)).strip(chr(39))}") from None
     with _make_backend(chosen) as backend:
         bar = _Progress("phase")
         try:
@@ -799,10 +829,47 @@ def cmd_phase(args, argv) -> None:
     _stop_if_interrupted()
     result.backend = {**where, "threads": threads}  # (kept in --save's file, as the app keeps it)
     maps = PhaseMaps(spec, result)
-    with AtomicOutputs() as files:
+    saved, lost = None, None
+    if save is not None:
+        try:
+            saved = save_phase_bytes(spec, result, Path(args.out).stem)
+        except Exception as exc:  # (checked upfront: a defect) the tables are still written
+            lost = f"--save: {save} not written ({type(exc).__name__}: {shown(str(exc))})"
+    from .phase import phase_csv
+
+    with _or_rescue(args.out, phase_csv(spec, maps)), AtomicOutputs() as files:
         write_phase(files, args.out, spec, maps, argv, threads, backend=where)
-        if save is not None:
-            files.write_bytes(save, save_phase_bytes(spec, result, Path(args.out).stem))
+        if saved is not None:
+            files.write_bytes(save, saved)
+    if lost is not None:
+        raise RunFailure(f"{lost}; the computed tables were written: {args.out}, {points}")
+
+
+class _or_rescue:
+    """Around the publishing of a computed result: an OSError there (a disk that filled, a folder
+    removed during the run) keeps the main table ``text`` of ``out`` in a file of the temporary
+    folder and says where (RunFailure, exit 1): computed work is never lost silently."""
+
+    def __init__(self, out, text: str):
+        self.out, self.text = out, text
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None or not issubclass(exc_type, OSError):
+            return False
+        import tempfile
+
+        reason = exc.strerror or str(exc)
+        try:
+            fd, kept = tempfile.mkstemp(prefix=f"vdr-tca-{Path(self.out).stem[:40]}-", suffix=".csv")
+            with os.fdopen(fd, "w", encoding="utf-8") as f:
+                f.write(self.text)
+        except OSError as again:
+            raise RunFailure(f"--out: cannot write {self.out}: {reason}; the result could not be kept "
+                             f"elsewhere either ({again.strerror or again})") from None  # fmt: skip
+        raise RunFailure(f"--out: cannot write {self.out}: {reason}; the computed table is kept in {kept}") from None
 
 
 def _scaled(exp, scale: float):

@@ -33,7 +33,7 @@ from . import __version__, models, units
 from .observables import SCALARS, SERIES
 from .parameters import MAX_VMAX, Measurement, ModelParameters, NoiseRamp, RuleParameters
 from .schema import ParameterError, shown
-from .sweep.spec import FAMILY_KEYS, MAX_POINTS, MAX_RUNS, Curve, SweepSpec, check_family_value
+from .sweep.spec import FAMILY_KEYS, MAX_POINTS, MAX_RUNS, Curve, SweepSpec, check_family_value, family_type
 
 #: The columns of a sweep CSV, in order (docs/conventions.md), before the optional ``*_sem`` columns.
 #: A sweep point's columns: where it is, then each statistic (observables.SCALARS), followed by
@@ -376,8 +376,9 @@ def measurement_to_dict(m: Measurement) -> dict:
 
 
 def measurement_from_dict(d: dict, where: str = "measurement") -> Measurement:
-    """The inverse of :func:`measurement_to_dict`, strict (``distributions`` may be missing: true)."""
-    checked_fields(d, where, ("transient", "steps", "segments", "time_gap"), ("distributions",))
+    """The inverse of :func:`measurement_to_dict`, strict (``distributions`` may be missing: true;
+    ``segments`` missing: the ring's, as when not given)."""
+    checked_fields(d, where, ("transient", "steps", "time_gap"), ("segments", "distributions"))
     distributions = d.get("distributions", True)
     if not isinstance(distributions, bool):
         refuse(f"{where}.distributions", "true or false", distributions)
@@ -385,7 +386,7 @@ def measurement_from_dict(d: dict, where: str = "measurement") -> Measurement:
         return Measurement(
             checked_int(d["transient"], f"{where}.transient"),
             checked_int(d["steps"], f"{where}.steps"),
-            checked_int(d["segments"], f"{where}.segments"),
+            None if "segments" not in d else checked_int(d["segments"], f"{where}.segments"),
             checked_text(d["time_gap"], f"{where}.time_gap", 100),
             distributions,
         )
@@ -507,9 +508,10 @@ LOCAL_KINDS = ("detectors", "tiles", "vehicles")
 
 def local_path(out, kind: str) -> Path:
     """The file of a local table beside ``out``: NAME.csv -> NAME.detectors.csv, NAME.tiles.csv,
-    NAME.vehicles.csv."""
+    NAME.vehicles.csv. (An ``out`` with no file name -- '', '.' -- gives itself: the check of
+    ``out``, which comes first, refuses it.)"""
     base = Path(out)
-    return base.with_name(f"{base.stem}.{kind}.csv")
+    return base.with_name(f"{base.stem}.{kind}.csv") if base.name not in ("", ".", "..") else base
 
 
 def local_table(kind: str, params, points=None, tiles=None, records=None) -> tuple[dict, dict]:
@@ -667,12 +669,20 @@ def road_from_dict(d, where: str = "road"):
     if d["light"] is not None:
         at = f"{where}.light"
         checked_fields(d["light"], at, ("position", "red", "green", "offset"))
-        light = TrafficLight(**{k: checked_int(v, f"{at}.{k}") for k, v in d["light"].items()})
+        light = _road_part(TrafficLight, d["light"], at)
     if d["slow_zone"] is not None:
         at = f"{where}.slow_zone"
         checked_fields(d["slow_zone"], at, ("start", "end", "vmax"))
-        zone = SlowZone(**{k: checked_int(v, f"{at}.{k}") for k, v in d["slow_zone"].items()})
+        zone = _road_part(SlowZone, d["slow_zone"], at)
     return Road(light, zone)
+
+
+def _road_part(cls, d: dict, where: str):
+    """A light or a slow zone from its checked fields; its own range checks as FileFormatError."""
+    try:
+        return cls(**{k: checked_int(v, f"{where}.{k}") for k, v in d.items()})
+    except ParameterError as exc:
+        raise FileFormatError(f"{where}: {exc.reason}") from None
 
 
 def sweep_spec_from_dict(d: dict, where: str = "sweep"):
@@ -696,6 +706,7 @@ def sweep_spec_from_dict(d: dict, where: str = "sweep"):
             if not isinstance(kv, list | tuple) or len(kv) != 2:
                 refuse(f"{at}.changes", "[name, value] pairs", kv)
             key, value = kv
+            key = models.parameter_name(key)  # (the option's spelling too: p-t, lambda)
             if not isinstance(key, str) or key not in FAMILY_KEYS:
                 raise FileFormatError(
                     f"{at}.changes: {shown(key)} is not a family parameter ({', '.join(FAMILY_KEYS)})"
@@ -704,8 +715,8 @@ def sweep_spec_from_dict(d: dict, where: str = "sweep"):
                 raise FileFormatError(f"{at}.changes: {key} is changed twice")
             if key == "vmax":
                 checked_int(value, f"{at}.changes.vmax")
-            elif key == "init":
-                checked_text(value, f"{at}.changes.init", 100)
+            elif family_type(key) is str:  # init, update, variant
+                checked_text(value, f"{at}.changes.{key}", 100)
             else:
                 checked_number(value, f"{at}.changes.{key}")
             try:
