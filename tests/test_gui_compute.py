@@ -183,7 +183,7 @@ def test_cancel_while_a_scheduler_is_being_reached_ends_at_once(qtbot, window):
         qtbot.waitUntil(lambda: bool(returned), timeout=4_000)
         assert time.monotonic() - t0 < 3.0  # OPEN_CANCEL_WAIT (1 s) and the process's end
         assert not returned[0].completed.any()
-        assert window.sweep_dock.status.text() == "cancelled: 0 of 10 runs kept (0 %)"  # not "connecting"
+        assert window.sweep_dock.status.text() == "cancelled at 0 % of the work: 0 of 10 runs kept (0 %)"  # not "connecting"
     finally:
         silent.close()
 

@@ -264,7 +264,10 @@ def test_progress_bar_and_text_agree_while_running_and_after_cancel(qtbot, windo
     qtbot.waitUntil(lambda: "cancelled" in dock.status.text(), timeout=30_000)
     kept, total = int(sweeps.result.completed.sum()), sweeps.result.completed.size
     assert f"{kept} of {total} runs kept ({int(100 * kept / total)} %)" in dock.status.text()
-    assert bar.text() == f"{int(100 * kept / total)}%"
+    # The bar stays at the work done (never back to the share of runs kept), as the text says.
+    work = bar.value() // 10
+    assert bar.text() == f"{work}%" and f"cancelled at {work} % of the work" in dock.status.text()
+    assert work >= int(100 * kept / total)
     derived = window.views["fundamental"].derived.text()
     assert "appear when the sweep is done" not in derived and f"Stopped with {kept} of {total}" in derived
 

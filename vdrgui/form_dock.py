@@ -100,7 +100,10 @@ class FormDock(Dock):
         self.setWidget(outer)
         self.start_button.clicked.connect(self.request_start)
         self.cancel_button.clicked.connect(self.cancel_requested)
+        #: The clock progress is timed with (tests drive their own).
+        self.clock = time.perf_counter
         self._t0 = 0.0
+        self._first_report = None
         self._main_text, self._where, self._notice = "", "", ""
         self._opening = False  # the backend is still being opened (its "starting …" shown)
 
@@ -168,6 +171,13 @@ class FormDock(Dock):
         raise NotImplementedError
 
     # -- progress ----------------------------------------------------------------------------
+    #: No time left is estimated before the work has gone on this long since its first report,
+    #: and this share of it has been done since: the first reports come while the worker process
+    #: starts, its backend opens and the first chunks run, and an estimate from them (or from the
+    #: time since Start) was three times too long.
+    ESTIMATE_AFTER_S = 2.0
+    ESTIMATE_AFTER_WORK = 0.05
+
     def running(self, on: bool, text: str = ""):
         self.start_button.setEnabled(True)
         if not on and self.cancel_button.hasFocus():
@@ -176,7 +186,8 @@ class FormDock(Dock):
             self.start_button.setFocus(QtCore.Qt.FocusReason.OtherFocusReason)
         self.cancel_button.setEnabled(on)
         if on:
-            self._t0 = time.perf_counter()
+            self._t0 = self.clock()
+            self._first_report = None  # (time, work done) of the run's first progress report
             self.progress.setValue(0)
             self._where, self._notice = "", ""
         self._status(text)
@@ -218,22 +229,39 @@ class FormDock(Dock):
         self.progress.setValue(int(1000 * done / total) if total else 0)
         self._status(f"opened {name}: {done} of {total} runs")
 
+    def elapsed(self) -> float:
+        """Seconds since Start: what the progress text and the final time both count."""
+        return self.clock() - self._t0
+
     def show_progress(self, done: int, total: int):
         """``done`` of ``total`` units of work (vehicle-steps): bar and text show the same whole
-        per cent (rounded down, so 100 % only when everything is done)."""
+        per cent (rounded down, so 100 % only when everything is done), and never less than
+        shown before. The time left is the work left at the rate measured since the first report
+        (see :attr:`ESTIMATE_AFTER_S`), none before."""
         frac = done / total if total else 1.0
-        percent = int(100 * frac)
-        self.progress.setValue(10 * percent)
-        elapsed = time.perf_counter() - self._t0
-        left = elapsed * (1 - frac) / frac if frac > 0.01 else float("nan")
+        self._set_bar(int(100 * frac))
+        percent = self.progress.value() // 10
+        now, elapsed = self.clock(), self.elapsed()
+        if self._first_report is None:
+            self._first_report = (now, done)
+        t1, done1 = self._first_report
+        left = float("nan")
+        if now - t1 >= self.ESTIMATE_AFTER_S and total and (done - done1) / total >= self.ESTIMATE_AFTER_WORK:
+            left = (total - done) * (now - t1) / (done - done1)
         self._status(
             f"{percent} % of the work — {elapsed:.0f} s elapsed"
             + (f", about {left:.0f} s left" if left == left else "")
         )
 
-    def show_finished(self, kept: int, total: int, elapsed: float):
-        """The run has reported: complete, or cancelled with ``kept`` of ``total`` runs (the bar
-        then shows the runs kept, as the text says)."""
+    def _set_bar(self, percent: int) -> None:
+        """The bar at ``percent`` (whole per cent), never back from what it shows in this run."""
+        self.progress.setValue(max(self.progress.value(), 10 * percent))
+
+    def show_finished(self, kept: int, total: int):
+        """The run has reported: complete (in the seconds since Start, as the progress counted
+        them), or cancelled with ``kept`` of ``total`` runs (the bar stays at the work done; the
+        text says how many runs were kept whole)."""
+        elapsed = self.elapsed()
         self.running(False)
         if self._opening:  # cancelled before its backend opened: it never ran anywhere
             self._where, self._opening = "", False
@@ -241,5 +269,8 @@ class FormDock(Dock):
             self.progress.setValue(1000)
             self._status(f"done: {total} runs in {elapsed:.1f} s")
         else:
-            self.progress.setValue(int(1000 * kept / total) if total else 0)
-            self._status(f"cancelled: {kept} of {total} runs kept ({int(100 * kept / total)} %)")
+            self._set_bar(int(100 * kept / total) if total else 0)
+            work = self.progress.value() // 10
+            self._status(
+                f"cancelled at {work} % of the work: {kept} of {total} runs kept ({int(100 * kept / total)} %)"
+            )

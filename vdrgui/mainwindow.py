@@ -434,9 +434,9 @@ class MainWindow(QtWidgets.QMainWindow):
         kept, total = int(r.completed.sum()), r.completed.size
         if self.sweep_controller.kind == PHASE:
             maps = self.phase_view.maps
-            self.phase_dock.show_finished(kept, total, r.elapsed, (int(maps.done.sum()), maps.done.size))
+            self.phase_dock.show_finished(kept, total, (int(maps.done.sum()), maps.done.size))
         else:
-            self.sweep_dock.show_finished(kept, total, r.elapsed)
+            self.sweep_dock.show_finished(kept, total)
 
     def _sweep_failed(self, message: str):
         self._run_dock(self.sweep_controller.kind).running(False, f"failed: {message.splitlines()[0]}")

@@ -91,9 +91,9 @@ class PhaseDock(FormDock):
         if built is not None:
             self.start_requested.emit(built)
 
-    def show_finished(self, kept: int, total: int, elapsed: float, cells: tuple[int, int] | None = None):
+    def show_finished(self, kept: int, total: int, cells: tuple[int, int] | None = None):
         """As the Sweep dock, and how many of the cells are done (``cells``: done, all)."""
-        super().show_finished(kept, total, elapsed)
+        super().show_finished(kept, total)
         if cells is not None:
             self.status.setText(f"{self.status.text()}; {cells[0]} of {cells[1]} cells")
 
