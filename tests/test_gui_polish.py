@@ -59,3 +59,47 @@ def test_the_bar_never_goes_back_and_the_final_time_is_the_one_counted(sweep_doc
     dock.show_finished(4, 100)
     assert dock.progress.value() == 80
     assert dock.status.text().startswith("cancelled at 8 % of the work: 4 of 100 runs kept (4 %)")
+
+
+# -- every refused field at once -------------------------------------------------------------------
+def _type(qtbot, field, text):
+    field.setFocus()
+    field.selectAll()
+    qtbot.keyClicks(field, text)
+
+
+@pytest.mark.parametrize("make", [SweepDock, PhaseDock], ids=["sweep", "phase"])
+def test_every_bad_field_of_a_run_dock_is_refused_at_once_and_each_clears_when_fixed(qtbot, make):
+    dock = make()
+    qtbot.addWidget(dock)
+    dock.show()
+    started = []
+    dock.start_requested.connect(lambda *a: started.append(a))
+    _type(qtbot, dock.fields["densities"], "abc")
+    _type(qtbot, dock.fields["p"], "1.5")
+    _type(qtbot, dock.fields["steps"], "-3")
+    dock.request_start()
+    assert not started
+    shown = {n for n, e in dock.errors.items() if not e.isHidden()}
+    assert shown == {"densities", "p", "steps"}
+    assert "[0, 1]" in dock.errors["p"].text()
+    assert dock.status.text() == "not started: 3 fields need correcting"
+    # Fixing p takes its refusal away as it is typed (not at the next Start); the others stay.
+    _type(qtbot, dock.fields["p"], "0.5")
+    qtbot.waitUntil(lambda: dock.errors["p"].isHidden(), timeout=2000)
+    assert not dock.errors["densities"].isHidden() and not dock.errors["steps"].isHidden()
+    _type(qtbot, dock.fields["densities"], "0.1:0.5:3")
+    _type(qtbot, dock.fields["steps"], "100")
+    qtbot.waitUntil(lambda: not dock.inputs.has_errors(), timeout=2000)
+    dock.request_start()
+    assert len(started) == 1
+
+
+def test_a_refused_reset_says_so_in_the_status_bar_with_every_bad_field(qtbot, window):
+    dock = window.params_dock
+    _type(qtbot, dock.fields["density"], "abc")
+    _type(qtbot, dock.fields["p"], "1.5")
+    window.acts["actionReset"].trigger()
+    shown = {n for n, e in dock.errors.items() if not e.isHidden()}
+    assert {"density", "p"} <= shown
+    assert window.statusBar().currentMessage().startswith("Reset refused: 2 fields need correcting")

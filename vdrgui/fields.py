@@ -214,6 +214,10 @@ class FieldForm:
         self.schema_fields: dict[str, Field] = {}  # the fields added with add_field
         self.boxes: dict[str, QtWidgets.QWidget] = {}  # each field's row: the widget and its reason
         self._label_widths: dict[str, int] = {}  # each label's own width
+        #: Texts read in place of what some fields show (see :meth:`every_refusal`).
+        self.standing_in: dict[str, str] = {}
+        #: Called with a field's name when the user edits it (typing, a choice), if set.
+        self.on_edit = None
 
     def add(
         self, name: str, label: str, widget: QtWidgets.QWidget, tip: str = "", row: int = -1
@@ -234,6 +238,8 @@ class FieldForm:
         caption = QtWidgets.QLabel(label)
         self.form.insertRow(row, caption, box)
         self.fields[name], self.errors[name], self.labels[name] = widget, err, caption
+        edited = widget.activated if isinstance(widget, QtWidgets.QComboBox) else widget.textEdited
+        edited.connect(lambda *_a, n=name: self.on_edit is not None and self.on_edit(n))
         self.boxes[name] = box
         # QFormLayout (WrapLongRows) keeps a field beside its label while the width holds the
         # label and the field's least width; but it measures that row's label, not the widest
@@ -386,7 +392,38 @@ class FieldForm:
             box.addItem(text, data)
         return self.add(name, label, box, tip, row)
 
+    def every_refusal(self, build, stand_in, fallback: str):
+        """``build()``, and every field it refuses: after a refusal (a ParameterError) the fields
+        that answer for it are read as ``stand_in(name)`` (a text they take) and it is built
+        again, until no new field is refused. Returns (what it built or None, {field: reason})
+        and shows each reason under its field (``fallback``: a refusal no field answers for).
+        The engine names one field per refusal: without this, one bad field hid the others."""
+        refused: dict[str, str] = {}
+        built = None
+        try:
+            while True:
+                try:
+                    built = build()
+                    break
+                except ParameterError as exc:
+                    names = self.answering(exc.name)
+                    shown_under = names[0] if names else fallback
+                    again = not names or any(n in refused or n in self.standing_in for n in names)
+                    refused.setdefault(shown_under, exc.reason)
+                    if again:  # no field to stand in for, or its stand-in refused too: stop
+                        break
+                    for n in names:
+                        self.standing_in[n] = stand_in(n)
+        finally:
+            self.standing_in = {}
+        self.clear_errors()
+        for name, reason in refused.items():
+            self.show_error(name, reason, fallback)
+        return (None if refused else built), refused
+
     def value(self, name: str) -> str:
+        if name in self.standing_in:
+            return self.standing_in[name]
         w = self.fields[name]
         if isinstance(w, QtWidgets.QComboBox):
             return w.currentData() if w.currentData() is not None else w.currentText()
@@ -403,6 +440,9 @@ class FieldForm:
 
     def row_visible(self, name: str, visible: bool) -> None:
         self.form.setRowVisible(self.fields[name].parentWidget(), visible)
+
+    def has_errors(self) -> bool:
+        return any(not err.isHidden() for err in self.errors.values())
 
     def clear_errors(self) -> None:
         for err in self.errors.values():

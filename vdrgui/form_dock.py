@@ -14,7 +14,7 @@ import time
 from PySide6 import QtCore, QtWidgets
 
 from engine import models
-from engine.schema import SWEEP, ParameterError
+from engine.schema import SWEEP
 
 from .fields import Dock, DockScrollArea, FieldForm
 
@@ -64,6 +64,10 @@ class FormDock(Dock):
         for _, field in schema:
             self.inputs.add_field(field)
         self.fields["model"].currentIndexChanged.connect(lambda: self.show_model(self.value("model")))
+        self.refused: dict[str, str] = {}  # the last validation's refusals, by field
+        self._recheck = QtCore.QTimer(self, singleShot=True, interval=300)
+        self._recheck.timeout.connect(self.validate)
+        self.inputs.on_edit = self._edited
         buttons = QtWidgets.QHBoxLayout()
         self.start_button = QtWidgets.QPushButton("Start")
         self.start_button.setObjectName(f"{prefix}Start")
@@ -158,17 +162,35 @@ class FormDock(Dock):
         """What the fields describe (validated by the engine); raises ParameterError."""
         raise NotImplementedError
 
+    def stand_in(self, name: str) -> str:
+        """The text a refused field is read as while the others are checked: its default."""
+        if name == "densities":
+            return self.default_densities(self._model)
+        field = self.inputs.schema_fields[name]
+        if field.type == "flag":
+            return field.choices[0 if field.default else 1]
+        return field.default if field.type == "choice" else field.text(field.default)
+
+    def _edited(self, _name: str) -> None:
+        """A field edited while refusals are shown: they are checked again shortly (a fixed
+        field's refusal goes, the others stay), not only at the next Start."""
+        if self.inputs.has_errors():
+            self._recheck.start()
+
     def validate(self):
-        """:meth:`build`, or None with the refusal shown under its field."""
-        self._clear_errors()
-        try:
-            return self.build()
-        except ParameterError as exc:
-            self.inputs.show_refusal(exc.name, exc.reason, fallback=self.FALLBACK)
-            return None
+        """:meth:`build`, or None with every refusal shown under its field (FieldForm.every_refusal)."""
+        built, self.refused = self.inputs.every_refusal(self.build, self.stand_in, self.FALLBACK)
+        return built
 
     def request_start(self):
         raise NotImplementedError
+
+    def start_refused(self) -> None:
+        """Start was refused: the status line says why (the reasons are under their fields)."""
+        if not self.is_running:  # (a run going on keeps its progress shown)
+            self._where, self._notice = "", ""
+            n = len(self.refused)
+            self._status(f"not started: {count_text(n, 'field')} {'needs' if n == 1 else 'need'} correcting")
 
     # -- progress ----------------------------------------------------------------------------
     #: No time left is estimated before the work has gone on this long since its first report,

@@ -197,6 +197,7 @@ class MainWindow(QtWidgets.QMainWindow):
         c.noise_changed.connect(self._model_shown)  # a live change is in the status bar's text too
         c.notice.connect(lambda text: self.statusBar().showMessage(text, 15000))
         self.params_dock.reset_requested.connect(self.start_live)
+        self.params_dock.reset_refused.connect(self._reset_refused)
         self.params_dock.noise_edited.connect(lambda changes: c.set_noise(**changes))
         self.canvas.follow_changed.connect(self.acts["actionFollow"].setChecked)
         self.inspector_dock.vehicle_selected.connect(self.frames.select_vehicle)
@@ -352,6 +353,10 @@ class MainWindow(QtWidgets.QMainWindow):
             return False
         self.sweep_controller.cancel()
         return True
+
+    def _reset_refused(self, text: str) -> None:
+        self.params_dock.raise_()  # where the reasons are
+        self.statusBar().showMessage(text, 15000)
 
     def result_view(self, kind: str):
         """The tab that shows results of ``kind``: a sweep's view, or the phase diagram's."""

@@ -24,10 +24,12 @@ RAMP = ("p_start", "p_end", "duration")
 
 
 class ParameterDock(Dock):
-    """Signals: ``noise_edited(dict)`` for live changes, ``reset_requested(LiveConfig)``."""
+    """Signals: ``noise_edited(dict)`` for live changes, ``reset_requested(LiveConfig)``,
+    ``reset_refused(text)`` (what the status bar says: the reasons are under their fields)."""
 
     noise_edited = QtCore.Signal(dict)
     reset_requested = QtCore.Signal(object)
+    reset_refused = QtCore.Signal(str)
 
     def __init__(self, parent=None, live_params=lambda: None):
         """``live_params()``: the parameters the live model runs with now (the live controller's,
@@ -225,6 +227,7 @@ class ParameterDock(Dock):
             break
         for name, reason in refused.items():
             self._show_error(name, reason)
+        self.refused = refused
         return None if refused else built
 
     def _fields_of(self, name: str) -> tuple[str, ...]:
@@ -320,6 +323,8 @@ class ParameterDock(Dock):
     def request_reset(self):
         built = self.validate()
         if built is None:
+            n = len(self.refused)
+            self.reset_refused.emit(f"Reset refused: {n} field{'s need' if n != 1 else ' needs'} correcting (in the Parameters dock)")
             return
         params, transient, road = built
         self._noise_sent = None  # the reset brings the fields' noise, the answer shows it

@@ -88,7 +88,9 @@ class PhaseDock(FormDock):
 
     def request_start(self):
         built = self.validate()
-        if built is not None:
+        if built is None:
+            self.start_refused()
+        else:
             self.start_requested.emit(built)
 
     def show_finished(self, kept: int, total: int, cells: tuple[int, int] | None = None):

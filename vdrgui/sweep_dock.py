@@ -244,6 +244,8 @@ class SweepDock(FormDock):
 
     def request_start(self):
         built = self.validate()
-        if built is not None:
+        if built is None:
+            self.start_refused()
+        else:
             self.start_requested.emit(*built)
 
