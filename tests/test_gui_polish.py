@@ -103,3 +103,39 @@ def test_a_refused_reset_says_so_in_the_status_bar_with_every_bad_field(qtbot, w
     shown = {n for n, e in dock.errors.items() if not e.isHidden()}
     assert {"density", "p"} <= shown
     assert window.statusBar().currentMessage().startswith("Reset refused: 2 fields need correcting")
+
+
+# -- layout ----------------------------------------------------------------------------------------
+def _arrangement(win):
+    out = {}
+    for dock in win.findChildren(QtWidgets.QDockWidget):
+        out[dock.objectName()] = (
+            win.dockWidgetArea(dock),
+            dock.isFloating(),
+            dock.isHidden(),
+            sorted(d.objectName() for d in win.tabifiedDockWidgets(dock)),
+        )
+    out["toolbar"] = (win.toolBarArea(win.toolbar), win.toolbar.isHidden())
+    return out
+
+
+@pytest.mark.qt_log_ignore("This plugin does not support raise")  # (offscreen: a floating dock)
+def test_view_reset_layout_brings_back_the_first_launch_layout(qtbot, window):
+    first = _arrangement(window)
+    sizes = (window.params_dock.width(), window.readout_dock.height())
+    assert window.tabPosition(QtCore.Qt.DockWidgetArea.LeftDockWidgetArea) == QtWidgets.QTabWidget.TabPosition.North
+    window.params_dock.setFloating(True)
+    window.removeDockWidget(window.sweep_dock)
+    window.addDockWidget(QtCore.Qt.DockWidgetArea.RightDockWidgetArea, window.sweep_dock)
+    window.ring_dock.hide()
+    window.readout_dock.setFloating(True)
+    window.toolbar.hide()
+    window.addToolBar(QtCore.Qt.ToolBarArea.LeftToolBarArea, window.toolbar)
+    assert _arrangement(window) != first
+    entries = [a.objectName() for a in window.findChild(QtWidgets.QMenu, "menuView").actions()]
+    assert "actionResetLayout" in entries
+    window.acts["actionResetLayout"].trigger()
+    qtbot.wait(50)
+    assert _arrangement(window) == first
+    assert not window.params_dock.visibleRegion().isEmpty()  # Parameters in front, as at launch
+    assert abs(window.params_dock.width() - sizes[0]) <= 2 and abs(window.readout_dock.height() - sizes[1]) <= 2

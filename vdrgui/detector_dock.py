@@ -58,7 +58,6 @@ class DetectorDock(Dock):
         lay.setContentsMargins(4, 4, 4, 4)
         self.form = QtWidgets.QFormLayout()
         self.form.setFieldGrowthPolicy(QtWidgets.QFormLayout.FieldGrowthPolicy.AllNonFixedFieldsGrow)
-        self.form.setRowWrapPolicy(QtWidgets.QFormLayout.RowWrapPolicy.WrapLongRows)
         self.inputs = FieldForm(self.form, "detector_", "detectorError_")
         self.fields, self.errors = self.inputs.fields, self.inputs.errors
         for field in DETECTORS.fields:

@@ -207,6 +207,10 @@ class FieldForm:
 
     def __init__(self, form: QtWidgets.QFormLayout, field_prefix: str, error_prefix: str):
         self.form = form
+        # One rule for every form: each label beside its field, never above it (a row wrapped
+        # under its label beside rows that were not read as two layouts); the dock is as wide
+        # as its widest row (DockScrollArea).
+        form.setRowWrapPolicy(QtWidgets.QFormLayout.RowWrapPolicy.DontWrapRows)
         self.field_prefix, self.error_prefix = field_prefix, error_prefix
         self.fields: dict[str, QtWidgets.QWidget] = {}
         self.errors: dict[str, QtWidgets.QLabel] = {}
@@ -241,11 +245,10 @@ class FieldForm:
         edited = widget.activated if isinstance(widget, QtWidgets.QComboBox) else widget.textEdited
         edited.connect(lambda *_a, n=name: self.on_edit is not None and self.on_edit(n))
         self.boxes[name] = box
-        # QFormLayout (WrapLongRows) keeps a field beside its label while the width holds the
-        # label and the field's least width; but it measures that row's label, not the widest
-        # one the fields are placed after, and leaves out the spacing between the two: a field
-        # would be squeezed by the difference. So every label is as wide as the widest, and
-        # each field asks for that spacing more (see _FieldBox).
+        # QFormLayout's least width is a row's label and the field's least width; but it
+        # measures that row's label, not the widest one the fields are placed after, and leaves
+        # out the spacing between the two: a field would be squeezed by the difference. So every
+        # label is as wide as the widest, and each field asks for that spacing more (_FieldBox).
         self._label_widths[name] = caption.sizeHint().width()
         self._same_label_widths()
         return widget

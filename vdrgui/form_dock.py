@@ -54,8 +54,6 @@ class FormDock(Dock):
         self.form = QtWidgets.QFormLayout()
         self._rows.addLayout(self.form)
         self.form.setFieldGrowthPolicy(QtWidgets.QFormLayout.FieldGrowthPolicy.AllNonFixedFieldsGrow)
-        # A narrow dock puts a field that does not fit beside its label under it.
-        self.form.setRowWrapPolicy(QtWidgets.QFormLayout.RowWrapPolicy.WrapLongRows)
         self.inputs = FieldForm(self.form, f"{prefix}_", f"{prefix}Error_")
         self.fields, self.errors = self.inputs.fields, self.inputs.errors
         self._model = models.DEFAULT_MODEL

@@ -157,21 +157,42 @@ class MainWindow(QtWidgets.QMainWindow):
         self.phase_dock = PhaseDock(self)
         self.ring_dock = RingDock(self)
         self.detector_dock = DetectorDock(self.detectors, self)
+        # The docks' tabs above them, where the eye looks first (below, they were missed).
+        self.setTabPosition(QtCore.Qt.DockWidgetArea.AllDockWidgetAreas, QtWidgets.QTabWidget.TabPosition.North)
+        self.arrange_docks(ring=False)
+
+    def arrange_docks(self, ring: bool = True) -> None:
+        """The first launch's arrangement: Parameters | Sweep | Phase | Detectors tabbed at the
+        left (Parameters in front), the readouts above the inspector at the right and, with
+        ``ring``, the ring road tabbed behind the inspector; every dock shown and docked, the
+        toolbar at the top (View → Reset layout)."""
         left, right = (
             QtCore.Qt.DockWidgetArea.LeftDockWidgetArea,
             QtCore.Qt.DockWidgetArea.RightDockWidgetArea,
         )
-        self.addDockWidget(left, self.params_dock)
-        self.addDockWidget(left, self.sweep_dock)
+        for dock in (self.params_dock, self.sweep_dock, self.phase_dock, self.detector_dock):
+            dock.setFloating(False)
+            self.addDockWidget(left, dock)
+            dock.show()
         self.tabifyDockWidget(self.params_dock, self.sweep_dock)
-        self.addDockWidget(left, self.phase_dock)
         self.tabifyDockWidget(self.sweep_dock, self.phase_dock)
-        self.addDockWidget(left, self.detector_dock)
         self.tabifyDockWidget(self.phase_dock, self.detector_dock)
         self.params_dock.raise_()
-        self.addDockWidget(right, self.readout_dock)
-        self.addDockWidget(right, self.inspector_dock)
-        self.addDockWidget(right, self.ring_dock)  # tabbed with the inspector: see __init__
+        for dock in (self.readout_dock, self.inspector_dock, self.ring_dock):
+            dock.setFloating(False)
+            self.addDockWidget(right, dock)
+            dock.show()
+        if ring:
+            self.tabifyDockWidget(self.inspector_dock, self.ring_dock)
+            self.inspector_dock.raise_()
+
+    def reset_layout(self) -> None:
+        """View → Reset layout: the docks and toolbar as on a first launch, sized as then."""
+        self.arrange_docks()
+        self.addToolBar(QtCore.Qt.ToolBarArea.TopToolBarArea, self.toolbar)
+        self.toolbar.show()
+        self.layout().activate()  # (the docks placed before they are sized)
+        self.window_layout.first_launch_sizes()
 
     def _build_status(self):
         sb = self.statusBar()

@@ -108,6 +108,12 @@ ACTIONS = (
         tip="6 × 6 cells of p0 and p, each a sweep of 30 densities from a free and a jammed start (K = 300): "
         "about 10 s",
     ),
+    Action(
+        "actionResetLayout",
+        "Reset layout",
+        lambda w: w.reset_layout(),
+        tip="Every dock and the toolbar back where and as large as on the first launch",
+    ),
     Action("actionQuit", "Quit", lambda w: w.close(), StandardKey.Quit),
     Action("actionOpenSweep", "Open saved sweep…", lambda w: w.files.open_sweep_dialog()),
     Action(
@@ -168,7 +174,7 @@ MENUS = (
         "&View",
         "menuView",
         ("parameterDock", "sweepDock", "phaseDock", "detectorDock", "readoutDock", "inspectorDock", "ringDock", "runToolbar", None)
-        + ("actionFollow", "actionRealUnits"),
+        + ("actionFollow", "actionRealUnits", None, "actionResetLayout"),
     ),
     ("&Help", "menuHelp", ("actionShortcuts", "actionAbout")),
 )

@@ -39,8 +39,6 @@ class ParameterDock(Dock):
         body = QtWidgets.QWidget()
         self.form = QtWidgets.QFormLayout(body)
         self.form.setFieldGrowthPolicy(QtWidgets.QFormLayout.FieldGrowthPolicy.AllNonFixedFieldsGrow)
-        # A narrow dock puts a field that does not fit beside its label under it.
-        self.form.setRowWrapPolicy(QtWidgets.QFormLayout.RowWrapPolicy.WrapLongRows)
         self.inputs = FieldForm(self.form, "field_", "error_")
         self.fields, self.errors = self.inputs.fields, self.inputs.errors
         self._model = models.DEFAULT_MODEL
@@ -50,12 +48,26 @@ class ParameterDock(Dock):
         self.pending = QtWidgets.QLabel("")
         self.pending.setObjectName("pendingLabel")
         self.pending.setStyleSheet("color: #a05a00;")
-        self.form.addRow(self.pending)
+        self.pending.setWordWrap(True)
         self.reset_button = QtWidgets.QPushButton("Apply && Reset")
         self.reset_button.setObjectName("resetButton")
         self.reset_button.clicked.connect(self.request_reset)
-        self.form.addRow(self.reset_button)
-        self.setWidget(DockScrollArea(body))
+        # "Changes apply on Reset" and Apply & Reset stay in view under the fields, which
+        # scroll (as the Sweep dock's Start): a multi-cell model's rows pushed them below the fold.
+        controls = QtWidgets.QWidget(objectName="parameterControls")
+        pinned = QtWidgets.QVBoxLayout(controls)
+        pinned.setContentsMargins(6, 4, 6, 4)
+        pinned.addWidget(self.pending)
+        pinned.addWidget(self.reset_button)
+        self.pending.setMinimumHeight(self.pending.fontMetrics().lineSpacing())
+        outer = QtWidgets.QWidget()
+        column = QtWidgets.QVBoxLayout(outer)
+        column.setContentsMargins(0, 0, 0, 0)
+        column.setSpacing(0)
+        self.scroll = DockScrollArea(body)
+        column.addWidget(self.scroll, 1)
+        column.addWidget(controls)
+        self.setWidget(outer)
         self._live_params = live_params
         #: The noise sent to the running model and not yet answered (as sent: p_by_speed, or a zoo
         #: model's live fields by name), or None: the model runs it from its next command on, so

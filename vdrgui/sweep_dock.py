@@ -59,7 +59,6 @@ class SweepDock(FormDock):
         box.setObjectName("sweepCompute")
         form = QtWidgets.QFormLayout(box)
         form.setFieldGrowthPolicy(QtWidgets.QFormLayout.FieldGrowthPolicy.AllNonFixedFieldsGrow)
-        form.setRowWrapPolicy(QtWidgets.QFormLayout.RowWrapPolicy.WrapLongRows)
         self.compute = FieldForm(form, "compute_", "computeError_")
         for field in COMPUTE:
             self.compute.add_field(field)

@@ -83,7 +83,15 @@ class WindowLayout:
             self._wait_for_maximise = bool(w.windowState() & full) and not self._default
         if not self._default:
             return
-        self._default = False  # first launch: share the height and width sensibly
+        self._default = False
+        self.first_launch_sizes()
+
+    def first_launch_sizes(self) -> None:
+        """The first launch's dock sizes: the height and width shared sensibly (also View →
+        Reset layout)."""
+        w = self.window
+        if self._shares:
+            self._shares.clear()  # (the shares set by hand go with the layout)
         width, height = w.width(), w.height()
         # The parameters as wide as their fields want (none under its label) if that is at most
         # a quarter of the width; the readouts and inspector about a third.
