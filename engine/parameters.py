@@ -356,14 +356,16 @@ class ModelParameters:  # the VDR-TCA's; RuleParameters below holds every other 
             changes.pop("p", None)
         return replace(self, **changes)
 
-    def label(self) -> str:
-        """A short human-readable description, e.g. for a legend or a window title."""
+    def label(self, vehicles: bool = True) -> str:
+        """A short human-readable description, e.g. for a legend or a window title; without N
+        (``vehicles=False``) for a curve of a density sweep, whose N is each point's."""
         noise = (
             f"p0={self.p0:g}, p={self.p:g}"
             if self.p is not None
             else "p_v=(" + ", ".join(f"{x:g}" for x in self.p_by_speed) + ")"
         )
-        return f"K={self.cells}, N={self.vehicles}, vmax={self.vmax}, {noise}, {self.init}"
+        count = f"N={self.vehicles}, " if vehicles else ""
+        return f"K={self.cells}, {count}vmax={self.vmax}, {noise}, {self.init}"
 
 
 #: The parameters every model has (the lattice, the start, the noise stream), in this order.
@@ -532,14 +534,15 @@ class RuleParameters:
                 values[name] = changes.pop(name)
         return replace(self, values=tuple(values.items()), **changes)
 
-    def label(self) -> str:
-        """A short human-readable description, e.g. for a legend or a window title."""
+    def label(self, vehicles: bool = True) -> str:
+        """A short human-readable description, e.g. for a legend or a window title; without N
+        (``vehicles=False``) for a curve of a density sweep, whose N is each point's."""
         own = ", ".join(
             f"{name}={value:g}" if isinstance(value, float) else f"{name}={value}"
             for name, value in self.values
         )
         return (
-            f"{self.spec.name}: K={self.cells}, N={self.vehicles}, vmax={self.vmax}"
+            f"{self.spec.name}: K={self.cells}" + (f", N={self.vehicles}" if vehicles else "") + f", vmax={self.vmax}"
             + (f", {own}" if own else "")
             + f", {self.init}"
         )

@@ -69,7 +69,7 @@ def test_readings_while_running_are_the_engines(qtbot, window):
     shown = lambda col: [dock.table.item(r, col).text() for r in range(3)]  # noqa: E731
     qtbot.waitUntil(lambda: shown(1) == [str(n) for n in latest["count"]], timeout=5000)
     assert shown(0) == ["3", "50", "120"]
-    assert shown(3) == [f"{q * 3600:.0f}" for q in latest["flow"]]
+    assert shown(2) == [f"{q:.3f}" for q in latest["flow"]]
     assert latest["window_steps"].tolist() == [25, 25, 25]
     assert window.canvas.detectors == [3, 50, 120]  # marked on the diagram
 
@@ -209,7 +209,8 @@ def test_tile_maps_and_local_points_show_data(qtbot, window):
     assert len(kq.getData()[0]) == np.isfinite(tiles["speed"][full]).sum()
     window.acts["actionRealUnits"].setChecked(True)
     assert "veh/km" in view.maps[0].titleLabel.text
-    assert "veh/km" in window.detector_dock.table.horizontalHeaderItem(7).toolTip()
+    assert "veh/km" in window.detector_dock.table.horizontalHeaderItem(6).toolTip()
+    assert "veh/h" in window.detector_dock.table.horizontalHeaderItem(2).toolTip()
     assert "veh/km" in window.detector_dock.units.text()
 
 

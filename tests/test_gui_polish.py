@@ -139,3 +139,75 @@ def test_view_reset_layout_brings_back_the_first_launch_layout(qtbot, window):
     assert _arrangement(window) == first
     assert not window.params_dock.visibleRegion().isEmpty()  # Parameters in front, as at launch
     assert abs(window.params_dock.width() - sizes[0]) <= 2 and abs(window.readout_dock.height() - sizes[1]) <= 2
+
+
+def test_the_detector_table_shows_every_column_and_whole_values_for_a_fast_model(qtbot, open_window):
+    """A KKW's speeds reach 60.00 cells/step: the columns sized for the VDR-TCA's cut them to
+    "59..."; and on a small screen's dock q and v̄t were hidden."""
+    from engine import models
+    from vdrgui.report import clipped_widgets
+
+    win = open_window(models.get("kkw").create(4500, vehicles=50, seed=1))
+    win.resize(1280, 740)  # the first window on a 1366 × 768 screen
+    dock = win.detector_dock
+    dock.raise_()
+    dock.apply_tcaplus()
+    c = win.controller
+    c.set_rate(None)
+    c.run()
+    qtbot.waitUntil(lambda: c.local.latest() is not None, timeout=30_000)
+    qtbot.wait(400)  # the table's next fill (4 Hz)
+    c.pause()
+    for real in (False, True):
+        win.acts["actionRealUnits"].setChecked(real)
+        dock.show_readings()
+        assert dock.hidden_columns == []
+        speeds = [dock.table.item(r, 3).text() for r in range(3)]
+        assert all(s and s != "–" for s in speeds)
+        cut = [e for e in clipped_widgets(win) if e["objectName"] == "detectorTable"]
+        assert cut == [], cut
+
+
+# -- the phase view and the curves' labels ------------------------------------------------------------
+def _two_branches():
+    from engine.parameters import Measurement, ModelParameters
+    from engine.sweep.spec import Curve, SweepSpec
+
+    base = ModelParameters.create(100, vehicles=0, p0=0.5, p=0.1, seed=1)
+    curves = (Curve("free", (("init", "homogeneous"),)), Curve("jam", (("init", "jam"),)))
+    return SweepSpec(base, (10, 20, 30, 40, 50, 60), Measurement(10, 10), curves=curves)
+
+
+@pytest.mark.parametrize("drop, drawn", [(0.004, 0), (0.2, 3)])
+def test_hysteresis_arrows_are_left_out_where_the_drop_is_shorter_than_they_are(qtbot, drop, drawn):
+    import numpy as np
+    import pyqtgraph as pg
+
+    from vdrgui.plots import FundamentalPanel
+
+    spec = _two_branches()
+    result = type("Result", (), {"spec": spec})()
+    k = np.array([0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
+    free = np.array([0.1, 0.2, 0.3, 0.5, 0.45, 0.4])  # capacity 0.5 at k = 0.4
+    jam = np.array([0.1, 0.18, 0.28, 0.5 - drop, 0.5 - drop, 0.4])
+    flow = np.vstack([free, jam])
+    view = pg.GraphicsLayoutWidget()
+    qtbot.addWidget(view)
+    view.resize(500, 400)
+    panel = FundamentalPanel("flow", view.addPlot())
+    view.show()
+    panel._hysteresis(result, k, flow, np.ones_like(flow, bool))
+    arrows = [i for i in panel.plot.items if isinstance(i, pg.ArrowItem)]
+    assert len(arrows) == drawn
+
+
+def test_a_density_sweeps_curve_labels_leave_n_out():
+    from engine.parameters import Measurement, ModelParameters
+    from engine.sweep.spec import Curve, SweepSpec
+    from vdrgui.plots import _curve_labels
+
+    base = ModelParameters.create(300, vehicles=0, seed=1)
+    spec = SweepSpec(base, (10, 20), Measurement(10, 10), curves=(Curve("", ()),))
+    (label,) = _curve_labels(spec)
+    assert label.startswith("K=300, vmax=5") and "N=" not in label
+    assert "N=0" in base.label()  # (a live run's parameters say their N)

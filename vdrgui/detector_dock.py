@@ -19,22 +19,22 @@ from engine.schema import DETECTORS, ParameterError
 
 from .fields import Dock, DockScrollArea, FieldForm
 
-#: The table's columns: (key, header, tooltip, the widest value shown); the rows are numbered by
-#: detector (as in the CSV).
+#: The table's columns: (key, header, tooltip); the rows are numbered by detector (as in the CSV).
+#: The flow, speeds and density are in lattice units or, with km / s, in real ones. Each column is
+#: as wide as the widest value it can show for the model measured (:meth:`DetectorDock._samples`).
 COLUMNS = (
-    ("position", "at", "its cell boundary b (between cells b-1 and b); double-click to move it", "0000"),
-    ("count", "n", "vehicles that crossed it in the latest complete window", "000"),
-    ("flow", "q", "flow: count / window steps [veh/step]", "0.000"),
-    ("flow_vph", "veh/h", "flow in vehicles per hour", "0000"),
-    ("time_mean_speed", "v̄t", "time-mean speed: the arithmetic mean of the crossers' speeds", "00.0"),
-    ("space_mean_speed", "v̄s", "space-mean speed: the harmonic mean of the crossers' speeds", "00.0"),
-    ("occupancy", "occ", "occupancy: the fraction of the window's steps its cell was covered", "0.00"),
-    ("density", "k", "density estimate: q / v̄s", "0.000"),
+    ("position", "at", "its cell boundary b (between cells b-1 and b); double-click to move it"),
+    ("count", "n", "vehicles that crossed it in the latest complete window"),
+    ("flow", "q", "flow: count / window steps"),
+    ("time_mean_speed", "v̄t", "time-mean speed: the arithmetic mean of the crossers' speeds"),
+    ("space_mean_speed", "v̄s", "space-mean speed: the harmonic mean of the crossers' speeds"),
+    ("occupancy", "occ", "occupancy: the fraction of the window's steps its cell was covered"),
+    ("density", "k", "density estimate: q / v̄s"),
 )
 
 
 #: Which columns a narrow dock keeps (the first ALWAYS_SHOWN always; the rest as they fit).
-PRIORITY = ("position", "count", "flow_vph", "space_mean_speed", "occupancy", "density", "flow", "time_mean_speed")
+PRIORITY = ("position", "count", "flow", "space_mean_speed", "occupancy", "density", "time_mean_speed")
 ALWAYS_SHOWN = 3
 
 
@@ -102,19 +102,12 @@ class DetectorDock(Dock):
         header.setSectionResizeMode(QtWidgets.QHeaderView.ResizeMode.Fixed)
         header.setStretchLastSection(False)
         fm = self.table.fontMetrics()
-        self._widths = [max(fm.horizontalAdvance(sample), fm.horizontalAdvance(text)) + 10 for _k, text, _t, sample in COLUMNS]
-        for i, w in enumerate(self._widths):
-            header.resizeSection(i, w)
         rows = self.table.verticalHeader()
         rows.setDefaultSectionSize(fm.height() + 4)
         rows.setSectionResizeMode(QtWidgets.QHeaderView.ResizeMode.Fixed)
         rows.setMinimumWidth(fm.horizontalAdvance("000") + 8)
-        # As wide as the columns always shown; the others are shown as the dock's width allows
-        # (_fit_columns), never a scroll across.
-        bar = self.table.style().pixelMetric(QtWidgets.QStyle.PixelMetric.PM_ScrollBarExtent)
-        keys = [c[0] for c in COLUMNS]
-        first = sum(self._widths[keys.index(k)] for k in PRIORITY[:ALWAYS_SHOWN])
-        self.table.setMinimumWidth(first + rows.minimumWidth() + 2 * self.table.frameWidth() + bar + 2)
+        self._sized_for = None
+        self._size_columns(None)
         self.table.installEventFilter(self)
         self.table.setMinimumHeight(160)
         self.table.itemChanged.connect(self._item_changed)
@@ -171,6 +164,51 @@ class DetectorDock(Dock):
         self._units_text()
 
     hidden_columns: list = []
+
+    def _samples(self, params) -> list[str]:
+        """The widest value each column shows for ``params`` (None: the VDR-TCA's defaults) in
+        the units chosen: a KKW's speeds reach 60.00 cells/step, its boundaries 4499."""
+        cells = params.cells if params is not None else 1000
+        vmax = params.vmax if params is not None else 5
+        cell_m = models.of(params).cell_length_m if params is not None else units.CELL_LENGTH_M
+        window = self.controller.spec.window if self.controller.spec is not None else 100
+        if self.real_units:
+            flow, speed = f"{units.flow_vph(1.0):.0f}", f"{units.speed_kmh(vmax, cell_m):.0f}"
+            density = f"{units.density_per_km(1.0, cell_m):.1f}"
+        else:
+            flow, speed, density = "0.000", f"{vmax:.2f}", "0.000"
+        samples = {
+            "position": str(max(cells - 1, 999)),
+            "count": str(max(window, 999)),
+            "flow": flow,
+            "time_mean_speed": speed,
+            "space_mean_speed": speed,
+            "occupancy": "0.00",
+            "density": density,
+        }
+        return ["8" * len(samples[key]) if key in ("position", "count") else samples[key] for key, *_ in COLUMNS]
+
+    def _size_columns(self, params) -> None:
+        """Each column as wide as its widest value and its header (fixed: changing numbers never
+        lay the dock out again); the table as wide as the columns always shown."""
+        samples = self._samples(params)
+        if samples == self._sized_for:
+            return
+        self._sized_for = samples
+        fm = self.table.fontMetrics()
+        header = self.table.horizontalHeader()
+        self._widths = [
+            max(fm.horizontalAdvance(sample), fm.horizontalAdvance(text)) + 8
+            for (_key, text, _tip), sample in zip(COLUMNS, samples, strict=True)
+        ]
+        for i, w in enumerate(self._widths):
+            header.resizeSection(i, w)
+        bar = self.table.style().pixelMetric(QtWidgets.QStyle.PixelMetric.PM_ScrollBarExtent)
+        keys = [c[0] for c in COLUMNS]
+        first = sum(self._widths[keys.index(k)] for k in PRIORITY[:ALWAYS_SHOWN])
+        rows = self.table.verticalHeader()
+        self.table.setMinimumWidth(first + rows.minimumWidth() + 2 * self.table.frameWidth() + bar + 2)
+        self._fit_columns()
 
     # -- the form ----------------------------------------------------------------------------
     def _cells(self) -> int:
@@ -250,14 +288,16 @@ class DetectorDock(Dock):
     # -- the table ---------------------------------------------------------------------------
     def set_real_units(self, on: bool):
         self.real_units = bool(on)
+        self._size_columns(self.controller.local.state()[1])
         self._headers()
         self.show_readings()
 
     def _headers(self):
         speed, density = ("km/h", "veh/km") if self.real_units else ("cells/step", "veh/cell")
-        for i, (key, text, tip, _sample) in enumerate(COLUMNS):
+        flow = "veh/h" if self.real_units else "veh/step"
+        for i, (key, text, tip) in enumerate(COLUMNS):
             item = QtWidgets.QTableWidgetItem(text)
-            unit = speed if key.endswith("speed") else density if key == "density" else ""
+            unit = speed if key.endswith("speed") else density if key == "density" else flow if key == "flow" else ""
             item.setToolTip(f"{tip} [{unit}]" if unit else tip)
             self.table.setHorizontalHeaderItem(i, item)
         self._units_text()
@@ -268,7 +308,8 @@ class DetectorDock(Dock):
         speed, density = ("km/h", "veh/km") if self.real_units else ("cells/step", "veh/cell")
         hidden = f" Widen the dock for {', '.join(self.hidden_columns)}." if self.hidden_columns else ""
         self.units.setText(
-            f"The latest complete window. q in veh/step, v̄t and v̄s in {speed}, occupancy as a fraction, "
+            f"The latest complete window. q in {'veh/h' if self.real_units else 'veh/step'}, v̄t and v̄s in {speed}, "
+            "occupancy as a fraction, "
             f"k = q / v̄s in {density} (in a jam few vehicles cross, and k underestimates; the occupancy does not)."
             + hidden
         )
@@ -280,7 +321,7 @@ class DetectorDock(Dock):
             self.table.setRowCount(len(positions))
             self.table.setVerticalHeaderLabels([str(d) for d in range(len(positions))])
             for row, b in enumerate(positions):
-                for col, (key, _text, _tip, _sample) in enumerate(COLUMNS):
+                for col, (key, _text, _tip) in enumerate(COLUMNS):
                     item = QtWidgets.QTableWidgetItem(str(b) if key == "position" else "")
                     flags = QtCore.Qt.ItemFlag.ItemIsSelectable | QtCore.Qt.ItemFlag.ItemIsEnabled
                     if key == "position":
@@ -314,10 +355,10 @@ class DetectorDock(Dock):
         if latest is None or self.table.rowCount() != len(spec.positions):
             return
         cell_m = models.of(params).cell_length_m if params is not None else units.CELL_LENGTH_M
+        self._size_columns(params)
         values = {
             "count": (latest["count"], 0),
-            "flow": (latest["flow"], 3),
-            "flow_vph": (units.flow_vph(latest["flow"]), 0),
+            "flow": (units.flow_vph(latest["flow"]), 0) if self.real_units else (latest["flow"], 3),
             "occupancy": (latest["occupancy"], 2),
         }
         for key in ("time_mean_speed", "space_mean_speed"):
@@ -327,7 +368,7 @@ class DetectorDock(Dock):
         values["density"] = (units.density_per_km(k, cell_m), 1) if self.real_units else (k, 3)
         self._filling = True
         try:
-            for col, (key, _t, _tip, _sample) in enumerate(COLUMNS):
+            for col, (key, _t, _tip) in enumerate(COLUMNS):
                 if key not in values:
                     continue
                 column, digits = values[key]

@@ -92,10 +92,8 @@ class PhaseView(QtWidgets.QWidget):
         for q in QUANTITIES:
             self.quantity.addItem(_quantity_text(q), q.name)
             self.quantity.setItemData(self.quantity.count() - 1, q.meaning, QtCore.Qt.ItemDataRole.ToolTipRole)
-        # It may be narrower than its longest item (the list shows them whole): a small screen's
-        # centre is narrow.
-        self.quantity.setSizeAdjustPolicy(QtWidgets.QComboBox.SizeAdjustPolicy.AdjustToMinimumContentsLengthWithIcon)
-        self.quantity.setMinimumContentsLength(14)
+        # As wide as its longest choice: narrower, the one chosen was cut ("Capacity drop [veh/ste").
+        self.quantity.setSizeAdjustPolicy(QtWidgets.QComboBox.SizeAdjustPolicy.AdjustToContents)
         self.quantity.currentIndexChanged.connect(lambda _i: (self.hover.setText(" "), self.redraw_map()))
         bar.addWidget(self.quantity)
         bar.addStretch(1)

@@ -78,7 +78,7 @@ def _curve_labels(spec) -> tuple[str, ...]:
     for i, c in enumerate(spec.curves):
         params = spec.curve_params(i)
         if not c.label:
-            out.append(params.label())
+            out.append(params.label(vehicles=False))  # (N is each point's, not the curve's)
             continue
         label = c.label
         for name, value in c.changes:
@@ -597,6 +597,10 @@ class FundamentalPanel(Panel):
     #: The hysteresis arrows (``analysis.hysteresis_arrows``) in the directions of the paper's
     #: Fig. 3: an ArrowItem of angle a points in the screen direction 180 - a degrees.
     ARROW_ANGLES = {"rise": 150, "drop": -90, "recovery": -20}  # up-right, down, down-left
+    #: The arrows' head length (pixels), and the least capacity drop (in heads, on screen) they
+    #: are drawn for.
+    ARROW_HEAD = 16
+    ARROW_MIN_HEADS = 2
 
     def __init__(self, quantity: str = "flow", plot=None, real_units: bool = False):
         super().__init__(plot, quantity)
@@ -760,12 +764,21 @@ class FundamentalPanel(Panel):
         if done[h].sum() < 5 or done[j].sum() < 5:
             return
         arrows = analysis.hysteresis_arrows(k[done[h]], flow[h][done[h]], k[done[j]], flow[j][done[j]])
+        drops = [y for direction, _x, y in arrows if direction == "drop"]
+        if drops:
+            # The drop arrow is halfway down the drop: a drop shorter on screen than the arrows'
+            # heads was covered by them (a black blob over the capacity). None is drawn then.
+            drop = 2 * (np.nanmax(flow[h][done[h]]) - drops[0])
+            top = np.nanmax(flow[done]) or 1.0
+            height = self.plot.getViewBox().height() or 300
+            if drop / top * height < self.ARROW_MIN_HEADS * self.ARROW_HEAD:
+                return
         for direction, x, y in arrows:
             self._add(
                 pg.ArrowItem(
                     pos=(x, self._scale(y)),
                     angle=self.ARROW_ANGLES[direction],
-                    headLen=16,
+                    headLen=self.ARROW_HEAD,
                     tipAngle=35,
                     brush=(40, 40, 40),
                     pen=None,

@@ -91,16 +91,53 @@ def _button(w: QtWidgets.QAbstractButton) -> list[dict]:
 
 
 def _combo(w: QtWidgets.QComboBox) -> list[dict]:
-    text = w.currentText()
-    if not text:
+    """The text shown cut, and any other choice that would be when chosen (a choice the list
+    shows whole is cut in the box once picked: "Capacity drop [veh/ste")."""
+    if not w.count():
         return []
     opt = QtWidgets.QStyleOptionComboBox()
     w.initStyleOption(opt)
     field = w.style().subControlRect(
         QtWidgets.QStyle.ComplexControl.CC_ComboBox, opt, QtWidgets.QStyle.SubControl.SC_ComboBoxEditField, w
     )
-    needed = _advance(w.fontMetrics(), text) + 2
-    return [_entry(w, text, needed, field.width())] if needed > field.width() + SLACK else []
+    out = []
+    model = w.model()
+    for i in range(w.count()):
+        item = model.item(i) if isinstance(model, QtGui.QStandardItemModel) else None
+        if item is not None and not item.isEnabled():
+            continue  # cannot be chosen
+        text = w.itemText(i)
+        needed = _advance(w.fontMetrics(), text) + 2
+        if text and needed > field.width() + SLACK:
+            what = "text" if i == w.currentIndex() else "choice cut when chosen"
+            out.append(_entry(w, text, needed, field.width(), what))
+    return out
+
+
+def _table(w: QtWidgets.QTableView) -> list[dict]:
+    """Cells of a table whose text the column cuts ("59..."), in the rows in view."""
+    model = w.model()
+    if model is None:
+        return []
+    out = []
+    header, rows = w.horizontalHeader(), w.verticalHeader()
+    fm = w.fontMetrics()
+    margin = 2 * (w.style().pixelMetric(QtWidgets.QStyle.PixelMetric.PM_FocusFrameHMargin, None, w) + 1)
+    first = max(rows.visualIndexAt(0), 0)
+    last = rows.visualIndexAt(w.viewport().height() - 1)
+    last = model.rowCount() - 1 if last < 0 else last
+    for col in range(model.columnCount()):
+        if header.isSectionHidden(col):
+            continue
+        width = header.sectionSize(col)
+        for row in range(first, last + 1):
+            text = model.data(model.index(row, col), QtCore.Qt.ItemDataRole.DisplayRole)
+            text = "" if text is None else str(text)
+            needed = _advance(fm, text) + margin
+            if text and needed > width + SLACK:
+                out.append(_entry(w, text, needed, width, "table cell"))
+                break  # one per column
+    return out
 
 
 def _line_edit(w: QtWidgets.QLineEdit) -> list[dict]:
@@ -222,6 +259,7 @@ _CHECKS = (
     (QtWidgets.QLineEdit, _line_edit),
     (QtWidgets.QTabBar, _tab_bar),
     (QtWidgets.QHeaderView, _header),
+    (QtWidgets.QTableView, _table),
     (QtWidgets.QDockWidget, _dock_title),
     (QtWidgets.QScrollArea, _scroll_bar),
 )
