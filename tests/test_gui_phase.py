@@ -117,7 +117,11 @@ def test_clicking_a_cell_shows_its_curves_and_a_point_opens_live(qtbot, window):
         np.testing.assert_array_equal(y, flow[spec.curve(1, 0, b)])
         np.testing.assert_array_equal(x, view.result.densities)
     assert "p0 = 0.5, p = 0.1" in view.derived.text() and "capacity" in view.derived.text()
-    # Hovering names the cell and its value.
+    # The clicked cell's values are said once (below the plots), not again in the hover line.
+    view._hovered(view.map_panel.plot.getViewBox().mapViewToScene(QtCore.QPointF(1, 0)))
+    assert view.hover.text().strip() == ""
+    assert (view.hover.text() + view.derived.text()).count("p0 = 0.5, p = 0.1") == 1
+    # Hovering another names the cell and its value.
     view._hovered(view.map_panel.plot.getViewBox().mapViewToScene(QtCore.QPointF(0, 1)))
     assert view.hover.text().startswith("p0 = 0, p = 0.5: capacity ")
     # A point of the cell's diagram: the jam branch at k = 0.7 opens that run live.

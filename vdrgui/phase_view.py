@@ -284,6 +284,9 @@ class PhaseView(QtWidgets.QWidget):
         if cell is None:
             self.hover.setText(" ")
             return
+        if cell == self.selected:  # its values are in the line below: not said twice
+            self.hover.setText(" ")
+            return
         ix, iy = cell
         q = quantity(self.kind)
         if not self.maps.done[ix, iy]:
@@ -298,6 +301,7 @@ class PhaseView(QtWidgets.QWidget):
         cell = self.map_panel.cell_at(event.scenePos())
         if cell is not None:
             self.select_cell(cell)
+            self._hovered(event.scenePos())
 
     def _cell_clicked(self, event) -> None:
         if self._cell is None or event.button() != QtCore.Qt.MouseButton.LeftButton:
