@@ -211,3 +211,31 @@ def test_a_density_sweeps_curve_labels_leave_n_out():
     (label,) = _curve_labels(spec)
     assert label.startswith("K=300, vmax=5") and "N=" not in label
     assert "N=0" in base.label()  # (a live run's parameters say their N)
+
+
+# -- the live view --------------------------------------------------------------------------------
+def _x_range(plot):
+    return plot.getViewBox().viewRange()[0]
+
+
+def test_the_strip_charts_start_again_after_a_reset_while_paused(qtbot, window):
+    c = window.controller
+    with qtbot.waitSignal(c.stepped, timeout=20_000, check_params_cb=lambda t: t >= 400):
+        c.step(400)
+    qtbot.waitUntil(lambda: _x_range(window.readout_dock.speed_plot)[1] >= 399, timeout=5000)
+    with qtbot.waitSignal(c.reset_done, timeout=20_000):
+        window.params_dock.request_reset()
+    assert not c.running
+    for plot in (window.readout_dock.flow_plot, window.readout_dock.speed_plot):
+        qtbot.waitUntil(lambda p=plot: _x_range(p)[1] < 399, timeout=5000)
+
+
+def test_the_inspector_names_the_selected_vehicle_while_it_runs(qtbot, window):
+    c, insp = window.controller, window.inspector_dock
+    c.run()
+    window.frames.select_vehicle(0)
+    qtbot.waitUntil(lambda: c.buffer.time > 5, timeout=10_000)
+    qtbot.wait(200)  # a few frames
+    assert insp.selected == 0 and window.canvas.isVisible()
+    qtbot.waitUntil(lambda: insp.values["vehicle"].text() == "0", timeout=3000)
+    c.pause()

@@ -642,6 +642,8 @@ class InspectorDock(Dock):
         if record is None or record.step != time_now:
             self.heading.setText(self._headings(time_now)[0])
             self._fill(None)
+            if cell is not None:  # no record of its step, but the vehicle selected (and drawn)
+                self.values["vehicle"].setText(f"{selected}")
             return
         self.heading.setText(self._headings(record.step)[1])
         self._fill(selected)

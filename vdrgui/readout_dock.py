@@ -267,8 +267,8 @@ class ReadoutDock(Dock):
         for curve, plot, col in charts:
             curve.setData(rows[:, 0], rows[:, col])
             vb = plot.getViewBox()
-            if rows.shape[0]:
-                first, last = float(rows[0, 0]), float(rows[-1, 0])
-                vb.setXRange(first, max(last, first + 1.0), padding=0)
+            # No rows (a reset, paused): the old run's steps go too, not only its curve.
+            first, last = (float(rows[0, 0]), float(rows[-1, 0])) if rows.shape[0] else (0.0, 1.0)
+            vb.setXRange(first, max(last, first + 1.0), padding=0)
             settle_view(vb)
         return [plot for _, plot, _ in charts]
