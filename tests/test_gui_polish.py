@@ -239,3 +239,22 @@ def test_the_inspector_names_the_selected_vehicle_while_it_runs(qtbot, window):
     assert insp.selected == 0 and window.canvas.isVisible()
     qtbot.waitUntil(lambda: insp.values["vehicle"].text() == "0", timeout=3000)
     c.pause()
+
+
+def test_the_rate_text_says_what_runs_and_what_the_engine_could_do():
+    from vdrgui.frames import rate_text
+
+    steps = [(10.0, 1000), (10.5, 1030), (11.0, 1060)]  # 60 steps/s
+    text = rate_text(steps, {"steps": 31_140, "busy_s": 10.0}, 38)
+    assert text == "running 60 steps/s (the engine could do 3,114) · 38 fps"
+
+
+def test_the_status_bar_shows_the_rate_run_while_running(qtbot, window):
+    c = window.controller
+    window.set_rate(30)
+    c.run()
+    qtbot.waitUntil(lambda: window.status_rate.text().startswith("running "), timeout=10_000)
+    qtbot.wait(1500)
+    run = int(window.status_rate.text().split()[1].replace(",", ""))
+    c.pause()
+    assert 20 <= run <= 40  # the Speed box's 30 steps/s, not the engine's busy rate

@@ -23,6 +23,17 @@ from .fields import shown
 from .readout_dock import ReadoutDock
 
 
+def rate_text(steps, stats: dict, fps: int) -> str:
+    """The status bar's rate: the steps run per second (``steps``: (clock, step) over the last
+    second), what the engine could run (``stats``: its steps and busy seconds), the frames per
+    second. "engine 3,114 steps/s when busy" beside 38 fps at 60 steps/s read like a wrong rate."""
+    run = 0.0
+    if len(steps) >= 2 and steps[-1][0] > steps[0][0]:
+        run = (steps[-1][1] - steps[0][1]) / (steps[-1][0] - steps[0][0])
+    could = stats["steps"] / stats["busy_s"] if stats["busy_s"] > 0 else 0
+    return f"running {run:,.0f} steps/s (the engine could do {could:,.0f}) · {fps} fps"
+
+
 class Frames(QtCore.QObject):
     """Redraws the canvas, the readouts, the inspector and the status texts from the live buffer.
 
@@ -45,6 +56,7 @@ class Frames(QtCore.QObject):
         self.drawn = 0  # frames drawn so far (benchmarks count them)
         self._version = -1  # the buffer's version drawn last (-1: draw at the next tick)
         self._frames: list[float] = []  # when the frames of the last second were drawn
+        self._steps: list[tuple[float, int]] = []  # (when, the step drawn) over the last second
         self._slow_refresh = 0.0
         self._chart_tick = False  # a strip chart on every other 10 Hz tick
         self._chart_after_paint = False  # a chart to redraw once the diagram's frame is painted
@@ -124,11 +136,13 @@ class Frames(QtCore.QObject):
             self.redraw_soon()
 
     def _running_changed(self, running: bool):
+        self._steps = []  # the rate counts from here
         if not running:
             self.status_rate.setText("")  # no frames/s while paused
         self.redraw_soon()  # the readouts' paused/running form, even if no step comes
 
     def _reset_done(self, params):
+        self._steps = []  # (the steps start again)
         self.segments = m2_segments(params.cells)
         self.selected = 0 if params.vehicles else None  # the inspector always shows somebody
         factor = self.controller.buffer.factor
@@ -172,6 +186,7 @@ class Frames(QtCore.QObject):
         self.drawn += 1
         now = time.perf_counter()
         self._frames = [s for s in self._frames if now - s < 1.0] + [now]
+        self._steps = [(c, step) for c, step in self._steps if now - c < 1.0] + [(now, t)]
         # The diagram follows at display rate; numbers and the inspector at 10 Hz while running,
         # the charts in turn at 5 Hz, each after a frame of the diagram (nobody reads faster, and
         # no frame does it all), at once when paused or stepping.
@@ -204,8 +219,11 @@ class Frames(QtCore.QObject):
         )
         if running:
             stats = self.controller.stats
-            rate = stats["steps"] / stats["busy_s"] if stats["busy_s"] > 0 else 0
-            self.status_rate.setText(f"{len(self._frames)} fps · engine {rate:,.0f} steps/s when busy")
+            self.status_rate.setText(rate_text(self._steps, stats, len(self._frames)))
+            self.status_rate.setToolTip(
+                "the steps the model runs per second, as many as the engine could at most (its "
+                "speed while it computes), and the frames drawn per second"
+            )
         else:
             self.status_rate.setText("")
 
