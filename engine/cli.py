@@ -398,7 +398,9 @@ def _model(args, **where):
         if value is None:
             continue
         if f.name not in model.fields or f.name in model.fixed:
-            own = ", ".join(g.option for g in model.fields if g.option and g.name not in COUNTS)
+            own = ", ".join(
+                g.option for g in model.fields if g.option and g.name not in COUNTS and g.name not in model.fixed
+            )
             fixed = f" ({f.name} is {model.fixed[f.name]} in {model.name})" if f.name in model.fixed else ""
             raise ParameterError(f.name, f"not a parameter of {model.id}{fixed}; it takes {own}")
         if f.type == "numbers":  # given, so not empty (a dock's may be)

@@ -70,7 +70,9 @@ class Model:
     length : int
         Cells per vehicle.
     fixed : dict
-        Parameters it fixes (``vmax`` of rule 184).
+        Parameters it fixes, which no dock offers and no option sets: ``vmax`` of rule 184, and
+        ``v0`` of a rule that reads no speed of the step before (rule 184, TASEP: their vehicles
+        have no speed to start from).
     cases : tuple of str
         The names of its rule's cases (engine.rules: the per-vehicle record's case column).
     vector : callable
@@ -296,7 +298,7 @@ ZOO = (
         lambda p: (0.0,),
         _STCA_CASES,
         "the rule itself; TCA+'s 'CA-184' is the deterministic NaSch with vmax = 5 (nasch-det)",
-        fixed={"vmax": 1},
+        fixed={"vmax": 1, "v0": "vmax"},
     ),
     _zoo(
         "nasch-det",
@@ -496,7 +498,7 @@ ZOO = (
         lambda p: (p.p, ("parallel", "random-sequential", "backward-sequential").index(p.update)),
         _STCA_CASES + ("not picked in this step",),
         _TCAPLUS + "TASEP (which runs with the GUI's vmax; here vmax = 1)",
-        fixed={"vmax": 1},
+        fixed={"vmax": 1, "v0": "vmax"},
         sequential=True,  # (its parallel scheme too: the bound it sets is the looser one)
     ),
     _zoo(
@@ -763,7 +765,7 @@ def convert(params, model_id: str):
         return params
     fields = target.fields
     values = params.field_values()
-    kw = {name: values[name] for name in ("init", "v0", "seed", "rng")}
+    kw = {name: values[name] for name in ("init", "v0", "seed", "rng") if name not in target.fixed}
     if "vmax" in fields and "vmax" not in target.fixed:
         try:
             kw["vmax"] = fields["vmax"].check(params.vmax)

@@ -488,7 +488,7 @@ class RuleParameters:
                     f"({most} on {cells} cells), got {density:g}",
                 )
         common = {"init": init, "v0": v0, "seed": seed, "rng": rng}
-        common = {k: fields[k].default if value is None else value for k, value in common.items()}
+        common = {k: spec.fixed.get(k, fields[k].default) if value is None else value for k, value in common.items()}
         if vmax is None:
             vmax = spec.fixed.get("vmax", fields["vmax"].default if "vmax" in fields else 1)
         return cls(model, cells, vehicles, vmax, values=tuple(own.items()), **common)

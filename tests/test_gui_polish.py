@@ -258,3 +258,20 @@ def test_the_status_bar_shows_the_rate_run_while_running(qtbot, window):
     run = int(window.status_rate.text().split()[1].replace(",", ""))
     c.pause()
     assert 20 <= run <= 40  # the Speed box's 30 steps/s, not the engine's busy rate
+
+
+@pytest.mark.parametrize("model_id, offered", [("tasep", False), ("ca184", False), ("tt", True), ("vdr-tca", True)])
+def test_an_initial_speed_is_offered_only_to_a_model_whose_rule_reads_speeds(qtbot, model_id, offered):
+    """TASEP's and rule 184's vehicles have no speed to start from (their rules read none: the
+    registry fixes v0); the Takayasu-Takayasu slow-to-start at vmax = 1 does read it."""
+    from engine import models
+    from vdrgui.params_dock import ParameterDock
+
+    for form in ("live", "sweep", "phase"):
+        assert any(f.name == "v0" for _, f in models.form_fields(form, model_id)) == offered
+    dock = ParameterDock()
+    qtbot.addWidget(dock)
+    dock.show_model(model_id)
+    assert ("v0" in dock.fields) == offered
+    params = dock.build()[0]
+    assert params.v0 == "vmax"
