@@ -275,3 +275,20 @@ def test_an_initial_speed_is_offered_only_to_a_model_whose_rule_reads_speeds(qtb
     assert ("v0" in dock.fields) == offered
     params = dock.build()[0]
     assert params.v0 == "vmax"
+
+
+def test_the_shortcuts_dialog_says_what_a_focused_field_takes_and_ctrl_click(qtbot, window):
+    from vdrgui import menus
+
+    rows = menus.shortcut_rows(window)
+    focus = [what for keys, what in rows if "R" in keys.split(", ") and "Space" in keys]
+    assert focus and "text field has the keyboard focus" in focus[0]
+    assert any(keys == "Ctrl+click" and "detector" in what for keys, what in rows)
+    # And it is true: a key R in a focused field types, it does not reset.
+    field = window.params_dock.fields["seed"]
+    field.setFocus()
+    resets = []
+    window.controller.reset_done.connect(resets.append)
+    qtbot.keyClick(field, QtCore.Qt.Key.Key_R)
+    qtbot.wait(300)
+    assert resets == [] and "r" in field.text().lower()

@@ -293,14 +293,35 @@ def build_menus(window, actions: dict[str, QtGui.QAction]) -> None:
                 menu.addAction(actions[entry] if entry in actions else shown[entry])
 
 
+#: What the mouse does beside the keys (the Help dialog's rows after the shortcuts).
+POINTER_ROWS = (
+    ("Click", "a vehicle in the time-space diagram, the ring road or the inspector's strip: inspect it"),
+    ("Ctrl+click", "the time-space diagram or the ring road at a cell boundary: a detector there (Detectors dock)"),
+    ("Drag, wheel", "pan and zoom the time-space diagram (Follow brings the newest step back)"),
+)
+
+
 def shortcut_rows(window) -> list[tuple[str, str]]:
-    """(keys, what they do) for every action of the window that has a shortcut."""
-    rows = []
+    """(keys, what they do) for every action of the window that has a shortcut, then what a key
+    of one key does not do (while a text field has the keyboard focus the key goes to the
+    field: Space, R and the arrows type or move the cursor there) and :data:`POINTER_ROWS`."""
+    rows, single = [], []
     for a in window.findChildren(QtGui.QAction):
         keys = a.shortcut().toString(QtGui.QKeySequence.SequenceFormat.NativeText)
         if keys:
             rows.append((keys, a.toolTip() or a.text().replace("&", "")))
-    return sorted(set(rows))
+            if a.shortcut().count() == 1 and not a.shortcut()[0].keyboardModifiers():
+                single.append(keys)
+    rows = sorted(set(rows))
+    if single:
+        rows.append(
+            (
+                ", ".join(sorted(set(single))),
+                "not while a text field has the keyboard focus (the key goes to the field): "
+                "use the toolbar or the Run menu then",
+            )
+        )
+    return rows + list(POINTER_ROWS)
 
 
 def show_shortcuts(window) -> None:
@@ -308,9 +329,7 @@ def show_shortcuts(window) -> None:
     QtWidgets.QMessageBox.information(
         window,
         "Keyboard shortcuts",
-        f"<table cellspacing=6>{rows}</table>"
-        "<p>In the time-space diagram: click a vehicle to follow it; drag to pan, wheel to zoom; "
-        "Follow brings the newest step back.</p>",
+        f"<table cellspacing=6>{rows}</table>",
     )
 
 
