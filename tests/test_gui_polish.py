@@ -292,3 +292,42 @@ def test_the_shortcuts_dialog_says_what_a_focused_field_takes_and_ctrl_click(qtb
     qtbot.keyClick(field, QtCore.Qt.Key.Key_R)
     qtbot.wait(300)
     assert resets == [] and "r" in field.text().lower()
+
+
+def test_the_report_finds_a_choice_cut_once_chosen_and_a_cut_table_cell(qtbot):
+    from vdrgui.report import clipped_widgets
+
+    window = QtWidgets.QWidget()
+    qtbot.addWidget(window)
+    lay = QtWidgets.QVBoxLayout(window)
+    combo = QtWidgets.QComboBox(objectName="narrowCombo")
+    combo.addItems(["Capacity", "Capacity drop [veh/step]"])
+    combo.setSizeAdjustPolicy(QtWidgets.QComboBox.SizeAdjustPolicy.AdjustToMinimumContentsLengthWithIcon)
+    combo.setMinimumContentsLength(8)
+    combo.setFixedWidth(combo.minimumSizeHint().width())
+    table = QtWidgets.QTableWidget(2, 1, objectName="narrowTable")
+    table.setItem(0, 0, QtWidgets.QTableWidgetItem("59.70"))
+    table.setItem(1, 0, QtWidgets.QTableWidgetItem("1"))
+    table.horizontalHeader().resizeSection(0, table.fontMetrics().horizontalAdvance("59") + 2)
+    lay.addWidget(combo)
+    lay.addWidget(table)
+    window.show()
+    qtbot.waitExposed(window)
+    found = {(e["objectName"], e["text"], e["what"]) for e in clipped_widgets(window)}
+    assert ("narrowCombo", "Capacity drop [veh/step]", "choice cut when chosen") in found
+    assert ("narrowTable", "59.70", "table cell") in found
+    assert not any(e[1] in ("Capacity", "1") for e in found)
+
+
+def test_the_phase_maps_choice_shows_every_quantity_whole(qtbot):
+    from vdrgui.phase_view import PhaseView
+    from vdrgui.report import clipped_widgets
+
+    view = PhaseView()
+    qtbot.addWidget(view)
+    view.content.show()
+    view.resize(620, 500)  # the centre of the first window on a 1366 × 768 screen
+    view.show()
+    qtbot.waitExposed(view)
+    cut = [e for e in clipped_widgets(view) if e["objectName"] == "phaseQuantity"]
+    assert cut == [], cut
