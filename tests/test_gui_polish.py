@@ -331,3 +331,51 @@ def test_the_phase_maps_choice_shows_every_quantity_whole(qtbot):
     qtbot.waitExposed(view)
     cut = [e for e in clipped_widgets(view) if e["objectName"] == "phaseQuantity"]
     assert cut == [], cut
+
+
+def _rows_beside(dock_inputs):
+    """The names of the shown rows whose label is above its field (not beside it)."""
+    above = []
+    for name, label in dock_inputs.labels.items():
+        box = dock_inputs.boxes[name]
+        if label.isVisible() and box.isVisible() and label.geometry().right() >= box.geometry().left():
+            above.append(name)
+    return above
+
+
+@pytest.mark.parametrize("model_id", ["kkw", "vdr-tca", "tasep"])
+def test_every_form_puts_each_label_beside_its_field(qtbot, open_window, model_id):
+    from engine import models
+
+    win = open_window(models.get(model_id).create(None, vehicles=20) if model_id != "vdr-tca" else
+                      models.get(model_id).create(300, vehicles=20))  # fmt: skip
+    win.resize(1280, 740)  # the first window on a 1366 × 768 screen
+    win.sweep_dock.show_model(model_id)
+    win.phase_dock.show_model(model_id)
+    for dock, inputs in (
+        (win.params_dock, win.params_dock.inputs),
+        (win.sweep_dock, win.sweep_dock.inputs),
+        (win.sweep_dock, win.sweep_dock.compute),
+        (win.phase_dock, win.phase_dock.inputs),
+        (win.detector_dock, win.detector_dock.inputs),
+    ):
+        dock.raise_()
+        qtbot.wait(20)
+        assert _rows_beside(inputs) == [], dock.objectName()
+
+
+def test_apply_and_reset_stay_in_view_under_a_long_form(qtbot, open_window):
+    from engine import models
+
+    win = open_window(models.get("kkw").create(None, vehicles=20))
+    win.resize(1280, 560)  # shorter than the form
+    dock = win.params_dock
+    dock.raise_()
+    dock.fields["p"].setText("0.3")
+    dock._update_pending()
+    qtbot.wait(20)
+    assert dock.scroll.verticalScrollBar().maximum() > 0  # the fields scroll (KKW's are many)
+    for widget in (dock.reset_button, dock.pending):
+        assert not dock.scroll.isAncestorOf(widget)
+        assert not widget.visibleRegion().isEmpty()
+    assert dock.pending.text() == "Changes apply on Reset (R)."
