@@ -84,7 +84,8 @@ def test_nothing_is_cut_in_the_docks(qtbot, window, size):
         # Every dock scrolls down if it must, never across.
         for dock in _docks(window):
             if dock.isVisible() and not dock.visibleRegion().isEmpty():
-                assert not dock.widget().horizontalScrollBar().isVisible(), dock.objectName()
+                for area in dock.findChildren(QtWidgets.QScrollArea):  # (fields scroll, controls pinned)
+                    assert not area.horizontalScrollBar().isVisible(), dock.objectName()
     window.controller.pause()
     qtbot.waitUntil(lambda: not window.controller.running, timeout=20_000)
 

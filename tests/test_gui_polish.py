@@ -379,3 +379,11 @@ def test_apply_and_reset_stay_in_view_under_a_long_form(qtbot, open_window):
         assert not dock.scroll.isAncestorOf(widget)
         assert not widget.visibleRegion().isEmpty()
     assert dock.pending.text() == "Changes apply on Reset (R)."
+
+
+def test_the_focus_row_names_only_keys_a_field_takes(qtbot, window):
+    from vdrgui import menus
+
+    rows = menus.shortcut_rows(window)
+    (keys,) = [k for k, what in rows if "keyboard focus" in what]
+    assert set(keys.split(", ")) == {"Left", "R", "Right", "Space"}  # not F1, not Ctrl+Q

@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from PySide6 import QtGui, QtWidgets
+from PySide6 import QtCore, QtGui, QtWidgets
 
 from engine import __version__, experiments
 
@@ -301,6 +301,12 @@ POINTER_ROWS = (
 )
 
 
+def _typed(key) -> bool:
+    """Whether a text field takes ``key`` (a character, or a key that moves its cursor)."""
+    Key = QtCore.Qt.Key
+    return key.value < 0x01000000 or key in (Key.Key_Left, Key.Key_Right, Key.Key_Up, Key.Key_Down, Key.Key_Home, Key.Key_End)
+
+
 def shortcut_rows(window) -> list[tuple[str, str]]:
     """(keys, what they do) for every action of the window that has a shortcut, then what a key
     of one key does not do (while a text field has the keyboard focus the key goes to the
@@ -310,7 +316,8 @@ def shortcut_rows(window) -> list[tuple[str, str]]:
         keys = a.shortcut().toString(QtGui.QKeySequence.SequenceFormat.NativeText)
         if keys:
             rows.append((keys, a.toolTip() or a.text().replace("&", "")))
-            if a.shortcut().count() == 1 and not a.shortcut()[0].keyboardModifiers():
+            combo = a.shortcut()[0]
+            if a.shortcut().count() == 1 and not combo.keyboardModifiers() and _typed(combo.key()):
                 single.append(keys)
     rows = sorted(set(rows))
     if single:
