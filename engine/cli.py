@@ -44,6 +44,7 @@ from pathlib import Path  # noqa: E402
 
 from . import __version__, models  # noqa: E402
 from .parameters import Measurement, NoiseRamp  # noqa: E402
+from .progress import TimeLeft  # noqa: E402
 from .schema import (  # noqa: E402
     CLUSTER,
     COMMAND,
@@ -563,7 +564,7 @@ class _Progress:
     def __init__(self, label: str):
         self.label = label
         self.enabled = sys.stderr.isatty()
-        self.t0 = time.perf_counter()
+        self.time_left = TimeLeft()
         self.shown = False
 
     def __call__(self, done: int, total: int) -> None:
@@ -571,9 +572,8 @@ class _Progress:
         if not self.enabled or total <= 0:
             return
         frac = done / total
-        elapsed = time.perf_counter() - self.t0
-        eta = elapsed * (1 - frac) / frac if frac > 0 else float("nan")
-        eta_text = f", {eta:.0f} s left" if math.isfinite(eta) else ""
+        eta = self.time_left(time.perf_counter(), done, total)
+        eta_text = f", {eta:.0f} s left" if eta is not None else ""
         sys.stderr.write(f"\r{self.label}: {100 * frac:5.1f}%{eta_text}   ")
         sys.stderr.flush()
         self.shown = True

@@ -266,3 +266,13 @@ def test_pipe_outbox_sends_whole_messages_and_outlives_its_reader():
     reader.close()
     box.put(("done", None))  # nobody reads any more: dropped, no exception
     assert box.closed
+
+
+def test_time_left_waits_for_the_rate_and_counts_from_the_first_report():
+    from engine.progress import TimeLeft
+
+    left = TimeLeft()
+    assert left(106.0, 1, 100) is None  # the first report, 6 s after the start: no rate yet
+    assert left(107.0, 11, 100) is None  # 1 s of measuring: too soon
+    assert left(108.0, 21, 100) == pytest.approx(7.9)  # 20 % in 2 s: 79 % left at 10 %/s
+    assert TimeLeft()(0.0, 0, 0) is None

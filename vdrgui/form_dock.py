@@ -14,6 +14,7 @@ import time
 from PySide6 import QtCore, QtWidgets
 
 from engine import models
+from engine.progress import TimeLeft
 from engine.schema import SWEEP
 
 from .fields import Dock, DockScrollArea, FieldForm
@@ -105,7 +106,7 @@ class FormDock(Dock):
         #: The clock progress is timed with (tests drive their own).
         self.clock = time.perf_counter
         self._t0 = 0.0
-        self._first_report = None
+        self._time_left = TimeLeft()
         self._main_text, self._where, self._notice = "", "", ""
         self._opening = False  # the backend is still being opened (its "starting …" shown)
 
@@ -191,13 +192,6 @@ class FormDock(Dock):
             self._status(f"not started: {count_text(n, 'field')} {'needs' if n == 1 else 'need'} correcting")
 
     # -- progress ----------------------------------------------------------------------------
-    #: No time left is estimated before the work has gone on this long since its first report,
-    #: and this share of it has been done since: the first reports come while the worker process
-    #: starts, its backend opens and the first chunks run, and an estimate from them (or from the
-    #: time since Start) was three times too long.
-    ESTIMATE_AFTER_S = 2.0
-    ESTIMATE_AFTER_WORK = 0.05
-
     def running(self, on: bool, text: str = ""):
         self.start_button.setEnabled(True)
         if not on and self.cancel_button.hasFocus():
@@ -207,7 +201,7 @@ class FormDock(Dock):
         self.cancel_button.setEnabled(on)
         if on:
             self._t0 = self.clock()
-            self._first_report = None  # (time, work done) of the run's first progress report
+            self._time_left = TimeLeft()
             self.progress.setValue(0)
             self._where, self._notice = "", ""
         self._status(text)
@@ -256,21 +250,15 @@ class FormDock(Dock):
     def show_progress(self, done: int, total: int):
         """``done`` of ``total`` units of work (vehicle-steps): bar and text show the same whole
         per cent (rounded down, so 100 % only when everything is done), and never less than
-        shown before. The time left is the work left at the rate measured since the first report
-        (see :attr:`ESTIMATE_AFTER_S`), none before."""
+        shown before; the time left is engine.progress.TimeLeft's (none until the rate is
+        measured)."""
         frac = done / total if total else 1.0
         self._set_bar(int(100 * frac))
         percent = self.progress.value() // 10
-        now, elapsed = self.clock(), self.elapsed()
-        if self._first_report is None:
-            self._first_report = (now, done)
-        t1, done1 = self._first_report
-        left = float("nan")
-        if now - t1 >= self.ESTIMATE_AFTER_S and total and (done - done1) / total >= self.ESTIMATE_AFTER_WORK:
-            left = (total - done) * (now - t1) / (done - done1)
+        left = self._time_left(self.clock(), done, total)
         self._status(
-            f"{percent} % of the work — {elapsed:.0f} s elapsed"
-            + (f", about {left:.0f} s left" if left == left else "")
+            f"{percent} % of the work — {self.elapsed():.0f} s elapsed"
+            + (f", about {left:.0f} s left" if left is not None else "")
         )
 
     def _set_bar(self, percent: int) -> None:
