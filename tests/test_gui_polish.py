@@ -387,3 +387,19 @@ def test_the_focus_row_names_only_keys_a_field_takes(qtbot, window):
     rows = menus.shortcut_rows(window)
     (keys,) = [k for k, what in rows if "keyboard focus" in what]
     assert set(keys.split(", ")) == {"Left", "R", "Right", "Space"}  # not F1, not Ctrl+Q
+
+
+def test_the_parameters_dock_refuses_every_bad_field_before_the_model_runs_too(qtbot):
+    from vdrgui.params_dock import ParameterDock
+
+    dock = ParameterDock()  # no live model yet (live_params() is None)
+    qtbot.addWidget(dock)
+    dock.show()
+    refused = []
+    dock.reset_refused.connect(refused.append)
+    _type(qtbot, dock.fields["cells"], "abc")
+    _type(qtbot, dock.fields["p"], "1.5")
+    dock.request_reset()
+    shown = {n for n, e in dock.errors.items() if not e.isHidden()}
+    assert {"cells", "p"} <= shown
+    assert refused and refused[0].startswith("Reset refused: 2 fields need correcting")

@@ -222,7 +222,8 @@ class ParameterDock(Dock):
         """Build and show the reason next to every offending field; None if one is invalid.
 
         The engine names one field per refusal: that field is then read as the running model
-        has it, and the rest is built again, until no new field is refused."""
+        has it (its default before the model runs), and the rest is built again, until no new
+        field is refused."""
         self._clear_errors()
         refused: dict[str, str] = {}
         instead: dict[str, str] = {}
@@ -230,7 +231,7 @@ class ParameterDock(Dock):
             try:
                 built = self.build(instead)
             except ParameterError as exc:
-                if exc.name in refused or self._live_params() is None:
+                if exc.name in refused:
                     refused.setdefault(exc.name, exc.reason)
                     break
                 refused[exc.name] = exc.reason
@@ -250,10 +251,12 @@ class ParameterDock(Dock):
     def _live_texts(self, fields) -> dict[str, str]:
         """The running model's values of ``fields``, as the fields would show them."""
         live = self._live_params()
+        schema = self.inputs.schema_fields
+        if live is None:  # (the engine not started yet) the defaults stand in
+            return {f: schema[f].text(schema[f].default) for f in fields if f in schema}
         values = self.values_of(live)
         values["transient"] = LIVE["transient"].default
         values["density"] = live.density  # whole, not as shown: N follows from it
-        schema = self.inputs.schema_fields
         # A field the running model lacks (the dock shows another model) stands in with its default,
         # so that the next refusal is found too.
         return {
