@@ -333,7 +333,7 @@ def test_the_phase_maps_choice_shows_every_quantity_whole(qtbot):
     assert cut == [], cut
 
 
-def _rows_beside(dock_inputs):
+def _rows_above(dock_inputs):
     """The names of the shown rows whose label is above its field (not beside it)."""
     above = []
     for name, label in dock_inputs.labels.items():
@@ -349,7 +349,8 @@ def test_every_form_puts_each_label_beside_its_field(qtbot, open_window, model_i
 
     win = open_window(models.get(model_id).create(None, vehicles=20) if model_id != "vdr-tca" else
                       models.get(model_id).create(300, vehicles=20))  # fmt: skip
-    win.resize(1280, 740)  # the first window on a 1366 × 768 screen
+    win.resize(1280, 740)  # the first window on a 1366 × 768 screen,
+    win.reset_layout()  # its docks sized as on a first launch there
     win.sweep_dock.show_model(model_id)
     win.phase_dock.show_model(model_id)
     for dock, inputs in (
@@ -361,7 +362,13 @@ def test_every_form_puts_each_label_beside_its_field(qtbot, open_window, model_i
     ):
         dock.raise_()
         qtbot.wait(20)
-        assert _rows_beside(inputs) == [], dock.objectName()
+        assert _rows_above(inputs) == [], dock.objectName()
+    # A narrow dock puts every label above its field, not some.
+    win.resizeDocks([win.params_dock], [230], QtCore.Qt.Orientation.Horizontal)
+    win.params_dock.raise_()
+    qtbot.wait(20)
+    shown = [n for n in win.params_dock.inputs.labels if win.params_dock.inputs.labels[n].isVisible()]
+    assert sorted(_rows_above(win.params_dock.inputs)) == sorted(shown)
 
 
 def test_apply_and_reset_stay_in_view_under_a_long_form(qtbot, open_window):

@@ -191,15 +191,22 @@ def hold_wrapped_height(label: QtWidgets.QLabel, texts) -> None:
 class _FieldBox(QtWidgets.QWidget):
     """A field and its reason label. It asks the form for the spacing beside it on top of its
     least width (without insisting on it: QFormLayout forgets that spacing when it decides
-    whether the field still fits beside its label)."""
+    whether the field still fits beside its label), and for the least width of the form's widest
+    field: every row of a form then fits beside its label or none does (one rule: rows with the
+    label above beside rows with it to the left read as two layouts)."""
 
-    def __init__(self, form: QtWidgets.QFormLayout):
+    def __init__(self, form: QtWidgets.QFormLayout, boxes: dict):
         super().__init__()
         self._form = form
+        self._boxes = boxes  # the form's boxes by name (FieldForm.boxes)
+
+    def own_width(self) -> int:
+        return super().minimumSizeHint().width()
 
     def minimumSizeHint(self):
         hint = super().minimumSizeHint()
-        return QtCore.QSize(hint.width() + max(self._form.horizontalSpacing(), 0), hint.height())
+        widest = max((b.own_width() for b in self._boxes.values()), default=hint.width())
+        return QtCore.QSize(max(widest, hint.width()) + max(self._form.horizontalSpacing(), 0), hint.height())
 
 
 class FieldForm:
@@ -207,10 +214,9 @@ class FieldForm:
 
     def __init__(self, form: QtWidgets.QFormLayout, field_prefix: str, error_prefix: str):
         self.form = form
-        # One rule for every form: each label beside its field, never above it (a row wrapped
-        # under its label beside rows that were not read as two layouts); the dock is as wide
-        # as its widest row (DockScrollArea).
-        form.setRowWrapPolicy(QtWidgets.QFormLayout.RowWrapPolicy.DontWrapRows)
+        # A narrow dock puts a field that does not fit beside its label under it; every field
+        # asks for the least width of the widest (_FieldBox), so all rows do so or none.
+        form.setRowWrapPolicy(QtWidgets.QFormLayout.RowWrapPolicy.WrapLongRows)
         self.field_prefix, self.error_prefix = field_prefix, error_prefix
         self.fields: dict[str, QtWidgets.QWidget] = {}
         self.errors: dict[str, QtWidgets.QLabel] = {}
@@ -233,7 +239,7 @@ class FieldForm:
         err.setStyleSheet("color: #c00000;")
         err.setWordWrap(True)
         err.hide()
-        box = _FieldBox(self.form)
+        box = _FieldBox(self.form, self.boxes)
         lay = QtWidgets.QVBoxLayout(box)
         lay.setContentsMargins(0, 0, 0, 0)
         lay.setSpacing(1)
@@ -245,10 +251,11 @@ class FieldForm:
         edited = widget.activated if isinstance(widget, QtWidgets.QComboBox) else widget.textEdited
         edited.connect(lambda *_a, n=name: self.on_edit is not None and self.on_edit(n))
         self.boxes[name] = box
-        # QFormLayout's least width is a row's label and the field's least width; but it
-        # measures that row's label, not the widest one the fields are placed after, and leaves
-        # out the spacing between the two: a field would be squeezed by the difference. So every
-        # label is as wide as the widest, and each field asks for that spacing more (_FieldBox).
+        # QFormLayout (WrapLongRows) keeps a field beside its label while the width holds the
+        # label and the field's least width; but it measures that row's label, not the widest
+        # one the fields are placed after, and leaves out the spacing between the two: a field
+        # would be squeezed by the difference. So every label is as wide as the widest, and
+        # each field asks for that spacing more (see _FieldBox).
         self._label_widths[name] = caption.sizeHint().width()
         self._same_label_widths()
         return widget
@@ -257,6 +264,8 @@ class FieldForm:
         widest = max(self._label_widths.values(), default=0)
         for c in self.labels.values():
             c.setMinimumWidth(widest)
+        for box in self.boxes.values():  # (the widest field may have changed: see _FieldBox)
+            box.updateGeometry()
 
     @staticmethod
     def tip_of(field: Field) -> str:

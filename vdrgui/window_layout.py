@@ -93,14 +93,15 @@ class WindowLayout:
         if self._shares:
             self._shares.clear()  # (the shares set by hand go with the layout)
         width, height = w.width(), w.height()
-        # The parameters as wide as their fields want (none under its label) if that is at most
-        # a quarter of the width; the readouts and inspector about a third.
+        # The parameters as wide as their fields want (every label beside its field) if that is
+        # at most 27 % of the width (the forms' 340 pixels of a 1280-pixel window; on a smaller
+        # screen every label goes above its field); the readouts and inspector about a third.
         left, right = w.params_dock, w.readout_dock
         wanted = max(d.widget().sizeHint().width() for d in (w.params_dock, w.sweep_dock, w.phase_dock, w.detector_dock))
         bar = w.style().pixelMetric(QtWidgets.QStyle.PixelMetric.PM_ScrollBarExtent)
         w.resizeDocks(
             [left, right],
-            [min(wanted + bar, round(0.25 * width)), round(0.31 * width)],
+            [min(wanted + bar, round(0.27 * width)), round(0.31 * width)],
             QtCore.Qt.Orientation.Horizontal,
         )
         # The readouts as tall as they need (numbers and both charts), the inspector the rest.
