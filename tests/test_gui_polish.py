@@ -148,7 +148,8 @@ def test_the_detector_table_shows_every_column_and_whole_values_for_a_fast_model
     from vdrgui.report import clipped_widgets
 
     win = open_window(models.get("kkw").create(4500, vehicles=50, seed=1))
-    win.resize(1280, 740)  # the first window on a 1366 × 768 screen
+    win.resize(1280, 740)  # the first window on a 1366 × 768 screen,
+    win.reset_layout()  # its docks sized as on a first launch there
     dock = win.detector_dock
     dock.raise_()
     dock.apply_tcaplus()
@@ -246,16 +247,16 @@ def test_the_rate_text_says_what_runs_and_what_the_engine_could_do():
 
     steps = [(10.0, 1000), (10.5, 1030), (11.0, 1060)]  # 60 steps/s
     text = rate_text(steps, {"steps": 31_140, "busy_s": 10.0}, 38)
-    assert text == "running 60 steps/s (the engine could do 3,114) · 38 fps"
+    assert text == "60 steps/s (the engine could do 3,114) · 38 fps"
 
 
 def test_the_status_bar_shows_the_rate_run_while_running(qtbot, window):
     c = window.controller
     window.set_rate(30)
     c.run()
-    qtbot.waitUntil(lambda: window.status_rate.text().startswith("running "), timeout=10_000)
+    qtbot.waitUntil(lambda: "could do" in window.status_rate.text(), timeout=10_000)
     qtbot.wait(1500)
-    run = int(window.status_rate.text().split()[1].replace(",", ""))
+    run = int(window.status_rate.text().split()[0].replace(",", ""))
     c.pause()
     assert 20 <= run <= 40  # the Speed box's 30 steps/s, not the engine's busy rate
 

@@ -31,7 +31,7 @@ def rate_text(steps, stats: dict, fps: int) -> str:
     if len(steps) >= 2 and steps[-1][0] > steps[0][0]:
         run = (steps[-1][1] - steps[0][1]) / (steps[-1][0] - steps[0][0])
     could = stats["steps"] / stats["busy_s"] if stats["busy_s"] > 0 else 0
-    return f"running {run:,.0f} steps/s (the engine could do {could:,.0f}) · {fps} fps"
+    return f"{run:,.0f} steps/s (the engine could do {could:,.0f}) · {fps} fps"
 
 
 class Frames(QtCore.QObject):
@@ -51,6 +51,9 @@ class Frames(QtCore.QObject):
         self.ring = ring  # the ring road view (vdrgui.ring_view), drawn while it is visible
         self.readouts, self.inspector = readouts, inspector
         self.status_time, self.status_rate = status_time, status_rate
+        # As wide as the rate's text gets (a fast model's): the bar is not laid out at each change.
+        sample = rate_text([(0.0, 0), (1.0, 100_000)], {"steps": 9_999_999, "busy_s": 1.0}, 60)
+        status_rate.setMinimumWidth(status_rate.fontMetrics().horizontalAdvance(sample) + 8)
         self.selected: int | None = None  # the vehicle followed
         self.segments = 10  # L of the live M2 readout
         self.drawn = 0  # frames drawn so far (benchmarks count them)

@@ -170,18 +170,20 @@ class MainWindow(QtWidgets.QMainWindow):
             QtCore.Qt.DockWidgetArea.LeftDockWidgetArea,
             QtCore.Qt.DockWidgetArea.RightDockWidgetArea,
         )
-        for dock in (self.params_dock, self.sweep_dock, self.phase_dock, self.detector_dock):
-            dock.setFloating(False)
-            self.addDockWidget(left, dock)
-            dock.show()
-        self.tabifyDockWidget(self.params_dock, self.sweep_dock)
-        self.tabifyDockWidget(self.sweep_dock, self.phase_dock)
-        self.tabifyDockWidget(self.phase_dock, self.detector_dock)
+        def place(dock, area):
+            if dock.isFloating():
+                dock.setFloating(False)
+            self.addDockWidget(area, dock)
+            if self.isVisible() and not dock.isVisible():  # (closed by hand; not while building)
+                dock.show()
+
+        place(self.params_dock, left)
+        for before, dock in ((self.params_dock, self.sweep_dock), (self.sweep_dock, self.phase_dock), (self.phase_dock, self.detector_dock)):
+            place(dock, left)
+            self.tabifyDockWidget(before, dock)
         self.params_dock.raise_()
         for dock in (self.readout_dock, self.inspector_dock, self.ring_dock):
-            dock.setFloating(False)
-            self.addDockWidget(right, dock)
-            dock.show()
+            place(dock, right)
         if ring:
             self.tabifyDockWidget(self.inspector_dock, self.ring_dock)
             self.inspector_dock.raise_()
@@ -193,6 +195,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.toolbar.show()
         self.layout().activate()  # (the docks placed before they are sized)
         self.window_layout.first_launch_sizes()
+        QtCore.QTimer.singleShot(0, self._hide_stale_tab_bars)
 
     def _build_status(self):
         sb = self.statusBar()
@@ -485,6 +488,21 @@ class MainWindow(QtWidgets.QMainWindow):
     def showEvent(self, event):
         super().showEvent(event)
         self.window_layout.shown()
+        QtCore.QTimer.singleShot(0, self._hide_stale_tab_bars)
+
+    def _hide_stale_tab_bars(self) -> None:
+        """Qt's layout leaves a dock tab bar it made while the docks were being arranged shown,
+        though no dock group uses it (behind the docks, unseen, but a window report finds it cut
+        across): a bar with no dock right under it is hidden (Qt shows a bar again when it uses it)."""
+        docks = [d for d in self.findChildren(QtWidgets.QDockWidget) if d.isVisible() and not d.isFloating()]
+        for bar in self.findChildren(QtWidgets.QTabBar, options=QtCore.Qt.FindChildOption.FindDirectChildrenOnly):
+            g = bar.geometry()
+            used = any(
+                abs(d.geometry().top() - g.bottom() - 1) <= 3 and d.geometry().left() - 3 <= g.left() <= d.geometry().right()
+                for d in docks
+            )
+            if bar.isVisible() and not used:
+                bar.hide()
 
     def resizeEvent(self, event):
         super().resizeEvent(event)
