@@ -25,6 +25,7 @@ from pathlib import Path
 
 from . import __version__, _interrupted_early, models  # (engine/__init__ handles an early Ctrl-C)
 from .parameters import Measurement, NoiseRamp
+from .progress import TimeLeft
 from .schema import (
     CLUSTER,
     COMMAND,
@@ -587,7 +588,7 @@ class _Progress:
     def __init__(self, label: str):
         self.label = label
         self.enabled = sys.stderr.isatty()
-        self.t0 = time.perf_counter()
+        self.time_left = TimeLeft()
         self.shown = False
 
     def __call__(self, done: int, total: int) -> None:
@@ -595,9 +596,8 @@ class _Progress:
         if not self.enabled or total <= 0:
             return
         frac = done / total
-        elapsed = time.perf_counter() - self.t0
-        eta = elapsed * (1 - frac) / frac if frac > 0 else float("nan")
-        eta_text = f", {eta:.0f} s left" if math.isfinite(eta) else ""
+        eta = self.time_left(time.perf_counter(), done, total)
+        eta_text = f", {eta:.0f} s left" if eta is not None else ""
         sys.stderr.write(f"\r{self.label}: {100 * frac:5.1f}%{eta_text}   ")
         sys.stderr.flush()
         self.shown = True

@@ -233,15 +233,22 @@ def hold_wrapped_height(label: QtWidgets.QLabel, texts) -> None:
 class _FieldBox(QtWidgets.QWidget):
     """A field and its reason label. It asks the form for the spacing beside it on top of its
     least width (without insisting on it: QFormLayout forgets that spacing when it decides
-    whether the field still fits beside its label)."""
+    whether the field still fits beside its label), and for the least width of the form's widest
+    field: every row of a form then fits beside its label or none does (one rule: rows with the
+    label above beside rows with it to the left read as two layouts)."""
 
-    def __init__(self, form: QtWidgets.QFormLayout):
+    def __init__(self, form: QtWidgets.QFormLayout, boxes: dict):
         super().__init__()
         self._form = form
+        self._boxes = boxes  # the form's boxes by name (FieldForm.boxes)
+
+    def own_width(self) -> int:
+        return super().minimumSizeHint().width()
 
     def minimumSizeHint(self):
         hint = super().minimumSizeHint()
-        return QtCore.QSize(hint.width() + max(self._form.horizontalSpacing(), 0), hint.height())
+        widest = max((b.own_width() for b in self._boxes.values()), default=hint.width())
+        return QtCore.QSize(max(widest, hint.width()) + max(self._form.horizontalSpacing(), 0), hint.height())
 
 
 class FieldForm:
@@ -249,6 +256,9 @@ class FieldForm:
 
     def __init__(self, form: QtWidgets.QFormLayout, field_prefix: str, error_prefix: str):
         self.form = form
+        # A narrow dock puts a field that does not fit beside its label under it; every field
+        # asks for the least width of the widest (_FieldBox), so all rows do so or none.
+        form.setRowWrapPolicy(QtWidgets.QFormLayout.RowWrapPolicy.WrapLongRows)
         self.field_prefix, self.error_prefix = field_prefix, error_prefix
         self.fields: dict[str, QtWidgets.QWidget] = {}
         self.errors: dict[str, QtWidgets.QLabel] = {}
@@ -260,6 +270,16 @@ class FieldForm:
         #: values are not) and kept by a family over models (see :meth:`typed_names`).
         self.typed: set[str] = set()
         self._label_widths: dict[str, int] = {}  # each label's own width
+        #: Texts read in place of what some fields show (see :meth:`every_refusal`).
+        self.standing_in: dict[str, str] = {}
+        #: Called with a field's name when the user edits it (typing, a choice), if set.
+        self.on_edit = None
+
+    def _edited(self, name: str) -> None:
+        """The user edited ``name`` (typed in it, or chose from it): it is the user's now."""
+        self.typed.add(name)
+        if self.on_edit is not None:
+            self.on_edit(name)
 
     def add(
         self, name: str, label: str, widget: QtWidgets.QWidget, tip: str = "", row: int = -1
@@ -271,7 +291,7 @@ class FieldForm:
         err.setStyleSheet("color: #c00000;")
         err.setWordWrap(True)
         err.hide()
-        box = _FieldBox(self.form)
+        box = _FieldBox(self.form, self.boxes)
         lay = QtWidgets.QVBoxLayout(box)
         lay.setContentsMargins(0, 0, 0, 0)
         lay.setSpacing(1)
@@ -281,10 +301,10 @@ class FieldForm:
         self.form.insertRow(row, caption, box)
         self.fields[name], self.errors[name], self.labels[name] = widget, err, caption
         self.typed.discard(name)
-        if isinstance(widget, QtWidgets.QComboBox):  # (activated and textEdited: the user's alone)
-            widget.activated.connect(lambda _i, n=name: self.typed.add(n))
-        elif hasattr(widget, "textEdited"):
-            widget.textEdited.connect(lambda _t, n=name: self.typed.add(n))
+        # (activated and textEdited: the user's alone, never the program's setText / setCurrentIndex)
+        edited = widget.activated if isinstance(widget, QtWidgets.QComboBox) else getattr(widget, "textEdited", None)
+        if edited is not None:
+            edited.connect(lambda *_a, n=name: self._edited(n))
         self.boxes[name] = box
         # QFormLayout (WrapLongRows) keeps a field beside its label while the width holds the
         # label and the field's least width; but it measures that row's label, not the widest
@@ -299,6 +319,8 @@ class FieldForm:
         widest = max(self._label_widths.values(), default=0)
         for c in self.labels.values():
             c.setMinimumWidth(widest)
+        for box in self.boxes.values():  # (the widest field may have changed: see _FieldBox)
+            box.updateGeometry()
 
     @staticmethod
     def tip_of(field: Field) -> str:
@@ -444,7 +466,38 @@ class FieldForm:
             box.addItem(text, data)
         return self.add(name, label, box, tip, row)
 
+    def every_refusal(self, build, stand_in, fallback: str):
+        """``build()``, and every field it refuses: after a refusal (a ParameterError) the fields
+        that answer for it are read as ``stand_in(name)`` (a text they take) and it is built
+        again, until no new field is refused. Returns (what it built or None, {field: reason})
+        and shows each reason under its field (``fallback``: a refusal no field answers for).
+        The engine names one field per refusal: without this, one bad field hid the others."""
+        refused: dict[str, str] = {}
+        built = None
+        try:
+            while True:
+                try:
+                    built = build()
+                    break
+                except ParameterError as exc:
+                    names = self.answering(exc.name)
+                    shown_under = names[0] if names else fallback
+                    again = not names or any(n in refused or n in self.standing_in for n in names)
+                    refused.setdefault(shown_under, exc.reason)
+                    if again:  # no field to stand in for, or its stand-in refused too: stop
+                        break
+                    for n in names:
+                        self.standing_in[n] = stand_in(n)
+        finally:
+            self.standing_in = {}
+        self.clear_errors()
+        for name, reason in refused.items():
+            self.show_error(name, reason, fallback)
+        return (None if refused else built), refused
+
     def value(self, name: str) -> str:
+        if name in self.standing_in:
+            return self.standing_in[name]
         w = self.fields[name]
         if isinstance(w, QtWidgets.QComboBox):
             return w.currentData() if w.currentData() is not None else w.currentText()
@@ -466,6 +519,9 @@ class FieldForm:
 
     def row_visible(self, name: str, visible: bool) -> None:
         self.form.setRowVisible(self.fields[name].parentWidget(), visible)
+
+    def has_errors(self) -> bool:
+        return any(not err.isHidden() for err in self.errors.values())
 
     def clear_errors(self) -> None:
         for err in self.errors.values():

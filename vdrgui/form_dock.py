@@ -15,7 +15,8 @@ from PySide6 import QtCore, QtWidgets
 
 from engine import models
 from engine.parameters import m2_segments
-from engine.schema import SWEEP, ParameterError
+from engine.progress import TimeLeft
+from engine.schema import SWEEP
 
 from .fields import Dock, DockScrollArea, FieldForm
 
@@ -55,8 +56,6 @@ class FormDock(Dock):
         self.form = QtWidgets.QFormLayout()
         self._rows.addLayout(self.form)
         self.form.setFieldGrowthPolicy(QtWidgets.QFormLayout.FieldGrowthPolicy.AllNonFixedFieldsGrow)
-        # A narrow dock puts a field that does not fit beside its label under it.
-        self.form.setRowWrapPolicy(QtWidgets.QFormLayout.RowWrapPolicy.WrapLongRows)
         self.inputs = FieldForm(self.form, f"{prefix}_", f"{prefix}Error_")
         self.fields, self.errors = self.inputs.fields, self.inputs.errors
         self._model = models.DEFAULT_MODEL
@@ -65,6 +64,10 @@ class FormDock(Dock):
         for _, field in schema:
             self.inputs.add_field(field)
         self.fields["model"].currentIndexChanged.connect(lambda: self.show_model(self.value("model")))
+        self.refused: dict[str, str] = {}  # the last validation's refusals, by field
+        self._recheck = QtCore.QTimer(self, singleShot=True, interval=300)
+        self._recheck.timeout.connect(self.validate)
+        self.inputs.on_edit = self._edited
         buttons = QtWidgets.QHBoxLayout()
         self.start_button = QtWidgets.QPushButton("Start")
         self.start_button.setObjectName(f"{prefix}Start")
@@ -101,7 +104,10 @@ class FormDock(Dock):
         self.setWidget(outer)
         self.start_button.clicked.connect(self.request_start)
         self.cancel_button.clicked.connect(self.cancel_requested)
+        #: The clock progress is timed with (tests drive their own).
+        self.clock = time.perf_counter
         self._t0 = 0.0
+        self._time_left = TimeLeft()
         self._main_text, self._where, self._notice = "", "", ""
         self._opening = False  # the backend is still being opened (its "starting …" shown)
 
@@ -156,17 +162,35 @@ class FormDock(Dock):
         """What the fields describe (validated by the engine); raises ParameterError."""
         raise NotImplementedError
 
+    def stand_in(self, name: str) -> str:
+        """The text a refused field is read as while the others are checked: its default."""
+        if name == "densities":
+            return self.default_densities(self._model)
+        field = self.inputs.schema_fields[name]
+        if field.type == "flag":
+            return field.choices[0 if field.default else 1]
+        return field.default if field.type == "choice" else field.text(field.default)
+
+    def _edited(self, _name: str) -> None:
+        """A field edited while refusals are shown: they are checked again shortly (a fixed
+        field's refusal goes, the others stay), not only at the next Start."""
+        if self.inputs.has_errors():
+            self._recheck.start()
+
     def validate(self):
-        """:meth:`build`, or None with the refusal shown under its field."""
-        self._clear_errors()
-        try:
-            return self.build()
-        except ParameterError as exc:
-            self.inputs.show_refusal(exc.name, exc.reason, fallback=self.FALLBACK)
-            return None
+        """:meth:`build`, or None with every refusal shown under its field (FieldForm.every_refusal)."""
+        built, self.refused = self.inputs.every_refusal(self.build, self.stand_in, self.FALLBACK)
+        return built
 
     def request_start(self):
         raise NotImplementedError
+
+    def start_refused(self) -> None:
+        """Start was refused: the status line says why (the reasons are under their fields)."""
+        if not self.is_running:  # (a run going on keeps its progress shown)
+            self._where, self._notice = "", ""
+            n = len(self.refused)
+            self._status(f"not started: {count_text(n, 'field')} {'needs' if n == 1 else 'need'} correcting")
 
     # -- progress ----------------------------------------------------------------------------
     def running(self, on: bool, text: str = ""):
@@ -177,7 +201,8 @@ class FormDock(Dock):
             self.start_button.setFocus(QtCore.Qt.FocusReason.OtherFocusReason)
         self.cancel_button.setEnabled(on)
         if on:
-            self._t0 = time.perf_counter()
+            self._t0 = self.clock()
+            self._time_left = TimeLeft()
             self.progress.setValue(0)
             self._where, self._notice = "", ""
         self._status(text)
@@ -219,22 +244,33 @@ class FormDock(Dock):
         self.progress.setValue(int(1000 * done / total) if total else 0)
         self._status(f"opened {name}: {done} of {total} runs")
 
+    def elapsed(self) -> float:
+        """Seconds since Start: what the progress text and the final time both count."""
+        return self.clock() - self._t0
+
     def show_progress(self, done: int, total: int):
         """``done`` of ``total`` units of work (vehicle-steps): bar and text show the same whole
-        per cent (rounded down, so 100 % only when everything is done)."""
+        per cent (rounded down, so 100 % only when everything is done), and never less than
+        shown before; the time left is engine.progress.TimeLeft's (none until the rate is
+        measured)."""
         frac = done / total if total else 1.0
-        percent = int(100 * frac)
-        self.progress.setValue(10 * percent)
-        elapsed = time.perf_counter() - self._t0
-        left = elapsed * (1 - frac) / frac if frac > 0.01 else float("nan")
+        self._set_bar(int(100 * frac))
+        percent = self.progress.value() // 10
+        left = self._time_left(self.clock(), done, total)
         self._status(
-            f"{percent} % of the work — {elapsed:.0f} s elapsed"
-            + (f", about {left:.0f} s left" if left == left else "")
+            f"{percent} % of the work — {self.elapsed():.0f} s elapsed"
+            + (f", about {left:.0f} s left" if left is not None else "")
         )
 
-    def show_finished(self, kept: int, total: int, elapsed: float):
-        """The run has reported: complete, or cancelled with ``kept`` of ``total`` runs (the bar
-        then shows the runs kept, as the text says)."""
+    def _set_bar(self, percent: int) -> None:
+        """The bar at ``percent`` (whole per cent), never back from what it shows in this run."""
+        self.progress.setValue(max(self.progress.value(), 10 * percent))
+
+    def show_finished(self, kept: int, total: int):
+        """The run has reported: complete (in the seconds since Start, as the progress counted
+        them), or cancelled with ``kept`` of ``total`` runs (the bar stays at the work done; the
+        text says how many runs were kept whole)."""
+        elapsed = self.elapsed()
         self.running(False)
         if self._opening:  # cancelled before its backend opened: it never ran anywhere
             self._where, self._opening = "", False
@@ -242,8 +278,11 @@ class FormDock(Dock):
             self.progress.setValue(1000)
             self._status(f"done: {total} runs in {elapsed:.1f} s")
         else:
-            self.progress.setValue(int(1000 * kept / total) if total else 0)
-            self._status(f"cancelled: {kept} of {total} runs kept ({int(100 * kept / total)} %)")
+            self._set_bar(int(100 * kept / total) if total else 0)
+            work = self.progress.value() // 10
+            self._status(
+                f"cancelled at {work} % of the work: {kept} of {total} runs kept ({int(100 * kept / total)} %)"
+            )
 
 
 def shown_measurement(measurement, name: str, cells: int):

@@ -163,21 +163,45 @@ class MainWindow(QtWidgets.QMainWindow):
         self.phase_dock = PhaseDock(self)
         self.ring_dock = RingDock(self)
         self.detector_dock = DetectorDock(self.detectors, self)
+        # The docks' tabs above them, where the eye looks first (below, they were missed).
+        self.setTabPosition(QtCore.Qt.DockWidgetArea.AllDockWidgetAreas, QtWidgets.QTabWidget.TabPosition.North)
+        self.arrange_docks(ring=False)
+
+    def arrange_docks(self, ring: bool = True) -> None:
+        """The first launch's arrangement: Parameters | Sweep | Phase | Detectors tabbed at the
+        left (Parameters in front), the readouts above the inspector at the right and, with
+        ``ring``, the ring road tabbed behind the inspector; every dock shown and docked, the
+        toolbar at the top (View → Reset layout)."""
         left, right = (
             QtCore.Qt.DockWidgetArea.LeftDockWidgetArea,
             QtCore.Qt.DockWidgetArea.RightDockWidgetArea,
         )
-        self.addDockWidget(left, self.params_dock)
-        self.addDockWidget(left, self.sweep_dock)
-        self.tabifyDockWidget(self.params_dock, self.sweep_dock)
-        self.addDockWidget(left, self.phase_dock)
-        self.tabifyDockWidget(self.sweep_dock, self.phase_dock)
-        self.addDockWidget(left, self.detector_dock)
-        self.tabifyDockWidget(self.phase_dock, self.detector_dock)
+        def place(dock, area):
+            if dock.isFloating():
+                dock.setFloating(False)
+            self.addDockWidget(area, dock)
+            if self.isVisible() and not dock.isVisible():  # (closed by hand; not while building)
+                dock.show()
+
+        place(self.params_dock, left)
+        for before, dock in ((self.params_dock, self.sweep_dock), (self.sweep_dock, self.phase_dock), (self.phase_dock, self.detector_dock)):
+            place(dock, left)
+            self.tabifyDockWidget(before, dock)
         self.params_dock.raise_()
-        self.addDockWidget(right, self.readout_dock)
-        self.addDockWidget(right, self.inspector_dock)
-        self.addDockWidget(right, self.ring_dock)  # tabbed with the inspector: see __init__
+        for dock in (self.readout_dock, self.inspector_dock, self.ring_dock):
+            place(dock, right)
+        if ring:
+            self.tabifyDockWidget(self.inspector_dock, self.ring_dock)
+            self.inspector_dock.raise_()
+
+    def reset_layout(self) -> None:
+        """View → Reset layout: the docks and toolbar as on a first launch, sized as then."""
+        self.arrange_docks()
+        self.addToolBar(QtCore.Qt.ToolBarArea.TopToolBarArea, self.toolbar)
+        self.toolbar.show()
+        self.layout().activate()  # (the docks placed before they are sized)
+        self.window_layout.first_launch_sizes()
+        QtCore.QTimer.singleShot(0, self._hide_stale_tab_bars)
 
     def _build_status(self):
         sb = MessageBar()
@@ -204,6 +228,7 @@ class MainWindow(QtWidgets.QMainWindow):
         c.noise_changed.connect(self._model_shown)  # a live change is in the status bar's text too
         c.notice.connect(lambda text: self.statusBar().showMessage(text, 15000))
         self.params_dock.reset_requested.connect(self.start_live)
+        self.params_dock.reset_refused.connect(self._reset_refused)
         self.params_dock.noise_edited.connect(lambda changes: c.set_noise(**changes))
         self.canvas.follow_changed.connect(self.acts["actionFollow"].setChecked)
         self.inspector_dock.vehicle_selected.connect(self.frames.select_vehicle)
@@ -360,6 +385,10 @@ class MainWindow(QtWidgets.QMainWindow):
         self.sweep_controller.cancel()
         return True
 
+    def _reset_refused(self, text: str) -> None:
+        self.params_dock.raise_()  # where the reasons are
+        self.statusBar().showMessage(text, 15000)
+
     def result_view(self, kind: str):
         """The tab that shows results of ``kind``: a sweep's view, or the phase diagram's."""
         return self.phase_view if kind == PHASE else self.views[kind]
@@ -445,9 +474,9 @@ class MainWindow(QtWidgets.QMainWindow):
         kept, total = int(r.completed.sum()), r.completed.size
         if self.sweep_controller.kind == PHASE:
             maps = self.phase_view.maps
-            self.phase_dock.show_finished(kept, total, r.elapsed, (int(maps.done.sum()), maps.done.size))
+            self.phase_dock.show_finished(kept, total, (int(maps.done.sum()), maps.done.size))
         else:
-            self.sweep_dock.show_finished(kept, total, r.elapsed)
+            self.sweep_dock.show_finished(kept, total)
 
     def _sweep_failed(self, message: str):
         self._run_dock(self.sweep_controller.kind).running(False, f"failed: {message.splitlines()[0]}")
@@ -520,6 +549,21 @@ class MainWindow(QtWidgets.QMainWindow):
     def showEvent(self, event):
         super().showEvent(event)
         self.window_layout.shown()
+        QtCore.QTimer.singleShot(0, self._hide_stale_tab_bars)
+
+    def _hide_stale_tab_bars(self) -> None:
+        """Qt's layout leaves a dock tab bar it made while the docks were being arranged shown,
+        though no dock group uses it (behind the docks, unseen, but a window report finds it cut
+        across): a bar with no dock right under it is hidden (Qt shows a bar again when it uses it)."""
+        docks = [d for d in self.findChildren(QtWidgets.QDockWidget) if d.isVisible() and not d.isFloating()]
+        for bar in self.findChildren(QtWidgets.QTabBar, options=QtCore.Qt.FindChildOption.FindDirectChildrenOnly):
+            g = bar.geometry()
+            used = any(
+                abs(d.geometry().top() - g.bottom() - 1) <= 3 and d.geometry().left() - 3 <= g.left() <= d.geometry().right()
+                for d in docks
+            )
+            if bar.isVisible() and not used:
+                bar.hide()
 
     def resizeEvent(self, event):
         super().resizeEvent(event)

@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from PySide6 import QtGui, QtWidgets
+from PySide6 import QtCore, QtGui, QtWidgets
 
 from engine import __version__, experiments
 
@@ -108,6 +108,12 @@ ACTIONS = (
         tip="6 × 6 cells of p0 and p, each a sweep of 30 densities from a free and a jammed start (K = 300): "
         "about 10 s",
     ),
+    Action(
+        "actionResetLayout",
+        "Reset layout",
+        lambda w: w.reset_layout(),
+        tip="Every dock and the toolbar back where and as large as on the first launch",
+    ),
     Action("actionQuit", "Quit", lambda w: w.close(), StandardKey.Quit),
     Action("actionOpenSweep", "Open saved sweep…", lambda w: w.files.open_sweep_dialog()),
     Action(
@@ -168,7 +174,7 @@ MENUS = (
         "&View",
         "menuView",
         ("parameterDock", "sweepDock", "phaseDock", "detectorDock", "readoutDock", "inspectorDock", "ringDock", "runToolbar", None)
-        + ("actionFollow", "actionRealUnits"),
+        + ("actionFollow", "actionRealUnits", None, "actionResetLayout"),
     ),
     ("&Help", "menuHelp", ("actionShortcuts", "actionAbout")),
 )
@@ -287,14 +293,42 @@ def build_menus(window, actions: dict[str, QtGui.QAction]) -> None:
                 menu.addAction(actions[entry] if entry in actions else shown[entry])
 
 
+#: What the mouse does beside the keys (the Help dialog's rows after the shortcuts).
+POINTER_ROWS = (
+    ("Click", "a vehicle in the time-space diagram, the ring road or the inspector's strip: inspect it"),
+    ("Ctrl+click", "the time-space diagram or the ring road at a cell boundary: a detector there (Detectors dock)"),
+    ("Drag, wheel", "pan and zoom the time-space diagram (Follow brings the newest step back)"),
+)
+
+
+def _typed(key) -> bool:
+    """Whether a text field takes ``key`` (a character, or a key that moves its cursor)."""
+    Key = QtCore.Qt.Key
+    return key.value < 0x01000000 or key in (Key.Key_Left, Key.Key_Right, Key.Key_Up, Key.Key_Down, Key.Key_Home, Key.Key_End)
+
+
 def shortcut_rows(window) -> list[tuple[str, str]]:
-    """(keys, what they do) for every action of the window that has a shortcut."""
-    rows = []
+    """(keys, what they do) for every action of the window that has a shortcut, then what a key
+    of one key does not do (while a text field has the keyboard focus the key goes to the
+    field: Space, R and the arrows type or move the cursor there) and :data:`POINTER_ROWS`."""
+    rows, single = [], []
     for a in window.findChildren(QtGui.QAction):
         keys = a.shortcut().toString(QtGui.QKeySequence.SequenceFormat.NativeText)
         if keys:
             rows.append((keys, a.toolTip() or a.text().replace("&", "")))
-    return sorted(set(rows))
+            combo = a.shortcut()[0]
+            if a.shortcut().count() == 1 and not combo.keyboardModifiers() and _typed(combo.key()):
+                single.append(keys)
+    rows = sorted(set(rows))
+    if single:
+        rows.append(
+            (
+                ", ".join(sorted(set(single))),
+                "not while a text field has the keyboard focus (the key goes to the field): "
+                "use the toolbar or the Run menu then",
+            )
+        )
+    return rows + list(POINTER_ROWS)
 
 
 def show_shortcuts(window) -> None:
@@ -302,9 +336,7 @@ def show_shortcuts(window) -> None:
     QtWidgets.QMessageBox.information(
         window,
         "Keyboard shortcuts",
-        f"<table cellspacing=6>{rows}</table>"
-        "<p>In the time-space diagram: click a vehicle to follow it; drag to pan, wheel to zoom; "
-        "Follow brings the newest step back.</p>",
+        f"<table cellspacing=6>{rows}</table>",
     )
 
 

@@ -24,10 +24,12 @@ RAMP = ("p_start", "p_end", "duration")
 
 
 class ParameterDock(Dock):
-    """Signals: ``noise_edited(dict)`` for live changes, ``reset_requested(LiveConfig)``."""
+    """Signals: ``noise_edited(dict)`` for live changes, ``reset_requested(LiveConfig)``,
+    ``reset_refused(text)`` (what the status bar says: the reasons are under their fields)."""
 
     noise_edited = QtCore.Signal(dict)
     reset_requested = QtCore.Signal(object)
+    reset_refused = QtCore.Signal(str)
 
     def __init__(self, parent=None, live_params=lambda: None):
         """``live_params()``: the parameters the live model runs with now (the live controller's,
@@ -37,8 +39,6 @@ class ParameterDock(Dock):
         body = QtWidgets.QWidget()
         self.form = QtWidgets.QFormLayout(body)
         self.form.setFieldGrowthPolicy(QtWidgets.QFormLayout.FieldGrowthPolicy.AllNonFixedFieldsGrow)
-        # A narrow dock puts a field that does not fit beside its label under it.
-        self.form.setRowWrapPolicy(QtWidgets.QFormLayout.RowWrapPolicy.WrapLongRows)
         self.inputs = FieldForm(self.form, "field_", "error_")
         self.fields, self.errors = self.inputs.fields, self.inputs.errors
         self._model = models.DEFAULT_MODEL
@@ -48,12 +48,26 @@ class ParameterDock(Dock):
         self.pending = QtWidgets.QLabel("")
         self.pending.setObjectName("pendingLabel")
         self.pending.setStyleSheet("color: #a05a00;")
-        self.form.addRow(self.pending)
+        self.pending.setWordWrap(True)
         self.reset_button = QtWidgets.QPushButton("Apply && Reset")
         self.reset_button.setObjectName("resetButton")
         self.reset_button.clicked.connect(self.request_reset)
-        self.form.addRow(self.reset_button)
-        self.setWidget(DockScrollArea(body))
+        # "Changes apply on Reset" and Apply & Reset stay in view under the fields, which
+        # scroll (as the Sweep dock's Start): a multi-cell model's rows pushed them below the fold.
+        controls = QtWidgets.QWidget(objectName="parameterControls")
+        pinned = QtWidgets.QVBoxLayout(controls)
+        pinned.setContentsMargins(6, 4, 6, 4)
+        pinned.addWidget(self.pending)
+        pinned.addWidget(self.reset_button)
+        self.pending.setMinimumHeight(self.pending.fontMetrics().lineSpacing())
+        outer = QtWidgets.QWidget()
+        column = QtWidgets.QVBoxLayout(outer)
+        column.setContentsMargins(0, 0, 0, 0)
+        column.setSpacing(0)
+        self.scroll = DockScrollArea(body)
+        column.addWidget(self.scroll, 1)
+        column.addWidget(controls)
+        self.setWidget(outer)
         self._live_params = live_params
         #: The noise sent to the running model and not yet answered (as sent: p_by_speed, or a zoo
         #: model's live fields by name), or None: the model runs it from its next command on, so
@@ -208,7 +222,8 @@ class ParameterDock(Dock):
         """Build and show the reason next to every offending field; None if one is invalid.
 
         The engine names one field per refusal: that field is then read as the running model
-        has it, and the rest is built again, until no new field is refused."""
+        has it (its default before the model runs), and the rest is built again, until no new
+        field is refused."""
         self._clear_errors()
         refused: dict[str, str] = {}
         instead: dict[str, str] = {}
@@ -216,7 +231,7 @@ class ParameterDock(Dock):
             try:
                 built = self.build(instead)
             except ParameterError as exc:
-                if exc.name in refused or self._live_params() is None:
+                if exc.name in refused:
                     refused.setdefault(exc.name, exc.reason)
                     break
                 refused[exc.name] = exc.reason
@@ -225,6 +240,7 @@ class ParameterDock(Dock):
             break
         for name, reason in refused.items():
             self._show_error(name, reason)
+        self.refused = refused
         return None if refused else built
 
     def _fields_of(self, name: str) -> tuple[str, ...]:
@@ -235,10 +251,12 @@ class ParameterDock(Dock):
     def _live_texts(self, fields) -> dict[str, str]:
         """The running model's values of ``fields``, as the fields would show them."""
         live = self._live_params()
+        schema = self.inputs.schema_fields
+        if live is None:  # (the engine not started yet) the defaults stand in
+            return {f: schema[f].text(schema[f].default) for f in fields if f in schema}
         values = self.values_of(live)
         values["transient"] = LIVE["transient"].default
         values["density"] = live.density  # whole, not as shown: N follows from it
-        schema = self.inputs.schema_fields
         # A field the running model lacks (the dock shows another model) stands in with its default,
         # so that the next refusal is found too.
         return {
@@ -320,6 +338,8 @@ class ParameterDock(Dock):
     def request_reset(self):
         built = self.validate()
         if built is None:
+            n = len(self.refused)
+            self.reset_refused.emit(f"Reset refused: {n} field{'s need' if n != 1 else ' needs'} correcting (in the Parameters dock)")
             return
         params, transient, road = built
         self._noise_sent = None  # the reset brings the fields' noise, the answer shows it

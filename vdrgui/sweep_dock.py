@@ -94,7 +94,6 @@ class SweepDock(FormDock):
         box.setObjectName("sweepCompute")
         form = QtWidgets.QFormLayout(box)
         form.setFieldGrowthPolicy(QtWidgets.QFormLayout.FieldGrowthPolicy.AllNonFixedFieldsGrow)
-        form.setRowWrapPolicy(QtWidgets.QFormLayout.RowWrapPolicy.WrapLongRows)
         self.compute = FieldForm(form, "compute_", "computeError_")
         for field in COMPUTE:
             self.compute.add_field(field)
@@ -330,6 +329,8 @@ class SweepDock(FormDock):
 
     def request_start(self):
         built = self.validate()
-        if built is not None:
+        if built is None:
+            self.start_refused()
+        else:
             self.start_requested.emit(*built)
 
