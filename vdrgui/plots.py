@@ -900,7 +900,11 @@ class PhaseMapPanel(Panel):
 
     PENDING = (205, 205, 205, 255)
     UNDEFINED = (255, 255, 255, 255)
-    SELECTED_PEN = pg.mkPen((220, 20, 60), width=3)
+    SELECTED = (220, 20, 60)
+    #: The selected cell's frame, in cells: a band inside the cell, so that a cell on the map's
+    #: border is framed as wide as the others (a pen centred on the border was half cut by the
+    #: plot's edge, and drawn whole in an SVG, which keeps no clipping).
+    FRAME = 0.06
 
     def __init__(self, plot=None):
         super().__init__(plot, "phaseMap")
@@ -914,8 +918,9 @@ class PhaseMapPanel(Panel):
         # here (its not-yet and undefined cells are not on the scale), so the bar is not linked.
         self.plot.layout.addItem(self.bar, 2, 5)
         self.plot.layout.setColumnFixedWidth(4, 5)
-        self.selected = QtWidgets.QGraphicsRectItem(0, 0, 1, 1)
-        self.selected.setPen(self.SELECTED_PEN)
+        self.selected = QtWidgets.QGraphicsPathItem()
+        self.selected.setPen(QtGui.QPen(QtCore.Qt.PenStyle.NoPen))
+        self.selected.setBrush(pg.mkBrush(self.SELECTED))
         self.selected.setZValue(10)
         self.selected.hide()
         self.plot.addItem(self.selected, ignoreBounds=True)
@@ -956,7 +961,12 @@ class PhaseMapPanel(Panel):
         if cell is None:
             self.selected.hide()
             return
-        self.selected.setRect(QtCore.QRectF(cell[0] - 0.5, cell[1] - 0.5, 1, 1))
+        outer = QtCore.QRectF(cell[0] - 0.5, cell[1] - 0.5, 1, 1)
+        path = QtGui.QPainterPath()
+        path.setFillRule(QtCore.Qt.FillRule.OddEvenFill)
+        path.addRect(outer)
+        path.addRect(outer.adjusted(self.FRAME, self.FRAME, -self.FRAME, -self.FRAME))
+        self.selected.setPath(path)
         self.selected.show()
 
     def cell_at(self, scene_pos) -> tuple[int, int] | None:
