@@ -42,7 +42,12 @@ def qimage_rgb(img) -> np.ndarray:
 
     img = img.convertToFormat(QtGui.QImage.Format.Format_RGB888)
     w, h, stride = img.width(), img.height(), img.bytesPerLine()
-    return np.frombuffer(img.constBits(), np.uint8, count=stride * h).reshape(h, stride)[:, : 3 * w].reshape(h, w, 3).copy()
+    return (
+        np.frombuffer(img.constBits(), np.uint8, count=stride * h)
+        .reshape(h, stride)[:, : 3 * w]
+        .reshape(h, w, 3)
+        .copy()
+    )
 
 
 def png_rgb(path) -> np.ndarray:
@@ -101,7 +106,9 @@ def ink(rgb: np.ndarray) -> dict[str, np.ndarray]:
     masks = {"dark": (lum < 0.75) & ~coloured}
     r, g, b = f[..., 0], f[..., 1], f[..., 2]
     span = np.maximum(hi - lo, 1e-6)
-    hue = np.where(hi == r, (g - b) / span % 6, np.where(hi == g, (b - r) / span + 2, (r - g) / span + 4)) * 60
+    hue = (
+        np.where(hi == r, (g - b) / span % 6, np.where(hi == g, (b - r) / span + 2, (r - g) / span + 4)) * 60
+    )
     for start in range(0, 360, 30):
         masks[f"hue {start}-{start + 30}"] = coloured & (hue >= start) & (hue < start + 30)
     return masks
@@ -156,7 +163,9 @@ def compare(png: np.ndarray, raster: np.ndarray, tolerance: int = 3, least: int 
     return out
 
 
-def mismatches(png: np.ndarray, raster: np.ndarray, share: float = 0.9, tolerance: int = 3) -> dict[str, tuple]:
+def mismatches(
+    png: np.ndarray, raster: np.ndarray, share: float = 0.9, tolerance: int = 3
+) -> dict[str, tuple]:
     """The kinds of ink of :func:`compare` where less than ``share`` of either picture's pixels
     is found in the other: empty when the raster shows what the PNG shows."""
     return {k: v for k, v in compare(png, raster, tolerance).items() if min(v[2], v[3]) < share}

@@ -51,7 +51,10 @@ def pictures(qapp, tmp_path_factory):
         [sys.executable, "-m", "engine.cli", "phase", *cli, "--out", str(out / "ph.csv"), "--save", str(saved)],
         check=True, timeout=300, capture_output=True,
     )  # fmt: skip
-    assert phase_main([str(saved), "--out", str(out / "phase.png"), "--cell", "0.5,0.5", "--size", "1100x450"]) == 0
+    assert (
+        phase_main([str(saved), "--out", str(out / "phase.png"), "--cell", "0.5,0.5", "--size", "1100x450"])
+        == 0
+    )
     found["phase"] = (out / "phase.png", out / "phase.svg")
     return found
 

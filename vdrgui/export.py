@@ -206,7 +206,8 @@ def _mapped_points(text: str, m) -> str:
     a, b, c, d, e, f = m
     xy = [float(v) for v in _NUMBER.findall(text)]
     return " ".join(
-        f"{_fmt(a * x + c * y + e)},{_fmt(b * x + d * y + f)}" for x, y in zip(xy[0::2], xy[1::2], strict=False)
+        f"{_fmt(a * x + c * y + e)},{_fmt(b * x + d * y + f)}"
+        for x, y in zip(xy[0::2], xy[1::2], strict=False)
     )
 
 
@@ -301,7 +302,10 @@ def _image_at_pixels(el, m) -> bool:
     if a < 0 or d < 0:  # a map drawn with its first row at the bottom
         img = img.transformed(QtGui.QTransform.fromScale(-1 if a < 0 else 1, -1 if d < 0 else 1))
     scaled = img.scaled(
-        x1 - x0, y1 - y0, QtCore.Qt.AspectRatioMode.IgnoreAspectRatio, QtCore.Qt.TransformationMode.FastTransformation
+        x1 - x0,
+        y1 - y0,
+        QtCore.Qt.AspectRatioMode.IgnoreAspectRatio,
+        QtCore.Qt.TransformationMode.FastTransformation,
     )
     el.set(href_key, "data:image/png;base64," + base64.b64encode(png_bytes(scaled)).decode("ascii"))
     for name, value in (("x", x0), ("y", y0), ("width", x1 - x0), ("height", y1 - y0)):
@@ -333,7 +337,10 @@ def flatten_svg(svg: bytes) -> bytes:
         if el.tag == f"{{{_SVG}}}image":  # cells as squares, not blurred, as the view draws them
             el.set("image-rendering", "optimizeSpeed")  # (SVG Tiny 1.2, librsvg)
             el.set("style", "image-rendering:pixelated")  # (CSS: browsers)
-    return b'<?xml version="1.0" encoding="UTF-8" standalone="no"?>\n' + ET.tostring(root, encoding="unicode").encode()
+    return (
+        b'<?xml version="1.0" encoding="UTF-8" standalone="no"?>\n'
+        + ET.tostring(root, encoding="unicode").encode()
+    )
 
 
 def widget_png_bytes(widget) -> bytes:
