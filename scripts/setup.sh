@@ -2,7 +2,7 @@
 # Set up everything VDR-TCA Explorer needs on a Debian/Ubuntu machine with Python >= 3.11:
 # the system libraries Qt needs (installed with apt-get when missing), a virtual environment in
 # .venv (or $VDR_VENV) and the package with its dependencies from pyproject.toml.
-# Usage: scripts/setup.sh [--test]   (--test also installs the test tools and Xvfb)
+# Usage: scripts/setup.sh [--test]   (--test also installs the test tools, Xvfb and the SVG renderers)
 #
 # A second run on a complete machine does nothing and takes a few tens of milliseconds: the
 # package is installed editable (source edits need no reinstall) and pip runs again only when
@@ -37,8 +37,9 @@ declare -A libs=(
   [libxcb-sync.so.1]=libxcb-sync1 [libxcb-xfixes.so.0]=libxcb-xfixes0 [libxcb-util.so.1]=libxcb-util1
 )
 # Programs the test set-up needs (only with --test), and their Debian packages. Xvfb alone: the
-# tests start it themselves (no xvfb-run, so no xauth).
-declare -A test_programs=([Xvfb]=xvfb)
+# tests start it themselves (no xvfb-run, so no xauth). rsvg-convert (librsvg) and a headless
+# Chromium draw the exported SVGs in tests/test_svg_export.py.
+declare -A test_programs=([Xvfb]=xvfb [rsvg-convert]=librsvg2-bin [chromium]=chromium)
 
 # The names in the dynamic linker's cache, read once (a `ldconfig -p | grep -q` pipeline fails
 # under pipefail whenever grep exits first and ldconfig gets SIGPIPE: a false "missing").
@@ -90,16 +91,18 @@ if ((${#missing[@]})); then
   if ! command -v apt-get >/dev/null 2>&1; then
     echo "setup: warning: no apt-get here; install these (Debian names) yourself: ${missing[*]}" >&2
   else
-    echo "setup: installing system packages: ${missing[*]}" >&2
+    echo "setup: installing system packages: ${missing[*]} (apt-get; usually 10 s to a few minutes)" >&2
     sudo=()
     if [ "$(id -u)" -ne 0 ]; then
       command -v sudo >/dev/null 2>&1 || {
         echo "setup: not root and no sudo: run  apt-get install ${missing[*]}  as root" >&2; exit 1; }
       sudo=(sudo)
     fi
+    started=$SECONDS
     "${sudo[@]}" apt-get update -qq
     "${sudo[@]}" env DEBIAN_FRONTEND=noninteractive \
       apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+    echo "setup: system packages done in $((SECONDS - started)) s" >&2
     missing_packages
     if ((${#missing[@]})); then
       echo "setup: warning: still missing after apt-get install: ${missing[*]}" >&2
@@ -116,6 +119,7 @@ if ! pyver="$("$venv/bin/python" -I -S -c 'import sys; print(sys.version.replace
     clear=(--clear)
   fi
   rm -f "$stamp"
+  echo "setup: making the virtual environment $venv" >&2
   "$python" -m venv "${clear[@]}" "$venv"
   pyver="$("$venv/bin/python" -I -S -c 'import sys; print(sys.version.replace("\n", " "))')"
 fi
@@ -159,7 +163,13 @@ if [ -n "$reason" ]; then
   if ((${#extras[@]})); then
     spec="${here}[$(IFS=,; echo "${extras[*]}")]"
   fi
-  echo "setup: installing the package into $venv ($reason)" >&2
+  # What is installed, read from pyproject.toml's dependencies (the names before any version).
+  deps="$(sed -n '/^dependencies = \[/,/^\]/p' "$here/pyproject.toml" | grep -o '^ *"[A-Za-z0-9_.-]*' | tr -d ' "' | paste -sd, - | sed 's/,/, /g')" || deps=""
+  deps="${deps:-the dependencies of pyproject.toml}"
+  if ((${#extras[@]})); then deps="$deps and the extras ${extras[*]}"; fi
+  echo "setup: installing the package into $venv ($reason): $deps" >&2
+  echo "setup: pip downloads and installs them: usually 30 s to 2 min the first time (a few seconds after a change)" >&2
+  started=$SECONDS
   rm -f "$stamp"   # an interrupted install must not look finished
   "$venv/bin/python" -m pip --version >/dev/null 2>&1 || "$venv/bin/python" -m ensurepip -q
   if ! out="$("$venv/bin/python" -m pip install -q --disable-pip-version-check -e "$spec" 2>&1)"; then
@@ -168,6 +178,7 @@ if [ -n "$reason" ]; then
     exit 1
   fi
   printf '%s\n' "$out" | grep -v -e "^WARNING: Location" -e "^$" >&2 || true
+  echo "setup: installed in $((SECONDS - started)) s; checking that engine, numba and numpy import" >&2
   "$venv/bin/python" -c "import engine, numba, numpy" # fail here, not later, if the install is broken
 
   tmp="$stamp.tmp.$$"
@@ -180,4 +191,5 @@ if [ -n "$reason" ]; then
     done
   } >"$tmp"
   mv -f "$tmp" "$stamp"
+  echo "setup: done in $((SECONDS - started)) s (later runs check the stamp and say nothing)" >&2
 fi

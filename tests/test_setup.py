@@ -9,6 +9,7 @@ pip, so that nothing here reinstalls into, or breaks, the real venv.
 """
 
 import os
+import re
 import shutil
 import stat
 import struct
@@ -163,20 +164,24 @@ def _path_without(tmp_path: Path, program: str) -> str:
     return str(farm)
 
 
-def test_xvfb_is_installed_for_the_tests_only(stubs, tmp_path):
+@pytest.mark.parametrize(
+    "program, package", [("Xvfb", "xvfb"), ("rsvg-convert", "librsvg2-bin"), ("chromium", "chromium")]
+)
+def test_test_programs_are_installed_for_the_tests_only(stubs, tmp_path, program, package):
+    # Xvfb for the display suite, the SVG renderers for tests/test_svg_export.py.
     bindir, log = stubs
-    path = f"{bindir}{os.pathsep}{_path_without(tmp_path, 'Xvfb')}"
+    path = f"{bindir}{os.pathsep}{_path_without(tmp_path, program)}"
     _run(["--test"], path=f"{bindir}{os.pathsep}{os.environ['PATH']}", log=log)  # stamp current
     log.write_text("")
     for _ in range(3):
-        _run([], path=path, log=log)  # what ./run.sh does: no Xvfb wanted
+        _run([], path=path, log=log)  # what ./run.sh does: no test programs wanted
     assert _calls(log) == []
     proc = _run(["--test"], path=path, log=log)
     assert _calls(log) == [
         "apt-get update -qq [DEBIAN_FRONTEND=]",
-        "apt-get install -y -qq --no-install-recommends xvfb [DEBIAN_FRONTEND=noninteractive]",
+        f"apt-get install -y -qq --no-install-recommends {package} [DEBIAN_FRONTEND=noninteractive]",
     ]
-    assert "setup: installing system packages: xvfb" in proc.stderr
+    assert f"setup: installing system packages: {package} (apt-get; usually" in proc.stderr
 
 
 # --- The stamp: a throwaway venv whose python fakes pip and runs everything else for real -------
@@ -234,6 +239,17 @@ def fake_venv(tmp_path, stubs):
 
     yield venv, run
     assert _calls(log) == []  # no apt-get in any of it
+
+
+def test_a_first_install_says_what_it_installs_and_how_long_it_takes(fake_venv):
+    _venv, run = fake_venv
+    proc, _pip = run()
+    said = proc.stderr
+    for name in ("numpy", "numba", "PySide6-Essentials", "pyqtgraph", "imageio", "pillow"):
+        assert name in said.split("first install)", 1)[1].splitlines()[0], said  # pyproject's, named
+    assert "usually 30 s to 2 min the first time" in said
+    assert re.search(r"setup: installed in \d+ s; checking", said) and re.search(r"setup: done in \d+ s", said)
+    assert run()[0].stderr == ""  # and then nothing
 
 
 def test_stamp_reinstalls_only_when_needed(fake_venv):
