@@ -634,7 +634,9 @@ def cmd_run(args, argv) -> None:
     )
     _stop_if_interrupted()
     if video is not None:
-        _record_video(args, params, measurement, road, spec)
+        recording = _record_video(args, params, measurement, road, spec)
+        if recording.fps != video["fps"]:  # a GIF's 100/n frames/s
+            video = {**video, "fps": recording.fps, "fps_asked": video["fps"]}
     with AtomicOutputs() as files:
         files.write_lines(args.out, series_csv_lines(result.steps, result.series))
         extra = {}
@@ -691,10 +693,14 @@ def _video_options(args) -> dict | None:
     return {"kind": args.video_kind, "fps": fps, "every": every}
 
 
-def _record_video(args, params, measurement, road, spec) -> None:
-    """The measured steps again (the same seed: the same run) as a video."""
+def _record_video(args, params, measurement, road, spec):
+    """The measured steps again (the same seed: the same run) as a video; its Recording. A GIF
+    that cannot play at --video-fps says at what rate it plays."""
     from .simulation import Simulation
-    from .video import record_run
+    from .video import fps_note, record_run, video_suffix
+
+    if video_suffix(args.video) == ".gif" and fps_note(args.video_fps):
+        sys.stderr.write(f"vdr-tca: note: --video-fps: {fps_note(args.video_fps)}\n")
 
     sim = Simulation(params, road=road)
     left = measurement.transient
@@ -704,7 +710,7 @@ def _record_video(args, params, measurement, road, spec) -> None:
         left -= n
     progress = _Progress("video")
     try:
-        record_run(
+        return record_run(
             sim, measurement.steps, args.video, kind=args.video_kind, fps=args.video_fps,
             every=args.video_every, detectors=spec.positions if spec is not None else (),
             progress=progress,

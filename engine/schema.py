@@ -545,7 +545,11 @@ VIDEO = Schema(
             "video_kind", "Video of", "choice", "timespace", choices=("timespace", "ring"), option="--video-kind",
             tip="the time-space diagram as it grows, or the ring road",
         ),
-        Field("video_fps", "Frames/s", "int", 30, 1, 120, option="--video-fps", tip="frames per second of the video"),
+        Field(
+            "video_fps", "Frames/s", "int", 30, 1, 120, option="--video-fps",
+            tip="frames per second of the video; a GIF keeps only 100/n (50, 33.3, 25, 20, 10 ...: its "
+            "delays are in 1/100 s) and plays at the nearest, which the sidecar records",
+        ),
         Field(
             "video_every", "Steps/frame", "int", 1, 1, MAX_STEPS, option="--video-every",
             tip="one frame every this many steps",

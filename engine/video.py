@@ -72,6 +72,34 @@ RING_WIDTH, RING_OUTER = 0.14, 0.86
 GIF_MAX_BYTES = 1 << 30
 #: Video file types by suffix.
 SUFFIXES = (".mp4", ".gif")
+#: A GIF's frame delays are whole hundredths of a second, at least 2 (browsers play a shorter
+#: delay at 10): it plays at 100 / n frames/s, 50 at most.
+GIF_MIN_DELAY_CS = 2
+#: The rates a GIF keeps exactly, fastest first (100 / n frames/s).
+GIF_RATES = tuple(100 / n for n in (2, 3, 4, 5, 10, 20, 25, 50, 100))
+
+
+def gif_delay_cs(fps: float) -> int:
+    """The frame delay, in hundredths of a second, of a GIF asked to play at ``fps``: the nearest
+    it has (ties to the faster)."""
+    return max(GIF_MIN_DELAY_CS, math.floor(100 / fps + 0.5 - 1e-9))
+
+
+def played_fps(path, fps: float) -> float:
+    """The rate the video at ``path`` plays at when ``fps`` is asked: ``fps`` for MP4, the
+    nearest 100 / n for a GIF (30 plays at 33.3)."""
+    return 100 / gif_delay_cs(fps) if video_suffix(path) == ".gif" else float(fps)
+
+
+def fps_note(fps: float) -> str:
+    """Says how a GIF plays ``fps`` when it cannot keep it ("" when it can)."""
+    played = 100 / gif_delay_cs(fps)
+    if abs(played - fps) < 1e-9:
+        return ""
+    return (
+        f"a GIF plays at 100/n frames/s (its delays are in 1/100 s): {fps:g} frames/s plays at "
+        f"{played:.3g}; MP4 keeps any rate"
+    )
 KINDS = ("timespace", "ring")
 
 
@@ -241,6 +269,52 @@ def _font(size: int):
     return ImageFont.load_default(size=size)
 
 
+def _short(value) -> str:
+    if isinstance(value, float):
+        return f"{value:g}"
+    if isinstance(value, tuple):
+        return "(" + ",".join(_short(v) for v in value) + ")"
+    return str(value)
+
+
+def caption(params, road=None) -> str:
+    """What a video's frames say of the run: the model and its parameters, e.g. ``VDR-TCA  K=300
+    k=0.167  vmax=5  p0=0.5  p=0.01  seed=42`` (and the bottlenecks of ``road``, engine.road).
+    The one text of the videos of ``vdr-tca run --video``, :func:`record_run` and the app's
+    File > Export video."""
+    from . import models
+
+    model = models.of(params)
+    parts = [model.name, f"K={params.cells}", f"k={params.vehicles / params.cells:.3g}", f"vmax={params.vmax}"]
+    values = dict(getattr(params, "values", ()))
+    for name in model.own:
+        value = values[name] if name in values else getattr(params, name, None)
+        if value is None or (name == "p_by_speed" and getattr(params, "p", None) is not None):
+            continue  # the speed-dependent p only when it is not p0 and one p
+        parts.append(f"{name}={_short(value)}")
+    parts.append(f"seed={params.seed}")
+    if road is not None and road.label():
+        parts.append(road.label())
+    return "  ".join(parts)
+
+
+def text_lines(text: str, width: float, size: int) -> list[str]:
+    """``text`` in lines no wider than ``width`` pixels at ``size``, broken where it has two
+    spaces (between the parameters of a :func:`caption`), a part too long on its own kept whole."""
+    font, lines = _font(size), []
+    for part in text.split("  "):
+        if lines and font.getlength(lines[-1] + "  " + part) <= width:
+            lines[-1] += "  " + part
+        else:
+            lines.append(part)
+    return lines
+
+
+def caption_size(width: int) -> int:
+    """The caption's font size on a frame ``width`` pixels wide."""
+    return max(9, min(16, width // 48))
+
+
 # -- frames of a run ---------------------------------------------------------------------------
 def frame_steps(steps: int, every: int = 1) -> list[int]:
     """The steps (after the start) a recording of ``steps`` steps shows: 0, every, 2 every, ...,
@@ -269,17 +343,23 @@ def ring_frames(
     size: int = 480,
     detectors: Iterable[int] = (),
     first_step: int | None = None,
+    caption: str = "",
 ) -> Iterator[np.ndarray]:
     """Coded frames (uint8[size, size], :func:`frame_palette`) of the ring road, at the steps of
     :func:`frame_steps` from the simulation's current state on (``sim`` is advanced); the cell
     boundaries ``detectors`` marked, cell 0 marked (a tick, "0"), the step written in the middle
-    (``first_step`` + the steps recorded; by default the simulation's time). Each frame is a new
-    array."""
+    (``first_step`` + the steps recorded; by default the simulation's time), ``caption`` (the
+    model and its parameters, :func:`caption`) under the ring. Each frame is a new array."""
     size = size + size % 2
     p = sim.params
     raster = RingRaster(p.cells, size, size)
     marks = tuple(detectors)
     start = sim.time if first_step is None else first_step
+    under = np.full((size, size), BACKGROUND, np.uint8)  # the caption, drawn once
+    text = caption_size(size)
+    for i, line in enumerate(reversed(text_lines(caption, size - 8, text))):
+        draw_text(under, line, size / 2, size - 3 - i * (text + 2), MARK, size=text, anchor="md")
+    written = under != BACKGROUND
     done = 0
     for t in frame_steps(steps, every):
         _advance(sim, t - done)
@@ -290,6 +370,7 @@ def ring_frames(
         draw_line(frame, x0, y0, x1, y1, SEPARATOR)
         draw_text(frame, "0", x0, y0 + 2, SEPARATOR, size=max(10, size // 28), anchor="mt")
         draw_text(frame, f"t = {start + t}", raster.cx, raster.cy, MARK, size=max(10, size // 24))
+        frame[written] = MARK
         yield frame
 
 
@@ -304,14 +385,52 @@ def timespace_shape(cells: int, steps: int, *, max_width: int = 1024, max_height
     scale_x = max(1, min(4, 640 // columns))
     scale_y = max(1, min(scale_x, max_height // rows))
     width, height = columns * scale_x, rows * scale_y
+    width += width % 2
+    top = header_height(width)
     return {
         "factor": factor,
         "every_row": every_row,
         "scale_x": scale_x,
         "scale_y": scale_y,
-        "width": width + width % 2,
-        "height": height + height % 2,
+        "top": top,
+        "width": width,
+        "height": top + height + height % 2,
     }
+
+
+#: The caption's lines at most above a time-space diagram (a longer one is drawn smaller).
+CAPTION_LINES = 2
+
+
+def header_height(width: int) -> int:
+    """The band above a time-space diagram ``width`` pixels wide (even): the caption's
+    :data:`CAPTION_LINES`, the axes' line, the cells' tick labels and their ticks."""
+    line = caption_size(width) + 3
+    height = 3 + (CAPTION_LINES + 2) * line + 5
+    return height + height % 2
+
+
+def _draw_header(image: np.ndarray, caption: str, cells: int, factor: int, sx: int, every_row: int, label: int):
+    """The band above the diagram: the caption, what the axes are, the cells' ticks."""
+    width = image.shape[1]
+    size = caption_size(width)
+    lines = text_lines(caption, width - 8, size)
+    while len(lines) > CAPTION_LINES and size > 7:
+        size -= 1
+        lines = text_lines(caption, width - 8, size)
+    line = caption_size(width) + 3
+    for i, text in enumerate(lines[:CAPTION_LINES]):
+        draw_text(image, text, 4, 3 + i * line, MARK, size=size, anchor="lt")
+    rows = "a row a step" if every_row == 1 else f"a row every {every_row} steps"
+    axes = f"space: cells 0-{cells - 1}, left to right    time: from t = {label}, top to bottom, {rows}"
+    draw_text(image, axes, 4, 3 + CAPTION_LINES * line, SEPARATOR, size=caption_size(width), anchor="lt")
+    bottom = image.shape[0] - 1
+    ticks = sorted({0, cells // 4, cells // 2, 3 * cells // 4, cells - 1})
+    for i, cell in enumerate(ticks):
+        x = min(width - 1, (cell // factor) * sx + sx // 2)
+        image[bottom - 4 : bottom + 1, x] = MARK
+        anchor = "lb" if i == 0 else "rb" if i == len(ticks) - 1 else "mb"
+        draw_text(image, str(cell), x, bottom - 5, MARK, size=caption_size(width), anchor=anchor)
 
 
 def timespace_frames(
@@ -322,17 +441,24 @@ def timespace_frames(
     max_width: int = 1024,
     max_height: int = 1080,
     first_step: int | None = None,
+    caption: str = "",
 ) -> Iterator[np.ndarray]:
     """Coded frames of the time-space diagram growing: row j is step ``j * every_row`` after the
     simulation's current state (time runs down), the rows after the frame's step in
     :data:`BACKGROUND`, the step written below the last row while there is room (as in
-    :func:`ring_frames`); wide lattices coarse (see :func:`timespace_shape`). Frames at the steps
-    of :func:`frame_steps` (``sim`` is advanced, and keeps no history after); each is a new array."""
+    :func:`ring_frames`); wide lattices coarse (see :func:`timespace_shape`). Above the diagram
+    (``top`` pixels) ``caption`` (the model and its parameters, :func:`caption`), what the axes
+    are and the cells' ticks. Frames at the steps of :func:`frame_steps` (``sim`` is advanced,
+    and keeps no history after); each is a new array."""
     p = sim.params
     shape = timespace_shape(p.cells, steps, max_width=max_width, max_height=max_height)
     factor, every_row, sx, sy = shape["factor"], shape["every_row"], shape["scale_x"], shape["scale_y"]
-    image = np.full((shape["height"], shape["width"]), BACKGROUND, np.uint8)
+    top = shape["top"]
+    frame_image = np.full((shape["height"], shape["width"]), BACKGROUND, np.uint8)
+    image = frame_image[top:]  # the diagram, under the band
     columns = -(-p.cells // factor)
+    label = sim.time if first_step is None else first_step
+    _draw_header(frame_image[:top], caption, p.cells, factor, sx, every_row, label)
 
     def paint(rows: np.ndarray, first: int) -> None:
         """Rows of steps first, first + 1, ... (relative to the start) into the image."""
@@ -347,7 +473,6 @@ def timespace_frames(
 
     paint(sim.configuration()[None, :], 0)
     start = sim.time
-    label = start if first_step is None else first_step
     text_size = max(10, shape["width"] // 40)
     chunk = min(steps, chunk_steps(p.vehicles))
     sim.record_history(chunk)
@@ -361,8 +486,8 @@ def timespace_frames(
             paint(rows, first - start)
             left -= m
         done = t
-        frame = image.copy()
-        below = (t // every_row + 1) * sy + 4  # the first row not yet drawn, and a margin
+        frame = frame_image.copy()
+        below = top + (t // every_row + 1) * sy + 4  # the first row not yet drawn, and a margin
         if below + 2 * text_size < frame.shape[0]:
             draw_text(frame, f"t = {label + t}", 4, below, MARK, size=text_size, anchor="lt")
         yield frame
@@ -372,7 +497,8 @@ def timespace_frames(
 # -- writing -----------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Recording:
-    """What :func:`write_video` / :func:`record_run` wrote."""
+    """What :func:`write_video` / :func:`record_run` wrote; ``fps``: the rate the file plays at
+    (a GIF's nearest 100 / n, :func:`played_fps`)."""
 
     path: Path
     frames: int
@@ -458,7 +584,7 @@ def write_video(
     height, width = size
     if suffix == ".mp4":
         height, width = height + height % 2, width + width % 2
-    return Recording(Path(path), count, int(width), int(height), float(fps))
+    return Recording(Path(path), count, int(width), int(height), played_fps(path, fps))
 
 
 def _fsync(path) -> None:
@@ -540,7 +666,8 @@ class _GifWriter:
     def finish(self):
         first, *rest = self._frames
         self._frames = []
-        options = {"save_all": True, "append_images": rest, "duration": 1000.0 / self.fps, "loop": 0}
+        delay_ms = 10 * gif_delay_cs(self.fps)  # exactly what the file holds (Pillow writes ms // 10)
+        options = {"save_all": True, "append_images": rest, "duration": delay_ms, "loop": 0}
         with open(self.path, "wb") as f:  # the part's name says no type
             first.save(f, format="GIF", optimize=self.index is None, **options)
 
@@ -602,12 +729,15 @@ def record_run(
             )
     check_video_path(path)
     sim = _simulation(source, transient)
+    text = caption(sim.params, sim.road)
     if kind == "ring":
         frames = ring_frames(
-            sim, steps, every=every, size=size or 480, detectors=detectors, first_step=first_step
+            sim, steps, every=every, size=size or 480, detectors=detectors, first_step=first_step, caption=text
         )
     else:
-        frames = timespace_frames(sim, steps, every=every, max_width=size or 1024, first_step=first_step)
+        frames = timespace_frames(
+            sim, steps, every=every, max_width=size or 1024, first_step=first_step, caption=text
+        )
     return write_video(
         path,
         frames,

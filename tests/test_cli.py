@@ -612,7 +612,9 @@ def test_run_behind_a_light_with_a_video(tmp_path, capsys):
     assert det["count"].tolist()[0] == 0 and det["count"].tolist()[1] > 10  # red, then green
     meta = json.loads((tmp_path / "light.json").read_text())
     assert meta["road"] == {"light": {"position": 100, "red": 40, "green": 40, "offset": 0}, "slow_zone": None}
-    assert meta["video"] == {"file": str(video), "kind": "ring", "fps": 30, "every": 4}
+    # --video-fps 30 (the default): a GIF's delays are in 1/100 s, it plays at 33.3, and says so
+    assert meta["video"] == {"file": str(video), "kind": "ring", "fps": 100 / 3, "fps_asked": 30, "every": 4}
+    assert "vdr-tca: note: --video-fps: a GIF plays at 100/n frames/s" in err and "plays at 33.3" in err
     frames = iio.imread(video)
     assert 10 < frames.shape[0] <= 80 // 4 + 1 and frames.shape[-1] == 3  # identical frames merge
 

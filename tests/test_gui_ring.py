@@ -188,6 +188,19 @@ def test_export_video_writes_the_run_from_its_state_now(qtbot, window, out):
     assert "saved" in window.statusBar().currentMessage()
 
 
+def test_a_gif_video_says_the_rate_it_plays_at(qtbot, window, out):
+    from vdrgui.files import VideoOptions
+
+    dialog = VideoOptions(window, 0)
+    dialog.fps.setValue(30)  # where the rate is chosen: a GIF's 100/n frames/s
+    assert "GIF plays at 100/n frames/s" in dialog.fps_note.text() and "plays at 33.3" in dialog.fps_note.text()
+    dialog.fps.setValue(25)
+    assert dialog.fps_note.text() == "MP4 and GIF play at 25 frames/s."
+    job = window.files.export_video(str(out / "r.gif"), kind="ring", steps=4, fps=30)
+    _wait_job(qtbot, window, job)
+    assert "33.3 frames/s" in window.statusBar().currentMessage()  # what the file holds
+
+
 def test_export_video_from_the_file_menu(qtbot, window, out, monkeypatch):
     menu = window.findChild(QtWidgets.QMenu, "menuFile")
     assert window.acts["actionExportVideo"] in menu.actions()
@@ -247,7 +260,8 @@ def test_the_video_runs_on_the_live_road(qtbot, window, out):
     _wait_job(qtbot, window, job)
     frame = iio.imread(out / "zone.gif", index=None)[-1]
     shape = timespace_shape(PARAMS.cells, 60)
-    shown = frame[: 61 * shape["scale_y"] : shape["scale_y"], : PARAMS.cells * shape["scale_x"] : shape["scale_x"]]
+    top, sy, sx = shape["top"], shape["scale_y"], shape["scale_x"]  # under the caption's band
+    shown = frame[top : top + 61 * sy : sy, : PARAMS.cells * sx : sx]
     fast = {tuple(int(c) for c in rgb) for rgb in speed_colors(PARAMS.vmax)[2:]}
     seen = {tuple(int(c) for c in rgb) for rgb in shown[2:, 46:80].reshape(-1, 3)}
     assert not seen & fast  # beyond its first cells the zone holds no vehicle faster than 1

@@ -163,17 +163,18 @@ def test_timespace_frames_grow_row_by_row_into_the_diagram():
     diagram, first = sim.history()
     assert first == 0 and diagram.shape == (steps + 1, PARAMS.cells)
     shape = video.timespace_shape(PARAMS.cells, steps)
-    sx, sy = shape["scale_x"], shape["scale_y"]
-    frames = list(video.timespace_frames(Simulation(PARAMS), steps, every=10))
+    sx, sy, top = shape["scale_x"], shape["scale_y"], shape["top"]
+    frames = list(video.timespace_frames(Simulation(PARAMS), steps, every=10, caption="the caption"))
     assert len(frames) == 5
     assert frames[0].shape == (shape["height"], shape["width"])
     for frame, t in zip(frames, (0, 10, 20, 30, 40), strict=True):
-        shown = frame[: (steps + 1) * sy : sy, : PARAMS.cells * sx : sx]
+        shown = frame[top : top + (steps + 1) * sy : sy, : PARAMS.cells * sx : sx]
         assert (shown[: t + 1] == diagram[: t + 1]).all(), t
-        below = frame[(t + 1) * sy :]  # not yet drawn: the background, and the step written
+        below = frame[top + (t + 1) * sy :]  # not yet drawn: the background, and the step written
         assert set(np.unique(below)) <= {video.BACKGROUND, video.MARK}, t
-    assert (frames[0] == video.MARK).any()  # "t = 0" under the first row
-    assert not (frames[-1] == video.MARK).any()  # the whole diagram: no room left for it
+        assert (frame[:top] == frames[0][:top]).all()  # the band above: the same in every frame
+    assert (frames[0][top:] == video.MARK).any()  # "t = 0" under the first row
+    assert not (frames[-1][top:] == video.MARK).any()  # the whole diagram: no room left for it
 
 
 def test_a_wide_diagram_is_coarse_and_a_long_one_keeps_every_nth_step():
@@ -182,7 +183,8 @@ def test_a_wide_diagram_is_coarse_and_a_long_one_keeps_every_nth_step():
     assert shape["width"] % 2 == 0 and shape["height"] % 2 == 0
     params = ModelParameters.create(3000, vehicles=600, seed=1)
     frames = list(video.timespace_frames(Simulation(params), 30, every=30, max_width=1000))
-    assert frames[-1].shape[1] == 1000 and (frames[-1][:31] != video.BACKGROUND).all()
+    top = video.timespace_shape(3000, 30, max_width=1000)["top"]
+    assert frames[-1].shape[1] == 1000 and (frames[-1][top : top + 31] != video.BACKGROUND).all()
 
 
 # -- files ---------------------------------------------------------------------------------------
@@ -197,7 +199,8 @@ def test_a_video_is_written_and_reads_back(tmp_path, suffix):
     assert seen[-1] == (13, 13) and len(seen) == 13
     frames = read_back(path)
     assert frames.shape == (13, 96, 96, 3)
-    expected = video.frame_palette(PARAMS.vmax)[next(video.ring_frames(Simulation(PARAMS), 1, size=96))]
+    first = next(video.ring_frames(Simulation(PARAMS), 1, size=96, caption=video.caption(PARAMS)))
+    expected = video.frame_palette(PARAMS.vmax)[first]
     error = np.abs(frames[0].astype(int) - expected).mean()
     assert error < (12 if suffix == ".mp4" else 1e-9)  # H.264 is lossy, GIF exact here
     assert os.listdir(tmp_path) == [path.name]  # no temporary part left
@@ -259,3 +262,78 @@ def test_record_run_continues_a_simulation_from_its_state(tmp_path):
     sim.advance(100, series=False)
     rec = video.record_run(sim, 10, tmp_path / "on.gif", kind="ring", size=80, every=5)
     assert rec.frames == 3 and sim.time == 110
+
+
+# -- what a frame says: the model, its parameters, the axes; the rate a GIF keeps ---------------
+def test_the_caption_names_the_model_and_every_parameter():
+    from engine import models
+
+    p = ModelParameters.create(300, density=0.167, p0=0.5, p=0.01, seed=42)
+    assert video.caption(p) == "VDR-TCA  K=300  k=0.167  vmax=5  p0=0.5  p=0.01  seed=42"
+    for model in models.MODELS.values():
+        params = model.create(100 * model.length, vehicles=10)
+        text = video.caption(params)
+        assert text.startswith(model.name + "  ") and f"seed={params.seed}" in text, text
+        for name, value in getattr(params, "values", ()):
+            assert f"{name}={video._short(value)}" in text, (model.id, text)
+
+
+def _caption_pixels(frame, band) -> int:
+    return int((frame[band] == video.MARK).sum())
+
+
+@pytest.mark.parametrize("kind", ["ring", "timespace"])
+def test_every_frame_of_a_recording_carries_the_caption_of_its_parameters(tmp_path, monkeypatch, kind):
+    # record_run (what vdr-tca run --video and the app's Export video call) draws the text that
+    # video.caption builds from the run's parameters, in every frame.
+    seen = []
+    real = video.caption
+    monkeypatch.setattr(video, "caption", lambda params, road=None: seen.append(params) or real(params, road))
+    frames = []
+    monkeypatch.setattr(video, "write_video", lambda path, fr, fps, **kw: frames.extend(fr))
+    video.record_run(PARAMS, 20, tmp_path / "v.gif", kind=kind, every=10)
+    assert seen == [PARAMS] and len(frames) == 3
+    bare = (
+        next(video.ring_frames(Simulation(PARAMS), 1, size=480))
+        if kind == "ring"
+        else next(video.timespace_frames(Simulation(PARAMS), 20, every=10))
+    )
+    band = (
+        np.s_[-3 * video.caption_size(480) :, :]
+        if kind == "ring"
+        else np.s_[: video.timespace_shape(PARAMS.cells, 20)["top"] // 2, :]
+    )
+    assert _caption_pixels(bare, band) == 0  # no caption: nothing there
+    for frame in frames:
+        assert _caption_pixels(frame, band) > 100  # the caption's letters
+
+
+def test_a_timespace_frame_says_its_axes_and_ticks_the_cells():
+    shape = video.timespace_shape(PARAMS.cells, 20)
+    frame = next(video.timespace_frames(Simulation(PARAMS), 20, caption=""))
+    header = frame[: shape["top"]]
+    assert (header == video.SEPARATOR).sum() > 100  # "space: cells 0-99 ... time: ..."
+    ticks = header[-3]  # the ticks' row, just above the diagram
+    x = np.nonzero(ticks == video.MARK)[0]
+    sx = shape["scale_x"]
+    for cell in (0, PARAMS.cells // 2, PARAMS.cells - 1):
+        assert cell * sx + sx // 2 in x, cell
+
+
+@pytest.mark.parametrize("fps", [1, 7, 10, 25, 30, 33, 60, 120])
+def test_a_gif_reports_the_rate_it_plays_at(tmp_path, fps):
+    from PIL import Image
+
+    path = tmp_path / "v.gif"
+    rec = video.record_run(PARAMS, 4, path, kind="ring", size=64, fps=fps, every=1)
+    with Image.open(path) as im:
+        delays = []
+        for i in range(im.n_frames):
+            im.seek(i)
+            delays.append(im.info["duration"])
+    played = 1000 / delays[0]
+    assert set(delays) == {delays[0]} and delays[0] % 10 == 0  # whole hundredths
+    assert rec.fps == pytest.approx(played)  # what is reported is what the file holds
+    assert played in [pytest.approx(r) for r in video.GIF_RATES] or 100 % (delays[0] // 10) != 0
+    assert abs(1 / played - 1 / fps) <= 0.005 + 1e-9 or fps > 50  # the nearest delay
+    assert (video.fps_note(fps) == "") == (played == pytest.approx(fps))

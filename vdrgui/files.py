@@ -21,7 +21,7 @@ from engine.outputs import AtomicOutputs
 from engine.phase import PhaseMaps, phase_of_meta
 from engine.presets import preset_text, read_preset_file
 from engine.saved_sweeps import load_sweep
-from engine.video import SUFFIXES
+from engine.video import SUFFIXES, fps_note
 
 from . import export
 from .fields import shown
@@ -79,6 +79,13 @@ class VideoOptions(QtWidgets.QDialog):
         form.addRow("Record", self.steps)
         form.addRow("A frame every", self.every)
         form.addRow("Play at", self.fps)
+        # A GIF keeps only 100/n frames/s: said where the rate is chosen (the name's ending, MP4
+        # or GIF, comes after this dialog).
+        self.fps_note = QtWidgets.QLabel(objectName="videoFpsNote")
+        self.fps_note.setWordWrap(True)
+        self.fps.valueChanged.connect(self._note_fps)
+        self._note_fps(self.fps.value())
+        form.addRow("", self.fps_note)
         note = QtWidgets.QLabel(
             f"From the live run's state at t = {time_now} with its parameters, run on in a copy: "
             "the live view goes on untouched. MP4 or GIF by the file name's ending."
@@ -91,6 +98,12 @@ class VideoOptions(QtWidgets.QDialog):
         buttons.accepted.connect(self.accept)
         buttons.rejected.connect(self.reject)
         form.addRow(buttons)
+
+    def _note_fps(self, fps: int):
+        note = fps_note(fps)
+        self.fps_note.setText(
+            f"MP4 plays at {fps} frames/s; {note.split('; ')[0]}." if note else f"MP4 and GIF play at {fps} frames/s."
+        )
 
     def values(self) -> dict:
         return {
@@ -318,7 +331,7 @@ class Files:
         else:
             self.window.statusBar().showMessage(
                 f"saved {recording.path} ({recording.frames:,} frames, {recording.width} × "
-                f"{recording.height}, {recording.fps:g} frames/s)",
+                f"{recording.height}, {recording.fps:.3g} frames/s)",
                 10000,
             )
 
