@@ -72,6 +72,7 @@ RING_WIDTH, RING_OUTER = 0.14, 0.86
 GIF_MAX_BYTES = 1 << 30
 #: Video file types by suffix.
 SUFFIXES = (".mp4", ".gif")
+KINDS = ("timespace", "ring")
 #: A GIF's frame delays are whole hundredths of a second, at least 2 (browsers play a shorter
 #: delay at 10): it plays at 100 / n frames/s, 50 at most.
 GIF_MIN_DELAY_CS = 2
@@ -100,7 +101,6 @@ def fps_note(fps: float) -> str:
         f"a GIF plays at 100/n frames/s (its delays are in 1/100 s): {fps:g} frames/s plays at "
         f"{played:.3g}; MP4 keeps any rate"
     )
-KINDS = ("timespace", "ring")
 
 
 def frame_palette(vmax: int) -> np.ndarray:
