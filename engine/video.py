@@ -303,7 +303,7 @@ def text_lines(text: str, width: float, size: int) -> list[str]:
     spaces (between the parameters of a :func:`caption`), a part too long on its own kept whole."""
     font, lines = _font(size), []
     for part in text.split("  "):
-        if lines and font.getlength(lines[-1] + "  " + part) <= width:
+        if lines and font.getlength(lines[-1] + "  " + part, mode="1") <= width:  # as draw_text draws
             lines[-1] += "  " + part
         else:
             lines.append(part)

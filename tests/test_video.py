@@ -337,3 +337,13 @@ def test_a_gif_reports_the_rate_it_plays_at(tmp_path, fps):
     assert played in [pytest.approx(r) for r in video.GIF_RATES] or 100 % (delays[0] // 10) != 0
     assert abs(1 / played - 1 / fps) <= 0.005 + 1e-9 or fps > 50  # the nearest delay
     assert (video.fps_note(fps) == "") == (played == pytest.approx(fps))
+
+
+def test_a_long_caption_is_wrapped_inside_the_ring_frame():
+    from engine import models
+
+    p = models.get("kkw").create(1500, vehicles=60)  # the model with the most parameters
+    frame = next(video.ring_frames(Simulation(p), 1, size=480, caption=video.caption(p)))
+    band = frame[-3 * video.caption_size(480) :]
+    assert (band == video.MARK).sum() > 200  # written, in two lines
+    assert not (band[:, :2] == video.MARK).any() and not (band[:, -2:] == video.MARK).any()  # none cut
