@@ -901,10 +901,10 @@ class PhaseMapPanel(Panel):
     PENDING = (205, 205, 205, 255)
     UNDEFINED = (255, 255, 255, 255)
     SELECTED = (220, 20, 60)
-    #: The selected cell's frame, in cells: a band inside the cell, so that a cell on the map's
+    #: The selected cell's frame, in pixels: a band inside the cell, so that a cell on the map's
     #: border is framed as wide as the others (a pen centred on the border was half cut by the
-    #: plot's edge, and drawn whole in an SVG, which keeps no clipping).
-    FRAME = 0.06
+    #: plot's edge, and drawn whole in an SVG, which keeps no clipping). At most a sixth of the cell.
+    FRAME_PX = 3.0
 
     def __init__(self, plot=None):
         super().__init__(plot, "phaseMap")
@@ -924,6 +924,8 @@ class PhaseMapPanel(Panel):
         self.selected.setZValue(10)
         self.selected.hide()
         self.plot.addItem(self.selected, ignoreBounds=True)
+        self._cell = None
+        self.plot.getViewBox().sigTransformChanged.connect(lambda *_: self._frame())
         self.plot.setMouseEnabled(False, False)  # a few cells: nothing to pan or zoom
         self.shape = (0, 0)
 
@@ -959,15 +961,26 @@ class PhaseMapPanel(Panel):
 
     def select(self, cell: tuple[int, int] | None):
         if cell is None:
+            self._cell = None
             self.selected.hide()
             return
-        outer = QtCore.QRectF(cell[0] - 0.5, cell[1] - 0.5, 1, 1)
+        self._cell = cell
+        self._frame()
+        self.selected.show()
+
+    def _frame(self):
+        """The selected cell's frame at the view's scale (FRAME_PX pixels wide)."""
+        if self._cell is None:
+            return
+        px = self.plot.getViewBox().viewPixelSize()
+        fx = min(self.FRAME_PX * abs(px[0]), 1 / 6) if px[0] else 0.06
+        fy = min(self.FRAME_PX * abs(px[1]), 1 / 6) if px[1] else 0.06
+        outer = QtCore.QRectF(self._cell[0] - 0.5, self._cell[1] - 0.5, 1, 1)
         path = QtGui.QPainterPath()
         path.setFillRule(QtCore.Qt.FillRule.OddEvenFill)
         path.addRect(outer)
-        path.addRect(outer.adjusted(self.FRAME, self.FRAME, -self.FRAME, -self.FRAME))
+        path.addRect(outer.adjusted(fx, fy, -fx, -fy))
         self.selected.setPath(path)
-        self.selected.show()
 
     def cell_at(self, scene_pos) -> tuple[int, int] | None:
         """The (ix, iy) of the cell under ``scene_pos``, or None outside the map."""
