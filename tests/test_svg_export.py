@@ -98,3 +98,73 @@ def test_a_missing_renderer_fails_with_its_install_hint(monkeypatch):
         rasterize(Path("x.svg"), 10, 10, "rsvg")
     with pytest.raises(pytest.fail.Exception, match="chromium is missing: .*Debian package chromium"):
         rasterize(Path("x.svg"), 10, 10, "chromium")
+
+
+def test_the_local_tab_renders_as_its_png(qtbot, window, tmp_path):
+    # The Local tab's maps and points (it exports CSV only) are drawn with the same pyqtgraph
+    # items: their SVG (export.widget_svg_bytes) renders as their PNG too.
+    from vdrgui import export
+
+    dock = window.detector_dock
+    dock.inputs.set("detectors", "evenly:10")
+    dock.inputs.set("tiles", "20x40")
+    with qtbot.waitSignal(window.detectors.spec_changed, timeout=20_000):
+        assert dock.request_apply()
+    start = window.controller.buffer.time
+    window.controller.step(400)
+    qtbot.waitUntil(lambda: window.controller.buffer.time >= start + 400, timeout=60_000)
+    window.tabs.setCurrentWidget(window.local_view)
+    window.frames.refresh()
+    QtWidgets.QApplication.processEvents()
+    widgets = {"local": window.local_view.graphics}
+    for name, widget in widgets.items():
+        png_path, svg_path = tmp_path / f"{name}.png", tmp_path / f"{name}.svg"
+        png_path.write_bytes(export.widget_png_bytes(widget))
+        svg_path.write_bytes(export.widget_svg_bytes(widget))
+        png = png_rgb(png_path)
+        for renderer in RENDERERS:
+            raster = rasterize(svg_path, png.shape[1], png.shape[0], renderer)
+            assert mismatches(png, raster) == {}, (name, renderer, compare(png, raster))
+
+
+@pytest.mark.xfail(
+    strict=True, reason="Qt's SVG Tiny keeps no clipping: a curve on a plot's edge is drawn whole"
+)
+def test_a_curve_on_the_plots_edge_is_cut_there_in_the_svg_too(qtbot, window, tmp_path):
+    # The readouts' strip charts of a run that settles: the mean speed lies on the plot's lower
+    # edge, where the PNG cuts its pen in half and the SVG draws it whole, over the axis.
+    from vdrgui import export
+
+    start = window.controller.buffer.time
+    window.controller.step(400)
+    qtbot.waitUntil(lambda: window.controller.buffer.time >= start + 400, timeout=60_000)
+    window.frames.refresh()
+    QtWidgets.QApplication.processEvents()
+    widget = window.readout_dock.widget()
+    (tmp_path / "r.png").write_bytes(export.widget_png_bytes(widget))
+    (tmp_path / "r.svg").write_bytes(export.widget_svg_bytes(widget))
+    png = png_rgb(tmp_path / "r.png")
+    assert mismatches(png, rasterize(tmp_path / "r.svg", png.shape[1], png.shape[0], "rsvg")) == {}
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="not yet matched: the live diagram (no SVG export in the app) differs in its "
+    "cells' dark ink and the detectors' dashed lines",
+)
+def test_the_live_diagram_renders_as_its_png(qtbot, window, tmp_path):
+    from vdrgui import export
+
+    dock = window.detector_dock
+    dock.inputs.set("detectors", "evenly:10")
+    with qtbot.waitSignal(window.detectors.spec_changed, timeout=20_000):
+        assert dock.request_apply()
+    start = window.controller.buffer.time
+    window.controller.step(400)
+    qtbot.waitUntil(lambda: window.controller.buffer.time >= start + 400, timeout=60_000)
+    window.frames.refresh()
+    QtWidgets.QApplication.processEvents()
+    (tmp_path / "d.png").write_bytes(export.widget_png_bytes(window.canvas))
+    (tmp_path / "d.svg").write_bytes(export.widget_svg_bytes(window.canvas))
+    png = png_rgb(tmp_path / "d.png")
+    assert mismatches(png, rasterize(tmp_path / "d.svg", png.shape[1], png.shape[0], "qtsvg")) == {}
