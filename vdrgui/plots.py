@@ -913,7 +913,11 @@ class PhaseMapPanel(Panel):
 
     PENDING = (205, 205, 205, 255)
     UNDEFINED = (255, 255, 255, 255)
-    SELECTED_PEN = pg.mkPen((220, 20, 60), width=3)
+    SELECTED = (220, 20, 60)
+    #: The selected cell's frame, in pixels: a band inside the cell, so that a cell on the map's
+    #: border is framed as wide as the others (a pen centred on the border was half cut by the
+    #: plot's edge, and drawn whole in an SVG, which keeps no clipping). At most a sixth of the cell.
+    FRAME_PX = 3.0
 
     def __init__(self, plot=None):
         super().__init__(plot, "phaseMap")
@@ -927,11 +931,14 @@ class PhaseMapPanel(Panel):
         # here (its not-yet and undefined cells are not on the scale), so the bar is not linked.
         self.plot.layout.addItem(self.bar, 2, 5)
         self.plot.layout.setColumnFixedWidth(4, 5)
-        self.selected = QtWidgets.QGraphicsRectItem(0, 0, 1, 1)
-        self.selected.setPen(self.SELECTED_PEN)
+        self.selected = QtWidgets.QGraphicsPathItem()
+        self.selected.setPen(QtGui.QPen(QtCore.Qt.PenStyle.NoPen))
+        self.selected.setBrush(pg.mkBrush(self.SELECTED))
         self.selected.setZValue(10)
         self.selected.hide()
         self.plot.addItem(self.selected, ignoreBounds=True)
+        self._cell = None
+        self.plot.getViewBox().sigTransformChanged.connect(lambda *_: self._frame())
         self.plot.setMouseEnabled(False, False)  # a few cells: nothing to pan or zoom
         self.shape = (0, 0)
 
@@ -967,10 +974,26 @@ class PhaseMapPanel(Panel):
 
     def select(self, cell: tuple[int, int] | None):
         if cell is None:
+            self._cell = None
             self.selected.hide()
             return
-        self.selected.setRect(QtCore.QRectF(cell[0] - 0.5, cell[1] - 0.5, 1, 1))
+        self._cell = cell
+        self._frame()
         self.selected.show()
+
+    def _frame(self):
+        """The selected cell's frame at the view's scale (FRAME_PX pixels wide)."""
+        if self._cell is None:
+            return
+        px = self.plot.getViewBox().viewPixelSize()
+        fx = min(self.FRAME_PX * abs(px[0]), 1 / 6) if px[0] else 0.06
+        fy = min(self.FRAME_PX * abs(px[1]), 1 / 6) if px[1] else 0.06
+        outer = QtCore.QRectF(self._cell[0] - 0.5, self._cell[1] - 0.5, 1, 1)
+        path = QtGui.QPainterPath()
+        path.setFillRule(QtCore.Qt.FillRule.OddEvenFill)
+        path.addRect(outer)
+        path.addRect(outer.adjusted(fx, fy, -fx, -fy))
+        self.selected.setPath(path)
 
     def cell_at(self, scene_pos) -> tuple[int, int] | None:
         """The (ix, iy) of the cell under ``scene_pos``, or None outside the map."""
