@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import os
 import re
 from dataclasses import dataclass
 from typing import Any
@@ -37,8 +38,10 @@ from typing import Any
 from .kinds import SWEEP_KINDS, TITLES, Kind
 
 TYPES = ("int", "probability", "number", "choice", "numbers", "text", "flag")
-#: Largest worker count of an embedded Dask cluster (--local-cluster, the Compute setting).
-MAX_LOCAL_WORKERS = 1024
+#: Memory one worker process of an embedded Dask cluster costs: measured 236 MiB resident (141 MiB
+#: its own) once the kernels are loaded, on Linux with Python 3.11 and distributed 2026.11
+#: (docs/performance.md), with room for its runs.
+LOCAL_WORKER_BYTES = 300 << 20
 
 
 class ParameterError(ValueError):
@@ -117,6 +120,62 @@ def check_choice(name: str, value, choices: tuple[str, ...]) -> str:
     return value
 
 
+def machine_cores() -> int:
+    """The cores this process may run on (its CPU affinity, else the machine's count)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available for new processes now (Linux's MemAvailable; else the free
+    physical pages), or None where neither is known."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def local_worker_limit() -> tuple[int, str]:
+    """The most worker processes an embedded Dask cluster may have on this machine now, and why:
+    one a core, and no more than the available memory holds at :data:`LOCAL_WORKER_BYTES` each
+    (``--local-cluster``, the app's Compute setting and ``engine.sweep.backends.local_cluster``)."""
+    cores = machine_cores()
+    memory = available_memory()
+    why = f"{cores} core{'s' if cores != 1 else ''}"
+    limit = cores
+    if memory is not None:
+        fits = max(1, memory // LOCAL_WORKER_BYTES)
+        limit = min(limit, fits)
+        why += f", {memory / 2**30:.1f} GiB of memory available at {LOCAL_WORKER_BYTES >> 20} MiB a worker"
+    return int(limit), why
+
+
+def check_local_workers(name: str, value) -> int:
+    """``value`` as a worker count of an embedded Dask cluster, 1 ... :func:`local_worker_limit`,
+    else ParameterError(name) saying the limit and why."""
+    limit, why = local_worker_limit()
+    if isinstance(value, numbers.Integral) and not isinstance(value, bool):
+        n = int(value)
+    elif isinstance(value, float) and value.is_integer():
+        n = int(value)
+    else:
+        raise ParameterError(name, f"must be an integer in [1, {limit}], got {shown(value)}")
+    if n < 1:
+        raise ParameterError(name, f"must be an integer in [1, {limit}], got {shown(n)}")
+    if n > limit:
+        raise ParameterError(name, f"at most {limit} worker{'s' if limit != 1 else ''} on this machine ({why}), got {shown(n)}")
+    return n
+
+
 @dataclass(frozen=True)
 class Field:
     """One value a person can set.
@@ -174,6 +233,7 @@ class Field:
     errors: tuple[str, ...] = ()
     flag_option_off: bool = False
     option_help: str = ""
+    checker: Any = None
 
     def __post_init__(self):
         if self.type not in TYPES:
@@ -204,6 +264,8 @@ class Field:
 
     def check(self, value):
         """``value`` validated against the type and range (ParameterError naming the field)."""
+        if self.checker is not None:
+            return self.checker(self.name, value)
         if self.type == "int":
             return check_int(self.name, value, int(self.lo), int(self.hi))
         if self.type == "probability":
@@ -412,7 +474,8 @@ COMMAND = Schema(
             tip="worker threads (default: all cores)",
         ),
         Field(
-            "local_cluster", "Local cluster", "int", None, 1, MAX_LOCAL_WORKERS, option="--local-cluster", metavar="N",
+            "local_cluster", "Local cluster", "int", None, 1, machine_cores(), option="--local-cluster", metavar="N",
+            checker=check_local_workers,
             tip="run the sweep on an embedded Dask cluster of N worker processes, one thread each "
             "(needs the dask extra; the numbers do not change)",
         ),
@@ -596,7 +659,8 @@ COMPUTE = Schema(
             tip="where the sweep's runs go; the numbers do not depend on it (Dask needs the dask extra)",
         ),
         Field(
-            "local_workers", "Workers", "int", 2, 1, MAX_LOCAL_WORKERS, unit="processes",
+            "local_workers", "Workers", "int", min(2, machine_cores()), 1, machine_cores(), unit="processes",
+            checker=check_local_workers,
             tip="worker processes of the embedded Dask cluster, one thread each",
         ),
         Field(

@@ -13,6 +13,7 @@ import pytest
 from distributed import Client, LocalCluster
 
 from engine.parameters import Measurement, ModelParameters
+from engine.schema import local_worker_limit
 from engine.sweep import backends
 from engine.sweep.process import serve_one_sweep
 from engine.sweep.runner import run_sweep
@@ -70,7 +71,7 @@ def _serve(spec, backend, outbox=None):
     "kind, value, message",
     [
         ("threads", 0, "threads: must be >= 1, got 0"),
-        ("dask-local", 0, "workers: must be an integer in [1, 1024], got 0"),
+        ("dask-local", 0, f"workers: must be an integer in [1, {local_worker_limit()[0]}], got 0"),
         ("dask-scheduler", "localhost:8786", "expected tcp://HOST:PORT (port 1 ... 65535), got 'localhost:8786'"),
         ("dask-scheduler", "tcp://127.0.0.1:{free}", "cannot reach tcp://127.0.0.1:{free}: "),
         ("slurm", 2, "unknown compute backend 'slurm' (one of threads, dask-local, dask-scheduler)"),

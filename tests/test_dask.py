@@ -19,6 +19,7 @@ from distributed import Client, LocalCluster
 from engine import cli
 from engine.observables import SCALARS
 from engine.parameters import Measurement, ModelParameters
+from engine.schema import local_worker_limit
 from engine.sweep import backends
 from engine.sweep.result import SweepResult
 from engine.sweep.runner import run_sweep
@@ -186,7 +187,7 @@ def test_local_cluster_and_scheduler_csv_byte_identical_to_threads(tmp_path, cap
 @pytest.mark.parametrize(
     "extra, message",
     [
-        (["--local-cluster", "0"], "--local-cluster: must be an integer in [1, 1024], got 0"),
+        (["--local-cluster", "0"], f"--local-cluster: must be an integer in [1, {local_worker_limit()[0]}], got 0"),
         (["--local-cluster", "2", "--threads", "2"], "--threads: not with --local-cluster"),
         (["--local-cluster", "2", "--scheduler", "tcp://127.0.0.1:8786"], "--scheduler: not allowed with"),
         (["--scheduler", "localhost"], "--scheduler: expected tcp://HOST:PORT"),

@@ -21,13 +21,15 @@ Must not import Qt, pyqtgraph or vdrgui.
 from __future__ import annotations
 
 import logging
+import socket
+import struct
 import time
 import uuid
 import warnings
 from collections.abc import Callable, Sequence
 
 from ..runs import Cancelled
-from ..schema import MAX_LOCAL_WORKERS, ParameterError, check_address, shown
+from ..schema import ParameterError, check_address, check_local_workers, shown
 from .result import PointResult, SweepResult
 from .runner import default_threads, run_point, run_sweep
 from .spec import PointTask, SweepSpec, run_order
@@ -421,9 +423,11 @@ class DaskBackend(Backend):
 def local_cluster(n_workers: int, *, processes: bool = True, **kwargs) -> DaskBackend:
     """A Dask backend on an embedded ``LocalCluster`` of ``n_workers`` workers, one thread each
     (``processes``: worker processes with ``WORKER_ENV``; False: threads of this process), no
-    dashboard. ``kwargs`` go to :class:`DaskBackend`. ``close`` shuts the cluster down."""
-    if isinstance(n_workers, bool) or not isinstance(n_workers, int) or not 1 <= n_workers <= MAX_LOCAL_WORKERS:
-        raise ParameterError("local_cluster", f"must be an integer in [1, {MAX_LOCAL_WORKERS}], got {n_workers!r}")
+    dashboard; at most as many as this machine takes (``engine.schema.local_worker_limit``: its
+    cores and memory). ``kwargs`` go to :class:`DaskBackend`. ``close`` shuts the cluster down."""
+    if isinstance(n_workers, bool) or not isinstance(n_workers, int):
+        raise ParameterError("local_cluster", f"must be an integer, got {shown(n_workers)}")
+    check_local_workers("local_cluster", n_workers)
     distributed = _import_distributed("--local-cluster")
     extra = {"env": dict(WORKER_ENV)} if processes else {}
     cluster = distributed.LocalCluster(
@@ -449,13 +453,9 @@ def connect(address: str, *, timeout: float = 5.0, **kwargs) -> DaskBackend:
     runs other versions of dask, distributed or the engine (:func:`check_versions`). ``close``
     closes the client, never the scheduler."""
     distributed = _import_distributed("--scheduler")
-    try:
-        with warnings.catch_warnings():  # its table of versions: check_versions says it in one line
-            warnings.simplefilter("ignore", distributed.versions.VersionMismatchWarning)
-            client = distributed.Client(address, timeout=timeout, set_as_default=False)
-    except (OSError, TimeoutError, ValueError) as exc:
-        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise BackendError(f"--scheduler: cannot reach {address}: {reason}") from None
+    security = _tls_security(distributed, address)
+    probe_scheduler(address, timeout)
+    client = _quiet_client(distributed, address, timeout, security)
     try:
         if not client.nthreads():
             client.wait_for_workers(1, timeout=timeout)
@@ -468,6 +468,130 @@ def connect(address: str, *, timeout: float = 5.0, **kwargs) -> DaskBackend:
     except BaseException:
         client.close()
         raise
+
+
+#: Bytes a Dask handshake may have (the first message a scheduler sends: a few hundred).
+_HANDSHAKE_MAX = 1 << 20
+#: Seconds an HTTP server has to answer a request, once the peer said nothing of its own.
+_HTTP_WAIT = 1.0
+
+
+def _host_port(address: str) -> tuple[str, int]:
+    rest = address.split("://", 1)[1]
+    host, _, port = rest.rpartition(":")
+    return host.strip("[]"), int(port)
+
+
+def probe_scheduler(address: str, timeout: float = 5.0) -> None:
+    """Before Dask is handed ``address``: connect with a plain socket (at most ``timeout``
+    seconds) and, for ``tcp://``, read what answers (at most ``timeout`` seconds): a Dask
+    scheduler sends its handshake first (a length-prefixed message naming its pickle protocol and
+    compressions). Anything else is a :class:`BackendError`, one line saying what answered (a
+    refusal, no answer to connecting, an HTTP server, bytes that are not Dask's, silence), so that
+    Dask never waits on, nor allocates for, a peer that is not a scheduler. ``tls://`` is only
+    connected to (its server speaks after the client's TLS hello)."""
+    host, port = _host_port(address)
+    wait = f"{timeout:g} s"
+    try:
+        sock = socket.create_connection((host, port), timeout=timeout)
+    except TimeoutError:
+        raise BackendError(f"--scheduler: cannot reach {address}: no answer to connecting within {wait}") from None
+    except OSError as exc:  # refused, no such host, no route
+        reason = exc.strerror or _first_line(exc)
+        raise BackendError(f"--scheduler: cannot reach {address}: {reason}") from None
+    except (UnicodeError, ValueError):  # a host name no resolver takes (a label over 63 characters)
+        raise BackendError(f"--scheduler: cannot reach {address}: not a valid host name") from None
+    try:
+        if address.startswith("tls://"):
+            return
+        sock.settimeout(timeout)
+        try:
+            head = _read_exactly(sock, 8)
+        except TimeoutError:
+            head = None
+        if head is None:  # silent: maybe a server that waits for a request (HTTP)
+            try:
+                sock.settimeout(_HTTP_WAIT)
+                sock.sendall(b"GET / HTTP/1.0\r\n\r\n")
+                reply = sock.recv(5)
+            except OSError:
+                reply = b""
+            if reply.startswith(b"HTTP"):
+                raise BackendError(
+                    f"--scheduler: {address} answered, but not as a Dask scheduler (it speaks HTTP: "
+                    "a dashboard or a web server? a scheduler's port is usually 8786)"
+                )
+            raise BackendError(
+                f"--scheduler: {address} accepted the connection and never answered within {wait}: not a Dask scheduler"
+            )
+        size = struct.unpack("<Q", head)[0] if len(head) == 8 else 0
+        body = b""
+        if 16 <= size <= _HANDSHAKE_MAX:
+            try:
+                body = _read_exactly(sock, size - 8)
+            except TimeoutError:
+                body = b""
+        if not (b"pickle-protocol" in body or b"compression" in body):
+            what = "it speaks HTTP" if head.startswith(b"HTTP") else (
+                "bytes that are not Dask's handshake" if head else "it closed the connection"
+            )
+            raise BackendError(f"--scheduler: {address} answered, but not as a Dask scheduler ({what})")
+    finally:
+        sock.close()
+
+
+def _read_exactly(sock, n: int) -> bytes:
+    """Up to ``n`` bytes (fewer when the peer closes); TimeoutError when nothing more comes in time."""
+    out = bytearray()
+    while len(out) < n:
+        chunk = sock.recv(n - len(out))
+        if not chunk:
+            break
+        out += chunk
+    return bytes(out)
+
+
+def _tls_security(distributed, address: str):
+    """For ``tls://``, Dask's TLS settings (its config's ``distributed.comm.tls``), else None;
+    a :class:`BackendError` when they are missing (Dask would fail deep inside)."""
+    if not address.startswith("tls://"):
+        return None
+    try:
+        security = distributed.Security()
+        context = security.get_connection_args("client").get("ssl_context")
+    except Exception as exc:
+        raise BackendError(f"--scheduler: {address}: Dask's TLS settings cannot be used: {_first_line(exc)}") from None
+    if context is None:
+        raise BackendError(
+            f"--scheduler: {address}: tls:// needs Dask's TLS settings (distributed.comm.tls.ca-file, "
+            ".client.cert and .client.key in the Dask config); none are set"
+        )
+    return security
+
+
+def _quiet_client(distributed, address: str, timeout: float, security):
+    """``distributed.Client(address)``, or a :class:`BackendError` (``cannot reach``, one line)
+    whatever it raised (OSError, TimeoutError, ValueError, what a strange peer provokes); the
+    half-made client is then collected at once, its ``__del__`` (which tries to close what never
+    opened, a traceback seconds later) kept off stderr."""
+    import gc
+    import sys
+
+    extra = {"security": security} if security is not None else {}
+    try:
+        with warnings.catch_warnings():  # its table of versions: check_versions says it in one line
+            warnings.simplefilter("ignore", distributed.versions.VersionMismatchWarning)
+            return distributed.Client(address, timeout=timeout, set_as_default=False, **extra)
+    except Exception as exc:
+        failure = _first_line(exc)
+    # Out of the handler: the traceback, which held the half-made client, is gone.
+    hook = sys.unraisablehook
+    sys.unraisablehook = lambda _info: None
+    try:
+        gc.collect()
+    finally:
+        sys.unraisablehook = hook
+    raise BackendError(f"--scheduler: cannot reach {address}: {failure}")
 
 
 # -- one factory, and the app's connection check ---------------------------------------------------

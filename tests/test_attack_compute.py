@@ -1,0 +1,266 @@
+"""Attacks on where and how much a run computes (issue 21, items 9-11, 13-15 and the grid's
+estimate): ``--local-cluster`` bounded by this machine, ``--scheduler`` against loopback servers
+that are not Dask schedulers (each case bounded in time: a hang fails, never waits), ``vdr-tca
+cluster``'s options, the video and local-measurement memory budgets checked before any work, a
+full disk, and kills mid-write (no partial file under a final name).
+
+Only loopback servers this file starts are ever connected to (the workplace forbids other
+traffic): an unroutable address is imitated by a loopback listener whose queue is full (its
+connects time out, as to a host that drops them)."""
+
+import contextlib
+import errno
+import os
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import threading
+import time
+from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+
+import pytest
+
+from engine import cli, schema
+from engine.schema import COMPUTE, ParameterError, local_worker_limit
+from engine.sweep import backends
+
+ROOT = Path(__file__).resolve().parents[1]
+SWEEP = ["sweep", "--cells", "100", "--densities", "0.1,0.2", "--transient", "0", "--steps", "20"]
+#: Seconds a scheduler has to answer in these tests (the command line's 5 s, shortened).
+WAIT = 1.0
+#: Seconds any case may take before it counts as a hang.
+BOUND = 15.0
+
+
+def _bounded(call, bound=BOUND):
+    """``call()`` in a thread; a failure of the test if it has not returned within ``bound``."""
+    box = {}
+
+    def target():
+        try:
+            box["value"] = call()
+        except BaseException as exc:  # noqa: BLE001 - handed to the test
+            box["error"] = exc
+
+    t = threading.Thread(target=target, daemon=True)
+    t0 = time.monotonic()
+    t.start()
+    t.join(bound)
+    assert not t.is_alive(), f"still running after {bound} s"
+    if "error" in box:
+        raise box["error"]
+    return box["value"], time.monotonic() - t0
+
+
+def _cli(argv, capsys):
+    (code, elapsed) = _bounded(lambda: cli.main(argv))
+    err = capsys.readouterr().err
+    return code, err, elapsed
+
+
+def _one_line_refusal(code, err, option):
+    assert code == 2, err
+    assert err.count("\n") == 1 and err.startswith(f"vdr-tca: error: {option}: "), err
+    assert "Traceback" not in err
+
+
+# -- --local-cluster ------------------------------------------------------------------------------
+@pytest.mark.parametrize("value", ["1000", "1e3", "-1", "0", "junk", "1.5", "", "9" * 400, "nan", "inf"])
+def test_local_cluster_beyond_the_machine_or_junk_is_refused_before_any_worker(value, tmp_path, capsys):
+    code, err, elapsed = _cli([*SWEEP, "--local-cluster", value, "--out", str(tmp_path / "a.csv")], capsys)
+    _one_line_refusal(code, err, "--local-cluster")
+    assert elapsed < 5 and not any(tmp_path.iterdir())
+    limit, _why = local_worker_limit()
+    assert f"[1, {limit}]" in err or f"at most {limit} worker" in err, err
+
+
+def test_the_limit_is_the_machine_s_cores_and_memory(monkeypatch):
+    monkeypatch.setattr(schema, "machine_cores", lambda: 8)
+    monkeypatch.setattr(schema, "available_memory", lambda: 20 * 2**30)
+    assert local_worker_limit()[0] == 8
+    monkeypatch.setattr(schema, "available_memory", lambda: 3 * schema.LOCAL_WORKER_BYTES + 1)
+    limit, why = local_worker_limit()
+    assert limit == 3 and "8 cores" in why and f"{schema.LOCAL_WORKER_BYTES >> 20} MiB a worker" in why
+    with pytest.raises(ParameterError) as info:
+        COMPUTE["local_workers"].check(4)  # the app's Compute setting: the same limit
+    assert info.value.reason.startswith("at most 3 workers on this machine (8 cores, ")
+    with pytest.raises(ParameterError):
+        backends.local_cluster(4)  # and the engine's own entry, before anything starts
+    assert COMPUTE["local_workers"].check(3) == 3
+
+
+def test_1000_workers_are_refused_by_the_engine_and_the_app_field(qtbot):
+    with pytest.raises(ParameterError) as info:
+        backends.local_cluster(1000)
+    assert "on this machine" in info.value.reason
+    from vdrgui.sweep_dock import SweepDock
+
+    dock = SweepDock()
+    qtbot.addWidget(dock)
+    dock.show()
+    dock.compute.set("compute", "dask-local")
+    dock.compute.fields["local_workers"].setText("1000")
+    assert dock.compute_backend() is None
+    error = dock.compute.errors["local_workers"]
+    assert error.isVisible() and error.text().startswith(f"at most {local_worker_limit()[0]} worker")
+
+
+# -- --scheduler against servers that are not Dask schedulers ----------------------------------------
+class _QuietHandler(SimpleHTTPRequestHandler):
+    def log_message(self, *args):
+        pass
+
+
+class _QuietHTTPServer(ThreadingHTTPServer):
+    def handle_error(self, request, client_address):
+        pass  # the probe hangs up without reading the page
+
+
+class _Server:
+    """A loopback server on a free port: ``silent`` (accepts, never speaks), ``random`` (sends
+    bytes whose length prefix says exabytes), ``imitation`` (a Dask-like length prefix and the
+    handshake's words, then nonsense), ``full`` (a listener whose queue is full: connects time
+    out, as to an unroutable host), ``http`` (python -m http.server's kind)."""
+
+    def __init__(self, kind):
+        self.kind, self.held, self.stop = kind, [], threading.Event()
+        if kind == "http":
+            self.http = _QuietHTTPServer(("127.0.0.1", 0), _QuietHandler)
+            self.port = self.http.server_address[1]
+            threading.Thread(target=self.http.serve_forever, daemon=True).start()
+            return
+        self.http = None
+        self.sock = socket.socket()
+        self.sock.bind(("127.0.0.1", 0))
+        self.port = self.sock.getsockname()[1]
+        if kind == "full":
+            self.sock.listen(0)
+            for _ in range(3):  # fill the queue (never accepted)
+                c = socket.socket()
+                c.setblocking(False)
+                with contextlib.suppress(BlockingIOError):
+                    c.connect(("127.0.0.1", self.port))
+                self.held.append(c)
+            time.sleep(0.1)
+            return
+        self.sock.listen(16)
+        self.sock.settimeout(0.1)
+        threading.Thread(target=self._serve, daemon=True).start()
+
+    def _serve(self):
+        while not self.stop.is_set():
+            try:
+                c, _ = self.sock.accept()
+            except (TimeoutError, OSError):
+                continue
+            self.held.append(c)
+            with contextlib.suppress(OSError):
+                if self.kind == "random":
+                    c.sendall(b"\xf0\xff\xff\xff\xff\xff\xff\x2f" + os.urandom(248))
+                elif self.kind == "imitation":
+                    body = b"\x82\xabcompression\xc0\xafpickle-protocol\x05" + os.urandom(64)
+                    c.sendall(struct.pack("<Q", 8 + len(body)) + body)
+                    c.close()
+
+    @property
+    def address(self):
+        return f"tcp://127.0.0.1:{self.port}"
+
+    def close(self):
+        self.stop.set()
+        if self.http is not None:
+            self.http.shutdown()
+            self.http.server_close()
+        else:
+            self.sock.close()
+        for c in self.held:
+            c.close()
+
+
+@pytest.fixture
+def server(request):
+    s = _Server(request.param)
+    yield s
+    s.close()
+
+
+@pytest.fixture
+def quick(monkeypatch):
+    monkeypatch.setattr(backends, "SCHEDULER_TIMEOUT", WAIT)
+
+
+@pytest.mark.parametrize(
+    "server, said",
+    [
+        ("http", "answered, but not as a Dask scheduler (it speaks HTTP"),
+        ("silent", f"accepted the connection and never answered within {WAIT:g} s"),
+        ("random", "answered, but not as a Dask scheduler (bytes that are not Dask's handshake)"),
+        ("full", f"cannot reach {{address}}: no answer to connecting within {WAIT:g} s"),
+        ("imitation", "cannot reach {address}: "),
+    ],
+    indirect=["server"],
+)
+def test_a_scheduler_address_that_is_no_scheduler_is_one_line_in_bounded_time(server, said, quick, tmp_path, capsys):
+    code, err, elapsed = _cli([*SWEEP, "--scheduler", server.address, "--out", str(tmp_path / "a.csv")], capsys)
+    _one_line_refusal(code, err, "--scheduler")
+    assert said.format(address=server.address) in err, err
+    assert "EiB" not in err and "MemoryError" not in err
+    assert elapsed < 4 * WAIT + 3, elapsed
+    assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize(
+    "address, said",
+    [
+        ("tls://127.0.0.1:1", "tls:// needs Dask's TLS settings"),
+        ("tcp://127.0.0.1:1", "cannot reach tcp://127.0.0.1:1: Connection refused"),
+        ("tcp://127.0.0.1:0", "expected tcp://HOST:PORT"),
+        ("tcp://127.0.0.1", "expected tcp://HOST:PORT"),
+        ("udp://127.0.0.1:8786", "expected tcp://HOST:PORT"),
+        ("tcp://127.0.0.1:8786\n--x", "expected tcp://HOST:PORT"),
+        ("tcp://:8786", "expected tcp://HOST:PORT"),
+        ("tcp://" + "a" * 300 + ":8786", "cannot reach"),
+        ("", "expected tcp://HOST:PORT"),
+    ],
+)
+def test_malformed_and_tls_scheduler_addresses_are_one_line(address, said, quick, tmp_path, capsys):
+    code, err, elapsed = _cli([*SWEEP, "--scheduler", address, "--out", str(tmp_path / "a.csv")], capsys)
+    _one_line_refusal(code, err, "--scheduler")
+    assert said in err and "TypeError" not in err, err
+    assert elapsed < 4 * WAIT + 3
+
+
+@pytest.mark.parametrize("server", ["imitation"], indirect=True)
+def test_a_failed_client_leaves_no_traceback_behind_in_a_process(server, tmp_path):
+    """The command as a person runs it: stderr is the one line, also after the interpreter has
+    collected the half-made client (Client.__del__ used to print a TimeoutError 11 s later)."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    p = subprocess.run(
+        [sys.executable, "-m", "engine.cli", *SWEEP, "--scheduler", server.address, "--out", str(tmp_path / "a.csv")],
+        capture_output=True, text=True, timeout=60, env=env,
+    )  # fmt: skip
+    assert p.returncode == 2, p.stderr
+    assert p.stderr.count("\n") == 1 and p.stderr.startswith("vdr-tca: error: --scheduler: cannot reach"), p.stderr
+
+
+@pytest.mark.parametrize("server", ["http", "silent"], indirect=True)
+def test_the_app_s_check_says_what_answered(server, qtbot, quick):
+    from vdrgui.sweep_dock import SweepDock
+
+    dock = SweepDock()
+    qtbot.addWidget(dock)
+    dock.show()
+    dock.compute.set("compute", "dask-scheduler")
+    dock.compute.fields["scheduler_address"].setText(server.address)
+    dock.compute.fields["scheduler_address"].editingFinished.emit()
+    t0 = time.monotonic()
+    assert dock.check_scheduler() is not None
+    qtbot.waitUntil(lambda: dock.check_job is None, timeout=int(BOUND * 1000))
+    assert time.monotonic() - t0 < 4 * WAIT + 3
+    error = dock.compute.errors["scheduler_address"]
+    assert error.isVisible() and "\n" not in error.text()
+    expected = "it speaks HTTP" if server.kind == "http" else "never answered"
+    assert expected in error.text(), error.text()
