@@ -122,7 +122,8 @@ class _QuietHTTPServer(ThreadingHTTPServer):
 class _Server:
     """A loopback server on a free port: ``silent`` (accepts, never speaks), ``random`` (sends
     bytes whose length prefix says exabytes), ``imitation`` (a Dask-like length prefix and the
-    handshake's words, then nonsense), ``full`` (a listener whose queue is full: connects time
+    handshake's words, then nonsense, and hangs up), ``stalled`` (the same, then silence: Dask's
+    own timeout never fires), ``full`` (a listener whose queue is full: connects time
     out, as to an unroutable host), ``http`` (python -m http.server's kind)."""
 
     def __init__(self, kind):
@@ -160,10 +161,11 @@ class _Server:
             with contextlib.suppress(OSError):
                 if self.kind == "random":
                     c.sendall(b"\xf0\xff\xff\xff\xff\xff\xff\x2f" + os.urandom(248))
-                elif self.kind == "imitation":
+                elif self.kind in ("imitation", "stalled"):
                     body = b"\x82\xabcompression\xc0\xafpickle-protocol\x05" + os.urandom(64)
                     c.sendall(struct.pack("<Q", 8 + len(body)) + body)
-                    c.close()
+                    if self.kind == "imitation":
+                        c.close()
 
     @property
     def address(self):
@@ -200,6 +202,7 @@ def quick(monkeypatch):
         ("random", "answered, but not as a Dask scheduler (bytes that are not Dask's handshake)"),
         ("full", f"cannot reach {{address}}: no answer to connecting within {WAIT:g} s"),
         ("imitation", "cannot reach {address}: "),
+        ("stalled", f"cannot reach {{address}}: it began Dask's handshake and did not finish it within {2 * WAIT:g} s"),
     ],
     indirect=["server"],
 )
@@ -233,14 +236,14 @@ def test_malformed_and_tls_scheduler_addresses_are_one_line(address, said, quick
     assert elapsed < 4 * WAIT + 3
 
 
-@pytest.mark.parametrize("server", ["imitation"], indirect=True)
+@pytest.mark.parametrize("server", ["stalled"], indirect=True)
 def test_a_failed_client_leaves_no_traceback_behind_in_a_process(server, tmp_path):
-    """The command as a person runs it: stderr is the one line, also after the interpreter has
-    collected the half-made client (Client.__del__ used to print a TimeoutError 11 s later)."""
+    """The command as a person runs it (its 5 s to answer, 10 s for the handshake): stderr is the
+    one line, also after the interpreter has collected the half-made client."""
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     p = subprocess.run(
         [sys.executable, "-m", "engine.cli", *SWEEP, "--scheduler", server.address, "--out", str(tmp_path / "a.csv")],
-        capture_output=True, text=True, timeout=60, env=env,
+        capture_output=True, text=True, timeout=30, env=env,
     )  # fmt: skip
     assert p.returncode == 2, p.stderr
     assert p.stderr.count("\n") == 1 and p.stderr.startswith("vdr-tca: error: --scheduler: cannot reach"), p.stderr

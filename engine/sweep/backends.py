@@ -577,13 +577,27 @@ def _quiet_client(distributed, address: str, timeout: float, security):
     import gc
     import sys
 
+    import threading
+
     extra = {"security": security} if security is not None else {}
-    try:
-        with warnings.catch_warnings():  # its table of versions: check_versions says it in one line
-            warnings.simplefilter("ignore", distributed.versions.VersionMismatchWarning)
-            return distributed.Client(address, timeout=timeout, set_as_default=False, **extra)
-    except Exception as exc:
-        failure = _first_line(exc)
+    made: dict = {}
+
+    def make():
+        try:
+            with warnings.catch_warnings():  # its table of versions: check_versions says it in one line
+                warnings.simplefilter("ignore", distributed.versions.VersionMismatchWarning)
+                made["client"] = distributed.Client(address, timeout=timeout, set_as_default=False, **extra)
+        except Exception as exc:
+            made["failure"] = _first_line(exc)
+
+    # Dask's own timeout is not kept by a peer that sends a handshake and then nothing: a deadline
+    # of our own (the thread, if it ever ends, drops what it made).
+    maker = threading.Thread(target=make, name="vdr-dask-connect", daemon=True)
+    maker.start()
+    maker.join(2 * timeout)
+    if "client" in made:
+        return made["client"]
+    failure = made.get("failure") or f"it began Dask's handshake and did not finish it within {2 * timeout:g} s"
     # Out of the handler: the traceback, which held the half-made client, is gone.
     hook = sys.unraisablehook
     sys.unraisablehook = lambda _info: None
