@@ -629,12 +629,23 @@ def cmd_run(args, argv) -> None:
         + [(option, path, False) for option, (path, _) in local.items()]
     )
     video = _video_options(args)
+    if video is not None:
+        from .video import check_video_budget
+
+        try:  # from the options, before the run (a GIF over its budget, refused after it, lost it)
+            check_video_budget(args.video, params.cells, measurement.steps, kind=video["kind"], every=video["every"])
+        except ValueError as exc:
+            raise UsageError(f"--video: {exc}") from None
     result = run(
         params, measurement, keep_series=True, history_rows=history_rows, detectors=spec, road=road
     )
     _stop_if_interrupted()
+    video_failure = None
     if video is not None:
-        _record_video(args, params, measurement, road, spec)
+        try:
+            _record_video(args, params, measurement, road, spec)
+        except OSError as exc:  # a full disk: the run's own outputs are still written, without it
+            video_failure, video = exc, None
     with AtomicOutputs() as files:
         files.write_lines(args.out, series_csv_lines(result.steps, result.series))
         extra = {}
@@ -649,6 +660,11 @@ def cmd_run(args, argv) -> None:
         if video is not None:
             extra["video"] = {"file": str(args.video), **video}
         files.write_sidecar(sidecar_path(args.out), run_sidecar(result, argv, extra or None))
+    if video_failure is not None:
+        raise RunFailure(
+            f"--video: {args.video}: {video_failure.strerror}; no video written, the run's outputs "
+            f"were: {args.out} and its sidecar (which names no video)"
+        )
 
 
 def _detector_spec(args, params):
@@ -1076,13 +1092,22 @@ def main(argv: list[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())  # (Python's flush at exit would fail again)
         return 0
+    except OSError as exc:
+        if exc.errno not in (errno.ENOSPC, errno.EDQUOT):
+            return _unexpected(exc)
+        where = f" writing {exc.filename}" if exc.filename else ""
+        return _fail(f"failed: the disk is full (no space left{where}); none of this group of outputs was written", 1)
     except SystemExit as exc:  # --help, --version
         return exc.code if isinstance(exc.code, int) else 0 if exc.code is None else 2
     except Exception as exc:  # a failure while running: one line unless debugging
-        if os.environ.get("VDR_TCA_DEBUG"):
-            raise
-        return _fail(f"failed: {type(exc).__name__}: {shown(str(exc))}", 1)
+        return _unexpected(exc)
     return 0
+
+
+def _unexpected(exc: BaseException) -> int:
+    if os.environ.get("VDR_TCA_DEBUG"):
+        raise exc
+    return _fail(f"failed: {type(exc).__name__}: {shown(str(exc))}", 1)
 
 
 def _fail(message: str, code: int) -> int:

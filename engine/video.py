@@ -30,11 +30,11 @@ steps and one of the state before the first step: ``kind="ring"`` the ring road,
 the time-space diagram of the recorded steps growing row by row (rows after the frame's step in
 :data:`BACKGROUND`); each frame says its step ("t = ...", counted from ``first_step``, by
 default the simulation's time). ``path`` ends in ``.mp4`` (H.264, yuv420p, even dimensions, ffmpeg from
-imageio-ffmpeg) or ``.gif`` (Pillow, which imageio's pillow plugin wraps and reads back; it holds
-every frame, a byte a pixel, until it is written, and merges identical consecutive frames into
-one longer frame); another
-suffix, a folder that cannot be written, or a GIF whose frames would hold over 1 GiB
-(:data:`GIF_MAX_BYTES`) is a ``ValueError`` with a one-line message, raised
+imageio-ffmpeg) or ``.gif`` (Pillow's GIF encoder, which imageio's pillow plugin wraps and reads
+back; streamed, two frames in memory, identical consecutive frames merged into one longer frame,
+each frame the rectangle that changed); another suffix, a folder that cannot be written, or a GIF
+whose frames would be over 1 GiB uncompressed (:data:`GIF_MAX_BYTES`, :func:`check_video_budget`,
+which ``vdr-tca run --video`` asks before its run) is a ``ValueError`` with a one-line message, raised
 before anything runs. ``progress(done, total)`` is called after every frame, ``should_stop()``
 before every frame: True stops the recording with :class:`engine.runs.Cancelled` and leaves no
 file (the video is written to a temporary part beside the target and renamed at the end,
@@ -45,6 +45,7 @@ Numpy (Pillow to write text and GIFs, imageio-ffmpeg for MP4): must not import Q
 
 from __future__ import annotations
 
+import errno
 import functools
 import math
 import os
@@ -68,7 +69,8 @@ BACKGROUND_RGB, SEPARATOR_RGB, MARK_RGB = (236, 236, 236), (150, 150, 150), (20,
 SEPARATOR_MIN_PX = 3.0
 #: The ring's width, as a fraction of its outer radius; its outer radius, of half the image.
 RING_WIDTH, RING_OUTER = 0.14, 0.86
-#: A GIF is written whole at the end: its frames are held until then, a byte a pixel, at most this.
+#: A GIF's frames, uncompressed (a byte a pixel), at most this: GIF compresses a run's frames
+#: poorly and slowly, so a longer video is refused (before any step) for .mp4.
 GIF_MAX_BYTES = 1 << 30
 #: Video file types by suffix.
 SUFFIXES = (".mp4", ".gif")
@@ -452,13 +454,37 @@ def write_video(
             if count == 0:
                 raise ValueError("no frames to write")
             writer.finish()
+            _fsync(part)
+        except OSError as exc:  # ffmpeg's pipe broken, a write refused: say a full disk as one
+            raise _write_failure(exc, part, path) from None
         finally:
             writer.close()
-        _fsync(part)
     height, width = size
     if suffix == ".mp4":
         height, width = height + height % 2, width + width % 2
     return Recording(Path(path), count, int(width), int(height), float(fps))
+
+
+#: Free bytes under which a failed write is put down to a full disk (ffmpeg says only that its
+#: pipe broke).
+FULL_DISK_BYTES = 1 << 20
+
+
+def _write_failure(exc: OSError, part, path) -> OSError:
+    """The failure of writing the video ``path`` (its part ``part``), one line: ENOSPC, or a
+    broken pipe to ffmpeg on a disk that has (almost) no space left, is ``the disk is full``."""
+    full = exc.errno in (errno.ENOSPC, errno.EDQUOT)
+    if not full:
+        try:
+            st = os.statvfs(Path(part).parent)
+            full = st.f_bavail * st.f_frsize < FULL_DISK_BYTES
+        except OSError:
+            pass
+    if full:
+        return OSError(errno.ENOSPC, f"the disk is full (no space left on the device of {Path(path).parent})", str(path))
+    text = (exc.strerror or str(exc)).strip().splitlines()
+    # (no errno: an EPIPE would make it a BrokenPipeError, which reads as a reader gone)
+    return OSError(None, text[0] if text else type(exc).__name__, str(path))
 
 
 def _fsync(path) -> None:
@@ -491,6 +517,7 @@ class _Mp4Writer:
                 pix_fmt_out="yuv420p",
                 macro_block_size=2,
                 quality=None,
+                ffmpeg_log_level="quiet",  # its failure is said by write_video, in one line
                 # The part's name says no type; veryfast at CRF 18: sharp flat colours, about
                 # 300 frames of 480 x 480 a second on one core (the default preset takes 10 times as long).
                 output_params=["-preset", "veryfast", "-crf", "18", "-f", "mp4", "-movflags", "+faststart"],
@@ -508,14 +535,16 @@ class _Mp4Writer:
 
 
 class _GifWriter:
-    """Frames as palette images through Pillow (what imageio's pillow plugin wraps), written
-    together at the end (a GIF is written whole). A coded frame's codes become indices of the
-    palette's distinct colours (a dozen for vmax 5: 4 bits a pixel), so nothing is quantized
-    or remapped by Pillow: a thousand frames of 480 x 480 in about 1.5 s (imageio's RGB or
-    palette path took 10 s, holding the interpreter lock)."""
+    """Frames as palette images through Pillow's GIF encoder, streamed: each frame is written
+    when the next one differs (identical consecutive frames merge into one longer frame, as
+    Pillow's own writer does), as the rectangle that changed, so that a GIF holds two frames in
+    memory however long it is. A coded frame's codes become indices of the palette's distinct
+    colours (a dozen for vmax 5: 4 bits a pixel), one global palette, nothing quantized or
+    remapped; RGB frames are quantized each with a palette of its own."""
 
     def __init__(self, path, fps, palette):
         self.path, self.fps = path, fps
+        self.delay = 1000.0 / fps
         self.index = self.colours = None
         if palette is not None:
             colours, index = np.unique(np.asarray(palette, np.uint8)[:256, :3], axis=0, return_inverse=True)
@@ -523,29 +552,98 @@ class _GifWriter:
             size = 1 << max(1, math.ceil(math.log2(len(colours))))
             self.colours = np.zeros((size, 3), np.uint8)
             self.colours[: len(colours)] = colours
-        self._frames: list = []
+        self._file = None
+        self._previous = None  # the last frame's pixels (indices or RGB)
+        self._pending = None  # [image, offset, duration in ms]: written when the next frame differs
 
-    def add(self, frame):
+    def _image(self, pixels, box):
         from PIL import Image
 
-        if frame.ndim == 2 and self.index is not None:
-            indices = np.take(self.index, frame)
-            image = Image.frombytes("P", (frame.shape[1], frame.shape[0]), indices.tobytes())
+        x0, y0, x1, y1 = box
+        part = np.ascontiguousarray(pixels[y0:y1, x0:x1])
+        if part.ndim == 2:
+            image = Image.frombytes("P", (x1 - x0, y1 - y0), part.tobytes())
             image.putpalette(self.colours.tobytes())
+            return image
+        return Image.frombytes("RGB", (x1 - x0, y1 - y0), part.tobytes()).quantize(256)
+
+    def add(self, frame):
+        from PIL import GifImagePlugin
+
+        if frame.ndim == 2 and self.index is not None:
+            pixels = np.take(self.index, frame)
         else:
-            rgb = _rgb(frame, None)
-            image = Image.frombytes("RGB", (rgb.shape[1], rgb.shape[0]), rgb.tobytes()).quantize(256)
-        self._frames.append(image)
+            pixels = _rgb(frame, None)
+        previous = self._previous
+        if previous is not None and np.array_equal(pixels, previous):
+            self._pending[2] += self.delay
+            return
+        self._write_pending()
+        height, width = pixels.shape[:2]
+        if previous is None:
+            image = self._image(pixels, (0, 0, width, height))
+            self._file = open(self.path, "wb")  # the part's name says no type
+            header, _ = GifImagePlugin.getheader(image, None, {"loop": 0, "duration": self.delay})
+            self._file.write(b"".join(header))
+            self._pending = [image, (0, 0), self.delay]
+        else:
+            changed = pixels != previous
+            if changed.ndim == 3:
+                changed = changed.any(axis=2)
+            rows, cols = np.flatnonzero(changed.any(axis=1)), np.flatnonzero(changed.any(axis=0))
+            box = (int(cols[0]), int(rows[0]), int(cols[-1]) + 1, int(rows[-1]) + 1)
+            self._pending = [self._image(pixels, box), box[:2], self.delay]
+        self._previous = pixels
+
+    def _write_pending(self):
+        from PIL import GifImagePlugin
+
+        if self._pending is None:
+            return
+        image, offset, duration = self._pending
+        self._pending = None
+        params = {"duration": duration}
+        if image.mode != "P" or self.index is None:
+            params["include_color_table"] = True
+        for chunk in GifImagePlugin.getdata(image, offset, **params):
+            self._file.write(chunk)
 
     def finish(self):
-        first, *rest = self._frames
-        self._frames = []
-        options = {"save_all": True, "append_images": rest, "duration": 1000.0 / self.fps, "loop": 0}
-        with open(self.path, "wb") as f:  # the part's name says no type
-            first.save(f, format="GIF", optimize=self.index is None, **options)
+        self._write_pending()
+        self._file.write(b";")
+        self.close()
 
     def close(self):
-        self._frames = []
+        self._pending = self._previous = None
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+
+def video_frame_size(cells: int, steps: int, *, kind: str = "timespace", size: int | None = None) -> tuple[int, int]:
+    """(width, height) of the frames :func:`record_run` makes for these options."""
+    if kind == "ring":
+        side = (size or 480) + (size or 480) % 2
+        return side, side
+    shape = timespace_shape(cells, steps, max_width=size or 1024)
+    return shape["width"], shape["height"]
+
+
+def check_video_budget(path, cells: int, steps: int, *, kind: str = "timespace", every: int = 1, size: int | None = None) -> None:
+    """Refuse, from the options alone and before any step, a GIF whose frames would be over
+    :data:`GIF_MAX_BYTES` uncompressed (frames x width x height, a byte a pixel): a ValueError,
+    one line, the estimate and the budget. An MP4 has no such budget (ffmpeg holds a few frames)."""
+    if video_suffix(path) != ".gif":
+        return
+    width, height = video_frame_size(cells, steps, kind=kind, size=size)
+    frames = len(frame_steps(steps, every))
+    held = frames * width * height
+    if held > GIF_MAX_BYTES:
+        raise ValueError(
+            f"a GIF of {frames:,} frames of {width} x {height} would hold "
+            f"{held / 2**30:.1f} GiB of frames (at most {GIF_MAX_BYTES / 2**30:g}): "
+            "a frame every more steps, fewer steps, or .mp4"
+        )
 
 
 def _simulation(source, transient: int) -> Simulation:
@@ -585,21 +683,8 @@ def record_run(
     if kind not in KINDS:
         raise ValueError(f"kind must be one of {', '.join(KINDS)}, not {kind!r}")
     steps, every = step_count("steps", steps, 1), step_count("every", every, 1)
-    if video_suffix(path) == ".gif":
-        cells = source.cells if not isinstance(source, Simulation) else source.params.cells
-        if kind == "ring":
-            side = (size or 480) + (size or 480) % 2
-            width = height = side
-        else:
-            shape = timespace_shape(cells, steps, max_width=size or 1024)
-            width, height = shape["width"], shape["height"]
-        held = len(frame_steps(steps, every)) * width * height
-        if held > GIF_MAX_BYTES:
-            raise ValueError(
-                f"a GIF of {len(frame_steps(steps, every)):,} frames of {width} x {height} would hold "
-                f"{held / 2**30:.1f} GiB until it is written (at most {GIF_MAX_BYTES / 2**30:g}): "
-                "a frame every more steps, fewer steps, or .mp4"
-            )
+    cells = source.cells if not isinstance(source, Simulation) else source.params.cells
+    check_video_budget(path, cells, steps, kind=kind, every=every, size=size)
     check_video_path(path)
     sim = _simulation(source, transient)
     if kind == "ring":

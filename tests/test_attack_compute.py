@@ -267,3 +267,109 @@ def test_the_app_s_check_says_what_answered(server, qtbot, quick):
     assert error.isVisible() and "\n" not in error.text()
     expected = "it speaks HTTP" if server.kind == "http" else "never answered"
     assert expected in error.text(), error.text()
+
+
+# -- video budgets and a full disk -------------------------------------------------------------------
+RUN = ["run", "--cells", "100", "--density", "0.2", "--transient", "0"]
+
+
+def test_a_gif_over_its_budget_is_refused_before_the_run(tmp_path, capsys):
+    argv = [*RUN, "--steps", "100000", "--video", str(tmp_path / "b.gif"), "--video-kind", "ring", "--out", str(tmp_path / "o.csv")]
+    code, err, elapsed = _cli(argv, capsys)
+    _one_line_refusal(code, err, "--video")
+    assert "a GIF of 100,001 frames of 480 x 480 would hold 21.5 GiB of frames (at most 1)" in err
+    assert elapsed < 3 and not any(tmp_path.iterdir())  # (it ran the whole 100000 steps first: 117 s)
+
+
+def test_a_gif_is_streamed_its_memory_does_not_grow_with_its_frames(tmp_path):
+    """1200 frames of 480 x 480 that all differ (265 MiB of frames): the writer held all of them
+    (the budget's 1 GiB took 2.2 GB); streamed, the process stays far below the frames' size."""
+    script = (
+        "import resource, numpy as np\n"
+        "from engine import video\n"
+        "pal = video.frame_palette(5)\n"
+        "frames = (np.full((480, 480), i % 7, np.uint8) for i in range(1200))\n"
+        f"rec = video.write_video({str(tmp_path / 'big.gif')!r}, frames, 30, palette=pal)\n"
+        "print(rec.frames, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss // 1024)\n"
+    )
+    p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)})  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    frames, peak_mib = map(int, p.stdout.split())
+    assert frames == 1200
+    assert peak_mib < 200, peak_mib  # the frames alone are 265 MiB
+    from PIL import Image
+
+    with Image.open(tmp_path / "big.gif") as im:
+        assert im.n_frames == 1200
+
+
+@pytest.mark.parametrize("suffix", [".mp4", ".gif"])
+def test_a_full_disk_says_so_in_one_line_and_keeps_the_run_s_outputs(suffix, tmp_path, capsys, monkeypatch):
+    """ffmpeg's pipe breaking on a disk with no space left (faked: statvfs says 0 bytes free), or
+    a GIF's write refused with ENOSPC: the video is not written, the CSV and its sidecar are (the
+    work is kept), the sidecar names no video, exit 1, one line."""
+    from engine import video
+    from engine.outputs import check_pair
+
+    real_statvfs = os.statvfs
+
+    class Full:
+        f_bavail, f_frsize = 0, 4096
+
+    def broken(self, frame):
+        if suffix == ".mp4":
+            monkeypatch.setattr(os, "statvfs", lambda path: Full())
+            raise BrokenPipeError(errno.EPIPE, "Broken pipe")
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(video._Mp4Writer if suffix == ".mp4" else video._GifWriter, "add", broken)
+    out, vid = tmp_path / "o.csv", tmp_path / f"v{suffix}"
+    code, err, _ = _cli([*RUN, "--steps", "200", "--video", str(vid), "--out", str(out)], capsys)
+    monkeypatch.setattr(os, "statvfs", real_statvfs)
+    assert code == 1 and err.count("\n") == 1, err
+    assert f"--video: {vid}: the disk is full" in err and "Broken pipe" not in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["o.csv", "o.json"]  # no part, no video
+    assert check_pair(out)
+    import json
+
+    def keys(doc):
+        return set(doc) | {k for v in doc.values() if isinstance(v, dict) for k in keys(v)} if isinstance(doc, dict) else set()
+
+    assert "video" not in keys(json.loads((tmp_path / "o.json").read_text()))
+
+
+def test_a_data_file_on_a_full_disk_leaves_none_of_its_group(tmp_path, capsys, monkeypatch):
+    """The pair rule: a CSV that cannot be written (ENOSPC) leaves neither it nor its sidecar."""
+    from engine import outputs
+
+    real = outputs.AtomicOutputs.write_lines
+
+    def full(self, path, chunks):
+        if str(path).endswith(".csv"):
+            raise OSError(errno.ENOSPC, "No space left on device", str(path))
+        return real(self, path, chunks)
+
+    monkeypatch.setattr(outputs.AtomicOutputs, "write_lines", full)
+    code, err, _ = _cli([*RUN, "--steps", "50", "--out", str(tmp_path / "o.csv")], capsys)
+    assert code == 1 and err.count("\n") == 1 and "the disk is full" in err and "Errno" not in err, err
+    assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.skipif(os.geteuid() != 0 or sys.platform != "linux", reason="mounts a 1 MiB tmpfs (root)")
+def test_a_really_full_disk_tmpfs(tmp_path):
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(disk)], capture_output=True).returncode:
+        pytest.skip("cannot mount a tmpfs here")
+    try:
+        p = subprocess.run(
+            [sys.executable, "-m", "engine.cli", *RUN, "--cells", "300", "--steps", "3000", "--video-kind", "ring",
+             "--video", str(disk / "v.mp4"), "--out", str(disk / "o.csv")],
+            capture_output=True, text=True, timeout=120, env={**os.environ, "PYTHONPATH": str(ROOT)},
+        )  # fmt: skip
+        assert p.returncode == 1 and p.stderr.count("\n") == 1, p.stderr
+        assert "the disk is full" in p.stderr
+        assert sorted(x.name for x in disk.iterdir()) == ["o.csv", "o.json"]
+    finally:
+        subprocess.run(["umount", str(disk)], check=True)
