@@ -554,6 +554,19 @@ def _check_run_memory(steps: int, rows: int, cells: int, rows_option: str) -> No
     )
 
 
+def _check_local_memory(spec, params, steps: int, rows: int) -> None:
+    """The local measurements in what the run's memory budget leaves (its series, its diagram),
+    from the options, before the run (ParameterError naming the option that asks for most)."""
+    from .detectors import check_local_memory, expected_records
+
+    left = RUN_MEMORY_BUDGET - steps * SERIES_BYTES_PER_STEP - rows * params.cells
+    tiles = spec.tiles[1] if spec.tiles else 1
+    check_local_memory(
+        spec, params.cells, left, windows=-(-steps // spec.window), tile_rows=-(-steps // tiles),
+        records=expected_records(len(spec.positions), steps, params.vehicles / params.cells, params.vmax, params.length),
+    )  # fmt: skip
+
+
 # -- progress ----------------------------------------------------------------------------------
 class _Progress:
     """Progress and remaining time on stderr, only when stderr is a terminal."""
@@ -620,6 +633,8 @@ def cmd_run(args, argv) -> None:
     rows_option = "--history-rows" if args.history_rows is not None else "--history"
     _check_run_memory(measurement.steps, history_rows, params.cells, rows_option)
     spec = _detector_spec(args, params)
+    if spec is not None:
+        _check_local_memory(spec, params, measurement.steps, history_rows)
     local = _local_outputs(args.out, spec)
     from .road import road_from_texts
 

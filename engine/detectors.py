@@ -32,6 +32,7 @@ Must not import Qt, pyqtgraph or vdrgui.
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 
@@ -183,6 +184,65 @@ def parse_tiles(text: str, name: str = "tiles") -> tuple[int, int]:
     if width < 1 or period < 1:
         raise ParameterError(name, f"a tile needs at least 1 cell and 1 step (CELLSxSTEPS), got {shown(text)}")
     return width, period
+
+
+# -- memory ------------------------------------------------------------------------------------
+#: Bytes one window of one point detector, one Edie tile and one crossing record cost while a run
+#: keeps them and writes them out (measured on a run of 2000 steps: 190, 86 and 250 bytes above
+#: the run without them; docs/performance.md).
+POINT_ROW_BYTES, TILE_BYTES, RECORD_BYTES = 192, 96, 256
+#: What the local measurements of a run may take (``vdr-tca run``: what its 1 GiB budget leaves
+#: after the series and the diagram; the app: what its live view keeps).
+LOCAL_MEMORY_BUDGET = 1 << 30
+
+
+def expected_records(detectors: int, steps: int, density: float, vmax: int, length: int = 1) -> int:
+    """An upper estimate of the crossings ``detectors`` detectors see in ``steps`` steps: each
+    detector sees the flow, q = k v at most k vmax, and at most 1 - k L (every vehicle needs a
+    gap of its speed ahead)."""
+    flow = max(0.0, min(density * vmax, 1.0 - density * length, 1.0))
+    return int(math.ceil(detectors * steps * flow))
+
+
+def local_memory(spec: DetectorSpec, cells: int, *, windows: int, tile_rows: int, records: int) -> dict[str, int]:
+    """Bytes the local measurements of ``spec`` on a ring of ``cells`` cells take when
+    ``windows`` windows, ``tile_rows`` rows of tiles and ``records`` crossing records are kept,
+    by the field that asks for them (``detectors``, ``tiles``, ``vehicle_records``)."""
+    out = {"detectors": len(spec.positions) * windows * POINT_ROW_BYTES}
+    if spec.tiles is not None:
+        out["tiles"] = -(-cells // spec.tiles[0]) * tile_rows * TILE_BYTES
+    if spec.records and spec.positions:
+        out["vehicle_records"] = records * RECORD_BYTES
+    return out
+
+
+def check_local_memory(spec: DetectorSpec, cells: int, budget: int, *, windows: int, tile_rows: int, records: int) -> int:
+    """The bytes of :func:`local_memory`, or ParameterError naming the field that takes the most,
+    with the estimate and the budget, when they are over ``budget`` bytes."""
+    parts = local_memory(spec, cells, windows=windows, tile_rows=tile_rows, records=records)
+    total = sum(parts.values())
+    if total <= budget:
+        return total
+    name = max(parts, key=parts.get)
+    what = {
+        "detectors": f"{len(spec.positions):,} detectors x {windows:,} windows",
+        "tiles": f"{-(-cells // spec.tiles[0]) if spec.tiles else 0:,} x {tile_rows:,} tiles",
+        "vehicle_records": f"about {records:,} crossing records",
+    }[name]
+    fix = {
+        "detectors": "fewer detectors or a longer window",
+        "tiles": "larger tiles (more cells or steps)",
+        "vehicle_records": "fewer detectors or steps, or no records",
+    }[name]
+    raise ParameterError(
+        name,
+        f"the local measurements would take about {_mib(total)} ({what}), over their "
+        f"{_mib(budget)} memory budget: {fix}",
+    )
+
+
+def _mib(n: int) -> str:
+    return f"{n / 2**30:.1f} GiB" if n >= 2**30 else f"{max(n, 0) / 2**20:.0f} MiB"
 
 
 # -- the accumulator ---------------------------------------------------------------------------

@@ -373,3 +373,43 @@ def test_a_really_full_disk_tmpfs(tmp_path):
         assert sorted(x.name for x in disk.iterdir()) == ["o.csv", "o.json"]
     finally:
         subprocess.run(["umount", str(disk)], check=True)
+
+
+# -- local measurements' memory ------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    "extra, option, said",
+    [
+        (["--cells", "100000", "--steps", "2000", "--tiles", "1x1"], "--tiles", "100,000 x 2,000 tiles"),
+        (["--cells", "100000", "--steps", "2000", "--detector", "evenly:100000", "--detector-window", "1"],
+         "--detector", "100,000 detectors x 2,000 windows"),
+        (["--cells", "100000", "--steps", "2000", "--detector", "evenly:100000", "--detector-window", "2000",
+          "--vehicle-records"], "--vehicle-records", "crossing records"),
+    ],
+)  # fmt: skip
+def test_local_measurements_over_their_budget_are_refused_before_the_run(extra, option, said, tmp_path, capsys):
+    argv = ["run", "--density", "0.2", "--transient", "0", *extra, "--out", str(tmp_path / "o.csv")]
+    code, err, elapsed = _cli(argv, capsys)
+    _one_line_refusal(code, err, option)
+    assert said in err and "GiB" in err and "1024 MiB memory budget" in err, err
+    assert elapsed < 3 and not any(tmp_path.iterdir())  # (a MemoryError after 20 s; 4.3 GB past 60 s)
+
+
+def test_local_measurements_within_budget_still_run(tmp_path, capsys):
+    argv = [*RUN, "--steps", "200", "--detector", "evenly:10", "--detector-window", "10", "--tiles", "10x10",
+            "--vehicle-records", "--out", str(tmp_path / "o.csv")]  # fmt: skip
+    code, err, _ = _cli(argv, capsys)
+    assert code == 0, err
+
+
+def test_the_detectors_dock_refuses_what_its_view_could_not_keep(qtbot, open_window):
+    from engine.parameters import ModelParameters
+
+    win = open_window(ModelParameters.create(100_000, density=0.01, seed=1))
+    dock = win.detector_dock
+    dock.inputs.set("tiles", "1x1")
+    assert dock.validate() is None
+    error = dock.inputs.errors["tiles"]
+    assert error.isVisible() and "memory budget" in error.text() and "100,000 x 2,000 tiles" in error.text()
+    assert not dock.request_apply()
+    dock.inputs.set("tiles", "100x100")
+    assert dock.validate() is not None

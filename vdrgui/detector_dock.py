@@ -14,9 +14,10 @@ import numpy as np
 from PySide6 import QtCore, QtWidgets
 
 from engine import models, units
-from engine.detectors import DetectorSpec, parse_positions, parse_tiles
+from engine.detectors import LOCAL_MEMORY_BUDGET, DetectorSpec, check_local_memory, parse_positions, parse_tiles
 from engine.schema import DETECTORS, ParameterError
 
+from .detector_data import DetectorReadings
 from .fields import Dock, DockScrollArea, FieldForm
 
 #: The table's columns: (key, header, tooltip, the widest value shown); the rows are numbered by
@@ -186,6 +187,11 @@ class DetectorDock(Dock):
         tiles = parse_tiles(tiles_text) if tiles_text else None
         spec = DetectorSpec(positions, window, tiles, self.inputs.read("vehicle_records"), self.inputs.read("edie"))
         spec.check(self._cells())
+        # What the live view keeps of them (DetectorReadings), within the budget, before measuring.
+        check_local_memory(
+            spec, self._cells(), LOCAL_MEMORY_BUDGET, windows=DetectorReadings.WINDOWS,
+            tile_rows=DetectorReadings.TILE_ROWS, records=DetectorReadings.RECORDS,
+        )  # fmt: skip
         return spec
 
     def validate(self) -> DetectorSpec | None:
