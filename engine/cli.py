@@ -567,6 +567,16 @@ def _check_local_memory(spec, params, steps: int, rows: int) -> None:
     )  # fmt: skip
 
 
+def _announce(label: str, spec, backend) -> None:
+    """A sweep estimated to take long says its runs, vehicle-updates and time on stderr first."""
+    from .sweep.runner import ANNOUNCE_SECONDS, estimate, estimate_text
+
+    est = estimate(spec, backend.threads)
+    if est["seconds"] >= ANNOUNCE_SECONDS:
+        sys.stderr.write(f"{label}: {estimate_text(est)} (an estimate from this machine's rate)\n")
+        sys.stderr.flush()
+
+
 # -- progress ----------------------------------------------------------------------------------
 class _Progress:
     """Progress and remaining time on stderr, only when stderr is a terminal."""
@@ -788,6 +798,7 @@ def _cmd_sweep_like(args, argv, kind: str) -> None:
         local = local_path(args.out, "local")
     _check_outputs([("--out", args.out, True), ("--local-tiles", local, False)])
     with _make_backend(chosen) as backend:
+        _announce(kind, spec, backend)
         bar = _Progress(kind)
         try:
             result = backend.run(spec, progress=bar)
@@ -819,6 +830,7 @@ def cmd_phase(args, argv) -> None:
         raise UsageError(f"--save: a saved result is an .npz file, got {shown(save)}")
     _check_outputs([("--out", args.out, True), ("--out", points, False), ("--save", save, False)])
     with _make_backend(chosen) as backend:
+        _announce("phase", spec.sweep, backend)
         bar = _Progress("phase")
         try:
             result = backend.run(spec.sweep, progress=bar)

@@ -24,7 +24,7 @@ from . import analysis, models, units
 from .parameters import INITIAL_CONDITIONS, Measurement, ModelParameters, RuleParameters
 from .road import Road
 from .schema import PHASE, ParameterError, shown
-from .sweep.spec import FAMILY_KEYS, MAX_POINTS, Curve, SweepSpec, check_family_value
+from .sweep.spec import FAMILY_KEYS, MAX_POINTS, MAX_RUNS, Curve, SweepSpec, check_family_value
 
 #: Parameters a phase diagram's axes may vary: the family parameters but the model and the start
 #: (the branches are the starts).
@@ -211,6 +211,16 @@ class PhaseSpec:
         object.__setattr__(self, "tolerance", float(PHASE["tolerance"].check(self.tolerance)))
         if len(self.vehicles) > MAX_POINTS:
             raise ParameterError("densities", f"at most {MAX_POINTS} densities")
+        # The grid's size before any cell is built (a 1000 x 1000 grid took 25 s and 990 MB to refuse).
+        cells = len(self.x.values) * len(self.y.values)
+        runs = cells * len(self.branches) * len(self.vehicles) * self.replicas
+        if runs > MAX_RUNS:
+            raise ParameterError(
+                "axes",
+                f"{len(self.x.values)} x {len(self.y.values)} cells x {len(self.branches)} start(s) x "
+                f"{len(self.vehicles)} densities x {self.replicas} replica(s) = {runs:,} runs, over the "
+                f"limit of {MAX_RUNS:,} runs per sweep",
+            )
         self.sweep  # noqa: B018  (checks every cell's parameters now)
 
     @property

@@ -413,3 +413,42 @@ def test_the_detectors_dock_refuses_what_its_view_could_not_keep(qtbot, open_win
     assert not dock.request_apply()
     dock.inputs.set("tiles", "100x100")
     assert dock.validate() is not None
+
+
+# -- grids: refused at once when too large, an estimate before a large one --------------------------
+def test_a_million_cell_phase_grid_is_refused_at_once(tmp_path, capsys):
+    argv = ["phase", "--cells", "100", "--densities", "0.1,0.2", "--steps", "100", "--transient", "0",
+            "--x", "p=0:1:1000", "--y", "p0=0:1:1000", "--out", str(tmp_path / "ph.csv")]  # fmt: skip
+    code, err, elapsed = _cli(argv, capsys)
+    _one_line_refusal(code, err, "--x")
+    assert "1000 x 1000 cells" in err and "over the limit of 200,000 runs" in err, err
+    assert elapsed < 3, elapsed  # (25 s and 990 MB to build every cell first)
+
+
+def test_a_large_sweep_says_its_runs_updates_and_time_before_it_starts(tmp_path, capsys, monkeypatch):
+    from engine.sweep import runner
+
+    monkeypatch.setattr(runner, "ANNOUNCE_SECONDS", 0.0)  # (a small sweep, announced as a large one is)
+    code, err, _ = _cli([*SWEEP, "--threads", "1", "--out", str(tmp_path / "a.csv")], capsys)
+    assert code == 0
+    est = runner.estimate_sizes(1, (10, 20), type("M", (), {"transient": 0, "steps": 20})(), 1, 1)
+    assert err == f"sweep: {runner.estimate_text(est)} (an estimate from this machine's rate)\n"
+    assert est["runs"] == 2 and est["updates"] == 30 * 20
+
+
+def test_the_sweep_and_phase_docks_show_the_estimate_as_one_types(qtbot):
+    from vdrgui.phase_dock import PhaseDock
+    from vdrgui.sweep_dock import SweepDock
+
+    for dock in (SweepDock(), PhaseDock()):
+        qtbot.addWidget(dock)
+        dock.show()
+        dock.refresh_estimate()
+        first = dock.estimate_label.text()
+        assert " runs, " in first and "vehicle-updates: about " in first, first
+        dock.inputs.set("replicas", "3")
+        dock.refresh_estimate()
+        assert dock.estimate_label.text() != first
+        dock.inputs.set("replicas", "junk")
+        dock.refresh_estimate()
+        assert dock.estimate_label.text() == ""  # nothing to estimate (the refusal comes on Start)

@@ -89,6 +89,17 @@ class FormDock(Dock):
         # Two lines kept: the progress text changes as a sweep runs, the dock should not jump.
         self.status.setMinimumHeight(2 * self.status.fontMetrics().lineSpacing())
         pinned.addWidget(self.status)
+        # What the fields would cost (runs, vehicle-updates, about how long on this machine),
+        # under the fields, refreshed as they change (engine.sweep.runner.estimate).
+        self.estimate_label = QtWidgets.QLabel("")
+        self.estimate_label.setObjectName(f"{prefix}Estimate")
+        self.estimate_label.setWordWrap(True)
+        self._rows.addWidget(self.estimate_label)
+        self._estimated = None
+        self._estimate_timer = QtCore.QTimer(self)
+        self._estimate_timer.setInterval(400)
+        self._estimate_timer.timeout.connect(self.refresh_estimate)
+        self._estimate_timer.start()
         outer = QtWidgets.QWidget()
         column = QtWidgets.QVBoxLayout(outer)
         column.setContentsMargins(0, 0, 0, 0)
@@ -166,6 +177,27 @@ class FormDock(Dock):
 
     def request_start(self):
         raise NotImplementedError
+
+    def estimate(self) -> dict | None:
+        """What the fields would cost (engine.sweep.runner.estimate), None when they are not
+        valid; raises ParameterError like :meth:`build`."""
+        return None
+
+    def refresh_estimate(self) -> None:
+        """The estimate under the fields, when a field has changed since the last one."""
+        if not self.isVisible():
+            return
+        snapshot = tuple(self.inputs.value(name) for name in self.fields)
+        if snapshot == self._estimated:
+            return
+        self._estimated = snapshot
+        from engine.sweep.runner import estimate_text
+
+        try:
+            est = self.estimate()
+        except (ParameterError, ValueError, TypeError, OverflowError):
+            est = None
+        self.estimate_label.setText("" if est is None else estimate_text(est) + " (an estimate from this machine's rate)")
 
     # -- progress ----------------------------------------------------------------------------
     def running(self, on: bool, text: str = ""):

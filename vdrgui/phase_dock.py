@@ -11,7 +11,7 @@ from PySide6 import QtCore
 from engine import models
 from engine.parameters import Measurement, ModelParameters
 from engine.phase import Axis, PhaseSpec, parse_axis, parse_branches
-from engine.schema import MEASUREMENT
+from engine.schema import MEASUREMENT, SWEEP
 from engine.sweep.spec import density_grid, vehicles_for_densities
 
 from .form_dock import FormDock
@@ -69,6 +69,21 @@ class PhaseDock(FormDock):
             base, vehicles, x, y, measurement, branches=branches, replicas=read("replicas"),
             tolerance=read("tolerance"),
         )  # fmt: skip
+
+    def estimate(self) -> dict | None:
+        """From the fields' sizes alone: a valid grid may have 200,000 runs, too many to build as
+        one types."""
+        from engine.sweep.runner import estimate_sizes
+
+        read = self.inputs.read
+        model = models.get(read("model"))
+        base = model.create(**{n: read(n) for n in self._model_fields}, vehicles=0)
+        x, y = parse_axis(read("x_axis"), "x_axis"), parse_axis(read("y_axis"), "y_axis")
+        branches = parse_branches(read("branches"))
+        vehicles = vehicles_for_densities(read("densities"), base.cells)
+        measurement = Measurement(**{f.name: read(f.name) for f in MEASUREMENT if f.name in self.fields})
+        replicas = SWEEP["replicas"].check(read("replicas"))
+        return estimate_sizes(len(x.values) * len(y.values) * len(branches), vehicles, measurement, replicas)
 
     def show_spec(self, spec: PhaseSpec) -> None:
         """Fill the fields from a phase diagram (the preset)."""

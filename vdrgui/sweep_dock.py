@@ -242,6 +242,11 @@ class SweepDock(FormDock):
         spec = SweepSpec(base, vehicles, measurement, curves=curves, replicas=read("replicas"))
         return spec, read("kind")
 
+    def estimate(self) -> dict | None:
+        from engine.sweep.runner import estimate
+
+        return estimate(self.build()[0])
+
     def request_start(self):
         built = self.validate()
         if built is not None:

@@ -38,6 +38,41 @@ def default_threads() -> int:
     return os.cpu_count() or 1
 
 
+#: Vehicle-updates one core runs per second in a sweep, every observable measured and the set-up
+#: of each run included (docs/performance.md: 0.98-1.08e9 on two threads of the reference
+#: machine), and the set-up of a run besides its steps: for estimates only, never for a result.
+UPDATES_PER_CORE = 5e8
+RUN_SETUP_SECONDS = 1e-3
+#: A sweep estimated to take at least this long is announced before it starts (vdr-tca).
+ANNOUNCE_SECONDS = 10.0
+
+
+def estimate(spec: SweepSpec, workers: int | None = None) -> dict:
+    """What ``spec`` costs, from its sizes alone: ``runs``, ``updates`` (the vehicle-updates of
+    every run's transient and measured steps) and ``seconds`` on ``workers`` cores (default:
+    every core) at :data:`UPDATES_PER_CORE` (:func:`estimate_sizes`)."""
+    return estimate_sizes(len(spec.curves), spec.vehicles, spec.measurement, spec.replicas, workers)
+
+
+def estimate_sizes(curves: int, vehicles, measurement, replicas: int = 1, workers: int | None = None) -> dict:
+    """:func:`estimate` of a sweep of ``curves`` curves over the vehicle counts ``vehicles``
+    (nothing built: a phase diagram's dock asks it as one types)."""
+    steps = measurement.transient + measurement.steps
+    runs = curves * len(vehicles) * replicas
+    updates = curves * replicas * sum(max(int(n), 1) for n in vehicles) * steps
+    workers = max(1, workers or default_threads())
+    seconds = (updates / UPDATES_PER_CORE + runs * RUN_SETUP_SECONDS) / workers
+    return {"runs": int(runs), "updates": int(updates), "workers": workers, "seconds": seconds}
+
+
+def estimate_text(est: dict) -> str:
+    """``3,600 runs, 4.4e+09 vehicle-updates: about 5 s on 2 cores (this machine's rate)``."""
+    s = est["seconds"]
+    took = f"{s:.0f} s" if s < 120 else f"{s / 60:.0f} min" if s < 7200 else f"{s / 3600:.1f} h"
+    cores = f"{est['workers']} core{'s' if est['workers'] != 1 else ''}"
+    return f"{est['runs']:,} runs, {est['updates']:.2g} vehicle-updates: about {took} on {cores}"
+
+
 def run_sweep(
     spec: SweepSpec,
     *,
