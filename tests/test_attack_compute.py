@@ -11,7 +11,6 @@ connects time out, as to a host that drops them)."""
 import contextlib
 import errno
 import os
-import signal
 import socket
 import struct
 import subprocess

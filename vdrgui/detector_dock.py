@@ -14,7 +14,13 @@ import numpy as np
 from PySide6 import QtCore, QtWidgets
 
 from engine import models, units
-from engine.detectors import LOCAL_MEMORY_BUDGET, DetectorSpec, check_local_memory, parse_positions, parse_tiles
+from engine.detectors import (
+    LOCAL_MEMORY_BUDGET,
+    DetectorSpec,
+    check_local_memory,
+    parse_positions,
+    parse_tiles,
+)
 from engine.schema import DETECTORS, ParameterError
 
 from .detector_data import DetectorReadings

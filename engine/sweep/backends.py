@@ -576,7 +576,6 @@ def _quiet_client(distributed, address: str, timeout: float, security):
     opened, a traceback seconds later) kept off stderr."""
     import gc
     import sys
-
     import threading
 
     extra = {"security": security} if security is not None else {}
