@@ -172,7 +172,11 @@ def check_local_workers(name: str, value) -> int:
     if n < 1:
         raise ParameterError(name, f"must be an integer in [1, {limit}], got {shown(n)}")
     if n > limit:
-        raise ParameterError(name, f"at most {limit} worker{'s' if limit != 1 else ''} on this machine ({why}), got {shown(n)}")
+        raise ParameterError(
+            name,
+            f"must be an integer in [1, {limit}]: at most {limit} worker{'s' if limit != 1 else ''} on this "
+            f"machine ({why}), got {shown(n)}",
+        )
     return n
 
 

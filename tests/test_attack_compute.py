@@ -11,6 +11,7 @@ connects time out, as to a host that drops them)."""
 import contextlib
 import errno
 import os
+import signal
 import socket
 import struct
 import subprocess
@@ -85,7 +86,7 @@ def test_the_limit_is_the_machine_s_cores_and_memory(monkeypatch):
     assert limit == 3 and "8 cores" in why and f"{schema.LOCAL_WORKER_BYTES >> 20} MiB a worker" in why
     with pytest.raises(ParameterError) as info:
         COMPUTE["local_workers"].check(4)  # the app's Compute setting: the same limit
-    assert info.value.reason.startswith("at most 3 workers on this machine (8 cores, ")
+    assert info.value.reason.startswith("must be an integer in [1, 3]: at most 3 workers on this machine (8 cores, ")
     with pytest.raises(ParameterError):
         backends.local_cluster(4)  # and the engine's own entry, before anything starts
     assert COMPUTE["local_workers"].check(3) == 3
@@ -104,7 +105,7 @@ def test_1000_workers_are_refused_by_the_engine_and_the_app_field(qtbot):
     dock.compute.fields["local_workers"].setText("1000")
     assert dock.compute_backend() is None
     error = dock.compute.errors["local_workers"]
-    assert error.isVisible() and error.text().startswith(f"at most {local_worker_limit()[0]} worker")
+    assert error.isVisible() and f"at most {local_worker_limit()[0]} worker" in error.text()
 
 
 # -- --scheduler against servers that are not Dask schedulers ----------------------------------------
@@ -281,26 +282,28 @@ def test_a_gif_over_its_budget_is_refused_before_the_run(tmp_path, capsys):
 
 
 def test_a_gif_is_streamed_its_memory_does_not_grow_with_its_frames(tmp_path):
-    """1200 frames of 480 x 480 that all differ (265 MiB of frames): the writer held all of them
-    (the budget's 1 GiB took 2.2 GB); streamed, the process stays far below the frames' size."""
+    """600 frames of 480 x 480 that all differ (132 MiB of frames): the writer held all of them
+    (the budget's 1 GiB took 2.2 GB); streamed, the process grows by a few frames only."""
     script = (
         "import resource, numpy as np\n"
         "from engine import video\n"
+        "from PIL import GifImagePlugin, Image\n"
         "pal = video.frame_palette(5)\n"
-        "frames = (np.full((480, 480), i % 7, np.uint8) for i in range(1200))\n"
+        "frames = (np.full((480, 480), i % 7, np.uint8) for i in range(600))\n"
+        "base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss // 1024\n"
         f"rec = video.write_video({str(tmp_path / 'big.gif')!r}, frames, 30, palette=pal)\n"
-        "print(rec.frames, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss // 1024)\n"
+        "print(rec.frames, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss // 1024 - base)\n"
     )
     p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60,
                        env={**os.environ, "PYTHONPATH": str(ROOT)})  # fmt: skip
     assert p.returncode == 0, p.stderr
-    frames, peak_mib = map(int, p.stdout.split())
-    assert frames == 1200
-    assert peak_mib < 200, peak_mib  # the frames alone are 265 MiB
+    frames, grown_mib = map(int, p.stdout.split())
+    assert frames == 600
+    assert grown_mib < 40, grown_mib  # the frames alone are 132 MiB
     from PIL import Image
 
     with Image.open(tmp_path / "big.gif") as im:
-        assert im.n_frames == 1200
+        assert im.n_frames == 600
 
 
 @pytest.mark.parametrize("suffix", [".mp4", ".gif"])
@@ -355,15 +358,16 @@ def test_a_data_file_on_a_full_disk_leaves_none_of_its_group(tmp_path, capsys, m
     assert not any(tmp_path.iterdir())
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(os.geteuid() != 0 or sys.platform != "linux", reason="mounts a 1 MiB tmpfs (root)")
 def test_a_really_full_disk_tmpfs(tmp_path):
     disk = tmp_path / "disk"
     disk.mkdir()
-    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(disk)], capture_output=True).returncode:
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(disk)], capture_output=True).returncode:
         pytest.skip("cannot mount a tmpfs here")
     try:
         p = subprocess.run(
-            [sys.executable, "-m", "engine.cli", *RUN, "--cells", "300", "--steps", "3000", "--video-kind", "ring",
+            [sys.executable, "-m", "engine.cli", *RUN, "--cells", "300", "--steps", "600", "--video-kind", "ring",
              "--video", str(disk / "v.mp4"), "--out", str(disk / "o.csv")],
             capture_output=True, text=True, timeout=120, env={**os.environ, "PYTHONPATH": str(ROOT)},
         )  # fmt: skip
@@ -451,3 +455,62 @@ def test_the_sweep_and_phase_docks_show_the_estimate_as_one_types(qtbot):
         dock.inputs.set("replicas", "junk")
         dock.refresh_estimate()
         assert dock.estimate_label.text() == ""  # nothing to estimate (the refusal comes on Start)
+
+
+# -- vdr-tca cluster's options (--dry-run: nothing submitted) --------------------------------------------
+CLUSTER = ["cluster", "slurm", "--dry-run", "--cores", "4", "--memory", "4GB", "--walltime", "01:00:00"]
+
+
+@pytest.mark.parametrize(
+    "extra, option",
+    [
+        (["--jobs", "0"], "--jobs"), (["--jobs", "9" * 30], "--jobs"), (["--jobs", "junk"], "--jobs"),
+        (["--memory", "1"], "--memory"), (["--memory", "-4GB"], "--memory"), (["--port", "70000"], "--port"),
+        (["--port", "-1"], "--port"), (["--processes", "3"], "--processes"), (["--processes", "0"], "--processes"),
+        (["--cores", "1000000"], "--cores"), (["--walltime", "junk"], "--walltime"),
+        (["--interface", "eth0;rm -rf /"], "--interface"), (["--account", "a b"], "--account"),
+        (["--queue", ""], "--queue"), (["--queue", "q\n#SBATCH --x"], "--queue"),
+        (["--config", "/nonexistent/x.yaml"], "--config"),
+    ],
+)  # fmt: skip
+def test_cluster_options_are_refused_in_one_line(extra, option, capsys):
+    t0 = time.monotonic()
+    code = cli.main([*CLUSTER, *extra])  # (in the main thread: the command sets signal handlers)
+    _one_line_refusal(code, capsys.readouterr().err, option)
+    assert time.monotonic() - t0 < 5
+
+
+def test_cluster_dry_run_keeps_a_hostile_directive_a_comment(capsys, tmp_path):
+    marker = tmp_path / "pwned"
+    code = cli.main([*CLUSTER, "--job-extra", f"$(touch {marker})"])
+    out = capsys.readouterr().out
+    assert code == 0 and not marker.exists()
+    assert f"#SBATCH $(touch {marker})" in out.splitlines()  # a directive line, never run by a shell
+
+
+# -- kills mid-write: no partial file under a final name ---------------------------------------------------
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM, signal.SIGINT])
+def test_a_kill_while_the_video_is_written_leaves_no_file_under_a_final_name(sig, tmp_path):
+    argv = [sys.executable, "-m", "engine.cli", *RUN, "--cells", "300", "--steps", "20000", "--video-kind", "ring",
+            "--video", str(tmp_path / "v.gif"), "--video-every", "10", "--out", str(tmp_path / "o.csv")]  # fmt: skip
+    p = subprocess.Popen(argv, env={**os.environ, "PYTHONPATH": str(ROOT)}, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not any(x.name.endswith(".part") for x in tmp_path.iterdir()):  # the video's part is being written
+            assert p.poll() is None and time.monotonic() < deadline, "the video never started"
+            time.sleep(0.05)
+        time.sleep(0.2)
+        p.send_signal(sig)
+        p.wait(30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+        err = p.stderr.read()
+        p.stderr.close()
+    names = {x.name for x in tmp_path.iterdir()}
+    assert not names & {"v.gif", "o.csv", "o.json"}, names
+    if sig != signal.SIGKILL:  # (a SIGKILL leaves its part, removed by the next write there)
+        assert p.returncode != 0
+    if sig == signal.SIGINT:
+        assert not names and err.count("\n") == 1, (names, err)  # cleaned up, one line
