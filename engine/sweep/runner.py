@@ -39,10 +39,10 @@ def default_threads() -> int:
 
 
 #: Vehicle-updates one core runs per second in a sweep, every observable measured and the set-up
-#: of each run included (docs/performance.md: 0.98-1.08e9 on two threads of the reference
-#: machine), and the set-up of a run besides its steps: for estimates only, never for a result.
-UPDATES_PER_CORE = 5e8
-RUN_SETUP_SECONDS = 1e-3
+#: of each run included, and the share of that kept by each further core (docs/performance.md:
+#: 0.98-1.08e9 on one worker, 1.46 times that on two threads): for estimates only, never a result.
+UPDATES_PER_CORE = 1e9
+PARALLEL_EFFICIENCY = 0.75
 #: A sweep estimated to take at least this long is announced before it starts (vdr-tca).
 ANNOUNCE_SECONDS = 10.0
 
@@ -61,14 +61,14 @@ def estimate_sizes(curves: int, vehicles, measurement, replicas: int = 1, worker
     runs = curves * len(vehicles) * replicas
     updates = curves * replicas * sum(max(int(n), 1) for n in vehicles) * steps
     workers = max(1, workers or default_threads())
-    seconds = (updates / UPDATES_PER_CORE + runs * RUN_SETUP_SECONDS) / workers
+    seconds = updates / (UPDATES_PER_CORE * (1 + (workers - 1) * PARALLEL_EFFICIENCY))
     return {"runs": int(runs), "updates": int(updates), "workers": workers, "seconds": seconds}
 
 
 def estimate_text(est: dict) -> str:
     """``3,600 runs, 4.4e+09 vehicle-updates: about 5 s on 2 cores (this machine's rate)``."""
     s = est["seconds"]
-    took = f"{s:.0f} s" if s < 120 else f"{s / 60:.0f} min" if s < 7200 else f"{s / 3600:.1f} h"
+    took = "under a second" if s < 1 else f"{s:.0f} s" if s < 120 else f"{s / 60:.0f} min" if s < 7200 else f"{s / 3600:.1f} h"
     cores = f"{est['workers']} core{'s' if est['workers'] != 1 else ''}"
     return f"{est['runs']:,} runs, {est['updates']:.2g} vehicle-updates: about {took} on {cores}"
 
