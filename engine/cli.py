@@ -581,6 +581,29 @@ def _check_run_memory(steps: int, rows: int, cells: int, rows_option: str) -> No
     )
 
 
+def _check_local_memory(spec, params, steps: int, rows: int) -> None:
+    """The local measurements in what the run's memory budget leaves (its series, its diagram),
+    from the options, before the run (ParameterError naming the option that asks for most)."""
+    from .detectors import check_local_memory, expected_records
+
+    left = RUN_MEMORY_BUDGET - steps * SERIES_BYTES_PER_STEP - rows * params.cells
+    tiles = spec.tiles[1] if spec.tiles else 1
+    check_local_memory(
+        spec, params.cells, left, windows=-(-steps // spec.window), tile_rows=-(-steps // tiles),
+        records=expected_records(len(spec.positions), steps, params.vehicles / params.cells, params.vmax, params.length),
+    )  # fmt: skip
+
+
+def _announce(label: str, spec, backend) -> None:
+    """A sweep estimated to take long says its runs, vehicle-updates and time on stderr first."""
+    from .sweep.runner import ANNOUNCE_SECONDS, estimate, estimate_text
+
+    est = estimate(spec, backend.threads)
+    if est["seconds"] >= ANNOUNCE_SECONDS:
+        sys.stderr.write(f"{label}: {estimate_text(est)}\n")
+        sys.stderr.flush()
+
+
 # -- progress ----------------------------------------------------------------------------------
 class _Progress:
     """Progress and remaining time on stderr, only when stderr is a terminal."""
@@ -646,6 +669,8 @@ def cmd_run(args, argv) -> None:
     rows_option = "--history-rows" if args.history_rows is not None else "--history"
     _check_run_memory(measurement.steps, history_rows, params.cells, rows_option)
     spec = _detector_spec(args, params)
+    if spec is not None:
+        _check_local_memory(spec, params, measurement.steps, history_rows)
     local = _local_outputs(args.out, spec)
     from .road import road_from_texts
 
@@ -655,14 +680,26 @@ def cmd_run(args, argv) -> None:
         + [(option, path, False) for option, (path, _) in local.items()]
     )
     video = _video_options(args)
+    if video is not None:
+        from .video import check_video_budget
+
+        try:  # from the options, before the run (a GIF over its budget, refused after it, lost it)
+            check_video_budget(args.video, params.cells, measurement.steps, kind=video["kind"], every=video["every"])
+        except ValueError as exc:
+            raise UsageError(f"--video: {exc}") from None
     result = run(
         params, measurement, keep_series=True, history_rows=history_rows, detectors=spec, road=road
     )
     _stop_if_interrupted()
+    video_failure = None
     if video is not None:
-        recording = _record_video(args, params, measurement, road, spec)
-        if recording.fps != video["fps"]:  # a GIF's 100/n frames/s
-            video = {**video, "fps": recording.fps, "fps_asked": video["fps"]}
+        try:
+            recording = _record_video(args, params, measurement, road, spec)
+        except OSError as exc:  # a full disk: the run's own outputs are still written, without it
+            video_failure, video = exc, None
+        else:
+            if recording.fps != video["fps"]:  # a GIF's 100/n frames/s
+                video = {**video, "fps": recording.fps, "fps_asked": video["fps"]}
     with AtomicOutputs() as files:
         files.write_lines(args.out, series_csv_lines(result.steps, result.series))
         extra = {}
@@ -677,6 +714,11 @@ def cmd_run(args, argv) -> None:
         if video is not None:
             extra["video"] = {"file": str(args.video), **video}
         files.write_sidecar(sidecar_path(args.out), run_sidecar(result, argv, extra or None))
+    if video_failure is not None:
+        raise RunFailure(
+            f"--video: {args.video}: {video_failure.strerror}; no video written, the run's outputs "
+            f"were: {args.out} and its sidecar (which names no video)"
+        )
 
 
 def _detector_spec(args, params):
@@ -789,6 +831,7 @@ def _cmd_sweep_like(args, argv, kind: str) -> None:
         local = local_path(args.out, "local")
     _check_outputs([("--out", args.out, True), ("--local-tiles", local, False)])
     with _make_backend(chosen) as backend:
+        _announce(kind, spec, backend)
         bar = _Progress(kind)
         try:
             result = backend.run(spec, progress=bar)
@@ -826,6 +869,7 @@ def cmd_phase(args, argv) -> None:
         except ValueError as exc:
             raise UsageError(f"--save: {shown(str(exc)).strip(chr(39))}") from None
     with _make_backend(chosen) as backend:
+        _announce("phase", spec.sweep, backend)
         bar = _Progress("phase")
         try:
             result = backend.run(spec.sweep, progress=bar)
@@ -1151,13 +1195,22 @@ def main(argv: list[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())  # (Python's flush at exit would fail again)
         return 0
+    except OSError as exc:
+        if exc.errno not in (errno.ENOSPC, errno.EDQUOT):
+            return _unexpected(exc)
+        where = f" writing {exc.filename}" if exc.filename else ""
+        return _fail(f"failed: the disk is full (no space left{where}); none of this group of outputs was written", 1)
     except SystemExit as exc:  # --help, --version
         return exc.code if isinstance(exc.code, int) else 0 if exc.code is None else 2
     except Exception as exc:  # a failure while running: one line unless debugging
-        if os.environ.get("VDR_TCA_DEBUG"):
-            raise
-        return _fail(f"failed: {type(exc).__name__}: {shown(str(exc))}", 1)
+        return _unexpected(exc)
     return 0
+
+
+def _unexpected(exc: BaseException) -> int:
+    if os.environ.get("VDR_TCA_DEBUG"):
+        raise exc
+    return _fail(f"failed: {type(exc).__name__}: {shown(str(exc))}", 1)
 
 
 def _fail(message: str, code: int) -> int:

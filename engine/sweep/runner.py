@@ -38,6 +38,43 @@ def default_threads() -> int:
     return os.cpu_count() or 1
 
 
+#: Vehicle-updates one core runs per second in a sweep, every observable measured and the set-up
+#: of each run included, and the share of that kept by each further core (docs/performance.md:
+#: 0.98-1.08e9 on one worker, 1.46 times that on two threads): for estimates only, never a result.
+UPDATES_PER_CORE = 1e9
+PARALLEL_EFFICIENCY = 0.75
+#: A sweep estimated to take at least this long is announced before it starts (vdr-tca).
+ANNOUNCE_SECONDS = 10.0
+
+
+def estimate(spec: SweepSpec, workers: int | None = None) -> dict:
+    """What ``spec`` costs, from its sizes alone: ``runs``, ``updates`` (the vehicle-updates of
+    every run's transient and measured steps) and ``seconds`` on ``workers`` cores (default:
+    every core) at :data:`UPDATES_PER_CORE` (:func:`estimate_sizes`)."""
+    return estimate_sizes(len(spec.curves), spec.vehicles, spec.measurement, spec.replicas, workers)
+
+
+def estimate_sizes(curves: int, vehicles, measurement, replicas: int = 1, workers: int | None = None) -> dict:
+    """:func:`estimate` of a sweep of ``curves`` curves over the vehicle counts ``vehicles``
+    (nothing built: a phase diagram's dock asks it as one types)."""
+    steps = measurement.transient + measurement.steps
+    runs = curves * len(vehicles) * replicas
+    updates = curves * replicas * sum(max(int(n), 1) for n in vehicles) * steps
+    workers = max(1, workers or default_threads())
+    seconds = updates / (UPDATES_PER_CORE * (1 + (workers - 1) * PARALLEL_EFFICIENCY))
+    return {"runs": int(runs), "updates": int(updates), "workers": workers, "seconds": seconds}
+
+
+def estimate_text(est: dict) -> str:
+    """``3,600 runs, 4.4e+09 vehicle-updates: about 4 s on 2 cores (an estimate at 1e9 a core a
+    second)``: the rate is :data:`UPDATES_PER_CORE`, measured on a 2-core machine, not on this one."""
+    s = est["seconds"]
+    took = "under a second" if s < 1 else f"{s:.0f} s" if s < 120 else f"{s / 60:.0f} min" if s < 7200 else f"{s / 3600:.1f} h"
+    cores = f"{est['workers']} core{'s' if est['workers'] != 1 else ''}"
+    rate = f"an estimate at {UPDATES_PER_CORE:.2g} a core a second"
+    return f"{est['runs']:,} runs, {est['updates']:.2g} vehicle-updates: about {took} on {cores} ({rate})"
+
+
 def run_sweep(
     spec: SweepSpec,
     *,
