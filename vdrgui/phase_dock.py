@@ -57,7 +57,9 @@ class PhaseDock(FormDock):
         # "Phase", not "Phase diagram": the four docks' tabs fit the left side of a small screen.
         super().__init__("Phase", "phase", "phase", parent)
 
-    def build(self) -> PhaseSpec:
+    def _parts(self):
+        """The fields read and checked, as PhaseSpec's parts: (base, vehicles, x, y, measurement,
+        branches); raises ParameterError."""
         read = self.inputs.read
         model = models.get(read("model"))
         base = model.create(**{n: read(n) for n in self._model_fields}, vehicles=0)
@@ -65,6 +67,11 @@ class PhaseDock(FormDock):
         branches = parse_branches(read("branches"))
         vehicles = vehicles_for_densities(read("densities"), base.cells)
         measurement = Measurement(**{f.name: read(f.name) for f in MEASUREMENT if f.name in self.fields})
+        return base, vehicles, x, y, measurement, branches
+
+    def build(self) -> PhaseSpec:
+        base, vehicles, x, y, measurement, branches = self._parts()
+        read = self.inputs.read
         return PhaseSpec(
             base, vehicles, x, y, measurement, branches=branches, replicas=read("replicas"),
             tolerance=read("tolerance"),
@@ -75,14 +82,8 @@ class PhaseDock(FormDock):
         one types."""
         from engine.sweep.runner import estimate_sizes
 
-        read = self.inputs.read
-        model = models.get(read("model"))
-        base = model.create(**{n: read(n) for n in self._model_fields}, vehicles=0)
-        x, y = parse_axis(read("x_axis"), "x_axis"), parse_axis(read("y_axis"), "y_axis")
-        branches = parse_branches(read("branches"))
-        vehicles = vehicles_for_densities(read("densities"), base.cells)
-        measurement = Measurement(**{f.name: read(f.name) for f in MEASUREMENT if f.name in self.fields})
-        replicas = SWEEP["replicas"].check(read("replicas"))
+        _base, vehicles, x, y, measurement, branches = self._parts()
+        replicas = SWEEP["replicas"].check(self.inputs.read("replicas"))
         return estimate_sizes(len(x.values) * len(y.values) * len(branches), vehicles, measurement, replicas)
 
     def show_spec(self, spec: PhaseSpec) -> None:

@@ -32,32 +32,10 @@ from engine.sweep.spec import (
 from .fields import FieldForm
 from .form_dock import FormDock, count_text, shown_measurement
 from .sweep_controller import CheckJob
+from .widgets import WrappedNote
 
 #: The settings' keys of the Compute section's fields.
 COMPUTE_KEYS = {"compute": "compute/backend", "local_workers": "compute/workers", "scheduler_address": "compute/scheduler"}
-
-
-class WrappedNote(QtWidgets.QLabel):
-    """A word-wrapped note in a form's field column, as tall as its text at its width (a dock's
-    scroll area lays its contents out by their least size, not by height for width: a plain
-    wrapped label there was squeezed to fewer lines than its text takes)."""
-
-    def __init__(self, text: str = "", **kwargs):
-        super().__init__(text, **kwargs)
-        self.setWordWrap(True)
-
-    def setText(self, text: str) -> None:
-        super().setText(text)
-        self._hold()
-
-    def resizeEvent(self, event):
-        super().resizeEvent(event)
-        self._hold()
-
-    def _hold(self):
-        needed = self.heightForWidth(self.width()) if self.text() else 0
-        if needed > 0 and needed != self.minimumHeight():
-            self.setMinimumHeight(needed)
 
 
 class SweepDock(FormDock):
