@@ -237,6 +237,8 @@ class Field:
     errors: tuple[str, ...] = ()
     flag_option_off: bool = False
     option_help: str = ""
+    #: What an empty field means, shown greyed in it (a field whose default is None: "the ring's").
+    empty_means: str = ""
     checker: Any = None
 
     def __post_init__(self):
@@ -397,6 +399,7 @@ MEASUREMENT = Schema(
             "below 10)",
             option_help="equal segments of the ring for M2; must divide K (default: 10, or the largest "
             "divisor of K below 10)",
+            empty_means="auto: 10, or a divisor of K",
         ),
         Field(
             "time_gap", "Time-gap pairing", "choice", "pre", choices=TIME_GAP_PAIRINGS, option="--time-gap",
@@ -621,9 +624,10 @@ VIDEO = Schema(
             tip="the time-space diagram as it grows, or the ring road",
         ),
         Field(
-            "video_fps", "Frames/s", "int", 30, 1, 120, option="--video-fps",
-            tip="frames per second of the video; a GIF keeps only 100/n (50, 33.3, 25, 20, 10 ...: its "
-            "delays are in 1/100 s) and plays at the nearest, which the sidecar records",
+            "video_fps", "Frames/s", "int", 25, 1, 120, option="--video-fps",
+            tip="frames per second of the video (25: a rate both MP4 and GIF keep); a GIF keeps only 100/n "
+            "(50, 33.3, 25, 20, 10 ...: its delays are in 1/100 s) and plays at the nearest, which the "
+            "sidecar records",
         ),
         Field(
             "video_every", "Steps/frame", "int", 1, 1, MAX_STEPS, option="--video-every",

@@ -19,7 +19,7 @@ vehicles in it).
 
 The command line's entry (``vdr-tca run ... --video out.mp4`` calls it)::
 
-    record_run(source, steps, path, *, kind="timespace", fps=30, every=1, size=None,
+    record_run(source, steps, path, *, kind="timespace", fps=25, every=1, size=None,
                transient=0, detectors=(), first_step=None, progress=None,
                should_stop=None) -> Recording
 
@@ -540,7 +540,7 @@ def _rgb(frame: np.ndarray, palette: np.ndarray | None) -> np.ndarray:
 def write_video(
     path,
     frames: Iterable[np.ndarray],
-    fps: float = 30,
+    fps: float = 25,
     *,
     palette: np.ndarray | None = None,
     total: int | None = None,
@@ -788,7 +788,7 @@ def record_run(
     path,
     *,
     kind: str = "timespace",
-    fps: float = 30,
+    fps: float = 25,
     every: int = 1,
     size: int | None = None,
     transient: int = 0,

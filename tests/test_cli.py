@@ -606,13 +606,14 @@ def test_run_behind_a_light_with_a_video(tmp_path, capsys):
     args = ["run", "--model", "nasch-det", "--density", "0.25", "--cells", "200", "--transient", "0"]
     args += ["--steps", "80", "--out", str(out), "--light", "100:40:40", "--detector", "100"]
     args += ["--detector-window", "40", "--video", str(video), "--video-kind", "ring", "--video-every", "4"]
+    args += ["--video-fps", "30"]
     code, _, err = _run(args, capsys)
     assert code == 0, err
     det = np.genfromtxt(tmp_path / "light.detectors.csv", names=True, delimiter=",")
     assert det["count"].tolist()[0] == 0 and det["count"].tolist()[1] > 10  # red, then green
     meta = json.loads((tmp_path / "light.json").read_text())
     assert meta["road"] == {"light": {"position": 100, "red": 40, "green": 40, "offset": 0}, "slow_zone": None}
-    # --video-fps 30 (the default): a GIF's delays are in 1/100 s, it plays at 33.3, and says so
+    # --video-fps 30: a GIF's delays are in 1/100 s, it plays at 33.3, and says so
     assert meta["video"] == {"file": str(video), "kind": "ring", "fps": 100 / 3, "fps_asked": 30, "every": 4}
     assert "vdr-tca: note: --video-fps: a GIF plays at 100/n frames/s" in err and "plays at 33.3" in err
     frames = iio.imread(video)

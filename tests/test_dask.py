@@ -233,7 +233,7 @@ def test_the_engine_runs_without_dask(tmp_path):
         try:
             backends.local_cluster(2)
         except backends.BackendError as exc:
-            assert "vdr-tca-explorer[dask]" in str(exc), exc
+            assert backends.DASK_EXTRA in str(exc), exc
         else:
             raise AssertionError("no BackendError")
         assert not any(m.split(".")[0] in ("dask", "distributed") for m in sys.modules)
@@ -241,7 +241,10 @@ def test_the_engine_runs_without_dask(tmp_path):
     )
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
-    assert "--local-cluster: needs Dask, an optional extra: pip install 'vdr-tca-explorer[dask]'" in p.stderr
+    from engine.sweep.backends import DASK_EXTRA
+
+    assert DASK_EXTRA.endswith("scripts/setup.sh --extras dask")  # (a checkout: its own set-up)
+    assert f"--local-cluster: needs Dask, an optional extra: {DASK_EXTRA} " in p.stderr
     assert (tmp_path / "a.csv").exists() and not (tmp_path / "b.csv").exists()
 
 

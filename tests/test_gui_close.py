@@ -60,7 +60,7 @@ def test_a_close_that_waits_for_a_sweep_says_so_with_a_busy_cursor(qtbot, window
     shutdown = window.sweep_controller.shutdown
 
     def watched():
-        seen["message"] = window.statusBar().currentMessage()
+        seen["message"] = window.statusBar().full_message()
         cursor = QtWidgets.QApplication.overrideCursor()
         seen["cursor"] = None if cursor is None else cursor.shape()
         shutdown()

@@ -188,7 +188,7 @@ def test_a_scheduler_set_at_launch_that_cannot_be_reached_is_said_at_once(qtbot)
     win.offer_this_computer = lambda text: offered.append(text) or False
     win.show()
     win.announce_compute()
-    assert f"the Dask scheduler at tcp://127.0.0.1:{free}" in win.statusBar().currentMessage()
+    assert f"the Dask scheduler at tcp://127.0.0.1:{free}" in win.statusBar().full_message()
     qtbot.waitUntil(lambda: bool(offered), timeout=15_000)
     assert offered[0].startswith(f"The scheduler cannot be reached: cannot reach tcp://127.0.0.1:{free}")
     assert "Run sweeps on this computer instead?" in offered[0]
@@ -281,7 +281,7 @@ def test_a_lost_worker_is_said_and_the_sweep_completes_the_same(qtbot, window):
     assert killed and notices == [backends.LOST_WORKER]
     _assert_same(run_sweep(spec, threads=2), got.args[0])
     assert backends.LOST_WORKER in window.sweep_dock.status.text()
-    assert window.statusBar().currentMessage() == f"sweep: {backends.LOST_WORKER}"
+    assert window.statusBar().full_message() == f"sweep: {backends.LOST_WORKER}"
 
 
 def test_the_setting_is_kept_in_the_settings_not_in_presets(qtbot):

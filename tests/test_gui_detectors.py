@@ -148,7 +148,7 @@ def test_reset_keeps_the_detectors_that_fit(qtbot, window):
     with qtbot.waitSignal(window.detectors.spec_changed, timeout=20_000) as fitted:
         window.start_live(LiveConfig(smaller, 0))
     assert fitted.args[0].positions == (10, 150)
-    qtbot.waitUntil(lambda: "250 removed" in window.statusBar().currentMessage(), timeout=5000)
+    qtbot.waitUntil(lambda: "250 removed" in window.statusBar().full_message(), timeout=5000)
     assert window.detector_dock.inputs.value("detectors") == "10,150"
     assert window.canvas.detectors == [10, 150]
     assert window.controller.local.state()[1].cells == 200

@@ -178,9 +178,9 @@ def test_save_preset_says_what_it_saved(qtbot, window, tmp_path):
     window.tabs.setCurrentIndex(1)  # the tab shown does not decide any more
     live_path, sweep_path = tmp_path / "live.json", tmp_path / "sweep.json"
     assert window.files.save_preset(live_path, "live")
-    assert "live parameters" in window.statusBar().currentMessage()
+    assert "live parameters" in window.statusBar().full_message()
     assert window.files.save_preset(sweep_path, "sweep")
-    assert "sweep settings (order" in window.statusBar().currentMessage()
+    assert "sweep settings (order" in window.statusBar().full_message()
     assert presets.read_preset(live_path.read_text())["kind"] == "live"
     preset = presets.read_preset(sweep_path.read_text())
     assert preset["kind"] == "order" and preset["spec"] == small_spec()

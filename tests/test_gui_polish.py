@@ -102,7 +102,7 @@ def test_a_refused_reset_says_so_in_the_status_bar_with_every_bad_field(qtbot, w
     window.acts["actionReset"].trigger()
     shown = {n for n, e in dock.errors.items() if not e.isHidden()}
     assert {"density", "p"} <= shown
-    assert window.statusBar().currentMessage().startswith("Reset refused: 2 fields need correcting")
+    assert window.statusBar().full_message().startswith("Reset refused: 2 fields need correcting")
 
 
 # -- layout ----------------------------------------------------------------------------------------

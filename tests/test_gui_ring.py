@@ -185,7 +185,7 @@ def test_export_video_writes_the_run_from_its_state_now(qtbot, window, out):
     assert frames.shape[0] == 13 and frames.shape[1] == frames.shape[2] == 480
     assert os.listdir(out) == ["ring.gif"]
     assert c.buffer.time == 20  # the live run is where it was
-    assert "saved" in window.statusBar().currentMessage()
+    assert "saved" in window.statusBar().full_message()
 
 
 def test_a_gif_video_says_the_rate_it_plays_at(qtbot, window, out):
@@ -198,7 +198,7 @@ def test_a_gif_video_says_the_rate_it_plays_at(qtbot, window, out):
     assert dialog.fps_note.text() == "MP4 and GIF play at 25 frames/s."
     job = window.files.export_video(str(out / "r.gif"), kind="ring", steps=4, fps=30)
     _wait_job(qtbot, window, job)
-    assert "33.3 frames/s" in window.statusBar().currentMessage()  # what the file holds
+    assert "33.3 frames/s" in window.statusBar().full_message()  # what the file holds
 
 
 def test_export_video_from_the_file_menu(qtbot, window, out, monkeypatch):
@@ -225,7 +225,7 @@ def test_cancel_stops_the_export_and_leaves_no_file(qtbot, window, out):
     qtbot.mouseClick(cancel, QtCore.Qt.MouseButton.LeftButton)
     _wait_job(qtbot, window, job)
     assert os.listdir(out) == []
-    assert "cancelled" in window.statusBar().currentMessage()
+    assert "cancelled" in window.statusBar().full_message()
 
 
 def test_a_failed_export_says_why_in_one_line(qtbot, window, out, monkeypatch):

@@ -342,9 +342,12 @@ class FieldForm:
         if field.type in ("choice", "flag"):
             return self.combo(field.name, field.label, field.choice_items, tip, row)
         fit = str(int(field.hi)) if field.type == "int" else ""
-        return self.line(
+        line = self.line(
             field.name, field.label, field.text(field.default), tip, fit, wrap=field.type == "text", row=row
         )
+        if field.empty_means and hasattr(line, "setPlaceholderText"):
+            line.setPlaceholderText(field.empty_means)
+        return line
 
     def set_fields(self, fields) -> list[str]:
         """Make the form's schema rows ``fields`` (engine.schema Fields, in order; they are the

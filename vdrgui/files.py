@@ -21,6 +21,7 @@ from engine.outputs import AtomicOutputs
 from engine.phase import PhaseMaps, phase_of_meta
 from engine.presets import preset_text, read_preset_file
 from engine.saved_sweeps import load_sweep
+from engine.schema import VIDEO
 from engine.video import SUFFIXES, fps_note
 
 from . import export
@@ -73,8 +74,9 @@ class VideoOptions(QtWidgets.QDialog):
         self.every = QtWidgets.QSpinBox(objectName="videoEvery", suffix=" step(s)")
         self.every.setRange(1, 100_000)
         self.fps = QtWidgets.QSpinBox(objectName="videoFps", suffix=" frames/s")
-        self.fps.setRange(1, 100)
-        self.fps.setValue(30)
+        fps = VIDEO["video_fps"]  # the range and default of vdr-tca run --video-fps
+        self.fps.setRange(int(fps.lo), int(fps.hi))
+        self.fps.setValue(fps.default)
         form.addRow("Show", self.kind)
         form.addRow("Record", self.steps)
         form.addRow("A frame every", self.every)
@@ -269,7 +271,7 @@ class Files:
             self.export_video(path, **options, state=state)
 
     def export_video(
-        self, path, kind: str = "timespace", steps: int = 1000, every: int = 1, fps: float = 30, state=None
+        self, path, kind: str = "timespace", steps: int = 1000, every: int = 1, fps: float = 25, state=None
     ):
         """Record a video of the live run from its state now (or ``state``, the live buffer's
         ``(time, positions, speeds, record)`` taken earlier; a copy: the live run is not

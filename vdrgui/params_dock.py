@@ -113,6 +113,10 @@ class ParameterDock(Dock):
         finally:
             self._syncing = False
         self._schedule_shown()
+        if not self.inputs.typed_names(COUNTS):
+            # Neither k nor N is the user's: the new model's own density (a preset's N on another
+            # model's ring made k = 50 / 4500 for a KKW), N from it.
+            self._count_from = "density"
         self._link(self._count_from)  # the count comes from the field it came from
 
     def _schedule_shown(self):

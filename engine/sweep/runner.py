@@ -72,7 +72,8 @@ def estimate_text(est: dict) -> str:
     took = "under a second" if s < 1 else f"{s:.0f} s" if s < 120 else f"{s / 60:.0f} min" if s < 7200 else f"{s / 3600:.1f} h"
     cores = f"{est['workers']} core{'s' if est['workers'] != 1 else ''}"
     rate = f"an estimate at {UPDATES_PER_CORE:.2g} a core a second"
-    return f"{est['runs']:,} runs, {est['updates']:.2g} vehicle-updates: about {took} on {cores} ({rate})"
+    took = took if s < 1 else f"about {took}"
+    return f"{est['runs']:,} runs, {est['updates']:.2g} vehicle-updates: {took} on {cores} ({rate})"
 
 
 def run_sweep(
