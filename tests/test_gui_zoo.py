@@ -143,8 +143,7 @@ def test_a_family_over_models_on_the_sweep_docks_defaults_runs_each_at_its_own_p
 def test_a_zoo_model_runs_live_and_the_inspector_speaks_its_rule(qtbot, window):
     dock, c = window.params_dock, window.controller
     _choose(dock, "bjh")
-    dock.inputs.set("vehicles", "30")
-    dock.fields["vehicles"].editingFinished.emit()
+    _type(dock, "vehicles", "30")
     with qtbot.waitSignal(c.reset_done, timeout=60_000):
         dock.request_reset()
     assert models.of(c.params).id == "bjh" and c.params.vehicles == 30
@@ -313,3 +312,17 @@ def test_a_curve_still_rising_at_the_last_density_has_no_capacity(qtbot):
         result.add(run_point(task))
     panel.update(result)
     assert panel.derived_text.startswith("highest flow (at the end of the densities swept: no capacity")
+
+
+def test_a_model_switch_with_no_count_typed_takes_the_new_models_density(qtbot, window):
+    """The launch preset's N (50 on K = 300) is not the user's: a KKW (K = 4500) gets its own
+    density, not k = 50 / 4500; a typed N is kept."""
+    dock = window.params_dock
+    _choose(dock, "kkw")
+    kkw = models.get("kkw")
+    assert dock.inputs.read("cells") == next(f.default for f in kkw.fields if f.name == "cells")
+    assert dock.inputs.read("density") == pytest.approx(next(f.default for f in kkw.fields if f.name == "density"), abs=1e-6)
+    _choose(dock, "vdr-tca")
+    _type(dock, "vehicles", "40")
+    _choose(dock, "stca")
+    assert dock.inputs.read("vehicles") == 40
