@@ -448,7 +448,7 @@ def test_the_sweep_and_phase_docks_show_the_estimate_as_one_types(qtbot):
         dock.show()
         dock.refresh_estimate()
         first = dock.estimate_label.text()
-        assert " runs, " in first and "vehicle-updates: about " in first, first
+        assert " runs, " in first and "vehicle-updates: " in first and " on " in first, first
         dock.inputs.set("replicas", "3")
         dock.refresh_estimate()
         assert dock.estimate_label.text() != first

@@ -244,7 +244,7 @@ def test_the_engine_runs_without_dask(tmp_path):
     from engine.sweep.backends import DASK_EXTRA
 
     assert DASK_EXTRA.endswith("scripts/setup.sh --extras dask")  # (a checkout: its own set-up)
-    assert f"--local-cluster: needs Dask, an optional extra: {DASK_EXTRA} " in p.stderr
+    assert f"--local-cluster: needs Dask, an optional extra: {DASK_EXTRA}\n" in p.stderr
     assert (tmp_path / "a.csv").exists() and not (tmp_path / "b.csv").exists()
 
 

@@ -314,14 +314,14 @@ def test_a_curve_still_rising_at_the_last_density_has_no_capacity(qtbot):
     assert panel.derived_text.startswith("highest flow (at the end of the densities swept: no capacity")
 
 
-def test_a_model_switch_with_no_count_typed_takes_the_new_models_density(qtbot, window):
-    """The launch preset's N (50 on K = 300) is not the user's: a KKW (K = 4500) gets its own
-    density, not k = 50 / 4500; a typed N is kept."""
+def test_a_model_switch_with_no_count_typed_takes_the_new_models_count(qtbot, window):
+    """The start's N (shown, not typed) is not the user's: a KKW (K = 4500) gets its own
+    vehicle count and k from it; a typed N is kept."""
     dock = window.params_dock
     _choose(dock, "kkw")
-    kkw = models.get("kkw")
-    assert dock.inputs.read("cells") == next(f.default for f in kkw.fields if f.name == "cells")
-    assert dock.inputs.read("density") == pytest.approx(next(f.default for f in kkw.fields if f.name == "density"), abs=1e-6)
+    kkw = {f.name: f.default for f in models.get("kkw").fields}
+    assert (dock.inputs.read("cells"), dock.inputs.read("vehicles")) == (kkw["cells"], kkw["vehicles"])
+    assert dock.inputs.read("density") == pytest.approx(kkw["vehicles"] / kkw["cells"], abs=1e-6)
     _choose(dock, "vdr-tca")
     _type(dock, "vehicles", "40")
     _choose(dock, "stca")

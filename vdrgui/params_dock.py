@@ -114,9 +114,11 @@ class ParameterDock(Dock):
             self._syncing = False
         self._schedule_shown()
         if not self.inputs.typed_names(COUNTS):
-            # Neither k nor N is the user's: the new model's own density (a preset's N on another
-            # model's ring made k = 50 / 4500 for a KKW), N from it.
-            self._count_from = "density"
+            # Neither k nor N is the user's: the new model's own vehicle count (a preset's N = 50
+            # stayed on a KKW's 4500 cells), k from it.
+            default = next(f.default for _, f in models.form_fields("live", model_id) if f.name == "vehicles")
+            self.set_value("vehicles", default)
+            self._count_from = "vehicles"
         self._link(self._count_from)  # the count comes from the field it came from
 
     def _schedule_shown(self):
