@@ -143,7 +143,7 @@ class DetectorSpec:
             if not 1 <= width <= cells:
                 raise ParameterError("tiles", f"a tile's cells must be in [1, {cells}], got {width}")
             if not 1 <= period <= MAX_STEPS:
-                raise ParameterError("tiles", f"a tile's steps must be >= 1, got {period}")
+                raise ParameterError("tiles", f"a tile's steps must be in [1, {MAX_STEPS}], got {shown(period)}")
         if self.edie not in EDIE_MODES:
             raise ParameterError("edie", f"must be exact or sampled, got {shown(self.edie)}")
 

@@ -407,3 +407,14 @@ def test_a_preset_without_segments_takes_the_rings():
     doc["sweep"]["vehicles"] = [2]
     spec = presets.read_preset(json.dumps(doc))["spec"]
     assert spec.measurement == Measurement(2, 5, segments=8)
+
+
+@pytest.mark.parametrize("tiles", ["10x1000000000000000000000000000000", "10x2147483649"])
+def test_a_tile_longer_than_any_run_is_refused_with_the_range(tmp_path, capsys, tiles):
+    """A tile of 10^30 steps was refused as 'must be >= 1': the message names the range."""
+    code, _, err = _run(
+        ["run", "--cells", "100", "--density", "0.2", "--steps", "10", "--tiles", tiles, "--out", str(tmp_path / "o.csv")],
+        capsys,
+    )
+    assert code == 2 and err.startswith("vdr-tca: error: --tiles: a tile's steps must be in [1, ") and err.count("\n") == 1, err
+    assert list(tmp_path.iterdir()) == []
