@@ -23,8 +23,8 @@ handles Ctrl-C before numpy and numba load).
 
 from __future__ import annotations
 
+import _signal  # the C module: ``signal`` itself takes a millisecond (its enums), a window for a Ctrl-C
 import os as _os
-import signal as _signal
 import sys as _sys
 
 
