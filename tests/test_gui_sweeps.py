@@ -117,7 +117,8 @@ def test_closing_during_a_sweep_stops_every_thread(qtbot, qthreads):
     assert not [p for p in multiprocessing.active_children() if p.name == "vdr-sweep"]
 
 
-def test_exports_read_back(qtbot, window, tmp_path):
+def finished_fd_view(qtbot, window):
+    """The Fundamental tab after :func:`small_spec` has run to the end, drawn at 1280 x 800."""
     window.start_sweep(small_spec(), "fundamental", "fd")
     with qtbot.waitSignal(window.sweep_controller.finished, timeout=60_000):
         pass
@@ -125,6 +126,11 @@ def test_exports_read_back(qtbot, window, tmp_path):
     view = window.views["fundamental"]
     view.redraw()
     QtWidgets.QApplication.processEvents()
+    return view
+
+
+def test_exports_read_back(qtbot, window, tmp_path):
+    view = finished_fd_view(qtbot, window)
     png, svg, csv = tmp_path / "fd.png", tmp_path / "fd.svg", tmp_path / "fd.csv"
     view.write_png(png)
     view.write_svg(svg)

@@ -73,15 +73,9 @@ def test_the_svg_renders_as_the_png(pictures, view, renderer):
 
 
 def test_a_result_tab_svg_renders_as_its_png(qtbot, window, tmp_path):
-    from tests.test_gui_sweeps import small_spec
+    from tests.test_gui_sweeps import finished_fd_view
 
-    window.start_sweep(small_spec(), "fundamental", "fd")
-    with qtbot.waitSignal(window.sweep_controller.finished, timeout=60_000):
-        pass
-    window.resize(1280, 800)
-    view = window.views["fundamental"]
-    view.redraw()
-    QtWidgets.QApplication.processEvents()
+    view = finished_fd_view(qtbot, window)
     view.write_png(tmp_path / "fd.png")
     view.write_svg(tmp_path / "fd.svg")
     png = png_rgb(tmp_path / "fd.png")
