@@ -25,7 +25,6 @@ from pathlib import Path
 
 from . import __version__, _interrupted_early, models  # (engine/__init__ handles an early Ctrl-C)
 from .parameters import Measurement, NoiseRamp
-from .progress import TimeLeft
 from .schema import (
     CLUSTER,
     COMMAND,
@@ -42,6 +41,7 @@ from .schema import (
     parse_number,
     shown,
 )
+from .sweep.progress import TimeLeft
 
 PROG = "vdr-tca"
 

@@ -72,6 +72,19 @@ def test_the_svg_renders_as_the_png(pictures, view, renderer):
     assert mismatches(png, raster) == {}, (view, renderer, compare(png, raster))
 
 
+def _measure_400_steps(qtbot, window, tiles: str = "") -> None:
+    """Ten detectors (and ``tiles``, if given) applied in the Detectors dock, then 400 live steps."""
+    dock = window.detector_dock
+    dock.inputs.set("detectors", "evenly:10")
+    if tiles:
+        dock.inputs.set("tiles", tiles)
+    with qtbot.waitSignal(window.detectors.spec_changed, timeout=20_000):
+        assert dock.request_apply()
+    start = window.controller.buffer.time
+    window.controller.step(400)
+    qtbot.waitUntil(lambda: window.controller.buffer.time >= start + 400, timeout=60_000)
+
+
 def test_a_result_tab_svg_renders_as_its_png(qtbot, window, tmp_path):
     from tests.test_gui_sweeps import finished_fd_view
 
@@ -99,14 +112,7 @@ def test_the_local_tab_renders_as_its_png(qtbot, window, tmp_path):
     # items: their SVG (export.widget_svg_bytes) renders as their PNG too.
     from vdrgui import export
 
-    dock = window.detector_dock
-    dock.inputs.set("detectors", "evenly:10")
-    dock.inputs.set("tiles", "20x40")
-    with qtbot.waitSignal(window.detectors.spec_changed, timeout=20_000):
-        assert dock.request_apply()
-    start = window.controller.buffer.time
-    window.controller.step(400)
-    qtbot.waitUntil(lambda: window.controller.buffer.time >= start + 400, timeout=60_000)
+    _measure_400_steps(qtbot, window, tiles="20x40")
     window.tabs.setCurrentWidget(window.local_view)
     window.frames.refresh()
     QtWidgets.QApplication.processEvents()
@@ -149,13 +155,7 @@ def test_a_curve_on_the_plots_edge_is_cut_there_in_the_svg_too(qtbot, window, tm
 def test_the_live_diagram_renders_as_its_png(qtbot, window, tmp_path):
     from vdrgui import export
 
-    dock = window.detector_dock
-    dock.inputs.set("detectors", "evenly:10")
-    with qtbot.waitSignal(window.detectors.spec_changed, timeout=20_000):
-        assert dock.request_apply()
-    start = window.controller.buffer.time
-    window.controller.step(400)
-    qtbot.waitUntil(lambda: window.controller.buffer.time >= start + 400, timeout=60_000)
+    _measure_400_steps(qtbot, window)
     window.frames.refresh()
     QtWidgets.QApplication.processEvents()
     (tmp_path / "d.png").write_bytes(export.widget_png_bytes(window.canvas))

@@ -269,7 +269,7 @@ def test_pipe_outbox_sends_whole_messages_and_outlives_its_reader():
 
 
 def test_time_left_waits_for_the_rate_and_counts_from_the_first_report():
-    from engine.progress import TimeLeft
+    from engine.sweep.progress import TimeLeft
 
     left = TimeLeft()
     assert left(106.0, 1, 100) is None  # the first report, 6 s after the start: no rate yet

@@ -15,8 +15,8 @@ from PySide6 import QtCore, QtWidgets
 
 from engine import models
 from engine.parameters import m2_segments
-from engine.progress import TimeLeft
 from engine.schema import SWEEP, ParameterError
+from engine.sweep.progress import TimeLeft
 
 from .fields import Dock, DockScrollArea, FieldForm
 

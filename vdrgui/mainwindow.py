@@ -43,7 +43,7 @@ from .ring_view import RingDock
 from .sweep_controller import SweepController
 from .sweep_dock import SweepDock
 from .widgets import ElidedLabel, FittingTabs, MessageBar
-from .window_layout import WindowLayout, open_settings
+from .window_layout import WindowLayout, arrange_docks, open_settings
 
 #: The first thing a new user sees: the paper's Fig. 2 (a compact jam forms from free flow).
 DEFAULT_RUN = experiments.get("tx-normal").timespace[0]
@@ -166,43 +166,11 @@ class MainWindow(QtWidgets.QMainWindow):
         self.detector_dock = DetectorDock(self.detectors, self)
         # The docks' tabs above them, where the eye looks first (below, they were missed).
         self.setTabPosition(QtCore.Qt.DockWidgetArea.AllDockWidgetAreas, QtWidgets.QTabWidget.TabPosition.North)
-        self.arrange_docks(ring=False)
-
-    def arrange_docks(self, ring: bool = True) -> None:
-        """The first launch's arrangement: Parameters | Sweep | Phase | Detectors tabbed at the
-        left (Parameters in front), the readouts above the inspector at the right and, with
-        ``ring``, the ring road tabbed behind the inspector; every dock shown and docked, the
-        toolbar at the top (View → Reset layout)."""
-        left, right = (
-            QtCore.Qt.DockWidgetArea.LeftDockWidgetArea,
-            QtCore.Qt.DockWidgetArea.RightDockWidgetArea,
-        )
-        def place(dock, area):
-            if dock.isFloating():
-                dock.setFloating(False)
-            self.addDockWidget(area, dock)
-            if self.isVisible() and not dock.isVisible():  # (closed by hand; not while building)
-                dock.show()
-
-        place(self.params_dock, left)
-        for before, dock in ((self.params_dock, self.sweep_dock), (self.sweep_dock, self.phase_dock), (self.phase_dock, self.detector_dock)):
-            place(dock, left)
-            self.tabifyDockWidget(before, dock)
-        self.params_dock.raise_()
-        for dock in (self.readout_dock, self.inspector_dock, self.ring_dock):
-            place(dock, right)
-        if ring:
-            self.tabifyDockWidget(self.inspector_dock, self.ring_dock)
-            self.inspector_dock.raise_()
+        arrange_docks(self, ring=False)
 
     def reset_layout(self) -> None:
-        """View → Reset layout: the docks and toolbar as on a first launch, sized as then."""
-        self.arrange_docks()
-        self.addToolBar(QtCore.Qt.ToolBarArea.TopToolBarArea, self.toolbar)
-        self.toolbar.show()
-        self.layout().activate()  # (the docks placed before they are sized)
-        self.window_layout.first_launch_sizes()
-        QtCore.QTimer.singleShot(0, self._hide_stale_tab_bars)
+        """View → Reset layout (:meth:`WindowLayout.reset`)."""
+        self.window_layout.reset()
 
     def _build_status(self):
         sb = MessageBar()
@@ -550,21 +518,7 @@ class MainWindow(QtWidgets.QMainWindow):
     def showEvent(self, event):
         super().showEvent(event)
         self.window_layout.shown()
-        QtCore.QTimer.singleShot(0, self._hide_stale_tab_bars)
-
-    def _hide_stale_tab_bars(self) -> None:
-        """Qt's layout leaves a dock tab bar it made while the docks were being arranged shown,
-        though no dock group uses it (behind the docks, unseen, but a window report finds it cut
-        across): a bar with no dock right under it is hidden (Qt shows a bar again when it uses it)."""
-        docks = [d for d in self.findChildren(QtWidgets.QDockWidget) if d.isVisible() and not d.isFloating()]
-        for bar in self.findChildren(QtWidgets.QTabBar, options=QtCore.Qt.FindChildOption.FindDirectChildrenOnly):
-            g = bar.geometry()
-            used = any(
-                abs(d.geometry().top() - g.bottom() - 1) <= 3 and d.geometry().left() - 3 <= g.left() <= d.geometry().right()
-                for d in docks
-            )
-            if bar.isVisible() and not used:
-                bar.hide()
+        QtCore.QTimer.singleShot(0, self.window_layout.hide_stale_tab_bars)
 
     def resizeEvent(self, event):
         super().resizeEvent(event)

@@ -146,3 +146,58 @@ class WindowLayout:
             w.layout().activate()
             for area, dock, share in resized:
                 self._shares[area] = (share, dock.width())
+
+    def reset(self) -> None:
+        """View → Reset layout: the docks and toolbar as on a first launch, sized as then."""
+        w = self.window
+        arrange_docks(w)
+        w.addToolBar(QtCore.Qt.ToolBarArea.TopToolBarArea, w.toolbar)
+        w.toolbar.show()
+        w.layout().activate()  # (the docks placed before they are sized)
+        self.first_launch_sizes()
+        QtCore.QTimer.singleShot(0, self.hide_stale_tab_bars)
+
+    def hide_stale_tab_bars(self) -> None:
+        """Qt's layout leaves a dock tab bar it made while the docks were being arranged shown,
+        though no dock group uses it (behind the docks, unseen, but a window report finds it cut
+        across): a bar with no dock right under it is hidden (Qt shows a bar again when it uses it)."""
+        w = self.window
+        docks = [d for d in w.findChildren(QtWidgets.QDockWidget) if d.isVisible() and not d.isFloating()]
+        for bar in w.findChildren(QtWidgets.QTabBar, options=QtCore.Qt.FindChildOption.FindDirectChildrenOnly):
+            g = bar.geometry()
+            used = any(
+                abs(d.geometry().top() - g.bottom() - 1) <= 3 and d.geometry().left() - 3 <= g.left() <= d.geometry().right()
+                for d in docks
+            )
+            if bar.isVisible() and not used:
+                bar.hide()
+
+
+def arrange_docks(w: QtWidgets.QMainWindow, ring: bool = True) -> None:
+    """The first launch's arrangement of the window ``w``'s docks: Parameters | Sweep | Phase |
+    Detectors tabbed at the left (Parameters in front), the readouts above the inspector at the
+    right and, with ``ring``, the ring road tabbed behind the inspector; every dock shown and
+    docked (the first launch, and View → Reset layout)."""
+    left, right = (
+        QtCore.Qt.DockWidgetArea.LeftDockWidgetArea,
+        QtCore.Qt.DockWidgetArea.RightDockWidgetArea,
+    )
+
+    def place(dock, area):
+        if dock.isFloating():
+            dock.setFloating(False)
+        w.addDockWidget(area, dock)
+        if w.isVisible() and not dock.isVisible():  # (closed by hand; not while building)
+            dock.show()
+
+    tabbed = (w.params_dock, w.sweep_dock, w.phase_dock, w.detector_dock)
+    place(w.params_dock, left)
+    for before, dock in zip(tabbed, tabbed[1:], strict=False):
+        place(dock, left)
+        w.tabifyDockWidget(before, dock)
+    w.params_dock.raise_()
+    for dock in (w.readout_dock, w.inspector_dock, w.ring_dock):
+        place(dock, right)
+    if ring:
+        w.tabifyDockWidget(w.inspector_dock, w.ring_dock)
+        w.inspector_dock.raise_()
