@@ -4,7 +4,7 @@ Run:  .venv/bin/python benchmarks/bench_dask.py [--scale F] [--workers N] [--rep
 The sweep is ``engine.experiments.get("fd-normal").sweep`` (K = 1000, 100 densities, two curves,
 T0 = 1000, T = 10^4; ``--scale`` multiplies its steps). Prints the wall time of the sweep on N
 threads (run_sweep) and on an embedded LocalCluster of N worker processes, one thread each
-(engine.sweep.backends.local_cluster), their median over repeats (the backends taking turns, so a
+(engine.compute.backends.local_cluster), their median over repeats (the backends taking turns, so a
 slow spell of a shared machine hits both), the overhead in per cent (target: at most 15 %), the
 cluster's start-up (processes, imports, kernels loaded) separately, and whether the results are
 identical (they must be). Numbers depend on the machine and on what else runs on it.
@@ -24,8 +24,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from engine import experiments, warm_up  # noqa: E402
-from engine.observables import SCALARS  # noqa: E402
-from engine.sweep import backends  # noqa: E402
+from engine.compute import backends  # noqa: E402
+from engine.measure.observables import SCALARS  # noqa: E402
 
 
 def same(a, b) -> bool:

@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.bench_engine import median_rates  # noqa: E402
 from engine import models, warm_up  # noqa: E402
-from engine.detectors import DetectorSpec, parse_positions  # noqa: E402
+from engine.measure.detectors import DetectorSpec, parse_positions  # noqa: E402
 from engine.simulation import Simulation, chunk_steps  # noqa: E402
 
 RINGS = [

@@ -23,8 +23,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from engine import kernels, naive  # noqa: E402
-from engine.parameters import Measurement, ModelParameters  # noqa: E402
+from engine.kernels import vdr, vdr_naive  # noqa: E402
+from engine.measure.measurement import Measurement  # noqa: E402
+from engine.models import ModelParameters
 from engine.simulation import chunk_steps, derive_streams, initial_state  # noqa: E402
 from engine.sweep.runner import run_point, run_sweep  # noqa: E402
 from engine.sweep.spec import SweepSpec  # noqa: E402
@@ -52,18 +53,18 @@ def kernel_runner(kernel, cells, density, p0, p, measured: bool, steps: int):
     n = params.vehicles
     ptable = np.array(params.p_by_speed, np.float64)[None, :]
     chunk = chunk_steps(n, steps)
-    series = np.zeros((chunk, kernels.SERIES_COLUMNS), np.int64) if measured else kernels.empty_series()
-    joint = np.zeros((params.vmax + 1, cells), np.int64) if measured else kernels.empty_joint()
-    none = kernels.empty_joint()
-    det = kernels.empty_detail()
+    series = np.zeros((chunk, vdr.SERIES_COLUMNS), np.int64) if measured else vdr.empty_series()
+    joint = np.zeros((params.vmax + 1, cells), np.int64) if measured else vdr.empty_joint()
+    none = vdr.empty_joint()
+    det = vdr.empty_detail()
     state = {"t": 0}
     if kernel == "straightforward":
         advance = straightforward.advance
     else:
-        stream = kernels.STREAM_FAST if kernel == "fast" else kernels.STREAM_REFERENCE
+        stream = vdr.STREAM_FAST if kernel == "fast" else vdr.STREAM_REFERENCE
 
         def advance(x, v, cells, vmax, ptable, *rest):
-            kernels.advance(x, v, cells, vmax, ptable, stream, *rest, kernels.empty_local())
+            vdr.advance(x, v, cells, vmax, ptable, stream, *rest, vdr.empty_local())
 
     def go():
         done = 0
@@ -83,7 +84,7 @@ def kernel_runner(kernel, cells, density, p0, p, measured: bool, steps: int):
                 joint,
                 none,
                 10,
-                kernels.empty_history(),
+                vdr.empty_history(),
                 *det,
             )
             state["t"] += m
@@ -100,12 +101,12 @@ def python_rate(cells, density, p0, p, steps: int) -> float:
     key = int(derive_streams(1)[1])
     t0 = time.perf_counter()
     for t in range(1, steps + 1):
-        x, v, _ = naive.step(x, v, cells, params.vmax, params.p_by_speed, key, t)
+        x, v, _ = vdr_naive.step(x, v, cells, params.vmax, params.p_by_speed, key, t)
     return len(x) * steps / (time.perf_counter() - t0)
 
 
 def _warm(_):
-    kernels.warm_up()
+    vdr.warm_up()
 
 
 def main() -> None:
@@ -114,7 +115,7 @@ def main() -> None:
     args = ap.parse_args()
     repeats = 3 if args.quick else 5
     scale = 0.2 if args.quick else 1.0
-    kernels.warm_up()
+    vdr.warm_up()
     print(
         f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
         f"Python {platform.python_version()}, numpy {np.__version__}"
@@ -144,7 +145,7 @@ def main() -> None:
                     f"{base / 1e6:7.1f} | x{fast / base:4.2f}"
                 )
     py = python_rate(1000, 0.2, 0.5, 0.5, 20)
-    print(f"  pure-Python reference step (engine/naive.py), K=1000 k=0.2: {py / 1e6:.2f} M/s")
+    print(f"  pure-Python reference step (engine/kernels/vdr_naive.py), K=1000 k=0.2: {py / 1e6:.2f} M/s")
 
     print("paper-scale sweep: K=1000, 100 densities, T0=1000 + T=1e4, p0=0.5 p=0.01, random start")
     base = ModelParameters.create(1000, vehicles=0, p0=0.5, p=0.01)

@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from PySide6 import QtCore, QtWidgets  # noqa: E402
 
-from engine.parameters import ModelParameters  # noqa: E402
+from engine.models import ModelParameters  # noqa: E402
 from vdrgui.app import share_the_interpreter  # noqa: E402
 from vdrgui.live import LiveConfig  # noqa: E402
 from vdrgui.mainwindow import MainWindow  # noqa: E402
@@ -71,7 +71,7 @@ def _long_sweep():
     from dataclasses import replace
 
     from engine import experiments
-    from engine.parameters import Measurement
+    from engine.measure.measurement import Measurement
 
     return replace(experiments.get("fd-p-family").sweep, measurement=Measurement(1000, 100_000))
 
@@ -95,7 +95,7 @@ def measure(
         win.ring_dock.raise_()
     wait(app, lambda: win.controller.buffer.params is not None and win.controller.is_ready)
     if detectors:
-        from engine.detectors import DetectorSpec, parse_positions
+        from engine.measure.detectors import DetectorSpec, parse_positions
 
         win.detectors.apply(DetectorSpec(parse_positions("evenly:14", cells), 60, (max(1, cells // 10), 60)))
         wait(app, lambda: win.detectors.spec is not None)

@@ -25,9 +25,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from engine import warm_up  # noqa: E402
-from engine.parameters import Measurement, ModelParameters  # noqa: E402
-from engine.phase import QUANTITY_NAMES, PhaseMaps, PhaseSpec, parse_axis  # noqa: E402
-from engine.sweep import backends  # noqa: E402
+from engine.compute import backends  # noqa: E402
+from engine.measure.measurement import Measurement  # noqa: E402
+from engine.models import ModelParameters
+from engine.sweep.phase import QUANTITY_NAMES, PhaseMaps, PhaseSpec, parse_axis  # noqa: E402
 
 
 def spec_of(n: int, vehicles, measurement) -> PhaseSpec:

@@ -1,24 +1,40 @@
-"""VDR-TCA engine: the velocity dependent randomization traffic cellular automaton, headless.
+"""VDR-TCA engine: the velocity dependent randomization traffic cellular automaton and its zoo,
+headless. Never imports Qt, pyqtgraph or vdrgui.
 
 The public API, for scripts, notebooks and the app (``from engine import run, ModelParameters``)::
 
-    ModelParameters, Measurement, NoiseRamp    the parameters (engine.parameters)
-    ParameterError                             a refused value, naming its parameter (engine.schema)
-    RuleParameters                             the parameters of every other model (engine.parameters)
-    models                                     the model registry: models.get("stca").create(...), MODELS
-    Kind                                       what an experiment produces (engine.kinds)
-    run, RunResult, Cancelled                  one run (engine.runs)
-    Simulation                                 a lattice in time, step by step (engine.simulation)
-    SweepSpec, SweepResult, run_sweep          density sweeps (engine.sweep)
-    experiments                                the paper's figures (engine.experiments)
-    warm_up()                                  compile (or load) every kernel ahead of use
+    ModelParameters, RuleParameters, NoiseRamp   a model's parameters (engine.models)
+    models                                       the model registry: models.get("stca").create(...)
+    Measurement                                  how a run is measured (engine.measure.measurement)
+    ParameterError                               a refused value, naming its parameter (engine.schema)
+    Kind                                         what an experiment produces (engine.kinds)
+    run, RunResult, Cancelled                    one run (engine.runs)
+    Simulation                                   a lattice in time, step by step (engine.simulation)
+    SweepSpec, SweepResult, run_sweep            density sweeps (engine.sweep)
+    experiments                                  the paper's figures (engine.experiments)
+    warm_up()                                    compile (or load) every kernel ahead of use
 
-The modules behind them are public too (their docstrings say what each owns), except
-``engine.kernels`` and ``engine.rules``: the Numba kernels assume validated input and are reached
-through :class:`Simulation`, :func:`run` and :func:`run_sweep`; and ``engine.naive`` and
-``engine.rules_naive``, the slow twins the tests check the kernels against, are for checking,
-not for use (an import-linter contract keeps the app off them). Names are loaded on first use, so ``import engine`` stays cheap (the command line
-handles Ctrl-C before numpy and numba load).
+The rooms, one concern each (each room's ``__init__`` lists its modules)::
+
+    schema        Field, Schema, ParameterError: every value a person sets, its range and option
+    kinds, units  what an experiment produces; lattice <-> real units
+    models/       what a model is: the registry, the VDR-TCA, the zoo, the road (numpy-free but the road)
+    kernels/      the Numba kernels and their pure-Python twins (private: validated input only)
+    measure/      what a run measures: Measurement, observables, detectors, curve analysis, diagrams
+    render/       pictures without Qt (the colour table)
+    simulation    Simulation: a lattice in time, chunked stepping, history, rewind
+    runs          run(): a transient, then a measured window, cancellable
+    sweep/        many runs: density sweeps (spec, result, runner, progress) and phase diagrams
+    experiments   the paper's figures and the zoo's, as named tables
+    compute/      where runs happen: threads, Dask, the app's worker process, batch clusters
+    files/        every file in and out: strict reading, tables, sidecars, atomic writing, saved
+                  sweeps, presets, videos, bundles
+    cli/          the ``vdr-tca`` command
+
+The kernels (``engine.kernels.vdr``) assume validated input and are reached through
+:class:`Simulation`, :func:`run` and :func:`run_sweep`; their twins are for checking, not for use
+(an import-linter contract keeps the app off both). Names are loaded on first use, so ``import
+engine`` stays cheap (the command line handles Ctrl-C before numpy and numba load).
 """
 
 from __future__ import annotations
@@ -53,10 +69,10 @@ __version__ = "0.7.1"
 
 #: Public name -> the module that defines it.
 _API = {
-    "ModelParameters": "engine.parameters",
-    "Measurement": "engine.parameters",
-    "NoiseRamp": "engine.parameters",
-    "RuleParameters": "engine.parameters",
+    "ModelParameters": "engine.models",
+    "Measurement": "engine.measure.measurement",
+    "NoiseRamp": "engine.models",
+    "RuleParameters": "engine.models",
     "ParameterError": "engine.schema",
     "Kind": "engine.kinds",
     "run": "engine.runs",
@@ -75,16 +91,17 @@ __all__ = ["__version__", "warm_up", *_API, *_MODULES]
 def warm_up(zoo: bool = True) -> None:
     """Compile (or load from Numba's cache) every kernel the engine runs, on tiny inputs, so that
     no later call waits for a compile: the VDR-TCA's, the time-space diagram's and (``zoo``) the
-    other models' (engine.rules). Safe from any thread; the first time takes seconds for the
+    other models' (engine.kernels.zoo). Safe from any thread; the first time takes seconds for the
     VDR-TCA and about half a minute for the zoo, a cached load well under a second."""
-    from . import diagram, kernels
+    from engine.kernels import vdr
+    from engine.measure import diagram
 
-    kernels.warm_up()
+    vdr.warm_up()
     diagram.warm_up()
     if zoo:
-        from . import rules
+        from engine.kernels import zoo as zoo_kernels
 
-        rules.warm_up()
+        zoo_kernels.warm_up()
 
 
 def __getattr__(name: str):

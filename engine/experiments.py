@@ -14,20 +14,21 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from . import models
-from .kinds import Kind
-from .parameters import Measurement, ModelParameters, NoiseRamp
-from .road import Road, SlowZone, TrafficLight
-from .runs import Cancelled, run
-from .sweep.result import SweepResult
-from .sweep.runner import run_sweep
-from .sweep.spec import Curve, SweepSpec
+from engine import models
+from engine.kinds import Kind
+from engine.measure.measurement import Measurement
+from engine.models import ModelParameters, NoiseRamp
+from engine.models.road import Road, SlowZone, TrafficLight
+from engine.runs import Cancelled, run
+from engine.sweep.result import SweepResult
+from engine.sweep.runner import run_sweep
+from engine.sweep.spec import Curve, SweepSpec
 
 
 @dataclass(frozen=True)
 class TimeSpaceRun:
     """One time-space diagram: ``rows`` steps shown after ``transient`` steps, on a ring with
-    ``road``'s bottlenecks (engine.road) if any."""
+    ``road``'s bottlenecks (engine.models.road) if any."""
 
     label: str
     params: ModelParameters
@@ -256,7 +257,7 @@ _MODEL_FIGURES = (
     ),
 )
 
-# -- bottlenecks (engine.road) ---------------------------------------------------------------------
+# -- bottlenecks (engine.models.road) ---------------------------------------------------------------------
 _LIGHT = TrafficLight(150, red=60, green=90)
 _BOTTLENECK_FIGURES = (
     Experiment(
@@ -506,7 +507,7 @@ def compute(
 ) -> ExperimentResult:
     """Compute every run of an experiment (callbacks as in :func:`engine.sweep.runner.run_sweep`).
 
-    ``backend``: an :class:`engine.sweep.backends.Backend` the sweep runs on (then ``threads`` is
+    ``backend``: an :class:`engine.compute.backends.Backend` the sweep runs on (then ``threads`` is
     not used); by default the local thread pool. The time-space runs stay in this process."""
     out = ExperimentResult(experiment)
     for ts in experiment.timespace:

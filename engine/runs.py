@@ -10,9 +10,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .observables import Summary, Tally, series_table
-from .parameters import Measurement, ModelParameters
-from .simulation import Simulation, chunk_steps
+from engine.measure.measurement import Measurement
+from engine.measure.observables import Summary, Tally, series_table
+from engine.models import ModelParameters
+from engine.simulation import Simulation, chunk_steps
 
 
 class Cancelled(Exception):
@@ -35,7 +36,7 @@ class RunResult:
         Step numbers of the series rows (T0 + 1 .. T0 + T).
     history : uint8[H, K] or None
         The first H rows of the measurement window's time-space diagram (``history_rows``).
-    detectors : engine.detectors.Detectors or None
+    detectors : engine.measure.detectors.Detectors or None
         The local measurements over the window (``detectors``): its windows count from T0.
     """
 
@@ -71,9 +72,9 @@ def run(
         Checked between chunks; when it returns True, :class:`Cancelled` is raised.
     on_chunk : callable, optional
         Called after each chunk with the number of vehicle-updates it performed.
-    detectors : engine.detectors.DetectorSpec, optional
+    detectors : engine.measure.detectors.DetectorSpec, optional
         Local measurements over the measurement window (point detectors, tiles, records).
-    road : engine.road.Road, optional
+    road : engine.models.road.Road, optional
         Bottlenecks (a traffic light, a slow zone).
     """
     measurement = measurement.for_ring(params.cells)

@@ -5,18 +5,18 @@ A :class:`Field` says what a value is (its name, as the engine's classes and
 it (label, tooltip, whether it applies to a running model at once or on Reset) and the
 command-line option that sets it. The Parameters and Sweep docks, the ``vdr-tca`` options and
 every map from a refusal to a field or an option are generated from these tables, and the
-validation of :mod:`engine.parameters` and :mod:`engine.sweep` takes its ranges and defaults from
+validation of :mod:`engine.models` and :mod:`engine.sweep` takes its ranges and defaults from
 them: a parameter's label, range, default, tooltip and option are declared here once (the class
 that takes it, its file codec and the code that uses it are the rest: docs/architecture.md, "How
 to add a parameter").
 
 Groups (:data:`GROUPS`): ``registry`` -- the choice of model (engine.models); ``model`` -- the
 model's own parameters, which each model declares (the VDR-TCA's are
-:data:`engine.parameters.MODEL_FIELDS`); ``measurement`` -- how a run is measured; ``sweep`` --
+:data:`engine.models.MODEL_FIELDS`); ``measurement`` -- how a run is measured; ``sweep`` --
 what a density sweep covers; ``live`` -- what the live view adds (the transient before display,
 the p schedule); ``command`` -- what only the command line takes; ``detectors`` -- the local
-measurements (engine.detectors); ``road`` -- the bottlenecks; ``video`` -- what ``run --video``
-records; ``cluster`` -- the batch jobs of ``vdr-tca cluster`` (engine.cluster); ``compute`` -- where
+measurements (engine.measure.detectors); ``road`` -- the bottlenecks; ``video`` -- what ``run --video``
+records; ``cluster`` -- the batch jobs of ``vdr-tca cluster`` (engine.compute.cluster); ``compute`` -- where
 the app's sweeps run (a machine setting). :data:`FORMS` says which fields each dock shows, in order.
 
 Also owns the validation primitives every entry point shares (:class:`ParameterError`,
@@ -35,7 +35,7 @@ import re
 from dataclasses import dataclass
 from typing import Any
 
-from .kinds import SWEEP_KINDS, TITLES, Kind
+from engine.kinds import SWEEP_KINDS, TITLES, Kind
 
 TYPES = ("int", "probability", "number", "choice", "numbers", "text", "flag")
 #: Memory one worker process of an embedded Dask cluster costs: measured 236 MiB resident (141 MiB
@@ -147,7 +147,7 @@ def available_memory() -> int | None:
 def local_worker_limit() -> tuple[int, str]:
     """The most worker processes an embedded Dask cluster may have on this machine now, and why:
     one a core, and no more than the available memory holds at :data:`LOCAL_WORKER_BYTES` each
-    (``--local-cluster``, the app's Compute setting and ``engine.sweep.backends.local_cluster``)."""
+    (``--local-cluster``, the app's Compute setting and ``engine.compute.backends.local_cluster``)."""
     cores = machine_cores()
     memory = available_memory()
     why = f"{cores} core{'s' if cores != 1 else ''}"
@@ -377,7 +377,7 @@ class Schema:
 
 # -- model-independent groups -----------------------------------------------------------------------
 #: The largest ring, and the largest transient and measurement (transient + steps stay below
-#: 2**32, the noise stream's step counter: engine.kernels).
+#: 2**32, the noise stream's step counter: engine.kernels.vdr).
 MAX_CELLS = 10_000_000
 MAX_STEPS = 2**31
 
@@ -506,10 +506,10 @@ COMMAND = Schema(
     ]
 )
 
-#: The batch systems ``vdr-tca cluster`` starts Dask workers on (engine.cluster, dask-jobqueue).
+#: The batch systems ``vdr-tca cluster`` starts Dask workers on (engine.compute.cluster, dask-jobqueue).
 BATCH_SYSTEMS = ("slurm", "pbs", "sge", "lsf")
 
-#: ``vdr-tca cluster SYSTEM``: a Dask scheduler here and its workers in batch jobs (engine.cluster).
+#: ``vdr-tca cluster SYSTEM``: a Dask scheduler here and its workers in batch jobs (engine.compute.cluster).
 #: An option not given leaves the value to the Dask config (~/.config/dask/jobqueue.yaml, --config).
 CLUSTER = Schema(
     [
@@ -568,7 +568,7 @@ CLUSTER = Schema(
     ]
 )
 
-#: Local measurements (engine.detectors): point detectors, their windows, Edie's tiles.
+#: Local measurements (engine.measure.detectors): point detectors, their windows, Edie's tiles.
 DETECTORS = Schema(
     [
         Field(
@@ -597,7 +597,7 @@ DETECTORS = Schema(
     ]
 )
 
-#: Bottlenecks (engine.road): a traffic light and a slow zone.
+#: Bottlenecks (engine.models.road): a traffic light and a slow zone.
 ROAD = Schema(
     [
         Field(
@@ -636,7 +636,7 @@ VIDEO = Schema(
     ]
 )
 
-#: A phase diagram (engine.phase): its two axes, its branches (starts) and the hysteresis tolerance.
+#: A phase diagram (engine.sweep.phase): its two axes, its branches (starts) and the hysteresis tolerance.
 PHASE = Schema(
     [
         Field(
@@ -668,13 +668,17 @@ PHASE = Schema(
     ]
 )
 
-#: Where the app's sweeps run (the Sweep dock's Compute section; engine.sweep.backends): a setting of
+#: The compute backends (engine.compute.backends.open_backend makes them), and the option of
+#: ``vdr-tca`` that asks for each.
+BACKEND_OPTIONS = {"threads": "--threads", "dask-local": "--local-cluster", "dask-scheduler": "--scheduler"}
+
+#: Where the app's sweeps run (the Sweep dock's Compute section; engine.compute.backends): a setting of
 #: the machine, kept in the app's settings, never in a preset or a file's parameters (the numbers
 #: do not depend on it). The command line's are ``--threads``, ``--local-cluster``, ``--scheduler``.
 COMPUTE = Schema(
     [
         Field(
-            "compute", "Compute on", "choice", "threads", choices=("threads", "dask-local", "dask-scheduler"),
+            "compute", "Compute on", "choice", "threads", choices=tuple(BACKEND_OPTIONS),
             choice_labels=("This computer (threads)", "Dask local cluster", "Dask scheduler"),
             tip="where the sweep's runs go; the numbers do not depend on it (Dask needs the dask extra)",
         ),

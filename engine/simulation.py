@@ -4,7 +4,7 @@ Owns the initial conditions, the derivation of the random streams from a seed, t
 to the VDR-TCA's kernel (including a p schedule), the bounded time-space history, the per-vehicle
 record of a detailed step and exact step-back through checkpoints. It never loops over steps in
 Python: every call hands whole chunks to the model's kernel (engine.models: the VDR-TCA's is
-:func:`engine.kernels.advance`, every other model's :func:`engine.rules.advance`).
+:func:`engine.kernels.vdr.advance`, every other model's :func:`engine.kernels.zoo.advance`).
 
 Must not import Qt, pyqtgraph or vdrgui.
 """
@@ -16,12 +16,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import kernels, models
-from .parameters import ModelParameters, RuleParameters
-from .road import NO_ROAD, Road
-from .schema import ParameterError
+from engine import models
+from engine.kernels import vdr
+from engine.models import ModelParameters, RuleParameters
+from engine.models.road import NO_ROAD, Road
+from engine.schema import ParameterError
 
-#: Steps a run can make: the noise counter holds the step in 32 bits (engine.kernels).
+#: Steps a run can make: the noise counter holds the step in 32 bits (engine.kernels.vdr).
 MAX_STEPS = 2**32 - 1
 
 #: Vehicle-updates per kernel call, about 1-5 ms of work: the unit of progress and cancel.
@@ -109,13 +110,13 @@ def _tcaplus_start(rng, k_cells, n, length, vmax) -> np.ndarray:
 
 
 def rule_vector(params: RuleParameters) -> np.ndarray:
-    """The parameter vector engine.rules' kernel of the model's rule takes (engine.models)."""
+    """The parameter vector engine.kernels.zoo' kernel of the model's rule takes (engine.models)."""
     return np.array(params.spec.vector(params), np.float64)
 
 
 def kernel_stream(params: ModelParameters) -> int:
     """The kernel's code for the run's random stream (``params.rng``)."""
-    return kernels.STREAM_FAST if params.rng == "fast" else kernels.STREAM_REFERENCE
+    return vdr.STREAM_FAST if params.rng == "fast" else vdr.STREAM_REFERENCE
 
 
 def noise_table(params: ModelParameters, first_step: int, nsteps: int) -> np.ndarray:
@@ -163,7 +164,7 @@ class StepRecord:
     speed_after : int32
         v_i(t).
     case : int64 or None
-        For a model of the zoo (engine.rules): the case of its rule each vehicle was in, an index
+        For a model of the zoo (engine.kernels.zoo): the case of its rule each vehicle was in, an index
         into ``case_names``; ``speed_after_r2`` is then its speed before the rule's random part,
         ``r3_fired`` whether that fired, ``xi`` its (main) draw, and ``p_prime`` NaN.
     case_names : tuple of str
@@ -229,7 +230,7 @@ class Simulation:
     rewind_steps : int
         How many past steps :meth:`step_back` can undo exactly; 0 disables it. Costs a checkpoint
         of the state every ``checkpoint_interval`` steps.
-    road : engine.road.Road, optional
+    road : engine.models.road.Road, optional
         Bottlenecks (a traffic light, a slow zone) for the models that take them
         (``Model.bottlenecks``); refused with a ParameterError otherwise.
     """
@@ -248,13 +249,13 @@ class Simulation:
         self._params = params
         self._model = models.of(params)
         self._road = NO_ROAD if road is None else road
-        self._road.check(params)
+        models.check_road(self._road, params)
         self._road_vector = self._road.vector()
         self._x, self._v = initial_state(params)
-        self._aux = np.zeros_like(self._v)  # the rule's per-vehicle state (engine.rules)
+        self._aux = np.zeros_like(self._v)  # the rule's per-vehicle state (engine.kernels.zoo)
         _, self._key = derive_streams(params.seed)
         self._time = 0
-        self._history = kernels.empty_history()
+        self._history = vdr.empty_history()
         self._history_first = 0  # earliest step whose row is still valid
         self.record_history(history_rows)
         self._rewind_steps = rewind_steps
@@ -275,17 +276,17 @@ class Simulation:
 
     @property
     def road(self) -> Road:
-        """The bottlenecks (engine.road; an empty Road without any)."""
+        """The bottlenecks (engine.models.road; an empty Road without any)."""
         return self._road
 
     def _rule(self):
-        """The code of the rule that steps this lattice (engine.rules), None for the VDR-TCA's
-        own kernel (engine.kernels), which has no bottlenecks: on a road it runs engine.rules'
+        """The code of the rule that steps this lattice (engine.kernels.zoo), None for the VDR-TCA's
+        own kernel (engine.kernels.vdr), which has no bottlenecks: on a road it runs engine.kernels.zoo'
         copy of its rule, bit for bit the same."""
         if self._model.rule is None and not self._road.empty:
-            from . import rules
+            from engine.kernels import zoo
 
-            return rules.RULE_VDR
+            return zoo.RULE_VDR
         return self._model.rule
 
     @property
@@ -305,7 +306,7 @@ class Simulation:
 
     @property
     def aux(self) -> np.ndarray:
-        """int32[N], a copy: the rule's per-vehicle state (a brake light; engine.rules)."""
+        """int32[N], a copy: the rule's per-vehicle state (a brake light; engine.kernels.zoo)."""
         return self._aux.copy()
 
     def configuration(self) -> np.ndarray:
@@ -316,11 +317,11 @@ class Simulation:
 
     def _render(self, row: np.ndarray) -> None:
         if self._params.length == 1:
-            kernels.render_row(self._x, self._v, row)
+            vdr.render_row(self._x, self._v, row)
         else:
-            from . import rules
+            from engine.kernels import zoo
 
-            rules.render_row(self._x, self._v, self._params.length, row)
+            zoo.render_row(self._x, self._v, self._params.length, row)
 
     def space_gaps(self) -> np.ndarray:
         """int64[N]: empty cells ahead of every vehicle's front in the current configuration."""
@@ -332,15 +333,15 @@ class Simulation:
     # -- local measurements ------------------------------------------------------------------
     @property
     def detectors(self):
-        """The attached :class:`engine.detectors.Detectors`, or None."""
+        """The attached :class:`engine.measure.detectors.Detectors`, or None."""
         return self._detectors
 
     def attach_detectors(self, spec):
         """Measure with the detectors, tiles and records of ``spec`` (an
-        :class:`engine.detectors.DetectorSpec`) from now on; returns the new
-        :class:`engine.detectors.Detectors` (its windows start at the current time). None detaches.
+        :class:`engine.measure.detectors.DetectorSpec`) from now on; returns the new
+        :class:`engine.measure.detectors.Detectors` (its windows start at the current time). None detaches.
         A step back or a new state restarts them at the new time (what they measured is undone)."""
-        from .detectors import Detectors
+        from engine.measure.detectors import Detectors
 
         if spec is None:
             self._detectors = None
@@ -468,10 +469,10 @@ class Simulation:
         return self._advance(nsteps, series, joint_pre, joint_post, segments)
 
     def _advance(self, nsteps, series, joint_pre, joint_post, segments, detail=None):
-        out = np.zeros((nsteps, kernels.SERIES_COLUMNS), np.int64) if series else kernels.empty_series()
+        out = np.zeros((nsteps, vdr.SERIES_COLUMNS), np.int64) if series else vdr.empty_series()
         observer = self._detectors
         if observer is None:
-            self._call_kernel(nsteps, out, joint_pre, joint_post, segments, detail, kernels.empty_local())
+            self._call_kernel(nsteps, out, joint_pre, joint_post, segments, detail, vdr.empty_local())
             return out
         part = observer.max_steps()  # the per-vehicle records' room
         done = 0
@@ -485,11 +486,11 @@ class Simulation:
 
     def _call_kernel(self, nsteps, out, joint_pre, joint_post, segments, detail, local):
         p = self._params
-        det, xi = detail if detail is not None else kernels.empty_detail()
+        det, xi = detail if detail is not None else vdr.empty_detail()
         measured = (
             out,
-            kernels.empty_joint() if joint_pre is None else joint_pre,
-            kernels.empty_joint() if joint_post is None else joint_post,
+            vdr.empty_joint() if joint_pre is None else joint_pre,
+            vdr.empty_joint() if joint_post is None else joint_post,
             segments,
             self._history,
             det,
@@ -498,7 +499,7 @@ class Simulation:
         )
         rule = self._rule()
         if rule is None:  # the VDR-TCA
-            kernels.advance(
+            vdr.advance(
                 self._x,
                 self._v,
                 p.cells,
@@ -511,9 +512,9 @@ class Simulation:
                 *measured,
             )
         else:
-            from . import rules
+            from engine.kernels import zoo
 
-            rules.advance(
+            zoo.advance(
                 rule,
                 self._x,
                 self._v,
@@ -555,35 +556,35 @@ class Simulation:
             raise ParameterError("segments", f"must divide the number of cells ({self._params.cells})")
         n = self._params.vehicles
         x_before, v_before = self._x.copy(), self._v.copy()
-        det = np.zeros((n, kernels.DETAIL_COLUMNS), np.int64)
+        det = np.zeros((n, vdr.DETAIL_COLUMNS), np.int64)
         xi = np.zeros(n, np.float64)
-        vdr = self._model.rule is None
-        p_now = np.asarray(noise_table(self._params, self._time + 1, 1)[0]) if vdr else None
+        is_vdr = self._model.rule is None
+        p_now = np.asarray(noise_table(self._params, self._time + 1, 1)[0]) if is_vdr else None
         row = self._advance(1, True, None, None, segments, detail=(det, xi))
         if self._rewind_steps and self._time % self._checkpoint_interval == 0:
             self._checkpoint()
         if self._rule() is None:
-            fired = det[:, kernels.DETAIL_R3_FIRED].astype(bool)
+            fired = det[:, vdr.DETAIL_R3_FIRED].astype(bool)
             case = None
-        elif vdr:  # its rule in engine.rules (on a road): the same record, another layout
-            from . import rules
+        elif is_vdr:  # its rule in engine.kernels.zoo (on a road): the same record, another layout
+            from engine.kernels import zoo
 
-            fired = det[:, rules.DETAIL_CASE] >= rules.CASE_FIRED
+            fired = det[:, zoo.DETAIL_CASE] >= zoo.CASE_FIRED
             case = None
         else:
-            from . import rules
+            from engine.kernels import zoo
 
-            fired = det[:, rules.DETAIL_CASE] >= rules.CASE_FIRED
-            case = det[:, rules.DETAIL_CASE] % rules.CASE_FIRED
+            fired = det[:, zoo.DETAIL_CASE] >= zoo.CASE_FIRED
+            case = det[:, zoo.DETAIL_CASE] % zoo.CASE_FIRED
         record = StepRecord(
             step=self._time,
             position_before=x_before,
             position_after=self._x.copy(),
             speed_before=v_before,
-            space_gap=det[:, kernels.DETAIL_GAP].copy(),
-            p_prime=p_now[v_before] if vdr else np.full(n, np.nan),
+            space_gap=det[:, vdr.DETAIL_GAP].copy(),
+            p_prime=p_now[v_before] if is_vdr else np.full(n, np.nan),
             xi=xi,
-            speed_after_r2=det[:, kernels.DETAIL_V_R2].copy(),
+            speed_after_r2=det[:, vdr.DETAIL_V_R2].copy(),
             r3_fired=fired,
             speed_after=self._v.copy(),
             case=case,
@@ -631,7 +632,7 @@ class Simulation:
         self._time = ckpt.time
         # History rows of the undone steps are stale; rows up to the target are recomputed
         # unchanged (same stream), so only the valid range shrinks.
-        history, self._history = self._history, kernels.empty_history()
+        history, self._history = self._history, vdr.empty_history()
         observer, self._detectors = self._detectors, None
         if target > self._time:
             self._advance(target - self._time, False, None, None, 1)
@@ -679,7 +680,7 @@ class Simulation:
         if rows < 0:
             raise ValueError("rows must be >= 0")
         if rows == 0:
-            self._history = kernels.empty_history()
+            self._history = vdr.empty_history()
         elif out is not None:
             if out.shape != (rows, self._params.cells) or out.dtype != np.uint8 or not out.flags.c_contiguous:
                 raise ValueError(f"out must be a C-contiguous uint8[{rows}, {self._params.cells}] array")

@@ -96,6 +96,6 @@ def open_window(qtbot):
 @pytest.fixture
 def window(open_window):
     """A main window on a small ring (K = 100, N = 20), reset and paused; closed afterwards."""
-    from engine.parameters import ModelParameters
+    from engine.models import ModelParameters
 
     return open_window(ModelParameters.create(100, vehicles=20))

@@ -17,8 +17,9 @@ import time
 
 from PySide6 import QtWidgets
 
-from engine.detectors import DetectorSpec, parse_positions
-from engine.parameters import Measurement, ModelParameters
+from engine.measure.detectors import DetectorSpec, parse_positions
+from engine.measure.measurement import Measurement
+from engine.models import ModelParameters
 from engine.sweep.spec import Curve, SweepSpec
 from vdrgui.mainwindow import MainWindow
 from vdrgui.report import clipped_widgets, window_report

@@ -5,7 +5,7 @@ that both give the same trajectories and counts bit for bit.
 (Its original docstring follows.) The VDR-TCA rule set R1-R4 and the per-step measurements.
 
 This module is the only place where the rules live. Kernels are private to the engine: they assume
-clean, validated input (see :mod:`engine.parameters`) and write into preallocated arrays.
+clean, validated input (see :mod:`engine.models`) and write into preallocated arrays.
 
 State layout: ``x`` (int32[N]) are the cells of the vehicles in ring order, i.e. the leader of
 vehicle ``i`` is vehicle ``(i + 1) % N``; ``v`` (int32[N]) their speeds. Vehicles never overtake, so
@@ -68,7 +68,7 @@ def advance(
     detail,
     xi_out,
 ):
-    """As :func:`engine.kernels.advance` (same arguments, same results) on the reference stream
+    """As :func:`engine.kernels.vdr.advance` (same arguments, same results) on the reference stream
     only, so without its ``stream`` argument: one branchy pass per step."""
     n = x.shape[0]
     seglen = ncells // nsegments

@@ -4,7 +4,7 @@ import socket
 
 import numpy as np
 
-from engine.observables import SCALARS
+from engine.measure.observables import SCALARS
 
 
 def assert_same(a, b) -> None:

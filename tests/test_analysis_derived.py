@@ -8,15 +8,17 @@ import math
 import numpy as np
 import pytest
 
-from engine import analysis, experiments
-from engine.observables import (
+from engine import experiments
+from engine.measure import analysis
+from engine.measure.measurement import Measurement
+from engine.measure.observables import (
     SPACE_GAP_CLASSES,
     TIME_GAP_CLASSES,
     class_position,
     m2_segments,
     time_gap_position,
 )
-from engine.parameters import Measurement, ModelParameters
+from engine.models import ModelParameters
 from engine.runs import run
 from engine.sweep.result import SweepResult
 from engine.sweep.runner import run_sweep

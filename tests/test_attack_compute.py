@@ -24,8 +24,8 @@ from pathlib import Path
 import pytest
 
 from engine import cli, schema
+from engine.compute import backends
 from engine.schema import COMPUTE, ParameterError, local_worker_limit
-from engine.sweep import backends
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEP = ["sweep", "--cells", "100", "--densities", "0.1,0.2", "--transient", "0", "--steps", "20"]
@@ -311,8 +311,8 @@ def test_a_full_disk_says_so_in_one_line_and_keeps_the_run_s_outputs(suffix, tmp
     """ffmpeg's pipe breaking on a disk with no space left (faked: statvfs says 0 bytes free), or
     a GIF's write refused with ENOSPC: the video is not written, the CSV and its sidecar are (the
     work is kept), the sidecar names no video, exit 1, one line."""
-    from engine import video
-    from engine.outputs import check_pair
+    from engine.files import video
+    from engine.files.atomic import check_pair
 
     real_statvfs = os.statvfs
 
@@ -343,16 +343,16 @@ def test_a_full_disk_says_so_in_one_line_and_keeps_the_run_s_outputs(suffix, tmp
 
 def test_a_data_file_on_a_full_disk_leaves_none_of_its_group(tmp_path, capsys, monkeypatch):
     """The pair rule: a CSV that cannot be written (ENOSPC) leaves neither it nor its sidecar."""
-    from engine import outputs
+    from engine.files import atomic
 
-    real = outputs.AtomicOutputs.write_lines
+    real = atomic.AtomicOutputs.write_lines
 
     def full(self, path, chunks):
         if str(path).endswith(".csv"):
             raise OSError(errno.ENOSPC, "No space left on device", str(path))
         return real(self, path, chunks)
 
-    monkeypatch.setattr(outputs.AtomicOutputs, "write_lines", full)
+    monkeypatch.setattr(atomic.AtomicOutputs, "write_lines", full)
     code, err, _ = _cli([*RUN, "--steps", "50", "--out", str(tmp_path / "o.csv")], capsys)
     assert code == 1 and err.count("\n") == 1 and "the disk is full" in err and "Errno" not in err, err
     assert not any(tmp_path.iterdir())
@@ -405,7 +405,7 @@ def test_local_measurements_within_budget_still_run(tmp_path, capsys):
 
 
 def test_the_detectors_dock_refuses_what_its_view_could_not_keep(qtbot, open_window):
-    from engine.parameters import ModelParameters
+    from engine.models import ModelParameters
 
     win = open_window(ModelParameters.create(100_000, density=0.01, seed=1))
     dock = win.detector_dock

@@ -8,8 +8,9 @@ import sys
 import numpy as np
 import pytest
 
-from engine import experiments, outputs
+from engine import experiments
 from engine.cli import main
+from engine.files import atomic
 
 
 def _run(args, capsys):
@@ -321,7 +322,7 @@ def test_console_script_bad_input_subprocess(tmp_path):
 def test_failure_while_writing_leaves_nothing(tmp_path):
     target = tmp_path / "a.csv"
     with pytest.raises(RuntimeError):
-        with outputs.AtomicOutputs() as files:
+        with atomic.AtomicOutputs() as files:
             files.write_text(target, "x\n")
             files.write_text(tmp_path / "a.json", "{}")
             raise RuntimeError("boom")

@@ -14,10 +14,10 @@ from pathlib import Path
 
 import pytest
 
-from engine import formats, outputs, presets
 from engine.cli import main
-from engine.phase import load_phase
-from engine.saved_sweeps import load_sweep
+from engine.files import atomic, formats, presets
+from engine.files.phase import load_phase
+from engine.files.saved import load_sweep
 from engine.sweep.spec import Curve
 
 ONE_LINE = re.compile(r"^vdr-tca: error: (-{1,2}[A-Za-z][A-Za-z0-9-]*|[A-Z]+): \S[^\n]*\n$")
@@ -62,7 +62,8 @@ def test_segments_given_that_do_not_divide_the_ring_are_refused(tmp_path, capsys
 
 
 def test_an_empty_segments_field_is_the_rings_default():
-    from engine.parameters import Measurement, ModelParameters
+    from engine.measure.measurement import Measurement
+    from engine.models import ModelParameters
     from engine.schema import MEASUREMENT
     from engine.sweep.spec import SweepSpec
 
@@ -105,7 +106,7 @@ def test_every_output_kind_holds_every_road(tmp_path, capsys, command, kind, roa
             "--out", tmp_path / "o.csv"]  # fmt: skip
     code, _, err = _run(argv, capsys)
     assert code == 0, (argv, err)
-    assert outputs.check_pair(tmp_path / "o.csv"), outputs.check_pair(tmp_path / "o.csv").reason
+    assert atomic.check_pair(tmp_path / "o.csv"), atomic.check_pair(tmp_path / "o.csv").reason
     for name in files:
         assert (tmp_path / name).stat().st_size > 0, name
     doc = json.loads((tmp_path / "o.json").read_text())
@@ -120,25 +121,25 @@ def test_every_output_kind_holds_every_road(tmp_path, capsys, command, kind, roa
 def test_a_save_that_fails_after_the_work_keeps_the_tables(tmp_path, capsys, monkeypatch):
     """A failure of one output after the work (here the npz, made to fail) keeps the others and
     says so: exit 1, one line naming what was lost and what was written."""
-    import engine.phase
+    import engine.sweep.phase
 
     def broken(*a, **k):
         raise ValueError("meta: simulated")
 
-    monkeypatch.setattr(engine.phase, "save_phase_bytes", broken)
+    monkeypatch.setattr(engine.sweep.phase, "save_phase_bytes", broken)
     out, save = tmp_path / "o.csv", tmp_path / "s.npz"
     code, _, err = _run(["phase", "--cells", 50, "--densities", "0.2", "--x", "p=0,1", "--y", "vmax=2,3", *TINY,
                          "--save", save, "--out", out], capsys)  # fmt: skip
     assert code == 1 and err.count("\n") == 1, err
     assert "--save" in err and str(out) in err, err
-    assert outputs.check_pair(out) and not save.exists()
+    assert atomic.check_pair(out) and not save.exists()
 
 
 def test_a_save_that_cannot_hold_the_run_is_refused_before_the_work(tmp_path, capsys, monkeypatch):
-    import engine.saved_sweeps
+    import engine.files.saved
 
     calls = []
-    monkeypatch.setattr(engine.saved_sweeps, "_SWEEP_OPTIONAL", ())  # as before: no road in a saved sweep
+    monkeypatch.setattr(engine.files.saved, "_SWEEP_OPTIONAL", ())  # as before: no road in a saved sweep
     monkeypatch.setattr("engine.sweep.runner.run_sweep", lambda *a, **k: calls.append(1))
     _refused(["phase", "--model", "stca", "--cells", 50, "--densities", "0.2", "--x", "p=0,1", "--y", "vmax=2,3",
               *TINY, "--slow-zone", "10:20:1", "--threads", 1, "--save", tmp_path / "s.npz",
@@ -178,8 +179,8 @@ def test_an_overflowing_road_is_refused(tmp_path, capsys, option, value):
 
 
 def test_a_preset_with_an_overflowing_light_is_refused():
-    from engine.parameters import ModelParameters
-    from engine.road import Road, TrafficLight
+    from engine.models import ModelParameters
+    from engine.models.road import Road, TrafficLight
 
     text = presets.preset_text("live", params=ModelParameters.create(100, vehicles=10), road=Road(TrafficLight(10)))
     doc = json.loads(text)
@@ -202,7 +203,7 @@ def test_a_family_of_a_parameter_the_model_lacks_is_refused(tmp_path, capsys, fa
 )  # fmt: skip
 def test_families_axes_and_presets_take_the_options_spelling(tmp_path, capsys, model, spelling, name):
     from engine.models import get
-    from engine.phase import parse_axis
+    from engine.sweep.phase import parse_axis
     from engine.sweep.spec import parse_families
 
     field = get(model).fields[name]
@@ -223,8 +224,8 @@ def test_families_axes_and_presets_take_the_options_spelling(tmp_path, capsys, m
 
 
 def _sweep(model, curves):
+    from engine.measure.measurement import Measurement
     from engine.models import get
-    from engine.parameters import Measurement
     from engine.sweep.spec import SweepSpec
 
     return SweepSpec(get(model).create(50, vehicles=0), (10,), Measurement(2, 5), curves=curves)
@@ -366,7 +367,7 @@ def test_a_publish_that_fails_after_the_work_keeps_the_table_elsewhere(tmp_path,
     import errno
     import tempfile
 
-    import engine.outputs
+    import engine.files.atomic
 
     axes = ["--x", "p=0,1", "--y", "vmax=2,3"] if command == "phase" else []
     argv = [command, "--cells", 50, "--densities", "0.2,0.4", *axes, *TINY]
@@ -378,7 +379,7 @@ def test_a_publish_that_fails_after_the_work_keeps_the_table_elsewhere(tmp_path,
     def full(*a, **k):
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(engine.outputs.os, "replace", full)
+    monkeypatch.setattr(engine.files.atomic.os, "replace", full)
     code, _, err = _run([*argv, "--out", tmp_path / "o.csv"], capsys)
     assert code == 1 and err.count("\n") == 1 and "No space left on device" in err, err
     (kept,) = rescue.iterdir()
@@ -399,7 +400,7 @@ def test_the_apps_unattended_outputs_are_checked_first(tmp_path, option, name):
 
 
 def test_a_preset_without_segments_takes_the_rings():
-    from engine.parameters import Measurement
+    from engine.measure.measurement import Measurement
 
     doc = json.loads(presets.preset_text("fundamental", spec=_sweep("stca", (Curve(""),))))
     del doc["sweep"]["measurement"]["segments"]

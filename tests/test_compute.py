@@ -1,4 +1,4 @@
-"""One factory for the compute backends (engine.sweep.backends.open_backend), the app's connection
+"""One factory for the compute backends (engine.compute.backends.open_backend), the app's connection
 check (check_scheduler) and the app's sweep worker process on any backend (serve_one_sweep): its
 refusals are one line, a lost Dask worker is said and changes no number."""
 
@@ -12,10 +12,11 @@ import threading
 import pytest
 from distributed import Client, LocalCluster
 
-from engine.parameters import Measurement, ModelParameters
+from engine.compute import backends
+from engine.compute.process import serve_one_sweep
+from engine.measure.measurement import Measurement
+from engine.models import ModelParameters
 from engine.schema import local_worker_limit
-from engine.sweep import backends
-from engine.sweep.process import serve_one_sweep
 from engine.sweep.runner import run_sweep
 from engine.sweep.spec import SweepSpec, parse_families
 

@@ -1,4 +1,4 @@
-"""The Dask backend (engine.sweep.backends): the same results, bit for bit, as the local threads
+"""The Dask backend (engine.compute.backends): the same results, bit for bit, as the local threads
 whatever the worker count, the bundling, a cancel or a lost worker; the command line's
 --local-cluster and --scheduler; the engine without Dask."""
 
@@ -17,10 +17,11 @@ import pytest
 from distributed import Client, LocalCluster
 
 from engine import cli
-from engine.observables import SCALARS
-from engine.parameters import Measurement, ModelParameters
+from engine.compute import backends
+from engine.measure.measurement import Measurement
+from engine.measure.observables import SCALARS
+from engine.models import ModelParameters
 from engine.schema import local_worker_limit
-from engine.sweep import backends
 from engine.sweep.result import SweepResult
 from engine.sweep.runner import run_sweep
 from engine.sweep.spec import SweepSpec, parse_families
@@ -241,7 +242,7 @@ def test_the_engine_runs_without_dask(tmp_path):
     )
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
-    from engine.sweep.backends import DASK_EXTRA
+    from engine.compute.backends import DASK_EXTRA
 
     assert DASK_EXTRA.endswith("scripts/setup.sh --extras dask")  # (a checkout: its own set-up)
     assert f"--local-cluster: needs Dask, an optional extra: {DASK_EXTRA}\n" in p.stderr
@@ -252,7 +253,7 @@ def test_the_engine_runs_without_dask(tmp_path):
 def _warmed(client, name, n, timeout=60.0) -> dict:
     """Each worker's ``warmed`` of the plugin ``name`` (None: it has none), once ``n`` workers
     report True."""
-    from engine.sweep.dask_plugins import warm_state
+    from engine.compute.dask_plugins import warm_state
 
     deadline = time.monotonic() + timeout
     while True:
@@ -263,7 +264,7 @@ def _warmed(client, name, n, timeout=60.0) -> dict:
 
 
 def test_the_warm_up_plugin_warms_the_workers_that_join_later(reference):
-    from engine.sweep.dask_plugins import plugin_name
+    from engine.compute.dask_plugins import plugin_name
 
     with LocalCluster(
         processes=False, n_workers=1, threads_per_worker=1, dashboard_address=None,
@@ -282,7 +283,7 @@ def test_the_warm_up_plugin_warms_the_workers_that_join_later(reference):
 
 
 def test_a_scheduler_that_refuses_the_plugin_is_warmed_by_client_run(reference, cluster, monkeypatch):
-    from engine.sweep import dask_plugins
+    from engine.compute import dask_plugins
 
     monkeypatch.setattr(dask_plugins, "register_warm_up", lambda client, zoo: False)
     with Client(cluster, set_as_default=False) as client:
@@ -422,7 +423,7 @@ def test_scheduler_and_workers_as_processes_give_the_local_csv_byte_for_byte(tmp
 
 @pytest.mark.slow
 def test_a_worker_that_joins_a_running_scheduler_later_is_warmed(tmp_path):
-    from engine.sweep.dask_plugins import plugin_name
+    from engine.compute.dask_plugins import plugin_name
 
     spec = _spec(cells=200)
     with _dask_processes(tmp_path, workers=1) as (address, add_worker, procs):
@@ -638,7 +639,7 @@ def test_cluster_slurm_with_a_stand_in_sbatch_serves_sweeps_until_ctrl_c_cancels
     stand-ins that run the job script on this machine (there is no SLURM here): the job's workers
     connect, are warmed, run a sweep from another process byte for byte like the threads; Ctrl-C
     cancels the job (scancel) and exits 0."""
-    from engine.sweep.dask_plugins import plugin_name, warm_state
+    from engine.compute.dask_plugins import plugin_name, warm_state
 
     fake, jobs = tmp_path / "bin", tmp_path / "jobs"
     fake.mkdir()

@@ -1,4 +1,4 @@
-"""Local measurements (engine.detectors): exact identities between the point detectors, Edie's
+"""Local measurements (engine.measure.detectors): exact identities between the point detectors, Edie's
 tiles and the global measurements, a straightforward recount of the crossings from the recorded
 trajectory, and the statistics of point measurements against the global ones (with tolerances
 from the measured spread of independent windows, never tuned)."""
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from engine import models
-from engine.detectors import (
+from engine.measure.detectors import (
     DetectorSpec,
     density_from_occupancy,
     merge_windows,

@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from engine.diagram import coarse_rows, trajectory, vehicle_index
-from engine.parameters import ModelParameters
+from engine.measure.diagram import coarse_rows, trajectory, vehicle_index
+from engine.models import ModelParameters
 from engine.simulation import Simulation
 
 

@@ -11,8 +11,8 @@ ENGINE = pathlib.Path(__file__).resolve().parents[1] / "engine"
 def test_engine_imports_without_qt():
     code = (
         "import sys, importlib, pkgutil, engine\n"
-        "names = [m.name for m in pkgutil.walk_packages(engine.__path__, 'engine.')]\n"
-        "assert 'engine.sweep.process' in names, names\n"
+        "names = [m.name for m in pkgutil.walk_packages(engine.__path__, 'engine.') if not m.name.endswith('.__main__')]\n"
+        "assert 'engine.compute.process' in names, names\n"
         "for name in names: importlib.import_module(name)\n"
         "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('PySide6', 'pyqtgraph', 'vdrgui', 'shiboken6'))\n"
         "print(bad); sys.exit(1 if bad else 0)\n"

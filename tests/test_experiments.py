@@ -20,7 +20,7 @@ NAMES = [
 ]
 #: The model zoo's classic figures, after the paper's.
 MODEL_FIGURES = ["nasch-fd", "exact-fd", "models-fd", "hs-fd", "bl-fd", "kkw-fd", "kkw-tx"]
-#: The bottlenecks' figures (engine.road), last.
+#: The bottlenecks' figures (engine.models.road), last.
 BOTTLENECK_FIGURES = ["light-tx", "zone-tx"]
 
 

@@ -5,7 +5,7 @@ The command line runs in-process (``engine.cli.main``), a few cases as a real su
 case must exit 0 or 2 (1 is a failure while running, never an answer to input), say 2 in one line
 ``vdr-tca: error: --option: ...`` without a traceback, change no file when it exits non-zero, and
 leave no ``.part`` file. Every mutated file must load as a valid object or be refused with
-``engine.formats.FileFormatError`` -- no other exception. Hypothesis runs a fixed, derandomized profile
+``engine.files.formats.FileFormatError`` -- no other exception. Hypothesis runs a fixed, derandomized profile
 sized for about 30 s on a shared 2-core machine; the counts are printed (``pytest -s``).
 
 Issue 21 added the new surfaces, generated from the schema and the model registry (not listed):
@@ -38,10 +38,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from engine import formats, outputs, presets, saved_sweeps
 from engine.cli import main
-from engine.parameters import Measurement, ModelParameters, NoiseRamp
-from engine.phase import load_phase
+from engine.files import atomic, formats, presets, saved
+from engine.files.phase import load_phase
+from engine.measure.measurement import Measurement
+from engine.models import ModelParameters, NoiseRamp
 from engine.sweep.result import SweepResult
 from engine.sweep.runner import run_sweep
 from engine.sweep.spec import Curve, SweepSpec
@@ -268,7 +269,7 @@ def _check_cli_case(argv: list[str], run, suite: str | None = None) -> None:
         assert not list(d.rglob("*.part")), argv
         if code == 0 and argv[:1] in (["run"], ["sweep"], ["histograms"], ["phase"]):
             out_path = Path(argv[len(argv) - 1 - argv[::-1].index("--out") + 1])
-            assert outputs.check_pair(out_path), (argv, outputs.check_pair(out_path).reason)
+            assert atomic.check_pair(out_path), (argv, atomic.check_pair(out_path).reason)
             doc = json.loads(out_path.with_suffix(".json").read_text())
             for name in doc["files"]:  # every file the sidecar lists is there, whole
                 assert (out_path.parent / name).stat().st_size > 0, (argv, name)
@@ -322,13 +323,13 @@ def _base_sweep() -> tuple[SweepResult, bytes]:
             replicas=2,
         )
         result = run_sweep(spec, threads=1)
-        _BASE["sweep"] = (result, saved_sweeps.save_sweep_bytes(result, {"kind": "fundamental", "name": "f"}))
+        _BASE["sweep"] = (result, saved.save_sweep_bytes(result, {"kind": "fundamental", "name": "f"}))
     return _BASE["sweep"]
 
 
 def _base_presets() -> list[dict]:
     from engine import models
-    from engine.road import Road, SlowZone, TrafficLight
+    from engine.models.road import Road, SlowZone, TrafficLight
 
     result, _ = _base_sweep()
     live = ModelParameters.create(300, vehicles=50, seed=7, ramp=NoiseRamp(0, 1, 100, 10))
@@ -503,8 +504,9 @@ def _base_phase() -> bytes:
     """A small phase diagram on a road (the kind ``vdr-tca phase --slow-zone --save`` writes)."""
     if "phase" not in _BASE:
         from engine import models
-        from engine.phase import Axis, PhaseSpec, save_phase_bytes
-        from engine.road import Road, SlowZone, TrafficLight
+        from engine.files.phase import save_phase_bytes
+        from engine.models.road import Road, SlowZone, TrafficLight
+        from engine.sweep.phase import Axis, PhaseSpec
 
         spec = PhaseSpec(
             models.get("stca").create(100, vehicles=0, seed=5), (10, 30), Axis("p", (0.1, 0.5)), Axis("vmax", (3, 4)),
@@ -594,7 +596,7 @@ def test_fuzz_saved_sweeps(data):
         path = Path(d) / "s.npz"
         path.write_bytes(data)
         try:
-            result = saved_sweeps.load_sweep(path)
+            result = saved.load_sweep(path)
         except formats.FileFormatError as exc:
             assert "\n" not in str(exc) and str(exc).startswith(f"{path}: not a saved VDR-TCA sweep")
             _count("saved sweeps", "refused")
@@ -614,7 +616,8 @@ def test_fuzz_saved_sweeps(data):
 @given(_sweep_bytes(phase=True))
 def test_fuzz_saved_phase_diagrams(data):
     """Mutations of a saved phase diagram with a road: it re-opens whole or is refused in one line."""
-    from engine.phase import PhaseMaps, phase_csv
+    from engine.files.phase import phase_csv
+    from engine.sweep.phase import PhaseMaps
 
     with tempfile.TemporaryDirectory(prefix="vdr-fuzz-") as d:
         path = Path(d) / "s.npz"

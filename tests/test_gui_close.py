@@ -11,7 +11,8 @@ from pathlib import Path
 
 from PySide6 import QtCore, QtWidgets
 
-from engine.parameters import Measurement, ModelParameters
+from engine.measure.measurement import Measurement
+from engine.models import ModelParameters
 from engine.sweep.spec import SweepSpec
 
 

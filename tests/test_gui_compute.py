@@ -15,9 +15,10 @@ import pytest
 from distributed import Client, LocalCluster
 from PySide6 import QtCore
 
-from engine.parameters import Measurement, ModelParameters
-from engine.saved_sweeps import load_sweep
-from engine.sweep import backends
+from engine.compute import backends
+from engine.files.saved import load_sweep
+from engine.measure.measurement import Measurement
+from engine.models import ModelParameters
 from engine.sweep.runner import run_sweep
 from engine.sweep.spec import Curve, SweepSpec
 from vdrgui import sweep_dock

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from PySide6 import QtCore
 
-from engine import outputs
-from engine.detectors import DetectorSpec
-from engine.parameters import ModelParameters
+from engine.files import atomic
+from engine.measure.detectors import DetectorSpec
+from engine.models import ModelParameters
 from engine.simulation import Simulation
 from vdrgui.detector_data import DetectorReadings
 from vdrgui.live import LiveConfig, fit_detectors
@@ -225,7 +225,7 @@ def test_export_writes_the_files_of_the_command_line(qtbot, window, tmp_path):
     assert window.files.export_local(path)
     names = sorted(p.name for p in tmp_path.iterdir())
     assert names == ["run.csv", "run.detectors.csv", "run.json", "run.tiles.csv", "run.vehicles.csv"]
-    assert outputs.check_pair(path).ok
+    assert atomic.check_pair(path).ok
     doc = json.loads((tmp_path / "run.json").read_text())
     assert doc["detectors"]["positions"] == [3, 77] and doc["kind"] == "live-local"
     assert set(doc["local_files"]) == {"detectors", "tiles", "vehicles"}
@@ -254,7 +254,7 @@ def test_a_step_back_restarts_the_readings_there(qtbot, window):
 
 
 def test_the_points_lie_over_the_sweeps_fundamental_diagram(qtbot, window):
-    from engine.parameters import Measurement
+    from engine.measure.measurement import Measurement
     from engine.sweep.spec import SweepSpec
 
     spec = SweepSpec(PARAMS.with_changes(vehicles=0), (30, 60, 90), Measurement(50, 200, distributions=False))

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 from PySide6 import QtCore, QtWidgets
 
-from engine.parameters import Measurement, ModelParameters
+from engine.measure.measurement import Measurement
+from engine.models import ModelParameters
 from engine.sweep.spec import SweepSpec
 from vdrgui import report
 from vdrgui.fields import DockScrollArea

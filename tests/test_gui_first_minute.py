@@ -8,9 +8,12 @@ import numpy as np
 import pytest
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from engine import __version__, experiments, presets, saved_sweeps
-from engine.diagram import trajectory
-from engine.parameters import Measurement, ModelParameters
+from engine import __version__, experiments
+from engine.files import presets
+from engine.files import saved as saved_files
+from engine.measure.diagram import trajectory
+from engine.measure.measurement import Measurement
+from engine.models import ModelParameters
 from engine.sweep.runner import run_sweep
 from engine.sweep.spec import Curve, SweepSpec
 from vdrgui import menus
@@ -158,7 +161,7 @@ def test_answering_no_changes_nothing_and_the_question_comes_only_while_a_sweep_
 def test_opening_a_saved_sweep_while_one_runs_shows_the_opened_one(qtbot, window, tmp_path):
     saved = run_sweep(small_spec(vehicles=(20, 40)))
     path = tmp_path / "saved.npz"
-    path.write_bytes(saved_sweeps.save_sweep_bytes(saved, {"kind": "fundamental", "name": "saved"}))
+    path.write_bytes(saved_files.save_sweep_bytes(saved, {"kind": "fundamental", "name": "saved"}))
     window.confirm_replace = lambda: True
     sweeps = window.sweep_controller
     window.start_sweep(small_spec(steps=200_000, vehicles=tuple(range(5, 95, 5))), "fundamental", "long")

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from engine.parameters import ModelParameters
+from engine.models import ModelParameters
 from engine.simulation import Simulation
 from vdrgui import colors
 from vdrgui.live import LiveConfig
@@ -245,10 +245,10 @@ def test_diagram_export_reads_back(qtbot, window, tmp_path):
     s = np.genfromtxt(series, names=True, delimiter=",")
     assert s.dtype.names == ("step", "flow", "speed", "m1", "m2", "stopped_fraction") and s.size == 100
     assert (tmp_path / "series.json").exists() and (tmp_path / "tx.json").exists()
-    from engine import outputs
+    from engine.files import atomic
 
     for name in ("series.csv", "tx.npz"):  # the sidecars vouch for their files (size, SHA-256)
-        assert outputs.check_pair(tmp_path / name).ok, outputs.check_pair(tmp_path / name)
+        assert atomic.check_pair(tmp_path / name).ok, atomic.check_pair(tmp_path / name)
 
 
 def test_layout_is_restored(qtbot, tmp_path):

@@ -1,5 +1,5 @@
 """The phase-diagram explorer (pytest-qt, offscreen): the Phase dock's refusals, a phase diagram
-run through the window's sweep controller filling every cell as engine.phase computes it, a
+run through the window's sweep controller filling every cell as engine.sweep.phase computes it, a
 clicked cell's fundamental diagram, a clicked point opened live, cancel, and the exports (the
 files of ``vdr-tca phase``)."""
 
@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 from PySide6 import QtCore, QtGui
 
-from engine.parameters import Measurement, ModelParameters
-from engine.phase import PhaseMaps, PhaseSpec, parse_axis
+from engine.measure.measurement import Measurement
+from engine.models import ModelParameters
+from engine.sweep.phase import PhaseMaps, PhaseSpec, parse_axis
 from engine.sweep.runner import run_sweep
 from vdrgui.phase_view import PHASE
 
@@ -213,9 +214,9 @@ def test_a_phase_diagram_saved_by_the_command_line_opens_without_computing(qtbot
 
 
 def test_a_saved_plain_sweep_is_no_phase_diagram(tmp_path):
-    from engine.formats import FileFormatError
-    from engine.phase import load_phase
-    from engine.saved_sweeps import save_sweep_bytes
+    from engine.files.formats import FileFormatError
+    from engine.files.phase import load_phase
+    from engine.files.saved import save_sweep_bytes
 
     spec = small_spec(steps=20)
     path = tmp_path / "plain.npz"
@@ -225,7 +226,7 @@ def test_a_saved_plain_sweep_is_no_phase_diagram(tmp_path):
     # a phase whose cells are not the sweep's curves is refused, not shown wrong
     import dataclasses
 
-    from engine.phase import phase_spec_to_dict
+    from engine.files.phase import phase_spec_to_dict
 
     other = phase_spec_to_dict(dataclasses.replace(spec, y=parse_axis("p=0.2,0.5")))
     with np.load(path) as npz:  # a file that says so is refused
@@ -266,7 +267,7 @@ def test_a_phase_diagram_run_on_dask_names_it_in_its_files(qtbot, window, tmp_pa
     """The Compute setting applies to phase diagrams: on a Dask local cluster the maps are the
     threads' and the exported sidecar and the saved file say where it ran."""
     pytest.importorskip("distributed")
-    from engine.saved_sweeps import load_sweep
+    from engine.files.saved import load_sweep
 
     dock = window.sweep_dock
     dock.compute.set("compute", "dask-local")

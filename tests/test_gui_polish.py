@@ -171,7 +171,8 @@ def test_the_detector_table_shows_every_column_and_whole_values_for_a_fast_model
 
 # -- the phase view and the curves' labels ------------------------------------------------------------
 def _two_branches():
-    from engine.parameters import Measurement, ModelParameters
+    from engine.measure.measurement import Measurement
+    from engine.models import ModelParameters
     from engine.sweep.spec import Curve, SweepSpec
 
     base = ModelParameters.create(100, vehicles=0, p0=0.5, p=0.1, seed=1)
@@ -203,7 +204,8 @@ def test_hysteresis_arrows_are_left_out_where_the_drop_is_shorter_than_they_are(
 
 
 def test_a_density_sweeps_curve_labels_leave_n_out():
-    from engine.parameters import Measurement, ModelParameters
+    from engine.measure.measurement import Measurement
+    from engine.models import ModelParameters
     from engine.sweep.spec import Curve, SweepSpec
     from vdrgui.plots import _curve_labels
 

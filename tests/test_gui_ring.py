@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from PySide6 import QtCore, QtWidgets
 
-from engine.parameters import ModelParameters
+from engine.files.video import BACKGROUND_RGB, RingRaster, frame_steps
+from engine.models import ModelParameters
 from engine.simulation import Simulation
-from engine.video import BACKGROUND_RGB, RingRaster, frame_steps
 from vdrgui.fields import shown
 
 PARAMS = ModelParameters.create(120, vehicles=30, p0=0.5, p=0.3, seed=5)
@@ -249,9 +249,9 @@ def test_closing_the_window_cancels_a_video_being_written(qtbot, window, out, qt
 def test_the_video_runs_on_the_live_road(qtbot, window, out):
     import imageio.v3 as iio
 
-    from engine.palette import speed_colors
-    from engine.road import Road, SlowZone
-    from engine.video import timespace_shape
+    from engine.files.video import timespace_shape
+    from engine.models.road import Road, SlowZone
+    from engine.render.palette import speed_colors
     from vdrgui.live import LiveConfig
 
     with qtbot.waitSignal(window.controller.reset_done, timeout=20_000):
@@ -271,7 +271,7 @@ def test_the_video_runs_on_the_live_road(qtbot, window, out):
 def test_the_ring_video_marks_the_live_detectors(qtbot, window, out):
     import imageio.v3 as iio
 
-    from engine.video import MARK_RGB
+    from engine.files.video import MARK_RGB
 
     assert window.detectors.place(30)
     qtbot.waitUntil(lambda: window.detectors.spec is not None, timeout=10_000)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from engine import experiments, models
-from engine.road import Road, SlowZone, TrafficLight
+from engine.models.road import Road, SlowZone, TrafficLight
 
 
 @pytest.fixture

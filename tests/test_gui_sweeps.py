@@ -12,8 +12,10 @@ import numpy as np
 import pytest
 from PySide6 import QtGui, QtWidgets
 
-from engine import experiments, formats, presets
-from engine.parameters import Measurement, ModelParameters
+from engine import experiments
+from engine.files import formats, presets
+from engine.measure.measurement import Measurement
+from engine.models import ModelParameters
 from engine.runs import run
 from engine.sweep.runner import run_sweep
 from engine.sweep.spec import Curve, SweepSpec

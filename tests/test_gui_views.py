@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 from PySide6 import QtCore, QtWidgets
 
-from engine import analysis
-from engine.parameters import Measurement, ModelParameters
+from engine.measure import analysis
+from engine.measure.measurement import Measurement
+from engine.models import ModelParameters
 from engine.sweep.spec import Curve, SweepSpec
 from vdrgui import report
 from vdrgui.canvas import TimeSpaceView

@@ -8,7 +8,8 @@ import pytest
 from PySide6 import QtWidgets
 
 from engine import models
-from engine.parameters import Measurement, ModelParameters
+from engine.measure.measurement import Measurement
+from engine.models import ModelParameters
 from engine.sweep.result import SweepResult
 from engine.sweep.runner import run_point
 from engine.sweep.spec import SweepSpec, parse_families_text

@@ -4,8 +4,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from engine import kernels
-from engine.parameters import ModelParameters
+from engine.kernels import vdr
+from engine.models import ModelParameters
 from engine.simulation import Simulation
 
 
@@ -51,8 +51,8 @@ def test_vehicles_are_conserved_ordered_and_never_collide(params, chunks):
             gaps = sim.space_gaps()
             assert np.all(gaps >= 0) and gaps.sum() == k - n
             # flow = k * space-mean speed, step by step
-            flow = series[:, kernels.SERIES_SUM_SPEED] / k
-            speed = series[:, kernels.SERIES_SUM_SPEED] / n
+            flow = series[:, vdr.SERIES_SUM_SPEED] / k
+            speed = series[:, vdr.SERIES_SUM_SPEED] / n
             assert np.allclose(flow, (n / k) * speed)
 
 

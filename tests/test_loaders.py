@@ -1,4 +1,4 @@
-"""The file loaders (presets, saved sweeps) refuse every malformed file with engine.formats.FileFormatError.
+"""The file loaders (presets, saved sweeps) refuse every malformed file with engine.files.formats.FileFormatError.
 
 Each test here is a defect of issue 11 (items 1 and 2): before the fix the file was accepted and failed
 later, or an exception other than the project's own escaped the loader (EOFError, AttributeError,
@@ -15,8 +15,10 @@ import zlib
 import numpy as np
 import pytest
 
-from engine import formats, presets, saved_sweeps
-from engine.parameters import Measurement, ModelParameters
+from engine.files import formats, presets
+from engine.files import saved as saved_files
+from engine.measure.measurement import Measurement
+from engine.models import ModelParameters
 from engine.sweep.runner import run_sweep
 from engine.sweep.spec import Curve, SweepSpec
 
@@ -33,7 +35,7 @@ def saved():
         replicas=2,
     )
     result = run_sweep(spec, threads=1)
-    return result, saved_sweeps.save_sweep_bytes(result, {"kind": "fundamental", "name": "small"})
+    return result, saved_files.save_sweep_bytes(result, {"kind": "fundamental", "name": "small"})
 
 
 def _members(data: bytes) -> dict:
@@ -65,7 +67,7 @@ def _refused(tmp_path, data: bytes, match: str | None = None):
     path = tmp_path / "bad.npz"
     path.write_bytes(data)
     with pytest.raises(formats.FileFormatError, match=match) as info:
-        saved_sweeps.load_sweep(path)
+        saved_files.load_sweep(path)
     message = str(info.value)
     assert "\n" not in message and message.startswith(f"{path}: not a saved VDR-TCA sweep")
     return message
@@ -79,7 +81,7 @@ def test_valid_sweep_round_trips(tmp_path, saved):
     result, data = saved
     path = tmp_path / "ok.npz"
     path.write_bytes(data)
-    back, meta = saved_sweeps.load_sweep(path, with_meta=True)
+    back, meta = saved_files.load_sweep(path, with_meta=True)
     assert back.spec == result.spec and meta["kind"] == "fundamental" and meta["name"] == "small"
     assert formats.sweep_csv(back) == formats.sweep_csv(result)
     assert formats.histogram_csv(back) == formats.histogram_csv(result)
@@ -95,9 +97,9 @@ def test_empty_npz_is_refused_not_eoferror(tmp_path):
 
 def test_missing_or_unreadable_file_is_refused(tmp_path):
     with pytest.raises(formats.FileFormatError):
-        saved_sweeps.load_sweep(tmp_path / "nope.npz")
+        saved_files.load_sweep(tmp_path / "nope.npz")
     with pytest.raises(formats.FileFormatError, match="not a regular file|folder"):
-        saved_sweeps.load_sweep(tmp_path)
+        saved_files.load_sweep(tmp_path)
 
 
 @pytest.mark.parametrize("base", [[1, 2], "K=300", 7, None])
@@ -260,7 +262,7 @@ def test_zip_bomb_is_refused_before_it_is_decompressed(tmp_path, saved):
     tracemalloc.start()
     try:
         with pytest.raises(formats.FileFormatError, match="scalar_flow"):
-            saved_sweeps.load_sweep(path)
+            saved_files.load_sweep(path)
         _, peak = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()

@@ -7,9 +7,10 @@ import json
 
 import pytest
 
-from engine import cli, formats, models, units
-from engine.parameters import MODEL_FIELDS, ModelParameters
-from engine.presets import preset_text, read_preset
+from engine import cli, models, units
+from engine.files import formats
+from engine.files.presets import preset_text, read_preset
+from engine.models import MODEL_FIELDS, ModelParameters
 from engine.schema import ParameterError
 
 
@@ -97,7 +98,7 @@ def test_a_zoo_model_refuses_what_it_does_not_take(tmp_path, capsys):
 def test_a_family_cannot_mix_models_of_other_cells():
     """One ring and one density axis: STCA (7.5 m cells) and KKW (0.5 m, 15-cell vehicles) are
     refused together, naming both; models of the same cells sweep together."""
-    from engine.parameters import Measurement
+    from engine.measure.measurement import Measurement
     from engine.sweep.spec import SweepSpec, parse_families
 
     base = models.get("stca").create(300, vehicles=0)
@@ -112,7 +113,7 @@ def test_a_family_over_models_runs_each_at_its_own_defaults_for_what_was_not_giv
     """Issue 21, item 2: from the VDR-TCA's defaults (p = 1), ``model=stca,vdr-tca,bjh`` ran STCA
     and BJH at p = 1 too (flat at q = 0). Each other model now runs at its own p unless p was
     given; the base's own model keeps the base's values; a curve's own p stays."""
-    from engine.parameters import Measurement
+    from engine.measure.measurement import Measurement
     from engine.sweep.spec import SweepSpec, parse_families, with_model_defaults
 
     base = models.get("vdr-tca").create(300, vehicles=0)

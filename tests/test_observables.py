@@ -5,8 +5,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from engine.observables import Tally, time_gap_histogram, time_gap_median
-from engine.parameters import Measurement, ModelParameters
+from engine.measure.measurement import Measurement
+from engine.measure.observables import Tally, time_gap_histogram, time_gap_median
+from engine.models import ModelParameters
 from engine.runs import run
 from engine.simulation import Simulation
 

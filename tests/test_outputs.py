@@ -16,8 +16,8 @@ from pathlib import Path
 
 import pytest
 
-from engine import formats, outputs
 from engine.cli import main
+from engine.files import atomic, formats
 
 RUN = ["run", "--density", "0.2", "--transient", "5", "--steps", "30"]
 ONE_LINE = re.compile(r"^vdr-tca: error: (--[a-z][a-z0-9-]*|[A-Z]+): \S[^\n]*\n$")
@@ -83,8 +83,8 @@ def test_a_fifo_a_socket_and_a_folder_are_refused(tmp_path, capsys):
 def test_the_writer_refuses_special_files_too(tmp_path):
     fifo = tmp_path / "pipe"
     os.mkfifo(fifo)
-    with pytest.raises(outputs.OutputPathError, match="FIFO"):
-        with outputs.AtomicOutputs() as files:
+    with pytest.raises(atomic.OutputPathError, match="FIFO"):
+        with atomic.AtomicOutputs() as files:
             files.write_text(fifo, "x")
     assert stat.S_ISFIFO(os.stat(fifo).st_mode) and _parts(tmp_path) == []
 
@@ -102,7 +102,7 @@ def test_a_symlinked_out_is_followed_and_the_link_kept(tmp_path, capsys):
         code, err = _cli([*RUN, "--out", out], capsys)
         assert code == 0, err
         assert out.is_symlink()
-        assert outputs.check_pair(out), outputs.check_pair(out).reason
+        assert atomic.check_pair(out), atomic.check_pair(out).reason
     assert target.read_text().startswith("step,flow")
     assert (data / "run-2.csv").read_text().startswith("step,flow")
     assert (tmp_path / "latest.json").is_file() and not (tmp_path / "latest.json").is_symlink()
@@ -161,30 +161,30 @@ def test_experiment_outputs_are_checked_before_the_computation(tmp_path, capsys)
     assert sorted(os.listdir(out)) == ["tx-normal-1.npz"]
     code, err = _cli(["experiment", "tx-normal", "--out", tmp_path / "fresh"], capsys)
     assert code == 0, err
-    assert outputs.check_pair(tmp_path / "fresh" / "tx-normal.json")
+    assert atomic.check_pair(tmp_path / "fresh" / "tx-normal.json")
 
 
 # -- item 4: the pair check and the publish order -----------------------------------------------
 def test_the_sidecar_records_its_files_and_check_pair_tells_a_mixed_pair(tmp_path, capsys):
     out, hist = tmp_path / "x.csv", tmp_path / "tx.npz"
     assert _cli([*RUN, "--out", out, "--history", hist], capsys)[0] == 0
-    side = outputs.sidecar_path(out)
-    assert outputs.check_pair(out) and outputs.check_pair(side)
+    side = atomic.sidecar_path(out)
+    assert atomic.check_pair(out) and atomic.check_pair(side)
     doc = formats.parse_json(side.read_bytes())
     assert set(doc["files"]) == {"x.csv", "tx.npz"}
     assert doc["files"]["x.csv"]["bytes"] == out.stat().st_size
     other = tmp_path / "other.csv"
     assert _cli([*RUN, "--seed", "5", "--p", "0.5", "--out", other], capsys)[0] == 0
     os.replace(other, out)  # a new CSV beside an old sidecar
-    check = outputs.check_pair(out)
+    check = atomic.check_pair(out)
     assert not check and "not the file" in check.reason
-    assert not outputs.check_pair(side)
+    assert not atomic.check_pair(side)
     hist.write_bytes(b"")
-    assert not outputs.check_pair(side)
-    assert not outputs.check_pair(tmp_path / "nothing.csv")
+    assert not atomic.check_pair(side)
+    assert not atomic.check_pair(tmp_path / "nothing.csv")
     (tmp_path / "old.csv").write_text("a\n")
     (tmp_path / "old.json").write_text("{}")
-    assert "records no" in outputs.check_pair(tmp_path / "old.csv").reason
+    assert "records no" in atomic.check_pair(tmp_path / "old.csv").reason
 
 
 KILL_BETWEEN_RENAMES = textwrap.dedent(
@@ -210,15 +210,15 @@ def test_a_kill_between_the_renames_is_detected_and_finished_by_the_next_write(t
     )
     assert proc.returncode == -signal.SIGKILL, proc.stderr
     assert csv.read_text() == "old csv\n"  # the new sidecar is in place, the CSV is not
-    check = outputs.check_pair(csv)
+    check = atomic.check_pair(csv)
     assert not check and "interrupted" in check.reason
     assert len(_parts(tmp_path)) == 1
     # The next write to the same place finishes that publish before it writes (here it then fails).
     with pytest.raises(RuntimeError):
-        with outputs.AtomicOutputs() as files:
+        with atomic.AtomicOutputs() as files:
             files.write_text(csv, "newer\n")
             raise RuntimeError("the next run fails")
-    assert outputs.check_pair(csv) and csv.read_text().startswith("step,flow")
+    assert atomic.check_pair(csv) and csv.read_text().startswith("step,flow")
     assert _parts(tmp_path) == []
 
 
@@ -226,7 +226,7 @@ def test_stale_parts_of_dead_writers_are_removed_by_the_next_run(tmp_path, capsy
     out = tmp_path / "x.csv"
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
     dead.wait()
-    host = outputs._HOST
+    host = atomic._HOST
     stale = [
         tmp_path / f".x.csv.{dead.pid}-{host}.abcdefgh.part",
         tmp_path / f".x.json.{dead.pid}-{host}.ijklmnop.part",
@@ -259,11 +259,11 @@ def test_ctrl_c_while_publishing_waits_for_the_renames(tmp_path, monkeypatch):
 
     monkeypatch.setattr(os, "replace", replace)
     with pytest.raises(KeyboardInterrupt, match="after the outputs were written"):
-        with outputs.AtomicOutputs() as files:
+        with atomic.AtomicOutputs() as files:
             files.write_text(csv, "new csv\n")
-            files.write_sidecar(outputs.sidecar_path(csv), {"new": True})
+            files.write_sidecar(atomic.sidecar_path(csv), {"new": True})
     assert len(calls) == 2 and str(calls[0]).endswith(".json")
-    assert outputs.check_pair(csv) and csv.read_text() == "new csv\n"
+    assert atomic.check_pair(csv) and csv.read_text() == "new csv\n"
     assert _parts(tmp_path) == []
 
 
@@ -314,7 +314,7 @@ def _args(seed: int, csv) -> list[str]:
 def _state(csv, versions):
     """Which version the CSV is if check_pair says the pair matches; 'interrupted' if it says a
     new sidecar waits for its CSV (a kill between the renames); 'mixed' otherwise (never)."""
-    check = outputs.check_pair(csv)
+    check = atomic.check_pair(csv)
     if check:
         content = csv.read_bytes()
         return next((name for name, data in versions.items() if content == data), "mixed")
@@ -358,7 +358,7 @@ def test_sigkill_and_sigint_at_random_moments_of_a_write(tmp_path):
         window = 1.1 * max(writing)
         for trial in range(50):
             current = 1 if csv.read_bytes() == versions[1] else 2
-            assert csv.read_bytes() == versions[current] and outputs.check_pair(csv)
+            assert csv.read_bytes() == versions[current] and atomic.check_pair(csv)
             seed = 3 - current
             sig = signal.SIGKILL if trial % 3 else signal.SIGINT
             err_file = tmp_path / f"err-{trial}.txt"
@@ -389,7 +389,7 @@ def test_sigkill_and_sigint_at_random_moments_of_a_write(tmp_path):
             if trial % 5 == 4 or state == "interrupted":
                 assert main(_args(seed, csv)) == 0
                 assert _parts(folder) == []
-                assert csv.read_bytes() == versions[seed] and outputs.check_pair(csv)
+                assert csv.read_bytes() == versions[seed] and atomic.check_pair(csv)
     finally:
         forker.stdin.close()
         forker.wait(timeout=60)

@@ -8,8 +8,9 @@ moving vehicles and never for stopped ones), so those claims are checked exactly
 import numpy as np
 import pytest
 
-from engine import analysis
-from engine.parameters import Measurement, ModelParameters
+from engine.measure import analysis
+from engine.measure.measurement import Measurement
+from engine.models import ModelParameters
 from engine.sweep.runner import run_sweep
 from engine.sweep.spec import Curve, SweepSpec
 

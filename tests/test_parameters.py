@@ -2,7 +2,8 @@
 
 import pytest
 
-from engine.parameters import Measurement, ModelParameters, NoiseRamp
+from engine.measure.measurement import Measurement
+from engine.models import ModelParameters, NoiseRamp
 from engine.schema import ParameterError
 
 BAD = [

@@ -1,4 +1,4 @@
-"""Phase diagrams (engine.phase, vdr-tca phase): the grid's bookkeeping, the reduction of a cell to
+"""Phase diagrams (engine.sweep.phase, vdr-tca phase): the grid's bookkeeping, the reduction of a cell to
 its derived values against exact results and the paper's claims, the maps that fill in as points
 arrive, the command line's files, and the same numbers on every backend."""
 
@@ -13,19 +13,12 @@ import numpy as np
 import pytest
 
 from engine import cli
-from engine.formats import FileFormatError, parse_json
-from engine.parameters import Measurement, ModelParameters
-from engine.phase import (
-    QUANTITY_NAMES,
-    PhaseMaps,
-    PhaseSpec,
-    cell_values,
-    parse_axis,
-    parse_branches,
-    phase_spec_from_dict,
-    phase_spec_to_dict,
-)
+from engine.files.formats import FileFormatError, parse_json
+from engine.files.phase import phase_spec_from_dict, phase_spec_to_dict
+from engine.measure.measurement import Measurement
+from engine.models import ModelParameters
 from engine.schema import ParameterError
+from engine.sweep.phase import QUANTITY_NAMES, PhaseMaps, PhaseSpec, cell_values, parse_axis, parse_branches
 from engine.sweep.runner import run_sweep
 
 #: K = 300 with N = 2, 4, ..., 300: the grid that holds k = 1/6, 1/3, 0.4 and 2/3 exactly.

@@ -1,9 +1,10 @@
-"""engine.phase.cell_sweep: one cell's branches as a sweep result of their own."""
+"""engine.sweep.phase.cell_sweep: one cell's branches as a sweep result of their own."""
 
 import numpy as np
 
-from engine.parameters import Measurement, ModelParameters
-from engine.phase import PhaseSpec, cell_sweep, parse_axis
+from engine.measure.measurement import Measurement
+from engine.models import ModelParameters
+from engine.sweep.phase import PhaseSpec, cell_sweep, parse_axis
 from engine.sweep.runner import run_sweep
 
 

@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from engine import kernels, models
-from engine.parameters import ModelParameters, NoiseRamp
+from engine import models
+from engine.kernels import vdr
+from engine.models import ModelParameters, NoiseRamp
 from engine.simulation import Simulation, derive_streams, initial_state, noise_table
 
 naive = models.get("vdr-tca").naive_module()  # the model's pure-Python twin
@@ -62,10 +63,10 @@ def test_kernel_matches_reference_bit_for_bit(case, init, v0, rng):
                 ref_post[v[i], (x[(i + 1) % len(x)] - x[i] - 1) % params.cells] += 1
             m = naive.measure(x, v, params.cells, segments)
             row = series[s]
-            assert row[kernels.SERIES_SUM_SPEED] == sum(v)
-            assert row[kernels.SERIES_STOPPED] == m["stopped"]
-            assert row[kernels.SERIES_ZERO_GAP] / params.cells == pytest.approx(m["m1"], abs=1e-15)
-            m2 = row[kernels.SERIES_M2_NUMERATOR] / (segments * params.cells**2)
+            assert row[vdr.SERIES_SUM_SPEED] == sum(v)
+            assert row[vdr.SERIES_STOPPED] == m["stopped"]
+            assert row[vdr.SERIES_ZERO_GAP] / params.cells == pytest.approx(m["m1"], abs=1e-15)
+            m2 = row[vdr.SERIES_M2_NUMERATOR] / (segments * params.cells**2)
             assert m2 == pytest.approx(m["m2"], rel=1e-12, abs=1e-15)
         assert sim.positions.tolist() == x
         assert sim.speeds.tolist() == v
@@ -76,7 +77,7 @@ def test_kernel_matches_reference_bit_for_bit(case, init, v0, rng):
 def test_stream_is_the_documented_splitmix64():
     key = np.uint64(0xDEADBEEF12345678)
     for t, i in [(1, 0), (1, 1), (2, 0), (12345, 678), (2**31, 2**32 - 1)]:
-        assert kernels.uniform(key, t, i) == naive.uniform(int(key), t, i)
+        assert vdr.uniform(key, t, i) == naive.uniform(int(key), t, i)
 
 
 def test_stream_is_uniform():
@@ -122,10 +123,10 @@ def test_engine_kernel_matches_the_straightforward_kernel(case):
     out = []
 
     def engine_advance(x, v, cells, vmax, ptable, *rest):
-        kernels.advance(x, v, cells, vmax, ptable, kernels.STREAM_REFERENCE, *rest, kernels.empty_local())
+        vdr.advance(x, v, cells, vmax, ptable, vdr.STREAM_REFERENCE, *rest, vdr.empty_local())
 
     for advance, x, v in ((engine_advance, x1, v1), (straightforward.advance, x2, v2)):
-        series = np.zeros((40, kernels.SERIES_COLUMNS), np.int64)
+        series = np.zeros((40, vdr.SERIES_COLUMNS), np.int64)
         pre, post = np.zeros(shape, np.int64), np.zeros(shape, np.int64)
         hist = np.zeros((40, params.cells), np.uint8)
         advance(
@@ -142,7 +143,7 @@ def test_engine_kernel_matches_the_straightforward_kernel(case):
             post,
             segments,
             hist,
-            *kernels.empty_detail(),
+            *vdr.empty_detail(),
         )
         out.append((x, v, series, pre, post, hist))
     for a, b in zip(*out, strict=True):
@@ -162,8 +163,8 @@ def test_m2_methods_agree_with_the_definition(seed):
         x = np.sort(rng.choice(cells, n, replace=False)).astype(np.int32)
         x = np.roll(x, -int(rng.integers(0, n)))  # ring order from any vehicle
         ref = naive.measure(x.tolist(), [0] * n, cells, segments)["m2"] * segments * cells**2
-        counted = kernels._m2_counted(x, cells, segments)
-        carried = kernels._m2_numerator(x, cells, segments, 5, np.full(segments, -1, np.int64))
+        counted = vdr._m2_counted(x, cells, segments)
+        carried = vdr._m2_numerator(x, cells, segments, 5, np.full(segments, -1, np.int64))
         assert counted == carried == pytest.approx(ref, abs=1e-6)
 
 
@@ -180,13 +181,13 @@ def test_m2_carried_boundaries_follow_a_run(vmax):
             sim.advance(1, series=False)
             x = sim.positions
             ref = naive.measure(x.tolist(), [0] * len(x), cells, segments)["m2"] * segments * cells**2
-            assert kernels._m2_numerator(x, cells, segments, vmax, first) == pytest.approx(ref, abs=1e-6)
+            assert vdr._m2_numerator(x, cells, segments, vmax, first) == pytest.approx(ref, abs=1e-6)
 
 
 def test_pair_keys_hold_the_longest_rings_allowed():
     # The joint-count key (g (vmax + 1) + v) 8 + i % 8 passes 2**31 on the longest rings: it
     # wraps in int32 and is read back as uint32, exact below 2**32 for every K and vmax allowed.
-    from engine.parameters import MAX_VMAX
+    from engine.models import MAX_VMAX
     from engine.schema import MAX_CELLS
 
     bins = MAX_VMAX + 1
@@ -197,7 +198,7 @@ def test_pair_keys_hold_the_longest_rings_allowed():
         (0, 0, 0),
         (5, 2, 2**40 + 3),
     ):
-        key = kernels._pair_key(np.int32(g), np.int32(v), np.int64(i), np.int32(bins))
+        key = vdr._pair_key(np.int32(g), np.int32(v), np.int64(i), np.int32(bins))
         b = int(np.uint32(np.int32(key))) >> 3
         assert int(np.uint32(np.int32(key))) == (g * bins + v) * 8 + i % 8
         assert (b % bins, b // bins) == (v, g)

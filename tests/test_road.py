@@ -1,6 +1,6 @@
-"""Bottlenecks (engine.road): the traffic light is an obstacle on red (never passed, whatever the
+"""Bottlenecks (engine.models.road): the traffic light is an obstacle on red (never passed, whatever the
 model and the seed), a queue discharges at the model's known rate, the slow zone caps the speed,
-and the VDR-TCA on a road runs engine.rules' copy of its rule, bit for bit its own kernel."""
+and the VDR-TCA on a road runs engine.kernels.zoo' copy of its rule, bit for bit its own kernel."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from engine import models
-from engine.detectors import DetectorSpec
-from engine.road import Road, SlowZone, TrafficLight, parse_light, parse_zone
+from engine.measure.detectors import DetectorSpec
+from engine.models.road import Road, SlowZone, TrafficLight, parse_light, parse_zone
 from engine.schema import ParameterError
 from engine.simulation import Simulation
 
@@ -22,7 +22,7 @@ def test_the_models_that_take_bottlenecks():
 
 @pytest.mark.parametrize("rng", ["fast", "reference"])
 def test_vdr_on_a_road_is_its_own_kernel_bit_for_bit(rng):
-    # an always-green light puts the VDR-TCA on engine.rules' copy of its rule
+    # an always-green light puts the VDR-TCA on engine.kernels.zoo' copy of its rule
     p = models.get("vdr-tca").create(
         200, density=0.22, p_by_speed=(0.6, 0.1, 0.2, 0.05, 0.3, 0.15), rng=rng, seed=11
     )
@@ -158,15 +158,15 @@ def test_parsing_and_refusals():
     vdr = models.get("vdr-tca").create(100, density=0.1)
     sim = Simulation(vdr, road=Road(light=TrafficLight(3)))
     with pytest.raises(ParameterError) as e:
-        from engine.parameters import NoiseRamp
+        from engine.models import NoiseRamp
 
         sim.set_noise(ramp=NoiseRamp(0.0, 1.0, duration=10))
     assert e.value.name == "ramp"
 
 
 def test_a_sweep_behind_a_light_with_local_points_beside_the_global_ones():
-    from engine.formats import local_points_table, sweep_spec_from_dict, sweep_spec_to_dict
-    from engine.parameters import Measurement
+    from engine.files.formats import local_points_table, sweep_spec_from_dict, sweep_spec_to_dict
+    from engine.measure.measurement import Measurement
     from engine.sweep.runner import run_sweep
     from engine.sweep.spec import Curve, SweepSpec
 

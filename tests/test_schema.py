@@ -10,7 +10,8 @@ import pytest
 from PySide6 import QtWidgets
 
 from engine import cli, models
-from engine.parameters import MODEL_FIELDS, Measurement, ModelParameters
+from engine.measure.measurement import Measurement
+from engine.models import MODEL_FIELDS, ModelParameters
 from engine.schema import CLUSTER, COMMAND, MEASUREMENT, PHASE, SWEEP, Field, ParameterError, Schema
 from vdrgui.params_dock import ParameterDock
 from vdrgui.sweep_dock import SweepDock

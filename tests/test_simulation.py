@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from engine.parameters import ModelParameters, NoiseRamp
+from engine.models import ModelParameters, NoiseRamp
 from engine.schema import ParameterError
 from engine.simulation import Simulation, case_label, noise_table
 

@@ -14,8 +14,10 @@ checked for uniformity and for correlations between neighbouring vehicles and co
 import numpy as np
 import pytest
 
-from engine import kernels, models
-from engine.parameters import Measurement, ModelParameters
+from engine import models
+from engine.kernels import vdr
+from engine.measure.measurement import Measurement
+from engine.models import ModelParameters
 from engine.runs import run
 from engine.simulation import derive_streams
 
@@ -64,7 +66,7 @@ def test_fast_stream_gives_the_reference_statistics(case):
 def test_fast_stream_matches_its_definition():
     key = np.uint64(0xDEADBEEF12345678)
     for t, i in [(1, 0), (1, 1), (2, 0), (12345, 678), (2**31, 2**32 - 1), (2**32 - 1, 7)]:
-        assert kernels.fast_uniform(key, t, i) == naive.fast_uniform(int(key), t, i)
+        assert vdr.fast_uniform(key, t, i) == naive.fast_uniform(int(key), t, i)
 
 
 def test_fast_stream_is_uniform_and_uncorrelated():

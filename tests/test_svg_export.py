@@ -14,7 +14,7 @@ import pytest
 from PySide6 import QtWidgets
 
 from engine import experiments
-from engine.parameters import Measurement
+from engine.measure.measurement import Measurement
 from tests.svg_renderers import RENDERERS, compare, mismatches, png_rgb, rasterize
 
 #: Figures that draw every kind of panel the result tabs draw (the tabs use the same panels):

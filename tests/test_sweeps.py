@@ -8,8 +8,9 @@ import threading
 import numpy as np
 import pytest
 
-from engine import formats, saved_sweeps
-from engine.parameters import Measurement, ModelParameters
+from engine.files import formats, saved
+from engine.measure.measurement import Measurement
+from engine.models import ModelParameters
 from engine.runs import run
 from engine.schema import ParameterError
 from engine.sweep.runner import run_point, run_sweep
@@ -101,14 +102,14 @@ def test_cancel_stops_quickly_and_keeps_finished_points():
 def test_save_and_reopen(tmp_path):
     res = run_sweep(_spec(), threads=2)
     path = tmp_path / "sweep.npz"
-    path.write_bytes(saved_sweeps.save_sweep_bytes(res))
-    back = saved_sweeps.load_sweep(path)
+    path.write_bytes(saved.save_sweep_bytes(res))
+    back = saved.load_sweep(path)
     assert back.spec == res.spec
     assert formats.sweep_csv(back) == formats.sweep_csv(res)
     assert formats.histogram_csv(back) == formats.histogram_csv(res)
     (tmp_path / "junk.npz").write_bytes(b"not a zip")
     with pytest.raises(ValueError, match="not a saved VDR-TCA sweep"):
-        saved_sweeps.load_sweep(tmp_path / "junk.npz")
+        saved.load_sweep(tmp_path / "junk.npz")
 
 
 def test_spec_validation_and_density_specs():
@@ -190,7 +191,7 @@ def _serve(order, stop_first=False):
     """Run serve_one_sweep in this process with plain queues; returns its messages."""
     import queue
 
-    from engine.sweep.process import serve_one_sweep
+    from engine.compute.process import serve_one_sweep
 
     inbox, outbox, stop = queue.Queue(), queue.Queue(), threading.Event()
     if stop_first:
@@ -230,7 +231,7 @@ def test_a_sweep_served_for_another_process_reports_everything():
 def test_a_waiting_sweep_worker_leaves_when_stopped():
     import queue
 
-    from engine.sweep.process import serve_one_sweep
+    from engine.compute.process import serve_one_sweep
 
     inbox, outbox, stop = queue.Queue(), queue.Queue(), threading.Event()
     stop.set()  # nothing sent and asked to stop: it must not wait forever
@@ -244,7 +245,7 @@ def test_a_waiting_sweep_worker_leaves_when_stopped():
 def test_pipe_outbox_sends_whole_messages_and_outlives_its_reader():
     import multiprocessing
 
-    from engine.sweep.process import PipeOutbox
+    from engine.compute.process import PipeOutbox
 
     reader, writer = multiprocessing.Pipe(duplex=False)
     box = PipeOutbox(writer)

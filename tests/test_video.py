@@ -1,4 +1,4 @@
-"""engine.video: the ring raster, the frames of a run, and the MP4 / GIF files (no Qt)."""
+"""engine.files.video: the ring raster, the frames of a run, and the MP4 / GIF files (no Qt)."""
 
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ import warnings
 import numpy as np
 import pytest
 
-from engine import video
-from engine.palette import EMPTY, speed_colors
-from engine.parameters import ModelParameters
+from engine.files import video
+from engine.models import ModelParameters
+from engine.render.palette import EMPTY, speed_colors
 from engine.runs import Cancelled
 from engine.simulation import Simulation
 

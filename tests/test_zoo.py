@@ -1,4 +1,4 @@
-"""The model zoo (engine.rules): every model's kernel against its pure-Python twin bit for bit, the
+"""The model zoo (engine.kernels.zoo): every model's kernel against its pure-Python twin bit for bit, the
 invariants every model keeps, and the exact results the literature gives (docs/models.md).
 
 Statistical tolerances are a multiple of the standard error measured from independent replicas
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from engine import models
-from engine.parameters import Measurement
+from engine.measure.measurement import Measurement
 from engine.runs import run
 from engine.simulation import Simulation, derive_streams, initial_state
 
@@ -275,14 +275,14 @@ def test_a_detailed_step_is_the_same_step_and_names_the_models_cases(mid):
 
 def test_the_rules_branches_are_the_published_tables():
     """Emmerich-Rank's gap-velocity matrix and Helbing-Schreckenberg's optimal velocity, as the
-    kernels compute them (branches), entry by entry against the tables (engine.rules)."""
-    from engine import rules, rules_naive
+    kernels compute them (branches), entry by entry against the tables (engine.kernels.zoo)."""
+    from engine.kernels import zoo, zoo_naive
 
     for g in range(11):
         for v in range(6):
-            assert min(v, rules._er_cap(g)) == rules.ER_MATRIX[g, v] == rules_naive.ER_MATRIX[g][v]
+            assert min(v, zoo._er_cap(g)) == zoo.ER_MATRIX[g, v] == zoo_naive.ER_MATRIX[g][v]
     for g in range(80):
-        assert rules._hs_optimal(g) == rules.HS_OPTIMAL[min(g, 37)] == rules_naive.hs_optimal(g)
+        assert zoo._hs_optimal(g) == zoo.HS_OPTIMAL[min(g, 37)] == zoo_naive.hs_optimal(g)
 
 
 @pytest.mark.parametrize("mid", ["vdr-tca", "stca", "bl"])
@@ -327,9 +327,9 @@ def test_step_back_and_chunking_are_exact_for_a_zoo_model(mid):
 
 @pytest.mark.parametrize("mid", ["hs", "bl", "kkw"])
 def test_a_long_vehicle_is_followed_through_the_diagram_by_its_front_cell(mid):
-    """engine.diagram follows a vehicle of several cells by its front: every step of the
+    """engine.measure.diagram follows a vehicle of several cells by its front: every step of the
     trajectory read back from the diagram is the vehicle's front cell in the simulation."""
-    from engine import diagram
+    from engine.measure import diagram
 
     m = models.get(mid)
     params = m.create(300 * m.length, density=0.4 / m.length, seed=2, init="jam")  # jams and free flow
@@ -349,7 +349,7 @@ def test_a_long_vehicle_is_followed_through_the_diagram_by_its_front_cell(mid):
 def test_any_cell_of_a_long_vehicle_is_followed_to_the_same_vehicle():
     """A click on any cell of a long vehicle in a past row finds that vehicle now: each of its
     cells, followed forward through the diagram, lands on one of its cells in the last row."""
-    from engine import diagram
+    from engine.measure import diagram
 
     m = models.get("kkw")
     params = m.create(300 * m.length, density=0.4 / m.length, seed=4, init="jam")

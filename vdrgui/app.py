@@ -349,7 +349,7 @@ def share_the_interpreter() -> None:
 
 
 def _write_json(path: str, data: dict) -> None:
-    from engine.outputs import AtomicOutputs
+    from engine.files.atomic import AtomicOutputs
 
     with AtomicOutputs() as files:
         files.write_text(path, json.dumps(data, indent=1) + "\n")

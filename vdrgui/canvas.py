@@ -349,7 +349,7 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
         return self._zone_bands
 
     def show_road(self, road, first_step: int, rows: int, time_now: int) -> None:
-        """Mark the bottlenecks (engine.road) on the diagram whose rows are steps ``first_step`` ..
+        """Mark the bottlenecks (engine.models.road) on the diagram whose rows are steps ``first_step`` ..
         ``first_step + rows - 1``: the slow zone as a band, the traffic light as its stop line,
         red where the light was red during the step, and a lamp on the strip in its colour now."""
         if road is None or (road.light is None and road.zone is None):

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from PySide6 import QtCore
 
-from engine.detectors import DetectorSpec
+from engine.measure.detectors import DetectorSpec
 
 
 class DetectorController(QtCore.QObject):
@@ -21,7 +21,7 @@ class DetectorController(QtCore.QObject):
     detectors_changed(list)
         The cell boundaries measured now (after the worker has attached them), in detector order.
     spec_changed(object)
-        The :class:`engine.detectors.DetectorSpec` measured now (None: none).
+        The :class:`engine.measure.detectors.DetectorSpec` measured now (None: none).
     notice(str)
         Something to tell the user (detectors dropped at a reset, a place refused).
     readings_changed()

@@ -1,7 +1,7 @@
 """What the live run's detectors measured, kept for the views: the latest complete windows, tile
 rows and crossing records, and the window still filling.
 
-The live worker reads the engine's :class:`engine.detectors.Detectors` after each chunk (the new
+The live worker reads the engine's :class:`engine.measure.detectors.Detectors` after each chunk (the new
 complete windows and the one still filling), hands them here (:meth:`DetectorReadings.publish`)
 and has the engine forget the complete ones (``Detectors.forget_complete``), so memory stays
 bounded however long the run: the last :attr:`~DetectorReadings.WINDOWS` windows,
@@ -56,7 +56,7 @@ def _concat(a: dict | None, b: dict | None) -> dict | None:
 class DetectorReadings:
     """The detectors' readings of the live run, written by the worker, read by the GUI.
 
-    ``spec`` is the :class:`engine.detectors.DetectorSpec` measured (None: none), ``origin`` the
+    ``spec`` is the :class:`engine.measure.detectors.DetectorSpec` measured (None: none), ``origin`` the
     step the measurement started from (after the attach, a reset, a step back), ``time`` the
     step measured last, ``version`` grows with every change.
     """

@@ -14,7 +14,7 @@ import numpy as np
 from PySide6 import QtCore, QtWidgets
 
 from engine import models, units
-from engine.detectors import (
+from engine.measure.detectors import (
     LOCAL_MEMORY_BUDGET,
     DetectorSpec,
     check_local_memory,

@@ -3,7 +3,7 @@ tiles, and the local (k, q), (k, v), (q, v) points of the detectors' windows (or
 over the global fundamental diagram, coloured by time.
 
 Views draw what they are given: the readings of :class:`vdrgui.detector_data.DetectorReadings`
-(the engine's numbers), the bounds of ``engine.analysis``, the units of ``engine.units``.
+(the engine's numbers), the bounds of ``engine.measure.analysis``, the units of ``engine.units``.
 """
 
 from __future__ import annotations
@@ -12,8 +12,9 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from engine import analysis, models, units
-from engine.detectors import density_from_occupancy
+from engine import models, units
+from engine.measure import analysis
+from engine.measure.detectors import density_from_occupancy
 
 from .plots import _style, scatter_item, text_problems
 
@@ -253,7 +254,7 @@ class LocalView(QtWidgets.QWidget):
         self.redraw()
 
     def show_readings(self, spec, params, points, tiles, global_point=None):
-        """Draw the readings of ``spec`` (an engine.detectors.DetectorSpec, None: none) on the
+        """Draw the readings of ``spec`` (an engine.measure.detectors.DetectorSpec, None: none) on the
         ring of ``params``: ``points`` (DetectorReadings.points(): complete windows) and
         ``tiles`` (DetectorReadings.tiles()); ``global_point``: the whole ring's (k, q, v) now,
         or None."""

@@ -1,8 +1,8 @@
 """Exports of the live view: the diagram as PNG and as data (npz + JSON), the series as CSV, the
 detectors' readings, tiles and records as CSV beside it (the files of ``vdr-tca run --detector``),
-a video of the run from its current state (:class:`VideoJob`, engine.video).
+a video of the run from its current state (:class:`VideoJob`, engine.files.video).
 
-Data comes from the engine's encodings and writers (``engine.formats``, ``engine.outputs``), always written atomically.
+Data comes from the engine's encodings and writers (``engine.files.formats``, ``engine.files.atomic``), always written atomically.
 """
 
 from __future__ import annotations
@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from engine.formats import (
+from engine.files.atomic import AtomicOutputs, sidecar_path
+from engine.files.formats import (
     detector_spec_to_dict,
     history_npz_arrays,
     local_path,
@@ -26,12 +27,11 @@ from engine.formats import (
     series_sidecar,
     table_csv_lines,
 )
-from engine.observables import SERIES
-from engine.outputs import AtomicOutputs, sidecar_path
-from engine.parameters import ModelParameters
+from engine.files.video import record_run
+from engine.measure.observables import SERIES
+from engine.models import ModelParameters
 from engine.runs import Cancelled
 from engine.simulation import Simulation
-from engine.video import record_run
 
 from .colors import rgb_image
 from .jobs import Job, JobFailed
@@ -79,7 +79,7 @@ def write_diagram_data(path, rows: np.ndarray, params: ModelParameters, first_st
 
 
 def write_series_csv(path, series: np.ndarray, params: ModelParameters, segments: int) -> None:
-    """The live series (float64[n, 6]: step, then the observables of engine.observables.SERIES)
+    """The live series (float64[n, 6]: step, then the observables of engine.measure.observables.SERIES)
     as CSV + JSON sidecar, written as ``vdr-tca run`` writes its series."""
     path = Path(path)
     table = {name: series[:, 1 + i] for i, name in enumerate(SERIES)}
@@ -353,7 +353,7 @@ def widget_png_bytes(widget) -> bytes:
 
 
 class VideoJob(Job):
-    """A video of the live run from its current state on (engine.video.record_run), in a thread of
+    """A video of the live run from its current state on (engine.files.video.record_run), in a thread of
     its own (``vdr-video``): a new Simulation of ``params`` (on ``road``) put in the state
     (``positions``, ``speeds``), never the live worker's. ``progress(job, frames done, frames)``; ``returned(job,
     Recording)``, or ``returned(job, None)`` after a cancel (no file is left); ``failed(job,
@@ -376,7 +376,7 @@ class VideoJob(Job):
         parent=None,
     ):
         super().__init__("vdr-video", parent)
-        self.road = road  # the live run's bottlenecks (engine.road), None: none
+        self.road = road  # the live run's bottlenecks (engine.models.road), None: none
         self.detectors = tuple(detectors)  # cell boundaries marked on the ring
         self.time = time  # the live run's step of that state: the frames count from it
         self.params, self.path = params, path

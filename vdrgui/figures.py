@@ -29,8 +29,8 @@ from engine.cli import (
     list_experiments,
     prepare_experiments,
 )
-from engine.experiment_files import write_experiment
-from engine.outputs import AtomicOutputs
+from engine.files.atomic import AtomicOutputs
+from engine.files.bundles import write_experiment
 from engine.schema import COMMAND, ParameterError
 
 from . import export
@@ -138,8 +138,9 @@ def phase_main(argv: list[str], prog: str = "vdrgui phase-figure") -> int:
     map of one quantity and, with ``--cell X,Y``, that cell's fundamental diagram; PNG and SVG."""
     import argparse
 
-    from engine.formats import FileFormatError
-    from engine.phase import QUANTITY_NAMES, load_phase
+    from engine.files.formats import FileFormatError
+    from engine.files.phase import load_phase
+    from engine.sweep.phase import QUANTITY_NAMES
 
     from .phase_view import PhaseView
 

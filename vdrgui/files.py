@@ -15,14 +15,15 @@ import numpy as np
 from PySide6 import QtCore, QtWidgets
 
 from engine import Kind
-from engine.formats import FileFormatError
-from engine.observables import m2_segments
-from engine.outputs import AtomicOutputs
-from engine.phase import PhaseMaps, phase_of_meta
-from engine.presets import preset_text, read_preset_file
-from engine.saved_sweeps import load_sweep
+from engine.files.atomic import AtomicOutputs
+from engine.files.formats import FileFormatError
+from engine.files.phase import phase_of_meta
+from engine.files.presets import preset_text, read_preset_file
+from engine.files.saved import load_sweep
+from engine.files.video import SUFFIXES, fps_note
+from engine.measure.observables import m2_segments
 from engine.schema import VIDEO
-from engine.video import SUFFIXES, fps_note
+from engine.sweep.phase import PhaseMaps
 
 from . import export
 from .fields import shown
@@ -50,7 +51,7 @@ def _write_text(path, text: str) -> None:
         files.write_text(path, text)
 
 
-#: The video dialog's choices: (text, engine.video kind).
+#: The video dialog's choices: (text, engine.files.video kind).
 VIDEO_KINDS = (("Time-space diagram, growing", "timespace"), ("Ring road", "ring"))
 VIDEO_FILTERS = {".mp4": "MP4 video (*.mp4)", ".gif": "GIF animation (*.gif)"}
 

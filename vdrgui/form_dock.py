@@ -14,7 +14,7 @@ import time
 from PySide6 import QtCore, QtWidgets
 
 from engine import models
-from engine.parameters import m2_segments
+from engine.measure.measurement import m2_segments
 from engine.schema import SWEEP, ParameterError
 from engine.sweep.progress import TimeLeft
 
@@ -319,6 +319,6 @@ class FormDock(Dock):
 
 def shown_measurement(measurement, name: str, cells: int):
     """A measurement's value as a dock shows it: M2 segments that the ring gets when none are
-    given (engine.parameters.m2_segments) stay empty, so that they follow the ring."""
+    given (engine.models.m2_segments) stay empty, so that they follow the ring."""
     value = getattr(measurement, name)
     return None if name == "segments" and value == m2_segments(cells) else value

@@ -16,8 +16,8 @@ import numpy as np
 from PySide6 import QtCore
 
 from engine import models
-from engine.diagram import trajectory, vehicle_index
-from engine.observables import m2_segments
+from engine.measure.diagram import trajectory, vehicle_index
+from engine.measure.observables import m2_segments
 
 from .fields import shown
 from .readout_dock import ReadoutDock
@@ -110,7 +110,7 @@ class Frames(QtCore.QObject):
         rows, first = buf.rows(step, t)
         if rows.shape[0] == 0 or rows[0, min(cell // buf.factor, rows.shape[1] - 1)] == 0 or buf.factor > 1:
             return
-        # Any cell of a vehicle is followed to a cell of the same vehicle now (engine.diagram).
+        # Any cell of a vehicle is followed to a cell of the same vehicle now (engine.measure.diagram).
         path = trajectory(rows, 0, cell, buf.params.vmax)
         if path[-1] >= 0:
             self.select_vehicle(vehicle_index(x, int(path[-1]), length, cells))
@@ -245,7 +245,7 @@ class Frames(QtCore.QObject):
                 trace = rows
             elif not self.controller.running:
                 trace = self.controller.buffer.rows(first, f.time)[0]
-        # A vehicle of several cells is followed by its front cell (engine.diagram).
+        # A vehicle of several cells is followed by its front cell (engine.measure.diagram).
         cell = int(x[selected] + f.params.length - 1) % f.params.cells
         if trace is not None and trace.shape[0] and trace[-1, cell]:
             path = trajectory(trace, trace.shape[0] - 1, cell, f.params.vmax)[: rows.shape[0]]

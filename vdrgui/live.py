@@ -20,11 +20,11 @@ import numpy as np
 from PySide6 import QtCore
 
 from engine import warm_up
-from engine.detectors import DetectorSpec
-from engine.diagram import coarse_rows
-from engine.observables import SERIES, m2_segments, series_table
-from engine.parameters import ModelParameters
-from engine.road import NO_ROAD, Road
+from engine.measure.detectors import DetectorSpec
+from engine.measure.diagram import coarse_rows
+from engine.measure.observables import SERIES, m2_segments, series_table
+from engine.models import ModelParameters
+from engine.models.road import NO_ROAD, Road
 from engine.simulation import Simulation, chunk_steps, step_count
 
 from .detector_data import DetectorReadings
@@ -57,7 +57,7 @@ class LiveConfig:
     params: ModelParameters
     transient: int = 0
     history_rows: int | None = None  # None: history_rows_for(cells)
-    road: Road | None = None  # bottlenecks (engine.road)
+    road: Road | None = None  # bottlenecks (engine.models.road)
 
 
 def fit_detectors(spec: DetectorSpec | None, cells: int) -> tuple[DetectorSpec | None, str]:
@@ -121,7 +121,7 @@ class LiveBuffer:
         self.positions = np.zeros(0, np.int32)
         self.speeds = np.zeros(0, np.int32)
         self.record = None  # StepRecord of the step that led to `time`, when known
-        self.road = NO_ROAD  # the bottlenecks of the run shown (engine.road)
+        self.road = NO_ROAD  # the bottlenecks of the run shown (engine.models.road)
         self._series = np.full((self.SERIES_CAPACITY, 1 + len(SERIES)), np.nan)  # step, then SERIES
         self._series_first = 1
 
@@ -230,7 +230,7 @@ class LiveBuffer:
             return self._first, self.time
 
     def series(self, last: int | None = None) -> np.ndarray:
-        """float64[n, 6]: columns step, then the observables of engine.observables.SERIES (flow,
+        """float64[n, 6]: columns step, then the observables of engine.measure.observables.SERIES (flow,
         speed, m1, m2, stopped fraction), of the most recent steps."""
         with self._lock:
             s_cap = self.SERIES_CAPACITY
@@ -672,7 +672,7 @@ class LiveController(QtCore.QObject):
         self._send("rate", steps_per_second)
 
     def set_detectors(self, spec: DetectorSpec | None):
-        """Measure with ``spec`` (an engine.detectors.DetectorSpec; None: no detectors) from the
+        """Measure with ``spec`` (an engine.measure.detectors.DetectorSpec; None: no detectors) from the
         current step on, and after every reset where it fits the ring (``detectors_changed``
         answers with what is measured)."""
         self._send("detectors", spec)

@@ -22,7 +22,7 @@ from PySide6 import QtCore, QtWidgets
 
 from engine import Kind, experiments, models
 from engine.kinds import SWEEP_KINDS, TITLES
-from engine.observables import SERIES
+from engine.measure.observables import SERIES
 
 from . import menus
 from .canvas import SpeedLegend, TimeSpaceView
@@ -388,7 +388,7 @@ class MainWindow(QtWidgets.QMainWindow):
         return True
 
     def start_phase(self, spec, name: str = "") -> bool:
-        """Run a phase diagram (an engine.phase.PhaseSpec) in the background: its sweep through
+        """Run a phase diagram (an engine.sweep.phase.PhaseSpec) in the background: its sweep through
         the sweep controller (asks first if one computes); the map fills in as cells finish."""
         backend = self._compute_backend()
         if backend is None or not self.may_replace_sweep():

@@ -11,8 +11,8 @@ from __future__ import annotations
 from PySide6 import QtCore, QtWidgets
 
 from engine import models
-from engine.parameters import ModelParameters, NoiseRamp
-from engine.road import light_text, road_from_texts, zone_text
+from engine.models import ModelParameters, NoiseRamp, road_from_texts
+from engine.models.road import light_text, zone_text
 from engine.schema import LIVE, ParameterError
 
 from .fields import Dock, DockScrollArea, FieldForm

@@ -1,5 +1,5 @@
 """The Phase diagram dock: a grid over two parameters, each cell a density sweep from each start
-(engine.phase), and the Start / Cancel controls with progress and remaining time. The fields are
+(engine.sweep.phase), and the Start / Cancel controls with progress and remaining time. The fields are
 the engine's schema (``engine.models.form_fields("phase")``, through
 :class:`~vdrgui.form_dock.FormDock`, as in the Sweep dock); a refusal appears under its field.
 """
@@ -9,9 +9,10 @@ from __future__ import annotations
 from PySide6 import QtCore
 
 from engine import models
-from engine.parameters import Measurement, ModelParameters
-from engine.phase import Axis, PhaseSpec, parse_axis, parse_branches
+from engine.measure.measurement import Measurement
+from engine.models import ModelParameters
 from engine.schema import MEASUREMENT, SWEEP
+from engine.sweep.phase import Axis, PhaseSpec, parse_axis, parse_branches
 from engine.sweep.spec import density_grid, vehicles_for_densities
 
 from .form_dock import FormDock, shown_measurement
@@ -36,7 +37,7 @@ def preset_spec() -> PhaseSpec:
 
 def axis_text(axis: Axis) -> str:
     """The axis as its field shows it: ``NAME=START:STOP:COUNT`` when that gives these values
-    back (engine.phase.parse_axis), else ``NAME=V1,V2,...``."""
+    back (engine.sweep.phase.parse_axis), else ``NAME=V1,V2,...``."""
     v = axis.values
     if len(v) >= 3:
         text = f"{axis.name}={v[0]:g}:{v[-1]:g}:{len(v)}"
@@ -49,7 +50,7 @@ def axis_text(axis: Axis) -> str:
 
 
 class PhaseDock(FormDock):
-    """Signals: ``start_requested(spec)`` (an engine.phase.PhaseSpec) and ``cancel_requested()``."""
+    """Signals: ``start_requested(spec)`` (an engine.sweep.phase.PhaseSpec) and ``cancel_requested()``."""
 
     start_requested = QtCore.Signal(object)
 

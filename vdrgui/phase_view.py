@@ -1,13 +1,13 @@
-"""The *Phase diagram* tab: the map of one derived value over the two parameters (engine.phase),
+"""The *Phase diagram* tab: the map of one derived value over the two parameters (engine.sweep.phase),
 cells filling in as they finish, and the fundamental diagram of the cell clicked.
 
 A phase diagram's runs are one ordinary density sweep (``PhaseSpec.sweep``), run by the window's
 :class:`~vdrgui.sweep_controller.SweepController` like any other: its points come here as the
 sweep job's ``partial`` signals (:meth:`PhaseView.watch`) and feed an
-:class:`engine.phase.PhaseMaps`, which reduces each cell once its runs are done; the map is
+:class:`engine.sweep.phase.PhaseMaps`, which reduces each cell once its runs are done; the map is
 redrawn when the controller says the result has changed (at most 4 times a second). Every number
-shown comes from ``engine.phase`` (the maps, ``cell_values``, ``cell_sweep``) and the panels of
-:mod:`vdrgui.plots`; the exports are the files of ``vdr-tca phase`` (``engine.phase.write_phase``).
+shown comes from ``engine.sweep.phase`` (the maps, ``cell_values``, ``cell_sweep``) and the panels of
+:mod:`vdrgui.plots`; the exports are the files of ``vdr-tca phase`` (``engine.sweep.phase.write_phase``).
 """
 
 from __future__ import annotations
@@ -18,8 +18,9 @@ import pyqtgraph as pg
 from PySide6 import QtCore, QtWidgets
 
 from engine import models
-from engine.outputs import AtomicOutputs
-from engine.phase import QUANTITIES, PhaseMaps, cell_sweep, quantity, save_phase_bytes, write_phase
+from engine.files.atomic import AtomicOutputs
+from engine.files.phase import save_phase_bytes, write_phase
+from engine.sweep.phase import QUANTITIES, PhaseMaps, cell_sweep, quantity
 
 from . import export
 from .plots import CellPanel, PhaseMapPanel, SharedLegend, nearest_curve_point, text_problems
@@ -88,7 +89,7 @@ class PhaseView(QtWidgets.QWidget):
         bar = QtWidgets.QHBoxLayout()
         bar.addWidget(QtWidgets.QLabel("Map of"))
         self.quantity = QtWidgets.QComboBox(objectName="phaseQuantity")
-        self.quantity.setToolTip("the derived value the map shows (engine.phase; its meaning in the tooltip)")
+        self.quantity.setToolTip("the derived value the map shows (engine.sweep.phase; its meaning in the tooltip)")
         for q in QUANTITIES:
             self.quantity.addItem(_quantity_text(q), q.name)
             self.quantity.setItemData(self.quantity.count() - 1, q.meaning, QtCore.Qt.ItemDataRole.ToolTipRole)
@@ -139,7 +140,7 @@ class PhaseView(QtWidgets.QWidget):
         self.name = ""
         self.job = None  # the sweep job whose points fill the maps
         self.selected: tuple[int, int] | None = None
-        self._cell = None  # the selected cell's branches (engine.phase.cell_sweep)
+        self._cell = None  # the selected cell's branches (engine.sweep.phase.cell_sweep)
         self._map_stale = self._cell_stale = False
         self.map_graphics.scene().sigMouseMoved.connect(self._hovered)
         self.map_graphics.scene().sigMouseClicked.connect(self._map_clicked)

@@ -1,7 +1,7 @@
 """Plot panels for sweep results and figures, shared by the app's views and ``vdrgui figure``.
 
 Every panel draws what an engine result object holds (``SweepResult``, time-space diagrams) and the
-values ``engine.analysis`` derives from it (capacity, wave speed, regime transitions, the
+values ``engine.measure.analysis`` derives from it (capacity, wave speed, regime transitions, the
 hysteresis loop, the model's bounds); no physics is computed here. Panels are pyqtgraph PlotItems,
 so they can sit in any GraphicsLayout and be exported with pyqtgraph's exporters. Their curves
 and symbols are smoothed (``antialias``, set on each item: :func:`curve_item`,
@@ -20,7 +20,8 @@ import pyqtgraph as pg
 from pyqtgraph.graphicsItems.LegendItem import ItemSample
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from engine import Kind, analysis, models, observables, units
+from engine import Kind, models, units
+from engine.measure import analysis, observables
 
 from .colors import lookup_table, speed_colors
 from .style import plain_axis
@@ -877,8 +878,8 @@ def nearest_curve_point(panel, result, view_pos, within: float = 0.03) -> tuple[
 
 class CellPanel(FundamentalPanel):
     """The fundamental diagram (k, q) of one phase-diagram cell: its branches (an
-    ``engine.phase.cell_sweep`` result) with everything a FundamentalPanel marks, and the
-    cell's capacity drop (``engine.phase.cell_values``) as a red bar from the free branch's
+    ``engine.sweep.phase.cell_sweep`` result) with everything a FundamentalPanel marks, and the
+    cell's capacity drop (``engine.sweep.phase.cell_values``) as a red bar from the free branch's
     capacity down to the congested branch at the critical density."""
 
     DROP_PEN = pg.mkPen((200, 0, 0), width=3)
@@ -907,7 +908,7 @@ class CellPanel(FundamentalPanel):
 class PhaseMapPanel(Panel):
     """A phase diagram's map of one quantity: cell (ix, iy) is the unit square around (ix, iy),
     coloured by its value (viridis; the colour bar beside the map gives the scale), light grey
-    while it is not computed yet, white where the value is not defined for it (engine.phase:
+    while it is not computed yet, white where the value is not defined for it (engine.sweep.phase:
     NaN). The axes are the two parameters, ticked with their values; :meth:`cell_at` finds the
     cell under a point of the scene."""
 

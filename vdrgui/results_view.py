@@ -12,11 +12,12 @@ from pathlib import Path
 import pyqtgraph as pg
 from PySide6 import QtCore, QtWidgets
 
-from engine import Kind, analysis, models
-from engine.formats import histogram_csv, sweep_csv, sweep_sidecar
+from engine import Kind, models
+from engine.files.atomic import AtomicOutputs, sidecar_path
+from engine.files.formats import histogram_csv, sweep_csv, sweep_sidecar
+from engine.files.saved import save_sweep_bytes
 from engine.kinds import TITLES
-from engine.outputs import AtomicOutputs, sidecar_path
-from engine.saved_sweeps import save_sweep_bytes
+from engine.measure import analysis
 
 from . import export
 from .canvas import settle_view

@@ -1,7 +1,7 @@
 """The ring road view: the live lattice drawn as a circle, vehicles coloured by speed.
 
-The geometry and the frame are the engine's (engine.video.RingRaster: cell 0 at the top, cells
-clockwise, so vehicles drive clockwise; the palette of the time-space canvas, engine.palette): a
+The geometry and the frame are the engine's (engine.files.video.RingRaster: cell 0 at the top, cells
+clockwise, so vehicles drive clockwise; the palette of the time-space canvas, engine.render.palette): a
 redraw is one gather of the current configuration through the raster's pixel map. Overlays mark
 the selected vehicle and the detectors' cell boundaries. Nothing here computes physics.
 """
@@ -14,8 +14,8 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtCore, QtWidgets
 
-from engine.diagram import coarse_rows
-from engine.video import BACKGROUND_RGB, RingRaster, frame_palette, ring_factor
+from engine.files.video import BACKGROUND_RGB, RingRaster, frame_palette, ring_factor
+from engine.measure.diagram import coarse_rows
 
 from .fields import Dock
 
@@ -173,7 +173,7 @@ class RingView(pg.GraphicsLayoutWidget):
         self.pointer_tip.setData([x1], [y1])
 
     def show_road(self, road, time_now: int) -> None:
-        """The bottlenecks (engine.road; None or an empty Road: none): the slow zone's arc and
+        """The bottlenecks (engine.models.road; None or an empty Road: none): the slow zone's arc and
         the traffic light, red or green for the next step."""
         if road != self.road:
             self.road = road

@@ -2,7 +2,7 @@
 job, its partial or whole result, what it is called), the jobs of earlier sweeps still ending, the
 spare worker process, and the 4 Hz redraw throttle; the window connects its signals to the views.
 
-A sweep runs in a worker process of its own (:func:`engine.sweep.process.serve_one_sweep`, on
+A sweep runs in a worker process of its own (:func:`engine.compute.process.serve_one_sweep`, on
 every core there, or on Dask from there: the Sweep dock's Compute setting): its threads would otherwise compete with the window's thread for the GIL, and a
 low-priority thread that has been handed the GIL holds the window up until the scheduler runs it
 (a live run next to a sweep fell to 45 frames/s with 40 ms stalls). A :class:`SweepJob` (the
@@ -25,8 +25,8 @@ import time
 from PySide6 import QtCore
 
 from engine import Kind
-from engine.sweep import backends
-from engine.sweep.process import PipeOutbox, serve_one_sweep
+from engine.compute import backends
+from engine.compute.process import PipeOutbox, serve_one_sweep
 from engine.sweep.result import SweepResult
 from engine.sweep.spec import SweepSpec
 
@@ -93,7 +93,7 @@ class SweepJob(Job):
     (a Dask worker lost: its runs are done again elsewhere, nothing failed), ``returned`` with the
     :class:`~engine.sweep.result.SweepResult` (complete, or what ran before a cancel).
 
-    ``backend``: where the worker process runs it, as ``engine.sweep.backends.open_backend``
+    ``backend``: where the worker process runs it, as ``engine.compute.backends.open_backend``
     takes it: ``("threads", None)`` (every core), ``("dask-local", N)``, ``("dask-scheduler",
     ADDRESS)``."""
 
@@ -305,9 +305,9 @@ class SweepController(QtCore.QObject):
 
 class CheckJob(Job):
     """The Compute setting's connection check: ``returned`` with
-    :func:`engine.sweep.backends.check_scheduler`'s answer for ``address`` (workers, threads, the
+    :func:`engine.compute.backends.check_scheduler`'s answer for ``address`` (workers, threads, the
     dashboard's link, the versions), or ``failed`` with its one-line reason. It waits at most
-    ``timeout`` seconds (default ``engine.sweep.backends.SCHEDULER_TIMEOUT``) for the scheduler,
+    ``timeout`` seconds (default ``engine.compute.backends.SCHEDULER_TIMEOUT``) for the scheduler,
     in its own thread."""
 
     def __init__(self, address: str, timeout: float | None = None, parent=None):

@@ -16,9 +16,9 @@ from __future__ import annotations
 from PySide6 import QtCore, QtWidgets
 
 from engine import Kind, models
-from engine.parameters import Measurement
+from engine.compute.backends import DASK_EXTRA, dask_installed
+from engine.measure.measurement import Measurement
 from engine.schema import COMPUTE, MEASUREMENT, ParameterError, check_address
-from engine.sweep.backends import DASK_EXTRA, dask_installed
 from engine.sweep.spec import (
     SweepSpec,
     density_grid,
@@ -151,7 +151,7 @@ class SweepDock(FormDock):
         self.compute.form.setRowVisible(self.check_row, kind == "dask-scheduler")
 
     def compute_backend(self) -> tuple[str, object] | None:
-        """Where the next sweep runs, as ``engine.sweep.backends.open_backend`` takes it
+        """Where the next sweep runs, as ``engine.compute.backends.open_backend`` takes it
         (``("threads", None)``: every core), or None with the refusal under its field."""
         self.compute.clear_errors()
         kind = self.compute.value("compute")

@@ -12,9 +12,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..observables import SCALARS, SPACE_GAP_CLASSES, TIME_GAP_CLASSES, Summary, speed_classes
-from ..parameters import ModelParameters
-from .spec import SweepSpec
+from engine.measure.observables import SCALARS, SPACE_GAP_CLASSES, TIME_GAP_CLASSES, Summary, speed_classes
+from engine.models import ModelParameters
+from engine.sweep.spec import SweepSpec
 
 
 @dataclass(frozen=True)
@@ -35,7 +35,7 @@ class SweepResult:
     ----------
     spec : SweepSpec
     scalars : dict of str to float64[C, P, R]
-        Every statistic of ``engine.observables.SCALARS`` per run (NaN where not run).
+        Every statistic of ``engine.measure.observables.SCALARS`` per run (NaN where not run).
     seeds : uint64[C, P, R]
         The seed of every run.
     speed_counts : int64[C, P, vmax_max + 1]

@@ -14,11 +14,11 @@ import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor, as_completed
 
-from ..detectors import DetectorSpec
-from ..runs import Cancelled, run
-from ..schema import ParameterError
-from .result import PointResult, SweepResult
-from .spec import PointTask, SweepSpec, run_order
+from engine.measure.detectors import DetectorSpec
+from engine.runs import Cancelled, run
+from engine.schema import ParameterError
+from engine.sweep.result import PointResult, SweepResult
+from engine.sweep.spec import PointTask, SweepSpec, run_order
 
 
 def run_point(task: PointTask, should_stop=None, on_chunk=None) -> PointResult:

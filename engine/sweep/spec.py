@@ -19,18 +19,12 @@ from functools import cached_property
 
 import numpy as np
 
-from .. import models
-from ..detectors import DetectorSpec
-from ..parameters import (
-    INITIAL_CONDITIONS,
-    MAX_VMAX,
-    Measurement,
-    ModelParameters,
-    RuleParameters,
-    vehicles_for_density,
-)
-from ..road import Road
-from ..schema import SWEEP, ParameterError, check_choice, check_int, check_probability, shown
+from engine import models
+from engine.measure.detectors import DetectorSpec
+from engine.measure.measurement import Measurement
+from engine.models import INITIAL_CONDITIONS, MAX_VMAX, ModelParameters, RuleParameters, vehicles_for_density
+from engine.models.road import Road
+from engine.schema import SWEEP, ParameterError, check_choice, check_int, check_probability, shown
 
 #: At most this many densities (points) in a sweep.
 MAX_POINTS = 1_000_000
@@ -77,7 +71,7 @@ def parse_densities(spec: str) -> tuple[float, ...]:
 
 def vehicles_for_densities(text: str, cells: int) -> tuple[int, ...]:
     """The vehicle counts of a density specification (:func:`parse_densities`) on a ring of
-    ``cells`` cells, N = round(k K) each (:func:`engine.parameters.vehicles_for_density`)."""
+    ``cells`` cells, N = round(k K) each (:func:`engine.models.vehicles_for_density`)."""
     return tuple(vehicles_for_density(k, cells) for k in parse_densities(text))
 
 
@@ -292,7 +286,7 @@ class SweepSpec:
         The family; one curve without changes by default.
     replicas : int
         Independent runs per point.
-    road : engine.road.Road or None
+    road : engine.models.road.Road or None
         Bottlenecks on every run's ring (a traffic light, a slow zone).
     local_tiles : (int, int) or None
         Measure Edie's tiles of L cells by T steps in every run (the local (k, q) points).
@@ -358,7 +352,7 @@ class SweepSpec:
                 )
             if self.road is not None:
                 try:
-                    self.road.check(params)
+                    models.check_road(self.road, params)
                 except ParameterError as exc:
                     if len(self.curves) == 1:
                         raise

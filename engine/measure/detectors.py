@@ -1,7 +1,7 @@
 """Local measurements as traffic engineers take them: point (loop) detectors at cell boundaries,
 Edie's generalised definitions over space-time tiles, per-vehicle crossing records.
 
-The kernels measure while the vehicles move (engine.kernels ``local_after``, called after every
+The kernels measure while the vehicles move (engine.kernels.vdr ``local_after``, called after every
 step by every model's driver when a :class:`Detectors` is attached to a Simulation): from each
 detector's nearest upstream vehicle back, the vehicles whose path (their front's position and
 displacement) crossed it, the occupancy, and each vehicle's path through Edie's tiles. So the same code measures
@@ -38,8 +38,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import kernels
-from .kernels import (  # the layout of the arrays the kernels fill in
+from engine.kernels import vdr
+from engine.kernels.vdr import (  # the layout of the arrays the kernels fill in
     ACC_COLUMNS,
     ACC_COUNT,
     ACC_INVERSE_SPEED,
@@ -56,7 +56,7 @@ from .kernels import (  # the layout of the arrays the kernels fill in
     REC_TIME_GAP,
     REC_VEHICLE,
 )
-from .schema import MAX_STEPS, ParameterError, check_int, shown
+from engine.schema import MAX_STEPS, ParameterError, check_int, shown
 
 #: The point detectors' columns (CSV order) and what each holds.
 POINT_COLUMNS = {
@@ -263,7 +263,7 @@ RECORD_ROOM = 1 << 16
 
 class Detectors:
     """Point detectors, tiles and records of a :class:`DetectorSpec` on one ring: their state,
-    which the kernels fill in while the vehicles move (engine.kernels ``local_after``), and their
+    which the kernels fill in while the vehicles move (engine.kernels.vdr ``local_after``), and their
     readings. A Simulation attaches one
     (:meth:`engine.simulation.Simulation.attach_detectors`); windows count from ``time``, the
     step at which they start."""
@@ -292,15 +292,15 @@ class Detectors:
         self.vehicles = n
         ndet = len(self._bounds)
         self._points = np.zeros((ndet, 2), np.int64)
-        self._points[:, kernels.PT_BOUNDARY] = self._bounds
+        self._points[:, vdr.PT_BOUNDARY] = self._bounds
         if n:
             fronts = x + self.length - 1
             for d, b in enumerate(self._bounds):
-                self._points[d, kernels.PT_UP] = int(np.argmin((b - 1 - fronts) % self.cells))
+                self._points[d, vdr.PT_UP] = int(np.argmin((b - 1 - fronts) % self.cells))
         self._times = np.zeros((ndet, 2))
         self._times[:, 0] = np.nan
-        self._meta = np.zeros(kernels.LOCAL_META, np.int64)
-        self._meta[kernels.LM_WINDOW] = self._meta[kernels.LM_W_LEFT] = self.spec.window
+        self._meta = np.zeros(vdr.LOCAL_META, np.int64)
+        self._meta[vdr.LM_WINDOW] = self._meta[vdr.LM_W_LEFT] = self.spec.window
         self._acc = np.zeros((0, ndet, ACC_COLUMNS))
         self._rec = np.zeros((0, REC_COLUMNS))
         columns = 1
@@ -309,15 +309,15 @@ class Detectors:
             width, period = self.spec.tiles
             columns = -(-self.cells // width)
             self._column = (np.arange(self.cells) // width).astype(np.int32)
-            self._meta[kernels.LM_TILE_CELLS] = width
-            self._meta[kernels.LM_TILE_STEPS] = self._meta[kernels.LM_ROW_LEFT] = period
-            self._meta[kernels.LM_TILE_EXACT] = self.spec.edie == "exact"
+            self._meta[vdr.LM_TILE_CELLS] = width
+            self._meta[vdr.LM_TILE_STEPS] = self._meta[vdr.LM_ROW_LEFT] = period
+            self._meta[vdr.LM_TILE_EXACT] = self.spec.edie == "exact"
         self._tts = np.zeros((0, columns))
         self._ttd = np.zeros((0, columns))
 
     @property
     def _nrec(self) -> int:
-        return int(self._meta[kernels.LM_RECORDS])
+        return int(self._meta[vdr.LM_RECORDS])
 
     def max_steps(self) -> int:
         """How many steps one kernel call may make (the records' room for the worst case)."""
@@ -343,7 +343,7 @@ class Detectors:
 
     def advanced(self, nsteps: int) -> None:
         """The kernel made ``nsteps`` steps with :meth:`kernel_state`'s arrays."""
-        if self._meta[kernels.LM_OVERFLOW]:
+        if self._meta[vdr.LM_OVERFLOW]:
             raise RuntimeError("the per-vehicle records overflowed their room (a bug: max_steps)")
         self.time += nsteps
 
@@ -357,15 +357,15 @@ class Detectors:
         if done and len(self._bounds):
             self._acc = self._acc[done:].copy()
         self._points_origin += done * self.spec.window
-        self._meta[kernels.LM_W] -= done  # the kernels' index of the window filling
+        self._meta[vdr.LM_W] -= done  # the kernels' index of the window filling
         if self.spec.tiles is not None:
             period = self.spec.tiles[1]
             done = (self.time - self._tiles_origin) // period
             if done:
                 self._tts, self._ttd = self._tts[done:].copy(), self._ttd[done:].copy()
             self._tiles_origin += done * period
-            self._meta[kernels.LM_ROW] -= done
-        self._meta[kernels.LM_RECORDS] = 0
+            self._meta[vdr.LM_ROW] -= done
+        self._meta[vdr.LM_RECORDS] = 0
 
     # -- readings ------------------------------------------------------------------------------
     def _window_steps(self, windows: int, period: int, origin: int):

@@ -1,15 +1,15 @@
 """Presets: a user preset (a sweep with its plot kind, or a live run) as JSON text, and reading one.
 
 :func:`read_preset` / :func:`read_preset_file` check every field's type and range and refuse
-anything else with :class:`engine.formats.FileFormatError`, one line saying why.
+anything else with :class:`engine.files.formats.FileFormatError`, one line saying why.
 
 Must not import Qt, pyqtgraph or vdrgui.
 """
 
 from __future__ import annotations
 
-from . import __version__
-from .formats import (
+from engine import __version__, models
+from engine.files.formats import (
     MAX_JSON_BYTES,
     FileFormatError,
     checked_fields,
@@ -25,8 +25,8 @@ from .formats import (
     sweep_spec_from_dict,
     sweep_spec_to_dict,
 )
-from .kinds import SWEEP_KINDS
-from .schema import LIVE, ParameterError, shown
+from engine.kinds import SWEEP_KINDS
+from engine.schema import LIVE, ParameterError, shown
 
 PRESET_FORMAT = "vdr-tca-preset"
 PRESET_VERSION = 1
@@ -107,7 +107,7 @@ def _read_preset(text) -> dict:
         if doc.get("road") is not None:
             road = road_from_dict(doc["road"], "preset.road")
             try:
-                road.check(params)
+                models.check_road(road, params)
             except ParameterError as exc:
                 raise FileFormatError(f"preset.road: {exc.reason}") from None
         return {"kind": kind, "name": name, "params": params, "transient": t, "road": road}

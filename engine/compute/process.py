@@ -12,10 +12,10 @@ import pickle
 import queue
 import threading
 
-from .. import kernels
-from . import backends
-from .backends import BackendError, open_backend
-from .runner import lower_thread_priority
+from engine.compute import backends
+from engine.compute.backends import BackendError, open_backend
+from engine.kernels import vdr
+from engine.sweep.runner import lower_thread_priority
 
 
 class PipeOutbox:
@@ -52,7 +52,7 @@ def serve_one_sweep(inbox, outbox, stop, nice: int = 0) -> None:
 
     Lowers its priority by ``nice`` (every thread it starts inherits it), loads the kernels, then
     waits for ``pickle.dumps((spec, (kind, value)))`` on ``inbox`` (None: exit): the sweep and
-    where to run it, as :func:`~engine.sweep.backends.open_backend` takes it (``("threads",
+    where to run it, as :func:`~engine.compute.backends.open_backend` takes it (``("threads",
     None)``: every core here). It opens that backend, puts ``("backend", where)`` (its
     ``describe()`` with ``threads``, and a scheduler's ``address``), then ``("progress", done, total)``, ``("point",
     PointResult)``, ``("event", text)`` (a Dask worker lost: not a failure) and finally ``("done",
@@ -68,7 +68,7 @@ def serve_one_sweep(inbox, outbox, stop, nice: int = 0) -> None:
     def stopping() -> bool:
         return stop.is_set() or os.getppid() != parent  # asked to, or orphaned
 
-    kernels.warm_up()
+    vdr.warm_up()
     while True:
         try:
             order = inbox.get(timeout=0.2)

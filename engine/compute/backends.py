@@ -28,11 +28,11 @@ import uuid
 import warnings
 from collections.abc import Callable, Sequence
 
-from ..runs import Cancelled
-from ..schema import ParameterError, check_address, check_local_workers, shown
-from .result import PointResult, SweepResult
-from .runner import default_threads, run_point, run_sweep
-from .spec import PointTask, SweepSpec, run_order
+from engine.runs import Cancelled
+from engine.schema import BACKEND_OPTIONS, ParameterError, check_address, check_local_workers, shown
+from engine.sweep.result import PointResult, SweepResult
+from engine.sweep.runner import default_threads, run_point, run_sweep
+from engine.sweep.spec import PointTask, SweepSpec, run_order
 
 #: Vehicle-updates one worker does per second, every observable measured (docs/performance.md,
 #: a conservative figure): only for sizing the bundles, never for a result.
@@ -228,7 +228,7 @@ class _StopFlag:
 
 def _engine_version() -> str:
     """On a worker: the version of the engine it runs (:func:`check_versions`)."""
-    from .. import __version__
+    from engine import __version__
 
     return __version__
 
@@ -242,7 +242,7 @@ def check_versions(client, option: str = "--scheduler") -> None:
     on the scheduler and every worker (``client.get_versions``), and the engine's ``__version__``
     on every worker (``client.run``). Raises :class:`BackendError`, one line naming both versions
     and where the other one runs; workers that join later are not checked."""
-    from .. import __version__
+    from engine import __version__
 
     try:
         versions = client.get_versions(check=False)
@@ -328,10 +328,10 @@ class DaskBackend(Backend):
 
     def warm(self, zoo: bool) -> None:
         """Load the kernels on every worker (``zoo``: the other models' too): the
-        :class:`~engine.sweep.dask_plugins.WarmUp` plugin, so that the workers that join later
+        :class:`~engine.compute.dask_plugins.WarmUp` plugin, so that the workers that join later
         are warmed too, or, if the scheduler refuses it, ``client.run`` on the workers of now."""
         if zoo not in self._warmed:
-            from .dask_plugins import register_warm_up, warm_kernels
+            from engine.compute.dask_plugins import register_warm_up, warm_kernels
 
             if not register_warm_up(self.client, zoo):
                 self.client.run(warm_kernels, zoo)
@@ -627,8 +627,6 @@ def _quiet_client(distributed, address: str, timeout: float, security):
 
 
 # -- one factory, and the app's connection check ---------------------------------------------------
-#: The backends :func:`open_backend` makes, and the option of ``vdr-tca`` that asks for each.
-BACKEND_OPTIONS = {"threads": "--threads", "dask-local": "--local-cluster", "dask-scheduler": "--scheduler"}
 #: Seconds a scheduler has to answer (``--scheduler``, the app's Compute setting and its Check).
 SCHEDULER_TIMEOUT = 5.0
 #: What ``on_event`` says when a worker has gone mid-sweep.

@@ -1,4 +1,4 @@
-"""The pure-Python twins of the model zoo's rules (engine.rules): one slow, obviously correct
+"""The pure-Python twins of the model zoo's rules (engine.kernels.zoo): one slow, obviously correct
 step per rule, written from each model's definition (docs/models.md), for the bit-for-bit checks
 against the kernels.
 
@@ -6,16 +6,16 @@ A step takes the state (positions in ring order, speeds, the per-vehicle ``aux``
 lattice (cells, vehicle length, vmax), the rule's parameters by name and the noise (key, step t,
 stream), and returns the new positions, speeds and aux, the gaps of state t and each vehicle's
 distance travelled. The d-th uniform drawn for vehicle i is number d N + i of the step
-(engine.rules), from engine.naive's re-implementation of the streams.
+(engine.kernels.zoo), from engine.kernels.vdr_naive's re-implementation of the streams.
 
-Imports nothing but the standard library and engine.naive.
+Imports nothing but the standard library and engine.kernels.vdr_naive.
 """
 
 from __future__ import annotations
 
 import math
 
-from .naive import STREAMS
+from engine.kernels.vdr_naive import STREAMS
 
 ER_MATRIX = [[0] * 6, [0, 1, 1, 1, 1, 1], [0, 1, 2, 2, 2, 2], [0, 1, 2, 3, 3, 3]]
 ER_MATRIX += [[0, 1, 2, 3, 4, 4]] * 6 + [[0, 1, 2, 3, 4, 5]]

@@ -1,175 +1,192 @@
-"""The model registry: the traffic cellular automata the explorer runs, by id.
+"""The model zoo: every model but the VDR-TCA (docs/models.md), one entry each, and the class
+that validates and holds their parameters (:class:`RuleParameters`).
 
-A :class:`Model` is its parameter schema (:mod:`engine.schema` fields), the class that validates
-and holds its parameters, the module of its rules kernels, the module of its pure-Python twin
-(the slow, obviously correct step the kernels are checked against bit for bit), and what a
-person needs to know of it: name, citation, update scheme, cell length and time step. The
-command line (``--model``), the docks, presets, saved sweeps and sidecars carry a model's id;
-files written without one are the VDR-TCA's (:data:`DEFAULT_MODEL`).
-
-The VDR-TCA is the first entry; the model zoo adds its entries here.
-
-Must not import Qt, pyqtgraph or vdrgui; the kernels (numba) are imported only when asked for
-(:meth:`Model.kernel_module`), so that reading the registry is cheap.
+Each entry names the rule of engine.kernels.zoo that steps it and its pure-Python twin in
+engine.kernels.zoo_naive. Must not import Qt, pyqtgraph or vdrgui.
 """
 
 from __future__ import annotations
 
-import importlib
-from collections.abc import Callable
-from dataclasses import dataclass, field, replace
-from types import ModuleType
+from dataclasses import dataclass, replace
+from typing import ClassVar
 
-from . import units
-from .parameters import COMMON_FIELDS, MAX_VMAX, MODEL_FIELDS, ModelParameters, RuleParameters
-from .schema import (
-    CLUSTER,
-    COMMAND,
-    COMPUTE,
-    DETECTORS,
-    FORMS,
-    LIVE,
-    MEASUREMENT,
-    PHASE,
-    ROAD,
-    SWEEP,
-    VIDEO,
-    Field,
-    ParameterError,
-    Schema,
-    shown,
-)
+from engine import units
+from engine.models.model import COMMON, COMMON_FIELDS, MAX_VMAX, Model, vehicles_for_density
+from engine.schema import Field, ParameterError, Schema, check_int, shown
 
+_F = COMMON  # the fields every model has, as this module's entries take them
 
-@dataclass(frozen=True, eq=False)
-class Model:
-    """One traffic cellular automaton.
+@dataclass(frozen=True)
+class RuleParameters:
+    """Everything that defines one trajectory of a model of the zoo (every model but the
+    VDR-TCA, whose parameters are :class:`ModelParameters`).
+
+    Build with :meth:`create` (or ``engine.models.get(id).create``). Immutable and picklable; the
+    model's own parameters (``p``, ``p_t``, ``headway`` ...) read as attributes.
 
     Attributes
     ----------
-    id : str
-        Its id in files and on the command line (``vdr-tca``).
-    name, title : str
-        Its short name (``VDR-TCA``) and what the name stands for.
-    citation : str
-        Where it was defined.
-    update : str
-        Its update scheme, in a sentence.
-    cell_length_m, time_step_s : float
-        ΔX and ΔT: metres per cell, seconds per step.
-    fields : Schema
-        Its parameters (the ``model`` group of :mod:`engine.schema`).
-    parameters : type
-        The frozen class that validates and holds them (:meth:`create` builds it the way a
-        person states them).
-    kernels, naive : str
-        The modules of its rules kernels and of its pure-Python twin.
-    rule, rule_name : int, str
-        Its rule in engine.rules (``RULE_*``) and in engine.rules_naive (None, "" for the
-        VDR-TCA, whose kernel is engine.kernels).
-    length : int
-        Cells per vehicle.
-    fixed : dict
-        Parameters it fixes, which no dock offers and no option sets: ``vmax`` of rule 184, and
-        ``v0`` of a rule that reads no speed of the step before (rule 184, TASEP: their vehicles
-        have no speed to start from).
-    cases : tuple of str
-        The names of its rule's cases (engine.rules: the per-vehicle record's case column).
-    vector : callable
-        Its parameters -> the float vector engine.rules' kernel of its rule takes.
-    provenance : str
-        What its definition here was checked against (docs/models.md).
-    sequential : bool
-        Its vehicles move one after another within a step (Emmerich-Rank, TASEP's sequential
-        schemes), not all from state t.
-    bottlenecks : bool
-        It takes a traffic light and a slow zone (engine.road): its rule uses the gap only as a
-        bound on the new speed, so a bottleneck acting on the gap is exact.
+    model : str
+        The model's id (engine.models).
+    cells, vehicles, vmax, init, v0, seed, rng
+        As :class:`ModelParameters`; N vehicles of the model's length must fit in K cells, and a
+        model with a fixed vmax (rule 184, the original Takayasu-Takayasu, TASEP) has that one.
+    values : tuple of (name, value)
+        The model's own parameters, in its schema's order.
     """
 
-    id: str
-    name: str
-    title: str
-    citation: str
-    update: str
-    cell_length_m: float
-    time_step_s: float
-    fields: Schema
-    parameters: type
-    kernels: str
-    naive: str
-    rule: int | None = None
-    rule_name: str = ""
-    length: int = 1
-    fixed: dict = field(default_factory=dict)
-    cases: tuple = ()
-    vector: Callable | None = None
-    provenance: str = ""
-    sequential: bool = False
-    bottlenecks: bool = False
+    model: str
+    cells: int
+    vehicles: int
+    vmax: int
+    init: str = _F["init"].default
+    v0: str = _F["v0"].default
+    seed: int = _F["seed"].default
+    rng: str = _F["rng"].default
+    values: tuple = ()
+    #: Only the VDR-TCA's p can follow a schedule.
+    ramp: ClassVar[None] = None
 
-    def kernel_module(self) -> ModuleType:
-        """The module of its rules kernels (imports numba)."""
-        return importlib.import_module(self.kernels)
-
-    def naive_module(self) -> ModuleType:
-        """The module of its pure-Python twin."""
-        return importlib.import_module(self.naive)
+    def __post_init__(self):
+        spec = self.spec
+        fields = spec.fields
+        cells = fields["cells"].check(self.cells)
+        object.__setattr__(self, "cells", cells)
+        most = cells // spec.length
+        if spec.length > 1 and isinstance(self.vehicles, int) and not isinstance(self.vehicles, bool):
+            if self.vehicles > most:  # say why the range is what it is
+                raise ParameterError(
+                    "vehicles",
+                    f"at most K / {spec.length} = {most} vehicles of {spec.length} cells fit on "
+                    f"{cells} cells, got {self.vehicles}",
+                )
+        object.__setattr__(self, "vehicles", check_int("vehicles", self.vehicles, 0, most))
+        if "vmax" in spec.fixed:
+            if self.vmax != spec.fixed["vmax"]:
+                raise ParameterError(
+                    "vmax", f"is {spec.fixed['vmax']} in {spec.name}, got {shown(self.vmax)}"
+                )
+        else:
+            object.__setattr__(self, "vmax", fields["vmax"].check(self.vmax))
+        for name in ("init", "v0", "seed", "rng"):
+            object.__setattr__(self, name, fields[name].check(getattr(self, name)))
+        given = dict(self.values)
+        unknown = set(given) - set(spec.own)
+        if unknown:
+            name = sorted(unknown)[0]
+            raise ParameterError(name, f"is not a parameter of {spec.name}")
+        values = tuple((name, fields[name].check(given.get(name, fields[name].default))) for name in spec.own)
+        object.__setattr__(self, "values", values)
+        spec.check(self)
 
     @property
-    def own(self) -> tuple[str, ...]:
-        """Its own parameters: the fields beyond the common ones (engine.parameters.COMMON_FIELDS)."""
-        return tuple(f.name for f in self.fields if f.name not in COMMON_FIELDS)
+    def spec(self) -> Model:
+        """The model (its entry in :data:`ZOO`)."""
+        return model_of_the_zoo(self.model)
 
-    def create(self, cells=None, **kw):
-        """Its parameters the way a person states them (exactly one of ``density`` and
-        ``vehicles``; the rest defaults to this model's)."""
-        if self.parameters is ModelParameters:
-            return ModelParameters.create(self.fields["cells"].default if cells is None else cells, **kw)
-        return RuleParameters.create(self.id, cells, **kw)
+    def __getattr__(self, name):
+        if name.startswith("__") or name == "values":
+            raise AttributeError(name)
+        for key, value in self.values:
+            if key == name:
+                return value
+        raise AttributeError(f"{self.model} has no parameter {name!r}")
 
-    def check(self, params) -> None:
-        """Checks across its parameters beyond each field's own range (none so far)."""
+    @classmethod
+    def create(
+        cls,
+        model: str,
+        cells: int | None = None,
+        *,
+        density: float | None = None,
+        vehicles: int | None = None,
+        vmax: int | None = None,
+        init: str | None = None,
+        v0: str | None = None,
+        seed: int | None = None,
+        rng: str | None = None,
+        ramp=None,
+        **own,
+    ) -> RuleParameters:
+        """Build parameters the way a user states them: exactly one of ``density`` and
+        ``vehicles``; what is not given takes the model's default; ``own`` are the model's own
+        parameters by name."""
+        spec = model_of_the_zoo(model)
+        fields = spec.fields
+        if ramp is not None:
+            raise ParameterError("ramp", f"only the VDR-TCA's p follows a schedule, not {spec.name}'s")
+        cells = fields["cells"].check(fields["cells"].default if cells is None else cells)
+        if (density is None) == (vehicles is None):
+            raise ParameterError("density", "give exactly one of density and vehicles")
+        if density is not None:
+            vehicles = vehicles_for_density(density, cells)
+            most = cells // spec.length
+            if vehicles > most:  # the density asked for, refused as the density
+                raise ParameterError(
+                    "density",
+                    f"at most 1/{spec.length} = {most / cells:g} for vehicles of {spec.length} cells "
+                    f"({most} on {cells} cells), got {density:g}",
+                )
+        common = {"init": init, "v0": v0, "seed": seed, "rng": rng}
+        common = {k: spec.fixed.get(k, fields[k].default) if value is None else value for k, value in common.items()}
+        if vmax is None:
+            vmax = spec.fixed.get("vmax", fields["vmax"].default if "vmax" in fields else 1)
+        return cls(model, cells, vehicles, vmax, values=tuple(own.items()), **common)
 
-    def takes(self, name: str) -> bool:
-        """Whether ``name`` is one of its parameters a person may set (not one it fixes)."""
-        return name in self.fields and name not in self.fixed
+    @property
+    def length(self) -> int:
+        """Cells per vehicle."""
+        return self.spec.length
 
-    def not_a_parameter(self, name: str) -> ParameterError:
-        """The refusal of ``name`` for this model (ParameterError ``name``), naming its own options."""
+    @property
+    def density(self) -> float:
+        """Global density k = N / K (vehicles per cell)."""
+        return self.vehicles / self.cells
+
+    def field_values(self) -> dict:
+        """The value of each of the model's fields (its schema, engine.models) that gives these
+        parameters back."""
+        out = {name: getattr(self, name) for name in COMMON_FIELDS if name in self.spec.fields}
+        out["density"] = self.density
+        return {**out, **dict(self.values)}
+
+    def with_changes(self, **changes) -> RuleParameters:
+        """A copy with some fields replaced (validated again): the common ones, the model's own
+        (by name) and ``density`` (sets N = round(k K)); ``model`` only as this one's (another
+        model's parameters: engine.models.convert)."""
+        changes = dict(changes)
+        if changes.pop("model", self.model) != self.model:
+            raise ParameterError("model", "another model's parameters come from engine.models.convert")
+        cells = self.spec.fields["cells"].check(changes.get("cells", self.cells))
+        if "density" in changes:
+            changes["vehicles"] = vehicles_for_density(changes.pop("density"), cells)
+        elif "cells" in changes and "vehicles" not in changes:
+            changes["vehicles"] = vehicles_for_density(self.density, cells)
+        if changes.get("ramp") is not None:
+            raise ParameterError("ramp", f"only the VDR-TCA's p follows a schedule, not {self.spec.name}'s")
+        changes.pop("ramp", None)
+        values = dict(self.values)
+        for name in list(changes):
+            if name in values or (name not in COMMON_FIELDS and name != "values"):
+                values[name] = changes.pop(name)
+        return replace(self, values=tuple(values.items()), **changes)
+
+    def label(self, vehicles: bool = True) -> str:
+        """A short human-readable description, e.g. for a legend or a window title; without N
+        (``vehicles=False``) for a curve of a density sweep, whose N is each point's."""
         own = ", ".join(
-            f.option for f in self.fields if f.option and f.name not in ("density", "vehicles") and f.name not in self.fixed
+            f"{name}={value:g}" if isinstance(value, float) else f"{name}={value}"
+            for name, value in self.values
         )
-        fixed = f" ({name} is {self.fixed[name]} in {self.name})" if name in self.fixed else ""
-        return ParameterError(name, f"not a parameter of {self.id}{fixed}; it takes {own}")
+        return (
+            f"{self.spec.name}: K={self.cells}" + (f", N={self.vehicles}" if vehicles else "") + f", vmax={self.vmax}"
+            + (f", {own}" if own else "")
+            + f", {self.init}"
+        )
 
 
-VDR_TCA = Model(
-    id="vdr-tca",
-    name="VDR-TCA",
-    title="velocity dependent randomization traffic cellular automaton",
-    citation=(
-        "S. Maerivoet and B. De Moor, Advancing density waves and phase transitions in a velocity "
-        "dependent randomization traffic cellular automaton, Phys. Rev. E 70, 016101 (2004), "
-        "arXiv:cond-mat/0304126"
-    ),
-    update=(
-        "synchronous (parallel) update of every vehicle: R1 picks the noise p' from the previous "
-        "speed (p0 when stopped, p otherwise), R2 accelerates by one and brakes to the gap, R3 "
-        "slows by one with probability p', R4 moves"
-    ),
-    cell_length_m=units.CELL_LENGTH_M,
-    time_step_s=units.TIME_STEP_S,
-    fields=MODEL_FIELDS,
-    parameters=ModelParameters,
-    kernels="engine.kernels",
-    naive="engine.naive",
-    bottlenecks=True,  # through engine.rules' copy of its rule (RULE_VDR)
-)
 
-
-# -- the model zoo (engine.rules) ---------------------------------------------------------------
-_F = MODEL_FIELDS
+# -- the model zoo (engine.kernels.zoo) ---------------------------------------------------------------
 
 
 def _p(
@@ -210,7 +227,7 @@ def _schema(
     cell_m: float = 7.5,
     length: int = 1,
 ) -> Schema:
-    """The common fields (engine.parameters.COMMON_FIELDS; vmax None: fixed by the model) with
+    """The common fields (engine.models.COMMON_FIELDS; vmax None: fixed by the model) with
     this model's defaults, its own fields after vmax."""
     size = f"{cell_m:g} m" if length == 1 else f"{cell_m:g} m; a vehicle is {length} cells"
     out = [
@@ -273,8 +290,8 @@ def _zoo(
         time_step_s=units.TIME_STEP_S,
         fields=fields,
         parameters=RuleParameters,
-        kernels="engine.rules",
-        naive="engine.rules_naive",
+        kernels="engine.kernels.zoo",
+        naive="engine.kernels.zoo_naive",
         rule=rule,
         rule_name=rule_name,
         length=length,
@@ -287,7 +304,7 @@ def _zoo(
     )
 
 
-#: The rules (engine.rules: RULE_STCA, RULE_STCA_CC, RULE_VDR_CC, RULE_TASEP) whose only use of
+#: The rules (engine.kernels.zoo: RULE_STCA, RULE_STCA_CC, RULE_VDR_CC, RULE_TASEP) whose only use of
 #: the gap is as a bound on the new speed: a bottleneck acting on the gap is exact for them.
 _GAP_BOUND_RULES = (0, 1, 2, 8)
 
@@ -743,152 +760,15 @@ ZOO = (
 )
 
 
-#: Every model, by id.
-MODELS: dict[str, Model] = {m.id: m for m in (VDR_TCA, *ZOO)}
-
-#: The model of a file or a command that names none.
-DEFAULT_MODEL = VDR_TCA.id
+_ZOO = {m.id: m for m in ZOO}
 
 
-def _parameter_names() -> dict[str, str]:
-    """Every spelling of a parameter -> its name: the name (``lam``, ``p_t``), the option
-    (``--lambda``, ``--p-t``) with or without its dashes, and the option's words joined by ``_``
-    (``p_t``), from every model's schema."""
-    out: dict[str, str] = {"model": "model"}
-    for m in MODELS.values():
-        for f in m.fields:
-            out.setdefault(f.name, f.name)
-        for f in m.fields:
-            if f.option:
-                word = f.option.lstrip("-")
-                for spelling in (f.option, word, word.replace("-", "_")):
-                    out.setdefault(spelling, f.name)
-    return out
-
-
-def parameter_name(text: str) -> str:
-    """The parameter ``text`` names in any spelling :func:`_parameter_names` knows (``lambda``,
-    ``--lambda`` -> ``lam``; ``p-t`` -> ``p_t``), else ``text`` stripped: a family's, an axis's and
-    a preset's names, one table from the schema."""
-    text = text.strip() if isinstance(text, str) else text
-    return PARAMETER_NAMES.get(text, text) if isinstance(text, str) else text
-
-
-def get(model_id: str) -> Model:
-    """The model ``model_id`` (ParameterError naming ``model`` if there is none)."""
+def model_of_the_zoo(model_id: str) -> Model:
+    """The zoo's model ``model_id`` (ParameterError naming ``model`` if the zoo has none; the
+    registry's :func:`engine.models.get` knows every model)."""
     try:
-        return MODELS[model_id]
+        return _ZOO[model_id]
     except (KeyError, TypeError):
         raise ParameterError(
-            "model", f"unknown model {shown(model_id)}; known: {', '.join(MODELS)}"
+            "model", f"unknown model {shown(model_id)} in the zoo; known: {', '.join(_ZOO)}"
         ) from None
-
-
-def of(params) -> Model:
-    """The model whose parameters ``params`` are."""
-    if not isinstance(params, ModelParameters | RuleParameters):
-        raise TypeError(f"not the parameters of a registered model: {type(params).__name__}")
-    return get(params.model)
-
-
-def convert(params, model_id: str):
-    """``params`` as ``model_id``'s: the lattice, vehicles, start and seed kept, vmax kept where
-    the target's range allows (else its default), parameters of the same name (p, p0) kept, the
-    others at the target's defaults."""
-    target = get(model_id)
-    source = of(params)
-    if source is target:
-        return params
-    fields = target.fields
-    values = params.field_values()
-    kw = {name: values[name] for name in ("init", "v0", "seed", "rng") if name not in target.fixed}
-    if "vmax" in fields and "vmax" not in target.fixed:
-        try:
-            kw["vmax"] = fields["vmax"].check(params.vmax)
-        except ParameterError:
-            pass
-    for name in _carried(target)[1:]:
-        if name in values and values[name] is not None and name in fields:
-            kw[name] = values[name]
-    return target.create(params.cells, vehicles=params.vehicles, **kw)
-
-
-def _carried(target) -> tuple[str, ...]:
-    """The parameters :func:`convert` carries over to ``target`` from another model's values
-    (vmax first), where both have them."""
-    return ("vmax", *(target.own if target.parameters is RuleParameters else ("p0", "p")))
-
-
-def own_defaults(params, model_id: str, given=()) -> dict:
-    """What ``model_id`` runs with instead of ``params``' values, when ``params`` (another
-    model's) are converted to it and only the parameters named in ``given`` are the user's: the
-    target's default for each parameter :func:`convert` would carry over that is not in
-    ``given`` (a family over models, ``model=stca,bjh``, runs each model at its own p, not at
-    the base model's default or a preset's). Nothing when ``model_id`` is ``params``' own model
-    (its values are the ones shown)."""
-    target = get(model_id)
-    if of(params) is target:
-        return {}
-    values = params.field_values()
-    return {
-        name: target.fields[name].default
-        for name in _carried(target)
-        if name in target.fields
-        and name not in target.fixed
-        and name in values
-        and name not in given
-        and values[name] != target.fields[name].default  # (the same either way: no change)
-    }
-
-
-#: The choice of model: a field of its own in the docks and on the command line.
-MODEL_FIELD = Field(
-    "model",
-    "Model",
-    "choice",
-    DEFAULT_MODEL,
-    choices=tuple(MODELS),
-    choice_labels=tuple(m.name for m in MODELS.values()),
-    option="--model",
-    tip="the traffic cellular automaton: " + "; ".join(f"{m.id}: {m.title}" for m in MODELS.values()),
-)
-
-
-def groups(model_id: str = DEFAULT_MODEL) -> dict[str, Schema]:
-    """The schema's groups (engine.schema.GROUPS), the ``model`` group being ``model_id``'s fields."""
-    return {
-        "registry": Schema([MODEL_FIELD]),
-        "model": get(model_id).fields,
-        "measurement": MEASUREMENT,
-        "sweep": SWEEP,
-        "live": LIVE,
-        "command": COMMAND,
-        "detectors": DETECTORS,
-        "road": ROAD,
-        "video": VIDEO,
-        "phase": PHASE,
-        "cluster": CLUSTER,
-        "compute": COMPUTE,
-    }
-
-
-def form_fields(form: str, model_id: str = DEFAULT_MODEL) -> tuple[tuple[str, Field], ...]:
-    """The fields the dock ``form`` (``live`` or ``sweep``) shows for ``model_id``, in order, as
-    (group, field), with that dock's labels and tips (engine.schema.FORMS)."""
-    by_group = groups(model_id)
-    named = {entry[1] for entry in FORMS[form]}
-    out = []
-    for entry in FORMS[form]:
-        group, name, *changes = entry
-        schema = by_group[group]
-        if name == "*":  # the model's own fields that no entry names
-            out += [(group, f) for f in schema if f.name not in named and f.name not in COMMON_FIELDS]
-        elif group == "road" and not get(model_id).bottlenecks:
-            continue  # a model that takes no bottleneck shows none
-        elif name in schema and name not in get(model_id).fixed:  # a field another model lacks is not shown
-            out.append((group, replace(schema[name], **changes[0]) if changes else schema[name]))
-    return tuple(out)
-
-
-#: Every spelling of a parameter -> its name (:func:`parameter_name`).
-PARAMETER_NAMES = _parameter_names()

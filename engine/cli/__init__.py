@@ -4,7 +4,7 @@
 Exit codes: 0 done; 2 bad input (one line ``vdr-tca: error: --option: ...`` on stderr, checked
 before any work, no output written); 1 a failure while running; 130 interrupted. Every output path
 is checked before the computation; outputs are written atomically with a JSON sidecar that records
-their sizes and SHA-256 (``engine.outputs``).
+their sizes and SHA-256 (``engine.files.atomic``).
 
 The heavy modules (numpy, numba) are imported inside :func:`main`, after Ctrl-C is handled: an
 interrupt while they load is one line and exit 130, like any other.
@@ -23,9 +23,11 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from . import __version__, _interrupted_early, models  # (engine/__init__ handles an early Ctrl-C)
-from .parameters import Measurement, NoiseRamp
-from .schema import (
+from engine import __version__, _interrupted_early, models  # (engine/__init__ handles an early Ctrl-C)
+from engine.measure.measurement import Measurement
+from engine.models import NoiseRamp
+from engine.schema import (
+    BACKEND_OPTIONS,
     CLUSTER,
     COMMAND,
     DETECTORS,
@@ -41,7 +43,7 @@ from .schema import (
     parse_number,
     shown,
 )
-from .sweep.progress import TimeLeft
+from engine.sweep.progress import TimeLeft
 
 PROG = "vdr-tca"
 
@@ -314,7 +316,7 @@ def experiment_parser(prog: str, description: str) -> argparse.ArgumentParser:
 def experiment_names(args) -> list[str]:
     """The figures the experiment options ask for (--all or a name), checked: UsageError naming
     what is wrong."""
-    from . import experiments
+    from engine import experiments
 
     if args.all and args.name is not None:
         raise UsageError(f"--all: give a figure name or --all, not both (got {shown(args.name)})")
@@ -331,7 +333,7 @@ def experiment_names(args) -> list[str]:
 
 def list_experiments() -> None:
     """Print every figure's name and title (``--list``)."""
-    from . import experiments
+    from engine import experiments
 
     for e in experiments.EXPERIMENTS.values():
         print(f"{e.name:16s} {e.title}")
@@ -432,7 +434,7 @@ def _measurement(args) -> Measurement:
 
 
 def _sweep_spec(args):
-    from .sweep.spec import SweepSpec, parse_families, with_model_defaults
+    from engine.sweep.spec import SweepSpec, parse_families, with_model_defaults
 
     points = "densities" if args.densities is not None else "vehicles"
     base = _model(args, vehicles=0)
@@ -446,8 +448,8 @@ def _sweep_spec(args):
         if exc.name in ("densities", "density", "vehicles"):
             raise ParameterError(points, exc.reason) from None
         raise
-    from .detectors import parse_tiles
-    from .road import parse_road
+    from engine.measure.detectors import parse_tiles
+    from engine.models.road import parse_road
 
     road = parse_road(args.light, args.slow_zone)  # checked against every curve's model by SweepSpec
     tiles = parse_tiles(args.local_tiles, "local_tiles") if args.local_tiles else None
@@ -462,8 +464,8 @@ def _sweep_spec(args):
 
 
 def _phase_spec(args):
-    from .phase import PhaseSpec, parse_axis, parse_branches
-    from .road import parse_road
+    from engine.models.road import parse_road
+    from engine.sweep.phase import PhaseSpec, parse_axis, parse_branches
 
     base = _model(args, vehicles=0)
     points = "densities" if args.densities is not None else "vehicles"
@@ -483,7 +485,7 @@ def _phase_spec(args):
 
 
 def _vehicles(args, cells: int) -> tuple[int, ...]:
-    from .sweep.spec import parse_vehicles, vehicles_for_densities
+    from engine.sweep.spec import parse_vehicles, vehicles_for_densities
 
     if args.densities is not None:
         return vehicles_for_densities(args.densities, cells)
@@ -491,7 +493,7 @@ def _vehicles(args, cells: int) -> tuple[int, ...]:
 
 
 def _threads(value) -> int:
-    from .sweep.runner import default_threads
+    from engine.sweep.runner import default_threads
 
     return default_threads() if value is None else COMMAND["threads"].check(value)
 
@@ -509,7 +511,7 @@ def _backend_options(args) -> tuple[str, object]:
         chosen = ("dask-local", n)
     else:
         chosen = ("dask-scheduler", check_address("scheduler", args.scheduler))  # (--scheduler: ...)
-    from .sweep.backends import DASK_EXTRA
+    from engine.compute.backends import DASK_EXTRA
 
     try:
         import distributed  # noqa: F401
@@ -521,19 +523,19 @@ def _backend_options(args) -> tuple[str, object]:
 def _make_backend(chosen):
     """Start the backend :func:`_backend_options` chose: a scheduler that cannot be reached is
     a UsageError (``--scheduler: cannot reach ADDR: reason``)."""
-    from .sweep import backends
+    from engine.compute import backends
 
     kind, value = chosen
     try:
         return backends.open_backend(kind, value, timeout=backends.SCHEDULER_TIMEOUT)
     except backends.BackendError as exc:
-        raise UsageError(f"{backends.BACKEND_OPTIONS[kind]}: {exc}") from None
+        raise UsageError(f"{BACKEND_OPTIONS[kind]}: {exc}") from None
 
 
 def _check_outputs(outputs) -> None:
     """Check every output before any work: ``(option, path, with_sidecar)`` items (path None: not
     asked for). Each path, and its sidecar, must be writable, not a special file, and distinct."""
-    from .outputs import OutputPathError, check_output_path, sidecar_path
+    from engine.files.atomic import OutputPathError, check_output_path, sidecar_path
 
     seen = {}
     for option, path, with_sidecar in outputs:
@@ -584,7 +586,7 @@ def _check_run_memory(steps: int, rows: int, cells: int, rows_option: str) -> No
 def _check_local_memory(spec, params, steps: int, rows: int) -> None:
     """The local measurements in what the run's memory budget leaves (its series, its diagram),
     from the options, before the run (ParameterError naming the option that asks for most)."""
-    from .detectors import check_local_memory, expected_records
+    from engine.measure.detectors import check_local_memory, expected_records
 
     left = RUN_MEMORY_BUDGET - steps * SERIES_BYTES_PER_STEP - rows * params.cells
     tiles = spec.tiles[1] if spec.tiles else 1
@@ -596,7 +598,7 @@ def _check_local_memory(spec, params, steps: int, rows: int) -> None:
 
 def _announce(label: str, spec, backend) -> None:
     """A sweep estimated to take long says its runs, vehicle-updates and time on stderr first."""
-    from .sweep.runner import ANNOUNCE_SECONDS, estimate, estimate_text
+    from engine.sweep.runner import ANNOUNCE_SECONDS, estimate, estimate_text
 
     est = estimate(spec, backend.threads)
     if est["seconds"] >= ANNOUNCE_SECONDS:
@@ -632,9 +634,9 @@ class _Progress:
 
 # -- commands ----------------------------------------------------------------------------------
 def cmd_run(args, argv) -> None:
-    from .formats import history_npz_arrays, run_sidecar, series_csv_lines
-    from .outputs import AtomicOutputs, sidecar_path
-    from .runs import run
+    from engine.files.atomic import AtomicOutputs, sidecar_path
+    from engine.files.formats import history_npz_arrays, run_sidecar, series_csv_lines
+    from engine.runs import run
 
     where = {"density": args.density} if args.density is not None else {"vehicles": args.vehicles}
     measurement = _measurement(args)
@@ -672,7 +674,7 @@ def cmd_run(args, argv) -> None:
     if spec is not None:
         _check_local_memory(spec, params, measurement.steps, history_rows)
     local = _local_outputs(args.out, spec)
-    from .road import road_from_texts
+    from engine.models import road_from_texts
 
     road = road_from_texts(args.light, args.slow_zone, params)
     _check_outputs(
@@ -681,7 +683,7 @@ def cmd_run(args, argv) -> None:
     )
     video = _video_options(args)
     if video is not None:
-        from .video import check_video_budget
+        from engine.files.video import check_video_budget
 
         try:  # from the options, before the run (a GIF over its budget, refused after it, lost it)
             check_video_budget(args.video, params.cells, measurement.steps, kind=video["kind"], every=video["every"])
@@ -723,7 +725,7 @@ def cmd_run(args, argv) -> None:
 
 def _detector_spec(args, params):
     """The local measurements the options ask for (None: none); ParameterError names the option."""
-    from .detectors import DetectorSpec, parse_positions, parse_tiles
+    from engine.measure.detectors import DetectorSpec, parse_positions, parse_tiles
 
     window = check_int("detector_window", args.detector_window, 1, DETECTORS["detector_window"].hi)
     positions = parse_positions(args.detectors, params.cells) if args.detectors else ()
@@ -743,7 +745,7 @@ def _detector_spec(args, params):
 
 
 def _video_options(args) -> dict | None:
-    from .video import check_video_path
+    from engine.files.video import check_video_path
 
     fps = check_int("video_fps", args.video_fps, 1, VIDEO["video_fps"].hi)
     every = check_int("video_every", args.video_every, 1, VIDEO["video_every"].hi)
@@ -764,8 +766,8 @@ def _video_options(args) -> dict | None:
 def _record_video(args, params, measurement, road, spec):
     """The measured steps again (the same seed: the same run) as a video; its Recording. A GIF
     that cannot play at --video-fps says at what rate it plays."""
-    from .simulation import Simulation
-    from .video import fps_note, record_run, video_suffix
+    from engine.files.video import fps_note, record_run, video_suffix
+    from engine.simulation import Simulation
 
     if video_suffix(args.video) == ".gif" and fps_note(args.video_fps):
         sys.stderr.write(f"vdr-tca: note: --video-fps: {fps_note(args.video_fps)}\n")
@@ -792,7 +794,7 @@ def _local_outputs(out: str, spec) -> dict[str, tuple[Path, str]]:
     by the option that asks for each, with the kind of table."""
     if spec is None:
         return {}
-    from .formats import local_path
+    from engine.files.formats import local_path
 
     files = {}
     if spec.positions:
@@ -806,7 +808,7 @@ def _local_outputs(out: str, spec) -> dict[str, tuple[Path, str]]:
 
 def _write_local(files, local, detectors, params) -> dict:
     """Write the local measurements; the sidecar's entries about them."""
-    from .formats import detector_spec_to_dict, local_table, table_csv_lines
+    from engine.files.formats import detector_spec_to_dict, local_table, table_csv_lines
 
     doc = {"detectors": detector_spec_to_dict(detectors.spec), "local_files": {}}
     for path, kind in local.values():
@@ -817,8 +819,8 @@ def _write_local(files, local, detectors, params) -> dict:
 
 
 def _cmd_sweep_like(args, argv, kind: str) -> None:
-    from .formats import histogram_csv, sweep_csv, sweep_sidecar
-    from .outputs import AtomicOutputs, sidecar_path
+    from engine.files.atomic import AtomicOutputs, sidecar_path
+    from engine.files.formats import histogram_csv, sweep_csv, sweep_sidecar
 
     if kind == "histograms" and not args.distributions:
         raise UsageError("--no-distributions: the histograms are the distributions")
@@ -826,7 +828,7 @@ def _cmd_sweep_like(args, argv, kind: str) -> None:
     chosen = _backend_options(args)
     local = None
     if spec.local_tiles is not None:
-        from .formats import local_path
+        from engine.files.formats import local_path
 
         local = local_path(args.out, "local")
     _check_outputs([("--out", args.out, True), ("--local-tiles", local, False)])
@@ -844,7 +846,7 @@ def _cmd_sweep_like(args, argv, kind: str) -> None:
         files.write_text(args.out, table)
         doc = sweep_sidecar(result, argv, threads, kind, backend=where)
         if local is not None:
-            from .formats import LOCAL_POINT_COLUMNS, local_points_table, table_csv_lines
+            from engine.files.formats import LOCAL_POINT_COLUMNS, local_points_table, table_csv_lines
 
             files.write_lines(local, table_csv_lines(local_points_table(result), list(LOCAL_POINT_COLUMNS)))
             doc["local_files"] = {"local": {"file": str(local), "columns": LOCAL_POINT_COLUMNS}}
@@ -852,9 +854,10 @@ def _cmd_sweep_like(args, argv, kind: str) -> None:
 
 
 def cmd_phase(args, argv) -> None:
-    from .formats import local_path
-    from .outputs import AtomicOutputs
-    from .phase import PhaseMaps, check_saveable, save_phase_bytes, write_phase
+    from engine.files.atomic import AtomicOutputs
+    from engine.files.formats import local_path
+    from engine.files.phase import check_saveable, save_phase_bytes, write_phase
+    from engine.sweep.phase import PhaseMaps
 
     spec = _phase_spec(args)
     chosen = _backend_options(args)
@@ -885,7 +888,7 @@ def cmd_phase(args, argv) -> None:
             saved = save_phase_bytes(spec, result, Path(args.out).stem)
         except Exception as exc:  # (checked upfront: a defect) the tables are still written
             lost = f"--save: {save} not written ({type(exc).__name__}: {shown(str(exc))})"
-    from .phase import phase_csv
+    from engine.files.phase import phase_csv
 
     with _or_rescue(args.out, phase_csv(spec, maps)), AtomicOutputs() as files:
         write_phase(files, args.out, spec, maps, argv, threads, backend=where)
@@ -979,8 +982,8 @@ def prepare_experiments(names, scale, out, extra_suffixes=()) -> tuple[list, Pat
     and before the folder exists (``vdr-tca experiment``, ``vdrgui figure``). ``extra_suffixes``:
     more files per figure, ``NAME<suffix>`` (the figure's ``.png`` and ``.svg``). Raises
     :class:`UsageError` or ``ParameterError`` naming the option."""
-    from . import experiments
-    from .experiment_files import experiment_files
+    from engine import experiments
+    from engine.files.bundles import experiment_files
 
     if out is None or not str(out).strip():
         raise UsageError("--out: required: a folder name (an existing or new folder; '.' for this one)")
@@ -1006,8 +1009,8 @@ def error_line(exc: Exception) -> str:
 
 
 def cmd_experiment(args, argv) -> None:
-    from . import experiments
-    from .experiment_files import write_experiment
+    from engine import experiments
+    from engine.files.bundles import write_experiment
 
     if args.list:
         list_experiments()
@@ -1051,11 +1054,11 @@ def cmd_models(args, argv) -> None:
 
 
 def cmd_cluster(args, argv) -> None:
-    """``vdr-tca cluster SYSTEM``: a jobqueue cluster (engine.cluster). ``--dry-run`` prints the
+    """``vdr-tca cluster SYSTEM``: a jobqueue cluster (engine.compute.cluster). ``--dry-run`` prints the
     job script; otherwise the jobs are submitted, the scheduler's address printed on stdout, and
     the command runs until Ctrl-C (or SIGTERM), which cancels the jobs (exit 0)."""
-    from . import cluster as jq
-    from .sweep.backends import BackendError
+    from engine.compute import cluster as jq
+    from engine.compute.backends import BackendError
 
     try:
         jq.import_jobqueue()
@@ -1101,9 +1104,9 @@ def _serve_cluster(cluster, system: str, jobs: int, processes: int) -> None:
     until Ctrl-C or SIGTERM (then return; the caller closes the cluster, which cancels the jobs)."""
     from distributed import Client
 
-    from .cluster import submit_jobs
-    from .sweep.backends import BackendError
-    from .sweep.dask_plugins import register_warm_up
+    from engine.compute.backends import BackendError
+    from engine.compute.cluster import submit_jobs
+    from engine.compute.dask_plugins import register_warm_up
 
     previous = signal.getsignal(signal.SIGTERM)
 
@@ -1217,6 +1220,3 @@ def _fail(message: str, code: int) -> int:
     sys.stderr.write(f"{PROG}: error: {message}\n")
     return code
 
-
-if __name__ == "__main__":
-    sys.exit(main())

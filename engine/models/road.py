@@ -1,7 +1,7 @@
 """Bottlenecks on the ring: a traffic light and a slow zone.
 
 - **Traffic light** at cell boundary b (the stop line between cells b-1 and b; boundary 0 lies
-  between cells K-1 and 0, as for the detectors of engine.detectors), red for ``red`` steps then
+  between cells K-1 and 0, as for the detectors of engine.measure.detectors), red for ``red`` steps then
   green for ``green`` steps, the cycle shifted by ``offset``: the light is red during step t (the
   move from state t-1 to state t) when (t - 1 + offset) mod (red + green) < red. On red the stop
   line is an obstacle in the gap computation, a standing vehicle at cell b: the vehicle nearest
@@ -13,7 +13,7 @@
 
 Both act through the gap, which is exact for the rules that use the gap only as a bound on the
 new speed (the Nagel-Schreckenberg family: engine.models, ``Model.bottlenecks``). The kernel's
-layout of a road is :data:`ROAD_COLUMNS` (engine.rules reads it).
+layout of a road is :data:`ROAD_COLUMNS` (engine.kernels.zoo reads it).
 
 Must not import Qt, pyqtgraph or vdrgui.
 """
@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .schema import MAX_CELLS, MAX_STEPS, ParameterError, check_int, shown
+from engine.schema import MAX_CELLS, MAX_STEPS, ParameterError, check_int, shown
 
 # The road as the kernel reads it (int64): -1 where a feature is absent.
 ROAD_LIGHT, ROAD_RED, ROAD_GREEN, ROAD_OFFSET, ROAD_ZONE_START, ROAD_ZONE_END, ROAD_ZONE_VMAX = range(7)
@@ -90,18 +90,11 @@ class Road:
         return self.light is None and self.zone is None
 
     def check(self, params) -> None:
-        """Raise ParameterError ('light' or 'slow_zone') for what does not fit ``params``."""
-        from . import models
-
+        """Raise ParameterError ('light' or 'slow_zone') for what does not fit ``params`` on its
+        ring; whether their model takes a bottleneck at all is engine.models.check_road's
+        question (the one entry: it asks that first, then this)."""
         cells = params.cells
-        model = models.of(params)
         if not self.empty:
-            if not model.bottlenecks:
-                which = "light" if self.light is not None else "slow_zone"
-                takers = ", ".join(m.id for m in models.MODELS.values() if m.bottlenecks)
-                raise ParameterError(
-                    which, f"{model.id} takes no bottleneck (the light and slow zone act on the gap: {takers})"
-                )
             if getattr(params, "update", "parallel") != "parallel":
                 which = "light" if self.light is not None else "slow_zone"
                 raise ParameterError(which, f"needs the parallel update, not {params.update}")
@@ -128,7 +121,7 @@ class Road:
                 raise ParameterError("slow_zone", f"its vmax must be in [1, {params.vmax - 1}] (below the model's), got {z.vmax}")
 
     def vector(self) -> np.ndarray:
-        """int64[ROAD_COLUMNS], the layout engine.rules reads."""
+        """int64[ROAD_COLUMNS], the layout engine.kernels.zoo reads."""
         out = np.full(ROAD_COLUMNS, -1, np.int64)
         if self.light is not None:
             lt = self.light
@@ -177,14 +170,6 @@ def parse_road(light: str, zone: str) -> Road | None:
     if not light and not zone:
         return None
     return Road(parse_light(light) if light else None, parse_zone(zone) if zone else None)
-
-
-def road_from_texts(light: str, zone: str, params) -> Road | None:
-    """:func:`parse_road`, checked against ``params``."""
-    road = parse_road(light, zone)
-    if road is not None:
-        road.check(params)
-    return road
 
 
 def parse_light(text: str) -> TrafficLight:

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import units
+from engine import units
 
 #: The paper's four traffic regimes of the p0 = 0, p = 1 case, in order of density.
 REGIMES = (

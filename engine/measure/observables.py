@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import kernels
-from .parameters import m2_segments  # noqa: F401  (the live readout's L; decided there)
+from engine.kernels import vdr
+from engine.measure.measurement import m2_segments  # noqa: F401  (the live readout's L; decided there)
 
 #: Space-gap classes: 0..9 cells and ">= 10".
 SPACE_GAP_CLASSES = tuple(str(g) for g in range(10)) + (">=10",)
@@ -77,7 +77,7 @@ class Tally:
     def add_series(self, series: np.ndarray) -> None:
         """Add the per-step counts of a chunk (int64[n, 4]) measured with this tally's joints."""
         self.steps += series.shape[0]
-        for c in range(kernels.SERIES_COLUMNS):
+        for c in range(vdr.SERIES_COLUMNS):
             self.sums[c] += int(series[:, c].sum(dtype=np.int64))
 
     def summary(self, time_gap: str = "pre") -> Summary:
@@ -251,9 +251,9 @@ def series_table(series: np.ndarray, vehicles: int, cells: int, segments: int) -
     with np.errstate(invalid="ignore", divide="ignore"):
         n = float(vehicles) if vehicles else np.nan
         return {
-            "flow": s[:, kernels.SERIES_SUM_SPEED] / cells,
-            "speed": s[:, kernels.SERIES_SUM_SPEED] / n,
-            "m1": s[:, kernels.SERIES_ZERO_GAP] / cells,
-            "m2": s[:, kernels.SERIES_M2_NUMERATOR] / (segments * float(cells) ** 2),
-            "stopped_fraction": s[:, kernels.SERIES_STOPPED] / n,
+            "flow": s[:, vdr.SERIES_SUM_SPEED] / cells,
+            "speed": s[:, vdr.SERIES_SUM_SPEED] / n,
+            "m1": s[:, vdr.SERIES_ZERO_GAP] / cells,
+            "m2": s[:, vdr.SERIES_M2_NUMERATOR] / (segments * float(cells) ** 2),
+            "stopped_fraction": s[:, vdr.SERIES_STOPPED] / n,
         }

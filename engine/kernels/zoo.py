@@ -1,32 +1,32 @@
 """The rules of the model zoo (every model but the VDR-TCA, whose tuned kernel is
-:mod:`engine.kernels`), as Numba kernels, and their per-step measurements.
+:mod:`engine.kernels.vdr`), as Numba kernels, and their per-step measurements.
 
 One driver, :func:`advance`, steps any of them: per step it computes every vehicle's gap, calls
 the model's rule (chosen by its code, ``RULE_*``; engine.models gives each model its code and its
 parameter vector ``prm``), which sets the new speeds and moves the vehicles, then measures what was
-asked for, exactly as :func:`engine.kernels.advance` does (the same series columns, joint counts,
+asked for, exactly as :func:`engine.kernels.vdr.advance` does (the same series columns, joint counts,
 history rows and per-vehicle record), so that Simulation, runs and sweeps treat every model alike.
 
-State layout as in engine.kernels: ``x`` (int32[N]) the cells of the vehicles in ring order (the
+State layout as in engine.kernels.vdr: ``x`` (int32[N]) the cells of the vehicles in ring order (the
 leader of ``i`` is ``(i + 1) % N``), ``v`` (int32[N]) their speeds, plus ``aux`` (int32[N]), one
 integer of state per vehicle for the models that need one (the brake light of the brake-light
 model, BJH's "has waited once"). A vehicle is ``length`` cells long: it occupies x .. x + length - 1
 and its gap is the empty cells ahead of its front, g = x_leader - x - length (mod K); a lone vehicle
 has g = K - length.
 
-Randomness: the streams of engine.kernels (counter based, keyed by the run's seed). The d-th
+Randomness: the streams of engine.kernels.vdr (counter based, keyed by the run's seed). The d-th
 uniform a rule draws for vehicle ``i`` in step ``t`` is number ``c = d N + i`` of step t (for the
 random-sequential update, the j-th pick is c = j and its hop draw c = N + j). A model with one draw
 per vehicle therefore draws exactly what the VDR kernel draws: the STCA here is bit for bit the
 VDR-TCA with p0 = p. A probability p fires when the draw's bits m satisfy m < ceil(p 2**B), i.e.
-xi < p, so p = 0 never fires and p = 1 always does. engine/rules_naive.py is the pure-Python twin.
+xi < p, so p = 0 never fires and p = 1 always does. engine/kernels/zoo_naive.py is the pure-Python twin.
 
 Distance and speed: the series' first column is the distance travelled in the step (the sum of the
 vehicles' displacements), which is the sum of the new speeds for every parallel rule; for the
 random-sequential update (a vehicle may hop several times in one step) and for Cochinos' rule (a
 vehicle moves with one speed and keeps another) the two differ, and the flow is the distance.
 
-Must not import Qt, pyqtgraph or vdrgui. It uses the noise and M2 helpers of engine.kernels:
+Must not import Qt, pyqtgraph or vdrgui. It uses the noise and M2 helpers of engine.kernels.vdr:
 Numba's cache does not notice a change there, so after changing them clear the caches
 (``find . -name '*.nbi' -delete``) before testing this module.
 """
@@ -37,7 +37,7 @@ import numpy as np
 from numba import njit, types
 from numba.extending import overload
 
-from .kernels import (
+from engine.kernels.vdr import (
     _M2_PACKED_MAX_SEGMENTS,
     _M2_PACKED_MAX_VEHICLES,
     _TWO31,
@@ -57,7 +57,7 @@ from .kernels import (
     noise_scale,
     step_keys,
 )
-from .road import (
+from engine.models.road import (
     ROAD_COLUMNS,
     ROAD_GREEN,
     ROAD_LIGHT,
@@ -84,14 +84,14 @@ RULE_VE = 11  # velocity-effect model (Li, Wu, Jiang 2001)
 RULE_HS = 12  # Helbing-Schreckenberg (multi-cell)
 RULE_BL = 13  # brake-light model (Knospe et al. 2000, multi-cell)
 RULE_KKW = 14  # Kerner-Klenov-Wolf (multi-cell)
-RULE_VDR = 15  # the VDR-TCA (engine.kernels is its fast kernel; this one runs it on a road)
+RULE_VDR = 15  # the VDR-TCA (engine.kernels.vdr is its fast kernel; this one runs it on a road)
 
 # TASEP update schemes (prm[1]).
 UPDATE_PARALLEL = 0
 UPDATE_RANDOM_SEQUENTIAL = 1
 UPDATE_BACKWARD_SEQUENTIAL = 2
 
-# The per-vehicle record (the ``detail`` columns; DETAIL_COLUMNS = 3 as engine.kernels).
+# The per-vehicle record (the ``detail`` columns; DETAIL_COLUMNS = 3 as engine.kernels.vdr).
 DETAIL_GAP = 0  # the gap the rule read (the live gap for the sequential updates)
 DETAIL_V_DET = 1  # the speed before the random part of the rule
 DETAIL_CASE = 2  # the rule's case (engine.models: Model.cases), + 16 when its noise fired
@@ -111,7 +111,7 @@ HS_OPTIMAL = np.array(
 )
 
 
-# ``stream`` is the stream's code (engine.kernels.STREAM_*), or None for the fast stream known
+# ``stream`` is the stream's code (engine.kernels.vdr.STREAM_*), or None for the fast stream known
 # when the rules are compiled: the hot path (no record, fast stream) is compiled without the test
 # of the stream in the vehicle loop, which made it about 1.7 times slower.
 
@@ -217,7 +217,7 @@ def _stca(x, v, g, ncells, vmax, prm, stream, key, k1, k2, t, detail, xi_out):
 def _vdr(x, v, g, ncells, vmax, prm, stream, key, k1, k2, t, detail, xi_out):
     """The VDR-TCA's R1-R4: p' = prm[v] by the previous speed (p0 when stopped, p otherwise), R2
     v = min(v + 1, g, vmax), R3 with prob p': v = max(v - 1, 0), R4 move; the same draws as
-    engine.kernels, so bit for bit its result. Cases as the STCA's."""
+    engine.kernels.vdr, so bit for bit its result. Cases as the STCA's."""
     for i in range(x.shape[0]):
         bits = _bits(stream, key, k1, k2, t, i)
         fired = bits < _threshold(prm[v[i]], stream)
@@ -680,7 +680,7 @@ def _rule_step(rule, x, v, aux, g, dist, ncells, length, vmax, prm, stream, key,
 
 @njit(nogil=True, cache=True)
 def _road_gaps(x, g, road, t, ncells, length):
-    """The gaps the rule sees on a road (engine.road): on red the stop line is a standing vehicle
+    """The gaps the rule sees on a road (engine.models.road): on red the stop line is a standing vehicle
     for the vehicle nearest upstream of it; in the slow zone a gap is at most the zone's vmax."""
     n = x.shape[0]
     light = road[ROAD_LIGHT]
@@ -736,11 +736,11 @@ def advance(
 ):
     """Advance the ring by ``nsteps`` steps of ``rule`` (``RULE_*``), measuring each step.
 
-    The arguments are those of :func:`engine.kernels.advance` with, instead of the noise table,
+    The arguments are those of :func:`engine.kernels.vdr.advance` with, instead of the noise table,
     ``rule``, ``aux`` (int32[N], the rule's per-vehicle state), ``length`` (cells per vehicle)
     and ``prm`` (float64[:], the rule's parameters in the order its function documents). The
-    series columns are those of engine.kernels, the first being the distance travelled; the
-    detail columns are ``DETAIL_*`` of this module. ``road`` (int64[ROAD_COLUMNS], engine.road)
+    series columns are those of engine.kernels.vdr, the first being the distance travelled; the
+    detail columns are ``DETAIL_*`` of this module. ``road`` (int64[ROAD_COLUMNS], engine.models.road)
     holds the bottlenecks: the rule sees the gaps they leave, the measurements the vehicles' own.
     """
     n = x.shape[0]

@@ -2,7 +2,7 @@
 
 :func:`load_sweep` checks every member's declared size before anything is decompressed, then the
 parameters, then every array's dtype and shape against them, and refuses anything else with
-:class:`engine.formats.FileFormatError`, one line saying why; nothing is unpickled.
+:class:`engine.files.formats.FileFormatError`, one line saying why; nothing is unpickled.
 
 Must not import Qt, pyqtgraph or vdrgui.
 """
@@ -18,8 +18,8 @@ import zipfile
 
 import numpy as np
 
-from . import __version__
-from .formats import (
+from engine import __version__
+from engine.files.formats import (
     MAX_JSON_BYTES,
     FileFormatError,
     checked_fields,
@@ -32,14 +32,13 @@ from .formats import (
     sweep_spec_from_dict,
     sweep_spec_to_dict,
 )
-from .kinds import SWEEP_KINDS
-from .observables import SCALARS, SPACE_GAP_CLASSES, TIME_GAP_CLASSES
-from .schema import shown
-from .sweep.backends import BACKEND_OPTIONS
-from .sweep.result import SweepResult
+from engine.kinds import SWEEP_KINDS
+from engine.measure.observables import SCALARS, SPACE_GAP_CLASSES, TIME_GAP_CLASSES
+from engine.schema import BACKEND_OPTIONS, shown
+from engine.sweep.result import SweepResult
 
 _SWEEP_META = ("version", "elapsed", "base", "vehicles", "measurement", "curves", "replicas")
-#: The spec's parts a sweep has only when it uses them (engine.formats.sweep_spec_to_dict): its
+#: The spec's parts a sweep has only when it uses them (engine.files.formats.sweep_spec_to_dict): its
 #: bottlenecks. (Local points, ``local_tiles``, are not kept: :func:`check_saveable` refuses them.)
 _SWEEP_OPTIONAL = ("road",)
 #: Largest uncompressed member of a saved sweep, and all members together; the parameters (meta).
@@ -61,7 +60,7 @@ def _sweep_meta(meta) -> tuple:
         checked_text(meta["name"], "meta.name", 1000)
     spec = sweep_spec_from_dict({k: meta[k] for k in (*_SWEEP_META[2:], *_SWEEP_OPTIONAL) if k in meta}, "meta")
     if meta.get("phase") is not None and not isinstance(meta["phase"], dict):
-        refuse("meta.phase", "a phase diagram's spec (engine.phase.phase_of_meta reads it)", meta["phase"])
+        refuse("meta.phase", "a phase diagram's spec (engine.sweep.phase.phase_of_meta reads it)", meta["phase"])
     return spec, elapsed, _backend_meta(meta["backend"]) if "backend" in meta else None
 
 
@@ -107,7 +106,7 @@ def save_sweep_bytes(result, extra_meta: dict | None = None) -> bytes:
     """A whole sweep result (arrays and spec) as npz bytes, to be re-opened by :func:`load_sweep`.
 
     ``extra_meta`` may give ``kind`` (one of :data:`SWEEP_KINDS`), ``name`` (a string) and
-    ``phase`` (``engine.phase.phase_spec_to_dict`` of the phase diagram whose sweep this is); where
+    ``phase`` (``engine.sweep.phase.phase_spec_to_dict`` of the phase diagram whose sweep this is); where
     the sweep ran (``result.backend``) is kept when it is known."""
     meta = {"version": __version__, "elapsed": result.elapsed, **sweep_spec_to_dict(result.spec)}
     if result.backend is not None:

@@ -6,7 +6,7 @@ A :class:`PhaseSpec` is one :class:`~engine.sweep.spec.SweepSpec` whose curves a
 x value x y value x branch (:meth:`PhaseSpec.curve`), so it runs on every compute backend with the
 seeds of any sweep (``point_seed(root, curve, point, replica)``): a phase diagram is the same bit
 for bit on threads, on one or many Dask workers, and any of its cells or points can be re-run on
-its own. :func:`cell_values` reduces one cell's curves (engine.analysis does the fitting), and
+its own. :func:`cell_values` reduces one cell's curves (engine.measure.analysis does the fitting), and
 :class:`PhaseMaps` holds every cell's values as maps that fill in as cells finish.
 
 Must not import Qt, pyqtgraph or vdrgui.
@@ -15,16 +15,18 @@ Must not import Qt, pyqtgraph or vdrgui.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
 
-from . import analysis, models, units
-from .parameters import INITIAL_CONDITIONS, Measurement, ModelParameters, RuleParameters
-from .road import Road
-from .schema import PHASE, ParameterError, shown
-from .sweep.spec import FAMILY_KEYS, MAX_POINTS, MAX_RUNS, Curve, SweepSpec, check_family_value
+from engine import models, units
+from engine.measure import analysis
+from engine.measure.measurement import Measurement
+from engine.models import INITIAL_CONDITIONS, ModelParameters, RuleParameters
+from engine.models.road import Road
+from engine.schema import PHASE, ParameterError, shown
+from engine.sweep.spec import FAMILY_KEYS, MAX_POINTS, MAX_RUNS, Curve, SweepSpec, check_family_value
 
 #: Parameters a phase diagram's axes may vary: the family parameters but the model and the start
 #: (the branches are the starts).
@@ -74,7 +76,7 @@ QUANTITIES = (
     ),
     Quantity(
         "wave_speed", "Backward wave speed", "cells/step",
-        "the slope of the congested branch q(k) beyond the capacity (engine.analysis.congested_wave_speed)",
+        "the slope of the congested branch q(k) beyond the capacity (engine.measure.analysis.congested_wave_speed)",
     ),
     Quantity("wave_speed_kmh", "Backward wave speed", "km/h", "the wave speed in km/h (the model's cells)"),
     Quantity(
@@ -127,7 +129,7 @@ def parse_axis(text: str, option: str = "axis") -> Axis:
         raise ParameterError(option, f"expected NAME=START:STOP:COUNT or NAME=V1,V2,...; got {shown(text)}")
     if name not in AXIS_KEYS:
         raise ParameterError(option, f"an axis varies one of {', '.join(AXIS_KEYS)}, not {shown(name)}")
-    integer = name == "vmax" or _is_int_parameter(name)
+    integer = name == "vmax" or is_int_parameter(name)
     try:
         if ":" in values:
             parts = values.split(":")
@@ -161,7 +163,7 @@ def parse_axis(text: str, option: str = "axis") -> Axis:
         raise ParameterError(option, f"{name} {reason}" if reason.startswith("must") else reason) from None
 
 
-def _is_int_parameter(name: str) -> bool:
+def is_int_parameter(name: str) -> bool:
     return any(name in m.fields and m.fields[name].type == "int" for m in models.MODELS.values())
 
 
@@ -278,7 +280,7 @@ def cell_sweep(result, spec: PhaseSpec, ix: int, iy: int):
     ``len(spec.branches)`` curves, labelled by their starts; the runs, seeds and completion of
     ``result``'s curves ``spec.curve(ix, iy, b)``), to draw as any fundamental diagram. Curve
     ``b`` of it is curve ``spec.curve(ix, iy, b)`` of ``result``."""
-    from .sweep.result import SweepResult
+    from engine.sweep.result import SweepResult
 
     first = spec.curve(ix, iy, 0)
     cells = slice(first, first + len(spec.branches))
@@ -341,7 +343,7 @@ class PhaseMaps:
     reduced at once."""
 
     def __init__(self, spec: PhaseSpec, result=None):
-        from .sweep.result import SweepResult
+        from engine.sweep.result import SweepResult
 
         self.spec = spec
         self.result = SweepResult.empty(spec.sweep) if result is None else result
@@ -368,164 +370,3 @@ class PhaseMaps:
     @property
     def complete(self) -> bool:
         return bool(self.done.all())
-
-
-def phase_rows(spec: PhaseSpec, maps: PhaseMaps) -> tuple[list[str], list[list]]:
-    """The long-format table of a phase diagram: one row per finished cell and quantity, columns
-    ``<x name>, <y name>, quantity, value, unit`` (x-major, then y, then QUANTITIES' order)."""
-    columns = [spec.x.name, spec.y.name, "quantity", "value", "unit"]
-    rows = []
-    for ix, xv in enumerate(spec.x.values):
-        for iy, yv in enumerate(spec.y.values):
-            if not maps.done[ix, iy]:
-                continue
-            for q in QUANTITIES:
-                rows.append([xv, yv, q.name, maps.maps[q.name][ix, iy], q.unit])
-    return columns, rows
-
-
-def phase_csv(spec: PhaseSpec, maps: PhaseMaps) -> str:
-    from .formats import csv_text
-
-    return csv_text(*phase_rows(spec, maps))
-
-
-def phase_sidecar(spec: PhaseSpec, maps: PhaseMaps, command=None, threads=None, backend=None) -> dict:
-    """The sidecar of a phase diagram: the sweep's (engine.formats.sweep_sidecar: every curve's
-    parameters and seeds, the backend) with the phase's own spec, its quantities and which cells
-    finished."""
-    from .formats import sweep_sidecar
-
-    doc = sweep_sidecar(maps.result, command, threads, "phase", backend=backend)
-    doc["phase"] = phase_spec_to_dict(spec)
-    doc["curve_rule"] = (
-        "curve of cell (ix, iy) and branch b = (ix * len(y.values) + iy) * len(branches) + b; "
-        "its rows in NAME.points.csv have that curve"
-    )
-    doc["quantities"] = {q.name: {"label": q.label, "unit": q.unit, "meaning": q.meaning} for q in QUANTITIES}
-    doc["cells_done"] = int(maps.done.sum())
-    doc["cells"] = int(maps.done.size)
-    return doc
-
-
-def write_phase(files, path, spec: PhaseSpec, maps: PhaseMaps, command=None, threads=None, backend=None):
-    """Write a phase diagram's files into ``files`` (an open ``engine.outputs.AtomicOutputs``):
-    the long table at ``path`` (:func:`phase_csv`), every cell's sweep beside it as
-    ``NAME.points.csv`` (``engine.formats.sweep_csv``) and the sidecar (:func:`phase_sidecar`):
-    what ``vdr-tca phase --out PATH`` writes and the app exports. Returns the points' path."""
-    from .formats import local_path, sweep_csv
-    from .outputs import sidecar_path
-
-    points = local_path(path, "points")
-    files.write_text(path, phase_csv(spec, maps))
-    files.write_text(points, sweep_csv(maps.result))
-    files.write_sidecar(sidecar_path(path), phase_sidecar(spec, maps, command, threads, backend=backend))
-    return points
-
-
-def check_saveable(spec: PhaseSpec) -> None:
-    """Whether :func:`save_phase_bytes` can save (and :func:`load_phase` re-open) a phase
-    diagram of ``spec``: a ValueError saying why not, before any run."""
-    from .saved_sweeps import check_saveable as check_sweep
-
-    check_sweep(spec.sweep, {"phase": phase_spec_to_dict(spec)})
-    phase_spec_from_dict(phase_spec_to_dict(spec), "meta.phase")
-
-
-def save_phase_bytes(spec: PhaseSpec, result, name: str = "") -> bytes:
-    """A whole phase diagram (its sweep's arrays and both specs) as npz bytes: a saved sweep
-    (engine.saved_sweeps) whose meta holds ``phase``; :func:`load_phase` and the app re-open it."""
-    from .saved_sweeps import save_sweep_bytes
-
-    return save_sweep_bytes(result, {"phase": phase_spec_to_dict(spec), **({"name": name} if name else {})})
-
-
-def phase_of_meta(meta: dict, result) -> PhaseSpec | None:
-    """The phase diagram a saved sweep holds (``engine.saved_sweeps.load_sweep(...,
-    with_meta=True)``: its meta's ``phase``), or None for a plain sweep; FileFormatError when the
-    phase's cells are not the sweep's curves. ``result.spec`` becomes the phase's sweep (the same
-    runs, in the phase's order)."""
-    from .formats import FileFormatError
-
-    if meta.get("phase") is None:
-        return None
-    spec = phase_spec_from_dict(meta["phase"], "meta.phase")
-    if replace(spec.sweep, group=0) != replace(result.spec, group=0):
-        raise FileFormatError("meta.phase: the phase diagram's cells are not the sweep's curves")
-    result.spec = spec.sweep
-    return spec
-
-
-def load_phase(path) -> tuple[PhaseSpec, PhaseMaps]:
-    """Re-open a phase diagram saved by :func:`save_phase_bytes` (``vdr-tca phase --save``):
-    FileFormatError, one line, for anything else (a plain saved sweep included)."""
-    from .formats import FileFormatError
-    from .saved_sweeps import load_sweep
-
-    result, meta = load_sweep(path, with_meta=True)
-    try:
-        spec = phase_of_meta(meta, result)
-    except FileFormatError as exc:
-        raise FileFormatError(f"{path}: not a saved phase diagram: {exc}") from None
-    if spec is None:
-        raise FileFormatError(f"{path}: a saved sweep, not a phase diagram")
-    return spec, PhaseMaps(spec, result)
-
-
-def phase_spec_to_dict(spec: PhaseSpec) -> dict:
-    from .formats import measurement_to_dict, params_to_dict
-
-    return {
-        "base": params_to_dict(spec.base),
-        "vehicles": list(spec.vehicles),
-        "x": {"name": spec.x.name, "values": list(spec.x.values)},
-        "y": {"name": spec.y.name, "values": list(spec.y.values)},
-        "measurement": measurement_to_dict(spec.measurement),
-        "branches": list(spec.branches),
-        "replicas": spec.replicas,
-        "tolerance": spec.tolerance,
-        **({} if spec.road is None else {"road": spec.road.to_dict()}),
-    }
-
-
-def phase_spec_from_dict(d: dict, where: str = "phase") -> PhaseSpec:
-    """The inverse of :func:`phase_spec_to_dict`, strict (FileFormatError naming the field)."""
-    from .formats import (
-        FileFormatError,
-        checked_fields,
-        checked_int,
-        checked_list,
-        checked_number,
-        checked_text,
-        measurement_from_dict,
-        params_from_dict,
-        road_from_dict,
-    )
-
-    checked_fields(
-        d, where, ("base", "vehicles", "x", "y", "measurement", "branches", "replicas", "tolerance"), ("road",)
-    )
-    try:
-        base = params_from_dict(d["base"], f"{where}.base")
-        vehicles = tuple(
-            checked_int(n, f"{where}.vehicles") for n in checked_list(d["vehicles"], f"{where}.vehicles", MAX_POINTS)
-        )
-        axes = []
-        for name in ("x", "y"):
-            at = f"{where}.{name}"
-            checked_fields(d[name], at, ("name", "values"))
-            key = models.parameter_name(checked_text(d[name]["name"], f"{at}.name", 100))
-            values = checked_list(d[name]["values"], f"{at}.values", MAX_AXIS_VALUES)
-            conv = checked_int if key == "vmax" or _is_int_parameter(key) else checked_number
-            axes.append(Axis(key, tuple(conv(v, f"{at}.values") for v in values)))
-        branches = tuple(
-            checked_text(b, f"{where}.branches", 100) for b in checked_list(d["branches"], f"{where}.branches", 10)
-        )
-        road = road_from_dict(d["road"], f"{where}.road") if d.get("road") is not None else None
-        return PhaseSpec(
-            base, vehicles, axes[0], axes[1], measurement_from_dict(d["measurement"], f"{where}.measurement"),
-            branches=branches, replicas=checked_int(d["replicas"], f"{where}.replicas"), road=road,
-            tolerance=checked_number(d["tolerance"], f"{where}.tolerance"),
-        )  # fmt: skip
-    except ParameterError as exc:
-        raise FileFormatError(f"{where}.{exc.name}: {exc.reason}") from None

@@ -4,7 +4,7 @@ Owns the ring's geometry (:class:`RingRaster`: which pixel shows which cell, whe
 boundary or a cell's centre lies on screen, which cell a point is on), the frames of a run (coded
 images: the uint8 time-space codes 0 empty and 1 + v, plus the codes :data:`BACKGROUND`,
 :data:`SEPARATOR` and :data:`MARK`, coloured by :func:`frame_palette`, the engine's one palette,
-engine.palette) and the writing of a video file (:func:`write_video`). The app's ring view draws
+engine.render.palette) and the writing of a video file (:func:`write_video`). The app's ring view draws
 with the same raster and palette (vdrgui.ring_view).
 
 The ring: cell 0 at the top, cells in clockwise order, so vehicles (which move to higher cells)
@@ -14,7 +14,7 @@ vehicle of several cells has every cell of its body coded 1 + v (engine.simulati
 as one arc of its length; a thin separator at the leading edge of each vehicle's front cell
 (:data:`SEPARATOR`) tells the vehicles of a jam apart where a cell is at least
 :data:`SEPARATOR_MIN_PX` pixels long. A ring with more cells than its circumference has pixels is
-drawn coarse (``factor`` cells a slot, engine.diagram.coarse_rows: the mean speed of the
+drawn coarse (``factor`` cells a slot, engine.measure.diagram.coarse_rows: the mean speed of the
 vehicles in it).
 
 The command line's entry (``vdr-tca run ... --video out.mp4`` calls it)::
@@ -38,7 +38,7 @@ which ``vdr-tca run --video`` asks before its run) is a ``ValueError`` with a on
 before anything runs. ``progress(done, total)`` is called after every frame, ``should_stop()``
 before every frame: True stops the recording with :class:`engine.runs.Cancelled` and leaves no
 file (the video is written to a temporary part beside the target and renamed at the end,
-engine.outputs). Returns a :class:`Recording` (path, frames, width, height, fps).
+engine.files.atomic). Returns a :class:`Recording` (path, frames, width, height, fps).
 
 Numpy (Pillow to write text and GIFs, imageio-ffmpeg for MP4): must not import Qt, pyqtgraph or vdrgui.
 """
@@ -55,11 +55,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .diagram import coarse_rows
-from .outputs import AtomicOutputs, OutputPathError, check_output_path
-from .palette import lookup_table
-from .runs import Cancelled
-from .simulation import Simulation, chunk_steps, step_count
+from engine.files.atomic import AtomicOutputs, OutputPathError, check_output_path
+from engine.measure.diagram import coarse_rows
+from engine.render.palette import lookup_table
+from engine.runs import Cancelled
+from engine.simulation import Simulation, chunk_steps, step_count
 
 #: Codes of a frame beyond the time-space codes (0, 1 + v for v <= 30): the ring's surroundings
 #: and rows not yet reached, the line between two vehicles, a detector's mark.
@@ -106,7 +106,7 @@ def fps_note(fps: float) -> str:
 
 
 def frame_palette(vmax: int) -> np.ndarray:
-    """uint8[256, 3]: the colour of every code of a frame (engine.palette's, and the three above)."""
+    """uint8[256, 3]: the colour of every code of a frame (engine.render.palette's, and the three above)."""
     pal = lookup_table(vmax)[:, :3].copy()
     pal[BACKGROUND], pal[SEPARATOR], pal[MARK] = BACKGROUND_RGB, SEPARATOR_RGB, MARK_RGB
     return pal
@@ -281,10 +281,10 @@ def _short(value) -> str:
 
 def caption(params, road=None) -> str:
     """What a video's frames say of the run: the model and its parameters, e.g. ``VDR-TCA  K=300
-    k=0.167  vmax=5  p0=0.5  p=0.01  seed=42`` (and the bottlenecks of ``road``, engine.road).
+    k=0.167  vmax=5  p0=0.5  p=0.01  seed=42`` (and the bottlenecks of ``road``, engine.models.road).
     The one text of the videos of ``vdr-tca run --video``, :func:`record_run` and the app's
     File > Export video."""
-    from . import models
+    from engine import models
 
     model = models.of(params)
     parts = [model.name, f"K={params.cells}", f"k={params.vehicles / params.cells:.3g}", f"vmax={params.vmax}"]
@@ -378,7 +378,7 @@ def ring_frames(
 
 def timespace_shape(cells: int, steps: int, *, max_width: int = 1024, max_height: int = 1080) -> dict:
     """How :func:`timespace_frames` lays out ``steps`` + 1 rows of ``cells`` cells: ``factor``
-    cells a column (engine.diagram.coarse_rows), ``every_row`` steps a row, ``scale_x`` /
+    cells a column (engine.measure.diagram.coarse_rows), ``every_row`` steps a row, ``scale_x`` /
     ``scale_y`` pixels a column / row, and the (even) ``width`` and ``height``."""
     factor = max(1, -(-cells // max_width))
     columns = -(-cells // factor)

@@ -3,7 +3,7 @@ reading of the files it reads back.
 
 Every CSV has one plain header row and loads with ``pandas.read_csv`` or
 ``numpy.genfromtxt(names=True)`` without options. Beside ``name.csv`` lies the sidecar ``name.json``
-with every parameter, the seeds and the package version (:mod:`engine.outputs` adds the size and
+with every parameter, the seeds and the package version (:mod:`engine.files.atomic` adds the size and
 SHA-256 of every file written with it).
 
 Owns: the column lists and rows of the series, sweep, histogram and time-space CSVs; the sidecar
@@ -13,7 +13,7 @@ time-space npz; parameters, measurement and sweep spec to and from dicts; strict
 every loader and :class:`FileFormatError` (a ``ValueError``), the one error a loader raises, one
 line saying why.
 
-Writes no file (that is :mod:`engine.outputs`). Must not import Qt, pyqtgraph or vdrgui.
+Writes no file (that is :mod:`engine.files.atomic`). Must not import Qt, pyqtgraph or vdrgui.
 """
 
 from __future__ import annotations
@@ -29,11 +29,20 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__, models, units
-from .observables import SCALARS, SERIES
-from .parameters import MAX_VMAX, Measurement, ModelParameters, NoiseRamp, RuleParameters
-from .schema import ParameterError, shown
-from .sweep.spec import FAMILY_KEYS, MAX_POINTS, MAX_RUNS, Curve, SweepSpec, check_family_value, family_type
+from engine import __version__, models, units
+from engine.measure.measurement import Measurement
+from engine.measure.observables import SCALARS, SERIES
+from engine.models import MAX_VMAX, ModelParameters, NoiseRamp, RuleParameters
+from engine.schema import ParameterError, shown
+from engine.sweep.spec import (
+    FAMILY_KEYS,
+    MAX_POINTS,
+    MAX_RUNS,
+    Curve,
+    SweepSpec,
+    check_family_value,
+    family_type,
+)
 
 #: The columns of a sweep CSV, in order (docs/conventions.md), before the optional ``*_sem`` columns.
 #: A sweep point's columns: where it is, then each statistic (observables.SCALARS), followed by
@@ -446,7 +455,7 @@ def history_npz_arrays(history: np.ndarray, params: ModelParameters, first_step:
     }
 
 
-# -- local measurements (engine.detectors) ---------------------------------------------------------
+# -- local measurements (engine.measure.detectors) ---------------------------------------------------------
 def table_csv_lines(table: dict, columns, rows: int = 1 << 16):
     """A table of equal-length columns (name -> array) as CSV text in pieces (the header first)."""
     yield ",".join(columns) + "\n"
@@ -458,8 +467,8 @@ def table_csv_lines(table: dict, columns, rows: int = 1 << 16):
 
 
 def detector_table(readings: dict, params) -> dict:
-    """The point detectors' readings with the real-unit columns (engine.detectors.POINT_COLUMNS)."""
-    from .detectors import POINT_COLUMNS
+    """The point detectors' readings with the real-unit columns (engine.measure.detectors.POINT_COLUMNS)."""
+    from engine.measure.detectors import POINT_COLUMNS
 
     cell_m = models.of(params).cell_length_m
     out = {name: readings[name] for name in POINT_COLUMNS if name in readings}
@@ -471,7 +480,7 @@ def detector_table(readings: dict, params) -> dict:
 
 def tile_table(tiles: dict) -> dict:
     """The Edie tiles as a long table, one row per tile, time tile by time tile."""
-    from .detectors import TILE_COLUMNS
+    from engine.measure.detectors import TILE_COLUMNS
 
     return {name: np.asarray(tiles[name]).ravel() for name in TILE_COLUMNS}
 
@@ -517,7 +526,7 @@ def local_path(out, kind: str) -> Path:
 def local_table(kind: str, params, points=None, tiles=None, records=None) -> tuple[dict, dict]:
     """The table of one kind of local measurement (``Detectors.points()``, ``tiles()`` or
     ``records()``; None: nothing measured, no rows) and what each of its columns holds."""
-    from .detectors import POINT_COLUMNS, RECORD_COLUMNS, TILE_COLUMNS
+    from engine.measure.detectors import POINT_COLUMNS, RECORD_COLUMNS, TILE_COLUMNS
 
     if kind == "detectors":
         table, columns = (None if points is None else detector_table(points, params)), POINT_COLUMNS
@@ -662,7 +671,7 @@ def sweep_spec_to_dict(spec) -> dict:
 
 def road_from_dict(d, where: str = "road"):
     """The inverse of ``Road.to_dict``, strict (:class:`FileFormatError` naming the field)."""
-    from .road import Road, SlowZone, TrafficLight
+    from engine.models.road import Road, SlowZone, TrafficLight
 
     checked_fields(d, where, ("light", "slow_zone"))
     light = zone = None

@@ -7,7 +7,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .formats import (
+from engine.files.atomic import AtomicOutputs, sidecar_path
+from engine.files.formats import (
     histogram_csv,
     history_npz_arrays,
     params_to_dict,
@@ -16,8 +17,7 @@ from .formats import (
     sweep_sidecar,
     timespace_csv,
 )
-from .kinds import Kind
-from .outputs import AtomicOutputs, sidecar_path
+from engine.kinds import Kind
 
 
 def experiment_files(exp, outdir) -> list[Path]:

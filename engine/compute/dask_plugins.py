@@ -1,8 +1,8 @@
 """What a Dask backend installs on its workers: :class:`WarmUp`, a ``distributed.WorkerPlugin``
 that loads (or compiles) the engine's kernels once per worker process, on the workers there when
 it is registered and on every worker that joins later (a batch job that starts late, a worker its
-nanny restarted). Registered by :class:`engine.sweep.backends.DaskBackend` and by ``vdr-tca
-cluster`` (engine.cluster).
+nanny restarted). Registered by :class:`engine.compute.backends.DaskBackend` and by ``vdr-tca
+cluster`` (engine.compute.cluster).
 
 Imports ``distributed``: imported only where a Dask backend is made, never by the engine alone.
 
@@ -17,7 +17,7 @@ import time
 
 from distributed import WorkerPlugin
 
-from .. import __version__
+from engine import __version__
 
 
 def plugin_name(zoo: bool) -> str:
@@ -50,7 +50,7 @@ class WarmUp(WorkerPlugin):
 
 def warm_kernels(zoo: bool) -> None:
     """On a worker: load (or compile) the kernels once, so no task waits for them."""
-    from .. import warm_up
+    from engine import warm_up
 
     warm_up(zoo=zoo)
 

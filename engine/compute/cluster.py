@@ -2,7 +2,7 @@
 
 A jobqueue cluster is a Dask scheduler in this process (on the login node) and ``--jobs`` batch
 jobs, each running ``--processes`` Dask workers that connect back to it; sweeps run on it from
-another shell with ``vdr-tca sweep ... --scheduler ADDRESS`` (engine.sweep.backends.connect).
+another shell with ``vdr-tca sweep ... --scheduler ADDRESS`` (engine.compute.backends.connect).
 
 The options of :data:`engine.schema.CLUSTER` override the Dask config (``jobqueue.SYSTEM.*``: read
 by dask from ~/.config/dask/jobqueue.yaml and ``$DASK_CONFIG``, and from ``--config FILE``, which
@@ -24,7 +24,7 @@ import signal
 import threading
 from pathlib import Path
 
-from .schema import BATCH_SYSTEMS, CLUSTER, ParameterError, shown
+from engine.schema import BATCH_SYSTEMS, CLUSTER, ParameterError, shown
 
 CLUSTER_EXTRA = "pip install 'vdr-tca-explorer[cluster]'"
 
@@ -135,7 +135,7 @@ def cluster_options(
     """The keywords of dask-jobqueue's cluster class for ``system``, from the options (checked:
     ParameterError naming the option's field) over the Dask config; the worker environment
     ``WORKER_ENV`` is exported by lines after the config's ``job-script-prologue``."""
-    from .sweep.backends import QUIET_SCHEDULER, WORKER_ENV
+    from engine.compute.backends import QUIET_SCHEDULER, WORKER_ENV
 
     if system not in BATCH_SYSTEMS:
         raise ParameterError("system", f"must be one of {', '.join(BATCH_SYSTEMS)}, got {shown(system)}")
@@ -199,7 +199,7 @@ def import_jobqueue():
     """dask_jobqueue, or BackendError naming the ``cluster`` extra. Its import replaces the
     SIGINT handler (dask_jobqueue.runner: Ctrl-C becomes ``sys.exit()``): the one before is put
     back, so that Ctrl-C stays a KeyboardInterrupt."""
-    from .sweep.backends import BackendError
+    from engine.compute.backends import BackendError
 
     main = threading.current_thread() is threading.main_thread()
     handler = signal.getsignal(signal.SIGINT) if main else None
@@ -222,7 +222,7 @@ def make_cluster(system: str, options: dict):
     """dask-jobqueue's cluster for ``system`` with ``options`` (:func:`cluster_options`): its
     scheduler runs in this process; no job is submitted yet (``cluster.scale(jobs=N)``).
     BackendError on one line when dask-jobqueue refuses the options or the port is taken."""
-    from .sweep.backends import BackendError
+    from engine.compute.backends import BackendError
 
     jobqueue = import_jobqueue()
     cls = getattr(jobqueue, CLASSES[system])
@@ -239,7 +239,7 @@ def submit_jobs(cluster, jobs: int) -> None:
     """Submit ``jobs`` jobs of ``cluster`` and wait for the submit commands: a refusal (a bad
     account or queue) raises BackendError with the command's own error, on one line. (dask's
     ``cluster.scale(jobs=N)`` submits them in the background, where a refusal is only logged.)"""
-    from .sweep.backends import BackendError
+    from engine.compute.backends import BackendError
 
     async def submit():
         while len(cluster.worker_spec) < jobs:

@@ -2,7 +2,7 @@
 
 This module is the only place where the rules live (:func:`_rule_r2`, :func:`_rule_r3`, the R4
 wrap in :func:`_move`) and the noise streams (:func:`uniform_bits`, :func:`fast_bits`). Kernels
-are private to the engine: they assume clean, validated input (see :mod:`engine.parameters`) and
+are private to the engine: they assume clean, validated input (see :mod:`engine.models`) and
 write into preallocated arrays.
 
 State layout: ``x`` (int32[N]) are the cells of the vehicles in ring order, i.e. the leader of
@@ -24,14 +24,14 @@ Two streams (``stream``; ``ModelParameters.rng``):
   xi = m / 2**53 (the stream of the first releases).
 
 R3 fires when xi < p', tested exactly on integers as m < ceil(p' * 2**B) (B = 31 or 53), so
-p' = 0 never fires and p' = 1 always does. engine/naive.py re-implements both streams.
+p' = 0 never fires and p' = 1 always does. engine/kernels/vdr_naive.py re-implements both streams.
 
 Each step is one fused pass for the gaps and R1-R4 (which also counts the zero gaps the step
 starts from: M1 of the step before), then only the measurements asked for: the joint (speed,
 gap) counts (a scatter), M2's segment counts, the history row.
 
 Must not import Qt, pyqtgraph or vdrgui; keep every helper the kernels call in this module
-(Numba's cache does not see changes across modules). engine.rules (the model zoo) imports the noise
+(Numba's cache does not see changes across modules). engine.kernels.zoo (the model zoo) imports the noise
 and M2 helpers from here: after changing them, clear Numba's cache (``find . -name '*.nbi'
 -delete``) so that its kernels are compiled again.
 """
@@ -58,7 +58,7 @@ DETAIL_COLUMNS = 3
 _TWO53 = 9007199254740992.0
 _TWO31 = 2147483648.0
 
-# Noise streams (the ``stream`` argument of the kernels; engine.parameters.NOISE_STREAMS).
+# Noise streams (the ``stream`` argument of the kernels; engine.models.NOISE_STREAMS).
 STREAM_FAST = 0
 STREAM_REFERENCE = 1
 
@@ -539,11 +539,11 @@ def _add_copies(joint, copies):
 
 
 
-# -- local measurements: the per-step hooks of engine.detectors (which defines what they measure
+# -- local measurements: the per-step hooks of engine.measure.detectors (which defines what they measure
 # and owns their state; these fill it in while the vehicles move) ------------------------------
 # ``local`` = (meta int64[LOCAL_META], points int64[D, 2] (each detector's boundary and nearest
 # upstream vehicle), times float64[D, 2] (its last crossing's time and clearing time),
-# windows float64[W, D, engine.detectors.ACC_COLUMNS], records float64[R, REC_COLUMNS],
+# windows float64[W, D, engine.measure.detectors.ACC_COLUMNS], records float64[R, REC_COLUMNS],
 # time_spent float64[WT, X], distance float64[WT, X], inverse float64[reach + 1]: 1 / d for a
 # displacement d, column int32[K]: the tile column of each cell, divisions saved); no rows: not
 # measured.
@@ -553,7 +553,7 @@ LM_WINDOW, LM_RECORDS, LM_OVERFLOW, LM_TILE_CELLS, LM_TILE_STEPS, LM_TILE_EXACT 
 LM_W, LM_W_LEFT, LM_ROW, LM_ROW_LEFT = range(6, 10)
 LOCAL_META = 10
 PT_BOUNDARY, PT_UP = range(2)
-# The columns of a detector's window sums and of a per-vehicle record (engine.detectors reads them).
+# The columns of a detector's window sums and of a per-vehicle record (engine.measure.detectors reads them).
 ACC_COUNT, ACC_SPEED, ACC_INVERSE_SPEED, ACC_SPEED_SQUARED, ACC_OCCUPIED = range(5)
 ACC_COLUMNS = 5
 REC_DETECTOR, REC_TIME, REC_STEP, REC_VEHICLE, REC_SPEED, REC_GAP, REC_HEADWAY, REC_TIME_GAP = range(8)
@@ -748,7 +748,7 @@ def advance(
     xi_out : float64[N] or float64[0]
         The xi drawn for each vehicle in the last step performed; filled together with ``detail``.
     local : tuple
-        The local measurements' state (engine.detectors; see :func:`local_after`), filled in
+        The local measurements' state (engine.measure.detectors; see :func:`local_after`), filled in
         every step; :func:`empty_local` for none.
     """
     n = x.shape[0]

@@ -1,0 +1,11 @@
+"""The Numba kernels, private to the engine: they assume validated input and are reached through
+engine.simulation.Simulation, engine.runs.run and engine.sweep.runner.run_sweep.
+
+    vdr         the VDR-TCA's rules R1-R4, both noise streams, the per-step measurements, M2,
+                the joint counts and the local detectors' hook (local_after)
+    vdr_naive   its pure-Python twin, for the tests (bit for bit)
+    zoo         the zoo's driver and one function per rule (engine.models.zoo names them)
+    zoo_naive   their pure-Python twins
+
+Importing this package loads nothing; the modules load numba.
+"""

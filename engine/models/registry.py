@@ -1,0 +1,205 @@
+"""The model registry: every model the explorer runs, by id (the VDR-TCA first, then the zoo),
+and what works across models: look one up (:func:`get`, :func:`of`), convert one model's
+parameters to another's (:func:`convert`), the model choice as a field, every spelling of a
+parameter's name. The command line (``--model``), the docks, presets, saved sweeps and sidecars
+carry a model's id; files written without one are the VDR-TCA's (:data:`DEFAULT_MODEL`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from engine.models.model import COMMON_FIELDS, Model
+from engine.models.vdr import VDR_TCA, ModelParameters
+from engine.models.zoo import ZOO, RuleParameters
+from engine.schema import (
+    CLUSTER,
+    COMMAND,
+    COMPUTE,
+    DETECTORS,
+    FORMS,
+    LIVE,
+    MEASUREMENT,
+    PHASE,
+    ROAD,
+    SWEEP,
+    VIDEO,
+    Field,
+    ParameterError,
+    Schema,
+    shown,
+)
+
+#: Every model, by id.
+MODELS: dict[str, Model] = {m.id: m for m in (VDR_TCA, *ZOO)}
+
+#: The model of a file or a command that names none.
+DEFAULT_MODEL = VDR_TCA.id
+
+
+def _parameter_names() -> dict[str, str]:
+    """Every spelling of a parameter -> its name: the name (``lam``, ``p_t``), the option
+    (``--lambda``, ``--p-t``) with or without its dashes, and the option's words joined by ``_``
+    (``p_t``), from every model's schema."""
+    out: dict[str, str] = {"model": "model"}
+    for m in MODELS.values():
+        for f in m.fields:
+            out.setdefault(f.name, f.name)
+        for f in m.fields:
+            if f.option:
+                word = f.option.lstrip("-")
+                for spelling in (f.option, word, word.replace("-", "_")):
+                    out.setdefault(spelling, f.name)
+    return out
+
+
+def parameter_name(text: str) -> str:
+    """The parameter ``text`` names in any spelling :func:`_parameter_names` knows (``lambda``,
+    ``--lambda`` -> ``lam``; ``p-t`` -> ``p_t``), else ``text`` stripped: a family's, an axis's and
+    a preset's names, one table from the schema."""
+    text = text.strip() if isinstance(text, str) else text
+    return PARAMETER_NAMES.get(text, text) if isinstance(text, str) else text
+
+
+def get(model_id: str) -> Model:
+    """The model ``model_id`` (ParameterError naming ``model`` if there is none)."""
+    try:
+        return MODELS[model_id]
+    except (KeyError, TypeError):
+        raise ParameterError(
+            "model", f"unknown model {shown(model_id)}; known: {', '.join(MODELS)}"
+        ) from None
+
+
+def of(params) -> Model:
+    """The model whose parameters ``params`` are."""
+    if not isinstance(params, ModelParameters | RuleParameters):
+        raise TypeError(f"not the parameters of a registered model: {type(params).__name__}")
+    return get(params.model)
+
+
+def convert(params, model_id: str):
+    """``params`` as ``model_id``'s: the lattice, vehicles, start and seed kept, vmax kept where
+    the target's range allows (else its default), parameters of the same name (p, p0) kept, the
+    others at the target's defaults."""
+    target = get(model_id)
+    source = of(params)
+    if source is target:
+        return params
+    fields = target.fields
+    values = params.field_values()
+    kw = {name: values[name] for name in ("init", "v0", "seed", "rng") if name not in target.fixed}
+    if "vmax" in fields and "vmax" not in target.fixed:
+        try:
+            kw["vmax"] = fields["vmax"].check(params.vmax)
+        except ParameterError:
+            pass
+    for name in _carried(target)[1:]:
+        if name in values and values[name] is not None and name in fields:
+            kw[name] = values[name]
+    return target.create(params.cells, vehicles=params.vehicles, **kw)
+
+
+def _carried(target) -> tuple[str, ...]:
+    """The parameters :func:`convert` carries over to ``target`` from another model's values
+    (vmax first), where both have them."""
+    return ("vmax", *(target.own if target.parameters is RuleParameters else ("p0", "p")))
+
+
+def own_defaults(params, model_id: str, given=()) -> dict:
+    """What ``model_id`` runs with instead of ``params``' values, when ``params`` (another
+    model's) are converted to it and only the parameters named in ``given`` are the user's: the
+    target's default for each parameter :func:`convert` would carry over that is not in
+    ``given`` (a family over models, ``model=stca,bjh``, runs each model at its own p, not at
+    the base model's default or a preset's). Nothing when ``model_id`` is ``params``' own model
+    (its values are the ones shown)."""
+    target = get(model_id)
+    if of(params) is target:
+        return {}
+    values = params.field_values()
+    return {
+        name: target.fields[name].default
+        for name in _carried(target)
+        if name in target.fields
+        and name not in target.fixed
+        and name in values
+        and name not in given
+        and values[name] != target.fields[name].default  # (the same either way: no change)
+    }
+
+
+#: The choice of model: a field of its own in the docks and on the command line.
+MODEL_FIELD = Field(
+    "model",
+    "Model",
+    "choice",
+    DEFAULT_MODEL,
+    choices=tuple(MODELS),
+    choice_labels=tuple(m.name for m in MODELS.values()),
+    option="--model",
+    tip="the traffic cellular automaton: " + "; ".join(f"{m.id}: {m.title}" for m in MODELS.values()),
+)
+
+
+def groups(model_id: str = DEFAULT_MODEL) -> dict[str, Schema]:
+    """The schema's groups (engine.schema.GROUPS), the ``model`` group being ``model_id``'s fields."""
+    return {
+        "registry": Schema([MODEL_FIELD]),
+        "model": get(model_id).fields,
+        "measurement": MEASUREMENT,
+        "sweep": SWEEP,
+        "live": LIVE,
+        "command": COMMAND,
+        "detectors": DETECTORS,
+        "road": ROAD,
+        "video": VIDEO,
+        "phase": PHASE,
+        "cluster": CLUSTER,
+        "compute": COMPUTE,
+    }
+
+
+def form_fields(form: str, model_id: str = DEFAULT_MODEL) -> tuple[tuple[str, Field], ...]:
+    """The fields the dock ``form`` (``live`` or ``sweep``) shows for ``model_id``, in order, as
+    (group, field), with that dock's labels and tips (engine.schema.FORMS)."""
+    by_group = groups(model_id)
+    named = {entry[1] for entry in FORMS[form]}
+    out = []
+    for entry in FORMS[form]:
+        group, name, *changes = entry
+        schema = by_group[group]
+        if name == "*":  # the model's own fields that no entry names
+            out += [(group, f) for f in schema if f.name not in named and f.name not in COMMON_FIELDS]
+        elif group == "road" and not get(model_id).bottlenecks:
+            continue  # a model that takes no bottleneck shows none
+        elif name in schema and name not in get(model_id).fixed:  # a field another model lacks is not shown
+            out.append((group, replace(schema[name], **changes[0]) if changes else schema[name]))
+    return tuple(out)
+
+
+#: Every spelling of a parameter -> its name (:func:`parameter_name`).
+PARAMETER_NAMES = _parameter_names()
+
+
+def check_road(road, params) -> None:
+    """Raise ParameterError ('light' or 'slow_zone') for a road (engine.models.road.Road, or None)
+    that does not fit ``params``: on a model that takes no bottleneck (the light and the slow zone
+    act on the gap), or off its ring (:meth:`Road.check`)."""
+    if road is None:
+        return
+    model = of(params)
+    if not road.empty and not model.bottlenecks:
+        which = "light" if road.light is not None else "slow_zone"
+        takers = ", ".join(m.id for m in MODELS.values() if m.bottlenecks)
+        raise ParameterError(which, f"{model.id} takes no bottleneck (the light and slow zone act on the gap: {takers})")
+    road.check(params)
+
+
+def road_from_texts(light: str, zone: str, params):
+    """The road the texts of ``--light`` and ``--slow-zone`` (or the dock's fields) give, checked
+    against ``params`` (:func:`check_road`); None when both are empty."""
+    from engine.models.road import parse_road  # numpy: loaded when a road is asked for
+
+    road = parse_road(light, zone)
+    check_road(road, params)
+    return road
