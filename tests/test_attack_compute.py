@@ -286,7 +286,7 @@ def test_a_gif_is_streamed_its_memory_does_not_grow_with_its_frames(tmp_path):
     (the budget's 1 GiB took 2.2 GB); streamed, the process grows by a few frames only."""
     script = (
         "import resource, numpy as np\n"
-        "from engine import video\n"
+        "from engine.files import video\n"
         "from PIL import GifImagePlugin, Image\n"
         "pal = video.frame_palette(5)\n"
         "frames = (np.full((480, 480), i % 7, np.uint8) for i in range(600))\n"

@@ -121,12 +121,12 @@ def test_every_output_kind_holds_every_road(tmp_path, capsys, command, kind, roa
 def test_a_save_that_fails_after_the_work_keeps_the_tables(tmp_path, capsys, monkeypatch):
     """A failure of one output after the work (here the npz, made to fail) keeps the others and
     says so: exit 1, one line naming what was lost and what was written."""
-    import engine.sweep.phase
+    import engine.files.phase
 
     def broken(*a, **k):
         raise ValueError("meta: simulated")
 
-    monkeypatch.setattr(engine.sweep.phase, "save_phase_bytes", broken)
+    monkeypatch.setattr(engine.files.phase, "save_phase_bytes", broken)
     out, save = tmp_path / "o.csv", tmp_path / "s.npz"
     code, _, err = _run(["phase", "--cells", 50, "--densities", "0.2", "--x", "p=0,1", "--y", "vmax=2,3", *TINY,
                          "--save", save, "--out", out], capsys)  # fmt: skip

@@ -227,7 +227,7 @@ def test_the_engine_runs_without_dask(tmp_path):
                     raise ImportError("blocked: " + name)
         sys.meta_path.insert(0, Block())
         from engine import cli
-        from engine.sweep import backends
+        from engine.compute import backends
         argv = {SWEEP!r}
         assert cli.main([*argv, "--out", {str(tmp_path / "a.csv")!r}]) == 0
         assert cli.main([*argv, "--local-cluster", "2", "--out", {str(tmp_path / "b.csv")!r}]) == 2

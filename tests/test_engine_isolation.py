@@ -24,6 +24,6 @@ def test_engine_imports_without_qt():
 def test_no_engine_source_mentions_qt_imports():
     pattern = re.compile(r"^\s*(import|from)\s+(PySide6|pyqtgraph|vdrgui|shiboken6)\b", re.M)
     sources = sorted(ENGINE.rglob("*.py"))
-    assert ENGINE / "sweep" / "process.py" in sources
+    assert ENGINE / "compute" / "process.py" in sources
     offenders = [str(p.relative_to(ENGINE)) for p in sources if pattern.search(p.read_text())]
     assert offenders == []

@@ -274,9 +274,9 @@ def test_ctrl_c_while_publishing_waits_for_the_renames(tmp_path, monkeypatch):
 FORKER = textwrap.dedent(
     """
     import os, signal, sys
-    from engine import kernels
+    from engine.kernels import vdr
     from engine.cli import main
-    kernels.warm_up()
+    vdr.warm_up()
     for line in sys.stdin:
         err, *argv = line.split()
         pid = os.fork()
