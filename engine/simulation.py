@@ -18,6 +18,7 @@ import numpy as np
 
 from engine import models
 from engine.kernels import vdr
+from engine.kernels.layout import RULES
 from engine.models import ModelParameters, RuleParameters
 from engine.models.road import NO_ROAD, Road
 from engine.schema import ParameterError
@@ -110,8 +111,10 @@ def _tcaplus_start(rng, k_cells, n, length, vmax) -> np.ndarray:
 
 
 def rule_vector(params: RuleParameters) -> np.ndarray:
-    """The parameter vector engine.kernels.zoo' kernel of the model's rule takes (engine.models)."""
-    return np.array(params.spec.vector(params), np.float64)
+    """The parameter vector engine.kernels.zoo's kernel of the model's rule takes: the entry's
+    values (engine.models.zoo) in the order of the rule's slots (engine.kernels.layout.RULES)."""
+    values = params.spec.vector(params)
+    return np.array([values[slot] for slot in RULES[params.spec.rule].slots], np.float64)
 
 
 def kernel_stream(params: ModelParameters) -> int:
@@ -280,14 +283,12 @@ class Simulation:
         return self._road
 
     def _rule(self):
-        """The code of the rule that steps this lattice (engine.kernels.zoo), None for the VDR-TCA's
-        own kernel (engine.kernels.vdr), which has no bottlenecks: on a road it runs engine.kernels.zoo'
-        copy of its rule, bit for bit the same."""
-        if self._model.rule is None and not self._road.empty:
-            from engine.kernels import zoo
-
-            return zoo.RULE_VDR
-        return self._model.rule
+        """The code of the rule that steps this lattice (engine.kernels.layout.RULES), None for the
+        VDR-TCA's own kernel (engine.kernels.vdr), which has no bottlenecks: on a road it runs
+        engine.kernels.zoo's copy of its rule ("vdr"), bit for bit the same."""
+        if self._model.rule is None:
+            return None if self._road.empty else RULES["vdr"].code
+        return RULES[self._model.rule].code
 
     @property
     def time(self) -> int:

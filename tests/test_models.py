@@ -14,18 +14,42 @@ from engine.models import MODEL_FIELDS, ModelParameters
 from engine.schema import ParameterError
 
 
-def test_the_vdr_tca_is_registered_with_its_schema_kernels_and_twin():
+def test_the_vdr_tca_is_registered_with_its_schema():
     m = models.get("vdr-tca")
     assert models.DEFAULT_MODEL == m.id and list(models.MODELS)[0] == "vdr-tca"
     assert m.fields is MODEL_FIELDS and m.parameters is ModelParameters
     assert (m.cell_length_m, m.time_step_s) == (units.CELL_LENGTH_M, units.TIME_STEP_S)
     assert "Phys. Rev. E 70, 016101" in m.citation
-    kernels, naive = m.kernel_module(), m.naive_module()
-    assert callable(kernels.advance) and callable(naive.step)
+    assert m.rule is None  # its own kernel, engine.kernels.vdr
     assert models.of(ModelParameters.create(10, vehicles=2)) is m
     with pytest.raises(ParameterError) as info:
         models.get("nagel-schreckenberg-2")
     assert info.value.name == "model" and "known: vdr-tca, ca184," in info.value.reason
+
+
+def test_every_zoo_entry_names_a_rule_with_a_code_a_kernel_branch_its_slots_and_a_twin():
+    """The zoo is linked by names: an entry's rule (engine.models.zoo) is a row of
+    engine.kernels.layout.RULES, whose code the kernel's dispatch tests as RULE_<NAME>, whose slots
+    are exactly the names the entry's vector gives, and which the pure-Python twin steps."""
+    import inspect
+
+    from engine.kernels import layout, zoo, zoo_naive
+
+    dispatch = inspect.getsource(zoo._rule_step.py_func)
+    codes = [rule.code for rule in layout.RULES.values()]
+    assert len(set(codes)) == len(codes)  # one branch per code
+    used = set()
+    for m in models.ZOO:
+        assert m.rule in layout.RULES, m.id
+        rule = layout.RULES[m.rule]
+        constant = "RULE_" + m.rule.upper().replace("-", "_")
+        assert getattr(zoo, constant) == rule.code, m.id
+        assert f"rule == {constant}" in dispatch, m.id
+        assert set(m.vector(m.create(vehicles=1))) == set(rule.slots), m.id
+        assert m.rule in zoo_naive.STEPPED, m.id
+        used.add(m.rule)
+    # every rule is some entry's, but the VDR-TCA's copy, which runs it on a road
+    assert set(layout.RULES) - used == {"vdr"} and "rule == RULE_VDR" in dispatch
 
 
 def test_parameters_in_files_carry_the_model_and_old_files_are_the_vdr_tcas():

@@ -3,12 +3,10 @@
 import numpy as np
 import pytest
 
-from engine import models
 from engine.kernels import vdr
+from engine.kernels import vdr_naive as naive  # the VDR-TCA's pure-Python twin
 from engine.models import ModelParameters, NoiseRamp
 from engine.simulation import Simulation, derive_streams, initial_state, noise_table
-
-naive = models.get("vdr-tca").naive_module()  # the model's pure-Python twin
 
 CASES = [
     dict(cells=60, density=0.3, vmax=5, p0=0.5, p=0.01),

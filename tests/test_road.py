@@ -1,6 +1,6 @@
 """Bottlenecks (engine.models.road): the traffic light is an obstacle on red (never passed, whatever the
 model and the seed), a queue discharges at the model's known rate, the slow zone caps the speed,
-and the VDR-TCA on a road runs engine.kernels.zoo' copy of its rule, bit for bit its own kernel."""
+and the VDR-TCA on a road runs engine.kernels.zoo's copy of its rule, bit for bit its own kernel."""
 
 from __future__ import annotations
 
@@ -22,7 +22,7 @@ def test_the_models_that_take_bottlenecks():
 
 @pytest.mark.parametrize("rng", ["fast", "reference"])
 def test_vdr_on_a_road_is_its_own_kernel_bit_for_bit(rng):
-    # an always-green light puts the VDR-TCA on engine.kernels.zoo' copy of its rule
+    # an always-green light puts the VDR-TCA on engine.kernels.zoo's copy of its rule
     p = models.get("vdr-tca").create(
         200, density=0.22, p_by_speed=(0.6, 0.1, 0.2, 0.05, 0.3, 0.15), rng=rng, seed=11
     )

@@ -14,14 +14,12 @@ checked for uniformity and for correlations between neighbouring vehicles and co
 import numpy as np
 import pytest
 
-from engine import models
 from engine.kernels import vdr
+from engine.kernels import vdr_naive as naive  # the VDR-TCA's pure-Python twin
 from engine.measure.measurement import Measurement
 from engine.models import ModelParameters
 from engine.runs import run
 from engine.simulation import derive_streams
-
-naive = models.get("vdr-tca").naive_module()  # the model's pure-Python twin
 
 REPLICAS = 16
 Z_MAX = 4.5

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from engine import models
+from engine.kernels import zoo_naive
 from engine.measure.measurement import Measurement
 from engine.runs import run
 from engine.simulation import Simulation, derive_streams, initial_state
@@ -23,7 +24,7 @@ ZOO = [m.id for m in models.MODELS.values() if m.rule is not None]
 def _naive_run(params, steps):
     """The twin's trajectory: positions, speeds and aux after each step, and each step's distance."""
     m = models.of(params)
-    twin = m.naive_module()
+    twin = zoo_naive
     x, v = (a.tolist() for a in initial_state(params))
     aux = [0] * len(x)
     _, key = derive_streams(params.seed)
@@ -31,7 +32,7 @@ def _naive_run(params, steps):
     out = []
     for t in range(1, steps + 1):
         x, v, aux, _, dist = twin.step(
-            m.rule_name, x, v, aux, params.cells, params.length, params.vmax, prm, int(key), t, params.rng
+            m.rule, x, v, aux, params.cells, params.length, params.vmax, prm, int(key), t, params.rng
         )
         out.append((list(x), list(v), list(aux), sum(dist)))
     return out

@@ -37,6 +37,18 @@ import numpy as np
 from numba import njit, types
 from numba.extending import overload
 
+from engine.kernels.layout import (
+    ROAD_COLUMNS,
+    ROAD_GREEN,
+    ROAD_LIGHT,
+    ROAD_OFFSET,
+    ROAD_RED,
+    ROAD_ZONE_END,
+    ROAD_ZONE_START,
+    ROAD_ZONE_VMAX,
+    RULES,
+    UPDATES,
+)
 from engine.kernels.vdr import (
     _M2_PACKED_MAX_SEGMENTS,
     _M2_PACKED_MAX_VEHICLES,
@@ -57,39 +69,28 @@ from engine.kernels.vdr import (
     noise_scale,
     step_keys,
 )
-from engine.models.road import (
-    ROAD_COLUMNS,
-    ROAD_GREEN,
-    ROAD_LIGHT,
-    ROAD_OFFSET,
-    ROAD_RED,
-    ROAD_ZONE_END,
-    ROAD_ZONE_START,
-    ROAD_ZONE_VMAX,
-)
 
-# Rule codes (engine.models: Model.rule).
-RULE_STCA = 0  # Nagel-Schreckenberg; with p = 0 the deterministic NaSch and rule 184
-RULE_STCA_CC = 1  # STCA with cruise control
-RULE_VDR_CC = 2  # VDR with cruise control (reconstructed)
-RULE_FI = 3  # Fukui-Ishibashi
-RULE_TT = 4  # Takayasu-Takayasu, original (deterministic, vmax = 1)
-RULE_TT_MOD = 5  # Takayasu-Takayasu, modified (stochastic)
-RULE_TOCA = 6  # time-oriented CA
-RULE_BJH = 7  # Benjamin-Johnson-Hui slow-to-start
-RULE_TASEP = 8  # TASEP / NaSch in one of three update schemes
-RULE_ER = 9  # Emmerich-Rank (TCA+'s backward-sequential scheme)
-RULE_COCHINOS = 10  # Cochinos' TCA (as TCA+ defines it)
-RULE_VE = 11  # velocity-effect model (Li, Wu, Jiang 2001)
-RULE_HS = 12  # Helbing-Schreckenberg (multi-cell)
-RULE_BL = 13  # brake-light model (Knospe et al. 2000, multi-cell)
-RULE_KKW = 14  # Kerner-Klenov-Wolf (multi-cell)
-RULE_VDR = 15  # the VDR-TCA (engine.kernels.vdr is its fast kernel; this one runs it on a road)
+# Rule codes (engine.kernels.layout.RULES: the zoo's entries name their rule there).
+RULE_STCA = RULES["stca"].code  # Nagel-Schreckenberg; with p = 0 the deterministic NaSch and rule 184
+RULE_CRUISE = RULES["cruise"].code  # STCA with cruise control, and VDR with cruise control (reconstructed)
+RULE_FI = RULES["fi"].code  # Fukui-Ishibashi
+RULE_TT = RULES["tt"].code  # Takayasu-Takayasu, original (deterministic, vmax = 1)
+RULE_TT_MOD = RULES["tt-mod"].code  # Takayasu-Takayasu, modified (stochastic)
+RULE_TOCA = RULES["toca"].code  # time-oriented CA
+RULE_BJH = RULES["bjh"].code  # Benjamin-Johnson-Hui slow-to-start
+RULE_TASEP = RULES["tasep"].code  # TASEP / NaSch in one of three update schemes
+RULE_ER = RULES["er"].code  # Emmerich-Rank (TCA+'s backward-sequential scheme)
+RULE_COCHINOS = RULES["cochinos"].code  # Cochinos' TCA (as TCA+ defines it)
+RULE_VE = RULES["ve"].code  # velocity-effect model (Li, Wu, Jiang 2001)
+RULE_HS = RULES["hs"].code  # Helbing-Schreckenberg (multi-cell)
+RULE_BL = RULES["bl"].code  # brake-light model (Knospe et al. 2000, multi-cell)
+RULE_KKW = RULES["kkw"].code  # Kerner-Klenov-Wolf (multi-cell)
+RULE_VDR = RULES["vdr"].code  # the VDR-TCA (engine.kernels.vdr is its fast kernel; this one runs it on a road)
 
-# TASEP update schemes (prm[1]).
-UPDATE_PARALLEL = 0
-UPDATE_RANDOM_SEQUENTIAL = 1
-UPDATE_BACKWARD_SEQUENTIAL = 2
+# TASEP update schemes (prm[1]: engine.kernels.layout.UPDATES).
+UPDATE_PARALLEL = UPDATES.index("parallel")
+UPDATE_RANDOM_SEQUENTIAL = UPDATES.index("random-sequential")
+UPDATE_BACKWARD_SEQUENTIAL = UPDATES.index("backward-sequential")
 
 # The per-vehicle record (the ``detail`` columns; DETAIL_COLUMNS = 3 as engine.kernels.vdr).
 DETAIL_GAP = 0  # the gap the rule read (the live gap for the sequential updates)
@@ -652,7 +653,7 @@ def _rule_step(rule, x, v, aux, g, dist, ncells, length, vmax, prm, stream, key,
         _stca(x, v, g, ncells, vmax, prm, stream, key, k1, k2, t, detail, xi_out)
     elif rule == RULE_VDR:
         _vdr(x, v, g, ncells, vmax, prm, stream, key, k1, k2, t, detail, xi_out)
-    elif rule == RULE_STCA_CC or rule == RULE_VDR_CC:
+    elif rule == RULE_CRUISE:
         _cruise(x, v, g, ncells, vmax, prm, stream, key, k1, k2, t, detail, xi_out)
     elif rule == RULE_FI:
         _fukui_ishibashi(x, v, g, ncells, vmax, prm, stream, key, k1, k2, t, detail, xi_out)

@@ -40,7 +40,7 @@ def gaps(x, cells, length):
 
 
 def step(rule, x, v, aux, cells, length, vmax, prm, key, t, rng="fast"):
-    """One step of ``rule`` (engine.models: Model.rule_name) from state t to t + 1."""
+    """One step of ``rule`` (engine.models: Model.rule) from state t to t + 1."""
     n = len(x)
     uniform = STREAMS[rng]
 
@@ -263,3 +263,5 @@ PARALLEL = {
     "kkw": _kkw,
 }
 SEQUENTIAL = {"tasep": _tasep, "er": _emmerich_rank}
+#: Every rule :func:`step` steps, by the names of engine.kernels.layout.RULES.
+STEPPED = (*PARALLEL, *SEQUENTIAL, "bl")

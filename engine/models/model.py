@@ -9,10 +9,8 @@ parser reads it); must not import Qt, pyqtgraph or vdrgui.
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from types import ModuleType
 
 from engine.schema import MAX_CELLS, Field, ParameterError, Schema
 
@@ -144,11 +142,10 @@ class Model:
     parameters : type
         The frozen class that validates and holds them (:meth:`create` builds it the way a
         person states them).
-    kernels, naive : str
-        The modules of its rules kernels and of its pure-Python twin.
-    rule, rule_name : int, str
-        Its rule in engine.kernels.zoo (``RULE_*``) and in engine.kernels.zoo_naive (None, "" for the
-        VDR-TCA, whose kernel is engine.kernels.vdr).
+    rule : str or None
+        The name of its rule (engine.kernels.layout.RULES: the kernel's code and the slots of its
+        parameter vector; the twin in engine.kernels.zoo_naive has the same name); None for the
+        VDR-TCA, whose kernel is engine.kernels.vdr.
     length : int
         Cells per vehicle.
     fixed : dict
@@ -158,7 +155,8 @@ class Model:
     cases : tuple of str
         The names of its rule's cases (engine.kernels.zoo: the per-vehicle record's case column).
     vector : callable
-        Its parameters -> the float vector engine.kernels.zoo' kernel of its rule takes.
+        Its parameters -> the values of its rule's parameter vector, by the slot names of
+        engine.kernels.layout.RULES (engine.simulation puts them in the kernel's order).
     provenance : str
         What its definition here was checked against (docs/models.md).
     sequential : bool
@@ -178,10 +176,7 @@ class Model:
     time_step_s: float
     fields: Schema
     parameters: type
-    kernels: str
-    naive: str
-    rule: int | None = None
-    rule_name: str = ""
+    rule: str | None = None
     length: int = 1
     fixed: dict = field(default_factory=dict)
     cases: tuple = ()
@@ -189,14 +184,6 @@ class Model:
     provenance: str = ""
     sequential: bool = False
     bottlenecks: bool = False
-
-    def kernel_module(self) -> ModuleType:
-        """The module of its rules kernels (imports numba)."""
-        return importlib.import_module(self.kernels)
-
-    def naive_module(self) -> ModuleType:
-        """The module of its pure-Python twin."""
-        return importlib.import_module(self.naive)
 
     @property
     def own(self) -> tuple[str, ...]:

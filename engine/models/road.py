@@ -13,7 +13,7 @@
 
 Both act through the gap, which is exact for the rules that use the gap only as a bound on the
 new speed (the Nagel-Schreckenberg family: engine.models, ``Model.bottlenecks``). The kernel's
-layout of a road is :data:`ROAD_COLUMNS` (engine.kernels.zoo reads it).
+layout of a road is engine.kernels.layout's ``ROAD_*`` (engine.kernels.zoo reads it).
 
 Must not import Qt, pyqtgraph or vdrgui.
 """
@@ -25,11 +25,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from engine.kernels.layout import (
+    ROAD_COLUMNS,
+    ROAD_GREEN,
+    ROAD_LIGHT,
+    ROAD_OFFSET,
+    ROAD_RED,
+    ROAD_ZONE_END,
+    ROAD_ZONE_START,
+    ROAD_ZONE_VMAX,
+)
 from engine.schema import MAX_CELLS, MAX_STEPS, ParameterError, check_int, shown
-
-# The road as the kernel reads it (int64): -1 where a feature is absent.
-ROAD_LIGHT, ROAD_RED, ROAD_GREEN, ROAD_OFFSET, ROAD_ZONE_START, ROAD_ZONE_END, ROAD_ZONE_VMAX = range(7)
-ROAD_COLUMNS = 7
 
 
 def _bounded(obj, name: str, highest: dict) -> None:

@@ -283,9 +283,7 @@ VDR_TCA = Model(
     time_step_s=units.TIME_STEP_S,
     fields=MODEL_FIELDS,
     parameters=ModelParameters,
-    kernels="engine.kernels.vdr",
-    naive="engine.kernels.vdr_naive",
-    bottlenecks=True,  # through engine.kernels.zoo' copy of its rule (RULE_VDR)
+    bottlenecks=True,  # through engine.kernels.zoo's copy of its rule ("vdr" in engine.kernels.layout.RULES)
 )
 
 

@@ -11,6 +11,7 @@ from dataclasses import dataclass, replace
 from typing import ClassVar
 
 from engine import units
+from engine.kernels.layout import UPDATES
 from engine.models.model import COMMON, COMMON_FIELDS, MAX_VMAX, Model, vehicles_for_density
 from engine.schema import Field, ParameterError, Schema, check_int, shown
 
@@ -269,7 +270,6 @@ def _zoo(
     citation,
     update,
     rule,
-    rule_name,
     fields,
     vector,
     cases,
@@ -290,10 +290,7 @@ def _zoo(
         time_step_s=units.TIME_STEP_S,
         fields=fields,
         parameters=RuleParameters,
-        kernels="engine.kernels.zoo",
-        naive="engine.kernels.zoo_naive",
         rule=rule,
-        rule_name=rule_name,
         length=length,
         fixed=fixed or {},
         cases=cases,
@@ -304,9 +301,9 @@ def _zoo(
     )
 
 
-#: The rules (engine.kernels.zoo: RULE_STCA, RULE_STCA_CC, RULE_VDR_CC, RULE_TASEP) whose only use of
-#: the gap is as a bound on the new speed: a bottleneck acting on the gap is exact for them.
-_GAP_BOUND_RULES = (0, 1, 2, 8)
+#: The rules (engine.kernels.layout.RULES) whose only use of the gap is as a bound on the new
+#: speed: a bottleneck acting on the gap is exact for them.
+_GAP_BOUND_RULES = ("stca", "cruise", "tasep")
 
 _NASCH = (
     "K. Nagel and M. Schreckenberg, A cellular automaton model for freeway traffic, J. Phys. I France 2, "
@@ -321,10 +318,9 @@ ZOO = (
         "S. Wolfram, Theory and Applications of Cellular Automata (World Scientific, 1986); exact flow "
         "q = min(k, 1 - k): H. Fuks, Phys. Rev. E 60, 197 (1999)",
         _PARALLEL + "v = min(1, g), then moves",
-        0,
         "stca",
         _schema(vmax=None),
-        lambda p: (0.0,),
+        lambda p: {"p": 0.0},
         _STCA_CASES,
         "the rule itself; TCA+'s 'CA-184' is the deterministic NaSch with vmax = 5 (nasch-det)",
         fixed={"vmax": 1, "v0": "vmax"},
@@ -335,10 +331,9 @@ ZOO = (
         "Nagel-Schreckenberg without noise (p = 0)",
         _NASCH,
         _PARALLEL + "v = min(v + 1, g, vmax), then moves",
-        0,
         "stca",
         _schema(),
-        lambda p: (0.0,),
+        lambda p: {"p": 0.0},
         _STCA_CASES,
         _TCAPLUS + "CA184 (a StochasticTCA with p = 0)",
     ),
@@ -348,10 +343,9 @@ ZOO = (
         "stochastic traffic cellular automaton (Nagel-Schreckenberg)",
         _NASCH,
         _PARALLEL + "R1 v = min(v + 1, g, vmax), R2 with probability p one slower, R3 moves",
-        0,
         "stca",
         _schema([_p(0.1)]),
-        lambda p: (p.p,),
+        lambda p: {"p": p.p},
         _STCA_CASES,
         _TCAPLUS + "StochasticTCA",
     ),
@@ -362,10 +356,9 @@ ZOO = (
         "K. Nagel and M. Paczuski, Emergent traffic jams, Phys. Rev. E 51, 2909 (1995)",
         _PARALLEL + "a vehicle at vmax with g >= vmax keeps vmax without noise; every other one follows the "
         "STCA",
-        2,
         "cruise",
         _schema([_p(0.1)]),
-        lambda p: (p.p, p.p),
+        lambda p: {"p_stopped": p.p, "p_moving": p.p},
         _STCA_CASES + ("cruise control: keeps vmax, no noise",),
         _TCAPLUS + "StochasticCCTCA",
     ),
@@ -377,10 +370,9 @@ ZOO = (
         "control of Nagel and Paczuski, Phys. Rev. E 51, 2909 (1995), on the VDR-TCA",
         _PARALLEL + "a vehicle at vmax with g >= vmax keeps vmax without noise; every other one follows the "
         "VDR-TCA (p0 when stopped, p when moving)",
-        2,
         "cruise",
         _schema([_p0(0.5), _p(0.1)]),
-        lambda p: (p.p0, p.p),
+        lambda p: {"p_stopped": p.p0, "p_moving": p.p},
         _STCA_CASES + ("cruise control: keeps vmax, no noise",),
         "reconstructed: TCA+ constructs VDRCCTCA(state, vmax, p, p0) but its class is not in the source",
     ),
@@ -391,10 +383,9 @@ ZOO = (
         "M. Fukui and Y. Ishibashi, J. Phys. Soc. Jpn. 65, 1868 (1996); B.-H. Wang et al., "
         "arXiv:cond-mat/9804269",
         _PARALLEL + "v = min(vmax, g) at once; a vehicle at vmax is delayed by one with probability p",
-        3,
         "fi",
         _schema([_p(0.1, "delay probability of a vehicle at vmax", "p (delay at vmax)")]),
-        lambda p: (p.p,),
+        lambda p: {"p": p.p},
         ("limited by the gap", "at vmax"),
         _TCAPLUS + "FukuiIshibashiTCA",
     ),
@@ -404,10 +395,9 @@ ZOO = (
         "Takayasu-Takayasu slow-to-start (deterministic, vmax = 1)",
         "M. Takayasu and H. Takayasu, 1/f noise in a traffic model, Fractals 1, 860 (1993)",
         _PARALLEL + "v = min(v, g); a stopped vehicle starts (v = 1) only with g >= 2",
-        4,
         "tt",
         _schema(vmax=None),
-        lambda p: (),
+        lambda p: {},
         ("stopped", "starts (g >= 2)", "moving"),
         _TCAPLUS + "OriginalTakayasuTCA",
         fixed={"vmax": 1},
@@ -421,7 +411,6 @@ ZOO = (
         _PARALLEL
         + "a stopped vehicle with g = 1 starts with probability 1 - p_t; otherwise v = min(v + 1, g, "
         "vmax); then NaSch noise p",
-        5,
         "tt-mod",
         _schema(
             [
@@ -434,7 +423,7 @@ ZOO = (
                 ),
             ]
         ),
-        lambda p: (p.p, p.p_t),
+        lambda p: {"p": p.p, "p_t": p.p_t},
         ("waits to start (g = 1)", "starts (g = 1)", "accelerates or brakes"),
         _TCAPLUS + "TakayasuTCA",
     ),
@@ -446,7 +435,6 @@ ZOO = (
         "streets, in Traffic and Mobility (Springer, 1999)",
         _PARALLEL + "R1 with probability p_ac one faster if g > v H, R2 v = min(v, g), R3 with probability "
         "p_dc one slower if g < v H, R4 v <= vmax",
-        6,
         "toca",
         _schema(
             [
@@ -465,7 +453,7 @@ ZOO = (
                 _prob("p_dc", "p_dc (decelerate)", 0.9, "probability of slowing down when g < v H"),
             ]
         ),
-        lambda p: (p.headway, p.p_ac, p.p_dc),
+        lambda p: {"headway": p.headway, "p_ac": p.p_ac, "p_dc": p.p_dc},
         ("accelerates", "brakes to the gap", "keeps its speed"),
         _TCAPLUS + "TimeOrientedTCA (its defaults H = 1.15 s, p_ac = p_dc = 0.9)",
     ),
@@ -477,7 +465,6 @@ ZOO = (
         "containing a junction, J. Phys. A 29, 3119 (1996)",
         _PARALLEL + "a stopped vehicle waits one step with probability p_s at its first opportunity to start "
         "(g >= 1) and goes at its second; otherwise v = min(v + 1, vmax, g); then NaSch noise p",
-        7,
         "bjh",
         _schema(
             [
@@ -490,7 +477,7 @@ ZOO = (
                 ),
             ]
         ),
-        lambda p: (p.p, p.p_s),
+        lambda p: {"p": p.p, "p_s": p.p_s},
         ("waits at its first opportunity", "NaSch"),
         "the rule as quoted from the 1996 paper (docs/models.md); not in TCA+",
     ),
@@ -503,7 +490,6 @@ ZOO = (
         "random-sequential by default (N picks of a random vehicle per step, each moving at once), or "
         "backward-ordered sequential, or parallel: a vehicle hops with probability 1 - p if the cell ahead "
         "is empty",
-        8,
         "tasep",
         _schema(
             [
@@ -524,7 +510,10 @@ ZOO = (
             ],
             vmax=None,
         ),
-        lambda p: (p.p, ("parallel", "random-sequential", "backward-sequential").index(p.update)),
+        lambda p: {
+            "p": p.p,
+            "update": UPDATES.index(p.update),
+        },
         _STCA_CASES + ("not picked in this step",),
         _TCAPLUS + "TASEP (which runs with the GUI's vmax; here vmax = 1)",
         fixed={"vmax": 1, "v0": "vmax"},
@@ -538,10 +527,9 @@ ZOO = (
         "234, 676 (1997)",
         "ordered sequential (TCA+): upstream from the vehicle with the largest gap, each on the gap left by its "
         "leader's move; v + 1 if v < g, then the gap-velocity matrix for g <= 10, then noise p",
-        9,
         "er",
         _schema([_p(0.1)], vmax_hi=5),
-        lambda p: (p.p,),
+        lambda p: {"p": p.p},
         ("slowed by the gap-velocity matrix", "accelerates", "keeps its speed"),
         _TCAPLUS + "EmmerichRankTCA (its update scheme; the paper's is not checked)",
         sequential=True,
@@ -553,10 +541,9 @@ ZOO = (
         "defined in M. Maerivoet's TCA+ (source of the name unknown)",
         _PARALLEL + "moves with its speed cut to the gap; keeps one more for the next step if g > v + 1 (a "
         "step's delay in accelerating, none in braking); deterministic",
-        10,
         "cochinos",
         _schema(),
-        lambda p: (),
+        lambda p: {},
         ("brakes to the gap", "moves, accelerates next step", "moves at its speed"),
         _TCAPLUS + "CochinosTCA (origin unknown)",
     ),
@@ -568,10 +555,9 @@ ZOO = (
         "the successive car, Phys. Rev. E 64, 066128 (2001)",
         _PARALLEL + "v = min(v + 1, vmax), then v = min(v, g + v_anti) with the leader's least next speed "
         "v_anti = min(vmax - 1, v_l, max(0, g_l - 1)), then noise p; collision free",
-        11,
         "ve",
         _schema([_p(0.1)]),
-        lambda p: (p.p,),
+        lambda p: {"p": p.p},
         _STCA_CASES + ("uses the leader's anticipated move",),
         "the rule as restated from the paper by the OpenGMS and veinsdocs pages (the paper's formulae "
         "not read); not in TCA+",
@@ -585,7 +571,6 @@ ZOO = (
         _PARALLEL
         + "v + floor(lambda (V(g) - v)), at least 0 and at most g, then noise p; vehicles of 2 cells "
         "of 2.5 m",
-        12,
         "hs",
         _schema(
             [
@@ -608,7 +593,7 @@ ZOO = (
             cell_m=2.5,
             length=2,
         ),
-        lambda p: (p.p, p.lam),
+        lambda p: {"p": p.p, "lam": p.lam},
         ("slows towards V(g)", "speeds up towards V(g)", "at V(g)"),
         _TCAPLUS + "HelbingSchreckenbergTCA, with the v <= g clip it lacks",
         length=2,
@@ -622,7 +607,6 @@ ZOO = (
         "description of highway traffic, J. Phys. A 33, L477 (2000), arXiv:cond-mat/0012204",
         _PARALLEL + "noise p_b when the leader's brake light is on and it is close, p0 when stopped, else p; "
         "anticipates the leader's move; vehicles of 5 cells of 1.5 m",
-        13,
         "bl",
         _schema(
             [
@@ -659,7 +643,14 @@ ZOO = (
             cell_m=1.5,
             length=5,
         ),
-        lambda p: (p.p_b, p.p0, p.p, p.cutoff, p.gap_security, 1.0 if p.variant == "tcaplus" else 0.0),
+        lambda p: {
+            "p_b": p.p_b,
+            "p0": p.p0,
+            "p": p.p,
+            "cutoff": p.cutoff,
+            "gap_security": p.gap_security,
+            "tcaplus": 1.0 if p.variant == "tcaplus" else 0.0,
+        },
         (
             "brakes",
             "accelerates",
@@ -680,7 +671,6 @@ ZOO = (
         "J. Phys. A 35, 9971 (2002)",
         _PARALLEL + "free acceleration when g > k v, else it adapts to the leader's speed; one draw gives "
         "-b, +a or 0; capped at v + a; vehicles of 15 cells of 0.5 m",
-        14,
         "kkw",
         _schema(
             [
@@ -739,18 +729,18 @@ ZOO = (
             cell_m=0.5,
             length=15,
         ),
-        lambda p: (
-            p.accel,
-            p.decel,
-            p.k_sync,
-            p.p,
-            p.p0,
-            p.p_a1,
-            p.p_a2,
-            p.v_p,
-            45.0 if p.variant == "tcaplus" else 0.0,
-            1.0 if p.variant == "tcaplus" else 0.0,
-        ),
+        lambda p: {
+            "accel": p.accel,
+            "decel": p.decel,
+            "k_sync": p.k_sync,
+            "p": p.p,
+            "p0": p.p0,
+            "p_a1": p.p_a1,
+            "p_a2": p.p_a2,
+            "v_p": p.v_p,
+            "d0": 45.0 if p.variant == "tcaplus" else 0.0,
+            "tcaplus": 1.0 if p.variant == "tcaplus" else 0.0,
+        },
         ("free acceleration", "synchronising"),
         "MovSim's KKW (Treiber, Kesting) for the published form; TCA+'s KernerKlenovWolfTCA for the variant "
         "(D0 = 60 cells, cap v~ + a)",

@@ -1,0 +1,56 @@
+"""The kernels' interface as plain numbers, numpy- and numba-free: what the code that calls the
+kernels and the kernels themselves must agree on, named once.
+
+- :data:`RULES`: every rule of engine.kernels.zoo by name, with its code (the branch of
+  ``_rule_step``; the kernel's ``RULE_<NAME>`` constants are read from here) and the names of the
+  slots of its parameter vector ``prm``, in order. A zoo entry (engine.models.zoo) names its rule
+  and gives its vector by these names; the pure-Python twin (engine.kernels.zoo_naive) knows the
+  rule by the same name. tests/test_models.py checks that every entry's rule has a code, a branch
+  of the kernel and a twin.
+- ``ROAD_*``: the road as the kernel reads it (int64[ROAD_COLUMNS], -1 where a feature is absent;
+  engine.models.road.Road.vector fills it).
+
+The kernels read these as compile-time constants, and Numba's cache does not see a change in
+another module: after changing a number here, clear it (``find . -name '*.nbi' -delete``).
+Must not import Qt, pyqtgraph or vdrgui.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+
+class Rule(NamedTuple):
+    """A rule of engine.kernels.zoo: its code and the names of its parameter vector's slots
+    (``None``: the vector is the VDR-TCA's noise by previous speed, p_0 ... p_vmax)."""
+
+    code: int
+    slots: tuple[str, ...] | None
+
+
+RULES: dict[str, Rule] = {
+    "stca": Rule(0, ("p",)),  # Nagel-Schreckenberg; with p = 0 the deterministic NaSch and rule 184
+    "cruise": Rule(2, ("p_stopped", "p_moving")),  # STCA-CC (p, p) and VDR-CC (p0, p)
+    "fi": Rule(3, ("p",)),  # Fukui-Ishibashi
+    "tt": Rule(4, ()),  # Takayasu-Takayasu, original (deterministic, vmax = 1)
+    "tt-mod": Rule(5, ("p", "p_t")),  # Takayasu-Takayasu, modified (stochastic)
+    "toca": Rule(6, ("headway", "p_ac", "p_dc")),  # time-oriented CA
+    "bjh": Rule(7, ("p", "p_s")),  # Benjamin-Johnson-Hui slow-to-start
+    "tasep": Rule(8, ("p", "update")),  # TASEP / NaSch in one of three update schemes (UPDATE_*)
+    "er": Rule(9, ("p",)),  # Emmerich-Rank (TCA+'s backward-sequential scheme)
+    "cochinos": Rule(10, ()),  # Cochinos' TCA (as TCA+ defines it)
+    "ve": Rule(11, ("p",)),  # velocity-effect model (Li, Wu, Jiang 2001)
+    "hs": Rule(12, ("p", "lam")),  # Helbing-Schreckenberg (multi-cell)
+    # brake-light model (Knospe et al. 2000, multi-cell); tcaplus: 1 for TCA+'s variant
+    "bl": Rule(13, ("p_b", "p0", "p", "cutoff", "gap_security", "tcaplus")),
+    # Kerner-Klenov-Wolf (multi-cell); d0 and tcaplus: TCA+'s variant (45 cells and 1, else 0)
+    "kkw": Rule(14, ("accel", "decel", "k_sync", "p", "p0", "p_a1", "p_a2", "v_p", "d0", "tcaplus")),
+    "vdr": Rule(15, None),  # the VDR-TCA on a road (engine.kernels.vdr is its fast kernel, without one)
+}
+
+#: TASEP's update schemes (its ``update`` slot), in the order of the model's ``update`` choice.
+UPDATES = ("parallel", "random-sequential", "backward-sequential")
+
+# The road as the kernel reads it (int64): -1 where a feature is absent.
+ROAD_LIGHT, ROAD_RED, ROAD_GREEN, ROAD_OFFSET, ROAD_ZONE_START, ROAD_ZONE_END, ROAD_ZONE_VMAX = range(7)
+ROAD_COLUMNS = 7
