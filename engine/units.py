@@ -10,8 +10,6 @@ CELL_LENGTH_M = 7.5  #: Delta X, metres per cell
 TIME_STEP_S = 1.0  #: Delta T, seconds per step
 
 VEHICLES_PER_HOUR_PER_FLOW = 3600.0 / TIME_STEP_S  #: q [veh/step] -> veh/h
-KMH_PER_SPEED = CELL_LENGTH_M / TIME_STEP_S * 3.6  #: v [cells/step] -> km/h (27)
-VEH_PER_KM_PER_DENSITY = 1000.0 / CELL_LENGTH_M  #: k [veh/cell] -> veh/km (133.3)
 
 
 def flow_vph(q):
@@ -36,9 +34,3 @@ def cells_to_km(cells, cell_m: float = CELL_LENGTH_M):
 def steps_to_seconds(steps):
     return steps * TIME_STEP_S
 
-
-#: The statistics also given in real units, and how: name -> (column, conversion(value, cell_m)).
-REAL_UNITS = {
-    "flow": ("flow_vph", lambda q, cell_m=CELL_LENGTH_M: flow_vph(q)),
-    "speed": ("speed_kmh", speed_kmh),
-}

@@ -11,6 +11,7 @@ import struct
 import tracemalloc
 import zipfile
 import zlib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -157,6 +158,51 @@ def test_missing_and_foreign_members_are_refused(tmp_path, saved):
     members = _members(saved[1])
     members["extra"] = np.zeros(3)
     _refused(tmp_path, _pack(members), "extra")
+
+
+def test_a_statistic_added_after_a_file_was_written_loads_as_nan(tmp_path, saved, monkeypatch):
+    """A saved sweep has an array per statistic of its version: one that a later version added
+    (observables.STATISTICS' ``since``) is absent from older files and loads as NaN, the others
+    as written; a file of a version that had the statistic must still have its array."""
+    from engine.measure import observables
+
+    result, data = saved
+    members = _members(data)
+    del members["scalar_stopped_fraction"]
+    path = tmp_path / "older.npz"
+    path.write_bytes(_pack(members))
+    _refused(tmp_path, _pack(members), "no scalar_stopped_fraction array")  # its version had it
+    newer = tuple(
+        observables.Statistic(s.name, s.unit, s.words, s.real, since="999.0.0") if s.name == "stopped_fraction" else s
+        for s in observables.STATISTICS
+    )
+    monkeypatch.setattr(observables, "STATISTICS", newer)
+    back = saved_files.load_sweep(path)
+    assert np.isnan(back.scalars["stopped_fraction"]).all()
+    for name in observables.SCALARS:
+        if name != "stopped_fraction":
+            np.testing.assert_array_equal(back.scalars[name], result.scalars[name])
+
+
+FIXTURES = Path(__file__).parent / "fixtures" / "0.7.1"
+
+
+def test_files_of_0_7_1_open_and_read_the_same_numbers():
+    """Saved sweeps, a saved phase diagram and presets written by 0.7.1 (tests/fixtures/0.7.1,
+    before the engine moved into rooms) open, and give the tables 0.7.1 wrote from them, byte for
+    byte."""
+    from engine.files.phase import load_phase, phase_csv
+
+    for name in ("sweep", "sweep-stca-road"):
+        result = saved_files.load_sweep(FIXTURES / f"{name}.npz")
+        assert formats.sweep_csv(result) == (FIXTURES / f"{name}.csv").read_text()
+    assert formats.histogram_csv(saved_files.load_sweep(FIXTURES / "sweep.npz")) == (FIXTURES / "sweep.hist.csv").read_text()
+    spec, maps = load_phase(FIXTURES / "phase.npz")
+    assert phase_csv(spec, maps) == (FIXTURES / "phase.csv").read_text()
+    live = presets.read_preset_file(FIXTURES / "preset-live.json")
+    assert live["params"].model == "bjh" and live["params"].cells == 100 and live["name"] == "bjh live"
+    sweep = presets.read_preset_file(FIXTURES / "preset-sweep.json")
+    assert sweep["spec"] == saved_files.load_sweep(FIXTURES / "sweep.npz").spec
 
 
 def test_a_pickled_member_is_never_loaded(tmp_path, saved):

@@ -121,3 +121,26 @@ def test_without_distributions_the_order_parameters_are_unchanged(rng):
     assert lean.speed_counts.sum() == lean.space_gap_counts.sum() == lean.time_gap_counts.sum() == 0
     with pytest.raises(ValueError, match="distributions"):
         Measurement(distributions="no")
+
+
+def test_every_statistic_is_a_summary_field_a_csv_column_and_documented():
+    """One row of observables.STATISTICS is a statistic: a field of Summary (Tally.summary computes
+    it), a column of the sweep CSV with its real-unit column after it, and a name in the sweep
+    CSV's column list of docs/conventions.md."""
+    import dataclasses
+    import re
+    from pathlib import Path
+
+    from engine.files.formats import SWEEP_COLUMNS
+    from engine.measure import observables
+
+    fields = {f.name for f in dataclasses.fields(observables.Summary)}
+    text = Path(__file__).parents[1].joinpath("docs", "conventions.md").read_text()
+    listed = re.search(r"### `sweep`: one row per curve and density\n\n```\n(.*?)```", text, re.S).group(1)
+    documented = re.findall(r"[a-z_0-9]+", listed)
+    for s in observables.STATISTICS:
+        assert s.name in fields and s.words and re.fullmatch(r"\d+\.\d+\.\d+", s.since), s
+        assert s.name in SWEEP_COLUMNS and s.name in documented and f"{s.name}_sem" in documented, s
+        if s.real:
+            assert SWEEP_COLUMNS[SWEEP_COLUMNS.index(s.name) + 1] == s.real and s.real in documented, s
+    assert [c for c in documented if c in observables.SCALARS] == list(observables.SCALARS)  # in the CSV's order

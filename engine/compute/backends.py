@@ -147,13 +147,6 @@ class ThreadBackend(Backend):
         )  # fmt: skip
 
 
-def run_sweep_on(backend: Backend | None, spec: SweepSpec, **callbacks) -> SweepResult:
-    """``backend.run(spec, **callbacks)``; ``None``: the local thread pool on every core."""
-    if backend is None:
-        return run_sweep(spec, **callbacks)
-    return backend.run(spec, **callbacks)
-
-
 # -- bundles -----------------------------------------------------------------------------------
 def bundles(tasks: Sequence[PointTask], target_work: float, group: int = 0) -> list[list[PointTask]]:
     """The tasks in their run order (``run_order``: largest first, by ``group`` of curves), in

@@ -31,7 +31,7 @@ import numpy as np
 
 from engine import __version__, models, units
 from engine.measure.measurement import Measurement
-from engine.measure.observables import SCALARS, SERIES
+from engine.measure.observables import REAL_UNITS, SCALARS, SERIES
 from engine.models import MAX_VMAX, ModelParameters, NoiseRamp, RuleParameters
 from engine.schema import ParameterError, shown
 from engine.sweep.spec import (
@@ -46,15 +46,15 @@ from engine.sweep.spec import (
 
 #: The columns of a sweep CSV, in order (docs/conventions.md), before the optional ``*_sem`` columns.
 #: A sweep point's columns: where it is, then each statistic (observables.SCALARS), followed by
-#: its value in real units where it has one (units.REAL_UNITS).
+#: its value in real units where it has one (observables.REAL_UNITS).
 POINT_COLUMNS = ("density", "vehicles", "cells")
 
 
 def _with_real_units(names):
     for name in names:
         yield name
-        if name in units.REAL_UNITS:
-            yield units.REAL_UNITS[name][0]
+        if name in REAL_UNITS:
+            yield REAL_UNITS[name][0]
 
 
 SWEEP_COLUMNS = POINT_COLUMNS + tuple(_with_real_units(SCALARS))
@@ -569,8 +569,8 @@ def sweep_rows(result) -> tuple[list[str], list[list]]:
             for name in SCALARS:
                 value = means[name][c, j]
                 row.append(value)
-                if name in units.REAL_UNITS:
-                    row.append(units.REAL_UNITS[name][1](value, model.cell_length_m))
+                if name in REAL_UNITS:
+                    row.append(REAL_UNITS[name][1](value, model.cell_length_m))
             if with_sem:
                 row += [sems[name][c, j] for name in SCALARS]
             p0, p = getattr(cp, "p0", ""), getattr(cp, "p", "")  # a model may have neither

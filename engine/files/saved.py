@@ -13,6 +13,7 @@ import io
 import json
 import math
 import os
+import re
 import struct
 import zipfile
 
@@ -33,6 +34,7 @@ from engine.files.formats import (
     sweep_spec_to_dict,
 )
 from engine.kinds import SWEEP_KINDS
+from engine.measure import observables
 from engine.measure.observables import SCALARS, SPACE_GAP_CLASSES, TIME_GAP_CLASSES
 from engine.schema import BACKEND_OPTIONS, shown
 from engine.sweep.result import SweepResult
@@ -163,9 +165,8 @@ def _load_sweep(path):
                 infos[info.filename] = info
             names = {"meta", *(f"scalar_{n}" for n in SCALARS)}
             names |= {"seeds", "speed_counts", "space_gap_counts", "time_gap_counts", "completed"}
-            for name in sorted(names):
-                if f"{name}.npy" not in infos:
-                    raise FileFormatError(f"no {name} array")
+            if "meta.npy" not in infos:
+                raise FileFormatError("no meta array")
             for member, info in infos.items():
                 if member[:-4] not in names or not member.endswith(".npy"):
                     raise FileFormatError(f"unknown member {shown(member)}")
@@ -183,8 +184,14 @@ def _load_sweep(path):
                 spec, elapsed, backend = _sweep_meta(meta)
             except FileFormatError as exc:
                 raise FileFormatError(f"parameters: {exc}") from None
+            later = {f"scalar_{s.name}" for s in _added_since(meta["version"])}
+            for name in sorted(names - later):
+                if f"{name}.npy" not in infos:
+                    raise FileFormatError(f"no {name} array")
             arrays = {
                 name: _read_npy(zf, infos[f"{name}.npy"], dtype, shape)
+                if f"{name}.npy" in infos
+                else np.full(shape, np.nan)  # a statistic added after the file was written
                 for name, (dtype, shape) in _sweep_arrays(spec).items()
             }
     for name in ("speed_counts", "space_gap_counts", "time_gap_counts"):
@@ -202,6 +209,19 @@ def _load_sweep(path):
         backend=backend,
     )
     return result, meta
+
+
+def _version(text: str) -> tuple[int, ...] | None:
+    """The release ``X.Y.Z`` that ``text`` (a file's ``version``) begins with, None if none."""
+    m = re.match(r"(\d+)\.(\d+)\.(\d+)", text)
+    return tuple(int(g) for g in m.groups()) if m else None
+
+
+def _added_since(version: str) -> list:
+    """The statistics (engine.measure.observables.STATISTICS) added after the release that wrote a
+    file of ``version``: it has no array of them (none for a version that names no release)."""
+    written = _version(version)
+    return [s for s in observables.STATISTICS if written is not None and _version(s.since) > written]
 
 
 def _check_zip_directory(fh) -> None:

@@ -561,18 +561,6 @@ REC_COLUMNS = 8
 
 
 @njit(nogil=True, cache=True, inline="always")
-def _upstream_distance(boundary, front, ncells):
-    """Cells from a front (any integer: it is taken mod K) to a boundary ahead of it, 1 .. K (1:
-    the front is in cell b - 1)."""
-    a = boundary - 1 - front
-    while a < 0:
-        a += ncells
-    while a >= ncells:
-        a -= ncells
-    return a + 1
-
-
-@njit(nogil=True, cache=True, inline="always")
 def _keep_record(records, meta, d, time, t, i, step, x, length, ncells, times):
     """The per-vehicle record of vehicle i crossing detector d at ``time`` in step t (the
     previous crossing's time and clearing time in ``times[d]``)."""

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from engine import units
 from engine.kernels import vdr
 from engine.measure.measurement import m2_segments  # noqa: F401  (the live readout's L; decided there)
 
@@ -216,18 +217,54 @@ class Summary:
         return self.vehicles / self.cells
 
 
-#: The scalar statistics of a Summary, in the order of the CSV columns.
-SCALARS = (
-    "flow",
-    "speed",
-    "speed_std",
-    "space_gap_mean",
-    "space_gap_std",
-    "time_gap_median",
-    "m1",
-    "m2",
-    "stopped_fraction",
+@dataclass(frozen=True)
+class Statistic:
+    """One scalar statistic of a run: a field of :class:`Summary` (computed in
+    :meth:`Tally.summary`), a column of the sweep CSV (its mean, and its ``_sem``) and an array of a
+    saved sweep.
+
+    Attributes
+    ----------
+    name, unit, words : str
+        Its name (the field, the column), its lattice unit ("" for a pure number) and what it is.
+    real : str
+        Its column in real units, "" for none (:data:`REAL_UNITS` converts).
+    since : str
+        The version that added it: a saved sweep written by an older version has no array of it
+        and loads it as NaN (engine.files.saved); one written since must have it.
+    """
+
+    name: str
+    unit: str
+    words: str
+    real: str = ""
+    since: str = "0.1.0"
+
+
+#: The scalar statistics, one row each, in the order of the CSV columns (docs/conventions.md,
+#: "Measurements"). A new statistic is a row here and a field computed in Tally.summary; the sweep
+#: CSV, its sem columns, real units, saved sweeps and the loaders follow.
+STATISTICS = (
+    Statistic("flow", "veh/step", "q = k * space-mean speed, averaged over the window", real="flow_vph"),
+    Statistic("speed", "cells/step", "space-mean speed, averaged over the window", real="speed_kmh"),
+    Statistic("speed_std", "cells/step", "standard deviation of all vehicles' speeds pooled over the window"),
+    Statistic("space_gap_mean", "cells", "mean space gap (empty cells ahead), pooled over all vehicle-steps"),
+    Statistic("space_gap_std", "cells", "standard deviation of the space gaps, pooled"),
+    Statistic("time_gap_median", "steps", "median time gap g_s / v, pooled (numpy.median semantics; +inf at v = 0)"),
+    Statistic("m1", "", "order parameter M1: the fraction of cells whose vehicle has a vehicle right ahead"),
+    Statistic("m2", "", "order parameter M2: the variance of the density over L segments, over k(1 - k)"),
+    Statistic("stopped_fraction", "", "the fraction of vehicles with v = 0"),
 )
+
+#: The names of the scalar statistics, in the order of the CSV columns.
+SCALARS = tuple(s.name for s in STATISTICS)
+
+#: The statistics also given in real units: name -> (column, conversion(value, cell_m)).
+REAL_UNITS = {
+    s.name: (s.real, {"flow_vph": lambda q, cell_m: units.flow_vph(q), "speed_kmh": units.speed_kmh}[s.real])
+    for s in STATISTICS
+    if s.real
+}
 
 
 #: The per-step observables (:func:`series_table`), in the order their CSV columns have, with what
