@@ -26,8 +26,8 @@ from PySide6 import QtCore, QtWidgets  # noqa: E402
 
 from engine.parameters import ModelParameters  # noqa: E402
 from vdrgui.app import share_the_interpreter  # noqa: E402
-from vdrgui.live import LiveConfig  # noqa: E402
-from vdrgui.mainwindow import MainWindow  # noqa: E402
+from vdrgui.window.mainwindow import MainWindow  # noqa: E402
+from vdrgui.workers.live import LiveConfig  # noqa: E402
 
 
 class StallProbe(QtCore.QObject):
@@ -162,7 +162,7 @@ LAUNCH = """
 import sys, time
 from PySide6 import QtCore, QtWidgets
 from vdrgui.app import share_the_interpreter
-from vdrgui.mainwindow import MainWindow
+from vdrgui.window.mainwindow import MainWindow
 share_the_interpreter()  # as vdrgui's main does
 app = QtWidgets.QApplication(["vdrgui"])
 win = MainWindow()

@@ -69,8 +69,8 @@ from pathlib import Path
 from PySide6 import QtCore, QtWidgets
 
 from vdrgui.app import share_the_interpreter
-from vdrgui.mainwindow import MainWindow
-from vdrgui.style import configure
+from vdrgui.window.mainwindow import MainWindow
+from vdrgui.plots.style import configure
 
 
 def wait(until, seconds=600):

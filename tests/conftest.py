@@ -10,10 +10,10 @@ import pytest  # noqa: E402
 
 @pytest.fixture(autouse=True, scope="session")
 def _configured_as_the_app():
-    """pyqtgraph and the interpreter configured as the app's main does (vdrgui.style, the switch
+    """pyqtgraph and the interpreter configured as the app's main does (vdrgui.plots.style, the switch
     interval), so that the window is tested as it runs."""
     from vdrgui.app import share_the_interpreter
-    from vdrgui.style import configure
+    from vdrgui.plots.style import configure
 
     configure()
     share_the_interpreter()
@@ -75,8 +75,8 @@ def open_window(qtbot):
     """A function: a main window with the live model ``params``, reset and paused (closed
     afterwards). A test file wanting another model than ``window``'s makes its own ``window``
     with it."""
-    from vdrgui.live import LiveConfig
-    from vdrgui.mainwindow import MainWindow
+    from vdrgui.window.mainwindow import MainWindow
+    from vdrgui.workers.live import LiveConfig
 
     opened = []
 

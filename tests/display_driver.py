@@ -20,8 +20,8 @@ from PySide6 import QtWidgets
 from engine.detectors import DetectorSpec, parse_positions
 from engine.parameters import Measurement, ModelParameters
 from engine.sweep.spec import Curve, SweepSpec
-from vdrgui.mainwindow import MainWindow
 from vdrgui.report import clipped_widgets, window_report
+from vdrgui.window.mainwindow import MainWindow
 
 app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(["vdrgui-test"])
 
@@ -109,7 +109,7 @@ def views() -> dict:
 
 
 def wheel() -> dict:
-    from vdrgui.fields import DockScrollArea, wheel_input
+    from vdrgui.widgets.fields import DockScrollArea, wheel_input
 
     win = open_window(autorun=False)
     dock = win.sweep_dock

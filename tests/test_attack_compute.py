@@ -96,15 +96,15 @@ def test_1000_workers_are_refused_by_the_engine_and_the_app_field(qtbot):
     with pytest.raises(ParameterError) as info:
         backends.local_cluster(1000)
     assert "on this machine" in info.value.reason
-    from vdrgui.sweep_dock import SweepDock
+    from vdrgui.docks.sweep import SweepDock
 
     dock = SweepDock()
     qtbot.addWidget(dock)
     dock.show()
-    dock.compute.set("compute", "dask-local")
-    dock.compute.fields["local_workers"].setText("1000")
-    assert dock.compute_backend() is None
-    error = dock.compute.errors["local_workers"]
+    dock.compute.form.set("compute", "dask-local")
+    dock.compute.form.fields["local_workers"].setText("1000")
+    assert dock.compute.backend() is None
+    error = dock.compute.form.errors["local_workers"]
     assert error.isVisible() and f"at most {local_worker_limit()[0]} worker" in error.text()
 
 
@@ -251,19 +251,19 @@ def test_a_failed_client_leaves_no_traceback_behind_in_a_process(server, tmp_pat
 
 @pytest.mark.parametrize("server", ["http", "silent"], indirect=True)
 def test_the_app_s_check_says_what_answered(server, qtbot, quick):
-    from vdrgui.sweep_dock import SweepDock
+    from vdrgui.docks.sweep import SweepDock
 
     dock = SweepDock()
     qtbot.addWidget(dock)
     dock.show()
-    dock.compute.set("compute", "dask-scheduler")
-    dock.compute.fields["scheduler_address"].setText(server.address)
-    dock.compute.fields["scheduler_address"].editingFinished.emit()
+    dock.compute.form.set("compute", "dask-scheduler")
+    dock.compute.form.fields["scheduler_address"].setText(server.address)
+    dock.compute.form.fields["scheduler_address"].editingFinished.emit()
     t0 = time.monotonic()
-    assert dock.check_scheduler() is not None
-    qtbot.waitUntil(lambda: dock.check_job is None, timeout=int(BOUND * 1000))
+    assert dock.compute.check_scheduler() is not None
+    qtbot.waitUntil(lambda: dock.compute.check_job is None, timeout=int(BOUND * 1000))
     assert time.monotonic() - t0 < 4 * WAIT + 3
-    error = dock.compute.errors["scheduler_address"]
+    error = dock.compute.form.errors["scheduler_address"]
     assert error.isVisible() and "\n" not in error.text()
     expected = "it speaks HTTP" if server.kind == "http" else "never answered"
     assert expected in error.text(), error.text()
@@ -440,8 +440,8 @@ def test_a_large_sweep_says_its_runs_updates_and_time_before_it_starts(tmp_path,
 
 
 def test_the_sweep_and_phase_docks_show_the_estimate_as_one_types(qtbot):
-    from vdrgui.phase_dock import PhaseDock
-    from vdrgui.sweep_dock import SweepDock
+    from vdrgui.docks.phase import PhaseDock
+    from vdrgui.docks.sweep import SweepDock
 
     for dock in (SweepDock(), PhaseDock()):
         qtbot.addWidget(dock)

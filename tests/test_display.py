@@ -137,7 +137,7 @@ def test_a_saved_layout_larger_than_the_screen_is_not_restored_as_is(small_scree
     env = _env(small_screen, tmp_path)
     # A layout saved at 1900 x 1050 on a large screen, then opened on the small one.
     code = (
-        "from PySide6 import QtWidgets; from vdrgui.mainwindow import MainWindow;"
+        "from PySide6 import QtWidgets; from vdrgui.window.mainwindow import MainWindow;"
         "app = QtWidgets.QApplication([]); w = MainWindow(autorun=False, size=(1900, 1050)); w.show();"
         "app.processEvents(); w.close()"
     )

@@ -20,9 +20,9 @@ from engine.saved_sweeps import load_sweep
 from engine.sweep import backends
 from engine.sweep.runner import run_sweep
 from engine.sweep.spec import Curve, SweepSpec
-from vdrgui import sweep_dock
-from vdrgui.sweep_dock import SweepDock
-from vdrgui.window_layout import open_settings
+from vdrgui.docks import compute
+from vdrgui.docks.sweep import SweepDock
+from vdrgui.window.layout import open_settings
 
 from .sweep_checks import assert_same as _assert_same
 from .sweep_checks import free_port as _free_port
@@ -42,9 +42,9 @@ def small_spec(steps=300, vehicles=(10, 30, 50, 70, 90)):
 
 def _choose(dock: SweepDock, kind: str, **fields) -> None:
     """Pick ``kind`` in the Compute choice and type the fields, as a person does."""
-    dock.compute.set("compute", kind)
+    dock.compute.form.set("compute", kind)
     for name, text in fields.items():
-        widget = dock.compute.fields[name]
+        widget = dock.compute.form.fields[name]
         widget.setText(str(text))
         widget.editingFinished.emit()
 
@@ -68,7 +68,7 @@ def _sweep(qtbot, window, spec):
 def test_a_sweep_on_a_local_cluster_gives_the_threads_result_and_names_it(qtbot, window, tmp_path):
     dock = window.sweep_dock
     _choose(dock, "dask-local", local_workers=2)
-    assert dock.compute_backend() == ("dask-local", 2)
+    assert dock.compute.backend() == ("dask-local", 2)
     spec = small_spec()
     result = _sweep(qtbot, window, spec)
     _assert_same(run_sweep(spec, threads=2), result)
@@ -93,14 +93,14 @@ def test_a_sweep_on_a_local_cluster_gives_the_threads_result_and_names_it(qtbot,
 def test_check_shows_the_schedulers_workers_and_its_sweeps_give_the_same(qtbot, window, cluster):
     dock = window.sweep_dock
     _choose(dock, "dask-scheduler", scheduler_address=cluster.scheduler_address)
-    assert dock.check_row.isVisible() and not dock.compute.fields["local_workers"].isVisible()
-    job = dock.check_scheduler()
-    assert job is not None and not dock.check_button.isEnabled()  # the window goes on meanwhile
-    qtbot.waitUntil(lambda: dock.check_job is None, timeout=20_000)
-    assert dock.check_status.text() == "connected: 2 workers, 2 threads"
-    assert dock.compute.errors["scheduler_address"].isHidden()
-    assert dock.dashboard.isHidden()  # no bokeh where it runs: no dashboard to link to
-    assert dock.check_button.isEnabled()
+    assert dock.compute.check_row.isVisible() and not dock.compute.form.fields["local_workers"].isVisible()
+    job = dock.compute.check_scheduler()
+    assert job is not None and not dock.compute.check_button.isEnabled()  # the window goes on meanwhile
+    qtbot.waitUntil(lambda: dock.compute.check_job is None, timeout=20_000)
+    assert dock.compute.check_status.text() == "connected: 2 workers, 2 threads"
+    assert dock.compute.form.errors["scheduler_address"].isHidden()
+    assert dock.compute.dashboard.isHidden()  # no bokeh where it runs: no dashboard to link to
+    assert dock.compute.check_button.isEnabled()
     spec = small_spec()
     result = _sweep(qtbot, window, spec)
     _assert_same(run_sweep(spec, threads=2), result)
@@ -120,20 +120,20 @@ def test_a_dashboard_is_a_link_beside_the_check(qtbot, monkeypatch):
     qtbot.addWidget(dock)
     dock.show()
     _choose(dock, "dask-scheduler", scheduler_address="tcp://10.0.0.5:8786")
-    dock.check_scheduler()
-    qtbot.waitUntil(lambda: dock.check_job is None, timeout=10_000)
-    assert dock.check_status.text() == "connected: 3 workers, 6 threads; versions differ: numba 0.60 here, 0.59 there"
-    assert "c00000" in dock.check_status.styleSheet()  # a mismatch is shown as a problem
-    assert dock.dashboard.isVisible() and f'href="{link}"' in dock.dashboard.text()
-    assert dock.dashboard.openExternalLinks()
+    dock.compute.check_scheduler()
+    qtbot.waitUntil(lambda: dock.compute.check_job is None, timeout=10_000)
+    assert dock.compute.check_status.text() == "connected: 3 workers, 6 threads; versions differ: numba 0.60 here, 0.59 there"
+    assert "c00000" in dock.compute.check_status.styleSheet()  # a mismatch is shown as a problem
+    assert dock.compute.dashboard.isVisible() and f'href="{link}"' in dock.compute.dashboard.text()
+    assert dock.compute.dashboard.openExternalLinks()
 
 
 def test_a_bad_address_is_refused_beside_the_field(qtbot, window, monkeypatch):
     monkeypatch.setattr(backends, "SCHEDULER_TIMEOUT", 0.5)
     dock = window.sweep_dock
-    error = dock.compute.errors["scheduler_address"]
+    error = dock.compute.form.errors["scheduler_address"]
     _choose(dock, "dask-scheduler", scheduler_address="localhost:8786")
-    assert dock.check_scheduler() is None  # refused at once, nothing asked
+    assert dock.compute.check_scheduler() is None  # refused at once, nothing asked
     assert error.isVisible()
     assert error.text() == "expected tcp://HOST:PORT (port 1 ... 65535), got 'localhost:8786'"
     # A sweep is not started either, and says why.
@@ -144,11 +144,11 @@ def test_a_bad_address_is_refused_beside_the_field(qtbot, window, monkeypatch):
     free = _free_port()
     _choose(dock, "dask-scheduler", scheduler_address=f"tcp://127.0.0.1:{free}")
     assert error.isHidden()
-    dock.check_scheduler()
-    qtbot.waitUntil(lambda: dock.check_job is None, timeout=10_000)
+    dock.compute.check_scheduler()
+    qtbot.waitUntil(lambda: dock.compute.check_job is None, timeout=10_000)
     assert error.isVisible() and "c00000" in error.styleSheet()
     assert error.text().startswith(f"cannot reach tcp://127.0.0.1:{free}: "), error.text()
-    assert dock.check_status.text() == ""
+    assert dock.compute.check_status.text() == ""
 
 
 def test_a_sweep_on_a_scheduler_that_does_not_answer_fails_in_one_line(qtbot, window):
@@ -167,15 +167,15 @@ def test_a_sweep_on_a_scheduler_that_does_not_answer_fails_in_one_line(qtbot, wi
     # setting is this computer's threads (kept so), and the next sweep runs here.
     assert len(offered) == 1 and offered[0].startswith(f"The sweep failed: {failed[0]}.")
     assert f"Sweeps are set to run on the Dask scheduler at tcp://127.0.0.1:{free}" in offered[0]
-    assert window.sweep_dock.compute.value("compute") == "threads"
+    assert window.sweep_dock.compute.form.value("compute") == "threads"
     assert open_settings().value("compute/backend") == "threads"
-    assert window.sweep_dock.compute_backend() == ("threads", None)
+    assert window.sweep_dock.compute.backend() == ("threads", None)
 
 
 def test_a_scheduler_set_at_launch_that_cannot_be_reached_is_said_at_once(qtbot):
     """The setting is the machine's: a scheduler gone since the last session is found at launch,
     before any sweep fails, and this computer offered; declined, the setting stays."""
-    from vdrgui.mainwindow import MainWindow
+    from vdrgui.window.mainwindow import MainWindow
 
     free = _free_port()
     settings = open_settings()
@@ -192,8 +192,8 @@ def test_a_scheduler_set_at_launch_that_cannot_be_reached_is_said_at_once(qtbot)
     qtbot.waitUntil(lambda: bool(offered), timeout=15_000)
     assert offered[0].startswith(f"The scheduler cannot be reached: cannot reach tcp://127.0.0.1:{free}")
     assert "Run sweeps on this computer instead?" in offered[0]
-    assert win.sweep_dock.compute.value("compute") == "dask-scheduler"  # declined: kept
-    qtbot.waitUntil(lambda: win.sweep_dock.check_job is None, timeout=15_000)
+    assert win.sweep_dock.compute.form.value("compute") == "dask-scheduler"  # declined: kept
+    qtbot.waitUntil(lambda: win.sweep_dock.compute.check_job is None, timeout=15_000)
     win.close()
 
 
@@ -293,29 +293,29 @@ def test_the_setting_is_kept_in_the_settings_not_in_presets(qtbot):
     settings.sync()
     again = SweepDock(settings=open_settings())
     qtbot.addWidget(again)
-    assert again.compute_backend() == ("dask-scheduler", "tcp://10.1.2.3:8786")
-    assert again.compute.value("local_workers") == "5"
+    assert again.compute.backend() == ("dask-scheduler", "tcp://10.1.2.3:8786")
+    assert again.compute.form.value("local_workers") == "5"
     assert open_settings().value("compute/backend") == "dask-scheduler"
 
 
 def test_without_dask_its_choices_are_disabled_with_the_install_hint(qtbot, monkeypatch):
     settings = open_settings()
     settings.setValue("compute/backend", "dask-local")  # kept from a machine that had it
-    monkeypatch.setattr(sweep_dock, "dask_installed", lambda: False)
+    monkeypatch.setattr(compute, "dask_installed", lambda: False)
     dock = SweepDock(settings=settings)
     qtbot.addWidget(dock)
     dock.show()
-    choice = dock.compute.fields["compute"]
+    choice = dock.compute.form.fields["compute"]
     enabled = {choice.itemData(i): choice.model().item(i).isEnabled() for i in range(choice.count())}
     assert enabled == {"threads": True, "dask-local": False, "dask-scheduler": False}
-    assert dock.compute_hint.isVisible() and backends.DASK_EXTRA in dock.compute_hint.text()
+    assert dock.compute.hint.isVisible() and backends.DASK_EXTRA in dock.compute.hint.text()
     # Issue 21, item 5: the command that works here (a bare pip may be another Python's, and the
     # package is not on the index under its name), and that a restart is needed.
     assert backends.DASK_EXTRA == f"{ROOT / 'scripts' / 'setup.sh'} --extras dask"
-    assert "restart the app" in dock.compute_hint.text()
+    assert "restart the app" in dock.compute.hint.text()
     tip = choice.itemData(choice.findData("dask-local"), QtCore.Qt.ItemDataRole.ToolTipRole)
     assert backends.DASK_EXTRA in tip and "restart" in tip
-    assert dock.compute_backend() == ("threads", None)
+    assert dock.compute.backend() == ("threads", None)
 
 
 def test_the_install_command_outside_a_checkout_is_this_pythons_pip(tmp_path, monkeypatch):

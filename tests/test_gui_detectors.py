@@ -13,8 +13,8 @@ from engine import outputs
 from engine.detectors import DetectorSpec
 from engine.parameters import ModelParameters
 from engine.simulation import Simulation
-from vdrgui.detector_data import DetectorReadings
-from vdrgui.live import LiveConfig, fit_detectors
+from vdrgui.workers.detectors import DetectorReadings
+from vdrgui.workers.live import LiveConfig, fit_detectors
 
 PARAMS = ModelParameters.create(300, density=0.2, p0=0.5, p=0.3, seed=5)
 

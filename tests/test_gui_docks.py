@@ -13,9 +13,9 @@ from PySide6 import QtCore, QtWidgets
 from engine.parameters import Measurement, ModelParameters
 from engine.sweep.spec import SweepSpec
 from vdrgui import report
-from vdrgui.fields import DockScrollArea
-from vdrgui.plots import tick_texts
-from vdrgui.readout_dock import ReadoutDock
+from vdrgui.docks.readouts import ReadoutDock
+from vdrgui.widgets.clipping import tick_texts
+from vdrgui.widgets.fields import DockScrollArea
 
 PARAMS = ModelParameters.create(300, density=0.2, p0=0.5, p=0.3, seed=5)
 LONGEST_SEED = str(2**64 - 1)
@@ -254,7 +254,7 @@ def test_every_case_text_fits_the_inspector_at_once(qtbot, window, between):
     text fits its label the moment it is set, before any layout pass. The display test at
     1366x768 once caught case 4b a line short: at a width where the shortest case takes one
     line and the longest two (``between``)."""
-    from vdrgui.inspector_dock import CASE_TEXT
+    from vdrgui.docks.inspector import CASE_TEXT
 
     _step_once(qtbot, window)
     label = window.inspector_dock.values["case"]

@@ -13,10 +13,11 @@ from engine.diagram import trajectory
 from engine.parameters import Measurement, ModelParameters
 from engine.sweep.runner import run_sweep
 from engine.sweep.spec import Curve, SweepSpec
-from vdrgui import menus
-from vdrgui.files import with_suffix_of
-from vdrgui.live import REWIND_STEPS, LiveConfig, Pacer
-from vdrgui.mainwindow import MainWindow
+from vdrgui.window import menus
+from vdrgui.window.files import with_suffix_of
+from vdrgui.window.mainwindow import MainWindow
+from vdrgui.workers.buffer import Pacer
+from vdrgui.workers.live import REWIND_STEPS, LiveConfig
 
 BASE = ModelParameters.create(100, vehicles=0, p0=0.5, p=0.2, seed=3)
 

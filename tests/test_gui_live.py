@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from PySide6 import QtCore, QtGui, QtWidgets
 
+from engine import palette as colors
 from engine.parameters import ModelParameters
 from engine.simulation import Simulation
-from vdrgui import colors
-from vdrgui.live import LiveConfig
-from vdrgui.mainwindow import MainWindow
+from vdrgui.window.mainwindow import MainWindow
+from vdrgui.workers.live import LiveConfig
 
 PARAMS = ModelParameters.create(300, density=0.2, p0=0.5, p=0.3, seed=5)
 
@@ -374,7 +374,7 @@ class _RecordingPainter:
 
 
 def test_time_axis_labels_the_steps_shown(qtbot, window):
-    from vdrgui.canvas import nice_ticks
+    from vdrgui.plots.axes import nice_ticks
 
     assert nice_ticks(580, 8) == (100, 20)
     assert nice_ticks(580, 2) == (500, 100)

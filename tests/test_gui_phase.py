@@ -14,7 +14,7 @@ from PySide6 import QtCore, QtGui
 from engine.parameters import Measurement, ModelParameters
 from engine.phase import PhaseMaps, PhaseSpec, parse_axis
 from engine.sweep.runner import run_sweep
-from vdrgui.phase_view import PHASE
+from vdrgui.views.phase import PHASE
 
 LEFT = QtCore.Qt.MouseButton.LeftButton
 #: The small phase diagram of these tests, as the CLI's options and as the dock's fields.
@@ -269,9 +269,9 @@ def test_a_phase_diagram_run_on_dask_names_it_in_its_files(qtbot, window, tmp_pa
     from engine.saved_sweeps import load_sweep
 
     dock = window.sweep_dock
-    dock.compute.set("compute", "dask-local")
-    dock.compute.fields["local_workers"].setText("1")
-    dock.compute.fields["local_workers"].editingFinished.emit()
+    dock.compute.form.set("compute", "dask-local")
+    dock.compute.form.fields["local_workers"].setText("1")
+    dock.compute.form.fields["local_workers"].editingFinished.emit()
     view = run_phase(qtbot, window, small_spec(steps=50))
     assert "on a Dask local cluster, 1 worker" in window.phase_dock.status.text()
     same_maps(view.maps, PhaseMaps(small_spec(steps=50), run_sweep(small_spec(steps=50).sweep, threads=2)))

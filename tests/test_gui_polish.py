@@ -4,8 +4,8 @@ field at once, the layout's rules, the phase view's texts, the live view's label
 import pytest
 from PySide6 import QtCore, QtWidgets
 
-from vdrgui.phase_dock import PhaseDock
-from vdrgui.sweep_dock import SweepDock
+from vdrgui.docks.phase import PhaseDock
+from vdrgui.docks.sweep import SweepDock
 
 
 class Clock:
@@ -184,7 +184,7 @@ def test_hysteresis_arrows_are_left_out_where_the_drop_is_shorter_than_they_are(
     import numpy as np
     import pyqtgraph as pg
 
-    from vdrgui.plots import FundamentalPanel
+    from vdrgui.plots.panels import FundamentalPanel
 
     spec = _two_branches()
     result = type("Result", (), {"spec": spec})()
@@ -205,7 +205,7 @@ def test_hysteresis_arrows_are_left_out_where_the_drop_is_shorter_than_they_are(
 def test_a_density_sweeps_curve_labels_leave_n_out():
     from engine.parameters import Measurement, ModelParameters
     from engine.sweep.spec import Curve, SweepSpec
-    from vdrgui.plots import _curve_labels
+    from vdrgui.plots.panels import _curve_labels
 
     base = ModelParameters.create(300, vehicles=0, seed=1)
     spec = SweepSpec(base, (10, 20), Measurement(10, 10), curves=(Curve("", ()),))
@@ -243,7 +243,7 @@ def test_the_inspector_names_the_selected_vehicle_while_it_runs(qtbot, window):
 
 
 def test_the_rate_text_says_what_runs_and_what_the_engine_could_do():
-    from vdrgui.frames import rate_text
+    from vdrgui.window.frames import rate_text
 
     steps = [(10.0, 1000), (10.5, 1030), (11.0, 1060)]  # 60 steps/s
     text = rate_text(steps, {"steps": 31_140, "busy_s": 10.0}, 38)
@@ -266,7 +266,7 @@ def test_an_initial_speed_is_offered_only_to_a_model_whose_rule_reads_speeds(qtb
     """TASEP's and rule 184's vehicles have no speed to start from (their rules read none: the
     registry fixes v0); the Takayasu-Takayasu slow-to-start at vmax = 1 does read it."""
     from engine import models
-    from vdrgui.params_dock import ParameterDock
+    from vdrgui.docks.parameters import ParameterDock
 
     for form in ("live", "sweep", "phase"):
         assert any(f.name == "v0" for _, f in models.form_fields(form, model_id)) == offered
@@ -279,7 +279,7 @@ def test_an_initial_speed_is_offered_only_to_a_model_whose_rule_reads_speeds(qtb
 
 
 def test_the_shortcuts_dialog_says_what_a_focused_field_takes_and_ctrl_click(qtbot, window):
-    from vdrgui import menus
+    from vdrgui.window import menus
 
     rows = menus.shortcut_rows(window)
     focus = [what for keys, what in rows if "R" in keys.split(", ") and "Space" in keys]
@@ -321,8 +321,8 @@ def test_the_report_finds_a_choice_cut_once_chosen_and_a_cut_table_cell(qtbot):
 
 
 def test_the_phase_maps_choice_shows_every_quantity_whole(qtbot):
-    from vdrgui.phase_view import PhaseView
     from vdrgui.report import clipped_widgets
+    from vdrgui.views.phase import PhaseView
 
     view = PhaseView()
     qtbot.addWidget(view)
@@ -357,7 +357,7 @@ def test_every_form_puts_each_label_beside_its_field(qtbot, open_window, model_i
     for dock, inputs in (
         (win.params_dock, win.params_dock.inputs),
         (win.sweep_dock, win.sweep_dock.inputs),
-        (win.sweep_dock, win.sweep_dock.compute),
+        (win.sweep_dock, win.sweep_dock.compute.form),
         (win.phase_dock, win.phase_dock.inputs),
         (win.detector_dock, win.detector_dock.inputs),
     ):
@@ -390,7 +390,7 @@ def test_apply_and_reset_stay_in_view_under_a_long_form(qtbot, open_window):
 
 
 def test_the_focus_row_names_only_keys_a_field_takes(qtbot, window):
-    from vdrgui import menus
+    from vdrgui.window import menus
 
     rows = menus.shortcut_rows(window)
     (keys,) = [k for k, what in rows if "keyboard focus" in what]
@@ -398,7 +398,7 @@ def test_the_focus_row_names_only_keys_a_field_takes(qtbot, window):
 
 
 def test_the_parameters_dock_refuses_every_bad_field_before_the_model_runs_too(qtbot):
-    from vdrgui.params_dock import ParameterDock
+    from vdrgui.docks.parameters import ParameterDock
 
     dock = ParameterDock()  # no live model yet (live_params() is None)
     qtbot.addWidget(dock)

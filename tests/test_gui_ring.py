@@ -11,7 +11,7 @@ from PySide6 import QtCore, QtWidgets
 from engine.parameters import ModelParameters
 from engine.simulation import Simulation
 from engine.video import BACKGROUND_RGB, RingRaster, frame_steps
-from vdrgui.fields import shown
+from vdrgui.widgets.fields import shown
 
 PARAMS = ModelParameters.create(120, vehicles=30, p0=0.5, p=0.3, seed=5)
 
@@ -189,7 +189,7 @@ def test_export_video_writes_the_run_from_its_state_now(qtbot, window, out):
 
 
 def test_a_gif_video_says_the_rate_it_plays_at(qtbot, window, out):
-    from vdrgui.files import VideoOptions
+    from vdrgui.window.files import VideoOptions
 
     dialog = VideoOptions(window, 0)
     dialog.fps.setValue(30)  # where the rate is chosen: a GIF's 100/n frames/s
@@ -252,7 +252,7 @@ def test_the_video_runs_on_the_live_road(qtbot, window, out):
     from engine.palette import speed_colors
     from engine.road import Road, SlowZone
     from engine.video import timespace_shape
-    from vdrgui.live import LiveConfig
+    from vdrgui.workers.live import LiveConfig
 
     with qtbot.waitSignal(window.controller.reset_done, timeout=20_000):
         window.start_live(LiveConfig(PARAMS, 0, road=Road(zone=SlowZone(40, 80, 1))), run=False)

@@ -17,7 +17,7 @@ from engine.parameters import Measurement, ModelParameters
 from engine.runs import run
 from engine.sweep.runner import run_sweep
 from engine.sweep.spec import Curve, SweepSpec
-from vdrgui.mainwindow import MainWindow
+from vdrgui.window.mainwindow import MainWindow
 
 BASE = ModelParameters.create(100, vehicles=0, p0=0.5, p=0.2, seed=3)
 

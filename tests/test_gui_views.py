@@ -11,9 +11,9 @@ from engine import analysis
 from engine.parameters import Measurement, ModelParameters
 from engine.sweep.spec import Curve, SweepSpec
 from vdrgui import report
-from vdrgui.canvas import TimeSpaceView
-from vdrgui.plots import tick_texts
-from vdrgui.results_view import ResultsView
+from vdrgui.views.results import ResultsView
+from vdrgui.views.timespace import TimeSpaceView
+from vdrgui.widgets.clipping import tick_texts
 
 SIZES = ((1366, 768), (1024, 700))
 EXTREME = ModelParameters.create(100, vehicles=0, p0=0.0, p=1.0, seed=7)

@@ -1,12 +1,12 @@
 """The mouse wheel changes no drop-down, spin box or slider the user has not focused, anywhere in
-the window (vdrgui.fields.guard_the_wheel): scrolling a dock past a drop-down changed its value,
+the window (vdrgui.widgets.fields.guard_the_wheel): scrolling a dock past a drop-down changed its value,
 and the next sweep ran with it. Offscreen, with wheel events sent to every such widget; the same
 on a real display, with the X server's wheel, is in test_display.py."""
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from vdrgui.fields import wheel_input
-from vdrgui.files import VideoOptions
+from vdrgui.widgets.fields import wheel_input
+from vdrgui.window.files import VideoOptions
 
 
 def _value(w):

@@ -13,8 +13,8 @@ from engine.sweep.result import SweepResult
 from engine.sweep.runner import run_point
 from engine.sweep.spec import SweepSpec, parse_families_text
 from vdrgui import report
-from vdrgui.live import LiveConfig
-from vdrgui.plots import FundamentalPanel, _curve_labels
+from vdrgui.plots.panels import FundamentalPanel, _curve_labels
+from vdrgui.workers.live import LiveConfig
 
 PARAMS = ModelParameters.create(100, vehicles=20, p0=0.5, p=0.3, seed=5)
 
@@ -99,7 +99,7 @@ def test_switching_keeps_typed_values_and_follows_defaults(qtbot, window, which)
 def test_a_presets_values_are_not_typed_a_new_model_gets_its_own_defaults(qtbot, open_window, which):
     """Issue 21, item 2: after the launch preset (Fig. 2: p = 0.01, p0 = 0.75), KKW got p = 0.01
     instead of its 0.04, and TASEP "p (no hop) 0.01": the preset's values counted as typed."""
-    from vdrgui.mainwindow import DEFAULT_RUN
+    from vdrgui.window.mainwindow import DEFAULT_RUN
 
     win = open_window(DEFAULT_RUN.params)
     dock = getattr(win, which)

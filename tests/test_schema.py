@@ -12,8 +12,8 @@ from PySide6 import QtWidgets
 from engine import cli, models
 from engine.parameters import MODEL_FIELDS, Measurement, ModelParameters
 from engine.schema import CLUSTER, COMMAND, MEASUREMENT, PHASE, SWEEP, Field, ParameterError, Schema
-from vdrgui.params_dock import ParameterDock
-from vdrgui.sweep_dock import SweepDock
+from vdrgui.docks.parameters import ParameterDock
+from vdrgui.docks.sweep import SweepDock
 
 DOCKS = {"live": ParameterDock, "sweep": SweepDock}
 #: Options that are not parameters: where outputs go, what to list, help.

@@ -34,7 +34,7 @@ def _small(name):
 def pictures(qapp, tmp_path_factory):
     """name -> (PNG, SVG) of the figures, of a result tab and of the phase tab."""
     from vdrgui.figures import phase_main, render
-    from vdrgui.style import configure
+    from vdrgui.plots.style import configure
 
     configure()
     out = tmp_path_factory.mktemp("svg")

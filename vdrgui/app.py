@@ -151,7 +151,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from engine import experiments
 
-    from .phase_dock import PRESET_NAME
+    from .docks.phase import PRESET_NAME
 
     initial = None
     sweep_exp = None
@@ -166,15 +166,15 @@ def main(argv: list[str] | None = None) -> int:
         if exp.sweep is not None:
             sweep_exp = exp
         else:
-            from .live import LiveConfig
+            from .workers.live import LiveConfig
 
             ts = exp.timespace[0]
             initial = LiveConfig(ts.params, ts.transient, road=ts.road)
 
     from PySide6 import QtCore, QtGui, QtWidgets
 
-    from .mainwindow import MainWindow
-    from .style import configure
+    from .plots.style import configure
+    from .window.mainwindow import MainWindow
 
     configure()
     share_the_interpreter()
@@ -289,7 +289,7 @@ def main(argv: list[str] | None = None) -> int:
         win.sweep_controller.finished.connect(lambda _result: QtCore.QTimer.singleShot(300, finish))
         started_work = win.load_experiment(sweep_exp) if sweep_exp is not None else win.load_phase_preset()
         if not started_work:  # the Compute setting refused: the reason is under its field
-            sys.stderr.write(f"{PROG}: error: {win.sweep_dock.compute_refusal()}\n")
+            sys.stderr.write(f"{PROG}: error: {win.sweep_dock.compute.refusal()}\n")
             win.close()
             interrupted()  # (the handler given back)
             return 1

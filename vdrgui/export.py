@@ -1,6 +1,6 @@
 """Exports of the live view: the diagram as PNG and as data (npz + JSON), the series as CSV, the
 detectors' readings, tiles and records as CSV beside it (the files of ``vdr-tca run --detector``),
-a video of the run from its current state (:class:`VideoJob`, engine.video).
+and widgets as PNG or SVG bytes (the video of a run is :class:`vdrgui.workers.video.VideoJob`).
 
 Data comes from the engine's encodings and writers (``engine.formats``, ``engine.outputs``), always written atomically.
 """
@@ -28,13 +28,8 @@ from engine.formats import (
 )
 from engine.observables import SERIES
 from engine.outputs import AtomicOutputs, sidecar_path
+from engine.palette import rgb_image
 from engine.parameters import ModelParameters
-from engine.runs import Cancelled
-from engine.simulation import Simulation
-from engine.video import record_run
-
-from .colors import rgb_image
-from .jobs import Job, JobFailed
 
 
 def diagram_qimage(rows: np.ndarray, vmax: int, scale: int = 1) -> QtGui.QImage:
@@ -98,7 +93,7 @@ def local_files(path, spec) -> dict[str, Path]:
 
 def write_local(path, series, params, segments: int, local) -> dict[str, Path]:
     """The live series to ``path`` (NAME.csv) and the detectors' readings kept by ``local``
-    (a :class:`vdrgui.detector_data.DetectorReadings`) beside it: NAME.detectors.csv (every
+    (a :class:`vdrgui.workers.detectors.DetectorReadings`) beside it: NAME.detectors.csv (every
     window kept, the one still filling last), NAME.tiles.csv, NAME.vehicles.csv, with one sidecar
     NAME.json describing them all, as ``vdr-tca run --detector ... --out NAME.csv`` writes them.
     Returns the local files written, by kind."""
@@ -350,57 +345,3 @@ def flatten_svg(svg: bytes) -> bytes:
 def widget_png_bytes(widget) -> bytes:
     """The widget as it is drawn, as PNG."""
     return png_bytes(widget.grab().toImage())
-
-
-class VideoJob(Job):
-    """A video of the live run from its current state on (engine.video.record_run), in a thread of
-    its own (``vdr-video``): a new Simulation of ``params`` (on ``road``) put in the state
-    (``positions``, ``speeds``), never the live worker's. ``progress(job, frames done, frames)``; ``returned(job,
-    Recording)``, or ``returned(job, None)`` after a cancel (no file is left); ``failed(job,
-    message)`` with one line (a bad file name or folder, a full disk)."""
-
-    def __init__(
-        self,
-        params,
-        positions,
-        speeds,
-        path,
-        *,
-        kind: str,
-        steps: int,
-        every: int,
-        fps: float,
-        time: int = 0,
-        road=None,
-        detectors=(),
-        parent=None,
-    ):
-        super().__init__("vdr-video", parent)
-        self.road = road  # the live run's bottlenecks (engine.road), None: none
-        self.detectors = tuple(detectors)  # cell boundaries marked on the ring
-        self.time = time  # the live run's step of that state: the frames count from it
-        self.params, self.path = params, path
-        self.positions, self.speeds = np.asarray(positions).copy(), np.asarray(speeds).copy()
-        self.kind, self.steps, self.every, self.fps = kind, steps, every, fps
-
-    def work(self):
-        self.started.emit(self, None)
-        sim = Simulation(self.params, road=self.road)
-        sim.set_state(self.positions, self.speeds, time=self.time)  # the live run goes on
-        try:
-            return record_run(
-                sim,
-                self.steps,
-                self.path,
-                kind=self.kind,
-                fps=self.fps,
-                every=self.every,
-                first_step=self.time,
-                detectors=self.detectors,
-                progress=lambda done, total: self.progress.emit(self, done, total),
-                should_stop=self.stop_requested.is_set,
-            )
-        except Cancelled:
-            return None
-        except (ValueError, OSError) as exc:
-            raise JobFailed(str(exc).splitlines()[0] if str(exc) else type(exc).__name__) from None

@@ -2,7 +2,7 @@
 code and writes PNG + SVG (the picture) and CSV + JSON (the data shown, from the result objects).
 
 The next figure is computed ahead in one plain thread (a future of a ThreadPoolExecutor), not in a
-:class:`~vdrgui.jobs.Job`: the command has no event loop to deliver a job's signals and no window
+:class:`~vdrgui.workers.jobs.Job`: the command has no event loop to deliver a job's signals and no window
 to keep responsive, and its main thread waits on the future, which Ctrl-C interrupts (a
 ``QThread.wait`` would hold the interrupt until the figure is computed). The future gives what the
 contract would: its result, its exception, and a stop event that cancels it between chunks.
@@ -34,8 +34,8 @@ from engine.outputs import AtomicOutputs
 from engine.schema import COMMAND, ParameterError
 
 from . import export
-from .plots import build_figure, figure_size
-from .style import configure
+from .plots.figure import build_figure, figure_size
+from .plots.style import configure
 
 
 def render(res, outdir: Path, argv=None, threads=None) -> list[Path]:
@@ -141,7 +141,7 @@ def phase_main(argv: list[str], prog: str = "vdrgui phase-figure") -> int:
     from engine.formats import FileFormatError
     from engine.phase import QUANTITY_NAMES, load_phase
 
-    from .phase_view import PhaseView
+    from .views.phase import PhaseView
 
     class Parser(argparse.ArgumentParser):
         def error(self, message):

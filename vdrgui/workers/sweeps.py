@@ -6,7 +6,7 @@ A sweep runs in a worker process of its own (:func:`engine.sweep.process.serve_o
 every core there, or on Dask from there: the Sweep dock's Compute setting): its threads would otherwise compete with the window's thread for the GIL, and a
 low-priority thread that has been handed the GIL holds the window up until the scheduler runs it
 (a live run next to a sweep fell to 45 frames/s with 40 ms stalls). A :class:`SweepJob` (the
-worker contract of :mod:`vdrgui.jobs`) relays the process's messages. Importing and loading the
+worker contract of :mod:`vdrgui.workers.jobs`) relays the process's messages. Importing and loading the
 kernels takes a process about 0.7 s: once a sweep ends, a spare process is started for the next
 one. The engine checks the stop flag between chunks, so Cancel takes effect within a fraction of
 a second. Every signal of a job carries the job: the controller drops what an old job sends.

@@ -1,7 +1,7 @@
 """The Phase diagram dock: a grid over two parameters, each cell a density sweep from each start
 (engine.phase), and the Start / Cancel controls with progress and remaining time. The fields are
 the engine's schema (``engine.models.form_fields("phase")``, through
-:class:`~vdrgui.form_dock.FormDock`, as in the Sweep dock); a refusal appears under its field.
+:class:`~vdrgui.docks.form_dock.FormDock`, as in the Sweep dock); a refusal appears under its field.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 The form is the engine's schema group ``DETECTORS`` (positions, window T, tiles L×T, vehicle
 records, Edie's mode), each refusal shown under its field; Apply (or TCA+'s 14) sends the spec
-through the :class:`~vdrgui.detector_controller.DetectorController`. The table lists the
+through the :class:`~vdrgui.workers.detectors.DetectorController`. The table lists the
 detectors measured, with their latest complete window's readings (the engine's numbers; units
 from ``engine.units``); a detector's boundary is edited in place, selected ones are removed, and
 Ctrl+click on the time-space diagram adds one.
@@ -23,8 +23,8 @@ from engine.detectors import (
 )
 from engine.schema import DETECTORS, ParameterError
 
-from .detector_data import DetectorReadings
-from .fields import Dock, DockScrollArea, FieldForm
+from ..widgets.fields import Dock, DockScrollArea, FieldForm
+from ..workers.detectors import DetectorReadings
 
 #: The table's columns: (key, header, tooltip); the rows are numbered by detector (as in the CSV).
 #: The flow, speeds and density are in lattice units or, with km / s, in real ones. Each column is
@@ -55,7 +55,7 @@ class DetectorDock(Dock):
     show_local_requested = QtCore.Signal()
 
     def __init__(self, controller, parent=None):
-        """``controller``: the :class:`~vdrgui.detector_controller.DetectorController`."""
+        """``controller``: the :class:`~vdrgui.workers.detectors.DetectorController`."""
         super().__init__("Detectors", parent)
         self.setObjectName("detectorDock")
         self.controller = controller

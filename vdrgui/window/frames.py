@@ -5,7 +5,7 @@ record in the inspector, its pointer on the ring) and the schedule: the diagram,
 road while it is visible, at display rate; the numbers and the
 inspector at 10 Hz while running; one strip chart in turn at 5 Hz, each in a paint of its own
 after the diagram's; everything at once when paused or stepping. It reads the
-:class:`~vdrgui.live.LiveBuffer` (copies under its lock) and draws into the views it is given.
+:class:`~vdrgui.workers.buffer.LiveBuffer` (copies under its lock) and draws into the views it is given.
 """
 
 from __future__ import annotations
@@ -19,8 +19,8 @@ from engine import models
 from engine.diagram import trajectory, vehicle_index
 from engine.observables import m2_segments
 
-from .fields import shown
-from .readout_dock import ReadoutDock
+from ..docks.readouts import ReadoutDock
+from ..widgets.fields import shown
 
 
 def rate_text(steps, stats: dict, fps: int) -> str:
@@ -48,7 +48,7 @@ class Frames(QtCore.QObject):
     ):
         super().__init__(parent)
         self.controller, self.canvas, self.legend = controller, canvas, legend
-        self.ring = ring  # the ring road view (vdrgui.ring_view), drawn while it is visible
+        self.ring = ring  # the ring road view (vdrgui.docks.ring), drawn while it is visible
         self.readouts, self.inspector = readouts, inspector
         self.status_time, self.status_rate = status_time, status_rate
         # As wide as the rate's text gets (a fast model's): the bar is not laid out at each change.

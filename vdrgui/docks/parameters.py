@@ -15,8 +15,8 @@ from engine.parameters import ModelParameters, NoiseRamp
 from engine.road import light_text, road_from_texts, zone_text
 from engine.schema import LIVE, ParameterError
 
-from .fields import Dock, DockScrollArea, FieldForm
-from .live import LiveConfig
+from ..widgets.fields import Dock, DockScrollArea, FieldForm
+from ..workers.live import LiveConfig
 
 #: The count of vehicles is given as k or as N, whichever was edited last.
 COUNTS = ("density", "vehicles")

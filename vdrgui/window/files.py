@@ -24,10 +24,11 @@ from engine.saved_sweeps import load_sweep
 from engine.schema import VIDEO
 from engine.video import SUFFIXES, fps_note
 
-from . import export
-from .fields import shown
-from .live import LiveConfig
-from .phase_view import PHASE
+from .. import export
+from ..views.phase import PHASE
+from ..widgets.fields import shown
+from ..workers.live import LiveConfig
+from ..workers.video import VideoJob
 
 #: A result view's exports: what -> (file dialog's title, filter, suffix).
 VIEW_EXPORTS = {
@@ -122,7 +123,7 @@ class Files:
 
     def __init__(self, window):
         self.window = window
-        self.video_job: export.VideoJob | None = None  # the video being written
+        self.video_job: VideoJob | None = None  # the video being written
         self.video_progress: QtWidgets.QProgressDialog | None = None
         self._video_state = None  # the live state a video dialog is open for
         #: The video dialog's answers, or None if cancelled; tests replace it.
@@ -283,7 +284,7 @@ class Files:
             return None
         t, x, v, _ = w.controller.buffer.state() if state is None else state
         spec = w.detectors.spec  # the live detectors, marked on the ring
-        job = export.VideoJob(
+        job = VideoJob(
             params,
             x,
             v,

@@ -24,3 +24,36 @@ def plain_axis(axis: pg.AxisItem) -> None:
     axis.enableAutoSIPrefix(False)
     axis.setSIPrefixEnableRanges(())
     axis.updateAutoSIPrefix()
+
+
+#: Curve colours, in order (colour-blind friendly, readable on white).
+PALETTE = [
+    (0, 114, 178),
+    (213, 94, 0),
+    (0, 158, 115),
+    (204, 121, 167),
+    (230, 159, 0),
+    (86, 180, 233),
+    (0, 0, 0),
+    (120, 120, 120),
+]
+
+
+SYMBOLS = ["o", "s", "d", "x", "+", "star", "t", "p"]
+
+
+REGIME_BRUSHES = [(0, 158, 115, 28), (230, 159, 0, 28), (0, 114, 178, 28), (213, 94, 0, 28)]
+
+
+def curve_pen(i: int, thick: bool = False):
+    return pg.mkPen(PALETTE[i % len(PALETTE)], width=3 if thick else 1.5)
+
+
+def curve_item(*args, **kwargs) -> pg.PlotDataItem:
+    """A curve of a plot panel (``pg.PlotDataItem`` arguments), smoothed."""
+    return pg.PlotDataItem(*args, antialias=True, **kwargs)
+
+
+def scatter_item(*args, **kwargs) -> pg.ScatterPlotItem:
+    """Symbols of a plot panel (``pg.ScatterPlotItem`` arguments), smoothed."""
+    return pg.ScatterPlotItem(*args, antialias=True, **kwargs)

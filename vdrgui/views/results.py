@@ -1,7 +1,7 @@
 """The views of sweep results: fundamental diagrams, distributions, order parameters.
 
 Each view draws a :class:`~engine.sweep.result.SweepResult` with the shared panels of
-:mod:`vdrgui.plots`, shows the derived values under the plots, and exports what it shows: the
+:mod:`vdrgui.plots.panels`, shows the derived values under the plots, and exports what it shows: the
 picture as PNG or SVG and the data behind it (CSV + JSON sidecar) from the same result object.
 """
 
@@ -18,19 +18,11 @@ from engine.kinds import TITLES
 from engine.outputs import AtomicOutputs, sidecar_path
 from engine.saved_sweeps import save_sweep_bytes
 
-from . import export
-from .canvas import settle_view
-from .plots import (
-    DistributionPanel,
-    FundamentalPanel,
-    OrderPanel,
-    SectionPanel,
-    SharedLegend,
-    default_section,
-    legend_entries,
-    nearest_curve_point,
-    text_problems,
-)
+from .. import export
+from ..plots.axes import SharedLegend, settle_view
+from ..plots.figure import default_section, legend_entries
+from ..plots.panels import DistributionPanel, FundamentalPanel, OrderPanel, SectionPanel, nearest_curve_point
+from ..widgets.clipping import text_problems
 
 
 class _Graphics(pg.GraphicsLayoutWidget):

@@ -1,7 +1,7 @@
 """The worker contract: background work in a thread of its own, seen by the GUI through six signals.
 
-Every worker of the app (a sweep's :class:`~vdrgui.sweep_controller.SweepJob`, the live
-:class:`~vdrgui.live.LiveWorker`) is a :class:`Job`. Its signals are emitted in the job's thread
+Every worker of the app (a sweep's :class:`~vdrgui.workers.sweeps.SweepJob`, the live
+:class:`~vdrgui.workers.live.LiveWorker`) is a :class:`Job`. Its signals are emitted in the job's thread
 and delivered queued to receivers in the GUI thread; each carries the job first, so a controller
 drops what an old job sends (an old job's results can never mix into a new one's):
 

@@ -18,7 +18,7 @@ from engine.parameters import m2_segments
 from engine.schema import SWEEP, ParameterError
 from engine.sweep.progress import TimeLeft
 
-from .fields import Dock, DockScrollArea, FieldForm
+from ..widgets.fields import Dock, DockScrollArea, FieldForm
 
 
 def count_text(n, what: str) -> str:

@@ -10,9 +10,9 @@ from PySide6 import QtCore, QtGui, QtWidgets
 
 from engine import units
 
-from .canvas import nice_ticks, settle_view
-from .fields import Dock, DockScrollArea
-from .style import plain_axis
+from ..plots.axes import nice_ticks, settle_view
+from ..plots.style import plain_axis
+from ..widgets.fields import Dock, DockScrollArea
 
 
 class ChartAxis(pg.AxisItem):

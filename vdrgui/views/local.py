@@ -2,7 +2,7 @@
 tiles, and the local (k, q), (k, v), (q, v) points of the detectors' windows (or of the tiles)
 over the global fundamental diagram, coloured by time.
 
-Views draw what they are given: the readings of :class:`vdrgui.detector_data.DetectorReadings`
+Views draw what they are given: the readings of :class:`vdrgui.workers.detectors.DetectorReadings`
 (the engine's numbers), the bounds of ``engine.analysis``, the units of ``engine.units``.
 """
 
@@ -15,7 +15,9 @@ from PySide6 import QtCore, QtGui, QtWidgets
 from engine import analysis, models, units
 from engine.detectors import density_from_occupancy
 
-from .plots import _style, scatter_item, text_problems
+from ..plots.axes import _style
+from ..plots.style import scatter_item
+from ..widgets.clipping import text_problems
 
 #: Where the local points' density comes from: (key, label, tip).
 SOURCES = (

@@ -9,10 +9,10 @@ import numpy as np
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from engine import models
+from engine.palette import EMPTY, speed_colors
 from engine.simulation import case_label
 
-from .colors import EMPTY, speed_colors
-from .fields import Dock, DockScrollArea, hold_wrapped_height
+from ..widgets.fields import Dock, DockScrollArea, hold_wrapped_height
 
 CASE_TEXT = {
     "1": "case 1: stopped inside a jam (v = 0, g = 0): stays at 0",

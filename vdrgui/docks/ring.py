@@ -17,7 +17,7 @@ from PySide6 import QtCore, QtWidgets
 from engine.diagram import coarse_rows
 from engine.video import BACKGROUND_RGB, RingRaster, frame_palette, ring_factor
 
-from .fields import Dock
+from ..widgets.fields import Dock
 
 #: The selected vehicle's pointer, the colour of its trajectory in the diagram.
 SELECTED_RGB = (0, 170, 255)
@@ -32,7 +32,7 @@ MIN_SIDE, MAX_SIDE = 96, 1400
 
 
 class RingView(pg.GraphicsLayoutWidget):
-    """The ring road, redrawn by :meth:`show_state` (vdrgui.frames does, while it is visible).
+    """The ring road, redrawn by :meth:`show_state` (vdrgui.window.frames does, while it is visible).
 
     Signals
     -------

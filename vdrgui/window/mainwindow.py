@@ -1,13 +1,13 @@
 """The main window, which only composes: the time-space canvas and the result tabs in the centre,
 the docks, and beside them the objects that do the work, connected here:
 
-- the live simulation (:class:`~vdrgui.live.LiveController`) and the sweeps
-  (:class:`~vdrgui.sweep_controller.SweepController`), both without widgets;
-- the frames drawn from the live buffer (:class:`~vdrgui.frames.Frames`), into the canvas, the
-  docks and the ring road (:class:`~vdrgui.ring_view.RingDock`, tabbed with the inspector);
-- the actions, menus and toolbar from their tables (:mod:`vdrgui.menus`);
-- the file dialogs, exports, presets and saved sweeps (:class:`~vdrgui.files.Files`);
-- the layout in QSettings and the docks' shares (:class:`~vdrgui.window_layout.WindowLayout`).
+- the live simulation (:class:`~vdrgui.workers.live.LiveController`) and the sweeps
+  (:class:`~vdrgui.workers.sweeps.SweepController`), both without widgets;
+- the frames drawn from the live buffer (:class:`~vdrgui.window.frames.Frames`), into the canvas, the
+  docks and the ring road (:class:`~vdrgui.docks.ring.RingDock`, tabbed with the inspector);
+- the actions, menus and toolbar from their tables (:mod:`vdrgui.window.menus`);
+- the file dialogs, exports, presets and saved sweeps (:class:`~vdrgui.window.files.Files`);
+- the layout in QSettings and the docks' shares (:class:`~vdrgui.window.layout.WindowLayout`).
 
 The window itself asks the questions (replace or close while a sweep computes) and shows failures.
 """
@@ -24,26 +24,27 @@ from engine import Kind, experiments, models
 from engine.kinds import SWEEP_KINDS, TITLES
 from engine.observables import SERIES
 
+from ..docks.detectors import DetectorDock
+from ..docks.inspector import InspectorDock
+from ..docks.parameters import ParameterDock
+from ..docks.phase import PRESET_NAME, PhaseDock, preset_spec
+from ..docks.readouts import ReadoutDock
+from ..docks.ring import RingDock
+from ..docks.sweep import SweepDock
+from ..views.local import LocalView
+from ..views.phase import PHASE, PhaseView
+from ..views.results import ResultsView
+from ..views.timespace import SpeedLegend, TimeSpaceView
+from ..widgets.fields import guard_the_wheel
+from ..widgets.notes import MessageBar
+from ..widgets.tabs import ElidedLabel, FittingTabs
+from ..workers.detectors import DetectorController
+from ..workers.live import HISTORY_BUDGET_BYTES, LiveConfig, LiveController
+from ..workers.sweeps import SweepController
 from . import menus
-from .canvas import SpeedLegend, TimeSpaceView
-from .detector_controller import DetectorController
-from .detector_dock import DetectorDock
-from .detector_views import LocalView
-from .fields import guard_the_wheel
 from .files import Files
 from .frames import Frames
-from .inspector_dock import InspectorDock
-from .live import HISTORY_BUDGET_BYTES, LiveConfig, LiveController
-from .params_dock import ParameterDock
-from .phase_dock import PRESET_NAME, PhaseDock, preset_spec
-from .phase_view import PHASE, PhaseView
-from .readout_dock import ReadoutDock
-from .results_view import ResultsView
-from .ring_view import RingDock
-from .sweep_controller import SweepController
-from .sweep_dock import SweepDock
-from .widgets import ElidedLabel, FittingTabs, MessageBar
-from .window_layout import WindowLayout, arrange_docks, open_settings
+from .layout import WindowLayout, arrange_docks, open_settings
 
 #: The first thing a new user sees: the paper's Fig. 2 (a compact jam forms from free flow).
 DEFAULT_RUN = experiments.get("tx-normal").timespace[0]
@@ -410,7 +411,7 @@ class MainWindow(QtWidgets.QMainWindow):
         """The Compute setting's backend (``open_backend``'s arguments), or None: refused, the
         reason under its field and the Sweep dock saying nothing started. Asked before a running
         sweep is cancelled for a new one."""
-        backend = self.sweep_dock.compute_backend()
+        backend = self.sweep_dock.compute.backend()
         if backend is None:
             self.sweep_dock.sweep_not_started()
         return backend
@@ -449,7 +450,7 @@ class MainWindow(QtWidgets.QMainWindow):
 
     def _sweep_failed(self, message: str):
         self._run_dock(self.sweep_controller.kind).running(False, f"failed: {message.splitlines()[0]}")
-        if self.sweep_dock.compute.value("compute") == "threads":
+        if self.sweep_dock.compute.form.value("compute") == "threads":
             self.show_failure(f"sweep failed: {message}")
             return
         # A machine setting that may make every sweep fail: say it is set, and offer the way out.
@@ -459,7 +460,7 @@ class MainWindow(QtWidgets.QMainWindow):
         """The Compute setting (a Dask backend) failed: ``what`` happened. Say where sweeps are
         set to run and offer this computer instead (unattended: stderr says how)."""
         text = (
-            f"{what} Sweeps are set to run on {self.sweep_dock.compute_text()} (the Sweep dock's "
+            f"{what} Sweeps are set to run on {self.sweep_dock.compute.where()} (the Sweep dock's "
             "Compute setting, kept in this computer's settings)."
         )
         if not self.interactive:
@@ -469,7 +470,7 @@ class MainWindow(QtWidgets.QMainWindow):
             return
         self.statusBar().showMessage(text, 15000)
         if self.offer_this_computer(text + " Run sweeps on this computer instead?"):
-            self.sweep_dock.use_this_computer()
+            self.sweep_dock.compute.use_this_computer()
             self.statusBar().showMessage("Compute: sweeps now run on this computer (threads)", 15000)
 
     def _offer_this_computer(self, text: str) -> bool:
@@ -484,14 +485,14 @@ class MainWindow(QtWidgets.QMainWindow):
         """At launch: if sweeps are set to run elsewhere than on this computer, say so; for a
         scheduler, ask it at once (in the background) and, if it cannot be reached, offer this
         computer instead, before a sweep is started and fails."""
-        kind = self.sweep_dock.compute.value("compute")
+        kind = self.sweep_dock.compute.form.value("compute")
         if kind == "threads":
             return
         self.statusBar().showMessage(
-            f"Sweeps run on {self.sweep_dock.compute_text()} (the Sweep dock's Compute setting)", 15000
+            f"Sweeps run on {self.sweep_dock.compute.where()} (the Sweep dock's Compute setting)", 15000
         )
         if kind == "dask-scheduler":
-            job = self.sweep_dock.check_scheduler()
+            job = self.sweep_dock.compute.check_scheduler()
             if job is None:  # the address is refused: the reason is under its field
                 self._compute_failed("The Compute setting's scheduler address is refused.")
             else:

@@ -2,12 +2,12 @@
 cells filling in as they finish, and the fundamental diagram of the cell clicked.
 
 A phase diagram's runs are one ordinary density sweep (``PhaseSpec.sweep``), run by the window's
-:class:`~vdrgui.sweep_controller.SweepController` like any other: its points come here as the
+:class:`~vdrgui.workers.sweeps.SweepController` like any other: its points come here as the
 sweep job's ``partial`` signals (:meth:`PhaseView.watch`) and feed an
 :class:`engine.phase.PhaseMaps`, which reduces each cell once its runs are done; the map is
 redrawn when the controller says the result has changed (at most 4 times a second). Every number
 shown comes from ``engine.phase`` (the maps, ``cell_values``, ``cell_sweep``) and the panels of
-:mod:`vdrgui.plots`; the exports are the files of ``vdr-tca phase`` (``engine.phase.write_phase``).
+:mod:`vdrgui.plots.panels`; the exports are the files of ``vdr-tca phase`` (``engine.phase.write_phase``).
 """
 
 from __future__ import annotations
@@ -21,8 +21,10 @@ from engine import models
 from engine.outputs import AtomicOutputs
 from engine.phase import QUANTITIES, PhaseMaps, cell_sweep, quantity, save_phase_bytes, write_phase
 
-from . import export
-from .plots import CellPanel, PhaseMapPanel, SharedLegend, nearest_curve_point, text_problems
+from .. import export
+from ..plots.axes import SharedLegend
+from ..plots.panels import CellPanel, PhaseMapPanel, nearest_curve_point
+from ..widgets.clipping import text_problems
 
 #: The sweep controller's kind of a phase diagram's sweep (the sweeps' are engine.kinds').
 PHASE = "phase"

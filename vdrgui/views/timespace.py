@@ -13,29 +13,11 @@ import pyqtgraph as pg
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from engine import models, units
+from engine.palette import EMPTY, lookup_table, speed_colors
 
-from .colors import EMPTY, lookup_table, speed_colors
-from .plots import text_problems
-from .style import plain_axis
-
-
-def settle_view(vb: pg.ViewBox) -> None:
-    """Apply a view box's pending auto-range and transform now, not when it is painted: done
-    during the paint, they schedule a second full repaint of the view right after it."""
-    vb.prepareForPaint()
-
-
-def nice_ticks(span: float, count: float) -> tuple[float, float]:
-    """Major and minor tick spacing for about ``count`` labels over ``span``: the major step is
-    the 1, 2 or 5 x 10^n closest above span / count, split in 5 (1, 5) or 4 (2) minor steps."""
-    raw = span / max(count, 1.0)
-    if not np.isfinite(raw) or raw <= 0:
-        return 1.0, 1.0
-    base = 10.0 ** np.floor(np.log10(raw))
-    for mantissa, parts in ((1, 5), (2, 4), (5, 5), (10, 5)):
-        if mantissa * base >= raw:
-            return mantissa * base, mantissa * base / parts
-    raise AssertionError("unreachable")
+from ..plots.axes import nice_ticks, settle_view
+from ..plots.style import plain_axis
+from ..widgets.clipping import text_problems
 
 
 class ScrollingAxis(pg.AxisItem):

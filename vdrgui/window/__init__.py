@@ -1,0 +1,8 @@
+"""The main window: composes the docks and tabs and routes between them; holds no domain state.
+
+    mainwindow   MainWindow, DEFAULT_RUN
+    menus        ACTIONS, MENUS, TOOLBAR, the Presets and Help menus
+    layout       WindowLayout (geometry and dock shares in QSettings), arrange_docks, open_settings
+    frames       Frames: the display timer and redraw schedule; the selected vehicle
+    files        Files: dialogs, live exports, video progress, view exports, saved sweeps, presets
+"""
