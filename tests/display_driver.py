@@ -21,8 +21,8 @@ from engine.measure.detectors import DetectorSpec, parse_positions
 from engine.measure.measurement import Measurement
 from engine.models import ModelParameters
 from engine.sweep.spec import Curve, SweepSpec
-from vdrgui.mainwindow import MainWindow
 from vdrgui.report import clipped_widgets, window_report
+from vdrgui.window.mainwindow import MainWindow
 
 app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(["vdrgui-test"])
 
@@ -110,7 +110,7 @@ def views() -> dict:
 
 
 def wheel() -> dict:
-    from vdrgui.fields import DockScrollArea, wheel_input
+    from vdrgui.widgets.fields import DockScrollArea, wheel_input
 
     win = open_window(autorun=False)
     dock = win.sweep_dock

@@ -13,8 +13,8 @@ from engine import cli, models
 from engine.measure.measurement import Measurement
 from engine.models import MODEL_FIELDS, ModelParameters
 from engine.schema import CLUSTER, COMMAND, MEASUREMENT, PHASE, SWEEP, Field, ParameterError, Schema
-from vdrgui.params_dock import ParameterDock
-from vdrgui.sweep_dock import SweepDock
+from vdrgui.docks.parameters import ParameterDock
+from vdrgui.docks.sweep import SweepDock
 
 DOCKS = {"live": ParameterDock, "sweep": SweepDock}
 #: Options that are not parameters: where outputs go, what to list, help.
