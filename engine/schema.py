@@ -17,7 +17,7 @@ what a density sweep covers; ``live`` -- what the live view adds (the transient 
 the p schedule); ``command`` -- what only the command line takes; ``detectors`` -- the local
 measurements (engine.measure.detectors); ``road`` -- the bottlenecks; ``video`` -- what ``run --video``
 records; ``cluster`` -- the batch jobs of ``vdr-tca cluster`` (engine.compute.cluster); ``compute`` -- where
-the app's sweeps run (a machine setting). :data:`FORMS` says which fields each dock shows, in order.
+the app's sweeps run (a machine setting). Which fields each dock shows is the app's (vdrgui.docks.forms).
 
 Also owns the validation primitives every entry point shares (:class:`ParameterError`,
 :func:`parse_number`, :func:`shown`).
@@ -709,66 +709,3 @@ def check_address(name: str, text) -> str:
 
 
 GROUPS = ("registry", "model", "measurement", "sweep", "live", "command", "detectors", "road", "video", "phase", "cluster", "compute")
-
-#: The fields each dock shows, in order, as (group, name) or (group, name, changes): the model's
-#: fields are those of the model chosen, ``registry`` is the choice of model (engine.models:
-#: ``form_fields``); ``changes`` replace the field's label or tip in that dock alone.
-#: ``("model", "*")`` stands for the model's own fields that no other entry names (a zoo model's
-#: p_t, headway, ...), in its schema's order.
-_BOTH = tuple(("model", name) for name in ("vmax", "p0", "p", "p_by_speed", "*", "init", "v0"))  # in both docks
-_MODEL_TIP = {
-    "tip": "the traffic cellular automaton (docs/models.md; vdr-tca models). Another model keeps a value "
-    "you typed that it takes (p, vmax, ...); a value at the old model's default becomes the new one's"
-}
-FORMS = {
-    "live": (
-        ("registry", "model", _MODEL_TIP),
-        ("model", "cells"),
-        ("model", "density", {"tip": "k = N / K; edits N"}),
-        ("model", "vehicles", {"tip": "N <= K; edits k"}),
-        *_BOTH,
-        ("model", "seed"),
-        ("model", "rng"),
-        ("live", "transient"),
-        ("live", "schedule"),
-        ("live", "p_start"),
-        ("live", "p_end"),
-        ("live", "duration"),
-        ("road", "light"),
-        ("road", "slow_zone"),
-    ),
-    "sweep": (
-        ("sweep", "kind"),
-        ("registry", "model", _MODEL_TIP),
-        ("model", "cells"),
-        *_BOTH,
-        ("sweep", "densities"),
-        ("sweep", "vehicles"),
-        ("sweep", "families"),
-        ("measurement", "transient"),
-        ("measurement", "steps"),
-        ("sweep", "replicas"),
-        ("measurement", "segments"),
-        ("measurement", "time_gap"),
-        ("measurement", "distributions"),
-        ("model", "seed", {"label": "Root seed", "tip": "0 <= seed < 2^64; each run's seed is derived from it"}),
-        ("model", "rng"),
-    ),
-    "phase": (
-        ("registry", "model", _MODEL_TIP),
-        ("model", "cells"),
-        *_BOTH[:-2],  # the starts are the branches
-        ("model", "v0"),
-        ("phase", "x_axis"),
-        ("phase", "y_axis"),
-        ("phase", "branches"),
-        ("sweep", "densities"),
-        ("measurement", "transient"),
-        ("measurement", "steps"),
-        ("sweep", "replicas"),
-        ("measurement", "segments"),
-        ("phase", "tolerance"),
-        ("model", "seed", {"label": "Root seed", "tip": "0 <= seed < 2^64; each run's seed is derived from it"}),
-        ("model", "rng"),
-    ),
-}

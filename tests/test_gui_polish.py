@@ -4,6 +4,7 @@ field at once, the layout's rules, the phase view's texts, the live view's label
 import pytest
 from PySide6 import QtCore, QtWidgets
 
+from vdrgui.docks import forms
 from vdrgui.docks.phase import PhaseDock
 from vdrgui.docks.sweep import SweepDock
 
@@ -267,11 +268,10 @@ def test_the_status_bar_shows_the_rate_run_while_running(qtbot, window):
 def test_an_initial_speed_is_offered_only_to_a_model_whose_rule_reads_speeds(qtbot, model_id, offered):
     """TASEP's and rule 184's vehicles have no speed to start from (their rules read none: the
     registry fixes v0); the Takayasu-Takayasu slow-to-start at vmax = 1 does read it."""
-    from engine import models
     from vdrgui.docks.parameters import ParameterDock
 
     for form in ("live", "sweep", "phase"):
-        assert any(f.name == "v0" for _, f in models.form_fields(form, model_id)) == offered
+        assert any(f.name == "v0" for _, f in forms.form_fields(form, model_id)) == offered
     dock = ParameterDock()
     qtbot.addWidget(dock)
     dock.show_model(model_id)

@@ -14,6 +14,7 @@ from engine.sweep.result import SweepResult
 from engine.sweep.runner import run_point
 from engine.sweep.spec import SweepSpec, parse_families_text
 from vdrgui import report
+from vdrgui.docks import forms
 from vdrgui.plots.panels import FundamentalPanel, _curve_labels
 from vdrgui.workers.live import LiveConfig
 
@@ -46,10 +47,10 @@ def test_the_model_choice_rebuilds_the_model_rows(qtbot, window, which, model_id
     dock = getattr(window, which)
     form = "live" if which == "params_dock" else "sweep"
     _choose(dock, model_id)
-    expected = [f.name for _, f in models.form_fields(form, model_id)]
+    expected = [f.name for _, f in forms.form_fields(form, model_id)]
     assert _rows(dock) == expected
     assert set(dock.inputs.schema_fields) == set(expected)
-    for _, field in models.form_fields(form, model_id):
+    for _, field in forms.form_fields(form, model_id):
         assert dock.inputs.labels[field.name].text() == field.label
         assert dock.inputs.schema_fields[field.name] == field
         if field.name in models.get(model_id).own and field.name not in ("p", "p0"):
@@ -122,7 +123,7 @@ def test_a_presets_values_are_not_typed_a_new_model_gets_its_own_defaults(qtbot,
 def test_a_family_over_models_on_the_sweep_docks_defaults_runs_each_at_its_own_p(qtbot, window):
     dock = window.sweep_dock
     _choose(dock, "vdr-tca")
-    for name, f in models.form_fields("sweep", "vdr-tca"):
+    for name, f in forms.form_fields("sweep", "vdr-tca"):
         if name == "model":
             dock.inputs.show(f.name, f.default)  # the Sweep dock's defaults: VDR-TCA, p = 1
     _type(dock, "families", "model=stca,vdr-tca,bjh")

@@ -13,6 +13,7 @@ from engine import cli, models
 from engine.measure.measurement import Measurement
 from engine.models import MODEL_FIELDS, ModelParameters
 from engine.schema import CLUSTER, COMMAND, MEASUREMENT, PHASE, SWEEP, Field, ParameterError, Schema
+from vdrgui.docks import forms
 from vdrgui.docks.parameters import ParameterDock
 from vdrgui.docks.sweep import SweepDock
 
@@ -44,7 +45,7 @@ def _above(field: Field) -> str | None:
 def test_a_dock_shows_its_forms_fields_with_their_labels_defaults_ranges_and_choices(qtbot, form):
     dock = DOCKS[form]()
     qtbot.addWidget(dock)
-    fields = [f for _, f in models.form_fields(form)]
+    fields = [f for _, f in forms.form_fields(form)]
     assert list(dock.fields) == [f.name for f in fields]  # these fields, in this order, no others
     for f in fields:
         widget = dock.fields[f.name]
@@ -70,7 +71,7 @@ def test_a_dock_refuses_a_value_out_of_range_under_its_field(qtbot, form):
     if form == "live":  # the ramp's fields are read only when it is on
         dock.inputs.set("schedule", "ramp")
     checked = []
-    for _, f in models.form_fields(form):
+    for _, f in forms.form_fields(form):
         bad = _above(f)
         if bad is None:
             continue

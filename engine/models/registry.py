@@ -7,9 +7,7 @@ carry a model's id; files written without one are the VDR-TCA's (:data:`DEFAULT_
 
 from __future__ import annotations
 
-from dataclasses import replace
-
-from engine.models.model import COMMON_FIELDS, Model
+from engine.models.model import Model
 from engine.models.vdr import VDR_TCA, ModelParameters
 from engine.models.zoo import ZOO, RuleParameters
 from engine.schema import (
@@ -17,7 +15,6 @@ from engine.schema import (
     COMMAND,
     COMPUTE,
     DETECTORS,
-    FORMS,
     LIVE,
     MEASUREMENT,
     PHASE,
@@ -157,24 +154,6 @@ def groups(model_id: str = DEFAULT_MODEL) -> dict[str, Schema]:
         "cluster": CLUSTER,
         "compute": COMPUTE,
     }
-
-
-def form_fields(form: str, model_id: str = DEFAULT_MODEL) -> tuple[tuple[str, Field], ...]:
-    """The fields the dock ``form`` (``live`` or ``sweep``) shows for ``model_id``, in order, as
-    (group, field), with that dock's labels and tips (engine.schema.FORMS)."""
-    by_group = groups(model_id)
-    named = {entry[1] for entry in FORMS[form]}
-    out = []
-    for entry in FORMS[form]:
-        group, name, *changes = entry
-        schema = by_group[group]
-        if name == "*":  # the model's own fields that no entry names
-            out += [(group, f) for f in schema if f.name not in named and f.name not in COMMON_FIELDS]
-        elif group == "road" and not get(model_id).bottlenecks:
-            continue  # a model that takes no bottleneck shows none
-        elif name in schema and name not in get(model_id).fixed:  # a field another model lacks is not shown
-            out.append((group, replace(schema[name], **changes[0]) if changes else schema[name]))
-    return tuple(out)
 
 
 #: Every spelling of a parameter -> its name (:func:`parameter_name`).

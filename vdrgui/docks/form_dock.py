@@ -1,6 +1,6 @@
 """A dock that runs something described by a schema form: the Sweep and Phase diagram docks.
 
-:class:`FormDock` makes its fields from ``engine.models.form_fields(form, model)`` (the engine's
+:class:`FormDock` makes its fields from ``vdrgui.docks.forms.form_fields(form, model)`` (the engine's
 schema: labels, tips, defaults, choices), changes the model's rows when another model is chosen,
 puts a refusal (an engine :class:`~engine.schema.ParameterError`) under the field that answers
 for it, and pins Start / Cancel, the progress bar and the time left under the fields, which
@@ -19,6 +19,7 @@ from engine.schema import SWEEP, ParameterError
 from engine.sweep.progress import TimeLeft
 
 from ..widgets.fields import Dock, DockScrollArea, FieldForm
+from . import forms
 
 
 def count_text(n, what: str) -> str:
@@ -59,7 +60,7 @@ class FormDock(Dock):
         self.inputs = FieldForm(self.form, f"{prefix}_", f"{prefix}Error_")
         self.fields, self.errors = self.inputs.fields, self.inputs.errors
         self._model = models.DEFAULT_MODEL
-        schema = models.form_fields(form, self._model)
+        schema = forms.form_fields(form, self._model)
         self._model_fields = tuple(f.name for group, f in schema if group == "model")
         for _, field in schema:
             self.inputs.add_field(field)
@@ -146,7 +147,7 @@ class FormDock(Dock):
         if self.value("densities") == self.default_densities(self._model):
             self._set("densities", self.default_densities(model_id))
         self._model = model_id
-        schema = models.form_fields(self._form_name, model_id)
+        schema = forms.form_fields(self._form_name, model_id)
         self._model_fields = tuple(f.name for group, f in schema if group == "model")
         self.inputs.set_fields([f for _, f in schema])
 

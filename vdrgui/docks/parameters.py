@@ -1,6 +1,6 @@
 """The parameter dock: every parameter of the live model as a field, validated by the engine.
 
-The fields are the engine's schema (``engine.models.form_fields("live")``): each is a line edit
+The fields are the engine's schema (``vdrgui.docks.forms.form_fields("live")``): each is a line edit
 or a choice, and the engine's :class:`~engine.schema.ParameterError` names the parameter, whose
 reason is shown under the field that answers for it. Fields marked live (the noise: p0, p, p_v)
 apply at once to the running model; everything else is collected and applies on Reset.
@@ -17,6 +17,7 @@ from engine.schema import LIVE, ParameterError
 
 from ..widgets.fields import Dock, DockScrollArea, FieldForm
 from ..workers.live import LiveConfig
+from . import forms
 
 #: The count of vehicles is given as k or as N, whichever was edited last.
 COUNTS = ("density", "vehicles")
@@ -43,7 +44,7 @@ class ParameterDock(Dock):
         self.fields, self.errors = self.inputs.fields, self.inputs.errors
         self._model = models.DEFAULT_MODEL
         self._rows_of(self._model)
-        for _, field in models.form_fields("live", self._model):
+        for _, field in forms.form_fields("live", self._model):
             self._connect(self.inputs.add_field(field), field.name)
         self.pending = QtWidgets.QLabel("")
         self.pending.setObjectName("pendingLabel")
@@ -92,7 +93,7 @@ class ParameterDock(Dock):
 
     def _rows_of(self, model_id: str):
         """Note which of ``model_id``'s fields apply at once and which are the model's."""
-        schema = models.form_fields("live", model_id)
+        schema = forms.form_fields("live", model_id)
         #: The fields that apply at once to the running model (the noise).
         self.LIVE = tuple(f.name for _, f in schema if f.live)
         self._model_fields = tuple(f.name for group, f in schema if group == "model")
@@ -108,7 +109,7 @@ class ParameterDock(Dock):
             if model_id != self._model:
                 self._model = model_id
                 self._rows_of(model_id)
-                for name in self.inputs.set_fields([f for _, f in models.form_fields("live", model_id)]):
+                for name in self.inputs.set_fields([f for _, f in forms.form_fields("live", model_id)]):
                     self._connect(self.fields[name], name)
         finally:
             self._syncing = False
@@ -116,7 +117,7 @@ class ParameterDock(Dock):
         if not self.inputs.typed_names(COUNTS):
             # Neither k nor N is the user's: the new model's own vehicle count (a preset's N = 50
             # stayed on a KKW's 4500 cells), k from it.
-            default = next(f.default for _, f in models.form_fields("live", model_id) if f.name == "vehicles")
+            default = next(f.default for _, f in forms.form_fields("live", model_id) if f.name == "vehicles")
             self.set_value("vehicles", default)
             self._count_from = "vehicles"
         self._link(self._count_from)  # the count comes from the field it came from

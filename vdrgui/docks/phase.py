@@ -1,6 +1,6 @@
 """The Phase diagram dock: a grid over two parameters, each cell a density sweep from each start
 (engine.sweep.phase), and the Start / Cancel controls with progress and remaining time. The fields are
-the engine's schema (``engine.models.form_fields("phase")``, through
+the engine's schema (``vdrgui.docks.forms.form_fields("phase")``, through
 :class:`~vdrgui.docks.form_dock.FormDock`, as in the Sweep dock); a refusal appears under its field.
 """
 

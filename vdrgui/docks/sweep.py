@@ -1,7 +1,7 @@
 """The sweep dock: what to sweep (experiment, model, lattice, noise, densities, families,
 measurement), where the runs go (its Compute section, :class:`~vdrgui.docks.compute.Compute`),
 and the Start / Cancel controls with progress and remaining time. The fields are the engine's
-schema (``engine.models.form_fields("sweep")``, through :class:`~vdrgui.docks.form_dock.FormDock`,
+schema (``vdrgui.docks.forms.form_fields("sweep")``, through :class:`~vdrgui.docks.form_dock.FormDock`,
 and the ``COMPUTE`` group); values are validated by the engine and its reason appears under the field that answers for it.
 """
 
