@@ -478,6 +478,25 @@ def _m2_numerator(x, ncells, nsegments, vmax, first):
     return total
 
 
+@njit(nogil=True, cache=True, inline="always")
+def record_step(series, s, x, ncells, nsegments, reach, m2_first, travelled, stopped, zeros):
+    """The per-step counts of step ``s`` of a call into row ``s`` of ``series`` (both drivers: this
+    one and engine.kernels.zoo's): the distance travelled, the stopped vehicles, the M2 numerator of
+    the configuration after the step (counted outright on small rings, else by carrying the segment
+    boundaries of ``m2_first`` at most ``reach`` cells), and the zero gaps of the configuration the
+    step started from, which are M1 of the step before (row ``s - 1``; the last row's is the
+    driver's to fill after its loop)."""
+    series[s, SERIES_SUM_SPEED] = travelled
+    series[s, SERIES_STOPPED] = stopped
+    if s > 0:
+        series[s - 1, SERIES_ZERO_GAP] = zeros
+    series[s, SERIES_M2_NUMERATOR] = (
+        _m2_counted(x, ncells, nsegments)
+        if x.shape[0] <= _M2_PACKED_MAX_VEHICLES and nsegments <= _M2_PACKED_MAX_SEGMENTS
+        else _m2_numerator(x, ncells, nsegments, reach, m2_first)
+    )
+
+
 @njit(nogil=True, cache=True, _nrt=False)
 def _zero_gaps(x, ncells):
     """Vehicles with an occupied cell right ahead (the pairs counted by M1)."""
@@ -794,15 +813,7 @@ def advance(
             _post_keys(x, v, pair, k32)
             _count_keys(joint_post.reshape(-1), pair)
         if want_series:
-            series[s, SERIES_SUM_SPEED] = sum_speed
-            series[s, SERIES_STOPPED] = stopped
-            if s > 0:
-                series[s - 1, SERIES_ZERO_GAP] = zeros
-            series[s, SERIES_M2_NUMERATOR] = (
-                _m2_counted(x, ncells, nsegments)
-                if n <= _M2_PACKED_MAX_VEHICLES and nsegments <= _M2_PACKED_MAX_SEGMENTS
-                else _m2_numerator(x, ncells, nsegments, vmax, m2_first)
-            )
+            record_step(series, s, x, ncells, nsegments, vmax, m2_first, sum_speed, stopped, zeros)
         if want_history:
             row = t % history.shape[0]
             history[row, :] = 0

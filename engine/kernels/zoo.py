@@ -50,23 +50,17 @@ from engine.kernels.layout import (
     UPDATES,
 )
 from engine.kernels.vdr import (
-    _M2_PACKED_MAX_SEGMENTS,
-    _M2_PACKED_MAX_VEHICLES,
     _TWO31,
     DETAIL_COLUMNS,
     SERIES_COLUMNS,
-    SERIES_M2_NUMERATOR,
-    SERIES_STOPPED,
-    SERIES_SUM_SPEED,
     SERIES_ZERO_GAP,
     STREAM_FAST,
-    _m2_counted,
-    _m2_numerator,
     empty_local,
     fast_bits,
     local_after,
     noise_bits,
     noise_scale,
+    record_step,
     step_keys,
 )
 
@@ -777,15 +771,7 @@ def advance(
                 travelled += dist[i]
                 stopped += v[i] == 0
                 zeros += g[i] == 0
-            series[s, SERIES_SUM_SPEED] = travelled
-            series[s, SERIES_STOPPED] = stopped
-            if s > 0:
-                series[s - 1, SERIES_ZERO_GAP] = zeros
-            series[s, SERIES_M2_NUMERATOR] = (
-                _m2_counted(x, ncells, nsegments)
-                if n <= _M2_PACKED_MAX_VEHICLES and nsegments <= _M2_PACKED_MAX_SEGMENTS
-                else _m2_numerator(x, ncells, nsegments, reach, m2_first)
-            )
+            record_step(series, s, x, ncells, nsegments, reach, m2_first, travelled, stopped, zeros)
         if want_post or (want_series and s == nsteps - 1):
             _gaps(x, ncells, length, g)
             if want_post:
