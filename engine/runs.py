@@ -93,43 +93,15 @@ def run(
         measurement.distributions,
     )
     chunk = chunk_steps(n)
-
-    def check_stop():
-        if should_stop is not None and should_stop():
-            raise Cancelled
-
-    def report(m):
-        if on_chunk is not None:
-            on_chunk(m * max(n, 1))
-
+    chunks = _Chunks(should_stop, on_chunk, max(n, 1))
     while sim.time < measurement.transient:
-        check_stop()
+        chunks.check_stop()
         m = min(chunk, measurement.transient - sim.time)
         sim.advance(m, series=False)
-        report(m)
-
-    kept = []
-    history = None
-    end = measurement.transient + measurement.steps
-    history_end = measurement.transient + history_rows
+        chunks.report(m)
     sim.record_history(history_rows)
     local = None if detectors is None else sim.attach_detectors(detectors)
-    while sim.time < end:
-        check_stop()
-        m = min(chunk, end - sim.time)
-        if sim.time < history_end:
-            m = min(m, history_end - sim.time)  # stop at the last recorded row
-        series = sim.advance(
-            m, joint_pre=tally.joint_pre, joint_post=tally.joint_post, segments=measurement.segments
-        )
-        tally.add_series(series)
-        if keep_series:
-            kept.append(series)
-        if history_rows and sim.time == history_end:
-            history, _ = sim.history(history_rows)
-            sim.record_history(0)
-        report(m)
-
+    kept, history = _measure_window(sim, tally, measurement, history_rows, keep_series, chunk, chunks)
     table = steps = None
     if keep_series:
         counts = np.concatenate(kept) if kept else np.zeros((0, 4), np.int64)
@@ -144,3 +116,41 @@ def run(
         history=history,
         detectors=local,
     )
+
+
+class _Chunks:
+    """A run's checks between chunks: whether to stop (raises :class:`Cancelled`), and the work
+    done (vehicle-updates) reported."""
+
+    def __init__(self, should_stop, on_chunk, per_step: int):
+        self._should_stop, self._on_chunk, self._per_step = should_stop, on_chunk, per_step
+
+    def check_stop(self) -> None:
+        if self._should_stop is not None and self._should_stop():
+            raise Cancelled
+
+    def report(self, steps: int) -> None:
+        if self._on_chunk is not None:
+            self._on_chunk(steps * self._per_step)
+
+
+def _measure_window(sim, tally, measurement, history_rows, keep_series, chunk, chunks):
+    """The measured window, chunk by chunk, into ``tally``: the per-step counts of each chunk
+    (``keep_series``) and the diagram of its first ``history_rows`` steps."""
+    kept, history = [], None
+    end = measurement.transient + measurement.steps
+    history_end = measurement.transient + history_rows
+    while sim.time < end:
+        chunks.check_stop()
+        m = min(chunk, end - sim.time)
+        if sim.time < history_end:
+            m = min(m, history_end - sim.time)  # stop at the last recorded row
+        series = sim.advance(m, joint_pre=tally.joint_pre, joint_post=tally.joint_post, segments=measurement.segments)
+        tally.add_series(series)
+        if keep_series:
+            kept.append(series)
+        if history_rows and sim.time == history_end:
+            history, _ = sim.history(history_rows)
+            sim.record_history(0)
+        chunks.report(m)
+    return kept, history

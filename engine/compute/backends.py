@@ -147,6 +147,47 @@ class ThreadBackend(Backend):
         )  # fmt: skip
 
 
+def _take(batch, ac, result, seen: set, work_of: dict, on_point) -> int:
+    """The points of a batch of finished bundles into ``result`` (each run once, however often
+    its bundle ran), a lost one handed back to the scheduler: the work the batch did."""
+    work = 0
+    for fut, res in batch:
+        if fut.status == "error":
+            raise fut.exception()
+        if not isinstance(res, list):  # no result came
+            if fut.status == "lost":  # its worker died before the result reached us:
+                ac.add(fut)  # the scheduler computes it again
+                continue
+            raise BackendError(f"the sweep's task {fut.key} was {fut.status}")  # cancelled elsewhere
+        for point in res:
+            key = (point.curve, point.point, point.replica)
+            if key in seen:  # never counted twice
+                continue
+            seen.add(key)
+            result.add(point)
+            if on_point is not None:
+                on_point(point)
+        work += work_of[fut.key]
+    return work
+
+
+def _release(client, futures, stop, ac) -> None:
+    """Stop the bundles still queued or running (the stop event, then cancel) and release every
+    key; quietly when the scheduler is gone."""
+    pending = [f for f in futures if not f.done()]
+    if pending:
+        try:
+            stop.set()
+            client.cancel(pending)
+        except Exception:  # the scheduler is gone: nothing left to stop
+            pass
+    ac.clear()
+    try:
+        client.cancel(futures)  # release every key
+    except Exception:
+        pass
+
+
 # -- bundles -----------------------------------------------------------------------------------
 def bundles(tasks: Sequence[PointTask], target_work: float, group: int = 0) -> list[list[PointTask]]:
     """The tasks in their run order (``run_order``: largest first, by ``group`` of curves), in
@@ -380,23 +421,7 @@ class DaskBackend(Backend):
                 if not batch:
                     time.sleep(POLL_INTERVAL)
                     continue
-                for fut, res in batch:
-                    if fut.status == "error":
-                        raise fut.exception()
-                    if not isinstance(res, list):  # no result came
-                        if fut.status == "lost":  # its worker died before the result reached us:
-                            ac.add(fut)  # the scheduler computes it again
-                            continue
-                        raise BackendError(f"the sweep's task {fut.key} was {fut.status}")  # cancelled elsewhere
-                    for point in res:
-                        key = (point.curve, point.point, point.replica)
-                        if key in seen:  # never counted twice
-                            continue
-                        seen.add(key)
-                        result.add(point)
-                        if on_point is not None:
-                            on_point(point)
-                    done_work += work_of[fut.key]
+                done_work += _take(batch, ac, result, seen, work_of, on_point)
                 now = time.perf_counter()
                 if progress is not None and now - last >= progress_interval:
                     last = now
@@ -404,20 +429,8 @@ class DaskBackend(Backend):
             else:
                 if watch is not None:  # a worker lost since the last look
                     watch.check(now=True)
-        finally:
-            # Done, cancelled, or an error (Ctrl-C in a callback): nothing more runs.
-            pending = [f for f in futures if not f.done()]
-            if pending:
-                try:
-                    stop.set()
-                    client.cancel(pending)
-                except Exception:  # the scheduler is gone: nothing left to stop
-                    pass
-            ac.clear()
-            try:
-                client.cancel(futures)  # release every key
-            except Exception:
-                pass
+        finally:  # done, cancelled, or an error (Ctrl-C in a callback): nothing more runs
+            _release(client, futures, stop, ac)
         if progress is not None:
             progress(min(done_work, total_work), total_work)
         result.elapsed = time.perf_counter() - t_start

@@ -114,73 +114,90 @@ def run_sweep(
     t_start = time.perf_counter()
     tasks = spec.tasks()
     result = SweepResult.empty(spec)
-    total_work = sum(t.work for t in tasks)
-    lock = threading.Lock()
-    stop_event = threading.Event()
-    state = {"done": 0, "last": 0.0}
+    run = _SweepRun(result, sum(t.work for t in tasks), progress, should_stop, on_point, progress_interval)
+    ordered = run_order(tasks, spec.group)
+    if threads == 1 and worker_nice <= 0:
+        for task in ordered:
+            try:
+                run.job(task)
+            except Cancelled:
+                break
+    else:
+        _run_on_threads(ordered, run, threads, worker_nice)
+    run.report()
+    result.elapsed = time.perf_counter() - t_start
+    return result
 
-    def stopping() -> bool:
-        if stop_event.is_set():
+
+class _SweepRun:
+    """What a sweep's threads share: the result they fill, the work done, the stop flag and the
+    callbacks, which are called one at a time."""
+
+    def __init__(self, result, total_work, progress, should_stop, on_point, progress_interval):
+        self.result, self.total_work = result, total_work
+        self._progress, self._should_stop, self._on_point = progress, should_stop, on_point
+        self._interval = progress_interval
+        self.lock = threading.Lock()
+        self.stop_event = threading.Event()
+        self.done, self._last = 0, 0.0
+
+    def stopping(self) -> bool:
+        if self.stop_event.is_set():
             return True
-        if should_stop is not None and should_stop():
-            stop_event.set()
+        if self._should_stop is not None and self._should_stop():
+            self.stop_event.set()
             return True
         return False
 
-    def on_chunk(work: int) -> None:
-        with lock:
-            state["done"] += work
+    def on_chunk(self, work: int) -> None:
+        with self.lock:
+            self.done += work
             now = time.perf_counter()
-            if progress is not None and now - state["last"] >= progress_interval:
-                state["last"] = now
-                progress(min(state["done"], total_work), total_work)
+            if self._progress is not None and now - self._last >= self._interval:
+                self._last = now
+                self._progress(min(self.done, self.total_work), self.total_work)
 
-    def job(task: PointTask) -> PointResult:
-        res = run_point(task, should_stop=stopping, on_chunk=on_chunk)
-        with lock:
-            result.add(res)
-            if on_point is not None:
-                on_point(res)
+    def job(self, task: PointTask) -> PointResult:
+        res = run_point(task, should_stop=self.stopping, on_chunk=self.on_chunk)
+        with self.lock:
+            self.result.add(res)
+            if self._on_point is not None:
+                self._on_point(res)
         return res
+
+    def report(self) -> None:
+        if self._progress is not None:
+            self._progress(min(self.done, self.total_work), self.total_work)
+
+
+def _run_on_threads(ordered, run: _SweepRun, threads: int, worker_nice: int) -> None:
+    """The tasks on a pool of ``threads`` threads at ``worker_nice``, in their order; an error
+    or Ctrl-C in the waiting thread stops the running tasks within a chunk and the queued ones
+    never start."""
 
     def lower_priority():
         lower_thread_priority(worker_nice)
 
-    if threads == 1 and worker_nice <= 0:
-        for task in run_order(tasks, spec.group):
-            try:
-                job(task)
-            except Cancelled:
-                break
-    else:
-        with ThreadPoolExecutor(
-            max_workers=threads, thread_name_prefix="vdr-sweep", initializer=lower_priority
-        ) as pool:
-            futures = [pool.submit(job, t) for t in run_order(tasks, spec.group)]
-            # as_completed waits on every future once (concurrent.futures.wait in a loop waits on
-            # all pending ones each time: quadratic, and a phase diagram's 10^4-10^5 runs spent
-            # more time there, holding the GIL, than in the kernels).
-            try:
-                for f in as_completed(futures):
-                    if not f.cancelled():
-                        exc = f.exception()
-                        if exc is not None and not isinstance(exc, Cancelled):
-                            raise exc
-                    if stop_event.is_set():
-                        for p in futures:
-                            p.cancel()
-                        break
-            except BaseException:
-                # An error, or Ctrl-C in the waiting thread: the running tasks stop within a
-                # chunk and the queued ones never start.
-                stop_event.set()
-                for p in futures:
-                    p.cancel()
-                raise
-    if progress is not None:
-        progress(min(state["done"], total_work), total_work)
-    result.elapsed = time.perf_counter() - t_start
-    return result
+    with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="vdr-sweep", initializer=lower_priority) as pool:
+        futures = [pool.submit(run.job, t) for t in ordered]
+        # as_completed waits on every future once (concurrent.futures.wait in a loop waits on
+        # all pending ones each time: quadratic, and a phase diagram's 10^4-10^5 runs spent
+        # more time there, holding the GIL, than in the kernels).
+        try:
+            for f in as_completed(futures):
+                if not f.cancelled():
+                    exc = f.exception()
+                    if exc is not None and not isinstance(exc, Cancelled):
+                        raise exc
+                if run.stop_event.is_set():
+                    for p in futures:
+                        p.cancel()
+                    break
+        except BaseException:
+            run.stop_event.set()
+            for p in futures:
+                p.cancel()
+            raise
 
 
 def lower_thread_priority(by: int) -> None:
