@@ -319,7 +319,7 @@ def test_ctrl_c_as_vdr_tca_loads_is_one_line_and_130(tmp_path):
         "    sys.argv[0] = re.sub(r'(-script\\.pyw|\\.exe)?$', '', sys.argv[0])\n    sys.exit(main())\n"
     )
     script.chmod(0o755)
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[3])}
     argv = [str(script), "sweep", "--cells", "1000", "--densities", "0:1:30", "--steps", "10000000",
             "--out", str(tmp_path / "o.csv")]  # fmt: skip
     start = time.perf_counter()
@@ -392,7 +392,7 @@ def test_a_publish_that_fails_after_the_work_keeps_the_table_elsewhere(tmp_path,
 def test_the_apps_unattended_outputs_are_checked_first(tmp_path, option, name):
     (tmp_path / "folder.png").mkdir()
     name = str(tmp_path / name[1:]) + "/" * name.endswith("/") if name.startswith("@") else name
-    env = {**os.environ, "QT_QPA_PLATFORM": "offscreen", "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    env = {**os.environ, "QT_QPA_PLATFORM": "offscreen", "PYTHONPATH": str(Path(__file__).resolve().parents[3])}
     proc = subprocess.run([sys.executable, "-m", "vdrgui", option, name, "--run-seconds", "0.1"], env=env,
                           capture_output=True, text=True, timeout=120)  # fmt: skip
     assert proc.returncode == 2 and proc.stderr.startswith(f"vdrgui: error: {option}: "), proc.stderr

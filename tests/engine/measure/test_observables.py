@@ -135,7 +135,7 @@ def test_every_statistic_is_a_summary_field_a_csv_column_and_documented():
     from engine.measure import observables
 
     fields = {f.name for f in dataclasses.fields(observables.Summary)}
-    text = Path(__file__).parents[1].joinpath("docs", "conventions.md").read_text()
+    text = Path(__file__).parents[3].joinpath("docs", "conventions.md").read_text()
     listed = re.search(r"### `sweep`: one row per curve and density\n\n```\n(.*?)```", text, re.S).group(1)
     documented = re.findall(r"[a-z_0-9]+", listed)
     for s in observables.STATISTICS:

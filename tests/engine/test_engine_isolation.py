@@ -5,7 +5,7 @@ import re
 import subprocess
 import sys
 
-ENGINE = pathlib.Path(__file__).resolve().parents[1] / "engine"
+ENGINE = pathlib.Path(__file__).resolve().parents[2] / "engine"
 
 
 def test_engine_imports_without_qt():

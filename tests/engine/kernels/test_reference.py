@@ -110,7 +110,7 @@ def test_engine_kernel_matches_the_straightforward_kernel(case):
     # tests/straightforward.py is the first, one-pass kernel the benchmarks compare against: the
     # multi-pass vectorised kernel must give the same trajectory and the same counts on the
     # reference stream (the only one the straightforward kernel has).
-    from . import straightforward
+    from tests import straightforward
 
     params = _params(case, "random", "vmax", seed=99, rng="reference")
     segments = 10 if params.cells % 10 == 0 else 1

@@ -184,7 +184,7 @@ def test_a_statistic_added_after_a_file_was_written_loads_as_nan(tmp_path, saved
             np.testing.assert_array_equal(back.scalars[name], result.scalars[name])
 
 
-FIXTURES = Path(__file__).parent / "fixtures" / "0.7.1"
+FIXTURES = Path(__file__).resolve().parents[2] / "fixtures" / "0.7.1"
 
 
 def test_files_of_0_7_1_open_and_read_the_same_numbers():

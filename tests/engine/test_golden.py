@@ -8,7 +8,7 @@ import pytest
 
 from engine.cli import main
 
-GOLDEN = Path(__file__).parent / "golden"
+GOLDEN = Path(__file__).resolve().parents[1] / "golden"
 
 COMMANDS = {
     "run": "run --cells 200 --density 0.25 --p0 0.5 --p 0.1 --seed 11 --transient 100 --steps 300",

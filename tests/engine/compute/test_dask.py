@@ -25,9 +25,8 @@ from engine.schema import local_worker_limit
 from engine.sweep.result import SweepResult
 from engine.sweep.runner import run_sweep
 from engine.sweep.spec import SweepSpec, parse_families
-
-from .sweep_checks import assert_same as _assert_same
-from .sweep_checks import free_port as _free_port
+from tests.sweep_checks import assert_same as _assert_same
+from tests.sweep_checks import free_port as _free_port
 
 
 def _spec(vehicles=(5, 20, 40, 60, 80), steps=1500, replicas=2, cells=100):

@@ -21,14 +21,13 @@ from engine.measure.measurement import Measurement
 from engine.models import ModelParameters
 from engine.sweep.runner import run_sweep
 from engine.sweep.spec import Curve, SweepSpec
+from tests.sweep_checks import assert_same as _assert_same
+from tests.sweep_checks import free_port as _free_port
 from vdrgui.docks import compute
 from vdrgui.docks.sweep import SweepDock
 from vdrgui.window.layout import open_settings
 
-from .sweep_checks import assert_same as _assert_same
-from .sweep_checks import free_port as _free_port
-
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 BASE = ModelParameters.create(100, vehicles=0, p0=0.5, p=0.2, seed=3)
 
 
@@ -322,5 +321,5 @@ def test_without_dask_its_choices_are_disabled_with_the_install_hint(qtbot, monk
 def test_the_install_command_outside_a_checkout_is_this_pythons_pip(tmp_path, monkeypatch):
     import sys
 
-    monkeypatch.setattr(backends, "__file__", str(tmp_path / "site-packages" / "engine" / "sweep" / "backends.py"))
+    monkeypatch.setattr(backends, "__file__", str(tmp_path / "site-packages" / "engine" / "compute" / "backends.py"))
     assert backends.install_extra_command("dask") == f"{sys.executable} -m pip install 'vdr-tca-explorer[dask]'"

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from engine import experiments
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = (ROOT / "scripts" / "make-gallery.sh").read_text()
 
 

@@ -27,7 +27,7 @@ from engine import cli, schema
 from engine.compute import backends
 from engine.schema import COMPUTE, ParameterError, local_worker_limit
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[3]
 SWEEP = ["sweep", "--cells", "100", "--densities", "0.1,0.2", "--transient", "0", "--steps", "20"]
 #: Seconds a scheduler has to answer in these tests (the command line's 5 s, shortened).
 WAIT = 1.0

@@ -18,7 +18,7 @@ import pytest
 
 pytestmark = pytest.mark.display
 
-HERE = Path(__file__).parent
+HERE = Path(__file__).resolve().parents[1]  # tests/
 VDRGUI = [sys.executable, "-m", "vdrgui"]
 #: Rates are measured over 3 s of wall time on a shared 2-core machine; the target is 10 %.
 RATE_TOLERANCE = 0.10
