@@ -848,6 +848,11 @@ def _cmd_sweep_like(args, argv, kind: str) -> None:
 
             files.write_lines(local, table_csv_lines(local_points_table(result), list(LOCAL_POINT_COLUMNS)))
             doc["local_files"] = {"local": {"file": str(local), "columns": LOCAL_POINT_COLUMNS}}
+        if kind == "sweep":  # the derived values, as the app's result views show them
+            from .sweep import derived
+
+            doc["derived"] = derived.lines(result)
+            doc["derived_values"] = derived.records(result)
         files.write_sidecar(sidecar_path(args.out), doc)
 
 

@@ -6,7 +6,7 @@ A :class:`PhaseSpec` is one :class:`~engine.sweep.spec.SweepSpec` whose curves a
 x value x y value x branch (:meth:`PhaseSpec.curve`), so it runs on every compute backend with the
 seeds of any sweep (``point_seed(root, curve, point, replica)``): a phase diagram is the same bit
 for bit on threads, on one or many Dask workers, and any of its cells or points can be re-run on
-its own. :func:`cell_values` reduces one cell's curves (engine.analysis does the fitting), and
+its own. :func:`cell_values` reduces one cell's curves (through engine.sweep.derived), and
 :class:`PhaseMaps` holds every cell's values as maps that fill in as cells finish.
 
 Must not import Qt, pyqtgraph or vdrgui.
@@ -20,10 +20,11 @@ from functools import cached_property
 
 import numpy as np
 
-from . import analysis, models, units
+from . import models
 from .parameters import INITIAL_CONDITIONS, Measurement, ModelParameters, RuleParameters
 from .road import Road
 from .schema import PHASE, ParameterError, shown
+from .sweep import derived
 from .sweep.spec import FAMILY_KEYS, MAX_POINTS, MAX_RUNS, Curve, SweepSpec, check_family_value
 
 #: Parameters a phase diagram's axes may vary: the family parameters but the model and the start
@@ -294,44 +295,21 @@ def cell_sweep(result, spec: PhaseSpec, ix: int, iy: int):
 
 
 def cell_values(result, spec: PhaseSpec, ix: int, iy: int) -> dict[str, float]:
-    """The derived values (:data:`QUANTITIES`) of one cell from its finished runs (replica means);
-    NaN where a value is not defined: the capacity drop and hysteresis with one branch, the wave
-    speed with fewer than 3 congested points, the first transition with none."""
+    """The derived values (:data:`QUANTITIES`) of one cell from its finished runs (replica means),
+    reduced by engine.sweep.derived.cell_values; NaN where a value is not defined: the capacity
+    drop and hysteresis with one branch, the wave speed with fewer than 3 congested points, the
+    first transition with none."""
     nb = len(spec.branches)
     first = spec.curve(ix, iy, 0)
-    k = result.densities
-    flow = result.mean("flow")[first : first + nb]
-    m2 = result.mean("m2")[first : first + nb]
     params = spec.cell_params(ix, iy)
-    model = models.of(params)
-    cell_m = model.cell_length_m
     out = dict.fromkeys(QUANTITY_NAMES, math.nan)
-    free, jam = flow[0], flow[-1]
-    i_cap = analysis.capacity_index(k, free)
-    if i_cap >= 0:
-        kc, qc = float(k[i_cap]), float(free[i_cap])
-        out.update(capacity=qc, capacity_vph=float(units.flow_vph(qc)), critical_density=kc)
-    if nb > 1 and i_cap >= 0 and np.isfinite(jam[i_cap]):
-        drop = float(free[i_cap] - jam[i_cap])
-        out.update(capacity_drop=drop, capacity_drop_vph=float(units.flow_vph(drop)))
-        both = np.isfinite(free) & np.isfinite(jam)
-        differ = both & (np.abs(free - jam) > spec.tolerance * out["capacity"])
-        if differ.any():
-            lo, hi = float(k[differ].min()), float(k[differ].max())
-            out.update(hysteresis_low=lo, hysteresis_high=hi, hysteresis_width=hi - lo)
-        else:
-            out["hysteresis_width"] = 0.0
-    try:
-        ws = analysis.congested_wave_speed(k, jam, cell_m=cell_m, packing=1.0 / params.length)
-        out.update(wave_speed=ws.slope, wave_speed_kmh=ws.kmh)
-    except ValueError:
-        pass
-    segment_length = spec.base.cells // spec.measurement.segments
-    found = analysis.m2_transitions(k, m2[-1], segment_length, threshold=0.25)
-    if np.isfinite(m2[-1]).sum() >= analysis.TRANSITION_MIN_POINTS:
-        out["transitions"] = float(found.size)
-        if found.size:
-            out["first_transition"] = float(found.min())
+    out.update(
+        derived.cell_values(
+            result.densities, result.mean("flow")[first : first + nb], result.mean("m2")[first + nb - 1],
+            cell_m=models.of(params).cell_length_m, packing=1.0 / params.length,
+            segment_length=spec.base.cells // spec.measurement.segments, tolerance=spec.tolerance,
+        )
+    )  # fmt: skip
     return out
 
 

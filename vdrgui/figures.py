@@ -32,6 +32,7 @@ from engine.cli import (
 from engine.experiment_files import write_experiment
 from engine.outputs import AtomicOutputs
 from engine.schema import COMMAND, ParameterError
+from engine.sweep import derived
 
 from . import export
 from .plots import build_figure, figure_size
@@ -45,12 +46,12 @@ def render(res, outdir: Path, argv=None, threads=None) -> list[Path]:
     widget.setBackground("w")
     w, h = figure_size(exp)
     widget.resize(w, h)
-    panels = build_figure(widget.ci, res)
-    lines = [line for p in panels for line in getattr(p, "derived_text", "").splitlines()]
-    derived = list(dict.fromkeys(lines))  # each derived value once, in order
-    if derived:
+    build_figure(widget.ci, res)
+    # The derived values of the plots drawn (engine.sweep.derived), each once, in order.
+    shown = [] if res.sweep is None else derived.lines(res.sweep, exp.plots)
+    if shown:
         widget.ci.addLabel(
-            "<br>".join(derived),
+            "<br>".join(shown),
             row=widget.ci.layout.rowCount(),
             col=0,
             colspan=4,
@@ -63,7 +64,7 @@ def render(res, outdir: Path, argv=None, threads=None) -> list[Path]:
     try:
         picture = export.widget_png_bytes(widget)
         vector = export.widget_svg_bytes(widget, f"{exp.name}: {exp.title}")
-        extra = {"derived": derived, "picture": [png.name, svg.name]}
+        extra = {"derived": shown, "picture": [png.name, svg.name]}
         with AtomicOutputs() as files:
             files.write_bytes(png, picture)
             files.write_bytes(svg, vector)

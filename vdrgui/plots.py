@@ -1,8 +1,9 @@
 """Plot panels for sweep results and figures, shared by the app's views and ``vdrgui figure``.
 
 Every panel draws what an engine result object holds (``SweepResult``, time-space diagrams) and the
-values ``engine.analysis`` derives from it (capacity, wave speed, regime transitions, the
-hysteresis loop, the model's bounds); no physics is computed here. Panels are pyqtgraph PlotItems,
+values ``engine.sweep.derived`` derives from it (capacity, wave speed, regime transitions, the
+hysteresis loop; ``engine.analysis``: the model's bounds); no physics is computed here, and no
+derived value is chosen here. Panels are pyqtgraph PlotItems,
 so they can sit in any GraphicsLayout and be exported with pyqtgraph's exporters. Their curves
 and symbols are smoothed (``antialias``, set on each item: :func:`curve_item`,
 :func:`scatter_item`).
@@ -21,6 +22,7 @@ from pyqtgraph.graphicsItems.LegendItem import ItemSample
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from engine import Kind, analysis, models, observables, units
+from engine.sweep import derived
 
 from .colors import lookup_table, speed_colors
 from .style import plain_axis
@@ -38,7 +40,6 @@ PALETTE = [
 ]
 SYMBOLS = ["o", "s", "d", "x", "+", "star", "t", "p"]
 REGIME_BRUSHES = [(0, 158, 115, 28), (230, 159, 0, 28), (0, 114, 178, 28), (213, 94, 0, 28)]
-ROMAN = ("I", "II", "III", "IV")
 DENSITY = ("Global density k", "Density k", "k")  # an axis title, longest first
 #: Pixels of slack before text counts as cut or overlapping (as in vdrgui.report).
 SLACK = 1
@@ -61,38 +62,6 @@ def scatter_item(*args, **kwargs) -> pg.ScatterPlotItem:
 def _extreme(params) -> bool:
     """The paper's extreme case p0 = 0, p = 1 (analysis.is_extreme_case: the VDR-TCA's only)."""
     return analysis.is_extreme_case(params)
-
-
-def _regime_transitions(result, curve: int):
-    """analysis.curve_regime_transitions, for the extreme case's curves only (the other curves
-    have no regimes)."""
-    if not _extreme(result.spec.curve_params(curve)):
-        return None
-    return analysis.curve_regime_transitions(result, curve)
-
-
-def _curve_labels(spec) -> tuple[str, ...]:
-    """Each curve's label, its model by name (``model=bjh`` as ``BJH``; a curve of another model
-    than the VDR-TCA that does not vary the model begins with its name)."""
-    out = []
-    for i, c in enumerate(spec.curves):
-        params = spec.curve_params(i)
-        if not c.label:
-            out.append(params.label(vehicles=False))  # (N is each point's, not the curve's)
-            continue
-        label = c.label
-        for name, value in c.changes:
-            if name == "model":
-                label = label.replace(f"model={value}", models.get(value).name)
-        name = models.of(params).name
-        if (
-            "model" not in dict(c.changes)
-            and models.of(params).id != models.DEFAULT_MODEL
-            and not label.startswith(name)
-        ):
-            label = f"{name} {label}"
-        out.append(label)
-    return tuple(out)
 
 
 def _style(plot: pg.PlotItem, x_label, y_label, title: str | None = None):
@@ -588,10 +557,11 @@ def _show_spans(plot: pg.PlotItem, axis: SpanAxis, spans) -> None:
 class FundamentalPanel(Panel):
     """(k, q) or (k, v̄): one curve per family member, with the derived values of the paper.
 
-    Draws each curve's points as they arrive, the capacity (maximum flow) of each curve, the
-    backward wave speed from a regression on a superjam (congested) branch, hysteresis arrows when
-    both a homogeneous and a superjam branch are present, and the four regimes of the p0 = 0,
-    p = 1 curve shaded between the transitions its M2 minima give (named on the top axis).
+    Draws each curve's points as they arrive, and the derived values of its plot (``kq`` or
+    ``kv``: engine.sweep.derived, which decides which exist): the capacity (maximum flow) of each
+    curve, the backward wave speed from a regression on a superjam (congested) branch, hysteresis
+    arrows when both a homogeneous and a superjam branch are present, and the four regimes of the
+    p0 = 0, p = 1 curve shaded between the transitions its M2 minima give (named on the top axis).
     """
 
     #: The hysteresis arrows (``analysis.hysteresis_arrows``) in the directions of the paper's
@@ -607,6 +577,7 @@ class FundamentalPanel(Panel):
         self.quantity = quantity  # 'flow' or 'speed'
         self.real_units = real_units
         self.derived_text = ""
+        self.derived_values: list = []  # what engine.sweep.derived gave the last update
         self._cell_m = units.CELL_LENGTH_M  # the metres of a cell of the result's base model
         self.spans = SpanAxis()
         self.plot.setAxisItems({"top": self.spans})
@@ -664,8 +635,7 @@ class FundamentalPanel(Panel):
         k = result.densities
         y_all = result.mean(self.quantity)
         done = result.completed.any(axis=2)
-        texts = []
-        labels = _curve_labels(spec)
+        labels = derived.curve_labels(spec)
 
         def make(c):
             thick = _extreme(spec.curve_params(c)) and len(spec.curves) > 1
@@ -700,117 +670,83 @@ class FundamentalPanel(Panel):
         if not with_derived or not done.any():
             _show_spans(self.plot, self.spans, [])
             self.derived_text = ""
+            self.derived_values = []
             return
-        flow = result.mean("flow")
-        if self.quantity == "flow":
-            for c in range(len(spec.curves)):
-                if done[c].sum() < 3:
-                    continue
-                kc, qc = analysis.capacity(k[done[c]], flow[c][done[c]])
-                self._add(
-                    scatter_item(
-                        [kc],
-                        [self._scale(qc)],
-                        symbol="star",
-                        size=14,
-                        brush=PALETTE[c % len(PALETTE)],
-                        pen=pg.mkPen("k"),
-                    )
+        found = self.derived_values = self._derived(result)
+        of = {name: [v for v in found if v.name == name] for name in ("capacity", "wave_speed", "hysteresis")}
+        for v in of["capacity"]:
+            self._add(
+                scatter_item(
+                    [v.data["k"]],
+                    [self._scale(v.data["q"])],
+                    symbol="star",
+                    size=14,
+                    brush=PALETTE[v.curve % len(PALETTE)],
+                    pen=pg.mkPen("k"),
                 )
-                at_end = kc >= float(np.nanmax(k[done[c]]))  # still rising: no maximum in the range
-                texts.append(
-                    f"{'highest flow (at the end of the densities swept: no capacity in range)' if at_end else 'capacity'} "
-                    f"{labels[c]}: q = {qc:.3f} veh/step ({units.flow_vph(qc):.0f} veh/h) at k = {kc:.3f}"
-                )
-            if texts:
-                self._extra.append((self._capacity_sample, "capacity"))
-            self._wave_speed(result, k, flow, done, texts)
-            self._hysteresis(result, k, flow, done)
-        self._regimes(result, texts)
-        self.derived_text = "\n".join(texts)
+            )
+        if of["capacity"]:
+            self._extra.append((self._capacity_sample, "capacity"))
+        self._wave_speed(of["wave_speed"])
+        self._hysteresis(result, done, of["hysteresis"])
+        self._regimes([v for v in found if v.name == "regimes"])
+        self.derived_text = "\n".join(v.text for v in found if v.text is not None)
 
-    def _wave_speed(self, result, k, flow, done, texts):
-        spec = result.spec
-        for c in range(len(spec.curves)):
-            if spec.curve_params(c).init != "jam" or done[c].sum() < 6:
-                continue
-            try:
-                w = analysis.congested_wave_speed(
-                    k[done[c]], flow[c][done[c]], cell_m=self._cell_m, packing=1 / spec.curve_params(c).length
-                )
-            except ValueError:
-                continue
-            xs = np.array(w.k_range)
+    def _derived(self, result) -> list:
+        """The derived values this panel draws (engine.sweep.derived, for its plot)."""
+        return derived.values(result, "kq" if self.quantity == "flow" else "kv")
+
+    def _wave_speed(self, found):
+        for v in found:
+            xs = np.array([v.data["k_from"], v.data["k_to"]])
             line = curve_item(
                 xs,
-                self._scale(w.slope * xs + w.intercept),
+                self._scale(v.data["slope"] * xs + v.data["intercept"]),
                 pen=pg.mkPen((20, 20, 20), width=2, style=QtCore.Qt.PenStyle.DashLine),
             )
             line.setZValue(20)
             self._add(line)
             # Named in the legend, not beside the line: a label there would lie on the curves.
-            self._extra.append((line, f"backward waves {w.kmh:.1f} km/h"))
-            texts.append(
-                f"backward wave speed (regression on '{spec.curves[c].label}', k in "
-                f"[{xs[0]:.2f}, {xs[1]:.2f}]): {w.kmh:.2f} ± {units.speed_kmh(w.stderr, self._cell_m):.2f} km/h"
-            )
+            self._extra.append((line, f"backward waves {v.data['kmh']:.1f} km/h"))
 
-    def _hysteresis(self, result, k, flow, done):
-        spec = result.spec
-        inits = [spec.curve_params(c).init for c in range(len(spec.curves))]
-        if "homogeneous" not in inits or "jam" not in inits:
-            return
-        h, j = inits.index("homogeneous"), inits.index("jam")
-        if done[h].sum() < 5 or done[j].sum() < 5:
-            return
-        arrows = analysis.hysteresis_arrows(k[done[h]], flow[h][done[h]], k[done[j]], flow[j][done[j]])
-        drops = [y for direction, _x, y in arrows if direction == "drop"]
-        if drops:
-            # The drop arrow is halfway down the drop: a drop shorter on screen than the arrows'
-            # heads was covered by them (a black blob over the capacity). None is drawn then.
-            drop = 2 * (np.nanmax(flow[h][done[h]]) - drops[0])
-            top = np.nanmax(flow[done]) or 1.0
-            height = self.plot.getViewBox().height() or 300
-            if drop / top * height < self.ARROW_MIN_HEADS * self.ARROW_HEAD:
-                return
-        for direction, x, y in arrows:
-            self._add(
-                pg.ArrowItem(
-                    pos=(x, self._scale(y)),
-                    angle=self.ARROW_ANGLES[direction],
-                    headLen=self.ARROW_HEAD,
-                    tipAngle=35,
-                    brush=(40, 40, 40),
-                    pen=None,
+    def _hysteresis(self, result, done, found):
+        for v in found:
+            drop = v.data["drop"]
+            if drop is not None:
+                # The drop arrow is halfway down the drop: a drop shorter on screen than the arrows'
+                # heads was covered by them (a black blob over the capacity). None is drawn then.
+                top = np.nanmax(result.mean("flow")[done]) or 1.0
+                height = self.plot.getViewBox().height() or 300
+                if drop / top * height < self.ARROW_MIN_HEADS * self.ARROW_HEAD:
+                    return
+            for direction, x, y in v.data["arrows"]:
+                self._add(
+                    pg.ArrowItem(
+                        pos=(x, self._scale(y)),
+                        angle=self.ARROW_ANGLES[direction],
+                        headLen=self.ARROW_HEAD,
+                        tipAngle=35,
+                        brush=(40, 40, 40),
+                        pen=None,
+                    )
                 )
-            )
 
-    def _regimes(self, result, texts):
+    def _regimes(self, found):
         spans = []
-        for c in range(len(result.spec.curves)):
-            found = _regime_transitions(result, c)
-            if found is None:
-                continue
-            for i, (name, a, b) in enumerate(analysis.regimes(found)):
+        for v in found:
+            for i, r in enumerate(v.data["regimes"]):
                 region = pg.LinearRegionItem(
-                    values=(a, b), movable=False, brush=REGIME_BRUSHES[i], pen=pg.mkPen(None)
+                    values=(r["from"], r["to"]), movable=False, brush=REGIME_BRUSHES[i], pen=pg.mkPen(None)
                 )
                 region.setZValue(-10)
                 self._add(region, ignore_bounds=True)
-                spans.append((a, b, f"({ROMAN[i]}) {name}", ROMAN[i]))
-            names = ", ".join(f"{ROMAN[i]} {n}" for i, (n, _a, _b) in enumerate(analysis.regimes(found)))
-            texts.append(
-                "regime transitions (M2 minima of p0 = 0, p = 1): k = "
-                + ", ".join(f"{x:.4f}" for x in found)
-                + f" ({names} between them)"
-            )
-            break
+                spans.append((r["from"], r["to"], f"({r['numeral']}) {r['name']}", r["numeral"]))
         _show_spans(self.plot, self.spans, spans)
 
 
 class OrderPanel(Panel):
     """M1 or M2 against density, one curve per family member, with the transitions M2 finds
-    (dashed lines, their densities on the top axis)."""
+    (engine.sweep.derived: dashed lines, their densities on the top axis)."""
 
     def __init__(self, name: str = "m2", plot=None):
         super().__init__(plot, name)
@@ -829,9 +765,10 @@ class OrderPanel(Panel):
         k = result.densities
         y = result.mean(self.name)
         done = result.completed.any(axis=2)
-        texts = []
         spans = []
-        labels = _curve_labels(spec)
+        labels = derived.curve_labels(spec)
+        found = derived.values(result, self.name) if with_derived else []
+        transitions = {v.curve: v.data["transitions"] for v in found if v.name == "transitions"}
 
         def make(c):
             thick = _extreme(spec.curve_params(c)) and len(spec.curves) > 1
@@ -840,22 +777,15 @@ class OrderPanel(Panel):
         curves = self._curve_items(labels, len(labels), make)
         for c in range(len(spec.curves)):
             curves[c].setData(k[done[c]], y[c][done[c]])
-            found = _regime_transitions(result, c) if with_derived else None
-            if found is None:
-                continue
-            for kt in found:
+            for kt in transitions.get(c, ()):
                 self._add(
                     pg.InfiniteLine(
                         kt, angle=90, pen=pg.mkPen((120, 120, 120), style=QtCore.Qt.PenStyle.DashLine)
                     )
                 )
                 spans.append((kt, kt, f"{kt:.3f}", f"{kt:.3f}"))
-            texts.append(
-                "transitions where M2 drops to zero (p0 = 0, p = 1): k = "
-                + ", ".join(f"{x:.4f}" for x in found)
-            )
         _show_spans(self.plot, self.spans, spans)
-        self.derived_text = "\n".join(texts)
+        self.derived_text = "\n".join(v.text for v in found if v.text is not None)
 
 
 def nearest_curve_point(panel, result, view_pos, within: float = 0.03) -> tuple[int, int] | None:
@@ -877,9 +807,10 @@ def nearest_curve_point(panel, result, view_pos, within: float = 0.03) -> tuple[
 
 class CellPanel(FundamentalPanel):
     """The fundamental diagram (k, q) of one phase-diagram cell: its branches (an
-    ``engine.phase.cell_sweep`` result) with everything a FundamentalPanel marks, and the
-    cell's capacity drop (``engine.phase.cell_values``) as a red bar from the free branch's
-    capacity down to the congested branch at the critical density."""
+    ``engine.phase.cell_sweep`` result) with everything a FundamentalPanel marks (given the
+    cell's values: engine.sweep.derived, which draws the hysteresis arrows only where the cell
+    has hysteresis), and the cell's capacity drop (``engine.phase.cell_values``) as a red bar from
+    the free branch's capacity down to the congested branch at the critical density."""
 
     DROP_PEN = pg.mkPen((200, 0, 0), width=3)
 
@@ -889,19 +820,17 @@ class CellPanel(FundamentalPanel):
         """``values``: the cell's derived values once it is done (None: still running)."""
         self._values = values
         super().update(result, with_derived=values is not None, filling_in=filling_in)
-        if values is None or not np.isfinite(values.get("capacity_drop", np.nan)):
-            return
-        kc, qc, drop = values["critical_density"], values["capacity"], values["capacity_drop"]
-        bar = curve_item([kc, kc], self._scale(np.array([qc, qc - drop])), pen=self.DROP_PEN)
-        bar.setZValue(25)
-        self._add(bar)
-        self._extra.append((bar, f"capacity drop {drop:.3f} veh/step"))
+        for v in self.derived_values:
+            if v.name != "capacity_drop":
+                continue
+            kc, qc, drop = v.data["k"], v.data["q"], v.data["drop"]
+            bar = curve_item([kc, kc], self._scale(np.array([qc, qc - drop])), pen=self.DROP_PEN)
+            bar.setZValue(25)
+            self._add(bar)
+            self._extra.append((bar, f"capacity drop {drop:.3f} veh/step"))
 
-    def _hysteresis(self, result, k, flow, done):
-        """The hysteresis arrows only where the cell has hysteresis (its branches' flows differ
-        by more than the phase's tolerance somewhere: ``hysteresis_low`` is defined)."""
-        if np.isfinite((self._values or {}).get("hysteresis_low", np.nan)):
-            super()._hysteresis(result, k, flow, done)
+    def _derived(self, result) -> list:
+        return derived.values(result, "kq" if self.quantity == "flow" else "kv", cell=self._values)
 
 
 class PhaseMapPanel(Panel):

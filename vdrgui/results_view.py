@@ -17,6 +17,7 @@ from engine.formats import histogram_csv, sweep_csv, sweep_sidecar
 from engine.kinds import TITLES
 from engine.outputs import AtomicOutputs, sidecar_path
 from engine.saved_sweeps import save_sweep_bytes
+from engine.sweep import derived
 
 from . import export
 from .canvas import settle_view
@@ -175,6 +176,7 @@ class ResultsView(QtWidgets.QWidget):
         # half a second, which would delay the window at launch.
         self._built = False
         self._stale = False  # a redraw skipped while hidden
+        self._filling_in = False  # the last redraw's: a sweep filling in (or one stopped)
         self.graphics.scene().sigMouseClicked.connect(self._clicked)
 
     def showEvent(self, event):
@@ -278,10 +280,7 @@ class ResultsView(QtWidgets.QWidget):
             if not self.sections:
                 self.sections = [default_section(r)]
             self.show_sections(self.sections[0])
-            self.derived.setText(
-                "Click a map to choose the density of the histograms below (the dashed green line); "
-                "double-click to open that run live."
-            )
+            self.derived.setText("\n".join(self.derived_lines()))
         else:
             # Derived values (capacity, wave speed, regimes) are drawn once the sweep is done:
             # on partial curves they would jump about, and redrawing them is the slow part.
@@ -294,22 +293,39 @@ class ResultsView(QtWidgets.QWidget):
                 panels = panels[self._turn : self._turn + 1]
             for p in panels:
                 p.update(r, with_derived=finished, filling_in=filling_in)
-            texts = [line for p in self.panels for line in p.derived_text.splitlines()]
-            if not finished and filling_in:
-                texts = ["Derived values (capacity, wave speed, regimes) appear when the sweep is done."]
-            elif not finished:  # cancelled (or a saved partial sweep): it will not be done
-                texts = [
-                    f"Stopped with {done} of {total} runs: derived values (capacity, wave speed, "
-                    "regimes) need every point; start the sweep again to see them."
-                ]
+            self._filling_in = filling_in
             self.legend.set_entries(legend_entries(self.panels))
-            self.derived.setText(
-                "\n".join(dict.fromkeys(texts))
-                + "\nClick a point to open that run live; double-click to show the whole plot again."
-            )
+            self.derived.setText("\n".join(self.derived_lines()))
         for vb in self.graphics.scene().items():
             if isinstance(vb, pg.ViewBox):
                 settle_view(vb)
+
+    #: The plots of a view whose derived values it shows (engine.sweep.derived).
+    PLOTS = {Kind.FUNDAMENTAL: ("kq", "kv"), Kind.ORDER: ("m1", "m2")}
+
+    def derived_lines(self) -> list[str]:
+        """The lines under the plots, also the sidecar's ``derived``: the sweep's derived values
+        (engine.sweep.derived, once every run is done; else why there are none), then how to use
+        the plots."""
+        r = self.result
+        if self.kind == Kind.DISTRIBUTIONS:
+            return [
+                "Click a map to choose the density of the histograms below (the dashed green line); "
+                "double-click to open that run live."
+            ]
+        done, total = int(r.completed.sum()), r.completed.size
+        if done == total:
+            texts = derived.lines(r, self.PLOTS[self.kind])
+        elif self._filling_in:
+            texts = ["Derived values (capacity, wave speed, regimes) appear when the sweep is done."]
+        else:  # cancelled (or a saved partial sweep): it will not be done
+            texts = [
+                f"Stopped with {done} of {total} runs: derived values (capacity, wave speed, "
+                "regimes) need every point; start the sweep again to see them."
+            ]
+        # (no derived value: an empty line first, as the text under the plots has always had)
+        text = "\n".join(texts) + "\nClick a point to open that run live; double-click to show the whole plot again."
+        return text.splitlines()
 
     def show_sections(self, k: float):
         r = self.result
@@ -389,7 +405,7 @@ class ResultsView(QtWidgets.QWidget):
         r = self.result
         where = r.backend  # where the app ran it (None: a sweep saved before that was recorded)
         doc = sweep_sidecar(r, None, where and where.get("threads"), self.kind, backend=where)
-        doc.update(figure=self.name, view=self.kind, derived=self.derived.text().splitlines())
+        doc.update(figure=self.name, view=self.kind, derived=self.derived_lines())
         with AtomicOutputs() as files:
             if self.kind == Kind.DISTRIBUTIONS:
                 files.write_text(path, histogram_csv(r))
