@@ -295,3 +295,67 @@ def test_the_configuration_strip_shows_the_cells_the_diagram_shows(qtbot, window
         return abs(s0 - x0) <= 0.5 and abs(s1 - x1) <= 0.5 and same_axis
 
     qtbot.waitUntil(aligned)  # it showed cells left of 0 (-50 ...)
+
+
+#: The result tabs' sidecars (``derived``) as 0.7.1 wrote them, from the QLabel under the plots,
+#: for the sweeps of :func:`test_result_sidecars_say_what_they_always_said`: now written from
+#: engine.sweep.derived, the same words byte for byte.
+CLICK = "Click a point to open that run live; double-click to show the whole plot again."
+SIDECAR_DERIVED = {
+    ("normal", "fundamental"): [
+        "capacity homogeneous: q = 0.746 veh/step (2687 veh/h) at k = 0.150",
+        "capacity jam: q = 0.499 veh/step (1796 veh/h) at k = 0.100",
+        "backward wave speed (regression on 'jam', k in [0.20, 0.95]): -13.29 ± 0.25 km/h",
+        CLICK,
+    ],
+    ("normal", "order"): ["", CLICK],  # no derived value: an empty line, as the label had
+    ("normal", "distributions"): [
+        "Click a map to choose the density of the histograms below (the dashed green line); double-click to "
+        "open that run live."
+    ],
+    ("extreme", "fundamental"): [
+        "capacity p=1.0: q = 0.330 veh/step (1188 veh/h) at k = 0.660",
+        "capacity p=0.5: q = 0.391 veh/step (1408 veh/h) at k = 0.127",
+        "regime transitions (M2 minima of p0 = 0, p = 1): k = 0.3400, 0.4067, 0.6600 (I FFT, II DCT, III DAT, "
+        "IV HCT between them)",
+        CLICK,
+    ],
+    ("extreme", "order"): ["transitions where M2 drops to zero (p0 = 0, p = 1): k = 0.3400, 0.4067, 0.6600", CLICK],
+    ("stopped", "fundamental"): [
+        "Stopped with 24 of 38 runs: derived values (capacity, wave speed, regimes) need every point; start the "
+        "sweep again to see them.",
+        CLICK,
+    ],
+    ("filling in", "fundamental"): ["Derived values (capacity, wave speed, regimes) appear when the sweep is done.", CLICK],
+}
+
+
+def test_result_sidecars_say_what_they_always_said(qtbot, tmp_path):
+    import json
+
+    from engine.sweep.runner import run_sweep
+    from engine.sweep.spec import parse_families_text
+
+    base = ModelParameters.create(300, vehicles=0, p0=0.5, p=0.01, seed=42)
+    starts = (Curve("homogeneous", (("init", "homogeneous"),)), Curve("jam", (("init", "jam"),)))
+    normal = run_sweep(SweepSpec(base, tuple(range(15, 300, 15)), Measurement(300, 1000), curves=starts), threads=2)
+    ext = ModelParameters.create(300, vehicles=0, p0=0.0, p=1.0, seed=3)
+    extreme = run_sweep(
+        SweepSpec(ext, tuple(range(2, 301, 4)), Measurement(500, 500), curves=parse_families_text("p=1,0.5")),
+        threads=2,
+    )
+    stopped = run_sweep(SweepSpec(base, tuple(range(15, 300, 15)), Measurement(300, 500), curves=starts), threads=2)
+    stopped.completed[1, 5:] = False
+    results = {"normal": normal, "extreme": extreme, "stopped": stopped, "filling in": stopped}
+    for (name, kind), expected in SIDECAR_DERIVED.items():
+        view = ResultsView(kind)
+        qtbot.addWidget(view)
+        view.resize(1200, 800)
+        view.show()
+        view.set_result(results[name], name, filling_in=name == "filling in")
+        path = tmp_path / f"{name}-{kind}.csv"
+        view.write_csv(path)
+        doc = json.loads(path.with_suffix(".json").read_text())
+        assert doc["derived"] == expected, (name, kind)
+        assert view.derived.text().splitlines() == expected  # and the text under the plots says it
+        assert (doc["figure"], doc["view"]) == (name, kind)

@@ -52,7 +52,9 @@ class Value:
 
 @dataclass(frozen=True)
 class Derived:
-    """One row of :data:`DERIVED`: ``find`` gives its values in a sweep (:class:`Sweep`)."""
+    """One row of :data:`DERIVED`: its ``name``, the ``unit`` of each field of its data, its
+    words (``label``), the ``rule`` under which it exists, the ``plots`` that show it; ``find``
+    gives its values in a sweep (:class:`Sweep`)."""
 
     name: str
     unit: str
@@ -224,26 +226,27 @@ _EXTREME = (
 #: least one replica finished.
 DERIVED = (
     Derived(
-        "capacity", "veh/step", "capacity",
+        "capacity", "k veh/cell, q veh/step, q_vph veh/h", "capacity",
         f"each curve with at least {CAPACITY_MIN_POINTS} points: its point of maximum flow (said "
         f"'{AT_THE_END}' when that is at its densest point)",
         ("kq",), _capacities,
     ),
     Derived(
-        "wave_speed", "km/h", "backward wave speed",
+        "wave_speed", "slope, intercept, stderr cells/step; kmh, stderr_kmh km/h; k_from, k_to veh/cell",
+        "backward wave speed",
         f"each curve started from a jam with at least {WAVE_SPEED_MIN_POINTS} points and 3 on its congested "
         "branch (analysis.congested_wave_speed)",
         ("kq",), _wave_speeds,
     ),
     Derived(
-        "hysteresis", "veh/cell", "hysteresis loop",
+        "hysteresis", "arrows [direction, k veh/cell, q veh/step], drop veh/step", "hysteresis loop",
         f"a curve started homogeneous and one from a jam (the first of each), each with at least "
         f"{HYSTERESIS_MIN_POINTS} points (analysis.hysteresis_arrows); in a phase cell, only where its "
         "branches differ (hysteresis_low defined)",
         ("kq",), _hysteresis,
     ),
     Derived(
-        "capacity_drop", "veh/step", "capacity drop",
+        "capacity_drop", "k veh/cell, q and drop veh/step", "capacity drop",
         "a phase cell's, where it is defined (cell_values: the free branch's capacity minus the "
         "congested branch's flow at the critical density)",
         ("kq",), _capacity_drop,
