@@ -184,32 +184,35 @@ def test_hysteresis_arrows_are_left_out_where_the_drop_is_shorter_than_they_are(
     import numpy as np
     import pyqtgraph as pg
 
+    from engine.sweep import derived
     from vdrgui.plots import FundamentalPanel
 
     spec = _two_branches()
-    result = type("Result", (), {"spec": spec})()
     k = np.array([0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
     free = np.array([0.1, 0.2, 0.3, 0.5, 0.45, 0.4])  # capacity 0.5 at k = 0.4
     jam = np.array([0.1, 0.18, 0.28, 0.5 - drop, 0.5 - drop, 0.4])
     flow = np.vstack([free, jam])
+    done = np.ones((2, 6, 1), bool)
+    result = type("Result", (), {"spec": spec, "densities": k, "completed": done, "mean": lambda _s, _n: flow})()
     view = pg.GraphicsLayoutWidget()
     qtbot.addWidget(view)
     view.resize(500, 400)
     panel = FundamentalPanel("flow", view.addPlot())
     view.show()
-    panel._hysteresis(result, k, flow, np.ones_like(flow, bool))
+    (loop,) = [v for v in derived.values(result, "kq") if v.name == "hysteresis"]
+    panel._hysteresis(result, done.any(axis=2), [loop])
     arrows = [i for i in panel.plot.items if isinstance(i, pg.ArrowItem)]
     assert len(arrows) == drawn
 
 
 def test_a_density_sweeps_curve_labels_leave_n_out():
     from engine.parameters import Measurement, ModelParameters
+    from engine.sweep.derived import curve_labels
     from engine.sweep.spec import Curve, SweepSpec
-    from vdrgui.plots import _curve_labels
 
     base = ModelParameters.create(300, vehicles=0, seed=1)
     spec = SweepSpec(base, (10, 20), Measurement(10, 10), curves=(Curve("", ()),))
-    (label,) = _curve_labels(spec)
+    (label,) = curve_labels(spec)
     assert label.startswith("K=300, vmax=5") and "N=" not in label
     assert "N=0" in base.label()  # (a live run's parameters say their N)
 

@@ -9,12 +9,13 @@ from PySide6 import QtWidgets
 
 from engine import models
 from engine.parameters import Measurement, ModelParameters
+from engine.sweep.derived import curve_labels
 from engine.sweep.result import SweepResult
 from engine.sweep.runner import run_point
 from engine.sweep.spec import SweepSpec, parse_families_text
 from vdrgui import report
 from vdrgui.live import LiveConfig
-from vdrgui.plots import FundamentalPanel, _curve_labels
+from vdrgui.plots import FundamentalPanel
 
 PARAMS = ModelParameters.create(100, vehicles=20, p0=0.5, p=0.3, seed=5)
 
@@ -254,7 +255,7 @@ def test_a_zoo_sweep_names_its_model_and_converts_with_its_cells(qtbot):
         Measurement(10, 20),
         curves=parse_families_text("p=0.1,0.2"),
     )
-    assert _curve_labels(spec) == ("Helbing-Schreckenberg p=0.1", "Helbing-Schreckenberg p=0.2")
+    assert curve_labels(spec) == ("Helbing-Schreckenberg p=0.1", "Helbing-Schreckenberg p=0.2")
     panel = FundamentalPanel("speed", real_units=True)
     result = SweepResult.empty(spec)
     for task in spec.tasks():
