@@ -29,8 +29,9 @@ from engine.sweep import derived
 from .axes import SpanAxis, TidyAxis, _style
 from .style import PALETTE, REGIME_BRUSHES, SYMBOLS, curve_item, curve_pen, plain_axis, scatter_item
 
-ROMAN = ("I", "II", "III", "IV")
 DENSITY = ("Global density k", "Density k", "k")  # an axis title, longest first
+
+
 def _extreme(params) -> bool:
     """The paper's extreme case p0 = 0, p = 1 (analysis.is_extreme_case: the VDR-TCA's only)."""
     return analysis.is_extreme_case(params)
