@@ -65,7 +65,7 @@ declare -A libs=(
 # Programs the test set-up needs (only with --test), and their Debian packages. Xvfb: the
 # tests start it themselves (no xvfb-run, so no xauth); xdotool: they move the mouse and turn its
 # wheel; rsvg-convert (librsvg) and a headless Chromium draw the exported SVGs in
-# tests/vdrgui/test_svg_export.py.
+# tests/vdrgui_tests/test_svg_export.py.
 declare -A test_programs=([Xvfb]=xvfb [xdotool]=xdotool [rsvg-convert]=librsvg2-bin [chromium]=chromium)
 
 # The names in the dynamic linker's cache, read once (a `ldconfig -p | grep -q` pipeline fails

@@ -168,7 +168,7 @@ def _path_without(tmp_path: Path, program: str) -> str:
     "program, package", [("Xvfb", "xvfb"), ("rsvg-convert", "librsvg2-bin"), ("chromium", "chromium")]
 )
 def test_test_programs_are_installed_for_the_tests_only(stubs, tmp_path, program, package):
-    # Xvfb for the display suite, the SVG renderers for tests/vdrgui/test_svg_export.py.
+    # Xvfb for the display suite, the SVG renderers for tests/vdrgui_tests/test_svg_export.py.
     bindir, log = stubs
     path = f"{bindir}{os.pathsep}{_path_without(tmp_path, program)}"
     _run(["--test"], path=f"{bindir}{os.pathsep}{os.environ['PATH']}", log=log)  # stamp current

@@ -147,7 +147,7 @@ def widget_svg_bytes(widget, title: str = "VDR-TCA Explorer") -> bytes:
 
     Not done: clipping. Qt's SVG Tiny writes none (its SVG 1.1 clips cut the axes in other
     renderers), so what lies beyond a plot's edge is drawn (a curve on the edge shows its whole
-    pen width; tests/vdrgui/test_svg_export.py keeps that case as an expected failure).
+    pen width; tests/vdrgui_tests/test_svg_export.py keeps that case as an expected failure).
     """
     from PySide6 import QtSvg
 

@@ -5,7 +5,7 @@ kernels and the kernels themselves must agree on, named once.
   ``_rule_step``; the kernel's ``RULE_<NAME>`` constants are read from here) and the names of the
   slots of its parameter vector ``prm``, in order. A zoo entry (engine.models.zoo) names its rule
   and gives its vector by these names; the pure-Python twin (engine.kernels.zoo_naive) knows the
-  rule by the same name. tests/engine/models/test_models.py checks that every entry's rule has a code, a branch
+  rule by the same name. tests/engine_tests/models/test_models.py checks that every entry's rule has a code, a branch
   of the kernel and a twin.
 - ``ROAD_*``: the road as the kernel reads it (int64[ROAD_COLUMNS], -1 where a feature is absent;
   engine.models.road.Road.vector fills it).

@@ -3,7 +3,7 @@ the engine's schema (engine.schema's groups, engine.models' fields of each model
 
 A dock's form is a row of :data:`FORMS`; :func:`form_fields` gives its fields for a model. The
 Parameters, Sweep and Phase docks are made from them (vdrgui.docks.form_dock.FormDock, the
-Parameters dock), and tests/engine/test_schema.py checks every field of a form against its dock.
+Parameters dock), and tests/engine_tests/test_schema.py checks every field of a form against its dock.
 """
 
 from __future__ import annotations

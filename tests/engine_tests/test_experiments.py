@@ -89,7 +89,7 @@ def test_the_bottleneck_figures_show_a_queue_at_the_light_and_the_zone():
         b = road.light.position
         rows = ts.diagram
         # on red, once the queue had time to form, the cell before the line holds a stopped vehicle
-        # (that none jumps the light is tests/engine/models/test_road.py's)
+        # (that none jumps the light is tests/engine_tests/models/test_road.py's)
         red = [j for j in range(rows.shape[0]) if road.light.is_red(ts.first_step + j)]
         late_red = [j for j in red if road.light.is_red(ts.first_step + j - 20)]
         assert late_red and all(rows[j, b - 1] == 1 for j in late_red)  # 1: a vehicle at speed 0

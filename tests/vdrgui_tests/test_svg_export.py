@@ -86,7 +86,7 @@ def _measure_400_steps(qtbot, window, tiles: str = "") -> None:
 
 
 def test_a_result_tab_svg_renders_as_its_png(qtbot, window, tmp_path):
-    from tests.vdrgui.test_gui_sweeps import finished_fd_view
+    from tests.vdrgui_tests.test_gui_sweeps import finished_fd_view
 
     view = finished_fd_view(qtbot, window)
     view.write_png(tmp_path / "fd.png")
