@@ -27,3 +27,12 @@ def test_no_engine_source_mentions_qt_imports():
     assert ENGINE / "compute" / "process.py" in sources
     offenders = [str(p.relative_to(ENGINE)) for p in sources if pattern.search(p.read_text())]
     assert offenders == []
+
+
+def test_the_command_line_imports_without_numpy():
+    """``import engine.cli`` (every command's module, their options) loads neither numpy nor numba:
+    Ctrl-C while ``vdr-tca`` loads them is handled (each command imports them in its ``run``)."""
+    code = "import sys, engine.cli; print(sorted(m for m in ('numpy', 'numba') if m in sys.modules))"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[]"

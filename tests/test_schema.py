@@ -10,6 +10,7 @@ import pytest
 from PySide6 import QtWidgets
 
 from engine import cli, models
+from engine.cli import options as cli_options
 from engine.measure.measurement import Measurement
 from engine.models import MODEL_FIELDS, ModelParameters
 from engine.schema import CLUSTER, COMMAND, MEASUREMENT, PHASE, SWEEP, Field, ParameterError, Schema
@@ -94,10 +95,10 @@ def _subparsers() -> dict[str, argparse.ArgumentParser]:
 
 
 def _schema_fields() -> list[Field]:
-    """Every option's field: the model options are every model's fields (cli._model_fields: one
+    """Every option's field: the model options are every model's fields (cli_options.model_fields: one
     per name, its default the model's), the others their groups'."""
     others = [f for name, group in models.groups().items() if name != "model" for f in group]
-    return [f for f in [*cli._model_fields().values(), *others] if f.option]
+    return [f for f in [*cli_options.model_fields().values(), *others] if f.option]
 
 
 def test_every_option_is_a_schema_field_or_not_a_parameter():
@@ -125,9 +126,9 @@ def test_options_are_made_from_their_fields(command):
             assert action.default is field.default, field.option
         elif field.name == "families":  # repeatable: a list of families
             assert action.default == []
-        elif field.name in cli._model_fields():  # the model's default, unless given
+        elif field.name in cli_options.model_fields():  # the model's default, unless given
             assert action.default is None, field.option
-        elif field.name in cli._PATH_DEFAULT:  # a file: not given is None, a given '' is refused
+        elif field.name in cli_options.PATH_DEFAULT:  # a file: not given is None, a given '' is refused
             assert action.default is None and field.default == "", field.option
         else:
             assert action.default == (None if field.required else field.default), field.option

@@ -136,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     unattended = bool(args.screenshot or args.report)
     for option, path in (("--screenshot", args.screenshot), ("--report", args.report)):
         if path is not None:  # writable, a file name (not '', not a folder): before any work
-            from engine.cli import UsageError, check_outputs
+            from engine.cli.options import UsageError, check_outputs
 
             try:
                 check_outputs([(option, path, False)])

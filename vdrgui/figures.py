@@ -20,7 +20,8 @@ import pyqtgraph as pg
 from PySide6 import QtWidgets
 
 from engine import experiments
-from engine.cli import (
+from engine.cli.options import (
+    Parser,
     UsageError,
     check_outputs,
     error_line,
@@ -136,17 +137,11 @@ def main(argv: list[str], prog: str = "vdrgui figure") -> int:
 def phase_main(argv: list[str], prog: str = "vdrgui phase-figure") -> int:
     """Draw a saved phase diagram (``vdr-tca phase --save``) headless, as its tab shows it: the
     map of one quantity and, with ``--cell X,Y``, that cell's fundamental diagram; PNG and SVG."""
-    import argparse
-
     from engine.files.formats import FileFormatError
     from engine.files.phase import load_phase
     from engine.sweep.phase import QUANTITY_NAMES
 
     from .phase_view import PhaseView
-
-    class Parser(argparse.ArgumentParser):
-        def error(self, message):
-            raise UsageError(message)
 
     p = Parser(prog=prog, description=phase_main.__doc__.splitlines()[0], allow_abbrev=False)
     p.add_argument("saved", metavar="SAVED.npz", help="a phase diagram saved by vdr-tca phase --save")

@@ -1,0 +1,119 @@
+"""``vdr-tca sweep`` and ``vdr-tca histograms``: a density sweep (one row per density and curve:
+the fundamental diagram), or its speed, space-gap and time-gap distributions per density; beside
+NAME.csv its local (k, q) points (NAME.local.csv, ``--local-tiles``) and one sidecar."""
+
+from __future__ import annotations
+
+import argparse
+
+from engine.cli.options import (
+    Once,
+    Progress,
+    UsageError,
+    add_compute_options,
+    add_field,
+    add_model_options,
+    announce,
+    backend_options,
+    check_outputs,
+    make_backend,
+    measurement_of,
+    model_fields,
+    or_rescue,
+    parameters_of,
+    stop_if_interrupted,
+    vehicles_of,
+)
+from engine.schema import ROAD, SWEEP, ParameterError
+
+
+def _add_points_options(p: argparse.ArgumentParser) -> None:
+    where = p.add_mutually_exclusive_group(required=True)
+    add_field(where, SWEEP["densities"])
+    add_field(where, SWEEP["vehicles"])
+    add_field(p, SWEEP["replicas"])
+    add_field(p, SWEEP["families"], action="append", default=[])
+    add_compute_options(p)
+    p.add_argument("--out", required=True, action=Once, help="output CSV")
+    b = p.add_argument_group("bottlenecks and local points (beside --out NAME.csv: NAME.local.csv)")
+    for f in ROAD:
+        add_field(b, f)
+    add_field(b, SWEEP["local_tiles"])
+
+
+def _sweep_spec(args):
+    from engine.sweep.spec import SweepSpec, parse_families, with_model_defaults
+
+    points = "densities" if args.densities is not None else "vehicles"
+    base = parameters_of(args, vehicles=0)
+    try:
+        vehicles = vehicles_of(args, base.cells)
+        replicas = SWEEP["replicas"].check(args.replicas)
+        # A family over models: each model at its own defaults for the options not given.
+        given = {f.name for f in model_fields().values() if getattr(args, f.name, None) is not None}
+        curves = with_model_defaults(parse_families(args.families), base, given)
+    except ParameterError as exc:  # name the option that gave the points
+        if exc.name in ("densities", "density", "vehicles"):
+            raise ParameterError(points, exc.reason) from None
+        raise
+    from engine.measure.detectors import parse_tiles
+    from engine.models.road import parse_road
+
+    road = parse_road(args.light, args.slow_zone)  # checked against every curve's model by SweepSpec
+    tiles = parse_tiles(args.local_tiles, "local_tiles") if args.local_tiles else None
+    try:
+        return SweepSpec(
+            base, vehicles, measurement_of(args), curves=curves, replicas=replicas, road=road, local_tiles=tiles
+        )
+    except ParameterError as exc:  # name the option that gave the points
+        if exc.name in ("densities", "density", "vehicles"):
+            raise ParameterError(points, exc.reason) from None
+        raise
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_model_options(p)
+    _add_points_options(p)
+
+
+def run_sweep(args, argv) -> None:
+    _run(args, argv, "sweep")
+
+
+def run_histograms(args, argv) -> None:
+    _run(args, argv, "histograms")
+
+
+def _run(args, argv, kind: str) -> None:
+    from engine.files.atomic import AtomicOutputs, sidecar_path
+    from engine.files.formats import histogram_csv, sweep_csv, sweep_sidecar
+
+    if kind == "histograms" and not args.distributions:
+        raise UsageError("--no-distributions: the histograms are the distributions")
+    spec = _sweep_spec(args)
+    chosen = backend_options(args)
+    local = None
+    if spec.local_tiles is not None:
+        from engine.files.formats import local_path
+
+        local = local_path(args.out, "local")
+    check_outputs([("--out", args.out, True), ("--local-tiles", local, False)])
+    with make_backend(chosen) as backend:
+        announce(kind, spec, backend)
+        bar = Progress(kind)
+        try:
+            result = backend.run(spec, progress=bar)
+        finally:
+            bar.close()
+        threads, where = backend.threads, backend.describe()
+    stop_if_interrupted()
+    table = sweep_csv(result) if kind == "sweep" else histogram_csv(result)
+    with or_rescue(args.out, table), AtomicOutputs() as files:
+        files.write_text(args.out, table)
+        doc = sweep_sidecar(result, argv, threads, kind, backend=where)
+        if local is not None:
+            from engine.files.formats import LOCAL_POINT_COLUMNS, local_points_table, table_csv_lines
+
+            files.write_lines(local, table_csv_lines(local_points_table(result), list(LOCAL_POINT_COLUMNS)))
+            doc["local_files"] = {"local": {"file": str(local), "columns": LOCAL_POINT_COLUMNS}}
+        files.write_sidecar(sidecar_path(args.out), doc)
