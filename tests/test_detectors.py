@@ -12,6 +12,7 @@ import pytest
 
 from engine import models
 from engine.measure.detectors import (
+    LOCAL_TABLES,
     DetectorSpec,
     density_from_occupancy,
     merge_windows,
@@ -365,3 +366,30 @@ def test_the_occupancy_estimate_of_the_density_over_every_cell_is_the_global_den
     sim.advance(50, series=False)
     k = density_from_occupancy(det.points()["occupancy"], p.length)
     assert k.mean() == pytest.approx(p.vehicles / p.cells, rel=1e-12)
+
+
+def test_each_local_table_is_one_row_its_spec_field_option_readings_and_columns_agree():
+    """LOCAL_TABLES, one row per kind: its DetectorSpec field asks for it, its option is one of
+    ``vdr-tca run``'s, its readings (a Detectors method) give every one of its columns, row for
+    row; without readings it has its columns and no rows."""
+    import argparse
+    import dataclasses
+
+    from engine.cli import build_parser
+
+    (sub,) = [a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)]
+    run_options = {o for a in sub.choices["run"]._actions for o in a.option_strings}
+    assert list(LOCAL_TABLES) == ["detectors", "tiles", "vehicles"]  # (their files' names)
+    sim = _sim("vdr-tca", 0.2, {"p0": 0.5, "p": 0.1}, cells=120, warm=10)
+    spec = DetectorSpec(positions=(10, 70), window=20, tiles=(40, 20), records=True)
+    sim.attach_detectors(spec)
+    sim.advance(50, series=False)
+    for t in LOCAL_TABLES.values():
+        assert t.spec_field in {f.name for f in dataclasses.fields(DetectorSpec)}, t.name
+        assert t.option in run_options, t.name
+        assert t.measured(spec) and not t.measured(DetectorSpec()) and not t.measured(None), t.name
+        table = t.rows(getattr(sim.detectors, t.reading)(), sim.params)
+        lengths = {len(np.ravel(table[c])) for c in t.columns}
+        assert len(lengths) == 1 and lengths.pop() > 0, t.name
+        empty = t.rows(None, sim.params)
+        assert list(empty) == list(t.columns) and all(len(v) == 0 for v in empty.values()), t.name

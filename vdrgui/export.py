@@ -20,7 +20,6 @@ from engine.files.formats import (
     detector_spec_to_dict,
     history_npz_arrays,
     local_path,
-    local_table,
     params_to_dict,
     provenance,
     series_csv_lines,
@@ -28,6 +27,7 @@ from engine.files.formats import (
     table_csv_lines,
 )
 from engine.files.video import record_run
+from engine.measure.detectors import LOCAL_TABLES
 from engine.measure.observables import SERIES
 from engine.models import ModelParameters
 from engine.runs import Cancelled
@@ -91,9 +91,7 @@ def write_series_csv(path, series: np.ndarray, params: ModelParameters, segments
 def local_files(path, spec) -> dict[str, Path]:
     """The files an export of the local measurements of ``spec`` to ``path`` (NAME.csv) writes
     beside the series and its sidecar, named as ``vdr-tca run`` names them, by kind."""
-    kinds = [k for k, on in (("detectors", bool(spec.positions)), ("tiles", spec.tiles is not None),
-                             ("vehicles", spec.records)) if on]  # fmt: skip
-    return {kind: local_path(path, kind) for kind in kinds}
+    return {t.name: local_path(path, t.name) for t in LOCAL_TABLES.values() if t.measured(spec)}
 
 
 def write_local(path, series, params, segments: int, local) -> dict[str, Path]:
@@ -107,7 +105,7 @@ def write_local(path, series, params, segments: int, local) -> dict[str, Path]:
     if spec is None:
         raise ValueError("no detectors to export")
     files_of = local_files(path, spec)
-    tables = {"points": local.points(partial=True), "tiles": local.tiles(), "records": local.records()}
+    readings = {"detectors": local.points(partial=True), "tiles": local.tiles(), "vehicles": local.records()}
     done, kept = local.windows_kept()
     doc = series_sidecar("live-local", params, m2_segments=segments)
     doc["detectors"] = detector_spec_to_dict(spec)
@@ -124,9 +122,9 @@ def write_local(path, series, params, segments: int, local) -> dict[str, Path]:
     with AtomicOutputs() as files:
         files.write_lines(path, series_csv_lines(series[:, 0].astype(np.int64), table))
         for kind, file in files_of.items():
-            data, columns = local_table(kind, params, tables["points"], tables["tiles"], tables["records"])
-            files.write_lines(file, table_csv_lines(data, list(columns)))
-            doc["local_files"][kind] = {"file": str(file), "columns": columns}
+            t = LOCAL_TABLES[kind]
+            files.write_lines(file, table_csv_lines(t.rows(readings[kind], params), list(t.columns)))
+            doc["local_files"][kind] = {"file": str(file), "columns": t.columns}
         files.write_sidecar(sidecar_path(path), doc)
     return files_of
 

@@ -71,12 +71,13 @@ def run(args, argv) -> None:
     if spec is not None:
         _check_local_memory(spec, params, measurement.steps, history_rows)
     local = _local_outputs(args.out, spec)
+    from engine.measure.detectors import LOCAL_TABLES
     from engine.models import road_from_texts
 
     road = road_from_texts(args.light, args.slow_zone, params)
     check_outputs(
         [("--out", args.out, True), ("--history", args.history, False), ("--video", args.video, False)]
-        + [(option, path, False) for option, (path, _) in local.items()]
+        + [(LOCAL_TABLES[name].option, path, False) for name, path in local.items()]
     )
     video = _video_options(args)
     if video is not None:
@@ -254,30 +255,24 @@ def _record_video(args, params, measurement, road, spec):
         progress.close()
 
 
-def _local_outputs(out: str, spec) -> dict[str, tuple[Path, str]]:
+def _local_outputs(out: str, spec) -> dict[str, Path]:
     """The files of the local measurements, beside ``out`` (NAME.csv -> NAME.detectors.csv ...),
-    by the option that asks for each, with the kind of table."""
-    if spec is None:
-        return {}
+    by kind (engine.measure.detectors.LOCAL_TABLES)."""
     from engine.files.formats import local_path
+    from engine.measure.detectors import LOCAL_TABLES
 
-    files = {}
-    if spec.positions:
-        files["--detector"] = (local_path(out, "detectors"), "detectors")
-    if spec.tiles is not None:
-        files["--tiles"] = (local_path(out, "tiles"), "tiles")
-    if spec.records:
-        files["--vehicle-records"] = (local_path(out, "vehicles"), "vehicles")
-    return files
+    return {t.name: local_path(out, t.name) for t in LOCAL_TABLES.values() if t.measured(spec)}
 
 
 def _write_local(files, local, detectors, params) -> dict:
     """Write the local measurements; the sidecar's entries about them."""
-    from engine.files.formats import detector_spec_to_dict, local_table, table_csv_lines
+    from engine.files.formats import detector_spec_to_dict, table_csv_lines
+    from engine.measure.detectors import LOCAL_TABLES
 
     doc = {"detectors": detector_spec_to_dict(detectors.spec), "local_files": {}}
-    for path, kind in local.values():
-        table, columns = local_table(kind, params, detectors.points(), detectors.tiles(), detectors.records())
-        files.write_lines(path, table_csv_lines(table, list(columns)))
-        doc["local_files"][kind] = {"file": str(path), "columns": columns}
+    for name, path in local.items():
+        t = LOCAL_TABLES[name]
+        table = t.rows(getattr(detectors, t.reading)(), params)
+        files.write_lines(path, table_csv_lines(table, list(t.columns)))
+        doc["local_files"][name] = {"file": str(path), "columns": t.columns}
     return doc

@@ -455,7 +455,7 @@ def history_npz_arrays(history: np.ndarray, params: ModelParameters, first_step:
     }
 
 
-# -- local measurements (engine.measure.detectors) ---------------------------------------------------------
+# -- local measurements (their tables: engine.measure.detectors.LOCAL_TABLES) -------------------
 def table_csv_lines(table: dict, columns, rows: int = 1 << 16):
     """A table of equal-length columns (name -> array) as CSV text in pieces (the header first)."""
     yield ",".join(columns) + "\n"
@@ -464,25 +464,6 @@ def table_csv_lines(table: dict, columns, rows: int = 1 << 16):
         b = min(n, a + rows)
         cols = [np.asarray(table[c][a:b]).ravel().tolist() for c in columns]
         yield "".join(",".join(map(_fmt, row)) + "\n" for row in zip(*cols, strict=True))
-
-
-def detector_table(readings: dict, params) -> dict:
-    """The point detectors' readings with the real-unit columns (engine.measure.detectors.POINT_COLUMNS)."""
-    from engine.measure.detectors import POINT_COLUMNS
-
-    cell_m = models.of(params).cell_length_m
-    out = {name: readings[name] for name in POINT_COLUMNS if name in readings}
-    out["flow_vph"] = units.flow_vph(readings["flow"])
-    out["time_mean_speed_kmh"] = units.speed_kmh(readings["time_mean_speed"], cell_m)
-    out["space_mean_speed_kmh"] = units.speed_kmh(readings["space_mean_speed"], cell_m)
-    return out
-
-
-def tile_table(tiles: dict) -> dict:
-    """The Edie tiles as a long table, one row per tile, time tile by time tile."""
-    from engine.measure.detectors import TILE_COLUMNS
-
-    return {name: np.asarray(tiles[name]).ravel() for name in TILE_COLUMNS}
 
 
 LOCAL_POINT_COLUMNS = {
@@ -511,8 +492,6 @@ def local_points_table(result) -> dict:
         cols["local_density"].append(k.ravel())
         cols["local_flow"].append(q.ravel())
     return {name: np.concatenate(v) if v else np.zeros(0) for name, v in cols.items()}
-#: The local measurements' tables, by the name of their file (NAME.detectors.csv ...).
-LOCAL_KINDS = ("detectors", "tiles", "vehicles")
 
 
 def local_path(out, kind: str) -> Path:
@@ -521,20 +500,6 @@ def local_path(out, kind: str) -> Path:
     ``out``, which comes first, refuses it.)"""
     base = Path(out)
     return base.with_name(f"{base.stem}.{kind}.csv") if base.name not in ("", ".", "..") else base
-
-
-def local_table(kind: str, params, points=None, tiles=None, records=None) -> tuple[dict, dict]:
-    """The table of one kind of local measurement (``Detectors.points()``, ``tiles()`` or
-    ``records()``; None: nothing measured, no rows) and what each of its columns holds."""
-    from engine.measure.detectors import POINT_COLUMNS, RECORD_COLUMNS, TILE_COLUMNS
-
-    if kind == "detectors":
-        table, columns = (None if points is None else detector_table(points, params)), POINT_COLUMNS
-    elif kind == "tiles":
-        table, columns = (None if tiles is None else tile_table(tiles)), TILE_COLUMNS
-    else:
-        table, columns = records, RECORD_COLUMNS
-    return (table if table is not None else {c: np.zeros(0) for c in columns}), columns
 
 
 def detector_spec_to_dict(spec) -> dict:

@@ -34,10 +34,12 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from engine import models, units
 from engine.kernels import vdr
 from engine.kernels.vdr import (  # the layout of the arrays the kernels fill in
     ACC_COLUMNS,
@@ -56,7 +58,7 @@ from engine.kernels.vdr import (  # the layout of the arrays the kernels fill in
     REC_TIME_GAP,
     REC_VEHICLE,
 )
-from engine.schema import MAX_STEPS, ParameterError, check_int, shown
+from engine.schema import DETECTORS, MAX_STEPS, ParameterError, check_int, shown
 
 #: The point detectors' columns (CSV order) and what each holds.
 POINT_COLUMNS = {
@@ -492,3 +494,83 @@ def density_from_occupancy(occupancy, length: int = 1):
     is covered by some cell of a vehicle of ``length`` cells a fraction k * length of the time,
     so k = occupancy / length (exact over the whole ring; locally an estimate, like q / v_s)."""
     return np.asarray(occupancy, np.float64) / length
+
+
+# -- the local measurements as tables (NAME.detectors.csv, NAME.tiles.csv, NAME.vehicles.csv) ----
+def detector_table(readings: dict, params) -> dict:
+    """The point detectors' readings (:meth:`Detectors.points`) with the real-unit columns
+    (:data:`POINT_COLUMNS`), in the units of ``params``' model."""
+    cell_m = models.of(params).cell_length_m
+    out = {name: readings[name] for name in POINT_COLUMNS if name in readings}
+    out["flow_vph"] = units.flow_vph(readings["flow"])
+    out["time_mean_speed_kmh"] = units.speed_kmh(readings["time_mean_speed"], cell_m)
+    out["space_mean_speed_kmh"] = units.speed_kmh(readings["space_mean_speed"], cell_m)
+    return out
+
+
+def tile_table(tiles: dict, params=None) -> dict:
+    """The Edie tiles (:meth:`Detectors.tiles`) as a long table, one row per tile, time tile by
+    time tile (:data:`TILE_COLUMNS`)."""
+    return {name: np.asarray(tiles[name]).ravel() for name in TILE_COLUMNS}
+
+
+def record_table(records: dict, params=None) -> dict:
+    """The crossing records (:meth:`Detectors.records`) as they are (:data:`RECORD_COLUMNS`)."""
+    return records
+
+
+@dataclass(frozen=True)
+class LocalTable:
+    """One kind of local measurement as a table, in one vocabulary: beside a run's NAME.csv its
+    file NAME.<name>.csv (``vdr-tca run``, the app's export of the live view).
+
+    Attributes
+    ----------
+    name : str
+        The file's suffix, and the table's key in a sidecar's ``local_files``.
+    spec_field : str
+        The :class:`DetectorSpec` field that asks for it (measured when it is true).
+    field : str
+        The schema field (engine.schema.DETECTORS) of the option that asks for it (:attr:`option`).
+    reading : str
+        The :class:`Detectors` method that gives its readings.
+    columns : dict
+        Its CSV's columns, in order, and what each holds.
+    table : callable
+        ``table(readings, params)``: its columns (name -> array) from its readings.
+    """
+
+    name: str
+    spec_field: str
+    field: str
+    reading: str
+    columns: dict
+    table: Callable[[dict, object], dict]
+
+    @property
+    def option(self) -> str:
+        """The command-line option that asks for it (``--detector`` ...)."""
+        return DETECTORS[self.field].option
+
+    def measured(self, spec: DetectorSpec | None) -> bool:
+        """Whether ``spec`` (None: no local measurements) measures this kind."""
+        return spec is not None and bool(getattr(spec, self.spec_field))
+
+    def rows(self, readings: dict | None, params) -> dict:
+        """Its table from its readings (None: nothing measured, no rows)."""
+        if readings is None:
+            return {c: np.zeros(0) for c in self.columns}
+        return self.table(readings, params)
+
+
+#: The kinds of local measurement, by name, in the order their files are written and described.
+#: A new kind: its counters in the kernels (engine.kernels.vdr ``local_after``), its readings on
+#: :class:`Detectors`, its spec field and option, and one row here.
+LOCAL_TABLES: dict[str, LocalTable] = {
+    t.name: t
+    for t in (
+        LocalTable("detectors", "positions", "detectors", "points", POINT_COLUMNS, detector_table),
+        LocalTable("tiles", "tiles", "tiles", "tiles", TILE_COLUMNS, tile_table),
+        LocalTable("vehicles", "records", "vehicle_records", "records", RECORD_COLUMNS, record_table),
+    )
+}
