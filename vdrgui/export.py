@@ -16,18 +16,15 @@ import numpy as np
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from engine.files.atomic import AtomicOutputs, sidecar_path
+from engine.files.bundles import LocalReadings, write_run
 from engine.files.formats import (
-    detector_spec_to_dict,
     history_npz_arrays,
-    local_path,
     params_to_dict,
     provenance,
     series_csv_lines,
     series_sidecar,
-    table_csv_lines,
 )
 from engine.files.video import record_run
-from engine.measure.detectors import LOCAL_TABLES
 from engine.measure.observables import SERIES
 from engine.models import ModelParameters
 from engine.runs import Cancelled
@@ -88,28 +85,18 @@ def write_series_csv(path, series: np.ndarray, params: ModelParameters, segments
         files.write_sidecar(sidecar_path(path), series_sidecar("live-series", params, m2_segments=segments))
 
 
-def local_files(path, spec) -> dict[str, Path]:
-    """The files an export of the local measurements of ``spec`` to ``path`` (NAME.csv) writes
-    beside the series and its sidecar, named as ``vdr-tca run`` names them, by kind."""
-    return {t.name: local_path(path, t.name) for t in LOCAL_TABLES.values() if t.measured(spec)}
-
-
 def write_local(path, series, params, segments: int, local) -> dict[str, Path]:
     """The live series to ``path`` (NAME.csv) and the detectors' readings kept by ``local``
     (a :class:`vdrgui.detector_data.DetectorReadings`) beside it: NAME.detectors.csv (every
     window kept, the one still filling last), NAME.tiles.csv, NAME.vehicles.csv, with one sidecar
-    NAME.json describing them all, as ``vdr-tca run --detector ... --out NAME.csv`` writes them.
-    Returns the local files written, by kind."""
-    path = Path(path)
+    NAME.json describing them all, written by the writer of ``vdr-tca run``'s files
+    (engine.files.bundles.write_run). Returns the local files written, by kind."""
     spec, _params, origin, time = local.state()
     if spec is None:
         raise ValueError("no detectors to export")
-    files_of = local_files(path, spec)
     readings = {"detectors": local.points(partial=True), "tiles": local.tiles(), "vehicles": local.records()}
     done, kept = local.windows_kept()
-    doc = series_sidecar("live-local", params, m2_segments=segments)
-    doc["detectors"] = detector_spec_to_dict(spec)
-    doc["local_window"] = {
+    window = {
         "origin": origin,
         "time": time,
         "complete_windows": done,
@@ -117,16 +104,14 @@ def write_local(path, series, params, segments: int, local) -> dict[str, Path]:
         "note": "the live view keeps the latest windows, tile rows and records only; "
         "the detectors' windows start at origin (a reset, a step back or a change of detectors)",
     }
-    doc["local_files"] = {}
+    doc = series_sidecar("live-local", params, m2_segments=segments)
     table = {name: series[:, 1 + i] for i, name in enumerate(SERIES)}
     with AtomicOutputs() as files:
-        files.write_lines(path, series_csv_lines(series[:, 0].astype(np.int64), table))
-        for kind, file in files_of.items():
-            t = LOCAL_TABLES[kind]
-            files.write_lines(file, table_csv_lines(t.rows(readings[kind], params), list(t.columns)))
-            doc["local_files"][kind] = {"file": str(file), "columns": t.columns}
-        files.write_sidecar(sidecar_path(path), doc)
-    return files_of
+        written = write_run(
+            files, Path(path), series[:, 0].astype(np.int64), table, doc,
+            local=LocalReadings(spec, params, readings, window),
+        )  # fmt: skip
+    return written
 
 
 def widget_svg_bytes(widget, title: str = "VDR-TCA Explorer") -> bytes:

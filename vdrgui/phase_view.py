@@ -19,7 +19,8 @@ from PySide6 import QtCore, QtWidgets
 
 from engine import models
 from engine.files.atomic import AtomicOutputs
-from engine.files.phase import save_phase_bytes, write_phase
+from engine.files.bundles import write_phase
+from engine.files.phase import save_phase_bytes
 from engine.sweep.phase import QUANTITIES, PhaseMaps, cell_sweep, quantity
 
 from . import export

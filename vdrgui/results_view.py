@@ -13,8 +13,8 @@ import pyqtgraph as pg
 from PySide6 import QtCore, QtWidgets
 
 from engine import Kind, models
-from engine.files.atomic import AtomicOutputs, sidecar_path
-from engine.files.formats import histogram_csv, sweep_csv, sweep_sidecar
+from engine.files.atomic import AtomicOutputs
+from engine.files.bundles import write_sweep
 from engine.files.saved import save_sweep_bytes
 from engine.kinds import TITLES
 from engine.measure import analysis
@@ -386,18 +386,15 @@ class ResultsView(QtWidgets.QWidget):
 
     def write_csv(self, path):
         """The data behind the view: the sweep table (and for distributions ``*-hist.csv``)."""
-        path = Path(path)
         r = self.result
         where = r.backend  # where the app ran it (None: a sweep saved before that was recorded)
-        doc = sweep_sidecar(r, None, where and where.get("threads"), self.kind, backend=where)
-        doc.update(figure=self.name, view=self.kind, derived=self.derived.text().splitlines())
+        hist = self.kind == Kind.DISTRIBUTIONS
         with AtomicOutputs() as files:
-            if self.kind == Kind.DISTRIBUTIONS:
-                files.write_text(path, histogram_csv(r))
-                files.write_text(path.with_name(path.stem + "-table.csv"), sweep_csv(r))
-            else:
-                files.write_text(path, sweep_csv(r))
-            files.write_sidecar(sidecar_path(path), doc)
+            write_sweep(
+                files, Path(path), r, self.kind, None, where and where.get("threads"), backend=where,
+                histograms=hist, table_beside=hist, extra={"figure": self.name, "view": self.kind},
+                derived=self.derived.text().splitlines(),
+            )  # fmt: skip
 
     def write_sweep(self, path):
         with AtomicOutputs() as files:

@@ -17,6 +17,7 @@ import os
 import re
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
@@ -438,10 +439,11 @@ class Progress:
 
 class or_rescue:
     """Around the publishing of a computed result: an OSError there (a disk that filled, a folder
-    removed during the run) keeps the main table ``text`` of ``out`` in a file of the temporary
-    folder and says where (RunFailure, exit 1): computed work is never lost silently."""
+    removed during the run) keeps the main table of ``out`` (``text()`` gives it, made only then)
+    in a file of the temporary folder and says where (RunFailure, exit 1): computed work is never
+    lost silently."""
 
-    def __init__(self, out, text: str):
+    def __init__(self, out, text: Callable[[], str]):
         self.out, self.text = out, text
 
     def __enter__(self):
@@ -456,7 +458,7 @@ class or_rescue:
         try:
             fd, kept = tempfile.mkstemp(prefix=f"vdr-tca-{Path(self.out).stem[:40]}-", suffix=".csv")
             with os.fdopen(fd, "w", encoding="utf-8") as f:
-                f.write(self.text)
+                f.write(self.text())
         except OSError as again:
             raise RunFailure(f"--out: cannot write {self.out}: {reason}; the result could not be kept "
                              f"elsewhere either ({again.strerror or again})") from None  # fmt: skip

@@ -73,8 +73,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args, argv) -> None:
     from engine.files.atomic import AtomicOutputs
-    from engine.files.formats import local_path
-    from engine.files.phase import check_saveable, save_phase_bytes, write_phase
+    from engine.files.bundles import local_path, write_phase
+    from engine.files.phase import check_saveable, phase_csv, save_phase_bytes
     from engine.sweep.phase import PhaseMaps
 
     spec = _phase_spec(args)
@@ -106,9 +106,7 @@ def run(args, argv) -> None:
             saved = save_phase_bytes(spec, result, Path(args.out).stem)
         except Exception as exc:  # (checked upfront: a defect) the tables are still written
             lost = f"--save: {save} not written ({type(exc).__name__}: {shown(str(exc))})"
-    from engine.files.phase import phase_csv
-
-    with or_rescue(args.out, phase_csv(spec, maps)), AtomicOutputs() as files:
+    with or_rescue(args.out, lambda: phase_csv(spec, maps)), AtomicOutputs() as files:
         write_phase(files, args.out, spec, maps, argv, threads, backend=where)
         if saved is not None:
             files.write_bytes(save, saved)

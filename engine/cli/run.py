@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from engine.cli.options import (
     COUNTS,
@@ -59,8 +58,7 @@ def add_arguments(r: argparse.ArgumentParser) -> None:
 
 def run(args, argv) -> None:
     from engine import runs
-    from engine.files.atomic import AtomicOutputs, sidecar_path
-    from engine.files.formats import history_npz_arrays, run_sidecar, series_csv_lines
+    from engine.files.bundles import local_files
 
     measurement = measurement_of(args)
     params = _parameters(args, measurement)
@@ -70,7 +68,7 @@ def run(args, argv) -> None:
     spec = _detector_spec(args, params)
     if spec is not None:
         _check_local_memory(spec, params, measurement.steps, history_rows)
-    local = _local_outputs(args.out, spec)
+    local = local_files(args.out, spec)
     from engine.measure.detectors import LOCAL_TABLES
     from engine.models import road_from_texts
 
@@ -100,20 +98,7 @@ def run(args, argv) -> None:
         else:
             if recording.fps != video["fps"]:  # a GIF's 100/n frames/s
                 video = {**video, "fps": recording.fps, "fps_asked": video["fps"]}
-    with AtomicOutputs() as files:
-        files.write_lines(args.out, series_csv_lines(result.steps, result.series))
-        extra = {}
-        if args.history:
-            first = measurement.transient + 1
-            files.write_npz(args.history, **history_npz_arrays(result.history, params, first))
-            extra["history"] = str(args.history)
-        if spec is not None:
-            extra.update(_write_local(files, local, result.detectors, params))
-        if road is not None:
-            extra["road"] = road.to_dict()
-        if video is not None:
-            extra["video"] = {"file": str(args.video), **video}
-        files.write_sidecar(sidecar_path(args.out), run_sidecar(result, argv, extra or None))
+    _write(args, argv, result, spec, road, video)
     if video_failure is not None:
         raise RunFailure(
             f"--video: {args.video}: {video_failure.strerror}; no video written, the run's outputs "
@@ -255,24 +240,25 @@ def _record_video(args, params, measurement, road, spec):
         progress.close()
 
 
-def _local_outputs(out: str, spec) -> dict[str, Path]:
-    """The files of the local measurements, beside ``out`` (NAME.csv -> NAME.detectors.csv ...),
-    by kind (engine.measure.detectors.LOCAL_TABLES)."""
-    from engine.files.formats import local_path
+def _write(args, argv, result, spec, road, video) -> None:
+    """The run's files (engine.files.bundles.write_run): the series, the diagram, the local
+    measurements, the sidecar with the road and the video."""
+    from engine.files.atomic import AtomicOutputs
+    from engine.files.bundles import LocalReadings, write_run
+    from engine.files.formats import run_sidecar
     from engine.measure.detectors import LOCAL_TABLES
 
-    return {t.name: local_path(out, t.name) for t in LOCAL_TABLES.values() if t.measured(spec)}
-
-
-def _write_local(files, local, detectors, params) -> dict:
-    """Write the local measurements; the sidecar's entries about them."""
-    from engine.files.formats import detector_spec_to_dict, table_csv_lines
-    from engine.measure.detectors import LOCAL_TABLES
-
-    doc = {"detectors": detector_spec_to_dict(detectors.spec), "local_files": {}}
-    for name, path in local.items():
-        t = LOCAL_TABLES[name]
-        table = t.rows(getattr(detectors, t.reading)(), params)
-        files.write_lines(path, table_csv_lines(table, list(t.columns)))
-        doc["local_files"][name] = {"file": str(path), "columns": t.columns}
-    return doc
+    history = local = None
+    if args.history:
+        history = (args.history, result.history, result.params, result.measurement.transient + 1)
+    if spec is not None:
+        readings = {t.name: getattr(result.detectors, t.reading)() for t in LOCAL_TABLES.values() if t.measured(spec)}
+        local = LocalReadings(spec, result.params, readings)
+    extra = {}
+    if road is not None:
+        extra["road"] = road.to_dict()
+    if video is not None:
+        extra["video"] = {"file": str(args.video), **video}
+    with AtomicOutputs() as files:
+        write_run(files, args.out, result.steps, result.series, run_sidecar(result, argv), history=history,
+                  local=local, extra=extra)  # fmt: skip

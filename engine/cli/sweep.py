@@ -85,18 +85,15 @@ def run_histograms(args, argv) -> None:
 
 
 def _run(args, argv, kind: str) -> None:
-    from engine.files.atomic import AtomicOutputs, sidecar_path
-    from engine.files.formats import histogram_csv, sweep_csv, sweep_sidecar
+    from engine.files.atomic import AtomicOutputs
+    from engine.files.bundles import local_path, write_sweep
+    from engine.files.formats import histogram_csv, sweep_csv
 
     if kind == "histograms" and not args.distributions:
         raise UsageError("--no-distributions: the histograms are the distributions")
     spec = _sweep_spec(args)
     chosen = backend_options(args)
-    local = None
-    if spec.local_tiles is not None:
-        from engine.files.formats import local_path
-
-        local = local_path(args.out, "local")
+    local = local_path(args.out, "local") if spec.local_tiles is not None else None
     check_outputs([("--out", args.out, True), ("--local-tiles", local, False)])
     with make_backend(chosen) as backend:
         announce(kind, spec, backend)
@@ -107,13 +104,9 @@ def _run(args, argv, kind: str) -> None:
             bar.close()
         threads, where = backend.threads, backend.describe()
     stop_if_interrupted()
-    table = sweep_csv(result) if kind == "sweep" else histogram_csv(result)
+    table = (lambda: sweep_csv(result)) if kind == "sweep" else (lambda: histogram_csv(result))
     with or_rescue(args.out, table), AtomicOutputs() as files:
-        files.write_text(args.out, table)
-        doc = sweep_sidecar(result, argv, threads, kind, backend=where)
-        if local is not None:
-            from engine.files.formats import LOCAL_POINT_COLUMNS, local_points_table, table_csv_lines
-
-            files.write_lines(local, table_csv_lines(local_points_table(result), list(LOCAL_POINT_COLUMNS)))
-            doc["local_files"] = {"local": {"file": str(local), "columns": LOCAL_POINT_COLUMNS}}
-        files.write_sidecar(sidecar_path(args.out), doc)
+        write_sweep(
+            files, args.out, result, kind, argv, threads, backend=where, histograms=kind == "histograms",
+            local_points=True,
+        )  # fmt: skip

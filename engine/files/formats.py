@@ -25,7 +25,6 @@ import math
 import os
 import stat
 from dataclasses import asdict
-from pathlib import Path
 
 import numpy as np
 
@@ -492,14 +491,6 @@ def local_points_table(result) -> dict:
         cols["local_density"].append(k.ravel())
         cols["local_flow"].append(q.ravel())
     return {name: np.concatenate(v) if v else np.zeros(0) for name, v in cols.items()}
-
-
-def local_path(out, kind: str) -> Path:
-    """The file of a local table beside ``out``: NAME.csv -> NAME.detectors.csv, NAME.tiles.csv,
-    NAME.vehicles.csv. (An ``out`` with no file name -- '', '.' -- gives itself: the check of
-    ``out``, which comes first, refuses it.)"""
-    base = Path(out)
-    return base.with_name(f"{base.stem}.{kind}.csv") if base.name not in ("", ".", "..") else base
 
 
 def detector_spec_to_dict(spec) -> dict:

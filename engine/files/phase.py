@@ -1,6 +1,6 @@
-"""The files of a phase diagram: its long CSV (one row per cell and quantity), its sidecar, the
-set written together (``vdr-tca phase --out``, the app's exports), its saved npz (a saved sweep
-with the phase spec in its meta), and the phase spec as a dict.
+"""The files of a phase diagram: its long CSV (one row per cell and quantity), its sidecar (the
+set is written together by engine.files.bundles.write_phase), its saved npz (a saved sweep with
+the phase spec in its meta), and the phase spec as a dict.
 
 Must not import Qt, pyqtgraph or vdrgui.
 """
@@ -10,7 +10,6 @@ from __future__ import annotations
 from dataclasses import replace
 
 from engine import models
-from engine.files.atomic import sidecar_path
 from engine.files.formats import (
     FileFormatError,
     checked_fields,
@@ -19,13 +18,11 @@ from engine.files.formats import (
     checked_number,
     checked_text,
     csv_text,
-    local_path,
     measurement_from_dict,
     measurement_to_dict,
     params_from_dict,
     params_to_dict,
     road_from_dict,
-    sweep_csv,
     sweep_sidecar,
 )
 from engine.files.saved import check_saveable as check_sweep
@@ -67,18 +64,6 @@ def phase_sidecar(spec: PhaseSpec, maps: PhaseMaps, command=None, threads=None, 
     doc["cells_done"] = int(maps.done.sum())
     doc["cells"] = int(maps.done.size)
     return doc
-
-
-def write_phase(files, path, spec: PhaseSpec, maps: PhaseMaps, command=None, threads=None, backend=None):
-    """Write a phase diagram's files into ``files`` (an open ``engine.files.atomic.AtomicOutputs``):
-    the long table at ``path`` (:func:`phase_csv`), every cell's sweep beside it as
-    ``NAME.points.csv`` (``engine.files.formats.sweep_csv``) and the sidecar (:func:`phase_sidecar`):
-    what ``vdr-tca phase --out PATH`` writes and the app exports. Returns the points' path."""
-    points = local_path(path, "points")
-    files.write_text(path, phase_csv(spec, maps))
-    files.write_text(points, sweep_csv(maps.result))
-    files.write_sidecar(sidecar_path(path), phase_sidecar(spec, maps, command, threads, backend=backend))
-    return points
 
 
 def check_saveable(spec: PhaseSpec) -> None:
