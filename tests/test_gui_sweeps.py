@@ -13,7 +13,7 @@ import pytest
 from PySide6 import QtGui, QtWidgets
 
 from engine import experiments
-from engine.files import formats, presets
+from engine.files import presets, tables
 from engine.measure.measurement import Measurement
 from engine.models import ModelParameters
 from engine.runs import run
@@ -154,7 +154,7 @@ def test_exports_read_back(qtbot, window, tmp_path):
     saved = tmp_path / "fd.npz"
     view.write_sweep(saved)
     assert window.files.open_sweep(saved)
-    assert formats.sweep_csv(window.views["fundamental"].result) == formats.sweep_csv(r)
+    assert tables.sweep_csv(window.views["fundamental"].result) == tables.sweep_csv(r)
 
 
 def test_distribution_view_and_sections(qtbot, window, tmp_path):

@@ -8,7 +8,7 @@ import threading
 import numpy as np
 import pytest
 
-from engine.files import formats, saved
+from engine.files import saved, tables
 from engine.measure.measurement import Measurement
 from engine.models import ModelParameters
 from engine.runs import run
@@ -105,8 +105,8 @@ def test_save_and_reopen(tmp_path):
     path.write_bytes(saved.save_sweep_bytes(res))
     back = saved.load_sweep(path)
     assert back.spec == res.spec
-    assert formats.sweep_csv(back) == formats.sweep_csv(res)
-    assert formats.histogram_csv(back) == formats.histogram_csv(res)
+    assert tables.sweep_csv(back) == tables.sweep_csv(res)
+    assert tables.histogram_csv(back) == tables.histogram_csv(res)
     (tmp_path / "junk.npz").write_bytes(b"not a zip")
     with pytest.raises(ValueError, match="not a saved VDR-TCA sweep"):
         saved.load_sweep(tmp_path / "junk.npz")
@@ -160,7 +160,7 @@ def test_sidecars_are_strict_json(tmp_path):
 
     spec = _spec(vehicles=(0, 50))  # k = 0: speeds and medians are NaN
     res = run_sweep(spec, threads=1)
-    text = formats.json_text(formats.sweep_sidecar(res))
+    text = tables.json_text(tables.sweep_sidecar(res))
 
     def refuse(token):
         raise ValueError(f"non-standard JSON token {token}")

@@ -2,7 +2,7 @@
 detectors' readings, tiles and records as CSV beside it (the files of ``vdr-tca run --detector``),
 a video of the run from its current state (:class:`VideoJob`, engine.files.video).
 
-Data comes from the engine's encodings and writers (``engine.files.formats``, ``engine.files.atomic``), always written atomically.
+Data comes from the engine's encodings and writers (``engine.files.tables``, ``engine.files.atomic``), always written atomically.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from PySide6 import QtCore, QtGui, QtWidgets
 
 from engine.files.atomic import AtomicOutputs, sidecar_path
 from engine.files.bundles import LocalReadings, write_run
-from engine.files.formats import (
+from engine.files.tables import (
     history_npz_arrays,
     params_to_dict,
     provenance,

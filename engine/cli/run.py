@@ -245,7 +245,7 @@ def _write(args, argv, result, spec, road, video) -> None:
     measurements, the sidecar with the road and the video."""
     from engine.files.atomic import AtomicOutputs
     from engine.files.bundles import LocalReadings, write_run
-    from engine.files.formats import run_sidecar
+    from engine.files.tables import run_sidecar
     from engine.measure.detectors import LOCAL_TABLES
 
     history = local = None

@@ -87,7 +87,7 @@ def run_histograms(args, argv) -> None:
 def _run(args, argv, kind: str) -> None:
     from engine.files.atomic import AtomicOutputs
     from engine.files.bundles import local_path, write_sweep
-    from engine.files.formats import histogram_csv, sweep_csv
+    from engine.files.tables import histogram_csv, sweep_csv
 
     if kind == "histograms" and not args.distributions:
         raise UsageError("--no-distributions: the histograms are the distributions")

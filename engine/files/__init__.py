@@ -1,7 +1,7 @@
 """Every file in and out: strict reading, CSV tables and sidecars, atomic writing, saved sweeps,
 presets, videos, and the writer of each set of files.
 
-    formats   strict JSON/CSV reading, the codecs of parameters, measurement, sweeps and roads,
+    tables    strict JSON/CSV reading, the codecs of parameters, measurement, sweeps and roads,
               every CSV table, the sidecars
     atomic    AtomicOutputs (a set of files renamed into place together), output-path checks,
               sidecar pairing

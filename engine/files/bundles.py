@@ -5,7 +5,7 @@ names of the files beside NAME.csv (:func:`local_path`, :func:`local_files`).
 
 Each writer puts its files into one ``engine.files.atomic.AtomicOutputs`` (an open one it is
 given, or its own), so a set is published together or not at all. The text of every table and
-sidecar is engine.files.formats' (and engine.files.phase's).
+sidecar is engine.files.tables' (and engine.files.phase's).
 
 Must not import Qt, pyqtgraph or vdrgui.
 """
@@ -16,7 +16,8 @@ from pathlib import Path
 from typing import NamedTuple
 
 from engine.files.atomic import AtomicOutputs, sidecar_path
-from engine.files.formats import (
+from engine.files.phase import phase_csv, phase_sidecar
+from engine.files.tables import (
     LOCAL_POINT_COLUMNS,
     detector_spec_to_dict,
     histogram_csv,
@@ -30,7 +31,6 @@ from engine.files.formats import (
     table_csv_lines,
     timespace_csv,
 )
-from engine.files.phase import phase_csv, phase_sidecar
 from engine.kinds import Kind
 from engine.measure.detectors import LOCAL_TABLES
 
@@ -66,10 +66,10 @@ class LocalReadings(NamedTuple):
 
 def write_run(files, out, steps, series, doc: dict, *, history=None, local=None, extra=None) -> dict[str, Path]:
     """Write one run's files into ``files`` (an open AtomicOutputs): its per-step series at
-    ``out`` (``steps`` and ``series``: engine.files.formats.series_csv_lines), its time-space
+    ``out`` (``steps`` and ``series``: engine.files.tables.series_csv_lines), its time-space
     diagram (``history``: ``(path, diagram, params, first_step)``), its local measurements
     beside it (``local``, a :class:`LocalReadings`: one file per kind measured,
-    :func:`local_files`), and the sidecar NAME.json: ``doc`` (formats.run_sidecar, or the live
+    :func:`local_files`), and the sidecar NAME.json: ``doc`` (tables.run_sidecar, or the live
     view's series_sidecar) followed by ``history``, ``detectors``, ``local_window``,
     ``local_files`` and ``extra``. What ``vdr-tca run`` writes, and the app's export of the live
     view with its detectors. Returns the local files written, by kind."""
@@ -100,11 +100,11 @@ def write_sweep(
     extra: dict | None = None, derived=None,
 ) -> list[Path]:  # fmt: skip
     """Write a sweep's files into ``files`` (an open AtomicOutputs): at ``out`` its table
-    (formats.sweep_csv), or with ``histograms`` its distributions (formats.histogram_csv) and,
+    (tables.sweep_csv), or with ``histograms`` its distributions (tables.histogram_csv) and,
     with ``table_beside``, the table beside them as NAME-table.csv (the app's export of the
     distributions); with ``local_points``, its local (k, q) points as NAME.local.csv when the
     sweep measured them (``SweepSpec.local_tiles``); and the sidecar NAME.json:
-    formats.sweep_sidecar (``kind``, ``command``, ``threads``, ``backend``: where it ran), then
+    tables.sweep_sidecar (``kind``, ``command``, ``threads``, ``backend``: where it ran), then
     ``local_files``, ``extra`` and ``derived`` (its derived values, as given). What ``vdr-tca
     sweep`` / ``histograms`` write, and the app's export of a result tab. Returns the paths
     written, the sidecar last."""
@@ -130,7 +130,7 @@ def write_sweep(
 def write_phase(files, path, spec, maps, command=None, threads=None, backend=None) -> Path:
     """Write a phase diagram's files into ``files`` (an open AtomicOutputs): the long table at
     ``path`` (engine.files.phase.phase_csv), every cell's sweep beside it as ``NAME.points.csv``
-    (formats.sweep_csv) and the sidecar (engine.files.phase.phase_sidecar): what ``vdr-tca
+    (tables.sweep_csv) and the sidecar (engine.files.phase.phase_sidecar): what ``vdr-tca
     phase --out PATH`` writes and the app exports. Returns the points' path."""
     points = local_path(path, "points")
     files.write_text(path, phase_csv(spec, maps))

@@ -10,7 +10,9 @@ from __future__ import annotations
 from dataclasses import replace
 
 from engine import models
-from engine.files.formats import (
+from engine.files.saved import check_saveable as check_sweep
+from engine.files.saved import load_sweep, save_sweep_bytes
+from engine.files.tables import (
     FileFormatError,
     checked_fields,
     checked_int,
@@ -25,8 +27,6 @@ from engine.files.formats import (
     road_from_dict,
     sweep_sidecar,
 )
-from engine.files.saved import check_saveable as check_sweep
-from engine.files.saved import load_sweep, save_sweep_bytes
 from engine.schema import ParameterError
 from engine.sweep.phase import MAX_AXIS_VALUES, QUANTITIES, Axis, PhaseMaps, PhaseSpec, is_int_parameter
 from engine.sweep.spec import MAX_POINTS
@@ -51,7 +51,7 @@ def phase_csv(spec: PhaseSpec, maps: PhaseMaps) -> str:
 
 
 def phase_sidecar(spec: PhaseSpec, maps: PhaseMaps, command=None, threads=None, backend=None) -> dict:
-    """The sidecar of a phase diagram: the sweep's (engine.files.formats.sweep_sidecar: every curve's
+    """The sidecar of a phase diagram: the sweep's (engine.files.tables.sweep_sidecar: every curve's
     parameters and seeds, the backend) with the phase's own spec, its quantities and which cells
     finished."""
     doc = sweep_sidecar(maps.result, command, threads, "phase", backend=backend)

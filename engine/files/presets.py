@@ -1,7 +1,7 @@
 """Presets: a user preset (a sweep with its plot kind, or a live run) as JSON text, and reading one.
 
 :func:`read_preset` / :func:`read_preset_file` check every field's type and range and refuse
-anything else with :class:`engine.files.formats.FileFormatError`, one line saying why.
+anything else with :class:`engine.files.tables.FileFormatError`, one line saying why.
 
 Must not import Qt, pyqtgraph or vdrgui.
 """
@@ -9,7 +9,7 @@ Must not import Qt, pyqtgraph or vdrgui.
 from __future__ import annotations
 
 from engine import __version__, models
-from engine.files.formats import (
+from engine.files.tables import (
     MAX_JSON_BYTES,
     FileFormatError,
     checked_fields,
