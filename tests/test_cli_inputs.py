@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from engine.cli import main
-from engine.files import atomic, presets, tables
+from engine.files import atomic, presets, strict
 from engine.files.phase import load_phase
 from engine.files.saved import load_sweep
 from engine.sweep.spec import Curve
@@ -185,7 +185,7 @@ def test_a_preset_with_an_overflowing_light_is_refused():
     text = presets.preset_text("live", params=ModelParameters.create(100, vehicles=10), road=Road(TrafficLight(10)))
     doc = json.loads(text)
     doc["road"]["light"]["red"] = 2**64
-    with pytest.raises(tables.FileFormatError, match=r"preset\.road\.light: its red"):
+    with pytest.raises(strict.FileFormatError, match=r"preset\.road\.light: its red"):
         presets.read_preset(json.dumps(doc))
 
 

@@ -36,3 +36,22 @@ def test_the_command_line_imports_without_numpy():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "[]"
+
+
+def test_reading_a_preset_loads_no_numba():
+    """A preset is read and written with the codecs and strict reading alone: no kernel loads
+    (engine.files.presets -> codecs -> sweep.spec, none of them over engine.kernels)."""
+    code = (
+        "import sys\n"
+        "from engine import models\n"
+        "from engine.files import presets\n"
+        "from engine.measure.measurement import Measurement\n"
+        "from engine.sweep.spec import SweepSpec\n"
+        "spec = SweepSpec(models.get('stca').create(200, vehicles=0), (20, 40), Measurement(10, 100))\n"
+        "back = presets.read_preset(presets.preset_text('fundamental', spec=spec))\n"
+        "assert back['spec'] == spec, back\n"
+        "print('numba' in sys.modules)\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "False"

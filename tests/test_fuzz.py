@@ -5,7 +5,7 @@ The command line runs in-process (``engine.cli.main``), a few cases as a real su
 case must exit 0 or 2 (1 is a failure while running, never an answer to input), say 2 in one line
 ``vdr-tca: error: --option: ...`` without a traceback, change no file when it exits non-zero, and
 leave no ``.part`` file. Every mutated file must load as a valid object or be refused with
-``engine.files.tables.FileFormatError`` -- no other exception. Hypothesis runs a fixed, derandomized profile
+``engine.files.strict.FileFormatError`` -- no other exception. Hypothesis runs a fixed, derandomized profile
 sized for about 30 s on a shared 2-core machine; the counts are printed (``pytest -s``).
 
 Issue 21 added the new surfaces, generated from the schema and the model registry (not listed):
@@ -39,7 +39,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from engine.cli import main
-from engine.files import atomic, presets, saved, tables
+from engine.files import atomic, presets, saved, strict, tables
 from engine.files.phase import load_phase
 from engine.measure.measurement import Measurement
 from engine.models import ModelParameters, NoiseRamp
@@ -461,7 +461,7 @@ def _preset_text(draw):
 def test_fuzz_presets(text):
     try:
         preset = presets.read_preset(text)
-    except tables.FileFormatError as exc:
+    except strict.FileFormatError as exc:
         assert "\n" not in str(exc)
         _count("presets", "refused")
         return
@@ -597,7 +597,7 @@ def test_fuzz_saved_sweeps(data):
         path.write_bytes(data)
         try:
             result = saved.load_sweep(path)
-        except tables.FileFormatError as exc:
+        except strict.FileFormatError as exc:
             assert "\n" not in str(exc) and str(exc).startswith(f"{path}: not a saved VDR-TCA sweep")
             _count("saved sweeps", "refused")
             return
@@ -624,7 +624,7 @@ def test_fuzz_saved_phase_diagrams(data):
         path.write_bytes(data)
         try:
             spec, maps = load_phase(path)
-        except tables.FileFormatError as exc:
+        except strict.FileFormatError as exc:
             assert "\n" not in str(exc) and str(exc).startswith(f"{path}: "), exc
             _count("saved phase diagrams", "refused")
             return

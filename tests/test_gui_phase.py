@@ -216,7 +216,7 @@ def test_a_phase_diagram_saved_by_the_command_line_opens_without_computing(qtbot
 def test_a_saved_plain_sweep_is_no_phase_diagram(tmp_path):
     from engine.files.phase import load_phase
     from engine.files.saved import save_sweep_bytes
-    from engine.files.tables import FileFormatError
+    from engine.files.strict import FileFormatError
 
     spec = small_spec(steps=20)
     path = tmp_path / "plain.npz"

@@ -1,4 +1,4 @@
-"""The file loaders (presets, saved sweeps) refuse every malformed file with engine.files.tables.FileFormatError.
+"""The file loaders (presets, saved sweeps) refuse every malformed file with engine.files.strict.FileFormatError.
 
 Each test here is a defect of issue 11 (items 1 and 2): before the fix the file was accepted and failed
 later, or an exception other than the project's own escaped the loader (EOFError, AttributeError,
@@ -15,7 +15,7 @@ import zlib
 import numpy as np
 import pytest
 
-from engine.files import presets, tables
+from engine.files import presets, strict, tables
 from engine.files import saved as saved_files
 from engine.measure.measurement import Measurement
 from engine.models import ModelParameters
@@ -66,7 +66,7 @@ def _with_meta_text(data: bytes, text: str) -> bytes:
 def _refused(tmp_path, data: bytes, match: str | None = None):
     path = tmp_path / "bad.npz"
     path.write_bytes(data)
-    with pytest.raises(tables.FileFormatError, match=match) as info:
+    with pytest.raises(strict.FileFormatError, match=match) as info:
         saved_files.load_sweep(path)
     message = str(info.value)
     assert "\n" not in message and message.startswith(f"{path}: not a saved VDR-TCA sweep")
@@ -74,7 +74,7 @@ def _refused(tmp_path, data: bytes, match: str | None = None):
 
 
 def test_file_format_error_is_a_value_error():
-    assert issubclass(tables.FileFormatError, ValueError)
+    assert issubclass(strict.FileFormatError, ValueError)
 
 
 def test_valid_sweep_round_trips(tmp_path, saved):
@@ -96,9 +96,9 @@ def test_empty_npz_is_refused_not_eoferror(tmp_path):
 
 
 def test_missing_or_unreadable_file_is_refused(tmp_path):
-    with pytest.raises(tables.FileFormatError):
+    with pytest.raises(strict.FileFormatError):
         saved_files.load_sweep(tmp_path / "nope.npz")
-    with pytest.raises(tables.FileFormatError, match="not a regular file|folder"):
+    with pytest.raises(strict.FileFormatError, match="not a regular file|folder"):
         saved_files.load_sweep(tmp_path)
 
 
@@ -261,7 +261,7 @@ def test_zip_bomb_is_refused_before_it_is_decompressed(tmp_path, saved):
         assert zf.getinfo("scalar_flow.npy").file_size > 1 << 30
     tracemalloc.start()
     try:
-        with pytest.raises(tables.FileFormatError, match="scalar_flow"):
+        with pytest.raises(strict.FileFormatError, match="scalar_flow"):
             saved_files.load_sweep(path)
         _, peak = tracemalloc.get_traced_memory()
     finally:
@@ -361,7 +361,7 @@ def test_valid_presets_round_trip():
     ],
 )
 def test_preset_text_that_is_not_a_preset_is_refused(text, match):
-    with pytest.raises(tables.FileFormatError, match=match):
+    with pytest.raises(strict.FileFormatError, match=match):
         presets.read_preset(text)
 
 
@@ -394,7 +394,7 @@ def test_preset_text_that_is_not_a_preset_is_refused(text, match):
 def test_preset_fields_of_the_wrong_type_are_refused(which, change, match):
     doc = _preset_docs()[which]
     change(doc)
-    with pytest.raises(tables.FileFormatError, match=match):
+    with pytest.raises(strict.FileFormatError, match=match):
         presets.read_preset(json.dumps(doc))
 
 
@@ -402,7 +402,7 @@ def test_preset_with_infinite_vehicles_is_refused_not_overflowerror():
     doc = _preset_docs()[0]
     text = json.dumps(doc).replace('"vehicles": [10, 20]', '"vehicles": [1e999, 20]')
     assert "1e999" in text
-    with pytest.raises(tables.FileFormatError):
+    with pytest.raises(strict.FileFormatError):
         presets.read_preset(text)
 
 
@@ -411,9 +411,9 @@ def test_read_preset_file(tmp_path):
     path.write_text(json.dumps(_preset_docs()[1]))
     assert presets.read_preset_file(path)["kind"] == "live"
     path.write_bytes(b"\xff\xfe\x00")
-    with pytest.raises(tables.FileFormatError, match="UTF-8"):
+    with pytest.raises(strict.FileFormatError, match="UTF-8"):
         presets.read_preset_file(path)
-    with pytest.raises(tables.FileFormatError):
+    with pytest.raises(strict.FileFormatError):
         presets.read_preset_file(tmp_path / "missing.json")
-    with pytest.raises(tables.FileFormatError):
+    with pytest.raises(strict.FileFormatError):
         presets.read_preset_file(tmp_path)

@@ -8,7 +8,7 @@ import json
 import pytest
 
 from engine import cli, models, units
-from engine.files import tables
+from engine.files import codecs, strict
 from engine.files.presets import preset_text, read_preset
 from engine.models import MODEL_FIELDS, ModelParameters
 from engine.schema import ParameterError
@@ -30,13 +30,13 @@ def test_the_vdr_tca_is_registered_with_its_schema_kernels_and_twin():
 
 def test_parameters_in_files_carry_the_model_and_old_files_are_the_vdr_tcas():
     p = ModelParameters.create(50, vehicles=10, p0=0.5, p=0.2, seed=3)
-    d = tables.params_to_dict(p)
+    d = codecs.params_to_dict(p)
     assert d["model"] == "vdr-tca"
-    assert tables.params_from_dict(d) == p
+    assert codecs.params_from_dict(d) == p
     old = {k: v for k, v in d.items() if k != "model"}  # written by 0.3 and before
-    assert tables.params_from_dict(old) == p
-    with pytest.raises(tables.FileFormatError, match=r"^parameters\.model: unknown model 'x'"):
-        tables.params_from_dict({**d, "model": "x"})
+    assert codecs.params_from_dict(old) == p
+    with pytest.raises(strict.FileFormatError, match=r"^parameters\.model: unknown model 'x'"):
+        codecs.params_from_dict({**d, "model": "x"})
     preset = json.loads(preset_text("live", params=p, transient=5))
     assert preset["parameters"]["model"] == "vdr-tca"
     assert read_preset(json.dumps(preset))["params"] == p
@@ -66,15 +66,15 @@ def test_vdr_tca_models_lists_each_model_with_its_parameters(capsys):
 def test_every_zoo_model_round_trips_through_files_and_converts():
     for m in models.MODELS.values():
         p = m.create(vehicles=3, seed=4)
-        d = tables.params_to_dict(p)
-        assert d["model"] == m.id and tables.params_from_dict(d) == p
+        d = codecs.params_to_dict(p)
+        assert d["model"] == m.id and codecs.params_from_dict(d) == p
         assert models.of(p) is m and models.convert(p, m.id) is p
     stca = models.get("stca").create(200, vehicles=40, p=0.3, init="jam", seed=2)
     vdr = models.convert(stca, "vdr-tca")
     assert (vdr.cells, vdr.vehicles, vdr.p, vdr.p0, vdr.init, vdr.seed) == (200, 40, 0.3, 0.0, "jam", 2)
     assert models.convert(vdr, "bjh").p_s == models.get("bjh").fields["p_s"].default
-    with pytest.raises(tables.FileFormatError, match=r"parameters\.p_s: must be a number in \[0, 1\]"):
-        tables.params_from_dict({**tables.params_to_dict(models.convert(vdr, "bjh")), "p_s": 2})
+    with pytest.raises(strict.FileFormatError, match=r"parameters\.p_s: must be a number in \[0, 1\]"):
+        codecs.params_from_dict({**codecs.params_to_dict(models.convert(vdr, "bjh")), "p_s": 2})
 
 
 def test_a_zoo_model_refuses_what_it_does_not_take(tmp_path, capsys):

@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from engine.cli import main
-from engine.files import atomic, tables
+from engine.files import atomic, strict
 
 RUN = ["run", "--density", "0.2", "--transient", "5", "--steps", "30"]
 ONE_LINE = re.compile(r"^vdr-tca: error: (--[a-z][a-z0-9-]*|[A-Z]+): \S[^\n]*\n$")
@@ -170,7 +170,7 @@ def test_the_sidecar_records_its_files_and_check_pair_tells_a_mixed_pair(tmp_pat
     assert _cli([*RUN, "--out", out, "--history", hist], capsys)[0] == 0
     side = atomic.sidecar_path(out)
     assert atomic.check_pair(out) and atomic.check_pair(side)
-    doc = tables.parse_json(side.read_bytes())
+    doc = strict.parse_json(side.read_bytes())
     assert set(doc["files"]) == {"x.csv", "tx.npz"}
     assert doc["files"]["x.csv"]["bytes"] == out.stat().st_size
     other = tmp_path / "other.csv"

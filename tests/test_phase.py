@@ -14,7 +14,7 @@ import pytest
 
 from engine import cli
 from engine.files.phase import phase_spec_from_dict, phase_spec_to_dict
-from engine.files.tables import FileFormatError, parse_json
+from engine.files.strict import FileFormatError, parse_json
 from engine.measure.measurement import Measurement
 from engine.models import ModelParameters
 from engine.schema import ParameterError

@@ -165,7 +165,8 @@ def test_parsing_and_refusals():
 
 
 def test_a_sweep_behind_a_light_with_local_points_beside_the_global_ones():
-    from engine.files.tables import local_points_table, sweep_spec_from_dict, sweep_spec_to_dict
+    from engine.files.codecs import sweep_spec_from_dict, sweep_spec_to_dict
+    from engine.files.tables import local_points_table
     from engine.measure.measurement import Measurement
     from engine.sweep.runner import run_sweep
     from engine.sweep.spec import Curve, SweepSpec

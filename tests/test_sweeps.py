@@ -8,7 +8,7 @@ import threading
 import numpy as np
 import pytest
 
-from engine.files import saved, tables
+from engine.files import saved, strict, tables
 from engine.measure.measurement import Measurement
 from engine.models import ModelParameters
 from engine.runs import run
@@ -160,7 +160,7 @@ def test_sidecars_are_strict_json(tmp_path):
 
     spec = _spec(vehicles=(0, 50))  # k = 0: speeds and medians are NaN
     res = run_sweep(spec, threads=1)
-    text = tables.json_text(tables.sweep_sidecar(res))
+    text = strict.json_text(tables.sweep_sidecar(res))
 
     def refuse(token):
         raise ValueError(f"non-standard JSON token {token}")

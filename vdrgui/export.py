@@ -17,13 +17,8 @@ from PySide6 import QtCore, QtGui, QtWidgets
 
 from engine.files.atomic import AtomicOutputs, sidecar_path
 from engine.files.bundles import LocalReadings, write_run
-from engine.files.tables import (
-    history_npz_arrays,
-    params_to_dict,
-    provenance,
-    series_csv_lines,
-    series_sidecar,
-)
+from engine.files.codecs import params_to_dict
+from engine.files.tables import history_npz_arrays, provenance, series_csv_lines, series_sidecar
 from engine.files.video import record_run
 from engine.measure.observables import SERIES
 from engine.models import ModelParameters

@@ -138,7 +138,7 @@ def phase_main(argv: list[str], prog: str = "vdrgui phase-figure") -> int:
     """Draw a saved phase diagram (``vdr-tca phase --save``) headless, as its tab shows it: the
     map of one quantity and, with ``--cell X,Y``, that cell's fundamental diagram; PNG and SVG."""
     from engine.files.phase import load_phase
-    from engine.files.tables import FileFormatError
+    from engine.files.strict import FileFormatError
     from engine.sweep.phase import QUANTITY_NAMES
 
     from .phase_view import PhaseView

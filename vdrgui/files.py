@@ -19,7 +19,7 @@ from engine.files.atomic import AtomicOutputs
 from engine.files.phase import phase_of_meta
 from engine.files.presets import preset_text, read_preset_file
 from engine.files.saved import load_sweep
-from engine.files.tables import FileFormatError
+from engine.files.strict import FileFormatError
 from engine.files.video import SUFFIXES, fps_note
 from engine.measure.observables import m2_segments
 from engine.schema import VIDEO

@@ -11,7 +11,7 @@ to the same place finishes that publish). Parts left by a killed process are rem
 write to the same place (:func:`stale_parts`). Devices, FIFOs, sockets and folders are never
 replaced (:func:`check_output_path`, :class:`OutputPathError`).
 
-What goes into the files is :mod:`engine.files.tables`. Must not import Qt, pyqtgraph or vdrgui.
+What goes into the files is :mod:`engine.files.tables` (and the codecs'). Must not import Qt, pyqtgraph or vdrgui.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from engine.files.tables import MAX_JSON_BYTES, FileFormatError, json_text, parse_json, read_regular
+from engine.files.strict import MAX_JSON_BYTES, FileFormatError, json_text, parse_json, read_regular
 from engine.schema import shown
 
 

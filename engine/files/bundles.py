@@ -5,7 +5,7 @@ names of the files beside NAME.csv (:func:`local_path`, :func:`local_files`).
 
 Each writer puts its files into one ``engine.files.atomic.AtomicOutputs`` (an open one it is
 given, or its own), so a set is published together or not at all. The text of every table and
-sidecar is engine.files.tables' (and engine.files.phase's).
+sidecar is engine.files.tables' (and engine.files.phase's); the objects in them engine.files.codecs'.
 
 Must not import Qt, pyqtgraph or vdrgui.
 """
@@ -16,14 +16,13 @@ from pathlib import Path
 from typing import NamedTuple
 
 from engine.files.atomic import AtomicOutputs, sidecar_path
+from engine.files.codecs import detector_spec_to_dict, params_to_dict
 from engine.files.phase import phase_csv, phase_sidecar
 from engine.files.tables import (
     LOCAL_POINT_COLUMNS,
-    detector_spec_to_dict,
     histogram_csv,
     history_npz_arrays,
     local_points_table,
-    params_to_dict,
     provenance,
     series_csv_lines,
     sweep_csv,

@@ -10,23 +10,24 @@ from __future__ import annotations
 from dataclasses import replace
 
 from engine import models
+from engine.files.codecs import (
+    measurement_from_dict,
+    measurement_to_dict,
+    params_from_dict,
+    params_to_dict,
+    road_from_dict,
+)
 from engine.files.saved import check_saveable as check_sweep
 from engine.files.saved import load_sweep, save_sweep_bytes
-from engine.files.tables import (
+from engine.files.strict import (
     FileFormatError,
     checked_fields,
     checked_int,
     checked_list,
     checked_number,
     checked_text,
-    csv_text,
-    measurement_from_dict,
-    measurement_to_dict,
-    params_from_dict,
-    params_to_dict,
-    road_from_dict,
-    sweep_sidecar,
 )
+from engine.files.tables import csv_text, sweep_sidecar
 from engine.schema import ParameterError
 from engine.sweep.phase import MAX_AXIS_VALUES, QUANTITIES, Axis, PhaseMaps, PhaseSpec, is_int_parameter
 from engine.sweep.spec import MAX_POINTS

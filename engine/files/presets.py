@@ -1,7 +1,7 @@
 """Presets: a user preset (a sweep with its plot kind, or a live run) as JSON text, and reading one.
 
 :func:`read_preset` / :func:`read_preset_file` check every field's type and range and refuse
-anything else with :class:`engine.files.tables.FileFormatError`, one line saying why.
+anything else with :class:`engine.files.strict.FileFormatError`, one line saying why.
 
 Must not import Qt, pyqtgraph or vdrgui.
 """
@@ -9,7 +9,14 @@ Must not import Qt, pyqtgraph or vdrgui.
 from __future__ import annotations
 
 from engine import __version__, models
-from engine.files.tables import (
+from engine.files.codecs import (
+    params_from_dict,
+    params_to_dict,
+    road_from_dict,
+    sweep_spec_from_dict,
+    sweep_spec_to_dict,
+)
+from engine.files.strict import (
     MAX_JSON_BYTES,
     FileFormatError,
     checked_fields,
@@ -17,13 +24,8 @@ from engine.files.tables import (
     checked_text,
     describe,
     json_text,
-    params_from_dict,
-    params_to_dict,
     parse_json,
     read_regular,
-    road_from_dict,
-    sweep_spec_from_dict,
-    sweep_spec_to_dict,
 )
 from engine.kinds import SWEEP_KINDS
 from engine.schema import LIVE, ParameterError, shown

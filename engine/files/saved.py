@@ -2,7 +2,7 @@
 
 :func:`load_sweep` checks every member's declared size before anything is decompressed, then the
 parameters, then every array's dtype and shape against them, and refuses anything else with
-:class:`engine.files.tables.FileFormatError`, one line saying why; nothing is unpickled.
+:class:`engine.files.strict.FileFormatError`, one line saying why; nothing is unpickled.
 
 Must not import Qt, pyqtgraph or vdrgui.
 """
@@ -19,7 +19,8 @@ import zipfile
 import numpy as np
 
 from engine import __version__
-from engine.files.tables import (
+from engine.files.codecs import sweep_spec_from_dict, sweep_spec_to_dict
+from engine.files.strict import (
     MAX_JSON_BYTES,
     FileFormatError,
     checked_fields,
@@ -29,8 +30,6 @@ from engine.files.tables import (
     open_regular,
     parse_json,
     refuse,
-    sweep_spec_from_dict,
-    sweep_spec_to_dict,
 )
 from engine.kinds import SWEEP_KINDS
 from engine.measure.observables import SCALARS, SPACE_GAP_CLASSES, TIME_GAP_CLASSES
@@ -38,7 +37,7 @@ from engine.schema import BACKEND_OPTIONS, shown
 from engine.sweep.result import SweepResult
 
 _SWEEP_META = ("version", "elapsed", "base", "vehicles", "measurement", "curves", "replicas")
-#: The spec's parts a sweep has only when it uses them (engine.files.tables.sweep_spec_to_dict): its
+#: The spec's parts a sweep has only when it uses them (engine.files.codecs.sweep_spec_to_dict): its
 #: bottlenecks. (Local points, ``local_tiles``, are not kept: :func:`check_saveable` refuses them.)
 _SWEEP_OPTIONAL = ("road",)
 #: Largest uncompressed member of a saved sweep, and all members together; the parameters (meta).

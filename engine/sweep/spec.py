@@ -20,7 +20,6 @@ from functools import cached_property
 import numpy as np
 
 from engine import models
-from engine.measure.detectors import DetectorSpec
 from engine.measure.measurement import Measurement
 from engine.models import INITIAL_CONDITIONS, MAX_VMAX, ModelParameters, RuleParameters, vehicles_for_density
 from engine.models.road import Road
@@ -369,6 +368,9 @@ class SweepSpec:
         if isinstance(self.group, bool) or not isinstance(self.group, int) or self.group < 0:
             raise ParameterError("curves", f"group must be an integer >= 0, got {shown(self.group)}")
         if self.local_tiles is not None:
+            # (here, not at the top: the spec and its codec load no Numba; the detectors' module does)
+            from engine.measure.detectors import DetectorSpec
+
             object.__setattr__(self, "local_tiles", tuple(self.local_tiles))
             try:
                 DetectorSpec(tiles=self.local_tiles).check(cells)
