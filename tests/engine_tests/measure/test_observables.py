@@ -131,7 +131,7 @@ def test_every_statistic_is_a_summary_field_a_csv_column_and_documented():
     import re
     from pathlib import Path
 
-    from engine.files.formats import SWEEP_COLUMNS
+    from engine.files.tables import SWEEP_COLUMNS
     from engine.measure import observables
 
     fields = {f.name for f in dataclasses.fields(observables.Summary)}

@@ -11,7 +11,7 @@ import math
 import pytest
 
 from engine.cli import main
-from engine.files.formats import json_text, parse_json
+from engine.files.strict import json_text, parse_json
 from engine.measure.measurement import Measurement
 from engine.models import ModelParameters
 from engine.sweep import derived, phase

@@ -1,0 +1,301 @@
+"""The text of every CSV table the engine writes, and the sidecar documents beside them.
+
+Every CSV has one plain header row and loads with ``pandas.read_csv`` or
+``numpy.genfromtxt(names=True)`` without options. Beside ``name.csv`` lies the sidecar ``name.json``
+with every parameter, the seeds and the package version (:mod:`engine.files.atomic` adds the size and
+SHA-256 of every file written with it).
+
+Owns: the column lists and rows of the series, sweep, histogram, time-space and local CSVs
+(:func:`csv_text`, :func:`table_csv_lines`; the local measurements' columns are
+engine.measure.detectors.LOCAL_TABLES'); the sidecar documents (:func:`provenance`,
+:func:`run_sidecar`, :func:`series_sidecar`, :func:`sweep_sidecar`); the members of a time-space npz.
+
+Writes no file (that is :mod:`engine.files.atomic`, through :mod:`engine.files.bundles`). Must not
+import Qt, pyqtgraph or vdrgui.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import io
+import json
+
+import numpy as np
+
+from engine import __version__, models
+from engine.files.codecs import measurement_to_dict, params_to_dict
+from engine.measure.observables import REAL_UNITS, SCALARS, SERIES
+from engine.models import ModelParameters
+
+#: The columns of a sweep CSV, in order (docs/conventions.md), before the optional ``*_sem`` columns.
+#: A sweep point's columns: where it is, then each statistic (observables.SCALARS), followed by
+#: its value in real units where it has one (observables.REAL_UNITS).
+POINT_COLUMNS = ("density", "vehicles", "cells")
+
+
+def _with_real_units(names):
+    for name in names:
+        yield name
+        if name in REAL_UNITS:
+            yield REAL_UNITS[name][0]
+
+
+SWEEP_COLUMNS = POINT_COLUMNS + tuple(_with_real_units(SCALARS))
+
+
+#: Columns after the statistics: which curve of the family a row belongs to.
+CURVE_COLUMNS = ("curve", "p0", "p", "vmax", "init", "seed", "model")
+
+
+#: A per-step series (``vdr-tca run``, the live view's export): the step, then each observable.
+SERIES_COLUMNS = ("step", *SERIES)
+
+
+HISTOGRAM_COLUMNS = ("density", "quantity", "class", "probability", "count", "vehicles", "curve")
+
+
+def _fmt(value) -> str:
+    if isinstance(value, (bool, np.bool_)):
+        return "1" if value else "0"
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, (float, np.floating)):
+        return repr(float(value))
+    if value is None:
+        return ""
+    text = str(value)
+    if any(c in text for c in ',"\n'):
+        raise ValueError(f"CSV field would need quoting: {text!r}")
+    return text
+
+
+def csv_text(columns, rows) -> str:
+    """A CSV document: header row, then one line per row (no quoting, shortest float repr)."""
+    out = io.StringIO()
+    out.write(",".join(columns) + "\n")
+    for row in rows:
+        out.write(",".join(_fmt(v) for v in row) + "\n")
+    return out.getvalue()
+
+
+def provenance(kind: str, command: list[str] | None = None, params=None) -> dict:
+    """Who wrote a file, when and how; the units are those of ``params``' model (the VDR-TCA's
+    when None)."""
+    model = models.of(params) if params is not None else models.get(models.DEFAULT_MODEL)
+    return {
+        "tool": "vdr-tca",
+        "version": __version__,
+        "kind": kind,
+        "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+        "command": command,
+        "units": {"cell_length_m": model.cell_length_m, "time_step_s": model.time_step_s},
+    }
+
+
+def series_csv_lines(steps, series: dict, rows: int = 1 << 16):
+    """A per-step series as CSV text, in pieces of ``rows`` rows (the header first): ``steps``
+    (ints) and ``series`` (observable name -> array, at least every one of
+    :data:`SERIES_COLUMNS`) -- a :class:`engine.runs.RunResult`'s ``steps`` and ``series``, or the
+    live view's."""
+    yield ",".join(SERIES_COLUMNS) + "\n"
+    n = len(steps)
+    for a in range(0, n, rows):
+        b = min(n, a + rows)
+        cols = [np.asarray(steps[a:b]).tolist()] + [np.asarray(series[c][a:b]).tolist() for c in SERIES]
+        yield "".join(",".join(map(_fmt, row)) + "\n" for row in zip(*cols, strict=True))
+
+
+def series_sidecar(kind: str, params: ModelParameters, command=None, **fields) -> dict:
+    """The sidecar of a series CSV: provenance, the parameters, what each column holds, and
+    ``fields`` (the measurement and summary of a run; the M2 segments of a live series)."""
+    doc = provenance(kind, command, params)
+    doc["parameters"] = params_to_dict(params)
+    doc.update(fields)
+    doc["columns"] = {"step": "step number t (1-based; the transient is steps 1..T0)", **SERIES}
+    return doc
+
+
+def run_sidecar(result, command=None, extra: dict | None = None) -> dict:
+    doc = series_sidecar(
+        "run",
+        result.params,
+        command,
+        measurement=measurement_to_dict(result.measurement),
+        summary={name: getattr(result.summary, name) for name in SCALARS},
+    )
+    if extra:
+        doc.update(extra)
+    return doc
+
+
+def history_npz_arrays(history: np.ndarray, params: ModelParameters, first_step: int) -> dict:
+    """The members of a time-space npz: ``diagram`` (uint8[steps, cells]: 0 empty, 1 + v vehicle),
+    ``first_step`` and ``parameters`` (JSON)."""
+    return {
+        "diagram": np.ascontiguousarray(history, np.uint8),
+        "first_step": np.int64(first_step),
+        "parameters": np.array(json.dumps(params_to_dict(params))),
+    }
+
+
+def table_csv_lines(table: dict, columns, rows: int = 1 << 16):
+    """A table of equal-length columns (name -> array) as CSV text in pieces (the header first)."""
+    yield ",".join(columns) + "\n"
+    n = len(table[columns[0]]) if columns else 0
+    for a in range(0, n, rows):
+        b = min(n, a + rows)
+        cols = [np.asarray(table[c][a:b]).ravel().tolist() for c in columns]
+        yield "".join(",".join(map(_fmt, row)) + "\n" for row in zip(*cols, strict=True))
+
+
+LOCAL_POINT_COLUMNS = {
+    "curve": "the curve (as in the sweep CSV)",
+    "density": "the run's global density N / K",
+    "replica": "the replica",
+    "window_start": "the tile holds steps window_start + 1 .. window_start + T",
+    "cell_start": "its first cell",
+    "local_density": "Edie's density of the tile [veh/cell]",
+    "local_flow": "Edie's flow of the tile [veh/step]",
+}
+
+
+def local_points_table(result) -> dict:
+    """A sweep's local (k, q) points (SweepSpec.local_tiles): one row per finished run and tile."""
+    spec = result.spec
+    width, period = spec.local_tiles
+    cols = {name: [] for name in LOCAL_POINT_COLUMNS}
+    for (c, j, r), (k, q) in sorted(result.local.items()):
+        rows, columns = k.shape
+        cols["curve"].append(np.full(k.size, c))
+        cols["density"].append(np.full(k.size, spec.densities[j]))
+        cols["replica"].append(np.full(k.size, r))
+        cols["window_start"].append(np.repeat(spec.measurement.transient + period * np.arange(rows), columns))
+        cols["cell_start"].append(np.tile(width * np.arange(columns), rows))
+        cols["local_density"].append(k.ravel())
+        cols["local_flow"].append(q.ravel())
+    return {name: np.concatenate(v) if v else np.zeros(0) for name, v in cols.items()}
+
+
+def sweep_rows(result) -> tuple[list[str], list[list]]:
+    """Columns and rows of the sweep CSV, one row per (curve, density point)."""
+    spec = result.spec
+    with_sem = spec.replicas > 1
+    columns = list(SWEEP_COLUMNS)
+    if with_sem:
+        columns += [f"{name}_sem" for name in SCALARS]
+    columns += list(CURVE_COLUMNS)
+    means = {name: result.mean(name) for name in SCALARS}
+    sems = {name: result.sem(name) for name in SCALARS} if with_sem else {}
+    rows = []
+    for c in range(len(spec.curves)):
+        cp = spec.curve_params(c)
+        for j, n in enumerate(spec.vehicles):
+            if not result.completed[c, j].any():
+                continue
+            model = models.of(cp)
+            row = [n / spec.base.cells, n, spec.base.cells]
+            for name in SCALARS:
+                value = means[name][c, j]
+                row.append(value)
+                if name in REAL_UNITS:
+                    row.append(REAL_UNITS[name][1](value, model.cell_length_m))
+            if with_sem:
+                row += [sems[name][c, j] for name in SCALARS]
+            p0, p = getattr(cp, "p0", ""), getattr(cp, "p", "")  # a model may have neither
+            row += [c, p0, "" if p is None else p, cp.vmax, cp.init, int(result.seeds[c, j, 0]), model.id]
+            rows.append(row)
+    return columns, rows
+
+
+def sweep_csv(result) -> str:
+    return csv_text(*sweep_rows(result))
+
+
+def histogram_rows(result) -> list[list]:
+    rows = []
+    spec = result.spec
+    for quantity in ("speed", "space_gap", "time_gap"):
+        probs = result.probabilities(quantity)
+        counts = {
+            "speed": result.speed_counts,
+            "space_gap": result.space_gap_counts,
+            "time_gap": result.time_gap_counts,
+        }[quantity]
+        classes = result.classes(quantity)
+        for c in range(len(spec.curves)):
+            vmax_c = spec.curve_params(c).vmax
+            for j, n in enumerate(spec.vehicles):
+                if not result.completed[c, j].any():
+                    continue
+                for i, cls in enumerate(classes):
+                    if quantity == "speed" and i > vmax_c:
+                        break
+                    rows.append([n / spec.base.cells, quantity, cls, probs[c, j, i], counts[c, j, i], n, c])
+    return rows
+
+
+def histogram_csv(result) -> str:
+    return csv_text(HISTOGRAM_COLUMNS, histogram_rows(result))
+
+
+def sweep_sidecar(
+    result, command=None, threads: int | None = None, kind: str = "sweep", backend: dict | None = None
+) -> dict:
+    """The sidecar of a sweep. ``backend``: where it ran (``{"backend": "threads" | "dask-local" |
+    "dask-scheduler", "workers": N}``, ``Backend.describe()``); default the local threads."""
+    spec = result.spec
+    doc = provenance(kind, command, spec.base)
+    doc["parameters"] = params_to_dict(spec.base)
+    doc["measurement"] = measurement_to_dict(spec.measurement)
+    doc["vehicles"] = list(spec.vehicles)
+    doc["densities"] = [n / spec.base.cells for n in spec.vehicles]
+    doc["replicas"] = spec.replicas
+    if spec.road is not None:
+        doc["road"] = spec.road.to_dict()
+    if spec.local_tiles is not None:
+        doc["local_tiles"] = {"cells": spec.local_tiles[0], "steps": spec.local_tiles[1]}
+    doc["root_seed"] = spec.base.seed
+    doc["seed_rule"] = (
+        "seed of (curve c, point j, replica r) = "
+        "numpy.random.SeedSequence(root_seed, spawn_key=(c, j, r)).generate_state(1, uint64)[0]"
+    )
+    doc["curves"] = [
+        {
+            "index": i,
+            "label": cv.label,
+            "changes": dict(cv.changes),
+            "parameters": params_to_dict(spec.curve_params(i)),
+        }
+        for i, cv in enumerate(spec.curves)
+    ]
+    doc["seeds"] = result.seeds.tolist()
+    doc["completed"] = result.complete
+    doc["threads"] = threads
+    where = backend or {"backend": "threads", "workers": threads}
+    doc["backend"] = where["backend"]
+    doc["workers"] = where["workers"]
+    doc["elapsed_s"] = round(result.elapsed, 3)
+    doc["conventions"] = {
+        "space_gap": "empty cells ahead before the move (the gap R2 used)",
+        "time_gap": f"g_s / v with the '{spec.measurement.time_gap}' pairing; +inf when v = 0",
+        "time_gap_median": "pooled over all vehicle-steps, numpy.median semantics",
+        "speed_std": "standard deviation of all vehicles' speeds over the window (pooled)",
+        "m2_segments": spec.measurement.segments,
+    }
+    return doc
+
+
+TIMESPACE_COLUMNS = ("diagram", "step", "cell", "speed")
+
+
+def timespace_csv(timespace) -> str:
+    """Long format: one row per vehicle and step of every diagram (``diagram`` numbers from 1)."""
+    out = io.StringIO()
+    out.write(",".join(TIMESPACE_COLUMNS) + "\n")
+    for i, ts in enumerate(timespace, start=1):
+        steps, cells = np.nonzero(ts.diagram)
+        speeds = ts.diagram[steps, cells].astype(np.int64) - 1
+        columns = (np.full(steps.size, i), steps + ts.first_step, cells, speeds)
+        # Python ints through str.format: about 4x faster than numpy.savetxt, the same text.
+        out.write("".join(map("{},{},{},{}\n".format, *(c.tolist() for c in columns))))
+    return out.getvalue()
