@@ -103,7 +103,7 @@ def measure(
     win.controller.run()
     wait(app, lambda: win.controller.buffer.time > 0)
     if with_sweep:
-        win.start_sweep(_long_sweep(), "fundamental", "bench")
+        win.runs.start(_long_sweep(), "fundamental", "bench")
         win.tabs.setCurrentIndex(0)  # back to the live diagram while the sweep runs
     settle = time.perf_counter() + 0.5  # the first frames after a reset allocate; measure after
     while time.perf_counter() < settle:
@@ -138,7 +138,7 @@ def measure_sweep(app, seconds: float) -> dict:
     win.resize(1280, 800)
     win.show()
     wait(app, lambda: win.controller.is_ready)
-    win.start_sweep(_long_sweep(), "fundamental", "bench")
+    win.runs.start(_long_sweep(), "fundamental", "bench")
     settle = time.perf_counter() + 0.5
     while time.perf_counter() < settle:
         app.processEvents(QtCore.QEventLoop.ProcessEventsFlag.AllEvents, 5)

@@ -1,9 +1,10 @@
-"""What an experiment produces: its kind, and the names a person sees for each.
+"""What an experiment or a run produces: its kind, and the name of each kind of sweep.
 
 A sweep is a fundamental diagram, distributions or order parameters; a paper figure may also be a
-time-space diagram. The kind decides the result tab a sweep fills, the panels a figure has and
-the ``kind`` recorded in presets and saved sweeps. :class:`Kind` is a ``StrEnum``: files keep
-the plain names (``"fundamental"`` ...), and a name read from a file compares equal to its member.
+time-space diagram; a phase diagram is a sweep over every cell of a grid. The kind decides the
+result tab a run fills, the panels a figure has and the ``kind`` recorded in presets and saved
+sweeps. :class:`Kind` is a ``StrEnum``: files keep the plain names (``"fundamental"`` ...), and a
+name read from a file compares equal to its member.
 
 Imports nothing but the standard library.
 """
@@ -19,22 +20,22 @@ class Kind(enum.StrEnum):
     FUNDAMENTAL = "fundamental"
     DISTRIBUTIONS = "distributions"
     ORDER = "order"
+    PHASE = "phase"
 
 
 @dataclass(frozen=True)
 class Titles:
-    """What a kind is called: in the Sweep dock's choice, on its result tab, and on a narrow tab."""
+    """What a kind of sweep is called where it is chosen (the Sweep dock, the schema's ``kind``).
+    The app's tab titles are its own (``vdrgui.window.docks.TABS``)."""
 
     choice: str
-    tab: str
-    short: str
 
 
 #: The kinds a sweep can be, in the order the docks and tabs show them.
 SWEEP_KINDS = (Kind.FUNDAMENTAL, Kind.DISTRIBUTIONS, Kind.ORDER)
 
 TITLES = {
-    Kind.FUNDAMENTAL: Titles("Fundamental diagram", "Fundamental diagrams", "Fundamental"),
-    Kind.DISTRIBUTIONS: Titles("Distributions", "Distributions", "Distributions"),
-    Kind.ORDER: Titles("Order parameters", "Order parameters", "M1, M2"),
+    Kind.FUNDAMENTAL: Titles("Fundamental diagram"),
+    Kind.DISTRIBUTIONS: Titles("Distributions"),
+    Kind.ORDER: Titles("Order parameters"),
 }

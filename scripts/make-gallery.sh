@@ -123,7 +123,7 @@ def main(docs):
         win.show()
         wait(lambda: win.controller.params is not None)
         t0 = time.perf_counter()
-        assert win.load_phase_preset()
+        assert win.runs.load_phase_preset()
         wait(lambda: not win.sweep_controller.computing)
         if win.phase_view.maps is None or not win.phase_view.maps.done.all():
             raise SystemExit("gallery: the phase preset did not finish")

@@ -21,6 +21,7 @@ from engine.detectors import DetectorSpec, parse_positions
 from engine.parameters import Measurement, ModelParameters
 from engine.sweep.spec import Curve, SweepSpec
 from vdrgui.report import clipped_widgets, window_report
+from vdrgui.window.docks import DOCKS, LEFT, RIGHT, dock_named, docks_at
 from vdrgui.window.mainwindow import MainWindow
 
 app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(["vdrgui-test"])
@@ -85,22 +86,23 @@ def views() -> dict:
         Measurement(100, 400),
         curves=(Curve("p = 1", (("p", 1.0),)), Curve("p = 0.5", (("p", 0.5),))),
     )
-    win.start_sweep(spec, "fundamental", "check")
+    win.runs.start(spec, "fundamental", "check")
     wait(120, lambda: not win.sweep_controller.computing)
     # Detectors and tiles, so that the Detectors dock's table and the Local tab have readings.
     cells = win.controller.params.cells
     win.detectors.apply(DetectorSpec(parse_positions("evenly:14", cells), 30, (30, 30)))
     wait(3)
     seen = {}
-    for dock in (win.params_dock, win.sweep_dock, win.phase_dock, win.detector_dock):
+    for dock in docks_at(win, LEFT):
         dock.raise_()
         for i in range(win.tabs.count()):
             win.tabs.setCurrentIndex(i)
             wait(0.4)
             key = f"{dock.objectName()} + {win.tabs.tabText(i)}"
             seen[key] = clipped_widgets(win)
-    for dock in (win.ring_dock, win.inspector_dock):  # the right side's tabs
-        dock.raise_()
+    right_tabs = [row for row in DOCKS if row.area == RIGHT and row.tabbed_with]
+    for dock in [getattr(win, row.attr) for row in right_tabs] + [dock_named(win, row.tabbed_with) for row in right_tabs]:
+        dock.raise_()  # the right side's tabs
         wait(0.4)
         seen[dock.objectName()] = clipped_widgets(win)
     report = window_report(win)

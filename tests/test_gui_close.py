@@ -66,7 +66,7 @@ def test_a_close_that_waits_for_a_sweep_says_so_with_a_busy_cursor(qtbot, window
         shutdown()
 
     window.sweep_controller.shutdown = watched
-    assert window.start_sweep(spec, "fundamental", "long")
+    assert window.runs.start(spec, "fundamental", "long")
     qtbot.waitUntil(lambda: window.sweep_controller.computing)
     window.close()
     assert asked == [True]

@@ -59,7 +59,7 @@ def cluster():
 
 
 def _sweep(qtbot, window, spec):
-    assert window.start_sweep(spec, "fundamental", "small")
+    assert window.runs.start(spec, "fundamental", "small")
     with qtbot.waitSignal(window.sweep_controller.finished, timeout=120_000) as got:
         pass
     return got.args[0]
@@ -137,7 +137,7 @@ def test_a_bad_address_is_refused_beside_the_field(qtbot, window, monkeypatch):
     assert error.isVisible()
     assert error.text() == "expected tcp://HOST:PORT (port 1 ... 65535), got 'localhost:8786'"
     # A sweep is not started either, and says why.
-    assert window.start_sweep(small_spec(), "fundamental", "refused") is False
+    assert window.runs.start(small_spec(), "fundamental", "refused") is False
     assert window.sweep_controller.job is None
     assert error.isVisible() and dock.status.text().startswith("not started")
     # A well-formed address nobody answers at: the reason, in red, once the check gives up.
@@ -158,7 +158,7 @@ def test_a_sweep_on_a_scheduler_that_does_not_answer_fails_in_one_line(qtbot, wi
     _choose(window.sweep_dock, "dask-scheduler", scheduler_address=f"tcp://127.0.0.1:{free}")
     failed = []
     window.sweep_controller.failed.connect(failed.append)
-    assert window.start_sweep(small_spec(), "fundamental", "nowhere")
+    assert window.runs.start(small_spec(), "fundamental", "nowhere")
     assert "connecting to tcp://127.0.0.1:" in window.sweep_dock.status.text()
     qtbot.waitUntil(lambda: bool(failed), timeout=30_000)  # the worker process waits 5 s for it
     assert failed[0].startswith(f"cannot reach tcp://127.0.0.1:{free}: ") and "\n" not in failed[0]
@@ -187,7 +187,7 @@ def test_a_scheduler_set_at_launch_that_cannot_be_reached_is_said_at_once(qtbot)
     offered = []
     win.offer_this_computer = lambda text: offered.append(text) or False
     win.show()
-    win.announce_compute()
+    win.runs.announce_compute()
     assert f"the Dask scheduler at tcp://127.0.0.1:{free}" in win.statusBar().full_message()
     qtbot.waitUntil(lambda: bool(offered), timeout=15_000)
     assert offered[0].startswith(f"The scheduler cannot be reached: cannot reach tcp://127.0.0.1:{free}")
@@ -245,7 +245,7 @@ def test_cancel_while_a_scheduler_is_being_reached_ends_at_once(qtbot, window):
         _choose(window.sweep_dock, "dask-scheduler", scheduler_address=address)
         returned = []
         window.sweep_controller.finished.connect(returned.append)
-        assert window.start_sweep(small_spec(), "fundamental", "silent")
+        assert window.runs.start(small_spec(), "fundamental", "silent")
         qtbot.wait(300)  # the worker process is reaching it
         t0 = time.monotonic()
         qtbot.mouseClick(window.sweep_dock.cancel_button, QtCore.Qt.MouseButton.LeftButton)
@@ -267,7 +267,7 @@ def test_a_lost_worker_is_said_and_the_sweep_completes_the_same(qtbot, window):
         _choose(window.sweep_dock, "dask-scheduler", scheduler_address=cluster.scheduler_address)
         notices, killed = [], []
         window.sweep_controller.notice.connect(notices.append)
-        assert window.start_sweep(spec, "fundamental", "lossy")
+        assert window.runs.start(spec, "fundamental", "lossy")
         job = window.sweep_controller.job
 
         def kill_one(_job, _point):

@@ -259,7 +259,7 @@ def test_the_points_lie_over_the_sweeps_fundamental_diagram(qtbot, window):
 
     spec = SweepSpec(PARAMS.with_changes(vehicles=0), (30, 60, 90), Measurement(50, 200, distributions=False))
     with qtbot.waitSignal(window.sweep_controller.finished, timeout=120_000):
-        window.start_sweep(spec, "fundamental", "small")
+        window.runs.start(spec, "fundamental", "small")
     _apply(qtbot, window, detectors="evenly:4", detector_window="10")
     window.controller.step(60)
     window.tabs.setCurrentWidget(window.local_view)

@@ -122,7 +122,7 @@ def test_cancel_keeps_the_sweep_dock_where_it_was_scrolled(qtbot, window, size):
         (10, 30, 50, 70, 90),
         Measurement(50, 2_000_000),
     )
-    assert window.start_sweep(spec, "fundamental", "long")
+    assert window.runs.start(spec, "fundamental", "long")
     job = window.sweep_controller.job
     cancel = window.sweep_dock.cancel_button
     # Start, Cancel and the progress are pinned under the scrolling fields: whole and in view
@@ -335,3 +335,37 @@ def test_a_refused_density_is_kept_when_the_focus_passes_through_n(qtbot, window
         dock.request_reset()
     assert not dock.errors["density"].isHidden() and "got 'abc'" in dock.errors["density"].text()
     assert window.controller.buffer.time == t
+
+
+def test_the_window_is_built_from_its_tables(window):
+    """Every dock and tab is a row of vdrgui.window.docks (objectName, title, side, tabs, the View
+    menu); a dock added to the window without a row, or a row without its dock, fails here."""
+    from vdrgui.window.docks import DOCKS, TABS, dock_named
+
+    docks = window.findChildren(QtWidgets.QDockWidget)
+    assert sorted(d.objectName() for d in docks) == sorted(row.name for row in DOCKS)
+    for row in DOCKS:
+        dock = getattr(window, row.attr)
+        assert (dock.objectName(), dock.windowTitle()) == (row.name, row.title)
+        assert window.dockWidgetArea(dock) == row.area
+        if row.tabbed_with is not None:
+            assert dock_named(window, row.tabbed_with) in window.tabifiedDockWidgets(dock), row.name
+    menu = window.findChild(QtWidgets.QMenu, "menuView")
+    listed = [a.text() for a in menu.actions()][: sum(row.in_view_menu for row in DOCKS)]
+    assert listed == [row.title for row in DOCKS if row.in_view_menu]
+    assert [window.tabs.tabToolTip(i) for i in range(window.tabs.count())] == [row.title for row in TABS]
+    assert [window.tabs.isTabVisible(i) for i in range(window.tabs.count())] == [row.shown for row in TABS]
+    assert window.tabs.widget(0).canvas is window.canvas
+
+
+def test_the_main_window_only_composes():
+    """MainWindow stays a composer (at most 300 lines, issue 22): what grows goes into a table
+    (window/docks.py), the run router (window/runs.py) or a dock's own ``bind``."""
+    import ast
+    import inspect
+
+    from vdrgui.window import mainwindow
+
+    tree = ast.parse(inspect.getsource(mainwindow))
+    (cls,) = [n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == "MainWindow"]
+    assert cls.end_lineno - cls.lineno + 1 <= 300

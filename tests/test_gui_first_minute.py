@@ -137,11 +137,11 @@ def test_the_status_bar_shows_frames_per_second_only_while_running(qtbot, window
 def test_answering_no_changes_nothing_and_the_question_comes_only_while_a_sweep_runs(qtbot, window):
     asked = []
     window.confirm_replace = lambda: asked.append(1) or False
-    window.start_sweep(small_spec(steps=2_000_000), "fundamental", "long")
+    window.runs.start(small_spec(steps=2_000_000), "fundamental", "long")
     running = window.sweep_controller.job
     qtbot.waitUntil(lambda: window.views["fundamental"].result is not None, timeout=20_000)
     before = {n: window.sweep_dock.value(n) for n in window.sweep_dock.fields}
-    assert window.load_experiment(experiments.get("m2")) is False
+    assert window.runs.load_experiment(experiments.get("m2")) is False
     assert len(asked) == 1
     assert {n: window.sweep_dock.value(n) for n in window.sweep_dock.fields} == before
     shown = window.views["fundamental"].result
@@ -150,8 +150,8 @@ def test_answering_no_changes_nothing_and_the_question_comes_only_while_a_sweep_
     qtbot.waitUntil(lambda: not running.is_running(), timeout=20_000)
     # A finished sweep is not running: no question.
     with qtbot.waitSignal(window.sweep_controller.finished, timeout=60_000):
-        window.start_sweep(small_spec(), "fundamental", "short")
-    assert window.start_sweep(small_spec(), "order", "again") is True
+        window.runs.start(small_spec(), "fundamental", "short")
+    assert window.runs.start(small_spec(), "order", "again") is True
     assert len(asked) == 1
     qtbot.waitSignal(window.sweep_controller.finished, timeout=60_000).wait()
 
@@ -162,7 +162,7 @@ def test_opening_a_saved_sweep_while_one_runs_shows_the_opened_one(qtbot, window
     path.write_bytes(saved_sweeps.save_sweep_bytes(saved, {"kind": "fundamental", "name": "saved"}))
     window.confirm_replace = lambda: True
     sweeps = window.sweep_controller
-    window.start_sweep(small_spec(steps=200_000, vehicles=tuple(range(5, 95, 5))), "fundamental", "long")
+    window.runs.start(small_spec(steps=200_000, vehicles=tuple(range(5, 95, 5))), "fundamental", "long")
     qtbot.waitUntil(lambda: sweeps.result is not None and sweeps.result.completed.any(), timeout=30_000)
     running = sweeps.job
     # The running sweep's last signal comes after everything it still sends (points, its
@@ -259,7 +259,7 @@ def test_progress_bar_and_text_agree_while_running_and_after_cancel(qtbot, windo
     assert bar.text() == "20%" and dock.status.text().startswith("20 %")
     window.confirm_replace = lambda: True
     sweeps = window.sweep_controller
-    window.start_sweep(small_spec(steps=2_000_000, vehicles=tuple(range(5, 95, 5))), "fundamental", "long")
+    window.runs.start(small_spec(steps=2_000_000, vehicles=tuple(range(5, 95, 5))), "fundamental", "long")
     qtbot.waitUntil(lambda: sweeps.result is not None and sweeps.result.completed.sum() >= 2, timeout=30_000)
     sweeps.cancel()
     qtbot.waitUntil(lambda: "cancelled" in dock.status.text(), timeout=30_000)
@@ -288,7 +288,7 @@ def test_starting_the_largest_sweep_does_not_hold_the_window(qtbot, window, monk
     )
     curves = tuple(C(f"p = {i / 200:g}", (("p", i / 200),)) for i in range(200))
     spec = SweepSpec(BASE, tuple(range(1, 101)), Measurement(10, 10), curves=curves)
-    window.start_sweep(spec, "fundamental", "huge")
+    window.runs.start(spec, "fundamental", "huge")
     sweeps = window.sweep_controller
     job = sweeps.job
     qtbot.waitUntil(lambda: sweeps.result is not None, timeout=60_000)
@@ -301,12 +301,12 @@ def test_starting_the_largest_sweep_does_not_hold_the_window(qtbot, window, monk
 def test_yes_to_replacing_a_sweep_asks_once_and_starts_the_new_one(qtbot, window):
     asked = []
     window.confirm_replace = lambda: asked.append(1) or True
-    window.start_sweep(small_spec(steps=2_000_000), "fundamental", "long")
+    window.runs.start(small_spec(steps=2_000_000), "fundamental", "long")
     sweeps = window.sweep_controller
     old = sweeps.job
     qtbot.waitUntil(lambda: window.views["fundamental"].result is not None, timeout=20_000)
     exp = experiments.get("fd-normal")
-    assert window.load_experiment(experiments.get("fd-normal")) is True
+    assert window.runs.load_experiment(experiments.get("fd-normal")) is True
     assert asked == [1]  # it asked a second time, and a second No lost both sweeps
     assert sweeps.job is not old and sweeps.job.spec == exp.sweep
     sweeps.cancel()

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 from PySide6 import QtCore, QtGui
 
+from engine import Kind
 from engine.parameters import Measurement, ModelParameters
 from engine.phase import PhaseMaps, PhaseSpec, parse_axis
 from engine.sweep.runner import run_sweep
-from vdrgui.views.phase import PHASE
 
 LEFT = QtCore.Qt.MouseButton.LeftButton
 #: The small phase diagram of these tests, as the CLI's options and as the dock's fields.
@@ -38,7 +38,7 @@ def fill_dock(window, fields=FIELDS):
 
 
 def run_phase(qtbot, window, spec):
-    assert window.start_phase(spec, "small")
+    assert window.runs.start(spec, Kind.PHASE, "small")
     with qtbot.waitSignal(window.sweep_controller.finished, timeout=120_000):
         pass
     return window.phase_view
@@ -138,7 +138,7 @@ def test_clicking_a_cell_shows_its_curves_and_a_point_opens_live(qtbot, window):
 
 def test_cancel_stops_and_keeps_the_finished_cells(qtbot, window):
     spec = small_spec(steps=400_000)
-    assert window.start_phase(spec, "long")
+    assert window.runs.start(spec, Kind.PHASE, "long")
     view = window.phase_view
     qtbot.waitUntil(lambda: view.maps is not None and view.maps.done.any(), timeout=120_000)
     with qtbot.waitSignal(window.sweep_controller.finished, timeout=30_000):
@@ -182,12 +182,13 @@ def test_the_preset_is_in_the_menu_and_shows_in_the_dock(qtbot, window):
     action = window.acts["preset_phase"]
     assert action in window.findChild(QtCore.QObject, "menuPresets").actions()
     calls = []
-    window.start_phase = lambda spec, name="": calls.append((spec, name)) or True
+    window.runs.start = lambda spec, kind, name="", sections=(): calls.append((spec, kind, name)) or True
     action.trigger()
-    (spec, name), = calls
+    (spec, kind, name), = calls
+    assert kind == Kind.PHASE
     assert window.phase_dock.validate() == spec  # the dock shows what runs
     assert spec.shape == (6, 6) and len(spec.vehicles) == 30 and name == "phase-p0-p"
-    assert window.result_view(PHASE) is window.phase_view
+    assert window.runs.view(Kind.PHASE) is window.phase_view
 
 
 def test_a_phase_diagram_saved_by_the_command_line_opens_without_computing(qtbot, window, tmp_path):

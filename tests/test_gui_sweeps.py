@@ -30,7 +30,7 @@ def small_spec(steps=300, vehicles=(10, 30, 50, 70, 90)):
 def test_small_sweep_reports_progress_and_every_point(qtbot, window):
     spec = small_spec()
     progress, points = [], []
-    assert window.start_sweep(spec, "fundamental", "small")
+    assert window.runs.start(spec, "fundamental", "small")
     job = window.sweep_controller.job
     job.progress.connect(lambda j, d, t: progress.append((d, t)))
     job.partial.connect(lambda j, r: points.append((r.curve, r.point)))
@@ -52,7 +52,7 @@ def test_small_sweep_reports_progress_and_every_point(qtbot, window):
 
 def test_cancel_stops_and_the_app_stays_usable(qtbot, window):
     long_spec = small_spec(steps=2_000_000, vehicles=tuple(range(10, 100, 10)))
-    window.start_sweep(long_spec, "fundamental", "long")
+    window.runs.start(long_spec, "fundamental", "long")
     job = window.sweep_controller.job
     qtbot.waitUntil(lambda: window.sweep_controller.result is not None, timeout=20_000)  # it has begun
     window.sweep_controller.cancel()
@@ -60,7 +60,7 @@ def test_cancel_stops_and_the_app_stays_usable(qtbot, window):
         pass
     assert not window.sweep_controller.result.complete
     assert "cancelled" in window.sweep_dock.status.text()
-    window.start_sweep(small_spec(), "order", "after")
+    window.runs.start(small_spec(), "order", "after")
     with qtbot.waitSignal(window.sweep_controller.finished, timeout=60_000):
         pass
     assert window.views["order"].result.complete
@@ -70,12 +70,12 @@ def test_new_sweep_while_one_runs_does_not_mix_results(qtbot, window):
     window.confirm_replace = lambda: True
     a = small_spec(steps=2_000_000)
     b = replace(small_spec(), base=BASE.with_changes(seed=77))
-    window.start_sweep(a, "fundamental", "a")
+    window.runs.start(a, "fundamental", "a")
     job_a = window.sweep_controller.job
     a_finished = []
     job_a.finished.connect(a_finished.append)
     qtbot.waitUntil(lambda: window.sweep_controller.result is not None, timeout=20_000)  # a has begun
-    window.start_sweep(b, "fundamental", "b")
+    window.runs.start(b, "fundamental", "b")
     with qtbot.waitSignal(window.sweep_controller.finished, timeout=60_000):
         pass
     qtbot.waitUntil(lambda: len(a_finished) == 1, timeout=20_000)  # a's last signal: every late one has come
@@ -84,11 +84,11 @@ def test_new_sweep_while_one_runs_does_not_mix_results(qtbot, window):
     for t in b.tasks():
         assert res.scalars["flow"][t.curve, t.point, 0] == run(t.params, t.measurement).summary.flow
     # Declining the question keeps the running sweep.
-    window.start_sweep(a, "fundamental", "a again")
+    window.runs.start(a, "fundamental", "a again")
     running = window.sweep_controller.job
     qtbot.waitUntil(lambda: window.views["fundamental"].result.spec == a, timeout=20_000)
     window.confirm_replace = lambda: False
-    assert window.start_sweep(b, "fundamental", "declined") is False
+    assert window.runs.start(b, "fundamental", "declined") is False
     assert window.sweep_controller.job is running and window.views["fundamental"].result.spec == a
     window.sweep_controller.cancel()
     qtbot.waitUntil(lambda: not running.is_running(), timeout=20_000)
@@ -98,7 +98,7 @@ def test_closing_during_a_sweep_stops_every_thread(qtbot, qthreads):
     win = MainWindow(autorun=False)
     qtbot.addWidget(win)
     win.show()
-    win.start_sweep(small_spec(steps=2_000_000), "fundamental", "long")
+    win.runs.start(small_spec(steps=2_000_000), "fundamental", "long")
     job = win.sweep_controller.job
     asked = []
     win.confirm_close = lambda: asked.append(1) or False
@@ -119,7 +119,7 @@ def test_closing_during_a_sweep_stops_every_thread(qtbot, qthreads):
 
 def finished_fd_view(qtbot, window):
     """The Fundamental tab after :func:`small_spec` has run to the end, drawn at 1280 x 800."""
-    window.start_sweep(small_spec(), "fundamental", "fd")
+    window.runs.start(small_spec(), "fundamental", "fd")
     with qtbot.waitSignal(window.sweep_controller.finished, timeout=60_000):
         pass
     window.resize(1280, 800)
@@ -156,7 +156,7 @@ def test_exports_read_back(qtbot, window, tmp_path):
 
 
 def test_distribution_view_and_sections(qtbot, window, tmp_path):
-    window.start_sweep(small_spec(), "distributions", "hist", sections=(0.5,))
+    window.runs.start(small_spec(), "distributions", "hist", sections=(0.5,))
     with qtbot.waitSignal(window.sweep_controller.finished, timeout=60_000):
         pass
     view = window.views["distributions"]
@@ -204,7 +204,7 @@ def test_user_preset_round_trip(qtbot, window, tmp_path):
 
 def test_clicking_a_point_opens_that_run_live(qtbot, window):
     spec = small_spec()
-    window.start_sweep(spec, "fundamental", "fd")
+    window.runs.start(spec, "fundamental", "fd")
     with qtbot.waitSignal(window.sweep_controller.finished, timeout=60_000):
         pass
     with qtbot.waitSignal(window.controller.reset_done, timeout=20_000):
@@ -271,7 +271,7 @@ def test_progress_of_a_sweep_larger_than_2_to_the_31_updates(qtbot, window):
     # Qt's int is 32 bits: the work counts must travel as Python objects.
     spec = SweepSpec(BASE, (100,), Measurement(0, 25_000_000))
     assert spec.tasks()[0].work > 2**31
-    window.start_sweep(spec, "fundamental", "huge")
+    window.runs.start(spec, "fundamental", "huge")
     job = window.sweep_controller.job
     seen = []
     job.progress.connect(lambda j, d, t: seen.append(t))
@@ -282,7 +282,7 @@ def test_progress_of_a_sweep_larger_than_2_to_the_31_updates(qtbot, window):
 
 
 def test_units_switch_converts_both_fundamental_diagrams(qtbot, window):
-    window.start_sweep(small_spec(), "fundamental", "units")
+    window.runs.start(small_spec(), "fundamental", "units")
     with qtbot.waitSignal(window.sweep_controller.finished, timeout=60_000):
         pass
     view = window.views["fundamental"]
@@ -418,7 +418,7 @@ def test_a_hidden_view_is_drawn_when_shown(qtbot, window):
 def test_a_sweep_just_started_says_it_is_running_not_stopped(qtbot, window):
     """Before its first point, a started sweep's tab says its derived values come when it is
     done (it said "Stopped with 0 of N runs" while the dock said running)."""
-    window.start_sweep(small_spec(steps=2_000_000), "fundamental", "long")
+    window.runs.start(small_spec(steps=2_000_000), "fundamental", "long")
     sweeps, view = window.sweep_controller, window.views["fundamental"]
     qtbot.waitUntil(lambda: sweeps.result is not None and view.result is sweeps.result, timeout=30_000)
     assert "appear when the sweep is done" in view.derived.text() and "Stopped" not in view.derived.text()

@@ -31,7 +31,7 @@ def hist_like():
 
 
 def _sweep(qtbot, window, spec, kind, name="test"):
-    assert window.start_sweep(spec, kind, name)
+    assert window.runs.start(spec, kind, name)
     with qtbot.waitSignal(window.sweep_controller.finished, timeout=120_000):
         pass
     view = window.views[kind]

@@ -233,7 +233,7 @@ def test_a_sweep_over_models_draws_a_curve_per_model(qtbot, window):
     built = sd.validate()
     assert built is not None
     spec, kind = built
-    assert window.start_sweep(spec, kind, "models")
+    assert window.runs.start(spec, kind, "models")
     qtbot.waitUntil(
         lambda: window.sweep_controller.result is not None and window.sweep_controller.result.complete,
         timeout=120_000,

@@ -198,11 +198,11 @@ def main(argv: list[str] | None = None) -> int:
     interrupted = close_on_interrupt(app, win)
     if not unattended:
         win.show()
-        win.announce_compute()
+        win.runs.announce_compute()
         if sweep_exp is not None:
-            win.load_experiment(sweep_exp)
+            win.runs.load_experiment(sweep_exp)
         elif phase:
-            win.load_phase_preset()
+            win.runs.load_phase_preset()
         code = app.exec()
         return 130 if interrupted() else code
 
@@ -287,7 +287,7 @@ def main(argv: list[str] | None = None) -> int:
     win.sweep_controller.failed.connect(failed)
     if sweep_exp is not None or phase:  # the screenshot waits for all the sweep's points (cells)
         win.sweep_controller.finished.connect(lambda _result: QtCore.QTimer.singleShot(300, finish))
-        started_work = win.load_experiment(sweep_exp) if sweep_exp is not None else win.load_phase_preset()
+        started_work = win.runs.load_experiment(sweep_exp) if sweep_exp is not None else win.runs.load_phase_preset()
         if not started_work:  # the Compute setting refused: the reason is under its field
             sys.stderr.write(f"{PROG}: error: {win.sweep_dock.compute.refusal()}\n")
             win.close()

@@ -600,6 +600,12 @@ class InspectorDock(Dock):
         """The model shown is not the VDR-TCA (whose rules R1-R4 the default words name)."""
         return self._model.id != models.DEFAULT_MODEL
 
+    def bind(self, frames) -> None:
+        """A vehicle chosen here (in the table or on the strip) is selected in ``frames`` (the
+        window's Frames), which then shows it here."""
+        self.vehicle_selected.connect(frames.select_vehicle)
+        self.cell_selected.connect(lambda cell: frames.select_at(-1, cell))
+
     def set_model(self, model) -> None:
         """Show records of ``model`` (engine.models.Model): the VDR-TCA's in the words of R1-R4,
         another's in its own (its cases' names, its speed before the noise, whether the noise

@@ -164,6 +164,11 @@ class ParameterDock(Dock):
             "duration": ramp.duration if ramp else LIVE["duration"].default,
         }
 
+    def bind(self, controller) -> None:
+        """A noise field edited goes to the live run at once (``controller``: the
+        LiveController)."""
+        self.noise_edited.connect(lambda changes: controller.set_noise(**changes))
+
     def show_params(self, params, transient: int = 0, road="keep"):
         """Fill the fields from live parameters (after a reset or a preset, or the model's answer
         to a noise edit) and, unless ``"keep"``, the road's bottlenecks (None: none); the rows

@@ -275,3 +275,11 @@ class RingDock(Dock):
         self.note.setWordWrap(True)
         lay.addWidget(self.note)
         self.setWidget(body)
+
+    def bind(self, frames, detectors) -> None:
+        """Drawn by ``frames`` (the window's Frames) only while shown: brought to the front, at
+        once, also while paused (its visibility changes either way); Ctrl+click places a detector
+        through ``detectors`` (the DetectorController), whose boundaries it marks."""
+        self.visibilityChanged.connect(frames.redraw_soon)
+        self.view.boundary_clicked.connect(detectors.place)
+        detectors.detectors_changed.connect(self.view.set_detectors)

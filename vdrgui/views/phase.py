@@ -26,9 +26,6 @@ from ..plots.axes import SharedLegend
 from ..plots.panels import CellPanel, PhaseMapPanel, nearest_curve_point
 from ..widgets.clipping import text_problems
 
-#: The sweep controller's kind of a phase diagram's sweep (the sweeps' are engine.kinds').
-PHASE = "phase"
-
 
 def _quantity_text(q) -> str:
     return f"{q.label} [{q.unit}]"
@@ -57,6 +54,11 @@ class PhaseView(QtWidgets.QWidget):
 
     point_clicked = QtCore.Signal(int, int)
     export_requested = QtCore.Signal(str)
+    #: The export dialogs' titles that are this tab's own (``vdrgui.window.files.VIEW_EXPORTS``).
+    EXPORT_TITLES = {
+        "csv": "Save the phase diagram (CSV, NAME.points.csv + JSON)",
+        "sweep": "Save the whole phase diagram (re-opens without computing)",
+    }
 
     EMPTY = (
         "No phase diagram yet.\n\nSet its two axes in the Phase dock (its tab is next to Sweep) and press "

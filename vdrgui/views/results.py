@@ -43,6 +43,8 @@ class ResultsView(QtWidgets.QWidget):
 
     point_clicked = QtCore.Signal(int, int)
     export_requested = QtCore.Signal(str)  # 'png', 'svg', 'csv', 'sweep'
+    #: The export dialogs' titles that are this tab's own (none: ``vdrgui.window.files.VIEW_EXPORTS``).
+    EXPORT_TITLES: dict[str, str] = {}
 
     #: What an empty view says (before any sweep).
     EMPTY = (
@@ -61,10 +63,10 @@ class ResultsView(QtWidgets.QWidget):
 
     def empty_text(self, other_kind: str, name: str = "", measured_distributions: bool = False) -> str:
         """What this view says when it has no result of its own and the last run was a sweep of
-        ``other_kind`` (or ``"phase"``, a phase diagram) named ``name``: what that run did not
+        ``other_kind`` (or ``Kind.PHASE``, a phase diagram) named ``name``: what that run did not
         give this view, and how to get it (for every pair of kinds)."""
         last = f"The last sweep{f' ({name})' if name else ''}"
-        if other_kind == "phase":
+        if other_kind == Kind.PHASE:
             did = f"{last} was a phase diagram (its tab: Phase)"
         else:
             did = f"{last} was {self.SWEEP_OF[other_kind]}"

@@ -1,4 +1,5 @@
-"""The time-space canvas: a scrolling pyqtgraph image of the diagram, the lattice strip, a legend.
+"""The time-space tab (:class:`TimeSpacePage`): a scrolling pyqtgraph image of the diagram, the
+lattice strip, a legend.
 
 Views only draw what they are given (rows of the uint8 diagram, positions, a trajectory); they
 never compute physics. Time runs down and space to the right, as in the paper's figures.
@@ -253,6 +254,12 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
     def set_real_units(self, on: bool):
         self.real_units = bool(on)
         self._apply_labels()
+
+    def bind(self, detectors) -> None:
+        """Ctrl+click at a boundary places a detector through ``detectors`` (the
+        DetectorController); its boundaries are drawn as dashed lines."""
+        self.boundary_clicked.connect(detectors.place)
+        detectors.detectors_changed.connect(self.set_detectors)
 
     def set_visible_steps(self, n: int):
         self.visible_steps = max(10, int(n))
@@ -583,3 +590,15 @@ class SpeedLegend(QtWidgets.QWidget):
             notes.append(f"One pixel = {factor} cells: it shows their vehicles' mean speed.")
         self.note.setText(" ".join(notes))
         self.note.setVisible(bool(notes))
+
+
+class TimeSpacePage(QtWidgets.QWidget):
+    """The time-space tab: the diagram (:attr:`canvas`) over its speed legend (:attr:`legend`)."""
+
+    def __init__(self):
+        super().__init__(objectName="timeSpacePage")
+        lay = QtWidgets.QVBoxLayout(self)
+        lay.setContentsMargins(2, 2, 2, 2)
+        self.canvas, self.legend = TimeSpaceView(), SpeedLegend()
+        lay.addWidget(self.canvas, 1)
+        lay.addWidget(self.legend)

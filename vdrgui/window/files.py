@@ -3,7 +3,7 @@ QSettings), the live view's exports (a video in the background, with its progres
 result view's exports, presets and saved sweeps.
 
 :class:`Files` works through the window's public parts (its docks, views, controllers and
-``start_live`` / ``start_sweep``); the formats and the atomic writes are the engine's.
+``start_live`` / ``runs.start``); the formats and the atomic writes are the engine's.
 """
 
 from __future__ import annotations
@@ -25,7 +25,6 @@ from engine.schema import VIDEO
 from engine.video import SUFFIXES, fps_note
 
 from .. import export
-from ..views.phase import PHASE
 from ..widgets.fields import shown
 from ..workers.live import LiveConfig
 from ..workers.video import VideoJob
@@ -362,16 +361,13 @@ class Files:
     # -- a result view -------------------------------------------------------------------------
     def export_view(self, kind: str, what: str):
         """``what`` of :data:`VIEW_EXPORTS` of the result view ``kind`` (a sweep's kind, or
-        ``"phase"``: the phase diagram's tab), through a dialog."""
-        view = self.window.result_view(kind)
+        ``Kind.PHASE``: the phase diagram's tab), through a dialog."""
+        view = self.window.runs.view(kind)
         if view.result is None:
             self.window.statusBar().showMessage("nothing to export yet", 4000)
             return
         title, filt, suffix = VIEW_EXPORTS[what]
-        if kind == "phase" and what == "csv":
-            title = "Save the phase diagram (CSV, NAME.points.csv + JSON)"
-        elif kind == "phase" and what == "sweep":
-            title = "Save the whole phase diagram (re-opens without computing)"
+        title = view.EXPORT_TITLES.get(what, title)
         path = self.save_path(title, filt, (view.name or kind) + suffix)
         if path:
             self._write(getattr(view, f"write_{what}"), path)
@@ -390,25 +386,21 @@ class Files:
         except FileFormatError as exc:
             QtWidgets.QMessageBox.warning(w, "Cannot open", f"{path}: {exc}")
             return False
-        if not w.may_replace_sweep():
+        if not w.runs.may_replace():
             return False
+        name = meta.get("name", Path(path).stem)
         if phase is not None:  # a phase diagram (vdr-tca phase --save, or the tab's Save)
-            name = meta.get("name", Path(path).stem)
-            w.give_way(PHASE)
+            kind = Kind.PHASE
+            w.runs.give_way(kind)
             w.phase_view.show_maps(PhaseMaps(phase, result), name)  # first: the controller redraws it
-            w.sweep_controller.open(result, PHASE, name)
             w.phase_dock.show_spec(phase)
-            w.phase_dock.show_opened(Path(path).name, int(result.completed.sum()), result.completed.size)
-            w.tabs.set_shown(w.phase_view, True)
-            w.tabs.setCurrentWidget(w.phase_view)
-            return True
-        kind = meta.get("kind", Kind.FUNDAMENTAL)
-        kind = kind if kind in w.views else Kind.FUNDAMENTAL
-        w.give_way(kind)  # a phase diagram computing was cancelled: its dock says so
-        w.sweep_dock.show_spec(result.spec, kind)
-        w.sweep_dock.show_opened(Path(path).name, int(result.completed.sum()), result.completed.size)
-        w.tabs.setCurrentWidget(w.views[kind])
-        w.sweep_controller.open(result, kind, meta.get("name", Path(path).stem))
+        else:
+            kind = meta.get("kind", Kind.FUNDAMENTAL)
+            kind = kind if kind in w.views else Kind.FUNDAMENTAL
+            w.runs.give_way(kind)  # a phase diagram computing was cancelled: its dock says so
+            w.sweep_dock.show_spec(result.spec, kind)
+        w.runs.dock(kind).show_opened(Path(path).name, int(result.completed.sum()), result.completed.size)
+        w.runs.show_opened(kind, result, name)
         return True
 
     def open_sweep_dialog(self):
@@ -456,11 +448,11 @@ class Files:
             w.params_dock.show_params(preset["params"], preset["transient"], preset["road"])
             w.start_live(LiveConfig(preset["params"], preset["transient"], road=preset["road"]), run=w.autorun)
             return True
-        if not w.may_replace_sweep():
+        if not w.runs.may_replace():
             return False
         w.sweep_dock.show_spec(preset["spec"], preset["kind"])
         w.sweep_dock.raise_()
-        return w.start_sweep(preset["spec"], preset["kind"], preset["name"])
+        return w.runs.start(preset["spec"], preset["kind"], preset["name"])
 
     def save_preset_dialog(self, what: str):
         title = "Save live parameters as preset" if what == "live" else "Save sweep settings as preset"

@@ -4,7 +4,8 @@
 record in the inspector, its pointer on the ring) and the schedule: the diagram, and the ring
 road while it is visible, at display rate; the numbers and the
 inspector at 10 Hz while running; one strip chart in turn at 5 Hz, each in a paint of its own
-after the diagram's; everything at once when paused or stepping. It reads the
+after the diagram's; everything at once when paused or stepping; the Local measurements tab,
+while shown, as the detectors' readings come (at most twice a second while running). It reads the
 :class:`~vdrgui.workers.buffer.LiveBuffer` (copies under its lock) and draws into the views it is given.
 """
 
@@ -17,7 +18,7 @@ from PySide6 import QtCore
 
 from engine import models
 from engine.diagram import trajectory, vehicle_index
-from engine.observables import m2_segments
+from engine.observables import SERIES, m2_segments
 
 from ..docks.readouts import ReadoutDock
 from ..widgets.fields import shown
@@ -44,11 +45,14 @@ class Frames(QtCore.QObject):
     chart_redrawn = QtCore.Signal(bool)
 
     def __init__(
-        self, controller, canvas, legend, readouts, inspector, status_time, status_rate, parent=None, ring=None
-    ):
+        self, controller, canvas, legend, readouts, inspector, status_time, status_rate, parent=None, ring=None,
+        local=None,
+    ):  # fmt: skip
         super().__init__(parent)
         self.controller, self.canvas, self.legend = controller, canvas, legend
         self.ring = ring  # the ring road view (vdrgui.docks.ring), drawn while it is visible
+        self.local = local  # the Local measurements tab (vdrgui.views.local), drawn while shown
+        self._local_drawn = 0.0  # when the local tab was drawn last
         self.readouts, self.inspector = readouts, inspector
         self.status_time, self.status_rate = status_time, status_rate
         # As wide as the rate's text gets (a fast model's): the bar is not laid out at each change.
@@ -84,6 +88,29 @@ class Frames(QtCore.QObject):
         self.timer.setInterval(15)
         self.timer.timeout.connect(self.refresh)
         self.timer.start()
+
+    def show_local_now(self, *_):
+        self._local_drawn = 0.0
+        self.show_local()
+
+    def show_local(self, *_):
+        """The local maps and points from the detectors' readings (when their tab is shown; at
+        most twice a second while running: a redraw of the six plots takes some 40 ms)."""
+        if not self.local.isVisible():
+            return
+        now = time.perf_counter()
+        if self.controller.running and now - self._local_drawn < 0.5:
+            return
+        self._local_drawn = now
+        local = self.controller.local
+        spec, params, _origin, _time = local.state()
+        here = None
+        series = self.controller.buffer.series(last=ReadoutDock.WINDOW)
+        if params is not None and series.shape[0]:
+            flow, speed = (np.nanmean(series[:, 1 + list(SERIES).index(n)]) for n in ("flow", "speed"))
+            here = (params.density, flow, speed)
+        points = local.points(last=self.local.POINT_WINDOWS)
+        self.local.show_readings(spec, params, points, local.tiles(), here)
 
     def redraw_soon(self, *_):
         """Redraw at the next display tick even if the model has not moved (it may be paused)."""

@@ -11,7 +11,7 @@ import os
 
 from PySide6 import QtCore, QtWidgets
 
-Area = QtCore.Qt.DockWidgetArea
+from .docks import DOCKS, LEFT, RIGHT, ROW, dock_named, docks_at, every_dock
 
 
 def open_settings() -> QtCore.QSettings:
@@ -57,6 +57,15 @@ class WindowLayout:
         dock existed did not: the window arranges it as on a first launch)."""
         return name.encode("utf-16-be") in self._state  # Qt saves objectNames as UTF-16
 
+    def tab_late_docks(self) -> None:
+        """After the restore: the docks tabbed late (``DockRow.late``: the ring road behind the
+        inspector) tabbed as on a first launch, unless the restored layout placed them."""
+        for row in DOCKS:
+            if row.late and (self.is_default or not self.placed(row.name)):
+                front = dock_named(self.window, row.tabbed_with)
+                self.window.tabifyDockWidget(front, getattr(self.window, row.attr))
+                front.raise_()
+
     def default_size(self) -> QtCore.QSize:
         """1280 x 800, or less so that the window and its frame fit the screen's free area."""
         area = self.window.screen().availableGeometry()
@@ -96,8 +105,8 @@ class WindowLayout:
         # The parameters as wide as their fields want (every label beside its field) if that is
         # at most 27 % of the width (the forms' 340 pixels of a 1280-pixel window; on a smaller
         # screen every label goes above its field); the readouts and inspector about a third.
-        left, right = w.params_dock, w.readout_dock
-        wanted = max(d.widget().sizeHint().width() for d in (w.params_dock, w.sweep_dock, w.phase_dock, w.detector_dock))
+        left, right = docks_at(w, LEFT)[0], docks_at(w, RIGHT)[0]
+        wanted = max(d.widget().sizeHint().width() for d in docks_at(w, LEFT))
         bar = w.style().pixelMetric(QtWidgets.QStyle.PixelMetric.PM_ScrollBarExtent)
         w.resizeDocks(
             [left, right],
@@ -124,8 +133,8 @@ class WindowLayout:
             if new > old:
                 return
         resized = []  # (area, dock, share)
-        docks = (w.params_dock, w.sweep_dock, w.phase_dock, w.detector_dock, w.readout_dock, w.inspector_dock, w.ring_dock)
-        for area in (Area.LeftDockWidgetArea, Area.RightDockWidgetArea):
+        docks = every_dock(w)
+        for area in (LEFT, RIGHT):
             shown = [d for d in docks if w.dockWidgetArea(d) == area and d.isVisible() and not d.isFloating()]
             if not shown:
                 continue
@@ -173,15 +182,12 @@ class WindowLayout:
                 bar.hide()
 
 
-def arrange_docks(w: QtWidgets.QMainWindow, ring: bool = True) -> None:
-    """The first launch's arrangement of the window ``w``'s docks: Parameters | Sweep | Phase |
-    Detectors tabbed at the left (Parameters in front), the readouts above the inspector at the
-    right and, with ``ring``, the ring road tabbed behind the inspector; every dock shown and
-    docked (the first launch, and View → Reset layout)."""
-    left, right = (
-        QtCore.Qt.DockWidgetArea.LeftDockWidgetArea,
-        QtCore.Qt.DockWidgetArea.RightDockWidgetArea,
-    )
+def arrange_docks(w: QtWidgets.QMainWindow, late: bool = True) -> None:
+    """The first launch's arrangement of the window ``w``'s docks (:data:`DOCKS`): each at its
+    side, tabbed behind the dock its row names (Parameters | Sweep | Phase | Detectors at the
+    left, Parameters in front; the readouts above the inspector at the right) and, with ``late``,
+    the docks tabbed late too (the ring road behind the inspector); every dock shown and docked
+    (the first launch, and View → Reset layout)."""
 
     def place(dock, area):
         if dock.isFloating():
@@ -190,14 +196,16 @@ def arrange_docks(w: QtWidgets.QMainWindow, ring: bool = True) -> None:
         if w.isVisible() and not dock.isVisible():  # (closed by hand; not while building)
             dock.show()
 
-    tabbed = (w.params_dock, w.sweep_dock, w.phase_dock, w.detector_dock)
-    place(w.params_dock, left)
-    for before, dock in zip(tabbed, tabbed[1:], strict=False):
-        place(dock, left)
-        w.tabifyDockWidget(before, dock)
-    w.params_dock.raise_()
-    for dock in (w.readout_dock, w.inspector_dock, w.ring_dock):
-        place(dock, right)
-    if ring:
-        w.tabifyDockWidget(w.inspector_dock, w.ring_dock)
-        w.inspector_dock.raise_()
+    fronts = []  # the first dock of each tab group, raised
+    for row in DOCKS:
+        dock = getattr(w, row.attr)
+        place(dock, row.area)
+        if row.tabbed_with is not None and (late or not row.late):
+            w.tabifyDockWidget(dock_named(w, row.tabbed_with), dock)
+            front = row
+            while front.tabbed_with is not None:
+                front = ROW[front.tabbed_with]
+            if front not in fronts:
+                fronts.append(front)
+    for front in fronts:
+        getattr(w, front.attr).raise_()

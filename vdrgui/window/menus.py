@@ -14,7 +14,9 @@ from dataclasses import dataclass
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from engine import __version__, experiments
+from engine import Kind, __version__, experiments
+
+from .docks import DOCKS
 
 StandardKey = QtGui.QKeySequence.StandardKey
 
@@ -97,14 +99,14 @@ ACTIONS = (
     Action(
         "actionExportPhase",
         "Export phase diagram (CSV)…",
-        lambda w: w.files.export_view("phase", "csv"),
+        lambda w: w.files.export_view(Kind.PHASE, "csv"),
         tip="The phase diagram's long CSV, NAME.points.csv (every cell's sweep) and the JSON sidecar: the files "
         "of vdr-tca phase",
     ),
     Action(
         "preset_phase",
         "Phase diagram (p0 × p)",
-        lambda w: w.load_phase_preset(),
+        lambda w: w.runs.load_phase_preset(),
         tip="6 × 6 cells of p0 and p, each a sweep of 30 densities from a free and a jammed start (K = 300): "
         "about 10 s",
     ),
@@ -173,7 +175,7 @@ MENUS = (
     (
         "&View",
         "menuView",
-        ("parameterDock", "sweepDock", "phaseDock", "detectorDock", "readoutDock", "inspectorDock", "ringDock", "runToolbar", None)
+        (*(row.name for row in DOCKS if row.in_view_menu), "runToolbar", None)
         + ("actionFollow", "actionRealUnits", None, "actionResetLayout"),
     ),
     ("&Help", "menuHelp", ("actionShortcuts", "actionAbout")),
@@ -222,7 +224,7 @@ def build_actions(window) -> dict[str, QtGui.QAction]:
     for exp in experiments.EXPERIMENTS.values():
         if exp.sweep is not None:
             a = QtGui.QAction(f"{exp.name}: {exp.title}", window, objectName=f"preset_{exp.name}")
-            a.triggered.connect(lambda _c=False, e=exp: window.load_experiment(e))
+            a.triggered.connect(lambda _c=False, e=exp: window.runs.load_experiment(e))
             actions[a.objectName()] = a
         for i, ts in enumerate(exp.timespace):
             a = QtGui.QAction(f"{exp.name}: {ts.label}", window, objectName=f"preset_{exp.name}_{i}")
