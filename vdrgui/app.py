@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
-import time
+from dataclasses import dataclass
 from pathlib import Path
 
 PROG = "vdrgui"
@@ -98,33 +97,77 @@ def _parse_rate(text: str | None) -> tuple[bool, float | None]:
     return True, value
 
 
+class _Refused(Exception):
+    """An option refused: its message, after ``vdrgui: error:`` (exit code 2)."""
+
+
+@dataclass(frozen=True)
+class _Start:
+    """What the window starts with: a live run (``initial``; None: the default), a sweep of a
+    paper figure (``sweep``: the experiment) or the Presets menu's phase diagram (``phase``)."""
+
+    initial: object = None
+    sweep: object = None
+    phase: bool = False
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv and argv[0] == "figure":
-        if not _has_display():
-            os.environ["QT_QPA_PLATFORM"] = "offscreen"
-        from .figures import main as figure_main
-
-        return figure_main(argv[1:])
-    if argv and argv[0] == "phase-figure":
-        if not _has_display():
-            os.environ["QT_QPA_PLATFORM"] = "offscreen"
-        from .figures import phase_main
-
-        return phase_main(argv[1:])
+    if argv and argv[0] in ("figure", "phase-figure"):
+        return _figures(argv[0], argv[1:])
     args = build_parser().parse_args(argv)
+    try:
+        rate_given, rate, size = _checked(args)
+        start = _start_of(args.preset)
+    except _Refused as exc:
+        return _fail(str(exc))
+    unattended = bool(args.screenshot or args.report)
+    from PySide6 import QtGui
+
+    app = _application()
+    if size is None and QtGui.QGuiApplication.platformName() == "offscreen":
+        size = (1280, 800)  # the offscreen screen is small; documentation shots use this size
+    win = _window(args, start, size, autorun=not unattended or args.run_seconds is not None)
+    if rate_given:
+        win.set_rate(rate)
+    interrupted = close_on_interrupt(app, win)
+    if unattended:
+        return _run_unattended(app, win, args, start, interrupted)
+    win.show()
+    win.runs.announce_compute()
+    if start.sweep is not None:
+        win.runs.load_experiment(start.sweep)
+    elif start.phase:
+        win.runs.load_phase_preset()
+    code = app.exec()
+    return 130 if interrupted() else code
+
+
+def _figures(command: str, argv: list[str]) -> int:
+    """``vdrgui figure`` and ``vdrgui phase-figure`` (offscreen without a display)."""
+    if not _has_display():
+        os.environ["QT_QPA_PLATFORM"] = "offscreen"
+    from . import figures
+
+    return (figures.main if command == "figure" else figures.phase_main)(argv)
+
+
+def _checked(args) -> tuple[bool, float | None, tuple[int, int] | None]:
+    """The options checked before any work (``_Refused`` names the first refused): the rate
+    (given, steps per second or None) and the window size (None: the default). Chooses the
+    offscreen platform for an unattended run without a display."""
     if args.run_steps < 0:
-        return _fail("--run-steps: must be an integer >= 0")
+        raise _Refused("--run-steps: must be an integer >= 0")
     if args.run_seconds is not None and not (0 < args.run_seconds <= 3600):
-        return _fail("--run-seconds: must be a number of seconds above 0 and at most 3600")
+        raise _Refused("--run-seconds: must be a number of seconds above 0 and at most 3600")
     if args.run_seconds is not None and args.run_steps:
-        return _fail("--run-seconds: give either --run-steps or --run-seconds, not both")
+        raise _Refused("--run-seconds: give either --run-steps or --run-seconds, not both")
     try:
         rate_given, rate = _parse_rate(args.rate)
     except ValueError:
-        return _fail(f"--rate: expected a number of steps per second from 1 to 10000000, or max; got {args.rate!r}")
+        raise _Refused(f"--rate: expected a number of steps per second from 1 to 10000000, or max; got {args.rate!r}") from None
     if not 1 <= args.history_mb <= 65536:
-        return _fail("--history-mb: must be an integer from 1 to 65536")
+        raise _Refused("--history-mb: must be an integer from 1 to 65536")
     size = None
     if args.size is not None:
         try:
@@ -132,7 +175,7 @@ def main(argv: list[str] | None = None) -> int:
             if len(size) != 2 or not all(200 <= v <= 16384 for v in size):
                 raise ValueError
         except ValueError:
-            return _fail(f"--size: expected WIDTHxHEIGHT, each from 200 to 16384 pixels; got {args.size!r}")
+            raise _Refused(f"--size: expected WIDTHxHEIGHT, each from 200 to 16384 pixels; got {args.size!r}") from None
     unattended = bool(args.screenshot or args.report)
     for option, path in (("--screenshot", args.screenshot), ("--report", args.report)):
         if path is not None:  # writable, a file name (not '', not a folder): before any work
@@ -141,40 +184,44 @@ def main(argv: list[str] | None = None) -> int:
             try:
                 check_outputs([(option, path, False)])
             except UsageError as exc:
-                return _fail(str(exc))
+                raise _Refused(str(exc)) from None
     if (args.run_steps or args.run_seconds is not None) and not unattended:
-        return _fail("--run-steps/--run-seconds: only with --screenshot or --report")
+        raise _Refused("--run-steps/--run-seconds: only with --screenshot or --report")
     if unattended and not _has_display():
         os.environ["QT_QPA_PLATFORM"] = "offscreen"
     elif not _has_display():
-        return _fail("no display found; set DISPLAY, or use --screenshot (runs offscreen)")
+        raise _Refused("no display found; set DISPLAY, or use --screenshot (runs offscreen)")
+    return rate_given, rate, size
 
+
+def _start_of(preset: str | None) -> _Start:
+    """What ``--preset`` starts: a paper figure's sweep or live run, or the phase diagram."""
     from engine import experiments
 
     from .docks.phase import PRESET_NAME
 
-    initial = None
-    sweep_exp = None
-    phase = args.preset == PRESET_NAME
-    if args.preset and not phase:
-        if args.preset not in experiments.EXPERIMENTS:
-            return _fail(
-                f"--preset: unknown figure {args.preset!r}; known: {', '.join(experiments.EXPERIMENTS)}, "
-                f"{PRESET_NAME}"
-            )
-        exp = experiments.get(args.preset)
-        if exp.sweep is not None:
-            sweep_exp = exp
-        else:
-            from .workers.live import LiveConfig
+    if preset is None:
+        return _Start()
+    if preset == PRESET_NAME:
+        return _Start(phase=True)
+    if preset not in experiments.EXPERIMENTS:
+        raise _Refused(
+            f"--preset: unknown figure {preset!r}; known: {', '.join(experiments.EXPERIMENTS)}, {PRESET_NAME}"
+        )
+    exp = experiments.get(preset)
+    if exp.sweep is not None:
+        return _Start(sweep=exp)
+    from .workers.live import LiveConfig
 
-            ts = exp.timespace[0]
-            initial = LiveConfig(ts.params, ts.transient, road=ts.road)
+    ts = exp.timespace[0]
+    return _Start(initial=LiveConfig(ts.params, ts.transient, road=ts.road))
 
-    from PySide6 import QtCore, QtGui, QtWidgets
+
+def _application():
+    """The QApplication, configured once (pyqtgraph, the interpreter, the offscreen notes)."""
+    from PySide6 import QtWidgets
 
     from .plots.style import configure
-    from .window.mainwindow import MainWindow
 
     configure()
     share_the_interpreter()
@@ -184,118 +231,39 @@ def main(argv: list[str] | None = None) -> int:
     app.setOrganizationName("VDR-TCA")
     app.setDesktopFileName("vdr-tca-explorer")  # resources/vdr-tca-explorer.desktop
     app.setWindowIcon(application_icon())
-    offscreen = QtGui.QGuiApplication.platformName() == "offscreen"
-    if size is None and offscreen:
-        size = (1280, 800)  # the offscreen screen is small; documentation shots use this size
-    autorun = not unattended or args.run_seconds is not None
-    win = MainWindow(autorun=autorun, initial=initial, history_mb=args.history_mb, size=size)
-    if rate_given:
-        win.set_rate(rate)
+    return app
+
+
+def _window(args, start: _Start, size, autorun: bool):
+    from .window.mainwindow import MainWindow
+
+    win = MainWindow(autorun=autorun, initial=start.initial, history_mb=args.history_mb, size=size)
     if args.view == "ring":
         win.ring_dock.raise_()
-    if args.preset and initial is not None and initial.params.ramp is not None:
-        win.window_steps.setValue(initial.params.ramp.duration)
-    interrupted = close_on_interrupt(app, win)
-    if not unattended:
-        win.show()
-        win.runs.announce_compute()
-        if sweep_exp is not None:
-            win.runs.load_experiment(sweep_exp)
-        elif phase:
-            win.runs.load_phase_preset()
-        code = app.exec()
-        return 130 if interrupted() else code
+    if start.initial is not None and start.initial.params.ramp is not None:
+        win.window_steps.setValue(start.initial.params.ramp.duration)
+    return win
 
-    win.interactive = False
+
+def _run_unattended(app, win, args, start: _Start, interrupted) -> int:
+    """--screenshot / --report: the window driven by :class:`~vdrgui.unattended.Unattended`."""
+    from .unattended import Unattended
+
+    sweep = start.sweep is not None or start.phase  # the screenshot waits for all its points (cells)
+    run = Unattended(
+        app, win, screenshot=args.screenshot, report=args.report, run_steps=args.run_steps,
+        run_seconds=args.run_seconds, sweep=sweep,
+    )  # fmt: skip
     win.show()
-    result = {"code": 1}
-    started = {"time": None, "target": None}
-
-    def on_reset(_params):
-        if sweep_exp is not None or phase or started["time"] is not None:
-            return
-        # From the reset's own step: a fast run may be far on by the time this slot runs.
-        started["time"] = t0 = win.controller.buffer.reset_time
-        started["clock"] = time.perf_counter()
-        if args.run_seconds is not None:  # a precise timer: a coarse one may fire 5 % early
-            timer = QtCore.QTimer(win)
-            timer.setSingleShot(True)
-            timer.setTimerType(QtCore.Qt.TimerType.PreciseTimer)
-            timer.timeout.connect(finish)
-            timer.start(int(args.run_seconds * 1000))
-        elif args.run_steps:
-            started["target"] = t0 + args.run_steps
-            win.controller.step(args.run_steps)
-        else:
-            QtCore.QTimer.singleShot(100, finish)
-
-    def on_stepped(t):
-        if started["target"] is not None and t >= started["target"]:
-            started["target"] = None
-            QtCore.QTimer.singleShot(100, finish)
-
-    def finish():
-        steps = win.controller.buffer.time - (started["time"] or 0)
-        elapsed = time.perf_counter() - started["clock"] if "clock" in started else None  # a live run
-        if args.run_seconds is not None:
-            win.controller.pause()
-        win.frames.refresh()
-        app.processEvents()
-        ok = True
-        if args.screenshot and not win.grab().save(args.screenshot):
-            sys.stderr.write(f"{PROG}: error: could not write {args.screenshot}\n")
-            ok = False
-        if args.report:
-            from .report import window_report
-
-            report = {
-                "steps": int(steps),
-                "time": int(win.controller.buffer.time),
-                "seconds": None if elapsed is None else round(elapsed, 3),
-                "rate": "max" if win.rate.currentData() is None else win.rate.currentData(),
-                "rate_text": win.rate.currentText(),
-                **window_report(win),
-            }
-            try:
-                _write_json(args.report, report)
-            except OSError as exc:
-                sys.stderr.write(f"{PROG}: error: could not write {args.report}: {exc}\n")
-                ok = False
-        result["code"] = 0 if ok else 1
-        win.close()
-        app.quit()
-
-    def give_up():
-        sys.stderr.write(f"{PROG}: error: timed out before the screenshot\n")
-        win.close()
-        app.quit()
-
-    def failed(_message=""):
-        """The work failed (the window has written why to stderr): no screenshot, no report,
-        exit 1 at once. Nobody is there to wait for."""
-        if result.get("failed"):
-            return
-        result["failed"] = True
-        result["code"] = 1
-        win.close()
-        app.quit()
-
-    win.controller.reset_done.connect(on_reset)
-    win.controller.stepped.connect(on_stepped)
-    # After the window's own slots (show_failure writes the reason to stderr).
-    win.controller.failed.connect(failed)
-    win.sweep_controller.failed.connect(failed)
-    if sweep_exp is not None or phase:  # the screenshot waits for all the sweep's points (cells)
-        win.sweep_controller.finished.connect(lambda _result: QtCore.QTimer.singleShot(300, finish))
-        started_work = win.runs.load_experiment(sweep_exp) if sweep_exp is not None else win.runs.load_phase_preset()
-        if not started_work:  # the Compute setting refused: the reason is under its field
+    if sweep:
+        started = win.runs.load_experiment(start.sweep) if start.sweep is not None else win.runs.load_phase_preset()
+        if not started:  # the Compute setting refused: the reason is under its field
             sys.stderr.write(f"{PROG}: error: {win.sweep_dock.compute.refusal()}\n")
             win.close()
             interrupted()  # (the handler given back)
             return 1
-    QtCore.QTimer.singleShot(600_000, give_up)
     app.exec()
-    return 130 if interrupted() else result["code"]
+    return 130 if interrupted() else run.code
 
 
 def close_on_interrupt(app, win):
@@ -346,13 +314,6 @@ def share_the_interpreter() -> None:
     """Workers run Python between their (GIL-free) kernel calls; a short switch interval lets the
     GUI thread take the GIL back within a millisecond instead of the default five."""
     sys.setswitchinterval(min(sys.getswitchinterval(), 0.001))
-
-
-def _write_json(path: str, data: dict) -> None:
-    from engine.outputs import AtomicOutputs
-
-    with AtomicOutputs() as files:
-        files.write_text(path, json.dumps(data, indent=1) + "\n")
 
 
 #: What Qt's offscreen platform says whenever a dock is laid out: true and of no use to a user.
