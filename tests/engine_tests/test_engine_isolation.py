@@ -40,7 +40,7 @@ def test_the_command_line_imports_without_numpy():
 
 def test_reading_a_preset_loads_no_numba():
     """A preset is read and written with the codecs and strict reading alone: no kernel loads
-    (engine.files.presets -> codecs -> sweep.spec, none of them over engine.kernels)."""
+    (engine.files.presets -> codecs -> sweep.spec, none of them over engine.kernels.vdr)."""
     code = (
         "import sys\n"
         "from engine import models\n"
