@@ -9,4 +9,6 @@ cd "$here"
 export QT_QPA_PLATFORM="${QT_QPA_PLATFORM:-offscreen}"
 "$venv/bin/ruff" check engine vdrgui tests benchmarks
 "$venv/bin/lint-imports" --no-cache  # the import contracts of pyproject.toml
-exec "$venv/bin/python" -m pytest "$@"
+# On every core (pytest-xdist); the tests that share a module's fixture run on one worker
+# (tests/conftest.py). Options given here come after, so `./test.sh -n 0` runs serially.
+exec "$venv/bin/python" -m pytest -n auto --dist loadgroup "$@"

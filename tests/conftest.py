@@ -7,6 +7,26 @@ os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 
 import pytest  # noqa: E402
 
+# Under pytest-xdist (./test.sh: -n auto --dist loadgroup) every worker is a process of its own:
+# the settings file and tmp_path are per test (below, and pytest's per-worker basetemp), Xvfb picks
+# a free display (-displayfd), Dask clusters and schedulers listen on free ports, and Numba's
+# cache is safe for processes that compile at once (it writes a unique temporary file and
+# renames it into place; a lost entry is compiled again).
+SHARED_SCOPES = ("module", "class", "package")
+
+
+def pytest_collection_modifyitems(config, items):
+    """The tests of a file that share a fixture built once per module (a Dask cluster, a long
+    sweep of the paper, the display tests' Xvfb) run on one xdist worker, so that it is built
+    once; every other test goes to whichever worker is free (``--dist loadgroup``)."""
+    for item in items:
+        info = getattr(item, "_fixtureinfo", None)
+        if info is None:
+            continue
+        defs = info.name2fixturedefs.values()
+        if any(d and d[-1].scope in SHARED_SCOPES for d in defs):
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
+
 
 @pytest.fixture(autouse=True, scope="session")
 def _configured_as_the_app():
