@@ -90,7 +90,9 @@ def views() -> dict:
     # Detectors and tiles, so that the Detectors dock's table and the Local tab have readings.
     cells = win.controller.params.cells
     win.detectors.apply(DetectorSpec(parse_positions("evenly:14", cells), 30, (30, 30)))
-    wait(3)
+    if not wait(60, lambda: win.controller.local.latest() is not None):
+        raise SystemExit("no complete detector window within 60 s")
+    wait(0.5)  # the table's and the Local tab's next refresh (4 Hz)
     seen = {}
     for dock in (win.params_dock, win.sweep_dock, win.phase_dock, win.detector_dock):
         dock.raise_()

@@ -275,7 +275,8 @@ def test_the_warm_up_plugin_warms_the_workers_that_join_later(reference):
         client.wait_for_workers(2, timeout=30)
         state = _warmed(client, plugin_name(False), 2)
         assert len(state) == 2 and all(v is True for v in state.values()), state
-        assert _warmed(client, plugin_name(True), 0) == dict.fromkeys(state)  # no zoo yet
+        # No zoo yet: one look (a registered plugin says False until warmed; None: there is none).
+        assert _warmed(client, plugin_name(True), 0, timeout=0) == dict.fromkeys(state)
         b.warm(zoo=True)
         assert all(v is True for v in _warmed(client, plugin_name(True), 2).values())
         _assert_same(reference[0], b.run(_spec()))

@@ -6,6 +6,7 @@ said, not failed; the setting is kept in the settings; without Dask its choices 
 import json
 import logging
 import os
+import select
 import signal
 import socket
 import time
@@ -246,7 +247,8 @@ def test_cancel_while_a_scheduler_is_being_reached_ends_at_once(qtbot, window):
         returned = []
         window.sweep_controller.finished.connect(returned.append)
         assert window.start_sweep(small_spec(), "fundamental", "silent")
-        qtbot.wait(300)  # the worker process is reaching it
+        # The worker process is reaching it: its connection waits in the socket's backlog.
+        qtbot.waitUntil(lambda: bool(select.select([silent], [], [], 0)[0]), timeout=60_000)
         t0 = time.monotonic()
         qtbot.mouseClick(window.sweep_dock.cancel_button, QtCore.Qt.MouseButton.LeftButton)
         qtbot.waitUntil(lambda: bool(returned), timeout=4_000)

@@ -156,8 +156,7 @@ def test_the_detector_table_shows_every_column_and_whole_values_for_a_fast_model
     c = win.controller
     c.set_rate(None)
     c.run()
-    qtbot.waitUntil(lambda: c.local.latest() is not None, timeout=30_000)
-    qtbot.wait(400)  # the table's next fill (4 Hz)
+    qtbot.waitUntil(lambda: c.local.latest() is not None, timeout=30_000)  # (shown below)
     c.pause()
     for real in (False, True):
         win.acts["actionRealUnits"].setChecked(real)
