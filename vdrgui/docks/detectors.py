@@ -63,17 +63,7 @@ class DetectorDock(Dock):
         body = QtWidgets.QWidget(objectName="detectorBody")
         lay = QtWidgets.QVBoxLayout(body)
         lay.setContentsMargins(4, 4, 4, 4)
-        self.form = QtWidgets.QFormLayout()
-        self.form.setFieldGrowthPolicy(QtWidgets.QFormLayout.FieldGrowthPolicy.AllNonFixedFieldsGrow)
-        self.inputs = FieldForm(self.form, "detector_", "detectorError_")
-        self.fields, self.errors = self.inputs.fields, self.inputs.errors
-        for field in DETECTORS.fields:
-            widget = self.inputs.add_field(field)
-            self.inputs.show(field.name, field.default)
-            if isinstance(widget, QtWidgets.QComboBox):
-                widget.currentIndexChanged.connect(lambda _i: self.validate())
-            else:
-                widget.editingFinished.connect(self.validate)
+        self._make_form()
         lay.addLayout(self.form)
         buttons = QtWidgets.QHBoxLayout()
         self.apply_button = QtWidgets.QPushButton("Apply", objectName="detectorApply")
@@ -97,26 +87,10 @@ class DetectorDock(Dock):
         self.status = QtWidgets.QLabel("No detectors.", objectName="detectorStatus")
         self.status.setWordWrap(True)
         lay.addWidget(self.status)
-        self.table = QtWidgets.QTableWidget(0, len(COLUMNS), objectName="detectorTable")
-        self.table.setSelectionBehavior(QtWidgets.QAbstractItemView.SelectionBehavior.SelectRows)
-        self.table.verticalHeader().setToolTip("the detector's number (as in the exported CSV)")
-        self.table.setEditTriggers(QtWidgets.QAbstractItemView.EditTrigger.DoubleClicked)
-        # Fixed column widths for the widest value each shows: changing numbers never re-lay out
-        # the dock, and the table is as wide as its columns (nothing cut, no scrolling across).
-        self.table.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
-        self.table.setStyleSheet("QTableView::item { padding: 0px; } QHeaderView::section { padding: 1px 2px; }")
-        header = self.table.horizontalHeader()
-        header.setSectionResizeMode(QtWidgets.QHeaderView.ResizeMode.Fixed)
-        header.setStretchLastSection(False)
-        fm = self.table.fontMetrics()
-        rows = self.table.verticalHeader()
-        rows.setDefaultSectionSize(fm.height() + 4)
-        rows.setSectionResizeMode(QtWidgets.QHeaderView.ResizeMode.Fixed)
-        rows.setMinimumWidth(fm.horizontalAdvance("000") + 8)
+        self.table = self._make_table()
         self._sized_for = None
         self._size_columns(None)
         self.table.installEventFilter(self)
-        self.table.setMinimumHeight(160)
         self.table.itemChanged.connect(self._item_changed)
         lay.addWidget(self.table, 1)
         self.units = QtWidgets.QLabel("", objectName="detectorUnits")
@@ -144,6 +118,41 @@ class DetectorDock(Dock):
         controller.spec_changed.connect(self.show_spec)
         controller.readings_changed.connect(self.show_readings)
         self._filling = False
+
+    def _make_form(self) -> None:
+        """The schema's detector fields (engine.schema.DETECTORS), each checked as it is left."""
+        self.form = QtWidgets.QFormLayout()
+        self.form.setFieldGrowthPolicy(QtWidgets.QFormLayout.FieldGrowthPolicy.AllNonFixedFieldsGrow)
+        self.inputs = FieldForm(self.form, "detector_", "detectorError_")
+        self.fields, self.errors = self.inputs.fields, self.inputs.errors
+        for field in DETECTORS.fields:
+            widget = self.inputs.add_field(field)
+            self.inputs.show(field.name, field.default)
+            if isinstance(widget, QtWidgets.QComboBox):
+                widget.currentIndexChanged.connect(lambda _i: self.validate())
+            else:
+                widget.editingFinished.connect(self.validate)
+
+    def _make_table(self) -> QtWidgets.QTableWidget:
+        """The table of the detectors' readings: one row per detector, fixed column widths."""
+        table = QtWidgets.QTableWidget(0, len(COLUMNS), objectName="detectorTable")
+        table.setSelectionBehavior(QtWidgets.QAbstractItemView.SelectionBehavior.SelectRows)
+        table.verticalHeader().setToolTip("the detector's number (as in the exported CSV)")
+        table.setEditTriggers(QtWidgets.QAbstractItemView.EditTrigger.DoubleClicked)
+        # Fixed column widths for the widest value each shows: changing numbers never re-lay out
+        # the dock, and the table is as wide as its columns (nothing cut, no scrolling across).
+        table.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+        table.setStyleSheet("QTableView::item { padding: 0px; } QHeaderView::section { padding: 1px 2px; }")
+        header = table.horizontalHeader()
+        header.setSectionResizeMode(QtWidgets.QHeaderView.ResizeMode.Fixed)
+        header.setStretchLastSection(False)
+        fm = table.fontMetrics()
+        rows = table.verticalHeader()
+        rows.setDefaultSectionSize(fm.height() + 4)
+        rows.setSectionResizeMode(QtWidgets.QHeaderView.ResizeMode.Fixed)
+        rows.setMinimumWidth(fm.horizontalAdvance("000") + 8)
+        table.setMinimumHeight(160)
+        return table
 
     def eventFilter(self, obj, event):
         if obj is self.table and event.type() == QtCore.QEvent.Type.Resize:

@@ -135,7 +135,7 @@ class FormDock(Dock):
         self.inputs.show(name, value)
 
     def show_model(self, model_id: str):
-        """The rows of ``model_id``'s parameters (engine.models.form_fields): a field both models
+        """The rows of ``model_id``'s parameters (vdrgui.docks.forms.form_fields): a field both models
         have keeps a value typed in it that the new model takes, one at the old model's default
         takes the new one's (FieldForm.set_fields)."""
         models.get(model_id)

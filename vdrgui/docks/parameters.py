@@ -99,7 +99,7 @@ class ParameterDock(Dock):
         self._model_fields = tuple(f.name for group, f in schema if group == "model")
 
     def show_model(self, model_id: str):
-        """The rows of ``model_id``'s parameters (engine.models.form_fields): a field both models
+        """The rows of ``model_id``'s parameters (vdrgui.docks.forms.form_fields): a field both models
         have keeps a value typed in it that the new model takes, one at the old model's default
         takes the new one's (FieldForm.set_fields); k and N are made to agree again."""
         models.get(model_id)
