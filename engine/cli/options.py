@@ -11,6 +11,7 @@ inside the functions that need them. No Qt.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import errno
 import math
 import os
@@ -323,6 +324,18 @@ def parameters_of(args, **where):
 
 def measurement_of(args) -> Measurement:
     return Measurement(**{f.name: getattr(args, f.name) for f in MEASUREMENT})
+
+
+@contextlib.contextmanager
+def naming_the_points(args):
+    """A refusal of the densities or vehicle counts, inside, named as the option that gave the
+    points (``--densities`` or ``--vehicles``)."""
+    try:
+        yield
+    except ParameterError as exc:
+        if exc.name in ("densities", "density", "vehicles"):
+            raise ParameterError("densities" if args.densities is not None else "vehicles", exc.reason) from None
+        raise
 
 
 def vehicles_of(args, cells: int) -> tuple[int, ...]:

@@ -21,12 +21,13 @@ from engine.cli.options import (
     check_outputs,
     make_backend,
     measurement_of,
+    naming_the_points,
     or_rescue,
     parameters_of,
     stop_if_interrupted,
     vehicles_of,
 )
-from engine.schema import PHASE, ROAD, SWEEP, ParameterError, shown
+from engine.schema import PHASE, ROAD, SWEEP, shown
 
 
 def _add_phase_options(p: argparse.ArgumentParser) -> None:
@@ -50,20 +51,15 @@ def _phase_spec(args):
     from engine.sweep.phase import PhaseSpec, parse_axis, parse_branches
 
     base = parameters_of(args, vehicles=0)
-    points = "densities" if args.densities is not None else "vehicles"
     x, y = parse_axis(args.x_axis, "x_axis"), parse_axis(args.y_axis, "y_axis")
     branches = parse_branches(args.branches)
-    try:
+    with naming_the_points(args):
         vehicles = vehicles_of(args, base.cells)
         return PhaseSpec(
             base, vehicles, x, y, measurement_of(args), branches=branches,
             replicas=SWEEP["replicas"].check(args.replicas), road=parse_road(args.light, args.slow_zone),
             tolerance=PHASE["tolerance"].check(args.tolerance),
         )  # fmt: skip
-    except ParameterError as exc:  # name the option that gave the points
-        if exc.name in ("densities", "density", "vehicles"):
-            raise ParameterError(points, exc.reason) from None
-        raise
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

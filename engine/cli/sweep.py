@@ -19,12 +19,13 @@ from engine.cli.options import (
     make_backend,
     measurement_of,
     model_fields,
+    naming_the_points,
     or_rescue,
     parameters_of,
     stop_if_interrupted,
     vehicles_of,
 )
-from engine.schema import ROAD, SWEEP, ParameterError
+from engine.schema import ROAD, SWEEP
 
 
 def _add_points_options(p: argparse.ArgumentParser) -> None:
@@ -44,31 +45,22 @@ def _add_points_options(p: argparse.ArgumentParser) -> None:
 def _sweep_spec(args):
     from engine.sweep.spec import SweepSpec, parse_families, with_model_defaults
 
-    points = "densities" if args.densities is not None else "vehicles"
     base = parameters_of(args, vehicles=0)
-    try:
+    with naming_the_points(args):
         vehicles = vehicles_of(args, base.cells)
         replicas = SWEEP["replicas"].check(args.replicas)
         # A family over models: each model at its own defaults for the options not given.
         given = {f.name for f in model_fields().values() if getattr(args, f.name, None) is not None}
         curves = with_model_defaults(parse_families(args.families), base, given)
-    except ParameterError as exc:  # name the option that gave the points
-        if exc.name in ("densities", "density", "vehicles"):
-            raise ParameterError(points, exc.reason) from None
-        raise
     from engine.measure.detectors import parse_tiles
     from engine.models.road import parse_road
 
     road = parse_road(args.light, args.slow_zone)  # checked against every curve's model by SweepSpec
     tiles = parse_tiles(args.local_tiles, "local_tiles") if args.local_tiles else None
-    try:
+    with naming_the_points(args):
         return SweepSpec(
             base, vehicles, measurement_of(args), curves=curves, replicas=replicas, road=road, local_tiles=tiles
         )
-    except ParameterError as exc:  # name the option that gave the points
-        if exc.name in ("densities", "density", "vehicles"):
-            raise ParameterError(points, exc.reason) from None
-        raise
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
