@@ -122,7 +122,9 @@ def test_back_beyond_the_rewind_limit_says_so(qtbot, window):
     qtbot.waitUntil(lambda: c.buffer.time == REWIND_STEPS + 200, timeout=20_000)
     c.step_back(5000)
     qtbot.waitUntil(lambda: c.buffer.time == 200, timeout=20_000)
-    assert messages and f"went back {REWIND_STEPS}" in messages[-1]
+    # The notice is a queued signal from the engine's thread: it may come after the time.
+    qtbot.waitUntil(lambda: bool(messages), timeout=5_000)
+    assert f"went back {REWIND_STEPS}" in messages[-1]
 
 
 def test_the_status_bar_shows_frames_per_second_only_while_running(qtbot, window):
