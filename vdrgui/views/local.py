@@ -19,6 +19,7 @@ from engine.measure.detectors import density_from_occupancy
 from ..plots.axes import _style
 from ..plots.style import scatter_item
 from ..widgets.clipping import text_problems
+from ..widgets.notes import empty_or_content
 
 #: Where the local points' density comes from: (key, label, tip).
 SOURCES = (
@@ -122,18 +123,7 @@ class LocalView(QtWidgets.QWidget):
     def __init__(self, parent=None):
         super().__init__(parent)
         self.setObjectName("localView")
-        lay = QtWidgets.QVBoxLayout(self)
-        lay.setContentsMargins(2, 2, 2, 2)
-        self.empty = QtWidgets.QLabel(self.EMPTY, objectName="localEmpty")
-        self.empty.setWordWrap(True)
-        self.empty.setAlignment(QtCore.Qt.AlignmentFlag.AlignCenter)
-        self.empty.setContentsMargins(24, 24, 24, 24)
-        lay.addWidget(self.empty, 1)
-        self.content = QtWidgets.QWidget(objectName="localContent")
-        self.content.hide()
-        lay.addWidget(self.content, 1)
-        inner = QtWidgets.QVBoxLayout(self.content)
-        inner.setContentsMargins(0, 0, 0, 0)
+        lay, self.empty, self.content, inner = empty_or_content(self, self.EMPTY, "localEmpty", "localContent")
         bar = QtWidgets.QHBoxLayout()
         bar.addWidget(QtWidgets.QLabel("Points from:"))
         self.source = QtWidgets.QComboBox(objectName="localSource")

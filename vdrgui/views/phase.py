@@ -27,6 +27,7 @@ from .. import export
 from ..plots.axes import SharedLegend
 from ..plots.panels import CellPanel, PhaseMapPanel, nearest_curve_point
 from ..widgets.clipping import text_problems
+from ..widgets.notes import empty_or_content
 
 
 def _quantity_text(q) -> str:
@@ -75,18 +76,9 @@ class PhaseView(QtWidgets.QWidget):
     def __init__(self, parent=None):
         super().__init__(parent)
         self.setObjectName("results_phase")
-        lay = QtWidgets.QVBoxLayout(self)
-        lay.setContentsMargins(2, 2, 2, 2)
-        self.empty = QtWidgets.QLabel(self.EMPTY, objectName="resultsEmpty_phase")
-        self.empty.setWordWrap(True)
-        self.empty.setAlignment(QtCore.Qt.AlignmentFlag.AlignCenter)
-        self.empty.setContentsMargins(24, 24, 24, 24)
-        lay.addWidget(self.empty, 1)
-        self.content = QtWidgets.QWidget(objectName="resultsContent_phase")
-        self.content.hide()
-        lay.addWidget(self.content, 1)
-        inner = QtWidgets.QVBoxLayout(self.content)
-        inner.setContentsMargins(0, 0, 0, 0)
+        lay, self.empty, self.content, inner = empty_or_content(
+            self, self.EMPTY, "resultsEmpty_phase", "resultsContent_phase"
+        )
         self.title = QtWidgets.QLabel("", objectName="resultsTitle_phase")
         self.title.setWordWrap(True)
         self.title.setSizePolicy(QtWidgets.QSizePolicy.Policy.Ignored, QtWidgets.QSizePolicy.Policy.Preferred)

@@ -25,6 +25,7 @@ from ..plots.axes import SharedLegend, settle_view
 from ..plots.figure import default_section, legend_entries
 from ..plots.panels import DistributionPanel, FundamentalPanel, OrderPanel, SectionPanel, nearest_curve_point
 from ..widgets.clipping import text_problems
+from ..widgets.notes import empty_or_content
 
 
 class _Graphics(pg.GraphicsLayoutWidget):
@@ -100,21 +101,10 @@ class ResultsView(QtWidgets.QWidget):
         super().__init__(parent)
         self.kind = kind
         self.setObjectName(f"results_{kind}")
-        lay = QtWidgets.QVBoxLayout(self)
-        lay.setContentsMargins(2, 2, 2, 2)
         # Before any result: a message saying what to do, no empty axes.
-        self.empty = QtWidgets.QLabel(self.EMPTY)
-        self.empty.setObjectName(f"resultsEmpty_{kind}")
-        self.empty.setWordWrap(True)
-        self.empty.setAlignment(QtCore.Qt.AlignmentFlag.AlignCenter)
-        self.empty.setContentsMargins(24, 24, 24, 24)
-        lay.addWidget(self.empty, 1)
-        self.content = QtWidgets.QWidget()
-        self.content.setObjectName(f"resultsContent_{kind}")
-        self.content.hide()
-        lay.addWidget(self.content, 1)
-        inner = QtWidgets.QVBoxLayout(self.content)
-        inner.setContentsMargins(0, 0, 0, 0)
+        lay, self.empty, self.content, inner = empty_or_content(
+            self, self.EMPTY, f"resultsEmpty_{kind}", f"resultsContent_{kind}"
+        )
         # The title on a line of its own (wrapped when narrow), the controls under it: side by
         # side, the controls left the title a few letters on a narrow screen.
         self.title = QtWidgets.QLabel("")

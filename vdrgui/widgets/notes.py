@@ -91,3 +91,22 @@ class WrappedNote(QtWidgets.QLabel):
         needed = self.heightForWidth(self.width()) if self.text() else 0
         if needed > 0 and needed != self.minimumHeight():
             self.setMinimumHeight(needed)
+
+
+def empty_or_content(owner: QtWidgets.QWidget, text: str, empty_name: str, content_name: str):
+    """A result tab's two states, in a new vertical layout of ``owner``: a centred message that
+    says what the tab needs (shown until there is a result: no empty axes) and its content
+    (hidden until then). Returns (the layout, the message, the content, the content's layout)."""
+    lay = QtWidgets.QVBoxLayout(owner)
+    lay.setContentsMargins(2, 2, 2, 2)
+    empty = QtWidgets.QLabel(text, objectName=empty_name)
+    empty.setWordWrap(True)
+    empty.setAlignment(QtCore.Qt.AlignmentFlag.AlignCenter)
+    empty.setContentsMargins(24, 24, 24, 24)
+    lay.addWidget(empty, 1)
+    content = QtWidgets.QWidget(objectName=content_name)
+    content.hide()
+    lay.addWidget(content, 1)
+    inner = QtWidgets.QVBoxLayout(content)
+    inner.setContentsMargins(0, 0, 0, 0)
+    return lay, empty, content, inner
