@@ -260,11 +260,8 @@ STATISTICS = (
 SCALARS = tuple(s.name for s in STATISTICS)
 
 #: The statistics also given in real units: name -> (column, conversion(value, cell_m)).
-REAL_UNITS = {
-    s.name: (s.real, {"flow_vph": lambda q, cell_m: units.flow_vph(q), "speed_kmh": units.speed_kmh}[s.real])
-    for s in STATISTICS
-    if s.real
-}
+_TO_REAL = {"flow_vph": lambda q, cell_m: units.flow_vph(q), "speed_kmh": units.speed_kmh}
+REAL_UNITS = {s.name: (s.real, _TO_REAL[s.real]) for s in STATISTICS if s.real}
 
 
 #: The per-step observables (:func:`series_table`), in the order their CSV columns have, with what
