@@ -38,6 +38,22 @@ def wait(seconds: float, until=None):
     return until is None
 
 
+def settled_clipping(win, least: float = 0.1, most: float = 3.0) -> list:
+    """What the report finds cut once the window has settled after a change (a dock raised, a tab
+    chosen): the events processed for at least ``least`` seconds, then until two readings 50 ms
+    apart agree (at most ``most`` seconds). Waits as long as the layout moves, no longer."""
+    wait(least)
+    seen = clipped_widgets(win)
+    end = time.perf_counter() + most
+    while time.perf_counter() < end:
+        wait(0.05)
+        again = clipped_widgets(win)
+        if again == seen:
+            return seen
+        seen = again
+    return seen
+
+
 def open_window(autorun=True) -> MainWindow:
     win = MainWindow(autorun=autorun)
     win.show()
@@ -100,14 +116,11 @@ def views() -> dict:
         dock.raise_()
         for i in range(win.tabs.count()):
             win.tabs.setCurrentIndex(i)
-            wait(0.4)
-            key = f"{dock.objectName()} + {win.tabs.tabText(i)}"
-            seen[key] = clipped_widgets(win)
+            seen[f"{dock.objectName()} + {win.tabs.tabText(i)}"] = settled_clipping(win)
     right_tabs = [row for row in DOCKS if row.area == RIGHT and row.tabbed_with]
     for dock in [getattr(win, row.attr) for row in right_tabs] + [dock_named(win, row.tabbed_with) for row in right_tabs]:
         dock.raise_()  # the right side's tabs
-        wait(0.4)
-        seen[dock.objectName()] = clipped_widgets(win)
+        seen[dock.objectName()] = settled_clipping(win)
     report = window_report(win)
     win.close()
     return {"window": report["window"], "available": report["available"], "clipped": seen}

@@ -101,8 +101,22 @@ def series_csv_lines(steps, series: dict, rows: int = 1 << 16):
     n = len(steps)
     for a in range(0, n, rows):
         b = min(n, a + rows)
-        cols = [np.asarray(steps[a:b]).tolist()] + [np.asarray(series[c][a:b]).tolist() for c in SERIES]
-        yield "".join(",".join(map(_fmt, row)) + "\n" for row in zip(*cols, strict=True))
+        cols = [_column_texts(steps[a:b])] + [_column_texts(series[c][a:b]) for c in SERIES]
+        yield "\n".join(map(",".join, zip(*cols, strict=True))) + "\n"
+
+
+def _column_texts(values) -> list[str]:
+    """Each value of a column as :func:`_fmt` writes it, formatted by the column's dtype at once
+    (a third of the time of a call per value on a long series)."""
+    array = np.asarray(values)
+    column = array.tolist()
+    if array.dtype.kind == "b":
+        return ["1" if v else "0" for v in column]
+    if array.dtype.kind in "iu":
+        return list(map(str, column))
+    if array.dtype.kind == "f":
+        return list(map(repr, column))
+    return list(map(_fmt, column))
 
 
 def series_sidecar(kind: str, params: ModelParameters, command=None, **fields) -> dict:

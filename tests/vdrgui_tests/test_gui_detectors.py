@@ -190,7 +190,7 @@ def test_tile_maps_and_local_points_show_data(qtbot, window):
     assert not view.empty.isHidden()  # nothing measured yet: says what to do... or the maps
     c.step(400)
     qtbot.waitUntil(lambda: c.buffer.time == 400, timeout=20_000)
-    qtbot.waitUntil(lambda: view.images[0].image is not None and view.images[0].image.shape[0] >= 20, timeout=5000)
+    qtbot.waitUntil(lambda: view.maps is not None and view.images[0].image is not None and view.images[0].image.shape[0] >= 20, timeout=5000)
     assert view.empty.isHidden()
     image = view.images[0].image
     tiles = c.local.tiles()
@@ -264,7 +264,10 @@ def test_the_points_lie_over_the_sweeps_fundamental_diagram(qtbot, window):
     window.controller.step(60)
     window.tabs.setCurrentWidget(window.local_view)
     view = window.local_view
-    qtbot.waitUntil(lambda: view._sweep_items[0].getData()[0] is not None and len(view._sweep_items[0].getData()[0]) == 3, timeout=10_000)
+    qtbot.waitUntil(
+        lambda: view.maps is not None and view._sweep_items[0].getData()[0] is not None and len(view._sweep_items[0].getData()[0]) == 3,
+        timeout=10_000,
+    )
     k, q = view._sweep_items[0].getData()
     r = window.sweep_controller.result
     assert np.allclose(k, r.densities) and np.allclose(q, r.mean("flow")[0])

@@ -151,10 +151,13 @@ class LocalView(QtWidgets.QWidget):
         self.spec = None
         self._data = (None, None, None)  # points, tiles, global (k, q, v)
         self._sweep = None  # the global FD: a fundamental sweep's result, or None
-        self._build()
+        self.maps = None  # the six plots are built with the first readings (_build)
+        self._wide = True  # maps in the top row, points under them; narrow: maps left, points right
 
     # -- construction ------------------------------------------------------------------------
     def _build(self):
+        """The six plots, made when the first readings come (a third of the window's start-up
+        otherwise, for a tab most runs never fill)."""
         ci = self.graphics.ci
         self.maps, self.images, self.bars = [], [], []
         cmap = pg.colormap.get("viridis")
@@ -189,7 +192,8 @@ class LocalView(QtWidgets.QWidget):
             self._points_items.append(items)
             self._sweep_items.append(sweep)
             self._global_items.append(here)
-        self._wide = True  # maps in the top row, points under them; narrow: maps left, points right
+        if not self._wide:
+            self._arrange()
         self._labels()
 
     #: Below this width the maps go in a column at the left and the points in one at the right.
@@ -200,13 +204,17 @@ class LocalView(QtWidgets.QWidget):
         wide = event.size().width() >= self.WIDE_PX
         if wide != self._wide:
             self._wide = wide
-            ci = self.graphics.ci
-            plots = self.maps + self.scatters
-            for plot in plots:
-                ci.removeItem(plot)
-            for i, plot in enumerate(plots):
-                row, col = (i // 3, i % 3) if wide else (i % 3, i // 3)
-                ci.addItem(plot, row=row, col=col)
+            if self.maps is not None:
+                self._arrange()
+
+    def _arrange(self):
+        ci = self.graphics.ci
+        plots = self.maps + self.scatters
+        for plot in plots:
+            ci.removeItem(plot)
+        for i, plot in enumerate(plots):
+            row, col = (i // 3, i % 3) if self._wide else (i % 3, i // 3)
+            ci.addItem(plot, row=row, col=col)
 
     def _units(self):
         cell_m = models.of(self.params).cell_length_m if self.params is not None else units.CELL_LENGTH_M
@@ -221,6 +229,8 @@ class LocalView(QtWidgets.QWidget):
         )
 
     def _labels(self):
+        if self.maps is None:
+            return
         _k, _q, _v, (ku, qu, vu) = self._units()
         space, time = ("Space [km]", "Time [s]") if self.real_units else ("Space [cells]", "Time [steps]")
         for plot, (_key, title), unit in zip(self.maps, self.MAPS, (ku, qu, vu), strict=True):
@@ -270,6 +280,8 @@ class LocalView(QtWidgets.QWidget):
         self.content.setVisible(has)
         if not has or self.params is None or self.spec is None:
             return
+        if self.maps is None:
+            self._build()
         self._draw_maps(tiles)
         self._draw_points(points, tiles, here)
 
