@@ -1,0 +1,323 @@
+"""The bit-sliced ensemble kernel: 64 rings of the VDR-TCA in the bits of one machine word.
+
+Bit lane r of every word is ring r; the words run along the cells. A ring's state is held in
+thermometer bit planes, ``planes[j, c]`` (uint64) = the lanes whose cell c holds a vehicle with
+speed >= j (plane 0: the occupied cells). With them the rules R1-R4 are word operations:
+
+- the gap planes G_j[c] = lanes whose cells c + 1 .. c + j are empty (AND-NOTs of plane 0);
+- R2: [v >= j] after R2 = [v(t-1) >= j - 1] AND G_j, for j = 1 .. vmax;
+- R1 and R3: the fire mask F (a Bernoulli bit of each lane with that lane's p' of the vehicle's
+  previous speed), then [v >= j] after R3 = R2's [v >= j + 1] OR ([v >= j] AND NOT F);
+- R4: each exact speed X_v = [v >= v] AND NOT [v >= v + 1] ORed into plane j <= v of cell c + v.
+
+Two vehicles never reach one cell by construction (a vehicle moves at most its gap), lanes never
+interact, and a lane's bits follow exactly the rules of engine.kernels.vdr for that ring.
+
+Noise. A lane's R3 draw is a 16-bit number U (bit b: bit r of the random word of cell c, bit b,
+in step t) and fires iff U + T >= 2**16, where T = ceil(p' 2**16) in [0, 2**16] is the lane's
+threshold for the vehicle's previous speed: P = T / 2**16, p' = 0 never fires, p' = 1 always.
+The carry of U + T is computed for all 64 lanes at once, least significant bit first:
+m <- MAJ(m, u_b, t_b), which is m AND u_b where every lane's t_b is 0 and m OR u_b where every
+one is 1 (the bits below the lowest set bit of any threshold are skipped: they carry nothing).
+The random words are counter based: word (c, b) of step t is two 32-bit keyed hashes (the
+"lowbias32" rounds of engine.kernels.vdr.fast_bits) of 2 (16 c + b) and 2 (16 c + b) + 1 under
+the step keys of the word's noise key (engine.kernels.vdr.step_keys). So a lane's run depends on
+its word's key, its lane index and its own start only: never on the other lanes, the threads or
+the chunking.
+
+Measurements (the window's, per lane; the flow needs no count per cell at all):
+
+- crossings: the lanes whose vehicle crossed boundary b_l (between cells b_l - 1 and b_l) in the
+  step are OR_e [v >= e + 1] at cell b_l + e after the move, e < vmax (at most one vehicle per lane
+  crosses a boundary in a step). Boundary 0's crossings give the distance travelled:
+  sum_i v_i(t) = S(t) - S(t-1) + K C_0(t), S the sum of the positions (the driver takes S at the
+  window's start and end). The M2 segments' counts n_l are carried by the crossings of their
+  boundaries, so M2's numerator sum_l (L n_l - N)^2 is exact in every step.
+- the stopped vehicles (X_0) and the zero gaps before the move (plane 0 AND NOT G_1: M1 of the
+  step before) are added into bit-sliced counters (``counts[q, j]``: bit j of every lane's
+  count, ripple carry).
+
+The kernel assumes validated input (engine.ensemble.words builds it). It reads the step keys
+from engine.kernels.vdr: after changing them, clear Numba's cache (``find . -name '*.nbi'
+-delete``). Must not import Qt, pyqtgraph or vdrgui.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, types
+from numba.extending import intrinsic
+
+from engine.kernels.vdr import _add, _as_uint32, _mul, _shr, _xor, step_keys
+
+LANES = 64
+#: Bits of a lane's R3 draw: p' is taken on a grid of 2**-16 (ceil(p' 2**16) / 2**16).
+NOISE_BITS = 16
+#: Kinds of a threshold bit plane (``kinds``): every lane's bit 0, every lane's 1, or mixed.
+BIT_ZERO, BIT_ONE, BIT_MIXED = 0, 1, 2
+#: Rows of ``counts``: the stopped vehicles, the zero gaps before the move.
+COUNT_STOPPED, COUNT_ZERO_GAP = 0, 1
+COUNT_ROWS = 2
+#: Bits of a lane's count in ``counts``: a call may add at most 2**32 - 1 words per row.
+COUNT_BITS = 32
+
+_U1 = np.uint64(1)
+
+
+@intrinsic
+def _cttz(typingctx, x):
+    """Trailing zeros of a uint64 (x != 0)."""
+    if not isinstance(x, types.Integer):
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.cttz(args[0], context.get_constant(types.boolean, True))
+
+    return x(x), codegen
+
+
+@njit(nogil=True, cache=True, inline="always")
+def _hash32(x, k1, k2):
+    """The two keyed multiply-xorshift rounds of engine.kernels.vdr.fast_bits, all 32 bits (uint32)."""
+    z = _xor(x, k1)
+    z = _mul(_xor(z, _shr(z, np.uint32(16))), np.uint32(0x21F0AAAD))
+    z = _xor(_xor(z, _shr(z, np.uint32(15))), k2)
+    z = _mul(z, np.uint32(0x735A2D97))
+    return _xor(z, _shr(z, np.uint32(15)))
+
+
+@njit(nogil=True, cache=True, inline="always")
+def random_word(c, b, k1, k2):
+    """Random word (cell ``c``, bit ``b``) of a step with keys (k1, k2): lane r's bit b of its draw."""
+    idx = _as_uint32(np.uint64(2) * (np.uint64(c) * np.uint64(NOISE_BITS) + np.uint64(b)))
+    hi = np.uint64(_hash32(_add(idx, np.uint32(1)), k1, k2))
+    return (hi << np.uint64(32)) | np.uint64(_hash32(idx, k1, k2))
+
+
+@njit(nogil=True, cache=True)
+def word_of_draws(key, t, c):
+    """The 16 random words of cell ``c`` in step ``t`` (for the twin and the tests)."""
+    k1, k2 = step_keys(key, t)
+    out = np.empty(NOISE_BITS, np.uint64)
+    for b in range(NOISE_BITS):
+        out[b] = random_word(c, b, k1, k2)
+    return out
+
+
+@njit(nogil=True, cache=True, inline="always")
+def _count(counts, q, word):
+    """Add one to the bit-sliced count of row ``q`` of every lane set in ``word``."""
+    carry = word
+    j = 0
+    while carry:
+        low = counts[q, j] & carry
+        counts[q, j] ^= carry
+        carry = low
+        j += 1
+
+
+#: Cells of a block: the noise, R1-R3 and the move run block by block, each pass over a block
+#: a loop LLVM vectorises, and the state is updated in place a block behind.
+BLOCK = 256
+
+
+@njit(nogil=True, cache=True)
+def _noise(masks, rand, a, n, k1, k2, thr, lowbit):
+    """masks[lev, i] = the fire mask of noise level lev at cell a + i, i < n: the carry of U + T."""
+    nlevels = thr.shape[0]
+    masks[:, :n] = 0
+    for b in range(lowbit, NOISE_BITS):
+        for i in range(n):
+            rand[i] = random_word(a + i, b, k1, k2)
+        for lev in range(nlevels):
+            t = thr[lev, b]
+            row = masks[lev]
+            for i in range(n):
+                m = row[i]
+                u = rand[i]
+                row[i] = (m & u) | (t & (m | u))
+    for lev in range(nlevels):
+        always = thr[lev, NOISE_BITS]
+        row = masks[lev]
+        for i in range(n):
+            row[i] |= always
+
+
+@njit(nogil=True, cache=True)
+def _rules(planes, new, masks, fire, gap, r2, a, n, level, vmax):
+    """R1-R3 at cells a .. a + n - 1: new[j, vmax + i] = [v >= j] after R3 of the vehicle at a + i
+    (new[0]: the occupied cells)."""
+    occ = planes[0]
+    # R1: each vehicle's fire mask is its previous speed's level's.
+    for v in range(vmax + 1):
+        lev = masks[level[v]]
+        here = planes[v]
+        if v < vmax:
+            above = planes[v + 1]
+            if v == 0:
+                for i in range(n):
+                    fire[i] = here[a + i] & ~above[a + i] & lev[i]
+            else:
+                for i in range(n):
+                    fire[i] |= here[a + i] & ~above[a + i] & lev[i]
+        else:
+            for i in range(n):
+                fire[i] |= here[a + i] & lev[i]
+    prev = new[0]
+    for i in range(n):
+        o = occ[a + i]
+        prev[vmax + i] = o
+        g = ~occ[a + i + 1]
+        gap[i] = g
+        r2[i] = o & g  # R2's [v >= 1]
+    for j in range(1, vmax):
+        row = new[j]
+        plane = planes[j]
+        for i in range(n):
+            g = gap[i] & ~occ[a + i + j + 1]  # G_(j + 1)
+            gap[i] = g
+            nxt = plane[a + i] & g  # R2's [v >= j + 1]
+            row[vmax + i] = nxt | (r2[i] & ~fire[i])  # R3's [v >= j]
+            r2[i] = nxt
+    row = new[vmax]
+    for i in range(n):
+        row[vmax + i] = r2[i] & ~fire[i]
+
+
+@njit(nogil=True, cache=True)
+def _move(planes, new, a, n, vmax):
+    """R4 for the cells a .. a + n - 1 of the new state: plane j at cell c is the OR over speeds
+    v >= j of the vehicles of exact speed v at cell c - v (new[., vmax + i - v]; its first vmax
+    columns hold the block before's last cells), built from plane vmax down."""
+    top = planes[vmax]
+    fast = new[vmax]
+    for i in range(n):
+        top[a + i] = fast[i]
+    for j in range(vmax - 1, -1, -1):
+        out = planes[j]
+        above = planes[j + 1]
+        here = new[j]
+        faster = new[j + 1]
+        for i in range(n):
+            col = vmax + i - j
+            out[a + i] = above[a + i] | (here[col] & ~faster[col])
+
+
+@njit(nogil=True, cache=True)
+def steps(
+    planes,
+    spare,
+    nsteps,
+    t_first,
+    key,
+    thr,
+    kinds,
+    lowbit,
+    level,
+    measure,
+    zeros_from,
+    bounds,
+    segment_counts,
+    lane_vehicles,
+    crossings0,
+    m2,
+    counts,
+):
+    """Advance every lane by ``nsteps`` steps (steps t_first .. t_first + nsteps - 1, 1-based).
+
+    Parameters
+    ----------
+    planes : uint64[vmax + 1, K + vmax]
+        The state, updated in place (thermometer planes; columns K .. K + vmax - 1 of plane 0
+        mirror columns 0 .. vmax - 1).
+    spare : uint64[vmax + 1, BLOCK + vmax]
+        Scratch: the new speeds of a block and of the vmax cells before it.
+    key : uint64
+        The word's noise key.
+    thr : uint64[levels, NOISE_BITS + 1]
+        Bit plane b of every lane's threshold T of each noise level (row NOISE_BITS: T = 2**16);
+        ``lowbit`` the lowest bit set in any; ``level[v]`` the level of previous speed v.
+        (``kinds`` says which planes are all zeros or ones; unused by this version.)
+    measure : bool
+        Measure every step of the call: ``crossings0[r]`` (lane r's crossings of boundary 0),
+        ``m2[r]`` (the sum of M2's numerator), ``counts`` (stopped vehicles; zero gaps before the
+        move of the steps from index ``zeros_from`` on). ``segment_counts`` (int64[L, 64]: the
+        lanes' vehicles in segment l, which starts at cell ``bounds[l]``) must hold the counts of
+        the state the call starts from; ``lane_vehicles`` (int64[64]) are the lanes' N.
+    """
+    vmax = planes.shape[0] - 1
+    ncells = planes.shape[1] - vmax
+    nlevels = thr.shape[0]
+    nseg = bounds.shape[0]
+    masks = np.zeros((nlevels, BLOCK), np.uint64)
+    rand = np.zeros(BLOCK, np.uint64)
+    fire = np.zeros(BLOCK, np.uint64)
+    gap = np.zeros(BLOCK, np.uint64)
+    r2 = np.zeros(BLOCK, np.uint64)
+    new = spare
+    for s in range(nsteps):
+        t = t_first + s
+        k1, k2 = step_keys(key, t)
+        count_zeros = measure and s >= zeros_from
+        new[:, :vmax] = 0  # the cells before cell 0 (the ring's last) come at the end
+        for a in range(0, ncells, BLOCK):
+            n = min(BLOCK, ncells - a)
+            if lowbit < NOISE_BITS:
+                _noise(masks, rand, a, n, k1, k2, thr, lowbit)
+            else:
+                for lev in range(nlevels):
+                    masks[lev, :n] = thr[lev, NOISE_BITS]
+            _rules(planes, new, masks, fire, gap, r2, a, n, level, vmax)
+            if measure:
+                occ = planes[0]
+                for i in range(n):
+                    _count(counts, COUNT_STOPPED, new[0, vmax + i] & ~new[1, vmax + i])
+                    if count_zeros:
+                        _count(counts, COUNT_ZERO_GAP, occ[a + i] & occ[a + i + 1])
+            # In place: no cell of this block is read again but through plane 0's mirror.
+            _move(planes, new, a, n, vmax)
+            for j in range(vmax + 1):  # the block's last vmax cells, for the next block
+                for i in range(vmax):
+                    new[j, i] = new[j, n + i]
+        # The first vmax cells also receive the moves from the ring's last cells.
+        for j in range(vmax + 1):
+            for c in range(vmax):
+                acc = np.uint64(0)
+                for v in range(max(j, c + 1), vmax + 1):
+                    above = new[v + 1, vmax + c - v] if v < vmax else np.uint64(0)
+                    acc |= new[v, vmax + c - v] & ~above
+                planes[j, c] |= acc
+        for j in range(vmax):
+            planes[0, ncells + j] = planes[0, j]
+        if measure:
+            _crossings(planes, bounds, segment_counts, crossings0, vmax, ncells)
+            for r in range(LANES):
+                total = 0
+                for seg in range(nseg):
+                    d = nseg * segment_counts[seg, r] - lane_vehicles[r]
+                    total += d * d
+                m2[r] += total
+    return nsteps
+
+
+@njit(nogil=True, cache=True, inline="always")
+def _crossings(planes, bounds, segment_counts, crossings0, vmax, ncells):
+    """Carry the segments' counts over the step's crossings of their boundaries (at most one
+    vehicle of a lane crosses a boundary in a step), and count boundary 0's."""
+    nseg = bounds.shape[0]
+    for seg in range(nseg):
+        b = bounds[seg]
+        crossed = np.uint64(0)
+        for e in range(vmax):
+            c = b + e
+            if c >= ncells:
+                c -= ncells
+            crossed |= planes[e + 1, c]
+        before = seg - 1 if seg > 0 else nseg - 1
+        while crossed:
+            r = _cttz(crossed)
+            segment_counts[seg, r] += 1
+            segment_counts[before, r] -= 1
+            if b == 0:
+                crossings0[r] += 1
+            crossed &= crossed - _U1

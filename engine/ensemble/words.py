@@ -1,0 +1,214 @@
+"""A word of up to 64 runs: each lane its own start, vehicle count and noise, one kernel call.
+
+:func:`run_word` is to the ensemble kernel what engine.runs.run is to the scalar one: it places
+each lane's vehicles exactly as the scalar run of the same parameters does
+(engine.simulation.initial_state, from the lane's own seed), runs the transient and the window
+on the word's noise key, and returns each lane's :class:`engine.measure.observables.Summary`
+through the same :class:`~engine.measure.observables.Tally` (flow, speed, stopped fraction, M1,
+M2; the distributions are the scalar kernel's, see :func:`refusal`).
+
+Must not import Qt, pyqtgraph or vdrgui.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from engine.ensemble import kernel
+from engine.measure.measurement import Measurement
+from engine.measure.observables import Summary, Tally
+from engine.models import ModelParameters
+from engine.simulation import derive_streams, initial_state
+
+LANES = kernel.LANES
+NOISE_BITS = kernel.NOISE_BITS
+#: Words a kernel call may add into one bit-sliced count (kernel.COUNT_BITS) with room to spare.
+_CALL_WORDS = 1 << 30
+
+
+def refusal(params, measurement: Measurement) -> str | None:
+    """Why the runs of ``params`` measured so cannot go into a word (None: they can)."""
+    if not isinstance(params, ModelParameters):
+        return f"the ensemble kernel runs the VDR-TCA family only, not {params.model}"
+    if params.ramp is not None:
+        return "a p schedule changes p' every step: the ensemble kernel takes constant noise"
+    if params.cells <= params.vmax:
+        return "the ensemble kernel needs a ring longer than vmax"
+    if measurement.distributions:
+        return "the distributions (joint speed and gap counts) are the scalar kernel's"
+    return None
+
+
+def word_key(word_seed: int) -> np.uint64:
+    """The noise key of a word: the key a scalar run with seed ``word_seed`` would have."""
+    return derive_streams(int(word_seed))[1]
+
+
+def thresholds(lanes: Sequence[ModelParameters]):
+    """The kernel's noise arguments for ``lanes``: (thr, kinds, lowbit, level).
+
+    Every lane's p_v becomes T = ceil(p_v 2**16); the previous speeds whose thresholds agree in
+    every lane share a level (two for the paper's (p0, p))."""
+    vmax = lanes[0].vmax
+    table = np.zeros((vmax + 1, LANES), np.int64)  # T of each previous speed, lane
+    for r, params in enumerate(lanes):
+        table[:, r] = [math.ceil(p * (1 << NOISE_BITS)) for p in params.p_by_speed]
+    rows, level = np.unique(table, axis=0, return_inverse=True)
+    thr = np.zeros((rows.shape[0], NOISE_BITS + 1), np.uint64)
+    for lev, row in enumerate(rows):
+        for b in range(NOISE_BITS + 1):
+            word = 0
+            for r in range(LANES):
+                word |= ((int(row[r]) >> b) & 1) << r
+            thr[lev, b] = word
+    kinds = np.where(
+        thr == 0, kernel.BIT_ZERO, np.where(thr == np.uint64(2**64 - 1), kernel.BIT_ONE, kernel.BIT_MIXED)
+    )
+    low = [b for b in range(NOISE_BITS) if thr[:, b].any()]
+    lowbit = low[0] if low else NOISE_BITS
+    return thr, kinds.astype(np.int64), lowbit, np.asarray(level, np.int64).reshape(vmax + 1)
+
+
+def pack(lanes: Sequence[ModelParameters]) -> np.ndarray:
+    """The thermometer planes (uint64[vmax + 1, K + vmax]) of each lane's start."""
+    cells, vmax = lanes[0].cells, lanes[0].vmax
+    planes = np.zeros((vmax + 1, cells + vmax), np.uint64)
+    for r, params in enumerate(lanes):
+        x, v = initial_state(params)
+        bit = np.uint64(1) << np.uint64(r)
+        for j in range(vmax + 1):
+            planes[j, x[v >= j]] |= bit
+    planes[0, cells:] = planes[0, :vmax]
+    return planes
+
+
+def lane_bits(plane: np.ndarray) -> np.ndarray:
+    """bool[64, n]: lane r's bits of a row of words."""
+    return ((plane[None, :] >> np.arange(LANES, dtype=np.uint64)[:, None]) & np.uint64(1)).astype(bool)
+
+
+def _position_sums(planes: np.ndarray, cells: int) -> np.ndarray:
+    """S of every lane: the sum of its vehicles' cells."""
+    return lane_bits(planes[0, :cells]) @ np.arange(cells, dtype=np.int64)
+
+
+def _segment_counts(planes: np.ndarray, cells: int, nseg: int) -> np.ndarray:
+    occupied = lane_bits(planes[0, :cells])
+    return np.ascontiguousarray(occupied.reshape(LANES, nseg, cells // nseg).sum(axis=2).T, dtype=np.int64)
+
+
+def _counted(counts: np.ndarray) -> np.ndarray:
+    """int64[rows, 64]: the bit-sliced counts as numbers."""
+    bits = ((counts[:, :, None] >> np.arange(LANES, dtype=np.uint64)) & np.uint64(1)).astype(np.int64)
+    return (bits << np.arange(counts.shape[1], dtype=np.int64)[None, :, None]).sum(axis=1)
+
+
+def _check(lanes: Sequence[ModelParameters], measurement: Measurement) -> None:
+    if not 1 <= len(lanes) <= LANES:
+        raise ValueError(f"a word holds 1 to {LANES} runs, got {len(lanes)}")
+    first = lanes[0]
+    for params in lanes:
+        reason = refusal(params, measurement)
+        if reason:
+            raise ValueError(reason)
+        if (params.cells, params.vmax) != (first.cells, first.vmax):
+            raise ValueError("the runs of a word share K and vmax")
+
+
+#: The rows of :func:`run_sums`: the window's sums of the per-step counts of a run, as
+#: engine.measure.observables.Tally.sums holds them.
+SUMS = ("travelled", "stopped", "zero_gaps", "m2")
+
+
+def run_sums(lanes: Sequence[ModelParameters], measurement: Measurement, word_seed: int):
+    """Run ``lanes`` (1 to 64 runs of one K and vmax) in one word: the window's sums
+    (int64[len(SUMS), len(lanes)]) and the planes of the end state.
+
+    Lane r's result depends on ``word_seed``, r and its own parameters only."""
+    _check(lanes, measurement)
+    first = lanes[0]
+    cells = first.cells
+    measurement = measurement.for_ring(cells)
+    measurement.check(first)
+    nseg = measurement.segments
+    key = word_key(word_seed)
+    thr, kinds, lowbit, level = thresholds(lanes)
+    planes = pack(lanes)
+    spare = np.zeros((first.vmax + 1, kernel.BLOCK + first.vmax), np.uint64)
+    vehicles = np.zeros(LANES, np.int64)
+    vehicles[: len(lanes)] = [p.vehicles for p in lanes]
+    bounds = np.arange(nseg, dtype=np.int64) * (cells // nseg)
+    crossings0 = np.zeros(LANES, np.int64)
+    m2 = np.zeros(LANES, np.int64)
+    totals = np.zeros((kernel.COUNT_ROWS, LANES), np.int64)
+    per_call = max(1, _CALL_WORDS // (cells + 1))
+
+    def advance(first_step, nsteps, measure, segments):
+        done = 0
+        while done < nsteps:
+            n = min(per_call, nsteps - done)
+            counts = np.zeros((kernel.COUNT_ROWS, kernel.COUNT_BITS), np.uint64)
+            # The zero gaps before a step's move are M1 of the step before: not the first's.
+            zeros_from = 1 if done == 0 else 0
+            kernel.steps(
+                planes,
+                spare,
+                n,
+                first_step + done,
+                key,
+                thr,
+                kinds,
+                lowbit,
+                level,
+                measure,
+                zeros_from,
+                bounds,
+                segments,
+                vehicles,
+                crossings0,
+                m2,
+                counts,
+            )
+            totals[:] += _counted(counts)
+            done += n
+
+    advance(1, measurement.transient, False, np.zeros((nseg, LANES), np.int64))
+    start = _position_sums(planes, cells)
+    advance(measurement.transient + 1, measurement.steps, True, _segment_counts(planes, cells, nseg))
+    occupied = lane_bits(planes[0, : cells + 1])
+    last_zeros = (occupied[:, :-1] & occupied[:, 1:]).sum(axis=1)  # M1 of the last step
+    sums = np.stack(
+        [
+            _position_sums(planes, cells) - start + cells * crossings0,
+            totals[kernel.COUNT_STOPPED],
+            totals[kernel.COUNT_ZERO_GAP] + last_zeros,
+            m2,
+        ]
+    )
+    return sums[:, : len(lanes)], planes
+
+
+def unpack(planes: np.ndarray, cells: int, lane: int) -> tuple[np.ndarray, np.ndarray]:
+    """Lane ``lane``'s positions (ascending) and speeds."""
+    bits = np.uint64(1) << np.uint64(lane)
+    x = np.flatnonzero(planes[0, :cells] & bits)
+    v = sum(((planes[j, x] & bits) != 0).astype(np.int64) for j in range(1, planes.shape[0]))
+    return x, np.asarray(v, np.int64)
+
+
+def run_word(lanes: Sequence[ModelParameters], measurement: Measurement, word_seed: int) -> list[Summary]:
+    """:func:`run_sums` as each lane's summary (lane r's at index r), through the scalar runs' Tally."""
+    sums, _ = run_sums(lanes, measurement, word_seed)
+    measurement = measurement.for_ring(lanes[0].cells)
+    out = []
+    for r, params in enumerate(lanes):
+        tally = Tally(
+            params.vmax, params.cells, params.vehicles, measurement.segments, False, distributions=False
+        )
+        tally.steps = measurement.steps
+        tally.sums = [int(value) for value in sums[:, r]]
+        out.append(tally.summary(measurement.time_gap))
+    return out

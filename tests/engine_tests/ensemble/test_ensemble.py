@@ -1,0 +1,178 @@
+"""The ensemble kernel (engine.ensemble): bit for bit with its lane-by-lane twin, identical to the
+scalar kernel where the dynamics is deterministic, lanes independent of each other, and the
+scalar kernel's statistics where it is not (docs/conventions.md, "Measurements")."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from engine.ensemble import naive, words
+from engine.ensemble.kernel import BLOCK, NOISE_BITS
+from engine.measure.measurement import Measurement
+from engine.models import ModelParameters
+from engine.runs import run
+from engine.simulation import initial_state
+
+FIELDS = ("flow", "speed", "stopped_fraction", "m1", "m2")
+
+
+def _lanes(cells, vmax, rng, count, noise=None):
+    out = []
+    for _ in range(count):
+        p0, p = (
+            noise
+            if noise is not None
+            else (rng.choice([0.0, 0.1, 0.5, 1.0]), rng.choice([0.0, 0.01, 0.3, 1.0]))
+        )
+        out.append(
+            ModelParameters.create(
+                cells,
+                vehicles=int(rng.integers(0, cells + 1)),
+                vmax=vmax,
+                p0=p0,
+                p=p,
+                seed=int(rng.integers(0, 2**63)),
+                init=str(rng.choice(["random", "homogeneous", "jam"])),
+                v0=str(rng.choice(["vmax", "zero"])),
+            )
+        )
+    return out
+
+
+def _twin(lanes, measurement, word_seed):
+    key = int(words.word_key(word_seed))
+    m = measurement.for_ring(lanes[0].cells)
+    out = []
+    for r, params in enumerate(lanes):
+        x, v = initial_state(params)
+        thr = [math.ceil(p * (1 << NOISE_BITS)) for p in params.p_by_speed]
+        x, v, sums = naive.run_lane(
+            [int(c) for c in x],
+            [int(s) for s in v],
+            params.cells,
+            params.vmax,
+            thr,
+            key,
+            r,
+            m.transient,
+            m.steps,
+            m.segments,
+        )
+        order = np.argsort(x)
+        out.append((np.array(x)[order], np.array(v)[order], [sums[name] for name in words.SUMS]))
+    return out
+
+
+@pytest.mark.parametrize(
+    "cells, vmax, count, seed",
+    [(30, 1, 64, 1), (61, 5, 17, 2), (BLOCK + 7, 3, 64, 3), (2 * BLOCK + 1, 5, 9, 4), (12, 5, 64, 5)],
+)
+def test_every_lane_is_its_twin_bit_for_bit(cells, vmax, count, seed):
+    """Rings shorter than a block, over a block's edge and over two, vmax from 1 to 5, every start
+    and mixed noise (p' = 0 and 1 among them): each lane's end state and window sums are those of
+    the lane run alone, vehicle by vehicle, on its bits of the same random words."""
+    rng = np.random.default_rng(seed)
+    lanes = _lanes(cells, vmax, rng, count)
+    measurement = Measurement(7, 11, distributions=False)
+    sums, planes = words.run_sums(lanes, measurement, 1000 + seed)
+    for r, (x, v, twin_sums) in enumerate(_twin(lanes, measurement, 1000 + seed)):
+        xk, vk = words.unpack(planes, cells, r)
+        assert list(xk) == list(x) and list(vk) == list(v), r
+        assert list(sums[:, r]) == twin_sums, r
+
+
+def test_a_per_speed_noise_table_is_its_twin():
+    """The general VDR: one p' per previous speed, different in every lane."""
+    rng = np.random.default_rng(9)
+    lanes = [
+        ModelParameters.create(
+            80, vehicles=int(rng.integers(1, 60)), vmax=4, p_by_speed=tuple(rng.random(5)), seed=r
+        )
+        for r in range(64)
+    ]
+    measurement = Measurement(3, 9, segments=8, distributions=False)
+    sums, planes = words.run_sums(lanes, measurement, 5)
+    for r, (x, v, twin_sums) in enumerate(_twin(lanes, measurement, 5)):
+        xk, vk = words.unpack(planes, 80, r)
+        assert list(xk) == list(x) and list(vk) == list(v)
+        assert list(sums[:, r]) == twin_sums
+
+
+@pytest.mark.parametrize("p0, p", [(0.0, 0.0), (0.0, 1.0), (1.0, 0.0), (1.0, 1.0)])
+def test_deterministic_lanes_give_the_scalar_kernels_summary(p0, p):
+    """Without noise the ensemble is the scalar kernel: every density of a sweep, from the same
+    placement, gives the same numbers exactly."""
+    cells = 300
+    lanes = [
+        ModelParameters.create(cells, vehicles=n, vmax=5, p0=p0, p=p, seed=n, init=init)
+        for n in range(0, cells + 1, 10)
+        for init in ("random", "homogeneous")
+    ][:64]
+    measurement = Measurement(200, 300, distributions=False)
+    for params, got in zip(lanes, words.run_word(lanes, measurement, 3), strict=True):
+        want = run(params, measurement).summary
+        for name in FIELDS:
+            a, b = getattr(got, name), getattr(want, name)
+            assert a == b or (math.isnan(a) and math.isnan(b)), (params.vehicles, params.init, name, a, b)
+
+
+def test_a_lane_depends_on_its_word_seed_lane_and_start_only():
+    """Lane 5's result is the same whatever the other lanes hold (here: empty rings)."""
+    rng = np.random.default_rng(4)
+    lanes = _lanes(200, 5, rng, 64, noise=(0.5, 0.2))
+    alone = [ModelParameters.create(200, vehicles=0, vmax=5, seed=0)] * 64
+    alone[5] = lanes[5]
+    measurement = Measurement(50, 100, distributions=False)
+    full, _ = words.run_sums(lanes, measurement, 77)
+    single, _ = words.run_sums(alone, measurement, 77)
+    assert list(full[:, 5]) == list(single[:, 5])
+    other, _ = words.run_sums(alone, measurement, 78)
+    assert list(other[:, 5]) != list(single[:, 5])  # a different word's noise
+
+
+def test_invariants_hold_in_bit_form_over_many_words():
+    """Vehicles per lane conserved, thermometer planes nested (v >= j implies v >= j - 1), over
+    random words."""
+    rng = np.random.default_rng(11)
+    for trial in range(12):
+        cells = int(rng.integers(8, 700))
+        vmax = int(rng.integers(1, min(7, cells)))
+        lanes = _lanes(cells, vmax, rng, 64)
+        _, planes = words.run_sums(
+            lanes, Measurement(0, int(rng.integers(1, 40)), distributions=False), trial
+        )
+        counts = words.lane_bits(planes[0, :cells]).sum(axis=1)
+        assert list(counts) == [p.vehicles for p in lanes]
+        for j in range(1, vmax + 1):
+            assert not np.any(planes[j, :cells] & ~planes[j - 1, :cells])
+        assert list(planes[0, cells:]) == list(planes[0, :vmax])  # the mirror
+
+
+def _sem(values):
+    return np.std(values, ddof=1) / math.sqrt(len(values))
+
+
+@pytest.mark.parametrize(
+    "p0, p, density", [(0.5, 0.01, 0.15), (0.5, 0.01, 0.5), (0.0, 0.5, 0.2), (0.0, 0.25, 0.7)]
+)
+def test_noisy_lanes_agree_with_the_scalar_kernel_within_four_standard_errors(p0, p, density):
+    """64 replicas of one point on each kernel (independent noise): the means of every measured
+    statistic within 4 combined standard errors (the normal case's slow-to-start points below and
+    above its capacity, and the extreme's neighbours)."""
+    cells = 500
+    base = dict(vmax=5, p0=p0, p=p, init="random")
+    measurement = Measurement(500, 1000, distributions=False)
+    lanes = [ModelParameters.create(cells, density=density, seed=100 + r, **base) for r in range(64)]
+    ensemble = words.run_word(lanes, measurement, 2024)
+    scalar = [
+        run(ModelParameters.create(cells, density=density, seed=900 + r, **base), measurement).summary
+        for r in range(64)
+    ]
+    for name in FIELDS:
+        a = np.array([getattr(s, name) for s in ensemble])
+        b = np.array([getattr(s, name) for s in scalar])
+        se = math.hypot(_sem(a), _sem(b))
+        assert abs(a.mean() - b.mean()) <= 4 * se + 1e-12, (name, a.mean(), b.mean(), se)
