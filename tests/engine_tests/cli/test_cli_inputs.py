@@ -320,7 +320,10 @@ def test_ctrl_c_as_vdr_tca_loads_is_one_line_and_130(tmp_path):
     )
     script.chmod(0o755)
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[3])}
-    argv = [str(script), "sweep", "--cells", "1000", "--densities", "0:1:30", "--steps", "10000000",
+    # One run of 10^10 vehicle-updates: seconds of work, so it is still running at the last
+    # signal, but estimated under the 10 s from which a sweep announces itself on stderr (a line
+    # before the answer, which a loaded machine's later last signal used to find).
+    argv = [str(script), "sweep", "--cells", "1000", "--densities", "0.5", "--steps", "20000000",
             "--out", str(tmp_path / "o.csv")]  # fmt: skip
     start = time.perf_counter()
     subprocess.run([str(script), "models"], env=env, capture_output=True, check=True)  # (compiles once)
