@@ -123,11 +123,16 @@ def _check(lanes: Sequence[ModelParameters], measurement: Measurement) -> None:
 SUMS = ("travelled", "stopped", "zero_gaps", "m2")
 
 
-def run_sums(lanes: Sequence[ModelParameters], measurement: Measurement, word_seed: int):
-    """Run ``lanes`` (1 to 64 runs of one K and vmax) in one word: the window's sums
-    (int64[len(SUMS), len(lanes)]) and the planes of the end state.
+#: Cell-lane updates of one kernel call when the caller may stop the word (about 0.05 s).
+CHUNK_CELL_LANES = 1 << 28
 
-    Lane r's result depends on ``word_seed``, r and its own parameters only."""
+
+def run_sums(lanes: Sequence[ModelParameters], measurement: Measurement, word_seed: int, should_stop=None, on_chunk=None):
+    """Run ``lanes`` (1 to 64 runs of one K and vmax) in one word: the window's sums
+    (int64[len(SUMS), len(lanes)]) and the planes of the end state; None when ``should_stop()``
+    said so between two kernel calls. ``on_chunk(work)`` is told the vehicle-updates of each call.
+
+    Lane r's result depends on ``word_seed``, r and its own parameters only, never on the chunks."""
     _check(lanes, measurement)
     first = lanes[0]
     cells = first.cells
@@ -145,10 +150,15 @@ def run_sums(lanes: Sequence[ModelParameters], measurement: Measurement, word_se
     m2 = np.zeros(LANES, np.int64)
     totals = np.zeros((kernel.COUNT_ROWS, LANES), np.int64)
     per_call = max(1, _CALL_WORDS // (cells + 1))
+    if should_stop is not None or on_chunk is not None:
+        per_call = max(1, min(per_call, CHUNK_CELL_LANES // (LANES * cells)))
+    work = sum(max(p.vehicles, 1) for p in lanes)  # per step, as engine.sweep.spec.PointTask.work
 
     def advance(first_step, nsteps, measure, segments):
         done = 0
         while done < nsteps:
+            if should_stop is not None and should_stop():
+                return False
             n = min(per_call, nsteps - done)
             counts = np.zeros((kernel.COUNT_ROWS, kernel.COUNT_BITS), np.uint64)
             # The zero gaps before a step's move are M1 of the step before: not the first's.
@@ -174,10 +184,15 @@ def run_sums(lanes: Sequence[ModelParameters], measurement: Measurement, word_se
             )
             totals[:] += _counted(counts)
             done += n
+            if on_chunk is not None:
+                on_chunk(work * n)
+        return True
 
-    advance(1, measurement.transient, False, np.zeros((nseg, LANES), np.int64))
+    if not advance(1, measurement.transient, False, np.zeros((nseg, LANES), np.int64)):
+        return None
     start = _position_sums(planes, cells)
-    advance(measurement.transient + 1, measurement.steps, True, _segment_counts(planes, cells, nseg))
+    if not advance(measurement.transient + 1, measurement.steps, True, _segment_counts(planes, cells, nseg)):
+        return None
     occupied = lane_bits(planes[0, : cells + 1])
     last_zeros = (occupied[:, :-1] & occupied[:, 1:]).sum(axis=1)  # M1 of the last step
     sums = np.stack(
@@ -199,9 +214,14 @@ def unpack(planes: np.ndarray, cells: int, lane: int) -> tuple[np.ndarray, np.nd
     return x, np.asarray(v, np.int64)
 
 
-def run_word(lanes: Sequence[ModelParameters], measurement: Measurement, word_seed: int) -> list[Summary]:
+def run_word(
+    lanes: Sequence[ModelParameters], measurement: Measurement, word_seed: int, should_stop=None, on_chunk=None
+) -> list[Summary] | None:
     """:func:`run_sums` as each lane's summary (lane r's at index r), through the scalar runs' Tally."""
-    sums, _ = run_sums(lanes, measurement, word_seed)
+    done = run_sums(lanes, measurement, word_seed, should_stop, on_chunk)
+    if done is None:
+        return None
+    sums, _ = done
     measurement = measurement.for_ring(lanes[0].cells)
     out = []
     for r, params in enumerate(lanes):

@@ -18,6 +18,7 @@ from engine.measure.detectors import DetectorSpec
 from engine.runs import Cancelled, run
 from engine.schema import ParameterError
 from engine.sweep.result import PointResult, SweepResult
+from engine.sweep import words
 from engine.sweep.spec import PointTask, SweepSpec, run_order
 
 
@@ -85,6 +86,7 @@ def run_sweep(
     on_point: Callable[[PointResult], None] | None = None,
     progress_interval: float = 0.1,
     worker_nice: int = 0,
+    kernel: str = "scalar",
 ) -> SweepResult:
     """Run every task of ``spec`` on a pool of ``threads`` threads (default: all cores).
 
@@ -105,6 +107,10 @@ def run_sweep(
         raise its priority again). Results do not change.
     on_point : callable(PointResult), optional
         Called as each run finishes.
+    kernel : {'scalar', 'ensemble'}
+        ``ensemble``: the runs the ensemble kernel takes go 64 to a word (engine.sweep.words),
+        the others run on the scalar kernel. Results depend on the kernel (its noise), never on
+        ``threads``.
 
     Callbacks are called from the pool's threads, never two at a time.
     """
@@ -112,10 +118,16 @@ def run_sweep(
     if threads < 1:
         raise ParameterError("threads", f"must be >= 1, got {threads}")
     t_start = time.perf_counter()
+    if kernel not in words.KERNELS:
+        raise ParameterError("kernel", f"must be one of {', '.join(words.KERNELS)}, got {kernel!r}")
     tasks = spec.tasks()
     result = SweepResult.empty(spec)
     run = _SweepRun(result, sum(t.work for t in tasks), progress, should_stop, on_point, progress_interval)
+    if kernel == "ensemble":
+        packed, tasks = words.pack(tasks, spec.base.seed)
     ordered = run_order(tasks, spec.group)
+    if kernel == "ensemble":
+        ordered = sorted(packed, key=lambda w: -w.work) + ordered
     if threads == 1 and worker_nice <= 0:
         for task in ordered:
             try:
@@ -157,13 +169,16 @@ class _SweepRun:
                 self._last = now
                 self._progress(min(self.done, self.total_work), self.total_work)
 
-    def job(self, task: PointTask) -> PointResult:
-        res = run_point(task, should_stop=self.stopping, on_chunk=self.on_chunk)
+    def job(self, task: PointTask | words.WordTask) -> None:
+        if isinstance(task, words.WordTask):
+            done = words.run_word(task, should_stop=self.stopping, on_chunk=self.on_chunk)
+        else:
+            done = [run_point(task, should_stop=self.stopping, on_chunk=self.on_chunk)]
         with self.lock:
-            self.result.add(res)
-            if self._on_point is not None:
-                self._on_point(res)
-        return res
+            for res in done:
+                self.result.add(res)
+                if self._on_point is not None:
+                    self._on_point(res)
 
     def report(self) -> None:
         if self._progress is not None:

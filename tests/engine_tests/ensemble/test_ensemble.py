@@ -176,3 +176,74 @@ def test_noisy_lanes_agree_with_the_scalar_kernel_within_four_standard_errors(p0
         b = np.array([getattr(s, name) for s in scalar])
         se = math.hypot(_sem(a), _sem(b))
         assert abs(a.mean() - b.mean()) <= 4 * se + 1e-12, (name, a.mean(), b.mean(), se)
+
+
+# -- sweeps on the ensemble kernel (engine.sweep.words) ------------------------------------------
+def _sweep(p0, p, replicas=1, **extra):
+    from engine.sweep.spec import Curve, SweepSpec
+
+    base = ModelParameters.create(200, vehicles=0, vmax=5, p0=p0, p=p, seed=31)
+    curves = (Curve("random"), Curve("jam", (("init", "jam"),)))
+    vehicles = tuple(range(0, 201, 5))
+    return SweepSpec(base, vehicles, Measurement(100, 200, distributions=False), curves, replicas=replicas, **extra)
+
+
+def test_a_deterministic_sweep_on_the_ensemble_kernel_is_the_scalar_sweep():
+    """p0, p in {0, 1}: every run of a two-curve sweep (82 runs: two words) gives the scalar
+    kernel's numbers exactly, whatever the threads."""
+    from engine.sweep.runner import run_sweep
+
+    spec = _sweep(0.0, 1.0)
+    scalar = run_sweep(spec, threads=1)
+    for threads in (1, 2):
+        ens = run_sweep(spec, threads=threads, kernel="ensemble")
+        for name in FIELDS:
+            assert np.array_equal(ens.scalars[name], scalar.scalars[name], equal_nan=True), name
+
+
+def test_an_ensemble_sweep_is_the_same_on_any_threads_and_agrees_with_the_scalar_one():
+    """With noise: byte-identical numbers on 1 and 2 threads; 4 replicas per point, every point
+    of the flow curve within 4 combined standard errors of the scalar sweep's (a handful of 82
+    points may stray beyond 3: none beyond 4 here)."""
+    from engine.sweep.runner import run_sweep
+
+    spec = _sweep(0.5, 0.1, replicas=4)
+    one = run_sweep(spec, threads=1, kernel="ensemble")
+    two = run_sweep(spec, threads=2, kernel="ensemble")
+    for name in FIELDS:
+        assert np.array_equal(one.scalars[name], two.scalars[name], equal_nan=True), name
+    scalar = run_sweep(spec, threads=2)
+    for name in ("flow", "stopped_fraction", "m1"):
+        a, b = one.scalars[name], scalar.scalars[name]
+        se = np.hypot(a.std(axis=2, ddof=1), b.std(axis=2, ddof=1)) / 2  # sem of 4 replicas each
+        diff = np.abs(a.mean(axis=2) - b.mean(axis=2))
+        assert np.all((diff <= 4 * se + 1e-9) | np.isnan(diff)), (name, np.max(diff / np.maximum(se, 1e-12)))
+
+
+def test_runs_the_ensemble_kernel_does_not_take_stay_on_the_scalar_kernel():
+    """A sweep measuring the distributions runs every run on the scalar kernel: the same numbers."""
+    from engine.sweep.runner import run_sweep
+    from engine.sweep.spec import SweepSpec
+
+    spec = _sweep(0.5, 0.1)
+    spec = SweepSpec(spec.base, spec.vehicles[:5], Measurement(50, 60), spec.curves)
+    a = run_sweep(spec, threads=1)
+    b = run_sweep(spec, threads=1, kernel="ensemble")
+    for name in ("flow", "speed_std", "time_gap_median"):
+        assert np.array_equal(a.scalars[name], b.scalars[name], equal_nan=True)
+
+
+def test_cancel_stops_an_ensemble_sweep_within_a_chunk():
+    from engine.sweep.runner import run_sweep
+    from engine.sweep.spec import SweepSpec
+
+    spec = _sweep(0.5, 0.1)
+    spec = SweepSpec(spec.base, spec.vehicles, Measurement(100, 10**6, distributions=False), spec.curves)
+    calls = []
+
+    def stop():
+        calls.append(1)
+        return len(calls) > 3
+
+    result = run_sweep(spec, threads=1, kernel="ensemble", should_stop=stop)
+    assert not result.completed.any()

@@ -1,0 +1,99 @@
+"""The ensemble kernel (engine.ensemble) beside the scalar one, in one run on this machine.
+
+Run:  .venv/bin/python benchmarks/bench_ensemble.py [--quick]
+
+1. The kernel: one word of 64 VDR-TCA rings of K = 1000 cells, vmax = 5, k = 0.2, noise on
+   (p0 = 0.5, p = 0.01: the paper's normal case; p0 = 0, p = 0.5; p0 = p = 0, no random word at
+   all), as cell-lane updates per second and vehicle-updates per second, without observables (the
+   transient) and with every observable it measures (flow, speed, stopped fraction, M1, M2); the
+   same 64 runs on the scalar kernel with the same observables (``distributions=False``) and
+   without. Medians over repeats, the kernels taking turns.
+2. A sweep: the paper's normal case over 100 densities (K = 1000, T0 = 1000, T = 2000 in quick
+   mode, else the paper's 10^4) with 1 and with 64 replicas per point, on both kernels, 2 threads.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from engine.ensemble import words  # noqa: E402
+from engine.measure.measurement import Measurement  # noqa: E402
+from engine.models import ModelParameters  # noqa: E402
+from engine.runs import run  # noqa: E402
+from engine.sweep.runner import run_sweep  # noqa: E402
+from engine.sweep.spec import SweepSpec  # noqa: E402
+
+CELLS, VMAX, DENSITY = 1000, 5, 0.2
+
+
+def _lanes(p0, p):
+    return [ModelParameters.create(CELLS, density=DENSITY, vmax=VMAX, p0=p0, p=p, seed=r) for r in range(64)]
+
+
+def kernel_rates(p0, p, steps, repeats):
+    lanes = _lanes(p0, p)
+    vehicles = sum(x.vehicles for x in lanes)
+    cases = {
+        "ensemble, no observables": lambda: words.run_sums(lanes, Measurement(steps, 1, distributions=False), 1),
+        "ensemble, its observables": lambda: words.run_sums(lanes, Measurement(0, steps, distributions=False), 1),
+        "scalar, the same observables": lambda: [run(x, Measurement(0, steps, distributions=False)) for x in lanes],
+        "scalar, every observable": lambda: [run(x, Measurement(0, steps)) for x in lanes],
+    }
+    for f in cases.values():  # compiled or loaded
+        f()
+    times = {name: [] for name in cases}
+    for _ in range(repeats):
+        for name, f in cases.items():
+            t = time.perf_counter()
+            f()
+            times[name].append(time.perf_counter() - t)
+    out = {}
+    for name, ts in times.items():
+        dt = statistics.median(ts)
+        out[name] = (CELLS * 64 * steps / dt, vehicles * steps / dt)
+    return out
+
+
+def sweep_times(steps):
+    base = ModelParameters.create(CELLS, vehicles=0, vmax=VMAX, p0=0.5, p=0.01, seed=7)
+    vehicles = tuple(round(CELLS * k / 100) for k in range(1, 101))
+    out = {}
+    for replicas in (1, 64):
+        spec = SweepSpec(base, vehicles, Measurement(1000, steps, distributions=False), replicas=replicas)
+        for kernel in ("scalar", "ensemble"):
+            t = time.perf_counter()
+            run_sweep(spec, threads=2, kernel=kernel)
+            out[(replicas, kernel)] = time.perf_counter() - t
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer steps and repeats (about a minute)")
+    args = ap.parse_args(argv)
+    steps, repeats = (500, 3) if args.quick else (2000, 5)
+    print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
+    print(f"one word of 64 rings, K = {CELLS}, vmax = {VMAX}, k = {DENSITY}, {steps} steps; one core")
+    for p0, p in ((0.5, 0.01), (0.0, 0.5), (0.0, 0.0)):
+        rates = kernel_rates(p0, p, steps, repeats)
+        print(f"  p0 = {p0}, p = {p}:")
+        scalar = rates["scalar, the same observables"][1]
+        for name, (cells, updates) in rates.items():
+            print(f"    {name:30s} {cells / 1e9:6.2f}e9 cell-lanes/s  {updates / 1e9:5.2f}e9 vehicle-updates/s  {updates / scalar:5.2f}x")
+    print("the normal case's fundamental diagram, 100 densities, 2 threads, flow/speed/stopped/M1/M2:")
+    sweep_steps = 2000 if args.quick else 10_000
+    times = sweep_times(sweep_steps)
+    for (replicas, kernel), dt in times.items():
+        print(f"  {replicas:2d} replica(s), {kernel:8s} kernel, T = {sweep_steps}: {dt:6.2f} s")
+    print(f"  64 replicas on the ensemble kernel / 1 replica on the scalar: {times[(64, 'ensemble')] / times[(1, 'scalar')]:.2f}x")
+
+
+if __name__ == "__main__":
+    main()
