@@ -21,7 +21,7 @@ The rooms, one concern each (each room's ``__init__`` lists its modules)::
     models/       what a model is: the registry, the VDR-TCA, the zoo, the road (numpy-free but the road)
     kernels/      the Numba kernels and their pure-Python twins (private: validated input only)
     measure/      what a run measures: Measurement, observables, detectors, curve analysis, diagrams
-    render/       pictures without Qt (the colour table)
+    render/       pictures without Qt (the colour table, the ring road as a circle)
     simulation    Simulation: a lattice in time, chunked stepping, history, rewind
     runs          run(): a transient, then a measured window, cancellable
     sweep/        many runs: density sweeps (spec, result, runner, progress) and phase diagrams

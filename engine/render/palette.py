@@ -2,8 +2,8 @@
 
 Empty cells are white and stopped vehicles black, so jams read as dark bands as in the paper's
 diagrams; moving vehicles go from dark red (slow) through orange and green to blue (vmax). The
-app's time-space canvas, its ring view, its PNG exports and the engine's videos (engine.files.video) all
-colour with these functions (vdrgui.colors re-exports them).
+app's time-space canvas, its ring view, its PNG exports and the engine's videos (engine.render.ring,
+engine.files.video) all colour with these functions (vdrgui.colors re-exports them).
 
 Numpy only: must not import Qt, pyqtgraph or vdrgui.
 """

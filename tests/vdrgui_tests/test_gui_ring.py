@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 from PySide6 import QtCore, QtWidgets
 
-from engine.files.video import BACKGROUND_RGB, RingRaster, frame_steps
+from engine.files.video import frame_steps
 from engine.models import ModelParameters
+from engine.render.ring import BACKGROUND_RGB, RingRaster
 from engine.simulation import Simulation
 from vdrgui.widgets.fields import shown
 
@@ -271,7 +272,7 @@ def test_the_video_runs_on_the_live_road(qtbot, window, out):
 def test_the_ring_video_marks_the_live_detectors(qtbot, window, out):
     import imageio.v3 as iio
 
-    from engine.files.video import MARK_RGB
+    from engine.render.ring import MARK_RGB
 
     assert window.detectors.place(30)
     qtbot.waitUntil(lambda: window.detectors.spec is not None, timeout=10_000)

@@ -1,6 +1,6 @@
 """The ring road view: the live lattice drawn as a circle, vehicles coloured by speed.
 
-The geometry and the frame are the engine's (engine.files.video.RingRaster: cell 0 at the top, cells
+The geometry and the frame are the engine's (engine.render.ring.RingRaster: cell 0 at the top, cells
 clockwise, so vehicles drive clockwise; the palette of the time-space canvas, engine.render.palette): a
 redraw is one gather of the current configuration through the raster's pixel map. Overlays mark
 the selected vehicle and the detectors' cell boundaries. Nothing here computes physics.
@@ -14,8 +14,8 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtCore, QtWidgets
 
-from engine.files.video import BACKGROUND_RGB, RingRaster, frame_palette, ring_factor
 from engine.measure.diagram import coarse_rows
+from engine.render.ring import BACKGROUND_RGB, RingRaster, frame_palette, ring_factor
 
 from ..widgets.fields import Dock
 

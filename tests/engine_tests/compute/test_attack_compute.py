@@ -287,8 +287,9 @@ def test_a_gif_is_streamed_its_memory_does_not_grow_with_its_frames(tmp_path):
     script = (
         "import resource, numpy as np\n"
         "from engine.files import video\n"
+        "from engine.render.ring import frame_palette\n"
         "from PIL import GifImagePlugin, Image\n"
-        "pal = video.frame_palette(5)\n"
+        "pal = frame_palette(5)\n"
         "frames = (np.full((480, 480), i % 7, np.uint8) for i in range(600))\n"
         "base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss // 1024\n"
         f"rec = video.write_video({str(tmp_path / 'big.gif')!r}, frames, 30, palette=pal)\n"

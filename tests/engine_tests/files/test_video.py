@@ -1,9 +1,8 @@
-"""engine.files.video: the ring raster, the frames of a run, and the MP4 / GIF files (no Qt)."""
+"""engine.files.video: the frames of a run and the MP4 / GIF files (no Qt)."""
 
 from __future__ import annotations
 
 import gc
-import math
 import os
 import warnings
 
@@ -12,9 +11,10 @@ import pytest
 
 from engine.files import video
 from engine.models import ModelParameters
-from engine.render.palette import EMPTY, speed_colors
+from engine.render.ring import BACKGROUND, MARK, SEPARATOR, RingRaster, frame_palette
 from engine.runs import Cancelled
 from engine.simulation import Simulation
+from tests.engine_tests.render.test_ring import pixel
 
 PARAMS = ModelParameters.create(120, vehicles=24, p0=0.5, p=0.2, seed=3)
 
@@ -32,113 +32,13 @@ def read_back(path) -> np.ndarray:
     return frames
 
 
-def pixel(raster: video.RingRaster, position: float, radius: float | None = None) -> tuple[int, int]:
-    """(row, column) of the pixel at ``position`` cells round the ring."""
-    x, y = raster.point(position, radius)
-    return int(y), int(x)
-
-
-# -- the ring raster -----------------------------------------------------------------------------
-@pytest.mark.parametrize("cells,size", [(7, 64), (120, 240), (1000, 480), (4000, 900)])
-def test_every_cell_has_pixels_and_the_background_is_minus_one(cells, size):
-    r = video.RingRaster(cells, size, size)
-    assert r.factor == (1 if cells < 2000 else 2)  # 4000 cells: more than the ring's pixels round
-    assert r.cellmap.shape == (size, size) and r.cellmap.dtype == np.int32
-    assert set(np.unique(r.cellmap)) == {-1, *range(r.slots)}
-    y, x = np.mgrid[0:size, 0:size] + 0.5
-    radius = np.hypot(x - size / 2, y - size / 2)
-    assert (r.cellmap[(radius < r.inner - 1) | (radius > r.outer + 1)] == -1).all()
-    assert (r.cellmap[(radius > r.inner + 1) & (radius < r.outer - 1)] >= 0).all()
-    for corner in ((0, 0), (0, -1), (-1, 0), (-1, -1), (size // 2, size // 2)):
-        assert r.cellmap[corner] == -1
-
-
-def test_cell_zero_is_at_the_top_and_the_cells_go_clockwise():
-    cells, size = 120, 300
-    r = video.RingRaster(cells, size, size)
-    assert r.cellmap[pixel(r, 0.5)] == 0
-    top, right, bottom, left = (pixel(r, q * cells / 4 + 0.5) for q in range(4))
-    assert top[0] < size / 2 - r.inner and abs(top[1] - size / 2) < 5  # 12 o'clock
-    assert right[1] > size / 2 + r.inner and abs(right[0] - size / 2) < 5  # 3 o'clock
-    assert bottom[0] > size / 2 + r.inner  # 6 o'clock
-    assert left[1] < size / 2 - r.inner  # 9 o'clock
-    # Walking clockwise round the middle of the ring meets every cell once, in order.
-    angles = np.linspace(0, 2 * np.pi, 20 * cells, endpoint=False)
-    seen = [r.cellmap[int(size / 2 - r.middle * math.cos(a)), int(size / 2 + r.middle * math.sin(a))] for a in angles]
-    runs = [c for i, c in enumerate(seen) if i == 0 or c != seen[i - 1]]
-    assert runs == list(range(cells))
-
-
-def test_cell_at_is_the_cell_under_a_point():
-    r = video.RingRaster(50, 200)
-    for cell in (0, 1, 13, 25, 49):
-        assert r.cell_at(*r.point(cell + 0.5)) == cell
-        assert r.cellmap[pixel(r, cell + 0.5)] == cell
-    assert r.cell_at(100, 100) is None  # the centre
-    assert r.cell_at(1, 1) is None  # a corner
-    assert r.cell_at(*r.point(10.5, r.outer + 3)) is None
-    assert r.cell_at(*r.point(10.5, r.outer + 3), slack=5) == 10
-    assert r.boundary_at(*r.point(10.3)) == 10 and r.boundary_at(*r.point(10.7)) == 11
-    assert r.boundary_at(*r.point(49.8)) == 0 and r.boundary_at(100, 100) is None
-
-
-def test_a_wide_ring_is_drawn_in_slots_of_several_cells():
-    cells, size = 100_000, 400
-    factor = video.ring_factor(cells, size, size)
-    assert factor > 1 and 2 * math.pi * video.RingRaster(cells, size).middle * factor >= cells
-    r = video.RingRaster(cells, size, size)
-    assert r.factor == factor and r.slots == -(-cells // factor)
-    assert set(np.unique(r.cellmap)) == {-1, *range(r.slots)}
-    assert r.cell_at(*r.point(77_777.5)) == 77_777  # clicks still find their cell
-    row = np.zeros(cells, np.uint8)
-    row[50_000 : 50_000 + 2 * factor] = 1  # a jam of 2 slots
-    image = r.render(row)
-    assert image[pixel(r, 50_000 + factor)] == 1 and image[pixel(r, 10.5)] == 0
-    assert (r.render(r.slot_row(row)) == image).all()  # slots taken as they are
-    with pytest.raises(ValueError, match="cells or"):
-        r.slot_row(np.zeros(5, np.uint8))
-
-
-# -- rendering -----------------------------------------------------------------------------------
-def test_a_known_state_gives_known_colours_at_known_pixels():
-    cells, size, vmax = 60, 360, 5
-    r = video.RingRaster(cells, size, size)
-    row = np.zeros(cells, np.uint8)
-    row[0] = 1 + 2  # a vehicle at speed 2 in cell 0
-    row[30] = 1  # a stopped one opposite
-    row[10:13] = 1 + 5  # one of three cells at vmax
-    image = r.render(row, fronts=[0, 30, 12], marks=[45])
-    rgb = video.frame_palette(vmax)[image]
-    colours = speed_colors(vmax)
-    assert tuple(rgb[pixel(r, 0.5)]) == tuple(colours[2])
-    assert tuple(rgb[pixel(r, 30.5)]) == tuple(colours[0])
-    assert tuple(rgb[pixel(r, 20.5)]) == EMPTY
-    assert tuple(rgb[0, 0]) == video.BACKGROUND_RGB
-    assert tuple(rgb[size // 2, size // 2]) == video.BACKGROUND_RGB
-    # The three-cell vehicle is one arc: no separator inside, one at its front's leading edge.
-    for inside in (10.5, 11.0, 11.5, 12.0, 12.5):
-        assert tuple(rgb[pixel(r, inside)]) == tuple(colours[5]), inside
-    assert image[pixel(r, 13.0)] == video.SEPARATOR
-    assert image[pixel(r, 1.0)] == video.SEPARATOR
-    assert image[pixel(r, 45.0)] == video.MARK  # the detector at the boundary before cell 45
-    assert image[pixel(r, 45.0, r.outer + 2)] == video.MARK  # ... reaching beyond the ring
-    assert (r.render(row) != video.SEPARATOR).all()  # no fronts, no separators
-
-
-def test_separators_only_where_cells_are_long_enough():
-    r = video.RingRaster(2000, 300)
-    assert r.cell_px < video.SEPARATOR_MIN_PX
-    row = np.ones(2000, np.uint8)
-    assert (r.render(row, fronts=np.arange(2000)) != video.SEPARATOR).all()
-
-
 def test_ring_frames_are_the_configurations_at_the_frame_steps():
     steps, every = 10, 3
     assert video.frame_steps(steps, every) == [0, 3, 6, 9, 10]
     frames = list(video.ring_frames(Simulation(PARAMS), steps, every=every, size=201))
     assert len(frames) == 5 and frames[0].shape == (202, 202)  # made even
     twin = Simulation(PARAMS)
-    r = video.RingRaster(PARAMS.cells, 202)
+    r = RingRaster(PARAMS.cells, 202)
     done = 0
     for frame, t in zip(frames, video.frame_steps(steps, every), strict=True):
         twin.advance(t - done, series=False) if t > done else None
@@ -146,13 +46,13 @@ def test_ring_frames_are_the_configurations_at_the_frame_steps():
         fronts = twin.positions + PARAMS.length - 1
         ring = r.cellmap >= 0
         rendered = r.render(twin.configuration(), fronts)
-        origin = frame == video.SEPARATOR  # the tick at cell 0 (and any vehicle's separator)
+        origin = frame == SEPARATOR  # the tick at cell 0 (and any vehicle's separator)
         assert (frame[ring & ~origin] == rendered[ring & ~origin]).all(), t
         assert origin[pixel(r, 0.0, r.inner + 1)] and origin[pixel(r, 0.0, r.outer - 1)]
         # The step in the middle: text in MARK, nothing else inside the ring.
         inside = np.hypot(*(np.mgrid[0:202, 0:202] + 0.5 - 101)) < r.inner - 1
-        assert (frame[inside] == video.MARK).sum() > 20, t
-        assert set(np.unique(frame[inside])) == {video.MARK, video.SEPARATOR, video.BACKGROUND}  # and "0"
+        assert (frame[inside] == MARK).sum() > 20, t
+        assert set(np.unique(frame[inside])) == {MARK, SEPARATOR, BACKGROUND}  # and "0"
     assert not (frames[0] == frames[1])[inside].all()  # "t = 0" and "t = 3" differ
 
 
@@ -171,10 +71,10 @@ def test_timespace_frames_grow_row_by_row_into_the_diagram():
         shown = frame[top : top + (steps + 1) * sy : sy, : PARAMS.cells * sx : sx]
         assert (shown[: t + 1] == diagram[: t + 1]).all(), t
         below = frame[top + (t + 1) * sy :]  # not yet drawn: the background, and the step written
-        assert set(np.unique(below)) <= {video.BACKGROUND, video.MARK}, t
+        assert set(np.unique(below)) <= {BACKGROUND, MARK}, t
         assert (frame[:top] == frames[0][:top]).all()  # the band above: the same in every frame
-    assert (frames[0][top:] == video.MARK).any()  # "t = 0" under the first row
-    assert not (frames[-1][top:] == video.MARK).any()  # the whole diagram: no room left for it
+    assert (frames[0][top:] == MARK).any()  # "t = 0" under the first row
+    assert not (frames[-1][top:] == MARK).any()  # the whole diagram: no room left for it
 
 
 def test_a_wide_diagram_is_coarse_and_a_long_one_keeps_every_nth_step():
@@ -184,7 +84,7 @@ def test_a_wide_diagram_is_coarse_and_a_long_one_keeps_every_nth_step():
     params = ModelParameters.create(3000, vehicles=600, seed=1)
     frames = list(video.timespace_frames(Simulation(params), 30, every=30, max_width=1000))
     top = video.timespace_shape(3000, 30, max_width=1000)["top"]
-    assert frames[-1].shape[1] == 1000 and (frames[-1][top : top + 31] != video.BACKGROUND).all()
+    assert frames[-1].shape[1] == 1000 and (frames[-1][top : top + 31] != BACKGROUND).all()
 
 
 # -- files ---------------------------------------------------------------------------------------
@@ -200,7 +100,7 @@ def test_a_video_is_written_and_reads_back(tmp_path, suffix):
     frames = read_back(path)
     assert frames.shape == (13, 96, 96, 3)
     first = next(video.ring_frames(Simulation(PARAMS), 1, size=96, caption=video.caption(PARAMS)))
-    expected = video.frame_palette(PARAMS.vmax)[first]
+    expected = frame_palette(PARAMS.vmax)[first]
     error = np.abs(frames[0].astype(int) - expected).mean()
     assert error < (12 if suffix == ".mp4" else 1e-9)  # H.264 is lossy, GIF exact here
     assert os.listdir(tmp_path) == [path.name]  # no temporary part left
@@ -279,7 +179,7 @@ def test_the_caption_names_the_model_and_every_parameter():
 
 
 def _caption_pixels(frame, band) -> int:
-    return int((frame[band] == video.MARK).sum())
+    return int((frame[band] == MARK).sum())
 
 
 @pytest.mark.parametrize("kind", ["ring", "timespace"])
@@ -312,9 +212,9 @@ def test_a_timespace_frame_says_its_axes_and_ticks_the_cells():
     shape = video.timespace_shape(PARAMS.cells, 20)
     frame = next(video.timespace_frames(Simulation(PARAMS), 20, caption=""))
     header = frame[: shape["top"]]
-    assert (header == video.SEPARATOR).sum() > 100  # "space: cells 0-99 ... time: ..."
+    assert (header == SEPARATOR).sum() > 100  # "space: cells 0-99 ... time: ..."
     ticks = header[-3]  # the ticks' row, just above the diagram
-    x = np.nonzero(ticks == video.MARK)[0]
+    x = np.nonzero(ticks == MARK)[0]
     sx = shape["scale_x"]
     for cell in (0, PARAMS.cells // 2, PARAMS.cells - 1):
         assert cell * sx + sx // 2 in x, cell
@@ -345,5 +245,5 @@ def test_a_long_caption_is_wrapped_inside_the_ring_frame():
     p = models.get("kkw").create(1500, vehicles=60)  # the model with the most parameters
     frame = next(video.ring_frames(Simulation(p), 1, size=480, caption=video.caption(p)))
     band = frame[-3 * video.caption_size(480) :]
-    assert (band == video.MARK).sum() > 200  # written, in two lines
-    assert not (band[:, :2] == video.MARK).any() and not (band[:, -2:] == video.MARK).any()  # none cut
+    assert (band == MARK).sum() > 200  # written, in two lines
+    assert not (band[:, :2] == MARK).any() and not (band[:, -2:] == MARK).any()  # none cut
