@@ -17,7 +17,7 @@ from engine.models import ModelParameters
 from engine.sweep.runner import run_sweep
 from engine.sweep.spec import Curve, SweepSpec
 from vdrgui.window import menus
-from vdrgui.window.files import with_suffix_of
+from vdrgui.window.dialogs import with_suffix_of
 from vdrgui.window.mainwindow import MainWindow
 from vdrgui.workers.buffer import Pacer
 from vdrgui.workers.live import REWIND_STEPS, LiveConfig
@@ -173,7 +173,7 @@ def test_opening_a_saved_sweep_while_one_runs_shows_the_opened_one(qtbot, window
     # The running sweep's last signal comes after everything it still sends (points, its
     # cancelled result): none of it may be drawn over the opened file (a partial sweep was).
     with qtbot.waitSignal(running.finished, timeout=30_000):
-        assert window.files.open_sweep(path)
+        assert window.opening.open_sweep(path)
     qtbot.waitUntil(lambda: not sweeps.redraw_pending)
     shown = window.views["fundamental"].result
     assert shown.spec == saved.spec and shown.complete and sweeps.result is shown
@@ -183,9 +183,9 @@ def test_save_preset_says_what_it_saved(qtbot, window, tmp_path):
     window.sweep_dock.show_spec(small_spec(), "order")
     window.tabs.setCurrentIndex(1)  # the tab shown does not decide any more
     live_path, sweep_path = tmp_path / "live.json", tmp_path / "sweep.json"
-    assert window.files.save_preset(live_path, "live")
+    assert window.opening.save_preset(live_path, "live")
     assert "live parameters" in window.statusBar().full_message()
-    assert window.files.save_preset(sweep_path, "sweep")
+    assert window.opening.save_preset(sweep_path, "sweep")
     assert "sweep settings (order" in window.statusBar().full_message()
     assert presets.read_preset(live_path.read_text())["kind"] == "live"
     preset = presets.read_preset(sweep_path.read_text())

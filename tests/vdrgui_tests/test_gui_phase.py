@@ -201,7 +201,7 @@ def test_a_phase_diagram_saved_by_the_command_line_opens_without_computing(qtbot
         [sys.executable, "-m", "engine.cli", "phase", *CLI, "--out", str(tmp_path / "cli.csv"), "--save", str(saved)],
         check=True, timeout=300,
     )  # fmt: skip
-    assert window.files.open_sweep(saved)
+    assert window.opening.open_sweep(saved)
     assert not window.sweep_controller.computing
     view = window.phase_view
     assert window.tabs.currentWidget() is view and view.spec == small_spec()
@@ -210,7 +210,7 @@ def test_a_phase_diagram_saved_by_the_command_line_opens_without_computing(qtbot
     assert "opened cli.npz" in window.phase_dock.status.text()
     again = tmp_path / "app.npz"
     view.write_sweep(again)
-    window.files.open_sweep(again)
+    window.opening.open_sweep(again)
     same_maps(window.phase_view.maps, PhaseMaps(small_spec(), run_sweep(small_spec().sweep, threads=2)))
 
 

@@ -190,7 +190,7 @@ def test_export_video_writes_the_run_from_its_state_now(qtbot, window, out):
 
 
 def test_a_gif_video_says_the_rate_it_plays_at(qtbot, window, out):
-    from vdrgui.window.files import VideoOptions
+    from vdrgui.window.dialogs import VideoOptions
 
     dialog = VideoOptions(window, 0)
     dialog.fps.setValue(30)  # where the rate is chosen: a GIF's 100/n frames/s

@@ -83,11 +83,11 @@ def test_a_model_without_bottlenecks_shows_no_road_fields(qtbot, window):
 def test_a_live_preset_keeps_the_road(qtbot, window, tmp_path):
     _reset_with(qtbot, window, light="120:20:30:5")
     path = tmp_path / "light.json"
-    assert window.files.save_preset(path, "live")
+    assert window.opening.save_preset(path, "live")
     _reset_with(qtbot, window, light="")
     assert window.controller.buffer.road.empty
     with qtbot.waitSignal(window.controller.reset_done, timeout=60_000):
-        assert window.files.load_preset(path)
+        assert window.opening.load_preset(path)
     assert window.controller.buffer.road == Road(light=TrafficLight(120, 20, 30, 5))
     assert window.params_dock.value("light") == "120:20:30:5"
     assert np.array_equal(window.controller.buffer.positions.shape, (45,))

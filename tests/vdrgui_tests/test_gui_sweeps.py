@@ -153,7 +153,7 @@ def test_exports_read_back(qtbot, window, tmp_path):
     assert meta["vehicles"] == list(r.spec.vehicles)
     saved = tmp_path / "fd.npz"
     view.write_sweep(saved)
-    assert window.files.open_sweep(saved)
+    assert window.opening.open_sweep(saved)
     assert tables.sweep_csv(window.views["fundamental"].result) == tables.sweep_csv(r)
 
 
@@ -185,7 +185,7 @@ def test_broken_or_foreign_preset_is_refused_and_changes_nothing(qtbot, window, 
     ):
         path = tmp_path / "bad.json"
         path.write_text(text)
-        assert window.files.load_preset(path) is False
+        assert window.opening.load_preset(path) is False
     assert len(messages) == 4 and all(m.startswith(str(tmp_path)) for m in messages)
     assert {n: window.sweep_dock.value(n) for n in window.sweep_dock.fields} == before
     assert window.sweep_controller.job is None
@@ -196,9 +196,9 @@ def test_user_preset_round_trip(qtbot, window, tmp_path):
     window.sweep_dock.show_spec(spec, "order")
     window.tabs.setCurrentWidget(window.views["order"])
     path = tmp_path / "mine.json"
-    assert window.files.save_preset(path, "sweep")
+    assert window.opening.save_preset(path, "sweep")
     assert presets.read_preset(path.read_text())["spec"] == spec
-    assert window.files.load_preset(path)
+    assert window.opening.load_preset(path)
     with qtbot.waitSignal(window.sweep_controller.finished, timeout=60_000):
         pass
     assert window.views["order"].result.spec == spec

@@ -6,7 +6,7 @@ on a real display, with the X server's wheel, is in test_display.py."""
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from vdrgui.widgets.fields import wheel_input
-from vdrgui.window.files import VideoOptions
+from vdrgui.window.dialogs import VideoOptions
 
 
 def _value(w):

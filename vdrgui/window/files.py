@@ -1,11 +1,10 @@
-"""What the window reads and writes: the file dialogs (in the folder last used, kept in
-QSettings), the live view's exports (a video in the background, with its progress dialog), a
-result view's exports, presets and saved sweeps.
+"""What the window writes: the live view's exports (the diagram, its data, the series, the
+detectors; a video in the background, with its progress dialog) and a result view's exports.
 
-:class:`Files` works through the window's public parts (its docks, views, controllers and
-``start_live`` / ``runs.start``); the formats and the atomic writes are the engine's.
+:class:`Files` works through the window's public parts (its docks, views and controllers); the
+formats and the atomic writes are the engine's, the dialogs :mod:`.dialogs`; saved sweeps and
+presets are opened and saved by :mod:`.opening`.
 """
-
 from __future__ import annotations
 
 import sys
@@ -14,21 +13,12 @@ from pathlib import Path
 import numpy as np
 from PySide6 import QtCore, QtWidgets
 
-from engine import Kind
-from engine.files.atomic import AtomicOutputs
-from engine.files.phase import phase_of_meta
-from engine.files.presets import preset_text, read_preset_file
-from engine.files.saved import load_sweep
-from engine.files.strict import FileFormatError
-from engine.files.video import SUFFIXES, fps_note
 from engine.measure.observables import m2_segments
-from engine.schema import VIDEO
-from engine.sweep.phase import PhaseMaps
 
 from .. import export
 from ..widgets.fields import shown
-from ..workers.live import LiveConfig
 from ..workers.video import VideoJob
+from . import dialogs
 
 #: A result view's exports: what -> (file dialog's title, filter, suffix).
 VIEW_EXPORTS = {
@@ -37,84 +27,6 @@ VIEW_EXPORTS = {
     "csv": ("Save the data (CSV + JSON)", "CSV (*.csv)", ".csv"),
     "sweep": ("Save the whole sweep (re-opens without computing)", "Saved sweep (*.npz)", ".npz"),
 }
-
-
-def with_suffix_of(path: str, example: str) -> str:
-    """``path`` ending in the file type of ``example`` (``.csv`` …), added when it does not: a
-    CSV typed as ``x.json`` would otherwise be overwritten by its own sidecar."""
-    suffix = Path(example).suffix
-    return path if Path(path).suffix.lower() == suffix.lower() else path + suffix
-
-
-def _write_text(path, text: str) -> None:
-    with AtomicOutputs() as files:
-        files.write_text(path, text)
-
-
-#: The video dialog's choices: (text, engine.files.video kind).
-VIDEO_KINDS = (("Time-space diagram, growing", "timespace"), ("Ring road", "ring"))
-VIDEO_FILTERS = {".mp4": "MP4 video (*.mp4)", ".gif": "GIF animation (*.gif)"}
-
-
-class VideoOptions(QtWidgets.QDialog):
-    """What a video shows: the time-space diagram growing or the ring road, how many steps, a
-    frame every how many steps, frames per second."""
-
-    def __init__(self, parent, time_now: int, kind: str = "timespace"):
-        super().__init__(parent)
-        self.setObjectName("videoOptions")
-        self.setWindowTitle("Export video")
-        form = QtWidgets.QFormLayout(self)
-        self.kind = QtWidgets.QComboBox(objectName="videoKind")
-        for text, value in VIDEO_KINDS:
-            self.kind.addItem(text, value)
-        self.kind.setCurrentIndex(max(0, self.kind.findData(kind)))
-        self.steps = QtWidgets.QSpinBox(objectName="videoSteps", suffix=" steps")
-        self.steps.setRange(1, 1_000_000)
-        self.steps.setValue(1000)
-        self.every = QtWidgets.QSpinBox(objectName="videoEvery", suffix=" step(s)")
-        self.every.setRange(1, 100_000)
-        self.fps = QtWidgets.QSpinBox(objectName="videoFps", suffix=" frames/s")
-        fps = VIDEO["video_fps"]  # the range and default of vdr-tca run --video-fps
-        self.fps.setRange(int(fps.lo), int(fps.hi))
-        self.fps.setValue(fps.default)
-        form.addRow("Show", self.kind)
-        form.addRow("Record", self.steps)
-        form.addRow("A frame every", self.every)
-        form.addRow("Play at", self.fps)
-        # A GIF keeps only 100/n frames/s: said where the rate is chosen (the name's ending, MP4
-        # or GIF, comes after this dialog).
-        self.fps_note = QtWidgets.QLabel(objectName="videoFpsNote")
-        self.fps_note.setWordWrap(True)
-        self.fps.valueChanged.connect(self._note_fps)
-        self._note_fps(self.fps.value())
-        form.addRow("", self.fps_note)
-        note = QtWidgets.QLabel(
-            f"From the live run's state at t = {time_now} with its parameters, run on in a copy: "
-            "the live view goes on untouched. MP4 or GIF by the file name's ending."
-        )
-        note.setWordWrap(True)
-        form.addRow(note)
-        buttons = QtWidgets.QDialogButtonBox(
-            QtWidgets.QDialogButtonBox.StandardButton.Ok | QtWidgets.QDialogButtonBox.StandardButton.Cancel
-        )
-        buttons.accepted.connect(self.accept)
-        buttons.rejected.connect(self.reject)
-        form.addRow(buttons)
-
-    def _note_fps(self, fps: int):
-        note = fps_note(fps)
-        self.fps_note.setText(
-            f"MP4 plays at {fps} frames/s; {note.split('; ')[0]}." if note else f"MP4 and GIF play at {fps} frames/s."
-        )
-
-    def values(self) -> dict:
-        return {
-            "kind": self.kind.currentData(),
-            "steps": self.steps.value(),
-            "every": self.every.value(),
-            "fps": self.fps.value(),
-        }
 
 
 class Files:
@@ -129,41 +41,6 @@ class Files:
         #: The video dialog's answers, or None if cancelled; tests replace it.
         self.ask_video_options = self._ask_video_options
 
-    # -- dialogs -------------------------------------------------------------------------------
-    def save_path(self, title: str, filt: str, default_name: str) -> str | None:
-        """Our own save dialog in the remembered folder; None if cancelled."""
-        w = self.window
-        folder = w.settings.value("export/folder", str(Path.home()))
-        path, _ = QtWidgets.QFileDialog.getSaveFileName(
-            w,
-            title,
-            str(Path(folder) / default_name),
-            filt,
-            options=QtWidgets.QFileDialog.Option.DontUseNativeDialog,
-        )
-        if not path:
-            return None
-        w.settings.setValue("export/folder", str(Path(path).parent))
-        return with_suffix_of(path, default_name)
-
-    def open_path(self, title: str, filt: str) -> str | None:
-        """Our own open dialog in the remembered folder; None if cancelled."""
-        w = self.window
-        folder = w.settings.value("export/folder", str(Path.home()))
-        path, _ = QtWidgets.QFileDialog.getOpenFileName(
-            w, title, folder, filt, options=QtWidgets.QFileDialog.Option.DontUseNativeDialog
-        )
-        return path or None
-
-    def _write(self, fn, *args) -> bool:
-        try:
-            fn(*args)
-        except OSError as exc:
-            QtWidgets.QMessageBox.warning(self.window, "Export failed", str(exc))
-            return False
-        self.window.statusBar().showMessage(f"saved {args[0]}", 5000)
-        return True
-
     # -- the live view -------------------------------------------------------------------------
     def diagram_rows(self, whole: bool = False) -> tuple[np.ndarray, int]:
         """The rows on screen (or the whole kept history), and the first row's step."""
@@ -175,18 +52,18 @@ class Files:
 
     def export_png(self, path, scale: int = 1, whole: bool = False) -> bool:
         rows, _ = self.diagram_rows(whole)
-        return self._write(
-            export.write_diagram_png, path, rows, self.window.controller.buffer.params.vmax, scale
-        )
+        vmax = self.window.controller.buffer.params.vmax
+        return dialogs.written(self.window, export.write_diagram_png, path, rows, vmax, scale)
 
     def export_data(self, path, whole: bool = True) -> bool:
         rows, first = self.diagram_rows(whole)
-        return self._write(export.write_diagram_data, path, rows, self.window.controller.buffer.params, first)
+        params = self.window.controller.buffer.params
+        return dialogs.written(self.window, export.write_diagram_data, path, rows, params, first)
 
     def export_series(self, path) -> bool:
         buf = self.window.controller.buffer
-        return self._write(
-            export.write_series_csv, path, buf.series(), buf.params, m2_segments(buf.params.cells)
+        return dialogs.written(
+            self.window, export.write_series_csv, path, buf.series(), buf.params, m2_segments(buf.params.cells)
         )
 
     def export_local(self, path) -> bool:
@@ -196,18 +73,20 @@ class Files:
             self.window.statusBar().showMessage("No detectors to export: apply some in the Detectors dock.", 8000)
             return False
         buf = c.buffer
-        return self._write(export.write_local, path, buf.series(), buf.params, m2_segments(buf.params.cells), c.local)
+        segments = m2_segments(buf.params.cells)
+        return dialogs.written(self.window, export.write_local, path, buf.series(), buf.params, segments, c.local)
 
     def export_local_dialog(self):
         if self.window.controller.local.spec is None:
             self.export_local(None)
             return
-        path = self.save_path("Export detectors (series + NAME.detectors.csv …)", "CSV (*.csv)", "local.csv")
+        title = "Export detectors (series + NAME.detectors.csv …)"
+        path = dialogs.save_path(self.window, title, "CSV (*.csv)", "local.csv")
         if path:
             self.export_local(path)
 
     def export_png_dialog(self):
-        path = self.save_path("Export time-space diagram", "PNG image (*.png)", "timespace.png")
+        path = dialogs.save_path(self.window, "Export time-space diagram", "PNG image (*.png)", "timespace.png")
         if path:
             scale, ok = QtWidgets.QInputDialog.getInt(
                 self.window, "Scale", "Pixels per cell and step:", 1, 1, 16
@@ -216,12 +95,12 @@ class Files:
                 self.export_png(path, scale)
 
     def export_data_dialog(self):
-        path = self.save_path("Export time-space data", "NumPy archive (*.npz)", "timespace.npz")
+        path = dialogs.save_path(self.window, "Export time-space data", "NumPy archive (*.npz)", "timespace.npz")
         if path:
             self.export_data(path)
 
     def export_series_dialog(self):
-        path = self.save_path("Export live series", "CSV (*.csv)", "series.csv")
+        path = dialogs.save_path(self.window, "Export live series", "CSV (*.csv)", "series.csv")
         if path:
             self.export_series(path)
 
@@ -230,29 +109,10 @@ class Files:
         w = self.window
         kind = "ring" if shown(w.ring_dock) else "timespace"
         time_now = self._video_state[0] if self._video_state is not None else w.controller.buffer.time
-        dialog = VideoOptions(w, time_now, kind)
+        dialog = dialogs.VideoOptions(w, time_now, kind)
         if dialog.exec() != QtWidgets.QDialog.DialogCode.Accepted:
             return None
         return dialog.values()
-
-    def video_path(self, kind: str) -> str | None:
-        """A save dialog for a video in the remembered folder: MP4 or GIF by the name's ending
-        (the chosen filter's when the name has neither); None if cancelled."""
-        w = self.window
-        folder = w.settings.value("export/folder", str(Path.home()))
-        path, chosen = QtWidgets.QFileDialog.getSaveFileName(
-            w,
-            "Export video",
-            str(Path(folder) / f"{kind}.mp4"),
-            ";;".join(VIDEO_FILTERS.values()),
-            options=QtWidgets.QFileDialog.Option.DontUseNativeDialog,
-        )
-        if not path:
-            return None
-        w.settings.setValue("export/folder", str(Path(path).parent))
-        if Path(path).suffix.lower() not in SUFFIXES:
-            path += next((s for s, f in VIDEO_FILTERS.items() if f == chosen), ".mp4")
-        return path
 
     def export_video_dialog(self):
         if self.video_job is not None:
@@ -267,7 +127,7 @@ class Files:
         self._video_state = None
         if options is None:
             return
-        path = self.video_path(options["kind"])
+        path = dialogs.video_path(self.window, options["kind"])
         if path:
             self.export_video(path, **options, state=state)
 
@@ -369,99 +229,6 @@ class Files:
             return
         title, filt, suffix = VIEW_EXPORTS[what]
         title = view.EXPORT_TITLES.get(what, title)
-        path = self.save_path(title, filt, (view.name or kind) + suffix)
+        path = dialogs.save_path(self.window, title, filt, (view.name or kind) + suffix)
         if path:
-            self._write(getattr(view, f"write_{what}"), path)
-
-    # -- saved sweeps and presets --------------------------------------------------------------
-    def open_sweep(self, path) -> bool:
-        """Show a saved sweep (asks first if one is computing); a broken file is refused."""
-        w = self.window
-        try:
-            result, meta = load_sweep(path, with_meta=True)
-        except FileFormatError as exc:
-            QtWidgets.QMessageBox.warning(w, "Cannot open", str(exc))
-            return False
-        try:
-            phase = phase_of_meta(meta, result)
-        except FileFormatError as exc:
-            QtWidgets.QMessageBox.warning(w, "Cannot open", f"{path}: {exc}")
-            return False
-        if not w.runs.may_replace():
-            return False
-        name = meta.get("name", Path(path).stem)
-        if phase is not None:  # a phase diagram (vdr-tca phase --save, or the tab's Save)
-            kind = Kind.PHASE
-            w.runs.give_way(kind)
-            w.phase_view.show_maps(PhaseMaps(phase, result), name)  # first: the controller redraws it
-            w.phase_dock.show_spec(phase)
-        else:
-            kind = meta.get("kind", Kind.FUNDAMENTAL)
-            kind = kind if kind in w.views else Kind.FUNDAMENTAL
-            w.runs.give_way(kind)  # a phase diagram computing was cancelled: its dock says so
-            w.sweep_dock.show_spec(result.spec, kind)
-        w.runs.dock(kind).show_opened(Path(path).name, int(result.completed.sum()), result.completed.size)
-        w.runs.show_opened(kind, result, name)
-        return True
-
-    def open_sweep_dialog(self):
-        path = self.open_path("Open saved sweep", "Saved sweep (*.npz)")
-        if path:
-            self.open_sweep(path)
-
-    def save_preset(self, path, what: str) -> bool:
-        """Save the Parameters dock (``what="live"``) or the Sweep dock (``"sweep"``) as a JSON
-        preset; the status bar says which, and what it holds. A bad field is shown in its dock."""
-        w = self.window
-        docks = {"live": w.params_dock, "sweep": w.sweep_dock}
-        if what not in docks:
-            raise ValueError(f"what must be 'live' or 'sweep', not {what!r}")
-        built = docks[what].validate()
-        if built is None:
-            docks[what].raise_()
-            return False
-        name = Path(path).stem
-        if what == "live":
-            p, transient, road = built
-            text = preset_text("live", params=p, transient=transient, name=name, road=road)
-            summary = f"the live parameters (K = {p.cells}, N = {p.vehicles}, seed {p.seed})"
-        else:
-            spec, kind = built
-            text = preset_text(kind, spec=spec, name=name)
-            summary = (
-                f"the sweep settings ({kind}: {len(spec.curves)} curve(s) × {len(spec.vehicles)} densities)"
-            )
-        if not self._write(_write_text, path, text):
-            return False
-        w.statusBar().showMessage(f"saved {summary} to {path}", 8000)
-        return True
-
-    def load_preset(self, path) -> bool:
-        """Read a preset; a broken or foreign file is refused with a message and changes nothing."""
-        w = self.window
-        try:
-            preset = read_preset_file(path)  # a regular file, size-capped, strictly checked
-        except FileFormatError as exc:  # its message starts with the path
-            QtWidgets.QMessageBox.warning(w, "Cannot load preset", str(exc))
-            return False
-        if preset["kind"] == "live":
-            w.tabs.setCurrentIndex(0)
-            w.params_dock.show_params(preset["params"], preset["transient"], preset["road"])
-            w.start_live(LiveConfig(preset["params"], preset["transient"], road=preset["road"]), run=w.autorun)
-            return True
-        if not w.runs.may_replace():
-            return False
-        w.sweep_dock.show_spec(preset["spec"], preset["kind"])
-        w.sweep_dock.raise_()
-        return w.runs.start(preset["spec"], preset["kind"], preset["name"])
-
-    def save_preset_dialog(self, what: str):
-        title = "Save live parameters as preset" if what == "live" else "Save sweep settings as preset"
-        path = self.save_path(title, "Preset (*.json)", f"{what}-preset.json")
-        if path:
-            self.save_preset(path, what)
-
-    def load_preset_dialog(self):
-        path = self.open_path("Load preset", "Preset (*.json)")
-        if path:
-            self.load_preset(path)
+            dialogs.written(self.window, getattr(view, f"write_{what}"), path)

@@ -6,7 +6,8 @@
 - the frames drawn from the live buffer (:class:`~vdrgui.window.frames.Frames`), into the canvas, the
   docks and the ring road (:class:`~vdrgui.docks.ring.RingDock`, tabbed with the inspector);
 - the actions, menus and toolbar from their tables (:mod:`vdrgui.window.menus`);
-- the file dialogs, exports, presets and saved sweeps (:class:`~vdrgui.window.files.Files`);
+- the exports (:class:`~vdrgui.window.files.Files`), the saved sweeps and presets
+  (:class:`~vdrgui.window.opening.Opening`), the dialogs and questions (:mod:`vdrgui.window.dialogs`);
 - the layout in QSettings and the docks' shares (:class:`~vdrgui.window.layout.WindowLayout`);
 - the runs by kind: which dock starts them and which tab shows them, the Compute setting
   (:class:`~vdrgui.window.runs.RunRouter`).
@@ -29,12 +30,13 @@ from ..widgets.tabs import ElidedLabel, FittingTabs
 from ..workers.detectors import DetectorController
 from ..workers.live import HISTORY_BUDGET_BYTES, LiveConfig, LiveController
 from ..workers.sweeps import SweepController
-from . import menus
+from . import dialogs, menus
 from .docks import DOCKS, TABS
 from .files import Files
 from .frames import Frames
 from .layout import WindowLayout, arrange_docks, open_settings
-from .runs import RunRouter, offer_this_computer
+from .opening import Opening
+from .runs import RunRouter
 
 #: The first thing a new user sees: the paper's Fig. 2 (a compact jam forms from free flow).
 DEFAULT_RUN = experiments.get("tx-normal").timespace[0]
@@ -58,16 +60,16 @@ class MainWindow(QtWidgets.QMainWindow):
         #: False for unattended runs (--screenshot): errors go to stderr instead of a dialog.
         self.interactive = True
         #: Asked before a running sweep is cancelled for a new one; tests replace it.
-        self.confirm_replace = lambda: self._ask_about_sweep(
-            "A sweep is still running. Cancel it and start the new one?"
+        self.confirm_replace = lambda: dialogs.ask_yes_no(
+            self, "A sweep is running", "A sweep is still running. Cancel it and start the new one?"
         )
         #: Asked before the window closes while a sweep computes (its runs would be lost).
-        self.confirm_close = lambda: self._ask_about_sweep(
-            "A sweep is still running; its results so far would be lost. Quit anyway?"
+        self.confirm_close = lambda: dialogs.ask_yes_no(
+            self, "A sweep is running", "A sweep is still running; its results so far would be lost. Quit anyway?"
         )
         #: Asked when the Compute setting (a Dask backend) cannot be used: ``text`` says why and
         #: where sweeps are set to run; True: switch Compute to this computer. Tests replace it.
-        self.offer_this_computer = lambda text: offer_this_computer(self, text)
+        self.offer_this_computer = lambda text: dialogs.offer_this_computer(self, text)
         self._closing = False  # the window is stopping its workers (closeEvent)
         self._initial = initial or LiveConfig(DEFAULT_RUN.params, DEFAULT_RUN.transient)
         self.controller = LiveController(
@@ -80,6 +82,7 @@ class MainWindow(QtWidgets.QMainWindow):
         #: diagram and the ring view go through it.
         self.detectors = DetectorController(self.controller, self)
         self.files = Files(self)
+        self.opening = Opening(self)
         self._build_centre()
         self._build_docks()
         self._build_status()
@@ -272,12 +275,6 @@ class MainWindow(QtWidgets.QMainWindow):
             QtWidgets.QMessageBox.warning(self, "VDR-TCA Explorer", message.splitlines()[0])
         else:
             sys.stderr.write(f"vdrgui: error: {message.splitlines()[0]}\n")
-
-    # -- sweeps ------------------------------------------------------------------------------
-    def _ask_about_sweep(self, question: str) -> bool:
-        """Yes or No to ``question`` about the running sweep."""
-        answer = QtWidgets.QMessageBox.question(self, "A sweep is running", question)
-        return answer == QtWidgets.QMessageBox.StandardButton.Yes
 
     def _reset_refused(self, text: str) -> None:
         self.params_dock.raise_()  # where the reasons are

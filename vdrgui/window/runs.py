@@ -16,8 +16,6 @@ import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from PySide6 import QtWidgets
-
 from engine import Kind
 from engine.kinds import SWEEP_KINDS
 
@@ -233,13 +231,3 @@ class RunRouter:
                         f"The scheduler cannot be reached: {message.splitlines()[0]}."
                     )
                 )
-
-
-def offer_this_computer(parent, text: str) -> bool:
-    """Ask whether to run on this computer instead (``text`` says why); True: yes."""
-    box = QtWidgets.QMessageBox(QtWidgets.QMessageBox.Icon.Warning, "VDR-TCA Explorer", text, parent=parent)
-    here = box.addButton("Run on this computer", QtWidgets.QMessageBox.ButtonRole.AcceptRole)
-    box.addButton("Keep the setting", QtWidgets.QMessageBox.ButtonRole.RejectRole)
-    box.setDefaultButton(here)
-    box.exec()
-    return box.clickedButton() is here
