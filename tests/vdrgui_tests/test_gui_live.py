@@ -425,3 +425,25 @@ def test_a_ring_not_divisible_by_ten_resets_live_after_a_transient(qtbot):
     win.controller.step(10)
     qtbot.waitUntil(lambda: win.controller.buffer.time == 60, timeout=20_000)
     win.close()
+
+
+def test_the_worker_takes_its_commands_by_name_and_refuses_others(qtbot):
+    """Each command of COMMANDS is a method of the worker; before the first reset only those of
+    BEFORE_RESET act (a "run" is dropped); an unknown name is an error (the worker says it in
+    ``failed`` and goes on)."""
+    from vdrgui.workers.buffer import LiveBuffer
+    from vdrgui.workers.live import BEFORE_RESET, COMMANDS, LiveWorker
+
+    worker = LiveWorker(LiveBuffer())
+    assert BEFORE_RESET < COMMANDS and all(callable(getattr(worker, f"_cmd_{name}")) for name in COMMANDS)
+    worker._dispatch("run")  # no simulation yet: nothing to run
+    assert not worker._running
+    worker._dispatch("rate", 40.0)
+    assert worker.pacer.rate == 40.0
+    with pytest.raises(ValueError, match="unknown live command 'jump'"):
+        worker._dispatch("jump", 3)
+    worker._dispatch("reset", LiveConfig(ModelParameters.create(50, vehicles=5, seed=1)))
+    worker._dispatch("step", 3)
+    assert worker.buffer.time == 3
+    with pytest.raises(ValueError, match="unknown live command"):
+        worker._dispatch("stop")  # "stop" ends the loop in work(); it is no command to carry out

@@ -37,6 +37,12 @@ REWIND_STEPS = 1000
 #: Memory the live display keeps for the diagram's history by default (``vdrgui --history-mb``).
 HISTORY_BUDGET_BYTES = 64 << 20
 
+#: The commands the live worker takes from its queue, each a method ``LiveWorker._cmd_<name>``
+#: ("stop", which ends its loop, besides); :data:`BEFORE_RESET`: those it carries out before its
+#: first reset too (the others need a simulation).
+COMMANDS = frozenset({"rate", "detectors", "reset", "run", "pause", "step", "back", "noise", "state"})
+BEFORE_RESET = frozenset({"rate", "detectors", "reset"})
+
 
 def history_rows_for(cells: int, budget_bytes: int = HISTORY_BUDGET_BYTES, wanted: int = 20_000) -> int:
     """Rows of time-space history the display keeps for a lattice of ``cells`` cells."""
@@ -146,7 +152,7 @@ class LiveWorker(Job):
                         self.pacer.ran(n)
                 if self._running and self._steps_to_ramp_end() == 0:
                     self._ramp_end = None
-                    self._dispatch("pause")
+                    self._cmd_pause()
                     p = self._sim.params.ramp.slowdown_probability(self._sim.time)
                     self.notice.emit(f"The p ramp ended at t = {self._sim.time} (p = {p:g}): paused. Run goes on at p = {p:g}.")
             except Exception as exc:
@@ -256,77 +262,86 @@ class LiveWorker(Job):
             self.noise_changed.emit(self._sim.params)
 
     def _dispatch(self, name, *args):
-        if name == "rate":  # also before the first reset: the rate shown is the rate run
-            self.pacer.set_rate(args[0])
-        elif name == "detectors":
-            (spec,) = args
-            if self._sim is None:
-                self._spec = spec  # attached at the first reset
-            else:
-                self._attach_detectors(spec)
-        elif name == "reset":
-            (config,) = args
-            self._reset(config)
-        elif self._sim is None:
+        """Carry out the command ``name`` (one of :data:`COMMANDS`: its method ``_cmd_<name>``);
+        before the first reset only those of :data:`BEFORE_RESET` (the others wait for a
+        simulation and are dropped). An unknown name is an error."""
+        if name not in COMMANDS:
+            raise ValueError(f"unknown live command {name!r}")
+        if self._sim is None and name not in BEFORE_RESET:
             return
-        elif name == "run":
-            if self._ramp_end is not None and self._sim.time >= self._ramp_end:
-                self._ramp_end = None  # run on past a ramp's end when asked to
-            self._running = True
-            self.running_changed.emit(True)
-        elif name == "pause":
-            if self._running:
-                self._running = False
-                self.running_changed.emit(False)
-                self._record_last_step()
-                self.stepped.emit(self._sim.time)
-        elif name == "step":
-            (n,) = args
-            if self._running:
-                self._running = False
-                self.running_changed.emit(False)
-            left = n
-            while left > 1:
-                m = min(left - 1, self._max_chunk())
-                self._advance(m)
-                left -= m
-            self._advance(1, detailed=True)
-            self.stepped.emit(self._sim.time)
-        elif name == "back":
-            (n,) = args
-            if self._running:
-                self._running = False
-                self.running_changed.emit(False)
-            possible = self._sim.time - self._sim.earliest_rewind_time
-            if n > possible:
-                self.notice.emit(
-                    f"Back {n}: the model can go back exactly as far as t = "
-                    f"{self._sim.earliest_rewind_time} (it keeps at most the last {REWIND_STEPS} steps); "
-                    f"went back {possible}."
-                )
-            self._sim.step_back(n)
-            self._restart_local()
-            self.buffer.truncate(self._sim.time, self._sim.positions, self._sim.speeds)
+        getattr(self, f"_cmd_{name}")(*args)
+
+    def _cmd_rate(self, steps_per_second):
+        self.pacer.set_rate(steps_per_second)  # also before the first reset: the rate shown is the rate run
+
+    def _cmd_detectors(self, spec):
+        if self._sim is None:
+            self._spec = spec  # attached at the first reset
+        else:
+            self._attach_detectors(spec)
+
+    def _cmd_reset(self, config):
+        self._reset(config)
+
+    def _cmd_run(self):
+        if self._ramp_end is not None and self._sim.time >= self._ramp_end:
+            self._ramp_end = None  # run on past a ramp's end when asked to
+        self._running = True
+        self.running_changed.emit(True)
+
+    def _cmd_pause(self):
+        if self._running:
+            self._running = False
+            self.running_changed.emit(False)
             self._record_last_step()
             self.stepped.emit(self._sim.time)
-        elif name == "noise":
-            (changes,) = args
-            self._sim.set_noise(**changes)
-        elif name == "state":
-            positions, speeds = args
-            self._sim.set_state(positions, speeds)
-            self._restart_local()
-            sim = self._sim
-            self.buffer.reset(
-                sim.params,
-                self.buffer.ring.shape[0],
-                sim.time,
-                sim.configuration(),
-                sim.positions,
-                sim.speeds,
+
+    def _cmd_step(self, n):
+        if self._running:
+            self._running = False
+            self.running_changed.emit(False)
+        left = n
+        while left > 1:
+            m = min(left - 1, self._max_chunk())
+            self._advance(m)
+            left -= m
+        self._advance(1, detailed=True)
+        self.stepped.emit(self._sim.time)
+
+    def _cmd_back(self, n):
+        if self._running:
+            self._running = False
+            self.running_changed.emit(False)
+        possible = self._sim.time - self._sim.earliest_rewind_time
+        if n > possible:
+            self.notice.emit(
+                f"Back {n}: the model can go back exactly as far as t = "
+                f"{self._sim.earliest_rewind_time} (it keeps at most the last {REWIND_STEPS} steps); "
+                f"went back {possible}."
             )
-            self._attach_history()
-            self.stepped.emit(sim.time)
+        self._sim.step_back(n)
+        self._restart_local()
+        self.buffer.truncate(self._sim.time, self._sim.positions, self._sim.speeds)
+        self._record_last_step()
+        self.stepped.emit(self._sim.time)
+
+    def _cmd_noise(self, changes):
+        self._sim.set_noise(**changes)
+
+    def _cmd_state(self, positions, speeds):
+        self._sim.set_state(positions, speeds)
+        self._restart_local()
+        sim = self._sim
+        self.buffer.reset(
+            sim.params,
+            self.buffer.ring.shape[0],
+            sim.time,
+            sim.configuration(),
+            sim.positions,
+            sim.speeds,
+        )
+        self._attach_history()
+        self.stepped.emit(sim.time)
 
     def _reset(self, config: LiveConfig):
         self._running = False
