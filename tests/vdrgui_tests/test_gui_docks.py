@@ -340,7 +340,8 @@ def test_a_refused_density_is_kept_when_the_focus_passes_through_n(qtbot, window
 
 def test_the_window_is_built_from_its_tables(window):
     """Every dock and tab is a row of vdrgui.window.docks (objectName, title, side, tabs, the View
-    menu); a dock added to the window without a row, or a row without its dock, fails here."""
+    menu: the docks set none of them themselves); a dock added to the window without a row, or a
+    row without its dock, fails here."""
     from vdrgui.window.docks import DOCKS, TABS, dock_named
 
     docks = window.findChildren(QtWidgets.QDockWidget)

@@ -56,8 +56,7 @@ class DetectorDock(Dock):
 
     def __init__(self, controller, parent=None):
         """``controller``: the :class:`~vdrgui.workers.detectors.DetectorController`."""
-        super().__init__("Detectors", parent)
-        self.setObjectName("detectorDock")
+        super().__init__(parent)
         self.controller = controller
         self.real_units = False
         body = QtWidgets.QWidget(objectName="detectorBody")

@@ -48,9 +48,8 @@ class FormDock(Dock):
     #: The field a refusal that no field answers for is shown under.
     FALLBACK = "cells"
 
-    def __init__(self, title: str, form: str, prefix: str, parent=None):
-        super().__init__(title, parent)
-        self.setObjectName(f"{prefix}Dock")
+    def __init__(self, form: str, prefix: str, parent=None):
+        super().__init__(parent)
         self._form_name = form
         body = QtWidgets.QWidget()
         self._rows = QtWidgets.QVBoxLayout(body)

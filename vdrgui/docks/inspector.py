@@ -447,8 +447,7 @@ class InspectorDock(Dock):
     ALWAYS_SHOWN = 5
 
     def __init__(self, parent=None):
-        super().__init__("Lattice inspector", parent)
-        self.setObjectName("inspectorDock")
+        super().__init__(parent)
         body = QtWidgets.QWidget()
         body.setObjectName("inspectorBody")
         lay = QtWidgets.QVBoxLayout(body)

@@ -35,8 +35,7 @@ class ParameterDock(Dock):
     def __init__(self, parent=None, live_params=lambda: None):
         """``live_params()``: the parameters the live model runs with now (the live controller's,
         the one copy of them), or None before the first reset."""
-        super().__init__("Parameters", parent)
-        self.setObjectName("parameterDock")
+        super().__init__(parent)
         body = QtWidgets.QWidget()
         self.form = QtWidgets.QFormLayout(body)
         self.form.setFieldGrowthPolicy(QtWidgets.QFormLayout.FieldGrowthPolicy.AllNonFixedFieldsGrow)

@@ -56,7 +56,7 @@ class PhaseDock(FormDock):
 
     def __init__(self, parent=None):
         # "Phase", not "Phase diagram": the four docks' tabs fit the left side of a small screen.
-        super().__init__("Phase", "phase", "phase", parent)
+        super().__init__("phase", "phase", parent)
 
     def _parts(self):
         """The fields read and checked, as PhaseSpec's parts: (base, vehicles, x, y, measurement,

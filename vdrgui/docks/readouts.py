@@ -100,8 +100,7 @@ class ReadoutDock(Dock):
     STEP_SAMPLES = ("0000000000",)  # the step, up to 10^10, across the now and mean columns
 
     def __init__(self, parent=None):
-        super().__init__("Readouts", parent)
-        self.setObjectName("readoutDock")
+        super().__init__(parent)
         body = QtWidgets.QWidget()
         body.setObjectName("readoutBody")
         lay = QtWidgets.QVBoxLayout(body)

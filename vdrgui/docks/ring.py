@@ -260,8 +260,7 @@ class RingDock(Dock):
     """The ring road view in a dock, with a line on how to read it."""
 
     def __init__(self, parent=None):
-        super().__init__("Ring road", parent)
-        self.setObjectName("ringDock")
+        super().__init__(parent)
         body = QtWidgets.QWidget()
         lay = QtWidgets.QVBoxLayout(body)
         lay.setContentsMargins(2, 2, 2, 2)

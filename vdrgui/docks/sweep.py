@@ -36,7 +36,7 @@ class SweepDock(FormDock):
     start_requested = QtCore.Signal(object, str)
 
     def __init__(self, parent=None, settings=None):
-        super().__init__("Sweep", "sweep", "sweep", parent)
+        super().__init__("sweep", "sweep", parent)
         # An order-parameter sweep shows M1 and M2 only: by default it skips the distributions.
         self.fields["kind"].currentIndexChanged.connect(
             lambda: self.inputs.show("distributions", self.value("kind") != Kind.ORDER)

@@ -2,8 +2,8 @@
 
 A dock's row (:class:`DockRow`) names the window attribute it is kept in, how it is made from the
 window, its objectName and title, the side it docks at on a first launch (and View → Reset
-layout), the dock it is tabbed behind there, and whether the View menu lists it. The window
-builds its docks from :data:`DOCKS` (:class:`~vdrgui.window.mainwindow.MainWindow`), the layout
+layout), the dock it is tabbed behind there, and whether the View menu lists it (a dock sets
+neither its objectName nor its title itself: the window gives it its row's). The window builds its docks from :data:`DOCKS` (:class:`~vdrgui.window.mainwindow.MainWindow`), the layout
 arranges and sizes them (:mod:`vdrgui.window.layout`), the View menu lists them
 (:mod:`vdrgui.window.menus`), and the display tests raise each in turn. A tab's row
 (:class:`TabRow`) names its key (a kind of run, for the tabs that show runs), how it is made, its
