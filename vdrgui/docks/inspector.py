@@ -12,7 +12,7 @@ from engine import models
 from engine.render.palette import EMPTY, speed_colors
 from engine.simulation import case_label
 
-from ..widgets.fields import Dock, DockScrollArea, hold_wrapped_height
+from ..widgets.fields import Dock, DockScrollArea, dock_body, hold_wrapped_height
 
 CASE_TEXT = {
     "1": "case 1: stopped inside a jam (v = 0, g = 0): stays at 0",
@@ -448,11 +448,7 @@ class InspectorDock(Dock):
 
     def __init__(self, parent=None):
         super().__init__(parent)
-        body = QtWidgets.QWidget()
-        body.setObjectName("inspectorBody")
-        lay = QtWidgets.QVBoxLayout(body)
-        lay.setContentsMargins(6, 6, 6, 6)
-        lay.setSpacing(4)
+        body, lay = dock_body("inspectorBody", 6)
         self.heading = QtWidgets.QLabel("Pause or step to inspect the last step.")
         self.heading.setObjectName("inspectorHeading")
         self.heading.setToolTip(self.CLICK)

@@ -12,7 +12,7 @@ from engine import units
 
 from ..plots.axes import nice_ticks, settle_view
 from ..plots.style import plain_axis
-from ..widgets.fields import Dock, DockScrollArea
+from ..widgets.fields import Dock, DockScrollArea, dock_body
 
 
 class ChartAxis(pg.AxisItem):
@@ -101,11 +101,7 @@ class ReadoutDock(Dock):
 
     def __init__(self, parent=None):
         super().__init__(parent)
-        body = QtWidgets.QWidget()
-        body.setObjectName("readoutBody")
-        lay = QtWidgets.QVBoxLayout(body)
-        lay.setContentsMargins(4, 4, 4, 4)
-        lay.setSpacing(4)
+        body, lay = dock_body("readoutBody", 4)
         grid = QtWidgets.QGridLayout()
         grid.setHorizontalSpacing(6)
         grid.setVerticalSpacing(2)

@@ -168,6 +168,18 @@ class Dock(QtWidgets.QDockWidget):
             self.width_before_window = (window, event.oldSize().width())
 
 
+def dock_body(name: str, margin: int) -> tuple[QtWidgets.QWidget, QtWidgets.QVBoxLayout]:
+    """The contents of a dock that stacks its parts in a column: a widget named ``name``, and its
+    column (``margin`` pixels round it, 4 between parts). Filled, it goes into the dock in a
+    :class:`DockScrollArea`."""
+    body = QtWidgets.QWidget()
+    body.setObjectName(name)
+    lay = QtWidgets.QVBoxLayout(body)
+    lay.setContentsMargins(margin, margin, margin, margin)
+    lay.setSpacing(4)
+    return body, lay
+
+
 class DockScrollArea(QtWidgets.QScrollArea):
     """A dock's contents: scrolled vertically when the dock is short, never across.
 
