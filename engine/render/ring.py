@@ -210,7 +210,8 @@ def _font(size: int):
 
 def text_lines(text: str, width: float, size: int) -> list[str]:
     """``text`` in lines no wider than ``width`` pixels at ``size``, broken where it has two
-    spaces (between the parameters of a :func:`caption`), a part too long on its own kept whole."""
+    spaces (between the parameters of a caption, engine.files.video.caption), a part too long on
+    its own kept whole."""
     font, lines = _font(size), []
     for part in text.split("  "):
         if lines and font.getlength(lines[-1] + "  " + part, mode="1") <= width:  # as draw_text draws
