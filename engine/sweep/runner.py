@@ -17,8 +17,8 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 from engine.measure.detectors import DetectorSpec
 from engine.runs import Cancelled, run
 from engine.schema import ParameterError
-from engine.sweep.result import PointResult, SweepResult
 from engine.sweep import words
+from engine.sweep.result import PointResult, SweepResult
 from engine.sweep.spec import PointTask, SweepSpec, run_order
 
 
