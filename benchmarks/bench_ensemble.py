@@ -41,9 +41,15 @@ def kernel_rates(p0, p, steps, repeats):
     lanes = _lanes(p0, p)
     vehicles = sum(x.vehicles for x in lanes)
     cases = {
-        "ensemble, no observables": lambda: words.run_sums(lanes, Measurement(steps, 1, distributions=False), 1),
-        "ensemble, its observables": lambda: words.run_sums(lanes, Measurement(0, steps, distributions=False), 1),
-        "scalar, the same observables": lambda: [run(x, Measurement(0, steps, distributions=False)) for x in lanes],
+        "ensemble, no observables": lambda: words.run_sums(
+            lanes, Measurement(steps, 1, distributions=False), 1
+        ),
+        "ensemble, its observables": lambda: words.run_sums(
+            lanes, Measurement(0, steps, distributions=False), 1
+        ),
+        "scalar, the same observables": lambda: [
+            run(x, Measurement(0, steps, distributions=False)) for x in lanes
+        ],
         "scalar, every observable": lambda: [run(x, Measurement(0, steps)) for x in lanes],
     }
     for f in cases.values():  # compiled or loaded
@@ -86,13 +92,17 @@ def main(argv=None):
         print(f"  p0 = {p0}, p = {p}:")
         scalar = rates["scalar, the same observables"][1]
         for name, (cells, updates) in rates.items():
-            print(f"    {name:30s} {cells / 1e9:6.2f}e9 cell-lanes/s  {updates / 1e9:5.2f}e9 vehicle-updates/s  {updates / scalar:5.2f}x")
+            print(
+                f"    {name:30s} {cells / 1e9:6.2f}e9 cell-lanes/s  {updates / 1e9:5.2f}e9 vehicle-updates/s  {updates / scalar:5.2f}x"
+            )
     print("the normal case's fundamental diagram, 100 densities, 2 threads, flow/speed/stopped/M1/M2:")
     sweep_steps = 2000 if args.quick else 10_000
     times = sweep_times(sweep_steps)
     for (replicas, kernel), dt in times.items():
         print(f"  {replicas:2d} replica(s), {kernel:8s} kernel, T = {sweep_steps}: {dt:6.2f} s")
-    print(f"  64 replicas on the ensemble kernel / 1 replica on the scalar: {times[(64, 'ensemble')] / times[(1, 'scalar')]:.2f}x")
+    print(
+        f"  64 replicas on the ensemble kernel / 1 replica on the scalar: {times[(64, 'ensemble')] / times[(1, 'scalar')]:.2f}x"
+    )
 
 
 if __name__ == "__main__":

@@ -87,7 +87,7 @@ def rates() -> dict:
     for seq in sequences:
         for rate in seq:
             select(win, rate)
-            wait(1.0)
+            wait(0.5)  # a user's pause between two choices
         wait(0.5)  # the chunk in flight when the rate last changed
         out.append({"sequence": seq, "selected": seq[-1], "measured": measure(win)})
     win.close()
@@ -155,11 +155,13 @@ def wheel() -> dict:
         seen = {"start": name, "top": bar.value(), "under": [QtWidgets.QApplication.widgetAt(centre).objectName()]}
         for button in ("5", "4"):  # X's wheel down, then up
             for _ in range(12):
+                at = bar.value()
                 subprocess.run(["xdotool", "click", button], check=True)
-                wait(0.15)
+                wait(0.15, lambda at=at: bar.value() != at)  # until the dock scrolled (not at its end)
                 seen["under"].append(QtWidgets.QApplication.widgetAt(centre).objectName())
             seen["bottom" if button == "5" else "end"] = bar.value()
         passes.append(seen)
+    wait(0.3)  # any wheel event still on its way reaches the dock before the values are read
     after = values()
     win.close()
     return {

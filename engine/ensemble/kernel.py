@@ -33,9 +33,9 @@ Measurements (the window's, per lane; the flow needs no count per cell at all):
   sum_i v_i(t) = S(t) - S(t-1) + K C_0(t), S the sum of the positions (the driver takes S at the
   window's start and end). The M2 segments' counts n_l are carried by the crossings of their
   boundaries, so M2's numerator sum_l (L n_l - N)^2 is exact in every step.
-- the stopped vehicles (X_0) and the zero gaps before the move (plane 0 AND NOT G_1: M1 of the
-  step before) are added into bit-sliced counters (``counts[q, j]``: bit j of every lane's
-  count, ripple carry).
+- the stopped vehicles (X_0) and the zero gaps before the move (plane 0 AND G_1's complement: M1
+  of the step before) are added into bit-sliced counts (``counts[q, j]``: bit j of every lane's
+  count; carry-save adders over eight words, then a ripple carry).
 
 The kernel assumes validated input (engine.ensemble.words builds it). It reads the step keys
 from engine.kernels.vdr: after changing them, clear Numba's cache (``find . -name '*.nbi'
@@ -44,11 +44,16 @@ from engine.kernels.vdr: after changing them, clear Numba's cache (``find . -nam
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 from numba import njit, types
 from numba.extending import intrinsic
 
-from engine.kernels.vdr import _add, _as_uint32, _mul, _shr, _xor, step_keys
+from engine.kernels.vdr import _add, _and, _as_uint32, _mul, _shr, _xor, step_keys
+
+if sys.byteorder != "little":  # the noise pass reads a word's two halves in memory order
+    raise ImportError("the ensemble kernel needs a little-endian machine")
 
 LANES = 64
 #: Bits of a lane's R3 draw: p' is taken on a grid of 2**-16 (ceil(p' 2**16) / 2**16).
@@ -105,10 +110,9 @@ def word_of_draws(key, t, c):
 
 
 @njit(nogil=True, cache=True, inline="always")
-def _count(counts, q, word):
-    """Add one to the bit-sliced count of row ``q`` of every lane set in ``word``."""
+def _count(counts, q, j, word):
+    """Add 2**j to the bit-sliced count of row ``q`` of every lane set in ``word``."""
     carry = word
-    j = 0
     while carry:
         low = counts[q, j] & carry
         counts[q, j] ^= carry
@@ -122,20 +126,39 @@ BLOCK = 256
 
 
 @njit(nogil=True, cache=True)
-def _noise(masks, rand, a, n, k1, k2, thr, lowbit):
-    """masks[lev, i] = the fire mask of noise level lev at cell a + i, i < n: the carry of U + T."""
+def _noise(masks, rand, a, n, k1, k2, thr, kinds, lowbit):
+    """masks[lev, i] = the fire mask of noise level lev at cell a + i, i < n: the carry of U + T,
+    one AND (OR) per bit where every lane's threshold bit is 0 (1), the majority where they differ."""
     nlevels = thr.shape[0]
     masks[:, :n] = 0
+    halves = rand.view(np.uint32)  # word i = halves 2i (low) and 2i + 1 (high), little-endian
+    base = _as_uint32(np.uint64(2 * NOISE_BITS) * np.uint64(a))
     for b in range(lowbit, NOISE_BITS):
-        for i in range(n):
-            rand[i] = random_word(a + i, b, k1, k2)
+        first = _add(base, np.uint32(2 * b))
+        for h in range(2 * n):  # random_word(a + i, b) for every i, as 2n 32-bit hashes in a row
+            x = _add(
+                first,
+                _add(
+                    _mul(_shr(np.uint32(h), np.uint32(1)), np.uint32(2 * NOISE_BITS)),
+                    _and(np.uint32(h), np.uint32(1)),
+                ),
+            )
+            halves[h] = _hash32(x, k1, k2)
         for lev in range(nlevels):
-            t = thr[lev, b]
             row = masks[lev]
-            for i in range(n):
-                m = row[i]
-                u = rand[i]
-                row[i] = (m & u) | (t & (m | u))
+            kind = kinds[lev, b]
+            if kind == BIT_ZERO:
+                for i in range(n):
+                    row[i] &= rand[i]
+            elif kind == BIT_ONE:
+                for i in range(n):
+                    row[i] |= rand[i]
+            else:
+                t = thr[lev, b]
+                for i in range(n):
+                    m = row[i]
+                    u = rand[i]
+                    row[i] = (m & u) | (t & (m | u))
     for lev in range(nlevels):
         always = thr[lev, NOISE_BITS]
         row = masks[lev]
@@ -144,44 +167,86 @@ def _noise(masks, rand, a, n, k1, k2, thr, lowbit):
 
 
 @njit(nogil=True, cache=True)
+def _count_words(counts, q, words, n):
+    """Add words[0 .. n - 1] into the bit-sliced count of row ``q``: carry-save adders sum eight
+    words at a time into ones, twos and fours (five operations per pair), and only the eights
+    ripple into the count."""
+    ones = twos = fours = np.uint64(0)
+    i = 0
+    while i + 8 <= n:
+        u = ones ^ words[i]
+        twos_a = (ones & words[i]) | (u & words[i + 1])
+        ones = u ^ words[i + 1]
+        u = ones ^ words[i + 2]
+        twos_b = (ones & words[i + 2]) | (u & words[i + 3])
+        ones = u ^ words[i + 3]
+        u = twos ^ twos_a
+        fours_a = (twos & twos_a) | (u & twos_b)
+        twos = u ^ twos_b
+        u = ones ^ words[i + 4]
+        twos_a = (ones & words[i + 4]) | (u & words[i + 5])
+        ones = u ^ words[i + 5]
+        u = ones ^ words[i + 6]
+        twos_b = (ones & words[i + 6]) | (u & words[i + 7])
+        ones = u ^ words[i + 7]
+        u = twos ^ twos_a
+        fours_b = (twos & twos_a) | (u & twos_b)
+        twos = u ^ twos_b
+        u = fours ^ fours_a
+        eights = (fours & fours_a) | (u & fours_b)
+        fours = u ^ fours_b
+        _count(counts, q, 3, eights)
+        i += 8
+    while i < n:
+        _count(counts, q, 0, words[i])
+        i += 1
+    _count(counts, q, 0, ones)
+    _count(counts, q, 1, twos)
+    _count(counts, q, 2, fours)
+
+
+@njit(nogil=True, cache=True)
 def _rules(planes, new, masks, fire, gap, r2, a, n, level, vmax):
     """R1-R3 at cells a .. a + n - 1: new[j, vmax + i] = [v >= j] after R3 of the vehicle at a + i
-    (new[0]: the occupied cells)."""
-    occ = planes[0]
+    (new[0]: the occupied cells). (Every loop runs over views from index 0, which LLVM vectorises;
+    an offset index would be wrapped, as a negative one, at every access.)"""
+    occ = planes[0, a : a + n + vmax + 1]
     # R1: each vehicle's fire mask is its previous speed's level's.
     for v in range(vmax + 1):
         lev = masks[level[v]]
-        here = planes[v]
+        here = planes[v, a : a + n]
         if v < vmax:
-            above = planes[v + 1]
+            above = planes[v + 1, a : a + n]
             if v == 0:
                 for i in range(n):
-                    fire[i] = here[a + i] & ~above[a + i] & lev[i]
+                    fire[i] = here[i] & ~above[i] & lev[i]
             else:
                 for i in range(n):
-                    fire[i] |= here[a + i] & ~above[a + i] & lev[i]
+                    fire[i] |= here[i] & ~above[i] & lev[i]
         else:
             for i in range(n):
-                fire[i] |= here[a + i] & lev[i]
-    prev = new[0]
+                fire[i] |= here[i] & lev[i]
+    prev = new[0, vmax : vmax + n]
+    ahead = occ[1:]
     for i in range(n):
-        o = occ[a + i]
-        prev[vmax + i] = o
-        g = ~occ[a + i + 1]
+        o = occ[i]
+        prev[i] = o
+        g = ~ahead[i]
         gap[i] = g
         r2[i] = o & g  # R2's [v >= 1]
     for j in range(1, vmax):
-        row = new[j]
-        plane = planes[j]
+        row = new[j, vmax : vmax + n]
+        plane = planes[j, a : a + n]
+        ahead = occ[j + 1 :]
         for i in range(n):
-            g = gap[i] & ~occ[a + i + j + 1]  # G_(j + 1)
+            g = gap[i] & ~ahead[i]  # G_(j + 1)
             gap[i] = g
-            nxt = plane[a + i] & g  # R2's [v >= j + 1]
-            row[vmax + i] = nxt | (r2[i] & ~fire[i])  # R3's [v >= j]
+            nxt = plane[i] & g  # R2's [v >= j + 1]
+            row[i] = nxt | (r2[i] & ~fire[i])  # R3's [v >= j]
             r2[i] = nxt
-    row = new[vmax]
+    row = new[vmax, vmax : vmax + n]
     for i in range(n):
-        row[vmax + i] = r2[i] & ~fire[i]
+        row[i] = r2[i] & ~fire[i]
 
 
 @njit(nogil=True, cache=True)
@@ -189,18 +254,17 @@ def _move(planes, new, a, n, vmax):
     """R4 for the cells a .. a + n - 1 of the new state: plane j at cell c is the OR over speeds
     v >= j of the vehicles of exact speed v at cell c - v (new[., vmax + i - v]; its first vmax
     columns hold the block before's last cells), built from plane vmax down."""
-    top = planes[vmax]
-    fast = new[vmax]
+    top = planes[vmax, a : a + n]
+    fast = new[vmax, :n]
     for i in range(n):
-        top[a + i] = fast[i]
+        top[i] = fast[i]
     for j in range(vmax - 1, -1, -1):
-        out = planes[j]
-        above = planes[j + 1]
-        here = new[j]
-        faster = new[j + 1]
+        out = planes[j, a : a + n]
+        above = planes[j + 1, a : a + n]
+        here = new[j, vmax - j : vmax - j + n]
+        faster = new[j + 1, vmax - j : vmax - j + n]
         for i in range(n):
-            col = vmax + i - j
-            out[a + i] = above[a + i] | (here[col] & ~faster[col])
+            out[i] = above[i] | (here[i] & ~faster[i])
 
 
 @njit(nogil=True, cache=True)
@@ -237,7 +301,7 @@ def steps(
     thr : uint64[levels, NOISE_BITS + 1]
         Bit plane b of every lane's threshold T of each noise level (row NOISE_BITS: T = 2**16);
         ``lowbit`` the lowest bit set in any; ``level[v]`` the level of previous speed v.
-        (``kinds`` says which planes are all zeros or ones; unused by this version.)
+        ``kinds`` (int64, same shape) says which planes are all zeros, all ones or mixed.
     measure : bool
         Measure every step of the call: ``crossings0[r]`` (lane r's crossings of boundary 0),
         ``m2[r]`` (the sum of M2's numerator), ``counts`` (stopped vehicles; zero gaps before the
@@ -263,17 +327,21 @@ def steps(
         for a in range(0, ncells, BLOCK):
             n = min(BLOCK, ncells - a)
             if lowbit < NOISE_BITS:
-                _noise(masks, rand, a, n, k1, k2, thr, lowbit)
+                _noise(masks, rand, a, n, k1, k2, thr, kinds, lowbit)
             else:
                 for lev in range(nlevels):
                     masks[lev, :n] = thr[lev, NOISE_BITS]
             _rules(planes, new, masks, fire, gap, r2, a, n, level, vmax)
             if measure:
                 occ = planes[0]
+                here, moving = new[0], new[1]
                 for i in range(n):
-                    _count(counts, COUNT_STOPPED, new[0, vmax + i] & ~new[1, vmax + i])
-                    if count_zeros:
-                        _count(counts, COUNT_ZERO_GAP, occ[a + i] & occ[a + i + 1])
+                    rand[i] = here[vmax + i] & ~moving[vmax + i]
+                _count_words(counts, COUNT_STOPPED, rand, n)
+                if count_zeros:
+                    for i in range(n):
+                        rand[i] = occ[a + i] & occ[a + i + 1]
+                    _count_words(counts, COUNT_ZERO_GAP, rand, n)
             # In place: no cell of this block is read again but through plane 0's mirror.
             _move(planes, new, a, n, vmax)
             for j in range(vmax + 1):  # the block's last vmax cells, for the next block

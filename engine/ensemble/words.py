@@ -127,7 +127,13 @@ SUMS = ("travelled", "stopped", "zero_gaps", "m2")
 CHUNK_CELL_LANES = 1 << 28
 
 
-def run_sums(lanes: Sequence[ModelParameters], measurement: Measurement, word_seed: int, should_stop=None, on_chunk=None):
+def run_sums(
+    lanes: Sequence[ModelParameters],
+    measurement: Measurement,
+    word_seed: int,
+    should_stop=None,
+    on_chunk=None,
+):
     """Run ``lanes`` (1 to 64 runs of one K and vmax) in one word: the window's sums
     (int64[len(SUMS), len(lanes)]) and the planes of the end state; None when ``should_stop()``
     said so between two kernel calls. ``on_chunk(work)`` is told the vehicle-updates of each call.
@@ -215,7 +221,11 @@ def unpack(planes: np.ndarray, cells: int, lane: int) -> tuple[np.ndarray, np.nd
 
 
 def run_word(
-    lanes: Sequence[ModelParameters], measurement: Measurement, word_seed: int, should_stop=None, on_chunk=None
+    lanes: Sequence[ModelParameters],
+    measurement: Measurement,
+    word_seed: int,
+    should_stop=None,
+    on_chunk=None,
 ) -> list[Summary] | None:
     """:func:`run_sums` as each lane's summary (lane r's at index r), through the scalar runs' Tally."""
     done = run_sums(lanes, measurement, word_seed, should_stop, on_chunk)

@@ -50,7 +50,11 @@ class WordTask:
 
 def fits(task: PointTask) -> bool:
     """Whether the ensemble kernel runs ``task``."""
-    return task.road is None and task.local_tiles is None and ensemble.refusal(task.params, task.measurement) is None
+    return (
+        task.road is None
+        and task.local_tiles is None
+        and ensemble.refusal(task.params, task.measurement) is None
+    )
 
 
 def pack(tasks: Sequence[PointTask], root_seed: int) -> tuple[list[WordTask], list[PointTask]]:
@@ -77,4 +81,7 @@ def run_word(word: WordTask, should_stop=None, on_chunk=None) -> list[PointResul
     summaries = ensemble.run_word(lanes, word.tasks[0].measurement, word.seed, should_stop, on_chunk)
     if summaries is None:
         raise Cancelled
-    return [PointResult(t.curve, t.point, t.replica, t.params, s) for t, s in zip(word.tasks, summaries, strict=True)]
+    return [
+        PointResult(t.curve, t.point, t.replica, t.params, s)
+        for t, s in zip(word.tasks, summaries, strict=True)
+    ]
