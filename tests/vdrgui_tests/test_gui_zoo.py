@@ -43,27 +43,30 @@ def _choose(dock, model_id):
 
 
 @pytest.mark.parametrize("which", ["params_dock", "sweep_dock"])
-@pytest.mark.parametrize("model_id", list(models.MODELS))
-def test_the_model_choice_rebuilds_the_model_rows(qtbot, window, which, model_id):
+def test_the_model_choice_rebuilds_the_model_rows(qtbot, window, which):
+    """Every model chosen in turn in one dock (one window: each choice rebuilds the rows the
+    choice before left)."""
     dock = getattr(window, which)
     form = "live" if which == "params_dock" else "sweep"
-    _choose(dock, model_id)
-    expected = [f.name for _, f in forms.form_fields(form, model_id)]
-    assert _rows(dock) == expected
-    assert set(dock.inputs.schema_fields) == set(expected)
-    for _, field in forms.form_fields(form, model_id):
-        assert dock.inputs.labels[field.name].text() == field.label
-        assert dock.inputs.schema_fields[field.name] == field
-        if field.name in models.get(model_id).own and field.name not in ("p", "p0"):
-            assert dock.value(field.name) == (field.default if field.type == "choice" else field.text(field.default))
-    if dock.validate() is None:  # the start's K = 100 (kept) is too short for N = 20 long vehicles
-        shown = [n for n, e in dock.errors.items() if not e.isHidden()]
-        assert models.get(model_id).length > 1 and shown in (["vehicles"], ["density"], ["densities"]), shown
-    # p schedule: the VDR-TCA's alone
-    if which == "params_dock":
-        assert dock.fields["schedule"].isEnabled() == (model_id == "vdr-tca")
-        if model_id != "vdr-tca":
-            assert "only the VDR-TCA" in dock.fields["schedule"].toolTip()
+    for model_id in models.MODELS:
+        _choose(dock, model_id)
+        expected = [f.name for _, f in forms.form_fields(form, model_id)]
+        assert _rows(dock) == expected, model_id
+        assert set(dock.inputs.schema_fields) == set(expected), model_id
+        for _, field in forms.form_fields(form, model_id):
+            assert dock.inputs.labels[field.name].text() == field.label, (model_id, field.name)
+            assert dock.inputs.schema_fields[field.name] == field, (model_id, field.name)
+            if field.name in models.get(model_id).own and field.name not in ("p", "p0"):
+                want = field.default if field.type == "choice" else field.text(field.default)
+                assert dock.value(field.name) == want, (model_id, field.name)
+        if dock.validate() is None:  # the start's K = 100 (kept) is too short for N = 20 long vehicles
+            shown = [n for n, e in dock.errors.items() if not e.isHidden()]
+            assert models.get(model_id).length > 1 and shown in (["vehicles"], ["density"], ["densities"]), (model_id, shown)
+        # p schedule: the VDR-TCA's alone
+        if which == "params_dock":
+            assert dock.fields["schedule"].isEnabled() == (model_id == "vdr-tca"), model_id
+            if model_id != "vdr-tca":
+                assert "only the VDR-TCA" in dock.fields["schedule"].toolTip(), model_id
 
 
 def _type(dock, name: str, text: str) -> None:
