@@ -84,7 +84,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer steps and repeats (about a minute)")
     args = ap.parse_args(argv)
-    steps, repeats = (500, 3) if args.quick else (2000, 5)
+    steps, repeats = (3000, 3) if args.quick else (10_000, 5)
     print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
     print(f"one word of 64 rings, K = {CELLS}, vmax = {VMAX}, k = {DENSITY}, {steps} steps; one core")
     for p0, p in ((0.5, 0.01), (0.0, 0.5), (0.0, 0.0)):
