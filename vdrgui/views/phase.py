@@ -109,7 +109,6 @@ class PhaseView(QtWidgets.QWidget):
         self.plots = QtWidgets.QSplitter(QtCore.Qt.Orientation.Horizontal, objectName="phasePlots")
         self.plots.setChildrenCollapsible(False)
         self.map_graphics = _Graphics("phaseMapGraphics")
-        self.map_panel = PhaseMapPanel(self.map_graphics.ci.addPlot(row=0, col=0))
         self.plots.addWidget(self.map_graphics)
         self.cell_stack = QtWidgets.QStackedWidget(objectName="phaseCellStack")
         self.cell_hint = QtWidgets.QLabel(
@@ -119,8 +118,7 @@ class PhaseView(QtWidgets.QWidget):
         self.cell_hint.setAlignment(QtCore.Qt.AlignmentFlag.AlignCenter)
         self.cell_stack.addWidget(self.cell_hint)
         self.cell_graphics = _Graphics("phaseCellGraphics")
-        self.cell_legend = SharedLegend(self.cell_graphics.ci, row=0, colspan=1)
-        self.cell_panel = CellPanel("flow", self.cell_graphics.ci.addPlot(row=1, col=0))
+        self._panels = None  # (map, cell legend, cell): made when first needed (_built)
         self.cell_stack.addWidget(self.cell_graphics)
         self.plots.addWidget(self.cell_stack)
         self.plots.setStretchFactor(0, 1)
@@ -142,6 +140,33 @@ class PhaseView(QtWidgets.QWidget):
         self.map_graphics.scene().sigMouseMoved.connect(self._hovered)
         self.map_graphics.scene().sigMouseClicked.connect(self._map_clicked)
         self.cell_graphics.scene().sigMouseClicked.connect(self._cell_clicked)
+
+    def _built(self):
+        """The map's and the cell's plots, made when first needed (a sixth of the window's
+        start-up otherwise, for a tab most sessions never open)."""
+        if self._panels is None:
+            self._panels = (
+                PhaseMapPanel(self.map_graphics.ci.addPlot(row=0, col=0)),
+                SharedLegend(self.cell_graphics.ci, row=0, colspan=1),
+                CellPanel("flow", self.cell_graphics.ci.addPlot(row=1, col=0)),
+            )
+        return self._panels
+
+    @property
+    def map_panel(self) -> PhaseMapPanel:
+        return self._built()[0]
+
+    @property
+    def cell_legend(self) -> SharedLegend:
+        return self._built()[1]
+
+    @property
+    def cell_panel(self) -> CellPanel:
+        return self._built()[2]
+
+    def showEvent(self, event):
+        self._built()  # shown empty, as it always was: the plots are there
+        super().showEvent(event)
 
     #: From this width on the cell's diagram is beside the map, below it under this width.
     WIDE_PX = 900
