@@ -58,8 +58,9 @@ if sys.byteorder != "little":  # the noise pass reads a word's two halves in mem
 LANES = 64
 #: Bits of a lane's R3 draw: p' is taken on a grid of 2**-16 (ceil(p' 2**16) / 2**16).
 NOISE_BITS = 16
-#: Kinds of a threshold bit plane (``kinds``): every lane's bit 0, every lane's 1, or mixed.
-BIT_ZERO, BIT_ONE, BIT_MIXED = 0, 1, 2
+#: Kinds of a threshold bit plane (``kinds``): every lane's bit 0, every lane's 1, or mixed; and
+#: a bit below the level's lowest set bit, where the carry is still 0 in every lane (skipped).
+BIT_ZERO, BIT_ONE, BIT_MIXED, BIT_SKIP = 0, 1, 2, 3
 #: Rows of ``counts``: the stopped vehicles, the zero gaps before the move.
 COUNT_STOPPED, COUNT_ZERO_GAP = 0, 1
 COUNT_ROWS = 2
@@ -147,6 +148,8 @@ def _noise(masks, rand, a, n, k1, k2, thr, kinds, lowbit):
         for lev in range(nlevels):
             row = masks[lev]
             kind = kinds[lev, b]
+            if kind == BIT_SKIP:
+                continue
             if kind == BIT_ZERO:
                 for i in range(n):
                     row[i] &= rand[i]

@@ -67,6 +67,9 @@ def thresholds(lanes: Sequence[ModelParameters]):
     kinds = np.where(
         thr == 0, kernel.BIT_ZERO, np.where(thr == np.uint64(2**64 - 1), kernel.BIT_ONE, kernel.BIT_MIXED)
     )
+    for lev in range(thr.shape[0]):  # below a level's lowest set bit its carry stays 0
+        set_bits = np.flatnonzero(thr[lev, :NOISE_BITS])
+        kinds[lev, : set_bits[0] if set_bits.size else NOISE_BITS] = kernel.BIT_SKIP
     low = [b for b in range(NOISE_BITS) if thr[:, b].any()]
     lowbit = low[0] if low else NOISE_BITS
     return thr, kinds.astype(np.int64), lowbit, np.asarray(level, np.int64).reshape(vmax + 1)
