@@ -32,7 +32,10 @@ _CALL_WORDS = 1 << 30
 def refusal(params, measurement: Measurement) -> str | None:
     """Why the runs of ``params`` measured so cannot go into a word (None: they can)."""
     if not isinstance(params, ModelParameters):
-        return f"the ensemble kernel runs the VDR-TCA family only, not {params.model}"
+        return (
+            "the ensemble kernel takes the VDR-TCA's parameters only (its p0 = p and p = 0 cases are the "
+            f"STCA and CA-184), not {params.model}'s"
+        )
     if params.ramp is not None:
         return "a p schedule changes p' every step: the ensemble kernel takes constant noise"
     if params.cells <= params.vmax:
