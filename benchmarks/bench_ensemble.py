@@ -72,10 +72,10 @@ def sweep_times(steps):
     vehicles = tuple(round(CELLS * k / 100) for k in range(1, 101))
     out = {}
     for replicas in (1, 64):
-        spec = SweepSpec(base, vehicles, Measurement(1000, steps, distributions=False), replicas=replicas)
         for kernel in ("scalar", "ensemble"):
+            spec = SweepSpec(base, vehicles, Measurement(1000, steps, distributions=False), replicas=replicas, kernel=kernel)
             t = time.perf_counter()
-            run_sweep(spec, threads=2, kernel=kernel)
+            run_sweep(spec, threads=2)
             out[(replicas, kernel)] = time.perf_counter() - t
     return out
 

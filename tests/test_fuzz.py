@@ -127,6 +127,7 @@ SWEEP_ONLY = {
     ),
     "--vehicles": (["5,10", "0"], ["5,x", "1000", *BAD_NUMBERS]),
     "--replicas": (["1", "2"], ["0", "10001", "200001", *BAD_NUMBERS]),
+    "--kernel": (["scalar", "ensemble"], ["gpu", "", "Ensemble", "ensemble ", "scalar,ensemble"]),
     "--family": (
         ["p=0,1", "vmax=1,2", "init=jam,random", "p0=0.5"],
         ["p=2", "vmax=1.5", "init=x", "q=1", "p=", "=1", "p=0.1,nan", "p=" + ",".join(["0.5"] * 1000)],
@@ -799,7 +800,7 @@ def _local_argv(draw):
     if command == "run":
         fields = [f for schema in LOCAL for f in schema]
     else:
-        fields = [*ROAD, SWEEP["local_tiles"]] if command == "sweep" else [*ROAD, PHASE["save"], PHASE["branches"], PHASE["tolerance"]]
+        fields = [*ROAD, SWEEP["local_tiles"], SWEEP["kernel"]] if command == "sweep" else [*ROAD, PHASE["save"], PHASE["branches"], PHASE["tolerance"]]
     for _ in range(draw(st.integers(1, 4))):
         f = draw(st.sampled_from(fields))
         if f.type == "flag":

@@ -34,6 +34,7 @@ def _add_points_options(p: argparse.ArgumentParser) -> None:
     add_field(where, SWEEP["vehicles"])
     add_field(p, SWEEP["replicas"])
     add_field(p, SWEEP["families"], action="append", default=[])
+    add_field(p, SWEEP["kernel"])
     add_compute_options(p)
     p.add_argument("--out", required=True, action=Once, help="output CSV")
     b = p.add_argument_group("bottlenecks and local points (beside --out NAME.csv: NAME.local.csv)")
@@ -59,8 +60,9 @@ def _sweep_spec(args):
     tiles = parse_tiles(args.local_tiles, "local_tiles") if args.local_tiles else None
     with naming_the_points(args):
         return SweepSpec(
-            base, vehicles, measurement_of(args), curves=curves, replicas=replicas, road=road, local_tiles=tiles
-        )
+            base, vehicles, measurement_of(args), curves=curves, replicas=replicas, road=road, local_tiles=tiles,
+            kernel=args.kernel,
+        )  # fmt: skip
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -85,6 +87,8 @@ def _run(args, argv, kind: str) -> None:
         raise UsageError("--no-distributions: the histograms are the distributions")
     spec = _sweep_spec(args)
     chosen = backend_options(args)
+    if spec.kernel != "scalar" and chosen[0] != "threads":  # before any cluster starts
+        raise UsageError(f"--kernel: the {spec.kernel} kernel runs on this computer's threads only, for now (no Dask)")
     local = local_path(args.out, "local") if spec.local_tiles is not None else None
     check_outputs([("--out", args.out, True), ("--local-tiles", local, False)])
     with make_backend(chosen) as backend:

@@ -383,6 +383,8 @@ class DaskBackend(Backend):
 
     def run(self, spec, *, progress=None, should_stop=None, on_point=None, progress_interval=0.1, on_event=None):
         """``on_event(text)``: a worker was lost (its tasks run again on the others)."""
+        if spec.kernel != "scalar":  # (its words are not Dask tasks yet)
+            raise ParameterError("kernel", f"the {spec.kernel} kernel runs on this computer's threads only, for now")
         from distributed import Event, as_completed
 
         t_start = time.perf_counter()

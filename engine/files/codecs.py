@@ -169,6 +169,7 @@ def sweep_spec_to_dict(spec) -> dict:
         "replicas": spec.replicas,
         **({} if spec.road is None else {"road": spec.road.to_dict()}),
         **({} if spec.local_tiles is None else {"local_tiles": list(spec.local_tiles)}),
+        **({} if spec.kernel == "scalar" else {"kernel": spec.kernel}),  # (the scalar's files as before)
     }
 
 
@@ -201,7 +202,9 @@ def sweep_spec_from_dict(d: dict, where: str = "sweep"):
     """The inverse of :func:`sweep_spec_to_dict`, strict: every field of its type and range, no
     unknown field, curves that change only family parameters (``engine.sweep.spec.FAMILY_KEYS``), at
     most ``engine.sweep.spec.MAX_RUNS`` runs (:class:`FileFormatError` naming the field)."""
-    checked_fields(d, where, ("base", "vehicles", "measurement", "curves", "replicas"), ("road", "local_tiles"))
+    checked_fields(
+        d, where, ("base", "vehicles", "measurement", "curves", "replicas"), ("road", "local_tiles", "kernel")
+    )
     base = params_from_dict(d["base"], f"{where}.base")
     vehicles = tuple(
         checked_int(n, f"{where}.vehicles")
@@ -243,9 +246,11 @@ def sweep_spec_from_dict(d: dict, where: str = "sweep"):
         tiles = tuple(checked_int(v, f"{where}.local_tiles") for v in checked_list(d["local_tiles"], f"{where}.local_tiles", 2))
         if len(tiles) != 2:
             refuse(f"{where}.local_tiles", "[cells, steps]", d["local_tiles"])
+    kernel = checked_text(d.get("kernel", "scalar"), f"{where}.kernel", 100)
     try:
         return SweepSpec(
-            base, vehicles, measurement, curves=tuple(curves), replicas=replicas, road=road, local_tiles=tiles
-        )
+            base, vehicles, measurement, curves=tuple(curves), replicas=replicas, road=road, local_tiles=tiles,
+            kernel=kernel,
+        )  # fmt: skip
     except ParameterError as exc:
         raise FileFormatError(f"{where}.{exc.name}: {exc.reason}") from None

@@ -40,8 +40,8 @@ from engine.sweep.result import SweepResult
 
 _SWEEP_META = ("version", "elapsed", "base", "vehicles", "measurement", "curves", "replicas")
 #: The spec's parts a sweep has only when it uses them (engine.files.codecs.sweep_spec_to_dict): its
-#: bottlenecks. (Local points, ``local_tiles``, are not kept: :func:`check_saveable` refuses them.)
-_SWEEP_OPTIONAL = ("road",)
+#: bottlenecks, the ensemble kernel. (Local points, ``local_tiles``, are not kept: :func:`check_saveable` refuses them.)
+_SWEEP_OPTIONAL = ("road", "kernel")
 #: Largest uncompressed member of a saved sweep, and all members together; the parameters (meta).
 MAX_SWEEP_MEMBER_BYTES = 256 << 20
 MAX_SWEEP_BYTES = 1 << 30

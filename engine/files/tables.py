@@ -268,6 +268,17 @@ def sweep_sidecar(
         doc["road"] = spec.road.to_dict()
     if spec.local_tiles is not None:
         doc["local_tiles"] = {"cells": spec.local_tiles[0], "steps": spec.local_tiles[1]}
+    if spec.kernel != "scalar":  # (the scalar kernel's sidecars as before)
+        from engine.sweep.words import pack
+
+        doc["kernel"] = spec.kernel
+        doc["ensemble_runs"] = sum(len(w.tasks) for w in pack(spec.tasks(), spec.base.seed)[0])  # the others: scalar
+        doc["word_rule"] = (
+            "the runs the ensemble kernel takes, in (curve, point, replica) order and grouped by cells, vmax "
+            "and measurement, 64 to a word, run r of word w in lane r; word w's noise key from the seed "
+            "numpy.random.SeedSequence(root_seed, spawn_key=(2**32 - 1, w)).generate_state(1, uint64)[0] "
+            "(docs/conventions.md, 'The ensemble kernel')"
+        )
     doc["root_seed"] = spec.base.seed
     doc["seed_rule"] = (
         "seed of (curve c, point j, replica r) = "

@@ -86,11 +86,12 @@ def run_sweep(
     on_point: Callable[[PointResult], None] | None = None,
     progress_interval: float = 0.1,
     worker_nice: int = 0,
-    kernel: str = "scalar",
 ) -> SweepResult:
     """Run every task of ``spec`` on a pool of ``threads`` threads (default: all cores).
 
-    The kernels release the GIL, so threads run in parallel. Results do not depend on ``threads``.
+    The kernels release the GIL, so threads run in parallel. Results do not depend on ``threads``;
+    they depend on ``spec.kernel`` (``ensemble``: the runs it takes go 64 to a word,
+    engine.sweep.words; the others run on the scalar kernel).
 
     Parameters
     ----------
@@ -107,10 +108,6 @@ def run_sweep(
         raise its priority again). Results do not change.
     on_point : callable(PointResult), optional
         Called as each run finishes.
-    kernel : {'scalar', 'ensemble'}
-        ``ensemble``: the runs the ensemble kernel takes go 64 to a word (engine.sweep.words),
-        the others run on the scalar kernel. Results depend on the kernel (its noise), never on
-        ``threads``.
 
     Callbacks are called from the pool's threads, never two at a time.
     """
@@ -118,16 +115,13 @@ def run_sweep(
     if threads < 1:
         raise ParameterError("threads", f"must be >= 1, got {threads}")
     t_start = time.perf_counter()
-    if kernel not in words.KERNELS:
-        raise ParameterError("kernel", f"must be one of {', '.join(words.KERNELS)}, got {kernel!r}")
     tasks = spec.tasks()
     result = SweepResult.empty(spec)
     run = _SweepRun(result, sum(t.work for t in tasks), progress, should_stop, on_point, progress_interval)
-    if kernel == "ensemble":
+    packed = []
+    if spec.kernel == "ensemble":
         packed, tasks = words.pack(tasks, spec.base.seed)
-    ordered = run_order(tasks, spec.group)
-    if kernel == "ensemble":
-        ordered = sorted(packed, key=lambda w: -w.work) + ordered
+    ordered = sorted(packed, key=lambda w: -w.work) + run_order(tasks, spec.group)
     if threads == 1 and worker_nice <= 0:
         for task in ordered:
             try:

@@ -289,6 +289,9 @@ class SweepSpec:
         Bottlenecks on every run's ring (a traffic light, a slow zone).
     local_tiles : (int, int) or None
         Measure Edie's tiles of L cells by T steps in every run (the local (k, q) points).
+    kernel : {'scalar', 'ensemble'}
+        The kernel the runs take: ``ensemble`` packs the runs it takes 64 to a word
+        (engine.sweep.words); its noise differs from the scalar kernel's, so the numbers do too.
     group : int
         The order the runs start in (:func:`run_order`), never their numbers: 0, largest first;
         G > 0, G consecutive curves at a time (a phase diagram's cell, its starts), so that
@@ -303,6 +306,7 @@ class SweepSpec:
     road: Road | None = None
     local_tiles: tuple | None = None
     group: int = 0
+    kernel: str = SWEEP["kernel"].default
 
     def __post_init__(self):
         if not isinstance(self.base, ModelParameters | RuleParameters):
@@ -320,6 +324,7 @@ class SweepSpec:
         object.__setattr__(self, "vehicles", tuple(check_int("vehicles", n, 0, cells) for n in self.vehicles))
         if not self.curves:
             raise ParameterError("curves", "a sweep needs at least one curve")
+        SWEEP["kernel"].check(self.kernel)
         field = SWEEP["replicas"]  # an int, not an integral float: a count of runs
         if not isinstance(self.replicas, int) or isinstance(self.replicas, bool):
             raise ParameterError("replicas", f"must be {field.range_text()}, got {shown(self.replicas)}")

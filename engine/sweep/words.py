@@ -26,8 +26,6 @@ from engine.sweep.spec import PointTask
 #: The first entry of a word seed's spawn key: above every curve index a sweep can have, so a
 #: word's seed is never a run's (``spec.point_seed``: spawn_key (curve, point, replica)).
 WORD_KEY = 2**32 - 1
-#: The kernels a sweep can run on (``kernel`` of engine.sweep.runner.run_sweep).
-KERNELS = ("scalar", "ensemble")
 
 
 def word_seed(root_seed: int, index: int) -> int:

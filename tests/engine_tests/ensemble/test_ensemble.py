@@ -5,6 +5,7 @@ scalar kernel's statistics where it is not (docs/conventions.md, "Measurements")
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -196,7 +197,7 @@ def test_a_deterministic_sweep_on_the_ensemble_kernel_is_the_scalar_sweep():
     spec = _sweep(0.0, 1.0)
     scalar = run_sweep(spec, threads=1)
     for threads in (1, 2):
-        ens = run_sweep(spec, threads=threads, kernel="ensemble")
+        ens = run_sweep(replace(spec, kernel="ensemble"), threads=threads)
         for name in FIELDS:
             assert np.array_equal(ens.scalars[name], scalar.scalars[name], equal_nan=True), name
 
@@ -208,8 +209,8 @@ def test_an_ensemble_sweep_is_the_same_on_any_threads_and_agrees_with_the_scalar
     from engine.sweep.runner import run_sweep
 
     spec = _sweep(0.5, 0.1, replicas=4)
-    one = run_sweep(spec, threads=1, kernel="ensemble")
-    two = run_sweep(spec, threads=2, kernel="ensemble")
+    one = run_sweep(replace(spec, kernel="ensemble"), threads=1)
+    two = run_sweep(replace(spec, kernel="ensemble"), threads=2)
     for name in FIELDS:
         assert np.array_equal(one.scalars[name], two.scalars[name], equal_nan=True), name
     scalar = run_sweep(spec, threads=2)
@@ -228,7 +229,7 @@ def test_runs_the_ensemble_kernel_does_not_take_stay_on_the_scalar_kernel():
     spec = _sweep(0.5, 0.1)
     spec = SweepSpec(spec.base, spec.vehicles[:5], Measurement(50, 60), spec.curves)
     a = run_sweep(spec, threads=1)
-    b = run_sweep(spec, threads=1, kernel="ensemble")
+    b = run_sweep(replace(spec, kernel="ensemble"), threads=1)
     for name in ("flow", "speed_std", "time_gap_median"):
         assert np.array_equal(a.scalars[name], b.scalars[name], equal_nan=True)
 
@@ -245,5 +246,81 @@ def test_cancel_stops_an_ensemble_sweep_within_a_chunk():
         calls.append(1)
         return len(calls) > 3
 
-    result = run_sweep(spec, threads=1, kernel="ensemble", should_stop=stop)
+    result = run_sweep(replace(spec, kernel="ensemble"), threads=1, should_stop=stop)
     assert not result.completed.any()
+
+
+def test_vdr_tca_sweep_kernel_ensemble_writes_the_scalar_numbers_without_noise_and_names_its_kernel(tmp_path, capsys):
+    """From the command line: without noise the ensemble's CSV is the scalar kernel's byte for
+    byte; its sidecar names the kernel and the word rule, the scalar's does not (as before)."""
+    import json
+
+    from engine.cli import main
+
+    args = ["sweep", "--cells", "200", "--densities", "0:1:21", "--p0", "0", "--p", "1", "--transient", "50",
+            "--steps", "100", "--no-distributions", "--threads", "2"]  # fmt: skip
+    assert main([*args, "--out", str(tmp_path / "s.csv")]) == 0
+    assert main([*args, "--kernel", "ensemble", "--out", str(tmp_path / "e.csv")]) == 0
+    assert (tmp_path / "s.csv").read_bytes() == (tmp_path / "e.csv").read_bytes()
+    scalar, ensemble = (json.loads((tmp_path / f"{n}.json").read_text()) for n in ("s", "e"))
+    assert "kernel" not in scalar and "word_rule" not in scalar
+    assert ensemble["kernel"] == "ensemble" and "spawn_key=(2**32 - 1, w)" in ensemble["word_rule"]
+    assert ensemble["ensemble_runs"] == 21  # every run: K = 200 > vmax, no distributions
+    assert main([*args, "--kernel", "gpu", "--out", str(tmp_path / "g.csv")]) == 2
+    err = capsys.readouterr().err.splitlines()[-1]
+    assert err.startswith("vdr-tca: error: --kernel: ") and "scalar" in err and "ensemble" in err, err
+    assert not (tmp_path / "g.csv").exists()
+
+
+def test_a_saved_ensemble_sweep_keeps_its_kernel(tmp_path):
+    from engine.files import saved
+    from engine.sweep.runner import run_sweep
+    from engine.sweep.spec import SweepSpec
+
+    spec = _sweep(0.5, 0.1)
+    spec = SweepSpec(spec.base, spec.vehicles[:4], Measurement(20, 30, distributions=False), kernel="ensemble")
+    result = run_sweep(spec, threads=1)
+    path = tmp_path / "e.npz"
+    path.write_bytes(saved.save_sweep_bytes(result))
+    back = saved.load_sweep(path)
+    assert back.spec.kernel == "ensemble" and np.array_equal(back.scalars["flow"], result.scalars["flow"])
+
+
+def test_the_ensemble_kernel_on_dask_is_refused_before_any_cluster_starts(tmp_path, capsys):
+    """Its words are not Dask tasks yet: one line, exit 2, no file; the API's Dask backend refuses
+    it too rather than run the scalar kernel under the ensemble's name."""
+    from engine.cli import main
+    from engine.compute.backends import DaskBackend
+    from engine.schema import ParameterError
+
+    code = main(["sweep", "--cells", "100", "--densities", "0.2", "--no-distributions", "--kernel", "ensemble",
+                 "--local-cluster", "2", "--out", str(tmp_path / "x.csv")])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2 and err == "vdr-tca: error: --kernel: the ensemble kernel runs on this computer's threads only, for now (no Dask)\n"
+    assert list(tmp_path.iterdir()) == []
+    spec = _sweep(0.5, 0.1)
+    with pytest.raises(ParameterError, match="threads only"):
+        DaskBackend.run(object.__new__(DaskBackend), replace(spec, kernel="ensemble"))
+
+
+def test_ctrl_c_stops_an_ensemble_sweep_in_one_line_and_writes_nothing(tmp_path):
+    """The kill suite's promise on the new path: SIGINT while the words run, exit 130, one line,
+    no file."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = os.path.join(os.path.dirname(sys.executable), "vdr-tca")
+    proc = subprocess.Popen(  # minutes of work: still running at the signal
+        [script, "sweep", "--cells", "2000", "--densities", "0:1:64", "--replicas", "4", "--steps", "1000000",
+         "--no-distributions", "--kernel", "ensemble", "--out", "x.csv"],
+        cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    time.sleep(3)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, (proc.returncode, err)
+    assert err.splitlines()[-1] == "vdr-tca: error: interrupted; no output written", err
+    assert "Traceback" not in err and list(tmp_path.iterdir()) == []
