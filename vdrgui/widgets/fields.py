@@ -43,19 +43,33 @@ def wheel_input(widget) -> bool:
 
 
 class _WheelGuard(QtCore.QObject):
-    """The application's event filter of :func:`guard_the_wheel`."""
+    """The event filter of every wheel input (:func:`guard_the_wheel`)."""
 
     def eventFilter(self, obj, event):
-        kind = event.type()
-        if kind == QtCore.QEvent.Type.Wheel:
-            if wheel_input(obj) and not obj.hasFocus():
-                event.ignore()  # not for this input: Qt passes it on to its parent (the scroll area)
-                return True
-        elif kind == QtCore.QEvent.Type.Polish and wheel_input(obj):
-            if obj.focusPolicy() == QtCore.Qt.FocusPolicy.WheelFocus:
-                # A wheel must not focus it either (the focus would let the next notch change it).
-                obj.setFocusPolicy(QtCore.Qt.FocusPolicy.StrongFocus)
+        if event.type() == QtCore.QEvent.Type.Wheel and not obj.hasFocus():
+            event.ignore()  # not for this input: Qt passes it on to its parent (the scroll area)
+            return True
         return False
+
+
+class _WheelGuardStyle(QtWidgets.QProxyStyle):
+    """The application's style, unchanged, but every wheel input it polishes is guarded: once per
+    widget as it is made, where an application-wide event filter ran Python for every event of
+    the application (a third of the GUI tests' time, and every paint while the model runs)."""
+
+    def __init__(self, base: str, guard: _WheelGuard):
+        super().__init__(base)
+        self._guard = guard
+
+    def polish(self, arg):
+        result = super().polish(arg)
+        if isinstance(arg, QtWidgets.QWidget) and wheel_input(arg):
+            if arg.focusPolicy() == QtCore.Qt.FocusPolicy.WheelFocus:
+                # A wheel must not focus it either (the focus would let the next notch change it).
+                arg.setFocusPolicy(QtCore.Qt.FocusPolicy.StrongFocus)
+            arg.removeEventFilter(self._guard)  # (a widget polished again keeps one filter)
+            arg.installEventFilter(self._guard)
+        return result
 
 
 def guard_the_wheel(app: QtWidgets.QApplication) -> None:
@@ -63,11 +77,13 @@ def guard_the_wheel(app: QtWidgets.QApplication) -> None:
     slider only once the user has focused it (clicked it, or tabbed to it); over one that is not
     focused it scrolls what holds it (a dock's scroll area). Scrolling a dock past a drop-down
     changed its value, and the next sweep ran with it. Every such widget made later has it too
-    (it is the application's event filter). Called by the main window; once is enough."""
+    (the application's style guards each one it polishes). Called by the main window; once is
+    enough."""
     global _wheel_guard
-    if _wheel_guard is None or not shiboken6.isValid(_wheel_guard) or _wheel_guard.parent() is not app:
-        _wheel_guard = _WheelGuard(app)
-        app.installEventFilter(_wheel_guard)
+    if isinstance(app.style(), _WheelGuardStyle) and shiboken6.isValid(_wheel_guard):
+        return
+    _wheel_guard = _WheelGuard(app)
+    app.setStyle(_WheelGuardStyle(app.style().name(), _wheel_guard))
 
 
 _wheel_guard: _WheelGuard | None = None
