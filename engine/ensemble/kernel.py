@@ -20,7 +20,7 @@ The carry of U + T is computed for all 64 lanes at once, least significant bit f
 m <- MAJ(m, u_b, t_b), which is m AND u_b where every lane's t_b is 0 and m OR u_b where every
 one is 1 (the bits below the lowest set bit of any threshold are skipped: they carry nothing).
 The random words are counter based: word (c, b) of step t is two 32-bit keyed hashes (the
-"lowbias32" rounds of engine.kernels.vdr.fast_bits) of 2 (16 c + b) and 2 (16 c + b) + 1 under
+"lowbias32" hash of the fast stream, engine.kernels.vdr.hash32) of 2 (16 c + b) and 2 (16 c + b) + 1 under
 the step keys of the word's noise key (engine.kernels.vdr.step_keys). So a lane's run depends on
 its word's key, its lane index and its own start only: never on the other lanes, the threads or
 the chunking.
@@ -50,7 +50,7 @@ import numpy as np
 from numba import njit, types
 from numba.extending import intrinsic
 
-from engine.kernels.vdr import _add, _and, _as_uint32, _mul, _shr, _xor, step_keys
+from engine.kernels.vdr import _add, _and, _as_uint32, _mul, _shr, hash32, step_keys
 
 if sys.byteorder != "little":  # the noise pass reads a word's two halves in memory order
     raise ImportError("the ensemble kernel needs a little-endian machine")
@@ -83,34 +83,6 @@ def _cttz(typingctx, x):
 
 
 @njit(nogil=True, cache=True, inline="always")
-def _hash32(x, k1, k2):
-    """The two keyed multiply-xorshift rounds of engine.kernels.vdr.fast_bits, all 32 bits (uint32)."""
-    z = _xor(x, k1)
-    z = _mul(_xor(z, _shr(z, np.uint32(16))), np.uint32(0x21F0AAAD))
-    z = _xor(_xor(z, _shr(z, np.uint32(15))), k2)
-    z = _mul(z, np.uint32(0x735A2D97))
-    return _xor(z, _shr(z, np.uint32(15)))
-
-
-@njit(nogil=True, cache=True, inline="always")
-def random_word(c, b, k1, k2):
-    """Random word (cell ``c``, bit ``b``) of a step with keys (k1, k2): lane r's bit b of its draw."""
-    idx = _as_uint32(np.uint64(2) * (np.uint64(c) * np.uint64(NOISE_BITS) + np.uint64(b)))
-    hi = np.uint64(_hash32(_add(idx, np.uint32(1)), k1, k2))
-    return (hi << np.uint64(32)) | np.uint64(_hash32(idx, k1, k2))
-
-
-@njit(nogil=True, cache=True)
-def word_of_draws(key, t, c):
-    """The 16 random words of cell ``c`` in step ``t`` (for the twin and the tests)."""
-    k1, k2 = step_keys(key, t)
-    out = np.empty(NOISE_BITS, np.uint64)
-    for b in range(NOISE_BITS):
-        out[b] = random_word(c, b, k1, k2)
-    return out
-
-
-@njit(nogil=True, cache=True, inline="always")
 def _count(counts, q, j, word):
     """Add 2**j to the bit-sliced count of row ``q`` of every lane set in ``word``."""
     carry = word
@@ -136,7 +108,7 @@ def _noise(masks, rand, a, n, k1, k2, thr, kinds, lowbit):
     base = _as_uint32(np.uint64(2 * NOISE_BITS) * np.uint64(a))
     for b in range(lowbit, NOISE_BITS):
         first = _add(base, np.uint32(2 * b))
-        for h in range(2 * n):  # random_word(a + i, b) for every i, as 2n 32-bit hashes in a row
+        for h in range(2 * n):  # word (a + i, b) for every i, as 2n 32-bit hashes in a row
             x = _add(
                 first,
                 _add(
@@ -144,7 +116,7 @@ def _noise(masks, rand, a, n, k1, k2, thr, kinds, lowbit):
                     _and(np.uint32(h), np.uint32(1)),
                 ),
             )
-            halves[h] = _hash32(x, k1, k2)
+            halves[h] = hash32(x, k1, k2)
         for lev in range(nlevels):
             row = masks[lev]
             kind = kinds[lev, b]

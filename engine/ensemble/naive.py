@@ -2,7 +2,7 @@
 paper's rules say, with the lane's bits of the same random words (for the tests: bit for bit).
 
 Nothing of the bit planes is here: a lane is a list of positions and speeds, R1-R4 are the
-scalar twin's (engine.kernels.vdr_naive.step), only the draw differs: vehicle i at cell c in
+scalar twin's step (engine.kernels.vdr_naive.step) but for the draw: vehicle i at cell c in
 step t fires iff U + T >= 2**16, U = sum_b bit ``lane`` of random word (c, b) << b and T the
 lane's threshold of the vehicle's previous speed (engine.ensemble.kernel's docstring). The
 measurements are taken straight from their definitions after every measured step.
@@ -12,17 +12,9 @@ Imports nothing but the standard library and the scalar twin.
 
 from __future__ import annotations
 
-from engine.kernels.vdr_naive import MASK32, splitmix64
+from engine.kernels.vdr_naive import MASK32, hash32, splitmix64
 
 NOISE_BITS = 16
-
-
-def _hash32(x: int, k1: int, k2: int) -> int:
-    z = (x ^ k1) & MASK32
-    z = ((z ^ (z >> 16)) * 0x21F0AAAD) & MASK32
-    z = (z ^ (z >> 15)) ^ k2
-    z = (z * 0x735A2D97) & MASK32
-    return z ^ (z >> 15)
 
 
 def random_word(key: int, t: int, c: int, b: int) -> int:
@@ -30,7 +22,7 @@ def random_word(key: int, t: int, c: int, b: int) -> int:
     s = splitmix64(key, t)
     k1, k2 = s & MASK32, s >> 32
     idx = 2 * (c * NOISE_BITS + b)
-    return _hash32(idx + 1, k1, k2) << 32 | _hash32(idx, k1, k2)
+    return hash32(idx + 1, k1, k2) << 32 | hash32(idx, k1, k2)
 
 
 def draw(key: int, t: int, c: int, lane: int) -> int:

@@ -269,10 +269,10 @@ def sweep_sidecar(
     if spec.local_tiles is not None:
         doc["local_tiles"] = {"cells": spec.local_tiles[0], "steps": spec.local_tiles[1]}
     if spec.kernel != "scalar":  # (the scalar kernel's sidecars as before)
-        from engine.sweep.words import pack
+        from engine.sweep.words import fits
 
         doc["kernel"] = spec.kernel
-        doc["ensemble_runs"] = sum(len(w.tasks) for w in pack(spec.tasks(), spec.base.seed)[0])  # the others: scalar
+        doc["ensemble_runs"] = sum(map(fits, spec.tasks()))  # the others ran on the scalar kernel
         doc["word_rule"] = (
             "the runs the ensemble kernel takes, in (curve, point, replica) order and grouped by cells, vmax "
             "and measurement, 64 to a word, run r of word w in lane r; word w's noise key from the seed "

@@ -154,17 +154,22 @@ def step_keys(key, t):
 
 
 @njit(nogil=True, cache=True, inline="always")
-def fast_bits(i, k1, k2):
-    """Fast stream: m in [0, 2**31) for vehicle ``i`` (uint32) and step keys (k1, k2); xi = m / 2**31.
-
-    A keyed 32-bit integer hash (two multiply-xorshift rounds, the constants of C. Wellons'
-    "lowbias32"), cheap enough to run in 8 or 16 lanes at once."""
-    z = _xor(i, k1)
+def hash32(x, k1, k2):
+    """A keyed 32-bit integer hash of ``x`` (uint32) under (k1, k2): two multiply-xorshift rounds,
+    the constants of C. Wellons' "lowbias32", cheap enough to run in 8 or 16 lanes at once. The
+    fast stream's (:func:`fast_bits`) and the ensemble kernel's random words (engine.ensemble)."""
+    z = _xor(x, k1)
     z = _mul(_xor(z, _shr(z, np.uint32(16))), np.uint32(0x21F0AAAD))
     z = _xor(_xor(z, _shr(z, np.uint32(15))), k2)
     z = _mul(z, np.uint32(0x735A2D97))
-    z = _xor(z, _shr(z, np.uint32(15)))
-    return _shr(z, np.uint32(1))
+    return _xor(z, _shr(z, np.uint32(15)))
+
+
+@njit(nogil=True, cache=True, inline="always")
+def fast_bits(i, k1, k2):
+    """Fast stream: m in [0, 2**31) for vehicle ``i`` (uint32) and step keys (k1, k2); xi = m / 2**31:
+    the top 31 bits of :func:`hash32`."""
+    return _shr(hash32(i, k1, k2), np.uint32(1))
 
 
 @njit(nogil=True, cache=True, inline="always")

@@ -29,16 +29,19 @@ def uniform(key: int, t: int, i: int) -> float:
     return (splitmix64(key, t << 32 | i) >> 11) / 2.0**53
 
 
-def fast_uniform(key: int, t: int, i: int) -> float:
-    """Fast stream: xi for vehicle i in step t, in [0, 1) with 31 bits."""
-    s = splitmix64(key, t)
-    k1, k2 = s & MASK32, s >> 32
-    z = i ^ k1
+def hash32(x: int, k1: int, k2: int) -> int:
+    """The keyed 32-bit hash of the fast stream (two multiply-xorshift rounds, "lowbias32")."""
+    z = (x ^ k1) & MASK32
     z = ((z ^ (z >> 16)) * 0x21F0AAAD) & MASK32
     z = (z ^ (z >> 15)) ^ k2
     z = (z * 0x735A2D97) & MASK32
-    z ^= z >> 15
-    return (z >> 1) / 2.0**31
+    return z ^ (z >> 15)
+
+
+def fast_uniform(key: int, t: int, i: int) -> float:
+    """Fast stream: xi for vehicle i in step t, in [0, 1) with 31 bits."""
+    s = splitmix64(key, t)
+    return (hash32(i, s & MASK32, s >> 32) >> 1) / 2.0**31
 
 
 STREAMS = {"reference": uniform, "fast": fast_uniform}

@@ -33,10 +33,15 @@ MAX_POINTS = 1_000_000
 MAX_RUNS = 200_000
 
 
+def spawned_seed(root_seed: int, *spawn_key: int) -> int:
+    """``SeedSequence(root_seed, spawn_key=spawn_key).generate_state(1, uint64)[0]``: the seed of a
+    sweep's run (:func:`point_seed`) or word (engine.sweep.words.word_seed)."""
+    return int(np.random.SeedSequence(root_seed, spawn_key=spawn_key).generate_state(1, np.uint64)[0])
+
+
 def point_seed(root_seed: int, curve: int, point: int, replica: int) -> int:
     """The seed of one sweep point: ``SeedSequence(root_seed, spawn_key=(curve, point, replica))``."""
-    ss = np.random.SeedSequence(root_seed, spawn_key=(curve, point, replica))
-    return int(ss.generate_state(1, np.uint64)[0])
+    return spawned_seed(root_seed, curve, point, replica)
 
 
 def parse_densities(spec: str) -> tuple[float, ...]:

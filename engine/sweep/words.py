@@ -16,12 +16,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-import numpy as np
-
 from engine.ensemble import words as ensemble
 from engine.runs import Cancelled
 from engine.sweep.result import PointResult
-from engine.sweep.spec import PointTask
+from engine.sweep.spec import PointTask, spawned_seed
 
 #: The first entry of a word seed's spawn key: above every curve index a sweep can have, so a
 #: word's seed is never a run's (``spec.point_seed``: spawn_key (curve, point, replica)).
@@ -29,8 +27,7 @@ WORD_KEY = 2**32 - 1
 
 
 def word_seed(root_seed: int, index: int) -> int:
-    ss = np.random.SeedSequence(root_seed, spawn_key=(WORD_KEY, index))
-    return int(ss.generate_state(1, np.uint64)[0])
+    return spawned_seed(root_seed, WORD_KEY, index)
 
 
 @dataclass(frozen=True)
