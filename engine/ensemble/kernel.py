@@ -50,6 +50,7 @@ import numpy as np
 from numba import njit, types
 from numba.extending import intrinsic
 
+from engine.kernels.layout import RULES
 from engine.kernels.vdr import _add, _and, _as_uint32, _mul, _shr, hash32, step_keys
 
 if sys.byteorder != "little":  # the noise pass reads a word's two halves in memory order
@@ -68,6 +69,26 @@ COUNT_ROWS = 2
 COUNT_BITS = 32
 
 _U1 = np.uint64(1)
+
+#: The rules the kernel runs (``rule``), by their codes in engine.kernels.layout.RULES; which zoo
+#: entries run as which is engine.ensemble.words' (``lane_rule``). Noise: draw 0 is the fire mask of
+#: the lane's level of the vehicle's previous speed (``thr``, ``level``), draw 1 the second
+#: draw's (``thr2``, one level), from the random words of cell c + K.
+#: - VDR: R1-R4 of the VDR-TCA (p' by previous speed): the STCA, the deterministic NaSch, CA-184
+#:   and the parallel TASEP are its cases;
+#: - CRUISE: a vehicle at vmax with g >= vmax keeps vmax unrandomised, else the VDR's rules;
+#: - FI: Fukui-Ishibashi, [v >= j] = G_j at once, draw 0 fires only at vmax;
+#: - TT (vmax = 1), TT_MOD: a stopped vehicle with g = 1 holds (TT_MOD: if draw 1 fires), else
+#:   the VDR's rules (TT: no noise, TT_MOD: noise p);
+#: - BJH: a stopped vehicle with g >= 1 that has not waited holds if draw 1 fires and is marked
+#:   (``aux``, a plane of the marked cells: a marked vehicle is stopped, so it never moves), the
+#:   mark cleared when it moves; else the VDR's rules.
+RULE_VDR = RULES["vdr"].code
+RULE_CRUISE = RULES["cruise"].code
+RULE_FI = RULES["fi"].code
+RULE_TT = RULES["tt"].code
+RULE_TT_MOD = RULES["tt-mod"].code
+RULE_BJH = RULES["bjh"].code
 
 
 @intrinsic
@@ -181,10 +202,37 @@ def _count_words(counts, q, words, n):
 
 
 @njit(nogil=True, cache=True)
-def _rules(planes, new, masks, fire, gap, r2, a, n, level, vmax):
+def _hold(planes, aux, masks2, hold, second, a, n, ncells, rule):
+    """hold[i] = the lanes whose vehicle at cell a + i stays stopped by its rule's start condition
+    (TT, TT_MOD: stopped with g = 1, TT_MOD if draw 1 fires; BJH: stopped with g >= 1, not marked,
+    draw 1 fires). ``second``: plane 0 of cell 1 at the step's start (cell K + 1 for vmax = 1,
+    beyond the mirror)."""
+    vmax = planes.shape[0] - 1
+    occ = planes[0, a : a + n + 1]
+    moving = planes[1, a : a + n]
+    draws = masks2[0]
+    if rule == RULE_BJH:
+        mark = aux[a : a + n]
+        for i in range(n):
+            hold[i] = occ[i] & ~moving[i] & ~occ[i + 1] & ~mark[i] & draws[i]
+        return
+    m = min(n, ncells + vmax - 2 - a)  # the cells whose c + 2 is in the planes
+    ahead2 = planes[0, a + 2 : a + 2 + m]
+    for i in range(m):
+        hold[i] = occ[i] & ~moving[i] & ~occ[i + 1] & ahead2[i]
+    for i in range(m, n):
+        hold[i] = occ[i] & ~moving[i] & ~occ[i + 1] & second
+    if rule == RULE_TT_MOD:
+        for i in range(n):
+            hold[i] &= draws[i]
+
+
+@njit(nogil=True, cache=True)
+def _rules(planes, new, masks, fire, gap, r2, a, n, level, vmax, rule, hold):
     """R1-R3 at cells a .. a + n - 1: new[j, vmax + i] = [v >= j] after R3 of the vehicle at a + i
-    (new[0]: the occupied cells). (Every loop runs over views from index 0, which LLVM vectorises;
-    an offset index would be wrapped, as a negative one, at every access.)"""
+    (new[0]: the occupied cells), by ``rule`` (``RULE_*``; ``hold``: :func:`_hold`'s, for TT,
+    TT_MOD and BJH). (Every loop runs over views from index 0, which LLVM vectorises; an offset
+    index would be wrapped, as a negative one, at every access.)"""
     occ = planes[0, a : a + n + vmax + 1]
     # R1: each vehicle's fire mask is its previous speed's level's.
     for v in range(vmax + 1):
@@ -209,19 +257,35 @@ def _rules(planes, new, masks, fire, gap, r2, a, n, level, vmax):
         g = ~ahead[i]
         gap[i] = g
         r2[i] = o & g  # R2's [v >= 1]
-    for j in range(1, vmax):
-        row = new[j, vmax : vmax + n]
-        plane = planes[j, a : a + n]
-        ahead = occ[j + 1 :]
+    if rule == RULE_TT or rule == RULE_TT_MOD or rule == RULE_BJH:
         for i in range(n):
-            g = gap[i] & ~ahead[i]  # G_(j + 1)
-            gap[i] = g
-            nxt = plane[i] & g  # R2's [v >= j + 1]
-            row[i] = nxt | (r2[i] & ~fire[i])  # R3's [v >= j]
-            r2[i] = nxt
+            r2[i] &= ~hold[i]
+    if rule == RULE_FI:  # [v >= j] = G_j, whatever the previous speed; the noise at vmax only
+        for j in range(1, vmax):
+            row = new[j, vmax : vmax + n]
+            ahead = occ[j + 1 :]
+            for i in range(n):
+                row[i] = r2[i]
+                r2[i] &= ~ahead[i]
+    else:
+        for j in range(1, vmax):
+            row = new[j, vmax : vmax + n]
+            plane = planes[j, a : a + n]
+            ahead = occ[j + 1 :]
+            for i in range(n):
+                g = gap[i] & ~ahead[i]  # G_(j + 1)
+                gap[i] = g
+                nxt = plane[i] & g  # R2's [v >= j + 1]
+                row[i] = nxt | (r2[i] & ~fire[i])  # R3's [v >= j]
+                r2[i] = nxt
     row = new[vmax, vmax : vmax + n]
-    for i in range(n):
-        row[i] = r2[i] & ~fire[i]
+    if rule == RULE_CRUISE:  # at vmax before and after R2 (g >= vmax): no noise
+        top = planes[vmax, a : a + n]
+        for i in range(n):
+            row[i] = r2[i] & (~fire[i] | top[i])
+    else:
+        for i in range(n):
+            row[i] = r2[i] & ~fire[i]
 
 
 @njit(nogil=True, cache=True)
@@ -253,6 +317,11 @@ def steps(
     kinds,
     lowbit,
     level,
+    rule,
+    thr2,
+    kinds2,
+    lowbit2,
+    aux,
     measure,
     zeros_from,
     bounds,
@@ -277,6 +346,9 @@ def steps(
         Bit plane b of every lane's threshold T of each noise level (row NOISE_BITS: T = 2**16);
         ``lowbit`` the lowest bit set in any; ``level[v]`` the level of previous speed v.
         ``kinds`` (int64, same shape) says which planes are all zeros, all ones or mixed.
+    rule : int
+        The rule (``RULE_*``); ``thr2``, ``kinds2``, ``lowbit2`` (one level) the second draw's
+        noise (TT_MOD, BJH); ``aux`` (uint64[K]) BJH's marks, updated in place (else unused).
     measure : bool
         Measure every step of the call: ``crossings0[r]`` (lane r's crossings of boundary 0),
         ``m2[r]`` (the sum of M2's numerator), ``counts`` (stopped vehicles; zero gaps before the
@@ -293,12 +365,16 @@ def steps(
     fire = np.zeros(BLOCK, np.uint64)
     gap = np.zeros(BLOCK, np.uint64)
     r2 = np.zeros(BLOCK, np.uint64)
+    holds = rule == RULE_TT or rule == RULE_TT_MOD or rule == RULE_BJH
+    masks2 = np.zeros((1, BLOCK), np.uint64)
+    hold = np.zeros(BLOCK, np.uint64)
     new = spare
     for s in range(nsteps):
         t = t_first + s
         k1, k2 = step_keys(key, t)
         count_zeros = measure and s >= zeros_from
         new[:, :vmax] = 0  # the cells before cell 0 (the ring's last) come at the end
+        second = planes[0, 1]  # (ncells > vmax >= 1)
         for a in range(0, ncells, BLOCK):
             n = min(BLOCK, ncells - a)
             if lowbit < NOISE_BITS:
@@ -306,7 +382,18 @@ def steps(
             else:
                 for lev in range(nlevels):
                     masks[lev, :n] = thr[lev, NOISE_BITS]
-            _rules(planes, new, masks, fire, gap, r2, a, n, level, vmax)
+            if holds:
+                if lowbit2 < NOISE_BITS:  # draw 1: the random words of cells K + c
+                    _noise(masks2, rand, ncells + a, n, k1, k2, thr2, kinds2, lowbit2)
+                else:
+                    masks2[0, :n] = thr2[0, NOISE_BITS]
+                _hold(planes, aux, masks2, hold, second, a, n, ncells, rule)
+            _rules(planes, new, masks, fire, gap, r2, a, n, level, vmax, rule, hold)
+            if rule == RULE_BJH:  # marked: it held now, or it was and stays stopped
+                mark = aux[a : a + n]
+                moving = new[1, vmax : vmax + n]
+                for i in range(n):
+                    mark[i] = hold[i] | (mark[i] & ~moving[i])
             if measure:
                 occ = planes[0]
                 here, moving = new[0], new[1]

@@ -4,7 +4,10 @@ paper's rules say, with the lane's bits of the same random words (for the tests:
 Nothing of the bit planes is here: a lane is a list of positions and speeds, R1-R4 are the
 scalar twin's step (engine.kernels.vdr_naive.step) but for the draw: vehicle i at cell c in
 step t fires iff U + T >= 2**16, U = sum_b bit ``lane`` of random word (c, b) << b and T the
-lane's threshold of the vehicle's previous speed (engine.ensemble.kernel's docstring). The
+lane's threshold of the vehicle's previous speed (engine.ensemble.kernel's docstring); the
+second draw of the rules that have one (tt-mod, bjh) is that of cell K + c. The zoo's rules the
+kernel has are written from their definitions (docs/models.md), by their names in
+engine.kernels.layout.RULES ("vdr" for the VDR-TCA and the models that are its cases). The
 measurements are taken straight from their definitions after every measured step.
 
 Imports nothing but the standard library and the scalar twin.
@@ -30,26 +33,53 @@ def draw(key: int, t: int, c: int, lane: int) -> int:
     return sum(((random_word(key, t, c, b) >> lane) & 1) << b for b in range(NOISE_BITS))
 
 
-def step(x, v, cells, vmax, thresholds, key, t, lane):
-    """One synchronous R1-R4 update of one lane (``thresholds[v]``: T of previous speed v)."""
+def step(x, v, cells, vmax, thresholds, key, t, lane, rule="vdr", second=0, aux=None):
+    """One synchronous update of one lane by ``rule`` (``thresholds[v]``: T of previous speed v;
+    ``second``: T of the second draw; ``aux``: BJH's "has waited" marks, updated in place)."""
     n = len(x)
     gaps = [(x[(i + 1) % n] - x[i] - 1) % cells for i in range(n)]
     new_v = []
     for i in range(n):
-        speed = min(v[i] + 1, gaps[i], vmax)  # R2
-        if draw(key, t, x[i], lane) + thresholds[v[i]] >= 1 << NOISE_BITS:  # R1, R3
-            speed = max(0, speed - 1)
+        vi, g = v[i], gaps[i]
+
+        def fires(draw_number):
+            u = draw(key, t, x[i] + draw_number * cells, lane)
+            return u + (thresholds[vi] if draw_number == 0 else second) >= 1 << NOISE_BITS
+
+        if rule == "fi":  # at once to min(vmax, g), delayed by one at vmax only
+            speed = min(vmax, g)
+            if speed == vmax and fires(0):
+                speed -= 1
+        elif rule == "cruise" and vi == vmax and g >= vmax:  # keeps vmax, no noise
+            speed = vmax
+        elif rule == "tt":  # v = min(v, g); a stopped vehicle starts only with g >= 2
+            speed = min(vi, g)
+            if speed == 0 and g >= 2:
+                speed = 1
+        elif rule == "bjh" and vi == 0 and g >= 1 and not aux[i] and fires(1):
+            aux[i] = True  # waits at its first opportunity
+            speed = 0
+        else:
+            if rule == "tt-mod" and vi == 0 and g == 1:
+                speed = 0 if fires(1) else 1  # starts with probability 1 - p_t
+            else:
+                speed = min(vi + 1, g, vmax)  # R2
+            if fires(0):  # R1, R3
+                speed = max(0, speed - 1)
+            if rule == "bjh" and speed > 0:
+                aux[i] = False
         new_v.append(speed)
     return [(x[i] + new_v[i]) % cells for i in range(n)], new_v
 
 
-def run_lane(x, v, cells, vmax, thresholds, key, lane, transient, steps, segments):
+def run_lane(x, v, cells, vmax, thresholds, key, lane, transient, steps, segments, rule="vdr", second=0):
     """Lane ``lane`` from (x, v) (ring order, ascending): its state after the run and the sums
     over the window: distance travelled, stopped vehicles, zero gaps, M2's numerator."""
     seg_len = cells // segments
     sums = {"travelled": 0, "stopped": 0, "zero_gaps": 0, "m2": 0}
+    aux = [False] * len(x)  # no vehicle has waited at t = 0
     for t in range(1, transient + steps + 1):
-        x, v = step(x, v, cells, vmax, thresholds, key, t, lane)
+        x, v = step(x, v, cells, vmax, thresholds, key, t, lane, rule, second, aux)
         if t <= transient:
             continue
         occupied = set(x)

@@ -1,5 +1,8 @@
 """A word of up to 64 runs: each lane its own start, vehicle count and noise, one kernel call.
 
+A lane is a run's parameters: the VDR-TCA's (ModelParameters) or a zoo model's (RuleParameters)
+whose rule the kernel has (:func:`lane_rule`; the runs of a word share it, K and vmax).
+
 :func:`run_word` is to the ensemble kernel what engine.runs.run is to the scalar one: it places
 each lane's vehicles exactly as the scalar run of the same parameters does
 (engine.simulation.initial_state, from the lane's own seed), runs the transient and the window
@@ -18,6 +21,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from engine.ensemble import kernel
+from engine.kernels.layout import UPDATES
 from engine.measure.measurement import Measurement
 from engine.measure.observables import Summary, Tally
 from engine.models import ModelParameters
@@ -29,13 +33,52 @@ NOISE_BITS = kernel.NOISE_BITS
 _CALL_WORDS = 1 << 30
 
 
+#: Why the zoo's other rules (engine.kernels.layout.RULES) do not run on the ensemble kernel.
+NOT_ON_THE_ENSEMBLE = {
+    "tasep": "updates its vehicles one after another in its sequential schemes (the parallel one runs as the STCA)",
+    "er": "updates its vehicles one after another (TCA+'s ordered sequential scheme); a word updates every cell at once",
+    "toca": "compares the gap with v H for a real headway H: gap planes up to vmax H + 1 cells ahead and "
+    "thresholds that differ by lane, not built",
+    "cochinos": "moves with one speed and keeps another: the planes carry one speed, which the move and the "
+    "crossings read as the distance",
+    "ve": "reads its leader's speed and gap (the anticipated move), not built",
+    "hs": "has vehicles of 2 cells; the planes hold vehicles of one cell",
+    "bl": "has vehicles of 5 cells and reads its leader's brake light; the planes hold vehicles of one cell",
+    "kkw": "has vehicles of 15 cells and reads its leader's speed; the planes hold vehicles of one cell",
+}
+
+
+def lane_rule(params):
+    """The kernel's rule of ``params`` (kernel.RULE_*), p' by previous speed (draw 0) and the
+    second draw's p; None when the kernel does not run its model (:data:`NOT_ON_THE_ENSEMBLE`).
+
+    The VDR-TCA and the zoo entries whose rule is the VDR-TCA's with other parameters run as it:
+    the STCA (``stca``: CA-184, the deterministic NaSch, the STCA) and the parallel TASEP (the
+    STCA with vmax = 1), p' = p at every speed."""
+    if isinstance(params, ModelParameters):
+        return kernel.RULE_VDR, tuple(params.p_by_speed), 0.0
+    rule, vmax = params.spec.rule, params.vmax
+    prm = params.spec.vector(params)
+    if rule == "stca" or (rule == "tasep" and prm["update"] == UPDATES.index("parallel")):
+        return kernel.RULE_VDR, (prm["p"],) * (vmax + 1), 0.0
+    if rule == "cruise":
+        return kernel.RULE_CRUISE, (prm["p_stopped"],) + (prm["p_moving"],) * vmax, 0.0
+    if rule == "fi":
+        return kernel.RULE_FI, (prm["p"],) * (vmax + 1), 0.0
+    if rule == "tt":
+        return kernel.RULE_TT, (0.0,) * (vmax + 1), 0.0
+    if rule == "tt-mod":
+        return kernel.RULE_TT_MOD, (prm["p"],) * (vmax + 1), prm["p_t"]
+    if rule == "bjh":
+        return kernel.RULE_BJH, (prm["p"],) * (vmax + 1), prm["p_s"]
+    return None
+
+
 def refusal(params, measurement: Measurement) -> str | None:
     """Why the runs of ``params`` measured so cannot go into a word (None: they can)."""
-    if not isinstance(params, ModelParameters):
-        return (
-            "the ensemble kernel takes the VDR-TCA's parameters only (its p0 = p and p = 0 cases are the "
-            f"STCA and CA-184), not {params.model}'s"
-        )
+    if lane_rule(params) is None:
+        why = NOT_ON_THE_ENSEMBLE.get(params.spec.rule, "is not one of its rules")
+        return f"the ensemble kernel does not run {params.spec.name}: it {why}"
     if params.ramp is not None:
         return "a p schedule changes p' every step: the ensemble kernel takes constant noise"
     if params.cells <= params.vmax:
@@ -50,15 +93,22 @@ def word_key(word_seed: int) -> np.uint64:
     return derive_streams(int(word_seed))[1]
 
 
-def thresholds(lanes: Sequence[ModelParameters]):
-    """The kernel's noise arguments for ``lanes``: (thr, kinds, lowbit, level).
+def threshold(p: float) -> int:
+    """T = ceil(p 2**16): a draw U fires iff U + T >= 2**16."""
+    return math.ceil(p * (1 << NOISE_BITS))
 
-    Every lane's p_v becomes T = ceil(p_v 2**16); the previous speeds whose thresholds agree in
-    every lane share a level (two for the paper's (p0, p))."""
+
+def thresholds(lanes: Sequence, draw: int = 0):
+    """The kernel's noise arguments of draw ``draw`` for ``lanes``: (thr, kinds, lowbit, level).
+
+    Draw 0: every lane's p' by previous speed (:func:`lane_rule`) becomes T = ceil(p' 2**16); the
+    previous speeds whose thresholds agree in every lane share a level (two for the paper's
+    (p0, p)). Draw 1: the second draw's p, one level."""
     vmax = lanes[0].vmax
-    table = np.zeros((vmax + 1, LANES), np.int64)  # T of each previous speed, lane
+    table = np.zeros((vmax + 1 if draw == 0 else 1, LANES), np.int64)  # T of each previous speed, lane
     for r, params in enumerate(lanes):
-        table[:, r] = [math.ceil(p * (1 << NOISE_BITS)) for p in params.p_by_speed]
+        _, by_speed, second = lane_rule(params)
+        table[:, r] = [threshold(p) for p in (by_speed if draw == 0 else (second,))]
     rows, level = np.unique(table, axis=0, return_inverse=True)
     thr = np.zeros((rows.shape[0], NOISE_BITS + 1), np.uint64)
     for lev, row in enumerate(rows):
@@ -75,10 +125,10 @@ def thresholds(lanes: Sequence[ModelParameters]):
         kinds[lev, : set_bits[0] if set_bits.size else NOISE_BITS] = kernel.BIT_SKIP
     low = [b for b in range(NOISE_BITS) if thr[:, b].any()]
     lowbit = low[0] if low else NOISE_BITS
-    return thr, kinds.astype(np.int64), lowbit, np.asarray(level, np.int64).reshape(vmax + 1)
+    return thr, kinds.astype(np.int64), lowbit, np.asarray(level, np.int64).reshape(table.shape[0])
 
 
-def pack(lanes: Sequence[ModelParameters]) -> np.ndarray:
+def pack(lanes: Sequence) -> np.ndarray:
     """The thermometer planes (uint64[vmax + 1, K + vmax]) of each lane's start."""
     cells, vmax = lanes[0].cells, lanes[0].vmax
     planes = np.zeros((vmax + 1, cells + vmax), np.uint64)
@@ -112,7 +162,7 @@ def _counted(counts: np.ndarray) -> np.ndarray:
     return (bits << np.arange(counts.shape[1], dtype=np.int64)[None, :, None]).sum(axis=1)
 
 
-def _check(lanes: Sequence[ModelParameters], measurement: Measurement) -> None:
+def _check(lanes: Sequence, measurement: Measurement) -> None:
     if not 1 <= len(lanes) <= LANES:
         raise ValueError(f"a word holds 1 to {LANES} runs, got {len(lanes)}")
     first = lanes[0]
@@ -122,6 +172,8 @@ def _check(lanes: Sequence[ModelParameters], measurement: Measurement) -> None:
             raise ValueError(reason)
         if (params.cells, params.vmax) != (first.cells, first.vmax):
             raise ValueError("the runs of a word share K and vmax")
+        if lane_rule(params)[0] != lane_rule(first)[0]:
+            raise ValueError("the runs of a word share the kernel's rule")
 
 
 #: The rows of :func:`run_sums`: the window's sums of the per-step counts of a run, as
@@ -134,7 +186,7 @@ CHUNK_CELL_LANES = 1 << 28
 
 
 def run_sums(
-    lanes: Sequence[ModelParameters],
+    lanes: Sequence,
     measurement: Measurement,
     word_seed: int,
     should_stop=None,
@@ -153,6 +205,9 @@ def run_sums(
     nseg = measurement.segments
     key = word_key(word_seed)
     thr, kinds, lowbit, level = thresholds(lanes)
+    rule = lane_rule(first)[0]
+    thr2, kinds2, lowbit2, _ = thresholds(lanes, 1)
+    aux = np.zeros(cells if rule == kernel.RULE_BJH else 1, np.uint64)  # BJH's marks: none at t = 0
     planes = pack(lanes)
     spare = np.zeros((first.vmax + 1, kernel.BLOCK + first.vmax), np.uint64)
     vehicles = np.zeros(LANES, np.int64)
@@ -185,6 +240,11 @@ def run_sums(
                 kinds,
                 lowbit,
                 level,
+                rule,
+                thr2,
+                kinds2,
+                lowbit2,
+                aux,
                 measure,
                 zeros_from,
                 bounds,
@@ -227,7 +287,7 @@ def unpack(planes: np.ndarray, cells: int, lane: int) -> tuple[np.ndarray, np.nd
 
 
 def run_word(
-    lanes: Sequence[ModelParameters],
+    lanes: Sequence,
     measurement: Measurement,
     word_seed: int,
     should_stop=None,

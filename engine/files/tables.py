@@ -274,8 +274,8 @@ def sweep_sidecar(
         doc["kernel"] = spec.kernel
         doc["ensemble_runs"] = sum(map(fits, spec.tasks()))  # the others ran on the scalar kernel
         doc["word_rule"] = (
-            "the runs the ensemble kernel takes, in (curve, point, replica) order and grouped by cells, vmax "
-            "and measurement, 64 to a word, run r of word w in lane r; word w's noise key from the seed "
+            "the runs the ensemble kernel takes, in (curve, point, replica) order and grouped by cells, vmax, "
+            "the kernel's rule and measurement, 64 to a word, run r of word w in lane r; word w's noise key from the seed "
             "numpy.random.SeedSequence(root_seed, spawn_key=(2**32 - 1, w)).generate_state(1, uint64)[0] "
             "(docs/conventions.md, 'The ensemble kernel')"
         )

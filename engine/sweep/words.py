@@ -1,9 +1,9 @@
 """A sweep's runs packed into words of the ensemble kernel (engine.ensemble): 64 runs a task.
 
 :func:`pack` takes a sweep's tasks in their fixed order and puts every run the ensemble kernel
-takes (:func:`engine.ensemble.words.refusal`: the VDR-TCA family, constant noise, no
-distributions; here also no road and no local tiles) into words of up to 64 runs of one ring
-and vmax, in that order; the others stay runs of the scalar kernel. Each run keeps its own seed,
+takes (:func:`engine.ensemble.words.refusal`: the VDR-TCA family and the zoo's rules it has,
+constant noise, no distributions; here also no road and no local tiles) into words of up to 64
+runs of one ring, vmax and kernel rule, in that order; the others stay runs of the scalar kernel. Each run keeps its own seed,
 which places its vehicles exactly as its scalar run does; word w's noise comes from
 ``SeedSequence(root_seed, spawn_key=(WORD_KEY, w))`` (:func:`word_seed`), so a word's runs, and
 each lane alone, are reproducible from the sweep's root seed.
@@ -53,13 +53,14 @@ def fits(task: PointTask) -> bool:
 
 
 def pack(tasks: Sequence[PointTask], root_seed: int) -> tuple[list[WordTask], list[PointTask]]:
-    """The words of ``tasks`` (those that fit, grouped by ring, vmax and measurement, 64 at most
+    """The words of ``tasks`` (those that fit, grouped by ring, vmax, kernel rule and measurement, 64 at most
     in task order) and the tasks left to the scalar kernel."""
     groups: dict[tuple, list[PointTask]] = {}
     rest = []
     for task in tasks:
         if fits(task):
-            groups.setdefault((task.params.cells, task.params.vmax, task.measurement), []).append(task)
+            rule = ensemble.lane_rule(task.params)[0]
+            groups.setdefault((task.params.cells, task.params.vmax, rule, task.measurement), []).append(task)
         else:
             rest.append(task)
     words = []
