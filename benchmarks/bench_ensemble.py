@@ -8,7 +8,10 @@ Run:  .venv/bin/python benchmarks/bench_ensemble.py [--quick]
    transient) and with every observable it measures (flow, speed, stopped fraction, M1, M2); the
    same 64 runs on the scalar kernel with the same observables (``distributions=False``) and
    without. Medians over repeats, the kernels taking turns.
-2. A sweep: the paper's normal case over 100 densities (K = 1000, T0 = 1000, T = 2000 in quick
+2. The zoo's models the ensemble kernel runs (engine.ensemble.words.lane_rule), each at its
+   defaults (the parallel TASEP at p = 0.25): the same word of 64 rings beside the model's
+   scalar zoo kernel, with the observables the ensemble measures, as vehicle-updates per second.
+3. A sweep: the paper's normal case over 100 densities (K = 1000, T0 = 1000, T = 2000 in quick
    mode, else the paper's 10^4) with 1 and with 64 replicas per point, on both kernels, 2 threads.
 """
 
@@ -25,7 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from engine.ensemble import words  # noqa: E402
 from engine.measure.measurement import Measurement  # noqa: E402
-from engine.models import ModelParameters  # noqa: E402
+from engine.models import ModelParameters, get  # noqa: E402
 from engine.runs import run  # noqa: E402
 from engine.sweep.runner import run_sweep  # noqa: E402
 from engine.sweep.spec import SweepSpec  # noqa: E402
@@ -67,6 +70,45 @@ def kernel_rates(p0, p, steps, repeats):
     return out
 
 
+#: The zoo's models on the ensemble kernel, with the options that make them run on it.
+ZOO_MODELS = {
+    "ca184": {},
+    "nasch-det": {},
+    "stca": {},
+    "tasep": {"update": "parallel", "p": 0.25},
+    "stca-cc": {},
+    "vdr-cc": {},
+    "fi": {},
+    "tt": {},
+    "tt-mod": {},
+    "bjh": {},
+}
+
+
+def zoo_rates(steps, repeats):
+    """{model: (ensemble, scalar zoo kernel) vehicle-updates/s}, the same observables."""
+    measurement = Measurement(0, steps, distributions=False)
+    out = {}
+    for model_id, own in ZOO_MODELS.items():
+        model = get(model_id)
+        lanes = [model.create(CELLS, density=DENSITY, seed=r, **own) for r in range(64)]
+        vehicles = sum(x.vehicles for x in lanes)
+        cases = (
+            lambda: words.run_sums(lanes, measurement, 1),
+            lambda: [run(x, measurement) for x in lanes],
+        )
+        for f in cases:  # compiled or loaded
+            f()
+        times = ([], [])
+        for _ in range(repeats):
+            for f, ts in zip(cases, times, strict=True):
+                t = time.perf_counter()
+                f()
+                ts.append(time.perf_counter() - t)
+        out[model_id] = tuple(vehicles * steps / statistics.median(ts) for ts in times)
+    return out
+
+
 def sweep_times(steps):
     base = ModelParameters.create(CELLS, vehicles=0, vmax=VMAX, p0=0.5, p=0.01, seed=7)
     vehicles = tuple(round(CELLS * k / 100) for k in range(1, 101))
@@ -95,6 +137,10 @@ def main(argv=None):
             print(
                 f"    {name:30s} {cells / 1e9:6.2f}e9 cell-lanes/s  {updates / 1e9:5.2f}e9 vehicle-updates/s  {updates / scalar:5.2f}x"
             )
+    print(f"the zoo's models, one word of 64 rings (K = {CELLS}, k = {DENSITY}, vmax = 5 or the model's), "
+          f"{steps} steps, flow/speed/stopped/M1/M2; vehicle-updates/s:")  # fmt: skip
+    for model_id, (ens, scalar) in zoo_rates(steps, repeats).items():
+        print(f"    {model_id:10s} ensemble {ens / 1e9:5.2f}e9   scalar zoo kernel {scalar / 1e9:5.2f}e9   {ens / scalar:5.2f}x")
     print("the normal case's fundamental diagram, 100 densities, 2 threads, flow/speed/stopped/M1/M2:")
     sweep_steps = 2000 if args.quick else 10_000
     times = sweep_times(sweep_steps)

@@ -1,4 +1,5 @@
-"""The ensemble: 64 runs of the VDR-TCA in the bits of one machine word (issue 23).
+"""The ensemble: 64 runs of the VDR-TCA (or of a zoo model it has the rule of) in the bits of one
+machine word (issue 23).
 
     kernel   the bit-sliced Numba kernel: thermometer speed planes, the shared random words,
              the crossings behind the flow and M2, bit-sliced counts

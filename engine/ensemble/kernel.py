@@ -1,4 +1,5 @@
-"""The bit-sliced ensemble kernel: 64 rings of the VDR-TCA in the bits of one machine word.
+"""The bit-sliced ensemble kernel: 64 rings of the VDR-TCA (or of a zoo model whose rule is made
+of word operations, ``RULE_*``) in the bits of one machine word.
 
 Bit lane r of every word is ring r; the words run along the cells. A ring's state is held in
 thermometer bit planes, ``planes[j, c]`` (uint64) = the lanes whose cell c holds a vehicle with
@@ -9,6 +10,12 @@ speed >= j (plane 0: the occupied cells). With them the rules R1-R4 are word ope
 - R1 and R3: the fire mask F (a Bernoulli bit of each lane with that lane's p' of the vehicle's
   previous speed), then [v >= j] after R3 = R2's [v >= j + 1] OR ([v >= j] AND NOT F);
 - R4: each exact speed X_v = [v >= v] AND NOT [v >= v + 1] ORed into plane j <= v of cell c + v.
+
+The zoo's rules change one of these steps (``RULE_*`` below): cruise control spares the fire
+mask of [v(t-1) >= vmax] AND G_vmax; Fukui-Ishibashi's R2 is [v >= j] = plane 0 AND G_j and its
+fire mask acts on plane vmax only; the slow-to-start rules (the Takayasus', BJH) hold a stopped
+vehicle, a mask taken out of R2's [v >= 1] (BJH's "has waited" is a plane of marked cells: a
+marked vehicle is stopped, so the marks never move).
 
 Two vehicles never reach one cell by construction (a vehicle moves at most its gap), lanes never
 interact, and a lane's bits follow exactly the rules of engine.kernels.vdr for that ring.
