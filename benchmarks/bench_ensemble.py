@@ -94,8 +94,8 @@ def zoo_rates(steps, repeats):
         lanes = [model.create(CELLS, density=DENSITY, seed=r, **own) for r in range(64)]
         vehicles = sum(x.vehicles for x in lanes)
         cases = (
-            lambda: words.run_sums(lanes, measurement, 1),
-            lambda: [run(x, measurement) for x in lanes],
+            lambda lanes=lanes: words.run_sums(lanes, measurement, 1),
+            lambda lanes=lanes: [run(x, measurement) for x in lanes],
         )
         for f in cases:  # compiled or loaded
             f()

@@ -42,9 +42,10 @@ def step(x, v, cells, vmax, thresholds, key, t, lane, rule="vdr", second=0, aux=
     for i in range(n):
         vi, g = v[i], gaps[i]
 
-        def fires(draw_number):
-            u = draw(key, t, x[i] + draw_number * cells, lane)
-            return u + (thresholds[vi] if draw_number == 0 else second) >= 1 << NOISE_BITS
+        def fires(draw_number, c=x[i], threshold=thresholds[vi]):
+            """Draw 0 (T of the previous speed) or draw 1 (the cell K + c's words, T = second)."""
+            u = draw(key, t, c + draw_number * cells, lane)
+            return u + (threshold if draw_number == 0 else second) >= 1 << NOISE_BITS
 
         if rule == "fi":  # at once to min(vmax, g), delayed by one at vmax only
             speed = min(vmax, g)

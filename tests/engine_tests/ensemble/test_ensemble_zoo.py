@@ -159,7 +159,8 @@ def test_noisy_zoo_lanes_agree_with_the_scalar_zoo_kernel_within_four_standard_e
         lanes = [model.create(500, density=density, seed=100 + r, **noise) for r in range(64)]
         ensemble = words.run_word(lanes, measurement, 2024)
         scalar = [
-            run(model.create(500, density=density, seed=900 + r, **noise), measurement).summary for r in range(64)
+            run(model.create(500, density=density, seed=900 + r, **noise), measurement).summary
+            for r in range(64)
         ]
         for name in FIELDS:
             a = np.array([getattr(s, name) for s in ensemble])
@@ -258,8 +259,12 @@ def test_a_sweep_over_zoo_models_packs_each_rule_in_its_own_words_and_is_the_sca
         assert np.array_equal(ensemble.scalars[name], scalar.scalars[name], equal_nan=True), name
 
 
-@pytest.mark.parametrize("model_args", [["--model", "bjh", "--p", "0", "--p-s", "1"], ["--model", "fi", "--p", "1"]])
-def test_vdr_tca_sweep_model_kernel_ensemble_writes_the_scalar_zoo_numbers_without_noise(tmp_path, model_args):
+@pytest.mark.parametrize(
+    "model_args", [["--model", "bjh", "--p", "0", "--p-s", "1"], ["--model", "fi", "--p", "1"]]
+)
+def test_vdr_tca_sweep_model_kernel_ensemble_writes_the_scalar_zoo_numbers_without_noise(
+    tmp_path, model_args
+):
     """From the command line: a zoo model without noise on the ensemble kernel writes the scalar
     kernel's CSV byte for byte, and its sidecar counts the runs the ensemble took (all of them);
     a model it does not run (TOCA) runs on the scalar kernel, counted 0."""
