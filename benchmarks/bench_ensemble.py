@@ -82,6 +82,7 @@ ZOO_MODELS = {
     "tt": {},
     "tt-mod": {},
     "bjh": {},
+    "ve": {},
 }
 
 

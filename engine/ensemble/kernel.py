@@ -96,6 +96,11 @@ RULE_FI = RULES["fi"].code
 RULE_TT = RULES["tt"].code
 RULE_TT_MOD = RULES["tt-mod"].code
 RULE_BJH = RULES["bjh"].code
+#: - VE: the velocity-effect model, R2 v = min(v + 1, vmax, g + v_anti) with the leader's
+#:   v_anti = min(vmax - 1, v_l, g_l - 1) (at least 0), read from ``_LOOK`` (vmax) cells ahead
+#:   (a step-start copy of the ring's first cells for the last block); a vehicle may pass its
+#:   leader's old cell, so a lane's boundary can be crossed by several vehicles in a step.
+RULE_VE = RULES["ve"].code
 
 
 @intrinsic
@@ -295,6 +300,93 @@ def _rules(planes, new, masks, fire, gap, r2, a, n, level, vmax, rule, hold):
             row[i] = r2[i] & ~fire[i]
 
 
+@njit(nogil=True, cache=True, inline="always")
+def _look_width(vmax):
+    """The cells beyond a block VE reads: its leaders' gaps reach vmax + 2 cells ahead, and the
+    gap planes of cells up to vmax ahead another vmax + 1."""
+    return 2 * vmax + 2
+
+
+@njit(nogil=True, cache=True)
+def _look(planes, head, look, a, n, ncells):
+    """look[j, i] = plane j at cell (a + i) mod K of the step's start, i < n + _look_width: the
+    block's cells and those ahead from ``planes``, the ring's first cells (already moved) from
+    ``head``, the step start's copy of them."""
+    vmax = planes.shape[0] - 1
+    width = n + _look_width(vmax)
+    inside = min(width, ncells - a)
+    for j in range(vmax + 1):
+        row = look[j]
+        src = planes[j, a : a + inside]
+        for i in range(inside):
+            row[i] = src[i]
+        for i in range(inside, width):
+            row[i] = head[j, (a + i) % ncells]
+
+
+@njit(nogil=True, cache=True)
+def _anticipation(look, new, masks, fire, ext, reach, r2, n, level, vmax):
+    """VE's R1-R3 for the block whose cells (and those ahead) ``look`` holds: new[j, vmax + i] as
+    :func:`_rules` gives it. [v >= j] after R2 = [v(t-1) >= j - 1] AND [g + v_anti >= j], the
+    latter G_j OR, over the gaps g' < j, [g = g'] AND [v_anti >= j - g'] of the leader at
+    c + g' + 1, where [v_anti >= m] = (m <= vmax - 1) AND [v_l >= m] AND G_(m + 1)."""
+    occ = look[0]
+    cells = n + vmax + 1  # the cells whose gap planes the block reads (its own and its leaders')
+    ones = ~np.uint64(0)
+    for i in range(cells):
+        ext[0, i] = ones
+    for k in range(1, vmax + 2):  # ext[k, i] = G_k at cell a + i
+        below = ext[k - 1]
+        row = ext[k]
+        ahead = occ[k:]
+        for i in range(cells):
+            row[i] = below[i] & ~ahead[i]
+    for v in range(vmax + 1):  # R1, as _rules
+        lev = masks[level[v]]
+        here = look[v]
+        if v < vmax:
+            above = look[v + 1]
+            if v == 0:
+                for i in range(n):
+                    fire[i] = here[i] & ~above[i] & lev[i]
+            else:
+                for i in range(n):
+                    fire[i] |= here[i] & ~above[i] & lev[i]
+        else:
+            for i in range(n):
+                fire[i] |= here[i] & lev[i]
+    prev = new[0, vmax : vmax + n]
+    for i in range(n):
+        prev[i] = occ[i]
+    for j in range(1, vmax + 1):
+        gj = ext[j]
+        for i in range(n):
+            reach[i] = gj[i]  # [g + v_anti >= j]
+        for gp in range(j):
+            m = j - gp
+            if m > vmax - 1:
+                continue
+            here_gap = ext[gp]
+            lead = occ[gp + 1 :]
+            lead_speed = look[m, gp + 1 :]
+            lead_gap = ext[m + 1, gp + 1 :]
+            for i in range(n):
+                reach[i] |= here_gap[i] & lead[i] & lead_speed[i] & lead_gap[i]
+        slower = look[j - 1]
+        if j > 1:
+            row = new[j - 1, vmax : vmax + n]
+            for i in range(n):
+                nxt = slower[i] & reach[i]  # R2's [v >= j]
+                row[i] = nxt | (r2[i] & ~fire[i])  # R3's [v >= j - 1]
+                r2[i] = nxt
+        else:
+            for i in range(n):
+                r2[i] = slower[i] & reach[i]
+    row = new[vmax, vmax : vmax + n]
+    for i in range(n):
+        row[i] = r2[i] & ~fire[i]
+
+
 @njit(nogil=True, cache=True)
 def _move(planes, new, a, n, vmax):
     """R4 for the cells a .. a + n - 1 of the new state: plane j at cell c is the OR over speeds
@@ -375,6 +467,11 @@ def steps(
     holds = rule == RULE_TT or rule == RULE_TT_MOD or rule == RULE_BJH
     masks2 = np.zeros((1, BLOCK), np.uint64)
     hold = np.zeros(BLOCK, np.uint64)
+    ve = rule == RULE_VE
+    width = _look_width(vmax) if ve else 0
+    head = np.zeros((vmax + 1, min(ncells, width)), np.uint64)
+    look = np.zeros((vmax + 1, BLOCK + width if ve else 0), np.uint64)
+    ext = np.zeros((vmax + 2, BLOCK + vmax + 1 if ve else 0), np.uint64)
     new = spare
     for s in range(nsteps):
         t = t_first + s
@@ -382,6 +479,8 @@ def steps(
         count_zeros = measure and s >= zeros_from
         new[:, :vmax] = 0  # the cells before cell 0 (the ring's last) come at the end
         second = planes[0, 1]  # (ncells > vmax >= 1)
+        if ve:
+            head[:, :] = planes[:, : head.shape[1]]
         for a in range(0, ncells, BLOCK):
             n = min(BLOCK, ncells - a)
             if lowbit < NOISE_BITS:
@@ -395,7 +494,11 @@ def steps(
                 else:
                     masks2[0, :n] = thr2[0, NOISE_BITS]
                 _hold(planes, aux, masks2, hold, second, a, n, ncells, rule)
-            _rules(planes, new, masks, fire, gap, r2, a, n, level, vmax, rule, hold)
+            if ve:
+                _look(planes, head, look, a, n, ncells)
+                _anticipation(look, new, masks, fire, ext, gap, r2, n, level, vmax)
+            else:
+                _rules(planes, new, masks, fire, gap, r2, a, n, level, vmax, rule, hold)
             if rule == RULE_BJH:  # marked: it held now, or it was and stays stopped
                 mark = aux[a : a + n]
                 moving = new[1, vmax : vmax + n]
@@ -427,7 +530,7 @@ def steps(
         for j in range(vmax):
             planes[0, ncells + j] = planes[0, j]
         if measure:
-            _crossings(planes, bounds, segment_counts, crossings0, vmax, ncells)
+            _crossings(planes, bounds, segment_counts, crossings0, vmax, ncells, ve)
             for r in range(LANES):
                 total = 0
                 for seg in range(nseg):
@@ -438,23 +541,25 @@ def steps(
 
 
 @njit(nogil=True, cache=True, inline="always")
-def _crossings(planes, bounds, segment_counts, crossings0, vmax, ncells):
+def _crossings(planes, bounds, segment_counts, crossings0, vmax, ncells, several):
     """Carry the segments' counts over the step's crossings of their boundaries (at most one
-    vehicle of a lane crosses a boundary in a step), and count boundary 0's."""
+    vehicle of a lane crosses a boundary in a step, unless ``several``: then the vehicles at
+    b + e, e < vmax, each count), and count boundary 0's."""
     nseg = bounds.shape[0]
     for seg in range(nseg):
         b = bounds[seg]
+        before = seg - 1 if seg > 0 else nseg - 1
         crossed = np.uint64(0)
         for e in range(vmax):
             c = b + e
             if c >= ncells:
                 c -= ncells
             crossed |= planes[e + 1, c]
-        before = seg - 1 if seg > 0 else nseg - 1
-        while crossed:
-            r = _cttz(crossed)
-            segment_counts[seg, r] += 1
-            segment_counts[before, r] -= 1
-            if b == 0:
-                crossings0[r] += 1
-            crossed &= crossed - _U1
+            if several or e == vmax - 1:
+                while crossed:
+                    r = _cttz(crossed)
+                    segment_counts[seg, r] += 1
+                    segment_counts[before, r] -= 1
+                    if b == 0:
+                        crossings0[r] += 1
+                    crossed &= crossed - _U1

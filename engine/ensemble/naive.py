@@ -57,6 +57,12 @@ def step(x, v, cells, vmax, thresholds, key, t, lane, rule="vdr", second=0, aux=
             speed = min(vi, g)
             if speed == 0 and g >= 2:
                 speed = 1
+        elif rule == "ve":  # min(v + 1, vmax, g + the leader's least next move), then noise
+            lead = (i + 1) % n
+            anti = min(vmax - 1, v[lead], max(0, gaps[lead] - 1)) if n > 1 else 0
+            speed = min(vi + 1, vmax, g + anti)
+            if fires(0):
+                speed = max(0, speed - 1)
         elif rule == "bjh" and vi == 0 and g >= 1 and not aux[i] and fires(1):
             aux[i] = True  # waits at its first opportunity
             speed = 0

@@ -41,7 +41,6 @@ NOT_ON_THE_ENSEMBLE = {
     "thresholds that differ by lane, not built",
     "cochinos": "moves with one speed and keeps another: the planes carry one speed, which the move and the "
     "crossings read as the distance",
-    "ve": "reads its leader's speed and gap (the anticipated move), not built",
     "hs": "has vehicles of 2 cells; the planes hold vehicles of one cell",
     "bl": "has vehicles of 5 cells and reads its leader's brake light; the planes hold vehicles of one cell",
     "kkw": "has vehicles of 15 cells and reads its leader's speed; the planes hold vehicles of one cell",
@@ -71,6 +70,8 @@ def lane_rule(params):
         return kernel.RULE_TT_MOD, (prm["p"],) * (vmax + 1), prm["p_t"]
     if rule == "bjh":
         return kernel.RULE_BJH, (prm["p"],) * (vmax + 1), prm["p_s"]
+    if rule == "ve":
+        return kernel.RULE_VE, (prm["p"],) * (vmax + 1), 0.0
     return None
 
 

@@ -36,6 +36,7 @@ MODELS = {
     "tt": ((), {}),
     "tt-mod": (("p", "p_t"), {}),
     "bjh": (("p", "p_s"), {}),
+    "ve": (("p",), {}),
 }
 
 
@@ -145,6 +146,7 @@ NOISY = [
     ("fi", {"p": 0.4}),
     ("tt-mod", {"p": 0.1, "p_t": 0.6}),
     ("bjh", {"p": 0.1, "p_s": 0.6}),
+    ("ve", {"p": 0.3}),
 ]
 
 
@@ -177,8 +179,10 @@ def _shift(row, e, cells):
 @pytest.mark.parametrize("model_id", MODELS)
 def test_zoo_invariants_hold_in_bit_form_step_by_step(model_id):
     """From every start, step after step: each lane keeps its vehicles, the thermometer planes
-    are nested, and a vehicle of speed v at cell c came from cell c - v, which was occupied,
-    over cells c - v + 1 .. c that were empty (v <= min(vmax, gap): one vehicle per cell)."""
+    are nested (one vehicle per cell: two on a cell would be one fewer), and a vehicle of speed v
+    at cell c came from cell c - v, which was occupied, over cells c - v + 1 .. c that were
+    empty (v <= min(vmax, gap); but for VE, whose vehicles move into the room their leaders
+    leave)."""
     rng = np.random.default_rng(5 + list(MODELS).index(model_id))
     cells, vmax = 45, 4
     lanes = _lanes(model_id, cells, vmax, rng, 64, probabilities=(0.1, 0.5, 0.9))
@@ -194,7 +198,7 @@ def test_zoo_invariants_hold_in_bit_form_step_by_step(model_id):
         for speed in range(vmax + 1):
             exact = after[speed, :cells] & ~(after[speed + 1, :cells] if speed < vmax else np.uint64(0))
             assert not np.any(exact & ~_shift(occupied, -speed, cells)), (t, speed)  # came from c - v
-            for e in range(speed):  # over empty cells c - e, e < v
+            for e in range(speed if model_id != "ve" else 0):  # over empty cells c - e, e < v
                 assert not np.any(exact & _shift(occupied, -e, cells)), (t, speed, e)
         before = after
 
