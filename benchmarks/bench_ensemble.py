@@ -83,6 +83,7 @@ ZOO_MODELS = {
     "tt-mod": {},
     "bjh": {},
     "ve": {},
+    "toca": {},
 }
 
 

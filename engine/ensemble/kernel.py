@@ -15,7 +15,8 @@ The zoo's rules change one of these steps (``RULE_*`` below): cruise control spa
 mask of [v(t-1) >= vmax] AND G_vmax; Fukui-Ishibashi's R2 is [v >= j] = plane 0 AND G_j and its
 fire mask acts on plane vmax only; the slow-to-start rules (the Takayasus', BJH) hold a stopped
 vehicle, a mask taken out of R2's [v >= 1] (BJH's "has waited" is a plane of marked cells: a
-marked vehicle is stopped, so the marks never move).
+marked vehicle is stopped, so the marks never move); the velocity-effect model and TOCA read
+planes further ahead than vmax (a look-ahead buffer per block).
 
 Two vehicles never reach one cell by construction (a vehicle moves at most its gap), lanes never
 interact, and a lane's bits follow exactly the rules of engine.kernels.vdr for that ring.
@@ -101,6 +102,12 @@ RULE_BJH = RULES["bjh"].code
 #:   (a step-start copy of the ring's first cells for the last block); a vehicle may pass its
 #:   leader's old cell, so a lane's boundary can be crossed by several vehicles in a step.
 RULE_VE = RULES["ve"].code
+#: - TOCA: R1 one faster with draw 0 (p_ac) if v < vmax and g > v H, R2 v = min(v, g), R3 one
+#:   slower with draw 1 (p_dc) if v > 0 and g < v H; for integer g the comparisons are g >= m
+#:   with m = floor(v H) + 1 and ceil(v H), which differ by lane with H: ``gates[0, v, m]``
+#:   (``gates[1, v, m]``) are the lanes whose R1 (R3) threshold at speed v is m, and the gap
+#:   planes G_m are read up to the largest m cells ahead.
+RULE_TOCA = RULES["toca"].code
 
 
 @intrinsic
@@ -308,12 +315,12 @@ def _look_width(vmax):
 
 
 @njit(nogil=True, cache=True)
-def _look(planes, head, look, a, n, ncells):
-    """look[j, i] = plane j at cell (a + i) mod K of the step's start, i < n + _look_width: the
+def _look(planes, head, look, a, n, ncells, ahead):
+    """look[j, i] = plane j at cell (a + i) mod K of the step's start, i < n + ``ahead``: the
     block's cells and those ahead from ``planes``, the ring's first cells (already moved) from
     ``head``, the step start's copy of them."""
     vmax = planes.shape[0] - 1
-    width = n + _look_width(vmax)
+    width = n + ahead
     inside = min(width, ncells - a)
     for j in range(vmax + 1):
         row = look[j]
@@ -388,6 +395,70 @@ def _anticipation(look, new, masks, fire, ext, reach, r2, n, level, vmax):
 
 
 @njit(nogil=True, cache=True)
+def _headway(look, new, masks, level, masks2, gates, ext, accel, dec, n, vmax, reach):
+    """TOCA's R1-R3 for the block whose cells (and ``reach`` cells ahead) ``look`` holds:
+    new[j, vmax + i] as :func:`_rules` gives it."""
+    occ = look[0]
+    ones = ~np.uint64(0)
+    for i in range(n):
+        ext[0, i] = ones
+    for k in range(1, reach + 1):  # ext[k, i] = G_k at cell a + i
+        below = ext[k - 1]
+        row = ext[k]
+        ahead = occ[k:]
+        for i in range(n):
+            row[i] = below[i] & ~ahead[i]
+    for i in range(n):
+        accel[i] = 0
+        dec[i] = 0
+    for v in range(vmax):  # R1: g > v H, that is g >= m
+        here = look[v]
+        above = look[v + 1]
+        for m in range(gates.shape[2]):
+            lanes = gates[0, v, m]
+            if lanes:
+                g = ext[m]
+                for i in range(n):
+                    accel[i] |= here[i] & ~above[i] & g[i] & lanes
+    draws = masks[level[0]]
+    prev = new[0, vmax : vmax + n]
+    for i in range(n):
+        accel[i] &= draws[i]
+        prev[i] = occ[i]
+    for j in range(1, vmax + 1):  # R2: [v >= j] = ([v >= j] OR accelerated [v >= j - 1]) AND G_j
+        row = new[j, vmax : vmax + n]
+        here = look[j]
+        below = look[j - 1]
+        g = ext[j]
+        for i in range(n):
+            row[i] = (here[i] | (accel[i] & below[i])) & g[i]
+    for v in range(1, vmax + 1):  # R3's condition: v > 0 and g < v H, that is not g >= m
+        here = new[v, vmax : vmax + n]
+        for m in range(1, gates.shape[2]):
+            lanes = gates[1, v, m]
+            if lanes:
+                g = ext[m]
+                if v < vmax:
+                    above = new[v + 1, vmax : vmax + n]
+                    for i in range(n):
+                        dec[i] |= here[i] & ~above[i] & ~g[i] & lanes
+                else:
+                    for i in range(n):
+                        dec[i] |= here[i] & ~g[i] & lanes
+    draws = masks2[0]
+    for i in range(n):
+        dec[i] &= draws[i]
+    for j in range(1, vmax):  # R3: one slower where dec (ascending: [v >= j + 1] not yet changed)
+        row = new[j, vmax : vmax + n]
+        up = new[j + 1, vmax : vmax + n]
+        for i in range(n):
+            row[i] = up[i] | (row[i] & ~dec[i])
+    row = new[vmax, vmax : vmax + n]
+    for i in range(n):
+        row[i] &= ~dec[i]
+
+
+@njit(nogil=True, cache=True)
 def _move(planes, new, a, n, vmax):
     """R4 for the cells a .. a + n - 1 of the new state: plane j at cell c is the OR over speeds
     v >= j of the vehicles of exact speed v at cell c - v (new[., vmax + i - v]; its first vmax
@@ -421,6 +492,7 @@ def steps(
     kinds2,
     lowbit2,
     aux,
+    gates,
     measure,
     zeros_from,
     bounds,
@@ -447,7 +519,8 @@ def steps(
         ``kinds`` (int64, same shape) says which planes are all zeros, all ones or mixed.
     rule : int
         The rule (``RULE_*``); ``thr2``, ``kinds2``, ``lowbit2`` (one level) the second draw's
-        noise (TT_MOD, BJH); ``aux`` (uint64[K]) BJH's marks, updated in place (else unused).
+        noise (TT_MOD, BJH, TOCA); ``aux`` (uint64[K]) BJH's marks, updated in place, and
+        ``gates`` (uint64[2, vmax + 1, M + 1]) TOCA's gap thresholds by lane (else unused).
     measure : bool
         Measure every step of the call: ``crossings0[r]`` (lane r's crossings of boundary 0),
         ``m2[r]`` (the sum of M2's numerator), ``counts`` (stopped vehicles; zero gaps before the
@@ -468,10 +541,12 @@ def steps(
     masks2 = np.zeros((1, BLOCK), np.uint64)
     hold = np.zeros(BLOCK, np.uint64)
     ve = rule == RULE_VE
-    width = _look_width(vmax) if ve else 0
+    toca = rule == RULE_TOCA
+    second_draw = holds or toca
+    width = _look_width(vmax) if ve else (max(gates.shape[2] - 1, vmax) if toca else 0)
     head = np.zeros((vmax + 1, min(ncells, width)), np.uint64)
-    look = np.zeros((vmax + 1, BLOCK + width if ve else 0), np.uint64)
-    ext = np.zeros((vmax + 2, BLOCK + vmax + 1 if ve else 0), np.uint64)
+    look = np.zeros((vmax + 1, BLOCK + width if ve or toca else 0), np.uint64)
+    ext = np.zeros((max(vmax + 2, width + 1), BLOCK + vmax + 1 if ve or toca else 0), np.uint64)
     new = spare
     for s in range(nsteps):
         t = t_first + s
@@ -479,7 +554,7 @@ def steps(
         count_zeros = measure and s >= zeros_from
         new[:, :vmax] = 0  # the cells before cell 0 (the ring's last) come at the end
         second = planes[0, 1]  # (ncells > vmax >= 1)
-        if ve:
+        if ve or toca:
             head[:, :] = planes[:, : head.shape[1]]
         for a in range(0, ncells, BLOCK):
             n = min(BLOCK, ncells - a)
@@ -488,15 +563,19 @@ def steps(
             else:
                 for lev in range(nlevels):
                     masks[lev, :n] = thr[lev, NOISE_BITS]
-            if holds:
+            if second_draw:
                 if lowbit2 < NOISE_BITS:  # draw 1: the random words of cells K + c
                     _noise(masks2, rand, ncells + a, n, k1, k2, thr2, kinds2, lowbit2)
                 else:
                     masks2[0, :n] = thr2[0, NOISE_BITS]
+            if holds:
                 _hold(planes, aux, masks2, hold, second, a, n, ncells, rule)
             if ve:
-                _look(planes, head, look, a, n, ncells)
+                _look(planes, head, look, a, n, ncells, width)
                 _anticipation(look, new, masks, fire, ext, gap, r2, n, level, vmax)
+            elif toca:
+                _look(planes, head, look, a, n, ncells, width)
+                _headway(look, new, masks, level, masks2, gates, ext, fire, gap, n, vmax, width)
             else:
                 _rules(planes, new, masks, fire, gap, r2, a, n, level, vmax, rule, hold)
             if rule == RULE_BJH:  # marked: it held now, or it was and stays stopped

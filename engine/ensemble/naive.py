@@ -5,7 +5,7 @@ Nothing of the bit planes is here: a lane is a list of positions and speeds, R1-
 scalar twin's step (engine.kernels.vdr_naive.step) but for the draw: vehicle i at cell c in
 step t fires iff U + T >= 2**16, U = sum_b bit ``lane`` of random word (c, b) << b and T the
 lane's threshold of the vehicle's previous speed (engine.ensemble.kernel's docstring); the
-second draw of the rules that have one (tt-mod, bjh) is that of cell K + c. The zoo's rules the
+second draw of the rules that have one (tt-mod, bjh, toca) is that of cell K + c. The zoo's rules the
 kernel has are written from their definitions (docs/models.md), by their names in
 engine.kernels.layout.RULES ("vdr" for the VDR-TCA and the models that are its cases). The
 measurements are taken straight from their definitions after every measured step.
@@ -33,9 +33,10 @@ def draw(key: int, t: int, c: int, lane: int) -> int:
     return sum(((random_word(key, t, c, b) >> lane) & 1) << b for b in range(NOISE_BITS))
 
 
-def step(x, v, cells, vmax, thresholds, key, t, lane, rule="vdr", second=0, aux=None):
+def step(x, v, cells, vmax, thresholds, key, t, lane, rule="vdr", second=0, aux=None, headway=0.0):
     """One synchronous update of one lane by ``rule`` (``thresholds[v]``: T of previous speed v;
-    ``second``: T of the second draw; ``aux``: BJH's "has waited" marks, updated in place)."""
+    ``second``: T of the second draw; ``aux``: BJH's "has waited" marks, updated in place;
+    ``headway``: TOCA's H)."""
     n = len(x)
     gaps = [(x[(i + 1) % n] - x[i] - 1) % cells for i in range(n)]
     new_v = []
@@ -63,6 +64,12 @@ def step(x, v, cells, vmax, thresholds, key, t, lane, rule="vdr", second=0, aux=
             speed = min(vi + 1, vmax, g + anti)
             if fires(0):
                 speed = max(0, speed - 1)
+        elif rule == "toca":  # R1 p_ac (draw 0) if g > v H, R2 v <= g, R3 p_dc (draw 1) if g < v H
+            h = headway
+            speed = vi + 1 if vi < vmax and g > vi * h and fires(0) else vi
+            speed = min(speed, g)
+            if speed > 0 and g < speed * h and fires(1):
+                speed -= 1
         elif rule == "bjh" and vi == 0 and g >= 1 and not aux[i] and fires(1):
             aux[i] = True  # waits at its first opportunity
             speed = 0
@@ -79,14 +86,16 @@ def step(x, v, cells, vmax, thresholds, key, t, lane, rule="vdr", second=0, aux=
     return [(x[i] + new_v[i]) % cells for i in range(n)], new_v
 
 
-def run_lane(x, v, cells, vmax, thresholds, key, lane, transient, steps, segments, rule="vdr", second=0):
+def run_lane(
+    x, v, cells, vmax, thresholds, key, lane, transient, steps, segments, rule="vdr", second=0, headway=0.0
+):
     """Lane ``lane`` from (x, v) (ring order, ascending): its state after the run and the sums
     over the window: distance travelled, stopped vehicles, zero gaps, M2's numerator."""
     seg_len = cells // segments
     sums = {"travelled": 0, "stopped": 0, "zero_gaps": 0, "m2": 0}
     aux = [False] * len(x)  # no vehicle has waited at t = 0
     for t in range(1, transient + steps + 1):
-        x, v = step(x, v, cells, vmax, thresholds, key, t, lane, rule, second, aux)
+        x, v = step(x, v, cells, vmax, thresholds, key, t, lane, rule, second, aux, headway)
         if t <= transient:
             continue
         occupied = set(x)

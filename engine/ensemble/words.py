@@ -37,8 +37,6 @@ _CALL_WORDS = 1 << 30
 NOT_ON_THE_ENSEMBLE = {
     "tasep": "updates its vehicles one after another in its sequential schemes (the parallel one runs as the STCA)",
     "er": "updates its vehicles one after another (TCA+'s ordered sequential scheme); a word updates every cell at once",
-    "toca": "compares the gap with v H for a real headway H: gap planes up to vmax H + 1 cells ahead and "
-    "thresholds that differ by lane, not built",
     "cochinos": "moves with one speed and keeps another: the planes carry one speed, which the move and the "
     "crossings read as the distance",
     "hs": "has vehicles of 2 cells; the planes hold vehicles of one cell",
@@ -72,6 +70,8 @@ def lane_rule(params):
         return kernel.RULE_BJH, (prm["p"],) * (vmax + 1), prm["p_s"]
     if rule == "ve":
         return kernel.RULE_VE, (prm["p"],) * (vmax + 1), 0.0
+    if rule == "toca":
+        return kernel.RULE_TOCA, (prm["p_ac"],) * (vmax + 1), prm["p_dc"]
     return None
 
 
@@ -127,6 +127,22 @@ def thresholds(lanes: Sequence, draw: int = 0):
     low = [b for b in range(NOISE_BITS) if thr[:, b].any()]
     lowbit = low[0] if low else NOISE_BITS
     return thr, kinds.astype(np.int64), lowbit, np.asarray(level, np.int64).reshape(table.shape[0])
+
+
+def gates(lanes: Sequence) -> np.ndarray:
+    """TOCA's gap thresholds (kernel.RULE_TOCA): uint64[2, vmax + 1, M + 1], bit r of
+    [0, v, m] set when lane r's R1 condition g > v H is g >= m = floor(v H) + 1 (v < vmax), of
+    [1, v, m] when its R3 condition g < v H is g < m = ceil(v H) (v >= 1; m = 0: never), with
+    the same floating-point products as the scalar rule; one empty threshold for the other rules."""
+    vmax = lanes[0].vmax
+    toca = [(r, params.spec.vector(params)["headway"]) for r, params in enumerate(lanes)
+            if lane_rule(params)[0] == kernel.RULE_TOCA]  # fmt: skip
+    marks = [(0, v, math.floor(v * h) + 1, r) for r, h in toca for v in range(vmax)]
+    marks += [(1, v, math.ceil(v * h), r) for r, h in toca for v in range(1, vmax + 1)]
+    out = np.zeros((2, vmax + 1, 1 + max((m for _, _, m, _ in marks), default=0)), np.uint64)
+    for side, v, m, r in marks:
+        out[side, v, m] |= np.uint64(1) << np.uint64(r)
+    return out
 
 
 def pack(lanes: Sequence) -> np.ndarray:
@@ -209,6 +225,7 @@ def run_sums(
     rule = lane_rule(first)[0]
     thr2, kinds2, lowbit2, _ = thresholds(lanes, 1)
     aux = np.zeros(cells if rule == kernel.RULE_BJH else 1, np.uint64)  # BJH's marks: none at t = 0
+    thresholds_by_gap = gates(lanes)
     planes = pack(lanes)
     spare = np.zeros((first.vmax + 1, kernel.BLOCK + first.vmax), np.uint64)
     vehicles = np.zeros(LANES, np.int64)
@@ -246,6 +263,7 @@ def run_sums(
                 kinds2,
                 lowbit2,
                 aux,
+                thresholds_by_gap,
                 measure,
                 zeros_from,
                 bounds,

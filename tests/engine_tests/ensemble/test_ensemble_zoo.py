@@ -37,6 +37,7 @@ MODELS = {
     "tt-mod": (("p", "p_t"), {}),
     "bjh": (("p", "p_s"), {}),
     "ve": (("p",), {}),
+    "toca": (("p_ac", "p_dc"), {}),
 }
 
 
@@ -49,6 +50,8 @@ def _lanes(model_id, cells, vmax, rng, count, probabilities=(0.0, 0.1, 0.5, 1.0)
         kw = {name: float(rng.choice(probabilities)) for name in own}
         if "v0" not in model.fixed:
             kw["v0"] = str(rng.choice(["vmax", "zero"]))
+        if model_id == "toca":  # integer products v H among them (the thresholds' edges)
+            kw["headway"] = float(rng.choice([0.0, 0.6, 1.0, 1.15, 2.5, 5.0]))
         out.append(
             model.create(
                 cells,
@@ -83,6 +86,7 @@ def _twin(lanes, measurement, word_seed):
             m.segments,
             NAMES[code],
             words.threshold(second),
+            params.headway if params.model == "toca" else 0.0,
         )
         order = np.argsort(x)
         out.append((np.array(x)[order], np.array(v)[order], [sums[name] for name in words.SUMS]))
@@ -147,6 +151,7 @@ NOISY = [
     ("tt-mod", {"p": 0.1, "p_t": 0.6}),
     ("bjh", {"p": 0.1, "p_s": 0.6}),
     ("ve", {"p": 0.3}),
+    ("toca", {"p_ac": 0.7, "p_dc": 0.6}),
 ]
 
 
@@ -237,9 +242,9 @@ def test_every_zoo_model_runs_on_the_ensemble_or_is_refused_with_its_reason():
 
 
 def test_a_sweep_over_zoo_models_packs_each_rule_in_its_own_words_and_is_the_scalar_sweep():
-    """A family over models (the STCA, BJH, TOCA) without noise on the ensemble kernel: the STCA's
-    and BJH's runs go into words of their own rule, TOCA's stay scalar, and every number is the
-    scalar sweep's."""
+    """A family over models (the STCA, BJH, Emmerich-Rank) without noise on the ensemble kernel:
+    the STCA's and BJH's runs go into words of their own rule, Emmerich-Rank's stay scalar, and
+    every number is the scalar sweep's."""
     from dataclasses import replace
 
     from engine.sweep import words as sweep_words
@@ -250,13 +255,13 @@ def test_a_sweep_over_zoo_models_packs_each_rule_in_its_own_words_and_is_the_sca
     curves = (
         Curve("stca"),
         Curve("bjh", (("model", "bjh"), ("p", 0.0), ("p_s", 1.0))),
-        Curve("toca", (("model", "toca"),)),
+        Curve("er", (("model", "er"), ("p", 0.0))),
     )
     spec = SweepSpec(base, tuple(range(0, 151, 10)), Measurement(60, 120, distributions=False), curves)
     packed, rest = sweep_words.pack(spec.tasks(), spec.base.seed)
     assert [len(w.tasks) for w in packed] == [16, 16]
     assert [{t.params.model for t in w.tasks} for w in packed] == [{"stca"}, {"bjh"}]
-    assert {t.params.model for t in rest} == {"toca"}
+    assert {t.params.model for t in rest} == {"er"}
     scalar = run_sweep(spec, threads=1)
     ensemble = run_sweep(replace(spec, kernel="ensemble"), threads=2)
     for name in FIELDS:
@@ -271,7 +276,7 @@ def test_vdr_tca_sweep_model_kernel_ensemble_writes_the_scalar_zoo_numbers_witho
 ):
     """From the command line: a zoo model without noise on the ensemble kernel writes the scalar
     kernel's CSV byte for byte, and its sidecar counts the runs the ensemble took (all of them);
-    a model it does not run (TOCA) runs on the scalar kernel, counted 0."""
+    a model it does not run (Cochinos') runs on the scalar kernel, counted 0."""
     import json
 
     from engine.cli import main
@@ -282,5 +287,5 @@ def test_vdr_tca_sweep_model_kernel_ensemble_writes_the_scalar_zoo_numbers_witho
     assert main([*args, *model_args, "--kernel", "ensemble", "--out", str(tmp_path / "e.csv")]) == 0
     assert (tmp_path / "s.csv").read_bytes() == (tmp_path / "e.csv").read_bytes()
     assert json.loads((tmp_path / "e.json").read_text())["ensemble_runs"] == 21
-    assert main([*args, "--model", "toca", "--kernel", "ensemble", "--out", str(tmp_path / "t.csv")]) == 0
+    assert main([*args, "--model", "cochinos", "--kernel", "ensemble", "--out", str(tmp_path / "t.csv")]) == 0
     assert json.loads((tmp_path / "t.json").read_text())["ensemble_runs"] == 0
