@@ -9,7 +9,11 @@ Run:  .venv/bin/python benchmarks/bench_ensemble.py [--quick]
    same 64 runs on the scalar kernel with the same observables (``distributions=False``) and
    without. Medians over repeats, the kernels taking turns.
 2. A sweep: the paper's normal case over 100 densities (K = 1000, T0 = 1000, T = 2000 in quick
-   mode, else the paper's 10^4) with 1 and with 64 replicas per point, on both kernels, 2 threads.
+   mode, else the paper's 10^4) with 1 and with 64 replicas per point, on both kernels and on
+   ``auto``, 2 threads.
+3. ``--crossover``: where a word pays, the table behind ``auto``'s cost model
+   (engine.sweep.words.pays): a word of 64 runs against the same runs on the scalar kernel, over
+   K, k and the noise, in ns per step, beside what the model predicts.
 """
 
 from __future__ import annotations
@@ -72,7 +76,7 @@ def sweep_times(steps):
     vehicles = tuple(round(CELLS * k / 100) for k in range(1, 101))
     out = {}
     for replicas in (1, 64):
-        for kernel in ("scalar", "ensemble"):
+        for kernel in ("scalar", "ensemble", "auto"):
             spec = SweepSpec(base, vehicles, Measurement(1000, steps, distributions=False), replicas=replicas, kernel=kernel)
             t = time.perf_counter()
             run_sweep(spec, threads=2)
@@ -80,10 +84,46 @@ def sweep_times(steps):
     return out
 
 
+def _median_time(f, repeats):
+    f()  # compiled or loaded
+    out = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        f()
+        out.append(time.perf_counter() - t)
+    return statistics.median(out)
+
+
+def crossover(repeats):
+    """A word of 64 runs against the same 64 scalar runs, per step, and the cost model's guess."""
+    from engine.sweep import words as sweep_words
+    from engine.sweep.spec import PointTask
+
+    print("where a word pays (ns per step: the word, the 64 scalar runs; measured / the cost model's)")
+    for cells in (100, 300, 1000, 3000):
+        steps = max(500, 2_000_000 // cells)
+        m = Measurement(0, steps, distributions=False)
+        for p0, p in ((0.5, 0.01), (0.0, 0.0)):
+            for k in (0.02, 0.1, 0.2, 0.5):
+                lanes = [ModelParameters.create(cells, density=k, vmax=VMAX, p0=p0, p=p, seed=r) for r in range(64)]
+                word = _median_time(lambda: words.run_sums(lanes, m, 1), repeats) / steps * 1e9  # noqa: B023
+                scalar = _median_time(lambda: [run(x, m) for x in lanes], repeats) / steps * 1e9  # noqa: B023
+                task = sweep_words.WordTask(0, 1, tuple(PointTask(0, 0, r, x, m) for r, x in enumerate(lanes)))
+                guess = "pays" if sweep_words.pays(task) else "does not pay"
+                print(
+                    f"  K = {cells:4d}, p0 = {p0}, p = {p}, k = {k:4.2f}: word {word:8.0f}, scalar {scalar:8.0f}"
+                    f"  -> {scalar / word:4.2f}x ({'pays' if scalar > word else 'does not pay'}; model: {guess})"
+                )
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer steps and repeats (about a minute)")
+    ap.add_argument("--crossover", action="store_true", help="only the table behind auto's cost model")
     args = ap.parse_args(argv)
+    if args.crossover:
+        crossover(3 if args.quick else 5)
+        return
     steps, repeats = (3000, 3) if args.quick else (10_000, 5)
     print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
     print(f"one word of 64 rings, K = {CELLS}, vmax = {VMAX}, k = {DENSITY}, {steps} steps; one core")
@@ -103,6 +143,7 @@ def main(argv=None):
     print(
         f"  64 replicas on the ensemble kernel / 1 replica on the scalar: {times[(64, 'ensemble')] / times[(1, 'scalar')]:.2f}x"
     )
+    crossover(repeats)
 
 
 if __name__ == "__main__":

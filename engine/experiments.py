@@ -82,6 +82,12 @@ class Experiment:
             total += max(ts.params.vehicles, 1) * (ts.transient + ts.rows)
         return total
 
+    def on_kernel(self, kernel: str) -> Experiment:
+        """The same experiment with its sweep's runs on ``kernel`` (engine.sweep.spec.SweepSpec.kernel)."""
+        if self.sweep is None or self.sweep.kernel == kernel:
+            return self
+        return replace(self, sweep=replace(self.sweep, kernel=kernel))
+
     def scaled(self, factor: float) -> Experiment:
         """The same experiment with transient and measured steps multiplied by ``factor``
         (at least 1 measured step), for quick previews and tests. Time-space figures are kept."""

@@ -446,10 +446,11 @@ SWEEP = Schema(
             tip="independent runs per point",
         ),
         Field(
-            "kernel", "Kernel", "choice", "scalar", choices=("scalar", "ensemble"), option="--kernel",
+            "kernel", "Kernel", "choice", "auto", choices=("auto", "scalar", "ensemble"), option="--kernel",
             tip="scalar: each run alone; ensemble: 64 runs of the VDR-TCA in one machine word (the runs it "
             "takes: constant noise, no distributions, no road, no local points; the others run on the "
-            "scalar kernel). Its noise differs, so its numbers agree with the scalar kernel's statistically",
+            "scalar kernel); auto: the ensemble's words where they are cheaper. The ensemble's noise "
+            "differs, so its numbers agree with the scalar kernel's statistically",
         ),
         Field(
             "local_tiles", "Local points L x T", "text", "", option="--local-tiles", metavar="CELLSxSTEPS",

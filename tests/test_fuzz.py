@@ -127,7 +127,7 @@ SWEEP_ONLY = {
     ),
     "--vehicles": (["5,10", "0"], ["5,x", "1000", *BAD_NUMBERS]),
     "--replicas": (["1", "2"], ["0", "10001", "200001", *BAD_NUMBERS]),
-    "--kernel": (["scalar", "ensemble"], ["gpu", "", "Ensemble", "ensemble ", "scalar,ensemble"]),
+    "--kernel": (["auto", "scalar", "ensemble"], ["gpu", "", "Ensemble", "ensemble ", "scalar,ensemble", "AUTO"]),
     "--family": (
         ["p=0,1", "vmax=1,2", "init=jam,random", "p0=0.5"],
         ["p=2", "vmax=1.5", "init=x", "q=1", "p=", "=1", "p=0.1,nan", "p=" + ",".join(["0.5"] * 1000)],
@@ -240,6 +240,8 @@ def _experiment_tokens(draw) -> list[str]:
         ]
     if draw(st.booleans()):
         tokens += draw(st.sampled_from([["--threads", "0"], ["--threads", "1"], ["--frob"], ["tx-normal"]]))
+    if draw(st.integers(0, 3)) == 0:
+        tokens += ["--kernel", draw(st.sampled_from([*SWEEP_ONLY["--kernel"][0], *SWEEP_ONLY["--kernel"][1]]))]
     return tokens
 
 

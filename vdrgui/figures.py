@@ -87,7 +87,7 @@ def main(argv: list[str], prog: str = "vdrgui figure") -> int:
         names = experiment_names(args)
         if args.threads is not None:
             args.threads = COMMAND["threads"].check(args.threads)  # (2.0 is 2)
-        exps, outdir = prepare_experiments(names, args.scale, args.out, (".png", ".svg"))
+        exps, outdir = prepare_experiments(names, args.scale, args.out, (".png", ".svg"), args.kernel)
     except (UsageError, ParameterError) as exc:
         return _fail(prog, error_line(exc))
     scaled = {exp.name: exp for exp in exps}

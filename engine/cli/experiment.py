@@ -30,7 +30,7 @@ def run(args, argv) -> None:
         return
     names = experiment_names(args)
     chosen = backend_options(args)
-    exps, outdir = prepare_experiments(names, args.scale, args.out)
+    exps, outdir = prepare_experiments(names, args.scale, args.out, kernel=args.kernel)
     with make_backend(chosen) as backend:
         for exp in exps:
             bar = Progress(exp.name)

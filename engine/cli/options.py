@@ -29,6 +29,7 @@ from engine.schema import (
     COMMAND,
     MEASUREMENT,
     PHASE,
+    SWEEP,
     Field,
     ParameterError,
     check_address,
@@ -261,6 +262,7 @@ def add_experiment_options(p: argparse.ArgumentParser, backends: bool = False) -
     p.add_argument("--all", action="store_true", help="every figure")
     p.add_argument("--out", metavar="DIR", action=Once, help="output folder (created if missing)")
     add_field(p, COMMAND["scale"])
+    add_field(p, SWEEP["kernel"])
     if backends:
         add_compute_options(p)
     else:
@@ -529,8 +531,8 @@ def _remove_folders(created: list[Path]) -> None:
             pass
 
 
-def prepare_experiments(names, scale, out, extra_suffixes=()) -> tuple[list, Path]:
-    """The experiments ``names`` scaled by ``scale``, and the folder ``out`` made ready: every
+def prepare_experiments(names, scale, out, extra_suffixes=(), kernel=None) -> tuple[list, Path]:
+    """The experiments ``names`` scaled by ``scale`` (their sweeps on ``kernel``, if given), and the folder ``out`` made ready: every
     refusal (a bad scale for one figure, an output that cannot be written) comes before any work
     and before the folder exists (``vdr-tca experiment``, ``vdrgui figure``). ``extra_suffixes``:
     more files per figure, ``NAME<suffix>`` (the figure's ``.png`` and ``.svg``). Raises
@@ -541,7 +543,11 @@ def prepare_experiments(names, scale, out, extra_suffixes=()) -> tuple[list, Pat
     if out is None or not str(out).strip():
         raise UsageError("--out: required: a folder name (an existing or new folder; '.' for this one)")
     scale = COMMAND["scale"].check(scale)
+    if kernel is not None:
+        kernel = SWEEP["kernel"].check(kernel)
     exps = [_scaled(experiments.get(name), scale) for name in names]
+    if kernel is not None:
+        exps = [exp.on_kernel(kernel) for exp in exps]
     outdir = Path(out)
     created = _make_folder(outdir)
     files = [f for exp in exps for f in experiment_files(exp, outdir)]

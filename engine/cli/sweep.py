@@ -87,8 +87,6 @@ def _run(args, argv, kind: str) -> None:
         raise UsageError("--no-distributions: the histograms are the distributions")
     spec = _sweep_spec(args)
     chosen = backend_options(args)
-    if spec.kernel != "scalar" and chosen[0] != "threads":  # before any cluster starts
-        raise UsageError(f"--kernel: the {spec.kernel} kernel runs on this computer's threads only, for now (no Dask)")
     local = local_path(args.out, "local") if spec.local_tiles is not None else None
     check_outputs([("--out", args.out, True), ("--local-tiles", local, False)])
     with make_backend(chosen) as backend:

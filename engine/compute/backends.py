@@ -30,6 +30,7 @@ from collections.abc import Callable, Sequence
 
 from engine.runs import Cancelled
 from engine.schema import BACKEND_OPTIONS, ParameterError, check_address, check_local_workers, shown
+from engine.sweep import words
 from engine.sweep.result import PointResult, SweepResult
 from engine.sweep.runner import default_threads, run_point, run_sweep
 from engine.sweep.spec import PointTask, SweepSpec, run_order
@@ -189,8 +190,8 @@ def _release(client, futures, stop, ac) -> None:
 
 
 # -- bundles -----------------------------------------------------------------------------------
-def bundles(tasks: Sequence[PointTask], target_work: float, group: int = 0) -> list[list[PointTask]]:
-    """The tasks in their run order (``run_order``: largest first, by ``group`` of curves), in
+def bundles(tasks: Sequence[PointTask | words.WordTask], target_work: float, group: int = 0) -> list[list]:
+    """The tasks (and words) in their run order (``run_order``: largest first, by ``group`` of curves), in
     consecutive bundles of about ``target_work`` vehicle-updates each (a task larger than that is
     a bundle of its own). Every task is in exactly one bundle."""
     order = run_order(tasks, group)
@@ -216,8 +217,8 @@ def bundle_target(tasks: Sequence[PointTask], workers: int, seconds: float = BUN
     return max(1.0, min(seconds * rate, total / (BUNDLES_PER_WORKER * max(workers, 1))))
 
 
-def run_bundle(tasks: Sequence[PointTask], stop_name: str | None = None) -> list[PointResult]:
-    """The Dask task: run each task of a bundle in turn (on a worker). ``stop_name``: the name of
+def run_bundle(tasks: Sequence[PointTask | words.WordTask], stop_name: str | None = None) -> list[PointResult]:
+    """The Dask task: run each task (or word) of a bundle in turn (on a worker). ``stop_name``: the name of
     the sweep's ``distributed.Event``, asked every ``STOP_CHECK_INTERVAL`` s between chunks; once
     set, the bundle stops within a chunk and returns the runs it finished."""
     should_stop = None
@@ -226,7 +227,10 @@ def run_bundle(tasks: Sequence[PointTask], stop_name: str | None = None) -> list
     out = []
     for task in tasks:
         try:
-            out.append(run_point(task, should_stop=should_stop))
+            if isinstance(task, words.WordTask):
+                out.extend(words.run_word(task, should_stop=should_stop))
+            else:
+                out.append(run_point(task, should_stop=should_stop))
         except Cancelled:
             break
     return out
@@ -383,19 +387,18 @@ class DaskBackend(Backend):
 
     def run(self, spec, *, progress=None, should_stop=None, on_point=None, progress_interval=0.1, on_event=None):
         """``on_event(text)``: a worker was lost (its tasks run again on the others)."""
-        if spec.kernel != "scalar":  # (its words are not Dask tasks yet)
-            raise ParameterError("kernel", f"the {spec.kernel} kernel runs on this computer's threads only, for now")
         from distributed import Event, as_completed
 
         t_start = time.perf_counter()
         client = self.client
-        tasks = spec.tasks()
+        packed, tasks = words.plan(spec)  # a word of the ensemble kernel is a bundle of its own
         result = SweepResult.empty(spec)
-        total_work = sum(t.work for t in tasks)
+        total_work = sum(t.work for t in tasks) + sum(w.work for w in packed)
         if self._warm and any(t.params.model != "vdr-tca" for t in tasks):
             self.warm(zoo=True)
-        target = bundle_target(tasks, self.workers, self.bundle_seconds, self.updates_per_second)
-        groups = bundles(tasks, target, spec.group)
+        units = [*packed, *tasks]
+        target = bundle_target(units, self.workers, self.bundle_seconds, self.updates_per_second)
+        groups = bundles(units, target, spec.group)
         token = uuid.uuid4().hex[:12]
         stop_name = f"vdr-sweep-stop-{token}"
         stop = Event(stop_name, client=client)

@@ -269,13 +269,15 @@ def sweep_sidecar(
     if spec.local_tiles is not None:
         doc["local_tiles"] = {"cells": spec.local_tiles[0], "steps": spec.local_tiles[1]}
     if spec.kernel != "scalar":  # (the scalar kernel's sidecars as before)
-        from engine.sweep.words import fits
+        from engine.sweep.words import plan
 
         doc["kernel"] = spec.kernel
-        doc["ensemble_runs"] = sum(map(fits, spec.tasks()))  # the others ran on the scalar kernel
+        doc["ensemble_runs"] = sum(len(w.tasks) for w in plan(spec)[0])  # the others ran on the scalar kernel
         doc["word_rule"] = (
             "the runs the ensemble kernel takes, in (curve, point, replica) order and grouped by cells, vmax "
-            "and measurement, 64 to a word, run r of word w in lane r; word w's noise key from the seed "
+            "and measurement, 64 to a word, run r of word w in lane r (auto: the words the cost model of "
+            "engine.sweep.words.pays finds cheaper; the others' runs on the scalar kernel); word w's noise "
+            "key from the seed "
             "numpy.random.SeedSequence(root_seed, spawn_key=(2**32 - 1, w)).generate_state(1, uint64)[0] "
             "(docs/conventions.md, 'The ensemble kernel')"
         )

@@ -259,6 +259,7 @@ class PhaseSpec:
             return SweepSpec(
                 self.base.with_changes(vehicles=0), self.vehicles, self.measurement,
                 curves=tuple(curves), replicas=self.replicas, road=self.road, group=len(self.branches),
+                kernel="scalar",  # (until a phase diagram has a kernel of its own)
             )  # fmt: skip
         except ParameterError as exc:
             if exc.name == "curves":  # a cell's parameters: name the axes

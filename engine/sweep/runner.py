@@ -90,8 +90,8 @@ def run_sweep(
     """Run every task of ``spec`` on a pool of ``threads`` threads (default: all cores).
 
     The kernels release the GIL, so threads run in parallel. Results do not depend on ``threads``;
-    they depend on ``spec.kernel`` (``ensemble``: the runs it takes go 64 to a word,
-    engine.sweep.words; the others run on the scalar kernel).
+    they depend on ``spec.kernel`` (``ensemble``: the runs it takes go 64 to a word, ``auto``:
+    the words that pay, engine.sweep.words.plan; the others run on the scalar kernel).
 
     Parameters
     ----------
@@ -115,13 +115,11 @@ def run_sweep(
     if threads < 1:
         raise ParameterError("threads", f"must be >= 1, got {threads}")
     t_start = time.perf_counter()
-    tasks = spec.tasks()
+    packed, tasks = words.plan(spec)
     result = SweepResult.empty(spec)
-    run = _SweepRun(result, sum(t.work for t in tasks), progress, should_stop, on_point, progress_interval)
-    packed = []
-    if spec.kernel == "ensemble":
-        packed, tasks = words.pack(tasks, spec.base.seed)
-    ordered = sorted(packed, key=lambda w: -w.work) + run_order(tasks, spec.group)
+    total = sum(t.work for t in tasks) + sum(w.work for w in packed)
+    run = _SweepRun(result, total, progress, should_stop, on_point, progress_interval)
+    ordered = run_order([*packed, *tasks], spec.group)  # (a word's place: its first run's)
     if threads == 1 and worker_nice <= 0:
         for task in ordered:
             try:

@@ -424,7 +424,8 @@ def run_order(tasks: Sequence[PointTask], group: int = 0) -> list[PointTask]:
     the end; with ``group`` (SweepSpec.group), a group of that many consecutive curves at a time,
     largest first within it, so that a phase diagram's cells finish one after another (and fill
     in its map) while only the last group's tail leaves cores idle. Stable: ties keep the order
-    given. Never changes a number: every run has its own seed."""
+    given. Never changes a number: every run has its own seed. (Anything with ``curve`` and
+    ``work`` is ordered so: a word of the ensemble kernel, engine.sweep.words.WordTask, too.)"""
     if group:
         return sorted(tasks, key=lambda t: (t.curve // group, -t.work))
     return sorted(tasks, key=lambda t: -t.work)

@@ -8,6 +8,11 @@ which places its vehicles exactly as its scalar run does; word w's noise comes f
 ``SeedSequence(root_seed, spawn_key=(WORD_KEY, w))`` (:func:`word_seed`), so a word's runs, and
 each lane alone, are reproducible from the sweep's root seed.
 
+:func:`plan` is where a sweep's kernel choice is made: ``scalar`` packs nothing, ``ensemble``
+every run that fits, ``auto`` the words that also pay (:func:`pays`, a cost model measured on
+this machine); a word that does not pay gives its runs back to the scalar kernel but keeps its
+index, so a word ``auto`` runs has the seed, and the results, it has under ``ensemble``.
+
 Must not import Qt, pyqtgraph or vdrgui.
 """
 
@@ -19,7 +24,7 @@ from dataclasses import dataclass
 from engine.ensemble import words as ensemble
 from engine.runs import Cancelled
 from engine.sweep.result import PointResult
-from engine.sweep.spec import PointTask, spawned_seed
+from engine.sweep.spec import PointTask, SweepSpec, spawned_seed
 
 #: The first entry of a word seed's spawn key: above every curve index a sweep can have, so a
 #: word's seed is never a run's (``spec.point_seed``: spawn_key (curve, point, replica)).
@@ -42,6 +47,11 @@ class WordTask:
     def work(self) -> int:
         return sum(t.work for t in self.tasks)
 
+    @property
+    def curve(self) -> int:
+        """Its first run's curve: where engine.sweep.spec.run_order puts the word."""
+        return self.tasks[0].curve
+
 
 def fits(task: PointTask) -> bool:
     """Whether the ensemble kernel runs ``task``."""
@@ -52,9 +62,38 @@ def fits(task: PointTask) -> bool:
     )
 
 
-def pack(tasks: Sequence[PointTask], root_seed: int) -> tuple[list[WordTask], list[PointTask]]:
+#: The cost model behind ``auto``, in ns per step (benchmarks/bench_ensemble.py, "crossover",
+#: on the 2-core AMD EPYC of docs/performance.md): a scalar run costs about
+#: RUN_NS + VEHICLE_NS max(N, 1), a word about CELL_NS (K + vmax), CELL_NS being the cost of a
+#: cell-word when some lane's noise needs random words and when none does (p' in {0, 1}).
+RUN_NS, VEHICLE_NS = 250.0, 1.3
+CELL_NS = {"random": 25.0, "none": 17.0}
+
+
+def pays(word: WordTask) -> bool:
+    """Whether ``word`` costs less on the ensemble kernel than its runs on the scalar one."""
+    first = word.tasks[0].params
+    random = any(0.0 < p < 1.0 for t in word.tasks for p in t.params.p_by_speed)
+    ensemble = CELL_NS["random" if random else "none"] * (first.cells + first.vmax)
+    scalar = sum(RUN_NS + VEHICLE_NS * max(t.params.vehicles, 1) for t in word.tasks)
+    return ensemble < scalar
+
+
+def plan(spec: SweepSpec) -> tuple[list[WordTask], list[PointTask]]:
+    """The words the sweep ``spec`` runs on the ensemble kernel (``spec.kernel``) and the runs
+    left to the scalar kernel."""
+    tasks = spec.tasks()
+    if spec.kernel == "scalar":
+        return [], tasks
+    return pack(tasks, spec.base.seed, paying=spec.kernel == "auto")
+
+
+def pack(
+    tasks: Sequence[PointTask], root_seed: int, paying: bool = False
+) -> tuple[list[WordTask], list[PointTask]]:
     """The words of ``tasks`` (those that fit, grouped by ring, vmax and measurement, 64 at most
-    in task order) and the tasks left to the scalar kernel."""
+    in task order; with ``paying``, only the words that :func:`pays`) and the tasks left to the
+    scalar kernel."""
     groups: dict[tuple, list[PointTask]] = {}
     rest = []
     for task in tasks:
@@ -63,10 +102,15 @@ def pack(tasks: Sequence[PointTask], root_seed: int) -> tuple[list[WordTask], li
         else:
             rest.append(task)
     words = []
+    index = 0
     for runs in groups.values():
         for a in range(0, len(runs), ensemble.LANES):
-            index = len(words)
-            words.append(WordTask(index, word_seed(root_seed, index), tuple(runs[a : a + ensemble.LANES])))
+            word = WordTask(index, word_seed(root_seed, index), tuple(runs[a : a + ensemble.LANES]))
+            index += 1
+            if paying and not pays(word):
+                rest.extend(word.tasks)
+            else:
+                words.append(word)
     return words, rest
 
 

@@ -12,9 +12,9 @@ GOLDEN = Path(__file__).resolve().parents[1] / "golden"
 
 COMMANDS = {
     "run": "run --cells 200 --density 0.25 --p0 0.5 --p 0.1 --seed 11 --transient 100 --steps 300",
-    "sweep": "sweep --cells 200 --densities 0.05:0.95:10 --family p=0.1,0.9 --replicas 2 --p0 0.5"
+    "sweep": "sweep --kernel scalar --cells 200 --densities 0.05:0.95:10 --family p=0.1,0.9 --replicas 2 --p0 0.5"
     " --seed 12 --transient 100 --steps 400",
-    "hist": "histograms --cells 200 --densities 0.1:0.7:4 --p0 0 --p 1 --seed 13 --transient 100 --steps 300",
+    "hist": "histograms --kernel scalar --cells 200 --densities 0.1:0.7:4 --p0 0 --p 1 --seed 13 --transient 100 --steps 300",
 }
 
 

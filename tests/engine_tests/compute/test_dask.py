@@ -96,6 +96,34 @@ def test_one_and_two_workers_and_any_bundling_give_the_threads_result(reference,
         _assert_same(expected, one.run(_spec()))
 
 
+@pytest.mark.parametrize("kernel", ["ensemble", "auto"])
+def test_the_ensemble_kernels_words_on_dask_give_the_threads_result(backend, kernel):
+    """A word of 64 runs is one Dask task: the same numbers as on the threads, bit for bit, each
+    run once; a cancel keeps a consistent partial result, whole words."""
+    from dataclasses import replace
+
+    from engine.sweep import words
+
+    spec = replace(
+        _spec(vehicles=tuple(range(5, 95, 3)), replicas=3), measurement=Measurement(100, 400, distributions=False),
+        kernel=kernel,
+    )
+    packed, rest = words.plan(spec)
+    assert packed and len(packed[0].tasks) == 64  # (auto: this ring of 100 cells pays)
+    expected = run_sweep(spec, threads=2)
+    seen = []
+    _assert_same(expected, backend.run(spec, on_point=seen.append))
+    assert len({(p.curve, p.point, p.replica) for p in seen}) == len(seen) == expected.completed.size
+    backend.bundle_seconds = 1e-9
+    seen = []
+    partial = backend.run(spec, on_point=seen.append, should_stop=lambda: bool(seen))
+    assert seen and not partial.complete and partial.completed.sum() == len(seen)
+    for name in SCALARS:  # the runs that ran are the threads', the others NaN
+        done = partial.completed
+        assert np.array_equal(partial.scalars[name][done], expected.scalars[name][done], equal_nan=True)
+        assert np.isnan(partial.scalars[name][~done]).all()
+
+
 def test_a_scheduler_by_address_gives_the_same_and_close_leaves_it_running(reference, cluster):
     expected, _ = reference
     progress = []

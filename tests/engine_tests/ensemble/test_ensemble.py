@@ -252,20 +252,23 @@ def test_cancel_stops_an_ensemble_sweep_within_a_chunk():
 
 def test_vdr_tca_sweep_kernel_ensemble_writes_the_scalar_numbers_without_noise_and_names_its_kernel(tmp_path, capsys):
     """From the command line: without noise the ensemble's CSV is the scalar kernel's byte for
-    byte; its sidecar names the kernel and the word rule, the scalar's does not (as before)."""
+    byte; its sidecar names the kernel and the word rule, the scalar's does not (as before);
+    ``auto`` (the default) takes the word here, which pays (21 runs of K = 200)."""
     import json
 
     from engine.cli import main
 
     args = ["sweep", "--cells", "200", "--densities", "0:1:21", "--p0", "0", "--p", "1", "--transient", "50",
             "--steps", "100", "--no-distributions", "--threads", "2"]  # fmt: skip
-    assert main([*args, "--out", str(tmp_path / "s.csv")]) == 0
+    assert main([*args, "--kernel", "scalar", "--out", str(tmp_path / "s.csv")]) == 0
     assert main([*args, "--kernel", "ensemble", "--out", str(tmp_path / "e.csv")]) == 0
-    assert (tmp_path / "s.csv").read_bytes() == (tmp_path / "e.csv").read_bytes()
-    scalar, ensemble = (json.loads((tmp_path / f"{n}.json").read_text()) for n in ("s", "e"))
+    assert main([*args, "--out", str(tmp_path / "a.csv")]) == 0
+    assert (tmp_path / "s.csv").read_bytes() == (tmp_path / "e.csv").read_bytes() == (tmp_path / "a.csv").read_bytes()
+    scalar, ensemble, auto = (json.loads((tmp_path / f"{n}.json").read_text()) for n in ("s", "e", "a"))
     assert "kernel" not in scalar and "word_rule" not in scalar
     assert ensemble["kernel"] == "ensemble" and "spawn_key=(2**32 - 1, w)" in ensemble["word_rule"]
     assert ensemble["ensemble_runs"] == 21  # every run: K = 200 > vmax, no distributions
+    assert auto["kernel"] == "auto" and auto["ensemble_runs"] == 21
     assert main([*args, "--kernel", "gpu", "--out", str(tmp_path / "g.csv")]) == 2
     err = capsys.readouterr().err.splitlines()[-1]
     assert err.startswith("vdr-tca: error: --kernel: ") and "scalar" in err and "ensemble" in err, err
@@ -284,23 +287,6 @@ def test_a_saved_ensemble_sweep_keeps_its_kernel(tmp_path):
     path.write_bytes(saved.save_sweep_bytes(result))
     back = saved.load_sweep(path)
     assert back.spec.kernel == "ensemble" and np.array_equal(back.scalars["flow"], result.scalars["flow"])
-
-
-def test_the_ensemble_kernel_on_dask_is_refused_before_any_cluster_starts(tmp_path, capsys):
-    """Its words are not Dask tasks yet: one line, exit 2, no file; the API's Dask backend refuses
-    it too rather than run the scalar kernel under the ensemble's name."""
-    from engine.cli import main
-    from engine.compute.backends import DaskBackend
-    from engine.schema import ParameterError
-
-    code = main(["sweep", "--cells", "100", "--densities", "0.2", "--no-distributions", "--kernel", "ensemble",
-                 "--local-cluster", "2", "--out", str(tmp_path / "x.csv")])  # fmt: skip
-    err = capsys.readouterr().err
-    assert code == 2 and err == "vdr-tca: error: --kernel: the ensemble kernel runs on this computer's threads only, for now (no Dask)\n"
-    assert list(tmp_path.iterdir()) == []
-    spec = _sweep(0.5, 0.1)
-    with pytest.raises(ParameterError, match="threads only"):
-        DaskBackend.run(object.__new__(DaskBackend), replace(spec, kernel="ensemble"))
 
 
 def test_ctrl_c_stops_an_ensemble_sweep_in_one_line_and_writes_nothing(tmp_path):
@@ -324,3 +310,43 @@ def test_ctrl_c_stops_an_ensemble_sweep_in_one_line_and_writes_nothing(tmp_path)
     assert proc.returncode == 130, (proc.returncode, err)
     assert err.splitlines()[-1] == "vdr-tca: error: interrupted; no output written", err
     assert "Traceback" not in err and list(tmp_path.iterdir()) == []
+
+
+def test_vdr_tca_experiment_and_vdrgui_figure_take_the_kernel(tmp_path, capsys):
+    """``--kernel`` on the paper's figures: the sidecar names what ran (the scalar kernel's as
+    before), the deterministic curve of the m2 figure (p0 = 0, p = 1) is the same on both, byte
+    for byte, and the noisy ones differ (the ensemble's noise is its own); a
+    bad kernel is one line, exit 2, before any work, from both front ends."""
+    import json
+    import subprocess
+    import sys
+
+    from engine.cli import main
+
+    for kernel in ("scalar", "ensemble", "auto"):
+        argv = ["experiment", "m2", "--scale", "0.01", "--kernel", kernel, "--out", str(tmp_path / kernel)]
+        assert main(argv) == 0, capsys.readouterr().err
+    doc = {k: json.loads((tmp_path / k / "m2.json").read_text()) for k in ("scalar", "ensemble", "auto")}
+    assert "kernel" not in doc["scalar"]
+    assert doc["ensemble"]["kernel"] == "ensemble" and doc["auto"]["kernel"] == "auto"
+    runs = len(doc["scalar"]["vehicles"]) * doc["scalar"]["replicas"] * len(doc["scalar"]["curves"])
+    assert doc["ensemble"]["ensemble_runs"] == runs
+    assert 0 < doc["auto"]["ensemble_runs"] <= runs
+    rows = {k: (tmp_path / k / "m2.csv").read_text().splitlines() for k in doc}
+    column = rows["scalar"][0].split(",").index("p")
+
+    def curve(lines, p):
+        return [x for x in lines[1:] if float(x.split(",")[column]) == p]
+
+    assert len(curve(rows["scalar"], 1.0)) == len(doc["scalar"]["vehicles"])
+    assert curve(rows["scalar"], 1.0) == curve(rows["ensemble"], 1.0) == curve(rows["auto"], 1.0)
+    assert curve(rows["scalar"], 0.1) != curve(rows["ensemble"], 0.1)
+    capsys.readouterr()
+    assert main(["experiment", "m2", "--kernel", "gpu", "--out", str(tmp_path / "g")]) == 2
+    assert capsys.readouterr().err.startswith("vdr-tca: error: --kernel: ")
+    proc = subprocess.run(
+        [sys.executable, "-m", "vdrgui", "figure", "m2", "--kernel", "gpu", "--out", str(tmp_path / "f")],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "--kernel" in proc.stderr, proc.stderr
+    assert not (tmp_path / "g").exists() and not (tmp_path / "f").exists()

@@ -40,8 +40,8 @@ def known():
         _curve("deterministic, jam", 0.0, 0.0, "jam"),
         _curve("extreme", 0.0, 1.0, "random"),
     )
-    spec = SweepSpec(base, GRID_300, Measurement(1000, 10_000, distributions=False), curves=curves)
-    return run_sweep(spec, threads=2)
+    spec = SweepSpec(base, GRID_300, Measurement(1000, 10_000, distributions=False), curves=curves, kernel="scalar")
+    return run_sweep(spec, threads=2)  # (the scalar kernel's numbers: the words below are 0.7.1's)
 
 
 def _of(found, name, curve="any"):
