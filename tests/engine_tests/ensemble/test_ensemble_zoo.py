@@ -257,7 +257,9 @@ def test_a_sweep_over_zoo_models_packs_each_rule_in_its_own_words_and_is_the_sca
         Curve("bjh", (("model", "bjh"), ("p", 0.0), ("p_s", 1.0))),
         Curve("er", (("model", "er"), ("p", 0.0))),
     )
-    spec = SweepSpec(base, tuple(range(0, 151, 10)), Measurement(60, 120, distributions=False), curves)
+    spec = SweepSpec(
+        base, tuple(range(0, 151, 10)), Measurement(60, 120, distributions=False), curves, kernel="scalar"
+    )
     packed, rest = sweep_words.pack(spec.tasks(), spec.base.seed)
     assert [len(w.tasks) for w in packed] == [16, 16]
     assert [{t.params.model for t in w.tasks} for w in packed] == [{"stca"}, {"bjh"}]
@@ -283,7 +285,7 @@ def test_vdr_tca_sweep_model_kernel_ensemble_writes_the_scalar_zoo_numbers_witho
 
     args = ["sweep", "--cells", "200", "--densities", "0:1:21", "--transient", "50", "--steps", "100",
             "--no-distributions", "--threads", "2"]  # fmt: skip
-    assert main([*args, *model_args, "--out", str(tmp_path / "s.csv")]) == 0
+    assert main([*args, *model_args, "--kernel", "scalar", "--out", str(tmp_path / "s.csv")]) == 0
     assert main([*args, *model_args, "--kernel", "ensemble", "--out", str(tmp_path / "e.csv")]) == 0
     assert (tmp_path / "s.csv").read_bytes() == (tmp_path / "e.csv").read_bytes()
     assert json.loads((tmp_path / "e.json").read_text())["ensemble_runs"] == 21
