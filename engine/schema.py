@@ -447,8 +447,9 @@ SWEEP = Schema(
         ),
         Field(
             "kernel", "Kernel", "choice", "auto", choices=("auto", "scalar", "ensemble"), option="--kernel",
-            tip="scalar: each run alone; ensemble: 64 runs of the VDR-TCA in one machine word (the runs it "
-            "takes: constant noise, no distributions, no road, no local points; the others run on the "
+            tip="scalar: each run alone; ensemble: 64 runs of the VDR-TCA, or of a zoo model whose rule it has, "
+            "in one machine word (the runs it takes: constant noise, no distributions, no road, no local "
+            "points; the others run on the "
             "scalar kernel); auto: the ensemble's words where they are cheaper. The ensemble's noise "
             "differs, so its numbers agree with the scalar kernel's statistically",
         ),

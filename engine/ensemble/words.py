@@ -37,11 +37,12 @@ _CALL_WORDS = 1 << 30
 NOT_ON_THE_ENSEMBLE = {
     "tasep": "updates its vehicles one after another in its sequential schemes (the parallel one runs as the STCA)",
     "er": "updates its vehicles one after another (TCA+'s ordered sequential scheme); a word updates every cell at once",
-    "cochinos": "moves with one speed and keeps another: the planes carry one speed, which the move and the "
-    "crossings read as the distance",
-    "hs": "has vehicles of 2 cells; the planes hold vehicles of one cell",
-    "bl": "has vehicles of 5 cells and reads its leader's brake light; the planes hold vehicles of one cell",
-    "kkw": "has vehicles of 15 cells and reads its leader's speed; the planes hold vehicles of one cell",
+    "cochinos": "moves with one speed and keeps another: the planes carry one speed, which the move, the "
+    "crossings and the stopped count read as the distance (a plane of the kept surplus moved along would "
+    "do; not built)",
+    "hs": "has vehicles of 2 cells and an optimal-velocity table scaled by lambda (not built)",
+    "bl": "has vehicles of 5 cells and reads its leader's brake light and speed (not built)",
+    "kkw": "has vehicles of 15 cells, vmax 60 and reads its leader's speed (not built)",
 }
 
 
