@@ -114,6 +114,8 @@ def _deterministic_cases():
     for model_id, (own, _) in MODELS.items():
         for values in itertools.product((0.0, 1.0), repeat=len(own)):
             yield model_id, dict(zip(own, values, strict=True))
+    for headway in (0.0, 1.0, 2.5):  # TOCA's thresholds on integer products v H too
+        yield "toca", {"p_ac": 1.0, "p_dc": 1.0, "headway": headway}
 
 
 @pytest.mark.parametrize("model_id, noise", list(_deterministic_cases()))
@@ -239,6 +241,27 @@ def test_every_zoo_model_runs_on_the_ensemble_or_is_refused_with_its_reason():
     mixed = [get("stca").create(100, density=0.2), get("bjh").create(100, density=0.2)]
     with pytest.raises(ValueError, match="share the kernel's rule"):
         words.run_sums(mixed, measurement, 1)
+
+
+def test_auto_weighs_a_zoo_models_words_by_their_draws():
+    """``auto`` (the default) prices a zoo model's word by every draw it makes: BJH with p = 0
+    but p_s = 0.5 needs random words, with both 0 none; a word of short noisy rings pays, and its
+    sweep runs."""
+    from engine.sweep import words as sweep_words
+    from engine.sweep.runner import run_sweep
+    from engine.sweep.spec import SweepSpec
+
+    measurement = Measurement(20, 40, distributions=False)
+    for p_s, random in ((0.5, True), (0.0, False)):
+        base = get("bjh").create(100, vehicles=0, p=0.0, p_s=p_s, seed=2)
+        spec = SweepSpec(base, tuple(range(0, 101, 2)), measurement, replicas=2)
+        assert spec.kernel == "auto"
+        packed, rest = sweep_words.plan(spec)
+        assert len(packed) == 2 and not rest  # 102 runs of K = 100: two words, both paying
+        assert sweep_words._noise(packed[0].tasks[0].params)[-1] == p_s
+        assert any(0 < p < 1 for t in packed[0].tasks for p in sweep_words._noise(t.params)) == random
+    result = run_sweep(spec, threads=1)
+    assert result.completed.all()
 
 
 def test_a_sweep_over_zoo_models_packs_each_rule_in_its_own_words_and_is_the_scalar_sweep():
