@@ -225,6 +225,22 @@ def test_a_bjh_lane_depends_on_its_word_seed_lane_and_start_only():
     assert list(other[:, 5]) != list(single[:, 5])
 
 
+@pytest.mark.parametrize("model_id", ["bjh", "tt-mod", "ve", "toca"])
+def test_a_zoo_word_is_the_same_in_chunks_of_one_step(model_id, monkeypatch):
+    """The state a rule keeps between steps (BJH's marks, the look-ahead's copy of the ring's
+    first cells) survives the kernel calls: a word run one step per call gives the same sums and
+    end state as in one call."""
+    rng = np.random.default_rng(21)
+    lanes = _lanes(model_id, 70, 4, rng, 64, probabilities=(0.2, 0.5))
+    measurement = Measurement(15, 25, distributions=False)
+    whole, planes = words.run_sums(lanes, measurement, 9)
+    monkeypatch.setattr(words, "CHUNK_CELL_LANES", 1)
+    calls = []
+    chunked, chunked_planes = words.run_sums(lanes, measurement, 9, on_chunk=calls.append)
+    assert len(calls) == 40
+    assert np.array_equal(whole, chunked) and np.array_equal(planes, chunked_planes)
+
+
 def test_every_zoo_model_runs_on_the_ensemble_or_is_refused_with_its_reason():
     """The models above run on it; every other zoo entry (the sequential TASEP schemes among
     them) is refused naming the model and why, and a word of two rules is refused."""
