@@ -18,7 +18,8 @@ vehicle, a mask taken out of R2's [v >= 1] (BJH's "has waited" is a plane of mar
 marked vehicle is stopped, so the marks never move); the velocity-effect model and TOCA read
 planes further ahead than vmax (a look-ahead buffer per block).
 
-Two vehicles never reach one cell by construction (a vehicle moves at most its gap), lanes never
+Two vehicles never reach one cell by construction (a vehicle moves at most its gap; in VE at
+most its gap plus the least its leader moves), lanes never
 interact, and a lane's bits follow exactly the rules of engine.kernels.vdr for that ring.
 
 Noise. A lane's R3 draw is a 16-bit number U (bit b: bit r of the random word of cell c, bit b,
@@ -98,9 +99,10 @@ RULE_TT = RULES["tt"].code
 RULE_TT_MOD = RULES["tt-mod"].code
 RULE_BJH = RULES["bjh"].code
 #: - VE: the velocity-effect model, R2 v = min(v + 1, vmax, g + v_anti) with the leader's
-#:   v_anti = min(vmax - 1, v_l, g_l - 1) (at least 0), read from ``_LOOK`` (vmax) cells ahead
-#:   (a step-start copy of the ring's first cells for the last block); a vehicle may pass its
-#:   leader's old cell, so a lane's boundary can be crossed by several vehicles in a step.
+#:   v_anti = min(vmax - 1, v_l, g_l - 1) (at least 0), read from the planes up to
+#:   ``_look_width(vmax)`` cells ahead (a step-start copy of the ring's first cells for the last
+#:   block); a vehicle may pass its leader's old cell, so a lane's boundary can be crossed by
+#:   several vehicles in a step.
 RULE_VE = RULES["ve"].code
 #: - TOCA: R1 one faster with draw 0 (p_ac) if v < vmax and g > v H, R2 v = min(v, g), R3 one
 #:   slower with draw 1 (p_dc) if v > 0 and g < v H; for integer g the comparisons are g >= m
