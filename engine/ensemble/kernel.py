@@ -19,8 +19,8 @@ marked vehicle is stopped, so the marks never move); the velocity-effect model a
 planes further ahead than vmax (a look-ahead buffer per block).
 
 Two vehicles never reach one cell by construction (a vehicle moves at most its gap; in VE at
-most its gap plus the least its leader moves), lanes never
-interact, and a lane's bits follow exactly the rules of engine.kernels.vdr for that ring.
+most its gap plus the least its leader moves), lanes never interact, and a lane's bits follow
+exactly the rules of engine.kernels.vdr (or of its model's in engine.kernels.zoo) for that ring.
 
 Noise. A lane's R3 draw is a 16-bit number U (bit b: bit r of the random word of cell c, bit b,
 in step t) and fires iff U + T >= 2**16, where T = ceil(p' 2**16) in [0, 2**16] is the lane's
