@@ -13,12 +13,16 @@ echo "== the model zoo's kernels beside the VDR-TCA's"
 "$PY" benchmarks/bench_models.py --quick
 echo "== local measurements: detectors, tiles, records beside the kernel"
 "$PY" benchmarks/bench_detectors.py --quick
+echo "== the ensemble kernel (64 rings in a word) beside the scalar one, and where a word pays"
+"$PY" benchmarks/bench_ensemble.py --quick
 echo "== a phase diagram on 1 and 2 threads and Dask workers, and the 64-core estimate"
 "$PY" benchmarks/bench_phase.py
 echo "== app"
 "$PY" benchmarks/bench_gui.py 2> >(grep -v propagateSizeHints >&2)
-echo "== vdrgui figure --all (the paper's parameters, warm Numba cache)"
+echo "== vdrgui figure --all (the paper's parameters, warm Numba cache), on the scalar kernel, then auto"
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 "$PY" -m vdrgui figure tx-normal --out "$out" > /dev/null 2>&1  # loads or compiles the kernels
+"$PY" -m vdrgui figure --all --kernel scalar --out "$out" 2> >(grep -v propagateSizeHints >&2) | tail -1
+rm -rf "${out:?}"/*
 "$PY" -m vdrgui figure --all --out "$out" 2> >(grep -v propagateSizeHints >&2)

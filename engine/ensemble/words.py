@@ -38,6 +38,8 @@ def refusal(params, measurement: Measurement) -> str | None:
         )
     if params.ramp is not None:
         return "a p schedule changes p' every step: the ensemble kernel takes constant noise"
+    if params.rng != "fast":
+        return f"the {params.rng} noise stream is the scalar kernel's (the ensemble kernel draws its own words)"
     if params.cells <= params.vmax:
         return "the ensemble kernel needs a ring longer than vmax"
     if measurement.distributions:

@@ -350,3 +350,22 @@ def test_vdr_tca_experiment_and_vdrgui_figure_take_the_kernel(tmp_path, capsys):
     )  # fmt: skip
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "--kernel" in proc.stderr, proc.stderr
     assert not (tmp_path / "g").exists() and not (tmp_path / "f").exists()
+
+
+def test_runs_on_the_reference_stream_stay_on_the_scalar_kernel():
+    """--rng reference asks for the scalar kernel's reference stream: under ``auto`` and
+    ``ensemble`` those runs keep it (the same numbers as on ``scalar``); on the fast stream the
+    same sweep goes in words."""
+    from engine.sweep import words as sweep_words
+    from engine.sweep.runner import run_sweep
+    from engine.sweep.spec import SweepSpec
+
+    for rng in ("reference", "fast"):
+        base = ModelParameters.create(200, vehicles=0, p0=0.5, p=0.1, seed=5, rng=rng)
+        spec = SweepSpec(base, tuple(range(20, 200, 20)), Measurement(20, 50, distributions=False), kernel="ensemble")
+        packed, rest = sweep_words.plan(spec)
+        assert (len(packed), len(rest)) == ((0, 9) if rng == "reference" else (1, 0))
+    scalar = run_sweep(replace(spec, base=replace(base, rng="reference"), kernel="scalar"), threads=1)
+    for kernel in ("ensemble", "auto"):
+        other = run_sweep(replace(spec, base=replace(base, rng="reference"), kernel=kernel), threads=1)
+        assert np.array_equal(other.scalars["flow"], scalar.scalars["flow"])
