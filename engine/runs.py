@@ -59,6 +59,7 @@ def run(
     on_chunk: Callable[[int], None] | None = None,
     detectors=None,
     road=None,
+    lane=None,
 ) -> RunResult:
     """Simulate ``measurement.transient`` steps, then measure ``measurement.steps`` steps.
 
@@ -76,13 +77,15 @@ def run(
         Local measurements over the measurement window (point detectors, tiles, records).
     road : engine.models.road.Road, optional
         Bottlenecks (a traffic light, a slow zone).
+    lane : engine.simulation.WordLane, optional
+        Run as that lane of an ensemble word (its noise): bit for bit the lane's run.
     """
     measurement = measurement.for_ring(params.cells)
     measurement.check(params)
     if detectors is not None:
         detectors.check(params.cells)
     history_rows = min(history_rows, measurement.steps)
-    sim = Simulation(params, road=road)
+    sim = Simulation(params, road=road, lane=lane)
     n = params.vehicles
     tally = Tally(
         params.vmax,

@@ -122,6 +122,30 @@ def kernel_stream(params: ModelParameters) -> int:
     return vdr.STREAM_FAST if params.rng == "fast" else vdr.STREAM_REFERENCE
 
 
+@dataclass(frozen=True)
+class WordLane:
+    """Lane ``lane`` of the ensemble word whose seed is ``word_seed`` (engine.ensemble.words): a
+    scalar run given it draws its noise as that lane does (the word stream of
+    engine.kernels.vdr, keyed as the word is: ``derive_streams(word_seed)``'s key), its vehicles
+    placed from its own seed as before. So it is, bit for bit, that lane's run."""
+
+    word_seed: int
+    lane: int
+
+    def __post_init__(self):
+        for name, value, top in (
+            ("word_seed", self.word_seed, 2**64 - 1),
+            ("lane", self.lane, vdr.WORD_LANES - 1),
+        ):
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) or not 0 <= value <= top:
+                raise ParameterError(name, f"must be an integer in [0, {top}], got {value!r}")
+        object.__setattr__(self, "word_seed", int(self.word_seed))
+        object.__setattr__(self, "lane", int(self.lane))
+
+    def __str__(self) -> str:
+        return f"word seed {self.word_seed}, lane {self.lane}"
+
+
 def noise_table(params: ModelParameters, first_step: int, nsteps: int) -> np.ndarray:
     """p' by previous speed for steps ``first_step .. first_step + nsteps - 1`` (1-based).
 
@@ -236,6 +260,9 @@ class Simulation:
     road : engine.models.road.Road, optional
         Bottlenecks (a traffic light, a slow zone) for the models that take them
         (``Model.bottlenecks``); refused with a ParameterError otherwise.
+    lane : WordLane, optional
+        Run as that lane of an ensemble word: the noise is the word stream (the VDR-TCA without
+        a road only; ``params.rng`` is then not used).
     """
 
     def __init__(
@@ -246,6 +273,7 @@ class Simulation:
         rewind_steps: int = 0,
         checkpoint_interval: int = 256,
         road: Road | None = None,
+        lane: WordLane | None = None,
     ):
         if history_rows < 0 or rewind_steps < 0 or checkpoint_interval < 1:
             raise ValueError("history_rows and rewind_steps must be >= 0, checkpoint_interval >= 1")
@@ -254,9 +282,12 @@ class Simulation:
         self._road = NO_ROAD if road is None else road
         models.check_road(self._road, params)
         self._road_vector = self._road.vector()
+        if lane is not None and not (isinstance(params, ModelParameters) and self._road.empty):
+            raise ParameterError("lane", "an ensemble word's lane is a run of the VDR-TCA without a road")
+        self._lane = lane
         self._x, self._v = initial_state(params)
         self._aux = np.zeros_like(self._v)  # the rule's per-vehicle state (engine.kernels.zoo)
-        _, self._key = derive_streams(params.seed)
+        _, self._key = derive_streams(params.seed if lane is None else lane.word_seed)
         self._time = 0
         self._history = vdr.empty_history()
         self._history_first = 0  # earliest step whose row is still valid
@@ -272,6 +303,11 @@ class Simulation:
     @property
     def params(self) -> ModelParameters | RuleParameters:
         return self._params
+
+    @property
+    def lane(self) -> WordLane | None:
+        """The ensemble word's lane this run replays (its noise is that lane's), or None."""
+        return self._lane
 
     @property
     def model(self) -> models.Model:
@@ -506,7 +542,7 @@ class Simulation:
                 p.cells,
                 p.vmax,
                 noise_table(p, self._time + 1, nsteps),
-                kernel_stream(p),
+                kernel_stream(p) if self._lane is None else vdr.STREAM_WORD + self._lane.lane,
                 self._key,
                 self._time,
                 nsteps,

@@ -1,9 +1,9 @@
 """The VDR-TCA rule set R1-R4 and the per-step measurements, as Numba kernels.
 
 This module is the only place where the rules live (:func:`_rule_r2`, :func:`_rule_r3`, the R4
-wrap in :func:`_move`) and the noise streams (:func:`uniform_bits`, :func:`fast_bits`). Kernels
-are private to the engine: they assume clean, validated input (see :mod:`engine.models`) and
-write into preallocated arrays.
+wrap in :func:`_move`) and the noise streams (:func:`uniform_bits`, :func:`fast_bits`,
+:func:`word_bits`). Kernels are private to the engine: they assume clean, validated input (see
+:mod:`engine.models`) and write into preallocated arrays.
 
 State layout: ``x`` (int32[N]) are the cells of the vehicles in ring order, i.e. the leader of
 vehicle ``i`` is vehicle ``(i + 1) % N``; ``v`` (int32[N]) their speeds. Vehicles never overtake, so
@@ -15,7 +15,8 @@ Randomness is counter based: the uniform number xi drawn by R3 for vehicle ``i``
 (1-based) depends on (key, t, i) only, so a run is reproducible from its seed, independent of
 thread count and chunking, any earlier state can be recomputed exactly, and every vehicle's draw
 is independent of the others' -- the vehicle loop has no carried state and LLVM vectorises it.
-Two streams (``stream``; ``ModelParameters.rng``):
+Two streams (``stream``; ``ModelParameters.rng``), and a third for replaying one lane of the
+ensemble kernel:
 
 - fast (default): the step keys (k1, k2) are the two 32-bit halves of SplitMix64 output number
   t from ``key``; m = hash32(i ^ k1, k2) >> 1 in [0, 2**31) (two multiply-xorshift rounds,
@@ -23,8 +24,15 @@ Two streams (``stream``; ``ModelParameters.rng``):
 - reference: SplitMix64 output number ``t * 2**32 + i`` from ``key``, its upper 53 bits m,
   xi = m / 2**53 (the stream of the first releases).
 
-R3 fires when xi < p', tested exactly on integers as m < ceil(p' * 2**B) (B = 31 or 53), so
-p' = 0 never fires and p' = 1 always does. engine/kernels/vdr_naive.py re-implements both streams.
+- word (codes ``STREAM_WORD + r``, r < 64; a run started with engine.simulation.WordLane): lane
+  r of the ensemble kernel's random words (engine.ensemble.kernel, "Noise"). The vehicle at cell
+  c in step t draws U, whose bit b is bit r of word (c, b) of step t, that word being the two
+  hash32 values of 2 (16 c + b) and 2 (16 c + b) + 1 under step_keys(key, t) (only lane r's half
+  is hashed: 16 hashes a vehicle); m = 2**16 - 1 - U, xi = m / 2**16, so that m < T is the
+  ensemble's U + T >= 2**16 (:func:`word_bits`). The draw follows the cell, not the vehicle.
+
+R3 fires when xi < p', tested exactly on integers as m < ceil(p' * 2**B) (B = 31, 53 or 16), so
+p' = 0 never fires and p' = 1 always does. engine/kernels/vdr_naive.py re-implements the streams.
 
 Each step is one fused pass for the gaps and R1-R4 (which also counts the zero gaps the step
 starts from: M1 of the step before), then only the measurements asked for: the joint (speed,
@@ -57,10 +65,16 @@ DETAIL_COLUMNS = 3
 
 _TWO53 = 9007199254740992.0
 _TWO31 = 2147483648.0
+_TWO16 = 65536.0
 
 # Noise streams (the ``stream`` argument of the kernels; engine.models.NOISE_STREAMS).
 STREAM_FAST = 0
 STREAM_REFERENCE = 1
+#: The word stream of lane r is code STREAM_WORD + r (r < WORD_LANES); the VDR-TCA's kernel only.
+STREAM_WORD = 2
+WORD_LANES = 64
+#: Bits of a word-stream draw (engine.ensemble.kernel.NOISE_BITS).
+WORD_BITS = 16
 
 
 # -- 32-bit integer arithmetic ------------------------------------------------------------------
@@ -173,6 +187,20 @@ def fast_bits(i, k1, k2):
 
 
 @njit(nogil=True, cache=True, inline="always")
+def word_bits(cell, lane, k1, k2):
+    """Word stream: m in [0, 2**16) of the vehicle at ``cell`` in lane ``lane`` (< 64) under the
+    step keys (k1, k2); xi = m / 2**16. m = 2**16 - 1 - U, U's bit b being bit ``lane`` of the
+    ensemble kernel's random word (cell, b): bit lane % 32 of hash32(32 cell + 2 b + lane // 32)."""
+    first = _as_uint32(np.uint64(2 * WORD_BITS) * np.uint64(cell) + np.uint64(lane >> 5))
+    shift = np.uint32(lane & 31)
+    u = np.uint64(0)
+    for b in range(WORD_BITS):
+        h = hash32(_add(first, np.uint32(2 * b)), k1, k2)
+        u |= np.uint64(_and(_shr(h, shift), np.uint32(1))) << np.uint64(b)
+    return np.uint64(0xFFFF) ^ u
+
+
+@njit(nogil=True, cache=True, inline="always")
 def noise_bits(stream, key, k1, k2, t, i):
     """m of vehicle ``i`` in step ``t`` for either stream (uint64; see ``noise_scale``)."""
     if stream == STREAM_FAST:
@@ -182,8 +210,11 @@ def noise_bits(stream, key, k1, k2, t, i):
 
 @njit(nogil=True, cache=True, inline="always")
 def noise_scale(stream):
-    """2**B: xi = m / 2**B, with B = 31 bits for the fast stream and 53 for the reference one."""
-    return _TWO31 if stream == STREAM_FAST else _TWO53
+    """2**B: xi = m / 2**B, with B = 31 bits for the fast stream, 53 for the reference one and 16
+    for the word stream."""
+    if stream == STREAM_FAST:
+        return _TWO31
+    return _TWO53 if stream == STREAM_REFERENCE else _TWO16
 
 
 @njit(nogil=True, cache=True, inline="always")
@@ -365,6 +396,33 @@ def _rules_by_speed(x, v, pair, ncells, vmax, thr, stream, key, t, bins, detail,
             detail[i, 1] = v_r2
             detail[i, 2] = 1 if fired else 0
             xi_out[i] = np.float64(bits) / scale
+        sum_speed += v_new
+        stopped += v_new == _I0
+        zeros += g == _I0
+    return sum_speed, stopped, zeros
+
+
+@njit(nogil=True, cache=True, _nrt=False)
+def _rules_word(x, v, pair, ncells, vmax, thr, lane, k1, k2, bins, detail, xi_out):
+    """R1-R4 with one p' per previous speed on the word stream of lane ``lane`` (the draw of the
+    vehicle at cell x[i] before the move, :func:`word_bits`), optionally recording each rule.
+    Returns what :func:`_rules_fast` returns."""
+    n = x.shape[0]
+    want_detail = detail.shape[0] > 0
+    sum_speed = stopped = zeros = 0
+    if n == 0:
+        return 0, 0, 0
+    x_first = x[0]
+    for i in range(n):
+        x_lead = x[i + 1] if i < n - 1 else x_first
+        bits = word_bits(x[i], lane, k1, k2)
+        fired = bits < thr[v[i]]  # R1 chooses the threshold
+        g, v_r2, v_new = _move(x, v, pair, i, x_lead, fired, ncells, vmax, bins)
+        if want_detail:
+            detail[i, 0] = g
+            detail[i, 1] = v_r2
+            detail[i, 2] = 1 if fired else 0
+            xi_out[i] = np.float64(bits) / _TWO16
         sum_speed += v_new
         stopped += v_new == _I0
         zeros += g == _I0
@@ -739,7 +797,8 @@ def advance(
         p' by previous speed; row ``s`` is used in the ``s``-th step of this call when R > 1,
         row 0 for every step when R == 1.
     stream : int
-        ``STREAM_FAST`` or ``STREAM_REFERENCE`` (see the module docstring).
+        ``STREAM_FAST``, ``STREAM_REFERENCE`` or ``STREAM_WORD + r`` (lane r's word stream; see
+        the module docstring).
     key : uint64
         Noise stream key.
     t0 : int
@@ -791,7 +850,12 @@ def advance(
                 two_level = two_level and thr[vv] == thr[1]
         # Each rules pass also counts the zero gaps of the configuration it starts from: that is
         # M1 of the previous step, filled in one step late (the last one after the loop).
-        if want_detail or not two_level:
+        if stream >= STREAM_WORD:
+            k1, k2 = step_keys(key, t)
+            sum_speed, stopped, zeros = _rules_word(
+                x, v, pair, k32, vmax32, thr, stream - STREAM_WORD, k1, k2, bins, detail, xi_out
+            )
+        elif want_detail or not two_level:
             sum_speed, stopped, zeros = _rules_by_speed(
                 x, v, pair, k32, vmax32, thr, stream, key, t, bins, detail, xi_out
             )
@@ -868,6 +932,7 @@ def warm_up() -> None:
         (np.zeros((1, 3), np.float64), STREAM_FAST),
         (np.zeros((1, 3), np.float64), STREAM_REFERENCE),
         (np.array([[0.0, 0.5, 0.2]]), STREAM_FAST),
+        (np.array([[0.0, 0.5, 0.2]]), STREAM_WORD),
     ):
         advance(
             x,

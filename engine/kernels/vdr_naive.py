@@ -2,10 +2,11 @@
 kernel (``engine.models``: each model names its twin; the tests check the kernels against it bit
 for bit, and anyone can).
 
-It shares nothing with the engine but the definition of the two random streams, re-implemented
+It shares nothing with the engine but the definition of the random streams, re-implemented
 here with Python integers: ``reference`` (SplitMix64 output number t * 2**32 + i from the run's
-key, top 53 bits) and ``fast`` (a keyed 32-bit hash of i with two step keys, the halves of
-SplitMix64 output number t, top 31 bits).
+key, top 53 bits), ``fast`` (a keyed 32-bit hash of i with two step keys, the halves of
+SplitMix64 output number t, top 31 bits) and ``word`` (lane r of the ensemble kernel's random
+words: the draw of the vehicle at cell c, 16 bits of 16 such hashes, :func:`word_uniform`).
 
 Imports nothing but the standard library.
 """
@@ -44,11 +45,28 @@ def fast_uniform(key: int, t: int, i: int) -> float:
     return (hash32(i, s & MASK32, s >> 32) >> 1) / 2.0**31
 
 
+def word_uniform(key: int, t: int, c: int, lane: int) -> float:
+    """Word stream: xi of the vehicle at cell c in step t in lane ``lane``, in [0, 1) with 16 bits:
+    (2**16 - 1 - U) / 2**16, U's bit b being bit ``lane`` of the 64-bit word whose low and high
+    halves are the fast hash of 2 (16 c + b) and 2 (16 c + b) + 1 under step t's keys. (xi < p'
+    iff U + ceil(p' 2**16) >= 2**16: the ensemble kernel's test.)"""
+    s = splitmix64(key, t)
+    k1, k2 = s & MASK32, s >> 32
+    u = 0
+    for b in range(16):
+        word = hash32(2 * (16 * c + b) + 1, k1, k2) << 32 | hash32(2 * (16 * c + b), k1, k2)
+        u |= ((word >> lane) & 1) << b
+    return (0xFFFF - u) / 2.0**16
+
+
 STREAMS = {"reference": uniform, "fast": fast_uniform}
 
 
-def step(x: list[int], v: list[int], cells: int, vmax: int, p_by_speed, key: int, t: int, rng="fast"):
+def step(
+    x: list[int], v: list[int], cells: int, vmax: int, p_by_speed, key: int, t: int, rng="fast", lane=None
+):
     """One synchronous R1-R4 update (step t, 1-based). Vehicle i's leader is vehicle (i + 1) % N.
+    ``rng`` "word" draws lane ``lane``'s word stream (``key``: the word's).
 
     Returns new positions, new speeds and the gaps R2 used.
     """
@@ -58,7 +76,8 @@ def step(x: list[int], v: list[int], cells: int, vmax: int, p_by_speed, key: int
     for i in range(n):
         p_prime = p_by_speed[v[i]]  # R1
         speed = min(v[i] + 1, gaps[i], vmax)  # R2
-        if STREAMS[rng](key, t, i) < p_prime:  # R3
+        xi = word_uniform(key, t, x[i], lane) if rng == "word" else STREAMS[rng](key, t, i)
+        if xi < p_prime:  # R3
             speed = max(0, speed - 1)
         new_v.append(speed)
     new_x = [(x[i] + new_v[i]) % cells for i in range(n)]  # R4
