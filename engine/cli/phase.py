@@ -38,6 +38,7 @@ def _add_phase_options(p: argparse.ArgumentParser) -> None:
     add_field(where, SWEEP["densities"])
     add_field(where, SWEEP["vehicles"])
     add_field(p, SWEEP["replicas"])
+    add_field(p, SWEEP["kernel"])
     add_compute_options(p)
     p.add_argument("--out", required=True, action=Once, help="output CSV (long: X, Y, quantity, value, unit; beside it "
                    "NAME.points.csv, every cell's sweep)")
@@ -58,7 +59,7 @@ def _phase_spec(args):
         return PhaseSpec(
             base, vehicles, x, y, measurement_of(args), branches=branches,
             replicas=SWEEP["replicas"].check(args.replicas), road=parse_road(args.light, args.slow_zone),
-            tolerance=PHASE["tolerance"].check(args.tolerance),
+            tolerance=PHASE["tolerance"].check(args.tolerance), kernel=args.kernel,
         )  # fmt: skip
 
 
@@ -79,6 +80,8 @@ def run(args, argv) -> None:
     save = args.save
     if save is not None and Path(save).suffix.lower() != ".npz":
         raise UsageError(f"--save: a saved result is an .npz file, got {shown(save)}")
+    if spec.kernel != "scalar" and chosen[0] != "threads":  # before any cluster starts
+        raise UsageError(f"--kernel: the {spec.kernel} kernel runs on this computer's threads only, for now (no Dask)")
     check_outputs([("--out", args.out, True), ("--out", points, False), ("--save", save, False)])
     if save is not None:
         try:  # the saved file can hold everything this run has (and re-opens): before any work

@@ -118,13 +118,14 @@ def phase_spec_to_dict(spec: PhaseSpec) -> dict:
         "replicas": spec.replicas,
         "tolerance": spec.tolerance,
         **({} if spec.road is None else {"road": spec.road.to_dict()}),
+        **({} if spec.kernel == "scalar" else {"kernel": spec.kernel}),  # (the scalar's files as before)
     }
 
 
 def phase_spec_from_dict(d: dict, where: str = "phase") -> PhaseSpec:
     """The inverse of :func:`phase_spec_to_dict`, strict (FileFormatError naming the field)."""
     checked_fields(
-        d, where, ("base", "vehicles", "x", "y", "measurement", "branches", "replicas", "tolerance"), ("road",)
+        d, where, ("base", "vehicles", "x", "y", "measurement", "branches", "replicas", "tolerance"), ("road", "kernel")
     )
     try:
         base = params_from_dict(d["base"], f"{where}.base")
@@ -147,6 +148,7 @@ def phase_spec_from_dict(d: dict, where: str = "phase") -> PhaseSpec:
             base, vehicles, axes[0], axes[1], measurement_from_dict(d["measurement"], f"{where}.measurement"),
             branches=branches, replicas=checked_int(d["replicas"], f"{where}.replicas"), road=road,
             tolerance=checked_number(d["tolerance"], f"{where}.tolerance"),
+            kernel=checked_text(d.get("kernel", "scalar"), f"{where}.kernel", 100),
         )  # fmt: skip
     except ParameterError as exc:
         raise FileFormatError(f"{where}.{exc.name}: {exc.reason}") from None

@@ -32,11 +32,12 @@ from engine.files.strict import (
     parse_json,
     refuse,
 )
+from engine.kernels.vdr import WORD_LANES
 from engine.kinds import SWEEP_KINDS
 from engine.measure import observables
 from engine.measure.observables import SCALARS, SPACE_GAP_CLASSES, TIME_GAP_CLASSES
 from engine.schema import BACKEND_OPTIONS, shown
-from engine.sweep.result import SweepResult
+from engine.sweep.result import NO_LANE, SweepResult
 
 _SWEEP_META = ("version", "elapsed", "base", "vehicles", "measurement", "curves", "replicas")
 #: The spec's parts a sweep has only when it uses them (engine.files.codecs.sweep_spec_to_dict): its
@@ -94,6 +95,17 @@ def _sweep_arrays(spec) -> dict:
     return arrays
 
 
+#: The arrays of a sweep with runs in ensemble words (SweepResult.word_seeds, lanes): written only
+#: then (a scalar sweep's file as before), both or neither; a file without them (0.8.0's) opens
+#: with every lane unknown (NO_LANE).
+_LANE_ARRAYS = ("word_seeds", "lanes")
+
+
+def _lane_arrays(spec) -> dict:
+    c, p, r = len(spec.curves), len(spec.vehicles), spec.replicas
+    return {"word_seeds": (np.uint64, (c, p, r)), "lanes": (np.int64, (c, p, r))}
+
+
 def check_saveable(spec, extra_meta: dict | None = None) -> None:
     """Whether a sweep of ``spec`` can be saved (and re-opened) with ``extra_meta``: a ValueError
     saying why not, before any run (``vdr-tca phase --save`` checks it upfront)."""
@@ -124,6 +136,9 @@ def save_sweep_bytes(result, extra_meta: dict | None = None) -> bytes:
         "completed": result.completed,
         **{f"scalar_{k}": result.scalars[k] for k in SCALARS},
     }
+    if result.in_words:
+        expected.update(_lane_arrays(result.spec))
+        arrays.update(word_seeds=result.word_seeds, lanes=result.lanes)
     for name, (dtype, shape) in expected.items():
         a = arrays[name]
         if a.dtype != dtype or a.shape != shape:
@@ -164,6 +179,7 @@ def _load_sweep(path):
                 infos[info.filename] = info
             names = {"meta", *(f"scalar_{n}" for n in SCALARS)}
             names |= {"seeds", "speed_counts", "space_gap_counts", "time_gap_counts", "completed"}
+            names |= set(_LANE_ARRAYS)
             if "meta.npy" not in infos:
                 raise FileFormatError("no meta array")
             for member, info in infos.items():
@@ -183,7 +199,7 @@ def _load_sweep(path):
                 spec, elapsed, backend = _sweep_meta(meta)
             except FileFormatError as exc:
                 raise FileFormatError(f"parameters: {exc}") from None
-            later = {f"scalar_{s.name}" for s in _added_since(meta["version"])}
+            later = {f"scalar_{s.name}" for s in _added_since(meta["version"])} | set(_LANE_ARRAYS)
             for name in sorted(names - later):
                 if f"{name}.npy" not in infos:
                     raise FileFormatError(f"no {name} array")
@@ -193,6 +209,7 @@ def _load_sweep(path):
                 else np.full(shape, np.nan)  # a statistic added after the file was written
                 for name, (dtype, shape) in _sweep_arrays(spec).items()
             }
+            lanes = _read_lanes(zf, infos, spec)
     for name in ("speed_counts", "space_gap_counts", "time_gap_counts"):
         if arrays[name].size and arrays[name].min() < 0:
             raise FileFormatError(f"{name}: negative counts")
@@ -206,8 +223,30 @@ def _load_sweep(path):
         completed=arrays["completed"],
         elapsed=elapsed,
         backend=backend,
+        **lanes,
     )
     return result, meta
+
+
+def _read_lanes(zf, infos, spec) -> dict:
+    """The word seeds and lanes of a saved sweep (SweepResult's), checked: {} when the file has
+    none."""
+    present = [name for name in _LANE_ARRAYS if f"{name}.npy" in infos]
+    if not present:
+        return {}
+    if len(present) == 1:
+        raise FileFormatError(f"{present[0]} without {({*_LANE_ARRAYS} - {*present}).pop()}")
+    if spec.kernel == "scalar":
+        raise FileFormatError("word seeds and lanes in a sweep of the scalar kernel")
+    out = {
+        name: _read_npy(zf, infos[f"{name}.npy"], dtype, shape) for name, (dtype, shape) in _lane_arrays(spec).items()
+    }
+    lanes, seeds = out["lanes"], out["word_seeds"]
+    if lanes.size and (lanes.min() < NO_LANE or lanes.max() >= WORD_LANES):
+        raise FileFormatError(f"lanes: a lane is {NO_LANE} (none) or in [0, {WORD_LANES - 1}]")
+    if ((lanes == NO_LANE) & (seeds != 0)).any():
+        raise FileFormatError("word_seeds: a run in no word (lane -1) has word seed 0")
+    return out
 
 
 def _version(text: str) -> tuple[int, ...] | None:
@@ -224,7 +263,7 @@ def _added_since(version: str) -> list:
 
 
 def _check_zip_directory(fh) -> None:
-    """A zip's end record must announce a small central directory (a saved sweep has 15 members)
+    """A zip's end record must announce a small central directory (a saved sweep has 15 members, 17 with its lanes)
     before ``zipfile`` reads it: a directory of millions of entries would cost gigabytes."""
     size = fh.seek(0, os.SEEK_END)
     tail_len = min(size, 22 + 0xFFFF)

@@ -46,6 +46,10 @@ SWEEP_COLUMNS = POINT_COLUMNS + tuple(_with_real_units(SCALARS))
 #: Columns after the statistics: which curve of the family a row belongs to.
 CURVE_COLUMNS = ("curve", "p0", "p", "vmax", "init", "seed", "model")
 
+#: The last columns of a sweep whose kernel is not the scalar one: the ensemble word (its seed)
+#: and lane the point's first replica ran in, empty for a run of the scalar kernel.
+LANE_COLUMNS = ("word_seed", "lane")
+
 
 #: A per-step series (``vdr-tca run``, the live view's export): the step, then each observable.
 SERIES_COLUMNS = ("step", *SERIES)
@@ -198,6 +202,9 @@ def sweep_rows(result) -> tuple[list[str], list[list]]:
     if with_sem:
         columns += [f"{name}_sem" for name in SCALARS]
     columns += list(CURVE_COLUMNS)
+    with_lanes = spec.kernel != "scalar"  # (the scalar kernel's CSV as before)
+    if with_lanes:
+        columns += list(LANE_COLUMNS)
     means = {name: result.mean(name) for name in SCALARS}
     sems = {name: result.sem(name) for name in SCALARS} if with_sem else {}
     rows = []
@@ -217,6 +224,9 @@ def sweep_rows(result) -> tuple[list[str], list[list]]:
                 row += [sems[name][c, j] for name in SCALARS]
             p0, p = getattr(cp, "p0", ""), getattr(cp, "p", "")  # a model may have neither
             row += [c, p0, "" if p is None else p, cp.vmax, cp.init, int(result.seeds[c, j, 0]), model.id]
+            if with_lanes:
+                lane = result.lane(c, j, 0)
+                row += ["", ""] if lane is None else [lane.word_seed, lane.lane]
             rows.append(row)
     return columns, rows
 

@@ -24,7 +24,7 @@ from engine import models
 from engine.measure.measurement import Measurement
 from engine.models import INITIAL_CONDITIONS, ModelParameters, RuleParameters
 from engine.models.road import Road
-from engine.schema import PHASE, ParameterError, shown
+from engine.schema import PHASE, SWEEP, ParameterError, shown
 from engine.sweep import derived
 from engine.sweep.spec import FAMILY_KEYS, MAX_POINTS, MAX_RUNS, Curve, SweepSpec, check_family_value
 
@@ -192,7 +192,7 @@ class PhaseSpec:
     x.name = x value and y.name = y value, from each start of ``branches``.
 
     ``tolerance``: the fraction of the capacity by which two branches' flows must differ to count
-    as hysteresis (:data:`HYSTERESIS_TOLERANCE`).
+    as hysteresis (:data:`HYSTERESIS_TOLERANCE`). ``kernel``: the sweep's (SweepSpec.kernel).
     """
 
     base: ModelParameters | RuleParameters
@@ -204,6 +204,7 @@ class PhaseSpec:
     replicas: int = 1
     road: Road | None = None
     tolerance: float = HYSTERESIS_TOLERANCE
+    kernel: str = SWEEP["kernel"].default
 
     def __post_init__(self):
         object.__setattr__(self, "vehicles", tuple(self.vehicles))
@@ -218,6 +219,7 @@ class PhaseSpec:
                 if not model.takes(axis.name):
                     raise ParameterError(which, f"{axis.name}: {model.not_a_parameter(axis.name).reason}")
         object.__setattr__(self, "tolerance", float(PHASE["tolerance"].check(self.tolerance)))
+        SWEEP["kernel"].check(self.kernel)
         if len(self.vehicles) > MAX_POINTS:
             raise ParameterError("densities", f"at most {MAX_POINTS} densities")
         # The grid's size before any cell is built (a 1000 x 1000 grid took 25 s and 990 MB to refuse).
@@ -259,6 +261,7 @@ class PhaseSpec:
             return SweepSpec(
                 self.base.with_changes(vehicles=0), self.vehicles, self.measurement,
                 curves=tuple(curves), replicas=self.replicas, road=self.road, group=len(self.branches),
+                kernel=self.kernel,
             )  # fmt: skip
         except ParameterError as exc:
             if exc.name == "curves":  # a cell's parameters: name the axes
@@ -286,12 +289,14 @@ def cell_sweep(result, spec: PhaseSpec, ix: int, iy: int):
     cells = slice(first, first + len(spec.branches))
     curves = tuple(Curve(b, c.changes) for b, c in zip(spec.branches, spec.sweep.curves[cells], strict=True))
     sub = SweepSpec(
-        spec.sweep.base, spec.vehicles, spec.measurement, curves=curves, replicas=spec.replicas, road=spec.road
-    )
+        spec.sweep.base, spec.vehicles, spec.measurement, curves=curves, replicas=spec.replicas, road=spec.road,
+        kernel=spec.kernel,
+    )  # fmt: skip
     return SweepResult(
         spec=sub, scalars={name: a[cells] for name, a in result.scalars.items()}, seeds=result.seeds[cells],
         speed_counts=result.speed_counts[cells], space_gap_counts=result.space_gap_counts[cells],
         time_gap_counts=result.time_gap_counts[cells], completed=result.completed[cells], elapsed=result.elapsed,
+        word_seeds=result.word_seeds[cells], lanes=result.lanes[cells],
     )  # fmt: skip
 
 

@@ -14,7 +14,11 @@ import numpy as np
 
 from engine.measure.observables import SCALARS, SPACE_GAP_CLASSES, TIME_GAP_CLASSES, Summary, speed_classes
 from engine.models import ModelParameters
+from engine.simulation import WordLane
 from engine.sweep.spec import SweepSpec
+
+#: ``SweepResult.lanes`` of a run not in a word (the scalar kernel's).
+NO_LANE = -1
 
 
 @dataclass(frozen=True)
@@ -25,6 +29,7 @@ class PointResult:
     params: ModelParameters
     summary: Summary
     local: tuple | None = None  # (density, flow) float64[time tile, cell tile]: SweepSpec.local_tiles
+    lane: WordLane | None = None  # the ensemble word and lane it ran in; None: the scalar kernel
 
 
 @dataclass
@@ -52,6 +57,10 @@ class SweepResult:
     backend : dict or None
         Where it ran, when that was recorded (the app's sweeps): ``Backend.describe()`` with
         ``threads`` (what a sweep sidecar's ``backend``, ``workers`` and ``threads`` say).
+    word_seeds : uint64[C, P, R], lanes : int64[C, P, R]
+        The ensemble word's seed and the lane each run ran in (engine.sweep.words): with them,
+        engine.simulation.WordLane re-runs it alone; lane ``NO_LANE`` (and word seed 0) for a run
+        of the scalar kernel or not run.
     """
 
     spec: SweepSpec
@@ -64,6 +73,25 @@ class SweepResult:
     elapsed: float = 0.0
     local: dict = field(default_factory=dict)
     backend: dict | None = None
+    word_seeds: np.ndarray | None = None
+    lanes: np.ndarray | None = None
+
+    def __post_init__(self):
+        shape = self.completed.shape
+        if self.word_seeds is None:
+            self.word_seeds = np.zeros(shape, np.uint64)
+        if self.lanes is None:
+            self.lanes = np.full(shape, NO_LANE, np.int64)
+
+    def lane(self, c: int, j: int, r: int) -> WordLane | None:
+        """The word and lane run (c, j, r) ran in, None for the scalar kernel (or not run)."""
+        lane = int(self.lanes[c, j, r])
+        return None if lane == NO_LANE else WordLane(int(self.word_seeds[c, j, r]), lane)
+
+    @property
+    def in_words(self) -> bool:
+        """Whether any run ran in an ensemble word."""
+        return bool((self.lanes != NO_LANE).any())
 
     @classmethod
     def empty(cls, spec: SweepSpec) -> SweepResult:
@@ -90,6 +118,9 @@ class SweepResult:
         self.completed[c, j, r] = True
         if res.local is not None:
             self.local[c, j, r] = res.local
+        if res.lane is not None:
+            self.word_seeds[c, j, r] = res.lane.word_seed
+            self.lanes[c, j, r] = res.lane.lane
 
     @property
     def complete(self) -> bool:

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 from engine.ensemble import words as ensemble
 from engine.runs import Cancelled
+from engine.simulation import WordLane
 from engine.sweep.result import PointResult
 from engine.sweep.spec import PointTask, spawned_seed
 
@@ -77,6 +78,6 @@ def run_word(word: WordTask, should_stop=None, on_chunk=None) -> list[PointResul
     if summaries is None:
         raise Cancelled
     return [
-        PointResult(t.curve, t.point, t.replica, t.params, s)
-        for t, s in zip(word.tasks, summaries, strict=True)
+        PointResult(t.curve, t.point, t.replica, t.params, s, lane=WordLane(word.seed, r))
+        for r, (t, s) in enumerate(zip(word.tasks, summaries, strict=True))
     ]

@@ -252,7 +252,8 @@ def test_cancel_stops_an_ensemble_sweep_within_a_chunk():
 
 def test_vdr_tca_sweep_kernel_ensemble_writes_the_scalar_numbers_without_noise_and_names_its_kernel(tmp_path, capsys):
     """From the command line: without noise the ensemble's CSV is the scalar kernel's byte for
-    byte; its sidecar names the kernel and the word rule, the scalar's does not (as before)."""
+    byte but for its last two columns (each row's word seed and lane); its sidecar names the
+    kernel and the word rule, the scalar's does not (as before)."""
     import json
 
     from engine.cli import main
@@ -261,7 +262,9 @@ def test_vdr_tca_sweep_kernel_ensemble_writes_the_scalar_numbers_without_noise_a
             "--steps", "100", "--no-distributions", "--threads", "2"]  # fmt: skip
     assert main([*args, "--out", str(tmp_path / "s.csv")]) == 0
     assert main([*args, "--kernel", "ensemble", "--out", str(tmp_path / "e.csv")]) == 0
-    assert (tmp_path / "s.csv").read_bytes() == (tmp_path / "e.csv").read_bytes()
+    ens = [line.rsplit(",", 2) for line in (tmp_path / "e.csv").read_text().splitlines()]
+    assert ens[0][1:] == ["word_seed", "lane"] and [int(lane) for _, _, lane in ens[1:]] == list(range(21))
+    assert (tmp_path / "s.csv").read_text() == "".join(line + "\n" for line, _, _ in ens)
     scalar, ensemble = (json.loads((tmp_path / f"{n}.json").read_text()) for n in ("s", "e"))
     assert "kernel" not in scalar and "word_rule" not in scalar
     assert ensemble["kernel"] == "ensemble" and "spawn_key=(2**32 - 1, w)" in ensemble["word_rule"]

@@ -140,3 +140,257 @@ def test_a_lane_is_the_vdr_tca_without_a_road():
     road = parse_road("", "10:20:2")
     with pytest.raises(ParameterError, match="lane"):
         Simulation(params, road=road, lane=WordLane(1, 0))
+
+
+# -- the word seed and lane in the results and files --------------------------------------------
+
+
+def _ensemble_spec(**extra):
+    from engine.sweep.spec import Curve, SweepSpec
+
+    base = ModelParameters.create(150, vehicles=0, vmax=5, p0=0.5, p=0.01, seed=8)
+    curves = (Curve("random"), Curve("jam", (("init", "jam"),)), Curve("p=0.3", (("p", 0.3),)))
+    return SweepSpec(
+        base, tuple(range(0, 151, 6)), Measurement(40, 80, distributions=False), curves, kernel="ensemble", **extra
+    )
+
+
+def _csv_rows(text):
+    lines = text.splitlines()
+    header = lines[0].split(",")
+    return header, [dict(zip(header, line.split(","), strict=True)) for line in lines[1:]]
+
+
+def test_every_csv_row_of_an_ensemble_sweep_names_a_lane_that_re_run_alone_gives_its_bytes():
+    """The sweep CSV's word_seed and lane (its first replica's, as ``seed``): that run re-run alone
+    on the scalar kernel's word stream writes the row's statistics byte for byte."""
+    from engine.files import tables
+    from engine.sweep.result import SweepResult
+    from engine.sweep.runner import run_sweep
+
+    spec = _ensemble_spec()
+    result = run_sweep(spec, threads=2)
+    assert result.in_words and (result.lanes >= 0).all()
+    header, rows = _csv_rows(tables.sweep_csv(result))
+    assert header[-2:] == ["word_seed", "lane"] and header[:-2] == tables.sweep_rows(result)[0][:-2]
+    assert len({(r["word_seed"], r["lane"]) for r in rows}) == len(rows)  # 78 runs: two words
+    assert {r["word_seed"] for r in rows} == {str(w) for w in np.unique(result.word_seeds)}
+    for row in rows[::5]:
+        c, n = int(row["curve"]), int(row["vehicles"])
+        params = spec.curve_params(c).with_changes(vehicles=n, seed=int(row["seed"]))
+        alone = run(params, spec.measurement, lane=WordLane(int(row["word_seed"]), int(row["lane"])))
+        one = SweepResult.empty(replace_vehicles(spec, n, c))
+        from engine.sweep.result import PointResult
+
+        one.add(PointResult(0, 0, 0, params, alone.summary, lane=WordLane(int(row["word_seed"]), int(row["lane"]))))
+        _, (again,) = _csv_rows(tables.sweep_csv(one))
+        stats = [k for k in header if k not in ("curve", "init", "p")]
+        assert [again[k] for k in stats] == [row[k] for k in stats], (c, n)
+
+
+def replace_vehicles(spec, n, c):
+    """A one-point, one-curve sweep of curve ``c`` at ``n`` vehicles with its seed (the CSV's)."""
+    from dataclasses import replace
+
+    from engine.sweep.spec import point_seed
+
+    seed = point_seed(spec.base.seed, c, spec.vehicles.index(n), 0)
+    one = replace(spec, vehicles=(n,), curves=(spec.curves[c],))
+    object.__setattr__(one, "seeds", np.array([[[seed]]], np.uint64))  # (the cached seeds: the run's own)
+    return one
+
+
+def test_a_scalar_sweep_has_no_lanes_and_its_csv_no_lane_columns():
+    from dataclasses import replace
+
+    from engine.files import tables
+    from engine.sweep.runner import run_sweep
+
+    result = run_sweep(replace(_ensemble_spec(), kernel="scalar", vehicles=(30, 60)), threads=1)
+    assert not result.in_words and result.lane(0, 0, 0) is None
+    assert "lane" not in tables.sweep_rows(result)[0]
+
+
+def test_runs_left_to_the_scalar_kernel_in_an_ensemble_sweep_have_empty_lane_fields():
+    from dataclasses import replace
+
+    from engine.files import tables
+    from engine.sweep.runner import run_sweep
+
+    spec = replace(_ensemble_spec(), vehicles=(30, 60), measurement=Measurement(10, 20))  # distributions
+    result = run_sweep(spec, threads=1)
+    _, rows = _csv_rows(tables.sweep_csv(result))
+    assert all(r["word_seed"] == "" and r["lane"] == "" for r in rows)
+
+
+def test_a_saved_ensemble_sweep_keeps_its_lanes_and_a_file_without_them_still_opens(tmp_path):
+    import io
+    import json
+
+    from engine.files import saved
+    from engine.sweep.result import NO_LANE
+    from engine.sweep.runner import run_sweep
+
+    result = run_sweep(_ensemble_spec(), threads=1)
+    path = tmp_path / "e.npz"
+    path.write_bytes(saved.save_sweep_bytes(result))
+    back = saved.load_sweep(path)
+    assert np.array_equal(back.word_seeds, result.word_seeds) and np.array_equal(back.lanes, result.lanes)
+    assert back.lane(1, 3, 0) == result.lane(1, 3, 0) is not None
+    # 0.8.0 wrote the kernel but no lanes: it opens, every lane unknown
+    with np.load(path) as z:
+        members = {k: z[k] for k in z.files if k not in ("word_seeds", "lanes")}
+    meta = json.loads(str(members["meta"]))
+    meta["version"] = "0.8.0"
+    members["meta"] = np.array(json.dumps(meta))
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **members)
+    old = tmp_path / "old.npz"
+    old.write_bytes(buf.getvalue())
+    back = saved.load_sweep(old)
+    assert (back.lanes == NO_LANE).all() and np.array_equal(back.scalars["flow"], result.scalars["flow"], equal_nan=True)
+    # a scalar sweep's file has no lane arrays (as before)
+    from dataclasses import replace
+
+    scalar = run_sweep(replace(_ensemble_spec(), kernel="scalar", vehicles=(30,)), threads=1)
+    with np.load(io.BytesIO(saved.save_sweep_bytes(scalar))) as z:
+        assert "lanes" not in z.files and "word_seeds" not in z.files
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ("lanes-only", "lanes without word_seeds"),
+        ("lane-64", "lanes: a lane is -1"),
+        ("lane-minus-2", "lanes: a lane is -1"),
+        ("seed-without-lane", "word_seeds: a run in no word"),
+        ("float-lanes", "lanes: float64"),
+        ("scalar-kernel", "scalar kernel"),
+    ],
+)
+def test_junk_lanes_in_a_saved_sweep_are_refused_in_one_line(tmp_path, change, message):
+    import io
+    import json
+
+    from engine.files import saved, strict
+    from engine.sweep.runner import run_sweep
+
+    data = saved.save_sweep_bytes(run_sweep(replace_spec_small(), threads=1))
+    with np.load(io.BytesIO(data)) as z:
+        m = {k: z[k] for k in z.files}
+    if change == "lanes-only":
+        del m["word_seeds"]
+    elif change == "lane-64":
+        m["lanes"] = np.full_like(m["lanes"], 64)
+    elif change == "lane-minus-2":
+        m["lanes"] = np.full_like(m["lanes"], -2)
+    elif change == "seed-without-lane":
+        m["lanes"] = np.full_like(m["lanes"], -1)
+    elif change == "float-lanes":
+        m["lanes"] = m["lanes"].astype(np.float64)
+    else:
+        meta = json.loads(str(m["meta"]))
+        del meta["kernel"]
+        m["meta"] = np.array(json.dumps(meta))
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **m)
+    path = tmp_path / "bad.npz"
+    path.write_bytes(buf.getvalue())
+    with pytest.raises(strict.FileFormatError, match=message) as exc:
+        saved.load_sweep(path)
+    assert "\n" not in str(exc.value)
+
+
+def replace_spec_small():
+    from dataclasses import replace
+
+    return replace(_ensemble_spec(), vehicles=(30, 60, 90))
+
+
+# -- the phase diagram on the ensemble kernel -----------------------------------------------------
+
+
+def _phase(kernel="ensemble"):
+    from engine.sweep.phase import Axis, PhaseSpec
+
+    return PhaseSpec(
+        ModelParameters.create(120, vehicles=0, vmax=5, seed=2), tuple(range(0, 121, 12)),
+        Axis("p0", (0.0, 0.5)), Axis("p", (0.01, 0.3)), Measurement(30, 60, distributions=False), kernel=kernel,
+    )  # fmt: skip
+
+
+def test_a_phase_diagram_on_the_ensemble_kernel_keeps_its_kernel_and_lanes(tmp_path):
+    from engine.files import tables
+    from engine.files.phase import load_phase, phase_sidecar, phase_spec_to_dict, save_phase_bytes
+    from engine.sweep.phase import PhaseMaps, cell_sweep
+    from engine.sweep.runner import run_sweep
+
+    spec = _phase()
+    assert spec.sweep.kernel == "ensemble"
+    result = run_sweep(spec.sweep, threads=2)
+    maps = PhaseMaps(spec, result)
+    assert maps.complete and result.in_words
+    doc = phase_sidecar(spec, maps)
+    assert doc["phase"]["kernel"] == "ensemble" and doc["kernel"] == "ensemble"
+    assert "kernel" not in phase_spec_to_dict(_phase("scalar"))  # (a scalar phase's files as before)
+    header, rows = _csv_rows(tables.sweep_csv(maps.result))  # NAME.points.csv
+    assert header[-2:] == ["word_seed", "lane"] and all(r["lane"] != "" for r in rows)
+    cell = cell_sweep(result, spec, 1, 0)
+    assert cell.spec.kernel == "ensemble" and cell.lane(1, 2, 0) == result.lane(spec.curve(1, 0, 1), 2, 0)
+    path = tmp_path / "p.npz"
+    path.write_bytes(save_phase_bytes(spec, result, "p"))
+    back, back_maps = load_phase(path)
+    assert back == spec and np.array_equal(back_maps.result.lanes, result.lanes)
+    # the lane of a cell's point re-run alone is that point
+    c = spec.curve(1, 1, 0)
+    lane = result.lane(c, 4, 0)
+    params = spec.sweep.curve_params(c).with_changes(vehicles=spec.vehicles[4], seed=int(result.seeds[c, 4, 0]))
+    assert run(params, spec.measurement, lane=lane).summary.flow == result.scalars["flow"][c, 4, 0]
+
+
+def test_vdr_tca_phase_kernel_ensemble_from_the_command_line(tmp_path, capsys):
+    import json
+
+    from engine.cli import main
+
+    args = ["phase", "--cells", "100", "--densities", "0:1:6", "--x", "p0=0,0.5", "--y", "p=0.1,0.2",
+            "--transient", "10", "--steps", "20", "--no-distributions", "--threads", "1"]  # fmt: skip
+    assert main([*args, "--kernel", "ensemble", "--out", str(tmp_path / "e.csv"), "--save", str(tmp_path / "e.npz")]) == 0
+    doc = json.loads((tmp_path / "e.json").read_text())
+    assert doc["phase"]["kernel"] == "ensemble" and doc["ensemble_runs"] == 2 * 2 * 2 * 6
+    header = (tmp_path / "e.points.csv").read_text().splitlines()[0].split(",")
+    assert header[-2:] == ["word_seed", "lane"]
+    from engine.files.phase import load_phase
+
+    assert load_phase(tmp_path / "e.npz")[0].kernel == "ensemble"
+    assert main([*args, "--out", str(tmp_path / "s.csv")]) == 0
+    scalar = json.loads((tmp_path / "s.json").read_text())
+    assert "kernel" not in scalar["phase"] and "lane" not in (tmp_path / "s.points.csv").read_text()
+    capsys.readouterr()
+    assert main([*args, "--kernel", "gpu", "--out", str(tmp_path / "g.csv")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("vdr-tca: error: --kernel: ") and "ensemble" in err[0], err
+    assert main([*args[:-2], "--kernel", "ensemble", "--local-cluster", "2", "--out", str(tmp_path / "d.csv")]) == 2
+    assert "threads only" in capsys.readouterr().err
+    assert not any(tmp_path.glob("[gd].*"))
+
+
+def test_ctrl_c_stops_a_phase_diagram_on_the_ensemble_kernel_in_one_line(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = os.path.join(os.path.dirname(sys.executable), "vdr-tca")
+    proc = subprocess.Popen(
+        [script, "phase", "--cells", "2000", "--densities", "0:1:32", "--x", "p0=0,0.5", "--y", "p=0.1,0.2",
+         "--steps", "1000000", "--no-distributions", "--kernel", "ensemble", "--out", "x.csv"],
+        cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    time.sleep(3)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, (proc.returncode, err)
+    assert err.splitlines()[-1] == "vdr-tca: error: interrupted; no output written", err
+    assert "Traceback" not in err and list(tmp_path.iterdir()) == []
