@@ -517,9 +517,34 @@ def _base_phase() -> bytes:
     return _BASE["phase"]
 
 
+def _base_ensemble(phase: bool) -> bytes:
+    """A sweep (a phase diagram) on the ensemble kernel: its file has the runs' word seeds and
+    lanes (``word_seeds``, ``lanes``) and the kernel in its meta (and its phase)."""
+    key = "ensemble-phase" if phase else "ensemble"
+    if key not in _BASE:
+        from engine.files.phase import save_phase_bytes
+        from engine.sweep.phase import Axis, PhaseSpec
+
+        measurement = Measurement(5, 20, distributions=False)
+        if phase:
+            spec = PhaseSpec(
+                ModelParameters.create(100, vehicles=0, seed=6), (10, 30), Axis("p", (0.1, 0.5)),
+                Axis("p0", (0.0, 0.5)), measurement, kernel="ensemble",
+            )  # fmt: skip
+            _BASE[key] = save_phase_bytes(spec, run_sweep(spec.sweep, threads=1), "ph")
+        else:
+            base = ModelParameters.create(100, vehicles=0, p0=0.5, p=0.2, seed=4)
+            spec = SweepSpec(base, (10, 30, 50), measurement, replicas=2, kernel="ensemble")
+            _BASE[key] = saved.save_sweep_bytes(run_sweep(spec, threads=1))
+    return _BASE[key]
+
+
 @st.composite
-def _sweep_bytes(draw, phase: bool = False):
-    data = _base_phase() if phase else _base_sweep()[1]
+def _sweep_bytes(draw, phase: bool = False, ensemble: bool = False):
+    if ensemble:
+        data = _base_ensemble(phase)
+    else:
+        data = _base_phase() if phase else _base_sweep()[1]
     level = draw(st.sampled_from(["meta-tree", "meta-text", "array", "zip", "member"]))
     members = _members(data)
     if level == "meta-tree":
@@ -611,6 +636,58 @@ def test_fuzz_saved_sweeps(data):
     assert all(a.shape == (c, p, r) and a.dtype == np.float64 for a in result.scalars.values())
     tables.sweep_csv(result)  # what the app does with it next
     tables.histogram_csv(result)
+
+
+@_profile(200)
+@given(_sweep_bytes(ensemble=True))
+def test_fuzz_saved_ensemble_sweeps(data):
+    """Mutations of a saved sweep of the ensemble kernel, its word seeds and lanes among them: it
+    re-opens whole (every lane -1 or in [0, 63], a word seed only with a lane) or is refused in
+    one line."""
+    with tempfile.TemporaryDirectory(prefix="vdr-fuzz-") as d:
+        path = Path(d) / "s.npz"
+        path.write_bytes(data)
+        try:
+            result = saved.load_sweep(path)
+        except strict.FileFormatError as exc:
+            assert "\n" not in str(exc) and str(exc).startswith(f"{path}: not a saved VDR-TCA sweep")
+            _count("saved ensemble sweeps", "refused")
+            return
+        except Exception as exc:  # the defect this suite guards against
+            _count("saved ensemble sweeps", f"escaped {type(exc).__name__}")
+            raise
+    _count("saved ensemble sweeps", "accepted")
+    assert result.lanes.shape == result.word_seeds.shape == result.completed.shape
+    assert ((result.lanes >= -1) & (result.lanes < 64)).all()
+    assert not ((result.lanes == -1) & (result.word_seeds != 0)).any()
+    tables.sweep_csv(result)  # what the app does with it next
+    c, j, r = np.argwhere(result.lanes >= 0)[0] if result.in_words else (0, 0, 0)
+    result.lane(c, j, r)  # what opening a point live does
+
+
+@_profile(100)
+@given(_sweep_bytes(phase=True, ensemble=True))
+def test_fuzz_saved_ensemble_phase_diagrams(data):
+    """Mutations of a saved phase diagram on the ensemble kernel (``kernel`` in its meta and its
+    phase, the lanes): it re-opens whole or is refused in one line."""
+    from engine.files.phase import phase_csv
+
+    with tempfile.TemporaryDirectory(prefix="vdr-fuzz-") as d:
+        path = Path(d) / "s.npz"
+        path.write_bytes(data)
+        try:
+            spec, maps = load_phase(path)
+        except strict.FileFormatError as exc:
+            assert "\n" not in str(exc) and str(exc).startswith(f"{path}: "), exc
+            _count("saved ensemble phase diagrams", "refused")
+            return
+        except Exception as exc:  # the defect this suite guards against
+            _count("saved ensemble phase diagrams", f"escaped {type(exc).__name__}")
+            raise
+    _count("saved ensemble phase diagrams", "accepted")
+    assert spec.kernel == maps.result.spec.kernel
+    phase_csv(spec, maps)
+    tables.sweep_csv(maps.result)
 
 
 @_profile(150)
@@ -800,7 +877,7 @@ def _local_argv(draw):
     if command == "run":
         fields = [f for schema in LOCAL for f in schema]
     else:
-        fields = [*ROAD, SWEEP["local_tiles"], SWEEP["kernel"]] if command == "sweep" else [*ROAD, PHASE["save"], PHASE["branches"], PHASE["tolerance"]]
+        fields = [*ROAD, SWEEP["local_tiles"], SWEEP["kernel"]] if command == "sweep" else [*ROAD, PHASE["save"], PHASE["branches"], PHASE["tolerance"], SWEEP["kernel"]]
     for _ in range(draw(st.integers(1, 4))):
         f = draw(st.sampled_from(fields))
         if f.type == "flag":
@@ -827,7 +904,7 @@ def _phase_argv(draw):
     """The phase command's own options: its axes, starts, tolerance, points and saved file."""
     model = _models.get(draw(st.sampled_from(["vdr-tca", "stca", "tasep", "hs", "toca"])))
     argv = ["phase", "--transient", "2", "--steps", "5", "--model", model.id, "--cells", "100", "--threads", "1"]
-    for f in [*PHASE, SWEEP["densities"], SWEEP["replicas"], MEASUREMENT["segments"]]:
+    for f in [*PHASE, SWEEP["densities"], SWEEP["replicas"], SWEEP["kernel"], MEASUREMENT["segments"]]:
         roll = draw(st.integers(0, 5))
         if f.name in ("x_axis", "y_axis"):
             if roll:
