@@ -75,7 +75,7 @@ class PhaseDock(FormDock):
         read = self.inputs.read
         return PhaseSpec(
             base, vehicles, x, y, measurement, branches=branches, replicas=read("replicas"),
-            tolerance=read("tolerance"),
+            tolerance=read("tolerance"), kernel=read("kernel"),
         )  # fmt: skip
 
     def estimate(self) -> dict | None:
@@ -101,6 +101,7 @@ class PhaseDock(FormDock):
                 self._set(field.name, shown_measurement(spec.measurement, field.name, cells))
         self._set("replicas", spec.replicas)
         self._set("tolerance", spec.tolerance)
+        self._set("kernel", spec.kernel)
         self._clear_errors()
 
     def request_start(self):

@@ -84,6 +84,7 @@ class SweepDock(FormDock):
         for field in MEASUREMENT:
             self._set(field.name, shown_measurement(spec.measurement, field.name, b.cells))
         self._set("replicas", spec.replicas)
+        self._set("kernel", spec.kernel)
         self._clear_errors()
 
     def _typed_model_fields(self) -> frozenset[str]:
@@ -130,7 +131,9 @@ class SweepDock(FormDock):
         measurement = Measurement(**{f.name: read(f.name) for f in MEASUREMENT})
         if read("kind") == Kind.DISTRIBUTIONS and not measurement.distributions:
             raise ParameterError("distributions", "a distributions sweep needs them measured")
-        spec = SweepSpec(base, vehicles, measurement, curves=curves, replicas=read("replicas"))
+        spec = SweepSpec(
+            base, vehicles, measurement, curves=curves, replicas=read("replicas"), kernel=read("kernel")
+        )
         return spec, read("kind")
 
     def estimate(self) -> dict | None:

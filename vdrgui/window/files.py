@@ -155,6 +155,7 @@ class Files:
             fps=fps,
             time=t,
             road=w.controller.buffer.road,
+            lane=w.controller.buffer.lane,
             detectors=spec.positions if spec is not None else (),
             parent=w,
         )

@@ -209,13 +209,13 @@ class MainWindow(QtWidgets.QMainWindow):
         if run:
             self.controller.run()
 
-    def _show_live(self, params, transient: int, message: str, road=None):
-        """Open a run live on the diagram (on ``road``: its bottlenecks), the Parameters dock in
-        front, and say so."""
+    def _show_live(self, params, transient: int, message: str, road=None, lane=None):
+        """Open a run live on the diagram (on ``road``: its bottlenecks; as ``lane``, an
+        ensemble word's lane: its noise), the Parameters dock in front, and say so."""
         self.tabs.setCurrentIndex(0)
         self.params_dock.raise_()
         self.params_dock.show_params(params, transient, road)
-        self.start_live(LiveConfig(params, transient, road=road), run=self.autorun)
+        self.start_live(LiveConfig(params, transient, road=road, lane=lane), run=self.autorun)
         self.statusBar().showMessage(message, 8000)
 
     def load_timespace_preset(self, ts: experiments.TimeSpaceRun):
@@ -224,8 +224,9 @@ class MainWindow(QtWidgets.QMainWindow):
         self._show_live(ts.params, ts.transient, f"opened {ts.label} live", ts.road)
 
     def open_point_live(self, kind: str, curve: int, point: int):
-        """Open the exact run behind a sweep point (its parameters and seed) in the live view:
-        ``kind`` names the view whose result it is (a sweep's kind, or PHASE)."""
+        """Open the exact run behind a sweep point (its first replica: its parameters and seed,
+        and for a run of the ensemble kernel its word's seed and lane, whose noise it draws) in
+        the live view: ``kind`` names the view whose result it is (a sweep's kind, or PHASE)."""
         r = self.runs.view(kind).result
         if r is None:
             return
@@ -233,9 +234,11 @@ class MainWindow(QtWidgets.QMainWindow):
         params = spec.curve_params(curve).with_changes(
             vehicles=spec.vehicles[point], seed=int(r.seeds[curve, point, 0])
         )
+        lane = r.lane(curve, point, 0)
         label = spec.curves[curve].label or "curve"
-        message = f"opened {label} at k = {params.density:.4f} (seed {params.seed}) live"
-        self._show_live(params, spec.measurement.transient, message)
+        where = f"seed {params.seed}" if lane is None else f"{lane}, seed {params.seed}"
+        message = f"opened {label} at k = {params.density:.4f} ({where}) live"
+        self._show_live(params, spec.measurement.transient, message, lane=lane)
 
     def _model_shown(self, params):
         """The live model named in the window's title and the status bar."""
@@ -246,6 +249,9 @@ class MainWindow(QtWidgets.QMainWindow):
         road = self.controller.buffer.road.label()
         if road:
             text += f"; {road}"
+        lane = self.controller.buffer.lane
+        if lane is not None:  # a point of an ensemble sweep: that lane's noise
+            text += f"; {lane}"
         self.status_model.set_full_text(text)
         self.status_model.setToolTip(f"{model.name}, {model.title}: {text}")
 

@@ -63,14 +63,18 @@ class LiveBuffer:
         self.speeds = np.zeros(0, np.int32)
         self.record = None  # StepRecord of the step that led to `time`, when known
         self.road = NO_ROAD  # the bottlenecks of the run shown (engine.models.road)
+        self.lane = None  # the ensemble word's lane the run shown replays (engine.simulation.WordLane)
         self._series = np.full((self.SERIES_CAPACITY, 1 + len(SERIES)), np.nan)  # step, then SERIES
         self._series_first = 1
 
     # -- worker side -------------------------------------------------------------------------
-    def reset(self, params: ModelParameters, rows: int, time_now: int, row0: np.ndarray, x, v, road=None):
+    def reset(
+        self, params: ModelParameters, rows: int, time_now: int, row0: np.ndarray, x, v, road=None, lane=None
+    ):
         with self._lock:
             self._setup(params, rows)
             self.road = road if road is not None else NO_ROAD
+            self.lane = lane
             self.time = self._first = self.reset_time = time_now
             self._series_first = time_now + 1
             self._rows[time_now % rows] = coarse_rows(row0[None, :], self.factor)[0]

@@ -24,7 +24,7 @@ from engine.measure.diagram import coarse_rows
 from engine.measure.observables import SERIES, m2_segments, series_table
 from engine.models import ModelParameters
 from engine.models.road import Road
-from engine.simulation import Simulation, chunk_steps, step_count
+from engine.simulation import Simulation, WordLane, chunk_steps, step_count
 
 from .buffer import LiveBuffer, Pacer, display_factor
 from .detectors import DetectorReadings
@@ -58,6 +58,7 @@ class LiveConfig:
     transient: int = 0
     history_rows: int | None = None  # None: history_rows_for(cells)
     road: Road | None = None  # bottlenecks (engine.models.road)
+    lane: WordLane | None = None  # run as that lane of an ensemble word (a point of an ensemble sweep)
 
 
 def fit_detectors(spec: DetectorSpec | None, cells: int) -> tuple[DetectorSpec | None, str]:
@@ -339,6 +340,8 @@ class LiveWorker(Job):
             sim.configuration(),
             sim.positions,
             sim.speeds,
+            sim.road,
+            sim.lane,
         )
         self._attach_history()
         self.stepped.emit(sim.time)
@@ -348,7 +351,7 @@ class LiveWorker(Job):
         self.running_changed.emit(False)
         p = config.params
         rows = config.history_rows or history_rows_for(p.cells, self.history_budget)
-        sim = Simulation(p, rewind_steps=REWIND_STEPS, road=config.road)
+        sim = Simulation(p, rewind_steps=REWIND_STEPS, road=config.road, lane=config.lane)
         done = 0
         while done < config.transient:
             if self.stop_requested.is_set():
@@ -360,7 +363,7 @@ class LiveWorker(Job):
         self._segments = m2_segments(p.cells)
         self._ramp_end = None if p.ramp is None else p.ramp.start_step + p.ramp.duration
         self.stats = {"steps": 0, "busy_s": 0.0}
-        self.buffer.reset(p, rows, sim.time, sim.configuration(), sim.positions, sim.speeds, sim.road)
+        self.buffer.reset(p, rows, sim.time, sim.configuration(), sim.positions, sim.speeds, sim.road, sim.lane)
         self._attach_history()
         if self._spec is not None or self.local.spec is not None:
             self._attach_detectors(self._spec)  # kept across the reset where they fit the new ring

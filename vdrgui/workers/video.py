@@ -33,11 +33,13 @@ class VideoJob(Job):
         fps: float,
         time: int = 0,
         road=None,
+        lane=None,
         detectors=(),
         parent=None,
     ):
         super().__init__("vdr-video", parent)
         self.road = road  # the live run's bottlenecks (engine.models.road), None: none
+        self.lane = lane  # the ensemble word's lane it replays (engine.simulation.WordLane), None: none
         self.detectors = tuple(detectors)  # cell boundaries marked on the ring
         self.time = time  # the live run's step of that state: the frames count from it
         self.params, self.path = params, path
@@ -46,7 +48,7 @@ class VideoJob(Job):
 
     def work(self):
         self.started.emit(self, None)
-        sim = Simulation(self.params, road=self.road)
+        sim = Simulation(self.params, road=self.road, lane=self.lane)
         sim.set_state(self.positions, self.speeds, time=self.time)  # the live run goes on
         try:
             return record_run(
