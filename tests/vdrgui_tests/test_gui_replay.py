@@ -82,6 +82,7 @@ def test_a_point_of_an_ensemble_sweep_opens_live_as_its_lane_bit_for_bit(qtbot, 
     with qtbot.waitSignal(window.sweep_controller.finished, timeout=120_000):
         pass
     result = window.views[Kind.FUNDAMENTAL].result
+    assert "ensemble kernel" in window.views[Kind.FUNDAMENTAL].title.text()
     for curve, point in ((0, 4), (1, 13)):
         lane = result.lane(curve, point, 0)
         seed, r, (x_lane, v_lane) = lane_after(spec, curve, point, 37)
@@ -109,6 +110,7 @@ def test_a_point_of_a_phase_cell_on_the_ensemble_kernel_opens_live_as_its_lane(q
     assert window.runs.start(spec, Kind.PHASE, "ph")
     with qtbot.waitSignal(window.sweep_controller.finished, timeout=120_000):
         pass
+    assert "ensemble kernel" in window.phase_view.title.text()
     curve = spec.curve(1, 1, 1)
     seed, r, (x_lane, v_lane) = lane_after(spec.sweep, curve, 5, 20)
     t, x, v = open_and_step(qtbot, window, Kind.PHASE, curve, 5, 20)

@@ -253,7 +253,8 @@ class PhaseView(QtWidgets.QWidget):
         self.title.setText(
             f"<b>{self.name or 'phase diagram'}</b>: {model}, K = {spec.base.cells}, {spec.x.name} × {spec.y.name} "
             f"({spec.shape[0]} × {spec.shape[1]} cells), starts {', '.join(spec.branches)}, "
-            f"{len(spec.vehicles)} densities, T0 = {m.transient}, T = {m.steps}, {spec.replicas} replica(s){state}"
+            f"{len(spec.vehicles)} densities, T0 = {m.transient}, T = {m.steps}, {spec.replicas} replica(s)"
+            f"{'' if spec.kernel == 'scalar' else f', {spec.kernel} kernel'}{state}"
         )
         self._show_derived()
 

@@ -256,7 +256,8 @@ class ResultsView(QtWidgets.QWidget):
         names = dict.fromkeys(models.of(spec.curve_params(c)).name for c in range(len(spec.curves)))
         self.title.setText(
             f"<b>{self.name or 'sweep'}</b>: {', '.join(names)}, K = {spec.base.cells}, {len(spec.vehicles)} densities, "
-            f"T0 = {m.transient}, T = {m.steps}, {spec.replicas} replica(s){state}"
+            f"T0 = {m.transient}, T = {m.steps}, {spec.replicas} replica(s)"
+            f"{'' if spec.kernel == 'scalar' else f', {spec.kernel} kernel'}{state}"
         )
         if self.kind == Kind.DISTRIBUTIONS:
             curve = max(0, self.curve_combo.currentIndex())
