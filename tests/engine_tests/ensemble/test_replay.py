@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from engine import models
 from engine.ensemble import words
 from engine.ensemble.kernel import BLOCK
 from engine.kernels import vdr, vdr_naive
@@ -163,9 +164,10 @@ def _csv_rows(text):
 
 def test_every_csv_row_of_an_ensemble_sweep_names_a_lane_that_re_run_alone_gives_its_bytes():
     """The sweep CSV's word_seed and lane (its first replica's, as ``seed``): that run re-run alone
-    on the scalar kernel's word stream writes the row's statistics byte for byte."""
+    on the scalar kernel's word stream gives the row's statistics byte for byte (as the CSV
+    writes a number: its shortest repr)."""
     from engine.files import tables
-    from engine.sweep.result import SweepResult
+    from engine.measure.observables import REAL_UNITS
     from engine.sweep.runner import run_sweep
 
     spec = _ensemble_spec()
@@ -178,26 +180,13 @@ def test_every_csv_row_of_an_ensemble_sweep_names_a_lane_that_re_run_alone_gives
     for row in rows[::5]:
         c, n = int(row["curve"]), int(row["vehicles"])
         params = spec.curve_params(c).with_changes(vehicles=n, seed=int(row["seed"]))
-        alone = run(params, spec.measurement, lane=WordLane(int(row["word_seed"]), int(row["lane"])))
-        one = SweepResult.empty(replace_vehicles(spec, n, c))
-        from engine.sweep.result import PointResult
-
-        one.add(PointResult(0, 0, 0, params, alone.summary, lane=WordLane(int(row["word_seed"]), int(row["lane"]))))
-        _, (again,) = _csv_rows(tables.sweep_csv(one))
-        stats = [k for k in header if k not in ("curve", "init", "p")]
-        assert [again[k] for k in stats] == [row[k] for k in stats], (c, n)
-
-
-def replace_vehicles(spec, n, c):
-    """A one-point, one-curve sweep of curve ``c`` at ``n`` vehicles with its seed (the CSV's)."""
-    from dataclasses import replace
-
-    from engine.sweep.spec import point_seed
-
-    seed = point_seed(spec.base.seed, c, spec.vehicles.index(n), 0)
-    one = replace(spec, vehicles=(n,), curves=(spec.curves[c],))
-    object.__setattr__(one, "seeds", np.array([[[seed]]], np.uint64))  # (the cached seeds: the run's own)
-    return one
+        summary = run(params, spec.measurement, lane=WordLane(int(row["word_seed"]), int(row["lane"]))).summary
+        for name in SCALARS:
+            value = getattr(summary, name)
+            assert row[name] == repr(float(value)), (c, n, name)
+            if name in REAL_UNITS:
+                column, convert = REAL_UNITS[name]
+                assert row[column] == repr(float(convert(value, models.of(params).cell_length_m))), (c, n, column)
 
 
 def test_a_scalar_sweep_has_no_lanes_and_its_csv_no_lane_columns():
