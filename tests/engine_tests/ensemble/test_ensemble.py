@@ -339,8 +339,10 @@ def test_vdr_tca_experiment_and_vdrgui_figure_take_the_kernel(tmp_path, capsys):
     rows = {k: (tmp_path / k / "m2.csv").read_text().splitlines() for k in doc}
     column = rows["scalar"][0].split(",").index("p")
 
+    width = len(rows["scalar"][0].split(","))  # (the ensemble's rows end in word_seed, lane)
+
     def curve(lines, p):
-        return [x for x in lines[1:] if float(x.split(",")[column]) == p]
+        return [x.split(",")[:width] for x in lines[1:] if float(x.split(",")[column]) == p]
 
     assert len(curve(rows["scalar"], 1.0)) == len(doc["scalar"]["vehicles"])
     assert curve(rows["scalar"], 1.0) == curve(rows["ensemble"], 1.0) == curve(rows["auto"], 1.0)

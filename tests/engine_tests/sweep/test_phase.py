@@ -240,19 +240,22 @@ def test_phase_files_are_byte_identical_on_a_dask_cluster(tmp_path):
 def test_cells_finish_one_after_another():
     """A phase diagram's runs start cell by cell (SweepSpec.group, run_order): on one thread
     every cell completes before the next one's first run, so the map fills in as it goes; on
-    two, cells still complete in order. The numbers do not depend on it."""
-    spec = _spec(x="p0=0,0.5", y="p=0.1,0.5", vehicles=tuple(range(10, 301, 20)), steps=100)
-    assert spec.sweep.group == 2
-    for threads in (1, 2):
-        maps = PhaseMaps(spec)
-        order = []
-        run_sweep(spec.sweep, threads=threads, on_point=lambda p, o=order, m=maps: o.append(m.add(p)))
-        completed = [c for c in order if c is not None]
-        assert completed == [(0, 0), (0, 1), (1, 0), (1, 1)], threads
-        if threads == 1:  # each cell's last run completes it
-            runs_per_cell = 2 * len(spec.vehicles)
-            assert [i for i, c in enumerate(order) if c is not None] == [
-                runs_per_cell * (i + 1) - 1 for i in range(4)
-            ]
-    ungrouped = run_sweep(dataclasses.replace(spec.sweep, group=0), threads=2)
-    np.testing.assert_array_equal(ungrouped.scalars["flow"], maps.result.scalars["flow"])
+    two, cells of the scalar kernel still complete in order (a word of the ensemble kernel holds
+    64 runs of consecutive cells, so two words in flight may finish out of order). The numbers
+    do not depend on it."""
+    for kernel in ("scalar", "ensemble"):
+        spec = _spec(x="p0=0,0.5", y="p=0.1,0.5", vehicles=tuple(range(10, 301, 20)), steps=100, kernel=kernel)
+        assert spec.sweep.group == 2
+        for threads in (1, 2) if kernel == "scalar" else (1,):
+            maps = PhaseMaps(spec)
+            order = []
+            run_sweep(spec.sweep, threads=threads, on_point=lambda p, o=order, m=maps: o.append(m.add(p)))
+            completed = [c for c in order if c is not None]
+            assert completed == [(0, 0), (0, 1), (1, 0), (1, 1)], (kernel, threads)
+            if threads == 1:  # each cell's last run completes it
+                runs_per_cell = 2 * len(spec.vehicles)
+                assert [i for i, c in enumerate(order) if c is not None] == [
+                    runs_per_cell * (i + 1) - 1 for i in range(4)
+                ]
+        ungrouped = run_sweep(dataclasses.replace(spec.sweep, group=0), threads=2)
+        np.testing.assert_array_equal(ungrouped.scalars["flow"], maps.result.scalars["flow"])
