@@ -10,6 +10,9 @@ wall time of a 21 x 21 (p0, p) diagram at the paper's fundamental-diagram parame
 100 densities, T0 = 1000, T = 10^4, both starts) on 64 cores, with the Dask overhead measured
 here. An estimate on paper: the per-core rate of another machine differs, and so does the
 scheduler's latency on a real cluster. Numbers depend on what else runs on this machine.
+Last, the same diagram on this machine's threads on each kernel (scalar, ensemble, auto: the
+maps agree within the statistics, not bit for bit), and the paper-scale diagram's wall time here
+from each kernel's measured rate (``--paper``: run it instead of estimating it).
 """
 
 from __future__ import annotations
@@ -31,9 +34,11 @@ from engine.models import ModelParameters
 from engine.sweep.phase import QUANTITY_NAMES, PhaseMaps, PhaseSpec, parse_axis  # noqa: E402
 
 
-def spec_of(n: int, vehicles, measurement) -> PhaseSpec:
+def spec_of(n: int, vehicles, measurement, kernel: str = "scalar") -> PhaseSpec:
     base = ModelParameters.create(1000, vehicles=0, vmax=5, p0=0.0, p=0.0)
-    return PhaseSpec(base, vehicles, parse_axis(f"p0=0:1:{n}"), parse_axis(f"p=0:1:{n}"), measurement)
+    return PhaseSpec(
+        base, vehicles, parse_axis(f"p0=0:1:{n}"), parse_axis(f"p=0:1:{n}"), measurement, kernel=kernel
+    )
 
 
 def work_of(spec: PhaseSpec) -> int:
@@ -46,6 +51,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--max-workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--no-dask", action="store_true", help="threads only")
+    ap.add_argument("--paper", action="store_true", help="run the paper-scale diagram on each kernel (minutes)")
     args = ap.parse_args()
 
     n = args.cells_per_axis
@@ -95,6 +101,32 @@ def main() -> None:
           f"{paper_work / 1e12:.2f}e12 vehicle-updates; one core here: {per_core / 1e6:.0f} M updates/s "
           f"-> {paper_work / per_core / 3600:.1f} h on one core; on {cores} cores with the Dask overhead "
           f"measured here ({dask_extra:+.0%}): about {seconds / 60:.1f} min (+ the cluster's start-up)")  # fmt: skip
+    kernels(n, measurement, args.max_workers, paper_work, args.paper)
+
+
+def kernels(n, measurement, workers, paper_work, paper_run) -> None:
+    """The diagram on each kernel, on this machine's threads, and the paper-scale one from each rate."""
+    print(f"the {n} x {n} diagram on each kernel, {workers} thread(s):")
+    rates = {}
+    for kernel in ("scalar", "ensemble", "auto"):
+        spec = spec_of(n, tuple(range(20, 1001, 20)), measurement, kernel)
+        with backends.ThreadBackend(workers) as backend:
+            t = time.perf_counter()
+            backend.run(spec.sweep)
+            wall = time.perf_counter() - t
+        rates[kernel] = work_of(spec) / wall
+        print(f"  {kernel:8s} {wall:6.2f} s, {rates[kernel] / 1e6:6.0f} M vehicle-updates/s "
+              f"({rates[kernel] / rates['scalar']:4.2f}x the scalar kernel)")  # fmt: skip
+    for kernel, rate in rates.items():
+        if paper_run:
+            spec = spec_of(21, tuple(range(10, 1001, 10)), Measurement(1000, 10_000, distributions=False), kernel)
+            with backends.ThreadBackend(workers) as backend:
+                t = time.perf_counter()
+                backend.run(spec.sweep)
+                print(f"  the paper-scale diagram (88,200 runs) on {kernel}: {time.perf_counter() - t:.0f} s")
+        else:
+            print(f"  the paper-scale diagram (88,200 runs) on {kernel}, {workers} thread(s): about "
+                  f"{paper_work / rate:.0f} s")  # fmt: skip
 
 
 if __name__ == "__main__":
