@@ -38,6 +38,7 @@ def _add_phase_options(p: argparse.ArgumentParser) -> None:
     add_field(where, SWEEP["densities"])
     add_field(where, SWEEP["vehicles"])
     add_field(p, SWEEP["replicas"])
+    add_field(p, SWEEP["kernel"])
     add_compute_options(p)
     p.add_argument("--out", required=True, action=Once, help="output CSV (long: X, Y, quantity, value, unit; beside it "
                    "NAME.points.csv, every cell's sweep)")
@@ -58,7 +59,7 @@ def _phase_spec(args):
         return PhaseSpec(
             base, vehicles, x, y, measurement_of(args), branches=branches,
             replicas=SWEEP["replicas"].check(args.replicas), road=parse_road(args.light, args.slow_zone),
-            tolerance=PHASE["tolerance"].check(args.tolerance),
+            tolerance=PHASE["tolerance"].check(args.tolerance), kernel=args.kernel,
         )  # fmt: skip
 
 

@@ -252,8 +252,9 @@ def test_cancel_stops_an_ensemble_sweep_within_a_chunk():
 
 def test_vdr_tca_sweep_kernel_ensemble_writes_the_scalar_numbers_without_noise_and_names_its_kernel(tmp_path, capsys):
     """From the command line: without noise the ensemble's CSV is the scalar kernel's byte for
-    byte; its sidecar names the kernel and the word rule, the scalar's does not (as before);
-    ``auto`` (the default) takes the word here, which pays (21 runs of K = 200)."""
+    byte but for its last two columns (each row's word seed and lane); its sidecar names the
+    kernel and the word rule, the scalar's does not (as before); ``auto`` (the default) takes the
+    word here, which pays (21 runs of K = 200), and writes the ensemble's bytes."""
     import json
 
     from engine.cli import main
@@ -263,7 +264,10 @@ def test_vdr_tca_sweep_kernel_ensemble_writes_the_scalar_numbers_without_noise_a
     assert main([*args, "--kernel", "scalar", "--out", str(tmp_path / "s.csv")]) == 0
     assert main([*args, "--kernel", "ensemble", "--out", str(tmp_path / "e.csv")]) == 0
     assert main([*args, "--out", str(tmp_path / "a.csv")]) == 0
-    assert (tmp_path / "s.csv").read_bytes() == (tmp_path / "e.csv").read_bytes() == (tmp_path / "a.csv").read_bytes()
+    ens = [line.rsplit(",", 2) for line in (tmp_path / "e.csv").read_text().splitlines()]
+    assert ens[0][1:] == ["word_seed", "lane"] and [int(lane) for _, _, lane in ens[1:]] == list(range(21))
+    assert (tmp_path / "s.csv").read_text() == "".join(line + "\n" for line, _, _ in ens)
+    assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "e.csv").read_bytes()
     scalar, ensemble, auto = (json.loads((tmp_path / f"{n}.json").read_text()) for n in ("s", "e", "a"))
     assert "kernel" not in scalar and "word_rule" not in scalar
     assert ensemble["kernel"] == "ensemble" and "spawn_key=(2**32 - 1, w)" in ensemble["word_rule"]
@@ -335,8 +339,10 @@ def test_vdr_tca_experiment_and_vdrgui_figure_take_the_kernel(tmp_path, capsys):
     rows = {k: (tmp_path / k / "m2.csv").read_text().splitlines() for k in doc}
     column = rows["scalar"][0].split(",").index("p")
 
+    width = len(rows["scalar"][0].split(","))  # (the ensemble's rows end in word_seed, lane)
+
     def curve(lines, p):
-        return [x for x in lines[1:] if float(x.split(",")[column]) == p]
+        return [x.split(",")[:width] for x in lines[1:] if float(x.split(",")[column]) == p]
 
     assert len(curve(rows["scalar"], 1.0)) == len(doc["scalar"]["vehicles"])
     assert curve(rows["scalar"], 1.0) == curve(rows["ensemble"], 1.0) == curve(rows["auto"], 1.0)
@@ -350,3 +356,22 @@ def test_vdr_tca_experiment_and_vdrgui_figure_take_the_kernel(tmp_path, capsys):
     )  # fmt: skip
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "--kernel" in proc.stderr, proc.stderr
     assert not (tmp_path / "g").exists() and not (tmp_path / "f").exists()
+
+
+def test_runs_on_the_reference_stream_stay_on_the_scalar_kernel():
+    """--rng reference asks for the scalar kernel's reference stream: under ``auto`` and
+    ``ensemble`` those runs keep it (the same numbers as on ``scalar``); on the fast stream the
+    same sweep goes in words."""
+    from engine.sweep import words as sweep_words
+    from engine.sweep.runner import run_sweep
+    from engine.sweep.spec import SweepSpec
+
+    for rng in ("reference", "fast"):
+        base = ModelParameters.create(200, vehicles=0, p0=0.5, p=0.1, seed=5, rng=rng)
+        spec = SweepSpec(base, tuple(range(20, 200, 20)), Measurement(20, 50, distributions=False), kernel="ensemble")
+        packed, rest = sweep_words.plan(spec)
+        assert (len(packed), len(rest)) == ((0, 9) if rng == "reference" else (1, 0))
+    scalar = run_sweep(replace(spec, base=replace(base, rng="reference"), kernel="scalar"), threads=1)
+    for kernel in ("ensemble", "auto"):
+        other = run_sweep(replace(spec, base=replace(base, rng="reference"), kernel=kernel), threads=1)
+        assert np.array_equal(other.scalars["flow"], scalar.scalars["flow"])
