@@ -146,6 +146,13 @@ class WordLane:
         return f"word seed {self.word_seed}, lane {self.lane}"
 
 
+def replays_a_lane(params, road: Road | None = None) -> bool:
+    """Whether a scalar run of ``params`` (on ``road``) can be an ensemble word's lane
+    (:class:`WordLane`): the word stream is the VDR-TCA kernel's, without a road. A zoo model's
+    lane (engine.ensemble.words.lane_rule) is re-run alone in an otherwise empty word."""
+    return isinstance(params, ModelParameters) and (road is None or road.empty)
+
+
 def noise_table(params: ModelParameters, first_step: int, nsteps: int) -> np.ndarray:
     """p' by previous speed for steps ``first_step .. first_step + nsteps - 1`` (1-based).
 
@@ -282,7 +289,7 @@ class Simulation:
         self._road = NO_ROAD if road is None else road
         models.check_road(self._road, params)
         self._road_vector = self._road.vector()
-        if lane is not None and not (isinstance(params, ModelParameters) and self._road.empty):
+        if lane is not None and not replays_a_lane(params, self._road):
             raise ParameterError("lane", "an ensemble word's lane is a run of the VDR-TCA without a road")
         self._lane = lane
         self._x, self._v = initial_state(params)

@@ -23,6 +23,7 @@ from PySide6 import QtCore, QtWidgets
 
 from engine import Kind, experiments, models
 from engine.kinds import SWEEP_KINDS
+from engine.simulation import replays_a_lane
 
 from ..widgets.fields import guard_the_wheel
 from ..widgets.notes import MessageBar
@@ -237,6 +238,9 @@ class MainWindow(QtWidgets.QMainWindow):
         lane = r.lane(curve, point, 0)
         label = spec.curves[curve].label or "curve"
         where = f"seed {params.seed}" if lane is None else f"{lane}, seed {params.seed}"
+        if lane is not None and not replays_a_lane(params):  # a zoo model's lane: the ensemble's alone
+            where = f"seed {params.seed}; its run in {lane} replays on the ensemble kernel only"
+            lane = None
         message = f"opened {label} at k = {params.density:.4f} ({where}) live"
         self._show_live(params, spec.measurement.transient, message, lane=lane)
 

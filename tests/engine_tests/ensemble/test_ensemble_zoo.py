@@ -316,7 +316,8 @@ def test_vdr_tca_sweep_model_kernel_ensemble_writes_the_scalar_zoo_numbers_witho
     tmp_path, model_args
 ):
     """From the command line: a zoo model without noise on the ensemble kernel writes the scalar
-    kernel's CSV byte for byte, and its sidecar counts the runs the ensemble took (all of them);
+    kernel's CSV byte for byte but for its word seed and lane columns, and its sidecar counts
+    the runs the ensemble took (all of them);
     a model it does not run (Cochinos') runs on the scalar kernel, counted 0."""
     import json
 
@@ -326,7 +327,9 @@ def test_vdr_tca_sweep_model_kernel_ensemble_writes_the_scalar_zoo_numbers_witho
             "--no-distributions", "--threads", "2"]  # fmt: skip
     assert main([*args, *model_args, "--kernel", "scalar", "--out", str(tmp_path / "s.csv")]) == 0
     assert main([*args, *model_args, "--kernel", "ensemble", "--out", str(tmp_path / "e.csv")]) == 0
-    assert (tmp_path / "s.csv").read_bytes() == (tmp_path / "e.csv").read_bytes()
+    ens = [line.rsplit(",", 2) for line in (tmp_path / "e.csv").read_text().splitlines()]
+    assert ens[0][1:] == ["word_seed", "lane"] and [int(lane) for _, _, lane in ens[1:]] == list(range(21))
+    assert (tmp_path / "s.csv").read_text() == "".join(line + "\n" for line, _, _ in ens)
     assert json.loads((tmp_path / "e.json").read_text())["ensemble_runs"] == 21
     assert main([*args, "--model", "cochinos", "--kernel", "ensemble", "--out", str(tmp_path / "t.csv")]) == 0
     assert json.loads((tmp_path / "t.json").read_text())["ensemble_runs"] == 0
