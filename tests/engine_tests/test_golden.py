@@ -29,3 +29,22 @@ def test_outputs_are_those_of_0_2_1(tmp_path, capsys, name, rng):
         assert lines[0].endswith(",model\n") and all(x.endswith(",vdr-tca\n") for x in lines[1:])
         text = "".join(x.rsplit(",", 1)[0] + "\n" for x in lines).encode()
     assert text == (GOLDEN / out.name).read_bytes()
+
+
+#: The ensemble kernel's own (0.9.0): a sweep of the VDR-TCA's noisy case on two curves and two
+#: replicas, and one of a zoo model with a rule of its own (BJH), made when the kernel was first
+#: released. Its numbers are its own (its noise words), so they are pinned separately; a change
+#: of one byte changes a result.
+ENSEMBLE = {
+    "sweep-ensemble": "sweep --kernel ensemble --cells 200 --densities 0.05:0.95:10 --family p=0.1,0.9 --replicas 2"
+    " --p0 0.5 --seed 12 --transient 100 --steps 400 --no-distributions",
+    "sweep-ensemble-bjh": "sweep --kernel ensemble --model bjh --cells 200 --densities 0.05:0.95:10 --replicas 2"
+    " --seed 14 --transient 100 --steps 400 --no-distributions",
+}
+
+
+@pytest.mark.parametrize("name", sorted(ENSEMBLE))
+def test_the_ensemble_kernels_outputs_are_those_of_0_9_0(tmp_path, capsys, name):
+    out = tmp_path / f"{name}.csv"
+    assert main([*ENSEMBLE[name].split(), "--out", str(out)]) == 0, capsys.readouterr().err
+    assert out.read_bytes() == (GOLDEN / out.name).read_bytes()
