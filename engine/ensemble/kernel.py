@@ -261,6 +261,9 @@ def steps(
     crossings0,
     m2,
     counts,
+    depth,
+    jcounts,
+    tail,
 ):
     """Advance every lane by ``nsteps`` steps (steps t_first .. t_first + nsteps - 1, 1-based).
 
@@ -283,6 +286,10 @@ def steps(
         move of the steps from index ``zeros_from`` on). ``segment_counts`` (int64[L, 64]: the
         lanes' vehicles in segment l, which starts at cell ``bounds[l]``) must hold the counts of
         the state the call starts from; ``lane_vehicles`` (int64[64]) are the lanes' N.
+    depth : int
+        G: with G > 0 a measured step also counts the joint (speed, gap) below G into ``jcounts``
+        (uint64[len(joint_rows(vmax, G)), COUNT_BITS]) and from G on into ``tail`` (int64[64,
+        vmax + 1, K]); see joint_rows.
     """
     vmax = planes.shape[0] - 1
     ncells = planes.shape[1] - vmax
@@ -294,11 +301,27 @@ def steps(
     gap = np.zeros(BLOCK, np.uint64)
     r2 = np.zeros(BLOCK, np.uint64)
     new = spare
+    joint = measure and depth > 0
+    nq = jcounts.shape[0]
+    head = np.zeros(depth + 1, np.uint64)
+    ext = np.zeros(BLOCK + depth + 1, np.uint64)
+    words = np.zeros((nq, BLOCK), np.uint64)
+    csa = np.zeros((4, nq), np.uint64)
+    opened = np.zeros(1, np.uint64)
+    start = np.zeros(LANES, np.int64)
+    speed = np.zeros(LANES, np.int64)
+    first = np.zeros(LANES, np.int64)
+    nonempty = np.uint64(0)
+    for r in range(LANES):
+        if lane_vehicles[r] > 0:
+            nonempty |= _U1 << np.uint64(r)
     for s in range(nsteps):
         t = t_first + s
         k1, k2 = step_keys(key, t)
         count_zeros = measure and s >= zeros_from
         new[:, :vmax] = 0  # the cells before cell 0 (the ring's last) come at the end
+        if joint:
+            _joint_start(planes, head, opened, first, nonempty, depth, ncells)
         for a in range(0, ncells, BLOCK):
             n = min(BLOCK, ncells - a)
             if lowbit < NOISE_BITS:
@@ -317,11 +340,18 @@ def steps(
                     for i in range(n):
                         rand[i] = occ[a + i] & occ[a + i + 1]
                     _count_words(counts, COUNT_ZERO_GAP, rand, n)
+                if joint:
+                    _joint_block(
+                        planes, new, head, ext, words, csa, jcounts, tail, opened, start, speed,
+                        a, n, vmax, depth, ncells,
+                    )  # fmt: skip
             # In place: no cell of this block is read again but through plane 0's mirror.
             _move(planes, new, a, n, vmax)
             for j in range(vmax + 1):  # the block's last vmax cells, for the next block
                 for i in range(vmax):
                     new[j, i] = new[j, n + i]
+        if joint:
+            _joint_end(tail, opened, start, speed, first, ncells)
         # The first vmax cells also receive the moves from the ring's last cells.
         for j in range(vmax + 1):
             for c in range(vmax):
@@ -364,3 +394,177 @@ def _crossings(planes, bounds, segment_counts, crossings0, vmax, ncells):
             if b == 0:
                 crossings0[r] += 1
             crossed &= crossed - _U1
+
+
+# -- the joint (speed, gap) counts behind the distributions --------------------------------------
+# With ``depth`` G > 0 a measured step also counts, per lane, the joint (v(t), g_s(t-1)) of the
+# scalar kernel's Tally (the new speed of each vehicle and its gap before the move):
+#
+# - below G, bit-sliced: C(j, g) = the vehicles with v(t) >= j and g_s(t-1) >= g, one count of
+#   each (j, g) of :func:`joint_rows` (the speed planes themselves for g <= j: a vehicle never
+#   moves beyond its gap; the gap planes occupied AND G_g for j = 0; their ANDs for 1 <= j < g);
+#   the joint below G is their inclusion-exclusion (engine.ensemble.words).
+# - from G on, sparse: a vehicle whose gap is G or more (plane occupied AND G_G) opens its lane's
+#   gap, the lane's next vehicle in the ring closes it, and the pair (v, g) goes to ``tail[r, v,
+#   g]`` (the gaps that wrap past the ring's end close at the lane's first vehicle).
+
+
+def joint_rows(vmax: int, depth: int) -> list[tuple[int, int]]:
+    """The (j, g) of each row of the joint's bit-sliced counts, in the kernel's order."""
+    rows = [(j, j) for j in range(1, vmax + 1)]
+    for g in range(1, depth + 1):
+        rows.append((0, g))
+        rows.extend((j, g) for j in range(1, min(vmax, g - 1) + 1))
+    return rows
+
+
+@njit(nogil=True, cache=True)
+def _joint_block(planes, new, head, ext, words, csa, jcounts, tail, opened, start, speed, a, n, vmax, depth, ncells):
+    """Count the joint of the vehicles at cells a .. a + n - 1 (``new``: their speeds after R3,
+    ``planes[0]``: the occupancy before the move, unmoved from cell a on; ``head``: cells 0 .. G
+    of it, taken before the step moved them). ``opened[0]``: the lanes whose gap is open, at
+    cell ``start[r]`` by a vehicle of speed ``speed[r]``."""
+    # ext[i] = occupancy before the move of cell a + i, i <= n + G (the ring's first cells again
+    # past its end).
+    m = n + depth + 1
+    split = min(m, ncells - a)
+    occ = planes[0, a : a + split]
+    for i in range(split):
+        ext[i] = occ[i]
+    for i in range(split, m):
+        ext[i] = head[a + i - ncells]
+    nq = words.shape[0]
+    row = 0
+    for j in range(1, vmax + 1):
+        out = words[row]
+        plane = new[j, vmax : vmax + n]
+        for i in range(n):
+            out[i] = plane[i]
+        row += 1
+    gg = words[nq - 1]  # scratch until the last row is written
+    for i in range(n):
+        gg[i] = ext[i]
+    for g in range(1, depth + 1):
+        ahead = ext[g : g + n]
+        out = words[row]
+        for i in range(n):
+            x = gg[i] & ~ahead[i]
+            gg[i] = x
+            out[i] = x
+        gap_row = row
+        row += 1
+        for j in range(1, min(vmax, g - 1) + 1):
+            out = words[row]
+            plane = new[j, vmax : vmax + n]
+            src = words[gap_row]
+            for i in range(n):
+                out[i] = plane[i] & src[i]
+            row += 1
+    _count_rows(jcounts, words, csa, n)
+    # The gaps of G and more: the last gap row is occupied AND G_G.
+    far = words[nq - 1 - min(vmax, depth - 1)]
+    lanes = opened[0]
+    for i in range(n):
+        c = a + i
+        closing = ext[i] & lanes
+        if closing:
+            lanes &= ~closing
+            while closing:
+                r = _cttz(closing)
+                tail[r, speed[r], c - start[r] - 1] += 1
+                closing &= closing - _U1
+        f = far[i]
+        if f:
+            lanes |= f
+            while f:
+                r = _cttz(f)
+                bit = _U1 << np.uint64(r)
+                v = 0
+                for j in range(1, vmax + 1):
+                    if new[j, vmax + i] & bit:
+                        v += 1
+                start[r] = c
+                speed[r] = v
+                f &= f - _U1
+    opened[0] = lanes
+
+
+@njit(nogil=True, cache=True)
+def _count_rows(jcounts, words, csa, n):
+    """Add words[q, 0 .. n - 1] into the bit-sliced count of row q, for every q: carry-save adders
+    over eight cells, the rows side by side (``csa``, uint64[4, rows]: scratch), and only the
+    eights ripple into the counts."""
+    nq = words.shape[0]
+    csa[:] = 0
+    ones, twos, fours, eights = csa[0], csa[1], csa[2], csa[3]
+    i = 0
+    while i + 8 <= n:
+        for q in range(nq):
+            w = words[q]
+            o = ones[q]
+            u = o ^ w[i]
+            twos_a = (o & w[i]) | (u & w[i + 1])
+            o = u ^ w[i + 1]
+            u = o ^ w[i + 2]
+            twos_b = (o & w[i + 2]) | (u & w[i + 3])
+            o = u ^ w[i + 3]
+            t = twos[q]
+            u = t ^ twos_a
+            fours_a = (t & twos_a) | (u & twos_b)
+            t = u ^ twos_b
+            u = o ^ w[i + 4]
+            twos_a = (o & w[i + 4]) | (u & w[i + 5])
+            o = u ^ w[i + 5]
+            u = o ^ w[i + 6]
+            twos_b = (o & w[i + 6]) | (u & w[i + 7])
+            o = u ^ w[i + 7]
+            u = t ^ twos_a
+            fours_b = (t & twos_a) | (u & twos_b)
+            t = u ^ twos_b
+            f = fours[q]
+            u = f ^ fours_a
+            eights[q] = (f & fours_a) | (u & fours_b)
+            fours[q] = u ^ fours_b
+            ones[q] = o
+            twos[q] = t
+        for q in range(nq):
+            if eights[q]:
+                _count(jcounts, q, 3, eights[q])
+        i += 8
+    for q in range(nq):
+        w = words[q]
+        for k in range(i, n):
+            _count(jcounts, q, 0, w[k])
+        _count(jcounts, q, 0, ones[q])
+        _count(jcounts, q, 1, twos[q])
+        _count(jcounts, q, 2, fours[q])
+
+
+@njit(nogil=True, cache=True)
+def _joint_start(planes, head, opened, first, nonempty, depth, ncells):
+    """Before a step moves anything: ``head`` = the occupancy of cells 0 .. G (round the ring
+    again on rings of G cells or fewer), each non-empty lane's first vehicle, no gap open."""
+    for m in range(depth + 1):
+        head[m] = planes[0, m % ncells]
+    seen = np.uint64(0)
+    for c in range(ncells):
+        fresh = planes[0, c] & ~seen
+        while fresh:
+            r = _cttz(fresh)
+            first[r] = c
+            fresh &= fresh - _U1
+        seen |= planes[0, c]
+        if seen == nonempty:
+            break
+    opened[0] = 0
+
+
+@njit(nogil=True, cache=True)
+def _joint_end(tail, opened, start, speed, first, ncells):
+    """Close the gaps still open at the ring's end at their lane's first vehicle."""
+    lanes = opened[0]
+    while lanes:
+        r = _cttz(lanes)
+        tail[r, speed[r], first[r] + ncells - start[r] - 1] += 1
+        lanes &= lanes - _U1
+    opened[0] = 0

@@ -45,13 +45,18 @@ def step(x, v, cells, vmax, thresholds, key, t, lane):
 
 def run_lane(x, v, cells, vmax, thresholds, key, lane, transient, steps, segments):
     """Lane ``lane`` from (x, v) (ring order, ascending): its state after the run and the sums
-    over the window: distance travelled, stopped vehicles, zero gaps, M2's numerator."""
+    over the window: distance travelled, stopped vehicles, zero gaps, M2's numerator, and
+    ``joint[v][g]``: the vehicle-steps with new speed v and space gap g before the move."""
     seg_len = cells // segments
     sums = {"travelled": 0, "stopped": 0, "zero_gaps": 0, "m2": 0}
+    joint = [[0] * cells for _ in range(vmax + 1)]
     for t in range(1, transient + steps + 1):
+        gaps = [(x[(i + 1) % len(x)] - x[i] - 1) % cells for i in range(len(x))]
         x, v = step(x, v, cells, vmax, thresholds, key, t, lane)
         if t <= transient:
             continue
+        for speed, gap in zip(v, gaps, strict=True):
+            joint[speed][gap] += 1
         occupied = set(x)
         sums["travelled"] += sum(v)
         sums["stopped"] += sum(1 for s in v if s == 0)
@@ -60,4 +65,5 @@ def run_lane(x, v, cells, vmax, thresholds, key, lane, transient, steps, segment
         for c in x:
             counts[c // seg_len] += 1
         sums["m2"] += sum((segments * n - len(x)) ** 2 for n in counts)
+    sums["joint"] = joint
     return x, v, sums

@@ -4,8 +4,10 @@
 each lane's vehicles exactly as the scalar run of the same parameters does
 (engine.simulation.initial_state, from the lane's own seed), runs the transient and the window
 on the word's noise key, and returns each lane's :class:`engine.measure.observables.Summary`
-through the same :class:`~engine.measure.observables.Tally` (flow, speed, stopped fraction, M1,
-M2; the distributions are the scalar kernel's, see :func:`refusal`).
+through the same :class:`~engine.measure.observables.Tally`: flow, speed, stopped fraction, M1,
+M2 and, measured with distributions, each lane's exact joint (v(t), g_s(t-1)) counts behind the
+speed spread, the gap statistics, the three distributions and the time-gap median (bit-sliced
+below :data:`DEPTH`, the longer gaps one by one: engine.ensemble.kernel.joint_rows).
 
 Must not import Qt, pyqtgraph or vdrgui.
 """
@@ -27,6 +29,12 @@ LANES = kernel.LANES
 NOISE_BITS = kernel.NOISE_BITS
 #: Words a kernel call may add into one bit-sliced count (kernel.COUNT_BITS) with room to spare.
 _CALL_WORDS = 1 << 30
+#: G: the gaps below G are counted bit-sliced, per (speed, gap) class, the longer ones vehicle by
+#: vehicle (docs/conventions.md, "The ensemble kernel", for the figures behind the choice).
+DEPTH = 8
+#: Bytes of a word's joint counts of the gaps from G on (int64[64, vmax + 1, K]) beyond which
+#: its distributions stay on the scalar kernel (K = 43,690 cells at vmax = 5).
+JOINT_BYTES = 1 << 27
 
 
 def refusal(params, measurement: Measurement) -> str | None:
@@ -41,8 +49,19 @@ def refusal(params, measurement: Measurement) -> str | None:
     if params.cells <= params.vmax:
         return "the ensemble kernel needs a ring longer than vmax"
     if measurement.distributions:
-        return "the distributions (joint speed and gap counts) are the scalar kernel's"
+        if measurement.time_gap == "post":
+            return "the time gaps paired after the move (--time-gap post) are the scalar kernel's"
+        if _joint_bytes(params.cells, params.vmax) > JOINT_BYTES:
+            return (
+                f"the distributions of a ring over {JOINT_BYTES // (8 * LANES * (params.vmax + 1)):,} cells "
+                f"at vmax = {params.vmax} are the scalar kernel's (a word's joint counts would take over "
+                f"{JOINT_BYTES >> 20} MB)"
+            )
     return None
+
+
+def _joint_bytes(cells: int, vmax: int) -> int:
+    return 8 * LANES * (vmax + 1) * cells
 
 
 def word_key(word_seed: int) -> np.uint64:
@@ -145,6 +164,20 @@ def run_sums(
     said so between two kernel calls. ``on_chunk(work)`` is told the vehicle-updates of each call.
 
     Lane r's result depends on ``word_seed``, r and its own parameters only, never on the chunks."""
+    done = run_counts(lanes, measurement, word_seed, should_stop, on_chunk)
+    return None if done is None else done[:2]
+
+
+def run_counts(
+    lanes: Sequence[ModelParameters],
+    measurement: Measurement,
+    word_seed: int,
+    should_stop=None,
+    on_chunk=None,
+):
+    """:func:`run_sums` and, measured with distributions, each lane's joint counts
+    (int64[len(lanes), vmax + 1, K]: ``joint[r, v, g]`` the vehicle-steps of lane r with speed
+    v(t) = v and space gap g_s(t-1) = g, as the scalar runs' Tally.joint_pre), else None."""
     _check(lanes, measurement)
     first = lanes[0]
     cells = first.cells
@@ -161,6 +194,10 @@ def run_sums(
     crossings0 = np.zeros(LANES, np.int64)
     m2 = np.zeros(LANES, np.int64)
     totals = np.zeros((kernel.COUNT_ROWS, LANES), np.int64)
+    depth = min(DEPTH, cells) if measurement.distributions else 0
+    rows = kernel.joint_rows(first.vmax, depth) if depth else []
+    joint_totals = np.zeros((len(rows), LANES), np.int64)
+    tail = np.zeros((LANES, first.vmax + 1, cells) if depth else (0, 0, 0), np.int64)
     per_call = max(1, _CALL_WORDS // (cells + 1))
     if should_stop is not None or on_chunk is not None:
         per_call = max(1, min(per_call, CHUNK_CELL_LANES // (LANES * cells)))
@@ -173,6 +210,7 @@ def run_sums(
                 return False
             n = min(per_call, nsteps - done)
             counts = np.zeros((kernel.COUNT_ROWS, kernel.COUNT_BITS), np.uint64)
+            jcounts = np.zeros((len(rows), kernel.COUNT_BITS), np.uint64)
             # The zero gaps before a step's move are M1 of the step before: not the first's.
             zeros_from = 1 if done == 0 else 0
             kernel.steps(
@@ -193,8 +231,13 @@ def run_sums(
                 crossings0,
                 m2,
                 counts,
+                depth if measure else 0,
+                jcounts,
+                tail,
             )
             totals[:] += _counted(counts)
+            if rows:
+                joint_totals[:] += _counted(jcounts)
             done += n
             if on_chunk is not None:
                 on_chunk(work * n)
@@ -215,7 +258,28 @@ def run_sums(
             m2,
         ]
     )
-    return sums[:, : len(lanes)], planes
+    joint = None
+    if depth:
+        joint = _joint(rows, joint_totals, tail, vehicles * measurement.steps, first.vmax, depth)[: len(lanes)]
+    return sums[:, : len(lanes)], planes, joint
+
+
+def _joint(rows, counted, tail, vehicle_steps, vmax, depth) -> np.ndarray:
+    """int64[64, vmax + 1, K]: the joint of every lane, below G from the counts C(j, g) of
+    ``rows`` (kernel.joint_rows; C(j, g) = C(j, j) for g < j: a vehicle never outruns its gap),
+    from G on ``tail``'s."""
+    c = np.zeros((vmax + 2, max(depth, vmax) + 1, LANES), np.int64)  # C(j, g), zero for j > vmax
+    c[0, 0] = vehicle_steps
+    for (j, g), row in zip(rows, counted, strict=True):
+        c[j, g] = row
+    for j in range(1, vmax + 1):
+        c[j, :j] = c[j, j]
+    g = slice(0, depth)
+    up = slice(1, depth + 1)
+    below = c[:-1, g] - c[1:, g] - c[:-1, up] + c[1:, up]  # [v, g, lane], g < G
+    joint = tail.copy()
+    joint[:, :, :depth] = np.moveaxis(below, 2, 0)
+    return joint
 
 
 def unpack(planes: np.ndarray, cells: int, lane: int) -> tuple[np.ndarray, np.ndarray]:
@@ -233,18 +297,21 @@ def run_word(
     should_stop=None,
     on_chunk=None,
 ) -> list[Summary] | None:
-    """:func:`run_sums` as each lane's summary (lane r's at index r), through the scalar runs' Tally."""
-    done = run_sums(lanes, measurement, word_seed, should_stop, on_chunk)
+    """:func:`run_counts` as each lane's summary (lane r's at index r), through the scalar runs' Tally."""
+    done = run_counts(lanes, measurement, word_seed, should_stop, on_chunk)
     if done is None:
         return None
-    sums, _ = done
+    sums, _, joint = done
     measurement = measurement.for_ring(lanes[0].cells)
     out = []
     for r, params in enumerate(lanes):
         tally = Tally(
-            params.vmax, params.cells, params.vehicles, measurement.segments, False, distributions=False
-        )
+            params.vmax, params.cells, params.vehicles, measurement.segments, False,
+            distributions=measurement.distributions,
+        )  # fmt: skip
         tally.steps = measurement.steps
         tally.sums = [int(value) for value in sums[:, r]]
+        if joint is not None:
+            tally.joint_pre[:] = joint[r]
         out.append(tally.summary(measurement.time_gap))
     return out
