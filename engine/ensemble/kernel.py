@@ -288,7 +288,7 @@ def steps(
         the state the call starts from; ``lane_vehicles`` (int64[64]) are the lanes' N.
     depth : int
         G: with G > 0 a measured step also counts the joint (speed, gap) below G into ``jcounts``
-        (uint64[len(joint_rows(vmax, G)), COUNT_BITS]) and from G on into ``tail`` (int64[64,
+        (uint64[COUNT_BITS, len(joint_rows(vmax, G))], bit-major) and from G on into ``tail`` (int64[64,
         vmax + 1, K]); see joint_rows.
     """
     vmax = planes.shape[0] - 1
@@ -302,11 +302,11 @@ def steps(
     r2 = np.zeros(BLOCK, np.uint64)
     new = spare
     joint = measure and depth > 0
-    nq = jcounts.shape[0]
+    nq = jcounts.shape[1]
     head = np.zeros(depth + 1, np.uint64)
     ext = np.zeros(BLOCK + depth + 1, np.uint64)
-    words = np.zeros((nq, BLOCK), np.uint64)
-    csa = np.zeros((4, nq), np.uint64)
+    words = np.zeros((BLOCK, nq), np.uint64)
+    vertical = np.zeros((10, nq), np.uint64)
     opened = np.zeros(1, np.uint64)
     start = np.zeros(LANES, np.int64)
     speed = np.zeros(LANES, np.int64)
@@ -342,7 +342,7 @@ def steps(
                     _count_words(counts, COUNT_ZERO_GAP, rand, n)
                 if joint:
                     _joint_block(
-                        planes, new, head, ext, words, csa, jcounts, tail, opened, start, speed,
+                        planes, new, head, ext, gap, words, vertical, jcounts, tail, opened, start, speed,
                         a, n, vmax, depth, ncells,
                     )  # fmt: skip
             # In place: no cell of this block is read again but through plane 0's mirror.
@@ -419,7 +419,7 @@ def joint_rows(vmax: int, depth: int) -> list[tuple[int, int]]:
 
 
 @njit(nogil=True, cache=True)
-def _joint_block(planes, new, head, ext, words, csa, jcounts, tail, opened, start, speed, a, n, vmax, depth, ncells):
+def _joint_block(planes, new, head, ext, gap, words, acc, jcounts, tail, opened, start, speed, a, n, vmax, depth, ncells):
     """Count the joint of the vehicles at cells a .. a + n - 1 (``new``: their speeds after R3,
     ``planes[0]``: the occupancy before the move, unmoved from cell a on; ``head``: cells 0 .. G
     of it, taken before the step moved them). ``opened[0]``: the lanes whose gap is open, at
@@ -433,36 +433,29 @@ def _joint_block(planes, new, head, ext, words, csa, jcounts, tail, opened, star
         ext[i] = occ[i]
     for i in range(split, m):
         ext[i] = head[a + i - ncells]
-    nq = words.shape[0]
-    row = 0
+    far_row = words.shape[1] - 1 - min(vmax, depth - 1)  # (0, G): occupied AND G_G
+    # words[i, q] = the word of row q (joint_rows) at cell a + i; gap[i] = occupied AND G_g.
     for j in range(1, vmax + 1):
-        out = words[row]
         plane = new[j, vmax : vmax + n]
         for i in range(n):
-            out[i] = plane[i]
-        row += 1
-    gg = words[nq - 1]  # scratch until the last row is written
+            words[i, j - 1] = plane[i]
     for i in range(n):
-        gg[i] = ext[i]
+        gap[i] = ext[i]
+    row = vmax
     for g in range(1, depth + 1):
         ahead = ext[g : g + n]
-        out = words[row]
         for i in range(n):
-            x = gg[i] & ~ahead[i]
-            gg[i] = x
-            out[i] = x
-        gap_row = row
+            x = gap[i] & ~ahead[i]
+            gap[i] = x
+            words[i, row] = x
         row += 1
         for j in range(1, min(vmax, g - 1) + 1):
-            out = words[row]
             plane = new[j, vmax : vmax + n]
-            src = words[gap_row]
             for i in range(n):
-                out[i] = plane[i] & src[i]
+                words[i, row] = plane[i] & gap[i]
             row += 1
-    _count_rows(jcounts, words, csa, n)
-    # The gaps of G and more: the last gap row is occupied AND G_G.
-    far = words[nq - 1 - min(vmax, depth - 1)]
+    _count_rows(jcounts, words, acc, n)
+    # The gaps of G and more, one by one.
     lanes = opened[0]
     for i in range(n):
         c = a + i
@@ -473,16 +466,14 @@ def _joint_block(planes, new, head, ext, words, csa, jcounts, tail, opened, star
                 r = _cttz(closing)
                 tail[r, speed[r], c - start[r] - 1] += 1
                 closing &= closing - _U1
-        f = far[i]
+        f = words[i, far_row]
         if f:
             lanes |= f
             while f:
                 r = _cttz(f)
-                bit = _U1 << np.uint64(r)
-                v = 0
-                for j in range(1, vmax + 1):
-                    if new[j, vmax + i] & bit:
-                        v += 1
+                v = np.uint64(0)
+                for j in range(vmax):
+                    v += (words[i, j] >> np.uint64(r)) & _U1
                 start[r] = c
                 speed[r] = v
                 f &= f - _U1
@@ -490,54 +481,90 @@ def _joint_block(planes, new, head, ext, words, csa, jcounts, tail, opened, star
 
 
 @njit(nogil=True, cache=True)
-def _count_rows(jcounts, words, csa, n):
-    """Add words[q, 0 .. n - 1] into the bit-sliced count of row q, for every q: carry-save adders
-    over eight cells, the rows side by side (``csa``, uint64[4, rows]: scratch), and only the
-    eights ripple into the counts."""
-    nq = words.shape[0]
-    csa[:] = 0
-    ones, twos, fours, eights = csa[0], csa[1], csa[2], csa[3]
+def _count_rows(jcounts, words, acc, n):
+    """Add words[0 .. n - 1, q] into the bit-sliced count of row q, jcounts[:, q], for every q:
+    carry-save adders over eight cells and a 9-bit count per row (``acc``, uint64[10, rows]:
+    scratch; a block has at most 2**9 - 1 cells), then a ripple-carry adder into ``jcounts``
+    (bit-major: uint64[COUNT_BITS, rows]), all rows side by side (loops LLVM vectorises)."""
+    nq = words.shape[1]
+    acc[:] = 0
+    ones, twos, fours = acc[0], acc[1], acc[2]
+    a3, a4, a5, a6, a7, a8 = acc[3], acc[4], acc[5], acc[6], acc[7], acc[8]
     i = 0
     while i + 8 <= n:
+        w0, w1, w2, w3 = words[i], words[i + 1], words[i + 2], words[i + 3]
+        w4, w5, w6, w7 = words[i + 4], words[i + 5], words[i + 6], words[i + 7]
         for q in range(nq):
-            w = words[q]
             o = ones[q]
-            u = o ^ w[i]
-            twos_a = (o & w[i]) | (u & w[i + 1])
-            o = u ^ w[i + 1]
-            u = o ^ w[i + 2]
-            twos_b = (o & w[i + 2]) | (u & w[i + 3])
-            o = u ^ w[i + 3]
+            u = o ^ w0[q]
+            twos_a = (o & w0[q]) | (u & w1[q])
+            o = u ^ w1[q]
+            u = o ^ w2[q]
+            twos_b = (o & w2[q]) | (u & w3[q])
+            o = u ^ w3[q]
             t = twos[q]
             u = t ^ twos_a
             fours_a = (t & twos_a) | (u & twos_b)
             t = u ^ twos_b
-            u = o ^ w[i + 4]
-            twos_a = (o & w[i + 4]) | (u & w[i + 5])
-            o = u ^ w[i + 5]
-            u = o ^ w[i + 6]
-            twos_b = (o & w[i + 6]) | (u & w[i + 7])
-            o = u ^ w[i + 7]
+            u = o ^ w4[q]
+            twos_a = (o & w4[q]) | (u & w5[q])
+            o = u ^ w5[q]
+            u = o ^ w6[q]
+            twos_b = (o & w6[q]) | (u & w7[q])
+            o = u ^ w7[q]
             u = t ^ twos_a
             fours_b = (t & twos_a) | (u & twos_b)
             t = u ^ twos_b
             f = fours[q]
             u = f ^ fours_a
-            eights[q] = (f & fours_a) | (u & fours_b)
+            carry = (f & fours_a) | (u & fours_b)
             fours[q] = u ^ fours_b
             ones[q] = o
             twos[q] = t
-        for q in range(nq):
-            if eights[q]:
-                _count(jcounts, q, 3, eights[q])
+            x = a3[q]
+            a3[q] = x ^ carry
+            carry &= x
+            x = a4[q]
+            a4[q] = x ^ carry
+            carry &= x
+            x = a5[q]
+            a5[q] = x ^ carry
+            carry &= x
+            x = a6[q]
+            a6[q] = x ^ carry
+            carry &= x
+            x = a7[q]
+            a7[q] = x ^ carry
+            a8[q] ^= carry & x
         i += 8
-    for q in range(nq):
-        w = words[q]
-        for k in range(i, n):
-            _count(jcounts, q, 0, w[k])
-        _count(jcounts, q, 0, ones[q])
-        _count(jcounts, q, 1, twos[q])
-        _count(jcounts, q, 2, fours[q])
+    for k in range(i, n):  # the last n % 8 cells, one word at a time
+        w = words[k]
+        for q in range(nq):
+            carry = w[q]
+            for b in range(9):
+                x = acc[b, q]
+                acc[b, q] = x ^ carry
+                carry &= x
+    # jcounts[:, q] += acc[:, q]: a ripple-carry adder, rows side by side.
+    carry_row = acc[9]
+    carry_row[:] = 0
+    for b in range(jcounts.shape[0]):
+        out = jcounts[b]
+        if b < 9:
+            add = acc[b]
+            for q in range(nq):
+                x = out[q]
+                y = add[q]
+                c = carry_row[q]
+                u = x ^ y
+                out[q] = u ^ c
+                carry_row[q] = (x & y) | (c & u)
+        else:
+            for q in range(nq):
+                x = out[q]
+                c = carry_row[q]
+                out[q] = x ^ c
+                carry_row[q] = x & c
 
 
 @njit(nogil=True, cache=True)

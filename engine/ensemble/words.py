@@ -29,9 +29,12 @@ LANES = kernel.LANES
 NOISE_BITS = kernel.NOISE_BITS
 #: Words a kernel call may add into one bit-sliced count (kernel.COUNT_BITS) with room to spare.
 _CALL_WORDS = 1 << 30
-#: G: the gaps below G are counted bit-sliced, per (speed, gap) class, the longer ones vehicle by
-#: vehicle (docs/conventions.md, "The ensemble kernel", for the figures behind the choice).
-DEPTH = 8
+#: The largest G: the gaps below G are counted bit-sliced, per (speed, gap) class, the longer ones
+#: vehicle by vehicle. Each word takes the G of :func:`depth` (any G gives the same counts).
+DEPTH = 16
+#: The cost model behind :func:`depth`, ns per cell-word on the machine of docs/performance.md: a
+#: row of the bit-sliced counts, and a gap of G or more (opened and closed one by one).
+ROW_NS, GAP_NS = 1.1, 3.5
 #: Bytes of a word's joint counts of the gaps from G on (int64[64, vmax + 1, K]) beyond which
 #: its distributions stay on the scalar kernel (K = 43,690 cells at vmax = 5).
 JOINT_BYTES = 1 << 27
@@ -174,10 +177,12 @@ def run_counts(
     word_seed: int,
     should_stop=None,
     on_chunk=None,
+    gap_depth: int | None = None,
 ):
     """:func:`run_sums` and, measured with distributions, each lane's joint counts
     (int64[len(lanes), vmax + 1, K]: ``joint[r, v, g]`` the vehicle-steps of lane r with speed
-    v(t) = v and space gap g_s(t-1) = g, as the scalar runs' Tally.joint_pre), else None."""
+    v(t) = v and space gap g_s(t-1) = g, as the scalar runs' Tally.joint_pre), else None.
+    ``gap_depth``: the G to count with (1 .. K; the same counts for any), else :func:`depth`'s."""
     _check(lanes, measurement)
     first = lanes[0]
     cells = first.cells
@@ -194,10 +199,8 @@ def run_counts(
     crossings0 = np.zeros(LANES, np.int64)
     m2 = np.zeros(LANES, np.int64)
     totals = np.zeros((kernel.COUNT_ROWS, LANES), np.int64)
-    depth = min(DEPTH, cells) if measurement.distributions else 0
-    rows = kernel.joint_rows(first.vmax, depth) if depth else []
-    joint_totals = np.zeros((len(rows), LANES), np.int64)
-    tail = np.zeros((LANES, first.vmax + 1, cells) if depth else (0, 0, 0), np.int64)
+    tail = np.zeros((LANES, first.vmax + 1, cells) if measurement.distributions else (0, 0, 0), np.int64)
+    rows, joint_totals, chosen = [], None, 0
     per_call = max(1, _CALL_WORDS // (cells + 1))
     if should_stop is not None or on_chunk is not None:
         per_call = max(1, min(per_call, CHUNK_CELL_LANES // (LANES * cells)))
@@ -210,7 +213,7 @@ def run_counts(
                 return False
             n = min(per_call, nsteps - done)
             counts = np.zeros((kernel.COUNT_ROWS, kernel.COUNT_BITS), np.uint64)
-            jcounts = np.zeros((len(rows), kernel.COUNT_BITS), np.uint64)
+            jcounts = np.zeros((kernel.COUNT_BITS, len(rows)), np.uint64)
             # The zero gaps before a step's move are M1 of the step before: not the first's.
             zeros_from = 1 if done == 0 else 0
             kernel.steps(
@@ -231,13 +234,13 @@ def run_counts(
                 crossings0,
                 m2,
                 counts,
-                depth if measure else 0,
+                chosen if measure else 0,
                 jcounts,
                 tail,
             )
             totals[:] += _counted(counts)
             if rows:
-                joint_totals[:] += _counted(jcounts)
+                joint_totals[:] += _counted(jcounts.T)
             done += n
             if on_chunk is not None:
                 on_chunk(work * n)
@@ -245,6 +248,10 @@ def run_counts(
 
     if not advance(1, measurement.transient, False, np.zeros((nseg, LANES), np.int64)):
         return None
+    if measurement.distributions:
+        chosen = depth(planes, cells, first.vmax) if gap_depth is None else min(gap_depth, cells)
+        rows = kernel.joint_rows(first.vmax, chosen)
+        joint_totals = np.zeros((len(rows), LANES), np.int64)
     start = _position_sums(planes, cells)
     if not advance(measurement.transient + 1, measurement.steps, True, _segment_counts(planes, cells, nseg)):
         return None
@@ -259,9 +266,28 @@ def run_counts(
         ]
     )
     joint = None
-    if depth:
-        joint = _joint(rows, joint_totals, tail, vehicles * measurement.steps, first.vmax, depth)[: len(lanes)]
+    if chosen:
+        joint = _joint(rows, joint_totals, tail, vehicles * measurement.steps, first.vmax, chosen)[: len(lanes)]
     return sums[:, : len(lanes)], planes, joint
+
+
+def depth(planes: np.ndarray, cells: int, vmax: int) -> int:
+    """The G that costs a word least by :data:`ROW_NS` and :data:`GAP_NS`, from its gaps now (at
+    the window's start): a jam wants few rows, free flow long gaps counted bit-sliced."""
+    lane, cell = np.nonzero(lane_bits(planes[0, :cells]))  # by lane, then cell
+    if not lane.size:
+        return 1
+    ahead = np.roll(cell, -1)
+    last = np.append(lane[1:] != lane[:-1], True)  # each lane's last vehicle: its leader wraps
+    firsts = cell[np.flatnonzero(np.append(True, lane[1:] != lane[:-1]))]
+    ahead[last] = firsts + cells
+    gaps = np.bincount(np.minimum(ahead - cell - 1, DEPTH + 1), minlength=DEPTH + 2)
+    longer = gaps[::-1].cumsum()[::-1]  # longer[g] = the gaps of g or more
+    best = min(
+        range(1, min(DEPTH, cells) + 1),
+        key=lambda g: ROW_NS * len(kernel.joint_rows(vmax, g)) + GAP_NS * longer[g] / cells,
+    )
+    return best
 
 
 def _joint(rows, counted, tail, vehicle_steps, vmax, depth) -> np.ndarray:
