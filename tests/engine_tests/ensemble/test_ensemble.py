@@ -1,6 +1,7 @@
 """The ensemble kernel (engine.ensemble): bit for bit with its lane-by-lane twin, identical to the
 scalar kernel where the dynamics is deterministic, lanes independent of each other, and the
-scalar kernel's statistics where it is not (docs/conventions.md, "Measurements")."""
+scalar kernel's statistics where it is not (docs/conventions.md, "Measurements"), the
+distributions (each lane's joint speed and gap counts) among them."""
 
 from __future__ import annotations
 
@@ -18,6 +19,9 @@ from engine.runs import run
 from engine.simulation import initial_state
 
 FIELDS = ("flow", "speed", "stopped_fraction", "m1", "m2")
+#: Every field of a Summary measured with distributions.
+EVERY_FIELD = (*FIELDS, "speed_std", "space_gap_mean", "space_gap_std", "time_gap_median")
+COUNTS = ("speed_counts", "space_gap_counts", "time_gap_counts")
 
 
 def _lanes(cells, vmax, rng, count, noise=None):
@@ -63,26 +67,38 @@ def _twin(lanes, measurement, word_seed):
             m.segments,
         )
         order = np.argsort(x)
-        out.append((np.array(x)[order], np.array(v)[order], [sums[name] for name in words.SUMS]))
+        out.append((np.array(x)[order], np.array(v)[order], [sums[name] for name in words.SUMS], sums["joint"]))
     return out
 
 
 @pytest.mark.parametrize(
-    "cells, vmax, count, seed",
-    [(30, 1, 64, 1), (61, 5, 17, 2), (BLOCK + 7, 3, 64, 3), (2 * BLOCK + 1, 5, 9, 4), (12, 5, 64, 5)],
+    "cells, vmax, count, seed, depth",
+    [
+        (30, 1, 64, 1, None),
+        (61, 5, 17, 2, 3),
+        (BLOCK + 7, 3, 64, 3, 1),
+        (2 * BLOCK + 1, 5, 9, 4, 8),
+        (12, 5, 64, 5, 16),  # G beyond the ring: no gap counted one by one
+        (40, 9, 30, 6, 4),  # G below vmax
+    ],
 )
-def test_every_lane_is_its_twin_bit_for_bit(cells, vmax, count, seed):
-    """Rings shorter than a block, over a block's edge and over two, vmax from 1 to 5, every start
-    and mixed noise (p' = 0 and 1 among them): each lane's end state and window sums are those of
-    the lane run alone, vehicle by vehicle, on its bits of the same random words."""
+def test_every_lane_is_its_twin_bit_for_bit(cells, vmax, count, seed, depth):
+    """Rings shorter than a block, over a block's edge and over two, vmax from 1 to 9, every start
+    and mixed noise (p' = 0 and 1 among them): each lane's end state, window sums and joint
+    (speed, gap) counts are those of the lane run alone, vehicle by vehicle, on its bits of the
+    same random words; with and without distributions, whatever G (the gaps counted bit-sliced)."""
     rng = np.random.default_rng(seed)
     lanes = _lanes(cells, vmax, rng, count)
-    measurement = Measurement(7, 11, distributions=False)
-    sums, planes = words.run_sums(lanes, measurement, 1000 + seed)
-    for r, (x, v, twin_sums) in enumerate(_twin(lanes, measurement, 1000 + seed)):
-        xk, vk = words.unpack(planes, cells, r)
-        assert list(xk) == list(x) and list(vk) == list(v), r
-        assert list(sums[:, r]) == twin_sums, r
+    for distributions in (False, True):
+        measurement = Measurement(7, 11, distributions=distributions)
+        sums, planes, joint = words.run_counts(lanes, measurement, 1000 + seed, gap_depth=depth)
+        assert (joint is not None) == distributions
+        for r, (x, v, twin_sums, twin_joint) in enumerate(_twin(lanes, measurement, 1000 + seed)):
+            xk, vk = words.unpack(planes, cells, r)
+            assert list(xk) == list(x) and list(vk) == list(v), r
+            assert list(sums[:, r]) == twin_sums, r
+            if distributions:
+                assert np.array_equal(joint[r], twin_joint), (r, np.argwhere(joint[r] != np.array(twin_joint)))
 
 
 def test_a_per_speed_noise_table_is_its_twin():
@@ -94,30 +110,74 @@ def test_a_per_speed_noise_table_is_its_twin():
         )
         for r in range(64)
     ]
-    measurement = Measurement(3, 9, segments=8, distributions=False)
-    sums, planes = words.run_sums(lanes, measurement, 5)
-    for r, (x, v, twin_sums) in enumerate(_twin(lanes, measurement, 5)):
+    measurement = Measurement(3, 9, segments=8)
+    sums, planes, joint = words.run_counts(lanes, measurement, 5)
+    for r, (x, v, twin_sums, twin_joint) in enumerate(_twin(lanes, measurement, 5)):
         xk, vk = words.unpack(planes, 80, r)
         assert list(xk) == list(x) and list(vk) == list(v)
         assert list(sums[:, r]) == twin_sums
+        assert np.array_equal(joint[r], twin_joint)
+
+
+def test_the_joint_counts_do_not_depend_on_g_or_the_chunks(monkeypatch):
+    """G only moves work between the bit-sliced counts and the gaps counted one by one, and a
+    word run in chunks (the kernel called again and again) counts the same."""
+    rng = np.random.default_rng(21)
+    lanes = _lanes(300, 5, rng, 64, noise=(0.5, 0.1))
+    measurement = Measurement(40, 60)
+    want = words.run_counts(lanes, measurement, 8, gap_depth=1)[2]
+    for depth in (2, 7, 16, None):
+        assert np.array_equal(words.run_counts(lanes, measurement, 8, gap_depth=depth)[2], want), depth
+    chunks = []
+    monkeypatch.setattr(words, "CHUNK_CELL_LANES", words.LANES * 300 * 7)  # 7 steps a call
+    chunked = words.run_counts(lanes, measurement, 8, on_chunk=chunks.append)[2]
+    assert len(chunks) == 6 + 9 and np.array_equal(chunked, want)
+    assert words.run_counts(lanes, measurement, 9)[2].tolist() != want.tolist()  # another word's noise
+
+
+def _same(a, b):
+    return a == b or (math.isnan(a) and math.isnan(b))
 
 
 @pytest.mark.parametrize("p0, p", [(0.0, 0.0), (0.0, 1.0), (1.0, 0.0), (1.0, 1.0)])
 def test_deterministic_lanes_give_the_scalar_kernels_summary(p0, p):
     """Without noise the ensemble is the scalar kernel: every density of a sweep, from the same
-    placement, gives the same numbers exactly."""
+    placement, gives the same numbers exactly, with distributions every statistic and class count
+    (the exact pooled time-gap median among them) too."""
     cells = 300
     lanes = [
         ModelParameters.create(cells, vehicles=n, vmax=5, p0=p0, p=p, seed=n, init=init)
         for n in range(0, cells + 1, 10)
         for init in ("random", "homogeneous")
     ][:64]
-    measurement = Measurement(200, 300, distributions=False)
-    for params, got in zip(lanes, words.run_word(lanes, measurement, 3), strict=True):
-        want = run(params, measurement).summary
-        for name in FIELDS:
-            a, b = getattr(got, name), getattr(want, name)
-            assert a == b or (math.isnan(a) and math.isnan(b)), (params.vehicles, params.init, name, a, b)
+    for measurement, fields in (
+        (Measurement(200, 300, distributions=False), FIELDS),
+        (Measurement(200, 300), EVERY_FIELD),
+    ):
+        for params, got in zip(lanes, words.run_word(lanes, measurement, 3), strict=True):
+            want = run(params, measurement).summary
+            for name in fields:
+                a, b = getattr(got, name), getattr(want, name)
+                assert _same(a, b), (params.vehicles, params.init, name, a, b)
+            for name in COUNTS if measurement.distributions else ():
+                assert np.array_equal(getattr(got, name), getattr(want, name)), (params.vehicles, name)
+
+
+def test_a_deterministic_word_of_long_gaps_gives_the_scalar_kernels_distributions():
+    """Free flow on a long ring (gaps up to hundreds of cells, every one counted one by one past
+    G) and vmax = 1 .. 3 (other joint shapes): the scalar kernel's summaries exactly."""
+    for vmax in (1, 3):
+        lanes = [
+            ModelParameters.create(2000, vehicles=n, vmax=vmax, p0=0.0, p=0.0, seed=n, init="random")
+            for n in (1, 2, 3, 5, 8, 13, 40, 100, 400, 1000, 1999, 2000)
+        ]
+        measurement = Measurement(50, 80)
+        for params, got in zip(lanes, words.run_word(lanes, measurement, 4), strict=True):
+            want = run(params, measurement).summary
+            for name in EVERY_FIELD:
+                assert _same(getattr(got, name), getattr(want, name)), (vmax, params.vehicles, name)
+            for name in COUNTS:
+                assert np.array_equal(getattr(got, name), getattr(want, name)), (vmax, params.vehicles, name)
 
 
 def test_a_lane_depends_on_its_word_seed_lane_and_start_only():
@@ -157,49 +217,71 @@ def _sem(values):
 
 
 @pytest.mark.parametrize(
-    "p0, p, density", [(0.5, 0.01, 0.15), (0.5, 0.01, 0.5), (0.0, 0.5, 0.2), (0.0, 0.25, 0.7)]
+    "p0, p, density",
+    [(0.5, 0.01, 0.05), (0.5, 0.01, 0.15), (0.5, 0.01, 0.5), (0.0, 0.5, 0.2), (0.0, 0.5, 0.5), (0.0, 0.25, 0.7)],
 )
 def test_noisy_lanes_agree_with_the_scalar_kernel_within_four_standard_errors(p0, p, density):
-    """64 replicas of one point on each kernel (independent noise): the means of every measured
-    statistic within 4 combined standard errors (the normal case's slow-to-start points below and
-    above its capacity, and the extreme's neighbours)."""
+    """64 replicas of one point on each kernel (independent noise), measured with distributions:
+    the means of every statistic and the fraction of every class of the three distributions
+    within 4 combined standard errors (the normal case's slow-to-start points in free flow, below
+    and above its capacity, and the extreme's neighbours)."""
     cells = 500
     base = dict(vmax=5, p0=p0, p=p, init="random")
-    measurement = Measurement(500, 1000, distributions=False)
+    measurement = Measurement(500, 1000)
     lanes = [ModelParameters.create(cells, density=density, seed=100 + r, **base) for r in range(64)]
     ensemble = words.run_word(lanes, measurement, 2024)
     scalar = [
         run(ModelParameters.create(cells, density=density, seed=900 + r, **base), measurement).summary
         for r in range(64)
     ]
-    for name in FIELDS:
-        a = np.array([getattr(s, name) for s in ensemble])
-        b = np.array([getattr(s, name) for s in scalar])
+    columns = {name: [getattr(s, name) for s in ensemble] for name in EVERY_FIELD}, {
+        name: [getattr(s, name) for s in scalar] for name in EVERY_FIELD
+    }
+    for name in COUNTS:
+        for kernel_columns, summaries in zip(columns, (ensemble, scalar), strict=True):
+            fractions = np.array([getattr(s, name) / getattr(s, name).sum() for s in summaries])
+            for c in range(fractions.shape[1]):
+                kernel_columns[f"{name}[{c}]"] = fractions[:, c]
+    checked = 0
+    for name in columns[0]:
+        a, b = np.asarray(columns[0][name]), np.asarray(columns[1][name])
+        if name == "time_gap_median" and not (np.isfinite(a).all() and np.isfinite(b).all()):
+            # +inf where half the vehicle-steps are stopped: the replicas' share of it agrees
+            pa, pb = np.isinf(a).mean(), np.isinf(b).mean()
+            assert abs(pa - pb) <= 4 * math.sqrt((pa * (1 - pa) + pb * (1 - pb)) / 64) + 1e-12, (pa, pb)
+            continue
         se = math.hypot(_sem(a), _sem(b))
         assert abs(a.mean() - b.mean()) <= 4 * se + 1e-12, (name, a.mean(), b.mean(), se)
+        checked += 1
+    assert checked >= len(EVERY_FIELD) - 1 + 6 + 11 + 12
 
 
 # -- sweeps on the ensemble kernel (engine.sweep.words) ------------------------------------------
-def _sweep(p0, p, replicas=1, **extra):
+def _sweep(p0, p, replicas=1, distributions=False, **extra):
     from engine.sweep.spec import Curve, SweepSpec
 
     base = ModelParameters.create(200, vehicles=0, vmax=5, p0=p0, p=p, seed=31)
     curves = (Curve("random"), Curve("jam", (("init", "jam"),)))
     vehicles = tuple(range(0, 201, 5))
-    return SweepSpec(base, vehicles, Measurement(100, 200, distributions=False), curves, replicas=replicas, **extra)
+    measurement = Measurement(100, 200, distributions=distributions)
+    return SweepSpec(base, vehicles, measurement, curves, replicas=replicas, **extra)
 
 
-def test_a_deterministic_sweep_on_the_ensemble_kernel_is_the_scalar_sweep():
+@pytest.mark.parametrize("distributions", [False, True])
+def test_a_deterministic_sweep_on_the_ensemble_kernel_is_the_scalar_sweep(distributions):
     """p0, p in {0, 1}: every run of a two-curve sweep (82 runs: two words) gives the scalar
-    kernel's numbers exactly, whatever the threads."""
+    kernel's numbers exactly, whatever the threads; with distributions every statistic and the
+    pooled class counts too."""
     from engine.sweep.runner import run_sweep
 
-    spec = _sweep(0.0, 1.0)
+    spec = _sweep(0.0, 1.0, distributions=distributions)
     scalar = run_sweep(spec, threads=1)
     for threads in (1, 2):
         ens = run_sweep(replace(spec, kernel="ensemble"), threads=threads)
-        for name in FIELDS:
+        for name in EVERY_FIELD if distributions else FIELDS:
             assert np.array_equal(ens.scalars[name], scalar.scalars[name], equal_nan=True), name
+        for name in COUNTS:
+            assert np.array_equal(getattr(ens, name), getattr(scalar, name)), name
 
 
 def test_an_ensemble_sweep_is_the_same_on_any_threads_and_agrees_with_the_scalar_one():
@@ -222,12 +304,13 @@ def test_an_ensemble_sweep_is_the_same_on_any_threads_and_agrees_with_the_scalar
 
 
 def test_runs_the_ensemble_kernel_does_not_take_stay_on_the_scalar_kernel():
-    """A sweep measuring the distributions runs every run on the scalar kernel: the same numbers."""
+    """A sweep pairing the time gaps after the move runs every run on the scalar kernel: the same
+    numbers."""
     from engine.sweep.runner import run_sweep
     from engine.sweep.spec import SweepSpec
 
     spec = _sweep(0.5, 0.1)
-    spec = SweepSpec(spec.base, spec.vehicles[:5], Measurement(50, 60), spec.curves)
+    spec = SweepSpec(spec.base, spec.vehicles[:5], Measurement(50, 60, time_gap="post"), spec.curves)
     a = run_sweep(spec, threads=1)
     b = run_sweep(replace(spec, kernel="ensemble"), threads=1)
     for name in ("flow", "speed_std", "time_gap_median"):
@@ -270,6 +353,30 @@ def test_vdr_tca_sweep_kernel_ensemble_writes_the_scalar_numbers_without_noise_a
     err = capsys.readouterr().err.splitlines()[-1]
     assert err.startswith("vdr-tca: error: --kernel: ") and "scalar" in err and "ensemble" in err, err
     assert not (tmp_path / "g.csv").exists()
+
+
+def test_vdr_tca_histograms_kernel_ensemble_runs_on_the_ensemble_and_writes_the_scalar_numbers_without_noise(tmp_path):
+    """``histograms --kernel ensemble``: every run on the ensemble kernel (the sidecar counts
+    them), the CSV the scalar kernel's byte for byte where the dynamics is deterministic; with
+    noise the same columns, and a run of --time-gap post stays on the scalar kernel."""
+    import json
+
+    from engine.cli import main
+
+    args = ["histograms", "--cells", "300", "--densities", "0.05:0.95:10", "--p0", "0", "--p", "1",
+            "--transient", "50", "--steps", "100", "--threads", "2"]  # fmt: skip
+    assert main([*args, "--out", str(tmp_path / "s.csv")]) == 0
+    assert main([*args, "--kernel", "ensemble", "--out", str(tmp_path / "e.csv")]) == 0
+    assert (tmp_path / "s.csv").read_bytes() == (tmp_path / "e.csv").read_bytes()
+    sidecar = json.loads((tmp_path / "e.json").read_text())
+    assert sidecar["kernel"] == "ensemble" and sidecar["ensemble_runs"] == 10
+    noisy = [*args[:5], "--p0", "0.5", "--p", "0.01", *args[9:], "--kernel", "ensemble"]
+    assert main([*noisy, "--out", str(tmp_path / "n.csv")]) == 0
+    assert json.loads((tmp_path / "n.json").read_text())["ensemble_runs"] == 10
+    head = (tmp_path / "n.csv").read_text().splitlines()[0]
+    assert head == (tmp_path / "s.csv").read_text().splitlines()[0]
+    assert main([*noisy, "--time-gap", "post", "--out", str(tmp_path / "p.csv")]) == 0
+    assert json.loads((tmp_path / "p.json").read_text())["ensemble_runs"] == 0
 
 
 def test_a_saved_ensemble_sweep_keeps_its_kernel(tmp_path):
