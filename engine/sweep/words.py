@@ -1,9 +1,9 @@
 """A sweep's runs packed into words of the ensemble kernel (engine.ensemble): 64 runs a task.
 
 :func:`pack` takes a sweep's tasks in their fixed order and puts every run the ensemble kernel
-takes (:func:`engine.ensemble.words.refusal`: the VDR-TCA family, constant noise, no
-distributions; here also no road and no local tiles) into words of up to 64 runs of one ring
-and vmax, in that order; the others stay runs of the scalar kernel. Each run keeps its own seed,
+takes (:func:`engine.ensemble.words.refusal`: the VDR-TCA family, constant noise, the fast
+stream, time gaps paired before the move; here also no road and no local tiles) into words of
+up to 64 runs of one ring, vmax and measurement, in that order; the others stay runs of the scalar kernel. Each run keeps its own seed,
 which places its vehicles exactly as its scalar run does; word w's noise comes from
 ``SeedSequence(root_seed, spawn_key=(WORD_KEY, w))`` (:func:`word_seed`), so a word's runs, and
 each lane alone, are reproducible from the sweep's root seed.
@@ -66,16 +66,22 @@ def fits(task: PointTask) -> bool:
 #: on the 2-core AMD EPYC of docs/performance.md): a scalar run costs about
 #: RUN_NS + VEHICLE_NS max(N, 1), a word about CELL_NS (K + vmax), CELL_NS being the cost of a
 #: cell-word when some lane's noise needs random words and when none does (p' in {0, 1}).
-RUN_NS, VEHICLE_NS = 250.0, 1.3
+#: Measured with distributions, a scalar run's vehicle costs VEHICLE_NS_JOINT and a word's
+#: cell-word JOINT_NS more (its joint speed and gap counts: 45-100 ns, the most at k = 0.2).
+RUN_NS, VEHICLE_NS, VEHICLE_NS_JOINT = 250.0, 1.3, 2.0
 CELL_NS = {"random": 25.0, "none": 17.0}
+JOINT_NS = 70.0
 
 
 def pays(word: WordTask) -> bool:
     """Whether ``word`` costs less on the ensemble kernel than its runs on the scalar one."""
     first = word.tasks[0].params
+    joint = word.tasks[0].measurement.distributions
     random = any(0.0 < p < 1.0 for t in word.tasks for p in t.params.p_by_speed)
-    ensemble = CELL_NS["random" if random else "none"] * (first.cells + first.vmax)
-    scalar = sum(RUN_NS + VEHICLE_NS * max(t.params.vehicles, 1) for t in word.tasks)
+    cell = CELL_NS["random" if random else "none"] + (JOINT_NS if joint else 0.0)
+    vehicle = VEHICLE_NS_JOINT if joint else VEHICLE_NS
+    ensemble = cell * (first.cells + first.vmax)
+    scalar = sum(RUN_NS + vehicle * max(t.params.vehicles, 1) for t in word.tasks)
     return ensemble < scalar
 
 
