@@ -5,9 +5,10 @@ Run:  .venv/bin/python benchmarks/bench_ensemble.py [--quick]
 1. The kernel: one word of 64 VDR-TCA rings of K = 1000 cells, vmax = 5, k = 0.2, noise on
    (p0 = 0.5, p = 0.01: the paper's normal case; p0 = 0, p = 0.5; p0 = p = 0, no random word at
    all), as cell-lane updates per second and vehicle-updates per second, without observables (the
-   transient) and with every observable it measures (flow, speed, stopped fraction, M1, M2); the
-   same 64 runs on the scalar kernel with the same observables (``distributions=False``) and
-   without. Medians over repeats, the kernels taking turns.
+   transient), with flow, speed, stopped fraction, M1 and M2, and with every observable (the
+   distributions too: each lane's joint speed and gap counts, its Summary made); the same 64
+   runs on the scalar kernel with the same observables (``distributions=False``) and with every
+   one, side by side. Medians over repeats, the kernels taking turns.
 2. A sweep: the paper's normal case over 100 densities (K = 1000, T0 = 1000, T = 2000 in quick
    mode, else the paper's 10^4) with 1 and with 64 replicas per point, on both kernels and on
    ``auto``, 2 threads.
@@ -19,6 +20,7 @@ Run:  .venv/bin/python benchmarks/bench_ensemble.py [--quick]
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import statistics
 import sys
@@ -55,6 +57,7 @@ def kernel_rates(p0, p, steps, repeats):
             run(x, Measurement(0, steps, distributions=False)) for x in lanes
         ],
         "scalar, every observable": lambda: [run(x, Measurement(0, steps)) for x in lanes],
+        "ensemble, every observable": lambda: words.run_word(lanes, Measurement(0, steps), 1),
     }
     for f in cases.values():  # compiled or loaded
         f()
@@ -94,19 +97,22 @@ def _median_time(f, repeats):
     return statistics.median(out)
 
 
-def crossover(repeats):
-    """A word of 64 runs against the same 64 scalar runs, per step, and the cost model's guess."""
+def crossover(repeats, distributions=False):
+    """A word of 64 runs against the same 64 scalar runs, per step, and the cost model's guess
+    (with ``distributions``: every observable, each side making its summaries)."""
     from engine.sweep import words as sweep_words
     from engine.sweep.spec import PointTask
 
-    print("where a word pays (ns per step: the word, the 64 scalar runs; measured / the cost model's)")
+    with_what = "with distributions" if distributions else "flow, speed, stopped, M1, M2"
+    print(f"where a word pays, {with_what} (ns per step: the word, the 64 scalar runs; measured / the cost model's)")
     for cells in (100, 300, 1000, 3000):
         steps = max(500, 2_000_000 // cells)
-        m = Measurement(0, steps, distributions=False)
+        m = Measurement(0, steps, distributions=distributions)
+        word_of = words.run_word if distributions else words.run_sums
         for p0, p in ((0.5, 0.01), (0.0, 0.0)):
-            for k in (0.02, 0.1, 0.2, 0.5):
+            for k in (0.02, 0.1, 0.2, 0.5) + ((0.8,) if distributions else ()):
                 lanes = [ModelParameters.create(cells, density=k, vmax=VMAX, p0=p0, p=p, seed=r) for r in range(64)]
-                word = _median_time(lambda: words.run_sums(lanes, m, 1), repeats) / steps * 1e9  # noqa: B023
+                word = _median_time(lambda: word_of(lanes, m, 1), repeats) / steps * 1e9  # noqa: B023
                 scalar = _median_time(lambda: [run(x, m) for x in lanes], repeats) / steps * 1e9  # noqa: B023
                 task = sweep_words.WordTask(0, 1, tuple(PointTask(0, 0, r, x, m) for r, x in enumerate(lanes)))
                 guess = "pays" if sweep_words.pays(task) else "does not pay"
@@ -120,13 +126,15 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer steps and repeats (about a minute)")
     ap.add_argument("--crossover", action="store_true", help="only the table behind auto's cost model")
+    ap.add_argument("--distributions", action="store_true", help="with --crossover: measured with distributions")
     args = ap.parse_args(argv)
     if args.crossover:
-        crossover(3 if args.quick else 5)
+        crossover(3 if args.quick else 5, args.distributions)
         return
     steps, repeats = (3000, 3) if args.quick else (10_000, 5)
     print(f"machine: {platform.processor() or platform.machine()}, python {platform.python_version()}")
     print(f"one word of 64 rings, K = {CELLS}, vmax = {VMAX}, k = {DENSITY}, {steps} steps; one core")
+    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     for p0, p in ((0.5, 0.01), (0.0, 0.5), (0.0, 0.0)):
         rates = kernel_rates(p0, p, steps, repeats)
         print(f"  p0 = {p0}, p = {p}:")
@@ -135,6 +143,8 @@ def main(argv=None):
             print(
                 f"    {name:30s} {cells / 1e9:6.2f}e9 cell-lanes/s  {updates / 1e9:5.2f}e9 vehicle-updates/s  {updates / scalar:5.2f}x"
             )
+        every = rates["ensemble, every observable"][1] / rates["scalar, every observable"][1]
+        print(f"    with distributions, the ensemble / the scalar kernel: {every:5.2f}x")
     print("the normal case's fundamental diagram, 100 densities, 2 threads, flow/speed/stopped/M1/M2:")
     sweep_steps = 2000 if args.quick else 10_000
     times = sweep_times(sweep_steps)
@@ -144,6 +154,7 @@ def main(argv=None):
         f"  64 replicas on the ensemble kernel / 1 replica on the scalar: {times[(64, 'ensemble')] / times[(1, 'scalar')]:.2f}x"
     )
     crossover(repeats)
+    crossover(repeats, distributions=True)
 
 
 if __name__ == "__main__":
