@@ -289,7 +289,7 @@ def steps(
     depth : int
         G: with G > 0 a measured step also counts the joint (speed, gap) below G into ``jcounts``
         (uint64[COUNT_BITS, len(joint_rows(vmax, G))], bit-major) and from G on into ``tail`` (int64[64,
-        vmax + 1, K]); see joint_rows.
+        vmax + 1, K], flat); see joint_rows.
     """
     vmax = planes.shape[0] - 1
     ncells = planes.shape[1] - vmax
@@ -308,8 +308,7 @@ def steps(
     words = np.zeros((BLOCK, nq), np.uint64)
     vertical = np.zeros((10, nq), np.uint64)
     opened = np.zeros(1, np.uint64)
-    start = np.zeros(LANES, np.int64)
-    speed = np.zeros(LANES, np.int64)
+    origin = np.zeros(LANES, np.int64)
     first = np.zeros(LANES, np.int64)
     nonempty = np.uint64(0)
     for r in range(LANES):
@@ -342,7 +341,7 @@ def steps(
                     _count_words(counts, COUNT_ZERO_GAP, rand, n)
                 if joint:
                     _joint_block(
-                        planes, new, head, ext, gap, words, vertical, jcounts, tail, opened, start, speed,
+                        planes, new, head, ext, gap, words, vertical, jcounts, tail, opened, origin,
                         a, n, vmax, depth, ncells,
                     )  # fmt: skip
             # In place: no cell of this block is read again but through plane 0's mirror.
@@ -351,7 +350,7 @@ def steps(
                 for i in range(vmax):
                     new[j, i] = new[j, n + i]
         if joint:
-            _joint_end(tail, opened, start, speed, first, ncells)
+            _joint_end(tail, opened, origin, first, ncells)
         # The first vmax cells also receive the moves from the ring's last cells.
         for j in range(vmax + 1):
             for c in range(vmax):
@@ -419,11 +418,11 @@ def joint_rows(vmax: int, depth: int) -> list[tuple[int, int]]:
 
 
 @njit(nogil=True, cache=True)
-def _joint_block(planes, new, head, ext, gap, words, acc, jcounts, tail, opened, start, speed, a, n, vmax, depth, ncells):
+def _joint_block(planes, new, head, ext, gap, words, acc, jcounts, tail, opened, origin, a, n, vmax, depth, ncells):
     """Count the joint of the vehicles at cells a .. a + n - 1 (``new``: their speeds after R3,
     ``planes[0]``: the occupancy before the move, unmoved from cell a on; ``head``: cells 0 .. G
-    of it, taken before the step moved them). ``opened[0]``: the lanes whose gap is open, at
-    cell ``start[r]`` by a vehicle of speed ``speed[r]``."""
+    of it, taken before the step moved them). ``opened[0]``: the lanes whose gap is open;
+    ``tail``: the flat counts of the gaps from G on (int64[64 (vmax + 1) K])."""
     # ext[i] = occupancy before the move of cell a + i, i <= n + G (the ring's first cells again
     # past its end).
     m = n + depth + 1
@@ -455,27 +454,25 @@ def _joint_block(planes, new, head, ext, gap, words, acc, jcounts, tail, opened,
                 words[i, row] = plane[i] & gap[i]
             row += 1
     _count_rows(jcounts, words, acc, n)
-    # The gaps of G and more, one by one.
+    # The gaps of G and more, one by one: the pair (v, g) of a gap opened at cell c_o and closed
+    # at c is tail[r, v, g], g = c - c_o - 1, at origin[r] + c of the flat counts.
     lanes = opened[0]
+    stride = np.int64(ncells)
     for i in range(n):
         c = a + i
         closing = ext[i] & lanes
-        if closing:
-            lanes &= ~closing
-            while closing:
-                r = _cttz(closing)
-                tail[r, speed[r], c - start[r] - 1] += 1
-                closing &= closing - _U1
         f = words[i, far_row]
-        if f:
-            lanes |= f
+        if closing | f:
+            lanes = (lanes & ~closing) | f
+            while closing:
+                tail[origin[_cttz(closing)] + c] += 1
+                closing &= closing - _U1
             while f:
                 r = _cttz(f)
-                v = np.uint64(0)
+                v = np.int64(0)
                 for j in range(vmax):
-                    v += (words[i, j] >> np.uint64(r)) & _U1
-                start[r] = c
-                speed[r] = v
+                    v += np.int64((words[i, j] >> r) & _U1)
+                origin[r] = (np.int64(r) * (vmax + 1) + v) * stride - c - 1
                 f &= f - _U1
     opened[0] = lanes
 
@@ -587,11 +584,11 @@ def _joint_start(planes, head, opened, first, nonempty, depth, ncells):
 
 
 @njit(nogil=True, cache=True)
-def _joint_end(tail, opened, start, speed, first, ncells):
+def _joint_end(tail, opened, origin, first, ncells):
     """Close the gaps still open at the ring's end at their lane's first vehicle."""
     lanes = opened[0]
     while lanes:
         r = _cttz(lanes)
-        tail[r, speed[r], first[r] + ncells - start[r] - 1] += 1
+        tail[origin[r] + first[r] + ncells] += 1
         lanes &= lanes - _U1
     opened[0] = 0

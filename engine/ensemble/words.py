@@ -238,7 +238,7 @@ def run_counts(
                 counts,
                 chosen if measure else 0,
                 jcounts,
-                tail,
+                tail.reshape(-1),
             )
             totals[:] += _counted(counts)
             if rows:
