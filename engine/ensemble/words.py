@@ -34,7 +34,7 @@ _CALL_WORDS = 1 << 30
 DEPTH = 16
 #: The cost model behind :func:`depth`, ns per cell-word on the machine of docs/performance.md: a
 #: row of the bit-sliced counts, and a gap of G or more (opened and closed one by one).
-ROW_NS, GAP_NS = 1.1, 3.5
+ROW_NS, GAP_NS = 1.3, 7.0
 #: Bytes of a word's joint counts of the gaps from G on (int64[64, vmax + 1, K]) beyond which
 #: its distributions stay on the scalar kernel (K = 43,690 cells at vmax = 5).
 JOINT_BYTES = 1 << 27
