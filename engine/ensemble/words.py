@@ -295,7 +295,7 @@ def depth(planes: np.ndarray, cells: int, vmax: int) -> int:
 def _joint(rows, counted, tail, vehicle_steps, vmax, depth) -> np.ndarray:
     """int64[64, vmax + 1, K]: the joint of every lane, below G from the counts C(j, g) of
     ``rows`` (kernel.joint_rows; C(j, g) = C(j, j) for g < j: a vehicle never outruns its gap),
-    from G on ``tail``'s."""
+    from G on ``tail``'s (``tail`` itself, filled in below G)."""
     c = np.zeros((vmax + 2, max(depth, vmax) + 1, LANES), np.int64)  # C(j, g), zero for j > vmax
     c[0, 0] = vehicle_steps
     for (j, g), row in zip(rows, counted, strict=True):
@@ -305,9 +305,8 @@ def _joint(rows, counted, tail, vehicle_steps, vmax, depth) -> np.ndarray:
     g = slice(0, depth)
     up = slice(1, depth + 1)
     below = c[:-1, g] - c[1:, g] - c[:-1, up] + c[1:, up]  # [v, g, lane], g < G
-    joint = tail.copy()
-    joint[:, :, :depth] = np.moveaxis(below, 2, 0)
-    return joint
+    tail[:, :, :depth] = np.moveaxis(below, 2, 0)  # in place: a word's tail may be 128 MB
+    return tail
 
 
 def unpack(planes: np.ndarray, cells: int, lane: int) -> tuple[np.ndarray, np.ndarray]:
