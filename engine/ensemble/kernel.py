@@ -409,8 +409,9 @@ def _crossings(planes, bounds, segment_counts, crossings0, vmax, ncells):
 
 
 def joint_rows(vmax: int, depth: int) -> list[tuple[int, int]]:
-    """The (j, g) of each row of the joint's bit-sliced counts, in the kernel's order."""
-    rows = [(j, j) for j in range(1, vmax + 1)]
+    """The (j, g) of each row of the joint's bit-sliced counts, in the kernel's order. (The speed
+    planes C(j, j) of j >= G cancel out of the joint below G: not counted.)"""
+    rows = [(j, j) for j in range(1, min(vmax, depth - 1) + 1)]
     for g in range(1, depth + 1):
         rows.append((0, g))
         rows.extend((j, g) for j in range(1, min(vmax, g - 1) + 1))
@@ -434,13 +435,14 @@ def _joint_block(planes, new, head, ext, gap, words, acc, jcounts, tail, opened,
         ext[i] = head[a + i - ncells]
     far_row = words.shape[1] - 1 - min(vmax, depth - 1)  # (0, G): occupied AND G_G
     # words[i, q] = the word of row q (joint_rows) at cell a + i; gap[i] = occupied AND G_g.
-    for j in range(1, vmax + 1):
+    speeds = min(vmax, depth - 1)
+    for j in range(1, speeds + 1):
         plane = new[j, vmax : vmax + n]
         for i in range(n):
             words[i, j - 1] = plane[i]
     for i in range(n):
         gap[i] = ext[i]
-    row = vmax
+    row = speeds
     for g in range(1, depth + 1):
         ahead = ext[g : g + n]
         for i in range(n):
@@ -470,8 +472,8 @@ def _joint_block(planes, new, head, ext, gap, words, acc, jcounts, tail, opened,
             while f:
                 r = _cttz(f)
                 v = np.int64(0)
-                for j in range(vmax):
-                    v += np.int64((words[i, j] >> r) & _U1)
+                for j in range(1, vmax + 1):
+                    v += np.int64((new[j, vmax + i] >> r) & _U1)
                 origin[r] = (np.int64(r) * (vmax + 1) + v) * stride - c - 1
                 f &= f - _U1
     opened[0] = lanes

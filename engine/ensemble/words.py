@@ -296,11 +296,12 @@ def _joint(rows, counted, tail, vehicle_steps, vmax, depth) -> np.ndarray:
     """int64[64, vmax + 1, K]: the joint of every lane, below G from the counts C(j, g) of
     ``rows`` (kernel.joint_rows; C(j, g) = C(j, j) for g < j: a vehicle never outruns its gap),
     from G on ``tail``'s (``tail`` itself, filled in below G)."""
-    c = np.zeros((vmax + 2, max(depth, vmax) + 1, LANES), np.int64)  # C(j, g), zero for j > vmax
+    # C(j, g); zero for j > vmax, and for j >= G, where any value that does not depend on g cancels
+    c = np.zeros((vmax + 2, max(depth, vmax) + 1, LANES), np.int64)
     c[0, 0] = vehicle_steps
     for (j, g), row in zip(rows, counted, strict=True):
         c[j, g] = row
-    for j in range(1, vmax + 1):
+    for j in range(1, min(vmax, depth - 1) + 1):
         c[j, :j] = c[j, j]
     g = slice(0, depth)
     up = slice(1, depth + 1)
