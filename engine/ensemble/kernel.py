@@ -460,6 +460,7 @@ def _joint_block(planes, new, head, ext, gap, words, acc, jcounts, tail, opened,
     # at c is tail[r, v, g], g = c - c_o - 1, at origin[r] + c of the flat counts.
     lanes = opened[0]
     stride = np.int64(ncells)
+    lane_stride = np.int64(vmax + 1) * stride
     for i in range(n):
         c = a + i
         closing = ext[i] & lanes
@@ -469,13 +470,16 @@ def _joint_block(planes, new, head, ext, gap, words, acc, jcounts, tail, opened,
             while closing:
                 tail[origin[_cttz(closing)] + c] += 1
                 closing &= closing - _U1
+            v = vmax  # the lanes opening a gap, fastest first (f: those of speed v or less)
             while f:
-                r = _cttz(f)
-                v = np.int64(0)
-                for j in range(1, vmax + 1):
-                    v += np.int64((new[j, vmax + i] >> r) & _U1)
-                origin[r] = (np.int64(r) * (vmax + 1) + v) * stride - c - 1
-                f &= f - _U1
+                fast = f & new[v, vmax + i] if v > 0 else f  # of speed v
+                f &= ~fast
+                base = np.int64(v) * stride - c - 1
+                while fast:
+                    r = _cttz(fast)
+                    origin[r] = np.int64(r) * lane_stride + base
+                    fast &= fast - _U1
+                v -= 1
     opened[0] = lanes
 
 
