@@ -66,11 +66,12 @@ def fits(task: PointTask) -> bool:
 #: on the 2-core AMD EPYC of docs/performance.md): a scalar run costs about
 #: RUN_NS + VEHICLE_NS max(N, 1), a word about CELL_NS (K + vmax), CELL_NS being the cost of a
 #: cell-word when some lane's noise needs random words and when none does (p' in {0, 1}).
-#: Measured with distributions, a scalar run's vehicle costs VEHICLE_NS_JOINT and a word's
-#: cell-word JOINT_NS more (its joint speed and gap counts: 45-100 ns, the most at k = 0.2).
-RUN_NS, VEHICLE_NS, VEHICLE_NS_JOINT = 250.0, 1.3, 2.0
+#: Measured with distributions (``--crossover --distributions``), a scalar run's vehicle costs
+#: VEHICLE_NS_JOINT, and a word's joint counts add JOINT_CELL_NS a cell-word and JOINT_GAP_NS a
+#: gap counted one by one (about N (1 - k) a lane: the vehicles with a free cell ahead).
+RUN_NS, VEHICLE_NS, VEHICLE_NS_JOINT = 250.0, 1.3, 1.5
 CELL_NS = {"random": 25.0, "none": 17.0}
-JOINT_NS = 70.0
+JOINT_CELL_NS, JOINT_GAP_NS = 10.0, 5.5
 
 
 def pays(word: WordTask) -> bool:
@@ -78,9 +79,13 @@ def pays(word: WordTask) -> bool:
     first = word.tasks[0].params
     joint = word.tasks[0].measurement.distributions
     random = any(0.0 < p < 1.0 for t in word.tasks for p in t.params.p_by_speed)
-    cell = CELL_NS["random" if random else "none"] + (JOINT_NS if joint else 0.0)
-    vehicle = VEHICLE_NS_JOINT if joint else VEHICLE_NS
-    ensemble = cell * (first.cells + first.vmax)
+    cells = first.cells + first.vmax
+    ensemble = CELL_NS["random" if random else "none"] * cells
+    vehicle = VEHICLE_NS
+    if joint:
+        gaps = sum(t.params.vehicles * (1 - t.params.vehicles / first.cells) for t in word.tasks)
+        ensemble += JOINT_CELL_NS * cells + JOINT_GAP_NS * gaps
+        vehicle = VEHICLE_NS_JOINT
     scalar = sum(RUN_NS + vehicle * max(t.params.vehicles, 1) for t in word.tasks)
     return ensemble < scalar
 
