@@ -30,10 +30,12 @@ from tests.sweep_checks import free_port as _free_port
 
 
 def _spec(vehicles=(5, 20, 40, 60, 80), steps=1500, replicas=2, cells=100):
+    """Runs of the scalar kernel, one task each (``auto`` would put these 20 runs with
+    distributions into one word of the ensemble kernel: one task)."""
     base = ModelParameters.create(cells, vehicles=0, p0=0.5, p=0.1, seed=11)
     return SweepSpec(
         base, tuple(vehicles), Measurement(transient=100, steps=steps), curves=parse_families(["p=0.1,0.6"]),
-        replicas=replicas,
+        replicas=replicas, kernel="scalar",
     )  # fmt: skip
 
 
