@@ -153,7 +153,8 @@ def _check(lanes: Sequence[ModelParameters], measurement: Measurement) -> None:
 SUMS = ("travelled", "stopped", "zero_gaps", "m2")
 
 
-#: Cell-lane updates of one kernel call when the caller may stop the word (about 0.05 s).
+#: Cell-lane updates of one kernel call when the caller may stop the word (about 0.05 s; a
+#: quarter of it with distributions, which cost up to four times as much a step).
 CHUNK_CELL_LANES = 1 << 28
 
 
@@ -205,7 +206,8 @@ def run_counts(
     rows, joint_totals, chosen = [], None, 0
     per_call = max(1, _CALL_WORDS // (cells + 1))
     if should_stop is not None or on_chunk is not None:
-        per_call = max(1, min(per_call, CHUNK_CELL_LANES // (LANES * cells)))
+        chunk = CHUNK_CELL_LANES // (4 if measurement.distributions else 1)
+        per_call = max(1, min(per_call, chunk // (LANES * cells)))
     work = sum(max(p.vehicles, 1) for p in lanes)  # per step, as engine.sweep.spec.PointTask.work
 
     def advance(first_step, nsteps, measure, segments):

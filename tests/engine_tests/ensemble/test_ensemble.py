@@ -129,7 +129,7 @@ def test_the_joint_counts_do_not_depend_on_g_or_the_chunks(monkeypatch):
     for depth in (2, 7, 16, None):
         assert np.array_equal(words.run_counts(lanes, measurement, 8, gap_depth=depth)[2], want), depth
     chunks = []
-    monkeypatch.setattr(words, "CHUNK_CELL_LANES", words.LANES * 300 * 7)  # 7 steps a call
+    monkeypatch.setattr(words, "CHUNK_CELL_LANES", 4 * words.LANES * 300 * 7)  # 7 steps a call
     chunked = words.run_counts(lanes, measurement, 8, on_chunk=chunks.append)[2]
     assert len(chunks) == 6 + 9 and np.array_equal(chunked, want)
     assert words.run_counts(lanes, measurement, 9)[2].tolist() != want.tolist()  # another word's noise
