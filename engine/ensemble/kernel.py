@@ -82,6 +82,18 @@ def _cttz(typingctx, x):
     return x(x), codegen
 
 
+@intrinsic
+def _cttz64(typingctx, x):
+    """Trailing zeros of a uint64, 64 for 0."""
+    if not isinstance(x, types.Integer):
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.cttz(args[0], context.get_constant(types.boolean, False))
+
+    return x(x), codegen
+
+
 @njit(nogil=True, cache=True, inline="always")
 def _count(counts, q, j, word):
     """Add 2**j to the bit-sliced count of row ``q`` of every lane set in ``word``."""
@@ -289,7 +301,7 @@ def steps(
     depth : int
         G: with G > 0 a measured step also counts the joint (speed, gap) below G into ``jcounts``
         (uint64[COUNT_BITS, len(joint_rows(vmax, G))], bit-major) and from G on into ``tail`` (int64[64,
-        vmax + 1, K], flat); see joint_rows.
+        vmax + 1, K] and a spare lane's, flat); see joint_rows.
     """
     vmax = planes.shape[0] - 1
     ncells = planes.shape[1] - vmax
@@ -308,7 +320,8 @@ def steps(
     words = np.zeros((BLOCK, nq), np.uint64)
     vertical = np.zeros((10, nq), np.uint64)
     opened = np.zeros(1, np.uint64)
-    origin = np.zeros(LANES, np.int64)
+    origin = np.zeros(LANES + 1, np.int64)  # and the spare lane's
+    origin[LANES] = LANES * (vmax + 1) * ncells
     first = np.zeros(LANES, np.int64)
     nonempty = np.uint64(0)
     for r in range(LANES):
@@ -467,19 +480,24 @@ def _joint_block(planes, new, head, ext, gap, words, acc, jcounts, tail, opened,
         f = words[i, far_row]
         if closing | f:
             lanes = (lanes & ~closing) | f
+            # Eight bits at a time, without a branch: past the last one, lane 64 (a spare lane
+            # of the counts, its origin at its own first count) takes the count.
             while closing:
-                tail[origin[_cttz(closing)] + c] += 1
-                closing &= closing - _U1
+                for _ in range(8):
+                    tail[origin[_cttz64(closing)] + c] += 1
+                    closing &= closing - _U1
             v = vmax  # the lanes opening a gap, fastest first (f: those of speed v or less)
             while f:
                 fast = f & new[v, vmax + i] if v > 0 else f  # of speed v
                 f &= ~fast
                 base = np.int64(v) * stride - c - 1
                 while fast:
-                    r = _cttz(fast)
-                    origin[r] = np.int64(r) * lane_stride + base
-                    fast &= fast - _U1
+                    for _ in range(4):
+                        r = _cttz64(fast)
+                        origin[r] = np.int64(r) * lane_stride + base
+                        fast &= fast - _U1
                 v -= 1
+            origin[LANES] = LANES * lane_stride
     opened[0] = lanes
 
 

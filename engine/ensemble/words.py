@@ -202,7 +202,8 @@ def run_counts(
     crossings0 = np.zeros(LANES, np.int64)
     m2 = np.zeros(LANES, np.int64)
     totals = np.zeros((kernel.COUNT_ROWS, LANES), np.int64)
-    tail = np.zeros((LANES, first.vmax + 1, cells) if measurement.distributions else (0, 0, 0), np.int64)
+    # the gaps counted one by one, and a spare lane for the kernel (engine.ensemble.kernel)
+    tail = np.zeros((LANES + 1, first.vmax + 1, cells) if measurement.distributions else (0, 0, 0), np.int64)
     rows, joint_totals, chosen = [], None, 0
     per_call = max(1, _CALL_WORDS // (cells + 1))
     if should_stop is not None or on_chunk is not None:
@@ -271,7 +272,9 @@ def run_counts(
     )
     joint = None
     if chosen:
-        joint = _joint(rows, joint_totals, tail, vehicles * measurement.steps, first.vmax, chosen)[: len(lanes)]
+        joint = _joint(rows, joint_totals, tail[:LANES], vehicles * measurement.steps, first.vmax, chosen)[
+            : len(lanes)
+        ]
     return sums[:, : len(lanes)], planes, joint
 
 

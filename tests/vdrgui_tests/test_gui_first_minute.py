@@ -3,6 +3,7 @@ run, "No" changes nothing, a ramp run stops where its figure ends, Reset keeps a
 paused, limits are said, presets say what they saved. Rates on a real display: test_display.py."""
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -264,7 +265,9 @@ def test_progress_bar_and_text_agree_while_running_and_after_cancel(qtbot, windo
     assert bar.text() == "20%" and dock.status.text().startswith("20 %")
     window.confirm_replace = lambda: True
     sweeps = window.sweep_controller
-    window.runs.start(small_spec(steps=2_000_000, vehicles=tuple(range(5, 95, 5))), "fundamental", "long")
+    # Runs of the scalar kernel, finishing one by one (auto would run these 18 as one word).
+    spec = replace(small_spec(steps=2_000_000, vehicles=tuple(range(5, 95, 5))), kernel="scalar")
+    window.runs.start(spec, "fundamental", "long")
     qtbot.waitUntil(lambda: sweeps.result is not None and sweeps.result.completed.sum() >= 2, timeout=30_000)
     sweeps.cancel()
     qtbot.waitUntil(lambda: "cancelled" in dock.status.text(), timeout=30_000)

@@ -339,13 +339,18 @@ def test_result_sidecars_say_what_they_always_said(qtbot, tmp_path):
 
     base = ModelParameters.create(300, vehicles=0, p0=0.5, p=0.01, seed=42)
     starts = (Curve("homogeneous", (("init", "homogeneous"),)), Curve("jam", (("init", "jam"),)))
-    normal = run_sweep(SweepSpec(base, tuple(range(15, 300, 15)), Measurement(300, 1000), curves=starts), threads=2)
+    scalar = {"kernel": "scalar"}  # what they always said: the scalar kernel's numbers
+    normal = run_sweep(
+        SweepSpec(base, tuple(range(15, 300, 15)), Measurement(300, 1000), curves=starts, **scalar), threads=2
+    )
     ext = ModelParameters.create(300, vehicles=0, p0=0.0, p=1.0, seed=3)
     extreme = run_sweep(
-        SweepSpec(ext, tuple(range(2, 301, 4)), Measurement(500, 500), curves=parse_families_text("p=1,0.5")),
+        SweepSpec(ext, tuple(range(2, 301, 4)), Measurement(500, 500), curves=parse_families_text("p=1,0.5"), **scalar),
         threads=2,
     )
-    stopped = run_sweep(SweepSpec(base, tuple(range(15, 300, 15)), Measurement(300, 500), curves=starts), threads=2)
+    stopped = run_sweep(
+        SweepSpec(base, tuple(range(15, 300, 15)), Measurement(300, 500), curves=starts, **scalar), threads=2
+    )
     stopped.completed[1, 5:] = False
     results = {"normal": normal, "extreme": extreme, "stopped": stopped, "filling in": stopped}
     for (name, kind), expected in SIDECAR_DERIVED.items():
