@@ -54,13 +54,15 @@ def _scalar_lane(params, measurement, word_seed, lane):
         (12, 5, 7, (0.5, 0.5)),
     ],
 )
-def test_a_lane_on_the_scalar_kernel_is_the_ensemble_lane_bit_for_bit(cells, vmax, seed, noise):
+@pytest.mark.parametrize("distributions", [False, True])
+def test_a_lane_on_the_scalar_kernel_is_the_ensemble_lane_bit_for_bit(cells, vmax, seed, noise, distributions):
     """Every lane of a full word (every start, mixed or the paper's noise, rings below a block,
     across its edges, vmax 1 to 5): the scalar run on its word stream ends in the same state
-    and gives the same summary as the lane in the word."""
+    and gives the same summary as the lane in the word, with distributions every one of them
+    and the exact time-gap median too."""
     rng = np.random.default_rng(seed)
     lanes = _lanes(cells, vmax, rng, 64, noise)
-    measurement = Measurement(13, 17, segments=1, distributions=False)
+    measurement = Measurement(13, 17, segments=1, distributions=distributions)
     word_seed = 4242 + seed
     sums, planes = words.run_sums(lanes, measurement, word_seed)
     summaries = words.run_word(lanes, measurement, word_seed)
@@ -80,7 +82,7 @@ def test_the_paper_noise_with_every_statistic_and_a_lane_alone_in_an_empty_word(
         for n in range(0, cells, 16)
         for init in ("random", "homogeneous")
     ][:64]
-    measurement = Measurement(100, 300, distributions=False)
+    measurement = Measurement(100, 300)  # with distributions: the exact median too
     full = words.run_word(lanes, measurement, 12)
     for r in (3, 40, 63):
         alone = [ModelParameters.create(cells, vehicles=0, vmax=5, seed=0)] * 64
@@ -206,7 +208,7 @@ def test_runs_left_to_the_scalar_kernel_in_an_ensemble_sweep_have_empty_lane_fie
     from engine.files import tables
     from engine.sweep.runner import run_sweep
 
-    spec = replace(_ensemble_spec(), vehicles=(30, 60), measurement=Measurement(10, 20))  # distributions
+    spec = replace(_ensemble_spec(), vehicles=(30, 60), measurement=Measurement(10, 20, time_gap="post"))
     result = run_sweep(spec, threads=1)
     _, rows = _csv_rows(tables.sweep_csv(result))
     assert all(r["word_seed"] == "" and r["lane"] == "" for r in rows)
