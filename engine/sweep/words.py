@@ -3,8 +3,9 @@
 :func:`pack` takes a sweep's tasks in their fixed order and puts every run the ensemble kernel
 takes (:func:`engine.ensemble.words.refusal`: the VDR-TCA family, constant noise, the fast
 stream, time gaps paired before the move; here also no road and no local tiles) into words of
-up to 64 runs of one ring, vmax and measurement, in that order; the others stay runs of the scalar kernel. Each run keeps its own seed,
-which places its vehicles exactly as its scalar run does; word w's noise comes from
+up to 64 runs of one ring, vmax and measurement, in that order; the others stay runs of the
+scalar kernel. Each run keeps its own seed, which places its vehicles exactly as its scalar run
+does; word w's noise comes from
 ``SeedSequence(root_seed, spawn_key=(WORD_KEY, w))`` (:func:`word_seed`), so a word's runs, and
 each lane alone, are reproducible from the sweep's root seed.
 
