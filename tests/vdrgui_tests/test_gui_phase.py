@@ -6,6 +6,7 @@ files of ``vdr-tca phase``)."""
 import json
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -102,7 +103,9 @@ def test_a_phase_run_fills_every_cell_as_the_engine_computes_it(qtbot, window):
 
 
 def test_clicking_a_cell_shows_its_curves_and_a_point_opens_live(qtbot, window):
-    spec = small_spec()
+    # On the scalar kernel: the branches' points at k = 0.7 apart, as the click below wants
+    # (auto runs these runs with distributions as words of the ensemble kernel).
+    spec = replace(small_spec(), kernel="scalar")
     window.resize(1280, 800)
     view = run_phase(qtbot, window, spec)
     qtbot.waitUntil(lambda: view.map_graphics.isVisible())
@@ -138,7 +141,7 @@ def test_clicking_a_cell_shows_its_curves_and_a_point_opens_live(qtbot, window):
 
 
 def test_cancel_stops_and_keeps_the_finished_cells(qtbot, window):
-    spec = small_spec(steps=400_000)
+    spec = replace(small_spec(steps=400_000), kernel="scalar")  # cells finishing one by one
     assert window.runs.start(spec, Kind.PHASE, "long")
     view = window.phase_view
     qtbot.waitUntil(lambda: view.maps is not None and view.maps.done.any(), timeout=120_000)
