@@ -35,8 +35,8 @@ DEPTH = 16
 #: The cost model behind :func:`depth`, ns per cell-word on the machine of docs/performance.md: a
 #: row of the bit-sliced counts, and a gap of G or more (opened and closed one by one).
 ROW_NS, GAP_NS = 1.3, 7.0
-#: Bytes of a word's joint counts of the gaps from G on (int64[64, vmax + 1, K]) beyond which
-#: its distributions stay on the scalar kernel (K = 43,690 cells at vmax = 5).
+#: Bytes of a word's joint counts of the gaps from G on (int64[64 + 1, vmax + 1, K]) beyond which
+#: its distributions stay on the scalar kernel (K = 43,018 cells at vmax = 5).
 JOINT_BYTES = 1 << 27
 
 
@@ -58,7 +58,7 @@ def refusal(params, measurement: Measurement) -> str | None:
             return "the time gaps paired after the move (--time-gap post) are the scalar kernel's"
         if _joint_bytes(params.cells, params.vmax) > JOINT_BYTES:
             return (
-                f"the distributions of a ring over {JOINT_BYTES // (8 * LANES * (params.vmax + 1)):,} cells "
+                f"the distributions of a ring over {JOINT_BYTES // _joint_bytes(1, params.vmax):,} cells "
                 f"at vmax = {params.vmax} are the scalar kernel's (a word's joint counts would take over "
                 f"{JOINT_BYTES >> 20} MB)"
             )
@@ -66,7 +66,7 @@ def refusal(params, measurement: Measurement) -> str | None:
 
 
 def _joint_bytes(cells: int, vmax: int) -> int:
-    return 8 * LANES * (vmax + 1) * cells
+    return 8 * (LANES + 1) * (vmax + 1) * cells  # the lanes' and the kernel's spare lane
 
 
 def word_key(word_seed: int) -> np.uint64:

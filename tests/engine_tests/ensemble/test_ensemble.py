@@ -482,3 +482,22 @@ def test_runs_on_the_reference_stream_stay_on_the_scalar_kernel():
     for kernel in ("ensemble", "auto"):
         other = run_sweep(replace(spec, base=replace(base, rng="reference"), kernel=kernel), threads=1)
         assert np.array_equal(other.scalars["flow"], scalar.scalars["flow"])
+
+
+def test_what_stays_on_the_scalar_kernel_with_distributions():
+    """Time gaps paired after the move, and the distributions of a ring whose word's joint counts
+    would pass JOINT_BYTES; the same ring without distributions, and the largest one with, fit."""
+    from engine.sweep import words as sweep_words
+    from engine.sweep.spec import PointTask
+
+    largest = words.JOINT_BYTES // (8 * (words.LANES + 1) * 6)
+    cases = [
+        (ModelParameters.create(1000, vehicles=100), Measurement(time_gap="post"), "--time-gap post"),
+        (ModelParameters.create(largest + 1, vehicles=100), Measurement(), f"over {largest:,} cells"),
+        (ModelParameters.create(largest + 1, vehicles=100), Measurement(distributions=False), None),
+        (ModelParameters.create(largest, vehicles=100), Measurement(), None),
+    ]
+    for params, measurement, said in cases:
+        reason = words.refusal(params, measurement)
+        assert (reason is None) == (said is None) and (said is None or said in reason), reason
+        assert sweep_words.fits(PointTask(0, 0, 0, params, measurement)) == (said is None)
