@@ -35,7 +35,9 @@ Measurements (the window's, per lane; the flow needs no count per cell at all):
   boundaries, so M2's numerator sum_l (L n_l - N)^2 is exact in every step.
 - the stopped vehicles (X_0) and the zero gaps before the move (plane 0 AND G_1's complement: M1
   of the step before) are added into bit-sliced counts (``counts[q, j]``: bit j of every lane's
-  count; carry-save adders over eight words, then a ripple carry).
+  count; carry-save adders over eight words, then a ripple carry);
+- with distributions, each lane's joint (v(t), g_s(t-1)) counts: bit-sliced below a depth G, the
+  longer gaps one by one (the section "the joint (speed, gap) counts" below).
 
 The kernel assumes validated input (engine.ensemble.words builds it). It reads the step keys
 from engine.kernels.vdr: after changing them, clear Numba's cache (``find . -name '*.nbi'
@@ -413,9 +415,10 @@ def _crossings(planes, bounds, segment_counts, crossings0, vmax, ncells):
 # scalar kernel's Tally (the new speed of each vehicle and its gap before the move):
 #
 # - below G, bit-sliced: C(j, g) = the vehicles with v(t) >= j and g_s(t-1) >= g, one count of
-#   each (j, g) of :func:`joint_rows` (the speed planes themselves for g <= j: a vehicle never
+#   each (j, g) of :func:`joint_rows` (the speed planes themselves for g <= j < G: a vehicle never
 #   moves beyond its gap; the gap planes occupied AND G_g for j = 0; their ANDs for 1 <= j < g);
-#   the joint below G is their inclusion-exclusion (engine.ensemble.words).
+#   the joint below G is their inclusion-exclusion (engine.ensemble.words). The rows of a block
+#   sit side by side, words[cell, row], so that the carry-save adders run over the rows at once.
 # - from G on, sparse: a vehicle whose gap is G or more (plane occupied AND G_G) opens its lane's
 #   gap, the lane's next vehicle in the ring closes it, and the pair (v, g) goes to ``tail[r, v,
 #   g]`` (the gaps that wrap past the ring's end close at the lane's first vehicle).
