@@ -44,7 +44,9 @@ Measurements (the window's, per lane; the flow needs no count per cell at all):
   boundaries, so M2's numerator sum_l (L n_l - N)^2 is exact in every step.
 - the stopped vehicles (X_0) and the zero gaps before the move (plane 0 AND G_1's complement: M1
   of the step before) are added into bit-sliced counts (``counts[q, j]``: bit j of every lane's
-  count; carry-save adders over eight words, then a ripple carry).
+  count; carry-save adders over eight words, then a ripple carry);
+- with distributions, each lane's joint (v(t), g_s(t-1)) counts: bit-sliced below a depth G, the
+  longer gaps one by one (the section "the joint (speed, gap) counts" below).
 
 The kernel assumes validated input (engine.ensemble.words builds it). It reads the step keys
 from engine.kernels.vdr: after changing them, clear Numba's cache (``find . -name '*.nbi'
@@ -120,6 +122,18 @@ def _cttz(typingctx, x):
 
     def codegen(context, builder, signature, args):
         return builder.cttz(args[0], context.get_constant(types.boolean, True))
+
+    return x(x), codegen
+
+
+@intrinsic
+def _cttz64(typingctx, x):
+    """Trailing zeros of a uint64, 64 for 0."""
+    if not isinstance(x, types.Integer):
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.cttz(args[0], context.get_constant(types.boolean, False))
 
     return x(x), codegen
 
@@ -503,6 +517,9 @@ def steps(
     crossings0,
     m2,
     counts,
+    depth,
+    jcounts,
+    tail,
 ):
     """Advance every lane by ``nsteps`` steps (steps t_first .. t_first + nsteps - 1, 1-based).
 
@@ -529,6 +546,10 @@ def steps(
         move of the steps from index ``zeros_from`` on). ``segment_counts`` (int64[L, 64]: the
         lanes' vehicles in segment l, which starts at cell ``bounds[l]``) must hold the counts of
         the state the call starts from; ``lane_vehicles`` (int64[64]) are the lanes' N.
+    depth : int
+        G: with G > 0 a measured step also counts the joint (speed, gap) below G into ``jcounts``
+        (uint64[COUNT_BITS, len(joint_rows(vmax, G))], bit-major) and from G on into ``tail`` (int64[64,
+        vmax + 1, K] and a spare lane's, flat); see joint_rows.
     """
     vmax = planes.shape[0] - 1
     ncells = planes.shape[1] - vmax
@@ -550,6 +571,20 @@ def steps(
     look = np.zeros((vmax + 1, BLOCK + width if ve or toca else 0), np.uint64)
     ext = np.zeros((max(vmax + 2, width + 1), BLOCK + vmax + 1 if ve or toca else 0), np.uint64)
     new = spare
+    joint = measure and depth > 0
+    nq = jcounts.shape[1]
+    jhead = np.zeros(depth + 1, np.uint64)
+    jext = np.zeros(BLOCK + depth + 1, np.uint64)
+    words = np.zeros((BLOCK, nq), np.uint64)
+    vertical = np.zeros((10, nq), np.uint64)
+    opened = np.zeros(1, np.uint64)
+    origin = np.zeros(LANES + 1, np.int64)  # and the spare lane's
+    origin[LANES] = LANES * (vmax + 1) * ncells
+    first = np.zeros(LANES, np.int64)
+    nonempty = np.uint64(0)
+    for r in range(LANES):
+        if lane_vehicles[r] > 0:
+            nonempty |= _U1 << np.uint64(r)
     for s in range(nsteps):
         t = t_first + s
         k1, k2 = step_keys(key, t)
@@ -558,6 +593,8 @@ def steps(
         second = planes[0, 1]  # (ncells > vmax >= 1)
         if ve or toca:
             head[:, :] = planes[:, : head.shape[1]]
+        if joint:
+            _joint_start(planes, jhead, opened, first, nonempty, depth, ncells)
         for a in range(0, ncells, BLOCK):
             n = min(BLOCK, ncells - a)
             if lowbit < NOISE_BITS:
@@ -595,11 +632,18 @@ def steps(
                     for i in range(n):
                         rand[i] = occ[a + i] & occ[a + i + 1]
                     _count_words(counts, COUNT_ZERO_GAP, rand, n)
+                if joint:
+                    _joint_block(
+                        planes, new, jhead, jext, gap, words, vertical, jcounts, tail, opened, origin,
+                        a, n, vmax, depth, ncells,
+                    )  # fmt: skip
             # In place: no cell of this block is read again but through plane 0's mirror.
             _move(planes, new, a, n, vmax)
             for j in range(vmax + 1):  # the block's last vmax cells, for the next block
                 for i in range(vmax):
                     new[j, i] = new[j, n + i]
+        if joint:
+            _joint_end(tail, opened, origin, first, ncells)
         # The first vmax cells also receive the moves from the ring's last cells.
         for j in range(vmax + 1):
             for c in range(vmax):
@@ -644,3 +688,214 @@ def _crossings(planes, bounds, segment_counts, crossings0, vmax, ncells, several
                     if b == 0:
                         crossings0[r] += 1
                     crossed &= crossed - _U1
+
+
+# -- the joint (speed, gap) counts behind the distributions --------------------------------------
+# With ``depth`` G > 0 a measured step also counts, per lane, the joint (v(t), g_s(t-1)) of the
+# scalar kernel's Tally (the new speed of each vehicle and its gap before the move):
+#
+# - below G, bit-sliced: C(j, g) = the vehicles with v(t) >= j and g_s(t-1) >= g, one count of
+#   each (j, g) of :func:`joint_rows` (the speed planes themselves for g <= j < G: a vehicle never
+#   moves beyond its gap; the gap planes occupied AND G_g for j = 0; their ANDs for 1 <= j < g);
+#   the joint below G is their inclusion-exclusion (engine.ensemble.words). The rows of a block
+#   sit side by side, words[cell, row], so that the carry-save adders run over the rows at once.
+# - from G on, sparse: a vehicle whose gap is G or more (plane occupied AND G_G) opens its lane's
+#   gap, the lane's next vehicle in the ring closes it, and the pair (v, g) goes to ``tail[r, v,
+#   g]`` (the gaps that wrap past the ring's end close at the lane's first vehicle).
+
+
+def joint_rows(vmax: int, depth: int) -> list[tuple[int, int]]:
+    """The (j, g) of each row of the joint's bit-sliced counts, in the kernel's order. (The speed
+    planes C(j, j) of j >= G cancel out of the joint below G: not counted.)"""
+    rows = [(j, j) for j in range(1, min(vmax, depth - 1) + 1)]
+    for g in range(1, depth + 1):
+        rows.append((0, g))
+        rows.extend((j, g) for j in range(1, min(vmax, g - 1) + 1))
+    return rows
+
+
+@njit(nogil=True, cache=True)
+def _joint_block(planes, new, head, ext, gap, words, acc, jcounts, tail, opened, origin, a, n, vmax, depth, ncells):
+    """Count the joint of the vehicles at cells a .. a + n - 1 (``new``: their speeds after R3,
+    ``planes[0]``: the occupancy before the move, unmoved from cell a on; ``head``: cells 0 .. G
+    of it, taken before the step moved them). ``opened[0]``: the lanes whose gap is open;
+    ``tail``: the flat counts of the gaps from G on (int64[64 (vmax + 1) K])."""
+    # ext[i] = occupancy before the move of cell a + i, i <= n + G (the ring's first cells again
+    # past its end).
+    m = n + depth + 1
+    split = min(m, ncells - a)
+    occ = planes[0, a : a + split]
+    for i in range(split):
+        ext[i] = occ[i]
+    for i in range(split, m):
+        ext[i] = head[a + i - ncells]
+    far_row = words.shape[1] - 1 - min(vmax, depth - 1)  # (0, G): occupied AND G_G
+    # words[i, q] = the word of row q (joint_rows) at cell a + i; gap[i] = occupied AND G_g.
+    speeds = min(vmax, depth - 1)
+    for j in range(1, speeds + 1):
+        plane = new[j, vmax : vmax + n]
+        for i in range(n):
+            words[i, j - 1] = plane[i]
+    for i in range(n):
+        gap[i] = ext[i]
+    row = speeds
+    for g in range(1, depth + 1):
+        ahead = ext[g : g + n]
+        for i in range(n):
+            x = gap[i] & ~ahead[i]
+            gap[i] = x
+            words[i, row] = x
+        row += 1
+        for j in range(1, min(vmax, g - 1) + 1):
+            plane = new[j, vmax : vmax + n]
+            for i in range(n):
+                words[i, row] = plane[i] & gap[i]
+            row += 1
+    _count_rows(jcounts, words, acc, n)
+    # The gaps of G and more, one by one: the pair (v, g) of a gap opened at cell c_o and closed
+    # at c is tail[r, v, g], g = c - c_o - 1, at origin[r] + c of the flat counts.
+    lanes = opened[0]
+    stride = np.int64(ncells)
+    lane_stride = np.int64(vmax + 1) * stride
+    for i in range(n):
+        c = a + i
+        closing = ext[i] & lanes
+        f = words[i, far_row]
+        if closing | f:
+            lanes = (lanes & ~closing) | f
+            # Eight bits at a time, without a branch: past the last one, lane 64 (a spare lane
+            # of the counts, its origin at its own first count) takes the count.
+            while closing:
+                for _ in range(8):
+                    tail[origin[_cttz64(closing)] + c] += 1
+                    closing &= closing - _U1
+            v = vmax  # the lanes opening a gap, fastest first (f: those of speed v or less)
+            while f:
+                fast = f & new[v, vmax + i] if v > 0 else f  # of speed v
+                f &= ~fast
+                base = np.int64(v) * stride - c - 1
+                while fast:
+                    for _ in range(4):
+                        r = _cttz64(fast)
+                        origin[r] = np.int64(r) * lane_stride + base
+                        fast &= fast - _U1
+                v -= 1
+            origin[LANES] = LANES * lane_stride
+    opened[0] = lanes
+
+
+@njit(nogil=True, cache=True)
+def _count_rows(jcounts, words, acc, n):
+    """Add words[0 .. n - 1, q] into the bit-sliced count of row q, jcounts[:, q], for every q:
+    carry-save adders over eight cells and a 9-bit count per row (``acc``, uint64[10, rows]:
+    scratch; a block has at most 2**9 - 1 cells), then a ripple-carry adder into ``jcounts``
+    (bit-major: uint64[COUNT_BITS, rows]), all rows side by side (loops LLVM vectorises)."""
+    nq = words.shape[1]
+    acc[:] = 0
+    ones, twos, fours = acc[0], acc[1], acc[2]
+    a3, a4, a5, a6, a7, a8 = acc[3], acc[4], acc[5], acc[6], acc[7], acc[8]
+    i = 0
+    while i + 8 <= n:
+        w0, w1, w2, w3 = words[i], words[i + 1], words[i + 2], words[i + 3]
+        w4, w5, w6, w7 = words[i + 4], words[i + 5], words[i + 6], words[i + 7]
+        for q in range(nq):
+            o = ones[q]
+            u = o ^ w0[q]
+            twos_a = (o & w0[q]) | (u & w1[q])
+            o = u ^ w1[q]
+            u = o ^ w2[q]
+            twos_b = (o & w2[q]) | (u & w3[q])
+            o = u ^ w3[q]
+            t = twos[q]
+            u = t ^ twos_a
+            fours_a = (t & twos_a) | (u & twos_b)
+            t = u ^ twos_b
+            u = o ^ w4[q]
+            twos_a = (o & w4[q]) | (u & w5[q])
+            o = u ^ w5[q]
+            u = o ^ w6[q]
+            twos_b = (o & w6[q]) | (u & w7[q])
+            o = u ^ w7[q]
+            u = t ^ twos_a
+            fours_b = (t & twos_a) | (u & twos_b)
+            t = u ^ twos_b
+            f = fours[q]
+            u = f ^ fours_a
+            carry = (f & fours_a) | (u & fours_b)
+            fours[q] = u ^ fours_b
+            ones[q] = o
+            twos[q] = t
+            x = a3[q]
+            a3[q] = x ^ carry
+            carry &= x
+            x = a4[q]
+            a4[q] = x ^ carry
+            carry &= x
+            x = a5[q]
+            a5[q] = x ^ carry
+            carry &= x
+            x = a6[q]
+            a6[q] = x ^ carry
+            carry &= x
+            x = a7[q]
+            a7[q] = x ^ carry
+            a8[q] ^= carry & x
+        i += 8
+    for k in range(i, n):  # the last n % 8 cells, one word at a time
+        w = words[k]
+        for q in range(nq):
+            carry = w[q]
+            for b in range(9):
+                x = acc[b, q]
+                acc[b, q] = x ^ carry
+                carry &= x
+    # jcounts[:, q] += acc[:, q]: a ripple-carry adder, rows side by side.
+    carry_row = acc[9]
+    carry_row[:] = 0
+    for b in range(jcounts.shape[0]):
+        out = jcounts[b]
+        if b < 9:
+            add = acc[b]
+            for q in range(nq):
+                x = out[q]
+                y = add[q]
+                c = carry_row[q]
+                u = x ^ y
+                out[q] = u ^ c
+                carry_row[q] = (x & y) | (c & u)
+        else:
+            for q in range(nq):
+                x = out[q]
+                c = carry_row[q]
+                out[q] = x ^ c
+                carry_row[q] = x & c
+
+
+@njit(nogil=True, cache=True)
+def _joint_start(planes, head, opened, first, nonempty, depth, ncells):
+    """Before a step moves anything: ``head`` = the occupancy of cells 0 .. G (round the ring
+    again on rings of G cells or fewer), each non-empty lane's first vehicle, no gap open."""
+    for m in range(depth + 1):
+        head[m] = planes[0, m % ncells]
+    seen = np.uint64(0)
+    for c in range(ncells):
+        fresh = planes[0, c] & ~seen
+        while fresh:
+            r = _cttz(fresh)
+            first[r] = c
+            fresh &= fresh - _U1
+        seen |= planes[0, c]
+        if seen == nonempty:
+            break
+    opened[0] = 0
+
+
+@njit(nogil=True, cache=True)
+def _joint_end(tail, opened, origin, first, ncells):
+    """Close the gaps still open at the ring's end at their lane's first vehicle."""
+    lanes = opened[0]
+    while lanes:
+        r = _cttz(lanes)
+        tail[origin[r] + first[r] + ncells] += 1
+        lanes &= lanes - _U1
+    opened[0] = 0

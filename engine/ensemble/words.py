@@ -7,8 +7,10 @@ whose rule the kernel has (:func:`lane_rule`; the runs of a word share it, K and
 each lane's vehicles exactly as the scalar run of the same parameters does
 (engine.simulation.initial_state, from the lane's own seed), runs the transient and the window
 on the word's noise key, and returns each lane's :class:`engine.measure.observables.Summary`
-through the same :class:`~engine.measure.observables.Tally` (flow, speed, stopped fraction, M1,
-M2; the distributions are the scalar kernel's, see :func:`refusal`).
+through the same :class:`~engine.measure.observables.Tally`: flow, speed, stopped fraction, M1,
+M2 and, measured with distributions, each lane's exact joint (v(t), g_s(t-1)) counts behind the
+speed spread, the gap statistics, the three distributions and the time-gap median (bit-sliced
+below :data:`DEPTH`, the longer gaps one by one: engine.ensemble.kernel.joint_rows).
 
 Must not import Qt, pyqtgraph or vdrgui.
 """
@@ -31,6 +33,15 @@ LANES = kernel.LANES
 NOISE_BITS = kernel.NOISE_BITS
 #: Words a kernel call may add into one bit-sliced count (kernel.COUNT_BITS) with room to spare.
 _CALL_WORDS = 1 << 30
+#: The largest G: the gaps below G are counted bit-sliced, per (speed, gap) class, the longer ones
+#: vehicle by vehicle. Each word takes the G of :func:`depth` (any G gives the same counts).
+DEPTH = 16
+#: The cost model behind :func:`depth`, ns per cell-word on the machine of docs/performance.md: a
+#: row of the bit-sliced counts, and a gap of G or more (opened and closed one by one).
+ROW_NS, GAP_NS = 1.3, 7.0
+#: Bytes of a word's joint counts of the gaps from G on (int64[64 + 1, vmax + 1, K]) beyond which
+#: its distributions stay on the scalar kernel (K = 43,018 cells at vmax = 5).
+JOINT_BYTES = 1 << 27
 
 
 #: Why the zoo's other rules (engine.kernels.layout.RULES) do not run on the ensemble kernel.
@@ -88,8 +99,21 @@ def refusal(params, measurement: Measurement) -> str | None:
     if params.cells <= params.vmax:
         return "the ensemble kernel needs a ring longer than vmax"
     if measurement.distributions:
-        return "the distributions (joint speed and gap counts) are the scalar kernel's"
+        if lane_rule(params)[0] != kernel.RULE_VDR:  # (checked against the scalar Tally for it alone)
+            return f"the distributions of {params.spec.name} are the scalar kernel's (the ensemble counts the VDR-TCA's rule's)"
+        if measurement.time_gap == "post":
+            return "the time gaps paired after the move (--time-gap post) are the scalar kernel's"
+        if _joint_bytes(params.cells, params.vmax) > JOINT_BYTES:
+            return (
+                f"the distributions of a ring over {JOINT_BYTES // _joint_bytes(1, params.vmax):,} cells "
+                f"at vmax = {params.vmax} are the scalar kernel's (a word's joint counts would take over "
+                f"{JOINT_BYTES >> 20} MB)"
+            )
     return None
+
+
+def _joint_bytes(cells: int, vmax: int) -> int:
+    return 8 * (LANES + 1) * (vmax + 1) * cells  # the lanes' and the kernel's spare lane
 
 
 def word_key(word_seed: int) -> np.uint64:
@@ -201,7 +225,8 @@ def _check(lanes: Sequence, measurement: Measurement) -> None:
 SUMS = ("travelled", "stopped", "zero_gaps", "m2")
 
 
-#: Cell-lane updates of one kernel call when the caller may stop the word (about 0.05 s).
+#: Cell-lane updates of one kernel call when the caller may stop the word (about 0.05 s; a
+#: quarter of it with distributions, which cost up to four times as much a step).
 CHUNK_CELL_LANES = 1 << 28
 
 
@@ -217,6 +242,22 @@ def run_sums(
     said so between two kernel calls. ``on_chunk(work)`` is told the vehicle-updates of each call.
 
     Lane r's result depends on ``word_seed``, r and its own parameters only, never on the chunks."""
+    done = run_counts(lanes, measurement, word_seed, should_stop, on_chunk)
+    return None if done is None else done[:2]
+
+
+def run_counts(
+    lanes: Sequence[ModelParameters],
+    measurement: Measurement,
+    word_seed: int,
+    should_stop=None,
+    on_chunk=None,
+    gap_depth: int | None = None,
+):
+    """:func:`run_sums` and, measured with distributions, each lane's joint counts
+    (int64[len(lanes), vmax + 1, K]: ``joint[r, v, g]`` the vehicle-steps of lane r with speed
+    v(t) = v and space gap g_s(t-1) = g, as the scalar runs' Tally.joint_pre), else None.
+    ``gap_depth``: the G to count with (1 .. K; the same counts for any), else :func:`depth`'s."""
     _check(lanes, measurement)
     first = lanes[0]
     cells = first.cells
@@ -237,9 +278,13 @@ def run_sums(
     crossings0 = np.zeros(LANES, np.int64)
     m2 = np.zeros(LANES, np.int64)
     totals = np.zeros((kernel.COUNT_ROWS, LANES), np.int64)
+    # the gaps counted one by one, and a spare lane for the kernel (engine.ensemble.kernel)
+    tail = np.zeros((LANES + 1, first.vmax + 1, cells) if measurement.distributions else (0, 0, 0), np.int64)
+    rows, joint_totals, chosen = [], None, 0
     per_call = max(1, _CALL_WORDS // (cells + 1))
     if should_stop is not None or on_chunk is not None:
-        per_call = max(1, min(per_call, CHUNK_CELL_LANES // (LANES * cells)))
+        chunk = CHUNK_CELL_LANES // (4 if measurement.distributions else 1)
+        per_call = max(1, min(per_call, chunk // (LANES * cells)))
     work = sum(max(p.vehicles, 1) for p in lanes)  # per step, as engine.sweep.spec.PointTask.work
 
     def advance(first_step, nsteps, measure, segments):
@@ -249,6 +294,7 @@ def run_sums(
                 return False
             n = min(per_call, nsteps - done)
             counts = np.zeros((kernel.COUNT_ROWS, kernel.COUNT_BITS), np.uint64)
+            jcounts = np.zeros((kernel.COUNT_BITS, len(rows)), np.uint64)
             # The zero gaps before a step's move are M1 of the step before: not the first's.
             zeros_from = 1 if done == 0 else 0
             kernel.steps(
@@ -275,8 +321,13 @@ def run_sums(
                 crossings0,
                 m2,
                 counts,
+                chosen if measure else 0,
+                jcounts,
+                tail.reshape(-1),
             )
             totals[:] += _counted(counts)
+            if rows:
+                joint_totals[:] += _counted(jcounts.T)
             done += n
             if on_chunk is not None:
                 on_chunk(work * n)
@@ -284,6 +335,10 @@ def run_sums(
 
     if not advance(1, measurement.transient, False, np.zeros((nseg, LANES), np.int64)):
         return None
+    if measurement.distributions:
+        chosen = depth(planes, cells, first.vmax) if gap_depth is None else min(gap_depth, cells)
+        rows = kernel.joint_rows(first.vmax, chosen)
+        joint_totals = np.zeros((len(rows), LANES), np.int64)
     start = _position_sums(planes, cells)
     if not advance(measurement.transient + 1, measurement.steps, True, _segment_counts(planes, cells, nseg)):
         return None
@@ -297,7 +352,49 @@ def run_sums(
             m2,
         ]
     )
-    return sums[:, : len(lanes)], planes
+    joint = None
+    if chosen:
+        joint = _joint(rows, joint_totals, tail[:LANES], vehicles * measurement.steps, first.vmax, chosen)[
+            : len(lanes)
+        ]
+    return sums[:, : len(lanes)], planes, joint
+
+
+def depth(planes: np.ndarray, cells: int, vmax: int) -> int:
+    """The G that costs a word least by :data:`ROW_NS` and :data:`GAP_NS`, from its gaps now (at
+    the window's start): a jam wants few rows, free flow long gaps counted bit-sliced."""
+    lane, cell = np.nonzero(lane_bits(planes[0, :cells]))  # by lane, then cell
+    if not lane.size:
+        return 1
+    ahead = np.roll(cell, -1)
+    last = np.append(lane[1:] != lane[:-1], True)  # each lane's last vehicle: its leader wraps
+    firsts = cell[np.flatnonzero(np.append(True, lane[1:] != lane[:-1]))]
+    ahead[last] = firsts + cells
+    gaps = np.bincount(np.minimum(ahead - cell - 1, DEPTH + 1), minlength=DEPTH + 2)
+    longer = gaps[::-1].cumsum()[::-1]  # longer[g] = the gaps of g or more
+    best = min(
+        range(1, min(DEPTH, cells) + 1),
+        key=lambda g: ROW_NS * len(kernel.joint_rows(vmax, g)) + GAP_NS * longer[g] / cells,
+    )
+    return best
+
+
+def _joint(rows, counted, tail, vehicle_steps, vmax, depth) -> np.ndarray:
+    """int64[64, vmax + 1, K]: the joint of every lane, below G from the counts C(j, g) of
+    ``rows`` (kernel.joint_rows; C(j, g) = C(j, j) for g < j: a vehicle never outruns its gap),
+    from G on ``tail``'s (``tail`` itself, filled in below G)."""
+    # C(j, g); zero for j > vmax, and for j >= G, where any value that does not depend on g cancels
+    c = np.zeros((vmax + 2, max(depth, vmax) + 1, LANES), np.int64)
+    c[0, 0] = vehicle_steps
+    for (j, g), row in zip(rows, counted, strict=True):
+        c[j, g] = row
+    for j in range(1, min(vmax, depth - 1) + 1):
+        c[j, :j] = c[j, j]
+    g = slice(0, depth)
+    up = slice(1, depth + 1)
+    below = c[:-1, g] - c[1:, g] - c[:-1, up] + c[1:, up]  # [v, g, lane], g < G
+    tail[:, :, :depth] = np.moveaxis(below, 2, 0)  # in place: a word's tail may be 128 MB
+    return tail
 
 
 def unpack(planes: np.ndarray, cells: int, lane: int) -> tuple[np.ndarray, np.ndarray]:
@@ -315,18 +412,21 @@ def run_word(
     should_stop=None,
     on_chunk=None,
 ) -> list[Summary] | None:
-    """:func:`run_sums` as each lane's summary (lane r's at index r), through the scalar runs' Tally."""
-    done = run_sums(lanes, measurement, word_seed, should_stop, on_chunk)
+    """:func:`run_counts` as each lane's summary (lane r's at index r), through the scalar runs' Tally."""
+    done = run_counts(lanes, measurement, word_seed, should_stop, on_chunk)
     if done is None:
         return None
-    sums, _ = done
+    sums, _, joint = done
     measurement = measurement.for_ring(lanes[0].cells)
     out = []
     for r, params in enumerate(lanes):
         tally = Tally(
-            params.vmax, params.cells, params.vehicles, measurement.segments, False, distributions=False
-        )
+            params.vmax, params.cells, params.vehicles, measurement.segments, False,
+            distributions=measurement.distributions,
+        )  # fmt: skip
         tally.steps = measurement.steps
         tally.sums = [int(value) for value in sums[:, r]]
+        if joint is not None:
+            tally.joint_pre[:] = joint[r]
         out.append(tally.summary(measurement.time_gap))
     return out

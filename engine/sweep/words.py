@@ -2,12 +2,12 @@
 
 :func:`pack` takes a sweep's tasks in their fixed order and puts every run the ensemble kernel
 takes (:func:`engine.ensemble.words.refusal`: the VDR-TCA family and the zoo's rules it has,
-constant noise, no distributions; here also no road and no local tiles) into words of up to 64
-runs of one ring, vmax and kernel rule, in that order; the others stay runs of the scalar
-kernel. Each run keeps its own seed, which places its vehicles exactly as its scalar run does;
-word w's noise comes from ``SeedSequence(root_seed, spawn_key=(WORD_KEY, w))``
-(:func:`word_seed`), so a word's runs, and each lane alone, are reproducible from the sweep's
-root seed.
+constant noise, the fast stream, time gaps paired before the move; here also no road and no
+local tiles) into words of up to 64 runs of one ring, vmax, measurement and kernel rule, in that
+order; the others stay runs of the scalar kernel. Each run keeps its own seed, which places its
+vehicles exactly as its scalar run does; word w's noise comes from
+``SeedSequence(root_seed, spawn_key=(WORD_KEY, w))`` (:func:`word_seed`), so a word's runs, and
+each lane alone, are reproducible from the sweep's root seed.
 
 :func:`plan` is where a sweep's kernel choice is made: ``scalar`` packs nothing, ``ensemble``
 every run that fits, ``auto`` the words that also pay (:func:`pays`, a cost model measured on
@@ -68,8 +68,12 @@ def fits(task: PointTask) -> bool:
 #: on the 2-core AMD EPYC of docs/performance.md): a scalar run costs about
 #: RUN_NS + VEHICLE_NS max(N, 1), a word about CELL_NS (K + vmax), CELL_NS being the cost of a
 #: cell-word when some lane's noise needs random words and when none does (p' in {0, 1}).
-RUN_NS, VEHICLE_NS = 250.0, 1.3
+#: Measured with distributions (``--crossover --distributions``), a scalar run's vehicle costs
+#: VEHICLE_NS_JOINT, and a word's joint counts add JOINT_CELL_NS a cell-word and JOINT_GAP_NS a
+#: gap counted one by one (about N (1 - k) a lane: the vehicles with a free cell ahead).
+RUN_NS, VEHICLE_NS, VEHICLE_NS_JOINT = 250.0, 1.3, 1.5
 CELL_NS = {"random": 25.0, "none": 17.0}
+JOINT_CELL_NS, JOINT_GAP_NS = 10.0, 5.5
 
 
 def _noise(params) -> tuple[float, ...]:
@@ -81,9 +85,16 @@ def _noise(params) -> tuple[float, ...]:
 def pays(word: WordTask) -> bool:
     """Whether ``word`` costs less on the ensemble kernel than its runs on the scalar one."""
     first = word.tasks[0].params
+    joint = word.tasks[0].measurement.distributions
     random = any(0.0 < p < 1.0 for t in word.tasks for p in _noise(t.params))
-    ensemble = CELL_NS["random" if random else "none"] * (first.cells + first.vmax)
-    scalar = sum(RUN_NS + VEHICLE_NS * max(t.params.vehicles, 1) for t in word.tasks)
+    cells = first.cells + first.vmax
+    ensemble = CELL_NS["random" if random else "none"] * cells
+    vehicle = VEHICLE_NS
+    if joint:
+        gaps = sum(t.params.vehicles * (1 - t.params.vehicles / first.cells) for t in word.tasks)
+        ensemble += JOINT_CELL_NS * cells + JOINT_GAP_NS * gaps
+        vehicle = VEHICLE_NS_JOINT
+    scalar = sum(RUN_NS + vehicle * max(t.params.vehicles, 1) for t in word.tasks)
     return ensemble < scalar
 
 
