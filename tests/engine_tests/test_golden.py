@@ -32,12 +32,15 @@ def test_outputs_are_those_of_0_2_1(tmp_path, capsys, name, rng):
 
 
 #: The ensemble kernel's own (0.9.0): a sweep of the VDR-TCA's noisy case on two curves and two
-#: replicas, and one of a zoo model with a rule of its own (BJH), made when the kernel was first
+#: replicas, its histograms (the joint counts), and a sweep of a zoo model with a rule of its own
+#: (BJH), made when the kernel was first
 #: released. Its numbers are its own (its noise words), so they are pinned separately; a change
 #: of one byte changes a result.
 ENSEMBLE = {
     "sweep-ensemble": "sweep --kernel ensemble --cells 200 --densities 0.05:0.95:10 --family p=0.1,0.9 --replicas 2"
     " --p0 0.5 --seed 12 --transient 100 --steps 400 --no-distributions",
+    "hist-ensemble": "histograms --kernel ensemble --cells 200 --densities 0.1:0.7:4 --p0 0.5 --p 0.1 --seed 13"
+    " --transient 100 --steps 300",
     "sweep-ensemble-bjh": "sweep --kernel ensemble --model bjh --cells 200 --densities 0.05:0.95:10 --replicas 2"
     " --seed 14 --transient 100 --steps 400 --no-distributions",
 }

@@ -333,3 +333,25 @@ def test_vdr_tca_sweep_model_kernel_ensemble_writes_the_scalar_zoo_numbers_witho
     assert json.loads((tmp_path / "e.json").read_text())["ensemble_runs"] == 21
     assert main([*args, "--model", "cochinos", "--kernel", "ensemble", "--out", str(tmp_path / "t.csv")]) == 0
     assert json.loads((tmp_path / "t.json").read_text())["ensemble_runs"] == 0
+
+
+def test_the_distributions_of_a_zoo_rule_of_its_own_stay_on_the_scalar_kernel():
+    """The ensemble's joint counts are checked against the scalar Tally for the VDR-TCA's rule
+    (and its zoo cases) only: a BJH sweep measured with distributions runs on the scalar kernel
+    under ``ensemble`` (the same numbers as ``scalar``), an STCA one in words."""
+    from dataclasses import replace as _replace
+
+    from engine.measure.measurement import Measurement as _M
+    from engine.models import registry
+    from engine.sweep import words as sweep_words
+    from engine.sweep.runner import run_sweep
+    from engine.sweep.spec import SweepSpec
+
+    for model_id, in_words in (("bjh", False), ("stca", True)):
+        base = registry.get(model_id).create(100, vehicles=0, seed=3)
+        spec = SweepSpec(base, (10, 30, 60), _M(20, 40), kernel="ensemble")
+        packed, rest = sweep_words.plan(spec)
+        assert (bool(packed), len(rest)) == ((True, 0) if in_words else (False, 3)), model_id
+        if not in_words:
+            a, b = run_sweep(spec, threads=1), run_sweep(_replace(spec, kernel="scalar"), threads=1)
+            assert a.space_gap_counts.tobytes() == b.space_gap_counts.tobytes()
