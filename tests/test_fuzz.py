@@ -617,9 +617,8 @@ def _with_bomb(data: bytes) -> bytes:
     return _BASE["bomb"]
 
 
-@_profile(300)
-@given(_sweep_bytes())
-def test_fuzz_saved_sweeps(data):
+def _loaded_sweep(data: bytes, suite: str):
+    """The saved sweep ``data`` re-opened, or None when it was refused in one line (counted)."""
     with tempfile.TemporaryDirectory(prefix="vdr-fuzz-") as d:
         path = Path(d) / "s.npz"
         path.write_bytes(data)
@@ -627,12 +626,21 @@ def test_fuzz_saved_sweeps(data):
             result = saved.load_sweep(path)
         except strict.FileFormatError as exc:
             assert "\n" not in str(exc) and str(exc).startswith(f"{path}: not a saved VDR-TCA sweep")
-            _count("saved sweeps", "refused")
-            return
+            _count(suite, "refused")
+            return None
         except Exception as exc:  # the defect this suite guards against
-            _count("saved sweeps", f"escaped {type(exc).__name__}")
+            _count(suite, f"escaped {type(exc).__name__}")
             raise
-    _count("saved sweeps", "accepted")
+    _count(suite, "accepted")
+    return result
+
+
+@_profile(300)
+@given(_sweep_bytes())
+def test_fuzz_saved_sweeps(data):
+    result = _loaded_sweep(data, "saved sweeps")
+    if result is None:
+        return
     c, p, r = len(result.spec.curves), len(result.spec.vehicles), result.spec.replicas
     assert result.completed.shape == result.seeds.shape == (c, p, r)
     assert all(a.shape == (c, p, r) and a.dtype == np.float64 for a in result.scalars.values())
@@ -646,19 +654,9 @@ def test_fuzz_saved_ensemble_sweeps(data):
     """Mutations of a saved sweep of the ensemble kernel, its word seeds and lanes among them: it
     re-opens whole (every lane -1 or in [0, 63], a word seed only with a lane) or is refused in
     one line."""
-    with tempfile.TemporaryDirectory(prefix="vdr-fuzz-") as d:
-        path = Path(d) / "s.npz"
-        path.write_bytes(data)
-        try:
-            result = saved.load_sweep(path)
-        except strict.FileFormatError as exc:
-            assert "\n" not in str(exc) and str(exc).startswith(f"{path}: not a saved VDR-TCA sweep")
-            _count("saved ensemble sweeps", "refused")
-            return
-        except Exception as exc:  # the defect this suite guards against
-            _count("saved ensemble sweeps", f"escaped {type(exc).__name__}")
-            raise
-    _count("saved ensemble sweeps", "accepted")
+    result = _loaded_sweep(data, "saved ensemble sweeps")
+    if result is None:
+        return
     assert result.lanes.shape == result.word_seeds.shape == result.completed.shape
     assert ((result.lanes >= -1) & (result.lanes < 64)).all()
     assert not ((result.lanes == -1) & (result.word_seeds != 0)).any()
