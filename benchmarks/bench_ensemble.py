@@ -15,7 +15,8 @@ Run:  .venv/bin/python benchmarks/bench_ensemble.py [--quick]
 3. A sweep: the paper's normal case over 100 densities (K = 1000, T0 = 1000, T = 2000 in quick
    mode, else the paper's 10^4) with 1 and with 64 replicas per point, on both kernels and on
    ``auto``, 2 threads.
-4. ``--crossover``: where a word pays, the table behind ``auto``'s cost model
+4. Memory: the peak of a word's allocations (tracemalloc) on a ring of 10^6 cells, 64 lanes.
+5. ``--crossover``: where a word pays, the table behind ``auto``'s cost model
    (engine.sweep.words.pays): a word of 64 runs against the same runs on the scalar kernel, over
    K, k and the noise, in ns per step, beside what the model predicts.
 """
@@ -166,6 +167,19 @@ def crossover(repeats, distributions=False):
                 )
 
 
+def memory() -> None:
+    import tracemalloc
+
+    lanes = [ModelParameters.create(1_000_000, density=DENSITY, vmax=VMAX, p0=0.5, p=0.01, seed=r) for r in range(64)]
+    tracemalloc.start()
+    words.run_sums(lanes, Measurement(5, 20, distributions=False), 1)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    planes = (VMAX + 1) * (1_000_000 + VMAX) * 8
+    print(f"memory: a word of 64 rings of 10^6 cells, vmax = {VMAX}: its allocations peak at {peak / 1e6:.1f} MB "
+          f"(its planes {planes / 1e6:.1f} MB)")  # fmt: skip
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer steps and repeats (about a minute)")
@@ -201,6 +215,7 @@ def main(argv=None):
     print(
         f"  64 replicas on the ensemble kernel / 1 replica on the scalar: {times[(64, 'ensemble')] / times[(1, 'scalar')]:.2f}x"
     )
+    memory()
     crossover(repeats)
     crossover(repeats, distributions=True)
 

@@ -149,6 +149,30 @@ def _count(counts, q, j, word):
         j += 1
 
 
+@njit(nogil=True, cache=True)
+def lane_sums(occ, seg_len, positions, segments, pairs):
+    """Per lane r, from the occupied cells ``occ`` (plane 0, with the mirror of cell 0 at its end):
+    ``positions[r]`` the sum of its vehicles' cells, ``segments[s, r]`` its vehicles in the cells
+    s seg_len .. (s + 1) seg_len - 1, ``pairs[r]`` its pairs of adjacent vehicles (the zero gaps).
+    One pass over the set bits, no array per lane (a ring of 10**6 cells takes no more memory)."""
+    positions[:] = 0
+    segments[:, :] = 0
+    pairs[:] = 0
+    ncells = occ.shape[0] - 1
+    for c in range(ncells):
+        w = occ[c]
+        s = c // seg_len
+        while w:
+            r = _cttz(w)
+            positions[r] += c
+            segments[s, r] += 1
+            w &= w - _U1
+        w = occ[c] & occ[c + 1]
+        while w:
+            pairs[_cttz(w)] += 1
+            w &= w - _U1
+
+
 #: Cells of a block: the noise, R1-R3 and the move run block by block, each pass over a block
 #: a loop LLVM vectorises, and the state is updated in place a block behind.
 BLOCK = 256

@@ -190,14 +190,12 @@ def lane_bits(plane: np.ndarray) -> np.ndarray:
     return ((plane[None, :] >> np.arange(LANES, dtype=np.uint64)[:, None]) & np.uint64(1)).astype(bool)
 
 
-def _position_sums(planes: np.ndarray, cells: int) -> np.ndarray:
-    """S of every lane: the sum of its vehicles' cells."""
-    return lane_bits(planes[0, :cells]) @ np.arange(cells, dtype=np.int64)
-
-
-def _segment_counts(planes: np.ndarray, cells: int, nseg: int) -> np.ndarray:
-    occupied = lane_bits(planes[0, :cells])
-    return np.ascontiguousarray(occupied.reshape(LANES, nseg, cells // nseg).sum(axis=2).T, dtype=np.int64)
+def _lane_sums(planes: np.ndarray, cells: int, nseg: int):
+    """Each lane's sum of positions, vehicles per M2 segment (int64[nseg, 64]) and zero gaps now."""
+    positions, pairs = np.zeros(LANES, np.int64), np.zeros(LANES, np.int64)
+    segments = np.zeros((nseg, LANES), np.int64)
+    kernel.lane_sums(planes[0, : cells + 1], cells // nseg, positions, segments, pairs)
+    return positions, segments, pairs
 
 
 def _counted(counts: np.ndarray) -> np.ndarray:
@@ -339,14 +337,13 @@ def run_counts(
         chosen = depth(planes, cells, first.vmax) if gap_depth is None else min(gap_depth, cells)
         rows = kernel.joint_rows(first.vmax, chosen)
         joint_totals = np.zeros((len(rows), LANES), np.int64)
-    start = _position_sums(planes, cells)
-    if not advance(measurement.transient + 1, measurement.steps, True, _segment_counts(planes, cells, nseg)):
+    start, segments, _ = _lane_sums(planes, cells, nseg)
+    if not advance(measurement.transient + 1, measurement.steps, True, segments):
         return None
-    occupied = lane_bits(planes[0, : cells + 1])
-    last_zeros = (occupied[:, :-1] & occupied[:, 1:]).sum(axis=1)  # M1 of the last step
+    end, _, last_zeros = _lane_sums(planes, cells, nseg)  # (the zero gaps: M1 of the last step)
     sums = np.stack(
         [
-            _position_sums(planes, cells) - start + cells * crossings0,
+            end - start + cells * crossings0,
             totals[kernel.COUNT_STOPPED],
             totals[kernel.COUNT_ZERO_GAP] + last_zeros,
             m2,
