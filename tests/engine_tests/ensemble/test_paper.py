@@ -7,6 +7,7 @@ and its drop between the starts, the backward wave speed of the paper's case).""
 
 import math
 
+import numpy as np
 import pytest
 
 from engine.measure.measurement import Measurement
@@ -68,3 +69,22 @@ def test_the_noisy_conclusions_agree_within_the_statistics(both):
     drop = e["capacity", 0]["q"] - e["capacity", 1]["q"]  # the capacity drop of the paper: about 0.2
     assert drop > 0.15 and drop == pytest.approx(s["capacity", 0]["q"] - s["capacity", 1]["q"], abs=0.02)
     assert e["hysteresis", None]["drop"] == pytest.approx(s["hysteresis", None]["drop"], abs=0.02)
+
+
+def test_the_median_time_gap_at_the_capacity_drop_on_the_ensemble_kernel():
+    """The paper's 1.2 s (tests/engine_tests/test_paper.py's check of the scalar kernel) from the
+    ensemble's joint counts: every run of the sweep in one word, its distributions measured."""
+    from engine.measure import analysis
+    from engine.sweep import words
+
+    base = ModelParameters.create(300, vehicles=0, p0=0.5, p=0.01, seed=7)
+    spec = SweepSpec(base, tuple(range(30, 51, 2)), Measurement(500, 50_000), kernel="ensemble")
+    packed, rest = words.plan(spec)
+    assert len(packed) == 1 and not rest
+    res = run_sweep(spec, threads=1)
+    k, q, med = res.densities, res.mean("flow")[0], res.mean("time_gap_median")[0]
+    kc, _ = analysis.capacity(k, q)
+    assert 0.12 < kc < 0.16
+    # "Somewhat above" the CA-184 optimum of 1 s: 1.2 s (time gaps take values g / v, steps of 0.2 s at v = 5).
+    assert med[k == kc][0] == pytest.approx(1.2, abs=0.1)
+    assert np.nanmin(med) > 1.0
