@@ -83,6 +83,9 @@ def test_a_point_of_an_ensemble_sweep_opens_live_as_its_lane_bit_for_bit(qtbot, 
         pass
     result = window.views[Kind.FUNDAMENTAL].result
     assert "ensemble kernel" in window.views[Kind.FUNDAMENTAL].title.text()
+    runs, in_words = result.completed.size, int((result.lanes >= 0).sum())
+    assert in_words == runs  # (every run of this sweep fits a word) and the dock says so
+    assert window.sweep_dock.status.text().startswith(f"done: {runs} runs ({runs} on the ensemble kernel) in ")
     for curve, point in ((0, 4), (1, 13)):
         lane = result.lane(curve, point, 0)
         seed, r, (x_lane, v_lane) = lane_after(spec, curve, point, 37)
@@ -125,6 +128,7 @@ def test_a_point_of_a_scalar_sweep_opens_with_its_own_seed_and_no_lane(qtbot, wi
     assert window.runs.start(spec, Kind.FUNDAMENTAL, "sc")
     with qtbot.waitSignal(window.sweep_controller.finished, timeout=120_000):
         pass
+    assert window.sweep_dock.status.text().startswith(f"done: {len(spec.tasks())} runs in ")  # (no word)
     t, x, _ = open_and_step(qtbot, window, Kind.FUNDAMENTAL, 0, 1, 10)
     assert window.controller.buffer.lane is None and "lane" not in window.status_model.toolTip()
     sim = Simulation(window.controller.params)

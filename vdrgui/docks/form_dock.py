@@ -298,17 +298,18 @@ class FormDock(Dock):
         """The bar at ``percent`` (whole per cent), never back from what it shows in this run."""
         self.progress.setValue(max(self.progress.value(), 10 * percent))
 
-    def show_finished(self, kept: int, total: int):
+    def show_finished(self, kept: int, total: int, in_words: int = 0):
         """The run has reported: complete (in the seconds since Start, as the progress counted
         them), or cancelled with ``kept`` of ``total`` runs (the bar stays at the work done; the
-        text says how many runs were kept whole)."""
+        text says how many runs were kept whole); ``in_words`` of them ran on the ensemble kernel."""
         elapsed = self.elapsed()
         self.running(False)
         if self._opening:  # cancelled before its backend opened: it never ran anywhere
             self._where, self._opening = "", False
         if kept == total:
             self.progress.setValue(1000)
-            self._status(f"done: {total} runs in {elapsed:.1f} s")
+            words = f" ({in_words} on the ensemble kernel)" if in_words else ""
+            self._status(f"done: {total} runs{words} in {elapsed:.1f} s")
         else:
             self._set_bar(int(100 * kept / total) if total else 0)
             work = self.progress.value() // 10

@@ -111,9 +111,9 @@ class PhaseDock(FormDock):
         else:
             self.start_requested.emit(built)
 
-    def show_finished(self, kept: int, total: int, cells: tuple[int, int] | None = None):
+    def show_finished(self, kept: int, total: int, in_words: int = 0, cells: tuple[int, int] | None = None):
         """As the Sweep dock, and how many of the cells are done (``cells``: done, all)."""
-        super().show_finished(kept, total)
+        super().show_finished(kept, total, in_words)
         if cells is not None:
             self.status.setText(f"{self.status.text()}; {cells[0]} of {cells[1]} cells")
 

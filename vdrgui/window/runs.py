@@ -164,11 +164,12 @@ class RunRouter:
         for view in self.window.views.values():
             view.note_other_run(kind, name, r.spec.measurement.distributions)
         kept, total = int(r.completed.sum()), r.completed.size
+        in_words = int((r.lanes[r.completed] >= 0).sum())  # the runs the ensemble kernel ran
         if ROUTES[kind].maps:
             maps = self.view(kind).maps
-            self.dock(kind).show_finished(kept, total, (int(maps.done.sum()), maps.done.size))
+            self.dock(kind).show_finished(kept, total, in_words, (int(maps.done.sum()), maps.done.size))
         else:
-            self.dock(kind).show_finished(kept, total)
+            self.dock(kind).show_finished(kept, total, in_words)
 
     def _failed(self, message: str):
         self.dock(self.controller.kind).running(False, f"failed: {message.splitlines()[0]}")
