@@ -25,6 +25,7 @@ The rooms, one concern each (each room's ``__init__`` lists its modules)::
     simulation    Simulation: a lattice in time, chunked stepping, history, rewind
     runs          run(): a transient, then a measured window, cancellable
     ensemble/     64 runs in the bits of one machine word: the bit-sliced kernel, its twin, a word of runs
+    oracle/       exact answers for tiny rings: a model's Markov chain enumerated from its twin's rules
     sweep/        many runs: density sweeps (spec, result, runner, progress) and phase diagrams
     experiments   the paper's figures and the zoo's, as named tables
     compute/      where runs happen: threads, Dask, the app's worker process, batch clusters

@@ -76,7 +76,10 @@ def step(
     for i in range(n):
         p_prime = p_by_speed[v[i]]  # R1
         speed = min(v[i] + 1, gaps[i], vmax)  # R2
-        xi = word_uniform(key, t, x[i], lane) if rng == "word" else STREAMS[rng](key, t, i)
+        if callable(rng):  # a stream of one's own (engine.oracle: symbolic uniforms)
+            xi = rng(key, t, i)
+        else:
+            xi = word_uniform(key, t, x[i], lane) if rng == "word" else STREAMS[rng](key, t, i)
         if xi < p_prime:  # R3
             speed = max(0, speed - 1)
         new_v.append(speed)

@@ -42,7 +42,7 @@ def gaps(x, cells, length):
 def step(rule, x, v, aux, cells, length, vmax, prm, key, t, rng="fast"):
     """One step of ``rule`` (engine.models: Model.rule) from state t to t + 1."""
     n = len(x)
-    uniform = STREAMS[rng]
+    uniform = rng if callable(rng) else STREAMS[rng]  # (a callable: a stream of one's own, engine.oracle)
 
     def xi(i, d=0):
         return uniform(key, t, d * n + i)

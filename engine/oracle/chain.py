@@ -1,0 +1,266 @@
+"""The exact Markov chain of a model on a tiny ring, enumerated from its rules.
+
+A step of a model is its pure-Python twin's (engine.kernels.vdr_naive.step for the VDR-TCA,
+engine.kernels.zoo_naive.step for the zoo), run on *symbolic* uniforms: each draw is a uniform
+on [lo, hi), and every comparison with a probability (``xi < p``) or every ``int(xi * n)`` that
+the interval does not decide splits it, one branch per outcome. Running the step once per
+branch, depth first, gives every outcome of the step with its exact probability (the product of
+its draws' interval lengths): the rules are read as written, nothing is re-implemented here.
+
+From the start state (the model's own placement, engine.simulation.initial_state) the reachable
+states are enumerated (a state: the speeds, the per-vehicle state of the rules that have one,
+and the gaps, in ring order from the vehicle at the lowest cell; the ring's translations are one
+state), and the stationary distribution pi of the lazy chain (P + I) / 2 (the same pi; it has no
+period) by power iteration to a tolerance. The exact observables are then expectations under
+pi: the flow (the distance travelled per step, over K), the mean speed, the stopped fraction
+and the speed distribution, as a long run of the kernel measures them.
+
+Must not import Qt, pyqtgraph or vdrgui.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from engine.kernels import vdr_naive, zoo_naive
+from engine.models import ModelParameters, registry
+from engine.simulation import initial_state
+
+#: States a chain may have, and steps of the twin its enumeration may run: beyond either it is
+#: refused (a tiny ring's chain has some thousands of states and takes seconds).
+MAX_STATES = 20_000
+MAX_WALKS = 2_000_000
+
+
+class _Draw:
+    """A uniform on [lo, hi): its comparisons are decided by the enumeration."""
+
+    __slots__ = ("lo", "hi", "walk")
+
+    def __init__(self, walk):
+        self.lo, self.hi, self.walk = 0.0, 1.0, walk
+
+    def __lt__(self, p):
+        return self.walk.below(self, float(p))
+
+    def __le__(self, p):  # (a uniform equals p with probability 0)
+        return self.walk.below(self, float(p))
+
+    def __gt__(self, p):
+        return not self.walk.below(self, float(p))
+
+    def __ge__(self, p):
+        return not self.walk.below(self, float(p))
+
+    def __mul__(self, n):
+        return _Scaled(self, n)
+
+    __rmul__ = __mul__
+
+
+class _Scaled:
+    __slots__ = ("draw", "n")
+
+    def __init__(self, draw, n):
+        self.draw, self.n = draw, n
+
+    def __int__(self):
+        return self.draw.walk.floor_of(self.draw, self.n)
+
+
+class _Walk:
+    """One path through a step's decisions: those of ``prefix`` first, then the first choice of
+    every new one (its other choices become the prefixes still to walk)."""
+
+    def __init__(self, prefix):
+        self.prefix, self.made, self.todo, self.draws = prefix, [], [], {}
+
+    def draw(self, key, t, counter):
+        """The stream's uniform number ``counter`` (one symbolic draw per counter, as a stream)."""
+        d = self.draws.get(counter)
+        if d is None:
+            d = self.draws[counter] = _Draw(self)
+        return d
+
+    def _choose(self, n):
+        k = len(self.made)
+        if k < len(self.prefix):
+            choice = self.prefix[k]
+        else:
+            choice = 0
+            self.todo.extend([*self.made, c] for c in range(1, n))
+        self.made.append(choice)
+        return choice
+
+    def below(self, d, p):
+        if p <= d.lo:
+            return False
+        if p >= d.hi:
+            return True
+        if self._choose(2) == 0:
+            d.hi = p
+            return True
+        d.lo = p
+        return False
+
+    def floor_of(self, d, n):
+        ks = list(range(math.floor(d.lo * n), math.ceil(d.hi * n)))
+        if len(ks) > 1:
+            k = ks[self._choose(len(ks))]
+            d.lo, d.hi = max(d.lo, k / n), min(d.hi, (k + 1) / n)
+            return k
+        return ks[0]
+
+    def probability(self):
+        return math.prod(d.hi - d.lo for d in self.draws.values())
+
+
+def outcomes(step, limit: int = MAX_WALKS):
+    """Every outcome of ``step(draw)`` (``draw(key, t, counter)``: a stream) with its probability,
+    as a dict outcome -> probability (outcomes must be hashable); ValueError after ``limit`` walks."""
+    out: dict = {}
+    todo = [[]]
+    walks = 0
+    while todo:
+        walks += 1
+        if walks > limit:
+            raise ValueError(f"over {limit:,} outcomes to enumerate: the oracle takes tiny rings")
+        walk = _Walk(todo.pop())
+        result = step(walk.draw)
+        todo.extend(walk.todo)
+        out[result] = out.get(result, 0.0) + walk.probability()
+    return out
+
+
+@dataclass(frozen=True)
+class Exact:
+    """The exact stationary observables of a tiny ring (per step, as the kernel's window means)."""
+
+    states: int
+    flow: float
+    speed: float
+    stopped_fraction: float
+    speed_distribution: tuple  # P(v) for v = 0 .. vmax, over vehicles
+
+
+def _canonical(x, v, aux, cells, length=1, where=False):
+    """The state as (speed, aux, gap) of each vehicle, in ring order from the lowest cell (and
+    that cell, ``where``: for the rules that read where the ring starts)."""
+    n = len(x)
+    if n == 0:
+        return ()
+    if where:
+        return (min(x), *_canonical(x, v, aux, cells, length))
+    order = sorted(range(n), key=lambda i: x[i])
+    xs = [x[i] for i in order]
+    return tuple(
+        (v[i], aux[i], (xs[(j + 1) % n] - xs[j] - length) % cells if n > 1 else cells - length)
+        for j, i in enumerate(order)
+    )
+
+
+def _positions(state, length=1, where=False):
+    """Cells of the vehicles of a canonical state, the first at cell 0 (or at its cell)."""
+    x, c = [], 0
+    if where and state:
+        c, state = state[0], state[1:]
+    for _, _, gap in state:
+        x.append(c)
+        c += gap + length
+    return x
+
+
+def _stepper(params, budget):
+    """(state) -> {(next state, distance travelled): probability}, from the model's twin;
+    ``budget[0]``: the walks left to the whole enumeration."""
+    cells = params.cells
+    if isinstance(params, ModelParameters):
+        pv = list(params.p_by_speed)
+
+        def step(state):
+            x, v = _positions(state), [s[0] for s in state]
+
+            def one(draw):
+                budget[0] -= 1
+                nx, nv, _ = vdr_naive.step(x, v, cells, params.vmax, pv, 0, 1, draw)
+                return _canonical(nx, nv, [0] * len(nx), cells), sum(nv)
+
+            return outcomes(one, budget[0])
+
+        return step
+    model = registry.of(params)
+    prm, length = dict(params.values), params.length
+    where = model.rule in zoo_naive.SEQUENTIAL  # (their order starts from a cell of the ring)
+
+    def step(state):
+        x = [c % cells for c in _positions(state, length, where)]
+        body = state[1:] if where else state
+        v, aux = [s[0] for s in body], [s[1] for s in body]
+
+        def one(draw):
+            budget[0] -= 1
+            nx, nv, naux, _, dist = zoo_naive.step(
+                model.rule, x, v, aux, cells, length, params.vmax, prm, 0, 1, draw
+            )
+            return _canonical(nx, nv, naux, cells, length, where), sum(dist)
+
+        return outcomes(one, budget[0])
+
+    return step
+
+
+def exact(params, tolerance: float = 1e-12, max_iterations: int = 1_000_000) -> Exact:
+    """The exact stationary observables of ``params`` (a tiny ring: its Markov chain from the
+    model's own start, engine.simulation.initial_state)."""
+    x, v = (a.tolist() for a in initial_state(params))
+    model = registry.of(params)
+    where = model.rule in zoo_naive.SEQUENTIAL
+    start = _canonical(x, v, [0] * len(x), params.cells, getattr(params, "length", 1), where)
+    step = _stepper(params, [MAX_WALKS])
+    index = {start: 0}
+    states = [start]
+    rows, cols, probs, moved = [], [], [], []
+    i = 0
+    while i < len(states):
+        for (nxt, dist), p in step(states[i]).items():
+            j = index.get(nxt)
+            if j is None:
+                if len(states) >= MAX_STATES:
+                    raise ValueError(f"over {MAX_STATES} states: the oracle takes tiny rings")
+                j = index[nxt] = len(states)
+                states.append(nxt)
+            rows.append(i)
+            cols.append(j)
+            probs.append(p)
+            moved.append(p * dist)
+        i += 1
+    n = len(states)
+    rows, cols, probs = np.asarray(rows), np.asarray(cols), np.asarray(probs)
+    travelled = np.bincount(rows, weights=np.asarray(moved), minlength=n)  # E[distance | state]
+    pi = np.zeros(n)
+    pi[0] = 1.0
+    for _ in range(max_iterations):
+        nxt = 0.5 * (pi + np.bincount(cols, weights=pi[rows] * probs, minlength=n))
+        if np.abs(nxt - pi).sum() < tolerance:
+            pi = nxt
+            break
+        pi = nxt
+    else:
+        raise RuntimeError(f"the chain of {n} states did not converge in {max_iterations} steps")
+    vmax = params.vmax
+    counts = np.zeros((n, vmax + 1))
+    for k, s in enumerate(states):
+        for speed, _, _ in s[1:] if where else s:
+            counts[k, speed] += 1
+    vehicles = counts[0].sum()
+    dist = pi @ counts / max(vehicles, 1)
+    return Exact(
+        states=n,
+        flow=float(pi @ travelled) / params.cells,
+        speed=float(dist @ np.arange(vmax + 1)),
+        stopped_fraction=float(dist[0]),
+        speed_distribution=tuple(float(d) for d in dist),
+    )
