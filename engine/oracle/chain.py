@@ -11,7 +11,8 @@ From the start state (the model's own placement, engine.simulation.initial_state
 states are enumerated (a state: the speeds, the per-vehicle state of the rules that have one,
 and the gaps, in ring order from the vehicle at the lowest cell; the ring's translations are one
 state), and the stationary distribution pi of the lazy chain (P + I) / 2 (the same pi; it has no
-period) by power iteration to a tolerance. The exact observables are then expectations under
+period): its matrix squared 64 times (2**64 steps) for up to DENSE_STATES states, else power
+iteration to a tolerance. The exact observables are then expectations under
 pi: the flow (the distance travelled per step, over K), the mean speed, the stopped fraction
 and the speed distribution, as a long run of the kernel measures them.
 
@@ -33,6 +34,9 @@ from engine.simulation import initial_state
 #: refused (a tiny ring's chain has some thousands of states and takes seconds).
 MAX_STATES = 20_000
 MAX_WALKS = 2_000_000
+#: Chains of at most this many states are solved by squaring their matrix (exact however slowly
+#: they mix); larger ones by power iteration.
+DENSE_STATES = 1500
 
 
 class _Draw:
@@ -212,7 +216,7 @@ def _stepper(params, budget):
     return step
 
 
-def exact(params, tolerance: float = 1e-12, max_iterations: int = 1_000_000) -> Exact:
+def exact(params, tolerance: float = 1e-12, max_iterations: int = 1_000_000, dense: bool = True) -> Exact:
     """The exact stationary observables of ``params`` (a tiny ring: its Markov chain from the
     model's own start, engine.simulation.initial_state)."""
     x, v = (a.tolist() for a in initial_state(params))
@@ -242,6 +246,14 @@ def exact(params, tolerance: float = 1e-12, max_iterations: int = 1_000_000) -> 
     travelled = np.bincount(rows, weights=np.asarray(moved), minlength=n)  # E[distance | state]
     pi = np.zeros(n)
     pi[0] = 1.0
+    if dense and n <= DENSE_STATES:  # (P + I) / 2 squared 64 times: 2**64 steps, however slowly it mixes
+        lazy = np.eye(n) * 0.5
+        np.add.at(lazy, (rows, cols), 0.5 * probs)
+        for _ in range(64):
+            lazy = lazy @ lazy
+            lazy /= lazy.sum(axis=1, keepdims=True)  # (its rows' rounding would compound 2**64 times)
+        pi = lazy[0] / lazy[0].sum()
+        max_iterations = 0
     for _ in range(max_iterations):
         nxt = 0.5 * (pi + np.bincount(cols, weights=pi[rows] * probs, minlength=n))
         if np.abs(nxt - pi).sum() < tolerance:
@@ -249,7 +261,8 @@ def exact(params, tolerance: float = 1e-12, max_iterations: int = 1_000_000) -> 
             break
         pi = nxt
     else:
-        raise RuntimeError(f"the chain of {n} states did not converge in {max_iterations} steps")
+        if max_iterations:
+            raise RuntimeError(f"the chain of {n} states did not converge in {max_iterations} steps")
     vmax = params.vmax
     counts = np.zeros((n, vmax + 1))
     for k, s in enumerate(states):

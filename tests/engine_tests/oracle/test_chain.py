@@ -1,8 +1,6 @@
 """The exact oracle (engine.oracle.chain): the enumeration itself against closed forms, then every
 model of one or several cells on a tiny ring against its kernel's long runs, within 4 standard
-errors (8 replicas of 10^5 steps; their spread gives the error). Not yet: Helbing-Schreckenberg
-(its chain on a ring that holds three of its 2-cell vehicles does not converge by power
-iteration in 10^6 steps: a direct solve is next)."""
+errors (8 replicas of 10^5 steps; their spread gives the error)."""
 
 import math
 
@@ -57,6 +55,7 @@ CASES = [
     ("tasep", 9, 3, {"p": 0.25}),
     ("er", 9, 3, {}),
     ("ve", 9, 3, {}),
+    ("hs", 14, 3, {"p": 0.1}),
     ("bl", 16, 2, {}),
     ("kkw", 32, 2, {}),
 ]
@@ -72,6 +71,17 @@ def test_each_models_kernel_agrees_with_its_exact_chain(model, cells, n, extra):
         got = np.array([getattr(r.summary, name) for r in runs])
         se = got.std(ddof=1) / math.sqrt(len(got))
         assert abs(got.mean() - value) <= 4 * se + 1e-12, (name, got.mean(), value, se)
+
+
+def test_a_slowly_mixing_chain_is_solved_exactly():
+    """Helbing-Schreckenberg at its default p = 0.001 mixes too slowly for power iteration; its
+    matrix squared is exact: the same answer as power iteration where both converge."""
+    slow = chain.exact(MODELS["hs"].create(14, vehicles=3, seed=3))
+    assert math.isclose(sum(slow.speed_distribution), 1.0, abs_tol=1e-9)
+    params = MODELS["vdr-tca"].create(8, vehicles=3, seed=3, vmax=3, p0=0.5, p=0.2)
+    squared = chain.exact(params)
+    iterated = chain.exact(params, max_iterations=1_000_000, dense=False)
+    assert squared.flow == pytest.approx(iterated.flow, abs=1e-10)
 
 
 def test_a_ring_too_large_is_refused():
