@@ -1,6 +1,12 @@
-"""Helpers the backend tests share: two sweep results the same bit for bit, a free local port."""
+"""Helpers the backend tests share: two sweep results the same bit for bit, a free local port,
+a command stopped by Ctrl-C."""
 
+import os
+import signal
 import socket
+import subprocess
+import sys
+import time
 
 import numpy as np
 
@@ -21,3 +27,16 @@ def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+def assert_ctrl_c_is_one_line(args, cwd, after: float = 3.0) -> None:
+    """``vdr-tca ARGS`` (minutes of work) interrupted by SIGINT ``after`` s: exit 130, one line,
+    no traceback, nothing written in ``cwd``."""
+    script = os.path.join(os.path.dirname(sys.executable), "vdr-tca")
+    proc = subprocess.Popen([script, *args], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(after)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, (proc.returncode, err)
+    assert err.splitlines()[-1] == "vdr-tca: error: interrupted; no output written", err
+    assert "Traceback" not in err and list(cwd.iterdir()) == []

@@ -617,15 +617,16 @@ def _with_bomb(data: bytes) -> bytes:
     return _BASE["bomb"]
 
 
-def _loaded_sweep(data: bytes, suite: str):
-    """The saved sweep ``data`` re-opened, or None when it was refused in one line (counted)."""
+def _loaded(data: bytes, suite: str, load=None, refusal: str = "not a saved VDR-TCA sweep"):
+    """The saved file ``data`` re-opened by ``load`` (a saved sweep's loader by default), or None
+    when it was refused in one line beginning ``refusal`` (counted)."""
     with tempfile.TemporaryDirectory(prefix="vdr-fuzz-") as d:
         path = Path(d) / "s.npz"
         path.write_bytes(data)
         try:
-            result = saved.load_sweep(path)
+            result = (load or saved.load_sweep)(path)
         except strict.FileFormatError as exc:
-            assert "\n" not in str(exc) and str(exc).startswith(f"{path}: not a saved VDR-TCA sweep")
+            assert "\n" not in str(exc) and str(exc).startswith(f"{path}: {refusal}"), exc
             _count(suite, "refused")
             return None
         except Exception as exc:  # the defect this suite guards against
@@ -638,7 +639,7 @@ def _loaded_sweep(data: bytes, suite: str):
 @_profile(300)
 @given(_sweep_bytes())
 def test_fuzz_saved_sweeps(data):
-    result = _loaded_sweep(data, "saved sweeps")
+    result = _loaded(data, "saved sweeps")
     if result is None:
         return
     c, p, r = len(result.spec.curves), len(result.spec.vehicles), result.spec.replicas
@@ -654,7 +655,7 @@ def test_fuzz_saved_ensemble_sweeps(data):
     """Mutations of a saved sweep of the ensemble kernel, its word seeds and lanes among them: it
     re-opens whole (every lane -1 or in [0, 63], a word seed only with a lane) or is refused in
     one line."""
-    result = _loaded_sweep(data, "saved ensemble sweeps")
+    result = _loaded(data, "saved ensemble sweeps")
     if result is None:
         return
     assert result.lanes.shape == result.word_seeds.shape == result.completed.shape
@@ -672,19 +673,10 @@ def test_fuzz_saved_ensemble_phase_diagrams(data):
     phase, the lanes): it re-opens whole or is refused in one line."""
     from engine.files.phase import phase_csv
 
-    with tempfile.TemporaryDirectory(prefix="vdr-fuzz-") as d:
-        path = Path(d) / "s.npz"
-        path.write_bytes(data)
-        try:
-            spec, maps = load_phase(path)
-        except strict.FileFormatError as exc:
-            assert "\n" not in str(exc) and str(exc).startswith(f"{path}: "), exc
-            _count("saved ensemble phase diagrams", "refused")
-            return
-        except Exception as exc:  # the defect this suite guards against
-            _count("saved ensemble phase diagrams", f"escaped {type(exc).__name__}")
-            raise
-    _count("saved ensemble phase diagrams", "accepted")
+    loaded = _loaded(data, "saved ensemble phase diagrams", load_phase, "")
+    if loaded is None:
+        return
+    spec, maps = loaded
     assert spec.kernel == maps.result.spec.kernel
     phase_csv(spec, maps)
     tables.sweep_csv(maps.result)
@@ -697,19 +689,10 @@ def test_fuzz_saved_phase_diagrams(data):
     from engine.files.phase import phase_csv
     from engine.sweep.phase import PhaseMaps
 
-    with tempfile.TemporaryDirectory(prefix="vdr-fuzz-") as d:
-        path = Path(d) / "s.npz"
-        path.write_bytes(data)
-        try:
-            spec, maps = load_phase(path)
-        except strict.FileFormatError as exc:
-            assert "\n" not in str(exc) and str(exc).startswith(f"{path}: "), exc
-            _count("saved phase diagrams", "refused")
-            return
-        except Exception as exc:  # the defect this suite guards against
-            _count("saved phase diagrams", f"escaped {type(exc).__name__}")
-            raise
-    _count("saved phase diagrams", "accepted")
+    loaded = _loaded(data, "saved phase diagrams", load_phase, "")
+    if loaded is None:
+        return
+    spec, maps = loaded
     assert isinstance(maps, PhaseMaps) and spec.road is not None
     phase_csv(spec, maps)  # what the app and phase-figure do with it next
 

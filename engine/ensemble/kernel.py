@@ -114,28 +114,24 @@ RULE_VE = RULES["ve"].code
 RULE_TOCA = RULES["toca"].code
 
 
-@intrinsic
-def _cttz(typingctx, x):
-    """Trailing zeros of a uint64 (x != 0)."""
-    if not isinstance(x, types.Integer):
-        return None
+def _trailing_zeros(zero_undefined: bool, doc: str):
+    """The intrinsic of LLVM's cttz on a uint64 (``zero_undefined``: the caller never passes 0)."""
 
-    def codegen(context, builder, signature, args):
-        return builder.cttz(args[0], context.get_constant(types.boolean, True))
+    def typer(typingctx, x):
+        if not isinstance(x, types.Integer):
+            return None
 
-    return x(x), codegen
+        def codegen(context, builder, signature, args):
+            return builder.cttz(args[0], context.get_constant(types.boolean, zero_undefined))
+
+        return x(x), codegen
+
+    typer.__doc__ = doc
+    return intrinsic(typer)
 
 
-@intrinsic
-def _cttz64(typingctx, x):
-    """Trailing zeros of a uint64, 64 for 0."""
-    if not isinstance(x, types.Integer):
-        return None
-
-    def codegen(context, builder, signature, args):
-        return builder.cttz(args[0], context.get_constant(types.boolean, False))
-
-    return x(x), codegen
+_cttz = _trailing_zeros(True, "Trailing zeros of a uint64 (x != 0).")
+_cttz64 = _trailing_zeros(False, "Trailing zeros of a uint64, 64 for 0.")
 
 
 @njit(nogil=True, cache=True, inline="always")

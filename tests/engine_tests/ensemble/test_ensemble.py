@@ -403,24 +403,13 @@ def test_a_saved_ensemble_sweep_keeps_its_kernel(tmp_path):
 def test_ctrl_c_stops_an_ensemble_sweep_in_one_line_and_writes_nothing(tmp_path):
     """The kill suite's promise on the new path: SIGINT while the words run, exit 130, one line,
     no file."""
-    import os
-    import signal
-    import subprocess
-    import sys
-    import time
+    from tests.sweep_checks import assert_ctrl_c_is_one_line
 
-    script = os.path.join(os.path.dirname(sys.executable), "vdr-tca")
-    proc = subprocess.Popen(  # minutes of work: still running at the signal
-        [script, "sweep", "--cells", "2000", "--densities", "0:1:64", "--replicas", "4", "--steps", "1000000",
+    assert_ctrl_c_is_one_line(  # minutes of work: still running at the signal
+        ["sweep", "--cells", "2000", "--densities", "0:1:64", "--replicas", "4", "--steps", "1000000",
          "--no-distributions", "--kernel", "ensemble", "--out", "x.csv"],
-        cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        tmp_path,
     )  # fmt: skip
-    time.sleep(3)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130, (proc.returncode, err)
-    assert err.splitlines()[-1] == "vdr-tca: error: interrupted; no output written", err
-    assert "Traceback" not in err and list(tmp_path.iterdir()) == []
 
 
 def test_vdr_tca_experiment_and_vdrgui_figure_take_the_kernel(tmp_path, capsys):

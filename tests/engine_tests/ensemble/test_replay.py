@@ -369,21 +369,10 @@ def test_vdr_tca_phase_kernel_ensemble_from_the_command_line(tmp_path, capsys):
 
 
 def test_ctrl_c_stops_a_phase_diagram_on_the_ensemble_kernel_in_one_line(tmp_path):
-    import os
-    import signal
-    import subprocess
-    import sys
-    import time
+    from tests.sweep_checks import assert_ctrl_c_is_one_line
 
-    script = os.path.join(os.path.dirname(sys.executable), "vdr-tca")
-    proc = subprocess.Popen(
-        [script, "phase", "--cells", "2000", "--densities", "0:1:32", "--x", "p0=0,0.5", "--y", "p=0.1,0.2",
+    assert_ctrl_c_is_one_line(  # minutes of work: still running at the signal
+        ["phase", "--cells", "2000", "--densities", "0:1:32", "--x", "p0=0,0.5", "--y", "p=0.1,0.2",
          "--steps", "1000000", "--no-distributions", "--kernel", "ensemble", "--out", "x.csv"],
-        cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        tmp_path,
     )  # fmt: skip
-    time.sleep(3)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130, (proc.returncode, err)
-    assert err.splitlines()[-1] == "vdr-tca: error: interrupted; no output written", err
-    assert "Traceback" not in err and list(tmp_path.iterdir()) == []
