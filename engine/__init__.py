@@ -67,7 +67,7 @@ if _is_vdr_tca() and _signal.getsignal(_signal.SIGINT) is _signal.default_int_ha
 
 import importlib  # noqa: E402
 
-__version__ = "0.9.0"
+__version__ = "0.10.0"
 
 #: Public name -> the module that defines it.
 _API = {

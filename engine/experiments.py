@@ -18,7 +18,7 @@ from engine import models
 from engine.kinds import Kind
 from engine.measure.measurement import Measurement
 from engine.models import ModelParameters, NoiseRamp
-from engine.models.road import Road, SlowZone, TrafficLight
+from engine.models.road import OnRamp, OpenEnds, Road, SlowZone, TrafficLight
 from engine.runs import Cancelled, run
 from engine.sweep.result import SweepResult
 from engine.sweep.runner import run_sweep
@@ -295,6 +295,81 @@ _BOTTLENECK_FIGURES = (
     ),
 )
 
+_OPEN_ROAD_FIGURES = (
+    Experiment(
+        "open-tx",
+        "An open road: vehicles enter, and a jam grows back from a half-blocked exit",
+        Kind.TIMESPACE,
+        "The STCA (vmax = 5, p = 0.25) on an open road of L = 300 cells from empty: vehicles enter with "
+        "alpha = 0.5 a step (at vmax) and leave past the last cell, the exit blocked with probability "
+        "1 - beta = 0.8 a step (docs/conventions.md, \"Open roads\"). The free flow fills the road, then a jam "
+        "grows back from the exit: the high-density phase.",
+        timespace=(
+            TimeSpaceRun("STCA, alpha = 0.5, beta = 0.2", _zoo("stca", 300, p=0.25).with_changes(vehicles=0, seed=3),
+                         rows=580, road=Road(ends=OpenEnds(0.5, 0.2))),  # fmt: skip
+        ),
+        plots=("tx",),
+    ),
+    Experiment(
+        "onramp-tx",
+        "An on-ramp on an open road: the merging vehicles hold the traffic back upstream of it",
+        Kind.TIMESPACE,
+        "The STCA (vmax = 5, p = 0.25) on an open road of L = 300 cells with alpha = 0.5, beta = 1 and an "
+        "on-ramp over cells 200-219 where a vehicle merges with probability 0.3 a step (Diedrich, Santen, "
+        "Schadschneider, Zittartz 2000): downstream of the ramp the road is at capacity, upstream a "
+        "congested region holds the inflow at the plateau left by the ramp's merges.",
+        timespace=(
+            TimeSpaceRun("STCA, alpha = 0.5, on-ramp 200-219 at 0.3",
+                         _zoo("stca", 300, p=0.25).with_changes(vehicles=0, seed=3), rows=580, transient=600,
+                         road=Road(ends=OpenEnds(0.5, 1.0), on_ramp=OnRamp(200, 220, 0.3))),  # fmt: skip
+        ),
+        plots=("tx",),
+    ),
+    Experiment(
+        "onramp-plateau",
+        "The on-ramp's plateau: past some inflow the current upstream of the ramp no longer grows",
+        Kind.FUNDAMENTAL,
+        "The STCA (vmax = 5, p = 0.25) on an open road of L = 600 cells, beta = 1, an on-ramp over cells "
+        "400-419 where a vehicle merges with probability 0.2 a step, swept over the entry rate alpha: the "
+        "current upstream of the ramp (the entries at the road's start) grows with alpha until the ramp's "
+        "merges fill what the road downstream carries, then stays at that plateau (Diedrich, Santen, "
+        "Schadschneider, Zittartz 2000); the mean density jumps there, as the congestion the ramp holds "
+        "back fills the road upstream.",
+        sweep=SweepSpec(
+            _zoo("stca", 600, p=0.25, seed=8), (0,), Measurement(transient=12_000, steps=20_000, distributions=False),
+            road=Road(ends=OpenEnds(0.5, 1.0), on_ramp=OnRamp(400, 420, 0.2)), rate="alpha",
+            rates=tuple(round(0.05 * i, 2) for i in range(1, 21)),
+        ),  # fmt: skip
+        plots=("kq", "kv"),
+    ),
+    Experiment(
+        "open-tasep-tx",
+        "The TASEP on an open road at alpha = beta = 1: the maximal-current phase",
+        Kind.TIMESPACE,
+        "The random-sequential TASEP on an open road of L = 200 cells, alpha = beta = 1, from an empty road after "
+        "2000 steps: the bulk at density 1/2 and the current J = (L + 2) / (2 (2L + 1)), about 1/4 (Derrida, "
+        "Evans, Hakim and Pasquier 1993), the density falling from the entry to the exit.",
+        timespace=(
+            TimeSpaceRun("TASEP, alpha = beta = 1", _zoo("tasep", 200, seed=5), rows=580, transient=2000,
+                         road=Road(ends=OpenEnds(1.0, 1.0))),  # fmt: skip
+        ),
+        plots=("tx",),
+    ),
+    Experiment(
+        "open-nasch-tx",
+        "The Nagel-Schreckenberg model (vmax = 5) on an open road",
+        Kind.TIMESPACE,
+        "The STCA (NaSch, vmax = 5, p = 0.25) on an open road of L = 400 cells, alpha = beta = 1, vehicles "
+        "entering at vmax (Cheybani, Kertesz and Schreckenberg 2000), from an empty road after 1000 steps: "
+        "the maximal-current phase, whose current is the ring's capacity at the same p.",
+        timespace=(
+            TimeSpaceRun("STCA, p = 0.25, alpha = beta = 1", _zoo("stca", 400, p=0.25, seed=6), rows=580,
+                         transient=1000, road=Road(ends=OpenEnds(1.0, 1.0))),  # fmt: skip
+        ),
+        plots=("tx",),
+    ),
+)
+
 EXPERIMENTS: dict[str, Experiment] = {
     e.name: e
     for e in (
@@ -459,6 +534,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         ),
         *_MODEL_FIGURES,
         *_BOTTLENECK_FIGURES,
+        *_OPEN_ROAD_FIGURES,
     )
 }
 

@@ -13,7 +13,7 @@ import numpy as np
 from engine.measure.measurement import Measurement
 from engine.measure.observables import Summary, Tally, series_table
 from engine.models import ModelParameters
-from engine.simulation import Simulation, chunk_steps
+from engine.simulation import Simulation
 
 
 class Cancelled(Exception):
@@ -76,7 +76,9 @@ def run(
     detectors : engine.measure.detectors.DetectorSpec, optional
         Local measurements over the measurement window (point detectors, tiles, records).
     road : engine.models.road.Road, optional
-        Bottlenecks (a traffic light, a slow zone).
+        Bottlenecks (a traffic light, a slow zone), or an open road (``summary.road`` then has
+        its density, entries, exits and density profile; the series its ``vehicles``,
+        ``entered`` and ``exited``).
     lane : engine.simulation.WordLane, optional
         Run as that lane of an ensemble word (its noise): bit for bit the lane's run.
     """
@@ -94,21 +96,24 @@ def run(
         measurement.segments,
         measurement.time_gap == "post",
         measurement.distributions,
+        open_road=sim.open_road,
     )
-    chunk = chunk_steps(n)
     chunks = _Chunks(should_stop, on_chunk, max(n, 1))
     while sim.time < measurement.transient:
         chunks.check_stop()
-        m = min(chunk, measurement.transient - sim.time)
+        m = min(sim.chunk_steps(), measurement.transient - sim.time)
         sim.advance(m, series=False)
         chunks.report(m)
     sim.record_history(history_rows)
     local = None if detectors is None else sim.attach_detectors(detectors)
-    kept, history = _measure_window(sim, tally, measurement, history_rows, keep_series, chunk, chunks)
+    merged = sim.merged
+    kept, history = _measure_window(sim, tally, measurement, history_rows, keep_series, chunks)
+    tally.merged = sim.merged - merged
     table = steps = None
     if keep_series:
-        counts = np.concatenate(kept) if kept else np.zeros((0, 4), np.int64)
-        table = series_table(counts, n, params.cells, measurement.segments)
+        counts = np.concatenate([k[0] for k in kept]) if kept else np.zeros((0, 4), np.int64)
+        crossings = np.concatenate([k[1] for k in kept]) if sim.open_road and kept else None
+        table = series_table(counts, n, params.cells, measurement.segments, crossings)
         steps = np.arange(measurement.transient + 1, measurement.transient + 1 + counts.shape[0])
     return RunResult(
         params=params,
@@ -137,7 +142,7 @@ class _Chunks:
             self._on_chunk(steps * self._per_step)
 
 
-def _measure_window(sim, tally, measurement, history_rows, keep_series, chunk, chunks):
+def _measure_window(sim, tally, measurement, history_rows, keep_series, chunks):
     """The measured window, chunk by chunk, into ``tally``: the per-step counts of each chunk
     (``keep_series``) and the diagram of its first ``history_rows`` steps."""
     kept, history = [], None
@@ -145,13 +150,23 @@ def _measure_window(sim, tally, measurement, history_rows, keep_series, chunk, c
     history_end = measurement.transient + history_rows
     while sim.time < end:
         chunks.check_stop()
-        m = min(chunk, end - sim.time)
+        m = min(sim.chunk_steps(), end - sim.time)
         if sim.time < history_end:
             m = min(m, history_end - sim.time)  # stop at the last recorded row
-        series = sim.advance(m, joint_pre=tally.joint_pre, joint_post=tally.joint_post, segments=measurement.segments)
+        crossings = np.zeros((m, 3), np.int64) if tally.open_road else None
+        series = sim.advance(
+            m,
+            joint_pre=tally.joint_pre,
+            joint_post=tally.joint_post,
+            segments=measurement.segments,
+            boundary=crossings,
+            profile=tally.profile,
+        )
         tally.add_series(series)
+        if crossings is not None:
+            tally.add_boundary(crossings)
         if keep_series:
-            kept.append(series)
+            kept.append((series, crossings))
         if history_rows and sim.time == history_end:
             history, _ = sim.history(history_rows)
             sim.record_history(0)

@@ -433,6 +433,19 @@ SWEEP = Schema(
             required=True, tip="N1,N2,...; overrides the densities", option_help="vehicle counts",
         ),
         Field(
+            "alphas", "Entry rates \u03b1", "text", "", option="--alphas", metavar="SPEC", required=True,
+            tip="open road: the points are these entry probabilities, START:STOP:COUNT or a1,a2,... (the exit "
+            "probability is Exit \u03b2's)",
+            option_help="open road (--road open): sweep the entry probability alpha over START:STOP:COUNT or "
+            "a1,a2,...; the exit's is --beta; the start --vehicles N (default 0, an empty road)",
+        ),
+        Field(
+            "betas", "or exit rates \u03b2", "text", "", option="--betas", metavar="SPEC", required=True,
+            tip="open road: the points are these exit probabilities, START:STOP:COUNT or b1,b2,... (the entry "
+            "probability is Entry \u03b1's)",
+            option_help="open road (--road open): sweep the exit probability beta (the entry's is --alpha)",
+        ),
+        Field(
             "families", "Families", "text", "", option="--family", metavar="NAME=V1,V2,...", errors=("curves",),
             tip="one curve per value: p=0,0.5,1 or model=stca,bjh; several with ';' sweep the product "
             "(NAME: model, p, p0, vmax, init or a model's own parameter); each model of a family runs "
@@ -605,7 +618,7 @@ DETECTORS = Schema(
     ]
 )
 
-#: Bottlenecks (engine.models.road): a traffic light and a slow zone.
+#: The road (engine.models.road): a ring or an open road, a traffic light, a slow zone, an on-ramp.
 ROAD = Schema(
     [
         Field(
@@ -617,8 +630,33 @@ ROAD = Schema(
             "slow_zone", "Slow zone", "text", "", option="--slow-zone", metavar="START:END:VMAX",
             tip="cells START .. END-1 where no vehicle moves more than VMAX cells a step",
         ),
+        Field(
+            "road", "Road", "choice", "ring", choices=("ring", "open"), option="--road",
+            choice_labels=("Ring", "Open road"),
+            tip="a ring of --cells cells, or an open road of --cells cells with an entry (--alpha) and an exit (--beta)",
+        ),
+        Field(
+            "alpha", "Entry \u03b1", "probability", 0.5, option="--alpha", metavar="A",
+            tip="open road: the probability a step that a vehicle enters, when the first cells are empty",
+        ),
+        Field(
+            "beta", "Exit \u03b2", "probability", 0.5, option="--beta", metavar="B",
+            tip="open road: the probability a step that the exit is open (blocked otherwise)",
+        ),
+        Field(
+            "entry_speed", "Entry speed", "choice", "vmax", choices=("vmax", "gap"), option="--entry-speed",
+            choice_labels=("vmax", "the gap's"),
+            tip="open road: an entering vehicle's speed, vmax or min(vmax, its gap)",
+        ),
+        Field(
+            "on_ramp", "On-ramp", "text", "", option="--on-ramp", metavar="START:END:RATE",
+            tip="open road: an on-ramp over cells START .. END-1 where a vehicle merges with probability RATE a step",
+        ),
     ]
 )
+
+#: The ROAD fields of a ring (its bottlenecks): what sweeps and phase diagrams take so far.
+RING_ROAD = ("light", "slow_zone")
 
 #: What ``run --video`` records.
 VIDEO = Schema(
@@ -666,7 +704,8 @@ PHASE = Schema(
             "tolerance", "Hysteresis tolerance", "number", 0.05, 0, 1, open_lo=True,
             option="--tolerance",
             tip="the branches differ (hysteresis) where their flows differ by more than this fraction of the "
-            "capacity",
+            "capacity; on an open road a cell is in the maximal-current phase when its current is within this "
+            "fraction of the map's largest (not given: 0.03 there)",
         ),
         Field(
             "save", "Save", "text", "", option="--save", metavar="FILE.npz",

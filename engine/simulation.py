@@ -48,6 +48,12 @@ def chunk_steps(vehicles: int, limit: int | None = None) -> int:
     return steps if limit is None else min(steps, step_count("limit", limit, 1))
 
 
+#: An open road's chunks are sized for at least this many vehicles (:meth:`Simulation.chunk_steps`):
+#: it gains at most about two a step (the entry and an on-ramp), so a chunk of m steps makes at
+#: most m (n + 2 m) updates, a few times CHUNK_UPDATES at most.
+OPEN_CHUNK_VEHICLES = 1414
+
+
 def derive_streams(seed: int) -> tuple[np.random.Generator, np.uint64]:
     """The placement generator and the noise key of a run with this seed.
 
@@ -203,6 +209,10 @@ class StepRecord:
         ``r3_fired`` whether that fired, ``xi`` its (main) draw, and ``p_prime`` NaN.
     case_names : tuple of str
         The names of the model's cases (engine.models: Model.cases).
+    entered : int
+        On an open road: the vehicles that entered in the step (at cell 0, or by an on-ramp),
+        which the arrays do not hold; a vehicle whose ``position_after`` + length - 1 is past the
+        last cell left the road in the step.
     """
 
     step: int
@@ -217,6 +227,7 @@ class StepRecord:
     speed_after: np.ndarray
     case: np.ndarray | None = None
     case_names: tuple = ()
+    entered: int = 0
 
     @property
     def slowed_by_r3(self) -> np.ndarray:
@@ -249,6 +260,7 @@ class _Checkpoint:
     v: np.ndarray
     aux: np.ndarray
     params: ModelParameters | RuleParameters
+    crossed: tuple = (0, 0, 0)  # an open road's vehicles entered, exited and merged so far
 
 
 class Simulation:
@@ -289,11 +301,14 @@ class Simulation:
         self._road = NO_ROAD if road is None else road
         models.check_road(self._road, params)
         self._road_vector = self._road.vector()
+        self._open_vectors = self._road.open_vectors()
         if lane is not None and not replays_a_lane(params, self._road):
             raise ParameterError("lane", "an ensemble word's lane is a run of the VDR-TCA without a road")
         self._lane = lane
-        self._x, self._v = initial_state(params)
-        self._aux = np.zeros_like(self._v)  # the rule's per-vehicle state (engine.kernels.zoo)
+        self._open = self._road.open
+        self._crossed = (0, 0)  # an open road's vehicles entered and exited so far
+        x, v = initial_state(params)
+        self._load(x, v, np.zeros_like(v), merged=0)  # aux: the rule's per-vehicle state (engine.kernels.zoo)
         _, self._key = derive_streams(params.seed if lane is None else lane.word_seed)
         self._time = 0
         self._history = vdr.empty_history()
@@ -307,6 +322,56 @@ class Simulation:
         self._detectors = None
 
     # -- state -------------------------------------------------------------------------------
+    def _load(self, x, v, aux, merged: int) -> None:
+        """Make (x, v, aux) the state: on a ring the arrays themselves; on an open road copies in
+        the middle of the kernel's buffers (engine.kernels.open), ``_x`` ... their views, with the
+        on-ramp's count of merges so far ``merged``."""
+        if not self._open:
+            self._x, self._v, self._aux = x, v, aux
+            return
+        from engine.kernels import open as open_kernel
+
+        cap = open_kernel.capacity(self._params.cells, self._params.length)
+        n = x.shape[0]
+        self._buffers = tuple(np.zeros(cap, np.int32) for _ in range(3))
+        self._span = np.array([(cap - n - 1) // 2, n, merged], np.int64)
+        for buf, values in zip(self._buffers, (x, v, aux), strict=True):
+            buf[self._span[0] : self._span[0] + n] = values
+        self._views()
+
+    def _views(self) -> None:
+        s, n = int(self._span[0]), int(self._span[1])
+        self._x, self._v, self._aux = (buf[s : s + n] for buf in self._buffers)
+
+    @property
+    def open_road(self) -> bool:
+        """Whether the road is open (engine.models.road: vehicles enter and leave)."""
+        return self._open
+
+    @property
+    def vehicles(self) -> int:
+        """The vehicles on the road now (on a ring always ``params.vehicles``)."""
+        return int(self._x.shape[0])
+
+    def chunk_steps(self, limit: int | None = None) -> int:
+        """Steps for the next kernel call (:func:`chunk_steps` for the vehicles on the road now;
+        an open road's as if it had at least OPEN_CHUNK_VEHICLES, at most a full road)."""
+        n = self.vehicles
+        if self._open:
+            n = min(max(n, OPEN_CHUNK_VEHICLES), self._params.cells // self._params.length)
+        return chunk_steps(n, limit)
+
+    @property
+    def merged(self) -> int:
+        """The vehicles an on-ramp merged so far (counted among :attr:`crossed`'s entered too)."""
+        return int(self._span[2]) if self._open else 0
+
+    @property
+    def crossed(self) -> tuple[int, int]:
+        """An open road's vehicles entered and exited since the start (an on-ramp's merges count
+        as entered); (0, 0) on a ring."""
+        return self._crossed
+
     @property
     def params(self) -> ModelParameters | RuleParameters:
         return self._params
@@ -368,10 +433,13 @@ class Simulation:
             zoo.render_row(self._x, self._v, self._params.length, row)
 
     def space_gaps(self) -> np.ndarray:
-        """int64[N]: empty cells ahead of every vehicle's front in the current configuration."""
+        """int64[N]: empty cells ahead of every vehicle's front in the current configuration (on an
+        open road the front vehicle's: the cells to the road's end)."""
         if self._x.size == 0:
             return np.zeros(0, np.int64)
         lead = np.roll(self._x, -1).astype(np.int64)
+        if self._open:
+            lead[-1] = self._params.cells
         return (lead - self._x - self._params.length) % self._params.cells
 
     # -- local measurements ------------------------------------------------------------------
@@ -391,9 +459,15 @@ class Simulation:
             self._detectors = None
             return None
         p = self._params
-        # the farthest a vehicle moves in a step: the random-sequential TASEP's may hop N times
-        reach = p.vehicles if getattr(p, "update", None) == "random-sequential" else max(p.vmax, 1)
-        self._detectors = Detectors(spec, p.cells, p.length, self._time, self._x, reach)
+        if self._open:
+            if 0 in spec.positions:
+                raise ParameterError("detectors", "boundary 0 is an open road's entry: its crossings are the entered counts")
+        # the farthest a vehicle moves in a step: the random-sequential TASEP's may hop N times (on
+        # an open road, L + 1 times)
+        rs = getattr(p, "update", None) == "random-sequential"
+        reach = (p.cells + 1 if self._open else p.vehicles) if rs else max(p.vmax, 1)
+        most = p.cells // p.length if self._open else None
+        self._detectors = Detectors(spec, p.cells, p.length, self._time, self._x, reach, most_vehicles=most)
         return self._detectors
 
     def set_noise(self, p_by_speed=None, *, p0=None, p=None, ramp="keep", **own) -> None:
@@ -440,14 +514,22 @@ class Simulation:
         x = np.asarray(positions, np.int64)
         v = np.asarray(speeds, np.int64)
         n, k = self._params.vehicles, self._params.cells
-        if x.shape != (n,) or v.shape != (n,):
-            raise ParameterError("vehicles", f"need {n} positions and {n} speeds")
-        if n and (x.min() < 0 or x.max() >= k or np.unique(x).size != n):
-            raise ParameterError("vehicles", f"positions must be distinct cells in [0, {k})")
-        if n > 1 and int((np.diff(np.append(x, x[0])) < 0).sum()) != 1:
-            raise ParameterError("vehicles", "positions must be in ring order (ascending from one vehicle)")
         length = self._params.length
-        if n > 1 and length > 1 and ((np.roll(x, -1) - x) % k < length).any():
+        if self._open:  # any number that fits, in road order, none past the end
+            n = x.shape[0] if x.ndim == 1 else -1
+            if n < 0 or v.shape != (n,) or n * length > k:
+                raise ParameterError("vehicles", f"need as many speeds as positions, at most {k // length} of them")
+            if n and (x.min() < 0 or x.max() + length > k):
+                raise ParameterError("vehicles", f"vehicles of {length} cells must lie on the road's cells [0, {k})")
+            if n > 1 and (np.diff(x) < length).any():
+                raise ParameterError("vehicles", f"positions must ascend and vehicles of {length} cells not overlap")
+        if not self._open and (x.shape != (n,) or v.shape != (n,)):
+            raise ParameterError("vehicles", f"need {n} positions and {n} speeds")
+        if not self._open and n and (x.min() < 0 or x.max() >= k or np.unique(x).size != n):
+            raise ParameterError("vehicles", f"positions must be distinct cells in [0, {k})")
+        if not self._open and n > 1 and int((np.diff(np.append(x, x[0])) < 0).sum()) != 1:
+            raise ParameterError("vehicles", "positions must be in ring order (ascending from one vehicle)")
+        if not self._open and n > 1 and length > 1 and ((np.roll(x, -1) - x) % k < length).any():
             raise ParameterError("vehicles", f"vehicles of {length} cells must not overlap")
         if n and (v.min() < 0 or v.max() > self._params.vmax):
             raise ParameterError("vehicles", f"speeds must be in [0, {self._params.vmax}]")
@@ -455,8 +537,7 @@ class Simulation:
             self._time = step_count("time", time, 0)
             if self._time > MAX_STEPS:
                 raise ValueError(f"time must be at most {MAX_STEPS}")
-        self._x, self._v = x.astype(np.int32), v.astype(np.int32)
-        self._aux = np.zeros_like(self._v)
+        self._load(x.astype(np.int32), v.astype(np.int32), np.zeros(x.shape[0], np.int32), self.merged)
         self._restart_history()
         if self._rewind_steps:
             self._checkpoints.clear()
@@ -473,6 +554,8 @@ class Simulation:
         joint_pre: np.ndarray | None = None,
         joint_post: np.ndarray | None = None,
         segments: int = 10,
+        boundary: np.ndarray | None = None,
+        profile: np.ndarray | None = None,
     ) -> np.ndarray:
         """Perform ``nsteps`` steps in one kernel call (callers chunk; see :func:`chunk_steps`).
 
@@ -485,6 +568,12 @@ class Simulation:
         segments : int
             L for the M2 numerator; must divide K when ``series`` is asked for (a transient
             run without the series does not use it).
+        boundary : int64[nsteps, 3], optional
+            An open road's: filled with the vehicles entered, exited and on the road after each
+            step (engine.kernels.layout ``BOUNDARY_*``).
+        profile : int64[K], optional
+            An open road's: + 1 for every cell a vehicle occupies after each step (the density
+            profile's counts).
 
         Returns
         -------
@@ -508,27 +597,80 @@ class Simulation:
                 raise ValueError(
                     f"joint counts must be a writeable C-contiguous int64 array of shape {shape}"
                 )
+        for name, array, shape in (("boundary", boundary, (nsteps, 3)), ("profile", profile, (self._params.cells,))):
+            if array is None:
+                continue
+            if not self._open:
+                raise ValueError(f"{name} counts are an open road's")
+            if not (isinstance(array, np.ndarray) and array.shape == shape and array.dtype == np.int64
+                    and array.flags.c_contiguous and array.flags.writeable):
+                raise ValueError(f"{name} counts must be a writeable C-contiguous int64 array of shape {shape}")
+        opened = (boundary, profile)
         if self._rewind_steps:
-            return self._advance_with_checkpoints(nsteps, series, joint_pre, joint_post, segments)
-        return self._advance(nsteps, series, joint_pre, joint_post, segments)
+            return self._advance_with_checkpoints(nsteps, series, joint_pre, joint_post, segments, opened)
+        return self._advance(nsteps, series, joint_pre, joint_post, segments, opened=opened)
 
-    def _advance(self, nsteps, series, joint_pre, joint_post, segments, detail=None):
+    def _advance(self, nsteps, series, joint_pre, joint_post, segments, detail=None, opened=(None, None)):
         out = np.zeros((nsteps, vdr.SERIES_COLUMNS), np.int64) if series else vdr.empty_series()
         observer = self._detectors
         if observer is None:
-            self._call_kernel(nsteps, out, joint_pre, joint_post, segments, detail, vdr.empty_local())
+            self._call_kernel(nsteps, out, joint_pre, joint_post, segments, detail, vdr.empty_local(), opened)
             return out
         part = observer.max_steps()  # the per-vehicle records' room
         done = 0
+        boundary, profile = opened
         while done < nsteps:
             m = min(part, nsteps - done)
             rows = out[done : done + m] if series else out
-            self._call_kernel(m, rows, joint_pre, joint_post, segments, detail, observer.kernel_state(m))
+            crossings = None if boundary is None else boundary[done : done + m]
+            self._call_kernel(
+                m, rows, joint_pre, joint_post, segments, detail, observer.kernel_state(m), (crossings, profile)
+            )
             observer.advanced(m)
             done += m
         return out
 
-    def _call_kernel(self, nsteps, out, joint_pre, joint_post, segments, detail, local):
+    def _call_open(self, nsteps, measured, opened):
+        """``nsteps`` steps of the open road (engine.kernels.open), its crossings counted."""
+        from engine.kernels import open as open_kernel
+
+        p = self._params
+        boundary, profile = opened
+        if boundary is None:
+            boundary = np.zeros((nsteps, 3), np.int64)
+        out, joint_pre, joint_post, segments, history, det, xi, local = measured
+        ends, rates = self._open_vectors
+        open_kernel.advance(
+            self._rule(),
+            *self._buffers,
+            self._span,
+            p.cells,
+            p.length,
+            p.vmax,
+            np.asarray(p.p_by_speed, np.float64) if self._model.rule is None else rule_vector(p),
+            kernel_stream(p),
+            self._key,
+            self._time,
+            nsteps,
+            out,
+            joint_pre,
+            joint_post,
+            segments,
+            history,
+            det,
+            xi,
+            self._road_vector,
+            ends,
+            rates,
+            boundary,
+            open_kernel.empty_profile() if profile is None else profile,
+            local,
+        )
+        entered, exited = boundary[:, 0].sum(), boundary[:, 1].sum()
+        self._crossed = (self._crossed[0] + int(entered), self._crossed[1] + int(exited))
+        self._views()
+
+    def _call_kernel(self, nsteps, out, joint_pre, joint_post, segments, detail, local, opened=(None, None)):
         p = self._params
         det, xi = detail if detail is not None else vdr.empty_detail()
         measured = (
@@ -542,7 +684,9 @@ class Simulation:
             local,
         )
         rule = self._rule()
-        if rule is None:  # the VDR-TCA
+        if self._open:
+            self._call_open(nsteps, measured, opened)
+        elif rule is None:  # the VDR-TCA
             vdr.advance(
                 self._x,
                 self._v,
@@ -579,13 +723,15 @@ class Simulation:
         if rows:
             self._history_first = max(self._history_first, self._time - rows + 1)
 
-    def _advance_with_checkpoints(self, nsteps, series, joint_pre, joint_post, segments):
+    def _advance_with_checkpoints(self, nsteps, series, joint_pre, joint_post, segments, opened=(None, None)):
         parts = []
         left = nsteps
+        boundary, profile = opened
         while left:
             to_next = self._checkpoint_interval - self._time % self._checkpoint_interval
             n = min(left, to_next)
-            parts.append(self._advance(n, series, joint_pre, joint_post, segments))
+            rows = None if boundary is None else boundary[nsteps - left : nsteps - left + n]
+            parts.append(self._advance(n, series, joint_pre, joint_post, segments, opened=(rows, profile)))
             left -= n
             if self._time % self._checkpoint_interval == 0:
                 self._checkpoint()
@@ -598,13 +744,26 @@ class Simulation:
         """
         if self._params.cells % segments:
             raise ParameterError("segments", f"must divide the number of cells ({self._params.cells})")
-        n = self._params.vehicles
+        n = self.vehicles
         x_before, v_before = self._x.copy(), self._v.copy()
-        det = np.zeros((n, vdr.DETAIL_COLUMNS), np.int64)
-        xi = np.zeros(n, np.float64)
+        if self._open:  # a row for the ghost, and each vehicle's state after the step (engine.kernels.open)
+            from engine.kernels.open import DETAIL_V_AFTER, DETAIL_X_AFTER, OPEN_DETAIL_COLUMNS
+
+            det = np.zeros((n + 1, OPEN_DETAIL_COLUMNS), np.int64)
+            xi = np.zeros(n + 1, np.float64)
+        else:
+            det = np.zeros((n, vdr.DETAIL_COLUMNS), np.int64)
+            xi = np.zeros(n, np.float64)
         is_vdr = self._model.rule is None
         p_now = np.asarray(noise_table(self._params, self._time + 1, 1)[0]) if is_vdr else None
+        entered = self._crossed[0]
         row = self._advance(1, True, None, None, segments, detail=(det, xi))
+        entered = self._crossed[0] - entered
+        if self._open:
+            after = det[:n, DETAIL_X_AFTER].astype(np.int32), det[:n, DETAIL_V_AFTER].astype(np.int32)
+            det, xi = det[:n], xi[:n]
+        else:
+            after = self._x.copy(), self._v.copy()
         if self._rewind_steps and self._time % self._checkpoint_interval == 0:
             self._checkpoint()
         if self._rule() is None:
@@ -623,16 +782,17 @@ class Simulation:
         record = StepRecord(
             step=self._time,
             position_before=x_before,
-            position_after=self._x.copy(),
+            position_after=after[0],
             speed_before=v_before,
             space_gap=det[:, vdr.DETAIL_GAP].copy(),
             p_prime=p_now[v_before] if is_vdr else np.full(n, np.nan),
             xi=xi,
             speed_after_r2=det[:, vdr.DETAIL_V_R2].copy(),
             r3_fired=fired,
-            speed_after=self._v.copy(),
+            speed_after=after[1],
             case=case,
             case_names=self._model.cases,
+            entered=entered,
         )
         return record, row[0]
 
@@ -641,7 +801,9 @@ class Simulation:
         if self._checkpoints and self._checkpoints[-1].time == self._time:
             self._checkpoints.pop()
         self._checkpoints.append(
-            _Checkpoint(self._time, self._x.copy(), self._v.copy(), self._aux.copy(), self._params)
+            _Checkpoint(
+                self._time, self._x.copy(), self._v.copy(), self._aux.copy(), self._params, (*self._crossed, self.merged)
+            )
         )
         horizon = self._time - self._rewind_steps
         while len(self._checkpoints) > 1 and self._checkpoints[1].time <= horizon:
@@ -671,7 +833,8 @@ class Simulation:
         while len(self._checkpoints) > 1 and self._checkpoints[-1].time > target:
             self._checkpoints.pop()
         ckpt = self._checkpoints[-1]
-        self._x, self._v, self._aux = ckpt.x.copy(), ckpt.v.copy(), ckpt.aux.copy()
+        self._crossed = ckpt.crossed[:2]
+        self._load(ckpt.x.copy(), ckpt.v.copy(), ckpt.aux.copy(), merged=ckpt.crossed[2])
         self._params = ckpt.params
         self._time = ckpt.time
         # History rows of the undone steps are stale; rows up to the target are recomputed

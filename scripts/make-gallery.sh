@@ -45,6 +45,16 @@ if ((quick)); then cell=0.5,0.5; fi
   --size 1400x560 --out "$work/vdr-phase.png" >&2
 cp "$work/vdr-phase.png" "$docs/figures/vdr-phase.png"
 
+# The (alpha, beta) phase diagram of the open random-sequential TASEP (docs/figures/tasep-phase.png).
+say "vdr-tca phase --road open (21 x 21 cells) and vdrgui phase-figure"
+grid=(--x alpha=0:1:21 --y beta=0:1:21 --transient 4000 --steps 4000)
+if ((quick)); then grid=(--x alpha=0:1:3 --y beta=0:1:3 --transient 100 --steps 200); fi
+"$py" -m engine.cli phase --road open --model tasep --update random-sequential --p 0 --cells 400 "${grid[@]}" \
+  --out "$work/tasep-phase.csv" --save "$work/tasep-phase.npz" >&2
+"$py" -m vdrgui phase-figure "$work/tasep-phase.npz" --quantity phase --size 1400x560 \
+  --out "$work/tasep-phase.png" >&2
+cp "$work/tasep-phase.png" "$docs/figures/tasep-phase.png"
+
 # The app's screenshots that its command line makes.
 shot() {  # NAME, then vdrgui's options
   local name="$1"

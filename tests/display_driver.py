@@ -4,8 +4,10 @@ prints one JSON object. Run under Xvfb with QT_QPA_PLATFORM=xcb (the test starts
 Tasks: ``rates`` (the measured rate after each sequence of Speed changes), ``views`` (the
 clipped widgets with each dock raised and each tab shown, after a small sweep, with detectors) and
 ``wheel`` (the Sweep dock scrolled with the X server's mouse wheel, through xdotool, with the
-pointer over its drop-downs: what scrolled and what changed) and ``notes`` (the Sweep dock's note
-under a family over models: cut or whole).
+pointer over its drop-downs: what scrolled and what changed), ``notes`` (the Sweep dock's note
+under a family over models: cut or whole) and ``open_road`` (the Parameters dock set to an open
+road with the X server's mouse and keyboard, Reset, the run, a change of speed, a bad alpha: what
+runs, the rate, the refusal, what is cut with each dock raised).
 """
 
 from __future__ import annotations
@@ -142,10 +144,15 @@ def wheel() -> dict:
         return {w.objectName(): w.currentText() if isinstance(w, QtWidgets.QComboBox) else w.text() for w in inputs}
 
     before, passes = values(), []
-    # The pointer on a drop-down (Initial condition, then Time-gap pairing) with the dock at its
-    # top, then the wheel down to the end (the dock's other drop-downs pass under the pointer)
-    # and back up.
-    for name in ("init", "time_gap"):
+    # The pointer on a drop-down (Initial condition, then the lowest one in view: the Kernel since
+    # the open road's rows) with the dock at its top, then the wheel down to the end (the dock's
+    # other drop-downs pass under the pointer) and back up.
+    port = area.viewport()
+    in_view = [
+        name for name, w in dock.fields.items()
+        if isinstance(w, QtWidgets.QComboBox) and port.rect().contains(w.mapTo(port, w.rect().bottomLeft()))
+    ]  # fmt: skip
+    for name in ("init", in_view[-1]):
         bar.setValue(0)
         wait(0.3)
         combo = dock.fields[name]
@@ -195,6 +202,82 @@ def notes() -> dict:
     return out
 
 
+def _xdo(*args):
+    subprocess.run(["xdotool", *map(str, args)], check=True)
+    wait(0.15)
+
+
+def _click(widget):
+    centre = widget.mapToGlobal(widget.rect().center())
+    _xdo("mousemove", centre.x(), centre.y())
+    _xdo("click", 1)
+
+
+def _type(widget, text):
+    _click(widget)
+    _xdo("key", "ctrl+a")
+    _xdo("type", "--delay", "20", text)
+    _xdo("key", "Tab")
+
+
+def open_road() -> dict:
+    """An open road chosen and run as a user does it (issue 24): the Road choice with the
+    keyboard, alpha, beta and the start's vehicles typed, Apply & Reset clicked; then the speed
+    changed while it runs, a bad alpha and Reset."""
+    win = open_window(autorun=True)
+    dock = win.params_dock
+    dock.raise_()
+    out = {}
+    for name in ("road", "vehicles", "alpha", "beta"):
+        if name == "vehicles":  # the open road's rows appear once the Road is chosen
+            _type(dock.fields["vehicles"], "0")
+            continue
+        dock.scroll.ensureWidgetVisible(dock.fields[name])
+        wait(0.3)
+        if name == "road":
+            _click(dock.fields["road"])
+            _xdo("key", "Down")
+            _xdo("key", "Return")
+            wait(0.3)
+            out["rows_shown"] = all(dock.fields[n].isVisibleTo(dock) for n in ("alpha", "beta", "entry_speed", "on_ramp"))
+        else:
+            _type(dock.fields[name], {"alpha": "0.3", "beta": "0.9"}[name])
+    out["clipped_dock"] = settled_clipping(win)
+    _click(dock.reset_button)
+    wait(30, lambda: win.controller.buffer.road.open)
+    if not win.controller.running:
+        win.controller.run()
+    out["road"] = win.controller.buffer.road.to_dict()
+    _click(win.rate)  # the Speed box while it runs: the next speed
+    _xdo("key", "Down")
+    _xdo("key", "Return")
+    out["selected"] = win.rate.currentData()
+    wait(1.0)
+    t0, c0 = win.controller.buffer.time, time.perf_counter()
+    wait(3.0)
+    out["measured"] = (win.controller.buffer.time - t0) / (time.perf_counter() - c0)
+    buf = win.controller.buffer
+    out["crossed"], out["on_road"] = list(buf.crossed), int(buf.positions.size)
+    seen = {}
+    for dock_ in [win.readout_dock, win.ring_dock, win.inspector_dock, win.detector_dock, dock]:
+        dock_.raise_()
+        seen[dock_.objectName()] = settled_clipping(win)
+    out["clipped"] = seen
+    out["ring_title"] = win.ring_dock.windowTitle()
+    dock.scroll.ensureWidgetVisible(dock.fields["alpha"])
+    wait(0.3)
+    _type(dock.fields["alpha"], "1.5")
+    reset_time = buf.reset_time
+    _click(dock.reset_button)
+    wait(1.0)
+    out["alpha_refused"] = dock.errors["alpha"].text() if not dock.errors["alpha"].isHidden() else ""
+    out["reset_after_refusal"] = buf.reset_time != reset_time
+    out["clipped_refusal"] = settled_clipping(win)
+    win.close()
+    return out
+
+
 if __name__ == "__main__":
     task = sys.argv[1]
-    print(json.dumps({"rates": rates, "views": views, "wheel": wheel, "notes": notes}[task]()))
+    tasks = {"rates": rates, "views": views, "wheel": wheel, "notes": notes, "open_road": open_road}
+    print(json.dumps(tasks[task]()))

@@ -14,9 +14,10 @@ from engine.measure.observables import SCALARS
 
 
 def assert_same(a, b) -> None:
-    """Every statistic, seed, class count and completion flag of two SweepResults equal (NaN
-    where NaN)."""
-    for name in SCALARS:
+    """Every statistic (an open road's too), seed, class count and completion flag of two
+    SweepResults equal (NaN where NaN)."""
+    assert set(a.scalars) == set(b.scalars) >= set(SCALARS)
+    for name in a.scalars:
         assert np.array_equal(a.scalars[name], b.scalars[name], equal_nan=True), name
     for name in ("seeds", "speed_counts", "space_gap_counts", "time_gap_counts", "completed"):
         x, y = getattr(a, name), getattr(b, name)

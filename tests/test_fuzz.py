@@ -332,7 +332,7 @@ def _base_sweep() -> tuple[SweepResult, bytes]:
 
 def _base_presets() -> list[dict]:
     from engine import models
-    from engine.models.road import Road, SlowZone, TrafficLight
+    from engine.models.road import OnRamp, OpenEnds, Road, SlowZone, TrafficLight
 
     result, _ = _base_sweep()
     live = ModelParameters.create(300, vehicles=50, seed=7, ramp=NoiseRamp(0, 1, 100, 10))
@@ -345,7 +345,16 @@ def _base_presets() -> list[dict]:
     with_road = SweepSpec(
         models.get("stca").create(200, vehicles=0), (5, 10), Measurement(5, 40), road=road, local_tiles=(20, 10)
     )
+    # an open road (issue 24) with every one of its fields: alpha, beta, the entry speed, an on-ramp
+    open_road = Road(TrafficLight(10, 3, 4, 1), None, OpenEnds(0.3, 0.7, "gap"), OnRamp(100, 140, 0.2))
+    open_sweep = SweepSpec(  # an open road's sweep over alpha in a family over beta (issue 24)
+        models.get("tasep").create(100, vehicles=0, seed=3), (0,), Measurement(5, 40),
+        curves=(Curve("b", (("beta", 0.3),)),), road=Road(ends=OpenEnds(0.5, 0.8, "gap")), rate="alpha",
+        rates=(0.1, 0.6),
+    )  # fmt: skip
     return [
+        json.loads(presets.preset_text("live", params=stca, transient=5, name="open", road=open_road)),
+        json.loads(presets.preset_text("fundamental", spec=open_sweep, name="open")),
         json.loads(presets.preset_text("distributions", spec=result.spec, name="d")),
         json.loads(presets.preset_text("live", params=live, transient=5, name="live")),
         json.loads(presets.preset_text("live", params=stca, transient=5, name="road", road=road)),
@@ -383,6 +392,11 @@ REPLACEMENTS = [
     [["p", 0.5]],
     [["cells", 5]],
     [0, 1, 1, 1, 1, 1],
+    "open",  # an open road's words and parts (issue 24)
+    "ring",
+    "gap",
+    {"alpha": 0.5, "beta": 0.5, "entry_speed": "vmax"},
+    {"start": 5, "end": 2, "rate": 0.5},
 ]
 
 
@@ -485,6 +499,56 @@ def test_fuzz_presets(text):
         assert presets.read_preset(again)["spec"] == preset["spec"]
 
 
+#: Junk for each field of an open road in a live preset (issue 24): what each must refuse.
+OPEN_ROAD_JUNK = {
+    ("ends", "alpha"): [-0.1, 1.5, "0.5", None, True, 1e308, [0.5], float("nan")],
+    ("ends", "beta"): [-1, 2, "x", None, False, {}, float("inf")],
+    ("ends", "entry_speed"): ["fast", "", 0, None, ["gap"], "GAP"],
+    ("boundary",): ["closed", "", 1, None, True, ["open"], "Open"],
+    ("on_ramp",): [{"start": 5, "end": 2, "rate": 0.5}, {"start": 0, "end": 400, "rate": 0.1},
+                   {"start": 0, "end": 10, "rate": 2}, {"start": -1, "end": 10, "rate": 0.1},
+                   {"start": 0, "end": 10}, {"start": 0, "end": 10, "rate": 0.1, "x": 1}, [0, 10, 0.1],
+                   "0:10:0.1", {"start": 0.5, "end": 10, "rate": 0.1}, {"start": 0, "end": 1, "rate": 0.1}],
+    ("ends",): [None, {}, {"alpha": 0.5}, [], "open", {"alpha": 0.5, "beta": 0.5, "entry_speed": "vmax", "x": 1}],
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("path,junk", [(path, junk) for path, values in OPEN_ROAD_JUNK.items() for junk in values])
+def test_fuzz_open_road_presets(path, junk):
+    """Every field of an open road's live preset with junk in it: refused in one line (a ring's
+    preset with an on-ramp or an open road's parts is refused too), never accepted as something
+    else. (An on-ramp of one cell on vehicles of one cell is a valid one: it loads.)"""
+    doc = _base_presets()[0]
+    assert doc["road"]["boundary"] == "open"
+    parent = doc["road"]
+    for key in path[:-1]:
+        parent = parent[key]
+    parent[path[-1]] = junk
+    text = json.dumps(doc)
+    try:
+        preset = presets.read_preset(text)
+    except strict.FileFormatError as exc:
+        # named where it is wrong (NaN and Infinity: not JSON at all, refused as such)
+        assert "\n" not in str(exc) and (str(exc).startswith("preset.road") or "not a number" in str(exc)), str(exc)
+        return
+    # accepted: only what is a valid open road, and it reads back as it was written
+    road = preset["road"]
+    assert road is not None and road.open
+    assert presets.read_preset(presets.preset_text("live", params=preset["params"], road=road))["road"] == road
+    assert path == ("on_ramp",) and junk == {"start": 0, "end": 1, "rate": 0.1}, (path, junk)
+
+
+def test_fuzz_a_ring_preset_with_an_open_roads_parts_is_refused():
+    doc = _base_presets()[0]
+    doc["road"]["boundary"] = "ring"
+    try:
+        road = presets.read_preset(json.dumps(doc))["road"]
+    except strict.FileFormatError as exc:
+        assert "\n" not in str(exc)
+        return
+    assert road is None or not road.open and road.on_ramp is None  # never an open road called a ring
+
+
 def _members(data: bytes) -> dict:
     with np.load(io.BytesIO(data), allow_pickle=False) as z:
         return {name: z[name] for name in z.files}
@@ -541,9 +605,35 @@ def _base_ensemble(phase: bool) -> bytes:
     return _BASE[key]
 
 
+def _base_open(phase: bool) -> bytes:
+    """A sweep over alpha on an open road in a family over beta (a phase diagram over alpha and
+    beta): its file has the open road, the swept rate and its values (the phase's axes), and the
+    open road's statistics (scalar_density, scalar_bulk_density, scalar_entry_rate, scalar_exit_rate)."""
+    key = "open-phase" if phase else "open"
+    if key not in _BASE:
+        from engine import models
+        from engine.files.phase import save_phase_bytes
+        from engine.models.road import OpenEnds, Road
+        from engine.sweep.phase import Axis, PhaseSpec
+
+        base = models.get("tasep").create(30, vehicles=0, seed=8)
+        road, measurement = Road(ends=OpenEnds(0.5, 0.5, "gap")), Measurement(5, 20, distributions=False)
+        if phase:
+            spec = PhaseSpec(base, (0,), Axis("alpha", (0.1, 0.9)), Axis("beta", (0.2, 1.0)), measurement,
+                             branches=("jam",), road=road)  # fmt: skip
+            _BASE[key] = save_phase_bytes(spec, run_sweep(spec.sweep, threads=1), "ph")
+        else:
+            spec = SweepSpec(base, (0, 3), measurement, curves=(Curve("b", (("beta", 0.3),)), Curve("", ())),
+                             road=road, rate="alpha", rates=(0.2, 0.7), replicas=2)  # fmt: skip
+            _BASE[key] = saved.save_sweep_bytes(run_sweep(spec, threads=1))
+    return _BASE[key]
+
+
 @st.composite
-def _sweep_bytes(draw, phase: bool = False, ensemble: bool = False):
-    if ensemble:
+def _sweep_bytes(draw, phase: bool = False, ensemble: bool = False, open_road: bool = False):
+    if open_road:
+        data = _base_open(phase)
+    elif ensemble:
         data = _base_ensemble(phase)
     else:
         data = _base_phase() if phase else _base_sweep()[1]
@@ -697,6 +787,39 @@ def test_fuzz_saved_phase_diagrams(data):
     phase_csv(spec, maps)  # what the app and phase-figure do with it next
 
 
+@_profile(150)
+@given(_sweep_bytes(open_road=True))
+def test_fuzz_saved_open_road_sweeps(data):
+    """Mutations of a saved sweep over alpha on an open road (its road, rate, rates and the open
+    road's statistics among them): it re-opens whole, every statistic of its road there, or is
+    refused in one line."""
+    from engine.sweep.result import statistics
+
+    result = _loaded(data, "saved open-road sweeps")
+    if result is None:
+        return
+    assert set(result.scalars) == set(statistics(result.spec))
+    shape = result.completed.shape
+    assert all(a.shape == shape and a.dtype == np.float64 for a in result.scalars.values())
+    tables.sweep_csv(result)  # what the app does with it next
+    [t.road.vector() for t in result.spec.tasks()]  # what the kernel reads
+
+
+@_profile(100)
+@given(_sweep_bytes(phase=True, open_road=True))
+def test_fuzz_saved_open_road_phase_diagrams(data):
+    """Mutations of a saved (alpha, beta) phase diagram: it re-opens whole (its phase map
+    computed) or is refused in one line."""
+    from engine.files.phase import phase_csv
+
+    loaded = _loaded(data, "saved open-road phase diagrams", load_phase, "")
+    if loaded is None:
+        return
+    spec, maps = loaded
+    assert set(maps.maps) == set(spec.quantity_names)
+    phase_csv(spec, maps)
+
+
 # -- the engine's step counts (issue 11, item 6) ------------------------------------------------
 # Calls that must refuse a count below one, or a count that is not an integer (they advanced or
 # rewound one step, or failed inside Numba).
@@ -754,11 +877,19 @@ TEXT_VALUES = {
     "light": (["10", "10:3:4", "0:0:5:2", "99:1:0"],
               ["", "x", "100", "-1", "10:0:0", "10:18446744073709551616:1", f"10:3:4:{HUGE}", HUGE, "10:3", "10:3:4:5:6", "1e3"]),
     "slow_zone": (["10:20:2", "90:5:1"], ["", "10:10:2", "10:20:0", "10:20:30", f"10:{HUGE}:1", "10:20:18446744073709551616", "x", "10:20"]),
+    "on_ramp": (["10:20:0.1", "0:100:1", "5:6:0"],
+                ["", "x", "10:5:0.1", "10:20", "10:20:2", f"10:{HUGE}:0.1", "10:20:nan", "10:20:-0.1", "200:300:0.1", "10:20:1e400"]),
     "video": (["@v.gif"], ["", "@v.gif/", "@v.txt", "@dir", "@missing/v.gif", "@fifo", "@out.csv"]),
     "save": (["@s.npz"], ["", "@s.npz/", "@s.csv", "@dir", "@missing/s.npz", "@fifo", "@out.csv"]),
     "branches": (["homogeneous,jam", "jam", "random"], ["", "x", "jam,jam", ",", "homogeneous," * 20]),
     "p_by_speed": (["0,1,1,1,1,1", "0.5,0,0,0,0,0.1"], ["0,1", "0,a,1,1,1,1", "-0.1,1,1,1,1,1", f"0,{HUGE},1,1,1,1"]),
+    "alphas": (["0:1:3", "0.2,0.8", "1", "0"], ["", " ", "x", "0:1:0", "0:1", "nan", "0,nan", "0.2,1.5", "-0.1", f"0:1:{HUGE}",
+                                                 "0:inf:3", "1e999:1:2", ",", "0:1:1000001"]),
 }
+TEXT_VALUES["betas"] = TEXT_VALUES["alphas"]
+#: An open road's axes of a phase diagram: (valid, invalid).
+OPEN_AXES = (["alpha=0.2,0.9", "beta=0:1:2", "alpha=1", "beta=0,0.5"],
+             ["alpha=", "alpha=0:1:0", "alpha=nan,1", "beta=0,1.5", f"alpha=0:1:{HUGE}", "alpha=0,0", "gamma=0,1", "alpha"])
 
 
 def _field_values(field) -> tuple[list[str], list[str]]:
@@ -883,6 +1014,28 @@ def test_fuzz_local_measurements_road_and_video(argv):
 
 
 @st.composite
+def _open_road_argv(draw):
+    """An open road (issue 24) with generated rates, entry speeds, on-ramps, bottlenecks and
+    detectors, on every model, its start empty or given."""
+    model = draw(st.sampled_from(MODEL_IDS))
+    argv = ["run", "--transient", "2", "--steps", "5", "--model", model, "--cells", "100", "--road", "open"]
+    if draw(st.booleans()):
+        argv += [draw(st.sampled_from(["--vehicles", "--density"])), draw(st.sampled_from(["0", "3", "0.02", "x", HUGE]))]
+    names = ["alpha", "beta", "entry_speed", "on_ramp", "light", "slow_zone", "detectors", "tiles"]
+    for name in draw(st.lists(st.sampled_from(names), min_size=1, max_size=4, unique=True)):
+        f = next(f for schema in LOCAL for f in schema if f.name == name)
+        value = _pick(draw, f, bad_share=2)
+        argv += [f.option, value] if value and not value.startswith("-") else [f"{f.option}={value}"]
+    return argv + ["--out", "@new.csv"]
+
+
+@_profile(150)
+@given(_open_road_argv())
+def test_fuzz_open_roads(argv):
+    _check_cli_case(argv, in_process, "open roads")
+
+
+@st.composite
 def _phase_argv(draw):
     """The phase command's own options: its axes, starts, tolerance, points and saved file."""
     model = _models.get(draw(st.sampled_from(["vdr-tca", "stca", "tasep", "hs", "toca"])))
@@ -907,6 +1060,47 @@ def _phase_argv(draw):
 @given(_phase_argv())
 def test_fuzz_phase_command_line(argv):
     _check_cli_case(argv, in_process, "phase")
+
+
+@st.composite
+def _open_argv(draw):
+    """Sweeps over alpha or beta and (alpha, beta) phase diagrams on an open road: the rates, the
+    road's fields, the start, the phase's starts and tolerance, and what does not go together
+    (--densities, --alphas with --betas, an axis on a ring, histograms)."""
+    command = draw(st.sampled_from(["sweep", "sweep", "phase", "phase", "histograms"]))
+    model = draw(st.sampled_from(["tasep", "tasep", "vdr-tca", "stca", "kkw"]))
+    argv = [command, "--transient", "2", "--steps", "5", "--threads", "1", "--model", model, "--cells", "40"]
+    if draw(st.integers(0, 9)):
+        argv += ["--road", "open"]
+    if command == "phase":
+        for option in ("--x", "--y"):
+            good, bad = OPEN_AXES
+            argv.append(f"{option}={draw(st.sampled_from(good if draw(st.integers(0, 9)) < 7 else bad))}")
+        fields = [*ROAD, SWEEP["vehicles"], SWEEP["densities"], PHASE["branches"], PHASE["tolerance"], PHASE["save"]]
+    else:
+        rate = draw(st.sampled_from([SWEEP["alphas"], SWEEP["betas"]]))
+        if draw(st.integers(0, 9)):
+            argv += [f"{rate.option}={_pick(draw, rate, bad_share=2)}"]
+        fields = [*ROAD, SWEEP["alphas"], SWEEP["betas"], SWEEP["vehicles"], SWEEP["densities"], SWEEP["families"],
+                  SWEEP["replicas"], SWEEP["kernel"]]  # fmt: skip
+    for _ in range(draw(st.integers(0, 3))):
+        f = draw(st.sampled_from(fields))
+        if f.name == "families":
+            value = draw(st.sampled_from(["beta=0.2,0.8", "alpha=0.1", "p=0,0.5", "beta=2", "alpha=nan"]))
+        elif f.name == "vehicles":
+            value = draw(st.sampled_from(["0", "3", "0,1", "41", "x", HUGE]))
+        elif f.name == "replicas":
+            value = draw(st.sampled_from(["1", "2", "0"]))
+        else:
+            value = _pick(draw, f, bad_share=3)
+        argv.append(f"{f.option}={value}")
+    return argv + ["--out", draw(st.sampled_from(["@new.csv"] * 5 + ["@out.csv", "@dir", ""]))]
+
+
+@_profile(200)
+@given(_open_argv())
+def test_fuzz_open_road_sweeps_and_phase_diagrams(argv):
+    _check_cli_case(argv, in_process, "open-road sweeps and phase diagrams")
 
 
 # Every model x every one of its options x every invalid value its field's type and range give,

@@ -31,7 +31,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--preset",
         metavar="NAME",
-        help="open with a paper figure's preset and start its runs (phase-p0-p: the Presets menu's phase diagram)",
+        help="open with a paper figure's preset and start its runs (phase-p0-p, phase-tasep-open, phase-nasch-open: the "
+        "Presets menu's phase diagrams)",
     )
     p.add_argument(
         "--screenshot", metavar="PNG", help="save the whole window once the started work is done, then exit"
@@ -108,7 +109,7 @@ class _Start:
 
     initial: object = None
     sweep: object = None
-    phase: bool = False
+    phase: str | None = None  # a phase diagram preset's name (vdrgui.docks.phase.PRESETS)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -138,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
     if start.sweep is not None:
         win.runs.load_experiment(start.sweep)
     elif start.phase:
-        win.runs.load_phase_preset()
+        win.runs.load_phase_preset(start.phase)
     code = app.exec()
     return 130 if interrupted() else code
 
@@ -198,15 +199,15 @@ def _start_of(preset: str | None) -> _Start:
     """What ``--preset`` starts: a paper figure's sweep or live run, or the phase diagram."""
     from engine import experiments
 
-    from .docks.phase import PRESET_NAME
+    from .docks.phase import PRESETS
 
     if preset is None:
         return _Start()
-    if preset == PRESET_NAME:
-        return _Start(phase=True)
+    if preset in PRESETS:
+        return _Start(phase=preset)
     if preset not in experiments.EXPERIMENTS:
         raise _Refused(
-            f"--preset: unknown figure {preset!r}; known: {', '.join(experiments.EXPERIMENTS)}, {PRESET_NAME}"
+            f"--preset: unknown figure {preset!r}; known: {', '.join(experiments.EXPERIMENTS)}, {', '.join(PRESETS)}"
         )
     exp = experiments.get(preset)
     if exp.sweep is not None:
@@ -249,14 +250,16 @@ def _run_unattended(app, win, args, start: _Start, interrupted) -> int:
     """--screenshot / --report: the window driven by :class:`~vdrgui.unattended.Unattended`."""
     from .unattended import Unattended
 
-    sweep = start.sweep is not None or start.phase  # the screenshot waits for all its points (cells)
+    sweep = start.sweep is not None or start.phase is not None  # the screenshot waits for all its points (cells)
     run = Unattended(
         app, win, screenshot=args.screenshot, report=args.report, run_steps=args.run_steps,
         run_seconds=args.run_seconds, sweep=sweep,
     )  # fmt: skip
     win.show()
     if sweep:
-        started = win.runs.load_experiment(start.sweep) if start.sweep is not None else win.runs.load_phase_preset()
+        started = (
+            win.runs.load_experiment(start.sweep) if start.sweep is not None else win.runs.load_phase_preset(start.phase)
+        )
         if not started:  # the Compute setting refused: the reason is under its field
             sys.stderr.write(f"{PROG}: error: {win.sweep_dock.compute.refusal()}\n")
             win.close()

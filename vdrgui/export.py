@@ -19,7 +19,7 @@ from engine.files.atomic import AtomicOutputs, sidecar_path
 from engine.files.bundles import LocalReadings, write_run
 from engine.files.codecs import params_to_dict
 from engine.files.tables import history_npz_arrays, provenance, series_csv_lines, series_sidecar
-from engine.measure.observables import SERIES
+from engine.measure.observables import OPEN_SERIES, SERIES
 from engine.models import ModelParameters
 from engine.render.palette import rgb_image
 
@@ -65,17 +65,35 @@ def write_diagram_data(path, rows: np.ndarray, params: ModelParameters, first_st
         files.write_sidecar(sidecar_path(path), doc)
 
 
-def write_series_csv(path, series: np.ndarray, params: ModelParameters, segments: int) -> None:
-    """The live series (float64[n, 6]: step, then the observables of engine.measure.observables.SERIES)
-    as CSV + JSON sidecar, written as ``vdr-tca run`` writes its series."""
+def write_series_csv(path, series: np.ndarray, params: ModelParameters, segments: int, road=None) -> None:
+    """The live series (the columns of vdrgui.workers.buffer.SERIES_NAMES: step, then the
+    observables of engine.measure.observables.SERIES, then an open road's) as CSV + JSON sidecar,
+    written as ``vdr-tca run`` writes its series; on ``road`` (engine.models.road.Road) an open
+    road's columns (the vehicles on the road, entered, exited) too, and the road in the sidecar."""
     path = Path(path)
-    table = {name: series[:, 1 + i] for i, name in enumerate(SERIES)}
+    table, doc = _live_series(series, "live-series", params, segments, road)
     with AtomicOutputs() as files:
         files.write_lines(path, series_csv_lines(series[:, 0].astype(np.int64), table))
-        files.write_sidecar(sidecar_path(path), series_sidecar("live-series", params, m2_segments=segments))
+        files.write_sidecar(sidecar_path(path), doc)
 
 
-def write_local(path, series, params, segments: int, local) -> dict[str, Path]:
+def _live_series(series: np.ndarray, kind: str, params, segments: int, road=None) -> tuple[dict, dict]:
+    """The live series' columns by name and their sidecar (``kind``): a ring's observables, and
+    on an open ``road`` its vehicles, entered and exited too; a road other than a plain ring in
+    the sidecar."""
+    table = {name: series[:, 1 + i] for i, name in enumerate(SERIES)}
+    fields = {"m2_segments": segments}
+    if road is not None and road.open:
+        table.update({name: series[:, 1 + len(SERIES) + i] for i, name in enumerate(OPEN_SERIES)})
+    if road is not None and not road.empty:
+        fields["road"] = road.to_dict()
+    doc = series_sidecar(kind, params, **fields)
+    if road is not None and road.open:
+        doc["columns"].update(OPEN_SERIES)
+    return table, doc
+
+
+def write_local(path, series, params, segments: int, local, road=None) -> dict[str, Path]:
     """The live series to ``path`` (NAME.csv) and the detectors' readings kept by ``local``
     (a :class:`vdrgui.workers.detectors.DetectorReadings`) beside it: NAME.detectors.csv (every
     window kept, the one still filling last), NAME.tiles.csv, NAME.vehicles.csv, with one sidecar
@@ -94,8 +112,7 @@ def write_local(path, series, params, segments: int, local) -> dict[str, Path]:
         "note": "the live view keeps the latest windows, tile rows and records only; "
         "the detectors' windows start at origin (a reset, a step back or a change of detectors)",
     }
-    doc = series_sidecar("live-local", params, m2_segments=segments)
-    table = {name: series[:, 1 + i] for i, name in enumerate(SERIES)}
+    table, doc = _live_series(series, "live-local", params, segments, road)
     with AtomicOutputs() as files:
         written = write_run(
             files, Path(path), series[:, 0].astype(np.int64), table, doc,

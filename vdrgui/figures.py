@@ -140,20 +140,25 @@ def phase_main(argv: list[str], prog: str = "vdrgui phase-figure") -> int:
     map of one quantity and, with ``--cell X,Y``, that cell's fundamental diagram; PNG and SVG."""
     from engine.files.phase import load_phase
     from engine.files.strict import FileFormatError
-    from engine.sweep.phase import QUANTITY_NAMES
+    from engine.sweep.phase import OPEN_QUANTITY_NAMES, QUANTITY_NAMES
 
     from .views.phase import PhaseView
 
     p = Parser(prog=prog, description=phase_main.__doc__.splitlines()[0], allow_abbrev=False)
     p.add_argument("saved", metavar="SAVED.npz", help="a phase diagram saved by vdr-tca phase --save")
     p.add_argument("--out", required=True, metavar="FILE.png", help="the PNG (the SVG beside it)")
-    p.add_argument("--quantity", default="capacity_drop", help=f"one of {', '.join(QUANTITY_NAMES)}")
+    p.add_argument(
+        "--quantity",
+        help=f"one of {', '.join(QUANTITY_NAMES)} (default capacity_drop); on an open road one of "
+        f"{', '.join(OPEN_QUANTITY_NAMES)} (default phase)",
+    )
     p.add_argument("--cell", metavar="X,Y", help="the cell whose fundamental diagram is drawn beside the map")
     p.add_argument("--size", default="1400x620", metavar="WxH", help="pixels (default 1400x620)")
     try:
         args = p.parse_args(argv)
-        if args.quantity not in QUANTITY_NAMES:
-            raise UsageError(f"--quantity: unknown {args.quantity!r}; known: {', '.join(QUANTITY_NAMES)}")
+        if args.quantity is not None and args.quantity not in (*QUANTITY_NAMES, *OPEN_QUANTITY_NAMES):
+            known = ", ".join(dict.fromkeys((*QUANTITY_NAMES, *OPEN_QUANTITY_NAMES)))
+            raise UsageError(f"--quantity: unknown {args.quantity!r}; known: {known}")
         try:
             width, height = (int(v) for v in args.size.lower().split("x"))
             if not (200 <= width <= 8000 and 200 <= height <= 8000):
@@ -168,6 +173,11 @@ def phase_main(argv: list[str], prog: str = "vdrgui phase-figure") -> int:
             spec, maps = load_phase(args.saved)
         except FileFormatError as exc:
             raise UsageError(f"SAVED.npz: {exc}") from None
+        if args.quantity is None:
+            args.quantity = "phase" if spec.open else "capacity_drop"
+        elif args.quantity not in spec.quantity_names:
+            road = "an open road's" if spec.open else "a ring's"
+            raise UsageError(f"--quantity: {args.quantity!r} is not {road}; known: {', '.join(spec.quantity_names)}")
         cell = None
         if args.cell is not None:
             try:

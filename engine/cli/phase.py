@@ -27,14 +27,14 @@ from engine.cli.options import (
     stop_if_interrupted,
     vehicles_of,
 )
-from engine.schema import PHASE, ROAD, SWEEP, shown
+from engine.schema import PHASE, ROAD, SWEEP, ParameterError, shown
 
 
 def _add_phase_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("phase diagram (docs/conventions.md, Phase diagrams)")
-    for f in PHASE:
-        add_field(g, f, **PATH_DEFAULT.get(f.name, {}))
-    where = p.add_mutually_exclusive_group(required=True)
+    for f in PHASE:  # (the starts and the tolerance: not given, the road's defaults)
+        add_field(g, f, **PATH_DEFAULT.get(f.name, {"default": None} if f.name in ("branches", "tolerance") else {}))
+    where = p.add_mutually_exclusive_group()  # one of them on a ring; an open road's start: --vehicles N
     add_field(where, SWEEP["densities"])
     add_field(where, SWEEP["vehicles"])
     add_field(p, SWEEP["replicas"])
@@ -42,24 +42,36 @@ def _add_phase_options(p: argparse.ArgumentParser) -> None:
     add_compute_options(p)
     p.add_argument("--out", required=True, action=Once, help="output CSV (long: X, Y, quantity, value, unit; beside it "
                    "NAME.points.csv, every cell's sweep)")
-    b = p.add_argument_group("bottlenecks")
+    b = p.add_argument_group("the road (a ring, or an open road: --x alpha=... --y beta=...) and bottlenecks")
     for f in ROAD:
         add_field(b, f)
 
 
 def _phase_spec(args):
+    from engine.models import road_options
     from engine.models.road import parse_road
-    from engine.sweep.phase import PhaseSpec, parse_axis, parse_branches
+    from engine.sweep.phase import DEFAULT_BRANCHES, PhaseSpec, parse_axis, parse_branches
+    from engine.sweep.spec import parse_vehicles
 
     base = parameters_of(args, vehicles=0)
     x, y = parse_axis(args.x_axis, "x_axis"), parse_axis(args.y_axis, "y_axis")
-    branches = parse_branches(args.branches)
+    road = parse_road(args.light, args.slow_zone, **road_options(args))
+    is_open = road is not None and road.open
+    # an open road's cell is one run from one start (default the model's) of --vehicles N (default 0)
+    branches = parse_branches(args.branches or (base.init if is_open else ",".join(DEFAULT_BRANCHES)))
+    tolerance = None if args.tolerance is None else PHASE["tolerance"].check(args.tolerance)
     with naming_the_points(args):
-        vehicles = vehicles_of(args, base.cells)
+        if is_open:
+            if args.densities is not None:
+                raise ParameterError("densities", "an open road's cell is one run: its start is --vehicles N (default 0)")
+            vehicles = (0,) if args.vehicles is None else parse_vehicles(args.vehicles, base.cells)
+        elif args.densities is None and args.vehicles is None:
+            raise UsageError("--densities: required (or --vehicles)")
+        else:
+            vehicles = vehicles_of(args, base.cells)
         return PhaseSpec(
             base, vehicles, x, y, measurement_of(args), branches=branches,
-            replicas=SWEEP["replicas"].check(args.replicas), road=parse_road(args.light, args.slow_zone),
-            tolerance=PHASE["tolerance"].check(args.tolerance), kernel=args.kernel,
+            replicas=SWEEP["replicas"].check(args.replicas), road=road, tolerance=tolerance, kernel=args.kernel,
         )  # fmt: skip
 
 

@@ -35,7 +35,7 @@ SERIES_BYTES_PER_STEP = 8 * (4 + 4 + 5 + 1)
 
 def add_arguments(r: argparse.ArgumentParser) -> None:
     add_model_options(r)
-    where = r.add_mutually_exclusive_group(required=True)
+    where = r.add_mutually_exclusive_group()  # one of them on a ring (_parameters); an open road starts empty
     fields = model_fields()
     for name in COUNTS:
         add_field(where, fields[name])
@@ -48,7 +48,10 @@ def add_arguments(r: argparse.ArgumentParser) -> None:
     )
     for f in DETECTORS:
         add_field(d, f)
-    b = r.add_argument_group("bottlenecks (models of the Nagel-Schreckenberg family: vdr-tca models)")
+    b = r.add_argument_group(
+        "the road: a ring or an open road (every model), bottlenecks (the light and the slow zone: models of the "
+        "Nagel-Schreckenberg family, vdr-tca models), an on-ramp (open roads)"
+    )
     for f in ROAD:
         add_field(b, f)
     v = r.add_argument_group("video")
@@ -70,9 +73,9 @@ def run(args, argv) -> None:
         _check_local_memory(spec, params, measurement.steps, history_rows)
     local = local_files(args.out, spec)
     from engine.measure.detectors import LOCAL_TABLES
-    from engine.models import road_from_texts
+    from engine.models import road_from_texts, road_options
 
-    road = road_from_texts(args.light, args.slow_zone, params)
+    road = road_from_texts(args.light, args.slow_zone, params, **road_options(args))
     check_outputs(
         [("--out", args.out, True), ("--history", args.history, False), ("--video", args.video, False)]
         + [(LOCAL_TABLES[name].option, path, False) for name, path in local.items()]
@@ -110,6 +113,10 @@ def _parameters(args, measurement):
     """The model's parameters the options ask for (the count of vehicles, ``--p-ramp``), checked
     against the measurement."""
     where = {"density": args.density} if args.density is not None else {"vehicles": args.vehicles}
+    if args.density is None and args.vehicles is None:
+        if ROAD["road"].check(args.road) != "open":
+            raise UsageError("--density: required (or --vehicles)")
+        where = {"vehicles": 0}  # an open road starts empty unless told otherwise
     params = parameters_of(args, **where)
     if args.p_ramp is not None:
         start, sep, end = args.p_ramp.partition(":")
@@ -261,4 +268,5 @@ def _write(args, argv, result, spec, road, video) -> None:
         extra["video"] = {"file": str(args.video), **video}
     with AtomicOutputs() as files:
         write_run(files, args.out, result.steps, result.series, run_sidecar(result, argv), history=history,
-                  local=local, extra=extra)  # fmt: skip
+                  local=local, extra=extra,
+                  profile=None if result.summary.road is None else result.summary.road.profile)  # fmt: skip

@@ -25,22 +25,51 @@ from engine.cli.options import (
     stop_if_interrupted,
     vehicles_of,
 )
-from engine.schema import ROAD, SWEEP
+from engine.schema import ROAD, SWEEP, ParameterError
 
 
 def _add_points_options(p: argparse.ArgumentParser) -> None:
-    where = p.add_mutually_exclusive_group(required=True)
+    where = p.add_mutually_exclusive_group()  # one of them on a ring (_points); an open road's start: --vehicles
     add_field(where, SWEEP["densities"])
     add_field(where, SWEEP["vehicles"])
+    rates = p.add_mutually_exclusive_group()  # one of them on an open road (_points)
+    add_field(rates, SWEEP["alphas"])
+    add_field(rates, SWEEP["betas"])
     add_field(p, SWEEP["replicas"])
     add_field(p, SWEEP["families"], action="append", default=[])
     add_field(p, SWEEP["kernel"])
     add_compute_options(p)
     p.add_argument("--out", required=True, action=Once, help="output CSV")
-    b = p.add_argument_group("bottlenecks and local points (beside --out NAME.csv: NAME.local.csv)")
+    b = p.add_argument_group(
+        "the road (a ring, or an open road whose points are --alphas or --betas), bottlenecks and local points "
+        "(beside --out NAME.csv: NAME.local.csv)"
+    )
     for f in ROAD:
         add_field(b, f)
     add_field(b, SWEEP["local_tiles"])
+
+
+def open_points(args, cells: int) -> tuple[tuple[int, ...], str | None, tuple]:
+    """The points the options ask for: (vehicle counts, the swept rate or None, its values). On a
+    ring --densities or --vehicles; on an open road --alphas or --betas, from --vehicles N (one
+    count, or one per rate; default 0: an empty road)."""
+    from engine.sweep.spec import parse_rates, parse_vehicles
+
+    if ROAD["road"].check(args.road) != "open":
+        for name in ("alphas", "betas"):
+            if getattr(args, name) is not None:
+                raise ParameterError(name, "sweeps the rate of an open road: give --road open")
+        if args.densities is None and args.vehicles is None:
+            raise UsageError("--densities: required (or --vehicles)")
+        return vehicles_of(args, cells), None, ()
+    if args.densities is not None:
+        raise ParameterError("densities", "an open road's points are --alphas or --betas (its start: --vehicles N)")
+    rate = "alpha" if args.alphas is not None else "beta" if args.betas is not None else None
+    if rate is None:
+        raise UsageError("--alphas: required on an open road (or --betas): the rates the points sweep")
+    rates = parse_rates(getattr(args, rate + "s"), rate + "s")
+    vehicles = (0,) if args.vehicles is None else parse_vehicles(args.vehicles, cells)
+    return vehicles, rate, rates
 
 
 def _sweep_spec(args):
@@ -48,20 +77,21 @@ def _sweep_spec(args):
 
     base = parameters_of(args, vehicles=0)
     with naming_the_points(args):
-        vehicles = vehicles_of(args, base.cells)
+        vehicles, rate, rates = open_points(args, base.cells)
         replicas = SWEEP["replicas"].check(args.replicas)
         # A family over models: each model at its own defaults for the options not given.
         given = {f.name for f in model_fields().values() if getattr(args, f.name, None) is not None}
         curves = with_model_defaults(parse_families(args.families), base, given)
     from engine.measure.detectors import parse_tiles
+    from engine.models import road_options
     from engine.models.road import parse_road
 
-    road = parse_road(args.light, args.slow_zone)  # checked against every curve's model by SweepSpec
+    road = parse_road(args.light, args.slow_zone, **road_options(args))  # checked against every curve's model by SweepSpec
     tiles = parse_tiles(args.local_tiles, "local_tiles") if args.local_tiles else None
     with naming_the_points(args):
         return SweepSpec(
             base, vehicles, measurement_of(args), curves=curves, replicas=replicas, road=road, local_tiles=tiles,
-            kernel=args.kernel,
+            kernel=args.kernel, rate=rate, rates=rates,
         )  # fmt: skip
 
 
@@ -86,6 +116,8 @@ def _run(args, argv, kind: str) -> None:
     if kind == "histograms" and not args.distributions:
         raise UsageError("--no-distributions: the histograms are the distributions")
     spec = _sweep_spec(args)
+    if kind == "histograms" and spec.open:
+        raise UsageError("--road: histograms are a ring's so far (an open road's sweep: vdr-tca sweep)")
     chosen = backend_options(args)
     local = local_path(args.out, "local") if spec.local_tiles is not None else None
     check_outputs([("--out", args.out, True), ("--local-tiles", local, False)])

@@ -15,11 +15,14 @@ from __future__ import annotations
 from pathlib import Path
 from typing import NamedTuple
 
+import numpy as np
+
 from engine.files.atomic import AtomicOutputs, sidecar_path
 from engine.files.codecs import detector_spec_to_dict, params_to_dict
 from engine.files.phase import phase_csv, phase_sidecar
 from engine.files.tables import (
     LOCAL_POINT_COLUMNS,
+    PROFILE_COLUMNS,
     histogram_csv,
     history_npz_arrays,
     local_points_table,
@@ -63,16 +66,23 @@ class LocalReadings(NamedTuple):
     window: dict | None = None
 
 
-def write_run(files, out, steps, series, doc: dict, *, history=None, local=None, extra=None) -> dict[str, Path]:
+def write_run(
+    files, out, steps, series, doc: dict, *, history=None, local=None, extra=None, profile=None
+) -> dict[str, Path]:
     """Write one run's files into ``files`` (an open AtomicOutputs): its per-step series at
     ``out`` (``steps`` and ``series``: engine.files.tables.series_csv_lines), its time-space
     diagram (``history``: ``(path, diagram, params, first_step)``), its local measurements
     beside it (``local``, a :class:`LocalReadings`: one file per kind measured,
     :func:`local_files`), and the sidecar NAME.json: ``doc`` (tables.run_sidecar, or the live
     view's series_sidecar) followed by ``history``, ``detectors``, ``local_window``,
-    ``local_files`` and ``extra``. What ``vdr-tca run`` writes, and the app's export of the live
-    view with its detectors. Returns the local files written, by kind."""
+    ``local_files`` and ``extra``; an open road's density ``profile`` (float64[L]) as
+    NAME.profile.csv. What ``vdr-tca run`` writes, and the app's export of the live view with its
+    detectors. Returns the local files written, by kind."""
     files.write_lines(out, series_csv_lines(steps, series))
+    if profile is not None:
+        path = local_path(out, "profile")
+        files.write_lines(path, table_csv_lines({"cell": np.arange(len(profile)), "density": profile}, list(PROFILE_COLUMNS)))
+        doc["profile"] = {"file": str(path), "columns": PROFILE_COLUMNS}
     if history is not None:
         path, diagram, params, first_step = history
         files.write_npz(path, **history_npz_arrays(diagram, params, first_step))

@@ -170,14 +170,39 @@ def sweep_spec_to_dict(spec) -> dict:
         **({} if spec.road is None else {"road": spec.road.to_dict()}),
         **({} if spec.local_tiles is None else {"local_tiles": list(spec.local_tiles)}),
         **({} if spec.kernel == "scalar" else {"kernel": spec.kernel}),  # (the scalar's files as before)
+        **({} if spec.rate is None else {"rate": spec.rate, "rates": list(spec.rates)}),  # (open roads: 0.10)
     }
 
 
 def road_from_dict(d, where: str = "road"):
     """The inverse of ``Road.to_dict``, strict (:class:`FileFormatError` naming the field)."""
-    from engine.models.road import Road, SlowZone, TrafficLight
+    from engine.models.road import BOUNDARIES, OnRamp, OpenEnds, Road, SlowZone, TrafficLight
 
-    checked_fields(d, where, ("light", "slow_zone"))
+    checked_fields(d, where, ("light", "slow_zone"), ("boundary", "ends", "on_ramp"))  # (open roads: 0.10)
+    boundary = checked_text(d.get("boundary", "ring"), f"{where}.boundary", 10)
+    if boundary not in BOUNDARIES:
+        raise FileFormatError(f"{where}.boundary: must be one of {', '.join(BOUNDARIES)}, got {shown(boundary)}")
+    ends = ramp = None
+    if boundary == "open":
+        if d.get("ends") is None:
+            raise FileFormatError(f"{where}.ends: an open road needs its ends")
+        at = f"{where}.ends"
+        checked_fields(d["ends"], at, ("alpha", "beta", "entry_speed"))
+        ends = _road_part(
+            OpenEnds, {"alpha": checked_number(d["ends"]["alpha"], f"{at}.alpha"),
+                       "beta": checked_number(d["ends"]["beta"], f"{at}.beta"),
+                       "entry_speed": checked_text(d["ends"]["entry_speed"], f"{at}.entry_speed", 10)}, at, plain=True,
+        )  # fmt: skip
+        if d.get("on_ramp") is not None:
+            at = f"{where}.on_ramp"
+            checked_fields(d["on_ramp"], at, ("start", "end", "rate"))
+            ramp = _road_part(
+                OnRamp, {"start": checked_int(d["on_ramp"]["start"], f"{at}.start"),
+                         "end": checked_int(d["on_ramp"]["end"], f"{at}.end"),
+                         "rate": checked_number(d["on_ramp"]["rate"], f"{at}.rate")}, at, plain=True,
+            )  # fmt: skip
+    elif d.get("ends") is not None or d.get("on_ramp") is not None:
+        raise FileFormatError(f"{where}: a ring has no ends and no on-ramp")
     light = zone = None
     if d["light"] is not None:
         at = f"{where}.light"
@@ -187,15 +212,17 @@ def road_from_dict(d, where: str = "road"):
         at = f"{where}.slow_zone"
         checked_fields(d["slow_zone"], at, ("start", "end", "vmax"))
         zone = _road_part(SlowZone, d["slow_zone"], at)
-    return Road(light, zone)
+    return Road(light, zone, ends, ramp)
 
 
-def _road_part(cls, d: dict, where: str):
-    """A light or a slow zone from its checked fields; its own range checks as FileFormatError."""
+def _road_part(cls, d: dict, where: str, plain: bool = False):
+    """A part of a road from its checked fields (integers unless ``plain``: checked by the
+    caller); its own range checks as FileFormatError."""
     try:
-        return cls(**{k: checked_int(v, f"{where}.{k}") for k, v in d.items()})
+        return cls(**(d if plain else {k: checked_int(v, f"{where}.{k}") for k, v in d.items()}))
     except ParameterError as exc:
-        raise FileFormatError(f"{where}: {exc.reason}") from None
+        part = f".{exc.name}" if plain and exc.name in d else ""
+        raise FileFormatError(f"{where}{part}: {exc.reason}") from None
 
 
 def sweep_spec_from_dict(d: dict, where: str = "sweep"):
@@ -203,8 +230,9 @@ def sweep_spec_from_dict(d: dict, where: str = "sweep"):
     unknown field, curves that change only family parameters (``engine.sweep.spec.FAMILY_KEYS``), at
     most ``engine.sweep.spec.MAX_RUNS`` runs (:class:`FileFormatError` naming the field)."""
     checked_fields(
-        d, where, ("base", "vehicles", "measurement", "curves", "replicas"), ("road", "local_tiles", "kernel")
-    )
+        d, where, ("base", "vehicles", "measurement", "curves", "replicas"),
+        ("road", "local_tiles", "kernel", "rate", "rates"),
+    )  # fmt: skip
     base = params_from_dict(d["base"], f"{where}.base")
     vehicles = tuple(
         checked_int(n, f"{where}.vehicles")
@@ -247,10 +275,15 @@ def sweep_spec_from_dict(d: dict, where: str = "sweep"):
         if len(tiles) != 2:
             refuse(f"{where}.local_tiles", "[cells, steps]", d["local_tiles"])
     kernel = checked_text(d.get("kernel", "scalar"), f"{where}.kernel", 100)
+    rate = None if d.get("rate") is None else checked_text(d["rate"], f"{where}.rate", 10)
+    rates = ()
+    if d.get("rates") is not None:
+        rates = tuple(checked_number(v, f"{where}.rates") for v in checked_list(d["rates"], f"{where}.rates", MAX_POINTS))
     try:
         return SweepSpec(
             base, vehicles, measurement, curves=tuple(curves), replicas=replicas, road=road, local_tiles=tiles,
-            kernel=kernel,
+            kernel=kernel, rate=rate, rates=rates,
         )  # fmt: skip
     except ParameterError as exc:
-        raise FileFormatError(f"{where}.{exc.name}: {exc.reason}") from None
+        name = "rates" if exc.name in ("alphas", "betas") else exc.name
+        raise FileFormatError(f"{where}.{name}: {exc.reason}") from None

@@ -29,20 +29,21 @@ from engine.files.strict import (
 )
 from engine.files.tables import csv_text, sweep_sidecar
 from engine.schema import ParameterError
-from engine.sweep.phase import MAX_AXIS_VALUES, QUANTITIES, Axis, PhaseMaps, PhaseSpec, is_int_parameter
+from engine.sweep.phase import MAX_AXIS_VALUES, Axis, PhaseMaps, PhaseSpec, is_int_parameter
 from engine.sweep.spec import MAX_POINTS
 
 
 def phase_rows(spec: PhaseSpec, maps: PhaseMaps) -> tuple[list[str], list[list]]:
     """The long-format table of a phase diagram: one row per finished cell and quantity, columns
-    ``<x name>, <y name>, quantity, value, unit`` (x-major, then y, then QUANTITIES' order)."""
+    ``<x name>, <y name>, quantity, value, unit`` (x-major, then y, then the order of the spec's
+    quantities: engine.sweep.phase.QUANTITIES, on an open road OPEN_QUANTITIES)."""
     columns = [spec.x.name, spec.y.name, "quantity", "value", "unit"]
     rows = []
     for ix, xv in enumerate(spec.x.values):
         for iy, yv in enumerate(spec.y.values):
             if not maps.done[ix, iy]:
                 continue
-            for q in QUANTITIES:
+            for q in spec.quantities:
                 rows.append([xv, yv, q.name, maps.maps[q.name][ix, iy], q.unit])
     return columns, rows
 
@@ -61,7 +62,11 @@ def phase_sidecar(spec: PhaseSpec, maps: PhaseMaps, command=None, threads=None, 
         "curve of cell (ix, iy) and branch b = (ix * len(y.values) + iy) * len(branches) + b; "
         "its rows in NAME.points.csv have that curve"
     )
-    doc["quantities"] = {q.name: {"label": q.label, "unit": q.unit, "meaning": q.meaning} for q in QUANTITIES}
+    doc["quantities"] = {q.name: {"label": q.label, "unit": q.unit, "meaning": q.meaning} for q in spec.quantities}
+    if spec.open:
+        from engine.sweep.derived import OPEN_PHASES
+
+        doc["phases"] = {str(code): name for code, name in enumerate(OPEN_PHASES)}
     doc["cells_done"] = int(maps.done.sum())
     doc["cells"] = int(maps.done.size)
     return doc

@@ -37,12 +37,12 @@ from engine.kinds import SWEEP_KINDS
 from engine.measure import observables
 from engine.measure.observables import SCALARS, SPACE_GAP_CLASSES, TIME_GAP_CLASSES
 from engine.schema import BACKEND_OPTIONS, shown
-from engine.sweep.result import NO_LANE, SweepResult
+from engine.sweep.result import NO_LANE, OPEN_STATISTICS, SweepResult, statistics
 
 _SWEEP_META = ("version", "elapsed", "base", "vehicles", "measurement", "curves", "replicas")
 #: The spec's parts a sweep has only when it uses them (engine.files.codecs.sweep_spec_to_dict): its
-#: bottlenecks, the ensemble kernel. (Local points, ``local_tiles``, are not kept: :func:`check_saveable` refuses them.)
-_SWEEP_OPTIONAL = ("road", "kernel")
+#: road, the ensemble kernel, an open road's swept rate and its values. (Local points, ``local_tiles``, are not kept: :func:`check_saveable` refuses them.)
+_SWEEP_OPTIONAL = ("road", "kernel", "rate", "rates")
 #: Largest uncompressed member of a saved sweep, and all members together; the parameters (meta).
 MAX_SWEEP_MEMBER_BYTES = 256 << 20
 MAX_SWEEP_BYTES = 1 << 30
@@ -91,7 +91,7 @@ def _sweep_arrays(spec) -> dict:
         "time_gap_counts": (np.int64, (c, p, len(TIME_GAP_CLASSES))),
         "completed": (np.bool_, (c, p, r)),
     }
-    arrays.update({f"scalar_{name}": (np.float64, (c, p, r)) for name in SCALARS})
+    arrays.update({f"scalar_{name}": (np.float64, (c, p, r)) for name in statistics(spec)})  # (open roads: 0.10)
     return arrays
 
 
@@ -134,7 +134,7 @@ def save_sweep_bytes(result, extra_meta: dict | None = None) -> bytes:
         "space_gap_counts": result.space_gap_counts,
         "time_gap_counts": result.time_gap_counts,
         "completed": result.completed,
-        **{f"scalar_{k}": result.scalars[k] for k in SCALARS},
+        **{f"scalar_{k}": result.scalars[k] for k in statistics(result.spec)},
     }
     if result.in_words:
         expected.update(_lane_arrays(result.spec))
@@ -177,7 +177,7 @@ def _load_sweep(path):
                 if info.filename in infos:
                     raise FileFormatError(f"{info.filename} appears twice")
                 infos[info.filename] = info
-            names = {"meta", *(f"scalar_{n}" for n in SCALARS)}
+            names = {"meta", *(f"scalar_{n}" for n in (*SCALARS, *OPEN_STATISTICS))}
             names |= {"seeds", "speed_counts", "space_gap_counts", "time_gap_counts", "completed"}
             names |= set(_LANE_ARRAYS)
             if "meta.npy" not in infos:
@@ -200,14 +200,18 @@ def _load_sweep(path):
             except FileFormatError as exc:
                 raise FileFormatError(f"parameters: {exc}") from None
             later = {f"scalar_{s.name}" for s in _added_since(meta["version"])} | set(_LANE_ARRAYS)
-            for name in sorted(names - later):
+            expected = _sweep_arrays(spec)
+            for member in infos:
+                if member[:-4] not in expected and member[:-4] not in ("meta", *_LANE_ARRAYS):
+                    raise FileFormatError(f"{member}: not an array of this sweep (a ring's sweep has no open road's)")
+            for name in sorted(set(expected) - later):
                 if f"{name}.npy" not in infos:
                     raise FileFormatError(f"no {name} array")
             arrays = {
                 name: _read_npy(zf, infos[f"{name}.npy"], dtype, shape)
                 if f"{name}.npy" in infos
                 else np.full(shape, np.nan)  # a statistic added after the file was written
-                for name, (dtype, shape) in _sweep_arrays(spec).items()
+                for name, (dtype, shape) in expected.items()
             }
             lanes = _read_lanes(zf, infos, spec)
     for name in ("speed_counts", "space_gap_counts", "time_gap_counts"):
@@ -215,7 +219,7 @@ def _load_sweep(path):
             raise FileFormatError(f"{name}: negative counts")
     result = SweepResult(
         spec=spec,
-        scalars={name: arrays[f"scalar_{name}"] for name in SCALARS},
+        scalars={name: arrays[f"scalar_{name}"] for name in statistics(spec)},
         seeds=arrays["seeds"],
         speed_counts=arrays["speed_counts"],
         space_gap_counts=arrays["space_gap_counts"],

@@ -24,7 +24,7 @@ import numpy as np
 
 from engine import __version__, models
 from engine.files.codecs import measurement_to_dict, params_to_dict
-from engine.measure.observables import REAL_UNITS, SCALARS, SERIES
+from engine.measure.observables import OPEN_SERIES, REAL_UNITS, SCALARS, SERIES
 from engine.models import ModelParameters
 
 #: The columns of a sweep CSV, in order (docs/conventions.md), before the optional ``*_sem`` columns.
@@ -43,6 +43,20 @@ def _with_real_units(names):
 SWEEP_COLUMNS = POINT_COLUMNS + tuple(_with_real_units(SCALARS))
 
 
+#: An open road's point columns (instead of POINT_COLUMNS): its entry and exit rates (the swept
+#: rate first, when the points sweep one), then what it measured (engine.sweep.result.
+#: OPEN_STATISTICS), the start's vehicles and the road's cells; the statistics follow as on a ring.
+OPEN_POINT_COLUMNS = (
+    "alpha", "beta", "density", "bulk_density", "entry_rate", "exit_rate", "upstream_rate", "vehicles", "cells",
+)  # fmt: skip
+
+
+def open_point_columns(spec) -> tuple[str, ...]:
+    """The point columns of an open road's sweep: OPEN_POINT_COLUMNS, the swept rate first."""
+    rates = ("beta", "alpha") if spec.rate == "beta" else ("alpha", "beta")
+    return (*rates, *OPEN_POINT_COLUMNS[2:])
+
+
 #: Columns after the statistics: which curve of the family a row belongs to.
 CURVE_COLUMNS = ("curve", "p0", "p", "vmax", "init", "seed", "model")
 
@@ -53,6 +67,11 @@ LANE_COLUMNS = ("word_seed", "lane")
 
 #: A per-step series (``vdr-tca run``, the live view's export): the step, then each observable.
 SERIES_COLUMNS = ("step", *SERIES)
+#: An open road's density profile (``run --road open``: NAME.profile.csv): each cell, the fraction
+#: of the measured steps a vehicle occupied it.
+PROFILE_COLUMNS = ("cell", "density")
+#: An open road's statistics in a run's sidecar, after the ring's (engine.measure.observables.OpenSummary).
+OPEN_SCALARS = ("density", "entry_rate", "exit_rate", "upstream_rate", "entered", "exited", "merged")
 
 
 HISTOGRAM_COLUMNS = ("density", "quantity", "class", "probability", "count", "vehicles", "curve")
@@ -101,11 +120,14 @@ def series_csv_lines(steps, series: dict, rows: int = 1 << 16):
     (ints) and ``series`` (observable name -> array, at least every one of
     :data:`SERIES_COLUMNS`) -- a :class:`engine.runs.RunResult`'s ``steps`` and ``series``, or the
     live view's."""
-    yield ",".join(SERIES_COLUMNS) + "\n"
+    names = (*SERIES, *(OPEN_SERIES if "vehicles" in series else ()))
+    yield ",".join(("step", *names)) + "\n"
     n = len(steps)
     for a in range(0, n, rows):
         b = min(n, a + rows)
-        cols = [_column_texts(steps[a:b])] + [_column_texts(series[c][a:b]) for c in SERIES]
+        cols = [_column_texts(steps[a:b])] + [
+            _column_texts(series[c][a:b].astype(np.int64) if c in OPEN_SERIES else series[c][a:b]) for c in names
+        ]
         yield "\n".join(map(",".join, zip(*cols, strict=True))) + "\n"
 
 
@@ -141,6 +163,8 @@ def run_sidecar(result, command=None, extra: dict | None = None) -> dict:
         measurement=measurement_to_dict(result.measurement),
         summary={name: getattr(result.summary, name) for name in SCALARS},
     )
+    if result.summary.road is not None:
+        doc["summary"].update({name: getattr(result.summary.road, name) for name in OPEN_SCALARS})
     if extra:
         doc.update(extra)
     return doc
@@ -199,14 +223,19 @@ def sweep_rows(result) -> tuple[list[str], list[list]]:
     spec = result.spec
     with_sem = spec.replicas > 1
     columns = list(SWEEP_COLUMNS)
+    from engine.sweep.result import OPEN_STATISTICS
+
+    measured = tuple(OPEN_STATISTICS) if spec.open else ()  # (an open road's density ... upstream_rate)
+    if spec.open:
+        columns = [*open_point_columns(spec), *SWEEP_COLUMNS[len(POINT_COLUMNS) :]]
     if with_sem:
-        columns += [f"{name}_sem" for name in SCALARS]
+        columns += [f"{name}_sem" for name in (*SCALARS, *measured)]
     columns += list(CURVE_COLUMNS)
     with_lanes = spec.kernel != "scalar"  # (the scalar kernel's CSV as before)
     if with_lanes:
         columns += list(LANE_COLUMNS)
-    means = {name: result.mean(name) for name in SCALARS}
-    sems = {name: result.sem(name) for name in SCALARS} if with_sem else {}
+    means = {name: result.mean(name) for name in (*SCALARS, *measured)}
+    sems = {name: result.sem(name) for name in (*SCALARS, *measured)} if with_sem else {}
     rows = []
     for c in range(len(spec.curves)):
         cp = spec.curve_params(c)
@@ -214,14 +243,19 @@ def sweep_rows(result) -> tuple[list[str], list[list]]:
             if not result.completed[c, j].any():
                 continue
             model = models.of(cp)
-            row = [n / spec.base.cells, n, spec.base.cells]
+            if spec.open:
+                ends = spec.point_road(c, j).ends
+                rates = (ends.beta, ends.alpha) if spec.rate == "beta" else (ends.alpha, ends.beta)
+                row = [*rates, *(means[name][c, j] for name in measured), n, spec.base.cells]
+            else:
+                row = [n / spec.base.cells, n, spec.base.cells]
             for name in SCALARS:
                 value = means[name][c, j]
                 row.append(value)
                 if name in REAL_UNITS:
                     row.append(REAL_UNITS[name][1](value, model.cell_length_m))
             if with_sem:
-                row += [sems[name][c, j] for name in SCALARS]
+                row += [sems[name][c, j] for name in (*SCALARS, *measured)]
             p0, p = getattr(cp, "p0", ""), getattr(cp, "p", "")  # a model may have neither
             row += [c, p0, "" if p is None else p, cp.vmax, cp.init, int(result.seeds[c, j, 0]), model.id]
             if with_lanes:
@@ -273,6 +307,9 @@ def sweep_sidecar(
     doc["measurement"] = measurement_to_dict(spec.measurement)
     doc["vehicles"] = list(spec.vehicles)
     doc["densities"] = [n / spec.base.cells for n in spec.vehicles]
+    if spec.rate is not None:  # (an open road's sweep over a rate: its points)
+        doc["rate"] = spec.rate
+        doc["rates"] = list(spec.rates)
     doc["replicas"] = spec.replicas
     if spec.road is not None:
         doc["road"] = spec.road.to_dict()
@@ -319,6 +356,16 @@ def sweep_sidecar(
         "speed_std": "standard deviation of all vehicles' speeds over the window (pooled)",
         "m2_segments": spec.measurement.segments,
     }
+    if spec.open:
+        from engine.sweep.result import OPEN_STATISTICS
+
+        doc["conventions"]["open_road"] = {
+            **OPEN_STATISTICS,
+            "flow": "the current J: the distance travelled inside the road per step over its cells "
+            "(the mean current through its cell boundaries)",
+            "vehicles": "the vehicles on the road at the start",
+            "alpha, beta": "the point's entry and exit probabilities a step",
+        }
     return doc
 
 

@@ -47,10 +47,10 @@ from engine.render.ring import (
     BACKGROUND,
     MARK,
     SEPARATOR,
-    RingRaster,
     draw_line,
     draw_text,
     frame_palette,
+    road_raster,
     text_lines,
 )
 from engine.runs import Cancelled
@@ -108,7 +108,9 @@ def caption(params, road=None) -> str:
     from engine import models
 
     model = models.of(params)
-    parts = [model.name, f"K={params.cells}", f"k={params.vehicles / params.cells:.3g}", f"vmax={params.vmax}"]
+    opened = road is not None and road.open  # (its vehicles vary: the road's length, not a density)
+    parts = [model.name, *((f"L={params.cells}",) if opened else (f"K={params.cells}", f"k={params.vehicles / params.cells:.3g}"))]
+    parts.append(f"vmax={params.vmax}")
     values = dict(getattr(params, "values", ()))
     for name in model.own:
         value = values[name] if name in values else getattr(params, name, None)
@@ -135,9 +137,15 @@ def frame_steps(steps: int, every: int = 1) -> list[int]:
     return shown if shown[-1] == steps else [*shown, steps]
 
 
+def _chunk(sim: Simulation) -> int:
+    """Steps a kernel call (an open road's vehicles vary: sized for a full road, as engine.runs)."""
+    p = sim.params
+    return chunk_steps(p.cells // p.length if sim.open_road else p.vehicles)
+
+
 def _advance(sim: Simulation, n: int) -> None:
     while n > 0:
-        m = min(n, chunk_steps(sim.params.vehicles))
+        m = min(n, _chunk(sim))
         sim.advance(m, series=False)
         n -= m
 
@@ -156,14 +164,17 @@ def ring_frames(
     first_step: int | None = None,
     caption: str = "",
 ) -> Iterator[np.ndarray]:
-    """Coded frames (uint8[size, size], :func:`frame_palette`) of the ring road, at the steps of
-    :func:`frame_steps` from the simulation's current state on (``sim`` is advanced); the cell
-    boundaries ``detectors`` marked, cell 0 marked (a tick, "0"), the step written in the middle
-    (``first_step`` + the steps recorded; by default the simulation's time), ``caption`` (the
-    model and its parameters, :func:`caption`) under the ring. Each frame is a new array."""
+    """Coded frames (uint8[size, size], :func:`frame_palette`) of the ring road (an open road's:
+    the straight road, engine.render.ring.StraightRaster), at the steps of :func:`frame_steps`
+    from the simulation's current state on (``sim`` is advanced); the cell boundaries
+    ``detectors`` marked, cell 0 marked (a tick, "0"; an open road's end too, "L"), the step
+    written in the middle (above an open road) (``first_step`` + the steps recorded; by default
+    the simulation's time), ``caption`` (the model and its parameters, :func:`caption`) under
+    the road. Each frame is a new array."""
     size = size + size % 2
     p = sim.params
-    raster = RingRaster(p.cells, size, size)
+    opened = sim.open_road
+    raster = road_raster(p.cells, size, size, open_road=opened)
     marks = tuple(detectors)
     start = sim.time if first_step is None else first_step
     under = np.full((size, size), BACKGROUND, np.uint8)  # the caption, drawn once
@@ -180,7 +191,13 @@ def ring_frames(
         x0, y0, x1, y1 = raster.boundary_segment(0, overhang=0.15)
         draw_line(frame, x0, y0, x1, y1, SEPARATOR)
         draw_text(frame, "0", x0, y0 + 2, SEPARATOR, size=max(10, size // 28), anchor="mt")
-        draw_text(frame, f"t = {start + t}", raster.cx, raster.cy, MARK, size=max(10, size // 24))
+        at = raster.cy
+        if opened:  # the exit's tick and its boundary, L; the step above the road
+            x0, y0, x1, y1 = raster.boundary_segment(p.cells, overhang=0.15)
+            draw_line(frame, x0, y0, x1, y1, SEPARATOR)
+            draw_text(frame, f"{p.cells}", x0, y0 + 2, SEPARATOR, size=max(10, size // 28), anchor="mt")
+            at = raster.top - size / 8
+        draw_text(frame, f"t = {start + t}", raster.cx, at, MARK, size=max(10, size // 24))
         frame[written] = MARK
         yield frame
 
@@ -285,7 +302,7 @@ def timespace_frames(
     paint(sim.configuration()[None, :], 0)
     start = sim.time
     text_size = max(10, shape["width"] // 40)
-    chunk = min(steps, chunk_steps(p.vehicles))
+    chunk = min(steps, _chunk(sim))
     sim.record_history(chunk)
     done = 0
     for t in frame_steps(steps, every):

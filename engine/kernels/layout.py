@@ -8,7 +8,8 @@ kernels and the kernels themselves must agree on, named once.
   rule by the same name. tests/engine_tests/models/test_models.py checks that every entry's rule has a code, a branch
   of the kernel and a twin.
 - ``ROAD_*``: the road as the kernel reads it (int64[ROAD_COLUMNS], -1 where a feature is absent;
-  engine.models.road.Road.vector fills it).
+  engine.models.road.Road.vector fills it); ``OPEN_*``, ``RATE_*``, ``DRAW_*``, ``BOUNDARY_*``: the
+  open road's (engine.kernels.open; engine.models.road.Road.open_vectors fills the first two).
 
 The kernels read these as compile-time constants, and Numba's cache does not see a change in
 another module: after changing a number here, clear it (``find . -name '*.nbi' -delete``).
@@ -54,3 +55,19 @@ UPDATES = ("parallel", "random-sequential", "backward-sequential")
 # The road as the kernel reads it (int64): -1 where a feature is absent.
 ROAD_LIGHT, ROAD_RED, ROAD_GREEN, ROAD_OFFSET, ROAD_ZONE_START, ROAD_ZONE_END, ROAD_ZONE_VMAX = range(7)
 ROAD_COLUMNS = 7
+
+# The open road (engine.kernels.open; docs/conventions.md, "Open roads"): its integers (int64,
+# -1 where absent) and its rates (float64).
+OPEN_ENTRY_GAP, OPEN_RAMP_START, OPEN_RAMP_END = range(3)  # entry speed: 0 vmax, 1 the gap's
+OPEN_COLUMNS = 3
+RATE_ALPHA, RATE_BETA, RATE_RAMP = range(3)
+RATE_COLUMNS = 3
+#: The stream's numbers of a step's boundary draws (above every vehicle's: d (n + 1) + i, and the
+#: random-sequential picks' 3 (L + 1)).
+DRAW_EXIT, DRAW_ENTRY, DRAW_RAMP = 2**32 - 1, 2**32 - 2, 2**32 - 3
+#: How far ahead of the road's end the ghost stands when the exit is open: beyond every rule's
+#: horizon, so the front vehicle drives free.
+OPEN_GHOST = 1 << 20
+#: The per-step counts of an open road (``boundary``): vehicles entered, exited, on the road after.
+BOUNDARY_ENTERED, BOUNDARY_EXITED, BOUNDARY_VEHICLES = range(3)
+BOUNDARY_COLUMNS = 3

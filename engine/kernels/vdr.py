@@ -668,11 +668,13 @@ def _keep_record(records, meta, d, time, t, i, step, x, length, ncells, times):
 
 @njit(nogil=True, cache=True, inline="always")
 def local_after(
-    x, moved, t, length, ncells, meta, points, times, windows, records, spent, travelled, inverse, column
+    x, moved, t, length, ncells, meta, points, times, windows, records, spent, travelled, inverse, column, end
 ):
     """After step t (the vehicles at ``x``, each having travelled ``moved``): the crossings,
     occupancy and records of the point detectors, and Edie's sums of the tiles (the arrays of
-    ``local``, unpacked once by the driver)."""
+    ``local``, unpacked once by the driver). ``end``: the cells the tiles cover (a ring's
+    ``ncells``; an open road's L, on a ring too long to wrap: what a vehicle travels past it, as
+    it leaves, is not the road's)."""
     n = x.shape[0]
     w = meta[LM_W]
     meta[LM_W_LEFT] -= 1
@@ -727,8 +729,10 @@ def local_after(
             if not exact:
                 f += m
                 f -= ncells if f >= ncells else 0
+                if f >= end:  # (it left the road in the step)
+                    continue
             col = column[f]
-            if not exact or f + m <= min((col + 1) * width, ncells):  # one tile: most moves
+            if not exact or f + m <= min((col + 1) * width, ncells, end):  # one tile: most moves
                 if col != run_col:
                     spent[row_t, run_col] += run_spent
                     travelled[row_t, run_col] += run_travelled
@@ -737,9 +741,9 @@ def local_after(
                 run_travelled += m
                 continue
             left = m
-            while left > 0:
+            while left > 0 and f < end:
                 col = column[f]
-                seg = min(left, min((col + 1) * width, ncells) - f)
+                seg = min(left, min((col + 1) * width, ncells, end) - f)
                 travelled[row_t, col] += seg
                 spent[row_t, col] += seg * inverse[m]
                 left -= seg
@@ -890,7 +894,8 @@ def advance(
                 history[row, x[i]] = 1 + v[i]
         if want_local:
             local_after(
-                x, v, t, 1, ncells, lmeta, lpoints, ltimes, lwindows, lrecords, lspent, ltravelled, linverse, lcolumn
+                x, v, t, 1, ncells, lmeta, lpoints, ltimes, lwindows, lrecords, lspent, ltravelled, linverse, lcolumn,
+                ncells,
             )
     if want_series and nsteps > 0:
         series[nsteps - 1, SERIES_ZERO_GAP] = _zero_gaps(x, k32)

@@ -787,7 +787,7 @@ def advance(
         if want_local:
             local_after(
                 x, dist, t, length, ncells, lmeta, lpoints, ltimes, lwindows, lrecords, lspent, ltravelled, linverse,
-                lcolumn,
+                lcolumn, ncells,
             )
 
 

@@ -77,6 +77,14 @@ def _stca(i, v, g, vl, gl, aux, vmax, prm, xi, n):
     return speed, None
 
 
+def _vdr(i, v, g, vl, gl, aux, vmax, prm, xi, n):
+    """The VDR-TCA (engine.kernels.vdr_naive.step's R1-R4 for one vehicle): p' = p_by_speed[v]."""
+    speed = min(v + 1, g, vmax)
+    if xi(i) < prm["p_by_speed"][v]:
+        speed = max(0, speed - 1)
+    return speed, None
+
+
 def _cruise(i, v, g, vl, gl, aux, vmax, prm, xi, n):
     if v == vmax and g >= vmax:
         return vmax, None
@@ -184,24 +192,49 @@ def _brake_light_all(x, v, aux, g, vmax, prm, xi, n):
     new_v, new_aux = [], []
     for i in range(n):
         lead = (i + 1) % n
-        vi, gi, bi = v[i], g[i], aux[i]
-        vl, gl, bl = (v[lead], g[lead], aux[lead]) if n > 1 else (0, gi, 0)
-        t_s = min(vi, prm["cutoff"])
-        t_h = gi / vi if vi > 0 else math.inf
-        braking = bl == 1 and t_h < t_s
-        p = prm["p_b"] if braking else (prm["p0"] if vi == 0 else prm["p"])
-        speed = min(vi + 1, vmax) if (bl == 0 and bi == 0) or t_h >= t_s else vi
-        anti = min(gl, vl) if n > 1 else 0
-        speed = min(speed, gi + max(anti - prm["gap_security"], 0))
-        light = 1 if speed < vi else 0
-        if xi(i) < p:
-            slowed = max(speed - 1, 0)
-            if braking and (prm["variant"] != "tcaplus" or slowed < speed):
-                light = 1
-            speed = slowed
+        leader = (v[lead], g[lead], aux[lead]) if n > 1 else (0, g[i], 0)
+        speed, light = brake_light(i, v[i], g[i], aux[i], *leader, vmax, prm, xi, n)
         new_v.append(speed)
         new_aux.append(light)
     return new_v, new_aux
+
+
+def brake_light(i, vi, gi, bi, vl, gl, bl, vmax, prm, xi, n):
+    """One vehicle of the brake-light rule, from its (speed, gap, light) and its leader's: its new
+    speed and light (engine.kernels.open_naive gives the front vehicle the ghost as its leader)."""
+    t_s = min(vi, prm["cutoff"])
+    t_h = gi / vi if vi > 0 else math.inf
+    braking = bl == 1 and t_h < t_s
+    p = prm["p_b"] if braking else (prm["p0"] if vi == 0 else prm["p"])
+    speed = min(vi + 1, vmax) if (bl == 0 and bi == 0) or t_h >= t_s else vi
+    anti = min(gl, vl) if n > 1 else 0
+    speed = min(speed, gi + max(anti - prm["gap_security"], 0))
+    light = 1 if speed < vi else 0
+    if xi(i) < p:
+        slowed = max(speed - 1, 0)
+        if braking and (prm["variant"] != "tcaplus" or slowed < speed):
+            light = 1
+        speed = slowed
+    return speed, light
+
+
+def tasep_speed(v, gap, vmax, p, r):
+    """The TASEP's (NaSch's) new speed on ``gap``, its noise p tested on the uniform r."""
+    speed = min(v + 1, gap, vmax)
+    if speed > 0 and r < p:
+        speed -= 1
+    return speed
+
+
+def er_speed(v, gap, vmax, p, r):
+    """Emmerich-Rank's new speed on ``gap``: v + 1 if v < g, the gap-velocity matrix for g <= 10,
+    then its noise p tested on the uniform r."""
+    speed = v + 1 if v < vmax and v < gap else v
+    if gap <= 10:
+        speed = min(speed, ER_MATRIX[gap][speed])
+    if speed > 0 and r < p:
+        speed -= 1
+    return speed
 
 
 def _tasep(x, v, cells, vmax, prm, xi, n):
@@ -220,10 +253,7 @@ def _tasep(x, v, cells, vmax, prm, xi, n):
         else:  # backward-ordered: from the vehicle at the highest cell down
             i = (lowest - 1 - j) % n
             r = xi(i)
-        gap = gaps(x, cells, 1)[i]
-        speed = min(v[i] + 1, gap, vmax)
-        if speed > 0 and r < prm["p"]:
-            speed -= 1
+        speed = tasep_speed(v[i], gaps(x, cells, 1)[i], vmax, prm["p"], r)
         v[i] = speed
         x[i] = (x[i] + speed) % cells
         dist[i] += speed
@@ -238,12 +268,7 @@ def _emmerich_rank(x, v, cells, vmax, prm, xi, n):
     first = max(range(n), key=lambda i: (g[i], -x[i]))
     for j in range(n):
         i = (first - j) % n
-        gap = gaps(x, cells, 1)[i]  # live: its leader has moved already
-        speed = v[i] + 1 if v[i] < vmax and v[i] < gap else v[i]
-        if gap <= 10:
-            speed = min(speed, ER_MATRIX[gap][speed])
-        if speed > 0 and xi(i) < prm["p"]:
-            speed -= 1
+        speed = er_speed(v[i], gaps(x, cells, 1)[i], vmax, prm["p"], xi(i))  # live: its leader has moved
         v[i] = speed
         x[i] = (x[i] + speed) % cells
     return x, v, list(v)
@@ -251,6 +276,7 @@ def _emmerich_rank(x, v, cells, vmax, prm, xi, n):
 
 PARALLEL = {
     "stca": _stca,
+    "vdr": _vdr,
     "cruise": _cruise,
     "fi": _fukui_ishibashi,
     "tt": _takayasu,

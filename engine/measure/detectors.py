@@ -270,8 +270,13 @@ class Detectors:
     (:meth:`engine.simulation.Simulation.attach_detectors`); windows count from ``time``, the
     step at which they start."""
 
-    def __init__(self, spec: DetectorSpec, cells: int, length: int, time: int, positions, reach: int):
+    def __init__(
+        self, spec: DetectorSpec, cells: int, length: int, time: int, positions, reach: int, most_vehicles=None
+    ):
+        """``most_vehicles``: the most vehicles there may be (an open road's vary; None: those of
+        ``positions``), which bounds the records a step makes."""
         spec.check(cells)
+        self._most = most_vehicles
         if length < 1 or length > cells:
             raise ValueError(f"a vehicle length must be in [1, {cells}], got {length}")
         self.spec = spec
@@ -325,7 +330,8 @@ class Detectors:
         """How many steps one kernel call may make (the records' room for the worst case)."""
         if not self.spec.records or not len(self._bounds):
             return 1 << 62
-        return max(1, RECORD_ROOM // (len(self._bounds) * max(1, min(self.vehicles, self.reach))))
+        vehicles = self.vehicles if self._most is None else self._most
+        return max(1, RECORD_ROOM // (len(self._bounds) * max(1, min(vehicles, self.reach))))
 
     def kernel_state(self, nsteps: int) -> tuple:
         """The ``local`` argument of the kernels for the next ``nsteps`` steps (room made)."""

@@ -67,6 +67,7 @@ class Tally:
         segments: int,
         post_pairing: bool,
         distributions: bool = True,
+        open_road: bool = False,
     ):
         self.vmax, self.cells, self.vehicles, self.segments = vmax, cells, vehicles, segments
         self.steps = 0
@@ -74,6 +75,18 @@ class Tally:
         shape = (vmax + 1, cells)
         self.joint_pre = np.zeros(shape, np.int64) if distributions else None
         self.joint_post = np.zeros(shape, np.int64) if post_pairing and distributions else None
+        # An open road's: the sums of the boundary counts (entered, exited, vehicle-steps) and the
+        # occupancy of each cell; the kernel fills ``profile`` in place (Simulation.advance).
+        self.open_road = open_road
+        self.crossings = [0, 0, 0]
+        self.merged = 0  # an on-ramp's merges among the entered (the caller's to set)
+        self.profile = np.zeros(cells, np.int64) if open_road else None
+
+    def add_boundary(self, boundary: np.ndarray) -> None:
+        """Add an open road's per-step boundary counts (int64[n, 3], engine.kernels.layout
+        ``BOUNDARY_*``) of the steps of :meth:`add_series`."""
+        for c in range(3):
+            self.crossings[c] += int(boundary[:, c].sum(dtype=np.int64))
 
     def add_series(self, series: np.ndarray) -> None:
         """Add the per-step counts of a chunk (int64[n, 4]) measured with this tally's joints."""
@@ -97,14 +110,28 @@ class Tally:
         gap_counts = joint.sum(axis=0)
         _, speed_std = _mean_std(speed_counts)
         gap_mean, gap_std = _mean_std(gap_counts)
+        vehicle_steps = n * t
+        road = None
+        if self.open_road:
+            entered, exited, vehicle_steps = self.crossings
+            road = OpenSummary(
+                density=vehicle_steps / (k_cells * t) if t else float("nan"),
+                entry_rate=entered / t if t else float("nan"),
+                exit_rate=exited / t if t else float("nan"),
+                entered=entered,
+                exited=exited,
+                merged=self.merged,
+                upstream_rate=(entered - self.merged) / t if t else float("nan"),
+                profile=self.profile / t if t else np.full(k_cells, np.nan),
+            )
         return Summary(
             cells=k_cells,
             vehicles=n,
             steps=t,
             flow=sum_v / (k_cells * t) if t else float("nan"),
-            speed=sum_v / (n * t) if n and t else float("nan"),
+            speed=sum_v / vehicle_steps if vehicle_steps else float("nan"),
             speed_std=speed_std,
-            stopped_fraction=stopped / (n * t) if n and t else float("nan"),
+            stopped_fraction=stopped / vehicle_steps if vehicle_steps else float("nan"),
             space_gap_mean=gap_mean,
             space_gap_std=gap_std,
             time_gap_median=time_gap_median(joint_tg),
@@ -113,7 +140,27 @@ class Tally:
             speed_counts=speed_counts,
             space_gap_counts=space_gap_histogram(gap_counts),
             time_gap_counts=time_gap_histogram(joint_tg),
+            road=road,
         )
+
+
+@dataclass(frozen=True)
+class OpenSummary:
+    """What an open road measures beyond a ring's statistics (docs/conventions.md, "Open roads"):
+    the mean density (vehicles on the road over L), the entries and exits per step and in all
+    (an on-ramp's ``merged`` among the entries), and the density profile rho(x) (float64[L]: the
+    fraction of steps each cell was occupied)."""
+
+    density: float
+    entry_rate: float
+    exit_rate: float
+    entered: int
+    exited: int
+    merged: int
+    #: The vehicles entering at the road's start per step (the entries less an on-ramp's): the
+    #: current upstream of the ramp in a stationary state.
+    upstream_rate: float
+    profile: np.ndarray = field(repr=False)
 
 
 def _mean_std(counts: np.ndarray) -> tuple[float, float]:
@@ -211,10 +258,13 @@ class Summary:
     speed_counts: np.ndarray = field(repr=False)
     space_gap_counts: np.ndarray = field(repr=False)
     time_gap_counts: np.ndarray = field(repr=False)
+    #: An open road's measurements (:class:`OpenSummary`); None on a ring. There ``vehicles`` is
+    #: the start's, the speed and the stopped fraction are per vehicle-step on the road.
+    road: object = None
 
     @property
     def density(self) -> float:
-        return self.vehicles / self.cells
+        return self.vehicles / self.cells if self.road is None else self.road.density
 
 
 @dataclass(frozen=True)
@@ -273,21 +323,40 @@ SERIES = {
     "m2": "(1/L) sum_l (k_l - k)^2 after the move",
     "stopped_fraction": "fraction of vehicles with v = 0",
 }
+#: ... and an open road's, after them (the speed and stopped fraction then per vehicle on the road).
+OPEN_SERIES = {
+    "vehicles": "vehicles on the road after the step",
+    "entered": "vehicles that entered in the step (at the entry or an on-ramp)",
+    "exited": "vehicles that left past the road's end in the step",
+}
 
 
-def series_table(series: np.ndarray, vehicles: int, cells: int, segments: int) -> dict[str, np.ndarray]:
+def series_table(
+    series: np.ndarray, vehicles: int, cells: int, segments: int, crossings: np.ndarray | None = None
+) -> dict[str, np.ndarray]:
     """Per-step observables from the kernel's per-step counts (int64[n, 4]).
 
     Returns float64[n] arrays ``flow``, ``speed``, ``m1``, ``m2`` and ``stopped_fraction``
-    (speed and stopped fraction are NaN when there are no vehicles).
+    (speed and stopped fraction are NaN when there are no vehicles). With an open road's
+    ``crossings`` (int64[n, 3], engine.kernels.layout ``BOUNDARY_*``) also ``vehicles``,
+    ``entered`` and ``exited``, and the speed and stopped fraction per vehicle on the road.
     """
     s = series.astype(np.float64)
     with np.errstate(invalid="ignore", divide="ignore"):
         n = float(vehicles) if vehicles else np.nan
-        return {
+        if crossings is not None:  # (the vehicles on the road after each step)
+            n = np.where(crossings[:, 2] > 0, crossings[:, 2], np.nan).astype(np.float64)
+        table = {
             "flow": s[:, vdr.SERIES_SUM_SPEED] / cells,
             "speed": s[:, vdr.SERIES_SUM_SPEED] / n,
             "m1": s[:, vdr.SERIES_ZERO_GAP] / cells,
             "m2": s[:, vdr.SERIES_M2_NUMERATOR] / (segments * float(cells) ** 2),
             "stopped_fraction": s[:, vdr.SERIES_STOPPED] / n,
         }
+        if crossings is not None:
+            table.update(
+                vehicles=crossings[:, 2].astype(np.float64),
+                entered=crossings[:, 0].astype(np.float64),
+                exited=crossings[:, 1].astype(np.float64),
+            )
+        return table

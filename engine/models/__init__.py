@@ -39,6 +39,7 @@ from engine.models.registry import (
     own_defaults,
     parameter_name,
     road_from_texts,
+    road_options,
 )
 from engine.models.vdr import MODEL_FIELDS, VDR_TCA, ModelParameters, NoiseRamp
 from engine.models.zoo import ZOO, RuleParameters
@@ -71,6 +72,7 @@ __all__ = [
     "own_defaults",
     "parameter_name",
     "road_from_texts",
+    "road_options",
     "vehicles_for_density",
 ]
 

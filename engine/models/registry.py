@@ -161,24 +161,32 @@ PARAMETER_NAMES = _parameter_names()
 
 
 def check_road(road, params) -> None:
-    """Raise ParameterError ('light' or 'slow_zone') for a road (engine.models.road.Road, or None)
-    that does not fit ``params``: on a model that takes no bottleneck (the light and the slow zone
-    act on the gap), or off its ring (:meth:`Road.check`)."""
+    """Raise ParameterError ('light', 'slow_zone', 'on_ramp' ...) for a road
+    (engine.models.road.Road, or None) that does not fit ``params``: a bottleneck on a model that
+    takes none (the light and the slow zone act on the gap), or off its road (:meth:`Road.check`).
+    Every model runs on an open road (engine.kernels.open)."""
     if road is None:
         return
     model = of(params)
-    if not road.empty and not model.bottlenecks:
+    if road.bottlenecks and not model.bottlenecks:
         which = "light" if road.light is not None else "slow_zone"
         takers = ", ".join(m.id for m in MODELS.values() if m.bottlenecks)
         raise ParameterError(which, f"{model.id} takes no bottleneck (the light and slow zone act on the gap: {takers})")
     road.check(params)
 
 
-def road_from_texts(light: str, zone: str, params):
-    """The road the texts of ``--light`` and ``--slow-zone`` (or the dock's fields) give, checked
-    against ``params`` (:func:`check_road`); None when both are empty."""
+def road_from_texts(light: str, zone: str, params, **open_road):
+    """The road the texts of ``--light`` and ``--slow-zone`` (or the dock's fields) and the open
+    road's values (``road``, ``alpha``, ``beta``, ``entry_speed``, ``on_ramp``:
+    engine.models.road.parse_road) give, checked against ``params`` (:func:`check_road`); None
+    for a plain ring."""
     from engine.models.road import parse_road  # numpy: loaded when a road is asked for
 
-    road = parse_road(light, zone)
+    road = parse_road(light, zone, **open_road)
     check_road(road, params)
     return road
+
+
+def road_options(args) -> dict:
+    """The open road's values of parsed options (the ROAD schema's fields), for :func:`road_from_texts`."""
+    return {name: getattr(args, name) for name in ("road", "alpha", "beta", "entry_speed", "on_ramp")}

@@ -7,7 +7,9 @@ it in a ``SweepResult``. :func:`values` gives the values one plot shows as data 
 each with its text line or none), :func:`lines` the text lines of several plots: what the app's
 result views show, and what every sidecar writes (the app's exports, ``vdrgui figure``,
 ``vdr-tca sweep``); :func:`records` the same values as plain data for a sidecar.
-:func:`cell_values` reduces one cell of a phase diagram (``engine.sweep.phase.QUANTITIES``).
+:func:`cell_values` reduces one cell of a phase diagram (``engine.sweep.phase.QUANTITIES``);
+:func:`open_phases` names the phase of each cell of an open road's (alpha, beta) map. A sweep on an
+open road has none of the density sweep's values (its points are not densities of a ring).
 
 ``engine.measure.analysis`` does the curve math; this module decides what is derived from which curves.
 The plots are named as ``engine.experiments`` names them: ``kq`` (flow against density), ``kv``
@@ -273,13 +275,17 @@ def row(name: str) -> Derived:
 def values(result, plot: str, cell: dict | None = None) -> list[Value]:
     """The derived values ``plot`` (one of :data:`PLOTS`; any other has none) shows of
     ``result``, in the order of :data:`DERIVED` then of the curves. ``cell``: the values of the
-    phase cell whose branches ``result`` is (:func:`cell_values`)."""
+    phase cell whose branches ``result`` is (:func:`cell_values`). None on an open road."""
+    if result.spec.open:
+        return []
     s = Sweep(result, cell)
     return [v for r in DERIVED if plot in r.plots for v in r.find(s)]
 
 
 def _shown(result, plots) -> list[Value]:
-    """The values of ``plots`` (in the order of :data:`PLOTS`), each once."""
+    """The values of ``plots`` (in the order of :data:`PLOTS`), each once (none on an open road)."""
+    if result.spec.open:
+        return []
     s, out, seen = Sweep(result), [], set()
     for plot in (p for p in PLOTS if p in plots):
         for r in DERIVED:
@@ -342,4 +348,46 @@ def cell_values(k, flows, m2, *, cell_m: float, packing: float, segment_length: 
         out["transitions"] = float(found.size)
         if found.size:
             out["first_transition"] = float(found.min())
+    return out
+
+
+#: The phases of an open road, by code (the ``phase`` value of an open road's phase diagram).
+OPEN_PHASES = ("low density", "high density", "maximal current")
+LOW_DENSITY, HIGH_DENSITY, MAXIMAL_CURRENT = range(len(OPEN_PHASES))
+
+
+def open_phases(current, bulk, tolerance: float) -> np.ndarray:
+    """The phase of each cell of an open road's map (:data:`OPEN_PHASES` codes, float64 of the
+    maps' shape, NaN where a cell has no values yet), model-free, from its current J and bulk
+    density alone:
+
+    - **maximal current** where J is within ``tolerance`` (a fraction) of the map's plateau, the
+      largest J of the map: in that phase J no longer depends on either rate. A plateau, not a
+      ridge: those cells must take two values or more of each of the map's axes that has two,
+      else J still grows with a rate at the map's edge (the map does not reach the maximal
+      current: an entry that cannot inject more, rates that stop short) and none is named so;
+    - else **low density** where the bulk density is below the mean bulk density of the cells
+      within the tolerance of the plateau (the entry limits the flow), **high density** where it
+      is at or above it (the exit limits it).
+
+    None is named (NaN everywhere) while the map's largest current is not positive. On the
+    TASEP J = alpha (1 - alpha) approaches its plateau 1/4 quadratically, 1/4 (1 - (1 - 2 alpha)^2): a tolerance eps
+    moves the boundary by sqrt(eps) / 2 in alpha (0.087 at the default 0.03), within two steps of a
+    21-point axis; the low/high boundary (alpha = beta < 1/2, the bulk densities alpha and 1 -
+    beta either side of 1/2) is sharp."""
+    current, bulk = np.asarray(current, np.float64), np.asarray(bulk, np.float64)
+    out = np.full(current.shape, np.nan)
+    known = np.isfinite(current) & np.isfinite(bulk)
+    if not known.any():
+        return out
+    plateau = float(current[known].max())
+    if not plateau > 0:
+        return out
+    top = known & (current >= (1.0 - tolerance) * plateau)
+    rho = float(bulk[top].mean())
+    out[known] = np.where(bulk[known] < rho, LOW_DENSITY, HIGH_DENSITY)
+    cells = np.argwhere(top)
+    spread = all(len(np.unique(cells[:, axis])) > 1 for axis in range(top.ndim) if top.shape[axis] > 1)
+    if spread:
+        out[top] = MAXIMAL_CURRENT
     return out

@@ -20,16 +20,16 @@ from functools import cached_property
 
 import numpy as np
 
-from engine import models
+from engine import models, units
 from engine.measure.measurement import Measurement
 from engine.models import INITIAL_CONDITIONS, ModelParameters, RuleParameters
 from engine.models.road import Road
 from engine.schema import PHASE, SWEEP, ParameterError, shown
 from engine.sweep import derived
-from engine.sweep.spec import FAMILY_KEYS, MAX_POINTS, MAX_RUNS, Curve, SweepSpec, check_family_value
+from engine.sweep.spec import FAMILY_KEYS, MAX_POINTS, MAX_RUNS, RATES, Curve, SweepSpec, check_family_value
 
 #: Parameters a phase diagram's axes may vary: the family parameters but the model and the start
-#: (the branches are the starts).
+#: (the branches are the starts); an open road's alpha and beta among them.
 AXIS_KEYS = tuple(k for k in FAMILY_KEYS if k not in ("model", "init"))
 #: Values one axis may have.
 MAX_AXIS_VALUES = 1000
@@ -40,6 +40,13 @@ MAX_AXIS_VALUES = 1000
 HYSTERESIS_TOLERANCE = PHASE["tolerance"].default
 #: The branches of a phase diagram by default: the free (homogeneous) and the congested (jam) one.
 DEFAULT_BRANCHES = ("homogeneous", "jam")
+#: On an open road a cell is one run (from one start) and its phase is maximal current where its
+#: current is within this fraction of the map's plateau (engine.sweep.derived.open_phases): the
+#: plateau is the map's largest current, which stands about 2.5 standard deviations above the
+#: maximal-current cells' mean (a hundred of them), and one run's J spreads by 0.5 % at L = 1000,
+#: T = 2000 (docs/conventions.md, Phase diagrams), so 3 % keeps them 3.5 deviations inside; it is
+#: below the 4 % by which the TASEP's current falls two steps of a 21-point axis from alpha = 1/2.
+OPEN_TOLERANCE = 0.03
 
 
 @dataclass(frozen=True)
@@ -85,15 +92,34 @@ QUANTITIES = (
     ),
     Quantity("first_transition", "First transition", "veh/cell", "the lowest of those densities"),
 )
+#: Every value of a cell of an open road's diagram (:func:`cell_values`), in the order of the CSV.
+OPEN_QUANTITIES = (
+    Quantity("current", "Current J", "veh/step", "the mean current through the road's cell boundaries (the flow)"),
+    Quantity("current_vph", "Current J", "veh/h", "the current in vehicles per hour"),
+    Quantity("density", "Mean density", "veh/cell", "the vehicles on the road over its cells, over the measured steps"),
+    Quantity(
+        "bulk_density", "Bulk density", "veh/cell",
+        "the mean of the density profile over the middle half of the road (engine.sweep.result.bulk_density)",
+    ),
+    Quantity("entry_rate", "Entry rate", "veh/step", "vehicles entering per step"),
+    Quantity("exit_rate", "Exit rate", "veh/step", "vehicles leaving per step"),
+    Quantity(
+        "phase", "Phase", "phase",
+        "0 low density, 1 high density, 2 maximal current: from the current and the bulk density against the "
+        "whole map's (engine.sweep.derived.open_phases)",
+    ),
+)
 QUANTITY_NAMES = tuple(q.name for q in QUANTITIES)
-_QUANTITY = {q.name: q for q in QUANTITIES}
+OPEN_QUANTITY_NAMES = tuple(q.name for q in OPEN_QUANTITIES)
+_QUANTITY = {q.name: q for q in (*QUANTITIES, *OPEN_QUANTITIES)}
 
 
 def quantity(name: str) -> Quantity:
     try:
         return _QUANTITY[name]
     except KeyError:
-        raise ParameterError("quantity", f"unknown {shown(name)}; known: {', '.join(QUANTITY_NAMES)}") from None
+        known = ", ".join(dict.fromkeys((*QUANTITY_NAMES, *OPEN_QUANTITY_NAMES)))
+        raise ParameterError("quantity", f"unknown {shown(name)}; known: {known}") from None
 
 
 @dataclass(frozen=True)
@@ -193,6 +219,11 @@ class PhaseSpec:
 
     ``tolerance``: the fraction of the capacity by which two branches' flows must differ to count
     as hysteresis (:data:`HYSTERESIS_TOLERANCE`). ``kernel``: the sweep's (SweepSpec.kernel).
+
+    On an open road (``road.ends``; an axis may be its ``alpha`` or ``beta``) a cell is one run
+    from ``vehicles`` (one count: the start, 0 an empty road) and one start (``branches``), its
+    values :data:`OPEN_QUANTITIES`; ``tolerance`` is then the maximal-current phase's
+    (:data:`OPEN_TOLERANCE`, engine.sweep.derived.open_phases). None: the road's default.
     """
 
     base: ModelParameters | RuleParameters
@@ -203,11 +234,15 @@ class PhaseSpec:
     branches: tuple = DEFAULT_BRANCHES
     replicas: int = 1
     road: Road | None = None
-    tolerance: float = HYSTERESIS_TOLERANCE
+    tolerance: float | None = None
     kernel: str = SWEEP["kernel"].default
 
     def __post_init__(self):
         object.__setattr__(self, "vehicles", tuple(self.vehicles))
+        if self.road is not None and not isinstance(self.road, Road):
+            raise ParameterError("road", f"must be a Road, got {shown(self.road)}")
+        if self.tolerance is None:
+            object.__setattr__(self, "tolerance", OPEN_TOLERANCE if self.open else HYSTERESIS_TOLERANCE)
         if isinstance(self.measurement, Measurement) and hasattr(self.base, "cells"):
             object.__setattr__(self, "measurement", self.measurement.for_ring(self.base.cells))
         object.__setattr__(self, "branches", check_branches(self.branches))
@@ -216,8 +251,18 @@ class PhaseSpec:
         if isinstance(self.base, ModelParameters | RuleParameters):
             model = models.of(self.base)
             for which, axis in (("x", self.x), ("y", self.y)):
-                if not model.takes(axis.name):
+                if axis.name in RATES:
+                    if not self.open:
+                        raise ParameterError(which, f"{axis.name}: an entry or exit rate needs an open road (--road open)")
+                elif not model.takes(axis.name):
                     raise ParameterError(which, f"{axis.name}: {model.not_a_parameter(axis.name).reason}")
+        if self.open:
+            if len(self.branches) != 1:
+                raise ParameterError("branches", f"an open road's cell is one run from one start, got {len(self.branches)}")
+            if len(self.vehicles) != 1:
+                raise ParameterError(
+                    "vehicles", f"an open road's cell starts from one count of vehicles (0: empty), got {len(self.vehicles)}"
+                )
         object.__setattr__(self, "tolerance", float(PHASE["tolerance"].check(self.tolerance)))
         SWEEP["kernel"].check(self.kernel)
         if len(self.vehicles) > MAX_POINTS:
@@ -233,6 +278,20 @@ class PhaseSpec:
                 f"limit of {MAX_RUNS:,} runs per sweep",
             )
         self.sweep  # noqa: B018  (checks every cell's parameters now)
+
+    @property
+    def open(self) -> bool:
+        """Whether the cells are runs on an open road."""
+        return self.road is not None and self.road.open
+
+    @property
+    def quantities(self) -> tuple[Quantity, ...]:
+        """The values of each cell: :data:`OPEN_QUANTITIES` on an open road, else :data:`QUANTITIES`."""
+        return OPEN_QUANTITIES if self.open else QUANTITIES
+
+    @property
+    def quantity_names(self) -> tuple[str, ...]:
+        return tuple(q.name for q in self.quantities)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -308,6 +367,13 @@ def cell_values(result, spec: PhaseSpec, ix: int, iy: int) -> dict[str, float]:
     nb = len(spec.branches)
     first = spec.curve(ix, iy, 0)
     params = spec.cell_params(ix, iy)
+    if spec.open:  # one run (its replica means); the phase needs the whole map (PhaseMaps)
+        mean = {name: float(result.mean(name)[first, 0]) for name in ("flow", "density", "bulk_density", "entry_rate", "exit_rate")}
+        return {
+            "current": mean["flow"], "current_vph": float(units.flow_vph(mean["flow"])), "density": mean["density"],
+            "bulk_density": mean["bulk_density"], "entry_rate": mean["entry_rate"], "exit_rate": mean["exit_rate"],
+            "phase": math.nan,
+        }  # fmt: skip
     out = dict.fromkeys(QUANTITY_NAMES, math.nan)
     out.update(
         derived.cell_values(
@@ -329,18 +395,26 @@ class PhaseMaps:
 
         self.spec = spec
         self.result = SweepResult.empty(spec.sweep) if result is None else result
-        self.maps = {name: np.full(spec.shape, np.nan) for name in QUANTITY_NAMES}
+        self.maps = {name: np.full(spec.shape, np.nan) for name in spec.quantity_names}
         self.done = np.zeros(spec.shape, bool)
         for ix, iy in np.ndindex(spec.shape):
-            self._reduce(ix, iy)
+            self._reduce(ix, iy, phases=False)
+        self._phases()
 
-    def _reduce(self, ix: int, iy: int) -> bool:
+    def _reduce(self, ix: int, iy: int, phases: bool = True) -> bool:
         if self.done[ix, iy] or not cell_done(self.result, self.spec, ix, iy):
             return False
         for name, value in cell_values(self.result, self.spec, ix, iy).items():
             self.maps[name][ix, iy] = value
         self.done[ix, iy] = True
+        if phases:
+            self._phases()
         return True
+
+    def _phases(self) -> None:
+        """An open road's phase map, anew from the finished cells (it depends on the whole map)."""
+        if self.spec.open:
+            self.maps["phase"] = derived.open_phases(self.maps["current"], self.maps["bulk_density"], self.spec.tolerance)
 
     def add(self, point) -> tuple[int, int] | None:
         """Add a point result (a ``PointResult`` of the sweep): the (ix, iy) of the cell it

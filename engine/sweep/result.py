@@ -20,6 +20,36 @@ from engine.sweep.spec import SweepSpec
 #: ``SweepResult.lanes`` of a run not in a word (the scalar kernel's).
 NO_LANE = -1
 
+#: What a run on an open road measures beyond a ring's statistics, kept per run of a sweep on an
+#: open road (``SweepResult.scalars``), with their meanings: the mean density (vehicles on the
+#: road over L), the bulk density (:func:`bulk_density`), entries and exits per step, the entries at
+#: the road's start (the current upstream of an on-ramp).
+OPEN_STATISTICS = {
+    "density": "mean density: vehicles on the road over its cells, over the measured steps [veh/cell]",
+    "bulk_density": "bulk density: the mean of the density profile over the middle half of the road [veh/cell]",
+    "entry_rate": "vehicles entering per step (at the entry and an on-ramp) [veh/step]",
+    "exit_rate": "vehicles leaving past the road's end per step [veh/step]",
+    "upstream_rate": "vehicles entering at the road's start per step, an on-ramp's merges left out: the current "
+    "upstream of the ramp [veh/step]",
+}
+
+
+def bulk_density(profile: np.ndarray) -> float:
+    """The bulk density of an open road: the mean of its density profile over the middle half,
+    cells L // 4 ... L - L // 4 - 1 (all of them when L < 4). The quarter at each end holds the
+    boundary layers (an exponential one at one end in the low- and high-density phases, the
+    maximal-current phase's power-law tails at both), so the middle is the bulk's value."""
+    profile = np.asarray(profile, np.float64)
+    cut = profile.size // 4
+    middle = profile[cut : profile.size - cut]
+    return float(middle.mean()) if middle.size else float("nan")
+
+
+def statistics(spec) -> tuple[str, ...]:
+    """The per-run statistics a sweep of ``spec`` keeps: observables.SCALARS, and on an open road
+    :data:`OPEN_STATISTICS` after them."""
+    return (*SCALARS, *(OPEN_STATISTICS if spec.open else ()))
+
 
 @dataclass(frozen=True)
 class PointResult:
@@ -40,7 +70,8 @@ class SweepResult:
     ----------
     spec : SweepSpec
     scalars : dict of str to float64[C, P, R]
-        Every statistic of ``engine.measure.observables.SCALARS`` per run (NaN where not run).
+        Every statistic of ``engine.measure.observables.SCALARS`` per run (NaN where not run),
+        and on an open road those of :data:`OPEN_STATISTICS` (:func:`statistics`).
     seeds : uint64[C, P, R]
         The seed of every run.
     speed_counts : int64[C, P, vmax_max + 1]
@@ -99,7 +130,7 @@ class SweepResult:
         vmax = max(spec.curve_params(i).vmax for i in range(c))
         return cls(
             spec=spec,
-            scalars={name: np.full((c, p, r), np.nan) for name in SCALARS},
+            scalars={name: np.full((c, p, r), np.nan) for name in statistics(spec)},
             seeds=spec.seeds.copy(),  # the seeds of spec.tasks()
             speed_counts=np.zeros((c, p, vmax + 1), np.int64),
             space_gap_counts=np.zeros((c, p, len(SPACE_GAP_CLASSES)), np.int64),
@@ -112,6 +143,12 @@ class SweepResult:
         s = res.summary
         for name in SCALARS:
             self.scalars[name][c, j, r] = getattr(s, name)
+        if s.road is not None and "bulk_density" in self.scalars:
+            o = s.road
+            for name, value in (("density", o.density), ("bulk_density", bulk_density(o.profile)),
+                                ("entry_rate", o.entry_rate), ("exit_rate", o.exit_rate),
+                                ("upstream_rate", o.upstream_rate)):  # fmt: skip
+                self.scalars[name][c, j, r] = value
         self.speed_counts[c, j, : s.speed_counts.size] += s.speed_counts
         self.space_gap_counts[c, j] += s.space_gap_counts
         self.time_gap_counts[c, j] += s.time_gap_counts
@@ -129,6 +166,11 @@ class SweepResult:
     @property
     def densities(self) -> np.ndarray:
         return self.spec.densities
+
+    @property
+    def statistics(self) -> tuple[str, ...]:
+        """The names of :attr:`scalars`, in order (:func:`statistics`)."""
+        return statistics(self.spec)
 
     def mean(self, name: str) -> np.ndarray:
         """float64[C, P]: the replica mean of a statistic (NaN for points with no finished run)."""

@@ -51,8 +51,12 @@ ANNOUNCE_SECONDS = 10.0
 def estimate(spec: SweepSpec, workers: int | None = None) -> dict:
     """What ``spec`` costs, from its sizes alone: ``runs``, ``updates`` (the vehicle-updates of
     every run's transient and measured steps) and ``seconds`` on ``workers`` cores (default:
-    every core) at :data:`UPDATES_PER_CORE` (:func:`estimate_sizes`)."""
-    return estimate_sizes(len(spec.curves), spec.vehicles, spec.measurement, spec.replicas, workers)
+    every core) at :data:`UPDATES_PER_CORE` (:func:`estimate_sizes`); on an open road, whose
+    vehicles vary, each run counted as a full road's (PointTask.work)."""
+    vehicles = spec.vehicles
+    if spec.open:
+        vehicles = (spec.base.cells // spec.base.length,) * len(vehicles)
+    return estimate_sizes(len(spec.curves), vehicles, spec.measurement, spec.replicas, workers)
 
 
 def estimate_sizes(curves: int, vehicles, measurement, replicas: int = 1, workers: int | None = None) -> dict:

@@ -44,6 +44,16 @@ def point_seed(root_seed: int, curve: int, point: int, replica: int) -> int:
     return spawned_seed(root_seed, curve, point, replica)
 
 
+def parse_rates(text: str, name: str) -> tuple[float, ...]:
+    """An open road's swept rate's values (``--alphas``, ``--betas``: ``name``): ``START:STOP:COUNT``
+    (inclusive, rounded to 12 digits: 0.15, not 0.15000000000000002) or a comma list, each in [0, 1]."""
+    try:
+        values = parse_densities(str(text))
+    except ParameterError as exc:
+        raise ParameterError(name, exc.reason.replace("densities must", "rates must")) from None
+    return tuple(round(v, 12) for v in values)
+
+
 def parse_densities(spec: str) -> tuple[float, ...]:
     """``start:stop:count`` (inclusive, like ``numpy.linspace``) or a comma list of densities."""
     text = spec.strip()
@@ -111,7 +121,11 @@ def parse_vehicles(text: str, cells: int) -> tuple[int, ...]:
     return values
 
 
-_FAMILY_TYPES = {"p": float, "p0": float, "vmax": int, "init": str, "model": str}
+_FAMILY_TYPES = {"p": float, "p0": float, "vmax": int, "init": str, "model": str, "alpha": float, "beta": float}
+#: The open road's rates (engine.models.road.OpenEnds): what an open road's sweep may sweep
+#: (``SweepSpec.rate``) and a family or a phase diagram's axis may vary; they change each run's
+#: road, not its model's parameters, and need an open road.
+RATES = ("alpha", "beta")
 
 
 def _own_family_types() -> dict:
@@ -128,9 +142,10 @@ def _own_family_types() -> dict:
 
 _FAMILY_TYPES.update({k: v for k, v in _own_family_types().items() if k not in _FAMILY_TYPES})
 #: The parameters a family of curves may vary (``--family NAME=...``, a curve's ``changes``): the
-#: model, p, p0, vmax, init, and any model's own parameters (checked against the base's model).
+#: model, p, p0, vmax, init, an open road's alpha and beta, and any model's own parameters
+#: (checked against the base's model).
 FAMILY_KEYS = tuple(_FAMILY_TYPES)
-_FAMILY_HINT = "p, p0, vmax, init, model or a model's own parameter"
+_FAMILY_HINT = "p, p0, vmax, init, model, alpha, beta (open roads) or a model's own parameter"
 
 
 def _own_fields(name: str):
@@ -147,7 +162,7 @@ def check_family_value(name: str, value):
     """A family member's value, validated like the option that sets it (:class:`ParameterError`
     named after that parameter): p and p0 in [0, 1], vmax an integer in [1, 30] (a model's own
     range is checked when the curve is applied), init a start, model a registered model."""
-    if name in ("p", "p0"):
+    if name in ("p", "p0", *RATES):
         return check_probability(name, value)
     if name == "vmax":
         return check_int(
@@ -261,10 +276,10 @@ class Curve:
 
     def apply(self, base):
         """The base's parameters with these changes (``model`` first: a conversion,
-        engine.models.convert)."""
-        if not self.changes:
+        engine.models.convert); the rates (:data:`RATES`) change the road (:meth:`on_road`)."""
+        changes = {k: v for k, v in self.changes if k not in RATES}
+        if not changes:
             return base
-        changes = dict(self.changes)
         if "model" in changes:
             base = models.convert(base, changes.pop("model"))
         model = models.of(base)
@@ -272,6 +287,23 @@ class Curve:
             if not model.takes(name):
                 raise model.not_a_parameter(name)
         return base.with_changes(**changes) if changes else base
+
+    @property
+    def rates(self) -> dict:
+        """The open road's rates this curve sets (``alpha``, ``beta``)."""
+        return {k: v for k, v in self.changes if k in RATES}
+
+    def on_road(self, road: Road | None) -> Road | None:
+        """``road`` with this curve's rates (:attr:`rates`); the road itself when it sets none."""
+        return with_rates(road, **self.rates)
+
+
+def with_rates(road: Road | None, **rates) -> Road | None:
+    """``road`` (an open one when ``rates`` are given) with its ends' ``alpha`` and/or ``beta``
+    replaced."""
+    if not rates:
+        return road
+    return replace(road, ends=replace(road.ends, **rates))
 
 
 @dataclass(frozen=True)
@@ -291,7 +323,14 @@ class SweepSpec:
     replicas : int
         Independent runs per point.
     road : engine.models.road.Road or None
-        Bottlenecks on every run's ring (a traffic light, a slow zone).
+        Bottlenecks on every run's ring (a traffic light, a slow zone), or an open road
+        (``road.ends``: its entry and exit rates; a curve may change them, :data:`RATES`).
+    rate : {'alpha', 'beta'} or None
+        On an open road, the rate the points sweep: point j runs with that rate ``rates[j]``
+        (the other rate the road's, or its curve's), from ``vehicles[j]`` vehicles (one count
+        is every point's start). None: the points are vehicle counts (on an open road, starts).
+    rates : tuple of float
+        The swept rate's values, one per point (with ``rate``).
     local_tiles : (int, int) or None
         Measure Edie's tiles of L cells by T steps in every run (the local (k, q) points).
     kernel : {'scalar', 'ensemble'}
@@ -312,6 +351,8 @@ class SweepSpec:
     local_tiles: tuple | None = None
     group: int = 0
     kernel: str = SWEEP["kernel"].default
+    rate: str | None = None
+    rates: tuple = ()
 
     def __post_init__(self):
         if not isinstance(self.base, ModelParameters | RuleParameters):
@@ -320,6 +361,9 @@ class SweepSpec:
             raise ParameterError("steps", f"measurement must be a Measurement, got {shown(self.measurement)}")
         object.__setattr__(self, "vehicles", tuple(self.vehicles))
         object.__setattr__(self, "curves", tuple(self.curves))
+        if self.road is not None and not isinstance(self.road, Road):
+            raise ParameterError("road", f"must be a Road, got {shown(self.road)}")
+        self._check_rates()
         if not self.vehicles:
             raise ParameterError("densities", "a sweep needs at least one density")
         if len(self.vehicles) > MAX_POINTS:
@@ -359,9 +403,13 @@ class SweepSpec:
                     f"{model.length}) and {base_model.name}'s ({base_model.cell_length_m:g} m, vehicles of "
                     f"{base_model.length}) cannot share one ring and density axis; sweep them separately",
                 )
+            if c.rates and not self.open:
+                raise ParameterError("curves", f"{c.label or 'a curve'}: alpha and beta need an open road (--road open)")
+            if self.rate is not None and self.rate in c.rates:
+                raise ParameterError("curves", f"{c.label or 'a curve'}: {self.rate} is the rate the points sweep")
             if self.road is not None:
                 try:
-                    models.check_road(self.road, params)
+                    models.check_road(c.on_road(self.road), params)
                 except ParameterError as exc:
                     if len(self.curves) == 1:
                         raise
@@ -387,12 +435,51 @@ class SweepSpec:
             except ParameterError as exc:
                 raise ParameterError("local_tiles", exc.reason) from None
 
+    def _check_rates(self) -> None:
+        """The swept rate and its values (on an open road), every point's start count."""
+        if self.rate is None:
+            if self.rates:
+                raise ParameterError("rate", "rates without the rate they are (alpha or beta)")
+            return
+        name = check_choice("rate", self.rate, RATES) + "s"  # (the field that gives them: alphas, betas)
+        if not self.open:
+            raise ParameterError(name, "a sweep over the entry or exit rate needs an open road (--road open)")
+        rates = tuple(self.rates)
+        if not 1 <= len(rates) <= MAX_POINTS:
+            raise ParameterError(name, f"a sweep has 1 ... {MAX_POINTS} rates, got {len(rates)}")
+        object.__setattr__(self, "rates", tuple(float(check_probability(name, v)) for v in rates))
+        if len(self.vehicles) == 1:
+            object.__setattr__(self, "vehicles", self.vehicles * len(rates))
+        elif len(self.vehicles) != len(rates):
+            raise ParameterError("vehicles", f"one start count, or one per rate ({len(rates)}), got {len(self.vehicles)}")
+
+    @property
+    def open(self) -> bool:
+        """Whether the runs are on an open road."""
+        return self.road is not None and self.road.open
+
     @property
     def densities(self) -> np.ndarray:
+        """The density N / K of each point's start (a ring's density)."""
         return np.array(self.vehicles, np.float64) / self.base.cells
+
+    @property
+    def x_name(self) -> str:
+        """What the points are: ``density``, or the rate an open road's sweep sweeps."""
+        return self.rate or "density"
+
+    @property
+    def x(self) -> np.ndarray:
+        """Each point's value of :attr:`x_name`: the density, or the swept rate."""
+        return np.array(self.rates, np.float64) if self.rate is not None else self.densities
 
     def curve_params(self, curve: int) -> ModelParameters | RuleParameters:
         return self.curves[curve].apply(self.base)
+
+    def point_road(self, curve: int, point: int) -> Road | None:
+        """The road of a curve's point: the spec's, with the curve's rates and the point's."""
+        road = self.curves[curve].on_road(self.road)
+        return road if self.rate is None else with_rates(road, **{self.rate: self.rates[point]})
 
     @cached_property
     def seeds(self) -> np.ndarray:
@@ -413,9 +500,10 @@ class SweepSpec:
         for c in range(len(self.curves)):
             cp = self.curve_params(c)
             for j, n in enumerate(self.vehicles):
+                road = self.point_road(c, j)
                 for r in range(self.replicas):
                     params = cp.with_changes(vehicles=n, seed=int(seeds[c, j, r]))
-                    out.append(PointTask(c, j, r, params, self.measurement, self.road, self.local_tiles))
+                    out.append(PointTask(c, j, r, params, self.measurement, road, self.local_tiles))
         return out
 
 
@@ -445,6 +533,8 @@ class PointTask:
 
     @property
     def work(self) -> int:
-        """Vehicle-updates this task performs (for progress and remaining-time estimates)."""
+        """Vehicle-updates this task performs (for progress and remaining-time estimates); on an
+        open road, whose vehicles vary, a full road's (as engine.runs.run counts its progress)."""
         m = self.measurement
-        return max(self.params.vehicles, 1) * (m.transient + m.steps)
+        full = self.params.cells // self.params.length if self.road is not None and self.road.open else 0
+        return max(full or self.params.vehicles, 1) * (m.transient + m.steps)

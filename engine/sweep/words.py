@@ -56,7 +56,11 @@ class WordTask:
 
 
 def fits(task: PointTask) -> bool:
-    """Whether the ensemble kernel runs ``task``."""
+    """Whether the ensemble kernel runs ``task``. Never a run on a road: a bottleneck, and an
+    open road, whose lanes would each need their own entry and exit (a varying number of vehicles,
+    which the word's fixed bit planes of a ring cannot hold, and boundary draws that are not the
+    word's shared random words), stay on the scalar kernel, whose open-road step is the reference
+    (docs/conventions.md, "Open roads")."""
     return (
         task.road is None
         and task.local_tiles is None

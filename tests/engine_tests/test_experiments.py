@@ -21,11 +21,13 @@ NAMES = [
 #: The model zoo's classic figures, after the paper's.
 MODEL_FIGURES = ["nasch-fd", "exact-fd", "models-fd", "hs-fd", "bl-fd", "kkw-fd", "kkw-tx"]
 #: The bottlenecks' figures (engine.models.road), last.
-BOTTLENECK_FIGURES = ["light-tx", "zone-tx"]
+BOTTLENECK_FIGURES = ["light-tx", "zone-tx", "open-tx", "onramp-tx", "onramp-plateau"]
+#: The open roads' presets of the app's (issue 24, its experiments), after them.
+OPEN_ROAD_FIGURES = ["open-tasep-tx", "open-nasch-tx"]
 
 
 def test_the_eleven_figures():
-    assert list(experiments.EXPERIMENTS) == NAMES + MODEL_FIGURES + BOTTLENECK_FIGURES
+    assert list(experiments.EXPERIMENTS) == NAMES + MODEL_FIGURES + BOTTLENECK_FIGURES + OPEN_ROAD_FIGURES
     with pytest.raises(KeyError, match="known"):
         experiments.get("fd-nope")
 
@@ -103,3 +105,30 @@ def test_the_bottleneck_figures_show_a_queue_at_the_light_and_the_zone():
     upstream = np.count_nonzero(zone.diagram[:, z.start - 50 : z.start]) / zone.diagram[:, : z.start - 50].shape[0] / 50
     downstream = np.count_nonzero(zone.diagram[:, z.end + 20 : z.end + 70]) / zone.diagram.shape[0] / 50
     assert upstream > 2 * downstream  # denser before the zone than after it
+
+
+def test_the_open_road_figures_show_their_phases_and_the_on_ramps_queue():
+    """The open-road presets (issue 24: the app's two, and onramp-tx) show what their texts say: the TASEP's bulk near
+    1/2 (maximal current, from an empty road), the NaSch road's density low and its vehicles
+    entering at vmax, the on-ramp's congestion upstream of the merge and free flow downstream."""
+    tasep = experiments.compute(experiments.get("open-tasep-tx")).timespace[0]
+    d = tasep.diagram
+    assert tasep.run.road.open and tasep.run.params.vehicles == 0
+    bulk = np.count_nonzero(d[:, 50:150]) / d[:, 50:150].size
+    # maximal current: rho = 1/2 in the bulk; 580 rows of one run are shorter than the bulk's
+    # relaxation (about L^(3/2) = 2800 steps at L = 200), so its mean wanders by some 0.05
+    assert 0.4 < bulk < 0.6
+    assert np.count_nonzero(d[:, :20]) / d[:, :20].size > np.count_nonzero(d[:, -20:]) / d[:, -20:].size
+    nasch = experiments.compute(experiments.get("open-nasch-tx")).timespace[0]
+    first = nasch.diagram[:, 0]
+    assert (first[first > 0] == 6).all()  # a vehicle in cell 0 has just entered, at vmax = 5 (code 1 + v)
+    ramp = experiments.compute(experiments.get("onramp-tx")).timespace[0]
+    r = ramp.run.road.on_ramp
+    d = ramp.diagram.astype(int)
+
+    def density(a, b):
+        return np.count_nonzero(d[:, a:b]) / d[:, a:b].size
+
+    assert density(r.start - 40, r.start) > 3 * density(r.end + 40, r.end + 80)  # the queue before the merge
+    stopped = np.count_nonzero(d[:, r.start - 40 : r.start] == 1) / max(np.count_nonzero(d[:, r.start - 40 : r.start]), 1)
+    assert stopped > 0.2  # ... where vehicles stand

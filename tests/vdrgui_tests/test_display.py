@@ -148,9 +148,9 @@ def test_a_saved_layout_larger_than_the_screen_is_not_restored_as_is(small_scree
 
 
 def test_the_wheel_scrolls_the_sweep_dock_and_changes_none_of_its_inputs(screen, tmp_path):
-    """Item 1 of issue 21: the X server's wheel (xdotool) over the Sweep dock's drop-downs at the
-    screen's size scrolls the dock and leaves every value as it was (Initial condition random,
-    Time-gap pairing pre)."""
+    """Item 1 of issue 21: the X server's wheel (xdotool) over the Sweep dock's drop-downs (the
+    Initial condition and the lowest one in view at the top) at the screen's size scrolls the dock
+    and leaves every value as it was (Initial condition random, Time-gap pairing pre)."""
     if screen["size"] != (1366, 768):
         pytest.skip("the dock must scroll: checked at 1366x768, where it does")
     if shutil.which("xdotool") is None:
@@ -169,3 +169,18 @@ def test_the_note_under_a_family_over_models_is_shown_whole(screen, tmp_path):
     assert "STCA p = 0.1" in seen["text"]
     assert seen["height"] >= seen["needed"], seen  # a wrapped label in a dock was squeezed
     assert seen["clipped"] == []
+
+
+def test_an_open_road_is_chosen_run_and_refused_as_a_user_does_it(screen, tmp_path):
+    """Issue 24 on a real display: the Road choice, alpha and beta typed, Reset, the run and a
+    change of speed, a bad alpha refused under its field; no text cut in any dock."""
+    r = _drive(screen, tmp_path, "open_road")
+    assert r["rows_shown"] and r["clipped_dock"] == []
+    assert r["road"]["boundary"] == "open" and r["road"]["ends"]["alpha"] == 0.3 and r["road"]["ends"]["beta"] == 0.9
+    assert r["crossed"][0] > 0 and r["crossed"][0] - r["crossed"][1] == r["on_road"]  # vehicles came and went
+    selected = r["selected"]
+    if selected is not None:  # (a rate, not "as fast as possible")
+        assert abs(r["measured"] - selected) <= RATE_TOLERANCE * selected, r
+    assert r["ring_title"] == "Open road"
+    assert {k: v for k, v in r["clipped"].items() if v} == {}
+    assert "[0, 1]" in r["alpha_refused"] and not r["reset_after_refusal"] and r["clipped_refusal"] == []

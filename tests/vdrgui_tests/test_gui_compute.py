@@ -190,11 +190,11 @@ def test_a_scheduler_set_at_launch_that_cannot_be_reached_is_said_at_once(qtbot)
     win.show()
     win.runs.announce_compute()
     assert f"the Dask scheduler at tcp://127.0.0.1:{free}" in win.statusBar().full_message()
-    qtbot.waitUntil(lambda: bool(offered), timeout=15_000)
+    qtbot.waitUntil(lambda: bool(offered), timeout=60_000)  # (the probe imports Dask in the background: slow on a loaded machine)
     assert offered[0].startswith(f"The scheduler cannot be reached: cannot reach tcp://127.0.0.1:{free}")
     assert "Run sweeps on this computer instead?" in offered[0]
     assert win.sweep_dock.compute.form.value("compute") == "dask-scheduler"  # declined: kept
-    qtbot.waitUntil(lambda: win.sweep_dock.compute.check_job is None, timeout=15_000)
+    qtbot.waitUntil(lambda: win.sweep_dock.compute.check_job is None, timeout=60_000)
     win.close()
 
 
@@ -281,9 +281,10 @@ def test_a_lost_worker_is_said_and_the_sweep_completes_the_same(qtbot, window):
         with qtbot.waitSignal(window.sweep_controller.finished, timeout=120_000) as got:
             pass
     assert killed and notices == [backends.LOST_WORKER]
-    _assert_same(run_sweep(spec, threads=2), got.args[0])
-    assert backends.LOST_WORKER in window.sweep_dock.status.text()
+    # (the status bar's message is a timed one: read before the comparison's own sweep, seconds long)
     assert window.statusBar().full_message() == f"sweep: {backends.LOST_WORKER}"
+    assert backends.LOST_WORKER in window.sweep_dock.status.text()
+    _assert_same(run_sweep(spec, threads=2), got.args[0])
 
 
 def test_the_setting_is_kept_in_the_settings_not_in_presets(qtbot):

@@ -115,6 +115,8 @@ class DetectorDock(Dock):
         self.setWidget(DockScrollArea(body))
         self._headers()
         controller.spec_changed.connect(self.show_spec)
+        controller.refused.connect(self.show_refused)
+        self._refusal = ""  # why the live run measures no detectors (show_refused), until it does
         controller.readings_changed.connect(self.show_readings)
         self._filling = False
 
@@ -302,8 +304,16 @@ class DetectorDock(Dock):
         else:
             self.inputs.set("detectors", "")
         self.inputs.clear_errors()
+        self._refusal = ""
         self._fill_rows(spec)
         self.show_readings()
+
+    def show_refused(self, name: str, reason: str):
+        """The live run refused the detectors (on an open road: tiles, a detector at the entry):
+        why, under the field that answers for it and in the status line."""
+        self.inputs.show_refusal(name, reason, fallback="detectors")
+        self._refusal = f"Not measured: detectors {reason}."
+        self.status.setText(self._refusal)
 
     # -- the table ---------------------------------------------------------------------------
     def set_real_units(self, on: bool):
@@ -357,7 +367,9 @@ class DetectorDock(Dock):
         local = self.controller.local
         spec, params, origin, time = local.state()
         if spec is None:
-            self.status.setText("No detectors: type positions above, press TCA+'s 14, or Ctrl+click the diagram.")
+            self.status.setText(
+                self._refusal or "No detectors: type positions above, press TCA+'s 14, or Ctrl+click the diagram."
+            )
             return
         done, kept = local.windows_kept()
         parts = []

@@ -12,7 +12,11 @@ from dataclasses import replace
 
 from engine import models
 from engine.models import COMMON_FIELDS, DEFAULT_MODEL
-from engine.schema import Field
+from engine.schema import RING_ROAD, Field
+
+#: The road's fields that only an open road uses (the Parameters dock hides them on a ring); a
+#: ring's (engine.schema.RING_ROAD: the light, the slow zone) only a model taking bottlenecks shows.
+OPEN_ROAD = ("alpha", "beta", "entry_speed", "on_ramp")
 
 #: The fields each dock shows, in order, as (group, name) or (group, name, changes): the model's
 #: fields are those of the model chosen, ``registry`` is the choice of model (:func:`form_fields`); ``changes`` replace the field's label or tip in that dock alone.
@@ -37,6 +41,11 @@ FORMS = {
         ("live", "p_start"),
         ("live", "p_end"),
         ("live", "duration"),
+        ("road", "road"),
+        ("road", "alpha"),
+        ("road", "beta"),
+        ("road", "entry_speed"),
+        ("road", "on_ramp"),
         ("road", "light"),
         ("road", "slow_zone"),
     ),
@@ -46,7 +55,12 @@ FORMS = {
         ("model", "cells"),
         *_BOTH,
         ("sweep", "densities"),
-        ("sweep", "vehicles"),
+        ("sweep", "vehicles", {"tip": "N1,N2,...; overrides the densities (open road: the start, one count, default 0)"}),
+        ("road", "road", {"tip": "a ring (the points: densities) or an open road (the points: its entry or exit rates)"}),
+        ("sweep", "alphas"),
+        ("sweep", "betas"),
+        ("road", "alpha", {"tip": "open road: the entry probability a step while the exit's is swept"}),
+        ("road", "beta", {"tip": "open road: the exit probability a step while the entry's is swept"}),
         ("sweep", "families"),
         ("measurement", "transient"),
         ("measurement", "steps"),
@@ -63,8 +77,11 @@ FORMS = {
         ("model", "cells"),
         *_BOTH[:-2],  # the starts are the branches
         ("model", "v0"),
+        ("road", "road", {"tip": "a ring (each cell a density sweep) or an open road (each cell one run; axes alpha=..., beta=...)"}),
         ("phase", "x_axis"),
         ("phase", "y_axis"),
+        ("road", "alpha", {"tip": "open road: the entry probability a step when it is not an axis"}),
+        ("road", "beta", {"tip": "open road: the exit probability a step when it is not an axis"}),
         ("phase", "branches"),
         ("sweep", "densities"),
         ("measurement", "transient"),
@@ -91,8 +108,8 @@ def form_fields(form: str, model_id: str = DEFAULT_MODEL) -> tuple[tuple[str, Fi
         schema = by_group[group]
         if name == "*":  # the model's own fields that no entry names
             out += [(group, f) for f in schema if f.name not in named and f.name not in COMMON_FIELDS]
-        elif group == "road" and not models.get(model_id).bottlenecks:
-            continue  # a model that takes no bottleneck shows none
+        elif group == "road" and name in RING_ROAD and not models.get(model_id).bottlenecks:
+            continue  # a model that takes no bottleneck shows none (every model runs on an open road)
         elif name in schema and name not in models.get(model_id).fixed:  # a field another model lacks is not shown
             out.append((group, replace(schema[name], **changes[0]) if changes else schema[name]))
     return tuple(out)

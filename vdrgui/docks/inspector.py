@@ -21,6 +21,8 @@ CASE_TEXT = {
     "4a": "case 4a: moving, v < g: R2 accelerates, R3 may take it back",
     "4b": "case 4b: moving, v >= g: R2 brakes to g, R3 may slow it further",
 }
+#: The case of a vehicle that entered an open road in the step (no rule ran for it).
+ENTERED_TEXT = "entered in this step (at the entry or the on-ramp): no rule ran for it"
 
 
 class LatticeStrip(QtWidgets.QWidget):
@@ -39,11 +41,13 @@ class LatticeStrip(QtWidgets.QWidget):
         self.center = 0
         self.vmax = 5
         self.length = 1
+        self.open_road = False
         self._colors = speed_colors(5)
 
-    def set_configuration(self, cells, positions, speeds, vmax, selected_cell=None, length=1):
-        """Vehicles of ``length`` cells from their rear cells ``positions``."""
-        self.cells, self.vmax, self.length = cells, vmax, length
+    def set_configuration(self, cells, positions, speeds, vmax, selected_cell=None, length=1, open_road=False):
+        """Vehicles of ``length`` cells from their rear cells ``positions``; on an open road
+        (``open_road``) the window stops at the road's ends instead of wrapping round."""
+        self.cells, self.vmax, self.length, self.open_road = cells, vmax, length, open_road
         self._colors = speed_colors(vmax)
         self.positions = np.asarray(positions)
         self.speeds = np.asarray(speeds)
@@ -54,8 +58,11 @@ class LatticeStrip(QtWidgets.QWidget):
 
     def _window(self):
         n = max(1, min(self.cells, self.width() // 18))
-        start = (self.center - n // 2) % max(self.cells, 1) if self.cells > n else 0
-        return start, n
+        if self.cells <= n:
+            return 0, n
+        if self.open_road:  # (no cell after the last one: the window ends there)
+            return min(max(self.center - n // 2, 0), self.cells - n), n
+        return (self.center - n // 2) % self.cells, n
 
     def paintEvent(self, _event):
         p = QtGui.QPainter(self)
@@ -299,7 +306,7 @@ class RecordView(QtWidgets.QWidget):
         # The case changes with every step while running: its height is that of the longest
         # case's text, so that the view is never laid out again (nor caught a line short).
         self.values["case"].installEventFilter(self)
-        self.case_texts: tuple[str, ...] = tuple(CASE_TEXT.values())
+        self.case_texts: tuple[str, ...] = (*CASE_TEXT.values(), ENTERED_TEXT)
         self.hidden: set[str] = set()  # fields the model shown lacks (p' for a zoo model)
         hold_wrapped_height(self.values["case"], self.case_texts)
         self._two: bool | None = None
@@ -317,7 +324,7 @@ class RecordView(QtWidgets.QWidget):
             if key != "case":
                 self.names[key].setVisible(key not in self.hidden)
                 self.values[key].setVisible(key not in self.hidden)
-        self.case_texts = tuple(case_texts)
+        self.case_texts = (*case_texts, ENTERED_TEXT)
         hold_wrapped_height(self.values["case"], self.case_texts)
         self._two = None
         self._arrange(DockScrollArea.steady_width(self) >= self.two_width())
@@ -448,6 +455,9 @@ class InspectorDock(Dock):
 
     def __init__(self, parent=None):
         super().__init__(parent)
+        #: An open road's (show_state): the record's vehicles are those before the step, the
+        #: state's those after it (some entered, some left), matched by their cells after it.
+        self.open_road = False
         body, lay = dock_body("inspectorBody", 6)
         self.heading = QtWidgets.QLabel("Pause or step to inspect the last step.")
         self.heading.setObjectName("inspectorHeading")
@@ -492,9 +502,7 @@ class InspectorDock(Dock):
         header.setStretchLastSection(True)
         header.setHighlightSections(False)
         header.sortIndicatorChanged.connect(lambda *_: self._fit_columns())
-        self.table.clicked.connect(
-            lambda idx: self.vehicle_selected.emit(self.model.vehicle_at_row(idx.row()))
-        )
+        self.table.clicked.connect(lambda idx: self._row_clicked(idx.row()))
         self.table.viewport().installEventFilter(self)
         self._ring = (-1, -1)  # (cells, vehicles) the column widths were measured for
         self._widths: list[int] = []
@@ -504,6 +512,46 @@ class InspectorDock(Dock):
         self.strip.vehicle_clicked.connect(self.cell_selected)
         self.record = None
         self.selected: int | None = None
+        self._positions = np.zeros(0, np.int64)  # the state's, now
+        self._cells = 1
+        self._length = 1
+
+    def _row_clicked(self, row: int):
+        """A row of the table: its vehicle selected (on an open road the vehicle now at its cell
+        after the step; one that left the road is shown here alone, as nobody follows it)."""
+        i = self.model.vehicle_at_row(row)
+        if not self.open_road:
+            self.vehicle_selected.emit(i)
+            return
+        now = self._now_index(i)
+        if now is not None:
+            self.vehicle_selected.emit(now)
+        else:
+            self._fill(i)
+
+    def _now_index(self, i: int) -> int | None:
+        """The state's index of the record's vehicle ``i`` (None: it left the road in the step)."""
+        r = self.record
+        if r is None or i >= r.position_after.size:
+            return None
+        hits = np.flatnonzero(self._positions == r.position_after[i])
+        return int(hits[0]) if hits.size else None
+
+    def _record_index(self, selected: int | None) -> int | None:
+        """The record's index of the state's vehicle ``selected`` (on a ring the same; on an open
+        road None for a vehicle that entered in the step)."""
+        if selected is None or not self.open_road:
+            return selected
+        r = self.record
+        if r is None or selected >= self._positions.size:
+            return None
+        hits = np.flatnonzero(r.position_after == self._positions[selected])
+        return int(hits[0]) if hits.size else None
+
+    def _left(self, i: int) -> bool:
+        """Whether the record's vehicle ``i`` left the open road in the step (its front past the end)."""
+        r = self.record
+        return self.open_road and int(r.position_after[i]) + self._length - 1 >= self._cells
 
     # -- the vehicle table's columns -----------------------------------------------------------
     def _measure_columns(self, cells: int, vehicles: int):
@@ -578,17 +626,21 @@ class InspectorDock(Dock):
         return super().eventFilter(obj, event)
 
     def _heading_height(self):
-        hold_wrapped_height(self.heading, self._headings(10**10 - 1))
+        big = 10**9  # (the counts of an open road's longest heading)
+        hold_wrapped_height(self.heading, self._headings(10**10 - 1, (big, big) if self.open_road else None))
 
-    def _headings(self, step: int) -> tuple[str, str]:
-        """The heading while running and when the last step's record is shown."""
+    def _headings(self, step: int, crossed: tuple[int, int] | None = None) -> tuple[str, str]:
+        """The heading while running and when the last step's record is shown (on an open road
+        with the vehicles that entered and left in the step: ``crossed``)."""
         zoo = self._zoo
-        return (
-            f"Step {step}. Pause or step to see what each rule did.",
+        record = (
             f"Step {step}: what {self._model.name}'s rule did to each vehicle."
             if zoo
-            else f"Step {step}: what R1–R4 did to each vehicle.",
+            else f"Step {step}: what R1–R4 did to each vehicle."
         )
+        if crossed is not None:
+            record += f" Open road: {crossed[0]} entered (not in the table), {crossed[1]} left (x(t) past the end)."
+        return f"Step {step}. Pause or step to see what each rule did.", record
 
     @property
     def _zoo(self) -> bool:
@@ -630,13 +682,21 @@ class InspectorDock(Dock):
         self._heading_height()
 
     def show_state(
-        self, cells, positions, speeds, vmax, record, time_now, selected: int | None, length: int = 1
-    ):
-        """The state now (vehicles of ``length`` cells) and the record of the step to it."""
+        self, cells, positions, speeds, vmax, record, time_now, selected: int | None, length: int = 1,
+        open_road: bool = False,
+    ):  # fmt: skip
+        """The state now (vehicles of ``length`` cells) and the record of the step to it; on an
+        open road (``open_road``) the record's vehicles are those before the step: a vehicle
+        that entered in it has no record, one that left has no place now."""
+        if open_road != self.open_road:
+            self.open_road = open_road
+            self._heading_height()
         self.selected = selected
+        self._positions, self._cells, self._length = np.asarray(positions), cells, length
         cell = int(positions[selected]) if selected is not None and selected < len(positions) else None
-        self.strip.set_configuration(cells, positions, speeds, vmax, cell, length)
-        self._measure_columns(cells, len(positions))
+        self.strip.set_configuration(cells, positions, speeds, vmax, cell, length, open_road)
+        # (an open road's vehicles vary: the columns are measured for a full road)
+        self._measure_columns(cells, cells // max(length, 1) if open_road else len(positions))
         if record is not self.record:
             self.record = record
             self.model.set_record(record)
@@ -646,9 +706,19 @@ class InspectorDock(Dock):
             if cell is not None:  # no record of its step, but the vehicle selected (and drawn)
                 self.values["vehicle"].setText(f"{selected}")
             return
-        self.heading.setText(self._headings(record.step)[1])
-        self._fill(selected)
-        self._select_row(selected)
+        crossed = None
+        if open_road:
+            left = int((record.position_after.astype(np.int64) + length - 1 >= cells).sum())
+            crossed = (record.entered, left)
+        self.heading.setText(self._headings(record.step, crossed)[1])
+        i = self._record_index(selected)
+        self._fill(i)
+        if i is None and cell is not None and open_road:  # it entered in this step: no rule ran for it
+            self.values["vehicle"].setText(f"{selected}")
+            self.values["position"].setText(f"entered → {cell}")
+            self.values["speed_after"].setText(f"{int(speeds[selected])}")
+            self.values["case"].setText(ENTERED_TEXT)
+        self._select_row(i)
 
     def _select_row(self, vehicle: int | None):
         """The table's highlighted row is the inspected vehicle's, however it was chosen (in the
@@ -666,10 +736,13 @@ class InspectorDock(Dock):
             for lab in self.values.values():
                 lab.setText("–")
             return
+        position = f"{r.position_before[i]} → {r.position_after[i]}"
+        if self._left(i):
+            position += " (left)"
         if r.case is not None:  # a zoo model: its rule's case and noise
             vals = {
                 "vehicle": f"{i}",
-                "position": f"{r.position_before[i]} → {r.position_after[i]}",
+                "position": position,
                 "speed_before": f"{r.speed_before[i]}",
                 "gap": f"{r.space_gap[i]}",
                 "p_prime": "–",
@@ -685,7 +758,7 @@ class InspectorDock(Dock):
         case = case_label(int(r.speed_before[i]), int(r.space_gap[i]))
         vals = {
             "vehicle": f"{i}",
-            "position": f"{r.position_before[i]} → {r.position_after[i]}",
+            "position": position,
             "speed_before": f"{r.speed_before[i]}",
             "gap": f"{r.space_gap[i]}",
             "p_prime": f"{r.p_prime[i]:g}  ({'p0: v(t-1) = 0' if r.speed_before[i] == 0 else 'p: v(t-1) > 0'})",

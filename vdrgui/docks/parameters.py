@@ -12,8 +12,8 @@ from PySide6 import QtCore, QtWidgets
 
 from engine import models
 from engine.models import ModelParameters, NoiseRamp, road_from_texts
-from engine.models.road import light_text, zone_text
-from engine.schema import LIVE, ParameterError
+from engine.models.road import light_text, on_ramp_text, zone_text
+from engine.schema import LIVE, RING_ROAD, ROAD, ParameterError
 
 from ..widgets.fields import Dock, DockScrollArea, FieldForm
 from ..workers.live import LiveConfig
@@ -22,6 +22,16 @@ from . import forms
 #: The count of vehicles is given as k or as N, whichever was edited last.
 COUNTS = ("density", "vehicles")
 RAMP = ("p_start", "p_end", "duration")
+#: The road's fields (engine.schema.ROAD) as values_of gives them.
+ROAD_FIELDS = tuple(f.name for f in ROAD)
+#: What the count of vehicles means on an open road (the tips of k and N, and the note under the Road).
+OPEN_COUNT_TIP = "open road: the vehicles at the start (0: an empty road); then they enter at \u03b1 and leave at \u03b2"
+OPEN_NOTE = "Open road: k and N are the start's vehicles (0: an empty road); they enter at \u03b1 and leave at \u03b2."
+
+
+def same_road(a, b) -> bool:
+    """Whether two roads (engine.models.road.Road, None: a plain ring) are the same road."""
+    return (a if a is not None and not a.empty else None) == (b if b is not None and not b.empty else None)
 
 
 class ParameterDock(Dock):
@@ -32,9 +42,10 @@ class ParameterDock(Dock):
     reset_requested = QtCore.Signal(object)
     reset_refused = QtCore.Signal(str)
 
-    def __init__(self, parent=None, live_params=lambda: None):
+    def __init__(self, parent=None, live_params=lambda: None, live_road=lambda: None):
         """``live_params()``: the parameters the live model runs with now (the live controller's,
-        the one copy of them), or None before the first reset."""
+        the one copy of them), or None before the first reset; ``live_road()``: the road it runs
+        on (engine.models.road.Road; None or an empty Road: a plain ring)."""
         super().__init__(parent)
         body = QtWidgets.QWidget()
         self.form = QtWidgets.QFormLayout(body)
@@ -45,6 +56,12 @@ class ParameterDock(Dock):
         self._rows_of(self._model)
         for _, field in forms.form_fields("live", self._model):
             self._connect(self.inputs.add_field(field), field.name)
+        # Under the Road choice (in its row, which every model has): what k and N mean on an
+        # open road (shown for an open road only).
+        self.open_note = QtWidgets.QLabel(OPEN_NOTE, objectName="openRoadNote")
+        self.open_note.setWordWrap(True)
+        self.open_note.setStyleSheet("color: #505050;")
+        self.inputs.boxes["road"].layout().addWidget(self.open_note)
         self.pending = QtWidgets.QLabel("")
         self.pending.setObjectName("pendingLabel")
         self.pending.setStyleSheet("color: #a05a00;")
@@ -69,6 +86,7 @@ class ParameterDock(Dock):
         column.addWidget(controls)
         self.setWidget(outer)
         self._live_params = live_params
+        self._live_road = live_road
         #: The noise sent to the running model and not yet answered (as sent: p_by_speed, or a zoo
         #: model's live fields by name), or None: the model runs it from its next command on, so
         #: the dock compares with it meanwhile.
@@ -83,6 +101,7 @@ class ParameterDock(Dock):
         self.fields["vehicles"].editingFinished.connect(lambda: self._link("vehicles"))
         self.fields["cells"].editingFinished.connect(lambda: self._link("density"))
         self._schedule_shown()
+        self._road_shown()
 
     def _connect(self, widget, name: str):
         if isinstance(widget, QtWidgets.QComboBox):
@@ -113,6 +132,7 @@ class ParameterDock(Dock):
         finally:
             self._syncing = False
         self._schedule_shown()
+        self._road_shown()
         if not self.inputs.typed_names(COUNTS):
             # Neither k nor N is the user's: the new model's own vehicle count (a preset's N = 50
             # stayed on a KKW's 4500 cells), k from it.
@@ -136,6 +156,21 @@ class ParameterDock(Dock):
         for name in RAMP:
             self.inputs.row_visible(name, ramp)
 
+    def _road_shown(self):
+        """The open road's rows (alpha, beta, the entry speed, the on-ramp) only for an open
+        road (on a ring, one that is refused too: the reason under it, and the row to clear),
+        with the note on what k and N mean there (and their tips saying so); what the rows hold
+        comes back with the open road."""
+        opened = self.value("road") == "open"
+        refused = getattr(self, "refused", {})  # (none yet while the dock is made)
+        for name in forms.OPEN_ROAD:
+            # on a ring a row shows only to say why it is refused (an on-ramp, a bad alpha)
+            self.inputs.row_visible(name, opened or name in refused)
+        self.open_note.setVisible(opened)
+        for name in COUNTS:
+            tip = self.inputs.tip_of(self.inputs.schema_fields[name])
+            self.fields[name].setToolTip(f"{tip}; {OPEN_COUNT_TIP}" if opened else tip)
+
     # -- values ------------------------------------------------------------------------------
     def value(self, name):
         return self.inputs.value(name)
@@ -151,9 +186,14 @@ class ParameterDock(Dock):
     def values_of(params, transient: int = 0, road=None) -> dict:
         """Every field's value for running ``params`` after ``transient`` steps on ``road``."""
         ramp = params.ramp
+        ends = road.ends if road is not None else None
         return {
             "light": light_text(road.light if road else None),
             "slow_zone": zone_text(road.zone if road else None),
+            "road": "open" if ends is not None else "ring",
+            # a ring keeps the open road's values it had (show_params leaves them)
+            **({"alpha": ends.alpha, "beta": ends.beta, "entry_speed": ends.entry_speed} if ends is not None else {}),
+            "on_ramp": on_ramp_text(road.on_ramp if road else None),
             "model": models.of(params).id,
             **params.field_values(),
             "density": round(params.density, 6),
@@ -176,7 +216,8 @@ class ParameterDock(Dock):
         self.show_model(models.of(params).id)
         values = self.values_of(params, transient, None if road == "keep" else road)
         if road == "keep":
-            values.pop("light"), values.pop("slow_zone")
+            for name in ROAD_FIELDS:
+                values.pop(name, None)
         # An answer to an earlier noise edit while a later one is on its way: the noise fields keep
         # the later one, as typed.
         in_flight = self._noise_sent is not None and any(
@@ -197,12 +238,14 @@ class ParameterDock(Dock):
                 continue  # another model has none: the VDR-TCA's choice is kept for it
             self.set_value(name, values[name])
         self._schedule_shown()
+        self._road_shown()
         self._count_from = "vehicles"  # k and N agree again
         self._clear_errors()
         self._update_pending()
 
     def _clear_errors(self):
         self.inputs.clear_errors()
+        self.refused: dict[str, str] = {}  # the fields refused and why (validate)
 
     def _show_error(self, name: str, reason: str):
         self.inputs.show_refusal(name, reason, fallback="cells")
@@ -224,9 +267,12 @@ class ParameterDock(Dock):
         given = {n: read(n) for n in self._model_fields if n not in COUNTS}
         params = model.create(**given, **{self._count_from: read(self._count_from)}, ramp=ramp)
         transient = LIVE["transient"].check(read("transient"))
-        road = None
-        if model.bottlenecks:
-            road = road_from_texts(read("light"), read("slow_zone"), params)
+        # The road: every model's open road, a bottleneck model's light and slow zone (the
+        # fields another model lacks are absent).
+        ring = {n: read(n) if n in self.inputs.schema_fields else "" for n in RING_ROAD}
+        road = road_from_texts(
+            ring["light"], ring["slow_zone"], params, **{n: read(n) for n in ROAD_FIELDS if n not in RING_ROAD}
+        )
         return params, transient, road
 
     def validate(self) -> tuple | None:
@@ -252,6 +298,7 @@ class ParameterDock(Dock):
         for name, reason in refused.items():
             self._show_error(name, reason)
         self.refused = refused
+        self._road_shown()
         return None if refused else built
 
     def _fields_of(self, name: str) -> tuple[str, ...]:
@@ -298,7 +345,7 @@ class ParameterDock(Dock):
             self.show_model(self.value("model"))
         if name == "schedule":
             self._schedule_shown()
-        built = self.validate()
+        built = self.validate()  # (shows the open road's rows for the road chosen)
         if built is None:
             return
         params = built[0]
@@ -343,7 +390,7 @@ class ParameterDock(Dock):
         except ParameterError:
             pass
         live = self._model_params()
-        pending = built is not None and live is not None and built[0] != live
+        pending = built is not None and live is not None and (built[0] != live or not same_road(built[2], self._live_road()))
         self.pending.setText("Changes apply on Reset (R)." if pending else "")
 
     def request_reset(self):

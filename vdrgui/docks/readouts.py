@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pyqtgraph as pg
@@ -13,6 +14,15 @@ from engine import units
 from ..plots.axes import nice_ticks, settle_view
 from ..plots.style import plain_axis
 from ..widgets.fields import Dock, DockScrollArea, dock_body
+from ..workers.buffer import SERIES_NAMES
+
+#: The readouts' rows of an open road alone (ReadoutDock.set_open), in place of a ring's M1 and M2
+#: (the dock keeps its height: on a small screen its charts would scroll away; the series
+#: export keeps M1 and M2).
+OPEN_ROWS = ("vehicles", "entered", "exited")
+RING_ROWS = ("m1", "m2")
+#: Where an open road's columns are in the live series (vdrgui.workers.buffer.SERIES_NAMES).
+OPEN_COLUMN = {name: SERIES_NAMES.index(name) for name in OPEN_ROWS}
 
 
 class ChartAxis(pg.AxisItem):
@@ -96,7 +106,7 @@ class ReadoutDock(Dock):
     # number never re-lays out the window (10 times a second while running).
     NOW_SAMPLES = ("0.000000", "–")  # M2 with six decimals
     MEAN_SAMPLES = ("0.000000",)
-    REAL_SAMPLES = ("133.3 veh/km", "3600 veh/h", "999.9 km/h", "999999 s", "999999.9 d", "L = 10")
+    REAL_SAMPLES = ("133.3 veh/km", "3600 veh/h", "999.9 km/h", "999999 s", "999999.9 d", "L = 10", "Σ 99999999")
     STEP_SAMPLES = ("0000000000",)  # the step, up to 10^10, across the now and mean columns
 
     def __init__(self, parent=None):
@@ -130,6 +140,12 @@ class ReadoutDock(Dock):
             ("flow", "flow q", "vehicles per step passing a point; per hour"),
             ("m1", "M1", "order parameter M1 = (1/K) Σ η_i η_i+1"),
             ("m2", "M2", "order parameter M2 over L segments (L = 10, or the largest divisor of K below)"),
+            # an open road's (set_open shows them)
+            ("vehicles", "on the road n", "open road: the vehicles on the road (its L cells)"),
+            ("entered", "entered", "open road: vehicles that entered in the step (at the entry or the on-ramp), "
+             "per step over the window, and in all since the start (Σ)"),
+            ("exited", "exited", "open road: vehicles that left past the road's end in the step, per step "
+             "over the window, and in all since the start (Σ)"),
         ]
         self.names: dict[str, QtWidgets.QLabel] = {}
         for r, (key, text, tip) in enumerate(rows, start=1):
@@ -169,6 +185,13 @@ class ReadoutDock(Dock):
         for curve in (self.flow_curve, self.speed_curve):
             curve.setDownsampling(auto=True, method="peak")
             curve.setClipToView(True)
+        self.open_road = False
+        self._tips = {key: self.names[key].toolTip() for key in self.names}
+        # An open road's rows are one more than the ring's they replace: the charts give up that
+        # row's height between them (the dock is as tall as on a ring; on 1366 x 768 it just fits).
+        self._chart_heights = {c: c.minimumHeight() for c in (self.flow_plot, self.speed_plot)}
+        self._row_px = self.names["step"].sizeHint().height() + grid.verticalSpacing()
+        self.set_open(False)
         self._turn = 1
         self._pair: np.ndarray | None = None  # the rows the first chart of a turn pair showed
         self.setWidget(DockScrollArea(body))
@@ -210,26 +233,61 @@ class ReadoutDock(Dock):
         self.cell_m = cell_m
         self.names["k"].setToolTip(f"vehicles per cell; per km ({cell_m:g} m cells)")
 
-    def update_values(self, series: np.ndarray, density: float, segments: int):
-        """The numbers and both charts; ``series``: float64[n, 5] (step, flow, speed, m1, m2) of
-        the recent steps."""
-        self.update_numbers(series, density, segments)
+    def set_open(self, on: bool, cells: int = 1):
+        """The rows of an open road of ``cells`` cells (the vehicles on it, entered, exited)
+        in place of a ring's M1 and M2, or not; its density is then the vehicles on the road
+        over L, and the flow its current."""
+        self.open_road, self.cells = bool(on), max(1, int(cells))
+        for keys, shown in ((OPEN_ROWS, self.open_road), (RING_ROWS, not self.open_road)):
+            for key in keys:
+                for widget in (self.names[key], *(self.labels[f"{key}_{c}"] for c in ("now", "mean", "real"))):
+                    widget.setVisible(shown)
+        extra = (len(OPEN_ROWS) - len(RING_ROWS)) * self._row_px if self.open_road else 0
+        for chart, height in self._chart_heights.items():
+            chart.setMinimumHeight(height - -(-extra // 2))
+        self.names["k"].setToolTip(
+            self._tips["k"] + ("; open road: the vehicles on the road over its L cells" if on else "")
+        )
+        self.names["flow"].setToolTip(
+            self._tips["flow"] + ("; open road: the current J through the road (its mean over the boundaries)" if on else "")
+        )
+
+    def update_values(self, series: np.ndarray, density: float, segments: int, crossed=(0, 0)):
+        """The numbers and both charts; ``series``: float64[n, 9] (the columns of
+        vdrgui.workers.buffer.SERIES_NAMES: step, flow, speed, m1, m2, stopped, then an open
+        road's vehicles, entered, exited) of the recent steps."""
+        self.update_numbers(series, density, segments, crossed)
         self.update_chart(series)
 
-    def update_numbers(self, series: np.ndarray, density: float, segments: int):
-        """The table of numbers only (``series`` as in :meth:`update_values`)."""
+    def update_numbers(self, series: np.ndarray, density: float, segments: int, crossed=(0, 0)):
+        """The table of numbers only (``series`` as in :meth:`update_values`; ``density``: a
+        ring's; on an open road it is read from the vehicles on the road, ``crossed``: the
+        vehicles entered and exited since the start)."""
         if series.shape[0] == 0:
             for lab in self.labels.values():
                 lab.setText("–")
             return
         last = series[-1]
-        mean = np.nanmean(series, axis=0) if series.shape[0] else last
+        with warnings.catch_warnings():  # (a column of NaN: a ring's open-road columns)
+            warnings.simplefilter("ignore", RuntimeWarning)
+            mean = np.nanmean(series, axis=0) if series.shape[0] else last
         f = lambda x, d=4: "–" if not np.isfinite(x) else f"{x:.{d}f}"  # noqa: E731
         self.labels["step_now"].setText(f"{int(last[0])}")
         self.labels["step_real"].setText(_time_text(last[0]))
-        self.labels["k_now"].setText(f"{density:.4f}")
-        self.labels["k_mean"].setText(f"{density:.4f}")
-        self.labels["k_real"].setText(f"{units.density_per_km(density, self.cell_m):.1f} veh/km")
+        k_now = k_mean = density
+        if self.open_road and series.shape[1] > OPEN_COLUMN["exited"]:
+            n_col, in_col, out_col = (OPEN_COLUMN[n] for n in ("vehicles", "entered", "exited"))
+            k_now, k_mean = last[n_col] / self.cells, mean[n_col] / self.cells
+            self.labels["vehicles_now"].setText(f(last[n_col], 0))
+            self.labels["vehicles_mean"].setText(f(mean[n_col], 1))
+            self.labels["vehicles_real"].setText("")
+            for key, col, total in (("entered", in_col, crossed[0]), ("exited", out_col, crossed[1])):
+                self.labels[f"{key}_now"].setText(f(last[col], 0))
+                self.labels[f"{key}_mean"].setText(f(mean[col]))
+                self.labels[f"{key}_real"].setText(f"Σ {total}")
+        self.labels["k_now"].setText(f(k_now))
+        self.labels["k_mean"].setText(f(k_mean))
+        self.labels["k_real"].setText(f"{f(units.density_per_km(k_mean, self.cell_m), 1)} veh/km")
         for key, col in (("flow", 1), ("speed", 2), ("m1", 3), ("m2", 4)):
             self.labels[f"{key}_now"].setText(f(last[col], 6 if key == "m2" else 4))
             self.labels[f"{key}_mean"].setText(f(mean[col], 6 if key == "m2" else 4))

@@ -1,7 +1,9 @@
-"""The ring road view: the live lattice drawn as a circle, vehicles coloured by speed.
+"""The ring road view: the live lattice drawn as a circle (an open road as a straight band),
+vehicles coloured by speed.
 
 The geometry and the frame are the engine's (engine.render.ring.RingRaster: cell 0 at the top, cells
-clockwise, so vehicles drive clockwise; the palette of the time-space canvas, engine.render.palette): a
+clockwise, so vehicles drive clockwise; an open road's StraightRaster: cell 0 at the left, vehicles
+driving to the right; the palette of the time-space canvas, engine.render.palette): a
 redraw is one gather of the current configuration through the raster's pixel map. Overlays mark
 the selected vehicle and the detectors' cell boundaries. Nothing here computes physics.
 """
@@ -15,7 +17,15 @@ import pyqtgraph as pg
 from PySide6 import QtCore, QtWidgets
 
 from engine.measure.diagram import coarse_rows
-from engine.render.ring import BACKGROUND_RGB, RingRaster, frame_palette, ring_factor
+from engine.render.ring import (
+    BACKGROUND_RGB,
+    Raster,
+    StraightRaster,
+    frame_palette,
+    ring_factor,
+    road_raster,
+    straight_factor,
+)
 
 from ..widgets.fields import Dock
 
@@ -23,8 +33,10 @@ from ..widgets.fields import Dock
 SELECTED_RGB = (0, 170, 255)
 DETECTOR_RGB = (20, 20, 20)
 ORIGIN_RGB = (110, 110, 110)
-#: The bottlenecks' colours: the slow zone's arc, the traffic light on red and on green.
+#: The bottlenecks' colours: the slow zone's arc, the traffic light on red and on green, an open
+#: road's on-ramp (its mark beside the road, as the diagram's band).
 ZONE_RGB = (255, 150, 0)
+RAMP_RGB = (150, 0, 200)
 RED_LIGHT_RGB, GREEN_LIGHT_RGB = (220, 0, 0), (0, 160, 0)
 
 #: The raster's side in device pixels, at least and at most.
@@ -69,16 +81,24 @@ class RingView(pg.GraphicsLayoutWidget):
         self.origin_label = pg.TextItem("0", color=ORIGIN_RGB, anchor=(0.5, 0.0))
         self.view.addItem(self.origin)
         self.view.addItem(self.origin_label)
+        # An open road's end (the exit): a tick and its boundary's number, L.
+        self.end = pg.PlotDataItem(pen=pg.mkPen(ORIGIN_RGB, width=1), antialias=False)
+        self.end_label = pg.TextItem("", color=ORIGIN_RGB, anchor=(0.5, 0.0))
+        for item in (self.end, self.end_label):
+            item.setVisible(False)
+            self.view.addItem(item)
         # The road's bottlenecks (show_road): the slow zone as an arc outside the ring, the
         # traffic light as a thick mark across it in its colour now.
         self.zone_arc = pg.PlotDataItem(pen=pg.mkPen(ZONE_RGB, width=5), antialias=False)
+        self.ramp_mark = pg.PlotDataItem(pen=pg.mkPen(RAMP_RGB, width=5), antialias=False)
         self.light_mark = pg.PlotDataItem(antialias=False)
-        for item in (self.zone_arc, self.light_mark):
+        for item in (self.zone_arc, self.ramp_mark, self.light_mark):
             item.setVisible(False)
             self.view.addItem(item)
         self.road = None
         self.cells, self.vmax, self.factor, self.length = 1, 5, 1, 1
-        self.raster: RingRaster | None = None
+        self.straight = False  # an open road: a straight band (engine.render.ring.StraightRaster)
+        self.raster: Raster | None = None
         self.detectors: list[int] = []
         self.drawn = 0  # redraws so far
         self._lut = self._palette(5)
@@ -94,12 +114,14 @@ class RingView(pg.GraphicsLayoutWidget):
         return lut
 
     # -- configuration -----------------------------------------------------------------------
-    def configure(self, cells: int, vmax: int, factor: int = 1, length: int = 1) -> None:
+    def configure(self, cells: int, vmax: int, factor: int = 1, length: int = 1, straight: bool = False) -> None:
         """A new lattice: ``cells`` cells, speeds up to ``vmax``, its rows ``factor`` cells an
-        entry (the live buffer's display factor), vehicles of ``length`` cells."""
-        if (cells, vmax, factor, length) == (self.cells, self.vmax, self.factor, self.length):
+        entry (the live buffer's display factor), vehicles of ``length`` cells; ``straight``: an
+        open road, drawn as a straight band."""
+        new = (cells, vmax, factor, length, bool(straight))
+        if new == (self.cells, self.vmax, self.factor, self.length, self.straight):
             return
-        self.cells, self.vmax, self.factor, self.length = cells, vmax, factor, length
+        self.cells, self.vmax, self.factor, self.length, self.straight = new
         self._lut = self._palette(vmax)
         self._last = None
         self.image.clear()
@@ -111,20 +133,38 @@ class RingView(pg.GraphicsLayoutWidget):
         side = max(MIN_SIDE, min(MAX_SIDE, side))
         return side - side % 2
 
+    def _size(self) -> tuple[int, int]:
+        """The raster's width and height in device pixels: a ring's square, an open road's band
+        across the whole view."""
+        if not self.straight:
+            return self._side(), self._side()
+        ratio = self.devicePixelRatioF()
+        w, h = (max(MIN_SIDE, min(MAX_SIDE, int(d * ratio))) for d in (self.width(), self.height()))
+        return w - w % 2, h - h % 2
+
     def _rebuild(self) -> None:
         """The raster for the view's size now (and the overlays drawn on it)."""
-        side = self._side()
-        # A slot of the ring is a whole number of the buffer's entries (factor cells each).
+        width, height = self._size()
+        # A slot of the road is a whole number of the buffer's entries (factor cells each).
         entries = -(-self.cells // self.factor)
-        factor = self.factor * ring_factor(entries, side, side)
+        fits = straight_factor(entries, width) if self.straight else ring_factor(entries, width, height)
+        factor = self.factor * fits
         r = self.raster
-        if r is None or (r.cells, r.width, r.factor) != (self.cells, side, factor):
-            self.raster = RingRaster(self.cells, side, side, factor=factor)
-            self.view.setRange(xRange=(0, side), yRange=(0, side), padding=0)
+        shape = (self.cells, width, height, factor, self.straight)
+        if r is None or (r.cells, r.width, r.height, r.factor, isinstance(r, StraightRaster)) != shape:
+            self.raster = road_raster(self.cells, width, height, open_road=self.straight, factor=factor)
+            self.view.setRange(xRange=(0, width), yRange=(0, height), padding=0)
             r = self.raster
             x0, y0, x1, y1 = r.boundary_segment(0, overhang=0.15)
             self.origin.setData([x0, x1], [y0, y1])
             self.origin_label.setPos(x0, y0)
+            for item in (self.end, self.end_label):
+                item.setVisible(self.straight)
+            if self.straight:  # the exit's boundary, L
+                x0, y0, x1, y1 = r.boundary_segment(self.cells, overhang=0.15)
+                self.end.setData([x0, x1], [y0, y1])
+                self.end_label.setText(f"{self.cells}")
+                self.end_label.setPos(x0, y0)
         self._draw_detectors()
         self._draw_zone()
         if self._last is not None:
@@ -133,8 +173,10 @@ class RingView(pg.GraphicsLayoutWidget):
     def resizeEvent(self, event):
         super().resizeEvent(event)
         r = getattr(self, "raster", None)  # (None during the base class's set-up)
-        if r is not None and abs(self._side() - r.width) > 2:
-            self._rebuild_timer.start()  # once the size has settled (a raster costs ~30 ms)
+        if r is not None:
+            width, height = self._size()
+            if abs(width - r.width) > 2 or abs(height - r.height) > 2:
+                self._rebuild_timer.start()  # once the size has settled (a raster costs ~30 ms)
 
     # -- drawing -----------------------------------------------------------------------------
     def show_state(self, row: np.ndarray, positions=None, selected: int | None = None) -> None:
@@ -166,7 +208,7 @@ class RingView(pg.GraphicsLayoutWidget):
         if not shown:
             return
         centre = rear + self.length / 2
-        margin = min(r.width, r.height) / 2 - r.outer
+        margin = r.margin
         x0, y0 = r.point(centre, r.outer + 2)
         x1, y1 = r.point(centre, r.outer + max(6.0, 0.7 * margin))
         self.pointer.setData([x0, x1], [y0, y1])
@@ -188,8 +230,13 @@ class RingView(pg.GraphicsLayoutWidget):
         self.light_mark.setData([x0, x1], [y0, y1], pen=pg.mkPen(colour, width=4))
 
     def _draw_zone(self) -> None:
-        z = None if self.road is None else self.road.zone
+        ramp = None if self.road is None else self.road.on_ramp
         r = self.raster
+        self.ramp_mark.setVisible(ramp is not None and r is not None)
+        if ramp is not None and r is not None:  # below the road (the slow zone's arc is above it)
+            (x0, y0), (x1, y1) = r.point(ramp.start, r.inner - 5), r.point(ramp.end, r.inner - 5)
+            self.ramp_mark.setData([x0, x1], [y0, y1])
+        z = None if self.road is None else self.road.zone
         self.zone_arc.setVisible(z is not None and r is not None)
         if z is None or r is None:
             return
@@ -257,7 +304,17 @@ class RingView(pg.GraphicsLayoutWidget):
 
 
 class RingDock(Dock):
-    """The ring road view in a dock, with a line on how to read it."""
+    """The ring road view in a dock, with a line on how to read it (an open road's, as a
+    straight band, after a reset onto one: :meth:`set_open`)."""
+
+    RING_NOTE = (
+        "Cell 0 at the top; vehicles drive clockwise, coloured by speed as in the diagram. "
+        "Click a vehicle to follow it; Ctrl+click to place a detector."
+    )
+    OPEN_NOTE = (
+        "Open road: vehicles enter at cell 0 (left, at rate \u03b1) and leave past the last cell (right, "
+        "\u03b2), coloured by speed as in the diagram. Click a vehicle to follow it; Ctrl+click to place a detector."
+    )
 
     def __init__(self, parent=None):
         super().__init__(parent)
@@ -266,10 +323,7 @@ class RingDock(Dock):
         lay.setContentsMargins(2, 2, 2, 2)
         self.view = RingView()
         lay.addWidget(self.view, 1)
-        self.note = QtWidgets.QLabel(
-            "Cell 0 at the top; vehicles drive clockwise, coloured by speed as in the diagram. "
-            "Click a vehicle to follow it; Ctrl+click to place a detector."
-        )
+        self.note = QtWidgets.QLabel(self.RING_NOTE)
         self.note.setObjectName("ringNote")
         self.note.setWordWrap(True)
         lay.addWidget(self.note)
@@ -280,5 +334,12 @@ class RingDock(Dock):
         once, also while paused (its visibility changes either way); Ctrl+click places a detector
         through ``detectors`` (the DetectorController), whose boundaries it marks."""
         self.visibilityChanged.connect(frames.redraw_soon)
+        live = frames.controller
+        live.reset_done.connect(lambda _params: self.set_open(live.buffer.road.open))
         self.view.boundary_clicked.connect(detectors.place)
         detectors.detectors_changed.connect(self.view.set_detectors)
+
+    def set_open(self, on: bool) -> None:
+        """The note and the title of a ring ("Ring road") or of an open road ("Open road")."""
+        self.note.setText(self.OPEN_NOTE if on else self.RING_NOTE)
+        self.setWindowTitle("Open road" if on else "Ring road")

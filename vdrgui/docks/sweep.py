@@ -11,12 +11,14 @@ from PySide6 import QtCore
 
 from engine import Kind, models
 from engine.measure.measurement import Measurement
+from engine.models.road import parse_road
 from engine.schema import MEASUREMENT, ParameterError
 from engine.sweep.spec import (
     SweepSpec,
     density_grid,
     families_text,
     parse_families_text,
+    parse_rates,
     parse_vehicles,
     vehicles_for_densities,
     with_model_defaults,
@@ -74,9 +76,20 @@ class SweepDock(FormDock):
         self.show_base(b)
         # Evenly spread counts as START:STOP:COUNT (when that gives exactly these counts back),
         # which fits the field: a list of 100 counts does not.
-        grid = density_grid(spec.vehicles, b.cells)
-        self._set("densities", grid or "")
-        self._set("vehicles", "" if grid else ",".join(str(n) for n in spec.vehicles))
+        ends = spec.road.ends if spec.open else None
+        self._set("road", "open" if ends is not None else "ring")
+        if ends is not None:
+            self._set("alpha", ends.alpha)
+            self._set("beta", ends.beta)
+        for rate in ("alpha", "beta"):
+            values = spec.rates if spec.rate == rate else ()
+            self._set(f"{rate}s", ",".join(f"{v:g}" for v in values))
+        if spec.rate is not None:  # an open road's points: the rates; its start, one count
+            self._set("vehicles", "" if set(spec.vehicles) == {0} else ",".join(str(n) for n in dict.fromkeys(spec.vehicles)))
+        else:
+            grid = density_grid(spec.vehicles, b.cells)
+            self._set("densities", grid or "")
+            self._set("vehicles", "" if grid else ",".join(str(n) for n in spec.vehicles))
         text = families_text(spec.curves)
         self._set("families", text)
         # Unless the field is edited, the sweep keeps these curves as they are (with their labels).
@@ -118,8 +131,12 @@ class SweepDock(FormDock):
         read = self.inputs.read
         model = models.get(read("model"))
         base = model.create(**{n: read(n) for n in self._model_fields}, vehicles=0)
+        road = parse_road("", "", road=read("road"), alpha=read("alpha"), beta=read("beta"))  # (checked by SweepSpec)
+        rate, rates = self._rates(road)
         if read("vehicles"):
             vehicles = parse_vehicles(read("vehicles"), base.cells)
+        elif rate is not None:
+            vehicles = (0,)  # an open road's start: empty
         else:
             vehicles = vehicles_for_densities(read("densities"), base.cells)
         fam_text = read("families")
@@ -131,10 +148,28 @@ class SweepDock(FormDock):
         measurement = Measurement(**{f.name: read(f.name) for f in MEASUREMENT})
         if read("kind") == Kind.DISTRIBUTIONS and not measurement.distributions:
             raise ParameterError("distributions", "a distributions sweep needs them measured")
+        if rate is not None and read("kind") != Kind.FUNDAMENTAL:
+            raise ParameterError("kind", "an open road's sweep is a fundamental one: J and the density against the rate")
         spec = SweepSpec(
-            base, vehicles, measurement, curves=curves, replicas=read("replicas"), kernel=read("kernel")
-        )
+            base, vehicles, measurement, curves=curves, replicas=read("replicas"), kernel=read("kernel"), road=road,
+            rate=rate, rates=rates,
+        )  # fmt: skip
         return spec, read("kind")
+
+    def _rates(self, road) -> tuple[str | None, tuple]:
+        """The rate an open road's sweep sweeps and its values (the Entry rates α field, or the
+        exit rates β); on a ring none (a rate typed there is refused under its field)."""
+        read = self.inputs.read
+        given = [rate for rate in ("alpha", "beta") if read(f"{rate}s").strip()]
+        if road is None or not road.open:
+            if given:
+                raise ParameterError(f"{given[0]}s", "sweeps the rate of an open road: choose Road: Open road")
+            return None, ()
+        if not given:
+            raise ParameterError("alphas", "an open road's points are its entry rates (or its exit rates below)")
+        if len(given) == 2:
+            raise ParameterError("betas", "sweep one rate: the entry's or the exit's (clear one of the two)")
+        return given[0], parse_rates(read(f"{given[0]}s"), f"{given[0]}s")
 
     def estimate(self) -> dict | None:
         from engine.sweep.runner import estimate

@@ -30,6 +30,23 @@ from .axes import SpanAxis, TidyAxis, _style
 from .style import PALETTE, REGIME_BRUSHES, SYMBOLS, curve_item, curve_pen, plain_axis, scatter_item
 
 DENSITY = ("Global density k", "Density k", "k")  # an axis title, longest first
+#: An open road's swept rate (engine.sweep.spec.SweepSpec.rate) as an axis title, longest first.
+RATE_TITLES = {"alpha": ("Entry rate \u03b1", "Entry \u03b1", "\u03b1"), "beta": ("Exit rate \u03b2", "Exit \u03b2", "\u03b2")}
+
+
+def _upstream(spec) -> bool:
+    """An open road's sweep with an on-ramp: its flow panel shows the current upstream of the ramp."""
+    return spec.rate is not None and spec.road is not None and spec.road.on_ramp is not None
+
+
+def shown_quantity(quantity: str, spec) -> str:
+    """What a fundamental panel of ``quantity`` draws of a sweep of ``spec``: on an open road's
+    sweep over a rate, J and the measured mean density against the rate (the speed panel shows
+    the density; with an on-ramp the flow panel the current upstream of it, where the ramp's
+    plateau shows), else ``quantity`` against the density."""
+    if spec.rate is not None and quantity == "speed":
+        return "density"
+    return "upstream_rate" if quantity == "flow" and _upstream(spec) else quantity
 
 
 def _extreme(params) -> bool:
@@ -141,26 +158,33 @@ class FundamentalPanel(Panel):
         self.plot.getViewBox().sigRangeChangedManually.connect(self._user_moved_view)
         self._labels()
 
-    def _labels(self):
+    def _labels(self, rate: str | None = None, upstream: bool = False):
+        """The axis titles; ``rate``: an open road's sweep over that rate (J and the density;
+        ``upstream``: the current upstream of an on-ramp)."""
         unit = {
             ("flow", True): "vehicles/h",
             ("flow", False): "vehicles/step",
             ("speed", True): "km/h",
             ("speed", False): "cells/step",
         }[self.quantity, self.real_units]
-        if self.quantity == "flow":
-            y = (f"Flow q [{unit}]", f"q [{unit}]")
+        if self.quantity == "flow" and upstream:
+            y = (f"Current upstream of the ramp [{unit}]", f"Upstream J [{unit}]", f"J [{unit}]")
+        elif self.quantity == "flow":
+            y = (f"Current J [{unit}]", f"J [{unit}]") if rate else (f"Flow q [{unit}]", f"q [{unit}]")
+        elif rate:
+            y = ("Mean density [vehicles/cell]", "Density [veh/cell]", "\u03c1")
         else:
             y = (f"Space mean speed v̄ [{unit}]", f"Mean speed v̄ [{unit}]", f"v̄ [{unit}]")
-        _style(self.plot, DENSITY, y)
+        self._rate, self._upstream = rate, upstream
+        _style(self.plot, RATE_TITLES[rate] if rate else DENSITY, y)
 
     def set_real_units(self, on: bool):
         self.real_units = bool(on)
         self._user_view = False  # a view in the other units means nothing now
-        self._labels()
+        self._labels(self._rate, self._upstream)
 
     def _scale(self, y):
-        if not self.real_units:
+        if not self.real_units or self._rate and self.quantity == "speed":  # (a density)
             return y
         return units.flow_vph(y) if self.quantity == "flow" else units.speed_kmh(y, self._cell_m)
 
@@ -184,8 +208,10 @@ class FundamentalPanel(Panel):
         self.clear()
         spec = result.spec
         self._cell_m = models.of(spec.base).cell_length_m  # real units: the base model's cells
-        k = result.densities
-        y_all = result.mean(self.quantity)
+        if (spec.rate, _upstream(spec)) != (self._rate, self._upstream):
+            self._labels(spec.rate, _upstream(spec))
+        k = spec.x  # the densities, or an open road's swept rate
+        y_all = result.mean(shown_quantity(self.quantity, spec))
         done = result.completed.any(axis=2)
         labels = derived.curve_labels(spec)
 
@@ -214,6 +240,8 @@ class FundamentalPanel(Panel):
                 params = [spec.curve_params(c) for c in range(len(spec.curves))]
                 if self.quantity == "flow":
                     top = max(analysis.flow_bound(p.vmax, p.length, models.of(p).sequential) for p in params)
+                elif spec.rate is not None:  # the density of a full road
+                    top = max(1.0 / p.length for p in params)
                 else:
                     top = analysis.speed_bound(max(p.vmax for p in params))
                 self.plot.setRange(xRange=(0, float(k.max())), yRange=(0, self._scale(top)), padding=0.02)
@@ -345,10 +373,10 @@ def nearest_curve_point(panel, result, view_pos, within: float = 0.03) -> tuple[
     nearest to a position in the panel's view, within ``within`` of the view's size."""
     (x0, x1), (y0, y1) = panel.plot.getViewBox().viewRange()
     quantity = getattr(panel, "quantity", None) or getattr(panel, "name", "flow")
-    y = result.mean(quantity)
+    y = result.mean(shown_quantity(quantity, result.spec))
     if isinstance(panel, FundamentalPanel):
         y = np.array([panel._scale(row) for row in y])
-    k = result.densities
+    k = result.spec.x
     done = result.completed.any(axis=2)
     dx = (k[None, :] - view_pos.x()) / max(x1 - x0, 1e-12)
     dy = (y - view_pos.y()) / max(y1 - y0, 1e-12)
@@ -475,6 +503,29 @@ class PhaseMapPanel(Panel):
         path.addRect(outer)
         path.addRect(outer.adjusted(fx, fy, -fx, -fy))
         self.selected.setPath(path)
+
+    def name_regions(self, codes: np.ndarray | None, names=()) -> None:
+        """The phase-name layer: each name of ``names`` (by code) written at the middle of the
+        cells of ``codes`` (float64[nx, ny]: an open road's phase map, NaN where none) that have its
+        code, when it has any; None: no names."""
+        for item in getattr(self, "_names", ()):
+            self.plot.removeItem(item)
+        self._names = []
+        if codes is None:
+            return
+        for code, name in enumerate(names):
+            cells = np.argwhere(codes == code)
+            if not len(cells):
+                continue
+            # the cell of that phase nearest its cells' mean (a region's middle: inside it)
+            mid = cells.mean(axis=0)
+            ix, iy = cells[np.argmin(((cells - mid) ** 2).sum(axis=1))]
+            text = pg.TextItem(name, color=(20, 20, 20), fill=pg.mkBrush(255, 255, 255, 200), anchor=(0.5, 0.5))
+            text.setPos(float(ix), float(iy))
+            text.setZValue(30)
+            text.names_the_data = True  # (on its region by design: vdrgui.widgets.clipping lets it lie there)
+            self.plot.addItem(text, ignoreBounds=True)
+            self._names.append(text)
 
     def cell_at(self, scene_pos) -> tuple[int, int] | None:
         """The (ix, iy) of the cell under ``scene_pos``, or None outside the map."""

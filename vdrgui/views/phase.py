@@ -21,6 +21,7 @@ from engine import models
 from engine.files.atomic import AtomicOutputs
 from engine.files.bundles import write_phase
 from engine.files.phase import save_phase_bytes
+from engine.sweep.derived import OPEN_PHASES
 from engine.sweep.phase import QUANTITIES, PhaseMaps, cell_sweep, quantity
 
 from .. import export
@@ -39,6 +40,8 @@ def value_text(name: str, value: float) -> str:
     q = quantity(name)
     if not math.isfinite(value):
         return "not defined"
+    if name == "phase":  # an open road's: its name
+        return OPEN_PHASES[int(value)]
     if q.unit == "count":
         return f"{value:.0f}"
     return f"{value:.0f} {q.unit}" if abs(value) >= 100 else f"{value:.3f} {q.unit}"
@@ -72,6 +75,13 @@ class PhaseView(QtWidgets.QWidget):
         "Grey: not computed yet; white: not defined for that cell. Click a cell to see its fundamental "
         "diagram; click a point of that diagram to open the run live."
     )
+    CELL = "Click a cell of the map to see its fundamental diagram here."
+    OPEN_CELL = "An open road's cell is one run: click a cell to open it live; its values are below the map."
+    OPEN_HINT = (
+        "Grey: not computed yet. An open road's cell is one run: click a cell for its values and to open "
+        "it live. Its phase is maximal current where its current is within the tolerance of the map's "
+        "largest, else low or high density by its bulk density (engine.sweep.derived.open_phases)."
+    )
 
     def __init__(self, parent=None):
         super().__init__(parent)
@@ -87,9 +97,7 @@ class PhaseView(QtWidgets.QWidget):
         bar.addWidget(QtWidgets.QLabel("Map of"))
         self.quantity = QtWidgets.QComboBox(objectName="phaseQuantity")
         self.quantity.setToolTip("the derived value the map shows (engine.sweep.phase; its meaning in the tooltip)")
-        for q in QUANTITIES:
-            self.quantity.addItem(_quantity_text(q), q.name)
-            self.quantity.setItemData(self.quantity.count() - 1, q.meaning, QtCore.Qt.ItemDataRole.ToolTipRole)
+        self._fill_quantities(QUANTITIES)
         # As wide as its longest choice: narrower, the one chosen was cut ("Capacity drop [veh/ste").
         self.quantity.setSizeAdjustPolicy(QtWidgets.QComboBox.SizeAdjustPolicy.AdjustToContents)
         self.quantity.currentIndexChanged.connect(lambda _i: (self.hover.setText(" "), self.redraw_map()))
@@ -111,9 +119,7 @@ class PhaseView(QtWidgets.QWidget):
         self.map_graphics = _Graphics("phaseMapGraphics")
         self.plots.addWidget(self.map_graphics)
         self.cell_stack = QtWidgets.QStackedWidget(objectName="phaseCellStack")
-        self.cell_hint = QtWidgets.QLabel(
-            "Click a cell of the map to see its fundamental diagram here.", objectName="phaseCellHint"
-        )
+        self.cell_hint = QtWidgets.QLabel(self.CELL, objectName="phaseCellHint")
         self.cell_hint.setWordWrap(True)
         self.cell_hint.setAlignment(QtCore.Qt.AlignmentFlag.AlignCenter)
         self.cell_stack.addWidget(self.cell_hint)
@@ -140,6 +146,19 @@ class PhaseView(QtWidgets.QWidget):
         self.map_graphics.scene().sigMouseMoved.connect(self._hovered)
         self.map_graphics.scene().sigMouseClicked.connect(self._map_clicked)
         self.cell_graphics.scene().sigMouseClicked.connect(self._cell_clicked)
+
+    def _fill_quantities(self, quantities) -> None:
+        """The map's choices: a ring's values, or an open road's (its phase first)."""
+        if [self.quantity.itemData(i) for i in range(self.quantity.count())] == [q.name for q in quantities]:
+            return
+        blocked = self.quantity.blockSignals(True)
+        self.quantity.clear()
+        for q in quantities:
+            self.quantity.addItem(_quantity_text(q), q.name)
+            self.quantity.setItemData(self.quantity.count() - 1, q.meaning, QtCore.Qt.ItemDataRole.ToolTipRole)
+        if "phase" in [q.name for q in quantities]:
+            self.quantity.setCurrentIndex(self.quantity.findData("phase"))
+        self.quantity.blockSignals(blocked)
 
     def _built(self):
         """The map's and the cell's plots, made when first needed (a sixth of the window's
@@ -201,6 +220,9 @@ class PhaseView(QtWidgets.QWidget):
         """Show ``maps`` (its spec, result and finished cells) as they are."""
         new_axes = self.spec is None or (self.spec.x, self.spec.y) != (maps.spec.x, maps.spec.y)
         self.spec, self.maps, self.name, self.job = maps.spec, maps, name, None
+        self._fill_quantities(maps.spec.quantities)
+        self.cell_hint.setText(self.OPEN_CELL if maps.spec.open else self.CELL)
+        self.cell_stack.setVisible(not maps.spec.open)  # (an open road's cell has no diagram: the map takes the width)
         if new_axes:
             self.selected = None
         self.empty.hide()
@@ -245,16 +267,23 @@ class PhaseView(QtWidgets.QWidget):
         spec, maps = self.spec, self.maps
         q = quantity(self.kind)
         self.map_panel.update(maps.maps[q.name], maps.done, _quantity_text(q))
+        # the phase-name layer: an open road's phases named on the map, whichever value it shows
+        self.map_panel.name_regions(maps.maps["phase"] if spec.open else None, OPEN_PHASES)
         self.map_panel.select(self.selected)
         done, cells = int(maps.done.sum()), maps.done.size
         m = spec.measurement
         state = "" if done == cells else f" — {done} of {cells} cells done"
         model = models.of(spec.base).name
+        where = (
+            f"an open road of L = {spec.base.cells}, start {spec.vehicles[0]} vehicles"
+            if spec.open
+            else f"K = {spec.base.cells}"
+        )
+        points = "" if spec.open else f"starts {', '.join(spec.branches)}, {len(spec.vehicles)} densities, "
         self.title.setText(
-            f"<b>{self.name or 'phase diagram'}</b>: {model}, K = {spec.base.cells}, {spec.x.name} × {spec.y.name} "
-            f"({spec.shape[0]} × {spec.shape[1]} cells), starts {', '.join(spec.branches)}, "
-            f"{len(spec.vehicles)} densities, T0 = {m.transient}, T = {m.steps}, {spec.replicas} replica(s)"
-            f"{'' if spec.kernel == 'scalar' else f', {spec.kernel} kernel'}{state}"
+            f"<b>{self.name or 'phase diagram'}</b>: {model}, {where}, {spec.x.name} × {spec.y.name} "
+            f"({spec.shape[0]} × {spec.shape[1]} cells), {points}T0 = {m.transient}, T = {m.steps}, "
+            f"{spec.replicas} replica(s){'' if spec.kernel == 'scalar' else f', {spec.kernel} kernel'}{state}"
         )
         self._show_derived()
 
@@ -272,6 +301,11 @@ class PhaseView(QtWidgets.QWidget):
             self._show_derived()
             return
         ix, iy = self.selected
+        if self.spec.open:  # one run, no fundamental diagram: its values below, opened live by a click
+            self._cell = None
+            self.cell_stack.setCurrentWidget(self.cell_hint)
+            self._show_derived()
+            return
         self._cell = cell_sweep(self.maps.result, self.spec, ix, iy)
         done = bool(self.maps.done[ix, iy])
         values = {n: float(self.maps.maps[n][ix, iy]) for n in self.maps.maps} if done else None
@@ -293,13 +327,15 @@ class PhaseView(QtWidgets.QWidget):
             if self.maps.done[ix, iy]:
                 values = {n: float(self.maps.maps[n][ix, iy]) for n in self.maps.maps}
                 shown = ("capacity", "critical_density", "capacity_drop", "hysteresis_width", "wave_speed_kmh")
+                if self.spec.open:
+                    shown = ("phase", "current", "density", "bulk_density", "entry_rate", "exit_rate")
                 lines.append(
                     f"{self._cell_name(ix, iy)}: "
                     + "; ".join(f"{quantity(n).label.lower()} {value_text(n, values[n])}" for n in shown)
                 )
             else:
                 lines.append(f"{self._cell_name(ix, iy)}: still running (its curves fill in)")
-        lines.append(self.HINT)
+        lines.append(self.OPEN_HINT if self.spec is not None and self.spec.open else self.HINT)
         self.derived.setText("\n".join(lines))
 
     # -- interaction -------------------------------------------------------------------------
@@ -326,6 +362,8 @@ class PhaseView(QtWidgets.QWidget):
         if cell is not None:
             self.select_cell(cell)
             self._hovered(event.scenePos())
+            if self.spec.open and self.maps.result.completed[self.spec.curve(*cell, 0), 0].any():
+                self.point_clicked.emit(self.spec.curve(*cell, 0), 0)  # its one run, live
 
     def _cell_clicked(self, event) -> None:
         if self._cell is None or event.button() != QtCore.Qt.MouseButton.LeftButton:

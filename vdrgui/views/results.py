@@ -254,8 +254,13 @@ class ResultsView(QtWidgets.QWidget):
         state = "" if done == total else f" — {done} of {total} runs"
         spec, m = r.spec, r.spec.measurement
         names = dict.fromkeys(models.of(spec.curve_params(c)).name for c in range(len(spec.curves)))
+        points = (
+            f"an open road of L = {spec.base.cells}, {len(spec.vehicles)} values of {spec.rate}"
+            if spec.rate is not None
+            else f"K = {spec.base.cells}, {len(spec.vehicles)} densities"
+        )
         self.title.setText(
-            f"<b>{self.name or 'sweep'}</b>: {', '.join(names)}, K = {spec.base.cells}, {len(spec.vehicles)} densities, "
+            f"<b>{self.name or 'sweep'}</b>: {', '.join(names)}, {points}, "
             f"T0 = {m.transient}, T = {m.steps}, {spec.replicas} replica(s)"
             f"{'' if spec.kernel == 'scalar' else f', {spec.kernel} kernel'}{state}"
         )
@@ -300,7 +305,9 @@ class ResultsView(QtWidgets.QWidget):
                 "double-click to open that run live."
             ]
         done, total = int(r.completed.sum()), r.completed.size
-        if done == total:
+        if r.spec.open:  # (a density sweep's derived values: none on an open road)
+            texts = [f"The current J and the mean density against {r.spec.rate or 'the start'}, one curve per family member."]
+        elif done == total:
             texts = derived.lines(r, self.PLOTS[self.kind])
         elif self._filling_in:
             texts = ["Derived values (capacity, wave speed, regimes) appear when the sweep is done."]

@@ -312,8 +312,10 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
             if shown:
                 line.setValue(self._sx(self.detectors[i // 2]))
 
-    #: The road's marks: the slow zone's band, the stop line, and the light's red phases on it.
+    #: The road's marks: the slow zone's band, the stop line, and the light's red phases on it;
+    #: an open road's on-ramp as a band of its own colour.
     ZONE_BRUSH = (255, 170, 0, 45)
+    RAMP_BRUSH = (150, 0, 200, 40)
     LIGHT_PEN = (90, 90, 90)
     RED_PEN = (220, 0, 0)
     GREEN_PEN = (0, 160, 0)
@@ -335,18 +337,30 @@ class TimeSpaceView(pg.GraphicsLayoutWidget):
             self._lamp = pg.ScatterPlotItem([0.0], [0.5], size=11, symbol="s", antialias=False)
             self._lamp.setZValue(7)
             self.strip_plot.addItem(self._lamp, ignoreBounds=True)
+            self._ramp_bands = []
+            for plot in (self.plot, self.strip_plot):
+                band = pg.LinearRegionItem(movable=False, brush=pg.mkBrush(self.RAMP_BRUSH), pen=pg.mkPen(None))
+                band.setZValue(1)
+                plot.addItem(band, ignoreBounds=True)
+                self._ramp_bands.append(band)
         return self._zone_bands
 
     def show_road(self, road, first_step: int, rows: int, time_now: int) -> None:
         """Mark the bottlenecks (engine.models.road) on the diagram whose rows are steps ``first_step`` ..
         ``first_step + rows - 1``: the slow zone as a band, the traffic light as its stop line,
-        red where the light was red during the step, and a lamp on the strip in its colour now."""
-        if road is None or (road.light is None and road.zone is None):
+        red where the light was red during the step, and a lamp on the strip in its colour now;
+        an open road's on-ramp as a band."""
+        if road is None or (road.light is None and road.zone is None and road.on_ramp is None):
             if hasattr(self, "_zone_bands"):
-                for item in (*self._zone_bands, self._stop_line, self._red, self._lamp):
+                for item in (*self._zone_bands, *self._ramp_bands, self._stop_line, self._red, self._lamp):
                     item.setVisible(False)
             return
         bands = self._road_items()
+        ramp = road.on_ramp
+        for band in self._ramp_bands:
+            band.setVisible(ramp is not None)
+            if ramp is not None:
+                band.setRegion((self._sx(ramp.start), self._sx(ramp.end)))
         z = road.zone
         spans = []
         if z is not None:

@@ -195,6 +195,8 @@ def text_problems(view: pg.GraphicsView, owner: str) -> list[dict]:
     for text, rect, cls, _c, vb, item in texts:
         if vb is None:
             continue
+        if getattr(_ancestor(item, pg.TextItem), "names_the_data", False):
+            continue  # a label that names the region it lies on (a phase map's names)
         if vb not in shapes:
             shapes[vb] = _data_shapes(vb)
         if _hits_data(rect.intersected(vb.sceneBoundingRect()), *shapes[vb]):

@@ -98,7 +98,7 @@ def offer_this_computer(parent, text: str) -> bool:
 
 
 #: The video dialog's choices: (text, engine.files.video kind).
-VIDEO_KINDS = (("Time-space diagram, growing", "timespace"), ("Ring road", "ring"))
+VIDEO_KINDS = (("Time-space diagram, growing", "timespace"), ("Ring road (an open road: straight)", "ring"))
 VIDEO_FILTERS = {".mp4": "MP4 video (*.mp4)", ".gif": "GIF animation (*.gif)"}
 
 

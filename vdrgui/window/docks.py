@@ -53,7 +53,8 @@ class DockRow:
 
 #: The docks, in the order of the View menu; the first of each side is in front.
 DOCKS = (
-    DockRow("params_dock", lambda w: ParameterDock(w, live_params=lambda: w.controller.params),
+    DockRow("params_dock", lambda w: ParameterDock(w, live_params=lambda: w.controller.params,
+                                                      live_road=lambda: w.controller.buffer.road),
             "parameterDock", "Parameters", LEFT),
     DockRow("sweep_dock", lambda w: SweepDock(w, settings=w.settings), "sweepDock", "Sweep", LEFT, "parameterDock"),
     DockRow("phase_dock", lambda w: PhaseDock(w), "phaseDock", "Phase", LEFT, "sweepDock"),

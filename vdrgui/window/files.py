@@ -63,7 +63,8 @@ class Files:
     def export_series(self, path) -> bool:
         buf = self.window.controller.buffer
         return dialogs.written(
-            self.window, export.write_series_csv, path, buf.series(), buf.params, m2_segments(buf.params.cells)
+            self.window, export.write_series_csv, path, buf.series(), buf.params, m2_segments(buf.params.cells),
+            buf.road,
         )
 
     def export_local(self, path) -> bool:
@@ -74,7 +75,9 @@ class Files:
             return False
         buf = c.buffer
         segments = m2_segments(buf.params.cells)
-        return dialogs.written(self.window, export.write_local, path, buf.series(), buf.params, segments, c.local)
+        return dialogs.written(
+            self.window, export.write_local, path, buf.series(), buf.params, segments, c.local, buf.road
+        )
 
     def export_local_dialog(self):
         if self.window.controller.local.spec is None:

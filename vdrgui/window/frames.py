@@ -22,6 +22,7 @@ from engine.measure.observables import SERIES, m2_segments
 
 from ..docks.readouts import ReadoutDock
 from ..widgets.fields import shown
+from ..workers.buffer import SERIES_NAMES
 
 
 def rate_text(steps, stats: dict, fps: int) -> str:
@@ -33,6 +34,18 @@ def rate_text(steps, stats: dict, fps: int) -> str:
         run = (steps[-1][1] - steps[0][1]) / (steps[-1][0] - steps[0][0])
     could = stats["steps"] / stats["busy_s"] if stats["busy_s"] > 0 else 0
     return f"{run:,.0f} steps/s (the engine could do {could:,.0f}) · {fps} fps"
+
+
+def entered_at(path: np.ndarray) -> np.ndarray:
+    """An open road's trajectory (engine.measure.diagram.trajectory, its cell in each row, -1
+    where unknown) cut where it entered: followed back past cell 0 it would wrap to the road's
+    end (a higher cell the step before), which no vehicle of an open road came from."""
+    path = np.asarray(path).copy()
+    known = (path[:-1] >= 0) & (path[1:] >= 0)
+    wrapped = np.flatnonzero(known & (path[:-1] > path[1:]))
+    if wrapped.size:
+        path[: wrapped[-1] + 1] = -1
+    return path
 
 
 class Frames(QtCore.QObject):
@@ -58,7 +71,11 @@ class Frames(QtCore.QObject):
         # As wide as the rate's text gets (a fast model's): the bar is not laid out at each change.
         sample = rate_text([(0.0, 0), (1.0, 100_000)], {"steps": 9_999_999, "busy_s": 1.0}, 60)
         status_rate.setMinimumWidth(status_rate.fontMetrics().horizontalAdvance(sample) + 8)
-        self.selected: int | None = None  # the vehicle followed
+        self.selected: int | None = None  # the vehicle followed (its index now)
+        #: On an open road the indices shift as vehicles enter: the one followed is known by its
+        #: place from the front among every vehicle that ever was on the road (the exited ones
+        #: first; vehicles never overtake), exact but for an on-ramp's merges ahead of it.
+        self._from_front: int | None = None
         self.segments = 10  # L of the live M2 readout
         self.drawn = 0  # frames drawn so far (benchmarks count them)
         self._version = -1  # the buffer's version drawn last (-1: draw at the next tick)
@@ -108,7 +125,10 @@ class Frames(QtCore.QObject):
         series = self.controller.buffer.series(last=ReadoutDock.WINDOW)
         if params is not None and series.shape[0]:
             flow, speed = (np.nanmean(series[:, 1 + list(SERIES).index(n)]) for n in ("flow", "speed"))
-            here = (params.density, flow, speed)
+            density = params.density
+            if self.controller.buffer.road.open:  # (its vehicles vary: their mean over the window)
+                density = np.nanmean(series[:, SERIES_NAMES.index("vehicles")]) / params.cells
+            here = (density, flow, speed)
         points = local.points(last=self.local.POINT_WINDOWS)
         self.local.show_readings(spec, params, points, local.tiles(), here)
 
@@ -122,7 +142,21 @@ class Frames(QtCore.QObject):
 
     def select_vehicle(self, index: int | None):
         self.selected = index
+        self._from_front = None
+        if index is not None and self.controller.buffer.road.open:
+            n, exited = self.controller.buffer.counts()
+            self._from_front = exited + n - 1 - index
         self.redraw_soon()
+
+    def _follow_on_open_road(self, f) -> None:
+        """The index now of the vehicle followed on an open road (see :attr:`_from_front`):
+        None once it has left."""
+        if self._from_front is None:
+            return
+        index = len(f.positions) - 1 - (self._from_front - f.crossed[1])
+        self.selected = index if 0 <= index < len(f.positions) else None
+        if self.selected is None:
+            self._from_front = None
 
     def select_at(self, step: int, cell: int):
         """Select the vehicle at ``cell`` in ``step`` (-1: now), found by following the diagram
@@ -175,11 +209,18 @@ class Frames(QtCore.QObject):
         self._steps = []  # (the steps start again)
         self.segments = m2_segments(params.cells)
         self.selected = 0 if params.vehicles else None  # the inspector always shows somebody
+        opened = self.controller.buffer.road.open
+        self._from_front = None
+        if opened:  # the vehicles after the transient: the most upstream one followed, if any
+            n, exited = self.controller.buffer.counts()
+            self.selected = 0 if n else None
+            self._from_front = exited + n - 1 if n else None
+        self.readouts.set_open(opened, params.cells)
         factor = self.controller.buffer.factor
         model = models.of(params)
         self.canvas.configure(params.cells, params.vmax, factor, model.cell_length_m)
         if self.ring is not None:
-            self.ring.configure(params.cells, params.vmax, factor, params.length)
+            self.ring.configure(params.cells, params.vmax, factor, params.length, straight=opened)
         self.legend.set_vmax(params.vmax, factor, model)
         self.readouts.set_model(model.cell_length_m)
         self.inspector.set_model(model)
@@ -198,6 +239,9 @@ class Frames(QtCore.QObject):
             return
         self._version = buf.version
         f = buf.snapshot(self.canvas.visible_range)
+        opened = buf.road.open
+        if opened:
+            self._follow_on_open_road(f)
         t, x, v, record, rows, first = f.time, f.positions, f.speeds, f.record, f.rows, f.first_step
         canvas = self.canvas
         if (f.params.cells, f.params.vmax, f.factor) != (canvas.cells, canvas.vmax, canvas.factor):
@@ -208,7 +252,7 @@ class Frames(QtCore.QObject):
         if f.current is not None:
             canvas.show_configuration(f.current)
             if self.ring is not None and shown(self.ring):
-                self.ring.configure(f.params.cells, f.params.vmax, f.factor, f.params.length)
+                self.ring.configure(f.params.cells, f.params.vmax, f.factor, f.params.length, straight=opened)
                 selected = self.selected if self.selected is not None and self.selected < len(x) else None
                 self.ring.show_state(f.current, x, selected)
                 self.ring.show_road(buf.road, t)
@@ -229,7 +273,7 @@ class Frames(QtCore.QObject):
             self._next_chart()
         series = buf.series(last=ReadoutDock.WINDOW)
         if running:
-            self.readouts.update_numbers(series, f.params.density, self.segments)
+            self.readouts.update_numbers(series, f.params.density, self.segments, f.crossed)
             # One chart every other tick: a chart's paint holds the diagram back by about 10 ms
             # (see _diagram_painted).
             self._chart_tick = not self._chart_tick
@@ -238,10 +282,10 @@ class Frames(QtCore.QObject):
             elif self._chart_tick:  # another tab is shown: no diagram paint to wait for
                 self._next_chart()
         else:
-            self.readouts.update_values(series, f.params.density, self.segments)
+            self.readouts.update_values(series, f.params.density, self.segments, f.crossed)
         if shown(self.inspector):
             self.inspector.show_state(
-                f.params.cells, x, v, f.params.vmax, record, t, self.selected, f.params.length
+                f.params.cells, x, v, f.params.vmax, record, t, self.selected, f.params.length, open_road=opened
             )
         ramp = f.params.ramp
         self.status_time.setText(
@@ -276,6 +320,8 @@ class Frames(QtCore.QObject):
         cell = int(x[selected] + f.params.length - 1) % f.params.cells
         if trace is not None and trace.shape[0] and trace[-1, cell]:
             path = trajectory(trace, trace.shape[0] - 1, cell, f.params.vmax)[: rows.shape[0]]
+            if self.controller.buffer.road.open:
+                path = entered_at(path)
             self.canvas.show_trajectory(np.arange(first, first + rows.shape[0]), path, cell)
         else:
             self.canvas.show_trajectory(np.zeros(0, int), np.zeros(0, int), cell)

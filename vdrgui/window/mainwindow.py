@@ -241,14 +241,17 @@ class MainWindow(QtWidgets.QMainWindow):
         if lane is not None and not replays_a_lane(params):  # a zoo model's lane: the ensemble's alone
             where = f"seed {params.seed}; its run in {lane} replays on the ensemble kernel only"
             lane = None
-        message = f"opened {label} at k = {params.density:.4f} ({where}) live"
-        self._show_live(params, spec.measurement.transient, message, lane=lane)
+        road = spec.point_road(curve, point)  # (an open road's rates: the point's)
+        at = f"k = {params.density:.4f}" if road is None or not road.open else road.label()
+        message = f"opened {label} at {at} ({where}) live"
+        self._show_live(params, spec.measurement.transient, message, road=road, lane=lane)
 
     def _model_shown(self, params):
         """The live model named in the window's title and the status bar."""
         model = models.of(params)
         self.setWindowTitle(f"VDR-TCA Explorer — {model.name}")
-        label = params.label()
+        # (an open road's vehicles vary: its start's N is not what runs, the road's label follows)
+        label = params.label(vehicles=False) if self.controller.buffer.road.open else params.label()
         text = label if label.startswith(model.name) else f"{model.name}: {label}"
         road = self.controller.buffer.road.label()
         if road:

@@ -16,6 +16,8 @@ from PySide6 import QtCore, QtGui, QtWidgets
 
 from engine import Kind, __version__, experiments
 
+from ..docks.phase import PRESET_NAME
+from ..docks.phase import PRESETS as PHASE_PRESETS
 from .docks import DOCKS
 
 StandardKey = QtGui.QKeySequence.StandardKey
@@ -103,12 +105,14 @@ ACTIONS = (
         tip="The phase diagram's long CSV, NAME.points.csv (every cell's sweep) and the JSON sidecar: the files "
         "of vdr-tca phase",
     ),
-    Action(
-        "preset_phase",
-        "Phase diagram (p0 × p)",
-        lambda w: w.runs.load_phase_preset(),
-        tip="6 × 6 cells of p0 and p, each a sweep of 30 densities from a free and a jammed start (K = 300): "
-        "about 10 s",
+    *(
+        Action(
+            "preset_phase" if name == PRESET_NAME else f"preset_{name}",
+            preset.label,
+            lambda w, n=name: w.runs.load_phase_preset(n),
+            tip=preset.tip,
+        )
+        for name, preset in PHASE_PRESETS.items()
     ),
     Action(
         "actionResetLayout",
@@ -171,7 +175,11 @@ MENUS = (
         "menuRun",
         ("actionRun", "actionStep", "actionBack", "actionStepN", "actionBackN", "actionReset"),
     ),
-    ("&Presets", "menuPresets", ("preset_phase", None, *_preset_names())),
+    (
+        "&Presets",
+        "menuPresets",
+        ("preset_phase", *(f"preset_{n}" for n in PHASE_PRESETS if n != PRESET_NAME), None, *_preset_names()),
+    ),
     (
         "&View",
         "menuView",

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from engine import Kind
 from engine.kinds import SWEEP_KINDS
 
-from ..docks.phase import PRESET_NAME, preset_spec
+from ..docks.phase import PRESET_NAME, PRESETS, preset_spec
 
 
 def _runs(sweep) -> int:
@@ -141,15 +141,17 @@ class RunRouter:
         dock.raise_()
         return self.start(exp.sweep, exp.kind, exp.name, exp.sections)
 
-    def load_phase_preset(self) -> bool:
-        """Presets → Phase diagram (p0 × p): fill the Phase dock and start it."""
+    def load_phase_preset(self, name: str = PRESET_NAME) -> bool:
+        """Presets → a phase diagram (vdrgui.docks.phase.PRESETS): fill the Phase dock and start it."""
+        if name not in PRESETS:
+            raise ValueError(f"no phase diagram preset {name!r}")
         if self.backend() is None or not self.may_replace():
             return False
-        spec = preset_spec()
+        spec = preset_spec(name)
         dock = self.dock(Kind.PHASE)
         dock.show_spec(spec)
         dock.raise_()
-        return self.start(spec, Kind.PHASE, PRESET_NAME)
+        return self.start(spec, Kind.PHASE, name)
 
     def show_opened(self, kind: str, result, name: str) -> None:
         """A saved run of ``kind`` opened: its tab shown, in front, the controller's result."""

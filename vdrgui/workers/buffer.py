@@ -10,9 +10,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from engine.measure.diagram import coarse_rows
-from engine.measure.observables import SERIES
+from engine.measure.observables import OPEN_SERIES, SERIES
 from engine.models import ModelParameters
 from engine.models.road import NO_ROAD
+
+#: The buffer's series columns: the step, the observables of SERIES, then an open road's
+#: (OPEN_SERIES: the vehicles on the road, entered and exited in the step; NaN on a ring).
+SERIES_NAMES = ("step", *SERIES, *OPEN_SERIES)
 
 #: Widest row the display keeps at full resolution; wider lattices are shown coarse-grained.
 MAX_DISPLAY_WIDTH = 4096
@@ -35,6 +39,7 @@ class Frame:
     rows: np.ndarray  # uint8[n, W]: steps first_step .. first_step + n - 1
     first_step: int
     current: np.ndarray | None  # the row of `time`
+    crossed: tuple = (0, 0)  # an open road's vehicles entered and exited since the start
 
 
 class LiveBuffer:
@@ -64,15 +69,18 @@ class LiveBuffer:
         self.record = None  # StepRecord of the step that led to `time`, when known
         self.road = NO_ROAD  # the bottlenecks of the run shown (engine.models.road)
         self.lane = None  # the ensemble word's lane the run shown replays (engine.simulation.WordLane)
-        self._series = np.full((self.SERIES_CAPACITY, 1 + len(SERIES)), np.nan)  # step, then SERIES
+        self._series = np.full((self.SERIES_CAPACITY, len(SERIES_NAMES)), np.nan)  # SERIES_NAMES
+        self.crossed = (0, 0)  # an open road's vehicles entered and exited since the start (Simulation.crossed)
         self._series_first = 1
 
     # -- worker side -------------------------------------------------------------------------
     def reset(
-        self, params: ModelParameters, rows: int, time_now: int, row0: np.ndarray, x, v, road=None, lane=None
-    ):
+        self, params: ModelParameters, rows: int, time_now: int, row0: np.ndarray, x, v, road=None, lane=None,
+        crossed=(0, 0),
+    ):  # fmt: skip
         with self._lock:
             self._setup(params, rows)
+            self.crossed = crossed
             self.road = road if road is not None else NO_ROAD
             self.lane = lane
             self.time = self._first = self.reset_time = time_now
@@ -92,10 +100,11 @@ class LiveBuffer:
         with self._lock:
             self._first = max(self._first, time_now + n - self._rows.shape[0] + 1)
 
-    def append(self, rows: np.ndarray | None, time_now: int, series: np.ndarray, x, v, record=None):
-        """Series of steps time_now - len(series) + 1 .. time_now, and their rows at display
-        width (see :func:`coarse_rows`; None: they were already written into :attr:`ring` by the
-        simulation)."""
+    def append(self, rows: np.ndarray | None, time_now: int, series: np.ndarray, x, v, record=None, crossed=(0, 0)):
+        """Series of steps time_now - len(series) + 1 .. time_now (columns :data:`SERIES_NAMES`,
+        or the first ones of them: a ring's), and their rows at display width (see
+        :func:`coarse_rows`; None: they were already written into :attr:`ring` by the
+        simulation); ``crossed``: an open road's entered and exited since the start."""
         n = series.shape[0]
         cap = self._rows.shape[0]
         idx = np.arange(time_now - n + 1, time_now + 1)
@@ -104,15 +113,17 @@ class LiveBuffer:
                 self._rows[idx[-cap:] % cap] = rows[-cap:]
             self._first = max(self._first, time_now - cap + 1)
             s_cap = self.SERIES_CAPACITY
-            self._series[idx[-s_cap:] % s_cap] = series[-s_cap:]
+            self._series[idx[-s_cap:] % s_cap, : series.shape[1]] = series[-s_cap:]
             self.time = time_now
             self.positions, self.speeds = x, v
             self.record = record
+            self.crossed = crossed
             self.version += 1
 
-    def truncate(self, time_now: int, x, v, record=None):
+    def truncate(self, time_now: int, x, v, record=None, crossed=(0, 0)):
         """Forget rows and series after ``time_now`` (after a step back)."""
         with self._lock:
+            self.crossed = crossed
             self.time = time_now
             self._first = min(self._first, time_now)
             self.positions, self.speeds = x, v
@@ -168,6 +179,7 @@ class LiveBuffer:
                 rows,
                 lo,
                 current,
+                self.crossed,
             )
 
     def history_span(self) -> tuple[int, int]:
@@ -175,20 +187,26 @@ class LiveBuffer:
             return self._first, self.time
 
     def series(self, last: int | None = None) -> np.ndarray:
-        """float64[n, 6]: columns step, then the observables of engine.measure.observables.SERIES (flow,
-        speed, m1, m2, stopped fraction), of the most recent steps."""
+        """float64[n, 9]: the columns :data:`SERIES_NAMES` (the step, then the observables of
+        engine.measure.observables.SERIES: flow, speed, m1, m2, stopped fraction; then an open
+        road's vehicles, entered, exited, NaN on a ring), of the most recent steps."""
         with self._lock:
             s_cap = self.SERIES_CAPACITY
             first = max(self._series_first, self.time - s_cap + 1)
             if last is not None:
                 first = max(first, self.time - last + 1)
             if self.time < first:
-                return np.zeros((0, 1 + len(SERIES)))
+                return np.zeros((0, len(SERIES_NAMES)))
             return self._series[np.arange(first, self.time + 1) % s_cap].copy()
 
     def state(self):
         with self._lock:
             return self.time, self.positions.copy(), self.speeds.copy(), self.record
+
+    def counts(self) -> tuple[int, int]:
+        """The vehicles on the road now and (an open road's) those that have left since the start."""
+        with self._lock:
+            return int(self.positions.shape[0]), int(self.crossed[1])
 
 
 class Pacer:

@@ -185,12 +185,16 @@ class DetectorController(QtCore.QObject):
         Something to tell the user (detectors dropped at a reset, a place refused).
     readings_changed()
         New readings in the live controller's ``local`` buffer, at most 4 times a second.
+    refused(name, reason)
+        The live simulation refused the spec (engine.schema.ParameterError: on an open road its
+        tiles, or a detector at the entry); nothing is measured.
     """
 
     detectors_changed = QtCore.Signal(list)
     spec_changed = QtCore.Signal(object)
     notice = QtCore.Signal(str)
     readings_changed = QtCore.Signal()
+    refused = QtCore.Signal(str, str)
 
     REDRAW_MS = 250
 
@@ -203,6 +207,7 @@ class DetectorController(QtCore.QObject):
         self._wanted: DetectorSpec | None = None  # what was sent last (edits build on it)
         self._version = -1
         live.detectors_changed.connect(self._answered)
+        live.detectors_refused.connect(self._refused)
         self.timer = QtCore.QTimer(self)
         self.timer.setInterval(self.REDRAW_MS)
         self.timer.timeout.connect(self._poll)
@@ -272,6 +277,10 @@ class DetectorController(QtCore.QObject):
         if dropped:
             self.notice.emit(f"Detectors: {dropped}.")
         self._version = -1
+
+    def _refused(self, name: str, reason: str):
+        self.refused.emit(name, reason)
+        self.notice.emit("Detectors not measured: the Detectors dock says why.")
 
     def _poll(self):
         version = self.local.version

@@ -21,9 +21,10 @@ from PySide6 import QtCore
 from engine import warm_up
 from engine.measure.detectors import DetectorSpec
 from engine.measure.diagram import coarse_rows
-from engine.measure.observables import SERIES, m2_segments, series_table
+from engine.measure.observables import OPEN_SERIES, SERIES, m2_segments, series_table
 from engine.models import ModelParameters
 from engine.models.road import Road
+from engine.schema import ParameterError
 from engine.simulation import Simulation, WordLane, chunk_steps, step_count
 
 from .buffer import LiveBuffer, Pacer, display_factor
@@ -61,6 +62,13 @@ class LiveConfig:
     lane: WordLane | None = None  # run as that lane of an ensemble word (a point of an ensemble sweep)
 
 
+def chunk_for(sim: Simulation) -> int:
+    """Steps of ``sim`` per kernel call (engine.simulation.chunk_steps): an open road's vehicles
+    vary, so its chunks are sized for a full road (as engine.runs sizes them)."""
+    p = sim.params
+    return chunk_steps(p.cells // p.length if sim.open_road else p.vehicles)
+
+
 def fit_detectors(spec: DetectorSpec | None, cells: int) -> tuple[DetectorSpec | None, str]:
     """``spec`` on a ring of ``cells`` cells: the detectors beyond it dropped, tiles wider than it
     dropped; and what was dropped, said in words ("" when everything fits). None stays None, and
@@ -94,6 +102,9 @@ class LiveWorker(Job):
     notice = QtCore.Signal(str)  # something the user should be told (a ramp ended, a limit hit)
     # The DetectorSpec measured now (None: none), and what had to be dropped to fit the ring ("").
     detectors_changed = QtCore.Signal(object, str)
+    # A spec the simulation refused (engine.schema.ParameterError's name and reason: on an open
+    # road tiles and a detector at its entry); nothing is measured then.
+    detectors_refused = QtCore.Signal(str, str)
 
     def __init__(
         self, buffer: LiveBuffer, history_budget: int = HISTORY_BUDGET_BYTES, parent=None,
@@ -183,7 +194,7 @@ class LiveWorker(Job):
     def _max_chunk(self) -> int:
         """Steps per call: a quarter of the ring at most, so most of the history stays readable."""
         sim = self._sim
-        return max(1, min(chunk_steps(sim.params.vehicles), sim.history_capacity // 4))
+        return max(1, min(chunk_for(sim), sim.history_capacity // 4))
 
     def _advance(self, n: int, *, detailed: bool = False):
         sim = self._sim
@@ -192,11 +203,16 @@ class LiveWorker(Job):
             self.buffer.reserve(sim.time, n)
         t0 = time.perf_counter()
         record = None
+        # an open road's entered, exited and vehicles on the road after each step
+        crossings = np.zeros((n, 3), np.int64) if sim.open_road else None
         if detailed and n == 1:
+            before = sim.crossed
             record, row = sim.step_detailed(segments=self._segments)
             series = row[None, :]
+            if crossings is not None:
+                crossings[0] = (sim.crossed[0] - before[0], sim.crossed[1] - before[1], sim.vehicles)
         else:
-            series = sim.advance(n, segments=self._segments)
+            series = sim.advance(n, segments=self._segments, boundary=crossings)
         dt = time.perf_counter() - t0
         self.stats["steps"] += n
         self.stats["busy_s"] += dt
@@ -204,10 +220,11 @@ class LiveWorker(Job):
             rows = None
         else:  # coarse-grained straight from the simulation's ring (a copy would cost more)
             rows = np.concatenate([coarse_rows(b, self.buffer.factor) for b in sim.history_blocks(last=n)[0]])
-        table = series_table(series, sim.params.vehicles, sim.params.cells, self._segments)
+        table = series_table(series, sim.params.vehicles, sim.params.cells, self._segments, crossings)
         steps = np.arange(sim.time - n + 1, sim.time + 1, dtype=np.float64)
-        s = np.column_stack([steps, *(table[name] for name in SERIES)])
-        self.buffer.append(rows, sim.time, s, sim.positions, sim.speeds, record)
+        names = (*SERIES, *(OPEN_SERIES if sim.open_road else ()))
+        s = np.column_stack([steps, *(table[name] for name in names)])
+        self.buffer.append(rows, sim.time, s, sim.positions, sim.speeds, record, sim.crossed)
         self._publish_local()
 
     def _publish_local(self):
@@ -230,7 +247,14 @@ class LiveWorker(Job):
         sim = self._sim
         spec, dropped = fit_detectors(spec, sim.params.cells)
         self._spec = spec
-        sim.attach_detectors(spec)
+        try:
+            sim.attach_detectors(spec)
+        except ParameterError as exc:  # (an open road's refusal: the spec is kept for the next reset)
+            sim.attach_detectors(None)
+            self.local.restart(None, sim.params, sim.time)
+            self.detectors_changed.emit(None, "")
+            self.detectors_refused.emit(exc.name, exc.reason)
+            return
         self.local.restart(spec, sim.params, sim.time)
         self.detectors_changed.emit(spec, "; ".join(t for t in (note, dropped) if t))
 
@@ -322,7 +346,7 @@ class LiveWorker(Job):
             )
         self._sim.step_back(n)
         self._restart_local()
-        self.buffer.truncate(self._sim.time, self._sim.positions, self._sim.speeds)
+        self.buffer.truncate(self._sim.time, self._sim.positions, self._sim.speeds, crossed=self._sim.crossed)
         self._record_last_step()
         self.stepped.emit(self._sim.time)
 
@@ -342,6 +366,7 @@ class LiveWorker(Job):
             sim.speeds,
             sim.road,
             sim.lane,
+            sim.crossed,
         )
         self._attach_history()
         self.stepped.emit(sim.time)
@@ -356,14 +381,16 @@ class LiveWorker(Job):
         while done < config.transient:
             if self.stop_requested.is_set():
                 return
-            m = min(chunk_steps(p.vehicles), config.transient - done)
+            m = min(chunk_for(sim), config.transient - done)
             sim.advance(m, series=False)
             done += m
         self._sim = sim
         self._segments = m2_segments(p.cells)
         self._ramp_end = None if p.ramp is None else p.ramp.start_step + p.ramp.duration
         self.stats = {"steps": 0, "busy_s": 0.0}
-        self.buffer.reset(p, rows, sim.time, sim.configuration(), sim.positions, sim.speeds, sim.road, sim.lane)
+        self.buffer.reset(
+            p, rows, sim.time, sim.configuration(), sim.positions, sim.speeds, sim.road, sim.lane, sim.crossed
+        )
         self._attach_history()
         if self._spec is not None or self.local.spec is not None:
             self._attach_detectors(self._spec)  # kept across the reset where they fit the new ring
@@ -398,6 +425,7 @@ class LiveController(QtCore.QObject):
     noise_changed = QtCore.Signal(object)
     notice = QtCore.Signal(str)
     detectors_changed = QtCore.Signal(object, str)  # the DetectorSpec measured now, what was dropped
+    detectors_refused = QtCore.Signal(str, str)  # a spec the simulation refused: the field, the reason
 
     def __init__(self, parent=None, history_budget: int = HISTORY_BUDGET_BYTES):
         super().__init__(parent)
@@ -415,6 +443,7 @@ class LiveController(QtCore.QObject):
         self._worker.noise_changed.connect(self._on_noise)
         self._worker.notice.connect(self.notice)
         self._worker.detectors_changed.connect(self.detectors_changed)
+        self._worker.detectors_refused.connect(self.detectors_refused)
         self._zoo = ZooWarmUp(parent=self)
         self._shut_down = False
         # Started by start(): the window first, then the engine (loading or compiling the

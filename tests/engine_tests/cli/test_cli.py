@@ -331,7 +331,7 @@ def test_failure_while_writing_leaves_nothing(tmp_path):
 
 def test_experiment_list_and_quick_compute(tmp_path, capsys):
     code, out, _ = _run(["experiment", "--list"], capsys)
-    assert code == 0 and len(out.strip().splitlines()) == len(experiments.EXPERIMENTS) == 20  # 11 + 7 models + 2 bottlenecks
+    assert code == 0 and len(out.strip().splitlines()) == len(experiments.EXPERIMENTS) == 25  # 11 + 7 models + 2 bottlenecks + 5 open roads
     code, _, err = _run(["experiment", "m2", "--scale", "0.002", "--out", str(tmp_path)], capsys)
     assert code == 0, err
     data = np.genfromtxt(tmp_path / "m2.csv", names=True, delimiter=",")

@@ -126,6 +126,29 @@ def test_the_ensemble_kernels_words_on_dask_give_the_threads_result(backend, ker
         assert np.isnan(partial.scalars[name][~done]).all()
 
 
+def test_an_open_roads_sweep_and_phase_diagram_on_dask_give_the_threads_result(backend):
+    """The open road travels with every task (its rates per point and curve): a sweep over alpha
+    in a family over beta, and an (alpha, beta) map, the threads' bit for bit, the open road's
+    statistics included."""
+    from engine.models import get
+    from engine.models.road import OpenEnds, Road
+    from engine.sweep.phase import PhaseMaps, PhaseSpec, parse_axis
+
+    road = Road(ends=OpenEnds(0.5, 0.5))
+    base = get("tasep").create(60, vehicles=0, seed=4)
+    m = Measurement(transient=100, steps=300, distributions=False)
+    spec = SweepSpec(base, (0,), m, curves=parse_families(["beta=0.3,0.9"]), road=road, rate="alpha",
+                     rates=(0.1, 0.5, 0.9), replicas=2, kernel="scalar")  # fmt: skip
+    expected = run_sweep(spec, threads=2)
+    assert "bulk_density" in expected.scalars
+    _assert_same(expected, backend.run(spec))
+    phase = PhaseSpec(base, (0,), parse_axis("alpha=0.2,0.8"), parse_axis("beta=0.2,0.8"), m,
+                      branches=("homogeneous",), road=road, kernel="scalar")  # fmt: skip
+    threads, dask = PhaseMaps(phase, run_sweep(phase.sweep, threads=2)), PhaseMaps(phase, backend.run(phase.sweep))
+    for name, values in threads.maps.items():
+        assert np.array_equal(values, dask.maps[name], equal_nan=True), name
+
+
 def test_a_scheduler_by_address_gives_the_same_and_close_leaves_it_running(reference, cluster):
     expected, _ = reference
     progress = []

@@ -247,3 +247,21 @@ def test_a_long_caption_is_wrapped_inside_the_ring_frame():
     band = frame[-3 * video.caption_size(480) :]
     assert (band == MARK).sum() > 200  # written, in two lines
     assert not (band[:, :2] == MARK).any() and not (band[:, -2:] == MARK).any()  # none cut
+
+
+def test_a_ring_video_of_an_open_road_draws_the_straight_road():
+    from engine import models
+    from engine.models.road import OpenEnds, Road
+    from engine.render.ring import StraightRaster
+
+    p = models.get("stca").create(120, vehicles=0, p=0.1, seed=4)
+    sim = Simulation(p, road=Road(ends=OpenEnds(0.8, 0.6)))
+    frames = list(video.ring_frames(sim, 40, size=240, caption=video.caption(p, sim.road)))
+    raster = StraightRaster(120, 240, 240)
+    last = frames[-1]
+    row = sim.configuration()
+    for cell in range(0, 120, 7):
+        x, _ = raster.point(cell + 0.5)
+        assert last[int(raster.cy), int(x)] in (row[cell], SEPARATOR), cell
+    assert sim.vehicles > 0 and (frames[0][int(raster.cy)] == 0).any()
+    assert "L=120" in video.caption(p, sim.road) and "k=" not in video.caption(p, sim.road)

@@ -11,6 +11,7 @@ from engine.measure.measurement import Measurement
 from engine.models import MODELS, ModelParameters
 from engine.oracle import chain
 from engine.runs import run
+from engine.simulation import Simulation
 
 
 def test_the_outcomes_of_a_step_have_their_exact_probabilities():
@@ -58,6 +59,7 @@ CASES = [
     ("hs", 14, 3, {"p": 0.1}),
     ("bl", 16, 2, {}),
     ("kkw", 32, 2, {}),
+    ("fi", 9, 3, {}),
 ]
 
 
@@ -87,3 +89,40 @@ def test_a_slowly_mixing_chain_is_solved_exactly():
 def test_a_ring_too_large_is_refused():
     with pytest.raises(ValueError, match="tiny rings"):
         chain.exact(ModelParameters.create(40, vehicles=12, p0=0.5, p=0.2))
+
+
+DETERMINISTIC = [
+    ("ca184", 10, 4, {}),
+    ("nasch-det", 10, 3, {}),
+    ("tt", 10, 4, {}),
+    ("cochinos", 10, 3, {}),
+    ("tasep", 9, 3, {"p": 0.0, "update": "backward-sequential"}),
+    ("vdr-tca", 10, 3, {"p0": 0.0, "p": 0.0}),
+]
+
+
+@pytest.mark.parametrize("model, cells, n, extra", DETERMINISTIC, ids=[c[0] for c in DETERMINISTIC])
+@pytest.mark.parametrize("init", ["random", "homogeneous", "jam"])
+def test_a_deterministic_model_s_kernel_runs_its_exact_cycle(model, cells, n, extra, init):
+    """Without noise the chain is the orbit of the start: the kernel comes back to its state after
+    exactly the oracle's period, and its distance and stopped vehicles over whole cycles are the
+    cycle's, exactly (integers)."""
+    params = MODELS[model].create(cells, vehicles=n, seed=5, init=init, **extra)
+    exact = chain.exact(params)
+    assert exact.period is not None and exact.period >= 1
+    sim = Simulation(params)
+    if exact.preperiod:
+        sim.advance(exact.preperiod, series=False)
+
+    def shape():  # the configuration up to a translation: its (speed, gap) sequence's least rotation
+        gaps = (np.roll(sim.positions, -1) - sim.positions - params.length) % cells
+        seq = list(zip(sim.speeds.tolist(), gaps.tolist(), strict=True))
+        return min(tuple(seq[k:] + seq[:k]) for k in range(len(seq)))
+
+    start = shape()
+    series = sim.advance(3 * exact.period, segments=1)
+    assert shape() == start
+    steps = 3 * exact.period
+    assert series[:, 0].sum() == round(exact.flow * cells * steps)
+    assert math.isclose(series[:, 0].sum() / (cells * steps), exact.flow, rel_tol=1e-12, abs_tol=1e-15)
+    assert series[:, 1].sum() == round(exact.stopped_fraction * n * steps)

@@ -109,3 +109,47 @@ def test_separators_only_where_cells_are_long_enough():
     assert r.cell_px < ring.SEPARATOR_MIN_PX
     row = np.ones(2000, np.uint8)
     assert (r.render(row, fronts=np.arange(2000)) != ring.SEPARATOR).all()
+
+
+# -- the open road's straight raster -------------------------------------------------------------
+@pytest.mark.parametrize("cells,width,height", [(7, 64, 64), (200, 480, 160), (5000, 900, 300)])
+def test_an_open_road_is_a_band_from_left_to_right(cells, width, height):
+    r = ring.StraightRaster(cells, width, height)
+    assert r.factor == max(1, math.ceil(cells / (r.right - r.left)))
+    assert r.cellmap.shape == (height, width)
+    # every slot has pixels (but a last one of fewer cells than the others may have under one)
+    partial = cells % r.factor and (cells % r.factor) * r.cell_px < 1
+    assert set(np.unique(r.cellmap)) == {-1, *range(r.slots - (1 if partial else 0))}
+    rows = np.flatnonzero((r.cellmap >= 0).any(axis=1))
+    assert rows[0] >= r.top - 1 and rows[-1] <= r.bottom  # a band across the middle
+    middle = r.cellmap[int(r.cy)]
+    on = middle[middle >= 0]
+    assert on[0] == 0 and on[-1] >= r.slots - 2 and (np.diff(on) >= 0).all()  # cell 0 at the left, ascending
+    for cell in (0, cells // 2, cells - 1):
+        x, y = r.point(cell + 0.5)
+        assert r.cell_at(x, y) == cell
+        # the pixel there shows that cell's slot (a coarse pixel: the slot of the cell at its centre)
+        assert abs(r.cellmap[int(y), int(x)] - cell // r.factor) <= (0 if r.factor == 1 else 1)
+    assert r.cell_at(r.cx, r.top - 3 * (r.outer - r.inner)) is None  # above the band: off the road
+    # the ring's terms: a greater "radius" is higher up, the margin the room above the band
+    assert r.point(0, r.outer)[1] == pytest.approx(r.top) and r.point(0, r.inner)[1] == pytest.approx(r.bottom)
+    assert r.margin == pytest.approx(r.top)
+    x0, y0, x1, y1 = r.boundary_segment(cells)
+    assert x0 == x1 == pytest.approx(r.right) and y0 > r.bottom and y1 < r.top
+
+
+def test_an_open_road_frame_has_the_state_and_its_vehicles_separated():
+    cells = 50
+    r = ring.StraightRaster(cells, 400, 120)
+    assert r.cell_px >= ring.SEPARATOR_MIN_PX
+    row = np.zeros(cells, np.uint8)
+    row[[10, 11, 30]] = (1, 3, 6)  # a standing vehicle, one at 2, one at 5
+    codes = r.render(row, fronts=np.array([10, 11, 30]), marks=[40])
+    for cell, code in ((10, 1), (11, 3), (30, 6), (20, 0)):
+        x, y = r.point(cell + 0.3)
+        assert codes[int(y), int(x)] == code
+    x, y = r.point(11)  # between the two vehicles of a jam: the separator
+    assert codes[int(y), int(x)] == ring.SEPARATOR or codes[int(y), int(x) - 1] == ring.SEPARATOR
+    x, _ = r.point(40)
+    assert (codes[:, int(x)] == ring.MARK).any()  # the boundary marked across the band
+    assert codes[0, 0] == ring.BACKGROUND
