@@ -18,7 +18,7 @@ import numpy as np
 
 from engine import models
 from engine.kernels import vdr
-from engine.kernels.layout import RULES
+from engine.kernels.layout import PLUGIN_RULE, RULES
 from engine.models import ModelParameters, RuleParameters
 from engine.models.road import NO_ROAD, Road
 from engine.schema import ParameterError
@@ -119,8 +119,18 @@ def _tcaplus_start(rng, k_cells, n, length, vmax) -> np.ndarray:
 def rule_vector(params: RuleParameters) -> np.ndarray:
     """The parameter vector engine.kernels.zoo's kernel of the model's rule takes: the entry's
     values (engine.models.zoo) in the order of the rule's slots (engine.kernels.layout.RULES)."""
-    values = params.spec.vector(params)
-    return np.array([values[slot] for slot in RULES[params.spec.rule].slots], np.float64)
+    spec = params.spec
+    values = spec.vector(params)
+    slots = spec.plugin.slots() if spec.plugin is not None else RULES[spec.rule].slots
+    return np.array([values[slot] for slot in slots], np.float64)
+
+
+def plugin_driver(model: models.Model):
+    """The driver of a plugin's model (engine.kernels.plugin: engine.kernels.zoo.advance's
+    arguments), its rule imported and the driver made on first use."""
+    from engine.kernels import plugin
+
+    return plugin.advance_for(model.id, model.plugin.kernel_rule())
 
 
 def kernel_stream(params: ModelParameters) -> int:
@@ -396,6 +406,8 @@ class Simulation:
         engine.kernels.zoo's copy of its rule ("vdr"), bit for bit the same."""
         if self._model.rule is None:
             return None if self._road.empty else RULES["vdr"].code
+        if self._model.plugin is not None:  # (its own driver: engine.kernels.plugin)
+            return PLUGIN_RULE
         return RULES[self._model.rule].code
 
     @property
@@ -702,7 +714,8 @@ class Simulation:
         else:
             from engine.kernels import zoo
 
-            zoo.advance(
+            advance = zoo.advance if self._model.plugin is None else plugin_driver(self._model)
+            advance(
                 rule,
                 self._x,
                 self._v,

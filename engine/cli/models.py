@@ -13,14 +13,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args, argv) -> None:
     """Every model of the registry: what it is, where it comes from, and its parameters as
-    ``--model ID`` takes them (each option with its range and default)."""
+    ``--model ID`` takes them (each option with its range and default); a plugin's model says so
+    with its package, and each plugin kept out is listed last with why (engine.models.plugins)."""
     import textwrap
 
     def para(text: str, indent: str) -> None:
         print(textwrap.fill(text, 100, initial_indent=indent, subsequent_indent=indent, break_on_hyphens=False))
 
     for m in models.MODELS.values():
-        print(f"{m.id}: {m.name}, the {m.title}")
+        plugin = f" [plugin, from the package {m.package}]" if m.plugin is not None else ""
+        print(f"{m.id}: {m.name}, the {m.title}{plugin}")
         para(m.citation, "  ")
         para(f"update: {m.update}", "  ")
         vehicle = f", a vehicle {m.length} cells" if m.length > 1 else ""
@@ -32,3 +34,5 @@ def run(args, argv) -> None:
             print(f"    {f.option} {f.metavar or '|'.join(f.choices) or f.name.upper()}")
             count = "; run takes this or the other count, sweeps a list of counts" if f.required else ""
             para(f.help() + count, "        ")
+    for s in models.skipped_plugins():
+        print(f"skipped: {s.message()}")

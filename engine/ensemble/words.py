@@ -66,6 +66,8 @@ def lane_rule(params):
     STCA with vmax = 1), p' = p at every speed."""
     if isinstance(params, ModelParameters):
         return kernel.RULE_VDR, tuple(params.p_by_speed), 0.0
+    if params.spec.plugin is not None:  # (a plugin's rule is a scalar function: engine.kernels.plugin)
+        return None
     rule, vmax = params.spec.rule, params.vmax
     prm = params.spec.vector(params)
     if rule == "stca" or (rule == "tasep" and prm["update"] == UPDATES.index("parallel")):
@@ -90,7 +92,11 @@ def lane_rule(params):
 def refusal(params, measurement: Measurement) -> str | None:
     """Why the runs of ``params`` measured so cannot go into a word (None: they can)."""
     if lane_rule(params) is None:
-        why = NOT_ON_THE_ENSEMBLE.get(params.spec.rule, "is not one of its rules")
+        why = (
+            f"is a plugin's model (from {params.spec.package}): its rule runs on the scalar kernel only"
+            if params.spec.plugin is not None
+            else NOT_ON_THE_ENSEMBLE.get(params.spec.rule, "is not one of its rules")
+        )
         return f"the ensemble kernel does not run {params.spec.name}: it {why}"
     if params.ramp is not None:
         return "a p schedule changes p' every step: the ensemble kernel takes constant noise"

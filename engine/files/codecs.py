@@ -38,7 +38,8 @@ def params_to_dict(p: ModelParameters | RuleParameters) -> dict:
     model's own parameters are fields of the object like the common ones."""
     if isinstance(p, RuleParameters):
         d = {k: v for k, v in asdict(p).items() if k != "values"}
-        return {**d, **dict(p.values), "density": p.density}
+        package = p.spec.package
+        return {**d, **dict(p.values), "density": p.density, **({"plugin": package} if package else {})}
     d = {"model": models.of(p).id, **asdict(p)}
     d["p_by_speed"] = list(p.p_by_speed)
     d["density"] = p.density
@@ -51,7 +52,7 @@ _RULE_COMMON = ("cells", "vehicles", "vmax", "init", "v0", "seed", "rng")
 def _rule_params_from_dict(d: dict, where: str, model) -> RuleParameters:
     """A zoo model's parameters from their JSON object: the common fields required, the model's
     own optional (its defaults)."""
-    checked_fields(d, where, ("model", *_RULE_COMMON), ("density", *model.own))
+    checked_fields(d, where, ("model", *_RULE_COMMON), ("density", "plugin", *model.own))
     ints = {k: checked_int(d[k], f"{where}.{k}") for k in ("cells", "vehicles", "vmax", "seed")}
     texts = {k: checked_text(d[k], f"{where}.{k}", 100) for k in ("init", "v0", "rng")}
     own = {}
@@ -85,6 +86,9 @@ def params_from_dict(d: dict, where: str = "parameters") -> ModelParameters | Ru
         refuse(where, "an object", d)
     model_id = checked_text(d.get("model", models.DEFAULT_MODEL), f"{where}.model", 100)
     if model_id not in models.MODELS:
+        package = d.get("plugin")
+        if isinstance(package, str) and package:  # a plugin's model (engine.models.plugins)
+            raise FileFormatError(f"{where}.model: {models.missing_plugin(model_id, package[:100])}")
         raise FileFormatError(
             f"{where}.model: unknown model {shown(model_id)}; this version knows {', '.join(models.MODELS)}"
         )

@@ -49,6 +49,13 @@ RULES: dict[str, Rule] = {
     "vdr": Rule(15, None),  # the VDR-TCA on a road (engine.kernels.vdr is its fast kernel, without one)
 }
 
+#: The kernel interface a model plugin's rule is written against (engine.kernels.plugin,
+#: docs/models.md, "Writing a model plugin"): a plugin declares the version it was written for, and
+#: one of another version is refused. Raise it whenever the rule's arguments or their meaning change.
+PLUGIN_API = 1
+#: The rule code of every plugin's model (engine.kernels.plugin): its driver is made per rule.
+PLUGIN_RULE = 16
+
 #: TASEP's update schemes (its ``update`` slot), in the order of the model's ``update`` choice.
 UPDATES = ("parallel", "random-sequential", "backward-sequential")
 

@@ -40,7 +40,8 @@ def gaps(x, cells, length):
 
 
 def step(rule, x, v, aux, cells, length, vmax, prm, key, t, rng="fast"):
-    """One step of ``rule`` (engine.models: Model.rule) from state t to t + 1."""
+    """One step of ``rule`` (engine.models: Model.rule) from state t to t + 1; ``rule`` may be a
+    plugin's twin (engine.kernels.plugin: a parallel rule of one vehicle that gives its new speed)."""
     n = len(x)
     uniform = rng if callable(rng) else STREAMS[rng]  # (a callable: a stream of one's own, engine.oracle)
 
@@ -49,6 +50,9 @@ def step(rule, x, v, aux, cells, length, vmax, prm, key, t, rng="fast"):
 
     g = gaps(x, cells, length)
     aux = list(aux)
+    if callable(rule):  # a plugin's twin
+        new_v = [rule(i, v[i], g[i], v[(i + 1) % n], g[(i + 1) % n], aux, vmax, prm, xi, n) for i in range(n)]
+        return [(x[i] + new_v[i]) % cells for i in range(n)], new_v, aux, g, new_v
     if rule in SEQUENTIAL:
         new_x, new_v, dist = SEQUENTIAL[rule](x, v, cells, vmax, prm, xi, n)
         return new_x, new_v, aux, g, dist

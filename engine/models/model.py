@@ -165,6 +165,11 @@ class Model:
     bottlenecks : bool
         It takes a traffic light and a slow zone (engine.models.road): its rule uses the gap only as a
         bound on the new speed, so a bottleneck acting on the gap is exact.
+    plugin : engine.models.plugins.PluginModel or None
+        What a plugin declared (its rule, its twin, its laws), for a model a plugin adds
+        (engine.models.plugins); None for a built-in one.
+    package : str
+        The installed package that adds it (a plugin's model), else "".
     """
 
     id: str
@@ -184,6 +189,8 @@ class Model:
     provenance: str = ""
     sequential: bool = False
     bottlenecks: bool = False
+    plugin: object = None
+    package: str = ""
 
     @property
     def own(self) -> tuple[str, ...]:

@@ -7,6 +7,10 @@ carry a model's id; files written without one are the VDR-TCA's (:data:`DEFAULT_
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from functools import lru_cache
+
+from engine.models import zoo
 from engine.models.model import Model
 from engine.models.vdr import VDR_TCA, ModelParameters
 from engine.models.zoo import ZOO, RuleParameters
@@ -27,8 +31,49 @@ from engine.schema import (
     shown,
 )
 
-#: Every model, by id.
-MODELS: dict[str, Model] = {m.id: m for m in (VDR_TCA, *ZOO)}
+_BUILT_IN: dict[str, Model] = {m.id: m for m in (VDR_TCA, *ZOO)}
+
+
+class _Models(Mapping):
+    """Every model by id: the built-in ones, then the installed plugins' (engine.models.plugins),
+    which are looked for on the first use, not on import."""
+
+    def _all(self) -> dict[str, Model]:
+        return {**_BUILT_IN, **zoo.plugin_models()[0]}
+
+    def __getitem__(self, model_id):
+        found = _BUILT_IN.get(model_id) if isinstance(model_id, str) else None
+        return found if found is not None else self._all()[model_id]
+
+    def __iter__(self):
+        return iter(self._all())
+
+    def __len__(self):
+        return len(self._all())
+
+    def __repr__(self):
+        return f"MODELS({', '.join(self)})"
+
+
+#: Every model, by id (a read-only mapping; the plugins' models after the built-in ones).
+MODELS: Mapping[str, Model] = _Models()
+
+
+def skipped_plugins() -> tuple:
+    """The plugins kept out of the registry (engine.models.plugins.Skipped: name, package, reason)."""
+    return zoo.plugin_models()[1]
+
+
+def missing_plugin(model_id: str, package: str | None = None) -> str:
+    """Why ``model_id`` is not a model here, in a sentence naming the plugin package that adds it
+    (``package``, as a file records it) and, if that plugin was kept out, why."""
+    for s in skipped_plugins():
+        if package and s.package == package:
+            return f"model {shown(model_id)} comes from the plugin package {package}, which was skipped: {s.reason}"
+    if package:
+        return f"model {shown(model_id)} comes from the plugin package {package}, which is not installed here (pip install {package})"
+    skipped = "".join(f"; {s.message()}" for s in skipped_plugins())
+    return f"unknown model {shown(model_id)}; known: {', '.join(MODELS)}{skipped}"
 
 #: The model of a file or a command that names none.
 DEFAULT_MODEL = VDR_TCA.id
@@ -55,7 +100,7 @@ def parameter_name(text: str) -> str:
     ``--lambda`` -> ``lam``; ``p-t`` -> ``p_t``), else ``text`` stripped: a family's, an axis's and
     a preset's names, one table from the schema."""
     text = text.strip() if isinstance(text, str) else text
-    return PARAMETER_NAMES.get(text, text) if isinstance(text, str) else text
+    return _parameter_names_now().get(text, text) if isinstance(text, str) else text
 
 
 def get(model_id: str) -> Model:
@@ -63,9 +108,7 @@ def get(model_id: str) -> Model:
     try:
         return MODELS[model_id]
     except (KeyError, TypeError):
-        raise ParameterError(
-            "model", f"unknown model {shown(model_id)}; known: {', '.join(MODELS)}"
-        ) from None
+        raise ParameterError("model", missing_plugin(model_id)) from None
 
 
 def of(params) -> Model:
@@ -125,23 +168,39 @@ def own_defaults(params, model_id: str, given=()) -> dict:
     }
 
 
-#: The choice of model: a field of its own in the docks and on the command line.
-MODEL_FIELD = Field(
-    "model",
-    "Model",
-    "choice",
-    DEFAULT_MODEL,
-    choices=tuple(MODELS),
-    choice_labels=tuple(m.name for m in MODELS.values()),
-    option="--model",
-    tip="the traffic cellular automaton: " + "; ".join(f"{m.id}: {m.title}" for m in MODELS.values()),
-)
+def model_field() -> Field:
+    """The choice of model, a field of its own in the docks and on the command line: every
+    registered model (the plugins' marked so in their labels)."""
+    every = tuple(MODELS.values())
+    return _model_field(tuple(m.id for m in every), every)
+
+
+@lru_cache(maxsize=4)
+def _model_field(ids, every) -> Field:
+    return Field(
+        "model",
+        "Model",
+        "choice",
+        DEFAULT_MODEL,
+        choices=ids,
+        choice_labels=tuple(m.name + (" (plugin)" if m.plugin else "") for m in every),
+        option="--model",
+        tip="the traffic cellular automaton: " + "; ".join(f"{m.id}: {m.title}" for m in every),
+    )
+
+
+def __getattr__(name):  # MODEL_FIELD and PARAMETER_NAMES: made when first asked for (the plugins')
+    if name == "MODEL_FIELD":
+        return model_field()
+    if name == "PARAMETER_NAMES":
+        return _parameter_names_now()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def groups(model_id: str = DEFAULT_MODEL) -> dict[str, Schema]:
     """The schema's groups (engine.schema.GROUPS), the ``model`` group being ``model_id``'s fields."""
     return {
-        "registry": Schema([MODEL_FIELD]),
+        "registry": Schema([model_field()]),
         "model": get(model_id).fields,
         "measurement": MEASUREMENT,
         "sweep": SWEEP,
@@ -156,8 +215,14 @@ def groups(model_id: str = DEFAULT_MODEL) -> dict[str, Schema]:
     }
 
 
-#: Every spelling of a parameter -> its name (:func:`parameter_name`).
-PARAMETER_NAMES = _parameter_names()
+def _parameter_names_now() -> dict[str, str]:
+    """Every spelling of a parameter -> its name (:func:`parameter_name`), for the models now registered."""
+    return _parameter_names_of(tuple(MODELS))
+
+
+@lru_cache(maxsize=4)
+def _parameter_names_of(ids) -> dict[str, str]:
+    return _parameter_names()
 
 
 def check_road(road, params) -> None:
@@ -168,6 +233,10 @@ def check_road(road, params) -> None:
     if road is None:
         return
     model = of(params)
+    if model.plugin is not None and getattr(road, "open", False):
+        raise ParameterError(
+            "road", f"{model.id} (a plugin's model, from {model.package}) runs on a ring only: plugins' rules have no open-road step"
+        )
     if road.bottlenecks and not model.bottlenecks:
         which = "light" if road.light is not None else "slow_zone"
         takers = ", ".join(m.id for m in MODELS.values() if m.bottlenecks)

@@ -7,11 +7,14 @@ engine.kernels.zoo_naive. Must not import Qt, pyqtgraph or vdrgui.
 
 from __future__ import annotations
 
+import threading
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from typing import ClassVar
 
 from engine import units
-from engine.kernels.layout import UPDATES
+from engine.kernels.layout import RULES, UPDATES
+from engine.models import plugins
 from engine.models.model import COMMON, COMMON_FIELDS, MAX_VMAX, Model, vehicles_for_density
 from engine.schema import Field, ParameterError, Schema, check_int, shown
 
@@ -752,12 +755,88 @@ ZOO = (
 
 _ZOO = {m.id: m for m in ZOO}
 
+#: Ids no plugin may take: the zoo's, the VDR-TCA's (engine.models.vdr, which this module does not
+#: import; tests/engine_tests/plugins checks that it is the VDR-TCA's id) and the kernels' rules'.
+BUILT_IN_IDS = frozenset({"vdr-tca", *_ZOO, *RULES})
+
+_plugged: dict[str, Model] = {}  # plugins' models added for a while (engine.testing.check_model)
+_plugin_lock = threading.Lock()
+_plugin_table: tuple | None = None
+
+
+def plugin_entry(found: plugins.PluginModel, package: str) -> Model:
+    """The registry's entry of a plugin's model (ValueError or ParameterError when its schema is bad)."""
+    fields = _schema(list(found.own), vmax=found.vmax, vmax_hi=found.vmax_hi, cells=found.cells, cell_m=found.cell_m)
+    for f in found.own:  # (its own fields' defaults, checked as a user's would be)
+        f.check(f.default)
+    return Model(
+        id=found.id,
+        name=found.name,
+        title=found.title,
+        citation=found.citation,
+        update=found.update,
+        cell_length_m=float(found.cell_m),
+        time_step_s=units.TIME_STEP_S,
+        fields=fields,
+        parameters=RuleParameters,
+        rule=found.id,
+        cases=tuple(found.cases) or ("the rule",),
+        vector=found.values,
+        provenance=found.provenance,
+        plugin=found,
+        package=package,
+    )
+
+
+def plugin_models() -> tuple[dict[str, Model], tuple[plugins.Skipped, ...]]:
+    """The installed plugins' models by id, and every plugin kept out (engine.models.plugins:
+    broken ones; here, a bad schema or an id that a built-in model or an earlier plugin has),
+    made once."""
+    global _plugin_table
+    with _plugin_lock:
+        if _plugin_table is None:
+            found, skipped = plugins.discover()
+            table, skipped = {}, list(skipped)
+            for item in found:
+                owner = table.get(item.model.id)
+                if item.model.id in BUILT_IN_IDS:
+                    skipped.append(plugins.Skipped(item.name, item.package, f"its id {item.model.id!r} is a built-in model's"))
+                    continue
+                if owner is not None:
+                    skipped.append(
+                        plugins.Skipped(item.name, item.package, f"its id {item.model.id!r} is taken by {owner.package}")
+                    )
+                    continue
+                try:
+                    table[item.model.id] = plugin_entry(item.model, item.package)
+                except (ValueError, TypeError, ParameterError) as exc:
+                    skipped.append(plugins.Skipped(item.name, item.package, f"its schema is bad: {exc}"))
+            _plugin_table = table, tuple(skipped)
+        table, skipped = _plugin_table
+        return {**table, **_plugged}, skipped
+
+
+@contextmanager
+def plugged(model: Model):
+    """``model`` (a plugin's, not installed) in the registry for the duration (engine.testing)."""
+    if model.id in BUILT_IN_IDS or model.id in plugin_models()[0]:
+        raise ParameterError("model", f"{model.id!r} is already a registered model")
+    _plugged[model.id] = model
+    try:
+        yield model
+    finally:
+        _plugged.pop(model.id, None)
+
 
 def model_of_the_zoo(model_id: str) -> Model:
-    """The zoo's model ``model_id`` (ParameterError naming ``model`` if the zoo has none; the
-    registry's :func:`engine.models.get` knows every model)."""
+    """The zoo's model ``model_id``, or a plugin's (ParameterError naming ``model`` if there is
+    none; the registry's :func:`engine.models.get` knows every model)."""
     try:
         return _ZOO[model_id]
+    except (KeyError, TypeError):
+        pass
+    try:
+        return plugin_models()[0][model_id]
     except (KeyError, TypeError):
         raise ParameterError(
             "model", f"unknown model {shown(model_id)} in the zoo; known: {', '.join(_ZOO)}"

@@ -203,6 +203,9 @@ def _stepper(params, budget):
     model = registry.of(params)
     prm, length = dict(params.values), params.length
     where = model.rule in zoo_naive.SEQUENTIAL  # (their order starts from a cell of the ring)
+    rule = model.rule
+    if model.plugin is not None:  # its twin, on its parameter vector by slot name
+        rule, prm = model.plugin.twin_rule(), model.plugin.values(params)
 
     def step(state):
         x = [c % cells for c in _positions(state, length, where)]
@@ -211,9 +214,7 @@ def _stepper(params, budget):
 
         def one(draw):
             budget[0] -= 1
-            nx, nv, naux, _, dist = zoo_naive.step(
-                model.rule, x, v, aux, cells, length, params.vmax, prm, 0, 1, draw
-            )
+            nx, nv, naux, _, dist = zoo_naive.step(rule, x, v, aux, cells, length, params.vmax, prm, 0, 1, draw)
             return _canonical(nx, nv, naux, cells, length, where), sum(dist)
 
         return outcomes(one, budget[0])

@@ -118,6 +118,10 @@ class MainWindow(QtWidgets.QMainWindow):
         # The docks' tabs (Parameters | Sweep | Phase | Detectors) tighter than the style's, so
         # that the four fit the left side of a 1024-pixel screen.
         self.setStyleSheet("QMainWindow > QTabBar::tab { padding: 4px 2px; }")
+        # A model plugin kept out (engine.models.plugins) is said once, here; Help -> About lists it too.
+        skipped = models.skipped_plugins()
+        if skipped:
+            self.statusBar().showMessage("; ".join(s.message() for s in skipped), 30000)
 
     # -- construction ------------------------------------------------------------------------
     def _build_centre(self):

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from engine import Kind, __version__, experiments
+from engine import Kind, __version__, experiments, models
 
 from ..docks.phase import PRESET_NAME
 from ..docks.phase import PRESETS as PHASE_PRESETS
@@ -350,6 +350,17 @@ def show_shortcuts(window) -> None:
     )
 
 
+def plugin_lines() -> str:
+    """The About text's paragraph on model plugins (engine.models.plugins): the models they add,
+    with their packages, and those kept out with why; empty without any."""
+    from html import escape
+
+    added = [m for m in models.MODELS.values() if m.plugin is not None]
+    lines = [f"{escape(m.name)} ({escape(m.id)}) from {escape(m.package)}" for m in added]
+    lines += [escape(s.message()) for s in models.skipped_plugins()]
+    return f"<p>Model plugins: {'; '.join(lines)}.</p>" if lines else ""
+
+
 def show_about(window) -> None:
     QtWidgets.QMessageBox.about(
         window,
@@ -362,5 +373,5 @@ def show_about(window) -> None:
         "<i>Advancing density waves and phase transitions in a velocity dependent "
         "randomization traffic cellular automaton</i>, Physical Review E 70, 016101 (2004), "
         "arXiv:cond-mat/0304126.</p>"
-        "<p>Keyboard shortcuts: Help → Keyboard shortcuts (F1).</p>",
+        "<p>Keyboard shortcuts: Help → Keyboard shortcuts (F1).</p>" + plugin_lines(),
     )

@@ -1,0 +1,123 @@
+"""The kernel interface of a model plugin's rule, version 1 (engine.kernels.layout.PLUGIN_API), and
+the driver made for each plugin's rule (docs/models.md, "Writing a model plugin").
+
+A plugin's rule is a Numba function of one vehicle of a parallel update::
+
+    @numba.njit(nogil=True, cache=True)
+    def rule(i, v, g, v_lead, g_lead, aux, vmax, prm, noise, n):
+        ...
+        return new_speed
+
+``i`` the vehicle (0 .. n - 1, ring order), ``v`` its speed and ``g`` its gap (the empty cells ahead)
+at t, ``v_lead`` and ``g_lead`` its leader's (its own for a lone vehicle), ``aux`` (int32[n]) one
+integer of state per vehicle, which the rule may read and write at ``aux[i]`` only (zero at the
+start), ``vmax``, ``prm`` (float64[:], the model's parameter vector in the order of its slots:
+engine.models.plugins.PluginModel), ``noise`` the step's random stream (opaque: only for
+:func:`uniform`) and ``n`` the number of vehicles. It returns the new speed, an integer in
+0 .. min(g, vmax) for a collision-free model; every vehicle moves by its new speed once all are
+known. The d-th uniform the rule draws for vehicle i is ``uniform(noise, i, d)``: draw number
+``d n + i`` of the step in the run's stream, as every zoo model draws (engine.kernels.zoo), in
+[0, 1), so ``uniform(noise, i, 0) < p`` fires with probability p (p = 0 never, p = 1 always). The
+pure-Python twin has the same arguments but ``xi`` (a function: ``xi(i, d)`` is that uniform) in
+place of ``noise`` and ``prm`` a dict by slot name, as engine.kernels.zoo_naive's rules.
+
+The driver: :func:`advance_for` makes, once per rule, a copy of engine.kernels.zoo.advance whose step
+is the plugin's (:func:`_step_template`: the hot path with the fast stream and no record compiled
+apart, as the zoo's), so a plugin's model is measured as every zoo model is. Numba's cache keeps
+both copies: each is named after the model's id and a hash of the rule's code, so a changed rule
+compiles anew. Numba cannot cache a function that takes another as an argument (the argument's
+type holds the dispatcher's identity, new in every process: numba 0.68 writes a new cache file on
+every run), hence the copies. As for any Numba cache, a change in a helper the rule calls from
+another module is not seen: clear the plugin's ``__pycache__``.
+
+Must not import Qt, pyqtgraph or vdrgui.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import marshal
+import re
+import threading
+import types as pytypes
+
+import numpy as np
+from numba import njit
+from numba.core.dispatcher import Dispatcher
+
+from engine.kernels import zoo
+from engine.kernels.layout import PLUGIN_API
+from engine.kernels.vdr import STREAM_FAST, step_keys
+
+
+@njit(nogil=True, cache=True, inline="always")
+def uniform(noise, i, d):
+    """The d-th uniform (in [0, 1)) vehicle ``i``'s rule draws in this step: draw d n + i."""
+    stream, key, k1, k2, t, n = noise
+    return np.float64(zoo._bits(stream, key, k1, k2, t, d * n + i)) / zoo._scale(stream)
+
+
+@njit(nogil=True)
+def _vehicles(rule, x, v, aux, g, dist, ncells, vmax, prm, stream, key, k1, k2, t, detail, xi_out):
+    """Every vehicle's new speed from state t (``dist`` holds them), then the moves. (Not cached
+    by itself: it takes the rule as an argument; the copies that call it are.)"""
+    n = x.shape[0]
+    noise = (stream, key, k1, k2, t, n)
+    for i in range(n):
+        lead = i + 1 if i < n - 1 else 0
+        dist[i] = rule(i, v[i], g[i], v[lead], g[lead], aux, vmax, prm, noise, n)
+    for i in range(n):
+        zoo._record(detail, xi_out, i, g[i], dist[i], 0, False, np.uint64(0), stream)
+        v[i] = dist[i]
+    zoo._move_all(x, v, ncells)
+
+
+def _step_template(rule, x, v, aux, g, dist, ncells, length, vmax, prm, stream, key, t, detail, xi_out):
+    """engine.kernels.zoo._step for the plugin's rule ``RULE`` (a global of each copy)."""
+    k1, k2 = step_keys(key, t)
+    if detail.shape[0] > 0:
+        _vehicles(RULE, x, v, aux, g, dist, ncells, vmax, prm, stream, key, k1, k2, t, detail, xi_out)  # noqa: F821
+    elif stream == STREAM_FAST:  # the hot path
+        _vehicles(RULE, x, v, aux, g, dist, ncells, vmax, prm, None, key, k1, k2, t, None, None)  # noqa: F821
+    else:
+        _vehicles(RULE, x, v, aux, g, dist, ncells, vmax, prm, stream, key, k1, k2, t, None, None)  # noqa: F821
+
+
+def _copy(func, namespace: dict, qualname: str):
+    """``func`` with other globals and its own name (Numba's cache files are named after it)."""
+    out = pytypes.FunctionType(func.__code__, namespace, qualname.rpartition(".")[2], func.__defaults__)
+    out.__qualname__ = qualname
+    out.__module__ = func.__module__
+    out.__doc__ = func.__doc__
+    return out
+
+
+def tag(model_id: str, rule) -> str:
+    """The copies' name for the rule of ``model_id``: the id as a word and a hash of the rule's code
+    and this interface's version."""
+    code = (rule.py_func if isinstance(rule, Dispatcher) else rule).__code__
+    digest = hashlib.sha256(marshal.dumps(code) + bytes([PLUGIN_API])).hexdigest()[:12]
+    return f"plugin_{re.sub(r'[^0-9A-Za-z_]', '_', model_id)}_{digest}"
+
+
+_lock = threading.Lock()
+_drivers: dict[str, object] = {}
+
+
+def advance_for(model_id: str, rule):
+    """The driver of ``rule`` (a plugin's Numba rule, or a Python function, which is compiled
+    here): engine.kernels.zoo.advance's arguments and measurements, made once per rule."""
+    if not isinstance(rule, Dispatcher):
+        rule = njit(nogil=True)(rule)
+    name = tag(model_id, rule)
+    with _lock:
+        driver = _drivers.get(name)
+        if driver is None:
+            step = njit(nogil=True, cache=True)(
+                _copy(_step_template, {**globals(), "RULE": rule}, f"_step_{name}")
+            )
+            driver = njit(nogil=True, cache=True)(
+                _copy(zoo.advance.py_func, {**vars(zoo), "_step": step}, f"advance_{name}")
+            )
+            _drivers[name] = driver
+        return driver
