@@ -23,11 +23,13 @@ place of ``noise`` and ``prm`` a dict by slot name, as engine.kernels.zoo_naive'
 
 The driver: :func:`advance_for` makes, once per rule, a copy of engine.kernels.zoo.advance whose step
 is the plugin's (:func:`_step_template`: the hot path with the fast stream and no record compiled
-apart, as the zoo's), so a plugin's model is measured as every zoo model is. Numba's cache keeps
-both copies: each is named after the model's id and a hash of the rule's code, so a changed rule
-compiles anew. Numba cannot cache a function that takes another as an argument (the argument's
-type holds the dispatcher's identity, new in every process: numba 0.68 writes a new cache file on
-every run), hence the copies. As for any Numba cache, a change in a helper the rule calls from
+apart, as the zoo's; :func:`_vehicles_template`: the vehicles' loop calling the rule), so a
+plugin's model is measured as every zoo model is. Numba's cache keeps the three copies: each is
+named after the model's id and a hash of the rule's code, so a changed rule compiles anew, and each
+calls the next as a global function. Numba cannot cache a function that takes another as an
+argument (the argument's type holds the dispatcher's identity, new in every process: numba 0.68
+writes a new cache file on every run) nor one that passes a function on as a value (a "dynamic
+global"), hence the copies. As for any Numba cache, a change in a helper the rule calls from
 another module is not seen: clear the plugin's ``__pycache__``.
 
 Must not import Qt, pyqtgraph or vdrgui.
@@ -57,15 +59,14 @@ def uniform(noise, i, d):
     return np.float64(zoo._bits(stream, key, k1, k2, t, d * n + i)) / zoo._scale(stream)
 
 
-@njit(nogil=True)
-def _vehicles(rule, x, v, aux, g, dist, ncells, vmax, prm, stream, key, k1, k2, t, detail, xi_out):
-    """Every vehicle's new speed from state t (``dist`` holds them), then the moves. (Not cached
-    by itself: it takes the rule as an argument; the copies that call it are.)"""
+def _vehicles_template(x, v, aux, g, dist, ncells, vmax, prm, stream, key, k1, k2, t, detail, xi_out):
+    """Every vehicle's new speed from state t by the plugin's rule ``RULE`` (a global of each
+    copy; ``dist`` holds them), then the moves."""
     n = x.shape[0]
     noise = (stream, key, k1, k2, t, n)
     for i in range(n):
         lead = i + 1 if i < n - 1 else 0
-        dist[i] = rule(i, v[i], g[i], v[lead], g[lead], aux, vmax, prm, noise, n)
+        dist[i] = RULE(i, v[i], g[i], v[lead], g[lead], aux, vmax, prm, noise, n)  # noqa: F821
     for i in range(n):
         zoo._record(detail, xi_out, i, g[i], dist[i], 0, False, np.uint64(0), stream)
         v[i] = dist[i]
@@ -73,14 +74,14 @@ def _vehicles(rule, x, v, aux, g, dist, ncells, vmax, prm, stream, key, k1, k2, 
 
 
 def _step_template(rule, x, v, aux, g, dist, ncells, length, vmax, prm, stream, key, t, detail, xi_out):
-    """engine.kernels.zoo._step for the plugin's rule ``RULE`` (a global of each copy)."""
+    """engine.kernels.zoo._step for the plugin's rule (``_vehicles``: each copy's own)."""
     k1, k2 = step_keys(key, t)
     if detail.shape[0] > 0:
-        _vehicles(RULE, x, v, aux, g, dist, ncells, vmax, prm, stream, key, k1, k2, t, detail, xi_out)  # noqa: F821
+        _vehicles(x, v, aux, g, dist, ncells, vmax, prm, stream, key, k1, k2, t, detail, xi_out)  # noqa: F821
     elif stream == STREAM_FAST:  # the hot path
-        _vehicles(RULE, x, v, aux, g, dist, ncells, vmax, prm, None, key, k1, k2, t, None, None)  # noqa: F821
+        _vehicles(x, v, aux, g, dist, ncells, vmax, prm, None, key, k1, k2, t, None, None)  # noqa: F821
     else:
-        _vehicles(RULE, x, v, aux, g, dist, ncells, vmax, prm, stream, key, k1, k2, t, None, None)  # noqa: F821
+        _vehicles(x, v, aux, g, dist, ncells, vmax, prm, stream, key, k1, k2, t, None, None)  # noqa: F821
 
 
 def _copy(func, namespace: dict, qualname: str):
@@ -113,8 +114,13 @@ def advance_for(model_id: str, rule):
     with _lock:
         driver = _drivers.get(name)
         if driver is None:
+            # Three copies, each calling the next as a global (a rule passed as an argument would
+            # make its caller uncacheable: a dispatcher as a value is a dynamic global to Numba).
+            vehicles = njit(nogil=True, cache=True)(
+                _copy(_vehicles_template, {**globals(), "RULE": rule}, f"_vehicles_{name}")
+            )
             step = njit(nogil=True, cache=True)(
-                _copy(_step_template, {**globals(), "RULE": rule}, f"_step_{name}")
+                _copy(_step_template, {**globals(), "_vehicles": vehicles}, f"_step_{name}")
             )
             driver = njit(nogil=True, cache=True)(
                 _copy(zoo.advance.py_func, {**vars(zoo), "_step": step}, f"advance_{name}")

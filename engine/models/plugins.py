@@ -187,17 +187,25 @@ def problem(model) -> str | None:
     return None
 
 
-_lock = threading.Lock()
+_lock = threading.RLock()
 _found: tuple | None = None
+_busy = False
 
 
 def discover() -> tuple[tuple[Found, ...], tuple[Skipped, ...]]:
     """The installed plugins' models and the plugins kept out, found once (the entry points of
-    :data:`GROUP`, in the order of their names)."""
-    global _found
+    :data:`GROUP`, in the order of their names). A plugin that asks for the registry while it is
+    loaded sees no plugin."""
+    global _found, _busy
     with _lock:
         if _found is None:
-            _found = _discover()
+            if _busy:
+                return (), ()
+            _busy = True
+            try:
+                _found = _discover()
+            finally:
+                _busy = False
         return _found
 
 

@@ -760,7 +760,7 @@ _ZOO = {m.id: m for m in ZOO}
 BUILT_IN_IDS = frozenset({"vdr-tca", *_ZOO, *RULES})
 
 _plugged: dict[str, Model] = {}  # plugins' models added for a while (engine.testing.check_model)
-_plugin_lock = threading.Lock()
+_plugin_lock = threading.RLock()
 _plugin_table: tuple | None = None
 
 
@@ -795,6 +795,8 @@ def plugin_models() -> tuple[dict[str, Model], tuple[plugins.Skipped, ...]]:
     global _plugin_table
     with _plugin_lock:
         if _plugin_table is None:
+            if plugins._busy:  # (asked while a plugin is being loaded: none yet)
+                return dict(_plugged), ()
             found, skipped = plugins.discover()
             table, skipped = {}, list(skipped)
             for item in found:
