@@ -130,7 +130,7 @@ def plugin_driver(model: models.Model):
     arguments), its rule imported and the driver made on first use."""
     from engine.kernels import plugin
 
-    return plugin.advance_for(model.id, model.plugin.kernel_rule())
+    return plugin.advance_for(model.plugin.kernel_rule())
 
 
 def kernel_stream(params: ModelParameters) -> int:

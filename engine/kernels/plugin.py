@@ -25,7 +25,7 @@ The driver: :func:`advance_for` makes, once per rule, a copy of engine.kernels.z
 is the plugin's (:func:`_step_template`: the hot path with the fast stream and no record compiled
 apart, as the zoo's; :func:`_vehicles_template`: the vehicles' loop calling the rule), so a
 plugin's model is measured as every zoo model is. Numba's cache keeps the three copies: each is
-named after the model's id and a hash of the rule's code, so a changed rule compiles anew, and each
+named after the rule and a hash of its code, so a changed rule compiles anew, and each
 calls the next as a global function. Numba cannot cache a function that takes another as an
 argument (the argument's type holds the dispatcher's identity, new in every process: numba 0.68
 writes a new cache file on every run) nor one that passes a function on as a value (a "dynamic
@@ -93,24 +93,26 @@ def _copy(func, namespace: dict, qualname: str):
     return out
 
 
-def tag(model_id: str, rule) -> str:
-    """The copies' name for the rule of ``model_id``: the id as a word and a hash of the rule's code
-    and this interface's version."""
-    code = (rule.py_func if isinstance(rule, Dispatcher) else rule).__code__
-    digest = hashlib.sha256(marshal.dumps(code) + bytes([PLUGIN_API])).hexdigest()[:12]
-    return f"plugin_{re.sub(r'[^0-9A-Za-z_]', '_', model_id)}_{digest}"
+def tag(rule) -> str:
+    """The copies' name for ``rule``: its name as a word and a hash of its module, its code (with
+    its file) and this interface's version (models that share a rule share its driver)."""
+    func = rule.py_func if isinstance(rule, Dispatcher) else rule
+    digest = hashlib.sha256(
+        marshal.dumps(func.__code__) + str(func.__module__).encode() + bytes([PLUGIN_API])
+    ).hexdigest()[:12]
+    return f"plugin_{re.sub(r'[^0-9A-Za-z_]', '_', func.__name__)}_{digest}"
 
 
 _lock = threading.Lock()
 _drivers: dict[str, object] = {}
 
 
-def advance_for(model_id: str, rule):
+def advance_for(rule):
     """The driver of ``rule`` (a plugin's Numba rule, or a Python function, which is compiled
     here): engine.kernels.zoo.advance's arguments and measurements, made once per rule."""
     if not isinstance(rule, Dispatcher):
         rule = njit(nogil=True)(rule)
-    name = tag(model_id, rule)
+    name = tag(rule)
     with _lock:
         driver = _drivers.get(name)
         if driver is None:

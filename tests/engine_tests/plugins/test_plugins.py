@@ -54,6 +54,10 @@ def installed(tmp_path_factory):
     return {"env": env, "site": target, "tests": Path(sources[0]) / "tests", "tmp": tmp}
 
 
+def _csv(path):
+    return list(csv.DictReader(path.read_text().splitlines()))
+
+
 def _run(args, env, cwd=None, timeout=600):
     return subprocess.run([sys.executable, *args], env=env, cwd=cwd, capture_output=True, text=True, timeout=timeout)
 
@@ -76,36 +80,40 @@ def test_vdr_tca_models_lists_the_plugin_and_names_every_broken_one(installed):
     assert "broken-old-api:" not in out and "broken-schema:" not in out
 
 
-def test_a_sweep_of_the_plugin_writes_its_csv_and_its_file_reopens(installed):
+def test_a_sweep_of_the_plugin_writes_its_csv_and_its_saved_phase_diagram_reopens(installed):
     tmp, env = installed["tmp"], installed["env"]
     common = ["sweep", "--cells", "100", "--densities", "0.1,0.3,0.6", "--replicas", "2", "--transient", "200",
               "--steps", "400", "--p", "0.3", "--seed", "5"]
-    proc = _run(["-m", "engine.cli", *common, "--model", "nasch-a", "--accel", "1", "--out", str(tmp / "a1.csv"),
-                 "--save", str(tmp / "a1.npz")], env)
+    proc = _run(["-m", "engine.cli", *common, "--model", "nasch-a", "--accel", "1", "--out", str(tmp / "a1.csv")], env)
     assert proc.returncode == 0, proc.stderr
     proc = _run(["-m", "engine.cli", *common, "--model", "stca", "--out", str(tmp / "stca.csv")], env)
     assert proc.returncode == 0, proc.stderr
-    rows = {name: list(csv.DictReader((tmp / f"{name}.csv").open())) for name in ("a1", "stca")}
+    rows = {name: _csv(tmp / f"{name}.csv") for name in ("a1", "stca")}
     assert len(rows["a1"]) == 3
     # a = 1 is the Nagel-Schreckenberg rule with the same draws: the zoo's STCA, bit for bit.
     assert [r["flow"] for r in rows["a1"]] == [r["flow"] for r in rows["stca"]]
-    sidecar = json.loads((tmp / "a1.json").read_text())
-    assert "nasch-a" in json.dumps(sidecar) and PACKAGE in json.dumps(sidecar)
+    sidecar = json.dumps(json.loads((tmp / "a1.json").read_text()))
+    assert '"model": "nasch-a"' in sidecar and f'"plugin": "{PACKAGE}"' in sidecar
     proc = _run(["-m", "engine.cli", *common, "--model", "nasch-a", "--out", str(tmp / "a2.csv")], env)
     assert proc.returncode == 0, proc.stderr
-    flows = [float(r["flow"]) for r in csv.DictReader((tmp / "a2.csv").open())]
+    flows = [float(r["flow"]) for r in _csv(tmp / "a2.csv")]
     assert flows != [float(r["flow"]) for r in rows["a1"]] and all(0 < q < 1 for q in flows)
-    load = (
-        "import sys; from engine.files.saved import load_sweep; r = load_sweep(sys.argv[1]); "
-        "print(r.spec.base.model, r.spec.base.accel, float(r.flow.mean()))"
-    )
-    proc = _run(["-c", load, str(tmp / "a1.npz")], env)
+    proc = _run(["-m", "engine.cli", "phase", "--model", "nasch-a", "--cells", "60", "--x", "p=0.1,0.5",
+                 "--y", "accel=1,3", "--densities", "0.1,0.5", "--transient", "100", "--steps", "200",
+                 "--out", str(tmp / "phase.csv"), "--save", str(tmp / "phase.npz")], env)
     assert proc.returncode == 0, proc.stderr
-    model, accel, _ = proc.stdout.split()
-    assert (model, accel) == ("nasch-a", "1")
+    load = (
+        "import sys; from engine.files.phase import load_phase; spec, maps = load_phase(sys.argv[1]); "
+        "print(spec.base.model, spec.y.name, *spec.y.values)"
+    )
+    proc = _run(["-c", load, str(tmp / "phase.npz")], env)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["nasch-a", "accel", "1", "3"]
     # Without the plugin: one line naming the model and the package.
     bare = {**env, "PYTHONPATH": os.pathsep.join([str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])])}
-    proc = _run(["-c", load, str(tmp / "a1.npz")], bare)
+    proc = _run(["-m", "engine.cli", "run", "--model", "nasch-a", "--density", "0.2", "--out", str(tmp / "x.csv")], bare)
+    assert proc.returncode == 2 and "unknown model 'nasch-a'" in proc.stderr
+    proc = _run(["-c", load, str(tmp / "phase.npz")], bare)
     assert proc.returncode != 0
     assert f"model 'nasch-a' comes from the plugin package {PACKAGE}, which is not installed here" in proc.stderr
 
@@ -182,7 +190,7 @@ def test_the_checker_catches_a_wrong_twin(example):
     from engine.testing import check_model
 
     wrong = replace(example, id="nasch-a-wrong-twin", twin=_wrong_twin)
-    with pytest.raises(AssertionError, match=r"^nasch-a-wrong-twin: twin: the kernel's speeds differ"):
+    with pytest.raises(AssertionError, match=r"^nasch-a-wrong-twin: twin: the kernel.s (positions|speeds) differ from the twin.s \(k = 0.1, fast stream, step 1\)"):
         check_model(wrong)
 
 
