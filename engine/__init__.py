@@ -18,7 +18,8 @@ The rooms, one concern each (each room's ``__init__`` lists its modules)::
 
     schema        Field, Schema, ParameterError: every value a person sets, its range and option
     kinds, units  what an experiment produces; lattice <-> real units
-    models/       what a model is: the registry, the VDR-TCA, the zoo, the road (numpy-free but the road)
+    models/       what a model is: the registry, the VDR-TCA, the zoo, plugins' models, the road
+                  (numpy-free but the road)
     kernels/      the Numba kernels and their pure-Python twins (private: validated input only)
     measure/      what a run measures: Measurement, observables, detectors, curve analysis, diagrams
     render/       pictures without Qt (the colour table, the ring road as a circle)
@@ -28,6 +29,7 @@ The rooms, one concern each (each room's ``__init__`` lists its modules)::
     oracle/       exact answers for tiny rings: a model's Markov chain enumerated from its twin's rules
     sweep/        many runs: density sweeps (spec, result, runner, progress) and phase diagrams
     experiments   the paper's figures and the zoo's, as named tables
+    testing       check_model: the shipped checker a model plugin's tests run (docs/models.md)
     compute/      where runs happen: threads, Dask, the app's worker process, batch clusters
     files/        every file in and out: strict reading, tables, sidecars, atomic writing, saved
                   sweeps, presets, videos, bundles

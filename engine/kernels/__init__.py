@@ -8,6 +8,8 @@ engine.simulation.Simulation, engine.runs.run and engine.sweep.runner.run_sweep.
     vdr_naive   its pure-Python twin, for the tests (bit for bit)
     zoo         the zoo's driver and one function per rule (a zoo entry names its rule in layout)
     zoo_naive   their pure-Python twins
+    plugin      a model plugin's rule: the kernel interface (PLUGIN_API 1, uniform) and the zoo's
+                driver copied per rule (advance_for)
     open_naive  the open road's pure-Python twin (the zoo's rules through the ghost, the entry,
                 the exit, the on-ramp, the sequential updates' boundary steps)
 
