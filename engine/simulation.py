@@ -122,6 +122,8 @@ def rule_vector(params: RuleParameters) -> np.ndarray:
     spec = params.spec
     values = spec.vector(params)
     slots = spec.plugin.slots() if spec.plugin is not None else RULES[spec.rule].slots
+    if spec.plugin is not None and not slots:  # (a plugin's rule gets at least one number: engine.kernels.plugin)
+        return np.zeros(1, np.float64)
     return np.array([values[slot] for slot in slots], np.float64)
 
 
@@ -130,7 +132,7 @@ def plugin_driver(model: models.Model):
     arguments), its rule imported and the driver made on first use."""
     from engine.kernels import plugin
 
-    return plugin.advance_for(model.plugin.kernel_rule())
+    return plugin.advance_for(model.plugin.kernel_rule(), len(model.plugin.slots()))
 
 
 def kernel_stream(params: ModelParameters) -> int:

@@ -11,8 +11,8 @@ A plugin's rule is a Numba function of one vehicle of a parallel update::
 ``i`` the vehicle (0 .. n - 1, ring order), ``v`` its speed and ``g`` its gap (the empty cells ahead)
 at t, ``v_lead`` and ``g_lead`` its leader's (its own for a lone vehicle), ``aux`` (int32[n]) one
 integer of state per vehicle, which the rule may read and write at ``aux[i]`` only (zero at the
-start), ``vmax``, ``prm`` (float64[:], the model's parameter vector in the order of its slots:
-engine.models.plugins.PluginModel), ``noise`` the step's random stream (opaque: only for
+start), ``vmax``, ``prm`` (a tuple of floats, the model's parameter vector in the order of its
+slots: engine.models.plugins.PluginModel; ``(0.0,)`` for a model without parameters), ``noise`` the step's random stream (opaque: only for
 :func:`uniform`) and ``n`` the number of vehicles. It returns the new speed, an integer in
 0 .. min(g, vmax) for a collision-free model; every vehicle moves by its new speed once all are
 known. The d-th uniform the rule draws for vehicle i is ``uniform(noise, i, d)``: draw number
@@ -46,6 +46,7 @@ import types as pytypes
 import numpy as np
 from numba import njit
 from numba.core.dispatcher import Dispatcher
+from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from engine.kernels import zoo
 from engine.kernels.layout import PLUGIN_API
@@ -64,9 +65,12 @@ def _vehicles_template(x, v, aux, g, dist, ncells, vmax, prm, stream, key, k1, k
     copy; ``dist`` holds them), then the moves."""
     n = x.shape[0]
     noise = (stream, key, k1, k2, t, n)
+    # The parameters as a tuple of SLOTS numbers (a global of each copy): read from an array in the
+    # loop they could alias the speeds written, which kept LLVM from vectorising it (40 times slower).
+    p = to_fixed_tuple(prm, SLOTS)  # noqa: F821
     for i in range(n):
         lead = i + 1 if i < n - 1 else 0
-        dist[i] = RULE(i, v[i], g[i], v[lead], g[lead], aux, vmax, prm, noise, n)  # noqa: F821
+        dist[i] = RULE(i, v[i], g[i], v[lead], g[lead], aux, vmax, p, noise, n)  # noqa: F821
     for i in range(n):
         zoo._record(detail, xi_out, i, g[i], dist[i], 0, False, np.uint64(0), stream)
         v[i] = dist[i]
@@ -93,12 +97,13 @@ def _copy(func, namespace: dict, qualname: str):
     return out
 
 
-def tag(rule) -> str:
-    """The copies' name for ``rule``: its name as a word and a hash of its module, its code (with
-    its file) and this interface's version (models that share a rule share its driver)."""
+def tag(rule, slots: int) -> str:
+    """The copies' name for ``rule`` with ``slots`` parameters: its name as a word and a hash of its
+    module, its code (with its file), ``slots`` and this interface's version (models that share a
+    rule share its driver)."""
     func = rule.py_func if isinstance(rule, Dispatcher) else rule
     digest = hashlib.sha256(
-        marshal.dumps(func.__code__) + str(func.__module__).encode() + bytes([PLUGIN_API])
+        marshal.dumps(func.__code__) + str(func.__module__).encode() + bytes([PLUGIN_API, slots])
     ).hexdigest()[:12]
     return f"plugin_{re.sub(r'[^0-9A-Za-z_]', '_', func.__name__)}_{digest}"
 
@@ -107,19 +112,25 @@ _lock = threading.Lock()
 _drivers: dict[str, object] = {}
 
 
-def advance_for(rule):
+def advance_for(rule, slots: int):
     """The driver of ``rule`` (a plugin's Numba rule, or a Python function, which is compiled
-    here): engine.kernels.zoo.advance's arguments and measurements, made once per rule."""
+    here) for a parameter vector of ``slots`` numbers (at least 1: engine.simulation.rule_vector
+    gives a model without parameters one 0): engine.kernels.zoo.advance's arguments and
+    measurements, made once per rule."""
     if not isinstance(rule, Dispatcher):
         rule = njit(nogil=True)(rule)
-    name = tag(rule)
+    slots = max(int(slots), 1)
+    name = tag(rule, slots)
     with _lock:
         driver = _drivers.get(name)
         if driver is None:
             # Three copies, each calling the next as a global (a rule passed as an argument would
             # make its caller uncacheable: a dispatcher as a value is a dynamic global to Numba).
+            # The rule inlined into the vehicles' loop (Numba's own inlining: a call into another
+            # compiled library is never inlined by LLVM, and cost 25 times the STCA's speed).
+            inlined = njit(nogil=True, inline="always")(rule.py_func)
             vehicles = njit(nogil=True, cache=True)(
-                _copy(_vehicles_template, {**globals(), "RULE": rule}, f"_vehicles_{name}")
+                _copy(_vehicles_template, {**globals(), "RULE": inlined, "SLOTS": slots}, f"_vehicles_{name}")
             )
             step = njit(nogil=True, cache=True)(
                 _copy(_step_template, {**globals(), "_vehicles": vehicles}, f"_step_{name}")
