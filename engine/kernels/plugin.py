@@ -30,7 +30,7 @@ calls the next as a global function. Numba cannot cache a function that takes an
 argument (the argument's type holds the dispatcher's identity, new in every process: numba 0.68
 writes a new cache file on every run) nor one that passes a function on as a value (a "dynamic
 global"), hence the copies. As for any Numba cache, a change in a helper the rule calls from
-another module is not seen: clear the plugin's ``__pycache__``.
+another module is not seen: delete the copies (``engine/kernels/__pycache__/*plugin_*``).
 
 Must not import Qt, pyqtgraph or vdrgui.
 """
