@@ -12,6 +12,7 @@ The public API, for scripts, notebooks and the app (``from engine import run, Mo
     Simulation                                   a lattice in time, step by step (engine.simulation)
     SweepSpec, SweepResult, run_sweep            density sweeps (engine.sweep)
     experiments                                  the paper's figures (engine.experiments)
+    lab                                          the notebook API: lab.sweep(...), lab.run(...), labelled results
     warm_up()                                    compile (or load) every kernel ahead of use
 
 The rooms, one concern each (each room's ``__init__`` lists its modules)::
@@ -32,6 +33,7 @@ The rooms, one concern each (each room's ``__init__`` lists its modules)::
     files/        every file in and out: strict reading, tables, sidecars, atomic writing, saved
                   sweeps, presets, videos, bundles
     cli/          the ``vdr-tca`` command
+    lab/          the notebook face: the command's options as keywords, results as labelled data
 
 The kernels (``engine.kernels.vdr``) assume validated input and are reached through
 :class:`Simulation`, :func:`run` and :func:`run_sweep`; their twins are for checking, not for use
@@ -85,7 +87,7 @@ _API = {
     "SweepResult": "engine.sweep.result",
     "run_sweep": "engine.sweep.runner",
 }
-_MODULES = ("models", "experiments")
+_MODULES = ("models", "experiments", "lab")
 
 __all__ = ["__version__", "warm_up", *_API, *_MODULES]
 

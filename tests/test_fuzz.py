@@ -1168,3 +1168,97 @@ def test_every_local_road_video_option_answers_every_generated_value(tmp_path, s
                 _assert_answer(tmp_path, argv, f, value, code, err, "every local, road, video option")
     finally:
         shutil.rmtree(d, ignore_errors=True)
+
+
+# -- the notebook API (issue 25): keywords, as Python values, into lab.sweep, lab.run, lab.phase ----
+# Each keyword is an option's field: its values come from the field's type and range (as above), as
+# text and as Python numbers, and junk of every Python type (NaN, infinities, 400-digit and 2^64
+# integers, booleans, lists, dicts, bytes, objects); a list for a model's parameter is a family. A
+# case must give a result or a ParameterError / ValueError naming a keyword, never another exception.
+from engine.lab import api as _lab_api  # noqa: E402
+from engine.lab.options import Options as _LabOptions  # noqa: E402
+
+PY_JUNK = [float("nan"), float("inf"), -float("inf"), 1e308, -1e-308, 10**400, -(10**400), 2**64, -1, 2.5, True, False,
+           [], [1, "x"], [[0.1]], {"a": 1}, b"1", object(), (0.1, float("nan")), "1,2", "\n", HUGE, "0:1:0"]  # fmt: skip
+#: Not fuzzed: where the runs go (a Dask cluster per case), and the threads (one).
+_LAB_FIXED = ("local_cluster", "scheduler", "threads")
+
+
+def _lab_field(command: str, keyword: str):
+    action = _LabOptions(command).actions[keyword] if keyword in _lab_api.keywords(command) else None
+    dest = action.dest if action is not None else keyword
+    from engine.cli.options import model_fields
+
+    for schema in (model_fields(), *_models.groups().values()):
+        if dest in schema:
+            return schema[dest]
+    return None
+
+
+def _python(value: str):
+    """A valid option text as the Python value a notebook would type."""
+    for conv in (int, float):
+        try:
+            return conv(value)
+        except ValueError:
+            pass
+    return value
+
+
+@st.composite
+def _lab_call(draw):
+    command = draw(st.sampled_from(["sweep", "sweep", "run", "phase"]))
+    model = draw(st.sampled_from([*MODEL_IDS, "vdr-tca", "stca", None]))
+    kw = {"transient": 2, "steps": 5, "cells": 100, "progress": False}
+    if command == "run":
+        kw["density"] = 0.02
+    else:
+        kw.update(densities="0.01,0.02", threads=1)
+    if command == "phase":
+        kw.update(x=draw(st.sampled_from(["vmax=2,3", ("p", 0, 1, 2), ("vmax", [2, 3]), "p0=0,0.5", ("p", 0, 1), 7,
+                                          ("p", [0.1, float("nan")]), "q=1,2"])),
+                  y=draw(st.sampled_from(["p=0.1,0.2", "seed=1", ("p", 0.1, 0.2, 2), None, ["p"]])))  # fmt: skip
+    keywords = [k for k in _lab_api.keywords(command) if k not in (*_LAB_FIXED, "model", "x", "y")]
+    for _ in range(draw(st.integers(1, 3))):
+        roll = draw(st.integers(0, 19))
+        if roll == 0:  # a keyword it does not take
+            kw[draw(st.sampled_from(["desnities", "p_0", "out", "frob", "x_axis", "Steps"]))] = 1
+            continue
+        name = draw(st.sampled_from(keywords))
+        f = _lab_field(command, name)
+        if roll < 4 or f is None:
+            kw[name] = draw(st.sampled_from(PY_JUNK))
+        elif f.type == "flag":
+            kw[name] = draw(st.sampled_from([True, False, 1, "yes", None]))
+        else:
+            good, bad = _field_values(f)
+            value = draw(st.sampled_from(good + bad if good else bad or [""]))
+            kw[name] = _python(value) if draw(st.booleans()) else value
+            if command != "run" and f.name in ("p", "p0", "vmax") and draw(st.integers(0, 3)) == 0:
+                kw[name] = [_python(v) for v in draw(st.lists(st.sampled_from(good + bad[:2]), min_size=1, max_size=3))]
+    if draw(st.integers(0, 9)) == 0:
+        kw["progress"] = draw(st.sampled_from(["yes", 1, None]))
+    if command == "run" and draw(st.integers(0, 9)) == 0:
+        kw["history"] = draw(st.sampled_from([True, "yes", 1]))
+    if draw(st.integers(0, 19)) == 0:
+        model = draw(st.sampled_from(["nope", "", 7, ["stca", "bjh"], ["stca", 1], object()]))
+    return command, model, kw
+
+
+@_profile(200)
+@given(_lab_call())
+def test_fuzz_the_notebook_api(call):
+    from engine import lab
+
+    command, model, kw = call
+    kw = {**kw, "progress": False} if kw.get("progress") is None else kw
+    try:
+        result = getattr(lab, command)(model, **kw)
+    except ValueError as exc:  # (ParameterError among them): one line, naming what was refused
+        _count("notebook", type(exc).__name__)
+        text = str(exc)
+        assert "\n" not in text.strip() and ": " in text, text
+        assert "Traceback" not in text
+    else:
+        _count("notebook", "ok")
+        assert isinstance(result, lab.Result)

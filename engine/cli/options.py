@@ -531,23 +531,32 @@ def _remove_folders(created: list[Path]) -> None:
             pass
 
 
-def prepare_experiments(names, scale, out, extra_suffixes=(), kernel=None) -> tuple[list, Path]:
-    """The experiments ``names`` scaled by ``scale`` (their sweeps on ``kernel``, if given), and the folder ``out`` made ready: every
-    refusal (a bad scale for one figure, an output that cannot be written) comes before any work
-    and before the folder exists (``vdr-tca experiment``, ``vdrgui figure``). ``extra_suffixes``:
-    more files per figure, ``NAME<suffix>`` (the figure's ``.png`` and ``.svg``). Raises
-    :class:`UsageError` or ``ParameterError`` naming the option."""
+def experiments_of(names, scale, kernel=None) -> list:
+    """The experiments ``names`` (checked names: :func:`experiment_names`) scaled by ``scale``, their
+    sweeps on ``kernel`` if given: ParameterError naming ``scale`` or ``kernel`` (``vdr-tca experiment``,
+    ``vdrgui figure``, engine.lab.experiment)."""
     from engine import experiments
-    from engine.files.bundles import experiment_files
 
-    if out is None or not str(out).strip():
-        raise UsageError("--out: required: a folder name (an existing or new folder; '.' for this one)")
     scale = COMMAND["scale"].check(scale)
     if kernel is not None:
         kernel = SWEEP["kernel"].check(kernel)
     exps = [_scaled(experiments.get(name), scale) for name in names]
     if kernel is not None:
         exps = [exp.on_kernel(kernel) for exp in exps]
+    return exps
+
+
+def prepare_experiments(names, scale, out, extra_suffixes=(), kernel=None) -> tuple[list, Path]:
+    """The experiments ``names`` scaled by ``scale`` (their sweeps on ``kernel``, if given), and the folder ``out`` made ready: every
+    refusal (a bad scale for one figure, an output that cannot be written) comes before any work
+    and before the folder exists (``vdr-tca experiment``, ``vdrgui figure``). ``extra_suffixes``:
+    more files per figure, ``NAME<suffix>`` (the figure's ``.png`` and ``.svg``). Raises
+    :class:`UsageError` or ``ParameterError`` naming the option."""
+    from engine.files.bundles import experiment_files
+
+    if out is None or not str(out).strip():
+        raise UsageError("--out: required: a folder name (an existing or new folder; '.' for this one)")
+    exps = experiments_of(names, scale, kernel)
     outdir = Path(out)
     created = _make_folder(outdir)
     files = [f for exp in exps for f in experiment_files(exp, outdir)]

@@ -47,7 +47,9 @@ def _add_phase_options(p: argparse.ArgumentParser) -> None:
         add_field(b, f)
 
 
-def _phase_spec(args):
+def phase_spec(args):
+    """The PhaseSpec the parsed options ask for (``vdr-tca phase``, and engine.lab.phase through
+    the same options): ParameterError or UsageError naming the option."""
     from engine.models import road_options
     from engine.models.road import parse_road
     from engine.sweep.phase import DEFAULT_BRANCHES, PhaseSpec, parse_axis, parse_branches
@@ -86,7 +88,7 @@ def run(args, argv) -> None:
     from engine.files.phase import check_saveable, phase_csv, save_phase_bytes
     from engine.sweep.phase import PhaseMaps
 
-    spec = _phase_spec(args)
+    spec = phase_spec(args)
     chosen = backend_options(args)
     points = local_path(args.out, "points")
     save = args.save

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import NamedTuple
 
 from engine.cli.options import (
     COUNTS,
@@ -59,10 +60,21 @@ def add_arguments(r: argparse.ArgumentParser) -> None:
         add_field(v, f, **PATH_DEFAULT.get(f.name, {}))
 
 
-def run(args, argv) -> None:
-    from engine import runs
-    from engine.files.bundles import local_files
+class RunPlan(NamedTuple):
+    """What a run's options ask for, checked (:func:`run_plan`): its parameters (the ramp
+    included) and measurement, the rows of time-space diagram to keep (0: none), the local
+    measurements (a DetectorSpec or None) and the road (None: a plain ring)."""
 
+    params: object
+    measurement: object
+    history_rows: int
+    detectors: object
+    road: object
+
+
+def run_plan(args) -> RunPlan:
+    """The run the parsed options ask for (``vdr-tca run``, and engine.lab.run through the same
+    options), every check but the outputs' done: ParameterError or UsageError naming the option."""
     measurement = measurement_of(args)
     params = _parameters(args, measurement)
     history_rows = _history_rows(args, measurement.steps)
@@ -71,11 +83,30 @@ def run(args, argv) -> None:
     spec = _detector_spec(args, params)
     if spec is not None:
         _check_local_memory(spec, params, measurement.steps, history_rows)
-    local = local_files(args.out, spec)
-    from engine.measure.detectors import LOCAL_TABLES
     from engine.models import road_from_texts, road_options
 
     road = road_from_texts(args.light, args.slow_zone, params, **road_options(args))
+    return RunPlan(params, measurement, history_rows, spec, road)
+
+
+def measure(plan: RunPlan, **callbacks):
+    """Run ``plan`` (engine.runs.run, its series kept): the RunResult. ``callbacks``: ``should_stop``,
+    ``on_chunk`` (engine.runs.run's)."""
+    from engine import runs
+
+    return runs.run(
+        plan.params, plan.measurement, keep_series=True, history_rows=plan.history_rows, detectors=plan.detectors,
+        road=plan.road, **callbacks,
+    )  # fmt: skip
+
+
+def run(args, argv) -> None:
+    from engine.files.bundles import local_files
+    from engine.measure.detectors import LOCAL_TABLES
+
+    plan = run_plan(args)
+    params, measurement, history_rows, spec, road = plan
+    local = local_files(args.out, spec)
     check_outputs(
         [("--out", args.out, True), ("--history", args.history, False), ("--video", args.video, False)]
         + [(LOCAL_TABLES[name].option, path, False) for name, path in local.items()]
@@ -88,9 +119,7 @@ def run(args, argv) -> None:
             check_video_budget(args.video, params.cells, measurement.steps, kind=video["kind"], every=video["every"])
         except ValueError as exc:
             raise UsageError(f"--video: {exc}") from None
-    result = runs.run(
-        params, measurement, keep_series=True, history_rows=history_rows, detectors=spec, road=road
-    )
+    result = measure(plan)
     stop_if_interrupted()
     video_failure = None
     if video is not None:
@@ -101,7 +130,8 @@ def run(args, argv) -> None:
         else:
             if recording.fps != video["fps"]:  # a GIF's 100/n frames/s
                 video = {**video, "fps": recording.fps, "fps_asked": video["fps"]}
-    _write(args, argv, result, spec, road, video)
+    video = None if video is None else {"file": str(args.video), **video}
+    write_files(args.out, argv, result, spec, road, history=args.history, video=video)
     if video_failure is not None:
         raise RunFailure(
             f"--video: {args.video}: {video_failure.strerror}; no video written, the run's outputs "
@@ -247,17 +277,18 @@ def _record_video(args, params, measurement, road, spec):
         progress.close()
 
 
-def _write(args, argv, result, spec, road, video) -> None:
-    """The run's files (engine.files.bundles.write_run): the series, the diagram, the local
-    measurements, the sidecar with the road and the video."""
+def write_files(out, argv, result, spec, road, *, history=None, video=None) -> None:
+    """The run's files (engine.files.bundles.write_run) at ``out``: the series, the diagram (at
+    ``history``, a path; None: none), the local measurements (``spec``), the sidecar with the road
+    and the video (``video``: its file and options, recorded elsewhere)."""
     from engine.files.atomic import AtomicOutputs
     from engine.files.bundles import LocalReadings, write_run
     from engine.files.tables import run_sidecar
     from engine.measure.detectors import LOCAL_TABLES
 
-    history = local = None
-    if args.history:
-        history = (args.history, result.history, result.params, result.measurement.transient + 1)
+    diagram = local = None
+    if history:
+        diagram = (history, result.history, result.params, result.measurement.transient + 1)
     if spec is not None:
         readings = {t.name: getattr(result.detectors, t.reading)() for t in LOCAL_TABLES.values() if t.measured(spec)}
         local = LocalReadings(spec, result.params, readings)
@@ -265,8 +296,8 @@ def _write(args, argv, result, spec, road, video) -> None:
     if road is not None:
         extra["road"] = road.to_dict()
     if video is not None:
-        extra["video"] = {"file": str(args.video), **video}
+        extra["video"] = video
     with AtomicOutputs() as files:
-        write_run(files, args.out, result.steps, result.series, run_sidecar(result, argv), history=history,
+        write_run(files, out, result.steps, result.series, run_sidecar(result, argv), history=diagram,
                   local=local, extra=extra,
                   profile=None if result.summary.road is None else result.summary.road.profile)  # fmt: skip

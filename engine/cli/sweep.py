@@ -72,7 +72,9 @@ def open_points(args, cells: int) -> tuple[tuple[int, ...], str | None, tuple]:
     return vehicles, rate, rates
 
 
-def _sweep_spec(args):
+def sweep_spec(args):
+    """The SweepSpec the parsed options ask for (``vdr-tca sweep`` / ``histograms``, and
+    engine.lab.sweep through the same options): ParameterError or UsageError naming the option."""
     from engine.sweep.spec import SweepSpec, parse_families, with_model_defaults
 
     base = parameters_of(args, vehicles=0)
@@ -115,7 +117,7 @@ def _run(args, argv, kind: str) -> None:
 
     if kind == "histograms" and not args.distributions:
         raise UsageError("--no-distributions: the histograms are the distributions")
-    spec = _sweep_spec(args)
+    spec = sweep_spec(args)
     if kind == "histograms" and spec.open:
         raise UsageError("--road: histograms are a ring's so far (an open road's sweep: vdr-tca sweep)")
     chosen = backend_options(args)
@@ -134,11 +136,11 @@ def _run(args, argv, kind: str) -> None:
     with or_rescue(args.out, table), AtomicOutputs() as files:
         write_sweep(
             files, args.out, result, kind, argv, threads, backend=where, histograms=kind == "histograms",
-            local_points=True, extra=_derived(result) if kind == "sweep" else None,
+            local_points=True, extra=derived_sidecar(result) if kind == "sweep" else None,
         )  # fmt: skip
 
 
-def _derived(result) -> dict:
+def derived_sidecar(result) -> dict:
     """The derived values of a sweep, as the app's result views show them (engine.sweep.derived):
     their lines and their records."""
     from engine.sweep import derived

@@ -176,34 +176,42 @@ def write_experiment(
     """
     exp = res.experiment
     outdir = Path(outdir)
+    doc = experiment_sidecar(res, argv, threads, extra, backend)
     with AtomicOutputs() as files:
         main_csv = outdir / f"{exp.name}.csv"
-        if res.sweep is not None:
-            files.write_text(main_csv, sweep_csv(res.sweep))
-            doc = sweep_sidecar(res.sweep, argv, threads, "experiment", backend=backend)
-        else:
-            files.write_text(main_csv, timespace_csv(res.timespace))
-            doc = provenance("experiment", argv)
-            doc["diagrams"] = []
-        doc.update(figure=exp.name, title=exp.title, paper=exp.paper)
+        files.write_text(main_csv, sweep_csv(res.sweep) if res.sweep is not None else timespace_csv(res.timespace))
         for i, ts in enumerate(res.timespace, start=1):
-            path = outdir / f"{exp.name}-{i}.npz"
-            files.write_npz(path, **history_npz_arrays(ts.diagram, ts.run.params, ts.first_step))
-            doc.setdefault("diagrams", []).append(
-                {
-                    "index": i,
-                    "file": path.name,
-                    "label": ts.run.label,
-                    "transient": ts.run.transient,
-                    "rows": ts.run.rows,
-                    "first_step": ts.first_step,
-                    "parameters": params_to_dict(ts.run.params),
-                    **({} if ts.run.road is None else {"road": ts.run.road.to_dict()}),
-                }
-            )
+            files.write_npz(outdir / f"{exp.name}-{i}.npz", **history_npz_arrays(ts.diagram, ts.run.params, ts.first_step))
         if res.sweep is not None and exp.kind == Kind.DISTRIBUTIONS:
             files.write_text(outdir / f"{exp.name}-hist.csv", histogram_csv(res.sweep))
-        if extra:
-            doc.update(extra)
         files.write_sidecar(sidecar_path(main_csv), doc)
     return experiment_files(exp, outdir)
+
+
+def experiment_sidecar(res, argv=None, threads=None, extra: dict | None = None, backend: dict | None = None) -> dict:
+    """The sidecar of a computed experiment's files (:func:`write_experiment`): the sweep's
+    (tables.sweep_sidecar) or the provenance, the figure's name, title and source, each time-space
+    diagram's file (``NAME-<i>.npz``), label and parameters, then ``extra``."""
+    exp = res.experiment
+    if res.sweep is not None:
+        doc = sweep_sidecar(res.sweep, argv, threads, "experiment", backend=backend)
+    else:
+        doc = provenance("experiment", argv)
+        doc["diagrams"] = []
+    doc.update(figure=exp.name, title=exp.title, paper=exp.paper)
+    for i, ts in enumerate(res.timespace, start=1):
+        doc.setdefault("diagrams", []).append(
+            {
+                "index": i,
+                "file": f"{exp.name}-{i}.npz",
+                "label": ts.run.label,
+                "transient": ts.run.transient,
+                "rows": ts.run.rows,
+                "first_step": ts.first_step,
+                "parameters": params_to_dict(ts.run.params),
+                **({} if ts.run.road is None else {"road": ts.run.road.to_dict()}),
+            }
+        )
+    if extra:
+        doc.update(extra)
+    return doc

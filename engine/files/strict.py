@@ -198,3 +198,9 @@ def _finite_json(obj):
 def json_text(doc: dict) -> str:
     """Sidecar JSON: strict (no NaN / Infinity tokens), indented."""
     return json.dumps(_finite_json(doc), indent=2, default=_json_default, allow_nan=False) + "\n"
+
+
+def json_line(value) -> str:
+    """``value`` as strict JSON on one line, as a sidecar holds it (NaN null, infinities as text): the
+    notebook API's attributes of labelled data (engine.lab.labels)."""
+    return json.dumps(_finite_json(value), separators=(",", ":"), default=_json_default, allow_nan=False)
