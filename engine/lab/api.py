@@ -227,13 +227,13 @@ def run(model=None, *, history=False, progress=None, **options) -> Run:
     args.history = "(kept)" if history else None  # (--history without a file: the rows are kept)
     with options_.naming():
         plan = run_plan(args)
-    steps = plan.measurement.transient + plan.measurement.steps
+    work = (plan.measurement.transient + plan.measurement.steps) * max(plan.params.vehicles, 1)  # (runs.run's unit)
     with Bar(command, progress) as bar:
         done = [0]
 
         def on_chunk(n: int) -> None:
             done[0] += n
-            bar(done[0], steps)
+            bar(done[0], work)
 
         result = measure(plan, on_chunk=on_chunk)
     line = options_.command_line([*argv, *(["--history=TX.npz"] if history else [])])

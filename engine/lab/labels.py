@@ -173,12 +173,12 @@ def sweep_dataset(result: SweepResult, sidecar: dict, kind: str, prefix: str = "
     attrs = {
         "lab_format": FORMAT,
         "lab_kind": kind,
-        "lab_spec": json_line(sweep_spec_to_dict(spec)),
+        "lab_spec": sweep_spec_to_dict(spec),
         "lab_elapsed": float(result.elapsed),
-        "lab_backend": json_line(result.backend),
+        "lab_backend": result.backend,
         **(extra_attrs or {}),
     }
-    return xr.Dataset(data, coords=coords, attrs={**encode_attrs(sidecar), **attrs})
+    return xr.Dataset(data, coords=coords, attrs=encode_attrs({**sidecar, **attrs}))
 
 
 def _local_variables(result, runs, coords) -> dict:
@@ -235,7 +235,7 @@ def phase_dataset(spec, maps, sidecar: dict):
     from engine.files.phase import phase_spec_to_dict
 
     ds = sweep_dataset(maps.result, sidecar, "phase", prefix="run_",
-                       extra_attrs={"lab_phase": json_line(phase_spec_to_dict(spec))})  # fmt: skip
+                       extra_attrs={"lab_phase": phase_spec_to_dict(spec)})  # fmt: skip
     ds = ds.assign_coords(
         x=("x", np.array(spec.x.values), {"long_name": spec.x.name}),
         y=("y", np.array(spec.y.values), {"long_name": spec.y.name}),
@@ -291,13 +291,12 @@ def run_dataset(result, sidecar: dict):
     attrs = {
         "lab_format": FORMAT,
         "lab_kind": "run",
-        "lab_parameters": json_line(params_to_dict(result.params)),
-        "lab_measurement": json_line(measurement_to_dict(result.measurement)),
-        "lab_summary": json_line({**{k: getattr(s, k) for k in ("cells", "vehicles", "steps")},
-                                  **_summary_scalars(s)}),  # fmt: skip
-        "lab_road": json_line(None if s.road is None else _open_summary(s.road)),
+        "lab_parameters": params_to_dict(result.params),
+        "lab_measurement": measurement_to_dict(result.measurement),
+        "lab_summary": {**{k: getattr(s, k) for k in ("cells", "vehicles", "steps")}, **_summary_scalars(s)},
+        "lab_road": None if s.road is None else _open_summary(s.road),
     }
-    return xr.Dataset(data, coords=coords, attrs={**encode_attrs(sidecar), **attrs})
+    return xr.Dataset(data, coords=coords, attrs=encode_attrs({**sidecar, **attrs}))
 
 
 def _summary_scalars(s) -> dict:
@@ -362,7 +361,7 @@ def experiment_dataset(res, sidecar: dict):
     if res.sweep is not None:
         ds = sweep_dataset(res.sweep, sidecar, "experiment", extra_attrs=extra)
     else:
-        ds = xr.Dataset(attrs={**encode_attrs(sidecar), "lab_format": FORMAT, "lab_kind": "experiment", **extra})
+        ds = xr.Dataset(attrs=encode_attrs({**sidecar, "lab_format": FORMAT, "lab_kind": "experiment", **extra}))
     if res.timespace:
         shapes = {ts.diagram.shape for ts in res.timespace}
         if len(shapes) != 1:
@@ -412,9 +411,14 @@ def kind_of(ds) -> str:
 
 def csv_frame(text: str):
     """A CSV table of engine.files.tables as a pandas DataFrame: its columns, every number exactly
-    as written (``float_precision='round_trip'``)."""
+    as written (pandas 3 parses floats exactly; pandas 2 with ``float_precision='round_trip'``)."""
     pd = need("pandas", "to_pandas()")
-    return pd.read_csv(io.StringIO(text), float_precision="round_trip")
+    return pd.read_csv(io.StringIO(text), **exact_floats(pd))
+
+
+def exact_floats(pd) -> dict:
+    """The ``read_csv`` keywords that parse every float exactly in this pandas."""
+    return {} if int(pd.__version__.split(".")[0]) >= 3 else {"float_precision": "round_trip"}
 
 
 def restore_text(ds):

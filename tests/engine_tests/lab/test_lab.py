@@ -31,7 +31,9 @@ def _cli(argv, tmp_path, name="cli.csv"):
 
 
 def _frame(path):
-    return pd.read_csv(path, float_precision="round_trip")
+    from engine.lab.labels import exact_floats
+
+    return pd.read_csv(path, **exact_floats(pd))
 
 
 #: (lab keywords, the same as vdr-tca options): a family by a list, a family by families=, a model
@@ -42,8 +44,8 @@ SWEEPS = [
     (dict(model="stca", cells=40, densities=[0.2, 0.35], families={"vmax": [2, 4]}, p=0.3, seed=2**64 - 1),
      ["--model", "stca", "--cells", 40, "--densities", "0.2,0.35", "--family", "vmax=2,4", "--p", 0.3,
       "--seed", 2**64 - 1]),
-    (dict(model="kkw", cells=60, densities=np.array([0.1, 0.3]), replicas=3),
-     ["--model", "kkw", "--cells", 60, "--densities", "0.1,0.3", "--replicas", 3]),
+    (dict(model="kkw", cells=300, densities=np.array([0.02, 0.05]), replicas=3),
+     ["--model", "kkw", "--cells", 300, "--densities", "0.02,0.05", "--replicas", 3]),
     (dict(model="tasep", road="open", cells=30, alphas="0.2:0.8:3", beta=0.6, seed=5),
      ["--model", "tasep", "--road", "open", "--cells", 30, "--alphas", "0.2:0.8:3", "--beta", 0.6, "--seed", 5]),
     (dict(model="stca", cells=50, densities="0.2,0.4", light="20:5:5", seed=3),
@@ -232,7 +234,7 @@ def test_open_refuses_a_dataset_it_did_not_write(tmp_path):
         (lambda: lab.sweep(densities="0.2", p=[0.1, 7], **TINY), "families", "p=7"),
         (lambda: lab.sweep(densities="0.2", alphas="0.1,0.2", **TINY), "alphas", "give road open"),
         (lambda: lab.sweep(densities="0.2", distributions="no", **TINY), "distributions", "True or False"),
-        (lambda: lab.sweep(densities="0.2", threads=0, **TINY), "threads", "[1, 1024]"),
+        (lambda: lab.sweep(densities="0.2", threads=0, progress=False), "threads", "[1, 1024]"),
         (lambda: lab.sweep(densities="0.2", seed=2**64, **TINY), "seed", "got 18446744073709551616"),
         (lambda: lab.sweep(densities="0.2", steps=float("inf"), transient=3, progress=False), "steps", "inf"),
         (lambda: lab.sweep(densities="0.2", progress="yes", transient=3, steps=20), "progress", "True, False or None"),
