@@ -80,12 +80,13 @@ class RunFailure(Exception):
 
 class Parser(argparse.ArgumentParser):
     def error(self, message):  # one line ``--option: reason``, exit 2, no usage dump
-        raise UsageError(_usage_message(message, self.prog))
+        commands = [c for a in self._actions if isinstance(a, argparse._SubParsersAction) for c in a.choices]
+        raise UsageError(_usage_message(message, self.prog, commands))
 
 
-def _usage_message(message: str, prog: str = PROG) -> str:
+def _usage_message(message: str, prog: str = PROG, commands=()) -> str:
     """argparse's error messages in the form ``--option: reason`` (``COMMAND``, ``NAME`` for the
-    positional arguments)."""
+    positional arguments; ``commands``: the commands a missing COMMAND lists)."""
     m = re.match(r"argument (\S+?)(?:/\S+)?: (.*)$", message)
     if m:
         name, reason = _POSITIONAL.get(m[1], m[1]), m[2]
@@ -102,7 +103,8 @@ def _usage_message(message: str, prog: str = PROG) -> str:
     m = re.match(r"the following arguments are required: ([^,\s]+)", message)
     if m:
         if m[1] == "command":
-            return f"COMMAND: required: run, sweep, histograms, experiment, models or cluster (see {PROG} --help)"
+            listed = ", ".join(commands[:-1]) + f" or {commands[-1]}" if commands else "a command"
+            return f"COMMAND: required: {listed} (see {PROG} --help)"
         metavar = {f.option: f.metavar for f in PHASE if f.required}.get(m[1])  # (--x, --y)
         return f"{_POSITIONAL.get(m[1], m[1])}: required" + (f": {metavar} or NAME=V1,V2,..." if metavar else "")
     m = re.match(r"one of the arguments (.*) is required$", message)

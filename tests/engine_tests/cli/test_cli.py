@@ -495,6 +495,15 @@ CONTRACT = [
 ]
 
 
+def test_a_missing_command_lists_every_command(capsys):
+    from engine.cli import COMMANDS
+
+    assert main([]) == 2
+    line = capsys.readouterr().err.strip()
+    assert line.startswith("vdr-tca: error: COMMAND: required: ")
+    assert all(name in line for name in COMMANDS)  # phase among them (it was left out of a fixed list)
+
+
 @pytest.mark.parametrize("args, option, words", CONTRACT)
 def test_every_bad_input_is_one_line_naming_its_option(tmp_path, capsys, args, option, words):
     # every case is refused with an --out that could be written (except where --out is the point)
