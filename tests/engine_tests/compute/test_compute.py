@@ -2,7 +2,6 @@
 check (check_scheduler) and the app's sweep worker process on any backend (serve_one_sweep): its
 refusals are one line, a lost Dask worker is said and changes no number."""
 
-import logging
 import os
 import pickle
 import queue
@@ -10,7 +9,7 @@ import signal
 import threading
 
 import pytest
-from distributed import Client, LocalCluster
+from distributed import Client
 
 from engine.compute import backends
 from engine.compute.process import serve_one_sweep
@@ -19,6 +18,7 @@ from engine.models import ModelParameters
 from engine.schema import local_worker_limit
 from engine.sweep.runner import run_sweep
 from engine.sweep.spec import SweepSpec, parse_families
+from tests.dask_clusters import local_cluster
 from tests.sweep_checks import assert_same as _assert_same
 from tests.sweep_checks import free_port as _free_port
 
@@ -37,10 +37,7 @@ def _spec(vehicles=(5, 20, 40), steps=500, replicas=1, cells=100):
 
 @pytest.fixture(scope="module")
 def cluster():
-    with LocalCluster(
-        processes=False, n_workers=2, threads_per_worker=1, dashboard_address=None,
-        scheduler_kwargs=backends.QUIET_SCHEDULER, protocol="tcp", silence_logs=logging.ERROR,
-    ) as c:  # fmt: skip
+    with local_cluster(protocol="tcp") as c:
         yield c
 
 
@@ -146,10 +143,7 @@ def test_serve_one_sweep_reports_an_unreachable_scheduler_in_one_line(monkeypatc
 def test_a_lost_worker_is_an_event_and_the_sweep_still_gives_the_threads_result():
     spec = _spec(vehicles=(30, 40, 50, 60, 70, 80), steps=40_000)
     expected = run_sweep(spec, threads=2)
-    with LocalCluster(
-        processes=True, n_workers=2, threads_per_worker=1, dashboard_address=None, env=backends.WORKER_ENV,
-        scheduler_kwargs=backends.QUIET_SCHEDULER, silence_logs=logging.ERROR,
-    ) as cluster, Client(cluster, set_as_default=False) as client:  # fmt: skip
+    with local_cluster(processes=True) as cluster, Client(cluster, set_as_default=False) as client:
         pids = sorted(client.run(os.getpid).values())
         killed = []
 

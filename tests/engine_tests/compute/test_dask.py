@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 import pytest
-from distributed import Client, LocalCluster
+from distributed import Client
 
 from engine import cli
 from engine.compute import backends
@@ -25,6 +25,7 @@ from engine.schema import local_worker_limit
 from engine.sweep.result import SweepResult
 from engine.sweep.runner import run_sweep
 from engine.sweep.spec import SweepSpec, parse_families
+from tests.dask_clusters import local_cluster
 from tests.sweep_checks import assert_same as _assert_same
 from tests.sweep_checks import free_port as _free_port
 
@@ -43,10 +44,7 @@ def _spec(vehicles=(5, 20, 40, 60, 80), steps=1500, replicas=2, cells=100):
 
 @pytest.fixture(scope="module")
 def cluster():
-    with LocalCluster(
-        processes=False, n_workers=2, threads_per_worker=1, dashboard_address=None,
-        scheduler_kwargs=backends.QUIET_SCHEDULER, protocol="tcp",  # an address --scheduler takes
-    ) as c:  # fmt: skip
+    with local_cluster(protocol="tcp") as c:  # an address --scheduler takes
         yield c
 
 
@@ -183,10 +181,7 @@ def test_cancel_stops_the_sweep_and_keeps_a_consistent_partial_result(reference,
 def test_a_worker_killed_mid_sweep_has_its_tasks_run_again_elsewhere():
     spec = _spec(vehicles=(30, 40, 50, 60, 70, 80), steps=40_000, replicas=1)
     expected = run_sweep(spec, threads=2)
-    with LocalCluster(
-        processes=True, n_workers=2, threads_per_worker=1, dashboard_address=None, env=backends.WORKER_ENV,
-        scheduler_kwargs=backends.QUIET_SCHEDULER,
-    ) as cluster, Client(cluster, set_as_default=False) as client:  # fmt: skip
+    with local_cluster(processes=True) as cluster, Client(cluster, set_as_default=False) as client:
         b = backends.DaskBackend(client, name="dask-local", bundle_seconds=1e-9)
         pids = sorted(client.run(os.getpid).values())
         assert len(pids) == 2 and os.getpid() not in pids
@@ -318,10 +313,7 @@ def _warmed(client, name, n, timeout=60.0) -> dict:
 def test_the_warm_up_plugin_warms_the_workers_that_join_later(reference):
     from engine.compute.dask_plugins import plugin_name
 
-    with LocalCluster(
-        processes=False, n_workers=1, threads_per_worker=1, dashboard_address=None,
-        scheduler_kwargs=backends.QUIET_SCHEDULER,
-    ) as cluster, Client(cluster, set_as_default=False) as client:  # fmt: skip
+    with local_cluster(1) as cluster, Client(cluster, set_as_default=False) as client:
         b = backends.DaskBackend(client, name="dask-local")
         assert list(_warmed(client, plugin_name(False), 1).values()) == [True]
         cluster.scale(2)  # a worker that joins after the backend was made
