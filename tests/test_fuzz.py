@@ -1262,3 +1262,24 @@ def test_fuzz_the_notebook_api(call):
     else:
         _count("notebook", "ok")
         assert isinstance(result, lab.Result)
+
+
+@_profile(40)
+@given(
+    st.sampled_from(["tx-normal", "fd-normal", "fd-norml", "", "FD-NORMAL", 7, None, ["fd-normal"], HUGE]),
+    st.sampled_from([0.001, "0.001", 1, 0, -1, float("nan"), float("inf"), 10**400, "x", True, [0.1], None]),
+    st.sampled_from([None, "scalar", "auto", "gpu", "", 3, ["scalar"]]),
+)
+def test_fuzz_the_notebook_apis_experiments(name, scale, kernel):
+    from engine import lab
+
+    if name == "fd-normal" and not isinstance(scale, str | list) and scale not in (0.001,):
+        scale = 0.001 if scale in (1, True) else scale  # (a valid scale of a sweep figure stays tiny)
+    try:
+        result = lab.experiment(name, scale=scale, kernel=kernel, threads=1, progress=False)
+    except ValueError as exc:
+        _count("notebook experiments", type(exc).__name__)
+        assert "\n" not in str(exc).strip() and ": " in str(exc), exc
+    else:
+        _count("notebook experiments", "ok")
+        assert isinstance(result, lab.Experiment)

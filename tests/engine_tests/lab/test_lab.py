@@ -97,6 +97,9 @@ def test_a_run_gives_the_series_and_diagram_of_vdr_tca_run(tmp_path):
     doc = json.loads(out.with_suffix(".json").read_text())
     assert r.sidecar["summary"] == pytest.approx(doc["summary"], nan_ok=True)
     assert r.sidecar["parameters"] == doc["parameters"]
+    r.save(tmp_path / "r.csv")
+    assert (tmp_path / "r.csv").read_text() == out.read_text()
+    assert (tmp_path / "r.detectors.csv").read_text() == detectors.read_text()
 
 
 TINY_PROGRESS = {"transient": 3, "steps": 20, "progress": False}
@@ -113,6 +116,9 @@ def test_a_phase_diagram_gives_the_tables_of_vdr_tca_phase(tmp_path):
     assert ds.x.attrs["long_name"] == "p" and list(ds.x.values) == [0.1, 0.5]
     np.testing.assert_array_equal(ds["capacity"].values, ph.result.maps["capacity"].T)
     assert set(ph.to_pandas()["quantity"]) == set(ph.spec.quantity_names)
+    ph.save(tmp_path / "ph.csv")  # the command line's own writer: the same files
+    assert (tmp_path / "ph.csv").read_text() == out.read_text()
+    assert (tmp_path / "ph.points.csv").read_text() == out.with_name("cli.points.csv").read_text()
 
 
 def test_an_experiment_gives_the_files_of_vdr_tca_experiment(tmp_path):
