@@ -77,6 +77,8 @@ class Options:
             elif _is_list(value) and name in self.model_parameters and "families" in self.actions:
                 families.append(f"{name}={option_text(value)}")
             elif action.nargs == 0:  # a flag: its option says True (or False: --no-distributions)
+                if type(value).__name__ == "bool_":  # (numpy's)
+                    value = bool(value)
                 if not isinstance(value, bool):
                     raise ParameterError(name, f"must be True or False, got {shown(value)}")
                 if value != action.default:

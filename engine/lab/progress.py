@@ -38,6 +38,21 @@ def wanted(progress) -> bool:
     return progress
 
 
+def _bar_class():
+    """tqdm's bar: ``tqdm.auto``'s (a widget in a notebook) where ipywidgets is there, else the
+    text bar (``tqdm.auto`` would warn, then fall back to it)."""
+    try:
+        from tqdm.std import tqdm
+    except ImportError:
+        raise ImportError("progress needs tqdm: pip install 'vdr-tca-explorer[notebook]' (or progress=False)") from None
+    try:
+        import ipywidgets  # noqa: F401
+        from tqdm.auto import tqdm
+    except ImportError:
+        pass
+    return tqdm
+
+
 class Bar:
     """The ``progress(done, total)`` callback of a run or sweep: a tqdm bar labelled ``label`` if
     :func:`wanted`, else nothing. Close it (or use it as a context manager) when the work ends."""
@@ -51,13 +66,7 @@ class Bar:
         if not self.enabled or total <= 0:
             return
         if self._bar is None:
-            try:
-                from tqdm.auto import tqdm
-            except ImportError:
-                raise ImportError(
-                    "progress needs tqdm: pip install 'vdr-tca-explorer[notebook]' (or progress=False)"
-                ) from None
-            self._bar = tqdm(total=total, desc=self.label, unit="run", leave=False)
+            self._bar = _bar_class()(total=total, desc=self.label, leave=False)
         self._bar.total = total
         self._bar.n = done
         self._bar.refresh()

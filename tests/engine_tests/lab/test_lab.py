@@ -299,6 +299,14 @@ def test_a_missing_extra_says_how_to_install_it(monkeypatch, family):
         family.to_xarray()
 
 
+def test_a_bar_without_tqdm_says_how_to_install_it(monkeypatch):
+    from engine.lab import progress
+
+    monkeypatch.setitem(sys.modules, "tqdm.std", None)
+    with pytest.raises(ImportError, match=r"^progress needs tqdm: pip install 'vdr-tca-explorer\[notebook\]'"):
+        progress.Bar("x", True)(1, 2)
+
+
 def test_plot_hands_the_engine_result_to_the_apps_figure_function(monkeypatch, family):
     from engine.lab import results
 
