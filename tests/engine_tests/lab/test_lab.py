@@ -50,6 +50,9 @@ SWEEPS = [
      ["--model", "tasep", "--road", "open", "--cells", 30, "--alphas", "0.2:0.8:3", "--beta", 0.6, "--seed", 5]),
     (dict(model="stca", cells=50, densities="0.2,0.4", light="20:5:5", seed=3),
      ["--model", "stca", "--cells", 50, "--densities", "0.2,0.4", "--light", "20:5:5", "--seed", 3]),
+    (dict(model=None, cells=64, densities="0.1:0.5:3", replicas=4, kernel="ensemble", distributions=False, seed=3),
+     ["--cells", 64, "--densities", "0.1:0.5:3", "--replicas", 4, "--kernel", "ensemble", "--no-distributions",
+      "--seed", 3]),
 ]  # fmt: skip
 
 
@@ -269,6 +272,22 @@ def test_the_keywords_are_the_options_schema_names():
             "transient", "steps", "distributions", "light", "local_tiles"} <= set(lab.keywords("sweep"))  # fmt: skip
     assert {"x", "y", "branches", "tolerance"} <= set(lab.keywords("phase"))
     assert "out" not in lab.keywords("run") and "density" in lab.keywords("run")
+
+
+def test_importing_the_notebook_api_loads_no_optional_extra():
+    import subprocess
+
+    code = "import sys; from engine import lab; print(sorted({'pandas', 'xarray', 'tqdm', 'zarr', 'h5netcdf'} & set(sys.modules)))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out
+
+
+def test_an_ensemble_sweeps_dataset_names_each_runs_word_and_lane():
+    fd = lab.sweep(cells=64, densities="0.1:0.5:3", replicas=4, kernel="ensemble", distributions=False, **TINY)
+    ds = fd.to_xarray()
+    assert (ds.lane.values >= 0).all() and (ds.word_seed.values != 0).all()
+    assert ds.attrs["kernel"] == "ensemble" and "word_rule" in ds.attrs
+    np.testing.assert_array_equal(ds.lane.values, fd.result.lanes)
 
 
 # -- progress, the extra, plot() ---------------------------------------------------------------------
