@@ -59,7 +59,8 @@ def _run_sweep(options: Options, spec, args, label: str, progress):
     """Run a sweep spec on the backend the options ask for, with a progress bar; the result with
     where it ran (``result.backend``), as ``vdr-tca phase`` keeps it."""
     bar = Bar(label, progress)  # (a bad progress= before the backend starts)
-    with _backend(options, args) as backend, bar:
+    backend = _backend(options, args)
+    with backend, bar:
         result = backend.run(spec, progress=bar)
         threads, where = backend.threads, backend.describe()
     result.backend = {**where, "threads": threads}
@@ -243,7 +244,9 @@ def run(model=None, *, history=False, progress=None, **options) -> Run:
     return Run(result, plan, sidecar, line)
 
 
-def experiment(name: str, *, scale=1.0, kernel=None, threads=None, progress=None) -> Experiment:
+def experiment(
+    name: str, *, scale=1.0, kernel=None, threads=None, local_cluster=None, scheduler=None, progress=None
+) -> Experiment:
     """The data of one of the paper's figures (a row of ``engine.experiments.EXPERIMENTS``), as
     ``vdr-tca experiment NAME`` computes it.
 
@@ -257,6 +260,12 @@ def experiment(name: str, *, scale=1.0, kernel=None, threads=None, progress=None
         The kernel of its sweep (``--kernel``); by default the figure's own.
     threads : int, optional
         Worker threads (default: all cores).
+    local_cluster : int, optional
+        Run the sweep on an embedded Dask cluster of this many worker processes instead
+        (``--local-cluster``; the dask extra).
+    scheduler : str, optional
+        Run the sweep on the workers of a running Dask scheduler, ``tcp://HOST:PORT``
+        (``--scheduler``).
     progress : bool, optional
         As for :func:`sweep`.
 
@@ -271,13 +280,14 @@ def experiment(name: str, *, scale=1.0, kernel=None, threads=None, progress=None
 
     if not isinstance(name, str) or name not in experiments.EXPERIMENTS:
         raise unknown_figure(name)
-    given = {"scale": scale, "kernel": kernel, "threads": threads}
+    given = {"scale": scale, "kernel": kernel, "threads": threads, "local-cluster": local_cluster, "scheduler": scheduler}
     argv = [f"--{k}={option_text(v)}" for k, v in given.items() if v is not None and not (k == "scale" and v == 1.0)]
     with _Naming(_options("sweep")):
         exp = experiments_of([name], scale, kernel)[0]
-        chosen = backend_options(argparse.Namespace(threads=threads, local_cluster=None, scheduler=None))
-    bar = Bar(name, progress)
-    with make_backend(chosen) as backend, bar:
+        chosen = backend_options(argparse.Namespace(threads=threads, local_cluster=local_cluster, scheduler=scheduler))
+        bar = Bar(name, progress)
+        backend = make_backend(chosen)
+    with backend, bar:
         res = experiments.compute(exp, backend=backend, progress=bar)
         used, where = backend.threads, backend.describe()
     if res.sweep is not None:

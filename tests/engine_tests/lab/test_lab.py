@@ -257,6 +257,9 @@ def test_open_refuses_a_dataset_it_did_not_write(tmp_path):
         (lambda: lab.experiment("fd-norml"), "name", "did you mean fd-normal"),
         (lambda: lab.experiment("fd-normal", scale=0), "scale", "(0, "),
         (lambda: lab.experiment("fd-normal", kernel="gpu"), "kernel", "one of auto, scalar, ensemble"),
+        (lambda: lab.experiment("fd-normal", threads=0), "threads", "[1, 1024]"),
+        (lambda: lab.experiment("fd-normal", scheduler="nope"), "scheduler", "expected tcp://HOST:PORT"),
+        (lambda: lab.experiment("fd-normal", threads=1, scheduler="tcp://a:1"), "threads", "not with scheduler"),
     ],
 )
 def test_refusals_name_the_keyword(call, name, words):
@@ -359,3 +362,15 @@ def test_models_lists_the_registry():
 def test_repr_is_short(family):
     text = repr(family)
     assert text.startswith("<lab.Sweep sweep of vdr-tca: 2 curve(s) x 3 point(s) x 2 replica(s)") and "\n" not in text
+
+
+def test_plot_draws_the_apps_figure_of_each_kind(family, tmp_path):
+    notebook = pytest.importorskip("vdrgui.notebook")  # (the app's part of issue 25: its own branch until merged)
+    figure = family.plot(width=800, height=400)
+    assert (figure.width, figure.height) == (800, 400) and figure.png.startswith(b"\x89PNG")
+    assert figure.png == notebook.figure(family.result, width=800, height=400).png
+    assert "capacity" in figure.derived_text
+    ph = lab.phase("stca", x="p=0.1,0.5", y="vmax=2,3", cells=30, densities="0.2,0.5", **TINY)
+    run = lab.run("stca", density=0.3, cells=40, history=True, **TINY_PROGRESS)
+    for result in (ph, run, lab.experiment("tx-normal", progress=False)):
+        assert result.plot().png.startswith(b"\x89PNG"), result
