@@ -116,6 +116,8 @@ class Result:
             except UsageError as exc:
                 raise ParameterError("path", str(exc).split(": ", 1)[-1]) from None
             self._write_csv(path)
+        elif not path.parent.is_dir():
+            raise ParameterError("path", f"no folder {shown(str(path.parent))} to write {shown(path.name)} in")
         elif suffix == ".nc":
             labels.need("h5netcdf", "save('.nc')")
             _write_netcdf(self.to_xarray(), path)
@@ -474,8 +476,24 @@ _CLASSES = {"sweep": Sweep, "histograms": Sweep, "phase": Phase, "run": Run, "ex
 
 def from_dataset(ds):
     """The result object an ``xarray.Dataset`` of :meth:`Result.to_xarray` holds (its engine
-    result rebuilt from the data and the attributes): ValueError for any other Dataset."""
+    result rebuilt from the data and the attributes): ValueError for any other Dataset.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+
+    Returns
+    -------
+    Result
+    """
     kind = labels.kind_of(ds)
+    try:
+        return _from_dataset(ds, kind)
+    except (KeyError, IndexError, TypeError, AttributeError) as exc:  # (a variable or attribute removed or changed)
+        raise ValueError(f"not a whole VDR-TCA {kind} result: {type(exc).__name__}: {shown(str(exc))}") from None
+
+
+def _from_dataset(ds, kind: str):
     attrs = labels.decode_attrs(ds.attrs)
     sidecar = {k: v for k, v in attrs.items() if not k.startswith("lab_")}
     command = sidecar.get("command") or []

@@ -229,6 +229,14 @@ def test_open_refuses_a_dataset_it_did_not_write(tmp_path):
         lab.open(tmp_path / "other.csv")
 
 
+def test_a_dataset_with_a_part_removed_is_refused_in_one_line(family, tmp_path):
+    ds = family.to_xarray()
+    with pytest.raises(ValueError, match="^not a whole VDR-TCA sweep result: KeyError"):
+        lab.from_dataset(ds.drop_vars("flow"))
+    with pytest.raises(ParameterError, match="^path: no folder"):
+        family.save(tmp_path / "missing" / "fd.nc")
+
+
 # -- refusals ----------------------------------------------------------------------------------------
 @pytest.mark.parametrize(
     "call, name, words",
