@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 from functools import cache
 
-from engine.lab.options import Options, _is_list, option_text
+from engine.lab.options import Options, _is_list, _Naming, family_items, option_text
 from engine.lab.progress import Bar
 from engine.lab.results import Experiment, Phase, Run, Sweep
 from engine.schema import ParameterError, shown
@@ -42,8 +42,6 @@ def _model_keyword(options: Options, model, kw: dict) -> dict:
 
 
 def _families(value) -> list:
-    from engine.lab.options import family_items
-
     return [] if value is None else family_items(value)
 
 
@@ -239,6 +237,10 @@ def run(model=None, *, history=False, progress=None, **options) -> Run:
         result = measure(plan, on_chunk=on_chunk)
     line = options_.command_line([*argv, *(["--history=TX.npz"] if history else [])])
     sidecar = run_sidecar(result, line)
+    if plan.detectors is not None:
+        from engine.files.codecs import detector_spec_to_dict
+
+        sidecar["detectors"] = detector_spec_to_dict(plan.detectors)
     if plan.road is not None:
         sidecar["road"] = plan.road.to_dict()
     return Run(result, plan, sidecar, line)
@@ -276,7 +278,6 @@ def experiment(
     from engine import experiments
     from engine.cli.options import backend_options, experiments_of, make_backend
     from engine.files.bundles import experiment_sidecar
-    from engine.lab.options import _Naming
 
     if not isinstance(name, str) or name not in experiments.EXPERIMENTS:
         raise unknown_figure(name)

@@ -237,7 +237,7 @@ class Sweep(Result):
     histograms: bool = False
 
     @property
-    def kind(self) -> str:  # noqa: D401
+    def kind(self) -> str:
         return "histograms" if self.histograms else "sweep"
 
     @property

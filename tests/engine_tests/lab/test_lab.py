@@ -99,7 +99,7 @@ def test_a_run_gives_the_series_and_diagram_of_vdr_tca_run(tmp_path):
     pd.testing.assert_frame_equal(r.to_pandas("detectors"), _frame(detectors))
     doc = json.loads(out.with_suffix(".json").read_text())
     assert r.sidecar["summary"] == pytest.approx(doc["summary"], nan_ok=True)
-    assert r.sidecar["parameters"] == doc["parameters"]
+    assert r.sidecar["parameters"] == doc["parameters"] and r.sidecar["detectors"] == doc["detectors"]
     r.save(tmp_path / "r.csv")
     assert (tmp_path / "r.csv").read_text() == out.read_text()
     assert (tmp_path / "r.detectors.csv").read_text() == detectors.read_text()
