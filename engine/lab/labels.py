@@ -25,14 +25,6 @@ import numpy as np
 
 from engine import models
 from engine.files.strict import json_line
-from engine.measure.observables import (
-    OPEN_SERIES,
-    SERIES,
-    SPACE_GAP_CLASSES,
-    STATISTICS,
-    TIME_GAP_CLASSES,
-)
-from engine.sweep.result import OPEN_STATISTICS, SweepResult, statistics
 
 #: The attribute saying what a Dataset of this module holds (and in which layout).
 FORMAT = "vdr-tca-lab/1"
@@ -41,12 +33,19 @@ JSON_ATTRS = "json_attrs"
 #: The notebook extra, as the refusals name it.
 EXTRA = "pip install 'vdr-tca-explorer[notebook]'"
 
-#: What each statistic is, as a variable's attributes (its unit and words).
-_STATISTIC_ATTRS = {
-    **{s.name: {"units": s.unit, "long_name": s.words} for s in STATISTICS},
-    **{name: {"units": words.rsplit("[", 1)[-1].rstrip("]") if "[" in words else "", "long_name": words}
-       for name, words in OPEN_STATISTICS.items()},
-}  # fmt: skip
+
+
+def _statistic_attrs(name: str) -> dict:
+    """What a statistic is, as its variable's attributes (its unit and words)."""
+    from engine.measure.observables import STATISTICS
+    from engine.sweep.result import OPEN_STATISTICS
+
+    for s in STATISTICS:
+        if s.name == name:
+            return {"units": s.unit, "long_name": s.words}
+    words = OPEN_STATISTICS.get(name, "")
+    return {"units": words.rsplit("[", 1)[-1].rstrip("]") if "[" in words else "", "long_name": words}
+
 
 #: A distribution's quantity -> its class dimension.
 CLASS_DIMS = {"speed": "speed_class", "space_gap": "space_gap_class", "time_gap": "time_gap_class"}
@@ -129,7 +128,7 @@ def _curve_coords(spec) -> dict:
     return coords
 
 
-def sweep_dataset(result: SweepResult, sidecar: dict, kind: str, prefix: str = "", extra_attrs=None):
+def sweep_dataset(result, sidecar: dict, kind: str, prefix: str = "", extra_attrs=None):
     """A sweep's runs as a Dataset: every statistic per run over ``curve`` x the points
     (:func:`point_dim`) x ``replica`` (with the seeds, which runs finished, each run's ensemble
     word and lane), the class counts and probabilities of the distributions over their class
@@ -138,6 +137,7 @@ def sweep_dataset(result: SweepResult, sidecar: dict, kind: str, prefix: str = "
     attributes. ``prefix``: before each statistic's name (a phase diagram's ``run_``)."""
     xr = need("xarray", "to_xarray()")
     from engine.files.codecs import sweep_spec_to_dict
+    from engine.measure.observables import SPACE_GAP_CLASSES, TIME_GAP_CLASSES
 
     spec = result.spec
     point = point_dim(spec)
@@ -159,7 +159,7 @@ def sweep_dataset(result: SweepResult, sidecar: dict, kind: str, prefix: str = "
     coords["time_gap_class"] = ("time_gap_class", _text(TIME_GAP_CLASSES), {"units": "s"})
     data = {}
     for name in result.statistics:
-        data[prefix + name] = (runs, result.scalars[name], _STATISTIC_ATTRS.get(name, {}))
+        data[prefix + name] = (runs, result.scalars[name], _statistic_attrs(name))
     data["seed"] = (runs, result.seeds, {"long_name": "the run's seed (the sidecar's seed_rule)"})
     data["completed"] = (runs, result.completed, {"long_name": "whether the run finished"})
     data["word_seed"] = (runs, result.word_seeds, {"long_name": "the ensemble word's seed (0: the scalar kernel)"})
@@ -200,9 +200,10 @@ def _local_variables(result, runs, coords) -> dict:
     }
 
 
-def sweep_from_dataset(ds, prefix: str = "") -> SweepResult:
+def sweep_from_dataset(ds, prefix: str = ""):
     """The SweepResult a :func:`sweep_dataset` holds (its spec from the attributes)."""
     from engine.files.codecs import sweep_spec_from_dict
+    from engine.sweep.result import SweepResult, statistics
 
     attrs = decode_attrs(ds.attrs)
     spec = sweep_spec_from_dict(attrs["lab_spec"], "lab_spec")
@@ -265,6 +266,7 @@ def run_dataset(result, sidecar: dict):
     (engine.files.tables.run_sidecar: the parameters, measurement and summary) in the attributes."""
     xr = need("xarray", "to_xarray()")
     from engine.files.codecs import measurement_to_dict, params_to_dict
+    from engine.measure.observables import OPEN_SERIES, SERIES, SPACE_GAP_CLASSES, TIME_GAP_CLASSES
 
     s = result.summary
     coords = {"step": ("step", np.asarray(result.steps, np.int64), {"long_name": "step number t (1-based)"})}
@@ -318,7 +320,7 @@ def _exact_float(value):
 def run_from_dataset(ds):
     """The RunResult a :func:`run_dataset` holds (without local measurements: they are tables)."""
     from engine.files.codecs import measurement_from_dict, params_from_dict
-    from engine.measure.observables import SCALARS, OpenSummary, Summary
+    from engine.measure.observables import OPEN_SERIES, SCALARS, SERIES, OpenSummary, Summary
     from engine.runs import RunResult
 
     attrs = decode_attrs(ds.attrs)

@@ -285,10 +285,11 @@ def test_the_keywords_are_the_options_schema_names():
     assert "out" not in lab.keywords("run") and "density" in lab.keywords("run")
 
 
-def test_importing_the_notebook_api_loads_no_optional_extra():
+def test_importing_the_notebook_api_loads_no_optional_extra_nor_numba():
     import subprocess
 
-    code = "import sys; from engine import lab; print(sorted({'pandas', 'xarray', 'tqdm', 'zarr', 'h5netcdf'} & set(sys.modules)))"
+    heavy = "{'pandas', 'xarray', 'tqdm', 'zarr', 'h5netcdf', 'numba'}"
+    code = f"import sys; from engine import lab; print(sorted({heavy} & set(sys.modules)))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]", out
 
