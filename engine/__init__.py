@@ -54,11 +54,12 @@ def _interrupted_early(signum, frame):
 
 
 def _is_vdr_tca() -> bool:
-    """Whether this process is the ``vdr-tca`` program (its script, or ``python -m engine.cli``)."""
+    """Whether this process is the ``vdr-tca`` program (its script, ``python -m engine`` or
+    ``python -m engine.cli``)."""
     name = _os.path.basename(_sys.argv[0]) if _sys.argv and _sys.argv[0] else ""
     argv = getattr(_sys, "orig_argv", None) or _sys.argv
     return name in ("vdr-tca", "vdr-tca.exe") or any(
-        a == "-m" and b == "engine.cli" for a, b in zip(argv, argv[1:], strict=False)
+        a == "-m" and b in ("engine", "engine.cli") for a, b in zip(argv, argv[1:], strict=False)
     )
 
 

@@ -10,7 +10,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 PROG = "vdrgui"
+#: The icon's files in a checkout (the one source); an installed wheel has them under share/.
 ICONS = Path(__file__).resolve().parent.parent / "resources" / "icons"
+#: The distribution whose installed files' record lists the icons of an installed wheel.
+DISTRIBUTION = "vdr-tca-explorer"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -341,12 +344,33 @@ def _quiet_offscreen_notes():
     previous = QtCore.qInstallMessageHandler(handler)
 
 
+def icon_files() -> list[Path]:
+    """The window icon's files (SVG and PNGs): a checkout's resources/icons, else those an
+    installed wheel put under share/ (pyproject.toml's data-files), found through the files
+    its installation recorded, wherever its prefix is (a venv, ``--user``, /usr/local).
+    Empty when neither is there."""
+    found = sorted(ICONS.glob("vdr-tca-explorer*.*"))
+    if found:
+        return found
+    from importlib import metadata
+
+    try:
+        dist = metadata.distribution(DISTRIBUTION)
+    except metadata.PackageNotFoundError:
+        return []
+    files = (Path(dist.locate_file(f)).resolve() for f in dist.files or () if "share" in f.parts)
+    return sorted(
+        (p for p in files if p.name.startswith("vdr-tca-explorer") and p.suffix in (".png", ".svg") and p.is_file()),
+        key=lambda p: p.name,
+    )
+
+
 def application_icon():
-    """The window icon, from resources/icons (an empty icon if the folder is not there)."""
+    """The window icon, from :func:`icon_files` (an empty icon if there are none)."""
     from PySide6 import QtGui
 
     icon = QtGui.QIcon()
-    for path in sorted(ICONS.glob("vdr-tca-explorer*.*")):
+    for path in icon_files():
         icon.addFile(str(path))
     return icon
 

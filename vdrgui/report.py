@@ -331,12 +331,14 @@ def clipped_widgets(window: QtWidgets.QWidget) -> list[dict]:
 
 
 def window_report(window: QtWidgets.QWidget) -> dict:
-    """Screen and window geometry and every clipped widget, as ``vdrgui --report`` writes them."""
+    """Screen and window geometry, the window icon's sizes (none: no icon) and every clipped
+    widget, as ``vdrgui --report`` writes them."""
     screen = window.screen()
     return {
         "platform": QtGui.QGuiApplication.platformName(),
         "screen": rect_dict(screen.geometry()),
         "available": rect_dict(screen.availableGeometry()),
         "window": rect_dict(window.frameGeometry()),
+        "icon": sorted([s.width(), s.height()] for s in window.windowIcon().availableSizes()),
         "clipped": clipped_widgets(window),
     }
