@@ -75,21 +75,27 @@ def _run(argv, cwd, env, timeout=900) -> subprocess.CompletedProcess:
     return done
 
 
-def _site_packages() -> Path:
-    import sysconfig
+def _own_installation() -> dict:
+    """What installing the wheel into this (the checkout's) environment by mistake would change:
+    the package's record and how it was installed (editable, from where), and its scripts. By
+    content, not time: a reinstall of the same kind leaves them as they were."""
+    from importlib import metadata
 
-    return Path(sysconfig.get_paths()["purelib"])
-
-
-def _listing(folder: Path) -> dict[str, int]:
-    """Every name in ``folder`` and its modification time (what an install would change)."""
-    return {p.name: p.stat().st_mtime_ns for p in folder.iterdir()}
+    try:
+        dist = metadata.distribution("vdr-tca-explorer")
+    except metadata.PackageNotFoundError:
+        return {}
+    seen = {name: dist.read_text(name) for name in ("RECORD", "direct_url.json")}
+    for script in ("vdr-tca", "vdrgui"):
+        path = Path(sys.prefix) / "bin" / script
+        seen[script] = path.read_text() if path.is_file() else None
+    return seen
 
 
 @pytest.fixture(scope="module")
 def before():
-    """This (the checkout's) environment's site-packages, before the build and the install."""
-    return _listing(_site_packages())
+    """This (the checkout's) environment's installation of the package, before the build and the install."""
+    return _own_installation()
 
 
 @pytest.fixture(scope="module")
@@ -144,16 +150,19 @@ def test_the_wheel_holds_the_package_and_the_app_s_files_and_nothing_else(built)
     assert "vdr-tca = engine.cli:main" in entry_points and "vdrgui = vdrgui.app:main" in entry_points
 
 
-def test_the_sdist_holds_what_builds_the_wheel(built):
-    """``python -m build`` built the wheel from the unpacked sdist (above): it holds everything
-    the wheel needs; here: the sources, the build's configuration and resources/, no more."""
+def test_the_sdist_holds_what_builds_the_wheel_and_no_more(built):
+    """``python -m build`` built the wheel from the unpacked sdist (above), so it holds all the
+    wheel needs: the sources, the build's configuration and resources/; no tests, docs, scripts
+    or benchmarks (MANIFEST.in)."""
     top = f"{NAME}-{VERSION}/"
     with tarfile.open(built[0]) as tar:
         names = {m.name[len(top) :] for m in tar.getmembers() if m.isfile()}
-    needed = {"pyproject.toml", "README.md", *DATA.values()}
-    needed |= {f for f in _repository_files() if f.split("/")[0] in ("engine", "vdrgui")}
-    assert needed <= names, sorted(needed - names)
-    assert not [n for n in names if n.startswith(("docs/", "benchmarks/", "scripts/", ".venv"))]
+    sources = {f for f in _repository_files() if f.split("/")[0] in ("engine", "vdrgui")}
+    made = {n for n in names if n.startswith(f"{NAME}.egg-info/")} | {
+        "PKG-INFO",
+        "setup.cfg",
+    }  # by setuptools
+    assert names == {"pyproject.toml", "README.md", "MANIFEST.in", *DATA.values(), *sources} | made
 
 
 def test_the_commands_run_from_the_wheel_outside_the_repository(installed):
@@ -211,4 +220,4 @@ def test_the_app_from_the_wheel_takes_a_screenshot_with_its_icon(installed):
 
 
 def test_the_checkout_s_environment_was_left_as_it_was(installed, before):
-    assert _listing(_site_packages()) == before
+    assert _own_installation() == before

@@ -319,6 +319,21 @@ def test_console_script_bad_input_subprocess(tmp_path):
     assert not out.exists()
 
 
+def test_python_dash_m_engine_is_the_same_command_line(tmp_path):
+    def cli(module, *args):
+        return subprocess.run(
+            [sys.executable, "-m", module, *args], capture_output=True, text=True, timeout=120, cwd=tmp_path
+        )
+
+    for args in (["--help"], ["sweep", "--help"], ["--version"]):
+        a, b = cli("engine", *args), cli("engine.cli", *args)
+        assert (a.returncode, a.stdout, a.stderr) == (b.returncode, b.stdout, b.stderr) == (0, a.stdout, ""), args
+        assert a.stdout.startswith("usage: vdr-tca" if args[0] != "--version" else "vdr-tca "), a.stdout
+    bad = cli("engine", "run", "--density", "2", "--out", "x.csv")
+    assert (bad.returncode, bad.stderr) == (2, "vdr-tca: error: --density: must be a number in [0, 1], got 2\n")
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_failure_while_writing_leaves_nothing(tmp_path):
     target = tmp_path / "a.csv"
     with pytest.raises(RuntimeError):
