@@ -7,8 +7,8 @@ checkout's for the same command line) and ``python -m vdrgui --screenshot`` with
 The build copies the repository's files (git's tracked and new ones, not the ignored) to a
 temporary folder first, so that it leaves nothing in the checkout. pip takes the dependencies
 from the package index (its cache makes a second run faster). Slow: a fresh environment
-compiles every kernel it runs. All the tests of this file share the module's build and
-environment, so they run on one xdist worker (tests/conftest.py).
+compiles every kernel it runs (the first screenshot waits for the zoo's as the app's first start
+does). All the tests of this file share the module's build and environment: one xdist group.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ import pytest
 
 import engine
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("wheel")]  # one build, one venv: one worker
 
 ROOT = Path(__file__).resolve().parents[1]
 NAME = "vdr_tca_explorer"
