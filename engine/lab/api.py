@@ -27,6 +27,10 @@ def _options(command: str) -> Options:
 def keywords(command: str) -> tuple[str, ...]:
     """The keywords ``lab.<command>`` takes (``run``, ``sweep``, ``histograms``, ``phase``): its
     options' schema names."""
+    from engine.lab.options import _NOT_KEYWORDS
+
+    if command not in _NOT_KEYWORDS:
+        raise ParameterError("command", f"one of {', '.join(_NOT_KEYWORDS)}, got {shown(command)}")
     return _options(command).keywords
 
 

@@ -283,6 +283,8 @@ def test_the_keywords_are_the_options_schema_names():
             "transient", "steps", "distributions", "light", "local_tiles"} <= set(lab.keywords("sweep"))  # fmt: skip
     assert {"x", "y", "branches", "tolerance"} <= set(lab.keywords("phase"))
     assert "out" not in lab.keywords("run") and "density" in lab.keywords("run")
+    with pytest.raises(ParameterError, match="one of run, sweep, histograms, phase, got 'experiment'"):
+        lab.keywords("experiment")  # (its keywords are its signature's)
 
 
 def test_importing_the_notebook_api_loads_no_optional_extra_nor_numba():
