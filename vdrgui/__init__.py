@@ -3,6 +3,7 @@
 Its rooms, top to bottom (a room imports only the rooms below it; ``pyproject.toml`` keeps it so)::
 
     __main__, app   ``python -m vdrgui``: options, checks, dispatch (window | figure | phase-figure)
+    notebook        ``figure(result)``: the app's figures as images in a notebook, without a window
     figures         ``vdrgui figure`` and ``vdrgui phase-figure``: an experiment drawn to files
     report          the clipped-widget report of a window (``--report``)
     window/         the main window: composes the docks and tabs and routes between them

@@ -1,5 +1,7 @@
 """Headless figures: ``vdrgui figure NAME --out DIR`` draws a paper figure with the app's own plot
-code and writes PNG + SVG (the picture) and CSV + JSON (the data shown, from the result objects).
+code and writes PNG + SVG (the picture) and CSV + JSON (the data shown, from the result objects);
+``vdrgui phase-figure`` a saved phase diagram. :func:`draw_experiment` and :func:`draw_phase` make
+the pictures, for these commands and for a notebook's :func:`vdrgui.notebook.figure`.
 
 The next figure is computed ahead in one plain thread (a future of a ThreadPoolExecutor), not in a
 :class:`~vdrgui.workers.jobs.Job`: the command has no event loop to deliver a job's signals and no window
@@ -14,10 +16,11 @@ import sys
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 
 import pyqtgraph as pg
-from PySide6 import QtWidgets
+from PySide6 import QtCore, QtWidgets
 
 from engine import experiments
 from engine.cli.options import (
@@ -40,14 +43,34 @@ from .plots.figure import build_figure, figure_size
 from .plots.style import configure
 
 
-def render(res, outdir: Path, argv=None, threads=None) -> list[Path]:
-    """Draw one computed experiment and write its files into ``outdir``; returns the paths."""
+@dataclass(frozen=True)
+class Picture:
+    """A figure drawn headless: its PNG, its SVG (when asked for) and the derived values' text
+    it shows, one line each."""
+
+    png: bytes
+    svg: bytes | None
+    derived: tuple[str, ...]
+
+
+def _unshown(widget) -> None:
+    """``widget`` is laid out and painted as if shown, but never appears on a screen (the
+    ``vdrgui`` process may have a display, a notebook's kernel its own QApplication)."""
+    widget.setAttribute(QtCore.Qt.WidgetAttribute.WA_DontShowOnScreen, True)
+
+
+def draw_experiment(res, *, real_units: bool = True, size: tuple[int, int] | None = None, svg: bool = False) -> Picture:
+    """Draw one computed experiment (an ``ExperimentResult``) as ``vdrgui figure`` shows it: its
+    panels (:func:`~vdrgui.plots.figure.build_figure`) and, under them, the derived values of the
+    plots drawn (``engine.sweep.derived.lines``), at ``size`` (default
+    :func:`~vdrgui.plots.figure.figure_size`); the SVG too with ``svg``. Needs a QApplication."""
     exp = res.experiment
     widget = pg.GraphicsLayoutWidget()
+    _unshown(widget)
     widget.setBackground("w")
-    w, h = figure_size(exp)
+    w, h = size or figure_size(exp)
     widget.resize(w, h)
-    build_figure(widget.ci, res)
+    build_figure(widget.ci, res, real_units=real_units, width=w)
     # The derived values of the plots drawn (engine.sweep.derived), each once, in order.
     shown = [] if res.sweep is None else derived.lines(res.sweep, exp.plots)
     if shown:
@@ -61,18 +84,64 @@ def render(res, outdir: Path, argv=None, threads=None) -> list[Path]:
         )
     widget.show()
     QtWidgets.QApplication.processEvents()
-    png, svg = outdir / f"{exp.name}.png", outdir / f"{exp.name}.svg"
     try:
         picture = export.widget_png_bytes(widget)
-        vector = export.widget_svg_bytes(widget, f"{exp.name}: {exp.title}")
-        extra = {"derived": shown, "picture": [png.name, svg.name]}
-        with AtomicOutputs() as files:
-            files.write_bytes(png, picture)
-            files.write_bytes(svg, vector)
-        written = write_experiment(res, outdir, argv, threads, extra)
+        vector = export.widget_svg_bytes(widget, f"{exp.name}: {exp.title}") if svg else None
     finally:
         widget.close()
         widget.deleteLater()
+    return Picture(picture, vector, tuple(shown))
+
+
+def phase_quantity(spec, quantity: str | None) -> str:
+    """The map a phase diagram's figure shows: ``quantity``, by default an open road's phase or
+    a ring's capacity drop."""
+    if quantity is None:
+        return "phase" if spec.open else "capacity_drop"
+    return quantity
+
+
+def draw_phase(
+    maps, *, name: str = "", quantity: str | None = None, cell: tuple[int, int] | None = None,
+    size: tuple[int, int] = (1400, 620), svg: bool = False,
+) -> Picture:  # fmt: skip
+    """Draw a phase diagram (``engine.sweep.phase.PhaseMaps``) as its tab shows it
+    (``vdrgui phase-figure``): the map of ``quantity`` (:func:`phase_quantity`) and, with
+    ``cell`` (its indices ix, iy), that cell's fundamental diagram beside it; its derived text is
+    the cell's values. Needs a QApplication."""
+    from .views.phase import PhaseView
+
+    app = QtWidgets.QApplication.instance()
+    view = PhaseView()
+    _unshown(view)
+    view.resize(*size)
+    view.show_maps(maps, name)
+    view.quantity.setCurrentIndex(view.quantity.findData(phase_quantity(maps.spec, quantity)))
+    view.show()
+    app.processEvents()
+    if cell is not None:
+        view.select_cell(cell)
+    app.processEvents()
+    try:
+        picture = export.widget_png_bytes(view.plots)
+        vector = export.widget_svg_bytes(view.plots, name or "phase diagram") if svg else None
+        shown = tuple(view.derived_lines())
+    finally:
+        view.close()
+        view.deleteLater()
+    return Picture(picture, vector, shown)
+
+
+def render(res, outdir: Path, argv=None, threads=None) -> list[Path]:
+    """Draw one computed experiment and write its files into ``outdir``; returns the paths."""
+    exp = res.experiment
+    drawn = draw_experiment(res, svg=True)
+    png, svg = outdir / f"{exp.name}.png", outdir / f"{exp.name}.svg"
+    extra = {"derived": list(drawn.derived), "picture": [png.name, svg.name]}
+    with AtomicOutputs() as files:
+        files.write_bytes(png, drawn.png)
+        files.write_bytes(svg, drawn.svg)
+    written = write_experiment(res, outdir, argv, threads, extra)
     return [png, svg, *written]
 
 
@@ -142,8 +211,6 @@ def phase_main(argv: list[str], prog: str = "vdrgui phase-figure") -> int:
     from engine.files.strict import FileFormatError
     from engine.sweep.phase import OPEN_QUANTITY_NAMES, QUANTITY_NAMES
 
-    from .views.phase import PhaseView
-
     p = Parser(prog=prog, description=phase_main.__doc__.splitlines()[0], allow_abbrev=False)
     p.add_argument("saved", metavar="SAVED.npz", help="a phase diagram saved by vdr-tca phase --save")
     p.add_argument("--out", required=True, metavar="FILE.png", help="the PNG (the SVG beside it)")
@@ -173,9 +240,8 @@ def phase_main(argv: list[str], prog: str = "vdrgui phase-figure") -> int:
             spec, maps = load_phase(args.saved)
         except FileFormatError as exc:
             raise UsageError(f"SAVED.npz: {exc}") from None
-        if args.quantity is None:
-            args.quantity = "phase" if spec.open else "capacity_drop"
-        elif args.quantity not in spec.quantity_names:
+        args.quantity = phase_quantity(spec, args.quantity)
+        if args.quantity not in spec.quantity_names:
             road = "an open road's" if spec.open else "a ring's"
             raise UsageError(f"--quantity: {args.quantity!r} is not {road}; known: {', '.join(spec.quantity_names)}")
         cell = None
@@ -191,23 +257,17 @@ def phase_main(argv: list[str], prog: str = "vdrgui phase-figure") -> int:
     except UsageError as exc:
         return _fail(prog, str(exc))
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(["vdrgui"])
+    del app
     configure()
-    view = PhaseView()
-    view.resize(width, height)
-    view.show_maps(maps, Path(args.saved).stem)
-    view.quantity.setCurrentIndex(view.quantity.findData(args.quantity))
-    view.show()
-    app.processEvents()
-    if cell is not None:
-        view.select_cell(cell)
-    app.processEvents()
+    drawn = draw_phase(maps, name=Path(args.saved).stem, quantity=args.quantity, cell=cell, size=(width, height), svg=True)
     try:
-        view.write_png(out)
-        view.write_svg(out.with_suffix(".svg"))
+        with AtomicOutputs() as files:
+            files.write_bytes(out, drawn.png)
+            files.write_bytes(out.with_suffix(".svg"), drawn.svg)
     except OSError as exc:  # (checked upfront; a disk that fills or a folder removed meanwhile)
         sys.stderr.write(f"{prog}: error: failed: --out: {exc.strerror or exc}\n")
         return 1
-    print(f"{out} and {out.with_suffix('.svg')}: {view.derived.text().splitlines()[0] if cell else args.quantity}")
+    print(f"{out} and {out.with_suffix('.svg')}: {drawn.derived[0] if cell else args.quantity}")
     return 0
 
 

@@ -1,5 +1,6 @@
 """A whole figure of an experiment (``vdrgui figure``): :func:`build_figure` lays its panels and
-legends out in a GraphicsLayout, :func:`figure_size` gives its size.
+legends out in a GraphicsLayout, :func:`figure_size` gives its size, :func:`sweep_words` says what
+a sweep is.
 """
 
 from __future__ import annotations
@@ -7,11 +8,27 @@ from __future__ import annotations
 import numpy as np
 import pyqtgraph as pg
 
-from engine import Kind
+from engine import Kind, models
 from engine.render.palette import speed_colors
 
 from .axes import SharedLegend
 from .panels import DistributionPanel, FundamentalPanel, OrderPanel, Panel, SectionPanel, TimeSpacePanel
+
+
+def sweep_words(spec) -> str:
+    """A sweep (``SweepSpec``) in one line: its models, ring or open road and points, steps,
+    replicas and kernel (the results tab's title, a bare sweep's figure)."""
+    m = spec.measurement
+    names = dict.fromkeys(models.of(spec.curve_params(c)).name for c in range(len(spec.curves)))
+    points = (
+        f"an open road of L = {spec.base.cells}, {len(spec.vehicles)} values of {spec.rate}"
+        if spec.rate is not None
+        else f"K = {spec.base.cells}, {len(spec.vehicles)} densities"
+    )
+    return (
+        f"{', '.join(names)}, {points}, T0 = {m.transient}, T = {m.steps}, {spec.replicas} replica(s)"
+        f"{'' if spec.kernel == 'scalar' else f', {spec.kernel} kernel'}"
+    )
 
 
 def default_section(result) -> float:

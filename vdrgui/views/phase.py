@@ -320,23 +320,26 @@ class PhaseView(QtWidgets.QWidget):
         s = self.spec
         return f"{s.x.name} = {s.x.values[ix]:g}, {s.y.name} = {s.y.values[iy]:g}"
 
+    def derived_lines(self) -> list[str]:
+        """The selected cell's values as the line under the map shows them (none without a
+        selected cell)."""
+        if self.selected is None or self.maps is None:
+            return []
+        ix, iy = self.selected
+        if not self.maps.done[ix, iy]:
+            return [f"{self._cell_name(ix, iy)}: still running (its curves fill in)"]
+        values = {n: float(self.maps.maps[n][ix, iy]) for n in self.maps.maps}
+        shown = ("capacity", "critical_density", "capacity_drop", "hysteresis_width", "wave_speed_kmh")
+        if self.spec.open:
+            shown = ("phase", "current", "density", "bulk_density", "entry_rate", "exit_rate")
+        return [
+            f"{self._cell_name(ix, iy)}: "
+            + "; ".join(f"{quantity(n).label.lower()} {value_text(n, values[n])}" for n in shown)
+        ]
+
     def _show_derived(self) -> None:
-        lines = []
-        if self.selected is not None and self.maps is not None:
-            ix, iy = self.selected
-            if self.maps.done[ix, iy]:
-                values = {n: float(self.maps.maps[n][ix, iy]) for n in self.maps.maps}
-                shown = ("capacity", "critical_density", "capacity_drop", "hysteresis_width", "wave_speed_kmh")
-                if self.spec.open:
-                    shown = ("phase", "current", "density", "bulk_density", "entry_rate", "exit_rate")
-                lines.append(
-                    f"{self._cell_name(ix, iy)}: "
-                    + "; ".join(f"{quantity(n).label.lower()} {value_text(n, values[n])}" for n in shown)
-                )
-            else:
-                lines.append(f"{self._cell_name(ix, iy)}: still running (its curves fill in)")
-        lines.append(self.OPEN_HINT if self.spec is not None and self.spec.open else self.HINT)
-        self.derived.setText("\n".join(lines))
+        hint = self.OPEN_HINT if self.spec is not None and self.spec.open else self.HINT
+        self.derived.setText("\n".join([*self.derived_lines(), hint]))
 
     # -- interaction -------------------------------------------------------------------------
     def _hovered(self, pos) -> None:

@@ -12,7 +12,7 @@ from pathlib import Path
 import pyqtgraph as pg
 from PySide6 import QtCore, QtWidgets
 
-from engine import Kind, models
+from engine import Kind
 from engine.files.atomic import AtomicOutputs
 from engine.files.bundles import write_sweep
 from engine.files.saved import save_sweep_bytes
@@ -22,7 +22,7 @@ from engine.sweep import derived
 
 from .. import export
 from ..plots.axes import SharedLegend, settle_view
-from ..plots.figure import default_section, legend_entries
+from ..plots.figure import default_section, legend_entries, sweep_words
 from ..plots.panels import DistributionPanel, FundamentalPanel, OrderPanel, SectionPanel, nearest_curve_point
 from ..widgets.clipping import text_problems
 from ..widgets.notes import empty_or_content
@@ -252,18 +252,7 @@ class ResultsView(QtWidgets.QWidget):
         self._stale = False
         done, total = int(r.completed.sum()), r.completed.size
         state = "" if done == total else f" — {done} of {total} runs"
-        spec, m = r.spec, r.spec.measurement
-        names = dict.fromkeys(models.of(spec.curve_params(c)).name for c in range(len(spec.curves)))
-        points = (
-            f"an open road of L = {spec.base.cells}, {len(spec.vehicles)} values of {spec.rate}"
-            if spec.rate is not None
-            else f"K = {spec.base.cells}, {len(spec.vehicles)} densities"
-        )
-        self.title.setText(
-            f"<b>{self.name or 'sweep'}</b>: {', '.join(names)}, {points}, "
-            f"T0 = {m.transient}, T = {m.steps}, {spec.replicas} replica(s)"
-            f"{'' if spec.kernel == 'scalar' else f', {spec.kernel} kernel'}{state}"
-        )
+        self.title.setText(f"<b>{self.name or 'sweep'}</b>: {sweep_words(r.spec)}{state}")
         if self.kind == Kind.DISTRIBUTIONS:
             curve = max(0, self.curve_combo.currentIndex())
             for p in self.maps:
