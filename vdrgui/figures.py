@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pyqtgraph as pg
-from PySide6 import QtCore, QtWidgets
+from PySide6 import QtCore, QtGui, QtWidgets
 
 from engine import experiments
 from engine.cli.options import (
@@ -54,9 +54,13 @@ class Picture:
 
 
 def _unshown(widget) -> None:
-    """``widget`` is laid out and painted as if shown, but never appears on a screen (the
-    ``vdrgui`` process may have a display, a notebook's kernel its own QApplication)."""
-    widget.setAttribute(QtCore.Qt.WidgetAttribute.WA_DontShowOnScreen, True)
+    """``widget`` laid out and painted as if shown, but never on a screen: on a platform with
+    screens (a display, a notebook kernel's own QApplication) it would appear for a moment. On the
+    offscreen platform (``vdrgui figure`` without a display, the tests) nothing appears anyway and
+    the widget is shown as before: that attribute lays a figure wider than the offscreen screen
+    out a few pixels differently."""
+    if QtGui.QGuiApplication.platformName() != "offscreen":
+        widget.setAttribute(QtCore.Qt.WidgetAttribute.WA_DontShowOnScreen, True)
 
 
 def draw_experiment(res, *, real_units: bool = True, size: tuple[int, int] | None = None, svg: bool = False) -> Picture:

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from PySide6 import QtGui, QtWidgets
+from PySide6 import QtCore, QtGui, QtWidgets
 
 from engine import Kind, models
 from engine.experiments import Experiment, ExperimentResult, TimeSpaceResult, TimeSpaceRun
@@ -147,7 +147,9 @@ def figure(
         cross-sections). For an experiment, its own by default.
     width, height : int, optional
         The figure's size in pixels, 200 ... 8000 each; by default ``vdrgui figure``'s for the
-        experiment (``vdrgui.plots.figure.figure_size``), 1400 x 620 for a phase diagram.
+        experiment (``vdrgui.plots.figure.figure_size``). For a phase diagram the size of its tab
+        (1400 x 620, as ``vdrgui phase-figure --size``), whose plots are the picture: a few
+        pixels less, without the tab's title and notes.
     real_units : bool
         The flow in vehicles/h (else vehicles per step), as ``vdrgui figure`` draws it.
     **options
@@ -202,10 +204,11 @@ def _experiment(obj, plots, options: dict) -> ExperimentResult:
         if obj.sweep is None:
             raise ValueError("plots: a time-space figure has none")
         exp = obj.experiment
-        return _sweep_figure(obj.sweep, plots, exp.name, exp.title, exp.sections)
+        same = exp.kind == _plots(plots)[0] == Kind.DISTRIBUTIONS  # (its own cross-sections)
+        return _sweep_figure(obj.sweep, plots, exp.name, exp.title, exp.sections if same else None)
     if isinstance(obj, SweepResult):
         _no_other(options, ("name", "title", "sections"), "a sweep")
-        return _sweep_figure(obj, plots, options.get("name"), options.get("title"), options.get("sections", ()))
+        return _sweep_figure(obj, plots, options.get("name"), options.get("title"), options.get("sections"))
     if plots is not None and _timespace_like(obj):
         raise ValueError("plots: a time-space diagram has none")
     if isinstance(obj, TimeSpaceResult):
@@ -236,7 +239,9 @@ def _sweep_figure(result: SweepResult, plots, name, title, sections) -> Experime
         raise ValueError("plots: an open road's sweep is a fundamental one (kq, kv): J and the density against the rate")
     if kind == Kind.DISTRIBUTIONS and not result.spec.measurement.distributions:
         raise ValueError("plots: this sweep measured no distributions (its Measurement has distributions=False)")
-    sections = _sections(sections) if kind == Kind.DISTRIBUTIONS else ()
+    if sections is not None and kind != Kind.DISTRIBUTIONS:
+        raise ValueError("sections: the cross-sections of a distributions figure (plots speed, space_gap, time_gap)")
+    sections = _sections(sections) if sections is not None else ()
     exp = Experiment(
         _text("name", name, "sweep"),
         _text("title", title, sweep_words(result.spec)),
@@ -375,7 +380,7 @@ def _text(name: str, value, default: str) -> str:
 def _application() -> QtWidgets.QApplication:
     """The process's QApplication, made on the offscreen platform if there is none and
     ``QT_QPA_PLATFORM`` is unset; pyqtgraph configured as the app configures it."""
-    app = QtWidgets.QCoreApplication.instance()
+    app = QtCore.QCoreApplication.instance()
     if app is None:
         argv = ["vdrgui"] if os.environ.get("QT_QPA_PLATFORM") else ["vdrgui", "-platform", "offscreen"]
         app = QtWidgets.QApplication(argv)

@@ -143,7 +143,8 @@ def test_a_phase_diagram_as_vdrgui_phase_figure_draws_it(qtbot, tmp_path, capsys
     assert pixels(fig.png) == pixels(png)
     assert fig.derived_text.startswith("p0 = 0.5, p = 0.1: capacity ") and fig.derived_text in said
     whole = figure(maps, quantity="capacity")
-    assert (whole.width, whole.height) == (1400, 620) and whole.derived_text == ""
+    # 1400 x 620 is the tab's size, as phase-figure's --size: the picture is its plots (no title, notes)
+    assert 1300 < whole.width <= 1400 and 400 < whole.height <= 620 and whole.derived_text == ""
     assert colours(pixels(whole.png)) > 6
 
 
@@ -159,6 +160,7 @@ def test_an_open_road_s_sweep_and_phase_diagram(qtbot):
                    Measurement(50, 200, distributions=False), branches=("random",), road=road, kernel="scalar")  # fmt: skip
     maps = PhaseMaps(ph, run_sweep(ph.sweep, threads=1))
     fig = figure(maps, cell=(1, 1), width=700, height=400)  # by default the map of its phases
+    assert fig.width <= 700 and fig.height <= 400 and colours(pixels(fig.png)) > 6
     assert fig.derived_text.startswith("alpha = 1, beta = 1: phase ")
     with pytest.raises(ValueError, match="^quantity: 'capacity' is not an open road's"):
         figure(maps, quantity="capacity")
@@ -188,10 +190,11 @@ def test_refusals_name_what_they_refuse(qtbot, sweep):
         ({"real_units": "yes"}, "real_units: True or False"),
         ({"plots": "speed", "sections": (0.2, 2)}, "sections: at most 4 densities"),
         ({"title": 3}, "title: a string"),
+        ({"sections": (0.2,)}, "sections: the cross-sections of a distributions figure"),
     ):
         with pytest.raises(ValueError, match=f"^{says}"):
             figure(sweep, **kwargs)
-    with pytest.raises(ValueError, match="^obj: a diagram of vmax = 2 has the codes 0 ... 3, found 0 ... 7"):
+    with pytest.raises(ValueError, match="^obj: a diagram of vmax = 2 has the codes 0 ... 3, found 7 ... 7"):
         figure(np.full((4, 10), 7, np.uint8), vmax=2)
     with pytest.raises(ValueError, match="^vmax: an integer from 1 to 254"):
         figure(np.zeros((4, 10), np.uint8), vmax=0)
