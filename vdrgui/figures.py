@@ -63,6 +63,14 @@ def _unshown(widget) -> None:
         widget.setAttribute(QtCore.Qt.WidgetAttribute.WA_DontShowOnScreen, True)
 
 
+def _dispose(widget) -> None:
+    """Close ``widget`` and delete it now: without an event loop (this command, a notebook) a
+    ``deleteLater`` alone waits for one, and every figure drawn stayed in memory (12 MB each)."""
+    widget.close()
+    widget.deleteLater()
+    QtCore.QCoreApplication.sendPostedEvents(None, QtCore.QEvent.Type.DeferredDelete)
+
+
 def draw_experiment(res, *, real_units: bool = True, size: tuple[int, int] | None = None, svg: bool = False) -> Picture:
     """Draw one computed experiment (an ``ExperimentResult``) as ``vdrgui figure`` shows it: its
     panels (:func:`~vdrgui.plots.figure.build_figure`) and, under them, the derived values of the
@@ -92,8 +100,7 @@ def draw_experiment(res, *, real_units: bool = True, size: tuple[int, int] | Non
         picture = export.widget_png_bytes(widget)
         vector = export.widget_svg_bytes(widget, f"{exp.name}: {exp.title}") if svg else None
     finally:
-        widget.close()
-        widget.deleteLater()
+        _dispose(widget)
     return Picture(picture, vector, tuple(shown))
 
 
@@ -131,8 +138,7 @@ def draw_phase(
         vector = export.widget_svg_bytes(view.plots, name or "phase diagram") if svg else None
         shown = tuple(view.derived_lines())
     finally:
-        view.close()
-        view.deleteLater()
+        _dispose(view)
     return Picture(picture, vector, shown)
 
 

@@ -11,7 +11,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
-from PySide6 import QtGui
+from PySide6 import QtGui, QtWidgets
 
 from engine import experiments, models, run
 from engine.experiments import TimeSpaceRun, time_space
@@ -93,6 +93,7 @@ def sweep():
 
 
 def test_a_sweep_s_plots_and_units(qtbot, sweep):
+    widgets = len(QtWidgets.QApplication.topLevelWidgets())
     fd = figure(sweep)
     assert isinstance(fd, Figure) and (fd.width, fd.height) == (1600, 650)  # kq and kv side by side
     assert fd.derived_text == "\n".join(derived.lines(sweep, ("kq", "kv"))) and "apacity" in fd.derived_text
@@ -105,6 +106,8 @@ def test_a_sweep_s_plots_and_units(qtbot, sweep):
     assert order.derived_text == "\n".join(derived.lines(sweep, ("m1", "m2")))
     dist = figure(sweep, plots="speed", sections=(0.2, 0.6))
     assert (dist.width, dist.height) == (1600, 1100) and colours(pixels(dist.png)) > 20
+    # each figure's widgets deleted at once, not left for an event loop that a notebook never runs
+    assert len(QtWidgets.QApplication.topLevelWidgets()) == widgets
 
 
 def test_a_time_space_diagram_as_a_result_a_run_and_an_array(qtbot):
