@@ -223,3 +223,46 @@ def test_a_figure_saves_its_png_and_svg(qtbot, sweep, tmp_path):
         fig.save(tmp_path / "f.jpg")
     assert not (tmp_path / "f.jpg").exists()
     assert repr(fig).startswith("<Figure 800x650, ")
+
+
+ON_A_DISPLAY = textwrap.dedent(
+    """
+    from PySide6 import QtCore, QtGui, QtWidgets
+    app = QtWidgets.QApplication(["notebook"])  # the kernel's own (%gui qt), on the display
+    exposed = []
+
+    class Watch(QtCore.QObject):
+        def eventFilter(self, obj, ev):
+            if isinstance(obj, QtGui.QWindow) and ev.type() == QtCore.QEvent.Type.Expose and obj.isExposed():
+                exposed.append(obj)
+            return False
+
+    watch = Watch()
+    app.installEventFilter(watch)
+    from engine import run
+    from engine.measure.measurement import Measurement
+    from engine.models import ModelParameters
+    from vdrgui.notebook import figure
+
+    res = run(ModelParameters.create(120, vehicles=40, seed=3), Measurement(20, 80, segments=1), history_rows=80)
+    fig = figure(res)
+    drawn = len(exposed)
+    shown = QtWidgets.QLabel("a window")  # (the watch sees a window that appears)
+    shown.show()
+    for _ in range(50):
+        app.processEvents()
+    print(QtGui.QGuiApplication.platformName(), drawn, len(exposed) > drawn, fig.width, fig.height)
+    """
+)
+
+
+@pytest.mark.display
+def test_on_a_display_with_the_kernel_s_own_application_no_window_appears(tmp_path):
+    from tests.vdrgui_tests.test_display import _xvfb
+
+    for screen in _xvfb("1366x768"):
+        env = dict(os.environ, DISPLAY=screen["display"], QT_QPA_PLATFORM="xcb")
+        env.pop("WAYLAND_DISPLAY", None)
+        proc = subprocess.run([sys.executable, "-c", ON_A_DISPLAY], capture_output=True, text=True, timeout=300, env=env)
+        assert proc.returncode == 0, proc.stderr
+        assert proc.stdout.split() == ["xcb", "0", "True", "900", "900"]
