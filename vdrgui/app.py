@@ -322,26 +322,13 @@ def share_the_interpreter() -> None:
     sys.setswitchinterval(min(sys.getswitchinterval(), 0.001))
 
 
-#: What Qt's offscreen platform says whenever a dock is laid out: true and of no use to a user.
-_OFFSCREEN_NOTE = "This plugin does not support propagateSizeHints()"
-
-
 def _quiet_offscreen_notes():
     """Leave the offscreen platform's layout note out of stderr; every other message passes."""
     if os.environ.get("QT_QPA_PLATFORM") != "offscreen":
         return
-    from PySide6 import QtCore
+    from .figures import quiet_offscreen_notes
 
-    previous = None
-
-    def handler(mode, context, message):
-        if message != _OFFSCREEN_NOTE:
-            if previous is not None:
-                previous(mode, context, message)
-            else:
-                sys.stderr.write(message + "\n")
-
-    previous = QtCore.qInstallMessageHandler(handler)
+    quiet_offscreen_notes()
 
 
 def icon_files() -> list[Path]:

@@ -63,6 +63,27 @@ def _unshown(widget) -> None:
         widget.setAttribute(QtCore.Qt.WidgetAttribute.WA_DontShowOnScreen, True)
 
 
+#: What Qt's offscreen platform says whenever a dock or a tab is laid out: true and of no use to a user.
+OFFSCREEN_NOTE = "This plugin does not support propagateSizeHints()"
+
+
+def quiet_offscreen_notes():
+    """Leave the offscreen platform's layout note (:data:`OFFSCREEN_NOTE`) out of Qt's messages;
+    every other message passes to the handler there was (stderr by default). Returns a function
+    that puts that handler back: the app never does, a phase diagram's drawing does when done."""
+    previous = None
+
+    def handler(mode, context, message):
+        if message != OFFSCREEN_NOTE:
+            if previous is not None:
+                previous(mode, context, message)
+            else:
+                sys.stderr.write(message + "\n")
+
+    previous = QtCore.qInstallMessageHandler(handler)
+    return lambda: QtCore.qInstallMessageHandler(previous)
+
+
 def _dispose(widget) -> None:
     """Close ``widget`` and delete it now: without an event loop (this command, a notebook) a
     ``deleteLater`` alone waits for one, and every figure drawn stayed in memory (12 MB each)."""
@@ -123,22 +144,26 @@ def draw_phase(
     from .views.phase import PhaseView
 
     app = QtWidgets.QApplication.instance()
+    # (its layout makes the offscreen platform say OFFSCREEN_NOTE: in a notebook, lines under the figure)
+    restore = quiet_offscreen_notes() if QtGui.QGuiApplication.platformName() == "offscreen" else None
     view = PhaseView()
-    _unshown(view)
-    view.resize(*size)
-    view.show_maps(maps, name)
-    view.quantity.setCurrentIndex(view.quantity.findData(phase_quantity(maps.spec, quantity)))
-    view.show()
-    app.processEvents()
-    if cell is not None:
-        view.select_cell(cell)
-    app.processEvents()
     try:
+        _unshown(view)
+        view.resize(*size)
+        view.show_maps(maps, name)
+        view.quantity.setCurrentIndex(view.quantity.findData(phase_quantity(maps.spec, quantity)))
+        view.show()
+        app.processEvents()
+        if cell is not None:
+            view.select_cell(cell)
+        app.processEvents()
         picture = export.widget_png_bytes(view.plots)
         vector = export.widget_svg_bytes(view.plots, name or "phase diagram") if svg else None
         shown = tuple(view.derived_lines())
     finally:
         _dispose(view)
+        if restore is not None:
+            restore()
     return Picture(picture, vector, shown)
 
 

@@ -132,7 +132,7 @@ def _phase():
     return PhaseSpec(base, tuple(range(6, 61, 6)), parse_axis("p0=0,0.5"), parse_axis("p=0.1,0.5"), Measurement(30, 150))
 
 
-def test_a_phase_diagram_as_vdrgui_phase_figure_draws_it(qtbot, tmp_path, capsys):
+def test_a_phase_diagram_as_vdrgui_phase_figure_draws_it(qtbot, qtlog, tmp_path, capsys):
     from vdrgui.figures import phase_main
 
     spec = _phase()
@@ -149,6 +149,8 @@ def test_a_phase_diagram_as_vdrgui_phase_figure_draws_it(qtbot, tmp_path, capsys
     # 1400 x 620 is the tab's size, as phase-figure's --size: the picture is its plots (no title, notes)
     assert 1300 < whole.width <= 1400 and 400 < whole.height <= 620 and whole.derived_text == ""
     assert colours(pixels(whole.png)) > 6
+    # the offscreen platform's layout note, which a notebook would print under every phase figure
+    assert not [r.message for r in qtlog.records if "propagateSizeHints" in r.message]
 
 
 def test_an_open_road_s_sweep_and_phase_diagram(qtbot):
