@@ -27,6 +27,8 @@ from .figures import Picture, draw_experiment, draw_phase, phase_quantity
 from .plots.figure import figure_size, sweep_words
 from .plots.style import configure
 
+__all__ = ["Figure", "figure"]
+
 #: The plots of a sweep's figure, by the kind of figure that draws them.
 PLOTS = {
     Kind.FUNDAMENTAL: ("kq", "kv"),

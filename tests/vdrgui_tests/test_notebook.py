@@ -268,3 +268,10 @@ def test_on_a_display_with_the_kernel_s_own_application_no_window_appears(tmp_pa
         proc = subprocess.run([sys.executable, "-c", ON_A_DISPLAY], capture_output=True, text=True, timeout=300, env=env)
         assert proc.returncode == 0, proc.stderr
         assert proc.stdout.split() == ["xcb", "0", "True", "900", "900"]
+
+
+def test_the_notebook_api_finds_this_figure_through_its_entry_point():
+    from importlib.metadata import entry_points
+
+    (found,) = [e for e in entry_points(group="vdr_tca.figures") if e.name == "app"]
+    assert found.load() is figure  # (pyproject.toml: engine.lab's results draw through it)
