@@ -50,7 +50,7 @@ PHASE_SIZE = (1400, 620)
 class Figure:
     """A figure drawn by :func:`figure`: a PNG image and the derived values it shows.
 
-    Jupyter shows it as its image (:meth:`_repr_png_`).
+    Jupyter shows it as its image (``_repr_png_``); :meth:`save` writes it, :attr:`svg` is its SVG.
 
     Attributes
     ----------
