@@ -219,7 +219,7 @@ def _experiment(obj, plots, options: dict) -> ExperimentResult:
     if isinstance(obj, RunResult):
         _no_other(options, ("title",), "a run")
         if obj.history is None:
-            raise ValueError("obj: the run kept no time-space diagram (run it with history_rows > 0)")
+            raise ValueError("obj: the run kept no time-space diagram (engine.run with history_rows > 0, lab.run with history=True)")
         p = obj.params
         label = f"{models.of(p).name}, K = {p.cells}, N = {p.vehicles}"
         run = TimeSpaceRun(label, p, rows=obj.history.shape[0], transient=obj.measurement.transient)
