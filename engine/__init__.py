@@ -12,6 +12,7 @@ The public API, for scripts, notebooks and the app (``from engine import run, Mo
     Simulation                                   a lattice in time, step by step (engine.simulation)
     SweepSpec, SweepResult, run_sweep            density sweeps (engine.sweep)
     experiments                                  the paper's figures (engine.experiments)
+    lab                                          the notebook API: lab.sweep(...), lab.run(...), labelled results
     warm_up()                                    compile (or load) every kernel ahead of use
 
 The rooms, one concern each (each room's ``__init__`` lists its modules)::
@@ -34,6 +35,7 @@ The rooms, one concern each (each room's ``__init__`` lists its modules)::
     files/        every file in and out: strict reading, tables, sidecars, atomic writing, saved
                   sweeps, presets, videos, bundles
     cli/          the ``vdr-tca`` command
+    lab/          the notebook face: the command's options as keywords, results as labelled data
 
 The kernels (``engine.kernels.vdr``) assume validated input and are reached through
 :class:`Simulation`, :func:`run` and :func:`run_sweep`; their twins are for checking, not for use
@@ -56,11 +58,12 @@ def _interrupted_early(signum, frame):
 
 
 def _is_vdr_tca() -> bool:
-    """Whether this process is the ``vdr-tca`` program (its script, or ``python -m engine.cli``)."""
+    """Whether this process is the ``vdr-tca`` program (its script, ``python -m engine`` or
+    ``python -m engine.cli``)."""
     name = _os.path.basename(_sys.argv[0]) if _sys.argv and _sys.argv[0] else ""
     argv = getattr(_sys, "orig_argv", None) or _sys.argv
     return name in ("vdr-tca", "vdr-tca.exe") or any(
-        a == "-m" and b == "engine.cli" for a, b in zip(argv, argv[1:], strict=False)
+        a == "-m" and b in ("engine", "engine.cli") for a, b in zip(argv, argv[1:], strict=False)
     )
 
 
@@ -87,7 +90,7 @@ _API = {
     "SweepResult": "engine.sweep.result",
     "run_sweep": "engine.sweep.runner",
 }
-_MODULES = ("models", "experiments")
+_MODULES = ("models", "experiments", "lab")
 
 __all__ = ["__version__", "warm_up", *_API, *_MODULES]
 

@@ -80,12 +80,13 @@ class RunFailure(Exception):
 
 class Parser(argparse.ArgumentParser):
     def error(self, message):  # one line ``--option: reason``, exit 2, no usage dump
-        raise UsageError(_usage_message(message, self.prog))
+        commands = [c for a in self._actions if isinstance(a, argparse._SubParsersAction) for c in a.choices]
+        raise UsageError(_usage_message(message, self.prog, commands))
 
 
-def _usage_message(message: str, prog: str = PROG) -> str:
+def _usage_message(message: str, prog: str = PROG, commands=()) -> str:
     """argparse's error messages in the form ``--option: reason`` (``COMMAND``, ``NAME`` for the
-    positional arguments)."""
+    positional arguments; ``commands``: the commands a missing COMMAND lists)."""
     m = re.match(r"argument (\S+?)(?:/\S+)?: (.*)$", message)
     if m:
         name, reason = _POSITIONAL.get(m[1], m[1]), m[2]
@@ -102,7 +103,8 @@ def _usage_message(message: str, prog: str = PROG) -> str:
     m = re.match(r"the following arguments are required: ([^,\s]+)", message)
     if m:
         if m[1] == "command":
-            return f"COMMAND: required: run, sweep, histograms, experiment, models or cluster (see {PROG} --help)"
+            listed = ", ".join(commands[:-1]) + f" or {commands[-1]}" if commands else "a command"
+            return f"COMMAND: required: {listed} (see {PROG} --help)"
         metavar = {f.option: f.metavar for f in PHASE if f.required}.get(m[1])  # (--x, --y)
         return f"{_POSITIONAL.get(m[1], m[1])}: required" + (f": {metavar} or NAME=V1,V2,..." if metavar else "")
     m = re.match(r"one of the arguments (.*) is required$", message)
@@ -531,23 +533,32 @@ def _remove_folders(created: list[Path]) -> None:
             pass
 
 
-def prepare_experiments(names, scale, out, extra_suffixes=(), kernel=None) -> tuple[list, Path]:
-    """The experiments ``names`` scaled by ``scale`` (their sweeps on ``kernel``, if given), and the folder ``out`` made ready: every
-    refusal (a bad scale for one figure, an output that cannot be written) comes before any work
-    and before the folder exists (``vdr-tca experiment``, ``vdrgui figure``). ``extra_suffixes``:
-    more files per figure, ``NAME<suffix>`` (the figure's ``.png`` and ``.svg``). Raises
-    :class:`UsageError` or ``ParameterError`` naming the option."""
+def experiments_of(names, scale, kernel=None) -> list:
+    """The experiments ``names`` (checked names: :func:`experiment_names`) scaled by ``scale``, their
+    sweeps on ``kernel`` if given: ParameterError naming ``scale`` or ``kernel`` (``vdr-tca experiment``,
+    ``vdrgui figure``, engine.lab.experiment)."""
     from engine import experiments
-    from engine.files.bundles import experiment_files
 
-    if out is None or not str(out).strip():
-        raise UsageError("--out: required: a folder name (an existing or new folder; '.' for this one)")
     scale = COMMAND["scale"].check(scale)
     if kernel is not None:
         kernel = SWEEP["kernel"].check(kernel)
     exps = [_scaled(experiments.get(name), scale) for name in names]
     if kernel is not None:
         exps = [exp.on_kernel(kernel) for exp in exps]
+    return exps
+
+
+def prepare_experiments(names, scale, out, extra_suffixes=(), kernel=None) -> tuple[list, Path]:
+    """The experiments ``names`` scaled by ``scale`` (their sweeps on ``kernel``, if given), and the folder ``out`` made ready: every
+    refusal (a bad scale for one figure, an output that cannot be written) comes before any work
+    and before the folder exists (``vdr-tca experiment``, ``vdrgui figure``). ``extra_suffixes``:
+    more files per figure, ``NAME<suffix>`` (the figure's ``.png`` and ``.svg``). Raises
+    :class:`UsageError` or ``ParameterError`` naming the option."""
+    from engine.files.bundles import experiment_files
+
+    if out is None or not str(out).strip():
+        raise UsageError("--out: required: a folder name (an existing or new folder; '.' for this one)")
+    exps = experiments_of(names, scale, kernel)
     outdir = Path(out)
     created = _make_folder(outdir)
     files = [f for exp in exps for f in experiment_files(exp, outdir)]
