@@ -94,6 +94,14 @@ def test_a_sweep_of_the_plugin_writes_its_csv_and_its_saved_phase_diagram_reopen
     assert [r["flow"] for r in rows["a1"]] == [r["flow"] for r in rows["stca"]]
     sidecar = json.dumps(json.loads((tmp / "a1.json").read_text()))
     assert '"model": "nasch-a"' in sidecar and f'"plugin": "{PACKAGE}"' in sidecar
+    # The notebook API (engine.lab) gives the command line's numbers for the plugin's model too.
+    lab = (
+        "from engine import lab; s = lab.sweep('nasch-a', cells=100, densities='0.1,0.3,0.6', replicas=2, "
+        "transient=200, steps=400, p=0.3, seed=5, accel=1, progress=False); print(*s.to_pandas()['flow'])"
+    )
+    proc = _run(["-c", lab], env)
+    assert proc.returncode == 0, proc.stderr
+    assert [float(q) for q in proc.stdout.split()] == [float(r["flow"]) for r in rows["a1"]]
     proc = _run(["-m", "engine.cli", *common, "--model", "nasch-a", "--out", str(tmp / "a2.csv")], env)
     assert proc.returncode == 0, proc.stderr
     flows = [float(r["flow"]) for r in _csv(tmp / "a2.csv")]
