@@ -1,5 +1,7 @@
-"""The model registry: every model the explorer runs, by id (the VDR-TCA first, then the zoo),
-and what works across models: look one up (:func:`get`, :func:`of`), convert one model's
+"""The model registry: every model the explorer runs, by id (the VDR-TCA first, then the zoo, then
+the installed plugins' models: engine.models.plugins, looked for on the registry's first use, so
+:data:`MODELS` is a mapping and the model field is :func:`model_field`; ``MODEL_FIELD`` and
+``PARAMETER_NAMES`` are made when asked for), and what works across models: look one up (:func:`get`, :func:`of`), convert one model's
 parameters to another's (:func:`convert`), the model choice as a field, every spelling of a
 parameter's name. The command line (``--model``), the docks, presets, saved sweeps and sidecars
 carry a model's id; files written without one are the VDR-TCA's (:data:`DEFAULT_MODEL`).
