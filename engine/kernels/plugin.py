@@ -38,7 +38,6 @@ Must not import Qt, pyqtgraph or vdrgui.
 from __future__ import annotations
 
 import hashlib
-import marshal
 import re
 import threading
 import types as pytypes
@@ -97,14 +96,20 @@ def _copy(func, namespace: dict, qualname: str):
     return out
 
 
+def _code_text(code) -> str:
+    """What a function's code does, without where its file is (an installed copy of a rule is the
+    same rule): its bytecode, names and constants, nested code the same way."""
+    consts = ",".join(_code_text(c) if isinstance(c, pytypes.CodeType) else repr(c) for c in code.co_consts)
+    return f"{code.co_code.hex()}|{code.co_names}|{code.co_varnames}|{consts}"
+
+
 def tag(rule, slots: int) -> str:
     """The copies' name for ``rule`` with ``slots`` parameters: its name as a word and a hash of its
-    module, its code (with its file), ``slots`` and this interface's version (models that share a
-    rule share its driver)."""
+    module, its name, its code (:func:`_code_text`), ``slots`` and this interface's version (models
+    that share a rule share its driver)."""
     func = rule.py_func if isinstance(rule, Dispatcher) else rule
-    digest = hashlib.sha256(
-        marshal.dumps(func.__code__) + str(func.__module__).encode() + bytes([PLUGIN_API, slots])
-    ).hexdigest()[:12]
+    text = f"{func.__module__}:{func.__qualname__}:{PLUGIN_API}:{slots}:{_code_text(func.__code__)}"
+    digest = hashlib.sha256(text.encode()).hexdigest()[:12]
     return f"plugin_{re.sub(r'[^0-9A-Za-z_]', '_', func.__name__)}_{digest}"
 
 

@@ -78,6 +78,14 @@ def test_vdr_tca_models_lists_the_plugin_and_names_every_broken_one(installed):
     ):
         assert f"skipped: model plugin {name!r} (package {broken}) skipped: {reason}" in out, name
     assert "broken-old-api:" not in out and "broken-schema:" not in out
+    # The command line's parser reads every model, the plugins' included, before numpy loads.
+    probe = (
+        "import sys, engine.cli.options as o; from engine import models; "
+        "print('nasch-a' in models.MODELS, '--accel' in o.OPTION_OF.values(), 'numpy' in sys.modules)"
+    )
+    proc = _run(["-c", probe], installed["env"])
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["True", "True", "False"]
 
 
 def test_a_sweep_of_the_plugin_writes_its_csv_and_its_saved_phase_diagram_reopens(installed):
