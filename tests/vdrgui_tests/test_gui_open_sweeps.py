@@ -177,6 +177,24 @@ def test_the_phase_dock_shows_an_open_road_s_rows_and_hides_a_ring_s(qtbot):
     assert shown("densities") is True and shown("branches") is True and shown("alpha") is False
 
 
+def test_the_sweep_dock_shows_the_rates_on_an_open_road_and_the_densities_on_a_ring(qtbot):
+    from vdrgui.docks.sweep import SweepDock
+
+    dock = SweepDock()
+    qtbot.addWidget(dock)
+    dock.show()
+
+    def shown(name):
+        return dock.fields[name].parentWidget().isVisible()
+
+    assert dock.value("road") == "ring"
+    assert shown("densities") and shown("vehicles") and not any(shown(n) for n in ("alphas", "betas", "alpha", "beta"))
+    dock._set("road", "open")
+    assert not shown("densities") and shown("vehicles") and all(shown(n) for n in ("alphas", "betas", "alpha", "beta"))
+    dock._set("road", "ring")
+    assert shown("densities") and not shown("alphas")
+
+
 def test_a_phase_map_s_names_are_not_reported_as_lying_on_the_data(qtbot):
     import numpy as np
     import pyqtgraph as pg

@@ -43,6 +43,8 @@ class SweepDock(FormDock):
         self.fields["kind"].currentIndexChanged.connect(
             lambda: self.inputs.show("distributions", self.value("kind") != Kind.ORDER)
         )
+        self.fields["road"].currentIndexChanged.connect(lambda _i: self._road_rows())
+        self._road_rows()
         self.compute = Compute(settings, reveal=self.scroll.ensureWidgetVisible)
         self.add_section(self.compute)
         # Beside the families: what a family over models runs each model with.
@@ -99,6 +101,14 @@ class SweepDock(FormDock):
         self._set("replicas", spec.replicas)
         self._set("kernel", spec.kernel)
         self._clear_errors()
+
+    def _road_rows(self) -> None:
+        """A ring's points (its densities) on a ring, an open road's (the rates it sweeps, the
+        fixed one) on an open road; the vehicles stay (an open road's start)."""
+        opened = self.value("road") == "open"
+        self.inputs.row_visible("densities", not opened)
+        for name in ("alphas", "betas", "alpha", "beta"):
+            self.inputs.row_visible(name, opened)
 
     def _typed_model_fields(self) -> frozenset[str]:
         return self.inputs.typed_names(self._model_fields)
