@@ -159,6 +159,11 @@ class Model:
         engine.kernels.layout.RULES (engine.simulation puts them in the kernel's order).
     provenance : str
         What its definition here was checked against (docs/models.md).
+    checks : tuple of str
+        What the tests check of it beyond what they check of every model (its kernel against
+        its twin bit for bit, the invariants, its exact chain on tiny rings: docs/models.md, "How
+        the models are checked"): its exact results and properties, each naming its test. Its
+        page in the documentation lists them.
     sequential : bool
         Its vehicles move one after another within a step (Emmerich-Rank, TASEP's sequential
         schemes), not all from state t.
@@ -182,6 +187,7 @@ class Model:
     cases: tuple = ()
     vector: Callable | None = None
     provenance: str = ""
+    checks: tuple[str, ...] = ()
     sequential: bool = False
     bottlenecks: bool = False
 

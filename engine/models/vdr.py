@@ -283,6 +283,19 @@ VDR_TCA = Model(
     time_step_s=units.TIME_STEP_S,
     fields=MODEL_FIELDS,
     parameters=ModelParameters,
+    checks=(
+        "p0 = 0, p = 1 (deterministic once placed), exactly: q(1/3) = q(2/3) = 1/3 and q(0.4) = 0.2; "
+        "region I at speed 1 with zero spread, II q = 1 - 2k, III q = k/2, IV q = 1 - k; M1 = 0 up to "
+        "k = 0.4; M2 = 0 at the three transitions, its minima find them (tests/engine_tests/test_paper.py)",
+        "vmax = 1 moves the first transition to k = 2/3; a homogeneous start keeps every vehicle at "
+        "vmax - 1 (tests/engine_tests/test_paper.py)",
+        "p0 = 0.5, p = 0.01 (the paper's normal case): the metastable free branch and the capacity "
+        "drop from a homogeneous start and a superjam, a backward wave speed of -14.0 km/h (the paper: "
+        "about -13.5) and a median time gap of 1.2 s at the critical density (tests/engine_tests/test_paper.py)",
+        "its tuned kernel against its pure-Python twin bit for bit on both random streams "
+        "(tests/engine_tests/kernels/test_reference.py), and the ensemble kernel's lanes against the scalar "
+        "kernel (tests/engine_tests/ensemble/)",
+    ),
     bottlenecks=True,  # through engine.kernels.zoo's copy of its rule ("vdr" in engine.kernels.layout.RULES)
 )
 

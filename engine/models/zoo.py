@@ -279,6 +279,7 @@ def _zoo(
     cell_m=units.CELL_LENGTH_M,
     fixed=None,
     sequential=False,
+    checks=(),
 ) -> Model:
     return Model(
         id=id,
@@ -296,6 +297,7 @@ def _zoo(
         cases=cases,
         vector=vector,
         provenance=provenance,
+        checks=checks,
         sequential=sequential,
         bottlenecks=rule in _GAP_BOUND_RULES,
     )
@@ -324,6 +326,10 @@ ZOO = (
         _STCA_CASES,
         "the rule itself; TCA+'s 'CA-184' is the deterministic NaSch with vmax = 5 (nasch-det)",
         fixed={"vmax": 1, "v0": "vmax"},
+        checks=(
+            "q = min(k, 1 - k) after the transient from random, homogeneous and jammed starts, to 1e-12 "
+            "(Fuks 1999; tests/engine_tests/models/test_zoo.py)",
+        ),
     ),
     _zoo(
         "nasch-det",
@@ -336,6 +342,10 @@ ZOO = (
         lambda p: {"p": 0.0},
         _STCA_CASES,
         _TCAPLUS + "CA184 (a StochasticTCA with p = 0)",
+        checks=(
+            "q = min(vmax k, 1 - k) in the long-time limit, to 1e-12 for vmax = 2 and 5 "
+            "(tests/engine_tests/models/test_zoo.py)",
+        ),
     ),
     _zoo(
         "stca",
@@ -348,6 +358,13 @@ ZOO = (
         lambda p: {"p": p.p},
         _STCA_CASES,
         _TCAPLUS + "StochasticTCA",
+        checks=(
+            "bit for bit the VDR-TCA with p0 = p, on both random streams "
+            "(tests/engine_tests/models/test_zoo.py)",
+            "for vmax = 1 (the parallel TASEP) q = (1 - sqrt(1 - 4 (1 - p) k (1 - k))) / 2 "
+            "(Schreckenberg, Schadschneider, Nagel and Ito 1995), within four standard errors of six "
+            "replicas on K = 2000 (tests/engine_tests/models/test_zoo.py)",
+        ),
     ),
     _zoo(
         "stca-cc",
@@ -388,6 +405,10 @@ ZOO = (
         lambda p: {"p": p.p},
         ("limited by the gap", "at vmax"),
         _TCAPLUS + "FukuiIshibashiTCA",
+        checks=(
+            "q = 1 - k for k >= 1/vmax (every gap below vmax after the transient, no delay acts; Wang, "
+            "Wang, Hui and Hu 1998), to 1e-12 (tests/engine_tests/models/test_zoo.py)",
+        ),
     ),
     _zoo(
         "tt",
@@ -401,6 +422,10 @@ ZOO = (
         ("stopped", "starts (g >= 2)", "moving"),
         _TCAPLUS + "OriginalTakayasuTCA",
         fixed={"vmax": 1},
+        checks=(
+            "bistable: at k = 1/2 stopped vehicles one cell apart never start (q = 0), the same density "
+            "moving at v = 1 flows at q = 1/2 forever (tests/engine_tests/models/test_zoo.py)",
+        ),
     ),
     _zoo(
         "tt-mod",
@@ -518,6 +543,17 @@ ZOO = (
         _TCAPLUS + "TASEP (which runs with the GUI's vmax; here vmax = 1)",
         fixed={"vmax": 1, "v0": "vmax"},
         sequential=True,  # (its parallel scheme too: the bound it sets is the looser one)
+        checks=(
+            "random-sequential: q = N (K - N) / (K (K - 1)) on a ring of K cells, within four standard "
+            "errors (tests/engine_tests/models/test_zoo.py)",
+            "backward-ordered sequential: J = q_h k (1 - k) / (1 - q_h k) with q_h = 1 - p (Rajewsky et "
+            "al. 1998), within four standard errors (tests/engine_tests/models/test_zoo.py)",
+            "random-sequential on a tiny ring: its exact chain has the uniform measure "
+            "(tests/engine_tests/oracle/test_chain.py)",
+            "on an open road: the exact currents of Derrida, Evans, Hakim and Pasquier "
+            "(random-sequential) and the parallel and backward-ordered phases against the oracle "
+            "(tests/engine_tests/oracle/test_open.py)",
+        ),
     ),
     _zoo(
         "er",
@@ -533,6 +569,10 @@ ZOO = (
         ("slowed by the gap-velocity matrix", "accelerates", "keeps its speed"),
         _TCAPLUS + "EmmerichRankTCA (its update scheme; the paper's is not checked)",
         sequential=True,
+        checks=(
+            "the gap-velocity matrix entry by entry against the published table "
+            "(tests/engine_tests/models/test_zoo.py)",
+        ),
     ),
     _zoo(
         "cochinos",
@@ -598,6 +638,12 @@ ZOO = (
         _TCAPLUS + "HelbingSchreckenbergTCA, with the v <= g clip it lacks",
         length=2,
         cell_m=2.5,
+        checks=(
+            "the optimal velocity V(g) entry by entry against the published table "
+            "(tests/engine_tests/models/test_zoo.py)",
+            "its kernel against its exact chain on a slowly mixing tiny ring "
+            "(tests/engine_tests/oracle/test_chain.py)",
+        ),
     ),
     _zoo(
         "bl",
@@ -746,6 +792,11 @@ ZOO = (
         "(D0 = 60 cells, cap v~ + a)",
         length=15,
         cell_m=0.5,
+        checks=(
+            "with the noise off, a ring at equal speed v with every gap in [v, k v] is stationary "
+            "whatever the gaps (three-phase theory's band of homogeneous states), and one gap beyond it "
+            "is not (tests/engine_tests/models/test_zoo.py)",
+        ),
     ),
 )
 

@@ -1,0 +1,254 @@
+"""The documentation's generated pages, written at the start of every build from the code, so
+they cannot drift from it:
+
+- ``reference/cli.md``: every command's ``--help``, ``vdr-tca``'s (one section per row of
+  ``engine.cli.COMMANDS``) and the app's (``vdrgui``, ``vdrgui figure``, ``vdrgui phase-figure``),
+  captured from the programs' own parsers;
+- ``reference/models/index.md`` and ``reference/models/<id>.md``: one page per model of
+  ``engine.models.registry.MODELS`` (its rules, parameters with ranges, defaults and units from
+  its schema, sources, what its definition was checked against and what the tests check).
+
+The folder ``docs/reference/`` is the build's (git ignores it); a file is rewritten only when its
+text changed, so an unchanged page is not rebuilt.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+from pathlib import Path
+
+REFERENCE = "reference"
+#: argparse wraps its help to the terminal's width: the pages' width, whatever the terminal.
+HELP_COLUMNS = "100"
+
+
+def _help(main, argv) -> str:
+    """What ``main(argv + ["--help"])`` prints (its parser's help), at :data:`HELP_COLUMNS`."""
+    out = io.StringIO()
+    before = os.environ.get("COLUMNS")
+    os.environ["COLUMNS"] = HELP_COLUMNS
+    try:
+        with contextlib.redirect_stdout(out), contextlib.suppress(SystemExit):
+            main([*argv, "--help"])
+    finally:
+        if before is None:
+            del os.environ["COLUMNS"]
+        else:
+            os.environ["COLUMNS"] = before
+    text = out.getvalue().rstrip()
+    if not text.startswith("usage:"):
+        raise RuntimeError(f"{argv}: --help printed no usage: {text[:200]!r}")
+    return text
+
+
+def _fence(text: str) -> str:
+    fence = "````" if "```" in text else "```"
+    return f"{fence}text\n{text}\n{fence}\n"
+
+
+def cli_page() -> str:
+    """The command line's reference: every command's ``--help``."""
+    from engine import cli
+    from vdrgui import app, figures
+
+    parts = [
+        "# Command-line reference\n",
+        "Every command's `--help`, as the programs print it (this page is generated from their parsers "
+        "when the documentation is built). Examples and what the outputs hold: [The command line](../cli.md).\n",
+        "## `vdr-tca`\n",
+        _fence(_help(cli.main, [])),
+    ]
+    for name, command in cli.COMMANDS.items():
+        parts += [f"### `vdr-tca {name}`\n", f"{command.help[0].upper()}{command.help[1:]}.\n",
+                  _fence(_help(cli.main, [name]))]
+    parts += [
+        "## `vdrgui`\n",
+        _fence(_help(app.main, [])),
+        "### `vdrgui figure`\n",
+        _fence(_help(figures.main, [])),
+        "### `vdrgui phase-figure`\n",
+        _fence(_help(figures.phase_main, [])),
+    ]
+    return "\n".join(parts)
+
+
+# -- the models' pages -------------------------------------------------------------------------
+
+
+def _cell(text) -> str:
+    """``text`` for a Markdown table's cell."""
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def _value(field, value) -> str:
+    if value is None:
+        return "—"
+    if isinstance(value, float):
+        return f"{value:g}"
+    return str(value)
+
+
+def _range(field) -> str:
+    if field.type == "choice":
+        labels = field.choice_labels or field.choices
+        return ", ".join(
+            f"`{c}`" + (f" ({lab})" if lab != c else "") for c, lab in zip(field.choices, labels, strict=True)
+        )
+    if field.type == "int" and field.lo is not None:
+        return f"integer in [{field.lo}, {field.hi}]"
+    return field.range_text().removeprefix("a ").removeprefix("an ")
+
+
+def parameters_table(model) -> str:
+    """The model's parameters from its schema: name, option, default, range, unit, what it is."""
+    rows = [
+        "| parameter | option | default | range | unit | applies | what it is |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for f in model.fields:
+        if f.name in model.fixed:
+            continue
+        default = "required" if f.required and f.default is None else _value(f, f.default)
+        if f.name in ("density", "vehicles"):
+            default = f"one of k and N ({default})"
+        rows.append(
+            "| "
+            + " | ".join(
+                _cell(x)
+                for x in (
+                    f"`{f.name}`",
+                    f"`{f.option}`" if f.option else "—",
+                    default,
+                    _range(f),
+                    f.unit or "—",
+                    "at once" if f.live else "on Reset",
+                    f.tip,
+                )
+            )
+            + " |"
+        )
+    return "\n".join(rows) + "\n"
+
+
+def _ensemble(model) -> str:
+    """Whether the ensemble kernel runs ``model`` at its defaults, and why not."""
+    from engine.ensemble import words
+
+    params = model.create(vehicles=1)
+    if words.lane_rule(params) is not None:
+        return "runs on it (`--kernel ensemble`, and `auto` where a word pays)"
+    why = words.NOT_ON_THE_ENSEMBLE.get(model.rule, "is not one of its rules")
+    return f"not on it: it {why}"
+
+
+def model_page(model) -> str:
+    """One model's page, from its registry entry."""
+    from engine.models.registry import MODELS
+
+    own = [f for f in model.own if f not in model.fixed]
+    fixed = ", ".join(f"{k} = {v}" for k, v in model.fixed.items())
+    vehicle = f"{model.length} cells ({model.length * model.cell_length_m:g} m)" if model.length > 1 else "1 cell"
+    first = next(iter(MODELS))
+    lines = [
+        f"# {model.name}\n",
+        f"**{model.title[0].upper()}{model.title[1:]}.** Id `{model.id}`"
+        + (" (the default model)" if model.id == first else "")
+        + f": `vdr-tca run --model {model.id}`, the app's *Model* list, "
+        + f'`lab.sweep("{model.id}", ...)`.\n',
+        "## Rules\n",
+        f"{model.update[0].upper()}{model.update[1:]}.\n",
+    ]
+    if model.cases:
+        lines.append("The inspector names each vehicle's step by its case: " + "; ".join(
+            f"{i + 1}. {c}" for i, c in enumerate(model.cases)) + ".\n")
+    lines += [
+        "| | |",
+        "|---|---|",
+        f"| cell length ΔX | {model.cell_length_m:g} m |",
+        f"| time step ΔT | {model.time_step_s:g} s |",
+        f"| vehicle | {vehicle} |",
+        f"| update | {'sequential: vehicles move one after another within a step' if model.sequential else 'parallel: every vehicle reads the state at t'} |",
+        f"| fixed | {fixed or '—'} |",
+        f"| own parameters | {', '.join(f'`{n}`' for n in own) or '—'} |",
+        f"| traffic light, slow zone | {'yes' if model.bottlenecks else 'no (its rule uses the gap beyond a bound on the speed)'} |",
+        f"| ensemble kernel | {_ensemble(model)} |",
+        "",
+        "## Parameters\n",
+        "From its schema: the docks' rows, the command line's options and the notebook API's keywords "
+        "are made from these fields. *Applies*: a value changed while the model runs live takes effect "
+        "at once or on Reset.\n",
+        parameters_table(model),
+        "## Sources\n",
+        f"{model.citation}.\n",
+        f"**Checked against:** {model.provenance or '—'}.\n",
+        "## What was checked\n",
+        "Every model: its kernel against its pure-Python twin bit for bit on both random streams, at "
+        "densities and parameters that make every branch fire; the invariants (vehicles and their order "
+        "kept, 0 ≤ v ≤ vmax, no collision, the gaps adding up to K − N·length, the flow the distance "
+        "travelled); the inspector's detailed step the same step; its kernel against its exact Markov chain "
+        "on tiny rings (`engine.oracle`). See [the models](../../models.md#how-the-models-are-checked).\n",
+    ]
+    if model.checks:
+        lines.append(f"For {model.name} in particular:\n")
+        lines += [f"- {c}" for c in model.checks]
+        lines.append("")
+    return "\n".join(lines)
+
+
+def models_index() -> str:
+    from engine.models.registry import MODELS
+
+    lines = [
+        "# Every model\n",
+        "One page per model of the registry (`engine.models.registry.MODELS`), generated from its entry "
+        "when the documentation is built. What the models share, their table and their rules in prose: "
+        "[The models](../../models.md).\n",
+        "| id | model | what it is | cell, vehicle |",
+        "|---|---|---|---|",
+    ]
+    for m in MODELS.values():
+        lines.append(
+            f"| [`{m.id}`]({m.id}.md) | {_cell(m.name)} | {_cell(m.title)} | {m.cell_length_m:g} m, "
+            f"{m.length} cell{'s' if m.length > 1 else ''} |"
+        )
+    lines += ["", "```{toctree}", ":hidden:", "", *MODELS, "```", ""]
+    return "\n".join(lines)
+
+
+def pages() -> dict[str, str]:
+    """Every generated page: its path under docs/ -> its text."""
+    from engine.models.registry import MODELS
+
+    out = {f"{REFERENCE}/cli.md": cli_page(), f"{REFERENCE}/models/index.md": models_index()}
+    for m in MODELS.values():
+        out[f"{REFERENCE}/models/{m.id}.md"] = model_page(m)
+    return out
+
+
+def write_pages(srcdir: Path) -> list[Path]:
+    """Write :func:`pages` under ``srcdir``, each only if its text changed; remove the generated
+    pages no longer made (a model gone). Returns the files written."""
+    made = pages()
+    root = srcdir / REFERENCE
+    for old in root.rglob("*.md") if root.exists() else ():
+        if str(old.relative_to(srcdir)) not in made:
+            old.unlink()
+    written = []
+    for rel, text in made.items():
+        path = srcdir / rel
+        if not path.exists() or path.read_text(encoding="utf-8") != text:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(text, encoding="utf-8")
+            written.append(path)
+    return written
+
+
+def _on_builder_inited(app) -> None:
+    write_pages(Path(app.srcdir))
+
+
+def setup(app):
+    app.connect("builder-inited", _on_builder_inited)
+    return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}
