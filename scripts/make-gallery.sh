@@ -33,7 +33,7 @@ say "vdrgui figure --all --scale $scale"
 "$py" -m vdrgui figure --all --scale "$scale" --out "$work/figures" >&2
 for png in "$work"/figures/*.png; do cp "$png" "$docs/figures/"; done
 
-# The (p0, p) phase diagram of the README (docs/figures/vdr-phase.png), as the README says.
+# The (p0, p) phase diagram of docs/paper.md (docs/figures/vdr-phase.png), as that page says.
 say "vdr-tca phase (21 x 21 cells) and vdrgui phase-figure"
 grid=(--x p0=0:1:21 --y p=0:1:21 --densities 0.02:1:50 --transient 1000 --steps 5000)
 if ((quick)); then grid=(--x p0=0:1:3 --y p=0:1:3 --densities 0.02:1:10 --transient 100 --steps 200); fi

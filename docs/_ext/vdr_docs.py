@@ -4,6 +4,8 @@ they cannot drift from it:
 - ``reference/cli.md``: every command's ``--help``, ``vdr-tca``'s (one section per row of
   ``engine.cli.COMMANDS``) and the app's (``vdrgui``, ``vdrgui figure``, ``vdrgui phase-figure``),
   captured from the programs' own parsers;
+- ``reference/engine-api.txt``: the API reference of the engine's public face, one autodoc entry
+  per name of ``engine._API`` (included by ``api.md``);
 - ``reference/models/index.md`` and ``reference/models/<id>.md``: one page per model of
   ``engine.models.registry.MODELS`` (its rules, parameters with ranges, defaults and units from
   its schema, sources, what its definition was checked against and what the tests check).
@@ -72,6 +74,23 @@ def cli_page() -> str:
         _fence(_help(figures.phase_main, [])),
     ]
     return "\n".join(parts)
+
+
+def engine_api() -> str:
+    """The autodoc entries of ``engine``'s public names (``engine._API``, ``warm_up``), in its order,
+    each under the name a script imports it by (``engine.run``) from the module that defines it."""
+    import importlib
+    import inspect
+
+    import engine
+
+    out = []
+    for name, module in engine._API.items():
+        obj = getattr(importlib.import_module(module), name)
+        what = "autoclass" if inspect.isclass(obj) else "autofunction"
+        out += [f"```{{{what}}} {module}.{name}", "```", ""]
+    out += ["```{autofunction} engine.warm_up", "```", ""]
+    return "\n".join(out)
 
 
 # -- the models' pages -------------------------------------------------------------------------
@@ -221,7 +240,11 @@ def pages() -> dict[str, str]:
     """Every generated page: its path under docs/ -> its text."""
     from engine.models.registry import MODELS
 
-    out = {f"{REFERENCE}/cli.md": cli_page(), f"{REFERENCE}/models/index.md": models_index()}
+    out = {
+        f"{REFERENCE}/cli.md": cli_page(),
+        f"{REFERENCE}/engine-api.txt": engine_api(),
+        f"{REFERENCE}/models/index.md": models_index(),
+    }
     for m in MODELS.values():
         out[f"{REFERENCE}/models/{m.id}.md"] = model_page(m)
     return out
@@ -232,7 +255,7 @@ def write_pages(srcdir: Path) -> list[Path]:
     pages no longer made (a model gone). Returns the files written."""
     made = pages()
     root = srcdir / REFERENCE
-    for old in root.rglob("*.md") if root.exists() else ():
+    for old in [p for p in root.rglob("*") if p.is_file()] if root.exists() else ():
         if str(old.relative_to(srcdir)) not in made:
             old.unlink()
     written = []
