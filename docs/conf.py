@@ -57,6 +57,7 @@ autodoc_default_options = {"members": True, "undoc-members": False, "show-inheri
 napoleon_numpy_docstring = True
 napoleon_google_docstring = False
 napoleon_use_rtype = False
+napoleon_use_ivar = True  # "Attributes" as fields: no second description of a dataclass field
 
 html_theme = "pydata_sphinx_theme"
 html_title = f"VDR-TCA Explorer {release}"

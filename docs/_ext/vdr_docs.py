@@ -5,7 +5,7 @@ they cannot drift from it:
   ``engine.cli.COMMANDS``) and the app's (``vdrgui``, ``vdrgui figure``, ``vdrgui phase-figure``),
   captured from the programs' own parsers;
 - ``reference/engine-api.txt``: the API reference of the engine's public face, one autodoc entry
-  per name of ``engine._API`` (included by ``api.md``);
+  per name of ``engine._API`` (reST, included by ``api.md``);
 - ``reference/models/index.md`` and ``reference/models/<id>.md``: one page per model of
   ``engine.models.registry.MODELS`` (its rules, parameters with ranges, defaults and units from
   its schema, sources, what its definition was checked against and what the tests check).
@@ -77,8 +77,9 @@ def cli_page() -> str:
 
 
 def engine_api() -> str:
-    """The autodoc entries of ``engine``'s public names (``engine._API``, ``warm_up``), in its order,
-    each under the name a script imports it by (``engine.run``) from the module that defines it."""
+    """The autodoc entries (reST, for an ``eval-rst`` block) of ``engine``'s public names
+    (``engine._API``, ``warm_up``), in its order, each under the name a script imports it by
+    (``engine.run``)."""
     import importlib
     import inspect
 
@@ -88,8 +89,8 @@ def engine_api() -> str:
     for name, module in engine._API.items():
         obj = getattr(importlib.import_module(module), name)
         what = "autoclass" if inspect.isclass(obj) else "autofunction"
-        out += [f"```{{{what}}} {module}.{name}", "```", ""]
-    out += ["```{autofunction} engine.warm_up", "```", ""]
+        out += [f".. {what}:: engine.{name}", ""]
+    out += [".. autofunction:: engine.warm_up", ""]
     return "\n".join(out)
 
 

@@ -82,9 +82,10 @@ class SweepResult:
         Which runs finished (all True unless the sweep was cancelled).
     elapsed : float
         Wall time in seconds.
-    local : dict of (c, p, r) to (density, flow)
-        Each finished run's Edie tiles (float64[time tile, cell tile] each), when the spec asks
-        for ``local_tiles``: the local (k, q) points beside the global ones.
+    local : dict
+        (c, p, r) -> (density, flow): each finished run's Edie tiles (float64[time tile, cell
+        tile] each), when the spec asks for ``local_tiles``: the local (k, q) points beside the
+        global ones.
     backend : dict or None
         Where it ran, when that was recorded (the app's sweeps): ``Backend.describe()`` with
         ``threads`` (what a sweep sidecar's ``backend``, ``workers`` and ``threads`` say).

@@ -66,7 +66,7 @@ def test_the_api_reference_documents_the_notebook_api_and_the_public_names(site)
     import engine
 
     for name in ("engine.lab.sweep", "engine.lab.run", "engine.lab.phase", "engine.lab.experiment",
-                 "vdrgui.notebook.figure", *(f"{module}.{name}" for name, module in engine._API.items())):
+                 "vdrgui.notebook.figure", *(f"engine.{name}" for name in engine._API)):
         assert f'id="{name}"' in page, name  # fmt: skip
 
 
