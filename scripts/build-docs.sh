@@ -10,7 +10,7 @@ here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 quick=0
 if [[ "${1:-}" == "--quick" ]]; then quick=1; shift; fi
 out="${1:-$here/docs/_build/html}"
-"$here/scripts/setup.sh" --extras docs,notebook >&2
+"$here/scripts/setup.sh" --extras docs >&2
 venv="${VDR_VENV:-$here/.venv}"
 export QT_QPA_PLATFORM=offscreen VDR_DOCS_QUICK="$quick"
 export VDRGUI_SETTINGS="$(mktemp -d)/settings.ini"   # the app's defaults, not this user's settings
