@@ -35,7 +35,13 @@ def site(tmp_path_factory):
 
 
 def _text(path: Path) -> str:
-    return html.unescape(re.sub(r"<[^>]+>", "", path.read_text(encoding="utf-8")))
+    """A page's text, its tags dropped, its typographic quotes plain and its whitespace collapsed."""
+    text = html.unescape(re.sub(r"<[^>]+>", "", path.read_text(encoding="utf-8")))
+    return _plain(text.replace("\u2019", "'").replace("\u201c", '"').replace("\u201d", '"'))
+
+
+def _plain(text: str) -> str:
+    return " ".join(text.split())
 
 
 def test_every_model_has_its_page_with_its_parameters(site):
@@ -48,7 +54,7 @@ def test_every_model_has_its_page_with_its_parameters(site):
             if field.name not in model.fixed:
                 assert field.name in text and (not field.option or field.option in text), (model.id, field.name)
         for check in model.checks:
-            assert check in text, (model.id, check)
+            assert _plain(check) in text, (model.id, check)
     index = _text(site / "reference" / "models" / "index.html")
     assert all(m.id in index for m in MODELS.values())
 
@@ -75,6 +81,7 @@ def test_every_gallery_page_shows_an_output_image(site):
     assert len(sources) >= 6, sources
     for stem in sources:
         page = (site / "gallery" / f"{stem}.html").read_text(encoding="utf-8")
-        outputs = re.findall(r'<div class="cell_output docutils container">(.*?)</div>\s*</div>', page, re.S)
-        assert any("<img" in o for o in outputs), f"{stem}: no output image"
+        # each cell's output: from its cell_output div to the next cell
+        outputs = [part.split('<div class="cell ', 1)[0] for part in page.split('class="cell_output')[1:]]
+        assert any(re.search(r'<img [^>]*src="\.\./_images/', o) for o in outputs), f"{stem}: no output image"
         assert "Traceback" not in page, stem
