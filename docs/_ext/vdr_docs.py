@@ -19,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import io
 import os
+import re
 from pathlib import Path
 
 REFERENCE = "reference"
@@ -269,10 +270,57 @@ def write_pages(srcdir: Path) -> list[Path]:
     return written
 
 
+_SECTIONS = ("Attributes", "Parameters", "Other Parameters")
+_GROUPED = re.compile(r"^[A-Za-z_]\w*(\s*,\s*[A-Za-z_]\w*)+\s*(:.*)?$")
+_PAIRS = re.compile(r",\s+(?=[A-Za-z_]\w*\s+:\s)")
+
+
+def split_grouped_names(lines: list[str]) -> list[str]:
+    """numpydoc's grouped entries, one per name, in the Attributes and Parameters sections:
+    ``a, b : int`` (and ``a : int, b : float``) with their description become an entry each,
+    which napoleon's fields render as separate names (it would render ``a, b`` as one)."""
+    out, section, i = [], None, 0
+    while i < len(lines):
+        line = lines[i]
+        if i + 1 < len(lines) and set(lines[i + 1].strip()) == {"-"} and line.strip():
+            section = line.strip()
+            out += [line, lines[i + 1]]
+            i += 2
+            continue
+        head = line.strip()
+        if section in _SECTIONS and line == line.lstrip() and head:
+            entries = None
+            if _GROUPED.match(head):
+                names, _, kind = head.partition(":")
+                entries = [f"{n.strip()} :{kind}" if kind else n.strip() for n in names.split(",")]
+            elif " : " in head and _PAIRS.search(head):
+                entries = _PAIRS.split(head)
+            if entries:
+                body = []
+                i += 1
+                while i < len(lines) and (not lines[i].strip() or lines[i] != lines[i].lstrip()):
+                    body.append(lines[i])
+                    i += 1
+                while body and not body[-1].strip():
+                    body.pop()
+                for entry in entries:
+                    out += [entry, *body]
+                out.append("")
+                continue
+        out.append(line)
+        i += 1
+    return out
+
+
+def _on_docstring(app, what, name, obj, options, lines) -> None:
+    lines[:] = split_grouped_names(lines)
+
+
 def _on_builder_inited(app) -> None:
     write_pages(Path(app.srcdir))
 
 
 def setup(app):
     app.connect("builder-inited", _on_builder_inited)
+    app.connect("autodoc-process-docstring", _on_docstring, priority=100)  # before napoleon
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}

@@ -35,8 +35,8 @@ class RuleParameters:
     cells, vehicles, vmax, init, v0, seed, rng
         As :class:`ModelParameters`; N vehicles of the model's length must fit in K cells, and a
         model with a fixed vmax (rule 184, the original Takayasu-Takayasu, TASEP) has that one.
-    values : tuple of (name, value)
-        The model's own parameters, in its schema's order.
+    values : tuple of pairs
+        The model's own parameters as (name, value) pairs, in its schema's order.
     """
 
     model: str

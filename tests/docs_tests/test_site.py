@@ -72,7 +72,7 @@ def test_the_api_reference_documents_the_notebook_api_and_the_public_names(site)
     import engine
 
     for name in ("engine.lab.sweep", "engine.lab.run", "engine.lab.phase", "engine.lab.experiment",
-                 "vdrgui.notebook.figure", *(f"engine.{name}" for name in engine._API)):
+                 "vdrgui.notebook.figure", "engine.testing.check_model", "engine.models.plugins.PluginModel", *(f"engine.{name}" for name in engine._API)):
         assert f'id="{name}"' in page, name  # fmt: skip
 
 
