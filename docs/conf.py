@@ -64,6 +64,7 @@ html_title = f"VDR-TCA Explorer {release}"
 html_logo = str(ROOT / "resources" / "icons" / "vdr-tca-explorer-128.png")
 html_favicon = str(ROOT / "resources" / "icons" / "vdr-tca-explorer-64.png")
 html_theme_options = {
+    "logo": {"text": "VDR-TCA Explorer"},
     "navigation_depth": 3,
     "show_toc_level": 2,
     "secondary_sidebar_items": ["page-toc"],

@@ -64,7 +64,7 @@ def cli_page() -> str:
         _fence(_help(cli.main, [])),
     ]
     for name, command in cli.COMMANDS.items():
-        parts += [f"### `vdr-tca {name}`\n", f"{command.help[0].upper()}{command.help[1:]}.\n",
+        parts += [f"### `vdr-tca {name}`\n", f"{_cap(command.help)}.\n",
                   _fence(_help(cli.main, [name]))]
     parts += [
         "## `vdrgui`\n",
@@ -103,6 +103,10 @@ def _cell(text) -> str:
     return str(text).replace("|", "\\|").replace("\n", " ")
 
 
+def _cap(text: str) -> str:
+    return text[:1].upper() + text[1:]
+
+
 def _value(field, value) -> str:
     if value is None:
         return "—"
@@ -123,33 +127,22 @@ def _range(field) -> str:
 
 
 def parameters_table(model) -> str:
-    """The model's parameters from its schema: name, option, default, range, unit, what it is."""
-    rows = [
-        "| parameter | option | default | range | unit | applies | what it is |",
-        "|---|---|---|---|---|---|---|",
-    ]
+    """The model's parameters from its schema: name and option, default, range and unit, what it
+    is (and whether a change applies to a live run at once)."""
+    rows = ["| parameter | default | range | what it is |", "|---|---|---|---|"]
     for f in model.fields:
         if f.name in model.fixed:
             continue
         default = "required" if f.required and f.default is None else _value(f, f.default)
-        if f.name in ("density", "vehicles"):
-            default = f"one of k and N ({default})"
-        rows.append(
-            "| "
-            + " | ".join(
-                _cell(x)
-                for x in (
-                    f"`{f.name}`",
-                    f"`{f.option}`" if f.option else "—",
-                    default,
-                    _range(f),
-                    f.unit or "—",
-                    "at once" if f.live else "on Reset",
-                    f.tip,
-                )
-            )
-            + " |"
-        )
+        if f.name == "density":
+            default = f"{default} (or N)"
+        elif f.name == "vehicles":
+            default = "— (or k)"
+        name = f"`{f.name}`" + (f" (`{f.option}`)" if f.option else "")
+        span = _range(f) + (f" {f.unit}" if f.unit else "")
+        what = _cap(f.tip)
+        what += "; applies at once to a live run" if f.live else ""
+        rows.append("| " + " | ".join(_cell(x) for x in (name, default, span, what)) + " |")
     return "\n".join(rows) + "\n"
 
 
@@ -174,32 +167,34 @@ def model_page(model) -> str:
     first = next(iter(MODELS))
     lines = [
         f"# {model.name}\n",
-        f"**{model.title[0].upper()}{model.title[1:]}.** Id `{model.id}`"
+        f"**{_cap(model.title)}.** Id `{model.id}`"
         + (" (the default model)" if model.id == first else "")
         + f": `vdr-tca run --model {model.id}`, the app's *Model* list, "
         + f'`lab.sweep("{model.id}", ...)`.\n',
+        *([f"A plugin's model: the installed package `{model.package}` adds it (entry-point group "
+           "`vdr_tca.models`).\n"] if getattr(model, "package", "") else []),
         "## Rules\n",
-        f"{model.update[0].upper()}{model.update[1:]}.\n",
+        f"{_cap(model.update)}.\n",
     ]
     if model.cases:
         lines.append("The inspector names each vehicle's step by its case: " + "; ".join(
             f"{i + 1}. {c}" for i, c in enumerate(model.cases)) + ".\n")
     lines += [
-        "| | |",
-        "|---|---|",
-        f"| cell length ΔX | {model.cell_length_m:g} m |",
-        f"| time step ΔT | {model.time_step_s:g} s |",
-        f"| vehicle | {vehicle} |",
-        f"| update | {'sequential: vehicles move one after another within a step' if model.sequential else 'parallel: every vehicle reads the state at t'} |",
-        f"| fixed | {fixed or '—'} |",
-        f"| own parameters | {', '.join(f'`{n}`' for n in own) or '—'} |",
-        f"| traffic light, slow zone | {'yes' if model.bottlenecks else 'no (its rule uses the gap beyond a bound on the speed)'} |",
-        f"| ensemble kernel | {_ensemble(model)} |",
+        f"- **Cell length ΔX** {model.cell_length_m:g} m, **time step ΔT** {model.time_step_s:g} s; "
+        f"**a vehicle** {vehicle}.",
+        "- **Update**: "
+        + ("sequential: vehicles move one after another within a step." if model.sequential
+           else "parallel: every vehicle reads the state at t."),
+        f"- **Own parameters**: {', '.join(f'`{n}`' for n in own) or 'none'}"
+        + (f"; **fixed**: {fixed}." if fixed else "."),
+        "- **Traffic light and slow zone**: "
+        + ("it takes them." if model.bottlenecks else "not taken (its rule uses the gap beyond a bound on the speed)."),
+        f"- **Ensemble kernel**: {_ensemble(model)}.",
         "",
         "## Parameters\n",
         "From its schema: the docks' rows, the command line's options and the notebook API's keywords "
-        "are made from these fields. *Applies*: a value changed while the model runs live takes effect "
-        "at once or on Reset.\n",
+        "are made from these fields. A value changed while the model runs live takes effect on Reset, "
+        "unless it says it applies at once.\n",
         parameters_table(model),
         "## Sources\n",
         f"{model.citation}.\n",
