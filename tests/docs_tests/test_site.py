@@ -85,3 +85,6 @@ def test_every_gallery_page_shows_an_output_image(site):
         outputs = [part.split('<div class="cell ', 1)[0] for part in page.split('class="cell_output')[1:]]
         assert any(re.search(r'<img [^>]*src="\.\./_images/', o) for o in outputs), f"{stem}: no output image"
         assert "Traceback" not in page, stem
+        # nothing on stderr: no warning, no progress bar (the pages are built unattended)
+        stderr = re.findall(r'class="output stderr.*?</pre>', page, re.S)
+        assert not stderr, (stem, [html.unescape(re.sub(r"<[^>]+>", "", e))[:300] for e in stderr])
