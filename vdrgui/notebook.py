@@ -27,6 +27,8 @@ from .figures import Picture, draw_experiment, draw_phase, phase_quantity
 from .plots.figure import figure_size, sweep_words
 from .plots.style import configure
 
+__all__ = ["Figure", "figure"]
+
 #: The plots of a sweep's figure, by the kind of figure that draws them.
 PLOTS = {
     Kind.FUNDAMENTAL: ("kq", "kv"),
@@ -48,7 +50,7 @@ PHASE_SIZE = (1400, 620)
 class Figure:
     """A figure drawn by :func:`figure`: a PNG image and the derived values it shows.
 
-    Jupyter shows it as its image (:meth:`_repr_png_`).
+    Jupyter shows it as its image (``_repr_png_``); :meth:`save` writes it, :attr:`svg` is its SVG.
 
     Attributes
     ----------
@@ -217,7 +219,7 @@ def _experiment(obj, plots, options: dict) -> ExperimentResult:
     if isinstance(obj, RunResult):
         _no_other(options, ("title",), "a run")
         if obj.history is None:
-            raise ValueError("obj: the run kept no time-space diagram (run it with history_rows > 0)")
+            raise ValueError("obj: the run kept no time-space diagram (engine.run with history_rows > 0, lab.run with history=True)")
         p = obj.params
         label = f"{models.of(p).name}, K = {p.cells}, N = {p.vehicles}"
         run = TimeSpaceRun(label, p, rows=obj.history.shape[0], transient=obj.measurement.transient)

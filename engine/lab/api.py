@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 from functools import cache
 
-from engine.lab.options import Options, _is_list, option_text
+from engine.lab.options import Options, _is_list, _Naming, family_items, option_text
 from engine.lab.progress import Bar
 from engine.lab.results import Experiment, Phase, Run, Sweep
 from engine.schema import ParameterError, shown
@@ -27,6 +27,10 @@ def _options(command: str) -> Options:
 def keywords(command: str) -> tuple[str, ...]:
     """The keywords ``lab.<command>`` takes (``run``, ``sweep``, ``histograms``, ``phase``): its
     options' schema names."""
+    from engine.lab.options import _NOT_KEYWORDS
+
+    if command not in _NOT_KEYWORDS:
+        raise ParameterError("command", f"one of {', '.join(_NOT_KEYWORDS)}, got {shown(command)}")
     return _options(command).keywords
 
 
@@ -42,8 +46,6 @@ def _model_keyword(options: Options, model, kw: dict) -> dict:
 
 
 def _families(value) -> list:
-    from engine.lab.options import family_items
-
     return [] if value is None else family_items(value)
 
 
@@ -59,7 +61,8 @@ def _run_sweep(options: Options, spec, args, label: str, progress):
     """Run a sweep spec on the backend the options ask for, with a progress bar; the result with
     where it ran (``result.backend``), as ``vdr-tca phase`` keeps it."""
     bar = Bar(label, progress)  # (a bad progress= before the backend starts)
-    with _backend(options, args) as backend, bar:
+    backend = _backend(options, args)
+    with backend, bar:
         result = backend.run(spec, progress=bar)
         threads, where = backend.threads, backend.describe()
     result.backend = {**where, "threads": threads}
@@ -227,23 +230,29 @@ def run(model=None, *, history=False, progress=None, **options) -> Run:
     args.history = "(kept)" if history else None  # (--history without a file: the rows are kept)
     with options_.naming():
         plan = run_plan(args)
-    steps = plan.measurement.transient + plan.measurement.steps
+    work = (plan.measurement.transient + plan.measurement.steps) * max(plan.params.vehicles, 1)  # (runs.run's unit)
     with Bar(command, progress) as bar:
         done = [0]
 
         def on_chunk(n: int) -> None:
             done[0] += n
-            bar(done[0], steps)
+            bar(done[0], work)
 
         result = measure(plan, on_chunk=on_chunk)
     line = options_.command_line([*argv, *(["--history=TX.npz"] if history else [])])
     sidecar = run_sidecar(result, line)
+    if plan.detectors is not None:
+        from engine.files.codecs import detector_spec_to_dict
+
+        sidecar["detectors"] = detector_spec_to_dict(plan.detectors)
     if plan.road is not None:
         sidecar["road"] = plan.road.to_dict()
     return Run(result, plan, sidecar, line)
 
 
-def experiment(name: str, *, scale=1.0, kernel=None, threads=None, progress=None) -> Experiment:
+def experiment(
+    name: str, *, scale=1.0, kernel=None, threads=None, local_cluster=None, scheduler=None, progress=None
+) -> Experiment:
     """The data of one of the paper's figures (a row of ``engine.experiments.EXPERIMENTS``), as
     ``vdr-tca experiment NAME`` computes it.
 
@@ -257,6 +266,12 @@ def experiment(name: str, *, scale=1.0, kernel=None, threads=None, progress=None
         The kernel of its sweep (``--kernel``); by default the figure's own.
     threads : int, optional
         Worker threads (default: all cores).
+    local_cluster : int, optional
+        Run the sweep on an embedded Dask cluster of this many worker processes instead
+        (``--local-cluster``; the dask extra).
+    scheduler : str, optional
+        Run the sweep on the workers of a running Dask scheduler, ``tcp://HOST:PORT``
+        (``--scheduler``).
     progress : bool, optional
         As for :func:`sweep`.
 
@@ -267,17 +282,17 @@ def experiment(name: str, *, scale=1.0, kernel=None, threads=None, progress=None
     from engine import experiments
     from engine.cli.options import backend_options, experiments_of, make_backend
     from engine.files.bundles import experiment_sidecar
-    from engine.lab.options import _Naming
 
     if not isinstance(name, str) or name not in experiments.EXPERIMENTS:
         raise unknown_figure(name)
-    given = {"scale": scale, "kernel": kernel, "threads": threads}
+    given = {"scale": scale, "kernel": kernel, "threads": threads, "local-cluster": local_cluster, "scheduler": scheduler}
     argv = [f"--{k}={option_text(v)}" for k, v in given.items() if v is not None and not (k == "scale" and v == 1.0)]
     with _Naming(_options("sweep")):
         exp = experiments_of([name], scale, kernel)[0]
-        chosen = backend_options(argparse.Namespace(threads=threads, local_cluster=None, scheduler=None))
-    bar = Bar(name, progress)
-    with make_backend(chosen) as backend, bar:
+        chosen = backend_options(argparse.Namespace(threads=threads, local_cluster=local_cluster, scheduler=scheduler))
+        bar = Bar(name, progress)
+        backend = make_backend(chosen)
+    with backend, bar:
         res = experiments.compute(exp, backend=backend, progress=bar)
         used, where = backend.threads, backend.describe()
     if res.sweep is not None:

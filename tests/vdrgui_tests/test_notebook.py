@@ -11,7 +11,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
-from PySide6 import QtGui
+from PySide6 import QtGui, QtWidgets
 
 from engine import experiments, models, run
 from engine.experiments import TimeSpaceRun, time_space
@@ -93,6 +93,7 @@ def sweep():
 
 
 def test_a_sweep_s_plots_and_units(qtbot, sweep):
+    widgets = len(QtWidgets.QApplication.topLevelWidgets())
     fd = figure(sweep)
     assert isinstance(fd, Figure) and (fd.width, fd.height) == (1600, 650)  # kq and kv side by side
     assert fd.derived_text == "\n".join(derived.lines(sweep, ("kq", "kv"))) and "apacity" in fd.derived_text
@@ -105,6 +106,8 @@ def test_a_sweep_s_plots_and_units(qtbot, sweep):
     assert order.derived_text == "\n".join(derived.lines(sweep, ("m1", "m2")))
     dist = figure(sweep, plots="speed", sections=(0.2, 0.6))
     assert (dist.width, dist.height) == (1600, 1100) and colours(pixels(dist.png)) > 20
+    # each figure's widgets deleted at once, not left for an event loop that a notebook never runs
+    assert len(QtWidgets.QApplication.topLevelWidgets()) == widgets
 
 
 def test_a_time_space_diagram_as_a_result_a_run_and_an_array(qtbot):
@@ -129,7 +132,7 @@ def _phase():
     return PhaseSpec(base, tuple(range(6, 61, 6)), parse_axis("p0=0,0.5"), parse_axis("p=0.1,0.5"), Measurement(30, 150))
 
 
-def test_a_phase_diagram_as_vdrgui_phase_figure_draws_it(qtbot, tmp_path, capsys):
+def test_a_phase_diagram_as_vdrgui_phase_figure_draws_it(qtbot, qtlog, tmp_path, capsys):
     from vdrgui.figures import phase_main
 
     spec = _phase()
@@ -146,6 +149,8 @@ def test_a_phase_diagram_as_vdrgui_phase_figure_draws_it(qtbot, tmp_path, capsys
     # 1400 x 620 is the tab's size, as phase-figure's --size: the picture is its plots (no title, notes)
     assert 1300 < whole.width <= 1400 and 400 < whole.height <= 620 and whole.derived_text == ""
     assert colours(pixels(whole.png)) > 6
+    # the offscreen platform's layout note, which a notebook would print under every phase figure
+    assert not [r.message for r in qtlog.records if "propagateSizeHints" in r.message]
 
 
 def test_an_open_road_s_sweep_and_phase_diagram(qtbot):
@@ -220,3 +225,53 @@ def test_a_figure_saves_its_png_and_svg(qtbot, sweep, tmp_path):
         fig.save(tmp_path / "f.jpg")
     assert not (tmp_path / "f.jpg").exists()
     assert repr(fig).startswith("<Figure 800x650, ")
+
+
+ON_A_DISPLAY = textwrap.dedent(
+    """
+    from PySide6 import QtCore, QtGui, QtWidgets
+    app = QtWidgets.QApplication(["notebook"])  # the kernel's own (%gui qt), on the display
+    exposed = []
+
+    class Watch(QtCore.QObject):
+        def eventFilter(self, obj, ev):
+            if isinstance(obj, QtGui.QWindow) and ev.type() == QtCore.QEvent.Type.Expose and obj.isExposed():
+                exposed.append(obj)
+            return False
+
+    watch = Watch()
+    app.installEventFilter(watch)
+    from engine import run
+    from engine.measure.measurement import Measurement
+    from engine.models import ModelParameters
+    from vdrgui.notebook import figure
+
+    res = run(ModelParameters.create(120, vehicles=40, seed=3), Measurement(20, 80, segments=1), history_rows=80)
+    fig = figure(res)
+    drawn = len(exposed)
+    shown = QtWidgets.QLabel("a window")  # (the watch sees a window that appears)
+    shown.show()
+    for _ in range(50):
+        app.processEvents()
+    print(QtGui.QGuiApplication.platformName(), drawn, len(exposed) > drawn, fig.width, fig.height)
+    """
+)
+
+
+@pytest.mark.display
+def test_on_a_display_with_the_kernel_s_own_application_no_window_appears(tmp_path):
+    from tests.vdrgui_tests.test_display import _xvfb
+
+    for screen in _xvfb("1366x768"):
+        env = dict(os.environ, DISPLAY=screen["display"], QT_QPA_PLATFORM="xcb")
+        env.pop("WAYLAND_DISPLAY", None)
+        proc = subprocess.run([sys.executable, "-c", ON_A_DISPLAY], capture_output=True, text=True, timeout=300, env=env)
+        assert proc.returncode == 0, proc.stderr
+        assert proc.stdout.split() == ["xcb", "0", "True", "900", "900"]
+
+
+def test_the_notebook_api_finds_this_figure_through_its_entry_point():
+    from importlib.metadata import entry_points
+
+    (found,) = [e for e in entry_points(group="vdr_tca.figures") if e.name == "app"]
+    assert found.load() is figure  # (pyproject.toml: engine.lab's results draw through it)

@@ -31,7 +31,9 @@ def _cli(argv, tmp_path, name="cli.csv"):
 
 
 def _frame(path):
-    return pd.read_csv(path, float_precision="round_trip")
+    from engine.lab.labels import exact_floats
+
+    return pd.read_csv(path, **exact_floats(pd))
 
 
 #: (lab keywords, the same as vdr-tca options): a family by a list, a family by families=, a model
@@ -42,12 +44,15 @@ SWEEPS = [
     (dict(model="stca", cells=40, densities=[0.2, 0.35], families={"vmax": [2, 4]}, p=0.3, seed=2**64 - 1),
      ["--model", "stca", "--cells", 40, "--densities", "0.2,0.35", "--family", "vmax=2,4", "--p", 0.3,
       "--seed", 2**64 - 1]),
-    (dict(model="kkw", cells=60, densities=np.array([0.1, 0.3]), replicas=3),
-     ["--model", "kkw", "--cells", 60, "--densities", "0.1,0.3", "--replicas", 3]),
+    (dict(model="kkw", cells=300, densities=np.array([0.02, 0.05]), replicas=3),
+     ["--model", "kkw", "--cells", 300, "--densities", "0.02,0.05", "--replicas", 3]),
     (dict(model="tasep", road="open", cells=30, alphas="0.2:0.8:3", beta=0.6, seed=5),
      ["--model", "tasep", "--road", "open", "--cells", 30, "--alphas", "0.2:0.8:3", "--beta", 0.6, "--seed", 5]),
     (dict(model="stca", cells=50, densities="0.2,0.4", light="20:5:5", seed=3),
      ["--model", "stca", "--cells", 50, "--densities", "0.2,0.4", "--light", "20:5:5", "--seed", 3]),
+    (dict(model=None, cells=64, densities="0.1:0.5:3", replicas=4, kernel="ensemble", distributions=False, seed=3),
+     ["--cells", 64, "--densities", "0.1:0.5:3", "--replicas", 4, "--kernel", "ensemble", "--no-distributions",
+      "--seed", 3]),
 ]  # fmt: skip
 
 
@@ -94,7 +99,10 @@ def test_a_run_gives_the_series_and_diagram_of_vdr_tca_run(tmp_path):
     pd.testing.assert_frame_equal(r.to_pandas("detectors"), _frame(detectors))
     doc = json.loads(out.with_suffix(".json").read_text())
     assert r.sidecar["summary"] == pytest.approx(doc["summary"], nan_ok=True)
-    assert r.sidecar["parameters"] == doc["parameters"]
+    assert r.sidecar["parameters"] == doc["parameters"] and r.sidecar["detectors"] == doc["detectors"]
+    r.save(tmp_path / "r.csv")
+    assert (tmp_path / "r.csv").read_text() == out.read_text()
+    assert (tmp_path / "r.detectors.csv").read_text() == detectors.read_text()
 
 
 TINY_PROGRESS = {"transient": 3, "steps": 20, "progress": False}
@@ -111,6 +119,9 @@ def test_a_phase_diagram_gives_the_tables_of_vdr_tca_phase(tmp_path):
     assert ds.x.attrs["long_name"] == "p" and list(ds.x.values) == [0.1, 0.5]
     np.testing.assert_array_equal(ds["capacity"].values, ph.result.maps["capacity"].T)
     assert set(ph.to_pandas()["quantity"]) == set(ph.spec.quantity_names)
+    ph.save(tmp_path / "ph.csv")  # the command line's own writer: the same files
+    assert (tmp_path / "ph.csv").read_text() == out.read_text()
+    assert (tmp_path / "ph.points.csv").read_text() == out.with_name("cli.points.csv").read_text()
 
 
 def test_an_experiment_gives_the_files_of_vdr_tca_experiment(tmp_path):
@@ -218,6 +229,14 @@ def test_open_refuses_a_dataset_it_did_not_write(tmp_path):
         lab.open(tmp_path / "other.csv")
 
 
+def test_a_dataset_with_a_part_removed_is_refused_in_one_line(family, tmp_path):
+    ds = family.to_xarray()
+    with pytest.raises(ValueError, match="^not a whole VDR-TCA sweep result: KeyError"):
+        lab.from_dataset(ds.drop_vars("flow"))
+    with pytest.raises(ParameterError, match="^path: no folder"):
+        family.save(tmp_path / "missing" / "fd.nc")
+
+
 # -- refusals ----------------------------------------------------------------------------------------
 @pytest.mark.parametrize(
     "call, name, words",
@@ -232,7 +251,7 @@ def test_open_refuses_a_dataset_it_did_not_write(tmp_path):
         (lambda: lab.sweep(densities="0.2", p=[0.1, 7], **TINY), "families", "p=7"),
         (lambda: lab.sweep(densities="0.2", alphas="0.1,0.2", **TINY), "alphas", "give road open"),
         (lambda: lab.sweep(densities="0.2", distributions="no", **TINY), "distributions", "True or False"),
-        (lambda: lab.sweep(densities="0.2", threads=0, **TINY), "threads", "[1, 1024]"),
+        (lambda: lab.sweep(densities="0.2", threads=0, progress=False), "threads", "[1, 1024]"),
         (lambda: lab.sweep(densities="0.2", seed=2**64, **TINY), "seed", "got 18446744073709551616"),
         (lambda: lab.sweep(densities="0.2", steps=float("inf"), transient=3, progress=False), "steps", "inf"),
         (lambda: lab.sweep(densities="0.2", progress="yes", transient=3, steps=20), "progress", "True, False or None"),
@@ -246,6 +265,9 @@ def test_open_refuses_a_dataset_it_did_not_write(tmp_path):
         (lambda: lab.experiment("fd-norml"), "name", "did you mean fd-normal"),
         (lambda: lab.experiment("fd-normal", scale=0), "scale", "(0, "),
         (lambda: lab.experiment("fd-normal", kernel="gpu"), "kernel", "one of auto, scalar, ensemble"),
+        (lambda: lab.experiment("fd-normal", threads=0), "threads", "[1, 1024]"),
+        (lambda: lab.experiment("fd-normal", scheduler="nope"), "scheduler", "expected tcp://HOST:PORT"),
+        (lambda: lab.experiment("fd-normal", threads=1, scheduler="tcp://a:1"), "threads", "not with scheduler"),
     ],
 )
 def test_refusals_name_the_keyword(call, name, words):
@@ -261,6 +283,25 @@ def test_the_keywords_are_the_options_schema_names():
             "transient", "steps", "distributions", "light", "local_tiles"} <= set(lab.keywords("sweep"))  # fmt: skip
     assert {"x", "y", "branches", "tolerance"} <= set(lab.keywords("phase"))
     assert "out" not in lab.keywords("run") and "density" in lab.keywords("run")
+    with pytest.raises(ParameterError, match="one of run, sweep, histograms, phase, got 'experiment'"):
+        lab.keywords("experiment")  # (its keywords are its signature's)
+
+
+def test_importing_the_notebook_api_loads_no_optional_extra_nor_numba():
+    import subprocess
+
+    heavy = "{'pandas', 'xarray', 'tqdm', 'zarr', 'h5netcdf', 'numba'}"
+    code = f"import sys; from engine import lab; print(sorted({heavy} & set(sys.modules)))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out
+
+
+def test_an_ensemble_sweeps_dataset_names_each_runs_word_and_lane():
+    fd = lab.sweep(cells=64, densities="0.1:0.5:3", replicas=4, kernel="ensemble", distributions=False, **TINY)
+    ds = fd.to_xarray()
+    assert (ds.lane.values >= 0).all() and (ds.word_seed.values != 0).all()
+    assert ds.attrs["kernel"] == "ensemble" and "word_rule" in ds.attrs
+    np.testing.assert_array_equal(ds.lane.values, fd.result.lanes)
 
 
 # -- progress, the extra, plot() ---------------------------------------------------------------------
@@ -289,6 +330,14 @@ def test_a_missing_extra_says_how_to_install_it(monkeypatch, family):
     monkeypatch.setitem(sys.modules, "xarray", None)
     with pytest.raises(ImportError, match=r"^to_xarray\(\) needs xarray: pip install 'vdr-tca-explorer\[notebook\]'$"):
         family.to_xarray()
+
+
+def test_a_bar_without_tqdm_says_how_to_install_it(monkeypatch):
+    from engine.lab import progress
+
+    monkeypatch.setitem(sys.modules, "tqdm.std", None)
+    with pytest.raises(ImportError, match=r"^progress needs tqdm: pip install 'vdr-tca-explorer\[notebook\]'"):
+        progress.Bar("x", True)(1, 2)
 
 
 def test_plot_hands_the_engine_result_to_the_apps_figure_function(monkeypatch, family):
@@ -324,3 +373,15 @@ def test_models_lists_the_registry():
 def test_repr_is_short(family):
     text = repr(family)
     assert text.startswith("<lab.Sweep sweep of vdr-tca: 2 curve(s) x 3 point(s) x 2 replica(s)") and "\n" not in text
+
+
+def test_plot_draws_the_apps_figure_of_each_kind(family, tmp_path):
+    notebook = pytest.importorskip("vdrgui.notebook")  # (the app's part of issue 25: its own branch until merged)
+    figure = family.plot(width=800, height=400)
+    assert (figure.width, figure.height) == (800, 400) and figure.png.startswith(b"\x89PNG")
+    assert figure.png == notebook.figure(family.result, width=800, height=400).png
+    assert "capacity" in figure.derived_text
+    ph = lab.phase("stca", x="p=0.1,0.5", y="vmax=2,3", cells=30, densities="0.2,0.5", **TINY)
+    run = lab.run("stca", density=0.3, cells=40, history=True, **TINY_PROGRESS)
+    for result in (ph, run, lab.experiment("tx-normal", progress=False)):
+        assert result.plot().png.startswith(b"\x89PNG"), result
