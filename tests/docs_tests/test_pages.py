@@ -71,3 +71,12 @@ def test_grouped_names_become_one_field_each():
         "-----",
         "a, b stay as they are here.",
     ]
+
+
+def test_the_readme_is_short_and_its_links_lead_somewhere():
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert len(readme.splitlines()) <= 150
+    links = re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", readme)
+    assert links and all((ROOT / link).exists() for link in links), [x for x in links if not (ROOT / x).exists()]
+    for command in ("./run.sh", "./test.sh", "scripts/build-docs.sh"):
+        assert command in readme and (ROOT / command).exists(), command
