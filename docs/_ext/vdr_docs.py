@@ -200,15 +200,28 @@ def model_page(model) -> str:
         f"{model.citation}.\n",
         f"**Checked against:** {model.provenance or '—'}.\n",
         "## What was checked\n",
+        ("A plugin's model is checked by its package's own tests with `engine.testing.check_model`: its "
+         "kernel against its pure-Python twin bit for bit, the invariants, two runs of one seed alike, the "
+         "laws it declares and its exact chain on a tiny ring.\n") if getattr(model, "package", "") else
         "Every model: its kernel against its pure-Python twin bit for bit on both random streams, at "
         "densities and parameters that make every branch fire; the invariants (vehicles and their order "
         "kept, 0 ≤ v ≤ vmax, no collision, the gaps adding up to K − N·length, the flow the distance "
-        "travelled); the inspector's detailed step the same step; its kernel against its exact Markov chain "
+        "travelled); the inspector's detailed step the same step; its kernel against its exact Markov chain (a deterministic "
+        "model: its exact cycle) "
         "on tiny rings (`engine.oracle`). See [the models](../../models.md#how-the-models-are-checked).\n",
     ]
     if model.checks:
         lines.append(f"For {model.name} in particular:\n")
         lines += [f"- {c}" for c in model.checks]
+        lines.append("")
+    laws = getattr(getattr(model, "plugin", None), "laws", ())
+    if laws:
+        lines.append("The exact laws its plugin declares, which `engine.testing.check_model` checks:\n")
+        lines += [
+            f"- {law.name} ({'exactly' if law.exact else 'within 4 standard errors'}; at "
+            + ", ".join(f"{k} = {v}" for k, v in law.values.items()) + ")"
+            for law in laws
+        ]
         lines.append("")
     return "\n".join(lines)
 
