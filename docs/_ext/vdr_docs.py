@@ -206,9 +206,9 @@ def model_page(model) -> str:
         "Every model: its kernel against its pure-Python twin bit for bit on both random streams, at "
         "densities and parameters that make every branch fire; the invariants (vehicles and their order "
         "kept, 0 ≤ v ≤ vmax, no collision, the gaps adding up to K − N·length, the flow the distance "
-        "travelled); the inspector's detailed step the same step; its kernel against its exact Markov chain (a deterministic "
-        "model: its exact cycle) "
-        "on tiny rings (`engine.oracle`). See [the models](../../models.md#how-the-models-are-checked).\n",
+        "travelled); the inspector's detailed step the same step; its kernel against its exact Markov "
+        "chain on tiny rings (a deterministic model: its exact cycle; `engine.oracle`). See [the "
+        "models](../../models.md#how-the-models-are-checked).\n",
     ]
     if model.checks:
         lines.append(f"For {model.name} in particular:\n")
