@@ -72,7 +72,7 @@ if _is_vdr_tca() and _signal.getsignal(_signal.SIGINT) is _signal.default_int_ha
 
 import importlib  # noqa: E402
 
-__version__ = "0.10.0"
+__version__ = "0.11.0"
 
 #: Public name -> the module that defines it.
 _API = {
