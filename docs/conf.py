@@ -20,6 +20,7 @@ sys.path.insert(0, str(ROOT))  # the package of this checkout, installed or not
 # The notebooks' kernels are other processes: they find the checkout the same way.
 os.environ["PYTHONPATH"] = os.pathsep.join([str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])])
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")  # result.plot() draws with Qt, without a window
+os.environ.setdefault("TQDM_DISABLE", "1")  # built unattended: no progress bars in the pages (tqdm's own switch)
 
 import engine  # noqa: E402
 

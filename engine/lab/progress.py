@@ -1,6 +1,7 @@
 """Progress of the notebook API's runs: a tqdm bar (``tqdm.auto``: a widget in a notebook, text in
 a terminal) when the session is interactive, nothing otherwise. tqdm is imported only when a bar
-is shown.
+is shown. tqdm's own ``TQDM_DISABLE=1`` turns every bar off (the documentation's build sets it for
+its notebooks' kernels).
 
 Must not import Qt, pyqtgraph or vdrgui.
 """

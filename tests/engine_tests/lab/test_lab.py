@@ -5,6 +5,7 @@ keyword, progress only when interactive, the optional extra's message, and plot(
 point. Tiny rings and few steps: the whole file runs in seconds once the kernels are compiled."""
 
 import json
+import os
 import sys
 import types
 
@@ -324,6 +325,17 @@ def test_a_forced_bar_counts_the_runs(capsys):
     lab.sweep(cells=30, densities="0.2,0.4", transient=1, steps=5, threads=1, progress=True)
     err = capsys.readouterr().err
     assert "sweep" in err and "100%" in err
+
+
+def test_tqdm_s_own_switch_turns_even_a_forced_bar_off():
+    import subprocess
+
+    # as docs/conf.py sets it for the gallery's kernels (tqdm reads it when it is imported)
+    code = ("from engine import lab; lab.sweep(cells=30, densities='0.2,0.4', transient=1, steps=5, threads=1, "
+            "progress=True)")  # fmt: skip
+    env = {**os.environ, "TQDM_DISABLE": "1"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert out.returncode == 0 and out.stderr == "", out
 
 
 def test_a_missing_extra_says_how_to_install_it(monkeypatch, family):
