@@ -221,6 +221,10 @@ class StepRecord:
         ``r3_fired`` whether that fired, ``xi`` its (main) draw, and ``p_prime`` NaN.
     case_names : tuple of str
         The names of the model's cases (engine.models: Model.cases).
+    draws : bool
+        False for a plugin's model: the kernel interface 1 (engine.kernels.plugin) records only
+        the rule's new speed, so ``speed_after_r2`` is that speed, ``xi`` NaN and ``r3_fired``
+        False, none of them the rule's own parts.
     entered : int
         On an open road: the vehicles that entered in the step (at cell 0, or by an on-ramp),
         which the arrays do not hold; a vehicle whose ``position_after`` + length - 1 is past the
@@ -239,6 +243,7 @@ class StepRecord:
     speed_after: np.ndarray
     case: np.ndarray | None = None
     case_names: tuple = ()
+    draws: bool = True
     entered: int = 0
 
     @property
@@ -794,6 +799,9 @@ class Simulation:
 
             fired = det[:, zoo.DETAIL_CASE] >= zoo.CASE_FIRED
             case = det[:, zoo.DETAIL_CASE] % zoo.CASE_FIRED
+        draws = self._model.plugin is None
+        if not draws:
+            xi = np.full(n, np.nan)
         record = StepRecord(
             step=self._time,
             position_before=x_before,
@@ -807,6 +815,7 @@ class Simulation:
             speed_after=after[1],
             case=case,
             case_names=self._model.cases,
+            draws=draws,
             entered=entered,
         )
         return record, row[0]

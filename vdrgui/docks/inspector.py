@@ -187,7 +187,7 @@ class VehicleTable(QtCore.QAbstractTableModel):
                 record.space_gap,
                 record.p_prime,
                 record.xi,
-                record.speed_after_r2,
+                record.speed_after_r2 if record.draws else np.full(n, "–"),
                 np.where(record.r3_fired, "fired", "–")
                 if record.case is not None
                 else np.where(record.slowed_by_r3, "slowed", np.where(record.r3_fired, "fired", "–")),
@@ -236,7 +236,7 @@ class VehicleTable(QtCore.QAbstractTableModel):
             return None
         value = self._cols[index.column()][self._order[index.row()]]
         if isinstance(value, (float, np.floating)):
-            return f"{value:.4f}"
+            return "–" if np.isnan(value) else f"{value:.4f}"
         return str(value)
 
     def vehicle_at_row(self, row: int) -> int:
@@ -752,6 +752,8 @@ class InspectorDock(Dock):
                 "speed_after": f"{r.speed_after[i]}",
                 "case": f"case: {r.case_names[r.case[i]]}",
             }
+            if not r.draws:  # a plugin's rule: only its new speed is recorded (StepRecord.draws)
+                vals.update(r2="– (not recorded)", xi="–", r3="–")
             for key, text in vals.items():
                 self.values[key].setText(text)
             return

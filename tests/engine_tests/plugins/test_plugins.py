@@ -18,6 +18,7 @@ from pathlib import Path
 
 import pytest
 from numba import njit
+from PySide6 import QtCore
 
 from engine import models
 from engine.files.strict import FileFormatError
@@ -166,14 +167,19 @@ def test_the_example_plugins_own_tests_pass_through_the_checker(installed):
 
 
 @pytest.fixture(scope="module")
-def example():
-    sys.path.insert(0, str(EXAMPLE))
+def example(tmp_path_factory):
+    """The example's model, imported from a copy of its package alone: not installed (no
+    entry point), whatever an install in place left beside it (its egg-info would register it)."""
+    where = tmp_path_factory.mktemp("example")
+    shutil.copytree(EXAMPLE / "vdr_tca_example_plugin", where / "vdr_tca_example_plugin",
+                    ignore=shutil.ignore_patterns("__pycache__"))  # fmt: skip
+    sys.path.insert(0, str(where))
     try:
         import vdr_tca_example_plugin
 
         yield vdr_tca_example_plugin.MODEL
     finally:
-        sys.path.remove(str(EXAMPLE))
+        sys.path.remove(str(where))
 
 
 def _wrong_twin(i, v, g, v_lead, g_lead, aux, vmax, prm, xi, n):
@@ -247,6 +253,31 @@ def test_a_plugins_model_is_refused_on_open_roads_and_by_the_ensemble_kernel(exa
         why = refusal(params, Measurement(transient=10, steps=10))
         assert "plugin's model (from vdr-tca-example-plugin)" in why
     assert "nasch-a" not in models.MODELS
+
+
+def test_a_plugins_step_record_says_it_holds_no_draws_and_the_inspector_shows_none(example, qtbot):
+    import numpy as np
+
+    from engine.simulation import Simulation
+    from vdrgui.docks.inspector import InspectorDock
+
+    entry = zoo.plugged(zoo.plugin_entry(example, "vdr-tca-example-plugin"))
+    with entry:
+        sim = Simulation(models.get("nasch-a").create(60, density=0.2, p=0.5, seed=3))
+        record, _ = sim.step_detailed()
+        # interface 1 records the new speed only: no draw, no speed before the random part
+        assert not record.draws and np.isnan(record.xi).all() and not record.r3_fired.any()
+        assert np.array_equal(record.speed_after_r2, record.speed_after)
+        dock = InspectorDock()
+        qtbot.addWidget(dock)
+        dock.set_model(models.get("nasch-a"))
+        dock.show_state(60, sim.positions, sim.speeds, sim.params.vmax, record, record.step, 0)
+        shown = {key: label.text() for key, label in dock.values.items()}
+        assert shown["xi"] == "–" and shown["r3"] == "–" and shown["r2"].startswith("–"), shown
+        table = dock.table.model()
+        texts = {table.headerData(c, QtCore.Qt.Orientation.Horizontal): table.index(0, c).data()
+                 for c in range(table.columnCount())}  # fmt: skip
+        assert texts["ξ"] == "–" and texts["v before noise"] == "–" and texts["noise"] == "–", texts
 
 
 def test_a_file_of_a_missing_plugin_names_the_model_and_the_package():
