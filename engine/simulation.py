@@ -649,6 +649,12 @@ class Simulation:
             done += m
         return out
 
+    def _rule_parameters(self) -> np.ndarray:
+        """The parameter vector of the zoo's and the open road's drivers: the VDR-TCA's noise by
+        speed (its rule on a road), else the rule's slots (:func:`rule_vector`)."""
+        p = self._params
+        return np.asarray(p.p_by_speed, np.float64) if self._model.rule is None else rule_vector(p)
+
     def _call_open(self, nsteps, measured, opened):
         """``nsteps`` steps of the open road (engine.kernels.open), its crossings counted."""
         from engine.kernels import open as open_kernel
@@ -666,7 +672,7 @@ class Simulation:
             p.cells,
             p.length,
             p.vmax,
-            np.asarray(p.p_by_speed, np.float64) if self._model.rule is None else rule_vector(p),
+            self._rule_parameters(),
             kernel_stream(p),
             self._key,
             self._time,
@@ -730,7 +736,7 @@ class Simulation:
                 p.cells,
                 p.length,
                 p.vmax,
-                np.asarray(p.p_by_speed, np.float64) if self._model.rule is None else rule_vector(p),
+                self._rule_parameters(),
                 kernel_stream(p),
                 self._key,
                 self._time,

@@ -176,32 +176,29 @@ def _figure_function():
     return found[0].load()
 
 
-def _temporary_beside(path: Path, directory: bool) -> Path:
+def _folder_beside(path: Path) -> Path:
+    """A new empty folder beside ``path`` (a Zarr store is a folder, which engine.files.atomic does
+    not publish)."""
     parent = path.parent if str(path.parent) else Path(".")
-    if directory:
-        return Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=parent))
-    fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=parent)
-    os.close(fd)
-    return Path(name)
+    return Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=parent))
 
 
 def _write_netcdf(ds, path: Path) -> None:
-    tmp = _temporary_beside(path, directory=False)
-    try:
-        ds.to_netcdf(tmp, engine="h5netcdf")
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    """A NetCDF file published as every output is (engine.files.atomic: a part renamed into place)."""
+    from engine.files.atomic import AtomicOutputs
+
+    with AtomicOutputs() as files:
+        ds.to_netcdf(files.part_path(path), engine="h5netcdf")
 
 
 def _write_zarr(ds, path: Path) -> None:
     if path.exists() and not (path.is_dir() and ((path / "zarr.json").exists() or (path / ".zgroup").exists())):
         raise ParameterError("path", f"{shown(str(path))} exists and is not a Zarr store; choose another name")
-    tmp = _temporary_beside(path, directory=True)
+    tmp = _folder_beside(path)
     try:
         ds.to_zarr(tmp, mode="w", consolidated=False)
         if path.exists():
-            old = _temporary_beside(path, directory=True)
+            old = _folder_beside(path)
             os.replace(path, old / "store")
             os.replace(tmp, path)
             shutil.rmtree(old)

@@ -192,6 +192,7 @@ def test_a_sweep_reads_back_without_loss(family, tmp_path, suffix):
     assert back.spec == family.spec and back.sidecar == json.loads(json_line(family.sidecar))
     family.save(path)  # (replaced)
     xr.testing.assert_identical(lab.open(path).to_xarray(), family.to_xarray())
+    assert [p.name for p in tmp_path.iterdir()] == [path.name]  # no part or old store left beside it
 
 
 @pytest.mark.parametrize("suffix", [".nc", ".zarr"])
